@@ -1,0 +1,204 @@
+"""Every frame conversion of the project, in one place.
+
+Frames
+------
+- Swarm frame ``_enu``: East-North-Up metres around the swarm origin of the
+  config. The paper's inertial frame F_I has e3 pointing up, so the control law
+  works in ENU unchanged.
+- Body frame ``_flu``: Forward-Left-Up. The paper's body z axis is the thrust
+  axis pointing up (T R e3 in (1)), so the paper's R_i is ``R_enu_flu``.
+- MAVLink frames ``_ned`` / ``_frd``: North-East-Down and Forward-Right-Down.
+  A MAVLink attitude quaternion (w, x, y, z) is the attitude of BODY_FRD in
+  LOCAL_NED: its rotation matrix maps FRD vectors to NED vectors.
+- Geodetic: WGS-84 latitude/longitude in degrees, altitude in metres (AMSL).
+
+All functions are pure and vectorised over leading axes.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+# Vector permutation ENU <-> NED (its own inverse).
+_ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+# Body FLU <-> FRD (its own inverse).
+_FLU_FRD = np.diag([1.0, -1.0, -1.0])
+
+_WGS84_A_M = 6378137.0
+_WGS84_E2 = 6.69437999014e-3
+
+
+def enu_to_ned(v_enu: np.ndarray) -> np.ndarray:
+    """[east, north, up] -> [north, east, down]."""
+    v = np.asarray(v_enu, dtype=float)
+    return np.stack([v[..., 1], v[..., 0], -v[..., 2]], axis=-1)
+
+
+def ned_to_enu(v_ned: np.ndarray) -> np.ndarray:
+    """[north, east, down] -> [east, north, up]."""
+    v = np.asarray(v_ned, dtype=float)
+    return np.stack([v[..., 1], v[..., 0], -v[..., 2]], axis=-1)
+
+
+def rot_enu_flu_to_ned_frd(r_enu_flu: np.ndarray) -> np.ndarray:
+    """Attitude matrix FLU->ENU to the same attitude as FRD->NED."""
+    return _ENU_NED @ np.asarray(r_enu_flu, dtype=float) @ _FLU_FRD
+
+
+def rot_ned_frd_to_enu_flu(r_ned_frd: np.ndarray) -> np.ndarray:
+    """Attitude matrix FRD->NED to the same attitude as FLU->ENU."""
+    return _ENU_NED @ np.asarray(r_ned_frd, dtype=float) @ _FLU_FRD
+
+
+def euler_zyx_to_rot(euler_rad: np.ndarray) -> np.ndarray:
+    """R = Rz(yaw) Ry(pitch) Rx(roll): the matrix printed under (1).
+
+    ``euler_rad[..., :] = (roll phi, pitch theta, yaw psi)``. Used for both the
+    ENU/FLU attitude of the paper and the NED/FRD attitude of MAVLink (the
+    angles differ between the two, the formula does not).
+    """
+    e = np.asarray(euler_rad, dtype=float)
+    cf, sf = np.cos(e[..., 0]), np.sin(e[..., 0])
+    ct, st = np.cos(e[..., 1]), np.sin(e[..., 1])
+    cp, sp = np.cos(e[..., 2]), np.sin(e[..., 2])
+    r = np.empty(e.shape[:-1] + (3, 3))
+    r[..., 0, 0] = ct * cp
+    r[..., 0, 1] = sf * st * cp - cf * sp
+    r[..., 0, 2] = cf * st * cp + sf * sp
+    r[..., 1, 0] = ct * sp
+    r[..., 1, 1] = sf * st * sp + cf * cp
+    r[..., 1, 2] = cf * st * sp - sf * cp
+    r[..., 2, 0] = -st
+    r[..., 2, 1] = sf * ct
+    r[..., 2, 2] = cf * ct
+    return r
+
+
+def rot_to_euler_zyx(r: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`euler_zyx_to_rot` (pitch in [-pi/2, pi/2])."""
+    r = np.asarray(r, dtype=float)
+    roll = np.arctan2(r[..., 2, 1], r[..., 2, 2])
+    pitch = -np.arcsin(np.clip(r[..., 2, 0], -1.0, 1.0))
+    yaw = np.arctan2(r[..., 1, 0], r[..., 0, 0])
+    return np.stack([roll, pitch, yaw], axis=-1)
+
+
+def quat_to_rot(q_wxyz: np.ndarray) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) -> rotation matrix (body -> world).
+
+    The quaternion is normalised first; callers that must refuse non-unit
+    quaternions (ArduPilot does) check the norm before calling.
+    """
+    q = np.asarray(q_wxyz, dtype=float)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    r = np.empty(q.shape[:-1] + (3, 3))
+    r[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    r[..., 0, 1] = 2 * (x * y - w * z)
+    r[..., 0, 2] = 2 * (x * z + w * y)
+    r[..., 1, 0] = 2 * (x * y + w * z)
+    r[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    r[..., 1, 2] = 2 * (y * z - w * x)
+    r[..., 2, 0] = 2 * (x * z - w * y)
+    r[..., 2, 1] = 2 * (y * z + w * x)
+    r[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return r
+
+
+def rot_to_quat(r: np.ndarray) -> np.ndarray:
+    """Rotation matrix -> unit quaternion (w, x, y, z) with w >= 0.
+
+    Shepperd's method, branch-free over a batch: pick the largest of
+    (w, x, y, z)^2 to divide by.
+    """
+    r = np.asarray(r, dtype=float)
+    batch = r.shape[:-2]
+    m = r.reshape(-1, 3, 3)
+    tr = m[:, 0, 0] + m[:, 1, 1] + m[:, 2, 2]
+    cand = np.stack(
+        [tr, m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]], axis=-1
+    )  # proportional to 4w^2-1 ... choose largest diagonal term
+    k = np.argmax(cand, axis=-1)
+    q = np.empty((m.shape[0], 4))
+    for idx in range(4):
+        sel = k == idx
+        if not np.any(sel):
+            continue
+        a = m[sel]
+        if idx == 0:
+            s = np.sqrt(1.0 + a[:, 0, 0] + a[:, 1, 1] + a[:, 2, 2]) * 2
+            q[sel] = np.stack([0.25 * s, (a[:, 2, 1] - a[:, 1, 2]) / s,
+                               (a[:, 0, 2] - a[:, 2, 0]) / s, (a[:, 1, 0] - a[:, 0, 1]) / s], -1)
+        elif idx == 1:
+            s = np.sqrt(1.0 + a[:, 0, 0] - a[:, 1, 1] - a[:, 2, 2]) * 2
+            q[sel] = np.stack([(a[:, 2, 1] - a[:, 1, 2]) / s, 0.25 * s,
+                               (a[:, 0, 1] + a[:, 1, 0]) / s, (a[:, 0, 2] + a[:, 2, 0]) / s], -1)
+        elif idx == 2:
+            s = np.sqrt(1.0 + a[:, 1, 1] - a[:, 0, 0] - a[:, 2, 2]) * 2
+            q[sel] = np.stack([(a[:, 0, 2] - a[:, 2, 0]) / s, (a[:, 0, 1] + a[:, 1, 0]) / s,
+                               0.25 * s, (a[:, 1, 2] + a[:, 2, 1]) / s], -1)
+        else:
+            s = np.sqrt(1.0 + a[:, 2, 2] - a[:, 0, 0] - a[:, 1, 1]) * 2
+            q[sel] = np.stack([(a[:, 1, 0] - a[:, 0, 1]) / s, (a[:, 0, 2] + a[:, 2, 0]) / s,
+                               (a[:, 1, 2] + a[:, 2, 1]) / s, 0.25 * s], -1)
+    q *= np.where(q[:, :1] < 0, -1.0, 1.0)
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    return q.reshape(batch + (4,))
+
+
+def quat_ned_frd_from_rot_enu_flu(r_enu_flu: np.ndarray) -> np.ndarray:
+    """The MAVLink quaternion (LOCAL_NED -> BODY_FRD) of an ENU/FLU attitude."""
+    return rot_to_quat(rot_enu_flu_to_ned_frd(r_enu_flu))
+
+
+def rot_enu_flu_from_quat_ned_frd(q_wxyz: np.ndarray) -> np.ndarray:
+    """ENU/FLU attitude matrix of a MAVLink quaternion."""
+    return rot_ned_frd_to_enu_flu(quat_to_rot(q_wxyz))
+
+
+# --- geodetic ---------------------------------------------------------------
+
+def _lla_to_ecef(lat_deg, lon_deg, alt_m):
+    lat = np.radians(lat_deg)
+    lon = np.radians(lon_deg)
+    n = _WGS84_A_M / np.sqrt(1.0 - _WGS84_E2 * np.sin(lat) ** 2)
+    x = (n + alt_m) * np.cos(lat) * np.cos(lon)
+    y = (n + alt_m) * np.cos(lat) * np.sin(lon)
+    z = (n * (1.0 - _WGS84_E2) + alt_m) * np.sin(lat)
+    return np.stack([x, y, z], axis=-1)
+
+
+def _ecef_to_enu_matrix(lat0_deg, lon0_deg):
+    lat, lon = np.radians(lat0_deg), np.radians(lon0_deg)
+    sl, cl = np.sin(lat), np.cos(lat)
+    so, co = np.sin(lon), np.cos(lon)
+    return np.array([[-so, co, 0.0], [-sl * co, -sl * so, cl], [cl * co, cl * so, sl]])
+
+
+def lla_to_enu(lat_deg, lon_deg, alt_m, origin_lla) -> np.ndarray:
+    """Geodetic point(s) -> ENU metres around ``origin_lla = (lat, lon, alt)``."""
+    lat0, lon0, alt0 = origin_lla
+    d = _lla_to_ecef(np.asarray(lat_deg, float), np.asarray(lon_deg, float),
+                     np.asarray(alt_m, float)) - _lla_to_ecef(lat0, lon0, alt0)
+    return d @ _ecef_to_enu_matrix(lat0, lon0).T
+
+
+def enu_to_lla(p_enu: np.ndarray, origin_lla) -> np.ndarray:
+    """ENU metres around ``origin_lla`` -> (lat_deg, lon_deg, alt_m).
+
+    Bowring's iteration on ECEF; converges to < 1 mm within 3 iterations for
+    the ranges a swarm flies.
+    """
+    lat0, lon0, alt0 = origin_lla
+    p = np.asarray(p_enu, dtype=float)
+    ecef = _lla_to_ecef(lat0, lon0, alt0) + p @ _ecef_to_enu_matrix(lat0, lon0)
+    x, y, z = ecef[..., 0], ecef[..., 1], ecef[..., 2]
+    lon = np.arctan2(y, x)
+    rho = np.hypot(x, y)
+    lat = np.arctan2(z, rho * (1.0 - _WGS84_E2))
+    for _ in range(5):
+        n = _WGS84_A_M / np.sqrt(1.0 - _WGS84_E2 * np.sin(lat) ** 2)
+        alt = rho / np.cos(lat) - n
+        lat = np.arctan2(z, rho * (1.0 - _WGS84_E2 * n / (n + alt)))
+    n = _WGS84_A_M / np.sqrt(1.0 - _WGS84_E2 * np.sin(lat) ** 2)
+    alt = rho / np.cos(lat) - n
+    return np.stack([np.degrees(lat), np.degrees(lon), alt], axis=-1)

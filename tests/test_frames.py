@@ -1,0 +1,60 @@
+"""Frame conversions: one module, checked against physical meaning."""
+import numpy as np
+import pytest
+
+from swarmctl import frames
+
+
+def test_enu_ned_roundtrip_and_meaning():
+    v = np.array([1.0, 2.0, 3.0])  # east 1, north 2, up 3
+    assert np.allclose(frames.enu_to_ned(v), [2.0, 1.0, -3.0])
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(50, 3))
+    assert np.allclose(frames.ned_to_enu(frames.enu_to_ned(x)), x)
+
+
+def test_quat_rot_roundtrip_random():
+    rng = np.random.default_rng(1)
+    q = rng.normal(size=(200, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    q *= np.sign(q[:, :1])
+    r = frames.quat_to_rot(q)
+    assert np.allclose(np.einsum("nij,nkj->nik", r, r), np.eye(3), atol=1e-12)
+    assert np.allclose(frames.rot_to_quat(r), q, atol=1e-12)
+
+
+def test_euler_roundtrip():
+    rng = np.random.default_rng(2)
+    e = rng.uniform([-1.5, -1.5, -3.1], [1.5, 1.5, 3.1], size=(100, 3))
+    assert np.allclose(frames.rot_to_euler_zyx(frames.euler_zyx_to_rot(e)), e)
+
+
+def test_level_east_facing_enu_is_yaw_90_in_ned():
+    # FLU body facing east, level: ENU yaw 0. In NED that heading is yaw +90 deg.
+    q = frames.quat_ned_frd_from_rot_enu_flu(np.eye(3))
+    e_ned = frames.rot_to_euler_zyx(frames.quat_to_rot(q))
+    assert np.allclose(e_ned, [0.0, 0.0, np.pi / 2])
+
+
+def test_tilt_toward_north_is_negative_ned_pitch():
+    # Thrust axis tilted 10 deg toward north with nose north (ENU yaw 90 deg):
+    # a MAVLink vehicle pitches nose-down: pitch = -10 deg, and body z (down)
+    # in NED is (-sin10, 0, -cos10)*(-1) ... i.e. thrust (up-axis) points north.
+    tilt = np.radians(10)
+    r_enu = frames.euler_zyx_to_rot(np.array([0.0, 0.0, np.pi / 2])) @ \
+        frames.euler_zyx_to_rot(np.array([0.0, tilt, 0.0]))
+    thrust_axis_enu = r_enu[:, 2]
+    assert thrust_axis_enu[1] > 0.17  # points north
+    e_ned = frames.rot_to_euler_zyx(frames.rot_enu_flu_to_ned_frd(r_enu))
+    assert np.allclose(e_ned, [0.0, -tilt, 0.0], atol=1e-12)
+
+
+def test_geodetic_roundtrip_and_scale():
+    origin = (47.397742, 8.545594, 488.0)
+    p = np.array([[100.0, -50.0, 20.0], [0.0, 0.0, 0.0], [-3000.0, 2500.0, -10.0]])
+    lla = frames.enu_to_lla(p, origin)
+    back = frames.lla_to_enu(lla[:, 0], lla[:, 1], lla[:, 2], origin)
+    assert np.allclose(back, p, atol=1e-6)
+    # one arc-second of latitude is about 30.9 m
+    d = frames.lla_to_enu(origin[0] + 1 / 3600, origin[1], origin[2], origin)
+    assert d[1] == pytest.approx(30.87, abs=0.05)
