@@ -1,0 +1,318 @@
+"""Autopilot flavours: what differs between PX4 and ArduPilot Copter (pure).
+
+A :class:`Flavour` is picked from HEARTBEAT.autopilot (MAV_AUTOPILOT_PX4 = 12,
+MAV_AUTOPILOT_ARDUPILOTMEGA = 3). It knows
+
+- the custom_mode numbers (PX4 ``px4_custom_mode.h``: main mode in byte 2,
+  sub mode in byte 3 of custom_mode; ArduCopter ``mode.h`` numbers),
+- how to enter the attitude-setpoint mode (PX4 OFFBOARD after a setpoint
+  stream > 2 Hz for > 1 s; ArduCopter GUIDED, then arm, then NAV_TAKEOFF),
+- the SET_ATTITUDE_TARGET type_mask (7: ignore the three body rates),
+- the params that decide what "thrust" means, and how they are checked,
+- how PARAM_VALUE encodes integers (PX4 bytewise, ArduPilot C cast),
+- the force -> normalized thrust rule with the flavour's corrections.
+
+Sources: /work/shared/protocol-notes.md; ArduPilot issues #10141, #17161,
+PR #17185 (GUID_OPTIONS bit 3); AC_AttitudeControl_Multi::get_throttle_boosted
+(angle boost = 1/cos(target tilt), clipped at cos 0.1); PX4
+mavlink_receiver.cpp (thrust is raw), px4_custom_mode.h.
+"""
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from swarmctl.link import packets
+
+G_MPS2 = 9.80665
+
+MAV_AUTOPILOT_ARDUPILOTMEGA = 3
+MAV_AUTOPILOT_PX4 = 12
+
+# MAV_PARAM_TYPE -> struct code of the value inside the 4 bytes of a float.
+_BYTEWISE_CODES = {1: "<B", 2: "<b", 3: "<H", 4: "<h", 5: "<I", 6: "<i"}
+_INT_TYPES = frozenset(_BYTEWISE_CODES)
+
+
+class VehicleConfigError(RuntimeError):
+    """The autopilot is configured so that our setpoints would mean something
+    else than we intend (or the flavour is unknown). The message names the
+    parameter and the fix."""
+
+
+class UnknownFlavourError(VehicleConfigError):
+    """HEARTBEAT.autopilot is neither PX4 nor ArduPilot."""
+
+
+# --- parameter value encoding ---------------------------------------------
+
+def decode_param_value(wire_value: float, param_type: int, bytewise: bool) -> float | int:
+    """PARAM_VALUE.param_value -> the parameter's value.
+
+    ``bytewise`` (MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE, PX4): the
+    float's 4 bytes hold the integer's bytes, e.g. 1.4e-45 is int32 1.
+    Otherwise (PARAM_ENCODE_C_CAST, ArduPilot) the float is the value.
+    Reals are returned as float, integer types as int.
+    """
+    if param_type not in _INT_TYPES:
+        return float(wire_value)
+    if bytewise:
+        raw = struct.pack("<f", float(wire_value))
+        code = _BYTEWISE_CODES[param_type]
+        return int(struct.unpack(code, raw[: struct.calcsize(code)])[0])
+    return int(round(float(wire_value)))
+
+
+def encode_param_value(value: float, param_type: int, bytewise: bool) -> float:
+    """Inverse of :func:`decode_param_value`: the float to put in PARAM_SET."""
+    if param_type not in _INT_TYPES:
+        return float(value)
+    iv = int(round(float(value)))
+    if bytewise:
+        code = _BYTEWISE_CODES[param_type]
+        raw = struct.pack(code, iv).ljust(4, b"\x00")
+        return struct.unpack("<f", raw)[0]
+    return float(iv)
+
+
+# --- setpoint semantics ----------------------------------------------------
+
+@dataclass(frozen=True)
+class SetpointSemantics:
+    """What a SET_ATTITUDE_TARGET thrust means on this vehicle, from its params.
+
+    hover_thrust: normalized thrust that balances m g (param value; an
+        estimate: refine it in flight). angle_boost: the autopilot multiplies
+        the thrust by 1/cos(target tilt), so the link pre-multiplies by
+        cos(tilt). setpoint_timeout_s: how long the last setpoint is held.
+        to_set: params the check decided to change (allow_set), name -> value.
+    """
+    hover_thrust: float
+    angle_boost: bool = False
+    setpoint_timeout_s: float | None = None
+    to_set: dict[str, float] = field(default_factory=dict)
+    notes: tuple[str, ...] = ()
+
+
+def thrust_norm_from_force(f_enu_n: np.ndarray, body_z_enu: np.ndarray, mass_kg: float,
+                           sem: SetpointSemantics, body_z_cmd_enu: np.ndarray | None = None,
+                           g_mps2: float = G_MPS2) -> float:
+    """Force (swarm ENU, newtons) -> normalized thrust for SET_ATTITUDE_TARGET.
+
+    thrust = hover_thrust * (F . body_z) / (m g), with body_z the thrust axis
+    (body +z of FLU, in ENU): the vehicle's current one from
+    ATTITUDE_QUATERNION, or the commanded one. If the autopilot applies angle
+    boost (ArduCopter ATC_ANGLE_BOOST=1, factor 1/max(cos(target tilt), 0.1))
+    the result is multiplied by that cosine so the boost yields the force we
+    want; the target tilt is that of ``body_z_cmd_enu`` (default body_z).
+    Clipped to [0, 1].
+    """
+    f = np.asarray(f_enu_n, dtype=float)
+    bz = np.asarray(body_z_enu, dtype=float)
+    bz = bz / np.linalg.norm(bz)
+    t = sem.hover_thrust * float(f @ bz) / (mass_kg * g_mps2)
+    if sem.angle_boost:
+        bzc = bz if body_z_cmd_enu is None else np.asarray(body_z_cmd_enu, float)
+        cos_tilt = float(bzc[2] / np.linalg.norm(bzc))
+        t *= min(max(cos_tilt, 0.1), 1.0)
+    return min(max(t, 0.0), 1.0)
+
+
+# --- flavours --------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Flavour:
+    """One autopilot family. Mode names are the autopilot's own spelling."""
+    name: str
+    autopilot_id: int
+    modes: dict[str, tuple[int, int]]       # name -> (DO_SET_MODE param2, param3)
+    attitude_mode: str                      # the mode SET_ATTITUDE_TARGET needs
+    attitude_modes: frozenset[str]          # modes in which it is accepted
+    takeoff_mode: str | None                # mode to be in before NAV_TAKEOFF
+    hold_mode: str
+    land_mode: str
+    prestream_s: float                      # setpoint stream before attitude_mode
+    param_bytewise: bool
+    hover_param: str
+    params: tuple[str, ...]                 # read by check_setpoint_semantics
+    type_mask: int = packets.TYPEMASK_IGNORE_BODY_RATES
+
+    # modes
+    def encode_mode(self, name: str) -> tuple[int, float, float]:
+        """Mode name -> (HEARTBEAT custom_mode, DO_SET_MODE param2, param3)."""
+        try:
+            p2, p3 = self.modes[name.upper()]
+        except KeyError:
+            raise ValueError(f"{self.name}: unknown mode {name!r}; known: "
+                             f"{', '.join(sorted(self.modes))}") from None
+        return self._custom_mode(p2, p3), float(p2), float(p3)
+
+    def _custom_mode(self, p2: int, p3: int) -> int:
+        return p2
+
+    def decode_mode(self, custom_mode: int) -> str:
+        """HEARTBEAT.custom_mode -> mode name (``UNKNOWN(<n>)`` if not listed)."""
+        for name, (p2, p3) in self.modes.items():
+            if self._custom_mode(p2, p3) == custom_mode:
+                return name
+        return f"UNKNOWN({custom_mode})"
+
+    # params
+    def decode_param(self, wire_value: float, param_type: int,
+                     bytewise: bool | None = None) -> float | int:
+        return decode_param_value(wire_value, param_type,
+                                  self.param_bytewise if bytewise is None else bytewise)
+
+    def encode_param(self, value: float, param_type: int, bytewise: bool | None = None) -> float:
+        return encode_param_value(value, param_type,
+                                  self.param_bytewise if bytewise is None else bytewise)
+
+    def takeoff_param7(self, alt_rel_m: float, home_amsl_m: float | None) -> float:
+        """NAV_TAKEOFF param7 for a climb to ``alt_rel_m`` above home."""
+        return float(alt_rel_m)
+
+    def check_semantics(self, params: dict[str, float], allow_set: bool) -> SetpointSemantics:
+        raise NotImplementedError
+
+
+def _need(params: dict[str, float], name: str, flavour: str) -> float:
+    if name not in params or params[name] is None:
+        raise VehicleConfigError(
+            f"{flavour}: parameter {name} could not be read; without it the meaning of "
+            f"SET_ATTITUDE_TARGET thrust is unknown. Check the link/firmware and retry.")
+    return params[name]
+
+
+@dataclass(frozen=True)
+class ArduPilotFlavour(Flavour):
+    def check_semantics(self, params: dict[str, float], allow_set: bool) -> SetpointSemantics:
+        """GUID_OPTIONS bit 3 (8) must be set: without it ArduCopter reads
+        thrust as a climb-rate demand (0.5 = hold altitude). ATC_ANGLE_BOOST=1
+        multiplies thrust by 1/cos(tilt): set it to 0 when allowed, else the
+        thrust is pre-compensated. MOT_THST_HOVER is the hover thrust."""
+        to_set: dict[str, float] = {}
+        notes: list[str] = []
+        opts = int(_need(params, "GUID_OPTIONS", self.name))
+        if not opts & 8:
+            if not allow_set:
+                raise VehicleConfigError(
+                    f"ardupilot: GUID_OPTIONS={opts} has bit 3 (value 8) clear, so ArduCopter "
+                    f"treats SET_ATTITUDE_TARGET thrust as a climb-rate demand, not thrust. "
+                    f"Fix: set GUID_OPTIONS={opts | 8} (param set GUID_OPTIONS {opts | 8}) or "
+                    f"allow the link to set it (allow_set=True).")
+            to_set["GUID_OPTIONS"] = float(opts | 8)
+            notes.append(f"GUID_OPTIONS {opts} -> {opts | 8} (thrust is thrust)")
+        readable = params.get("ATC_ANGLE_BOOST") is not None
+        boost = int(params["ATC_ANGLE_BOOST"]) != 0 if readable else True
+        if not readable:
+            notes.append("ATC_ANGLE_BOOST unreadable: assuming 1 (boost pre-compensated)")
+        if boost and allow_set and readable:
+            to_set["ATC_ANGLE_BOOST"] = 0.0
+            notes.append("ATC_ANGLE_BOOST 1 -> 0")
+            boost = False
+        elif boost:
+            notes.append("ATC_ANGLE_BOOST=1: thrust pre-multiplied by cos(target tilt)")
+        hover = float(_need(params, self.hover_param, self.name))
+        if not 0.05 < hover < 0.95:
+            raise VehicleConfigError(f"ardupilot: MOT_THST_HOVER={hover} is implausible "
+                                     f"(expected 0.05..0.95); calibrate or set it.")
+        timeout = params.get("GUID_TIMEOUT")
+        if timeout is None:
+            notes.append("GUID_TIMEOUT unreadable (default 3 s)")
+        return SetpointSemantics(hover, boost, None if timeout is None else float(timeout),
+                                 to_set, tuple(notes))
+
+
+@dataclass(frozen=True)
+class PX4Flavour(Flavour):
+    def _custom_mode(self, p2: int, p3: int) -> int:
+        # union px4_custom_mode { uint16 reserved; uint8 main_mode; uint8 sub_mode; }
+        return ((p2 & 0xFF) << 16) | ((p3 & 0xFF) << 24)
+
+    def decode_mode(self, custom_mode: int) -> str:
+        main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
+        for name, (p2, p3) in self.modes.items():
+            if p2 == main and (p3 == sub or (main != 4 and p3 == 0)):
+                return name
+        return f"UNKNOWN({custom_mode})"
+
+    def takeoff_param7(self, alt_rel_m: float, home_amsl_m: float | None) -> float:
+        """PX4 reads NAV_TAKEOFF param7 as AMSL; NaN = MIS_TAKEOFF_ALT."""
+        if home_amsl_m is None:
+            return float("nan")
+        return float(home_amsl_m) + float(alt_rel_m)
+
+    def check_semantics(self, params: dict[str, float], allow_set: bool) -> SetpointSemantics:
+        """PX4 uses attitude-setpoint thrust raw: MPC_THR_HOVER is the hover
+        thrust. COM_OF_LOSS_T / COM_OBL_RC_ACT say what a setpoint gap does."""
+        hover = float(_need(params, self.hover_param, self.name))
+        if not 0.05 < hover < 0.95:
+            raise VehicleConfigError(f"px4: MPC_THR_HOVER={hover} is implausible "
+                                     f"(expected 0.05..0.95).")
+        notes = []
+        loss = params.get("COM_OF_LOSS_T")
+        if loss is None:
+            notes.append("COM_OF_LOSS_T unreadable (default 1.0 s)")
+        act = params.get("COM_OBL_RC_ACT")
+        if act is not None:
+            notes.append(f"offboard loss action COM_OBL_RC_ACT={int(act)}")
+        return SetpointSemantics(hover, False, None if loss is None else float(loss), {},
+                                 tuple(notes))
+
+
+_COPTER_MODES = {
+    "STABILIZE": 0, "ACRO": 1, "ALT_HOLD": 2, "AUTO": 3, "GUIDED": 4, "LOITER": 5,
+    "RTL": 6, "CIRCLE": 7, "LAND": 9, "DRIFT": 11, "SPORT": 13, "FLIP": 14,
+    "AUTOTUNE": 15, "POSHOLD": 16, "BRAKE": 17, "THROW": 18, "GUIDED_NOGPS": 20,
+    "SMART_RTL": 21,
+}
+
+ARDUPILOT = ArduPilotFlavour(
+    name="ardupilot", autopilot_id=MAV_AUTOPILOT_ARDUPILOTMEGA,
+    modes={k: (v, 0) for k, v in _COPTER_MODES.items()},
+    attitude_mode="GUIDED", attitude_modes=frozenset({"GUIDED", "GUIDED_NOGPS"}),
+    takeoff_mode="GUIDED", hold_mode="LOITER", land_mode="LAND", prestream_s=0.0,
+    param_bytewise=False, hover_param="MOT_THST_HOVER",
+    params=("GUID_OPTIONS", "ATC_ANGLE_BOOST", "MOT_THST_HOVER", "GUID_TIMEOUT"),
+)
+
+PX4 = PX4Flavour(
+    name="px4", autopilot_id=MAV_AUTOPILOT_PX4,
+    modes={"MANUAL": (1, 0), "ALTCTL": (2, 0), "POSCTL": (3, 0),
+           "AUTO.READY": (4, 1), "AUTO.TAKEOFF": (4, 2), "AUTO.LOITER": (4, 3),
+           "AUTO.MISSION": (4, 4), "AUTO.RTL": (4, 5), "AUTO.LAND": (4, 6),
+           "ACRO": (5, 0), "OFFBOARD": (6, 0), "STABILIZED": (7, 0)},
+    attitude_mode="OFFBOARD", attitude_modes=frozenset({"OFFBOARD"}),
+    takeoff_mode=None, hold_mode="AUTO.LOITER", land_mode="AUTO.LAND", prestream_s=1.5,
+    param_bytewise=True, hover_param="MPC_THR_HOVER",
+    params=("MPC_THR_HOVER", "COM_OF_LOSS_T", "COM_OBL_RC_ACT"),
+)
+
+FLAVOURS: dict[str, Flavour] = {"px4": PX4, "ardupilot": ARDUPILOT}
+_BY_AUTOPILOT = {f.autopilot_id: f for f in FLAVOURS.values()}
+
+
+def flavour_for_autopilot(autopilot_id: int) -> Flavour:
+    """HEARTBEAT.autopilot -> Flavour, or :class:`UnknownFlavourError`."""
+    try:
+        return _BY_AUTOPILOT[int(autopilot_id)]
+    except KeyError:
+        raise UnknownFlavourError(
+            f"HEARTBEAT.autopilot={autopilot_id} is not supported (PX4=12, "
+            f"ARDUPILOTMEGA=3)") from None
+
+
+def get_flavour(name: str) -> Flavour:
+    try:
+        return FLAVOURS[name.lower()]
+    except KeyError:
+        raise UnknownFlavourError(f"unknown flavour {name!r}; known: {sorted(FLAVOURS)}") from None
+
+
+def tilt_rad(body_z_enu: np.ndarray) -> float:
+    """Angle between a thrust axis (ENU) and the vertical."""
+    bz = np.asarray(body_z_enu, dtype=float)
+    return math.acos(max(-1.0, min(1.0, float(bz[2] / np.linalg.norm(bz)))))
