@@ -1,0 +1,297 @@
+"""Recording -> summary dict / summary.json (schema ``swarmctl.summary/1``).
+
+The numbers are the ones the paper reads off its figures: pair distances vs the
+band (delta_ij + eps, Delta - eps) of eq (6) (Figs 6/7), UAV-obstacle distances vs
+delta^o of eq (7) (Figs 10-13), and the four objectives of Theorem 1.
+All pair distances are computed vectorised and chunked over time so N = 1000
+(~5e5 pairs) stays within memory; separation candidates for large N come from a
+KD-tree per sample, then are measured exactly.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .recording import (
+    Recording,
+    edge_indices,
+    obstacle_distances_m,
+    pair_distances_m,
+    pair_indices,
+    pair_key,
+    pair_scope,
+)
+
+SCHEMA = "swarmctl.summary/1"
+MAX_ALL_PAIRS_N = 50  # `pairs` lists all i<j pairs up to this N, else initial edges only
+DENSE_SEPARATION_MAX_N = 200  # above this, separation candidates via cKDTree per sample
+CHUNK_ELEMS = 4_000_000  # (time x pair) elements per vectorised chunk
+MAX_VIOLATIONS = 1000  # per kind; the remainder is counted in `violations.truncated`
+LAMBDA2_CONNECTED_TOL = 1e-9  # lambda2 > tol  <=>  graph connected (Lemma 1 / Fiedler)
+FORMATION_REL_TOL = 0.05  # Theorem 1 (4): |d_final - d_ij| <= tol * d_ij
+REST_SPEED_TOL_MPS = 0.1  # Theorem 1 (4): ||v_i(t_f)|| <= tol
+
+
+# ------------------------------------------------------------------------ kernels
+def pair_stats(p_enu_m: np.ndarray, ii: np.ndarray, jj: np.ndarray, lost_at_m: float | None = None,
+               chunk_elems: int = CHUNK_ELEMS) -> dict[str, np.ndarray]:
+    """Initial / min / max / final distance and argmin per pair, chunked over time.
+
+    If ``lost_at_m`` is given also returns ``first_ge`` (T-index of the first sample
+    with distance >= lost_at_m, -1 if never): the band edge Delta - eps of (6)."""
+    T, P = p_enu_m.shape[0], ii.size
+    out = {k: np.full(P, np.nan) for k in ("initial_m", "min_m", "max_m", "final_m")}
+    out["argmin"] = np.zeros(P, dtype=np.intp)
+    out["first_ge"] = np.full(P, -1, dtype=np.intp)
+    if P == 0:
+        return out
+    step = max(1, chunk_elems // max(P, 1))
+    mn, mx = np.full(P, np.inf), np.full(P, -np.inf)
+    for t0 in range(0, T, step):
+        d = pair_distances_m(p_enu_m[t0:t0 + step], ii, jj)
+        dn = np.where(np.isnan(d), np.inf, d)
+        k = np.argmin(dn, axis=0)
+        cmin = dn[k, np.arange(P)]
+        better = cmin < mn
+        out["argmin"][better] = t0 + k[better]
+        mn = np.minimum(mn, cmin)
+        mx = np.maximum(mx, np.nanmax(np.where(np.isnan(d), -np.inf, d), axis=0))
+        if lost_at_m is not None:
+            hit = d >= lost_at_m
+            new = (out["first_ge"] < 0) & hit.any(axis=0)
+            out["first_ge"][new] = t0 + np.argmax(hit[:, new], axis=0)
+    d0 = pair_distances_m(p_enu_m[:1], ii, jj)[0]
+    d1 = pair_distances_m(p_enu_m[-1:], ii, jj)[0]
+    out.update(initial_m=d0, final_m=d1, min_m=np.where(np.isinf(mn), np.nan, mn),
+               max_m=np.where(np.isinf(mx), np.nan, mx))
+    return out
+
+
+def close_pair_candidates(p_enu_m: np.ndarray, radius_m: float, dense_max_n: int = DENSE_SEPARATION_MAX_N,
+                          chunk_elems: int = CHUNK_ELEMS) -> tuple[np.ndarray, np.ndarray]:
+    """Column pairs (i<j) whose distance is <= radius_m at some sample.
+
+    Dense chunked min over all pairs for N <= dense_max_n, else a cKDTree
+    ``query_pairs`` per sample (O(N log N) each). Exactness is restored by the
+    caller measuring the returned candidates densely."""
+    T, N, _ = p_enu_m.shape
+    if N < 2:
+        return np.zeros(0, np.intp), np.zeros(0, np.intp)
+    if N <= dense_max_n:
+        ii, jj = pair_indices(N)
+        st = pair_stats(p_enu_m, ii, jj, chunk_elems=chunk_elems)
+        keep = st["min_m"] <= radius_m
+        return ii[keep], jj[keep]
+    r = radius_m * (1 + 1e-9) + 1e-12
+    found: set[tuple[int, int]] = set()
+    for t in range(T):
+        pts = p_enu_m[t]
+        ok = np.all(np.isfinite(pts), axis=1)
+        idx = np.flatnonzero(ok)
+        if idx.size < 2:
+            continue
+        pr = cKDTree(pts[idx]).query_pairs(r, output_type="ndarray")
+        if pr.size:
+            a, b = idx[pr[:, 0]], idx[pr[:, 1]]
+            found.update(zip(np.minimum(a, b).tolist(), np.maximum(a, b).tolist()))
+    if not found:
+        return np.zeros(0, np.intp), np.zeros(0, np.intp)
+    arr = np.array(sorted(found), dtype=np.intp)
+    return arr[:, 0], arr[:, 1]
+
+
+def episodes(mask: np.ndarray) -> list[tuple[int, int, int]]:
+    """Contiguous True runs of a (T,K) mask as (column, start, end_exclusive), vectorised."""
+    if mask.size == 0:
+        return []
+    m = np.pad(mask.astype(np.int8), ((1, 1), (0, 0)))
+    dm = np.diff(m, axis=0)
+    st_t, st_k = np.nonzero(dm == 1)
+    en_t, en_k = np.nonzero(dm == -1)
+    so = np.lexsort((st_t, st_k))
+    eo = np.lexsort((en_t, en_k))
+    return list(zip(st_k[so].tolist(), st_t[so].tolist(), en_t[eo].tolist()))
+
+
+def _violation_list(t_s: np.ndarray, d: np.ndarray, limit_m: float, label) -> list[dict]:
+    """One entry per episode with d <= limit_m: onset time t_s, minimum distance_m in it."""
+    out = []
+    for k, a, b in episodes(d <= limit_m):
+        seg = d[a:b, k]
+        m = int(np.nanargmin(seg))
+        out.append({**label(k), "t_s": float(t_s[a]), "t_end_s": float(t_s[b - 1]),
+                    "distance_m": float(seg[m]), "t_min_s": float(t_s[a + m])})
+    out.sort(key=lambda e: e["t_s"])
+    return out
+
+
+def wrap_angle_rad(a: np.ndarray) -> np.ndarray:
+    """Wrap to [-pi, pi) (attitude tracking errors of Figs 16/17)."""
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+def json_safe(o):
+    """Recursively convert numpy scalars/arrays and tuples; non-finite floats -> None."""
+    if isinstance(o, dict):
+        return {str(k): json_safe(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [json_safe(v) for v in o]
+    if isinstance(o, np.ndarray):
+        return json_safe(o.tolist())
+    if isinstance(o, np.generic):
+        o = o.item()
+    if isinstance(o, float):
+        return o if math.isfinite(o) else None
+    return o
+
+
+def _f(x) -> float | None:
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+# ------------------------------------------------------------------------ summary
+def summarize(rec: Recording, *, max_all_pairs_n: int = MAX_ALL_PAIRS_N,
+              dense_separation_max_n: int = DENSE_SEPARATION_MAX_N,
+              formation_rel_tol: float = FORMATION_REL_TOL,
+              rest_speed_tol_mps: float = REST_SPEED_TOL_MPS) -> dict:
+    """Summary of a run as a JSON-serialisable dict (schema ``swarmctl.summary/1``).
+
+    * ``pairs``: initial/min/max/final/desired distance of every i<j pair (N <= 50;
+      else of the initial edges only, see ``pairs_scope``) -- the data of Figs 6/7.
+    * ``obstacles``: per obstacle, per vehicle minimum distance -- Figs 10-13.
+    * ``connectivity.lost_edges``: an initial edge is lost at the first sample with
+      ||p_ij|| >= Delta - eps (band edge of (6)); ``lambda2_min`` from rec.lambda2;
+      ``connected_throughout`` <=> lambda2 > 1e-9 at every (finite) sample.
+    * ``violations``: episodes with ||p_ij|| <= delta_ij or ||p^o_ik|| <= delta^o.
+    * ``theorem1``: pass/fail of the four objectives of Theorem 1.
+    """
+    t, ids, N = rec.t_s, rec.vehicle_ids, rec.n_vehicles
+    sim_time_s = float(t[-1] - t[0])
+    lost_at_m = rec.comm_radius_m - rec.eps_m
+
+    # pairs (scoped) ------------------------------------------------------------
+    scope, pairs = pair_scope(rec, max_all_pairs_n)
+    ii, jj = edge_indices(rec, pairs)
+    st = pair_stats(rec.p_enu_m, ii, jj)
+    pairs_out = {}
+    for k, (i, j) in enumerate(pairs):
+        pairs_out[pair_key(i, j)] = {
+            "initial_m": _f(st["initial_m"][k]), "min_m": _f(st["min_m"][k]), "t_min_s": _f(t[st["argmin"][k]]),
+            "max_m": _f(st["max_m"][k]), "final_m": _f(st["final_m"][k]),
+            "desired_m": _f(rec.desired_m[ii[k], jj[k]]),
+        }
+
+    # connectivity: initial edges vs Delta - eps --------------------------------
+    ei, ej = edge_indices(rec)
+    est = pair_stats(rec.p_enu_m, ei, ej, lost_at_m=lost_at_m)
+    lost = [{"pair": pair_key(*rec.initial_edges[k]), "t_s": float(t[est["first_ge"][k]]),
+             "distance_m": _f(pair_distances_m(rec.p_enu_m[est["first_ge"][k]:est["first_ge"][k] + 1],
+                                               ei[k:k + 1], ej[k:k + 1])[0, 0])}
+            for k in np.flatnonzero(est["first_ge"] >= 0)]
+    lost.sort(key=lambda e: (e["t_s"], e["pair"]))
+    lam = rec.lambda2[np.isfinite(rec.lambda2)]
+    lambda2_min = float(lam.min()) if lam.size else None
+    t_lam_min = float(t[np.nanargmin(rec.lambda2)]) if lam.size else None
+    connected = bool(lam.size and lam.min() > LAMBDA2_CONNECTED_TOL)
+
+    # separation violations (all pairs) -----------------------------------------
+    ci, cj = close_pair_candidates(rec.p_enu_m, rec.min_separation_m, dense_separation_max_n)
+    sep = _violation_list(t, pair_distances_m(rec.p_enu_m, ci, cj), rec.min_separation_m,
+                          lambda k: {"pair": pair_key(*sorted((ids[ci[k]], ids[cj[k]])))})
+    # obstacles ---------------------------------------------------------------------
+    obstacles_out, obs_viol = {}, []
+    if rec.n_obstacles:
+        dob = obstacle_distances_m(rec)  # (T,M,N)
+        dn = np.where(np.isnan(dob), np.inf, dob)
+        amin = np.argmin(dn, axis=0)  # (M,N)
+        mins = np.take_along_axis(dn, amin[None], axis=0)[0]
+        for m, oid in enumerate(rec.obstacle_ids):
+            obstacles_out[oid] = {str(v): {"min_m": _f(mins[m, n]), "t_min_s": _f(t[amin[m, n]])}
+                                  for n, v in enumerate(ids)}
+        flat = dob.reshape(t.size, -1)  # column = m*N + n
+        obs_viol = _violation_list(t, flat, rec.obstacle_min_separation_m, lambda k: {
+            "obstacle": rec.obstacle_ids[k // N], "vehicle": ids[k % N],
+            "pair": f"{rec.obstacle_ids[k // N]}:{ids[k % N]}"})
+    truncated = {"separation": max(0, len(sep) - MAX_VIOLATIONS), "obstacle": max(0, len(obs_viol) - MAX_VIOLATIONS)}
+
+    # speeds, saturation ----------------------------------------------------------
+    speed = np.linalg.norm(rec.v_enu_mps[-1], axis=-1)
+    fr_th, fr_ti = rec.sat_thrust.mean(axis=0), rec.sat_tilt.mean(axis=0)
+    fr_any = (rec.sat_thrust | rec.sat_tilt).mean(axis=0)
+    saturation = {str(v): {"thrust": float(fr_th[n]), "tilt": float(fr_ti[n]), "any": float(fr_any[n])}
+                  for n, v in enumerate(ids)}
+
+    # Theorem 1 (4): initial edges converge to d_ij, vehicles come to rest ---------
+    des = rec.desired_m[ei, ej]
+    ok_des = np.isfinite(des) & (des > 0)
+    err = np.abs(est["final_m"] - des)[ok_des]
+    rel = err / des[ok_des]
+    form_ok = bool(np.all(rel <= formation_rel_tol)) if ok_des.any() else None  # None: no d_ij to check
+    rest_ok = bool(np.all(np.nan_to_num(speed, nan=np.inf) <= rest_speed_tol_mps))
+    theorem1 = {
+        "1_no_initial_edge_lost": not lost,
+        "2_no_pair_within_delta": not sep,
+        "3_no_obstacle_within_delta_o": not obs_viol,
+        "4_formation_converged": form_ok,
+        "4_at_rest": rest_ok,
+        "formation_rel_tol": formation_rel_tol,
+        "rest_speed_tol_mps": rest_speed_tol_mps,
+        "final_abs_err_max_m": _f(err.max()) if err.size else None,
+        "final_rel_err_max": _f(rel.max()) if rel.size else None,
+        "final_speed_max_mps": _f(np.nanmax(speed)) if np.isfinite(speed).any() else None,
+    }
+    theorem1["all_passed"] = all(theorem1[k] is not False for k in (
+        "1_no_initial_edge_lost", "2_no_pair_within_delta", "3_no_obstacle_within_delta_o",
+        "4_formation_converged", "4_at_rest"))
+
+    events = sorted((json_safe(e) for e in rec.events), key=lambda e: (float(e["t_s"]), str(e["kind"])))
+    summary = {
+        "schema": SCHEMA,
+        "case": rec.case,
+        "model": rec.model,
+        "n_vehicles": N,
+        "n_obstacles": rec.n_obstacles,
+        "n_samples": int(t.size),
+        "sim_time_s": sim_time_s,
+        "wall_time_s": rec.wall_time_s,
+        "real_time_factor": sim_time_s / rec.wall_time_s if rec.wall_time_s > 0 else None,
+        "params": {"comm_radius_m": rec.comm_radius_m, "min_separation_m": rec.min_separation_m,
+                   "obstacle_min_separation_m": rec.obstacle_min_separation_m, "eps_m": rec.eps_m},
+        "pairs_scope": scope,
+        "pairs_scope_note": (f"all {len(pairs)} i<j pairs (N={N} <= {max_all_pairs_n})" if scope == "all" else
+                             f"initial edges only ({len(pairs)} of {N * (N - 1) // 2} pairs; N={N} > "
+                             f"{max_all_pairs_n}); violations still cover all pairs"),
+        "pairs": pairs_out,
+        "obstacles": obstacles_out,
+        "connectivity": {
+            "initial_edges": [pair_key(i, j) for i, j in rec.initial_edges],
+            "lost_at_m": lost_at_m,
+            "lost_edges": lost,
+            "lambda2_min": lambda2_min,
+            "t_lambda2_min_s": t_lam_min,
+            "lambda2_final": _f(rec.lambda2[-1]),
+            "connected_throughout": connected,
+        },
+        "final_speed_mps": {str(v): _f(speed[n]) for n, v in enumerate(ids)},
+        "saturation": saturation,
+        "violations": {"separation": sep[:MAX_VIOLATIONS], "obstacle": obs_viol[:MAX_VIOLATIONS],
+                       "truncated": truncated},
+        "theorem1": theorem1,
+        "events": events,
+    }
+    return json_safe(summary)
+
+
+def write_summary(rec: Recording, path: str | Path, summary: dict | None = None) -> Path:
+    """Write ``summarize(rec)`` (or the given summary) as indented strict JSON."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    summary = summarize(rec) if summary is None else summary
+    path.write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
+    return path
