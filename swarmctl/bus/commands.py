@@ -1,0 +1,203 @@
+"""Operator commands over Zenoh queryables: request -> accept/refuse + reason.
+
+An agent serves ``swarmctl/<swarm>/cmd/<id>/*`` with ``serve_commands``; the
+operator CLI asks with ``request`` / ``request_command``, addressing one
+vehicle (``cmd/3/land``) or all (``cmd/*/land``, one reply per agent).
+
+Zenoh calls the queryable on its own thread; we hand the query to the
+asyncio loop (``call_soon_threadsafe``), run the handler there (bounded by
+``handler_timeout_s``) and reply from the loop; replying later than the
+callback is allowed as long as the ``Query`` object is kept alive.  Every
+path replies: malformed request, handler error and handler timeout are
+refusals with a reason.  ``request`` never waits longer than ``timeout_s``
+(plus a small margin) and never raises on silence: nobody answering gives
+an empty ``RequestOutcome`` with ``timed_out`` telling whether Zenoh had to
+wait for a silent queryable.
+"""
+from __future__ import annotations
+
+import asyncio
+import inspect
+import uuid
+from dataclasses import dataclass
+from typing import Any, Awaitable, Callable, Union
+
+import zenoh
+
+from . import codec
+from .codec import CommandReply, CommandRequest, DecodeError
+from .session import cmd_key, parse_key, target_cmd_key
+
+Handler = Callable[[CommandRequest], Union[CommandReply, Awaitable[CommandReply]]]
+
+
+class CommandServer:
+    """A declared command queryable; ``close()`` (or ``async with``) undeclares it."""
+
+    def __init__(self, queryable: zenoh.Queryable, tasks: set) -> None:
+        self._queryable = queryable
+        self._tasks = tasks
+
+    def close(self) -> None:
+        try:
+            self._queryable.undeclare()
+        except Exception:
+            pass
+        for t in list(self._tasks):
+            t.cancel()
+
+    async def __aenter__(self) -> "CommandServer":
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        self.close()
+        if self._tasks:
+            await asyncio.gather(*self._tasks, return_exceptions=True)
+
+
+def serve_commands(session: zenoh.Session, swarm: str, handler: Handler, *,
+                   target: int | str, handler_timeout_s: float = 2.0,
+                   loop: asyncio.AbstractEventLoop | None = None) -> CommandServer:
+    """Serve commands for ``target`` (a vehicle id) of ``swarm``.
+
+    ``handler(request)`` runs on ``loop`` (default: the running loop) and
+    returns a ``CommandReply`` (or an awaitable of one); ``target``,
+    ``command`` and ``request_id`` of the reply are filled in when empty.
+    """
+    loop = loop or asyncio.get_running_loop()
+    tasks: set[asyncio.Task] = set()
+
+    def finish(query: zenoh.Query, key: str, rep: CommandReply) -> None:
+        try:
+            query.reply(key, codec.encode_reply(rep))
+        except Exception:
+            pass  # querier gone / session closed: nothing else to do
+
+    async def run(query: zenoh.Query, key: str, data: bytes) -> None:
+        pk = parse_key(key)
+        command = pk.command if pk else ""
+        try:
+            req = codec.decode_command(data)
+        except DecodeError as e:
+            finish(query, key, CommandReply(False, f"bad request: {e}", command, "", target))
+            return
+        if req.command != command:
+            finish(query, key, CommandReply(False, "command in payload does not match key",
+                                            command, req.request_id, target))
+            return
+        try:
+            res = handler(req)
+            if inspect.isawaitable(res):
+                res = await asyncio.wait_for(res, handler_timeout_s)
+            if not isinstance(res, CommandReply):
+                raise TypeError(f"handler returned {type(res).__name__}, not CommandReply")
+            rep = CommandReply(res.accepted, res.reason, res.command or req.command,
+                               res.request_id or req.request_id,
+                               res.target if res.target != "" else target, res.data)
+        except asyncio.TimeoutError:
+            rep = CommandReply(False, "handler timeout", req.command, req.request_id, target)
+        except asyncio.CancelledError:
+            finish(query, key, CommandReply(False, "agent shutting down", req.command,
+                                            req.request_id, target))
+            raise
+        except Exception as e:  # the handler's bug must not leave the operator hanging
+            rep = CommandReply(False, f"handler error: {type(e).__name__}: {e}"[:200],
+                               req.command, req.request_id, target)
+        finish(query, key, rep)
+
+    def start(query: zenoh.Query, key: str, data: bytes) -> None:
+        t = loop.create_task(run(query, key, data))
+        tasks.add(t)
+        t.add_done_callback(tasks.discard)
+
+    def on_query(query: zenoh.Query) -> None:  # Zenoh thread: copy out, hand over
+        try:
+            key = str(query.key_expr)
+            data = query.payload.to_bytes() if query.payload is not None else b""
+            loop.call_soon_threadsafe(start, query, key, data)
+        except RuntimeError:
+            pass
+
+    qable = session.declare_queryable(target_cmd_key(swarm, target), on_query)
+    return CommandServer(qable, tasks)
+
+
+@dataclass(frozen=True)
+class RequestOutcome:
+    """What came back: decoded replies, errors (undecodable replies, Zenoh
+    reply errors) and whether a queryable stayed silent until the timeout."""
+
+    replies: tuple[CommandReply, ...]
+    errors: tuple[str, ...] = ()
+    timed_out: bool = False
+
+    @property
+    def accepted(self) -> bool:
+        """At least one reply and every reply accepted."""
+        return bool(self.replies) and all(r.accepted for r in self.replies)
+
+
+async def request(session: zenoh.Session, key: str, payload: bytes, timeout_s: float = 2.0,
+                  *, max_replies: int = 1024) -> RequestOutcome:
+    """Send a query on ``key`` with ``payload`` and gather the replies.
+
+    Returns when Zenoh finishes the query (all answered, none matching, or
+    ``timeout_s`` elapsed); bounded by ``timeout_s + 1 s`` in any case.
+    """
+    loop = asyncio.get_running_loop()
+    done: asyncio.Future = loop.create_future()
+    raw: list[tuple[bytes | None, bytes | None]] = []
+
+    def add(item: tuple[bytes | None, bytes | None]) -> None:
+        if len(raw) < max_replies:
+            raw.append(item)
+
+    def finish() -> None:
+        if not done.done():
+            done.set_result(None)
+
+    def on_reply(reply: zenoh.Reply) -> None:  # Zenoh thread
+        try:
+            ok = reply.ok
+            item = (ok.payload.to_bytes(), None) if ok is not None else (
+                None, reply.err.payload.to_bytes() if reply.err is not None else b"error")
+            loop.call_soon_threadsafe(add, item)
+        except RuntimeError:
+            pass
+
+    def on_done() -> None:  # Zenoh thread, after the last reply
+        try:
+            loop.call_soon_threadsafe(finish)
+        except RuntimeError:
+            pass
+
+    session.get(key, zenoh.handlers.Callback(on_reply, on_done), payload=payload,
+                target=zenoh.QueryTarget.ALL, timeout=float(timeout_s))
+    try:
+        await asyncio.wait_for(asyncio.shield(done), timeout_s + 1.0)
+        bounded = False
+    except asyncio.TimeoutError:
+        bounded = True
+    await asyncio.sleep(0)  # let replies scheduled just before 'done' land
+    replies, errors, timed_out = [], [], bounded
+    for ok, err in raw:
+        if ok is not None:
+            try:
+                replies.append(codec.decode_reply(ok))
+            except DecodeError as e:
+                errors.append(f"undecodable reply: {e}")
+        else:
+            text = (err or b"").decode("utf-8", "replace")
+            if text.lower() == "timeout":
+                timed_out = True
+            errors.append(text)
+    return RequestOutcome(tuple(replies), tuple(errors), timed_out)
+
+
+async def request_command(session: zenoh.Session, swarm: str, target: int | str,
+                          command: str, args: dict[str, Any] | None = None,
+                          timeout_s: float = 2.0) -> RequestOutcome:
+    """Send ``command`` to vehicle ``target`` (``"*"``: every agent)."""
+    req = CommandRequest(command, uuid.uuid4().hex[:12], dict(args or {}))
+    return await request(session, cmd_key(swarm, target, command),
+                         codec.encode_command(req), timeout_s)

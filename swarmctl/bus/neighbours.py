@@ -1,0 +1,224 @@
+"""The neighbour bus as an agent uses it: publish own state, hear neighbours.
+
+Threading: Zenoh runs subscriber callbacks on its own threads.  Our callback
+only copies ``(key, bytes)`` out of the sample and hands it to the asyncio
+loop with ``loop.call_soon_threadsafe``; on the loop it lands in a bounded
+deque (overflow dropped, counted as ``queue_overflow``).  A pump task owned
+by the ``NeighbourBus`` context drains the deque into the pure
+``NeighbourTable`` (decode, validation, range dropout, simulated loss and
+delay, expiry) on the loop.  Nothing is computed on Zenoh's threads.
+
+Congestion control: states are published with ``CongestionControl.DROP``
+and ``express=True``.  A state is superseded by the next one one control
+period later, so a stale state delayed behind a full queue is worth less
+than nothing, and ``BLOCK`` would let one slow link stall the publishing
+agent's control loop (a safety problem, not a throughput one).  Loss is
+already part of the model (range dropout, timeouts).  Anything that must
+arrive (operator commands) goes through queryables (``commands.py``),
+whose replies are explicit and bounded by timeouts.
+"""
+from __future__ import annotations
+
+import asyncio
+import collections
+from typing import Callable
+
+import zenoh
+
+from . import codec
+from .codec import ObstacleState, VehicleState, VehicleStatus
+from .filters import (BusCounters, Clock, HeardObstacle, HeardState, MonotonicClock,
+                      NeighbourParams, NeighbourTable)
+from .session import all_obstacles_key, all_states_key, obstacle_key, state_key, status_key
+
+STATE_CONGESTION = zenoh.CongestionControl.DROP
+STATE_PRIORITY = zenoh.Priority.DATA_HIGH
+
+
+def threadsafe_sink(loop: asyncio.AbstractEventLoop,
+                    deliver: Callable[[str, bytes], None]) -> Callable[[zenoh.Sample], None]:
+    """A Zenoh sample callback that copies key and payload bytes and hands
+    them to ``deliver`` on ``loop``.  Safe once the loop has closed (the
+    sample is then discarded)."""
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        try:
+            key = str(sample.key_expr)
+            data = sample.payload.to_bytes()
+            loop.call_soon_threadsafe(deliver, key, data)
+        except RuntimeError:  # loop closed while Zenoh still delivers
+            pass
+
+    return on_sample
+
+
+class NeighbourBus:
+    """One vehicle's end of the bus.  Use as ``async with``::
+
+        async with NeighbourBus(session, "s1", own_id=3, params=p, clock=c) as bus:
+            bus.publish_own(t_s, p_enu_m, v_enu_mps, s)   # also sets own position
+            heard = bus.neighbours()                       # id -> HeardState
+
+    ``clock`` times delays and expiry (inject simulated/vehicle time);
+    ``queue_max`` bounds the raw-sample queue; ``tick_s`` is the wall
+    period at which the pump releases delayed samples and expires entries
+    when nothing arrives.
+    """
+
+    def __init__(self, session: zenoh.Session, swarm: str, own_id: int,
+                 params: NeighbourParams, clock: Clock | None = None, *,
+                 queue_max: int = 1024, tick_s: float = 0.01,
+                 congestion_control: zenoh.CongestionControl = STATE_CONGESTION,
+                 subscribe_obstacles: bool = True) -> None:
+        self.session = session
+        self.swarm = swarm
+        self.own_id = int(own_id)
+        self.clock: Clock = clock or MonotonicClock()
+        self.table = NeighbourTable(swarm, own_id, params, self.clock)
+        self.queue_max = int(queue_max)
+        self.tick_s = float(tick_s)
+        self._cc = congestion_control
+        self._subscribe_obstacles = subscribe_obstacles
+        self._raw: collections.deque[tuple[str, bytes]] = collections.deque()
+        self._wake = asyncio.Event()
+        self._seq = 0
+        self._entities: list = []
+        self._state_pub: zenoh.Publisher | None = None
+        self._status_pub: zenoh.Publisher | None = None
+        self._task: asyncio.Task | None = None
+
+    # -------------------------------------------------------- lifecycle
+    async def __aenter__(self) -> "NeighbourBus":
+        loop = asyncio.get_running_loop()
+        sink = threadsafe_sink(loop, self._on_raw)
+        self._state_pub = self.session.declare_publisher(
+            state_key(self.swarm, self.own_id), congestion_control=self._cc,
+            priority=STATE_PRIORITY, express=True)
+        self._status_pub = self.session.declare_publisher(
+            status_key(self.swarm, self.own_id), congestion_control=zenoh.CongestionControl.DROP)
+        self._entities = [self._state_pub, self._status_pub,
+                          self.session.declare_subscriber(all_states_key(self.swarm), sink)]
+        if self._subscribe_obstacles:
+            self._entities.append(self.session.declare_subscriber(all_obstacles_key(self.swarm), sink))
+        self._task = asyncio.create_task(self._pump(), name=f"bus-pump-{self.own_id}")
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        if self._task is not None:
+            self._task.cancel()
+            try:
+                await self._task
+            except asyncio.CancelledError:
+                pass
+            self._task = None
+        for ent in reversed(self._entities):
+            try:
+                ent.undeclare()
+            except Exception:  # session may already be closed
+                pass
+        self._entities = []
+
+    # ------------------------------------------------------- receive side
+    def _on_raw(self, key: str, data: bytes) -> None:
+        """On the loop: enqueue a raw sample or count the overflow."""
+        if len(self._raw) >= self.queue_max:
+            self.table.note_overflow()
+            return
+        self._raw.append((key, data))
+        self._wake.set()
+
+    def process(self) -> None:
+        """Drain queued samples into the table, release due deliveries and
+        expire entries, all at ``clock.now_s()``.  The pump calls this; call
+        it yourself after moving a manual clock for an immediate effect."""
+        while self._raw:
+            key, data = self._raw.popleft()
+            self.table.ingest(key, data)
+        self.table.advance()
+
+    async def _pump(self) -> None:
+        while True:
+            try:
+                await asyncio.wait_for(self._wake.wait(), self.tick_s)
+            except asyncio.TimeoutError:
+                pass
+            self._wake.clear()
+            self.process()
+
+    # ---------------------------------------------------------- send side
+    def set_own_position(self, p_enu_m) -> None:
+        """Where this vehicle is now (gates range dropout of what it hears)."""
+        self.table.set_own_position(p_enu_m)
+
+    def publish_state(self, st: VehicleState) -> None:
+        """Publish ``st`` (must be ours) and take its position as our own."""
+        if st.vehicle_id != self.own_id or self._state_pub is None:
+            raise ValueError("publish_state needs an entered bus and our own vehicle id")
+        self.table.set_own_position(st.position_enu_m)
+        self._state_pub.put(codec.encode_vehicle_state(st))
+        self._seq = max(self._seq, st.seq + 1)
+
+    def publish_own(self, t_s: float, position_enu_m, velocity_enu_mps,
+                    sliding_s=(0.0, 0.0, 0.0), flags: int = 0) -> VehicleState:
+        """Build our next ``VehicleState`` (seq assigned here) and publish it."""
+        st = VehicleState(self.own_id, self._seq, float(t_s), position_enu_m,
+                          velocity_enu_mps, sliding_s, flags)
+        self.publish_state(st)
+        return st
+
+    def publish_status(self, status: VehicleStatus) -> None:
+        """Publish our JSON status line (low rate)."""
+        if status.vehicle_id != self.own_id or self._status_pub is None:
+            raise ValueError("publish_status needs an entered bus and our own vehicle id")
+        self._status_pub.put(codec.encode_status(status))
+
+    # ------------------------------------------------------------ queries
+    def neighbours(self) -> dict[int, HeardState]:
+        """Currently heard neighbours: id -> latest state and age."""
+        return self.table.neighbours()
+
+    def obstacles(self) -> dict[str, HeardObstacle]:
+        """Currently detected obstacles: id -> latest state and age."""
+        return self.table.obstacles()
+
+    @property
+    def counters(self) -> BusCounters:
+        """received / delivered / dropped by reason / expired."""
+        return self.table.counters
+
+    def queued_count(self) -> int:
+        """Raw samples waiting for the pump."""
+        return len(self._raw)
+
+
+class ObstaclePublisher:
+    """Publishes obstacle states (sim / SITL bridge / a detector), seq per id."""
+
+    def __init__(self, session: zenoh.Session, swarm: str) -> None:
+        self.session = session
+        self.swarm = swarm
+        self._seq: dict[str, int] = {}
+        self._pubs: dict[str, zenoh.Publisher] = {}
+
+    def publish(self, obstacle_id: str, t_s: float, position_enu_m, velocity_enu_mps,
+                radius_m: float) -> ObstacleState:
+        """Publish the next state of ``obstacle_id``; returns what was sent."""
+        seq = self._seq.get(obstacle_id, 0)
+        ob = ObstacleState(obstacle_id, seq, float(t_s), position_enu_m, velocity_enu_mps, radius_m)
+        data = codec.encode_obstacle_state(ob)
+        pub = self._pubs.get(obstacle_id)
+        if pub is None:
+            pub = self.session.declare_publisher(obstacle_key(self.swarm, obstacle_id),
+                                                 congestion_control=STATE_CONGESTION)
+            self._pubs[obstacle_id] = pub
+        pub.put(data)
+        self._seq[obstacle_id] = seq + 1
+        return ob
+
+    def close(self) -> None:
+        for pub in self._pubs.values():
+            try:
+                pub.undeclare()
+            except Exception:
+                pass
+        self._pubs.clear()
