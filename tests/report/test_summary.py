@@ -174,7 +174,7 @@ def test_large_n_scope_and_kdtree_matches_dense():
 def test_n1000_is_vectorised_and_fast():
     import time
 
-    p, v = _random_swarm(1000, 20, spread_m=400.0)
+    p, v = _random_swarm(1000, 20, spread_m=150.0)
     rec = make_recording(p, v, lambda2=np.ones(20), desired_m=np.full((1000, 1000), 20.0),
                          sat_thrust=np.zeros((20, 1000), bool))
     t0 = time.perf_counter()
@@ -182,3 +182,6 @@ def test_n1000_is_vectorised_and_fast():
     assert time.perf_counter() - t0 < 10.0
     assert s["pairs_scope"] == "initial_edges" and len(s["pairs"]) == len(rec.initial_edges)
     assert len(s["saturation"]) == 1000
+    assert s["violations"]["separation"], "expected a few close pairs at this density"
+    dense = summarize(rec, dense_separation_max_n=2000)  # all 499500 pairs, chunked
+    assert dense["violations"] == s["violations"]
