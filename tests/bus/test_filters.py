@@ -1,0 +1,147 @@
+"""Pure receive pipeline (no Zenoh): range dropout, expiry, loss, latency, reorder."""
+from __future__ import annotations
+
+import pytest
+
+from swarmctl.bus import codec, filters
+from swarmctl.bus.codec import ObstacleState, VehicleState
+from swarmctl.bus.filters import (LinkModel, LinkParams, ManualClock, NeighbourParams,
+                                  NeighbourTable, within_comm_range, within_detection_range)
+from swarmctl.bus.session import obstacle_key, state_key
+
+
+def st(vid, seq, p, t=None):
+    return VehicleState(vid, seq, float(seq) if t is None else t, p, (0.0, 0.0, 0.0))
+
+
+def table(clock, **kw):
+    p = dict(comm_radius_m=10.0, detection_range_m=20.0, timeout_s=0.5)
+    p.update(kw)
+    t = NeighbourTable("s1", 1, NeighbourParams(**p), clock)
+    t.set_own_position((0.0, 0.0, 0.0))
+    return t
+
+
+def test_range_predicates_are_strict():
+    assert within_comm_range((0, 0, 0), (6, 8, 0), 10.0 + 1e-9)
+    assert not within_comm_range((0, 0, 0), (6, 8, 0), 10.0)      # exactly Delta: not heard
+    assert within_detection_range((1, 1, 1), (1, 1, 2), 1.5)
+
+
+def test_within_heard_beyond_dropped():
+    c = ManualClock()
+    t = table(c)
+    assert t.offer_state(st(2, 0, (9.9, 0, 0))) is None
+    assert t.offer_state(st(3, 0, (0, 10.1, 0))) == filters.OUT_OF_COMM_RANGE
+    t.advance()
+    assert list(t.neighbours()) == [2]
+
+
+def test_range_uses_receivers_current_position():
+    c = ManualClock()
+    t = table(c)
+    t.set_own_position((50.0, 0.0, 0.0))
+    assert t.offer_state(st(2, 0, (9.9, 0, 0))) == filters.OUT_OF_COMM_RANGE
+    t.set_own_position((5.0, 0.0, 0.0))
+    assert t.offer_state(st(2, 1, (9.9, 0, 0))) is None
+
+
+def test_own_position_unknown_drops():
+    t = NeighbourTable("s1", 1, NeighbourParams(10.0, 10.0), ManualClock())
+    assert t.offer_state(st(2, 0, (1, 0, 0))) == filters.OWN_POSITION_UNKNOWN
+
+
+def test_expiry_after_timeout_of_silence():
+    c = ManualClock()
+    t = table(c, timeout_s=0.5)
+    t.offer_state(st(2, 0, (5, 0, 0)))
+    c.advance(0.4)
+    assert t.offer_state(st(2, 1, (12, 0, 0))) == filters.OUT_OF_COMM_RANGE  # moved away
+    t.advance()
+    assert 2 in t.neighbours() and t.neighbours()[2].age_s == pytest.approx(0.4)
+    c.advance(0.11)
+    t.advance()
+    assert t.neighbours() == {} and t.counters.expired == 1
+
+
+def test_obstacles_by_detection_range_and_own_timeout():
+    c = ManualClock()
+    t = table(c, obstacle_timeout_s=2.0)
+    near = ObstacleState("o1", 0, 0.0, (15, 0, 0), (0, 0, 0), 1.0)
+    far = ObstacleState("o2", 0, 0.0, (25, 0, 0), (0, 0, 0), 1.0)
+    assert t.ingest(obstacle_key("s1", "o1"), codec.encode_obstacle_state(near)) is None
+    assert t.ingest(obstacle_key("s1", "o2"), codec.encode_obstacle_state(far)) \
+        == filters.OUT_OF_DETECTION_RANGE
+    c.advance(1.0)
+    t.advance()
+    assert list(t.obstacles()) == ["o1"]
+    c.advance(1.1)
+    t.advance()
+    assert t.obstacles() == {}
+
+
+def test_own_echo_and_wrong_swarm():
+    t = table(ManualClock())
+    data = codec.encode_vehicle_state(st(1, 0, (0, 0, 0)))
+    assert t.ingest(state_key("s1", 1), data) is None
+    assert t.counters.ignored_self == 1 and t.counters.received == 0
+    data2 = codec.encode_vehicle_state(st(2, 0, (0, 0, 0)))
+    assert t.ingest(state_key("other", 2), data2) == filters.WRONG_SWARM
+
+
+def test_latency_delays_delivery_on_injected_clock():
+    c = ManualClock(100.0)
+    t = table(c, link=LinkParams(latency_s=0.2))
+    t.offer_state(st(2, 0, (1, 0, 0)))
+    t.advance()
+    assert t.neighbours() == {} and t.pending_count() == 1
+    c.advance(0.19)
+    t.advance()
+    assert t.neighbours() == {}
+    c.advance(0.02)
+    t.advance()
+    assert t.neighbours()[2].heard_at_s == pytest.approx(100.21)
+
+
+def test_jitter_reordering_keeps_newest():
+    c = ManualClock()
+    t = table(c, link=LinkParams(latency_s=0.1, jitter_s=0.5, seed=3), timeout_s=10.0)
+    for k in range(50):
+        t.offer_state(st(2, k, (1, 0, 0)))
+    c.advance(1.0)
+    t.advance()
+    assert t.neighbours()[2].state.seq == 49
+    n_reordered = t.counters.dropped[filters.REORDERED]
+    assert n_reordered > 0 and t.counters.delivered + n_reordered == 50
+
+
+def test_loss_is_seeded_and_about_right():
+    params = LinkParams(loss_prob=0.3, seed=42)
+    n = 2000
+    m1, m2 = LinkModel(params), LinkModel(params)
+    a = [m1.delay_or_drop() is None for _ in range(n)]
+    b = [m2.delay_or_drop() is None for _ in range(n)]
+    assert a == b
+    assert 0.25 < sum(a) / n < 0.35
+    t = table(ManualClock(), link=params)
+    for k in range(n):
+        t.offer_state(st(2, k, (1, 0, 0)))
+    assert t.counters.dropped[filters.SIMULATED_LOSS] == sum(a)
+    assert t.counters.delivered == n - sum(a)
+
+
+def test_link_params_validated():
+    with pytest.raises(ValueError):
+        LinkParams(loss_prob=1.5)
+    with pytest.raises(ValueError):
+        LinkParams(latency_s=-1.0)
+
+
+def test_restarted_sender_heard_again_after_silence():
+    c = ManualClock()
+    t = table(c, replay_forget_s=2.0, timeout_s=0.5)
+    t.offer_state(st(2, 100, (1, 0, 0), t=5.0))
+    c.advance(1.0)
+    assert t.offer_state(st(2, 0, (1, 0, 0), t=6.0)) == codec.DropReason.SEQ_REPLAY
+    c.advance(1.5)
+    assert t.offer_state(st(2, 0, (1, 0, 0), t=7.5)) is None
