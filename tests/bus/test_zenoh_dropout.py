@@ -1,0 +1,180 @@
+"""Range dropout, expiry, loss and latency over real Zenoh sessions
+(three peers in this process, tcp on 127.0.0.1 free ports)."""
+from __future__ import annotations
+
+import asyncio
+
+import pytest
+
+from swarmctl.bus import filters
+from swarmctl.bus.filters import LinkModel, LinkParams, ManualClock, NeighbourParams
+from swarmctl.bus.neighbours import NeighbourBus, ObstaclePublisher
+
+from _bus_helpers import run, until
+
+pytestmark = pytest.mark.integration
+
+ZERO = (0.0, 0.0, 0.0)
+
+
+def params(**kw):
+    p = dict(comm_radius_m=10.0, detection_range_m=30.0, timeout_s=0.5)
+    p.update(kw)
+    return NeighbourParams(**p)
+
+
+def test_beyond_delta_not_heard_within_heard_then_expires(mesh3):
+    a_sess, b_sess, c_sess = mesh3
+    clock = ManualClock(0.0)
+
+    async def main():
+        async with NeighbourBus(a_sess, "drop1", 1, params(), clock) as a, \
+                NeighbourBus(b_sess, "drop1", 2, params()) as b, \
+                NeighbourBus(c_sess, "drop1", 3, params()) as c:
+            a.set_own_position(ZERO)
+            t = [0.0]
+
+            def both_publish():
+                t[0] += 0.01
+                b.publish_own(t[0], (6.0, 0.0, 0.0), ZERO)    # 6 m  < Delta = 10 m
+                c.publish_own(t[0], (0.0, 0.0, 14.0), ZERO)   # 14 m > Delta
+
+            await until(lambda: 2 in a.neighbours()
+                        and a.counters.dropped[filters.OUT_OF_COMM_RANGE] >= 5,
+                        action=both_publish)
+            assert set(a.neighbours()) == {2}               # 3 was sent, never heard
+            assert a.neighbours()[2].state.position_enu_m == (6.0, 0.0, 0.0)
+
+            # B flies beyond Delta: its states are now dropped, the old one ages out
+            clock.advance(0.3)
+            dropped0 = a.counters.dropped[filters.OUT_OF_COMM_RANGE]
+
+            def b_away():
+                t[0] += 0.01
+                b.publish_own(t[0], (10.5, 0.0, 0.0), ZERO)
+
+            await until(lambda: a.counters.dropped[filters.OUT_OF_COMM_RANGE] >= dropped0 + 5,
+                        action=b_away)
+            a.process()
+            assert 2 in a.neighbours()                      # not yet: 0.3 s < timeout 0.5 s
+            clock.advance(0.25)
+            a.process()
+            assert a.neighbours() == {}
+            assert a.counters.expired == 1
+
+    run(main())
+
+
+def test_thirty_percent_loss_seeded(mesh3):
+    a_sess, b_sess, _ = mesh3
+    link = LinkParams(loss_prob=0.3, seed=1234)
+
+    async def main():
+        async with NeighbourBus(a_sess, "loss1", 1, params(link=link)) as a, \
+                NeighbourBus(b_sess, "loss1", 2, params()) as b:
+            a.set_own_position(ZERO)
+            k = [0]
+
+            def one():
+                k[0] += 1
+                b.publish_own(k[0] * 0.01, (1.0, 0.0, 0.0), ZERO)
+
+            await until(lambda: a.counters.received >= 1, action=one)   # route is up
+            sent_before = k[0]
+            for _ in range(400):
+                one()
+                await asyncio.sleep(0.001)                   # paced: DROP congestion control
+            await until(lambda: a.counters.received >= 300 and a.queued_count() == 0)
+            await asyncio.sleep(0.1)
+            a.process()
+            lost = a.counters.dropped[filters.SIMULATED_LOSS]
+            kept = a.counters.delivered
+            n = lost + kept
+            assert n == a.counters.received - sum(
+                v for r, v in a.counters.dropped.items() if r != filters.SIMULATED_LOSS)
+            assert n >= 300 and k[0] - sent_before == 400
+            # deterministic given the number that reached the link stage
+            model = LinkModel(link)
+            assert lost == sum(model.delay_or_drop() is None for _ in range(n))
+            assert 0.2 < lost / n < 0.4
+
+    run(main())
+
+
+def test_latency_delays_delivery_on_injected_clock(mesh3):
+    a_sess, b_sess, _ = mesh3
+    clock = ManualClock(50.0)
+
+    async def main():
+        async with NeighbourBus(a_sess, "lat1", 1, params(link=LinkParams(latency_s=0.25),
+                                                         timeout_s=5.0), clock) as a, \
+                NeighbourBus(b_sess, "lat1", 2, params()) as b:
+            a.set_own_position(ZERO)
+            seq = [0]
+
+            def one():
+                seq[0] += 1
+                b.publish_own(float(seq[0]), (1.0, 0.0, 0.0), ZERO)
+
+            await until(lambda: a.table.pending_count() >= 1, action=one)
+            await asyncio.sleep(0.05)          # wall time passes, injected clock does not
+            a.process()
+            assert a.neighbours() == {}
+            clock.advance(0.2)
+            a.process()
+            assert a.neighbours() == {}
+            clock.advance(0.06)
+            a.process()
+            heard = a.neighbours()[2]
+            assert heard.heard_at_s == pytest.approx(50.26)
+
+    run(main())
+
+
+def test_obstacles_within_detection_range(mesh3):
+    a_sess, b_sess, _ = mesh3
+
+    async def main():
+        pub = ObstaclePublisher(b_sess, "obs1")
+        try:
+            async with NeighbourBus(a_sess, "obs1", 1, params()) as a:
+                a.set_own_position(ZERO)
+
+                def both():
+                    pub.publish("near", 0.0, (20.0, 0.0, 0.0), ZERO, 2.0)
+                    pub.publish("far", 0.0, (40.0, 0.0, 0.0), ZERO, 2.0)
+
+                await until(lambda: "near" in a.obstacles()
+                            and a.counters.dropped[filters.OUT_OF_DETECTION_RANGE] >= 3,
+                            action=both)
+                assert list(a.obstacles()) == ["near"]
+                assert a.obstacles()["near"].obstacle.radius_m == 2.0
+        finally:
+            pub.close()
+
+    run(main())
+
+
+def test_queue_overflow_dropped_and_counted(mesh3):
+    a_sess, b_sess, _ = mesh3
+
+    async def main():
+        async with NeighbourBus(a_sess, "ovf1", 1, params(), queue_max=4) as a, \
+                NeighbourBus(b_sess, "ovf1", 2, params()) as b:
+            a.set_own_position(ZERO)
+            k = [0]
+
+            def one():
+                k[0] += 1
+                b.publish_own(k[0] * 0.01, (1.0, 0.0, 0.0), ZERO)
+
+            await until(lambda: 2 in a.neighbours(), action=one)
+            # block the loop so samples pile up behind the bounded queue
+            for _ in range(50):
+                one()
+            import time
+            time.sleep(0.3)
+            await until(lambda: a.counters.dropped[filters.QUEUE_OVERFLOW] > 0)
+            assert a.counters.dropped[filters.QUEUE_OVERFLOW] <= 50
+
+    run(main())
