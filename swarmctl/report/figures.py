@@ -17,9 +17,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from .recording import Recording, edge_indices, pair_distances_m, pair_key, pair_scope  # noqa: E402
-from .summary import wrap_angle_rad  # noqa: E402
+from .summary import CHUNK_ELEMS, pair_stats, wrap_angle_rad  # noqa: E402
 
 MAX_PAIR_LINES = 20
 MAX_VEHICLE_LINES = 20
@@ -44,9 +45,28 @@ def _plotted_pairs(rec: Recording) -> tuple[list[tuple[int, int]], str]:
     else:
         pairs, note = list(rec.initial_edges), "initial edges"
     if len(pairs) > MAX_PAIR_LINES:
-        note += f", first {MAX_PAIR_LINES} of {len(pairs)}"
-        pairs = pairs[:MAX_PAIR_LINES]
+        # the most critical ones: half by largest max distance (-> Delta), half by smallest min (-> delta)
+        ii, jj = edge_indices(rec, pairs)
+        st = pair_stats(rec.p_enu_m, ii, jj)
+        by_max = np.argsort(-np.nan_to_num(st["max_m"], nan=-np.inf), kind="stable")
+        by_min = np.argsort(np.nan_to_num(st["min_m"], nan=np.inf), kind="stable")
+        pick = list(dict.fromkeys(by_max[:MAX_PAIR_LINES // 2].tolist()))
+        pick += [k for k in by_min.tolist() if k not in pick][:MAX_PAIR_LINES - len(pick)]
+        note += f": {MAX_PAIR_LINES} most critical of {len(pairs)}"
+        pairs = [pairs[k] for k in sorted(pick)]
     return pairs, note
+
+
+def _envelope(rec: Recording, s: slice, chunk_elems: int = CHUNK_ELEMS) -> tuple[np.ndarray, np.ndarray]:
+    """Per-sample min / max distance over all initial edges (drawn as a band for large N)."""
+    ii, jj = edge_indices(rec)
+    p = rec.p_enu_m[s]
+    lo, hi = np.full(p.shape[0], np.nan), np.full(p.shape[0], np.nan)
+    step = max(1, chunk_elems // max(ii.size, 1))
+    for t0 in range(0, p.shape[0], step):
+        d = pair_distances_m(p[t0:t0 + step], ii, jj)
+        lo[t0:t0 + step], hi[t0:t0 + step] = np.nanmin(d, axis=1), np.nanmax(d, axis=1)
+    return lo, hi
 
 
 def _vehicle_cols(rec: Recording) -> tuple[np.ndarray, str]:
@@ -76,13 +96,19 @@ def fig_pair_distances(rec: Recording) -> Figure | None:
     t = rec.t_s[s]
     for k, (i, j) in enumerate(pairs):
         ax.plot(t, d[:, k], lw=1.1, label=f"‖p{i}−p{j}‖")
+    n_extra = 3
+    if len(rec.initial_edges) > len(pairs) and rec.n_vehicles > MAX_ALL_PAIRS_PLOT_N:
+        lo, hi = _envelope(rec, s)
+        ax.fill_between(t, lo, hi, color="grey", alpha=0.2, lw=0,
+                        label=f"range over all {len(rec.initial_edges)} initial edges")
+        n_extra += 1
     ax.axhline(rec.comm_radius_m, color="red", lw=1.5, label=f"Δ = {rec.comm_radius_m:g} m")
     ax.axhline(rec.comm_radius_m - rec.eps_m, color="red", lw=0.8, ls=":", label=f"Δ − ε = {rec.comm_radius_m - rec.eps_m:g} m")
     ax.axhline(rec.min_separation_m, color="black", lw=1.5, label=f"δ = {rec.min_separation_m:g} m")
     ax.set(xlabel="time [s]", ylabel="distance [m]", title=_title(rec, f"Inter-UAV distances ({note})"))
     ax.set_ylim(bottom=0)
     ax.grid(alpha=0.3)
-    _legend(ax, len(pairs) + 3)
+    _legend(ax, len(pairs) + n_extra)
     return fig
 
 
@@ -185,13 +211,23 @@ def fig_lambda2(rec: Recording, lost_edges: list[dict] | None = None) -> Figure 
         return None
     s = _stride(rec)
     fig, ax = plt.subplots(figsize=(8, 4), dpi=DPI)
-    ax.plot(rec.t_s[s], rec.lambda2[s], color="tab:blue", lw=1.3, label="λ₂")
+    (l1,) = ax.plot(rec.t_s[s], rec.lambda2[s], color="tab:blue", lw=1.3, label="λ₂ (> 0 ⇔ connected)")
     ax.axhline(0.0, color="black", lw=0.8)
-    for k, e in enumerate(lost_edges or []):
-        ax.axvline(e["t_s"], color="red", ls="--", lw=0.8, label="initial edge lost" if k == 0 else None)
     ax.set(xlabel="time [s]", ylabel="λ₂ [-]", title=_title(rec, "Algebraic connectivity"))
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    handles = [l1]
+    if lost_edges:
+        lost_t = np.sort([e["t_s"] for e in lost_edges])
+        ax2 = ax.twinx()
+        (l2,) = ax2.step(np.r_[rec.t_s[0], lost_t, rec.t_s[-1]], np.r_[0, np.arange(1, lost_t.size + 1), lost_t.size],
+                         where="post", color="red", lw=1.1, ls="--",
+                         label=f"initial edges lost (of {len(rec.initial_edges)})")
+        ax2.set_ylabel("initial edges lost [count]", color="red")
+        ax2.set_ylim(0, max(1, len(rec.initial_edges)) * 1.05)
+        ax2.yaxis.set_major_locator(MaxNLocator(integer=True))
+        handles.append(l2)
+        ax = ax2  # legend on the top-most axes so no line is drawn over it
+    ax.legend(handles=handles, fontsize=8, loc="center left", framealpha=0.9)
     return fig
 
 
@@ -212,7 +248,8 @@ def fig_trajectories(rec: Recording) -> Figure | None:
         ax2.plot(p[-1, n, 0], p[-1, n, 1], "s", ms=4, color=c)
     for m, oid in enumerate(rec.obstacle_ids):
         ax3.plot(po[:, m, 0], po[:, m, 1], po[:, m, 2], "k--", lw=1.2)
-        ax2.plot(po[:, m, 0], po[:, m, 1], "k--", lw=1.2, label=f"obstacle {oid}" if m == 0 else None)
+        ax3.scatter(po[-1, m, 0], po[-1, m, 1], po[-1, m, 2], color="black", marker="X", s=30)
+        ax2.plot(po[:, m, 0], po[:, m, 1], "k--", lw=1.2, label="obstacle path" if m == 0 else None)
         ax2.add_patch(plt.Circle((po[-1, m, 0], po[-1, m, 1]), rec.obstacle_min_separation_m, color="grey", alpha=0.3))
         ax2.annotate(oid, (po[-1, m, 0], po[-1, m, 1]), fontsize=8)
     ax2.plot([], [], "ko", ms=4, label="start")

@@ -28,7 +28,7 @@ def _pf(ok) -> str:
 
 def _table(header: list[str], rows: list[list[str]], total: int | None = None) -> list[str]:
     out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows[:MAX_TABLE_ROWS]]
+    out += ["| " + " | ".join(str(c).replace("|", "\\|") for c in r) + " |" for r in rows[:MAX_TABLE_ROWS]]
     n = len(rows) if total is None else total
     if n > MAX_TABLE_ROWS:
         out.append(f"\n_{n - MAX_TABLE_ROWS} more rows in summary.json_")
@@ -103,9 +103,11 @@ def render_report(summary: dict, figures: list[Path], out_dir: str | Path,
 
     L += ["## Pair distances", "", f"Scope: {s['pairs_scope_note']}.", ""]
     pair_rows = [[k, _num(v["initial_m"], ".2f"), _num(v["min_m"], ".2f"), _num(v["max_m"], ".2f"),
-                  _num(v["final_m"], ".2f"), _num(v["desired_m"], ".2f")]
+                  _num(v["final_m"], ".2f"), _num(v["desired_m"], ".2f"),
+                  _num(None if v["final_m"] is None or v["desired_m"] is None else v["final_m"] - v["desired_m"], "+.2f")]
                  for k, v in sorted(s["pairs"].items(), key=lambda kv: (kv[1]["min_m"] is None, kv[1]["min_m"] or 0))]
-    L += _table(["pair", "initial [m]", "min [m]", "max [m]", "final [m]", "desired d_ij [m]"], pair_rows)
+    L += _table(["pair", "initial [m]", "min [m]", "max [m]", "final [m]", "desired d_ij [m]", "final − d_ij [m]"],
+                pair_rows)
 
     if s["obstacles"]:
         L += ["## Obstacles", "", "Closest approach of each UAV (sorted, closest first).", ""]

@@ -34,7 +34,7 @@ def make_recording(p: np.ndarray, v: np.ndarray, *, obstacles: dict[str, np.ndar
     po = np.stack(list(obstacles.values()), axis=1) if obstacles else np.zeros((T, 0, 3))
     if initial_edges is None:
         d0 = np.linalg.norm(p[0][:, None] - p[0][None], axis=-1)
-        initial_edges = [(ids[i], ids[j]) for i in range(N) for j in range(i + 1, N)
+        initial_edges = [tuple(sorted((ids[i], ids[j]))) for i in range(N) for j in range(i + 1, N)
                          if SEP_M + EPS_M < d0[i, j] < DELTA_M - EPS_M]
     if desired_m is None:
         desired_m = np.linalg.norm(p[-1][:, None] - p[-1][None], axis=-1)

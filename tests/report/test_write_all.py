@@ -89,3 +89,16 @@ def test_figures_skip_absent_data_and_cap_large_n(tmp_path):
     assert {p.stem for p in paths} == {"pair_distances", "velocity_errors", "lambda2", "trajectories"}
     for p in paths:
         _assert_valid_png(p)
+
+
+def test_degenerate_recordings_do_not_crash(tmp_path):
+    """T=1 sample, N=1 vehicle, and non-sorted vehicle ids all produce a full report."""
+    p1 = np.array([[[0.0, 0.0, 10.0]]])
+    s = write_all(make_recording(p1, np.zeros_like(p1), lambda2=np.zeros(1)), tmp_path / "one")
+    assert s["pairs"] == {} and s["sim_time_s"] == 0.0 and s["real_time_factor"] == 0.0
+    assert (tmp_path / "one" / "report.md").exists()
+    p = np.tile(np.array([[0, 0, 10], [20, 0, 10], [10, 17, 10]], float), (5, 1, 1))
+    s = write_all(make_recording(p, np.zeros_like(p), ids=[7, 3, 5]), tmp_path / "ids")
+    assert set(s["pairs"]) == {"3-5", "3-7", "5-7"}
+    assert s["pairs"]["3-7"]["final_m"] == 20.0  # ids 7 (col 0) and 3 (col 1)
+    assert set(s["connectivity"]["initial_edges"]) == {"3-5", "3-7", "5-7"}
