@@ -1,0 +1,316 @@
+"""Scenario configuration: pydantic models, YAML loading and validation.
+
+Loaded and validated once at the edge. Every refusal names the file and the
+field. Beyond types and units, a config must satisfy the paper's
+Assumption 1 (the initial graph (6) is connected) and Assumption 2
+(delta < d_ij < Delta for initial neighbours, d_ij > delta for all pairs).
+"""
+from __future__ import annotations
+
+import copy
+import math
+from pathlib import Path
+from typing import Literal, Union
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from .control import graph
+from .control.position import ControlGains, Geometry
+
+G_MPS2 = 9.81
+
+Vec3 = tuple[float, float, float]
+
+
+class ConfigError(ValueError):
+    """A config refused, with the file and field in the message."""
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+def _finite(v):
+    if isinstance(v, (int, float)) and not math.isfinite(v):
+        raise ValueError("must be a finite number")
+    if isinstance(v, (tuple, list)) and any(not math.isfinite(x) for x in v):
+        raise ValueError("must be finite numbers")
+    return v
+
+
+class Origin(_Model):
+    lat_deg: float = Field(47.397742, ge=-90, le=90)
+    lon_deg: float = Field(8.545594, ge=-180, le=180)
+    alt_m: float = Field(488.0, ge=-500, le=9000)
+
+
+class Swarm(_Model):
+    name: str = Field("swarm", pattern=r"^[A-Za-z0-9_\-]{1,32}$")
+    origin: Origin = Origin()
+
+
+class GeometryCfg(_Model):
+    comm_radius_m: float = Field(gt=0)
+    min_separation_m: float = Field(gt=0)
+    obstacle_min_separation_m: float = Field(gt=0)
+    obstacle_active_m: float = Field(gt=0)
+    obstacle_detection_m: float | None = Field(None, gt=0)
+    eps_m: float = Field(0.1, ge=0)
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if not self.min_separation_m < self.comm_radius_m:
+            raise ValueError("min_separation_m must be < comm_radius_m")
+        if not self.obstacle_min_separation_m < self.obstacle_active_m:
+            raise ValueError("obstacle_min_separation_m must be < obstacle_active_m")
+        return self
+
+    def to_geometry(self) -> Geometry:
+        return Geometry(self.min_separation_m, self.comm_radius_m,
+                        self.obstacle_min_separation_m, self.obstacle_active_m)
+
+
+class ControllerCfg(_Model):
+    alpha1: float = Field(1.0, gt=0)
+    alpha2: float = Field(1.0, gt=0)
+    alpha3: float = Field(0.1, ge=0)
+    alpha4: float = Field(0.001, ge=0)
+    beta_n: float = Field(0.1, ge=0)
+    k_r: float = Field(1.0, gt=0)
+    k_a: float = Field(4.0, gt=0)
+    k_d: float = Field(0.5, gt=0)
+    k_o: float = Field(1.0, gt=0)
+    filter_lambda_s: float = Field(0.05, gt=0)
+    boundary_layer_mps: float = Field(0.0, ge=0)
+    potential_shape: Literal["printed", "c1"] = "printed"
+    inner_band: Literal["printed", "hold_max"] = "printed"
+    w_form: Literal["printed", "proof"] = "printed"
+    sliding_reference: Literal["filtered", "raw"] = "filtered"
+    connectivity_preservation: bool = True   # False: comparison potential (38)
+    rate_hz: float = Field(50.0, gt=0, le=2000)
+    yaw_enu_rad: float = 0.0
+    saturate: bool = True
+
+    def to_gains(self, eps_m: float) -> ControlGains:
+        names = ControlGains.__dataclass_fields__.keys()
+        values = {k: getattr(self, k) for k in names if k != "eps_m" and k != "nu"}
+        return ControlGains(eps_m=eps_m, **values)
+
+
+class AirframeCfg(_Model):
+    mass_kg: float = Field(0.5, gt=0, le=100)
+    inertia_kgm2: Vec3 = (0.003, 0.002, 0.0025)
+    drag_nspm: Vec3 = (0.01, 0.01, 0.01)
+    thrust_max_mg: float = Field(2.0, gt=1.0, le=10)
+    thrust_min_mg: float = Field(0.05, ge=0, lt=1.0)
+    tilt_max_deg: float = Field(35.0, gt=0, lt=89)
+    att_kp: float = Field(2.0, gt=0)
+    att_kd: float = Field(3.5, gt=0)
+    att_law: Literal["pd", "finite_time"] = "pd"
+    att_zeta1: float = Field(0.8, gt=0, lt=1)
+    motor_tau_s: float = Field(0.02, ge=0)
+    torque_max_nm: Vec3 | None = None
+    hover_thrust: float = Field(0.5, gt=0.05, lt=0.95)
+    _f = field_validator("inertia_kgm2", "drag_nspm")(_finite)
+
+    @field_validator("inertia_kgm2")
+    @classmethod
+    def _positive(cls, v):
+        if any(x <= 0 for x in v):
+            raise ValueError("inertia must be positive")
+        return v
+
+
+class VehicleCfg(_Model):
+    id: int = Field(ge=1, le=250)
+    start_enu_m: Vec3
+    velocity_enu_mps: Vec3 = (0.0, 0.0, 0.0)
+    flavour: Literal["px4", "ardupilot"] = "px4"
+    airframe: AirframeCfg | None = None
+    mavlink: str | None = None
+    _f = field_validator("start_enu_m", "velocity_enu_mps")(_finite)
+
+
+class ConstantPath(_Model):
+    type: Literal["constant"]
+    start_enu_m: Vec3
+    velocity_enu_mps: Vec3
+    _f = field_validator("start_enu_m", "velocity_enu_mps")(_finite)
+
+
+class RotatingPath(_Model):
+    type: Literal["rotating"]
+    start_enu_m: Vec3
+    speed_mps: float = 2.0
+    rate_rps: float = Field(0.01, gt=0)
+    _f = field_validator("start_enu_m")(_finite)
+
+
+class WaypointPath(_Model):
+    type: Literal["waypoints"]
+    points_enu_m: list[Vec3] = Field(min_length=1)
+    speed_mps: float = Field(gt=0)
+    loop: bool = False
+
+
+class ObstacleCfg(_Model):
+    id: str = Field(pattern=r"^[A-Za-z0-9_\-]{1,16}$")
+    path: Union[ConstantPath, RotatingPath, WaypointPath] = Field(discriminator="type")
+    radius_m: float = Field(0.0, ge=0)
+    t_start_s: float = Field(0.0, ge=0)
+
+
+class FormationCfg(_Model):
+    """d_ij: one value for all pairs, optionally per pair ("1-2": 35)."""
+
+    desired_m: float = Field(gt=0)
+    pairs: dict[str, float] = {}
+
+
+class SimCfg(_Model):
+    duration_s: float = Field(150.0, gt=0, le=1e5)
+    dt_s: float = Field(0.001, gt=0, le=0.1)
+    model: Literal["point-mass", "6dof"] = "point-mass"
+    record_hz: float = Field(50.0, gt=0)
+    ground_z_m: float | None = None
+
+
+class ScenarioCfg(_Model):
+    schema_: Literal["swarmctl.config/1"] = Field("swarmctl.config/1", alias="schema")
+    swarm: Swarm = Swarm()
+    geometry: GeometryCfg
+    formation: FormationCfg
+    controller: ControllerCfg = ControllerCfg()
+    airframe: AirframeCfg = AirframeCfg()
+    vehicles: list[VehicleCfg] = Field(min_length=1)
+    obstacles: list[ObstacleCfg] = []
+    sim: SimCfg = SimCfg()
+    cases: dict[str, dict] = {}
+    default_case: str | None = None
+    case: str | None = None
+
+    @model_validator(mode="after")
+    def _ids_unique(self):
+        ids = [v.id for v in self.vehicles]
+        if len(set(ids)) != len(ids):
+            raise ValueError(f"vehicles: duplicate id in {ids}")
+        oids = [o.id for o in self.obstacles]
+        if len(set(oids)) != len(oids):
+            raise ValueError(f"obstacles: duplicate id in {oids}")
+        return self
+
+    # --- derived arrays ---------------------------------------------------
+    @property
+    def vehicle_ids(self) -> list[int]:
+        return [v.id for v in self.vehicles]
+
+    def airframe_of(self, v: VehicleCfg) -> AirframeCfg:
+        return v.airframe or self.airframe
+
+    def start_positions(self) -> np.ndarray:
+        return np.array([v.start_enu_m for v in self.vehicles], float)
+
+    def desired_pair_m(self, pairs_i, pairs_j) -> np.ndarray:
+        ids = self.vehicle_ids
+        d = np.full(len(pairs_i), self.formation.desired_m, float)
+        for k, (a, b) in enumerate(zip(pairs_i, pairs_j)):
+            key = f"{min(ids[a], ids[b])}-{max(ids[a], ids[b])}"
+            if key in self.formation.pairs:
+                d[k] = self.formation.pairs[key]
+        return d
+
+
+def _set_dotted(tree: dict, dotted: str, value):
+    keys = dotted.split(".")
+    node = tree
+    for k in keys[:-1]:
+        if isinstance(node, list):
+            node = node[int(k)]
+        else:
+            node = node.setdefault(k, {})
+    last = keys[-1]
+    if isinstance(node, list):
+        node[int(last)] = value
+    else:
+        node[last] = value
+
+
+def parse_override(text: str):
+    """``key=value`` of ``--set``; the value is parsed as YAML (numbers, lists, bools)."""
+    if "=" not in text:
+        raise ConfigError(f"--set {text!r}: expected key=value")
+    key, raw = text.split("=", 1)
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"--set {key}: cannot parse value {raw!r}: {exc}") from None
+    return key.strip(), value
+
+
+def load(path: str | Path, case: str | None = None, overrides: list[str] = ()) -> ScenarioCfg:
+    """Read, apply the case and ``--set`` overrides, validate. Raises ConfigError."""
+    path = Path(path)
+    try:
+        tree = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such file") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+    if not isinstance(tree, dict):
+        raise ConfigError(f"{path}: top level must be a mapping")
+    return from_tree(tree, str(path), case, overrides)
+
+
+def from_tree(tree: dict, source: str = "<config>", case: str | None = None,
+              overrides: list[str] = ()) -> ScenarioCfg:
+    tree = copy.deepcopy(tree)
+    cases = tree.get("cases", {}) or {}
+    chosen = case or tree.get("default_case")
+    if chosen is not None:
+        if chosen not in cases:
+            raise ConfigError(f"{source}: case {chosen!r} not defined (cases: {sorted(cases)})")
+        for key, value in cases[chosen].items():
+            _set_dotted(tree, key, value)
+        tree["case"] = chosen
+    for text in overrides:
+        key, value = parse_override(text)
+        try:
+            _set_dotted(tree, key, value)
+        except (KeyError, IndexError, ValueError, TypeError):
+            raise ConfigError(f"{source}: --set {key}: no such field") from None
+    try:
+        cfg = ScenarioCfg.model_validate(tree)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = ".".join(str(x) for x in err["loc"])
+        raise ConfigError(f"{source}: {loc}: {err['msg']}") from None
+    check_assumptions(cfg, source)
+    return cfg
+
+
+def check_assumptions(cfg: ScenarioCfg, source: str = "<config>") -> None:
+    """Assumptions 1 and 2 of the paper on the initial positions."""
+    geo = cfg.geometry
+    p = cfg.start_positions()
+    n = len(p)
+    ids = cfg.vehicle_ids
+    i, j = graph.all_pairs(n)
+    dist = np.linalg.norm(p[i] - p[j], axis=1)
+    d = cfg.desired_pair_m(i, j)
+    for k in np.flatnonzero(dist <= geo.min_separation_m + geo.eps_m):
+        raise ConfigError(f"{source}: vehicles: {ids[i[k]]} and {ids[j[k]]} start "
+                          f"{dist[k]:.2f} m apart, inside min_separation_m + eps_m")
+    for k in np.flatnonzero(d <= geo.min_separation_m):
+        raise ConfigError(f"{source}: formation: d_{ids[i[k]]}{ids[j[k]]} = {d[k]} m must be > "
+                          f"min_separation_m = {geo.min_separation_m} m (Assumption 2)")
+    linked = graph.in_band(dist, geo.min_separation_m, geo.comm_radius_m, geo.eps_m)
+    for k in np.flatnonzero(linked & (d >= geo.comm_radius_m)):
+        raise ConfigError(f"{source}: formation: d_{ids[i[k]]}{ids[j[k]]} = {d[k]} m must be < "
+                          f"comm_radius_m = {geo.comm_radius_m} m for linked pairs (Assumption 2)")
+    if n > 1 and not graph.is_connected(n, i[linked], j[linked]):
+        raise ConfigError(f"{source}: vehicles: the initial graph (6) is not connected "
+                          f"(Assumption 1); comm_radius_m = {geo.comm_radius_m} m")
+    if cfg.controller.beta_n <= 0 and cfg.controller.alpha4 <= 0:
+        raise ConfigError(f"{source}: controller: beta_n and alpha4 cannot both be 0")
