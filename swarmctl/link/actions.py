@@ -1,0 +1,221 @@
+"""Parameters, flight actions and attitude setpoints of :class:`VehicleLink`.
+
+A mixin so vehicle.py stays readable; it uses VehicleLink's channel, state
+and command helpers. Commands: MAV_CMD_COMPONENT_ARM_DISARM (400),
+MAV_CMD_DO_SET_MODE (176), MAV_CMD_NAV_TAKEOFF (22), MAV_CMD_NAV_LAND (21);
+messages: PARAM_REQUEST_READ/PARAM_SET/PARAM_VALUE, SET_ATTITUDE_TARGET.
+"""
+from __future__ import annotations
+
+import asyncio
+import math
+import time
+
+import numpy as np
+
+from swarmctl import frames
+from swarmctl.link import packets as pk
+from swarmctl.link.errors import (MAV_RESULT_ACCEPTED, VehicleCommandError, VehicleConfigError,
+                                  VehicleLinkError, result_name)
+from swarmctl.link.flavours import SetpointSemantics, thrust_norm_from_force
+
+
+class FlightActions:
+    # --- parameters ----------------------------------------------------------------
+    async def read_params(self, names, timeout_s: float = 1.0, retries: int = 3) -> dict:
+        """PARAM_REQUEST_READ (#20) for each name, resent for the missing ones
+        (bounded). Returns {name: value} of those answered (PARAM_VALUE #22),
+        decoded per the flavour/capability (PX4 ints bytewise)."""
+        self._need_connected()
+        names = list(dict.fromkeys(names))
+        want = set(names)
+        got: dict = {}
+
+        def answer(m):
+            if m.get_type() == "PARAM_VALUE" and m.get_srcSystem() == self.sysid:
+                n = str(m.param_id).rstrip("\x00")
+                if n in want:
+                    got[n] = self.params[n]
+            return want <= set(got)
+        for _ in range(retries):
+            for n in names:
+                if n not in got:
+                    self.channel.send(pk.param_request_read(self.sysid, self.compid, n))
+            try:
+                await self._wait(answer, timeout_s)
+                break
+            except TimeoutError:
+                continue
+        return {n: got[n] for n in names if n in got}
+
+    async def set_param(self, name: str, value: float, param_type: int | None = None,
+                        timeout_s: float = 1.0, retries: int = 3):
+        """PARAM_SET (#23), confirmed by the echoed PARAM_VALUE; returns the new
+        value. The type is the one the autopilot reported (read first)."""
+        self._need_connected()
+        if param_type is None:
+            if name not in self.param_types:
+                await self.read_params([name], timeout_s, retries)
+            param_type = self.param_types.get(name, pk.PARAM_TYPE_REAL32)
+        wire = self.flavour.encode_param(value, param_type, self.param_bytewise)
+        for _ in range(retries):
+            self.channel.send(pk.param_set(self.sysid, self.compid, name, wire, param_type))
+            try:
+                await self._wait(lambda m: m.get_type() == "PARAM_VALUE"
+                                 and str(m.param_id).rstrip("\x00") == name
+                                 and math.isclose(self.params.get(name, math.nan), value,
+                                                  rel_tol=1e-6, abs_tol=1e-6), timeout_s)
+                self._event("param_set", f"{name} = {value}")
+                return self.params[name]
+            except TimeoutError:
+                continue
+        raise VehicleLinkError(f"sys{self.sysid}: PARAM_SET {name}={value} not confirmed after "
+                               f"{retries} tries (now {self.params.get(name)})")
+
+    async def check_setpoint_semantics(self, allow_set: bool = False) -> SetpointSemantics:
+        """Read the flavour's params and make sure SET_ATTITUDE_TARGET thrust
+        means thrust. Raises :class:`VehicleConfigError` naming the param and
+        the fix; with ``allow_set`` the link sets the params instead."""
+        self._need_connected()
+        params = await self.read_params(self.flavour.params)
+        sem = self.flavour.check_semantics(params, allow_set)
+        for name, value in sem.to_set.items():
+            await self.set_param(name, value)
+        self.semantics = sem
+        self._event("semantics", f"{sem}")
+        return sem
+
+    # --- flight actions ----------------------------------------------------------
+    async def arm(self, timeout_s: float = 60.0, retry_interval_s: float = 2.0) -> None:
+        """MAV_CMD_COMPONENT_ARM_DISARM (400) until armed in HEARTBEAT; refusals
+        retried (ArduPilot refuses until the EKF has a position, ~40 s)."""
+        await self._until_accepted("arm", lambda c: pk.arm(self.sysid, self.compid, confirmation=c),
+                                   lambda s: s.armed, timeout_s, retry_interval_s)
+
+    async def disarm(self, force: bool = False, timeout_s: float = 10.0) -> None:
+        """MAV_CMD_COMPONENT_ARM_DISARM param1=0 (force=21196 in flight)."""
+        await self._until_accepted(
+            "disarm", lambda c: pk.disarm(self.sysid, self.compid, force, c),
+            lambda s: not s.armed, timeout_s, 1.0)
+
+    async def set_mode(self, name: str, timeout_s: float = 15.0,
+                       retry_interval_s: float = 1.0) -> None:
+        """MAV_CMD_DO_SET_MODE (176) with the flavour's numbers; done when the
+        HEARTBEAT shows the mode. Refusals retried (bounded)."""
+        self._need_connected()
+        name = name.upper()
+        custom, p2, p3 = self.flavour.encode_mode(name)
+        if self.state.mode == name:
+            return
+        await self._until_accepted(
+            f"mode {name}", lambda c: pk.do_set_mode(self.sysid, self.compid, p2, p3, c),
+            lambda s: s.mode == name, timeout_s, retry_interval_s)
+
+    async def takeoff(self, alt_m: float, wait: bool = True, timeout_s: float = 60.0,
+                      arm_timeout_s: float = 60.0) -> None:
+        """MAV_CMD_NAV_TAKEOFF (22) to ``alt_m`` above home.
+
+        ArduPilot: GUIDED, arm, takeoff (param7 above home). PX4: arm, takeoff
+        (param7 AMSL = home + alt_m; the vehicle enters AUTO.TAKEOFF).
+        ``wait``: until relative altitude >= 90 % of alt_m.
+        """
+        self._need_connected()
+        if self.flavour.takeoff_mode:
+            await self.set_mode(self.flavour.takeoff_mode)
+        if not self.state.armed:
+            await self.arm(arm_timeout_s)
+        if self.flavour.name == "px4" and self.state.home_amsl_m is None:
+            await self.wait_until(lambda s: s.home_amsl_m is not None, 5.0, "GLOBAL_POSITION_INT")
+        p7 = self.flavour.takeoff_param7(alt_m, self.state.home_amsl_m)
+        res = await self.command(lambda c: pk.nav_takeoff(self.sysid, self.compid, p7, c))
+        if res != MAV_RESULT_ACCEPTED:
+            raise VehicleCommandError(f"sys{self.sysid}: NAV_TAKEOFF {alt_m} m refused: "
+                                      f"{result_name(res)}", res, self._recent_text())
+        if wait:
+            await self.wait_until(lambda s: s.rel_alt_m is not None and s.rel_alt_m >= 0.9 * alt_m,
+                                  timeout_s, f"altitude {0.9 * alt_m:.1f} m")
+
+    async def land(self, wait: bool = False, timeout_s: float = 120.0) -> None:
+        """MAV_CMD_NAV_LAND (21) at the current position; falls back to the
+        flavour's land mode. ``wait``: until disarmed or landed."""
+        self._need_connected()
+        res = await self.command(lambda c: pk.nav_land(self.sysid, self.compid, c))
+        land = self.flavour.land_mode
+        try:
+            if res != MAV_RESULT_ACCEPTED:
+                raise VehicleLinkError("NAV_LAND refused")
+            await self.wait_until(lambda s: s.mode == land, 3.0, f"mode {land}")
+        except VehicleLinkError:
+            if self._lost:
+                raise
+            await self.set_mode(land)
+        if wait:
+            await self.wait_until(lambda s: not s.armed or s.landed_state == 1, timeout_s, "landed")
+
+    async def hold(self) -> None:
+        """Position hold: PX4 AUTO.LOITER, ArduCopter LOITER."""
+        await self.set_mode(self.flavour.hold_mode)
+
+    # --- attitude setpoints --------------------------------------------------------
+    def send_attitude_target(self, r_enu_flu: np.ndarray | None = None,
+                             q_ned_frd: np.ndarray | None = None,
+                             thrust_norm: float = 0.0) -> None:
+        """SET_ATTITUDE_TARGET (#82): attitude (swarm R_enu_flu or MAVLink
+        quaternion) + normalized thrust, the flavour's type_mask (7). Stream
+        it at > 2 Hz (PX4 offboard) and well inside GUID_TIMEOUT (ArduPilot)."""
+        self._need_connected()
+        q = pk.quat_ned_frd(r_enu_flu=r_enu_flu, q_ned_frd=q_ned_frd)
+        ms = int((time.monotonic() - self._t0) * 1000)
+        self.channel.send(pk.set_attitude_target(self.sysid, self.compid, q, thrust_norm,
+                                                 self.flavour.type_mask, ms))
+        self._last_setpoint = (q, float(thrust_norm))
+        self.counters.setpoints_tx += 1
+
+    def thrust_from_force(self, f_enu_n: np.ndarray, mass_kg: float,
+                          r_des_enu_flu: np.ndarray | None = None,
+                          use_current_axis: bool = True) -> float:
+        """Force (ENU, N) -> normalized thrust with the checked semantics:
+        hover * (F . body_z)/(m g), body_z current (ATTITUDE_QUATERNION) or
+        commanded; angle boost pre-compensated where the autopilot applies it."""
+        if self.semantics is None:
+            raise VehicleConfigError("call check_setpoint_semantics() before thrust_from_force()")
+        cur = self._state.r_enu_flu if self._state is not None else None
+        bz_cmd = None if r_des_enu_flu is None else np.asarray(r_des_enu_flu)[:, 2]
+        bz = cur[:, 2] if (use_current_axis and cur is not None) else bz_cmd
+        if bz is None:
+            f = np.asarray(f_enu_n, float)
+            bz = f / np.linalg.norm(f)
+        return thrust_norm_from_force(f_enu_n, bz, mass_kg, self.semantics, bz_cmd)
+
+    async def enter_attitude_mode(self, r_enu_flu: np.ndarray | None = None,
+                                  thrust_norm: float | None = None, rate_hz: float = 20.0,
+                                  timeout_s: float = 15.0) -> None:
+        """Enter the flavour's attitude-setpoint mode (PX4 OFFBOARD, ArduPilot
+        GUIDED). PX4 needs a setpoint stream > 2 Hz for > 1 s first: the given
+        setpoint (default level, current heading, hover thrust) is streamed for
+        ``prestream_s`` and during the switch. Afterwards the caller streams."""
+        self._need_connected()
+        if r_enu_flu is None:
+            r_cur = self.state.r_enu_flu
+            yaw = 0.0 if r_cur is None else frames.rot_to_euler_zyx(r_cur)[2]
+            r_enu_flu = frames.euler_zyx_to_rot(np.array([0.0, 0.0, yaw]))
+        if thrust_norm is None:
+            thrust_norm = self.semantics.hover_thrust if self.semantics else 0.5
+        stop = asyncio.Event()
+
+        async def stream():
+            while not stop.is_set():
+                self.send_attitude_target(r_enu_flu=r_enu_flu, thrust_norm=thrust_norm)
+                try:
+                    await asyncio.wait_for(stop.wait(), 1.0 / rate_hz)
+                except TimeoutError:
+                    pass
+
+        async with asyncio.TaskGroup() as tg:
+            task = tg.create_task(stream())
+            try:
+                await asyncio.sleep(self.flavour.prestream_s)
+                await self.set_mode(self.flavour.attitude_mode, timeout_s)
+            finally:
+                stop.set()
+            await task

@@ -1,0 +1,402 @@
+"""VehicleLink: the async API an agent uses to fly ONE autopilot.
+
+Protocol behaviour follows mavlink common.xml and the PX4/ArduPilot facts in
+/work/shared/protocol-notes.md; what differs per autopilot is in
+:mod:`swarmctl.link.flavours`. Nothing here depends on our SITL bridge.
+
+Usage::
+
+    async with VehicleLink("udpin:0.0.0.0:14540", origin_lla=o) as v:
+        await v.connect()
+        sem = await v.check_setpoint_semantics(allow_set=False)
+        await v.takeoff(10.0)
+        await v.enter_attitude_mode()
+        v.send_attitude_target(r_enu_flu=r, thrust_norm=v.thrust_from_force(f, m, r))
+"""
+from __future__ import annotations
+
+import asyncio
+import collections
+import logging
+import math
+import time
+from dataclasses import dataclass, replace
+from typing import Callable
+
+import numpy as np
+
+from swarmctl.link import packets as pk
+from swarmctl.link.channel import Channel
+from swarmctl.link.actions import FlightActions
+from swarmctl.link.errors import (MAV_RESULT_ACCEPTED, MAV_RESULT_IN_PROGRESS,
+                                  VehicleCommandError, VehicleConfigError, VehicleLinkError,
+                                  result_name)
+from swarmctl.link.flavours import Flavour, SetpointSemantics, flavour_for_autopilot
+from swarmctl.link.state import (VehicleState, attitude_from_quat_msg, position_from_gpi,
+                                 with_ages)
+
+log = logging.getLogger(__name__)
+
+__all__ = ["VehicleLink", "VehicleLinkError", "VehicleCommandError", "VehicleConfigError",
+           "VehicleState", "DEFAULT_STREAMS_HZ"]
+
+DEFAULT_STREAMS_HZ: dict[int, float] = {
+    pk.MSG_GLOBAL_POSITION_INT: 50.0, pk.MSG_ATTITUDE_QUATERNION: 50.0,
+    pk.MSG_LOCAL_POSITION_NED: 10.0, pk.MSG_HEARTBEAT: 1.0, pk.MSG_SYS_STATUS: 2.0,
+    pk.MSG_EXTENDED_SYS_STATE: 2.0,
+}
+
+
+@dataclass
+class LinkCounters:
+    heartbeats_rx: int = 0
+    setpoints_tx: int = 0
+    commands_tx: int = 0
+    acks_rx: int = 0
+    statustexts_rx: int = 0
+    link_lost_events: int = 0
+
+
+class VehicleLink(FlightActions):
+    """One autopilot over one :class:`Channel`.
+
+    ``sysid=None`` locks onto the first autopilot HEARTBEAT (component 1).
+    ``origin_lla`` is the swarm origin (lat_deg, lon_deg, alt_m AMSL);
+    ``None`` takes the vehicle's first GLOBAL_POSITION_INT (single-vehicle use).
+    """
+
+    def __init__(self, conn_str: str, *, sysid: int | None = None,
+                 origin_lla: tuple[float, float, float] | None = None, baud: int = 57600,
+                 source_system: int = 255, source_component: int = 190,
+                 onboard: bool = False, tlog_path=None,
+                 streams_hz: dict[int, float] | None = None,
+                 link_timeout_s: float = 3.0) -> None:
+        self.channel = Channel(conn_str, baud=baud, source_system=source_system,
+                               source_component=source_component, tlog_path=tlog_path)
+        self.conn_str = conn_str
+        self.sysid = sysid
+        self.compid = 1
+        self.origin_lla = origin_lla
+        self.onboard = onboard
+        self.streams_hz = dict(DEFAULT_STREAMS_HZ if streams_hz is None else streams_hz)
+        self.link_timeout_s = float(link_timeout_s)
+        self.flavour: Flavour | None = None
+        self.semantics: SetpointSemantics | None = None
+        self.param_bytewise: bool | None = None     # from AUTOPILOT_VERSION if sent
+        self.params: dict[str, float | int] = {}
+        self.param_types: dict[str, int] = {}
+        self.stream_acks: dict[int, int | None] = {}
+        self.statustext: collections.deque = collections.deque(maxlen=200)  # (t, sev, text)
+        self.events: collections.deque = collections.deque(maxlen=200)      # (t, kind, text)
+        self.counters = LinkCounters()
+        self.on_link_lost: list[Callable[[], None]] = []
+        self._state: VehicleState | None = None
+        self._t_hb = self._t_pos = self._t_att = -math.inf
+        self._lost = False
+        self._t0 = time.monotonic()
+        self._last_setpoint: tuple[np.ndarray, float] | None = None
+        self._waiters: list[tuple[Callable, asyncio.Future]] = []
+        self._seen_hb: set[tuple[int, int, int, int]] = set()
+        self._cmd_lock: asyncio.Lock | None = None
+        self._tg: asyncio.TaskGroup | None = None
+        self._tasks: list[asyncio.Task] = []
+        self._connected = False
+
+    # --- lifecycle --------------------------------------------------------------
+    async def __aenter__(self) -> "VehicleLink":
+        await self.start()
+        return self
+
+    async def __aexit__(self, *exc) -> None:
+        await self.close()
+
+    async def start(self) -> None:
+        """Open the channel and start the background tasks (TaskGroup):
+        GCS HEARTBEAT at 1 Hz and the lost-link watchdog."""
+        if self._tg is not None:
+            return
+        self._cmd_lock = asyncio.Lock()
+        await self.channel.open(self._on_message)
+        self._tg = asyncio.TaskGroup()
+        await self._tg.__aenter__()
+        self._tasks = [self._tg.create_task(self._heartbeat_loop()),
+                       self._tg.create_task(self._watchdog_loop())]
+
+    async def close(self) -> None:
+        """Stop the background tasks, close the channel (and tlog)."""
+        if self._tg is not None:
+            for t in self._tasks:
+                t.cancel()
+            try:
+                await self._tg.__aexit__(None, None, None)
+            finally:
+                self._tg = None
+        await self.channel.close()
+
+    async def connect(self, timeout_s: float = 15.0, request_streams: bool = True) -> Flavour:
+        """Wait for the autopilot HEARTBEAT, pick the flavour, ask for streams.
+
+        Accepts component 1 only (as MAVSDK and QGC do), sysid as configured
+        or the first seen (never 0), and not GCS/onboard (autopilot 8) beats.
+        """
+        await self.start()
+
+        def is_ap(m):
+            return (m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1
+                    and m.get_srcSystem() != 0 and m.autopilot != pk.MAV_AUTOPILOT_INVALID
+                    and (self.sysid is None or m.get_srcSystem() == self.sysid))
+        try:
+            hb = await self._wait(is_ap, timeout_s)
+        except TimeoutError:
+            seen = ", ".join(f"sys{s}/comp{c} type{t} ap{a}" for s, c, t, a in sorted(self._seen_hb))
+            want = f"sysid {self.sysid}" if self.sysid else "any sysid"
+            raise VehicleLinkError(
+                f"no autopilot HEARTBEAT (component 1, {want}) on {self.conn_str} within "
+                f"{timeout_s:g} s; heartbeats seen: {seen or 'none'}") from None
+        self.sysid = hb.get_srcSystem()
+        self.flavour = flavour_for_autopilot(hb.autopilot)
+        self._connected = True
+        self._on_heartbeat(hb)
+        self.channel.send(pk.heartbeat(self.onboard))
+        self._event("connected", f"sysid {self.sysid} flavour {self.flavour.name}")
+        if request_streams:
+            await self.request_streams()
+        await self._learn_param_encoding()
+        return self.flavour
+
+    # --- state ------------------------------------------------------------------
+    @property
+    def state(self) -> VehicleState:
+        """Snapshot in the swarm frame (see :class:`VehicleState`)."""
+        if self._state is None:
+            raise VehicleLinkError("not connected")
+        return with_ages(self._state, time.monotonic(), self._t_hb, self._t_pos, self._t_att,
+                         self._lost)
+
+    def vehicle_time_s(self) -> float | None:
+        s = self._state
+        return None if s is None or s.time_boot_ms is None else s.time_boot_ms * 1e-3
+
+    # --- message handling (runs on the loop) ------------------------------------
+    def _on_message(self, m) -> None:
+        t = m.get_type()
+        src = m.get_srcSystem()
+        if t == "HEARTBEAT":
+            self._seen_hb.add((src, m.get_srcComponent(), m.type, m.autopilot))
+        if self._connected and src == self.sysid:
+            if t == "HEARTBEAT" and m.get_srcComponent() == self.compid:
+                self._on_heartbeat(m)
+            elif t == "STATUSTEXT":
+                self.counters.statustexts_rx += 1
+                self.statustext.append((time.monotonic(), m.severity, str(m.text)))
+                log.info("sys%d STATUSTEXT %d: %s", src, m.severity, m.text)
+            elif m.get_srcComponent() == self.compid:
+                self._on_telemetry(t, m)
+        for pred, fut in list(self._waiters):
+            if not fut.done():
+                try:
+                    if pred(m):
+                        fut.set_result(m)
+                except Exception as e:  # noqa: BLE001 - a predicate bug fails its waiter
+                    fut.set_exception(e)
+
+    def _on_heartbeat(self, m) -> None:
+        self.counters.heartbeats_rx += 1
+        self._t_hb = time.monotonic()
+        if self._lost:
+            self._lost = False
+            self._event("link_regained", f"sysid {self.sysid}")
+        st = self._state or VehicleState(self.sysid, self.flavour.name)
+        self._state = replace(st, armed=bool(m.base_mode & pk.MAV_MODE_FLAG_SAFETY_ARMED),
+                              mode=(self.flavour.decode_mode(m.custom_mode)
+                                    if m.base_mode & pk.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+                                    else "UNKNOWN"),
+                              custom_mode=m.custom_mode, system_status=m.system_status)
+
+    def _on_telemetry(self, t: str, m) -> None:
+        st = self._state
+        tb = getattr(m, "time_boot_ms", None)
+        if tb is not None:
+            st = replace(st, time_boot_ms=tb)
+        if t == "GLOBAL_POSITION_INT":
+            if self.origin_lla is None:
+                self.origin_lla = (m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3)
+                self._event("origin", f"swarm origin from first fix {self.origin_lla}")
+            p, v, lla, rel = position_from_gpi(m, self.origin_lla)
+            st = replace(st, p_enu_m=p, v_enu_mps=v, lla=lla, rel_alt_m=rel)
+            self._t_pos = time.monotonic()
+        elif t == "ATTITUDE_QUATERNION":
+            r, w = attitude_from_quat_msg(m)
+            st = replace(st, r_enu_flu=r, omega_flu_rps=w)
+            self._t_att = time.monotonic()
+        elif t == "EXTENDED_SYS_STATE":
+            st = replace(st, landed_state=m.landed_state)
+        elif t == "SYS_STATUS":
+            st = replace(st, battery_v=m.voltage_battery * 1e-3 if m.voltage_battery != 65535 else None)
+        elif t == "PARAM_VALUE":
+            self._on_param_value(m)
+        elif t == "COMMAND_ACK":
+            self.counters.acks_rx += 1
+        elif t == "TIMESYNC" and m.tc1 == 0:
+            self.channel.send(pk.timesync(time.monotonic_ns(), m.ts1))
+        elif t == "AUTOPILOT_VERSION":
+            caps = m.capabilities
+            if caps & 16:  # MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+                self.param_bytewise = True
+            elif caps & 131072:  # MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+                self.param_bytewise = False
+        self._state = st
+
+    def _on_param_value(self, m) -> None:
+        name = str(m.param_id).rstrip("\x00")
+        self.param_types[name] = m.param_type
+        self.params[name] = self.flavour.decode_param(m.param_value, m.param_type,
+                                                      self.param_bytewise)
+
+    async def _wait(self, pred: Callable, timeout_s: float):
+        fut = asyncio.get_running_loop().create_future()
+        item = (pred, fut)
+        self._waiters.append(item)
+        try:
+            return await asyncio.wait_for(fut, timeout_s)
+        finally:
+            self._waiters.remove(item)
+
+    async def wait_until(self, cond: Callable[[VehicleState], bool], timeout_s: float,
+                         what: str = "condition") -> VehicleState:
+        """Wait (bounded) until ``cond(state)`` holds; re-checked on every message."""
+        if cond(self.state):
+            return self.state
+        try:
+            await self._wait(lambda _m: cond(self.state), timeout_s)
+        except VehicleLinkError:
+            if cond(self.state):        # e.g. waiting for link_lost itself
+                return self.state
+            raise
+        except TimeoutError:
+            raise VehicleLinkError(f"sys{self.sysid}: timed out after {timeout_s:g} s "
+                                   f"waiting for {what}; state {self.state}") from None
+        return self.state
+
+    def _event(self, kind: str, text: str) -> None:
+        self.events.append((time.monotonic(), kind, text))
+        log.info("sys%s %s: %s", self.sysid, kind, text)
+
+    # --- background tasks ----------------------------------------------------------
+    async def _heartbeat_loop(self) -> None:
+        while True:
+            if self._connected:
+                self.channel.send(pk.heartbeat(self.onboard))
+            await asyncio.sleep(1.0)
+
+    async def _watchdog_loop(self) -> None:
+        while True:
+            await asyncio.sleep(0.2)
+            if (self._connected and not self._lost
+                    and time.monotonic() - self._t_hb > self.link_timeout_s):
+                self._lost = True
+                self.counters.link_lost_events += 1
+                self._event("link_lost", f"no HEARTBEAT for {self.link_timeout_s:g} s")
+                for cb in list(self.on_link_lost):
+                    try:
+                        cb()
+                    except Exception:  # noqa: BLE001
+                        log.exception("on_link_lost callback failed")
+                self._wake_waiters()
+
+    def _wake_waiters(self) -> None:
+        for pred, fut in list(self._waiters):
+            if not fut.done():
+                fut.set_exception(VehicleLinkError(f"sys{self.sysid}: link lost"))
+
+    # --- commands ----------------------------------------------------------------
+    async def command(self, build: Callable[[int], object], timeout_s: float = 1.0,
+                      retries: int = 3) -> int:
+        """Send a COMMAND_LONG (``build(confirmation)``) until its COMMAND_ACK.
+
+        Resends with confirmation+1 on silence (bounded); IN_PROGRESS waits on.
+        Returns the MAV_RESULT; raises :class:`VehicleCommandError` on no ACK.
+        """
+        self._need_connected()
+        msg0 = build(0)
+        cmd = msg0.command
+        async with self._cmd_lock:
+            for attempt in range(retries):
+                msg = msg0 if attempt == 0 else build(attempt)
+                self.channel.send(msg)
+                self.counters.commands_tx += 1
+                deadline = time.monotonic() + timeout_s
+                while (left := deadline - time.monotonic()) > 0:
+                    try:
+                        ack = await self._wait(
+                            lambda m: m.get_type() == "COMMAND_ACK" and m.command == cmd
+                            and m.get_srcSystem() == self.sysid, left)
+                    except TimeoutError:
+                        break
+                    if ack.result != MAV_RESULT_IN_PROGRESS:
+                        return ack.result
+                    deadline = time.monotonic() + timeout_s
+        raise VehicleCommandError(f"sys{self.sysid}: no COMMAND_ACK for command {cmd} after "
+                                  f"{retries} tries", None, self._recent_text())
+
+    def _recent_text(self, since: float = -math.inf) -> tuple[str, ...]:
+        return tuple(txt for t, _s, txt in self.statustext if t >= since)[-5:]
+
+    async def _until_accepted(self, what: str, build, done: Callable[[VehicleState], bool],
+                              timeout_s: float, retry_interval_s: float) -> None:
+        """Command until ACCEPTED and ``done(state)`` (bounded by ``timeout_s``).
+        Refusals (e.g. ArduPilot 'PreArm: ...' / 'Need Position Estimate'
+        STATUSTEXT while the EKF settles) are retried every retry_interval_s."""
+        deadline = time.monotonic() + timeout_s
+        last = None
+        while True:
+            t_try = time.monotonic()
+            try:
+                last = await self.command(build)
+            except VehicleCommandError as e:
+                last = e.result
+            if last == MAV_RESULT_ACCEPTED:
+                try:
+                    await self.wait_until(done, min(3.0, max(0.1, deadline - time.monotonic())),
+                                          what)
+                    return
+                except VehicleLinkError:
+                    if self._lost:
+                        raise
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise VehicleCommandError(
+                    f"sys{self.sysid} ({self.flavour.name}): {what} failed within {timeout_s:g} s, "
+                    f"last result {result_name(last)}; autopilot says: "
+                    f"{list(self._recent_text(t_try - retry_interval_s)) or 'nothing'}",
+                    last, self._recent_text())
+            await asyncio.sleep(min(retry_interval_s, left))
+
+    def _need_connected(self) -> None:
+        if not self._connected:
+            raise VehicleLinkError("call connect() first")
+
+    async def request_streams(self, streams_hz: dict[int, float] | None = None) -> dict:
+        """SET_MESSAGE_INTERVAL (511) for every stream; never assume streams.
+        Returns {msg_id: MAV_RESULT or None (no ACK)}; refusals are logged."""
+        for msg_id, hz in (streams_hz or self.streams_hz).items():
+            try:
+                res = await self.command(
+                    lambda c, i=msg_id, h=hz: pk.set_message_interval(self.sysid, self.compid, i, h, c),
+                    timeout_s=0.5, retries=2)
+            except VehicleCommandError:
+                res = None
+            self.stream_acks[msg_id] = res
+            if res != MAV_RESULT_ACCEPTED:
+                self._event("stream_refused", f"msg {msg_id} at {hz:g} Hz: {result_name(res)}")
+        return dict(self.stream_acks)
+
+    async def _learn_param_encoding(self, timeout_s: float = 0.5) -> None:
+        """REQUEST_MESSAGE AUTOPILOT_VERSION (148): its capabilities say how
+        PARAM_VALUE encodes ints; without an answer the flavour default holds."""
+        self.channel.send(pk.request_message(self.sysid, self.compid, pk.MSG_AUTOPILOT_VERSION))
+        try:
+            await self._wait(lambda m: m.get_type() == "AUTOPILOT_VERSION"
+                             and m.get_srcSystem() == self.sysid, timeout_s)
+        except TimeoutError:
+            pass

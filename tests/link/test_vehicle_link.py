@@ -1,0 +1,412 @@
+"""VehicleLink over real 127.0.0.1 UDP/TCP sockets against a scripted autopilot.
+
+``FakeAutopilot`` is a test double written here with raw pymavlink: it plays
+a PX4 or ArduCopter autopilot at the protocol level (HEARTBEAT at 10 Hz from
+component 1, streams only what SET_MESSAGE_INTERVAL asked for, COMMAND_ACKs,
+PARAM_VALUE encoded per flavour, arming refusals with STATUSTEXT, PX4's
+"setpoint stream before OFFBOARD" rule). All waits are bounded.
+"""
+from __future__ import annotations
+
+import asyncio
+import os
+import socket
+import struct
+import threading
+import time
+
+os.environ.setdefault("MAVLINK20", "1")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from pymavlink import mavutil  # noqa: E402
+from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
+
+from swarmctl import frames  # noqa: E402
+from swarmctl.link import flavours, packets  # noqa: E402
+from swarmctl.link.vehicle import (VehicleCommandError, VehicleConfigError,  # noqa: E402
+                                   VehicleLink, VehicleLinkError)
+
+pytestmark = pytest.mark.integration
+
+ORIGIN = (47.397742, 8.545594, 488.0)
+HOME_ENU = np.array([30.0, -20.0, 0.0])  # where the fake vehicle's home is, swarm frame
+
+
+def free_port(kind=socket.SOCK_DGRAM) -> int:
+    s = socket.socket(socket.AF_INET, kind)
+    s.bind(("127.0.0.1", 0))
+    p = s.getsockname()[1]
+    s.close()
+    return p
+
+
+def run(coro, timeout_s=25.0):
+    async def main():
+        return await asyncio.wait_for(coro, timeout_s)
+    return asyncio.run(main())
+
+
+class FakeAutopilot(threading.Thread):
+    def __init__(self, conn_str, flavour="ardupilot", sysid=1, params=None, arm_refusals=0,
+                 gimbal_heartbeat=True, caps=None):
+        super().__init__(daemon=True)
+        self.conn = mavutil.mavlink_connection(conn_str, source_system=sysid, source_component=1)
+        self.flavour = flavours.get_flavour(flavour)
+        self.autopilot = self.flavour.autopilot_id
+        self.sysid = sysid
+        self.params = dict(params or {})      # name -> (value, type)
+        self.arm_refusals = arm_refusals
+        self.gimbal_heartbeat = gimbal_heartbeat
+        self.caps = caps
+        self.armed = False
+        self.custom_mode = 0
+        self.rel_alt_m = 0.0
+        self.target_alt_m = None
+        self.intervals: dict[int, float] = {}
+        self.last_sent: dict[int, float] = {}
+        self.rx: list = []
+        self.setpoint_times: list[float] = []
+        self.heartbeats_on = True
+        self.stop = threading.Event()
+        self.lock = threading.Lock()
+
+    # helpers
+    def send(self, msg):
+        self.conn.mav.send(msg)
+
+    def got(self, mtype):
+        with self.lock:
+            return [m for m in self.rx if m.get_type() == mtype]
+
+    def ack(self, cmd, result):
+        self.send(mav.MAVLink_command_ack_message(cmd, result))
+
+    def param_value(self, name):
+        v, t = self.params[name]
+        wire = flavours.encode_param_value(v, t, self.flavour.param_bytewise)
+        self.send(mav.MAVLink_param_value_message(name.encode(), wire, t, len(self.params), 0))
+
+    # loop
+    def run(self):
+        t_hb = 0.0
+        t_phys = time.monotonic()
+        while not self.stop.is_set():
+            now = time.monotonic()
+            if self.heartbeats_on and now - t_hb > 0.1:
+                t_hb = now
+                base = 1 | (128 if self.armed else 0)
+                self.send(mav.MAVLink_heartbeat_message(2, self.autopilot, base, self.custom_mode,
+                                                        4 if self.armed else 3, 3))
+                if self.gimbal_heartbeat:
+                    self.conn.mav.srcComponent = 154
+                    self.send(mav.MAVLink_heartbeat_message(26, 8, 0, 0, 4, 3))
+                    self.conn.mav.srcComponent = 1
+            dt, t_phys = now - t_phys, now
+            if self.target_alt_m is not None and self.armed:
+                self.rel_alt_m = min(self.target_alt_m, self.rel_alt_m + 10.0 * dt)
+            self.streams(now)
+            m = self.conn.recv_match(blocking=True, timeout=0.005)
+            while m is not None:
+                with self.lock:
+                    self.rx.append(m)
+                self.handle(m)
+                m = self.conn.recv_match(blocking=False)
+        self.conn.close()
+
+    def streams(self, now):
+        for mid, iv in list(self.intervals.items()):
+            if now - self.last_sent.get(mid, 0.0) < iv:
+                continue
+            self.last_sent[mid] = now
+            tb = int(now * 1000) & 0xFFFFFFFF
+            if mid == 33:
+                lat, lon, alt = frames.enu_to_lla(HOME_ENU + [0, 0, self.rel_alt_m], ORIGIN)
+                self.send(mav.MAVLink_global_position_int_message(
+                    tb, int(lat * 1e7), int(lon * 1e7), int(alt * 1000),
+                    int(self.rel_alt_m * 1000), 100, -200, -50, 0))
+            elif mid == 31:
+                # 10 deg tilt toward north, nose north (NED yaw 0): pitch -10 deg
+                q = frames.rot_to_quat(frames.euler_zyx_to_rot(np.radians([0.0, -10.0, 0.0])))
+                self.send(mav.MAVLink_attitude_quaternion_message(tb, *q, 0.1, 0.2, 0.3))
+            elif mid == 245:
+                self.send(mav.MAVLink_extended_sys_state_message(0, 2 if self.rel_alt_m > 0.1 else 1))
+
+    def handle(self, m):
+        t = m.get_type()
+        if t == "COMMAND_LONG":
+            self.command(m)
+        elif t == "PARAM_REQUEST_READ":
+            if m.param_id in self.params:
+                self.param_value(m.param_id)
+        elif t == "PARAM_SET":
+            if m.param_id in self.params:
+                ptype = self.params[m.param_id][1]
+                v = flavours.decode_param_value(m.param_value, ptype, self.flavour.param_bytewise)
+                self.params[m.param_id] = (v, ptype)
+                self.param_value(m.param_id)
+        elif t == "SET_ATTITUDE_TARGET":
+            self.setpoint_times.append(time.monotonic())
+
+    def command(self, m):
+        c = m.command
+        if c == 511:
+            self.intervals[int(m.param1)] = m.param2 * 1e-6
+            self.ack(c, 0)
+        elif c == 512:
+            self.ack(c, 0 if self.caps is not None else 3)
+            if self.caps is not None:
+                self.send(mav.MAVLink_autopilot_version_message(self.caps, 0, 0, 0, 0,
+                                                                [0] * 8, [0] * 8, [0] * 8, 0, 0, 0))
+        elif c == 400:
+            if m.param1 == 1 and self.arm_refusals > 0:
+                self.arm_refusals -= 1
+                self.send(mav.MAVLink_statustext_message(3, b"PreArm: Need Position Estimate"))
+                self.ack(c, 4)
+            else:
+                self.armed = m.param1 == 1
+                self.ack(c, 0)
+        elif c == 176:
+            main, sub = int(m.param2), int(m.param3)
+            name = next((n for n, (a, b) in self.flavour.modes.items() if (a, b) == (main, sub)), None)
+            if name is None:
+                return self.ack(c, 2)
+            if name == "OFFBOARD":
+                now = time.monotonic()
+                recent = [t for t in self.setpoint_times if now - t < 1.2]
+                if not recent or now - recent[-1] > 0.5 or recent[-1] - recent[0] < 1.0 or len(recent) < 3:
+                    return self.ack(c, 2)   # PX4 rule: setpoints > 2 Hz for > 1 s
+            self.custom_mode = self.flavour.encode_mode(name)[0]
+            self.ack(c, 0)
+        elif c == 22:
+            if not self.armed:
+                return self.ack(c, 4)
+            if self.flavour.name == "px4":
+                self.target_alt_m = m.param7 - (ORIGIN[2] + HOME_ENU[2])
+                self.custom_mode = self.flavour.encode_mode("AUTO.TAKEOFF")[0]
+            else:
+                if self.custom_mode != 4:
+                    return self.ack(c, 4)
+                self.target_alt_m = m.param7
+            self.ack(c, 0)
+        elif c == 21:
+            self.custom_mode = self.flavour.encode_mode(self.flavour.land_mode)[0]
+            self.ack(c, 0)
+        else:
+            self.ack(c, 3)
+
+
+AP_PARAMS = {"GUID_OPTIONS": (0, 6), "ATC_ANGLE_BOOST": (1, 2), "MOT_THST_HOVER": (0.39, 9),
+             "GUID_TIMEOUT": (3.0, 9)}
+PX4_PARAMS = {"MPC_THR_HOVER": (0.5, 9), "COM_OF_LOSS_T": (1.0, 9), "COM_OBL_RC_ACT": (1, 6)}
+
+
+@pytest.fixture
+def udp_ardupilot():
+    port = free_port()
+    # the link listens like a GCS on PX4's offboard port; the autopilot sends to it
+    ap = FakeAutopilot(f"udpout:127.0.0.1:{port}", "ardupilot", sysid=3, params=AP_PARAMS,
+                       arm_refusals=2)
+    ap.start()
+    yield f"udpin:127.0.0.1:{port}", ap
+    ap.stop.set()
+    ap.join(2)
+
+
+@pytest.fixture
+def tcp_px4():
+    port = free_port(socket.SOCK_STREAM)
+    ap = FakeAutopilot(f"tcpin:127.0.0.1:{port}", "px4", sysid=2, params=PX4_PARAMS,
+                       caps=16)  # MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+    ap.start()
+    yield f"tcp:127.0.0.1:{port}", ap
+    ap.stop.set()
+    ap.join(2)
+
+
+def test_connect_streams_state_and_tlog_udp(udp_ardupilot, tmp_path):
+    url, ap = udp_ardupilot
+    tlog = tmp_path / "v3.tlog"
+
+    async def body():
+        async with VehicleLink(url, origin_lla=ORIGIN, tlog_path=tlog) as v:
+            fl = await v.connect(timeout_s=5)
+            assert fl.name == "ardupilot" and v.sysid == 3
+            assert all(v.stream_acks[i] == 0 for i in (33, 31, 32, 0, 1, 245))
+            s = await v.wait_until(lambda s: s.p_enu_m is not None and s.r_enu_flu is not None,
+                                   3.0, "telemetry")
+            await asyncio.sleep(1.2)  # one GCS heartbeat period
+            return s, v.state, v.channel.counters
+    s, s2, cnt = run(body())
+    # GPS -> swarm frame: the fake vehicle sits at HOME_ENU around ORIGIN
+    assert np.allclose(s.p_enu_m, HOME_ENU, atol=0.01)
+    assert np.allclose(s.v_enu_mps, [-2.0, 1.0, 0.5])          # NED cm/s (100,-200,-50)
+    # ATTITUDE_QUATERNION pitch -10 deg, NED yaw 0: thrust axis tilted 10 deg toward +North
+    bz = s.r_enu_flu[:, 2]
+    assert np.allclose(bz, [0.0, np.sin(np.radians(10)), np.cos(np.radians(10))], atol=1e-6)
+    assert np.allclose(s.omega_flu_rps, [0.1, -0.2, -0.3])
+    assert s2.link_age_s < 0.5 and not s2.link_lost and s2.mode == "STABILIZE"
+    assert s2.time_boot_ms is not None and s2.landed_state == 1
+    # the peer saw our GCS heartbeat (type GCS, autopilot INVALID), from 255/190
+    hbs = ap.got("HEARTBEAT")
+    assert hbs and all(h.type == 6 and h.autopilot == 8 for h in hbs)
+    assert hbs[0].get_srcSystem() == 255 and hbs[0].get_srcComponent() == 190
+    assert cnt.bad_frames == 0 and cnt.rx_msgs > 20
+    # tlog: standard format, readable by pymavlink, with both directions
+    log = mavutil.mavlink_connection(str(tlog))
+    srcs = set()
+    while (m := log.recv_match()) is not None:
+        srcs.add((m.get_srcSystem(), m.get_type()))
+    assert (3, "HEARTBEAT") in srcs and (255, "HEARTBEAT") in srcs and (255, "COMMAND_LONG") in srcs
+    raw = tlog.read_bytes()
+    usec = struct.unpack(">Q", raw[:8])[0]
+    assert abs(usec * 1e-6 - time.time()) < 60 and raw[8] == 0xFD   # MAVLink 2 frame
+
+
+def test_ardupilot_semantics_refusal_then_allowed(udp_ardupilot):
+    url, ap = udp_ardupilot
+
+    async def body():
+        async with VehicleLink(url, origin_lla=ORIGIN) as v:
+            await v.connect(timeout_s=5)
+            with pytest.raises(VehicleConfigError, match="GUID_OPTIONS"):
+                await v.check_setpoint_semantics(allow_set=False)
+            assert not ap.got("PARAM_SET")
+            sem = await v.check_setpoint_semantics(allow_set=True)
+            return sem, v.params
+    sem, params = run(body())
+    sets = {m.param_id: m.param_value for m in ap.got("PARAM_SET")}
+    assert sets == {"GUID_OPTIONS": 8.0, "ATC_ANGLE_BOOST": 0.0}
+    assert ap.params["GUID_OPTIONS"][0] == 8 and params["GUID_OPTIONS"] == 8
+    assert sem.hover_thrust == pytest.approx(0.39) and not sem.angle_boost
+    assert sem.setpoint_timeout_s == 3.0
+
+
+def test_ardupilot_guided_arm_retry_takeoff_attitude(udp_ardupilot):
+    url, ap = udp_ardupilot
+    ap.params["GUID_OPTIONS"] = (8, 6)
+
+    async def body():
+        async with VehicleLink(url, origin_lla=ORIGIN) as v:
+            await v.connect(timeout_s=5)
+            sem = await v.check_setpoint_semantics(allow_set=False)
+            assert sem.angle_boost   # ATC_ANGLE_BOOST=1 kept: pre-compensate
+            await v.set_mode("GUIDED")
+            assert v.state.mode == "GUIDED"
+            await v.arm(timeout_s=5, retry_interval_s=0.2)   # refused twice with STATUSTEXT
+            await v.takeoff(2.0, timeout_s=5)
+            await v.enter_attitude_mode()
+            r = frames.euler_zyx_to_rot(np.radians([0.0, 0.0, 90.0]))
+            for _ in range(10):
+                v.send_attitude_target(r_enu_flu=r, thrust_norm=0.4)
+                await asyncio.sleep(0.02)
+            await asyncio.sleep(0.2)
+            await v.land()
+            return v.state, list(v.statustext)
+    st, texts = run(body())
+    assert st.armed and st.rel_alt_m >= 1.8 and st.mode == "LAND"
+    assert any("Need Position Estimate" in t for _, _, t in texts)
+    arms = [m for m in ap.got("COMMAND_LONG") if m.command == 400]
+    assert len(arms) == 3 and [m.confirmation for m in arms] == [0, 0, 0]
+    sp = ap.got("SET_ATTITUDE_TARGET")
+    assert len(sp) >= 10 and all(m.type_mask == 7 and m.target_system == 3 for m in sp)
+    # enter_attitude_mode sends level + hover thrust (MOT_THST_HOVER) first
+    assert sp[0].thrust == pytest.approx(0.39)
+    assert sp[-1].thrust == pytest.approx(0.4)
+    # level, nose north (ENU yaw 90) -> MAVLink q of NED yaw 0 = identity
+    assert np.allclose(sp[-1].q, [1, 0, 0, 0], atol=1e-6)
+
+
+def test_px4_tcp_bytewise_params_takeoff_offboard(tcp_px4):
+    url, ap = tcp_px4
+
+    async def body():
+        async with VehicleLink(url, origin_lla=ORIGIN) as v:
+            await v.connect(timeout_s=5)
+            assert v.flavour.name == "px4" and v.param_bytewise is True
+            sem = await v.check_setpoint_semantics(allow_set=False)
+            await v.takeoff(3.0, timeout_s=5)
+            assert v.state.mode == "AUTO.TAKEOFF"
+            await v.enter_attitude_mode()
+            return sem, dict(v.params), v.state
+    sem, params, st = run(body())
+    assert params["COM_OBL_RC_ACT"] == 1 and isinstance(params["COM_OBL_RC_ACT"], int)
+    assert sem.hover_thrust == 0.5 and sem.setpoint_timeout_s == 1.0
+    tk = [m for m in ap.got("COMMAND_LONG") if m.command == 22][0]
+    assert tk.param7 == pytest.approx(ORIGIN[2] + 3.0, abs=0.01)      # PX4: AMSL
+    modes = [(m.param1, m.param2, m.param3) for m in ap.got("COMMAND_LONG") if m.command == 176]
+    assert modes[-1] == (1.0, 6.0, 0.0)
+    assert st.mode == "OFFBOARD" and ap.custom_mode == 6 << 16 and st.rel_alt_m >= 2.7
+    assert len(ap.setpoint_times) >= 20
+
+
+def test_connect_timeout_is_bounded_and_clear():
+    port = free_port()
+
+    async def body():
+        async with VehicleLink(f"udpin:127.0.0.1:{port}") as v:
+            t0 = time.monotonic()
+            with pytest.raises(VehicleLinkError, match="no autopilot HEARTBEAT") as e:
+                await v.connect(timeout_s=0.5)
+            assert time.monotonic() - t0 < 1.5
+            return str(e.value)
+    msg = run(body())
+    assert f"udpin:127.0.0.1:{port}" in msg and "none" in msg
+
+
+def test_locks_onto_component_1_ignores_gimbal_and_wrong_sysid(udp_ardupilot):
+    url, ap = udp_ardupilot
+
+    async def body():
+        async with VehicleLink(url, sysid=9) as v:
+            with pytest.raises(VehicleLinkError, match="sysid 9") as e:
+                await v.connect(timeout_s=0.5)
+            assert "sys3/comp154" in str(e.value) and "sys3/comp1 " in str(e.value)
+    run(body())
+
+
+def test_lost_link_and_bad_frames(udp_ardupilot):
+    url, ap = udp_ardupilot
+    port = int(url.rsplit(":", 1)[1])
+
+    async def body():
+        lost = []
+        async with VehicleLink(url, link_timeout_s=0.5, origin_lla=ORIGIN) as v:
+            v.on_link_lost.append(lambda: lost.append(time.monotonic()))
+            await v.connect(timeout_s=5)
+            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            good = mav.MAVLink_heartbeat_message(2, 3, 0, 0, 3, 3).pack(mav.MAVLink(None, 3, 1))
+            bad = bytearray(good)
+            bad[-1] ^= 0xFF                                    # CRC error
+            for d in (b"\xfd\x09garbage-not-mavlink", bytes(bad), os.urandom(64)):
+                s.sendto(d, ("127.0.0.1", port))
+            s.close()
+            await asyncio.sleep(0.3)
+            assert v.channel.counters.bad_frames >= 1 and not v.state.link_lost
+            ap.heartbeats_on = False
+            await v.wait_until(lambda st: st.link_lost, 2.0, "link lost")
+            assert lost and v.counters.link_lost_events == 1
+            with pytest.raises(VehicleLinkError):
+                await v.wait_until(lambda st: st.armed, 1.0, "armed")
+            ap.heartbeats_on = True
+            await v.wait_until(lambda st: not st.link_lost, 2.0, "link regained")
+            return [k for _, k, _ in v.events]
+    kinds = run(body())
+    assert "link_lost" in kinds and "link_regained" in kinds
+
+
+def test_command_without_ack_raises_after_bounded_retries(udp_ardupilot):
+    url, ap = udp_ardupilot
+
+    async def body():
+        async with VehicleLink(url) as v:
+            await v.connect(timeout_s=5, request_streams=False)
+            ap.handle = lambda m: None              # autopilot goes deaf to commands
+            t0 = time.monotonic()
+            with pytest.raises(VehicleCommandError, match="no COMMAND_ACK"):
+                await v.command(lambda c: packets.arm(3, 1, confirmation=c),
+                                timeout_s=0.2, retries=3)
+            assert time.monotonic() - t0 < 1.5
+    run(body())
+    arms = [m.confirmation for m in ap.got("COMMAND_LONG") if m.command == 400]
+    assert arms == [0, 1, 2]
