@@ -1,0 +1,80 @@
+"""`swarmctl` command line: one entry, subcommands per job.
+
+Every error a user can cause ends in one line on stderr and a non-zero exit,
+never a traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..config import ConfigError
+
+
+class UsageError(Exception):
+    """A bad argument, found after parsing (exit 2)."""
+
+
+def _add_scenario_args(p: argparse.ArgumentParser):
+    p.add_argument("config", help="scenario YAML (see configs/)")
+    p.add_argument("--case", help="a case defined in the config's `cases`")
+    p.add_argument("--duration", type=float, help="simulated seconds (default: the config's)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config field, e.g. --set controller.k_a=0.5 (repeatable)")
+    p.add_argument("--out", required=True, help="output directory")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="swarmctl", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    sim = sub.add_parser("sim", help="deterministic in-process simulation of a scenario")
+    _add_scenario_args(sim)
+    sim.add_argument("--model", choices=["point-mass", "6dof"], help="vehicle model")
+    sim.add_argument("--no-progress", action="store_true", help="no progress bar")
+    sim.set_defaults(func=cmd_sim)
+
+    from . import fleet  # noqa: F401  (registers run/agent/operator commands when present)
+    fleet.register(sub, _add_scenario_args)
+    return parser
+
+
+def cmd_sim(args) -> int:
+    from .. import config, sim
+    from ..report import write_all
+
+    if args.duration is not None and not args.duration > 0:
+        raise UsageError("--duration must be > 0")
+    cfg = config.load(args.config, case=args.case, overrides=args.set)
+    rec = sim.run(cfg, model_name=args.model, duration_s=args.duration,
+                  progress=not args.no_progress and sys.stderr.isatty())
+    summary = write_all(rec, args.out)
+    conn = summary["connectivity"]
+    print(f"{summary['case']} / {summary['model']}: {summary['sim_time_s']:.1f} s simulated in "
+          f"{summary['wall_time_s']:.1f} s ({summary['real_time_factor']:.1f}x real time); "
+          f"lost edges: {len(conn['lost_edges'])}; connected throughout: "
+          f"{conn['connected_throughout']}; report: {args.out}/report.md")
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (ConfigError, UsageError) as exc:
+        print(f"swarmctl: error: {exc}", file=sys.stderr)
+        return 2
+    except FloatingPointError as exc:
+        print(f"swarmctl: error: simulation diverged: {exc}", file=sys.stderr)
+        return 3
+    except KeyboardInterrupt:
+        print("swarmctl: interrupted", file=sys.stderr)
+        return 130
+    except OSError as exc:
+        print(f"swarmctl: error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
