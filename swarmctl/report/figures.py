@@ -20,7 +20,7 @@ from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from .recording import Recording, edge_indices, pair_distances_m, pair_key, pair_scope  # noqa: E402
-from .summary import CHUNK_ELEMS, pair_stats, wrap_angle_rad  # noqa: E402
+from .summary import CHUNK_ELEMS, obstacle_minima, pair_stats, wrap_angle_rad  # noqa: E402
 
 MAX_PAIR_LINES = 20
 MAX_VEHICLE_LINES = 20
@@ -84,11 +84,11 @@ def _title(rec: Recording, what: str) -> str:
     return f"{what} — {rec.case} [{rec.model}]"
 
 
-def fig_pair_distances(rec: Recording) -> Figure | None:
+def fig_pair_distances(rec: Recording, plotted: tuple[list[tuple[int, int]], str] | None = None) -> Figure | None:
     """Distances between UAVs with delta (black) and Delta (red) lines -- Figs 6/7, eq (6)."""
     if rec.n_vehicles < 2:
         return None
-    pairs, note = _plotted_pairs(rec)
+    pairs, note = plotted or _plotted_pairs(rec)
     s = _stride(rec)
     ii, jj = edge_indices(rec, pairs)
     d = pair_distances_m(rec.p_enu_m[s], ii, jj)
@@ -112,11 +112,11 @@ def fig_pair_distances(rec: Recording) -> Figure | None:
     return fig
 
 
-def fig_velocity_errors(rec: Recording) -> Figure | None:
+def fig_velocity_errors(rec: Recording, plotted: tuple[list[tuple[int, int]], str] | None = None) -> Figure | None:
     """Velocity errors v_i - v_j per axis for the plotted pairs -- Figs 8/9."""
     if rec.n_vehicles < 2:
         return None
-    pairs, note = _plotted_pairs(rec)
+    pairs, note = plotted or _plotted_pairs(rec)
     s = _stride(rec)
     ii, jj = edge_indices(rec, pairs)
     dv = rec.v_enu_mps[s][:, ii, :] - rec.v_enu_mps[s][:, jj, :]
@@ -134,14 +134,14 @@ def fig_velocity_errors(rec: Recording) -> Figure | None:
 
 def fig_obstacle_distances(rec: Recording, m: int) -> Figure | None:
     """Distances between the UAVs and obstacle m with the delta_o line -- Figs 10-13, eq (7)."""
-    d = np.linalg.norm(rec.p_enu_m - rec.obstacle_p_enu_m[:, m:m + 1, :], axis=-1)  # (T,N)
-    order = np.argsort(np.nan_to_num(np.nanmin(d, axis=0) if _has_data(d) else np.zeros(rec.n_vehicles), nan=np.inf))
-    cols = order[:MAX_VEHICLE_LINES]
+    mins, _ = obstacle_minima(rec)
+    cols = np.sort(np.argsort(np.nan_to_num(mins[m], nan=np.inf), kind="stable")[:MAX_VEHICLE_LINES])
     note = "" if cols.size == rec.n_vehicles else f" ({cols.size} closest of {rec.n_vehicles} vehicles)"
     s = _stride(rec)
+    d = np.linalg.norm(rec.p_enu_m[s][:, cols, :] - rec.obstacle_p_enu_m[s][:, m:m + 1, :], axis=-1)  # (T',K)
     fig, ax = plt.subplots(figsize=(8, 4.8), dpi=DPI)
-    for n in sorted(cols):
-        ax.plot(rec.t_s[s], d[s, n], lw=1.1, label=f"UAV {rec.vehicle_ids[n]}")
+    for k, n in enumerate(cols):
+        ax.plot(rec.t_s[s], d[:, k], lw=1.1, label=f"UAV {rec.vehicle_ids[n]}")
     ax.axhline(rec.obstacle_min_separation_m, color="black", lw=1.5,
                label=f"δᵒ = {rec.obstacle_min_separation_m:g} m")
     ax.set(xlabel="time [s]", ylabel="distance [m]",
@@ -267,9 +267,10 @@ def write_figures(rec: Recording, out_dir: str | Path, lost_edges: list[dict] | 
     """Render every available figure to ``out_dir/*.png``; returns the written paths in order."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    plotted = _plotted_pairs(rec) if rec.n_vehicles >= 2 else None
     figs: list[tuple[str, Figure | None]] = [
-        ("pair_distances", fig_pair_distances(rec)),
-        ("velocity_errors", fig_velocity_errors(rec)),
+        ("pair_distances", fig_pair_distances(rec, plotted)),
+        ("velocity_errors", fig_velocity_errors(rec, plotted)),
     ]
     figs += [(f"obstacle_{_safe(oid)}_distances", fig_obstacle_distances(rec, m)) for m, oid in enumerate(rec.obstacle_ids)]
     figs += [

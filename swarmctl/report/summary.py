@@ -20,7 +20,6 @@ from scipy.spatial import cKDTree
 from .recording import (
     Recording,
     edge_indices,
-    obstacle_distances_m,
     pair_distances_m,
     pair_indices,
     pair_key,
@@ -103,6 +102,22 @@ def close_pair_candidates(p_enu_m: np.ndarray, radius_m: float, dense_max_n: int
         return np.zeros(0, np.intp), np.zeros(0, np.intp)
     arr = np.array(sorted(found), dtype=np.intp)
     return arr[:, 0], arr[:, 1]
+
+
+def obstacle_minima(rec: Recording, chunk_elems: int = CHUNK_ELEMS) -> tuple[np.ndarray, np.ndarray]:
+    """Minimum over time of ||p_i - p^o_k|| (eq (7)) and its T-index, both (M,N), chunked over time."""
+    T, M, N = rec.t_s.size, rec.n_obstacles, rec.n_vehicles
+    mins, amin = np.full((M, N), np.inf), np.zeros((M, N), dtype=np.intp)
+    step = max(1, chunk_elems // max(M * N, 1))
+    for t0 in range(0, T, step):
+        sl = slice(t0, t0 + step)
+        d = np.linalg.norm(rec.p_enu_m[sl, None, :, :] - rec.obstacle_p_enu_m[sl, :, None, :], axis=-1)
+        d = np.where(np.isnan(d), np.inf, d)
+        k = np.argmin(d, axis=0)
+        cmin = np.take_along_axis(d, k[None], axis=0)[0]
+        better = cmin < mins
+        amin[better], mins[better] = t0 + k[better], cmin[better]
+    return np.where(np.isinf(mins), np.nan, mins), amin
 
 
 def episodes(mask: np.ndarray) -> list[tuple[int, int, int]]:
@@ -207,17 +222,15 @@ def summarize(rec: Recording, *, max_all_pairs_n: int = MAX_ALL_PAIRS_N,
     # obstacles ---------------------------------------------------------------------
     obstacles_out, obs_viol = {}, []
     if rec.n_obstacles:
-        dob = obstacle_distances_m(rec)  # (T,M,N)
-        dn = np.where(np.isnan(dob), np.inf, dob)
-        amin = np.argmin(dn, axis=0)  # (M,N)
-        mins = np.take_along_axis(dn, amin[None], axis=0)[0]
+        mins, amin = obstacle_minima(rec)  # (M,N)
         for m, oid in enumerate(rec.obstacle_ids):
             obstacles_out[oid] = {str(v): {"min_m": _f(mins[m, n]), "t_min_s": _f(t[amin[m, n]])}
                                   for n, v in enumerate(ids)}
-        flat = dob.reshape(t.size, -1)  # column = m*N + n
-        obs_viol = _violation_list(t, flat, rec.obstacle_min_separation_m, lambda k: {
-            "obstacle": rec.obstacle_ids[k // N], "vehicle": ids[k % N],
-            "pair": f"{rec.obstacle_ids[k // N]}:{ids[k % N]}"})
+        cm, cn = np.nonzero(mins <= rec.obstacle_min_separation_m)  # candidates, then exact series
+        dcand = np.linalg.norm(rec.p_enu_m[:, cn, :] - rec.obstacle_p_enu_m[:, cm, :], axis=-1)  # (T,K)
+        obs_viol = _violation_list(t, dcand, rec.obstacle_min_separation_m, lambda k: {
+            "obstacle": rec.obstacle_ids[cm[k]], "vehicle": ids[cn[k]],
+            "pair": f"{rec.obstacle_ids[cm[k]]}:{ids[cn[k]]}"})
     truncated = {"separation": max(0, len(sep) - MAX_VIOLATIONS), "obstacle": max(0, len(obs_viol) - MAX_VIOLATIONS)}
 
     # speeds, saturation ----------------------------------------------------------

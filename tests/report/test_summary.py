@@ -185,3 +185,14 @@ def test_n1000_is_vectorised_and_fast():
     assert s["violations"]["separation"], "expected a few close pairs at this density"
     dense = summarize(rec, dense_separation_max_n=2000)  # all 499500 pairs, chunked
     assert dense["violations"] == s["violations"]
+
+
+def test_obstacle_chunking_matches_unchunked(obstacle_pass):
+    from swarmctl.report.recording import obstacle_distances_m
+    from swarmctl.report.summary import obstacle_minima
+
+    d = obstacle_distances_m(obstacle_pass)  # (T,M,N) reference
+    for chunk in (6, 10_000_000):
+        mins, amin = obstacle_minima(obstacle_pass, chunk_elems=chunk)
+        np.testing.assert_array_equal(mins, d.min(axis=0))
+        np.testing.assert_array_equal(amin, d.argmin(axis=0))
