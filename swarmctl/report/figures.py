@@ -252,6 +252,8 @@ def fig_trajectories(rec: Recording) -> Figure | None:
         ax2.plot(po[:, m, 0], po[:, m, 1], "k--", lw=1.2, label="obstacle path" if m == 0 else None)
         ax2.add_patch(plt.Circle((po[-1, m, 0], po[-1, m, 1]), rec.obstacle_min_separation_m, color="grey", alpha=0.3))
         ax2.annotate(oid, (po[-1, m, 0], po[-1, m, 1]), fontsize=8)
+    if cols.size < rec.n_vehicles:
+        ax2.scatter(p[-1, :, 0], p[-1, :, 1], s=2, color="grey", alpha=0.5, label=f"all {rec.n_vehicles} UAVs at end")
     ax2.plot([], [], "ko", ms=4, label="start")
     ax2.plot([], [], "ks", ms=4, label="end")
     ax3.set(xlabel="east [m]", ylabel="north [m]", zlabel="up [m]", title="3-D view")

@@ -35,12 +35,22 @@ def _table(header: list[str], rows: list[list[str]], total: int | None = None) -
     return out + [""]
 
 
+def _first(items: list[dict], fmt, extra: int = 0, n: int = 5) -> str:
+    """'none' or 'K: a, b, ... (first n by time)' for a verdict cell."""
+    total = len(items) + extra
+    if not total:
+        return "none"
+    head = ", ".join(fmt(e) for e in items[:n])
+    return head if total <= n else f"{total} in total; first: {head}, …"
+
+
 def _theorem_section(s: dict) -> list[str]:
     th, p, c, v = s["theorem1"], s["params"], s["connectivity"], s["violations"]
-    lost = ", ".join(f"{e['pair']} @ {e['t_s']:.2f} s" for e in c["lost_edges"][:10]) or "none"
-    sep = ", ".join(f"{e['pair']} @ {e['t_s']:.2f} s ({e['distance_m']:.2f} m)" for e in v["separation"][:10]) or "none"
-    obs = ", ".join(f"UAV {e['vehicle']}/obs {e['obstacle']} @ {e['t_s']:.2f} s ({e['distance_m']:.2f} m)"
-                    for e in v["obstacle"][:10]) or "none"
+    lost = _first(c["lost_edges"], lambda e: f"{e['pair']} @ {e['t_s']:.2f} s")
+    sep = _first(v["separation"], lambda e: f"{e['pair']} @ {e['t_s']:.2f} s ({e['distance_m']:.2f} m)",
+                 v["truncated"]["separation"])
+    obs = _first(v["obstacle"], lambda e: f"UAV {e['vehicle']}/obs {e['obstacle']} @ {e['t_s']:.2f} s "
+                 f"({e['distance_m']:.2f} m)", v["truncated"]["obstacle"])
     rows = [
         ["(1) connectivity: no initial edge reaches Δ − ε", f"Δ − ε = {c['lost_at_m']:g} m", lost,
          _pf(th["1_no_initial_edge_lost"])],
