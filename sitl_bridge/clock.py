@@ -1,0 +1,78 @@
+"""When the next control frame may run: real time (x speedup) or lockstep.
+
+Real time: frame k runs at wall time ``t0 + k * frame_s / speedup``; a late
+frame runs at once and counts as an overrun (``lag_s`` = how late). After
+falling more than 1 s behind the schedule restarts (counted) instead of
+bursting.
+
+Lockstep: the next frame runs as soon as every vehicle that *is streaming*
+setpoints (one within ``stream_window_s`` of vehicle time) has received a
+setpoint newer than the last frame, or when ``lockstep_timeout_s`` of wall
+time has passed (default one frame: with nobody streaming the simulation
+then runs at about real time, and a stalled client never stalls the bridge).
+Every wait is bounded by that timeout.
+"""
+from __future__ import annotations
+
+import asyncio
+
+
+class RealtimePacer:
+    def __init__(self, frame_s: float, speedup: float):
+        if not speedup > 0:
+            raise ValueError("speedup must be > 0")
+        self.period_s = frame_s / speedup
+        self._t0: float | None = None
+        self._k = 0
+        self.overruns = 0
+        self.resyncs = 0
+        self.max_lag_s = 0.0
+        self.lag_sum_s = 0.0
+
+    async def wait(self) -> None:
+        loop = asyncio.get_running_loop()
+        now = loop.time()
+        if self._t0 is None:
+            self._t0, self._k = now, 0
+        self._k += 1
+        target = self._t0 + self._k * self.period_s
+        delay = target - now
+        if delay > 0:
+            await asyncio.sleep(delay)
+            return
+        lag = -delay
+        self.overruns += 1
+        self.lag_sum_s += lag
+        self.max_lag_s = max(self.max_lag_s, lag)
+        if lag > 1.0:
+            self.resyncs += 1
+            self._t0, self._k = now, 0
+        await asyncio.sleep(0)   # let I/O callbacks run
+
+
+class LockstepGate:
+    def __init__(self, timeout_s: float):
+        self.timeout_s = timeout_s
+        self._event = asyncio.Event()
+        self.timeouts = 0
+
+    def notify(self) -> None:
+        self._event.set()
+
+    async def wait(self, vehicles) -> None:
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + self.timeout_s
+        while True:
+            streaming = [v for v in vehicles if v.is_streaming()]
+            if streaming and all(v.setpoints_since_frame > 0 for v in streaming):
+                return
+            remaining = deadline - loop.time()
+            if remaining <= 0:
+                if streaming:
+                    self.timeouts += 1
+                return
+            self._event.clear()
+            try:
+                await asyncio.wait_for(self._event.wait(), remaining)
+            except TimeoutError:
+                pass

@@ -1,0 +1,322 @@
+"""Autopilot flavours: what makes a vehicle look like PX4 or ArduCopter.
+
+Registry ``FLAVOURS``; each flavour owns its HEARTBEAT encoding, custom
+modes, parameter table and encoding, AUTOPILOT_VERSION capabilities, default
+streams, its rules for SET_ATTITUDE_TARGET and its mode behaviour (the
+"autopilot program" that turns mode + targets into a controller demand).
+Facts: /work/shared/protocol-notes.md (PX4 offboard, ArduCopter GUIDED).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from sitl_bridge import autopilot_control as ac
+from sitl_bridge.params import (MAV_PARAM_TYPE_INT8, MAV_PARAM_TYPE_INT16, MAV_PARAM_TYPE_INT32,
+                                ParamDef)
+
+# MAVLink enums used here (common.xml)
+MAV_TYPE_QUADROTOR = 2
+MAV_AUTOPILOT_ARDUPILOTMEGA, MAV_AUTOPILOT_PX4 = 3, 12
+MODE_FLAG_CUSTOM, MODE_FLAG_AUTO, MODE_FLAG_GUIDED, MODE_FLAG_STABILIZE = 1, 4, 8, 16
+MODE_FLAG_MANUAL_INPUT, MODE_FLAG_ARMED = 64, 128
+MAV_STATE_STANDBY, MAV_STATE_ACTIVE, MAV_STATE_CRITICAL = 3, 4, 5
+CAP_SET_ATTITUDE_TARGET, CAP_COMMAND_INT = 128, 256
+CAP_PARAM_ENCODE_BYTEWISE, CAP_MAVLINK2, CAP_PARAM_ENCODE_C_CAST = 2048, 8192, 131072
+MAV_RESULT_ACCEPTED, MAV_RESULT_TEMP_REJECTED, MAV_RESULT_DENIED = 0, 1, 2
+MAV_RESULT_UNSUPPORTED, MAV_RESULT_FAILED = 3, 4
+TYPE_MASK_RATES, TYPE_MASK_THROTTLE_IGNORE, TYPE_MASK_ATTITUDE_IGNORE = 7, 64, 128
+
+# message ids streamed by the bridge
+HEARTBEAT, SYS_STATUS, GPS_GLOBAL_ORIGIN, ATTITUDE, ATTITUDE_QUATERNION = 0, 1, 49, 30, 31
+LOCAL_POSITION_NED, GLOBAL_POSITION_INT, VFR_HUD, ATTITUDE_TARGET = 32, 33, 74, 83
+HOME_POSITION, EXTENDED_SYS_STATE, AUTOPILOT_VERSION = 242, 245, 148
+
+
+@dataclass(frozen=True)
+class ModeDef:
+    name: str
+    custom_mode: int
+    base_flags: int
+    armable: bool = True
+
+
+def _version(major, minor, patch):
+    return (major << 24) | (minor << 16) | (patch << 8) | 255   # FIRMWARE_VERSION_TYPE_OFFICIAL
+
+
+class Flavour:
+    """Common shape; subclasses fill the tables and the behaviour."""
+
+    name = ""
+    mav_autopilot = 0
+    param_encoding = ""
+    capabilities = 0
+    flight_sw_version = 0
+    boot_mode = ""
+    modes: dict[str, ModeDef] = {}
+    default_stream_hz: dict[int, float] = {}
+    hover_param = ""
+    arm_refused_result = MAV_RESULT_DENIED
+
+    def param_defs(self, sysid: int) -> list[ParamDef]:
+        raise NotImplementedError
+
+    def heartbeat_modes(self, mode: str, armed: bool, failsafe: bool) -> tuple[int, int, int]:
+        """(base_mode, custom_mode, system_status) of HEARTBEAT."""
+        m = self.modes[mode]
+        base = MODE_FLAG_CUSTOM | m.base_flags | (MODE_FLAG_ARMED if armed else 0)
+        status = MAV_STATE_CRITICAL if failsafe else (MAV_STATE_ACTIVE if armed else MAV_STATE_STANDBY)
+        return base, m.custom_mode, status
+
+    def mode_from_custom(self, custom_mode: int) -> str | None:
+        for m in self.modes.values():
+            if m.custom_mode == custom_mode:
+                return m.name
+        return None
+
+    def mode_from_do_set_mode(self, p1: float, p2: float, p3: float) -> str | None:
+        raise NotImplementedError
+
+    def attitude_target_rule(self, vehicle, msg, q_norm: float) -> str | None:
+        """Reason the flavour rejects this (already range-checked) target, or None."""
+        raise NotImplementedError
+
+    def behaviour(self, v, t_s: float) -> None:
+        """Write vehicle ``v``'s demand for this frame (may change its mode)."""
+        raise NotImplementedError
+
+    def disarm_delay_s(self, v) -> float:
+        raise NotImplementedError
+
+    # strings (STATUSTEXT) --------------------------------------------------
+    not_ready_text = "Arming denied: system not ready"
+    mode_not_armable_text = "Arming denied: mode not armable"
+    in_air_disarm_text = "Disarming denied: not landed"
+
+
+class Px4Flavour(Flavour):
+    """PX4 v1.14 multicopter, offboard via SET_ATTITUDE_TARGET."""
+
+    name = "px4"
+    mav_autopilot = MAV_AUTOPILOT_PX4
+    param_encoding = "bytewise"
+    capabilities = CAP_MAVLINK2 | CAP_SET_ATTITUDE_TARGET | CAP_PARAM_ENCODE_BYTEWISE | CAP_COMMAND_INT
+    flight_sw_version = _version(1, 14, 0)
+    boot_mode = "AUTO.LOITER"
+    hover_param = "MPC_THR_HOVER"
+    _auto = MODE_FLAG_AUTO | MODE_FLAG_GUIDED | MODE_FLAG_STABILIZE
+    _manual = MODE_FLAG_MANUAL_INPUT | MODE_FLAG_STABILIZE
+    modes = {m.name: m for m in [
+        ModeDef("ALTCTL", 2 << 16, _manual),
+        ModeDef("POSCTL", 3 << 16, _manual | MODE_FLAG_GUIDED),
+        ModeDef("AUTO.TAKEOFF", (4 << 16) | (2 << 24), _auto),
+        ModeDef("AUTO.LOITER", (4 << 16) | (3 << 24), _auto),
+        ModeDef("AUTO.LAND", (4 << 16) | (6 << 24), _auto, armable=False),
+        ModeDef("OFFBOARD", 6 << 16, _auto),
+    ]}
+    # PX4 "onboard"-like defaults on the offboard link (Hz)
+    default_stream_hz = {HEARTBEAT: 1.0, SYS_STATUS: 1.0, EXTENDED_SYS_STATE: 1.0, ATTITUDE: 10.0,
+                         ATTITUDE_QUATERNION: 50.0, LOCAL_POSITION_NED: 30.0,
+                         GLOBAL_POSITION_INT: 50.0, ATTITUDE_TARGET: 10.0, HOME_POSITION: 0.5,
+                         GPS_GLOBAL_ORIGIN: 0.1, VFR_HUD: 4.0}
+    failsafe_modes = {0: "POSCTL", 1: "ALTCTL", 3: "AUTO.LOITER", 4: "AUTO.LAND", 5: "AUTO.LOITER"}
+    not_ready_text = "Arming denied: Resolve system health failures first"
+
+    def param_defs(self, sysid):
+        i32 = MAV_PARAM_TYPE_INT32
+        return [
+            ParamDef("COM_DISARM_LAND", 2.0, min_value=-1.0, max_value=20.0),
+            ParamDef("COM_DISARM_PRFLT", 10.0, min_value=-1.0, max_value=30.0),
+            ParamDef("COM_OBL_RC_ACT", 0, i32, 0, 7),
+            ParamDef("COM_OF_LOSS_T", 1.0, min_value=0.0, max_value=60.0),
+            ParamDef("MAV_SYS_ID", sysid, i32, 1, 250),
+            ParamDef("MAV_TYPE", MAV_TYPE_QUADROTOR, i32, 0, 40),
+            ParamDef("MIS_TAKEOFF_ALT", 2.5, min_value=0.0, max_value=100.0),
+            ParamDef("MPC_LAND_SPEED", 0.7, min_value=0.2, max_value=3.0),
+            ParamDef("MPC_THR_HOVER", 0.5, min_value=0.1, max_value=0.8),
+            ParamDef("MPC_TKO_SPEED", 1.5, min_value=1.0, max_value=5.0),
+            ParamDef("MPC_Z_VEL_MAX_DN", 1.5, min_value=0.5, max_value=4.0),
+            ParamDef("MPC_Z_VEL_MAX_UP", 3.0, min_value=0.5, max_value=8.0),
+            ParamDef("SYS_AUTOSTART", 10040, i32, 0, 9999999),
+        ]
+
+    def mode_from_do_set_mode(self, p1, p2, p3):
+        if not int(p1) & MODE_FLAG_CUSTOM:
+            return None
+        main, sub = int(p2), int(p3)
+        if main == 4 and sub == 0:
+            sub = 3
+        return self.mode_from_custom((main << 16) | ((sub << 24) if main == 4 else 0))
+
+    def attitude_target_rule(self, vehicle, msg, q_norm):
+        if msg.type_mask & TYPE_MASK_ATTITUDE_IGNORE:
+            return "attitude ignored (rate-only targets unsupported)"
+        if msg.type_mask & TYPE_MASK_THROTTLE_IGNORE:
+            return "throttle ignored (unsupported)"
+        return None
+
+    def disarm_delay_s(self, v):
+        return v.params["COM_DISARM_LAND"] if v.has_flown else v.params["COM_DISARM_PRFLT"]
+
+    def behaviour(self, v, t_s):
+        d, i = v.demand, v.index
+        if not v.armed:
+            d.kind[i] = ac.IDLE
+            return
+        if v.mode == "OFFBOARD":
+            if t_s - v.last_setpoint_s > v.params["COM_OF_LOSS_T"]:
+                new = self.failsafe_modes.get(int(v.params["COM_OBL_RC_ACT"]), "AUTO.LOITER")
+                v.failsafe(new, "Failsafe activated: offboard signal lost, " + new)
+            else:
+                tgt = v.target
+                d.kind[i] = ac.ATT_THRUST
+                d.q_target_ned_frd[i] = tgt.q_ned_frd
+                d.throttle[i] = tgt.throttle
+                d.boost[i] = False
+                return
+        if v.mode == "AUTO.TAKEOFF":
+            if abs(v.p_enu_m[2] - v.takeoff_z_enu_m) < 0.15:
+                v.set_mode("AUTO.LOITER", t_s)
+            else:
+                v.demand_position((v.hold_p_enu_m[0], v.hold_p_enu_m[1], v.takeoff_z_enu_m),
+                                  v.params["MPC_TKO_SPEED"], v.params["MPC_Z_VEL_MAX_DN"])
+                return
+        if v.mode == "AUTO.LAND":
+            v.demand_land(v.params["MPC_LAND_SPEED"])
+            return
+        v.demand_hold(v.params["MPC_Z_VEL_MAX_UP"], v.params["MPC_Z_VEL_MAX_DN"])
+
+
+class ArduPilotFlavour(Flavour):
+    """ArduCopter 4.5, GUIDED / GUIDED_NOGPS attitude targets."""
+
+    name = "ardupilot"
+    mav_autopilot = MAV_AUTOPILOT_ARDUPILOTMEGA
+    param_encoding = "c_cast"
+    capabilities = (CAP_MAVLINK2 | CAP_SET_ATTITUDE_TARGET | CAP_PARAM_ENCODE_C_CAST
+                    | CAP_COMMAND_INT)
+    flight_sw_version = _version(4, 5, 0)
+    boot_mode = "STABILIZE"
+    hover_param = "MOT_THST_HOVER"
+    arm_refused_result = MAV_RESULT_FAILED
+    _st = MODE_FLAG_STABILIZE
+    modes = {m.name: m for m in [
+        ModeDef("STABILIZE", 0, _st | MODE_FLAG_MANUAL_INPUT),
+        ModeDef("ALT_HOLD", 2, _st | MODE_FLAG_MANUAL_INPUT),
+        ModeDef("GUIDED", 4, _st | MODE_FLAG_GUIDED),
+        ModeDef("LOITER", 5, _st | MODE_FLAG_MANUAL_INPUT),
+        ModeDef("LAND", 9, _st | MODE_FLAG_AUTO, armable=False),
+        ModeDef("BRAKE", 17, _st, armable=False),
+        ModeDef("GUIDED_NOGPS", 20, _st | MODE_FLAG_GUIDED),
+    ]}
+    default_stream_hz = {HEARTBEAT: 1.0}   # nothing else until asked (ArduPilot SITL)
+    not_ready_text = "PreArm: Need Position Estimate"
+    mode_not_armable_text = "Arm: Mode not armable"
+    in_air_disarm_text = "Arm: Disarm refused, not landed"
+
+    def param_defs(self, sysid):
+        i8, i16, i32 = MAV_PARAM_TYPE_INT8, MAV_PARAM_TYPE_INT16, MAV_PARAM_TYPE_INT32
+        return [
+            ParamDef("ANGLE_MAX", 3000, i16, 1000, 8000),
+            ParamDef("ARMING_CHECK", 1, i32, 0, 1 << 20),
+            ParamDef("ATC_ANGLE_BOOST", 1, i8, 0, 1),
+            ParamDef("DISARM_DELAY", 10, i8, 0, 127),
+            ParamDef("FRAME_CLASS", 1, i8, 0, 20),
+            ParamDef("FRAME_TYPE", 1, i8, 0, 20),
+            ParamDef("GUID_OPTIONS", 0, i32, 0, 1 << 12),
+            ParamDef("GUID_TIMEOUT", 3.0, min_value=0.1, max_value=5.0),
+            ParamDef("LAND_SPEED", 50, i16, 30, 200),
+            ParamDef("MAV_SYSID", sysid, i16, 1, 255),
+            ParamDef("MOT_HOVER_LEARN", 0, i8, 0, 2),
+            ParamDef("MOT_THST_HOVER", 0.39, min_value=0.125, max_value=0.6875),
+            ParamDef("SYSID_MYGCS", 255, i16, 1, 255),
+            ParamDef("WPNAV_SPEED_DN", 150.0, min_value=10.0, max_value=500.0),
+            ParamDef("WPNAV_SPEED_UP", 250.0, min_value=10.0, max_value=1000.0),
+        ]
+
+    def mode_from_do_set_mode(self, p1, p2, p3):
+        if not int(p1) & MODE_FLAG_CUSTOM:
+            return None
+        return self.mode_from_custom(int(p2))
+
+    def attitude_target_rule(self, vehicle, msg, q_norm):
+        """GCS_MAVLINK_Copter::handle_message_set_attitude_target (ArduCopter 4.x)."""
+        if vehicle.mode not in ("GUIDED", "GUIDED_NOGPS"):
+            return f"not in GUIDED (mode {vehicle.mode})"
+        if msg.type_mask & TYPE_MASK_THROTTLE_IGNORE:
+            return "THROTTLE_IGNORE set"
+        rates = msg.type_mask & TYPE_MASK_RATES
+        if rates not in (0, TYPE_MASK_RATES):
+            return "partial body-rate mask"
+        if msg.type_mask & TYPE_MASK_ATTITUDE_IGNORE:
+            return "attitude ignored (rate-only targets unsupported)"
+        if abs(1.0 - q_norm) > 1e-3:
+            return "non-unit quaternion"
+        return None
+
+    def disarm_delay_s(self, v):
+        return 1.0 if v.mode == "LAND" else float(v.params["DISARM_DELAY"])
+
+    @staticmethod
+    def climb_rate_mps(throttle, p) -> float:
+        """Thrust field as climb rate: 0.5 holds, WPNAV_SPEED_UP/DN (cm/s) at the ends."""
+        if throttle >= 0.5:
+            return (throttle - 0.5) * 2.0 * p["WPNAV_SPEED_UP"] / 100.0
+        return -(0.5 - throttle) * 2.0 * p["WPNAV_SPEED_DN"] / 100.0
+
+    def behaviour(self, v, t_s):
+        d, i, p = v.demand, v.index, v.params
+        if not v.armed:
+            d.kind[i] = ac.IDLE
+            return
+        up, dn = p["WPNAV_SPEED_UP"] / 100.0, p["WPNAV_SPEED_DN"] / 100.0
+        if v.mode in ("GUIDED", "GUIDED_NOGPS"):
+            if v.takeoff_z_enu_m is not None:
+                if abs(v.p_enu_m[2] - v.takeoff_z_enu_m) < 0.15:
+                    v.takeoff_z_enu_m = None
+                    v.hold_here()
+                else:
+                    v.demand_position((v.hold_p_enu_m[0], v.hold_p_enu_m[1], v.takeoff_z_enu_m),
+                                      up, dn)
+                    return
+            tgt = v.target
+            if tgt is not None and tgt.t_rx_s >= v.mode_since_s:
+                if t_s - tgt.t_rx_s > p["GUID_TIMEOUT"]:
+                    if not v.guided_timed_out:
+                        v.guided_timed_out = True
+                        v.statustext(4, "Guided: attitude target timeout, levelling")
+                    d.kind[i] = ac.ATT_CLIMB
+                    d.q_target_ned_frd[i] = tgt.q_ned_frd
+                    d.level[i] = True
+                    d.climb_mps[i] = 0.0
+                elif int(p["GUID_OPTIONS"]) & 8:
+                    d.kind[i] = ac.ATT_THRUST
+                    d.q_target_ned_frd[i] = tgt.q_ned_frd
+                    d.throttle[i] = tgt.throttle
+                    d.boost[i] = int(p["ATC_ANGLE_BOOST"]) != 0
+                else:
+                    d.kind[i] = ac.ATT_CLIMB
+                    d.q_target_ned_frd[i] = tgt.q_ned_frd
+                    d.climb_mps[i] = self.climb_rate_mps(tgt.throttle, p)
+                if v.landed and d.kind[i] == ac.ATT_CLIMB and d.climb_mps[i] <= 0.0:
+                    d.kind[i] = ac.IDLE
+                return
+        if v.mode == "LAND":
+            v.demand_land(p["LAND_SPEED"] / 100.0)
+            return
+        v.demand_hold(up, dn)
+
+
+FLAVOURS: dict[str, Flavour] = {f.name: f for f in (Px4Flavour(), ArduPilotFlavour())}
+
+
+def get_flavour(name: str) -> Flavour:
+    try:
+        return FLAVOURS[name]
+    except KeyError:
+        raise ValueError(f"unknown autopilot flavour {name!r}; known: {sorted(FLAVOURS)}") from None
+
+
+def finite(*xs) -> bool:
+    return all(math.isfinite(x) for x in xs)

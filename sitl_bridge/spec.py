@@ -1,0 +1,124 @@
+"""Plain, frozen descriptions of what the bridge simulates.
+
+The bridge core takes only these dataclasses; the CLI turns the project's
+config file (``swarmctl.config``) into them, so the bridge does not depend on
+the config schema.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import numpy as np
+
+from sitl_bridge import dynamics
+
+#: PX4 SITL's default home (Zurich), used when no swarm origin is given.
+DEFAULT_ORIGIN_LLA = (47.397742, 8.545594, 488.0)
+LOCALHOST = "127.0.0.1"
+
+
+@dataclass(frozen=True)
+class AirframeSpec:
+    """Physical quadrotor (the plant), independent of the autopilot params.
+
+    ``hover_throttle_true`` is the normalized throttle that really holds the
+    vehicle in the air (the autopilot's hover parameter may be wrong, as
+    MOT_THST_HOVER is on real ArduCopters). Normalized throttle maps to
+    force linearly: ``thrust_n = throttle / hover_throttle_true * m g``,
+    clipped at ``thrust_max_n`` (default: the force at throttle 1).
+    """
+
+    mass_kg: float = 1.5
+    inertia_kgm2: tuple[float, float, float] = (0.029, 0.029, 0.055)
+    drag_nspm: tuple[float, float, float] = (0.25, 0.25, 0.35)
+    att_kp: float = 144.0          # alpha_5 of (30): 12 rad/s natural frequency
+    att_kd: float = 19.2           # alpha_6 of (30): damping 0.8
+    att_law: str = "pd"
+    thrust_tau_s: float = 0.03     # motor spool-up lag (in dynamics)
+    torque_max_nm: tuple[float, float, float] = (2.0, 2.0, 0.5)
+    hover_throttle_true: float | None = None  # None: the flavour's hover param
+    thrust_max_n: float | None = None         # None: thrust at throttle 1
+
+
+@dataclass(frozen=True)
+class PortSpec:
+    """Where one vehicle talks.
+
+    ``udp_remote``: where it sends (PX4 SITL: 14540+i for the offboard API);
+    ``udp_local``: where it listens/sends from (PX4 SITL: 14580+i);
+    ``tcp_listen``: MAVLink TCP server (ArduPilot SITL: 5760+10*i).
+    Any of them ``None`` disables that link; port 0 picks a free port.
+    """
+
+    udp_remote: tuple[str, int] | None
+    udp_local: tuple[str, int] | None
+    tcp_listen: tuple[str, int] | None
+
+    @staticmethod
+    def ecosystem_defaults(vehicle_id: int, host: str = LOCALHOST) -> "PortSpec":
+        i = vehicle_id - 1
+        return PortSpec(udp_remote=(host, 14540 + i), udp_local=(host, 14580 + i),
+                        tcp_listen=(host, 5760 + 10 * i))
+
+
+@dataclass(frozen=True)
+class VehicleSpec:
+    """One simulated quadrotor with its autopilot.
+
+    ``home_enu_m`` is the vehicle's home in the swarm ENU frame; its home
+    lat/lon/alt (and the EKF origin of LOCAL_POSITION_NED) follow from the
+    bridge's swarm origin via ``frames.enu_to_lla``. The vehicle starts
+    landed and disarmed at ``start_enu_m`` (default: home).
+    """
+
+    id: int
+    flavour: str = "px4"
+    home_enu_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    start_enu_m: tuple[float, float, float] | None = None
+    start_yaw_enu_rad: float = float(np.pi / 2)   # facing north (NED yaw 0)
+    airframe: AirframeSpec = AirframeSpec()
+    ports: PortSpec | None = None                 # None: ecosystem defaults
+    params: Mapping[str, float] = field(default_factory=dict)  # overrides
+    ready_after_s: float = 2.0   # vehicle time until arming is allowed (EKF)
+
+    def resolved_ports(self) -> PortSpec:
+        return self.ports if self.ports is not None else PortSpec.ecosystem_defaults(self.id)
+
+    def resolved_start_enu_m(self) -> tuple[float, float, float]:
+        return self.home_enu_m if self.start_enu_m is None else self.start_enu_m
+
+
+@dataclass(frozen=True)
+class BridgeOptions:
+    """Timing and robustness knobs of one bridge process."""
+
+    origin_lla: tuple[float, float, float] = DEFAULT_ORIGIN_LLA
+    ground_z_m: float | None = 0.0
+    frame_s: float = 0.02          # control/IO frame; telemetry max rate 1/frame
+    physics_dt_s: float = 0.002    # 500 Hz rigid body + inner attitude loop
+    speedup: float = 1.0           # real time x speedup (ignored in lockstep)
+    lockstep: bool = False
+    lockstep_timeout_s: float = 0.1   # wall-clock bound of one lockstep wait
+    stream_window_s: float = 0.5   # a vehicle "is streaming" if a setpoint came this recently
+    ingress_budget_per_frame: int = 1000   # messages handled per link per frame
+    drop_report_period_s: float = 5.0      # STATUSTEXT/log of new drops, vehicle time
+
+
+def airframe_params(specs: list[VehicleSpec], hover_throttle: np.ndarray,
+                    ground_z_m: float | None) -> dynamics.AirframeParams:
+    """Stack per-vehicle airframes into the dynamics' vectorised params."""
+    a = [s.airframe for s in specs]
+    mass = np.array([x.mass_kg for x in a])
+    tmax = np.array([x.thrust_max_n if x.thrust_max_n is not None
+                     else x.mass_kg * dynamics.G_MPS2 / h for x, h in zip(a, hover_throttle)])
+    law = a[0].att_law if a else "pd"
+    return dynamics.AirframeParams(
+        mass_kg=mass,
+        inertia_kgm2=np.array([x.inertia_kgm2 for x in a], float).reshape(-1, 3),
+        drag_nspm=np.array([x.drag_nspm for x in a], float).reshape(-1, 3),
+        att_kp=np.array([x.att_kp for x in a]), att_kd=np.array([x.att_kd for x in a]),
+        att_law=law, thrust_max_n=tmax,
+        thrust_tau_s=np.array([x.thrust_tau_s for x in a]),
+        torque_max_nm=np.array([x.torque_max_nm for x in a], float).reshape(-1, 3),
+        ground_z_m=ground_z_m)
