@@ -410,3 +410,47 @@ def test_command_without_ack_raises_after_bounded_retries(udp_ardupilot):
     run(body())
     arms = [m.confirmation for m in ap.got("COMMAND_LONG") if m.command == 400]
     assert arms == [0, 1, 2]
+
+
+def test_serial_device_path_via_pty():
+    """A device path + baud (like /dev/ttyUSB0) goes through pymavlink's serial
+    port: a pseudo-terminal stands in for the USB adapter."""
+    import pty
+    import select
+    import tty
+    master, slave = pty.openpty()
+    tty.setraw(slave)
+    dev = os.ttyname(slave)
+    enc = mav.MAVLink(None, srcSystem=7, srcComponent=1)
+    dec = mav.MAVLink(None)
+    stop = threading.Event()
+    got = []
+
+    def peer():
+        t_hb = 0.0
+        while not stop.is_set():
+            if time.monotonic() - t_hb > 0.1:
+                t_hb = time.monotonic()
+                os.write(master, mav.MAVLink_heartbeat_message(2, 3, 1, 4, 3, 3).pack(enc))
+            if select.select([master], [], [], 0.02)[0]:
+                for m in dec.parse_buffer(os.read(master, 4096)) or []:
+                    got.append(m)
+                    if m.get_type() == "COMMAND_LONG":
+                        os.write(master, mav.MAVLink_command_ack_message(m.command, 0).pack(enc))
+    th = threading.Thread(target=peer, daemon=True)
+    th.start()
+
+    async def body():
+        async with VehicleLink(dev, baud=57600) as v:
+            await v.connect(timeout_s=5, request_streams=False)
+            res = await v.command(lambda c: packets.set_message_interval(7, 1, 33, 10, c))
+            return v.flavour.name, v.state.mode, res
+    try:
+        name, mode, res = run(body(), timeout_s=10)
+    finally:
+        stop.set()
+        th.join(2)
+        os.close(master)
+        os.close(slave)
+    assert (name, mode, res) == ("ardupilot", "GUIDED", 0)
+    assert any(m.get_type() == "HEARTBEAT" and m.type == 6 for m in got)
