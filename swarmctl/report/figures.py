@@ -1,4 +1,4 @@
-"""PNG figures analogous to the paper's Figs 6-21 (matplotlib, Agg, never a display).
+"""PNG figures analogous to the paper's Figs 6-21 (matplotlib Agg canvas, no pyplot, never a display).
 
 Each ``fig_*`` function is pure (Recording -> Figure or None when the data are
 absent, e.g. all-NaN attitudes of a point-mass run). Large swarms are capped:
@@ -11,16 +11,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
+from matplotlib.ticker import MaxNLocator
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-from matplotlib.ticker import MaxNLocator  # noqa: E402
-
-from .recording import Recording, edge_indices, pair_distances_m, pair_key, pair_scope  # noqa: E402
-from .summary import CHUNK_ELEMS, obstacle_minima, pair_stats, wrap_angle_rad  # noqa: E402
+from .recording import Recording, edge_indices, pair_distances_m, pair_key, pair_scope  
+from .summary import CHUNK_ELEMS, obstacle_minima, pair_stats, wrap_angle_rad  
 
 MAX_PAIR_LINES = 20
 MAX_VEHICLE_LINES = 20
@@ -28,6 +26,13 @@ MAX_ALL_PAIRS_PLOT_N = 7  # up to 21 pairs: plot all pairs (like Fig 6); beyond,
 MAX_POINTS = 4000
 DPI = 110
 _AXES = ("x (east)", "y (north)", "z (up)")
+
+
+def _new_fig(size_in: tuple[float, float]) -> Figure:
+    """A pyplot-free Agg figure: no global state, no display, safe in threads."""
+    fig = Figure(figsize=size_in, dpi=DPI)
+    FigureCanvasAgg(fig)
+    return fig
 
 
 def _stride(rec: Recording) -> slice:
@@ -92,7 +97,8 @@ def fig_pair_distances(rec: Recording, plotted: tuple[list[tuple[int, int]], str
     s = _stride(rec)
     ii, jj = edge_indices(rec, pairs)
     d = pair_distances_m(rec.p_enu_m[s], ii, jj)
-    fig, ax = plt.subplots(figsize=(8, 4.8), dpi=DPI)
+    fig = _new_fig((8, 4.8))
+    ax = fig.subplots()
     t = rec.t_s[s]
     for k, (i, j) in enumerate(pairs):
         ax.plot(t, d[:, k], lw=1.1, label=f"‖p{i}−p{j}‖")
@@ -120,7 +126,8 @@ def fig_velocity_errors(rec: Recording, plotted: tuple[list[tuple[int, int]], st
     s = _stride(rec)
     ii, jj = edge_indices(rec, pairs)
     dv = rec.v_enu_mps[s][:, ii, :] - rec.v_enu_mps[s][:, jj, :]
-    fig, axs = plt.subplots(3, 1, figsize=(8, 7), dpi=DPI, sharex=True)
+    fig = _new_fig((8, 7))
+    axs = fig.subplots(3, 1, sharex=True)
     for a, ax in enumerate(axs):
         for k, (i, j) in enumerate(pairs):
             ax.plot(rec.t_s[s], dv[:, k, a], lw=1.0, label=f"v{i}−v{j}")
@@ -139,7 +146,8 @@ def fig_obstacle_distances(rec: Recording, m: int) -> Figure | None:
     note = "" if cols.size == rec.n_vehicles else f" ({cols.size} closest of {rec.n_vehicles} vehicles)"
     s = _stride(rec)
     d = np.linalg.norm(rec.p_enu_m[s][:, cols, :] - rec.obstacle_p_enu_m[s][:, m:m + 1, :], axis=-1)  # (T',K)
-    fig, ax = plt.subplots(figsize=(8, 4.8), dpi=DPI)
+    fig = _new_fig((8, 4.8))
+    ax = fig.subplots()
     for k, n in enumerate(cols):
         ax.plot(rec.t_s[s], d[:, k], lw=1.1, label=f"UAV {rec.vehicle_ids[n]}")
     ax.axhline(rec.obstacle_min_separation_m, color="black", lw=1.5,
@@ -157,7 +165,8 @@ def _per_vehicle_3(rec: Recording, data: np.ndarray, labels: tuple[str, str, str
         return None
     cols, note = _vehicle_cols(rec)
     s = _stride(rec)
-    fig, axs = plt.subplots(3, 1, figsize=(8, 7), dpi=DPI, sharex=True)
+    fig = _new_fig((8, 7))
+    axs = fig.subplots(3, 1, sharex=True)
     for a, ax in enumerate(axs):
         for n in cols:
             ax.plot(rec.t_s[s], data[s, n, a], lw=1.0, label=f"UAV {rec.vehicle_ids[n]}")
@@ -191,7 +200,8 @@ def fig_thrust(rec: Recording) -> Figure | None:
         return None
     cols, note = _vehicle_cols(rec)
     s = _stride(rec)
-    fig, ax = plt.subplots(figsize=(8, 4.8), dpi=DPI)
+    fig = _new_fig((8, 4.8))
+    ax = fig.subplots()
     for n in cols:
         (ln,) = ax.plot(rec.t_s[s], rec.thrust_n[s, n], lw=1.0, label=f"UAV {rec.vehicle_ids[n]}")
         sat = rec.sat_thrust[s, n]
@@ -210,7 +220,8 @@ def fig_lambda2(rec: Recording, lost_edges: list[dict] | None = None) -> Figure 
     if not _has_data(rec.lambda2):
         return None
     s = _stride(rec)
-    fig, ax = plt.subplots(figsize=(8, 4), dpi=DPI)
+    fig = _new_fig((8, 4))
+    ax = fig.subplots()
     (l1,) = ax.plot(rec.t_s[s], rec.lambda2[s], color="tab:blue", lw=1.3, label="λ₂ (> 0 ⇔ connected)")
     ax.axhline(0.0, color="black", lw=0.8)
     ax.set(xlabel="time [s]", ylabel="λ₂ [-]", title=_title(rec, "Algebraic connectivity"))
@@ -236,7 +247,7 @@ def fig_trajectories(rec: Recording) -> Figure | None:
     cols, note = _vehicle_cols(rec) if rec.n_vehicles > 100 else (np.arange(rec.n_vehicles), "")
     s = _stride(rec)
     p, po = rec.p_enu_m[s], rec.obstacle_p_enu_m[s]
-    fig = plt.figure(figsize=(12, 5.5), dpi=DPI)
+    fig = _new_fig((12, 5.5))
     ax3 = fig.add_subplot(1, 2, 1, projection="3d")
     ax2 = fig.add_subplot(1, 2, 2)
     label_v = rec.n_vehicles <= MAX_VEHICLE_LINES
@@ -250,7 +261,7 @@ def fig_trajectories(rec: Recording) -> Figure | None:
         ax3.plot(po[:, m, 0], po[:, m, 1], po[:, m, 2], "k--", lw=1.2)
         ax3.scatter(po[-1, m, 0], po[-1, m, 1], po[-1, m, 2], color="black", marker="X", s=30)
         ax2.plot(po[:, m, 0], po[:, m, 1], "k--", lw=1.2, label="obstacle path" if m == 0 else None)
-        ax2.add_patch(plt.Circle((po[-1, m, 0], po[-1, m, 1]), rec.obstacle_min_separation_m, color="grey", alpha=0.3))
+        ax2.add_patch(Circle((po[-1, m, 0], po[-1, m, 1]), rec.obstacle_min_separation_m, color="grey", alpha=0.3))
         ax2.annotate(oid, (po[-1, m, 0], po[-1, m, 1]), fontsize=8)
     if cols.size < rec.n_vehicles:
         ax2.scatter(p[-1, :, 0], p[-1, :, 1], s=2, color="grey", alpha=0.5, label=f"all {rec.n_vehicles} UAVs at end")
@@ -290,7 +301,6 @@ def write_figures(rec: Recording, out_dir: str | Path, lost_edges: list[dict] | 
         path = out / f"{name}.png"
         fig.tight_layout()
         fig.savefig(path)
-        plt.close(fig)
         paths.append(path)
     return paths
 

@@ -48,9 +48,9 @@ def _theorem_section(s: dict) -> list[str]:
     th, p, c, v = s["theorem1"], s["params"], s["connectivity"], s["violations"]
     lost = _first(c["lost_edges"], lambda e: f"{e['pair']} @ {e['t_s']:.2f} s")
     sep = _first(v["separation"], lambda e: f"{e['pair']} @ {e['t_s']:.2f} s ({e['distance_m']:.2f} m)",
-                 v["truncated"]["separation"])
+                 s["violations_truncated"]["separation"])
     obs = _first(v["obstacle"], lambda e: f"UAV {e['vehicle']}/obs {e['obstacle']} @ {e['t_s']:.2f} s "
-                 f"({e['distance_m']:.2f} m)", v["truncated"]["obstacle"])
+                 f"({e['distance_m']:.2f} m)", s["violations_truncated"]["obstacle"])
     rows = [
         ["(1) connectivity: no initial edge reaches Δ − ε", f"Δ − ε = {c['lost_at_m']:g} m", lost,
          _pf(th["1_no_initial_edge_lost"])],
@@ -69,7 +69,7 @@ def _theorem_section(s: dict) -> list[str]:
 
 
 def _timeline(s: dict) -> list[str]:
-    items = [(float(e["t_s"]), str(e["kind"]), str(e["text"])) for e in s["events"]]
+    items = [(float("inf") if e["t_s"] is None else float(e["t_s"]), str(e["kind"]), str(e["text"])) for e in s["events"]]
     items += [(e["t_s"], "analysis", f"initial edge {e['pair']} lost (≥ Δ − ε)") for e in s["connectivity"]["lost_edges"]]
     items += [(e["t_s"], "analysis", f"pair {e['pair']} within δ (min {e['distance_m']:.2f} m)")
               for e in s["violations"]["separation"]]

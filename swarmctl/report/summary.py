@@ -30,7 +30,7 @@ SCHEMA = "swarmctl.summary/1"
 MAX_ALL_PAIRS_N = 50  # `pairs` lists all i<j pairs up to this N, else initial edges only
 DENSE_SEPARATION_MAX_N = 200  # above this, separation candidates via cKDTree per sample
 CHUNK_ELEMS = 4_000_000  # (time x pair) elements per vectorised chunk
-MAX_VIOLATIONS = 1000  # per kind; the remainder is counted in `violations.truncated`
+MAX_VIOLATIONS = 1000  # per kind; the remainder is counted in `violations_truncated`
 LAMBDA2_CONNECTED_TOL = 1e-9  # lambda2 > tol  <=>  graph connected (Lemma 1 / Fiedler)
 FORMATION_REL_TOL = 0.05  # Theorem 1 (4): |d_final - d_ij| <= tol * d_ij
 REST_SPEED_TOL_MPS = 0.1  # Theorem 1 (4): ||v_i(t_f)|| <= tol
@@ -263,7 +263,8 @@ def summarize(rec: Recording, *, max_all_pairs_n: int = MAX_ALL_PAIRS_N,
         "1_no_initial_edge_lost", "2_no_pair_within_delta", "3_no_obstacle_within_delta_o",
         "4_formation_converged", "4_at_rest"))
 
-    events = sorted((json_safe(e) for e in rec.events), key=lambda e: (float(e["t_s"]), str(e["kind"])))
+    events = sorted((json_safe(e) for e in rec.events),
+                    key=lambda e: (math.inf if e["t_s"] is None else float(e["t_s"]), str(e["kind"])))
     summary = {
         "schema": SCHEMA,
         "case": rec.case,
@@ -293,8 +294,8 @@ def summarize(rec: Recording, *, max_all_pairs_n: int = MAX_ALL_PAIRS_N,
         },
         "final_speed_mps": {str(v): _f(speed[n]) for n, v in enumerate(ids)},
         "saturation": saturation,
-        "violations": {"separation": sep[:MAX_VIOLATIONS], "obstacle": obs_viol[:MAX_VIOLATIONS],
-                       "truncated": truncated},
+        "violations": {"separation": sep[:MAX_VIOLATIONS], "obstacle": obs_viol[:MAX_VIOLATIONS]},
+        "violations_truncated": truncated,  # episodes beyond the first MAX_VIOLATIONS (by time) per kind
         "theorem1": theorem1,
         "events": events,
     }
