@@ -454,3 +454,16 @@ def test_serial_device_path_via_pty():
         os.close(slave)
     assert (name, mode, res) == ("ardupilot", "GUIDED", 0)
     assert any(m.get_type() == "HEARTBEAT" and m.type == 6 for m in got)
+
+
+def test_probe_reports_refusal_and_ready(udp_ardupilot):
+    import io
+
+    from swarmctl.link.probe import probe
+    url, ap = udp_ardupilot
+    out = io.StringIO()
+    assert run(probe(url, seconds=0.5, timeout_s=5, out=out)) == 2
+    assert "REFUSED" in out.getvalue() and "GUID_OPTIONS" in out.getvalue()
+    out = io.StringIO()
+    assert run(probe(url, seconds=0.5, timeout_s=5, allow_set=True, out=out)) == 0
+    assert "hover 0.390" in out.getvalue() and ap.params["GUID_OPTIONS"][0] == 8
