@@ -26,7 +26,7 @@ import zenoh
 
 from . import codec
 from .codec import CommandReply, CommandRequest, DecodeError
-from .session import cmd_key, parse_key, target_cmd_key
+from .session import cmd_key, target_cmd_key
 
 Handler = Callable[[CommandRequest], Union[CommandReply, Awaitable[CommandReply]]]
 
@@ -73,9 +73,14 @@ def serve_commands(session: zenoh.Session, swarm: str, handler: Handler, *,
         except Exception:
             pass  # querier gone / session closed: nothing else to do
 
-    async def run(query: zenoh.Query, key: str, data: bytes) -> None:
-        pk = parse_key(key)
-        command = pk.command if pk else ""
+    async def run(query: zenoh.Query, qkey: str, data: bytes) -> None:
+        # The query's key may be a wildcard (cmd/*/land): reply on our concrete key.
+        command = qkey.rsplit("/", 1)[-1]
+        try:
+            key = cmd_key(swarm, target, command)
+        except ValueError:
+            key = target_cmd_key(swarm, target).rsplit("/", 1)[0] + "/invalid"
+            command = ""
         try:
             req = codec.decode_command(data)
         except DecodeError as e:
@@ -88,7 +93,8 @@ def serve_commands(session: zenoh.Session, swarm: str, handler: Handler, *,
         try:
             res = handler(req)
             if inspect.isawaitable(res):
-                res = await asyncio.wait_for(res, handler_timeout_s)
+                async with asyncio.timeout(handler_timeout_s):
+                    res = await res
             if not isinstance(res, CommandReply):
                 raise TypeError(f"handler returned {type(res).__name__}, not CommandReply")
             rep = CommandReply(res.accepted, res.reason, res.command or req.command,
@@ -172,12 +178,11 @@ async def request(session: zenoh.Session, key: str, payload: bytes, timeout_s: f
             pass
 
     session.get(key, zenoh.handlers.Callback(on_reply, on_done), payload=payload,
-                target=zenoh.QueryTarget.ALL, timeout=float(timeout_s))
-    try:
-        await asyncio.wait_for(asyncio.shield(done), timeout_s + 1.0)
-        bounded = False
-    except asyncio.TimeoutError:
-        bounded = True
+                target=zenoh.QueryTarget.ALL,
+                consolidation=zenoh.ConsolidationMode.NONE,
+                timeout=float(timeout_s))
+    await asyncio.wait({done}, timeout=timeout_s + 1.0)
+    bounded = not done.done()   # Zenoh never finished the query: our own bound hit
     await asyncio.sleep(0)  # let replies scheduled just before 'done' land
     replies, errors, timed_out = [], [], bounded
     for ok, err in raw:

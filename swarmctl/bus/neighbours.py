@@ -86,6 +86,7 @@ class NeighbourBus:
         self._state_pub: zenoh.Publisher | None = None
         self._status_pub: zenoh.Publisher | None = None
         self._task: asyncio.Task | None = None
+        self._closing = False
 
     # -------------------------------------------------------- lifecycle
     async def __aenter__(self) -> "NeighbourBus":
@@ -105,11 +106,15 @@ class NeighbourBus:
 
     async def __aexit__(self, *exc: object) -> None:
         if self._task is not None:
+            self._closing = True          # ends the pump even if a cancel got lost
+            self._wake.set()
             self._task.cancel()
             try:
                 await self._task
             except asyncio.CancelledError:
-                pass
+                task = asyncio.current_task()
+                if task is not None and task.cancelling():
+                    raise                 # we are being cancelled ourselves: propagate
             self._task = None
         for ent in reversed(self._entities):
             try:
@@ -137,11 +142,14 @@ class NeighbourBus:
         self.table.advance()
 
     async def _pump(self) -> None:
-        while True:
+        # asyncio.wait (not wait_for): on 3.11 wait_for can swallow a cancel
+        # that races with the event being set, which would hang __aexit__.
+        while not self._closing:
+            waiter = asyncio.ensure_future(self._wake.wait())
             try:
-                await asyncio.wait_for(self._wake.wait(), self.tick_s)
-            except asyncio.TimeoutError:
-                pass
+                await asyncio.wait({waiter}, timeout=self.tick_s)
+            finally:
+                waiter.cancel()
             self._wake.clear()
             self.process()
 

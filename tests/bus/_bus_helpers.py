@@ -13,8 +13,11 @@ WAIT_S = 10.0  # upper bound of any "until" loop; tests pass long before
 def run(coro: Awaitable, timeout_s: float = 20.0):
     """Run ``coro`` on a fresh loop, bounded by ``timeout_s``."""
     async def bounded():
-        async with asyncio.timeout(timeout_s):
-            return await coro
+        async with asyncio.timeout(timeout_s) as cm:
+            result = await coro
+        if cm.expired():  # the cancel was swallowed somewhere: still a failure
+            raise AssertionError(f"timed out after {timeout_s} s (cancellation swallowed)")
+        return result
     return asyncio.run(bounded())
 
 
