@@ -121,9 +121,11 @@ class Recording:
                 i, j = (int(x) for x in e)
             except (TypeError, ValueError) as exc:
                 raise ValueError(f"Recording.initial_edges: {e!r} is not a pair of vehicle ids") from exc
-            if not (i < j and i in ids and j in ids):
-                raise ValueError(f"Recording.initial_edges: {e!r} must be (i, j) with i < j, both in vehicle_ids")
-            edges.append((i, j))
+            if i == j or i not in ids or j not in ids:
+                raise ValueError(f"Recording.initial_edges: {e!r} must be two distinct ids from vehicle_ids")
+            edges.append((min(i, j), max(i, j)))  # normalised to i < j (contract order)
+        if len(set(edges)) != len(edges):
+            raise ValueError("Recording.initial_edges: duplicate edges")
         self.initial_edges = edges
         evs = []
         for ev in self.events:

@@ -46,8 +46,9 @@ def test_malformed_shape_raises_value_error_naming_field(obstacle_pass, field, b
     ("t_s", lambda r: r.t_s[::-1].copy(), "non-decreasing"),
     ("model", lambda r: "quadcopter", "not one of"),
     ("vehicle_ids", lambda r: [1, 1, 2], "duplicate"),
-    ("initial_edges", lambda r: [(2, 1)], "i < j"),
+    ("initial_edges", lambda r: [(2, 2)], "distinct"),
     ("initial_edges", lambda r: [(1, 9)], "vehicle_ids"),
+    ("initial_edges", lambda r: [(1, 2), (2, 1)], "duplicate"),
     ("events", lambda r: [{"t_s": 0.0}], "t_s, kind, text"),
     ("comm_radius_m", lambda r: "far", "expected a float"),
 ])
@@ -56,6 +57,12 @@ def test_malformed_metadata_raises(obstacle_pass, field, bad, match):
     kw[field] = bad(obstacle_pass)
     with pytest.raises(ValueError, match=rf"Recording\.{field}.*{match}"):
         Recording(**kw)
+
+
+def test_initial_edges_normalised_to_i_lt_j(obstacle_pass):
+    kw = _kwargs(obstacle_pass)
+    kw["initial_edges"] = [(3, 1), np.array([2, 1])]
+    assert Recording(**kw).initial_edges == [(1, 3), (1, 2)]
 
 
 def test_npz_round_trip_is_exact(tmp_path, separating, obstacle_pass):
