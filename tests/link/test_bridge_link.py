@@ -1,0 +1,136 @@
+"""VehicleLink against the real SITL bridge (sitl_bridge), one test per flavour.
+
+The bridge runs in-process (its embedding API) on real 127.0.0.1 sockets;
+the link knows nothing of it. Each test: connect, params + semantics check,
+arm (ArduPilot: refused until the emulated EKF is ready, retried), mode,
+takeoff, attitude-target stream: the vehicle climbs under thrust > hover
+and moves north under a 10 deg tilt toward north; the link's swarm-frame
+state matches the bridge's ground truth.
+"""
+from __future__ import annotations
+
+import asyncio
+import socket
+
+import numpy as np
+import pytest
+
+from swarmctl import frames
+from swarmctl.link.flavours import G_MPS2
+from swarmctl.link.vehicle import VehicleLink
+
+bridge_mod = pytest.importorskip("sitl_bridge.bridge")
+spec_mod = pytest.importorskip("sitl_bridge.spec")
+
+pytestmark = pytest.mark.integration
+
+ORIGIN = (47.397742, 8.545594, 488.0)
+MASS_KG = 1.5   # sitl_bridge AirframeSpec default; the agent knows its airframe
+
+
+def free_port(kind) -> int:
+    s = socket.socket(socket.AF_INET, kind)
+    s.bind(("127.0.0.1", 0))
+    p = s.getsockname()[1]
+    s.close()
+    return p
+
+
+def run(coro, timeout_s=40.0):
+    async def main():
+        return await asyncio.wait_for(coro, timeout_s)
+    return asyncio.run(main())
+
+
+async def stream(v: VehicleLink, r_enu_flu, f_enu_n, seconds: float, hz: float = 50.0):
+    for _ in range(int(seconds * hz)):
+        v.send_attitude_target(r_enu_flu=r_enu_flu,
+                               thrust_norm=v.thrust_from_force(f_enu_n, MASS_KG, r_enu_flu))
+        await asyncio.sleep(1.0 / hz)
+
+
+def attitude_for_force(f_enu_n, yaw_enu_rad=np.pi / 2):
+    """R_enu_flu whose body z is along F, nose toward yaw (ENU, pi/2 = north)."""
+    z = np.asarray(f_enu_n, float) / np.linalg.norm(f_enu_n)
+    x_c = np.array([np.cos(yaw_enu_rad), np.sin(yaw_enu_rad), 0.0])
+    y = np.cross(z, x_c)
+    y /= np.linalg.norm(y)
+    return np.column_stack([np.cross(y, z), y, z])
+
+
+async def fly(flavour: str, vid: int, home_enu, url_of, ports, allow_set: bool):
+    spec = spec_mod.VehicleSpec(id=vid, flavour=flavour, home_enu_m=home_enu, ports=ports,
+                                ready_after_s=2.5)
+    bridge = bridge_mod.Bridge([spec], options=spec_mod.BridgeOptions(origin_lla=ORIGIN))
+    async with bridge:
+        async with VehicleLink(url_of(bridge), sysid=vid, origin_lla=ORIGIN) as v:
+            fl = await v.connect(timeout_s=5)
+            assert fl.name == flavour
+            assert all(v.stream_acks[i] == 0 for i in (33, 31))
+            sem = await v.check_setpoint_semantics(allow_set=allow_set)
+            st0 = await v.wait_until(lambda s: s.p_enu_m is not None and s.r_enu_flu is not None,
+                                     3.0, "telemetry")
+            truth0 = bridge.truth()[vid]
+            await v.takeoff(4.0, timeout_s=15, arm_timeout_s=15)
+            z_takeoff = v.state.p_enu_m[2]
+            await v.enter_attitude_mode()
+            up = np.array([0.0, 0.0, 1.3 * MASS_KG * G_MPS2])
+            await stream(v, attitude_for_force(up), up, 1.5)
+            st_climb = v.state
+            truth_climb = bridge.truth()[vid]
+            tilt = np.radians(10.0)
+            f_tilt = MASS_KG * G_MPS2 / np.cos(tilt) * np.array([0.0, np.sin(tilt), np.cos(tilt)])
+            r_tilt = attitude_for_force(f_tilt)
+            await stream(v, r_tilt, f_tilt, 1.5)
+            st_tilt = v.state
+            truth_tilt = bridge.truth()[vid]
+            stats = bridge.stats()["vehicles"][vid]
+            await v.land()
+            return dict(sem=sem, st0=st0, truth0=truth0, z_takeoff=z_takeoff, st_climb=st_climb,
+                        truth_climb=truth_climb, st_tilt=st_tilt, truth_tilt=truth_tilt,
+                        r_tilt=r_tilt, stats=stats, texts=[t for _, _, t in v.statustext],
+                        params=dict(v.params), bad=v.channel.counters.bad_frames)
+
+
+def check_flight(res, home_enu):
+    # swarm frame from GPS matches the bridge's truth (different homes, one frame)
+    assert np.allclose(res["st0"].p_enu_m, res["truth0"].p_enu_m, atol=0.05)
+    assert np.allclose(res["st0"].p_enu_m[:2], home_enu[:2], atol=0.05)
+    assert res["z_takeoff"] > home_enu[2] + 3.5
+    # climbs under 1.3 m g along the thrust axis
+    assert res["st_climb"].p_enu_m[2] > res["z_takeoff"] + 0.5
+    assert res["st_climb"].v_enu_mps[2] > 0.5
+    assert np.allclose(res["st_climb"].p_enu_m, res["truth_climb"].p_enu_m, atol=0.3)
+    # 10 deg toward +North: moves north; attitude read back = attitude sent
+    assert res["st_tilt"].v_enu_mps[1] > 0.5
+    assert res["truth_tilt"].v_enu_mps[1] > 0.5
+    assert np.allclose(res["st_tilt"].r_enu_flu[:, 2], res["r_tilt"][:, 2], atol=0.03)
+    e = np.degrees(frames.rot_to_euler_zyx(frames.rot_enu_flu_to_ned_frd(res["r_tilt"])))
+    assert np.allclose(e, [0.0, -10.0, 0.0], atol=1e-6)
+    assert res["stats"]["dropped_total"] == 0, res["stats"]["dropped"]
+    assert res["bad"] == 0
+
+
+def test_px4_bridge_over_udp():
+    port = free_port(socket.SOCK_DGRAM)
+    home = (12.0, -8.0, 0.0)
+    ports = spec_mod.PortSpec(udp_remote=("127.0.0.1", port), udp_local=("127.0.0.1", 0),
+                              tcp_listen=None)
+    res = run(fly("px4", 2, home, lambda b: f"udpin:127.0.0.1:{port}", ports, allow_set=False))
+    assert res["sem"].hover_thrust == pytest.approx(0.5) and not res["sem"].angle_boost
+    assert isinstance(res["params"]["COM_OBL_RC_ACT"], int)
+    assert res["st_climb"].mode == "OFFBOARD" and res["st_climb"].armed
+    check_flight(res, np.array(home))
+
+
+def test_ardupilot_bridge_over_tcp():
+    port = free_port(socket.SOCK_STREAM)
+    home = (-20.0, 15.0, 0.0)
+    ports = spec_mod.PortSpec(udp_remote=None, udp_local=None, tcp_listen=("127.0.0.1", port))
+    res = run(fly("ardupilot", 3, home, lambda b: f"tcp:127.0.0.1:{port}", ports,
+                  allow_set=True))
+    assert res["params"]["GUID_OPTIONS"] == 8 and res["params"]["ATC_ANGLE_BOOST"] == 0
+    assert res["sem"].hover_thrust == pytest.approx(0.39) and not res["sem"].angle_boost
+    assert any("Need Position Estimate" in t for t in res["texts"])   # arm refused, retried
+    assert res["st_climb"].mode == "GUIDED" and res["st_climb"].armed
+    check_flight(res, np.array(home))
