@@ -62,14 +62,16 @@ class NeighbourBus:
     ``clock`` times delays and expiry (inject simulated/vehicle time);
     ``queue_max`` bounds the raw-sample queue; ``tick_s`` is the wall
     period at which the pump releases delayed samples and expires entries
-    when nothing arrives.
+    when nothing arrives.  ``first_seq``: seq of the first ``publish_own``
+    (a restarted agent can continue above its old seq; otherwise receivers
+    re-accept it after their replay guard's ``replay_forget_s`` of silence).
     """
 
     def __init__(self, session: zenoh.Session, swarm: str, own_id: int,
                  params: NeighbourParams, clock: Clock | None = None, *,
                  queue_max: int = 1024, tick_s: float = 0.01,
                  congestion_control: zenoh.CongestionControl = STATE_CONGESTION,
-                 subscribe_obstacles: bool = True) -> None:
+                 subscribe_obstacles: bool = True, first_seq: int = 0) -> None:
         self.session = session
         self.swarm = swarm
         self.own_id = int(own_id)
@@ -81,7 +83,7 @@ class NeighbourBus:
         self._subscribe_obstacles = subscribe_obstacles
         self._raw: collections.deque[tuple[str, bytes]] = collections.deque()
         self._wake = asyncio.Event()
-        self._seq = 0
+        self._seq = int(first_seq)
         self._entities: list = []
         self._state_pub: zenoh.Publisher | None = None
         self._status_pub: zenoh.Publisher | None = None
