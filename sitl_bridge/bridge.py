@@ -141,7 +141,7 @@ class Bridge:
         per = {}
         for v in self.vehicles:
             per[v.id] = {"rx_msgs": v.rx_msgs, "tx_msgs": sum(l.channel.tx_msgs for l in v.links),
-                         "dropped": dict(v.drops), "dropped_total": sum(v.drops.values()),
+                         "dropped": dict(v.drops), "ignored": dict(v.ignored), "dropped_total": sum(v.drops.values()),
                          "links": [l.kind for l in v.links], "mode": v.mode, "armed": v.armed}
         p, g = self._pacer, self._gate
         return {"t_s": self.t_s, "frames": self.frames_done,

@@ -221,7 +221,30 @@ def on_timesync(v, link, msg):
         link.send(packets.timesync_reply(int(v.t_s * 1e9), msg.ts1))
 
 
+FTP_ACK, FTP_NAK, FTP_ERR_FILE_NOT_FOUND = 128, 129, 10
+
+
+def on_file_transfer_protocol(v, link, msg):
+    """MAVLink FTP (#110): no file system here. Sessions reset with ACK, everything
+    else NAK FileNotFound, so a GCS (MAVProxy's @PARAM/param.pck) falls back at once."""
+    if msg.target_system not in (0, v.id) or msg.target_component not in (0, 1):
+        v.drop("wrong_target")
+        return
+    req = bytes(msg.payload)
+    seq, session, opcode = req[0] | (req[1] << 8), req[2], req[3]
+    reply = bytearray(251)
+    reply[0], reply[1] = (seq + 1) & 0xFF, ((seq + 1) >> 8) & 0xFF
+    reply[2], reply[5] = session, opcode
+    if opcode in (1, 2):      # TerminateSession, ResetSessions
+        reply[3] = FTP_ACK
+    else:
+        reply[3], reply[4], reply[12] = FTP_NAK, 1, FTP_ERR_FILE_NOT_FOUND
+    link.send(packets.mavlink.MAVLink_file_transfer_protocol_message(
+        0, msg.get_srcSystem(), msg.get_srcComponent(), list(reply)))
+
+
 HANDLERS = {
+    110: on_file_transfer_protocol,
     76: on_command_long, 75: on_command_int, 11: on_set_mode,
     21: on_param_request_list, 20: on_param_request_read, 23: on_param_set,
     66: on_request_data_stream, 111: on_timesync,

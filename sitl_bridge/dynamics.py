@@ -4,15 +4,22 @@ Pure and vectorised over N vehicles. The full model integrates the rigid
 body in quaternion form (J omega_dot + omega x J omega = tau, the same
 physics as the Euler-angle form (4)-(5) without its pitch singularity) with
 RK4, and runs the attitude tracking controller (30)/(35) as the inner loop on
-every call: call it at >= 500 Hz.
+every step: step it at >= 500 Hz.
+
+The full model is one numba kernel (``_step_kernel``: explicit loops over
+vehicles and steps, scalar state in registers) that calls the scalar torque
+kernel of ``swarmctl.control.attitude``; ``step_rigid_body`` and
+``step_rigid_body_n`` are thin wrappers. Optional parameters (None) reach the
+kernel as flags with placeholder arrays, so it has a single signature.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+import numba
 import numpy as np
 
-from swarmctl.control.attitude import attitude_torque
+from swarmctl.control.attitude import _attitude_torque_one
 from swarmctl.frames import quat_to_rot, rot_to_euler_zyx, rot_to_quat
 
 G_MPS2 = 9.81
@@ -89,33 +96,185 @@ def step_point_mass(p, v, u_n, params: AirframeParams, dt_s: float):
     return p_next, v_next
 
 
-def _quat_mul_pure(q, w):
-    """q (x) (0, w): quaternion times pure quaternion."""
-    qw, qx, qy, qz = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    wx, wy, wz = w[:, 0], w[:, 1], w[:, 2]
-    return np.stack([-qx * wx - qy * wy - qz * wz,
-                     qw * wx + qy * wz - qz * wy,
-                     qw * wy - qx * wz + qz * wx,
-                     qw * wz + qx * wy - qy * wx], axis=-1)
+# --- the kernel: one implementation of (1), the rigid body, motor lag and ground contact ---
+@numba.njit(cache=True, inline="always")
+def _quat_to_euler(qw, qx, qy, qz):
+    """ZYX Euler angles of a (not necessarily unit) quaternion.
+
+    Scalar form of ``rot_to_euler_zyx(quat_to_rot(q))`` of swarmctl.frames
+    (checked against it in tests/sitl_bridge/test_dynamics.py).
+    """
+    s = 1.0 / (qw * qw + qx * qx + qy * qy + qz * qz)
+    r21 = 2 * (qy * qz + qw * qx) * s
+    r22 = 1 - 2 * (qx * qx + qy * qy) * s
+    r20 = 2 * (qx * qz - qw * qy) * s
+    r10 = 2 * (qx * qy + qw * qz) * s
+    r00 = 1 - 2 * (qy * qy + qz * qz) * s
+    return np.arctan2(r21, r22), -np.arcsin(min(max(r20, -1.0), 1.0)), np.arctan2(r10, r00)
 
 
-def _rigid_body_derivative(v, q, omega, thrust, torque, thrust_cmd, params: AirframeParams):
-    """(1) and the rigid-body form of (4)-(5)."""
-    m = params.mass_kg[:, None]
-    j = params.inertia_kgm2
+@numba.njit(cache=True, inline="always")
+def _derivative(vx, vy, vz, qw, qx, qy, qz, w0, w1, w2, th, t0, t1, t2, t_cmd,
+                m, j0, j1, j2, d0, d1, d2, lag, tau_s):
+    """(1) and the rigid-body form of (4)-(5) for one vehicle.
+
+    Returns (v_dot[3], q_dot[4], omega_dot[3], thrust_dot).
+    """
     # body z axis (thrust direction) in ENU from the quaternion
-    qw, qx, qy, qz = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    b3 = np.stack([2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx),
-                   1 - 2 * (qx * qx + qy * qy)], axis=-1)
-    acc = (thrust[:, None] * b3 - params.drag_nspm * v) / m
-    acc[:, 2] -= G_MPS2
-    q_dot = 0.5 * _quat_mul_pure(q, omega)
-    omega_dot = (torque - np.cross(omega, j * omega)) / j
-    if params.thrust_tau_s is None:
-        t_dot = np.zeros_like(thrust)
-    else:
-        t_dot = (thrust_cmd - thrust) / params.thrust_tau_s
-    return acc, q_dot, omega_dot, t_dot
+    b0 = 2 * (qx * qz + qw * qy)
+    b1 = 2 * (qy * qz - qw * qx)
+    b2 = 1 - 2 * (qx * qx + qy * qy)
+    ax = (th * b0 - d0 * vx) / m
+    ay = (th * b1 - d1 * vy) / m
+    az = (th * b2 - d2 * vz) / m - G_MPS2
+    # q_dot = 0.5 q (x) (0, omega)
+    qdw = 0.5 * (-qx * w0 - qy * w1 - qz * w2)
+    qdx = 0.5 * (qw * w0 + qy * w2 - qz * w1)
+    qdy = 0.5 * (qw * w1 - qx * w2 + qz * w0)
+    qdz = 0.5 * (qw * w2 + qx * w1 - qy * w0)
+    # J omega_dot = tau - omega x J omega
+    h0, h1, h2 = j0 * w0, j1 * w1, j2 * w2
+    wd0 = (t0 - (w1 * h2 - w2 * h1)) / j0
+    wd1 = (t1 - (w2 * h0 - w0 * h2)) / j1
+    wd2 = (t2 - (w0 * h1 - w1 * h0)) / j2
+    td = (t_cmd - th) / tau_s if lag else 0.0
+    return ax, ay, az, qdw, qdx, qdy, qdz, wd0, wd1, wd2, td
+
+
+@numba.njit(cache=True)
+def _step_kernel(p, v, q, w, th, t_cmd_in, euler_des, mass, inertia, drag, kp, kd,
+                 finite_time, zeta1, has_tmax, tmax, lag, tau_s, has_tqmax, tqmax,
+                 has_ground, ground_z, dt, n_steps, torque_out, on_ground_out):
+    """``n_steps`` RK4 steps of every vehicle with the setpoint held, in place.
+
+    p, v, w, euler_des, inertia, drag, tqmax, torque_out: (N,3); q: (N,4);
+    th, t_cmd_in, mass, kp, kd, tmax, tau_s: (N,); on_ground_out: (N,) bool.
+    The torque of (30)/(35) is computed at the start of each step and held.
+    """
+    h = dt
+    for i in range(p.shape[0]):
+        m = mass[i]
+        j0, j1, j2 = inertia[i, 0], inertia[i, 1], inertia[i, 2]
+        d0, d1, d2 = drag[i, 0], drag[i, 1], drag[i, 2]
+        ts = tau_s[i]
+        tc = t_cmd_in[i]
+        if has_tmax:
+            tc = min(max(tc, 0.0), tmax[i])
+        px, py, pz = p[i, 0], p[i, 1], p[i, 2]
+        vx, vy, vz = v[i, 0], v[i, 1], v[i, 2]
+        qw, qx, qy, qz = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
+        w0, w1, w2 = w[i, 0], w[i, 1], w[i, 2]
+        t = th[i] if lag else tc
+        t0 = t1 = t2 = 0.0
+        resting = False
+        for _ in range(n_steps):
+            e0, e1, e2 = _quat_to_euler(qw, qx, qy, qz)
+            t0, t1, t2 = _attitude_torque_one(
+                e0, e1, e2, w0, w1, w2, euler_des[i, 0], euler_des[i, 1], euler_des[i, 2],
+                j0, j1, j2, kp[i], kd[i], finite_time, zeta1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            if has_tqmax:
+                t0 = min(max(t0, -tqmax[i, 0]), tqmax[i, 0])
+                t1 = min(max(t1, -tqmax[i, 1]), tqmax[i, 1])
+                t2 = min(max(t2, -tqmax[i, 2]), tqmax[i, 2])
+            # RK4; stage k evaluated at x + c_k h k_{k-1}
+            a1x, a1y, a1z, q1w, q1x, q1y, q1z, u10, u11, u12, s1 = _derivative(
+                vx, vy, vz, qw, qx, qy, qz, w0, w1, w2, t, t0, t1, t2, tc,
+                m, j0, j1, j2, d0, d1, d2, lag, ts)
+            c = 0.5 * h
+            v2x, v2y, v2z = vx + c * a1x, vy + c * a1y, vz + c * a1z
+            a2x, a2y, a2z, q2w, q2x, q2y, q2z, u20, u21, u22, s2 = _derivative(
+                v2x, v2y, v2z, qw + c * q1w, qx + c * q1x, qy + c * q1y, qz + c * q1z,
+                w0 + c * u10, w1 + c * u11, w2 + c * u12, t + c * s1, t0, t1, t2, tc,
+                m, j0, j1, j2, d0, d1, d2, lag, ts)
+            v3x, v3y, v3z = vx + c * a2x, vy + c * a2y, vz + c * a2z
+            a3x, a3y, a3z, q3w, q3x, q3y, q3z, u30, u31, u32, s3 = _derivative(
+                v3x, v3y, v3z, qw + c * q2w, qx + c * q2x, qy + c * q2y, qz + c * q2z,
+                w0 + c * u20, w1 + c * u21, w2 + c * u22, t + c * s2, t0, t1, t2, tc,
+                m, j0, j1, j2, d0, d1, d2, lag, ts)
+            v4x, v4y, v4z = vx + h * a3x, vy + h * a3y, vz + h * a3z
+            a4x, a4y, a4z, q4w, q4x, q4y, q4z, u40, u41, u42, s4 = _derivative(
+                v4x, v4y, v4z, qw + h * q3w, qx + h * q3x, qy + h * q3y, qz + h * q3z,
+                w0 + h * u30, w1 + h * u31, w2 + h * u32, t + h * s3, t0, t1, t2, tc,
+                m, j0, j1, j2, d0, d1, d2, lag, ts)
+            g = h / 6
+            px += g * (vx + 2 * v2x + 2 * v3x + v4x)
+            py += g * (vy + 2 * v2y + 2 * v3y + v4y)
+            pz += g * (vz + 2 * v2z + 2 * v3z + v4z)
+            vx += g * (a1x + 2 * a2x + 2 * a3x + a4x)
+            vy += g * (a1y + 2 * a2y + 2 * a3y + a4y)
+            vz += g * (a1z + 2 * a2z + 2 * a3z + a4z)
+            qw += g * (q1w + 2 * q2w + 2 * q3w + q4w)
+            qx += g * (q1x + 2 * q2x + 2 * q3x + q4x)
+            qy += g * (q1y + 2 * q2y + 2 * q3y + q4y)
+            qz += g * (q1z + 2 * q2z + 2 * q3z + q4z)
+            qn = np.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+            qw, qx, qy, qz = qw / qn, qx / qn, qy / qn, qz / qn
+            w0 += g * (u10 + 2 * u20 + 2 * u30 + u40)
+            w1 += g * (u11 + 2 * u21 + 2 * u31 + u41)
+            w2 += g * (u12 + 2 * u22 + 2 * u32 + u42)
+            if lag:
+                t += g * (s1 + 2 * s2 + 2 * s3 + s4)
+            # inelastic contact with z = ground_z; a landed vehicle sits level
+            resting = False
+            if has_ground and pz <= ground_z:
+                pz = ground_z
+                vz = max(vz, 0.0)
+                if t <= m * G_MPS2:
+                    resting = True
+                    vx = vy = vz = 0.0
+                    w0 = w1 = w2 = 0.0
+                    # keep heading, drop tilt: a vehicle on its skids is level
+                    yaw = np.arctan2(2 * (qx * qy + qw * qz), 1 - 2 * (qy * qy + qz * qz))
+                    qw, qx, qy, qz = np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)
+        p[i, 0], p[i, 1], p[i, 2] = px, py, pz
+        v[i, 0], v[i, 1], v[i, 2] = vx, vy, vz
+        q[i, 0], q[i, 1], q[i, 2], q[i, 3] = qw, qx, qy, qz
+        w[i, 0], w[i, 1], w[i, 2] = w0, w1, w2
+        th[i] = t
+        torque_out[i, 0], torque_out[i, 1], torque_out[i, 2] = t0, t1, t2
+        on_ground_out[i] = resting
+
+
+def _f64(a, shape):
+    """float64 C-contiguous array of ``shape`` (a copy when it must be written)."""
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=np.float64), shape))
+
+
+def step_rigid_body_n(state: RigidBodyState, thrust_cmd_n, euler_des_rad,
+                      params: AirframeParams, dt_s: float, n_steps: int):
+    """``n_steps`` RK4 steps of the full model with the setpoint held.
+
+    The same as ``n_steps`` calls of :func:`step_rigid_body` (what the sim and
+    the bridge run between position-controller updates), in one kernel call.
+    Returns ``(next_state, torque_nm)`` with the torque of the last step.
+    """
+    n_steps = int(n_steps)
+    if n_steps < 1:
+        raise ValueError(f"n_steps must be >= 1, got {n_steps}")
+    n = params.n
+    p = np.array(state.p_enu_m, dtype=np.float64, order="C")
+    v = np.array(state.v_enu_mps, dtype=np.float64, order="C")
+    q = np.array(state.q_enu_flu, dtype=np.float64, order="C")
+    w = np.array(state.omega_flu_rps, dtype=np.float64, order="C")
+    th = np.array(np.broadcast_to(np.asarray(state.thrust_n, np.float64), (n,)), order="C")
+    zeros_n, zeros_n3 = np.zeros(n), np.zeros((n, 3))
+    lag = params.thrust_tau_s is not None
+    has_tmax = params.thrust_max_n is not None
+    has_tqmax = params.torque_max_nm is not None
+    has_ground = params.ground_z_m is not None
+    torque = np.empty((n, 3))
+    on_ground = np.zeros(n, dtype=np.bool_)
+    _step_kernel(
+        p, v, q, w, th, _f64(thrust_cmd_n, (n,)), _f64(euler_des_rad, (n, 3)),
+        _f64(params.mass_kg, (n,)), _f64(params.inertia_kgm2, (n, 3)),
+        _f64(params.drag_nspm, (n, 3)), _f64(params.att_kp, (n,)), _f64(params.att_kd, (n,)),
+        params.att_law == "finite_time", float(params.att_zeta1),
+        has_tmax, _f64(params.thrust_max_n, (n,)) if has_tmax else zeros_n,
+        lag, _f64(params.thrust_tau_s, (n,)) if lag else zeros_n,
+        has_tqmax, _f64(params.torque_max_nm, (n, 3)) if has_tqmax else zeros_n3,
+        has_ground, float(params.ground_z_m) if has_ground else 0.0,
+        float(dt_s), n_steps, torque, on_ground)
+    return RigidBodyState(p, v, q, w, th, on_ground), torque
 
 
 def step_rigid_body(state: RigidBodyState, thrust_cmd_n, euler_des_rad,
@@ -126,63 +285,7 @@ def step_rigid_body(state: RigidBodyState, thrust_cmd_n, euler_des_rad,
     Returns ``(next_state, torque_nm)``; the torque of (30)/(35) is computed
     at the start of the step and held (a digital inner loop).
     """
-    t_cmd = np.asarray(thrust_cmd_n, dtype=float)
-    if params.thrust_max_n is not None:
-        t_cmd = np.clip(t_cmd, 0.0, params.thrust_max_n)
-    if params.thrust_tau_s is None:
-        thrust0 = t_cmd.copy()
-    else:
-        thrust0 = state.thrust_n
-    torque = attitude_torque(state.euler_rad, state.omega_flu_rps, euler_des_rad,
-                             params.inertia_kgm2, params.att_kp, params.att_kd,
-                             params.att_law, params.att_zeta1)
-    if params.torque_max_nm is not None:
-        torque = np.clip(torque, -params.torque_max_nm, params.torque_max_nm)
-
-    p, v, q, w, th = state.p_enu_m, state.v_enu_mps, state.q_enu_flu, state.omega_flu_rps, thrust0
-    h = dt_s
-    a1, qd1, wd1, td1 = _rigid_body_derivative(v, q, w, th, torque, t_cmd, params)
-    v2, q2, w2, t2 = v + 0.5 * h * a1, q + 0.5 * h * qd1, w + 0.5 * h * wd1, th + 0.5 * h * td1
-    a2, qd2, wd2, td2 = _rigid_body_derivative(v2, q2, w2, t2, torque, t_cmd, params)
-    v3, q3, w3, t3 = v + 0.5 * h * a2, q + 0.5 * h * qd2, w + 0.5 * h * wd2, th + 0.5 * h * td2
-    a3, qd3, wd3, td3 = _rigid_body_derivative(v3, q3, w3, t3, torque, t_cmd, params)
-    v4, q4, w4, t4 = v + h * a3, q + h * qd3, w + h * wd3, th + h * td3
-    a4, qd4, wd4, td4 = _rigid_body_derivative(v4, q4, w4, t4, torque, t_cmd, params)
-
-    p_n = p + h / 6 * (v + 2 * v2 + 2 * v3 + v4)
-    v_n = v + h / 6 * (a1 + 2 * a2 + 2 * a3 + a4)
-    q_n = q + h / 6 * (qd1 + 2 * qd2 + 2 * qd3 + qd4)
-    q_n /= np.linalg.norm(q_n, axis=1, keepdims=True)
-    w_n = w + h / 6 * (wd1 + 2 * wd2 + 2 * wd3 + wd4)
-    t_n = th + h / 6 * (td1 + 2 * td2 + 2 * td3 + td4) if params.thrust_tau_s is not None else th
-    on_ground = np.zeros(p.shape[0], bool)
-    if params.ground_z_m is not None:
-        p_n, v_n, q_n, w_n, on_ground = _ground_contact(p_n, v_n, q_n, w_n, t_n, params)
-    return RigidBodyState(p_n, v_n, q_n, w_n, t_n, on_ground), torque
-
-
-def _ground_contact(p, v, q, w, thrust, params: AirframeParams):
-    """Inelastic contact with the plane z = ground_z_m; a landed vehicle sits level."""
-    z0 = params.ground_z_m
-    below = p[:, 2] <= z0
-    if not np.any(below):
-        return p, v, q, w, below
-    weight = params.mass_kg * G_MPS2
-    resting = below & (thrust <= weight)
-    p = p.copy()
-    v = v.copy()
-    p[below, 2] = z0
-    v[below, 2] = np.maximum(v[below, 2], 0.0)
-    if np.any(resting):
-        v[resting] = 0.0
-        w = w.copy()
-        w[resting] = 0.0
-        # keep heading, drop tilt: a vehicle on its skids is level
-        r = quat_to_rot(q[resting])
-        yaw = np.arctan2(r[:, 1, 0], r[:, 0, 0])
-        q = q.copy()
-        q[resting] = np.stack([np.cos(yaw / 2), 0 * yaw, 0 * yaw, np.sin(yaw / 2)], axis=-1)
-    return p, v, q, w, resting
+    return step_rigid_body_n(state, thrust_cmd_n, euler_des_rad, params, dt_s, 1)
 
 
 def with_thrust(state: RigidBodyState, thrust_n) -> RigidBodyState:
@@ -191,4 +294,4 @@ def with_thrust(state: RigidBodyState, thrust_n) -> RigidBodyState:
 
 
 __all__ = ["AirframeParams", "RigidBodyState", "initial_state", "step_point_mass",
-           "step_rigid_body", "with_thrust", "rot_to_quat"]
+           "step_rigid_body", "step_rigid_body_n", "with_thrust", "rot_to_quat"]

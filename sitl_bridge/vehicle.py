@@ -61,6 +61,7 @@ class Vehicle:
         self.no_lift_since_s: float | None = None
         self.links: list = []
         self.drops: Counter = Counter()
+        self.ignored: Counter = Counter()
         self.rx_msgs = 0
         self._reported_drops = 0
         self._last_text_s: dict[str, float] = {}
@@ -130,7 +131,7 @@ class Vehicle:
         elif msg.get_type().startswith("UNKNOWN"):
             self.drop("unknown_message")
         elif msg.get_msgId() not in _SILENT:
-            self.drop("unsupported_message", msg.get_type())
+            self.ignored[msg.get_type()] += 1   # valid but not implemented: not bad input
 
     def for_me(self, target_system: int, target_component: int) -> bool:
         return target_system in (0, self.id) and target_component in (0, 1)
