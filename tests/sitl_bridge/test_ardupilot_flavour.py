@@ -23,11 +23,11 @@ def test_heartbeat_only_until_streams_are_requested(ardupilot):
     assert (hb.type, hb.autopilot, hb.custom_mode) == (2, 3, 0) and hb.base_mode & 1
     c.send(mavlink.MAVLink_request_data_stream_message(1, 1, 6, 10, 1))   # POSITION at 10 Hz
     c.command(511, 31.0, 20000.0)                                          # ATTITUDE_QUATERNION 50 Hz
+    assert c.last_ack(511) == 0
     c.clear()
     run_for(bridge, 1.0)
     assert 9 <= len(c.of_type("GLOBAL_POSITION_INT")) <= 11
     assert 48 <= len(c.of_type("ATTITUDE_QUATERNION")) <= 51
-    assert c.last_ack(511) == 0
 
 
 def test_attitude_targets_rejected_outside_guided_and_by_mask_and_norm(ardupilot):
