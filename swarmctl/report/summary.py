@@ -145,6 +145,19 @@ def _violation_list(t_s: np.ndarray, d: np.ndarray, limit_m: float, label) -> li
     return out
 
 
+def _violations(t_s: np.ndarray, n_cols: int, dist_of, limit_m: float, label,
+                chunk_elems: int = CHUNK_ELEMS) -> list[dict]:
+    """:func:`_violation_list` over ``n_cols`` candidate series, ``dist_of(cols) -> (T, len(cols))``,
+    evaluated in column chunks so memory stays bounded (episodes are per column, so exact)."""
+    out: list[dict] = []
+    step = max(1, chunk_elems // max(t_s.size, 1))
+    for c0 in range(0, n_cols, step):
+        cols = np.arange(c0, min(n_cols, c0 + step))
+        out += _violation_list(t_s, dist_of(cols), limit_m, lambda k, c0=c0: label(c0 + k))
+    out.sort(key=lambda e: e["t_s"])
+    return out
+
+
 def wrap_angle_rad(a: np.ndarray) -> np.ndarray:
     """Wrap to [-pi, pi) (attitude tracking errors of Figs 16/17)."""
     return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
@@ -217,8 +230,8 @@ def summarize(rec: Recording, *, max_all_pairs_n: int = MAX_ALL_PAIRS_N,
 
     # separation violations (all pairs) -----------------------------------------
     ci, cj = close_pair_candidates(rec.p_enu_m, rec.min_separation_m, dense_separation_max_n)
-    sep = _violation_list(t, pair_distances_m(rec.p_enu_m, ci, cj), rec.min_separation_m,
-                          lambda k: {"pair": pair_key(*sorted((ids[ci[k]], ids[cj[k]])))})
+    sep = _violations(t, ci.size, lambda c: pair_distances_m(rec.p_enu_m, ci[c], cj[c]), rec.min_separation_m,
+                      lambda k: {"pair": pair_key(*sorted((ids[ci[k]], ids[cj[k]])))})
     # obstacles ---------------------------------------------------------------------
     obstacles_out, obs_viol = {}, []
     if rec.n_obstacles:
@@ -227,8 +240,9 @@ def summarize(rec: Recording, *, max_all_pairs_n: int = MAX_ALL_PAIRS_N,
             obstacles_out[oid] = {str(v): {"min_m": _f(mins[m, n]), "t_min_s": _f(t[amin[m, n]])}
                                   for n, v in enumerate(ids)}
         cm, cn = np.nonzero(mins <= rec.obstacle_min_separation_m)  # candidates, then exact series
-        dcand = np.linalg.norm(rec.p_enu_m[:, cn, :] - rec.obstacle_p_enu_m[:, cm, :], axis=-1)  # (T,K)
-        obs_viol = _violation_list(t, dcand, rec.obstacle_min_separation_m, lambda k: {
+        obs_viol = _violations(t, cm.size, lambda c: np.linalg.norm(
+            rec.p_enu_m[:, cn[c], :] - rec.obstacle_p_enu_m[:, cm[c], :], axis=-1), rec.obstacle_min_separation_m,
+            lambda k: {
             "obstacle": rec.obstacle_ids[cm[k]], "vehicle": ids[cn[k]],
             "pair": f"{rec.obstacle_ids[cm[k]]}:{ids[cn[k]]}"})
     truncated = {"separation": max(0, len(sep) - MAX_VIOLATIONS), "obstacle": max(0, len(obs_viol) - MAX_VIOLATIONS)}

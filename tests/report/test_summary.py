@@ -196,3 +196,14 @@ def test_obstacle_chunking_matches_unchunked(obstacle_pass):
         mins, amin = obstacle_minima(obstacle_pass, chunk_elems=chunk)
         np.testing.assert_array_equal(mins, d.min(axis=0))
         np.testing.assert_array_equal(amin, d.argmin(axis=0))
+
+
+def test_violation_column_chunking_is_exact(separating):
+    from swarmctl.report.summary import _violations
+
+    ii, jj = np.triu_indices(3, 1)
+    t = separating.t_s
+    dist = lambda c: np.linalg.norm(separating.p_enu_m[:, ii[c]] - separating.p_enu_m[:, jj[c]], axis=-1)  # noqa: E731
+    a = _violations(t, 3, dist, 25.0, lambda k: {"k": int(k)})
+    b = _violations(t, 3, dist, 25.0, lambda k: {"k": int(k)}, chunk_elems=t.size)  # one column per chunk
+    assert a == b and {e["k"] for e in a} == {0, 1, 2}
