@@ -17,8 +17,8 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 from matplotlib.ticker import MaxNLocator
 
-from .recording import Recording, edge_indices, pair_distances_m, pair_key, pair_scope  
-from .summary import CHUNK_ELEMS, obstacle_minima, pair_stats, wrap_angle_rad  
+from .recording import Recording, edge_indices, pair_distances_m, pair_scope
+from .summary import CHUNK_ELEMS, obstacle_minima, pair_stats, wrap_angle_rad
 
 MAX_PAIR_LINES = 20
 MAX_VEHICLE_LINES = 20
@@ -329,4 +329,4 @@ def _safe(name: str) -> str:
     return "".join(c if c.isalnum() or c in "-_" else "_" for c in name)
 
 
-__all__ = ["write_figures", "caption", "pair_key"]
+__all__ = ["write_figures", "caption"]
