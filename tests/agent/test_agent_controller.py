@@ -1,0 +1,41 @@
+"""The per-vehicle controller equals the centralised one when every neighbour is heard."""
+import numpy as np
+
+from swarmctl import config
+from swarmctl.agent.controller import AgentController, HeardNeighbour, HeardObstacle
+from swarmctl.control import graph
+from swarmctl.control.position import control_step
+from swarmctl.control.thrust import setpoint_from_force
+from swarmctl.sim import build_model, pair_terms
+
+
+def test_distributed_step_equals_centralised_step():
+    cfg = config.load("configs/paper-6dof.yaml")
+    model = build_model(cfg)
+    rng = np.random.default_rng(21)
+    p = cfg.start_positions() + rng.normal(0, 2, (3, 3))
+    v = rng.normal(0, 1, (3, 3))
+    obs_p = np.array([[-20.0, -35.0, 2.0]])
+    obs_v = np.array([[2.0, 0.0, 0.0]])
+    i, j, desired, attract = pair_terms(cfg, model, p)
+    h0 = np.zeros((3, 3))
+    first = control_step(p, v, h0, obs_p, obs_v, i, j, desired, attract,
+                         model.airframe.drag_nspm, 0.02, model.gains, model.geom)
+    out = control_step(p, v, first.v_hat_mps, obs_p, obs_v, i, j, desired, attract,
+                       model.airframe.drag_nspm, 0.02, model.gains, model.geom)
+    _, _, sat = setpoint_from_force(out.u_n, model.airframe.mass_kg, model.yaw_rad, model.limits)
+    for k, vid in enumerate(cfg.vehicle_ids):
+        agent = AgentController(cfg, vid)
+        nbs = [HeardNeighbour(cfg.vehicle_ids[m], p[m], v[m], out.s_mps[m]) for m in range(3) if m != k]
+        sp = agent.step(p[k], v[k], nbs, [HeardObstacle("o", obs_p[0], obs_v[0])], 0.02)
+        assert np.allclose(sp.u_n, sat.u_n[k], atol=1e-12)
+        assert np.allclose(sp.s_mps, out.s_mps[k], atol=1e-12)
+
+
+def test_unheard_neighbour_exerts_no_force():
+    cfg = config.load("configs/paper-6dof.yaml")
+    agent = AgentController(cfg, 1)
+    alone = agent.step(np.zeros(3), np.zeros(3), [], [], 0.02)
+    assert alone.linked_ids == ()
+    assert np.allclose(alone.u_n, 0.0, atol=1e-12)  # at rest, nothing heard: hover
+    assert abs(alone.thrust_n - 0.5 * 9.81) < 1e-9
