@@ -128,7 +128,8 @@ def run(cfg: ScenarioCfg, model_name: str | None = None, duration_s: float | Non
     rec = {k: [] for k in ("t", "p", "v", "o", "eul", "euld", "thr", "tau", "u", "st", "sa", "l2")}
     bar = _progress(progress, steps)
     wall0 = time.perf_counter()
-    for k in range(steps + 1):
+    k = 0
+    while True:
         t = k * dt
         obs_p, obs_v = obstacle_states(obstacles, t)
         if k % control_every == 0:
@@ -162,12 +163,17 @@ def run(cfg: ScenarioCfg, model_name: str | None = None, duration_s: float | Non
         if k == steps:
             break
         if model_name == "6dof":
-            rb, torque = dynamics.step_rigid_body(rb, thrust, euler_des, af, dt)
+            # setpoint held up to the next control or record event: one kernel call
+            n_sub = min(steps, (k // control_every + 1) * control_every,
+                        (k // record_every + 1) * record_every) - k
+            rb, torque = dynamics.step_rigid_body_n(rb, thrust, euler_des, af, dt, n_sub)
             p, v = rb.p_enu_m, rb.v_enu_mps
         else:
+            n_sub = 1
             p, v = dynamics.step_point_mass(p, v, u, af, dt)
-        if bar is not None and k % 1000 == 0:
+        if bar is not None and (k + n_sub) // 1000 > k // 1000:
             bar[0].update(bar[1], completed=k)
+        k += n_sub
         if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v))):
             raise FloatingPointError(f"state diverged at t = {t:.3f} s")
     wall = time.perf_counter() - wall0
