@@ -57,14 +57,24 @@ class MavlinkChannel:
         return grams
 
     # --- in -----------------------------------------------------------------
-    def decode(self, data: bytes) -> tuple[list, int]:
-        """Messages parsed from ``data`` and the number of undecodable frames."""
+    def decode(self, data: bytes, datagram: bool = False) -> tuple[list, int]:
+        """Messages parsed from ``data`` and the number of undecodable frames.
+
+        ``datagram``: a MAVLink message never spans UDP datagrams, so a
+        truncated tail is dropped (counted) instead of eating the next datagram.
+        """
+        parser = self._parser
         try:
-            msgs = self._parser.parse_buffer(data) or []
+            msgs = parser.parse_buffer(data) or []
         except Exception:   # pymavlink raises on a few malformed frames even when robust
             self._parser = self._new_parser()
             return [], 1
         good, bad = [], 0
+        if datagram and parser.buf_len() > 0:
+            parser.buf = bytearray()
+            parser.buf_index = 0
+            parser.expected_length = mavlink.HEADER_LEN_V1 + 2
+            bad += 1
         for m in msgs:
             t = m.get_type()
             if t == "BAD_DATA":

@@ -105,7 +105,7 @@ class Vehicle:
         if link.handled_this_frame >= self.bridge.options.ingress_budget_per_frame:
             self.drop("flood")
             return
-        msgs, bad = link.channel.decode(data)
+        msgs, bad = link.channel.decode(data, datagram=link.kind != "tcp")
         if bad:
             self.drops["parse_error"] += bad
         for msg in msgs:
