@@ -28,7 +28,7 @@ from typing import Protocol
 
 from . import codec
 from .codec import DecodeError, DropReason, ObstacleState, ReplayGuard, VehicleState
-from .session import parse_key
+from .keys import parse_key
 
 # Drop reasons added by this stage (codec.DropReason holds the decode ones).
 OUT_OF_COMM_RANGE = "out_of_comm_range"
@@ -169,6 +169,11 @@ class BusCounters:
 
     def drop(self, reason: str) -> None:
         self.dropped[reason] += 1
+
+    @property
+    def dropped_by_reason(self) -> dict:
+        """Copy of ``dropped`` (reason -> count)."""
+        return dict(self.dropped)
 
     def snapshot(self) -> dict:
         return {"received": self.received, "delivered": self.delivered,
@@ -322,3 +327,17 @@ class NeighbourTable:
     def pending_count(self) -> int:
         """Accepted samples still in the delay line."""
         return len(self._pending)
+
+
+def neighbour_arrays(heard: dict[int, HeardState]):
+    """Stack heard states for the control law: ``(ids, p_enu_m, v_enu_mps,
+    sliding_s)`` with arrays of shape (K,), (K,3), (K,3), (K,3), sorted by id."""
+    import numpy as np
+
+    ids = sorted(heard)
+    if not ids:
+        z = np.zeros((0, 3))
+        return np.zeros(0, dtype=int), z, z.copy(), z.copy()
+    sts = [heard[i].state for i in ids]
+    return (np.array(ids, dtype=int), np.array([s.position_enu_m for s in sts]),
+            np.array([s.velocity_enu_mps for s in sts]), np.array([s.sliding_s for s in sts]))

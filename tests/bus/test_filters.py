@@ -145,3 +145,15 @@ def test_restarted_sender_heard_again_after_silence():
     assert t.offer_state(st(2, 0, (1, 0, 0), t=6.0)) == codec.DropReason.SEQ_REPLAY
     c.advance(1.5)
     assert t.offer_state(st(2, 0, (1, 0, 0), t=7.5)) is None
+
+
+def test_neighbour_arrays_and_counter_alias():
+    t = table(ManualClock())
+    t.offer_state(VehicleState(3, 0, 0.0, (1, 2, 3), (4, 5, 6), (7, 8, 9)))
+    t.offer_state(st(2, 0, (0, 1, 0)))
+    t.offer_state(st(4, 0, (0, 50, 0)))
+    ids, p, v, s = filters.neighbour_arrays(t.neighbours())
+    assert ids.tolist() == [2, 3] and p.shape == (2, 3)
+    assert p[1].tolist() == [1, 2, 3] and v[1].tolist() == [4, 5, 6] and s[1].tolist() == [7, 8, 9]
+    assert filters.neighbour_arrays({})[1].shape == (0, 3)
+    assert t.counters.dropped_by_reason == {filters.OUT_OF_COMM_RANGE: 1}
