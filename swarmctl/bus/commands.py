@@ -78,8 +78,8 @@ def serve_commands(session: zenoh.Session, swarm: str, handler: Handler, *,
         command = qkey.rsplit("/", 1)[-1]
         try:
             key = cmd_key(swarm, target, command)
-        except ValueError:
-            key = target_cmd_key(swarm, target).rsplit("/", 1)[0] + "/invalid"
+        except ValueError:  # not a command name we serve: refuse on a key the querier accepts
+            key = qkey if "*" not in qkey else target_cmd_key(swarm, target)[:-1] + "invalid"
             command = ""
         try:
             req = codec.decode_command(data)

@@ -73,6 +73,10 @@ def test_accept_refuse_fanout_and_errors(mesh3):
             bad = await request(operator, cmd_key("cmd1", 3, "takeoff"), b"not json", 2.0)
             assert not bad.accepted and bad.replies[0].reason.startswith("bad request")
 
+            odd = await request(operator, "swarmctl/cmd1/cmd/3/x.y",
+                                codec.encode_command(CommandRequest("x.y")), 2.0)
+            assert not odd.accepted and odd.replies[0].reason.startswith("command in payload")
+
             mismatch = await request(operator, cmd_key("cmd1", 3, "takeoff"),
                                      codec.encode_command(CommandRequest("land")), 2.0)
             assert "does not match" in mismatch.replies[0].reason
