@@ -251,8 +251,8 @@ class Bridge:
         thrust_cmd, euler_des, weight = ac.autopilot_commands(
             self.demand, st.p_enu_m, st.v_enu_mps, r, a.mass_kg, a.drag_nspm,
             self.n_per_throttle, a.thrust_max_n)
-        for _ in range(self.substeps):
-            st, _torque = dynamics.step_rigid_body(st, thrust_cmd, euler_des, a, self.physics_dt_s)
+        st, _torque = dynamics.step_rigid_body_n(st, thrust_cmd, euler_des, a, self.physics_dt_s,
+                                                 self.substeps)
         self.state = st
         self.thrust_cmd_n = thrust_cmd
         self.frames_done += 1

@@ -1,0 +1,126 @@
+"""Independent clients against the bridge over real sockets (127.0.0.1, free ports).
+
+MAVSDK 4.x (native, in-process), MAVProxy (headless subprocess) and a raw
+pymavlink script (subprocess). Every wait is bounded.
+"""
+import asyncio
+import json
+import socket
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from conftest import free_port
+from sitl_bridge import Bridge, PortSpec, VehicleSpec
+
+pytestmark = pytest.mark.integration
+HERE = Path(__file__).parent
+VENV_BIN = Path(sys.executable).parent
+
+
+def test_mavsdk_arms_starts_offboard_attitude_and_the_vehicle_climbs():
+    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+    from mavsdk.asyncio.plugins.action.action import ActionAsync
+    from mavsdk.asyncio.plugins.offboard.offboard import Attitude, OffboardAsync
+    from mavsdk.asyncio.plugins.telemetry.telemetry import TelemetryAsync
+
+    async def main():
+        port = free_port()
+        spec = VehicleSpec(id=1, flavour="px4", ready_after_s=0.5,
+                           ports=PortSpec(("127.0.0.1", port), ("127.0.0.1", 0), None))
+        async with Bridge([spec], speedup=1.0) as bridge:
+            m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+            await m.add_any_connection(f"udpin://127.0.0.1:{port}")
+            system = await m.first_autopilot(timeout_s=10)
+            assert system is not None
+            action, offboard, tel = ActionAsync(system), OffboardAsync(system), TelemetryAsync(system)
+            deadline = time.monotonic() + 5
+            while bridge.t_s < 0.6 and time.monotonic() < deadline:
+                await asyncio.sleep(0.05)
+            await asyncio.wait_for(action.arm(), 5)
+            await offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.7))
+            await asyncio.sleep(1.3)                   # PX4: > 2 Hz for > 1 s before OFFBOARD
+            await asyncio.wait_for(offboard.start(), 5)
+            z0 = bridge.truth()[1].p_enu_m[2]
+            await asyncio.sleep(1.5)
+            truth = bridge.truth()[1]
+            pos = await asyncio.wait_for(tel.position(), 5)
+            armed = await asyncio.wait_for(tel.armed(), 5)
+            in_air = await asyncio.wait_for(tel.in_air(), 5)
+            await asyncio.wait_for(offboard.stop(), 5)
+            return z0, truth, pos, armed, in_air, bridge.stats()
+
+    z0, truth, pos, armed, in_air, stats = asyncio.run(main())
+    assert truth.mode in ("OFFBOARD", "AUTO.LOITER") and truth.armed and armed and in_air
+    assert truth.p_enu_m[2] > z0 + 1.0 and truth.v_enu_mps[2] > 1.0
+    # MAVSDK's own view of the altitude agrees with the truth (GLOBAL_POSITION_INT)
+    assert abs(pos.relative_altitude_m - truth.p_enu_m[2]) < 1.0
+    assert stats["vehicles"][1]["dropped_total"] == 0
+
+
+def test_mavproxy_sees_the_vehicle_online_and_downloads_all_parameters(tmp_path):
+    async def main():
+        port = free_port(socket.SOCK_STREAM)
+        spec = VehicleSpec(id=3, flavour="ardupilot",
+                           ports=PortSpec(None, None, ("127.0.0.1", port)))
+        async with Bridge([spec], speedup=1.0) as bridge:
+            proc = await asyncio.create_subprocess_exec(
+                str(VENV_BIN / "mavproxy.py"), f"--master=tcp:127.0.0.1:{port}", "--daemon",
+                "--non-interactive", "--state-basedir", str(tmp_path),
+                stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.STDOUT, cwd=tmp_path)
+            lines = []
+            try:
+                deadline = time.monotonic() + 40
+                while time.monotonic() < deadline:
+                    try:
+                        line = await asyncio.wait_for(proc.stdout.readline(), 1.0)
+                    except TimeoutError:
+                        continue
+                    if not line:
+                        break
+                    lines.append(line.decode(errors="replace").rstrip())
+                    if "Received" in lines[-1] and "parameters" in lines[-1]:
+                        break
+            finally:
+                proc.terminate()
+                try:
+                    await asyncio.wait_for(proc.wait(), 10)
+                except TimeoutError:
+                    proc.kill()
+                    await proc.wait()
+            return lines, len(bridge.vehicle(3).params)
+
+    lines, n_params = asyncio.run(main())
+    text = "\n".join(lines)
+    assert "online system 3" in text, text
+    assert f"Received {n_params} parameters" in text, text
+    parm = list(tmp_path.rglob("mav*.parm"))
+    assert parm and "GUID_OPTIONS" in parm[0].read_text()
+
+
+def test_raw_pymavlink_script_flies_ardupilot_guided_with_thrust_option():
+    async def main():
+        port = free_port(socket.SOCK_STREAM)
+        spec = VehicleSpec(id=2, flavour="ardupilot", ready_after_s=1.0,
+                           ports=PortSpec(None, None, ("127.0.0.1", port)))
+        async with Bridge([spec], speedup=1.0) as bridge:
+            proc = await asyncio.create_subprocess_exec(
+                sys.executable, str(HERE / "pymavlink_guided_climb.py"), f"tcp:127.0.0.1:{port}",
+                stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE)
+            try:
+                out, err = await asyncio.wait_for(proc.communicate(), 40)
+            except TimeoutError:
+                proc.kill()
+                raise
+            return out.decode(), err.decode(), bridge.truth()[2], bridge.vehicle(2)
+
+    out, err, truth, v = asyncio.run(main())
+    assert out.strip(), err
+    r = json.loads(out.strip().splitlines()[-1])
+    assert r["autopilot"] == 3 and r["sysid"] == 2 and r["guid_options"] == 8.0 and r["armed"]
+    assert r["mode"] == "GUIDED" and v.params["GUID_OPTIONS"] == 8
+    # thrust 0.6 > MOT_THST_HOVER 0.39 in thrust mode: a climb seen by the client itself
+    assert r["n_pos"] > 50 and r["alt_last_m"] > r["alt_first_m"] + 2.0
+    assert truth.p_enu_m[2] > 2.0
