@@ -1,0 +1,204 @@
+"""Physical checks of the full model (1)+(4)-(5) (numba kernel of sitl_bridge.dynamics)."""
+import numpy as np
+import pytest
+
+from sitl_bridge import dynamics
+from swarmctl.control.attitude import attitude_torque
+from swarmctl.control.thrust import force_to_attitude
+from swarmctl.frames import euler_zyx_to_rot, quat_to_rot, rot_to_euler_zyx, rot_to_quat
+
+G = dynamics.G_MPS2
+M = 0.5
+DT = 0.001
+
+
+def _airframe(n, **kw):
+    base = dict(mass_kg=np.full(n, M), inertia_kgm2=np.tile([0.003, 0.002, 0.0025], (n, 1)),
+                drag_nspm=np.full((n, 3), 0.01), att_kp=np.full(n, 400.0),
+                att_kd=np.full(n, 40.0))
+    base.update(kw)
+    return dynamics.AirframeParams(**base)
+
+
+def _run(st, thrust, euler_des, af, seconds, dt=DT):
+    return dynamics.step_rigid_body_n(st, thrust, euler_des, af, dt, int(round(seconds / dt)))
+
+
+def _random_state(rng, n, z=0.3):
+    q = rot_to_quat(euler_zyx_to_rot(rng.uniform(-0.5, 0.5, (n, 3)))) * 1.01  # not unit
+    return dynamics.RigidBodyState(rng.uniform(-1, 1, (n, 3)) + [0, 0, z], rng.normal(0, 1, (n, 3)),
+                                   q, rng.normal(0, 1, (n, 3)), rng.uniform(2, 8, n),
+                                   np.zeros(n, bool))
+
+
+@pytest.mark.parametrize("lag", [False, True])
+def test_hover_equilibrium_stays_put(lag):
+    n = 4
+    af = _airframe(n, thrust_tau_s=np.full(n, 0.02) if lag else None)
+    p0 = np.array([[0, 0, 10.0], [5, 1, 3], [-2, 7, 1], [0, 0, 100]])
+    yaw = np.array([0.0, 1.0, -2.5, 3.0])
+    st = dynamics.initial_state(p0, yaw_rad=yaw, hover_thrust_n=M * G)
+    des = np.zeros((n, 3))
+    des[:, 2] = yaw
+    st, tau = _run(st, np.full(n, M * G), des, af, 2.0)
+    assert np.abs(st.p_enu_m - p0).max() < 1e-9
+    assert np.abs(st.v_enu_mps).max() < 1e-9
+    assert np.abs(st.omega_flu_rps).max() < 1e-9
+    assert np.abs(tau).max() < 1e-9
+    assert np.allclose(st.euler_rad, des, atol=1e-9)
+    assert np.allclose(st.thrust_n, M * G)
+
+
+def test_free_fall_accelerates_at_g():
+    n = 2
+    drag = np.array([[0.0, 0.0, 0.0], [0.01, 0.01, 0.01]])
+    af = _airframe(n, drag_nspm=drag)
+    st = dynamics.initial_state(np.array([[0, 0, 100.0], [3, 0, 100.0]]))
+    t = 1.0
+    st, _ = _run(st, np.zeros(n), np.zeros((n, 3)), af, t)
+    # no drag: exact constant acceleration (RK4 is exact for it)
+    assert st.v_enu_mps[0, 2] == pytest.approx(-G * t, abs=1e-9)
+    assert st.p_enu_m[0, 2] == pytest.approx(100.0 - 0.5 * G * t * t, abs=1e-9)
+    # small linear drag: v = -(m g / d)(1 - exp(-d t / m))
+    d = drag[1, 2]
+    v_exact = -(M * G / d) * (1 - np.exp(-d * t / M))
+    assert st.v_enu_mps[1, 2] == pytest.approx(v_exact, rel=1e-9)
+    assert abs(v_exact + G * t) < 0.02 * G * t           # drag is small
+    assert np.abs(st.v_enu_mps[:, :2]).max() < 1e-12
+    assert np.abs(st.euler_rad).max() < 1e-12
+
+
+def test_tilted_thrust_of_eq27_matches_point_mass_model():
+    """Level start, (27) setpoint for a horizontal u; once the attitude has settled
+    the vehicle accelerates like (3): along u with magnitude |u|/m (drag ~0)."""
+    rng = np.random.default_rng(3)
+    n = 6
+    af = _airframe(n, drag_nspm=np.full((n, 3), 1e-5))
+    ang = rng.uniform(-np.pi, np.pi, n)
+    mag = rng.uniform(0.3, 2.0, n)
+    u = np.stack([mag * np.cos(ang), mag * np.sin(ang), rng.uniform(-0.5, 0.5, n)], axis=-1)
+    yaw = rng.uniform(-np.pi, np.pi, n)
+    thrust, des = force_to_attitude(u, M, yaw)
+    st = dynamics.initial_state(np.zeros((n, 3)) + [0, 0, 50], yaw_rad=yaw, hover_thrust_n=M * G)
+    st, _ = _run(st, thrust, des, af, 1.0)              # settle (alpha5 = 400, alpha6 = 40)
+    err = st.euler_rad - des
+    err[:, 2] = (err[:, 2] + np.pi) % (2 * np.pi) - np.pi
+    assert np.abs(err).max() < 1e-6
+    p_pm, v_pm = st.p_enu_m.copy(), st.v_enu_mps.copy()
+    v1 = st.v_enu_mps.copy()
+    st, _ = _run(st, thrust, des, af, 1.0)
+    for _ in range(1000):
+        p_pm, v_pm = dynamics.step_point_mass(p_pm, v_pm, u, af, DT)
+    assert np.allclose(st.v_enu_mps, v_pm, atol=1e-6)
+    assert np.allclose(st.p_enu_m, p_pm, atol=1e-6)
+    acc = st.v_enu_mps - v1                               # mean acceleration over 1 s
+    cos = np.einsum("nc,nc->n", acc, u) / (np.linalg.norm(acc, axis=1) * np.linalg.norm(u, axis=1))
+    assert np.all(cos > 1 - 1e-6)
+    assert np.allclose(np.linalg.norm(acc, axis=1), np.linalg.norm(u, axis=1) / M, rtol=1e-3)
+
+
+def test_ground_contact_rests_level_and_lifts_off_above_weight():
+    n = 3
+    af = _airframe(n, ground_z_m=0.0, thrust_tau_s=np.full(n, 0.02),
+                   thrust_max_n=np.full(n, 4 * M * G))
+    e0 = np.array([[0.3, -0.2, 0.7], [-0.4, 0.1, -1.0], [0.0, 0.0, 0.0]])
+    st0 = dynamics.initial_state(np.array([[0, 0, 0.5], [3, 0, 2.0], [6, 0, 0.0]]))
+    st = dynamics.RigidBodyState(st0.p_enu_m, st0.v_enu_mps, rot_to_quat(euler_zyx_to_rot(e0)),
+                                 np.array([[1.0, -2, 0.5], [0, 1, 0], [0, 0, 0]]),
+                                 np.full(n, 0.5 * M * G), st0.on_ground)
+    thrust = np.array([0.5, 0.9, 0.5]) * M * G           # below the weight
+    des = np.array([[0.2, 0.1, 0.0], [0.0, -0.3, 0.0], [0.0, 0.0, 0.0]])  # asks for tilt
+    st, _ = _run(st, thrust, des, af, 3.0)
+    assert np.all(st.on_ground)
+    assert np.all(st.p_enu_m[:, 2] == 0.0)
+    assert np.all(st.v_enu_mps == 0.0) and np.all(st.omega_flu_rps == 0.0)
+    assert np.abs(st.euler_rad[:, :2]).max() < 1e-12    # level on its skids
+    for _ in range(50):                                   # and stays there
+        st, _ = dynamics.step_rigid_body(st, thrust, des, af, DT)
+        assert np.all(st.on_ground) and np.all(st.p_enu_m[:, 2] == 0.0)
+        assert np.abs(st.euler_rad[:, :2]).max() < 1e-12
+    # above the weight it lifts off
+    st, _ = _run(st, np.full(n, 1.5 * M * G), np.zeros((n, 3)), af, 1.0)
+    assert not np.any(st.on_ground) and np.all(st.p_enu_m[:, 2] > 0.5)
+
+
+@pytest.mark.parametrize("variant", range(4))
+def test_step_n_equals_n_single_steps(variant):
+    rng = np.random.default_rng(20 + variant)
+    n = 12
+    af = _airframe(
+        n, att_kp=rng.uniform(5, 400, n), att_kd=rng.uniform(3, 40, n),
+        att_law="finite_time" if variant % 2 else "pd",
+        thrust_max_n=rng.uniform(5, 15, n) if variant >= 1 else None,
+        thrust_tau_s=rng.uniform(0.01, 0.05, n) if variant >= 2 else None,
+        torque_max_nm=rng.uniform(0.01, 0.1, (n, 3)) if variant >= 3 else None,
+        ground_z_m=0.0 if variant >= 2 else None)
+    st = _random_state(rng, n, z=0.0)                   # about half start at/below ground
+    tc, des = rng.uniform(-1, 12, n), rng.uniform(-0.4, 0.4, (n, 3))
+    one, seen_ground = st, False
+    for _ in range(37):
+        one, tau_one = dynamics.step_rigid_body(one, tc, des, af, 0.002)
+        seen_ground |= bool(one.on_ground.any())
+    many, tau_many = dynamics.step_rigid_body_n(st, tc, des, af, 0.002, 37)
+    for f in ("p_enu_m", "v_enu_mps", "q_enu_flu", "omega_flu_rps", "thrust_n"):
+        assert np.allclose(getattr(one, f), getattr(many, f), rtol=0, atol=1e-13), f
+    assert np.array_equal(one.on_ground, many.on_ground)
+    assert np.allclose(tau_one, tau_many, rtol=0, atol=1e-13)
+    assert seen_ground == (variant >= 2)                 # contact was exercised
+    # inputs are not modified
+    assert np.allclose(np.linalg.norm(st.q_enu_flu, axis=1), 1.01)
+
+
+def test_torque_is_eq30_of_the_start_state_and_optional_limits():
+    rng = np.random.default_rng(7)
+    n = 9
+    st = _random_state(rng, n, z=20)
+    des = rng.uniform(-0.4, 0.4, (n, 3))
+    af = _airframe(n, att_law="finite_time")
+    _, tau = dynamics.step_rigid_body(st, np.full(n, M * G), des, af, DT)
+    ref = attitude_torque(st.euler_rad, st.omega_flu_rps, des, af.inertia_kgm2, af.att_kp,
+                          af.att_kd, "finite_time", af.att_zeta1)
+    assert np.allclose(tau, ref, rtol=1e-12, atol=1e-15)
+    lim = np.full((n, 3), 0.01)
+    _, tau_lim = dynamics.step_rigid_body(st, np.full(n, M * G), des,
+                                          _airframe(n, att_law="finite_time", torque_max_nm=lim),
+                                          DT)
+    assert np.allclose(tau_lim, np.clip(ref, -lim, lim))
+    # thrust_max_n clips the command to [0, T_max]; without it the command is used as is
+    tc = np.linspace(-5, 20, n)
+    st1, _ = dynamics.step_rigid_body(st, tc, des, _airframe(n, thrust_max_n=np.full(n, 10.0)), DT)
+    assert np.allclose(st1.thrust_n, np.clip(tc, 0, 10))
+    st2, _ = dynamics.step_rigid_body(st, tc, des, _airframe(n), DT)
+    assert np.allclose(st2.thrust_n, tc)
+
+
+def test_torque_free_spin_conserves_angular_momentum():
+    """torque_max_nm = 0 switches the inner loop off: the free rigid body keeps
+    |J omega| (and the world-frame J omega) over 1 s."""
+    n = 3
+    j = np.array([[0.003, 0.002, 0.0025], [0.01, 0.02, 0.03], [0.002, 0.002, 0.004]])
+    af = _airframe(n, inertia_kgm2=j, torque_max_nm=np.zeros((n, 3)))
+    st0 = dynamics.initial_state(np.zeros((n, 3)) + [0, 0, 100])
+    w0 = np.array([[3.0, 1.0, 5.0], [0.5, 4.0, -1.0], [6.0, 0.1, 2.0]])
+    st = dynamics.RigidBodyState(st0.p_enu_m, st0.v_enu_mps, st0.q_enu_flu, w0,
+                                 np.zeros(n), st0.on_ground)
+    h0_body = j * w0
+    h0_world = np.einsum("nij,nj->ni", st.r_enu_flu, h0_body)
+    e0 = np.einsum("nc,nc->n", w0, h0_body)
+    st, tau = _run(st, np.zeros(n), np.zeros((n, 3)), af, 1.0)
+    assert np.all(tau == 0.0)
+    h1_body = j * st.omega_flu_rps
+    assert np.allclose(np.linalg.norm(h1_body, axis=1), np.linalg.norm(h0_body, axis=1),
+                       rtol=1e-6, atol=0)
+    assert np.allclose(np.einsum("nc,nc->n", st.omega_flu_rps, h1_body), e0, rtol=1e-6, atol=0)
+    assert np.abs(st.omega_flu_rps - w0).max() > 0.1     # it does tumble (asymmetric J)
+    h1_world = np.einsum("nij,nj->ni", st.r_enu_flu, h1_body)
+    assert np.allclose(h1_world, h0_world, rtol=0, atol=1e-6 * np.abs(h0_world).max())
+
+
+def test_kernel_euler_matches_frames():
+    rng = np.random.default_rng(9)
+    q = rng.normal(size=(2000, 4)) * rng.uniform(0.5, 2, (2000, 1))
+    ref = rot_to_euler_zyx(quat_to_rot(q))
+    got = np.array([dynamics._quat_to_euler(*row) for row in q])
+    assert np.allclose(got, ref, atol=1e-12)
