@@ -172,20 +172,23 @@ class FlightActions:
         self.counters.setpoints_tx += 1
 
     def thrust_from_force(self, f_enu_n: np.ndarray, mass_kg: float,
-                          r_des_enu_flu: np.ndarray | None = None,
-                          use_current_axis: bool = True) -> float:
+                          r_des_enu_flu: np.ndarray | None = None) -> float:
         """Force (ENU, N) -> normalized thrust with the checked semantics:
-        hover * (F . body_z)/(m g), body_z current (ATTITUDE_QUATERNION) or
-        commanded; angle boost pre-compensated where the autopilot applies it."""
+        hover * (F . body_z)/(m g), body_z the current thrust axis
+        (ATTITUDE_QUATERNION; the commanded one of ``r_des_enu_flu``, else F's
+        direction, until telemetry arrives); angle boost pre-compensated
+        where the autopilot applies it (ArduCopter ATC_ANGLE_BOOST=1)."""
         if self.semantics is None:
             raise VehicleConfigError("call check_setpoint_semantics() before thrust_from_force()")
         cur = self._state.r_enu_flu if self._state is not None else None
-        bz_cmd = None if r_des_enu_flu is None else np.asarray(r_des_enu_flu)[:, 2]
-        bz = cur[:, 2] if (use_current_axis and cur is not None) else bz_cmd
-        if bz is None:
+        if cur is not None:
+            bz = cur[:, 2]
+        elif r_des_enu_flu is not None:
+            bz = np.asarray(r_des_enu_flu, float)[:, 2]
+        else:
             f = np.asarray(f_enu_n, float)
             bz = f / np.linalg.norm(f)
-        return thrust_norm_from_force(f_enu_n, bz, mass_kg, self.semantics, bz_cmd)
+        return thrust_norm_from_force(f_enu_n, bz, mass_kg, self.semantics)
 
     async def enter_attitude_mode(self, r_enu_flu: np.ndarray | None = None,
                                   thrust_norm: float | None = None, rate_hz: float = 20.0,

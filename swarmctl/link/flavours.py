@@ -14,7 +14,8 @@ MAV_AUTOPILOT_ARDUPILOTMEGA = 3). It knows
 
 Sources: /work/shared/protocol-notes.md; ArduPilot issues #10141, #17161,
 PR #17185 (GUID_OPTIONS bit 3); AC_AttitudeControl_Multi::get_throttle_boosted
-(angle boost = 1/cos(target tilt), clipped at cos 0.1); PX4
+(angle boost = 1/max(cos(lean), 0.1), where the lean angle ``_thrust_angle``
+is the vehicle's CURRENT one, AC_AttitudeControl::thrust_vector_rotation_angles); PX4
 mavlink_receiver.cpp (thrust is raw), px4_custom_mode.h.
 """
 from __future__ import annotations
@@ -86,7 +87,7 @@ class SetpointSemantics:
 
     hover_thrust: normalized thrust that balances m g (param value; an
         estimate: refine it in flight). angle_boost: the autopilot multiplies
-        the thrust by 1/cos(target tilt), so the link pre-multiplies by
+        the thrust by 1/cos(current tilt), so the link pre-multiplies by
         cos(tilt). setpoint_timeout_s: how long the last setpoint is held.
         to_set: params the check decided to change (allow_set), name -> value.
     """
@@ -98,26 +99,23 @@ class SetpointSemantics:
 
 
 def thrust_norm_from_force(f_enu_n: np.ndarray, body_z_enu: np.ndarray, mass_kg: float,
-                           sem: SetpointSemantics, body_z_cmd_enu: np.ndarray | None = None,
-                           g_mps2: float = G_MPS2) -> float:
+                           sem: SetpointSemantics, g_mps2: float = G_MPS2) -> float:
     """Force (swarm ENU, newtons) -> normalized thrust for SET_ATTITUDE_TARGET.
 
     thrust = hover_thrust * (F . body_z) / (m g), with body_z the thrust axis
     (body +z of FLU, in ENU): the vehicle's current one from
-    ATTITUDE_QUATERNION, or the commanded one. If the autopilot applies angle
-    boost (ArduCopter ATC_ANGLE_BOOST=1, factor 1/max(cos(target tilt), 0.1))
-    the result is multiplied by that cosine so the boost yields the force we
-    want; the target tilt is that of ``body_z_cmd_enu`` (default body_z).
-    Clipped to [0, 1].
+    ATTITUDE_QUATERNION (or the commanded one before telemetry arrives). If
+    the autopilot applies angle boost (ArduCopter ATC_ANGLE_BOOST=1: throttle
+    times 1/max(cos(lean), 0.1), lean = the current angle of the thrust axis
+    from vertical) the result is multiplied by that cosine so the boost
+    yields the force we want. Clipped to [0, 1].
     """
     f = np.asarray(f_enu_n, dtype=float)
     bz = np.asarray(body_z_enu, dtype=float)
     bz = bz / np.linalg.norm(bz)
     t = sem.hover_thrust * float(f @ bz) / (mass_kg * g_mps2)
     if sem.angle_boost:
-        bzc = bz if body_z_cmd_enu is None else np.asarray(body_z_cmd_enu, float)
-        cos_tilt = float(bzc[2] / np.linalg.norm(bzc))
-        t *= min(max(cos_tilt, 0.1), 1.0)
+        t *= min(max(float(bz[2]), 0.1), 1.0)
     return min(max(t, 0.0), 1.0)
 
 
@@ -214,7 +212,7 @@ class ArduPilotFlavour(Flavour):
             notes.append("ATC_ANGLE_BOOST 1 -> 0")
             boost = False
         elif boost:
-            notes.append("ATC_ANGLE_BOOST=1: thrust pre-multiplied by cos(target tilt)")
+            notes.append("ATC_ANGLE_BOOST=1: thrust pre-multiplied by cos(current tilt)")
         hover = float(_need(params, self.hover_param, self.name))
         if not 0.05 < hover < 0.95:
             raise VehicleConfigError(f"ardupilot: MOT_THST_HOVER={hover} is implausible "

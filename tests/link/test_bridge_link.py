@@ -17,7 +17,7 @@ import pytest
 
 from swarmctl import frames
 from swarmctl.link.flavours import G_MPS2
-from swarmctl.link.vehicle import VehicleLink
+from swarmctl.link.vehicle import VehicleConfigError, VehicleLink
 
 bridge_mod = pytest.importorskip("sitl_bridge.bridge")
 spec_mod = pytest.importorskip("sitl_bridge.spec")
@@ -58,15 +58,19 @@ def attitude_for_force(f_enu_n, yaw_enu_rad=np.pi / 2):
     return np.column_stack([np.cross(y, z), y, z])
 
 
-async def fly(flavour: str, vid: int, home_enu, url_of, ports, allow_set: bool):
+async def fly(flavour: str, vid: int, home_enu, url_of, ports, allow_set: bool,
+              params=None, refused_first: bool = False):
     spec = spec_mod.VehicleSpec(id=vid, flavour=flavour, home_enu_m=home_enu, ports=ports,
-                                ready_after_s=2.5)
+                                ready_after_s=2.5, params=params or {})
     bridge = bridge_mod.Bridge([spec], options=spec_mod.BridgeOptions(origin_lla=ORIGIN))
     async with bridge:
         async with VehicleLink(url_of(bridge), sysid=vid, origin_lla=ORIGIN) as v:
             fl = await v.connect(timeout_s=5)
             assert fl.name == flavour
             assert all(v.stream_acks[i] == 0 for i in (33, 31))
+            if refused_first:
+                with pytest.raises(VehicleConfigError, match="GUID_OPTIONS"):
+                    await v.check_setpoint_semantics(allow_set=False)
             sem = await v.check_setpoint_semantics(allow_set=allow_set)
             st0 = await v.wait_until(lambda s: s.p_enu_m is not None and s.r_enu_flu is not None,
                                      3.0, "telemetry")
@@ -78,6 +82,7 @@ async def fly(flavour: str, vid: int, home_enu, url_of, ports, allow_set: bool):
             await stream(v, attitude_for_force(up), up, 1.5)
             st_climb = v.state
             truth_climb = bridge.truth()[vid]
+            force_climb = np.linalg.norm(up)
             tilt = np.radians(10.0)
             f_tilt = MASS_KG * G_MPS2 / np.cos(tilt) * np.array([0.0, np.sin(tilt), np.cos(tilt)])
             r_tilt = attitude_for_force(f_tilt)
@@ -87,7 +92,8 @@ async def fly(flavour: str, vid: int, home_enu, url_of, ports, allow_set: bool):
             stats = bridge.stats()["vehicles"][vid]
             await v.land()
             return dict(sem=sem, st0=st0, truth0=truth0, z_takeoff=z_takeoff, st_climb=st_climb,
-                        truth_climb=truth_climb, st_tilt=st_tilt, truth_tilt=truth_tilt,
+                        truth_climb=truth_climb, force_climb=force_climb,
+                        force_tilt=np.linalg.norm(f_tilt), st_tilt=st_tilt, truth_tilt=truth_tilt,
                         r_tilt=r_tilt, stats=stats, texts=[t for _, _, t in v.statustext],
                         params=dict(v.params), bad=v.channel.counters.bad_frames)
 
@@ -101,6 +107,10 @@ def check_flight(res, home_enu):
     assert res["st_climb"].p_enu_m[2] > res["z_takeoff"] + 0.5
     assert res["st_climb"].v_enu_mps[2] > 0.5
     assert np.allclose(res["st_climb"].p_enu_m, res["truth_climb"].p_enu_m, atol=0.3)
+    # the thrust the autopilot really produced is the force asked for (hover
+    # scaling, and angle-boost pre-compensation where it applies)
+    assert res["truth_climb"].thrust_n == pytest.approx(res["force_climb"], rel=0.005)
+    assert res["truth_tilt"].thrust_n == pytest.approx(res["force_tilt"], rel=0.005)
     # 10 deg toward +North: moves north; attitude read back = attitude sent
     assert res["st_tilt"].v_enu_mps[1] > 0.5
     assert res["truth_tilt"].v_enu_mps[1] > 0.5
@@ -128,9 +138,22 @@ def test_ardupilot_bridge_over_tcp():
     home = (-20.0, 15.0, 0.0)
     ports = spec_mod.PortSpec(udp_remote=None, udp_local=None, tcp_listen=("127.0.0.1", port))
     res = run(fly("ardupilot", 3, home, lambda b: f"tcp:127.0.0.1:{port}", ports,
-                  allow_set=True))
+                  allow_set=True, refused_first=True))
     assert res["params"]["GUID_OPTIONS"] == 8 and res["params"]["ATC_ANGLE_BOOST"] == 0
     assert res["sem"].hover_thrust == pytest.approx(0.39) and not res["sem"].angle_boost
     assert any("Need Position Estimate" in t for t in res["texts"])   # arm refused, retried
     assert res["st_climb"].mode == "GUIDED" and res["st_climb"].armed
+    check_flight(res, np.array(home))
+
+
+def test_ardupilot_bridge_angle_boost_kept_is_precompensated():
+    """GUID_OPTIONS=8 preset, ATC_ANGLE_BOOST=1 left alone (no allow_set):
+    the link pre-multiplies by cos(lean) and the produced thrust is still
+    the force asked for."""
+    port = free_port(socket.SOCK_STREAM)
+    home = (5.0, 5.0, 0.0)
+    ports = spec_mod.PortSpec(udp_remote=None, udp_local=None, tcp_listen=("127.0.0.1", port))
+    res = run(fly("ardupilot", 4, home, lambda b: f"tcp:127.0.0.1:{port}", ports,
+                  allow_set=False, params={"GUID_OPTIONS": 8}))
+    assert res["sem"].angle_boost and res["params"]["ATC_ANGLE_BOOST"] == 1
     check_flight(res, np.array(home))

@@ -94,7 +94,7 @@ def test_thrust_rule_and_angle_boost_precompensation():
     bz = np.array([0.0, math.sin(math.radians(10)), c])
     f_hold = bz * m * g / c                        # tilted, holding altitude
     assert fl.thrust_norm_from_force(f_hold, bz, m, plain) == pytest.approx(h / c)
-    # the autopilot boosts by 1/cos(target tilt): send the pre-divided value
+    # the autopilot boosts by 1/cos(current lean): send the pre-multiplied value
     boost = fl.SetpointSemantics(hover_thrust=h, angle_boost=True)
     assert fl.thrust_norm_from_force(f_hold, bz, m, boost) == pytest.approx(h)
     # projection on the current axis: vertical force seen by a tilted vehicle
