@@ -68,6 +68,8 @@ class Channel:
         self.tlog_path = Path(tlog_path) if tlog_path else None
         self.counters = ChannelCounters()
         self.peer_closed = False
+        self.reconnects = 0
+        self.reconnect_s = 1.0
         self._queue_max = int(queue_max)
         self._poll_s = float(poll_s)
         self._queue: collections.deque = collections.deque()
@@ -148,7 +150,7 @@ class Channel:
         conn = self._conn
         while not self._stop.is_set():
             if self.peer_closed:
-                time.sleep(self._poll_s)
+                self._reconnect_tcp()
                 continue
             try:
                 msg = conn.recv_msg()
@@ -175,6 +177,23 @@ class Channel:
                 continue
             self.counters.rx_msgs += 1
             self._enqueue(msg)
+
+    def _reconnect_tcp(self) -> None:
+        """TCP peer closed (e.g. SITL restarted): one connect attempt per
+        ``reconnect_s``; the vehicle link sees HEARTBEATs again when it works."""
+        if self._stop.wait(self.reconnect_s):
+            return
+        conn = self._conn
+        try:
+            if conn.port is not None:
+                conn.port.close()
+            conn.retries = 1               # pymavlink: a single attempt, no sleep
+            conn.do_connect()
+        except OSError:
+            return
+        conn.fd = conn.port.fileno()
+        self.reconnects += 1
+        self.peer_closed = False
 
     def _enqueue(self, msg) -> None:
         with self._qlock:

@@ -467,3 +467,32 @@ def test_probe_reports_refusal_and_ready(udp_ardupilot):
     out = io.StringIO()
     assert run(probe(url, seconds=0.5, timeout_s=5, allow_set=True, out=out)) == 0
     assert "hover 0.390" in out.getvalue() and ap.params["GUID_OPTIONS"][0] == 8
+
+
+def test_tcp_autopilot_restart_reconnects():
+    """A TCP autopilot that goes away (SITL restart) is lost, then found again."""
+    port = free_port(socket.SOCK_STREAM)
+    ap = FakeAutopilot(f"tcpin:127.0.0.1:{port}", "ardupilot", sysid=5, params=AP_PARAMS)
+    ap.start()
+    aps = [ap]
+
+    async def body():
+        async with VehicleLink(f"tcp:127.0.0.1:{port}", link_timeout_s=0.5) as v:
+            v.channel.reconnect_s = 0.2
+            await v.connect(timeout_s=5, request_streams=False)
+            ap.stop.set()
+            await asyncio.to_thread(ap.join, 2)
+            await v.wait_until(lambda s: s.link_lost, 3.0, "link lost")
+            ap2 = FakeAutopilot(f"tcpin:127.0.0.1:{port}", "ardupilot", sysid=5, params=AP_PARAMS)
+            aps.append(ap2)
+            ap2.start()
+            await v.wait_until(lambda s: not s.link_lost, 5.0, "link regained")
+            got = await v.read_params(["MOT_THST_HOVER"])
+            return v.channel.reconnects, got
+    try:
+        n, got = run(body())
+    finally:
+        for a in aps:
+            a.stop.set()
+            a.join(2)
+    assert n >= 1 and got == {"MOT_THST_HOVER": pytest.approx(0.39)}
