@@ -152,6 +152,12 @@ class Bridge:
                 "dropped_total": sum(x["dropped_total"] for x in per.values()),
                 "vehicles": per}
 
+    def reset_timing_stats(self) -> None:
+        """Restart the overrun / lag counters (e.g. per measurement interval)."""
+        if self._pacer is not None:
+            p = self._pacer
+            p.overruns, p.max_lag_s, p.lag_sum_s = 0, 0.0, 0.0
+
     def ports(self, vehicle_id: int) -> dict:
         """Actual addresses (after binding port 0) of one vehicle's links."""
         out = {}
@@ -168,7 +174,7 @@ class Bridge:
     async def __aenter__(self) -> "Bridge":
         o = self.options
         self._stop = asyncio.Event()
-        self._gate = LockstepGate(o.lockstep_timeout_s) if o.lockstep else None
+        self._gate = LockstepGate(o.lockstep_timeout_s, o.lockstep_idle_s) if o.lockstep else None
         self._pacer = None if o.lockstep else RealtimePacer(o.frame_s, o.speedup)
         for v in self.vehicles:
             ports = v.spec.resolved_ports()

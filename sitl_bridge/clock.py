@@ -51,8 +51,12 @@ class RealtimePacer:
 
 
 class LockstepGate:
-    def __init__(self, timeout_s: float):
+    """``idle_s``: wall time per frame while no vehicle streams (pre-flight,
+    take-off under the autopilot's own control); ``None``: ``timeout_s``."""
+
+    def __init__(self, timeout_s: float, idle_s: float | None = None):
         self.timeout_s = timeout_s
+        self.idle_s = timeout_s if idle_s is None else idle_s
         self._event = asyncio.Event()
         self.timeouts = 0
 
@@ -66,7 +70,10 @@ class LockstepGate:
             streaming = [v for v in vehicles if v.is_streaming()]
             if streaming and all(v.setpoints_since_frame > 0 for v in streaming):
                 return
-            remaining = deadline - loop.time()
+            idle_deadline = deadline - self.timeout_s + self.idle_s
+            if not streaming and loop.time() >= idle_deadline:
+                return
+            remaining = (deadline if streaming else min(deadline, idle_deadline)) - loop.time()
             if remaining <= 0:
                 if streaming:
                     self.timeouts += 1
