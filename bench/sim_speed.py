@@ -122,7 +122,7 @@ def run_baseline(path: str, quick: bool, only, duration_scale: float) -> list[di
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--baseline", help="tree to run first on sys.path for a 'before' column")
-    ap.add_argument("--baseline-scale", type=float, default=0.2,
+    ap.add_argument("--baseline-scale", type=float, default=1.0,
                     help="simulated-duration factor for the (slower) baseline runs")
     ap.add_argument("--scale", type=float, default=1.0, help=argparse.SUPPRESS)
     ap.add_argument("--quick", action="store_true", help="quarter durations")

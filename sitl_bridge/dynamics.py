@@ -20,6 +20,7 @@ import numba
 import numpy as np
 
 from swarmctl.control.attitude import _attitude_torque_one
+from swarmctl.control.attitude import as_kernel_array as _f64
 from swarmctl.frames import quat_to_rot, rot_to_euler_zyx, rot_to_quat
 
 G_MPS2 = 9.81
@@ -233,11 +234,6 @@ def _step_kernel(p, v, q, w, th, t_cmd_in, euler_des, mass, inertia, drag, kp, k
         th[i] = t
         torque_out[i, 0], torque_out[i, 1], torque_out[i, 2] = t0, t1, t2
         on_ground_out[i] = resting
-
-
-def _f64(a, shape):
-    """float64 C-contiguous array of ``shape`` (a copy when it must be written)."""
-    return np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=np.float64), shape))
 
 
 def step_rigid_body_n(state: RigidBodyState, thrust_cmd_n, euler_des_rad,

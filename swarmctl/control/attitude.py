@@ -142,10 +142,24 @@ def _attitude_torque_batch(e, w, d, j, kp, kd, finite_time, zeta1, rd, ad, out):
             rd[k, 0], rd[k, 1], rd[k, 2], ad[k, 0], ad[k, 1], ad[k, 2])
 
 
+def as_kernel_array(a, shape) -> np.ndarray:
+    """``a`` broadcast to ``shape`` as a writeable float64 C-contiguous array.
+
+    Always the same numba type (a read-only view, e.g. from np.broadcast_to,
+    would be a distinct type and compile a second signature); copies only
+    when ``a`` is not already such an array.
+    """
+    if (isinstance(a, np.ndarray) and a.dtype == np.float64 and a.shape == shape
+            and a.flags.c_contiguous and a.flags.writeable):
+        return a
+    return np.array(np.broadcast_to(np.asarray(a, dtype=np.float64), shape), order="C")
+
+
 def _vec_batch(shape, *arrays):
     """Broadcast (..., 3) arrays to ``shape`` + (3,) and flatten to C-contiguous (M, 3)."""
-    return [np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=np.float64), shape + (3,))
-                                 .reshape(-1, 3)) for a in arrays]
+    m = int(np.prod(shape, dtype=np.int64))
+    return [as_kernel_array(np.broadcast_to(np.asarray(a, dtype=np.float64), shape + (3,))
+                            .reshape(m, 3), (m, 3)) for a in arrays]
 
 
 def _matrix(which, euler_rad, euler_rate_rps=None):
@@ -175,7 +189,7 @@ def euler_rate_matrix_inv_dot(euler_rad, euler_rate_rps):
 
 def _elementwise(which, x, power=1.0):
     a = np.asarray(x, dtype=np.float64)
-    flat = np.ascontiguousarray(a.reshape(-1))
+    flat = as_kernel_array(a.reshape(-1), (a.size,))
     out = np.empty_like(flat)
     _elementwise_batch(which, flat, float(power), out)
     return out.reshape(a.shape) if a.ndim else out[0]
@@ -222,7 +236,8 @@ def attitude_torque(euler_rad, omega_rps, euler_des_rad, inertia_kgm2, kp, kd,
     kd = np.asarray(kd, dtype=np.float64)
     shape = np.broadcast_shapes(kp.shape, kd.shape, *(a.shape[:-1] for a in vecs if a.ndim))
     e, w, d, j, rd, ad = _vec_batch(shape, *vecs)
-    kpf, kdf = (np.ascontiguousarray(np.broadcast_to(g, shape).reshape(-1)) for g in (kp, kd))
+    m = e.shape[0]
+    kpf, kdf = (as_kernel_array(np.broadcast_to(g, shape).reshape(m), (m,)) for g in (kp, kd))
     out = np.empty_like(e)
     _attitude_torque_batch(e, w, d, j, kpf, kdf, _LAWS.get(law, False), float(zeta1), rd, ad, out)
     return out.reshape(shape + (3,))
