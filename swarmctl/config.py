@@ -177,6 +177,28 @@ class SimCfg(_Model):
     ground_z_m: float | None = None
 
 
+class BusCfg(_Model):
+    """Neighbour bus: Zenoh endpoints and the simulated radio on top of it."""
+
+    neighbour_timeout_s: float = Field(0.5, gt=0, le=60)
+    loss_prob: float = Field(0.0, ge=0, le=1)
+    latency_s: float = Field(0.0, ge=0, le=5)
+    jitter_s: float = Field(0.0, ge=0, le=5)
+    seed: int = 0
+    router: str | None = None            # e.g. tcp/192.0.2.1:7447 for multi-host swarms
+
+
+class MissionCfg(_Model):
+    """Lifecycle of each agent."""
+
+    ready_timeout_s: float = Field(60.0, gt=0)   # wait for neighbours at the start point
+    start_tolerance_m: float = Field(1.5, gt=0)
+    on_all_neighbours_lost: Literal["hold", "land"] = "hold"
+    on_invariant_breach: Literal["hold", "land"] = "hold"
+    allow_param_set: bool = False                # may the agent fix autopilot params itself
+    status_hz: float = Field(2.0, gt=0, le=50)
+
+
 class ScenarioCfg(_Model):
     schema_: Literal["swarmctl.config/1"] = Field("swarmctl.config/1", alias="schema")
     swarm: Swarm = Swarm()
@@ -187,6 +209,8 @@ class ScenarioCfg(_Model):
     vehicles: list[VehicleCfg] = Field(min_length=1)
     obstacles: list[ObstacleCfg] = []
     sim: SimCfg = SimCfg()
+    bus: BusCfg = BusCfg()
+    mission: MissionCfg = MissionCfg()
     cases: dict[str, dict] = {}
     default_case: str | None = None
     case: str | None = None

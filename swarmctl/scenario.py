@@ -19,3 +19,36 @@ def build_obstacle(o: ObstacleCfg) -> Obstacle:
 
 def build_obstacles(cfg: ScenarioCfg) -> list[Obstacle]:
     return [build_obstacle(o) for o in cfg.obstacles]
+
+
+def bridge_vehicle_specs(cfg: ScenarioCfg, ground_z_m: float, ports: str = "default"):
+    """Config -> `sitl_bridge.spec.VehicleSpec` per vehicle.
+
+    Each vehicle's home is on the ground below its formation start point.
+    ``ports``: "default" (the ecosystems' 14540+i / 5760+10i) or "auto" (free
+    ports, for tests and parallel runs).
+    """
+    import numpy as np
+
+    from sitl_bridge.spec import AirframeSpec, PortSpec, VehicleSpec
+
+    g = 9.81
+    specs = []
+    for v in cfg.vehicles:
+        af = cfg.airframe_of(v)
+        airframe = AirframeSpec(
+            mass_kg=af.mass_kg, inertia_kgm2=tuple(af.inertia_kgm2), drag_nspm=tuple(af.drag_nspm),
+            att_kp=af.att_kp, att_kd=af.att_kd, att_law=af.att_law,
+            thrust_tau_s=max(af.motor_tau_s, 1e-3),
+            torque_max_nm=tuple(af.torque_max_nm) if af.torque_max_nm else (2.0, 2.0, 0.5),
+            hover_throttle_true=af.hover_thrust, thrust_max_n=af.thrust_max_mg * af.mass_kg * g)
+        hover_param = "MPC_THR_HOVER" if v.flavour == "px4" else "MOT_THST_HOVER"
+        port_spec = None
+        if ports == "auto":
+            port_spec = PortSpec(udp_remote=None, udp_local=("127.0.0.1", 0),
+                                 tcp_listen=("127.0.0.1", 0))
+        home = (v.start_enu_m[0], v.start_enu_m[1], ground_z_m)
+        specs.append(VehicleSpec(id=v.id, flavour=v.flavour, home_enu_m=home,
+                                 start_yaw_enu_rad=float(np.pi / 2), airframe=airframe,
+                                 ports=port_spec, params={hover_param: af.hover_thrust}))
+    return specs

@@ -208,7 +208,7 @@ def encode_obstacle_state(ob: ObstacleState) -> bytes:
 def _check_radius(r: float) -> None:
     if not math.isfinite(r):
         raise DecodeError(DropReason.NON_FINITE, "radius")
-    if not 0.0 < r <= RADIUS_LIMIT_M:
+    if not 0.0 <= r <= RADIUS_LIMIT_M:  # 0: a point obstacle, as in the paper
         raise DecodeError(DropReason.OUT_OF_RANGE, "radius")
 
 

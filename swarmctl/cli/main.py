@@ -51,7 +51,7 @@ def cmd_sim(args) -> int:
     summary = write_all(rec, args.out)
     conn = summary["connectivity"]
     print(f"{summary['case']} / {summary['model']}: {summary['sim_time_s']:.1f} s simulated in "
-          f"{summary['wall_time_s']:.1f} s ({summary['real_time_factor']:.1f}x real time); "
+          f"{summary['wall_time_s']:.1f} s ({summary['real_time_factor'] or 0:.1f}x real time); "
           f"lost edges: {len(conn['lost_edges'])}; connected throughout: "
           f"{conn['connected_throughout']}; report: {args.out}/report.md")
     return 0

@@ -71,7 +71,7 @@ def test_encoder_refuses_what_receivers_would_drop():
     with pytest.raises(ValueError):
         codec.encode_obstacle_state(ObstacleState("bad/id", 0, 0.0, (0, 0, 0), (0, 0, 0), 1.0))
     with pytest.raises(ValueError):
-        codec.encode_obstacle_state(ObstacleState("o", 0, 0.0, (0, 0, 0), (0, 0, 0), 0.0))
+        codec.encode_obstacle_state(ObstacleState("o", 0, 0.0, (0, 0, 0), (0, 0, 0), -1.0))
 
 
 def _raw_state(**kw) -> bytes:

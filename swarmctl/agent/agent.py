@@ -1,0 +1,378 @@
+"""One vehicle's agent: autopilot over MAVLink, neighbours over Zenoh.
+
+The same code flies a bridge vehicle in CI, ArduPilot/PX4 SITL on a desk and
+a real autopilot: it only uses `swarmctl.link.VehicleLink` (MAVLink) and
+`swarmctl.bus.NeighbourBus` (Zenoh). The control loop is driven by vehicle
+time (the autopilot's time_boot_ms), so it follows speedup and lockstep.
+"""
+from __future__ import annotations
+
+import asyncio
+import logging
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..bus.codec import VehicleStatus
+from ..bus.filters import LinkParams, NeighbourParams
+from ..bus.neighbours import NeighbourBus
+from ..config import G_MPS2, ScenarioCfg
+from ..control import graph
+from ..link.errors import VehicleLinkError
+from ..link.flavours import VehicleConfigError
+from ..link.vehicle import VehicleLink
+from .controller import AgentController, AgentSetpoint, HeardNeighbour, HeardObstacle
+from .lifecycle import Event, FaultPolicy, Phase, next_phase
+
+log = logging.getLogger(__name__)
+
+
+class VehicleClock:
+    """Vehicle time (s) of the autopilot's latest telemetry, for the bus' ages."""
+
+    def __init__(self, link: VehicleLink):
+        self._link = link
+        self._wall0 = time.monotonic()
+
+    def now_s(self) -> float:
+        t = self._link.vehicle_time_s() if self._link.flavour is not None else None
+        return t if t is not None else time.monotonic() - self._wall0
+
+
+@dataclass
+class AgentStats:
+    control_steps: int = 0
+    saturated_steps: int = 0
+    setpoints_sent: int = 0
+    last_setpoint_wall_s: float | None = None
+    latency_s: list = field(default_factory=list)   # state received -> setpoint sent (wall)
+
+
+@dataclass(frozen=True)
+class AgentOptions:
+    mavlink_url: str
+    allow_param_set: bool | None = None   # None: the config's mission.allow_param_set
+    tlog_path: str | None = None
+    connect_timeout_s: float = 30.0
+    record_latency: bool = False
+
+
+class Agent:
+    """Lifecycle + control loop of one vehicle. Use ``await agent.run(stop)``."""
+
+    def __init__(self, cfg: ScenarioCfg, vehicle_id: int, session, options: AgentOptions):
+        self.cfg = cfg
+        self.vehicle_id = int(vehicle_id)
+        self.session = session
+        self.options = options
+        self.controller = AgentController(cfg, self.vehicle_id)
+        self.phase = Phase.CONNECT
+        self.policy = FaultPolicy(cfg.mission.on_all_neighbours_lost,
+                                  cfg.mission.on_invariant_breach)
+        self.events: list[dict] = []
+        self.stats = AgentStats()
+        self.last_setpoint: AgentSetpoint | None = None
+        self.link: VehicleLink | None = None
+        self.bus: NeighbourBus | None = None
+        self.t_formation_s: float | None = None
+        self.engaged = False                # the controller is streaming setpoints
+        self._wake = asyncio.Event()
+        self._pending: list[Event] = []
+        idx = cfg.vehicle_ids.index(self.vehicle_id)
+        self._index = idx
+        v = cfg.vehicles[idx]
+        self.start_enu_m = np.array(v.start_enu_m, float)
+        self.mass_kg = cfg.airframe_of(v).mass_kg
+        p0 = cfg.start_positions()
+        dist = np.linalg.norm(p0 - p0[idx], axis=1)
+        geo = cfg.geometry
+        linked = graph.in_band(dist, geo.min_separation_m, geo.comm_radius_m, geo.eps_m)
+        self.initial_neighbours = {cfg.vehicle_ids[k]: p0[k] for k in np.flatnonzero(linked)}
+
+    # --- events --------------------------------------------------------------------
+    def _log(self, kind: str, text: str) -> None:
+        t = self._vehicle_time()
+        self.events.append({"t_s": t, "kind": kind, "text": f"vehicle {self.vehicle_id}: {text}"})
+        log.info("vehicle %d %s: %s", self.vehicle_id, kind, text)
+
+    def _vehicle_time(self) -> float:
+        t = self.link.vehicle_time_s() if self.link is not None and self.link.flavour else None
+        return float(t) if t is not None else 0.0
+
+    def fire(self, event: Event) -> Phase:
+        """Apply one lifecycle event (also used by operator commands)."""
+        before = self.phase
+        self.phase = next_phase(self.phase, event, self.policy)
+        if self.phase != before:
+            self._log("lifecycle", f"{before.value} -> {self.phase.value} ({event.value})")
+            self._wake.set()
+        return self.phase
+
+    # --- main ----------------------------------------------------------------------
+    async def run(self, stop: asyncio.Event) -> None:
+        geo = self.cfg.geometry
+        bus_cfg = self.cfg.bus
+        params = NeighbourParams(
+            comm_radius_m=geo.comm_radius_m,
+            detection_range_m=geo.obstacle_detection_m or geo.comm_radius_m,
+            timeout_s=bus_cfg.neighbour_timeout_s,
+            link=LinkParams(bus_cfg.loss_prob, bus_cfg.latency_s, bus_cfg.jitter_s,
+                            bus_cfg.seed * 1000 + self.vehicle_id))
+        o = self.cfg.swarm.origin
+        self.link = VehicleLink(self.options.mavlink_url, sysid=self.vehicle_id,
+                                origin_lla=(o.lat_deg, o.lon_deg, o.alt_m),
+                                tlog_path=self.options.tlog_path, onboard=True)
+        async with self.link:
+            clock = VehicleClock(self.link)
+            async with NeighbourBus(self.session, self.cfg.swarm.name, self.vehicle_id, params,
+                                    clock) as bus:
+                self.bus = bus
+                try:
+                    await self._lifecycle(stop)
+                except VehicleConfigError as exc:
+                    self.fire(Event.PREFLIGHT_REFUSED)
+                    self._log("refused", str(exc))
+                    raise
+                finally:
+                    self._publish_status()
+
+    async def _lifecycle(self, stop: asyncio.Event) -> None:
+        link = self.link
+        await link.connect(timeout_s=self.options.connect_timeout_s)
+        self.fire(Event.CONNECTED)
+        allow = self.cfg.mission.allow_param_set if self.options.allow_param_set is None \
+            else self.options.allow_param_set
+        sem = await link.check_setpoint_semantics(allow_set=allow)
+        for note in sem.notes:
+            self._log("preflight", note)
+        self.fire(Event.PREFLIGHT_OK)
+        status_every = 1.0 / self.cfg.mission.status_hz
+        async with asyncio.TaskGroup() as tg:
+            tg.create_task(self._status_loop(stop, status_every))
+            tg.create_task(self._state_publisher(stop))
+            try:
+                await self._fly(stop)
+            finally:
+                self._done = True
+                self._wake.set()
+
+    async def _fly(self, stop: asyncio.Event) -> None:
+        link = self.link
+        while not stop.is_set():
+            phase = self.phase
+            if phase == Phase.ARM:
+                home_z = link.state.p_enu_m[2] if link.state.p_enu_m is not None else 0.0
+                alt = float(self.start_enu_m[2] - home_z)
+                self._log("takeoff", f"to {alt:.1f} m above home")
+                await link.takeoff(alt, wait=False)
+                self.fire(Event.ARMED)
+            elif phase == Phase.TAKEOFF:
+                await self._wait_at_start(stop)
+            elif phase == Phase.READY:
+                await self._wait_neighbours(stop)
+            elif phase == Phase.FORMATION:
+                await self._formation(stop)
+            elif phase == Phase.HOLD:
+                await self._safe(link.hold(), "hold")
+                await self._idle(stop, {Phase.HOLD})
+            elif phase == Phase.LAND:
+                await self._safe(link.land(), "land")
+                await self._idle(stop, {Phase.LAND})
+            elif phase == Phase.LINK_LOST:
+                await self._wait_link_back(stop)
+            else:  # LANDED, FAILED: nothing to fly; wait for a command or the end
+                await self._idle(stop, {phase})
+
+    async def _safe(self, coro, what: str) -> None:
+        try:
+            await coro
+        except VehicleLinkError as exc:
+            self._log("command_failed", f"{what}: {exc}")
+
+    async def _idle(self, stop: asyncio.Event, phases: set) -> None:
+        while not stop.is_set() and self.phase in phases:
+            self._wake.clear()
+            await _wait_any(stop, self._wake, 0.5)
+            self._check_link()
+            st = self.link.state
+            if self.phase in (Phase.LAND, Phase.HOLD) and not st.armed and st.landed_state in (None, 1):
+                self.fire(Event.DISARMED)
+
+    def _check_link(self) -> None:
+        if self.link.state.link_lost and self.phase != Phase.LINK_LOST:
+            self._log("fault", "autopilot link lost: the vehicle runs its own failsafe")
+            self.fire(Event.LINK_LOST)
+
+    async def _wait_link_back(self, stop: asyncio.Event) -> None:
+        while not stop.is_set() and self.phase == Phase.LINK_LOST:
+            await _wait_any(stop, self._wake, 0.5)
+            if not self.link.state.link_lost:
+                self._log("fault", "autopilot link back")
+                self.fire(Event.LINK_BACK)
+
+    async def _telemetry(self, stop: asyncio.Event, after_ms: int | None, timeout_s: float = 1.0):
+        """Wait for telemetry newer than ``after_ms`` (bounded)."""
+        try:
+            return await self.link.wait_until(
+                lambda s: s.p_enu_m is not None and s.time_boot_ms is not None
+                and (after_ms is None or s.time_boot_ms > after_ms), timeout_s, "telemetry")
+        except VehicleLinkError:
+            self._check_link()
+            return None
+
+    async def _wait_at_start(self, stop: asyncio.Event) -> None:
+        tol = self.cfg.mission.start_tolerance_m
+        while not stop.is_set() and self.phase == Phase.TAKEOFF:
+            st = await self._telemetry(stop, None, 1.0)
+            if st is None:
+                continue
+            if (abs(st.p_enu_m[2] - self.start_enu_m[2]) < tol
+                    and np.linalg.norm(st.v_enu_mps) < 1.0):
+                self.fire(Event.AT_START)
+                return
+            await asyncio.sleep(0.05)
+
+    async def _wait_neighbours(self, stop: asyncio.Event) -> None:
+        tol = self.cfg.mission.start_tolerance_m * 2
+        t_ready = self._vehicle_time()
+        while not stop.is_set() and self.phase == Phase.READY:
+            heard = self.bus.neighbours()
+            ready = [vid for vid, p0 in self.initial_neighbours.items()
+                     if vid in heard and np.linalg.norm(
+                         np.asarray(heard[vid].state.position_enu_m) - p0) < tol]
+            if len(ready) == len(self.initial_neighbours):
+                self.fire(Event.NEIGHBOURS_READY)
+                return
+            if self._vehicle_time() - t_ready > self.cfg.mission.ready_timeout_s:
+                missing = sorted(set(self.initial_neighbours) - set(ready))
+                self._log("ready_timeout", f"starting without neighbours {missing} at their start")
+                self.fire(Event.NEIGHBOURS_READY)
+                return
+            await _wait_any(stop, self._wake, 0.1)
+
+    async def _formation(self, stop: asyncio.Event) -> None:
+        link = self.link
+        try:
+            await link.enter_attitude_mode()
+        except VehicleLinkError as exc:
+            self._log("command_failed", f"attitude mode: {exc}")
+            self.fire(Event.CMD_HOLD)
+            return
+        self.controller.reset()
+        dt = 1.0 / self.cfg.controller.rate_hz
+        self.t_formation_s = self._vehicle_time()
+        self.engaged = True
+        self._log("formation", "controller engaged")
+        try:
+            await self._formation_loop(stop, dt)
+        finally:
+            self.engaged = False
+
+    async def _formation_loop(self, stop: asyncio.Event, dt: float) -> None:
+        next_t = None
+        last_ms = None
+        lost_since = None
+        while not stop.is_set() and self.phase == Phase.FORMATION:
+            st = await self._telemetry(stop, last_ms, 1.0)
+            if st is None:
+                continue
+            last_ms = st.time_boot_ms
+            t = st.time_boot_ms / 1000.0
+            if next_t is not None and t + 1e-9 < next_t:
+                continue
+            next_t = t + dt if next_t is None or t > next_t + dt else next_t + dt
+            wall0 = time.perf_counter()
+            self._control_tick(st, t, dt)
+            if self.options.record_latency:
+                self.stats.latency_s.append(time.perf_counter() - wall0)
+            heard = self.bus.neighbours()
+            if self.initial_neighbours and not heard:
+                lost_since = t if lost_since is None else lost_since
+                if t - lost_since > self.cfg.bus.neighbour_timeout_s:
+                    self._log("fault", "no neighbour heard: leaving formation")
+                    self.fire(Event.ALL_NEIGHBOURS_LOST)
+            else:
+                lost_since = None
+
+    def _control_tick(self, st, t_s: float, dt_s: float) -> None:
+        heard = self.bus.neighbours()
+        nbs = [HeardNeighbour(vid, np.asarray(h.state.position_enu_m, float),
+                              np.asarray(h.state.velocity_enu_mps, float),
+                              np.asarray(h.state.sliding_s, float)) for vid, h in sorted(heard.items())]
+        obs = [HeardObstacle(oid, np.asarray(h.obstacle.position_enu_m, float),
+                             np.asarray(h.obstacle.velocity_enu_mps, float))
+               for oid, h in sorted(self.bus.obstacles().items())]
+        sp = self.controller.step(st.p_enu_m, st.v_enu_mps, nbs, obs, dt_s)
+        force = sp.u_n + np.array([0.0, 0.0, self.mass_kg * G_MPS2])
+        thrust = self.link.thrust_from_force(force, self.mass_kg, sp.r_des_enu_flu)
+        self.link.send_attitude_target(r_enu_flu=sp.r_des_enu_flu, thrust_norm=thrust)
+        self.bus.publish_own(t_s, st.p_enu_m, st.v_enu_mps, sp.s_mps)
+        self.last_setpoint = sp
+        self.stats.control_steps += 1
+        self.stats.setpoints_sent += 1
+        self.stats.saturated_steps += int(sp.thrust_saturated or sp.tilt_saturated)
+        self.stats.last_setpoint_wall_s = time.monotonic()
+        self._check_invariants(st.p_enu_m, nbs, obs)
+
+    def _check_invariants(self, p, nbs, obs) -> None:
+        geo = self.cfg.geometry
+        for nb in nbs:
+            d = float(np.linalg.norm(nb.p_enu_m - p))
+            if d <= geo.min_separation_m:
+                self._breach(f"pair {self.vehicle_id}-{nb.vehicle_id} at {d:.2f} m <= delta")
+        for o in obs:
+            d = float(np.linalg.norm(o.p_enu_m - p))
+            if d <= geo.obstacle_min_separation_m:
+                self._breach(f"obstacle {o.obstacle_id} at {d:.2f} m <= delta_o")
+
+    def _breach(self, text: str) -> None:
+        self._log("invariant_breach", text)
+        self.fire(Event.INVARIANT_BREACH)
+
+    async def _state_publisher(self, stop: asyncio.Event) -> None:
+        """Outside formation, keep telling neighbours where we are (s = 0)."""
+        while not stop.is_set() and not getattr(self, "_done", False):
+            if self.phase != Phase.FORMATION and self.link.state.p_enu_m is not None:
+                st = self.link.state
+                self.bus.publish_own(self._vehicle_time(), st.p_enu_m, st.v_enu_mps)
+            await _wait_any(stop, None, 0.1)
+
+    async def _status_loop(self, stop: asyncio.Event, period_s: float) -> None:
+        while not stop.is_set() and not getattr(self, "_done", False):
+            self._publish_status()
+            await _wait_any(stop, None, period_s)
+
+    def status(self) -> VehicleStatus:
+        st = self.link.state if self.link is not None and self.link.flavour is not None else None
+        age = (None if self.stats.last_setpoint_wall_s is None
+               else time.monotonic() - self.stats.last_setpoint_wall_s)
+        sat = self.stats.saturated_steps / self.stats.control_steps if self.stats.control_steps else 0.0
+        return VehicleStatus(
+            vehicle_id=self.vehicle_id, state=self.phase.value, t_s=self._vehicle_time(),
+            flavour=self.link.flavour.name if st is not None else "",
+            mode=st.mode if st is not None else "", armed=bool(st.armed) if st is not None else False,
+            neighbours_heard=len(self.bus.neighbours()) if self.bus is not None else 0,
+            last_setpoint_age_s=age, saturation_fraction=float(sat))
+
+    def _publish_status(self) -> None:
+        if self.bus is None:
+            return
+        try:
+            self.bus.publish_status(self.status())
+        except (ValueError, RuntimeError) as exc:  # bus closing
+            log.debug("status not published: %s", exc)
+
+
+async def _wait_any(stop: asyncio.Event, other: asyncio.Event | None, timeout_s: float) -> None:
+    waits = [asyncio.ensure_future(stop.wait())]
+    if other is not None:
+        waits.append(asyncio.ensure_future(other.wait()))
+    try:
+        await asyncio.wait(waits, timeout=timeout_s, return_when=asyncio.FIRST_COMPLETED)
+    finally:
+        for w in waits:
+            w.cancel()
+
+
+__all__ = ["Agent", "AgentOptions", "AgentStats", "VehicleClock"]
