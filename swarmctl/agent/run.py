@@ -154,7 +154,7 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions) -> RunResult:
     o = cfg.swarm.origin
     bopts = BridgeOptions(origin_lla=(o.lat_deg, o.lon_deg, o.alt_m), ground_z_m=ground,
                           lockstep=opts.lockstep, speedup=opts.speedup,
-                          lockstep_idle_s=0.004, lockstep_timeout_s=0.5)
+                          lockstep_idle_s=0.004)
     bridge = Bridge(specs, build_obstacles(cfg), bopts)
     out = Path(opts.out_dir) if opts.out_dir else None
     if out:

@@ -1,7 +1,113 @@
-"""Registration of the fleet commands (run, agent, operator commands)."""
+"""Fleet commands: `swarmctl run` (everything embedded) and `swarmctl agent` (one vehicle)."""
 from __future__ import annotations
+
+import asyncio
+import logging
+import signal
 
 
 def register(sub, add_scenario_args) -> None:
-    """Add the fleet subcommands to the parser (filled in as they land)."""
-    return None
+    run = sub.add_parser("run", help="fly a scenario: embedded SITL bridge + local Zenoh + agents")
+    add_scenario_args(run)
+    pace = run.add_mutually_exclusive_group()
+    pace.add_argument("--speedup", type=float, help="real time x SPEEDUP")
+    pace.add_argument("--lockstep", action="store_true", help="deterministic lockstep (default)")
+    run.add_argument("--ports", choices=["auto", "default"], default="auto",
+                     help="auto: free ports; default: 14540+i (UDP) / 5760+10i (TCP)")
+    run.add_argument("--max-wall", type=float, default=1800.0, help="hard wall-time bound, s")
+    run.set_defaults(func=cmd_run)
+
+    agent = sub.add_parser("agent", help="run the agent of one vehicle (one per companion computer)")
+    agent.add_argument("--config", required=True)
+    agent.add_argument("--vehicle", type=int, required=True, help="vehicle id (MAVLink sysid)")
+    agent.add_argument("--mavlink", help="pymavlink connection string, e.g. udpin:0.0.0.0:14540, "
+                                         "tcp:127.0.0.1:5760, /dev/ttyUSB0 (default: the config's)")
+    agent.add_argument("--baud", type=int, default=57600)
+    agent.add_argument("--zenoh", action="append", default=[], metavar="ENDPOINT",
+                       help="Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable)")
+    agent.add_argument("--listen", help="Zenoh endpoint to listen on (default: none)")
+    agent.add_argument("--allow-param-set", action="store_true",
+                       help="let the agent set autopilot params it needs (e.g. GUID_OPTIONS)")
+    agent.add_argument("--duration", type=float, help="stop after this many seconds of formation")
+    agent.add_argument("--tlog", help="write a MAVLink .tlog here")
+    agent.add_argument("--case")
+    agent.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    agent.set_defaults(func=cmd_agent)
+
+
+def cmd_run(args) -> int:
+    from .. import config
+    from ..agent.run import RunOptions, run_swarm
+    from .main import UsageError
+
+    if args.speedup is not None and not args.speedup > 0:
+        raise UsageError("--speedup must be > 0")
+    cfg = config.load(args.config, case=args.case, overrides=args.set)
+    duration = args.duration if args.duration is not None else cfg.sim.duration_s
+    if not duration > 0:
+        raise UsageError("--duration must be > 0")
+    opts = RunOptions(duration_s=duration, lockstep=args.speedup is None,
+                      speedup=args.speedup or 1.0, ports=args.ports, out_dir=args.out,
+                      max_wall_s=args.max_wall, zenoh_router=cfg.bus.router)
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        res = asyncio.run(run_swarm(cfg, opts))
+    except* (RuntimeError, TimeoutError, OSError) as group:
+        raise UsageError("run failed: " + "; ".join(str(e) for e in group.exceptions)) from None
+    s = res.summary
+    conn = s["connectivity"]
+    print(f"{s['case']} / mavlink: {s['sim_time_s']:.1f} s of formation in {s['wall_time_s']:.1f} s "
+          f"wall; lost edges: {len(conn['lost_edges'])}; connected throughout: "
+          f"{conn['connected_throughout']}; final pair distances: "
+          + ", ".join(f"{k} {v['final_m']:.2f} m" for k, v in s["pairs"].items())
+          + f"; report: {args.out}/report.md")
+    return 0
+
+
+def cmd_agent(args) -> int:
+    from .. import config
+    from ..agent.agent import Agent, AgentOptions
+    from ..bus.session import SessionSpec, open_session
+    from .main import UsageError
+
+    cfg = config.load(args.config, case=args.case, overrides=args.set)
+    if args.vehicle not in cfg.vehicle_ids:
+        raise UsageError(f"vehicle {args.vehicle} is not in {args.config} (ids {cfg.vehicle_ids})")
+    vcfg = cfg.vehicles[cfg.vehicle_ids.index(args.vehicle)]
+    url = args.mavlink or vcfg.mavlink
+    if not url:
+        raise UsageError(f"no --mavlink given and vehicles[{args.vehicle}].mavlink not set")
+    spec = SessionSpec(listen=(args.listen,) if args.listen else (), connect=tuple(args.zenoh),
+                       router=cfg.bus.router)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
+
+    async def main() -> None:
+        session = await asyncio.to_thread(open_session, spec)
+        stop = asyncio.Event()
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(sig, stop.set)
+        agent = Agent(cfg, args.vehicle, session, AgentOptions(
+            url, allow_param_set=args.allow_param_set or None, tlog_path=args.tlog))
+        try:
+            async with asyncio.TaskGroup() as tg:
+                tg.create_task(agent.run(stop))
+                if args.duration is not None:
+                    tg.create_task(_stop_after_formation(agent, stop, args.duration))
+        finally:
+            await asyncio.to_thread(session.close)
+
+    try:
+        asyncio.run(main())
+    except* Exception as group:  # one line per cause, no traceback
+        raise UsageError("; ".join(f"{type(e).__name__}: {e}" for e in group.exceptions)) from None
+    return 0
+
+
+async def _stop_after_formation(agent, stop: asyncio.Event, duration_s: float) -> None:
+    while not stop.is_set():
+        if agent.t_formation_s is not None and agent.engaged:
+            if agent._vehicle_time() - agent.t_formation_s >= duration_s:
+                stop.set()
+                return
+        await asyncio.sleep(0.05)
