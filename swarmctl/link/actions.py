@@ -196,7 +196,9 @@ class FlightActions:
         """Enter the flavour's attitude-setpoint mode (PX4 OFFBOARD, ArduPilot
         GUIDED). PX4 needs a setpoint stream > 2 Hz for > 1 s first: the given
         setpoint (default level, current heading, hover thrust) is streamed for
-        ``prestream_s`` and during the switch. Afterwards the caller streams."""
+        ``prestream_s`` of VEHICLE time (time_boot_ms: the autopilot's rule is
+        on its clock, which differs from ours in lockstep or speed-up SITL) and
+        during the switch. Afterwards the caller streams, at once."""
         self._need_connected()
         if r_enu_flu is None:
             r_cur = self.state.r_enu_flu
@@ -214,11 +216,28 @@ class FlightActions:
                 except TimeoutError:
                     pass
 
+        self.send_attitude_target(r_enu_flu=r_enu_flu, thrust_norm=thrust_norm)
         async with asyncio.TaskGroup() as tg:
             task = tg.create_task(stream())
             try:
-                await asyncio.sleep(self.flavour.prestream_s)
+                await self._prestream(self.flavour.prestream_s, timeout_s)
                 await self.set_mode(self.flavour.attitude_mode, timeout_s)
             finally:
                 stop.set()
             await task
+
+    async def _prestream(self, seconds: float, timeout_s: float) -> None:
+        """Wait ``seconds`` of vehicle time (wall time if the vehicle sends no
+        time_boot_ms), bounded by ``timeout_s`` of wall time."""
+        if seconds <= 0:
+            return
+        t0_v = self.vehicle_time_s()
+        if t0_v is None:
+            await asyncio.sleep(seconds)
+            return
+        try:
+            await self.wait_until(lambda s: (s.time_boot_ms or 0) * 1e-3 - t0_v >= seconds,
+                                  timeout_s, f"{seconds:g} s of vehicle time")
+        except VehicleLinkError:
+            if self._lost:
+                raise
