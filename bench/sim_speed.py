@@ -17,7 +17,7 @@ Cases
 sys.path (e.g. an exported older tree: ``git archive <rev> sitl_bridge swarmctl
 configs | tar -x -C /tmp/before``) and prints both columns side by side.
 
-    /tmp/venv/bin/python bench/sim_speed.py [--baseline /tmp/before] [--quick]
+    /tmp/venv/bin/python bench/sim_speed.py [--baseline /tmp/before] [--repeat 3] [--quick]
 """
 from __future__ import annotations
 
@@ -78,15 +78,17 @@ def _cfg(case: str, model: str):
     return cfg
 
 
-def measure(case: str, model: str, duration_s: float) -> dict:
+def measure(case: str, model: str, duration_s: float, repeat: int = 1) -> dict:
     from swarmctl import sim
     cfg = _cfg(case, model)
     t0 = time.perf_counter()
     sim.run(cfg, model_name=model, duration_s=min(0.1, duration_s))  # warm-up / JIT cache load
     warm = time.perf_counter() - t0
-    rec = sim.run(cfg, model_name=model, duration_s=duration_s)
+    # best of ``repeat``: the machine is shared, the minimum is the least disturbed run
+    wall = min(sim.run(cfg, model_name=model, duration_s=duration_s).wall_time_s
+               for _ in range(repeat))
     return {"case": case, "model": model, "n": len(cfg.vehicles), "sim_s": duration_s,
-            "wall_s": rec.wall_time_s, "rtf": duration_s / rec.wall_time_s, "warmup_s": warm}
+            "wall_s": wall, "rtf": duration_s / wall, "warmup_s": warm, "repeat": repeat}
 
 
 def cases(quick: bool):
@@ -98,21 +100,21 @@ def cases(quick: bool):
             ("grid1000", "point-mass", 0.5 * s), ("grid1000", "6dof", 5 * s)]
 
 
-def run_all(quick: bool, only: list[str] | None) -> list[dict]:
+def run_all(quick: bool, only: list[str] | None, repeat: int = 1) -> list[dict]:
     out = []
     for case, model, dur in cases(quick):
         if only and case not in only:
             continue
-        out.append(measure(case, model, dur))
+        out.append(measure(case, model, dur, repeat))
         print(json.dumps(out[-1]), file=sys.stderr, flush=True)
     return out
 
 
-def run_baseline(path: str, quick: bool, only, duration_scale: float) -> list[dict]:
+def run_baseline(path: str, quick: bool, only, duration_scale: float, repeat: int) -> list[dict]:
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([path, env_pp])
                if (env_pp := os.environ.get("PYTHONPATH")) else path)
     cmd = [sys.executable, str(Path(__file__).resolve()), "--json",
-           "--scale", str(duration_scale)] + (["--quick"] if quick else [])
+           "--scale", str(duration_scale), "--repeat", str(repeat)] + (["--quick"] if quick else [])
     if only:
         cmd += ["--only", *only]
     res = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
@@ -126,6 +128,7 @@ def main() -> None:
                     help="simulated-duration factor for the (slower) baseline runs")
     ap.add_argument("--scale", type=float, default=1.0, help=argparse.SUPPRESS)
     ap.add_argument("--quick", action="store_true", help="quarter durations")
+    ap.add_argument("--repeat", type=int, default=1, help="best of R timed runs per case")
     ap.add_argument("--only", nargs="*", help="case names (paper, grid10, grid100, grid1000)")
     ap.add_argument("--json", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -137,12 +140,13 @@ def main() -> None:
     if args.json:
         import swarmctl
         print(f"swarmctl from {Path(swarmctl.__file__).parent}", file=sys.stderr)
-        print(json.dumps(run_all(args.quick, args.only)))
+        print(json.dumps(run_all(args.quick, args.only, args.repeat)))
         return
-    before = (run_baseline(args.baseline, args.quick, args.only, args.baseline_scale)
+    before = (run_baseline(args.baseline, args.quick, args.only, args.baseline_scale, args.repeat)
               if args.baseline else None)
-    after = run_all(args.quick, args.only)
-    print(f"\n{os.cpu_count()} CPUs, python {sys.version.split()[0]}, numpy {np.__version__}")
+    after = run_all(args.quick, args.only, args.repeat)
+    print(f"\n{os.cpu_count()} CPUs, python {sys.version.split()[0]}, numpy {np.__version__}, "
+          f"best of {args.repeat}, load average {os.getloadavg()[0]:.1f}")
     head = "| case | N | model | simulated s | wall s | real-time factor |"
     if before:
         head = ("| case | N | model | before: sim s | before: wall s | before: RTF "
