@@ -11,3 +11,12 @@ import os
 
 # pymavlink picks MAVLink 1 unless this is set before its first import.
 os.environ.setdefault("MAVLINK20", "1")
+
+from swarmctl.link.errors import (VehicleCommandError, VehicleConfigError,  # noqa: E402
+                                  VehicleLinkError)
+from swarmctl.link.flavours import FLAVOURS, Flavour, SetpointSemantics  # noqa: E402
+from swarmctl.link.state import VehicleState  # noqa: E402
+from swarmctl.link.vehicle import VehicleLink  # noqa: E402
+
+__all__ = ["VehicleLink", "VehicleState", "VehicleLinkError", "VehicleCommandError",
+           "VehicleConfigError", "Flavour", "SetpointSemantics", "FLAVOURS"]
