@@ -63,14 +63,18 @@ class VehicleLink(FlightActions):
     ``sysid=None`` locks onto the first autopilot HEARTBEAT (component 1).
     ``origin_lla`` is the swarm origin (lat_deg, lon_deg, alt_m AMSL);
     ``None`` takes the vehicle's first GLOBAL_POSITION_INT (single-vehicle use).
+    We are ``source_system``/``source_component`` (default 255/190, a GCS;
+    ``onboard=True``: HEARTBEAT type ONBOARD_CONTROLLER from component 191).
     """
 
     def __init__(self, conn_str: str, *, sysid: int | None = None,
                  origin_lla: tuple[float, float, float] | None = None, baud: int = 57600,
-                 source_system: int = 255, source_component: int = 190,
+                 source_system: int = 255, source_component: int | None = None,
                  onboard: bool = False, tlog_path=None,
                  streams_hz: dict[int, float] | None = None,
                  link_timeout_s: float = 3.0) -> None:
+        if source_component is None:   # MAV_COMP_ID_ONBOARD_COMPUTER / _MISSIONPLANNER
+            source_component = 191 if onboard else 190
         self.channel = Channel(conn_str, baud=baud, source_system=source_system,
                                source_component=source_component, tlog_path=tlog_path)
         self.conn_str = conn_str
