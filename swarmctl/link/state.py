@@ -49,20 +49,29 @@ class VehicleState:
         return self.lla[2] - self.rel_alt_m
 
 
-def position_from_gpi(msg, origin_lla) -> tuple[np.ndarray, np.ndarray, tuple, float]:
-    """GLOBAL_POSITION_INT -> (p_enu_m, v_enu_mps, lla, rel_alt_m) in the swarm frame.
+def position_from_gpi(msg, origin_lla):
+    """GLOBAL_POSITION_INT -> (p_enu_m, v_enu_mps, lla, rel_alt_m) in the swarm frame,
+    or ``None`` for a message without a position (lat = lon = 0, which
+    ArduPilot sends before its EKF has an origin).
 
     lat/lon degE7, alt mm AMSL, relative_alt mm, vx/vy/vz cm/s NED (z down).
     """
+    if msg.lat == 0 and msg.lon == 0:
+        return None
     lla = (msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3)
     p = frames.lla_to_enu(lla[0], lla[1], lla[2], origin_lla)
     v = frames.ned_to_enu(np.array([msg.vx, msg.vy, msg.vz], dtype=float) * 0.01)
     return np.asarray(p, float), v, lla, msg.relative_alt * 1e-3
 
 
-def attitude_from_quat_msg(msg) -> tuple[np.ndarray, np.ndarray]:
-    """ATTITUDE_QUATERNION -> (R_enu_flu, omega_flu_rps)."""
-    r = frames.rot_enu_flu_from_quat_ned_frd(np.array([msg.q1, msg.q2, msg.q3, msg.q4]))
+def attitude_from_quat_msg(msg):
+    """ATTITUDE_QUATERNION -> (R_enu_flu, omega_flu_rps), or ``None`` if the
+    quaternion is not finite or far from unit norm (a broken sender)."""
+    q = np.array([msg.q1, msg.q2, msg.q3, msg.q4], dtype=float)
+    n = float(np.linalg.norm(q))
+    if not np.all(np.isfinite(q)) or abs(n - 1.0) > 0.1:
+        return None
+    r = frames.rot_enu_flu_from_quat_ned_frd(q)
     w = np.array([msg.rollspeed, -msg.pitchspeed, -msg.yawspeed], dtype=float)  # FRD->FLU
     return r, w
 

@@ -55,6 +55,7 @@ class LinkCounters:
     acks_rx: int = 0
     statustexts_rx: int = 0
     link_lost_events: int = 0
+    invalid_telemetry: int = 0   # GPI without a fix (lat=lon=0), broken quaternions
 
 
 class VehicleLink(FlightActions):
@@ -223,16 +224,23 @@ class VehicleLink(FlightActions):
         if tb is not None:
             st = replace(st, time_boot_ms=tb)
         if t == "GLOBAL_POSITION_INT":
-            if self.origin_lla is None:
+            if self.origin_lla is None and (m.lat or m.lon):
                 self.origin_lla = (m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3)
                 self._event("origin", f"swarm origin from first fix {self.origin_lla}")
-            p, v, lla, rel = position_from_gpi(m, self.origin_lla)
-            st = replace(st, p_enu_m=p, v_enu_mps=v, lla=lla, rel_alt_m=rel)
-            self._t_pos = time.monotonic()
+            pos = position_from_gpi(m, self.origin_lla) if self.origin_lla else None
+            if pos is None:
+                self.counters.invalid_telemetry += 1
+            else:
+                p, v, lla, rel = pos
+                st = replace(st, p_enu_m=p, v_enu_mps=v, lla=lla, rel_alt_m=rel)
+                self._t_pos = time.monotonic()
         elif t == "ATTITUDE_QUATERNION":
-            r, w = attitude_from_quat_msg(m)
-            st = replace(st, r_enu_flu=r, omega_flu_rps=w)
-            self._t_att = time.monotonic()
+            att = attitude_from_quat_msg(m)
+            if att is None:
+                self.counters.invalid_telemetry += 1
+            else:
+                st = replace(st, r_enu_flu=att[0], omega_flu_rps=att[1])
+                self._t_att = time.monotonic()
         elif t == "EXTENDED_SYS_STATE":
             st = replace(st, landed_state=m.landed_state)
         elif t == "SYS_STATUS":

@@ -41,3 +41,10 @@ def test_attitude_quaternion_to_r_enu_flu():
     assert np.allclose(r[:, 2], [0.0, np.sin(np.radians(10)), np.cos(np.radians(10))], atol=1e-6)
     assert np.allclose(r[:, 0], [0.0, np.cos(np.radians(10)), -np.sin(np.radians(10))], atol=1e-6)
     assert np.allclose(w, [0.1, -0.2, -0.3])
+
+
+def test_no_fix_and_broken_quaternion_are_rejected():
+    m = mav.MAVLink_global_position_int_message(1, 0, 0, 5000, 0, 0, 0, 0, 0)
+    assert position_from_gpi(m, ORIGIN) is None          # ArduPilot before EKF origin
+    for q in ((0.0, 0.0, 0.0, 0.0), (float("nan"), 0, 0, 0), (2.0, 0, 0, 0)):
+        assert attitude_from_quat_msg(mav.MAVLink_attitude_quaternion_message(1, *q, 0, 0, 0)) is None
