@@ -32,7 +32,8 @@ class FlightActions:
         got: dict = {}
 
         def answer(m):
-            if m.get_type() == "PARAM_VALUE" and m.get_srcSystem() == self.sysid:
+            if (m.get_type() == "PARAM_VALUE" and m.get_srcSystem() == self.sysid
+                    and m.get_srcComponent() == self.compid):
                 n = str(m.param_id).rstrip("\x00")
                 if n in want:
                     got[n] = self.params[n]
@@ -62,6 +63,8 @@ class FlightActions:
             self.channel.send(pk.param_set(self.sysid, self.compid, name, wire, param_type))
             try:
                 await self._wait(lambda m: m.get_type() == "PARAM_VALUE"
+                                 and m.get_srcSystem() == self.sysid
+                                 and m.get_srcComponent() == self.compid
                                  and str(m.param_id).rstrip("\x00") == name
                                  and math.isclose(self.params.get(name, math.nan), value,
                                                   rel_tol=1e-6, abs_tol=1e-6), timeout_s)
