@@ -140,7 +140,8 @@ class Bridge:
     def stats(self) -> dict:
         per = {}
         for v in self.vehicles:
-            per[v.id] = {"rx_msgs": v.rx_msgs, "tx_msgs": sum(l.channel.tx_msgs for l in v.links),
+            tx = v.tx_msgs_closed_links + sum(link.channel.tx_msgs for link in v.links)
+            per[v.id] = {"rx_msgs": v.rx_msgs, "tx_msgs": tx,
                          "dropped": dict(v.drops), "ignored": dict(v.ignored), "dropped_total": sum(v.drops.values()),
                          "links": [l.kind for l in v.links], "mode": v.mode, "armed": v.armed}
         p, g = self._pacer, self._gate

@@ -8,9 +8,9 @@ bursting.
 Lockstep: the next frame runs as soon as every vehicle that *is streaming*
 setpoints (one within ``stream_window_s`` of vehicle time) has received a
 setpoint newer than the last frame, or when ``lockstep_timeout_s`` of wall
-time has passed (default one frame: with nobody streaming the simulation
-then runs at about real time, and a stalled client never stalls the bridge).
-Every wait is bounded by that timeout.
+time has passed (default 0.1 s: a stalled client never stalls the bridge;
+with nobody streaming, frames advance one per timeout). Every wait is
+bounded by that timeout. See docs/bridge.md.
 """
 from __future__ import annotations
 

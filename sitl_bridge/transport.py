@@ -34,7 +34,8 @@ class Link:
 
 
 class UdpLink(Link, asyncio.DatagramProtocol):
-    """Sends to the configured remote until a peer talks, then to that peer (as PX4)."""
+    """Sends to the configured remote until a peer talks MAVLink, then to that peer
+    (as PX4); datagrams without a single valid message do not redirect telemetry."""
 
     def __init__(self, vehicle, remote, now_s):
         Link.__init__(self, "udp", vehicle.id, vehicle.flavour.default_stream_hz, now_s)
@@ -46,8 +47,8 @@ class UdpLink(Link, asyncio.DatagramProtocol):
         self.transport = transport
 
     def datagram_received(self, data, addr):
-        self.remote = addr
-        self.vehicle.ingest(self, data)
+        if self.vehicle.ingest(self, data) and addr != self.remote:
+            self.remote = addr
 
     def error_received(self, exc):   # ICMP port unreachable while nobody listens: normal
         pass

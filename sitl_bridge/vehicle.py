@@ -63,6 +63,7 @@ class Vehicle:
         self.drops: Counter = Counter()
         self.ignored: Counter = Counter()
         self.rx_msgs = 0
+        self.tx_msgs_closed_links = 0
         self._reported_drops = 0
         self._last_text_s: dict[str, float] = {}
 
@@ -73,6 +74,7 @@ class Vehicle:
     def remove_link(self, link):
         if link in self.links:
             self.links.remove(link)
+            self.tx_msgs_closed_links += link.channel.tx_msgs
 
     @property
     def t_s(self) -> float:
@@ -100,11 +102,14 @@ class Vehicle:
             link.send(msg)
 
     # --- ingress ----------------------------------------------------------------
-    def ingest(self, link, data: bytes) -> None:
-        """Bytes from one link: parse, budget, dispatch; every failure is a counted drop."""
+    def ingest(self, link, data: bytes) -> int:
+        """Bytes from one link: parse, budget, dispatch; every failure is a counted drop.
+
+        Returns the number of messages of known type with a valid CRC (the UDP
+        link follows a peer only if it speaks MAVLink)."""
         if link.handled_this_frame >= self.bridge.options.ingress_budget_per_frame:
             self.drop("flood")
-            return
+            return 0
         msgs, bad = link.channel.decode(data, datagram=link.kind != "tcp")
         if bad:
             self.drops["parse_error"] += bad
@@ -120,6 +125,7 @@ class Vehicle:
                 self.drop("handler_error", repr(exc))
                 log.exception("vehicle %d: handler failed for %s", self.id, msg.get_type())
         link.flush()
+        return sum(1 for m in msgs if not m.get_type().startswith("UNKNOWN"))
 
     def handle(self, link, msg) -> None:
         if msg.get_srcSystem() == self.id and msg.get_srcComponent() == 1:

@@ -185,7 +185,8 @@ def test_random_bytes_over_real_udp_do_not_crash(tmp_path):
             s.sendto(b"", addr)
             await asyncio.sleep(0.5)
             s.close()
-            return bridge.stats()
+            return bridge.stats(), bridge.ports(1)["udp_remote"], port
 
-    st = asyncio.run(main())
+    st, remote, port = asyncio.run(main())
     assert st["vehicles"][1]["dropped"]["parse_error"] > 0 and st["frames"] > 10
+    assert remote == ("127.0.0.1", port)     # garbage does not redirect the telemetry
