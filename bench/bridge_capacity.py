@@ -147,7 +147,6 @@ def run_one(n: int, window_s: float, warmup_s: float = 3.0) -> dict:
                 if in_window:
                     count_messages(data, counts)
     child_lines = []
-    time.sleep(0.0)
     out, _ = child.communicate(timeout=total_s + 30)
     for line in out.splitlines():
         try:

@@ -8,7 +8,6 @@ Facts: /work/shared/protocol-notes.md (PX4 offboard, ArduCopter GUIDED).
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from sitl_bridge import autopilot_control as ac
@@ -316,7 +315,3 @@ def get_flavour(name: str) -> Flavour:
         return FLAVOURS[name]
     except KeyError:
         raise ValueError(f"unknown autopilot flavour {name!r}; known: {sorted(FLAVOURS)}") from None
-
-
-def finite(*xs) -> bool:
-    return all(math.isfinite(x) for x in xs)

@@ -86,7 +86,7 @@ class TcpLink(Link):
 class MemoryLink(Link):
     """In-process link for deterministic tests: bytes in, bytes collected out."""
 
-    def __init__(self, vehicle, now_s, kind_of_defaults: str = "memory"):
+    def __init__(self, vehicle, now_s):
         super().__init__("memory", vehicle.id, vehicle.flavour.default_stream_hz, now_s)
         self.vehicle = vehicle
         self.received = bytearray()

@@ -9,9 +9,9 @@ import time
 import numpy as np
 import pytest
 
-from conftest import FRAME_S, free_port, make_bridge, px4_offboard, run_for
+from conftest import FRAME_S, free_port, px4_offboard, run_for
 from mavclient import Client, mavlink
-from sitl_bridge import Bridge, BridgeOptions, PortSpec, VehicleSpec
+from sitl_bridge import Bridge, PortSpec, VehicleSpec
 from swarmctl import frames
 
 ORIGIN = (47.397742, 8.545594, 488.0)
