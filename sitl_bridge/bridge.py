@@ -77,6 +77,10 @@ class Bridge:
         self.t_s = 0.0
         self.frames_done = 0
         self.demand = ac.DemandArrays.zeros(n)
+        self.home_enu_m = np.array([s.resolved_home_enu_m(o.origin_lla) for s in specs],
+                                   float).reshape(n, 3)
+        self.start_enu_m = np.array([s.resolved_start_enu_m(o.origin_lla) for s in specs],
+                                    float).reshape(n, 3)
         self.vehicles = [Vehicle(s, i, get_flavour(s.flavour), self) for i, s in enumerate(specs)]
         self._by_id = {v.id: v for v in self.vehicles}
         hover = np.array([s.airframe.hover_throttle_true if s.airframe.hover_throttle_true
@@ -87,12 +91,11 @@ class Bridge:
         self.n_per_throttle = self.airframe.mass_kg * dynamics.G_MPS2 / hover
         self.substeps = max(1, int(round(o.frame_s / o.physics_dt_s)))
         self.physics_dt_s = o.frame_s / self.substeps
-        start = np.array([s.resolved_start_enu_m() for s in specs], float).reshape(n, 3)
+        start = self.start_enu_m
         st = dynamics.initial_state(start, yaw_rad=np.array([s.start_yaw_enu_rad for s in specs]))
         ground = o.ground_z_m
         on_ground = np.zeros(n, bool) if ground is None else start[:, 2] <= ground + 1e-6
         self.state = dataclasses.replace(st, on_ground=on_ground)
-        self.home_enu_m = np.array([s.home_enu_m for s in specs], float).reshape(n, 3)
         self.home_lla = frames.enu_to_lla(self.home_enu_m, o.origin_lla).reshape(n, 3)
         self.home_affine = telemetry.home_frame_affine(self.home_lla, o.origin_lla)
         self._home_e7mm = [(int(round(a * 1e7)), int(round(b * 1e7)), int(round(c * 1000)))

@@ -119,7 +119,7 @@ def request_mode(v, mode: str | None) -> int:
 def _takeoff(v, alt_param: float) -> int:
     """PX4: param7 is AMSL (NaN: MIS_TAKEOFF_ALT above home); ArduPilot: metres above home."""
     f = v.flavour
-    home_z = v.spec.home_enu_m[2]
+    home_z = float(v.home_enu_m[2])
     if f.name == "px4":
         if not v.armed:
             v.statustext(SEV_WARNING, "Takeoff denied: disarmed", "tko")

@@ -12,6 +12,7 @@ from typing import Mapping
 import numpy as np
 
 from sitl_bridge import dynamics
+from swarmctl import frames
 
 #: PX4 SITL's default home (Zurich), used when no swarm origin is given.
 DEFAULT_ORIGIN_LLA = (47.397742, 8.545594, 488.0)
@@ -66,15 +67,17 @@ class PortSpec:
 class VehicleSpec:
     """One simulated quadrotor with its autopilot.
 
-    ``home_enu_m`` is the vehicle's home in the swarm ENU frame; its home
-    lat/lon/alt (and the EKF origin of LOCAL_POSITION_NED) follow from the
-    bridge's swarm origin via ``frames.enu_to_lla``. The vehicle starts
-    landed and disarmed at ``start_enu_m`` (default: home).
+    The home is ``home_enu_m`` in the swarm ENU frame, or ``home_lla``
+    (lat_deg, lon_deg, alt_m) if given (then converted with
+    ``frames.lla_to_enu`` around the bridge's swarm origin); the home
+    lat/lon/alt is also the EKF origin of LOCAL_POSITION_NED. The vehicle
+    starts landed and disarmed at ``start_enu_m`` (default: home).
     """
 
     id: int
     flavour: str = "px4"
     home_enu_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    home_lla: tuple[float, float, float] | None = None
     start_enu_m: tuple[float, float, float] | None = None
     start_yaw_enu_rad: float = float(np.pi / 2)   # facing north (NED yaw 0)
     airframe: AirframeSpec = AirframeSpec()
@@ -85,8 +88,16 @@ class VehicleSpec:
     def resolved_ports(self) -> PortSpec:
         return self.ports if self.ports is not None else PortSpec.ecosystem_defaults(self.id)
 
-    def resolved_start_enu_m(self) -> tuple[float, float, float]:
-        return self.home_enu_m if self.start_enu_m is None else self.start_enu_m
+    def resolved_home_enu_m(self, origin_lla) -> np.ndarray:
+        if self.home_lla is None:
+            return np.array(self.home_enu_m, float)
+        lat, lon, alt = self.home_lla
+        return np.asarray(frames.lla_to_enu(lat, lon, alt, origin_lla), float).reshape(3)
+
+    def resolved_start_enu_m(self, origin_lla) -> np.ndarray:
+        if self.start_enu_m is None:
+            return self.resolved_home_enu_m(origin_lla)
+        return np.array(self.start_enu_m, float)
 
 
 @dataclass(frozen=True)

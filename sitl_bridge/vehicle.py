@@ -50,7 +50,8 @@ class Vehicle:
         self.last_setpoint_s = -math.inf
         self.stream_start_s = -math.inf
         self.setpoints_since_frame = 0
-        p0 = np.array(spec.resolved_start_enu_m(), float)
+        self.home_enu_m = bridge.home_enu_m[index]
+        p0 = bridge.start_enu_m[index].copy()
         self.p_enu_m = p0
         self.yaw_enu_rad = spec.start_yaw_enu_rad
         self.hold_p_enu_m = p0.copy()

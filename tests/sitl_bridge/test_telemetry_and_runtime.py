@@ -173,3 +173,17 @@ def test_cli_serves_a_config_and_answers_mavlink(tmp_path):
         proc.terminate()
         out = proc.communicate(timeout=10)[0].decode()
     assert "serving 3 vehicles" in out
+
+
+def test_home_given_as_lat_lon_alt_is_where_the_vehicle_reports_itself():
+    home = (47.398, 8.546, 500.0)
+    enu = frames.lla_to_enu(*home, ORIGIN)           # 12 m above the origin: ground there
+    bridge = Bridge([VehicleSpec(id=7, home_lla=home, ports=PortSpec(None, None, None))],
+                    lockstep=True, ground_z_m=float(enu[2]))
+    c = Client(bridge.attach_memory_link(7), 7)
+    run_for(bridge, 0.1)
+    gp = c.of_type("GLOBAL_POSITION_INT")[-1]
+    assert gp.lat == round(home[0] * 1e7) and gp.lon == round(home[1] * 1e7)
+    assert gp.alt == pytest.approx(500_000, abs=2) and gp.relative_alt == pytest.approx(0, abs=2)
+    assert bridge.truth()[7].on_ground
+    assert np.allclose(bridge.truth()[7].p_enu_m, enu, atol=1e-6)
