@@ -8,9 +8,10 @@ bursting.
 Lockstep: the next frame runs as soon as every vehicle that *is streaming*
 setpoints (one within ``stream_window_s`` of vehicle time) has received a
 setpoint newer than the last frame, or when ``lockstep_timeout_s`` of wall
-time has passed (default 0.1 s: a stalled client never stalls the bridge;
-with nobody streaming, frames advance one per timeout). Every wait is
-bounded by that timeout. See docs/bridge.md.
+time has passed (default 0.1 s: a stalled client never stalls the bridge).
+While nobody streams, a frame runs every ``lockstep_idle_s`` of wall time
+(default 20 ms: about real time). Every wait is bounded by the larger of the
+two. See docs/bridge.md.
 """
 from __future__ import annotations
 
