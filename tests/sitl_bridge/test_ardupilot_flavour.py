@@ -150,3 +150,13 @@ def test_takeoff_in_guided_then_land_mode_disarms(ardupilot):
     run_for(bridge, 13.0)
     t = bridge.truth()[1]
     assert t.on_ground and not t.armed
+
+
+def test_guided_nogps_accepts_targets_too(ardupilot):
+    bridge, (c,) = ardupilot
+    run_for(bridge, 0.3)
+    c.set_mode_ardupilot(20)
+    c.arm()
+    run_for(bridge, 1.0, lambda: c.attitude_target(thrust=0.75))
+    assert c.of_type("HEARTBEAT")[-1].custom_mode == 20
+    assert bridge.truth()[1].v_enu_mps[2] > 1.0

@@ -21,6 +21,7 @@ VENV_BIN = Path(sys.executable).parent
 
 
 def test_mavsdk_arms_starts_offboard_attitude_and_the_vehicle_climbs():
+    pytest.importorskip("mavsdk.asyncio")
     from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
     from mavsdk.asyncio.plugins.action.action import ActionAsync
     from mavsdk.asyncio.plugins.offboard.offboard import Attitude, OffboardAsync
@@ -61,6 +62,9 @@ def test_mavsdk_arms_starts_offboard_attitude_and_the_vehicle_climbs():
 
 
 def test_mavproxy_sees_the_vehicle_online_and_downloads_all_parameters(tmp_path):
+    if not (VENV_BIN / "mavproxy.py").exists():
+        pytest.skip("MAVProxy not installed (pip install --no-deps mavproxy)")
+
     async def main():
         port = free_port(socket.SOCK_STREAM)
         spec = VehicleSpec(id=3, flavour="ardupilot",

@@ -160,3 +160,13 @@ def test_in_air_disarm_needs_force(px4):
     c.command(400, 0.0, 21196.0)
     bridge.step(FRAME_S)
     assert c.last_ack(400) == 0 and not bridge.vehicle(1).armed
+
+
+def test_rate_only_and_throttle_ignored_targets_are_rejected_and_counted(px4):
+    bridge, (c,) = px4
+    px4_offboard(bridge, c, thrust=0.3)
+    c.attitude_target(thrust=0.9, type_mask=128)      # ATTITUDE_IGNORE: rate-only target
+    c.attitude_target(thrust=0.9, type_mask=7 | 64)   # THROTTLE_IGNORE
+    bridge.step(FRAME_S)
+    v = bridge.vehicle(1)
+    assert v.drops["rejected_setpoint"] == 2 and v.target.throttle == pytest.approx(0.3)
