@@ -49,7 +49,8 @@ class StreamTable:
         self._next_s.setdefault(HEARTBEAT, now_s)
 
     def set_interval(self, msg_id: int, interval_us: float, now_s: float) -> bool:
-        if msg_id not in STREAMABLE or not math.isfinite(interval_us):
+        """False (DENIED) for messages we cannot stream; HEARTBEAT stays at 1 Hz."""
+        if msg_id not in STREAMABLE or msg_id == HEARTBEAT or not math.isfinite(interval_us):
             return False
         if interval_us == 0:
             hz = self._default_hz.get(msg_id, 0.0)

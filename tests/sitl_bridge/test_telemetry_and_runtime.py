@@ -61,14 +61,17 @@ def test_set_message_interval_changes_rates_and_unknown_commands_are_unsupported
     c.command(511, 30.0, 200000.0)       # ATTITUDE at 5 Hz
     c.command(511, 33.0, -1.0)           # GLOBAL_POSITION_INT off
     c.command(511, 12345.0, 1000.0)      # not a streamable message
+    c.command(511, 0.0, -1.0)            # HEARTBEAT cannot be switched off
     c.command(31010)                     # nobody knows this command
     bridge.step(FRAME_S)
     acks = [(m.command, m.result) for m in c.of_type("COMMAND_ACK")]
-    assert acks == [(511, 0), (511, 0), (511, 2), (31010, 3)]   # ACCEPTED x2, DENIED, UNSUPPORTED
+    # ACCEPTED x2, DENIED x2, UNSUPPORTED
+    assert acks == [(511, 0), (511, 0), (511, 2), (511, 2), (31010, 3)]
     c.clear()
     run_for(bridge, 2.0)
     assert 9 <= len(c.of_type("ATTITUDE")) <= 11
     assert len(c.of_type("GLOBAL_POSITION_INT")) == 0
+    assert len(c.of_type("HEARTBEAT")) == 2
 
 
 def test_timesync_replies_with_vehicle_time(px4):
