@@ -8,8 +8,11 @@ takes (thrust in N, ENU/FLU ZYX attitude setpoint; the inner attitude loop
 - ``IDLE``: motors at idle (disarmed, or armed and landed without lift).
 - ``ATT_THRUST``: the received attitude target with a normalized throttle
   mapped through the airframe's *true* hover throttle, optionally with
-  ArduCopter's angle boost (``AC_AttitudeControl_Multi::get_throttle_boosted``:
-  ``throttle / clip(cos_tilt, 0.1, 1) * clip(10 cos_tilt, 0, 1)``).
+  ArduCopter's angle boost (ArduCopter 4.x
+  ``AC_AttitudeControl_Multi::get_throttle_boosted``: ``throttle *
+  clip(10 cos_tilt, 0, 1) / clip(cos_tilt_target, 0.1, 1)``, the first factor
+  from the current tilt, the boost from the target's thrust angle; the motors
+  then cap the throttle at 1).
 - ``ATT_CLIMB``: the received attitude with a climb-rate demand (ArduCopter
   GUIDED without GUID_OPTIONS bit 3), closed by a vertical velocity loop.
 - ``POSITION``: cascaded position -> velocity -> acceleration controller for
@@ -59,10 +62,10 @@ class DemandArrays:
                             np.zeros(n), np.zeros((n, 3)), np.ones(n), np.ones(n), np.zeros(n))
 
 
-def angle_boost(throttle, cos_tilt):
-    """ArduCopter's angle boost of a throttle at tilt ``acos(cos_tilt)``, capped at 1."""
+def angle_boost(throttle, cos_tilt, cos_tilt_target):
+    """ArduCopter's boosted throttle, capped at 1 (the motors' limit)."""
     inverted = np.clip(10.0 * cos_tilt, 0.0, 1.0)
-    return np.minimum(throttle * inverted / np.clip(cos_tilt, 0.1, 1.0), 1.0)
+    return np.minimum(throttle * inverted / np.clip(cos_tilt_target, 0.1, 1.0), 1.0)
 
 
 def attitude_from_thrust_axis(b3_enu, yaw_enu_rad):
@@ -94,7 +97,9 @@ def autopilot_commands(d: DemandArrays, p_enu_m, v_enu_mps, r_enu_flu, mass_kg, 
 
     k = d.kind == ATT_THRUST
     if np.any(k):
-        thr = np.where(d.boost[k], angle_boost(d.throttle[k], cos_tilt[k]), d.throttle[k])
+        cos_tilt_target = np.cos(euler[k, 0]) * np.cos(euler[k, 1])   # R[2,2] of ZYX angles
+        thr = np.where(d.boost[k], angle_boost(d.throttle[k], cos_tilt[k], cos_tilt_target),
+                       d.throttle[k])
         thrust[k] = thr * n_per_throttle[k]
 
     k = d.kind == ATT_CLIMB

@@ -89,7 +89,7 @@ def test_angle_boost_keeps_height_when_tilted_unless_disabled(boost):
     run_for(bridge, 1.0, lambda: c.attitude_target(thrust=0.39, q=tilt_q(20.0)))
     vz = bridge.truth()[1].v_enu_mps[2] - v0 * np.exp(-0.35 / 1.5)
     if boost:
-        assert abs(vz) < 0.15
+        assert abs(vz) < 0.3      # the boost leads the tilt a little (target thrust angle)
     else:      # (1 - cos 20deg) g ~ 0.6 m/s^2 of sink
         assert vz < -0.25
 
