@@ -250,7 +250,7 @@ class ArduPilotFlavour(Flavour):
             return "partial body-rate mask"
         if msg.type_mask & TYPE_MASK_ATTITUDE_IGNORE:
             return "attitude ignored (rate-only targets unsupported)"
-        if abs(1.0 - q_norm) > 1e-3:
+        if abs(1.0 - q_norm * q_norm) >= 1e-3:    # AP_Math QuaternionT::is_unit_length
             return "non-unit quaternion"
         return None
 

@@ -40,14 +40,14 @@ def test_attitude_targets_rejected_outside_guided_and_by_mask_and_norm(ardupilot
     c.set_mode_ardupilot(GUIDED)
     c.attitude_target(thrust=0.9, type_mask=7 | 64)    # THROTTLE_IGNORE
     c.attitude_target(thrust=0.9, type_mask=1)         # partial body-rate mask
-    c.attitude_target(thrust=0.9, q=(1.002, 0.0, 0.0, 0.0))   # |1-|q|| = 2e-3
+    c.attitude_target(thrust=0.9, q=(1.0006, 0.0, 0.0, 0.0))  # |1-|q|^2| = 1.2e-3
     run_for(bridge, 1.0)
     v = bridge.vehicle(1)
     assert v.drops["rejected_setpoint"] == 4 and v.target is None
     assert any("Rejected attitude target" in m.text for m in c.of_type("STATUSTEXT"))
     t = bridge.truth()[1]
     assert t.on_ground and np.allclose(t.p_enu_m, 0.0)
-    c.attitude_target(thrust=0.9, q=(1.0005, 0.0, 0.0, 0.0), type_mask=0)   # within 1e-3, no mask
+    c.attitude_target(thrust=0.9, q=(1.0004, 0.0, 0.0, 0.0), type_mask=0)   # |1-|q|^2| = 8e-4
     bridge.step(FRAME_S)
     assert v.target is not None
 
