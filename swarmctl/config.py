@@ -193,6 +193,7 @@ class MissionCfg(_Model):
 
     ready_timeout_s: float = Field(60.0, gt=0)   # wait for neighbours at the start point
     start_tolerance_m: float = Field(1.5, gt=0)
+    engage_delay_s: float = Field(2.0, ge=0, le=30)  # all ready -> controller engaged (vehicle time)
     on_all_neighbours_lost: Literal["hold", "land"] = "hold"
     on_invariant_breach: Literal["hold", "land"] = "hold"
     allow_param_set: bool = False                # may the agent fix autopilot params itself

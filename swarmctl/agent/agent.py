@@ -14,11 +14,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..bus.codec import VehicleStatus
+from ..bus.codec import FLAG_READY, VehicleStatus
 from ..bus.filters import LinkParams, NeighbourParams
 from ..bus.neighbours import NeighbourBus
 from ..config import G_MPS2, ScenarioCfg
 from ..control import graph
+from ..frames import euler_zyx_to_rot
 from ..link.errors import VehicleLinkError
 from ..link.flavours import VehicleConfigError
 from ..link.vehicle import VehicleLink
@@ -234,27 +235,28 @@ class Agent:
             await asyncio.sleep(0.05)
 
     async def _wait_neighbours(self, stop: asyncio.Event) -> None:
-        tol = self.cfg.mission.start_tolerance_m * 2
+        """Ready when every initial neighbour says it is at its start point (FLAG_READY)."""
         t_ready = self._vehicle_time()
         while not stop.is_set() and self.phase == Phase.READY:
             heard = self.bus.neighbours()
-            ready = [vid for vid, p0 in self.initial_neighbours.items()
-                     if vid in heard and np.linalg.norm(
-                         np.asarray(heard[vid].state.position_enu_m) - p0) < tol]
+            ready = [vid for vid in self.initial_neighbours
+                     if vid in heard and heard[vid].state.flags & FLAG_READY]
             if len(ready) == len(self.initial_neighbours):
                 self.fire(Event.NEIGHBOURS_READY)
                 return
             if self._vehicle_time() - t_ready > self.cfg.mission.ready_timeout_s:
                 missing = sorted(set(self.initial_neighbours) - set(ready))
-                self._log("ready_timeout", f"starting without neighbours {missing} at their start")
+                self._log("ready_timeout", f"starting without neighbours {missing} ready")
                 self.fire(Event.NEIGHBOURS_READY)
                 return
-            await _wait_any(stop, self._wake, 0.1)
+            await _wait_any(stop, self._wake, 0.02)
 
     async def _formation(self, stop: asyncio.Event) -> None:
         link = self.link
+        t_go = self._vehicle_time() + self.cfg.mission.engage_delay_s
         try:
             await link.enter_attitude_mode()
+            await self._hover_until(stop, t_go)
         except VehicleLinkError as exc:
             self._log("command_failed", f"attitude mode: {exc}")
             self.fire(Event.CMD_HOLD)
@@ -295,6 +297,24 @@ class Agent:
             else:
                 lost_since = None
 
+    async def _hover_until(self, stop: asyncio.Event, t_go_s: float) -> None:
+        """Level, hover thrust, until vehicle time t_go_s: every agent engages the
+        controller the same delay after its neighbours were all ready, whatever
+        its autopilot's hand-over takes (PX4 needs > 1 s of setpoints first)."""
+        last_ms = None
+        r = self.link.state.r_enu_flu
+        yaw = 0.0 if r is None else float(np.arctan2(r[1, 0], r[0, 0]))
+        level = euler_zyx_to_rot(np.array([0.0, 0.0, yaw]))
+        hover = self.link.semantics.hover_thrust
+        while not stop.is_set() and self.phase == Phase.FORMATION:
+            st = await self._telemetry(stop, last_ms, 1.0)
+            if st is None:
+                continue
+            last_ms = st.time_boot_ms
+            if st.time_boot_ms / 1000.0 >= t_go_s - 1e-9:
+                return
+            self.link.send_attitude_target(r_enu_flu=level, thrust_norm=hover)
+
     def _control_tick(self, st, t_s: float, dt_s: float) -> None:
         heard = self.bus.neighbours()
         nbs = [HeardNeighbour(vid, np.asarray(h.state.position_enu_m, float),
@@ -307,7 +327,7 @@ class Agent:
         force = sp.u_n + np.array([0.0, 0.0, self.mass_kg * G_MPS2])
         thrust = self.link.thrust_from_force(force, self.mass_kg, sp.r_des_enu_flu)
         self.link.send_attitude_target(r_enu_flu=sp.r_des_enu_flu, thrust_norm=thrust)
-        self.bus.publish_own(t_s, st.p_enu_m, st.v_enu_mps, sp.s_mps)
+        self.bus.publish_own(t_s, st.p_enu_m, st.v_enu_mps, sp.s_mps, flags=FLAG_READY)
         self.last_setpoint = sp
         self.stats.control_steps += 1
         self.stats.setpoints_sent += 1
@@ -331,12 +351,23 @@ class Agent:
         self.fire(Event.INVARIANT_BREACH)
 
     async def _state_publisher(self, stop: asyncio.Event) -> None:
-        """Outside formation, keep telling neighbours where we are (s = 0)."""
+        """While the controller is not streaming (take-off, ready, hand-over to
+        OFFBOARD/GUIDED, hold), keep telling neighbours where we are (s = 0),
+        at the control rate of vehicle time, so they never expire us."""
+        period = 1.0 / self.cfg.controller.rate_hz
+        last_t = -1e9
+        last_ms = None
         while not stop.is_set() and not getattr(self, "_done", False):
-            if self.phase != Phase.FORMATION and self.link.state.p_enu_m is not None:
-                st = self.link.state
-                self.bus.publish_own(self._vehicle_time(), st.p_enu_m, st.v_enu_mps)
-            await _wait_any(stop, None, 0.1)
+            st = await self._telemetry(stop, last_ms, 0.2)
+            if st is None:
+                await _wait_any(stop, None, 0.05)
+                continue
+            last_ms = st.time_boot_ms
+            t = st.time_boot_ms / 1000.0
+            if not self.engaged and t - last_t >= period - 1e-9:
+                last_t = t
+                flags = FLAG_READY if self.phase in (Phase.READY, Phase.FORMATION) else 0
+                self.bus.publish_own(t, st.p_enu_m, st.v_enu_mps, flags=flags)
 
     async def _status_loop(self, stop: asyncio.Event, period_s: float) -> None:
         while not stop.is_set() and not getattr(self, "_done", False):

@@ -84,7 +84,7 @@ class _Recorder:
         self.rows["t"].append(t - self.t0)
         self.rows["p"].append(p)
         self.rows["v"].append(v)
-        self.rows["o"].append(self.bridge.obstacle_states(t).p_enu_m.reshape(-1, 3))
+        self.rows["o"].append(self.bridge.obstacle_states(t - self.t0).p_enu_m.reshape(-1, 3))
         self.rows["eul"].append(eul)
         self.rows["euld"].append(np.array([s.euler_des_rad if s else nan3 for s in sps]))
         self.rows["thr"].append(np.array([truth[i].thrust_n for i in ids]))
@@ -187,6 +187,10 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions) -> RunResult:
                                     AgentOptions(url, allow_param_set=True, tlog_path=tlog)))
             obstacle_pub = ObstaclePublisher(hub, cfg.swarm.name)
 
+            def obstacle_time(t):
+                # obstacles start moving when the formation engages, as at t = 0 of `sim`
+                return 0.0 if rec.t0 is None else max(t - rec.t0, 0.0)
+
             async def supervise():
                 t_engaged = None
                 next_obs = 0.0
@@ -195,7 +199,7 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions) -> RunResult:
                     t = bridge.t_s
                     if t >= next_obs:
                         next_obs = t + 0.05
-                        ob = bridge.obstacle_states(t)
+                        ob = bridge.obstacle_states(obstacle_time(t))
                         for k, oid in enumerate(ob.ids):
                             obstacle_pub.publish(oid, t, ob.p_enu_m[k], ob.v_enu_mps[k],
                                                  float(ob.radius_m[k]))
@@ -209,7 +213,9 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions) -> RunResult:
                         elif t > opts.engage_timeout_s or any(
                                 a.phase in (Phase.FAILED,) for a in agents):
                             raise RuntimeError("agents did not all reach formation: " + ", ".join(
-                                f"{a.vehicle_id}={a.phase.value}" for a in agents))
+                                f"{a.vehicle_id}={a.phase.value}" for a in agents) + "; last events: "
+                                + " | ".join(e["text"] for a in agents if not a.engaged
+                                             for e in a.events[-3:]))
                     else:
                         rec.maybe_sample()
                         if t - t_engaged >= opts.duration_s:

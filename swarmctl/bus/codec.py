@@ -115,6 +115,7 @@ FLAG_ARMED = 1 << 0
 FLAG_AIRBORNE = 1 << 1
 FLAG_SATURATED = 1 << 2
 FLAG_LEAVING = 1 << 3   # vehicle is landing / leaving the formation
+FLAG_READY = 1 << 4     # at its formation start point (or already in formation)
 
 
 @dataclass(frozen=True)

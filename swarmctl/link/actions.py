@@ -212,11 +212,17 @@ class FlightActions:
         stop = asyncio.Event()
 
         async def stream():
+            # One setpoint per new vehicle-time sample (so a lockstep simulator
+            # advances frame by frame), at least every 1/rate_hz of wall time.
             while not stop.is_set():
                 self.send_attitude_target(r_enu_flu=r_enu_flu, thrust_norm=thrust_norm)
+                last = self.vehicle_time_s()
                 try:
-                    await asyncio.wait_for(stop.wait(), 1.0 / rate_hz)
-                except TimeoutError:
+                    async with asyncio.timeout(1.0 / rate_hz):
+                        await self.wait_until(
+                            lambda s: stop.is_set() or (s.time_boot_ms or 0) * 1e-3 != last,
+                            1.0 / rate_hz, "next telemetry")
+                except (TimeoutError, VehicleLinkError):
                     pass
 
         self.send_attitude_target(r_enu_flu=r_enu_flu, thrust_norm=thrust_norm)
