@@ -111,8 +111,7 @@ class BridgeOptions:
     speedup: float = 1.0           # real time x speedup (ignored in lockstep)
     lockstep: bool = False
     lockstep_timeout_s: float = 0.1   # wall-clock bound of one lockstep wait (someone streams)
-    lockstep_idle_s: float = 0.02     # wall time per frame while nobody streams
-    lockstep_idle_s: float | None = None  # wall time per frame while nobody streams
+    lockstep_idle_s: float | None = 0.02  # wall time per frame while nobody streams (None: timeout)
     stream_window_s: float = 0.5   # a vehicle "is streaming" if a setpoint came this recently
     ingress_budget_per_frame: int = 1000   # messages handled per link per frame
     drop_report_period_s: float = 5.0      # STATUSTEXT/log of new drops, vehicle time

@@ -190,3 +190,17 @@ def test_home_given_as_lat_lon_alt_is_where_the_vehicle_reports_itself():
     assert gp.alt == pytest.approx(500_000, abs=2) and gp.relative_alt == pytest.approx(0, abs=2)
     assert bridge.truth()[7].on_ground
     assert np.allclose(bridge.truth()[7].p_enu_m, enu, atol=1e-6)
+
+
+def test_lockstep_without_streaming_vehicles_runs_at_the_idle_period():
+    async def main():
+        bridge = Bridge([VehicleSpec(id=1, ports=PortSpec(None, None, None))], lockstep=True,
+                        lockstep_idle_s=0.005)
+        async with bridge:
+            w0 = time.monotonic()
+            await asyncio.sleep(0.5)
+            return bridge.frames_done, time.monotonic() - w0
+
+    frames_run, wall = asyncio.run(main())
+    # ~one frame per 5 ms of wall time (not one per 100 ms lockstep timeout)
+    assert frames_run > 0.4 * wall / 0.005
