@@ -16,6 +16,8 @@ import numpy as np
 
 from ..bus.codec import FLAG_READY, VehicleStatus
 from ..bus.filters import LinkParams, NeighbourParams
+from ..bus.codec import CommandReply, CommandRequest
+from ..bus.commands import serve_commands
 from ..bus.neighbours import NeighbourBus
 from ..config import G_MPS2, ScenarioCfg
 from ..control import graph
@@ -79,7 +81,13 @@ class Agent:
         self.t_formation_s: float | None = None
         self.engaged = False                # the controller is streaming setpoints
         self._wake = asyncio.Event()
-        self._pending: list[Event] = []
+        # Extension points (operator commands, swarmctl/agent/commands.py):
+        #   command_handler(agent, CommandRequest) -> CommandReply (or awaitable)
+        #   tick_hooks: [hook(agent, t_s)] before each control step
+        #   extra_obstacles(agent, t_s, p_enu_m) -> [HeardObstacle] (operator-defined)
+        self.command_handler = None
+        self.tick_hooks: list = []
+        self.extra_obstacles = None
         idx = cfg.vehicle_ids.index(self.vehicle_id)
         self._index = idx
         v = cfg.vehicles[idx]
@@ -130,13 +138,21 @@ class Agent:
                                     clock) as bus:
                 self.bus = bus
                 try:
-                    await self._lifecycle(stop)
+                    async with serve_commands(self.session, self.cfg.swarm.name,
+                                              self._on_command, target=self.vehicle_id):
+                        await self._lifecycle(stop)
                 except VehicleConfigError as exc:
                     self.fire(Event.PREFLIGHT_REFUSED)
                     self._log("refused", str(exc))
                     raise
                 finally:
                     self._publish_status()
+
+    def _on_command(self, req: CommandRequest):
+        if self.command_handler is None:
+            from .commands import handle_command
+            self.command_handler = handle_command
+        return self.command_handler(self, req)
 
     async def _lifecycle(self, stop: asyncio.Event) -> None:
         link = self.link
@@ -323,6 +339,10 @@ class Agent:
         obs = [HeardObstacle(oid, np.asarray(h.obstacle.position_enu_m, float),
                              np.asarray(h.obstacle.velocity_enu_mps, float))
                for oid, h in sorted(self.bus.obstacles().items())]
+        for hook in self.tick_hooks:
+            hook(self, t_s)
+        if self.extra_obstacles is not None:
+            obs = obs + list(self.extra_obstacles(self, t_s, st.p_enu_m))
         sp = self.controller.step(st.p_enu_m, st.v_enu_mps, nbs, obs, dt_s)
         force = sp.u_n + np.array([0.0, 0.0, self.mass_kg * G_MPS2])
         thrust = self.link.thrust_from_force(force, self.mass_kg, sp.r_des_enu_flu)

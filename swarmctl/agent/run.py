@@ -133,8 +133,13 @@ class _Recorder:
             wall_time_s=wall_s, events=sorted(events, key=lambda e: e["t_s"]))
 
 
-async def run_swarm(cfg: ScenarioCfg, opts: RunOptions) -> RunResult:
-    """Fly the scenario through bridge + agents + Zenoh + MAVLink; bounded in wall time."""
+async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None) -> RunResult:
+    """Fly the scenario through bridge + agents + Zenoh + MAVLink; bounded in wall time.
+
+    ``hooks``: optional callable ``hook(t_formation_s, bridge, agents)`` called by
+    the supervisor about every frame of the formation phase (fault injection,
+    operator actions in tests).
+    """
     from sitl_bridge.bridge import Bridge
     from sitl_bridge.spec import BridgeOptions, PortSpec
 
@@ -218,6 +223,8 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions) -> RunResult:
                                              for e in a.events[-3:]))
                     else:
                         rec.maybe_sample()
+                        if hooks is not None:
+                            hooks(t - t_engaged, bridge, agents)
                         if t - t_engaged >= opts.duration_s:
                             return
                     if time.perf_counter() - wall0 > opts.max_wall_s:
