@@ -10,39 +10,28 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import dataclasses
 import logging
 import sys
 
-from sitl_bridge.spec import AirframeSpec, BridgeOptions, LOCALHOST, PortSpec, VehicleSpec
-
-G_MPS2 = 9.81
-DEFAULT_GROUND_Z_M = 0.0
+from sitl_bridge.spec import BridgeOptions, LOCALHOST, PortSpec, VehicleSpec
 
 
 def specs_from_config(cfg, host=LOCALHOST, udp_base=14540, udp_local_base=14580, tcp_base=5760,
                       udp=True, tcp=True) -> tuple[list[VehicleSpec], BridgeOptions]:
-    """Bridge dataclasses from a validated ``swarmctl.config.ScenarioCfg``."""
+    """Bridge dataclasses from a validated ``swarmctl.config.ScenarioCfg``: the
+    vehicles of ``swarmctl.scenario.bridge_vehicle_specs`` on the ecosystem ports."""
+    from swarmctl.scenario import bridge_vehicle_specs, ground_z_of
+
     o = cfg.swarm.origin
-    ground = cfg.sim.ground_z_m if cfg.sim.ground_z_m is not None else DEFAULT_GROUND_Z_M
+    ground = ground_z_of(cfg)
     specs = []
-    for v in cfg.vehicles:
-        a = cfg.airframe_of(v)
-        i = v.id - 1
-        airframe = AirframeSpec(
-            mass_kg=a.mass_kg, inertia_kgm2=tuple(a.inertia_kgm2), drag_nspm=tuple(a.drag_nspm),
-            att_kp=a.att_kp, att_kd=a.att_kd, att_law=a.att_law, thrust_tau_s=a.motor_tau_s,
-            torque_max_nm=tuple(a.torque_max_nm) if a.torque_max_nm else (2.0, 2.0, 0.5),
-            hover_throttle_true=a.hover_thrust, thrust_max_n=a.thrust_max_mg * a.mass_kg * G_MPS2)
-        # the autopilot's hover parameter defaults to the true value (they may differ on
-        # real vehicles; the config has no field for the parameter yet)
-        hover_param = {"px4": "MPC_THR_HOVER", "ardupilot": "MOT_THST_HOVER"}[v.flavour]
+    for s in bridge_vehicle_specs(cfg, ground):
+        i = s.id - 1
         ports = PortSpec(udp_remote=(host, udp_base + i) if udp else None,
                          udp_local=(host, udp_local_base + i) if udp else None,
                          tcp_listen=(host, tcp_base + 10 * i) if tcp else None)
-        x, y, _ = v.start_enu_m
-        specs.append(VehicleSpec(id=v.id, flavour=v.flavour, home_enu_m=(x, y, ground),
-                                 airframe=airframe, ports=ports,
-                                 params={hover_param: min(max(a.hover_thrust, 0.125), 0.6875)}))
+        specs.append(dataclasses.replace(s, ports=ports))
     return specs, BridgeOptions(origin_lla=(o.lat_deg, o.lon_deg, o.alt_m), ground_z_m=ground)
 
 

@@ -21,6 +21,14 @@ def build_obstacles(cfg: ScenarioCfg) -> list[Obstacle]:
     return [build_obstacle(o) for o in cfg.obstacles]
 
 
+DEFAULT_GROUND_Z_M = -30.0
+
+
+def ground_z_of(cfg: ScenarioCfg) -> float:
+    """The ground plane of a flown scenario in the swarm frame (default 30 m below the origin)."""
+    return cfg.sim.ground_z_m if cfg.sim.ground_z_m is not None else DEFAULT_GROUND_Z_M
+
+
 def bridge_vehicle_specs(cfg: ScenarioCfg, ground_z_m: float, ports: str = "default"):
     """Config -> `sitl_bridge.spec.VehicleSpec` per vehicle.
 
@@ -42,6 +50,8 @@ def bridge_vehicle_specs(cfg: ScenarioCfg, ground_z_m: float, ports: str = "defa
             thrust_tau_s=max(af.motor_tau_s, 1e-3),
             torque_max_nm=tuple(af.torque_max_nm) if af.torque_max_nm else (2.0, 2.0, 0.5),
             hover_throttle_true=af.hover_thrust, thrust_max_n=af.thrust_max_mg * af.mass_kg * g)
+        # the autopilot's hover parameter defaults to the true value (on real vehicles they
+        # differ: MOT_THST_HOVER is learned; the config has no field for the parameter)
         hover_param = "MPC_THR_HOVER" if v.flavour == "px4" else "MOT_THST_HOVER"
         port_spec = None
         if ports == "auto":

@@ -23,7 +23,7 @@ from ..bus.session import SessionSpec, free_tcp_port, local_endpoint, open_sessi
 from ..config import ScenarioCfg
 from ..control import graph
 from ..frames import rot_to_euler_zyx
-from ..scenario import bridge_vehicle_specs, build_obstacles
+from ..scenario import bridge_vehicle_specs, build_obstacles, ground_z_of
 from .agent import Agent, AgentOptions
 from .lifecycle import Phase
 
@@ -143,7 +143,7 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None) -> RunResult
     from sitl_bridge.bridge import Bridge
     from sitl_bridge.spec import BridgeOptions, PortSpec
 
-    ground = cfg.sim.ground_z_m if cfg.sim.ground_z_m is not None else -30.0
+    ground = ground_z_of(cfg)
     specs = bridge_vehicle_specs(cfg, ground, ports=opts.ports)
     agent_urls = {}
     if opts.ports == "auto":

@@ -122,7 +122,7 @@ def test_params_are_float_encoded_and_capabilities_say_c_cast(ardupilot):
     assert {"MOT_THST_HOVER", "GUID_OPTIONS", "GUID_TIMEOUT", "ATC_ANGLE_BOOST",
             "WPNAV_SPEED_UP", "DISARM_DELAY", "MAV_SYSID"} <= names
     ver = c.of_type("AUTOPILOT_VERSION")[-1]
-    assert ver.capabilities & 131072 and not ver.capabilities & 2048
+    assert ver.capabilities & 131072 and not ver.capabilities & 16   # C_CAST, not BYTEWISE
 
 
 def test_arming_refused_until_ready_with_statustext():

@@ -115,7 +115,8 @@ def test_params_are_bytewise_and_autopilot_version_says_so(px4):
     assert {"MPC_THR_HOVER", "COM_OF_LOSS_T", "MAV_SYS_ID", "COM_DISARM_LAND"} <= listed
     assert all(m.param_count == len(listed) for m in values)
     ver = c.of_type("AUTOPILOT_VERSION")[-1]
-    assert ver.capabilities & 8192 and ver.capabilities & 128 and ver.capabilities & 2048
+    # MAVLINK2 (8192), SET_ATTITUDE_TARGET (64), PARAM_ENCODE_BYTEWISE (16) of MAV_PROTOCOL_CAPABILITY
+    assert ver.capabilities & 8192 and ver.capabilities & 64 and ver.capabilities & 16
     assert not ver.capabilities & 131072
     assert c.last_ack(512) == 0
 
