@@ -399,12 +399,18 @@ class Agent:
         age = (None if self.stats.last_setpoint_wall_s is None
                else time.monotonic() - self.stats.last_setpoint_wall_s)
         sat = self.stats.saturated_steps / self.stats.control_steps if self.stats.control_steps else 0.0
+        heard = self.bus.neighbours() if self.bus is not None else {}
+        p = st.p_enu_m if st is not None else None
+        v = st.v_enu_mps if st is not None else None
         return VehicleStatus(
             vehicle_id=self.vehicle_id, state=self.phase.value, t_s=self._vehicle_time(),
             flavour=self.link.flavour.name if st is not None else "",
             mode=st.mode if st is not None else "", armed=bool(st.armed) if st is not None else False,
-            neighbours_heard=len(self.bus.neighbours()) if self.bus is not None else 0,
-            last_setpoint_age_s=age, saturation_fraction=float(sat))
+            neighbours_heard=len(heard), last_setpoint_age_s=age, saturation_fraction=float(sat),
+            position_enu_m=None if p is None else tuple(float(x) for x in p),
+            speed_mps=None if v is None else float(np.linalg.norm(v)),
+            link_ages_s={str(k): round(float(h.age_s), 3) for k, h in sorted(heard.items())},
+            obstacles_heard=len(self.bus.obstacles()) if self.bus is not None else 0)
 
     def _publish_status(self) -> None:
         if self.bus is None:

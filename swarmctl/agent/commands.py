@@ -1,28 +1,187 @@
 """Operator commands an agent answers (over a Zenoh queryable).
 
-Every request gets an accept or a refusal with the reason.
+Every request gets an accept or a refusal with the reason, and is logged in
+the agent's events (kind ``command``) as received, with the outcome.
+
+| command | args | effect |
+| --- | --- | --- |
+| ``formation_set`` | one of ``distance_m`` / ``pairs`` / ``shape``; ``duration_s``; ``delay_s`` or ``start_s`` | smoothstep of d_ij to the new table (``reconfigure``) |
+| ``obstacle_add`` | ``id``, ``radius_m``, ``position_m`` [+ ``velocity_mps``] or ``waypoints_m`` + ``speed_mps`` | operator obstacle (``operator_obstacles``) |
+| ``obstacle_move`` | ``id`` and any of the above | new path from now |
+| ``obstacle_remove`` | ``id`` | |
+| ``arm`` | | arm a landed vehicle (``takeoff`` arms too) |
+| ``takeoff`` ``hold`` ``land`` ``resume`` | | lifecycle events |
+| ``stop`` | ``hold_s`` (default 2) | hold, then land after ``hold_s`` of vehicle time |
 """
 from __future__ import annotations
 
+import asyncio
+import json
+import re
+
 from ..bus.codec import CommandReply, CommandRequest
+from . import reconfigure
 from .lifecycle import Event, Phase
+from .operator_obstacles import ObstacleCommandError, registry
 
 _LIFECYCLE = {"hold": Event.CMD_HOLD, "land": Event.CMD_LAND, "resume": Event.CMD_RESUME,
               "takeoff": Event.CMD_TAKEOFF}
+STOP_HOLD_S = 2.0
+_LANDING = (Phase.LAND, Phase.LANDED)
+_OBSTACLE_ID_RE = re.compile(r"^[A-Za-z0-9_-]{1,16}$")
+
+
+class Refused(Exception):
+    """A command refused; the message is the reason."""
 
 
 def handle_command(agent, req: CommandRequest) -> CommandReply:
-    """Lifecycle commands; everything else is refused as unknown."""
-    ev = _LIFECYCLE.get(req.command)
-    if ev is None:
-        return CommandReply(False, f"unknown command {req.command!r}")
-    before = agent.phase
-    after = agent.fire(ev)
-    if after == before:
-        return CommandReply(False, f"{req.command} does not apply in phase {before.value}",
-                            data={"phase": before.value})
-    agent._log("command", f"{req.command} from {req.sender}: {before.value} -> {after.value}")
-    return CommandReply(True, "", data={"phase": after.value})
+    """Dispatch one request; log it with its outcome."""
+    handler = _HANDLERS.get(req.command)
+    try:
+        if handler is None:
+            raise Refused(f"unknown command {req.command!r} (known: {', '.join(sorted(_HANDLERS))})")
+        reason, data = handler(agent, dict(req.args or {}))
+        rep = CommandReply(True, reason, data=data)
+    except (Refused, reconfigure.FormationError, ObstacleCommandError) as exc:
+        rep = CommandReply(False, str(exc), data={"phase": agent.phase.value})
+    args = json.dumps(req.args, separators=(",", ":"), sort_keys=True, default=str)[:300]
+    outcome = "accepted" if rep.accepted else "refused"
+    detail = f": {rep.reason}" if rep.reason else ""
+    agent._log("command", f"{req.command} {args} from {req.sender} [{req.request_id}] "
+                          f"{outcome}{detail}")
+    return rep
 
 
-__all__ = ["handle_command", "Phase"]
+# --- lifecycle ------------------------------------------------------------------
+def _lifecycle(command: str):
+    ev = _LIFECYCLE[command]
+
+    def run(agent, args):
+        before = agent.phase
+        after = agent.fire(ev)
+        if after == before:
+            raise Refused(f"{command} does not apply in phase {before.value}")
+        return f"{before.value} -> {after.value}", {"phase": after.value}
+    return run
+
+
+def _arm(agent, args):
+    if agent.phase != Phase.LANDED:
+        raise Refused(f"arm applies to a landed vehicle; phase is {agent.phase.value} "
+                      f"(the agent arms itself after preflight; takeoff arms a landed one)")
+    if agent.link is None or agent.link.state.armed:
+        raise Refused("already armed" if agent.link is not None else "no autopilot link")
+    _spawn(agent, _arm_task(agent))
+    return "arming", {"phase": agent.phase.value}
+
+
+async def _arm_task(agent) -> None:
+    try:
+        await agent.link.arm(timeout_s=30.0)
+        agent._log("command_done", "armed")
+    except Exception as exc:   # reported in the events, never raised into the loop
+        agent._log("command_failed", f"arm: {exc}")
+
+
+def _stop(agent, args):
+    hold_s = reconfigure._finite_number(args.get("hold_s", STOP_HOLD_S), "hold_s")
+    if not 0.0 <= hold_s <= 600.0:
+        raise Refused("hold_s must be in [0, 600] s")
+    phase = agent.phase
+    if phase in _LANDING:
+        return f"already {phase.value}", {"phase": phase.value}
+    if phase in (Phase.CONNECT, Phase.PREFLIGHT, Phase.ARM, Phase.FAILED, Phase.LINK_LOST):
+        raise Refused(f"cannot stop in phase {phase.value}: not under the agent's control")
+    if phase == Phase.TAKEOFF or hold_s == 0.0:
+        after = agent.fire(Event.CMD_LAND)
+        return f"{phase.value} -> {after.value}", {"phase": after.value}
+    after = agent.fire(Event.CMD_HOLD) if phase != Phase.HOLD else phase
+    t_land = agent._vehicle_time() + hold_s
+    _spawn(agent, _land_at(agent, t_land))
+    return (f"{phase.value} -> {after.value}, land at vehicle time {t_land:.2f} s",
+            {"phase": after.value, "land_at_s": t_land})
+
+
+async def _land_at(agent, t_land_s: float) -> None:
+    # bounded: vehicle time normally passes; 10x the hold in wall time as the bound
+    deadline = asyncio.get_running_loop().time() + 10.0 * max(t_land_s - agent._vehicle_time(), 1.0)
+    while agent._vehicle_time() < t_land_s and asyncio.get_running_loop().time() < deadline:
+        await asyncio.sleep(0.05)
+    if agent.phase not in _LANDING:
+        agent.fire(Event.CMD_LAND)
+
+
+def _spawn(agent, coro) -> None:
+    tasks = agent.__dict__.setdefault("_operator_tasks", set())
+    t = asyncio.get_running_loop().create_task(coro)
+    tasks.add(t)
+    t.add_done_callback(tasks.discard)
+
+
+# --- formation ------------------------------------------------------------------
+def _formation_set(agent, args):
+    now = agent._vehicle_time()
+    current = reconfigure.current_desired(agent, now)
+    sched, table = reconfigure.plan(agent.cfg, agent.vehicle_id, args, now, current)
+    reconfigure.install(agent, sched)
+    return (f"d_ij -> {_table_text(table)} from vehicle time {sched.start_s:.2f} s over "
+            f"{sched.duration_s:g} s", {"start_s": sched.start_s, "duration_s": sched.duration_s,
+                                        "to_m": {str(k): v for k, v in sched.to_m.items()}})
+
+
+def _table_text(table: dict) -> str:
+    values = set(round(v, 3) for v in table.values())
+    if len(values) == 1:
+        return f"{values.pop():g} m (all pairs)"
+    return ", ".join(f"{a}-{b} {d:.3g} m" for (a, b), d in sorted(table.items()))
+
+
+# --- obstacles ------------------------------------------------------------------
+def _obstacle_id(args) -> str:
+    oid = args.get("id")
+    if not isinstance(oid, str) or not _OBSTACLE_ID_RE.match(oid):
+        raise Refused("obstacle id must match [A-Za-z0-9_-]{1,16}")
+    return oid
+
+
+def _check_not_scenario(agent, oid: str) -> None:
+    if oid in {o.id for o in agent.cfg.obstacles}:
+        raise Refused(f"{oid} is a scenario obstacle, not an operator one")
+
+
+def _obstacle_add(agent, args):
+    oid = _obstacle_id(args)
+    _check_not_scenario(agent, oid)
+    ob = registry(agent).add(oid, args, agent._vehicle_time())
+    return _obstacle_text(ob, "added"), {"id": oid, "t0_s": ob.t0_s}
+
+
+def _obstacle_move(agent, args):
+    oid = _obstacle_id(args)
+    ob = registry(agent).move(oid, args, agent._vehicle_time())
+    return _obstacle_text(ob, "moved"), {"id": oid, "t0_s": ob.t0_s}
+
+
+def _obstacle_remove(agent, args):
+    oid = _obstacle_id(args)
+    registry(agent).remove(oid)
+    return f"obstacle {oid} removed", {"id": oid}
+
+
+def _obstacle_text(ob, verb: str) -> str:
+    p, v = ob.state(ob.t0_s)
+    return (f"obstacle {ob.obstacle_id} {verb} at ({p[0]:.1f}, {p[1]:.1f}, {p[2]:.1f}) m, "
+            f"v ({v[0]:.1f}, {v[1]:.1f}, {v[2]:.1f}) m/s, r {ob.radius_m:g} m")
+
+
+_HANDLERS = {
+    "formation_set": _formation_set,
+    "obstacle_add": _obstacle_add, "obstacle_move": _obstacle_move,
+    "obstacle_remove": _obstacle_remove,
+    "arm": _arm, "stop": _stop,
+    **{name: _lifecycle(name) for name in _LIFECYCLE},
+}
+COMMANDS = tuple(sorted(_HANDLERS))
+
+__all__ = ["COMMANDS", "Refused", "handle_command", "Phase"]

@@ -133,6 +133,15 @@ class _Recorder:
             wall_time_s=wall_s, events=sorted(events, key=lambda e: e["t_s"]))
 
 
+def announce_hub(swarm: str, endpoint: str, out: Path | None) -> None:
+    """Tell operators where to connect: print it, write OUT/zenoh.json and the
+    per-user runtime pointer (`swarmctl.cli.operator` reads either)."""
+    from ..cli.operator import write_endpoint_files
+    paths = write_endpoint_files(swarm, endpoint, out)
+    print(f"swarmctl run: swarm {swarm}: zenoh {endpoint} ({', '.join(map(str, paths))})",
+          flush=True)
+
+
 async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None) -> RunResult:
     """Fly the scenario through bridge + agents + Zenoh + MAVLink; bounded in wall time.
 
@@ -168,11 +177,14 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None) -> RunResult
     hub_port = free_tcp_port()
     hub_spec = SessionSpec(listen=(local_endpoint(hub_port),), router=opts.zenoh_router)
     hub = await asyncio.to_thread(open_session, hub_spec)
+    announce_hub(cfg.swarm.name, local_endpoint(hub_port), out)
     sessions = []
     agents: list[Agent] = []
     stop = asyncio.Event()
     wall0 = time.perf_counter()
     events: list[dict] = []
+    from ..monitor import RunMonitor
+    monitor = RunMonitor(cfg, hub, out, events)
     rec = _Recorder(cfg, bridge, agents, 1.0 / opts.record_hz)
     try:
         async with bridge:
@@ -223,6 +235,7 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None) -> RunResult
                                              for e in a.events[-3:]))
                     else:
                         rec.maybe_sample()
+                        monitor.hook(t - t_engaged, bridge, agents)
                         if hooks is not None:
                             hooks(t - t_engaged, bridge, agents)
                         if t - t_engaged >= opts.duration_s:
@@ -239,6 +252,7 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None) -> RunResult
                     stop.set()
             obstacle_pub.close()
     finally:
+        monitor.close(agents)
         for s in sessions + [hub]:
             await asyncio.to_thread(s.close)
     wall = time.perf_counter() - wall0

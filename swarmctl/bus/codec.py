@@ -354,6 +354,25 @@ class VehicleStatus:
     last_setpoint_age_s: float | None = None
     saturation_fraction: float = 0.0   # share of recent steps with u_i saturated
     text: str = ""
+    # version-1 additions (optional; older senders omit them, older receivers ignore them)
+    position_enu_m: Vec3 | None = None       # swarm ENU frame, from the autopilot's telemetry
+    speed_mps: float | None = None
+    link_ages_s: dict[str, float] = field(default_factory=dict, hash=False)  # heard id -> age
+    obstacles_heard: int = 0
+
+    def __post_init__(self) -> None:
+        if self.position_enu_m is not None:
+            object.__setattr__(self, "position_enu_m", _vec3(self.position_enu_m))
+
+
+def _is_opt_vec3(x: Any) -> bool:
+    return x is None or (isinstance(x, (list, tuple)) and len(x) == 3 and all(_is_num(v) for v in x))
+
+
+def _is_ages(x: Any) -> bool:
+    return (isinstance(x, dict) and len(x) <= 1024
+            and all(isinstance(k, str) and k.isdigit() and len(k) <= 10 and _is_num(v) and v >= 0
+                    for k, v in x.items()))
 
 
 def encode_status(st: VehicleStatus) -> bytes:
@@ -366,7 +385,9 @@ def decode_status(data: bytes, expected_id: int | None = None) -> VehicleStatus:
         "vehicle_id": _is_int, "state": _is_word, "t_s": _is_num, "flavour": _is_word,
         "mode": _is_word, "armed": lambda x: isinstance(x, bool),
         "neighbours_heard": _is_int, "last_setpoint_age_s": _is_opt_num,
-        "saturation_fraction": lambda x: _is_num(x) and 0.0 <= x <= 1.0, "text": _is_text})
+        "saturation_fraction": lambda x: _is_num(x) and 0.0 <= x <= 1.0, "text": _is_text,
+        "position_enu_m": _is_opt_vec3, "speed_mps": lambda x: x is None or (_is_num(x) and x >= 0),
+        "link_ages_s": _is_ages, "obstacles_heard": _is_int})
     if expected_id is not None and st.vehicle_id != expected_id:
         raise DecodeError(DropReason.ID_MISMATCH, f"{st.vehicle_id} on key of {expected_id}")
     return st

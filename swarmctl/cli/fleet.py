@@ -33,6 +33,7 @@ def register(sub, add_scenario_args) -> None:
     agent.add_argument("--case")
     agent.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     agent.set_defaults(func=cmd_agent)
+    from . import operator; operator.register(sub)  # noqa: E702  (formation, obstacle, status, watch, ...)
 
 
 def cmd_run(args) -> int:

@@ -1,0 +1,272 @@
+"""Formation reconfiguration: validate new desired distances d_ij and blend to them.
+
+Pure except ``install``: a ``FormationSpec`` (one value, per pair, or a shape)
+becomes a full d_ij table, is checked against Assumption 2 and realisability
+in 3-D, and a ``Schedule`` blends each pair's d_ij from its current value to
+the new one with a smoothstep over vehicle time. Every agent receives the same
+request and validates the same table against the same config, so either all
+accept or all refuse; a refusal changes nothing.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from itertools import combinations
+
+import numpy as np
+
+from ..config import ScenarioCfg
+from ..control import graph
+
+PairKey = tuple[int, int]   # (smaller id, larger id)
+
+MAX_DURATION_S = 3600.0
+MAX_DELAY_S = 600.0
+_REL_TOL = 1e-6
+
+
+class FormationError(ValueError):
+    """A formation request refused; the message says why."""
+
+
+def pair_key(a: int, b: int) -> PairKey:
+    return (min(int(a), int(b)), max(int(a), int(b)))
+
+
+def parse_pair_name(name: str) -> PairKey:
+    """``"1-2"`` -> (1, 2)."""
+    parts = str(name).split("-")
+    if len(parts) != 2 or not all(p.strip().isdigit() for p in parts):
+        raise FormationError(f"pair {name!r}: expected 'I-J' with two vehicle ids")
+    a, b = (int(p) for p in parts)
+    if a == b:
+        raise FormationError(f"pair {name!r}: a vehicle cannot pair with itself")
+    return pair_key(a, b)
+
+
+def _finite_number(x, what: str) -> float:
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+        raise FormationError(f"{what} must be a finite number, got {x!r}")
+    return float(x)
+
+
+def linked_pairs(cfg: ScenarioCfg) -> set[PairKey]:
+    """The initial graph's edges (6): the pairs the controller keeps linked."""
+    p = cfg.start_positions()
+    ids = cfg.vehicle_ids
+    i, j = graph.all_pairs(len(ids))
+    d = np.linalg.norm(p[i] - p[j], axis=1)
+    geo = cfg.geometry
+    keep = graph.in_band(d, geo.min_separation_m, geo.comm_radius_m, geo.eps_m)
+    return {pair_key(ids[a], ids[b]) for a, b in zip(i[keep], j[keep])}
+
+
+def config_distances(cfg: ScenarioCfg) -> dict[PairKey, float]:
+    """d_ij of the config for every pair."""
+    ids = cfg.vehicle_ids
+    i, j = graph.all_pairs(len(ids))
+    d = cfg.desired_pair_m(i, j)
+    return {pair_key(ids[a], ids[b]): float(x) for a, b, x in zip(i, j, d)}
+
+
+def distances_from_args(cfg: ScenarioCfg, args: dict) -> dict[PairKey, float]:
+    """The requested d_ij table (every pair) from a command's args.
+
+    Exactly one of ``distance_m`` (all pairs), ``pairs`` ({"1-2": 30, ...};
+    unnamed pairs keep their config value), ``shape`` ({"1": [x, y, z], ...}
+    offsets of every vehicle; d_ij = |offset_i - offset_j|).
+    """
+    given = [k for k in ("distance_m", "pairs", "shape") if args.get(k) is not None]
+    if len(given) != 1:
+        raise FormationError("give exactly one of distance_m, pairs, shape")
+    ids = set(cfg.vehicle_ids)
+    table = config_distances(cfg)
+    if given[0] == "distance_m":
+        d = _finite_number(args["distance_m"], "distance_m")
+        return {k: d for k in table}
+    if given[0] == "pairs":
+        pairs = args["pairs"]
+        if not isinstance(pairs, dict) or not pairs:
+            raise FormationError("pairs must be a non-empty mapping 'I-J' -> metres")
+        for name, value in pairs.items():
+            key = parse_pair_name(name)
+            for vid in key:
+                if vid not in ids:
+                    raise FormationError(f"pair {name}: vehicle {vid} is not in the swarm")
+            table[key] = _finite_number(value, f"pairs[{name}]")
+        return table
+    shape = args["shape"]
+    if not isinstance(shape, dict):
+        raise FormationError("shape must map vehicle id -> [x, y, z] offset")
+    offsets = {}
+    for name, xyz in shape.items():
+        if not str(name).isdigit() or int(name) not in ids:
+            raise FormationError(f"shape: vehicle {name} is not in the swarm")
+        if not isinstance(xyz, (list, tuple)) or len(xyz) != 3:
+            raise FormationError(f"shape[{name}]: expected [x, y, z]")
+        offsets[int(name)] = np.array([_finite_number(x, f"shape[{name}]") for x in xyz])
+    missing = sorted(ids - set(offsets))
+    if missing:
+        raise FormationError(f"shape: no offset for vehicles {missing}")
+    return {k: float(np.linalg.norm(offsets[k[0]] - offsets[k[1]])) for k in table}
+
+
+def check_distances(cfg: ScenarioCfg, table: dict[PairKey, float]) -> None:
+    """Assumption 2 and 3-D realisability; raises ``FormationError`` with the reason."""
+    geo = cfg.geometry
+    delta, big_delta = geo.min_separation_m, geo.comm_radius_m
+    linked = linked_pairs(cfg)
+    for (a, b), d in sorted(table.items()):
+        if not d > delta:
+            raise FormationError(f"d_{a}-{b} = {d:g} m must be > delta = {delta:g} m (Assumption 2)")
+        if (a, b) in linked and not d < big_delta:
+            raise FormationError(f"d_{a}-{b} = {d:g} m must be < Delta = {big_delta:g} m for "
+                                 f"the linked pair {a}-{b} (Assumption 2)")
+    check_realisable(cfg.vehicle_ids, table, linked)
+
+
+def check_realisable(ids: list[int], table: dict[PairKey, float],
+                     linked: set[PairKey] | None = None) -> None:
+    """The linked pairs' distances must be those of a point set in R^3.
+
+    Pairs that are not linked (no attraction, P^d only while heard) are free.
+    Triangle inequality on every linked triple (readable reason), then
+    classical MDS: the Gram matrix G = -1/2 J D^2 J of a fully linked group
+    (or of every linked 4-clique, up to 20 vehicles) must be positive
+    semidefinite of rank <= 3.
+    """
+    ids = sorted(ids)
+    linked = set(table) if linked is None else linked
+    for a, b, c in combinations(ids, 3):
+        keys = (pair_key(a, b), pair_key(a, c), pair_key(b, c))
+        if not all(k in linked for k in keys):
+            continue
+        ab, ac, bc = (table[k] for k in keys)
+        for x, y, z, (p, q, r) in ((ab, ac, bc, (a, b, c)), (ac, ab, bc, (a, c, b)),
+                                   (bc, ab, ac, (b, c, a))):
+            if x > y + z + _REL_TOL * (y + z):
+                raise FormationError(
+                    f"not realisable: d_{p}-{q} = {x:g} m > d_{p}-{r} + d_{q}-{r} = {y + z:g} m "
+                    f"(triangle inequality)")
+    if len(ids) < 4:
+        return   # three points with valid triangles always embed in a plane
+    if all(pair_key(a, b) in linked for a, b in combinations(ids, 2)):
+        _check_gram(ids, table)
+    elif len(ids) <= 20:
+        for quad in combinations(ids, 4):
+            if all(pair_key(a, b) in linked for a, b in combinations(quad, 2)):
+                _check_gram(list(quad), table)
+
+
+def _check_gram(ids: list[int], table: dict[PairKey, float]) -> None:
+    n = len(ids)
+    d2 = np.zeros((n, n))
+    for x, a in enumerate(ids):
+        for y, b in enumerate(ids):
+            if x != y:
+                d2[x, y] = table[pair_key(a, b)] ** 2
+    j = np.eye(n) - np.full((n, n), 1.0 / n)
+    gram = -0.5 * j @ d2 @ j
+    eig = np.sort(np.linalg.eigvalsh(gram))[::-1]
+    tol = 1e-6 * max(float(eig[0]), 1.0)
+    if eig[-1] < -tol:
+        raise FormationError(f"not realisable in 3-D: the distances are not Euclidean "
+                             f"(Gram matrix eigenvalue {eig[-1]:.3g} < 0)")
+    if n > 3 and eig[3] > tol:
+        raise FormationError(f"not realisable in 3-D: the distances need {int((eig > tol).sum())} "
+                             f"dimensions (Gram rank > 3)")
+
+
+def smoothstep(x: float) -> float:
+    """3x^2 - 2x^3 on [0, 1], clamped: zero slope at both ends."""
+    x = min(max(float(x), 0.0), 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """Blend of one agent's d_ij from ``from_m`` to ``to_m`` over [start_s, start_s + duration_s]
+    of vehicle time (neighbour id -> metres)."""
+
+    start_s: float
+    duration_s: float
+    from_m: dict
+    to_m: dict
+
+    def fraction(self, t_s: float) -> float:
+        if self.duration_s <= 0.0:
+            return 1.0 if t_s >= self.start_s else 0.0
+        return smoothstep((t_s - self.start_s) / self.duration_s)
+
+    def desired_at(self, t_s: float) -> dict:
+        f = self.fraction(t_s)
+        return {k: self.from_m[k] + f * (self.to_m[k] - self.from_m[k]) for k in self.to_m}
+
+    def done(self, t_s: float) -> bool:
+        return t_s >= self.start_s + self.duration_s
+
+
+def timing_from_args(args: dict, now_s: float) -> tuple[float, float]:
+    """(start vehicle time, duration) from ``duration_s`` and either ``start_s``
+    (absolute vehicle time; only meaningful when the vehicles share a time base,
+    as in the SITL bridge) or ``delay_s`` (after receipt; the default, 1 s)."""
+    duration = _finite_number(args.get("duration_s", 10.0), "duration_s")
+    if not 0.0 <= duration <= MAX_DURATION_S:
+        raise FormationError(f"duration_s must be in [0, {MAX_DURATION_S:g}] s")
+    if args.get("start_s") is not None and args.get("delay_s") is not None:
+        raise FormationError("give start_s or delay_s, not both")
+    if args.get("start_s") is not None:
+        start = _finite_number(args["start_s"], "start_s")
+        if start < now_s - 0.5:
+            raise FormationError(f"start_s = {start:g} s is in the past (vehicle time {now_s:.2f} s)")
+        return max(start, now_s), duration
+    delay = _finite_number(args.get("delay_s", 1.0), "delay_s")
+    if not 0.0 <= delay <= MAX_DELAY_S:
+        raise FormationError(f"delay_s must be in [0, {MAX_DELAY_S:g}] s")
+    return now_s + delay, duration
+
+
+def plan(cfg: ScenarioCfg, vehicle_id: int, args: dict, now_s: float,
+         current_m: dict) -> tuple[Schedule, dict[PairKey, float]]:
+    """Validate a ``formation_set`` request and build this vehicle's schedule.
+
+    ``current_m``: neighbour id -> the d_ij in force now (the blend starts there).
+    Raises ``FormationError``.
+    """
+    if not isinstance(args, dict):
+        raise FormationError("args must be a mapping")
+    table = distances_from_args(cfg, args)
+    check_distances(cfg, table)
+    start, duration = timing_from_args(args, now_s)
+    to_m = {other: table[pair_key(vehicle_id, other)] for other in cfg.vehicle_ids
+            if other != vehicle_id}
+    from_m = {other: float(current_m[other]) for other in to_m}
+    return Schedule(start, duration, from_m, to_m), table
+
+
+def install(agent, schedule: Schedule) -> None:
+    """Make ``schedule`` the agent's active reconfiguration (one tick hook, replaced
+    by the next ``formation_set``)."""
+    state = getattr(agent, "_formation_schedule", None)
+    agent._formation_schedule = schedule
+    if state is None:
+        agent.tick_hooks.append(_tick)
+
+
+def current_desired(agent, t_s: float) -> dict:
+    """neighbour id -> d_ij in force at ``t_s`` (schedule, override or config)."""
+    sched = getattr(agent, "_formation_schedule", None)
+    if sched is not None:
+        return sched.desired_at(t_s)
+    return {other: agent.controller.desired_m(other) for other in agent.cfg.vehicle_ids
+            if other != agent.vehicle_id}
+
+
+def _tick(agent, t_s: float) -> None:
+    sched = agent._formation_schedule
+    agent.controller.desired_override_m = sched.desired_at(t_s)
+
+
+__all__ = ["FormationError", "Schedule", "check_distances", "check_realisable",
+           "config_distances", "current_desired", "distances_from_args", "install",
+           "linked_pairs", "pair_key", "plan", "smoothstep", "timing_from_args"]
