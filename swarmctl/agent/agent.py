@@ -179,8 +179,14 @@ class Agent:
         while not stop.is_set():
             phase = self.phase
             if phase == Phase.ARM:
-                home_z = link.state.p_enu_m[2] if link.state.p_enu_m is not None else 0.0
-                alt = float(self.start_enu_m[2] - home_z)
+                st = await link.wait_until(lambda s: s.p_enu_m is not None, 30.0,
+                                           "a position (GLOBAL_POSITION_INT)")
+                alt = float(self.start_enu_m[2] - st.p_enu_m[2])
+                if not alt > 1.0:
+                    self._log("refused", f"start point {self.start_enu_m.tolist()} is only "
+                                         f"{alt:.1f} m above the vehicle: not taking off")
+                    self.fire(Event.PREFLIGHT_REFUSED)
+                    continue
                 self._log("takeoff", f"to {alt:.1f} m above home")
                 await link.takeoff(alt, wait=False)
                 self.fire(Event.ARMED)

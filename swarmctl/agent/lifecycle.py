@@ -62,6 +62,7 @@ def next_phase(phase: Phase, event: Event, policy: FaultPolicy = FaultPolicy()) 
         (Phase.CONNECT, Event.CONNECTED): Phase.PREFLIGHT,
         (Phase.PREFLIGHT, Event.PREFLIGHT_OK): Phase.ARM,
         (Phase.PREFLIGHT, Event.PREFLIGHT_REFUSED): Phase.FAILED,
+        (Phase.ARM, Event.PREFLIGHT_REFUSED): Phase.FAILED,
         (Phase.ARM, Event.ARMED): Phase.TAKEOFF,
         (Phase.TAKEOFF, Event.AT_START): Phase.READY,
         (Phase.READY, Event.NEIGHBOURS_READY): Phase.FORMATION,
