@@ -352,6 +352,8 @@ def cmd_watch(args) -> int:
 def _one_line_errors(parser) -> None:
     """argparse prints usage + error; an operator gets one line (exit 2)."""
     def error(message):
+        if message.endswith("expected one argument"):
+            message += " (a value starting with '-' needs '=': --position=-35,0,2)"
         print(f"swarmctl: error: {parser.prog.split(' ', 1)[-1]}: {message}", file=sys.stderr)
         sys.exit(2)
     parser.error = error

@@ -1,0 +1,141 @@
+"""One flown swarm shared by the operator tests (module scope), driven from the test thread.
+
+``Flight`` runs ``run_swarm`` (bridge + agents + Zenoh, lockstep, 127.0.0.1,
+free ports) in a background thread; its supervisor hook records the bridge's
+truth about every 0.05 s of vehicle time, so tests can wait for conditions
+(every wait bounded in wall time) and check what the CLI printed against it.
+"""
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from swarmctl import config
+from swarmctl.agent.run import RunOptions, run_swarm
+
+# the installed entry point (as an operator types it); `python -m swarmctl.cli.main` would
+# load main.py twice (as __main__ and as swarmctl.cli.main) and split its UsageError class
+SWARMCTL = [sys.executable, "-c", "import sys; from swarmctl.cli.main import main; sys.exit(main())"]
+REPO = Path(__file__).resolve().parents[2]
+
+
+@dataclass(frozen=True)
+class Sample:
+    t_s: float             # vehicle time (bridge)
+    t_form_s: float        # formation time
+    p: dict                # id -> position ENU
+    on_ground: dict
+    armed: dict
+    phases: dict
+    obstacles: dict        # operator obstacle id -> (centre, radius)
+
+
+class Flight:
+    def __init__(self, cfg, out: Path, max_duration_s: float):
+        self.cfg, self.out = cfg, out
+        self.opts = RunOptions(duration_s=max_duration_s, out_dir=out, max_wall_s=420.0)
+        self.samples: list[Sample] = []
+        self.lock = threading.Lock()
+        self.agents = []
+        self.result = None
+        self.error = None
+        self._next = 0.0
+        self.thread = threading.Thread(target=self._main, daemon=True)
+
+    def _hook(self, t_form, bridge, agents):
+        from swarmctl.monitor import operator_obstacle_samples
+        t = bridge.t_s
+        if t < self._next:
+            return
+        self._next = t + 0.05
+        self.agents = agents
+        truth = bridge.truth()
+        obs = {o.obstacle_id: (np.array(o.p_enu_m), o.radius_m)
+               for o in operator_obstacle_samples(agents, t)}
+        s = Sample(t, t_form, {i: tr.p_enu_m.copy() for i, tr in truth.items()},
+                   {i: tr.on_ground for i, tr in truth.items()},
+                   {i: tr.armed for i, tr in truth.items()},
+                   {a.vehicle_id: a.phase.value for a in agents}, obs)
+        with self.lock:
+            self.samples.append(s)
+
+    def _main(self):
+        try:
+            self.result = asyncio.run(run_swarm(self.cfg, self.opts, hooks=self._hook))
+        except BaseException as exc:  # reported by the tests
+            self.error = exc
+
+    def start(self):
+        self.thread.start()
+        return self
+
+    def finish(self, timeout_s: float = 120.0):
+        """End the run now (report written as at a normal end)."""
+        object.__setattr__(self.opts, "duration_s", 0.0)   # supervise re-reads it every frame
+        self.thread.join(timeout_s)
+        assert not self.thread.is_alive(), "run did not end"
+
+    def last(self) -> Sample | None:
+        with self.lock:
+            return self.samples[-1] if self.samples else None
+
+    def since(self, t_s: float) -> list[Sample]:
+        with self.lock:
+            return [s for s in self.samples if s.t_s >= t_s]
+
+    def at(self, t_s: float) -> Sample:
+        with self.lock:
+            return min(self.samples, key=lambda s: abs(s.t_s - t_s))
+
+    def wait(self, pred, wall_timeout_s: float, what: str) -> Sample:
+        t_end = time.monotonic() + wall_timeout_s
+        while time.monotonic() < t_end:
+            if self.error is not None:
+                raise AssertionError(f"run failed while waiting for {what}: {self.error!r}")
+            s = self.last()
+            if s is not None and pred(s):
+                return s
+            time.sleep(0.05)
+        s = self.last()
+        raise AssertionError(f"timed out waiting for {what}; last sample t={s and s.t_form_s}")
+
+    def endpoint(self) -> str:
+        return json.loads((self.out / "zenoh.json").read_text())["connect"][0]
+
+    def cli(self, *args, timeout_s: float = 60.0) -> subprocess.CompletedProcess:
+        return swarmctl(*args, "--swarm", self.cfg.swarm.name, "--zenoh", self.endpoint(),
+                        timeout_s=timeout_s)
+
+
+@pytest.fixture
+def cli():
+    return swarmctl
+
+
+def swarmctl(*args, timeout_s: float = 60.0) -> subprocess.CompletedProcess:
+    env = {**os.environ, "COLUMNS": "200"}
+    return subprocess.run(SWARMCTL + [str(a) for a in args], capture_output=True, text=True,
+                          timeout=timeout_s, cwd=REPO, env=env)
+
+
+@pytest.fixture(scope="module")
+def flight(tmp_path_factory):
+    out = tmp_path_factory.mktemp("op")
+    # scenario obstacles removed: the operator adds its own; unique swarm name per test process
+    cfg = config.load(REPO / "configs/paper-6dof.yaml",
+                      overrides=["obstacles=[]", f"swarm.name=optest{os.getpid()}"])
+    f = Flight(cfg, out, max_duration_s=400.0).start()
+    f.wait(lambda s: s.t_form_s >= 1.0, 150.0, "formation engaged")
+    yield f
+    if f.thread.is_alive():
+        f.finish()
