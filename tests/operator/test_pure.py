@@ -1,0 +1,235 @@
+"""Pure parts: formation validation and blend, operator obstacles, monitor rules, status codec,
+and the command handler against a stand-in agent (no I/O)."""
+import asyncio
+import itertools
+import json
+
+import numpy as np
+import pytest
+
+from swarmctl import config
+from swarmctl.agent import reconfigure as rc
+from swarmctl.agent.commands import handle_command
+from swarmctl.agent.controller import AgentController
+from swarmctl.agent.lifecycle import Phase, next_phase
+from swarmctl.agent.operator_obstacles import ObstacleCommandError, OperatorObstacles
+from swarmctl.bus import codec
+from swarmctl.bus.codec import CommandRequest, VehicleStatus
+from swarmctl import monitor as mon
+
+CFG = config.load("configs/paper-6dof.yaml")
+
+
+# --- formation ------------------------------------------------------------------
+def test_linked_pairs_are_the_initial_edges():
+    assert rc.linked_pairs(CFG) == {(1, 2), (1, 3), (2, 3)}
+
+
+@pytest.mark.parametrize("args,why", [
+    ({"distance_m": 50.0}, "< Delta = 50 m"),
+    ({"distance_m": 5.0}, "> delta = 5 m"),
+    ({"pairs": {"1-2": 10, "1-3": 12, "2-3": 30}}, "triangle inequality"),
+    ({"pairs": {"1-9": 30}}, "vehicle 9 is not in the swarm"),
+    ({"pairs": {"1-1": 30}}, "itself"),
+    ({"shape": {"1": [0, 0, 0], "2": [30, 0, 0]}}, "no offset for vehicles [3]"),
+    ({"distance_m": 30, "pairs": {"1-2": 30}}, "exactly one"),
+    ({"distance_m": float("nan")}, "finite"),
+    ({"distance_m": 30, "duration_s": -1}, "duration_s"),
+    ({"distance_m": 30, "start_s": 1.0}, "in the past"),
+])
+def test_refusals_say_why(args, why):
+    with pytest.raises(rc.FormationError, match=None) as e:
+        rc.plan(CFG, 1, args, 100.0, {2: 40.0, 3: 40.0})
+    assert why in str(e.value)
+
+
+def test_gram_check_refuses_what_3d_cannot_hold():
+    five = [1, 2, 3, 4, 5]
+    equal = {rc.pair_key(a, b): 10.0 for a, b in itertools.combinations(five, 2)}
+    with pytest.raises(rc.FormationError, match="Gram rank > 3"):
+        rc.check_realisable(five, equal)
+    four = {k: v for k, v in equal.items() if 5 not in k}
+    rc.check_realisable(five[:4], four)                         # regular tetrahedron
+    bad = dict(four)
+    bad[(1, 2)] = 19.9      # every triangle holds, but no tetrahedron has these edges
+    with pytest.raises(rc.FormationError, match="not Euclidean"):
+        rc.check_realisable(five[:4], bad)
+    # not every pair linked: only linked cliques are checked
+    rc.check_realisable(five, equal, linked={(1, 2), (2, 3), (3, 4), (4, 5)})
+
+
+def test_shape_gives_distances_and_schedule_blends_smoothly():
+    shape = {"1": [0, 0, 0], "2": [30, 0, 0], "3": [15, 20, 0]}
+    sched, table = rc.plan(CFG, 1, {"shape": shape, "duration_s": 10, "delay_s": 1}, 50.0,
+                           {2: 40.0, 3: 40.0})
+    assert table[(1, 2)] == 30.0 and table[(1, 3)] == pytest.approx(25.0)
+    assert sched.start_s == 51.0
+    assert sched.desired_at(50.0) == {2: 40.0, 3: 40.0}
+    assert sched.desired_at(56.0) == {2: 35.0, 3: 32.5}          # smoothstep(0.5) = 0.5
+    assert sched.desired_at(70.0) == {2: 30.0, 3: pytest.approx(25.0)}
+    f = [sched.fraction(51.0 + x) for x in np.linspace(0, 10, 101)]
+    assert np.all(np.diff(f) >= 0) and f[1] < 0.01 and f[-2] > 0.99   # zero slope at both ends
+
+
+def test_install_drives_desired_override_through_a_tick_hook():
+    class A:
+        cfg, vehicle_id, tick_hooks = CFG, 1, []
+        controller = AgentController(CFG, 1)
+    a = A()
+    sched, _ = rc.plan(CFG, 1, {"distance_m": 30, "duration_s": 10, "delay_s": 0}, 0.0,
+                       rc.current_desired(a, 0.0))
+    rc.install(a, sched)
+    rc.install(a, sched)                 # replaced, not stacked
+    assert len(a.tick_hooks) == 1
+    for hook in a.tick_hooks:
+        hook(a, 5.0)
+    assert a.controller.desired_m(2) == pytest.approx(35.0)
+
+
+# --- operator obstacles -----------------------------------------------------------
+def test_operator_obstacle_surface_point_range_and_path():
+    reg = OperatorObstacles(detection_range_m=50.0)
+    reg.add("b", {"position_m": [0, 0, 0], "velocity_mps": [1, 0, 0], "radius_m": 2}, now_s=10.0)
+    (h,) = reg.heard(12.0, [12.0, 0, 0])      # centre at x = 2 by then; nearest surface x = 4
+    assert np.allclose(h.p_enu_m, [4.0, 0, 0]) and np.allclose(h.v_enu_mps, [1, 0, 0])
+    assert reg.heard(12.0, [60.0, 0, 0]) == []            # 56 m from the surface: not detected
+    reg.move("b", {"velocity_mps": [0, 1, 0]}, now_s=12.0)  # new velocity from where it is
+    (oid, c, v, r), = reg.states(14.0)
+    assert np.allclose(c, [2, 2, 0]) and r == 2
+    reg.add("w", {"waypoints_m": [[0, 0, 0], [10, 0, 0]], "speed_mps": 5}, now_s=0.0)
+    assert np.allclose(reg.obstacles["w"].state(1.0)[0], [5, 0, 0])
+    for bad in ({"position_m": [0, 0]}, {"position_m": [0, 0, float("inf")]}, {},
+                {"position_m": [0, 0, 0], "radius_m": -1}):
+        with pytest.raises(ObstacleCommandError):
+            reg.add("x", bad, 0.0)
+    with pytest.raises(ObstacleCommandError, match="exists"):
+        reg.add("b", {"position_m": [0, 0, 0]}, 0.0)
+    reg.remove("b")
+    with pytest.raises(ObstacleCommandError, match="no operator obstacle b"):
+        reg.remove("b")
+
+
+# --- monitor ----------------------------------------------------------------------
+def _lim(**kw):
+    return mon.Limits(5.0, 50.0, 5.0, 0.1, 50.0, frozenset({(1, 2), (1, 3), (2, 3)}), **kw)
+
+
+def test_health_line_numbers_and_heard_graph():
+    vs = [mon.VehicleSample(1, (0, 0, 0), heard=frozenset({2, 3})),
+          mon.VehicleSample(2, (40, 0, 0), heard=frozenset({1})),
+          mon.VehicleSample(3, (0, 30, 0), heard=frozenset({1}))]
+    obs = [mon.ObstacleSample("o", (0, -10, 0), (0, 3, 0), radius_m=1.0)]
+    line = mon.health_line(7.0, vs, obs, _lim())
+    assert line.min_pair_m == 30.0 and line.min_pair == (1, 3)
+    assert line.max_link_m == 50.0 and line.max_link == (2, 3) and line.lost_links == ((2, 3),)
+    assert line.min_obstacle_m == 9.0 and line.min_obstacle == (1, "o")
+    assert line.max_closing_mps == pytest.approx(3.0)
+    assert line.heard_edges == 2                      # 2-3 is neither heard nor in band
+    assert line.lambda2 == pytest.approx(1.0)         # path graph 2-1-3
+    keys = {a.key for a in mon.alerts(line, _lim())}
+    assert keys == {"link", "lost:2-3"}
+    alone = mon.health_line(0.0, [mon.VehicleSample(1, (0, 0, 0), heard=frozenset()),
+                                  mon.VehicleSample(2, (10, 0, 0), heard=frozenset())], [], _lim())
+    assert alone.lambda2 == 0.0 and "lambda2" in {a.key for a in mon.alerts(alone, _lim())}
+
+
+def test_alert_rules_fraction_and_envelope():
+    vs = [mon.VehicleSample(1, (0, 0, 0)), mon.VehicleSample(2, (5.4, 0, 0))]
+    obs = [mon.ObstacleSample("f", (-30, 0, 0), (12, 0, 0))]
+    line = mon.health_line(0.0, vs, obs, _lim())
+    found = {a.key: a.text for a in mon.alerts(line, _lim())}
+    assert "pair" in found and "margin 8%" in found["pair"]          # (5.4 - 5) / 5
+    assert "closing:f" in found and "12.0 m/s > envelope 10 m/s" in found["closing:f"]
+    assert "closing:f" not in {a.key for a in mon.alerts(line, _lim(envelope_mps=15.0))}
+    assert "pair" not in {a.key for a in mon.alerts(line, _lim(alert_fraction=0.05))}
+
+
+def test_envelope_from_performance_markdown(tmp_path):
+    md = "# Performance\n## Other\n3 m/s\n## Obstacle envelope\nHandled up to **6.5 m/s**.\n## Next\n"
+    assert mon.envelope_from_markdown(md) == 6.5
+    assert mon.envelope_from_markdown("# x\n## Other\n1 m/s\n") is None
+    p = tmp_path / "perf.md"
+    p.write_text(md)
+    assert mon.obstacle_envelope_mps(CFG, p) == 6.5
+    assert mon.obstacle_envelope_mps(CFG, tmp_path / "missing.md") == 10.0   # mission default
+
+
+def test_health_payload_round_trips_with_extras():
+    line = mon.health_line(1.0, [mon.VehicleSample(1, (0, 0, 0)), mon.VehicleSample(2, (40, 0, 0))],
+                           [], _lim())
+    h = codec.decode_health(codec.encode_health(mon.to_swarm_health(line, _lim(), ())))
+    ex = mon.health_extra(h)
+    assert h.min_separation_m == 40.0 and ex["max_link_m"] == 40.0 and ex["delta_m"] == 5.0
+
+
+# --- status codec -----------------------------------------------------------------
+def test_status_new_fields_round_trip_and_old_lines_still_decode():
+    st = VehicleStatus(2, "formation", 12.5, "px4", "OFFBOARD", True, 2, 0.01, 0.1,
+                       position_enu_m=(1.0, 2.0, 3.0), speed_mps=0.5,
+                       link_ages_s={"1": 0.02, "3": 0.04}, obstacles_heard=1)
+    assert codec.decode_status(codec.encode_status(st)) == st
+    old = {"schema": "swarmctl.status", "version": 1, "vehicle_id": 2, "state": "hold", "t_s": 1.0}
+    got = codec.decode_status(json.dumps(old).encode())
+    assert got.position_enu_m is None and got.link_ages_s == {}
+    for bad in ({"position_enu_m": [1, 2]}, {"link_ages_s": {"x": 1}}, {"speed_mps": -1}):
+        with pytest.raises(codec.DecodeError):
+            codec.decode_status(json.dumps({**old, **bad}).encode())
+
+
+# --- command handler with a stand-in agent ----------------------------------------
+class FakeAgent:
+    def __init__(self, phase=Phase.FORMATION):
+        self.cfg, self.vehicle_id, self.phase = CFG, 1, phase
+        self.controller = AgentController(CFG, 1)
+        self.tick_hooks, self.extra_obstacles, self.events, self.link = [], None, [], None
+        self.t = 100.0
+
+    def _vehicle_time(self):
+        return self.t
+
+    def fire(self, ev):
+        self.phase = next_phase(self.phase, ev)
+        return self.phase
+
+    def _log(self, kind, text):
+        self.events.append({"t_s": self.t, "kind": kind, "text": text})
+
+
+def test_handler_replies_and_logs_every_command():
+    a = FakeAgent()
+    rep = handle_command(a, CommandRequest("formation_set", "r1", {"distance_m": 60}))
+    assert not rep.accepted and "Delta" in rep.reason and a.tick_hooks == []
+    rep = handle_command(a, CommandRequest("formation_set", "r2", {"distance_m": 30}))
+    assert rep.accepted and rep.data["start_s"] == 101.0
+    rep = handle_command(a, CommandRequest("obstacle_add", "r3", {"id": "op1", "position_m": [0, 0, 0]}))
+    assert rep.accepted
+    rep = handle_command(a, CommandRequest("obstacle_add", "r4", {"id": "o1", "position_m": [0, 0, 0]}))
+    assert not rep.accepted and "scenario obstacle" in rep.reason
+    assert not handle_command(a, CommandRequest("obstacle_add", "r4b", {"id": "bad id!"})).accepted
+    assert not handle_command(a, CommandRequest("fly_to_moon", "r5")).accepted
+    assert not handle_command(a, CommandRequest("arm", "r6")).accepted    # flying already
+    assert handle_command(a, CommandRequest("hold", "r7")).accepted and a.phase == Phase.HOLD
+    assert not handle_command(a, CommandRequest("hold", "r8")).accepted   # already holding
+    assert handle_command(a, CommandRequest("resume", "r9")).accepted and a.phase == Phase.FORMATION
+    assert [e["kind"] for e in a.events] == ["command"] * 10
+    assert "refused" in a.events[0]["text"] and "accepted" in a.events[1]["text"]
+
+
+def test_stop_holds_then_lands_after_hold_s():
+    async def go():
+        a = FakeAgent()
+        rep = handle_command(a, CommandRequest("stop", "s", {"hold_s": 2.0}))
+        assert rep.accepted and a.phase == Phase.HOLD and rep.data["land_at_s"] == 102.0
+        await asyncio.sleep(0.1)
+        assert a.phase == Phase.HOLD
+        a.t = 102.5
+        for _ in range(40):
+            await asyncio.sleep(0.05)
+            if a.phase == Phase.LAND:
+                break
+        assert a.phase == Phase.LAND
+        assert handle_command(a, CommandRequest("stop", "s2")).accepted   # idempotent
+        t = FakeAgent(Phase.TAKEOFF)
+        assert handle_command(t, CommandRequest("stop", "s3")).accepted and t.phase == Phase.LAND
+        assert not handle_command(FakeAgent(Phase.ARM), CommandRequest("stop", "s4")).accepted
+    asyncio.run(go())
