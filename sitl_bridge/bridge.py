@@ -126,6 +126,11 @@ class Bridge:
         for _ in range(n):
             self._frame()
 
+    def sever_links(self, vehicle_id: int, severed: bool = True) -> None:
+        """Fault injection: cut (or restore) every MAVLink link of one vehicle, both ways."""
+        for link in self._by_id[vehicle_id].links:
+            link.sever(severed)
+
     def truth(self) -> dict[int, VehicleTruth]:
         st = self.state
         r = st.r_enu_flu

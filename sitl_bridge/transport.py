@@ -25,6 +25,11 @@ class Link:
         self.handled_this_frame = 0
         self.tx_dropped = 0
         self.closed = False
+        self.severed = False   # fault injection: the radio is cut both ways
+
+    def sever(self, severed: bool = True) -> None:
+        """Cut (or restore) the link in both directions, as a lost telemetry radio."""
+        self.severed = severed   # flush() still drains the encoder, so nothing queues up
 
     def send(self, msg) -> None:
         self.channel.encode(msg)
@@ -57,7 +62,7 @@ class UdpLink(Link, asyncio.DatagramProtocol):
         if not self.channel.has_pending():
             return
         grams = self.channel.take_datagrams()
-        if self.transport is None or self.remote is None or self.closed:
+        if self.transport is None or self.remote is None or self.closed or self.severed:
             return
         for g in grams:
             try:
@@ -75,7 +80,7 @@ class TcpLink(Link):
         if not self.channel.has_pending():
             return
         data = self.channel.take_stream()
-        if self.closed or self.writer.is_closing():
+        if self.closed or self.severed or self.writer.is_closing():
             return
         if self.writer.transport.get_write_buffer_size() > TCP_WRITE_BUFFER_LIMIT:
             self.tx_dropped += 1   # slow reader: drop rather than grow without bound

@@ -108,6 +108,8 @@ class Vehicle:
 
         Returns the number of messages of known type with a valid CRC (the UDP
         link follows a peer only if it speaks MAVLink)."""
+        if link.severed:
+            return 0
         if link.handled_this_frame >= self.bridge.options.ingress_budget_per_frame:
             self.drop("flood")
             return 0

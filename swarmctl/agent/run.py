@@ -261,8 +261,6 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None) -> RunResult
         for e in a.events:
             events.append({**e, "t_s": e["t_s"] - t0})
     recording = rec.recording(wall, events, cfg.case or "default")
-    summary = None
-    if out:
-        from ..report import write_all
-        summary = write_all(recording, out)
+    from ..report import summarize, write_all
+    summary = write_all(recording, out) if out else summarize(recording)
     return RunResult(recording, summary, agents, bridge.stats(), events)
