@@ -309,7 +309,8 @@ class Agent:
             wall0 = time.perf_counter()
             self._control_tick(st, t, dt)
             if self.options.record_latency:
-                self.stats.latency_s.append(time.perf_counter() - wall0)
+                # telemetry received (on the loop) -> setpoint handed to the socket
+                self.stats.latency_s.append(st.position_age_s + time.perf_counter() - wall0)
             heard = self.bus.neighbours()
             if self.initial_neighbours and not heard:
                 lost_since = t if lost_since is None else lost_since

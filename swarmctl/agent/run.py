@@ -47,6 +47,7 @@ class RunOptions:
     max_wall_s: float = 900.0          # hard bound on the whole run
     engage_timeout_s: float = 120.0    # vehicle time for every agent to reach formation
     zenoh_router: str | None = None
+    record_latency: bool = False       # agents keep telemetry->setpoint latencies (bench)
 
 
 @dataclass
@@ -201,7 +202,8 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None) -> RunResult
                 sessions.append(await asyncio.to_thread(open_session, spec))
                 tlog = str(out / f"vehicle{s.id}.tlog") if out else None
                 agents.append(Agent(cfg, s.id, sessions[-1],
-                                    AgentOptions(url, allow_param_set=True, tlog_path=tlog)))
+                                    AgentOptions(url, allow_param_set=True, tlog_path=tlog,
+                                                 record_latency=opts.record_latency)))
             obstacle_pub = ObstaclePublisher(hub, cfg.swarm.name)
 
             def obstacle_time(t):
