@@ -134,13 +134,15 @@ class _Recorder:
             wall_time_s=wall_s, events=sorted(events, key=lambda e: e["t_s"]))
 
 
-def announce_hub(swarm: str, endpoint: str, out: Path | None) -> None:
-    """Tell operators where to connect: print it, write OUT/zenoh.json and the
-    per-user runtime pointer (`swarmctl.cli.operator` reads either)."""
+def announce_hub(swarm: str, endpoint: str, out: Path | None) -> list[Path]:
+    """Tell operators where to connect: print it, write OUT/zenoh.json and a
+    per-run pointer (`swarmctl.cli.operator` reads either); returns the files
+    to remove at the end."""
     from ..cli.operator import write_endpoint_files
-    paths = write_endpoint_files(swarm, endpoint, out)
-    print(f"swarmctl run: swarm {swarm}: zenoh {endpoint} ({', '.join(map(str, paths))})",
-          flush=True)
+    run_file, out_file = write_endpoint_files(swarm, endpoint, out)
+    print(f"swarmctl run: swarm {swarm}: zenoh {endpoint}"
+          + (f" (written to {out_file})" if out_file else ""), flush=True)
+    return [run_file] if run_file else []
 
 
 async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None) -> RunResult:
@@ -178,7 +180,7 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None) -> RunResult
     hub_port = free_tcp_port()
     hub_spec = SessionSpec(listen=(local_endpoint(hub_port),), router=opts.zenoh_router)
     hub = await asyncio.to_thread(open_session, hub_spec)
-    announce_hub(cfg.swarm.name, local_endpoint(hub_port), out)
+    announced = announce_hub(cfg.swarm.name, local_endpoint(hub_port), out)
     sessions = []
     agents: list[Agent] = []
     stop = asyncio.Event()
@@ -255,6 +257,8 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None) -> RunResult
             obstacle_pub.close()
     finally:
         monitor.close(agents)
+        for f in announced:
+            f.unlink(missing_ok=True)
         for s in sessions + [hub]:
             await asyncio.to_thread(s.close)
     wall = time.perf_counter() - wall0

@@ -6,9 +6,9 @@
     swarmctl status ; swarmctl watch
 
 Finding the swarm: ``--zenoh ENDPOINT`` (else ``--run-dir OUT``'s
-``zenoh.json``, else the pointer ``swarmctl run`` leaves in
-``$TMPDIR/swarmctl-$UID/<swarm>.json``); the swarm name from ``--swarm``,
-``--config`` or that file. The CLI listens for the vehicles' status lines
+``zenoh.json``, else the pointer a running ``swarmctl run`` leaves in
+``$TMPDIR/swarmctl-$UID/`` if exactly one run of that swarm is alive); the
+swarm name from ``--swarm``, ``--config`` or that file. The CLI listens for the vehicles' status lines
 first (who is there), then sends the command to ``*`` (every agent) and
 retries, per vehicle, those that did not answer. Every reply is printed;
 the exit code is 0 only when every addressed vehicle accepted.
@@ -33,62 +33,81 @@ def runtime_dir() -> Path:
     return Path(tempfile.gettempdir()) / f"swarmctl-{os.getuid()}"
 
 
-def write_endpoint_files(swarm: str, endpoint: str, out_dir: Path | None) -> list[Path]:
-    """``OUT/zenoh.json`` and the per-user pointer; returns the paths written."""
+def write_endpoint_files(swarm: str, endpoint: str, out_dir: Path | None
+                         ) -> tuple[Path | None, Path | None]:
+    """A per-run pointer ``$TMPDIR/swarmctl-$UID/<swarm>.<pid>.<port>.json`` and
+    ``OUT/zenoh.json``; returns (pointer, out file), None for what could not be written."""
+    port = endpoint.rsplit(":", 1)[-1]
     doc = json.dumps({"swarm": swarm, "connect": [endpoint], "pid": os.getpid(),
                       "out_dir": str(out_dir) if out_dir else None}) + "\n"
-    paths = []
-    for p in ([Path(out_dir) / "zenoh.json"] if out_dir else []) + [runtime_dir() / f"{swarm}.json"]:
+    written = []
+    for p in (runtime_dir() / f"{swarm}.{os.getpid()}.{port}.json",
+              Path(out_dir) / "zenoh.json" if out_dir else None):
         try:
+            if p is None:
+                raise OSError
             p.parent.mkdir(parents=True, exist_ok=True)
             tmp = p.with_suffix(".tmp")
             tmp.write_text(doc)
             tmp.replace(p)
-            paths.append(p)
+            written.append(p)
         except OSError:
-            pass
-    return paths
+            written.append(None)
+    return written[0], written[1]
+
+
+def live_runs() -> list[dict]:
+    """Pointers of running `swarmctl run`s (dead ones removed)."""
+    out = []
+    for p in sorted(runtime_dir().glob("*.json")) if runtime_dir().is_dir() else []:
+        doc = _read_json(p)
+        if doc.get("swarm") and _pid_alive(doc.get("pid")):
+            out.append({**doc, "file": str(p)})
+        elif doc.get("pid") is not None:
+            p.unlink(missing_ok=True)
+    return out
 
 
 def _pid_alive(pid) -> bool:
     try:
         os.kill(int(pid), 0)
         return True
+    except PermissionError:
+        return True
     except (OSError, ValueError, TypeError):
         return False
 
 
 def resolve(args) -> tuple[str, list[str]]:
-    """(swarm name, endpoints to connect) from the arguments; UsageError if unknown."""
+    """(swarm name, endpoints to connect) from the arguments; UsageError if unknown.
+
+    ``--zenoh`` wins; else ``--run-dir``'s zenoh.json; else the one running
+    swarm of that name (two runs of the same name: refused, never a guess).
+    """
     swarm = args.swarm
     if swarm is None and args.config:
         from .. import config
         swarm = config.load(args.config).swarm.name
-    doc, source = None, None
+    doc = {}
     if args.run_dir:
         source = Path(args.run_dir) / "zenoh.json"
-    elif not args.zenoh:
-        if swarm is None:
-            found = sorted(runtime_dir().glob("*.json")) if runtime_dir().is_dir() else []
-            live = [p for p in found if _pid_alive(_read_json(p).get("pid"))]
-            if len(live) != 1:
-                raise UsageError("which swarm? give --swarm NAME, --config FILE or --zenoh ENDPOINT"
-                                 + (f" (running: {', '.join(p.stem for p in live)})" if live else
-                                    " (no `swarmctl run` found)"))
-            source = live[0]
-        else:
-            source = runtime_dir() / f"{swarm}.json"
-    if source is not None:
         doc = _read_json(source)
         if not doc:
-            raise UsageError(f"swarm {swarm or '?'} not found: no {source} (is `swarmctl run` "
-                             f"running? or give --zenoh ENDPOINT)")
-        if not args.zenoh and doc.get("pid") is not None and not _pid_alive(doc["pid"]) \
-                and not args.run_dir:
-            raise UsageError(f"swarm {doc.get('swarm')}: the run that wrote {source} "
-                             f"(pid {doc['pid']}) is not running")
-        swarm = swarm or doc.get("swarm")
-    endpoints = list(args.zenoh) or list((doc or {}).get("connect") or [])
+            raise UsageError(f"no {source}: not the OUT directory of a `swarmctl run`")
+        if swarm is not None and doc.get("swarm") != swarm:
+            raise UsageError(f"{source} is swarm {doc.get('swarm')}, not {swarm}")
+    elif not args.zenoh:
+        runs = [r for r in live_runs() if swarm is None or r["swarm"] == swarm]
+        if len(runs) != 1:
+            what = f"swarm {swarm}" if swarm else "which swarm?"
+            if not runs:
+                raise UsageError(f"{what}: no running `swarmctl run` found; give --zenoh ENDPOINT "
+                                 f"or --run-dir OUT")
+            listed = ", ".join(f"{r['swarm']} (pid {r['pid']}, {r['connect'][0]})" for r in runs)
+            raise UsageError(f"{what}: several runs: {listed}; give --run-dir OUT or --zenoh ENDPOINT")
+        doc = runs[0]
+    swarm = swarm or doc.get("swarm")
+    endpoints = list(args.zenoh) or list(doc.get("connect") or [])
     if not swarm:
         raise UsageError("which swarm? give --swarm NAME or --config FILE")
     if not endpoints:
