@@ -6,7 +6,9 @@ physics as the Euler-angle form (4)-(5) without its pitch singularity) with
 RK4, and runs the attitude tracking controller (30)/(35) as the inner loop on
 every step: step it at >= 500 Hz.
 
-The full model is one numba kernel (``_step_kernel``: explicit loops over
+The point-mass model is the scalar kernel ``_point_mass_rk4_1`` (one RK4 step
+of one axis), which ``step_point_mass`` and the fused loop of ``swarmctl.sim``
+call. The full model is one numba kernel (``_step_kernel``: explicit loops over
 vehicles and steps, scalar state in registers) that calls the scalar torque
 kernel of ``swarmctl.control.attitude``; ``step_rigid_body`` and
 ``step_rigid_body_n`` are thin wrappers. Optional parameters (None) reach the
@@ -79,21 +81,44 @@ def initial_state(p_enu_m, v_enu_mps=None, yaw_rad=None, hover_thrust_n=None) ->
     return RigidBodyState(p, v, q, np.zeros((n, 3)), t, np.zeros(n, bool))
 
 
-def point_mass_derivative(v, u_n, mass_kg, drag_nspm):
-    """(3): m p_dd = -D p_dot + u."""
-    return (u_n - drag_nspm * v) / np.asarray(mass_kg, float)[:, None]
+# --- the point-mass model (3): scalar kernels, one axis (the axes are decoupled) ---------------
+@numba.njit(cache=True, inline="always")
+def _point_mass_accel(v, u, m, d):
+    """(3): m p_dd = -D p_dot + u, one axis."""
+    return (u - d * v) / m
+
+
+@numba.njit(cache=True, inline="always")
+def _point_mass_rk4_1(p, v, u, m, d, dt):
+    """One RK4 step of (3) along one axis with u held: (p_next, v_next)."""
+    k1 = _point_mass_accel(v, u, m, d)
+    k2 = _point_mass_accel(v + 0.5 * dt * k1, u, m, d)
+    k3 = _point_mass_accel(v + 0.5 * dt * k2, u, m, d)
+    k4 = _point_mass_accel(v + dt * k3, u, m, d)
+    p_next = p + dt / 6.0 * (v + 2 * (v + 0.5 * dt * k1) + 2 * (v + 0.5 * dt * k2)
+                             + (v + dt * k3))
+    v_next = v + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return p_next, v_next
+
+
+@numba.njit(cache=True)
+def _point_mass_kernel(p, v, u, mass, drag, dt, n_steps):
+    """``n_steps`` RK4 steps of (3) for every vehicle with u held, in place."""
+    for i in range(p.shape[0]):
+        for c in range(3):
+            pc, vc = p[i, c], v[i, c]
+            for _ in range(n_steps):
+                pc, vc = _point_mass_rk4_1(pc, vc, u[i, c], mass[i], drag[i, c], dt)
+            p[i, c], v[i, c] = pc, vc
 
 
 def step_point_mass(p, v, u_n, params: AirframeParams, dt_s: float):
     """One RK4 step of (3) with u held constant over the step."""
-    m, d = params.mass_kg, params.drag_nspm
-    k1v = point_mass_derivative(v, u_n, m, d)
-    k2v = point_mass_derivative(v + 0.5 * dt_s * k1v, u_n, m, d)
-    k3v = point_mass_derivative(v + 0.5 * dt_s * k2v, u_n, m, d)
-    k4v = point_mass_derivative(v + dt_s * k3v, u_n, m, d)
-    p_next = p + dt_s / 6.0 * (v + 2 * (v + 0.5 * dt_s * k1v) + 2 * (v + 0.5 * dt_s * k2v)
-                               + (v + dt_s * k3v))
-    v_next = v + dt_s / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)
+    p_next = np.array(p, dtype=np.float64, order="C")
+    v_next = np.array(v, dtype=np.float64, order="C")
+    n = p_next.shape[0]
+    _point_mass_kernel(p_next, v_next, _f64(u_n, (n, 3)), _f64(params.mass_kg, (n,)),
+                       _f64(params.drag_nspm, (n, 3)), float(dt_s), 1)
     return p_next, v_next
 
 

@@ -1,6 +1,8 @@
 """Moving obstacles: constant velocity, the paper's rotating velocity, waypoints.
 
 Each path is a pure function of time returning position and velocity (ENU).
+``states_at(t)`` is the one implementation of each path, vectorised over an
+array of times ((T,) -> (T,3), (T,3)); ``state(t)`` is its scalar form.
 """
 from __future__ import annotations
 
@@ -9,15 +11,24 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
+def _scalar(states_at, t_s: float):
+    p, v = states_at(np.array([float(t_s)]))
+    return p[0], v[0]
+
+
 @dataclass(frozen=True)
 class ConstantVelocity:
     start_enu_m: tuple
     velocity_enu_mps: tuple
 
-    def state(self, t_s: float):
+    def states_at(self, t_s):
+        t = np.asarray(t_s, float).reshape(-1, 1)
         p0 = np.asarray(self.start_enu_m, float)
         v = np.asarray(self.velocity_enu_mps, float)
-        return p0 + v * t_s, v.copy()
+        return p0 + v * t, np.repeat(v[None, :], t.shape[0], axis=0)
+
+    def state(self, t_s: float):
+        return _scalar(self.states_at, t_s)
 
 
 @dataclass(frozen=True)
@@ -28,12 +39,21 @@ class RotatingVelocity:
     speed_mps: float = 2.0
     rate_rps: float = 0.01
 
-    def state(self, t_s: float):
+    def states_at(self, t_s):
+        t = np.asarray(t_s, float).reshape(-1)
         a, w = self.speed_mps, self.rate_rps
-        p0 = np.asarray(self.start_enu_m, float)
-        p = p0 + np.array([a / w * np.sin(w * t_s), a / w * (np.cos(w * t_s) - 1.0), 0.0])
-        v = np.array([a * np.cos(w * t_s), -a * np.sin(w * t_s), 0.0])
+        p = np.empty((t.shape[0], 3))
+        v = np.zeros((t.shape[0], 3))
+        p[:] = np.asarray(self.start_enu_m, float)
+        sin, cos = np.sin(w * t), np.cos(w * t)
+        p[:, 0] += a / w * sin
+        p[:, 1] += a / w * (cos - 1.0)
+        v[:, 0] = a * cos
+        v[:, 1] = -a * sin
         return p, v
+
+    def state(self, t_s: float):
+        return _scalar(self.states_at, t_s)
 
 
 @dataclass(frozen=True)
@@ -51,21 +71,30 @@ class Waypoints:
         seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
         object.__setattr__(self, "_cum", np.concatenate([[0.0], np.cumsum(seg)]))
 
-    def state(self, t_s: float):
+    def states_at(self, t_s):
+        t = np.asarray(t_s, float).reshape(-1)
         pts = np.asarray(self.points_enu_m, float)
         total = self._cum[-1]
+        p = np.repeat(pts[-1:], t.shape[0], axis=0)
+        v = np.zeros((t.shape[0], 3))
         if len(pts) < 2 or total <= 0.0:
-            return pts[0].copy(), np.zeros(3)
-        s = self.speed_mps * t_s
+            p[:] = pts[0]
+            return p, v
+        s = self.speed_mps * t
         if self.loop:
             s = np.mod(s, total)
-        if s >= total:
-            return pts[-1].copy(), np.zeros(3)
-        k = int(np.searchsorted(self._cum, s, side="right") - 1)
+        moving = s < total
+        sm = s[moving]
+        k = np.clip(np.searchsorted(self._cum, sm, side="right") - 1, 0, len(pts) - 2)
         seg = pts[k + 1] - pts[k]
-        length = self._cum[k + 1] - self._cum[k]
+        length = (self._cum[k + 1] - self._cum[k])[:, None]
         direction = seg / length
-        return pts[k] + direction * (s - self._cum[k]), direction * self.speed_mps
+        p[moving] = pts[k] + direction * (sm - self._cum[k])[:, None]
+        v[moving] = direction * self.speed_mps
+        return p, v
+
+    def state(self, t_s: float):
+        return _scalar(self.states_at, t_s)
 
 
 @dataclass(frozen=True)
@@ -75,13 +104,23 @@ class Obstacle:
     radius_m: float = 0.0
     t_start_s: float = 0.0   # appears at this time (operator-added obstacles)
 
+    def states_at(self, t_s):
+        return self.path.states_at(np.maximum(np.asarray(t_s, float) - self.t_start_s, 0.0))
+
     def state(self, t_s: float):
-        return self.path.state(max(t_s - self.t_start_s, 0.0))
+        return _scalar(self.states_at, t_s)
 
 
 def obstacle_states(obstacles, t_s: float):
     """Positions (M,3) and velocities (M,3) of all obstacles at ``t_s``."""
+    p, v = obstacle_states_at(obstacles, np.array([float(t_s)]))
+    return p[0], v[0]
+
+
+def obstacle_states_at(obstacles, t_s):
+    """Positions (T,M,3) and velocities (T,M,3) of all obstacles at the times ``t_s`` (T,)."""
+    t = np.asarray(t_s, float).reshape(-1)
     if not obstacles:
-        return np.zeros((0, 3)), np.zeros((0, 3))
-    ps, vs = zip(*(o.state(t_s) for o in obstacles))
-    return np.array(ps), np.array(vs)
+        return np.zeros((t.shape[0], 0, 3)), np.zeros((t.shape[0], 0, 3))
+    ps, vs = zip(*(o.states_at(t) for o in obstacles))
+    return np.stack(ps, axis=1), np.stack(vs, axis=1)

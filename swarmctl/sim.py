@@ -3,22 +3,40 @@
 Runs the distributed controller for all vehicles at once (the same pure
 functions the agents use) against the point-mass model (3) or the full model
 (1)+(4)-(5) of `sitl_bridge.dynamics`, and returns a Recording.
+
+The point-mass model with a fixed candidate edge list (N <= 64: all pairs)
+runs in a fused numba loop, ``_point_mass_loop``: many 1 ms steps per call of
+controller (the same ``_control_step_kernel`` that ``control_step`` wraps),
+saturation and (27) (``thrust._setpoint1``) and RK4 of (3)
+(``dynamics._point_mass_rk4_1``), against obstacle states precomputed for the
+block of steps. No formula is written here. Everything else (6dof, larger N)
+steps in Python around the same kernels.
+
+Caching note (numba/numba#1833): the cached ``_point_mass_loop`` does not
+notice edits to the kernels it calls in other files; after editing those,
+delete ``swarmctl/__pycache__/*.nb*``.
 """
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from sitl_bridge import dynamics
-from sitl_bridge.obstacles import obstacle_states
+from sitl_bridge.dynamics import _point_mass_rk4_1
+from sitl_bridge.obstacles import obstacle_states, obstacle_states_at
 
 from .config import G_MPS2, ScenarioCfg
 from .control import graph
-from .control.position import ControlGains, Geometry, control_step
-from .control.thrust import ThrustLimits, setpoint_from_force
+from .control.position import (ControlGains, Geometry, _as, _control_step_kernel, control_step,
+                               kernel_params)
+from .control.thrust import ThrustLimits, _setpoint1, setpoint_from_force
 from .scenario import build_obstacles
+
+_ALL_PAIRS_MAX_N = 64    # up to here the candidate pairs are all pairs (fixed edge list)
+_BLOCK_STEPS = 8192      # steps per fused-kernel call (obstacle states precomputed per block)
 
 
 @dataclass(frozen=True)
@@ -81,7 +99,7 @@ def build_model(cfg: ScenarioCfg, ground_z_m=None) -> SwarmModel:
 def pair_terms(cfg: ScenarioCfg, model: SwarmModel, p_enu_m):
     """Candidate pairs within Delta, their d_ij and their branch of P^f."""
     n = model.n
-    if n <= 64:
+    if n <= _ALL_PAIRS_MAX_N:
         i, j = graph.all_pairs(n)
     else:
         i, j = graph.pairs_within(p_enu_m, model.geom.comm_radius_m)
@@ -125,11 +143,16 @@ def run(cfg: ScenarioCfg, model_name: str | None = None, duration_s: float | Non
     sat_t = np.zeros(n, bool)
     sat_a = np.zeros(n, bool)
 
-    rec = {k: [] for k in ("t", "p", "v", "o", "eul", "euld", "thr", "tau", "u", "st", "sa", "l2")}
     bar = _progress(progress, steps)
     wall0 = time.perf_counter()
+    fused = model_name == "point-mass" and n <= _ALL_PAIRS_MAX_N
+    if fused:
+        rec = _run_point_mass_fused(cfg, sw, obstacles, p, v, steps, record_every, dt, bar)
+    else:
+        rec = {k: [] for k in ("t", "p", "v", "o", "eul", "euld", "thr", "tau", "u", "st",
+                               "sa", "l2")}
     k = 0
-    while True:
+    while not fused:
         t = k * dt
         obs_p, obs_v = obstacle_states(obstacles, t)
         if k % control_every == 0:
@@ -205,6 +228,110 @@ def run(cfg: ScenarioCfg, model_name: str | None = None, duration_s: float | Non
         initial_edges=[(ids[a], ids[b]) for a, b in zip(e_i, e_j)],
         wall_time_s=wall, events=[],
     )
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _point_mass_loop(k0, k1, steps, record_every, dt, p, v, h, obs_p, obs_v,
+                     pairs_i, pairs_j, desired, attract, drag, mass, fp, ip,
+                     has_limits, t_min, t_max, tilt_max, yaw, no_override,
+                     u_raw, s, h_next, v_hat, grad, active, grad_o, b, dist, dist_o,
+                     u, thrust, euler_des, sat_t, sat_a,
+                     rec_p, rec_v, rec_eul, rec_thr, rec_u, rec_st, rec_sa, rec_act):
+    """Steps k0 <= k < k1 of the point-mass simulation, in place.
+
+    At each step: controller (9)-(13) at p, v (``_control_step_kernel``),
+    saturation and (27), record if ``k % record_every == 0``, then (unless
+    k == steps) one RK4 step of (3) with u held. ``obs_p``/``obs_v`` hold the
+    obstacle states of steps k0..k1-1. Returns the step at which the state
+    became non-finite, or -1.
+    """
+    n = p.shape[0]
+    for k in range(k0, k1):
+        o = k - k0
+        _control_step_kernel(p, v, h, obs_p[o], obs_v[o], pairs_i, pairs_j, desired, attract,
+                             drag, dt, fp, ip, False, no_override,
+                             u_raw, s, h_next, v_hat, grad, active, grad_o, b, dist, dist_o)
+        for a in range(n):
+            h[a, 0], h[a, 1], h[a, 2] = h_next[a, 0], h_next[a, 1], h_next[a, 2]
+            (u[a, 0], u[a, 1], u[a, 2], thrust[a], euler_des[a, 0], euler_des[a, 1],
+             sat_t[a], sat_a[a]) = _setpoint1(u_raw[a, 0], u_raw[a, 1], u_raw[a, 2], mass[a],
+                                              yaw, has_limits, t_min[a], t_max[a], tilt_max[a])
+            euler_des[a, 2] = yaw
+        if k % record_every == 0:
+            r = k // record_every
+            for a in range(n):
+                for c in range(3):
+                    rec_p[r, a, c] = p[a, c]
+                    rec_v[r, a, c] = v[a, c]
+                    rec_eul[r, a, c] = euler_des[a, c]
+                    rec_u[r, a, c] = u[a, c]
+                rec_thr[r, a] = thrust[a]
+                rec_st[r, a] = sat_t[a]
+                rec_sa[r, a] = sat_a[a]
+            for e in range(pairs_i.shape[0]):
+                rec_act[r, e] = active[e] and dist[e] > 0
+        if k == steps:
+            break
+        finite = True
+        for a in range(n):
+            for c in range(3):
+                pc, vc = _point_mass_rk4_1(p[a, c], v[a, c], u[a, c], mass[a], drag[a, c], dt)
+                p[a, c], v[a, c] = pc, vc
+                finite = finite and np.isfinite(pc) and np.isfinite(vc)
+        if not finite:
+            return k
+    return -1
+
+
+def _run_point_mass_fused(cfg, sw: SwarmModel, obstacles, p, v, steps, record_every, dt, bar):
+    """The point-mass loop of :func:`run` in blocks of ``_BLOCK_STEPS`` fused-kernel steps."""
+    n, af = sw.n, sw.airframe
+    i, j, desired, attract = pair_terms(cfg, sw, p)
+    pairs = (_as(i, np.int64, (len(i),)), _as(j, np.int64, (len(i),)),
+             _as(desired, np.float64, (len(i),)), _as(attract, np.bool_, (len(i),)))
+    p, v = _as(p, np.float64, (n, 3)).copy(), _as(v, np.float64, (n, 3)).copy()
+    drag, mass = _as(af.drag_nspm, np.float64, (n, 3)), _as(af.mass_kg, np.float64, (n,))
+    fp, ip = kernel_params(sw.gains, sw.geom)
+    lim = sw.limits
+    t_min, t_max, tilt = ((_as(x, np.float64, (n,)) for x in
+                           (lim.thrust_min_n, lim.thrust_max_n, lim.tilt_max_rad))
+                          if lim is not None else (np.zeros(n),) * 3)
+    # the filter (13) starts at its input: h = v_hat of a first evaluation with h = 0
+    obs_p0, obs_v0 = obstacle_states(obstacles, 0.0)
+    h = control_step(p, v, np.zeros((n, 3)), obs_p0, obs_v0, i, j, desired, attract, drag, dt,
+                     sw.gains, sw.geom).v_hat_mps.copy()
+    m, e = len(obstacles), len(i)
+    work = [np.empty((n, 3)) for _ in range(4)] + [
+        np.empty((n, 3)), np.empty(e, np.bool_), np.empty((n, m, 3)), np.empty((n, m), np.bool_),
+        np.empty(e), np.empty((n, m))]
+    u, thrust, euler_des = np.zeros((n, 3)), np.zeros(n), np.zeros((n, 3))
+    sat_t, sat_a = np.zeros(n, np.bool_), np.zeros(n, np.bool_)
+    n_rec = steps // record_every + 1
+    rec_p, rec_v, rec_eul, rec_u = (np.empty((n_rec, n, 3)) for _ in range(4))
+    rec_thr = np.empty((n_rec, n))
+    rec_st, rec_sa = np.empty((n_rec, n), np.bool_), np.empty((n_rec, n), np.bool_)
+    rec_act = np.empty((n_rec, e), np.bool_)
+    rec_o = np.empty((n_rec, m, 3))
+    for k0 in range(0, steps + 1, _BLOCK_STEPS):
+        k1 = min(k0 + _BLOCK_STEPS, steps + 1)
+        ks = np.arange(k0, k1)
+        obs_p, obs_v = obstacle_states_at(obstacles, ks * dt)
+        obs_p, obs_v = (np.ascontiguousarray(x) for x in (obs_p, obs_v))
+        rows = ks % record_every == 0
+        rec_o[ks[rows] // record_every] = obs_p[rows]
+        bad = _point_mass_loop(k0, k1, steps, record_every, dt, p, v, h, obs_p, obs_v, *pairs,
+                               drag, mass, fp, ip, lim is not None, t_min, t_max, tilt,
+                               float(sw.yaw_rad), np.zeros((n, 3)), *work,
+                               u, thrust, euler_des, sat_t, sat_a,
+                               rec_p, rec_v, rec_eul, rec_thr, rec_u, rec_st, rec_sa, rec_act)
+        if bad >= 0:
+            raise FloatingPointError(f"state diverged at t = {bad * dt:.3f} s")
+        if bar is not None:
+            bar[0].update(bar[1], completed=min(k1, steps))
+    l2 = graph.algebraic_connectivity_series(n, pairs[0], pairs[1], rec_act)
+    return {"t": list(np.arange(n_rec) * record_every * dt), "p": rec_p, "v": rec_v, "o": rec_o,
+            "eul": rec_eul, "euld": rec_eul.copy(), "thr": rec_thr, "tau": np.zeros((n_rec, n, 3)),
+            "u": rec_u, "st": rec_st, "sa": rec_sa, "l2": l2}
 
 
 def _progress(enabled: bool, total: int):

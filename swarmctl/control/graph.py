@@ -45,24 +45,39 @@ def pairs_within(p_enu_m: np.ndarray, radius_m: float):
 
 
 def laplacian(n: int, pairs_i, pairs_j, weight=None) -> np.ndarray:
-    """Dense graph Laplacian L = D - A of an undirected edge list."""
+    """Dense graph Laplacian L = D - A of an undirected edge list.
+
+    ``weight`` (E,) or (..., E) for a stack of Laplacians (..., N, N) over the same edges.
+    """
     w = np.ones(len(pairs_i)) if weight is None else np.asarray(weight, dtype=float)
-    lap = np.zeros((n, n))
-    np.add.at(lap, (pairs_i, pairs_j), -w)
-    np.add.at(lap, (pairs_j, pairs_i), -w)
-    lap[np.diag_indices(n)] = -lap.sum(axis=1)
-    return lap
+    batch = w.shape[:-1]
+    w2 = w.reshape(-1, len(pairs_i))
+    lap = np.zeros((w2.shape[0], n, n))
+    np.add.at(lap, (slice(None), pairs_i, pairs_j), -w2)
+    np.add.at(lap, (slice(None), pairs_j, pairs_i), -w2)
+    diag = np.arange(n)
+    lap[:, diag, diag] = -lap.sum(axis=2)
+    return lap.reshape(batch + (n, n))
 
 
 def algebraic_connectivity(n: int, pairs_i, pairs_j, weight=None) -> float:
     """lambda_2 (Fiedler value) of L; > 0 iff the graph is connected."""
+    w = np.ones(len(pairs_i)) if weight is None else np.asarray(weight, dtype=float)
+    return float(algebraic_connectivity_series(n, pairs_i, pairs_j, w[None, :])[0])
+
+
+def algebraic_connectivity_series(n: int, pairs_i, pairs_j, weight) -> np.ndarray:
+    """lambda_2 for each row of ``weight`` (R, E) over the same candidate edges (a 0/1
+    weight selects the edges present at that instant); one batched eigvalsh."""
+    w = np.asarray(weight, dtype=float).reshape(-1, len(pairs_i))
     if n < 2:
-        return 0.0
+        return np.zeros(w.shape[0])
     if n > 400:
         # Dense eigvalsh is O(N^3); report connectivity only (0 or 1 sign) for large N.
-        return 1.0 if is_connected(n, pairs_i, pairs_j) else 0.0
-    eig = np.linalg.eigvalsh(laplacian(n, pairs_i, pairs_j, weight))
-    return float(max(eig[1], 0.0))
+        return np.array([1.0 if is_connected(n, pairs_i[r != 0], pairs_j[r != 0]) else 0.0
+                         for r in w])
+    eig = np.linalg.eigvalsh(laplacian(n, pairs_i, pairs_j, w))
+    return np.maximum(eig[:, 1], 0.0)
 
 
 def is_connected(n: int, pairs_i, pairs_j) -> bool:

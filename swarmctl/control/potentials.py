@@ -18,12 +18,98 @@ Two shapes of the repulsive/attractive pieces are offered:
     P^r -> inf at delta, P^a -> inf at Delta. For the obstacle potential it
     also makes the force vanish continuously at d_o instead of switching on
     with a step. See docs/paper-mapping.md.
+
+The slopes (what the controller uses) are written once, as scalar numba
+kernels (``_repulsive_slope1`` ... ``_obstacle_slope1``) called per pair by the
+kernels of :mod:`swarmctl.control.position`; the public ``*_slope`` functions
+are thin vectorised wrappers. The potential values (used by tests and
+reports, e.g. for finite differences) stay numpy.
 """
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 SHAPES = ("printed", "c1")
+
+
+# --- scalar slope kernels: the one implementation of each slope --------------------------
+# ``c1`` is a flag (True: the C1 shape). Called per pair by the position-controller kernels
+# of swarmctl.control.position; the public *_slope functions below are thin wrappers.
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _repulsive_slope1(x, d, delta, k_r, c1):
+    """dP^r/dx of (37) at one distance."""
+    if c1:
+        return k_r * (x - d) / (x - delta)
+    return k_r * (1.0 - d / (x - delta))
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _attractive_slope1(x, d, big, k_a, c1):
+    """dP^a/dx of (37) at one distance."""
+    if c1:
+        return k_a * (x - d) / (big - x)
+    return k_a * (d / (big - x) - 1.0)
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _desired_slope1(x, d, big, k_d):
+    """dP^d/dx of (37)/(38); zero outside [d, Delta)."""
+    if x >= d and x < big:
+        span = big - d
+        return k_d * np.pi / span * np.sin(np.pi * (x - d) / span)
+    return 0.0
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _formation_slope1(x, d, delta, big, attract, k_r, k_a, k_d, c1):
+    """dP^f_ij/dx: repulsive up to d, then attractive (branch 1) or desired (branch 2)."""
+    if x <= d:
+        return _repulsive_slope1(x, d, delta, k_r, c1)
+    if attract:
+        return _attractive_slope1(x, d, big, k_a, c1)
+    return _desired_slope1(x, d, big, k_d)
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _obstacle_slope1(x, d_o, delta_o, k_o, c1):
+    """dP^o_ik/dx: P^r-shaped inside d_o, zero beyond."""
+    if x < d_o:
+        return _repulsive_slope1(x, d_o, delta_o, k_o, c1)
+    return 0.0
+
+
+_REP, _ATT, _DES, _FORM, _OBS = 0, 1, 2, 3, 4
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _slope_batch(kind, x, d, attract, delta, big, k_r, k_a, k_d, c1, out):
+    for e in range(x.shape[0]):
+        if kind == _REP:
+            out[e] = _repulsive_slope1(x[e], d[e], delta, k_r, c1)
+        elif kind == _ATT:
+            out[e] = _attractive_slope1(x[e], d[e], big, k_a, c1)
+        elif kind == _DES:
+            out[e] = _desired_slope1(x[e], d[e], big, k_d)
+        elif kind == _FORM:
+            out[e] = _formation_slope1(x[e], d[e], delta, big, attract[e], k_r, k_a, k_d, c1)
+        else:
+            out[e] = _obstacle_slope1(x[e], d[e], delta, k_r, c1)
+
+
+def _slope(kind, x_m, d_m, attract=False, delta=0.0, big=0.0, k_r=0.0, k_a=0.0, k_d=0.0,
+           shape="printed"):
+    x = np.asarray(x_m, dtype=np.float64)
+    d = np.asarray(d_m, dtype=np.float64)
+    a = np.asarray(attract, dtype=np.bool_)
+    full = np.broadcast_shapes(x.shape, d.shape, a.shape)
+    xs, ds, as_ = (np.array(np.broadcast_to(v, full).reshape(-1), order="C")
+                   for v in (x, d, a))
+    out = np.empty(xs.shape[0])
+    _slope_batch(kind, xs, ds, as_, float(delta), float(big), float(k_r), float(k_a),
+                 float(k_d), shape == "c1", out)
+    return out.reshape(full)[()]
+
 
 
 def repulsive(x_m, d_m, delta_m, k_r, shape="printed"):
@@ -37,10 +123,7 @@ def repulsive(x_m, d_m, delta_m, k_r, shape="printed"):
 
 def repulsive_slope(x_m, d_m, delta_m, k_r, shape="printed"):
     """dP^r/dx."""
-    x = np.asarray(x_m, dtype=float)
-    if shape == "printed":
-        return k_r * (1.0 - d_m / (x - delta_m))
-    return k_r * (x - d_m) / (x - delta_m)
+    return _slope(_REP, x_m, d_m, delta=delta_m, k_r=k_r, shape=shape)
 
 
 def repulsive_comparison(x_m, d_m, delta_m, comm_radius_m, k_r, shape="printed"):
@@ -65,10 +148,7 @@ def attractive(x_m, d_m, comm_radius_m, k_a, shape="printed"):
 
 def attractive_slope(x_m, d_m, comm_radius_m, k_a, shape="printed"):
     """dP^a/dx."""
-    x = np.asarray(x_m, dtype=float)
-    if shape == "printed":
-        return k_a * (d_m / (comm_radius_m - x) - 1.0)
-    return k_a * (x - d_m) / (comm_radius_m - x)
+    return _slope(_ATT, x_m, d_m, big=comm_radius_m, k_a=k_a, shape=shape)
 
 
 def desired(x_m, d_m, comm_radius_m, k_d):
@@ -80,10 +160,7 @@ def desired(x_m, d_m, comm_radius_m, k_d):
 
 def desired_slope(x_m, d_m, comm_radius_m, k_d):
     """dP^d/dx; zero beyond Delta (the saturated piece P^d(Delta))."""
-    x = np.asarray(x_m, dtype=float)
-    span = comm_radius_m - d_m
-    inside = (x >= d_m) & (x < comm_radius_m)
-    return np.where(inside, k_d * np.pi / span * np.sin(np.pi * (x - d_m) / span), 0.0)
+    return _slope(_DES, x_m, d_m, big=comm_radius_m, k_d=k_d)
 
 
 def formation(x_m, d_m, delta_m, comm_radius_m, attract, k_r, k_a, k_d, shape="printed"):
@@ -108,13 +185,7 @@ def formation(x_m, d_m, delta_m, comm_radius_m, attract, k_r, k_a, k_d, shape="p
 
 def formation_slope(x_m, d_m, delta_m, comm_radius_m, attract, k_r, k_a, k_d, shape="printed"):
     """dP^f_ij/dx for both branches (see :func:`formation`)."""
-    x = np.asarray(x_m, dtype=float)
-    near = x <= d_m
-    with np.errstate(invalid="ignore", divide="ignore"):
-        rep = repulsive_slope(x, d_m, delta_m, k_r, shape)
-        att = attractive_slope(x, d_m, comm_radius_m, k_a, shape)
-        des = desired_slope(x, d_m, comm_radius_m, k_d)
-    return np.where(near, rep, np.where(attract, att, des))
+    return _slope(_FORM, x_m, d_m, attract, delta_m, comm_radius_m, k_r, k_a, k_d, shape)
 
 
 def obstacle(x_m, d_o_m, delta_o_m, k_o, shape="printed"):
@@ -127,7 +198,4 @@ def obstacle(x_m, d_o_m, delta_o_m, k_o, shape="printed"):
 
 def obstacle_slope(x_m, d_o_m, delta_o_m, k_o, shape="printed"):
     """dP^o_ik/dx (<= 0 inside d_o, 0 beyond)."""
-    x = np.asarray(x_m, dtype=float)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        s = repulsive_slope(x, d_o_m, delta_o_m, k_o, shape)
-    return np.where(x < d_o_m, s, 0.0)
+    return _slope(_OBS, x_m, d_o_m, delta=delta_o_m, k_r=k_o, shape=shape)

@@ -3,11 +3,17 @@
 The thrust vector is F = u + m g e3 = T R e3 (from (2)). (27) has a valid
 attitude only while F_z = u_z + m g > 0; the saturation below always returns
 one.
+
+(27) and the saturation are written once, as scalar numba kernels
+(``_force_to_attitude1``, ``_saturate1``, ``_setpoint1``) that the fused
+point-mass loop of ``swarmctl.sim`` calls per vehicle and step; the public
+functions are thin vectorised wrappers.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from ..frames import euler_zyx_to_rot
@@ -24,20 +30,80 @@ class ThrustLimits:
     tilt_max_rad: np.ndarray | float
 
 
+# --- scalar kernels: the one implementation of (27) and of the saturation -------------------
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _force_to_attitude1(ux, uy, uz, m, psi):
+    """(27) for one vehicle: (T, roll, pitch)."""
+    fz = uz + m * G_MPS2
+    thrust = np.sqrt(ux ** 2 + uy ** 2 + fz ** 2)
+    sp, cp = np.sin(psi), np.cos(psi)
+    roll = np.arcsin(min(max((ux * sp - uy * cp) / thrust, -1.0), 1.0))
+    pitch = np.arctan((ux * cp + uy * sp) / fz)
+    return thrust, roll, pitch
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _saturate1(ux, uy, uz, m, t_min, t_max, tilt_max):
+    """The envelope clip of :func:`saturate` for one vehicle:
+    (ux, uy, uz, thrust_saturated, tilt_saturated)."""
+    fz = uz + m * G_MPS2
+    fz_sat = min(max(fz, t_min), t_max)
+    nxy = np.sqrt(ux * ux + uy * uy)
+    cap = min(fz_sat * np.tan(tilt_max), np.sqrt(max(t_max ** 2 - fz_sat ** 2, 0.0)))
+    scale = cap / max(nxy, 1e-12) if nxy > cap else 1.0
+    return ux * scale, uy * scale, fz_sat - m * G_MPS2, fz != fz_sat, nxy > cap * (1 + 1e-12)
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _setpoint1(ux, uy, uz, m, psi, has_limits, t_min, t_max, tilt_max):
+    """Saturate (if ``has_limits``) and apply (27): (ux, uy, uz, T, roll, pitch, sat_t, sat_a)."""
+    sat_t = sat_a = False
+    if has_limits:
+        ux, uy, uz, sat_t, sat_a = _saturate1(ux, uy, uz, m, t_min, t_max, tilt_max)
+    thrust, roll, pitch = _force_to_attitude1(ux, uy, uz, m, psi)
+    return ux, uy, uz, thrust, roll, pitch, sat_t, sat_a
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _setpoint_batch(mode, u, m, psi, t_min, t_max, tilt_max, u_out, thrust, euler, sat_t, sat_a):
+    """mode 0: (27) only; 1: saturate only; 2: saturate then (27)."""
+    for k in range(u.shape[0]):
+        ux, uy, uz = u[k, 0], u[k, 1], u[k, 2]
+        if mode == 1:
+            u_out[k, 0], u_out[k, 1], u_out[k, 2], sat_t[k], sat_a[k] = _saturate1(
+                ux, uy, uz, m[k], t_min[k], t_max[k], tilt_max[k])
+            continue
+        (u_out[k, 0], u_out[k, 1], u_out[k, 2], thrust[k], euler[k, 0], euler[k, 1],
+         sat_t[k], sat_a[k]) = _setpoint1(ux, uy, uz, m[k], psi[k], mode == 2,
+                                         t_min[k], t_max[k], tilt_max[k])
+        euler[k, 2] = psi[k]
+
+
+def _batch(mode, u_n, mass_kg, yaw_rad=0.0, limits: "ThrustLimits | None" = None):
+    u = np.asarray(u_n, dtype=np.float64)
+    shape = u.shape[:-1]
+    m = int(np.prod(shape, dtype=np.int64))
+
+    def flat(a):
+        return np.array(np.broadcast_to(np.asarray(a, dtype=np.float64), shape).reshape(m),
+                        order="C")
+    lim = (limits.thrust_min_n, limits.thrust_max_n, limits.tilt_max_rad) if limits else (0, 0, 0)
+    u_out, euler = np.empty((m, 3)), np.empty((m, 3))
+    thrust = np.empty(m)
+    sat_t, sat_a = np.zeros(m, np.bool_), np.zeros(m, np.bool_)
+    _setpoint_batch(mode, np.array(u.reshape(m, 3), order="C"), flat(mass_kg), flat(yaw_rad),
+                    *(flat(x) for x in lim), u_out, thrust, euler, sat_t, sat_a)
+    return (u_out.reshape(u.shape), thrust.reshape(shape), euler.reshape(u.shape),
+            sat_t.reshape(shape), sat_a.reshape(shape))
+
+
 def force_to_attitude(u_n, mass_kg, yaw_rad):
     """(27): total thrust T and (roll, pitch, yaw) for virtual input u at yaw psi.
 
     Only meaningful where u_z + m g > 0; call :func:`saturate` first.
     """
-    u = np.asarray(u_n, dtype=float)
-    m = np.asarray(mass_kg, dtype=float)
-    psi = np.broadcast_to(np.asarray(yaw_rad, dtype=float), u.shape[:-1])
-    fz = u[..., 2] + m * G_MPS2
-    thrust = np.sqrt(u[..., 0] ** 2 + u[..., 1] ** 2 + fz ** 2)
-    sp, cp = np.sin(psi), np.cos(psi)
-    roll = np.arcsin(np.clip((u[..., 0] * sp - u[..., 1] * cp) / thrust, -1.0, 1.0))
-    pitch = np.arctan((u[..., 0] * cp + u[..., 1] * sp) / fz)
-    return thrust, np.stack([roll, pitch, psi], axis=-1)
+    _, thrust, euler, _, _ = _batch(0, u_n, mass_kg, yaw_rad)
+    return thrust, euler
 
 
 def attitude_to_force(thrust_n, euler_rad, mass_kg):
@@ -64,21 +130,8 @@ def saturate(u_n, mass_kg, limits: ThrustLimits) -> SaturatedForce:
     limit (|F_xy| <= F_z tan(tilt_max)) and the thrust left
     (|F| <= T_max).
     """
-    u = np.asarray(u_n, dtype=float)
-    m = np.asarray(mass_kg, dtype=float)
-    t_min = np.asarray(limits.thrust_min_n, dtype=float)
-    t_max = np.asarray(limits.thrust_max_n, dtype=float)
-    fz = u[..., 2] + m * G_MPS2
-    fz_sat = np.clip(fz, t_min, t_max)
-    fxy = u[..., :2]
-    nxy = np.sqrt(np.einsum("...c,...c->...", fxy, fxy))
-    cap = np.minimum(fz_sat * np.tan(limits.tilt_max_rad),
-                     np.sqrt(np.maximum(t_max ** 2 - fz_sat ** 2, 0.0)))
-    scale = np.where(nxy > cap, cap / np.maximum(nxy, 1e-12), 1.0)
-    out = np.empty_like(u)
-    out[..., :2] = fxy * scale[..., None]
-    out[..., 2] = fz_sat - m * G_MPS2
-    return SaturatedForce(out, fz != fz_sat, nxy > cap * (1 + 1e-12))
+    u, _, _, sat_t, sat_a = _batch(1, u_n, mass_kg, 0.0, limits)
+    return SaturatedForce(u, sat_t, sat_a)
 
 
 def setpoint_from_force(u_n, mass_kg, yaw_rad, limits: ThrustLimits | None):
@@ -86,10 +139,6 @@ def setpoint_from_force(u_n, mass_kg, yaw_rad, limits: ThrustLimits | None):
 
     Returns (thrust_n, euler_des_rad, SaturatedForce).
     """
-    if limits is None:
-        u = np.asarray(u_n, dtype=float)
-        sat = SaturatedForce(u, np.zeros(u.shape[:-1], bool), np.zeros(u.shape[:-1], bool))
-    else:
-        sat = saturate(u_n, mass_kg, limits)
-    thrust, euler = force_to_attitude(sat.u_n, mass_kg, yaw_rad)
-    return thrust, euler, sat
+    u, thrust, euler, sat_t, sat_a = _batch(2 if limits is not None else 0, u_n, mass_kg,
+                                            yaw_rad, limits)
+    return thrust, euler, SaturatedForce(u, sat_t, sat_a)
