@@ -25,6 +25,7 @@ event (commands as received) and every alert to ``OUT/events.jsonl``.
 from __future__ import annotations
 
 import json
+import logging
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,6 +35,7 @@ import numpy as np
 from .bus.codec import SwarmHealth
 from .control import graph
 
+log = logging.getLogger(__name__)
 PERFORMANCE_MD = Path(__file__).resolve().parents[1] / "docs" / "performance.md"
 
 
@@ -77,11 +79,12 @@ def limits_from_config(cfg, alert_fraction: float = 0.1, envelope_mps: float | N
 
 
 def envelope_from_markdown(text: str) -> float | None:
-    """The first ``N m/s`` of the "Obstacle envelope" section, if there is one."""
-    m = re.search(r"^#+\s*Obstacle envelope\s*$(.*?)(?=^#+\s|\Z)", text, re.M | re.S | re.I)
+    """The measured envelope of the "Obstacle envelope" section: its
+    ``Envelope: N m/s`` statement (None if there is no such section or line)."""
+    m = re.search(r"^#+\s*Obstacle envelope\b[^\n]*$(.*?)(?=^#+\s|\Z)", text, re.M | re.S | re.I)
     if not m:
         return None
-    v = re.search(r"(\d+(?:\.\d+)?)\s*m/s", m.group(1))
+    v = re.search(r"\benvelope\b\W{0,4}(\d+(?:\.\d+)?)\s*m/s", m.group(1), re.I)
     return float(v.group(1)) if v else None
 
 
@@ -126,7 +129,12 @@ def health_line(t_s: float, vehicles: list[VehicleSample], obstacles: list[Obsta
     band = graph.in_band(d, lim.delta_m, lim.comm_radius_m, lim.eps_m)
     heard = np.array([_hears(vs[a], vs[b]) for a, b in zip(i, j)], bool).reshape(-1)
     edges = band & heard
-    lam = graph.algebraic_connectivity(n, i[edges], j[edges]) if n >= 2 else None
+    if n < 2:
+        lam = None
+    elif not edges.any():
+        lam = 0.0   # no edge: disconnected (graph.algebraic_connectivity raises on 0 edges at 588ceb7)
+    else:
+        lam = graph.algebraic_connectivity(n, i[edges], j[edges])
     min_pair = max_link = None
     min_pair_m = max_link_m = None
     lost = []
@@ -288,6 +296,16 @@ class RunMonitor:
         self._t0 = None
 
     def hook(self, t_formation_s: float, bridge, agents) -> None:
+        """Best effort: a monitor fault is logged once and never stops the flight."""
+        try:
+            self._hook(t_formation_s, bridge, agents)
+        except Exception as exc:
+            if not getattr(self, "_failed", False):
+                self._failed = True
+                log.exception("monitor failed (health line stopped): %s", exc)
+                self._event(t_formation_s, bridge.t_s, "alert", f"monitor failed: {exc}")
+
+    def _hook(self, t_formation_s: float, bridge, agents) -> None:
         t = bridge.t_s
         if self._t0 is None:
             self._t0 = t - t_formation_s

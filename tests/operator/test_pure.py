@@ -145,8 +145,10 @@ def test_alert_rules_fraction_and_envelope():
 
 
 def test_envelope_from_performance_markdown(tmp_path):
-    md = "# Performance\n## Other\n3 m/s\n## Obstacle envelope\nHandled up to **6.5 m/s**.\n## Next\n"
+    md = ("# Performance\n## Other\nEnvelope: 3 m/s\n## Obstacle envelope (under saturation)\n"
+          "g tan(35 deg) = 6.9 m/s^2\n\n**Envelope: 6.5 m/s head-on**\n## Next\n")
     assert mon.envelope_from_markdown(md) == 6.5
+    assert mon.obstacle_envelope_mps(CFG) == 9.5        # docs/performance.md as measured
     assert mon.envelope_from_markdown("# x\n## Other\n1 m/s\n") is None
     p = tmp_path / "perf.md"
     p.write_text(md)
