@@ -5,6 +5,7 @@ arrays), so everything scales with the number of candidate pairs, not N^2.
 """
 from __future__ import annotations
 
+import numba
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
@@ -44,6 +45,18 @@ def pairs_within(p_enu_m: np.ndarray, radius_m: float):
     return found[:, 0].astype(np.intp), found[:, 1].astype(np.intp)
 
 
+@numba.njit(cache=True)
+def _laplacian_kernel(pairs_i, pairs_j, w, lap):
+    """lap[r] += the Laplacian of edge weights w[r] (repeated edges add up)."""
+    for r in range(w.shape[0]):
+        for e in range(pairs_i.shape[0]):
+            i, j, x = pairs_i[e], pairs_j[e], w[r, e]
+            lap[r, i, j] -= x
+            lap[r, j, i] -= x
+            lap[r, i, i] += x
+            lap[r, j, j] += x
+
+
 def laplacian(n: int, pairs_i, pairs_j, weight=None) -> np.ndarray:
     """Dense graph Laplacian L = D - A of an undirected edge list.
 
@@ -53,10 +66,9 @@ def laplacian(n: int, pairs_i, pairs_j, weight=None) -> np.ndarray:
     batch = w.shape[:-1]
     w2 = w.reshape(-1, len(pairs_i))
     lap = np.zeros((w2.shape[0], n, n))
-    np.add.at(lap, (slice(None), pairs_i, pairs_j), -w2)
-    np.add.at(lap, (slice(None), pairs_j, pairs_i), -w2)
-    diag = np.arange(n)
-    lap[:, diag, diag] = -lap.sum(axis=2)
+    _laplacian_kernel(np.ascontiguousarray(pairs_i, dtype=np.int64),
+                      np.ascontiguousarray(pairs_j, dtype=np.int64),
+                      np.ascontiguousarray(w2, dtype=np.float64), lap)
     return lap.reshape(batch + (n, n))
 
 

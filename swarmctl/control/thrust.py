@@ -85,13 +85,20 @@ def _batch(mode, u_n, mass_kg, yaw_rad=0.0, limits: "ThrustLimits | None" = None
     m = int(np.prod(shape, dtype=np.int64))
 
     def flat(a):
-        return np.array(np.broadcast_to(np.asarray(a, dtype=np.float64), shape).reshape(m),
-                        order="C")
+        a = np.asarray(a, dtype=np.float64)
+        if a.ndim == 0:
+            return np.full(m, float(a))
+        if a.shape == shape and a.flags.c_contiguous and a.flags.writeable:
+            return a.reshape(m)
+        return np.array(np.broadcast_to(a, shape).reshape(m), order="C")
     lim = (limits.thrust_min_n, limits.thrust_max_n, limits.tilt_max_rad) if limits else (0, 0, 0)
     u_out, euler = np.empty((m, 3)), np.empty((m, 3))
     thrust = np.empty(m)
     sat_t, sat_a = np.zeros(m, np.bool_), np.zeros(m, np.bool_)
-    _setpoint_batch(mode, np.array(u.reshape(m, 3), order="C"), flat(mass_kg), flat(yaw_rad),
+    uf = u.reshape(m, 3)
+    if not (uf.flags.c_contiguous and uf.flags.writeable):
+        uf = np.array(uf, order="C")
+    _setpoint_batch(mode, uf, flat(mass_kg), flat(yaw_rad),
                     *(flat(x) for x in lim), u_out, thrust, euler, sat_t, sat_a)
     return (u_out.reshape(u.shape), thrust.reshape(shape), euler.reshape(u.shape),
             sat_t.reshape(shape), sat_a.reshape(shape))
