@@ -198,7 +198,7 @@ class MissionCfg(_Model):
     on_invariant_breach: Literal["hold", "land"] = "hold"
     allow_param_set: bool = False                # may the agent fix autopilot params itself
     status_hz: float = Field(2.0, gt=0, le=50)
-    obstacle_envelope_mps: float = Field(10.0, gt=0, le=200)  # monitor alert: obstacle closing speed
+    obstacle_envelope_mps: float = Field(9.5, gt=0, le=200)  # monitor alert: obstacle closing speed
 
 
 class ScenarioCfg(_Model):

@@ -15,8 +15,8 @@ limits of the config, the quantities Theorem 1 is about:
 ``alert_fraction`` of its bound (pair: (d - delta)/delta, obstacle:
 (d - delta_o)/delta_o, link: (Delta - d)/Delta), a disconnected heard graph,
 a lost initial link, and an obstacle closing faster than the measured
-envelope (docs/performance.md "Obstacle envelope", else
-``mission.obstacle_envelope_mps``).
+envelope (``mission.obstacle_envelope_mps``, measured: docs/performance.md
+"Obstacle envelope").
 
 I/O part (``RunMonitor``): what ``swarmctl run`` wires into its supervisor:
 publishes the line on ``swarmctl/<swarm>/health`` and appends every agent
@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import json
 import logging
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -36,7 +35,6 @@ from .bus.codec import SwarmHealth
 from .control import graph
 
 log = logging.getLogger(__name__)
-PERFORMANCE_MD = Path(__file__).resolve().parents[1] / "docs" / "performance.md"
 
 
 @dataclass(frozen=True)
@@ -65,37 +63,23 @@ class Limits:
     detection_m: float
     linked: frozenset = frozenset()  # initial edges as (small id, large id)
     alert_fraction: float = 0.1
-    envelope_mps: float = 10.0
+    envelope_mps: float = 9.5
 
 
-def limits_from_config(cfg, alert_fraction: float = 0.1, envelope_mps: float | None = None,
-                       performance_md: Path | None = PERFORMANCE_MD) -> Limits:
+def limits_from_config(cfg, alert_fraction: float = 0.1,
+                       envelope_mps: float | None = None) -> Limits:
     from .agent.reconfigure import linked_pairs
     geo = cfg.geometry
-    env = envelope_mps if envelope_mps is not None else obstacle_envelope_mps(cfg, performance_md)
+    env = envelope_mps if envelope_mps is not None else obstacle_envelope_mps(cfg)
     return Limits(geo.min_separation_m, geo.comm_radius_m, geo.obstacle_min_separation_m,
                   geo.eps_m, geo.obstacle_detection_m or geo.comm_radius_m,
                   frozenset(linked_pairs(cfg)), float(alert_fraction), float(env))
 
 
-def envelope_from_markdown(text: str) -> float | None:
-    """The measured envelope of the "Obstacle envelope" section: its
-    ``Envelope: N m/s`` statement (None if there is no such section or line)."""
-    m = re.search(r"^#+\s*Obstacle envelope\b[^\n]*$(.*?)(?=^#+\s|\Z)", text, re.M | re.S | re.I)
-    if not m:
-        return None
-    v = re.search(r"\benvelope\b\W{0,4}(\d+(?:\.\d+)?)\s*m/s", m.group(1), re.I)
-    return float(v.group(1)) if v else None
-
-
-def obstacle_envelope_mps(cfg, performance_md: Path | None = PERFORMANCE_MD) -> float:
-    if performance_md is not None:
-        try:
-            env = envelope_from_markdown(Path(performance_md).read_text())
-        except OSError:
-            env = None
-        if env is not None and env > 0:
-            return env
+def obstacle_envelope_mps(cfg) -> float:
+    """The closing speed past which an obstacle can break the delta_o barrier
+    under saturation: ``mission.obstacle_envelope_mps`` (default 9.5 m/s, measured
+    by bench/obstacle_envelope.py, docs/performance.md "Obstacle envelope")."""
     return float(cfg.mission.obstacle_envelope_mps)
 
 
@@ -385,6 +369,6 @@ def operator_obstacle_samples(agents, t_vehicle_s: float) -> list[ObstacleSample
 
 
 __all__ = ["Alert", "EventLog", "HealthLine", "Limits", "Margins", "ObstacleSample", "RunMonitor",
-           "VehicleSample", "alerts", "envelope_from_markdown", "health_extra", "health_line",
+           "VehicleSample", "alerts", "health_extra", "health_line",
            "limits_from_config", "margins", "obstacle_envelope_mps", "operator_obstacle_samples",
            "to_swarm_health"]

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..bus.codec import FLAG_READY, VehicleStatus
 from ..bus.filters import LinkParams, NeighbourParams
-from ..bus.codec import CommandReply, CommandRequest
+from ..bus.codec import CommandRequest
 from ..bus.commands import serve_commands
 from ..bus.neighbours import NeighbourBus
 from ..config import G_MPS2, ScenarioCfg
@@ -59,6 +59,8 @@ class AgentOptions:
     tlog_path: str | None = None
     connect_timeout_s: float = 30.0
     record_latency: bool = False
+    link_timeout_s: float = 3.0          # wall s without HEARTBEAT = autopilot link lost
+    baud: int = 57600                    # serial links only
 
 
 class Agent:
@@ -131,7 +133,9 @@ class Agent:
         o = self.cfg.swarm.origin
         self.link = VehicleLink(self.options.mavlink_url, sysid=self.vehicle_id,
                                 origin_lla=(o.lat_deg, o.lon_deg, o.alt_m),
-                                tlog_path=self.options.tlog_path, onboard=True)
+                                tlog_path=self.options.tlog_path, onboard=True,
+                                link_timeout_s=self.options.link_timeout_s,
+                                baud=self.options.baud)
         async with self.link:
             clock = VehicleClock(self.link)
             async with NeighbourBus(self.session, self.cfg.swarm.name, self.vehicle_id, params,

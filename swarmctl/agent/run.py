@@ -48,6 +48,9 @@ class RunOptions:
     engage_timeout_s: float = 120.0    # vehicle time for every agent to reach formation
     zenoh_router: str | None = None
     record_latency: bool = False       # agents keep telemetry->setpoint latencies (bench)
+    # wall seconds without HEARTBEAT before an agent calls the autopilot link lost; in
+    # lockstep a loaded host runs vehicle time (1 Hz HEARTBEAT) slower than real time
+    link_timeout_s: float | None = None   # None: 10 s in lockstep, 3 s otherwise
 
 
 @dataclass
@@ -177,6 +180,7 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None) -> RunResult
     if out:
         out.mkdir(parents=True, exist_ok=True)
 
+    link_timeout = opts.link_timeout_s or (10.0 if opts.lockstep else 3.0)
     hub_port = free_tcp_port()
     hub_spec = SessionSpec(listen=(local_endpoint(hub_port),), router=opts.zenoh_router)
     hub = await asyncio.to_thread(open_session, hub_spec)
@@ -205,7 +209,8 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None) -> RunResult
                 tlog = str(out / f"vehicle{s.id}.tlog") if out else None
                 agents.append(Agent(cfg, s.id, sessions[-1],
                                     AgentOptions(url, allow_param_set=True, tlog_path=tlog,
-                                                 record_latency=opts.record_latency)))
+                                                 record_latency=opts.record_latency,
+                                                 link_timeout_s=link_timeout)))
             obstacle_pub = ObstaclePublisher(hub, cfg.swarm.name)
 
             def obstacle_time(t):

@@ -39,7 +39,7 @@ def register(sub, add_scenario_args) -> None:
 def cmd_run(args) -> int:
     from .. import config
     from ..agent.run import RunOptions, run_swarm
-    from .main import UsageError
+    from .errors import UsageError
 
     if args.speedup is not None and not args.speedup > 0:
         raise UsageError("--speedup must be > 0")
@@ -69,7 +69,7 @@ def cmd_agent(args) -> int:
     from .. import config
     from ..agent.agent import Agent, AgentOptions
     from ..bus.session import SessionSpec, open_session
-    from .main import UsageError
+    from .errors import UsageError
 
     cfg = config.load(args.config, case=args.case, overrides=args.set)
     if args.vehicle not in cfg.vehicle_ids:
@@ -89,7 +89,8 @@ def cmd_agent(args) -> int:
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, stop.set)
         agent = Agent(cfg, args.vehicle, session, AgentOptions(
-            url, allow_param_set=args.allow_param_set or None, tlog_path=args.tlog))
+            url, allow_param_set=args.allow_param_set or None, tlog_path=args.tlog,
+            baud=args.baud))
         try:
             async with asyncio.TaskGroup() as tg:
                 tg.create_task(agent.run(stop))

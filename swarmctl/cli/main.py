@@ -9,10 +9,7 @@ import argparse
 import sys
 
 from ..config import ConfigError
-
-
-class UsageError(Exception):
-    """A bad argument, found after parsing (exit 2)."""
+from .errors import UsageError
 
 
 def _add_scenario_args(p: argparse.ArgumentParser):

@@ -23,7 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from .main import UsageError
+from .errors import UsageError
 
 LIFECYCLE = ("arm", "takeoff", "hold", "land", "resume")
 

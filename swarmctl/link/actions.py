@@ -226,14 +226,21 @@ class FlightActions:
                     pass
 
         self.send_attitude_target(r_enu_flu=r_enu_flu, thrust_norm=thrust_norm)
-        async with asyncio.TaskGroup() as tg:
-            task = tg.create_task(stream())
-            try:
-                await self._prestream(self.flavour.prestream_s, timeout_s)
-                await self.set_mode(self.flavour.attitude_mode, timeout_s)
-            finally:
-                stop.set()
-            await task
+        try:
+            async with asyncio.TaskGroup() as tg:
+                task = tg.create_task(stream())
+                try:
+                    await self._prestream(self.flavour.prestream_s, timeout_s)
+                    await self.set_mode(self.flavour.attitude_mode, timeout_s)
+                finally:
+                    stop.set()
+                await task
+        except BaseExceptionGroup as group:
+            # callers handle a link error, not the task group it travelled through
+            link_errors = group.subgroup(VehicleLinkError)
+            if link_errors is None or link_errors.exceptions != group.exceptions:
+                raise
+            raise link_errors.exceptions[0] from None
 
     async def _prestream(self, seconds: float, timeout_s: float) -> None:
         """Wait ``seconds`` of vehicle time (wall time if the vehicle sends no

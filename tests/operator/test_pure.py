@@ -139,21 +139,15 @@ def test_alert_rules_fraction_and_envelope():
     line = mon.health_line(0.0, vs, obs, _lim())
     found = {a.key: a.text for a in mon.alerts(line, _lim())}
     assert "pair" in found and "margin 8%" in found["pair"]          # (5.4 - 5) / 5
-    assert "closing:f" in found and "12.0 m/s > envelope 10 m/s" in found["closing:f"]
+    assert "closing:f" in found and "12.0 m/s > envelope 9.5 m/s" in found["closing:f"]
     assert "closing:f" not in {a.key for a in mon.alerts(line, _lim(envelope_mps=15.0))}
     assert "pair" not in {a.key for a in mon.alerts(line, _lim(alert_fraction=0.05))}
 
 
-def test_envelope_from_performance_markdown(tmp_path):
-    md = ("# Performance\n## Other\nEnvelope: 3 m/s\n## Obstacle envelope (under saturation)\n"
-          "g tan(35 deg) = 6.9 m/s^2\n\n**Envelope: 6.5 m/s head-on**\n## Next\n")
-    assert mon.envelope_from_markdown(md) == 6.5
-    assert mon.obstacle_envelope_mps(CFG) == 9.5        # docs/performance.md as measured
-    assert mon.envelope_from_markdown("# x\n## Other\n1 m/s\n") is None
-    p = tmp_path / "perf.md"
-    p.write_text(md)
-    assert mon.obstacle_envelope_mps(CFG, p) == 6.5
-    assert mon.obstacle_envelope_mps(CFG, tmp_path / "missing.md") == 10.0   # mission default
+def test_envelope_is_the_measured_default_and_configurable():
+    assert mon.obstacle_envelope_mps(CFG) == 9.5        # bench/obstacle_envelope.py, as measured
+    other = config.load("configs/paper-6dof.yaml", overrides=["mission.obstacle_envelope_mps=6.5"])
+    assert mon.limits_from_config(other).envelope_mps == 6.5
 
 
 def test_health_payload_round_trips_with_extras():
