@@ -81,7 +81,8 @@ def algebraic_connectivity(n: int, pairs_i, pairs_j, weight=None) -> float:
 def algebraic_connectivity_series(n: int, pairs_i, pairs_j, weight) -> np.ndarray:
     """lambda_2 for each row of ``weight`` (R, E) over the same candidate edges (a 0/1
     weight selects the edges present at that instant); one batched eigvalsh."""
-    w = np.asarray(weight, dtype=float).reshape(-1, len(pairs_i))
+    w = np.asarray(weight, dtype=float)
+    w = w.reshape(w.shape[0] if w.ndim > 1 else 1, len(pairs_i))   # (R, E), E may be 0
     if n < 2:
         return np.zeros(w.shape[0])
     if n > 400:

@@ -32,3 +32,9 @@ def test_kdtree_pairs_equal_brute_force():
     keep = np.linalg.norm(p[ai] - p[aj], axis=1) < 50.0
     assert set(zip(i.tolist(), j.tolist())) == set(zip(ai[keep].tolist(), aj[keep].tolist()))
     assert np.all(i < j)
+
+
+def test_lambda2_of_a_graph_without_edges_is_zero():
+    none = np.zeros(0, int)
+    assert graph.algebraic_connectivity(3, none, none) == 0.0
+    assert graph.algebraic_connectivity_series(3, none, none, np.zeros((4, 0))).tolist() == [0.0] * 4
