@@ -64,7 +64,7 @@ def laplacian(n: int, pairs_i, pairs_j, weight=None) -> np.ndarray:
     """
     w = np.ones(len(pairs_i)) if weight is None else np.asarray(weight, dtype=float)
     batch = w.shape[:-1]
-    w2 = w.reshape(-1, len(pairs_i))
+    w2 = w.reshape(int(np.prod(batch, dtype=int)), len(pairs_i))   # E may be 0
     lap = np.zeros((w2.shape[0], n, n))
     _laplacian_kernel(np.ascontiguousarray(pairs_i, dtype=np.int64),
                       np.ascontiguousarray(pairs_j, dtype=np.int64),
@@ -82,7 +82,7 @@ def algebraic_connectivity_series(n: int, pairs_i, pairs_j, weight) -> np.ndarra
     """lambda_2 for each row of ``weight`` (R, E) over the same candidate edges (a 0/1
     weight selects the edges present at that instant); one batched eigvalsh."""
     w = np.asarray(weight, dtype=float)
-    w = w.reshape(w.shape[0] if w.ndim > 1 else 1, len(pairs_i))   # (R, E), E may be 0
+    w = w.reshape(w.shape[0] if w.ndim > 1 else 1, len(pairs_i))   # (R, E); E may be 0
     if n < 2:
         return np.zeros(w.shape[0])
     if n > 400:
