@@ -46,10 +46,12 @@ def measure(cfg, duration_s: float) -> dict:
     res = asyncio.run(run_swarm(cfg, RunOptions(duration_s=duration_s, record_latency=True,
                                                 max_wall_s=1800)))
     lat = np.concatenate([np.asarray(a.stats.latency_s) for a in res.agents]) * 1e3
+    busy = np.concatenate([np.asarray(a.stats.compute_s) for a in res.agents]) * 1e3
     return {"n": len(cfg.vehicles), "formation_s": res.summary["sim_time_s"],
             "formation_wall_s": res.summary["wall_time_s"], "total_wall_s": time.perf_counter() - t0,
             "rtf": res.summary["real_time_factor"], "lat_median_ms": float(np.median(lat)),
             "lat_p99_ms": float(np.percentile(lat, 99)), "steps": int(lat.size),
+            "busy_median_ms": float(np.median(busy)), "busy_p99_ms": float(np.percentile(busy, 99)),
             "lockstep_timeouts": res.bridge_stats["lockstep_timeouts"]}
 
 
@@ -60,13 +62,15 @@ def main() -> None:
     args = ap.parse_args()
     base = yaml.safe_load(open("configs/paper-6dof.yaml"))
     print("| vehicles | formation s | wall s (formation) | real-time factor | steps "
-          "| latency median ms | latency p99 ms | lockstep timeouts |")
-    print("|---|---|---|---|---|---|---|---|")
+          "| received->sent median ms | p99 ms | agent compute median ms | p99 ms "
+          "| lockstep timeouts |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for n in args.sizes:
         cfg = config.load("configs/paper-6dof.yaml") if n == 3 else grid_config(n, base)
         r = measure(cfg, args.duration)
         print(f"| {r['n']} | {r['formation_s']:.0f} | {r['formation_wall_s']:.1f} | {r['rtf']:.2f}x "
               f"| {r['steps']} | {r['lat_median_ms']:.2f} | {r['lat_p99_ms']:.2f} "
+              f"| {r['busy_median_ms']:.2f} | {r['busy_p99_ms']:.2f} "
               f"| {r['lockstep_timeouts']} |", flush=True)
 
 

@@ -16,6 +16,8 @@ All functions are pure and vectorised over leading axes.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 # Vector permutation ENU <-> NED (its own inverse).
@@ -111,6 +113,8 @@ def rot_to_quat(r: np.ndarray) -> np.ndarray:
     (w, x, y, z)^2 to divide by.
     """
     r = np.asarray(r, dtype=float)
+    if r.shape == (3, 3):
+        return _rot_to_quat_one(r)
     batch = r.shape[:-2]
     m = r.reshape(-1, 3, 3)
     tr = m[:, 0, 0] + m[:, 1, 1] + m[:, 2, 2]
@@ -143,6 +147,28 @@ def rot_to_quat(r: np.ndarray) -> np.ndarray:
     q *= np.where(q[:, :1] < 0, -1.0, 1.0)
     q /= np.linalg.norm(q, axis=-1, keepdims=True)
     return q.reshape(batch + (4,))
+
+
+def _rot_to_quat_one(r: np.ndarray) -> np.ndarray:
+    """Shepperd's method for one matrix in plain floats (the per-setpoint path)."""
+    (a, b, c), (d, e, f), (g, h, i) = r.tolist()
+    tr = a + e + i
+    if tr >= a and tr >= e and tr >= i:
+        s = 2.0 * math.sqrt(1.0 + tr)
+        q = (0.25 * s, (h - f) / s, (c - g) / s, (d - b) / s)
+    elif a >= e and a >= i:
+        s = 2.0 * math.sqrt(1.0 + a - e - i)
+        q = ((h - f) / s, 0.25 * s, (b + d) / s, (c + g) / s)
+    elif e >= i:
+        s = 2.0 * math.sqrt(1.0 + e - a - i)
+        q = ((c - g) / s, (b + d) / s, 0.25 * s, (f + h) / s)
+    else:
+        s = 2.0 * math.sqrt(1.0 + i - a - e)
+        q = ((d - b) / s, (c + g) / s, (f + h) / s, 0.25 * s)
+    out = np.array(q)
+    if out[0] < 0:
+        out = -out
+    return out / math.sqrt(float(out @ out))
 
 
 def quat_ned_frd_from_rot_enu_flu(r_enu_flu: np.ndarray) -> np.ndarray:

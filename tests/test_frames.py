@@ -58,3 +58,16 @@ def test_geodetic_roundtrip_and_scale():
     # one arc-second of latitude is about 30.9 m
     d = frames.lla_to_enu(origin[0] + 1 / 3600, origin[1], origin[2], origin)
     assert d[1] == pytest.approx(30.87, abs=0.05)
+
+
+def test_single_matrix_quaternion_path_equals_the_batch_path():
+    rng = np.random.default_rng(3)
+    q = rng.normal(size=(300, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    r = frames.quat_to_rot(q)
+    batch = frames.rot_to_quat(r)
+    one = np.array([frames.rot_to_quat(m) for m in r])
+    assert np.allclose(one, batch, atol=1e-12)
+    # every branch of Shepperd's method: rotations by pi about x, y, z and identity
+    for m in (np.diag([1.0, -1, -1]), np.diag([-1.0, 1, -1]), np.diag([-1.0, -1, 1]), np.eye(3)):
+        assert np.allclose(frames.quat_to_rot(frames.rot_to_quat(m)), m)

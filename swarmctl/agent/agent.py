@@ -50,6 +50,7 @@ class AgentStats:
     setpoints_sent: int = 0
     last_setpoint_wall_s: float | None = None
     latency_s: list = field(default_factory=list)   # state received -> setpoint sent (wall)
+    compute_s: list = field(default_factory=list)   # agent woken -> setpoint sent (wall)
 
 
 @dataclass(frozen=True)
@@ -314,7 +315,9 @@ class Agent:
             self._control_tick(st, t, dt)
             if self.options.record_latency:
                 # telemetry received (on the loop) -> setpoint handed to the socket
-                self.stats.latency_s.append(st.position_age_s + time.perf_counter() - wall0)
+                busy = time.perf_counter() - wall0
+                self.stats.compute_s.append(busy)
+                self.stats.latency_s.append(st.position_age_s + busy)
             heard = self.bus.neighbours()
             if self.initial_neighbours and not heard:
                 lost_since = t if lost_since is None else lost_since

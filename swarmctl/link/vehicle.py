@@ -106,6 +106,8 @@ class VehicleLink(FlightActions):
         self._tg: asyncio.TaskGroup | None = None
         self._tasks: list[asyncio.Task] = []
         self._connected = False
+        self._snapshot_key = None
+        self._snapshot = None
 
     # --- lifecycle --------------------------------------------------------------
     async def __aenter__(self) -> "VehicleLink":
@@ -175,8 +177,15 @@ class VehicleLink(FlightActions):
         """Snapshot in the swarm frame (see :class:`VehicleState`)."""
         if self._state is None:
             raise VehicleLinkError("not connected")
-        return with_ages(self._state, time.monotonic(), self._t_hb, self._t_pos, self._t_att,
-                         self._lost)
+        now = time.monotonic()
+        # Waiters re-read the state on every message; one snapshot per state and
+        # millisecond serves them all (ages are then at most 1 ms old).
+        key = (id(self._state), self._lost, int(now * 1000.0))
+        if self._snapshot_key != key:
+            self._snapshot_key = key
+            self._snapshot = with_ages(self._state, now, self._t_hb, self._t_pos, self._t_att,
+                                       self._lost)
+        return self._snapshot
 
     def vehicle_time_s(self) -> float | None:
         s = self._state
