@@ -12,7 +12,6 @@ import math
 from collections import Counter
 from dataclasses import dataclass
 
-import numpy as np
 
 from sitl_bridge import autopilot_control as ac
 from sitl_bridge import commands, packets

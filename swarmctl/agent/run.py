@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import asyncio
 import logging
-import socket
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,7 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from ..bus.neighbours import ObstaclePublisher
-from ..bus.session import SessionSpec, free_tcp_port, local_endpoint, open_session
+from ..bus.session import SessionSpec, local_endpoint, open_session
+from ..ports import free_tcp_port, free_udp_port
 from ..config import ScenarioCfg
 from ..control import graph
 from ..frames import rot_to_euler_zyx
@@ -28,12 +28,6 @@ from .agent import Agent, AgentOptions
 from .lifecycle import Phase
 
 log = logging.getLogger(__name__)
-
-
-def free_udp_port(host: str = "127.0.0.1") -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind((host, 0))
-        return int(s.getsockname()[1])
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ from typing import Iterable
 
 import zenoh
 
+from ..ports import free_tcp_port  # noqa: F401  (re-exported)
 from .keys import (ROOT, ParsedKey, all_obstacles_key, all_states_key,  # noqa: F401
                    all_status_key, cmd_key, health_key, obstacle_key, parse_key, state_key,
                    status_key, target_cmd_key)
@@ -31,13 +32,6 @@ from .keys import (ROOT, ParsedKey, all_obstacles_key, all_states_key,  # noqa: 
 def local_endpoint(port: int, host: str = "127.0.0.1") -> str:
     """``tcp/<host>:<port>`` locator."""
     return f"tcp/{host}:{int(port)}"
-
-
-def free_tcp_port(host: str = "127.0.0.1") -> int:
-    """A TCP port free right now on ``host`` (racy by nature; fine for tests)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind((host, 0))
-        return int(s.getsockname()[1])
 
 
 @dataclass(frozen=True)

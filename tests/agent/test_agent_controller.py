@@ -3,7 +3,6 @@ import numpy as np
 
 from swarmctl import config
 from swarmctl.agent.controller import AgentController, HeardNeighbour, HeardObstacle
-from swarmctl.control import graph
 from swarmctl.control.position import control_step
 from swarmctl.control.thrust import setpoint_from_force
 from swarmctl.sim import build_model, pair_terms

@@ -11,7 +11,7 @@ import time
 import numpy as np
 import pytest
 
-from swarmctl import frames
+from swarmctl import frames, ports
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 ORIGIN = (47.397742, 8.545594, 488.0)
@@ -36,9 +36,7 @@ def _free_udp_block(n):
 
 
 def _free_tcp():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    return ports.free_tcp_port()
 
 
 def _final_positions(tlog):

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from swarmctl import frames
+from swarmctl.ports import free_port as _free_port
 from swarmctl.link.flavours import G_MPS2
 from swarmctl.link.vehicle import VehicleConfigError, VehicleLink
 
@@ -29,11 +30,7 @@ MASS_KG = 1.5   # sitl_bridge AirframeSpec default; the agent knows its airframe
 
 
 def free_port(kind) -> int:
-    s = socket.socket(socket.AF_INET, kind)
-    s.bind(("127.0.0.1", 0))
-    p = s.getsockname()[1]
-    s.close()
-    return p
+    return _free_port(kind)
 
 
 def run(coro, timeout_s=40.0):

@@ -19,6 +19,7 @@ os.environ.setdefault("MAVLINK20", "1")
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+from swarmctl import ports  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
 
@@ -34,11 +35,7 @@ HOME_ENU = np.array([30.0, -20.0, 0.0])  # where the fake vehicle's home is, swa
 
 
 def free_port(kind=socket.SOCK_DGRAM) -> int:
-    s = socket.socket(socket.AF_INET, kind)
-    s.bind(("127.0.0.1", 0))
-    p = s.getsockname()[1]
-    s.close()
-    return p
+    return ports.free_port(kind)
 
 
 def run(coro, timeout_s=25.0):

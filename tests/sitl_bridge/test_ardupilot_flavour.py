@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from conftest import FRAME_S, ardupilot_guided_armed, make_bridge, run_for
+from bridge_helpers import FRAME_S, ardupilot_guided_armed, make_bridge, run_for
 from mavclient import mavlink
 from swarmctl import frames
 

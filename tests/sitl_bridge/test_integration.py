@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import free_port
+from bridge_helpers import free_port
 from sitl_bridge import Bridge, PortSpec, VehicleSpec
 
 pytestmark = pytest.mark.integration

@@ -4,7 +4,7 @@ import struct
 import numpy as np
 import pytest
 
-from conftest import FRAME_S, make_bridge, px4_offboard, run_for
+from bridge_helpers import FRAME_S, make_bridge, px4_offboard, run_for
 
 OFFBOARD_CUSTOM_MODE = 6 << 16
 LOITER_CUSTOM_MODE = (4 << 16) | (3 << 24)

@@ -5,7 +5,7 @@ import struct
 import numpy as np
 import pytest
 
-from conftest import FRAME_S, make_bridge, px4_offboard, run_for
+from bridge_helpers import FRAME_S, make_bridge, px4_offboard, run_for
 from mavclient import GCS_COMPID, GCS_SYSID, mavlink
 
 NAN, INF = float("nan"), float("inf")
@@ -169,7 +169,7 @@ def test_flood_is_capped_per_frame_and_counted_then_service_resumes(px4):
 def test_random_bytes_over_real_udp_do_not_crash(tmp_path):
     import asyncio
     import socket
-    from conftest import free_port
+    from bridge_helpers import free_port
     from sitl_bridge import Bridge, PortSpec, VehicleSpec
 
     async def main():

@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 
-from conftest import FRAME_S, free_port, px4_offboard, run_for
+from bridge_helpers import FRAME_S, free_port, px4_offboard, run_for
 from mavclient import Client, mavlink
 from sitl_bridge import Bridge, PortSpec, VehicleSpec
 from swarmctl import frames

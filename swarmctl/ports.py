@@ -1,0 +1,20 @@
+"""Free loopback ports (racy by nature: the port is free now; fine for tests and
+for `swarmctl run --ports auto`, which binds at once)."""
+from __future__ import annotations
+
+import socket
+
+
+def free_port(kind: int = socket.SOCK_STREAM, host: str = "127.0.0.1") -> int:
+    """A port on ``host`` that is free right now for ``kind`` (SOCK_STREAM / SOCK_DGRAM)."""
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind((host, 0))
+        return int(s.getsockname()[1])
+
+
+def free_tcp_port(host: str = "127.0.0.1") -> int:
+    return free_port(socket.SOCK_STREAM, host)
+
+
+def free_udp_port(host: str = "127.0.0.1") -> int:
+    return free_port(socket.SOCK_DGRAM, host)
