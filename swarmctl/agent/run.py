@@ -106,11 +106,11 @@ class _Recorder:
         n = len(ids)
         model = build_model(cfg)
         ai, aj = graph.all_pairs(n)
+        # d_ij at the end of the run, as the agents had it (operator `formation set`
+        # changes it in flight)
         desired = np.full((n, n), cfg.formation.desired_m)
-        if len(ai):
-            dd = cfg.desired_pair_m(ai, aj)
-            desired[ai, aj] = dd
-            desired[aj, ai] = dd
+        for a, b in zip(ai, aj):
+            desired[a, b] = desired[b, a] = self.agents[a].controller.desired_m(ids[b])
         # the initial edges are those of the graph when the formation was engaged
         p0 = r["p"][0]
         d0 = np.linalg.norm(p0[ai] - p0[aj], axis=1)
