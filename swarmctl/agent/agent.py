@@ -239,12 +239,14 @@ class Agent:
                 self._log("fault", "autopilot link back")
                 self.fire(Event.LINK_BACK)
 
-    async def _telemetry(self, stop: asyncio.Event, after_ms: int | None, timeout_s: float = 1.0):
-        """Wait for telemetry newer than ``after_ms`` (bounded)."""
+    async def _telemetry(self, stop: asyncio.Event, after_p=None, timeout_s: float = 1.0):
+        """Wait (bounded) for a position sample other than ``after_p`` (the array of
+        the previous one): the control step runs on each new GLOBAL_POSITION_INT,
+        not on whichever message of the frame happens to arrive first."""
         try:
             return await self.link.wait_until(
                 lambda s: s.p_enu_m is not None and s.time_boot_ms is not None
-                and (after_ms is None or s.time_boot_ms > after_ms), timeout_s, "telemetry")
+                and s.p_enu_m is not after_p, timeout_s, "telemetry")
         except VehicleLinkError:
             self._check_link()
             return None
@@ -300,13 +302,13 @@ class Agent:
 
     async def _formation_loop(self, stop: asyncio.Event, dt: float) -> None:
         next_t = None
-        last_ms = None
+        last_p = None
         lost_since = None
         while not stop.is_set() and self.phase == Phase.FORMATION:
-            st = await self._telemetry(stop, last_ms, 1.0)
+            st = await self._telemetry(stop, last_p, 1.0)
             if st is None:
                 continue
-            last_ms = st.time_boot_ms
+            last_p = st.p_enu_m
             t = st.time_boot_ms / 1000.0
             if next_t is not None and t + 1e-9 < next_t:
                 continue
@@ -331,16 +333,16 @@ class Agent:
         """Level, hover thrust, until vehicle time t_go_s: every agent engages the
         controller the same delay after its neighbours were all ready, whatever
         its autopilot's hand-over takes (PX4 needs > 1 s of setpoints first)."""
-        last_ms = None
+        last_p = None
         r = self.link.state.r_enu_flu
         yaw = 0.0 if r is None else float(np.arctan2(r[1, 0], r[0, 0]))
         level = euler_zyx_to_rot(np.array([0.0, 0.0, yaw]))
         hover = self.link.semantics.hover_thrust
         while not stop.is_set() and self.phase == Phase.FORMATION:
-            st = await self._telemetry(stop, last_ms, 1.0)
+            st = await self._telemetry(stop, last_p, 1.0)
             if st is None:
                 continue
-            last_ms = st.time_boot_ms
+            last_p = st.p_enu_m
             if st.time_boot_ms / 1000.0 >= t_go_s - 1e-9:
                 return
             self.link.send_attitude_target(r_enu_flu=level, thrust_norm=hover)
@@ -390,13 +392,16 @@ class Agent:
         at the control rate of vehicle time, so they never expire us."""
         period = 1.0 / self.cfg.controller.rate_hz
         last_t = -1e9
-        last_ms = None
+        last_p = None
         while not stop.is_set() and not getattr(self, "_done", False):
-            st = await self._telemetry(stop, last_ms, 0.2)
+            if self.engaged:   # the control loop publishes; do not wake on every message
+                await _wait_any(stop, None, 0.05)
+                continue
+            st = await self._telemetry(stop, last_p, 0.2)
             if st is None:
                 await _wait_any(stop, None, 0.05)
                 continue
-            last_ms = st.time_boot_ms
+            last_p = st.p_enu_m
             t = st.time_boot_ms / 1000.0
             if not self.engaged and t - last_t >= period - 1e-9:
                 last_t = t
