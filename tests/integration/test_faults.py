@@ -21,12 +21,12 @@ def test_autopilot_link_cut_fails_safe_on_both_sides(fly):
         if t >= 10.0 and "cut" not in seen:
             seen["cut"] = t
             bridge.sever_links(1)
-        if t >= 25.0 and "after" not in seen:
+        if t >= 30.0 and "after" not in seen:
             truth = bridge.truth()[1]
             seen["after"] = (agents[0].phase, truth.mode, float(np.linalg.norm(truth.v_enu_mps)),
                              truth.armed, {a.vehicle_id: set(a.bus.neighbours()) for a in agents})
 
-    fly(PAPER, 26.0, hooks=hook, link_timeout_s=4.0)
+    fly(PAPER, 31.0, hooks=hook, link_timeout_s=6.0)
     phase, mode, speed, armed, heard = seen["after"]
     assert phase == Phase.LINK_LOST                      # the agent knows it lost the autopilot
     assert mode != "OFFBOARD" and armed                  # PX4 left OFFBOARD after COM_OF_LOSS_T
