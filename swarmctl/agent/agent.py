@@ -22,9 +22,15 @@ from ..bus.neighbours import NeighbourBus
 from ..config import G_MPS2, ScenarioCfg
 from ..control import graph
 from ..frames import euler_zyx_to_rot
+from ..link import packets as pk
 from ..link.errors import VehicleLinkError
 from ..link.flavours import VehicleConfigError
-from ..link.vehicle import VehicleLink
+from ..link.vehicle import DEFAULT_STREAMS_HZ, VehicleLink
+
+# What the agent reads at the control rate, and streams it does not use switched
+# off on its link (PX4 sends them by default; one link's streams only).
+AGENT_STREAMS_HZ = {**DEFAULT_STREAMS_HZ, pk.MSG_ATTITUDE: 0.0, pk.MSG_ATTITUDE_TARGET: 0.0,
+                    pk.MSG_VFR_HUD: 0.0}
 from .controller import AgentController, AgentSetpoint, HeardNeighbour, HeardObstacle
 from .lifecycle import Event, FaultPolicy, Phase, next_phase
 
@@ -136,7 +142,7 @@ class Agent:
                                 origin_lla=(o.lat_deg, o.lon_deg, o.alt_m),
                                 tlog_path=self.options.tlog_path, onboard=True,
                                 link_timeout_s=self.options.link_timeout_s,
-                                baud=self.options.baud)
+                                baud=self.options.baud, streams_hz=AGENT_STREAMS_HZ)
         async with self.link:
             clock = VehicleClock(self.link)
             async with NeighbourBus(self.session, self.cfg.swarm.name, self.vehicle_id, params,
