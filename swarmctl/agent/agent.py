@@ -89,6 +89,7 @@ class Agent:
         self.bus: NeighbourBus | None = None
         self.t_formation_s: float | None = None
         self.engaged = False                # the controller is streaming setpoints
+        self._done = False                  # the flight ended: background loops stop
         self._wake = asyncio.Event()
         # Extension points (operator commands, swarmctl/agent/commands.py):
         #   command_handler(agent, CommandRequest) -> CommandReply (or awaitable)
@@ -399,7 +400,7 @@ class Agent:
         period = 1.0 / self.cfg.controller.rate_hz
         last_t = -1e9
         last_p = None
-        while not stop.is_set() and not getattr(self, "_done", False):
+        while not stop.is_set() and not self._done:
             if self.engaged:   # the control loop publishes; do not wake on every message
                 await _wait_any(stop, None, 0.05)
                 continue
@@ -415,7 +416,7 @@ class Agent:
                 self.bus.publish_own(t, st.p_enu_m, st.v_enu_mps, flags=flags)
 
     async def _status_loop(self, stop: asyncio.Event, period_s: float) -> None:
-        while not stop.is_set() and not getattr(self, "_done", False):
+        while not stop.is_set() and not self._done:
             self._publish_status()
             await _wait_any(stop, None, period_s)
 
