@@ -134,7 +134,7 @@ def run(cfg: ScenarioCfg, model_name: str | None = None, duration_s: float | Non
     rb = dynamics.initial_state(sw.initial_p, sw.initial_v, yaw_rad=sw.yaw_rad,
                                 hover_thrust_n=hover_n)
     p, v = rb.p_enu_m, rb.v_enu_mps
-    h = None
+    h = None   # control_step starts the filter (13) at its input
     thrust = hover_n.copy()
     euler_des = np.zeros((n, 3))
     euler_des[:, 2] = sw.yaw_rad
@@ -157,11 +157,6 @@ def run(cfg: ScenarioCfg, model_name: str | None = None, duration_s: float | Non
         obs_p, obs_v = obstacle_states(obstacles, t)
         if k % control_every == 0:
             i, j, desired, attract = pair_terms(cfg, sw, p)
-            if h is None:
-                h = np.zeros((n, 3))
-                first = control_step(p, v, h, obs_p, obs_v, i, j, desired, attract,
-                                     af.drag_nspm, dt * control_every, sw.gains, sw.geom)
-                h = first.v_hat_mps.copy()  # filter (13) starts at its input
             out = control_step(p, v, h, obs_p, obs_v, i, j, desired, attract, af.drag_nspm,
                                dt * control_every, sw.gains, sw.geom)
             h = out.h_next_mps
@@ -296,10 +291,7 @@ def _run_point_mass_fused(cfg, sw: SwarmModel, obstacles, p, v, steps, record_ev
     t_min, t_max, tilt = ((_as(x, np.float64, (n,)) for x in
                            (lim.thrust_min_n, lim.thrust_max_n, lim.tilt_max_rad))
                           if lim is not None else (np.zeros(n),) * 3)
-    # the filter (13) starts at its input: h = v_hat of a first evaluation with h = 0
-    obs_p0, obs_v0 = obstacle_states(obstacles, 0.0)
-    h = control_step(p, v, np.zeros((n, 3)), obs_p0, obs_v0, i, j, desired, attract, drag, dt,
-                     sw.gains, sw.geom).v_hat_mps.copy()
+    h = np.full((n, 3), np.nan)   # the filter (13) starts at its input
     m, e = len(obstacles), len(i)
     work = [np.empty((n, 3)) for _ in range(4)] + [
         np.empty((n, 3)), np.empty(e, np.bool_), np.empty((n, m, 3)), np.empty((n, m), np.bool_),

@@ -108,11 +108,7 @@ class AgentController:
         obs_v = np.array([o.v_enu_mps for o in obstacles], float).reshape(-1, 3)
         drag = np.tile(self.drag_nspm, (k + 1, 1))
         h = np.zeros((k + 1, 3))
-        if self._h is None:
-            first = control_step(p, v, h, obs_p, obs_v, pairs_i, pairs_j, desired, attract, drag,
-                                 dt_s, self.gains, self.geometry, s_override=s_given)
-            self._h = first.v_hat_mps[0].copy()
-        h[0] = self._h
+        h[0] = np.nan if self._h is None else self._h   # NaN: (13) starts at its input
         out = control_step(p, v, h, obs_p, obs_v, pairs_i, pairs_j, desired, attract, drag, dt_s,
                            self.gains, self.geometry, s_override=s_given)
         self._h = out.h_next_mps[0].copy()

@@ -270,7 +270,9 @@ def _control_step_kernel(p, v, h, obs_p, obs_v, pairs_i, pairs_j, desired, attra
                 h_next[a, c] = vh
             else:
                 ref = h[a, c]
-                h_next[a, c] = _filter1(h[a, c], vh, k)        # (13)
+                if np.isnan(ref):       # a NaN filter state starts (13) at its input
+                    ref = vh
+                h_next[a, c] = _filter1(ref, vh, k)            # (13)
             sv = _sliding1(v[a, c], ref)
             if has_override and not np.isnan(s_override[a, c]):
                 sv = s_override[a, c]
@@ -403,8 +405,10 @@ def control_step(p_enu_m, v_enu_mps, h_mps, obs_p_enu_m, obs_v_enu_mps, pairs_i,
                  s_override=None) -> ControlOutput:
     """(9) -> (13) -> (8) -> (12) for every listed vehicle.
 
-    ``s_override`` (N,3) with NaN rows where the local value is to be used:
-    an agent passes its neighbours' reported s_j there.
+    ``h_mps`` is the filter state of (13); ``None`` (or NaN rows) starts the
+    filter at its input, h = v_hat. ``s_override`` (N,3) with NaN rows where
+    the local value is to be used: an agent passes its neighbours' reported
+    s_j there.
     """
     p = np.asarray(p_enu_m, dtype=np.float64)
     n = p.shape[0]
@@ -412,6 +416,8 @@ def control_step(p_enu_m, v_enu_mps, h_mps, obs_p_enu_m, obs_v_enu_mps, pairs_i,
     m = obs_p.shape[0]
     obs_v = np.asarray(obs_v_enu_mps, dtype=np.float64).reshape(-1, 3)
     fp, ip = kernel_params(gains, geom)
+    if h_mps is None:
+        h_mps = np.full((n, 3), np.nan)
     has_override = s_override is not None
     s_given = _as(s_override if has_override else 0.0, np.float64, (n, 3))
     u, s, h_next, v_hat = (np.empty((n, 3)) for _ in range(4))
