@@ -9,6 +9,7 @@ a drop reason, never raised.
 from __future__ import annotations
 
 from sitl_bridge.packets import mavlink
+from swarmctl.link.wire import MavlinkDecoder
 
 MAX_DATAGRAM_BYTES = 1400
 AUTOPILOT_COMPONENT = 1
@@ -17,15 +18,9 @@ AUTOPILOT_COMPONENT = 1
 class MavlinkChannel:
     def __init__(self, sysid: int, compid: int = AUTOPILOT_COMPONENT):
         self._encoder = mavlink.MAVLink(None, sysid, compid)
-        self._parser = self._new_parser()
+        self._decoder = MavlinkDecoder(mavlink)
         self._pending: list[bytes] = []
         self.tx_msgs = 0
-
-    @staticmethod
-    def _new_parser():
-        p = mavlink.MAVLink(None, 0, 0)
-        p.robust_parsing = True
-        return p
 
     # --- out ----------------------------------------------------------------
     def encode(self, msg) -> None:
@@ -58,27 +53,6 @@ class MavlinkChannel:
 
     # --- in -----------------------------------------------------------------
     def decode(self, data: bytes, datagram: bool = False) -> tuple[list, int]:
-        """Messages parsed from ``data`` and the number of undecodable frames.
-
-        ``datagram``: a MAVLink message never spans UDP datagrams, so a
-        truncated tail is dropped (counted) instead of eating the next datagram.
-        """
-        parser = self._parser
-        try:
-            msgs = parser.parse_buffer(data) or []
-        except Exception:   # pymavlink raises on a few malformed frames even when robust
-            self._parser = self._new_parser()
-            return [], 1
-        good, bad = [], 0
-        if datagram and parser.buf_len() > 0:
-            parser.buf = bytearray()
-            parser.buf_index = 0
-            parser.expected_length = mavlink.HEADER_LEN_V1 + 2
-            bad += 1
-        for m in msgs:
-            t = m.get_type()
-            if t == "BAD_DATA":
-                bad += 1
-            else:
-                good.append(m)
-        return good, bad
+        """Messages parsed from ``data`` and the number of undecodable frames
+        (see :class:`swarmctl.link.wire.MavlinkDecoder`)."""
+        return self._decoder.decode(data, datagram)

@@ -54,6 +54,14 @@ class RunResult:
     agents: list
     bridge_stats: dict
     events: list = field(default_factory=list)
+    formation_wall_s: float | None = None   # wall time of the formation phase only
+
+    @property
+    def formation_real_time_factor(self) -> float | None:
+        """Vehicle time / wall time of the formation phase (take-off excluded)."""
+        if not self.formation_wall_s or self.summary is None:
+            return None
+        return self.summary["sim_time_s"] / self.formation_wall_s
 
 
 class _Recorder:
@@ -187,6 +195,7 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None) -> RunResult
     from ..monitor import RunMonitor
     monitor = RunMonitor(cfg, hub, out, events)
     rec = _Recorder(cfg, bridge, agents, 1.0 / opts.record_hz)
+    phase_wall = {}
     try:
         async with bridge:
             for s in specs:
@@ -227,6 +236,7 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None) -> RunResult
                         if all(a.engaged for a in agents):
                             t_engaged = t
                             rec.t0 = t
+                            phase_wall["engaged"] = time.perf_counter()
                             events.append({"t_s": 0.0, "kind": "run",
                                            "text": f"all {len(agents)} agents in formation at "
                                                    f"vehicle time {t:.2f} s"})
@@ -242,6 +252,7 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None) -> RunResult
                         if hooks is not None:
                             hooks(t - t_engaged, bridge, agents)
                         if t - t_engaged >= opts.duration_s:
+                            phase_wall["done"] = time.perf_counter()
                             return
                     if time.perf_counter() - wall0 > opts.max_wall_s:
                         raise TimeoutError(f"run exceeded {opts.max_wall_s:.0f} s wall time")
@@ -268,4 +279,6 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None) -> RunResult
     recording = rec.recording(wall, events, cfg.case or "default")
     from ..report import summarize, write_all
     summary = write_all(recording, out) if out else summarize(recording)
-    return RunResult(recording, summary, agents, bridge.stats(), events)
+    formation_wall = (phase_wall["done"] - phase_wall["engaged"]
+                      if "done" in phase_wall else None)
+    return RunResult(recording, summary, agents, bridge.stats(), events, formation_wall)

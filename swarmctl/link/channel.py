@@ -1,11 +1,16 @@
-"""One MAVLink channel: a pymavlink connection, a reader thread, an optional tlog.
+"""One MAVLink channel: a connection, its parser, an optional tlog.
 
 Any pymavlink connection string works (``udpin:0.0.0.0:14540``,
 ``udpout:127.0.0.1:14550``, ``tcp:127.0.0.1:5760``, ``/dev/ttyUSB0`` with a
-baud rate). The reader thread decodes frames with pymavlink's robust parser
-and hands batches of messages to the asyncio loop with
-``call_soon_threadsafe``; the hand-over queue is bounded (oldest dropped,
-counted). Bad frames (CRC errors, garbage) are counted, never raised.
+baud rate). UDP (``udpin:``/``udp:``/``udpout:``) and TCP client (``tcp:``)
+links are asyncio transports on the caller's loop: bytes are parsed where
+they arrive and the handler runs at once, with no thread and no hand-over
+(one runtime; per-message cost is what bounds the lockstep loop). Every other
+kind (serial devices, ``tcpin:``, ``udpbcast:``...) is pymavlink's own
+``mavfile`` read by a thread that hands batches of messages to the loop with
+``call_soon_threadsafe`` through a bounded queue (oldest dropped, counted).
+Both paths parse with :class:`swarmctl.link.wire.MavlinkDecoder` semantics:
+bad frames (CRC errors, garbage) are counted, never raised.
 
 The tlog is the standard telemetry-log format read by pymavlink's
 ``mavlogfile``, MAVExplorer and QGC: for every frame, an 8-byte big-endian
@@ -18,6 +23,7 @@ import asyncio
 import collections
 import logging
 import os
+import socket
 import struct
 import threading
 import time
@@ -29,11 +35,53 @@ os.environ.setdefault("MAVLINK20", "1")  # before the first pymavlink import
 
 from pymavlink import mavutil  # noqa: E402
 
+from swarmctl.link.wire import MavlinkDecoder  # noqa: E402
+
 log = logging.getLogger(__name__)
 
 # Our default identity: a GCS-class component (MAV_COMP_ID_MISSIONPLANNER).
 DEFAULT_SOURCE_SYSTEM = 255
 DEFAULT_SOURCE_COMPONENT = 190
+TCP_CONNECT_TRIES = 3
+TCP_CONNECT_RETRY_S = 0.2
+
+
+def _async_kind(conn_str: str) -> str | None:
+    """'udpin' | 'udpout' | 'tcp' for links served on the asyncio loop, else None."""
+    for prefix, kind in (("udpin:", "udpin"), ("udp:", "udpin"), ("udpout:", "udpout"),
+                         ("tcp:", "tcp")):
+        if conn_str.startswith(prefix):
+            return kind
+    return None
+
+
+def _host_port(conn_str: str) -> tuple[str, int]:
+    rest = conn_str.split(":", 1)[1]
+    host, sep, port = rest.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise ValueError(f"{conn_str!r}: expected KIND:HOST:PORT, e.g. udpin:0.0.0.0:14540")
+    return host, int(port)
+
+
+class _LinkWriter:
+    """The file pymavlink's encoder writes packed frames to."""
+
+    def __init__(self, channel: "Channel") -> None:
+        self._channel = channel
+
+    def write(self, buf) -> None:
+        self._channel._write(bytes(buf))
+
+
+class _UdpProtocol(asyncio.DatagramProtocol):
+    def __init__(self, channel: "Channel") -> None:
+        self._channel = channel
+
+    def datagram_received(self, data: bytes, addr) -> None:
+        self._channel._on_datagram(data, addr)
+
+    def error_received(self, exc) -> None:   # ICMP port unreachable: the peer is not up yet
+        pass
 
 
 @dataclass
@@ -48,12 +96,14 @@ class ChannelCounters:
 
 
 class Channel:
-    """Owns one pymavlink connection. Use from one asyncio loop.
+    """Owns one MAVLink connection. Use from one asyncio loop.
 
-    ``await ch.open(handler)`` connects (in a worker thread: TCP connect and
-    serial open block) and starts the reader; ``handler(msg)`` then runs on
-    the loop for every decoded message. ``ch.send(msg)`` packs and writes a
-    ``MAVLink_*_message`` (thread-safe). ``await ch.close()`` stops all.
+    ``await ch.open(handler)`` connects (UDP/TCP on the loop; anything else
+    through pymavlink in a worker thread, since serial open blocks) and
+    starts reading; ``handler(msg)`` then runs on the loop for every decoded
+    message. ``ch.send(msg)`` packs and writes a ``MAVLink_*_message``
+    (from the loop; the thread path also from other threads).
+    ``await ch.close()`` stops all.
     """
 
     def __init__(self, conn_str: str, *, baud: int = 57600,
@@ -82,16 +132,34 @@ class Channel:
         self._tlog = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._handler: Callable | None = None
+        # asyncio paths (UDP, TCP client)
+        self.kind = _async_kind(conn_str)
+        self._mav = None                      # encoder writing to _LinkWriter
+        self._decoder: MavlinkDecoder | None = None
+        self._transport = None                # UDP
+        self._udp_clients: list = []          # udpin: peers that spoke MAVLink (pymavlink: all)
+        self._udp_dest = None                 # udpout
+        self._tcp_reader = self._tcp_writer = None
+        self._tcp_task: asyncio.Task | None = None
+        self._closing = False
 
     # --- lifecycle --------------------------------------------------------
     async def open(self, handler: Callable) -> None:
         """Connect and start reading; ``handler(msg)`` is called on this loop."""
         self._loop = asyncio.get_running_loop()
         self._handler = handler
-        self._conn = await asyncio.to_thread(self._make_conn)
+        if self.kind is not None:
+            await self._open_async()
+        else:
+            self._conn = await asyncio.to_thread(self._make_conn)
         if self.tlog_path is not None:
             self.tlog_path.parent.mkdir(parents=True, exist_ok=True)
             self._tlog = open(self.tlog_path, "wb")
+        if self.kind is not None:
+            if self.kind == "tcp":
+                self._tcp_task = asyncio.create_task(self._tcp_loop(),
+                                                     name=f"mavlink-tcp {self.conn_str}")
+            return
         self._thread = threading.Thread(target=self._reader, daemon=True,
                                         name=f"mavlink-reader {self.conn_str}")
         self._thread.start()
@@ -111,8 +179,118 @@ class Channel:
             conn.handle_disconnect = _closed
         return conn
 
+    async def _open_async(self) -> None:
+        host, port = _host_port(self.conn_str)
+        self._mav = mavutil.mavlink.MAVLink(_LinkWriter(self), self.source_system,
+                                            self.source_component)
+        self._decoder = MavlinkDecoder(mavutil.mavlink)
+        if self.kind == "tcp":
+            await self._tcp_connect(host, port, TCP_CONNECT_TRIES)
+            return
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            if self.kind == "udpin":
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)   # as pymavlink
+                sock.bind((host, port))
+            else:
+                self._udp_dest = (socket.gethostbyname(host), port)
+            sock.setblocking(False)
+            self._transport, _ = await self._loop.create_datagram_endpoint(
+                lambda: _UdpProtocol(self), sock=sock)
+        except BaseException:
+            sock.close()
+            raise
+
+    async def _tcp_connect(self, host: str, port: int, tries: int) -> None:
+        for attempt in range(tries):
+            try:
+                self._tcp_reader, self._tcp_writer = await asyncio.open_connection(host, port)
+                return
+            except OSError:
+                if attempt == tries - 1:
+                    raise
+                await asyncio.sleep(TCP_CONNECT_RETRY_S)
+
+    async def _tcp_loop(self) -> None:
+        """Read the TCP stream; when the peer closes (SITL restarted), one
+        connect attempt per ``reconnect_s`` until it is back."""
+        host, port = _host_port(self.conn_str)
+        while not self._closing:
+            if self._tcp_reader is None:
+                await asyncio.sleep(self.reconnect_s)
+                try:
+                    await self._tcp_connect(host, port, 1)
+                except OSError:
+                    continue
+                self.reconnects += 1
+                self.peer_closed = False
+            try:
+                data = await self._tcp_reader.read(65536)
+            except OSError:
+                self.counters.io_errors += 1
+                data = b""
+            if not data:
+                self.peer_closed = True
+                self._tcp_writer.close()
+                self._tcp_reader = self._tcp_writer = None
+                continue
+            self._on_bytes(data, datagram=False)
+
+    def _write(self, buf: bytes) -> None:
+        """Encoder output (async paths); raising OSError counts an io error."""
+        if self.kind == "tcp":
+            if self._tcp_writer is None:
+                raise ConnectionError("TCP peer closed")
+            self._tcp_writer.write(buf)
+        elif self._transport is None or self._transport.is_closing():
+            raise ConnectionError("channel closed")
+        elif self.kind == "udpout":
+            self._transport.sendto(buf, self._udp_dest)
+        else:
+            for addr in self._udp_clients:
+                self._transport.sendto(buf, addr)
+
+    def _on_datagram(self, data: bytes, addr) -> None:
+        good = self._on_bytes(data, datagram=True)
+        if self.kind == "udpin" and good and addr not in self._udp_clients:
+            self._udp_clients.append(addr)
+
+    def _on_bytes(self, data: bytes, datagram: bool) -> int:
+        """Parse and dispatch on the loop; returns the number of valid frames."""
+        msgs, bad = self._decoder.decode(data, datagram)
+        self.counters.bad_frames += bad
+        for msg in msgs:
+            if self._tlog is not None:
+                self._tlog_write(msg.get_msgbuf())
+            if msg.get_type().startswith("UNKNOWN"):
+                self.counters.unknown_msgs += 1
+                continue
+            self.counters.rx_msgs += 1
+            try:
+                self._handler(msg)
+            except Exception:  # noqa: BLE001 - a handler bug must not stop reading
+                self.counters.handler_errors += 1
+                log.exception("message handler failed on %s", msg.get_type())
+        return len(msgs)
+
     async def close(self) -> None:
         self._stop.set()
+        self._closing = True
+        if self._tcp_task is not None:
+            self._tcp_task.cancel()
+            try:
+                await self._tcp_task
+            except asyncio.CancelledError:
+                task = asyncio.current_task()
+                if task is not None and task.cancelling():
+                    raise
+            self._tcp_task = None
+        if self._tcp_writer is not None:
+            self._tcp_writer.close()
+            self._tcp_reader = self._tcp_writer = None
+        if self._transport is not None:
+            self._transport.close()
+            self._transport = None
         if self._thread is not None:
             await asyncio.to_thread(self._thread.join, 2.0)
         if self._conn is not None:
@@ -129,11 +307,12 @@ class Channel:
     def send(self, msg) -> None:
         """Pack ``msg`` with our sysid/compid and the next sequence number and
         write it; errors are counted, not raised."""
-        if self._conn is None:
+        mav = self._mav if self._mav is not None else (self._conn.mav if self._conn else None)
+        if mav is None:
             raise RuntimeError("channel not open")
         with self._wlock:
             try:
-                self._conn.mav.send(msg)
+                mav.send(msg)
             except Exception:  # noqa: BLE001 - socket/serial failure
                 self.counters.io_errors += 1
                 return
