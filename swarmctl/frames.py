@@ -16,6 +16,7 @@ All functions are pure and vectorised over leading axes.
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -181,6 +182,18 @@ def rot_enu_flu_from_quat_ned_frd(q_wxyz: np.ndarray) -> np.ndarray:
     return rot_ned_frd_to_enu_flu(quat_to_rot(q_wxyz))
 
 
+def rot_enu_flu_from_quat_ned_frd_one(w: float, x: float, y: float, z: float) -> np.ndarray:
+    """:func:`rot_enu_flu_from_quat_ned_frd` of one quaternion in plain floats
+    (the per-message path). R_enu_flu = P R_ned_frd F with P swapping N/E and
+    negating down, F negating the body y and z columns."""
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    w, x, y, z = w / n, x / n, y / n, z / n
+    r00, r01, r02 = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
+    r10, r11, r12 = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
+    r20, r21, r22 = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+    return np.array([[r10, -r11, -r12], [r00, -r01, -r02], [-r20, r21, r22]])
+
+
 # --- geodetic ---------------------------------------------------------------
 
 def _lla_to_ecef(lat_deg, lon_deg, alt_m):
@@ -206,6 +219,29 @@ def lla_to_enu(lat_deg, lon_deg, alt_m, origin_lla) -> np.ndarray:
     d = _lla_to_ecef(np.asarray(lat_deg, float), np.asarray(lon_deg, float),
                      np.asarray(alt_m, float)) - _lla_to_ecef(lat0, lon0, alt0)
     return d @ _ecef_to_enu_matrix(lat0, lon0).T
+
+
+@functools.lru_cache(maxsize=64)
+def _tangent_plane(lat0_deg: float, lon0_deg: float, alt0_m: float):
+    """(ECEF of the origin, rows of the ECEF->ENU rotation) as plain floats."""
+    ecef0 = tuple(float(c) for c in _lla_to_ecef(lat0_deg, lon0_deg, alt0_m))
+    rows = tuple(tuple(float(c) for c in row) for row in _ecef_to_enu_matrix(lat0_deg, lon0_deg))
+    return ecef0, rows
+
+
+def lla_to_enu_one(lat_deg: float, lon_deg: float, alt_m: float, origin_lla) -> np.ndarray:
+    """:func:`lla_to_enu` of one point in plain floats (the per-message path)."""
+    (x0, y0, z0), (e_row, n_row, u_row) = _tangent_plane(*(float(c) for c in origin_lla))
+    lat, lon = math.radians(lat_deg), math.radians(lon_deg)
+    sl = math.sin(lat)
+    n = _WGS84_A_M / math.sqrt(1.0 - _WGS84_E2 * sl * sl)
+    cl = math.cos(lat)
+    dx = (n + alt_m) * cl * math.cos(lon) - x0
+    dy = (n + alt_m) * cl * math.sin(lon) - y0
+    dz = (n * (1.0 - _WGS84_E2) + alt_m) * sl - z0
+    return np.array([e_row[0] * dx + e_row[1] * dy + e_row[2] * dz,
+                     n_row[0] * dx + n_row[1] * dy + n_row[2] * dz,
+                     u_row[0] * dx + u_row[1] * dy + u_row[2] * dz])
 
 
 def enu_to_lla(p_enu: np.ndarray, origin_lla) -> np.ndarray:

@@ -71,3 +71,21 @@ def test_single_matrix_quaternion_path_equals_the_batch_path():
     # every branch of Shepperd's method: rotations by pi about x, y, z and identity
     for m in (np.diag([1.0, -1, -1]), np.diag([-1.0, 1, -1]), np.diag([-1.0, -1, 1]), np.eye(3)):
         assert np.allclose(frames.quat_to_rot(frames.rot_to_quat(m)), m)
+
+
+def test_scalar_paths_equal_the_vectorised_conversions():
+    """The per-message plain-float paths are the same maps as the batch ones:
+    geodetic -> swarm ENU to 1e-6 m over a 20 km box, and a MAVLink
+    quaternion -> ENU/FLU matrix to 1e-12 (incl. non-unit input, which both
+    normalise)."""
+    rng = np.random.default_rng(7)
+    origin = (47.397742, 8.545594, 488.0)
+    for _ in range(200):
+        lat = origin[0] + rng.uniform(-0.1, 0.1)
+        lon = origin[1] + rng.uniform(-0.1, 0.1)
+        alt = origin[2] + rng.uniform(-100, 500)
+        assert np.allclose(frames.lla_to_enu_one(lat, lon, alt, origin),
+                           frames.lla_to_enu(lat, lon, alt, origin), atol=1e-6, rtol=0)
+        q = rng.normal(size=4) * rng.uniform(0.5, 2.0)
+        assert np.allclose(frames.rot_enu_flu_from_quat_ned_frd_one(*q),
+                           frames.rot_enu_flu_from_quat_ned_frd(q), atol=1e-12, rtol=0)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import math
 import time
 from dataclasses import dataclass, field
 
@@ -246,24 +247,31 @@ class Agent:
                 self._log("fault", "autopilot link back")
                 self.fire(Event.LINK_BACK)
 
-    async def _telemetry(self, stop: asyncio.Event, after_p=None, timeout_s: float = 1.0):
-        """Wait (bounded) for a position sample other than ``after_p`` (the array of
-        the previous one): the control step runs on each new GLOBAL_POSITION_INT,
-        not on whichever message of the frame happens to arrive first."""
+    async def _telemetry(self, stop: asyncio.Event, after_seq: int = -1,
+                         timeout_s: float = 1.0):
+        """Wait (bounded) for a position sample newer than number ``after_seq``
+        (-1: any sample, also one already there): the control step runs on each
+        new GLOBAL_POSITION_INT, not on whichever message of the frame arrives
+        first. Returns ``(state, seq)`` or ``None`` on timeout / lost link."""
+        link = self.link
         try:
-            return await self.link.wait_until(
-                lambda s: s.p_enu_m is not None and s.time_boot_ms is not None
-                and s.p_enu_m is not after_p, timeout_s, "telemetry")
+            if after_seq >= 0 or link.position_seq == 0:
+                await link.next_position(max(after_seq, 0), timeout_s)
         except VehicleLinkError:
             self._check_link()
             return None
+        st = link.state
+        if st.p_enu_m is None or st.time_boot_ms is None:
+            return None
+        return st, link.position_seq
 
     async def _wait_at_start(self, stop: asyncio.Event) -> None:
         tol = self.cfg.mission.start_tolerance_m
         while not stop.is_set() and self.phase == Phase.TAKEOFF:
-            st = await self._telemetry(stop, None, 1.0)
-            if st is None:
+            got = await self._telemetry(stop, -1, 1.0)
+            if got is None:
                 continue
+            st = got[0]
             if (abs(st.p_enu_m[2] - self.start_enu_m[2]) < tol
                     and np.linalg.norm(st.v_enu_mps) < 1.0):
                 self.fire(Event.AT_START)
@@ -309,13 +317,13 @@ class Agent:
 
     async def _formation_loop(self, stop: asyncio.Event, dt: float) -> None:
         next_t = None
-        last_p = None
+        seq = self.link.position_seq
         lost_since = None
         while not stop.is_set() and self.phase == Phase.FORMATION:
-            st = await self._telemetry(stop, last_p, 1.0)
-            if st is None:
+            got = await self._telemetry(stop, seq, 1.0)
+            if got is None:
                 continue
-            last_p = st.p_enu_m
+            st, seq = got
             t = st.time_boot_ms / 1000.0
             if next_t is not None and t + 1e-9 < next_t:
                 continue
@@ -345,16 +353,18 @@ class Agent:
         yaw = 0.0 if r is None else float(np.arctan2(r[1, 0], r[0, 0]))
         level = euler_zyx_to_rot(np.array([0.0, 0.0, yaw]))
         hover = self.link.semantics.hover_thrust
+        seq = self.link.position_seq
         while not stop.is_set() and self.phase == Phase.FORMATION:
-            st = await self._telemetry(stop, last_p, 1.0)
-            if st is None:
+            got = await self._telemetry(stop, seq, 1.0)
+            if got is None:
                 continue
-            last_p = st.p_enu_m
+            st, seq = got
             if st.time_boot_ms / 1000.0 >= t_go_s - 1e-9:
                 return
             self.link.send_attitude_target(r_enu_flu=level, thrust_norm=hover)
 
     def _control_tick(self, st, t_s: float, dt_s: float) -> None:
+        self.bus.process()
         heard = self.bus.neighbours()
         nbs = [HeardNeighbour(vid, np.asarray(h.state.position_enu_m, float),
                               np.asarray(h.state.velocity_enu_mps, float),
@@ -381,11 +391,11 @@ class Agent:
     def _check_invariants(self, p, nbs, obs) -> None:
         geo = self.cfg.geometry
         for nb in nbs:
-            d = float(np.linalg.norm(nb.p_enu_m - p))
+            d = math.dist(nb.p_enu_m, p)
             if d <= geo.min_separation_m:
                 self._breach(f"pair {self.vehicle_id}-{nb.vehicle_id} at {d:.2f} m <= delta")
         for o in obs:
-            d = float(np.linalg.norm(o.p_enu_m - p))
+            d = math.dist(o.p_enu_m, p)
             if d <= geo.obstacle_min_separation_m:
                 self._breach(f"obstacle {o.obstacle_id} at {d:.2f} m <= delta_o")
 
@@ -399,16 +409,16 @@ class Agent:
         at the control rate of vehicle time, so they never expire us."""
         period = 1.0 / self.cfg.controller.rate_hz
         last_t = -1e9
-        last_p = None
+        seq = self.link.position_seq
         while not stop.is_set() and not self._done:
             if self.engaged:   # the control loop publishes; do not wake on every message
                 await _wait_any(stop, None, 0.05)
                 continue
-            st = await self._telemetry(stop, last_p, 0.2)
-            if st is None:
+            got = await self._telemetry(stop, seq, 0.2)
+            if got is None:
                 await _wait_any(stop, None, 0.05)
                 continue
-            last_p = st.p_enu_m
+            st, seq = got
             t = st.time_boot_ms / 1000.0
             if not self.engaged and t - last_t >= period - 1e-9:
                 last_t = t

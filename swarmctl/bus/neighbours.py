@@ -1,12 +1,18 @@
 """The neighbour bus as an agent uses it: publish own state, hear neighbours.
 
-Threading: Zenoh runs subscriber callbacks on its own threads.  Our callback
-only copies ``(key, bytes)`` out of the sample and hands it to the asyncio
-loop with ``loop.call_soon_threadsafe``; on the loop it lands in a bounded
-deque (overflow dropped, counted as ``queue_overflow``).  A pump task owned
-by the ``NeighbourBus`` context drains the deque into the pure
-``NeighbourTable`` (decode, validation, range dropout, simulated loss and
-delay, expiry) on the loop.  Nothing is computed on Zenoh's threads.
+Threading: states and obstacles are subscribed with Zenoh's bounded
+``RingChannel`` handler, not a Python callback: samples wait inside Zenoh
+(no GIL taken on Zenoh's threads, no wake-up of the loop per sample) and the
+loop drains them with ``try_recv`` into the pure ``NeighbourTable`` (decode,
+validation, range dropout, simulated loss and delay, expiry).  The agent
+drains right before each control step (``process()``), so it uses every
+state that has arrived; a pump task owned by the ``NeighbourBus`` context
+drains and expires every ``tick_s`` of wall time in between.  The ring
+keeps the newest ``queue_max`` samples: when a drain finds it full, older
+samples may have been overwritten (Zenoh does not say how many) and one
+``queue_overflow`` is counted.  Nothing is computed on Zenoh's threads.  (A
+callback per sample, handed over with ``call_soon_threadsafe``, cost the
+in-process lockstep loop a third of its speed in GIL hand-offs.)
 
 Congestion control: states are published with ``CongestionControl.DROP``
 and ``express=True``.  A state is superseded by the next one one control
@@ -20,7 +26,6 @@ whose replies are explicit and bounded by timeouts.
 from __future__ import annotations
 
 import asyncio
-import collections
 from typing import Callable
 
 import zenoh
@@ -60,9 +65,9 @@ class NeighbourBus:
             heard = bus.neighbours()                       # id -> HeardState
 
     ``clock`` times delays and expiry (inject simulated/vehicle time);
-    ``queue_max`` bounds the raw-sample queue; ``tick_s`` is the wall
-    period at which the pump releases delayed samples and expires entries
-    when nothing arrives.  ``first_seq``: seq of the first ``publish_own``
+    ``queue_max`` bounds each subscriber's ring of raw samples; ``tick_s``
+    is the wall period at which the pump drains the rings, releases delayed
+    samples and expires entries.  ``first_seq``: seq of the first ``publish_own``
     (a restarted agent can continue above its old seq; otherwise receivers
     re-accept it after their replay guard's ``replay_forget_s`` of silence).
     """
@@ -81,8 +86,7 @@ class NeighbourBus:
         self.tick_s = float(tick_s)
         self._cc = congestion_control
         self._subscribe_obstacles = subscribe_obstacles
-        self._raw: collections.deque[tuple[str, bytes]] = collections.deque()
-        self._wake = asyncio.Event()
+        self._rings: list = []
         self._seq = int(first_seq)
         self._entities: list = []
         self._state_pub: zenoh.Publisher | None = None
@@ -92,24 +96,23 @@ class NeighbourBus:
 
     # -------------------------------------------------------- lifecycle
     async def __aenter__(self) -> "NeighbourBus":
-        loop = asyncio.get_running_loop()
-        sink = threadsafe_sink(loop, self._on_raw)
         self._state_pub = self.session.declare_publisher(
             state_key(self.swarm, self.own_id), congestion_control=self._cc,
             priority=STATE_PRIORITY, express=True)
         self._status_pub = self.session.declare_publisher(
             status_key(self.swarm, self.own_id), congestion_control=zenoh.CongestionControl.DROP)
-        self._entities = [self._state_pub, self._status_pub,
-                          self.session.declare_subscriber(all_states_key(self.swarm), sink)]
+        keys = [all_states_key(self.swarm)]
         if self._subscribe_obstacles:
-            self._entities.append(self.session.declare_subscriber(all_obstacles_key(self.swarm), sink))
+            keys.append(all_obstacles_key(self.swarm))
+        self._rings = [self.session.declare_subscriber(k, zenoh.handlers.RingChannel(self.queue_max))
+                       for k in keys]
+        self._entities = [self._state_pub, self._status_pub, *self._rings]
         self._task = asyncio.create_task(self._pump(), name=f"bus-pump-{self.own_id}")
         return self
 
     async def __aexit__(self, *exc: object) -> None:
         if self._task is not None:
             self._closing = True          # ends the pump even if a cancel got lost
-            self._wake.set()
             self._task.cancel()
             try:
                 await self._task
@@ -124,35 +127,27 @@ class NeighbourBus:
             except Exception:  # session may already be closed
                 pass
         self._entities = []
+        self._rings = []
 
     # ------------------------------------------------------- receive side
-    def _on_raw(self, key: str, data: bytes) -> None:
-        """On the loop: enqueue a raw sample or count the overflow."""
-        if len(self._raw) >= self.queue_max:
-            self.table.note_overflow()
-            return
-        self._raw.append((key, data))
-        self._wake.set()
-
     def process(self) -> None:
-        """Drain queued samples into the table, release due deliveries and
-        expire entries, all at ``clock.now_s()``.  The pump calls this; call
-        it yourself after moving a manual clock for an immediate effect."""
-        while self._raw:
-            key, data = self._raw.popleft()
-            self.table.ingest(key, data)
+        """Drain the subscribers' rings into the table, release due deliveries
+        and expire entries, all at ``clock.now_s()``.  The pump calls this
+        every ``tick_s``; the agent calls it before each control step; call it
+        yourself after moving a manual clock for an immediate effect."""
+        ingest = self.table.ingest
+        for ring in self._rings:
+            n = 0
+            while (sample := ring.try_recv()) is not None:
+                n += 1
+                ingest(str(sample.key_expr), sample.payload.to_bytes())
+            if n >= self.queue_max:
+                self.table.note_overflow()   # full ring: its oldest samples were overwritten
         self.table.advance()
 
     async def _pump(self) -> None:
-        # asyncio.wait (not wait_for): on 3.11 wait_for can swallow a cancel
-        # that races with the event being set, which would hang __aexit__.
         while not self._closing:
-            waiter = asyncio.ensure_future(self._wake.wait())
-            try:
-                await asyncio.wait({waiter}, timeout=self.tick_s)
-            finally:
-                waiter.cancel()
-            self._wake.clear()
+            await asyncio.sleep(self.tick_s)
             self.process()
 
     # ---------------------------------------------------------- send side
@@ -195,10 +190,6 @@ class NeighbourBus:
     def counters(self) -> BusCounters:
         """received / delivered / dropped by reason / expired."""
         return self.table.counters
-
-    def queued_count(self) -> int:
-        """Raw samples waiting for the pump."""
-        return len(self._raw)
 
 
 class ObstaclePublisher:

@@ -183,7 +183,7 @@ class FlightActions:
         where the autopilot applies it (ArduCopter ATC_ANGLE_BOOST=1)."""
         if self.semantics is None:
             raise VehicleConfigError("call check_setpoint_semantics() before thrust_from_force()")
-        cur = self._state.r_enu_flu if self._state is not None else None
+        cur = self._fields["r_enu_flu"] if self._fields is not None else None
         if cur is not None:
             bz = cur[:, 2]
         elif r_des_enu_flu is not None:

@@ -8,7 +8,8 @@ frame. Attitude comes from ATTITUDE_QUATERNION (#31) through
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -59,24 +60,18 @@ def position_from_gpi(msg, origin_lla):
     if msg.lat == 0 and msg.lon == 0:
         return None
     lla = (msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3)
-    p = frames.lla_to_enu(lla[0], lla[1], lla[2], origin_lla)
-    v = frames.ned_to_enu(np.array([msg.vx, msg.vy, msg.vz], dtype=float) * 0.01)
-    return np.asarray(p, float), v, lla, msg.relative_alt * 1e-3
+    p = frames.lla_to_enu_one(lla[0], lla[1], lla[2], origin_lla)
+    v = np.array([msg.vy * 0.01, msg.vx * 0.01, -msg.vz * 0.01])   # NED -> ENU
+    return p, v, lla, msg.relative_alt * 1e-3
 
 
 def attitude_from_quat_msg(msg):
     """ATTITUDE_QUATERNION -> (R_enu_flu, omega_flu_rps), or ``None`` if the
     quaternion is not finite or far from unit norm (a broken sender)."""
-    q = np.array([msg.q1, msg.q2, msg.q3, msg.q4], dtype=float)
-    n = float(np.linalg.norm(q))
-    if not np.all(np.isfinite(q)) or abs(n - 1.0) > 0.1:
+    q = (float(msg.q1), float(msg.q2), float(msg.q3), float(msg.q4))
+    n = math.sqrt(sum(x * x for x in q))
+    if not math.isfinite(n) or abs(n - 1.0) > 0.1:
         return None
-    r = frames.rot_enu_flu_from_quat_ned_frd(q)
+    r = frames.rot_enu_flu_from_quat_ned_frd_one(*q)
     w = np.array([msg.rollspeed, -msg.pitchspeed, -msg.yawspeed], dtype=float)  # FRD->FLU
     return r, w
-
-
-def with_ages(s: VehicleState, now: float, t_hb: float, t_pos: float, t_att: float,
-              lost: bool) -> VehicleState:
-    return replace(s, link_age_s=now - t_hb, position_age_s=now - t_pos,
-                   attitude_age_s=now - t_att, link_lost=lost)

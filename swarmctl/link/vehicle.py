@@ -20,7 +20,7 @@ import collections
 import logging
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -32,8 +32,7 @@ from swarmctl.link.errors import (MAV_RESULT_ACCEPTED, MAV_RESULT_IN_PROGRESS,
                                   VehicleCommandError, VehicleConfigError, VehicleLinkError,
                                   result_name)
 from swarmctl.link.flavours import Flavour, SetpointSemantics, flavour_for_autopilot
-from swarmctl.link.state import (VehicleState, attitude_from_quat_msg, position_from_gpi,
-                                 with_ages)
+from swarmctl.link.state import VehicleState, attitude_from_quat_msg, position_from_gpi
 
 log = logging.getLogger(__name__)
 
@@ -56,6 +55,15 @@ class LinkCounters:
     statustexts_rx: int = 0
     link_lost_events: int = 0
     invalid_telemetry: int = 0   # GPI without a fix (lat=lon=0), broken quaternions
+
+
+_TELEMETRY_FIELDS = ("landed_state", "p_enu_m", "v_enu_mps", "lla", "rel_alt_m", "r_enu_flu",
+                     "omega_flu_rps", "battery_v", "time_boot_ms")
+
+
+def _initial_fields(sysid: int, flavour: str) -> dict:
+    return {"sysid": sysid, "flavour": flavour, "armed": False, "mode": "UNKNOWN",
+            "custom_mode": 0, "system_status": 0, **dict.fromkeys(_TELEMETRY_FIELDS)}
 
 
 class VehicleLink(FlightActions):
@@ -95,7 +103,12 @@ class VehicleLink(FlightActions):
         self.events: collections.deque = collections.deque(maxlen=200)      # (t, kind, text)
         self.counters = LinkCounters()
         self.on_link_lost: list[Callable[[], None]] = []
-        self._state: VehicleState | None = None
+        # The latest value of every VehicleState field, updated in place per
+        # message; ``state`` builds the frozen snapshot from it on demand.
+        self._fields: dict | None = None
+        self._version = 0                   # bumped on every change of _fields
+        self._pos_seq = 0                   # valid GLOBAL_POSITION_INT samples so far
+        self._pos_waiters: list[asyncio.Future] = []
         self._t_hb = self._t_pos = self._t_att = -math.inf
         self._lost = False
         self._t0 = time.monotonic()
@@ -175,21 +188,48 @@ class VehicleLink(FlightActions):
     @property
     def state(self) -> VehicleState:
         """Snapshot in the swarm frame (see :class:`VehicleState`)."""
-        if self._state is None:
+        if self._fields is None:
             raise VehicleLinkError("not connected")
         now = time.monotonic()
-        # Waiters re-read the state on every message; one snapshot per state and
+        # Waiters re-read the state on every message; one snapshot per change and
         # millisecond serves them all (ages are then at most 1 ms old).
-        key = (id(self._state), self._lost, int(now * 1000.0))
+        key = (self._version, self._lost, int(now * 1000.0))
         if self._snapshot_key != key:
             self._snapshot_key = key
-            self._snapshot = with_ages(self._state, now, self._t_hb, self._t_pos, self._t_att,
-                                       self._lost)
+            self._snapshot = VehicleState(**self._fields, link_age_s=now - self._t_hb,
+                                          position_age_s=now - self._t_pos,
+                                          attitude_age_s=now - self._t_att, link_lost=self._lost)
         return self._snapshot
 
     def vehicle_time_s(self) -> float | None:
-        s = self._state
-        return None if s is None or s.time_boot_ms is None else s.time_boot_ms * 1e-3
+        f = self._fields
+        tb = None if f is None else f["time_boot_ms"]
+        return None if tb is None else tb * 1e-3
+
+    @property
+    def position_seq(self) -> int:
+        """How many valid position samples (GLOBAL_POSITION_INT) arrived so far."""
+        return self._pos_seq
+
+    async def next_position(self, after_seq: int, timeout_s: float) -> int:
+        """Wait (bounded) for a position sample newer than number ``after_seq``;
+        returns the new ``position_seq``. The whole datagram it came in (e.g.
+        the ATTITUDE_QUATERNION after it) is handled before this returns.
+        Raises :class:`VehicleLinkError` on timeout or lost link."""
+        if self._pos_seq != after_seq:
+            return self._pos_seq
+        fut = asyncio.get_running_loop().create_future()
+        self._pos_waiters.append(fut)
+        try:
+            async with asyncio.timeout(timeout_s):
+                await fut
+        except TimeoutError:
+            raise VehicleLinkError(f"sys{self.sysid}: no position sample within "
+                                   f"{timeout_s:g} s") from None
+        finally:
+            if fut in self._pos_waiters:
+                self._pos_waiters.remove(fut)
+        return self._pos_seq
 
     # --- message handling (runs on the loop) ------------------------------------
     def _on_message(self, m) -> None:
@@ -220,18 +260,22 @@ class VehicleLink(FlightActions):
         if self._lost:
             self._lost = False
             self._event("link_regained", f"sysid {self.sysid}")
-        st = self._state or VehicleState(self.sysid, self.flavour.name)
-        self._state = replace(st, armed=bool(m.base_mode & pk.MAV_MODE_FLAG_SAFETY_ARMED),
-                              mode=(self.flavour.decode_mode(m.custom_mode)
-                                    if m.base_mode & pk.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-                                    else "UNKNOWN"),
-                              custom_mode=m.custom_mode, system_status=m.system_status)
+        f = self._fields
+        if f is None:
+            f = self._fields = _initial_fields(self.sysid, self.flavour.name)
+        f["armed"] = bool(m.base_mode & pk.MAV_MODE_FLAG_SAFETY_ARMED)
+        f["mode"] = (self.flavour.decode_mode(m.custom_mode)
+                     if m.base_mode & pk.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED else "UNKNOWN")
+        f["custom_mode"] = m.custom_mode
+        f["system_status"] = m.system_status
+        self._version += 1
 
     def _on_telemetry(self, t: str, m) -> None:
-        st = self._state
+        f = self._fields
+        self._version += 1
         tb = getattr(m, "time_boot_ms", None)
         if tb is not None:
-            st = replace(st, time_boot_ms=tb)
+            f["time_boot_ms"] = tb
         if t == "GLOBAL_POSITION_INT":
             if self.origin_lla is None and (m.lat or m.lon):
                 self.origin_lla = (m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3)
@@ -240,20 +284,24 @@ class VehicleLink(FlightActions):
             if pos is None:
                 self.counters.invalid_telemetry += 1
             else:
-                p, v, lla, rel = pos
-                st = replace(st, p_enu_m=p, v_enu_mps=v, lla=lla, rel_alt_m=rel)
+                f["p_enu_m"], f["v_enu_mps"], f["lla"], f["rel_alt_m"] = pos
                 self._t_pos = time.monotonic()
+                self._pos_seq += 1
+                waiters, self._pos_waiters = self._pos_waiters, []
+                for fut in waiters:
+                    if not fut.done():
+                        fut.set_result(None)
         elif t == "ATTITUDE_QUATERNION":
             att = attitude_from_quat_msg(m)
             if att is None:
                 self.counters.invalid_telemetry += 1
             else:
-                st = replace(st, r_enu_flu=att[0], omega_flu_rps=att[1])
+                f["r_enu_flu"], f["omega_flu_rps"] = att
                 self._t_att = time.monotonic()
         elif t == "EXTENDED_SYS_STATE":
-            st = replace(st, landed_state=m.landed_state)
+            f["landed_state"] = m.landed_state
         elif t == "SYS_STATUS":
-            st = replace(st, battery_v=m.voltage_battery * 1e-3 if m.voltage_battery != 65535 else None)
+            f["battery_v"] = m.voltage_battery * 1e-3 if m.voltage_battery != 65535 else None
         elif t == "PARAM_VALUE":
             self._on_param_value(m)
         elif t == "COMMAND_ACK":
@@ -266,7 +314,6 @@ class VehicleLink(FlightActions):
                 self.param_bytewise = True
             elif caps & 131072:  # MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
                 self.param_bytewise = False
-        self._state = st
 
     def _on_param_value(self, m) -> None:
         name = str(m.param_id).rstrip("\x00")
@@ -326,7 +373,7 @@ class VehicleLink(FlightActions):
                 self._wake_waiters()
 
     def _wake_waiters(self) -> None:
-        for pred, fut in list(self._waiters):
+        for fut in [f for _, f in self._waiters] + self._pos_waiters:
             if not fut.done():
                 fut.set_exception(VehicleLinkError(f"sys{self.sysid}: link lost"))
 

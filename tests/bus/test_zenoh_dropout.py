@@ -42,6 +42,8 @@ def test_beyond_delta_not_heard_within_heard_then_expires(mesh3):
             await until(lambda: 2 in a.neighbours()
                         and a.counters.dropped[filters.OUT_OF_COMM_RANGE] >= 5,
                         action=both_publish)
+            await asyncio.sleep(0.05)   # let samples still in flight land before the clock moves
+            a.process()
             assert set(a.neighbours()) == {2}               # 3 was sent, never heard
             assert a.neighbours()[2].state.position_enu_m == (6.0, 0.0, 0.0)
 
@@ -84,7 +86,7 @@ def test_thirty_percent_loss_seeded(mesh3):
             for _ in range(400):
                 one()
                 await asyncio.sleep(0.001)                   # paced: DROP congestion control
-            await until(lambda: a.counters.received >= 300 and a.queued_count() == 0)
+            await until(lambda: a.counters.received >= 300)
             await asyncio.sleep(0.1)
             a.process()
             lost = a.counters.dropped[filters.SIMULATED_LOSS]
@@ -169,7 +171,7 @@ def test_queue_overflow_dropped_and_counted(mesh3):
                 b.publish_own(k[0] * 0.01, (1.0, 0.0, 0.0), ZERO)
 
             await until(lambda: 2 in a.neighbours(), action=one)
-            # block the loop so samples pile up behind the bounded queue
+            # block the loop so samples pile up in the bounded ring
             for _ in range(50):
                 one()
             import time
