@@ -14,7 +14,7 @@ import numpy as np
 
 from ..config import ScenarioCfg
 from ..control.position import control_step
-from ..control.thrust import setpoint_from_force
+from ..control.thrust import setpoint_from_force_one
 from ..frames import euler_zyx_to_rot
 from ..sim import build_model
 
@@ -73,6 +73,11 @@ class AgentController:
         af = self.cfg.airframe_of(self.cfg.vehicles[self._index])
         self.mass_kg = af.mass_kg
         self.drag_nspm = np.asarray(af.drag_nspm, float)
+        lim = self._model.limits
+        self._limits = None if lim is None else tuple(
+            float(np.atleast_1d(x)[self._index])
+            for x in (lim.thrust_min_n, lim.thrust_max_n, lim.tilt_max_rad))
+        self._shape_cache: dict = {}
 
     @property
     def gains(self):
@@ -92,37 +97,39 @@ class AgentController:
         """Forget the filter state (the next step starts it at its input)."""
         self._h = None
 
+    def _fixed_arrays(self, k: int):
+        """Pair indices (ego 0 with each heard neighbour) and drag rows for k neighbours."""
+        got = self._shape_cache.get(k)
+        if got is None:
+            got = (np.zeros(k, np.intp), np.arange(1, k + 1, dtype=np.intp),
+                   np.tile(self.drag_nspm, (k + 1, 1)))
+            self._shape_cache[k] = got
+        return got
+
     def step(self, p_enu_m, v_enu_mps, neighbours: list[HeardNeighbour],
              obstacles: list[HeardObstacle], dt_s: float) -> AgentSetpoint:
-        p = np.vstack([np.asarray(p_enu_m, float).reshape(1, 3)]
-                      + [nb.p_enu_m.reshape(1, 3) for nb in neighbours])
-        v = np.vstack([np.asarray(v_enu_mps, float).reshape(1, 3)]
-                      + [nb.v_enu_mps.reshape(1, 3) for nb in neighbours])
-        s_given = np.vstack([np.full((1, 3), np.nan)] + [nb.s_mps.reshape(1, 3) for nb in neighbours])
         k = len(neighbours)
-        pairs_i = np.zeros(k, np.intp)
-        pairs_j = np.arange(1, k + 1, dtype=np.intp)
+        p, v, s_given, h = np.empty((k + 1, 3)), np.empty((k + 1, 3)), np.empty((k + 1, 3)), \
+            np.zeros((k + 1, 3))
+        p[0], v[0], s_given[0] = p_enu_m, v_enu_mps, np.nan
+        for row, nb in enumerate(neighbours, 1):
+            p[row], v[row], s_given[row] = nb.p_enu_m, nb.v_enu_mps, nb.s_mps
+        pairs_i, pairs_j, drag = self._fixed_arrays(k)
         desired = np.array([self.desired_m(nb.vehicle_id) for nb in neighbours], float)
         attract = np.array([self._attract.get(nb.vehicle_id, False) for nb in neighbours], bool)
-        obs_p = np.array([o.p_enu_m for o in obstacles], float).reshape(-1, 3)
-        obs_v = np.array([o.v_enu_mps for o in obstacles], float).reshape(-1, 3)
-        drag = np.tile(self.drag_nspm, (k + 1, 1))
-        h = np.zeros((k + 1, 3))
+        m = len(obstacles)
+        obs_p, obs_v = np.empty((m, 3)), np.empty((m, 3))
+        for row, o in enumerate(obstacles):
+            obs_p[row], obs_v[row] = o.p_enu_m, o.v_enu_mps
         h[0] = np.nan if self._h is None else self._h   # NaN: (13) starts at its input
         out = control_step(p, v, h, obs_p, obs_v, pairs_i, pairs_j, desired, attract, drag, dt_s,
                            self.gains, self.geometry, s_override=s_given)
         self._h = out.h_next_mps[0].copy()
-        limits = self._model.limits
-        if limits is not None:
-            limits = type(limits)(np.atleast_1d(limits.thrust_min_n)[self._index],
-                                  np.atleast_1d(limits.thrust_max_n)[self._index],
-                                  np.atleast_1d(limits.tilt_max_rad)[self._index])
-        thrust, euler, sat = setpoint_from_force(out.u_n[:1], self.mass_kg,
-                                                 self._model.yaw_rad, limits)
+        u_sat, thrust, euler, sat_t, sat_a = setpoint_from_force_one(
+            out.u_n[0], self.mass_kg, self._model.yaw_rad, self._limits)
         linked = tuple(nb.vehicle_id for nb, a in zip(neighbours, out.field.pair_active) if a)
-        g_o = np.linalg.norm(out.field.obstacle_grad_n[0], axis=-1) if len(obstacles) else []
-        active_obs = tuple(o.obstacle_id for o, b, g in zip(obstacles, out.field.obstacle_active[0], g_o)
-                           if b and g > 0)
-        return AgentSetpoint(sat.u_n[0], out.s_mps[0], float(thrust[0]), euler[0],
-                             euler_zyx_to_rot(euler[0]), bool(sat.thrust_saturated[0]),
-                             bool(sat.tilt_saturated[0]), linked, active_obs)
+        grad = out.field.obstacle_grad_n[0] if m else ()
+        active_obs = tuple(o.obstacle_id for o, b, g in zip(obstacles, out.field.obstacle_active[0], grad)
+                           if b and (g[0] or g[1] or g[2]))
+        return AgentSetpoint(u_sat, out.s_mps[0], thrust, euler, euler_zyx_to_rot(euler),
+                             sat_t, sat_a, linked, active_obs)

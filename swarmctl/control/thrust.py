@@ -141,6 +141,21 @@ def saturate(u_n, mass_kg, limits: ThrustLimits) -> SaturatedForce:
     return SaturatedForce(u, sat_t, sat_a)
 
 
+def setpoint_from_force_one(u_n, mass_kg: float, yaw_rad: float,
+                            limits: tuple[float, float, float] | None):
+    """:func:`setpoint_from_force` for one vehicle (the per-step path of an agent):
+    ``limits`` = (thrust_min_n, thrust_max_n, tilt_max_rad) or None.
+
+    Returns (u_sat_n (3,), thrust_n, euler_des_rad (3,), thrust_saturated, tilt_saturated).
+    """
+    lim = limits if limits is not None else (0.0, 0.0, 0.0)
+    ux, uy, uz, thrust, roll, pitch, sat_t, sat_a = _setpoint1(
+        float(u_n[0]), float(u_n[1]), float(u_n[2]), float(mass_kg), float(yaw_rad),
+        limits is not None, float(lim[0]), float(lim[1]), float(lim[2]))
+    return (np.array([ux, uy, uz]), float(thrust), np.array([roll, pitch, float(yaw_rad)]),
+            bool(sat_t), bool(sat_a))
+
+
 def setpoint_from_force(u_n, mass_kg, yaw_rad, limits: ThrustLimits | None):
     """Saturate (if limits are given) and apply (27).
 

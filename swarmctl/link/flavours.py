@@ -110,12 +110,12 @@ def thrust_norm_from_force(f_enu_n: np.ndarray, body_z_enu: np.ndarray, mass_kg:
     from vertical) the result is multiplied by that cosine so the boost
     yields the force we want. Clipped to [0, 1].
     """
-    f = np.asarray(f_enu_n, dtype=float)
-    bz = np.asarray(body_z_enu, dtype=float)
-    bz = bz / np.linalg.norm(bz)
-    t = sem.hover_thrust * float(f @ bz) / (mass_kg * g_mps2)
+    fx, fy, fz = (float(c) for c in f_enu_n)
+    bx, by, bz = (float(c) for c in body_z_enu)
+    nb = math.sqrt(bx * bx + by * by + bz * bz)
+    t = sem.hover_thrust * (fx * bx + fy * by + fz * bz) / nb / (mass_kg * g_mps2)
     if sem.angle_boost:
-        t *= min(max(float(bz[2]), 0.1), 1.0)
+        t *= min(max(bz / nb, 0.1), 1.0)
     return min(max(t, 0.0), 1.0)
 
 

@@ -91,7 +91,8 @@ def quat_ned_frd(r_enu_flu: np.ndarray | None = None,
         q = frames.quat_ned_frd_from_rot_enu_flu(np.asarray(r_enu_flu, float))
     else:
         q = np.asarray(q_ned_frd, dtype=float)
-    n = float(np.linalg.norm(q))
+    w, x, y, z = (float(c) for c in q)
+    n = math.sqrt(w * w + x * x + y * y + z * z)
     if not math.isfinite(n) or n < 1e-6:
         raise ValueError(f"degenerate attitude quaternion {q!r}")
     return q / n
