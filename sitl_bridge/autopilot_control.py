@@ -1,4 +1,4 @@
-"""The emulated autopilot's own controllers, vectorised over N vehicles.
+"""The emulated autopilot's own controllers, one numba kernel over N vehicles.
 
 Pure maths, no I/O, no clock. Each vehicle's flight mode selects one
 *demand kind*; this module turns the demands into what the rigid body
@@ -22,9 +22,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-from swarmctl import frames
+from sitl_bridge import scalar_frames as sf
+from swarmctl.control.attitude import as_kernel_array as _f64
 
 G_MPS2 = 9.81
 IDLE, ATT_THRUST, ATT_CLIMB, POSITION = 0, 1, 2, 3
@@ -62,70 +64,114 @@ class DemandArrays:
                             np.zeros(n), np.zeros((n, 3)), np.ones(n), np.ones(n), np.zeros(n))
 
 
+@numba.njit(cache=True, inline="always")
 def angle_boost(throttle, cos_tilt, cos_tilt_target):
     """ArduCopter's boosted throttle, capped at 1 (the motors' limit)."""
-    inverted = np.clip(10.0 * cos_tilt, 0.0, 1.0)
-    return np.minimum(throttle * inverted / np.clip(cos_tilt_target, 0.1, 1.0), 1.0)
+    inverted = min(max(10.0 * cos_tilt, 0.0), 1.0)
+    return min(throttle * inverted / min(max(cos_tilt_target, 0.1), 1.0), 1.0)
 
 
-def attitude_from_thrust_axis(b3_enu, yaw_enu_rad):
-    """ZYX ENU/FLU Euler angles whose body z is ``b3_enu`` and heading ``yaw``."""
-    b1c = np.stack([np.cos(yaw_enu_rad), np.sin(yaw_enu_rad), np.zeros_like(yaw_enu_rad)], -1)
-    b2 = np.cross(b3_enu, b1c)
-    b2 /= np.maximum(np.linalg.norm(b2, axis=-1, keepdims=True), 1e-9)
-    b1 = np.cross(b2, b3_enu)
-    r = np.stack([b1, b2, b3_enu], axis=-1)
-    return frames.rot_to_euler_zyx(r)
+@numba.njit(cache=True, inline="always")
+def attitude_from_thrust_axis(b3x, b3y, b3z, yaw_enu_rad):
+    """ZYX ENU/FLU Euler angles whose body z is the unit vector ``b3`` and heading ``yaw``.
+
+    b2 = b3 x (cos yaw, sin yaw, 0) normalised, b1 = b2 x b3, R = [b1 b2 b3].
+    """
+    cy, sy = np.cos(yaw_enu_rad), np.sin(yaw_enu_rad)
+    b2x, b2y, b2z = -b3z * sy, b3z * cy, b3x * sy - b3y * cy
+    nb2 = max(np.sqrt(b2x * b2x + b2y * b2y + b2z * b2z), 1e-9)
+    b2x, b2y, b2z = b2x / nb2, b2y / nb2, b2z / nb2
+    b1x, b1y, b1z = b2y * b3z - b2z * b3y, b2z * b3x - b2x * b3z, b2x * b3y - b2y * b3x
+    return sf.rot_to_euler_one((b1x, b2x, b3x, b1y, b2y, b3y, b1z, b2z, b3z))
+
+
+@numba.njit(cache=True, inline="always")
+def _clip(x, lo, hi):
+    return min(max(x, lo), hi)
+
+
+@numba.njit(cache=True)
+def _commands_kernel(kind, q_target, level, throttle_in, boost, climb, p_target, v_up_max,
+                     v_dn_max, yaw_target, p, v, r, mass, drag, n_per_throttle, thrust_max,
+                     pos_p, vel_p, climb_p, vel_xy_max, tilt_max, thrust_out, euler_out):
+    """Per vehicle: thrust (N) and ENU/FLU ZYX attitude setpoint of its demand kind.
+
+    Shapes as in :class:`DemandArrays`; p, v (N,3); r (N,3,3); mass,
+    n_per_throttle, thrust_max (N,); drag (N,3). See :func:`autopilot_commands`.
+    """
+    a_xy_max = G_MPS2 * np.tan(tilt_max)
+    for i in range(kind.shape[0]):
+        ri = r[i]
+        _, _, yaw_now = sf.rot_to_euler_one((ri[0, 0], ri[0, 1], ri[0, 2], ri[1, 0], ri[1, 1],
+                                             ri[1, 2], ri[2, 0], ri[2, 1], ri[2, 2]))
+        cos_tilt = ri[2, 2]
+        k = kind[i]
+        thrust = 0.0
+        e0, e1, e2 = 0.0, 0.0, yaw_now          # idle: level at the current heading
+        if k == ATT_THRUST or k == ATT_CLIMB:
+            e0, e1, e2 = sf.rot_to_euler_one(sf.rot_swap_enu_flu_ned_frd(sf.quat_to_rot_one(
+                q_target[i, 0], q_target[i, 1], q_target[i, 2], q_target[i, 3])))
+            if level[i]:
+                e0, e1 = 0.0, 0.0
+        if k == ATT_THRUST:
+            thrust = throttle_in[i]
+            if boost[i]:
+                cos_tilt_target = np.cos(e0) * np.cos(e1)    # R[2,2] of ZYX angles
+                thrust = angle_boost(thrust, cos_tilt, cos_tilt_target)
+            thrust *= n_per_throttle[i]
+        elif k == ATT_CLIMB:
+            vz = v[i, 2]
+            a_z = climb_p * (climb[i] - vz)
+            f_z = mass[i] * (G_MPS2 + _clip(a_z, -0.7 * G_MPS2, G_MPS2)) + drag[i, 2] * vz
+            thrust = f_z / _clip(cos_tilt, 0.5, 1.0)
+        elif k == POSITION:
+            vdx = pos_p * (p_target[i, 0] - p[i, 0])
+            vdy = pos_p * (p_target[i, 1] - p[i, 1])
+            vdz = pos_p * (p_target[i, 2] - p[i, 2])
+            s = min(1.0, vel_xy_max / max(np.sqrt(vdx * vdx + vdy * vdy), 1e-9))
+            vdx, vdy = vdx * s, vdy * s
+            vdz = _clip(vdz, -v_dn_max[i], v_up_max[i])
+            ax, ay = vel_p * (vdx - v[i, 0]), vel_p * (vdy - v[i, 1])
+            az = vel_p * (vdz - v[i, 2])
+            s = min(1.0, a_xy_max / max(np.sqrt(ax * ax + ay * ay), 1e-9))
+            ax, ay = ax * s, ay * s
+            az = _clip(az, -0.7 * G_MPS2, G_MPS2)
+            m = mass[i]
+            fx = m * ax + drag[i, 0] * v[i, 0]
+            fy = m * ay + drag[i, 1] * v[i, 1]
+            fz = m * (az + G_MPS2) + drag[i, 2] * v[i, 2]
+            f_norm = np.sqrt(fx * fx + fy * fy + fz * fz)
+            fn = max(f_norm, 1e-9)
+            e0, e1, e2 = attitude_from_thrust_axis(fx / fn, fy / fn, fz / fn, yaw_target[i])
+            thrust = f_norm
+        thrust_out[i] = _clip(thrust, 0.0, thrust_max[i])
+        euler_out[i, 0], euler_out[i, 1], euler_out[i, 2] = e0, e1, e2
 
 
 def autopilot_commands(d: DemandArrays, p_enu_m, v_enu_mps, r_enu_flu, mass_kg, drag_nspm,
                        n_per_throttle, thrust_max_n, gains: HoldGains = HoldGains()):
-    """Thrust command (N,) in N and attitude setpoint (N,3) for every vehicle."""
+    """Thrust command (N,) in N, attitude setpoint (N,3) and weight (N,) for every vehicle.
+
+    Per demand kind (module docstring): IDLE level at the current heading, no
+    thrust; ATT_THRUST / ATT_CLIMB the target's attitude (heading only if
+    ``level``) with throttle (optionally angle-boosted) x ``n_per_throttle``,
+    or ``m (g + clip(k (climb - v_z), -0.7 g, g)) + D_z v_z`` over the tilt
+    cosine (clipped to [0.5, 1]); POSITION the cascade p -> v (xy speed and
+    up/down limits) -> a (tilt and vertical limits) -> force ``m (a + g e3) +
+    D v``, whose direction and the yaw target give the attitude. The thrust
+    is clipped to [0, ``thrust_max_n``] (None: unbounded). One kernel call.
+    """
     n = d.kind.shape[0]
-    euler_now = frames.rot_to_euler_zyx(r_enu_flu)
-    cos_tilt = r_enu_flu[:, 2, 2]
-    weight_n = mass_kg * G_MPS2
-    thrust = np.zeros(n)
-    euler = euler_now.copy()
-    euler[:, :2] = 0.0   # idle: level at the current heading
-
-    att = (d.kind == ATT_THRUST) | (d.kind == ATT_CLIMB)
-    if np.any(att):
-        e = frames.rot_to_euler_zyx(frames.rot_enu_flu_from_quat_ned_frd(d.q_target_ned_frd[att]))
-        e[d.level[att], :2] = 0.0
-        euler[att] = e
-
-    k = d.kind == ATT_THRUST
-    if np.any(k):
-        cos_tilt_target = np.cos(euler[k, 0]) * np.cos(euler[k, 1])   # R[2,2] of ZYX angles
-        thr = np.where(d.boost[k], angle_boost(d.throttle[k], cos_tilt[k], cos_tilt_target),
-                       d.throttle[k])
-        thrust[k] = thr * n_per_throttle[k]
-
-    k = d.kind == ATT_CLIMB
-    if np.any(k):
-        a_z = gains.climb_p_per_s * (d.climb_mps[k] - v_enu_mps[k, 2])
-        f_z = mass_kg[k] * (G_MPS2 + np.clip(a_z, -0.7 * G_MPS2, G_MPS2)) \
-            + drag_nspm[k, 2] * v_enu_mps[k, 2]
-        thrust[k] = f_z / np.clip(cos_tilt[k], 0.5, 1.0)
-
-    k = d.kind == POSITION
-    if np.any(k):
-        e = d.p_target_enu_m[k] - p_enu_m[k]
-        v_des = gains.pos_p_per_s * e
-        vxy = np.linalg.norm(v_des[:, :2], axis=1, keepdims=True)
-        v_des[:, :2] *= np.minimum(1.0, gains.vel_xy_max_mps / np.maximum(vxy, 1e-9))
-        v_des[:, 2] = np.clip(v_des[:, 2], -d.v_dn_max_mps[k], d.v_up_max_mps[k])
-        a = gains.vel_p_per_s * (v_des - v_enu_mps[k])
-        a_xy_max = G_MPS2 * np.tan(gains.tilt_max_rad)
-        axy = np.linalg.norm(a[:, :2], axis=1, keepdims=True)
-        a[:, :2] *= np.minimum(1.0, a_xy_max / np.maximum(axy, 1e-9))
-        a[:, 2] = np.clip(a[:, 2], -0.7 * G_MPS2, G_MPS2)
-        f = mass_kg[k, None] * (a + np.array([0.0, 0.0, G_MPS2])) + drag_nspm[k] * v_enu_mps[k]
-        f_norm = np.linalg.norm(f, axis=1)
-        b3 = f / np.maximum(f_norm, 1e-9)[:, None]
-        euler[k] = attitude_from_thrust_axis(b3, d.yaw_target_enu_rad[k])
-        thrust[k] = f_norm
-
-    thrust = np.clip(thrust, 0.0, thrust_max_n)
-    return thrust, euler, weight_n
+    tmax = np.full(n, np.inf) if thrust_max_n is None else _f64(thrust_max_n, (n,))
+    thrust, euler = np.empty(n), np.empty((n, 3))
+    _commands_kernel(
+        np.ascontiguousarray(d.kind, np.int64), _f64(d.q_target_ned_frd, (n, 4)),
+        np.ascontiguousarray(d.level, np.bool_), _f64(d.throttle, (n,)),
+        np.ascontiguousarray(d.boost, np.bool_), _f64(d.climb_mps, (n,)),
+        _f64(d.p_target_enu_m, (n, 3)), _f64(d.v_up_max_mps, (n,)), _f64(d.v_dn_max_mps, (n,)),
+        _f64(d.yaw_target_enu_rad, (n,)), _f64(p_enu_m, (n, 3)), _f64(v_enu_mps, (n, 3)),
+        _f64(r_enu_flu, (n, 3, 3)), _f64(mass_kg, (n,)), _f64(drag_nspm, (n, 3)),
+        _f64(n_per_throttle, (n,)), tmax, float(gains.pos_p_per_s), float(gains.vel_p_per_s),
+        float(gains.climb_p_per_s), float(gains.vel_xy_max_mps), float(gains.tilt_max_rad),
+        thrust, euler)
+    return thrust, euler, np.asarray(mass_kg, float) * G_MPS2

@@ -275,38 +275,39 @@ class Bridge:
         for i, v in enumerate(self.vehicles):
             v.landed = bool(st.on_ground[i])
             v.after_physics(t, float(thrust_cmd[i]), float(weight[i]))
-        self._send_telemetry(t, st)
+        self._send_telemetry(t)
         if t >= self._next_drop_report_s:
             self._next_drop_report_s = t + self.options.drop_report_period_s
             for v in self.vehicles:
                 v.report_drops()
 
-    def _send_telemetry(self, t, st) -> None:
-        if not any(v.links for v in self.vehicles):
-            self.snapshot = None
-            return
-        self.snapshot = snap = telemetry.snapshot(
-            t, st.p_enu_m, st.v_enu_mps, st.r_enu_flu, st.omega_flu_rps,
-            self.thrust_cmd_n / self.n_per_throttle, self.home_lla, self.home_affine,
-            self.options.origin_lla)
+    def _send_telemetry(self, t) -> None:
+        """Due streamed messages on every link; the snapshot only if something is due."""
+        self.snapshot = None
         for v in self.vehicles:
             for link in v.links:
-                for mid in link.streams.due(t):
-                    msg = self._build(v, mid, snap)
-                    if msg is not None:
-                        link.send(msg)
+                due = link.streams.due(t)
+                if due:
+                    snap = self._take_snapshot() if self.snapshot is None else self.snapshot
+                    for mid in due:
+                        msg = self._build(v, mid, snap)
+                        if msg is not None:
+                            link.send(msg)
                 link.flush()
                 link.handled_this_frame = 0
 
+    def _take_snapshot(self) -> packets.TelemetrySnapshot:
+        st = self.state
+        self.snapshot = telemetry.snapshot(
+            self.t_s, st.p_enu_m, st.v_enu_mps, st.q_enu_flu, st.omega_flu_rps,
+            self.thrust_cmd_n / self.n_per_throttle, self.home_lla, self.home_affine,
+            self.options.origin_lla)
+        return self.snapshot
+
     def message_for(self, v: Vehicle, msg_id: int):
         """One message on request (REQUEST_MESSAGE), None if not provided."""
-        if self.snapshot is None:
-            st = self.state
-            self.snapshot = telemetry.snapshot(
-                self.t_s, st.p_enu_m, st.v_enu_mps, st.r_enu_flu, st.omega_flu_rps,
-                self.thrust_cmd_n / self.n_per_throttle, self.home_lla, self.home_affine,
-                self.options.origin_lla)
-        return self._build(v, msg_id, self.snapshot)
+        snap = self._take_snapshot() if self.snapshot is None else self.snapshot
+        return self._build(v, msg_id, snap)
 
     def _build(self, v: Vehicle, mid: int, snap):
         i, f = v.index, v.flavour

@@ -3,8 +3,8 @@
 - ``StreamTable``: message id -> interval, as set by SET_MESSAGE_INTERVAL
   (MAV_CMD 511; interval -1 disables, 0 restores the default) or by
   REQUEST_DATA_STREAM (ArduPilot stream groups, used by MAVProxy).
-- ``snapshot``: all vehicles' telemetry numbers, vectorised, from the true
-  rigid-body state (the emulated EKF is perfect). LOCAL_POSITION_NED is
+- ``snapshot``: all vehicles' telemetry numbers, in one numba kernel, from
+  the true rigid-body state (the emulated EKF is perfect). LOCAL_POSITION_NED is
   relative to each vehicle's own home (its EKF origin) in the home's own
   tangent plane. Swarm ENU -> home ENU is an exact affine map (both are
   affine images of ECEF); :func:`home_frame_affine` fits it once through
@@ -15,13 +15,16 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from swarmctl import frames
 from sitl_bridge.flavours import (ATTITUDE, EXTENDED_SYS_STATE, GLOBAL_POSITION_INT,
                                   GPS_GLOBAL_ORIGIN, HEARTBEAT, HOME_POSITION, LOCAL_POSITION_NED,
                                   SYS_STATUS, VFR_HUD, ATTITUDE_QUATERNION, ATTITUDE_TARGET)
+from sitl_bridge import scalar_frames as sf
 from sitl_bridge.packets import TelemetrySnapshot
+from swarmctl.control.attitude import as_kernel_array as _f64
 
 STREAMABLE = (HEARTBEAT, SYS_STATUS, ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED,
               GLOBAL_POSITION_INT, GPS_GLOBAL_ORIGIN, HOME_POSITION, EXTENDED_SYS_STATE,
@@ -35,7 +38,6 @@ DATA_STREAM_GROUPS = {
 }
 DATA_STREAM_GROUPS[0] = tuple(m for g in DATA_STREAM_GROUPS.values() for m in g)  # ALL
 MAX_STREAM_HZ = 1000.0
-_FLU_TO_FRD = np.array([1.0, -1.0, -1.0])   # body-rate vector FLU -> FRD (frames has only matrices)
 
 
 class StreamTable:
@@ -102,30 +104,89 @@ def home_frame_affine(home_lla, origin_lla, span_m: float = 1000.0):
     return np.array(a).reshape(-1, 3, 3), np.array(b).reshape(-1, 3)
 
 
-def snapshot(t_s: float, p_enu_m, v_enu_mps, r_enu_flu, omega_flu_rps, throttle,
+# Columns of the snapshot kernel's outputs (one row per vehicle).
+_F_P_NED, _F_V_NED, _F_EULER, _F_OMEGA, _F_Q = (slice(0, 3), slice(3, 6), slice(6, 9),
+                                                slice(9, 12), slice(12, 16))
+_F_GROUNDSPEED, _F_CLIMB, _F_ALT, _N_F = 16, 17, 18, 19
+_I_LAT, _I_LON, _I_ALT, _I_REL_ALT, _I_V_NED, _I_HDG, _I_THROTTLE, _N_I = (
+    0, 1, 2, 3, slice(4, 7), 7, 8, 9)
+
+
+@numba.njit(cache=True, inline="always")
+def _rint(x):
+    """``np.round(x).astype(np.int64)`` of one float (half to even)."""
+    return np.int64(np.rint(x))
+
+
+@numba.njit(cache=True, inline="always")
+def _affine(a, b, k, x, y, z):
+    """Row k of ``einsum("nij,nj->ni", a, p) + b`` for p = (x, y, z)."""
+    return ((a[k, 0, 0] * x + a[k, 0, 1] * y + a[k, 0, 2] * z) + b[0],
+            (a[k, 1, 0] * x + a[k, 1, 1] * y + a[k, 1, 2] * z) + b[1],
+            (a[k, 2, 0] * x + a[k, 2, 1] * y + a[k, 2, 2] * z) + b[2])
+
+
+@numba.njit(cache=True)
+def _snapshot_kernel(p, v, q, w, throttle, home_alt, a, b, lat0, lon0, alt0, out_f, out_i):
+    """Every vehicle's telemetry numbers (see :func:`snapshot`) into ``out_f`` / ``out_i``.
+
+    p, v, w: (N,3) swarm ENU / body FLU; q: (N,4) wxyz FLU -> ENU; throttle,
+    home_alt: (N,); a, b: (N,3,3), (N,3) swarm ENU -> home ENU (affine).
+    """
+    ecef0, m = sf.geodetic_origin(lat0, lon0, alt0)
+    zero = (0.0, 0.0, 0.0)
+    for k in range(p.shape[0]):
+        lat, lon, alt = sf.enu_to_lla_one(p[k, 0], p[k, 1], p[k, 2], ecef0, m)
+        pe, pn, pu = _affine(a, (b[k, 0], b[k, 1], b[k, 2]), k, p[k, 0], p[k, 1], p[k, 2])
+        ve, vn, vu = _affine(a, zero, k, v[k, 0], v[k, 1], v[k, 2])   # home ENU
+        r = sf.rot_swap_enu_flu_ned_frd(sf.quat_to_rot_one(q[k, 0], q[k, 1], q[k, 2], q[k, 3]))
+        roll, pitch, yaw = sf.rot_to_euler_one(r)
+        qw, qx, qy, qz = sf.rot_to_quat_one(r)
+        f = out_f[k]
+        f[0], f[1], f[2] = pn, pe, -pu                              # ENU -> NED
+        f[3], f[4], f[5] = vn, ve, -vu
+        f[6], f[7], f[8] = roll, pitch, yaw
+        f[9], f[10], f[11] = w[k, 0], -w[k, 1], -w[k, 2]           # FLU -> FRD
+        f[12], f[13], f[14], f[15] = qw, qx, qy, qz
+        f[16] = np.sqrt(v[k, 0] * v[k, 0] + v[k, 1] * v[k, 1])
+        f[17] = v[k, 2]
+        f[18] = alt
+        o = out_i[k]
+        o[0], o[1] = _rint(lat * 1e7), _rint(lon * 1e7)
+        o[2], o[3] = _rint(alt * 1000), _rint((alt - home_alt[k]) * 1000)
+        for j in range(3):
+            o[4 + j] = _rint(min(max(f[3 + j] * 100, -32767.0), 32767.0))
+        o[7] = _rint(min(max(np.mod(np.degrees(yaw), 360.0) * 100, 0.0), 35999.0))
+        o[8] = _rint(min(max(throttle[k] * 100, 0.0), 100.0))
+
+
+def snapshot(t_s: float, p_enu_m, v_enu_mps, q_enu_flu, omega_flu_rps, throttle,
              home_lla, home_affine, origin_lla) -> TelemetrySnapshot:
-    """Telemetry columns for all N vehicles at vehicle time ``t_s``."""
-    lla = frames.enu_to_lla(p_enu_m, origin_lla)                  # (N,3)
+    """Telemetry columns for all N vehicles at vehicle time ``t_s`` (one kernel call).
+
+    From the true state (p, v swarm ENU; q, omega body FLU -> ENU): lat/lon
+    (1e7 deg) and AMSL / home-relative altitude (mm) of ``frames.enu_to_lla``;
+    LOCAL_POSITION_NED position and velocity in each home's tangent plane
+    (``home_affine``), NED velocity in cm/s (clipped to int16); the NED/FRD
+    attitude as ZYX Euler angles and quaternion (w >= 0), FRD body rates;
+    heading (cdeg, 0..35999), ground speed, climb rate, throttle percent.
+    Integers are rounded half to even (as ``np.round``).
+    """
+    n = p_enu_m.shape[0]
+    out_f, out_i = np.empty((n, _N_F)), np.empty((n, _N_I), np.int64)
     a, b = home_affine
-    p_ned = frames.enu_to_ned(np.einsum("nij,nj->ni", a, p_enu_m) + b)
-    v_ned = frames.enu_to_ned(np.einsum("nij,nj->ni", a, v_enu_mps))
-    r_ned_frd = frames.rot_enu_flu_to_ned_frd(r_enu_flu)
-    euler = frames.rot_to_euler_zyx(r_ned_frd)
-    q = frames.rot_to_quat(r_ned_frd)
-    omega_frd = omega_flu_rps * _FLU_TO_FRD
-    hdg = np.mod(np.degrees(euler[:, 2]), 360.0)
-    rel_alt = lla[:, 2] - home_lla[:, 2]
-    ms = int(t_s * 1000.0)
+    _snapshot_kernel(_f64(p_enu_m, (n, 3)), _f64(v_enu_mps, (n, 3)), _f64(q_enu_flu, (n, 4)),
+                     _f64(omega_flu_rps, (n, 3)), _f64(throttle, (n,)),
+                     _f64(home_lla[:, 2], (n,)), _f64(a, (n, 3, 3)), _f64(b, (n, 3)),
+                     float(origin_lla[0]), float(origin_lla[1]), float(origin_lla[2]),
+                     out_f, out_i)
     return TelemetrySnapshot(
-        time_boot_ms=ms, time_usec=int(t_s * 1e6),
-        lat_e7=np.round(lla[:, 0] * 1e7).astype(np.int64).tolist(),
-        lon_e7=np.round(lla[:, 1] * 1e7).astype(np.int64).tolist(),
-        alt_mm=np.round(lla[:, 2] * 1000).astype(np.int64).tolist(),
-        rel_alt_mm=np.round(rel_alt * 1000).astype(np.int64).tolist(),
-        v_ned_cms=np.clip(np.round(v_ned * 100), -32767, 32767).astype(np.int64).tolist(),
-        hdg_cdeg=np.round(hdg * 100).astype(np.int64).clip(0, 35999).tolist(),
-        p_local_ned_m=p_ned.tolist(), v_local_ned_mps=v_ned.tolist(),
-        euler_ned_frd_rad=euler.tolist(), omega_frd_rps=omega_frd.tolist(), q_ned_frd=q.tolist(),
-        groundspeed_mps=np.linalg.norm(v_enu_mps[:, :2], axis=1).tolist(),
-        climb_mps=v_enu_mps[:, 2].tolist(), alt_amsl_m=lla[:, 2].tolist(),
-        throttle_pct=np.clip(np.round(throttle * 100), 0, 100).astype(np.int64).tolist())
+        time_boot_ms=int(t_s * 1000.0), time_usec=int(t_s * 1e6),
+        lat_e7=out_i[:, _I_LAT].tolist(), lon_e7=out_i[:, _I_LON].tolist(),
+        alt_mm=out_i[:, _I_ALT].tolist(), rel_alt_mm=out_i[:, _I_REL_ALT].tolist(),
+        v_ned_cms=out_i[:, _I_V_NED].tolist(), hdg_cdeg=out_i[:, _I_HDG].tolist(),
+        throttle_pct=out_i[:, _I_THROTTLE].tolist(),
+        p_local_ned_m=out_f[:, _F_P_NED].tolist(), v_local_ned_mps=out_f[:, _F_V_NED].tolist(),
+        euler_ned_frd_rad=out_f[:, _F_EULER].tolist(), omega_frd_rps=out_f[:, _F_OMEGA].tolist(),
+        q_ned_frd=out_f[:, _F_Q].tolist(), groundspeed_mps=out_f[:, _F_GROUNDSPEED].tolist(),
+        climb_mps=out_f[:, _F_CLIMB].tolist(), alt_amsl_m=out_f[:, _F_ALT].tolist())
