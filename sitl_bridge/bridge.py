@@ -329,7 +329,7 @@ class Bridge:
         if mid == fl.ATTITUDE_TARGET:
             tgt = v.target
             if tgt is None:
-                return packets.attitude_target(snap.time_boot_ms, snap.q_ned_frd[i], 0.0)
+                return packets.attitude_target(snap.time_boot_ms, snap.floats[i][packets.F_Q], 0.0)
             return packets.attitude_target(snap.time_boot_ms, tgt.q_ned_frd, tgt.throttle)
         if mid == fl.VFR_HUD:
             return packets.vfr_hud(snap, i)

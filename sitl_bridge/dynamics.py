@@ -23,7 +23,8 @@ import numpy as np
 
 from swarmctl.control.attitude import _attitude_torque_one
 from swarmctl.control.attitude import as_kernel_array as _f64
-from swarmctl.frames import quat_to_rot, rot_to_euler_zyx, rot_to_quat
+from sitl_bridge.scalar_frames import quat_to_rot
+from swarmctl.frames import rot_to_euler_zyx, rot_to_quat
 
 G_MPS2 = 9.81
 
@@ -60,6 +61,7 @@ class RigidBodyState:
 
     @property
     def r_enu_flu(self) -> np.ndarray:
+        """(N,3,3) FLU -> ENU: ``frames.quat_to_rot`` of ``q_enu_flu``, in one kernel call."""
         return quat_to_rot(self.q_enu_flu)
 
     @property

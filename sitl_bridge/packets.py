@@ -21,16 +21,29 @@ MAV_VTOL_STATE_MC = 3
 
 
 class TelemetrySnapshot:
-    """Per-frame telemetry columns (Python lists, one entry per vehicle)."""
+    """Per-frame telemetry of all vehicles, one row per vehicle (plain Python lists).
 
-    __slots__ = ("time_boot_ms", "time_usec", "lat_e7", "lon_e7", "alt_mm", "rel_alt_mm",
-                 "v_ned_cms", "hdg_cdeg", "p_local_ned_m", "v_local_ned_mps", "euler_ned_frd_rad",
-                 "omega_frd_rps", "q_ned_frd", "groundspeed_mps", "climb_mps", "alt_amsl_m",
-                 "throttle_pct")
+    ``floats[i]`` / ``ints[i]`` are vehicle i's numbers, laid out by the
+    ``F_*`` / ``I_*`` columns below (slices for vectors).
+    """
 
-    def __init__(self, **cols):
-        for k in self.__slots__:
-            setattr(self, k, cols[k])
+    __slots__ = ("time_boot_ms", "time_usec", "floats", "ints")
+
+    def __init__(self, time_boot_ms: int, time_usec: int, floats: list, ints: list):
+        self.time_boot_ms, self.time_usec, self.floats, self.ints = (time_boot_ms, time_usec,
+                                                                     floats, ints)
+
+
+# float columns: LOCAL_POSITION_NED position / velocity (m, m/s, home tangent plane),
+# NED/FRD ZYX Euler angles (rad), FRD body rates (rad/s), NED/FRD quaternion (wxyz),
+# ground speed, climb rate (m/s), AMSL altitude (m)
+F_P_NED, F_V_NED, F_EULER, F_OMEGA, F_Q = (slice(0, 3), slice(3, 6), slice(6, 9),
+                                           slice(9, 12), slice(12, 16))
+F_GROUNDSPEED, F_CLIMB, F_ALT_AMSL, N_FLOAT_COLS = 16, 17, 18, 19
+# int columns: lat, lon (1e-7 deg), AMSL / home-relative altitude (mm), NED velocity (cm/s),
+# heading (cdeg), throttle (%)
+I_LAT, I_LON, I_ALT, I_REL_ALT, I_V_NED, I_HDG, I_THROTTLE, N_INT_COLS = (
+    0, 1, 2, 3, slice(4, 7), 7, 8, 9)
 
 
 def heartbeat(base_mode: int, custom_mode: int, system_status: int, autopilot: int):
@@ -44,33 +57,38 @@ def sys_status(healthy: bool):
 
 
 def attitude(s: TelemetrySnapshot, i: int):
-    e, w = s.euler_ned_frd_rad[i], s.omega_frd_rps[i]
-    return mavlink.MAVLink_attitude_message(s.time_boot_ms, e[0], e[1], e[2], w[0], w[1], w[2])
+    f = s.floats[i]
+    roll, pitch, yaw = f[F_EULER]
+    p, q, r = f[F_OMEGA]
+    return mavlink.MAVLink_attitude_message(s.time_boot_ms, roll, pitch, yaw, p, q, r)
 
 
 def attitude_quaternion(s: TelemetrySnapshot, i: int):
-    q, w = s.q_ned_frd[i], s.omega_frd_rps[i]
-    return mavlink.MAVLink_attitude_quaternion_message(s.time_boot_ms, q[0], q[1], q[2], q[3],
-                                                       w[0], w[1], w[2], (0, 0, 0, 0))
+    f = s.floats[i]
+    qw, qx, qy, qz = f[F_Q]
+    p, q, r = f[F_OMEGA]
+    return mavlink.MAVLink_attitude_quaternion_message(s.time_boot_ms, qw, qx, qy, qz, p, q, r,
+                                                       (0, 0, 0, 0))
 
 
 def local_position_ned(s: TelemetrySnapshot, i: int):
-    p, v = s.p_local_ned_m[i], s.v_local_ned_mps[i]
-    return mavlink.MAVLink_local_position_ned_message(s.time_boot_ms, p[0], p[1], p[2],
-                                                      v[0], v[1], v[2])
+    f = s.floats[i]
+    x, y, z = f[F_P_NED]
+    vx, vy, vz = f[F_V_NED]
+    return mavlink.MAVLink_local_position_ned_message(s.time_boot_ms, x, y, z, vx, vy, vz)
 
 
 def global_position_int(s: TelemetrySnapshot, i: int):
-    v = s.v_ned_cms[i]
+    k = s.ints[i]
+    vx, vy, vz = k[I_V_NED]
     return mavlink.MAVLink_global_position_int_message(
-        s.time_boot_ms, s.lat_e7[i], s.lon_e7[i], s.alt_mm[i], s.rel_alt_mm[i],
-        v[0], v[1], v[2], s.hdg_cdeg[i])
+        s.time_boot_ms, k[I_LAT], k[I_LON], k[I_ALT], k[I_REL_ALT], vx, vy, vz, k[I_HDG])
 
 
 def vfr_hud(s: TelemetrySnapshot, i: int):
-    return mavlink.MAVLink_vfr_hud_message(s.groundspeed_mps[i], s.groundspeed_mps[i],
-                                           s.hdg_cdeg[i] // 100, s.throttle_pct[i],
-                                           s.alt_amsl_m[i], s.climb_mps[i])
+    f, k = s.floats[i], s.ints[i]
+    return mavlink.MAVLink_vfr_hud_message(f[F_GROUNDSPEED], f[F_GROUNDSPEED], k[I_HDG] // 100,
+                                           k[I_THROTTLE], f[F_ALT_AMSL], f[F_CLIMB])
 
 
 def gps_global_origin(home_lla_e7mm: tuple[int, int, int], time_usec: int):

@@ -23,7 +23,7 @@ from sitl_bridge.flavours import (ATTITUDE, EXTENDED_SYS_STATE, GLOBAL_POSITION_
                                   GPS_GLOBAL_ORIGIN, HEARTBEAT, HOME_POSITION, LOCAL_POSITION_NED,
                                   SYS_STATUS, VFR_HUD, ATTITUDE_QUATERNION, ATTITUDE_TARGET)
 from sitl_bridge import scalar_frames as sf
-from sitl_bridge.packets import TelemetrySnapshot
+from sitl_bridge.packets import N_FLOAT_COLS, N_INT_COLS, TelemetrySnapshot
 from swarmctl.control.attitude import as_kernel_array as _f64
 
 STREAMABLE = (HEARTBEAT, SYS_STATUS, ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED,
@@ -104,14 +104,6 @@ def home_frame_affine(home_lla, origin_lla, span_m: float = 1000.0):
     return np.array(a).reshape(-1, 3, 3), np.array(b).reshape(-1, 3)
 
 
-# Columns of the snapshot kernel's outputs (one row per vehicle).
-_F_P_NED, _F_V_NED, _F_EULER, _F_OMEGA, _F_Q = (slice(0, 3), slice(3, 6), slice(6, 9),
-                                                slice(9, 12), slice(12, 16))
-_F_GROUNDSPEED, _F_CLIMB, _F_ALT, _N_F = 16, 17, 18, 19
-_I_LAT, _I_LON, _I_ALT, _I_REL_ALT, _I_V_NED, _I_HDG, _I_THROTTLE, _N_I = (
-    0, 1, 2, 3, slice(4, 7), 7, 8, 9)
-
-
 @numba.njit(cache=True, inline="always")
 def _rint(x):
     """``np.round(x).astype(np.int64)`` of one float (half to even)."""
@@ -127,11 +119,12 @@ def _affine(a, b, k, x, y, z):
 
 
 @numba.njit(cache=True)
-def _snapshot_kernel(p, v, q, w, throttle, home_alt, a, b, lat0, lon0, alt0, out_f, out_i):
+def _snapshot_kernel(p, v, q, w, throttle, home_lla, a, b, lat0, lon0, alt0, out_f, out_i):
     """Every vehicle's telemetry numbers (see :func:`snapshot`) into ``out_f`` / ``out_i``.
 
-    p, v, w: (N,3) swarm ENU / body FLU; q: (N,4) wxyz FLU -> ENU; throttle,
-    home_alt: (N,); a, b: (N,3,3), (N,3) swarm ENU -> home ENU (affine).
+    p, v, w: (N,3) swarm ENU / body FLU; q: (N,4) wxyz FLU -> ENU; throttle:
+    (N,); home_lla (N,3); a, b: (N,3,3), (N,3) swarm ENU -> home ENU (affine).
+    Columns: the ``F_*`` / ``I_*`` layout of ``packets.TelemetrySnapshot``.
     """
     ecef0, m = sf.geodetic_origin(lat0, lon0, alt0)
     zero = (0.0, 0.0, 0.0)
@@ -143,26 +136,26 @@ def _snapshot_kernel(p, v, q, w, throttle, home_alt, a, b, lat0, lon0, alt0, out
         roll, pitch, yaw = sf.rot_to_euler_one(r)
         qw, qx, qy, qz = sf.rot_to_quat_one(r)
         f = out_f[k]
-        f[0], f[1], f[2] = pn, pe, -pu                              # ENU -> NED
-        f[3], f[4], f[5] = vn, ve, -vu
-        f[6], f[7], f[8] = roll, pitch, yaw
-        f[9], f[10], f[11] = w[k, 0], -w[k, 1], -w[k, 2]           # FLU -> FRD
-        f[12], f[13], f[14], f[15] = qw, qx, qy, qz
-        f[16] = np.sqrt(v[k, 0] * v[k, 0] + v[k, 1] * v[k, 1])
-        f[17] = v[k, 2]
-        f[18] = alt
+        f[0], f[1], f[2] = pn, pe, -pu                      # F_P_NED (ENU -> NED)
+        f[3], f[4], f[5] = vn, ve, -vu                      # F_V_NED
+        f[6], f[7], f[8] = roll, pitch, yaw                 # F_EULER
+        f[9], f[10], f[11] = w[k, 0], -w[k, 1], -w[k, 2]   # F_OMEGA (FLU -> FRD)
+        f[12], f[13], f[14], f[15] = qw, qx, qy, qz         # F_Q
+        f[16] = np.sqrt(v[k, 0] * v[k, 0] + v[k, 1] * v[k, 1])  # F_GROUNDSPEED
+        f[17] = v[k, 2]                                     # F_CLIMB
+        f[18] = alt                                         # F_ALT_AMSL
         o = out_i[k]
-        o[0], o[1] = _rint(lat * 1e7), _rint(lon * 1e7)
-        o[2], o[3] = _rint(alt * 1000), _rint((alt - home_alt[k]) * 1000)
-        for j in range(3):
+        o[0], o[1] = _rint(lat * 1e7), _rint(lon * 1e7)    # I_LAT, I_LON
+        o[2], o[3] = _rint(alt * 1000), _rint((alt - home_lla[k, 2]) * 1000)  # I_ALT, I_REL_ALT
+        for j in range(3):                                  # I_V_NED
             o[4 + j] = _rint(min(max(f[3 + j] * 100, -32767.0), 32767.0))
-        o[7] = _rint(min(max(np.mod(np.degrees(yaw), 360.0) * 100, 0.0), 35999.0))
-        o[8] = _rint(min(max(throttle[k] * 100, 0.0), 100.0))
+        o[7] = _rint(min(max(np.mod(np.degrees(yaw), 360.0) * 100, 0.0), 35999.0))  # I_HDG
+        o[8] = _rint(min(max(throttle[k] * 100, 0.0), 100.0))  # I_THROTTLE
 
 
 def snapshot(t_s: float, p_enu_m, v_enu_mps, q_enu_flu, omega_flu_rps, throttle,
              home_lla, home_affine, origin_lla) -> TelemetrySnapshot:
-    """Telemetry columns for all N vehicles at vehicle time ``t_s`` (one kernel call).
+    """Telemetry rows of all N vehicles at vehicle time ``t_s`` (one kernel call).
 
     From the true state (p, v swarm ENU; q, omega body FLU -> ENU): lat/lon
     (1e7 deg) and AMSL / home-relative altitude (mm) of ``frames.enu_to_lla``;
@@ -173,20 +166,10 @@ def snapshot(t_s: float, p_enu_m, v_enu_mps, q_enu_flu, omega_flu_rps, throttle,
     Integers are rounded half to even (as ``np.round``).
     """
     n = p_enu_m.shape[0]
-    out_f, out_i = np.empty((n, _N_F)), np.empty((n, _N_I), np.int64)
+    out_f, out_i = np.empty((n, N_FLOAT_COLS)), np.empty((n, N_INT_COLS), np.int64)
     a, b = home_affine
     _snapshot_kernel(_f64(p_enu_m, (n, 3)), _f64(v_enu_mps, (n, 3)), _f64(q_enu_flu, (n, 4)),
-                     _f64(omega_flu_rps, (n, 3)), _f64(throttle, (n,)),
-                     _f64(home_lla[:, 2], (n,)), _f64(a, (n, 3, 3)), _f64(b, (n, 3)),
-                     float(origin_lla[0]), float(origin_lla[1]), float(origin_lla[2]),
-                     out_f, out_i)
-    return TelemetrySnapshot(
-        time_boot_ms=int(t_s * 1000.0), time_usec=int(t_s * 1e6),
-        lat_e7=out_i[:, _I_LAT].tolist(), lon_e7=out_i[:, _I_LON].tolist(),
-        alt_mm=out_i[:, _I_ALT].tolist(), rel_alt_mm=out_i[:, _I_REL_ALT].tolist(),
-        v_ned_cms=out_i[:, _I_V_NED].tolist(), hdg_cdeg=out_i[:, _I_HDG].tolist(),
-        throttle_pct=out_i[:, _I_THROTTLE].tolist(),
-        p_local_ned_m=out_f[:, _F_P_NED].tolist(), v_local_ned_mps=out_f[:, _F_V_NED].tolist(),
-        euler_ned_frd_rad=out_f[:, _F_EULER].tolist(), omega_frd_rps=out_f[:, _F_OMEGA].tolist(),
-        q_ned_frd=out_f[:, _F_Q].tolist(), groundspeed_mps=out_f[:, _F_GROUNDSPEED].tolist(),
-        climb_mps=out_f[:, _F_CLIMB].tolist(), alt_amsl_m=out_f[:, _F_ALT].tolist())
+                     _f64(omega_flu_rps, (n, 3)), _f64(throttle, (n,)), _f64(home_lla, (n, 3)),
+                     _f64(a, (n, 3, 3)), _f64(b, (n, 3)), float(origin_lla[0]),
+                     float(origin_lla[1]), float(origin_lla[2]), out_f, out_i)
+    return TelemetrySnapshot(int(t_s * 1000.0), int(t_s * 1e6), out_f.tolist(), out_i.tolist())

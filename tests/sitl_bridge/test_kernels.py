@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from sitl_bridge import autopilot_control as ac
+from sitl_bridge import packets as pk
 from sitl_bridge import scalar_frames as sf
 from sitl_bridge import telemetry
 from sitl_bridge.spec import DEFAULT_ORIGIN_LLA
@@ -168,13 +169,22 @@ def test_snapshot_kernel_matches_numpy_reference():
     t = 12.345678
     got = telemetry.snapshot(t, p, v, q, w, throttle, home_lla, affine, origin)
     ref = _ref_snapshot(t, p, v, frames.quat_to_rot(q), w, throttle, home_lla, affine, origin)
-    for name, want in ref.items():
-        have = getattr(got, name)
-        if isinstance(want, int) or isinstance(np.ravel(want)[0], (int, np.integer)):
-            assert have == want, name
-        else:
-            np.testing.assert_allclose(have, want, rtol=1e-12, atol=1e-9, err_msg=name)
-    assert all(0 <= h <= 35999 for h in got.hdg_cdeg)
+    assert (got.time_boot_ms, got.time_usec) == (ref["time_boot_ms"], ref["time_usec"])
+    f, k = np.array(got.floats), np.array(got.ints)
+    assert k.dtype == np.int64 and f.shape == (n, pk.N_FLOAT_COLS)
+    ints = {"lat_e7": pk.I_LAT, "lon_e7": pk.I_LON, "alt_mm": pk.I_ALT,
+            "rel_alt_mm": pk.I_REL_ALT, "v_ned_cms": pk.I_V_NED, "hdg_cdeg": pk.I_HDG,
+            "throttle_pct": pk.I_THROTTLE}
+    floats = {"p_local_ned_m": pk.F_P_NED, "v_local_ned_mps": pk.F_V_NED,
+              "euler_ned_frd_rad": pk.F_EULER, "omega_frd_rps": pk.F_OMEGA, "q_ned_frd": pk.F_Q,
+              "groundspeed_mps": pk.F_GROUNDSPEED, "climb_mps": pk.F_CLIMB,
+              "alt_amsl_m": pk.F_ALT_AMSL}
+    assert len(ints) + len(floats) + 2 == len(ref)
+    for name, col in ints.items():
+        assert k[:, col].tolist() == ref[name], name
+    for name, col in floats.items():
+        np.testing.assert_allclose(f[:, col], ref[name], rtol=1e-12, atol=1e-9, err_msg=name)
+    assert k[:, pk.I_HDG].min() >= 0 and k[:, pk.I_HDG].max() <= 35999
 
 
 def _random_demands(rng, n):
