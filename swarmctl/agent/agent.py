@@ -300,7 +300,7 @@ class Agent:
         t_go = self._vehicle_time() + self.cfg.mission.engage_delay_s
         try:
             await link.enter_attitude_mode()
-            await self._hover_until(stop, t_go)
+            first = await self._hover_until(stop, t_go)
         except VehicleLinkError as exc:
             self._log("command_failed", f"attitude mode: {exc}")
             self.fire(Event.CMD_HOLD)
@@ -311,21 +311,29 @@ class Agent:
         self.engaged = True
         self._log("formation", "controller engaged")
         try:
-            await self._formation_loop(stop, dt)
+            await self._formation_loop(stop, dt, first)
         finally:
             self.engaged = False
 
-    async def _formation_loop(self, stop: asyncio.Event, dt: float) -> None:
+    async def _formation_loop(self, stop: asyncio.Event, dt: float, first=None) -> None:
+        """``first``: the sample that ended the hover, answered by the first step
+        (a sample without a setpoint would stall a lockstep frame)."""
         next_t = None
         seq = self.link.position_seq
         lost_since = None
         while not stop.is_set() and self.phase == Phase.FORMATION:
-            got = await self._telemetry(stop, seq, 1.0)
+            got, first = (first, None) if first is not None else (
+                await self._telemetry(stop, seq, 1.0), None)
             if got is None:
                 continue
             st, seq = got
             t = st.time_boot_ms / 1000.0
-            if next_t is not None and t + 1e-9 < next_t:
+            # A sample a quarter period early still counts: time_boot_ms is whole
+            # milliseconds and autopilots' stream periods jitter (PX4 at "50 Hz" is
+            # 19-21 ms apart); a strict comparison skips such samples and halves the
+            # rate (in lockstep, every skipped step also stalls the frame). Telemetry
+            # faster than the control rate is still thinned to rate_hz.
+            if next_t is not None and t < next_t - 0.25 * dt:
                 continue
             next_t = t + dt if next_t is None or t > next_t + dt else next_t + dt
             wall0 = time.perf_counter()
@@ -344,11 +352,11 @@ class Agent:
             else:
                 lost_since = None
 
-    async def _hover_until(self, stop: asyncio.Event, t_go_s: float) -> None:
+    async def _hover_until(self, stop: asyncio.Event, t_go_s: float):
         """Level, hover thrust, until vehicle time t_go_s: every agent engages the
         controller the same delay after its neighbours were all ready, whatever
-        its autopilot's hand-over takes (PX4 needs > 1 s of setpoints first)."""
-        last_p = None
+        its autopilot's hand-over takes (PX4 needs > 1 s of setpoints first).
+        Returns the ``(state, seq)`` sample at t_go_s (not yet answered)."""
         r = self.link.state.r_enu_flu
         yaw = 0.0 if r is None else float(np.arctan2(r[1, 0], r[0, 0]))
         level = euler_zyx_to_rot(np.array([0.0, 0.0, yaw]))
@@ -360,8 +368,9 @@ class Agent:
                 continue
             st, seq = got
             if st.time_boot_ms / 1000.0 >= t_go_s - 1e-9:
-                return
+                return got
             self.link.send_attitude_target(r_enu_flu=level, thrust_norm=hover)
+        return None
 
     def _control_tick(self, st, t_s: float, dt_s: float) -> None:
         self.bus.process()
