@@ -176,7 +176,7 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None) -> RunResult
     o = cfg.swarm.origin
     bopts = BridgeOptions(origin_lla=(o.lat_deg, o.lon_deg, o.alt_m), ground_z_m=ground,
                           lockstep=opts.lockstep, speedup=opts.speedup,
-                          lockstep_idle_s=0.004)
+                          lockstep_idle_s=0.001)
     bridge = Bridge(specs, build_obstacles(cfg), bopts)
     out = Path(opts.out_dir) if opts.out_dir else None
     if out:

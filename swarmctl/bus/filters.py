@@ -28,7 +28,7 @@ from typing import Protocol
 
 from . import codec
 from .codec import DecodeError, DropReason, ObstacleState, ReplayGuard, VehicleState
-from .keys import parse_key
+from .keys import parse_key, state_key
 
 # Drop reasons added by this stage (codec.DropReason holds the decode ones).
 OUT_OF_COMM_RANGE = "out_of_comm_range"
@@ -194,6 +194,7 @@ class NeighbourTable:
                  clock: Clock | None = None) -> None:
         self.swarm = swarm
         self.own_id = int(own_id)
+        self._own_state_key = state_key(swarm, self.own_id)
         self.params = params
         self.clock: Clock = clock or MonotonicClock()
         self.counters = BusCounters()
@@ -216,6 +217,9 @@ class NeighbourTable:
     def ingest(self, key: str, payload: bytes) -> str | None:
         """Process one raw sample.  Returns the drop reason, or ``None`` when
         it was accepted (scheduled for delivery) or was our own echo."""
+        if key == self._own_state_key:      # our own publication, echoed by the session
+            self.counters.ignored_self += 1
+            return None
         pk = parse_key(key)
         if pk is not None and pk.kind == "state" and int(pk.ident) == self.own_id:
             self.counters.ignored_self += 1
