@@ -1,18 +1,36 @@
 """One MAVLink 2 conversation of one vehicle: encoder, parser, counters.
 
 A channel owns the sequence number of its link (MAVLink: per link), packs
-messages from ``packets`` with the vehicle's sysid/compid, bundles them into
-datagrams for UDP (PX4 also packs several messages into one datagram), and
-parses incoming bytes robustly: anything that does not decode is returned as
-a drop reason, never raised.
+messages from ``packets`` with the vehicle's sysid/compid (pymavlink messages
+through pymavlink, ``packets.Packed`` payloads through :func:`frame_v2`),
+bundles them into datagrams for UDP (PX4 also packs several messages into one
+datagram), and parses incoming bytes robustly: anything that does not decode
+is returned as a drop reason, never raised.
 """
 from __future__ import annotations
 
-from sitl_bridge.packets import mavlink
+import struct
+
+from sitl_bridge.packets import Packed, mavlink
 from swarmctl.link.wire import MavlinkDecoder
 
 MAX_DATAGRAM_BYTES = 1400
 AUTOPILOT_COMPONENT = 1
+_V2_HEADER = struct.Struct("<BBBBBBHB")   # after the magic: len, flags x2, seq, sys, comp, id
+_CRC = struct.Struct("<H")
+
+
+def frame_v2(p: Packed, seq: int, sysid: int, compid: int) -> bytes:
+    """The MAVLink 2 frame of a packed payload, byte for byte as pymavlink's
+    ``MAVLink_message._pack`` builds it: trailing zero bytes of the payload
+    trimmed (at least one kept), CRC-16/MCRF4XX over header, payload and the
+    message's CRC extra; unsigned (the bridge does not sign)."""
+    payload = p.payload.rstrip(b"\0") or p.payload[:1]
+    head = _V2_HEADER.pack(len(payload), 0, 0, seq, sysid, compid, p.msg_id & 0xFFFF,
+                           p.msg_id >> 16)
+    crc = mavlink.x25crc(head + payload)
+    crc.accumulate(bytes((p.crc_extra,)))
+    return b"\xfd" + head + payload + _CRC.pack(crc.crc)
 
 
 class MavlinkChannel:
@@ -24,8 +42,12 @@ class MavlinkChannel:
 
     # --- out ----------------------------------------------------------------
     def encode(self, msg) -> None:
+        """Queue one message (pymavlink message or ``packets.Packed``) with the next seq."""
         enc = self._encoder
-        self._pending.append(msg.pack(enc))
+        if type(msg) is Packed:
+            self._pending.append(frame_v2(msg, enc.seq, enc.srcSystem, enc.srcComponent))
+        else:
+            self._pending.append(msg.pack(enc))
         enc.seq = (enc.seq + 1) & 0xFF
         self.tx_msgs += 1
 

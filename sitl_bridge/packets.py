@@ -1,13 +1,17 @@
 """Pure builders of the MAVLink messages an autopilot sends (common.xml).
 
 No I/O and no sequence numbers: each function returns a pymavlink message
-object; ``channel.MavlinkChannel`` encodes it for one link. Telemetry comes
-from a :class:`TelemetrySnapshot`, computed once per frame for all vehicles
-(vectorised, via ``swarmctl.frames``) and read here row by row.
+object, or for the telemetry streamed every frame (ATTITUDE,
+ATTITUDE_QUATERNION, LOCAL_POSITION_NED, GLOBAL_POSITION_INT) its payload
+already packed with pymavlink's struct (:class:`Packed`, no message object);
+``channel.MavlinkChannel`` frames either for one link. Telemetry comes from a
+:class:`TelemetrySnapshot`, computed once per frame for all vehicles (one
+kernel, ``telemetry.snapshot``) and read here row by row.
 """
 from __future__ import annotations
 
 import os
+from typing import NamedTuple
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
@@ -18,6 +22,20 @@ SENSORS_PRESENT = (1 | 2 | 4 | 8 | 32 | 1024 | 2048 | 4096 | 8192 | 16384 | 3276
 MAV_LANDED_STATE_ON_GROUND, MAV_LANDED_STATE_IN_AIR = 1, 2
 MAV_LANDED_STATE_TAKEOFF, MAV_LANDED_STATE_LANDING = 3, 4
 MAV_VTOL_STATE_MC = 3
+
+
+class Packed(NamedTuple):
+    """One message as its payload in pymavlink's wire layout (untrimmed)."""
+
+    msg_id: int
+    crc_extra: int
+    payload: bytes
+
+
+def _packed(cls, *fields) -> Packed:
+    """``cls``'s payload of ``fields``; only for messages whose wire order is their
+    declaration order (no field reordering by size; checked in the tests)."""
+    return Packed(cls.id, cls.crc_extra, cls.unpacker.pack(*fields))
 
 
 class TelemetrySnapshot:
@@ -56,33 +74,27 @@ def sys_status(healthy: bool):
                                               16200, 500, 90, 0, 0, 0, 0, 0, 0, 0, 0, 0)
 
 
-def attitude(s: TelemetrySnapshot, i: int):
+def attitude(s: TelemetrySnapshot, i: int) -> Packed:
     f = s.floats[i]
-    roll, pitch, yaw = f[F_EULER]
-    p, q, r = f[F_OMEGA]
-    return mavlink.MAVLink_attitude_message(s.time_boot_ms, roll, pitch, yaw, p, q, r)
+    return _packed(mavlink.MAVLink_attitude_message, s.time_boot_ms, *f[F_EULER], *f[F_OMEGA])
 
 
-def attitude_quaternion(s: TelemetrySnapshot, i: int):
+def attitude_quaternion(s: TelemetrySnapshot, i: int) -> Packed:
     f = s.floats[i]
-    qw, qx, qy, qz = f[F_Q]
-    p, q, r = f[F_OMEGA]
-    return mavlink.MAVLink_attitude_quaternion_message(s.time_boot_ms, qw, qx, qy, qz, p, q, r,
-                                                       (0, 0, 0, 0))
+    return _packed(mavlink.MAVLink_attitude_quaternion_message, s.time_boot_ms, *f[F_Q],
+                   *f[F_OMEGA], 0.0, 0.0, 0.0, 0.0)   # repr_offset_q: none
 
 
-def local_position_ned(s: TelemetrySnapshot, i: int):
+def local_position_ned(s: TelemetrySnapshot, i: int) -> Packed:
     f = s.floats[i]
-    x, y, z = f[F_P_NED]
-    vx, vy, vz = f[F_V_NED]
-    return mavlink.MAVLink_local_position_ned_message(s.time_boot_ms, x, y, z, vx, vy, vz)
+    return _packed(mavlink.MAVLink_local_position_ned_message, s.time_boot_ms, *f[F_P_NED],
+                   *f[F_V_NED])
 
 
-def global_position_int(s: TelemetrySnapshot, i: int):
+def global_position_int(s: TelemetrySnapshot, i: int) -> Packed:
     k = s.ints[i]
-    vx, vy, vz = k[I_V_NED]
-    return mavlink.MAVLink_global_position_int_message(
-        s.time_boot_ms, k[I_LAT], k[I_LON], k[I_ALT], k[I_REL_ALT], vx, vy, vz, k[I_HDG])
+    return _packed(mavlink.MAVLink_global_position_int_message, s.time_boot_ms, k[I_LAT],
+                   k[I_LON], k[I_ALT], k[I_REL_ALT], *k[I_V_NED], k[I_HDG])
 
 
 def vfr_hud(s: TelemetrySnapshot, i: int):
