@@ -28,9 +28,9 @@ def frame_v2(p: Packed, seq: int, sysid: int, compid: int) -> bytes:
     payload = p.payload.rstrip(b"\0") or p.payload[:1]
     head = _V2_HEADER.pack(len(payload), 0, 0, seq, sysid, compid, p.msg_id & 0xFFFF,
                            p.msg_id >> 16)
-    crc = mavlink.x25crc(head + payload)
-    crc.accumulate(bytes((p.crc_extra,)))
-    return b"\xfd" + head + payload + _CRC.pack(crc.crc)
+    body = head + payload
+    crc = mavlink.x25crc(body + bytes((p.crc_extra,))).crc
+    return b"\xfd" + body + _CRC.pack(crc)
 
 
 class MavlinkChannel:

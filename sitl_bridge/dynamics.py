@@ -279,7 +279,8 @@ def step_rigid_body_n(state: RigidBodyState, thrust_cmd_n, euler_des_rad,
     v = np.array(state.v_enu_mps, dtype=np.float64, order="C")
     q = np.array(state.q_enu_flu, dtype=np.float64, order="C")
     w = np.array(state.omega_flu_rps, dtype=np.float64, order="C")
-    th = np.array(np.broadcast_to(np.asarray(state.thrust_n, np.float64), (n,)), order="C")
+    th = np.empty(n)
+    th[:] = state.thrust_n            # broadcasts a scalar thrust
     zeros_n, zeros_n3 = np.zeros(n), np.zeros((n, 3))
     lag = params.thrust_tau_s is not None
     has_tmax = params.thrust_max_n is not None
