@@ -177,6 +177,23 @@ def quat_ned_frd_from_rot_enu_flu(r_enu_flu: np.ndarray) -> np.ndarray:
     return rot_to_quat(rot_enu_flu_to_ned_frd(r_enu_flu))
 
 
+def quat_ned_frd_from_euler_enu_flu(roll_rad: float, pitch_rad: float,
+                                    yaw_rad: float) -> np.ndarray:
+    """The MAVLink quaternion (w >= 0) of ZYX Euler angles of the ENU/FLU attitude,
+    in plain floats (the per-setpoint path): the same attitude in NED/FRD has
+    roll phi, pitch -theta and yaw pi/2 - psi, and q = qz(yaw) qy(pitch) qx(roll)."""
+    hr, hp, hy = 0.5 * roll_rad, -0.5 * pitch_rad, 0.5 * (0.5 * math.pi - yaw_rad)
+    cr, sr = math.cos(hr), math.sin(hr)
+    cp, sp = math.cos(hp), math.sin(hp)
+    cy, sy = math.cos(hy), math.sin(hy)
+    w = cr * cp * cy + sr * sp * sy
+    x = sr * cp * cy - cr * sp * sy
+    y = cr * sp * cy + sr * cp * sy
+    z = cr * cp * sy - sr * sp * cy
+    sign = -1.0 if w < 0 else 1.0
+    return np.array([sign * w, sign * x, sign * y, sign * z])
+
+
 def rot_enu_flu_from_quat_ned_frd(q_wxyz: np.ndarray) -> np.ndarray:
     """ENU/FLU attitude matrix of a MAVLink quaternion."""
     return rot_ned_frd_to_enu_flu(quat_to_rot(q_wxyz))

@@ -89,3 +89,14 @@ def test_scalar_paths_equal_the_vectorised_conversions():
         q = rng.normal(size=4) * rng.uniform(0.5, 2.0)
         assert np.allclose(frames.rot_enu_flu_from_quat_ned_frd_one(*q),
                            frames.rot_enu_flu_from_quat_ned_frd(q), atol=1e-12, rtol=0)
+
+
+def test_quaternion_from_enu_flu_euler_equals_the_matrix_path():
+    """q of (roll, pitch, yaw) in ENU/FLU, straight from the angles, is the
+    quaternion of the matrix R_enu_flu = Rz Ry Rx through the frame change."""
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        e = rng.uniform([-np.pi, -1.5, -np.pi], [np.pi, 1.5, np.pi])
+        q = frames.quat_ned_frd_from_euler_enu_flu(*e)
+        ref = frames.quat_ned_frd_from_rot_enu_flu(frames.euler_zyx_to_rot(e))
+        assert q[0] >= 0 and np.allclose(q, ref, atol=1e-12)

@@ -22,7 +22,7 @@ from ..bus.commands import serve_commands
 from ..bus.neighbours import NeighbourBus
 from ..config import G_MPS2, ScenarioCfg
 from ..control import graph
-from ..frames import euler_zyx_to_rot
+from ..frames import euler_zyx_to_rot, quat_ned_frd_from_euler_enu_flu
 from ..link import packets as pk
 from ..link.errors import VehicleLinkError
 from ..link.flavours import VehicleConfigError
@@ -375,11 +375,9 @@ class Agent:
     def _control_tick(self, st, t_s: float, dt_s: float) -> None:
         self.bus.process()
         heard = self.bus.neighbours()
-        nbs = [HeardNeighbour(vid, np.asarray(h.state.position_enu_m, float),
-                              np.asarray(h.state.velocity_enu_mps, float),
-                              np.asarray(h.state.sliding_s, float)) for vid, h in sorted(heard.items())]
-        obs = [HeardObstacle(oid, np.asarray(h.obstacle.position_enu_m, float),
-                             np.asarray(h.obstacle.velocity_enu_mps, float))
+        nbs = [HeardNeighbour(vid, h.state.position_enu_m, h.state.velocity_enu_mps,
+                              h.state.sliding_s) for vid, h in sorted(heard.items())]
+        obs = [HeardObstacle(oid, h.obstacle.position_enu_m, h.obstacle.velocity_enu_mps)
                for oid, h in sorted(self.bus.obstacles().items())]
         for hook in self.tick_hooks:
             hook(self, t_s)
@@ -388,7 +386,8 @@ class Agent:
         sp = self.controller.step(st.p_enu_m, st.v_enu_mps, nbs, obs, dt_s)
         force = sp.u_n + np.array([0.0, 0.0, self.mass_kg * G_MPS2])
         thrust = self.link.thrust_from_force(force, self.mass_kg, sp.r_des_enu_flu)
-        self.link.send_attitude_target(r_enu_flu=sp.r_des_enu_flu, thrust_norm=thrust)
+        self.link.send_attitude_target(q_ned_frd=quat_ned_frd_from_euler_enu_flu(*sp.euler_des_rad),
+                                       thrust_norm=thrust)
         self.bus.publish_own(t_s, st.p_enu_m, st.v_enu_mps, sp.s_mps, flags=FLAG_READY)
         self.last_setpoint = sp
         self.stats.control_steps += 1

@@ -21,17 +21,19 @@ from ..sim import build_model
 
 @dataclass(frozen=True)
 class HeardNeighbour:
+    """A neighbour's state as heard; vectors are (3,) arrays or 3-tuples."""
     vehicle_id: int
-    p_enu_m: np.ndarray
-    v_enu_mps: np.ndarray
-    s_mps: np.ndarray
+    p_enu_m: np.ndarray | tuple
+    v_enu_mps: np.ndarray | tuple
+    s_mps: np.ndarray | tuple
 
 
 @dataclass(frozen=True)
 class HeardObstacle:
+    """A detected obstacle; vectors are (3,) arrays or 3-tuples."""
     obstacle_id: str
-    p_enu_m: np.ndarray
-    v_enu_mps: np.ndarray
+    p_enu_m: np.ndarray | tuple
+    v_enu_mps: np.ndarray | tuple
 
 
 @dataclass(frozen=True)

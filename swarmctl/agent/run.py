@@ -65,13 +65,19 @@ class RunResult:
 
 
 class _Recorder:
-    """Samples the bridge truth and the agents' last setpoints once per record period."""
+    """Samples the bridge truth and the agents' last setpoints once per record period.
+
+    Per sample only copies (positions, velocities, attitude matrices, thrust,
+    setpoints); derived series (Euler angles, lambda_2) are computed in one
+    batch at the end, so recording costs the lockstep loop little."""
 
     def __init__(self, cfg: ScenarioCfg, bridge, agents, period_s: float):
         self.cfg, self.bridge, self.agents, self.period_s = cfg, bridge, agents, period_s
-        self.rows = {k: [] for k in ("t", "p", "v", "o", "eul", "euld", "thr", "u", "st", "sa", "l2")}
+        self.rows = {k: [] for k in ("t", "p", "v", "o", "r", "euld", "thr", "u", "st", "sa")}
         self.t0 = None
         self._next = None
+        index = {v.id: k for k, v in enumerate(bridge.vehicles)}
+        self._order = np.array([index[i] for i in cfg.vehicle_ids])   # config order
 
     def maybe_sample(self) -> None:
         t = self.bridge.t_s
@@ -80,29 +86,29 @@ class _Recorder:
         if self._next is not None and t + 1e-9 < self._next:
             return
         self._next = t + self.period_s
-        truth = self.bridge.truth()
-        ids = self.cfg.vehicle_ids
-        p = np.array([truth[i].p_enu_m for i in ids])
-        v = np.array([truth[i].v_enu_mps for i in ids])
-        eul = rot_to_euler_zyx(np.array([truth[i].r_enu_flu for i in ids]))
+        st, k = self.bridge.state, self._order
         sps = [a.last_setpoint for a in self.agents]
         nan3 = np.full(3, np.nan)
-        self.rows["t"].append(t - self.t0)
-        self.rows["p"].append(p)
-        self.rows["v"].append(v)
-        self.rows["o"].append(self.bridge.obstacle_states(t - self.t0).p_enu_m.reshape(-1, 3))
-        self.rows["eul"].append(eul)
-        self.rows["euld"].append(np.array([s.euler_des_rad if s else nan3 for s in sps]))
-        self.rows["thr"].append(np.array([truth[i].thrust_n for i in ids]))
-        self.rows["u"].append(np.array([s.u_n if s else nan3 for s in sps]))
-        self.rows["st"].append(np.array([bool(s and s.thrust_saturated) for s in sps]))
-        self.rows["sa"].append(np.array([bool(s and s.tilt_saturated) for s in sps]))
-        n = len(ids)
+        rows = self.rows
+        rows["t"].append(t - self.t0)
+        rows["p"].append(st.p_enu_m[k])
+        rows["v"].append(st.v_enu_mps[k])
+        rows["o"].append(self.bridge.obstacle_states(t - self.t0).p_enu_m.reshape(-1, 3))
+        rows["r"].append(st.r_enu_flu[k])
+        rows["euld"].append(np.array([s.euler_des_rad if s else nan3 for s in sps]))
+        rows["thr"].append(st.thrust_n[k])
+        rows["u"].append(np.array([s.u_n if s else nan3 for s in sps]))
+        rows["st"].append(np.array([bool(s and s.thrust_saturated) for s in sps]))
+        rows["sa"].append(np.array([bool(s and s.tilt_saturated) for s in sps]))
+
+    def _lambda2(self, p: np.ndarray) -> np.ndarray:
+        """lambda_2 of the proximity graph (6) at every sample, (T,)."""
+        n = p.shape[1]
         i, j = graph.all_pairs(n)
-        d = np.linalg.norm(p[i] - p[j], axis=1)
+        d = np.linalg.norm(p[:, i] - p[:, j], axis=-1)
         geo = self.cfg.geometry
         act = graph.in_band(d, geo.min_separation_m, geo.comm_radius_m, geo.eps_m)
-        self.rows["l2"].append(graph.algebraic_connectivity(n, i[act], j[act]))
+        return graph.algebraic_connectivity_series(n, i, j, act.astype(float))
 
     def recording(self, wall_s: float, events: list, case: str):
         from ..report import Recording
@@ -125,14 +131,16 @@ class _Recorder:
         geo = cfg.geometry
         keep = graph.in_band(d0, geo.min_separation_m, geo.comm_radius_m, geo.eps_m)
         t_n = len(r["t"])
+        p_all = np.array(r["p"])
         return Recording(
             case=case, model="mavlink", vehicle_ids=ids, obstacle_ids=[o.id for o in cfg.obstacles],
-            t_s=np.array(r["t"]), p_enu_m=np.array(r["p"]), v_enu_mps=np.array(r["v"]),
+            t_s=np.array(r["t"]), p_enu_m=p_all, v_enu_mps=np.array(r["v"]),
             obstacle_p_enu_m=np.array(r["o"]).reshape(t_n, len(cfg.obstacles), 3),
-            euler_rad=np.array(r["eul"]), euler_des_rad=np.array(r["euld"]),
+            euler_rad=rot_to_euler_zyx(np.array(r["r"]).reshape(t_n, n, 3, 3)),
+            euler_des_rad=np.array(r["euld"]),
             thrust_n=np.array(r["thr"]), torque_nm=np.full((t_n, n, 3), np.nan),
             u_n=np.array(r["u"]), sat_thrust=np.array(r["st"]), sat_tilt=np.array(r["sa"]),
-            lambda2=np.array(r["l2"]), comm_radius_m=geo.comm_radius_m,
+            lambda2=self._lambda2(p_all.reshape(t_n, n, 3)), comm_radius_m=geo.comm_radius_m,
             min_separation_m=geo.min_separation_m,
             obstacle_min_separation_m=geo.obstacle_min_separation_m, eps_m=model.gains.eps_m,
             desired_m=desired, initial_edges=[(ids[a], ids[b]) for a, b in zip(ai[keep], aj[keep])],

@@ -26,6 +26,7 @@ whose replies are explicit and bounded by timeouts.
 from __future__ import annotations
 
 import asyncio
+import time
 from typing import Callable
 
 import zenoh
@@ -87,6 +88,7 @@ class NeighbourBus:
         self._cc = congestion_control
         self._subscribe_obstacles = subscribe_obstacles
         self._rings: list = []
+        self._last_process_s = -float("inf")   # monotonic s of the last process()
         self._seq = int(first_seq)
         self._entities: list = []
         self._state_pub: zenoh.Publisher | None = None
@@ -135,6 +137,7 @@ class NeighbourBus:
         and expire entries, all at ``clock.now_s()``.  The pump calls this
         every ``tick_s``; the agent calls it before each control step; call it
         yourself after moving a manual clock for an immediate effect."""
+        self._last_process_s = time.monotonic()
         ingest = self.table.ingest
         for ring in self._rings:
             n = 0
@@ -148,7 +151,8 @@ class NeighbourBus:
     async def _pump(self) -> None:
         while not self._closing:
             await asyncio.sleep(self.tick_s)
-            self.process()
+            if time.monotonic() - self._last_process_s >= self.tick_s:   # else the agent just did
+                self.process()
 
     # ---------------------------------------------------------- send side
     def set_own_position(self, p_enu_m) -> None:
