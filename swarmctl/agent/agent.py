@@ -12,6 +12,7 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -67,8 +68,11 @@ class AgentOptions:
     tlog_path: str | None = None
     connect_timeout_s: float = 30.0
     record_latency: bool = False
-    link_timeout_s: float = 3.0          # wall s without HEARTBEAT = autopilot link lost
+    link_timeout_s: float = 3.0          # s without HEARTBEAT = autopilot link lost
     baud: int = 57600                    # serial links only
+    # the link's clock (seconds): wall time, or the simulator's time when the world
+    # is simulated in the same process (`swarmctl run`)
+    clock: Callable[[], float] = time.monotonic
 
 
 class Agent:
@@ -144,6 +148,7 @@ class Agent:
                                 origin_lla=(o.lat_deg, o.lon_deg, o.alt_m),
                                 tlog_path=self.options.tlog_path, onboard=True,
                                 link_timeout_s=self.options.link_timeout_s,
+                                clock=self.options.clock,
                                 baud=self.options.baud, streams_hz=AGENT_STREAMS_HZ)
         async with self.link:
             clock = VehicleClock(self.link)

@@ -42,9 +42,9 @@ class RunOptions:
     engage_timeout_s: float = 120.0    # vehicle time for every agent to reach formation
     zenoh_router: str | None = None
     record_latency: bool = False       # agents keep telemetry->setpoint latencies (bench)
-    # wall seconds without HEARTBEAT before an agent calls the autopilot link lost; in
-    # lockstep a loaded host runs vehicle time (1 Hz HEARTBEAT) slower than real time
-    link_timeout_s: float | None = None   # None: 10 s in lockstep, 3 s otherwise
+    # seconds of vehicle time without HEARTBEAT before an agent calls the autopilot link
+    # lost (the agents' links run on the bridge's clock: the whole world is simulated)
+    link_timeout_s: float = 3.0
 
 
 @dataclass
@@ -190,7 +190,6 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None) -> RunResult
     if out:
         out.mkdir(parents=True, exist_ok=True)
 
-    link_timeout = opts.link_timeout_s or (10.0 if opts.lockstep else 3.0)
     hub_port = free_tcp_port()
     hub_spec = SessionSpec(listen=(local_endpoint(hub_port),), router=opts.zenoh_router)
     hub = await asyncio.to_thread(open_session, hub_spec)
@@ -221,7 +220,8 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None) -> RunResult
                 agents.append(Agent(cfg, s.id, sessions[-1],
                                     AgentOptions(url, allow_param_set=True, tlog_path=tlog,
                                                  record_latency=opts.record_latency,
-                                                 link_timeout_s=link_timeout)))
+                                                 link_timeout_s=opts.link_timeout_s,
+                                                 clock=lambda: bridge.t_s)))
             obstacle_pub = ObstaclePublisher(hub, cfg.swarm.name)
 
             def obstacle_time(t):

@@ -20,8 +20,9 @@ from swarmctl import frames
 class VehicleState:
     """Snapshot of one vehicle. ``None`` = not received yet.
 
-    Ages are seconds on our monotonic clock since the last message of that
-    kind; ``link_age_s`` is since the last autopilot HEARTBEAT.
+    Ages are seconds on the link's clock (monotonic wall time unless the link
+    was given a simulator's clock) since the last message of that kind;
+    ``link_age_s`` is since the last autopilot HEARTBEAT.
     """
     sysid: int
     flavour: str

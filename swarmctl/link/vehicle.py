@@ -81,7 +81,8 @@ class VehicleLink(FlightActions):
                  source_system: int = 255, source_component: int | None = None,
                  onboard: bool = False, tlog_path=None,
                  streams_hz: dict[int, float] | None = None,
-                 link_timeout_s: float = 3.0) -> None:
+                 link_timeout_s: float = 3.0,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         if source_component is None:   # MAV_COMP_ID_ONBOARD_COMPUTER / _MISSIONPLANNER
             source_component = 191 if onboard else 190
         self.channel = Channel(conn_str, baud=baud, source_system=source_system,
@@ -93,6 +94,10 @@ class VehicleLink(FlightActions):
         self.onboard = onboard
         self.streams_hz = dict(DEFAULT_STREAMS_HZ if streams_hz is None else streams_hz)
         self.link_timeout_s = float(link_timeout_s)
+        # Seconds clock of the link's ages and lost-link timeout: wall time for a real
+        # autopilot; a simulator's own time when the whole world is simulated in-process
+        # (a loaded host then slows the world, not the link's patience).
+        self._clock = clock
         self.flavour: Flavour | None = None
         self.semantics: SetpointSemantics | None = None
         self.param_bytewise: bool | None = None     # from AUTOPILOT_VERSION if sent
@@ -190,7 +195,7 @@ class VehicleLink(FlightActions):
         """Snapshot in the swarm frame (see :class:`VehicleState`)."""
         if self._fields is None:
             raise VehicleLinkError("not connected")
-        now = time.monotonic()
+        now = self._clock()
         # Waiters re-read the state on every message; one snapshot per change and
         # millisecond serves them all (ages are then at most 1 ms old).
         key = (self._version, self._lost, int(now * 1000.0))
@@ -256,7 +261,7 @@ class VehicleLink(FlightActions):
 
     def _on_heartbeat(self, m) -> None:
         self.counters.heartbeats_rx += 1
-        self._t_hb = time.monotonic()
+        self._t_hb = self._clock()
         if self._lost:
             self._lost = False
             self._event("link_regained", f"sysid {self.sysid}")
@@ -285,7 +290,7 @@ class VehicleLink(FlightActions):
                 self.counters.invalid_telemetry += 1
             else:
                 f["p_enu_m"], f["v_enu_mps"], f["lla"], f["rel_alt_m"] = pos
-                self._t_pos = time.monotonic()
+                self._t_pos = self._clock()
                 self._pos_seq += 1
                 waiters, self._pos_waiters = self._pos_waiters, []
                 for fut in waiters:
@@ -297,7 +302,7 @@ class VehicleLink(FlightActions):
                 self.counters.invalid_telemetry += 1
             else:
                 f["r_enu_flu"], f["omega_flu_rps"] = att
-                self._t_att = time.monotonic()
+                self._t_att = self._clock()
         elif t == "EXTENDED_SYS_STATE":
             f["landed_state"] = m.landed_state
         elif t == "SYS_STATUS":
@@ -361,7 +366,7 @@ class VehicleLink(FlightActions):
         while True:
             await asyncio.sleep(0.2)
             if (self._connected and not self._lost
-                    and time.monotonic() - self._t_hb > self.link_timeout_s):
+                    and self._clock() - self._t_hb > self.link_timeout_s):
                 self._lost = True
                 self.counters.link_lost_events += 1
                 self._event("link_lost", f"no HEARTBEAT for {self.link_timeout_s:g} s")
