@@ -134,7 +134,10 @@ def flight(tmp_path_factory):
     # scenario obstacles removed: the operator adds its own; unique swarm name per test process
     cfg = config.load(REPO / "configs/paper-6dof.yaml",
                       overrides=["obstacles=[]", f"swarm.name=optest{os.getpid()}"])
-    f = Flight(cfg, out, max_duration_s=400.0).start()
+    # a bound in vehicle time, not the plan: the tests wait in wall time and the lockstep
+    # loop runs ~10x real time, so each wait spends many vehicle seconds; the last
+    # test (or teardown) ends the run with finish(); max_wall_s bounds the whole
+    f = Flight(cfg, out, max_duration_s=3000.0).start()
     f.wait(lambda s: s.t_form_s >= 1.0, 150.0, "formation engaged")
     yield f
     if f.thread.is_alive():
