@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from sitl_bridge import scalar_frames as sf
+from swarmctl import frames
 from swarmctl.control.attitude import as_kernel_array as _f64
 
 G_MPS2 = 9.81
@@ -82,7 +82,7 @@ def attitude_from_thrust_axis(b3x, b3y, b3z, yaw_enu_rad):
     nb2 = max(np.sqrt(b2x * b2x + b2y * b2y + b2z * b2z), 1e-9)
     b2x, b2y, b2z = b2x / nb2, b2y / nb2, b2z / nb2
     b1x, b1y, b1z = b2y * b3z - b2z * b3y, b2z * b3x - b2x * b3z, b2x * b3y - b2y * b3x
-    return sf.rot_to_euler_one((b1x, b2x, b3x, b1y, b2y, b3y, b1z, b2z, b3z))
+    return frames.rot_to_euler_one((b1x, b2x, b3x, b1y, b2y, b3y, b1z, b2z, b3z))
 
 
 @numba.njit(cache=True, inline="always")
@@ -102,14 +102,14 @@ def _commands_kernel(kind, q_target, level, throttle_in, boost, climb, p_target,
     a_xy_max = G_MPS2 * np.tan(tilt_max)
     for i in range(kind.shape[0]):
         ri = r[i]
-        _, _, yaw_now = sf.rot_to_euler_one((ri[0, 0], ri[0, 1], ri[0, 2], ri[1, 0], ri[1, 1],
+        _, _, yaw_now = frames.rot_to_euler_one((ri[0, 0], ri[0, 1], ri[0, 2], ri[1, 0], ri[1, 1],
                                              ri[1, 2], ri[2, 0], ri[2, 1], ri[2, 2]))
         cos_tilt = ri[2, 2]
         k = kind[i]
         thrust = 0.0
         e0, e1, e2 = 0.0, 0.0, yaw_now          # idle: level at the current heading
         if k == ATT_THRUST or k == ATT_CLIMB:
-            e0, e1, e2 = sf.rot_to_euler_one(sf.rot_swap_enu_flu_ned_frd(sf.quat_to_rot_one(
+            e0, e1, e2 = frames.rot_to_euler_one(frames.rot_swap_enu_flu_ned_frd(frames.quat_to_rot_one(
                 q_target[i, 0], q_target[i, 1], q_target[i, 2], q_target[i, 3])))
             if level[i]:
                 e0, e1 = 0.0, 0.0

@@ -23,8 +23,7 @@ import numpy as np
 
 from swarmctl.control.attitude import _attitude_torque_one
 from swarmctl.control.attitude import as_kernel_array as _f64
-from sitl_bridge.scalar_frames import quat_to_rot
-from swarmctl.frames import rot_to_euler_zyx, rot_to_quat
+from swarmctl.frames import quat_to_rot, rot_to_euler_zyx, rot_to_quat
 
 G_MPS2 = 9.81
 

@@ -22,7 +22,6 @@ from swarmctl import frames
 from sitl_bridge.flavours import (ATTITUDE, EXTENDED_SYS_STATE, GLOBAL_POSITION_INT,
                                   GPS_GLOBAL_ORIGIN, HEARTBEAT, HOME_POSITION, LOCAL_POSITION_NED,
                                   SYS_STATUS, VFR_HUD, ATTITUDE_QUATERNION, ATTITUDE_TARGET)
-from sitl_bridge import scalar_frames as sf
 from sitl_bridge.packets import N_FLOAT_COLS, N_INT_COLS, TelemetrySnapshot
 from swarmctl.control.attitude import as_kernel_array as _f64
 
@@ -126,15 +125,15 @@ def _snapshot_kernel(p, v, q, w, throttle, home_lla, a, b, lat0, lon0, alt0, out
     (N,); home_lla (N,3); a, b: (N,3,3), (N,3) swarm ENU -> home ENU (affine).
     Columns: the ``F_*`` / ``I_*`` layout of ``packets.TelemetrySnapshot``.
     """
-    ecef0, m = sf.geodetic_origin(lat0, lon0, alt0)
+    ecef0, m = frames.geodetic_origin(lat0, lon0, alt0)
     zero = (0.0, 0.0, 0.0)
     for k in range(p.shape[0]):
-        lat, lon, alt = sf.enu_to_lla_one(p[k, 0], p[k, 1], p[k, 2], ecef0, m)
+        lat, lon, alt = frames.enu_to_lla_one(p[k, 0], p[k, 1], p[k, 2], ecef0, m)
         pe, pn, pu = _affine(a, (b[k, 0], b[k, 1], b[k, 2]), k, p[k, 0], p[k, 1], p[k, 2])
         ve, vn, vu = _affine(a, zero, k, v[k, 0], v[k, 1], v[k, 2])   # home ENU
-        r = sf.rot_swap_enu_flu_ned_frd(sf.quat_to_rot_one(q[k, 0], q[k, 1], q[k, 2], q[k, 3]))
-        roll, pitch, yaw = sf.rot_to_euler_one(r)
-        qw, qx, qy, qz = sf.rot_to_quat_one(r)
+        r = frames.rot_swap_enu_flu_ned_frd(frames.quat_to_rot_one(q[k, 0], q[k, 1], q[k, 2], q[k, 3]))
+        roll, pitch, yaw = frames.rot_to_euler_one(r)
+        qw, qx, qy, qz = frames.rot_to_quat_one(r)
         f = out_f[k]
         f[0], f[1], f[2] = pn, pe, -pu                      # F_P_NED (ENU -> NED)
         f[3], f[4], f[5] = vn, ve, -vu                      # F_V_NED

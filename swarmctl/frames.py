@@ -12,13 +12,16 @@ Frames
   LOCAL_NED: its rotation matrix maps FRD vectors to NED vectors.
 - Geodetic: WGS-84 latitude/longitude in degrees, altitude in metres (AMSL).
 
-All functions are pure and vectorised over leading axes.
+All functions are pure. The batch functions are vectorised over leading
+axes; the scalar kernels at the end (numba, plain floats, one vehicle) are
+what per-vehicle loops and per-message paths use.
 """
 from __future__ import annotations
 
 import functools
 import math
 
+import numba
 import numpy as np
 
 # Vector permutation ENU <-> NED (its own inverse).
@@ -86,25 +89,17 @@ def rot_to_euler_zyx(r: np.ndarray) -> np.ndarray:
 
 
 def quat_to_rot(q_wxyz: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w, x, y, z) -> rotation matrix (body -> world).
+    """Unit quaternion (w, x, y, z) -> rotation matrix (body -> world), over
+    leading axes, through the scalar kernel :func:`quat_to_rot_one`.
 
     The quaternion is normalised first; callers that must refuse non-unit
     quaternions (ArduPilot does) check the norm before calling.
     """
-    q = np.asarray(q_wxyz, dtype=float)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    r = np.empty(q.shape[:-1] + (3, 3))
-    r[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    r[..., 0, 1] = 2 * (x * y - w * z)
-    r[..., 0, 2] = 2 * (x * z + w * y)
-    r[..., 1, 0] = 2 * (x * y + w * z)
-    r[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    r[..., 1, 2] = 2 * (y * z - w * x)
-    r[..., 2, 0] = 2 * (x * z - w * y)
-    r[..., 2, 1] = 2 * (y * z + w * x)
-    r[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    return r
+    q = np.asarray(q_wxyz, dtype=np.float64)
+    flat = np.ascontiguousarray(q.reshape(-1, 4))
+    out = np.empty((flat.shape[0], 3, 3))
+    _quat_to_rot_kernel(flat, out)
+    return out.reshape(q.shape[:-1] + (3, 3))
 
 
 def rot_to_quat(r: np.ndarray) -> np.ndarray:
@@ -151,25 +146,8 @@ def rot_to_quat(r: np.ndarray) -> np.ndarray:
 
 
 def _rot_to_quat_one(r: np.ndarray) -> np.ndarray:
-    """Shepperd's method for one matrix in plain floats (the per-setpoint path)."""
-    (a, b, c), (d, e, f), (g, h, i) = r.tolist()
-    tr = a + e + i
-    if tr >= a and tr >= e and tr >= i:
-        s = 2.0 * math.sqrt(1.0 + tr)
-        q = (0.25 * s, (h - f) / s, (c - g) / s, (d - b) / s)
-    elif a >= e and a >= i:
-        s = 2.0 * math.sqrt(1.0 + a - e - i)
-        q = ((h - f) / s, 0.25 * s, (b + d) / s, (c + g) / s)
-    elif e >= i:
-        s = 2.0 * math.sqrt(1.0 + e - a - i)
-        q = ((c - g) / s, (b + d) / s, 0.25 * s, (f + h) / s)
-    else:
-        s = 2.0 * math.sqrt(1.0 + i - a - e)
-        q = ((d - b) / s, (c + g) / s, (f + h) / s, 0.25 * s)
-    out = np.array(q)
-    if out[0] < 0:
-        out = -out
-    return out / math.sqrt(float(out @ out))
+    """One matrix through the scalar kernel :func:`rot_to_quat_one` (the per-setpoint path)."""
+    return np.array(_rot_to_quat_py(tuple(float(c) for c in np.ravel(r))))
 
 
 def quat_ned_frd_from_rot_enu_flu(r_enu_flu: np.ndarray) -> np.ndarray:
@@ -199,18 +177,6 @@ def rot_enu_flu_from_quat_ned_frd(q_wxyz: np.ndarray) -> np.ndarray:
     return rot_ned_frd_to_enu_flu(quat_to_rot(q_wxyz))
 
 
-def rot_enu_flu_from_quat_ned_frd_one(w: float, x: float, y: float, z: float) -> np.ndarray:
-    """:func:`rot_enu_flu_from_quat_ned_frd` of one quaternion in plain floats
-    (the per-message path). R_enu_flu = P R_ned_frd F with P swapping N/E and
-    negating down, F negating the body y and z columns."""
-    n = math.sqrt(w * w + x * x + y * y + z * z)
-    w, x, y, z = w / n, x / n, y / n, z / n
-    r00, r01, r02 = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
-    r10, r11, r12 = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
-    r20, r21, r22 = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
-    return np.array([[r10, -r11, -r12], [r00, -r01, -r02], [-r20, r21, r22]])
-
-
 # --- geodetic ---------------------------------------------------------------
 
 def _lla_to_ecef(lat_deg, lon_deg, alt_m):
@@ -238,29 +204,6 @@ def lla_to_enu(lat_deg, lon_deg, alt_m, origin_lla) -> np.ndarray:
     return d @ _ecef_to_enu_matrix(lat0, lon0).T
 
 
-@functools.lru_cache(maxsize=64)
-def _tangent_plane(lat0_deg: float, lon0_deg: float, alt0_m: float):
-    """(ECEF of the origin, rows of the ECEF->ENU rotation) as plain floats."""
-    ecef0 = tuple(float(c) for c in _lla_to_ecef(lat0_deg, lon0_deg, alt0_m))
-    rows = tuple(tuple(float(c) for c in row) for row in _ecef_to_enu_matrix(lat0_deg, lon0_deg))
-    return ecef0, rows
-
-
-def lla_to_enu_one(lat_deg: float, lon_deg: float, alt_m: float, origin_lla) -> np.ndarray:
-    """:func:`lla_to_enu` of one point in plain floats (the per-message path)."""
-    (x0, y0, z0), (e_row, n_row, u_row) = _tangent_plane(*(float(c) for c in origin_lla))
-    lat, lon = math.radians(lat_deg), math.radians(lon_deg)
-    sl = math.sin(lat)
-    n = _WGS84_A_M / math.sqrt(1.0 - _WGS84_E2 * sl * sl)
-    cl = math.cos(lat)
-    dx = (n + alt_m) * cl * math.cos(lon) - x0
-    dy = (n + alt_m) * cl * math.sin(lon) - y0
-    dz = (n * (1.0 - _WGS84_E2) + alt_m) * sl - z0
-    return np.array([e_row[0] * dx + e_row[1] * dy + e_row[2] * dz,
-                     n_row[0] * dx + n_row[1] * dy + n_row[2] * dz,
-                     u_row[0] * dx + u_row[1] * dy + u_row[2] * dz])
-
-
 def enu_to_lla(p_enu: np.ndarray, origin_lla) -> np.ndarray:
     """ENU metres around ``origin_lla`` -> (lat_deg, lon_deg, alt_m).
 
@@ -281,3 +224,150 @@ def enu_to_lla(p_enu: np.ndarray, origin_lla) -> np.ndarray:
     n = _WGS84_A_M / np.sqrt(1.0 - _WGS84_E2 * np.sin(lat) ** 2)
     alt = rho / np.cos(lat) - n
     return np.stack([np.degrees(lat), np.degrees(lon), alt], axis=-1)
+
+
+# --- scalar kernels ----------------------------------------------------------
+# One vehicle at a time, plain floats in and out (a 3x3 matrix is a row-major
+# 9-tuple), compiled with numba: the per-vehicle loops of the bridge's kernels
+# inline them, and Python callers (an agent, per message) call them directly.
+# Each is the scalar form of the batch function it names, same operations in
+# the same order; tests/test_frames.py checks every pair against each other.
+# numba caches a kernel that inlines these by the kernel's own file: after an
+# edit here, delete the stale caches (``find . -name '*.nb[ic]' -delete``).
+
+@numba.njit(cache=True, inline="always")
+def quat_to_rot_one(qw, qx, qy, qz):
+    """scalar :func:`quat_to_rot`: (w, x, y, z), normalised first -> R (body -> world)."""
+    n = np.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    w, x, y, z = qw / n, qx / n, qy / n, qz / n
+    return (1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+            2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+            2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y))
+
+
+@numba.njit(cache=True, inline="always")
+def rot_swap_enu_flu_ned_frd(r):
+    """:func:`rot_enu_flu_to_ned_frd` (and its inverse, the same map):
+    ``P R F`` with P the ENU <-> NED permutation and F = diag(1, -1, -1)."""
+    return (r[3], -r[4], -r[5],
+            r[0], -r[1], -r[2],
+            -r[6], r[7], r[8])
+
+
+@numba.njit(cache=True, inline="always")
+def rot_to_euler_one(r):
+    """:func:`rot_to_euler_zyx`: (roll, pitch, yaw), pitch in [-pi/2, pi/2]."""
+    return (np.arctan2(r[7], r[8]), -np.arcsin(min(max(r[6], -1.0), 1.0)),
+            np.arctan2(r[3], r[0]))
+
+
+@numba.njit(cache=True, inline="always")
+def rot_to_quat_one(r):
+    """:func:`rot_to_quat`: Shepperd's method, w >= 0, unit norm."""
+    a, b, c, d, e, f, g, h, i = r
+    tr = a + e + i
+    if tr >= a and tr >= e and tr >= i:        # argmax picks the first maximum
+        s = np.sqrt(1.0 + a + e + i) * 2
+        qw, qx, qy, qz = 0.25 * s, (h - f) / s, (c - g) / s, (d - b) / s
+    elif a >= e and a >= i:
+        s = np.sqrt(1.0 + a - e - i) * 2
+        qw, qx, qy, qz = (h - f) / s, 0.25 * s, (b + d) / s, (c + g) / s
+    elif e >= i:
+        s = np.sqrt(1.0 + e - a - i) * 2
+        qw, qx, qy, qz = (c - g) / s, (b + d) / s, 0.25 * s, (f + h) / s
+    else:
+        s = np.sqrt(1.0 + i - a - e) * 2
+        qw, qx, qy, qz = (d - b) / s, (c + g) / s, (f + h) / s, 0.25 * s
+    if qw < 0:
+        qw, qx, qy, qz = -qw, -qx, -qy, -qz
+    n = np.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    return qw / n, qx / n, qy / n, qz / n
+
+
+@numba.njit(cache=True, inline="always")
+def lla_to_ecef_one(lat_deg, lon_deg, alt_m):
+    """:func:`_lla_to_ecef`: WGS-84 geodetic -> ECEF metres."""
+    lat, lon = np.radians(lat_deg), np.radians(lon_deg)
+    n = _WGS84_A_M / np.sqrt(1.0 - _WGS84_E2 * np.sin(lat) ** 2)
+    return ((n + alt_m) * np.cos(lat) * np.cos(lon), (n + alt_m) * np.cos(lat) * np.sin(lon),
+            (n * (1.0 - _WGS84_E2) + alt_m) * np.sin(lat))
+
+
+@numba.njit(cache=True, inline="always")
+def geodetic_origin(lat0_deg, lon0_deg, alt0_m):
+    """ECEF of the origin and :func:`_ecef_to_enu_matrix` (row-major) of it."""
+    lat, lon = np.radians(lat0_deg), np.radians(lon0_deg)
+    sl, cl = np.sin(lat), np.cos(lat)
+    so, co = np.sin(lon), np.cos(lon)
+    m = (-so, co, 0.0, -sl * co, -sl * so, cl, cl * co, cl * so, sl)
+    return lla_to_ecef_one(lat0_deg, lon0_deg, alt0_m), m
+
+
+@numba.njit(cache=True, inline="always")
+def enu_to_lla_one(e, n, u, ecef0, m):
+    """:func:`enu_to_lla` of one point, origin given by :func:`geodetic_origin`.
+
+    ECEF = ECEF0 + M^T p, then Bowring's iteration (5 rounds): (lat_deg, lon_deg, alt_m).
+    """
+    x = ecef0[0] + (e * m[0] + n * m[3] + u * m[6])
+    y = ecef0[1] + (e * m[1] + n * m[4] + u * m[7])
+    z = ecef0[2] + (e * m[2] + n * m[5] + u * m[8])
+    lon = np.arctan2(y, x)
+    rho = np.hypot(x, y)
+    lat = np.arctan2(z, rho * (1.0 - _WGS84_E2))
+    for _ in range(5):
+        nn = _WGS84_A_M / np.sqrt(1.0 - _WGS84_E2 * np.sin(lat) ** 2)
+        alt = rho / np.cos(lat) - nn
+        lat = np.arctan2(z, rho * (1.0 - _WGS84_E2 * nn / (nn + alt)))
+    nn = _WGS84_A_M / np.sqrt(1.0 - _WGS84_E2 * np.sin(lat) ** 2)
+    alt = rho / np.cos(lat) - nn
+    return np.degrees(lat), np.degrees(lon), alt
+
+
+@numba.njit(cache=True, inline="always")
+def lla_to_enu_one_k(lat_deg, lon_deg, alt_m, ecef0, m):
+    """:func:`lla_to_enu` of one point, origin given by :func:`geodetic_origin`."""
+    x, y, z = lla_to_ecef_one(lat_deg, lon_deg, alt_m)
+    dx, dy, dz = x - ecef0[0], y - ecef0[1], z - ecef0[2]
+    return (m[0] * dx + m[1] * dy + m[2] * dz, m[3] * dx + m[4] * dy + m[5] * dz,
+            m[6] * dx + m[7] * dy + m[8] * dz)
+
+
+@numba.njit(cache=True)
+def _lla_to_enu_py(lat_deg, lon_deg, alt_m, ecef0, m):
+    return lla_to_enu_one_k(lat_deg, lon_deg, alt_m, ecef0, m)
+
+
+@numba.njit(cache=True)
+def _enu_flu_from_quat_ned_frd_py(w, x, y, z):
+    return rot_swap_enu_flu_ned_frd(quat_to_rot_one(w, x, y, z))
+
+
+@numba.njit(cache=True)
+def _rot_to_quat_py(r):
+    return rot_to_quat_one(r)
+
+
+@numba.njit(cache=True)
+def _quat_to_rot_kernel(q, out):
+    for k in range(q.shape[0]):
+        r = quat_to_rot_one(q[k, 0], q[k, 1], q[k, 2], q[k, 3])
+        for j in range(9):
+            out[k, j // 3, j % 3] = r[j]
+
+
+@functools.lru_cache(maxsize=64)
+def _origin_tables(lat0_deg: float, lon0_deg: float, alt0_m: float):
+    return geodetic_origin(lat0_deg, lon0_deg, alt0_m)
+
+
+def lla_to_enu_one(lat_deg: float, lon_deg: float, alt_m: float, origin_lla) -> np.ndarray:
+    """:func:`lla_to_enu` of one point (the per-message path of an agent): (3,)."""
+    ecef0, m = _origin_tables(*(float(c) for c in origin_lla))
+    return np.array(_lla_to_enu_py(float(lat_deg), float(lon_deg), float(alt_m), ecef0, m))
+
+
+def rot_enu_flu_from_quat_ned_frd_one(w: float, x: float, y: float, z: float) -> np.ndarray:
+    """:func:`rot_enu_flu_from_quat_ned_frd` of one MAVLink quaternion: (3,3)."""
+    return np.array(_enu_flu_from_quat_ned_frd_py(float(w), float(x), float(y),
+                                                  float(z))).reshape(3, 3)

@@ -341,13 +341,14 @@ class Agent:
             if next_t is not None and t < next_t - 0.25 * dt:
                 continue
             next_t = t + dt if next_t is None or t > next_t + dt else next_t + dt
+            rx_s = self.link.position_rx_perf_s
             wall0 = time.perf_counter()
             self._control_tick(st, t, dt)
             if self.options.record_latency:
-                # telemetry received (on the loop) -> setpoint handed to the socket
-                busy = time.perf_counter() - wall0
-                self.stats.compute_s.append(busy)
-                self.stats.latency_s.append(st.position_age_s + busy)
+                # position sample parsed on the loop -> setpoint handed to the socket (wall)
+                done = time.perf_counter()
+                self.stats.compute_s.append(done - wall0)
+                self.stats.latency_s.append(done - (rx_s if rx_s is not None else wall0))
             heard = self.bus.neighbours()
             if self.initial_neighbours and not heard:
                 lost_since = t if lost_since is None else lost_since

@@ -113,6 +113,7 @@ class VehicleLink(FlightActions):
         self._fields: dict | None = None
         self._version = 0                   # bumped on every change of _fields
         self._pos_seq = 0                   # valid GLOBAL_POSITION_INT samples so far
+        self.position_rx_perf_s: float | None = None   # wall (perf_counter) of the latest one
         self._pos_waiters: list[asyncio.Future] = []
         self._t_hb = self._t_pos = self._t_att = -math.inf
         self._lost = False
@@ -291,6 +292,7 @@ class VehicleLink(FlightActions):
             else:
                 f["p_enu_m"], f["v_enu_mps"], f["lla"], f["rel_alt_m"] = pos
                 self._t_pos = self._clock()
+                self.position_rx_perf_s = time.perf_counter()
                 self._pos_seq += 1
                 waiters, self._pos_waiters = self._pos_waiters, []
                 for fut in waiters:

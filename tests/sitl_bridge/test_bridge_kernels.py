@@ -9,7 +9,6 @@ import pytest
 
 from sitl_bridge import autopilot_control as ac
 from sitl_bridge import packets as pk
-from sitl_bridge import scalar_frames as sf
 from sitl_bridge import telemetry
 from sitl_bridge.spec import DEFAULT_ORIGIN_LLA
 from swarmctl import frames
@@ -117,7 +116,6 @@ def _ref_snapshot(t_s: float, p_enu_m, v_enu_mps, r_enu_flu, omega_flu_rps, thro
         throttle_pct=np.clip(np.round(throttle * 100), 0, 100).astype(np.int64).tolist())
 
 
-# --- scalar_frames vs swarmctl.frames -----------------------------------------------------
 def _random_quats(rng, n):
     """Random non-unit quaternions (either sign of w), plus each Shepperd branch's case."""
     q = rng.normal(size=(n, 4)) * rng.uniform(0.5, 2.0, (n, 1))
@@ -125,31 +123,6 @@ def _random_quats(rng, n):
                         [0.01, 1, 0.02, -0.03], [0.01, 0.02, 1, -0.03], [-0.01, 0.02, 0.03, 1],
                         [-1, 0, 0, 1e-3]], float)
     return np.concatenate([q, special])
-
-
-def test_scalar_rotations_match_frames():
-    q = _random_quats(np.random.default_rng(1), 300)
-    r = frames.quat_to_rot(q)
-    assert np.array_equal(sf.quat_to_rot(q), r)
-    r_nf = frames.rot_enu_flu_to_ned_frd(r)
-    euler, quat = frames.rot_to_euler_zyx(r_nf), frames.rot_to_quat(r_nf)
-    for k in range(len(q)):
-        m = sf.rot_swap_enu_flu_ned_frd(tuple(r[k].ravel()))
-        assert np.array_equal(m, r_nf[k].ravel())
-        assert np.array_equal(sf.rot_swap_enu_flu_ned_frd(m), r[k].ravel())   # its own inverse
-        np.testing.assert_allclose(sf.rot_to_euler_one(m), euler[k], **TOL)
-        np.testing.assert_allclose(sf.rot_to_quat_one(m), quat[k], **TOL)
-
-
-def test_scalar_enu_to_lla_matches_frames():
-    rng = np.random.default_rng(2)
-    p = np.concatenate([rng.uniform(-5000, 5000, (200, 3)), np.zeros((1, 3))])
-    for origin in (DEFAULT_ORIGIN_LLA, (-33.9, 151.2, 12.0), (0.0, -179.99, 0.0)):
-        lla = frames.enu_to_lla(p, origin)
-        ecef0, m = sf.geodetic_origin(*origin)
-        got = np.array([sf.enu_to_lla_one(*x, ecef0, m) for x in p])
-        np.testing.assert_allclose(got[:, :2], lla[:, :2], rtol=0, atol=1e-12)   # degrees
-        np.testing.assert_allclose(got[:, 2], lla[:, 2], rtol=0, atol=1e-8)      # metres
 
 
 # --- kernels vs the references ---------------------------------------------------------------
