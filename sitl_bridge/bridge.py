@@ -109,6 +109,7 @@ class Bridge:
         self._udp_links: list = []
         self._tg: asyncio.TaskGroup | None = None
         self._next_drop_report_s = o.drop_report_period_s
+        self._obstacle_cache: tuple[float, ObstacleStates] | None = None
 
     # --- embedding API ----------------------------------------------------------
     def vehicle(self, vehicle_id: int) -> Vehicle:
@@ -140,10 +141,17 @@ class Bridge:
                 for i, v in enumerate(self.vehicles)}
 
     def obstacle_states(self, t_s: float | None = None) -> ObstacleStates:
-        t = self.t_s if t_s is None else t_s
+        """Obstacle states at ``t_s`` (default: now). The last answer is kept: the
+        run's recorder and obstacle publisher ask for the same instant."""
+        t = self.t_s if t_s is None else float(t_s)
+        cached = self._obstacle_cache
+        if cached is not None and cached[0] == t:
+            return cached[1]
         p, v = obstacle_paths.obstacle_states(self.obstacles, t)
-        return ObstacleStates([o.obstacle_id for o in self.obstacles], p, v,
-                              np.array([o.radius_m for o in self.obstacles], float))
+        out = ObstacleStates([o.obstacle_id for o in self.obstacles], p, v,
+                             np.array([o.radius_m for o in self.obstacles], float))
+        self._obstacle_cache = (t, out)
+        return out
 
     def stats(self) -> dict:
         per = {}

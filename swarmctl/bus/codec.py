@@ -135,6 +135,15 @@ class ObstacleState:
         object.__setattr__(self, "radius_m", float(self.radius_m))
 
 
+def _validated(cls, **fields):
+    """An instance of the frozen dataclass ``cls`` from fields a decoder has
+    already unpacked as the right types and checked: skips ``__post_init__``'s
+    conversions (the receive path runs this for every sample)."""
+    obj = object.__new__(cls)
+    obj.__dict__.update(fields)
+    return obj
+
+
 # ----------------------------------------------------------------- binary
 def _check_numbers(t_s: float, p: Vec3, v: Vec3, s: Vec3 = (0.0, 0.0, 0.0)) -> None:
     if not all(math.isfinite(x) for x in (t_s, *p, *v, *s)):
@@ -188,7 +197,8 @@ def decode_vehicle_state(data: bytes, expected_id: int | None = None) -> Vehicle
     _check_numbers(t_s, p, v, s)
     if expected_id is not None and vid != expected_id:
         raise DecodeError(DropReason.ID_MISMATCH, f"{vid} on key of {expected_id}")
-    return VehicleState(vid, seq, t_s, p, v, s, flags)
+    return _validated(VehicleState, vehicle_id=vid, seq=seq, t_s=t_s, position_enu_m=p,
+                      velocity_enu_mps=v, sliding_s=s, flags=flags)
 
 
 def encode_obstacle_state(ob: ObstacleState) -> bytes:
@@ -230,7 +240,8 @@ def decode_obstacle_state(data: bytes, expected_id: str | None = None) -> Obstac
     _check_radius(r)
     if expected_id is not None and oid != expected_id:
         raise DecodeError(DropReason.ID_MISMATCH, f"{oid} on key of {expected_id}")
-    return ObstacleState(oid, seq, t_s, p, v, r)
+    return _validated(ObstacleState, obstacle_id=oid, seq=seq, t_s=t_s, position_enu_m=p,
+                      velocity_enu_mps=v, radius_m=r)
 
 
 # ------------------------------------------------------------ replay guard

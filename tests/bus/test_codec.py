@@ -19,7 +19,14 @@ def test_vehicle_state_round_trip_is_exact_and_compact():
     data = codec.encode_vehicle_state(ST)
     assert len(data) == codec.VEHICLE_STATE_SIZE == 96
     assert data[:4] == b"SW\x01\x01"
-    assert codec.decode_vehicle_state(data, expected_id=7) == ST
+    got = codec.decode_vehicle_state(data, expected_id=7)
+    assert got == ST and hash(got) == hash(ST)
+    # the decoder builds the instance without __post_init__: same field types as a
+    # constructed one (tuples of floats), still frozen
+    assert all(type(getattr(got, f)) is type(getattr(ST, f)) for f in
+               ("vehicle_id", "seq", "t_s", "position_enu_m", "velocity_enu_mps", "sliding_s"))
+    with pytest.raises(Exception):
+        got.seq = 0
 
 
 def test_obstacle_round_trip():
