@@ -205,25 +205,15 @@ def lla_to_enu(lat_deg, lon_deg, alt_m, origin_lla) -> np.ndarray:
 
 
 def enu_to_lla(p_enu: np.ndarray, origin_lla) -> np.ndarray:
-    """ENU metres around ``origin_lla`` -> (lat_deg, lon_deg, alt_m).
-
-    Bowring's iteration on ECEF; converges to < 1 mm within 3 iterations for
-    the ranges a swarm flies.
-    """
-    lat0, lon0, alt0 = origin_lla
-    p = np.asarray(p_enu, dtype=float)
-    ecef = _lla_to_ecef(lat0, lon0, alt0) + p @ _ecef_to_enu_matrix(lat0, lon0)
-    x, y, z = ecef[..., 0], ecef[..., 1], ecef[..., 2]
-    lon = np.arctan2(y, x)
-    rho = np.hypot(x, y)
-    lat = np.arctan2(z, rho * (1.0 - _WGS84_E2))
-    for _ in range(5):
-        n = _WGS84_A_M / np.sqrt(1.0 - _WGS84_E2 * np.sin(lat) ** 2)
-        alt = rho / np.cos(lat) - n
-        lat = np.arctan2(z, rho * (1.0 - _WGS84_E2 * n / (n + alt)))
-    n = _WGS84_A_M / np.sqrt(1.0 - _WGS84_E2 * np.sin(lat) ** 2)
-    alt = rho / np.cos(lat) - n
-    return np.stack([np.degrees(lat), np.degrees(lon), alt], axis=-1)
+    """ENU metres around ``origin_lla`` -> (lat_deg, lon_deg, alt_m), over leading
+    axes, through the scalar kernel :func:`enu_to_lla_one` (Bowring's iteration on
+    ECEF; converges to < 1 mm within 3 iterations for the ranges a swarm flies)."""
+    p = np.asarray(p_enu, dtype=np.float64)
+    flat = np.ascontiguousarray(p.reshape(-1, 3))
+    out = np.empty_like(flat)
+    ecef0, m = _origin_tables(*(float(c) for c in origin_lla))
+    _enu_to_lla_kernel(flat, ecef0, m, out)
+    return out.reshape(p.shape)
 
 
 # --- scalar kernels ----------------------------------------------------------
@@ -346,6 +336,12 @@ def _enu_flu_from_quat_ned_frd_py(w, x, y, z):
 @numba.njit(cache=True)
 def _rot_to_quat_py(r):
     return rot_to_quat_one(r)
+
+
+@numba.njit(cache=True)
+def _enu_to_lla_kernel(p, ecef0, m, out):
+    for k in range(p.shape[0]):
+        out[k, 0], out[k, 1], out[k, 2] = enu_to_lla_one(p[k, 0], p[k, 1], p[k, 2], ecef0, m)
 
 
 @numba.njit(cache=True)

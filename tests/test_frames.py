@@ -106,19 +106,13 @@ def test_quaternion_from_enu_flu_euler_equals_the_matrix_path():
 TOL = dict(rtol=1e-12, atol=1e-12)
 DEFAULT_ORIGIN_LLA = (47.397742, 8.545594, 488.0)
 
-def _random_quats(rng, n):
-    """Random non-unit quaternions (either sign of w), plus each Shepperd branch's case."""
-    q = rng.normal(size=(n, 4)) * rng.uniform(0.5, 2.0, (n, 1))
-    special = np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1],
-                        [0.01, 1, 0.02, -0.03], [0.01, 0.02, 1, -0.03], [-0.01, 0.02, 0.03, 1],
-                        [-1, 0, 0, 1e-3]], float)
-    return np.concatenate([q, special])
-
-
 def test_scalar_rotation_kernels_match_the_batch_forms():
     """Frame swap, Euler angles and Shepperd's quaternion of the scalar kernels equal
     the numpy batch forms (swap bit-for-bit; the rest to 1e-12) on random attitudes."""
-    q = _random_quats(np.random.default_rng(1), 300)
+    rng = np.random.default_rng(1)
+    # non-unit, either sign of w; identity and pi about x, y, z (each Shepperd branch)
+    q = np.concatenate([rng.normal(size=(300, 4)) * rng.uniform(0.5, 2.0, (300, 1)), np.eye(4),
+                        [[0.01, 1, 0.02, -0.03], [-1, 0, 0, 1e-3]]])
     r = frames.quat_to_rot(q)
     r_nf = frames.rot_enu_flu_to_ned_frd(r)
     euler, quat = frames.rot_to_euler_zyx(r_nf), frames.rot_to_quat(r_nf)
@@ -130,14 +124,16 @@ def test_scalar_rotation_kernels_match_the_batch_forms():
         np.testing.assert_allclose(frames.rot_to_quat_one(m), quat[k], **TOL)
 
 
-def test_scalar_enu_to_lla_kernel_matches_the_batch_form():
-    """Geodetic conversion of the scalar kernel equals the numpy batch form to 1e-12 deg
-    and 10 nm, around three origins (one at the antimeridian)."""
+def test_enu_to_lla_kernel_inverts_the_numpy_lla_to_enu():
+    """The geodetic kernel behind enu_to_lla (Bowring) inverts the closed-form
+    lla_to_enu to 1e-6 m over +-5 km, around three origins (one at the antimeridian,
+    one south), and its single-point form gives the same numbers as the batch."""
     rng = np.random.default_rng(2)
     p = np.concatenate([rng.uniform(-5000, 5000, (200, 3)), np.zeros((1, 3))])
     for origin in (DEFAULT_ORIGIN_LLA, (-33.9, 151.2, 12.0), (0.0, -179.99, 0.0)):
         lla = frames.enu_to_lla(p, origin)
+        back = frames.lla_to_enu(lla[:, 0], lla[:, 1], lla[:, 2], origin)
+        np.testing.assert_allclose(back, p, rtol=0, atol=1e-6)
         ecef0, m = frames.geodetic_origin(*origin)
-        got = np.array([frames.enu_to_lla_one(*x, ecef0, m) for x in p])
-        np.testing.assert_allclose(got[:, :2], lla[:, :2], rtol=0, atol=1e-12)   # degrees
-        np.testing.assert_allclose(got[:, 2], lla[:, 2], rtol=0, atol=1e-8)      # metres
+        one = np.array([frames.enu_to_lla_one(*x, ecef0, m) for x in p[:20]])
+        assert np.array_equal(one, lla[:20])

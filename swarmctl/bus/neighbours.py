@@ -31,6 +31,7 @@ from typing import Callable
 
 import zenoh
 
+from ..aio import cancel_and_wait
 from . import codec
 from .codec import ObstacleState, VehicleState, VehicleStatus
 from .filters import (BusCounters, Clock, HeardObstacle, HeardState, MonotonicClock,
@@ -115,13 +116,7 @@ class NeighbourBus:
     async def __aexit__(self, *exc: object) -> None:
         if self._task is not None:
             self._closing = True          # ends the pump even if a cancel got lost
-            self._task.cancel()
-            try:
-                await self._task
-            except asyncio.CancelledError:
-                task = asyncio.current_task()
-                if task is not None and task.cancelling():
-                    raise                 # we are being cancelled ourselves: propagate
+            await cancel_and_wait(self._task)
             self._task = None
         for ent in reversed(self._entities):
             try:

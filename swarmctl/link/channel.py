@@ -35,6 +35,7 @@ os.environ.setdefault("MAVLINK20", "1")  # before the first pymavlink import
 
 from pymavlink import mavutil  # noqa: E402
 
+from swarmctl.aio import cancel_and_wait  # noqa: E402
 from swarmctl.link.wire import MavlinkDecoder  # noqa: E402
 
 log = logging.getLogger(__name__)
@@ -277,13 +278,7 @@ class Channel:
         self._stop.set()
         self._closing = True
         if self._tcp_task is not None:
-            self._tcp_task.cancel()
-            try:
-                await self._tcp_task
-            except asyncio.CancelledError:
-                task = asyncio.current_task()
-                if task is not None and task.cancelling():
-                    raise
+            await cancel_and_wait(self._tcp_task)
             self._tcp_task = None
         if self._tcp_writer is not None:
             self._tcp_writer.close()
