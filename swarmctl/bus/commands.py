@@ -57,15 +57,23 @@ class CommandServer:
 
 def serve_commands(session: zenoh.Session, swarm: str, handler: Handler, *,
                    target: int | str, handler_timeout_s: float = 2.0,
-                   loop: asyncio.AbstractEventLoop | None = None) -> CommandServer:
+                   loop: asyncio.AbstractEventLoop | None = None,
+                   remember: int = 256) -> CommandServer:
     """Serve commands for ``target`` (a vehicle id) of ``swarm``.
 
     ``handler(request)`` runs on ``loop`` (default: the running loop) and
     returns a ``CommandReply`` (or an awaitable of one); ``target``,
     ``command`` and ``request_id`` of the reply are filled in when empty.
+
+    At most once per request id: an operator resends to vehicles that did not
+    answer in time, with the same id; a repeat of an id that is being handled
+    waits for that run's reply, a repeat of a handled one gets its reply again
+    (the last ``remember`` ids), and the handler runs once. Requests without an
+    id are handled every time.
     """
     loop = loop or asyncio.get_running_loop()
     tasks: set[asyncio.Task] = set()
+    replies: dict[str, asyncio.Future] = {}   # 'command/request id' -> reply (oldest first)
 
     def finish(query: zenoh.Query, key: str, rep: CommandReply) -> None:
         try:
@@ -90,6 +98,26 @@ def serve_commands(session: zenoh.Session, swarm: str, handler: Handler, *,
             finish(query, key, CommandReply(False, "command in payload does not match key",
                                             command, req.request_id, target))
             return
+        rid = f"{req.command}/{req.request_id}" if req.request_id else ""
+        if rid and rid in replies:        # a resend: the same answer, not a second run
+            finish(query, key, await asyncio.shield(replies[rid]))
+            return
+        mine = loop.create_future()
+        if rid:
+            replies[rid] = mine
+            while len(replies) > remember:
+                replies.pop(next(iter(replies)))
+        try:
+            rep = await _handle(req, target)
+        except asyncio.CancelledError:
+            rep = CommandReply(False, "agent shutting down", req.command, req.request_id, target)
+            mine.set_result(rep)
+            finish(query, key, rep)
+            raise
+        mine.set_result(rep)
+        finish(query, key, rep)
+
+    async def _handle(req: CommandRequest, target) -> CommandReply:
         try:
             res = handler(req)
             if inspect.isawaitable(res):
@@ -97,19 +125,16 @@ def serve_commands(session: zenoh.Session, swarm: str, handler: Handler, *,
                     res = await res
             if not isinstance(res, CommandReply):
                 raise TypeError(f"handler returned {type(res).__name__}, not CommandReply")
-            rep = CommandReply(res.accepted, res.reason, res.command or req.command,
-                               res.request_id or req.request_id,
-                               res.target if res.target != "" else target, res.data)
+            return CommandReply(res.accepted, res.reason, res.command or req.command,
+                                res.request_id or req.request_id,
+                                res.target if res.target != "" else target, res.data)
         except asyncio.TimeoutError:
-            rep = CommandReply(False, "handler timeout", req.command, req.request_id, target)
+            return CommandReply(False, "handler timeout", req.command, req.request_id, target)
         except asyncio.CancelledError:
-            finish(query, key, CommandReply(False, "agent shutting down", req.command,
-                                            req.request_id, target))
             raise
         except Exception as e:  # the handler's bug must not leave the operator hanging
-            rep = CommandReply(False, f"handler error: {type(e).__name__}: {e}"[:200],
-                               req.command, req.request_id, target)
-        finish(query, key, rep)
+            return CommandReply(False, f"handler error: {type(e).__name__}: {e}"[:200],
+                                req.command, req.request_id, target)
 
     def start(query: zenoh.Query, key: str, data: bytes) -> None:
         t = loop.create_task(run(query, key, data))
@@ -199,10 +224,16 @@ async def request(session: zenoh.Session, key: str, payload: bytes, timeout_s: f
     return RequestOutcome(tuple(replies), tuple(errors), timed_out)
 
 
+def new_request_id() -> str:
+    return uuid.uuid4().hex[:12]
+
+
 async def request_command(session: zenoh.Session, swarm: str, target: int | str,
                           command: str, args: dict[str, Any] | None = None,
-                          timeout_s: float = 2.0) -> RequestOutcome:
-    """Send ``command`` to vehicle ``target`` (``"*"``: every agent)."""
-    req = CommandRequest(command, uuid.uuid4().hex[:12], dict(args or {}))
+                          timeout_s: float = 2.0, request_id: str | None = None) -> RequestOutcome:
+    """Send ``command`` to vehicle ``target`` (``"*"``: every agent). Resend with the
+    same ``request_id``: an agent that already handled it answers again without
+    acting twice (see :func:`serve_commands`)."""
+    req = CommandRequest(command, request_id or new_request_id(), dict(args or {}))
     return await request(session, cmd_key(swarm, target, command),
                          codec.encode_command(req), timeout_s)

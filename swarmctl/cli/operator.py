@@ -10,7 +10,8 @@ Finding the swarm: ``--zenoh ENDPOINT`` (else ``--run-dir OUT``'s
 ``$TMPDIR/swarmctl-$UID/`` if exactly one run of that swarm is alive); the
 swarm name from ``--swarm``, ``--config`` or that file. The CLI listens for the vehicles' status lines
 first (who is there), then sends the command to ``*`` (every agent) and
-retries, per vehicle, those that did not answer. Every reply is printed;
+retries, per vehicle, those that did not answer, with the same request id
+(an agent that had acted answers again without acting twice). Every reply is printed;
 the exit code is 0 only when every addressed vehicle accepted.
 """
 from __future__ import annotations
@@ -174,7 +175,7 @@ class Connection:
 
     async def command(self, command: str, args: dict, vehicles: list[int] | None) -> list:
         """Send to ``*`` (or each listed vehicle); retry silent ones; replies by vehicle id."""
-        from ..bus.commands import request_command
+        from ..bus.commands import new_request_id, request_command
         known = await self.discover()
         targets = known if not vehicles else vehicles
         for v in targets:
@@ -183,13 +184,15 @@ class Connection:
                                  f"{', '.join(map(str, known))}")
         replies = {}
         first = "*" if not vehicles else None
+        rid = new_request_id()   # one id for the command and its resends: agents act once
         for attempt in range(3):
             missing = [v for v in targets if v not in replies]
             if not missing:
                 break
             sends = [first] if (attempt == 0 and first) else missing
             outs = await asyncio.gather(*(request_command(self.session, self.swarm, t, command,
-                                                          args, timeout_s=2.0) for t in sends))
+                                                          args, timeout_s=2.0, request_id=rid)
+                                          for t in sends))
             for out in outs:
                 for r in out.replies:
                     vid = int(r.target) if str(r.target).isdigit() else r.target

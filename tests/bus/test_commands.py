@@ -112,3 +112,37 @@ def test_silent_queryable_times_out_cleanly(mesh3):
     finally:
         q.undeclare()
         held.clear()
+
+
+def test_resent_request_id_is_acted_on_once(mesh3):
+    """An operator's resend (same request id) gets the first run's reply and the
+    handler runs once, also when the resend arrives while the first is still being
+    handled; a new id, or the same id for another command, runs again."""
+    agent, _, operator = mesh3
+    calls = []
+
+    async def handler(req: CommandRequest) -> CommandReply:
+        calls.append((req.command, req.request_id))
+        if req.command == "hold":
+            await asyncio.sleep(0.6)     # longer than the first querier waits
+        return CommandReply(True, f"run {len(calls)}")
+
+    async def main():
+        async with serve_commands(agent, "dedupe1", handler, target=5):
+            first = await ask_until_served(operator, "dedupe1", 5, "land", request_id="r1")
+            n = len(calls)                     # ask_until_served may need a few tries
+            again = await request_command(operator, "dedupe1", 5, "land", request_id="r1")
+            assert again.replies[0].reason == first.replies[0].reason and len(calls) == n
+            other = await request_command(operator, "dedupe1", 5, "land", request_id="r2")
+            assert len(calls) == n + 1 and other.replies[0].reason == f"run {n + 1}"
+            takeoff = await request_command(operator, "dedupe1", 5, "takeoff", request_id="r1")
+            assert len(calls) == n + 2 and takeoff.accepted
+            # in flight: the first querier gives up at 0.2 s, the resend waits for the run
+            gone = await request_command(operator, "dedupe1", 5, "hold", request_id="h1",
+                                         timeout_s=0.2)
+            assert gone.replies == ()
+            late = await request_command(operator, "dedupe1", 5, "hold", request_id="h1",
+                                         timeout_s=2.0)
+            assert late.accepted and [c for c in calls if c[0] == "hold"] == [("hold", "h1")]
+
+    run(main(), timeout_s=30.0)
