@@ -113,6 +113,9 @@ class AirframeCfg(_Model):
     motor_tau_s: float = Field(0.02, ge=0)
     torque_max_nm: Vec3 | None = None
     hover_thrust: float = Field(0.5, gt=0.05, lt=0.95)
+    # simulation only: the simulated autopilot's hover parameter (MPC_THR_HOVER /
+    # MOT_THST_HOVER) when it is not the true hover_thrust (real parameters are estimates)
+    hover_thrust_param: float | None = Field(None, gt=0.05, lt=0.95)
     _f = field_validator("inertia_kgm2", "drag_nspm")(_finite)
 
     @field_validator("inertia_kgm2")
@@ -194,6 +197,7 @@ class MissionCfg(_Model):
     ready_timeout_s: float = Field(60.0, gt=0)   # wait for neighbours at the start point
     start_tolerance_m: float = Field(1.5, gt=0)
     engage_delay_s: float = Field(2.0, ge=0, le=30)  # all ready -> controller engaged (vehicle time)
+    hover_estimator: bool = True                 # estimate the hover throttle in flight (agent/hover.py)
     on_all_neighbours_lost: Literal["hold", "land"] = "hold"
     on_invariant_breach: Literal["hold", "land"] = "hold"
     allow_param_set: bool = False                # may the agent fix autopilot params itself

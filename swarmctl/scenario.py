@@ -50,9 +50,10 @@ def bridge_vehicle_specs(cfg: ScenarioCfg, ground_z_m: float, ports: str = "defa
             thrust_tau_s=max(af.motor_tau_s, 1e-3),
             torque_max_nm=tuple(af.torque_max_nm) if af.torque_max_nm else (2.0, 2.0, 0.5),
             hover_throttle_true=af.hover_thrust, thrust_max_n=af.thrust_max_mg * af.mass_kg * g)
-        # the autopilot's hover parameter defaults to the true value (on real vehicles they
-        # differ: MOT_THST_HOVER is learned; the config has no field for the parameter)
+        # the autopilot's hover parameter: the true value unless the config says otherwise
+        # (airframe.hover_thrust_param; on real vehicles they differ, MOT_THST_HOVER is learned)
         hover_param = "MPC_THR_HOVER" if v.flavour == "px4" else "MOT_THST_HOVER"
+        param_value = af.hover_thrust if af.hover_thrust_param is None else af.hover_thrust_param
         port_spec = None
         if ports == "auto":
             port_spec = PortSpec(udp_remote=None, udp_local=("127.0.0.1", 0),
@@ -60,5 +61,5 @@ def bridge_vehicle_specs(cfg: ScenarioCfg, ground_z_m: float, ports: str = "defa
         home = (v.start_enu_m[0], v.start_enu_m[1], ground_z_m)
         specs.append(VehicleSpec(id=v.id, flavour=v.flavour, home_enu_m=home,
                                  start_yaw_enu_rad=float(np.pi / 2), airframe=airframe,
-                                 ports=port_spec, params={hover_param: af.hover_thrust}))
+                                 ports=port_spec, params={hover_param: param_value}))
     return specs

@@ -33,6 +33,7 @@ from ..link.vehicle import DEFAULT_STREAMS_HZ, VehicleLink
 # off on its link (PX4 sends them by default; one link's streams only).
 AGENT_STREAMS_HZ = {**DEFAULT_STREAMS_HZ, pk.MSG_ATTITUDE: 0.0, pk.MSG_ATTITUDE_TARGET: 0.0,
                     pk.MSG_VFR_HUD: 0.0}
+from . import hover
 from .controller import AgentController, AgentSetpoint, HeardNeighbour, HeardObstacle
 from .lifecycle import Event, FaultPolicy, Phase, next_phase
 
@@ -57,6 +58,7 @@ class AgentStats:
     saturated_steps: int = 0
     setpoints_sent: int = 0
     last_setpoint_wall_s: float | None = None
+    hover_estimate: float | None = None             # in-flight hover throttle (agent/hover.py)
     latency_s: list = field(default_factory=list)   # state received -> setpoint sent (wall)
     compute_s: list = field(default_factory=list)   # agent woken -> setpoint sent (wall)
 
@@ -108,6 +110,8 @@ class Agent:
         v = cfg.vehicles[idx]
         self.start_enu_m = np.array(v.start_enu_m, float)
         self.mass_kg = cfg.airframe_of(v).mass_kg
+        self._drag_z_over_m = cfg.airframe_of(v).drag_nspm[2] / self.mass_kg
+        self._hover_est: hover.HoverEstimate | None = None
         p0 = cfg.start_positions()
         dist = np.linalg.norm(p0 - p0[idx], axis=1)
         geo = cfg.geometry
@@ -366,17 +370,39 @@ class Agent:
         r = self.link.state.r_enu_flu
         yaw = 0.0 if r is None else float(np.arctan2(r[1, 0], r[0, 0]))
         level = euler_zyx_to_rot(np.array([0.0, 0.0, yaw]))
-        hover = self.link.semantics.hover_thrust
+        dt = 1.0 / self.cfg.controller.rate_hz
         seq = self.link.position_seq
         while not stop.is_set() and self.phase == Phase.FORMATION:
             got = await self._telemetry(stop, seq, 1.0)
             if got is None:
                 continue
             st, seq = got
-            if st.time_boot_ms / 1000.0 >= t_go_s - 1e-9:
+            t = st.time_boot_ms / 1000.0
+            if t >= t_go_s - 1e-9:
                 return got
-            self.link.send_attitude_target(r_enu_flu=level, thrust_norm=hover)
+            h = self._hover_sample(st, t, dt)      # the estimator learns during the hover too
+            self.link.send_attitude_target(r_enu_flu=level, thrust_norm=h)
+            self._hover_sent(h, st)
         return None
+
+    def _hover_sample(self, st, t_s: float, dt_s: float) -> float:
+        """The hover throttle for this step: the in-flight estimate updated with the
+        new sample (mission.hover_estimator), else the autopilot's parameter."""
+        param = self.link.semantics.hover_thrust
+        if not self.cfg.mission.hover_estimator:
+            return param
+        if self._hover_est is None:
+            self._hover_est = hover.initial(param)
+        self._hover_est = hover.update(self._hover_est, t_s, float(st.v_enu_mps[2]),
+                                       self._drag_z_over_m, dt_s)
+        self.stats.hover_estimate = self._hover_est.hover
+        return self._hover_est.hover
+
+    def _hover_sent(self, throttle: float, st) -> None:
+        if self._hover_est is not None:
+            b3z = 1.0 if st.r_enu_flu is None else float(st.r_enu_flu[2, 2])
+            self._hover_est = hover.sent(self._hover_est, throttle, b3z,
+                                         self.link.semantics.angle_boost)
 
     def _control_tick(self, st, t_s: float, dt_s: float) -> None:
         self.bus.process()
@@ -391,9 +417,11 @@ class Agent:
             obs = obs + list(self.extra_obstacles(self, t_s, st.p_enu_m))
         sp = self.controller.step(st.p_enu_m, st.v_enu_mps, nbs, obs, dt_s)
         force = sp.u_n + np.array([0.0, 0.0, self.mass_kg * G_MPS2])
-        thrust = self.link.thrust_from_force(force, self.mass_kg, sp.r_des_enu_flu)
+        h = self._hover_sample(st, t_s, dt_s)
+        thrust = self.link.thrust_from_force(force, self.mass_kg, sp.r_des_enu_flu, hover_thrust=h)
         self.link.send_attitude_target(q_ned_frd=quat_ned_frd_from_euler_enu_flu(*sp.euler_des_rad),
                                        thrust_norm=thrust)
+        self._hover_sent(thrust, st)
         self.bus.publish_own(t_s, st.p_enu_m, st.v_enu_mps, sp.s_mps, flags=FLAG_READY)
         self.last_setpoint = sp
         self.stats.control_steps += 1

@@ -175,12 +175,14 @@ class FlightActions:
         self.counters.setpoints_tx += 1
 
     def thrust_from_force(self, f_enu_n: np.ndarray, mass_kg: float,
-                          r_des_enu_flu: np.ndarray | None = None) -> float:
+                          r_des_enu_flu: np.ndarray | None = None,
+                          hover_thrust: float | None = None) -> float:
         """Force (ENU, N) -> normalized thrust with the checked semantics:
         hover * (F . body_z)/(m g), body_z the current thrust axis
         (ATTITUDE_QUATERNION; the commanded one of ``r_des_enu_flu``, else F's
         direction, until telemetry arrives); angle boost pre-compensated
-        where the autopilot applies it (ArduCopter ATC_ANGLE_BOOST=1)."""
+        where the autopilot applies it (ArduCopter ATC_ANGLE_BOOST=1).
+        ``hover_thrust``: an in-flight estimate instead of the parameter."""
         if self.semantics is None:
             raise VehicleConfigError("call check_setpoint_semantics() before thrust_from_force()")
         cur = self._fields["r_enu_flu"] if self._fields is not None else None
@@ -191,7 +193,8 @@ class FlightActions:
         else:
             f = np.asarray(f_enu_n, float)
             bz = f / np.linalg.norm(f)
-        return thrust_norm_from_force(f_enu_n, bz, mass_kg, self.semantics)
+        return thrust_norm_from_force(f_enu_n, bz, mass_kg, self.semantics,
+                                      hover_thrust=hover_thrust)
 
     async def enter_attitude_mode(self, r_enu_flu: np.ndarray | None = None,
                                   thrust_norm: float | None = None, rate_hz: float = 20.0,

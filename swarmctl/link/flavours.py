@@ -99,7 +99,8 @@ class SetpointSemantics:
 
 
 def thrust_norm_from_force(f_enu_n: np.ndarray, body_z_enu: np.ndarray, mass_kg: float,
-                           sem: SetpointSemantics, g_mps2: float = G_MPS2) -> float:
+                           sem: SetpointSemantics, g_mps2: float = G_MPS2,
+                           hover_thrust: float | None = None) -> float:
     """Force (swarm ENU, newtons) -> normalized thrust for SET_ATTITUDE_TARGET.
 
     thrust = hover_thrust * (F . body_z) / (m g), with body_z the thrust axis
@@ -108,12 +109,14 @@ def thrust_norm_from_force(f_enu_n: np.ndarray, body_z_enu: np.ndarray, mass_kg:
     the autopilot applies angle boost (ArduCopter ATC_ANGLE_BOOST=1: throttle
     times 1/max(cos(lean), 0.1), lean = the current angle of the thrust axis
     from vertical) the result is multiplied by that cosine so the boost
-    yields the force we want. Clipped to [0, 1].
+    yields the force we want. Clipped to [0, 1]. ``hover_thrust``: an estimate
+    to use instead of the parameter's (swarmctl.agent.hover).
     """
     fx, fy, fz = (float(c) for c in f_enu_n)
     bx, by, bz = (float(c) for c in body_z_enu)
     nb = math.sqrt(bx * bx + by * by + bz * bz)
-    t = sem.hover_thrust * (fx * bx + fy * by + fz * bz) / nb / (mass_kg * g_mps2)
+    hover = sem.hover_thrust if hover_thrust is None else hover_thrust
+    t = hover * (fx * bx + fy * by + fz * bz) / nb / (mass_kg * g_mps2)
     if sem.angle_boost:
         t *= min(max(bz / nb, 0.1), 1.0)
     return min(max(t, 0.0), 1.0)
