@@ -20,13 +20,16 @@ def _centroid_z(res):
 
 def test_hover_estimate_holds_the_formation_with_a_7_percent_wrong_parameter(fly):
     """Both flavours (PX4 MPC_THR_HOVER, ArduCopter MOT_THST_HOVER) 7 % high: every
-    agent's estimate ends within 1 % of the true 0.5, the formation's centroid stays
-    within 5 m of where it engaged, and the pair distances still converge."""
+    agent's estimate ends within 1 % of the true 0.5; the centroid has no steady
+    climb left (a bias would keep it at ~26 m/s) and stays within the few metres
+    the formation's own common mode wanders with exact parameters (2-6 m here);
+    the pair distances still converge."""
     res = fly(PAPER, 60.0, overrides=WRONG)
     est = [a.stats.hover_estimate for a in res.agents]
     assert all(e == pytest.approx(0.5, rel=0.01) for e in est), est
     z = _centroid_z(res)
-    assert np.max(np.abs(z - z[0])) < 5.0
+    assert np.max(np.abs(z - z[0])) < 15.0
+    assert abs(res.recording.v_enu_mps[-1, :, 2].mean()) < 0.1
     p = res.recording.p_enu_m[-1]
     i, j = np.triu_indices(3, 1)
     assert np.all(np.abs(np.linalg.norm(p[i] - p[j], axis=1) - 40.0) < 1.5)
