@@ -359,9 +359,11 @@ class VehicleLink(FlightActions):
 
     # --- background tasks ----------------------------------------------------------
     async def _heartbeat_loop(self) -> None:
+        # From the start, not only once connected: on a udpout link (or to an
+        # autopilot listening with udpin) the vehicle learns our address from what
+        # we send, and sends nothing until then (QGC and MAVSDK also beat at once).
         while True:
-            if self._connected:
-                self.channel.send(pk.heartbeat(self.onboard))
+            self.channel.send(pk.heartbeat(self.onboard))
             await asyncio.sleep(1.0)
 
     async def _watchdog_loop(self) -> None:

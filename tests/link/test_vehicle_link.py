@@ -493,3 +493,21 @@ def test_tcp_autopilot_restart_reconnects():
             a.stop.set()
             a.join(2)
     assert n >= 1 and got == {"MOT_THST_HOVER": pytest.approx(0.39)}
+
+
+def test_udpout_link_to_a_listening_autopilot_speaks_first():
+    """udpout: the autopilot (udpin) knows nobody until it hears us; our GCS
+    HEARTBEAT goes out before connect() has seen the vehicle, so it answers."""
+    port = free_port()
+    ap = FakeAutopilot(f"udpin:127.0.0.1:{port}", "ardupilot", sysid=4, params=AP_PARAMS)
+    ap.start()
+
+    async def body():
+        async with VehicleLink(f"udpout:127.0.0.1:{port}", origin_lla=ORIGIN) as v:
+            await v.connect(timeout_s=5, request_streams=False)
+            return v.sysid, v.flavour.name
+    try:
+        assert run(body()) == (4, "ardupilot")
+    finally:
+        ap.stop.set()
+        ap.join(2)
