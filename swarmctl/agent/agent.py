@@ -393,8 +393,14 @@ class Agent:
             return param
         if self._hover_est is None:
             self._hover_est = hover.initial(param)
-        self._hover_est = hover.update(self._hover_est, t_s, float(st.v_enu_mps[2]),
-                                       self._drag_z_over_m, dt_s)
+        if st.mode not in self.link.flavour.attitude_modes:
+            # the autopilot flies itself (e.g. a failsafe hold): its motion says nothing
+            # about our throttle; forget the pending sample, keep the estimate
+            self._hover_est = hover.update(self._hover_est, t_s, float("nan"),
+                                           self._drag_z_over_m, dt_s)
+        else:
+            self._hover_est = hover.update(self._hover_est, t_s, float(st.v_enu_mps[2]),
+                                           self._drag_z_over_m, dt_s)
         self.stats.hover_estimate = self._hover_est.hover
         return self._hover_est.hover
 

@@ -81,7 +81,7 @@ def update(est: HoverEstimate, t_s: float, v_z_mps: float, drag_z_over_m: float,
     x = est.thrust_x
     fresh = dict(t_s=t_s, v_z_mps=v_z_mps, thrust_x=None)
     if (dt is None or not dt > 0 or dt > p.max_gap_factor * period_s or x is None
-            or not math.isfinite(v_z_mps)):
+            or not math.isfinite(v_z_mps) or not math.isfinite(est.v_z_mps)):
         return _replace(est, y_f=None, x_f=None, **fresh)      # restart the low-pass
     y = (v_z_mps - est.v_z_mps) / dt + G_MPS2 + drag_z_over_m * est.v_z_mps
     alpha = dt / (p.tau_s + dt)

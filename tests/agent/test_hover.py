@@ -72,3 +72,9 @@ def test_saturated_or_missing_samples_are_not_used():
     est = he.sent(est, 0.5, 1.0, False)
     est = he.update(est, 1.02, float("nan"), 0.0, 0.02)
     assert est.updates == 0 and est.hover == 0.5
+    est = he.sent(est, 0.5, 1.0, False)
+    est = he.update(est, 1.04, 0.0, 0.0, 0.02)          # after a NaN: restart, still finite
+    assert est.updates == 0 and est.hover == 0.5
+    est = he.sent(est, 0.5, 1.0, False)
+    est = he.update(est, 1.06, 0.0, 0.0, 0.02)          # a good pair again: used
+    assert est.updates == 1 and math.isfinite(est.hover)
