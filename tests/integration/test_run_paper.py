@@ -3,10 +3,16 @@ agent per vehicle, Zenoh and MAVLink, with both autopilot flavours in the swarm;
 compared with `swarmctl sim` on the same config.
 
 Tolerance of the comparison, and why: the agents see the vehicles through
-MAVLink (positions in 1e-7 deg ~ 1 cm, velocities in cm/s, 50 Hz, one frame of
-delay through Zenoh) and the loop starts from hover at the start points, so
-`sim` is run with zero initial velocities. Pair distances (what the controller
-controls) must agree within 1 m at their extremes and 0.05 m at the end; the
+MAVLink (positions in 1e-7 deg ~ 1 cm, velocities in cm/s, 50 Hz) and their
+neighbours through Zenoh, whose delivery takes wall time: in a lockstep loop
+at ~10x real time a neighbour's state is either this frame's or the previous
+one's when an agent steps (measured: 32 % / 68 %, never older than 40 ms),
+and which one varies from run to run, while `sim` uses everybody's current
+state. The loop starts from hover at the start points, so `sim` is run with
+zero initial velocities. Pair distances (what the controller controls) must
+agree within 1.5 m at their extremes (the transient minimum of pair 1-2
+differed by 0.2-1.0 m over four runs, with and without the hover estimate)
+and 0.05 m at the end (measured <= 0.005 m); the
 group's common-mode position is not controlled by (12) (only relative
 distances are), and the printed w_ik lets an obstacle drag the vehicles it
 touches, so absolute positions and the far obstacle's distances are not
@@ -77,8 +83,8 @@ def test_agrees_with_sim_on_the_same_config(flown):
     for key in ref["pairs"]:
         a, b = run["pairs"][key], ref["pairs"][key]
         assert abs(a["initial_m"] - b["initial_m"]) < 0.5, key
-        assert abs(a["min_m"] - b["min_m"]) < 1.0, key
-        assert abs(a["max_m"] - b["max_m"]) < 1.0, key
+        assert abs(a["min_m"] - b["min_m"]) < 1.5, key
+        assert abs(a["max_m"] - b["max_m"]) < 1.5, key
         assert abs(a["final_m"] - b["final_m"]) < 0.05, key
     o1_run = min(v["min_m"] for v in run["obstacles"]["o1"].values())
     o1_sim = min(v["min_m"] for v in ref["obstacles"]["o1"].values())
