@@ -14,3 +14,15 @@ async def cancel_and_wait(task: asyncio.Task) -> None:
         me = asyncio.current_task()
         if me is not None and me.cancelling():
             raise
+
+
+async def wait_any(stop: asyncio.Event, other: asyncio.Event | None, timeout_s: float) -> None:
+    """Until ``stop`` or ``other`` is set, or ``timeout_s`` has passed."""
+    waits = [asyncio.ensure_future(stop.wait())]
+    if other is not None:
+        waits.append(asyncio.ensure_future(other.wait()))
+    try:
+        await asyncio.wait(waits, timeout=timeout_s, return_when=asyncio.FIRST_COMPLETED)
+    finally:
+        for w in waits:
+            w.cancel()

@@ -147,7 +147,7 @@ def rot_to_quat(r: np.ndarray) -> np.ndarray:
 
 def _rot_to_quat_one(r: np.ndarray) -> np.ndarray:
     """One matrix through the scalar kernel :func:`rot_to_quat_one` (the per-setpoint path)."""
-    return np.array(_rot_to_quat_py(tuple(float(c) for c in np.ravel(r))))
+    return np.array(rot_to_quat_one(tuple(float(c) for c in np.ravel(r))))
 
 
 def quat_ned_frd_from_rot_enu_flu(r_enu_flu: np.ndarray) -> np.ndarray:
@@ -324,18 +324,8 @@ def lla_to_enu_one_k(lat_deg, lon_deg, alt_m, ecef0, m):
 
 
 @numba.njit(cache=True)
-def _lla_to_enu_py(lat_deg, lon_deg, alt_m, ecef0, m):
-    return lla_to_enu_one_k(lat_deg, lon_deg, alt_m, ecef0, m)
-
-
-@numba.njit(cache=True)
-def _enu_flu_from_quat_ned_frd_py(w, x, y, z):
+def _rot_enu_flu_from_quat_ned_frd_kernel(w, x, y, z):
     return rot_swap_enu_flu_ned_frd(quat_to_rot_one(w, x, y, z))
-
-
-@numba.njit(cache=True)
-def _rot_to_quat_py(r):
-    return rot_to_quat_one(r)
 
 
 @numba.njit(cache=True)
@@ -360,10 +350,10 @@ def _origin_tables(lat0_deg: float, lon0_deg: float, alt0_m: float):
 def lla_to_enu_one(lat_deg: float, lon_deg: float, alt_m: float, origin_lla) -> np.ndarray:
     """:func:`lla_to_enu` of one point (the per-message path of an agent): (3,)."""
     ecef0, m = _origin_tables(*(float(c) for c in origin_lla))
-    return np.array(_lla_to_enu_py(float(lat_deg), float(lon_deg), float(alt_m), ecef0, m))
+    return np.array(lla_to_enu_one_k(float(lat_deg), float(lon_deg), float(alt_m), ecef0, m))
 
 
 def rot_enu_flu_from_quat_ned_frd_one(w: float, x: float, y: float, z: float) -> np.ndarray:
     """:func:`rot_enu_flu_from_quat_ned_frd` of one MAVLink quaternion: (3,3)."""
-    return np.array(_enu_flu_from_quat_ned_frd_py(float(w), float(x), float(y),
+    return np.array(_rot_enu_flu_from_quat_ned_frd_kernel(float(w), float(x), float(y),
                                                   float(z))).reshape(3, 3)

@@ -18,6 +18,7 @@ import numpy as np
 
 from ..bus.codec import FLAG_READY, VehicleStatus
 from ..bus.filters import LinkParams, NeighbourParams
+from ..aio import wait_any
 from ..bus.codec import CommandRequest
 from ..bus.commands import serve_commands
 from ..bus.neighbours import NeighbourBus
@@ -28,14 +29,14 @@ from ..link import packets as pk
 from ..link.errors import VehicleLinkError
 from ..link.flavours import VehicleConfigError
 from ..link.vehicle import DEFAULT_STREAMS_HZ, VehicleLink
+from .controller import AgentController, AgentSetpoint, HeardNeighbour, HeardObstacle
+from .hover import HoverThrottle
+from .lifecycle import Event, FaultPolicy, Phase, next_phase
 
 # What the agent reads at the control rate, and streams it does not use switched
 # off on its link (PX4 sends them by default; one link's streams only).
 AGENT_STREAMS_HZ = {**DEFAULT_STREAMS_HZ, pk.MSG_ATTITUDE: 0.0, pk.MSG_ATTITUDE_TARGET: 0.0,
                     pk.MSG_VFR_HUD: 0.0}
-from . import hover
-from .controller import AgentController, AgentSetpoint, HeardNeighbour, HeardObstacle
-from .lifecycle import Event, FaultPolicy, Phase, next_phase
 
 log = logging.getLogger(__name__)
 
@@ -111,7 +112,7 @@ class Agent:
         self.start_enu_m = np.array(v.start_enu_m, float)
         self.mass_kg = cfg.airframe_of(v).mass_kg
         self._drag_z_over_m = cfg.airframe_of(v).drag_nspm[2] / self.mass_kg
-        self._hover_est: hover.HoverEstimate | None = None
+        self._hover: HoverThrottle | None = None      # from the formation's hover on
         p0 = cfg.start_positions()
         dist = np.linalg.norm(p0 - p0[idx], axis=1)
         geo = cfg.geometry
@@ -238,7 +239,7 @@ class Agent:
     async def _idle(self, stop: asyncio.Event, phases: set) -> None:
         while not stop.is_set() and self.phase in phases:
             self._wake.clear()
-            await _wait_any(stop, self._wake, 0.5)
+            await wait_any(stop, self._wake, 0.5)
             self._check_link()
             st = self.link.state
             if self.phase in (Phase.LAND, Phase.HOLD) and not st.armed and st.landed_state in (None, 1):
@@ -251,7 +252,7 @@ class Agent:
 
     async def _wait_link_back(self, stop: asyncio.Event) -> None:
         while not stop.is_set() and self.phase == Phase.LINK_LOST:
-            await _wait_any(stop, self._wake, 0.5)
+            await wait_any(stop, self._wake, 0.5)
             if not self.link.state.link_lost:
                 self._log("fault", "autopilot link back")
                 self.fire(Event.LINK_BACK)
@@ -302,13 +303,18 @@ class Agent:
                 self._log("ready_timeout", f"starting without neighbours {missing} ready")
                 self.fire(Event.NEIGHBOURS_READY)
                 return
-            await _wait_any(stop, self._wake, 0.02)
+            await wait_any(stop, self._wake, 0.02)
 
     async def _formation(self, stop: asyncio.Event) -> None:
         link = self.link
         t_go = self._vehicle_time() + self.cfg.mission.engage_delay_s
         try:
             await link.enter_attitude_mode()
+            if self._hover is None:
+                self._hover = HoverThrottle(
+                    link.semantics.hover_thrust, link.semantics.angle_boost,
+                    self._drag_z_over_m, 1.0 / self.cfg.controller.rate_hz,
+                    link.flavour.attitude_modes, enabled=self.cfg.mission.hover_estimator)
             first = await self._hover_until(stop, t_go)
         except VehicleLinkError as exc:
             self._log("command_failed", f"attitude mode: {exc}")
@@ -331,8 +337,9 @@ class Agent:
         seq = self.link.position_seq
         lost_since = None
         while not stop.is_set() and self.phase == Phase.FORMATION:
-            got, first = (first, None) if first is not None else (
-                await self._telemetry(stop, seq, 1.0), None)
+            got, first = first, None
+            if got is None:
+                got = await self._telemetry(stop, seq, 1.0)
             if got is None:
                 continue
             st, seq = got
@@ -370,7 +377,6 @@ class Agent:
         r = self.link.state.r_enu_flu
         yaw = 0.0 if r is None else float(np.arctan2(r[1, 0], r[0, 0]))
         level = euler_zyx_to_rot(np.array([0.0, 0.0, yaw]))
-        dt = 1.0 / self.cfg.controller.rate_hz
         seq = self.link.position_seq
         while not stop.is_set() and self.phase == Phase.FORMATION:
             got = await self._telemetry(stop, seq, 1.0)
@@ -380,35 +386,19 @@ class Agent:
             t = st.time_boot_ms / 1000.0
             if t >= t_go_s - 1e-9:
                 return got
-            h = self._hover_sample(st, t, dt)      # the estimator learns during the hover too
+            h = self._hover_sample(st, t)          # the estimator learns during the hover too
             self.link.send_attitude_target(r_enu_flu=level, thrust_norm=h)
             self._hover_sent(h, st)
         return None
 
-    def _hover_sample(self, st, t_s: float, dt_s: float) -> float:
-        """The hover throttle for this step: the in-flight estimate updated with the
-        new sample (mission.hover_estimator), else the autopilot's parameter."""
-        param = self.link.semantics.hover_thrust
-        if not self.cfg.mission.hover_estimator:
-            return param
-        if self._hover_est is None:
-            self._hover_est = hover.initial(param)
-        if st.mode not in self.link.flavour.attitude_modes:
-            # the autopilot flies itself (e.g. a failsafe hold): its motion says nothing
-            # about our throttle; forget the pending sample, keep the estimate
-            self._hover_est = hover.update(self._hover_est, t_s, float("nan"),
-                                           self._drag_z_over_m, dt_s)
-        else:
-            self._hover_est = hover.update(self._hover_est, t_s, float(st.v_enu_mps[2]),
-                                           self._drag_z_over_m, dt_s)
-        self.stats.hover_estimate = self._hover_est.hover
-        return self._hover_est.hover
+    def _hover_sample(self, st, t_s: float) -> float:
+        """The hover throttle for this step (agent/hover.py), from the new sample."""
+        h = self._hover.for_sample(t_s, float(st.v_enu_mps[2]), st.mode)
+        self.stats.hover_estimate = None if self._hover.est is None else h
+        return h
 
     def _hover_sent(self, throttle: float, st) -> None:
-        if self._hover_est is not None:
-            b3z = 1.0 if st.r_enu_flu is None else float(st.r_enu_flu[2, 2])
-            self._hover_est = hover.sent(self._hover_est, throttle, b3z,
-                                         self.link.semantics.angle_boost)
+        self._hover.sent(throttle, 1.0 if st.r_enu_flu is None else float(st.r_enu_flu[2, 2]))
 
     def _control_tick(self, st, t_s: float, dt_s: float) -> None:
         self.bus.process()
@@ -423,7 +413,7 @@ class Agent:
             obs = obs + list(self.extra_obstacles(self, t_s, st.p_enu_m))
         sp = self.controller.step(st.p_enu_m, st.v_enu_mps, nbs, obs, dt_s)
         force = sp.u_n + np.array([0.0, 0.0, self.mass_kg * G_MPS2])
-        h = self._hover_sample(st, t_s, dt_s)
+        h = self._hover_sample(st, t_s)
         thrust = self.link.thrust_from_force(force, self.mass_kg, sp.r_des_enu_flu, hover_thrust=h)
         self.link.send_attitude_target(q_ned_frd=quat_ned_frd_from_euler_enu_flu(*sp.euler_des_rad),
                                        thrust_norm=thrust)
@@ -460,11 +450,11 @@ class Agent:
         seq = self.link.position_seq
         while not stop.is_set() and not self._done:
             if self.engaged:   # the control loop publishes; do not wake on every message
-                await _wait_any(stop, None, 0.05)
+                await wait_any(stop, None, 0.05)
                 continue
             got = await self._telemetry(stop, seq, 0.2)
             if got is None:
-                await _wait_any(stop, None, 0.05)
+                await wait_any(stop, None, 0.05)
                 continue
             st, seq = got
             t = st.time_boot_ms / 1000.0
@@ -476,7 +466,7 @@ class Agent:
     async def _status_loop(self, stop: asyncio.Event, period_s: float) -> None:
         while not stop.is_set() and not self._done:
             self._publish_status()
-            await _wait_any(stop, None, period_s)
+            await wait_any(stop, None, period_s)
 
     def status(self) -> VehicleStatus:
         st = self.link.state if self.link is not None and self.link.flavour is not None else None
@@ -503,17 +493,6 @@ class Agent:
             self.bus.publish_status(self.status())
         except (ValueError, RuntimeError) as exc:  # bus closing
             log.debug("status not published: %s", exc)
-
-
-async def _wait_any(stop: asyncio.Event, other: asyncio.Event | None, timeout_s: float) -> None:
-    waits = [asyncio.ensure_future(stop.wait())]
-    if other is not None:
-        waits.append(asyncio.ensure_future(other.wait()))
-    try:
-        await asyncio.wait(waits, timeout=timeout_s, return_when=asyncio.FIRST_COMPLETED)
-    finally:
-        for w in waits:
-            w.cancel()
 
 
 __all__ = ["Agent", "AgentOptions", "AgentStats", "VehicleClock"]

@@ -108,3 +108,43 @@ def sent(est: HoverEstimate, throttle: float, b3_z: float, angle_boost: bool,
 
 def _replace(est: HoverEstimate, **kw) -> HoverEstimate:
     return HoverEstimate(**{**est.__dict__, **kw})
+
+
+class HoverThrottle:
+    """One agent's hover throttle, step by step: the autopilot's parameter,
+    refined by the estimate while the vehicle flies on our setpoints.
+
+    ``for_sample`` on each position sample gives the throttle to map (27)
+    with; ``sent`` records what went out. Samples taken while the autopilot is
+    not in one of ``attitude_modes`` (e.g. its failsafe hold) are not used:
+    that motion is the autopilot's, not our throttle's."""
+
+    def __init__(self, param: float, angle_boost: bool, drag_z_over_m: float, period_s: float,
+                 attitude_modes, enabled: bool = True,
+                 p: HoverEstimatorParams = HoverEstimatorParams()) -> None:
+        self.param = float(param)
+        self.angle_boost = bool(angle_boost)
+        self.drag_z_over_m = float(drag_z_over_m)
+        self.period_s = float(period_s)
+        self.attitude_modes = frozenset(attitude_modes)
+        self.params = p
+        self.est: HoverEstimate | None = initial(param) if enabled else None
+        self._ours = False          # the last sample was taken under our setpoints
+
+    @property
+    def hover(self) -> float:
+        return self.param if self.est is None else self.est.hover
+
+    def for_sample(self, t_s: float, v_z_mps: float, mode: str) -> float:
+        if self.est is not None:
+            self._ours = mode in self.attitude_modes
+            if self._ours:
+                self.est = update(self.est, t_s, v_z_mps, self.drag_z_over_m, self.period_s,
+                                  self.params)
+            else:            # forget the pending pair: the next sample restarts the filter
+                self.est = _replace(self.est, thrust_x=None, y_f=None, x_f=None)
+        return self.hover
+
+    def sent(self, throttle: float, b3_z: float) -> None:
+        if self.est is not None and self._ours:
+            self.est = sent(self.est, throttle, b3_z, self.angle_boost, self.params)
