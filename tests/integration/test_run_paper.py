@@ -8,8 +8,10 @@ neighbours through Zenoh, whose delivery takes wall time: in a lockstep loop
 at ~10x real time a neighbour's state is either this frame's or the previous
 one's when an agent steps (measured: 32 % / 68 %, never older than 40 ms),
 and which one varies from run to run, while `sim` uses everybody's current
-state. The loop starts from hover at the start points, so `sim` is run with
-zero initial velocities. Pair distances (what the controller controls) must
+state. The loop starts from a 2 s hover at the start points, so `sim` is run
+with zero initial velocities; during that hover the hover-throttle estimate
+settles (transients of 1-2 %), so the distances at engagement agree within
+1 m (one run in five differed by 0.54 m). Pair distances (what the controller controls) must
 agree within 1.5 m at their extremes (the transient minimum of pair 1-2
 differed by 0.2-1.0 m over four runs, with and without the hover estimate)
 and 0.05 m at the end (measured <= 0.005 m); the
@@ -82,7 +84,7 @@ def test_agrees_with_sim_on_the_same_config(flown):
     run = res.summary
     for key in ref["pairs"]:
         a, b = run["pairs"][key], ref["pairs"][key]
-        assert abs(a["initial_m"] - b["initial_m"]) < 0.5, key
+        assert abs(a["initial_m"] - b["initial_m"]) < 1.0, key
         assert abs(a["min_m"] - b["min_m"]) < 1.5, key
         assert abs(a["max_m"] - b["max_m"]) < 1.5, key
         assert abs(a["final_m"] - b["final_m"]) < 0.05, key
