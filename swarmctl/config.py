@@ -29,7 +29,9 @@ class ConfigError(ValueError):
 
 
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # allow_inf_nan=False: a NaN or inf in any float field is refused as "not a finite
+    # number" (with it allowed, NaN fails gt/ge bounds with a misleading message, or passes)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 def _finite(v):
@@ -46,8 +48,12 @@ class Origin(_Model):
     alt_m: float = Field(488.0, ge=-500, le=9000)
 
 
+SWARM_NAME_MAX = 32            # the operator CLI checks --swarm against the same rule
+SWARM_NAME_PATTERN = r"^[A-Za-z0-9_\-]{1,%d}$" % SWARM_NAME_MAX
+
+
 class Swarm(_Model):
-    name: str = Field("swarm", pattern=r"^[A-Za-z0-9_\-]{1,32}$")
+    name: str = Field("swarm", pattern=SWARM_NAME_PATTERN)
     origin: Origin = Origin()
 
 
@@ -84,8 +90,10 @@ class ControllerCfg(_Model):
     k_o: float = Field(1.0, gt=0)
     filter_lambda_s: float = Field(0.05, gt=0)
     boundary_layer_mps: float = Field(0.0, ge=0)
-    potential_shape: Literal["printed", "c1"] = "printed"
-    inner_band: Literal["printed", "hold_max"] = "printed"
+    # flight-safe defaults (docs/paper-mapping.md items 11, 12); configs/paper.yaml names
+    # the printed forms explicitly
+    potential_shape: Literal["printed", "c1"] = "c1"
+    inner_band: Literal["printed", "hold_max"] = "hold_max"
     w_form: Literal["printed", "proof"] = "printed"
     sliding_reference: Literal["filtered", "raw"] = "filtered"
     connectivity_preservation: bool = True   # False: comparison potential (38)
@@ -225,10 +233,13 @@ class ScenarioCfg(_Model):
     def _ids_unique(self):
         ids = [v.id for v in self.vehicles]
         if len(set(ids)) != len(ids):
-            raise ValueError(f"vehicles: duplicate id in {ids}")
+            dup = sorted({i for i in ids if ids.count(i) > 1})
+            raise ValueError(f"vehicles: id {', '.join(map(str, dup))} used more than once "
+                             f"(ids {ids})")
         oids = [o.id for o in self.obstacles]
         if len(set(oids)) != len(oids):
-            raise ValueError(f"obstacles: duplicate id in {oids}")
+            dup = sorted({i for i in oids if oids.count(i) > 1})
+            raise ValueError(f"obstacles: id {', '.join(dup)} used more than once")
         return self
 
     # --- derived arrays ---------------------------------------------------
@@ -287,10 +298,40 @@ def load(path: str | Path, case: str | None = None, overrides: list[str] = ()) -
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such file") from None
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+        raise ConfigError(_yaml_error(path, exc)) from None
     if not isinstance(tree, dict):
         raise ConfigError(f"{path}: top level must be a mapping")
     return from_tree(tree, str(path), case, overrides)
+
+
+def _yaml_error(path: Path, exc: yaml.YAMLError) -> str:
+    """``file:line:column: problem`` (1-based, as editors count) in one line."""
+    mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
+    problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+    context = getattr(exc, "context", None)
+    where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark is not None else str(path)
+    return f"{where}: not valid YAML: {problem}" + (f" ({context})" if context else "")
+
+
+def _validation_error(source: str, tree: dict, err: dict) -> str:
+    """One line: file, field (list entries also by their id), problem."""
+    loc = list(err["loc"])
+    msg = err["msg"]
+    if err["type"] == "missing" and loc and isinstance(loc[-1], int):   # a short vector
+        loc, msg = loc[:-1], "expected 3 numbers [x, y, z]"
+    where = ".".join(str(x) for x in loc)
+    if len(loc) >= 2 and loc[0] in ("vehicles", "obstacles") and isinstance(loc[1], int):
+        try:
+            ident = tree[loc[0]][loc[1]].get("id")
+        except (AttributeError, IndexError, KeyError, TypeError):
+            ident = None
+        if ident is not None:
+            where += f" ({'vehicle' if loc[0] == 'vehicles' else 'obstacle'} id {ident})"
+    if err["type"] == "finite_number":
+        msg = f"{err['input']!r} is not a finite number"
+    elif msg.startswith("Value error, "):
+        msg = msg[len("Value error, "):]
+    return f"{source}: {where}: {msg}" if where else f"{source}: {msg}"
 
 
 def from_tree(tree: dict, source: str = "<config>", case: str | None = None,
@@ -313,9 +354,7 @@ def from_tree(tree: dict, source: str = "<config>", case: str | None = None,
     try:
         cfg = ScenarioCfg.model_validate(tree)
     except ValidationError as exc:
-        err = exc.errors()[0]
-        loc = ".".join(str(x) for x in err["loc"])
-        raise ConfigError(f"{source}: {loc}: {err['msg']}") from None
+        raise ConfigError(_validation_error(source, tree, exc.errors()[0])) from None
     check_assumptions(cfg, source)
     return cfg
 
@@ -333,14 +372,22 @@ def check_assumptions(cfg: ScenarioCfg, source: str = "<config>") -> None:
         raise ConfigError(f"{source}: vehicles: {ids[i[k]]} and {ids[j[k]]} start "
                           f"{dist[k]:.2f} m apart, inside min_separation_m + eps_m")
     for k in np.flatnonzero(d <= geo.min_separation_m):
-        raise ConfigError(f"{source}: formation: d_{ids[i[k]]}{ids[j[k]]} = {d[k]} m must be > "
+        raise ConfigError(f"{source}: formation: d_{ids[i[k]]}-{ids[j[k]]} = {d[k]} m must be > "
                           f"min_separation_m = {geo.min_separation_m} m (Assumption 2)")
     linked = graph.in_band(dist, geo.min_separation_m, geo.comm_radius_m, geo.eps_m)
     for k in np.flatnonzero(linked & (d >= geo.comm_radius_m)):
-        raise ConfigError(f"{source}: formation: d_{ids[i[k]]}{ids[j[k]]} = {d[k]} m must be < "
+        raise ConfigError(f"{source}: formation: d_{ids[i[k]]}-{ids[j[k]]} = {d[k]} m must be < "
                           f"comm_radius_m = {geo.comm_radius_m} m for linked pairs (Assumption 2)")
     if n > 1 and not graph.is_connected(n, i[linked], j[linked]):
         raise ConfigError(f"{source}: vehicles: the initial graph (6) is not connected "
                           f"(Assumption 1); comm_radius_m = {geo.comm_radius_m} m")
+    for o in cfg.obstacles:
+        start = np.asarray(o.path.points_enu_m[0] if o.path.type == "waypoints"
+                           else o.path.start_enu_m, float)
+        gap = np.linalg.norm(p - start, axis=1) - o.radius_m
+        for k in np.flatnonzero(gap <= geo.obstacle_min_separation_m):
+            raise ConfigError(f"{source}: obstacles: {o.id} starts {max(gap[k], 0.0):.2f} m from "
+                              f"vehicle {ids[k]}'s start, inside obstacle_min_separation_m = "
+                              f"{geo.obstacle_min_separation_m} m (delta_o)")
     if cfg.controller.beta_n <= 0 and cfg.controller.alpha4 <= 0:
         raise ConfigError(f"{source}: controller: beta_n and alpha4 cannot both be 0")
