@@ -78,6 +78,16 @@ class GeometryCfg(_Model):
                         self.obstacle_min_separation_m, self.obstacle_active_m)
 
 
+class SafetyCfg(_Model):
+    """The safety layer between (12) and (27) (swarmctl/control/safety.py)."""
+
+    mode: Literal["cbf", "off"] = "cbf"          # off: the paper's law as printed
+    gamma_ps: float = Field(1.0, gt=0, le=50)      # dh/dt >= -gamma h
+    brake_fraction: float = Field(0.7, gt=0, le=1)  # of the envelope's omnidirectional acceleration
+    margin_m: float = Field(0.3, ge=0, le=10)      # kept inside Delta - eps, delta + eps, delta_o + eps
+    lookahead_s: float = Field(0.1, ge=0, le=1)    # barriers at p + v * lookahead
+
+
 class ControllerCfg(_Model):
     alpha1: float = Field(1.0, gt=0)
     alpha2: float = Field(1.0, gt=0)
@@ -98,6 +108,7 @@ class ControllerCfg(_Model):
     sliding_reference: Literal["filtered", "raw"] = "filtered"
     connectivity_preservation: bool = True   # False: comparison potential (38)
     rate_hz: float = Field(50.0, gt=0, le=2000)
+    safety: SafetyCfg = SafetyCfg()            # barrier layer between (12) and (27)
     yaw_enu_rad: float = 0.0
     saturate: bool = True
 
@@ -211,6 +222,7 @@ class MissionCfg(_Model):
     allow_param_set: bool = False                # may the agent fix autopilot params itself
     status_hz: float = Field(2.0, gt=0, le=50)
     obstacle_envelope_mps: float = Field(9.5, gt=0, le=200)  # monitor alert: obstacle closing speed
+    min_height_m: float = Field(2.0, ge=0, le=1000)  # floor of the safety layer, above each home
 
 
 class ScenarioCfg(_Model):
