@@ -220,6 +220,7 @@ class MissionCfg(_Model):
     on_all_neighbours_lost: Literal["hold", "land"] = "hold"
     on_invariant_breach: Literal["hold", "land"] = "hold"
     allow_param_set: bool = False                # may the agent fix autopilot params itself
+    auto_arm: bool | None = None                 # arm after preflight; None: on for `run`, off for `agent`
     status_hz: float = Field(2.0, gt=0, le=50)
     obstacle_envelope_mps: float = Field(9.5, gt=0, le=200)  # monitor alert: obstacle closing speed
     min_height_m: float = Field(2.0, ge=0, le=1000)  # floor of the safety layer, above each home
