@@ -331,7 +331,7 @@ class Bridge:
         if mid == fl.ATTITUDE:
             return packets.attitude(snap, i)
         if mid == fl.SYS_STATUS:
-            return packets.sys_status(self.t_s >= v.spec.ready_after_s)
+            return packets.sys_status(*f.sys_status_bits(v))
         if mid == fl.EXTENDED_SYS_STATE:
             return packets.extended_sys_state(self._landed_state(v))
         if mid == fl.ATTITUDE_TARGET:

@@ -84,7 +84,7 @@ def _arm_disarm(v, p) -> int:
     if p[0] == 1.0:
         if v.armed:
             return MAV_RESULT_ACCEPTED
-        if v.t_s < v.spec.ready_after_s:
+        if not v.ready():
             v.statustext(SEV_WARNING, f.not_ready_text, "arm")
             return refused
         if not f.modes[v.mode].armable:
@@ -106,7 +106,7 @@ def request_mode(v, mode: str | None) -> int:
     f = v.flavour
     if mode is None:
         return MAV_RESULT_UNSUPPORTED if f.name == "px4" else MAV_RESULT_FAILED
-    if mode == "OFFBOARD" and not (v.target is not None and v.setpoint_stream_ok()):
+    if mode == "OFFBOARD" and not f.offboard_available(v):
         v.statustext(SEV_WARNING, "Switching to Offboard is currently not available", "offb")
         return MAV_RESULT_DENIED
     if mode == "AUTO.TAKEOFF":

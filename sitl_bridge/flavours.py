@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import common as _mav
 
 from sitl_bridge import autopilot_control as ac
+from sitl_bridge import packets
 from sitl_bridge.params import (MAV_PARAM_TYPE_INT8, MAV_PARAM_TYPE_INT16, MAV_PARAM_TYPE_INT32,
                                 ParamDef)
 
@@ -94,6 +95,16 @@ class Flavour:
     def disarm_delay_s(self, v) -> float:
         raise NotImplementedError
 
+    def offboard_available(self, v) -> bool:
+        return False
+
+    def sys_status_bits(self, v) -> tuple[int, int, int]:
+        """SYS_STATUS (present, enabled, health): the emulated sensors, GPS unhealthy
+        until the EKF is ready (``ready_after_s``)."""
+        present = packets.SENSORS_PRESENT
+        health = present if v.ready() else present & ~packets.SENSOR_GPS
+        return present, present, health
+
     # strings (STATUSTEXT) --------------------------------------------------
     not_ready_text = "Arming denied: system not ready"
     mode_not_armable_text = "Arming denied: mode not armable"
@@ -164,13 +175,29 @@ class Px4Flavour(Flavour):
     def disarm_delay_s(self, v):
         return v.params["COM_DISARM_LAND"] if v.has_flown else v.params["COM_DISARM_PRFLT"]
 
+    def offboard_available(self, v) -> bool:
+        """PX4 commander OffboardChecks::checkAndReport: offboard is available while
+        the last offboard_control_mode (published by the MAVLink receiver for every
+        SET_ATTITUDE_TARGET) is younger than COM_OF_LOSS_T. One setpoint suffices:
+        the "> 2 Hz for > 1 s" of PX4's user guide is not what the code checks."""
+        return v.target is not None and v.setpoint_age_s() < v.params["COM_OF_LOSS_T"]
+
+    def sys_status_bits(self, v):
+        """PX4 SYS_STATUS.hpp: health bit of every component without a failure;
+        MAV_SYS_STATUS_PREARM_CHECK healthy when arming is possible in the current
+        mode (MAVSDK's ``health.is_armable``). PX4 reports no GEOFENCE bit at all."""
+        present, enabled, health = super().sys_status_bits(v)
+        if v.ready() and self.modes[v.mode].armable:
+            health |= packets.SENSOR_PREARM_CHECK
+        return present, enabled, health
+
     def behaviour(self, v, t_s):
         d, i = v.demand, v.index
         if not v.armed:
             d.kind[i] = ac.IDLE
             return
         if v.mode == "OFFBOARD":
-            if t_s - v.last_setpoint_s > v.params["COM_OF_LOSS_T"]:
+            if not self.offboard_available(v):
                 new = self.failsafe_modes.get(int(v.params["COM_OBL_RC_ACT"]), "AUTO.LOITER")
                 v.failsafe(new, "Failsafe activated: offboard signal lost, " + new)
             else:
@@ -262,6 +289,18 @@ class ArduPilotFlavour(Flavour):
 
     def disarm_delay_s(self, v):
         return 1.0 if v.mode == "LAND" else float(v.params["DISARM_DELAY"])
+
+    def sys_status_bits(self, v):
+        """GCS_MAVLINK::update_sensor_status_flags: GEOFENCE healthy unless the fence
+        failed (no fence: neither present nor enabled, but healthy; MAVProxy reads a
+        cleared health bit as "fence breach"); PREARM_CHECK present, enabled with
+        ARMING_CHECK, healthy when the pre-arm checks pass."""
+        present, enabled, health = super().sys_status_bits(v)
+        pre = packets.SENSOR_PREARM_CHECK
+        present |= pre
+        enabled |= pre if int(v.params["ARMING_CHECK"]) else 0
+        health |= packets.SENSOR_GEOFENCE | (pre if v.ready() else 0)
+        return present, enabled, health
 
     @staticmethod
     def climb_rate_mps(throttle, p) -> float:

@@ -68,9 +68,12 @@ def heartbeat(base_mode: int, custom_mode: int, system_status: int, autopilot: i
     return mavlink.MAVLink_heartbeat_message(2, autopilot, base_mode, custom_mode, system_status, 3)
 
 
-def sys_status(healthy: bool):
-    health = SENSORS_PRESENT if healthy else SENSORS_PRESENT & ~32
-    return mavlink.MAVLink_sys_status_message(SENSORS_PRESENT, SENSORS_PRESENT, health, 150,
+SENSOR_GPS, SENSOR_GEOFENCE, SENSOR_PREARM_CHECK = 32, 1 << 20, 1 << 28
+
+
+def sys_status(present: int, enabled: int, health: int):
+    """SYS_STATUS with the flavour's sensor bit masks (``Flavour.sys_status_bits``)."""
+    return mavlink.MAVLink_sys_status_message(present, enabled, health, 150,
                                               16200, 500, 90, 0, 0, 0, 0, 0, 0, 0, 0, 0)
 
 

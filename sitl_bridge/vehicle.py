@@ -20,8 +20,6 @@ from sitl_bridge.params import ParamStore
 from sitl_bridge.spec import VehicleSpec
 
 log = logging.getLogger("sitl_bridge.vehicle")
-SETPOINT_STREAM_GAP_S = 0.5      # > 2 Hz
-SETPOINT_STREAM_MIN_S = 1.0      # for > 1 s (PX4 offboard entry)
 NO_LIFT_FRACTION = 0.3           # of the weight: "no thrust" for the land detector
 STATUSTEXT_REPEAT_S = 1.0
 SEV_CRITICAL, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 4, 5, 6
@@ -47,7 +45,6 @@ class Vehicle:
         self.guided_timed_out = False
         self.target: AttitudeTarget | None = None
         self.last_setpoint_s = -math.inf
-        self.stream_start_s = -math.inf
         self.setpoints_since_frame = 0
         self.home_enu_m = bridge.home_enu_m[index]
         p0 = bridge.start_enu_m[index].copy()
@@ -168,18 +165,19 @@ class Vehicle:
             self.statustext(SEV_WARNING, "Rejected attitude target: " + reason, "rule")
             return
         t = self.t_s
-        if t - self.last_setpoint_s > SETPOINT_STREAM_GAP_S:
-            self.stream_start_s = t
         self.last_setpoint_s = t
         self.setpoints_since_frame += 1
         self.bridge.on_setpoint()
         self.target = AttitudeTarget(tuple(x / q_norm for x in q), float(thr), msg.type_mask, t)
         self.guided_timed_out = False
 
-    def setpoint_stream_ok(self) -> bool:
-        t = self.t_s
-        return (t - self.last_setpoint_s <= SETPOINT_STREAM_GAP_S
-                and t - self.stream_start_s >= SETPOINT_STREAM_MIN_S)
+    def ready(self) -> bool:
+        """The emulated EKF has a position (arming possible): ``ready_after_s`` passed."""
+        return self.t_s >= self.spec.ready_after_s
+
+    def setpoint_age_s(self) -> float:
+        """Vehicle time since the last accepted attitude target (inf: none yet)."""
+        return self.t_s - self.last_setpoint_s
 
     def is_streaming(self) -> bool:
         return self.t_s - self.last_setpoint_s <= self.bridge.options.stream_window_s

@@ -42,7 +42,7 @@ def test_mavsdk_arms_starts_offboard_attitude_and_the_vehicle_climbs():
                 await asyncio.sleep(0.05)
             await asyncio.wait_for(action.arm(), 5)
             await offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.7))
-            await asyncio.sleep(1.3)                   # PX4: > 2 Hz for > 1 s before OFFBOARD
+            await asyncio.sleep(1.3)                   # a stream already running before start()
             await asyncio.wait_for(offboard.start(), 5)
             z0 = bridge.truth()[1].p_enu_m[2]
             await asyncio.sleep(1.5)
@@ -58,6 +58,51 @@ def test_mavsdk_arms_starts_offboard_attitude_and_the_vehicle_climbs():
     assert truth.p_enu_m[2] > z0 + 1.0 and truth.v_enu_mps[2] > 1.0
     # MAVSDK's own view of the altitude agrees with the truth (GLOBAL_POSITION_INT)
     assert abs(pos.relative_altitude_m - truth.p_enu_m[2]) < 1.0
+    assert stats["vehicles"][1]["dropped_total"] == 0
+
+
+def test_mavsdk_standard_offboard_sequence_unchanged_arms_starts_at_once_and_climbs():
+    """MAVSDK's offboard example as users write it: wait for the position health
+    (as its examples do), arm(), one set_attitude(), start() at once. PX4 accepts
+    this (offboard is available while the last setpoint is younger than
+    COM_OF_LOSS_T) and SIH climbed 29.5 m in 6 s at thrust 0.8; the bridge's
+    airframe hovers at 0.5, so 0.8 gives (0.8/0.5 - 1) g ~ 5.9 m/s^2 up."""
+    pytest.importorskip("mavsdk.asyncio")
+    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+    from mavsdk.asyncio.plugins.action.action import ActionAsync
+    from mavsdk.asyncio.plugins.offboard.offboard import Attitude, OffboardAsync
+    from mavsdk.asyncio.plugins.telemetry.telemetry import TelemetryAsync
+
+    async def main():
+        port = free_port()
+        spec = VehicleSpec(id=1, flavour="px4",     # default ready_after_s (emulated EKF)
+                           ports=PortSpec(("127.0.0.1", port), ("127.0.0.1", 0), None))
+        async with Bridge([spec], speedup=1.0) as bridge:
+            m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+            await m.add_any_connection(f"udpin://0.0.0.0:{port}")
+            system = await m.first_autopilot(timeout_s=10)
+            assert system is not None
+            action, offboard, tel = ActionAsync(system), OffboardAsync(system), TelemetryAsync(system)
+            deadline = time.monotonic() + 10
+            while time.monotonic() < deadline:
+                h = await asyncio.wait_for(tel.health(), 5)
+                if h.is_global_position_ok and h.is_home_position_ok and h.is_armable:
+                    break
+                await asyncio.sleep(0.1)
+            await asyncio.wait_for(action.arm(), 5)
+            await offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.8))
+            await asyncio.wait_for(offboard.start(), 5)
+            t_start, z0 = bridge.t_s, bridge.truth()[1].p_enu_m[2]
+            deadline = time.monotonic() + 10
+            while bridge.t_s < t_start + 3.0 and time.monotonic() < deadline:
+                await asyncio.sleep(0.05)
+            truth, dt = bridge.truth()[1], bridge.t_s - t_start
+            await asyncio.wait_for(offboard.stop(), 5)
+            return truth, dt, z0, bridge.stats()
+
+    truth, dt, z0, stats = asyncio.run(main())
+    assert truth.mode == "OFFBOARD" and truth.armed
+    assert dt >= 3.0 and truth.p_enu_m[2] - z0 > 10.0 and truth.v_enu_mps[2] > 5.0
     assert stats["vehicles"][1]["dropped_total"] == 0
 
 

@@ -23,18 +23,22 @@ def test_heartbeat_identifies_a_landed_disarmed_px4_quadrotor(px4):
     assert len(c.of_type("ATTITUDE_QUATERNION")) >= 40
 
 
-def test_offboard_needs_a_setpoint_stream_above_2hz_for_1s(px4):
+def test_offboard_is_available_while_the_last_setpoint_is_younger_than_com_of_loss_t(px4):
+    """PX4 OffboardChecks: offboard is available while the last setpoint is younger
+    than COM_OF_LOSS_T (1 s); one setpoint right before DO_SET_MODE is enough
+    (MAVSDK's offboard.start() sends exactly one first)."""
     bridge, (c,) = px4
     run_for(bridge, 0.3)
     c.set_mode_px4_offboard()
     bridge.step(FRAME_S)
-    assert c.last_ack(176) == 2          # no setpoints: DENIED
-    run_for(bridge, 0.6, lambda: c.attitude_target(thrust=0.1))
+    assert c.last_ack(176) == 2          # no setpoint ever: DENIED
+    assert any("Offboard" in m.text for m in c.of_type("STATUSTEXT"))
+    c.attitude_target(thrust=0.1)
+    run_for(bridge, 1.1)
     c.set_mode_px4_offboard()
     bridge.step(FRAME_S)
-    assert c.last_ack(176) == 2          # 0.6 s of stream: still DENIED
-    assert any("Offboard" in m.text for m in c.of_type("STATUSTEXT"))
-    run_for(bridge, 0.6, lambda: c.attitude_target(thrust=0.1))
+    assert c.last_ack(176) == 2          # the only setpoint is 1.1 s old: DENIED
+    c.attitude_target(thrust=0.1)
     c.set_mode_px4_offboard()
     bridge.step(FRAME_S)
     assert c.last_ack(176) == 0 and bridge.vehicle(1).mode == "OFFBOARD"
@@ -171,3 +175,27 @@ def test_rate_only_and_throttle_ignored_targets_are_rejected_and_counted(px4):
     bridge.step(FRAME_S)
     v = bridge.vehicle(1)
     assert v.drops["rejected_setpoint"] == 2 and v.target.throttle == pytest.approx(0.3)
+
+
+def test_arming_before_the_ekf_is_ready_is_denied_and_sys_status_says_not_armable():
+    """PX4 refuses arming until its health checks pass and clears SYS_STATUS's
+    PREARM_CHECK health bit meanwhile (MAVSDK health.is_armable); once ready the
+    same command is accepted."""
+    bridge, (c,) = make_bridge("px4", ready_after_s=2.0)
+    bridge.step(FRAME_S)
+    c.arm()
+    bridge.step(FRAME_S)
+    assert c.last_ack(400) == 2 and not bridge.vehicle(1).armed
+    assert any("Arming denied" in m.text for m in c.of_type("STATUSTEXT"))
+    early = c.of_type("SYS_STATUS")[-1]
+    assert not early.onboard_control_sensors_health & (1 << 28)
+    assert not early.onboard_control_sensors_health & 32           # GPS not yet healthy
+    run_for(bridge, 2.0)
+    late = c.of_type("SYS_STATUS")[-1]
+    assert late.onboard_control_sensors_health & (1 << 28) and late.onboard_control_sensors_health & 32
+    # PX4's SYS_STATUS has no geofence bit at all (SYS_STATUS.hpp fills none)
+    assert not (late.onboard_control_sensors_present | late.onboard_control_sensors_enabled
+                | late.onboard_control_sensors_health) & (1 << 20)
+    c.arm()
+    bridge.step(FRAME_S)
+    assert c.last_ack(400) == 0 and bridge.vehicle(1).armed
