@@ -31,6 +31,7 @@ controller:
   rate_hz: 1000.0
   yaw_enu_rad: 0.0               # psi_d = 0 (Section 3.3)
   saturate: false                # the paper's point-mass analysis has no actuator limits
+  safety: {mode: paper}          # the law of (12) as printed, no barrier layer (docs/paper-mapping.md)
 airframe:
   mass_kg: 0.5
   inertia_kgm2: [0.003, 0.002, 0.0025]
