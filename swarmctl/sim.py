@@ -32,6 +32,8 @@ from .config import G_MPS2, ScenarioCfg
 from .control import graph
 from .control.position import (ControlGains, Geometry, _as, _control_step_kernel, control_step,
                                kernel_params)
+from .control.safety import (SafetyParams, _safety_kernel, envelope_accel_mps2, safety_filter,
+                             safety_kernel_params)
 from .control.thrust import ThrustLimits, _setpoint1, setpoint_from_force
 from .scenario import build_obstacles
 
@@ -52,6 +54,10 @@ class SwarmModel:
     initial_edge_keys: np.ndarray   # sorted i*N+j of pairs with initial distance <= Delta
     desired_uniform_m: float
     yaw_rad: float
+    envelope: ThrustLimits          # the airframes' thrust and tilt limits (safety layer)
+    safety: SafetyParams | None     # None: the paper's law without the barrier layer
+    brake_mps2: tuple               # (alpha (N,), alpha_up (N,)) the barriers assume
+    floor_z_m: np.ndarray           # (N,) floor of each vehicle in the swarm frame (NaN: none)
 
     @property
     def n(self) -> int:
@@ -91,9 +97,46 @@ def build_model(cfg: ScenarioCfg, ground_z_m=None) -> SwarmModel:
         keys = np.sort(i.astype(np.int64) * n + j)
     else:
         keys = np.zeros(0, np.int64)
+    envelope = ThrustLimits(
+        thrust_min_n=np.array([a.thrust_min_mg for a in afs]) * mass * G_MPS2,
+        thrust_max_n=airframe.thrust_max_n, tilt_max_rad=np.radians([a.tilt_max_deg for a in afs]))
+    safety, brake = safety_params(cfg, mass, envelope)
+    ground = cfg.sim.ground_z_m if ground_z_m is None else ground_z_m
+    floor = np.full(n, np.nan if ground is None else ground + cfg.mission.min_height_m)
     return SwarmModel(gains, geo.to_geometry(), airframe, limits, p0,
                       np.array([v.velocity_enu_mps for v in cfg.vehicles], float), keys,
-                      cfg.formation.desired_m, cfg.controller.yaw_enu_rad)
+                      cfg.formation.desired_m, cfg.controller.yaw_enu_rad, envelope, safety,
+                      brake, floor)
+
+
+def safety_params(cfg: ScenarioCfg, mass_kg, envelope: ThrustLimits):
+    """The barrier radii of the safety layer (None when ``controller.safety.mode`` is paper)
+    and the braking accelerations it assumes, from the config and the airframes."""
+    geo, sc = cfg.geometry, cfg.controller.safety
+    omni, up = envelope_accel_mps2(mass_kg, envelope.thrust_min_n, envelope.thrust_max_n,
+                                   envelope.tilt_max_rad)
+    brake = (sc.brake_fraction * omni, sc.brake_fraction * up)
+    if sc.mode == "paper":
+        return None, brake
+    return SafetyParams(
+        comm_limit_m=geo.comm_radius_m - geo.eps_m - sc.margin_m,
+        separation_m=geo.min_separation_m + geo.eps_m + sc.margin_m,
+        obstacle_clearance_m=geo.obstacle_min_separation_m + geo.eps_m + sc.margin_m,
+        gamma_ps=sc.gamma_ps, brake_fraction=sc.brake_fraction, lookahead_s=sc.lookahead_s,
+        obstacle_range_m=geo.obstacle_detection_m or geo.comm_radius_m,
+        hear_range_m=geo.comm_radius_m), brake
+
+
+def safe_u(model: SwarmModel, p_enu_m, v_enu_mps, u_n, pairs_i, pairs_j, attract, obs_p_enu_m,
+           obs_v_enu_mps):
+    """u of (12) through the safety layer (unchanged when it is off)."""
+    if model.safety is None:
+        return u_n
+    env, af = model.envelope, model.airframe
+    return safety_filter(p_enu_m, v_enu_mps, u_n, pairs_i, pairs_j, attract, obs_p_enu_m,
+                         obs_v_enu_mps, model.floor_z_m, af.mass_kg, af.drag_nspm,
+                         env.thrust_min_n, env.thrust_max_n, env.tilt_max_rad, model.safety,
+                         brake_mps2=model.brake_mps2).u_n
 
 
 def pair_terms(cfg: ScenarioCfg, model: SwarmModel, p_enu_m):
@@ -160,7 +203,9 @@ def run(cfg: ScenarioCfg, model_name: str | None = None, duration_s: float | Non
             out = control_step(p, v, h, obs_p, obs_v, i, j, desired, attract, af.drag_nspm,
                                dt * control_every, sw.gains, sw.geom)
             h = out.h_next_mps
-            thrust, euler_des, sat = setpoint_from_force(out.u_n, af.mass_kg, sw.yaw_rad, sw.limits)
+            thrust, euler_des, sat = setpoint_from_force(safe_u(sw, p, v, out.u_n, i, j, attract,
+                                                                obs_p, obs_v),
+                                                         af.mass_kg, sw.yaw_rad, sw.limits)
             u, sat_t, sat_a = sat.u_n, sat.thrust_saturated, sat.tilt_saturated
             field = out.field
         if k % record_every == 0:
@@ -229,23 +274,30 @@ def run(cfg: ScenarioCfg, model_name: str | None = None, duration_s: float | Non
 def _point_mass_loop(k0, k1, steps, record_every, dt, p, v, h, obs_p, obs_v,
                      pairs_i, pairs_j, desired, attract, drag, mass, fp, ip,
                      has_limits, t_min, t_max, tilt_max, yaw, no_override,
+                     has_safety, env_min, env_max, env_tilt, alpha, alpha_up, floor_z, sp,
                      u_raw, s, h_next, v_hat, grad, active, grad_o, b, dist, dist_o,
                      u, thrust, euler_des, sat_t, sat_a,
                      rec_p, rec_v, rec_eul, rec_thr, rec_u, rec_st, rec_sa, rec_act):
     """Steps k0 <= k < k1 of the point-mass simulation, in place.
 
-    At each step: controller (9)-(13) at p, v (``_control_step_kernel``),
-    saturation and (27), record if ``k % record_every == 0``, then (unless
+    At each step: controller (9)-(13) at p, v (``_control_step_kernel``), the safety
+    layer (``safety._safety_kernel``) if ``has_safety``, saturation and (27), record if ``k % record_every == 0``, then (unless
     k == steps) one RK4 step of (3) with u held. ``obs_p``/``obs_v`` hold the
     obstacle states of steps k0..k1-1. Returns the step at which the state
     became non-finite, or -1.
     """
     n = p.shape[0]
+    safe_active, safe_infeasible = np.zeros(n, np.bool_), np.zeros(n, np.int64)
+    floor_margin = np.empty(n)
     for k in range(k0, k1):
         o = k - k0
         _control_step_kernel(p, v, h, obs_p[o], obs_v[o], pairs_i, pairs_j, desired, attract,
                              drag, dt, fp, ip, False, no_override,
                              u_raw, s, h_next, v_hat, grad, active, grad_o, b, dist, dist_o)
+        if has_safety:
+            _safety_kernel(n, p, v, u_raw, mass, drag, env_min, env_max, env_tilt, alpha, alpha_up,
+                           pairs_i, pairs_j, attract, obs_p[o], obs_v[o], floor_z, sp,
+                           u_raw, safe_active, safe_infeasible, floor_margin)
         for a in range(n):
             h[a, 0], h[a, 1], h[a, 2] = h_next[a, 0], h_next[a, 1], h_next[a, 2]
             (u[a, 0], u[a, 1], u[a, 2], thrust[a], euler_des[a, 0], euler_des[a, 1],
@@ -292,6 +344,13 @@ def _run_point_mass_fused(cfg, sw: SwarmModel, obstacles, p, v, steps, record_ev
                            (lim.thrust_min_n, lim.thrust_max_n, lim.tilt_max_rad))
                           if lim is not None else (np.zeros(n),) * 3)
     h = np.full((n, 3), np.nan)   # the filter (13) starts at its input
+    env = sw.envelope
+    safety_args = (sw.safety is not None,
+                   *(_as(x, np.float64, (n,)) for x in (env.thrust_min_n, env.thrust_max_n,
+                                                        env.tilt_max_rad, *sw.brake_mps2,
+                                                        sw.floor_z_m)),
+                   safety_kernel_params(sw.safety) if sw.safety is not None
+                   else np.zeros(7))
     m, e = len(obstacles), len(i)
     work = [np.empty((n, 3)) for _ in range(4)] + [
         np.empty((n, 3)), np.empty(e, np.bool_), np.empty((n, m, 3)), np.empty((n, m), np.bool_),
@@ -313,7 +372,7 @@ def _run_point_mass_fused(cfg, sw: SwarmModel, obstacles, p, v, steps, record_ev
         rec_o[ks[rows] // record_every] = obs_p[rows]
         bad = _point_mass_loop(k0, k1, steps, record_every, dt, p, v, h, obs_p, obs_v, *pairs,
                                drag, mass, fp, ip, lim is not None, t_min, t_max, tilt,
-                               float(sw.yaw_rad), np.zeros((n, 3)), *work,
+                               float(sw.yaw_rad), np.zeros((n, 3)), *safety_args, *work,
                                u, thrust, euler_des, sat_t, sat_a,
                                rec_p, rec_v, rec_eul, rec_thr, rec_u, rec_st, rec_sa, rec_act)
         if bad >= 0:

@@ -57,6 +57,7 @@ class VehicleClock:
 class AgentStats:
     control_steps: int = 0
     saturated_steps: int = 0
+    safety_active_steps: int = 0                    # steps the safety layer changed u
     setpoints_sent: int = 0
     last_setpoint_wall_s: float | None = None
     hover_estimate: float | None = None             # in-flight hover throttle (agent/hover.py)
@@ -411,7 +412,8 @@ class Agent:
             hook(self, t_s)
         if self.extra_obstacles is not None:
             obs = obs + list(self.extra_obstacles(self, t_s, st.p_enu_m))
-        sp = self.controller.step(st.p_enu_m, st.v_enu_mps, nbs, obs, dt_s)
+        sp = self.controller.step(st.p_enu_m, st.v_enu_mps, nbs, obs, dt_s,
+                                  floor_z_m=self._floor_z(st))
         force = sp.u_n + np.array([0.0, 0.0, self.mass_kg * G_MPS2])
         h = self._hover_sample(st, t_s)
         thrust = self.link.thrust_from_force(force, self.mass_kg, sp.r_des_enu_flu, hover_thrust=h)
@@ -423,11 +425,22 @@ class Agent:
         self.stats.control_steps += 1
         self.stats.setpoints_sent += 1
         self.stats.saturated_steps += int(sp.thrust_saturated or sp.tilt_saturated)
+        self.stats.safety_active_steps += int(sp.safety_active)
         self.stats.last_setpoint_wall_s = time.monotonic()
-        self._check_invariants(st.p_enu_m, nbs, obs)
+        self._check_invariants(st.p_enu_m, nbs, obs, sp.floor_margin_m)
 
-    def _check_invariants(self, p, nbs, obs) -> None:
+    def _floor_z(self, st) -> float:
+        """The safety layer's floor in the swarm frame: home + mission.min_height_m
+        (home from the autopilot's height above home; NaN before it is known)."""
+        if st.rel_alt_m is None or st.p_enu_m is None:
+            return math.nan
+        return float(st.p_enu_m[2]) - st.rel_alt_m + self.cfg.mission.min_height_m
+
+    def _check_invariants(self, p, nbs, obs, floor_margin_m: float = math.inf) -> None:
         geo = self.cfg.geometry
+        if floor_margin_m <= 0.0:
+            self._breach(f"{floor_margin_m + self.cfg.mission.min_height_m:.2f} m above home, "
+                         f"at or below min_height_m = {self.cfg.mission.min_height_m} m")
         for nb in nbs:
             d = math.dist(nb.p_enu_m, p)
             if d <= geo.min_separation_m:
@@ -484,7 +497,12 @@ class Agent:
             position_enu_m=None if p is None else tuple(float(x) for x in p),
             speed_mps=None if v is None else float(np.linalg.norm(v)),
             link_ages_s={str(k): round(float(h.age_s), 3) for k, h in sorted(heard.items())},
-            obstacles_heard=len(self.bus.obstacles()) if self.bus is not None else 0)
+            obstacles_heard=len(self.bus.obstacles()) if self.bus is not None else 0,
+            height_above_home_m=None if st is None or st.rel_alt_m is None else float(st.rel_alt_m),
+            floor_margin_m=(None if st is None or st.rel_alt_m is None
+                            else float(st.rel_alt_m) - self.cfg.mission.min_height_m),
+            safety_active_fraction=(self.stats.safety_active_steps / self.stats.control_steps
+                                    if self.stats.control_steps else 0.0))
 
     def _publish_status(self) -> None:
         if self.bus is None:

@@ -14,6 +14,7 @@ import numpy as np
 
 from ..config import ScenarioCfg
 from ..control.position import control_step
+from ..control.safety import safety_filter
 from ..control.thrust import setpoint_from_force_one
 from ..frames import euler_zyx_to_rot
 from ..sim import build_model
@@ -47,6 +48,9 @@ class AgentSetpoint:
     tilt_saturated: bool
     linked_ids: tuple          # neighbours with a_ij = 1 this step
     obstacle_ids: tuple        # obstacles with b_ik = 1 and a non-zero force
+    safety_active: bool = False         # the safety layer changed u of (12)
+    safety_infeasible: int = 0          # 1: connectivity rows dropped, 2: still infeasible
+    floor_margin_m: float = float("inf")  # height above the floor (inf: no floor known)
 
 
 @dataclass
@@ -80,6 +84,11 @@ class AgentController:
             float(np.atleast_1d(x)[self._index])
             for x in (lim.thrust_min_n, lim.thrust_max_n, lim.tilt_max_rad))
         self._shape_cache: dict = {}
+        alpha, alpha_up = self._model.brake_mps2
+        self._brake = {vid: (float(alpha[k]), float(alpha_up[k])) for k, vid in enumerate(ids)}
+        env = self._model.envelope
+        self._envelope = tuple(float(np.atleast_1d(x)[self._index])
+                               for x in (env.thrust_min_n, env.thrust_max_n, env.tilt_max_rad))
 
     @property
     def gains(self):
@@ -109,7 +118,10 @@ class AgentController:
         return got
 
     def step(self, p_enu_m, v_enu_mps, neighbours: list[HeardNeighbour],
-             obstacles: list[HeardObstacle], dt_s: float) -> AgentSetpoint:
+             obstacles: list[HeardObstacle], dt_s: float,
+             floor_z_m: float = float("nan")) -> AgentSetpoint:
+        """(8)-(13) on what is heard, the safety layer (floor ``floor_z_m`` in the swarm
+        frame, NaN: none), then saturation and (27)."""
         k = len(neighbours)
         p, v, s_given, h = np.empty((k + 1, 3)), np.empty((k + 1, 3)), np.empty((k + 1, 3)), \
             np.zeros((k + 1, 3))
@@ -127,11 +139,22 @@ class AgentController:
         out = control_step(p, v, h, obs_p, obs_v, pairs_i, pairs_j, desired, attract, drag, dt_s,
                            self.gains, self.geometry, s_override=s_given)
         self._h = out.h_next_mps[0].copy()
+        u_nom, safe_on, infeasible, floor_margin = out.u_n[0], False, 0, float("inf")
+        if self._model.safety is not None:
+            ids = [self.vehicle_id] + [nb.vehicle_id for nb in neighbours]
+            brake = np.array([self._brake.get(i, self._brake[self.vehicle_id]) for i in ids]).T
+            floor = np.full(k + 1, np.nan)
+            floor[0] = floor_z_m
+            safe = safety_filter(p, v, out.u_n, pairs_i, pairs_j, attract, obs_p, obs_v, floor,
+                                 self.mass_kg, drag, *self._envelope, self._model.safety,
+                                 n_solve=1, brake_mps2=brake)
+            u_nom, safe_on = safe.u_n[0], bool(safe.active[0])
+            infeasible, floor_margin = int(safe.infeasible[0]), float(safe.floor_margin_m[0])
         u_sat, thrust, euler, sat_t, sat_a = setpoint_from_force_one(
-            out.u_n[0], self.mass_kg, self._model.yaw_rad, self._limits)
+            u_nom, self.mass_kg, self._model.yaw_rad, self._limits)
         linked = tuple(nb.vehicle_id for nb, a in zip(neighbours, out.field.pair_active) if a)
         grad = out.field.obstacle_grad_n[0] if m else ()
         active_obs = tuple(o.obstacle_id for o, b, g in zip(obstacles, out.field.obstacle_active[0], grad)
                            if b and (g[0] or g[1] or g[2]))
         return AgentSetpoint(u_sat, out.s_mps[0], thrust, euler, euler_zyx_to_rot(euler),
-                             sat_t, sat_a, linked, active_obs)
+                             sat_t, sat_a, linked, active_obs, safe_on, infeasible, floor_margin)

@@ -370,6 +370,9 @@ class VehicleStatus:
     speed_mps: float | None = None
     link_ages_s: dict[str, float] = field(default_factory=dict, hash=False)  # heard id -> age
     obstacles_heard: int = 0
+    height_above_home_m: float | None = None   # the autopilot's relative altitude
+    floor_margin_m: float | None = None        # above home + mission.min_height_m (safety layer)
+    safety_active_fraction: float = 0.0        # share of steps the safety layer changed u
 
     def __post_init__(self) -> None:
         if self.position_enu_m is not None:
@@ -398,7 +401,9 @@ def decode_status(data: bytes, expected_id: int | None = None) -> VehicleStatus:
         "neighbours_heard": _is_int, "last_setpoint_age_s": _is_opt_num,
         "saturation_fraction": lambda x: _is_num(x) and 0.0 <= x <= 1.0, "text": _is_text,
         "position_enu_m": _is_opt_vec3, "speed_mps": lambda x: x is None or (_is_num(x) and x >= 0),
-        "link_ages_s": _is_ages, "obstacles_heard": _is_int})
+        "link_ages_s": _is_ages, "obstacles_heard": _is_int,
+        "height_above_home_m": _is_opt_num, "floor_margin_m": _is_opt_num,
+        "safety_active_fraction": lambda x: _is_num(x) and 0.0 <= x <= 1.0})
     if expected_id is not None and st.vehicle_id != expected_id:
         raise DecodeError(DropReason.ID_MISMATCH, f"{st.vehicle_id} on key of {expected_id}")
     return st

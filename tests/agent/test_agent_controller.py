@@ -1,11 +1,12 @@
-"""The per-vehicle controller equals the centralised one when every neighbour is heard."""
+"""The per-vehicle controller (with the safety layer) equals the centralised one when every
+neighbour is heard."""
 import numpy as np
 
 from swarmctl import config
 from swarmctl.agent.controller import AgentController, HeardNeighbour, HeardObstacle
 from swarmctl.control.position import control_step
 from swarmctl.control.thrust import setpoint_from_force
-from swarmctl.sim import build_model, pair_terms
+from swarmctl.sim import build_model, pair_terms, safe_u
 
 
 def test_distributed_step_equals_centralised_step():
@@ -22,7 +23,9 @@ def test_distributed_step_equals_centralised_step():
                          model.airframe.drag_nspm, 0.02, model.gains, model.geom)
     out = control_step(p, v, first.v_hat_mps, obs_p, obs_v, i, j, desired, attract,
                        model.airframe.drag_nspm, 0.02, model.gains, model.geom)
-    _, _, sat = setpoint_from_force(out.u_n, model.airframe.mass_kg, model.yaw_rad, model.limits)
+    u_safe = safe_u(model, p, v, out.u_n, i, j, attract, obs_p, obs_v)
+    assert not np.allclose(u_safe, out.u_n)          # the layer acts in this state
+    _, _, sat = setpoint_from_force(u_safe, model.airframe.mass_kg, model.yaw_rad, model.limits)
     for k, vid in enumerate(cfg.vehicle_ids):
         agent = AgentController(cfg, vid)
         nbs = [HeardNeighbour(cfg.vehicle_ids[m], p[m], v[m], out.s_mps[m]) for m in range(3) if m != k]

@@ -1,0 +1,357 @@
+"""Safety layer between (12) and (27): barrier constraints with braking built in.
+
+Theorem 1 needs unbounded force: with thrust and tilt limits the potentials of
+(10) can demand more than the airframe gives, the vehicles overshoot and an
+initial edge stretches past Delta or a fast obstacle gets through. This layer
+keeps, whenever it is physically possible with the airframe's envelope and the
+current velocities,
+
+* every initial edge shorter than R_c = Delta - eps - margin (objective 1),
+* every pair farther apart than D_s = delta + eps + margin (objective 2),
+* every obstacle farther than D_o = delta_o + eps + margin (objective 3),
+* every vehicle above its floor (home + mission.min_height_m, or the ground),
+
+by editing u_i of (12) as little as possible: per vehicle,
+
+    min |u - u_nom|^2  s.t.  g_k . u <= c_k  (barriers),  u in the envelope,
+
+a 3-variable QP solved by Hildreth's dual coordinate ascent. The barriers are
+those of Wang, Ames and Egerstedt (safety barrier certificates under
+acceleration bounds, arXiv 1609.00651; with connectivity, arXiv 1608.06887):
+for a pair braking at alpha_i + alpha_j along their line,
+
+    separation    h = sqrt(2 A (d - D_s)) + d'        (brake before D_s)
+    connectivity  h = sqrt(2 A (R_c - d)) - d'        (brake before R_c)
+
+and dh/dt >= -gamma h, split between the two vehicles in proportion to their
+braking capacity (each uses only what it hears: the other's position and
+velocity). An obstacle cannot be braked, so for it the layer takes the better
+of two escapes: braking along the line (A = alpha_i) or side-stepping: with the
+relative velocity w = v_i - v_o held, the straight line passes at miss distance
+m after tau = -r.w/|w|^2, and a full side push adds alpha_i tau^2 / 2, so
+
+    side-step     h = m + alpha_i tau^2 / 2 - D_o      (final miss, worst case)
+
+is the clearance left by the best push; it is constant under that push. The
+floor uses h = sqrt(2 alpha_up (z - z_floor)) + v_z.
+
+The envelope is the one :func:`swarmctl.control.thrust.saturate` clips to,
+inscribed by a polyhedron (F_z in [T_min, T_max cos(tilt_max)], a 12-gon inside
+the tilt cone), so a solution passes the later saturation unchanged. alpha_i is
+``brake_fraction`` of the largest acceleration the envelope gives in every
+direction, so each barrier alone stays feasible. Where the constraints together
+are infeasible the connectivity rows are dropped first (a lost link is
+recoverable, a collision is not); see docs/paper-mapping.md for the argument
+and its limits.
+
+Pure: numba kernels over the edge list like :mod:`swarmctl.control.position`;
+``safety_filter`` is the one entry point for ``swarmctl sim`` and every agent.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from .thrust import G_MPS2
+
+_POLY = 12                      # sides of the polygon inscribed in the tilt cone
+_ENV_ROWS = _POLY + 2
+_SWEEPS = 400
+_TOL_N = 1e-7                   # constraint tolerance of the QP (newtons)
+
+
+@dataclass(frozen=True)
+class SafetyParams:
+    """Radii and gains of the barriers (metres, 1/s, seconds)."""
+
+    comm_limit_m: float          # R_c: initial edges stay shorter
+    separation_m: float          # D_s: pairs stay farther
+    obstacle_clearance_m: float  # D_o: obstacles stay farther
+    gamma_ps: float = 1.0        # class-K gain of dh/dt >= -gamma h
+    brake_fraction: float = 0.7  # share of the envelope's omnidirectional acceleration assumed
+    lookahead_s: float = 0.1     # barriers evaluated at p + v * lookahead (attitude lag, bus delay)
+    obstacle_range_m: float = np.inf   # obstacles beyond are not heard
+    hear_range_m: float = np.inf       # listed pairs farther apart are not heard (Delta)
+
+
+@dataclass(frozen=True)
+class SafetyResult:
+    u_n: np.ndarray            # (n, 3) filtered virtual input
+    active: np.ndarray         # (n,) bool: the filter changed u
+    infeasible: np.ndarray     # (n,) int: 0 ok, 1 connectivity rows dropped, 2 still infeasible
+    floor_margin_m: np.ndarray  # (n,) height above the floor (inf without one)
+
+
+def envelope_accel_mps2(mass_kg, thrust_min_n, thrust_max_n, tilt_max_rad):
+    """Largest acceleration (m/s^2) the inscribed envelope allows in every direction
+    from hover, and the largest upward one. Arrays or scalars."""
+    m = np.asarray(mass_kg, float)
+    w = m * G_MPS2
+    tilt = np.asarray(tilt_max_rad, float)
+    side = w * np.sin(tilt) * np.cos(np.pi / _POLY)
+    up = np.asarray(thrust_max_n, float) * np.cos(tilt) - w
+    down = w - np.asarray(thrust_min_n, float)
+    return np.minimum(np.minimum(side, up), down) / m, up / m
+
+
+# --- scalar pieces ----------------------------------------------------------------------------
+@numba.njit(cache=True, inline="always")
+def _push_row(g, c, k, gx, gy, gz, cv):
+    g[k, 0], g[k, 1], g[k, 2] = gx, gy, gz
+    c[k] = cv
+    return k + 1
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _hildreth(u0, g, c, k, lam, out):
+    """min |u - u0|^2 s.t. g[:k] u <= c[:k], by dual coordinate ascent; returns the worst
+    remaining violation (<= tolerance: solved)."""
+    out[0], out[1], out[2] = u0[0], u0[1], u0[2]
+    for r in range(k):
+        lam[r] = 0.0
+    worst = 0.0
+    for sweep in range(_SWEEPS):
+        worst = 0.0
+        for r in range(k):
+            gg = g[r, 0] * g[r, 0] + g[r, 1] * g[r, 1] + g[r, 2] * g[r, 2]
+            if gg <= 0.0:
+                continue
+            viol = g[r, 0] * out[0] + g[r, 1] * out[1] + g[r, 2] * out[2] - c[r]
+            new = max(0.0, lam[r] + viol / gg)
+            dl = new - lam[r]
+            if dl != 0.0:
+                out[0] -= g[r, 0] * dl
+                out[1] -= g[r, 1] * dl
+                out[2] -= g[r, 2] * dl
+                lam[r] = new
+        for r in range(k):
+            viol = g[r, 0] * out[0] + g[r, 1] * out[1] + g[r, 2] * out[2] - c[r]
+            if viol > worst:
+                worst = viol
+        if worst <= _TOL_N:
+            break
+    return worst
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _pair_row(rp0, rp1, rp2, dv0, dv1, dv2, limit, a_sum, share, alpha, gamma, mass, drag,
+              v, connect):
+    """One vehicle's share of a pair barrier as g . u <= c (see module doc).
+
+    ``connect``: connectivity (stay below ``limit``), else separation (stay above).
+    """
+    d = max(np.sqrt(rp0 * rp0 + rp1 * rp1 + rp2 * rp2), 1e-9)
+    n0, n1, n2 = rp0 / d, rp1 / d, rp2 / d
+    dd = n0 * dv0 + n1 * dv1 + n2 * dv2                       # d'
+    q = max(dv0 * dv0 + dv1 * dv1 + dv2 * dv2 - dd * dd, 0.0) / d   # d'' without accelerations
+    gap = (limit - d) if connect else (d - limit)
+    root = np.sqrt(2.0 * a_sum * max(gap, 1e-4))
+    drag_n = n0 * drag[0] * v[0] + n1 * drag[1] * v[1] + n2 * drag[2] * v[2]
+    if connect:
+        h = root - dd
+        # n . (a_i - a_j) <= gamma h - A d'/root - q; vehicle i's share, never below its brake
+        need = max(share * (gamma * h - a_sum * dd / root - q), -alpha)
+        return n0, n1, n2, mass * need + drag_n
+    h = root + dd
+    need = min(share * (-gamma * h - a_sum * dd / root - q), alpha)
+    return -n0, -n1, -n2, -(mass * need + drag_n)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _obstacle_row(r0, r1, r2, w0, w1, w2, clearance, alpha, gamma, mass, drag, v):
+    """The better of braking and side-stepping for one obstacle, as g . u <= c."""
+    d = max(np.sqrt(r0 * r0 + r1 * r1 + r2 * r2), 1e-9)
+    n0, n1, n2 = r0 / d, r1 / d, r2 / d
+    dd = n0 * w0 + n1 * w1 + n2 * w2
+    ww = w0 * w0 + w1 * w1 + w2 * w2
+    q = max(ww - dd * dd, 0.0) / d
+    root = np.sqrt(2.0 * alpha * max(d - clearance, 1e-4))
+    h_brake = root + dd
+    brake_margin_m = (d - clearance) - (dd * dd / (2.0 * alpha) if dd < 0.0 else 0.0)
+    s = r0 * w0 + r1 * w1 + r2 * w2
+    if s < 0.0 and ww > 1e-9:
+        tau = -s / ww
+        p0, p1, p2 = r0 + tau * w0, r1 + tau * w1, r2 + tau * w2    # r_perp at closest approach
+        miss = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
+        if miss < 1e-6:
+            # dead ahead: push sideways in the horizontal plane (w x e3), or along east
+            p0, p1, p2 = w1, -w0, 0.0
+            nrm = np.sqrt(p0 * p0 + p1 * p1)
+            if nrm < 1e-9:
+                p0, p1, nrm = 1.0, 0.0, 1.0
+            p0, p1, p2 = p0 / nrm, p1 / nrm, 0.0
+        else:
+            p0, p1, p2 = p0 / miss, p1 / miss, p2 / miss
+        h_side = miss + 0.5 * alpha * tau * tau - clearance
+        if h_side > brake_margin_m:
+            # dh/dt = -alpha tau + [tau r^_perp - alpha tau (r + 2 tau w)/|w|^2] . a >= -gamma h
+            k = alpha * tau / ww
+            g0 = tau * p0 - k * (r0 + 2.0 * tau * w0)
+            g1 = tau * p1 - k * (r1 + 2.0 * tau * w1)
+            g2 = tau * p2 - k * (r2 + 2.0 * tau * w2)
+            rhs = min(alpha * tau - gamma * h_side,
+                      alpha * np.sqrt(g0 * g0 + g1 * g1 + g2 * g2))
+            # g . (u - D v)/m >= rhs  ->  -g . u <= -(m rhs + g . D v)
+            gdv = g0 * drag[0] * v[0] + g1 * drag[1] * v[1] + g2 * drag[2] * v[2]
+            return -g0, -g1, -g2, -(mass * rhs + gdv)
+    need = min(-gamma * h_brake - alpha * dd / root - q, alpha)
+    drag_n = n0 * drag[0] * v[0] + n1 * drag[1] * v[1] + n2 * drag[2] * v[2]
+    return -n0, -n1, -n2, -(mass * need + drag_n)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _safety_kernel(n_solve, p, v, u_nom, mass, drag, t_min, t_max, tilt, alpha, alpha_up,
+                   pairs_i, pairs_j, attract, obs_p, obs_v, floor_z, sp,
+                   u_out, active, infeasible, floor_margin):
+    """The filtered u for the first ``n_solve`` rows (vehicles) of ``p``."""
+    r_c, d_s, d_o, gamma, look, o_range, hear = sp[0], sp[1], sp[2], sp[3], sp[4], sp[5], sp[6]
+    n, m_obs, e_n = p.shape[0], obs_p.shape[0], pairs_i.shape[0]
+    deg = np.zeros(n, np.int64)
+    heard = np.zeros(e_n, np.bool_)
+    for e in range(e_n):
+        i, j = pairs_i[e], pairs_j[e]
+        r0, r1, r2 = p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
+        heard[e] = r0 * r0 + r1 * r1 + r2 * r2 < hear * hear
+        if heard[e]:
+            deg[i] += 2
+            deg[j] += 2
+    max_rows = 0
+    for a in range(n_solve):
+        max_rows = max(max_rows, deg[a])
+    max_rows += m_obs + 1 + _ENV_ROWS
+    g = np.empty((max_rows, 3))
+    c = np.empty(max_rows)
+    lam = np.empty(max_rows)
+    sol = np.empty(3)
+    u0 = np.empty(3)
+    for a in range(n_solve):
+        mass_a = mass[a]
+        dr = drag[a]
+        pa0, pa1, pa2 = p[a, 0] + look * v[a, 0], p[a, 1] + look * v[a, 1], p[a, 2] + look * v[a, 2]
+        k = 0
+        # connectivity rows first (they are the ones dropped when infeasible)
+        for e in range(e_n):
+            i, j = pairs_i[e], pairs_j[e]
+            if (i != a and j != a) or not attract[e] or not heard[e]:
+                continue
+            o = j if i == a else i
+            rp0 = pa0 - (p[o, 0] + look * v[o, 0])
+            rp1 = pa1 - (p[o, 1] + look * v[o, 1])
+            rp2 = pa2 - (p[o, 2] + look * v[o, 2])
+            a_sum = alpha[a] + alpha[o]
+            gx, gy, gz, cv = _pair_row(rp0, rp1, rp2, v[a, 0] - v[o, 0], v[a, 1] - v[o, 1],
+                                       v[a, 2] - v[o, 2], r_c, a_sum, alpha[a] / a_sum,
+                                       alpha[a], gamma, mass_a, dr, v[a], True)
+            k = _push_row(g, c, k, gx, gy, gz, cv)
+        n_connect = k
+        for e in range(e_n):
+            i, j = pairs_i[e], pairs_j[e]
+            if (i != a and j != a) or not heard[e]:
+                continue
+            o = j if i == a else i
+            rp0 = pa0 - (p[o, 0] + look * v[o, 0])
+            rp1 = pa1 - (p[o, 1] + look * v[o, 1])
+            rp2 = pa2 - (p[o, 2] + look * v[o, 2])
+            a_sum = alpha[a] + alpha[o]
+            gx, gy, gz, cv = _pair_row(rp0, rp1, rp2, v[a, 0] - v[o, 0], v[a, 1] - v[o, 1],
+                                       v[a, 2] - v[o, 2], d_s, a_sum, alpha[a] / a_sum,
+                                       alpha[a], gamma, mass_a, dr, v[a], False)
+            k = _push_row(g, c, k, gx, gy, gz, cv)
+        for ob in range(m_obs):
+            r0 = pa0 - (obs_p[ob, 0] + look * obs_v[ob, 0])
+            r1 = pa1 - (obs_p[ob, 1] + look * obs_v[ob, 1])
+            r2 = pa2 - (obs_p[ob, 2] + look * obs_v[ob, 2])
+            if r0 * r0 + r1 * r1 + r2 * r2 > o_range * o_range:
+                continue
+            gx, gy, gz, cv = _obstacle_row(r0, r1, r2, v[a, 0] - obs_v[ob, 0],
+                                           v[a, 1] - obs_v[ob, 1], v[a, 2] - obs_v[ob, 2],
+                                           d_o, alpha[a], gamma, mass_a, dr, v[a])
+            k = _push_row(g, c, k, gx, gy, gz, cv)
+        fz = floor_z[a]
+        floor_margin[a] = np.inf
+        if np.isfinite(fz):
+            floor_margin[a] = p[a, 2] - fz
+            x = pa2 - fz
+            au = alpha_up[a]
+            root = np.sqrt(2.0 * au * max(x, 1e-4))
+            need = min(-gamma * (root + v[a, 2]) - au * v[a, 2] / root, au)
+            k = _push_row(g, c, k, 0.0, 0.0, -1.0, -(mass_a * need + dr[2] * v[a, 2]))
+        n_barrier = k
+        u0[0], u0[1], u0[2] = u_nom[a, 0], u_nom[a, 1], u_nom[a, 2]
+        ok = True
+        for r in range(n_barrier):
+            if g[r, 0] * u0[0] + g[r, 1] * u0[1] + g[r, 2] * u0[2] > c[r] + _TOL_N:
+                ok = False
+                break
+        infeasible[a] = 0
+        active[a] = not ok
+        if ok:
+            u_out[a, 0], u_out[a, 1], u_out[a, 2] = u0[0], u0[1], u0[2]
+            continue
+        # the envelope as half-spaces in u (F = u + m g e3)
+        w = mass_a * G_MPS2
+        tt = np.tan(tilt[a]) * np.cos(np.pi / _POLY)
+        k = _push_row(g, c, k, 0.0, 0.0, -1.0, w - t_min[a])
+        k = _push_row(g, c, k, 0.0, 0.0, 1.0, t_max[a] * np.cos(tilt[a]) - w)
+        for s in range(_POLY):
+            th = 2.0 * np.pi * s / _POLY
+            k = _push_row(g, c, k, np.cos(th), np.sin(th), -tt, tt * w)
+        worst = _hildreth(u0, g, c, k, lam, sol)
+        if worst > 1e-4 and n_connect > 0:
+            infeasible[a] = 1
+            worst = _hildreth(u0, g[n_connect:k], c[n_connect:k], k - n_connect, lam, sol)
+        if worst > 1e-4:
+            infeasible[a] = 2
+        u_out[a, 0], u_out[a, 1], u_out[a, 2] = sol[0], sol[1], sol[2]
+
+
+def safety_kernel_params(params: SafetyParams) -> np.ndarray:
+    """The parameters as ``_safety_kernel`` takes them."""
+    return np.array([params.comm_limit_m, params.separation_m, params.obstacle_clearance_m,
+                     params.gamma_ps, params.lookahead_s, params.obstacle_range_m,
+                     params.hear_range_m], np.float64)
+
+
+def safety_filter(p_enu_m, v_enu_mps, u_nom_n, pairs_i, pairs_j, attract, obs_p_enu_m,
+                  obs_v_enu_mps, floor_z_m, mass_kg, drag_nspm, thrust_min_n, thrust_max_n,
+                  tilt_max_rad, params: SafetyParams, n_solve: int | None = None,
+                  brake_mps2=None) -> SafetyResult:
+    """Filter u of (12) for the first ``n_solve`` vehicles (all by default).
+
+    ``pairs_i/j`` list the pairs each vehicle hears (an agent: ego 0 with each
+    heard neighbour); ``attract`` marks the initial edges (connectivity rows).
+    ``floor_z_m`` (n,) is each vehicle's floor in the swarm frame (NaN: none).
+    Per-vehicle arrays: ``mass_kg``, ``thrust_*_n``, ``tilt_max_rad`` (n,), ``drag_nspm`` (n,3).
+    ``brake_mps2``: (alpha (n,), alpha_up (n,)) if already known.
+    """
+    p = np.ascontiguousarray(p_enu_m, dtype=np.float64)
+    n = p.shape[0]
+    n_solve = n if n_solve is None else int(n_solve)
+
+    def vec(x):
+        return np.ascontiguousarray(np.broadcast_to(np.asarray(x, np.float64), (n,)))
+    mass, t_min, t_max, tilt = vec(mass_kg), vec(thrust_min_n), vec(thrust_max_n), vec(tilt_max_rad)
+    if brake_mps2 is None:
+        omni, up = envelope_accel_mps2(mass, t_min, t_max, tilt)
+        alpha, alpha_up = params.brake_fraction * omni, params.brake_fraction * up
+    else:
+        alpha, alpha_up = (vec(x) for x in brake_mps2)
+    e = len(pairs_i)
+    obs_p = np.ascontiguousarray(np.asarray(obs_p_enu_m, np.float64).reshape(-1, 3))
+    obs_v = np.ascontiguousarray(np.asarray(obs_v_enu_mps, np.float64).reshape(-1, 3))
+    sp = safety_kernel_params(params)
+    u_out = np.empty((n_solve, 3))
+    active = np.zeros(n_solve, np.bool_)
+    infeasible = np.zeros(n_solve, np.int64)
+    floor_margin = np.empty(n_solve)
+    _safety_kernel(n_solve, p, np.ascontiguousarray(v_enu_mps, dtype=np.float64),
+                   np.ascontiguousarray(u_nom_n, dtype=np.float64), mass,
+                   np.ascontiguousarray(np.broadcast_to(np.asarray(drag_nspm, np.float64), (n, 3))),
+                   t_min, t_max, tilt, alpha, alpha_up,
+                   np.ascontiguousarray(pairs_i, dtype=np.int64),
+                   np.ascontiguousarray(pairs_j, dtype=np.int64),
+                   np.ascontiguousarray(attract, dtype=np.bool_), obs_p, obs_v,
+                   vec(floor_z_m), sp, u_out, active, infeasible, floor_margin)
+    return SafetyResult(u_out, active, infeasible, floor_margin)
