@@ -81,7 +81,7 @@ class GeometryCfg(_Model):
 class SafetyCfg(_Model):
     """The safety layer between (12) and (27) (swarmctl/control/safety.py)."""
 
-    mode: Literal["cbf", "off"] = "cbf"          # off: the paper's law as printed
+    mode: Literal["cbf", "paper"] = "cbf"        # paper: the law of (12) as printed, no layer
     gamma_ps: float = Field(1.0, gt=0, le=50)      # dh/dt >= -gamma h
     brake_fraction: float = Field(0.7, gt=0, le=1)  # of the envelope's omnidirectional acceleration
     margin_m: float = Field(0.3, ge=0, le=10)      # kept inside Delta - eps, delta + eps, delta_o + eps
@@ -372,6 +372,24 @@ def from_tree(tree: dict, source: str = "<config>", case: str | None = None,
     return cfg
 
 
+def holdable_distances(cfg: ScenarioCfg) -> tuple[float, str, float, str]:
+    """(lo, lo_name, hi, hi_name): every d_ij must be > lo, every linked pair's < hi.
+
+    With the safety layer the loop holds what its barriers allow: pairs beyond
+    delta + eps + margin, initial edges within Delta - eps - margin (at rest on
+    d_ij every barrier is inactive, so the law of (12) converges there as in
+    Theorem 1). The paper's law alone: Assumption 2 (delta < d_ij < Delta).
+    """
+    geo, sc = cfg.geometry, cfg.controller.safety
+    if sc.mode == "cbf":
+        return (geo.min_separation_m + geo.eps_m + sc.margin_m,
+                "delta + eps + safety.margin_m, the closest the safety layer lets a pair come",
+                geo.comm_radius_m - geo.eps_m - sc.margin_m,
+                "Delta - eps - safety.margin_m, the longest the safety layer lets an initial edge get")
+    return (geo.min_separation_m, "delta (Assumption 2)", geo.comm_radius_m,
+            "Delta (Assumption 2)")
+
+
 def check_assumptions(cfg: ScenarioCfg, source: str = "<config>") -> None:
     """Assumptions 1 and 2 of the paper on the initial positions."""
     geo = cfg.geometry
@@ -384,13 +402,14 @@ def check_assumptions(cfg: ScenarioCfg, source: str = "<config>") -> None:
     for k in np.flatnonzero(dist <= geo.min_separation_m + geo.eps_m):
         raise ConfigError(f"{source}: vehicles: {ids[i[k]]} and {ids[j[k]]} start "
                           f"{dist[k]:.2f} m apart, inside min_separation_m + eps_m")
-    for k in np.flatnonzero(d <= geo.min_separation_m):
-        raise ConfigError(f"{source}: formation: d_{ids[i[k]]}-{ids[j[k]]} = {d[k]} m must be > "
-                          f"min_separation_m = {geo.min_separation_m} m (Assumption 2)")
+    lo, lo_name, hi, hi_name = holdable_distances(cfg)
+    for k in np.flatnonzero(d <= lo):
+        raise ConfigError(f"{source}: formation: d_{ids[i[k]]}-{ids[j[k]]} = {d[k]:g} m must be > "
+                          f"{lo:g} m = {lo_name}")
     linked = graph.in_band(dist, geo.min_separation_m, geo.comm_radius_m, geo.eps_m)
-    for k in np.flatnonzero(linked & (d >= geo.comm_radius_m)):
-        raise ConfigError(f"{source}: formation: d_{ids[i[k]]}-{ids[j[k]]} = {d[k]} m must be < "
-                          f"comm_radius_m = {geo.comm_radius_m} m for linked pairs (Assumption 2)")
+    for k in np.flatnonzero(linked & (d >= hi)):
+        raise ConfigError(f"{source}: formation: d_{ids[i[k]]}-{ids[j[k]]} = {d[k]:g} m must be < "
+                          f"{hi:g} m = {hi_name}, for linked pairs")
     if n > 1 and not graph.is_connected(n, i[linked], j[linked]):
         raise ConfigError(f"{source}: vehicles: the initial graph (6) is not connected "
                           f"(Assumption 1); comm_radius_m = {geo.comm_radius_m} m")

@@ -24,8 +24,12 @@ def test_paper_config_loads_with_both_cases():
     ("swarm.name=" + "x" * 33, "swarm.name"),
     ("controller.potential_shape=smooth", "controller.potential_shape"),
     ("geometry.comm_radius_m=20;formation.desired_m=10", "not connected"),  # Assumption 1
-    ("formation.desired_m=4", "d_1-2 = 4.0 m must be > min_separation_m"),  # Assumption 2
-    ("formation.desired_m=55", "Assumption 2"),               # d_ij < Delta
+    ("formation.desired_m=4", "d_1-2 = 4 m must be > 5 m = delta (Assumption 2)"),
+    ("formation.desired_m=55", "must be < 50 m = Delta (Assumption 2)"),
+    ("controller.safety.mode=cbf;formation.desired_m=49.95",     # the saturated loop's bound
+     "d_1-2 = 49.95 m must be < 49.6 m = Delta - eps - safety.margin_m"),
+    ("controller.safety.mode=cbf;formation.desired_m=5.3",
+     "d_1-2 = 5.3 m must be > 5.4 m = delta + eps + safety.margin_m"),
     ("vehicles.1.start_enu_m=[-40,-30,2]", "inside min_separation_m"),
     ("controller.bogus=1", "controller.bogus"),
 ])

@@ -15,7 +15,7 @@ from itertools import combinations
 
 import numpy as np
 
-from ..config import ScenarioCfg
+from ..config import ScenarioCfg, holdable_distances
 from ..control import graph
 
 PairKey = tuple[int, int]   # (smaller id, larger id)
@@ -113,15 +113,14 @@ def distances_from_args(cfg: ScenarioCfg, args: dict) -> dict[PairKey, float]:
 
 def check_distances(cfg: ScenarioCfg, table: dict[PairKey, float]) -> None:
     """Assumption 2 and 3-D realisability; raises ``FormationError`` with the reason."""
-    geo = cfg.geometry
-    delta, big_delta = geo.min_separation_m, geo.comm_radius_m
+    lo, lo_name, hi, hi_name = holdable_distances(cfg)
     linked = linked_pairs(cfg)
     for (a, b), d in sorted(table.items()):
-        if not d > delta:
-            raise FormationError(f"d_{a}-{b} = {d:g} m must be > delta = {delta:g} m (Assumption 2)")
-        if (a, b) in linked and not d < big_delta:
-            raise FormationError(f"d_{a}-{b} = {d:g} m must be < Delta = {big_delta:g} m for "
-                                 f"the linked pair {a}-{b} (Assumption 2)")
+        if not d > lo:
+            raise FormationError(f"d_{a}-{b} = {d:g} m must be > {lo:g} m = {lo_name}")
+        if (a, b) in linked and not d < hi:
+            raise FormationError(f"d_{a}-{b} = {d:g} m must be < {hi:g} m = {hi_name}, "
+                                 f"for the linked pair {a}-{b}")
     check_realisable(cfg.vehicle_ids, table, linked)
 
 

@@ -52,7 +52,7 @@ def test_refused_formation_changes_nothing_and_says_why(flight):
     assert r.returncode == 1
     lines = r.stdout.strip().splitlines()
     assert len(lines) == 3 and all("refused" in line for line in lines)
-    assert "must be < Delta = 50 m" in lines[0] and "Assumption 2" in lines[0]
+    assert "must be < 49.6 m = Delta - eps - safety.margin_m" in lines[0]
     after = [(dict(a.controller.desired_override_m), list(a.tick_hooks)) for a in flight.agents]
     assert after == before
     assert all(getattr(a, "_formation_schedule", None) is None for a in flight.agents)

@@ -3,6 +3,7 @@ and the command handler against a stand-in agent (no I/O)."""
 import asyncio
 import itertools
 import json
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -26,8 +27,9 @@ def test_linked_pairs_are_the_initial_edges():
 
 
 @pytest.mark.parametrize("args,why", [
-    ({"distance_m": 50.0}, "< Delta = 50 m"),
-    ({"distance_m": 5.0}, "> delta = 5 m"),
+    ({"distance_m": 50.0}, "< 49.6 m = Delta - eps - safety.margin_m"),
+    ({"distance_m": 49.95}, "< 49.6 m = Delta - eps - safety.margin_m"),   # the saturated loop's bound
+    ({"distance_m": 5.2}, "> 5.4 m = delta + eps + safety.margin_m"),
     ({"pairs": {"1-2": 10, "1-3": 12, "2-3": 30}}, "triangle inequality"),
     ({"pairs": {"1-9": 30}}, "vehicle 9 is not in the swarm"),
     ({"pairs": {"1-1": 30}}, "itself"),
@@ -173,11 +175,33 @@ def test_status_new_fields_round_trip_and_old_lines_still_decode():
 
 
 # --- command handler with a stand-in agent ----------------------------------------
+class FakeBus:
+    """Neighbours 2 and 3 heard at (x, y, z); obstacles by id."""
+
+    def __init__(self, heard=None, obstacles=None):
+        self.heard = {vid: SimpleNamespace(state=SimpleNamespace(position_enu_m=np.array(p, float)))
+                      for vid, p in (heard or {}).items()}
+        self.obs = {oid: SimpleNamespace(obstacle=SimpleNamespace(position_enu_m=np.array(p, float)))
+                    for oid, p in (obstacles or {}).items()}
+
+    def neighbours(self):
+        return self.heard
+
+    def obstacles(self):
+        return self.obs
+
+
 class FakeAgent:
+    P = (-40.0, -30.0, 0.0)        # vehicle 1, its neighbours 40 m away
+
     def __init__(self, phase=Phase.FORMATION):
         self.cfg, self.vehicle_id, self.phase = CFG, 1, phase
         self.controller = AgentController(CFG, 1)
-        self.tick_hooks, self.extra_obstacles, self.events, self.link = [], None, [], None
+        self.tick_hooks, self.extra_obstacles, self.events = [], None, []
+        self.link = SimpleNamespace(flavour="px4", state=SimpleNamespace(
+            link_lost=False, p_enu_m=np.array(self.P), armed=True))
+        self.initial_neighbours = {2: None, 3: None}
+        self.bus = FakeBus({2: (0.0, -30.0, 0.0), 3: (-40.0, 10.0, 0.0)})
         self.t = 100.0
 
     def _vehicle_time(self):
@@ -229,3 +253,51 @@ def test_stop_holds_then_lands_after_hold_s():
         assert handle_command(t, CommandRequest("stop", "s3")).accepted and t.phase == Phase.LAND
         assert not handle_command(FakeAgent(Phase.ARM), CommandRequest("stop", "s4")).accepted
     asyncio.run(go())
+
+
+# --- resume: refused when the formation would drop back to hold at once -------------
+def _held(**bus):
+    a = FakeAgent(Phase.HOLD)
+    if bus:
+        a.bus = FakeBus(**bus)
+    return a
+
+
+@pytest.mark.parametrize("bus,why", [
+    # every neighbour lost: the formation loop leaves again (all neighbours lost)
+    ({"heard": {}}, "no neighbour heard"),
+    # a pair inside delta = 5 m, an obstacle inside delta_o = 5 m: _check_invariants breaches
+    ({"heard": {2: (-37.0, -30.0, 0.0)}}, "pair 1-2 at 3.00 m <= delta = 5 m"),
+    ({"heard": {2: (0.0, -30.0, 0.0)}, "obstacles": {"o1": (-40.0, -26.0, 0.0)}},
+     "obstacle o1 at 4.00 m <= delta_o = 5 m"),
+])
+def test_resume_is_refused_with_the_reason_when_it_cannot_take_effect(bus, why):
+    a = _held(**bus)
+    rep = handle_command(a, CommandRequest("resume", "r"))
+    assert not rep.accepted and why in rep.reason and "stays on hold" in rep.reason
+    assert a.phase == Phase.HOLD
+
+
+def test_resume_refused_for_an_operator_obstacle_inside_delta_o_accepted_once_it_is_gone():
+    a = _held()
+    add = {"id": "rock", "position_m": [-40.0, -30.0, 3.0], "radius_m": 0.0}
+    assert handle_command(a, CommandRequest("obstacle_add", "o", add)).accepted
+    rep = handle_command(a, CommandRequest("resume", "r1"))
+    assert not rep.accepted and "obstacle rock at 3.00 m <= delta_o" in rep.reason
+    assert handle_command(a, CommandRequest("obstacle_remove", "x", {"id": "rock"})).accepted
+    rep = handle_command(a, CommandRequest("resume", "r2"))
+    assert rep.accepted and a.phase == Phase.FORMATION
+
+
+def test_resume_outside_hold_says_so():
+    rep = handle_command(FakeAgent(Phase.LANDED), CommandRequest("resume", "r"))
+    assert not rep.accepted and "applies to a vehicle on hold; phase is landed" in rep.reason
+
+
+def test_health_line_counts_vehicles_on_hold():
+    lim = mon.limits_from_config(CFG)
+    vs = [mon.VehicleSample(1, (0, 0, 0)), mon.VehicleSample(2, (40, 0, 0), ok=False, on_hold=True),
+          mon.VehicleSample(3, (20, 30, 0))]
+    line = mon.health_line(1.0, vs, [], lim)
+    assert (line.vehicles_total, line.vehicles_ok, line.on_hold) == (3, 2, (2,))
+    assert mon.health_extra(mon.to_swarm_health(line, lim, ()))["on_hold"] == [2]
