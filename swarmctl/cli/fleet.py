@@ -69,6 +69,7 @@ def cmd_agent(args) -> int:
     from .. import config
     from ..agent.agent import Agent, AgentOptions
     from ..bus.session import SessionSpec, open_session
+    from . import inputs
     from .errors import UsageError
 
     cfg = config.load(args.config, case=args.case, overrides=args.set)
@@ -77,13 +78,24 @@ def cmd_agent(args) -> int:
     vcfg = cfg.vehicles[cfg.vehicle_ids.index(args.vehicle)]
     url = args.mavlink or vcfg.mavlink
     if not url:
-        raise UsageError(f"no --mavlink given and vehicles[{args.vehicle}].mavlink not set")
+        raise UsageError(f"no --mavlink given and vehicle {args.vehicle} has no `mavlink` "
+                         f"in {args.config}")
+    inputs.mavlink_url(url, "--mavlink" if args.mavlink else f"vehicle {args.vehicle}'s mavlink")
+    for ep in args.zenoh:
+        inputs.zenoh_endpoint(ep)
+    if args.listen:
+        inputs.zenoh_endpoint(args.listen, "--listen")
     spec = SessionSpec(listen=(args.listen,) if args.listen else (), connect=tuple(args.zenoh),
                        router=cfg.bus.router)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
 
     async def main() -> None:
-        session = await asyncio.to_thread(open_session, spec)
+        try:
+            session = await asyncio.to_thread(open_session, spec)
+        except Exception as exc:   # Zenoh's text without its Rust wrapper and source paths
+            raise UsageError(f"cannot open the Zenoh session (listen {args.listen or '-'}, "
+                             f"connect {', '.join(args.zenoh) or '-'}): "
+                             f"{inputs.zenoh_error_text(exc)}") from None
         stop = asyncio.Event()
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGINT, signal.SIGTERM):
@@ -94,6 +106,7 @@ def cmd_agent(args) -> int:
         try:
             async with asyncio.TaskGroup() as tg:
                 tg.create_task(agent.run(stop))
+                tg.create_task(_say_while_connecting(agent, url))
                 if args.duration is not None:
                     tg.create_task(_stop_after_formation(agent, stop, args.duration))
         finally:
@@ -101,9 +114,24 @@ def cmd_agent(args) -> int:
 
     try:
         asyncio.run(main())
+    except* UsageError as group:   # our own one-liners as they are
+        raise group.exceptions[0] from None
     except* Exception as group:  # one line per cause, no traceback
         raise UsageError("; ".join(f"{type(e).__name__}: {e}" for e in group.exceptions)) from None
     return 0
+
+
+async def _say_while_connecting(agent, url: str, every_s: float = 5.0) -> None:
+    """While the agent waits for its autopilot, say what it waits for."""
+    from ..agent.lifecycle import Phase
+    waited = 0.0
+    while True:
+        await asyncio.sleep(every_s)
+        waited += every_s
+        if agent.phase is not Phase.CONNECT:
+            return
+        logging.info("vehicle %d: waiting for the autopilot's HEARTBEAT (sysid %d, component 1) "
+                     "on %s (%.0f s)", agent.vehicle_id, agent.vehicle_id, url, waited)
 
 
 async def _stop_after_formation(agent, stop: asyncio.Event, duration_s: float) -> None:
