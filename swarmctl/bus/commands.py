@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import asyncio
 import inspect
+import math
+import re
 import uuid
 from dataclasses import dataclass
 from typing import Any, Awaitable, Callable, Union
@@ -29,6 +31,139 @@ from .codec import CommandReply, CommandRequest, DecodeError
 from .session import cmd_key, target_cmd_key
 
 Handler = Callable[[CommandRequest], Union[CommandReply, Awaitable[CommandReply]]]
+
+
+# ------------------------------------------------------------------ argument rules
+class CommandArgsError(ValueError):
+    """A command's arguments malformed (before any agent state is looked at)."""
+
+
+_OBSTACLE_ID_RE = re.compile(r"^[A-Za-z0-9_-]{1,16}$")
+MAX_BLEND_S = 3600.0
+
+
+def _number(args: dict, key: str, *, low: float | None = None, low_open: bool = False) -> None:
+    x = args.get(key)
+    if x is None:
+        return
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+        raise CommandArgsError(f"{key}: {x!r} is not a finite number")
+    if low is not None and (x <= low if low_open else x < low):
+        raise CommandArgsError(f"{key} = {x:g} must be {'>' if low_open else '>='} {low:g}")
+
+
+def _point(x, what: str) -> None:
+    if (not isinstance(x, (list, tuple)) or len(x) != 3
+            or any(isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c)
+                   for c in x)):
+        raise CommandArgsError(f"{what}: expected [x, y, z] of finite numbers, got {x!r}")
+
+
+def pair_ids(name: str) -> tuple[int, int]:
+    """``"1-2"`` -> (1, 2): the one pair notation of the CLI, configs and replies."""
+    a, sep, b = str(name).strip().partition("-")
+    if not sep or not a.strip().isdigit() or not b.strip().isdigit():
+        raise CommandArgsError(f"pair {name!r}: expected I-J with two vehicle ids, e.g. 1-2")
+    i, j = int(a), int(b)
+    if i == j:
+        raise CommandArgsError(f"pair {name!r}: a vehicle cannot pair with itself")
+    return i, j
+
+
+def _formation_set(args: dict) -> None:
+    given = [k for k in ("distance_m", "pairs", "shape") if args.get(k) is not None]
+    if len(given) != 1:
+        raise CommandArgsError("give exactly one of distance_m, pairs, shape")
+    _number(args, "distance_m", low=0.0, low_open=True)
+    if args.get("pairs") is not None:
+        pairs = args["pairs"]
+        if not isinstance(pairs, dict) or not pairs:
+            raise CommandArgsError("pairs must be a non-empty mapping 'I-J' -> metres")
+        for name, d in pairs.items():
+            pair_ids(name)
+            _number({f"pair {name}": d}, f"pair {name}", low=0.0, low_open=True)
+    if args.get("shape") is not None:
+        shape = args["shape"]
+        if not isinstance(shape, dict) or not shape:
+            raise CommandArgsError("shape must map vehicle id -> [x, y, z] offset")
+        for name, off in shape.items():
+            if not str(name).isdigit():
+                raise CommandArgsError(f"shape: {name!r} is not a vehicle id")
+            _point(off, f"shape {name}")
+    # duration 0 would be a step in d_ij: the blend needs time (its slope is finite)
+    _number(args, "duration_s", low=0.0, low_open=True)
+    if args.get("duration_s") is not None and args["duration_s"] > MAX_BLEND_S:
+        raise CommandArgsError(f"duration_s must be <= {MAX_BLEND_S:g} s")
+    _number(args, "delay_s", low=0.0)
+    _number(args, "start_s")
+    if args.get("start_s") is not None and args.get("delay_s") is not None:
+        raise CommandArgsError("give start_s or delay_s, not both")
+
+
+def _obstacle_id(args: dict) -> None:
+    oid = args.get("id")
+    if not isinstance(oid, str) or not _OBSTACLE_ID_RE.match(oid):
+        raise CommandArgsError(f"obstacle id {oid!r} must match [A-Za-z0-9_-]{{1,16}}")
+
+
+def _obstacle_path(args: dict, command: str) -> None:
+    has_p, has_w = args.get("position_m") is not None, args.get("waypoints_m") is not None
+    if has_p and has_w:
+        raise CommandArgsError(f"{command}: give position_m or waypoints_m, not both")
+    if has_w:
+        pts = args["waypoints_m"]
+        if not isinstance(pts, (list, tuple)) or len(pts) < 2:
+            raise CommandArgsError(f"{command}: waypoints_m needs at least 2 points "
+                                   f"(one point is a --position)")
+        for k, pt in enumerate(pts):
+            _point(pt, f"waypoints_m[{k}]")
+        if args.get("velocity_mps") is not None:
+            raise CommandArgsError(f"{command}: velocity_mps goes with position_m; "
+                                   f"waypoints_m move at speed_mps")
+    elif args.get("speed_mps") is not None or args.get("loop"):
+        raise CommandArgsError(f"{command}: speed_mps and loop go with waypoints_m")
+    if has_p:
+        _point(args["position_m"], "position_m")
+    if args.get("velocity_mps") is not None:
+        _point(args["velocity_mps"], "velocity_mps")
+    _number(args, "speed_mps", low=0.0, low_open=True)
+    _number(args, "radius_m", low=0.0)
+
+
+def _obstacle_add(args: dict) -> None:
+    _obstacle_id(args)
+    if args.get("position_m") is None and args.get("waypoints_m") is None:
+        raise CommandArgsError("obstacle_add: give position_m (with velocity_mps) or waypoints_m")
+    _obstacle_path(args, "obstacle_add")
+
+
+def _obstacle_move(args: dict) -> None:
+    _obstacle_id(args)
+    if all(args.get(k) is None for k in ("position_m", "velocity_mps", "waypoints_m", "radius_m")):
+        raise CommandArgsError("obstacle_move: give at least one of position_m, velocity_mps, "
+                               "waypoints_m, radius_m (nothing to change)")
+    _obstacle_path(args, "obstacle_move")
+
+
+def _stop(args: dict) -> None:
+    _number(args, "hold_s", low=0.0)
+
+
+_ARG_RULES = {"formation_set": _formation_set, "obstacle_add": _obstacle_add,
+              "obstacle_move": _obstacle_move, "obstacle_remove": _obstacle_id, "stop": _stop}
+
+
+def check_args(command: str, args: dict | None) -> None:
+    """The argument rules of the operator commands (shape, types, finiteness, what goes
+    with what), the same for the CLI before it sends and for an agent before it acts.
+    What needs the agent's state (Assumption 2, known vehicles, phases) is the agent's.
+    Raises ``CommandArgsError``; commands without rules pass."""
+    rule = _ARG_RULES.get(command)
+    if rule is None:
+        return
+    if not isinstance(args, dict):
+        raise CommandArgsError(f"{command}: args must be a mapping")
+    rule(args)
 
 
 class CommandServer:
@@ -118,6 +253,10 @@ def serve_commands(session: zenoh.Session, swarm: str, handler: Handler, *,
         finish(query, key, rep)
 
     async def _handle(req: CommandRequest, target) -> CommandReply:
+        try:
+            check_args(req.command, req.args)
+        except CommandArgsError as e:
+            return CommandReply(False, f"bad request: {e}", req.command, req.request_id, target)
         try:
             res = handler(req)
             if inspect.isawaitable(res):
@@ -233,7 +372,9 @@ async def request_command(session: zenoh.Session, swarm: str, target: int | str,
                           timeout_s: float = 2.0, request_id: str | None = None) -> RequestOutcome:
     """Send ``command`` to vehicle ``target`` (``"*"``: every agent). Resend with the
     same ``request_id``: an agent that already handled it answers again without
-    acting twice (see :func:`serve_commands`)."""
+    acting twice (see :func:`serve_commands`). Malformed args raise
+    ``CommandArgsError`` before anything is sent (:func:`check_args`)."""
+    check_args(command, args)
     req = CommandRequest(command, request_id or new_request_id(), dict(args or {}))
     return await request(session, cmd_key(swarm, target, command),
                          codec.encode_command(req), timeout_s)

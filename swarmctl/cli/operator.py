@@ -18,116 +18,21 @@ from __future__ import annotations
 
 import asyncio
 import json
-import os
+import math
 import sys
-import tempfile
 import time
-from pathlib import Path
 
+from . import inputs
+from .discovery import _config, live_runs, resolve, runtime_dir, write_endpoint_files  # noqa: F401
 from .errors import UsageError
+from .inputs import number as _float, vec3 as _vec3, vehicle_ids as _vehicle_ids
 
 LIFECYCLE = ("arm", "takeoff", "hold", "land", "resume")
-
-
-# ------------------------------------------------------------------ endpoint files
-def runtime_dir() -> Path:
-    return Path(tempfile.gettempdir()) / f"swarmctl-{os.getuid()}"
-
-
-def write_endpoint_files(swarm: str, endpoint: str, out_dir: Path | None
-                         ) -> tuple[Path | None, Path | None]:
-    """A per-run pointer ``$TMPDIR/swarmctl-$UID/<swarm>.<pid>.<port>.json`` and
-    ``OUT/zenoh.json``; returns (pointer, out file), None for what could not be written."""
-    port = endpoint.rsplit(":", 1)[-1]
-    doc = json.dumps({"swarm": swarm, "connect": [endpoint], "pid": os.getpid(),
-                      "out_dir": str(out_dir) if out_dir else None}) + "\n"
-    written = []
-    for p in (runtime_dir() / f"{swarm}.{os.getpid()}.{port}.json",
-              Path(out_dir) / "zenoh.json" if out_dir else None):
-        try:
-            if p is None:
-                raise OSError
-            p.parent.mkdir(parents=True, exist_ok=True)
-            tmp = p.with_suffix(".tmp")
-            tmp.write_text(doc)
-            tmp.replace(p)
-            written.append(p)
-        except OSError:
-            written.append(None)
-    return written[0], written[1]
-
-
-def live_runs() -> list[dict]:
-    """Pointers of running `swarmctl run`s (dead ones removed)."""
-    out = []
-    for p in sorted(runtime_dir().glob("*.json")) if runtime_dir().is_dir() else []:
-        doc = _read_json(p)
-        if doc.get("swarm") and _pid_alive(doc.get("pid")):
-            out.append({**doc, "file": str(p)})
-        elif doc.get("pid") is not None:
-            p.unlink(missing_ok=True)
-    return out
-
-
-def _pid_alive(pid) -> bool:
-    try:
-        os.kill(int(pid), 0)
-        return True
-    except PermissionError:
-        return True
-    except (OSError, ValueError, TypeError):
-        return False
-
-
-def resolve(args) -> tuple[str, list[str]]:
-    """(swarm name, endpoints to connect) from the arguments; UsageError if unknown.
-
-    ``--zenoh`` wins; else ``--run-dir``'s zenoh.json; else the one running
-    swarm of that name (two runs of the same name: refused, never a guess).
-    """
-    swarm = args.swarm
-    if swarm is None and args.config:
-        from .. import config
-        swarm = config.load(args.config).swarm.name
-    doc = {}
-    if args.run_dir:
-        source = Path(args.run_dir) / "zenoh.json"
-        doc = _read_json(source)
-        if not doc:
-            raise UsageError(f"no {source}: not the OUT directory of a `swarmctl run`")
-        if swarm is not None and doc.get("swarm") != swarm:
-            raise UsageError(f"{source} is swarm {doc.get('swarm')}, not {swarm}")
-    elif not args.zenoh:
-        runs = [r for r in live_runs() if swarm is None or r["swarm"] == swarm]
-        if len(runs) != 1:
-            what = f"swarm {swarm}" if swarm else "which swarm?"
-            if not runs:
-                raise UsageError(f"{what}: no running `swarmctl run` found; give --zenoh ENDPOINT "
-                                 f"or --run-dir OUT")
-            listed = ", ".join(f"{r['swarm']} (pid {r['pid']}, {r['connect'][0]})" for r in runs)
-            raise UsageError(f"{what}: several runs: {listed}; give --run-dir OUT or --zenoh ENDPOINT")
-        doc = runs[0]
-    swarm = swarm or doc.get("swarm")
-    endpoints = list(args.zenoh) or list(doc.get("connect") or [])
-    if not swarm:
-        raise UsageError("which swarm? give --swarm NAME or --config FILE")
-    if not endpoints:
-        raise UsageError(f"swarm {swarm}: no Zenoh endpoint (give --zenoh ENDPOINT)")
-    from ..bus.keys import _NAME_RE
-    if not _NAME_RE.match(swarm):
-        raise UsageError(f"swarm name {swarm!r} is not [A-Za-z0-9_-]{{1,64}}")
-    for ep in endpoints:
-        if "/" not in ep or not ep.split("/", 1)[1]:
-            raise UsageError(f"--zenoh {ep!r}: expected e.g. tcp/127.0.0.1:7447")
-    return swarm, endpoints
-
-
-def _read_json(path: Path) -> dict:
-    try:
-        d = json.loads(Path(path).read_text())
-        return d if isinstance(d, dict) else {}
-    except (OSError, ValueError):
-        return {}
+# A repeat: the vehicle is already where the command would take it. Every command
+# reports it the same way ("already <phase>", exit 0), whether the agent refused it
+# as not applicable (land while landing) or accepted it as a no-op (stop while landing).
+_ALREADY = {"land": ("land", "landed"), "stop": ("land", "landed"), "hold": ("hold",),
+            "resume": ("formation",), "takeoff": ("takeoff", "ready", "formation")}
 
 
 # ------------------------------------------------------------------ Zenoh edge
@@ -142,14 +47,39 @@ class Connection:
     async def __aenter__(self) -> "Connection":
         from ..bus.monitor import StatusBoard
         from ..bus.session import SessionSpec, open_session
+        await self._reachable()
         try:
             self.session = await asyncio.to_thread(open_session, SessionSpec(connect=tuple(self.endpoints)))
         except Exception as exc:
             raise UsageError(f"cannot open a Zenoh session to {', '.join(self.endpoints)}: "
-                             f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
+                             f"{inputs.zenoh_error_text(exc)}") from None
         self.board = StatusBoard(self.session, self.swarm)
         await self.board.__aenter__()
         return self
+
+    async def _reachable(self) -> None:
+        """A TCP endpoint that refuses or does not answer is said so (Zenoh itself
+        would only retry in the background, and the CLI hear nothing)."""
+        why = {}
+        for ep in self.endpoints:
+            proto, _, addr = ep.partition("/")
+            if proto != "tcp":
+                return                                   # cannot pre-check: let Zenoh try
+            host, _, port = addr.split("?")[0].split("#")[0].rpartition(":")
+            try:
+                async with asyncio.timeout(min(self.timeout_s, 3.0)):
+                    _, w = await asyncio.open_connection(host.strip("[]"), int(port))
+                w.close()
+                return                                   # one endpoint answers: enough
+            except ConnectionRefusedError:
+                why[ep] = "connection refused"
+            except (TimeoutError, asyncio.TimeoutError):
+                why[ep] = f"no answer in {min(self.timeout_s, 3.0):g} s"
+            except OSError as exc:
+                why[ep] = exc.strerror or str(exc)
+        raise UsageError(f"swarm {self.swarm}: cannot connect to "
+                         + "; ".join(f"{ep}: {w}" for ep, w in why.items())
+                         + "; is the `swarmctl run` (or the Zenoh router) up?")
 
     async def __aexit__(self, *exc) -> None:
         if self.board is not None:
@@ -170,11 +100,14 @@ class Connection:
             await asyncio.sleep(0.05)
         if not self.board.statuses:
             raise UsageError(f"swarm {self.swarm} not reachable at {', '.join(self.endpoints)}: "
-                             f"no vehicle status heard in {self.timeout_s:g} s")
+                             f"connected, but no vehicle status of swarm {self.swarm} heard in "
+                             f"{self.timeout_s:g} s (wrong --swarm, or no agent running?)")
         return sorted(self.board.statuses)
 
-    async def command(self, command: str, args: dict, vehicles: list[int] | None) -> list:
-        """Send to ``*`` (or each listed vehicle); retry silent ones; replies by vehicle id."""
+    async def command(self, command: str, args: dict, vehicles: list[int] | None,
+                      precheck=None) -> list:
+        """Send to ``*`` (or each listed vehicle); retry silent ones; replies by vehicle id.
+        ``precheck(known_ids, board)`` runs after discovery and before anything is sent."""
         from ..bus.commands import new_request_id, request_command
         known = await self.discover()
         targets = known if not vehicles else vehicles
@@ -182,6 +115,8 @@ class Connection:
             if v not in known:
                 raise UsageError(f"unknown vehicle {v}: swarm {self.swarm} has "
                                  f"{', '.join(map(str, known))}")
+        if precheck is not None:
+            precheck(known, self.board)
         replies = {}
         first = "*" if not vehicles else None
         rid = new_request_id()   # one id for the command and its resends: agents act once
@@ -213,12 +148,24 @@ def _run(coro):
         raise UsageError(f"{type(e).__name__}: {text}") from None
 
 
+def _repeat(command: str, rep) -> str | None:
+    """The phase a repeated command found the vehicle already in, else None."""
+    phase = (rep.data or {}).get("phase") if isinstance(rep.data, dict) else None
+    if rep.reason.startswith("already "):
+        return rep.reason[len("already "):]
+    if not rep.accepted and phase in _ALREADY.get(command, ()):
+        return phase
+    return None
+
+
 def _report(command: str, results: list) -> int:
     bad = 0
     for vid, rep in results:
         if rep is None:
             print(f"vehicle {vid}: {command}: no answer")
             bad += 1
+        elif _repeat(command, rep) is not None:
+            print(f"vehicle {vid}: {command}: already {_repeat(command, rep)} (nothing to do)")
         elif rep.accepted:
             print(f"vehicle {vid}: {command}: accepted{': ' + rep.reason if rep.reason else ''}")
         else:
@@ -227,43 +174,19 @@ def _report(command: str, results: list) -> int:
     return 0 if bad == 0 else 1
 
 
-def _send(args, command: str, payload: dict, vehicles=None) -> int:
+def _send(args, command: str, payload: dict, vehicles=None, precheck=None) -> int:
+    from ..bus.commands import CommandArgsError, check_args
+    try:
+        check_args(command, payload)      # the agents' own argument rules, checked here first
+    except CommandArgsError as exc:
+        raise UsageError(f"{' '.join(filter(None, (args.command, getattr(args, 'action', None))))}: "
+                         f"{exc}") from None
     swarm, eps = resolve(args)
 
     async def go():
         async with Connection(swarm, eps, args.timeout) as c:
-            return await c.command(command, payload, vehicles)
+            return await c.command(command, payload, vehicles, precheck)
     return _report(command, _run(go()))
-
-
-# ------------------------------------------------------------------ parsing helpers
-def _float(text: str, what: str) -> float:
-    try:
-        x = float(text)
-    except (TypeError, ValueError):
-        raise UsageError(f"{what}: {text!r} is not a number") from None
-    if x != x or x in (float("inf"), float("-inf")):
-        raise UsageError(f"{what}: {text!r} is not a finite number")
-    return x
-
-
-def _vec3(text: str, what: str) -> list[float]:
-    parts = str(text).replace(" ", "").split(",")
-    if len(parts) != 3:
-        raise UsageError(f"{what}: expected x,y,z, got {text!r}")
-    return [_float(p, what) for p in parts]
-
-
-def _vehicle_ids(items) -> list[int] | None:
-    if not items:
-        return None
-    out = []
-    for t in items:
-        for part in str(t).split(","):
-            if not part.strip().isdigit():
-                raise UsageError(f"--vehicle {part!r}: expected a vehicle id (integer)")
-            out.append(int(part))
-    return out
 
 
 # ------------------------------------------------------------------ commands
@@ -271,61 +194,157 @@ def cmd_formation_set(args) -> int:
     given = [x for x in (args.distance, args.pair, args.shape) if x]
     if len(given) != 1:
         raise UsageError("formation set: give exactly one of --distance, --pair, --shape")
-    payload: dict = {"duration_s": _float(args.duration, "--duration")}
+    duration = inputs.positive(args.duration, "--duration")   # 0 would be a step in d_ij
+    payload: dict = {"duration_s": duration}
     if args.at is not None:
         payload["start_s"] = _float(args.at, "--at")
     else:
-        payload["delay_s"] = _float(args.start_in, "--start-in")
+        payload["delay_s"] = inputs.non_negative(args.start_in, "--start-in")
+    ids: set[int] = set()
     if args.distance:
-        payload["distance_m"] = _float(args.distance, "--distance")
+        payload["distance_m"] = inputs.positive(args.distance, "--distance")
     elif args.pair:
-        pairs = {}
-        for item in args.pair:
-            if "=" not in item:
-                raise UsageError(f"--pair {item!r}: expected I-J=METRES, e.g. 1-2=30")
-            k, v = item.split("=", 1)
-            pairs[k.strip()] = _float(v, f"--pair {k}")
-        payload["pairs"] = pairs
+        payload["pairs"] = _pairs(args.pair, ids)
     else:
-        shape = {}
-        for item in args.shape:
-            if "=" not in item or not item.split("=", 1)[0].strip().isdigit():
-                raise UsageError(f"--shape {item!r}: expected ID=X,Y,Z, e.g. 1=0,0,0")
-            k, v = item.split("=", 1)
-            shape[k.strip()] = _vec3(v, f"--shape {k}")
-        payload["shape"] = shape
-    return _send(args, "formation_set", payload)
+        payload["shape"] = _shape(args.shape, ids)
+    cfg = _config(args)
+    if cfg is not None:
+        _known_ids(ids, cfg.vehicle_ids, f"{args.config}")
+    shape_ids = set(ids) if args.shape else None
+
+    def precheck(known, board):
+        _known_ids(ids, known, f"swarm {board.swarm}")
+        if shape_ids is not None and set(known) - shape_ids:
+            raise UsageError(f"--shape: no offset for vehicles "
+                             f"{', '.join(map(str, sorted(set(known) - shape_ids)))} "
+                             f"(every vehicle needs one)")
+    return _send(args, "formation_set", payload, precheck=precheck)
 
 
-def _obstacle_payload(args, need_path: bool) -> dict:
+def _pairs(items, ids: set) -> dict:
+    from ..bus.commands import CommandArgsError, pair_ids
+    pairs = {}
+    for item in items:
+        name, eq, value = item.partition("=")
+        if not eq:
+            raise UsageError(f"--pair {item!r}: expected I-J=METRES, e.g. 1-2=30")
+        try:
+            i, j = pair_ids(name)
+        except CommandArgsError as exc:
+            raise UsageError(f"--pair {item!r}: {exc}") from None
+        key = f"{min(i, j)}-{max(i, j)}"
+        if key in pairs:
+            raise UsageError(f"--pair {item!r}: pair {key} given twice")
+        pairs[key] = inputs.positive(value, f"--pair {name.strip()}")
+        ids.update((i, j))
+    return pairs
+
+
+def _shape(items, ids: set) -> dict:
+    shape = {}
+    for item in items:
+        k, eq, v = item.partition("=")
+        if not eq or not k.strip().isdigit():
+            raise UsageError(f"--shape {item!r}: expected ID=X,Y,Z, e.g. 1=0,0,0")
+        if k.strip() in shape:
+            raise UsageError(f"--shape {item!r}: vehicle {k.strip()} given twice")
+        shape[k.strip()] = _vec3(v, f"--shape {k.strip()}")
+        ids.add(int(k))
+    return shape
+
+
+def _known_ids(ids, known, where: str) -> None:
+    unknown = sorted(set(ids) - set(known))
+    if unknown:
+        raise UsageError(f"vehicle {', '.join(map(str, unknown))} is not in {where} "
+                         f"(vehicles {', '.join(map(str, sorted(known)))})")
+
+
+def _obstacle_payload(args, action: str) -> dict:
     payload: dict = {"id": args.id}
+    if args.position is not None and args.waypoints is not None:
+        raise UsageError(f"obstacle {action}: give --position or --waypoints, not both")
+    if args.waypoints is not None and args.velocity is not None:
+        raise UsageError(f"obstacle {action}: --velocity goes with --position "
+                         f"(--waypoints move at --speed)")
+    if args.waypoints is None and (args.speed is not None or args.loop):
+        raise UsageError(f"obstacle {action}: --speed and --loop go with --waypoints")
     if args.radius is not None:
-        payload["radius_m"] = _float(args.radius, "--radius")
+        payload["radius_m"] = inputs.non_negative(args.radius, "--radius")
     if args.position is not None:
         payload["position_m"] = _vec3(args.position, "--position")
     if args.velocity is not None:
         payload["velocity_mps"] = _vec3(args.velocity, "--velocity")
     if args.waypoints is not None:
-        payload["waypoints_m"] = [_vec3(p, "--waypoints") for p in args.waypoints.split(";") if p]
-        payload["speed_mps"] = _float(args.speed if args.speed is not None else "1", "--speed")
+        points = [_vec3(p, "--waypoints") for p in args.waypoints.split(";") if p.strip()]
+        if len(points) < 2:
+            raise UsageError(f"--waypoints {args.waypoints!r}: give at least 2 points "
+                             f"'X,Y,Z;X,Y,Z' (one point is a --position)")
+        payload["waypoints_m"] = points
+        payload["speed_mps"] = inputs.positive(args.speed if args.speed is not None else "1",
+                                               "--speed")
         payload["loop"] = bool(args.loop)
-    if need_path and "position_m" not in payload and "waypoints_m" not in payload:
+    if action == "add" and "position_m" not in payload and "waypoints_m" not in payload:
         raise UsageError("obstacle add: give --position X,Y,Z or --waypoints 'X,Y,Z;X,Y,Z'")
+    if action == "move" and len(payload) == 1:
+        raise UsageError(f"obstacle move {args.id}: give --position, --velocity, --waypoints "
+                         f"or --radius (nothing to change)")
     return payload
+
+
+def obstacle_clearance(payload: dict, positions: dict, delta_o_m: float) -> tuple | None:
+    """(vehicle, surface distance) of the first vehicle a new obstacle path would start
+    within delta_o of, else None. ``positions``: vehicle id -> ENU position (or None)."""
+    start = payload.get("position_m") or (payload.get("waypoints_m") or [None])[0]
+    if start is None:
+        return None
+    r = float(payload.get("radius_m", 0.0))
+    for vid, p in sorted(positions.items()):
+        if p is None:
+            continue
+        gap = math.dist(start, p) - r
+        if gap <= delta_o_m:
+            return vid, max(gap, 0.0)
+    return None
+
+
+def _delta_o(args, board) -> float | None:
+    cfg = _config(args)
+    if cfg is not None:
+        return cfg.geometry.obstacle_min_separation_m
+    if board.health is not None:
+        from ..monitor import health_extra
+        return health_extra(board.health[0]).get("delta_o_m")
+    return None
 
 
 def cmd_obstacle(args) -> int:
     if args.action == "remove":
         return _send(args, "obstacle_remove", {"id": args.id})
-    return _send(args, f"obstacle_{args.action}", _obstacle_payload(args, args.action == "add"))
+    payload = _obstacle_payload(args, args.action)
+
+    def precheck(known, board):
+        delta_o = _delta_o(args, board)
+        if delta_o is None:
+            return      # neither --config nor a health line: the agents' own checks only
+        hit = obstacle_clearance(payload, {v: st.position_enu_m
+                                           for v, (st, _) in board.statuses.items()}, delta_o)
+        if hit is not None:
+            raise UsageError(f"obstacle {args.id}: starts {hit[1]:.2f} m from vehicle {hit[0]}, "
+                             f"inside delta_o = {delta_o:g} m: place it farther away")
+    return _send(args, f"obstacle_{args.action}", payload, precheck=precheck)
 
 
 def cmd_lifecycle(args) -> int:
-    return _send(args, args.command, {}, _vehicle_ids(args.vehicle))
+    vehicles = _vehicle_ids(args.vehicle)
+    cfg = _config(args)
+    if cfg is not None and vehicles:
+        _known_ids(vehicles, cfg.vehicle_ids, args.config)
+    return _send(args, args.command, {}, vehicles)
 
 
 def cmd_stop(args) -> int:
-    return _send(args, "stop", {"hold_s": _float(args.hold, "--hold")})
+    return _send(args, "stop", {"hold_s": inputs.non_negative(args.hold, "--hold")})
 
 
 def cmd_status(args) -> int:
@@ -396,7 +415,8 @@ def _common(p) -> None:
     p.add_argument("--zenoh", action="append", default=[], metavar="ENDPOINT",
                    help="Zenoh endpoint to connect to (default: what `swarmctl run` wrote)")
     p.add_argument("--run-dir", help="the OUT directory of `swarmctl run` (reads OUT/zenoh.json)")
-    p.add_argument("--timeout", type=float, default=5.0, help="seconds to find the swarm")
+    p.add_argument("--timeout", type=inputs.seconds_arg, default=5.0,
+                   help="seconds to find the swarm (default 5)")
 
 
 def register(sub) -> None:

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from swarmctl.cli import operator as op
+from swarmctl.cli import discovery as op
 from swarmctl.cli.main import UsageError
 
 

@@ -1,0 +1,132 @@
+"""Finding a swarm: the endpoint files a `swarmctl run` leaves, and which swarm and
+Zenoh endpoints an operator command means (``resolve``)."""
+from __future__ import annotations
+
+import json
+import os
+import re
+import tempfile
+from pathlib import Path
+
+from . import inputs
+from .errors import UsageError
+
+
+# ------------------------------------------------------------------ endpoint files
+def runtime_dir() -> Path:
+    return Path(tempfile.gettempdir()) / f"swarmctl-{os.getuid()}"
+
+
+def write_endpoint_files(swarm: str, endpoint: str, out_dir: Path | None
+                         ) -> tuple[Path | None, Path | None]:
+    """A per-run pointer ``$TMPDIR/swarmctl-$UID/<swarm>.<pid>.<port>.json`` and
+    ``OUT/zenoh.json``; returns (pointer, out file), None for what could not be written."""
+    port = endpoint.rsplit(":", 1)[-1]
+    doc = json.dumps({"swarm": swarm, "connect": [endpoint], "pid": os.getpid(),
+                      "out_dir": str(out_dir) if out_dir else None}) + "\n"
+    written = []
+    for p in (runtime_dir() / f"{swarm}.{os.getpid()}.{port}.json",
+              Path(out_dir) / "zenoh.json" if out_dir else None):
+        try:
+            if p is None:
+                raise OSError
+            p.parent.mkdir(parents=True, exist_ok=True)
+            tmp = p.with_suffix(".tmp")
+            tmp.write_text(doc)
+            tmp.replace(p)
+            written.append(p)
+        except OSError:
+            written.append(None)
+    return written[0], written[1]
+
+
+def live_runs() -> list[dict]:
+    """Pointers of running `swarmctl run`s (dead ones removed)."""
+    out = []
+    for p in sorted(runtime_dir().glob("*.json")) if runtime_dir().is_dir() else []:
+        doc = _read_json(p)
+        if doc.get("swarm") and _pid_alive(doc.get("pid")):
+            out.append({**doc, "file": str(p)})
+        elif doc.get("pid") is not None:
+            p.unlink(missing_ok=True)
+    return out
+
+
+def _pid_alive(pid) -> bool:
+    try:
+        os.kill(int(pid), 0)
+        return True
+    except PermissionError:
+        return True
+    except (OSError, ValueError, TypeError):
+        return False
+
+
+def resolve(args) -> tuple[str, list[str]]:
+    """(swarm name, endpoints to connect) from the arguments; UsageError if unknown.
+
+    ``--zenoh`` wins; else ``--run-dir``'s zenoh.json; else the one running
+    swarm of that name (two runs of the same name: refused, never a guess).
+    """
+    for ep in args.zenoh:                    # a bad endpoint is named before anything else
+        inputs.zenoh_endpoint(ep)
+    swarm = args.swarm
+    if swarm is not None:
+        _check_swarm_name(swarm, "--swarm")
+    if swarm is None and args.config:
+        swarm = _config(args).swarm.name
+    doc = {}
+    if args.run_dir:
+        source = Path(args.run_dir) / "zenoh.json"
+        doc = _read_json(source)
+        if not doc:
+            raise UsageError(f"no {source}: not the OUT directory of a `swarmctl run`")
+        if swarm is not None and doc.get("swarm") != swarm:
+            raise UsageError(f"{source} is swarm {doc.get('swarm')}, not {swarm}")
+    elif not args.zenoh:
+        runs = [r for r in live_runs() if swarm is None or r["swarm"] == swarm]
+        if len(runs) != 1:
+            what = f"swarm {swarm}" if swarm else "which swarm?"
+            if not runs:
+                raise UsageError(f"{what}: no running `swarmctl run` found; give --zenoh ENDPOINT "
+                                 f"or --run-dir OUT")
+            listed = ", ".join(f"{r['swarm']} (pid {r['pid']}, {r['connect'][0]})" for r in runs)
+            raise UsageError(f"{what}: several runs: {listed}; give --run-dir OUT or --zenoh ENDPOINT")
+        doc = runs[0]
+    swarm = swarm or doc.get("swarm")
+    endpoints = list(args.zenoh) or list(doc.get("connect") or [])
+    if not swarm:
+        raise UsageError("which swarm? give --swarm NAME or --config FILE")
+    if not endpoints:
+        raise UsageError(f"swarm {swarm}: no Zenoh endpoint (give --zenoh ENDPOINT)")
+    _check_swarm_name(swarm, "swarm name")
+    for ep in endpoints:
+        inputs.zenoh_endpoint(ep, "--zenoh" if args.zenoh else "endpoint")
+    return swarm, endpoints
+
+
+def _check_swarm_name(name: str, what: str) -> None:
+    """The config's rule (swarm.name), so a name the CLI takes is one a config can have."""
+    from ..config import SWARM_NAME_MAX, SWARM_NAME_PATTERN
+    if not re.match(SWARM_NAME_PATTERN, str(name)):
+        raise UsageError(f"{what} {name!r} is not [A-Za-z0-9_-]{{1,{SWARM_NAME_MAX}}}")
+
+
+def _config(args):
+    """The --config scenario (loaded once per command), or None."""
+    if not getattr(args, "config", None):
+        return None
+    cached = getattr(args, "_cfg", None)
+    if cached is None:
+        from .. import config
+        cached = config.load(args.config)
+        args._cfg = cached
+    return cached
+
+
+def _read_json(path: Path) -> dict:
+    try:
+        d = json.loads(Path(path).read_text())
+        return d if isinstance(d, dict) else {}
+    except (OSError, ValueError):
+        return {}
