@@ -20,6 +20,7 @@ from __future__ import annotations
 import asyncio
 import dataclasses
 import logging
+import os
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -36,6 +37,13 @@ from sitl_bridge.transport import MemoryLink, open_udp, serve_tcp
 from sitl_bridge.vehicle import Vehicle
 
 log = logging.getLogger("sitl_bridge")
+
+
+def _why(exc: OSError) -> str:
+    """The OS's own words for a bind error (asyncio wraps them in a longer text)."""
+    if exc.errno and exc.errno > 0:
+        return os.strerror(exc.errno)
+    return exc.strerror or str(exc)
 
 
 @dataclass(frozen=True)
@@ -67,6 +75,7 @@ class Bridge:
                  options: BridgeOptions | None = None, **option_overrides):
         self.options = dataclasses.replace(options or BridgeOptions(), **option_overrides)
         o = self.options
+        o.validate()
         specs = list(vehicles)
         ids = [s.id for s in specs]
         if len(set(ids)) != len(ids) or not all(1 <= i <= 250 for i in ids):
@@ -193,20 +202,37 @@ class Bridge:
         self._stop = asyncio.Event()
         self._gate = LockstepGate(o.lockstep_timeout_s, o.lockstep_idle_s) if o.lockstep else None
         self._pacer = None if o.lockstep else RealtimePacer(o.frame_s, o.speedup)
-        for v in self.vehicles:
-            ports = v.spec.resolved_ports()
-            if ports.udp_local is not None or ports.udp_remote is not None:
-                link = await open_udp(v, ports.udp_local or ("127.0.0.1", 0), ports.udp_remote,
-                                      self.t_s)
-                v.add_link(link)
-                self._udp_links.append((link, v.id))
-            if ports.tcp_listen is not None:
-                server = await serve_tcp(v, ports.tcp_listen, lambda: self.t_s)
-                self._servers.append((server, v.id))
+        try:
+            await self._open_links()
+        except OSError:
+            await self._close_transports()
+            raise
         self._tg = asyncio.TaskGroup()
         await self._tg.__aenter__()
         self._tg.create_task(self._frame_loop(None))
         return self
+
+    async def _open_links(self) -> None:
+        """Bind every vehicle's links; OSError names the vehicle, link and address."""
+        for v in self.vehicles:
+            ports = v.spec.resolved_ports()
+            if ports.udp_local is not None or ports.udp_remote is not None:
+                local = ports.udp_local or ("127.0.0.1", 0)
+                try:
+                    link = await open_udp(v, local, ports.udp_remote, self.t_s)
+                except OSError as exc:
+                    raise OSError(f"vehicle {v.id}: cannot bind UDP {local[0]}:{local[1]}: "
+                                  f"{_why(exc)}") from exc
+                v.add_link(link)
+                self._udp_links.append((link, v.id))
+            if ports.tcp_listen is not None:
+                host, port = ports.tcp_listen
+                try:
+                    server = await serve_tcp(v, ports.tcp_listen, lambda: self.t_s)
+                except OSError as exc:
+                    raise OSError(f"vehicle {v.id}: cannot listen on TCP {host}:{port}: "
+                                  f"{_why(exc)}") from exc
+                self._servers.append((server, v.id))
 
     async def __aexit__(self, *exc) -> None:
         self._stop.set()
@@ -218,11 +244,15 @@ class Bridge:
     async def run(self, duration_s: float | None = None) -> None:
         """Serve until ``stop()`` or until vehicle time reaches ``duration_s``."""
         async with self:
-            while not self._stop.is_set() and (duration_s is None or self.t_s < duration_s):
-                try:
-                    await asyncio.wait_for(self._stop.wait(), 0.05)
-                except TimeoutError:
-                    pass
+            await self.run_until(duration_s)
+
+    async def run_until(self, duration_s: float | None = None) -> None:
+        """Inside ``async with bridge``: wait for ``stop()`` or vehicle time ``duration_s``."""
+        while not self._stop.is_set() and (duration_s is None or self.t_s < duration_s):
+            try:
+                await asyncio.wait_for(self._stop.wait(), 0.05)
+            except TimeoutError:
+                pass
 
     def stop(self) -> None:
         if self._stop is not None:

@@ -12,6 +12,7 @@ import argparse
 import asyncio
 import dataclasses
 import logging
+import math
 import sys
 
 from sitl_bridge.spec import BridgeOptions, LOCALHOST, PortSpec, VehicleSpec
@@ -29,32 +30,94 @@ def specs_from_config(cfg, host=LOCALHOST, udp_base=14540, udp_local_base=14580,
     for s in bridge_vehicle_specs(cfg, ground):
         i = s.id - 1
         ports = PortSpec(udp_remote=(host, udp_base + i) if udp else None,
-                         udp_local=(host, udp_local_base + i) if udp else None,
-                         tcp_listen=(host, tcp_base + 10 * i) if tcp else None)
+                         udp_local=(host, udp_local_base and udp_local_base + i) if udp else None,
+                         tcp_listen=(host, tcp_base and tcp_base + 10 * i) if tcp else None)
         specs.append(dataclasses.replace(s, ports=ports))
     return specs, BridgeOptions(origin_lla=(o.lat_deg, o.lon_deg, o.alt_m), ground_z_m=ground)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: ``sitl-bridge: error: ...``, exit 2."""
+
+    def error(self, message):
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _number(lo: float, hi: float, lo_open: bool = True):
+    """argparse type: a finite float in (lo, hi] (or [lo, hi] with ``lo_open=False``)."""
+    def parse(text: str) -> float:
+        try:
+            x = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        if not math.isfinite(x):
+            raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+        if (x <= lo if lo_open else x < lo) or x > hi:
+            lo_s = f"> {lo:g}" if lo_open else f">= {lo:g}"
+            raise argparse.ArgumentTypeError(f"{text} is out of range (must be {lo_s} and <= {hi:g})")
+        return x
+    return parse
+
+
+def _port(allow_zero: bool):
+    def parse(text: str) -> int:
+        try:
+            x = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a port number") from None
+        if not (0 if allow_zero else 1) <= x <= 65535:
+            raise argparse.ArgumentTypeError(
+                f"{text} is not a port (1..65535{', or 0 for free ports' if allow_zero else ''})")
+        return x
+    return parse
+
+
+MAX_SPEEDUP = 1000.0
+FRAME_S_RANGE = (0.001, 0.1)    # telemetry runs at most once per frame: 10..1000 Hz
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="sitl-bridge", description=__doc__.splitlines()[0])
+    p = _Parser(prog="sitl-bridge", description=__doc__.splitlines()[0])
     p.add_argument("config", help="scenario YAML (swarmctl.config/1)")
     p.add_argument("--case", default=None)
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     mode = p.add_mutually_exclusive_group()
-    mode.add_argument("--speedup", type=float, default=1.0, help="vehicle time / wall time")
+    mode.add_argument("--speedup", type=_number(0.0, MAX_SPEEDUP), default=1.0,
+                      help=f"vehicle time / wall time, > 0 and <= {MAX_SPEEDUP:g} (default 1)")
     mode.add_argument("--lockstep", action="store_true",
                       help="advance a frame when every streaming vehicle has a new setpoint")
-    p.add_argument("--duration", type=float, default=None, help="stop after this vehicle time (s)")
+    p.add_argument("--duration", type=_number(0.0, 1e7), default=None,
+                   help="stop after this vehicle time (s, > 0)")
     p.add_argument("--host", default=LOCALHOST, help="bind/send address (default 127.0.0.1)")
-    p.add_argument("--udp-base", type=int, default=14540)
-    p.add_argument("--udp-local-base", type=int, default=14580)
-    p.add_argument("--tcp-base", type=int, default=5760)
+    p.add_argument("--udp-base", type=_port(False), default=14540,
+                   help="vehicle i sends to this port + i - 1 (default 14540)")
+    p.add_argument("--udp-local-base", type=_port(True), default=14580,
+                   help="vehicle i sends from this port + i - 1 (0: free ports; default 14580)")
+    p.add_argument("--tcp-base", type=_port(True), default=5760,
+                   help="vehicle i listens on this port + 10 (i - 1) (0: free ports; default 5760)")
     p.add_argument("--no-udp", action="store_true")
     p.add_argument("--no-tcp", action="store_true")
-    p.add_argument("--frame-s", type=float, default=0.02)
-    p.add_argument("--status-every", type=float, default=5.0, help="log a status line (wall s)")
+    p.add_argument("--frame-s", type=_number(FRAME_S_RANGE[0], FRAME_S_RANGE[1], lo_open=False),
+                   default=0.02, help="vehicle time per frame, %g..%g s (default 0.02)"
+                   % FRAME_S_RANGE)
+    p.add_argument("--status-every", type=_number(0.0, 3600.0), default=5.0,
+                   help="log a status line every this many wall seconds (> 0)")
     p.add_argument("-v", "--verbose", action="count", default=0)
     return p
+
+
+def _check_port_ranges(args, ids: list[int]) -> str | None:
+    """The last vehicle's ports must still be ports (base + offset <= 65535)."""
+    top = max(ids) - 1
+    checks = [("--udp-base", args.udp_base, top, not args.no_udp),
+              ("--udp-local-base", args.udp_local_base, top, not args.no_udp),
+              ("--tcp-base", args.tcp_base, 10 * top, not args.no_tcp)]
+    for flag, base, offset, used in checks:
+        if used and base and base + offset > 65535:
+            return (f"argument {flag}: {base} + {offset} for vehicle {top + 1} is above 65535; "
+                    f"use a base of at most {65535 - offset}")
+    return None
 
 
 async def _serve(bridge, duration_s, status_every_s):
@@ -67,14 +130,25 @@ async def _serve(bridge, duration_s, status_every_s):
             log.info("t=%.1fs frames=%d overruns=%d dropped=%d", s["t_s"], s["frames"],
                      s["overruns"], s["dropped_total"])
 
-    async with asyncio.TaskGroup() as tg:
-        st = tg.create_task(status())
-        await bridge.run(duration_s)
-        st.cancel()
+    async with bridge:       # binds every port first: a port in use fails here, before serving
+        log.info("serving %d vehicles (%s)", len(bridge.vehicles),
+                 ", ".join(f"{v.id}:{v.flavour.name} {bridge.ports(v.id)}"
+                           for v in bridge.vehicles))
+        st = asyncio.create_task(status())
+        try:
+            await bridge.run_until(duration_s)
+        finally:
+            st.cancel()
+
+
+def _fail(message: str, code: int) -> int:
+    print(f"sitl-bridge: error: {message}", file=sys.stderr)
+    return code
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")
     from swarmctl.config import ConfigError, load
@@ -83,23 +157,23 @@ def main(argv: list[str] | None = None) -> int:
     try:
         cfg = load(args.config, args.case, args.overrides)
     except ConfigError as exc:
-        print(f"sitl-bridge: {exc}", file=sys.stderr)
-        return 2
+        return _fail(str(exc), 2)
+    problem = _check_port_ranges(args, [v.id for v in cfg.vehicles])
+    if problem:
+        return _fail(problem, 2)
     specs, options = specs_from_config(cfg, args.host, args.udp_base, args.udp_local_base,
                                        args.tcp_base, not args.no_udp, not args.no_tcp)
-    bridge = Bridge(specs, build_obstacles(cfg), options, speedup=args.speedup,
-                    lockstep=args.lockstep, frame_s=args.frame_s)
-    logging.getLogger("sitl_bridge").info(
-        "serving %d vehicles (%s)", len(specs),
-        ", ".join(f"{s.id}:{s.flavour} udp->{s.ports.udp_remote} tcp {s.ports.tcp_listen}"
-                  for s in specs))
+    try:
+        bridge = Bridge(specs, build_obstacles(cfg), options, speedup=args.speedup,
+                        lockstep=args.lockstep, frame_s=args.frame_s)
+    except ValueError as exc:
+        return _fail(str(exc), 2)
     try:
         asyncio.run(_serve(bridge, args.duration, args.status_every))
     except KeyboardInterrupt:
         pass
-    except OSError as exc:
-        print(f"sitl-bridge: {exc}", file=sys.stderr)
-        return 1
+    except OSError as exc:          # a port in use, an address that is not ours
+        return _fail(str(exc), 1)
     return 0
 
 

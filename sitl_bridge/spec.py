@@ -6,6 +6,7 @@ the config schema.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Mapping
 
@@ -115,6 +116,26 @@ class BridgeOptions:
     stream_window_s: float = 0.5   # a vehicle "is streaming" if a setpoint came this recently
     ingress_budget_per_frame: int = 1000   # messages handled per link per frame
     drop_report_period_s: float = 5.0      # STATUSTEXT/log of new drops, vehicle time
+
+    def validate(self) -> None:
+        """ValueError naming the first field that is not a usable number."""
+        positive = {"frame_s": self.frame_s, "physics_dt_s": self.physics_dt_s,
+                    "speedup": self.speedup, "lockstep_timeout_s": self.lockstep_timeout_s,
+                    "stream_window_s": self.stream_window_s,
+                    "drop_report_period_s": self.drop_report_period_s}
+        if self.lockstep_idle_s is not None:
+            positive["lockstep_idle_s"] = self.lockstep_idle_s
+        for name, x in positive.items():
+            if not (isinstance(x, (int, float)) and math.isfinite(x) and x > 0):
+                raise ValueError(f"BridgeOptions.{name} must be a finite number > 0, got {x!r}")
+        if self.physics_dt_s > self.frame_s:
+            raise ValueError(f"BridgeOptions.physics_dt_s ({self.physics_dt_s}) is longer than "
+                             f"frame_s ({self.frame_s})")
+        if not (isinstance(self.ingress_budget_per_frame, int) and self.ingress_budget_per_frame >= 1):
+            raise ValueError("BridgeOptions.ingress_budget_per_frame must be an integer >= 1, "
+                             f"got {self.ingress_budget_per_frame!r}")
+        if self.ground_z_m is not None and not math.isfinite(self.ground_z_m):
+            raise ValueError(f"BridgeOptions.ground_z_m must be finite, got {self.ground_z_m!r}")
 
 
 def airframe_params(specs: list[VehicleSpec], hover_throttle: np.ndarray,
