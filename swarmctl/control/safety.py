@@ -160,6 +160,31 @@ def _pair_row(rp0, rp1, rp2, dv0, dv1, dv2, limit, a_sum, share, alpha, gamma, m
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _side_step1(r0, r1, r2, w0, w1, w2, alpha, clearance):
+    """The side-step barrier of one obstacle: (h, dh/dw (3), tau), h = m + alpha tau^2/2 - D_o.
+
+    Only for an approaching obstacle (r.w < 0); dh/dt = -alpha tau + dh/dw . a.
+    """
+    ww = w0 * w0 + w1 * w1 + w2 * w2
+    tau = -(r0 * w0 + r1 * w1 + r2 * w2) / ww
+    p0, p1, p2 = r0 + tau * w0, r1 + tau * w1, r2 + tau * w2    # r_perp at closest approach
+    miss = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
+    if miss < 1e-6:
+        # dead ahead: push sideways in the horizontal plane (w x e3), or along east
+        p0, p1, p2 = w1, -w0, 0.0
+        nrm = np.sqrt(p0 * p0 + p1 * p1)
+        if nrm < 1e-9:
+            p0, p1, nrm = 1.0, 0.0, 1.0
+        p0, p1, p2 = p0 / nrm, p1 / nrm, 0.0
+    else:
+        p0, p1, p2 = p0 / miss, p1 / miss, p2 / miss
+    h = miss + 0.5 * alpha * tau * tau - clearance
+    k = alpha * tau / ww
+    return (h, tau * p0 - k * (r0 + 2.0 * tau * w0), tau * p1 - k * (r1 + 2.0 * tau * w1),
+            tau * p2 - k * (r2 + 2.0 * tau * w2), tau)
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _obstacle_row(r0, r1, r2, w0, w1, w2, clearance, alpha, gamma, mass, drag, v):
     """The better of braking and side-stepping for one obstacle, as g . u <= c."""
     d = max(np.sqrt(r0 * r0 + r1 * r1 + r2 * r2), 1e-9)
@@ -170,30 +195,12 @@ def _obstacle_row(r0, r1, r2, w0, w1, w2, clearance, alpha, gamma, mass, drag, v
     root = np.sqrt(2.0 * alpha * max(d - clearance, 1e-4))
     h_brake = root + dd
     brake_margin_m = (d - clearance) - (dd * dd / (2.0 * alpha) if dd < 0.0 else 0.0)
-    s = r0 * w0 + r1 * w1 + r2 * w2
-    if s < 0.0 and ww > 1e-9:
-        tau = -s / ww
-        p0, p1, p2 = r0 + tau * w0, r1 + tau * w1, r2 + tau * w2    # r_perp at closest approach
-        miss = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
-        if miss < 1e-6:
-            # dead ahead: push sideways in the horizontal plane (w x e3), or along east
-            p0, p1, p2 = w1, -w0, 0.0
-            nrm = np.sqrt(p0 * p0 + p1 * p1)
-            if nrm < 1e-9:
-                p0, p1, nrm = 1.0, 0.0, 1.0
-            p0, p1, p2 = p0 / nrm, p1 / nrm, 0.0
-        else:
-            p0, p1, p2 = p0 / miss, p1 / miss, p2 / miss
-        h_side = miss + 0.5 * alpha * tau * tau - clearance
+    if dd < 0.0 and ww > 1e-9:
+        h_side, g0, g1, g2, tau = _side_step1(r0, r1, r2, w0, w1, w2, alpha, clearance)
         if h_side > brake_margin_m:
-            # dh/dt = -alpha tau + [tau r^_perp - alpha tau (r + 2 tau w)/|w|^2] . a >= -gamma h
-            k = alpha * tau / ww
-            g0 = tau * p0 - k * (r0 + 2.0 * tau * w0)
-            g1 = tau * p1 - k * (r1 + 2.0 * tau * w1)
-            g2 = tau * p2 - k * (r2 + 2.0 * tau * w2)
-            rhs = min(alpha * tau - gamma * h_side,
-                      alpha * np.sqrt(g0 * g0 + g1 * g1 + g2 * g2))
-            # g . (u - D v)/m >= rhs  ->  -g . u <= -(m rhs + g . D v)
+            # dh/dt = -alpha tau + g . a >= -gamma h, a = (u - D v)/m, never asking for more
+            # than a full push gives
+            rhs = min(alpha * tau - gamma * h_side, alpha * np.sqrt(g0 * g0 + g1 * g1 + g2 * g2))
             gdv = g0 * drag[0] * v[0] + g1 * drag[1] * v[1] + g2 * drag[2] * v[2]
             return -g0, -g1, -g2, -(mass * rhs + gdv)
     need = min(-gamma * h_brake - alpha * dd / root - q, alpha)

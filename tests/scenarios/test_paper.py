@@ -85,8 +85,13 @@ def test_six_dof_within_limits_keeps_every_invariant_and_converges(six_dof_fligh
     assert np.all(rec.thrust_n <= 2 * 0.5 * 9.81 + 1e-9)
 
 
-def test_printed_shape_under_the_same_limits_loses_links():
-    """With the printed kink and band, the saturated cascade cannot hold the formation."""
+def test_printed_shape_under_the_same_limits_loses_links_without_the_safety_layer():
+    """With the printed kink and band, the saturated cascade cannot hold the formation alone;
+    the safety layer between (12) and (27) keeps every initial edge."""
+    printed = ["controller.potential_shape=printed", "controller.inner_band=printed"]
     rec, s = _run("configs/paper-6dof.yaml", "connectivity", duration=60.0,
-                  overrides=["controller.potential_shape=printed", "controller.inner_band=printed"])
+                  overrides=printed + ["controller.safety.mode=paper"])
     assert len(s["connectivity"]["lost_edges"]) >= 1
+    rec, s = _run("configs/paper-6dof.yaml", "connectivity", duration=60.0, overrides=printed)
+    assert s["connectivity"]["lost_edges"] == []
+    assert all(p["min_m"] > rec.min_separation_m for p in s["pairs"].values())

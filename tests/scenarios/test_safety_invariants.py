@@ -1,0 +1,105 @@
+"""Theorem 1's invariants under actuator limits (2 m g, 35 deg), 6-DOF: each case breaks an
+invariant with the paper's law alone (controller.safety.mode = paper) and keeps it with the
+safety layer between (12) and (27). The layer is the only difference between the two runs."""
+import copy
+
+import numpy as np
+import pytest
+import yaml
+
+from swarmctl import config, sim
+from swarmctl.report import summarize
+
+BASE = yaml.safe_load(open("configs/paper-6dof.yaml"))
+GROUND_Z_M = -30.0
+
+
+def fly(mode, *, desired=40.0, vehicles=None, obstacles=None, duration_s=30.0,
+        ground_z_m=GROUND_Z_M):
+    tree = copy.deepcopy(BASE)
+    tree.pop("cases")
+    tree.pop("default_case")
+    if vehicles is not None:
+        tree["vehicles"] = vehicles
+    if obstacles is not None:
+        tree["obstacles"] = obstacles
+    tree["formation"]["desired_m"] = desired
+    tree["controller"]["safety"] = {"mode": mode}
+    tree["sim"].update(duration_s=duration_s, ground_z_m=ground_z_m)
+    cfg = config.from_tree(tree, "test")
+    rec = sim.run(cfg)
+    return cfg, rec, summarize(rec)
+
+
+def still(*starts):
+    return [{"id": k + 1, "start_enu_m": list(p), "velocity_enu_mps": [0.0, 0.0, 0.0]}
+            for k, p in enumerate(starts)]
+
+
+@pytest.mark.slow
+def test_connectivity_initial_edges_stay_below_delta_for_an_admissible_wide_formation():
+    # d_ij = 48 m < Delta satisfies Assumption 2; the saturated paper law overshoots past Delta
+    _, _, paper = fly("paper", desired=48.0, duration_s=20.0)
+    assert paper["connectivity"]["lost_edges"], "the case must break objective (1) without the layer"
+    _, _, safe = fly("cbf", desired=48.0, duration_s=20.0)
+    assert safe["connectivity"]["lost_edges"] == []
+    assert max(p["max_m"] for p in safe["pairs"].values()) < 50.0 - 0.1
+
+
+@pytest.mark.slow
+def test_separation_two_vehicles_closing_at_18_mps_stay_beyond_delta():
+    # closing at 18 m/s from 30 m: braking at the layer's 2 alpha (7.6 m/s^2) takes 21 m
+    vehicles = [{"id": 1, "start_enu_m": [0.0, 0.0, 0.0], "velocity_enu_mps": [9.0, 0.0, 0.0]},
+                {"id": 2, "start_enu_m": [30.0, 0.0, 0.0], "velocity_enu_mps": [-9.0, 0.0, 0.0]}]
+    _, _, paper = fly("paper", desired=20.0, vehicles=vehicles, obstacles=[], duration_s=10.0)
+    assert paper["pairs"]["1-2"]["min_m"] < 5.0
+    _, _, safe = fly("cbf", desired=20.0, vehicles=vehicles, obstacles=[], duration_s=10.0)
+    assert safe["pairs"]["1-2"]["min_m"] > 5.0 + 0.1
+
+
+@pytest.mark.slow
+def test_obstacle_head_on_at_20_mps_stays_beyond_delta_o():
+    obstacles = [{"id": "fast", "path": {"type": "constant", "start_enu_m": [-60.0, 0.0, 0.0],
+                                         "velocity_enu_mps": [20.0, 0.0, 0.0]}}]
+    tri = still([0.0, 0.0, 0.0], [40.0, 0.0, 0.0], [20.0, 20.0 * np.sqrt(3), 0.0])
+    for mode, kept in (("paper", False), ("cbf", True)):
+        _, _, s = fly(mode, vehicles=tri, obstacles=obstacles, duration_s=8.0)
+        closest = min(x["min_m"] for x in s["obstacles"]["fast"].values())
+        assert (closest > 5.0 + 0.1) is kept, (mode, closest)
+
+
+@pytest.mark.slow
+def test_floor_a_vehicle_sinking_at_8_mps_stops_above_home_plus_min_height():
+    # 15 m above ground, sinking: (12) has no notion of the ground and brakes only with
+    # alpha4 s + beta sgn(s) (0.1 N), so the paper law flies into it
+    vehicles = [{"id": 1, "start_enu_m": [0.0, 0.0, 0.0], "velocity_enu_mps": [0.0, 0.0, -8.0]},
+                {"id": 2, "start_enu_m": [30.0, 0.0, 0.0], "velocity_enu_mps": [0.0, 0.0, -8.0]}]
+    for mode in ("paper", "cbf"):
+        cfg, rec, _ = fly(mode, desired=30.0, vehicles=vehicles, obstacles=[], duration_s=8.0,
+                          ground_z_m=-15.0)
+        lowest = rec.p_enu_m[:, :, 2].min() + 15.0
+        if mode == "paper":
+            assert lowest < cfg.mission.min_height_m
+        else:
+            assert lowest > cfg.mission.min_height_m - 0.05, lowest
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("desired", [44.0, 46.0, 48.0, 49.0, 49.5])
+def test_admissible_formations_converge_with_no_edge_lost(desired):
+    """Wherever admission accepts d_ij (< Delta - eps - margin): no edge lost, connected
+    throughout, no pair within delta, final |d - d_ij| <= 0.1 m."""
+    cfg = config.load("configs/paper-6dof.yaml", overrides=[f"formation.desired_m={desired}"])
+    s = summarize(sim.run(cfg))
+    assert s["connectivity"]["lost_edges"] == [] and s["connectivity"]["connected_throughout"]
+    assert min(p["min_m"] for p in s["pairs"].values()) > 5.0
+    assert all(abs(p["final_m"] - desired) <= 0.1 for p in s["pairs"].values())
+
+
+def test_comparison_case_still_loses_its_link_with_the_layer_on():
+    """The layer keeps initial edges only where (37) attracts them: the comparison potential (38)
+    has no such edges, so its link is still lost as in the paper's Figure 7."""
+    cfg = config.load("configs/paper-6dof.yaml", case="comparison")
+    assert cfg.controller.safety.mode == "cbf"
+    s = summarize(sim.run(cfg))
+    assert s["connectivity"]["lost_edges"]
