@@ -29,6 +29,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_scenario_args(sim)
     sim.add_argument("--model", choices=["point-mass", "6dof"], help="vehicle model")
     sim.add_argument("--no-progress", action="store_true", help="no progress bar")
+    sim.add_argument("--check", action="store_true",
+                     help="exit 1 when an objective of Theorem 1 fails (report written anyway)")
     sim.set_defaults(func=cmd_sim)
 
     from . import fleet  # noqa: F401  (registers run/agent/operator commands when present)
@@ -51,6 +53,14 @@ def cmd_sim(args) -> int:
           f"{summary['wall_time_s']:.1f} s ({summary['real_time_factor'] or 0:.1f}x real time); "
           f"lost edges: {len(conn['lost_edges'])}; connected throughout: "
           f"{conn['connected_throughout']}; report: {args.out}/report.md")
+    th = summary["theorem1"]
+    if args.check and not th["all_passed"]:
+        failed = [k for k in ("1_no_initial_edge_lost", "2_no_pair_within_delta",
+                              "3_no_obstacle_within_delta_o", "4_formation_converged", "4_at_rest")
+                  if th[k] is False]
+        print(f"swarmctl: check failed: Theorem 1 {', '.join(failed)} (see {args.out}/report.md)",
+              file=sys.stderr)
+        return 1
     return 0
 
 

@@ -1,0 +1,126 @@
+"""The docs speak to users: every example `swarmctl` / `sitl-bridge` command in a
+fenced block of README.md and docs/*.md parses with the real argument parsers
+(nothing is executed), configs it names exist in a fresh clone, and no doc names
+a path of the machine it was written on. The README's account of the printed
+paper example (FAIL on (4b) only, `--check` exits 1) is checked against a run."""
+import json
+import re
+import shlex
+from pathlib import Path
+
+import pytest
+
+from sitl_bridge import cli as bridge_cli
+from swarmctl.cli import main as swarmctl_main
+
+REPO = Path(__file__).resolve().parents[1]
+DOCS = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
+MACHINE_PATHS = re.compile(r"(?<![\w.$])(/work/|/root/|/tmp/|/opt/|/home/|\.\./shared)")
+PROGRAMS = {"swarmctl": swarmctl_main.build_parser, "sitl-bridge": bridge_cli.build_parser}
+
+
+def _fenced_lines(text: str):
+    """(line number, line) of the commands inside ``` fences, continuations joined; in a
+    block with `$ ` prompts only the prompted lines (the rest is their output)."""
+    blocks, block, inside, pending, start = [], [], False, "", 0
+    for n, line in enumerate(text.splitlines(), 1):
+        if line.lstrip().startswith("```"):
+            if inside:
+                blocks.append(block)
+            inside, pending, block = not inside, "", []
+            continue
+        if not inside:
+            continue
+        if not pending:
+            start = n
+        if line.rstrip().endswith("\\"):
+            pending += line.rstrip()[:-1] + " "
+            continue
+        block.append((start, (pending + line).strip()))
+        pending = ""
+    for block in blocks:
+        prompted = [(n, x[2:]) for n, x in block if x.startswith("$ ")]
+        yield from prompted or block
+
+
+def doc_commands():
+    """(doc:line, argv) of each example command; `a && b` chains split."""
+    out = []
+    for doc in DOCS:
+        for n, line in _fenced_lines(doc.read_text()):
+            line = re.sub(r"<[^>]*>", "PLACEHOLDER", line)
+            if not any(p in line for p in PROGRAMS):
+                continue
+            for part in line.split("&&"):
+                argv = shlex.split(part, comments=True)
+                if argv and argv[0] in PROGRAMS:
+                    out.append((f"{doc.relative_to(REPO)}:{n}", argv))
+    return out
+
+
+COMMANDS = doc_commands()
+
+
+def test_the_docs_have_examples_to_check():
+    docs = {where.split(":")[0] for where, _ in COMMANDS}
+    assert {"README.md", "docs/operator.md", "docs/attach.md"} <= docs
+    assert len(COMMANDS) >= 30
+
+
+@pytest.mark.parametrize("where,argv", COMMANDS, ids=[w for w, _ in COMMANDS])
+def test_example_command_parses(where, argv, capsys):
+    parser = PROGRAMS[argv[0]]()
+    try:
+        args = parser.parse_args(argv[1:])
+    except SystemExit as exc:
+        err = capsys.readouterr().err.strip()
+        pytest.fail(f"{where}: `{' '.join(argv)}` does not parse (exit {exc.code}): {err}")
+    for value in vars(args).values():   # configs it names are in the repo
+        for v in value if isinstance(value, list) else [value]:
+            if isinstance(v, str) and v.startswith("configs/"):
+                assert (REPO / v).is_file(), f"{where}: {v} is not in the repo"
+
+
+def test_the_extractor_catches_a_broken_example(tmp_path, capsys):
+    """Negative control: a misspelled option in a fenced block fails to parse."""
+    bad = "```\n$ swarmctl formation set --distanse 30 \\\n    --run-dir out/x\n```\n"
+    (line,) = list(_fenced_lines(bad))
+    argv = shlex.split(line[1])
+    assert argv[:4] == ["swarmctl", "formation", "set", "--distanse"] and "--run-dir" in argv
+    with pytest.raises(SystemExit):
+        PROGRAMS["swarmctl"]().parse_args(argv[1:])
+
+
+@pytest.mark.parametrize("doc", DOCS, ids=[d.name for d in DOCS])
+def test_no_doc_names_a_machine_path(doc):
+    hits = [f"{doc.name}:{n}: {line.strip()}" for n, line in
+            enumerate(doc.read_text().splitlines(), 1) if MACHINE_PATHS.search(line)]
+    assert not hits, "\n".join(hits)
+
+
+def test_machine_path_pattern():
+    for bad in ("see /work/shared/protocol-notes.md", "--out /tmp/x", "(`../shared/paper.md`)",
+                "/root/.cargo/x.rs", "/opt/px4"):
+        assert MACHINE_PATHS.search(bad), bad
+    for fine in ("`$TMPDIR/swarmctl-$UID/`", "/dev/ttyUSB0", "`/tmp`-free", "out/run/report.md"):
+        assert not MACHINE_PATHS.search(fine), fine
+
+
+def test_readme_paper_example_fails_4b_only_and_check_exits_1(tmp_path, capsys):
+    """The README: the printed law of configs/paper.yaml chatters at the kink of (37),
+    so (4b) 'at rest' fails (max final speed as the README states) while (1)-(4a)
+    hold; with the C1 shape it comes to rest; --check turns a failure into exit 1."""
+    out = tmp_path / "paper"
+    assert swarmctl_main.main(["sim", "configs/paper.yaml", "--out", str(out), "--check",
+                               "--no-progress"]) == 1
+    assert "check failed: Theorem 1 4_at_rest" in capsys.readouterr().err
+    th = json.loads((out / "summary.json").read_text())["theorem1"]
+    assert th["4_at_rest"] is False
+    assert all(th[k] for k in ("1_no_initial_edge_lost", "2_no_pair_within_delta",
+                               "3_no_obstacle_within_delta_o", "4_formation_converged"))
+    stated = re.search(r"final speeds up to\s+([0-9.]+) m/s", (REPO / "README.md").read_text())
+    assert stated and float(stated.group(1)) == round(th["final_speed_max_mps"], 2)
+    c1 = tmp_path / "c1"
+    assert swarmctl_main.main(["sim", "configs/paper.yaml", "--out", str(c1), "--check",
+                               "--no-progress", "--set", "controller.potential_shape=c1"]) == 0
+    assert json.loads((c1 / "summary.json").read_text())["theorem1"]["all_passed"]
