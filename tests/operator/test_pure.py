@@ -301,3 +301,108 @@ def test_health_line_counts_vehicles_on_hold():
     line = mon.health_line(1.0, vs, [], lim)
     assert (line.vehicles_total, line.vehicles_ok, line.on_hold) == (3, 2, (2,))
     assert mon.health_extra(mon.to_swarm_health(line, lim, ()))["on_hold"] == [2]
+
+
+# --- operator input rules (CLI and agents) and repeats -------------------------------
+from swarmctl.bus.codec import CommandReply  # noqa: E402
+from swarmctl.bus.commands import CommandArgsError, check_args  # noqa: E402
+from swarmctl.cli import inputs, operator as op  # noqa: E402
+from swarmctl.cli.errors import UsageError  # noqa: E402
+
+
+@pytest.mark.parametrize("command,args,why", [
+    ("formation_set", {"distance_m": 30, "duration_s": 0}, "duration_s = 0 must be > 0"),
+    ("formation_set", {"distance_m": 30, "pairs": {"1-2": 30}}, "exactly one"),
+    ("formation_set", {"pairs": {"12": 30}}, "expected I-J"),
+    ("formation_set", {"pairs": {"2-2": 30}}, "itself"),
+    ("formation_set", {"pairs": {"1-2": float("nan")}}, "not a finite number"),
+    ("formation_set", {"shape": {"1": [0, 0]}}, "shape 1"),
+    ("obstacle_add", {"id": "r", "position_m": [0, 0, 0], "waypoints_m": [[0, 0, 0], [1, 0, 0]]},
+     "not both"),
+    ("obstacle_add", {"id": "r", "waypoints_m": [[0, 0, 0]]}, "at least 2 points"),
+    ("obstacle_add", {"id": "r", "waypoints_m": [[0, 0, 0], [1, 0, 0]], "velocity_mps": [1, 0, 0]},
+     "velocity_mps goes with position_m"),
+    ("obstacle_add", {"id": "r", "position_m": [0, 0, 0], "speed_mps": 2}, "go with waypoints_m"),
+    ("obstacle_add", {"id": "bad id!", "position_m": [0, 0, 0]}, "obstacle id"),
+    ("obstacle_move", {"id": "rock"}, "nothing to change"),
+    ("stop", {"hold_s": -1}, "hold_s = -1 must be >= 0"),
+])
+def test_command_argument_rules_refuse_with_the_reason(command, args, why):
+    with pytest.raises(CommandArgsError, match=None) as e:
+        check_args(command, args)
+    assert why in str(e.value)
+
+
+def test_command_argument_rules_pass_what_the_agents_act_on():
+    for command, args in [("formation_set", {"distance_m": 30, "duration_s": 10, "delay_s": 1}),
+                          ("formation_set", {"pairs": {"2-1": 30}, "start_s": 5.0}),
+                          ("obstacle_add", {"id": "r", "position_m": [0, 0, 0],
+                                            "velocity_mps": [1, 0, 0], "radius_m": 1}),
+                          ("obstacle_add", {"id": "w", "waypoints_m": [[0, 0, 0], [9, 0, 0]],
+                                            "speed_mps": 2, "loop": True}),
+                          ("obstacle_move", {"id": "r", "velocity_mps": [0, 1, 0]}),
+                          ("obstacle_remove", {"id": "r"}), ("stop", {"hold_s": 0}),
+                          ("takeoff", {"alt_m": 30}), ("land", {})]:
+        check_args(command, args)
+
+
+def test_obstacle_clearance_is_to_the_surface_against_delta_o():
+    pos = {1: (0.0, 0.0, 10.0), 2: (40.0, 0.0, 10.0), 3: None}      # 3: no position yet
+    # centre 6 m from vehicle 1, radius 1.5: surface 4.5 m < delta_o 5
+    assert op.obstacle_clearance({"position_m": [6, 0, 10], "radius_m": 1.5}, pos, 5.0) == (1, 4.5)
+    assert op.obstacle_clearance({"position_m": [6, 0, 10], "radius_m": 0.5}, pos, 5.0) is None
+    hit = op.obstacle_clearance({"waypoints_m": [[38, 0, 10], [0, 50, 0]]}, pos, 5.0)
+    assert hit == (2, 2.0)                                  # a path's first point counts
+    assert op.obstacle_clearance({"velocity_mps": [1, 0, 0]}, pos, 5.0) is None   # move: no start
+
+
+def _reply(accepted, reason, phase):
+    return CommandReply(accepted, reason, data={"phase": phase})
+
+
+def test_repeats_read_the_same_for_every_command(capsys):
+    """land while landing (the agent refuses: not applicable) and stop while landing (the
+    agent accepts a no-op) are both repeats: the same words, exit 0; a real refusal is 1."""
+    assert op._report("land", [(1, _reply(False, "land does not apply in phase land", "land"))]) == 0
+    assert op._report("stop", [(1, _reply(True, "already land", "land"))]) == 0
+    assert op._report("hold", [(2, _reply(False, "hold does not apply in phase hold", "hold"))]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out == ["vehicle 1: land: already land (nothing to do)",
+                   "vehicle 1: stop: already land (nothing to do)",
+                   "vehicle 2: hold: already hold (nothing to do)"]
+    assert op._report("resume", [(1, _reply(False, "resume does not apply in phase land",
+                                            "land"))]) == 1
+    assert op._report("land", [(1, None)]) == 1
+
+
+@pytest.mark.parametrize("text,ok", [
+    ("tcp/127.0.0.1:7447", True), ("udp/[::1]:7447", True), ("tcp/host-a.lan:7447?x=1", True),
+    ("unixsock-stream//tmp/z.sock", True), ("garbage", False), ("127.0.0.1:7447", False),
+    ("tcp/127.0.0.1", False), ("tcp/127.0.0.1:0", False), ("tcp/127.0.0.1:70000", False),
+    ("foo/1.2.3.4:5", False), ("tcp/", False)])
+def test_zenoh_endpoints_as_zenoh_parses_them(text, ok):
+    if ok:
+        assert inputs.zenoh_endpoint(text) == text
+    else:
+        with pytest.raises(UsageError, match=f"--zenoh '{text}'"):
+            inputs.zenoh_endpoint(text)
+
+
+@pytest.mark.parametrize("text,ok", [
+    ("udpin:0.0.0.0:14540", True), ("udpout:10.0.0.2:14550", True), ("tcp:127.0.0.1:5760", True),
+    ("/dev/null", True), ("COM3", True), ("garbage", False), ("udpin:0.0.0.0", False),
+    ("tcp:host:port", False), ("/dev/ttyNOPE9", False)])
+def test_mavlink_urls_we_can_open(text, ok):
+    if ok:
+        assert inputs.mavlink_url(text) == text
+    else:
+        with pytest.raises(UsageError, match=f"--mavlink '{text}'"):
+            inputs.mavlink_url(text)
+
+
+def test_zenoh_error_text_drops_the_rust_wrapper_and_build_paths():
+    raw = ('Json5Err(Message { msg: "Endpoints must be of the form <protocol>/<address>: garbage '
+           'at /root/.cargo/git/checkouts/zenoh-9c59/cc83980/commons/endpoint.rs:615.", '
+           'location: Some(Location { line: 1, column: 2 }) }) at /root/.cargo/x/config.rs:86.')
+    text = inputs.zenoh_error_text(RuntimeError(raw))
+    assert text == "Endpoints must be of the form <protocol>/<address>: garbage"
