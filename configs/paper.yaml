@@ -23,8 +23,8 @@ controller:
   k_d: 0.5
   k_o: 1.0                       # P^o reuses P^r (same k_r)
   filter_lambda_s: 0.05          # choice: lambda of (13) is not given
-  potential_shape: printed
-  inner_band: printed
+  potential_shape: printed        # (37) as printed (kink at d_ij); the default is c1
+  inner_band: printed             # (6)/(7) as printed (off inside delta + eps); the default is hold_max
   w_form: printed
   sliding_reference: filtered    # choice: s_i = p_dot_i - h_i (dynamic surface control)
   connectivity_preservation: true
