@@ -124,7 +124,7 @@ def safety_params(cfg: ScenarioCfg, mass_kg, envelope: ThrustLimits):
         obstacle_clearance_m=geo.obstacle_min_separation_m + geo.eps_m + sc.margin_m,
         gamma_ps=sc.gamma_ps, brake_fraction=sc.brake_fraction, lookahead_s=sc.lookahead_s,
         obstacle_range_m=geo.obstacle_detection_m or geo.comm_radius_m,
-        hear_range_m=geo.comm_radius_m), brake
+        hear_range_m=geo.comm_radius_m, floor_margin_m=sc.margin_m), brake
 
 
 def safe_u(model: SwarmModel, p_enu_m, v_enu_mps, u_n, pairs_i, pairs_j, attract, obs_p_enu_m,
@@ -267,6 +267,8 @@ def run(cfg: ScenarioCfg, model_name: str | None = None, duration_s: float | Non
         desired_m=desired_full,
         initial_edges=[(ids[a], ids[b]) for a, b in zip(e_i, e_j)],
         wall_time_s=wall, events=[],
+        home_z_m=None if cfg.sim.ground_z_m is None else [cfg.sim.ground_z_m] * n,
+        min_height_m=cfg.mission.min_height_m,
     )
 
 
@@ -350,7 +352,7 @@ def _run_point_mass_fused(cfg, sw: SwarmModel, obstacles, p, v, steps, record_ev
                                                         env.tilt_max_rad, *sw.brake_mps2,
                                                         sw.floor_z_m)),
                    safety_kernel_params(sw.safety) if sw.safety is not None
-                   else np.zeros(7))
+                   else np.zeros(8))
     m, e = len(obstacles), len(i)
     work = [np.empty((n, 3)) for _ in range(4)] + [
         np.empty((n, 3)), np.empty(e, np.bool_), np.empty((n, m, 3)), np.empty((n, m), np.bool_),

@@ -144,7 +144,8 @@ class _Recorder:
             min_separation_m=geo.min_separation_m,
             obstacle_min_separation_m=geo.obstacle_min_separation_m, eps_m=model.gains.eps_m,
             desired_m=desired, initial_edges=[(ids[a], ids[b]) for a, b in zip(ai[keep], aj[keep])],
-            wall_time_s=wall_s, events=sorted(events, key=lambda e: e["t_s"]))
+            wall_time_s=wall_s, events=sorted(events, key=lambda e: e["t_s"]),
+            home_z_m=[ground_z_of(cfg)] * n, min_height_m=cfg.mission.min_height_m)
 
 
 def announce_hub(swarm: str, endpoint: str, out: Path | None) -> list[Path]:

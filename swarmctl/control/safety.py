@@ -9,7 +9,7 @@ current velocities,
 * every initial edge shorter than R_c = Delta - eps - margin (objective 1),
 * every pair farther apart than D_s = delta + eps + margin (objective 2),
 * every obstacle farther than D_o = delta_o + eps + margin (objective 3),
-* every vehicle above its floor (home + mission.min_height_m, or the ground),
+* every vehicle above its floor (home + mission.min_height_m, + margin),
 
 by editing u_i of (12) as little as possible: per vehicle,
 
@@ -74,6 +74,7 @@ class SafetyParams:
     lookahead_s: float = 0.1     # barriers evaluated at p + v * lookahead (attitude lag, bus delay)
     obstacle_range_m: float = np.inf   # obstacles beyond are not heard
     hear_range_m: float = np.inf       # listed pairs farther apart are not heard (Delta)
+    floor_margin_m: float = 0.0        # the floor barrier sits this far above the floor
 
 
 @dataclass(frozen=True)
@@ -214,6 +215,7 @@ def _safety_kernel(n_solve, p, v, u_nom, mass, drag, t_min, t_max, tilt, alpha, 
                    u_out, active, infeasible, floor_margin):
     """The filtered u for the first ``n_solve`` rows (vehicles) of ``p``."""
     r_c, d_s, d_o, gamma, look, o_range, hear = sp[0], sp[1], sp[2], sp[3], sp[4], sp[5], sp[6]
+    floor_gap = sp[7]
     n, m_obs, e_n = p.shape[0], obs_p.shape[0], pairs_i.shape[0]
     deg = np.zeros(n, np.int64)
     heard = np.zeros(e_n, np.bool_)
@@ -280,7 +282,7 @@ def _safety_kernel(n_solve, p, v, u_nom, mass, drag, t_min, t_max, tilt, alpha, 
         floor_margin[a] = np.inf
         if np.isfinite(fz):
             floor_margin[a] = p[a, 2] - fz
-            x = pa2 - fz
+            x = pa2 - fz - floor_gap
             au = alpha_up[a]
             root = np.sqrt(2.0 * au * max(x, 1e-4))
             need = min(-gamma * (root + v[a, 2]) - au * v[a, 2] / root, au)
@@ -318,7 +320,7 @@ def safety_kernel_params(params: SafetyParams) -> np.ndarray:
     """The parameters as ``_safety_kernel`` takes them."""
     return np.array([params.comm_limit_m, params.separation_m, params.obstacle_clearance_m,
                      params.gamma_ps, params.lookahead_s, params.obstacle_range_m,
-                     params.hear_range_m], np.float64)
+                     params.hear_range_m, params.floor_margin_m], np.float64)
 
 
 def safety_filter(p_enu_m, v_enu_mps, u_nom_n, pairs_i, pairs_j, attract, obs_p_enu_m,

@@ -71,6 +71,8 @@ class Recording:
     initial_edges: list[tuple[int, int]]  # vehicle ids, i<j
     wall_time_s: float
     events: list[dict] = field(default_factory=list)  # {"t_s", "kind", "text"}
+    home_z_m: list[float] | None = None   # (N,) each vehicle's home (ground) in the swarm frame
+    min_height_m: float | None = None     # the safety layer's floor above home
 
     # ------------------------------------------------------------------ validation
     def __post_init__(self) -> None:
@@ -133,6 +135,13 @@ class Recording:
                 raise ValueError(f"Recording.events: {ev!r} must be a dict with keys t_s, kind, text")
             evs.append(dict(ev))
         self.events = evs
+        if self.home_z_m is not None:
+            self.home_z_m = [float(z) for z in self.home_z_m]
+            if len(self.home_z_m) != len(self.vehicle_ids):
+                raise ValueError(f"Recording.home_z_m: expected {len(self.vehicle_ids)} values, "
+                                 f"got {len(self.home_z_m)}")
+        if self.min_height_m is not None:
+            self.min_height_m = float(self.min_height_m)
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -173,6 +182,8 @@ class Recording:
             "obstacle_ids": self.obstacle_ids,
             "initial_edges": [list(e) for e in self.initial_edges],
             "events": self.events,
+            "home_z_m": self.home_z_m,
+            "min_height_m": self.min_height_m,
             **{k: getattr(self, k) for k in _SCALARS},
         }
         arrays = {name: getattr(self, name) for name in _ARRAY_SPECS}

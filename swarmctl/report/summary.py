@@ -34,6 +34,7 @@ MAX_VIOLATIONS = 1000  # per kind; the remainder is counted in `violations_trunc
 LAMBDA2_CONNECTED_TOL = 1e-9  # lambda2 > tol  <=>  graph connected (Lemma 1 / Fiedler)
 FORMATION_REL_TOL = 0.05  # Theorem 1 (4): |d_final - d_ij| <= tol * d_ij
 REST_SPEED_TOL_MPS = 0.1  # Theorem 1 (4): ||v_i(t_f)|| <= tol
+FLOOR_TOL_M = 0.0         # the floor is kept while every height above home stays > min_height_m
 
 
 # ------------------------------------------------------------------------ kernels
@@ -277,6 +278,18 @@ def summarize(rec: Recording, *, max_all_pairs_n: int = MAX_ALL_PAIRS_N,
         "1_no_initial_edge_lost", "2_no_pair_within_delta", "3_no_obstacle_within_delta_o",
         "4_formation_converged", "4_at_rest"))
 
+    # height above home (the safety layer's floor) ------------------------------------
+    height = None
+    if rec.home_z_m is not None:
+        above = rec.p_enu_m[:, :, 2] - np.asarray(rec.home_z_m)[None, :]
+        k_min = np.argmin(above, axis=0)
+        height = {"min_height_m": rec.min_height_m,
+                  "lowest_above_home_m": {str(v): {"min_m": _f(above[k_min[n], n]),
+                                                   "t_min_s": _f(t[k_min[n]])}
+                                          for n, v in enumerate(ids)},
+                  "floor_kept": (None if rec.min_height_m is None
+                                 else bool(np.all(above.min(axis=0) > rec.min_height_m - FLOOR_TOL_M)))}
+
     events = sorted((json_safe(e) for e in rec.events),
                     key=lambda e: (math.inf if e["t_s"] is None else float(e["t_s"]), str(e["kind"])))
     summary = {
@@ -311,6 +324,7 @@ def summarize(rec: Recording, *, max_all_pairs_n: int = MAX_ALL_PAIRS_N,
         "violations": {"separation": sep[:MAX_VIOLATIONS], "obstacle": obs_viol[:MAX_VIOLATIONS]},
         "violations_truncated": truncated,  # episodes beyond the first MAX_VIOLATIONS (by time) per kind
         "theorem1": theorem1,
+        "height": height,   # None: the homes are not known (no ground in the config)
         "events": events,
     }
     return json_safe(summary)

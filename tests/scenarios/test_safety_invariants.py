@@ -65,7 +65,7 @@ def test_obstacle_head_on_at_20_mps_stays_beyond_delta_o():
     for mode, kept in (("paper", False), ("cbf", True)):
         _, _, s = fly(mode, vehicles=tri, obstacles=obstacles, duration_s=8.0)
         closest = min(x["min_m"] for x in s["obstacles"]["fast"].values())
-        assert (closest > 5.0 + 0.1) is kept, (mode, closest)
+        assert bool(closest > 5.0 + 0.1) is kept, (mode, closest)
 
 
 @pytest.mark.slow
@@ -74,14 +74,26 @@ def test_floor_a_vehicle_sinking_at_8_mps_stops_above_home_plus_min_height():
     # alpha4 s + beta sgn(s) (0.1 N), so the paper law flies into it
     vehicles = [{"id": 1, "start_enu_m": [0.0, 0.0, 0.0], "velocity_enu_mps": [0.0, 0.0, -8.0]},
                 {"id": 2, "start_enu_m": [30.0, 0.0, 0.0], "velocity_enu_mps": [0.0, 0.0, -8.0]}]
-    for mode in ("paper", "cbf"):
-        cfg, rec, _ = fly(mode, desired=30.0, vehicles=vehicles, obstacles=[], duration_s=8.0,
+    for mode, kept in (("paper", False), ("cbf", True)):
+        cfg, rec, s = fly(mode, desired=30.0, vehicles=vehicles, obstacles=[], duration_s=8.0,
                           ground_z_m=-15.0)
         lowest = rec.p_enu_m[:, :, 2].min() + 15.0
-        if mode == "paper":
-            assert lowest < cfg.mission.min_height_m
-        else:
-            assert lowest > cfg.mission.min_height_m - 0.05, lowest
+        assert bool(lowest > cfg.mission.min_height_m) is kept, (mode, lowest)
+        assert s["height"]["floor_kept"] is kept
+        assert s["height"]["lowest_above_home_m"]["1"]["min_m"] == pytest.approx(
+            rec.p_enu_m[:, 0, 2].min() + 15.0)
+
+
+@pytest.mark.slow
+def test_floor_an_obstacle_dropping_onto_a_vehicle_does_not_push_it_into_the_ground():
+    # the printed w_ik gives vehicle 1 the obstacle's velocity (4 m/s down) while it is near
+    tri = still([0.0, 0.0, 0.0], [40.0, 0.0, 0.0], [20.0, 20.0 * np.sqrt(3), 0.0])
+    drop = [{"id": "drop", "path": {"type": "constant", "start_enu_m": [1.0, 1.0, 25.0],
+                                    "velocity_enu_mps": [0.0, 0.0, -4.0]}}]
+    for mode, kept in (("paper", False), ("cbf", True)):
+        _, _, s = fly(mode, vehicles=tri, obstacles=drop, duration_s=30.0)
+        assert s["height"]["floor_kept"] is kept, (mode, s["height"])
+        assert min(v["min_m"] for v in s["obstacles"]["drop"].values()) > 5.0
 
 
 @pytest.mark.slow
