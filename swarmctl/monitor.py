@@ -9,7 +9,9 @@ limits of the config, the quantities Theorem 1 is about:
 * the smallest pair distance vs delta, the smallest obstacle distance
   (to the obstacle's surface: centre distance - radius) vs delta_o, the
   largest distance of an initial (linked) pair vs Delta;
-* the largest obstacle closing speed.
+* the largest obstacle closing speed;
+* how many vehicles are ok (flying their part: not failed, not without
+  autopilot link, not on hold) and which are on hold.
 
 ``alerts(line, limits)`` turns it into alerts: a margin below
 ``alert_fraction`` of its bound (pair: (d - delta)/delta, obstacle:
@@ -43,7 +45,8 @@ class VehicleSample:
     p_enu_m: tuple
     v_enu_mps: tuple = (0.0, 0.0, 0.0)
     heard: frozenset | None = None      # ids this vehicle hears; None: unknown (use geometry)
-    ok: bool = True                     # lifecycle not failed / link lost
+    ok: bool = True                     # lifecycle not failed / link lost / on hold
+    on_hold: bool = False               # in the autopilot's position hold (phase hold)
 
 
 @dataclass(frozen=True)
@@ -99,6 +102,7 @@ class HealthLine:
     max_closing_mps: float | None = None
     max_closing: tuple | None = None
     heard_edges: int = 0
+    on_hold: tuple = ()                 # ids of the vehicles on hold (not in vehicles_ok)
 
 
 def health_line(t_s: float, vehicles: list[VehicleSample], obstacles: list[ObstacleSample],
@@ -146,7 +150,7 @@ def health_line(t_s: float, vehicles: list[VehicleSample], obstacles: list[Obsta
                     closing_max, closing = rate, (ids[a], o.obstacle_id)
     return HealthLine(float(t_s), n, sum(1 for s in vs if s.ok), lam, min_pair_m, min_pair,
                       min_obs_m, min_obs, max_link_m, max_link, tuple(lost), closing_max, closing,
-                      int(edges.sum()))
+                      int(edges.sum()), tuple(s.vehicle_id for s in vs if s.on_hold))
 
 
 def _hears(a: VehicleSample, b: VehicleSample) -> bool:
@@ -210,6 +214,7 @@ def to_swarm_health(line: HealthLine, lim: Limits, found: tuple[Alert, ...]) -> 
     extra = {"max_link_m": _r(line.max_link_m), "max_link": line.max_link,
              "min_pair": line.min_pair, "min_obstacle": line.min_obstacle,
              "max_closing_mps": _r(line.max_closing_mps), "heard_edges": line.heard_edges,
+             "on_hold": list(line.on_hold),
              "delta_m": lim.delta_m, "comm_radius_m": lim.comm_radius_m,
              "delta_o_m": lim.delta_o_m, "envelope_mps": lim.envelope_mps,
              "alerts": [a.text for a in found]}
@@ -352,8 +357,9 @@ def _agent_sample(agent) -> VehicleSample | None:
         return None
     heard = frozenset(agent.bus.neighbours()) if agent.bus is not None else frozenset()
     v = st.v_enu_mps if st.v_enu_mps is not None else (0.0, 0.0, 0.0)
+    phase = agent.phase.value
     return VehicleSample(agent.vehicle_id, tuple(st.p_enu_m), tuple(v), heard,
-                         agent.phase.value not in ("failed", "link_lost"))
+                         phase not in ("failed", "link_lost", "hold"), phase == "hold")
 
 
 def operator_obstacle_samples(agents, t_vehicle_s: float) -> list[ObstacleSample]:

@@ -30,6 +30,7 @@ from ..link.errors import VehicleLinkError
 from ..link.flavours import VehicleConfigError
 from ..link.vehicle import DEFAULT_STREAMS_HZ, VehicleLink
 from .controller import AgentController, AgentSetpoint, HeardNeighbour, HeardObstacle
+from . import ground
 from .hover import HoverThrottle
 from .lifecycle import Event, FaultPolicy, Phase, next_phase
 
@@ -77,6 +78,8 @@ class AgentOptions:
     # the link's clock (seconds): wall time, or the simulator's time when the world
     # is simulated in the same process (`swarmctl run`)
     clock: Callable[[], float] = time.monotonic
+    auto_arm: bool | None = None         # None: the config's mission.auto_arm, else off
+    safe_exit: bool = False              # on exit: hold if airborne, disarm on the ground
 
 
 class Agent:
@@ -89,8 +92,9 @@ class Agent:
         self.options = options
         self.controller = AgentController(cfg, self.vehicle_id)
         self.phase = Phase.CONNECT
+        auto_arm = options.auto_arm if options.auto_arm is not None else cfg.mission.auto_arm
         self.policy = FaultPolicy(cfg.mission.on_all_neighbours_lost,
-                                  cfg.mission.on_invariant_breach)
+                                  cfg.mission.on_invariant_breach, auto_arm=bool(auto_arm))
         self.events: list[dict] = []
         self.stats = AgentStats()
         self.last_setpoint: AgentSetpoint | None = None
@@ -164,7 +168,11 @@ class Agent:
                 try:
                     async with serve_commands(self.session, self.cfg.swarm.name,
                                               self._on_command, target=self.vehicle_id):
-                        await self._lifecycle(stop)
+                        try:
+                            await self._lifecycle(stop)
+                        finally:
+                            if self.options.safe_exit and self.phase != Phase.CONNECT:
+                                await ground.safe_exit(self)
                 except VehicleConfigError as exc:
                     self.fire(Event.PREFLIGHT_REFUSED)
                     self._log("refused", str(exc))
@@ -188,6 +196,9 @@ class Agent:
         for note in sem.notes:
             self._log("preflight", note)
         self.fire(Event.PREFLIGHT_OK)
+        if self.phase == Phase.LANDED:
+            self._log("preflight", "mission.auto_arm is off: on the ground until the operator's "
+                                   "`swarmctl takeoff`")
         status_every = 1.0 / self.cfg.mission.status_hz
         async with asyncio.TaskGroup() as tg:
             tg.create_task(self._status_loop(stop, status_every))
@@ -203,17 +214,7 @@ class Agent:
         while not stop.is_set():
             phase = self.phase
             if phase == Phase.ARM:
-                st = await link.wait_until(lambda s: s.p_enu_m is not None, 30.0,
-                                           "a position (GLOBAL_POSITION_INT)")
-                alt = float(self.start_enu_m[2] - st.p_enu_m[2])
-                if not alt > 1.0:
-                    self._log("refused", f"start point {self.start_enu_m.tolist()} is only "
-                                         f"{alt:.1f} m above the vehicle: not taking off")
-                    self.fire(Event.PREFLIGHT_REFUSED)
-                    continue
-                self._log("takeoff", f"to {alt:.1f} m above home")
-                await link.takeoff(alt, wait=False)
-                self.fire(Event.ARMED)
+                await ground.take_off(self, stop)
             elif phase == Phase.TAKEOFF:
                 await self._wait_at_start(stop)
             elif phase == Phase.READY:
@@ -243,7 +244,7 @@ class Agent:
             await wait_any(stop, self._wake, 0.5)
             self._check_link()
             st = self.link.state
-            if self.phase in (Phase.LAND, Phase.HOLD) and not st.armed and st.landed_state in (None, 1):
+            if self.phase in (Phase.LAND, Phase.HOLD) and not st.armed and ground.on_ground(st):
                 self.fire(Event.DISARMED)
 
     def _check_link(self) -> None:
@@ -287,6 +288,10 @@ class Agent:
                     and np.linalg.norm(st.v_enu_mps) < 1.0):
                 self.fire(Event.AT_START)
                 return
+            if not st.armed and ground.on_ground(st):   # e.g. the autopilot's preflight disarm
+                self._log("fault", "disarmed on the ground during take-off")
+                self.fire(Event.DISARMED)
+                return
             await asyncio.sleep(0.05)
 
     async def _wait_neighbours(self, stop: asyncio.Event) -> None:
@@ -301,8 +306,14 @@ class Agent:
                 return
             if self._vehicle_time() - t_ready > self.cfg.mission.ready_timeout_s:
                 missing = sorted(set(self.initial_neighbours) - set(ready))
+                if self.initial_neighbours and not set(self.initial_neighbours) & set(heard):
+                    self._log("ready_timeout", f"no neighbour of {sorted(self.initial_neighbours)} "
+                                               f"heard in {self.cfg.mission.ready_timeout_s:g} s: "
+                                               "not starting the formation alone")
+                    self.fire(Event.ALL_NEIGHBOURS_LOST)
+                    return
                 self._log("ready_timeout", f"starting without neighbours {missing} ready")
-                self.fire(Event.NEIGHBOURS_READY)
+                self.fire(Event.READY_TIMEOUT)
                 return
             await wait_any(stop, self._wake, 0.02)
 

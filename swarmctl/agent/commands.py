@@ -10,22 +10,23 @@ the agent's events (kind ``command``) as received, with the outcome.
 | ``obstacle_move`` | ``id`` and any of the above | new path from now |
 | ``obstacle_remove`` | ``id`` | |
 | ``arm`` | | arm a landed vehicle (``takeoff`` arms too) |
-| ``takeoff`` ``hold`` ``land`` ``resume`` | | lifecycle events |
+| ``takeoff`` ``hold`` ``land`` | | lifecycle events |
+| ``resume`` | | hold -> formation; refused when the formation would drop back to hold at once |
 | ``stop`` | ``hold_s`` (default 2) | hold, then land after ``hold_s`` of vehicle time |
 """
 from __future__ import annotations
 
 import asyncio
 import json
+import math
 import re
 
 from ..bus.codec import CommandReply, CommandRequest
-from . import reconfigure
+from . import ground, reconfigure
 from .lifecycle import Event, Phase
 from .operator_obstacles import ObstacleCommandError, registry
 
-_LIFECYCLE = {"hold": Event.CMD_HOLD, "land": Event.CMD_LAND, "resume": Event.CMD_RESUME,
-              "takeoff": Event.CMD_TAKEOFF}
+_LIFECYCLE = {"hold": Event.CMD_HOLD, "land": Event.CMD_LAND, "takeoff": Event.CMD_TAKEOFF}
 STOP_HOLD_S = 2.0
 _LANDING = (Phase.LAND, Phase.LANDED)
 _OBSTACLE_ID_RE = re.compile(r"^[A-Za-z0-9_-]{1,16}$")
@@ -69,16 +70,58 @@ def _lifecycle(command: str):
 def _arm(agent, args):
     if agent.phase != Phase.LANDED:
         raise Refused(f"arm applies to a landed vehicle; phase is {agent.phase.value} "
-                      f"(the agent arms itself after preflight; takeoff arms a landed one)")
+                      f"(takeoff arms a landed vehicle and takes it off)")
     if agent.link is None or agent.link.state.armed:
         raise Refused("already armed" if agent.link is not None else "no autopilot link")
     _spawn(agent, _arm_task(agent))
     return "arming", {"phase": agent.phase.value}
 
 
+def _resume(agent, args):
+    """hold -> formation, only when the formation would not leave again at once:
+    the agent's own fault rules (every neighbour lost, a pair within delta, an
+    obstacle within delta_o) would put it back on hold in its first step."""
+    if agent.phase != Phase.HOLD:
+        raise Refused(f"resume applies to a vehicle on hold; phase is {agent.phase.value}")
+    why = resume_blocker(agent)
+    if why is not None:
+        raise Refused(f"resume would not take effect: {why}; the vehicle stays on hold")
+    after = agent.fire(Event.CMD_RESUME)
+    return f"{Phase.HOLD.value} -> {after.value}", {"phase": after.value}
+
+
+def resume_blocker(agent) -> str | None:
+    """Why the formation cannot resume now (None: it can), by the rules of
+    ``Agent._formation_loop`` and ``Agent._check_invariants``."""
+    st = agent.link.state if agent.link is not None and agent.link.flavour is not None else None
+    if st is None or st.link_lost or st.p_enu_m is None:
+        return "no position from the autopilot"
+    heard = agent.bus.neighbours() if agent.bus is not None else {}
+    if agent.initial_neighbours and not heard:
+        return (f"no neighbour heard (of {sorted(agent.initial_neighbours)}): the agent would "
+                f"leave formation again (all neighbours lost)")
+    geo = agent.cfg.geometry
+    p = st.p_enu_m
+    for vid, h in sorted(heard.items()):
+        d = math.dist(h.state.position_enu_m, p)
+        if d <= geo.min_separation_m:
+            return f"pair {agent.vehicle_id}-{vid} at {d:.2f} m <= delta = {geo.min_separation_m:g} m"
+    obs = [(oid, h.obstacle.position_enu_m) for oid, h in sorted(agent.bus.obstacles().items())] \
+        if agent.bus is not None else []
+    if agent.extra_obstacles is not None:
+        obs += [(o.obstacle_id, o.p_enu_m)
+                for o in agent.extra_obstacles(agent, agent._vehicle_time(), p)]
+    for oid, c in obs:
+        d = math.dist(c, p)
+        if d <= geo.obstacle_min_separation_m:
+            return (f"obstacle {oid} at {d:.2f} m <= delta_o = {geo.obstacle_min_separation_m:g} m "
+                    f"(invariant breach)")
+    return None
+
+
 async def _arm_task(agent) -> None:
     try:
-        await agent.link.arm(timeout_s=30.0)
+        await ground.arm_on_ground(agent.link, timeout_s=30.0)
         agent._log("command_done", "armed")
     except Exception as exc:   # reported in the events, never raised into the loop
         agent._log("command_failed", f"arm: {exc}")
@@ -179,7 +222,7 @@ _HANDLERS = {
     "formation_set": _formation_set,
     "obstacle_add": _obstacle_add, "obstacle_move": _obstacle_move,
     "obstacle_remove": _obstacle_remove,
-    "arm": _arm, "stop": _stop,
+    "arm": _arm, "stop": _stop, "resume": _resume,
     **{name: _lifecycle(name) for name in _LIFECYCLE},
 }
 COMMANDS = tuple(sorted(_HANDLERS))

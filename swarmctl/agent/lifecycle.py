@@ -2,6 +2,10 @@
 
 connect -> preflight -> arm -> takeoff -> ready -> formation -> (hold | land) -> landed
 
+After preflight the agent arms by itself only when the policy allows it
+(``mission.auto_arm``); otherwise it waits on the ground in ``landed`` for the
+operator's ``takeoff``, which (as after a landing) goes landed -> arm. An arm
+or take-off the autopilot refuses leaves the vehicle on the ground (landed).
 Faults (lost autopilot link, lost every neighbour, an invariant breach) and
 operator commands move a flying vehicle to hold or land. The machine only
 decides; the agent performs the MAVLink actions the new state needs.
@@ -21,7 +25,7 @@ class Phase(str, enum.Enum):
     FORMATION = "formation"  # streaming SET_ATTITUDE_TARGET from the controller
     HOLD = "hold"            # autopilot position hold (PX4 AUTO.LOITER / ArduCopter LOITER)
     LAND = "land"
-    LANDED = "landed"
+    LANDED = "landed"        # on the ground: landed, or waiting for the operator's takeoff
     LINK_LOST = "link_lost"  # autopilot silent: it runs its own failsafe
     FAILED = "failed"        # refused to fly (e.g. vehicle misconfigured)
 
@@ -34,8 +38,10 @@ class Event(str, enum.Enum):
     PREFLIGHT_OK = "preflight_ok"
     PREFLIGHT_REFUSED = "preflight_refused"
     ARMED = "armed"
+    ARM_FAILED = "arm_failed"              # the autopilot refused to arm or to take off
     AT_START = "at_start"
     NEIGHBOURS_READY = "neighbours_ready"
+    READY_TIMEOUT = "ready_timeout"        # some initial neighbours heard, not all ready in time
     LINK_LOST = "link_lost"
     LINK_BACK = "link_back"
     ALL_NEIGHBOURS_LOST = "all_neighbours_lost"
@@ -49,23 +55,29 @@ class Event(str, enum.Enum):
 
 @dataclass(frozen=True)
 class FaultPolicy:
-    """What a fault does to a flying vehicle ("hold" or "land")."""
+    """What a fault does to a flying vehicle ("hold" or "land"), and whether
+    the agent arms by itself after preflight (``auto_arm``; else it waits on
+    the ground for the operator's takeoff)."""
 
     on_all_neighbours_lost: str = "hold"
     on_invariant_breach: str = "hold"
     on_link_back: str = "hold"
+    auto_arm: bool = True
 
 
 def next_phase(phase: Phase, event: Event, policy: FaultPolicy = FaultPolicy()) -> Phase:
     """The transition function. Events that do not apply leave the phase unchanged."""
     table = {
         (Phase.CONNECT, Event.CONNECTED): Phase.PREFLIGHT,
-        (Phase.PREFLIGHT, Event.PREFLIGHT_OK): Phase.ARM,
+        (Phase.PREFLIGHT, Event.PREFLIGHT_OK): Phase.ARM if policy.auto_arm else Phase.LANDED,
         (Phase.PREFLIGHT, Event.PREFLIGHT_REFUSED): Phase.FAILED,
         (Phase.ARM, Event.PREFLIGHT_REFUSED): Phase.FAILED,
         (Phase.ARM, Event.ARMED): Phase.TAKEOFF,
+        (Phase.ARM, Event.ARM_FAILED): Phase.LANDED,
         (Phase.TAKEOFF, Event.AT_START): Phase.READY,
         (Phase.READY, Event.NEIGHBOURS_READY): Phase.FORMATION,
+        (Phase.READY, Event.READY_TIMEOUT): Phase.FORMATION,
+        (Phase.READY, Event.ALL_NEIGHBOURS_LOST): Phase(policy.on_all_neighbours_lost),
         (Phase.HOLD, Event.CMD_RESUME): Phase.FORMATION,
         (Phase.LANDED, Event.CMD_TAKEOFF): Phase.ARM,
         (Phase.LINK_LOST, Event.LINK_BACK): Phase(policy.on_link_back),
@@ -74,7 +86,8 @@ def next_phase(phase: Phase, event: Event, policy: FaultPolicy = FaultPolicy()) 
         return table[(phase, event)]
     if event == Event.LINK_LOST and phase not in (Phase.LANDED, Phase.FAILED, Phase.CONNECT):
         return Phase.LINK_LOST
-    if event == Event.DISARMED and phase in (Phase.LAND, Phase.HOLD, Phase.FORMATION, Phase.READY):
+    if event == Event.DISARMED and phase in (Phase.TAKEOFF, Phase.LAND, Phase.HOLD,
+                                             Phase.FORMATION, Phase.READY):
         return Phase.LANDED
     if phase in FLYING:
         if event == Event.CMD_LAND:

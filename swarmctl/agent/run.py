@@ -6,11 +6,19 @@ off, explicit endpoints) plus a hub session that publishes the obstacles,
 and one agent per vehicle. Records the bridge's truth and the agents'
 setpoints, and writes the same outputs as `swarmctl sim` plus a `.tlog` per
 vehicle.
+
+However the run ends (its duration, ``max_wall_s``, an operator's stop
+request such as SIGINT/SIGTERM, an agent or the bridge failing), it writes
+what was flown and says why it ended in one line (``RunResult.end_text``);
+on an error it raises :class:`RunFailed` *after* writing, carrying the result.
+Before the formation engaged, the recording is the take-off (time from the
+first sample); after, it starts at the engagement as in `swarmctl sim`.
 """
 from __future__ import annotations
 
 import asyncio
 import logging
+import signal
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -55,6 +63,10 @@ class RunResult:
     bridge_stats: dict
     events: list = field(default_factory=list)
     formation_wall_s: float | None = None   # wall time of the formation phase only
+    end_reason: str = "duration"            # duration | max_wall | stopped | engage | error
+    end_text: str = ""                      # one line: why the run ended
+    error: BaseException | None = None      # the underlying exception (groups unwrapped)
+    written: tuple = ()                     # output files written
 
     @property
     def formation_real_time_factor(self) -> float | None:
@@ -62,6 +74,40 @@ class RunResult:
         if not self.formation_wall_s or self.summary is None:
             return None
         return self.summary["sim_time_s"] / self.formation_wall_s
+
+
+class RunFailed(RuntimeError):
+    """The run ended on an error; what was flown was written first (``result``)."""
+
+    def __init__(self, text: str, result: RunResult):
+        super().__init__(text)
+        self.result = result
+
+
+@dataclass
+class StopRequest:
+    """An operator's request to end the run now (e.g. from a signal handler)."""
+
+    event: asyncio.Event = field(default_factory=asyncio.Event)
+    reason: str = ""
+
+    def request(self, reason: str) -> None:
+        if not self.event.is_set():
+            self.reason = reason
+            self.event.set()
+
+
+def leaf_exceptions(exc: BaseException) -> list[BaseException]:
+    """The exceptions inside (nested) exception groups, cancellations left out."""
+    if isinstance(exc, BaseExceptionGroup):
+        return [e for sub in exc.exceptions for e in leaf_exceptions(sub)]
+    return [] if isinstance(exc, asyncio.CancelledError) else [exc]
+
+
+def describe_error(exc: BaseException) -> str:
+    leaves = leaf_exceptions(exc) or [exc]
+    return "; ".join(str(e) if isinstance(e, AgentFailed) else f"{type(e).__name__}: {e}"
+                     for e in leaves)
 
 
 class _Recorder:
@@ -73,16 +119,28 @@ class _Recorder:
 
     def __init__(self, cfg: ScenarioCfg, bridge, agents, period_s: float):
         self.cfg, self.bridge, self.agents, self.period_s = cfg, bridge, agents, period_s
-        self.rows = {k: [] for k in ("t", "p", "v", "o", "r", "euld", "thr", "u", "st", "sa")}
-        self.t0 = None
+        self.rows = self._empty()           # the take-off until the engagement, then from it
+        self.t0 = None                      # vehicle time of the engagement
         self._next = None
         index = {v.id: k for k, v in enumerate(bridge.vehicles)}
         self._order = np.array([index[i] for i in cfg.vehicle_ids])   # config order
 
+    @staticmethod
+    def _empty() -> dict:
+        return {k: [] for k in ("t", "p", "v", "o", "r", "euld", "thr", "u", "st", "sa")}
+
+    def engage(self, t_s: float) -> None:
+        """The formation engaged at vehicle time t_s: the report starts here."""
+        self.t0 = t_s
+        self.rows = self._empty()
+        self._next = None
+
+    @property
+    def samples(self) -> int:
+        return len(self.rows["t"])
+
     def maybe_sample(self) -> None:
         t = self.bridge.t_s
-        if self.t0 is None:
-            return
         if self._next is not None and t + 1e-9 < self._next:
             return
         self._next = t + self.period_s
@@ -90,10 +148,11 @@ class _Recorder:
         sps = [a.last_setpoint for a in self.agents]
         nan3 = np.full(3, np.nan)
         rows = self.rows
-        rows["t"].append(t - self.t0)
+        rows["t"].append(t)
         rows["p"].append(st.p_enu_m[k])
         rows["v"].append(st.v_enu_mps[k])
-        rows["o"].append(self.bridge.obstacle_states(t - self.t0).p_enu_m.reshape(-1, 3))
+        t_obs = 0.0 if self.t0 is None else t - self.t0   # obstacles move from the engagement
+        rows["o"].append(self.bridge.obstacle_states(t_obs).p_enu_m.reshape(-1, 3))
         rows["r"].append(st.r_enu_flu[k])
         rows["euld"].append(np.array([s.euler_des_rad if s else nan3 for s in sps]))
         rows["thr"].append(st.thrust_n[k])
@@ -110,11 +169,18 @@ class _Recorder:
         act = graph.in_band(d, geo.min_separation_m, geo.comm_radius_m, geo.eps_m)
         return graph.algebraic_connectivity_series(n, i, j, act.astype(float))
 
+    def time_origin(self) -> float:
+        """Vehicle time of the report's t = 0: the engagement, else the first sample."""
+        if self.t0 is not None:
+            return self.t0
+        return self.rows["t"][0] if self.rows["t"] else 0.0
+
     def recording(self, wall_s: float, events: list, case: str):
         from ..report import Recording
         from ..sim import build_model
 
-        r = self.rows
+        r = dict(self.rows)
+        r["t"] = [t - self.time_origin() for t in r["t"]]
         cfg = self.cfg
         ids = cfg.vehicle_ids
         n = len(ids)
@@ -151,20 +217,26 @@ class _Recorder:
 def announce_hub(swarm: str, endpoint: str, out: Path | None) -> list[Path]:
     """Tell operators where to connect: print it, write OUT/zenoh.json and a
     per-run pointer (`swarmctl.cli.operator` reads either); returns the files
-    to remove at the end."""
+    to remove at the end (both: after the run they would point at nothing)."""
     from ..cli.operator import write_endpoint_files
     run_file, out_file = write_endpoint_files(swarm, endpoint, out)
     print(f"swarmctl run: swarm {swarm}: zenoh {endpoint}"
           + (f" (written to {out_file})" if out_file else ""), flush=True)
-    return [run_file] if run_file else []
+    return [f for f in (run_file, out_file) if f]
 
 
-async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None) -> RunResult:
+AGENT_EXIT_WALL_S = 20.0     # after the end, agents get this long to close their links
+
+
+async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
+                    stop_request: StopRequest | None = None) -> RunResult:
     """Fly the scenario through bridge + agents + Zenoh + MAVLink; bounded in wall time.
 
     ``hooks``: optional callable ``hook(t_formation_s, bridge, agents)`` called by
     the supervisor about every frame of the formation phase (fault injection,
-    operator actions in tests).
+    operator actions in tests). ``stop_request``: ends the run early, data kept.
+    Returns the result of a run that ended by its duration, ``max_wall_s`` or
+    the stop request; raises :class:`RunFailed` (after writing) on an error.
     """
     from sitl_bridge.bridge import Bridge
     from sitl_bridge.spec import BridgeOptions, PortSpec
@@ -190,6 +262,8 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None) -> RunResult
     out = Path(opts.out_dir) if opts.out_dir else None
     if out:
         out.mkdir(parents=True, exist_ok=True)
+    stop_request = stop_request or StopRequest()
+    auto_arm = True if cfg.mission.auto_arm is None else bool(cfg.mission.auto_arm)
 
     hub_port = free_tcp_port()
     hub_spec = SessionSpec(listen=(local_endpoint(hub_port),), router=opts.zenoh_router)
@@ -204,6 +278,12 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None) -> RunResult
     monitor = RunMonitor(cfg, hub, out, events)
     rec = _Recorder(cfg, bridge, agents, 1.0 / opts.record_hz)
     phase_wall = {}
+    end = {"reason": "error", "text": "run failed before it started"}
+    error = None
+
+    def phases() -> str:
+        return ", ".join(f"{a.vehicle_id}={a.phase.value}" for a in agents)
+
     try:
         async with bridge:
             for s in specs:
@@ -222,14 +302,15 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None) -> RunResult
                                     AgentOptions(url, allow_param_set=True, tlog_path=tlog,
                                                  record_latency=opts.record_latency,
                                                  link_timeout_s=opts.link_timeout_s,
-                                                 clock=lambda: bridge.t_s)))
+                                                 clock=lambda: bridge.t_s, auto_arm=auto_arm)))
             obstacle_pub = ObstaclePublisher(hub, cfg.swarm.name)
 
             def obstacle_time(t):
                 # obstacles start moving when the formation engages, as at t = 0 of `sim`
                 return 0.0 if rec.t0 is None else max(t - rec.t0, 0.0)
 
-            async def supervise():
+            async def supervise() -> dict:
+                """Until the run's end; returns why it ended (errors raise)."""
                 t_engaged = None
                 next_obs = 0.0
                 while True:
@@ -242,19 +323,21 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None) -> RunResult
                             obstacle_pub.publish(oid, t, ob.p_enu_m[k], ob.v_enu_mps[k],
                                                  float(ob.radius_m[k]))
                     if t_engaged is None:
+                        rec.maybe_sample()          # the take-off, until the engagement
                         if all(a.engaged for a in agents):
                             t_engaged = t
-                            rec.t0 = t
+                            rec.engage(t)
+                            rec.maybe_sample()
                             phase_wall["engaged"] = time.perf_counter()
                             events.append({"t_s": 0.0, "kind": "run",
                                            "text": f"all {len(agents)} agents in formation at "
                                                    f"vehicle time {t:.2f} s"})
                         elif t > opts.engage_timeout_s or any(
                                 a.phase in (Phase.FAILED,) for a in agents):
-                            raise RuntimeError("agents did not all reach formation: " + ", ".join(
-                                f"{a.vehicle_id}={a.phase.value}" for a in agents) + "; last events: "
-                                + " | ".join(e["text"] for a in agents if not a.engaged
-                                             for e in a.events[-3:]))
+                            raise RuntimeError("agents did not all reach formation: " + phases()
+                                               + "; last events: " + " | ".join(
+                                                   e["text"] for a in agents if not a.engaged
+                                                   for e in a.events[-3:]))
                     else:
                         rec.maybe_sample()
                         monitor.hook(t - t_engaged, bridge, agents)
@@ -262,32 +345,108 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None) -> RunResult
                             hooks(t - t_engaged, bridge, agents)
                         if t - t_engaged >= opts.duration_s:
                             phase_wall["done"] = time.perf_counter()
-                            return
+                            return {"reason": "duration",
+                                    "text": f"{opts.duration_s:g} s of formation flown"}
+                    if stop_request.event.is_set():
+                        phase_wall["done"] = time.perf_counter()
+                        return {"reason": "stopped", "text": f"stopped by {stop_request.reason} "
+                                f"at vehicle time {t:.1f} s ({phases()})"}
                     if time.perf_counter() - wall0 > opts.max_wall_s:
-                        raise TimeoutError(f"run exceeded {opts.max_wall_s:.0f} s wall time")
+                        phase_wall["done"] = time.perf_counter()
+                        return {"reason": "max_wall",
+                                "text": f"wall-time bound of {opts.max_wall_s:g} s reached at "
+                                        f"vehicle time {t:.1f} s ({phases()})"}
 
-            async with asyncio.TaskGroup() as tg:
-                for a in agents:
-                    tg.create_task(a.run(stop))
-                try:
-                    await supervise()
-                finally:
-                    stop.set()
+            try:
+                async with asyncio.TaskGroup() as tg:
+                    tasks = [tg.create_task(_run_agent(a, stop)) for a in agents]
+                    try:
+                        end = await supervise()
+                    finally:
+                        stop.set()
+                    # bounded: an agent stuck in a command is cancelled (its link still closes)
+                    _done, stuck = await asyncio.wait(tasks, timeout=AGENT_EXIT_WALL_S)
+                    for task in stuck:
+                        task.cancel()
+            except Exception as exc:   # an agent, the supervisor: recorded, reported below
+                error = exc
             obstacle_pub.close()
+    except Exception as exc:       # the bridge (after the agents' errors, if any)
+        error = error or exc
     finally:
+        if error is not None:
+            end = {"reason": "engage" if _is_engage_failure(error) else "error",
+                   "text": "run failed: " + describe_error(error)}
+        ev = {"t_s": (bridge.t_s - rec.time_origin()), "kind": "run",
+              "text": f"run ended: {end['text']}"}
+        events.append(ev)
+        monitor.log.write({**ev, "t_s": round(ev["t_s"], 3), "vehicle_t_s": round(bridge.t_s, 3)})
         monitor.close(agents)
         for f in announced:
             f.unlink(missing_ok=True)
         for s in sessions + [hub]:
             await asyncio.to_thread(s.close)
+    res = _write_outputs(cfg, out, rec, agents, events, bridge, phase_wall, wall0, end, error)
+    if error is not None:
+        raise RunFailed(res.end_text, res)
+    return res
+
+
+class AgentFailed(RuntimeError):
+    """One agent ended on an error (the message names the vehicle and the cause)."""
+
+
+async def _run_agent(agent: Agent, stop: asyncio.Event) -> None:
+    try:
+        await agent.run(stop)
+    except Exception as exc:
+        raise AgentFailed(f"agent of vehicle {agent.vehicle_id}: {describe_error(exc)}") from exc
+
+
+def _is_engage_failure(exc: BaseException) -> bool:
+    return any(isinstance(e, RuntimeError) and str(e).startswith("agents did not all reach")
+               for e in leaf_exceptions(exc))
+
+
+def _write_outputs(cfg, out, rec, agents, events, bridge, phase_wall, wall0, end,
+                   error) -> RunResult:
+    """The report of what was flown, whatever ended the run."""
     wall = time.perf_counter() - wall0
-    t0 = rec.t0 or 0.0
+    t0 = rec.time_origin()
     for a in agents:
         for e in a.events:
             events.append({**e, "t_s": e["t_s"] - t0})
-    recording = rec.recording(wall, events, cfg.case or "default")
-    from ..report import summarize, write_all
-    summary = write_all(recording, out) if out else summarize(recording)
+    recording = summary = None
+    written: tuple = ()
+    text = end["text"]
+    if rec.samples >= 2:
+        from ..report import summarize, write_all
+        recording = rec.recording(wall, events, cfg.case or "default")
+        try:
+            summary = write_all(recording, out) if out else summarize(recording)
+            written = tuple(sorted(p.name for p in out.iterdir())) if out else ()
+        except Exception as exc:   # noqa: BLE001 (the end line says what could not be written)
+            text += f"; report not written: {type(exc).__name__}: {exc}"
+            log.exception("report not written")
+    else:
+        text += "; nothing flown to report"
+    if rec.t0 is None and recording is not None:
+        text += " (before the formation engaged: the report covers the take-off)"
     formation_wall = (phase_wall["done"] - phase_wall["engaged"]
-                      if "done" in phase_wall else None)
-    return RunResult(recording, summary, agents, bridge.stats(), events, formation_wall)
+                      if "done" in phase_wall and "engaged" in phase_wall else None)
+    return RunResult(recording, summary, agents, bridge.stats(), events, formation_wall,
+                     end_reason=end["reason"], end_text=text, error=error, written=written)
+
+
+def signal_stop_request(loop: asyncio.AbstractEventLoop) -> StopRequest:
+    """A StopRequest set by SIGINT/SIGTERM (main thread only); a second signal
+    falls back to the default action (the handlers are removed after the first)."""
+    req = StopRequest()
+
+    def on_signal(sig):
+        for s in (signal.SIGINT, signal.SIGTERM):
+            loop.remove_signal_handler(s)
+        req.request(signal.Signals(sig).name)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, on_signal, sig)
+    return req

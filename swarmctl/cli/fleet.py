@@ -4,6 +4,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import signal
+import sys
 
 
 def register(sub, add_scenario_args) -> None:
@@ -37,12 +38,17 @@ def register(sub, add_scenario_args) -> None:
 
 
 def cmd_run(args) -> int:
+    """Exit 0 when the run flew its duration; 1 when it ended early (wall-time
+    bound) or failed, 128 + N on signal N. Whatever ended it, what was flown is
+    written and one line says why."""
     from .. import config
-    from ..agent.run import RunOptions, run_swarm
+    from ..agent.run import RunFailed, RunOptions, run_swarm, signal_stop_request
     from .errors import UsageError
 
     if args.speedup is not None and not args.speedup > 0:
         raise UsageError("--speedup must be > 0")
+    if not args.max_wall > 0:
+        raise UsageError("--max-wall must be > 0")
     cfg = config.load(args.config, case=args.case, overrides=args.set)
     duration = args.duration if args.duration is not None else cfg.sim.duration_s
     if not duration > 0:
@@ -51,18 +57,36 @@ def cmd_run(args) -> int:
                       speedup=args.speedup or 1.0, ports=args.ports, out_dir=args.out,
                       max_wall_s=args.max_wall, zenoh_router=cfg.bus.router)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+
+    stop = {}
+
+    async def main():
+        stop["request"] = signal_stop_request(asyncio.get_running_loop())
+        return await run_swarm(cfg, opts, stop_request=stop["request"])
     try:
-        res = asyncio.run(run_swarm(cfg, opts))
-    except* (RuntimeError, TimeoutError, OSError) as group:
-        raise UsageError("run failed: " + "; ".join(str(e) for e in group.exceptions)) from None
+        res = asyncio.run(main())
+    except RunFailed as exc:
+        print(f"swarmctl: error: {exc}{_written(exc.result, args.out)}", file=sys.stderr)
+        return 1
     s = res.summary
-    conn = s["connectivity"]
-    print(f"{s['case']} / mavlink: {s['sim_time_s']:.1f} s of formation in {s['wall_time_s']:.1f} s "
-          f"wall; lost edges: {len(conn['lost_edges'])}; connected throughout: "
-          f"{conn['connected_throughout']}; final pair distances: "
-          + ", ".join(f"{k} {v['final_m']:.2f} m" for k, v in s["pairs"].items())
-          + f"; report: {args.out}/report.md")
-    return 0
+    if s is not None and res.end_reason == "duration":
+        conn = s["connectivity"]
+        print(f"{s['case']} / mavlink: {s['sim_time_s']:.1f} s of formation in "
+              f"{s['wall_time_s']:.1f} s wall; lost edges: {len(conn['lost_edges'])}; connected "
+              f"throughout: {conn['connected_throughout']}; final pair distances: "
+              + ", ".join(f"{k} {v['final_m']:.2f} m" for k, v in s["pairs"].items())
+              + f"; report: {args.out}/report.md")
+        return 0
+    print(f"swarmctl run: ended: {res.end_text}{_written(res, args.out)}", file=sys.stderr)
+    if res.end_reason == "stopped":
+        return 128 + int(signal.Signals[stop["request"].reason])
+    return 1
+
+
+def _written(res, out) -> str:
+    if res is None or res.summary is None:
+        return ""
+    return f"; what was flown: {out}/report.md"
 
 
 def cmd_agent(args) -> int:

@@ -77,7 +77,7 @@ def health_view(health: tuple[SwarmHealth, float] | None, fraction: float) -> di
             "delta_o_m": lim.delta_o_m, "max_link_m": line.max_link_m, "max_link": line.max_link,
             "comm_radius_m": lim.comm_radius_m, "max_closing_mps": line.max_closing_mps,
             "envelope_mps": ex.get("envelope_mps"), "alert_fraction": fraction,
-            "alerts": found}
+            "on_hold": ex.get("on_hold", []), "alerts": found}
 
 
 def _pair(x):
@@ -94,7 +94,8 @@ def health_text(view: dict | None) -> str:
              f"min pair {_fmt(view['min_pair_m'], '.2f')} m (delta {view['delta_m']:g})",
              f"min obstacle {_fmt(view['min_obstacle_m'], '.2f')} m (delta_o {view['delta_o_m']:g})",
              f"max link {_fmt(view['max_link_m'], '.2f')} m (Delta {view['comm_radius_m']:g})",
-             f"vehicles ok {view['vehicles_ok']}/{view['vehicles_total']}"]
+             f"vehicles ok {view['vehicles_ok']}/{view['vehicles_total']}"
+             + (f" (on hold: {', '.join(map(str, view['on_hold']))})" if view.get("on_hold") else "")]
     out = "health: " + " | ".join(parts)
     for a in view["alerts"]:
         out += f"\nALERT: {a}"

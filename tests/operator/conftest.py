@@ -128,17 +128,37 @@ def swarmctl(*args, timeout_s: float = 60.0) -> subprocess.CompletedProcess:
                           timeout=timeout_s, cwd=REPO, env=env)
 
 
-@pytest.fixture(scope="module")
-def flight(tmp_path_factory):
-    out = tmp_path_factory.mktemp("op")
+def start_flight(tmp_path_factory, extra_overrides=(), name="optest") -> Flight:
+    """A paper-6dof swarm flying in formation (at least 1 s of it) in the background."""
+    out = tmp_path_factory.mktemp(name)
     # scenario obstacles removed: the operator adds its own; unique swarm name per test process
     cfg = config.load(REPO / "configs/paper-6dof.yaml",
-                      overrides=["obstacles=[]", f"swarm.name=optest{os.getpid()}"])
+                      overrides=["obstacles=[]", f"swarm.name={name}{os.getpid()}",
+                                 *extra_overrides])
     # a bound in vehicle time, not the plan: the tests wait in wall time and the lockstep
     # loop runs ~10x real time, so each wait spends many vehicle seconds; the last
     # test (or teardown) ends the run with finish(); max_wall_s bounds the whole
     f = Flight(cfg, out, max_duration_s=3000.0).start()
     f.wait(lambda s: s.t_form_s >= 1.0, 150.0, "formation engaged")
+    return f
+
+
+@pytest.fixture(scope="module")
+def flight(tmp_path_factory):
+    f = start_flight(tmp_path_factory)
     yield f
     if f.thread.is_alive():
         f.finish()
+
+
+@pytest.fixture(scope="module", params=["px4", "ardupilot"])
+def flavour_flight(request, tmp_path_factory):
+    """The same swarm with every vehicle of one flavour (PX4 over UDP, ArduPilot over TCP)."""
+    flavour = request.param
+    f = start_flight(tmp_path_factory, [f"vehicles.{k}.flavour={flavour}" for k in range(3)],
+                     name=f"lc{flavour[:3]}")
+    f.flavour = flavour
+    yield f
+    if f.thread.is_alive():
+        f.finish()
+    assert f.error is None, repr(f.error)

@@ -1,0 +1,72 @@
+"""Lifecycle commands through the CLI against a flying swarm, on both flavours.
+
+- `land --vehicle 1` then `takeoff --vehicle 1`: the landed vehicle is
+  disarmed in its autopilot's land mode, which refuses arming (PX4: AUTO.LAND
+  carries mode_req_prevent_arming); the agent has to leave it, arm, take off
+  and rejoin the formation, and the run must go on.
+- `resume` of a held vehicle that hears no neighbour is refused with the
+  reason (the formation would drop back to hold at once); the health line
+  counts it as on hold; once it hears its neighbours again, resume is accepted.
+"""
+import json
+
+import numpy as np
+import pytest
+
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
+DELTA, BIG_DELTA = 5.0, 50.0
+GROUND_Z = -30.0                       # sim.ground_z_m of paper-6dof
+ATTITUDE_MODE = {"px4": "OFFBOARD", "ardupilot": "GUIDED"}
+
+
+
+
+def _distances(p):
+    return [float(np.linalg.norm(p[a] - p[b])) for a, b in ((1, 2), (1, 3), (2, 3))]
+
+
+def test_takeoff_restarts_a_landed_vehicle_which_rejoins(flavour_flight):
+    f = flavour_flight
+    r = f.cli("land", "--vehicle", "1")
+    assert r.returncode == 0 and "accepted: formation -> land" in r.stdout, r.stdout + r.stderr
+    landed = f.wait(lambda s: s.phases[1] == "landed" and s.on_ground[1] and not s.armed[1],
+                    150, "vehicle 1 landed and disarmed")
+    assert landed.p[1][2] < GROUND_Z + 0.5
+    r = f.cli("takeoff", "--vehicle", "1")
+    assert r.returncode == 0 and "accepted: landed -> arm" in r.stdout, r.stdout + r.stderr
+    back = f.wait(lambda s: s.phases[1] == "formation" and s.armed[1] and not s.on_ground[1],
+                  150, "vehicle 1 back in formation")
+    assert f.error is None
+    # flown by the controller again: 10 s of vehicle time later it is still in formation,
+    # at the formation's height, every pair inside (delta, Delta)
+    later = f.wait(lambda s: s.t_s > back.t_s + 10.0, 60, "10 s of the rejoined formation")
+    assert later.phases[1] == "formation" and later.p[1][2] > GROUND_Z + 20.0
+    d = [x for s in f.since(back.t_s) for x in _distances(s.p)]
+    assert DELTA < min(d) and max(d) < BIG_DELTA
+    row = {r["vehicle"]: r for r in map(json.loads, f.cli("status", "--json").stdout.splitlines())}
+    assert row[1]["state"] == "formation" and row[1]["armed"] is True
+    assert row[1]["mode"] == ATTITUDE_MODE[f.flavour]
+    assert next(a for a in f.agents if a.vehicle_id == 1).engaged
+
+
+def test_resume_is_refused_while_it_cannot_take_effect(flavour_flight):
+    f = flavour_flight
+    a2 = next(a for a in f.agents if a.vehicle_id == 2)
+    r = f.cli("hold", "--vehicle", "2")
+    assert r.returncode == 0 and "formation -> hold" in r.stdout, r.stdout + r.stderr
+    a2.bus.neighbours = lambda: {}          # vehicle 2's radio hears nobody any more
+    try:
+        r = f.cli("resume", "--vehicle", "2")
+        assert r.returncode == 1, r.stdout + r.stderr
+        assert "refused: resume would not take effect: no neighbour heard" in r.stdout
+        assert a2.phase.value == "hold"
+        t_refused = f.last().t_s
+        f.wait(lambda s: s.t_s > t_refused + 1.0, 30, "a new health line")
+        h = json.loads(f.cli("watch", "--once", "--json").stdout)["health"]
+        assert (h["vehicles_ok"], h["vehicles_total"], h["on_hold"]) == (2, 3, [2])
+        assert "vehicles ok 2/3 (on hold: 2)" in f.cli("watch", "--once").stdout
+    finally:
+        del a2.bus.neighbours               # heard again
+    r = f.cli("resume", "--vehicle", "2")
+    assert r.returncode == 0 and "accepted: hold -> formation" in r.stdout, r.stdout + r.stderr
+    f.wait(lambda s: s.phases[2] == "formation", 30, "vehicle 2 in formation")
