@@ -369,11 +369,9 @@ def cmd_watch(args) -> int:
     swarm, eps = resolve(args)
     fraction = _float(args.alert_fraction, "--alert-fraction")
     if not 0.0 <= fraction <= 10.0:
-        raise UsageError("--alert-fraction must be in [0, 10]")
-    duration = None if args.duration is None else _float(args.duration, "--duration")
-    interval = _float(args.interval, "--interval")
-    if not interval > 0:
-        raise UsageError("--interval must be > 0")
+        raise UsageError(f"--alert-fraction: {args.alert_fraction!r} must be in [0, 10]")
+    duration = None if args.duration is None else inputs.positive(args.duration, "--duration")
+    interval = inputs.positive(args.interval, "--interval")
 
     async def go():
         async with Connection(swarm, eps, args.timeout) as c:

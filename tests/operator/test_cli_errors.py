@@ -106,6 +106,8 @@ CASES = [
     ("bad vehicle id", ["hold", "--vehicle", "one", "@"], "'one'"),
     ("unknown vehicle", ["hold", "--vehicle", "9", "@"], "unknown vehicle 9"),
     ("negative hold", ["stop", "--hold", "-1", "@"], "--hold: '-1' must be >= 0"),
+    ("watch for no time", ["watch", "--duration", "-2", "@"], "--duration: '-2' must be > 0"),
+    ("alert fraction", ["watch", "--alert-fraction", "11", "@"], "'11' must be in [0, 10]"),
     ("negative timeout", ["status", "--timeout", "-1", "@"], "'-1' must be a number of seconds"),
     ("unknown option", ["status", "--colour", "@"], "--colour"),
     ("missing action", ["obstacle"], "action"),
