@@ -80,16 +80,18 @@ def resolve(args) -> tuple[str, list[str]]:
         source = Path(args.run_dir) / "zenoh.json"
         doc = _read_json(source)
         if not doc:
-            raise UsageError(f"no {source}: not the OUT directory of a `swarmctl run`")
+            raise UsageError(f"--run-dir {args.run_dir}: no readable {source.name}: not the OUT "
+                             f"directory of a running `swarmctl run` (it removes the file "
+                             f"when it ends)")
         if swarm is not None and doc.get("swarm") != swarm:
             raise UsageError(f"{source} is swarm {doc.get('swarm')}, not {swarm}")
     elif not args.zenoh:
         runs = [r for r in live_runs() if swarm is None or r["swarm"] == swarm]
         if len(runs) != 1:
-            what = f"swarm {swarm}" if swarm else "which swarm?"
+            what = f"swarm {swarm}" if swarm else "no --swarm given"
             if not runs:
-                raise UsageError(f"{what}: no running `swarmctl run` found; give --zenoh ENDPOINT "
-                                 f"or --run-dir OUT")
+                raise UsageError(f"{what}: no running `swarmctl run` found on this machine; give "
+                                 f"--run-dir OUT, or --zenoh ENDPOINT with --swarm NAME")
             listed = ", ".join(f"{r['swarm']} (pid {r['pid']}, {r['connect'][0]})" for r in runs)
             raise UsageError(f"{what}: several runs: {listed}; give --run-dir OUT or --zenoh ENDPOINT")
         doc = runs[0]
