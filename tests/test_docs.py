@@ -81,6 +81,22 @@ def test_example_command_parses(where, argv, capsys):
                 assert (REPO / v).is_file(), f"{where}: {v} is not in the repo"
 
 
+def test_python_entry_points_and_bench_scripts_exist():
+    """`python -m swarmctl...` modules and `python bench/...` scripts the docs name
+    (fenced or inline) are in the repo."""
+    import importlib.util
+    missing = []
+    for doc in DOCS:
+        text = doc.read_text()
+        for mod in re.findall(r"python3? -m ((?:swarmctl|sitl_bridge)[\w.]*)", text):
+            if importlib.util.find_spec(mod) is None:
+                missing.append(f"{doc.name}: python -m {mod}")
+        for script in re.findall(r"python3? (bench/[\w./-]+\.py)", text):
+            if not (REPO / script).is_file():
+                missing.append(f"{doc.name}: {script}")
+    assert not missing, missing
+
+
 def test_the_extractor_catches_a_broken_example(tmp_path, capsys):
     """Negative control: a misspelled option in a fenced block fails to parse."""
     bad = "```\n$ swarmctl formation set --distanse 30 \\\n    --run-dir out/x\n```\n"
