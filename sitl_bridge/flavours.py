@@ -8,6 +8,7 @@ Facts: /work/shared/protocol-notes.md (PX4 offboard, ArduCopter GUIDED).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as _mav
@@ -97,6 +98,10 @@ class Flavour:
 
     def offboard_available(self, v) -> bool:
         return False
+
+    def position_target_rule(self, v) -> str | None:
+        """Reason this autopilot does not act on a position target now, or None."""
+        return "position targets are not emulated for this autopilot"
 
     def sys_status_bits(self, v) -> tuple[int, int, int]:
         """SYS_STATUS (present, enabled, health): the emulated sensors, GPS unhealthy
@@ -262,6 +267,8 @@ class ArduPilotFlavour(Flavour):
             ParamDef("MAV_SYSID", sysid, i16, 1, 255),
             ParamDef("MOT_HOVER_LEARN", 0, i8, 0, 2),
             ParamDef("MOT_THST_HOVER", 0.39, min_value=0.125, max_value=0.6875),
+            ParamDef("PILOT_SPEED_DN", 0, i16, 0, 500),
+            ParamDef("PILOT_SPEED_UP", 250, i16, 50, 500),
             ParamDef("SYSID_MYGCS", 255, i16, 1, 255),
             ParamDef("WPNAV_SPEED_DN", 150.0, min_value=10.0, max_value=500.0),
             ParamDef("WPNAV_SPEED_UP", 250.0, min_value=10.0, max_value=1000.0),
@@ -289,6 +296,13 @@ class ArduPilotFlavour(Flavour):
 
     def disarm_delay_s(self, v):
         return 1.0 if v.mode == "LAND" else float(v.params["DISARM_DELAY"])
+
+    def position_target_rule(self, v):
+        """GCS_MAVLINK_Copter: position targets act only in GUIDED (GUIDED_NOGPS has no
+        position to fly to)."""
+        if v.mode != "GUIDED":
+            return f"not in GUIDED (mode {v.mode})"
+        return None
 
     def sys_status_bits(self, v):
         """GCS_MAVLINK::update_sensor_status_flags: GEOFENCE healthy unless the fence
@@ -324,8 +338,12 @@ class ArduPilotFlavour(Flavour):
                     v.demand_position((v.hold_p_enu_m[0], v.hold_p_enu_m[1], v.takeoff_z_enu_m),
                                       up, dn)
                     return
-            tgt = v.target
-            if tgt is not None and tgt.t_rx_s >= v.mode_since_s:
+            tgt, pt = v.target, v.position_target
+            att = tgt is not None and tgt.t_rx_s >= v.mode_since_s
+            if pt is not None and (not att or pt.t_rx_s >= tgt.t_rx_s):
+                self._fly_to(v, pt, up, dn)       # set_destination: held, no timeout
+                return
+            if att:
                 if t_s - tgt.t_rx_s > p["GUID_TIMEOUT"]:
                     if not v.guided_timed_out:
                         v.guided_timed_out = True
@@ -349,7 +367,68 @@ class ArduPilotFlavour(Flavour):
         if v.mode == "LAND":
             v.demand_land(p["LAND_SPEED"] / 100.0)
             return
+        if v.mode in self.pilot_modes:
+            self._pilot_without_rc(v)
+            return
         v.demand_hold(up, dn)
+
+    @staticmethod
+    def _fly_to(v, pt, up_mps, dn_mps) -> None:
+        if v.landed:     # GUIDED does not take off on a position target (NAV_TAKEOFF does)
+            v.demand.kind[v.index] = ac.IDLE
+            return
+        v.demand_position(pt.p_enu_m, up_mps, dn_mps)
+        if pt.yaw_enu_rad is not None:
+            v.demand.yaw_target_enu_rad[v.index] = pt.yaw_enu_rad
+
+    #: modes flown from the RC sticks (ArduCopter mode.h: has_manual_throttle or
+    #: get_pilot_desired_climb_rate)
+    pilot_modes = ("STABILIZE", "ALT_HOLD", "LOITER")
+    #: ArduPilot SITL's RC input when nobody flies it: sticks centred, throttle at
+    #: its minimum (RC3 1000 us, control_in 0)
+    rc_throttle_control = 0.0
+
+    def pilot_climb_rate_mps(self, p) -> float:
+        """Copter::get_pilot_desired_climb_rate(throttle_control) with THR_DZ 100 and
+        mid stick 500: below the dead band -PILOT_SPEED_DN (0: PILOT_SPEED_UP) at
+        the bottom, linearly to 0 at the band."""
+        thr, mid, dz = self.rc_throttle_control, 500.0, 100.0
+        speed_dn = p["PILOT_SPEED_DN"] or p["PILOT_SPEED_UP"]
+        if thr < mid - dz:
+            return speed_dn * (thr - (mid - dz)) / (mid - dz) / 100.0
+        if thr > mid + dz:
+            return p["PILOT_SPEED_UP"] * (thr - (mid + dz)) / (1000.0 - (mid + dz)) / 100.0
+        return 0.0
+
+    def _pilot_without_rc(self, v) -> None:
+        """The pilot modes with SITL's idle RC (throttle low, sticks centred).
+
+        LOITER holds x/y and descends at the stick's climb rate (mode_loiter.cpp:
+        target_climb_rate = get_pilot_desired_climb_rate(throttle)); ALT_HOLD
+        levels and descends the same way without holding x/y; STABILIZE passes the
+        throttle stick to the motors (manual throttle): zero, the vehicle falls.
+        Landed, the motors idle and DISARM_DELAY disarms."""
+        d, i, p = v.demand, v.index, v.params
+        if v.landed:
+            d.kind[i] = ac.IDLE
+            return
+        climb = self.pilot_climb_rate_mps(p)
+        up = p["PILOT_SPEED_UP"] / 100.0
+        if v.mode == "LOITER":
+            hp = v.hold_p_enu_m     # a target far away in the stick's direction, rate-limited
+            z = hp[2] if climb == 0.0 else v.p_enu_m[2] + math.copysign(100.0, climb)
+            v.demand_position((hp[0], hp[1], z), climb if climb > 0 else up,
+                              -climb if climb < 0 else up)
+            return
+        psi = math.pi / 2 - v.hold_yaw_enu_rad          # heading, NED yaw
+        d.q_target_ned_frd[i] = (math.cos(psi / 2), 0.0, 0.0, math.sin(psi / 2))
+        d.level[i] = True
+        if v.mode == "ALT_HOLD":
+            d.kind[i] = ac.ATT_CLIMB
+            d.climb_mps[i] = climb
+        else:
+            d.kind[i] = ac.ATT_THRUST
+            d.throttle[i] = self.rc_throttle_control / 1000.0
 
 
 FLAVOURS: dict[str, Flavour] = {f.name: f for f in (Px4Flavour(), ArduPilotFlavour())}

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 
 from sitl_bridge import autopilot_control as ac
-from sitl_bridge import commands, packets
+from sitl_bridge import commands, packets, position_targets
 from sitl_bridge.flavours import Flavour
 from sitl_bridge.params import ParamStore
 from sitl_bridge.spec import VehicleSpec
@@ -44,6 +44,7 @@ class Vehicle:
         self.in_failsafe = False
         self.guided_timed_out = False
         self.target: AttitudeTarget | None = None
+        self.position_target: position_targets.PositionTarget | None = None
         self.last_setpoint_s = -math.inf
         self.setpoints_since_frame = 0
         self.home_enu_m = bridge.home_enu_m[index]
@@ -171,6 +172,12 @@ class Vehicle:
         self.target = AttitudeTarget(tuple(x / q_norm for x in q), float(thr), msg.type_mask, t)
         self.guided_timed_out = False
 
+    def set_position_target(self, target) -> None:
+        """An accepted position target replaces a take-off in progress (ArduCopter
+        set_destination switches GUIDED to its position sub-mode)."""
+        self.position_target = target
+        self.takeoff_z_enu_m = None
+
     def ready(self) -> bool:
         """The emulated EKF has a position (arming possible): ``ready_after_s`` passed."""
         return self.t_s >= self.spec.ready_after_s
@@ -189,6 +196,7 @@ class Vehicle:
         log.info("vehicle %d: mode %s -> %s", self.id, self.mode, mode)
         self.mode = mode
         self.mode_since_s = self.t_s if t_s is None else t_s
+        self.position_target = None
         if mode != "OFFBOARD":
             self.hold_here()
         self.takeoff_z_enu_m = None if mode not in ("AUTO.TAKEOFF",) else self.takeoff_z_enu_m
@@ -274,5 +282,6 @@ class Vehicle:
 _HANDLERS = {
     82: Vehicle.on_attitude_target,
     **commands.HANDLERS,
+    **position_targets.HANDLERS,
 }
 _SILENT = {0, 77, 4, 2, 300}   # HEARTBEAT, COMMAND_ACK, PING, SYSTEM_TIME, PROTOCOL_VERSION from peers

@@ -155,9 +155,37 @@ class FlightActions:
         if wait:
             await self.wait_until(lambda s: not s.armed or s.landed_state == 1, timeout_s, "landed")
 
-    async def hold(self) -> None:
-        """Position hold: PX4 AUTO.LOITER, ArduCopter LOITER."""
+    async def hold(self, resends: int = 3, resend_interval_s: float = 0.1) -> None:
+        """Hold the current position without a pilot.
+
+        PX4: AUTO.LOITER (the navigator holds position and altitude itself).
+        ArduCopter: stay in (or enter) GUIDED and send a position target at the
+        current position and heading (SET_POSITION_TARGET_GLOBAL_INT): GUIDED
+        flies to a position target and holds it with no timeout, and an
+        attitude target later resumes attitude control without a mode change.
+        Not LOITER (or ALT_HOLD/POSHOLD): they take the climb rate from the RC
+        throttle stick, and with no pilot (SITL: throttle low) the vehicle
+        descends, lands and disarms. BRAKE would hold too, but it cannot be
+        armed in and needs a mode change to leave. The target carries no ACK,
+        so it is sent ``resends`` times (the same point: idempotent)."""
         await self.set_mode(self.flavour.hold_mode)
+        if not self.flavour.hold_by_position_target:
+            return
+        st = self.state
+        if st.lla is None or st.rel_alt_m is None or st.r_enu_flu is None:
+            raise VehicleLinkError(f"sys{self.sysid}: hold: no position/attitude telemetry "
+                                   f"to hold at")
+        r = st.r_enu_flu
+        yaw_ned = math.remainder(math.pi / 2 - math.atan2(float(r[1, 0]), float(r[0, 0])),
+                                 2 * math.pi)
+        msg = pk.set_position_target_global_int(self.sysid, self.compid, st.lla[0], st.lla[1],
+                                                st.rel_alt_m, yaw_ned)
+        for k in range(max(1, resends)):
+            if k:
+                await asyncio.sleep(resend_interval_s)
+            self.channel.send(msg)
+        self._event("hold", f"position target {st.lla[0]:.7f}, {st.lla[1]:.7f}, "
+                            f"{st.rel_alt_m:.2f} m above home")
 
     # --- attitude setpoints --------------------------------------------------------
     def send_attitude_target(self, r_enu_flu: np.ndarray | None = None,

@@ -140,6 +140,9 @@ class Flavour:
     hover_param: str
     params: tuple[str, ...]                 # read by check_setpoint_semantics
     type_mask: int = packets.TYPEMASK_IGNORE_BODY_RATES
+    # hold = hold_mode plus a position target at the current position (ArduCopter
+    # GUIDED); False: hold_mode alone holds (PX4 AUTO.LOITER)
+    hold_by_position_target: bool = False
 
     # modes
     def encode_mode(self, name: str) -> tuple[int, float, float]:
@@ -275,7 +278,10 @@ ARDUPILOT = ArduPilotFlavour(
     name="ardupilot", autopilot_id=MAV_AUTOPILOT_ARDUPILOTMEGA,
     modes={k: (v, 0) for k, v in _COPTER_MODES.items()},
     attitude_mode="GUIDED", attitude_modes=frozenset({"GUIDED", "GUIDED_NOGPS"}),
-    takeoff_mode="GUIDED", hold_mode="LOITER", land_mode="LAND", prestream_s=0.0,
+    # hold: GUIDED + position target, not LOITER (climb rate from the RC throttle
+    # stick: with no pilot it descends, lands and disarms); see FlightActions.hold
+    takeoff_mode="GUIDED", hold_mode="GUIDED", hold_by_position_target=True,
+    land_mode="LAND", prestream_s=0.0,
     param_bytewise=False, hover_param="MOT_THST_HOVER",
     params=("GUID_OPTIONS", "ATC_ANGLE_BOOST", "MOT_THST_HOVER", "GUID_TIMEOUT"),
 )

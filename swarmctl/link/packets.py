@@ -134,6 +134,31 @@ def set_attitude_target(target_system: int, target_component: int,
         thrust=min(max(t, 0.0), 1.0))
 
 
+MAV_FRAME_GLOBAL_RELATIVE_ALT_INT = 6
+# POSITION_TARGET_TYPEMASK: velocity, acceleration and yaw rate ignored (position + yaw)
+POSITION_TARGET_POSITION_YAW = 8 | 16 | 32 | 64 | 128 | 256 | 2048
+
+
+def set_position_target_global_int(target_system: int, target_component: int, lat_deg: float,
+                                   lon_deg: float, rel_alt_m: float, yaw_ned_rad: float,
+                                   time_boot_ms: int = 0,
+                                   ) -> mav.MAVLink_set_position_target_global_int_message:
+    """SET_POSITION_TARGET_GLOBAL_INT (#86): a position (+ heading) target,
+    altitude above home (MAV_FRAME_GLOBAL_RELATIVE_ALT_INT), velocity,
+    acceleration and yaw rate ignored. ArduCopter GUIDED flies there and holds
+    it with no timeout (ModeGuided::set_destination)."""
+    values = (lat_deg, lon_deg, rel_alt_m, yaw_ned_rad)
+    if not all(math.isfinite(float(x)) for x in values):
+        raise ValueError(f"position target {values!r} is not finite")
+    if not (abs(lat_deg) <= 90.0 and abs(lon_deg) <= 180.0):
+        raise ValueError(f"latitude/longitude {lat_deg}, {lon_deg} out of range")
+    return mav.MAVLink_set_position_target_global_int_message(
+        int(time_boot_ms) & 0xFFFFFFFF, target_system, target_component,
+        MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, POSITION_TARGET_POSITION_YAW,
+        int(round(lat_deg * 1e7)), int(round(lon_deg * 1e7)), float(rel_alt_m),
+        0.0, 0.0, 0.0, 0.0, 0.0, 0.0, float(yaw_ned_rad), 0.0)
+
+
 def command_long(target_system: int, target_component: int, command: int,
                  params: tuple[float, ...] = (), confirmation: int = 0,
                  ) -> mav.MAVLink_command_long_message:

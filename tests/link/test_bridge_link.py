@@ -154,3 +154,59 @@ def test_ardupilot_bridge_angle_boost_kept_is_precompensated():
                   allow_set=False, params={"GUID_OPTIONS": 8}))
     assert res["sem"].angle_boost and res["params"]["ATC_ANGLE_BOOST"] == 1
     check_flight(res, np.array(home))
+
+
+def _hold_flight(flavour: str, ports, url: str, vid: int, hold_s: float = 20.0):
+    """Take off, fly attitude targets (moving north and climbing), then hold() and
+    send nothing for ``hold_s`` of vehicle time (no pilot, no companion setpoints)."""
+    async def main():
+        spec = spec_mod.VehicleSpec(id=vid, flavour=flavour, ports=ports, ready_after_s=1.0,
+                                    params={"GUID_OPTIONS": 8} if flavour == "ardupilot" else {})
+        bridge = bridge_mod.Bridge([spec], options=spec_mod.BridgeOptions(origin_lla=ORIGIN),
+                                   speedup=5.0)
+        async with bridge:
+            async with VehicleLink(url, sysid=vid, origin_lla=ORIGIN) as v:
+                await v.connect(timeout_s=5)
+                await v.check_setpoint_semantics(allow_set=True)
+                await v.takeoff(6.0, timeout_s=20, arm_timeout_s=15)
+                await v.enter_attitude_mode()
+                tilt = np.radians(8.0)
+                f = 1.1 * MASS_KG * G_MPS2 / np.cos(tilt) * np.array([0.0, np.sin(tilt),
+                                                                     np.cos(tilt)])
+                await stream(v, attitude_for_force(f), f, 1.0, hz=50.0)
+                moving = bridge.truth()[vid]
+                await v.hold()
+                at_hold = bridge.truth()[vid]
+                t_hold = bridge.t_s
+                while bridge.t_s < t_hold + hold_s:
+                    await asyncio.sleep(0.05)
+                return (moving, at_hold, bridge.truth()[vid], v.state.mode,
+                        bridge.stats()["vehicles"][vid])
+    return run(main(), timeout_s=60.0)
+
+
+def test_ardupilot_hold_keeps_the_vehicle_in_place_without_a_pilot():
+    """ArduCopter: LOITER would take the climb rate from the (idle, throttle-low)
+    RC stick and descend at PILOT_SPEED_UP, 2.5 m/s: 50 m in 20 s, i.e. land and
+    disarm. hold() stays in GUIDED with a position target: the vehicle stops
+    and flies back to the point where hold() was called, and stays there, armed."""
+    port = free_port(socket.SOCK_STREAM)
+    ports = spec_mod.PortSpec(udp_remote=None, udp_local=None, tcp_listen=("127.0.0.1", port))
+    moving, at_hold, end, mode, stats = _hold_flight("ardupilot", ports,
+                                                     f"tcp:127.0.0.1:{port}", 5)
+    assert moving.v_enu_mps[1] > 0.5 and moving.v_enu_mps[2] > 0.3      # was moving
+    assert end.mode == "GUIDED" and mode == "GUIDED" and end.armed and not end.on_ground
+    # back at (and holding) the point where hold() was called, in spite of its speed then
+    assert np.linalg.norm(end.p_enu_m - moving.p_enu_m) < 0.3
+    assert np.linalg.norm(end.v_enu_mps) < 0.05
+    assert stats["dropped_total"] == 0, stats["dropped"]
+
+
+def test_px4_hold_keeps_the_vehicle_in_place():
+    port = free_port(socket.SOCK_DGRAM)
+    ports = spec_mod.PortSpec(udp_remote=("127.0.0.1", port), udp_local=("127.0.0.1", 0),
+                              tcp_listen=None)
+    moving, at_hold, end, mode, stats = _hold_flight("px4", ports, f"udpin:127.0.0.1:{port}", 6)
+    assert end.mode == "AUTO.LOITER" and mode == "AUTO.LOITER" and end.armed
+    assert abs(end.p_enu_m[2] - moving.p_enu_m[2]) < 1.5     # stops where it is
+    assert np.linalg.norm(end.v_enu_mps) < 0.05

@@ -95,3 +95,15 @@ def test_param_and_timesync_builders():
         pk.param_request_read(1, 1, "A_NAME_LONGER_THAN_16")
     ts = _wire_roundtrip(pk.timesync(0, 123456789))
     assert (ts.tc1, ts.ts1) == (0, 123456789)
+
+
+def test_position_target_is_position_and_yaw_only_above_home():
+    m = pk.set_position_target_global_int(3, 1, 47.3977421, 8.5455941, 12.5, 0.25)
+    assert (m.target_system, m.target_component, m.coordinate_frame) == (3, 1, 6)
+    assert (m.lat_int, m.lon_int, m.alt, m.yaw) == (473977421, 85455941, 12.5, 0.25)
+    # velocity (8|16|32), acceleration (64|128|256) and yaw rate (2048) ignored; position, yaw used
+    assert m.type_mask == 2552 and not m.type_mask & (7 | 1024 | 512)
+    with pytest.raises(ValueError):
+        pk.set_position_target_global_int(3, 1, float("nan"), 8.5, 10.0, 0.0)
+    with pytest.raises(ValueError):
+        pk.set_position_target_global_int(3, 1, 91.0, 8.5, 10.0, 0.0)

@@ -71,3 +71,18 @@ class Client:
 
     def set_mode_ardupilot(self, custom_mode: int) -> None:
         self.command(176, 1.0, float(custom_mode))
+
+
+POSITION_ONLY_MASK = 8 | 16 | 32 | 64 | 128 | 256 | 2048   # velocity, acceleration, yaw rate ignored
+
+
+def position_target_global_int(target, lat_deg, lon_deg, alt_m, frame=6, yaw_rad=0.0,
+                               type_mask=POSITION_ONLY_MASK):
+    return mavlink.MAVLink_set_position_target_global_int_message(
+        0, target, 1, frame, type_mask, int(round(lat_deg * 1e7)), int(round(lon_deg * 1e7)),
+        alt_m, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, yaw_rad, 0.0)
+
+
+def position_target_local_ned(target, x, y, z, frame=1, yaw_rad=0.0, type_mask=POSITION_ONLY_MASK):
+    return mavlink.MAVLink_set_position_target_local_ned_message(
+        0, target, 1, frame, type_mask, x, y, z, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, yaw_rad, 0.0)
