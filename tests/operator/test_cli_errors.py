@@ -158,3 +158,42 @@ def _one_line(r, needle):
     assert len(lines) == 1 and lines[0].startswith("swarmctl: error: "), r.stderr
     assert needle in lines[0], lines[0]
     assert r.returncode == 2, (r.returncode, r.stderr)
+
+
+def test_agents_refuse_malformed_args_from_any_client_before_their_handler():
+    """A client other than the CLI (raw query, no request_command check) meets the same
+    argument rules at the agent: refused as a bad request, the handler never runs."""
+    import asyncio
+
+    from swarmctl.bus.codec import CommandRequest
+    from swarmctl.bus.commands import CommandArgsError, request, request_command, serve_commands
+    from swarmctl.bus.keys import cmd_key
+
+    swarm, ep = f"raw{free_tcp_port()}", f"tcp/127.0.0.1:{free_tcp_port()}"
+    handled = []
+
+    async def go():
+        agent = open_session(SessionSpec(listen=(ep,)))
+        client = open_session(SessionSpec(connect=(ep,)))
+        try:
+            async with serve_commands(agent, swarm, lambda req: handled.append(req) or
+                                      CommandReply(True, "done"), target=1):
+                bad = CommandRequest("formation_set", "r1", {"distance_m": 30, "duration_s": 0})
+                for _ in range(50):             # until the queryable is reachable
+                    out = await request(client, cmd_key(swarm, 1, "formation_set"),
+                                        codec.encode_command(bad), timeout_s=1.0)
+                    if out.replies:
+                        break
+                    await asyncio.sleep(0.1)
+                (rep,) = out.replies
+                assert not rep.accepted and rep.reason == "bad request: duration_s = 0 must be > 0"
+                with pytest.raises(CommandArgsError):      # the client side refuses to send it
+                    await request_command(client, swarm, 1, "formation_set", bad.args)
+                ok = await request_command(client, swarm, 1, "formation_set",
+                                           {"distance_m": 30, "duration_s": 5})
+                assert ok.accepted
+        finally:
+            client.close()
+            agent.close()
+    asyncio.run(go())
+    assert [r.args for r in handled] == [{"distance_m": 30, "duration_s": 5}]
