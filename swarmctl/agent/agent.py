@@ -188,7 +188,9 @@ class Agent:
 
     async def _lifecycle(self, stop: asyncio.Event) -> None:
         link = self.link
-        await link.connect(timeout_s=self.options.connect_timeout_s)
+        if not await ground.unless_stopped(link.connect(timeout_s=self.options.connect_timeout_s),
+                                           stop):
+            return
         self.fire(Event.CONNECTED)
         allow = self.cfg.mission.allow_param_set if self.options.allow_param_set is None \
             else self.options.allow_param_set

@@ -59,7 +59,7 @@ async def take_off(agent, stop: asyncio.Event) -> None:
         async def go():
             await leave_land_mode(link)
             await link.takeoff(alt, wait=False)
-        if not await _unless_stopped(go(), stop):
+        if not await unless_stopped(go(), stop):
             agent._log("takeoff", "take-off abandoned: the agent is stopping")
             return
     except VehicleLinkError as exc:
@@ -71,7 +71,7 @@ async def take_off(agent, stop: asyncio.Event) -> None:
     agent.fire(Event.ARMED)
 
 
-async def _unless_stopped(coro, stop: asyncio.Event) -> bool:
+async def unless_stopped(coro, stop: asyncio.Event) -> bool:
     """Run ``coro`` to its end (True) unless ``stop`` is set first (cancelled, False)."""
     task = asyncio.ensure_future(coro)
     waiter = asyncio.ensure_future(stop.wait())
@@ -120,4 +120,5 @@ async def safe_exit(agent) -> None:
         agent._log("exit", f"could not make the vehicle safe: {type(exc).__name__}: {exc}")
 
 
-__all__ = ["arm_on_ground", "leave_land_mode", "on_ground", "safe_exit", "take_off"]
+__all__ = ["arm_on_ground", "leave_land_mode", "on_ground", "safe_exit", "take_off",
+           "unless_stopped"]

@@ -29,6 +29,9 @@ def register(sub, add_scenario_args) -> None:
     agent.add_argument("--listen", help="Zenoh endpoint to listen on (default: none)")
     agent.add_argument("--allow-param-set", action="store_true",
                        help="let the agent set autopilot params it needs (e.g. GUID_OPTIONS)")
+    agent.add_argument("--auto-arm", action="store_true",
+                       help="arm and take off after preflight (mission.auto_arm); default: wait "
+                            "on the ground for the operator's `swarmctl takeoff`")
     agent.add_argument("--duration", type=float, help="stop after this many seconds of formation")
     agent.add_argument("--tlog", help="write a MAVLink .tlog here")
     agent.add_argument("--case")
@@ -112,8 +115,13 @@ def cmd_agent(args) -> int:
     spec = SessionSpec(listen=(args.listen,) if args.listen else (), connect=tuple(args.zenoh),
                        router=cfg.bus.router)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
+    stopped = {}
 
     async def main() -> None:
+        for ep, why in (await unreachable_endpoints(args.zenoh)).items():
+            logging.warning("vehicle %d preflight: Zenoh endpoint %s unreachable (%s): the "
+                            "neighbours behind it are not heard until it answers", args.vehicle,
+                            ep, why)
         try:
             session = await asyncio.to_thread(open_session, spec)
         except Exception as exc:   # Zenoh's text without its Rust wrapper and source paths
@@ -122,17 +130,31 @@ def cmd_agent(args) -> int:
                              f"{inputs.zenoh_error_text(exc)}") from None
         stop = asyncio.Event()
         loop = asyncio.get_running_loop()
+
+        def on_signal(sig):
+            # the first signal ends the agent safely (agent/ground.py safe_exit);
+            # a second one has its default effect
+            for s in (signal.SIGINT, signal.SIGTERM):
+                loop.remove_signal_handler(s)
+            stopped["signal"] = sig
+            stop.set()
         for sig in (signal.SIGINT, signal.SIGTERM):
-            loop.add_signal_handler(sig, stop.set)
+            loop.add_signal_handler(sig, on_signal, sig)
         agent = Agent(cfg, args.vehicle, session, AgentOptions(
             url, allow_param_set=args.allow_param_set or None, tlog_path=args.tlog,
-            baud=args.baud))
+            baud=args.baud, safe_exit=True, auto_arm=True if args.auto_arm else None))
+        stopped["agent"] = agent
         try:
             async with asyncio.TaskGroup() as tg:
-                tg.create_task(agent.run(stop))
-                tg.create_task(_say_while_connecting(agent, url))
+                helpers = [tg.create_task(_say_while_connecting(agent, url))]
                 if args.duration is not None:
-                    tg.create_task(_stop_after_formation(agent, stop, args.duration))
+                    helpers.append(tg.create_task(_stop_after_formation(agent, stop,
+                                                                        args.duration)))
+                try:
+                    await agent.run(stop)
+                finally:
+                    for h in helpers:
+                        h.cancel()
         finally:
             await asyncio.to_thread(session.close)
 
@@ -141,8 +163,44 @@ def cmd_agent(args) -> int:
     except* UsageError as group:   # our own one-liners as they are
         raise group.exceptions[0] from None
     except* Exception as group:  # one line per cause, no traceback
-        raise UsageError("; ".join(f"{type(e).__name__}: {e}" for e in group.exceptions)) from None
+        from ..agent.run import describe_error
+        raise UsageError(describe_error(group)) from None
+    if "signal" in stopped:
+        agent = stopped["agent"]
+        last = next((e["text"] for e in reversed(agent.events) if e["kind"] == "exit"),
+                    f"vehicle {agent.vehicle_id}: {agent.phase.value}")
+        print(f"swarmctl agent: stopped by {signal.Signals(stopped['signal']).name}; {last}",
+              file=sys.stderr)
+        return 128 + int(stopped["signal"])
     return 0
+
+
+# transports that run over TCP (checked by opening a connection)
+_TCP_TRANSPORTS = ("tcp", "tls", "ws")
+
+
+async def unreachable_endpoints(endpoints, timeout_s: float = 3.0) -> dict:
+    """Preflight of the Zenoh endpoints the agent connects to: {endpoint: why} for
+    each TCP-based one that refuses or does not answer (Zenoh itself retries in
+    the background without a word). UDP/QUIC/serial ones cannot be checked so."""
+    async def probe(ep):
+        proto, _, addr = ep.partition("/")
+        if proto not in _TCP_TRANSPORTS:
+            return None
+        host, _, port = addr.split("?")[0].split("#")[0].rpartition(":")
+        try:
+            async with asyncio.timeout(timeout_s):
+                _, w = await asyncio.open_connection(host.strip("[]"), int(port))
+            w.close()
+            return None
+        except ConnectionRefusedError:
+            return "connection refused"
+        except (TimeoutError, asyncio.TimeoutError):
+            return f"no answer in {timeout_s:g} s"
+        except OSError as exc:
+            return exc.strerror or str(exc)
+    whys = await asyncio.gather(*(probe(ep) for ep in endpoints))
+    return {ep: why for ep, why in zip(endpoints, whys) if why is not None}
 
 
 async def _say_while_connecting(agent, url: str, every_s: float = 5.0) -> None:

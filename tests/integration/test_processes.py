@@ -70,6 +70,7 @@ def test_three_agent_processes_and_a_bridge_process_fly_the_formation(tmp_path):
                 [sys.executable, "-m", "swarmctl.cli.main", "agent", "--config", cfg,
                  "--vehicle", str(vid), "--mavlink", f"udpin:127.0.0.1:{udp + k}",
                  "--listen", f"tcp/127.0.0.1:{zenoh_ports[k]}", *connect, "--allow-param-set",
+                 "--auto-arm",
                  "--duration", "120", "--tlog", str(tmp_path / f"v{vid}.tlog"), *common],
                 stdout=subprocess.DEVNULL, stderr=open(tmp_path / f"agent{vid}.log", "w"), env=env))
         deadline = time.monotonic() + 400

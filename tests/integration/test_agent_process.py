@@ -1,0 +1,165 @@
+"""`swarmctl agent` as a process against a `sitl-bridge` process (PX4 flavour,
+MAVLink over UDP, Zenoh over TCP, the operator CLI as a third process).
+
+- The arm gate: without `mission.auto_arm` the agent does not arm after
+  preflight; it waits on the ground (phase landed) for the operator.
+- The preflight names a Zenoh endpoint nobody listens on.
+- The exit on SIGTERM leaves the vehicle safe: armed on the ground (by the
+  operator's `arm`) -> the agent disarms it, seen as the autopilot's
+  "Disarmed: command" (not its own auto-disarm, "Disarmed: landed");
+  airborne (the operator's `takeoff`) -> the autopilot's position hold
+  (AUTO.LOITER), still armed, in the last HEARTBEAT the agent received.
+
+The bridge runs in real time; each wait is bounded in wall time.
+"""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from swarmctl import ports
+
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
+REPO = Path(__file__).resolve().parents[2]
+CFG = "configs/paper-6dof.yaml"
+SWARMCTL = [sys.executable, "-c", "import sys; from swarmctl.cli.main import main; sys.exit(main())"]
+PX4_AUTO_LOITER = (4 << 16) | (3 << 24)
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+GROUND_Z = -30.0
+
+
+@pytest.fixture(scope="module")
+def world(tmp_path_factory, udp_block):
+    """A real-time PX4-flavoured bridge (3 vehicles, UDP only); yields its UDP base."""
+    tmp = tmp_path_factory.mktemp("agentproc")
+    udp, udp_local = udp_block(3), udp_block(3)
+    swarm = f"ap{os.getpid()}"
+    common = ["--set", "obstacles=[]", "--set", f"swarm.name={swarm}"]
+    bridge = subprocess.Popen(
+        [sys.executable, "-m", "sitl_bridge.cli", CFG, "--udp-base", str(udp),
+         "--udp-local-base", str(udp_local), "--no-tcp", *common],
+        stdout=subprocess.DEVNULL, stderr=open(tmp / "bridge.log", "w"), cwd=REPO,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    yield {"udp": udp, "tmp": tmp, "common": common, "swarm": swarm}
+    bridge.send_signal(signal.SIGINT)
+    try:
+        bridge.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        bridge.kill()
+
+
+class AgentProc:
+    def __init__(self, world, vid: int, zenoh=()):
+        self.vid, self.world = vid, world
+        self.port = ports.free_tcp_port()
+        self.log = world["tmp"] / f"agent{vid}.log"
+        self.tlog = world["tmp"] / f"agent{vid}.tlog"
+        self.p = subprocess.Popen(
+            SWARMCTL + ["agent", "--config", CFG, "--vehicle", str(vid),
+                        "--mavlink", f"udpin:127.0.0.1:{world['udp'] + vid - 1}",
+                        "--listen", f"tcp/127.0.0.1:{self.port}", "--allow-param-set",
+                        "--tlog", str(self.tlog), *[a for ep in zenoh for a in ("--zenoh", ep)],
+                        *world["common"]],
+            stdout=subprocess.DEVNULL, stderr=open(self.log, "w"), cwd=REPO,
+            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+
+    def text(self) -> str:
+        return self.log.read_text()
+
+    def wait_log(self, needle: str, timeout_s: float) -> None:
+        t_end = time.monotonic() + timeout_s
+        while time.monotonic() < t_end:
+            if needle in self.text():
+                return
+            assert self.p.poll() is None, self.text()[-3000:]
+            time.sleep(0.2)
+        raise AssertionError(f"no {needle!r} in {timeout_s} s:\n{self.text()[-3000:]}")
+
+    def cli(self, *args) -> subprocess.CompletedProcess:
+        return subprocess.run(SWARMCTL + [*args, "--swarm", self.world["swarm"], "--zenoh",
+                                          f"tcp/127.0.0.1:{self.port}"],
+                              capture_output=True, text=True, timeout=60, cwd=REPO)
+
+    def terminate(self) -> str:
+        self.p.send_signal(signal.SIGTERM)
+        try:
+            self.p.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            self.p.kill()
+            raise
+        return self.text()
+
+    def close(self):
+        if self.p.poll() is None:
+            self.p.kill()
+            self.p.wait()
+
+
+def _from_autopilot(tlog: Path, vid: int, kind: str) -> list:
+    from pymavlink import mavutil
+    m = mavutil.mavlink_connection(str(tlog))
+    out = []
+    while (msg := m.recv_match(type=kind)) is not None:
+        if msg.get_srcSystem() == vid:
+            out.append(msg)
+    return out
+
+
+def test_agent_waits_on_the_ground_names_a_dead_endpoint_and_disarms_on_sigterm(world):
+    dead = f"tcp/127.0.0.1:{ports.free_tcp_port()}"         # nobody listens there
+    a = AgentProc(world, 1, zenoh=[dead])
+    try:
+        a.wait_log("preflight -> landed (preflight_ok)", 90)
+        text = a.text()
+        assert f"Zenoh endpoint {dead} unreachable (connection refused)" in text
+        assert "mission.auto_arm is off" in text
+        r = a.cli("status", "--json")
+        assert r.returncode == 0, r.stderr
+        row = json.loads(r.stdout.splitlines()[0])
+        assert row["state"] == "landed" and row["armed"] is False     # it did not arm by itself
+        r = a.cli("arm", "--vehicle", "1")
+        assert r.returncode == 0 and "accepted" in r.stdout, r.stdout + r.stderr
+        a.wait_log("command_done: armed", 30)
+        text = a.terminate()
+    finally:
+        a.close()
+    assert a.p.returncode == 128 + signal.SIGTERM, text[-2000:]
+    assert text.strip().splitlines()[-1] == \
+        "swarmctl agent: stopped by SIGTERM; vehicle 1: on the ground: disarmed"
+    assert "arm -> takeoff" not in text
+    texts = [m.text for m in _from_autopilot(a.tlog, 1, "STATUSTEXT")]
+    assert "Disarmed: command" in texts and "Disarmed: landed" not in texts
+    hb = _from_autopilot(a.tlog, 1, "HEARTBEAT")
+    assert any(h.base_mode & MAV_MODE_FLAG_SAFETY_ARMED for h in hb)      # it was armed
+    assert not hb[-1].base_mode & MAV_MODE_FLAG_SAFETY_ARMED              # and left disarmed
+
+
+def test_agent_holds_an_airborne_vehicle_on_sigterm(world):
+    a = AgentProc(world, 2)
+    try:
+        a.wait_log("preflight -> landed (preflight_ok)", 90)
+        r = a.cli("takeoff", "--vehicle", "2")
+        assert r.returncode == 0 and "accepted: landed -> arm" in r.stdout, r.stdout + r.stderr
+        t_end = time.monotonic() + 60
+        while time.monotonic() < t_end:               # climbing: 3 m above the ground
+            r = a.cli("status", "--json")
+            rows = [json.loads(x) for x in r.stdout.splitlines()] if r.returncode == 0 else []
+            if rows and rows[0]["position_enu_m"] and rows[0]["position_enu_m"][2] > GROUND_Z + 3:
+                break
+            time.sleep(0.2)
+        else:
+            raise AssertionError(f"vehicle 2 did not climb:\n{a.text()[-3000:]}")
+        assert rows[0]["state"] == "takeoff" and rows[0]["mode"] == "AUTO.TAKEOFF"
+        text = a.terminate()
+    finally:
+        a.close()
+    assert a.p.returncode == 128 + signal.SIGTERM, text[-2000:]
+    assert "vehicle 2: airborne: position hold (AUTO.LOITER)" in text.strip().splitlines()[-1]
+    hb = _from_autopilot(a.tlog, 2, "HEARTBEAT")
+    assert hb[-1].custom_mode == PX4_AUTO_LOITER
+    assert hb[-1].base_mode & MAV_MODE_FLAG_SAFETY_ARMED
