@@ -14,6 +14,7 @@ import pytest
 import zenoh
 
 from swarmctl import config
+from swarmctl import monitor as mon
 from swarmctl.bus import codec
 from swarmctl.bus.codec import CommandReply, VehicleStatus
 from swarmctl.bus.session import SessionSpec, free_tcp_port, open_session
@@ -22,10 +23,12 @@ pytestmark = pytest.mark.integration
 
 CFG6 = "configs/paper-6dof.yaml"
 START = {v.id: v.start_enu_m for v in config.load(CFG6).vehicles}   # delta_o = 5 m there
+HEALTH_DELTA_O_M = 7.0    # the stand-in's health line: what a CLI without --config goes by
 
 
 class StandIn:
-    """Three vehicles' status lines; records every command query and accepts it."""
+    """Three vehicles' status lines and a health line (delta_o 7 m); records every
+    command query and accepts it."""
 
     def __init__(self, swarm: str):
         self.swarm, self.endpoint = swarm, f"tcp/127.0.0.1:{free_tcp_port()}"
@@ -49,7 +52,12 @@ class StandIn:
 
     def _publish(self) -> None:
         t_end = time.monotonic() + 600.0          # bounded even if teardown never runs
+        lim = mon.Limits(5.0, 50.0, HEALTH_DELTA_O_M, 0.1, 50.0)
+        line = mon.health_line(10.0, [mon.VehicleSample(v, tuple(p)) for v, p in START.items()],
+                               [], lim)
+        health = codec.encode_health(mon.to_swarm_health(line, lim, ()))
         while not self.stop.is_set() and time.monotonic() < t_end:
+            self.session.put(f"swarmctl/{self.swarm}/health", health)
             for vid, p in START.items():
                 st = VehicleStatus(vid, "formation", 10.0, "px4", "OFFBOARD", True, 2, 0.0, 0.0,
                                    position_enu_m=tuple(p))
@@ -103,6 +111,10 @@ CASES = [
     ("obstacle on a vehicle", ["obstacle", "add", "b", "--position=" + ",".join(
         str(x + 1.0) for x in START[1]), "--config", CFG6, "@"],
      "from vehicle 1, inside delta_o = 5 m"),
+    ("obstacle near a vehicle, delta_o from the health line", [
+        "obstacle", "add", "b", "--position=" + ",".join(str(x + 6.0 * (k == 0)) for k, x in
+                                                          enumerate(START[2])), "@"],
+     "starts 6.00 m from vehicle 2, inside delta_o = 7 m"),
     ("bad vehicle id", ["hold", "--vehicle", "one", "@"], "'one'"),
     ("unknown vehicle", ["hold", "--vehicle", "9", "@"], "unknown vehicle 9"),
     ("negative hold", ["stop", "--hold", "-1", "@"], "--hold: '-1' must be >= 0"),
