@@ -54,7 +54,7 @@ def world(tmp_path_factory, udp_block):
 
 
 class AgentProc:
-    def __init__(self, world, vid: int, zenoh=()):
+    def __init__(self, world, vid: int, zenoh=(), extra=()):
         self.vid, self.world = vid, world
         self.port = ports.free_tcp_port()
         self.log = world["tmp"] / f"agent{vid}.log"
@@ -64,7 +64,7 @@ class AgentProc:
                         "--mavlink", f"udpin:127.0.0.1:{world['udp'] + vid - 1}",
                         "--listen", f"tcp/127.0.0.1:{self.port}", "--allow-param-set",
                         "--tlog", str(self.tlog), *[a for ep in zenoh for a in ("--zenoh", ep)],
-                        *world["common"]],
+                        *extra, *world["common"]],
             stdout=subprocess.DEVNULL, stderr=open(self.log, "w"), cwd=REPO,
             env={**os.environ, "PYTHONUNBUFFERED": "1"})
 
@@ -163,3 +163,25 @@ def test_agent_holds_an_airborne_vehicle_on_sigterm(world):
     hb = _from_autopilot(a.tlog, 2, "HEARTBEAT")
     assert hb[-1].custom_mode == PX4_AUTO_LOITER
     assert hb[-1].base_mode & MAV_MODE_FLAG_SAFETY_ARMED
+
+
+def test_auto_arm_without_neighbours_holds_at_the_start_point_with_the_reason(world):
+    """--auto-arm: it takes off by itself; at its start point (4 m up, a short climb)
+    it hears none of its initial neighbours (its only endpoint is dead) within
+    mission.ready_timeout_s: it does not start the formation alone, it holds
+    (the fault policy's reason, not 'neighbours_ready')."""
+    dead = f"tcp/127.0.0.1:{ports.free_tcp_port()}"
+    w = {**world, "common": world["common"] + [
+        "--set", "mission.ready_timeout_s=2", "--set", "vehicles.2.start_enu_m=[0.0,-40.0,-26.0]"]}
+    a = AgentProc(w, 3, zenoh=[dead], extra=["--auto-arm"])
+    try:
+        a.wait_log("ready -> hold (all_neighbours_lost)", 120)
+        text = a.terminate()
+    finally:
+        a.close()
+    assert f"Zenoh endpoint {dead} unreachable" in text
+    assert "preflight -> arm (preflight_ok)" in text and "arm -> takeoff (armed)" in text
+    assert "no neighbour of [1, 2] heard in 2 s: not starting the formation alone" in text
+    assert "-> formation" not in text and "neighbours_ready" not in text
+    assert a.p.returncode == 128 + signal.SIGTERM, text[-2000:]
+    assert "vehicle 3: airborne: position hold (AUTO.LOITER)" in text.strip().splitlines()[-1]
