@@ -14,9 +14,8 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import common as _mav
 
 from sitl_bridge import autopilot_control as ac
-from sitl_bridge import packets
-from sitl_bridge.params import (MAV_PARAM_TYPE_INT8, MAV_PARAM_TYPE_INT16, MAV_PARAM_TYPE_INT32,
-                                ParamDef)
+from sitl_bridge import packets, param_tables
+from sitl_bridge.params import ParamDef
 
 # MAVLink enums used here (common.xml)
 MAV_TYPE_QUADROTOR = 2
@@ -103,6 +102,10 @@ class Flavour:
         """Reason this autopilot does not act on a position target now, or None."""
         return "position targets are not emulated for this autopilot"
 
+    def mission_count(self, mission_type: int) -> int | None:
+        """MISSION_COUNT with nothing stored, per MAV_MISSION_TYPE; None: not listed."""
+        raise NotImplementedError
+
     def sys_status_bits(self, v) -> tuple[int, int, int]:
         """SYS_STATUS (present, enabled, health): the emulated sensors, GPS unhealthy
         until the EKF is ready (``ready_after_s``)."""
@@ -145,22 +148,7 @@ class Px4Flavour(Flavour):
     not_ready_text = "Arming denied: Resolve system health failures first"
 
     def param_defs(self, sysid):
-        i32 = MAV_PARAM_TYPE_INT32
-        return [
-            ParamDef("COM_DISARM_LAND", 2.0, min_value=-1.0, max_value=20.0),
-            ParamDef("COM_DISARM_PRFLT", 10.0, min_value=-1.0, max_value=30.0),
-            ParamDef("COM_OBL_RC_ACT", 0, i32, 0, 7),
-            ParamDef("COM_OF_LOSS_T", 1.0, min_value=0.0, max_value=60.0),
-            ParamDef("MAV_SYS_ID", sysid, i32, 1, 250),
-            ParamDef("MAV_TYPE", MAV_TYPE_QUADROTOR, i32, 0, 40),
-            ParamDef("MIS_TAKEOFF_ALT", 2.5, min_value=0.0, max_value=100.0),
-            ParamDef("MPC_LAND_SPEED", 0.7, min_value=0.2, max_value=3.0),
-            ParamDef("MPC_THR_HOVER", 0.5, min_value=0.1, max_value=0.8),
-            ParamDef("MPC_TKO_SPEED", 1.5, min_value=1.0, max_value=5.0),
-            ParamDef("MPC_Z_VEL_MAX_DN", 1.5, min_value=0.5, max_value=4.0),
-            ParamDef("MPC_Z_VEL_MAX_UP", 3.0, min_value=0.5, max_value=8.0),
-            ParamDef("SYS_AUTOSTART", 10040, i32, 0, 9999999),
-        ]
+        return param_tables.px4(sysid)
 
     def mode_from_do_set_mode(self, p1, p2, p3):
         if not int(p1) & MODE_FLAG_CUSTOM:
@@ -186,6 +174,11 @@ class Px4Flavour(Flavour):
         SET_ATTITUDE_TARGET) is younger than COM_OF_LOSS_T. One setpoint suffices:
         the "> 2 Hz for > 1 s" of PX4's user guide is not what the code checks."""
         return v.target is not None and v.setpoint_age_s() < v.params["COM_OF_LOSS_T"]
+
+    def mission_count(self, mission_type):
+        """mavlink_mission.cpp handle_mission_request_list: the stored count of the
+        type (0 here); any other type answers 0 too (current_item_count's default)."""
+        return 0
 
     def sys_status_bits(self, v):
         """PX4 SYS_STATUS.hpp: health bit of every component without a failure;
@@ -253,26 +246,7 @@ class ArduPilotFlavour(Flavour):
     in_air_disarm_text = "Arm: Disarm refused, not landed"
 
     def param_defs(self, sysid):
-        i8, i16, i32 = MAV_PARAM_TYPE_INT8, MAV_PARAM_TYPE_INT16, MAV_PARAM_TYPE_INT32
-        return [
-            ParamDef("ANGLE_MAX", 3000, i16, 1000, 8000),
-            ParamDef("ARMING_CHECK", 1, i32, 0, 1 << 20),
-            ParamDef("ATC_ANGLE_BOOST", 1, i8, 0, 1),
-            ParamDef("DISARM_DELAY", 10, i8, 0, 127),
-            ParamDef("FRAME_CLASS", 1, i8, 0, 20),
-            ParamDef("FRAME_TYPE", 1, i8, 0, 20),
-            ParamDef("GUID_OPTIONS", 0, i32, 0, 1 << 12),
-            ParamDef("GUID_TIMEOUT", 3.0, min_value=0.1, max_value=5.0),
-            ParamDef("LAND_SPEED", 50, i16, 30, 200),
-            ParamDef("MAV_SYSID", sysid, i16, 1, 255),
-            ParamDef("MOT_HOVER_LEARN", 0, i8, 0, 2),
-            ParamDef("MOT_THST_HOVER", 0.39, min_value=0.125, max_value=0.6875),
-            ParamDef("PILOT_SPEED_DN", 0, i16, 0, 500),
-            ParamDef("PILOT_SPEED_UP", 250, i16, 50, 500),
-            ParamDef("SYSID_MYGCS", 255, i16, 1, 255),
-            ParamDef("WPNAV_SPEED_DN", 150.0, min_value=10.0, max_value=500.0),
-            ParamDef("WPNAV_SPEED_UP", 250.0, min_value=10.0, max_value=1000.0),
-        ]
+        return param_tables.ardupilot(sysid)
 
     def mode_from_do_set_mode(self, p1, p2, p3):
         if not int(p1) & MODE_FLAG_CUSTOM:
@@ -296,6 +270,11 @@ class ArduPilotFlavour(Flavour):
 
     def disarm_delay_s(self, v):
         return 1.0 if v.mode == "LAND" else float(v.params["DISARM_DELAY"])
+
+    def mission_count(self, mission_type):
+        """MissionItemProtocol: the mission always holds home as item 0; fence and
+        rally empty; other types (e.g. ALL) have no protocol: MISSION_ACK UNSUPPORTED."""
+        return {0: 1, 1: 0, 2: 0}.get(mission_type)
 
     def position_target_rule(self, v):
         """GCS_MAVLINK_Copter: position targets act only in GUIDED (GUIDED_NOGPS has no

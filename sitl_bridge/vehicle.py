@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 
 from sitl_bridge import autopilot_control as ac
-from sitl_bridge import commands, packets, position_targets
+from sitl_bridge import commands, missions, packets, position_targets
 from sitl_bridge.flavours import Flavour
 from sitl_bridge.params import ParamStore
 from sitl_bridge.spec import VehicleSpec
@@ -283,5 +283,6 @@ _HANDLERS = {
     82: Vehicle.on_attitude_target,
     **commands.HANDLERS,
     **position_targets.HANDLERS,
+    **missions.HANDLERS,
 }
 _SILENT = {0, 77, 4, 2, 300}   # HEARTBEAT, COMMAND_ACK, PING, SYSTEM_TIME, PROTOCOL_VERSION from peers

@@ -149,6 +149,51 @@ def test_mavproxy_sees_the_vehicle_online_and_downloads_all_parameters(tmp_path)
     assert parm and "GUID_OPTIONS" in parm[0].read_text()
 
 
+def test_mavproxy_on_ardupilot_downloads_home_as_the_mission_and_sees_no_fence_breach(tmp_path):
+    """MAVProxy's `wp list` / `fence list` get ArduPilot's answers (mission = home
+    only, no fence); its fence module reads SYS_STATUS's GEOFENCE health bit,
+    which ArduPilot sets when no fence failed: no "fence breach"."""
+    if not (VENV_BIN / "mavproxy.py").exists():
+        pytest.skip("MAVProxy not installed (pip install --no-deps mavproxy)")
+
+    async def main():
+        port = free_port(socket.SOCK_STREAM)
+        spec = VehicleSpec(id=1, flavour="ardupilot",
+                           ports=PortSpec(None, None, ("127.0.0.1", port)))
+        async with Bridge([spec], speedup=1.0):
+            proc = await asyncio.create_subprocess_exec(
+                str(VENV_BIN / "mavproxy.py"), f"--master=tcp:127.0.0.1:{port}", "--daemon",
+                "--non-interactive", "--cmd", "wp list; fence list",
+                "--state-basedir", str(tmp_path),
+                stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.STDOUT, cwd=tmp_path)
+            lines = []
+            try:
+                deadline = time.monotonic() + 40
+                while time.monotonic() < deadline:
+                    try:
+                        line = await asyncio.wait_for(proc.stdout.readline(), 1.0)
+                    except TimeoutError:
+                        continue
+                    if not line:
+                        break
+                    lines.append(line.decode(errors="replace").rstrip())
+                    if "Received" in lines[-1] and "parameters" in lines[-1]:
+                        break        # after the waypoints (asked first) and a SYS_STATUS or more
+            finally:
+                proc.terminate()
+                try:
+                    await asyncio.wait_for(proc.wait(), 10)
+                except TimeoutError:
+                    proc.kill()
+                    await proc.wait()
+            return lines
+
+    text = "\n".join(asyncio.run(main()))
+    assert "online system 1" in text and "Saved 1 waypoints" in text, text
+    assert "Requesting 0 fence items" in text, text
+    assert "fence breach" not in text, text
+
+
 def test_raw_pymavlink_script_flies_ardupilot_guided_with_thrust_option():
     async def main():
         port = free_port(socket.SOCK_STREAM)
