@@ -64,6 +64,7 @@ class Vehicle:
         self.tx_msgs_closed_links = 0
         self._reported_drops = 0
         self._last_text_s: dict[str, float] = {}
+        self._ready_logged = False
 
     # --- links ----------------------------------------------------------------
     def add_link(self, link):
@@ -250,6 +251,10 @@ class Vehicle:
         self.p_enu_m, self.yaw_enu_rad, self.landed = p_enu_m, yaw_enu_rad, bool(on_ground)
         if self.armed and not self.landed:
             self.has_flown = True
+        if not self._ready_logged and self.ready():
+            self._ready_logged = True     # console only: the autopilots say it in their shells
+            log.info("vehicle %d: ready to arm (emulated EKF has a position) at t=%.1f s",
+                     self.id, t_s)
         d, i = self.demand, self.index
         d.level[i] = False
         d.boost[i] = False
