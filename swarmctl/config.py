@@ -217,12 +217,17 @@ class MissionCfg(_Model):
     start_tolerance_m: float = Field(1.5, gt=0)
     engage_delay_s: float = Field(2.0, ge=0, le=30)  # all ready -> controller engaged (vehicle time)
     hover_estimator: bool = True                 # estimate the hover throttle in flight (agent/hover.py)
-    on_all_neighbours_lost: Literal["hold", "land"] = "hold"
+    # rejoin: fly toward the lost initial neighbours' last heard positions (rejoin_speed_mps)
+    # for up to rejoin_timeout_s, then hold
+    on_all_neighbours_lost: Literal["rejoin", "hold", "land"] = "rejoin"
+    rejoin_speed_mps: float = Field(3.0, gt=0, le=20)
+    rejoin_timeout_s: float = Field(60.0, gt=0, le=3600)
     on_invariant_breach: Literal["hold", "land"] = "hold"
     allow_param_set: bool = False                # may the agent fix autopilot params itself
     auto_arm: bool | None = None                 # arm after preflight; None: on for `run`, off for `agent`
     status_hz: float = Field(2.0, gt=0, le=50)
-    obstacle_envelope_mps: float = Field(9.5, gt=0, le=200)  # monitor alert: obstacle closing speed
+    # monitor alert: obstacle closing speed (None: the measured envelope of the law flown)
+    obstacle_envelope_mps: float | None = Field(None, gt=0, le=200)
     min_height_m: float = Field(2.0, ge=0, le=1000)  # floor of the safety layer, above each home
 
 

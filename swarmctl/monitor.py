@@ -57,6 +57,11 @@ class ObstacleSample:
     radius_m: float = 0.0
 
 
+# measured by bench/obstacle_envelope.py at 2 m g / 35 deg (docs/performance.md "Obstacle
+# envelope"): the highest head-on / crossing / two-sided speed at which delta_o held
+MEASURED_ENVELOPE_MPS = {"cbf": 30.0, "paper": 9.5}
+
+
 @dataclass(frozen=True)
 class Limits:
     delta_m: float                  # min_separation_m
@@ -66,7 +71,7 @@ class Limits:
     detection_m: float
     linked: frozenset = frozenset()  # initial edges as (small id, large id)
     alert_fraction: float = 0.1
-    envelope_mps: float = 9.5
+    envelope_mps: float = MEASURED_ENVELOPE_MPS["cbf"]
 
 
 def limits_from_config(cfg, alert_fraction: float = 0.1,
@@ -80,10 +85,12 @@ def limits_from_config(cfg, alert_fraction: float = 0.1,
 
 
 def obstacle_envelope_mps(cfg) -> float:
-    """The closing speed past which an obstacle can break the delta_o barrier
-    under saturation: ``mission.obstacle_envelope_mps`` (default 9.5 m/s, measured
-    by bench/obstacle_envelope.py, docs/performance.md "Obstacle envelope")."""
-    return float(cfg.mission.obstacle_envelope_mps)
+    """The closing speed past which an obstacle can break the delta_o barrier under
+    saturation: ``mission.obstacle_envelope_mps`` if set, else the measured envelope of the
+    law flown (30 m/s with the safety layer, 9.5 m/s with the paper's law alone)."""
+    if cfg.mission.obstacle_envelope_mps is not None:
+        return float(cfg.mission.obstacle_envelope_mps)
+    return MEASURED_ENVELOPE_MPS[cfg.controller.safety.mode]
 
 
 @dataclass(frozen=True)

@@ -33,6 +33,7 @@ from .controller import AgentController, AgentSetpoint, HeardNeighbour, HeardObs
 from . import ground
 from .hover import HoverThrottle
 from .lifecycle import Event, FaultPolicy, Phase, next_phase
+from .rejoin import RejoinTracker
 
 # What the agent reads at the control rate, and streams it does not use switched
 # off on its link (PX4 sends them by default; one link's streams only).
@@ -93,7 +94,9 @@ class Agent:
         self.controller = AgentController(cfg, self.vehicle_id)
         self.phase = Phase.CONNECT
         auto_arm = options.auto_arm if options.auto_arm is not None else cfg.mission.auto_arm
-        self.policy = FaultPolicy(cfg.mission.on_all_neighbours_lost,
+        # rejoin first (agent/rejoin.py); hold once mission.rejoin_timeout_s has passed
+        self._rejoin = cfg.mission.on_all_neighbours_lost == "rejoin"
+        self.policy = FaultPolicy("hold" if self._rejoin else cfg.mission.on_all_neighbours_lost,
                                   cfg.mission.on_invariant_breach, auto_arm=bool(auto_arm))
         self.events: list[dict] = []
         self.stats = AgentStats()
@@ -123,6 +126,10 @@ class Agent:
         geo = cfg.geometry
         linked = graph.in_band(dist, geo.min_separation_m, geo.comm_radius_m, geo.eps_m)
         self.initial_neighbours = {cfg.vehicle_ids[k]: p0[k] for k in np.flatnonzero(linked)}
+        safety = self.controller.safety
+        self.rejoin = RejoinTracker(self.initial_neighbours,
+                                    safety.comm_limit_m if safety is not None
+                                    else geo.comm_radius_m - geo.eps_m, enabled=self._rejoin)
 
     # --- events --------------------------------------------------------------------
     def _log(self, kind: str, text: str) -> None:
@@ -377,8 +384,12 @@ class Agent:
             heard = self.bus.neighbours()
             if self.initial_neighbours and not heard:
                 lost_since = t if lost_since is None else lost_since
-                if t - lost_since > self.cfg.bus.neighbour_timeout_s:
-                    self._log("fault", "no neighbour heard: leaving formation")
+                patience = (self.cfg.mission.rejoin_timeout_s if self._rejoin
+                            else self.cfg.bus.neighbour_timeout_s)
+                if t - lost_since > patience:
+                    self._log("fault", "no neighbour heard" + (f" in {patience:g} s of rejoin"
+                                                               if self._rejoin else "")
+                              + ": leaving formation")
                     self.fire(Event.ALL_NEIGHBOURS_LOST)
             else:
                 lost_since = None
@@ -425,8 +436,13 @@ class Agent:
             hook(self, t_s)
         if self.extra_obstacles is not None:
             obs = obs + list(self.extra_obstacles(self, t_s, st.p_enu_m))
+        before = self.rejoin.lost_ids
+        lost, lost_p = self.rejoin.update(st.p_enu_m, {nb.vehicle_id: nb.p_enu_m for nb in nbs})
+        if lost != before:
+            self._log("rejoin", f"flying toward the last heard positions of {list(lost)}" if lost
+                      else f"rejoined {list(before)}")
         sp = self.controller.step(st.p_enu_m, st.v_enu_mps, nbs, obs, dt_s,
-                                  floor_z_m=self._floor_z(st))
+                                  floor_z_m=self._floor_z(st), lost_p_enu_m=lost_p)
         force = sp.u_n + np.array([0.0, 0.0, self.mass_kg * G_MPS2])
         h = self._hover_sample(st, t_s)
         thrust = self.link.thrust_from_force(force, self.mass_kg, sp.r_des_enu_flu, hover_thrust=h)

@@ -97,9 +97,11 @@ def resume_blocker(agent) -> str | None:
     if st is None or st.link_lost or st.p_enu_m is None:
         return "no position from the autopilot"
     heard = agent.bus.neighbours() if agent.bus is not None else {}
-    if agent.initial_neighbours and not heard:
-        return (f"no neighbour heard (of {sorted(agent.initial_neighbours)}): the agent would "
-                f"leave formation again (all neighbours lost)")
+    rejoin = getattr(agent, "rejoin", None)   # agent/rejoin.py: flies back to where it heard them
+    can_rejoin = rejoin is not None and rejoin.enabled and bool(rejoin.last_heard_enu_m)
+    if agent.initial_neighbours and not heard and not can_rejoin:
+        return (f"no neighbour heard (of {sorted(agent.initial_neighbours)}) and none heard "
+                f"before to rejoin: the agent would leave formation again (all neighbours lost)")
     geo = agent.cfg.geometry
     p = st.p_enu_m
     for vid, h in sorted(heard.items()):

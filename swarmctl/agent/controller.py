@@ -14,6 +14,7 @@ import numpy as np
 
 from ..config import ScenarioCfg
 from ..control.position import control_step
+from ..control.rejoin import rejoin_force
 from ..control.safety import safety_filter
 from ..control.thrust import setpoint_from_force_one
 from ..frames import euler_zyx_to_rot
@@ -98,6 +99,11 @@ class AgentController:
     def geometry(self):
         return self._model.geom
 
+    @property
+    def safety(self):
+        """The safety layer's parameters (None: the paper's law alone)."""
+        return self._model.safety
+
     def desired_m(self, other_id: int) -> float:
         if other_id in self.desired_override_m:
             return float(self.desired_override_m[other_id])
@@ -119,9 +125,10 @@ class AgentController:
 
     def step(self, p_enu_m, v_enu_mps, neighbours: list[HeardNeighbour],
              obstacles: list[HeardObstacle], dt_s: float,
-             floor_z_m: float = float("nan")) -> AgentSetpoint:
-        """(8)-(13) on what is heard, the safety layer (floor ``floor_z_m`` in the swarm
-        frame, NaN: none), then saturation and (27)."""
+             floor_z_m: float = float("nan"), lost_p_enu_m=()) -> AgentSetpoint:
+        """(8)-(13) on what is heard, the rejoin pull toward ``lost_p_enu_m`` (last heard
+        positions of lost initial neighbours), the safety layer (floor ``floor_z_m`` in the
+        swarm frame, NaN: none), then saturation and (27)."""
         k = len(neighbours)
         p, v, s_given, h = np.empty((k + 1, 3)), np.empty((k + 1, 3)), np.empty((k + 1, 3)), \
             np.zeros((k + 1, 3))
@@ -139,13 +146,18 @@ class AgentController:
         out = control_step(p, v, h, obs_p, obs_v, pairs_i, pairs_j, desired, attract, drag, dt_s,
                            self.gains, self.geometry, s_override=s_given)
         self._h = out.h_next_mps[0].copy()
-        u_nom, safe_on, infeasible, floor_margin = out.u_n[0], False, 0, float("inf")
+        u_all = out.u_n
+        if len(lost_p_enu_m):
+            u_all = u_all.copy()
+            u_all[0] += rejoin_force(p[0], v[0], lost_p_enu_m, self.mass_kg,
+                                     self.cfg.mission.rejoin_speed_mps)
+        u_nom, safe_on, infeasible, floor_margin = u_all[0], False, 0, float("inf")
         if self._model.safety is not None:
             ids = [self.vehicle_id] + [nb.vehicle_id for nb in neighbours]
             brake = np.array([self._brake.get(i, self._brake[self.vehicle_id]) for i in ids]).T
             floor = np.full(k + 1, np.nan)
             floor[0] = floor_z_m
-            safe = safety_filter(p, v, out.u_n, pairs_i, pairs_j, attract, obs_p, obs_v, floor,
+            safe = safety_filter(p, v, u_all, pairs_i, pairs_j, attract, obs_p, obs_v, floor,
                                  self.mass_kg, drag, *self._envelope, self._model.safety,
                                  n_solve=1, brake_mps2=brake)
             u_nom, safe_on = safe.u_n[0], bool(safe.active[0])

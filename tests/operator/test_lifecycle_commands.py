@@ -55,6 +55,7 @@ def test_resume_is_refused_while_it_cannot_take_effect(flavour_flight):
     r = f.cli("hold", "--vehicle", "2")
     assert r.returncode == 0 and "formation -> hold" in r.stdout, r.stdout + r.stderr
     a2.bus.neighbours = lambda: {}          # vehicle 2's radio hears nobody any more
+    a2.rejoin.last_heard_enu_m.clear()       # and it has nowhere to rejoin them
     try:
         r = f.cli("resume", "--vehicle", "2")
         assert r.returncode == 1, r.stdout + r.stderr

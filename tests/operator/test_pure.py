@@ -137,17 +137,19 @@ def test_health_line_numbers_and_heard_graph():
 
 def test_alert_rules_fraction_and_envelope():
     vs = [mon.VehicleSample(1, (0, 0, 0)), mon.VehicleSample(2, (5.4, 0, 0))]
-    obs = [mon.ObstacleSample("f", (-30, 0, 0), (12, 0, 0))]
+    obs = [mon.ObstacleSample("f", (-30, 0, 0), (32, 0, 0))]
     line = mon.health_line(0.0, vs, obs, _lim())
     found = {a.key: a.text for a in mon.alerts(line, _lim())}
     assert "pair" in found and "margin 8%" in found["pair"]          # (5.4 - 5) / 5
-    assert "closing:f" in found and "12.0 m/s > envelope 9.5 m/s" in found["closing:f"]
-    assert "closing:f" not in {a.key for a in mon.alerts(line, _lim(envelope_mps=15.0))}
+    assert "closing:f" in found and "32.0 m/s > envelope 30 m/s" in found["closing:f"]
+    assert "closing:f" not in {a.key for a in mon.alerts(line, _lim(envelope_mps=35.0))}
     assert "pair" not in {a.key for a in mon.alerts(line, _lim(alert_fraction=0.05))}
 
 
 def test_envelope_is_the_measured_default_and_configurable():
-    assert mon.obstacle_envelope_mps(CFG) == 9.5        # bench/obstacle_envelope.py, as measured
+    assert mon.obstacle_envelope_mps(CFG) == 30.0       # bench/obstacle_envelope.py, with the layer
+    paper = config.load("configs/paper-6dof.yaml", overrides=["controller.safety.mode=paper"])
+    assert mon.obstacle_envelope_mps(paper) == 9.5      # the paper's law alone
     other = config.load("configs/paper-6dof.yaml", overrides=["mission.obstacle_envelope_mps=6.5"])
     assert mon.limits_from_config(other).envelope_mps == 6.5
 
@@ -276,6 +278,18 @@ def test_resume_is_refused_with_the_reason_when_it_cannot_take_effect(bus, why):
     rep = handle_command(a, CommandRequest("resume", "r"))
     assert not rep.accepted and why in rep.reason and "stays on hold" in rep.reason
     assert a.phase == Phase.HOLD
+
+
+def test_resume_after_a_split_is_accepted_when_the_vehicle_can_fly_back_to_its_neighbours():
+    """Nobody heard, but the last heard positions are known: with the rejoin policy the
+    formation flies toward them (agent/rejoin.py) instead of dropping back to hold."""
+    from swarmctl.agent.rejoin import RejoinTracker
+    a = _held(heard={})
+    a.rejoin = RejoinTracker(a.initial_neighbours, 49.6)
+    a.rejoin.update(FakeAgent.P, {2: (20.0, -30.0, 0.0)})       # heard once, 60 m away
+    assert a.rejoin.lost_ids == (2,)
+    rep = handle_command(a, CommandRequest("resume", "r"))
+    assert rep.accepted and a.phase == Phase.FORMATION
 
 
 def test_resume_refused_for_an_operator_obstacle_inside_delta_o_accepted_once_it_is_gone():
