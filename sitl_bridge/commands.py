@@ -90,6 +90,10 @@ def _arm_disarm(v, p) -> int:
         if not f.modes[v.mode].armable:
             v.statustext(SEV_WARNING, f.mode_not_armable_text, "arm")
             return refused
+        why = f.arm_refusal(v)
+        if why is not None:
+            v.statustext(SEV_WARNING, why, "arm")
+            return refused
         v.arm()
         return MAV_RESULT_ACCEPTED
     if p[0] == 0.0:

@@ -98,6 +98,10 @@ class Flavour:
     def offboard_available(self, v) -> bool:
         return False
 
+    def arm_refusal(self, v) -> str | None:
+        """STATUSTEXT of a mode-specific arming refusal, or None."""
+        return None
+
     def position_target_rule(self, v) -> str | None:
         """Reason this autopilot does not act on a position target now, or None."""
         return "position targets are not emulated for this autopilot"
@@ -180,12 +184,18 @@ class Px4Flavour(Flavour):
         type (0 here); any other type answers 0 too (current_item_count's default)."""
         return 0
 
+    def arm_refusal(self, v):
+        """OFFBOARD's mode requirement (the offboard signal) holds for arming too."""
+        if v.mode == "OFFBOARD" and not self.offboard_available(v):
+            return "Arming denied: offboard signal lost"
+        return None
+
     def sys_status_bits(self, v):
         """PX4 SYS_STATUS.hpp: health bit of every component without a failure;
         MAV_SYS_STATUS_PREARM_CHECK healthy when arming is possible in the current
         mode (MAVSDK's ``health.is_armable``). PX4 reports no GEOFENCE bit at all."""
         present, enabled, health = super().sys_status_bits(v)
-        if v.ready() and self.modes[v.mode].armable:
+        if v.ready() and self.modes[v.mode].armable and self.arm_refusal(v) is None:
             health |= packets.SENSOR_PREARM_CHECK
         return present, enabled, health
 

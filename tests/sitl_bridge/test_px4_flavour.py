@@ -199,3 +199,24 @@ def test_arming_before_the_ekf_is_ready_is_denied_and_sys_status_says_not_armabl
     c.arm()
     bridge.step(FRAME_S)
     assert c.last_ack(400) == 0 and bridge.vehicle(1).armed
+
+
+def test_offboard_while_disarmed_then_arm_needs_the_setpoints_to_keep_coming(px4):
+    """The other MAVSDK order: start offboard disarmed, then arm. PX4 checks the
+    offboard signal as OFFBOARD's mode requirement, for arming too."""
+    bridge, (c,) = px4
+    run_for(bridge, 0.3)
+    c.attitude_target(thrust=0.7)
+    c.set_mode_px4_offboard()
+    bridge.step(FRAME_S)
+    assert c.last_ack(176) == 0 and bridge.vehicle(1).mode == "OFFBOARD"
+    run_for(bridge, 1.2)                       # setpoints stopped: signal lost
+    c.arm()
+    bridge.step(FRAME_S)
+    assert c.last_ack(400) == 2 and not bridge.vehicle(1).armed
+    assert any("offboard signal lost" in m.text for m in c.of_type("STATUSTEXT"))
+    run_for(bridge, 0.1, lambda: c.attitude_target(thrust=0.7))
+    c.arm()
+    run_for(bridge, 1.0, lambda: c.attitude_target(thrust=0.7))
+    t = bridge.truth()[1]
+    assert t.armed and t.mode == "OFFBOARD" and t.v_enu_mps[2] > 1.0
