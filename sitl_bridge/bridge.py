@@ -371,6 +371,8 @@ class Bridge:
             return packets.attitude_target(snap.time_boot_ms, tgt.q_ned_frd, tgt.throttle)
         if mid == fl.VFR_HUD:
             return packets.vfr_hud(snap, i)
+        if mid in (fl.HOME_POSITION, fl.GPS_GLOBAL_ORIGIN) and not v.ready():
+            return None     # home and EKF origin are set once the estimator has a position
         if mid == fl.HOME_POSITION:
             return packets.home_position(self._home_e7mm[i], snap.time_usec)
         if mid == fl.GPS_GLOBAL_ORIGIN:

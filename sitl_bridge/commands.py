@@ -11,8 +11,9 @@ from __future__ import annotations
 import math
 
 from sitl_bridge import packets
-from sitl_bridge.flavours import (AUTOPILOT_VERSION, MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED,
-                                  MAV_RESULT_FAILED, MAV_RESULT_UNSUPPORTED)
+from sitl_bridge.flavours import (AUTOPILOT_VERSION, GPS_GLOBAL_ORIGIN, HOME_POSITION,
+                                  MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_FAILED,
+                                  MAV_RESULT_UNSUPPORTED)
 
 CMD_NAV_LAND, CMD_NAV_TAKEOFF, CMD_DO_SET_MODE = 21, 22, 176
 CMD_ARM_DISARM, CMD_GET_HOME_POSITION = 400, 410
@@ -70,6 +71,8 @@ def run_command(v, link, command: int, p: tuple) -> int:
             v.drop("invalid_field", "REQUEST_MESSAGE id")
             return MAV_RESULT_DENIED
         reply = v.bridge.message_for(v, int(msg_id))
+        if reply is None and int(msg_id) in (HOME_POSITION, GPS_GLOBAL_ORIGIN):
+            return MAV_RESULT_FAILED        # not set yet (before the emulated EKF is ready)
         if reply is None:
             return MAV_RESULT_UNSUPPORTED
         link.send(reply)

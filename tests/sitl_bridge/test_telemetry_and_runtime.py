@@ -24,6 +24,10 @@ def test_global_and_local_position_use_each_vehicles_own_home():
     bridge = Bridge(specs, lockstep=True)
     cs = [Client(bridge.attach_memory_link(i), i) for i in (1, 2)]
     cs[1].send(mavlink.MAVLink_command_long_message(2, 1, 512, 0, 242, 0, 0, 0, 0, 0, 0))
+    bridge.step(FRAME_S)
+    assert cs[1].last_ack(512) == 4 and not cs[1].of_type("HOME_POSITION")   # no home yet
+    run_for(bridge, 2.0)                     # the emulated EKF is ready (ready_after_s): home set
+    cs[1].send(mavlink.MAVLink_command_long_message(2, 1, 512, 0, 242, 0, 0, 0, 0, 0, 0))
     run_for(bridge, 0.2)
     gp = cs[1].of_type("GLOBAL_POSITION_INT")[-1]
     lla = frames.enu_to_lla(np.array([310.0, -180.0, 0.0]), ORIGIN)
