@@ -108,3 +108,16 @@ def test_px4_position_targets_are_not_emulated(px4):
     c.send(position_target_local_ned(1, 0.0, 0.0, -5.0))
     bridge.step(FRAME_S)
     assert bridge.vehicle(1).drops["rejected_setpoint"] == 1
+
+
+def test_offset_frames_are_from_the_current_position_body_ones_rotated_by_the_heading():
+    bridge, (c,) = make_bridge("ardupilot", start_yaw_enu_rad=0.0)     # facing east
+    airborne(bridge, c, 10.0)
+    p0 = bridge.truth()[1].p_enu_m.copy()
+    c.send(position_target_local_ned(1, 5.0, 0.0, 0.0, frame=9))      # BODY_OFFSET_NED: 5 m ahead
+    run_for(bridge, 8.0)
+    p1 = bridge.truth()[1].p_enu_m.copy()
+    assert np.allclose(p1 - p0, [5.0, 0.0, 0.0], atol=0.1)            # ahead = east
+    c.send(position_target_local_ned(1, 5.0, 0.0, -2.0, frame=7))     # LOCAL_OFFSET_NED: north, up
+    run_for(bridge, 8.0)
+    assert np.allclose(bridge.truth()[1].p_enu_m - p1, [0.0, 5.0, 2.0], atol=0.1)
