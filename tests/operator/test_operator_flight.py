@@ -127,14 +127,19 @@ def test_obstacle_on_the_path_is_avoided_and_links_kept(flight):
 
 
 def test_fast_obstacle_raises_a_closing_speed_alert(flight):
+    # faster than the monitor's envelope (published with the health line): passing ~30 m
+    # north of the group inside the 50 m detection range, its closing speed on the nearest
+    # vehicle peaks at ~0.77 of its speed (x/dist with x ~ 38 m, dist 50 m)
+    env = json.loads(flight.cli("watch", "--once", "--json").stdout)["health"]["envelope_mps"]
+    speed = 1.6 * env
     s = flight.last()
     c = np.mean([s.p[i] for i in (1, 2, 3)], axis=0)
-    start = c + np.array([-48.0, 32.0, 0.0])     # passes ~30 m north of the group, 15 m/s
+    start = c + np.array([-48.0, 32.0, 0.0])
     t0 = s.t_s
     r = flight.cli("obstacle", "add", "fast", "--position=" + ",".join(f"{x:.2f}" for x in start),
-                   "--velocity", "15,0,0")
+                   "--velocity", f"{speed:.1f},0,0")
     assert r.returncode == 0, r.stdout + r.stderr
-    flight.wait(lambda s: s.t_s - t0 > 6.0, 60, "the fast obstacle to pass")
+    flight.wait(lambda s: s.t_s - t0 > 96.0 / speed + 3.0, 60, "the fast obstacle to pass")
     events = _json_lines((flight.out / "events.jsonl").read_text())
     assert any(e["kind"] == "alert" and "closes on" in e["text"] for e in events)
     assert flight.cli("obstacle", "remove", "fast").returncode == 0
