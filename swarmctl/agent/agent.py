@@ -225,9 +225,9 @@ class Agent:
             if phase == Phase.ARM:
                 await ground.take_off(self, stop)
             elif phase == Phase.TAKEOFF:
-                await self._wait_at_start(stop)
+                await ground.wait_at_start(self, stop)
             elif phase == Phase.READY:
-                await self._wait_neighbours(stop)
+                await ground.wait_neighbours(self, stop)
             elif phase == Phase.FORMATION:
                 await self._formation(stop)
             elif phase == Phase.HOLD:
@@ -285,46 +285,6 @@ class Agent:
         if st.p_enu_m is None or st.time_boot_ms is None:
             return None
         return st, link.position_seq
-
-    async def _wait_at_start(self, stop: asyncio.Event) -> None:
-        tol = self.cfg.mission.start_tolerance_m
-        while not stop.is_set() and self.phase == Phase.TAKEOFF:
-            got = await self._telemetry(stop, -1, 1.0)
-            if got is None:
-                continue
-            st = got[0]
-            if (abs(st.p_enu_m[2] - self.start_enu_m[2]) < tol
-                    and np.linalg.norm(st.v_enu_mps) < 1.0):
-                self.fire(Event.AT_START)
-                return
-            if not st.armed and ground.on_ground(st):   # e.g. the autopilot's preflight disarm
-                self._log("fault", "disarmed on the ground during take-off")
-                self.fire(Event.DISARMED)
-                return
-            await asyncio.sleep(0.05)
-
-    async def _wait_neighbours(self, stop: asyncio.Event) -> None:
-        """Ready when every initial neighbour says it is at its start point (FLAG_READY)."""
-        t_ready = self._vehicle_time()
-        while not stop.is_set() and self.phase == Phase.READY:
-            heard = self.bus.neighbours()
-            ready = [vid for vid in self.initial_neighbours
-                     if vid in heard and heard[vid].state.flags & FLAG_READY]
-            if len(ready) == len(self.initial_neighbours):
-                self.fire(Event.NEIGHBOURS_READY)
-                return
-            if self._vehicle_time() - t_ready > self.cfg.mission.ready_timeout_s:
-                missing = sorted(set(self.initial_neighbours) - set(ready))
-                if self.initial_neighbours and not set(self.initial_neighbours) & set(heard):
-                    self._log("ready_timeout", f"no neighbour of {sorted(self.initial_neighbours)} "
-                                               f"heard in {self.cfg.mission.ready_timeout_s:g} s: "
-                                               "not starting the formation alone")
-                    self.fire(Event.ALL_NEIGHBOURS_LOST)
-                    return
-                self._log("ready_timeout", f"starting without neighbours {missing} ready")
-                self.fire(Event.READY_TIMEOUT)
-                return
-            await wait_any(stop, self._wake, 0.02)
 
     async def _formation(self, stop: asyncio.Event) -> None:
         link = self.link

@@ -1,5 +1,6 @@
 """What the agent does on and near the ground: arm, take off (also again after
-a landing), and leave the vehicle safe when the agent exits.
+a landing) to its start point, wait there for its neighbours, and leave the
+vehicle safe when the agent exits.
 
 Autopilots refuse to arm in their land mode (PX4: AUTO.LAND carries
 ``mode_req_prevent_arming`` in commander's mode requirements; ArduCopter:
@@ -12,6 +13,10 @@ from __future__ import annotations
 
 import asyncio
 
+import numpy as np
+
+from ..aio import wait_any
+from ..bus.codec import FLAG_READY
 from ..link.errors import VehicleLinkError
 from .lifecycle import Event, Phase
 
@@ -71,6 +76,52 @@ async def take_off(agent, stop: asyncio.Event) -> None:
     agent.fire(Event.ARMED)
 
 
+async def wait_at_start(agent, stop: asyncio.Event) -> None:
+    """Phase TAKEOFF: at the start point's height and nearly still -> AT_START."""
+    tol = agent.cfg.mission.start_tolerance_m
+    while not stop.is_set() and agent.phase == Phase.TAKEOFF:
+        got = await agent._telemetry(stop, -1, 1.0)
+        if got is None:
+            continue
+        st = got[0]
+        if (abs(st.p_enu_m[2] - agent.start_enu_m[2]) < tol
+                and np.linalg.norm(st.v_enu_mps) < 1.0):
+            agent.fire(Event.AT_START)
+            return
+        if not st.armed and on_ground(st):   # e.g. the autopilot's preflight disarm
+            agent._log("fault", "disarmed on the ground during take-off")
+            agent.fire(Event.DISARMED)
+            return
+        await asyncio.sleep(0.05)
+
+
+async def wait_neighbours(agent, stop: asyncio.Event) -> None:
+    """Phase READY: on when every initial neighbour says it is at its start point
+    (FLAG_READY). After ``mission.ready_timeout_s``: on with those that are
+    (READY_TIMEOUT), or, when none of them is heard at all, the fault policy
+    (ALL_NEIGHBOURS_LOST): a formation of one is not started."""
+    t_ready = agent._vehicle_time()
+    initial = agent.initial_neighbours
+    while not stop.is_set() and agent.phase == Phase.READY:
+        heard = agent.bus.neighbours()
+        ready = [vid for vid in initial if vid in heard and heard[vid].state.flags & FLAG_READY]
+        if len(ready) == len(initial):
+            agent.fire(Event.NEIGHBOURS_READY)
+            return
+        if agent._vehicle_time() - t_ready > agent.cfg.mission.ready_timeout_s:
+            if initial and not set(initial) & set(heard):
+                agent._log("ready_timeout", f"no neighbour of {sorted(initial)} heard in "
+                                            f"{agent.cfg.mission.ready_timeout_s:g} s: "
+                                            "not starting the formation alone")
+                agent.fire(Event.ALL_NEIGHBOURS_LOST)
+                return
+            missing = sorted(set(initial) - set(ready))
+            agent._log("ready_timeout", f"starting without neighbours {missing} ready")
+            agent.fire(Event.READY_TIMEOUT)
+            return
+        await wait_any(stop, agent._wake, 0.02)
+
+
 async def unless_stopped(coro, stop: asyncio.Event) -> bool:
     """Run ``coro`` to its end (True) unless ``stop`` is set first (cancelled, False)."""
     task = asyncio.ensure_future(coro)
@@ -121,4 +172,4 @@ async def safe_exit(agent) -> None:
 
 
 __all__ = ["arm_on_ground", "leave_land_mode", "on_ground", "safe_exit", "take_off",
-           "unless_stopped"]
+           "unless_stopped", "wait_at_start", "wait_neighbours"]
