@@ -29,6 +29,7 @@ REPO = Path(__file__).resolve().parents[2]
 CFG = "configs/paper-6dof.yaml"
 SWARMCTL = [sys.executable, "-c", "import sys; from swarmctl.cli.main import main; sys.exit(main())"]
 PX4_AUTO_LOITER = (4 << 16) | (3 << 24)
+ARDUCOPTER_GUIDED = 4
 MAV_MODE_FLAG_SAFETY_ARMED = 128
 GROUND_Z = -30.0
 
@@ -53,6 +54,52 @@ def world(tmp_path_factory, udp_block):
         bridge.kill()
 
 
+def _free_tcp_block(n: int, step: int = 10) -> int:
+    """A base port with base + step*k free for k < n (the bridge's TCP numbering)."""
+    import socket
+    for _ in range(50):
+        base = ports.free_tcp_port()
+        if base + step * (n - 1) >= 65536:
+            continue
+        socks = []
+        try:
+            for k in range(n):
+                sk = socket.socket()
+                socks.append(sk)
+                sk.bind(("127.0.0.1", base + step * k))
+            return base
+        except OSError:
+            continue
+        finally:
+            for sk in socks:
+                sk.close()
+    raise RuntimeError("no free TCP port block")
+
+
+@pytest.fixture(scope="module")
+def ap_world(tmp_path_factory):
+    """A real-time ArduCopter-flavoured bridge (3 vehicles, TCP only)."""
+    tmp = tmp_path_factory.mktemp("agentproc_ap")
+    tcp = _free_tcp_block(3)
+    swarm = f"apa{os.getpid()}"
+    common = ["--set", "obstacles=[]", "--set", f"swarm.name={swarm}",
+              *[a for k in range(3) for a in ("--set", f"vehicles.{k}.flavour=ardupilot")]]
+    bridge = subprocess.Popen(
+        [sys.executable, "-m", "sitl_bridge.cli", CFG, "--tcp-base", str(tcp), "--no-udp", *common],
+        stdout=subprocess.DEVNULL, stderr=open(tmp / "bridge.log", "w"), cwd=REPO,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    t_end = time.monotonic() + 60          # an ArduPilot link is a TCP client: wait for the server
+    while "serving 3 vehicles" not in (tmp / "bridge.log").read_text():
+        assert bridge.poll() is None and time.monotonic() < t_end, (tmp / "bridge.log").read_text()
+        time.sleep(0.1)
+    yield {"tcp": tcp, "tmp": tmp, "common": common, "swarm": swarm}
+    bridge.send_signal(signal.SIGINT)
+    try:
+        bridge.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        bridge.kill()
+
+
 class AgentProc:
     def __init__(self, world, vid: int, zenoh=(), extra=()):
         self.vid, self.world = vid, world
@@ -61,7 +108,8 @@ class AgentProc:
         self.tlog = world["tmp"] / f"agent{vid}.tlog"
         self.p = subprocess.Popen(
             SWARMCTL + ["agent", "--config", CFG, "--vehicle", str(vid),
-                        "--mavlink", f"udpin:127.0.0.1:{world['udp'] + vid - 1}",
+                        "--mavlink", f"tcp:127.0.0.1:{world['tcp'] + 10 * (vid - 1)}"
+                        if "tcp" in world else f"udpin:127.0.0.1:{world['udp'] + vid - 1}",
                         "--listen", f"tcp/127.0.0.1:{self.port}", "--allow-param-set",
                         "--tlog", str(self.tlog), *[a for ep in zenoh for a in ("--zenoh", ep)],
                         *extra, *world["common"]],
@@ -185,3 +233,29 @@ def test_auto_arm_without_neighbours_holds_at_the_start_point_with_the_reason(wo
     assert "-> formation" not in text and "neighbours_ready" not in text
     assert a.p.returncode == 128 + signal.SIGTERM, text[-2000:]
     assert "vehicle 3: airborne: position hold (AUTO.LOITER)" in text.strip().splitlines()[-1]
+
+
+def test_agent_holds_an_airborne_arducopter_in_guided_on_sigterm(ap_world):
+    """ArduCopter: the hold without a pilot is GUIDED with a position target (its
+    LOITER would follow the idle throttle stick down); the agent's exit uses it."""
+    a = AgentProc(ap_world, 1)
+    try:
+        a.wait_log("preflight -> landed (preflight_ok)", 90)
+        r = a.cli("takeoff", "--vehicle", "1")
+        assert r.returncode == 0 and "accepted: landed -> arm" in r.stdout, r.stdout + r.stderr
+        t_end = time.monotonic() + 60
+        while time.monotonic() < t_end:
+            r = a.cli("status", "--json")
+            rows = [json.loads(x) for x in r.stdout.splitlines()] if r.returncode == 0 else []
+            if rows and rows[0]["position_enu_m"] and rows[0]["position_enu_m"][2] > GROUND_Z + 3:
+                break
+            time.sleep(0.2)
+        else:
+            raise AssertionError(f"vehicle 1 did not climb:\n{a.text()[-3000:]}")
+        text = a.terminate()
+    finally:
+        a.close()
+    assert a.p.returncode == 128 + signal.SIGTERM, text[-2000:]
+    assert "vehicle 1: airborne: position hold (GUIDED)" in text.strip().splitlines()[-1]
+    hb = _from_autopilot(a.tlog, 1, "HEARTBEAT")
+    assert hb[-1].custom_mode == ARDUCOPTER_GUIDED and hb[-1].base_mode & MAV_MODE_FLAG_SAFETY_ARMED
