@@ -269,6 +269,9 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
     hub_spec = SessionSpec(listen=(local_endpoint(hub_port),), router=opts.zenoh_router)
     hub = await asyncio.to_thread(open_session, hub_spec)
     announced = announce_hub(cfg.swarm.name, local_endpoint(hub_port), out)
+    if not auto_arm:
+        print("swarmctl run: mission.auto_arm is off: the vehicles wait on the ground for "
+              "`swarmctl takeoff` (no engage timeout; --max-wall bounds the run)", flush=True)
     sessions = []
     agents: list[Agent] = []
     stop = asyncio.Event()
@@ -332,7 +335,7 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
                             events.append({"t_s": 0.0, "kind": "run",
                                            "text": f"all {len(agents)} agents in formation at "
                                                    f"vehicle time {t:.2f} s"})
-                        elif t > opts.engage_timeout_s or any(
+                        elif (auto_arm and t > opts.engage_timeout_s) or any(
                                 a.phase in (Phase.FAILED,) for a in agents):
                             raise RuntimeError("agents did not all reach formation: " + phases()
                                                + "; last events: " + " | ".join(
