@@ -1,10 +1,11 @@
 # Section 4 of the paper flown on the full 6-DOF model within realistic
 # actuator limits (T_max = 2 m g, tilt <= 35 deg, motor lag 20 ms), through a
 # 50 Hz position loop as over MAVLink. The printed gains alpha1..alpha4, beta,
-# k_r, k_a, k_d are kept; what changes (docs/paper-mapping.md, items 11-13):
-# the C1 potential shape, hold-max inside delta + eps, saturation on, and an
-# attitude loop as fast as an autopilot's (alpha5 = 400, alpha6 = 40: 20 rad/s,
-# critically damped) instead of the printed 1.4 rad/s.
+# k_r, k_a, k_d are kept; what changes (docs/paper-mapping.md, items 6, 11-13, 16):
+# the C1 potential shape, hold-max inside delta + eps, saturation on, w_ik in the
+# form the proof needs, an attitude loop as fast as an autopilot's (alpha5 = 400,
+# alpha6 = 40: 20 rad/s, critically damped) instead of the printed 1.4 rad/s, and
+# the safety layer between (12) and (27) (controller.safety, on by default).
 schema: swarmctl.config/1
 swarm:
   name: paper6dof
@@ -30,7 +31,7 @@ controller:
   filter_lambda_s: 0.05          # choice: lambda of (13) is not given
   potential_shape: c1
   inner_band: hold_max
-  w_form: printed
+  w_form: fade                   # the printed w_ik, faded out toward d_o (docs/paper-mapping.md, item 18)
   sliding_reference: filtered    # choice: s_i = p_dot_i - h_i (dynamic surface control)
   connectivity_preservation: true
   rate_hz: 50.0

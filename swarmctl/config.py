@@ -104,7 +104,7 @@ class ControllerCfg(_Model):
     # the printed forms explicitly
     potential_shape: Literal["printed", "c1"] = "c1"
     inner_band: Literal["printed", "hold_max"] = "hold_max"
-    w_form: Literal["printed", "proof"] = "printed"
+    w_form: Literal["printed", "proof", "fade"] = "fade"   # printed: configs/paper.yaml
     sliding_reference: Literal["filtered", "raw"] = "filtered"
     connectivity_preservation: bool = True   # False: comparison potential (38)
     rate_hz: float = Field(50.0, gt=0, le=2000)

@@ -15,7 +15,9 @@ def status_dict(st: VehicleStatus) -> dict:
             "position_enu_m": list(st.position_enu_m) if st.position_enu_m else None,
             "speed_mps": st.speed_mps, "neighbours_heard": st.neighbours_heard,
             "link_ages_s": st.link_ages_s, "last_setpoint_age_s": st.last_setpoint_age_s,
-            "saturation_fraction": st.saturation_fraction, "obstacles_heard": st.obstacles_heard}
+            "saturation_fraction": st.saturation_fraction, "obstacles_heard": st.obstacles_heard,
+            "height_above_home_m": st.height_above_home_m, "floor_margin_m": st.floor_margin_m,
+            "safety_active_fraction": st.safety_active_fraction}
 
 
 def _fmt(x, spec: str, none: str = "-") -> str:
@@ -26,16 +28,18 @@ def status_table(swarm: str, statuses: dict, now_s: float | None = None):
     from rich.table import Table
     now_s = time.monotonic() if now_s is None else now_s
     t = Table(title=f"swarm {swarm}: {len(statuses)} vehicles", title_justify="left")
-    for col in ("vehicle", "flavour", "mode", "armed", "state", "position ENU m", "speed m/s",
-                "heard", "link ages s", "setpoint age s", "saturation", "status age s"):
+    for col in ("vehicle", "flavour", "mode", "armed", "state", "position ENU m", "height m",
+                "speed m/s", "heard", "link ages s", "setpoint age s", "saturation", "safety",
+                "status age s"):
         t.add_column(col, justify="right" if col not in ("flavour", "mode", "state") else "left")
     for vid, (st, heard_at) in sorted(statuses.items()):
         pos = ("-" if st.position_enu_m is None
                else "(" + ", ".join(f"{x:.1f}" for x in st.position_enu_m) + ")")
         ages = " ".join(f"{k}:{v:.2f}" for k, v in sorted(st.link_ages_s.items())) or "-"
         t.add_row(str(vid), st.flavour or "-", st.mode or "-", "yes" if st.armed else "no",
-                  st.state, pos, _fmt(st.speed_mps, ".2f"), str(st.neighbours_heard), ages,
-                  _fmt(st.last_setpoint_age_s, ".2f"), f"{st.saturation_fraction:.0%}",
+                  st.state, pos, _fmt(st.height_above_home_m, ".1f"), _fmt(st.speed_mps, ".2f"),
+                  str(st.neighbours_heard), ages, _fmt(st.last_setpoint_age_s, ".2f"),
+                  f"{st.saturation_fraction:.0%}", f"{st.safety_active_fraction:.0%}",
                   f"{max(now_s - heard_at, 0.0):.1f}")
     return t
 

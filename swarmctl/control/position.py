@@ -50,7 +50,7 @@ class ControlGains:
     boundary_layer_mps: float = 0.0
     potential_shape: str = "printed"      # "printed" | "c1"
     inner_band: str = "printed"           # "printed" | "hold_max"
-    w_form: str = "printed"               # "printed" | "proof"
+    w_form: str = "printed"               # "printed" | "proof" | "fade"
     sliding_reference: str = "filtered"   # "filtered" (h_i of (13)) | "raw" (v_hat of (8))
     nu: float = 1e-6                      # Remark 4 guard
     eps_m: float = 0.1                    # epsilon of (6)/(7)
@@ -90,7 +90,7 @@ class ControlOutput:
 # --- kernel parameters ---------------------------------------------------------------------
 (_F_ALPHA1, _F_ALPHA2, _F_ALPHA3, _F_ALPHA4, _F_BETA, _F_KR, _F_KA, _F_KD, _F_KO, _F_LAMBDA,
  _F_PHI, _F_NU, _F_EPS, _F_DELTA, _F_BIG, _F_DELTA_O, _F_D_O) = range(17)
-_I_C1, _I_HOLD_MAX, _I_PROOF, _I_RAW = range(4)
+_I_C1, _I_HOLD_MAX, _I_PROOF, _I_RAW, _I_FADE = range(5)
 
 
 def kernel_params(gains: ControlGains, geom: Geometry):
@@ -101,7 +101,8 @@ def kernel_params(gains: ControlGains, geom: Geometry):
                    geom.comm_radius_m, geom.obstacle_min_separation_m, geom.obstacle_active_m],
                   dtype=np.float64)
     ip = np.array([gains.potential_shape == "c1", gains.inner_band == "hold_max",
-                   gains.w_form == "proof", gains.sliding_reference == "raw"], dtype=np.int64)
+                   gains.w_form == "proof", gains.sliding_reference == "raw",
+                   gains.w_form == "fade"], dtype=np.int64)
     return fp, ip
 
 
@@ -178,9 +179,10 @@ def _potential_field_kernel(p, pairs_i, pairs_j, desired, attract, obs, fp, ip,
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _obstacle_velocity_kernel(grad, grad_o, b, obs_v, fp, ip, out):
+def _obstacle_velocity_kernel(grad, grad_o, b, obs_v, dist_o, fp, ip, out):
     """sum_k b_ik w_ik of (9) with w_ik of (11) (see :func:`obstacle_velocity_term`)."""
-    nu, proof = fp[_F_NU], ip[_I_PROOF] != 0
+    nu, proof, fade = fp[_F_NU], ip[_I_PROOF] != 0, ip[_I_FADE] != 0
+    delta_o, d_o = fp[_F_DELTA_O], fp[_F_D_O]
     for a in range(grad.shape[0]):
         for c in range(3):
             acc = 0.0
@@ -194,7 +196,10 @@ def _obstacle_velocity_kernel(grad, grad_o, b, obs_v, fp, ip, out):
                         den = -nu if den < 0 else nu
                     acc += g * obs_v[k, c] / den
                 elif abs(g) > nu:
-                    acc += obs_v[k, c]
+                    share = 1.0
+                    if fade:
+                        share = min(max((d_o - dist_o[a, k]) / (d_o - delta_o), 0.0), 1.0)
+                    acc += share * obs_v[k, c]
             out[a, c] = acc
 
 
@@ -258,7 +263,7 @@ def _control_step_kernel(p, v, h, obs_p, obs_v, pairs_i, pairs_j, desired, attra
     """(9) -> (13) -> (8) -> (12) for every listed vehicle, into the output arrays."""
     _potential_field_kernel(p, pairs_i, pairs_j, desired, attract, obs_p, fp, ip,
                             grad, active, grad_o, b, dist, dist_o)
-    _obstacle_velocity_kernel(grad, grad_o, b, obs_v, fp, ip, v_hat)
+    _obstacle_velocity_kernel(grad, grad_o, b, obs_v, dist_o, fp, ip, v_hat)
     alpha2, raw = fp[_F_ALPHA2], ip[_I_RAW] != 0
     k = _filter_gain(fp[_F_LAMBDA], dt_s)
     for a in range(p.shape[0]):
@@ -312,7 +317,8 @@ def potential_field(p_enu_m, pairs_i, pairs_j, desired_m, attract, obs_p_enu_m,
     return PotentialField(*out)
 
 
-def obstacle_velocity_term(field: PotentialField, obs_v_enu_mps, gains: ControlGains):
+def obstacle_velocity_term(field: PotentialField, obs_v_enu_mps, gains: ControlGains,
+                           geom: Geometry | None = None):
     """sum_k b_ik w_ik of (9) with w_ik of (11).
 
     ``printed``: w_ik,q = (grad P^o_ik)_q v^o_q / (grad P^o_ik)_q, i.e. the
@@ -320,17 +326,25 @@ def obstacle_velocity_term(field: PotentialField, obs_v_enu_mps, gains: ControlG
     (beyond the Remark 4 guard nu).
     ``proof``: the denominator is (grad_{p_i} P)_q, the form that makes (23)
     hold; guarded by nu as Remark 4 suggests.
+    ``fade``: the printed form scaled by (d_o - x)/(d_o - delta_o) in [0, 1], so it
+    fades out toward d_o as the c1 force does (needs ``geom``; docs/paper-mapping.md).
     """
+    if gains.w_form == "fade" and geom is None:
+        raise ValueError("w_form 'fade' needs the geometry (delta_o, d_o)")
     g_o = field.obstacle_grad_n
     n, m = g_o.shape[0], g_o.shape[1]
     v_o = _as(np.asarray(obs_v_enu_mps, dtype=np.float64).reshape(-1, 3), np.float64, (m, 3))
     fp = np.zeros(_F_D_O + 1)
     fp[_F_NU] = gains.nu
-    ip = np.zeros(_I_RAW + 1, np.int64)
+    if geom is not None:
+        fp[_F_DELTA_O], fp[_F_D_O] = geom.obstacle_min_separation_m, geom.obstacle_active_m
+    ip = np.zeros(_I_FADE + 1, np.int64)
     ip[_I_PROOF] = gains.w_form == "proof"
+    ip[_I_FADE] = gains.w_form == "fade"
     out = np.empty((n, 3))
     _obstacle_velocity_kernel(_as(field.grad_n, np.float64, (n, 3)), _as(g_o, np.float64, (n, m, 3)),
-                              _as(field.obstacle_active, np.bool_, (n, m)), v_o, fp, ip, out)
+                              _as(field.obstacle_active, np.bool_, (n, m)), v_o,
+                              _as(field.obstacle_dist_m, np.float64, (n, m)), fp, ip, out)
     return out
 
 
@@ -358,9 +372,10 @@ def _elementwise(which, x, y, c):
     return out.reshape(shape)
 
 
-def virtual_velocity(field: PotentialField, obs_v_enu_mps, gains: ControlGains):
+def virtual_velocity(field: PotentialField, obs_v_enu_mps, gains: ControlGains,
+                     geom: Geometry | None = None):
     """v_hat_i of (9): -grad_{p_i} P + alpha2 sum_k b_ik w_ik."""
-    return _elementwise(0, field.grad_n, obstacle_velocity_term(field, obs_v_enu_mps, gains),
+    return _elementwise(0, field.grad_n, obstacle_velocity_term(field, obs_v_enu_mps, gains, geom),
                         gains.alpha2)
 
 

@@ -60,6 +60,9 @@ _POLY = 12                      # sides of the polygon inscribed in the tilt con
 _ENV_ROWS = _POLY + 2
 _SWEEPS = 400
 _TOL_N = 1e-7                   # constraint tolerance of the QP (newtons)
+# the side-step barrier plans with this share of alpha, keeping the rest in hand for what
+# the barrier does not model (the attitude loop's lag, the formation pulling back)
+SIDE_STEP_SHARE = 0.5
 
 
 @dataclass(frozen=True)
@@ -161,33 +164,58 @@ def _pair_row(rp0, rp1, rp2, dv0, dv1, dv2, limit, a_sum, share, alpha, gamma, m
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _side_step1(r0, r1, r2, w0, w1, w2, alpha, clearance):
-    """The side-step barrier of one obstacle: (h, dh/dw (3), tau), h = m + alpha tau^2/2 - D_o.
+def _side_step_h(r0, r1, r2, w0, w1, w2, alpha, clearance):
+    """The side-step barrier of one obstacle (approaching: r.w < 0): (h, tau, r_perp (3)).
 
-    Only for an approaching obstacle (r.w < 0); dh/dt = -alpha tau + dh/dw . a.
+    h = m + k alpha tau^2 / 2 - D_o, m = |r_perp| the miss distance of the straight
+    relative line, tau = -r.w/|w|^2 the time to it; k = SIDE_STEP_SHARE.
     """
     ww = w0 * w0 + w1 * w1 + w2 * w2
     tau = -(r0 * w0 + r1 * w1 + r2 * w2) / ww
-    p0, p1, p2 = r0 + tau * w0, r1 + tau * w1, r2 + tau * w2    # r_perp at closest approach
+    p0, p1, p2 = r0 + tau * w0, r1 + tau * w1, r2 + tau * w2
     miss = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
-    if miss < 1e-6:
-        # dead ahead: push sideways in the horizontal plane (w x e3), or along east
-        p0, p1, p2 = w1, -w0, 0.0
-        nrm = np.sqrt(p0 * p0 + p1 * p1)
-        if nrm < 1e-9:
-            p0, p1, nrm = 1.0, 0.0, 1.0
-        p0, p1, p2 = p0 / nrm, p1 / nrm, 0.0
-    else:
-        p0, p1, p2 = p0 / miss, p1 / miss, p2 / miss
-    h = miss + 0.5 * alpha * tau * tau - clearance
-    k = alpha * tau / ww
-    return (h, tau * p0 - k * (r0 + 2.0 * tau * w0), tau * p1 - k * (r1 + 2.0 * tau * w1),
-            tau * p2 - k * (r2 + 2.0 * tau * w2), tau)
+    return miss + 0.5 * SIDE_STEP_SHARE * alpha * tau * tau - clearance, tau, p0, p1, p2
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _obstacle_row(r0, r1, r2, w0, w1, w2, clearance, alpha, gamma, mass, drag, v):
-    """The better of braking and side-stepping for one obstacle, as g . u <= c."""
+def _side_step1(r0, r1, r2, w0, w1, w2, alpha, clearance):
+    """(h, dh/dw (3), dh/dr . w) of :func:`_side_step_h`: dh/dt = dh/dr . w + dh/dw . a.
+
+    dh/dr . w = -k alpha tau, dh/dw = tau r^_perp - k alpha tau (r + 2 tau w)/|w|^2. A full
+    push a = alpha r^_perp gives dh/dt = alpha tau (1 - k - k alpha m/|w|^2) >= 0 while
+    |w|^2 >= alpha m k/(1 - k): the vehicle can hold the barrier with authority to spare.
+    Dead ahead (m = 0) the push goes up (east for an obstacle moving vertically).
+    """
+    h, tau, p0, p1, p2 = _side_step_h(r0, r1, r2, w0, w1, w2, alpha, clearance)
+    miss = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
+    if miss < 1e-6:
+        # dead ahead: up, away from the ground and common to every level obstacle (two from
+        # opposite sides agree on it); for a vertical one, east
+        ww_h = w0 * w0 + w1 * w1
+        if ww_h > 1e-6 * (ww_h + w2 * w2):
+            p0, p1, p2 = 0.0, 0.0, 1.0
+        else:
+            p0, p1, p2 = 1.0, 0.0, 0.0
+    else:
+        p0, p1, p2 = p0 / miss, p1 / miss, p2 / miss
+    ww = w0 * w0 + w1 * w1 + w2 * w2
+    ka = SIDE_STEP_SHARE * alpha
+    c = ka * tau / ww
+    return (h, tau * p0 - c * (r0 + 2.0 * tau * w0), tau * p1 - c * (r1 + 2.0 * tau * w1),
+            tau * p2 - c * (r2 + 2.0 * tau * w2), -ka * tau)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _obstacle_row(r0, r1, r2, w0, w1, w2, clearance, alpha, gamma, mass, drag, v, room_m):
+    """The better of braking and side-stepping for one obstacle, as g . u <= c.
+
+    ``room_m``: height left above the floor barrier (inf: no floor). The floor takes
+    away the escapes that need it: braking away from an obstacle above means
+    descending, and a vehicle descending with an obstacle (w small, the side-step
+    looking easy) must stop at the floor, after which the obstacle closes at its own
+    vertical speed. So with the floor that near the side-step is judged with the
+    vehicle's descent stopped, and braking downward is not an option.
+    """
     d = max(np.sqrt(r0 * r0 + r1 * r1 + r2 * r2), 1e-9)
     n0, n1, n2 = r0 / d, r1 / d, r2 / d
     dd = n0 * w0 + n1 * w1 + n2 * w2
@@ -196,14 +224,30 @@ def _obstacle_row(r0, r1, r2, w0, w1, w2, clearance, alpha, gamma, mass, drag, v
     root = np.sqrt(2.0 * alpha * max(d - clearance, 1e-4))
     h_brake = root + dd
     brake_margin_m = (d - clearance) - (dd * dd / (2.0 * alpha) if dd < 0.0 else 0.0)
-    if dd < 0.0 and ww > 1e-9:
-        h_side, g0, g1, g2, tau = _side_step1(r0, r1, r2, w0, w1, w2, alpha, clearance)
-        if h_side > brake_margin_m:
-            # dh/dt = -alpha tau + g . a >= -gamma h, a = (u - D v)/m, never asking for more
-            # than a full push gives
-            rhs = min(alpha * tau - gamma * h_side, alpha * np.sqrt(g0 * g0 + g1 * g1 + g2 * g2))
-            gdv = g0 * drag[0] * v[0] + g1 * drag[1] * v[1] + g2 * drag[2] * v[2]
-            return -g0, -g1, -g2, -(mass * rhs + gdv)
+    if np.isfinite(room_m) and n2 < -0.5:
+        brake_margin_m = -np.inf             # braking away would fly into the floor
+    s0, s1, s2 = w0, w1, w2                  # the relative velocity the side-step is judged on
+    if np.isfinite(room_m) and v[2] < 0.0:
+        s2 = w2 - v[2]                       # the vehicle's descent stops at the floor
+    ss = s0 * s0 + s1 * s1 + s2 * s2
+    approaching = (r0 * s0 + r1 * s1 + r2 * s2) < 0.0
+    if (approaching and ss > 1e-9) or brake_margin_m == -np.inf:
+        if not (approaching and ss > 1e-9):
+            s0, s1, s2, ss = w0, w1, w2, ww
+        if ss > 1e-9 and (r0 * s0 + r1 * s1 + r2 * s2) < 0.0:
+            h_side, g0, g1, g2, drift = _side_step1(r0, r1, r2, s0, s1, s2, alpha, clearance)
+            if s2 != w2:
+                g2 = 0.0                     # the judged vertical velocity is the obstacle's
+            # the escape with the larger clearance under a full push (tau from the same line)
+            tau = -(r0 * s0 + r1 * s1 + r2 * s2) / ss
+            full = h_side + 0.5 * (1.0 - SIDE_STEP_SHARE) * alpha * tau * tau
+            if full > brake_margin_m:
+                # dh/dt = drift + g . a >= -gamma h, a = (u - D v)/m, never asking for
+                # more than a full push gives
+                rhs = min(-drift - gamma * h_side,
+                          alpha * np.sqrt(g0 * g0 + g1 * g1 + g2 * g2))
+                gdv = g0 * drag[0] * v[0] + g1 * drag[1] * v[1] + g2 * drag[2] * v[2]
+                return -g0, -g1, -g2, -(mass * rhs + gdv)
     need = min(-gamma * h_brake - alpha * dd / root - q, alpha)
     drag_n = n0 * drag[0] * v[0] + n1 * drag[1] * v[1] + n2 * drag[2] * v[2]
     return -n0, -n1, -n2, -(mass * need + drag_n)
@@ -268,6 +312,7 @@ def _safety_kernel(n_solve, p, v, u_nom, mass, drag, t_min, t_max, tilt, alpha, 
                                        v[a, 2] - v[o, 2], d_s, a_sum, alpha[a] / a_sum,
                                        alpha[a], gamma, mass_a, dr, v[a], False)
             k = _push_row(g, c, k, gx, gy, gz, cv)
+        room = pa2 - floor_z[a] - floor_gap if np.isfinite(floor_z[a]) else np.inf
         for ob in range(m_obs):
             r0 = pa0 - (obs_p[ob, 0] + look * obs_v[ob, 0])
             r1 = pa1 - (obs_p[ob, 1] + look * obs_v[ob, 1])
@@ -276,7 +321,7 @@ def _safety_kernel(n_solve, p, v, u_nom, mass, drag, t_min, t_max, tilt, alpha, 
                 continue
             gx, gy, gz, cv = _obstacle_row(r0, r1, r2, v[a, 0] - obs_v[ob, 0],
                                            v[a, 1] - obs_v[ob, 1], v[a, 2] - obs_v[ob, 2],
-                                           d_o, alpha[a], gamma, mass_a, dr, v[a])
+                                           d_o, alpha[a], gamma, mass_a, dr, v[a], room)
             k = _push_row(g, c, k, gx, gy, gz, cv)
         fz = floor_z[a]
         floor_margin[a] = np.inf

@@ -24,21 +24,38 @@ def _filter(p, v, u, pairs=((), ()), attract=(), obs_p=np.zeros((0, 3)), obs_v=n
 
 
 def test_side_step_barrier_rate_matches_finite_differences():
-    """dh/dt = -alpha tau + dh/dw . a along r' = w, w' = a (h = miss + alpha tau^2/2 - D_o)."""
+    """dh/dt = dh/dr . w + dh/dw . a along r' = w, w' = a, checked against a step of the
+    motion itself (h = m + k alpha tau^2/2 - D_o)."""
     rng = np.random.default_rng(3)
-    alpha, dt = 3.8, 1e-6
+    alpha, dt = 3.8, 1e-5
+    checked = 0
     for _ in range(200):
         r = rng.normal(0, 20, 3)
         w = -r / np.linalg.norm(r) * rng.uniform(1, 30) + rng.normal(0, 3, 3)   # approaching
         if r @ w >= 0:
             continue
         a = rng.normal(0, 4, 3)
-        h0, g0, g1, g2, tau = safety._side_step1(*r, *w, alpha, 5.4)
-        if h0 + 5.4 - 0.5 * alpha * tau ** 2 < 1e-3:   # miss distance ~0: direction undefined
+        h0, g0, g1, g2, drift = safety._side_step1(*r, *w, alpha, 5.4)
+        miss = np.linalg.norm(r - (r @ w) / (w @ w) * w)
+        if miss < 0.1:                                    # |r_perp| has a kink on the line
             continue
-        h1 = safety._side_step1(*(r + w * dt), *(w + a * dt), alpha, 5.4)[0]
-        predicted = -alpha * tau + np.dot([g0, g1, g2], a)
-        assert (h1 - h0) / dt == pytest.approx(predicted, rel=1e-4, abs=1e-4)
+        r1, w1 = r + w * dt + 0.5 * a * dt ** 2, w + a * dt
+        h1 = safety._side_step_h(*r1, *w1, alpha, 5.4)[0]
+        assert (h1 - h0) / dt == pytest.approx(drift + np.dot([g0, g1, g2], a), rel=1e-3, abs=1e-3)
+        checked += 1
+    assert checked > 100
+
+
+def test_a_full_side_push_holds_the_side_step_barrier():
+    """Pushing at alpha along r_perp does not lower h while |w|^2 >= alpha m k/(1 - k): the
+    barrier is one the vehicle can hold, with authority to spare."""
+    alpha, k = 3.8, safety.SIDE_STEP_SHARE
+    for speed, miss in ((4.0, 3.0), (8.0, 5.0), (30.0, 1.0)):
+        assert speed ** 2 >= alpha * miss * k / (1 - k)
+        r, w = np.array([-40.0, miss, 0.0]), np.array([speed, 0.0, 0.0])
+        _, g0, g1, g2, drift = safety._side_step1(*r, *w, alpha, 5.4)
+        push = alpha * np.array([0.0, 1.0, 0.0])          # r_perp points +y
+        assert drift + np.dot([g0, g1, g2], push) >= 0.0
 
 
 def test_a_safe_nominal_input_passes_unchanged():

@@ -93,7 +93,8 @@ def test_floor_an_obstacle_dropping_onto_a_vehicle_does_not_push_it_into_the_gro
     for mode, kept in (("paper", False), ("cbf", True)):
         _, _, s = fly(mode, vehicles=tri, obstacles=drop, duration_s=30.0)
         assert s["height"]["floor_kept"] is kept, (mode, s["height"])
-        assert min(v["min_m"] for v in s["obstacles"]["drop"].values()) > 5.0
+        if kept:    # and delta_o with it: side-stepping, not riding the obstacle down
+            assert min(v["min_m"] for v in s["obstacles"]["drop"].values()) > 5.0 + 0.1
 
 
 @pytest.mark.slow
@@ -115,3 +116,25 @@ def test_comparison_case_still_loses_its_link_with_the_layer_on():
     assert cfg.controller.safety.mode == "cbf"
     s = summarize(sim.run(cfg))
     assert s["connectivity"]["lost_edges"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("offset_m", [0.1, 1.0, 3.0])
+def test_floor_and_obstacle_together_an_obstacle_falling_onto_a_vehicle_just_above_its_floor(
+        offset_m):
+    """The floor 2 m under vehicle 1 (min_height_m = 28 of 30): braking away from an obstacle
+    above would mean descending into the floor, so the layer must side-step in the horizontal
+    plane, in time, whatever side the obstacle comes down on."""
+    tri = still([0.0, 0.0, 0.0], [40.0, 0.0, 0.0], [20.0, 20.0 * np.sqrt(3), 0.0])
+    drop = [{"id": "drop", "path": {"type": "constant", "start_enu_m": [offset_m, 0.0, 25.0],
+                                    "velocity_enu_mps": [0.0, 0.0, -4.0]}}]
+    tree_overrides = {"min_height_m": 28.0}
+    tree = copy.deepcopy(BASE)
+    tree.pop("cases")
+    tree.pop("default_case")
+    tree.update(vehicles=tri, obstacles=drop)
+    tree["mission"] = tree_overrides
+    tree["sim"].update(duration_s=15.0, ground_z_m=GROUND_Z_M)
+    s = summarize(sim.run(config.from_tree(tree, "test")))
+    assert s["height"]["floor_kept"]
+    assert min(v["min_m"] for v in s["obstacles"]["drop"].values()) > 5.0 + 0.1
