@@ -65,6 +65,23 @@ def test_w_ik_equals_obstacle_velocity_inside_d_o():
     assert np.allclose(obstacle_velocity_term(far, v_o, g), 0.0)
 
 
+def test_faded_w_ik_matches_the_obstacle_near_delta_o_and_vanishes_toward_d_o():
+    """w_form 'fade': the printed w_ik times (d_o - x)/(d_o - delta_o): a vehicle close to the
+    obstacle still takes on its velocity, one at the edge of d_o is not dragged along."""
+    g = ControlGains(w_form="fade", potential_shape="c1")
+    p = np.array([[0.0, 0.0, 0.0]])
+    v_o = np.array([[1.5, -2.0, 0.0]])
+    for x, share in ((6.0, 0.9), (10.0, 0.5), (14.0, 0.1)):      # delta_o 5, d_o 15
+        f = potential_field(p, np.zeros(0, int), np.zeros(0, int), np.zeros(0),
+                            np.zeros(0, bool), np.array([[x, 0.0, 0.0]]), g, GEOM)
+        w = obstacle_velocity_term(f, v_o, g, GEOM)
+        assert np.allclose(w, [[share * 1.5, 0.0, 0.0]])   # grad_y = 0 at y = 0: w_y = 0
+    printed = obstacle_velocity_term(f, v_o, ControlGains(potential_shape="c1"), GEOM)
+    assert np.allclose(printed, [[1.5, 0.0, 0.0]])        # the printed form drags at 14 m too
+    with pytest.raises(ValueError, match="geometry"):
+        obstacle_velocity_term(f, v_o, g)
+
+
 def test_printed_band_switches_obstacle_force_off_and_hold_max_keeps_it():
     p = np.array([[0.0, 0.0, 0.0]])
     obs = np.array([[5.05, 0.0, 0.0]])         # closer than delta_o + eps = 5.1
