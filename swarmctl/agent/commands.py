@@ -22,6 +22,7 @@ import math
 import re
 
 from ..bus.codec import CommandReply, CommandRequest
+from ..link.errors import VehicleLinkError
 from . import ground, reconfigure
 from .lifecycle import Event, Phase
 from .operator_obstacles import ObstacleCommandError, registry
@@ -149,10 +150,16 @@ def _stop(agent, args):
 
 
 async def _land_at(agent, t_land_s: float) -> None:
-    # bounded: vehicle time normally passes; 10x the hold in wall time as the bound
+    """Land at vehicle time t_land_s: checked on every position sample (vehicle
+    time, 50 Hz), so the land follows within a sample whatever the speed-up;
+    bounded by 10x the hold in wall time."""
     deadline = asyncio.get_running_loop().time() + 10.0 * max(t_land_s - agent._vehicle_time(), 1.0)
+    link = agent.link
     while agent._vehicle_time() < t_land_s and asyncio.get_running_loop().time() < deadline:
-        await asyncio.sleep(0.05)
+        try:
+            await link.next_position(link.position_seq, 0.5)
+        except VehicleLinkError:          # no telemetry: wait in wall time
+            await asyncio.sleep(0.05)
     if agent.phase not in _LANDING:
         agent.fire(Event.CMD_LAND)
 

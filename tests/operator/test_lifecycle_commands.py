@@ -71,3 +71,25 @@ def test_resume_is_refused_while_it_cannot_take_effect(flavour_flight):
     r = f.cli("resume", "--vehicle", "2")
     assert r.returncode == 0 and "accepted: hold -> formation" in r.stdout, r.stdout + r.stderr
     f.wait(lambda s: s.phases[2] == "formation", 30, "vehicle 2 in formation")
+
+
+def test_stop_holds_then_lands_after_hold_s_of_vehicle_time(flavour_flight):
+    """`stop --hold 3`: every vehicle holds at once and switches to land when the
+    vehicle time the agent named (command time + 3 s) is reached, then lands and
+    disarms."""
+    f = flavour_flight
+    r = f.cli("stop", "--hold", "3")
+    assert r.returncode == 0 and r.stdout.count("accepted") == 3, r.stdout + r.stderr
+    land_at = [float(line.rsplit("land at vehicle time ", 1)[1].split()[0])
+               for line in r.stdout.splitlines()]
+    assert max(land_at) - min(land_at) < 0.5        # one bridge clock, one request
+    f.wait(lambda s: all(ph == "landed" for ph in s.phases.values()) and all(s.on_ground.values()),
+           200, "every vehicle landed")
+    samples = f.since(min(land_at) - 3.5)
+    for vid, t_land in zip((1, 2, 3), land_at):
+        held = [s.t_s for s in samples if s.phases[vid] == "hold"]
+        landing = [s.t_s for s in samples if s.phases[vid] in ("land", "landed")]
+        assert held and max(held) < t_land + 0.1          # on hold until the named time
+        assert min(landing) >= t_land - 0.1               # not landing before it
+        assert min(landing) < t_land + 0.5                # and landing right after it
+    assert not any(f.last().armed.values())

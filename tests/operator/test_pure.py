@@ -201,13 +201,18 @@ class FakeAgent:
         self.controller = AgentController(CFG, 1)
         self.tick_hooks, self.extra_obstacles, self.events = [], None, []
         self.link = SimpleNamespace(flavour="px4", state=SimpleNamespace(
-            link_lost=False, p_enu_m=np.array(self.P), armed=True))
+            link_lost=False, p_enu_m=np.array(self.P), armed=True), position_seq=0,
+            next_position=self._next_position)
         self.initial_neighbours = {2: None, 3: None}
         self.bus = FakeBus({2: (0.0, -30.0, 0.0), 3: (-40.0, 10.0, 0.0)})
         self.t = 100.0
 
     def _vehicle_time(self):
         return self.t
+
+    async def _next_position(self, after_seq, timeout_s):   # a position sample every 10 ms
+        await asyncio.sleep(0.01)
+        return after_seq + 1
 
     def fire(self, ev):
         self.phase = next_phase(self.phase, ev)
