@@ -59,7 +59,7 @@ class ObstacleSample:
 
 # measured by bench/obstacle_envelope.py at 2 m g / 35 deg (docs/performance.md "Obstacle
 # envelope"): the highest head-on / crossing / two-sided speed at which delta_o held
-MEASURED_ENVELOPE_MPS = {"cbf": 30.0, "paper": 9.5}
+MEASURED_ENVELOPE_MPS = {"cbf": 30.0, "paper": 8.0}
 
 
 @dataclass(frozen=True)
@@ -87,7 +87,7 @@ def limits_from_config(cfg, alert_fraction: float = 0.1,
 def obstacle_envelope_mps(cfg) -> float:
     """The closing speed past which an obstacle can break the delta_o barrier under
     saturation: ``mission.obstacle_envelope_mps`` if set, else the measured envelope of the
-    law flown (30 m/s with the safety layer, 9.5 m/s with the paper's law alone)."""
+    law flown (30 m/s with the safety layer, 8 m/s with the paper's law alone)."""
     if cfg.mission.obstacle_envelope_mps is not None:
         return float(cfg.mission.obstacle_envelope_mps)
     return MEASURED_ENVELOPE_MPS[cfg.controller.safety.mode]

@@ -39,22 +39,24 @@ def _fenced_lines(text: str):
         block.append((start, (pending + line).strip()))
         pending = ""
     for block in blocks:
-        prompted = [(n, x[2:]) for n, x in block if x.startswith("$ ")]
-        yield from prompted or block
+        prompted = [(n, x[2:], block[k + 1][1] if k + 1 < len(block) else "")
+                    for k, (n, x) in enumerate(block) if x.startswith("$ ")]
+        yield from prompted or [(n, x, "") for n, x in block]
 
 
 def doc_commands():
-    """(doc:line, argv) of each example command; `a && b` chains split."""
+    """(doc:line, argv, shown) of each example command, ``shown`` the first line of output
+    the doc prints for it (a `$ ` block); `a && b` chains split."""
     out = []
     for doc in DOCS:
-        for n, line in _fenced_lines(doc.read_text()):
+        for n, line, shown in _fenced_lines(doc.read_text()):
             line = re.sub(r"<[^>]*>", "PLACEHOLDER", line)
             if not any(p in line for p in PROGRAMS):
                 continue
             for part in line.split("&&"):
                 argv = shlex.split(part, comments=True)
                 if argv and argv[0] in PROGRAMS:
-                    out.append((f"{doc.relative_to(REPO)}:{n}", argv))
+                    out.append((f"{doc.relative_to(REPO)}:{n}", argv, shown))
     return out
 
 
@@ -62,18 +64,23 @@ COMMANDS = doc_commands()
 
 
 def test_the_docs_have_examples_to_check():
-    docs = {where.split(":")[0] for where, _ in COMMANDS}
+    docs = {where.split(":")[0] for where, _, _ in COMMANDS}
     assert {"README.md", "docs/operator.md", "docs/attach.md"} <= docs
     assert len(COMMANDS) >= 30
 
 
-@pytest.mark.parametrize("where,argv", COMMANDS, ids=[w for w, _ in COMMANDS])
-def test_example_command_parses(where, argv, capsys):
+@pytest.mark.parametrize("where,argv,shown", COMMANDS, ids=[w for w, _, _ in COMMANDS])
+def test_example_command_parses(where, argv, shown, capsys):
+    """Every example parses, except one the doc shows refused by the parser: that one must
+    be refused with exit 2 and exactly the line the doc prints."""
     parser = PROGRAMS[argv[0]]()
     try:
         args = parser.parse_args(argv[1:])
     except SystemExit as exc:
         err = capsys.readouterr().err.strip()
+        if shown.startswith(f"{argv[0]}: error:"):
+            assert exc.code == 2 and err.splitlines()[-1] == shown, (where, err)
+            return
         pytest.fail(f"{where}: `{' '.join(argv)}` does not parse (exit {exc.code}): {err}")
     for value in vars(args).values():   # configs it names are in the repo
         for v in value if isinstance(value, list) else [value]:

@@ -149,7 +149,7 @@ def test_alert_rules_fraction_and_envelope():
 def test_envelope_is_the_measured_default_and_configurable():
     assert mon.obstacle_envelope_mps(CFG) == 30.0       # bench/obstacle_envelope.py, with the layer
     paper = config.load("configs/paper-6dof.yaml", overrides=["controller.safety.mode=paper"])
-    assert mon.obstacle_envelope_mps(paper) == 9.5      # the paper's law alone
+    assert mon.obstacle_envelope_mps(paper) == 8.0      # the paper's law alone
     other = config.load("configs/paper-6dof.yaml", overrides=["mission.obstacle_envelope_mps=6.5"])
     assert mon.limits_from_config(other).envelope_mps == 6.5
 
