@@ -284,34 +284,26 @@ def _safety_kernel(n_solve, p, v, u_nom, mass, drag, t_min, t_max, tilt, alpha, 
         dr = drag[a]
         pa0, pa1, pa2 = p[a, 0] + look * v[a, 0], p[a, 1] + look * v[a, 1], p[a, 2] + look * v[a, 2]
         k = 0
-        # connectivity rows first (they are the ones dropped when infeasible)
-        for e in range(e_n):
-            i, j = pairs_i[e], pairs_j[e]
-            if (i != a and j != a) or not attract[e] or not heard[e]:
-                continue
-            o = j if i == a else i
-            rp0 = pa0 - (p[o, 0] + look * v[o, 0])
-            rp1 = pa1 - (p[o, 1] + look * v[o, 1])
-            rp2 = pa2 - (p[o, 2] + look * v[o, 2])
-            a_sum = alpha[a] + alpha[o]
-            gx, gy, gz, cv = _pair_row(rp0, rp1, rp2, v[a, 0] - v[o, 0], v[a, 1] - v[o, 1],
-                                       v[a, 2] - v[o, 2], r_c, a_sum, alpha[a] / a_sum,
-                                       alpha[a], gamma, mass_a, dr, v[a], True)
-            k = _push_row(g, c, k, gx, gy, gz, cv)
-        n_connect = k
-        for e in range(e_n):
-            i, j = pairs_i[e], pairs_j[e]
-            if (i != a and j != a) or not heard[e]:
-                continue
-            o = j if i == a else i
-            rp0 = pa0 - (p[o, 0] + look * v[o, 0])
-            rp1 = pa1 - (p[o, 1] + look * v[o, 1])
-            rp2 = pa2 - (p[o, 2] + look * v[o, 2])
-            a_sum = alpha[a] + alpha[o]
-            gx, gy, gz, cv = _pair_row(rp0, rp1, rp2, v[a, 0] - v[o, 0], v[a, 1] - v[o, 1],
-                                       v[a, 2] - v[o, 2], d_s, a_sum, alpha[a] / a_sum,
-                                       alpha[a], gamma, mass_a, dr, v[a], False)
-            k = _push_row(g, c, k, gx, gy, gz, cv)
+        # connectivity rows first (they are the ones dropped when infeasible), then separation
+        n_connect = 0
+        for stage in range(2):
+            connect = stage == 0
+            for e in range(e_n):
+                i, j = pairs_i[e], pairs_j[e]
+                if (i != a and j != a) or not heard[e] or (connect and not attract[e]):
+                    continue
+                o = j if i == a else i
+                rp0 = pa0 - (p[o, 0] + look * v[o, 0])
+                rp1 = pa1 - (p[o, 1] + look * v[o, 1])
+                rp2 = pa2 - (p[o, 2] + look * v[o, 2])
+                a_sum = alpha[a] + alpha[o]
+                gx, gy, gz, cv = _pair_row(rp0, rp1, rp2, v[a, 0] - v[o, 0], v[a, 1] - v[o, 1],
+                                           v[a, 2] - v[o, 2], r_c if connect else d_s, a_sum,
+                                           alpha[a] / a_sum, alpha[a], gamma, mass_a, dr, v[a],
+                                           connect)
+                k = _push_row(g, c, k, gx, gy, gz, cv)
+            if connect:
+                n_connect = k
         room = pa2 - floor_z[a] - floor_gap if np.isfinite(floor_z[a]) else np.inf
         for ob in range(m_obs):
             r0 = pa0 - (obs_p[ob, 0] + look * obs_v[ob, 0])
