@@ -47,6 +47,7 @@ class VehicleSample:
     heard: frozenset | None = None      # ids this vehicle hears; None: unknown (use geometry)
     ok: bool = True                     # lifecycle not failed / link lost / on hold
     on_hold: bool = False               # in the autopilot's position hold (phase hold)
+    height_above_home_m: float | None = None   # the autopilot's; None: not known
 
 
 @dataclass(frozen=True)
@@ -72,6 +73,7 @@ class Limits:
     linked: frozenset = frozenset()  # initial edges as (small id, large id)
     alert_fraction: float = 0.1
     envelope_mps: float = MEASURED_ENVELOPE_MPS["cbf"]
+    min_height_m: float | None = None   # the safety layer's floor above home
 
 
 def limits_from_config(cfg, alert_fraction: float = 0.1,
@@ -81,7 +83,8 @@ def limits_from_config(cfg, alert_fraction: float = 0.1,
     env = envelope_mps if envelope_mps is not None else obstacle_envelope_mps(cfg)
     return Limits(geo.min_separation_m, geo.comm_radius_m, geo.obstacle_min_separation_m,
                   geo.eps_m, geo.obstacle_detection_m or geo.comm_radius_m,
-                  frozenset(linked_pairs(cfg)), float(alert_fraction), float(env))
+                  frozenset(linked_pairs(cfg)), float(alert_fraction), float(env),
+                  cfg.mission.min_height_m)
 
 
 def obstacle_envelope_mps(cfg) -> float:
@@ -110,6 +113,8 @@ class HealthLine:
     max_closing: tuple | None = None
     heard_edges: int = 0
     on_hold: tuple = ()                 # ids of the vehicles on hold (not in vehicles_ok)
+    lowest_height_m: float | None = None   # lowest height above home, and whose
+    lowest_height: int | None = None
 
 
 def health_line(t_s: float, vehicles: list[VehicleSample], obstacles: list[ObstacleSample],
@@ -155,9 +160,12 @@ def health_line(t_s: float, vehicles: list[VehicleSample], obstacles: list[Obsta
                 rate = -float(np.dot(off[a], v[a] - np.asarray(o.v_enu_mps, float))) / dist[a]
                 if closing_max is None or rate > closing_max:
                     closing_max, closing = rate, (ids[a], o.obstacle_id)
+    heights = [(s.height_above_home_m, s.vehicle_id) for s in vs
+               if s.height_above_home_m is not None]
+    low_m, low = min(heights) if heights else (None, None)
     return HealthLine(float(t_s), n, sum(1 for s in vs if s.ok), lam, min_pair_m, min_pair,
                       min_obs_m, min_obs, max_link_m, max_link, tuple(lost), closing_max, closing,
-                      int(edges.sum()), tuple(s.vehicle_id for s in vs if s.on_hold))
+                      int(edges.sum()), tuple(s.vehicle_id for s in vs if s.on_hold), low_m, low)
 
 
 def _hears(a: VehicleSample, b: VehicleSample) -> bool:
@@ -172,6 +180,7 @@ class Margins:
     pair: float | None       # (min pair - delta) / delta
     obstacle: float | None   # (min obstacle - delta_o) / delta_o
     link: float | None       # (Delta - max link) / Delta
+    floor: float | None = None  # (lowest height above home - min_height) / min_height
 
 
 def margins(line: HealthLine, lim: Limits) -> Margins:
@@ -179,7 +188,8 @@ def margins(line: HealthLine, lim: Limits) -> Margins:
         return None if x is None else sign * (x - bound) / bound
     return Margins(rel(line.min_pair_m, lim.delta_m, 1.0),
                    rel(line.min_obstacle_m, lim.delta_o_m, 1.0),
-                   rel(line.max_link_m, lim.comm_radius_m, -1.0))
+                   rel(line.max_link_m, lim.comm_radius_m, -1.0),
+                   None if not lim.min_height_m else rel(line.lowest_height_m, lim.min_height_m, 1.0))
 
 
 @dataclass(frozen=True)
@@ -204,6 +214,10 @@ def alerts(line: HealthLine, lim: Limits) -> tuple[Alert, ...]:
         a, b = line.max_link
         out.append(Alert("link", f"linked pair {a}-{b} at {line.max_link_m:.2f} m: margin "
                                  f"{mg.link:.0%} of Delta = {lim.comm_radius_m:g} m"))
+    if mg.floor is not None and mg.floor < f:
+        out.append(Alert("floor", f"vehicle {line.lowest_height} at {line.lowest_height_m:.2f} m "
+                                  f"above home: margin {mg.floor:.0%} of min_height_m = "
+                                  f"{lim.min_height_m:g} m"))
     for a, b in line.lost_links:
         out.append(Alert(f"lost:{a}-{b}", f"initial link {a}-{b} lost (>= Delta)"))
     if line.lambda2 is not None and line.lambda2 <= 1e-9 and line.vehicles_total > 1:
@@ -222,6 +236,8 @@ def to_swarm_health(line: HealthLine, lim: Limits, found: tuple[Alert, ...]) -> 
              "min_pair": line.min_pair, "min_obstacle": line.min_obstacle,
              "max_closing_mps": _r(line.max_closing_mps), "heard_edges": line.heard_edges,
              "on_hold": list(line.on_hold),
+             "lowest_height_m": _r(line.lowest_height_m), "lowest_height": line.lowest_height,
+             "min_height_m": lim.min_height_m,
              "delta_m": lim.delta_m, "comm_radius_m": lim.comm_radius_m,
              "delta_o_m": lim.delta_o_m, "envelope_mps": lim.envelope_mps,
              "alerts": [a.text for a in found]}
@@ -366,7 +382,8 @@ def _agent_sample(agent) -> VehicleSample | None:
     v = st.v_enu_mps if st.v_enu_mps is not None else (0.0, 0.0, 0.0)
     phase = agent.phase.value
     return VehicleSample(agent.vehicle_id, tuple(st.p_enu_m), tuple(v), heard,
-                         phase not in ("failed", "link_lost", "hold"), phase == "hold")
+                         phase not in ("failed", "link_lost", "hold"), phase == "hold",
+                         None if st.rel_alt_m is None else float(st.rel_alt_m))
 
 
 def operator_obstacle_samples(agents, t_vehicle_s: float) -> list[ObstacleSample]:

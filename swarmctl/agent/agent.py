@@ -94,9 +94,12 @@ class Agent:
         self.controller = AgentController(cfg, self.vehicle_id)
         self.phase = Phase.CONNECT
         auto_arm = options.auto_arm if options.auto_arm is not None else cfg.mission.auto_arm
-        # rejoin first (agent/rejoin.py); hold once mission.rejoin_timeout_s has passed
-        self._rejoin = cfg.mission.on_all_neighbours_lost == "rejoin"
-        self.policy = FaultPolicy("hold" if self._rejoin else cfg.mission.on_all_neighbours_lost,
+        # rejoin first (agent/rejoin.py); hold once mission.rejoin_timeout_s has passed. Not
+        # in the comparison case (38): it preserves no link, so it rejoins none either
+        self._rejoin = (cfg.mission.on_all_neighbours_lost == "rejoin"
+                        and cfg.controller.connectivity_preservation)
+        lost = cfg.mission.on_all_neighbours_lost
+        self.policy = FaultPolicy("hold" if lost == "rejoin" else lost,
                                   cfg.mission.on_invariant_breach, auto_arm=bool(auto_arm))
         self.events: list[dict] = []
         self.stats = AgentStats()

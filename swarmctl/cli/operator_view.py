@@ -65,14 +65,17 @@ def health_view(health: tuple[SwarmHealth, float] | None, fraction: float) -> di
                 "min_obstacle_m": h.min_obstacle_separation_m, "max_link_m": None,
                 "alerts": [], "text": h.text}
     lim = Limits(ex["delta_m"], ex["comm_radius_m"], ex["delta_o_m"], 0.0, float("inf"),
-                 alert_fraction=fraction, envelope_mps=ex.get("envelope_mps") or float("inf"))
+                 alert_fraction=fraction, envelope_mps=ex.get("envelope_mps") or float("inf"),
+                 min_height_m=ex.get("min_height_m"))
     line = HealthLine(h.t_s, h.vehicles_total, h.vehicles_ok, h.lambda2, h.min_separation_m,
                       _pair(ex.get("min_pair")), h.min_obstacle_separation_m,
                       _pair(ex.get("min_obstacle")), ex.get("max_link_m"), _pair(ex.get("max_link")),
-                      max_closing_mps=ex.get("max_closing_mps"))
+                      max_closing_mps=ex.get("max_closing_mps"),
+                      lowest_height_m=ex.get("lowest_height_m"), lowest_height=ex.get("lowest_height"))
     # margins and connectivity with the operator's fraction; lost links and
     # closing speeds as the monitor published them (they need data the line lacks)
-    found = [a.text for a in alerts(line, lim) if a.key in ("pair", "obstacle", "link", "lambda2")]
+    found = [a.text for a in alerts(line, lim)
+             if a.key in ("pair", "obstacle", "link", "lambda2", "floor")]
     found += [a for a in ex.get("alerts", []) if "lost" in a or "closes on" in a]
     return {"t_s": h.t_s, "vehicles_total": h.vehicles_total, "vehicles_ok": h.vehicles_ok,
             "lambda2": h.lambda2, "connected": h.connected,
@@ -81,7 +84,9 @@ def health_view(health: tuple[SwarmHealth, float] | None, fraction: float) -> di
             "delta_o_m": lim.delta_o_m, "max_link_m": line.max_link_m, "max_link": line.max_link,
             "comm_radius_m": lim.comm_radius_m, "max_closing_mps": line.max_closing_mps,
             "envelope_mps": ex.get("envelope_mps"), "alert_fraction": fraction,
-            "on_hold": ex.get("on_hold", []), "alerts": found}
+            "on_hold": ex.get("on_hold", []), "lowest_height_m": line.lowest_height_m,
+            "lowest_height": line.lowest_height, "min_height_m": lim.min_height_m,
+            "alerts": found}
 
 
 def _pair(x):
@@ -98,6 +103,8 @@ def health_text(view: dict | None) -> str:
              f"min pair {_fmt(view['min_pair_m'], '.2f')} m (delta {view['delta_m']:g})",
              f"min obstacle {_fmt(view['min_obstacle_m'], '.2f')} m (delta_o {view['delta_o_m']:g})",
              f"max link {_fmt(view['max_link_m'], '.2f')} m (Delta {view['comm_radius_m']:g})",
+             f"lowest {_fmt(view.get('lowest_height_m'), '.1f')} m above home"
+             f" (floor {_fmt(view.get('min_height_m'), 'g')})",
              f"vehicles ok {view['vehicles_ok']}/{view['vehicles_total']}"
              + (f" (on hold: {', '.join(map(str, view['on_hold']))})" if view.get("on_hold") else "")]
     out = "health: " + " | ".join(parts)
