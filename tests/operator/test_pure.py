@@ -146,6 +146,21 @@ def test_alert_rules_fraction_and_envelope():
     assert "pair" not in {a.key for a in mon.alerts(line, _lim(alert_fraction=0.05))}
 
 
+def test_health_line_reports_the_lowest_height_and_alerts_near_the_floor():
+    lim = mon.Limits(5.0, 50.0, 5.0, 0.1, 50.0, min_height_m=2.0)
+    vs = [mon.VehicleSample(1, (0, 0, 0), height_above_home_m=30.0),
+          mon.VehicleSample(2, (40, 0, 0), height_above_home_m=2.1),
+          mon.VehicleSample(3, (0, 30, 0))]                      # height not known
+    line = mon.health_line(0.0, vs, [], lim)
+    assert (line.lowest_height_m, line.lowest_height) == (2.1, 2)
+    found = {a.key: a.text for a in mon.alerts(line, lim)}
+    assert "floor" in found and "vehicle 2 at 2.10 m above home: margin 5%" in found["floor"]
+    high = mon.health_line(0.0, vs[:1], [], lim)
+    assert "floor" not in {a.key for a in mon.alerts(high, lim)}
+    extra = mon.health_extra(mon.to_swarm_health(line, lim, ()))
+    assert (extra["lowest_height_m"], extra["lowest_height"], extra["min_height_m"]) == (2.1, 2, 2.0)
+
+
 def test_envelope_is_the_measured_default_and_configurable():
     assert mon.obstacle_envelope_mps(CFG) == 30.0       # bench/obstacle_envelope.py, with the layer
     paper = config.load("configs/paper-6dof.yaml", overrides=["controller.safety.mode=paper"])
