@@ -45,8 +45,10 @@ def status_table(swarm: str, statuses: dict, now_s: float | None = None):
 
 
 def _console():
+    """The terminal's width on a terminal; piped, wide enough that no line wraps."""
+    import sys
     from rich.console import Console
-    return Console(width=160, soft_wrap=False)
+    return Console(width=None if sys.stdout.isatty() else 240, soft_wrap=False)
 
 
 def print_status(swarm: str, statuses: dict) -> None:
@@ -104,7 +106,7 @@ def health_text(view: dict | None) -> str:
              f"min obstacle {_fmt(view['min_obstacle_m'], '.2f')} m (delta_o {view['delta_o_m']:g})",
              f"max link {_fmt(view['max_link_m'], '.2f')} m (Delta {view['comm_radius_m']:g})",
              f"lowest {_fmt(view.get('lowest_height_m'), '.1f')} m above home"
-             f" (floor {_fmt(view.get('min_height_m'), 'g')})",
+             f" (min {_fmt(view.get('min_height_m'), 'g')})",
              f"vehicles ok {view['vehicles_ok']}/{view['vehicles_total']}"
              + (f" (on hold: {', '.join(map(str, view['on_hold']))})" if view.get("on_hold") else "")]
     out = "health: " + " | ".join(parts)
