@@ -28,12 +28,15 @@ braking capacity (each uses only what it hears: the other's position and
 velocity). An obstacle cannot be braked, so for it the layer takes the better
 of two escapes: braking along the line (A = alpha_i) or side-stepping: with the
 relative velocity w = v_i - v_o held, the straight line passes at miss distance
-m after tau = -r.w/|w|^2, and a full side push adds alpha_i tau^2 / 2, so
+m after tau = -r.w/|w|^2, and a side push at k alpha_i adds k alpha_i tau^2 / 2:
 
-    side-step     h = m + alpha_i tau^2 / 2 - D_o      (final miss, worst case)
+    side-step     h = m + k alpha_i tau^2 / 2 - D_o     (k = SIDE_STEP_SHARE)
 
-is the clearance left by the best push; it is constant under that push. The
-floor uses h = sqrt(2 alpha_up (z - z_floor)) + v_z.
+A push at the full alpha_i does not lower it while |w|^2 >= alpha_i m k/(1 - k),
+so the vehicle can hold it with authority to spare. Near the floor an obstacle
+above cannot be braked away from (that means descending), and the side-step is
+judged as if the vehicle's descent had stopped. The floor itself uses
+h = sqrt(2 alpha_up (z - z_floor - margin)) + v_z.
 
 The envelope is the one :func:`swarmctl.control.thrust.saturate` clips to,
 inscribed by a polyhedron (F_z in [T_min, T_max cos(tilt_max)], a 12-gon inside
@@ -384,7 +387,6 @@ def safety_filter(p_enu_m, v_enu_mps, u_nom_n, pairs_i, pairs_j, attract, obs_p_
         alpha, alpha_up = params.brake_fraction * omni, params.brake_fraction * up
     else:
         alpha, alpha_up = (vec(x) for x in brake_mps2)
-    e = len(pairs_i)
     obs_p = np.ascontiguousarray(np.asarray(obs_p_enu_m, np.float64).reshape(-1, 3))
     obs_v = np.ascontiguousarray(np.asarray(obs_v_enu_mps, np.float64).reshape(-1, 3))
     sp = safety_kernel_params(params)
