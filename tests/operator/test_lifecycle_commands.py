@@ -7,6 +7,7 @@
 - `resume` of a held vehicle that hears no neighbour is refused with the
   reason (the formation would drop back to hold at once); the health line
   counts it as on hold; once it hears its neighbours again, resume is accepted.
+- `stop --hold S` lands each vehicle S s of vehicle time after the command.
 """
 import json
 
