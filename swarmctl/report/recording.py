@@ -263,19 +263,26 @@ def pair_key(i: int, j: int) -> str:
 
 # ---------------------------------------------------------------------- CSV export
 def write_timeseries_csv(rec: Recording, path: str | Path, max_all_pairs_n: int = 50) -> Path:
-    """CSV of the main time series: t_s, per-vehicle ENU positions, pair distances.
+    """CSV of the main time series: t_s; per vehicle its ENU position ``p<id>_{e,n,u}_m``,
+    velocity ``v<id>_{e,n,u}_mps`` and, where the homes are known, height above home
+    ``h<id>_above_home_m``; pair distances ``d_<i>-<j>_m``.
 
     Pair columns follow :func:`pair_scope` (all pairs for N <= 50, else initial edges)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     _, pairs = pair_scope(rec, max_all_pairs_n)
     ii, jj = edge_indices(rec, pairs)
-    cols = ["t_s"]
-    cols += [f"v{v}_{ax}_m" for v in rec.vehicle_ids for ax in ("e", "n", "u")]
-    cols += [f"d_{pair_key(i, j)}_m" for i, j in pairs]
     T = rec.t_s.shape[0]
-    data = np.concatenate(
-        [rec.t_s[:, None], rec.p_enu_m.reshape(T, -1), pair_distances_m(rec.p_enu_m, ii, jj)], axis=1
-    )
-    np.savetxt(path, data, delimiter=",", header=",".join(cols), comments="", fmt="%.9g")
+    cols, parts = ["t_s"], [rec.t_s[:, None]]
+    cols += [f"p{v}_{ax}_m" for v in rec.vehicle_ids for ax in ("e", "n", "u")]
+    parts.append(rec.p_enu_m.reshape(T, -1))
+    cols += [f"v{v}_{ax}_mps" for v in rec.vehicle_ids for ax in ("e", "n", "u")]
+    parts.append(rec.v_enu_mps.reshape(T, -1))
+    if rec.home_z_m is not None:
+        cols += [f"h{v}_above_home_m" for v in rec.vehicle_ids]
+        parts.append(rec.p_enu_m[:, :, 2] - np.asarray(rec.home_z_m)[None, :])
+    cols += [f"d_{pair_key(i, j)}_m" for i, j in pairs]
+    parts.append(pair_distances_m(rec.p_enu_m, ii, jj))
+    np.savetxt(path, np.concatenate(parts, axis=1), delimiter=",", header=",".join(cols),
+               comments="", fmt="%.9g")
     return path

@@ -99,10 +99,12 @@ def test_equals_detects_difference(separating):
 def test_csv_export(tmp_path, separating):
     path = write_timeseries_csv(separating, tmp_path / "ts.csv")
     header = path.read_text().splitlines()[0].split(",")
-    assert header[:4] == ["t_s", "v1_e_m", "v1_n_m", "v1_u_m"]
+    assert header[:4] == ["t_s", "p1_e_m", "p1_n_m", "p1_u_m"]
     assert header[-3:] == ["d_1-2_m", "d_1-3_m", "d_2-3_m"]
     data = np.loadtxt(path, delimiter=",", skiprows=1)
-    assert data.shape == (separating.t_s.size, 1 + 9 + 3)
+    assert data.shape == (separating.t_s.size, 1 + 9 + 9 + 3)   # t, positions, velocities, pairs
     np.testing.assert_allclose(data[:, 0], separating.t_s)
-    np.testing.assert_allclose(data[:, header.index("v2_e_m")], separating.p_enu_m[:, 1, 0], rtol=1e-8)
+    np.testing.assert_allclose(data[:, header.index("p2_e_m")], separating.p_enu_m[:, 1, 0], rtol=1e-8)
+    np.testing.assert_allclose(data[:, header.index("v2_n_mps")], separating.v_enu_mps[:, 1, 1],
+                               rtol=1e-8, atol=1e-12)
     np.testing.assert_allclose(data[:, header.index("d_1-2_m")], 10 + 3 * separating.t_s, rtol=1e-8)
