@@ -162,3 +162,14 @@ def flavour_flight(request, tmp_path_factory):
     if f.thread.is_alive():
         f.finish()
     assert f.error is None, repr(f.error)
+
+
+@pytest.fixture(scope="module")
+def settled_floor_flight(tmp_path_factory):
+    """A paper-6dof swarm at rest in formation with its floor 20 m above home, 4.5 m under
+    vehicle 1 (tests/operator/test_floor_flight.py)."""
+    f = start_flight(tmp_path_factory, ["mission.min_height_m=20"], name="floortest")
+    f.wait(lambda s: s.t_form_s >= 60.0, 150.0, "the formation at rest")
+    yield f
+    if f.thread.is_alive():
+        f.finish()

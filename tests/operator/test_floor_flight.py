@@ -13,24 +13,12 @@ import json
 import numpy as np
 import pytest
 
-from conftest import start_flight
-
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 GROUND_Z = -30.0                       # sim.ground_z_m of paper-6dof: every home
 
 
-@pytest.fixture(scope="module")
-def settled(tmp_path_factory):
-    # the floor 20 m above home, 4.5 m under vehicle 1 of the formation at rest
-    f = start_flight(tmp_path_factory, ["mission.min_height_m=20"], name="floortest")
-    f.wait(lambda s: s.t_form_s >= 60.0, 150.0, "the formation at rest")
-    yield f
-    if f.thread.is_alive():
-        f.finish()
-
-
-def test_obstacle_dropping_at_4_mps_does_not_push_a_vehicle_below_its_floor(settled):
-    f = settled
+def test_obstacle_dropping_at_4_mps_does_not_push_a_vehicle_below_its_floor(settled_floor_flight):
+    f = settled_floor_flight
     s = f.last()
     p1 = s.p[1]
     start = p1 + np.array([1.0, 1.0, 25.0])       # above vehicle 1, falling through it
