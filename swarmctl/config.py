@@ -110,6 +110,8 @@ class ControllerCfg(_Model):
     rate_hz: float = Field(50.0, gt=0, le=2000)
     safety: SafetyCfg = SafetyCfg()            # barrier layer between (12) and (27)
     yaw_enu_rad: float = 0.0
+    # an agent engages at its current heading and turns to yaw_enu_rad at this rate
+    yaw_rate_dps: float = Field(30.0, gt=0, le=720)
     saturate: bool = True
 
     def to_gains(self, eps_m: float) -> ControlGains:

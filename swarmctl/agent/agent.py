@@ -304,7 +304,8 @@ class Agent:
             self._log("command_failed", f"attitude mode: {exc}")
             self.fire(Event.CMD_HOLD)
             return
-        self.controller.reset()
+        r = link.state.r_enu_flu
+        self.controller.reset(None if r is None else float(np.arctan2(r[1, 0], r[0, 0])))
         dt = 1.0 / self.cfg.controller.rate_hz
         self.t_formation_s = self._vehicle_time()
         self.engaged = True

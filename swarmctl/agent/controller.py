@@ -8,6 +8,7 @@ is used. The graph (6)-(7) is therefore formed from what arrives.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -85,6 +86,7 @@ class AgentController:
             float(np.atleast_1d(x)[self._index])
             for x in (lim.thrust_min_n, lim.thrust_max_n, lim.tilt_max_rad))
         self._shape_cache: dict = {}
+        self._yaw_rad = self._model.yaw_rad       # psi_d of (27) now (see reset)
         alpha, alpha_up = self._model.brake_mps2
         self._brake = {vid: (float(alpha[k]), float(alpha_up[k])) for k, vid in enumerate(ids)}
         env = self._model.envelope
@@ -110,9 +112,21 @@ class AgentController:
         key = f"{min(other_id, self.vehicle_id)}-{max(other_id, self.vehicle_id)}"
         return float(self.cfg.formation.pairs.get(key, self.cfg.formation.desired_m))
 
-    def reset(self) -> None:
-        """Forget the filter state (the next step starts it at its input)."""
+    def reset(self, yaw_enu_rad: float | None = None) -> None:
+        """Forget the filter state (the next step starts it at its input); start psi_d of
+        (27) at ``yaw_enu_rad`` (the vehicle's heading when it engages; None: at
+        ``controller.yaw_enu_rad``), from where each step turns it toward the configured
+        psi_d at ``controller.yaw_rate_dps`` instead of commanding a step in yaw."""
         self._h = None
+        self._yaw_rad = self._model.yaw_rad if yaw_enu_rad is None else float(yaw_enu_rad)
+
+    def _yaw_step(self, dt_s: float) -> float:
+        """psi_d for this step: one rate-limited step of the shortest turn to the target."""
+        target = self._model.yaw_rad
+        err = math.remainder(target - self._yaw_rad, 2.0 * math.pi)
+        limit = math.radians(self.cfg.controller.yaw_rate_dps) * dt_s
+        self._yaw_rad = target if abs(err) <= limit else self._yaw_rad + math.copysign(limit, err)
+        return self._yaw_rad
 
     def _fixed_arrays(self, k: int):
         """Pair indices (ego 0 with each heard neighbour) and drag rows for k neighbours."""
@@ -163,7 +177,7 @@ class AgentController:
             u_nom, safe_on = safe.u_n[0], bool(safe.active[0])
             infeasible, floor_margin = int(safe.infeasible[0]), float(safe.floor_margin_m[0])
         u_sat, thrust, euler, sat_t, sat_a = setpoint_from_force_one(
-            u_nom, self.mass_kg, self._model.yaw_rad, self._limits)
+            u_nom, self.mass_kg, self._yaw_step(dt_s), self._limits)
         linked = tuple(nb.vehicle_id for nb, a in zip(neighbours, out.field.pair_active) if a)
         grad = out.field.obstacle_grad_n[0] if m else ()
         active_obs = tuple(o.obstacle_id for o, b, g in zip(obstacles, out.field.obstacle_active[0], grad)

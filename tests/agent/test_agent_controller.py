@@ -1,6 +1,7 @@
 """The per-vehicle controller (with the safety layer) equals the centralised one when every
 neighbour is heard."""
 import numpy as np
+import pytest
 
 from swarmctl import config
 from swarmctl.agent.controller import AgentController, HeardNeighbour, HeardObstacle
@@ -41,3 +42,26 @@ def test_unheard_neighbour_exerts_no_force():
     assert alone.linked_ids == ()
     assert np.allclose(alone.u_n, 0.0, atol=1e-12)  # at rest, nothing heard: hover
     assert abs(alone.thrust_n - 0.5 * 9.81) < 1e-9
+
+
+def test_engaging_at_the_current_heading_turns_to_psi_d_at_the_yaw_rate_with_the_same_force():
+    """A vehicle that took off facing north (ENU yaw pi/2) engages there and turns to the
+    configured psi_d = 0 at controller.yaw_rate_dps, not in one step; (27) realises the same
+    force vector at every heading, so the position loop does not notice the turn."""
+    cfg = config.load("configs/paper-6dof.yaml")
+    turning, level = AgentController(cfg, 1), AgentController(cfg, 1)
+    turning.reset(np.pi / 2)
+    level.reset()
+    nb = [HeardNeighbour(2, (-15.0, -40.0, 5.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))]
+    rate, dt = np.radians(cfg.controller.yaw_rate_dps), 0.02
+    yaws = []
+    for _ in range(int(np.pi / 2 / (rate * dt)) + 5):
+        a, b = (c.step(np.array([-40.0, -30.0, 0.0]), np.zeros(3), nb, [], dt)
+                for c in (turning, level))
+        yaws.append(a.euler_des_rad[2])
+        assert b.euler_des_rad[2] == 0.0
+        assert np.allclose(a.thrust_n * a.r_des_enu_flu[:, 2], b.thrust_n * b.r_des_enu_flu[:, 2],
+                           atol=1e-9)
+    steps = -np.diff([np.pi / 2] + yaws)
+    assert np.all(steps >= -1e-12) and np.all(steps <= rate * dt + 1e-12)
+    assert yaws[0] == pytest.approx(np.pi / 2 - rate * dt) and yaws[-1] == 0.0
