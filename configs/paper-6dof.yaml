@@ -32,6 +32,7 @@ controller:
   potential_shape: c1
   inner_band: hold_max
   w_form: fade                   # the printed w_ik, faded out toward d_o (docs/paper-mapping.md, item 18)
+  boundary_layer_mps: 0.05       # sgn(s) as s/phi inside 5 cm/s: no chatter at rest (item 20)
   sliding_reference: filtered    # choice: s_i = p_dot_i - h_i (dynamic surface control)
   connectivity_preservation: true
   rate_hz: 50.0

@@ -26,6 +26,7 @@ controller:
   potential_shape: printed        # (37) as printed (kink at d_ij); the default is c1
   inner_band: printed             # (6)/(7) as printed (off inside delta + eps); the default is hold_max
   w_form: printed
+  boundary_layer_mps: 0.0        # sgn(s) of (12) as printed
   sliding_reference: filtered    # choice: s_i = p_dot_i - h_i (dynamic surface control)
   connectivity_preservation: true
   rate_hz: 1000.0

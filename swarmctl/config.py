@@ -99,7 +99,8 @@ class ControllerCfg(_Model):
     k_d: float = Field(0.5, gt=0)
     k_o: float = Field(1.0, gt=0)
     filter_lambda_s: float = Field(0.05, gt=0)
-    boundary_layer_mps: float = Field(0.0, ge=0)
+    # sgn(s) of (12) as s/phi inside |s| < phi (docs/paper-mapping.md item 20); 0: the sign
+    boundary_layer_mps: float = Field(0.05, ge=0)
     # flight-safe defaults (docs/paper-mapping.md items 11, 12); configs/paper.yaml names
     # the printed forms explicitly
     potential_shape: Literal["printed", "c1"] = "c1"

@@ -95,3 +95,20 @@ def test_printed_shape_under_the_same_limits_loses_links_without_the_safety_laye
     rec, s = _run("configs/paper-6dof.yaml", "connectivity", duration=60.0, overrides=printed)
     assert s["connectivity"]["lost_edges"] == []
     assert all(p["min_m"] > rec.min_separation_m for p in s["pairs"].values())
+
+
+def test_six_dof_at_rest_does_not_chatter_with_the_boundary_layer():
+    """At rest on the formation, sgn(s) of (12) switches +-beta every step: the attitude
+    setpoint chatters ~2.5 deg peak to peak and the thrust ~0.18 N (a real airframe feels it
+    as vibration). With the boundary layer (s/phi inside |s| < 5 cm/s) both are still."""
+    def chatter(layer):
+        rec, _ = _run("configs/paper-6dof.yaml", "connectivity", duration=150.0,
+                      overrides=[f"controller.boundary_layer_mps={layer}"])
+        late = rec.t_s > 120.0
+        ang = np.degrees(rec.euler_des_rad[late][:, :, :2])
+        thr = rec.thrust_n[late]
+        return np.ptp(ang, axis=0).max(), np.ptp(thr, axis=0).max()
+    ang0, thr0 = chatter(0.0)
+    assert ang0 > 1.0 and thr0 > 0.05              # the sign switching, as printed
+    ang, thr = chatter(0.05)
+    assert ang < 0.05 and thr < 0.005
