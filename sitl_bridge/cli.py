@@ -16,6 +16,7 @@ import math
 import sys
 
 from sitl_bridge.spec import BridgeOptions, LOCALHOST, PortSpec, VehicleSpec
+from swarmctl import __version__
 
 
 def specs_from_config(cfg, host=LOCALHOST, udp_base=14540, udp_local_base=14580, tcp_base=5760,
@@ -79,6 +80,7 @@ FRAME_S_RANGE = (0.001, 0.1)    # telemetry runs at most once per frame: 10..100
 
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="sitl-bridge", description=__doc__.splitlines()[0])
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     p.add_argument("config", help="scenario YAML (swarmctl.config/1)")
     p.add_argument("--case", default=None)
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")

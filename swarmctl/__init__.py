@@ -1,0 +1,7 @@
+"""swarmctl: MAVLink swarm orchestration (see README.md)."""
+from importlib.metadata import PackageNotFoundError, version as _dist_version
+
+try:
+    __version__ = _dist_version("swarmctl")
+except PackageNotFoundError:   # run from a source tree that was not installed
+    __version__ = "unknown"

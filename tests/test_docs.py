@@ -147,3 +147,12 @@ def test_readme_paper_example_fails_4b_only_and_check_exits_1(tmp_path, capsys):
     assert swarmctl_main.main(["sim", "configs/paper.yaml", "--out", str(c1), "--check",
                                "--no-progress", "--set", "controller.potential_shape=c1"]) == 0
     assert json.loads((c1 / "summary.json").read_text())["theorem1"]["all_passed"]
+
+
+@pytest.mark.parametrize("program", sorted(PROGRAMS))
+def test_version_prints_the_installed_version(program, capsys):
+    from importlib.metadata import version
+    with pytest.raises(SystemExit) as exc:
+        PROGRAMS[program]().parse_args(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.strip() == f"{program} {version('swarmctl')}"
