@@ -106,6 +106,36 @@ def test_mavsdk_standard_offboard_sequence_unchanged_arms_starts_at_once_and_cli
     assert stats["vehicles"][1]["dropped_total"] == 0
 
 
+async def _mavproxy_until_parameters(port, tmp_path, *args, timeout_s=40.0):
+    """MAVProxy on tcp:127.0.0.1:port (daemon, no GUI) until it has received the parameters
+    (bounded); its output lines."""
+    proc = await asyncio.create_subprocess_exec(
+        str(VENV_BIN / "mavproxy.py"), f"--master=tcp:127.0.0.1:{port}", "--daemon",
+        "--non-interactive", *args, "--state-basedir", str(tmp_path),
+        stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.STDOUT, cwd=tmp_path)
+    lines = []
+    try:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            try:
+                line = await asyncio.wait_for(proc.stdout.readline(), 1.0)
+            except TimeoutError:
+                continue
+            if not line:
+                break
+            lines.append(line.decode(errors="replace").rstrip())
+            if "Received" in lines[-1] and "parameters" in lines[-1]:
+                break
+    finally:
+        proc.terminate()
+        try:
+            await asyncio.wait_for(proc.wait(), 10)
+        except TimeoutError:
+            proc.kill()
+            await proc.wait()
+    return lines
+
+
 def test_mavproxy_sees_the_vehicle_online_and_downloads_all_parameters(tmp_path):
     if not (VENV_BIN / "mavproxy.py").exists():
         pytest.skip("MAVProxy not installed (pip install --no-deps mavproxy)")
@@ -115,30 +145,7 @@ def test_mavproxy_sees_the_vehicle_online_and_downloads_all_parameters(tmp_path)
         spec = VehicleSpec(id=3, flavour="ardupilot",
                            ports=PortSpec(None, None, ("127.0.0.1", port)))
         async with Bridge([spec], speedup=1.0) as bridge:
-            proc = await asyncio.create_subprocess_exec(
-                str(VENV_BIN / "mavproxy.py"), f"--master=tcp:127.0.0.1:{port}", "--daemon",
-                "--non-interactive", "--state-basedir", str(tmp_path),
-                stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.STDOUT, cwd=tmp_path)
-            lines = []
-            try:
-                deadline = time.monotonic() + 40
-                while time.monotonic() < deadline:
-                    try:
-                        line = await asyncio.wait_for(proc.stdout.readline(), 1.0)
-                    except TimeoutError:
-                        continue
-                    if not line:
-                        break
-                    lines.append(line.decode(errors="replace").rstrip())
-                    if "Received" in lines[-1] and "parameters" in lines[-1]:
-                        break
-            finally:
-                proc.terminate()
-                try:
-                    await asyncio.wait_for(proc.wait(), 10)
-                except TimeoutError:
-                    proc.kill()
-                    await proc.wait()
+            lines = await _mavproxy_until_parameters(port, tmp_path)
             return lines, len(bridge.vehicle(3).params)
 
     lines, n_params = asyncio.run(main())
@@ -161,31 +168,8 @@ def test_mavproxy_on_ardupilot_downloads_home_as_the_mission_and_sees_no_fence_b
         spec = VehicleSpec(id=1, flavour="ardupilot",
                            ports=PortSpec(None, None, ("127.0.0.1", port)))
         async with Bridge([spec], speedup=1.0):
-            proc = await asyncio.create_subprocess_exec(
-                str(VENV_BIN / "mavproxy.py"), f"--master=tcp:127.0.0.1:{port}", "--daemon",
-                "--non-interactive", "--cmd", "wp list; fence list",
-                "--state-basedir", str(tmp_path),
-                stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.STDOUT, cwd=tmp_path)
-            lines = []
-            try:
-                deadline = time.monotonic() + 40
-                while time.monotonic() < deadline:
-                    try:
-                        line = await asyncio.wait_for(proc.stdout.readline(), 1.0)
-                    except TimeoutError:
-                        continue
-                    if not line:
-                        break
-                    lines.append(line.decode(errors="replace").rstrip())
-                    if "Received" in lines[-1] and "parameters" in lines[-1]:
-                        break        # after the waypoints (asked first) and a SYS_STATUS or more
-            finally:
-                proc.terminate()
-                try:
-                    await asyncio.wait_for(proc.wait(), 10)
-                except TimeoutError:
-                    proc.kill()
-                    await proc.wait()
+            # the waypoints are asked first, so they come before the parameters
+            lines = await _mavproxy_until_parameters(port, tmp_path, "--cmd", "wp list; fence list")
             return lines
 
     text = "\n".join(asyncio.run(main()))
