@@ -3,7 +3,8 @@
 - the autopilot link of one agent is cut: the agent marks it lost, the PX4
   vehicle's own offboard-loss failsafe takes over (COM_OF_LOSS_T, then hold);
 - one neighbour's states stop: the others expire it after the timeout;
-- 30 % Zenoh loss and 100 ms latency: no separation violation, no lost edge.
+- 30 % Zenoh loss and 100 ms latency: no separation violation, no lost edge,
+  and every state is heard 100 ms (of vehicle time) after it was sent.
 """
 import numpy as np
 import pytest
@@ -57,10 +58,32 @@ def test_silent_neighbour_expires(fly):
 
 
 def test_lossy_slow_bus_keeps_every_invariant(fly):
-    res = fly(PAPER, 60.0, overrides=["bus.loss_prob=0.3", "bus.latency_s=0.1"])
+    """Loss and latency are drawn in each receiver's filter (bus.loss_prob,
+    bus.latency_s). A state carries its sender's vehicle time t_s and is
+    delivered once the receiver's vehicle clock reaches its arrival + 100 ms:
+    every heard state's lag (heard_at - t_s; the bridge's vehicles share one
+    clock) is at least the latency less one telemetry period (the receiver's
+    clock is its latest GLOBAL_POSITION_INT, 50 Hz). Beyond the latency a state
+    waits for the receiver's next control step (it releases due states before
+    each, 20 ms apart) and, in lockstep, for Zenoh's own transit while vehicle
+    time runs on (a few frames now and then, no bound of ours): the median lag
+    is within two control periods of the latency."""
+    lags = {}
+
+    def hook(t, bridge, agents):
+        for a in agents:
+            for vid, h in a.bus.neighbours().items():
+                lags[(a.vehicle_id, vid, h.state.seq)] = h.heard_at_s - h.state.t_s
+
+    res = fly(PAPER, 60.0, overrides=["bus.loss_prob=0.3", "bus.latency_s=0.1"], hooks=hook)
     s = res.summary
     assert s["violations"]["separation"] == [] and s["violations"]["obstacle"] == []
     assert s["connectivity"]["lost_edges"] == []
     dropped = sum(a.bus.counters.dropped.get("simulated_loss", 0) for a in res.agents)
     delivered = sum(a.bus.counters.delivered for a in res.agents)
     assert 0.2 < dropped / (dropped + delivered) < 0.4    # the loss really happened
+    lag = np.array(list(lags.values()))
+    assert len(lag) > 1000
+    period_s = 0.02                                       # 50 Hz telemetry and control
+    assert lag.min() >= 0.1 - period_s - 1e-6             # the latency really happened
+    assert np.median(lag) <= 0.1 + 2 * period_s + 1e-6    # and not more of it
