@@ -18,3 +18,24 @@ def free_tcp_port(host: str = "127.0.0.1") -> int:
 
 def free_udp_port(host: str = "127.0.0.1") -> int:
     return free_port(socket.SOCK_DGRAM, host)
+
+
+def free_udp_block(n: int, host: str = "127.0.0.1", tries: int = 50) -> int:
+    """The first of ``n`` consecutive UDP ports on ``host`` that are free right now (a
+    bridge numbers its vehicles' ports from a base)."""
+    import random
+    for _ in range(tries):
+        base = random.randint(20000, 60000 - n)
+        socks = []
+        try:
+            for k in range(n):
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                socks.append(s)
+                s.bind((host, base + k))
+            return base
+        except OSError:
+            continue
+        finally:
+            for s in socks:
+                s.close()
+    raise RuntimeError(f"no block of {n} free UDP ports on {host}")

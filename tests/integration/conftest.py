@@ -1,10 +1,8 @@
 import asyncio
-import socket
 
-import numpy as np
 import pytest
 
-from swarmctl import config
+from swarmctl import config, ports
 from swarmctl.agent.run import RunOptions, run_swarm
 
 
@@ -23,23 +21,7 @@ def fly():
 def udp_block():
     """``udp_block(n)``: the first of n consecutive free UDP ports on 127.0.0.1
     (the bridge numbers its vehicles' ports from a base)."""
-    def _block(n):
-        for _ in range(50):
-            base = int(np.random.default_rng().integers(20000, 60000))
-            socks = []
-            try:
-                for k in range(n):
-                    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                    socks.append(s)
-                    s.bind(("127.0.0.1", base + k))
-                return base
-            except OSError:
-                continue
-            finally:
-                for s in socks:
-                    s.close()
-        raise RuntimeError("no free UDP port block")
-    return _block
+    return ports.free_udp_block
 
 
 @pytest.fixture

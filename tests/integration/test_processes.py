@@ -3,7 +3,6 @@ over Zenoh TCP and MAVLink UDP on 127.0.0.1 (what a companion-computer
 deployment looks like, with the bridge standing in for the autopilots)."""
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -15,24 +14,6 @@ from swarmctl import frames, ports
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 ORIGIN = (47.397742, 8.545594, 488.0)
-
-
-def _free_udp_block(n):
-    for _ in range(50):
-        base = np.random.default_rng().integers(20000, 60000)
-        socks = []
-        try:
-            for k in range(n):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                s.bind(("127.0.0.1", int(base + k)))
-                socks.append(s)
-            return int(base)
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free UDP port block")
 
 
 def _free_tcp():
@@ -52,8 +33,8 @@ def _final_positions(tlog):
 
 
 def test_three_agent_processes_and_a_bridge_process_fly_the_formation(tmp_path):
-    udp = _free_udp_block(3)
-    udp_local = _free_udp_block(3)
+    udp = ports.free_udp_block(3)
+    udp_local = ports.free_udp_block(3)
     zenoh_ports = [_free_tcp() for _ in range(3)]
     cfg = "configs/paper-6dof.yaml"
     common = ["--set", "obstacles=[]"]
