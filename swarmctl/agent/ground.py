@@ -15,7 +15,6 @@ import asyncio
 
 import numpy as np
 
-from ..aio import wait_any
 from ..bus.codec import FLAG_READY
 from ..link.errors import VehicleLinkError
 from .lifecycle import Event, Phase
@@ -102,7 +101,9 @@ async def wait_neighbours(agent, stop: asyncio.Event) -> None:
     (ALL_NEIGHBOURS_LOST): a formation of one is not started."""
     t_ready = agent._vehicle_time()
     initial = agent.initial_neighbours
+    seq = agent.link.position_seq
     while not stop.is_set() and agent.phase == Phase.READY:
+        agent.bus.process()
         heard = agent.bus.neighbours()
         ready = [vid for vid in initial if vid in heard and heard[vid].state.flags & FLAG_READY]
         if len(ready) == len(initial):
@@ -119,7 +120,12 @@ async def wait_neighbours(agent, stop: asyncio.Event) -> None:
             agent._log("ready_timeout", f"starting without neighbours {missing} ready")
             agent.fire(Event.READY_TIMEOUT)
             return
-        await wait_any(stop, agent._wake, 0.02)
+        # look again at the next position sample (vehicle time), not after a wall-time
+        # interval: in lockstep 20 ms of wall were 0.2-0.4 s of vehicle time, and the agents
+        # engaged that far apart
+        got = await agent._telemetry(stop, seq, 0.2)
+        if got is not None:
+            seq = got[1]
 
 
 async def unless_stopped(coro, stop: asyncio.Event) -> bool:

@@ -9,14 +9,19 @@ at ~10x real time a neighbour's state is either this frame's or the previous
 one's when an agent steps (measured: 32 % / 68 %, never older than 40 ms),
 and which one varies from run to run, while `sim` uses everybody's current
 state. The loop starts from a 2 s hover at the start points, so `sim` is run
-with zero initial velocities; during that hover the hover-throttle estimate
-settles (transients of 1-2 %), so the distances at engagement agree within
-1 m (one run in five differed by 0.54 m). Pair distances (what the controller controls) must
-agree within 1.5 m at their extremes (the transient minimum of pair 1-2
-differed by 0.2-1.0 m over four runs, with and without the hover estimate)
-and 0.05 m at the end (measured <= 0.005 m); the
+with zero initial velocities. Every agent engages in the same frame: each
+looks for its neighbours' ready flags at every position sample of vehicle
+time (when it polled every 20 ms of wall time, the agents engaged up to 1 s of
+vehicle time apart in the 10x lockstep loop, and the distances at engagement
+differed from the configured ones by up to 1 m). So the distances at
+engagement agree within 0.05 m (GLOBAL_POSITION_INT's 1 cm and the
+autopilots' position hold; measured <= 0.014 m). Pair distances (what the
+controller controls) must agree within 0.5 m at their extremes (a neighbour's
+state is at most one 20 ms frame older than `sim`'s: |v_rel| dt = 0.1 m at
+the transient's 5 m/s; measured 0.01-0.23 m) and within 0.05 m at the end
+(measured <= 0.013 m); the
 group's common-mode position is not controlled by (12) (only relative
-distances are), and the printed w_ik lets an obstacle drag the vehicles it
+distances are), and w_ik lets an obstacle carry the vehicles near it (item 18 fades it),
 touches, so absolute positions and the far obstacle's distances are not
 compared.
 """
@@ -84,9 +89,9 @@ def test_agrees_with_sim_on_the_same_config(flown):
     run = res.summary
     for key in ref["pairs"]:
         a, b = run["pairs"][key], ref["pairs"][key]
-        assert abs(a["initial_m"] - b["initial_m"]) < 1.0, key
-        assert abs(a["min_m"] - b["min_m"]) < 1.5, key
-        assert abs(a["max_m"] - b["max_m"]) < 1.5, key
+        assert abs(a["initial_m"] - b["initial_m"]) < 0.05, key
+        assert abs(a["min_m"] - b["min_m"]) < 0.5, key
+        assert abs(a["max_m"] - b["max_m"]) < 0.5, key
         assert abs(a["final_m"] - b["final_m"]) < 0.05, key
     o1_run = min(v["min_m"] for v in run["obstacles"]["o1"].values())
     o1_sim = min(v["min_m"] for v in ref["obstacles"]["o1"].values())
