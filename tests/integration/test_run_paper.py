@@ -21,9 +21,8 @@ state is at most one 20 ms frame older than `sim`'s: |v_rel| dt = 0.1 m at
 the transient's 5 m/s; measured 0.01-0.23 m) and within 0.05 m at the end
 (measured <= 0.013 m); the
 group's common-mode position is not controlled by (12) (only relative
-distances are), and w_ik lets an obstacle carry the vehicles near it (item 18 fades it),
-touches, so absolute positions and the far obstacle's distances are not
-compared.
+distances are), and w_ik lets an obstacle carry the vehicles near it, so
+absolute positions and the far obstacle's distances are not compared.
 """
 import pytest
 
