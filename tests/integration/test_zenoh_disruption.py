@@ -1,0 +1,103 @@
+"""A real Zenoh disruption under a flying swarm: the router every agent's
+session goes through is lost, then comes back on the same endpoint.
+
+The multi-host layout (docs/bus.md): one router (a Python session in router
+mode) and every agent's session a client of it, so agents hear each other only
+through the router. Losing it silences every neighbour at once: each agent
+expires them after bus.neighbour_timeout_s and does what
+mission.on_all_neighbours_lost says. Zenoh clients keep retrying their router:
+once it is back (10 s of vehicle time later), every agent hears every other
+again, with no pair ever closer than delta (min_separation_m) and no invariant
+breach.
+
+- ``hold``: after the timeout every vehicle holds where it is (the autopilot's
+  position hold); held, it still publishes its state, so all are heard again.
+- ``rejoin`` (the default): each flies toward the last heard positions of its
+  silent neighbours (swarmctl/control/rejoin.py), meant for an edge stretched
+  past Delta. In a total bus outage the neighbours are not far, only silent:
+  all three fly at rejoin_speed_mps toward each other's last positions with no
+  one heard, so the safety layer (which keeps separation from heard
+  neighbours) cannot act, and pairs close below delta within the outage.
+
+Real sessions on loopback, free ports; lockstep bridge, bounded in wall time.
+"""
+import numpy as np
+import pytest
+
+from swarmctl import config
+from swarmctl.agent.lifecycle import Phase
+from swarmctl.bus.session import SessionSpec, local_endpoint, open_session, run_router
+from swarmctl.ports import free_tcp_port
+
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
+PAPER = "configs/paper-6dof.yaml"
+ALL = {1: {2, 3}, 2: {1, 3}, 3: {1, 2}}
+
+
+REJOIN_BLIND = pytest.mark.xfail(strict=True, reason=(
+    "bug: in a total bus outage the rejoin pull (swarmctl/control/rejoin.py, "
+    "swarmctl/agent/rejoin.py) flies every vehicle toward the last heard positions "
+    "of its silent neighbours while none is heard, so the safety layer is blind; "
+    "the three vehicles converge and a pair closes below delta (under 1 m in a 10 s outage)"))
+OUTAGE_S = 10.0       # vehicle time from the neighbours' expiry to the router's restart
+
+
+@pytest.mark.parametrize("policy", ["hold", pytest.param("rejoin", marks=REJOIN_BLIND)])
+def test_router_lost_and_back_neighbours_expire_then_are_heard_again(fly_agents, policy):
+    cfg = config.load(PAPER, overrides=["obstacles=[]",
+                                        f"mission.on_all_neighbours_lost={policy}"])
+    endpoint = local_endpoint(free_tcp_port())
+    router = {"session": run_router([endpoint])}
+    seen = {"min_pair_m": np.inf}
+    i, j = np.triu_indices(3, 1)
+
+    def heard(agents):
+        return {a.vehicle_id: set(a.bus.neighbours()) for a in agents}
+
+    def hook(bridge, agents):
+        if "engaged" not in seen and not all(a.engaged for a in agents):
+            return
+        t = bridge.t_s
+        p = bridge.state.p_enu_m
+        seen["min_pair_m"] = min(seen["min_pair_m"],
+                                 float(np.linalg.norm(p[i] - p[j], axis=1).min()))
+        seen.setdefault("engaged", t)
+        if "lost" not in seen and t >= seen["engaged"] + 5.0:
+            seen["before"] = heard(agents)
+            seen["expired0"] = [a.bus.counters.expired for a in agents]
+            router["session"].close()                      # the router is gone
+            seen["lost"] = t
+        elif "lost" in seen and "silent" not in seen and heard(agents) == {1: set(), 2: set(),
+                                                                          3: set()}:
+            seen["silent"] = t
+            seen["expired1"] = [a.bus.counters.expired for a in agents]
+        elif "silent" in seen and "restarted" not in seen and t >= seen["silent"] + OUTAGE_S:
+            router["session"] = run_router([endpoint])     # back on the same endpoint
+            seen["restarted"] = t
+        elif "restarted" in seen and "again" not in seen and heard(agents) == ALL:
+            seen["again"] = t
+
+    def until(bridge, agents):
+        return "again" in seen and bridge.t_s >= seen["again"] + 5.0
+
+    def session_for(_vid):
+        return open_session(SessionSpec(mode="client", router=endpoint))
+
+    try:
+        bridge, agents = fly_agents(cfg, session_for, until, hook=hook, max_wall_s=60.0)
+    finally:
+        router["session"].close()
+    assert seen["before"] == ALL                            # through the router only
+    assert seen["silent"] - seen["lost"] < 2.0              # expired after the timeout...
+    assert all(b > a for a, b in zip(seen["expired0"], seen["expired1"]))   # ...counted
+    assert seen["again"] > seen["restarted"]               # the clients reconnected
+    assert seen["min_pair_m"] > cfg.geometry.min_separation_m
+    for a in agents:
+        texts = [e["text"] for e in a.events]
+        assert "invariant_breach" not in [e["kind"] for e in a.events]
+        if policy == "hold":
+            assert a.phase == Phase.HOLD
+            assert f"vehicle {a.vehicle_id}: formation -> hold (all_neighbours_lost)" in texts
+        else:
+            assert a.phase == Phase.FORMATION, texts[-5:]  # the formation resumed
+            assert any(x.startswith(f"vehicle {a.vehicle_id}: rejoined") for x in texts)
