@@ -85,6 +85,9 @@ class Bridge:
         n = len(specs)
         self.t_s = 0.0
         self.frames_done = 0
+        # called after every frame's physics, before its telemetry goes out (a recorder
+        # that must see every frame; the asyncio supervisor wakes less often in lockstep)
+        self.frame_hooks: list = []
         self.demand = ac.DemandArrays.zeros(n)
         self.home_enu_m = np.array([s.resolved_home_enu_m(o.origin_lla) for s in specs],
                                    float).reshape(n, 3)
@@ -313,6 +316,8 @@ class Bridge:
         for i, v in enumerate(self.vehicles):
             v.landed = bool(st.on_ground[i])
             v.after_physics(t, float(thrust_cmd[i]), float(weight[i]))
+        for hook in self.frame_hooks:
+            hook()
         self._send_telemetry(t)
         if t >= self._next_drop_report_s:
             self._next_drop_report_s = t + self.options.drop_report_period_s

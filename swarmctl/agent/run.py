@@ -45,7 +45,7 @@ class RunOptions:
     speedup: float = 1.0
     ports: str = "auto"                # "auto" (free ports) | "default" (14540+i / 5760+10i)
     out_dir: Path | None = None
-    record_hz: float = 25.0
+    record_hz: float | None = None      # None: the config's sim.record_hz
     max_wall_s: float = 900.0          # hard bound on the whole run
     engage_timeout_s: float = 120.0    # vehicle time for every agent to reach formation
     zenoh_router: str | None = None
@@ -143,7 +143,10 @@ class _Recorder:
         t = self.bridge.t_s
         if self._next is not None and t + 1e-9 < self._next:
             return
-        self._next = t + self.period_s
+        # on the period's grid, not period after the frame that sampled (20 ms frames against
+        # a 40 ms period lost a sample in ten: 23 Hz recorded for 25)
+        nxt = t + self.period_s if self._next is None else self._next + self.period_s
+        self._next = nxt if nxt > t else t + self.period_s
         st, k = self.bridge.state, self._order
         sps = [a.last_setpoint for a in self.agents]
         nan3 = np.full(3, np.nan)
@@ -279,7 +282,8 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
     events: list[dict] = []
     from ..monitor import RunMonitor
     monitor = RunMonitor(cfg, hub, out, events)
-    rec = _Recorder(cfg, bridge, agents, 1.0 / opts.record_hz)
+    rec = _Recorder(cfg, bridge, agents, 1.0 / (opts.record_hz or cfg.sim.record_hz))
+    bridge.frame_hooks.append(rec.maybe_sample)     # every frame, the take-off included
     phase_wall = {}
     end = {"reason": "error", "text": "run failed before it started"}
     error = None
@@ -326,11 +330,9 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
                             obstacle_pub.publish(oid, t, ob.p_enu_m[k], ob.v_enu_mps[k],
                                                  float(ob.radius_m[k]))
                     if t_engaged is None:
-                        rec.maybe_sample()          # the take-off, until the engagement
                         if all(a.engaged for a in agents):
                             t_engaged = t
                             rec.engage(t)
-                            rec.maybe_sample()
                             phase_wall["engaged"] = time.perf_counter()
                             events.append({"t_s": 0.0, "kind": "run",
                                            "text": f"all {len(agents)} agents in formation at "
@@ -342,7 +344,6 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
                                                    e["text"] for a in agents if not a.engaged
                                                    for e in a.events[-3:]))
                     else:
-                        rec.maybe_sample()
                         monitor.hook(t - t_engaged, bridge, agents)
                         if hooks is not None:
                             hooks(t - t_engaged, bridge, agents)

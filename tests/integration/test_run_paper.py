@@ -24,6 +24,7 @@ group's common-mode position is not controlled by (12) (only relative
 distances are), and w_ik lets an obstacle carry the vehicles near it, so
 absolute positions and the far obstacle's distances are not compared.
 """
+import numpy as np
 import pytest
 
 from swarmctl import config, sim
@@ -95,3 +96,15 @@ def test_agrees_with_sim_on_the_same_config(flown):
     o1_run = min(v["min_m"] for v in run["obstacles"]["o1"].values())
     o1_sim = min(v["min_m"] for v in ref["obstacles"]["o1"].values())
     assert abs(o1_run - o1_sim) < 2.0
+
+
+def test_the_run_records_every_sample_at_the_configured_rate(flown):
+    """sim.record_hz = 50: one sample every 20 ms of vehicle time, none skipped (the
+    recorder runs in the bridge's frame, not when the asyncio supervisor wakes: at 10x
+    lockstep that was 23 Hz)."""
+    from swarmctl.report import load_npz
+    _, out = flown
+    rec = load_npz(out / "timeseries.npz")
+    dt = np.diff(rec.t_s)
+    assert np.allclose(dt, 0.02, atol=1e-9)
+    assert rec.t_s[-1] - rec.t_s[0] > 149.0
