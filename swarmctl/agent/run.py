@@ -22,6 +22,7 @@ import signal
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -53,6 +54,9 @@ class RunOptions:
     # seconds of vehicle time without HEARTBEAT before an agent calls the autopilot link
     # lost (the agents' links run on the bridge's clock: the whole world is simulated)
     link_timeout_s: float = 3.0
+    # called about twice a second of wall time with one line on where the run is (a terminal
+    # shows it; None: quiet)
+    progress: Callable[[str], None] | None = None
 
 
 @dataclass
@@ -320,9 +324,16 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
                 """Until the run's end; returns why it ended (errors raise)."""
                 t_engaged = None
                 next_obs = 0.0
+                next_progress = 0.0
                 while True:
                     await asyncio.sleep(0.002)
                     t = bridge.t_s
+                    if opts.progress is not None and time.perf_counter() >= next_progress:
+                        next_progress = time.perf_counter() + 0.5
+                        opts.progress(
+                            f"take-off, vehicle time {t:.1f} s: {phases()}" if t_engaged is None
+                            else f"formation {t - t_engaged:.1f} / {opts.duration_s:g} s: "
+                                 f"{phases()}")
                     if t >= next_obs:
                         next_obs = t + 0.05
                         ob = bridge.obstacle_states(obstacle_time(t))

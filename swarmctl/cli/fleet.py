@@ -56,9 +56,10 @@ def cmd_run(args) -> int:
     duration = args.duration if args.duration is not None else cfg.sim.duration_s
     if not duration > 0:
         raise UsageError("--duration must be > 0")
+    progress = _ProgressLine() if sys.stderr.isatty() else None
     opts = RunOptions(duration_s=duration, lockstep=args.speedup is None,
                       speedup=args.speedup or 1.0, ports=args.ports, out_dir=args.out,
-                      max_wall_s=args.max_wall, zenoh_router=cfg.bus.router)
+                      max_wall_s=args.max_wall, zenoh_router=cfg.bus.router, progress=progress)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
 
     stop = {}
@@ -67,15 +68,22 @@ def cmd_run(args) -> int:
         stop["request"] = signal_stop_request(asyncio.get_running_loop())
         return await run_swarm(cfg, opts, stop_request=stop["request"])
     try:
-        res = asyncio.run(main())
+        try:
+            res = asyncio.run(main())
+        finally:
+            if progress is not None:
+                progress.done()
     except RunFailed as exc:
         print(f"swarmctl: error: {exc}{_written(exc.result, args.out)}", file=sys.stderr)
         return 1
     s = res.summary
     if s is not None and res.end_reason == "duration":
         conn = s["connectivity"]
-        print(f"{s['case']} / mavlink: {s['sim_time_s']:.1f} s of formation in "
-              f"{s['wall_time_s']:.1f} s wall; lost edges: {len(conn['lost_edges'])}; connected "
+        rtf = res.formation_real_time_factor
+        print(f"{s['case']} / mavlink: {s['sim_time_s']:.1f} s of formation"
+              + (f" at {rtf:.1f}x real time" if rtf else "")
+              + f" ({s['wall_time_s']:.1f} s wall for the whole run, take-off included); "
+              f"lost edges: {len(conn['lost_edges'])}; connected "
               f"throughout: {conn['connected_throughout']}; final pair distances: "
               + ", ".join(f"{k} {v['final_m']:.2f} m" for k, v in s["pairs"].items())
               + f"; report: {args.out}/report.md")
@@ -84,6 +92,23 @@ def cmd_run(args) -> int:
     if res.end_reason == "stopped":
         return 128 + int(signal.Signals[stop["request"].reason])
     return 1
+
+
+class _ProgressLine:
+    """One line on a terminal's stderr, rewritten in place (`swarmctl run`'s progress)."""
+
+    def __init__(self):
+        import shutil
+        self.width = max(shutil.get_terminal_size((80, 24)).columns - 1, 20)
+        self.shown = False
+
+    def __call__(self, text: str) -> None:
+        print("\r" + text[:self.width].ljust(self.width), end="", file=sys.stderr, flush=True)
+        self.shown = True
+
+    def done(self) -> None:
+        if self.shown:
+            print(file=sys.stderr, flush=True)
 
 
 def _written(res, out) -> str:
