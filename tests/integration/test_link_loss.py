@@ -129,8 +129,8 @@ def test_wall_clock_agent_detects_the_lost_link_and_holds_when_it_returns(fly_ag
     by itself): while the link is cut the vehicle time the agent knows stands
     still, yet the agent calls the link lost, and after the link returns it
     holds (AUTO.LOITER)."""
-    cfg = config.load(PAPER, overrides=["obstacles=[]", "vehicles.0.start_enu_m=[-40.0,-30.0,-20.0]"])
-    cfg = cfg.model_copy(update={"vehicles": cfg.vehicles[:1]})
+    cfg = config.load(PAPER, overrides=["obstacles=[]",     # one vehicle, a 10 m climb
+                                        "vehicles=[{id: 1, start_enu_m: [-40.0, -30.0, -20.0]}]"])
     seen = {}
 
     def hook(bridge, agents):

@@ -1,11 +1,12 @@
-"""A real Zenoh disruption under a flying swarm: the router every agent's
-session goes through is lost, then comes back on the same endpoint.
+"""A real Zenoh disruption under a flying swarm: the hub every agent's session
+goes through is lost, then comes back on the same endpoint.
 
 The multi-host layout (docs/bus.md): one router (a Python session in router
 mode) and every agent's session a client of it, so agents hear each other only
-through the router. Losing it silences every neighbour at once: each agent
+through the router; or the same with a peer session as the hub (a peer routes
+for its clients), which restarts. Losing the hub silences every neighbour at once: each agent
 expires them after bus.neighbour_timeout_s and does what
-mission.on_all_neighbours_lost says. Zenoh clients keep retrying their router:
+mission.on_all_neighbours_lost says. Zenoh clients keep retrying their hub:
 once it is back (10 s of vehicle time later), every agent hears every other
 again, with no pair ever closer than delta (min_separation_m) and no invariant
 breach.
@@ -39,15 +40,22 @@ REJOIN_BLIND = pytest.mark.xfail(strict=True, reason=(
     "swarmctl/agent/rejoin.py) flies every vehicle toward the last heard positions "
     "of its silent neighbours while none is heard, so the safety layer is blind; "
     "the three vehicles converge and a pair closes below delta (under 1 m in a 10 s outage)"))
-OUTAGE_S = 10.0       # vehicle time from the neighbours' expiry to the router's restart
+OUTAGE_S = 10.0       # vehicle time from the neighbours' expiry to the hub's restart
 
 
-@pytest.mark.parametrize("policy", ["hold", pytest.param("rejoin", marks=REJOIN_BLIND)])
-def test_router_lost_and_back_neighbours_expire_then_are_heard_again(fly_agents, policy):
+def _open_hub(kind: str, endpoint: str):
+    if kind == "router":
+        return run_router([endpoint])
+    return open_session(SessionSpec(listen=(endpoint,)))     # a peer
+
+
+@pytest.mark.parametrize("hub,policy", [("router", "hold"), ("peer", "hold"),
+                                        pytest.param("router", "rejoin", marks=REJOIN_BLIND)])
+def test_hub_lost_and_back_neighbours_expire_then_are_heard_again(fly_agents, hub, policy):
     cfg = config.load(PAPER, overrides=["obstacles=[]",
                                         f"mission.on_all_neighbours_lost={policy}"])
     endpoint = local_endpoint(free_tcp_port())
-    router = {"session": run_router([endpoint])}
+    current = {"session": _open_hub(hub, endpoint)}
     seen = {"min_pair_m": np.inf}
     i, j = np.triu_indices(3, 1)
 
@@ -65,14 +73,14 @@ def test_router_lost_and_back_neighbours_expire_then_are_heard_again(fly_agents,
         if "lost" not in seen and t >= seen["engaged"] + 5.0:
             seen["before"] = heard(agents)
             seen["expired0"] = [a.bus.counters.expired for a in agents]
-            router["session"].close()                      # the router is gone
+            current["session"].close()                      # the hub is gone
             seen["lost"] = t
         elif "lost" in seen and "silent" not in seen and heard(agents) == {1: set(), 2: set(),
                                                                           3: set()}:
             seen["silent"] = t
             seen["expired1"] = [a.bus.counters.expired for a in agents]
         elif "silent" in seen and "restarted" not in seen and t >= seen["silent"] + OUTAGE_S:
-            router["session"] = run_router([endpoint])     # back on the same endpoint
+            current["session"] = _open_hub(hub, endpoint)   # back on the same endpoint
             seen["restarted"] = t
         elif "restarted" in seen and "again" not in seen and heard(agents) == ALL:
             seen["again"] = t
@@ -86,8 +94,8 @@ def test_router_lost_and_back_neighbours_expire_then_are_heard_again(fly_agents,
     try:
         bridge, agents = fly_agents(cfg, session_for, until, hook=hook, max_wall_s=60.0)
     finally:
-        router["session"].close()
-    assert seen["before"] == ALL                            # through the router only
+        current["session"].close()
+    assert seen["before"] == ALL                            # through the hub only
     assert seen["silent"] - seen["lost"] < 2.0              # expired after the timeout...
     assert all(b > a for a, b in zip(seen["expired0"], seen["expired1"]))   # ...counted
     assert seen["again"] > seen["restarted"]               # the clients reconnected
