@@ -382,7 +382,7 @@ def cmd_watch(args) -> int:
                     await asyncio.sleep(0.05)
                 view.print_watch(swarm, c.board, fraction, as_json=args.json)
                 return
-            await view.live_watch(swarm, c.board, fraction, interval, duration)
+            await view.live_watch(swarm, c.board, fraction, interval, duration, as_json=args.json)
     _run(go())
     return 0
 

@@ -128,11 +128,22 @@ def print_watch(swarm: str, board, fraction: float, as_json: bool = False) -> No
 
 
 async def live_watch(swarm: str, board, fraction: float, interval_s: float,
-                     duration_s: float | None) -> None:
-    """Refresh until ``duration_s`` (or Ctrl-C)."""
+                     duration_s: float | None, as_json: bool = False) -> None:
+    """Refresh until ``duration_s`` (or Ctrl-C): in place on a terminal; piped (or with
+    ``as_json``), one frame (one JSON line) per interval, so a log or a script sees them all."""
+    import sys
     from rich.console import Group
     from rich.live import Live
     from rich.text import Text
+
+    t_end = None if duration_s is None else time.monotonic() + duration_s
+    if as_json or not sys.stdout.isatty():
+        while True:
+            print_watch(swarm, board, fraction, as_json=as_json)
+            sys.stdout.flush()
+            if t_end is not None and time.monotonic() + interval_s > t_end:
+                return
+            await asyncio.sleep(interval_s)
 
     def frame():
         view = health_view(board.health, fraction)
@@ -141,7 +152,6 @@ async def live_watch(swarm: str, board, fraction: float, interval_s: float,
             text.stylize("bold red", text.plain.find("ALERT"))
         return Group(status_table(swarm, board.statuses), text)
 
-    t_end = None if duration_s is None else time.monotonic() + duration_s
     with Live(frame(), console=_console(), refresh_per_second=max(1.0 / interval_s, 1.0),
               transient=False) as live:
         while t_end is None or time.monotonic() < t_end:

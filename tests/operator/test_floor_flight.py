@@ -17,6 +17,23 @@ pytestmark = [pytest.mark.integration, pytest.mark.slow]
 GROUND_Z = -30.0                       # sim.ground_z_m of paper-6dof: every home
 
 
+def test_watch_piped_prints_a_frame_every_interval(settled_floor_flight):
+    """Piped, `watch` is a log: one JSON line per --interval with every vehicle's height above
+    home and the health line's lowest one (a live terminal frame would print only once)."""
+    f = settled_floor_flight
+    r = f.cli("watch", "--duration", "2.2", "--interval", "0.5", "--json")
+    assert r.returncode == 0, r.stderr
+    frames = [json.loads(x) for x in r.stdout.splitlines()]
+    assert len(frames) >= 4
+    last = frames[-1]
+    heights = [v["height_above_home_m"] for v in last["vehicles"]]
+    assert len(heights) == 3 and all(h > 20.0 for h in heights)
+    assert last["health"]["lowest_height_m"] == pytest.approx(min(heights), abs=1.0)
+    assert last["health"]["min_height_m"] == 20.0
+    table = f.cli("watch", "--duration", "1.2", "--interval", "0.5")
+    assert table.stdout.count("health:") >= 2
+
+
 def test_obstacle_dropping_at_4_mps_does_not_push_a_vehicle_below_its_floor(settled_floor_flight):
     f = settled_floor_flight
     s = f.last()
