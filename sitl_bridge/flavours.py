@@ -179,6 +179,21 @@ class Px4Flavour(Flavour):
         the "> 2 Hz for > 1 s" of PX4's user guide is not what the code checks."""
         return v.target is not None and v.setpoint_age_s() < v.params["COM_OF_LOSS_T"]
 
+    @staticmethod
+    def land_speed_mps(v) -> float:
+        """FlightTaskAuto::_prepareLandSetpoints: math::gradual(dist_to_ground,
+        MPC_LAND_ALT2, MPC_LAND_ALT1, MPC_LAND_SPEED, MPC_Z_V_AUTO_DN): the land
+        speed below ALT2, the auto descent speed above ALT1, linear between."""
+        p = v.params
+        h = float(v.p_enu_m[2] - v.home_enu_m[2])
+        lo, hi = p["MPC_LAND_ALT2"], max(p["MPC_LAND_ALT1"], p["MPC_LAND_ALT2"])
+        slow, fast = p["MPC_LAND_SPEED"], p["MPC_Z_V_AUTO_DN"]
+        if h <= lo:
+            return slow
+        if h >= hi:
+            return fast
+        return slow + (fast - slow) * (h - lo) / (hi - lo)
+
     def mission_count(self, mission_type):
         """mavlink_mission.cpp handle_mission_request_list: the stored count of the
         type (0 here); any other type answers 0 too (current_item_count's default)."""
@@ -223,7 +238,7 @@ class Px4Flavour(Flavour):
                                   v.params["MPC_TKO_SPEED"], v.params["MPC_Z_VEL_MAX_DN"])
                 return
         if v.mode == "AUTO.LAND":
-            v.demand_land(v.params["MPC_LAND_SPEED"])
+            v.demand_land(self.land_speed_mps(v))
             return
         v.demand_hold(v.params["MPC_Z_VEL_MAX_UP"], v.params["MPC_Z_VEL_MAX_DN"])
 

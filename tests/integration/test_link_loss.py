@@ -9,8 +9,9 @@ the agent does when the link comes back:
   climb rate 0, still in GUIDED and armed (FS_GCS_ENABLE off by default: no
   mode change). There is no horizontal position hold: only drag slows it.
 - PX4 in OFFBOARD: after COM_OF_LOSS_T the offboard-loss failsafe takes the
-  action COM_OBL_RC_ACT says; 4 is land (AUTO.LAND): it descends where it is,
-  lands and disarms (COM_DISARM_LAND).
+  action COM_OBL_RC_ACT says; 4 is land (AUTO.LAND): it descends where it is
+  (FlightTaskAuto: MPC_Z_V_AUTO_DN above MPC_LAND_ALT1, MPC_LAND_SPEED below
+  MPC_LAND_ALT2), lands and disarms (COM_DISARM_LAND).
 - The link back: the agent sees the HEARTBEATs again (LINK_BACK) and, per its
   fault policy (``on_link_back`` = hold), puts the vehicle in the flavour's
   hold (PX4 AUTO.LOITER); its neighbours hear it again.
@@ -80,14 +81,19 @@ def test_px4_offboard_loss_with_the_land_action_lands_and_disarms(fly):
         if "cut" in seen:
             seen.setdefault("modes", []).append(tr.mode)
             if tr.mode == "AUTO.LAND" and not tr.on_ground:
-                seen.setdefault("vz", []).append(float(tr.v_enu_mps[2]))
+                h = float(tr.p_enu_m[2] - v.home_enu_m[2])
+                seen.setdefault("descent", []).append((h, float(tr.v_enu_mps[2])))
             seen["last"] = (tr, agents[0].phase)
 
     fly(PAPER, CUT_S + 52.0, overrides=["obstacles=[]"], hooks=hook, link_timeout_s=2.0)
     tr, phase = seen["last"]
     modes = list(dict.fromkeys(seen["modes"]))
     assert modes[:2] == ["OFFBOARD", "AUTO.LAND"]          # COM_OF_LOSS_T, then the land action
-    assert np.median(seen["vz"]) == pytest.approx(-0.7, abs=0.05)   # at MPC_LAND_SPEED
+    h, vz = np.array(seen["descent"]).T
+    assert h.max() > 20.0
+    # FlightTaskAuto: MPC_Z_V_AUTO_DN above MPC_LAND_ALT1 (10 m), MPC_LAND_SPEED below ALT2 (5 m)
+    assert np.median(vz[(h > 12.0) & (h < h.max() - 3.0)]) == pytest.approx(-1.5, abs=0.05)
+    assert np.median(vz[(h > 1.0) & (h < 4.0)]) == pytest.approx(-0.7, abs=0.05)
     assert tr.on_ground and not tr.armed                   # landed and disarmed (COM_DISARM_LAND)
     assert np.linalg.norm(tr.p_enu_m[:2] - seen["cut"][1][:2]) < 3.0   # where it was
     assert phase == Phase.LINK_LOST
