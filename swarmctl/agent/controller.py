@@ -15,7 +15,7 @@ import numpy as np
 
 from ..config import ScenarioCfg
 from ..control.position import control_step
-from ..control.rejoin import rejoin_force
+from ..control.rejoin import rejoin_force, rejoin_stop_m
 from ..control.safety import safety_filter
 from ..control.thrust import setpoint_from_force_one
 from ..frames import euler_zyx_to_rot
@@ -139,10 +139,10 @@ class AgentController:
 
     def step(self, p_enu_m, v_enu_mps, neighbours: list[HeardNeighbour],
              obstacles: list[HeardObstacle], dt_s: float,
-             floor_z_m: float = float("nan"), lost_p_enu_m=()) -> AgentSetpoint:
+             floor_z_m: float = float("nan"), lost_ids=(), lost_p_enu_m=()) -> AgentSetpoint:
         """(8)-(13) on what is heard, the rejoin pull toward ``lost_p_enu_m`` (last heard
-        positions of lost initial neighbours), the safety layer (floor ``floor_z_m`` in the
-        swarm frame, NaN: none), then saturation and (27)."""
+        positions of the lost initial neighbours ``lost_ids``), the safety layer (floor
+        ``floor_z_m`` in the swarm frame, NaN: none), then saturation and (27)."""
         k = len(neighbours)
         p, v, s_given, h = np.empty((k + 1, 3)), np.empty((k + 1, 3)), np.empty((k + 1, 3)), \
             np.zeros((k + 1, 3))
@@ -161,10 +161,14 @@ class AgentController:
                            self.gains, self.geometry, s_override=s_given)
         self._h = out.h_next_mps[0].copy()
         u_all = out.u_n
-        if len(lost_p_enu_m):
+        if len(lost_ids):
+            geo = self.geometry
+            sep = geo.min_separation_m if self.safety is None else self.safety.separation_m
+            speed = self.cfg.mission.rejoin_speed_mps
+            stop = [rejoin_stop_m(self.desired_m(j), geo.comm_radius_m, sep, speed)
+                    for j in lost_ids]
             u_all = u_all.copy()
-            u_all[0] += rejoin_force(p[0], v[0], lost_p_enu_m, self.mass_kg,
-                                     self.cfg.mission.rejoin_speed_mps)
+            u_all[0] += rejoin_force(p[0], v[0], lost_p_enu_m, stop, self.mass_kg, speed)
         u_nom, safe_on, infeasible, floor_margin = u_all[0], False, 0, float("inf")
         if self._model.safety is not None:
             ids = [self.vehicle_id] + [nb.vehicle_id for nb in neighbours]

@@ -35,11 +35,6 @@ PAPER = "configs/paper-6dof.yaml"
 ALL = {1: {2, 3}, 2: {1, 3}, 3: {1, 2}}
 
 
-REJOIN_BLIND = pytest.mark.xfail(strict=True, reason=(
-    "bug: in a total bus outage the rejoin pull (swarmctl/control/rejoin.py, "
-    "swarmctl/agent/rejoin.py) flies every vehicle toward the last heard positions "
-    "of its silent neighbours while none is heard, so the safety layer is blind; "
-    "the three vehicles converge and a pair closes below delta (under 1 m in a 10 s outage)"))
 OUTAGE_S = 10.0       # vehicle time from the neighbours' expiry to the hub's restart
 
 
@@ -49,8 +44,11 @@ def _open_hub(kind: str, endpoint: str):
     return open_session(SessionSpec(listen=(endpoint,)))     # a peer
 
 
+# rejoin: with nobody heard the layer keeps no separation, so the pull must not bring
+# vehicles that cannot hear each other together (it stops (Delta + D_s)/2 from where it
+# last heard a neighbour; before it did, they closed to 0.88 m in a 10 s outage)
 @pytest.mark.parametrize("hub,policy", [("router", "hold"), ("peer", "hold"),
-                                        pytest.param("router", "rejoin", marks=REJOIN_BLIND)])
+                                        ("router", "rejoin")])
 def test_hub_lost_and_back_neighbours_expire_then_are_heard_again(fly_agents, hub, policy):
     cfg = config.load(PAPER, overrides=["obstacles=[]",
                                         f"mission.on_all_neighbours_lost={policy}"])
