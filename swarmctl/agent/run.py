@@ -287,7 +287,6 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
     from ..monitor import RunMonitor
     monitor = RunMonitor(cfg, hub, out, events)
     rec = _Recorder(cfg, bridge, agents, 1.0 / (opts.record_hz or cfg.sim.record_hz))
-    bridge.frame_hooks.append(rec.maybe_sample)     # every frame, the take-off included
     phase_wall = {}
     end = {"reason": "error", "text": "run failed before it started"}
     error = None
@@ -315,6 +314,9 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
                                                  link_timeout_s=opts.link_timeout_s,
                                                  clock=lambda: bridge.t_s, auto_arm=auto_arm)))
             obstacle_pub = ObstaclePublisher(hub, cfg.swarm.name)
+            # every frame from here on, the take-off included (not before every agent exists:
+            # the bridge runs frames while they are created)
+            bridge.frame_hooks.append(rec.maybe_sample)
 
             def obstacle_time(t):
                 # obstacles start moving when the formation engages, as at t = 0 of `sim`
