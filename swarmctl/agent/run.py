@@ -71,6 +71,7 @@ class RunResult:
     end_text: str = ""                      # one line: why the run ended
     error: BaseException | None = None      # the underlying exception (groups unwrapped)
     written: tuple = ()                     # output files written
+    wall_s: float | None = None             # wall time of the whole run, take-off included
 
     @property
     def formation_real_time_factor(self) -> float | None:
@@ -429,6 +430,8 @@ def _write_outputs(cfg, out, rec, agents, events, bridge, phase_wall, wall0, end
                    error) -> RunResult:
     """The report of what was flown, whatever ended the run."""
     wall = time.perf_counter() - wall0
+    formation_wall = (phase_wall["done"] - phase_wall["engaged"]
+                      if "done" in phase_wall and "engaged" in phase_wall else None)
     t0 = rec.time_origin()
     for a in agents:
         for e in a.events:
@@ -438,7 +441,9 @@ def _write_outputs(cfg, out, rec, agents, events, bridge, phase_wall, wall0, end
     text = end["text"]
     if rec.samples >= 2:
         from ..report import summarize, write_all
-        recording = rec.recording(wall, events, cfg.case or "default")
+        # the recording's wall time is that of what it recorded (the formation), so
+        # summary.json's real_time_factor is the formation's; the whole run's is wall_s
+        recording = rec.recording(formation_wall or wall, events, cfg.case or "default")
         try:
             summary = write_all(recording, out) if out else summarize(recording)
             written = tuple(sorted(p.name for p in out.iterdir())) if out else ()
@@ -449,10 +454,9 @@ def _write_outputs(cfg, out, rec, agents, events, bridge, phase_wall, wall0, end
         text += "; nothing flown to report"
     if rec.t0 is None and recording is not None:
         text += " (before the formation engaged: the report covers the take-off)"
-    formation_wall = (phase_wall["done"] - phase_wall["engaged"]
-                      if "done" in phase_wall and "engaged" in phase_wall else None)
     return RunResult(recording, summary, agents, bridge.stats(), events, formation_wall,
-                     end_reason=end["reason"], end_text=text, error=error, written=written)
+                     end_reason=end["reason"], end_text=text, error=error, written=written,
+                     wall_s=wall)
 
 
 def signal_stop_request(loop: asyncio.AbstractEventLoop) -> StopRequest:

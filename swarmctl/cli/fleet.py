@@ -82,7 +82,7 @@ def cmd_run(args) -> int:
         rtf = res.formation_real_time_factor
         print(f"{s['case']} / mavlink: {s['sim_time_s']:.1f} s of formation"
               + (f" at {rtf:.1f}x real time" if rtf else "")
-              + f" ({s['wall_time_s']:.1f} s wall for the whole run, take-off included); "
+              + f" ({res.wall_s:.1f} s wall for the whole run, take-off included); "
               f"lost edges: {len(conn['lost_edges'])}; connected "
               f"throughout: {conn['connected_throughout']}; final pair distances: "
               + ", ".join(f"{k} {v['final_m']:.2f} m" for k, v in s["pairs"].items())
