@@ -34,6 +34,7 @@ from . import ground
 from .hover import HoverThrottle
 from .lifecycle import Event, FaultPolicy, Phase, next_phase
 from .rejoin import RejoinTracker
+from .status import vehicle_status
 
 # What the agent reads at the control rate, and streams it does not use switched
 # off on its link (PX4 sends them by default; one link's streams only).
@@ -476,27 +477,7 @@ class Agent:
             await wait_any(stop, None, period_s)
 
     def status(self) -> VehicleStatus:
-        st = self.link.state if self.link is not None and self.link.flavour is not None else None
-        age = (None if self.stats.last_setpoint_wall_s is None
-               else time.monotonic() - self.stats.last_setpoint_wall_s)
-        sat = self.stats.saturated_steps / self.stats.control_steps if self.stats.control_steps else 0.0
-        heard = self.bus.neighbours() if self.bus is not None else {}
-        p = st.p_enu_m if st is not None else None
-        v = st.v_enu_mps if st is not None else None
-        return VehicleStatus(
-            vehicle_id=self.vehicle_id, state=self.phase.value, t_s=self._vehicle_time(),
-            flavour=self.link.flavour.name if st is not None else "",
-            mode=st.mode if st is not None else "", armed=bool(st.armed) if st is not None else False,
-            neighbours_heard=len(heard), last_setpoint_age_s=age, saturation_fraction=float(sat),
-            position_enu_m=None if p is None else tuple(float(x) for x in p),
-            speed_mps=None if v is None else float(np.linalg.norm(v)),
-            link_ages_s={str(k): round(float(h.age_s), 3) for k, h in sorted(heard.items())},
-            obstacles_heard=len(self.bus.obstacles()) if self.bus is not None else 0,
-            height_above_home_m=None if st is None or st.rel_alt_m is None else float(st.rel_alt_m),
-            floor_margin_m=(None if st is None or st.rel_alt_m is None
-                            else float(st.rel_alt_m) - self.cfg.mission.min_height_m),
-            safety_active_fraction=(self.stats.safety_active_steps / self.stats.control_steps
-                                    if self.stats.control_steps else 0.0))
+        return vehicle_status(self)
 
     def _publish_status(self) -> None:
         if self.bus is None:
