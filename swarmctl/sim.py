@@ -37,6 +37,10 @@ from .control.safety import (SafetyParams, _safety_kernel, envelope_accel_mps2, 
 from .control.thrust import ThrustLimits, _setpoint1, setpoint_from_force
 from .scenario import build_obstacles
 
+# the floor barrier sits at least this far above home + min_height_m: reaching the floor is
+# a breach, and a vehicle pressed down by an obstacle overshoots the barrier by the attitude
+# loop's lag over MAVLink (0.3 m was touched in flight)
+FLOOR_MARGIN_MIN_M = 1.0
 _ALL_PAIRS_MAX_N = 64    # up to here the candidate pairs are all pairs (fixed edge list)
 _BLOCK_STEPS = 8192      # steps per fused-kernel call (obstacle states precomputed per block)
 
@@ -124,7 +128,7 @@ def safety_params(cfg: ScenarioCfg, mass_kg, envelope: ThrustLimits):
         obstacle_clearance_m=geo.obstacle_min_separation_m + geo.eps_m + sc.margin_m,
         gamma_ps=sc.gamma_ps, brake_fraction=sc.brake_fraction, lookahead_s=sc.lookahead_s,
         obstacle_range_m=geo.obstacle_detection_m or geo.comm_radius_m,
-        hear_range_m=geo.comm_radius_m, floor_margin_m=sc.margin_m), brake
+        hear_range_m=geo.comm_radius_m, floor_margin_m=max(sc.margin_m, FLOOR_MARGIN_MIN_M)), brake
 
 
 def safe_u(model: SwarmModel, p_enu_m, v_enu_mps, u_n, pairs_i, pairs_j, attract, obs_p_enu_m,
