@@ -39,7 +39,7 @@ from .scenario import build_obstacles
 
 # the floor barrier sits at least this far above home + min_height_m: reaching the floor is
 # a breach, and a vehicle pressed down by an obstacle overshoots the barrier by the attitude
-# loop's lag over MAVLink (0.3 m was touched in flight)
+# loop's lag over MAVLink
 FLOOR_MARGIN_MIN_M = 1.0
 _ALL_PAIRS_MAX_N = 64    # up to here the candidate pairs are all pairs (fixed edge list)
 _BLOCK_STEPS = 8192      # steps per fused-kernel call (obstacle states precomputed per block)
