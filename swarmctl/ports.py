@@ -22,10 +22,11 @@ def free_udp_port(host: str = "127.0.0.1") -> int:
 
 def free_udp_block(n: int, host: str = "127.0.0.1", tries: int = 50) -> int:
     """The first of ``n`` consecutive UDP ports on ``host`` that are free right now (a
-    bridge numbers its vehicles' ports from a base)."""
+    bridge numbers its vehicles' ports from a base). Drawn below Linux's ephemeral range
+    (32768-60999), so a later bind to port 0 is never handed one of them."""
     import random
     for _ in range(tries):
-        base = random.randint(20000, 60000 - n)
+        base = random.randint(20000, 32767 - n)
         socks = []
         try:
             for k in range(n):

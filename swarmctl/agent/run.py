@@ -28,7 +28,7 @@ import numpy as np
 
 from ..bus.neighbours import ObstaclePublisher
 from ..bus.session import SessionSpec, local_endpoint, open_session
-from ..ports import free_tcp_port, free_udp_port
+from ..ports import free_tcp_port, free_udp_block
 from ..config import ScenarioCfg
 from ..control import graph
 from ..frames import rot_to_euler_zyx
@@ -233,6 +233,24 @@ def announce_hub(swarm: str, endpoint: str, out: Path | None) -> list[Path]:
     return [f for f in (run_file, out_file) if f]
 
 
+def free_px4_ports(specs):
+    """(specs, agent urls): every PX4-flavour vehicle on free loopback UDP ports, the agent's
+    `udpin` port and the bridge's sending port from one free block below the ephemeral range
+    (a port taken from bind(0) and closed can be handed out again to the bridge's own bind(0)
+    before the agent binds it: "address already in use")."""
+    from sitl_bridge.spec import PortSpec
+    n = len(specs)
+    base = free_udp_block(2 * n)
+    out, urls = [], {}
+    for k, s in enumerate(specs):
+        if s.flavour == "px4":
+            urls[s.id] = f"udpin:127.0.0.1:{base + k}"
+            s = type(s)(**{**s.__dict__, "ports": PortSpec(("127.0.0.1", base + k),
+                                                            ("127.0.0.1", base + n + k), None)})
+        out.append(s)
+    return out, urls
+
+
 AGENT_EXIT_WALL_S = 20.0     # after the end, agents get this long to close their links
 
 
@@ -247,21 +265,13 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
     the stop request; raises :class:`RunFailed` (after writing) on an error.
     """
     from sitl_bridge.bridge import Bridge
-    from sitl_bridge.spec import BridgeOptions, PortSpec
+    from sitl_bridge.spec import BridgeOptions
 
     ground = ground_z_of(cfg)
     specs = bridge_vehicle_specs(cfg, ground, ports=opts.ports)
     agent_urls = {}
     if opts.ports == "auto":
-        patched = []
-        for s in specs:
-            if s.flavour == "px4":
-                port = free_udp_port()
-                agent_urls[s.id] = f"udpin:127.0.0.1:{port}"
-                s = type(s)(**{**s.__dict__, "ports": PortSpec(("127.0.0.1", port),
-                                                                ("127.0.0.1", 0), None)})
-            patched.append(s)
-        specs = patched
+        specs, agent_urls = free_px4_ports(specs)
     o = cfg.swarm.origin
     bopts = BridgeOptions(origin_lla=(o.lat_deg, o.lon_deg, o.alt_m), ground_z_m=ground,
                           lockstep=opts.lockstep, speedup=opts.speedup,

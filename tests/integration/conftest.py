@@ -38,21 +38,14 @@ def fly_agents():
     import time
 
     from sitl_bridge.bridge import Bridge
-    from sitl_bridge.spec import BridgeOptions, PortSpec
+    from sitl_bridge.spec import BridgeOptions
     from swarmctl.agent.agent import Agent, AgentOptions
-    from swarmctl.ports import free_udp_port
+    from swarmctl.agent.run import free_px4_ports
     from swarmctl.scenario import bridge_vehicle_specs, build_obstacles, ground_z_of
 
     async def _main(cfg, open_session_for, until, hook, lockstep, max_wall_s, agent_options):
         ground = ground_z_of(cfg)
-        specs, urls = [], {}
-        for s in bridge_vehicle_specs(cfg, ground, ports="auto"):
-            if s.flavour == "px4":
-                port = free_udp_port()
-                urls[s.id] = f"udpin:127.0.0.1:{port}"
-                s = type(s)(**{**s.__dict__, "ports": PortSpec(("127.0.0.1", port),
-                                                                ("127.0.0.1", 0), None)})
-            specs.append(s)
+        specs, urls = free_px4_ports(bridge_vehicle_specs(cfg, ground, ports="auto"))
         o = cfg.swarm.origin
         bridge = Bridge(specs, build_obstacles(cfg),
                         BridgeOptions(origin_lla=(o.lat_deg, o.lon_deg, o.alt_m), ground_z_m=ground,
