@@ -187,22 +187,27 @@ def test_agent_waits_on_the_ground_names_a_dead_endpoint_and_disarms_on_sigterm(
     assert not hb[-1].base_mode & MAV_MODE_FLAG_SAFETY_ARMED              # and left disarmed
 
 
+def _take_off_and_climb(a, vid: int) -> dict:
+    """The operator's `takeoff` on the landed agent, then wait (bounded) until its status
+    shows it 3 m above the ground; that status row."""
+    a.wait_log("preflight -> landed (preflight_ok)", 90)
+    r = a.cli("takeoff", "--vehicle", str(vid))
+    assert r.returncode == 0 and "accepted: landed -> arm" in r.stdout, r.stdout + r.stderr
+    t_end = time.monotonic() + 60
+    while time.monotonic() < t_end:
+        r = a.cli("status", "--json")
+        rows = [json.loads(x) for x in r.stdout.splitlines()] if r.returncode == 0 else []
+        if rows and rows[0]["position_enu_m"] and rows[0]["position_enu_m"][2] > GROUND_Z + 3:
+            return rows[0]
+        time.sleep(0.2)
+    raise AssertionError(f"vehicle {vid} did not climb:\n{a.text()[-3000:]}")
+
+
 def test_agent_holds_an_airborne_vehicle_on_sigterm(world):
     a = AgentProc(world, 2)
     try:
-        a.wait_log("preflight -> landed (preflight_ok)", 90)
-        r = a.cli("takeoff", "--vehicle", "2")
-        assert r.returncode == 0 and "accepted: landed -> arm" in r.stdout, r.stdout + r.stderr
-        t_end = time.monotonic() + 60
-        while time.monotonic() < t_end:               # climbing: 3 m above the ground
-            r = a.cli("status", "--json")
-            rows = [json.loads(x) for x in r.stdout.splitlines()] if r.returncode == 0 else []
-            if rows and rows[0]["position_enu_m"] and rows[0]["position_enu_m"][2] > GROUND_Z + 3:
-                break
-            time.sleep(0.2)
-        else:
-            raise AssertionError(f"vehicle 2 did not climb:\n{a.text()[-3000:]}")
-        assert rows[0]["state"] == "takeoff" and rows[0]["mode"] == "AUTO.TAKEOFF"
+        row = _take_off_and_climb(a, 2)
+        assert row["state"] == "takeoff" and row["mode"] == "AUTO.TAKEOFF"
         text = a.terminate()
     finally:
         a.close()
@@ -240,18 +245,7 @@ def test_agent_holds_an_airborne_arducopter_in_guided_on_sigterm(ap_world):
     LOITER would follow the idle throttle stick down); the agent's exit uses it."""
     a = AgentProc(ap_world, 1)
     try:
-        a.wait_log("preflight -> landed (preflight_ok)", 90)
-        r = a.cli("takeoff", "--vehicle", "1")
-        assert r.returncode == 0 and "accepted: landed -> arm" in r.stdout, r.stdout + r.stderr
-        t_end = time.monotonic() + 60
-        while time.monotonic() < t_end:
-            r = a.cli("status", "--json")
-            rows = [json.loads(x) for x in r.stdout.splitlines()] if r.returncode == 0 else []
-            if rows and rows[0]["position_enu_m"] and rows[0]["position_enu_m"][2] > GROUND_Z + 3:
-                break
-            time.sleep(0.2)
-        else:
-            raise AssertionError(f"vehicle 1 did not climb:\n{a.text()[-3000:]}")
+        _take_off_and_climb(a, 1)
         text = a.terminate()
     finally:
         a.close()
