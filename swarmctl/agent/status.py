@@ -1,11 +1,16 @@
 """An agent's low-rate status line (VehicleStatus on the bus), from its link, bus and stats."""
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
 
 from ..bus.codec import VehicleStatus
+from ..frames import rot_to_euler_zyx
+
+RECENT_EVENTS = 8         # events per status line (an observer at 2 Hz misses none below 16/s)
+EVENT_TEXT_MAX = 240
 
 
 def vehicle_status(agent) -> VehicleStatus:
@@ -32,4 +37,37 @@ def vehicle_status(agent) -> VehicleStatus:
         obstacles_heard=len(agent.bus.obstacles()) if agent.bus is not None else 0,
         height_above_home_m=rel,
         floor_margin_m=None if rel is None else rel - agent.cfg.mission.min_height_m,
-        safety_active_fraction=stats.safety_active_steps / steps if steps else 0.0)
+        safety_active_fraction=stats.safety_active_steps / steps if steps else 0.0,
+        hover_estimate=_finite(stats.hover_estimate, 0.0, 1.0),
+        yaw_enu_rad=(None if st is None or st.r_enu_flu is None
+                     else _finite(float(rot_to_euler_zyx(np.asarray(st.r_enu_flu))[2]))),
+        desired_m=_desired(agent, st), operator_obstacles=_operator_obstacles(agent),
+        recent_events=[{"n": n, "t_s": round(float(e["t_s"]), 3), "kind": e["kind"],
+                        "text": e["text"][:EVENT_TEXT_MAX]}
+                       for n, e in enumerate(agent.events[-RECENT_EVENTS:],
+                                             max(len(agent.events) - RECENT_EVENTS, 0))])
+
+
+def _finite(x, lo: float = -math.inf, hi: float = math.inf):
+    return None if x is None or not math.isfinite(x) else min(max(float(x), lo), hi)
+
+
+def _desired(agent, st) -> dict:
+    """d_ij in force now, per other vehicle (the schedule of a `formation set` included)."""
+    from .reconfigure import current_desired
+    try:
+        return {str(k): round(float(d), 3) for k, d in
+                sorted(current_desired(agent, agent._vehicle_time()).items())
+                if math.isfinite(d) and d > 0}
+    except Exception:   # noqa: BLE001 (a status line never fails on what is informative)
+        return {}
+
+
+def _operator_obstacles(agent) -> list:
+    """The agent's operator obstacles at its vehicle time (``OperatorObstacles.states``)."""
+    states = getattr(agent.extra_obstacles, "states", None)
+    if not callable(states):
+        return []
+    return [{"id": oid, "p_enu_m": [round(float(x), 3) for x in c],
+             "v_enu_mps": [round(float(x), 3) for x in v], "radius_m": float(r)}
+            for oid, c, v, r in states(agent._vehicle_time())]

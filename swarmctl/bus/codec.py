@@ -373,6 +373,16 @@ class VehicleStatus:
     height_above_home_m: float | None = None   # the autopilot's relative altitude
     floor_margin_m: float | None = None        # above home + mission.min_height_m (safety layer)
     safety_active_fraction: float = 0.0        # share of steps the safety layer changed u
+    # version-1 additions for observers (`swarmctl monitor`): what an agent alone knows
+    hover_estimate: float | None = None        # in-flight hover throttle, 0..1
+    yaw_enu_rad: float | None = None           # heading, from east counter-clockwise
+    desired_m: dict[str, float] = field(default_factory=dict, hash=False)   # id -> d_ij now
+    # operator obstacles as this agent has them at t_s: [{"id", "p_enu_m", "v_enu_mps",
+    # "radius_m"}] (centre, velocity, radius; swarm ENU)
+    operator_obstacles: list = field(default_factory=list, hash=False)
+    # the agent's latest events, oldest first: [{"n", "t_s", "kind", "text"}], n counting
+    # from 0 per agent run (a gap in n: events an observer missed); None: not reported
+    recent_events: list | None = field(default=None, hash=False)
 
     def __post_init__(self) -> None:
         if self.position_enu_m is not None:
@@ -389,6 +399,26 @@ def _is_ages(x: Any) -> bool:
                     for k, v in x.items()))
 
 
+def _is_distances(x: Any) -> bool:
+    return (isinstance(x, dict) and len(x) <= 1024
+            and all(isinstance(k, str) and k.isdigit() and len(k) <= 10 and _is_num(v) and v > 0
+                    for k, v in x.items()))
+
+
+def _is_operator_obstacles(x: Any) -> bool:
+    return isinstance(x, list) and len(x) <= 64 and all(
+        isinstance(o, dict) and isinstance(o.get("id"), str) and bool(_ID_RE.match(o["id"]))
+        and _is_opt_vec3(o.get("p_enu_m")) and o.get("p_enu_m") is not None
+        and _is_opt_vec3(o.get("v_enu_mps")) and _is_num(o.get("radius_m"))
+        and 0.0 <= o["radius_m"] <= RADIUS_LIMIT_M for o in x)
+
+
+def _is_events(x: Any) -> bool:
+    return x is None or (isinstance(x, list) and len(x) <= 16 and all(
+        isinstance(e, dict) and _is_int(e.get("n")) and _is_num(e.get("t_s"))
+        and _is_word(e.get("kind")) and _is_text(e.get("text")) for e in x))
+
+
 def encode_status(st: VehicleStatus) -> bytes:
     return _json_encode(SCHEMA_STATUS, st)
 
@@ -403,7 +433,10 @@ def decode_status(data: bytes, expected_id: int | None = None) -> VehicleStatus:
         "position_enu_m": _is_opt_vec3, "speed_mps": lambda x: x is None or (_is_num(x) and x >= 0),
         "link_ages_s": _is_ages, "obstacles_heard": _is_int,
         "height_above_home_m": _is_opt_num, "floor_margin_m": _is_opt_num,
-        "safety_active_fraction": lambda x: _is_num(x) and 0.0 <= x <= 1.0})
+        "safety_active_fraction": lambda x: _is_num(x) and 0.0 <= x <= 1.0,
+        "hover_estimate": lambda x: x is None or (_is_num(x) and 0.0 <= x <= 1.0),
+        "yaw_enu_rad": _is_opt_num, "desired_m": _is_distances,
+        "operator_obstacles": _is_operator_obstacles, "recent_events": _is_events})
     if expected_id is not None and st.vehicle_id != expected_id:
         raise DecodeError(DropReason.ID_MISMATCH, f"{st.vehicle_id} on key of {expected_id}")
     return st

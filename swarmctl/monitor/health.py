@@ -1,6 +1,6 @@
-"""Invariant monitor: the swarm's health line and alert rules.
+"""The health math of the invariant monitor (pure: no I/O, no clock).
 
-Pure part (no I/O, no clock): ``health_line(...)`` computes, from vehicle
+``health_line(...)`` computes, from vehicle
 samples (position, velocity, who each vehicle hears), obstacle samples and the
 limits of the config, the quantities Theorem 1 is about:
 
@@ -20,23 +20,19 @@ a lost initial link, and an obstacle closing faster than the measured
 envelope (``mission.obstacle_envelope_mps``, measured: docs/performance.md
 "Obstacle envelope").
 
-I/O part (``RunMonitor``): what ``swarmctl run`` wires into its supervisor:
-publishes the line on ``swarmctl/<swarm>/health`` and appends every agent
-event (commands as received) and every alert to ``OUT/events.jsonl``.
+Who feeds it: ``swarmctl run`` with in-process samples (``monitor.run``),
+``swarmctl monitor`` with what the vehicles publish (``monitor.observer``); both
+step through ``monitor.state.MonitorCore``.
 """
 from __future__ import annotations
 
 import json
-import logging
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 
 import numpy as np
 
-from .bus.codec import SwarmHealth
-from .control import graph
-
-log = logging.getLogger(__name__)
+from ..bus.codec import SwarmHealth
+from ..control import graph
 
 
 @dataclass(frozen=True)
@@ -76,14 +72,25 @@ class Limits:
     min_height_m: float | None = None   # the safety layer's floor above home
 
 
+def initial_links(cfg) -> frozenset:
+    """The initial graph's edges of (6) as (small id, large id): the pairs in the band
+    (delta + eps, Delta - eps) at the config's start positions (the links the law keeps)."""
+    p = cfg.start_positions()
+    ids = cfg.vehicle_ids
+    i, j = graph.all_pairs(len(ids))
+    d = np.linalg.norm(p[i] - p[j], axis=1)
+    geo = cfg.geometry
+    keep = graph.in_band(d, geo.min_separation_m, geo.comm_radius_m, geo.eps_m)
+    return frozenset((min(ids[a], ids[b]), max(ids[a], ids[b])) for a, b in zip(i[keep], j[keep]))
+
+
 def limits_from_config(cfg, alert_fraction: float = 0.1,
                        envelope_mps: float | None = None) -> Limits:
-    from .agent.reconfigure import linked_pairs
     geo = cfg.geometry
     env = envelope_mps if envelope_mps is not None else obstacle_envelope_mps(cfg)
     return Limits(geo.min_separation_m, geo.comm_radius_m, geo.obstacle_min_separation_m,
                   geo.eps_m, geo.obstacle_detection_m or geo.comm_radius_m,
-                  frozenset(linked_pairs(cfg)), float(alert_fraction), float(env),
+                  initial_links(cfg), float(alert_fraction), float(env),
                   cfg.mission.min_height_m)
 
 
@@ -118,7 +125,9 @@ class HealthLine:
 
 
 def health_line(t_s: float, vehicles: list[VehicleSample], obstacles: list[ObstacleSample],
-                lim: Limits) -> HealthLine:
+                lim: Limits, absent: int = 0) -> HealthLine:
+    """The line at ``t_s``; ``absent``: vehicles known but without a usable sample (silent):
+    counted in ``vehicles_total``, not in ``vehicles_ok`` nor in the geometry."""
     vs = sorted(vehicles, key=lambda s: s.vehicle_id)
     ids = [s.vehicle_id for s in vs]
     n = len(vs)
@@ -127,7 +136,7 @@ def health_line(t_s: float, vehicles: list[VehicleSample], obstacles: list[Obsta
     i, j = graph.all_pairs(n)
     d = np.linalg.norm(p[i] - p[j], axis=1)
     band = graph.in_band(d, lim.delta_m, lim.comm_radius_m, lim.eps_m)
-    heard = np.array([_hears(vs[a], vs[b]) for a, b in zip(i, j)], bool).reshape(-1)
+    heard = _heard_pairs(vs, i, j)
     edges = band & heard
     if n < 2:
         lam = None
@@ -149,30 +158,41 @@ def health_line(t_s: float, vehicles: list[VehicleSample], obstacles: list[Obsta
             lost = [keys[m] for m in lk if d[m] >= lim.comm_radius_m]
     min_obs_m = min_obs = closing_max = closing = None
     for o in obstacles:
-        c = np.asarray(o.p_enu_m, float)
-        off = p - c
+        if n == 0:
+            break
+        off = p - np.asarray(o.p_enu_m, float)
         dist = np.linalg.norm(off, axis=1)
         surface = dist - float(o.radius_m)
-        for a in range(n):
-            if min_obs_m is None or surface[a] < min_obs_m:
-                min_obs_m, min_obs = float(surface[a]), (ids[a], o.obstacle_id)
-            if surface[a] < lim.detection_m and dist[a] > 1e-9:
-                rate = -float(np.dot(off[a], v[a] - np.asarray(o.v_enu_mps, float))) / dist[a]
-                if closing_max is None or rate > closing_max:
-                    closing_max, closing = rate, (ids[a], o.obstacle_id)
+        a = int(np.argmin(surface))      # first of equal minima, in id order
+        if min_obs_m is None or surface[a] < min_obs_m:
+            min_obs_m, min_obs = float(surface[a]), (ids[a], o.obstacle_id)
+        near = (surface < lim.detection_m) & (dist > 1e-9)
+        if near.any():
+            rate = np.full(n, -np.inf)
+            rel = v[near] - np.asarray(o.v_enu_mps, float)
+            rate[near] = -np.einsum("ij,ij->i", off[near], rel) / dist[near]
+            a = int(np.argmax(rate))
+            if closing_max is None or rate[a] > closing_max:
+                closing_max, closing = float(rate[a]), (ids[a], o.obstacle_id)
     heights = [(s.height_above_home_m, s.vehicle_id) for s in vs
                if s.height_above_home_m is not None]
     low_m, low = min(heights) if heights else (None, None)
-    return HealthLine(float(t_s), n, sum(1 for s in vs if s.ok), lam, min_pair_m, min_pair,
+    return HealthLine(float(t_s), n + int(absent), sum(1 for s in vs if s.ok), lam, min_pair_m, min_pair,
                       min_obs_m, min_obs, max_link_m, max_link, tuple(lost), closing_max, closing,
                       int(edges.sum()), tuple(s.vehicle_id for s in vs if s.on_hold), low_m, low)
 
 
-def _hears(a: VehicleSample, b: VehicleSample) -> bool:
-    if a.heard is None and b.heard is None:
-        return True
-    return (a.heard is not None and b.vehicle_id in a.heard) or \
-        (b.heard is not None and a.vehicle_id in b.heard)
+def _heard_pairs(vs: list[VehicleSample], i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """Per pair (i, j): i hears j or j hears i; two vehicles whose heard sets are both
+    unknown (None) count as hearing each other (geometry only)."""
+    n = len(vs)
+    pos = {s.vehicle_id: k for k, s in enumerate(vs)}
+    hears = np.zeros((n, n), bool)
+    for k, s in enumerate(vs):
+        if s.heard:
+            hears[k, [pos[h] for h in s.heard if h in pos]] = True
+    unknown = np.array([s.heard is None for s in vs], bool)
+    return (hears[i, j] | hears[j, i] | (unknown[i] & unknown[j])).reshape(-1)
 
 
 @dataclass(frozen=True)
@@ -264,141 +284,3 @@ def health_extra(h: SwarmHealth) -> dict:
 
 def _r(x, nd: int = 3):
     return None if x is None else round(float(x), nd)
-
-
-# ------------------------------------------------------------------ I/O edge
-class EventLog:
-    """Append-only JSON lines (one event per line, flushed per write)."""
-
-    def __init__(self, path: Path | None):
-        self.path = Path(path) if path else None
-        self._fh = open(self.path, "a", encoding="utf-8") if self.path else None
-
-    def write(self, event: dict) -> None:
-        if self._fh is not None:
-            self._fh.write(json.dumps(event, separators=(",", ":"), default=str) + "\n")
-            self._fh.flush()
-
-    def close(self) -> None:
-        if self._fh is not None:
-            self._fh.close()
-            self._fh = None
-
-
-@dataclass
-class RunMonitor:
-    """Health publisher + event log of ``swarmctl run`` (called from its supervisor)."""
-
-    cfg: object
-    session: object = None
-    out_dir: Path | None = None
-    events: list = field(default_factory=list)     # the run's events (alerts appended)
-    period_s: float = 0.5                           # vehicle time between health lines
-    limits: Limits | None = None
-
-    def __post_init__(self):
-        from .bus.monitor import HealthPublisher
-        self.limits = self.limits or limits_from_config(self.cfg)
-        self.publisher = HealthPublisher(self.session, self.cfg.swarm.name) if self.session else None
-        self.log = EventLog(Path(self.out_dir) / "events.jsonl" if self.out_dir else None)
-        self.active: dict[str, str] = {}
-        self.last: HealthLine | None = None
-        self._next_t = None
-        self._seen: dict[int, int] = {}
-        self._t0 = None
-
-    def hook(self, t_formation_s: float, bridge, agents) -> None:
-        """Best effort: a monitor fault is logged once and never stops the flight."""
-        try:
-            self._hook(t_formation_s, bridge, agents)
-        except Exception as exc:
-            if not getattr(self, "_failed", False):
-                self._failed = True
-                log.exception("monitor failed (health line stopped): %s", exc)
-                self._event(t_formation_s, bridge.t_s, "alert", f"monitor failed: {exc}")
-
-    def _hook(self, t_formation_s: float, bridge, agents) -> None:
-        t = bridge.t_s
-        if self._t0 is None:
-            self._t0 = t - t_formation_s
-        self.drain(agents)
-        if self._next_t is not None and t + 1e-9 < self._next_t:
-            return
-        self._next_t = t + self.period_s
-        vehicles = [s for s in (_agent_sample(a) for a in agents) if s is not None]
-        if not vehicles:
-            return
-        obs = bridge.obstacle_states(t_formation_s)
-        obstacles = [ObstacleSample(oid, tuple(obs.p_enu_m[k]), tuple(obs.v_enu_mps[k]),
-                                    float(obs.radius_m[k])) for k, oid in enumerate(obs.ids)]
-        obstacles += operator_obstacle_samples(agents, t)
-        line = health_line(t_formation_s, vehicles, obstacles, self.limits)
-        found = alerts(line, self.limits)
-        self._edge_log(t_formation_s, t, found)
-        self.last = line
-        if self.publisher is not None:
-            try:
-                self.publisher.publish(to_swarm_health(line, self.limits, found))
-            except Exception:   # session closing: the health line is best effort
-                pass
-
-    def _edge_log(self, t_form: float, t_vehicle: float, found) -> None:
-        now = {a.key: a.text for a in found}
-        for key, text in now.items():
-            if key not in self.active:
-                self._event(t_form, t_vehicle, "alert", text)
-        for key in set(self.active) - set(now):
-            self._event(t_form, t_vehicle, "alert_cleared", self.active[key])
-        self.active = now
-
-    def _event(self, t_form: float, t_vehicle: float, kind: str, text: str) -> None:
-        ev = {"t_s": round(t_form, 3), "kind": kind, "text": text}
-        self.events.append(ev)
-        self.log.write({**ev, "vehicle_t_s": round(t_vehicle, 3)})
-
-    def drain(self, agents) -> None:
-        """Append the agents' new events (commands as received, lifecycle) to the log."""
-        for a in agents:
-            k = self._seen.get(a.vehicle_id, 0)
-            for e in a.events[k:]:
-                t0 = self._t0 or 0.0
-                self.log.write({"t_s": round(e["t_s"] - t0, 3), "kind": e["kind"],
-                                "text": e["text"], "vehicle_t_s": round(e["t_s"], 3)})
-            self._seen[a.vehicle_id] = len(a.events)
-
-    def close(self, agents=()) -> None:
-        self.drain(agents)
-        self.log.close()
-        if self.publisher is not None:
-            self.publisher.close()
-
-
-def _agent_sample(agent) -> VehicleSample | None:
-    link = getattr(agent, "link", None)
-    st = link.state if link is not None and link.flavour is not None else None
-    if st is None or st.p_enu_m is None:
-        return None
-    heard = frozenset(agent.bus.neighbours()) if agent.bus is not None else frozenset()
-    v = st.v_enu_mps if st.v_enu_mps is not None else (0.0, 0.0, 0.0)
-    phase = agent.phase.value
-    return VehicleSample(agent.vehicle_id, tuple(st.p_enu_m), tuple(v), heard,
-                         phase not in ("failed", "link_lost", "hold"), phase == "hold",
-                         None if st.rel_alt_m is None else float(st.rel_alt_m))
-
-
-def operator_obstacle_samples(agents, t_vehicle_s: float) -> list[ObstacleSample]:
-    """Operator obstacles known to any agent (same command to all: same set), by id."""
-    from .agent.operator_obstacles import OperatorObstacles
-    seen = {}
-    for a in agents:
-        reg = getattr(a, "extra_obstacles", None)
-        if isinstance(reg, OperatorObstacles):
-            for oid, c, v, r in reg.states(t_vehicle_s):
-                seen.setdefault(oid, ObstacleSample(oid, tuple(c), tuple(v), r))
-    return list(seen.values())
-
-
-__all__ = ["Alert", "EventLog", "HealthLine", "Limits", "Margins", "ObstacleSample", "RunMonitor",
-           "VehicleSample", "alerts", "health_extra", "health_line",
-           "limits_from_config", "margins", "obstacle_envelope_mps", "operator_obstacle_samples",
-           "to_swarm_health"]
