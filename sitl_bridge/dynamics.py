@@ -6,9 +6,9 @@ physics as the Euler-angle form (4)-(5) without its pitch singularity) with
 RK4, and runs the attitude tracking controller (30)/(35) as the inner loop on
 every step: step it at >= 500 Hz.
 
-The point-mass model is the scalar kernel ``_point_mass_rk4_1`` (one RK4 step
-of one axis), which ``step_point_mass`` and the fused loop of ``swarmctl.sim``
-call. The full model is one numba kernel (``_step_kernel``: explicit loops over
+The point-mass model is the scalar kernel ``swarmctl.domain.airframe.point_mass_rk4_1``
+(one RK4 step of one axis), which ``step_point_mass`` and the fused loop of
+``swarmctl.sim`` call; ``AirframeParams`` lives there too (re-exported here). The full model is one numba kernel (``_step_kernel``: explicit loops over
 vehicles and steps, scalar state in registers) that calls the scalar torque
 kernel of ``swarmctl.control.attitude``; ``step_rigid_body`` and
 ``step_rigid_body_n`` are thin wrappers. Optional parameters (None) reach the
@@ -21,32 +21,12 @@ from dataclasses import dataclass, replace
 import numba
 import numpy as np
 
-from swarmctl.control.attitude import _attitude_torque_one
 from swarmctl.control.attitude import as_kernel_array as _f64
+from swarmctl.control.attitude import attitude_torque_one
+from swarmctl.domain.airframe import AirframeParams, point_mass_rk4_1
 from swarmctl.frames import quat_to_rot, rot_to_euler_zyx, rot_to_quat
 
 G_MPS2 = 9.81
-
-
-@dataclass(frozen=True)
-class AirframeParams:
-    """Physical parameters, arrays over the N vehicles."""
-
-    mass_kg: np.ndarray          # (N,)
-    inertia_kgm2: np.ndarray     # (N,3) diagonal of J_i
-    drag_nspm: np.ndarray        # (N,3) diagonal of D_i
-    att_kp: np.ndarray           # (N,) alpha_5
-    att_kd: np.ndarray           # (N,) alpha_6
-    att_law: str = "pd"          # "pd" (30) | "finite_time" (35)
-    att_zeta1: float = 0.8
-    thrust_max_n: np.ndarray | None = None  # (N,); None: unbounded
-    thrust_tau_s: np.ndarray | None = None  # (N,); None: no motor lag
-    torque_max_nm: np.ndarray | None = None  # (N,3); None: unbounded
-    ground_z_m: float | None = None
-
-    @property
-    def n(self) -> int:
-        return int(np.asarray(self.mass_kg).shape[0])
 
 
 @dataclass(frozen=True)
@@ -82,26 +62,7 @@ def initial_state(p_enu_m, v_enu_mps=None, yaw_rad=None, hover_thrust_n=None) ->
     return RigidBodyState(p, v, q, np.zeros((n, 3)), t, np.zeros(n, bool))
 
 
-# --- the point-mass model (3): scalar kernels, one axis (the axes are decoupled) ---------------
-@numba.njit(cache=True, inline="always")
-def _point_mass_accel(v, u, m, d):
-    """(3): m p_dd = -D p_dot + u, one axis."""
-    return (u - d * v) / m
-
-
-@numba.njit(cache=True, inline="always")
-def _point_mass_rk4_1(p, v, u, m, d, dt):
-    """One RK4 step of (3) along one axis with u held: (p_next, v_next)."""
-    k1 = _point_mass_accel(v, u, m, d)
-    k2 = _point_mass_accel(v + 0.5 * dt * k1, u, m, d)
-    k3 = _point_mass_accel(v + 0.5 * dt * k2, u, m, d)
-    k4 = _point_mass_accel(v + dt * k3, u, m, d)
-    p_next = p + dt / 6.0 * (v + 2 * (v + 0.5 * dt * k1) + 2 * (v + 0.5 * dt * k2)
-                             + (v + dt * k3))
-    v_next = v + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return p_next, v_next
-
-
+# --- the point-mass model (3): the kernel of swarmctl.domain.airframe over N vehicles ------
 @numba.njit(cache=True)
 def _point_mass_kernel(p, v, u, mass, drag, dt, n_steps):
     """``n_steps`` RK4 steps of (3) for every vehicle with u held, in place."""
@@ -109,7 +70,7 @@ def _point_mass_kernel(p, v, u, mass, drag, dt, n_steps):
         for c in range(3):
             pc, vc = p[i, c], v[i, c]
             for _ in range(n_steps):
-                pc, vc = _point_mass_rk4_1(pc, vc, u[i, c], mass[i], drag[i, c], dt)
+                pc, vc = point_mass_rk4_1(pc, vc, u[i, c], mass[i], drag[i, c], dt)
             p[i, c], v[i, c] = pc, vc
 
 
@@ -196,7 +157,7 @@ def _step_kernel(p, v, q, w, th, t_cmd_in, euler_des, mass, inertia, drag, kp, k
         resting = False
         for _ in range(n_steps):
             e0, e1, e2 = _quat_to_euler(qw, qx, qy, qz)
-            t0, t1, t2 = _attitude_torque_one(
+            t0, t1, t2 = attitude_torque_one(
                 e0, e1, e2, w0, w1, w2, euler_des[i, 0], euler_des[i, 1], euler_des[i, 2],
                 j0, j1, j2, kp[i], kd[i], finite_time, zeta1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
             if has_tqmax:

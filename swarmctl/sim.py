@@ -1,14 +1,15 @@
 """In-process, deterministic simulation of a scenario (`swarmctl sim`).
 
 Runs the distributed controller for all vehicles at once (the same pure
-functions the agents use) against the point-mass model (3) or the full model
-(1)+(4)-(5) of `sitl_bridge.dynamics`, and returns a Recording.
+functions the agents use) on the model of ``swarmctl.domain.model`` against the
+point-mass model (3) or the full model (1)+(4)-(5) of `sitl_bridge.dynamics`, and
+returns a Recording.
 
 The point-mass model with a fixed candidate edge list (N <= 64: all pairs)
 runs in a fused numba loop, ``_point_mass_loop``: many 1 ms steps per call of
-controller (the same ``_control_step_kernel`` that ``control_step`` wraps),
-saturation and (27) (``thrust._setpoint1``) and RK4 of (3)
-(``dynamics._point_mass_rk4_1``), against obstacle states precomputed for the
+controller (the same ``control_step_kernel`` that ``control_step`` wraps),
+saturation and (27) (``thrust.setpoint1``) and RK4 of (3)
+(``domain.airframe.point_mass_rk4_1``), against obstacle states precomputed for the
 block of steps. No formula is written here. Everything else (6dof, larger N)
 steps in Python around the same kernels.
 
@@ -25,141 +26,19 @@ import numba
 import numpy as np
 
 from sitl_bridge import dynamics
-from sitl_bridge.dynamics import _point_mass_rk4_1
-from sitl_bridge.obstacles import obstacle_states, obstacle_states_at
 
 from .config import G_MPS2, ScenarioCfg
 from .control import graph
-from .control.position import (ControlGains, Geometry, _as, _control_step_kernel, control_step,
-                               kernel_params)
-from .control.safety import (SafetyParams, _safety_kernel, envelope_accel_mps2, safety_filter,
-                             safety_kernel_params)
-from .control.thrust import ThrustLimits, _setpoint1, setpoint_from_force
-from .scenario import build_obstacles
+from .control.position import as_kernel_arg as _as
+from .control.position import control_step, control_step_kernel, kernel_params
+from .control.safety import safety_kernel, safety_kernel_params
+from .control.thrust import setpoint1, setpoint_from_force
+from .domain.airframe import point_mass_rk4_1
+from .domain.model import (ALL_PAIRS_MAX_N, FLOOR_MARGIN_MIN_M, SwarmModel,  # noqa: F401
+                           build_model, pair_terms, safe_u, safety_params)  # (re-exported)
+from .domain.obstacles import build_obstacles, obstacle_states, obstacle_states_at
 
-# the floor barrier sits at least this far above home + min_height_m: reaching the floor is
-# a breach, and a vehicle pressed down by an obstacle overshoots the barrier by the attitude
-# loop's lag over MAVLink
-FLOOR_MARGIN_MIN_M = 1.0
-_ALL_PAIRS_MAX_N = 64    # up to here the candidate pairs are all pairs (fixed edge list)
 _BLOCK_STEPS = 8192      # steps per fused-kernel call (obstacle states precomputed per block)
-
-
-@dataclass(frozen=True)
-class SwarmModel:
-    """Arrays derived once from a config."""
-
-    gains: ControlGains
-    geom: Geometry
-    airframe: dynamics.AirframeParams
-    limits: ThrustLimits | None
-    initial_p: np.ndarray
-    initial_v: np.ndarray
-    initial_edge_keys: np.ndarray   # sorted i*N+j of pairs with initial distance <= Delta
-    desired_uniform_m: float
-    yaw_rad: float
-    envelope: ThrustLimits          # the airframes' thrust and tilt limits (safety layer)
-    safety: SafetyParams | None     # None: the paper's law without the barrier layer
-    brake_mps2: tuple               # (alpha (N,), alpha_up (N,)) the barriers assume
-    floor_z_m: np.ndarray           # (N,) floor of each vehicle in the swarm frame (NaN: none)
-
-    @property
-    def n(self) -> int:
-        return self.initial_p.shape[0]
-
-
-def build_model(cfg: ScenarioCfg, ground_z_m=None) -> SwarmModel:
-    geo = cfg.geometry
-    gains = cfg.controller.to_gains(geo.eps_m)
-    afs = [cfg.airframe_of(v) for v in cfg.vehicles]
-    mass = np.array([a.mass_kg for a in afs])
-    airframe = dynamics.AirframeParams(
-        mass_kg=mass,
-        inertia_kgm2=np.array([a.inertia_kgm2 for a in afs]),
-        drag_nspm=np.array([a.drag_nspm for a in afs]),
-        att_kp=np.array([a.att_kp for a in afs]),
-        att_kd=np.array([a.att_kd for a in afs]),
-        att_law=afs[0].att_law,
-        att_zeta1=afs[0].att_zeta1,
-        thrust_max_n=np.array([a.thrust_max_mg for a in afs]) * mass * G_MPS2,
-        thrust_tau_s=(np.array([a.motor_tau_s for a in afs])
-                      if all(a.motor_tau_s > 0 for a in afs) else None),
-        torque_max_nm=(np.array([a.torque_max_nm for a in afs])
-                       if all(a.torque_max_nm for a in afs) else None),
-        ground_z_m=ground_z_m,
-    )
-    limits = None
-    if cfg.controller.saturate:
-        limits = ThrustLimits(
-            thrust_min_n=np.array([a.thrust_min_mg for a in afs]) * mass * G_MPS2,
-            thrust_max_n=airframe.thrust_max_n,
-            tilt_max_rad=np.radians([a.tilt_max_deg for a in afs]))
-    p0 = cfg.start_positions()
-    n = len(p0)
-    i, j = graph.pairs_within(p0, geo.comm_radius_m)
-    if cfg.controller.connectivity_preservation:
-        keys = np.sort(i.astype(np.int64) * n + j)
-    else:
-        keys = np.zeros(0, np.int64)
-    envelope = ThrustLimits(
-        thrust_min_n=np.array([a.thrust_min_mg for a in afs]) * mass * G_MPS2,
-        thrust_max_n=airframe.thrust_max_n, tilt_max_rad=np.radians([a.tilt_max_deg for a in afs]))
-    safety, brake = safety_params(cfg, mass, envelope)
-    ground = cfg.sim.ground_z_m if ground_z_m is None else ground_z_m
-    floor = np.full(n, np.nan if ground is None else ground + cfg.mission.min_height_m)
-    return SwarmModel(gains, geo.to_geometry(), airframe, limits, p0,
-                      np.array([v.velocity_enu_mps for v in cfg.vehicles], float), keys,
-                      cfg.formation.desired_m, cfg.controller.yaw_enu_rad, envelope, safety,
-                      brake, floor)
-
-
-def safety_params(cfg: ScenarioCfg, mass_kg, envelope: ThrustLimits):
-    """The barrier radii of the safety layer (None when ``controller.safety.mode`` is paper)
-    and the braking accelerations it assumes, from the config and the airframes."""
-    geo, sc = cfg.geometry, cfg.controller.safety
-    omni, up = envelope_accel_mps2(mass_kg, envelope.thrust_min_n, envelope.thrust_max_n,
-                                   envelope.tilt_max_rad)
-    brake = (sc.brake_fraction * omni, sc.brake_fraction * up)
-    if sc.mode == "paper":
-        return None, brake
-    return SafetyParams(
-        comm_limit_m=geo.comm_radius_m - geo.eps_m - sc.margin_m,
-        separation_m=geo.min_separation_m + geo.eps_m + sc.margin_m,
-        obstacle_clearance_m=geo.obstacle_min_separation_m + geo.eps_m + sc.margin_m,
-        gamma_ps=sc.gamma_ps, brake_fraction=sc.brake_fraction, lookahead_s=sc.lookahead_s,
-        obstacle_range_m=geo.obstacle_detection_m or geo.comm_radius_m,
-        hear_range_m=geo.comm_radius_m, floor_margin_m=max(sc.margin_m, FLOOR_MARGIN_MIN_M)), brake
-
-
-def safe_u(model: SwarmModel, p_enu_m, v_enu_mps, u_n, pairs_i, pairs_j, attract, obs_p_enu_m,
-           obs_v_enu_mps):
-    """u of (12) through the safety layer (unchanged when it is off)."""
-    if model.safety is None:
-        return u_n
-    env, af = model.envelope, model.airframe
-    return safety_filter(p_enu_m, v_enu_mps, u_n, pairs_i, pairs_j, attract, obs_p_enu_m,
-                         obs_v_enu_mps, model.floor_z_m, af.mass_kg, af.drag_nspm,
-                         env.thrust_min_n, env.thrust_max_n, env.tilt_max_rad, model.safety,
-                         brake_mps2=model.brake_mps2).u_n
-
-
-def pair_terms(cfg: ScenarioCfg, model: SwarmModel, p_enu_m):
-    """Candidate pairs within Delta, their d_ij and their branch of P^f."""
-    n = model.n
-    if n <= _ALL_PAIRS_MAX_N:
-        i, j = graph.all_pairs(n)
-    else:
-        i, j = graph.pairs_within(p_enu_m, model.geom.comm_radius_m)
-    keys = i.astype(np.int64) * n + j
-    pos = np.searchsorted(model.initial_edge_keys, keys)
-    pos = np.minimum(pos, max(len(model.initial_edge_keys) - 1, 0))
-    attract = (model.initial_edge_keys[pos] == keys) if len(model.initial_edge_keys) else \
-        np.zeros(len(keys), bool)
-    if cfg.formation.pairs:
-        desired = cfg.desired_pair_m(i, j)
-    else:
-        desired = np.full(len(i), model.desired_uniform_m)
-    return i, j, desired, attract
 
 
 def run(cfg: ScenarioCfg, model_name: str | None = None, duration_s: float | None = None,
@@ -192,7 +71,7 @@ def run(cfg: ScenarioCfg, model_name: str | None = None, duration_s: float | Non
 
     bar = _progress(progress, steps)
     wall0 = time.perf_counter()
-    fused = model_name == "point-mass" and n <= _ALL_PAIRS_MAX_N
+    fused = model_name == "point-mass" and n <= ALL_PAIRS_MAX_N
     if fused:
         rec = _run_point_mass_fused(cfg, sw, obstacles, p, v, steps, record_every, dt, bar)
     else:
@@ -286,8 +165,8 @@ def _point_mass_loop(k0, k1, steps, record_every, dt, p, v, h, obs_p, obs_v,
                      rec_p, rec_v, rec_eul, rec_thr, rec_u, rec_st, rec_sa, rec_act):
     """Steps k0 <= k < k1 of the point-mass simulation, in place.
 
-    At each step: controller (9)-(13) at p, v (``_control_step_kernel``), the safety
-    layer (``safety._safety_kernel``) if ``has_safety``, saturation and (27), record if ``k % record_every == 0``, then (unless
+    At each step: controller (9)-(13) at p, v (``control_step_kernel``), the safety
+    layer (``safety.safety_kernel``) if ``has_safety``, saturation and (27), record if ``k % record_every == 0``, then (unless
     k == steps) one RK4 step of (3) with u held. ``obs_p``/``obs_v`` hold the
     obstacle states of steps k0..k1-1. Returns the step at which the state
     became non-finite, or -1.
@@ -297,18 +176,18 @@ def _point_mass_loop(k0, k1, steps, record_every, dt, p, v, h, obs_p, obs_v,
     floor_margin = np.empty(n)
     for k in range(k0, k1):
         o = k - k0
-        _control_step_kernel(p, v, h, obs_p[o], obs_v[o], pairs_i, pairs_j, desired, attract,
-                             drag, dt, fp, ip, False, no_override,
-                             u_raw, s, h_next, v_hat, grad, active, grad_o, b, dist, dist_o)
+        control_step_kernel(p, v, h, obs_p[o], obs_v[o], pairs_i, pairs_j, desired, attract,
+                            drag, dt, fp, ip, False, no_override,
+                            u_raw, s, h_next, v_hat, grad, active, grad_o, b, dist, dist_o)
         if has_safety:
-            _safety_kernel(n, p, v, u_raw, mass, drag, env_min, env_max, env_tilt, alpha, alpha_up,
-                           pairs_i, pairs_j, attract, obs_p[o], obs_v[o], floor_z, sp,
-                           u_raw, safe_active, safe_infeasible, floor_margin)
+            safety_kernel(n, p, v, u_raw, mass, drag, env_min, env_max, env_tilt, alpha, alpha_up,
+                          pairs_i, pairs_j, attract, obs_p[o], obs_v[o], floor_z, sp,
+                          u_raw, safe_active, safe_infeasible, floor_margin)
         for a in range(n):
             h[a, 0], h[a, 1], h[a, 2] = h_next[a, 0], h_next[a, 1], h_next[a, 2]
             (u[a, 0], u[a, 1], u[a, 2], thrust[a], euler_des[a, 0], euler_des[a, 1],
-             sat_t[a], sat_a[a]) = _setpoint1(u_raw[a, 0], u_raw[a, 1], u_raw[a, 2], mass[a],
-                                              yaw, has_limits, t_min[a], t_max[a], tilt_max[a])
+             sat_t[a], sat_a[a]) = setpoint1(u_raw[a, 0], u_raw[a, 1], u_raw[a, 2], mass[a],
+                                             yaw, has_limits, t_min[a], t_max[a], tilt_max[a])
             euler_des[a, 2] = yaw
         if k % record_every == 0:
             r = k // record_every
@@ -328,7 +207,7 @@ def _point_mass_loop(k0, k1, steps, record_every, dt, p, v, h, obs_p, obs_v,
         finite = True
         for a in range(n):
             for c in range(3):
-                pc, vc = _point_mass_rk4_1(p[a, c], v[a, c], u[a, c], mass[a], drag[a, c], dt)
+                pc, vc = point_mass_rk4_1(p[a, c], v[a, c], u[a, c], mass[a], drag[a, c], dt)
                 p[a, c], v[a, c] = pc, vc
                 finite = finite and np.isfinite(pc) and np.isfinite(vc)
         if not finite:

@@ -19,7 +19,7 @@ from ..control.rejoin import rejoin_force, rejoin_stop_m
 from ..control.safety import safety_filter
 from ..control.thrust import setpoint_from_force_one
 from ..frames import euler_zyx_to_rot
-from ..sim import build_model
+from ..domain.model import build_model
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,7 @@
 
 An operator obstacle is a sphere (centre path + radius) whose path is
 evaluated in the agent's vehicle time from the moment it was added (or last
-moved). Paths reuse ``sitl_bridge.obstacles`` (constant velocity, waypoints).
+moved). Paths reuse ``swarmctl.domain.obstacles`` (constant velocity, waypoints).
 The control law of the paper treats obstacles as points, so the agent is
 given the point of the sphere's surface nearest to it (distance to it =
 centre distance - radius) with the obstacle's velocity; a radius-0 obstacle
@@ -17,8 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sitl_bridge.obstacles import ConstantVelocity, Waypoints
-
+from ..domain.obstacles import ConstantVelocity, Waypoints
 from .controller import HeardObstacle
 
 MAX_OBSTACLES = 64

@@ -185,7 +185,7 @@ class _Recorder:
 
     def recording(self, wall_s: float, events: list, case: str):
         from ..report import Recording
-        from ..sim import build_model
+        from ..domain.model import build_model
 
         r = dict(self.rows)
         r["t"] = [t - self.time_origin() for t in r["t"]]

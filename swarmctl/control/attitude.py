@@ -5,7 +5,7 @@ the matrix printed under (1). eta_dot = Phi(eta) omega with omega the body
 rates; Psi = Phi^-1.
 
 Every formula is written once, as a scalar numba kernel (``_phi``, ``_psi``,
-``_psi_dot``, ``_wrap``, ``_sig``, ``_attitude_torque_one``) that the rigid-
+``_psi_dot``, ``_wrap``, ``_sig``, ``attitude_torque_one``) that the rigid-
 body integrator of ``sitl_bridge.dynamics`` calls per vehicle and per step.
 The public functions are thin vectorised wrappers (explicit loops over the
 flattened batch) around those kernels. A 3x3 matrix is a row-major 9-tuple.
@@ -81,8 +81,8 @@ def _attitude_error(e0, e1, e2, d0, d1, d2):
 
 
 @numba.njit(cache=True)
-def _attitude_torque_one(e0, e1, e2, w0, w1, w2, d0, d1, d2, j0, j1, j2, kp, kd,
-                         finite_time, zeta1, rd0, rd1, rd2, ad0, ad1, ad2):
+def attitude_torque_one(e0, e1, e2, w0, w1, w2, d0, d1, d2, j0, j1, j2, kp, kd,
+                        finite_time, zeta1, rd0, rd1, rd2, ad0, ad1, ad2):
     """Torque of (30)/(35) for one vehicle; see :func:`attitude_torque`."""
     ed0, ed1, ed2 = _matvec(_phi(e0, e1), w0, w1, w2)        # eta_dot = Phi omega
     x0, x1, x2 = _attitude_error(e0, e1, e2, d0, d1, d2)
@@ -136,7 +136,7 @@ def _attitude_error_batch(e, d, out):
 @numba.njit(cache=True)
 def _attitude_torque_batch(e, w, d, j, kp, kd, finite_time, zeta1, rd, ad, out):
     for k in range(e.shape[0]):
-        out[k, 0], out[k, 1], out[k, 2] = _attitude_torque_one(
+        out[k, 0], out[k, 1], out[k, 2] = attitude_torque_one(
             e[k, 0], e[k, 1], e[k, 2], w[k, 0], w[k, 1], w[k, 2], d[k, 0], d[k, 1], d[k, 2],
             j[k, 0], j[k, 1], j[k, 2], kp[k], kd[k], finite_time, zeta1,
             rd[k, 0], rd[k, 1], rd[k, 2], ad[k, 0], ad[k, 1], ad[k, 2])

@@ -7,9 +7,9 @@ neighbours it actually hears). Pure functions: no I/O, no clock.
 Every equation is written once, as a numba kernel over the edge list with
 explicit loops (``_potential_field_kernel``, ``_obstacle_velocity_kernel``,
 ``_filter_gain``/``_filter1``, ``_switch1``, ``_position_control_kernel``, and
-``_control_step_kernel`` chaining them); the slopes of (37)/(38) are the
+``control_step_kernel`` chaining them); the slopes of (37)/(38) are the
 scalar kernels of :mod:`swarmctl.control.potentials`. The public functions are
-thin wrappers; ``swarmctl.sim`` calls ``_control_step_kernel`` directly from its
+thin wrappers; ``swarmctl.sim`` calls ``control_step_kernel`` directly from its
 fused point-mass loop. Options reach the kernels as two arrays,
 ``fp`` (floats, indices ``_F_*``) and ``ip`` (int flags, ``_I_*``), built by
 :func:`kernel_params`.
@@ -106,13 +106,16 @@ def kernel_params(gains: ControlGains, geom: Geometry):
     return fp, ip
 
 
-def _as(a, dtype, shape):
+def as_kernel_arg(a, dtype, shape):
     """``a`` broadcast to ``shape`` as a writeable C-contiguous array of ``dtype``
     (one numba type per argument; copies only when needed)."""
     if (isinstance(a, np.ndarray) and a.dtype == dtype and a.shape == shape
             and a.flags.c_contiguous and a.flags.writeable):
         return a
     return np.array(np.broadcast_to(np.asarray(a, dtype=dtype), shape), order="C")
+
+
+_as = as_kernel_arg   # this module's wrappers use the short name
 
 
 # --- kernels: the one implementation of (6)-(13) ------------------------------------------------
@@ -257,9 +260,9 @@ def _position_control_kernel(s, v, grad, active, pairs_i, pairs_j, drag, fp, out
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _control_step_kernel(p, v, h, obs_p, obs_v, pairs_i, pairs_j, desired, attract, drag,
-                         dt_s, fp, ip, has_override, s_override,
-                         u, s, h_next, v_hat, grad, active, grad_o, b, dist, dist_o):
+def control_step_kernel(p, v, h, obs_p, obs_v, pairs_i, pairs_j, desired, attract, drag,
+                        dt_s, fp, ip, has_override, s_override,
+                        u, s, h_next, v_hat, grad, active, grad_o, b, dist, dist_o):
     """(9) -> (13) -> (8) -> (12) for every listed vehicle, into the output arrays."""
     _potential_field_kernel(p, pairs_i, pairs_j, desired, attract, obs_p, fp, ip,
                             grad, active, grad_o, b, dist, dist_o)
@@ -437,10 +440,10 @@ def control_step(p_enu_m, v_enu_mps, h_mps, obs_p_enu_m, obs_v_enu_mps, pairs_i,
     s_given = _as(s_override if has_override else 0.0, np.float64, (n, 3))
     u, s, h_next, v_hat = (np.empty((n, 3)) for _ in range(4))
     field = _field_arrays(n, len(pairs_i), m)
-    _control_step_kernel(_as(p, np.float64, (n, 3)), _as(v_enu_mps, np.float64, (n, 3)),
-                         _as(h_mps, np.float64, (n, 3)), _as(obs_p, np.float64, (m, 3)),
-                         _as(obs_v, np.float64, (m, 3)),
-                         *_edge_args(pairs_i, pairs_j, desired_m, attract),
-                         _as(drag_nspm, np.float64, (n, 3)), float(dt_s), fp, ip,
-                         has_override, s_given, u, s, h_next, v_hat, *field)
+    control_step_kernel(_as(p, np.float64, (n, 3)), _as(v_enu_mps, np.float64, (n, 3)),
+                        _as(h_mps, np.float64, (n, 3)), _as(obs_p, np.float64, (m, 3)),
+                        _as(obs_v, np.float64, (m, 3)),
+                        *_edge_args(pairs_i, pairs_j, desired_m, attract),
+                        _as(drag_nspm, np.float64, (n, 3)), float(dt_s), fp, ip,
+                        has_override, s_given, u, s, h_next, v_hat, *field)
     return ControlOutput(u, s, h_next, v_hat, PotentialField(*field))

@@ -257,9 +257,9 @@ def _obstacle_row(r0, r1, r2, w0, w1, w2, clearance, alpha, gamma, mass, drag, v
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _safety_kernel(n_solve, p, v, u_nom, mass, drag, t_min, t_max, tilt, alpha, alpha_up,
-                   pairs_i, pairs_j, attract, obs_p, obs_v, floor_z, sp,
-                   u_out, active, infeasible, floor_margin):
+def safety_kernel(n_solve, p, v, u_nom, mass, drag, t_min, t_max, tilt, alpha, alpha_up,
+                  pairs_i, pairs_j, attract, obs_p, obs_v, floor_z, sp,
+                  u_out, active, infeasible, floor_margin):
     """The filtered u for the first ``n_solve`` rows (vehicles) of ``p``."""
     r_c, d_s, d_o, gamma, look, o_range, hear = sp[0], sp[1], sp[2], sp[3], sp[4], sp[5], sp[6]
     floor_gap = sp[7]
@@ -357,7 +357,7 @@ def _safety_kernel(n_solve, p, v, u_nom, mass, drag, t_min, t_max, tilt, alpha, 
 
 
 def safety_kernel_params(params: SafetyParams) -> np.ndarray:
-    """The parameters as ``_safety_kernel`` takes them."""
+    """The parameters as ``safety_kernel`` takes them."""
     return np.array([params.comm_limit_m, params.separation_m, params.obstacle_clearance_m,
                      params.gamma_ps, params.lookahead_s, params.obstacle_range_m,
                      params.hear_range_m, params.floor_margin_m], np.float64)
@@ -394,12 +394,12 @@ def safety_filter(p_enu_m, v_enu_mps, u_nom_n, pairs_i, pairs_j, attract, obs_p_
     active = np.zeros(n_solve, np.bool_)
     infeasible = np.zeros(n_solve, np.int64)
     floor_margin = np.empty(n_solve)
-    _safety_kernel(n_solve, p, np.ascontiguousarray(v_enu_mps, dtype=np.float64),
-                   np.ascontiguousarray(u_nom_n, dtype=np.float64), mass,
-                   np.ascontiguousarray(np.broadcast_to(np.asarray(drag_nspm, np.float64), (n, 3))),
-                   t_min, t_max, tilt, alpha, alpha_up,
-                   np.ascontiguousarray(pairs_i, dtype=np.int64),
-                   np.ascontiguousarray(pairs_j, dtype=np.int64),
-                   np.ascontiguousarray(attract, dtype=np.bool_), obs_p, obs_v,
-                   vec(floor_z_m), sp, u_out, active, infeasible, floor_margin)
+    safety_kernel(n_solve, p, np.ascontiguousarray(v_enu_mps, dtype=np.float64),
+                  np.ascontiguousarray(u_nom_n, dtype=np.float64), mass,
+                  np.ascontiguousarray(np.broadcast_to(np.asarray(drag_nspm, np.float64), (n, 3))),
+                  t_min, t_max, tilt, alpha, alpha_up,
+                  np.ascontiguousarray(pairs_i, dtype=np.int64),
+                  np.ascontiguousarray(pairs_j, dtype=np.int64),
+                  np.ascontiguousarray(attract, dtype=np.bool_), obs_p, obs_v,
+                  vec(floor_z_m), sp, u_out, active, infeasible, floor_margin)
     return SafetyResult(u_out, active, infeasible, floor_margin)

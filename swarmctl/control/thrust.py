@@ -5,7 +5,7 @@ attitude only while F_z = u_z + m g > 0; the saturation below always returns
 one.
 
 (27) and the saturation are written once, as scalar numba kernels
-(``_force_to_attitude1``, ``_saturate1``, ``_setpoint1``) that the fused
+(``_force_to_attitude1``, ``_saturate1``, ``setpoint1``) that the fused
 point-mass loop of ``swarmctl.sim`` calls per vehicle and step; the public
 functions are thin vectorised wrappers.
 """
@@ -55,7 +55,7 @@ def _saturate1(ux, uy, uz, m, t_min, t_max, tilt_max):
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _setpoint1(ux, uy, uz, m, psi, has_limits, t_min, t_max, tilt_max):
+def setpoint1(ux, uy, uz, m, psi, has_limits, t_min, t_max, tilt_max):
     """Saturate (if ``has_limits``) and apply (27): (ux, uy, uz, T, roll, pitch, sat_t, sat_a)."""
     sat_t = sat_a = False
     if has_limits:
@@ -74,7 +74,7 @@ def _setpoint_batch(mode, u, m, psi, t_min, t_max, tilt_max, u_out, thrust, eule
                 ux, uy, uz, m[k], t_min[k], t_max[k], tilt_max[k])
             continue
         (u_out[k, 0], u_out[k, 1], u_out[k, 2], thrust[k], euler[k, 0], euler[k, 1],
-         sat_t[k], sat_a[k]) = _setpoint1(ux, uy, uz, m[k], psi[k], mode == 2,
+         sat_t[k], sat_a[k]) = setpoint1(ux, uy, uz, m[k], psi[k], mode == 2,
                                          t_min[k], t_max[k], tilt_max[k])
         euler[k, 2] = psi[k]
 
@@ -149,7 +149,7 @@ def setpoint_from_force_one(u_n, mass_kg: float, yaw_rad: float,
     Returns (u_sat_n (3,), thrust_n, euler_des_rad (3,), thrust_saturated, tilt_saturated).
     """
     lim = limits if limits is not None else (0.0, 0.0, 0.0)
-    ux, uy, uz, thrust, roll, pitch, sat_t, sat_a = _setpoint1(
+    ux, uy, uz, thrust, roll, pitch, sat_t, sat_a = setpoint1(
         float(u_n[0]), float(u_n[1]), float(u_n[2]), float(mass_kg), float(yaw_rad),
         limits is not None, float(lim[0]), float(lim[1]), float(lim[2]))
     return (np.array([ux, uy, uz]), float(thrust), np.array([roll, pitch, float(yaw_rad)]),

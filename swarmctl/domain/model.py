@@ -1,0 +1,145 @@
+"""The swarm model a config defines, shared by `swarmctl sim`, every agent and the fleet.
+
+``build_model`` derives once from a validated config the gains and geometry of
+(6)-(13), the airframes (``AirframeParams``), the thrust envelope of (27), the
+safety layer's barrier radii and braking accelerations, the initial graph
+(the pairs within Delta at the start: the attractive branch of P^f, (37)) and
+each vehicle's floor. ``pair_terms`` lists a step's candidate pairs with their
+d_ij and branch; ``safe_u`` puts u of (12) through the safety layer.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import G_MPS2, ScenarioCfg
+from ..control import graph
+from ..control.position import ControlGains, Geometry
+from ..control.safety import SafetyParams, envelope_accel_mps2, safety_filter
+from ..control.thrust import ThrustLimits
+from .airframe import AirframeParams
+
+# the floor barrier sits at least this far above home + min_height_m: reaching the floor is
+# a breach, and a vehicle pressed down by an obstacle overshoots the barrier by the attitude
+# loop's lag over MAVLink
+FLOOR_MARGIN_MIN_M = 1.0
+ALL_PAIRS_MAX_N = 64     # up to here the candidate pairs are all pairs (fixed edge list)
+
+
+@dataclass(frozen=True)
+class SwarmModel:
+    """Arrays derived once from a config."""
+
+    gains: ControlGains
+    geom: Geometry
+    airframe: AirframeParams
+    limits: ThrustLimits | None
+    initial_p: np.ndarray
+    initial_v: np.ndarray
+    initial_edge_keys: np.ndarray   # sorted i*N+j of pairs with initial distance <= Delta
+    desired_uniform_m: float
+    yaw_rad: float
+    envelope: ThrustLimits          # the airframes' thrust and tilt limits (safety layer)
+    safety: SafetyParams | None     # None: the paper's law without the barrier layer
+    brake_mps2: tuple               # (alpha (N,), alpha_up (N,)) the barriers assume
+    floor_z_m: np.ndarray           # (N,) floor of each vehicle in the swarm frame (NaN: none)
+
+    @property
+    def n(self) -> int:
+        return self.initial_p.shape[0]
+
+
+def build_model(cfg: ScenarioCfg, ground_z_m=None) -> SwarmModel:
+    """The arrays of ``cfg`` (``ground_z_m`` overrides ``sim.ground_z_m`` as the floor's base)."""
+    geo = cfg.geometry
+    gains = cfg.controller.to_gains(geo.eps_m)
+    afs = [cfg.airframe_of(v) for v in cfg.vehicles]
+    mass = np.array([a.mass_kg for a in afs])
+    airframe = AirframeParams(
+        mass_kg=mass,
+        inertia_kgm2=np.array([a.inertia_kgm2 for a in afs]),
+        drag_nspm=np.array([a.drag_nspm for a in afs]),
+        att_kp=np.array([a.att_kp for a in afs]),
+        att_kd=np.array([a.att_kd for a in afs]),
+        att_law=afs[0].att_law,
+        att_zeta1=afs[0].att_zeta1,
+        thrust_max_n=np.array([a.thrust_max_mg for a in afs]) * mass * G_MPS2,
+        thrust_tau_s=(np.array([a.motor_tau_s for a in afs])
+                      if all(a.motor_tau_s > 0 for a in afs) else None),
+        torque_max_nm=(np.array([a.torque_max_nm for a in afs])
+                       if all(a.torque_max_nm for a in afs) else None),
+        ground_z_m=ground_z_m,
+    )
+    limits = None
+    if cfg.controller.saturate:
+        limits = ThrustLimits(
+            thrust_min_n=np.array([a.thrust_min_mg for a in afs]) * mass * G_MPS2,
+            thrust_max_n=airframe.thrust_max_n,
+            tilt_max_rad=np.radians([a.tilt_max_deg for a in afs]))
+    p0 = cfg.start_positions()
+    n = len(p0)
+    i, j = graph.pairs_within(p0, geo.comm_radius_m)
+    if cfg.controller.connectivity_preservation:
+        keys = np.sort(i.astype(np.int64) * n + j)
+    else:
+        keys = np.zeros(0, np.int64)
+    envelope = ThrustLimits(
+        thrust_min_n=np.array([a.thrust_min_mg for a in afs]) * mass * G_MPS2,
+        thrust_max_n=airframe.thrust_max_n, tilt_max_rad=np.radians([a.tilt_max_deg for a in afs]))
+    safety, brake = safety_params(cfg, mass, envelope)
+    ground = cfg.sim.ground_z_m if ground_z_m is None else ground_z_m
+    floor = np.full(n, np.nan if ground is None else ground + cfg.mission.min_height_m)
+    return SwarmModel(gains, geo.to_geometry(), airframe, limits, p0,
+                      np.array([v.velocity_enu_mps for v in cfg.vehicles], float), keys,
+                      cfg.formation.desired_m, cfg.controller.yaw_enu_rad, envelope, safety,
+                      brake, floor)
+
+
+def safety_params(cfg: ScenarioCfg, mass_kg, envelope: ThrustLimits):
+    """The barrier radii of the safety layer (None when ``controller.safety.mode`` is paper)
+    and the braking accelerations it assumes, from the config and the airframes."""
+    geo, sc = cfg.geometry, cfg.controller.safety
+    omni, up = envelope_accel_mps2(mass_kg, envelope.thrust_min_n, envelope.thrust_max_n,
+                                   envelope.tilt_max_rad)
+    brake = (sc.brake_fraction * omni, sc.brake_fraction * up)
+    if sc.mode == "paper":
+        return None, brake
+    return SafetyParams(
+        comm_limit_m=geo.comm_radius_m - geo.eps_m - sc.margin_m,
+        separation_m=geo.min_separation_m + geo.eps_m + sc.margin_m,
+        obstacle_clearance_m=geo.obstacle_min_separation_m + geo.eps_m + sc.margin_m,
+        gamma_ps=sc.gamma_ps, brake_fraction=sc.brake_fraction, lookahead_s=sc.lookahead_s,
+        obstacle_range_m=geo.obstacle_detection_m or geo.comm_radius_m,
+        hear_range_m=geo.comm_radius_m, floor_margin_m=max(sc.margin_m, FLOOR_MARGIN_MIN_M)), brake
+
+
+def safe_u(model: SwarmModel, p_enu_m, v_enu_mps, u_n, pairs_i, pairs_j, attract, obs_p_enu_m,
+           obs_v_enu_mps):
+    """u of (12) through the safety layer (unchanged when it is off)."""
+    if model.safety is None:
+        return u_n
+    env, af = model.envelope, model.airframe
+    return safety_filter(p_enu_m, v_enu_mps, u_n, pairs_i, pairs_j, attract, obs_p_enu_m,
+                         obs_v_enu_mps, model.floor_z_m, af.mass_kg, af.drag_nspm,
+                         env.thrust_min_n, env.thrust_max_n, env.tilt_max_rad, model.safety,
+                         brake_mps2=model.brake_mps2).u_n
+
+
+def pair_terms(cfg: ScenarioCfg, model: SwarmModel, p_enu_m):
+    """Candidate pairs within Delta, their d_ij and their branch of P^f."""
+    n = model.n
+    if n <= ALL_PAIRS_MAX_N:
+        i, j = graph.all_pairs(n)
+    else:
+        i, j = graph.pairs_within(p_enu_m, model.geom.comm_radius_m)
+    keys = i.astype(np.int64) * n + j
+    pos = np.searchsorted(model.initial_edge_keys, keys)
+    pos = np.minimum(pos, max(len(model.initial_edge_keys) - 1, 0))
+    attract = (model.initial_edge_keys[pos] == keys) if len(model.initial_edge_keys) else \
+        np.zeros(len(keys), bool)
+    if cfg.formation.pairs:
+        desired = cfg.desired_pair_m(i, j)
+    else:
+        desired = np.full(len(i), model.desired_uniform_m)
+    return i, j, desired, attract

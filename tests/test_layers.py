@@ -1,0 +1,210 @@
+"""Layer contracts of the source tree, checked by walking every module's imports (ast).
+
+Layers point one way: the control law and the shared domain at the bottom
+(``swarmctl.frames`` < ``swarmctl.control`` < ``swarmctl.config`` <
+``swarmctl.domain``, each importing only its own layer or a lower one); link,
+bus, simulator, bridge, agent above; the CLI on top. Nothing that flies a real
+vehicle imports the simulator (``sitl_bridge``, ``swarmctl.sim``,
+``swarmctl.scenario``); only the commands that start the bridge do. No module
+imports another package's ``_private`` name.
+"""
+from __future__ import annotations
+
+import ast
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("swarmctl", "sitl_bridge")
+
+# bottom layers, lowest first: a module of one imports only its own layer or lower ones
+BOTTOM = ("swarmctl.frames", "swarmctl.control", "swarmctl.config", "swarmctl.domain")
+# what flies a real vehicle (or talks to one): never the simulator
+REAL = ("swarmctl.agent", "swarmctl.link", "swarmctl.bus", "swarmctl.cli") + BOTTOM
+SIMULATOR = ("sitl_bridge", "swarmctl.sim", "swarmctl.scenario")
+# the commands that start the bridge: `swarmctl run` (and `swarmctl sim`, in cli.main, which
+# imports swarmctl.sim inside its command)
+STARTS_BRIDGE = {"swarmctl.agent.run": SIMULATOR, "swarmctl.cli.main": ("swarmctl.sim",)}
+# known violations someone is removing: (importer, imported name) -> why. Empty: none today.
+ALLOWED: dict[tuple[str, str], str] = {}
+
+
+@dataclass(frozen=True)
+class Import:
+    importer: str
+    target: str        # the module imported (or the module a name is imported from)
+    name: str | None   # the name imported from ``target`` (None: the module itself)
+    line: int
+    top_level: bool    # at module level (runs at import), not inside a function
+
+
+def _under(mod: str, prefixes) -> bool:
+    return any(mod == p or mod.startswith(p + ".") for p in prefixes)
+
+
+def modules(root: Path) -> dict[str, Path]:
+    out = {}
+    for pkg in PACKAGES:
+        for path in sorted((root / pkg).rglob("*.py")):
+            parts = path.relative_to(root).with_suffix("").parts
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            out[".".join(parts)] = path
+    return out
+
+
+def _package_of(mod: str, mods: dict[str, Path]) -> str:
+    """The package a module belongs to (a package belongs to itself)."""
+    if mod in mods and mods[mod].name == "__init__.py":
+        return mod
+    return mod.rpartition(".")[0]
+
+
+def imports(mod: str, path: Path, mods: dict[str, Path]) -> list[Import]:
+    tree = ast.parse(path.read_text(), str(path))
+    pkg = _package_of(mod, mods)
+    found: list[Import] = []
+    bound: dict[str, str] = {}   # local name -> project module it is bound to
+    top = {id(n) for n in tree.body}
+    for stmt in ast.walk(tree):
+        at_top = id(stmt) in top
+        if isinstance(stmt, ast.Import):
+            for a in stmt.names:
+                found.append(Import(mod, a.name, None, stmt.lineno, at_top))
+                if a.asname:
+                    bound[a.asname] = a.name
+        elif isinstance(stmt, ast.ImportFrom):
+            if stmt.level:
+                parts = pkg.split(".")
+                base = parts[:len(parts) - (stmt.level - 1)]
+                src = ".".join(base + ([stmt.module] if stmt.module else []))
+            else:
+                src = stmt.module or ""
+            for a in stmt.names:
+                sub = f"{src}.{a.name}"
+                if sub in mods:
+                    found.append(Import(mod, sub, None, stmt.lineno, at_top))
+                    bound[a.asname or a.name] = sub
+                else:
+                    found.append(Import(mod, src, a.name, stmt.lineno, at_top))
+    # a module's attributes read through it: `from sitl_bridge import dynamics; dynamics._x`
+    for node in ast.walk(tree):
+        if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
+                and node.value.id in bound):
+            found.append(Import(mod, bound[node.value.id], node.attr, node.lineno, False))
+    return found
+
+
+def _private(name: str | None) -> bool:
+    return bool(name) and name.startswith("_") and not name.startswith("__")
+
+
+def violations(root: Path) -> list[str]:
+    mods = modules(root)
+    out = []
+    for mod, path in mods.items():
+        own_pkg = _package_of(mod, mods)
+        for imp in imports(mod, path, mods):
+            target, shown = imp.target, imp.target + (f".{imp.name}" if imp.name else "")
+            if (mod, shown) in ALLOWED or not _under(target, PACKAGES):
+                continue
+            where = f"{path.relative_to(root)}:{imp.line}: {mod} imports {shown}"
+            layer = next((k for k, p in enumerate(BOTTOM) if _under(mod, [p])), None)
+            if layer is not None:
+                t_layer = next((k for k, p in enumerate(BOTTOM) if _under(target, [p])), None)
+                # `import swarmctl.control.x` names the package swarmctl too: not a dependency
+                if target != "swarmctl" and (t_layer is None or t_layer > layer):
+                    out.append(f"{where} (a bottom layer imports {target}, above it)")
+            if _under(mod, REAL) and _under(target, SIMULATOR) and not _under(
+                    target, STARTS_BRIDGE.get(mod, ())):
+                out.append(f"{where} (flies real vehicles, imports the simulator)")
+            if _private(imp.name) and _package_of(target, mods) != own_pkg:
+                out.append(f"{where} (another package's private name)")
+            if _private(target.rpartition(".")[2]) and _package_of(target, mods) != own_pkg:
+                out.append(f"{where} (another package's private module)")
+    return out
+
+
+def top_level_closure(root: Path, start: str) -> set[str]:
+    """Every project module importing ``start`` imports (module-level imports, transitively)."""
+    mods = modules(root)
+    parts = start.split(".")
+    seen, todo = set(), [".".join(parts[:k]) for k in range(1, len(parts) + 1)]
+    while todo:
+        mod = todo.pop()
+        if mod in seen or mod not in mods:
+            continue
+        seen.add(mod)
+        for imp in imports(mod, mods[mod], mods):
+            if imp.top_level:
+                todo.append(imp.target)
+                parts = imp.target.split(".")      # importing a.b.c runs a and a.b too
+                todo += [".".join(parts[:k]) for k in range(1, len(parts))]
+    return seen
+
+
+def test_source_tree_keeps_the_layer_contracts():
+    """The bottom layers import only downwards, nothing that flies a real vehicle imports
+    the simulator, no package imports another's private names (the list names each
+    offending import with its file and line)."""
+    assert violations(ROOT) == []
+
+
+@pytest.mark.parametrize("entry", ["swarmctl.agent.agent", "swarmctl.agent.controller",
+                                   "swarmctl.link.vehicle", "swarmctl.bus.neighbours"])
+def test_what_flies_a_vehicle_loads_no_simulator(entry):
+    """Importing the agent of a real vehicle (or its link/bus) loads no simulator module,
+    not even through the modules it imports."""
+    loaded = top_level_closure(ROOT, entry)
+    assert entry in loaded
+    assert sorted(m for m in loaded if _under(m, SIMULATOR)) == []
+
+
+def _tree(tmp_path: Path, files: dict[str, str]) -> Path:
+    for rel, text in files.items():
+        p = tmp_path / rel
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(text)
+    for pkg in PACKAGES:
+        (tmp_path / pkg).mkdir(exist_ok=True)
+        (tmp_path / pkg / "__init__.py").touch()
+    return tmp_path
+
+
+@pytest.mark.parametrize("files, expected", [
+    ({"swarmctl/control/a.py": "from ..agent import x\n", "swarmctl/agent/__init__.py": ""},
+     "bottom layer imports swarmctl.agent"),
+    ({"swarmctl/domain/m.py": "from swarmctl import sim\n", "swarmctl/sim.py": ""},
+     "bottom layer imports swarmctl.sim"),
+    ({"swarmctl/control/a.py": "def f():\n    from ..domain import m\n",
+      "swarmctl/domain/m.py": ""}, "bottom layer imports swarmctl.domain.m"),
+    ({"swarmctl/agent/c.py": "from ..sim import build_model\n", "swarmctl/sim.py": ""},
+     "flies real vehicles, imports the simulator"),
+    ({"swarmctl/bus/c.py": "def f():\n    import sitl_bridge.obstacles\n",
+      "sitl_bridge/obstacles.py": ""}, "flies real vehicles, imports the simulator"),
+    ({"sitl_bridge/d.py": "from swarmctl.control.attitude import _torque\n",
+      "swarmctl/control/attitude.py": ""}, "another package's private name"),
+    ({"swarmctl/sim.py": "from sitl_bridge import dynamics\nx = dynamics._rk4\n",
+      "sitl_bridge/dynamics.py": ""}, "another package's private name"),
+    ({"swarmctl/sim.py": "from .control.position import _kernel\n",
+      "swarmctl/control/position.py": ""}, "another package's private name"),
+])
+def test_checker_reports_each_broken_contract(tmp_path, files, expected):
+    """Each kind of import the contracts forbid is reported (so a clean tree means clean)."""
+    found = violations(_tree(tmp_path, files))
+    assert any(expected in f for f in found), found
+
+
+def test_checker_accepts_allowed_imports(tmp_path):
+    """Downward imports, a package's own private names and the bridge-starting command's
+    imports of the bridge are not violations."""
+    root = _tree(tmp_path, {
+        "swarmctl/domain/m.py": "from ..control import graph\nfrom ..config import X\n",
+        "swarmctl/control/graph.py": "from ._k import _f\nfrom ..frames import r\n",
+        "swarmctl/control/_k.py": "", "swarmctl/frames.py": "", "swarmctl/config.py": "",
+        "swarmctl/agent/run.py": "def f():\n    from sitl_bridge.bridge import Bridge\n",
+        "sitl_bridge/bridge.py": "from swarmctl.domain import m\n"})
+    assert violations(root) == []
+    assert "swarmctl.control.graph" in top_level_closure(root, "swarmctl.domain.m")
