@@ -26,6 +26,7 @@ whose replies are explicit and bounded by timeouts.
 from __future__ import annotations
 
 import asyncio
+import logging
 import time
 from typing import Callable
 
@@ -38,6 +39,7 @@ from .filters import (BusCounters, Clock, HeardObstacle, HeardState, MonotonicCl
                       NeighbourParams, NeighbourTable)
 from .session import all_obstacles_key, all_states_key, obstacle_key, state_key, status_key
 
+log = logging.getLogger(__name__)
 STATE_CONGESTION = zenoh.CongestionControl.DROP
 STATE_PRIORITY = zenoh.Priority.DATA_HIGH
 
@@ -96,6 +98,8 @@ class NeighbourBus:
         self._status_pub: zenoh.Publisher | None = None
         self._task: asyncio.Task | None = None
         self._closing = False
+        self.session_lost = False      # our session died: see _session_gone
+        self.unsent = 0                # states not sent since
 
     # -------------------------------------------------------- lifecycle
     async def __aenter__(self) -> "NeighbourBus":
@@ -134,14 +138,27 @@ class NeighbourBus:
         yourself after moving a manual clock for an immediate effect."""
         self._last_process_s = time.monotonic()
         ingest = self.table.ingest
-        for ring in self._rings:
-            n = 0
-            while (sample := ring.try_recv()) is not None:
-                n += 1
-                ingest(str(sample.key_expr), sample.payload.to_bytes())
-            if n >= self.queue_max:
-                self.table.note_overflow()   # full ring: its oldest samples were overwritten
-        self.table.advance()
+        try:
+            for ring in self._rings:
+                n = 0
+                while (sample := ring.try_recv()) is not None:
+                    n += 1
+                    ingest(str(sample.key_expr), sample.payload.to_bytes())
+                if n >= self.queue_max:
+                    self.table.note_overflow()   # full ring: its oldest samples were overwritten
+        except zenoh.ZError as exc:
+            self._session_gone(exc)
+        self.table.advance()         # a dead session hears nothing: its neighbours expire
+
+    def _session_gone(self, exc: Exception) -> None:
+        """Our own session died (closed under us): nothing more is heard or sent.
+        Not raised: the neighbours expire after ``timeout_s`` and the agent's fault
+        policy (``mission.on_all_neighbours_lost``) decides, as for silent radios."""
+        if not self.session_lost:
+            log.warning("vehicle %d: Zenoh session lost (%s): nothing heard or sent any more",
+                        self.own_id, exc)
+        self.session_lost = True
+        self._rings = []
 
     async def _pump(self) -> None:
         while not self._closing:
@@ -159,8 +176,15 @@ class NeighbourBus:
         if st.vehicle_id != self.own_id or self._state_pub is None:
             raise ValueError("publish_state needs an entered bus and our own vehicle id")
         self.table.set_own_position(st.position_enu_m)
-        self._state_pub.put(codec.encode_vehicle_state(st))
         self._seq = max(self._seq, st.seq + 1)
+        if self.session_lost:
+            self.unsent += 1
+            return
+        try:
+            self._state_pub.put(codec.encode_vehicle_state(st))
+        except zenoh.ZError as exc:
+            self.unsent += 1
+            self._session_gone(exc)
 
     def publish_own(self, t_s: float, position_enu_m, velocity_enu_mps,
                     sliding_s=(0.0, 0.0, 0.0), flags: int = 0) -> VehicleState:
@@ -174,7 +198,12 @@ class NeighbourBus:
         """Publish our JSON status line (low rate)."""
         if status.vehicle_id != self.own_id or self._status_pub is None:
             raise ValueError("publish_status needs an entered bus and our own vehicle id")
-        self._status_pub.put(codec.encode_status(status))
+        if self.session_lost:
+            return
+        try:
+            self._status_pub.put(codec.encode_status(status))
+        except zenoh.ZError as exc:
+            self._session_gone(exc)
 
     # ------------------------------------------------------------ queries
     def neighbours(self) -> dict[int, HeardState]:

@@ -20,6 +20,9 @@ breach.
   one heard, so the safety layer (which keeps separation from heard
   neighbours) cannot act, and pairs close below delta within the outage.
 
+And one agent's own session dying under it (the last test): it fails safe
+(holds), the others fly on.
+
 Real sessions on loopback, free ports; lockstep bridge, bounded in wall time.
 """
 import numpy as np
@@ -107,3 +110,61 @@ def test_hub_lost_and_back_neighbours_expire_then_are_heard_again(fly_agents, hu
         else:
             assert a.phase == Phase.FORMATION, texts[-5:]  # the formation resumed
             assert any(x.startswith(f"vehicle {a.vehicle_id}: rejoined") for x in texts)
+
+
+def test_an_agents_own_session_dies_in_flight_it_holds_and_the_others_fly_on(fly_agents):
+    """An agent's own Zenoh session dies under it mid-formation (closed: what a
+    crashed runtime or a restart leaves behind; a closed session cannot reopen).
+    Its bus must not raise into the control loop (before, the ring's ZError ended
+    the agent and with it `swarmctl run`): it hears and sends nothing any more,
+    so its neighbours expire after bus.neighbour_timeout_s and its fault policy
+    (mission.on_all_neighbours_lost = hold) puts the vehicle in the autopilot's
+    position hold (PX4 AUTO.LOITER), where it stays. The other two stop hearing it
+    and go on with their formation; no pair comes closer than delta.
+    Peer mesh on loopback (every session listens and connects to the others)."""
+    cfg = config.load(PAPER, overrides=["obstacles=[]", "mission.on_all_neighbours_lost=hold"])
+    eps = {v: local_endpoint(free_tcp_port()) for v in (1, 2, 3)}
+    sessions = {}
+    seen = {"min_pair_m": np.inf, "v1_after": []}
+    i, j = np.triu_indices(3, 1)
+    timeout_s = cfg.bus.neighbour_timeout_s
+
+    def session_for(vid):
+        sessions[vid] = open_session(SessionSpec(
+            listen=(eps[vid],), connect=tuple(ep for k, ep in eps.items() if k != vid)))
+        return sessions[vid]
+
+    def hook(bridge, agents):
+        if "engaged" not in seen and not all(a.engaged for a in agents):
+            return
+        t = bridge.t_s
+        p = bridge.state.p_enu_m
+        seen["min_pair_m"] = min(seen["min_pair_m"],
+                                 float(np.linalg.norm(p[i] - p[j], axis=1).min()))
+        seen.setdefault("engaged", t)
+        if "closed" not in seen and t >= seen["engaged"] + 5.0:
+            seen["before"] = {a.vehicle_id: set(a.bus.neighbours()) for a in agents}
+            sessions[1].close()
+            seen["closed"] = t
+        if "closed" in seen and t >= seen["closed"] + timeout_s + 3.0:
+            tr = bridge.truth()[1]
+            seen["v1_after"].append((tr.mode, float(np.linalg.norm(tr.v_enu_mps))))
+
+    def until(bridge, agents):
+        return "closed" in seen and bridge.t_s >= seen["closed"] + timeout_s + 12.0
+
+    try:
+        bridge, agents = fly_agents(cfg, session_for, until, hook=hook, max_wall_s=60.0)
+    finally:
+        for s in sessions.values():
+            s.close()
+    a1, a2, a3 = agents
+    assert seen["before"] == ALL
+    assert a1.bus.session_lost and a1.bus.unsent > 0
+    assert a1.phase == Phase.HOLD
+    assert "vehicle 1: formation -> hold (all_neighbours_lost)" in [e["text"] for e in a1.events]
+    assert {m for m, _ in seen["v1_after"]} == {"AUTO.LOITER"}      # the autopilot's hold
+    assert max(v for _, v in seen["v1_after"][-50:]) < 0.5           # and it holds still
+    assert (a2.phase, a3.phase) == (Phase.FORMATION, Phase.FORMATION)
+    assert {2: set(a2.bus.neighbours()), 3: set(a3.bus.neighbours())} == {2: {3}, 3: {2}}
+    assert seen["min_pair_m"] > cfg.geometry.min_separation_m

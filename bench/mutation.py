@@ -1,0 +1,157 @@
+"""Mutation testing of the modules whose unit tests should pin them down (mutmut 3).
+
+    python bench/mutation.py                       # every module below, one after the other
+    python bench/mutation.py lifecycle codec -j 2  # some of them, 2 workers
+    python bench/mutation.py --list                # the modules and the tests each runs
+
+Each module is mutated on its own in a scratch copy of the tree (the files git
+tracks, as they are in the working tree): mutmut 3 writes its ``mutants/`` and
+state next to the config it reads, so the checkout is left alone. Per module the
+copy's ``[tool.mutmut]`` (pyproject.toml) is the project's plus ``only_mutate``
+= that module and ``pytest_add_cli_args_test_selection`` = that module's unit
+tests, so a mutant is judged only by the tests that are meant to catch it.
+
+Prints one line per module (killed / total, the score, survivors by name) and
+writes ``mutation-results.json`` (``--out``). A survivor is either equivalent
+(no behaviour changes) or a missing test; docs/testing.md lists which is which.
+Not run in CI: a few minutes per module on one core.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import tomllib
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+# module key -> (source file, the unit tests that are its specification)
+MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
+    "lifecycle": ("swarmctl/agent/lifecycle.py", ("tests/agent/test_lifecycle.py",)),
+    "link_flavours": ("swarmctl/link/flavours.py", ("tests/link/test_flavours.py",)),
+    "codec": ("swarmctl/bus/codec.py", ("tests/bus/test_codec.py",
+                                       "tests/bus/test_codec_properties.py")),
+    "cli_inputs": ("swarmctl/cli/inputs.py", ("tests/operator/test_pure.py",
+                                             "tests/operator/test_inputs_properties.py")),
+    "bridge_flavours": ("sitl_bridge/flavours.py", ("tests/sitl_bridge/test_flavour_rules.py",)),
+}
+
+
+def _toml_list(xs) -> str:
+    return "[" + ", ".join(json.dumps(str(x)) for x in xs) + "]"
+
+
+def scratch_copy(dst: Path) -> None:
+    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=REPO,
+                           capture_output=True, text=True, check=True).stdout.splitlines()
+    for rel in files:
+        src = REPO / rel
+        if not src.is_file() or rel.startswith(("mutants/", ".venv/")):
+            continue
+        out = dst / rel
+        out.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(src, out)
+
+
+def configure(copy: Path, source: str, tests: tuple[str, ...]) -> None:
+    """The copy's [tool.mutmut]: the project's keys, this module, these tests."""
+    py = copy / "pyproject.toml"
+    text = py.read_text()
+    base = tomllib.loads(text).get("tool", {}).get("mutmut", {})
+    text = re.sub(r"(?ms)^\[tool\.mutmut\]\n.*?(?=^\[|\Z)", "", text)
+    keys = {**base, "only_mutate": [source],
+            "pytest_add_cli_args_test_selection": [t for t in tests if (copy / t).exists()]}
+    lines = ["[tool.mutmut]"]
+    for k, v in keys.items():
+        if isinstance(v, list):
+            lines.append(f"{k} = {_toml_list(v)}")
+        elif isinstance(v, bool):
+            lines.append(f"{k} = {'true' if v else 'false'}")
+        elif isinstance(v, (int, float)):
+            lines.append(f"{k} = {v}")
+        else:
+            lines.append(f"{k} = {json.dumps(v)}")
+    py.write_text(text.rstrip() + "\n\n" + "\n".join(lines) + "\n")
+
+
+def parse_results(text: str) -> dict[str, str]:
+    """``mutmut results --all true`` lines ``    name: status`` -> {name: status}."""
+    out = {}
+    for line in text.splitlines():
+        m = re.match(r"\s*(\S+__mutmut_\d+): (.+)$", line)
+        if m:
+            out[m.group(1)] = m.group(2).strip()
+    return out
+
+
+def run_module(key: str, workers: int, keep: bool) -> dict:
+    source, tests = MODULES[key]
+    tmp = Path(tempfile.mkdtemp(prefix=f"mutmut-{key}-"))
+    try:
+        scratch_copy(tmp)
+        configure(tmp, source, tests)
+        # the copy, not the editable install of the checkout, must be what the tests import
+        (tmp / "mutants").mkdir()      # on sys.path from the start (a missing dir is cached as such)
+        env = {**os.environ, "PYTHONPATH": str(tmp / "mutants"), "NUMBA_CACHE_DIR": str(tmp / ".nb")}
+        t0 = time.monotonic()
+        run = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(workers)],
+                             cwd=tmp, env=env, capture_output=True, text=True)
+        wall = time.monotonic() - t0
+        res = subprocess.run([sys.executable, "-m", "mutmut", "results", "--all", "true"],
+                             cwd=tmp, env=env, capture_output=True, text=True)
+        status = parse_results(res.stdout)
+        if not status:
+            raise RuntimeError(f"mutmut produced no results for {key}:\n{run.stdout[-3000:]}\n"
+                               f"{run.stderr[-3000:]}")
+        killed = [n for n, s in status.items() if s == "killed"]
+        survived = sorted(n for n, s in status.items() if s != "killed")
+        diffs = {}
+        for name in survived:
+            d = subprocess.run([sys.executable, "-m", "mutmut", "show", name], cwd=tmp, env=env,
+                               capture_output=True, text=True).stdout
+            diffs[name] = d
+        return {"module": source, "tests": list(tests), "total": len(status),
+                "killed": len(killed), "score": len(killed) / len(status),
+                "not_killed": {n: status[n] for n in survived}, "diffs": diffs,
+                "wall_s": round(wall, 1)}
+    finally:
+        if keep:
+            print(f"  scratch copy kept: {tmp}")
+        else:
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("modules", nargs="*", choices=[[], *MODULES], default=[],
+                    help="module keys (default: all)")
+    ap.add_argument("-j", "--workers", type=int, default=1, help="mutmut --max-children (1)")
+    ap.add_argument("--out", type=Path, default=Path("mutation-results.json"))
+    ap.add_argument("--keep", action="store_true", help="keep the scratch copies")
+    ap.add_argument("--list", action="store_true")
+    a = ap.parse_args(argv)
+    if a.list:
+        for k, (src, tests) in MODULES.items():
+            print(f"{k:16s} {src:32s} {' '.join(tests)}")
+        return 0
+    results = json.loads(a.out.read_text()) if a.out.exists() else {}
+    for key in a.modules or list(MODULES):
+        r = run_module(key, a.workers, a.keep)
+        results[key] = r
+        a.out.write_text(json.dumps(results, indent=1))
+        print(f"{r['module']:32s} {r['killed']:4d}/{r['total']:<4d} killed  "
+              f"{100 * r['score']:5.1f} %  ({r['wall_s']:.0f} s)  not killed: "
+              f"{', '.join(n.split('__mutmut_')[0].rsplit('.', 1)[-1] + '_' + n.rsplit('_', 1)[1] for n in r['not_killed']) or '-'}",
+              flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
