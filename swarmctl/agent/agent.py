@@ -82,6 +82,7 @@ class AgentOptions:
     clock: Callable[[], float] = time.monotonic
     auto_arm: bool | None = None         # None: the config's mission.auto_arm, else off
     safe_exit: bool = False              # on exit: hold if airborne, disarm on the ground
+    command_verifier: object = None      # security.signing.CommandVerifier: signed commands only
 
 
 class Agent:
@@ -178,7 +179,8 @@ class Agent:
                 self.bus = bus
                 try:
                     async with serve_commands(self.session, self.cfg.swarm.name,
-                                              self._on_command, target=self.vehicle_id):
+                                              self._on_command, target=self.vehicle_id,
+                                              verifier=self.options.command_verifier):
                         try:
                             await self._lifecycle(stop)
                         finally:

@@ -17,6 +17,7 @@ wait for a silent queryable.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import inspect
 import math
 import re
@@ -193,7 +194,7 @@ class CommandServer:
 def serve_commands(session: zenoh.Session, swarm: str, handler: Handler, *,
                    target: int | str, handler_timeout_s: float = 2.0,
                    loop: asyncio.AbstractEventLoop | None = None,
-                   remember: int = 256) -> CommandServer:
+                   remember: int = 256, verifier=None) -> CommandServer:
     """Serve commands for ``target`` (a vehicle id) of ``swarm``.
 
     ``handler(request)`` runs on ``loop`` (default: the running loop) and
@@ -205,6 +206,10 @@ def serve_commands(session: zenoh.Session, swarm: str, handler: Handler, *,
     waits for that run's reply, a repeat of a handled one gets its reply again
     (the last ``remember`` ids), and the handler runs once. Requests without an
     id are handled every time.
+
+    ``verifier`` (a ``security.signing.CommandVerifier``): only commands signed by
+    an operator of the swarm are handled, the request's ``sender`` is the verified
+    identity; anything else is refused with the reason (docs/security.md).
     """
     loop = loop or asyncio.get_running_loop()
     tasks: set[asyncio.Task] = set()
@@ -224,8 +229,18 @@ def serve_commands(session: zenoh.Session, swarm: str, handler: Handler, *,
         except ValueError:  # not a command name we serve: refuse on a key the querier accepts
             key = qkey if "*" not in qkey else target_cmd_key(swarm, target)[:-1] + "invalid"
             command = ""
+        sender = None
+        if verifier is not None:
+            try:
+                who, data = verifier.verify(qkey, data)
+                sender = who.ident
+            except ValueError as e:   # SignatureRefused
+                finish(query, key, CommandReply(False, f"refused: {e}", command, "", target))
+                return
         try:
             req = codec.decode_command(data)
+            if sender is not None:
+                req = dataclasses.replace(req, sender=sender)
         except DecodeError as e:
             finish(query, key, CommandReply(False, f"bad request: {e}", command, "", target))
             return
@@ -369,12 +384,18 @@ def new_request_id() -> str:
 
 async def request_command(session: zenoh.Session, swarm: str, target: int | str,
                           command: str, args: dict[str, Any] | None = None,
-                          timeout_s: float = 2.0, request_id: str | None = None) -> RequestOutcome:
+                          timeout_s: float = 2.0, request_id: str | None = None,
+                          signer=None) -> RequestOutcome:
     """Send ``command`` to vehicle ``target`` (``"*"``: every agent). Resend with the
     same ``request_id``: an agent that already handled it answers again without
     acting twice (see :func:`serve_commands`). Malformed args raise
-    ``CommandArgsError`` before anything is sent (:func:`check_args`)."""
+    ``CommandArgsError`` before anything is sent (:func:`check_args`). ``signer``
+    (a ``security.signing.CommandSigner``) signs the payload for a secured swarm."""
     check_args(command, args)
-    req = CommandRequest(command, request_id or new_request_id(), dict(args or {}))
-    return await request(session, cmd_key(swarm, target, command),
-                         codec.encode_command(req), timeout_s)
+    key = cmd_key(swarm, target, command)
+    req = CommandRequest(command, request_id or new_request_id(), dict(args or {}),
+                         **({"sender": signer.identity} if signer is not None else {}))
+    payload = codec.encode_command(req)
+    if signer is not None:
+        payload = signer.sign(key, payload)
+    return await request(session, key, payload, timeout_s)

@@ -1,0 +1,161 @@
+"""A secured swarm bus over real Zenoh sessions on 127.0.0.1: mutual TLS with the
+swarm CA's certificates, Zenoh access control by certificate common name, and
+the agent's own check of signed commands (docs/security.md)."""
+from __future__ import annotations
+
+import asyncio
+import json
+import time
+
+import pytest
+import zenoh
+
+from swarmctl.bus import codec
+from swarmctl.bus.commands import request_command, serve_commands
+from swarmctl.bus.session import SessionSpec, free_tcp_port, local_endpoint, open_session, state_key
+from swarmctl.security import bus as SB
+from swarmctl.security import keys as K
+from swarmctl.security.signing import CommandSigner, CommandVerifier
+
+SWARM = "sec"
+WAIT_S = 10.0
+
+
+@pytest.fixture(scope="module")
+def keydir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("keys")
+    K.init_dir(d, SWARM, [1, 2], ["alice"], ["bob"])
+    return d
+
+
+def open_as(keydir, ident, listen=(), connect=(), acl=True, mode="peer"):
+    sec = SB.from_dir(keydir, ident, acl=acl)
+    return open_session(SessionSpec(mode=mode, listen=tuple(listen), connect=tuple(connect),
+                                    security=sec))
+
+
+def wait_peers(*sessions, n=1):
+    deadline = time.monotonic() + WAIT_S
+    while any(len(list(s.info.peers_zid())) < n for s in sessions):
+        assert time.monotonic() < deadline, "sessions did not connect"
+        time.sleep(0.01)
+
+
+def signer(keydir, ident):
+    return CommandSigner.from_files(keydir / f"{ident}.pem", keydir / f"{ident}.key")
+
+
+def verifier(keydir):
+    return CommandVerifier.from_files(keydir / "ca.pem", keydir / K.ROSTER)
+
+
+def test_without_a_swarm_certificate_nothing_connects(keydir, tmp_path):
+    """Mutual TLS: a TLS-only listener takes no plain-TCP session, and a TLS client
+    whose certificate comes from another CA fails the handshake; a member's
+    certificate connects (the control)."""
+    ep = local_endpoint(free_tcp_port())
+    v1 = open_as(keydir, "vehicle-1", listen=[ep])
+    try:
+        plain = zenoh.Config()
+        plain.insert_json5("mode", '"client"')
+        plain.insert_json5("connect/endpoints", json.dumps([ep]))
+        with pytest.raises(Exception):
+            zenoh.open(plain).close()
+        other = tmp_path / "other"
+        K.init_dir(other, SWARM, [1], ["alice"])      # same names, another CA
+        with pytest.raises(Exception):
+            open_as(other, "operator-alice", connect=[ep], mode="client").close()
+        assert list(v1.info.peers_zid()) == [] and list(v1.info.routers_zid()) == []
+        op = open_as(keydir, "operator-alice", connect=[ep], mode="client")
+        try:
+            assert list(op.info.routers_zid()) or list(op.info.peers_zid())
+        finally:
+            op.close()
+    finally:
+        v1.close()
+
+
+def test_a_vehicle_publishes_only_its_own_keys(keydir):
+    """Access control: a state put by vehicle 2's certificate on vehicle 1's key is
+    dropped by the receiving host; its own state gets through (the control), in
+    order, so the spoof had its chance before the marker arrived."""
+    ep = local_endpoint(free_tcp_port())
+    rx = open_as(keydir, "observer-bob", listen=[ep])
+    got: list[str] = []
+    sub = rx.declare_subscriber(f"swarmctl/{SWARM}/vehicles/*/state",
+                                lambda s: got.append(str(s.key_expr)))
+    v2 = open_as(keydir, "vehicle-2", connect=[ep])
+    try:
+        wait_peers(rx, v2)
+        data = codec.encode_vehicle_state(codec.VehicleState(2, 1, 0.0, (0.0, 0.0, 5.0), (0.0, 0.0, 0.0)))
+        deadline = time.monotonic() + WAIT_S
+        while state_key(SWARM, 2) not in got:       # subscription propagated
+            assert time.monotonic() < deadline
+            v2.put(state_key(SWARM, 2), data)
+            time.sleep(0.01)
+        for _ in range(5):
+            v2.put(state_key(SWARM, 1), data)
+        got.clear()
+        v2.put(state_key(SWARM, 2), data)
+        while state_key(SWARM, 2) not in got:
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+        assert state_key(SWARM, 1) not in got
+    finally:
+        sub.undeclare()
+        v2.close()
+        rx.close()
+
+
+async def _serve_and_ask(keydir, senders, agent_acl=True, agent_verifier=True):
+    """Vehicle 1 serves commands; each sender (identity, signed?) sends `stop`."""
+    ep = local_endpoint(free_tcp_port())
+    agent = await asyncio.to_thread(open_as, keydir, "vehicle-1", [ep], (), agent_acl)
+    handled = []
+
+    def handler(req):
+        handled.append(req.sender)
+        return codec.CommandReply(True, "stopping")
+
+    out = {}
+    try:
+        async with serve_commands(agent, SWARM, handler, target=1,
+                                  verifier=verifier(keydir) if agent_verifier else None):
+            for ident, signed in senders:
+                s = await asyncio.to_thread(open_as, keydir, ident, (), [ep])
+                try:
+                    await asyncio.to_thread(wait_peers, s)
+                    out[ident, signed] = await request_command(
+                        s, SWARM, 1, "stop", {"hold_s": 1.0}, timeout_s=1.0,
+                        signer=signer(keydir, ident) if signed else None)
+                finally:
+                    s.close()
+    finally:
+        agent.close()
+    return out, handled
+
+
+def test_only_an_operator_stops_a_vehicle(keydir):
+    """Access control + signature: `stop` from vehicle 2's or observer bob's
+    certificate never reaches vehicle 1's handler (no reply at all: the query is
+    refused by the agent's host); operator alice's is accepted and the agent sees
+    her verified identity as the sender."""
+    out, handled = asyncio.run(asyncio.wait_for(_serve_and_ask(
+        keydir, [("vehicle-2", True), ("observer-bob", True), ("operator-alice", True)]), 30))
+    assert not out["vehicle-2", True].replies and not out["observer-bob", True].replies
+    assert out["operator-alice", True].accepted
+    assert handled == ["operator-alice"]
+
+
+def test_the_agent_refuses_unsigned_and_non_operator_commands_itself(keydir):
+    """The second lock, with the agent's host access control off (a router or host
+    that forwards what it should not): unsigned `stop` and `stop` signed by a
+    vehicle's key are refused with the reason; the operator's still works."""
+    out, handled = asyncio.run(asyncio.wait_for(_serve_and_ask(
+        keydir, [("operator-alice", False), ("vehicle-2", True), ("operator-alice", True)],
+        agent_acl=False), 30))
+    unsigned, by_vehicle = out["operator-alice", False], out["vehicle-2", True]
+    assert unsigned.replies and not unsigned.accepted and "unsigned" in unsigned.replies[0].reason
+    assert by_vehicle.replies and not by_vehicle.accepted
+    assert "vehicle-2 may not send commands" in by_vehicle.replies[0].reason
+    assert out["operator-alice", True].accepted and handled == ["operator-alice"]
