@@ -49,6 +49,7 @@ class SessionSpec:
     router: str | None = None
     multicast_scouting: bool = False
     gossip_scouting: bool = True
+    security: "SecuritySpec | None" = None   # mutual TLS + access control (docs/security.md)
 
     def connect_endpoints(self) -> tuple[str, ...]:
         eps = tuple(self.connect)
@@ -71,13 +72,25 @@ def make_config(spec: SessionSpec) -> zenoh.Config:
     if spec.mode == "client" and not spec.connect_endpoints():
         raise ValueError("client mode needs a router (or connect endpoints)")
     c = zenoh.Config()
+    listen, connect = list(spec.listen), list(spec.connect_endpoints())
     c.insert_json5("mode", json.dumps(spec.mode))
+    if spec.security is not None:   # TLS only: a tcp/ locator is carried over tls/
+        listen, connect = [_tls(e) for e in listen], [_tls(e) for e in connect]
+        c.insert_json5("transport/link/protocols", json.dumps(["tls"]))
+        c.insert_json5("transport/link/tls", json.dumps(spec.security.tls_config()))
+        acl = spec.security.access_control()
+        if acl is not None:
+            c.insert_json5("access_control", json.dumps(acl))
     c.insert_json5("scouting/multicast/enabled", json.dumps(bool(spec.multicast_scouting)))
     c.insert_json5("scouting/gossip/enabled", json.dumps(bool(spec.gossip_scouting)))
     if spec.mode != "client":
-        c.insert_json5("listen/endpoints", json.dumps(list(spec.listen)))
-    c.insert_json5("connect/endpoints", json.dumps(list(spec.connect_endpoints())))
+        c.insert_json5("listen/endpoints", json.dumps(listen))
+    c.insert_json5("connect/endpoints", json.dumps(connect))
     return c
+
+
+def _tls(endpoint: str) -> str:
+    return "tls/" + endpoint[4:] if endpoint.startswith("tcp/") else endpoint
 
 
 def open_session(spec: SessionSpec) -> zenoh.Session:
