@@ -3,7 +3,8 @@
 A mixin so vehicle.py stays readable; it uses VehicleLink's channel, state
 and command helpers. Commands: MAV_CMD_COMPONENT_ARM_DISARM (400),
 MAV_CMD_DO_SET_MODE (176), MAV_CMD_NAV_TAKEOFF (22), MAV_CMD_NAV_LAND (21);
-messages: PARAM_REQUEST_READ/PARAM_SET/PARAM_VALUE, SET_ATTITUDE_TARGET.
+messages: PARAM_REQUEST_READ/PARAM_SET/PARAM_VALUE, SET_ATTITUDE_TARGET,
+SETUP_SIGNING (256).
 """
 from __future__ import annotations
 
@@ -18,9 +19,41 @@ from swarmctl.link import packets as pk
 from swarmctl.link.errors import (MAV_RESULT_ACCEPTED, VehicleCommandError, VehicleConfigError,
                                   VehicleLinkError, result_name)
 from swarmctl.link.flavours import SetpointSemantics, thrust_norm_from_force
+from swarmctl.link.signing import is_signed
 
 
 class FlightActions:
+    # --- link security (docs/security.md) ---------------------------------------------
+    async def _provision_signing(self, tries: int = 3, wait_s: float = 1.0) -> None:
+        """SETUP_SIGNING with our key until the autopilot's HEARTBEATs arrive signed
+        with it; from then on unsigned frames are refused. VehicleLinkError if not."""
+        sg = self.channel.signing
+        for _ in range(tries):
+            self.channel.send(pk.setup_signing(self.sysid, self.compid, sg.key,
+                                               sg.next_timestamp()))
+            try:
+                await self._wait(lambda m: m.get_type() == "HEARTBEAT" and is_signed(m)
+                                 and m.get_srcSystem() == self.sysid
+                                 and m.get_srcComponent() == self.compid, wait_s)
+            except TimeoutError:
+                continue
+            sg.allow_unsigned = False
+            self._event("signing", "autopilot provisioned: its frames are signed with our key")
+            return
+        raise VehicleLinkError(f"sys{self.sysid}: SETUP_SIGNING sent {tries} times but no signed "
+                               f"HEARTBEAT came back within {tries * wait_s:g} s (an autopilot "
+                               "already holding another key refuses it unless signed with that "
+                               "key; provision over a trusted link, see docs/security.md)")
+
+    def rejected_counts(self) -> dict[str, int]:
+        """What this link refused so far, by reason (non-zero counts only): frames
+        from other addresses than the autopilot's, and signing rejects."""
+        c = self.channel.counters
+        out = {"foreign_datagrams": c.foreign_datagrams, "spoofed_frames": c.spoofed_frames}
+        if self.channel.signing is not None:
+            out.update(self.channel.signing.rejected)
+        return {k: int(v) for k, v in out.items() if v}
+
     # --- parameters ----------------------------------------------------------------
     async def read_params(self, names, timeout_s: float = 1.0, retries: int = 3) -> dict:
         """PARAM_REQUEST_READ (#20) for each name, resent for the missing ones

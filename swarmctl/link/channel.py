@@ -12,6 +12,19 @@ kind (serial devices, ``tcpin:``, ``udpbcast:``...) is pymavlink's own
 Both paths parse with :class:`swarmctl.link.wire.MavlinkDecoder` semantics:
 bad frames (CRC errors, garbage) are counted, never raised.
 
+A ``udpin`` link talks to ONE peer, its autopilot: the address given as
+``?peer=HOST:PORT`` in the URL (or ``peer=``), else the first address whose
+datagram carries an autopilot HEARTBEAT (component 1, not a GCS, of
+``lock_sysid`` if given; with signing on, correctly signed). Until then it
+sends nothing; after it, datagrams from any other address are not handed on
+and nothing is sent to them (``foreign_datagrams``; their valid frames that
+claim the autopilot's sysid also count as ``spoofed_frames``). pymavlink's own
+``udpin`` instead answers every address that ever sent a valid frame.
+
+With ``signing`` (:class:`swarmctl.link.signing.Signing`) every frame sent
+is signed and every frame received is checked; rejected ones are counted by
+reason in ``signing.rejected`` and not handed on.
+
 The tlog is the standard telemetry-log format read by pymavlink's
 ``mavlogfile``, MAVExplorer and QGC: for every frame, an 8-byte big-endian
 timestamp in microseconds since the Unix epoch, then the raw frame; both
@@ -36,7 +49,9 @@ os.environ.setdefault("MAVLINK20", "1")  # before the first pymavlink import
 from pymavlink import mavutil  # noqa: E402
 
 from swarmctl.aio import cancel_and_wait  # noqa: E402
-from swarmctl.link.wire import MavlinkDecoder  # noqa: E402
+from swarmctl.link.signing import Signing  # noqa: E402
+from swarmctl.link.wire import (MavlinkDecoder, is_autopilot_heartbeat, parse_addr,  # noqa: E402
+                                split_url)
 
 log = logging.getLogger(__name__)
 
@@ -57,7 +72,7 @@ def _async_kind(conn_str: str) -> str | None:
 
 
 def _host_port(conn_str: str) -> tuple[str, int]:
-    rest = conn_str.split(":", 1)[1]
+    rest = split_url(conn_str)[0].split(":", 1)[1]
     host, sep, port = rest.rpartition(":")
     if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
         raise ValueError(f"{conn_str!r}: expected KIND:HOST:PORT, e.g. udpin:0.0.0.0:14540")
@@ -94,6 +109,8 @@ class ChannelCounters:
     unknown_msgs: int = 0        # valid frames of ids outside the dialect (logged, not handed on)
     handler_errors: int = 0      # exceptions raised by the message handler
     io_errors: int = 0           # socket / serial errors while reading or writing
+    foreign_datagrams: int = 0   # udpin: datagrams from an address that is not the autopilot's
+    spoofed_frames: int = 0      # valid frames among them that claim the autopilot's sysid
 
 
 class Channel:
@@ -111,8 +128,18 @@ class Channel:
                  source_system: int = DEFAULT_SOURCE_SYSTEM,
                  source_component: int = DEFAULT_SOURCE_COMPONENT,
                  tlog_path: str | os.PathLike | None = None, queue_max: int = 4096,
-                 poll_s: float = 0.05) -> None:
+                 poll_s: float = 0.05, peer: tuple[str, int] | str | None = None,
+                 lock_sysid: int | None = None, signing: Signing | None = None) -> None:
+        base, opts = split_url(conn_str)
         self.conn_str = conn_str
+        self._url = base
+        if peer is None and "peer" in opts:
+            peer = opts["peer"]
+        self.peer: tuple[str, int] | None = (parse_addr(peer, "peer") if isinstance(peer, str)
+                                             else (tuple(peer) if peer is not None else None))
+        self.peer_fixed = self.peer is not None
+        self.lock_sysid = lock_sysid
+        self.signing = signing
         self.baud = int(baud)
         self.source_system = int(source_system)
         self.source_component = int(source_component)
@@ -134,11 +161,13 @@ class Channel:
         self._loop: asyncio.AbstractEventLoop | None = None
         self._handler: Callable | None = None
         # asyncio paths (UDP, TCP client)
-        self.kind = _async_kind(conn_str)
+        self.kind = _async_kind(base)
+        if self.peer is not None and self.kind != "udpin":
+            raise ValueError(f"{conn_str!r}: peer= is for udpin links only")
         self._mav = None                      # encoder writing to _LinkWriter
         self._decoder: MavlinkDecoder | None = None
+        self._foreign_decoder: MavlinkDecoder | None = None   # udpin: other senders' bytes
         self._transport = None                # UDP
-        self._udp_clients: list = []          # udpin: peers that spoke MAVLink (pymavlink: all)
         self._udp_dest = None                 # udpout
         self._tcp_reader = self._tcp_writer = None
         self._tcp_task: asyncio.Task | None = None
@@ -168,10 +197,12 @@ class Channel:
     def _make_conn(self):
         kw = dict(source_system=self.source_system, source_component=self.source_component,
                   autoreconnect=False)
-        if self.conn_str.startswith("tcp:"):
+        if self._url.startswith("tcp:"):
             kw.update(retries=2, reconnect_delay=0.2)
-        conn = mavutil.mavlink_connection(self.conn_str, baud=self.baud, **kw)
+        conn = mavutil.mavlink_connection(self._url, baud=self.baud, **kw)
         conn.mav.robust_parsing = True
+        if self.signing is not None:
+            self.signing.attach(conn.mav)
         if isinstance(conn, mavutil.mavtcp):
             # pymavlink prints and spins on EOF; record it instead.
             def _closed(*_a):
@@ -184,7 +215,10 @@ class Channel:
         host, port = _host_port(self.conn_str)
         self._mav = mavutil.mavlink.MAVLink(_LinkWriter(self), self.source_system,
                                             self.source_component)
+        if self.signing is not None:
+            self.signing.attach(self._mav)
         self._decoder = MavlinkDecoder(mavutil.mavlink)
+        self._foreign_decoder = MavlinkDecoder(mavutil.mavlink)
         if self.kind == "tcp":
             await self._tcp_connect(host, port, TCP_CONNECT_TRIES)
             return
@@ -247,19 +281,55 @@ class Channel:
             raise ConnectionError("channel closed")
         elif self.kind == "udpout":
             self._transport.sendto(buf, self._udp_dest)
-        else:
-            for addr in self._udp_clients:
-                self._transport.sendto(buf, addr)
+        elif self.peer is not None:          # udpin: only the autopilot, once known
+            self._transport.sendto(buf, self.peer)
 
     def _on_datagram(self, data: bytes, addr) -> None:
-        good = self._on_bytes(data, datagram=True)
-        if self.kind == "udpin" and good and addr not in self._udp_clients:
-            self._udp_clients.append(addr)
+        if self.kind != "udpin":
+            self._on_bytes(data, datagram=True)
+        elif self.peer is None:
+            self._on_bytes(data, datagram=True, lock_addr=addr)
+        elif addr == self.peer:
+            self._on_bytes(data, datagram=True)
+        else:
+            self._on_foreign(data)
 
-    def _on_bytes(self, data: bytes, datagram: bool) -> int:
-        """Parse and dispatch on the loop; returns the number of valid frames."""
+    def _on_foreign(self, data: bytes) -> None:
+        """A datagram from another address than the autopilot's: counted, never used."""
+        self.counters.foreign_datagrams += 1
+        msgs, _bad = self._foreign_decoder.decode(data, True)
+        sysid = self.lock_sysid
+        for m in msgs:
+            if m.get_srcSystem() == sysid:
+                self.counters.spoofed_frames += 1
+
+    def _accepted(self, msgs: list) -> list:
+        """The frames signing lets through (all without signing)."""
+        sg = self.signing
+        if sg is None:
+            return msgs
+        return [m for m in msgs
+                if sg.check(m.get_msgbuf(), m.get_msgId(), m.get_srcSystem(),
+                            m.get_srcComponent()) is None]
+
+    def _on_bytes(self, data: bytes, datagram: bool, lock_addr=None) -> int:
+        """Parse and dispatch on the loop; returns the number of valid frames.
+        ``lock_addr``: an unlocked udpin link's sender, which becomes the peer if the
+        datagram carries an (accepted) autopilot HEARTBEAT; until then only HEARTBEATs
+        are handed on (they say who is there), the rest is foreign."""
         msgs, bad = self._decoder.decode(data, datagram)
         self.counters.bad_frames += bad
+        msgs = self._accepted(msgs)
+        if lock_addr is not None:
+            if any(is_autopilot_heartbeat(m, self.lock_sysid) for m in msgs):
+                self.peer = lock_addr
+                hb = next(m for m in msgs if is_autopilot_heartbeat(m, self.lock_sysid))
+                self.lock_sysid = hb.get_srcSystem()
+                log.info("%s: locked to autopilot sys%d at %s:%d", self.conn_str,
+                         self.lock_sysid, *lock_addr)
+            else:
+                self.counters.foreign_datagrams += 1
+                msgs = [m for m in msgs if m.get_msgId() == 0]   # HEARTBEAT
         for msg in msgs:
             if self._tlog is not None:
                 self._tlog_write(msg.get_msgbuf())
@@ -307,6 +377,8 @@ class Channel:
             raise RuntimeError("channel not open")
         with self._wlock:
             try:
+                if self.signing is not None:
+                    self.signing.before_pack(mav)
                 mav.send(msg)
             except Exception:  # noqa: BLE001 - socket/serial failure
                 self.counters.io_errors += 1
@@ -341,6 +413,8 @@ class Channel:
             mtype = msg.get_type()
             if mtype == "BAD_DATA":
                 self.counters.bad_frames += 1
+                continue
+            if self.signing is not None and not self._accepted([msg]):
                 continue
             if self._tlog is not None:
                 with self._wlock:

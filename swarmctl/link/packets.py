@@ -269,3 +269,15 @@ def timesync(tc1_ns: int, ts1_ns: int) -> mav.MAVLink_timesync_message:
     """TIMESYNC (#111). A request has tc1=0 and ts1=our time [ns]; the answer
     to a request (tc1=0, ts1=t) is tc1=our time, ts1=t."""
     return mav.MAVLink_timesync_message(int(tc1_ns), int(ts1_ns))
+
+
+MSG_SETUP_SIGNING = 256
+MSG_RADIO_STATUS = 109
+
+
+def setup_signing(target_system: int, target_component: int, secret_key: bytes,
+                  initial_timestamp: int) -> mav.MAVLink_setup_signing_message:
+    """SETUP_SIGNING (#256): the autopilot stores ``secret_key`` and signs from then on
+    (the key travels in clear: provision over a trusted link only)."""
+    return mav.MAVLink_setup_signing_message(target_system, target_component, list(secret_key),
+                                             int(initial_timestamp))

@@ -32,6 +32,7 @@ from swarmctl.link.errors import (MAV_RESULT_ACCEPTED, MAV_RESULT_IN_PROGRESS,
                                   VehicleCommandError, VehicleConfigError, VehicleLinkError,
                                   result_name)
 from swarmctl.link.flavours import Flavour, SetpointSemantics, flavour_for_autopilot
+from swarmctl.link.signing import Signing
 from swarmctl.link.state import VehicleState, attitude_from_quat_msg, position_from_gpi
 
 log = logging.getLogger(__name__)
@@ -57,6 +58,10 @@ class LinkCounters:
     invalid_telemetry: int = 0   # GPI without a fix (lat=lon=0), broken quaternions
 
 
+# Taken unsigned on a signing link, as the autopilots do: radios cannot sign RADIO_STATUS.
+UNSIGNED_OK_MSG_IDS = frozenset({pk.MSG_RADIO_STATUS})
+
+
 _TELEMETRY_FIELDS = ("landed_state", "p_enu_m", "v_enu_mps", "lla", "rel_alt_m", "r_enu_flu",
                      "omega_flu_rps", "battery_v", "time_boot_ms")
 
@@ -74,6 +79,11 @@ class VehicleLink(FlightActions):
     ``None`` takes the vehicle's first GLOBAL_POSITION_INT (single-vehicle use).
     We are ``source_system``/``source_component`` (default 255/190, a GCS;
     ``onboard=True``: HEARTBEAT type ONBOARD_CONTROLLER from component 191).
+    ``peer`` (udpin only, ``HOST:PORT``): the autopilot's address, else the
+    channel locks to the first one that sends an autopilot HEARTBEAT of ``sysid``.
+    ``signing_key`` (32 bytes): MAVLink 2 signing on this link (everything sent is
+    signed, unsigned or badly signed frames are dropped and counted);
+    ``provision_signing``: first give the key to the autopilot (SETUP_SIGNING).
     """
 
     def __init__(self, conn_str: str, *, sysid: int | None = None,
@@ -82,11 +92,21 @@ class VehicleLink(FlightActions):
                  onboard: bool = False, tlog_path=None,
                  streams_hz: dict[int, float] | None = None,
                  link_timeout_s: float = 3.0,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic,
+                 peer: str | None = None, signing_key: bytes | None = None,
+                 provision_signing: bool = False) -> None:
         if source_component is None:   # MAV_COMP_ID_ONBOARD_COMPUTER / _MISSIONPLANNER
             source_component = 191 if onboard else 190
+        signing = None
+        if signing_key is not None:
+            signing = Signing(signing_key, accept_unsigned=UNSIGNED_OK_MSG_IDS.__contains__)
+            signing.allow_unsigned = bool(provision_signing)
+        elif provision_signing:
+            raise VehicleConfigError("provision_signing needs a signing key")
+        self.provision_signing = bool(provision_signing)
         self.channel = Channel(conn_str, baud=baud, source_system=source_system,
-                               source_component=source_component, tlog_path=tlog_path)
+                               source_component=source_component, tlog_path=tlog_path,
+                               peer=peer, lock_sysid=sysid, signing=signing)
         self.conn_str = conn_str
         self.sysid = sysid
         self.compid = 1
@@ -185,6 +205,8 @@ class VehicleLink(FlightActions):
         self._on_heartbeat(hb)
         self.channel.send(pk.heartbeat(self.onboard))
         self._event("connected", f"sysid {self.sysid} flavour {self.flavour.name}")
+        if self.provision_signing:
+            await self._provision_signing()
         if request_streams:
             await self.request_streams()
         await self._learn_param_encoding()

@@ -1,10 +1,13 @@
-"""MAVLink bytes -> messages, robustly (pure; one parser per link direction).
+"""MAVLink bytes -> messages, robustly (pure; one parser per link direction);
+link URLs and addresses.
 
 Shared by the agent's :class:`swarmctl.link.channel.Channel` and the SITL
 bridge's per-link channel, so both edges treat bad bytes the same way:
 anything that does not decode is counted, never raised.
 """
 from __future__ import annotations
+
+import socket
 
 
 class MavlinkDecoder:
@@ -46,3 +49,41 @@ class MavlinkDecoder:
             else:
                 good.append(m)
         return good, bad
+
+
+MSG_HEARTBEAT = 0
+MAV_AUTOPILOT_INVALID = 8
+
+
+def split_url(conn_str: str) -> tuple[str, dict[str, str]]:
+    """``udpin:0.0.0.0:14540?peer=10.0.0.2:14580`` -> (``udpin:0.0.0.0:14540``,
+    ``{"peer": "10.0.0.2:14580"}``); ValueError on an unknown or empty option."""
+    base, sep, query = conn_str.partition("?")
+    opts: dict[str, str] = {}
+    if sep:
+        for part in query.split("&"):
+            key, eq, value = part.partition("=")
+            if key != "peer" or not eq or not value:
+                raise ValueError(f"{conn_str!r}: unknown option {part!r} (known: peer=HOST:PORT)")
+            opts[key] = value
+    return base, opts
+
+
+def parse_addr(text: str, what: str = "address") -> tuple[str, int]:
+    """``HOST:PORT`` -> (IPv4 address, port); ValueError naming ``what``."""
+    host, sep, port = str(text).rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) <= 65535:
+        raise ValueError(f"{what} {text!r}: expected HOST:PORT, e.g. 127.0.0.1:14580")
+    try:
+        return socket.gethostbyname(host), int(port)
+    except OSError:
+        raise ValueError(f"{what} {text!r}: unknown host {host!r}") from None
+
+
+def is_autopilot_heartbeat(msg, sysid: int | None) -> bool:
+    """A flight controller's HEARTBEAT (component 1, not sysid 0, not a GCS's
+    MAV_AUTOPILOT_INVALID), of ``sysid`` if given: what a link locks onto."""
+    return (msg.get_msgId() == MSG_HEARTBEAT and msg.get_srcComponent() == 1
+            and msg.get_srcSystem() != 0 and msg.autopilot != MAV_AUTOPILOT_INVALID
+            and (sysid is None or msg.get_srcSystem() == sysid))
+

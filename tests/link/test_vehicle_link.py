@@ -376,10 +376,12 @@ def test_lost_link_and_bad_frames(udp_ardupilot):
             bad = bytearray(good)
             bad[-1] ^= 0xFF                                    # CRC error
             for d in (b"\xfd\x09garbage-not-mavlink", bytes(bad), os.urandom(64)):
-                s.sendto(d, ("127.0.0.1", port))
+                ap.conn.write(d)                 # from the autopilot's own address: parsed
+                s.sendto(d, ("127.0.0.1", port))  # from another one: not even parsed
             s.close()
             await asyncio.sleep(0.3)
-            assert v.channel.counters.bad_frames >= 1 and not v.state.link_lost
+            c = v.channel.counters
+            assert c.bad_frames >= 1 and c.foreign_datagrams == 3 and not v.state.link_lost
             ap.heartbeats_on = False
             await v.wait_until(lambda st: st.link_lost, 2.0, "link lost")
             assert lost and v.counters.link_lost_events == 1
