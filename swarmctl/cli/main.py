@@ -26,6 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="swarmctl", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
+    from . import keys; keys.register(sub)  # noqa: E702  (swarmctl keys init/add/revoke/rotate)
 
     sim = sub.add_parser("sim", help="deterministic in-process simulation of a scenario")
     _add_scenario_args(sim)
