@@ -38,6 +38,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     from . import fleet  # noqa: F401  (registers run/agent/operator commands when present)
     fleet.register(sub, _add_scenario_args)
+    from . import replay; replay.register(sub)  # noqa: E702  (swarmctl replay OUT --http)
+    from . import monitor; monitor.register(sub)  # noqa: E702  (swarmctl monitor)
     return parser
 
 

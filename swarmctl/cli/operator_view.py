@@ -97,7 +97,8 @@ def _pair(x):
 
 def health_text(view: dict | None) -> str:
     if view is None:
-        return "health: no health line heard (is the monitor of `swarmctl run` running?)"
+        return ("health: no health line heard (is a `swarmctl monitor`, or the monitor of "
+                "`swarmctl run`, running?)")
     if "delta_m" not in view:
         return f"health: {view}"
     parts = [f"t {view['t_s']:.1f} s",

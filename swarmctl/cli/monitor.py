@@ -1,0 +1,121 @@
+"""`swarmctl monitor`: the invariant monitor of any deployment, as an observer on its Zenoh.
+
+    swarmctl monitor --config CFG --zenoh tcp/10.0.0.11:7447 --out mon/ [--http 127.0.0.1:8080]
+
+It reads what the vehicles publish, publishes the health line on
+``swarmctl/<swarm>/health`` (what `swarmctl watch` shows), appends the alerts and
+the vehicles' events to OUT/events.jsonl, and on its end (SIGINT/SIGTERM or
+``--duration``) writes OUT/summary.json, report.md and figures of what it observed.
+"""
+from __future__ import annotations
+
+import asyncio
+import logging
+import signal
+import sys
+
+from . import inputs
+from .errors import UsageError
+
+
+def register(sub) -> None:
+    p = sub.add_parser("monitor", help="invariant monitor of a flying swarm (an observer on its "
+                                       "Zenoh): health line, alerts, events, report")
+    p.add_argument("--config", required=True, help="the swarm's scenario YAML (limits, vehicles)")
+    p.add_argument("--zenoh", action="append", default=[], metavar="ENDPOINT",
+                   help="Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable)")
+    p.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
+                   help="Zenoh endpoint to listen on (repeatable; default: none)")
+    p.add_argument("--out", help="output directory: events.jsonl, health.jsonl, summary.json, "
+                                 "report.md, figures/ (default: none written)")
+    p.add_argument("--duration", help="stop after this many seconds (default: until SIGINT)")
+    p.add_argument("--rate", default="2", help="health lines per second (default 2)")
+    p.add_argument("--record-hz", default="10",
+                   help="recorded samples per second for the report (default 10)")
+    p.add_argument("--stale", default="3",
+                   help="a vehicle without a state this many seconds is silent (default 3)")
+    p.add_argument("--alert-fraction", default="0.1",
+                   help="alert when a margin is below this fraction of its bound (default 0.1)")
+    p.add_argument("--http", metavar="HOST:PORT", help="serve the live page here, e.g. "
+                                                       "127.0.0.1:8080 (loopback: this host only)")
+    p.add_argument("--case")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    p.set_defaults(func=cmd_monitor)
+
+
+def _options(args, cfg):
+    from ..monitor.service import MonitorOptions
+    for ep in args.zenoh:
+        inputs.zenoh_endpoint(ep)
+    for ep in args.listen:
+        inputs.zenoh_endpoint(ep, "--listen")
+    if not args.zenoh and not args.listen and not cfg.bus.router:
+        raise UsageError("monitor: give --zenoh ENDPOINT (an agent's or the router's) or --listen "
+                         "(the swarm's config has no bus.router)")
+    duration = None if args.duration is None else inputs.positive(args.duration, "--duration")
+    rate = inputs.positive(args.rate, "--rate")
+    record = inputs.positive(args.record_hz, "--record-hz")
+    if rate > 50 or record > 100:
+        raise UsageError("--rate must be <= 50 and --record-hz <= 100 (per second)")
+    fraction = inputs.non_negative(args.alert_fraction, "--alert-fraction")
+    if fraction > 10:
+        raise UsageError(f"--alert-fraction: {args.alert_fraction!r} must be in [0, 10]")
+    http = None
+    if args.http is not None:
+        from ..web.server import parse_host_port
+        try:
+            http = parse_host_port(args.http, "--http")
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+    return MonitorOptions(connect=tuple(args.zenoh), listen=tuple(args.listen),
+                          out_dir=args.out, duration_s=duration, rate_hz=rate,
+                          record_hz=record, stale_s=inputs.positive(args.stale, "--stale"),
+                          alert_fraction=fraction, http=http, router=cfg.bus.router)
+
+
+def cmd_monitor(args) -> int:
+    """Exit 0 when it ended by its duration or a signal (what was observed written)."""
+    from pathlib import Path
+
+    from .. import config
+    from ..monitor.service import MonitorStop, run_monitor
+    from .fleet import unreachable_endpoints
+
+    cfg = config.load(args.config, case=args.case, overrides=args.set)
+    opts = _options(args, cfg)
+    if opts.out_dir:
+        Path(opts.out_dir).mkdir(parents=True, exist_ok=True)
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+
+    async def main():
+        for ep, why in (await unreachable_endpoints(list(opts.connect))).items():
+            print(f"swarmctl monitor: Zenoh endpoint {ep} unreachable ({why}): the vehicles "
+                  "behind it are not heard until it answers", file=sys.stderr, flush=True)
+        stop = MonitorStop()
+        loop = asyncio.get_running_loop()
+
+        def on_signal(sig):
+            for s in (signal.SIGINT, signal.SIGTERM):
+                loop.remove_signal_handler(s)
+            stop.request(signal.Signals(sig).name)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(sig, on_signal, sig)
+
+        def ready(mon):
+            print(f"swarmctl monitor: swarm {cfg.swarm.name}: observing on "
+                  f"{', '.join(opts.connect + opts.listen) or cfg.bus.router}; health on "
+                  f"swarmctl/{cfg.swarm.name}/health", flush=True)
+        return await run_monitor(cfg, opts, stop, ready)
+
+    try:
+        res = asyncio.run(main())
+    except* UsageError as group:
+        raise group.exceptions[0] from None
+    except* Exception as group:   # one line per cause, no traceback
+        from .inputs import zenoh_error_text
+        raise UsageError("; ".join(zenoh_error_text(e) for e in group.exceptions)) from None
+    alerts = sum(1 for e in res.events if e["kind"] == "alert")
+    where = f"; report: {opts.out_dir}/report.md" if "report.md" in res.written else ""
+    print(f"swarmctl monitor: ended: {res.end_text}; {res.lines} health lines, {alerts} alerts"
+          f"{where}", file=sys.stderr)
+    return 0

@@ -1,0 +1,97 @@
+"""The standalone monitor's recording: the observed swarm at a fixed rate -> ``Recording``.
+
+What the monitor sees is the vehicles' own states (position, velocity) and the
+obstacles it hears, not a simulator's truth: the ``Recording`` it builds has no
+attitude, thrust or control columns (NaN) and NaN where a vehicle or an obstacle
+was not heard. Its ``lambda2`` is that of the proximity graph (6) of the observed
+positions, as in ``swarmctl run``'s report (the health line's lambda2 is that of
+the *heard* graph). The initial edges are the config's (the links the law keeps).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..control import graph
+from .health import initial_links
+
+
+class ObservedRecorder:
+    """``sample(t_s, vehicles, obstacles)`` once per ``period_s`` of the monitor's clock
+    (``due(t_s)`` says when); ``recording(...)`` at the end."""
+
+    def __init__(self, cfg, period_s: float):
+        self.cfg, self.period_s = cfg, float(period_s)
+        self.t: list[float] = []
+        self.rows: list[tuple[dict, dict]] = []      # ({vid: (p, v)}, {oid: p}) per sample
+        self._next: float | None = None
+
+    @property
+    def samples(self) -> int:
+        return len(self.t)
+
+    def due(self, t_s: float) -> bool:
+        if self._next is not None and t_s + 1e-9 < self._next:
+            return False
+        nxt = t_s + self.period_s if self._next is None else self._next + self.period_s
+        self._next = nxt if nxt > t_s else t_s + self.period_s   # on the period's grid
+        return True
+
+    def sample(self, t_s: float, vehicles, obstacles) -> None:
+        self.t.append(float(t_s))
+        self.rows.append(({s.vehicle_id: (s.p_enu_m, s.v_enu_mps) for s in vehicles},
+                          {o.obstacle_id: o.p_enu_m for o in obstacles}))
+
+    def recording(self, wall_s: float, events: list, desired: dict | None = None):
+        """The ``Recording`` of what was observed (None with fewer than 2 samples)."""
+        from ..report import Recording
+        if len(self.t) < 2:
+            return None
+        cfg = self.cfg
+        ids = sorted(set(cfg.vehicle_ids) | {v for vs, _ in self.rows for v in vs})
+        oids = sorted({o for _, os in self.rows for o in os})
+        col = {v: k for k, v in enumerate(ids)}
+        ocol = {o: k for k, o in enumerate(oids)}
+        t_n, n, m = len(self.t), len(ids), len(oids)
+        p = np.full((t_n, n, 3), np.nan)
+        v = np.full((t_n, n, 3), np.nan)
+        po = np.full((t_n, m, 3), np.nan)
+        for k, (vs, os) in enumerate(self.rows):
+            for vid, (pp, vv) in vs.items():
+                p[k, col[vid]], v[k, col[vid]] = pp, vv
+            for oid, pp in os.items():
+                po[k, ocol[oid]] = pp
+        geo = cfg.geometry
+        i, j = graph.all_pairs(n)
+        d = np.linalg.norm(p[:, i] - p[:, j], axis=-1)
+        act = graph.in_band(np.nan_to_num(d, nan=np.inf), geo.min_separation_m,
+                            geo.comm_radius_m, geo.eps_m)
+        lam = graph.algebraic_connectivity_series(n, i, j, act.astype(float))
+        des = np.full((n, n), np.nan)     # a vehicle not in the config: no d_ij
+        for (a, b), dm in _config_distances(cfg).items():
+            if a in col and b in col:
+                des[col[a], col[b]] = des[col[b], col[a]] = dm
+        for (a, b), dm in (desired or {}).items():
+            if a in col and b in col:
+                des[col[a], col[b]] = des[col[b], col[a]] = dm
+        nan3 = np.full((t_n, n, 3), np.nan)
+        t0 = self.t[0]
+        return Recording(
+            case=cfg.case or "default", model="mavlink", vehicle_ids=ids, obstacle_ids=oids,
+            t_s=np.array(self.t) - t0, p_enu_m=p, v_enu_mps=v, obstacle_p_enu_m=po,
+            euler_rad=nan3, euler_des_rad=nan3.copy(), thrust_n=np.full((t_n, n), np.nan),
+            torque_nm=nan3.copy(), u_n=nan3.copy(), sat_thrust=np.zeros((t_n, n), bool),
+            sat_tilt=np.zeros((t_n, n), bool), lambda2=lam, comm_radius_m=geo.comm_radius_m,
+            min_separation_m=geo.min_separation_m,
+            obstacle_min_separation_m=geo.obstacle_min_separation_m, eps_m=geo.eps_m,
+            desired_m=des, initial_edges=sorted(e for e in initial_links(cfg)
+                                                if e[0] in col and e[1] in col),
+            wall_time_s=wall_s,
+            events=sorted(({**e, "t_s": e["t_s"] - t0} for e in events), key=lambda e: e["t_s"]),
+            home_z_m=None, min_height_m=cfg.mission.min_height_m)
+
+
+def _config_distances(cfg) -> dict:
+    ids = cfg.vehicle_ids
+    i, j = graph.all_pairs(len(ids))
+    d = cfg.desired_pair_m(i, j)
+    return {(min(ids[a], ids[b]), max(ids[a], ids[b])): float(x) for a, b, x in zip(i, j, d)}

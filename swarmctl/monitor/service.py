@@ -1,0 +1,241 @@
+"""``swarmctl monitor``: the standalone invariant monitor of any deployment.
+
+One asyncio runtime (a TaskGroup): the loop drains the ``BusObserver`` every
+``drain_s``, steps the shared ``MonitorCore`` (health line, edge-triggered alerts,
+events, the line on ``swarmctl/<swarm>/health``) every ``1 / rate_hz`` and records
+the observed swarm every ``1 / record_hz``; optionally the live page
+(``swarmctl.web``) serves snapshots of the same samples. Time is the monitor's
+own clock (s since it started): the vehicles' clocks are their autopilots' and
+are not shared in a real deployment. On the end (``stop``, ``duration_s``) it
+writes ``OUT/summary.json``, ``report.md``, figures (``swarmctl.report``) of what
+it observed, beside ``events.jsonl`` and ``health.jsonl`` (one health line per row,
+with the vehicle time of each vehicle's state it used).
+"""
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+import json
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from .health import limits_from_config
+from .observer import BusObserver
+from .recorder import ObservedRecorder
+from .state import EventLog, MonitorCore
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class MonitorOptions:
+    connect: tuple = ()                 # Zenoh endpoints to connect to
+    listen: tuple = ()                  # Zenoh endpoints to listen on
+    out_dir: Path | None = None
+    duration_s: float | None = None     # None: until stopped
+    rate_hz: float = 2.0                # health lines a second
+    record_hz: float = 10.0             # recorded samples a second (report)
+    stale_s: float = 3.0                # a vehicle without a state this long is silent
+    alert_fraction: float = 0.1
+    drain_s: float = 0.05
+    http: tuple | None = None           # (host, port) of the live page, None: none
+    router: str | None = None
+
+
+@dataclass
+class MonitorStop:
+    """A request to end the monitor now (a signal handler sets it), and why."""
+
+    event: asyncio.Event = field(default_factory=asyncio.Event)
+    reason: str = ""
+
+    def request(self, reason: str) -> None:
+        if not self.event.is_set():
+            self.reason = reason
+            self.event.set()
+
+
+@dataclass
+class MonitorResult:
+    lines: int = 0
+    events: list = field(default_factory=list)
+    written: tuple = ()
+    summary: dict | None = None
+    end_text: str = ""
+    counters: dict = field(default_factory=dict)
+
+
+class Monitor:
+    """The observer + core + recorder of one monitor run (``run(stop)``)."""
+
+    def __init__(self, cfg, session, opts: MonitorOptions, clock: Callable[[], float] = time.monotonic):
+        from ..bus.monitor import HealthPublisher
+        self.cfg, self.session, self.opts = cfg, session, opts
+        self._clock0 = clock()
+        self.clock = lambda: clock() - self._clock0
+        self.limits = limits_from_config(cfg, opts.alert_fraction)
+        out = Path(opts.out_dir) if opts.out_dir else None
+        self.out = out
+        self.core = MonitorCore(self.limits, EventLog(out / "events.jsonl" if out else None),
+                                HealthPublisher(session, cfg.swarm.name))
+        self.health_log = open(out / "health.jsonl", "a", encoding="utf-8") if out else None
+        self.observer = BusObserver(session, cfg.swarm.name, tuple(cfg.vehicle_ids),
+                                    opts.stale_s, self.clock)
+        self.recorder = ObservedRecorder(cfg, 1.0 / opts.record_hz)
+        self.lines = 0
+        self.http_url: str | None = None
+
+    async def run(self, stop: asyncio.Event) -> None:
+        async with self.observer:
+            self.core.event(0.0, "monitor", f"monitor of swarm {self.cfg.swarm.name} started "
+                            f"({self.opts.rate_hz:g} health lines/s)")
+            async with asyncio.TaskGroup() as tg:
+                tasks = []
+                if self.opts.http is not None:
+                    tasks.append(tg.create_task(self._serve_http()))
+                try:
+                    await self._loop(stop)
+                finally:
+                    for t in tasks:
+                        t.cancel()
+
+    async def _loop(self, stop: asyncio.Event) -> None:
+        period = 1.0 / self.opts.rate_hz
+        next_line = 0.0
+        end = self.opts.duration_s
+        while not stop.is_set():
+            t = self.clock()
+            if end is not None and t >= end:
+                return
+            self.drain(t)
+            if self.recorder.due(t):
+                vs, _ = self.observer.vehicle_samples(t)
+                self.recorder.sample(t, vs, self.observer.obstacle_samples(t))
+            if t >= next_line:
+                next_line += period            # on the period's grid; after a stall, from now
+                if next_line <= t:
+                    next_line = t + period
+                self.line(t)
+            try:
+                await asyncio.wait_for(stop.wait(), self.opts.drain_s)
+            except TimeoutError:
+                pass
+
+    def drain(self, t: float) -> None:
+        for e in self.observer.drain() + self.observer.check_silence():
+            self.core.event(t, e.pop("kind"), e.pop("text"), e.pop("vehicle_t_s", None), **e)
+
+    def line(self, t: float):
+        vs, absent = self.observer.vehicle_samples(t)
+        line = self.core.step(t, vs, self.observer.obstacle_samples(t), absent=len(absent))
+        self.lines += 1
+        if self.health_log is not None:
+            row = {k: v for k, v in dataclasses.asdict(line).items()}
+            row["alerts"] = [a.key for a in self.core.last_alerts]
+            row["silent"] = absent
+            times = self.observer.state_times()
+            row["state_t_s"] = {str(s.vehicle_id): times[s.vehicle_id] for s in vs}
+            self.health_log.write(json.dumps(row, separators=(",", ":"), default=list) + "\n")
+            self.health_log.flush()
+        return line
+
+    # ------------------------------------------------------------ live page
+    def snapshot(self) -> dict | None:
+        """The live page's view now (``swarmctl.web.snapshot.live_snapshot``)."""
+        from ..web.snapshot import live_snapshot
+        t = self.clock()
+        vs, _ = self.observer.vehicle_samples(t)
+        obs = self.observer.obstacle_samples(t)
+        line = self.core.last
+        fresh = line is not None and t - line.t_s <= 2.0 / self.opts.rate_hz
+        if not fresh:
+            line = None     # recomputed from the same samples by live_snapshot
+        return live_snapshot(t_s=t, vehicles=vs, limits=self.limits, obstacles=obs,
+                             details=self.observer.details(t), line=line,
+                             alerts=self.core.last_alerts if fresh else None,
+                             desired_m=self.observer.desired_m() or None,
+                             swarm=self.cfg.swarm.name, source="live")
+
+    async def _serve_http(self) -> None:
+        from ..web.server import serve_live
+        host, port = self.opts.http
+
+        def ready(server):
+            self.http_url = server.url
+            print(f"swarmctl monitor: live page at {server.url}", flush=True)
+        await serve_live(self.snapshot, host, port, ready=ready)
+
+    # ----------------------------------------------------------------- end
+    def finish(self, wall_s: float, end_text: str) -> MonitorResult:
+        t = self.clock()
+        self.drain(t)
+        self.core.event(t, "monitor", f"monitor ended: {end_text}")
+        res = MonitorResult(self.lines, list(self.core.events), end_text=end_text,
+                            counters={"received": dict(self.observer.received),
+                                      "dropped": dict(self.observer.dropped)})
+        self.core.close()
+        if self.health_log is not None:
+            self.health_log.close()
+        rec = self.recorder.recording(wall_s, self.core.events, self.observer.desired_m())
+        if self.out is None or rec is None:
+            if rec is None:
+                res.end_text += "; fewer than 2 samples observed: no report"
+            return res
+        from ..report import write_all
+        try:
+            res.summary = write_all(rec, self.out, [("What the monitor observed",
+                                                     self._section(res))])
+            path = self.out / "summary.json"
+            doc = json.loads(path.read_text())
+            doc["monitor"] = {"health_lines": self.lines, "counters": res.counters,
+                              "alerts": [e["text"] for e in self.core.events
+                                         if e["kind"] == "alert"],
+                              "source": "bus (vehicles' own states and statuses)"}
+            path.write_text(json.dumps(doc, indent=2) + "\n")
+        except Exception as exc:   # noqa: BLE001 (the end line says what could not be written)
+            log.exception("report not written")
+            res.end_text += f"; report not written: {type(exc).__name__}: {exc}"
+        res.written = tuple(sorted(p.name for p in self.out.iterdir()))
+        return res
+
+    def _section(self, res: MonitorResult) -> str:
+        raised = [e for e in self.core.events if e["kind"] == "alert"]
+        rows = [f"Observed over the bus (the vehicles' own states and statuses): "
+                f"{self.lines} health lines, {self.recorder.samples} recorded samples at "
+                f"{self.opts.record_hz:g} Hz; received {res.counters['received']}, dropped "
+                f"{res.counters['dropped'] or 'none'}. Attitude, thrust and control columns are "
+                "not observed (empty figures). The report's lambda2 is that of the proximity "
+                "graph (6) of the observed positions; the health line's (health.jsonl) that of "
+                "the heard graph.", "", f"Alerts raised: {len(raised)}", ""]
+        rows += [f"- t = {e['t_s']:.1f} s: {e['text']}" for e in raised[:50]]
+        return "\n".join(rows)
+
+
+async def run_monitor(cfg, opts: MonitorOptions, stop: MonitorStop | None = None,
+                      ready: Callable[[Monitor], None] | None = None) -> MonitorResult:
+    """Open the session, monitor until ``stop`` or ``duration_s``, write, close."""
+    from ..bus.session import SessionSpec, open_session
+    stop = stop or MonitorStop()
+    spec = SessionSpec(listen=tuple(opts.listen), connect=tuple(opts.connect), router=opts.router)
+    session = await asyncio.to_thread(open_session, spec)
+    wall0 = time.perf_counter()
+    try:
+        mon = Monitor(cfg, session, opts)
+        if ready is not None:
+            ready(mon)
+        end_text = "failed"
+        try:
+            await mon.run(stop.event)
+            end_text = (f"stopped by {stop.reason or 'request'}" if stop.event.is_set()
+                        else f"{opts.duration_s:g} s monitored")
+        finally:
+            res = mon.finish(time.perf_counter() - wall0, end_text)
+    finally:
+        await asyncio.to_thread(session.close)
+    return res
+
+
+__all__ = ["Monitor", "MonitorOptions", "MonitorResult", "MonitorStop", "run_monitor"]
