@@ -187,11 +187,101 @@ class ObstacleCfg(_Model):
     t_start_s: float = Field(0.0, ge=0)
 
 
-class FormationCfg(_Model):
-    """d_ij: one value for all pairs, optionally per pair ("1-2": 35)."""
+class ShapeCfg(_Model):
+    """A layout of slots (swarmctl/control/shapes.py): d_ij = slot distances."""
 
-    desired_m: float = Field(gt=0)
+    type: Literal["line", "ring", "grid", "wedge", "custom"]
+    spacing_m: float | None = Field(None, gt=0)
+    heading_deg: float = 0.0                 # counter-clockwise from east
+    points_enu_m: list[Vec3] | None = None   # custom: one slot per vehicle, in vehicle order
+
+    @model_validator(mode="after")
+    def _complete(self):
+        if self.type == "custom":
+            if not self.points_enu_m:
+                raise ValueError("custom shape needs points_enu_m (one [x, y, z] per vehicle)")
+        elif self.spacing_m is None:
+            raise ValueError(f"shape {self.type} needs spacing_m")
+        return self
+
+
+class FormationCfg(_Model):
+    """d_ij: one value for all pairs, optionally per pair ("1-2": 35), or from a shape.
+
+    ``plane: horizontal`` holds every vehicle at ``altitude_m`` above the ground
+    (a separate altitude law; the distance potentials act in the horizontal
+    plane), ``altitude_band_m`` keeps each within [lo, hi] above the ground
+    (docs/paper-mapping.md item 22)."""
+
+    desired_m: float | None = Field(None, gt=0)
     pairs: dict[str, float] = {}
+    shape: ShapeCfg | None = None
+    plane: Literal["free", "horizontal"] = "free"
+    altitude_m: float | None = Field(None, gt=0, le=10000)
+    altitude_band_m: tuple[float, float] | None = None
+    altitude_rate_rps: float = Field(1.0, gt=0, le=20)     # omega of the altitude PD law
+    altitude_sat_m: float = Field(3.0, gt=0, le=100)        # error at which it saturates
+    # weak pull of each vehicle toward its slot r(t) + c_i (the virtual leader; item 23)
+    slot_gain_n_per_m: float = Field(0.3, ge=0, le=10)
+    slot_sat_m: float = Field(3.0, gt=0, le=1000)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _uniform_from_shape(cls, data):
+        # desired_m stays the one number code without a pair table reads: with a shape it
+        # is the spacing (custom: the closest two slots)
+        if isinstance(data, dict) and data.get("desired_m") is None and isinstance(
+                data.get("shape"), dict):
+            sh = data["shape"]
+            spacing = sh.get("spacing_m")
+            if spacing is None and sh.get("points_enu_m"):
+                try:
+                    pts = np.asarray(sh["points_enu_m"], float)
+                    i, j = np.triu_indices(len(pts), 1)
+                    spacing = float(np.linalg.norm(pts[i] - pts[j], axis=1).min()) if len(i) else 1.0
+                except (TypeError, ValueError):
+                    spacing = None
+            if spacing is not None:
+                data = {**data, "desired_m": spacing}
+        return data
+
+    @model_validator(mode="after")
+    def _one_source(self):
+        if self.desired_m is None:
+            raise ValueError("give desired_m or shape")
+        if self.plane == "horizontal" and self.altitude_m is None:
+            raise ValueError("plane horizontal needs altitude_m (above the ground)")
+        if self.plane == "horizontal" and self.altitude_band_m is not None:
+            raise ValueError("give plane horizontal (one altitude) or altitude_band_m, not both")
+        if self.altitude_band_m is not None:
+            lo, hi = self.altitude_band_m
+            if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
+                raise ValueError(f"altitude_band_m {list(self.altitude_band_m)}: need 0 < lo < hi")
+        return self
+
+    @property
+    def uniform_m(self) -> float:
+        """The one d_ij of ``desired_m``, else the shape's spacing (or 0 for custom)."""
+        if self.desired_m is not None:
+            return self.desired_m
+        return self.shape.spacing_m or 0.0
+
+
+class RouteCfg(_Model):
+    """The virtual leader's route (swarmctl/control/reference.py): the formation's
+    centroid from where it starts through ``waypoints_enu_m`` at ``speed_mps``."""
+
+    waypoints_enu_m: list[Vec3] = Field(min_length=1)
+    speed_mps: float = Field(gt=0, le=100)
+    loop: bool = False
+    start_s: float = Field(0.0, ge=0)        # simulated / vehicle time after engagement
+
+    @field_validator("waypoints_enu_m")
+    @classmethod
+    def _finite_points(cls, v):
+        for pt in v:
+            _finite(pt)
+        return v
 
 
 class SimCfg(_Model):
@@ -232,6 +322,7 @@ class MissionCfg(_Model):
     # monitor alert: obstacle closing speed (None: the measured envelope of the law flown)
     obstacle_envelope_mps: float | None = Field(None, gt=0, le=200)
     min_height_m: float = Field(2.0, ge=0, le=1000)  # floor of the safety layer, above each home
+    route: RouteCfg | None = None                # the formation's route (virtual leader)
 
 
 class ScenarioCfg(_Model):
@@ -257,6 +348,10 @@ class ScenarioCfg(_Model):
             dup = sorted({i for i in ids if ids.count(i) > 1})
             raise ValueError(f"vehicles: id {', '.join(map(str, dup))} used more than once "
                              f"(ids {ids})")
+        sh = self.formation.shape
+        if sh is not None and sh.type == "custom" and len(sh.points_enu_m) != len(self.vehicles):
+            raise ValueError(f"formation: shape custom has {len(sh.points_enu_m)} points for "
+                             f"{len(self.vehicles)} vehicles (one per vehicle, in vehicle order)")
         oids = [o.id for o in self.obstacles]
         if len(set(oids)) != len(oids):
             dup = sorted({i for i in oids if oids.count(i) > 1})
@@ -274,9 +369,24 @@ class ScenarioCfg(_Model):
     def start_positions(self) -> np.ndarray:
         return np.array([v.start_enu_m for v in self.vehicles], float)
 
+    def slot_offsets(self) -> np.ndarray | None:
+        """(N,3) slot offsets c_i of ``formation.shape`` (centroid 0), None without a shape."""
+        sh = self.formation.shape
+        if sh is None:
+            return None
+        from .control.shapes import slot_offsets
+        return slot_offsets(sh.type, len(self.vehicles), sh.spacing_m, math.radians(sh.heading_deg),
+                            sh.points_enu_m)
+
     def desired_pair_m(self, pairs_i, pairs_j) -> np.ndarray:
         ids = self.vehicle_ids
-        d = np.full(len(pairs_i), self.formation.desired_m, float)
+        off = self.slot_offsets()
+        if off is not None:
+            from .control.shapes import desired_from_offsets
+            d = desired_from_offsets(off, np.asarray(pairs_i, int), np.asarray(pairs_j, int),
+                                     self.geometry.comm_radius_m)
+        else:
+            d = np.full(len(pairs_i), self.formation.desired_m, float)
         for k, (a, b) in enumerate(zip(pairs_i, pairs_j)):
             key = f"{min(ids[a], ids[b])}-{max(ids[a], ids[b])}"
             if key in self.formation.pairs:
@@ -415,6 +525,8 @@ def check_assumptions(cfg: ScenarioCfg, source: str = "<config>") -> None:
         raise ConfigError(f"{source}: formation: d_{ids[i[k]]}-{ids[j[k]]} = {d[k]:g} m must be > "
                           f"{lo:g} m = {lo_name}")
     linked = graph.in_band(dist, geo.min_separation_m, geo.comm_radius_m, geo.eps_m)
+    if cfg.formation.shape is not None:
+        check_shape(cfg, source, i, j, linked)
     for k in np.flatnonzero(linked & (d >= hi)):
         raise ConfigError(f"{source}: formation: d_{ids[i[k]]}-{ids[j[k]]} = {d[k]:g} m must be < "
                           f"{hi:g} m = {hi_name}, for linked pairs")
@@ -431,3 +543,29 @@ def check_assumptions(cfg: ScenarioCfg, source: str = "<config>") -> None:
                               f"{geo.obstacle_min_separation_m} m (delta_o)")
     if cfg.controller.beta_n <= 0 and cfg.controller.alpha4 <= 0:
         raise ConfigError(f"{source}: controller: beta_n and alpha4 cannot both be 0")
+
+
+def check_shape(cfg: ScenarioCfg, source: str, i, j, linked) -> None:
+    """A shape is held when its own graph (slots within Delta) is connected and every one of
+    its edges is an initial edge (only those attract); a pair linked at the start that the
+    shape puts beyond the holdable bound could only be held by breaking the link."""
+    from .control.shapes import pair_distances
+    sh, geo, ids = cfg.formation.shape, cfg.geometry, cfg.vehicle_ids
+    n = len(ids)
+    c = cfg.slot_offsets()
+    slot_d = pair_distances(c, i, j)
+    lo, lo_name, hi, hi_name = holdable_distances(cfg)
+    edge = slot_d < geo.comm_radius_m
+    what = f"formation.shape ({sh.type}{'' if sh.spacing_m is None else f', spacing {sh.spacing_m:g} m'})"
+    if n > 1 and not graph.is_connected(n, i[edge], j[edge]):
+        raise ConfigError(f"{source}: {what}: its slots are not connected within comm_radius_m "
+                          f"= {geo.comm_radius_m:g} m (the formed shape would lose its graph)")
+    for k in np.flatnonzero(edge & ~linked):
+        raise ConfigError(f"{source}: {what}: vehicles {ids[i[k]]} and {ids[j[k]]} are "
+                          f"{slot_d[k]:.2f} m apart in the shape but not linked at the start "
+                          f"(only initial edges attract): start them within "
+                          f"comm_radius_m = {geo.comm_radius_m:g} m")
+    for k in np.flatnonzero(linked & (slot_d >= hi)):
+        raise ConfigError(f"{source}: {what}: vehicles {ids[i[k]]} and {ids[j[k]]} start linked "
+                          f"but the shape puts them {slot_d[k]:.2f} m apart, not < {hi:g} m = "
+                          f"{hi_name}: start them farther apart or change the shape")

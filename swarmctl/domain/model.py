@@ -138,7 +138,7 @@ def pair_terms(cfg: ScenarioCfg, model: SwarmModel, p_enu_m):
     pos = np.minimum(pos, max(len(model.initial_edge_keys) - 1, 0))
     attract = (model.initial_edge_keys[pos] == keys) if len(model.initial_edge_keys) else \
         np.zeros(len(keys), bool)
-    if cfg.formation.pairs:
+    if cfg.formation.pairs or cfg.formation.shape is not None:
         desired = cfg.desired_pair_m(i, j)
     else:
         desired = np.full(len(i), model.desired_uniform_m)
