@@ -280,6 +280,18 @@ function drawPanel(snap) {
     }));
   }
   $("alert-count").textContent = snap.alerts.length;
+  const evs = snap.events;
+  $("events-box").hidden = !Array.isArray(evs) || !evs.length;
+  if (Array.isArray(evs)) {
+    const ek = evs.map((e) => e.t_s + e.text).join("\n"), eu = $("events");
+    if (eu.dataset.keys !== ek) {
+      eu.dataset.keys = ek;
+      eu.replaceChildren(...evs.map((e) => {
+        const li = document.createElement("li"); li.dataset.kind = e.kind;
+        li.textContent = `${fmt(e.t_s, 1)} s ${e.kind}: ${e.text}`; return li;
+      }));
+    }
+  }
 }
 
 function drawPlots(snap) {
