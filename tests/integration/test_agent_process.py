@@ -29,6 +29,7 @@ REPO = Path(__file__).resolve().parents[2]
 CFG = "configs/paper-6dof.yaml"
 SWARMCTL = [sys.executable, "-c", "import sys; from swarmctl.cli.main import main; sys.exit(main())"]
 PX4_AUTO_LOITER = (4 << 16) | (3 << 24)
+PX4_AUTO_TAKEOFF = (4 << 16) | (2 << 24)
 ARDUCOPTER_GUIDED = 4
 MAV_MODE_FLAG_SAFETY_ARMED = 128
 GROUND_Z = -30.0
@@ -100,16 +101,78 @@ def ap_world(tmp_path_factory):
         bridge.kill()
 
 
+class UdpRelay:
+    """A MAVLink radio between the bridge's vehicle ``vid`` and its agent: it takes
+    the bridge's packets on the agent's usual port and forwards them to ``agent_port``
+    (and the agent's back), or, while ``cut``, drops both ways. It decodes what the
+    autopilot sends either way, so the test sees the vehicle while the agent cannot:
+    ``seen`` holds (time_boot_ms, custom_mode, armed, relative_alt_m, cut)."""
+
+    def __init__(self, world, vid: int):
+        import socket
+        import threading
+
+        from pymavlink.dialects.v20 import common as mavlink2
+        self.agent_port = ports.free_udp_port()
+        self.cut = False
+        self.seen: list[tuple] = []
+        self._mav = mavlink2.MAVLink(None)
+        self._mav.robust_parsing = True
+        self._bridge_side = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._bridge_side.bind(("127.0.0.1", world["udp"] + vid - 1))
+        self._agent_side = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._agent_side.bind(("127.0.0.1", 0))
+        self._stop = threading.Event()
+        self._alt = None
+        self._t = threading.Thread(target=self._run, daemon=True)
+        self._t.start()
+
+    def _watch(self, data: bytes) -> None:
+        for msg in self._mav.parse_buffer(data) or []:
+            kind = msg.get_type()
+            if kind == "GLOBAL_POSITION_INT":
+                self._alt = msg.relative_alt / 1000.0
+                self._time = msg.time_boot_ms
+            elif kind == "HEARTBEAT" and msg.autopilot != 8 and getattr(self, "_time", None):
+                self.seen.append((self._time, msg.custom_mode,
+                                  bool(msg.base_mode & MAV_MODE_FLAG_SAFETY_ARMED),
+                                  self._alt, self.cut))
+
+    def _run(self) -> None:
+        import select
+        bridge_addr = None
+        while not self._stop.is_set():
+            ready, _, _ = select.select([self._bridge_side, self._agent_side], [], [], 0.05)
+            for sk in ready:
+                data, addr = sk.recvfrom(65536)
+                if sk is self._bridge_side:
+                    bridge_addr = addr
+                    self._watch(data)
+                    if not self.cut:
+                        self._agent_side.sendto(data, ("127.0.0.1", self.agent_port))
+                elif not self.cut and bridge_addr is not None:
+                    self._bridge_side.sendto(data, bridge_addr)
+
+    def vehicle_time_s(self) -> float:
+        return self.seen[-1][0] / 1000.0 if self.seen else 0.0
+
+    def close(self) -> None:
+        self._stop.set()
+        self._t.join(5)
+        self._bridge_side.close()
+        self._agent_side.close()
+
+
 class AgentProc:
-    def __init__(self, world, vid: int, zenoh=(), extra=()):
+    def __init__(self, world, vid: int, zenoh=(), extra=(), mavlink=None):
         self.vid, self.world = vid, world
         self.port = ports.free_tcp_port()
         self.log = world["tmp"] / f"agent{vid}.log"
         self.tlog = world["tmp"] / f"agent{vid}.tlog"
         self.p = subprocess.Popen(
             SWARMCTL + ["agent", "--config", CFG, "--vehicle", str(vid),
-                        "--mavlink", f"tcp:127.0.0.1:{world['tcp'] + 10 * (vid - 1)}"
-                        if "tcp" in world else f"udpin:127.0.0.1:{world['udp'] + vid - 1}",
+                        "--mavlink", mavlink or (f"tcp:127.0.0.1:{world['tcp'] + 10 * (vid - 1)}"
+                        if "tcp" in world else f"udpin:127.0.0.1:{world['udp'] + vid - 1}"),
                         "--listen", f"tcp/127.0.0.1:{self.port}", "--allow-param-set",
                         "--tlog", str(self.tlog), *[a for ep in zenoh for a in ("--zenoh", ep)],
                         *extra, *world["common"]],
@@ -203,14 +266,41 @@ def _take_off_and_climb(a, vid: int) -> dict:
     raise AssertionError(f"vehicle {vid} did not climb:\n{a.text()[-3000:]}")
 
 
-def test_agent_holds_an_airborne_vehicle_on_sigterm(world):
-    a = AgentProc(world, 2)
+def test_agent_loses_its_link_on_wall_time_holds_when_back_and_on_sigterm(world):
+    """Vehicle 2 climbing (AUTO.TAKEOFF by the operator's `takeoff`) through a relay
+    (a radio the test can cut). The link cut: the agent's process hears nothing, its
+    vehicle clock stops, so only its own wall clock can time the silence: after
+    link_timeout_s (3 s) without HEARTBEAT it logs takeoff -> link_lost; meanwhile
+    the autopilot, which the relay still hears, goes on with its take-off by itself
+    (armed, climbing, AUTO.TAKEOFF then AUTO.LOITER: NAV_DLL_ACT 0, no data-link
+    failsafe). The link back: the agent holds it (link_lost -> hold, AUTO.LOITER).
+    Then SIGTERM: airborne, so the agent leaves it in the autopilot's position hold."""
+    relay = UdpRelay(world, 2)
+    a = AgentProc(world, 2, mavlink=f"udpin:127.0.0.1:{relay.agent_port}")
     try:
         row = _take_off_and_climb(a, 2)
         assert row["state"] == "takeoff" and row["mode"] == "AUTO.TAKEOFF"
+        relay.cut = True
+        t_cut = relay.vehicle_time_s()
+        a.wait_log("vehicle 2 lifecycle: takeoff -> link_lost (link_lost)", 20)
+        t_lost = relay.vehicle_time_s()
+        relay.cut = False
+        a.wait_log("vehicle 2 lifecycle: link_lost -> hold (link_back)", 20)
+        t_end = time.monotonic() + 20
+        while relay.seen[-1][1] != PX4_AUTO_LOITER or relay.seen[-1][4]:
+            assert time.monotonic() < t_end, relay.seen[-1]
+            time.sleep(0.1)
         text = a.terminate()
     finally:
         a.close()
+        relay.close()
+    # silent for its link timeout (3 s of the real-time vehicle's clock), not much more
+    assert 3.0 - 0.3 <= t_lost - t_cut < 3.0 + 2.0, (t_cut, t_lost)
+    during = [s for s in relay.seen if s[4]]
+    assert during and all(armed for _, _, armed, _, _ in during)        # its own take-off
+    assert {mode for _, mode, *_ in during} <= {PX4_AUTO_TAKEOFF, PX4_AUTO_LOITER}
+    assert during[-1][3] > during[0][3]                                # still climbing
+    assert "-> land (" not in text                                      # no landing asked
     assert a.p.returncode == 128 + signal.SIGTERM, text[-2000:]
     assert "vehicle 2: airborne: position hold (AUTO.LOITER)" in text.strip().splitlines()[-1]
     hb = _from_autopilot(a.tlog, 2, "HEARTBEAT")

@@ -4,7 +4,8 @@
   disarmed in its autopilot's land mode, which refuses arming (PX4: AUTO.LAND
   carries mode_req_prevent_arming); the agent has to leave it, arm, take off
   and rejoin the formation, and the run must go on.
-- `resume` of a held vehicle that hears no neighbour is refused with the
+- `hold` in flight: the neighbours keep d_ij to the held vehicle; `resume` of a
+  held vehicle that hears no neighbour is refused with the
   reason (the formation would drop back to hold at once); the health line
   counts it as on hold; once it hears its neighbours again, resume is accepted.
 - `stop --hold S` lands each vehicle S s of vehicle time after the command.
@@ -16,6 +17,7 @@ import pytest
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 DELTA, BIG_DELTA = 5.0, 50.0
+D_IJ = 40.0                            # geometry.desired_m of paper-6dof
 GROUND_Z = -30.0                       # sim.ground_z_m of paper-6dof
 ATTITUDE_MODE = {"px4": "OFFBOARD", "ardupilot": "GUIDED"}
 
@@ -53,8 +55,10 @@ def test_takeoff_restarts_a_landed_vehicle_which_rejoins(flavour_flight):
 def test_resume_is_refused_while_it_cannot_take_effect(flavour_flight):
     f = flavour_flight
     a2 = next(a for a in f.agents if a.vehicle_id == 2)
+    f.wait(lambda s: all(ph == "formation" for ph in s.phases.values()), 150, "all in formation")
     r = f.cli("hold", "--vehicle", "2")
     assert r.returncode == 0 and "formation -> hold" in r.stdout, r.stdout + r.stderr
+    t_hold = f.last().t_s
     a2.bus.neighbours = lambda: {}          # vehicle 2's radio hears nobody any more
     a2.rejoin.last_heard_enu_m.clear()       # and it has nowhere to rejoin them
     try:
@@ -69,9 +73,23 @@ def test_resume_is_refused_while_it_cannot_take_effect(flavour_flight):
         assert "vehicles ok 2/3 (on hold: 2)" in f.cli("watch", "--once").stdout
     finally:
         del a2.bus.neighbours               # heard again
+    held = [s for s in f.since(t_hold) if s.phases[2] == "hold"]
     r = f.cli("resume", "--vehicle", "2")
     assert r.returncode == 0 and "accepted: hold -> formation" in r.stdout, r.stdout + r.stderr
-    f.wait(lambda s: s.phases[2] == "formation", 30, "vehicle 2 in formation")
+    back = f.wait(lambda s: s.phases[2] == "formation", 30, "vehicle 2 in formation")
+    # while 2 held still in the autopilot's position hold (it still publishes where it is),
+    # 1 and 3 kept d_ij = 40 m to it: the potential's minimum does not care whether a
+    # neighbour moves; after resume the formation goes on at d_ij
+    after = f.wait(lambda s: s.t_s > back.t_s + 5.0, 60, "5 s of the resumed formation")
+    assert held[-1].t_s - held[0].t_s > 1.0
+    span = np.linalg.norm(held[-1].p[2] - held[0].p[2])
+    to_2 = [float(np.linalg.norm(s.p[k] - s.p[2])) for s in held for k in (1, 3)]
+    print(f"held: moved {span:.2f} m, distances to it {min(to_2):.2f}..{max(to_2):.2f} m")
+    assert span < 1.0                                        # it did hold
+    assert DELTA < min(to_2) and max(abs(d - D_IJ) for d in to_2) < 1.0   # "at d_ij" as elsewhere
+    resumed = [x for s in f.since(back.t_s) for x in _distances(s.p)]
+    assert max(abs(d - D_IJ) for d in resumed) < 1.0
+    assert after.phases == {1: "formation", 2: "formation", 3: "formation"}
 
 
 def test_stop_holds_then_lands_after_hold_s_of_vehicle_time(flavour_flight):
