@@ -1,8 +1,9 @@
 """Layer contracts of the source tree, checked by walking every module's imports (ast).
 
 Layers point one way: the control law and the shared domain at the bottom
-(``swarmctl.frames`` < ``swarmctl.control`` < ``swarmctl.config`` <
-``swarmctl.domain``, each importing only its own layer or a lower one); link,
+(leaf modules such as ``swarmctl.frames`` < ``swarmctl.control`` <
+``swarmctl.config`` < ``swarmctl.domain``, each importing only its own layer or
+a lower one); link,
 bus, simulator, bridge, agent above; the CLI on top. Nothing that flies a real
 vehicle imports the simulator (``sitl_bridge``, ``swarmctl.sim``,
 ``swarmctl.scenario``); only the commands that start the bridge do. No module
@@ -20,7 +21,10 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("swarmctl", "sitl_bridge")
 
 # bottom layers, lowest first: a module of one imports only its own layer or lower ones
-BOTTOM = ("swarmctl.frames", "swarmctl.control", "swarmctl.config", "swarmctl.domain")
+# (layer 0: leaf modules importing nothing of the project)
+LAYERS = (("swarmctl.frames", "swarmctl.signing_key"), ("swarmctl.control",),
+          ("swarmctl.config",), ("swarmctl.domain",))
+BOTTOM = tuple(p for layer in LAYERS for p in layer)
 # what flies a real vehicle (or talks to one): never the simulator
 REAL = ("swarmctl.agent", "swarmctl.link", "swarmctl.bus", "swarmctl.cli") + BOTTOM
 SIMULATOR = ("sitl_bridge", "swarmctl.sim", "swarmctl.scenario")
@@ -111,9 +115,9 @@ def violations(root: Path) -> list[str]:
             if (mod, shown) in ALLOWED or not _under(target, PACKAGES):
                 continue
             where = f"{path.relative_to(root)}:{imp.line}: {mod} imports {shown}"
-            layer = next((k for k, p in enumerate(BOTTOM) if _under(mod, [p])), None)
+            layer = next((k for k, ps in enumerate(LAYERS) if _under(mod, ps)), None)
             if layer is not None:
-                t_layer = next((k for k, p in enumerate(BOTTOM) if _under(target, [p])), None)
+                t_layer = next((k for k, ps in enumerate(LAYERS) if _under(target, ps)), None)
                 # `import swarmctl.control.x` names the package swarmctl too: not a dependency
                 if target != "swarmctl" and (t_layer is None or t_layer > layer):
                     out.append(f"{where} (a bottom layer imports {target}, above it)")

@@ -5,7 +5,10 @@ and testable without it.  ``swarmctl.bus.session`` re-exports all of this.
 
 Key space (ids and swarm names are ``[A-Za-z0-9_-]{1,64}``)::
 
-    swarmctl/<swarm>/vehicles/<id>/state     binary VehicleState
+    swarmctl/<swarm>/vehicles/<id>/state     binary VehicleState (flat layout, bus.spatial off)
+    swarmctl/<swarm>/cells/<cx>_<cy>_<cz>/vehicles/<id>/state
+                                             binary VehicleState (spatial layout, bus.spatial on:
+                                             the cell of swarm.cells holding the position)
     swarmctl/<swarm>/vehicles/<id>/status    JSON VehicleStatus
     swarmctl/<swarm>/obstacles/<id>          binary ObstacleState
     swarmctl/<swarm>/health                  JSON SwarmHealth
@@ -18,6 +21,7 @@ from dataclasses import dataclass
 
 ROOT = "swarmctl"
 _NAME_RE = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+_CELL_INDEX_RE = re.compile(r"^-?[0-9]{1,9}$")
 
 
 def _name(x: object, what: str) -> str:
@@ -31,6 +35,37 @@ def _name(x: object, what: str) -> str:
 def state_key(swarm: str, vehicle_id: int) -> str:
     """Key of vehicle ``vehicle_id``'s binary state."""
     return f"{ROOT}/{_name(swarm, 'swarm')}/vehicles/{_name(int(vehicle_id), 'id')}/state"
+
+
+def cell_name(cell) -> str:
+    """``<cx>_<cy>_<cz>``: the key part of a cell (signed integer indices)."""
+    cx, cy, cz = (int(k) for k in cell)
+    return f"{cx}_{cy}_{cz}"
+
+
+def parse_cell(part: str) -> tuple[int, int, int] | None:
+    """The cell of a ``<cx>_<cy>_<cz>`` key part; ``None`` when it is not one."""
+    xs = part.split("_")
+    if len(xs) != 3 or not all(_CELL_INDEX_RE.match(x) for x in xs):
+        return None
+    return int(xs[0]), int(xs[1]), int(xs[2])
+
+
+def cell_state_key(swarm: str, cell, vehicle_id: int) -> str:
+    """Key of vehicle ``vehicle_id``'s binary state published from ``cell`` (spatial layout)."""
+    return (f"{ROOT}/{_name(swarm, 'swarm')}/cells/{cell_name(cell)}/vehicles/"
+            f"{_name(int(vehicle_id), 'id')}/state")
+
+
+def cell_states_key(swarm: str, cell) -> str:
+    """Key expression matching every vehicle state published from ``cell``."""
+    return f"{ROOT}/{_name(swarm, 'swarm')}/cells/{cell_name(cell)}/vehicles/*/state"
+
+
+def every_state_key(swarm: str) -> str:
+    """Key expression matching every vehicle state of the swarm in either layout (flat and
+    every cell): what hears everyone (a monitor, an agent with bus.spatial off)."""
+    return f"{ROOT}/{_name(swarm, 'swarm')}/**/vehicles/*/state"
 
 
 def status_key(swarm: str, vehicle_id: int) -> str:
@@ -55,7 +90,8 @@ def cmd_key(swarm: str, target: int | str, command: str) -> str:
 
 
 def all_states_key(swarm: str) -> str:
-    """Key expression matching every vehicle state of the swarm."""
+    """Key expression matching every vehicle state of the swarm's flat layout (see
+    ``every_state_key`` for both layouts)."""
     return f"{ROOT}/{_name(swarm, 'swarm')}/vehicles/*/state"
 
 
@@ -77,12 +113,13 @@ def target_cmd_key(swarm: str, target: int | str) -> str:
 @dataclass(frozen=True)
 class ParsedKey:
     """A concrete bus key split into its parts (``kind`` in state, status,
-    obstacle, health, cmd)."""
+    obstacle, health, cmd; ``cell`` of a state of the spatial layout)."""
 
     swarm: str
     kind: str
     ident: str = ""
     command: str = ""
+    cell: tuple[int, int, int] | None = None
 
 
 def parse_key(key: str) -> ParsedKey | None:
@@ -91,6 +128,11 @@ def parse_key(key: str) -> ParsedKey | None:
     if len(parts) < 3 or parts[0] != ROOT or not _NAME_RE.match(parts[1]):
         return None
     swarm, rest = parts[1], parts[2:]
+    if len(rest) == 5 and rest[0] == "cells" and rest[2] == "vehicles" and rest[4] == "state":
+        cell = parse_cell(rest[1])
+        if cell is not None and rest[3].isdigit() and len(rest[3]) <= 10:
+            return ParsedKey(swarm, "state", rest[3], cell=cell)
+        return None
     if len(rest) == 3 and rest[0] == "vehicles" and rest[2] in ("state", "status"):
         if rest[1].isdigit() and len(rest[1]) <= 10:
             return ParsedKey(swarm, rest[2], rest[1])

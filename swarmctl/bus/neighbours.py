@@ -22,6 +22,14 @@ agent's control loop (a safety problem, not a throughput one).  Loss is
 already part of the model (range dropout, timeouts).  Anything that must
 arrive (operator commands) goes through queryables (``commands.py``),
 whose replies are explicit and bounded by timeouts.
+
+Spatial layout (``cells=CellGrid(...)``, ``bus.spatial``): the state is
+published under the key of the cell holding the vehicle's position and the
+bus subscribes one ring per cell of its ``CellSet`` (``cells.py``), re-subscribing
+as the vehicle moves (on every ``set_own_position``/``publish_state``), so
+samples of vehicles far beyond Delta never reach it.  Without cells, states
+are published in the flat layout and every state of the swarm (either layout)
+is heard.
 """
 from __future__ import annotations
 
@@ -34,14 +42,17 @@ import zenoh
 
 from ..aio import cancel_and_wait
 from . import codec
+from .cells import Cell, CellGrid, CellSet
 from .codec import ObstacleState, VehicleState, VehicleStatus
 from .filters import (BusCounters, Clock, HeardObstacle, HeardState, MonotonicClock,
                       NeighbourParams, NeighbourTable)
-from .session import all_obstacles_key, all_states_key, obstacle_key, state_key, status_key
+from .session import (all_obstacles_key, cell_state_key, cell_states_key, every_state_key,
+                      obstacle_key, state_key, status_key)
 
 log = logging.getLogger(__name__)
 STATE_CONGESTION = zenoh.CongestionControl.DROP
 STATE_PRIORITY = zenoh.Priority.DATA_HIGH
+STATE_PUBLISHERS_KEPT = 4   # cells whose publisher stays declared (a vehicle on a cell face)
 
 
 def threadsafe_sink(loop: asyncio.AbstractEventLoop,
@@ -74,13 +85,15 @@ class NeighbourBus:
     samples and expires entries.  ``first_seq``: seq of the first ``publish_own``
     (a restarted agent can continue above its old seq; otherwise receivers
     re-accept it after their replay guard's ``replay_forget_s`` of silence).
+    ``cells``: the spatial layout's grid (None: the flat layout, hears everyone).
     """
 
     def __init__(self, session: zenoh.Session, swarm: str, own_id: int,
                  params: NeighbourParams, clock: Clock | None = None, *,
                  queue_max: int = 1024, tick_s: float = 0.01,
                  congestion_control: zenoh.CongestionControl = STATE_CONGESTION,
-                 subscribe_obstacles: bool = True, first_seq: int = 0) -> None:
+                 subscribe_obstacles: bool = True, first_seq: int = 0,
+                 cells: CellGrid | None = None) -> None:
         self.session = session
         self.swarm = swarm
         self.own_id = int(own_id)
@@ -98,22 +111,29 @@ class NeighbourBus:
         self._status_pub: zenoh.Publisher | None = None
         self._task: asyncio.Task | None = None
         self._closing = False
+        self._entered = False
+        self._cellset = CellSet(cells) if cells is not None else None
+        self._fixed_rings: list = []
+        self._cell_rings: dict[Cell, object] = {}       # cell -> its ring subscriber
+        self._cell_pubs: dict[Cell, zenoh.Publisher] = {}
+        self.resubscriptions = 0                       # cells added or removed so far
         self.session_lost = False      # our session died: see _session_gone
         self.unsent = 0                # states not sent since
 
     # -------------------------------------------------------- lifecycle
     async def __aenter__(self) -> "NeighbourBus":
-        self._state_pub = self.session.declare_publisher(
-            state_key(self.swarm, self.own_id), congestion_control=self._cc,
-            priority=STATE_PRIORITY, express=True)
+        if self._cellset is None:
+            self._state_pub = self._declare_state_pub(state_key(self.swarm, self.own_id))
         self._status_pub = self.session.declare_publisher(
             status_key(self.swarm, self.own_id), congestion_control=zenoh.CongestionControl.DROP)
-        keys = [all_states_key(self.swarm)]
+        keys = [] if self._cellset is not None else [every_state_key(self.swarm)]
         if self._subscribe_obstacles:
             keys.append(all_obstacles_key(self.swarm))
-        self._rings = [self.session.declare_subscriber(k, zenoh.handlers.RingChannel(self.queue_max))
-                       for k in keys]
-        self._entities = [self._state_pub, self._status_pub, *self._rings]
+        self._fixed_rings = [self._declare_ring(k) for k in keys]
+        self._rings = list(self._fixed_rings)
+        self._entities = [e for e in (self._state_pub, self._status_pub) if e is not None]
+        self._entities += self._fixed_rings
+        self._entered = True
         self._task = asyncio.create_task(self._pump(), name=f"bus-pump-{self.own_id}")
         return self
 
@@ -122,13 +142,65 @@ class NeighbourBus:
             self._closing = True          # ends the pump even if a cancel got lost
             await cancel_and_wait(self._task)
             self._task = None
-        for ent in reversed(self._entities):
+        self._entered = False
+        for ent in [*reversed(self._entities), *self._cell_rings.values(),
+                    *self._cell_pubs.values()]:
             try:
                 ent.undeclare()
             except Exception:  # session may already be closed
                 pass
         self._entities = []
         self._rings = []
+        self._cell_rings.clear()
+        self._cell_pubs.clear()
+        if self._cellset is not None:
+            self._cellset = CellSet(self._cellset.grid)
+
+    def _declare_ring(self, key: str):
+        return self.session.declare_subscriber(key, zenoh.handlers.RingChannel(self.queue_max))
+
+    def _declare_state_pub(self, key: str) -> zenoh.Publisher:
+        return self.session.declare_publisher(key, congestion_control=self._cc,
+                                              priority=STATE_PRIORITY, express=True)
+
+    # ------------------------------------------------------ spatial layout
+    @property
+    def cells(self) -> frozenset:
+        """The cells listened to (empty in the flat layout)."""
+        return frozenset(self._cell_rings)
+
+    def _move_cells(self, p_enu_m) -> None:
+        """Re-subscribe to the cells of our new position (``CellSet``, with hysteresis)."""
+        if not self._entered or self.session_lost:
+            return
+        added, removed = self._cellset.update(p_enu_m)
+        if not (added or removed):
+            return
+        try:
+            for cell in removed:
+                ring = self._cell_rings.pop(cell, None)
+                if ring is not None:
+                    self._drain(ring)     # what arrived before it goes is still heard
+                    ring.undeclare()
+            for cell in sorted(added):
+                self._cell_rings[cell] = self._declare_ring(cell_states_key(self.swarm, cell))
+        except zenoh.ZError as exc:
+            self._session_gone(exc)
+            return
+        self.resubscriptions += len(added) + len(removed)
+        self._rings = [*self._fixed_rings, *self._cell_rings.values()]
+
+    def _cell_publisher(self, p_enu_m) -> zenoh.Publisher:
+        """The publisher of the cell holding ``p_enu_m`` (the last few stay declared)."""
+        cell = self._cellset.grid.cell_of(p_enu_m)
+        pub = self._cell_pubs.pop(cell, None)
+        if pub is None:
+            pub = self._declare_state_pub(cell_state_key(self.swarm, cell, self.own_id))
+            if len(self._cell_pubs) >= STATE_PUBLISHERS_KEPT:
+                oldest = next(iter(self._cell_pubs))
+                self._cell_pubs.pop(oldest).undeclare()
+        self._cell_pubs[cell] = pub      # most recently used last
+        return pub
 
     # ------------------------------------------------------- receive side
     def process(self) -> None:
@@ -137,18 +209,21 @@ class NeighbourBus:
         every ``tick_s``; the agent calls it before each control step; call it
         yourself after moving a manual clock for an immediate effect."""
         self._last_process_s = time.monotonic()
-        ingest = self.table.ingest
         try:
             for ring in self._rings:
-                n = 0
-                while (sample := ring.try_recv()) is not None:
-                    n += 1
-                    ingest(str(sample.key_expr), sample.payload.to_bytes())
-                if n >= self.queue_max:
-                    self.table.note_overflow()   # full ring: its oldest samples were overwritten
+                self._drain(ring)
         except zenoh.ZError as exc:
             self._session_gone(exc)
         self.table.advance()         # a dead session hears nothing: its neighbours expire
+
+    def _drain(self, ring) -> None:
+        ingest = self.table.ingest
+        n = 0
+        while (sample := ring.try_recv()) is not None:
+            n += 1
+            ingest(str(sample.key_expr), sample.payload.to_bytes())
+        if n >= self.queue_max:
+            self.table.note_overflow()   # full ring: its oldest samples were overwritten
 
     def _session_gone(self, exc: Exception) -> None:
         """Our own session died (closed under us): nothing more is heard or sent.
@@ -168,20 +243,25 @@ class NeighbourBus:
 
     # ---------------------------------------------------------- send side
     def set_own_position(self, p_enu_m) -> None:
-        """Where this vehicle is now (gates range dropout of what it hears)."""
+        """Where this vehicle is now (gates range dropout of what it hears; in the spatial
+        layout, also which cells it listens to)."""
         self.table.set_own_position(p_enu_m)
+        if self._cellset is not None:
+            self._move_cells(p_enu_m)
 
     def publish_state(self, st: VehicleState) -> None:
         """Publish ``st`` (must be ours) and take its position as our own."""
-        if st.vehicle_id != self.own_id or self._state_pub is None:
+        if st.vehicle_id != self.own_id or not self._entered:
             raise ValueError("publish_state needs an entered bus and our own vehicle id")
-        self.table.set_own_position(st.position_enu_m)
+        self.set_own_position(st.position_enu_m)
         self._seq = max(self._seq, st.seq + 1)
         if self.session_lost:
             self.unsent += 1
             return
         try:
-            self._state_pub.put(codec.encode_vehicle_state(st))
+            pub = self._state_pub if self._cellset is None else \
+                self._cell_publisher(st.position_enu_m)
+            pub.put(codec.encode_vehicle_state(st))
         except zenoh.ZError as exc:
             self.unsent += 1
             self._session_gone(exc)
