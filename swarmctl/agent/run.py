@@ -28,6 +28,7 @@ import numpy as np
 
 from ..bus.neighbours import ObstaclePublisher
 from ..bus.session import SessionSpec, local_endpoint, open_session
+from ..security.setup import RunKeys
 from ..ports import free_tcp_port, free_udp_block
 from ..config import ScenarioCfg
 from ..control import graph
@@ -51,12 +52,14 @@ class RunOptions:
     engage_timeout_s: float = 120.0    # vehicle time for every agent to reach formation
     zenoh_router: str | None = None
     record_latency: bool = False       # agents keep telemetry->setpoint latencies (bench)
+    keys_dir: str | None = None        # the swarm's key directory: mutual TLS + signed commands
     # seconds of vehicle time without HEARTBEAT before an agent calls the autopilot link
     # lost (the agents' links run on the bridge's clock: the whole world is simulated)
     link_timeout_s: float = 3.0
     # called about twice a second of wall time with one line on where the run is (a terminal
     # shows it; None: quiet)
     progress: Callable[[str], None] | None = None
+    http: tuple | None = None          # (host, port): serve the live page there (swarmctl.web)
 
 
 @dataclass
@@ -284,9 +287,12 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
     auto_arm = True if cfg.mission.auto_arm is None else bool(cfg.mission.auto_arm)
 
     hub_port = free_tcp_port()
-    hub_spec = SessionSpec(listen=(local_endpoint(hub_port),), router=opts.zenoh_router)
+    keys = RunKeys(str(opts.keys_dir), cfg.swarm.name) if opts.keys_dir else None
+    hub_spec = SessionSpec(listen=(local_endpoint(hub_port),), router=opts.zenoh_router,
+                           security=keys.hub.spec if keys else None)
     hub = await asyncio.to_thread(open_session, hub_spec)
-    announced = announce_hub(cfg.swarm.name, local_endpoint(hub_port), out)
+    hub_ep = local_endpoint(hub_port)
+    announced = announce_hub(cfg.swarm.name, "tls/" + hub_ep[4:] if keys else hub_ep, out)
     if not auto_arm:
         print("swarmctl run: mission.auto_arm is off: the vehicles wait on the ground for "
               "`swarmctl takeoff` (no engage timeout; --max-wall bounds the run)", flush=True)
@@ -298,6 +304,7 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
     from ..monitor import RunMonitor
     monitor = RunMonitor(cfg, hub, out, events)
     rec = _Recorder(cfg, bridge, agents, 1.0 / (opts.record_hz or cfg.sim.record_hz))
+    page = None
     phase_wall = {}
     end = {"reason": "error", "text": "run failed before it started"}
     error = None
@@ -306,6 +313,10 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
         return ", ".join(f"{a.vehicle_id}={a.phase.value}" for a in agents)
 
     try:
+        if opts.http is not None:
+            from ..web.inprocess import start_run_page   # listening before the bridge starts
+            page = await start_run_page(cfg, opts.http, bridge, agents,
+                                        lambda t: t - rec.time_origin(), monitor)
         async with bridge:
             for s in specs:
                 if s.id in agent_urls:
@@ -315,15 +326,18 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
                     url = f"tcp:{host}:{port}"
                 else:
                     url = f"udpin:127.0.0.1:{14540 + s.id - 1}"
+                secured = keys.vehicle(s.id) if keys else None
                 spec = SessionSpec(listen=(local_endpoint(free_tcp_port()),),
-                                   connect=(local_endpoint(hub_port),))
+                                   connect=(local_endpoint(hub_port),),
+                                   security=secured.spec if secured else None)
                 sessions.append(await asyncio.to_thread(open_session, spec))
                 tlog = str(out / f"vehicle{s.id}.tlog") if out else None
                 agents.append(Agent(cfg, s.id, sessions[-1],
                                     AgentOptions(url, allow_param_set=True, tlog_path=tlog,
                                                  record_latency=opts.record_latency,
                                                  link_timeout_s=opts.link_timeout_s,
-                                                 clock=lambda: bridge.t_s, auto_arm=auto_arm)))
+                                                 clock=lambda: bridge.t_s, auto_arm=auto_arm,
+                                                 command_verifier=secured and secured.verifier)))
             obstacle_pub = ObstaclePublisher(hub, cfg.swarm.name)
             # every frame from here on, the take-off included (not before every agent exists:
             # the bridge runs frames while they are created)
@@ -388,10 +402,13 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
             try:
                 async with asyncio.TaskGroup() as tg:
                     tasks = [tg.create_task(_run_agent(a, stop)) for a in agents]
+                    page_task = tg.create_task(page.run()) if page is not None else None
                     try:
                         end = await supervise()
                     finally:
                         stop.set()
+                        if page_task is not None:
+                            page_task.cancel()
                     # bounded: an agent stuck in a command is cancelled (its link still closes)
                     _done, stuck = await asyncio.wait(tasks, timeout=AGENT_EXIT_WALL_S)
                     for task in stuck:
@@ -410,6 +427,8 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
         events.append(ev)
         monitor.log.write({**ev, "t_s": round(ev["t_s"], 3), "vehicle_t_s": round(bridge.t_s, 3)})
         monitor.close(agents)
+        if page is not None:
+            await page.close()
         for f in announced:
             f.unlink(missing_ok=True)
         for s in sessions + [hub]:

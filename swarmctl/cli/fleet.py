@@ -16,6 +16,8 @@ def register(sub, add_scenario_args) -> None:
     run.add_argument("--ports", choices=["auto", "default"], default="auto",
                      help="auto: free ports; default: 14540+i (UDP) / 5760+10i (TCP)")
     run.add_argument("--max-wall", type=float, default=1800.0, help="hard wall-time bound, s")
+    run.add_argument("--http", metavar="HOST:PORT",
+                     help="serve the live page here while the run flies, e.g. 127.0.0.1:8080")
     run.set_defaults(func=cmd_run)
 
     agent = sub.add_parser("agent", help="run the agent of one vehicle (one per companion computer)")
@@ -56,10 +58,18 @@ def cmd_run(args) -> int:
     duration = args.duration if args.duration is not None else cfg.sim.duration_s
     if not duration > 0:
         raise UsageError("--duration must be > 0")
+    http = None
+    if args.http is not None:
+        from ..web.server import parse_host_port
+        try:
+            http = parse_host_port(args.http, "--http")
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
     progress = _ProgressLine() if sys.stderr.isatty() else None
     opts = RunOptions(duration_s=duration, lockstep=args.speedup is None,
                       speedup=args.speedup or 1.0, ports=args.ports, out_dir=args.out,
-                      max_wall_s=args.max_wall, zenoh_router=cfg.bus.router, progress=progress)
+                      max_wall_s=args.max_wall, zenoh_router=cfg.bus.router, progress=progress,
+                      http=http)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
 
     stop = {}
