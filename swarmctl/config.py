@@ -292,6 +292,28 @@ class SimCfg(_Model):
     ground_z_m: float | None = None
 
 
+class BusSecurityCfg(_Model):
+    """Mutual TLS + access control of the bus (docs/security.md): a key directory of
+    `swarmctl keys init` (the identity each command needs is picked from it), or the
+    files of one identity. Relative paths are taken from the config file's directory;
+    the files are checked when a command opens its session (swarmctl.security.setup)."""
+
+    keys: str | None = None      # key directory (ca.pem, swarm.json, <identity>.pem/.key)
+    ca: str | None = None        # or: the swarm CA certificate,
+    cert: str | None = None      # this host's certificate
+    key: str | None = None       # and its private key
+    roster: str | None = None    # swarm.json (default: next to ca)
+
+    @model_validator(mode="after")
+    def _one_source(self):
+        files = [self.ca, self.cert, self.key]
+        if self.keys is None and not all(files):
+            raise ValueError("give keys (a key directory) or all of ca, cert, key")
+        if self.keys is not None and any(files):
+            raise ValueError("give keys or ca/cert/key, not both")
+        return self
+
+
 class BusCfg(_Model):
     """Neighbour bus: Zenoh endpoints and the simulated radio on top of it."""
 
@@ -301,6 +323,7 @@ class BusCfg(_Model):
     jitter_s: float = Field(0.0, ge=0, le=5)
     seed: int = 0
     router: str | None = None            # e.g. tcp/192.0.2.1:7447 for multi-host swarms
+    security: BusSecurityCfg | None = None   # mutual TLS + access control (docs/security.md)
 
 
 class MissionCfg(_Model):

@@ -16,6 +16,8 @@ def register(sub, add_scenario_args) -> None:
     run.add_argument("--ports", choices=["auto", "default"], default="auto",
                      help="auto: free ports; default: 14540+i (UDP) / 5760+10i (TCP)")
     run.add_argument("--max-wall", type=float, default=1800.0, help="hard wall-time bound, s")
+    run.add_argument("--keys", metavar="DIR", help="the swarm's key directory (`swarmctl keys init`): "
+                     "mutual TLS between the sessions, signed commands (docs/security.md)")
     run.add_argument("--http", metavar="HOST:PORT",
                      help="serve the live page here while the run flies, e.g. 127.0.0.1:8080")
     run.set_defaults(func=cmd_run)
@@ -29,6 +31,8 @@ def register(sub, add_scenario_args) -> None:
     agent.add_argument("--zenoh", action="append", default=[], metavar="ENDPOINT",
                        help="Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable)")
     agent.add_argument("--listen", help="Zenoh endpoint to listen on (default: none)")
+    agent.add_argument("--keys", metavar="DIR", help="key directory with ca.pem, swarm.json and "
+                       "vehicle-ID.pem/.key (default: the config's bus.security; docs/security.md)")
     agent.add_argument("--allow-param-set", action="store_true",
                        help="let the agent set autopilot params it needs (e.g. GUID_OPTIONS)")
     agent.add_argument("--auto-arm", action="store_true",
@@ -65,12 +69,16 @@ def cmd_run(args) -> int:
             http = parse_host_port(args.http, "--http")
         except ValueError as exc:
             raise UsageError(str(exc)) from None
+    keys_dir = _run_keys(args, cfg)
     progress = _ProgressLine() if sys.stderr.isatty() else None
     opts = RunOptions(duration_s=duration, lockstep=args.speedup is None,
                       speedup=args.speedup or 1.0, ports=args.ports, out_dir=args.out,
                       max_wall_s=args.max_wall, zenoh_router=cfg.bus.router, progress=progress,
                       http=http)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    if keys_dir is not None:
+        import dataclasses
+        opts = dataclasses.replace(opts, keys_dir=keys_dir)
 
     stop = {}
 
@@ -121,6 +129,23 @@ class _ProgressLine:
             print(file=sys.stderr, flush=True)
 
 
+def _run_keys(args, cfg) -> str | None:
+    """`run --keys DIR`, else the config's bus.security.keys (relative to the config);
+    a router beyond loopback without keys gets the one warning."""
+    from pathlib import Path
+
+    from ..security.setup import RunKeys, warn_unsecured
+    sec = cfg.bus.security
+    if args.keys is None and sec is not None and sec.keys is None:
+        raise UsageError(f"{args.config}: bus.security: `swarmctl run` needs a key directory "
+                         f"(bus.security.keys or --keys DIR): it runs every vehicle's identity")
+    d = args.keys or (str(Path(args.config).parent / sec.keys) if sec is not None else None)
+    if d is not None:
+        RunKeys(d, cfg.swarm.name)            # checked before anything flies
+    warn_unsecured("run", [cfg.bus.router], d)
+    return d
+
+
 def _written(res, out) -> str:
     if res is None or res.summary is None:
         return ""
@@ -147,8 +172,12 @@ def cmd_agent(args) -> int:
         inputs.zenoh_endpoint(ep)
     if args.listen:
         inputs.zenoh_endpoint(args.listen, "--listen")
+    from ..security.setup import resolve, warn_unsecured
+    secured = resolve(args.keys, f"vehicle-{args.vehicle}", ("vehicle",),
+                      bus_security=cfg.bus.security, config_path=args.config, swarm=cfg.swarm.name)
     spec = SessionSpec(listen=(args.listen,) if args.listen else (), connect=tuple(args.zenoh),
-                       router=cfg.bus.router)
+                       router=cfg.bus.router, security=secured.spec if secured else None)
+    warn_unsecured("agent", [args.listen, *args.zenoh, cfg.bus.router], secured)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
     stopped = {}
 
@@ -177,7 +206,8 @@ def cmd_agent(args) -> int:
             loop.add_signal_handler(sig, on_signal, sig)
         agent = Agent(cfg, args.vehicle, session, AgentOptions(
             url, allow_param_set=args.allow_param_set or None, tlog_path=args.tlog,
-            baud=args.baud, safe_exit=True, auto_arm=True if args.auto_arm else None))
+            baud=args.baud, safe_exit=True, auto_arm=True if args.auto_arm else None,
+            command_verifier=secured.verifier if secured else None))
         stopped["agent"] = agent
         try:
             async with asyncio.TaskGroup() as tg:

@@ -29,6 +29,8 @@ from cryptography.hazmat.primitives import hashes, serialization
 from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
+from ..config import ConfigError
+
 ROLES = ("vehicle", "operator", "observer")
 ROSTER = "swarm.json"
 SCHEMA = "swarmctl.keys/1"
@@ -37,8 +39,9 @@ _CN_RE = re.compile(r"^(vehicle|operator|observer)-([A-Za-z0-9_-]{1,32})(?:\.r(\
 DEFAULT_DAYS = 365
 
 
-class KeyError_(ValueError):
-    """A key directory, roster or identity that cannot be used; the message says why."""
+class KeyError_(ConfigError):
+    """A key directory, roster or identity that cannot be used; the message says why
+    (a ``ConfigError``: the CLI prints it as one ``swarmctl: error:`` line, exit 2)."""
 
 
 @dataclass(frozen=True)
