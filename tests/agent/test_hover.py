@@ -78,3 +78,32 @@ def test_saturated_or_missing_samples_are_not_used():
     est = he.sent(est, 0.5, 1.0, False)
     est = he.update(est, 1.06, 0.0, 0.0, 0.02)          # a good pair again: used
     assert est.updates == 1 and math.isfinite(est.hover)
+
+
+def _climbing_samples(ht, mode, n=100, dt=0.02, a_mps2=2.0):
+    """n samples of a vehicle accelerating up at a_mps2 while we send the hover
+    throttle of the parameter (0.5): under our setpoints that says h < 0.5."""
+    for k in range(n):
+        ht.for_sample(k * dt, a_mps2 * k * dt, mode)
+        ht.sent(0.5, 1.0)
+    return ht
+
+
+def test_hover_estimator_learns_only_in_the_attitude_setpoint_mode():
+    """In the autopilot's own modes (its failsafe hold, AUTO.LOITER) the vertical motion
+    is the autopilot's, not our throttle's: those samples must not move the estimate,
+    and the first sample back in the attitude mode must not pair with a throttle sent
+    before the switch. The same samples in OFFBOARD do move it (a 2 m/s^2 climb on
+    throttle 0.5 means h = 0.5 g/(g + 2) ~ 0.415)."""
+    ours = _climbing_samples(he.HoverThrottle(0.5, False, 0.0, 0.02, {"OFFBOARD"}), "OFFBOARD")
+    assert ours.est.updates > 50 and ours.hover < 0.47           # learned from our throttle
+    theirs = _climbing_samples(he.HoverThrottle(0.5, False, 0.0, 0.02, {"OFFBOARD"}),
+                               "AUTO.LOITER")
+    assert theirs.est.updates == 0 and theirs.hover == 0.5        # nothing learned
+    # back in OFFBOARD: the throttle sent under AUTO.LOITER was not recorded, so the
+    # first sample restarts the pair and only the one after it is used
+    theirs.for_sample(2.0, 4.0, "OFFBOARD")
+    assert theirs.est.updates == 0
+    theirs.sent(0.5, 1.0)
+    theirs.for_sample(2.02, 4.0, "OFFBOARD")
+    assert theirs.est.updates == 1
