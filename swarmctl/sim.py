@@ -37,6 +37,8 @@ from .domain.airframe import point_mass_rk4_1
 from .domain.model import (ALL_PAIRS_MAX_N, FLOOR_MARGIN_MIN_M, SwarmModel,  # noqa: F401
                            build_model, pair_terms, safe_u, safety_params)  # (re-exported)
 from .domain.obstacles import build_obstacles, obstacle_states, obstacle_states_at
+from .domain.mission import plan as mission_plan
+from .control.reference import moving_frame_step
 
 _BLOCK_STEPS = 8192      # steps per fused-kernel call (obstacle states precomputed per block)
 
@@ -69,9 +71,13 @@ def run(cfg: ScenarioCfg, model_name: str | None = None, duration_s: float | Non
     sat_t = np.zeros(n, bool)
     sat_a = np.zeros(n, bool)
 
+    mission = mission_plan(cfg)         # the moving-frame law (None: the paper's law)
+    h_slot = None
+    ref_rows = []
+
     bar = _progress(progress, steps)
     wall0 = time.perf_counter()
-    fused = model_name == "point-mass" and n <= ALL_PAIRS_MAX_N
+    fused = model_name == "point-mass" and n <= ALL_PAIRS_MAX_N and mission is None
     if fused:
         rec = _run_point_mass_fused(cfg, sw, obstacles, p, v, steps, record_every, dt, bar)
     else:
@@ -83,8 +89,15 @@ def run(cfg: ScenarioCfg, model_name: str | None = None, duration_s: float | Non
         obs_p, obs_v = obstacle_states(obstacles, t)
         if k % control_every == 0:
             i, j, desired, attract = pair_terms(cfg, sw, p)
-            out = control_step(p, v, h, obs_p, obs_v, i, j, desired, attract, af.drag_nspm,
-                               dt * control_every, sw.gains, sw.geom)
+            if mission is None:
+                out = control_step(p, v, h, obs_p, obs_v, i, j, desired, attract, af.drag_nspm,
+                                   dt * control_every, sw.gains, sw.geom)
+            else:
+                ref = mission.reference(t)
+                out, h_slot = moving_frame_step(p, v, h, h_slot, obs_p, obs_v, i, j, desired,
+                                                attract, af.drag_nspm, af.mass_kg,
+                                                dt * control_every, sw.gains, sw.geom, ref,
+                                                mission.slots_enu_m, mission.params)
             h = out.h_next_mps
             thrust, euler_des, sat = setpoint_from_force(safe_u(sw, p, v, out.u_n, i, j, attract,
                                                                 obs_p, obs_v),
@@ -94,6 +107,8 @@ def run(cfg: ScenarioCfg, model_name: str | None = None, duration_s: float | Non
         if k % record_every == 0:
             act = field.pair_active & (field.pair_dist_m > 0)
             rec["t"].append(t)
+            if mission is not None:
+                ref_rows.append(mission.reference(t)[0])
             rec["p"].append(p.copy())
             rec["v"].append(v.copy())
             rec["o"].append(obs_p.copy())

@@ -1,0 +1,410 @@
+"""The virtual leader: a shared reference r(t) for the formation's centroid, and the law of
+(8)-(12) written in the frame that moves with it (docs/paper-mapping.md items 22-23).
+
+No leader vehicle: every agent computes the same r(t), r'(t), r''(t) from the same
+time-stamped command (start point, waypoints, speed, start time), so the reference is
+common knowledge without any exchange. A route is a polyline from the start point
+through the waypoints, its corners rounded by circular arcs, flown with a trapezoidal
+speed profile along its arc length:
+
+* along the path the speed ramps at ``a_max/sqrt(2)``; on an arc of radius R the
+  lateral acceleration is v^2/R <= a_max/sqrt(2), so |r''| <= a_max everywhere;
+* R = V^2 / (a_max/sqrt(2)) at each corner, smaller where the legs are too short
+  for it (the arc's tangent length is at most half of each leg), and the cruise
+  speed is then lowered to sqrt(a_lat R) so the bound holds there too;
+* a ``loop`` route closes on itself after the first waypoint and never stops.
+
+The limits (:func:`reference_limits`) come from the actuator envelope the safety layer
+plans with: it reserves ``brake_fraction`` of the omnidirectional acceleration for its
+barriers, so the feed-forward m r'' may use only the rest, and the formation's speed must
+let the barriers' braking stop it within the obstacle detection range.
+
+:func:`moving_frame_step` is the law in the moving frame q_i = p_i - r(t): the sliding
+variable uses p'_i - r', obstacles move at v^o_k - r', the slot term pulls each vehicle
+weakly toward r + c_i, the feed-forward is m_i r'', and with ``level`` the distance
+potentials act on horizontal distances while a PD law holds each altitude. Pure: numpy,
+no I/O, no clock; the simulator and every agent call the same function.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .position import ControlGains, ControlOutput, Geometry, control_step
+
+MAX_TURN_DEG = 170.0     # a sharper corner would need a near-zero radius (a stop)
+_MIN_LEG_M = 1e-6
+
+
+class ReferenceError(ValueError):
+    """A route or speed that the reference cannot fly within its limits."""
+
+
+# --- limits ---------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ReferenceLimits:
+    speed_max_mps: float
+    accel_max_mps2: float
+
+
+def reference_limits(accel_omni_mps2, brake_fraction: float, detect_range_m: float,
+                     obstacle_clearance_m: float) -> ReferenceLimits:
+    """Speed and acceleration bounds of r(t) that keep the safety layer's margins.
+
+    ``accel_omni_mps2``: each airframe's acceleration available in every direction from
+    hover (the envelope the barriers plan with). The barriers assume alpha =
+    brake_fraction * a_omni for braking, so the feed-forward may take a_max =
+    (1 - brake_fraction) min a_omni. Speed: braking at alpha from v must stop short of an
+    obstacle first seen at the detection range R: v^2 / (2 alpha) <= R - D_o.
+    """
+    a = float(np.min(np.atleast_1d(accel_omni_mps2)))
+    alpha = brake_fraction * a
+    a_max = (1.0 - brake_fraction) * a if brake_fraction < 1.0 else 0.0
+    room = max(detect_range_m - obstacle_clearance_m, 0.0)
+    return ReferenceLimits(math.sqrt(2.0 * alpha * room), a_max)
+
+
+def check_speed(speed_mps: float, limits: ReferenceLimits) -> None:
+    """Refuse a speed above the limit, with the reason in one line."""
+    if not (math.isfinite(speed_mps) and speed_mps > 0):
+        raise ReferenceError(f"speed {speed_mps!r} must be a positive number")
+    if speed_mps > limits.speed_max_mps + 1e-9:
+        raise ReferenceError(
+            f"speed {speed_mps:g} m/s exceeds {limits.speed_max_mps:.2f} m/s, the most the safety "
+            f"layer's braking can stop within the obstacle detection range")
+    if limits.accel_max_mps2 <= 0:
+        raise ReferenceError("no acceleration left for the reference (safety.brake_fraction = 1)")
+
+
+# --- path geometry --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Line:
+    a: np.ndarray
+    u: np.ndarray
+    length: float
+
+
+@dataclass(frozen=True)
+class _Arc:
+    a: np.ndarray        # tangent point where the arc starts
+    d1: np.ndarray       # incoming unit direction
+    n: np.ndarray        # unit normal toward the centre
+    radius: float
+    length: float
+
+
+def _piece_state(pc, s):
+    """(position, unit tangent, curvature vector per unit speed^2) at arc length s."""
+    if isinstance(pc, _Line):
+        return pc.a + pc.u * s, pc.u, np.zeros(3)
+    phi = s / pc.radius
+    c, sn = math.cos(phi), math.sin(phi)
+    p = pc.a + pc.radius * (pc.n * (1.0 - c) + pc.d1 * sn)
+    t = pc.d1 * c + pc.n * sn
+    return p, t, (pc.n * c - pc.d1 * sn) / pc.radius
+
+
+def _corner(prev, corner, nxt, radius, t_room):
+    """Tangent length, radius, incoming/outgoing unit vectors and turn angle at ``corner``."""
+    d1 = (corner - prev) / np.linalg.norm(corner - prev)
+    d2 = (nxt - corner) / np.linalg.norm(nxt - corner)
+    cos_t = float(np.clip(d1 @ d2, -1.0, 1.0))
+    theta = math.acos(cos_t)
+    if theta < 1e-6:
+        return 0.0, math.inf, d1, d2, 0.0
+    if math.degrees(theta) > MAX_TURN_DEG:
+        raise ReferenceError(f"turn of {math.degrees(theta):.0f} deg at waypoint "
+                             f"{tuple(round(float(x), 1) for x in corner)}: sharper than "
+                             f"{MAX_TURN_DEG:g} deg (add a waypoint)")
+    tan_half = math.tan(theta / 2.0)
+    t = min(radius * tan_half, t_room)
+    return t, t / tan_half, d1, d2, theta
+
+
+def _pieces(points, radius, closed):
+    """Lines and fillet arcs through ``points``; closed: the last point joins the first and
+    the pieces start and end at the middle of the first leg."""
+    pts = [np.asarray(p, float) for p in points]
+    legs = len(pts) if closed else len(pts) - 1
+    seg = [(pts[k], pts[(k + 1) % len(pts)]) for k in range(legs)]
+    lens = [float(np.linalg.norm(b - a)) for a, b in seg]
+    if any(x < _MIN_LEG_M for x in lens):
+        raise ReferenceError("two consecutive route points coincide")
+    corners = range(len(pts)) if closed else range(1, len(pts) - 1)
+    fil = {}
+    for k in corners:
+        prev_leg, next_leg = (k - 1) % legs, k % legs
+        room = 0.5 * min(lens[prev_leg], lens[next_leg])
+        fil[k] = _corner(pts[k - 1] if k > 0 else pts[-1], pts[k], pts[(k + 1) % len(pts)],
+                         radius, room)
+    out = []
+    for leg, (a, b) in enumerate(seg):
+        u = (b - a) / lens[leg]
+        t_in = fil[leg][0] if leg in fil else 0.0            # corner at the leg's start
+        end_k = (leg + 1) % len(pts)
+        t_out = fil[end_k][0] if end_k in fil else 0.0       # corner at its end
+        start = a + u * t_in
+        if closed and leg == 0:
+            start = a + u * (0.5 * lens[0])
+        line_len = float(np.linalg.norm((b - u * t_out) - start))
+        if line_len > 1e-9:
+            out.append(_Line(start, u, line_len))
+        if end_k in fil and fil[end_k][0] > 0:
+            t, r, d1, d2, theta = fil[end_k]
+            n = d2 - (d1 @ d2) * d1
+            n /= np.linalg.norm(n)
+            out.append(_Arc(b - d1 * t, d1, n, r, r * theta))
+    if closed:   # close at the middle of the first leg
+        a, b = seg[0]
+        u = (b - a) / lens[0]
+        t_in = fil[0][0]
+        head = float(0.5 * lens[0] - t_in)
+        if head > 1e-9:
+            out.append(_Line(a + u * t_in, u, head))
+    radii = [f[1] for f in fil.values() if f[0] > 0]
+    return out, radii
+
+
+@dataclass(frozen=True)
+class Route:
+    """A reference route: start point, waypoints, cruise speed, start time (vehicle time)."""
+
+    start_enu_m: tuple
+    waypoints_enu_m: tuple
+    speed_mps: float
+    t_start_s: float
+    loop: bool
+    accel_max_mps2: float
+
+    def __post_init__(self):
+        if self.accel_max_mps2 <= 0 or self.speed_mps <= 0:
+            raise ReferenceError("speed and acceleration must be positive")
+        a_lat = self.accel_max_mps2 / math.sqrt(2.0)
+        r_turn = self.speed_mps ** 2 / a_lat
+        start = np.asarray(self.start_enu_m, float)
+        wps = [np.asarray(w, float) for w in self.waypoints_enu_m]
+        if not wps:
+            raise ReferenceError("a route needs at least one waypoint")
+        if self.loop and len(wps) < 2:
+            raise ReferenceError("a loop needs at least two waypoints")
+        if self.loop:
+            # lead-in: start -> w1 -> middle of w1 w2 (the corner at w1 rounded as in the loop
+            # would not join the lead-in); then the closed polygon from that middle point
+            mid = 0.5 * (wps[0] + wps[1])
+            lead, r_lead = _pieces([start, wps[0], mid], r_turn, closed=False)
+            cycle, r_cyc = _pieces(wps, r_turn, closed=True)
+            radii = r_lead + r_cyc
+        else:
+            lead, radii = _pieces([start] + wps, r_turn, closed=False)
+            cycle = []
+        speed = self.speed_mps
+        for r in radii:
+            speed = min(speed, math.sqrt(a_lat * r))
+        object.__setattr__(self, "_lead", lead)
+        object.__setattr__(self, "_cycle", cycle)
+        object.__setattr__(self, "_lead_len", float(sum(p.length for p in lead)))
+        object.__setattr__(self, "_cycle_len", float(sum(p.length for p in cycle)))
+        object.__setattr__(self, "_v", speed)
+        object.__setattr__(self, "_a", a_lat)     # along-path ramp, the same share of a_max
+
+    @property
+    def cruise_speed_mps(self) -> float:
+        """The speed flown: the requested one, or less where a corner's arc had to shrink."""
+        return self._v
+
+    @property
+    def length_m(self) -> float:
+        """Path length (a loop: the lead-in plus one lap)."""
+        return self._lead_len + self._cycle_len
+
+    @property
+    def duration_s(self) -> float:
+        """Time from start to rest at the goal (inf for a loop)."""
+        if self.loop:
+            return math.inf
+        v, a, L = self._v, self._a, self._lead_len
+        if L >= v * v / a:
+            return L / v + v / a
+        return 2.0 * math.sqrt(L / a)
+
+    @property
+    def end_s(self) -> float:
+        return self.t_start_s + self.duration_s
+
+    def _profile(self, tau):
+        """(s, s', s'') of the trapezoidal speed profile at tau >= 0 after the start."""
+        v, a = self._v, self._a
+        if self.loop:
+            t1 = v / a
+            if tau < t1:
+                return 0.5 * a * tau * tau, a * tau, a
+            return 0.5 * v * t1 + v * (tau - t1), v, 0.0
+        L = self._lead_len
+        if L >= v * v / a:
+            t1, t2 = v / a, L / v
+            if tau < t1:
+                return 0.5 * a * tau * tau, a * tau, a
+            if tau < t2:
+                return 0.5 * v * t1 + v * (tau - t1), v, 0.0
+            tt = min(tau, t2 + t1) - t2
+            return 0.5 * v * t1 + v * (t2 - t1) + v * tt - 0.5 * a * tt * tt, max(v - a * tt, 0.0), \
+                (-a if tau < t2 + t1 else 0.0)
+        th = math.sqrt(L / a)
+        if tau < th:
+            return 0.5 * a * tau * tau, a * tau, a
+        tt = min(tau, 2.0 * th) - th
+        return 0.5 * a * th * th + a * th * tt - 0.5 * a * tt * tt, max(a * (th - tt), 0.0), \
+            (-a if tau < 2.0 * th else 0.0)
+
+    def _locate(self, s):
+        if s < self._lead_len or not self._cycle:
+            pieces, s = self._lead, min(s, self._lead_len)
+        else:
+            pieces, s = self._cycle, (s - self._lead_len) % self._cycle_len
+        for pc in pieces:
+            if s <= pc.length:
+                return pc, s
+            s -= pc.length
+        return pieces[-1], pieces[-1].length
+
+    def state(self, t_s: float):
+        """(r, r', r'') at vehicle time ``t_s``: at rest on the start before t_start_s, at
+        rest on the goal after the end."""
+        tau = t_s - self.t_start_s
+        if tau <= 0.0 or not (self._lead or self._cycle):
+            return np.asarray(self.start_enu_m, float), np.zeros(3), np.zeros(3)
+        s, sd, sdd = self._profile(tau)
+        pc, s_local = self._locate(s)
+        p, t, k = _piece_state(pc, s_local)
+        return p, t * sd, t * sdd + k * sd * sd
+
+
+@dataclass(frozen=True)
+class Hold:
+    """The reference at rest at one point (before any route, or after a velocity command)."""
+
+    point_enu_m: tuple
+
+    def state(self, t_s: float):
+        return np.asarray(self.point_enu_m, float), np.zeros(3), np.zeros(3)
+
+    @property
+    def end_s(self) -> float:
+        return -math.inf
+
+
+def velocity_route(start_enu_m, velocity_enu_mps, duration_s: float, t_start_s: float,
+                   accel_max_mps2: float) -> Route:
+    """``formation velocity``: move at ``velocity_enu_mps`` for ``duration_s`` (at cruise
+    speed; the ramps add |v|/a), i.e. a straight route to start + v duration."""
+    v = np.asarray(velocity_enu_mps, float)
+    speed = float(np.linalg.norm(v))
+    if not speed > 0:
+        raise ReferenceError("velocity must not be zero")
+    if not (math.isfinite(duration_s) and duration_s > 0):
+        raise ReferenceError("duration must be a positive number of seconds")
+    goal = np.asarray(start_enu_m, float) + v * duration_s
+    return Route(tuple(start_enu_m), (tuple(goal),), speed, t_start_s, False, accel_max_mps2)
+
+
+# --- the law in the moving frame ------------------------------------------------------------
+@dataclass(frozen=True)
+class MissionParams:
+    """Options of :func:`moving_frame_step` (from ``formation`` of the config)."""
+
+    level: bool = False                # plane horizontal: one altitude, potentials horizontal
+    band_z_m: tuple | None = None      # (lo, hi) altitude band in the swarm frame
+    omega_rps: float = 1.0             # PD altitude law: omega^2 e + 2 omega e'
+    altitude_sat_m: float = 3.0
+    slot_gain_n_per_m: float = 0.0     # k_c of P^c = sum_i k_c H(q_i - c_i)
+    slot_sat_m: float = 10.0           # H: quadratic within this error, linear beyond
+
+
+def slot_gradient(p_enu_m, target_enu_m, k_n_per_m: float, sat_m: float, horizontal: bool):
+    """grad_{p_i} P^c of the slot potential k H(p_i - tau_i) (Huber: quadratic within
+    ``sat_m``, linear beyond, so the force is continuous and at most k sat_m). NaN targets
+    (no slot) give zero."""
+    e = np.asarray(p_enu_m, float) - np.asarray(target_enu_m, float)
+    e = np.where(np.isnan(e), 0.0, e)
+    if horizontal:
+        e[:, 2] = 0.0
+    norm = np.linalg.norm(e, axis=1, keepdims=True)
+    scale = np.where(norm > sat_m, sat_m / np.maximum(norm, 1e-12), 1.0)
+    return k_n_per_m * e * scale
+
+
+def slot_potential(p_enu_m, target_enu_m, k_n_per_m: float, sat_m: float, horizontal: bool):
+    """P^c = sum_i k H(|p_i - tau_i|) (for tests: its gradient is :func:`slot_gradient`)."""
+    e = np.asarray(p_enu_m, float) - np.asarray(target_enu_m, float)
+    e = np.where(np.isnan(e), 0.0, e)
+    if horizontal:
+        e[:, 2] = 0.0
+    x = np.linalg.norm(e, axis=1)
+    h = np.where(x <= sat_m, 0.5 * x * x, sat_m * (x - 0.5 * sat_m))
+    return float(k_n_per_m * h.sum())
+
+
+def altitude_force(z_m, vz_mps, z_cmd_m, vz_ref_mps, az_ref_mps2, mass_kg, drag_z, mp: MissionParams):
+    """u_z of the PD altitude law: m (r''_z - omega^2 sat(e) - 2 omega (z' - r'_z)) + D_z z',
+    e = z - z_cmd (the drag cancelled as (12) cancels it)."""
+    w = mp.omega_rps
+    e = np.clip(np.asarray(z_m, float) - z_cmd_m, -mp.altitude_sat_m, mp.altitude_sat_m)
+    return mass_kg * (az_ref_mps2 - w * w * e - 2.0 * w * (vz_mps - vz_ref_mps)) + drag_z * vz_mps
+
+
+def moving_frame_step(p_enu_m, v_enu_mps, h_mps, h_slot_mps, obs_p_enu_m, obs_v_enu_mps,
+                      pairs_i, pairs_j, desired_m, attract, drag_nspm, mass_kg, dt_s,
+                      gains: ControlGains, geom: Geometry, ref, slots_enu_m, mp: MissionParams,
+                      s_override=None):
+    """(8)-(13) in the frame moving with r(t), for every listed vehicle.
+
+    ``ref`` = (r, r', r'') (3-vectors), ``slots_enu_m`` (N,3) slot offsets c_i (NaN rows or
+    None: no slot term), ``h_slot_mps`` the filter state (13) of the slot term's share of
+    v_hat (None: starts at its input). Returns (ControlOutput with u of the moving-frame law,
+    next h_slot). With ``mp.level`` the potentials see horizontal distances (P o Pi) and u_z
+    is the PD altitude law toward r_z; ``mp.band_z_m`` adds that law outside the band.
+    """
+    p = np.asarray(p_enu_m, float)
+    v = np.asarray(v_enu_mps, float)
+    n = p.shape[0]
+    r, rd, rdd = (np.asarray(x, float).reshape(3) for x in ref)
+    mass = np.broadcast_to(np.asarray(mass_kg, float), (n,))
+    drag = np.broadcast_to(np.asarray(drag_nspm, float), (n, 3))
+    obs_p = np.asarray(obs_p_enu_m, float).reshape(-1, 3)
+    obs_v = np.asarray(obs_v_enu_mps, float).reshape(-1, 3)
+    if slots_enu_m is None or mp.slot_gain_n_per_m <= 0:
+        g_slot = np.zeros((n, 3))
+    else:
+        g_slot = slot_gradient(p, r + np.asarray(slots_enu_m, float), mp.slot_gain_n_per_m,
+                               mp.slot_sat_m, mp.level)
+    h_slot = -g_slot if h_slot_mps is None else np.where(np.isnan(h_slot_mps), -g_slot, h_slot_mps)
+    # the kernel's s = v_k - h is then p' - r' - h_slot - h_P: (8) in the moving frame with
+    # the slot term's share of v_hat filtered as (13) filters the rest
+    v_k = v - rd - h_slot
+    p_k, obs_pk = p, obs_p
+    if mp.level:
+        p_k, obs_pk = p.copy(), obs_p.copy()
+        p_k[:, 2] = 0.0
+        obs_pk[:, 2] = 0.0
+    out = control_step(p_k, v_k, h_mps, obs_pk, obs_v - rd, pairs_i, pairs_j, desired_m, attract,
+                       drag, dt_s, gains, geom, s_override=s_override)
+    u = out.u_n - g_slot + drag * (v - v_k) + mass[:, None] * rdd
+    if mp.level:
+        u[:, 2] = altitude_force(p[:, 2], v[:, 2], r[2], rd[2], rdd[2], mass, drag[:, 2], mp)
+    elif mp.band_z_m is not None:
+        lo, hi = mp.band_z_m
+        z = p[:, 2]
+        outside = (z < lo) | (z > hi)
+        e_cmd = np.clip(z, lo, hi)
+        pd = altitude_force(z, v[:, 2], e_cmd, 0.0, 0.0, mass, 0.0, mp)
+        u[:, 2] = np.where(outside, u[:, 2] + pd, u[:, 2])
+    k = 1.0 - math.exp(-dt_s / gains.filter_lambda_s)
+    h_slot_next = h_slot + k * (-g_slot - h_slot)
+    return ControlOutput(u, out.s_mps, out.h_next_mps, out.v_hat_mps, out.field), h_slot_next
+
+
+__all__ = ["Hold", "MissionParams", "ReferenceError", "ReferenceLimits", "Route",
+           "altitude_force", "check_speed", "moving_frame_step", "reference_limits",
+           "slot_gradient", "slot_potential", "velocity_route"]
