@@ -39,17 +39,24 @@ _ALREADY = {"land": ("land", "landed"), "stop": ("land", "landed"), "hold": ("ho
 class Connection:
     """Session + status board of one operator command (``async with``)."""
 
-    def __init__(self, swarm: str, endpoints: list[str], timeout_s: float):
+    def __init__(self, swarm: str, endpoints: list[str], timeout_s: float, security=None):
         self.swarm, self.endpoints, self.timeout_s = swarm, endpoints, timeout_s
+        self.security = security          # security.setup.Secured, or None (plain bus)
         self.session = None
         self.board = None
 
     async def __aenter__(self) -> "Connection":
         from ..bus.monitor import StatusBoard
         from ..bus.session import SessionSpec, open_session
+        secured = [ep for ep in self.endpoints if ep.startswith("tls/")]
+        if secured and self.security is None:
+            raise UsageError(f"swarm {self.swarm} is secured ({secured[0]}): give --keys DIR "
+                             f"with an operator's key (docs/security.md)")
         await self._reachable()
+        spec = SessionSpec(connect=tuple(self.endpoints),
+                           security=self.security.spec if self.security else None)
         try:
-            self.session = await asyncio.to_thread(open_session, SessionSpec(connect=tuple(self.endpoints)))
+            self.session = await asyncio.to_thread(open_session, spec)
         except Exception as exc:
             raise UsageError(f"cannot open a Zenoh session to {', '.join(self.endpoints)}: "
                              f"{inputs.zenoh_error_text(exc)}") from None
@@ -126,7 +133,8 @@ class Connection:
                 break
             sends = [first] if (attempt == 0 and first) else missing
             outs = await asyncio.gather(*(request_command(self.session, self.swarm, t, command,
-                                                          args, timeout_s=2.0, request_id=rid)
+                                                          args, timeout_s=2.0, request_id=rid,
+                                                          signer=self.security and self.security.signer)
                                           for t in sends))
             for out in outs:
                 for r in out.replies:
@@ -184,7 +192,7 @@ def _send(args, command: str, payload: dict, vehicles=None, precheck=None) -> in
     swarm, eps = resolve(args)
 
     async def go():
-        async with Connection(swarm, eps, args.timeout) as c:
+        async with Connection(swarm, eps, args.timeout, _security(args, swarm)) as c:
             return await c.command(command, payload, vehicles, precheck)
     return _report(command, _run(go()))
 
@@ -352,7 +360,7 @@ def cmd_status(args) -> int:
     swarm, eps = resolve(args)
 
     async def go():
-        async with Connection(swarm, eps, args.timeout) as c:
+        async with Connection(swarm, eps, args.timeout, _security(args, swarm, READERS)) as c:
             await c.discover()
             return dict(c.board.statuses)
     statuses = _run(go())
@@ -374,7 +382,7 @@ def cmd_watch(args) -> int:
     interval = inputs.positive(args.interval, "--interval")
 
     async def go():
-        async with Connection(swarm, eps, args.timeout) as c:
+        async with Connection(swarm, eps, args.timeout, _security(args, swarm, READERS)) as c:
             await c.discover()
             if args.once:
                 t_end = time.monotonic() + min(args.timeout, 2.0)   # a health line, if one comes
@@ -406,6 +414,22 @@ def _one_line_errors(parser) -> None:
     parser.parse_known_args = parse_known_args
 
 
+READERS = ("operator", "observer")   # status and watch only read
+
+
+def _security(args, swarm: str, roles=("operator",)):
+    """The keys of this command (--keys / --identity, else the config's bus.security)."""
+    from ..security.keys import KeyError_
+    from ..security.setup import resolve
+    cfg = _config(args)
+    try:
+        return resolve(args.keys, args.identity, roles, swarm=swarm,
+                       bus_security=cfg.bus.security if cfg is not None else None,
+                       config_path=args.config)
+    except KeyError_ as exc:
+        raise UsageError(str(exc)) from None
+
+
 def _common(p) -> None:
     _one_line_errors(p)
     p.add_argument("--swarm", help="swarm name (default: from --config or the run's zenoh.json)")
@@ -413,6 +437,10 @@ def _common(p) -> None:
     p.add_argument("--zenoh", action="append", default=[], metavar="ENDPOINT",
                    help="Zenoh endpoint to connect to (default: what `swarmctl run` wrote)")
     p.add_argument("--run-dir", help="the OUT directory of `swarmctl run` (reads OUT/zenoh.json)")
+    p.add_argument("--keys", metavar="DIR", help="key directory of a secured swarm (ca.pem, swarm.json, "
+                   "your operator-NAME.pem/.key; default: the --config's bus.security)")
+    p.add_argument("--identity", metavar="NAME", help="which identity of --keys, e.g. operator-alice "
+                   "(default: the only operator key there)")
     p.add_argument("--timeout", type=inputs.seconds_arg, default=5.0,
                    help="seconds to find the swarm (default 5)")
 

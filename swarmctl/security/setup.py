@@ -67,9 +67,11 @@ def resolve(keys_dir: str | None, identity: str | None, roles: tuple[str, ...], 
     else:
         return None
     role = spec.identity.split("-", 1)[0]
-    if role not in roles or (identity is not None and spec.identity != identity):
-        want = identity or " or ".join(roles)
-        raise K.KeyError_(f"{what}: the certificate is {spec.identity}; this command needs {want}")
+    if role not in roles:
+        raise K.KeyError_(f"{what}: the certificate is {spec.identity}; this command needs an "
+                          f"identity of role {' or '.join(roles)}")
+    if identity is not None and spec.identity != identity:
+        raise K.KeyError_(f"{what}: the certificate is {spec.identity}; this command needs {identity}")
     if swarm is not None and spec.swarm != swarm:
         raise K.KeyError_(f"{what}: the keys are of swarm {spec.swarm}, not {swarm}")
     return Secured(spec, CommandSigner.from_files(spec.cert, spec.key),
