@@ -5,13 +5,17 @@ messages from ``packets`` with the vehicle's sysid/compid (pymavlink messages
 through pymavlink, ``packets.Packed`` payloads through :func:`frame_v2`),
 bundles them into datagrams for UDP (PX4 also packs several messages into one
 datagram), and parses incoming bytes robustly: anything that does not decode
-is returned as a drop reason, never raised.
+is returned as a drop reason, never raised. With signing on
+(:meth:`MavlinkChannel.set_signing`, see ``sitl_bridge.signing``) every frame
+sent is signed and frames that fail the check are left out of ``decode``'s
+messages, their reasons in ``take_rejected``.
 """
 from __future__ import annotations
 
 import struct
 
 from sitl_bridge.packets import Packed, mavlink
+from swarmctl.link.signing import IFLAG_SIGNED, Signing
 from swarmctl.link.wire import MavlinkDecoder
 
 MAX_DATAGRAM_BYTES = 1400
@@ -20,14 +24,15 @@ _V2_HEADER = struct.Struct("<BBBBBBHB")   # after the magic: len, flags x2, seq,
 _CRC = struct.Struct("<H")
 
 
-def frame_v2(p: Packed, seq: int, sysid: int, compid: int) -> bytes:
+def frame_v2(p: Packed, seq: int, sysid: int, compid: int, incompat_flags: int = 0) -> bytes:
     """The MAVLink 2 frame of a packed payload, byte for byte as pymavlink's
     ``MAVLink_message._pack`` builds it: trailing zero bytes of the payload
     trimmed (at least one kept), CRC-16/MCRF4XX over header, payload and the
-    message's CRC extra; unsigned (the bridge does not sign)."""
+    message's CRC extra. With ``IFLAG_SIGNED`` in ``incompat_flags`` the
+    signature block is still to be appended (``Signing.sign``)."""
     payload = p.payload.rstrip(b"\0") or p.payload[:1]
-    head = _V2_HEADER.pack(len(payload), 0, 0, seq, sysid, compid, p.msg_id & 0xFFFF,
-                           p.msg_id >> 16)
+    head = _V2_HEADER.pack(len(payload), incompat_flags, 0, seq, sysid, compid,
+                           p.msg_id & 0xFFFF, p.msg_id >> 16)
     body = head + payload
     crc = mavlink.x25crc(body + bytes((p.crc_extra,))).crc
     return b"\xfd" + body + _CRC.pack(crc)
@@ -39,14 +44,33 @@ class MavlinkChannel:
         self._decoder = MavlinkDecoder(mavlink)
         self._pending: list[bytes] = []
         self.tx_msgs = 0
+        self.signing: Signing | None = None
+        self._rejected: list[str] = []
+
+    def set_signing(self, signing: Signing | None) -> None:
+        """Sign and check with ``signing`` from now on (None: neither)."""
+        self.signing = signing
+        enc = self._encoder
+        if signing is None:
+            enc.signing.sign_outgoing = False
+            enc.signing.secret_key = None
+        else:
+            signing.attach(enc)
 
     # --- out ----------------------------------------------------------------
     def encode(self, msg) -> None:
         """Queue one message (pymavlink message or ``packets.Packed``) with the next seq."""
         enc = self._encoder
+        sg = self.signing
         if type(msg) is Packed:
-            self._pending.append(frame_v2(msg, enc.seq, enc.srcSystem, enc.srcComponent))
+            if sg is None:
+                self._pending.append(frame_v2(msg, enc.seq, enc.srcSystem, enc.srcComponent))
+            else:
+                self._pending.append(sg.sign(frame_v2(msg, enc.seq, enc.srcSystem,
+                                                      enc.srcComponent, IFLAG_SIGNED)))
         else:
+            if sg is not None:
+                sg.before_pack(enc)
             self._pending.append(msg.pack(enc))
         enc.seq = (enc.seq + 1) & 0xFF
         self.tx_msgs += 1
@@ -76,5 +100,22 @@ class MavlinkChannel:
     # --- in -----------------------------------------------------------------
     def decode(self, data: bytes, datagram: bool = False) -> tuple[list, int]:
         """Messages parsed from ``data`` and the number of undecodable frames
-        (see :class:`swarmctl.link.wire.MavlinkDecoder`)."""
-        return self._decoder.decode(data, datagram)
+        (see :class:`swarmctl.link.wire.MavlinkDecoder`); with signing on, only
+        the frames that pass its check."""
+        msgs, bad = self._decoder.decode(data, datagram)
+        sg = self.signing
+        if sg is None or not msgs:
+            return msgs, bad
+        kept = []
+        for m in msgs:
+            why = sg.check(m.get_msgbuf(), m.get_msgId(), m.get_srcSystem(), m.get_srcComponent())
+            if why is None:
+                kept.append(m)
+            else:
+                self._rejected.append(why)
+        return kept, bad
+
+    def take_rejected(self) -> list[str]:
+        """Signing reject reasons since the last call."""
+        out, self._rejected = self._rejected, []
+        return out

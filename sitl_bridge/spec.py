@@ -85,6 +85,7 @@ class VehicleSpec:
     ports: PortSpec | None = None                 # None: ecosystem defaults
     params: Mapping[str, float] = field(default_factory=dict)  # overrides
     ready_after_s: float = 2.0   # vehicle time until arming is allowed (EKF)
+    signing_key: bytes | None = field(default=None, repr=False)  # MAVLink 2 (signing.py)
 
     def resolved_ports(self) -> PortSpec:
         return self.ports if self.ports is not None else PortSpec.ecosystem_defaults(self.id)

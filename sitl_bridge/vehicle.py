@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 
 from sitl_bridge import autopilot_control as ac
-from sitl_bridge import commands, missions, packets, position_targets
+from sitl_bridge import commands, missions, packets, position_targets, signing
 from sitl_bridge.flavours import Flavour
 from sitl_bridge.params import ParamStore
 from sitl_bridge.spec import VehicleSpec
@@ -58,6 +58,7 @@ class Vehicle:
         self.has_flown = False
         self.no_lift_since_s: float | None = None
         self.links: list = []
+        self.signing_key: bytes | None = spec.signing_key   # MAVLink 2 signing (signing.py)
         self.drops: Counter = Counter()
         self.ignored: Counter = Counter()
         self.rx_msgs = 0
@@ -69,6 +70,7 @@ class Vehicle:
     # --- links ----------------------------------------------------------------
     def add_link(self, link):
         self.links.append(link)
+        link.channel.set_signing(signing.link_signing(self, len(self.links) - 1))
 
     def remove_link(self, link):
         if link in self.links:
@@ -114,6 +116,9 @@ class Vehicle:
         msgs, bad = link.channel.decode(data, datagram=link.kind != "tcp")
         if bad:
             self.drops["parse_error"] += bad
+        if link.channel.signing is not None:
+            for why in link.channel.take_rejected():
+                self.drops["signing_" + why] += 1
         for msg in msgs:
             if link.handled_this_frame >= self.bridge.options.ingress_budget_per_frame:
                 self.drop("flood")
@@ -289,5 +294,6 @@ _HANDLERS = {
     **commands.HANDLERS,
     **position_targets.HANDLERS,
     **missions.HANDLERS,
+    256: signing.on_setup_signing,
 }
 _SILENT = {0, 77, 4, 2, 300}   # HEARTBEAT, COMMAND_ACK, PING, SYSTEM_TIME, PROTOCOL_VERSION from peers

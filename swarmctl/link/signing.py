@@ -27,14 +27,13 @@ from __future__ import annotations
 
 import hashlib
 import hmac
-import os
 import struct
 import time
 from collections import Counter
-from pathlib import Path
 from typing import Callable
 
-KEY_BYTES = 32
+from swarmctl.signing_key import KEY_BYTES, SigningKeyError, load_key, parse_key  # noqa: F401
+
 EPOCH_2015_UNIX_S = 1420070400
 TICKS_PER_S = 100_000                  # 10 us
 NEW_STREAM_MAX_AGE_TICKS = 6000 * 1000  # one minute, as mavlink_signature_check
@@ -51,54 +50,10 @@ OLD_TIMESTAMP = "old_timestamp"
 TOO_MANY_STREAMS = "too_many_streams"
 
 
-class SigningKeyError(ValueError):
-    """A key file that cannot be used; the message names the file."""
-
-
 def timestamp_now(unix_s: float | None = None) -> int:
     """The signing timestamp of wall time ``unix_s`` (default: now)."""
     t = time.time() if unix_s is None else unix_s
     return max(0, int((t - EPOCH_2015_UNIX_S) * TICKS_PER_S))
-
-
-def parse_key(data: bytes, source: str = "<key>") -> bytes:
-    """A 32-byte secret from a key file's content: 32 raw bytes, or 64 hex digits
-    (surrounding whitespace allowed). An all-zero key means "signing off" in
-    SETUP_SIGNING, so it is refused as a key."""
-    raw = bytes(data)
-    if len(raw) != KEY_BYTES:
-        text = raw.strip()
-        try:
-            raw = bytes.fromhex(text.decode("ascii")) if len(text) == 2 * KEY_BYTES else b""
-        except (UnicodeDecodeError, ValueError):
-            raw = b""
-        if len(raw) != KEY_BYTES:
-            raise SigningKeyError(f"{source}: a signing key is {KEY_BYTES} bytes (raw) or "
-                                  f"{2 * KEY_BYTES} hex digits; this file has {len(data)} bytes")
-    if not any(raw):
-        raise SigningKeyError(f"{source}: an all-zero signing key disables signing; "
-                              "write 32 random bytes, e.g. `head -c 32 /dev/urandom > FILE`")
-    return raw
-
-
-def load_key(path: str | os.PathLike) -> bytes:
-    """Read and check a key file (see :func:`parse_key`)."""
-    p = Path(path)
-    try:
-        data = p.read_bytes()
-    except OSError as exc:
-        raise SigningKeyError(f"{p}: cannot read the signing key: {exc.strerror or exc}") from None
-    return parse_key(data, str(p))
-
-
-def write_new_key(path: str | os.PathLike) -> bytes:
-    """Write 32 random bytes as hex to ``path`` (mode 0600); returns the key."""
-    key = os.urandom(KEY_BYTES)
-    p = Path(path)
-    fd = os.open(p, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-    with os.fdopen(fd, "w") as f:
-        f.write(key.hex() + "\n")
-    return key
 
 
 def frame_signature(key: bytes, signed_part: bytes) -> bytes:
