@@ -323,6 +323,15 @@ class BusCfg(_Model):
     jitter_s: float = Field(0.0, ge=0, le=5)
     seed: int = 0
     router: str | None = None            # e.g. tcp/192.0.2.1:7447 for multi-host swarms
+    # spatial layout (swarmctl/bus/cells.py): a state is keyed by the cell of the swarm frame
+    # holding the vehicle, each agent listens to the cells within Delta + margin of itself.
+    # cell_margin_m >= relative speed x (control period + subscription latency): 30 m/s x 0.1 s
+    spatial: bool = True
+    cell_m: float | None = Field(None, gt=0, le=1e5)   # None: comm_radius_m + 2 cell_margin_m
+    cell_margin_m: float = Field(3.0, gt=0, le=1e4)
+
+    def cell_side_m(self, comm_radius_m: float) -> float:
+        return self.cell_m if self.cell_m is not None else comm_radius_m + 2 * self.cell_margin_m
     security: BusSecurityCfg | None = None   # mutual TLS + access control (docs/security.md)
 
 
@@ -379,6 +388,13 @@ class ScenarioCfg(_Model):
         if len(set(oids)) != len(oids):
             dup = sorted({i for i in oids if oids.count(i) > 1})
             raise ValueError(f"obstacles: id {', '.join(dup)} used more than once")
+        cell, delta = self.bus.cell_side_m(self.geometry.comm_radius_m), self.geometry.comm_radius_m
+        if cell < delta:
+            raise ValueError(f"bus: cell_m ({cell:g}) must be >= geometry.comm_radius_m "
+                             f"({delta:g})")
+        if not self.bus.cell_margin_m < cell / 4:
+            raise ValueError(f"bus: cell_margin_m ({self.bus.cell_margin_m:g}) must be < "
+                             f"cell_m / 4 ({cell / 4:g})")
         return self
 
     # --- derived arrays ---------------------------------------------------

@@ -16,6 +16,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..bus.cells import CellGrid
 from ..bus.codec import FLAG_READY, VehicleStatus
 from ..bus.filters import LinkParams, NeighbourParams
 from ..aio import wait_any
@@ -174,8 +175,10 @@ class Agent:
                                 baud=self.options.baud, streams_hz=AGENT_STREAMS_HZ)
         async with self.link:
             clock = VehicleClock(self.link)
+            cells = None if not bus_cfg.spatial else CellGrid(
+                bus_cfg.cell_side_m(geo.comm_radius_m), geo.comm_radius_m, bus_cfg.cell_margin_m)
             async with NeighbourBus(self.session, self.cfg.swarm.name, self.vehicle_id, params,
-                                    clock) as bus:
+                                    clock, cells=cells) as bus:
                 self.bus = bus
                 try:
                     async with serve_commands(self.session, self.cfg.swarm.name,
