@@ -8,7 +8,7 @@
   for N = 3 (the paper scenario) and N = 30 (a random connected start), all
   in one process, as `swarmctl run --lockstep` runs it.
 
-    python bench/loop_latency.py [--duration 30] [--sizes 3 30] [--repeat 2]
+    python bench/loop_latency.py [--duration 30] [--sizes 3 30] [--repeat 2] [--secure]
                                  [--baseline-tree DIR]
 
 ``--baseline-tree DIR``: also run the same measurement on another checkout
@@ -54,8 +54,9 @@ def grid_config(n: int, base: dict):
     return config.from_tree(tree, f"grid{n}")
 
 
-def measure(n: int, duration_s: float) -> dict:
-    """One run in this interpreter (whatever `swarmctl` it imports)."""
+def measure(n: int, duration_s: float, secure: bool = False) -> dict:
+    """One run in this interpreter (whatever `swarmctl` it imports); ``secure``: with a
+    fresh key directory (`swarmctl run --keys`: mutual TLS, access control, signed commands)."""
     from swarmctl import config
     from swarmctl.agent.run import RunOptions, run_swarm
     path = Path.cwd() / "configs/paper-6dof.yaml"   # the measured tree's own config
@@ -65,9 +66,15 @@ def measure(n: int, duration_s: float) -> dict:
     def hook(t_formation_s, _bridge, _agents):   # called about every formation frame
         marks.append((t_formation_s, time.perf_counter()))
 
+    keys = {}
+    if secure:
+        import tempfile
+        from swarmctl.security import keys as K
+        keys["keys_dir"] = tempfile.mkdtemp(prefix="bench-keys-")
+        K.init_dir(keys["keys_dir"], cfg.swarm.name, cfg.vehicle_ids, ["bench"])
     t0 = time.perf_counter()
     res = asyncio.run(run_swarm(cfg, RunOptions(duration_s=duration_s, record_latency=True,
-                                                max_wall_s=1800), hooks=hook))
+                                                max_wall_s=1800, **keys), hooks=hook))
     total = time.perf_counter() - t0
     lat = np.concatenate([np.asarray(a.stats.latency_s) for a in res.agents]) * 1e3
     busy = np.concatenate([np.asarray(a.stats.compute_s) for a in res.agents]) * 1e3
@@ -80,11 +87,12 @@ def measure(n: int, duration_s: float) -> dict:
             "lockstep_timeouts": res.bridge_stats["lockstep_timeouts"]}
 
 
-def measure_in(tree: Path, n: int, duration_s: float) -> dict:
+def measure_in(tree: Path, n: int, duration_s: float, secure: bool = False) -> dict:
     """The same measurement in a fresh interpreter importing the code of ``tree``."""
     env = {**os.environ, "PYTHONPATH": str(tree)}
     out = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--one", str(n),
-                          "--duration", str(duration_s)], cwd=tree, env=env,
+                          "--duration", str(duration_s)] + (["--secure"] if secure else []),
+                         cwd=tree, env=env,
                          capture_output=True, text=True, check=True, timeout=3600)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -102,10 +110,12 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="+", default=[3, 30])
     ap.add_argument("--repeat", type=int, default=1, help="runs per size (and per tree)")
     ap.add_argument("--baseline-tree", type=Path, help="another checkout to compare against")
+    ap.add_argument("--secure", action="store_true",
+                    help="also measure each size with `run --keys` (mutual TLS, access control)")
     ap.add_argument("--one", type=int, help=argparse.SUPPRESS)   # internal: one run, JSON out
     args = ap.parse_args()
     if args.one:
-        print(json.dumps(measure(args.one, args.duration)))
+        print(json.dumps(measure(args.one, args.duration, args.secure)))
         return
     print("| code | vehicles | formation s | wall s (formation) | real-time factor "
           "| wall s (whole run) | steps | received->sent median ms | p99 ms "
@@ -117,6 +127,9 @@ def main() -> None:
                 print(row("baseline", measure_in(args.baseline_tree.resolve(), n, args.duration)),
                       flush=True)
             print(row("this", measure_in(HERE, n, args.duration)), flush=True)
+            if args.secure:
+                print(row("this, --keys", measure_in(HERE, n, args.duration, secure=True)),
+                      flush=True)
 
 
 if __name__ == "__main__":
