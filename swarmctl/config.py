@@ -456,7 +456,8 @@ def parse_override(text: str):
     try:
         value = yaml.safe_load(raw)
     except yaml.YAMLError as exc:
-        raise ConfigError(f"--set {key}: cannot parse value {raw!r}: {exc}") from None
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]   # one line
+        raise ConfigError(f"--set {key}: cannot parse value {raw!r}: {problem}") from None
     return key.strip(), value
 
 
