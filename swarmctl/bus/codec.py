@@ -259,13 +259,20 @@ class ReplayGuard:
         self.forget_after_s = float(forget_after_s)
         self._last: dict[Any, tuple[int, float, float]] = {}
 
-    def check(self, sender: Any, seq: int, t_s: float, now_s: float) -> None:
+    def check(self, sender: Any, seq: int, t_s: float, now_s: float,
+              record: bool = True) -> None:
+        """``record=False``: check only; :meth:`record` it once later stages accept it
+        (a sample dropped as implausible must not move the sender's seq forward)."""
         last = self._last.get(sender)
         if last is not None and now_s - last[2] <= self.forget_after_s:
             if seq <= last[0]:
                 raise DecodeError(DropReason.SEQ_REPLAY, f"{seq} <= {last[0]}")
             if t_s < last[1]:
                 raise DecodeError(DropReason.TIME_BACKWARDS, f"{t_s} < {last[1]}")
+        if record:
+            self._last[sender] = (seq, t_s, now_s)
+
+    def record(self, sender: Any, seq: int, t_s: float, now_s: float) -> None:
         self._last[sender] = (seq, t_s, now_s)
 
     def forget(self, sender: Any) -> None:

@@ -3,8 +3,16 @@
 The pipeline a received payload goes through (``NeighbourTable.ingest``)::
 
     key check -> decode + validate (codec) -> own echo? -> replay guard
-      -> range dropout -> simulated loss -> delay line (latency + jitter)
+      -> own position known? -> plausibility (vehicle states) -> range dropout
+      -> simulated loss -> delay line (latency + jitter)
       -> table (latest per sender) -> expiry after ``timeout_s`` of silence
+
+Plausibility (``PlausibilityParams``; what a heard state may claim): a speed
+the sender's airframe can fly, a position no farther from its last accepted
+one than it can fly in the time between them, and a sample not delivered
+much later than that sender's samples usually are (stale). The replay guard
+records a sample only once it passed plausibility, so a forged implausible
+sample with a high sequence number cannot lock the real sender out.
 
 Range-based dropout models the communication radius Delta of the paper: a
 neighbour j's state is accepted by i only while ||p_i - p_j|| < Delta, with
@@ -36,6 +44,9 @@ OUT_OF_DETECTION_RANGE = "out_of_detection_range"
 OWN_POSITION_UNKNOWN = "own_position_unknown"
 SIMULATED_LOSS = "simulated_loss"
 REORDERED = "reordered"            # delivered after a newer state of that sender
+STALE = "stale"                    # delivered > max_delay_s later than that sender's fastest
+IMPLAUSIBLE_SPEED = "implausible_speed"   # |v| beyond the sender airframe's top speed
+IMPLAUSIBLE_JUMP = "implausible_jump"     # moved farther than v_max dt + margin
 QUEUE_OVERFLOW = "queue_overflow"  # counted by the I/O side (NeighbourBus)
 WRONG_SWARM = "wrong_swarm"
 
@@ -121,6 +132,68 @@ class LinkModel:
 
 
 @dataclass(frozen=True)
+class PlausibilityParams:
+    """What a heard vehicle state may claim (the airframes of the config).
+
+    ``v_max_mps``: top speed of any airframe (``v_max_by_id`` per sender id, if
+    known). A state is dropped if ``|v| > v_max + margin_mps`` (speed), if
+    ``|p - p_prev| > v_max (t - t_prev) + margin_m`` against that sender's last
+    accepted state (jump; the margin covers position noise), or if its
+    delivery delay ``now - t`` exceeds the smallest one seen from that sender by
+    more than ``max_delay_s`` (stale; sender and receiver clocks need not agree,
+    only run at about the same rate: ``drift`` s/s of slack is allowed).
+    """
+
+    v_max_mps: float
+    margin_m: float = 2.0
+    margin_mps: float = 1.0
+    max_delay_s: float = 1.0
+    drift: float = 1e-3
+    v_max_by_id: tuple[tuple[int, float], ...] = ()
+
+    def __post_init__(self) -> None:
+        vals = (self.v_max_mps, self.margin_m, self.margin_mps, self.max_delay_s, self.drift,
+                *(v for _, v in self.v_max_by_id))
+        if not all(math.isfinite(x) and x >= 0 for x in vals) or not self.v_max_mps > 0:
+            raise ValueError("plausibility limits must be finite, >= 0 (v_max_mps > 0)")
+
+    def v_max_of(self, vehicle_id: int) -> float:
+        return dict(self.v_max_by_id).get(vehicle_id, self.v_max_mps)
+
+
+class Plausibility:
+    """Per-sender memory of the plausibility checks (pure; receiver clock given)."""
+
+    def __init__(self, params: PlausibilityParams, forget_after_s: float) -> None:
+        self.params = params
+        self.forget_after_s = float(forget_after_s)
+        # sender -> (t_s, p, smallest delay seen, receiver time of the last accepted)
+        self._last: dict[int, tuple[float, tuple, float, float]] = {}
+
+    def check(self, st: VehicleState, now_s: float) -> str | None:
+        pp = self.params
+        v_max = pp.v_max_of(st.vehicle_id)
+        if math.sqrt(sum(x * x for x in st.velocity_enu_mps)) > v_max + pp.margin_mps:
+            return IMPLAUSIBLE_SPEED
+        last = self._last.get(st.vehicle_id)
+        if last is None or now_s - last[3] > self.forget_after_s:
+            return None
+        t0, p0, best, rx0 = last
+        if (now_s - st.t_s) - (best + pp.drift * (now_s - rx0)) > pp.max_delay_s:
+            return STALE
+        if _dist_m(st.position_enu_m, p0) > v_max * max(st.t_s - t0, 0.0) + pp.margin_m:
+            return IMPLAUSIBLE_JUMP
+        return None
+
+    def record(self, st: VehicleState, now_s: float) -> None:
+        delay = now_s - st.t_s
+        last = self._last.get(st.vehicle_id)
+        if last is not None and now_s - last[3] <= self.forget_after_s:
+            delay = min(delay, last[2] + self.params.drift * (now_s - last[3]))
+        self._last[st.vehicle_id] = (st.t_s, st.position_enu_m, delay, now_s)
+
+
+@dataclass(frozen=True)
 class NeighbourParams:
     """Receive-side parameters: Delta, obstacle detection range, expiry."""
 
@@ -130,6 +203,7 @@ class NeighbourParams:
     obstacle_timeout_s: float | None = None   # default: timeout_s
     link: LinkParams = field(default_factory=LinkParams)
     replay_forget_s: float = 5.0         # see codec.ReplayGuard
+    plausibility: PlausibilityParams | None = None   # None: no plausibility checks
 
     def __post_init__(self) -> None:
         if not (self.comm_radius_m > 0 and self.detection_range_m > 0 and self.timeout_s > 0):
@@ -201,6 +275,8 @@ class NeighbourTable:
         self._own_p: tuple[float, float, float] | None = None
         self._link = LinkModel(params.link)
         self._guard = ReplayGuard(params.replay_forget_s)
+        self._plaus = (Plausibility(params.plausibility, params.replay_forget_s)
+                       if params.plausibility is not None else None)
         self._pending: list[tuple[float, int, object]] = []   # (due_s, n, item)
         self._n = 0
         self._states: dict[int, tuple[VehicleState, float]] = {}
@@ -270,11 +346,17 @@ class NeighbourTable:
             assert isinstance(item, ObstacleState)
             sender = ("o", item.obstacle_id)
         try:
-            self._guard.check(sender, item.seq, item.t_s, now)  # type: ignore[attr-defined]
+            self._guard.check(sender, item.seq, item.t_s, now, record=False)  # type: ignore[attr-defined]
         except DecodeError as e:
             return self._drop(e.reason)
         if self._own_p is None:
             return self._drop(OWN_POSITION_UNKNOWN)
+        if self._plaus is not None and isinstance(item, VehicleState):
+            why = self._plaus.check(item, now)
+            if why is not None:
+                return self._drop(why)
+            self._plaus.record(item, now)
+        self._guard.record(sender, item.seq, item.t_s, now)  # type: ignore[attr-defined]
         if isinstance(item, VehicleState):
             if not within_comm_range(self._own_p, item.position_enu_m, self.params.comm_radius_m):
                 return self._drop(OUT_OF_COMM_RANGE)
