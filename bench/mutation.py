@@ -35,7 +35,9 @@ REPO = Path(__file__).resolve().parents[1]
 # module key -> (source file, the unit tests that are its specification)
 MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "lifecycle": ("swarmctl/agent/lifecycle.py", ("tests/agent/test_lifecycle.py",)),
-    "link_flavours": ("swarmctl/link/flavours.py", ("tests/link/test_flavours.py",)),
+    "link_flavours": ("swarmctl/link/flavours.py", ("tests/link/test_flavours.py",
+                                                   "tests/link/test_flavour_semantics.py",
+                                                   "tests/link/test_packets_properties.py")),
     "codec": ("swarmctl/bus/codec.py", ("tests/bus/test_codec.py",
                                        "tests/bus/test_codec_properties.py")),
     "cli_inputs": ("swarmctl/cli/inputs.py", ("tests/operator/test_pure.py",
