@@ -42,7 +42,9 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
                                        "tests/bus/test_codec_properties.py")),
     "cli_inputs": ("swarmctl/cli/inputs.py", ("tests/operator/test_pure.py",
                                              "tests/operator/test_inputs_properties.py")),
-    "bridge_flavours": ("sitl_bridge/flavours.py", ("tests/sitl_bridge/test_flavour_rules.py",)),
+    "bridge_flavours": ("sitl_bridge/flavours.py", ("tests/sitl_bridge/test_px4_flavour.py",
+                                                   "tests/sitl_bridge/test_ardupilot_flavour.py",
+                                                   "tests/sitl_bridge/test_ardupilot_modes.py")),
 }
 
 

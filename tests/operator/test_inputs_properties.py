@@ -1,0 +1,135 @@
+"""What a user types, checked before anything is opened or sent
+(swarmctl/cli/inputs.py): exact refusals at the edges (each names the option and
+the bad value, the CLI prints it as one `swarmctl: error:` line, exit 2) and, with
+hypothesis, that any text is either accepted as what it says or refused that way,
+never another exception."""
+import argparse
+import math
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from swarmctl.cli import inputs
+from swarmctl.cli.errors import UsageError
+
+fast = settings(deadline=None, max_examples=150, suppress_health_check=[HealthCheck.too_slow])
+
+
+@pytest.mark.parametrize("text,ok", [
+    ("tcp/127.0.0.1:1", True), ("tcp/127.0.0.1:65535", True), ("tcp/127.0.0.1:0", False),
+    ("tcp/127.0.0.1:65536", False), ("udp/[::1]:7447", True), ("tls/host-a.b_c:7447", True),
+    ("ws/h:80?x=1#y", True), ("quic/h:", False), ("tcp/:7447", False), ("tcp/", False),
+    ("unixsock-stream//tmp/z.sock", True), ("serial//dev/ttyUSB0", True), ("vsock/1:2", True),
+    ("tcp127.0.0.1:7447", False), (" tcp/h:1 ", True)])
+def test_zenoh_endpoint_edges(text, ok):
+    if ok:
+        assert inputs.zenoh_endpoint(text) == text.strip()
+    else:
+        with pytest.raises(UsageError) as e:
+            inputs.zenoh_endpoint(text, "--router")
+        assert str(e.value).startswith(f"--router {text!r}: ")
+
+
+def test_zenoh_refusals_say_which_rule():
+    with pytest.raises(UsageError, match=r"^--zenoh 'tcp/h:0': port 0 is not in 1..65535$"):
+        inputs.zenoh_endpoint("tcp/h:0")
+    with pytest.raises(UsageError, match=r"^--zenoh 'bt/h:1': unknown protocol 'bt' \(tcp, udp, "
+                                         r"tls, quic, ws, unixsock-stream, unixpipe, serial, "
+                                         r"vsock\)$"):
+        inputs.zenoh_endpoint("bt/h:1")
+    with pytest.raises(UsageError, match=r"^--zenoh 'x': expected PROTOCOL/HOST:PORT, e.g. "
+                                         r"tcp/127.0.0.1:7447$"):
+        inputs.zenoh_endpoint("x")
+
+
+@pytest.mark.parametrize("text,ok", [
+    ("udpin:0.0.0.0:14540", True), ("udpout:h:1", True), ("udp:h:65535", True),
+    ("udpbcast:h:1", True), ("tcp:h:5760", True), ("tcpin:h:5760", True),
+    ("tcp:h:0", False), ("tcp:h:65536", False), ("tcp:h:", False), ("tcp::1", False),
+    ("tcp:h:x", False), ("/dev/null", True), ("/dev/null,57600", True), ("COM3", True),
+    ("com12,115200", True), ("/dev/no-such-tty", False), ("ttyUSB0", False), ("", False)])
+def test_mavlink_url_edges(text, ok):
+    if ok:
+        assert inputs.mavlink_url(text) == text.strip()
+    else:
+        with pytest.raises(UsageError) as e:
+            inputs.mavlink_url(text, "--link")
+        assert str(e.value).startswith(f"--link {text!r}: ")
+
+
+def test_mavlink_refusals_say_which_rule():
+    with pytest.raises(UsageError, match=r"^--mavlink 'tcp:h:0': expected tcp:HOST:PORT "
+                                         r"\(port 1..65535\)$"):
+        inputs.mavlink_url("tcp:h:0")
+    with pytest.raises(UsageError, match=r"no such serial device /dev/no-such-tty$"):
+        inputs.mavlink_url("/dev/no-such-tty,57600")
+    with pytest.raises(UsageError, match=r"^--mavlink 'x': expected udpin:HOST:PORT, "
+                                         r"udpout:HOST:PORT, tcp:HOST:PORT or a serial device"):
+        inputs.mavlink_url("x")
+
+
+def test_numbers_at_their_edges():
+    assert inputs.number("1e3", "--d") == 1000.0 and inputs.number(2, "--d") == 2.0
+    for bad, why in (("x", "'x' is not a number"), (None, "None is not a number"),
+                     ("nan", "'nan' is not a finite number"), ("-inf", "'-inf' is not a finite")):
+        with pytest.raises(UsageError, match=f"^--d: {why}"):
+            inputs.number(bad, "--d")
+    assert inputs.positive("1e-9", "--p") == 1e-9
+    with pytest.raises(UsageError, match=r"^--p: '0' must be > 0$"):
+        inputs.positive("0", "--p")
+    assert inputs.non_negative("0", "--n") == 0.0
+    with pytest.raises(UsageError, match=r"^--n: '-1e-9' must be >= 0$"):
+        inputs.non_negative("-1e-9", "--n")
+    assert inputs.seconds_arg("0.5") == 0.5
+    for bad, why in (("0", "must be a number of seconds > 0"), ("inf", "must be a number"),
+                     ("s", "'s' is not a number of seconds")):
+        with pytest.raises(argparse.ArgumentTypeError, match=why):
+            inputs.seconds_arg(bad)
+
+
+def test_vectors_and_vehicle_lists():
+    assert inputs.vec3(" 1, 2 ,3", "--position") == [1.0, 2.0, 3.0]
+    with pytest.raises(UsageError, match=r"^--position: expected X,Y,Z, got '1,2'$"):
+        inputs.vec3("1,2", "--position")
+    assert inputs.vehicle_ids(None) is None and inputs.vehicle_ids([]) is None
+    assert inputs.vehicle_ids(["1", "2,3"]) == [1, 2, 3] and inputs.vehicle_ids([4]) == [4]
+    with pytest.raises(UsageError, match=r"^--vehicle '-1': expected a vehicle id \(integer\)$"):
+        inputs.vehicle_ids(["2,-1"])
+
+
+def test_zenoh_error_text_keeps_the_message_only():
+    e = RuntimeError('ZError { msg: "Can not create a new TCP listener bound to tcp/1.2.3.4:5" '
+                     'at /home/u/.cargo/x/src/a.rs:12. }\nmore')
+    assert inputs.zenoh_error_text(e) == "Can not create a new TCP listener bound to tcp/1.2.3.4:5"
+    assert inputs.zenoh_error_text(RuntimeError("bad at /b/c.rs:3.")) == "bad"
+    assert inputs.zenoh_error_text(ValueError()) == "ValueError"
+
+
+text = st.text(st.characters(codec="utf-8", exclude_categories=["Cs"]), max_size=40)
+
+
+@fast
+@given(text)
+def test_any_text_is_an_input_or_one_usage_error(t):
+    for check in (inputs.zenoh_endpoint, inputs.mavlink_url):
+        try:
+            out = check(t, "--opt")
+        except UsageError as e:
+            msg = str(e)
+            assert msg.startswith(f"--opt {t!r}: ") and "\n" not in msg.replace(repr(t), "")
+        else:
+            assert out == t.strip()
+    for check in (inputs.number, inputs.positive, inputs.non_negative):
+        try:
+            x = check(t, "--x")
+        except UsageError as e:
+            assert str(e).startswith("--x: ")
+        else:
+            assert math.isfinite(x) and x == float(t)
+    try:
+        v = inputs.vec3(t, "--v")
+    except UsageError as e:
+        assert str(e).startswith("--v: ")
+    else:
+        assert len(v) == 3 and all(math.isfinite(c) for c in v)
