@@ -164,9 +164,13 @@ class Browser:
         end = time.monotonic() + timeout_s
         last = None
         while time.monotonic() < end:
-            last = self.evaluate(expr)
-            if last:
-                return last
+            try:
+                last = self.evaluate(expr)
+            except RuntimeError as exc:    # the page still loading (its elements not there)
+                last = exc
+            else:
+                if last:
+                    return last
             time.sleep(every_s)
         raise TimeoutError(f"page never showed {expr!r} (last: {last!r})")
 

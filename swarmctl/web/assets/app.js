@@ -255,7 +255,7 @@ function drawPanel(snap) {
   const h = snap.health, lim = snap.limits, af = lim.alert_fraction;
   $("swarm-name").textContent = snap.swarm || "";
   $("source").textContent = snap.source || "";
-  const t = $("snapshot-t"); t.textContent = fmt(snap.t_s, 1); t.dataset.value = snap.t_s;
+  const t = $("snapshot-t"); t.textContent = fmt(snap.t_s, 1); t.dataset.value = snap.t_s; t.dataset.seq = snap.seq;
   const lam = $("lambda2");
   lam.textContent = h.lambda2 === null ? "–" : h.lambda2.toFixed(3);
   lam.dataset.value = h.lambda2 === null ? "" : h.lambda2;
