@@ -1,0 +1,160 @@
+"""Benchmark (not a test): how the full loop scales with the swarm at fixed density.
+
+For each N (vehicles on a jittered grid with spacing 0.6 Delta, the same density
+at every N, no obstacles), one `swarmctl run --lockstep` in this interpreter
+(bridge + agents + Zenoh + MAVLink in one process) measures over the formation
+phase:
+
+- real-time factor (vehicle seconds of formation / wall seconds);
+- received bytes per agent per vehicle second: the state payloads (96 B each)
+  that reached each agent's receive pipeline (``bus.counters.received``), i.e.
+  what its link carried to it; Zenoh's own framing is not counted;
+- decode CPU per agent: thread CPU seconds spent in ``NeighbourBus.process``
+  (drain, decode, validate, range dropout) per vehicle second;
+- agent step p99: wall time from the agent being woken by telemetry to its
+  setpoint sent (``AgentStats.compute_s``), over every step of every agent.
+
+    python bench/scale.py [--sizes 10 30 100] [--duration 10] [--baseline-tree DIR]
+
+``--baseline-tree DIR``: the same measurement on another checkout (e.g.
+``git worktree add ../swarmctl-base <rev>``), run interleaved with this one.
+"""
+from __future__ import annotations
+
+import argparse
+import asyncio
+import copy
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+HERE = Path(__file__).resolve().parent.parent
+STATE_BYTES = 96          # VehicleState payload (docs/bus.md)
+
+
+def grid_config(n: int, base: dict, duration_s: float):
+    """n vehicles on a jittered square grid, spacing 0.6 Delta (fixed density), 10 m up,
+    ground at 0 (a short take-off), no obstacles."""
+    from swarmctl import config
+    tree = copy.deepcopy(base)
+    rng = np.random.default_rng(n)
+    side = int(np.ceil(np.sqrt(n)))
+    spacing = 0.6 * tree["geometry"]["comm_radius_m"]
+    tree["vehicles"] = []
+    for k in range(n):
+        jitter = rng.uniform(-2, 2, 3)
+        tree["vehicles"].append({"id": k + 1, "start_enu_m": [(k % side) * spacing + jitter[0],
+                                                              (k // side) * spacing + jitter[1],
+                                                              10.0 + jitter[2]],
+                                 "flavour": "px4" if k % 2 == 0 else "ardupilot"})
+    tree["formation"] = {"desired_m": spacing}
+    tree["obstacles"] = []
+    tree["sim"]["ground_z_m"] = 0.0
+    tree["sim"]["duration_s"] = duration_s
+    for key in ("cases", "default_case"):
+        tree.pop(key, None)
+    return config.from_tree(tree, f"grid{n}")
+
+
+def measure(n: int, duration_s: float) -> dict:
+    """One run in this interpreter (whatever `swarmctl` it imports)."""
+    from swarmctl.agent.run import RunOptions, run_swarm
+    from swarmctl.bus import neighbours
+
+    cpu: dict[int, float] = {}
+    process = neighbours.NeighbourBus.process
+
+    def timed_process(self):
+        t0 = time.thread_time()
+        process(self)
+        cpu[self.own_id] = cpu.get(self.own_id, 0.0) + time.thread_time() - t0
+
+    neighbours.NeighbourBus.process = timed_process
+    base = yaml.safe_load(open(Path.cwd() / "configs/paper-6dof.yaml"))  # the measured tree's
+    cfg = grid_config(n, base, duration_s)
+    marks = []
+
+    def snapshot(t_formation_s, agents):
+        return {"t": t_formation_s, "wall": time.perf_counter(),
+                "rx": {a.vehicle_id: a.bus.counters.received for a in agents},
+                "cpu": dict(cpu)}
+
+    def hook(t_formation_s, _bridge, agents):   # about every formation frame
+        snap = snapshot(t_formation_s, agents)
+        if marks:
+            marks[1:] = [snap]
+        else:
+            marks.append(snap)
+
+    t0 = time.perf_counter()
+    res = asyncio.run(run_swarm(cfg, RunOptions(duration_s=duration_s, record_latency=True,
+                                                max_wall_s=3600), hooks=hook))
+    total = time.perf_counter() - t0
+    a, b = marks[0], marks[-1]
+    vehicle_s = b["t"] - a["t"]
+    ids = sorted(b["rx"])
+    rx = np.array([b["rx"][i] - a["rx"][i] for i in ids]) * STATE_BYTES / vehicle_s
+    dec = np.array([b["cpu"].get(i, 0.0) - a["cpu"].get(i, 0.0) for i in ids]) / vehicle_s
+    busy = np.concatenate([np.asarray(x.stats.compute_s) for x in res.agents]) * 1e3
+    lat = np.concatenate([np.asarray(x.stats.latency_s) for x in res.agents]) * 1e3
+    return {"n": n, "formation_s": vehicle_s, "formation_wall_s": b["wall"] - a["wall"],
+            "rtf": vehicle_s / (b["wall"] - a["wall"]), "total_wall_s": total,
+            "rx_bytes_per_s_mean": float(rx.mean()), "rx_bytes_per_s_max": float(rx.max()),
+            "decode_cpu_ms_per_s_mean": float(dec.mean() * 1e3),
+            "step_p99_ms": float(np.percentile(busy, 99)),
+            "step_median_ms": float(np.median(busy)),
+            "latency_p99_ms": float(np.percentile(lat, 99)),
+            "lockstep_timeouts": res.bridge_stats["lockstep_timeouts"]}
+
+
+def measure_in(tree: Path, n: int, duration_s: float) -> dict:
+    """The same measurement in a fresh interpreter importing the code of ``tree``."""
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    out = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--one", str(n),
+                          "--duration", str(duration_s)], cwd=tree, env=env,
+                         capture_output=True, text=True, timeout=7200)
+    if out.returncode != 0:
+        tail = (out.stderr.strip().splitlines() or ["?"])[-1]
+        return {"n": n, "error": tail}
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def row(label: str, r: dict) -> str:
+    if "error" in r:
+        return f"| {label} | {r['n']} | failed: {r['error']} |"
+    return (f"| {label} | {r['n']} | {r['formation_s']:.1f} | {r['rtf']:.2f}x "
+            f"| {r['total_wall_s']:.0f} | {r['rx_bytes_per_s_mean']:.0f} "
+            f"| {r['rx_bytes_per_s_max']:.0f} | {r['decode_cpu_ms_per_s_mean']:.2f} "
+            f"| {r['step_median_ms']:.2f} | {r['step_p99_ms']:.2f} | {r['latency_p99_ms']:.2f} "
+            f"| {r['lockstep_timeouts']} |")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=10.0, help="formation seconds per run")
+    ap.add_argument("--sizes", type=int, nargs="+", default=[10, 30, 100])
+    ap.add_argument("--baseline-tree", type=Path, help="another checkout to compare against")
+    ap.add_argument("--one", type=int, help=argparse.SUPPRESS)   # internal: one run, JSON out
+    args = ap.parse_args()
+    if args.one:
+        print(json.dumps(measure(args.one, args.duration)))
+        return
+    print("| code | vehicles | formation s | real-time factor | wall s (whole run) "
+          "| received B/s per agent (mean) | (max) | decode CPU ms/s per agent "
+          "| agent step median ms | p99 ms | received->sent p99 ms | lockstep timeouts |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for n in args.sizes:
+        if args.baseline_tree:
+            print(row("baseline", measure_in(args.baseline_tree.resolve(), n, args.duration)),
+                  flush=True)
+        print(row("this", measure_in(HERE, n, args.duration)), flush=True)
+
+
+if __name__ == "__main__":
+    main()
