@@ -25,6 +25,7 @@ from ..bus.commands import serve_commands
 from ..bus.neighbours import NeighbourBus
 from ..config import G_MPS2, ScenarioCfg
 from ..control import graph
+from ..control.thrust import setpoint_from_force_one
 from ..frames import euler_zyx_to_rot, quat_ned_frd_from_euler_enu_flu
 from ..link import packets as pk
 from ..link.errors import VehicleLinkError
@@ -37,6 +38,10 @@ from .lifecycle import Event, FaultPolicy, Phase, next_phase
 from .rejoin import RejoinTracker
 from .status import vehicle_status
 
+# The hand-over hover's position hold (1/s^2, 1/s): critically damped at 2 rad/s, well
+# inside the attitude loop's bandwidth; 2 s of it take a 0.1 m/s drift to ~1 cm.
+HOVER_HOLD_KP = 4.0
+HOVER_HOLD_KD = 4.0
 # What the agent reads at the control rate, and streams it does not use switched
 # off on its link (PX4 sends them by default; one link's streams only).
 AGENT_STREAMS_HZ = {**DEFAULT_STREAMS_HZ, pk.MSG_ATTITUDE: 0.0, pk.MSG_ATTITUDE_TARGET: 0.0,
@@ -313,7 +318,9 @@ class Agent:
         r = link.state.r_enu_flu
         self.controller.reset(None if r is None else float(np.arctan2(r[1, 0], r[0, 0])))
         dt = 1.0 / self.cfg.controller.rate_hz
-        self.t_formation_s = self._vehicle_time()
+        # the vehicle time of the sample the first step answers (the link's clock has moved on)
+        self.t_formation_s = (first[0].time_boot_ms / 1000.0 if first is not None
+                              else self._vehicle_time())
         self.engaged = True
         self._log("formation", "controller engaged")
         try:
@@ -371,7 +378,7 @@ class Agent:
         Returns the ``(state, seq)`` sample at t_go_s (not yet answered)."""
         r = self.link.state.r_enu_flu
         yaw = 0.0 if r is None else float(np.arctan2(r[1, 0], r[0, 0]))
-        level = euler_zyx_to_rot(np.array([0.0, 0.0, yaw]))
+        p_hold = None
         seq = self.link.position_seq
         while not stop.is_set() and self.phase == Phase.FORMATION:
             got = await self._telemetry(stop, seq, 1.0)
@@ -381,9 +388,22 @@ class Agent:
             t = st.time_boot_ms / 1000.0
             if t >= t_go_s - 1e-9:
                 return got
+            p_hold = np.array(st.p_enu_m, dtype=float) if p_hold is None else p_hold
+            # Held where the hand-over began, not level at open-loop hover thrust: the
+            # vehicles then engage from rest at the points the autopilots held, whenever
+            # each one's t_go falls (Zenoh's delivery decides which frame that is), and
+            # an estimator transient cannot drift them apart before (12) acts.
+            a = -HOVER_HOLD_KP * (np.asarray(st.p_enu_m) - p_hold) - HOVER_HOLD_KD * np.asarray(
+                st.v_enu_mps)
+            u, _, euler, _, _ = setpoint_from_force_one(self.mass_kg * a, self.mass_kg, yaw,
+                                                        self.controller.limits)
             h = self._hover_sample(st, t)          # the estimator learns during the hover too
-            self.link.send_attitude_target(r_enu_flu=level, thrust_norm=h)
-            self._hover_sent(h, st)
+            force = u + np.array([0.0, 0.0, self.mass_kg * G_MPS2])
+            r_des = euler_zyx_to_rot(euler)
+            thrust = self.link.thrust_from_force(force, self.mass_kg, r_des, hover_thrust=h)
+            self.link.send_attitude_target(q_ned_frd=quat_ned_frd_from_euler_enu_flu(*euler),
+                                           thrust_norm=thrust)
+            self._hover_sent(thrust, st)
         return None
 
     def _hover_sample(self, st, t_s: float) -> float:

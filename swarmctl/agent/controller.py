@@ -112,6 +112,16 @@ class AgentController:
         key = f"{min(other_id, self.vehicle_id)}-{max(other_id, self.vehicle_id)}"
         return float(self.cfg.formation.pairs.get(key, self.cfg.formation.desired_m))
 
+    def set_slots(self, slots_by_id: dict | None) -> None:
+        """New slot offsets c_i (vehicle id -> (3,)), e.g. of a ``formation set --preset``."""
+        self._slots = {} if not slots_by_id else {int(k): np.asarray(v, float)
+                                                  for k, v in slots_by_id.items()}
+
+    @property
+    def limits(self) -> tuple[float, float, float] | None:
+        """(thrust_min_n, thrust_max_n, tilt_max_rad) the setpoints are saturated to, or None."""
+        return self._limits
+
     def reset(self, yaw_enu_rad: float | None = None) -> None:
         """Forget the filter state (the next step starts it at its input); start psi_d of
         (27) at ``yaw_enu_rad`` (the vehicle's heading when it engages; None: at

@@ -138,10 +138,17 @@ class _Recorder:
         return {k: [] for k in ("t", "p", "v", "o", "r", "euld", "thr", "u", "st", "sa")}
 
     def engage(self, t_s: float) -> None:
-        """The formation engaged at vehicle time t_s: the report starts here."""
+        """The formation engaged at vehicle time t_s (at or before the latest sample):
+        the report starts here; the samples since are kept, their obstacles placed on
+        the formation's clock."""
         self.t0 = t_s
-        self.rows = self._empty()
-        self._next = None
+        keep = [k for k, t in enumerate(self.rows["t"]) if t >= t_s - 1e-9]
+        rows = {name: [col[k] for k in keep] for name, col in self.rows.items()}
+        rows["o"] = [self.bridge.obstacle_states(t - t_s).p_enu_m.reshape(-1, 3)
+                     for t in rows["t"]]
+        self.rows = rows
+        if not keep:
+            self._next = None
 
     @property
     def samples(self) -> int:
@@ -369,12 +376,16 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
                                                  float(ob.radius_m[k]))
                     if t_engaged is None:
                         if all(a.engaged for a in agents):
-                            t_engaged = t
-                            rec.engage(t)
+                            # t = 0 is the first agent's first step (vehicle time), not when
+                            # this loop saw them all (a wall-time poll: under load that was
+                            # up to a second of lockstep vehicle time late, with the first
+                            # vehicles already moving); the others hold still until theirs
+                            t_engaged = min(a.t_formation_s for a in agents)
+                            rec.engage(t_engaged)
                             phase_wall["engaged"] = time.perf_counter()
                             events.append({"t_s": 0.0, "kind": "run",
-                                           "text": f"all {len(agents)} agents in formation at "
-                                                   f"vehicle time {t:.2f} s"})
+                                           "text": f"all {len(agents)} agents in formation from "
+                                                   f"vehicle time {t_engaged:.2f} s"})
                         elif (auto_arm and t > opts.engage_timeout_s) or any(
                                 a.phase in (Phase.FAILED,) for a in agents):
                             raise RuntimeError("agents did not all reach formation: " + phases()
