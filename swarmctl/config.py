@@ -135,6 +135,8 @@ class AirframeCfg(_Model):
     motor_tau_s: float = Field(0.02, ge=0)
     torque_max_nm: Vec3 | None = None
     hover_thrust: float = Field(0.5, gt=0.05, lt=0.95)
+    # the fastest it can fly: a heard state claiming more is implausible (bus.plausibility)
+    max_speed_mps: float = Field(25.0, gt=0, le=150)
     # simulation only: the simulated autopilot's hover parameter (MPC_THR_HOVER /
     # MOT_THST_HOVER) when it is not the true hover_thrust (real parameters are estimates)
     hover_thrust_param: float | None = Field(None, gt=0.05, lt=0.95)
@@ -155,6 +157,9 @@ class VehicleCfg(_Model):
     flavour: Literal["px4", "ardupilot"] = "px4"
     airframe: AirframeCfg | None = None
     mavlink: str | None = None
+    # udpin links: the autopilot's HOST:PORT (default: the first autopilot that speaks)
+    autopilot_addr: str | None = Field(None, pattern=r"^[A-Za-z0-9_.-]+:[0-9]{1,5}$")
+    signing_key_file: str | None = None     # MAVLink 2 signing key (docs/security.md)
     _f = field_validator("start_enu_m", "velocity_enu_mps")(_finite)
 
 
@@ -333,6 +338,11 @@ class BusCfg(_Model):
     def cell_side_m(self, comm_radius_m: float) -> float:
         return self.cell_m if self.cell_m is not None else comm_radius_m + 2 * self.cell_margin_m
     security: BusSecurityCfg | None = None   # mutual TLS + access control (docs/security.md)
+    # plausibility of heard states (swarmctl/bus/filters.py): jumps beyond v_max dt + margin,
+    # speeds beyond the airframe's max_speed_mps, samples this much later than usual
+    plausibility: bool = True
+    plausibility_margin_m: float = Field(2.0, ge=0, le=1000)
+    max_delay_s: float = Field(1.0, gt=0, le=60)
 
 
 class MissionCfg(_Model):
@@ -522,12 +532,34 @@ def from_tree(tree: dict, source: str = "<config>", case: str | None = None,
             _set_dotted(tree, key, value)
         except (KeyError, IndexError, ValueError, TypeError):
             raise ConfigError(f"{source}: --set {key}: no such field") from None
+    _resolve_key_files(tree, source)
     try:
         cfg = ScenarioCfg.model_validate(tree)
     except ValidationError as exc:
         raise ConfigError(_validation_error(source, tree, exc.errors()[0])) from None
     check_assumptions(cfg, source)
+    _check_key_files(cfg, source)
     return cfg
+
+
+def _resolve_key_files(tree: dict, source: str) -> None:
+    """vehicles[].signing_key_file relative to the config file's folder."""
+    base = Path(source).parent if Path(source).is_file() else None
+    for v in tree.get("vehicles") or []:
+        f = v.get("signing_key_file") if isinstance(v, dict) else None
+        if base is not None and isinstance(f, str) and f and not Path(f).is_absolute():
+            v["signing_key_file"] = str(base / f)
+
+
+def _check_key_files(cfg: ScenarioCfg, source: str) -> None:
+    from .signing_key import SigningKeyError, load_key
+    for i, v in enumerate(cfg.vehicles):
+        if v.signing_key_file is not None:
+            try:
+                load_key(v.signing_key_file)
+            except SigningKeyError as exc:
+                raise ConfigError(f"{source}: vehicles.{i}.signing_key_file (vehicle id {v.id}): "
+                                  f"{exc}") from None
 
 
 def holdable_distances(cfg: ScenarioCfg) -> tuple[float, str, float, str]:

@@ -24,6 +24,8 @@ def bridge_vehicle_specs(cfg: ScenarioCfg, ground_z_m: float, ports: str = "defa
 
     from sitl_bridge.spec import AirframeSpec, PortSpec, VehicleSpec
 
+    from .signing_key import load_key
+
     g = 9.81
     specs = []
     for v in cfg.vehicles:
@@ -45,5 +47,8 @@ def bridge_vehicle_specs(cfg: ScenarioCfg, ground_z_m: float, ports: str = "defa
         home = (v.start_enu_m[0], v.start_enu_m[1], ground_z_m)
         specs.append(VehicleSpec(id=v.id, flavour=v.flavour, home_enu_m=home,
                                  start_yaw_enu_rad=float(np.pi / 2), airframe=airframe,
-                                 ports=port_spec, params={hover_param: param_value}))
+                                 ports=port_spec, params={hover_param: param_value},
+                                 # as if provisioned: the simulated autopilot holds the key
+                                 signing_key=(load_key(v.signing_key_file)
+                                              if v.signing_key_file else None)))
     return specs

@@ -383,13 +383,18 @@ class VehicleStatus:
     # version-1 additions for observers (`swarmctl monitor`): what an agent alone knows
     hover_estimate: float | None = None        # in-flight hover throttle, 0..1
     yaw_enu_rad: float | None = None           # heading, from east counter-clockwise
-    desired_m: dict[str, float] = field(default_factory=dict, hash=False)   # id -> d_ij now
+    # id -> d_ij in force now where it differs from the config's (a `formation set`)
+    desired_m: dict[str, float] = field(default_factory=dict, hash=False)
     # operator obstacles as this agent has them at t_s: [{"id", "p_enu_m", "v_enu_mps",
     # "radius_m"}] (centre, velocity, radius; swarm ENU)
     operator_obstacles: list = field(default_factory=list, hash=False)
     # the agent's latest events, oldest first: [{"n", "t_s", "kind", "text"}], n counting
     # from 0 per agent run (a gap in n: events an observer missed); None: not reported
     recent_events: list | None = field(default=None, hash=False)
+    # what was refused so far, by reason: the autopilot link (other senders, signing) and
+    # the neighbour bus (decode, replay, plausibility, range...)
+    link_rejected: dict[str, int] = field(default_factory=dict, hash=False)
+    bus_dropped: dict[str, int] = field(default_factory=dict, hash=False)
 
     def __post_init__(self) -> None:
         if self.position_enu_m is not None:
@@ -398,6 +403,11 @@ class VehicleStatus:
 
 def _is_opt_vec3(x: Any) -> bool:
     return x is None or (isinstance(x, (list, tuple)) and len(x) == 3 and all(_is_num(v) for v in x))
+
+
+def _is_counts(x: Any) -> bool:
+    return (isinstance(x, dict) and len(x) <= 64
+            and all(_is_word(k) and _is_int(v) for k, v in x.items()))
 
 
 def _is_ages(x: Any) -> bool:
@@ -443,7 +453,8 @@ def decode_status(data: bytes, expected_id: int | None = None) -> VehicleStatus:
         "safety_active_fraction": lambda x: _is_num(x) and 0.0 <= x <= 1.0,
         "hover_estimate": lambda x: x is None or (_is_num(x) and 0.0 <= x <= 1.0),
         "yaw_enu_rad": _is_opt_num, "desired_m": _is_distances,
-        "operator_obstacles": _is_operator_obstacles, "recent_events": _is_events})
+        "operator_obstacles": _is_operator_obstacles, "recent_events": _is_events,
+        "link_rejected": _is_counts, "bus_dropped": _is_counts})
     if expected_id is not None and st.vehicle_id != expected_id:
         raise DecodeError(DropReason.ID_MISMATCH, f"{st.vehicle_id} on key of {expected_id}")
     return st

@@ -161,6 +161,17 @@ class PlausibilityParams:
         return dict(self.v_max_by_id).get(vehicle_id, self.v_max_mps)
 
 
+def plausibility_from_config(cfg) -> PlausibilityParams | None:
+    """From a ``swarmctl.config.ScenarioCfg``: each airframe's ``max_speed_mps`` and
+    the ``bus.plausibility*`` / ``bus.max_delay_s`` settings (None: switched off)."""
+    b = cfg.bus
+    if not b.plausibility:
+        return None
+    by_id = tuple((v.id, cfg.airframe_of(v).max_speed_mps) for v in cfg.vehicles)
+    return PlausibilityParams(v_max_mps=max(v for _, v in by_id), v_max_by_id=by_id,
+                              margin_m=b.plausibility_margin_m, max_delay_s=b.max_delay_s)
+
+
 class Plausibility:
     """Per-sender memory of the plausibility checks (pure; receiver clock given)."""
 

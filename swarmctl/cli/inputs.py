@@ -40,13 +40,23 @@ def zenoh_endpoint(text: str, option: str = "--zenoh") -> str:
 
 def mavlink_url(text: str, option: str = "--mavlink") -> str:
     """A pymavlink connection string we can open: ``udpin:0.0.0.0:14540``,
-    ``tcp:127.0.0.1:5760`` or an existing serial device (``/dev/ttyUSB0[,BAUD]``)."""
+    ``tcp:127.0.0.1:5760`` or an existing serial device (``/dev/ttyUSB0[,BAUD]``); a udpin
+    link may name its autopilot's address: ``udpin:0.0.0.0:14540?peer=10.0.0.2:14580``."""
     url = str(text).strip()
     kind, sep, rest = url.partition(":")
     if sep and kind in _MAVLINK_NET:
+        from ..link.wire import parse_addr, split_url
+        try:
+            rest, opts = split_url(rest)
+            if "peer" in opts:
+                parse_addr(opts["peer"], "peer")
+        except ValueError as exc:
+            raise UsageError(f"{option} {text!r}: {exc}") from None
         host, _, port = rest.rpartition(":")
         if not host or not port.isdigit() or not 0 < int(port) < 65536:
             raise UsageError(f"{option} {text!r}: expected {kind}:HOST:PORT (port 1..65535)")
+        if "?" in url and kind not in ("udpin", "udp"):
+            raise UsageError(f"{option} {text!r}: ?peer= is for udpin links only")
         return url
     device = url.split(",", 1)[0]
     if device.startswith("/") or re.match(r"^COM\d+$", device, re.IGNORECASE):

@@ -17,7 +17,8 @@ def status_dict(st: VehicleStatus) -> dict:
             "link_ages_s": st.link_ages_s, "last_setpoint_age_s": st.last_setpoint_age_s,
             "saturation_fraction": st.saturation_fraction, "obstacles_heard": st.obstacles_heard,
             "height_above_home_m": st.height_above_home_m, "floor_margin_m": st.floor_margin_m,
-            "safety_active_fraction": st.safety_active_fraction}
+            "safety_active_fraction": st.safety_active_fraction,
+            "link_rejected": st.link_rejected, "bus_dropped": st.bus_dropped}
 
 
 def _fmt(x, spec: str, none: str = "-") -> str:
