@@ -20,8 +20,8 @@ from swarmctl.ports import free_port as _free_port
 from swarmctl.link.flavours import G_MPS2
 from swarmctl.link.vehicle import VehicleConfigError, VehicleLink
 
-bridge_mod = pytest.importorskip("sitl_bridge.bridge")
-spec_mod = pytest.importorskip("sitl_bridge.spec")
+import sitl_bridge.bridge as bridge_mod  # noqa: E402 (in-repo: a failed import is a failure)
+import sitl_bridge.spec as spec_mod  # noqa: E402
 
 pytestmark = pytest.mark.integration
 

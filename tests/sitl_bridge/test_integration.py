@@ -5,6 +5,8 @@ pymavlink script (subprocess). Every wait is bounded.
 """
 import asyncio
 import json
+import os
+import shutil
 import socket
 import sys
 import time
@@ -20,8 +22,27 @@ HERE = Path(__file__).parent
 VENV_BIN = Path(sys.executable).parent
 
 
+def _mavproxy() -> str:
+    """mavproxy.py next to this interpreter or on PATH. Not a declared dependency
+    (`pip install --no-deps mavproxy`): skipped where it is missing, except in CI
+    (CI set), where a missing MAVProxy fails the test instead of hiding it."""
+    for found in (VENV_BIN / "mavproxy.py", shutil.which("mavproxy.py")):
+        if found and Path(found).exists():
+            return str(found)
+    if os.environ.get("CI"):
+        pytest.fail("MAVProxy not found next to the interpreter or on PATH (CI must run it)")
+    pytest.skip("MAVProxy not installed (pip install --no-deps mavproxy)")
+
+
+async def _until_vehicle_time(bridge, t_s: float, wall_timeout_s: float = 10.0) -> None:
+    """Wait (bounded in wall time) until the bridge's vehicle clock reads t_s."""
+    deadline = time.monotonic() + wall_timeout_s
+    while bridge.t_s < t_s:
+        assert time.monotonic() < deadline, f"vehicle time {bridge.t_s:.2f} s, waiting for {t_s:.2f}"
+        await asyncio.sleep(0.01)
+
+
 def test_mavsdk_arms_starts_offboard_attitude_and_the_vehicle_climbs():
-    pytest.importorskip("mavsdk.asyncio")
     from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
     from mavsdk.asyncio.plugins.action.action import ActionAsync
     from mavsdk.asyncio.plugins.offboard.offboard import Attitude, OffboardAsync
@@ -42,10 +63,11 @@ def test_mavsdk_arms_starts_offboard_attitude_and_the_vehicle_climbs():
                 await asyncio.sleep(0.05)
             await asyncio.wait_for(action.arm(), 5)
             await offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.7))
-            await asyncio.sleep(1.3)                   # a stream already running before start()
+            # a stream already running before start(): 1.3 s of the vehicle's time
+            await _until_vehicle_time(bridge, bridge.t_s + 1.3)
             await asyncio.wait_for(offboard.start(), 5)
             z0 = bridge.truth()[1].p_enu_m[2]
-            await asyncio.sleep(1.5)
+            await _until_vehicle_time(bridge, bridge.t_s + 1.5)
             truth = bridge.truth()[1]
             pos = await asyncio.wait_for(tel.position(), 5)
             armed = await asyncio.wait_for(tel.armed(), 5)
@@ -54,7 +76,9 @@ def test_mavsdk_arms_starts_offboard_attitude_and_the_vehicle_climbs():
             return z0, truth, pos, armed, in_air, bridge.stats()
 
     z0, truth, pos, armed, in_air, stats = asyncio.run(main())
-    assert truth.mode in ("OFFBOARD", "AUTO.LOITER") and truth.armed and armed and in_air
+    # still OFFBOARD: MAVSDK keeps the attitude stream going (AUTO.LOITER would be PX4's
+    # offboard-loss failsafe, i.e. the stream stopped)
+    assert truth.mode == "OFFBOARD" and truth.armed and armed and in_air
     assert truth.p_enu_m[2] > z0 + 1.0 and truth.v_enu_mps[2] > 1.0
     # MAVSDK's own view of the altitude agrees with the truth (GLOBAL_POSITION_INT)
     assert abs(pos.relative_altitude_m - truth.p_enu_m[2]) < 1.0
@@ -67,7 +91,6 @@ def test_mavsdk_standard_offboard_sequence_unchanged_arms_starts_at_once_and_cli
     this (offboard is available while the last setpoint is younger than
     COM_OF_LOSS_T) and SIH climbed 29.5 m in 6 s at thrust 0.8; the bridge's
     airframe hovers at 0.5, so 0.8 gives (0.8/0.5 - 1) g ~ 5.9 m/s^2 up."""
-    pytest.importorskip("mavsdk.asyncio")
     from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
     from mavsdk.asyncio.plugins.action.action import ActionAsync
     from mavsdk.asyncio.plugins.offboard.offboard import Attitude, OffboardAsync
@@ -110,7 +133,7 @@ async def _mavproxy_until_parameters(port, tmp_path, *args, timeout_s=40.0):
     """MAVProxy on tcp:127.0.0.1:port (daemon, no GUI) until it has received the parameters
     (bounded); its output lines."""
     proc = await asyncio.create_subprocess_exec(
-        str(VENV_BIN / "mavproxy.py"), f"--master=tcp:127.0.0.1:{port}", "--daemon",
+        _mavproxy(), f"--master=tcp:127.0.0.1:{port}", "--daemon",
         "--non-interactive", *args, "--state-basedir", str(tmp_path),
         stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.STDOUT, cwd=tmp_path)
     lines = []
@@ -137,8 +160,7 @@ async def _mavproxy_until_parameters(port, tmp_path, *args, timeout_s=40.0):
 
 
 def test_mavproxy_sees_the_vehicle_online_and_downloads_all_parameters(tmp_path):
-    if not (VENV_BIN / "mavproxy.py").exists():
-        pytest.skip("MAVProxy not installed (pip install --no-deps mavproxy)")
+    _mavproxy()
 
     async def main():
         port = free_port(socket.SOCK_STREAM)
@@ -160,8 +182,7 @@ def test_mavproxy_on_ardupilot_downloads_home_as_the_mission_and_sees_no_fence_b
     """MAVProxy's `wp list` / `fence list` get ArduPilot's answers (mission = home
     only, no fence); its fence module reads SYS_STATUS's GEOFENCE health bit,
     which ArduPilot sets when no fence failed: no "fence breach"."""
-    if not (VENV_BIN / "mavproxy.py").exists():
-        pytest.skip("MAVProxy not installed (pip install --no-deps mavproxy)")
+    _mavproxy()
 
     async def main():
         port = free_port(socket.SOCK_STREAM)
