@@ -13,6 +13,7 @@ DELTA_M = 50.0  # comm radius Delta
 EPS_M = 0.5
 SEP_M = 5.0  # delta_ij
 OBS_SEP_M = 5.0  # delta^o
+DESIRED_M = 40.0  # d_ij of every pair unless a fixture gives its own
 
 
 def lambda2_band(p_enu_m: np.ndarray, comm_radius_m: float, min_sep_m: float, eps_m: float) -> np.ndarray:
@@ -36,8 +37,8 @@ def make_recording(p: np.ndarray, v: np.ndarray, *, obstacles: dict[str, np.ndar
         d0 = np.linalg.norm(p[0][:, None] - p[0][None], axis=-1)
         initial_edges = [tuple(sorted((ids[i], ids[j]))) for i in range(N) for j in range(i + 1, N)
                          if SEP_M + EPS_M < d0[i, j] < DELTA_M - EPS_M]
-    if desired_m is None:
-        desired_m = np.linalg.norm(p[-1][:, None] - p[-1][None], axis=-1)
+    if desired_m is None:   # the design's d_ij, independent of the trajectory: 40 m for all
+        desired_m = np.full((N, N), DESIRED_M) - DESIRED_M * np.eye(N)
     rng = np.random.default_rng(0)
     euler_des = 0.1 * np.sin(t)[:, None, None] * np.ones((T, N, 3))
     return Recording(
@@ -97,4 +98,7 @@ def obstacle_pass() -> Recording:
     v[:, :, 0] = 2.0
     o1 = np.tile([0.0, -7.0, 10.0], (T, 1))
     o2 = np.tile([0.0, 33.0, 10.0], (T, 1))
-    return make_recording(p, v, t=t, case="obstacle_pass", obstacles={"o1": o1, "o2": o2}, ids=[1, 2, 3])
+    # designed as the rigid triangle it flies: d12 = 30, d13 = d23 = 25 m
+    desired = np.array([[0.0, 30.0, 25.0], [30.0, 0.0, 25.0], [25.0, 25.0, 0.0]])
+    return make_recording(p, v, t=t, case="obstacle_pass", obstacles={"o1": o1, "o2": o2}, ids=[1, 2, 3],
+                          desired_m=desired)

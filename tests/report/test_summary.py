@@ -61,7 +61,13 @@ def test_pair_min_max_final(separating):
     assert p13["t_min_s"] == pytest.approx(40 / 3, abs=DT_S)
     d23 = _brute_pair_d(separating, 2, 3)
     assert (s["pairs"]["2-3"]["min_m"], s["pairs"]["2-3"]["max_m"]) == pytest.approx((d23.min(), d23.max()))
-    assert p12["desired_m"] == pytest.approx(70.0)
+    assert p12["desired_m"] == 40.0 and p13["desired_m"] == 40.0      # the design's d_ij
+    # Theorem 1 (4) against it: 1-2 ends at 70 m, 30 m off (the largest error: p13 ends at
+    # sqrt(109) = 10.44 m, 29.56 m off; p23 at sqrt(67^2 + 10^2) = 67.74 m, 27.74 m off)
+    th = s["theorem1"]
+    assert th["4_formation_converged"] is False
+    assert th["final_abs_err_max_m"] == pytest.approx(30.0)
+    assert th["final_rel_err_max"] == pytest.approx(30.0 / 40.0)
 
 
 def test_separation_violation_episode(separating):
@@ -112,7 +118,9 @@ def test_obstacle_minima_and_violation(obstacle_pass):
     assert s["violations"]["separation"] == []
     th = s["theorem1"]
     assert th["3_no_obstacle_within_delta_o"] is False and th["2_no_pair_within_delta"] is True
-    assert th["4_formation_converged"] is True and th["4_at_rest"] is False  # still moving at 2 m/s
+    # the rigid triangle keeps its designed sides exactly; it still moves at 2 m/s
+    assert th["4_formation_converged"] is True and th["final_abs_err_max_m"] == pytest.approx(0.0, abs=1e-9)
+    assert th["4_at_rest"] is False
     assert s["final_speed_mps"] == pytest.approx({"1": 2.0, "2": 2.0, "3": 2.0})
 
 

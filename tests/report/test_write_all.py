@@ -69,7 +69,9 @@ def test_report_verdicts_tables_and_timeline(tmp_path, separating):
 def test_report_passes_for_a_clean_static_formation(tmp_path):
     T = 50
     p = np.tile(np.array([[0, 0, 10], [20, 0, 10], [10, 17, 10]], float), (T, 1, 1))
-    rec = make_recording(p, np.zeros_like(p))
+    d13 = float(np.hypot(10, 17))                      # designed as flown: 20, 19.72, 19.72 m
+    rec = make_recording(p, np.zeros_like(p), desired_m=np.array(
+        [[0.0, 20.0, d13], [20.0, 0.0, d13], [d13, d13, 0.0]]))
     s = summarize(rec)
     assert s["theorem1"]["all_passed"] is True
     path = write_report(rec, s, [], tmp_path)
