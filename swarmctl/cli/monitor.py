@@ -38,6 +38,9 @@ def register(sub) -> None:
                    help="alert when a margin is below this fraction of its bound (default 0.1)")
     p.add_argument("--http", metavar="HOST:PORT", help="serve the live page here, e.g. "
                                                        "127.0.0.1:8080 (loopback: this host only)")
+    p.add_argument("--keys", metavar="DIR", help="key directory of a secured swarm (an observer's "
+                                                 "or operator's key; default: bus.security)")
+    p.add_argument("--identity", metavar="NAME", help="which identity of --keys, e.g. observer-eve")
     p.add_argument("--case")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     p.set_defaults(func=cmd_monitor)
@@ -67,7 +70,12 @@ def _options(args, cfg):
             http = parse_host_port(args.http, "--http")
         except ValueError as exc:
             raise UsageError(str(exc)) from None
-    return MonitorOptions(connect=tuple(args.zenoh), listen=tuple(args.listen),
+    from ..security.setup import resolve, warn_unsecured
+    secured = resolve(args.keys, args.identity, ("observer", "operator"), swarm=cfg.swarm.name,
+                      bus_security=cfg.bus.security, config_path=args.config)
+    warn_unsecured("monitor", [*args.listen, *args.zenoh, cfg.bus.router], secured)
+    return MonitorOptions(security=secured.spec if secured else None,
+                          connect=tuple(args.zenoh), listen=tuple(args.listen),
                           out_dir=args.out, duration_s=duration, rate_hz=rate,
                           record_hz=record, stale_s=inputs.positive(args.stale, "--stale"),
                           alert_fraction=fraction, http=http, router=cfg.bus.router)

@@ -24,7 +24,7 @@ from typing import Callable
 
 from .health import limits_from_config
 from .observer import BusObserver
-from .recorder import ObservedRecorder
+from .recorder import ObservedRecorder, config_distances
 from .state import EventLog, MonitorCore
 
 log = logging.getLogger(__name__)
@@ -40,9 +40,10 @@ class MonitorOptions:
     record_hz: float = 10.0             # recorded samples a second (report)
     stale_s: float = 3.0                # a vehicle without a state this long is silent
     alert_fraction: float = 0.1
-    drain_s: float = 0.05
+    drain_s: float = 0.1                # wall s between drains of the bus
     http: tuple | None = None           # (host, port) of the live page, None: none
     router: str | None = None
+    security: object = None             # security.bus.SecuritySpec: mutual TLS + access control
 
 
 @dataclass
@@ -87,6 +88,7 @@ class Monitor:
         self.recorder = ObservedRecorder(cfg, 1.0 / opts.record_hz)
         self.lines = 0
         self.http_url: str | None = None
+        self._config_d = config_distances(cfg)
 
     async def run(self, stop: asyncio.Event) -> None:
         async with self.observer:
@@ -156,7 +158,7 @@ class Monitor:
         return live_snapshot(t_s=t, vehicles=vs, limits=self.limits, obstacles=obs,
                              details=self.observer.details(t), line=line,
                              alerts=self.core.last_alerts if fresh else None,
-                             desired_m=self.observer.desired_m() or None,
+                             desired_m={**self._config_d, **self.observer.desired_m()},
                              swarm=self.cfg.swarm.name, source="live")
 
     async def _serve_http(self) -> None:
@@ -219,7 +221,8 @@ async def run_monitor(cfg, opts: MonitorOptions, stop: MonitorStop | None = None
     """Open the session, monitor until ``stop`` or ``duration_s``, write, close."""
     from ..bus.session import SessionSpec, open_session
     stop = stop or MonitorStop()
-    spec = SessionSpec(listen=tuple(opts.listen), connect=tuple(opts.connect), router=opts.router)
+    spec = SessionSpec(listen=tuple(opts.listen), connect=tuple(opts.connect), router=opts.router,
+                       security=opts.security)
     session = await asyncio.to_thread(open_session, spec)
     wall0 = time.perf_counter()
     try:
