@@ -8,8 +8,11 @@
   for N = 3 (the paper scenario) and N = 30 (a random connected start), all
   in one process, as `swarmctl run --lockstep` runs it.
 
-    python bench/loop_latency.py [--duration 30] [--sizes 3 30] [--repeat 2] [--secure]
-                                 [--baseline-tree DIR]
+    python bench/loop_latency.py [--duration 30] [--sizes 3 30] [--repeat 2]
+                                 [--baseline-tree DIR] [--secure] [--signing]
+
+``--signing``: each size also with MAVLink 2 signing on every agent-autopilot
+link (a fresh 32-byte key per vehicle, the embedded bridge holding it).
 
 ``--baseline-tree DIR``: also run the same measurement on another checkout
 (e.g. ``git worktree add /tmp/base <rev>``), interleaved with this one in the
@@ -54,13 +57,21 @@ def grid_config(n: int, base: dict):
     return config.from_tree(tree, f"grid{n}")
 
 
-def measure(n: int, duration_s: float, secure: bool = False) -> dict:
+def measure(n: int, duration_s: float, secure: bool = False, signing: bool = False) -> dict:
     """One run in this interpreter (whatever `swarmctl` it imports); ``secure``: with a
     fresh key directory (`swarmctl run --keys`: mutual TLS, access control, signed commands)."""
     from swarmctl import config
     from swarmctl.agent.run import RunOptions, run_swarm
     path = Path.cwd() / "configs/paper-6dof.yaml"   # the measured tree's own config
     cfg = config.load(path) if n == 3 else grid_config(n, yaml.safe_load(open(path)))
+    if signing:   # MAVLink 2 signing on every agent <-> autopilot link, one key per vehicle
+        import tempfile
+        kdir = Path(tempfile.mkdtemp(prefix="bench-mavkeys-"))
+        tree = cfg.model_dump(mode="json", exclude_none=True, by_alias=True)
+        for v in tree["vehicles"]:
+            (kdir / f"v{v['id']}.key").write_bytes(os.urandom(32))
+            v["signing_key_file"] = str(kdir / f"v{v['id']}.key")
+        cfg = config.from_tree(tree, f"{path.name} + signing")
     marks = []
 
     def hook(t_formation_s, _bridge, _agents):   # called about every formation frame
@@ -87,11 +98,13 @@ def measure(n: int, duration_s: float, secure: bool = False) -> dict:
             "lockstep_timeouts": res.bridge_stats["lockstep_timeouts"]}
 
 
-def measure_in(tree: Path, n: int, duration_s: float, secure: bool = False) -> dict:
+def measure_in(tree: Path, n: int, duration_s: float, secure: bool = False,
+               signing: bool = False) -> dict:
     """The same measurement in a fresh interpreter importing the code of ``tree``."""
     env = {**os.environ, "PYTHONPATH": str(tree)}
     out = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--one", str(n),
-                          "--duration", str(duration_s)] + (["--secure"] if secure else []),
+                          "--duration", str(duration_s)] + (["--secure"] if secure else [])
+                         + (["--signing"] if signing else []),
                          cwd=tree, env=env,
                          capture_output=True, text=True, check=True, timeout=3600)
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -112,10 +125,12 @@ def main() -> None:
     ap.add_argument("--baseline-tree", type=Path, help="another checkout to compare against")
     ap.add_argument("--secure", action="store_true",
                     help="also measure each size with `run --keys` (mutual TLS, access control)")
+    ap.add_argument("--signing", action="store_true",
+                    help="also measure each size with MAVLink 2 signing on every vehicle link")
     ap.add_argument("--one", type=int, help=argparse.SUPPRESS)   # internal: one run, JSON out
     args = ap.parse_args()
     if args.one:
-        print(json.dumps(measure(args.one, args.duration, args.secure)))
+        print(json.dumps(measure(args.one, args.duration, args.secure, args.signing)))
         return
     print("| code | vehicles | formation s | wall s (formation) | real-time factor "
           "| wall s (whole run) | steps | received->sent median ms | p99 ms "
@@ -130,6 +145,9 @@ def main() -> None:
             if args.secure:
                 print(row("this, --keys", measure_in(HERE, n, args.duration, secure=True)),
                       flush=True)
+            if args.signing:
+                print(row("this, MAVLink signing", measure_in(HERE, n, args.duration,
+                                                              signing=True)), flush=True)
 
 
 if __name__ == "__main__":
