@@ -96,6 +96,8 @@ class LiveServer:
         self.frames_sent = 0
         self.bad_requests = 0
         self._server: asyncio.base_events.Server | None = None
+        self._handlers: set[asyncio.Task] = set()
+        self._closing = False
 
     @property
     def url(self) -> str:
@@ -107,12 +109,23 @@ class LiveServer:
                                                   limit=MAX_HEADER_BYTES)
         self.port = self._server.sockets[0].getsockname()[1]   # port 0: the one given
 
-    async def close(self) -> None:
-        if self._server is not None:
-            self._server.close()
-            for q in list(self.clients):
-                _offer(q, None)
-            self._server = None
+    async def close(self, wait_s: float = 1.0) -> None:
+        """Stop listening; open streams end (their pages reconnect to whatever serves
+        next), requests in flight get ``wait_s`` to finish before they are cancelled."""
+        if self._server is None:
+            return
+        self._closing = True
+        self._server.close()
+        self._server = None
+        for q in list(self.clients):
+            _offer(q, None)
+        pending = [t for t in self._handlers if t is not asyncio.current_task()]
+        if pending:
+            _, late = await asyncio.wait(pending, timeout=wait_s)
+            for t in late:
+                t.cancel()
+            if late:
+                await asyncio.wait(late, timeout=wait_s)
 
     async def run(self) -> None:
         """Build, encode and push one snapshot per tick until cancelled."""
@@ -149,17 +162,26 @@ class LiveServer:
 
     # ------------------------------------------------------------------ HTTP
     async def _client(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter):
+        task = asyncio.current_task()
+        self._handlers.add(task)
         try:
             await self._handle(reader, writer)
         except (ConnectionError, asyncio.IncompleteReadError, TimeoutError):
             pass
+        except asyncio.CancelledError:
+            if not self._closing:
+                raise
+            # cancelled by close(): ends as done, not cancelled (asyncio's stream callback
+            # of 3.11 raises on a cancelled handler task)
         except Exception as exc:   # never let one request take the server down
             log.warning("live page: request failed: %s", exc)
         finally:
+            self._handlers.discard(task)
             writer.close()
             try:
-                await writer.wait_closed()
-            except (ConnectionError, OSError):
+                async with asyncio.timeout(1.0):
+                    await writer.wait_closed()
+            except (ConnectionError, OSError, TimeoutError, asyncio.CancelledError):
                 pass
 
     async def _handle(self, reader, writer) -> None:

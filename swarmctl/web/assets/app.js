@@ -12,7 +12,8 @@ const state = {
   snap: null, dirty: false, view: null,
   history: { t_s: [], lambda2: [], pair: [], obstacle: [], link: [] },
   fullHistory: false,                       // a replay: the whole run's series, a cursor
-  stats: { snapshots: 0, frames: 0, t0: performance.now(), snapRate: 0, fps: 0 },
+  stats: { snapshots: 0, frames: 0, t0: performance.now(), snapRate: 0, fps: 0,
+           renderMs: 0, renderMsMax: 0, renderMsSum: 0 },
   pools: { vehicles: new Map(), links: new Map(), obstacles: new Map(), targets: new Map(),
            routes: new Map(), rows: new Map() },
 };
@@ -122,6 +123,7 @@ function render() {
   state.dirty = false;
   const snap = state.snap;
   if (!snap) return;
+  const r0 = performance.now();
   state.stats.frames += 1;
   const svg = $("map");
   const w = svg.clientWidth || 800, h = svg.clientHeight || 500;
@@ -236,6 +238,8 @@ function render() {
   drawPlots(snap);
   drawTable(snap);
   drawReplay(snap);
+  const ms = performance.now() - r0;
+  state.stats.renderMsSum += ms; state.stats.renderMsMax = Math.max(state.stats.renderMsMax, ms);
   updateStats();
 }
 
@@ -371,7 +375,8 @@ function updateStats() {
   const s = state.stats, now = performance.now(), dt = (now - s.t0) / 1000;
   if (dt >= 2) {
     s.snapRate = s.snapshots / dt; s.fps = s.frames / dt;
-    s.snapshots = 0; s.frames = 0; s.t0 = now;
+    s.renderMs = s.frames ? s.renderMsSum / s.frames : 0;
+    s.snapshots = 0; s.frames = 0; s.t0 = now; s.renderMsSum = 0;
     $("stats").textContent = `${s.snapRate.toFixed(1)} snapshots/s, ${s.fps.toFixed(1)} frames/s`;
   }
 }
