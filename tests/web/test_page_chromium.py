@@ -19,7 +19,6 @@ installs it (.ci/run).
 from __future__ import annotations
 
 import json
-import math
 import os
 import re
 import signal
@@ -184,6 +183,11 @@ def flying(tmp_path_factory):
         _stop(proc)
 
 
+def _get_json(url: str):
+    with urllib.request.urlopen(url, timeout=5) as r:
+        return json.load(r)
+
+
 def _zenoh_of(proc) -> str:
     """The run's Zenoh hub endpoint, from its start line (`... zenoh tcp/127.0.0.1:PORT`)."""
     for line in proc.lines:
@@ -211,6 +215,12 @@ def test_monitor_page_shows_the_flying_swarm(flying, tmp_path):
     proc, url = _start(["monitor", "--config", CFG, "--zenoh", ep, "--http", "127.0.0.1:0"],
                        tmp_path / "monitor.log", "swarmctl monitor: live page at")
     try:
+        # the monitor hears a swarm it joins within a few status periods (bounded, so a
+        # monitor that hears nothing fails in seconds, not after the page's wait)
+        end = time.monotonic() + 20
+        while len((_get_json(url + "api/snapshot") or {}).get("vehicles", ())) < 3:
+            assert time.monotonic() < end, "the monitor heard fewer than 3 vehicles in 20 s"
+            time.sleep(0.2)
         _check_live_page(url, tmp_path / "monitor-page.png")
     finally:
         _stop(proc)
