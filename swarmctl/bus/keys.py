@@ -16,6 +16,7 @@ Key space (ids and swarm names are ``[A-Za-z0-9_-]{1,64}``)::
 """
 from __future__ import annotations
 
+import functools
 import re
 from dataclasses import dataclass
 
@@ -123,8 +124,14 @@ class ParsedKey:
 
 
 def parse_key(key: str) -> ParsedKey | None:
-    """Parse a concrete key; ``None`` when it is not one of ours."""
-    parts = str(key).split("/")
+    """Parse a concrete key; ``None`` when it is not one of ours.  Cached: a receiver meets
+    the same few keys (one per sender and cell) at every control period."""
+    return _parse_key(str(key))
+
+
+@functools.lru_cache(maxsize=8192)
+def _parse_key(key: str) -> ParsedKey | None:
+    parts = key.split("/")
     if len(parts) < 3 or parts[0] != ROOT or not _NAME_RE.match(parts[1]):
         return None
     swarm, rest = parts[1], parts[2:]
