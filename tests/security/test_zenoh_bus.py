@@ -159,3 +159,45 @@ def test_the_agent_refuses_unsigned_and_non_operator_commands_itself(keydir):
     assert by_vehicle.replies and not by_vehicle.accepted
     assert "vehicle-2 may not send commands" in by_vehicle.replies[0].reason
     assert out["operator-alice", True].accepted and handled == ["operator-alice"]
+
+
+def test_a_revoked_operator_is_shut_out_by_the_hosts_with_the_new_roster(tmp_path):
+    """Revocation is the roster: once `keys revoke` drops operator bob and the agent's
+    host has the new swarm.json, bob's certificate (still CA-signed) gets no command
+    through, while alice's still does."""
+    d = tmp_path / "keys"
+    K.init_dir(d, SWARM, [1], ["alice", "bob"])
+    host = tmp_path / "bob"                          # bob's host keeps its files
+    host.mkdir()
+    for name in ("ca.pem", K.ROSTER, "operator-bob.pem", "operator-bob.key"):
+        (host / name).write_bytes((d / name).read_bytes())
+    bob, bob_signer = SB.from_dir(host, "operator-bob"), signer(host, "operator-bob")
+    K.revoke(d, "operator-bob")
+
+    async def go():
+        ep = local_endpoint(free_tcp_port())
+        agent = await asyncio.to_thread(open_as, d, "vehicle-1", [ep])
+        handled = []
+
+        def handler(req):
+            handled.append(req.sender)
+            return codec.CommandReply(True, "stopping")
+        out = {}
+        try:
+            async with serve_commands(agent, SWARM, handler, target=1, verifier=verifier(d)):
+                for name, sec, sig in (("bob", bob, bob_signer),
+                                       ("alice", SB.from_dir(d, "operator-alice"),
+                                        signer(d, "operator-alice"))):
+                    s = await asyncio.to_thread(open_session, SessionSpec(connect=(ep,),
+                                                                          security=sec))
+                    try:
+                        await asyncio.to_thread(wait_peers, s)
+                        out[name] = await request_command(s, SWARM, 1, "stop", {}, timeout_s=1.0,
+                                                          signer=sig)
+                    finally:
+                        s.close()
+        finally:
+            agent.close()
+        return out, handled
+    out, handled = asyncio.run(asyncio.wait_for(go(), 30))
+    assert not out["bob"].accepted and out["alice"].accepted and handled == ["operator-alice"]
