@@ -16,6 +16,9 @@ formation:
   shape: {type: ring, spacing_m: 22.0}
   plane: horizontal              # one altitude for all, potentials in the horizontal plane
   altitude_m: 30.0               # above sim.ground_z_m
+  # the pull of each vehicle to its slot r(t) + c_i (default 0.3): firmer here, the ring
+  # keeps its centroid within 3.8 m of r(t) while obstacles push through it (4.4 m at 0.3)
+  slot_gain_n_per_m: 0.5
 controller:
   potential_shape: c1
   inner_band: hold_max

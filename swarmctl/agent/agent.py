@@ -433,7 +433,7 @@ class Agent:
                       else f"rejoined {list(before)}")
         sp = self.controller.step(st.p_enu_m, st.v_enu_mps, nbs, obs, dt_s,
                                   floor_z_m=self._floor_z(st), lost_ids=lost,
-                                  lost_p_enu_m=lost_p)
+                                  lost_p_enu_m=lost_p, t_s=t_s)
         force = sp.u_n + np.array([0.0, 0.0, self.mass_kg * G_MPS2])
         h = self._hover_sample(st, t_s)
         thrust = self.link.thrust_from_force(force, self.mass_kg, sp.r_des_enu_flu, hover_thrust=h)

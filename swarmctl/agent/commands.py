@@ -5,7 +5,10 @@ the agent's events (kind ``command``) as received, with the outcome.
 
 | command | args | effect |
 | --- | --- | --- |
-| ``formation_set`` | one of ``distance_m`` / ``pairs`` / ``shape``; ``duration_s``; ``delay_s`` or ``start_s`` | smoothstep of d_ij to the new table (``reconfigure``) |
+| ``formation_set`` | one of ``distance_m`` / ``pairs`` / ``shape`` / ``preset``; ``duration_s``; ``delay_s`` or ``start_s`` | smoothstep of d_ij (and a preset's slots) to the new table (``reconfigure``) |
+| ``formation_goto`` | ``goal_m``, [``speed_mps``, ``from_m``, ``delay_s`` or ``start_s``] | the virtual leader r(t) to a point (``reconfigure.plan_reference``) |
+| ``formation_route`` | ``waypoints_m``, [``speed_mps``, ``loop``, ``from_m``, ...] | r(t) along a route |
+| ``formation_velocity`` | ``velocity_mps``, ``duration_s``, [``from_m``, ...] | r(t) at a velocity for a time |
 | ``obstacle_add`` | ``id``, ``radius_m``, ``position_m`` [+ ``velocity_mps``] or ``waypoints_m`` + ``speed_mps`` | operator obstacle (``operator_obstacles``) |
 | ``obstacle_move`` | ``id`` and any of the above | new path from now |
 | ``obstacle_remove`` | ``id`` | |
@@ -175,11 +178,33 @@ def _spawn(agent, coro) -> None:
 def _formation_set(agent, args):
     now = agent._vehicle_time()
     current = reconfigure.current_desired(agent, now)
-    sched, table = reconfigure.plan(agent.cfg, agent.vehicle_id, args, now, current)
+    sched, table = reconfigure.plan(agent.cfg, agent.vehicle_id, args, now, current,
+                                    agent.controller.slots)
     reconfigure.install(agent, sched)
     return (f"d_ij -> {_table_text(table)} from vehicle time {sched.start_s:.2f} s over "
             f"{sched.duration_s:g} s", {"start_s": sched.start_s, "duration_s": sched.duration_s,
                                         "to_m": {str(k): v for k, v in sched.to_m.items()}})
+
+
+def _reference(command: str):
+    """formation_goto / formation_route / formation_velocity: a new r(t) for the centroid
+    (reconfigure.plan_reference), from ``delay_s`` (default 1 s) or ``start_s`` (vehicle time)."""
+    def run(agent, args):
+        now = agent._vehicle_time()
+        delay = (float(args["start_s"]) - now if args.get("start_s") is not None
+                 else float(args.get("delay_s", 1.0)))
+        if delay < -0.5:
+            raise Refused(f"start_s = {args['start_s']:g} s is in the past (vehicle time {now:.2f} s)")
+        ctl = agent.controller
+        route = reconfigure.plan_reference(agent.cfg, ctl, command, args, max(delay, 0.0))
+        ctl.reference = route
+        end = "loops" if route.loop else f"ends {route.duration_s:.1f} s later"
+        return (f"route of {route.length_m:.0f} m at {route.cruise_speed_mps:.2f} m/s from vehicle "
+                f"time {now + max(delay, 0.0):.2f} s, {end}",
+                {"start_s": now + max(delay, 0.0), "length_m": route.length_m,
+                 "speed_mps": route.cruise_speed_mps,
+                 "duration_s": None if route.loop else route.duration_s})
+    return run
 
 
 def _table_text(table: dict) -> str:
@@ -229,6 +254,9 @@ def _obstacle_text(ob, verb: str) -> str:
 
 _HANDLERS = {
     "formation_set": _formation_set,
+    "formation_goto": _reference("formation_goto"),
+    "formation_route": _reference("formation_route"),
+    "formation_velocity": _reference("formation_velocity"),
     "obstacle_add": _obstacle_add, "obstacle_move": _obstacle_move,
     "obstacle_remove": _obstacle_remove,
     "arm": _arm, "stop": _stop, "resume": _resume,

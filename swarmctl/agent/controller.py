@@ -15,11 +15,13 @@ import numpy as np
 
 from ..config import ScenarioCfg
 from ..control.position import control_step
+from ..control.reference import MissionParams, moving_frame_step
 from ..control.rejoin import rejoin_force, rejoin_stop_m
 from ..control.safety import safety_filter
 from ..control.thrust import setpoint_from_force_one
 from ..frames import euler_zyx_to_rot
 from ..domain.model import build_model
+from ..domain.mission import plan as mission_plan
 
 
 @dataclass(frozen=True)
@@ -63,6 +65,11 @@ class AgentController:
     vehicle_id: int
     desired_override_m: dict = field(default_factory=dict)  # {neighbour id: d_ij}
     _h: np.ndarray | None = None
+    # the virtual leader (docs/paper-mapping.md items 22-24): a Route or Hold an operator
+    # command installed (None: the config's), and the mission clock it runs on (seconds of
+    # flight since the controller was reset at engagement)
+    reference: object | None = None
+    mission_time_s: float = 0.0
 
     def __post_init__(self):
         self._model = build_model(self.cfg)
@@ -86,6 +93,12 @@ class AgentController:
             float(np.atleast_1d(x)[self._index])
             for x in (lim.thrust_min_n, lim.thrust_max_n, lim.tilt_max_rad))
         self._shape_cache: dict = {}
+        self.mission = mission_plan(self.cfg)          # None: the paper's law alone
+        self._slots = {}
+        if self.mission is not None and self.mission.slots_enu_m is not None:
+            self._slots = {vid: self.mission.slots_enu_m[k] for k, vid in enumerate(ids)}
+        self._h_slot = None
+        self._t0_s = None
         self._yaw_rad = self._model.yaw_rad       # psi_d of (27) now (see reset)
         alpha, alpha_up = self._model.brake_mps2
         self._brake = {vid: (float(alpha[k]), float(alpha_up[k])) for k, vid in enumerate(ids)}
@@ -109,8 +122,16 @@ class AgentController:
     def desired_m(self, other_id: int) -> float:
         if other_id in self.desired_override_m:
             return float(self.desired_override_m[other_id])
+        if self.cfg.formation.shape is not None:
+            ids = self.cfg.vehicle_ids
+            return float(self.cfg.desired_pair_m([ids.index(self.vehicle_id)], [ids.index(other_id)])[0])
         key = f"{min(other_id, self.vehicle_id)}-{max(other_id, self.vehicle_id)}"
         return float(self.cfg.formation.pairs.get(key, self.cfg.formation.desired_m))
+
+    @property
+    def slots(self) -> dict:
+        """vehicle id -> slot offset c_i in force (empty: no slot term)."""
+        return dict(self._slots)
 
     def set_slots(self, slots_by_id: dict | None) -> None:
         """New slot offsets c_i (vehicle id -> (3,)), e.g. of a ``formation set --preset``."""
@@ -128,7 +149,15 @@ class AgentController:
         ``controller.yaw_enu_rad``), from where each step turns it toward the configured
         psi_d at ``controller.yaw_rate_dps`` instead of commanding a step in yaw."""
         self._h = None
+        self._h_slot = None     # the mission clock runs on: a held vehicle resumes on r(t) of now
         self._yaw_rad = self._model.yaw_rad if yaw_enu_rad is None else float(yaw_enu_rad)
+
+    def reference_state(self, t_s: float | None = None):
+        """(r, r', r'') in force at mission time ``t_s`` (default now); None without any."""
+        t = self.mission_time_s if t_s is None else t_s
+        if self.reference is not None:
+            return self.reference.state(t)
+        return None if self.mission is None else self.mission.reference(t)
 
     def _yaw_step(self, dt_s: float) -> float:
         """psi_d for this step: one rate-limited step of the shortest turn to the target."""
@@ -149,7 +178,8 @@ class AgentController:
 
     def step(self, p_enu_m, v_enu_mps, neighbours: list[HeardNeighbour],
              obstacles: list[HeardObstacle], dt_s: float,
-             floor_z_m: float = float("nan"), lost_ids=(), lost_p_enu_m=()) -> AgentSetpoint:
+             floor_z_m: float = float("nan"), lost_ids=(), lost_p_enu_m=(),
+             t_s: float | None = None) -> AgentSetpoint:
         """(8)-(13) on what is heard, the rejoin pull toward ``lost_p_enu_m`` (last heard
         positions of the lost initial neighbours ``lost_ids``), the safety layer (floor
         ``floor_z_m`` in the swarm frame, NaN: none), then saturation and (27)."""
@@ -167,8 +197,28 @@ class AgentController:
         for row, o in enumerate(obstacles):
             obs_p[row], obs_v[row] = o.p_enu_m, o.v_enu_mps
         h[0] = np.nan if self._h is None else self._h   # NaN: (13) starts at its input
-        out = control_step(p, v, h, obs_p, obs_v, pairs_i, pairs_j, desired, attract, drag, dt_s,
-                           self.gains, self.geometry, s_override=s_given)
+        if t_s is not None:     # vehicle time: the mission clock starts at the first step
+            if self._t0_s is None:
+                self._t0_s = float(t_s) - self.mission_time_s
+            self.mission_time_s = float(t_s) - self._t0_s
+        ref = self.reference_state()
+        if ref is None:
+            out = control_step(p, v, h, obs_p, obs_v, pairs_i, pairs_j, desired, attract, drag,
+                               dt_s, self.gains, self.geometry, s_override=s_given)
+        else:
+            ids = [self.vehicle_id] + [nb.vehicle_id for nb in neighbours]
+            slots = (np.array([self._slots[i] for i in ids]) if self._slots else None)
+            params = self.mission.params if self.mission is not None else MissionParams()
+            hs = np.full((k + 1, 3), np.nan)
+            if self._h_slot is not None:
+                hs[0] = self._h_slot
+            out, hs_next = moving_frame_step(p, v, h, hs, obs_p, obs_v, pairs_i, pairs_j, desired,
+                                             attract, drag, self.mass_kg, dt_s, self.gains,
+                                             self.geometry, ref, slots, params,
+                                             s_override=s_given)
+            self._h_slot = hs_next[0].copy()
+        if t_s is None:
+            self.mission_time_s += dt_s
         self._h = out.h_next_mps[0].copy()
         u_all = out.u_n
         if len(lost_ids):

@@ -17,6 +17,7 @@ import numpy as np
 
 from ..config import ScenarioCfg, holdable_distances
 from ..control import graph
+from ..control.shapes import SHAPE_TYPES, ShapeError, shape_edges, slot_offsets
 
 PairKey = tuple[int, int]   # (smaller id, larger id)
 
@@ -76,11 +77,16 @@ def distances_from_args(cfg: ScenarioCfg, args: dict) -> dict[PairKey, float]:
     unnamed pairs keep their config value), ``shape`` ({"1": [x, y, z], ...}
     offsets of every vehicle; d_ij = |offset_i - offset_j|).
     """
-    given = [k for k in ("distance_m", "pairs", "shape") if args.get(k) is not None]
+    given = [k for k in ("distance_m", "pairs", "shape", "preset") if args.get(k) is not None]
     if len(given) != 1:
-        raise FormationError("give exactly one of distance_m, pairs, shape")
+        raise FormationError("give exactly one of distance_m, pairs, shape, preset")
     ids = set(cfg.vehicle_ids)
     table = config_distances(cfg)
+    if given[0] == "preset":
+        off = preset_offsets(cfg, args["preset"])
+        order = cfg.vehicle_ids
+        return {k: min(float(np.linalg.norm(off[order.index(k[0])] - off[order.index(k[1])])),
+                       cfg.geometry.comm_radius_m) for k in table}
     if given[0] == "distance_m":
         d = _finite_number(args["distance_m"], "distance_m")
         return {k: d for k in table}
@@ -109,6 +115,36 @@ def distances_from_args(cfg: ScenarioCfg, args: dict) -> dict[PairKey, float]:
     if missing:
         raise FormationError(f"shape: no offset for vehicles {missing}")
     return {k: float(np.linalg.norm(offsets[k[0]] - offsets[k[1]])) for k in table}
+
+
+def preset_offsets(cfg: ScenarioCfg, preset) -> np.ndarray:
+    """Slot offsets (N,3, vehicle order of the config) of a ``preset`` {type, spacing_m,
+    heading_deg}: the shapes of ``formation.shape`` (swarmctl/control/shapes.py)."""
+    if not isinstance(preset, dict):
+        raise FormationError("preset must be a mapping {type, spacing_m[, heading_deg]}")
+    kind = preset.get("type")
+    if kind not in SHAPE_TYPES or kind == "custom":
+        raise FormationError(f"preset type {kind!r}: expected one of "
+                             f"{', '.join(t for t in SHAPE_TYPES if t != 'custom')}")
+    spacing = _finite_number(preset.get("spacing_m"), "preset spacing_m")
+    heading = _finite_number(preset.get("heading_deg", 0.0), "preset heading_deg")
+    try:
+        return slot_offsets(kind, len(cfg.vehicles), spacing, math.radians(heading))
+    except ShapeError as exc:
+        raise FormationError(str(exc)) from None
+
+
+def check_preset_edges(cfg: ScenarioCfg, offsets) -> None:
+    """Every edge of the new shape (slots within Delta) must be an initial edge: only those
+    attract, so a shape edge between two vehicles that were not linked would not hold."""
+    ids, linked = cfg.vehicle_ids, linked_pairs(cfg)
+    for a, b in zip(*shape_edges(offsets, cfg.geometry.comm_radius_m, cfg.geometry.eps_m)):
+        key = pair_key(ids[a], ids[b])
+        if key not in linked:
+            raise FormationError(f"the shape puts {key[0]} and {key[1]} "
+                                 f"{float(np.linalg.norm(offsets[a] - offsets[b])):.2f} m apart, "
+                                 f"within Delta, but they are not an initial edge "
+                                 f"(only initial edges attract)")
 
 
 def check_distances(cfg: ScenarioCfg, table: dict[PairKey, float]) -> None:
@@ -176,6 +212,54 @@ def _check_gram(ids: list[int], table: dict[PairKey, float]) -> None:
                              f"dimensions (Gram rank > 3)")
 
 
+def plan_reference(cfg: ScenarioCfg, controller, command: str, args: dict, delay_s: float):
+    """A ``formation_goto`` / ``formation_route`` / ``formation_velocity`` request -> the
+    Route of r(t) every agent builds alike (swarmctl/control/reference.py), starting
+    ``delay_s`` of mission time from now where the reference in force is then.
+
+    The start is where the current reference will be (the same for every agent: the same
+    commands, the same clock), or the request's ``from_m`` (the centroid the operator saw)
+    when the config defines no reference. A new route starts from rest: refused while the
+    reference moves. Speeds above the safety layer's limit are refused. Raises
+    ``FormationError``."""
+    from ..control.reference import ReferenceError, Route, check_speed, velocity_route
+    from ..domain.mission import limits_of
+    lim = limits_of(cfg)
+    t0 = controller.mission_time_s + delay_s
+    state = controller.reference_state(t0)
+    if state is None:
+        if args.get("from_m") is None:
+            raise FormationError("no reference in force: give from_m (the formation's centroid)")
+        start = np.asarray(args["from_m"], float)
+    else:
+        start, vel, _ = state
+        if np.linalg.norm(vel) > 1e-6:
+            raise FormationError(f"the formation is still on its route (at "
+                                 f"{np.linalg.norm(vel):.1f} m/s at the start time): wait for it "
+                                 f"to end")
+    level = controller.mission is not None and controller.mission.params.level
+    try:
+        if command == "formation_velocity":
+            vel = np.asarray(args["velocity_mps"], float)
+            if level:
+                vel[2] = 0.0
+            check_speed(float(np.linalg.norm(vel)), lim)
+            route = velocity_route(start, vel, float(args["duration_s"]), t0, lim.accel_max_mps2)
+        else:
+            pts = [args["goal_m"]] if command == "formation_goto" else args["waypoints_m"]
+            pts = [tuple(float(x) for x in pt) for pt in pts]
+            speed = float(args.get("speed_mps") or min(DEFAULT_SPEED_MPS, lim.speed_max_mps))
+            check_speed(speed, lim)
+            route = Route(tuple(start), tuple(pts), speed, t0, bool(args.get("loop", False)),
+                          lim.accel_max_mps2)
+    except ReferenceError as exc:
+        raise FormationError(str(exc)) from None
+    return route
+
+
+DEFAULT_SPEED_MPS = 5.0
+
+
 def smoothstep(x: float) -> float:
     """3x^2 - 2x^3 on [0, 1], clamped: zero slope at both ends."""
     x = min(max(float(x), 0.0), 1.0)
@@ -191,6 +275,16 @@ class Schedule:
     duration_s: float
     from_m: dict
     to_m: dict
+    slots_from: dict | None = None     # vehicle id -> slot offset c_i (a preset's, blended too)
+    slots_to: dict | None = None
+
+    def slots_at(self, t_s: float) -> dict | None:
+        if self.slots_to is None:
+            return None
+        f = self.fraction(t_s)
+        return {k: np.asarray(self.slots_from[k]) + f * (np.asarray(self.slots_to[k])
+                                                         - np.asarray(self.slots_from[k]))
+                for k in self.slots_to}
 
     def fraction(self, t_s: float) -> float:
         if self.duration_s <= 0.0:
@@ -226,7 +320,7 @@ def timing_from_args(args: dict, now_s: float) -> tuple[float, float]:
 
 
 def plan(cfg: ScenarioCfg, vehicle_id: int, args: dict, now_s: float,
-         current_m: dict) -> tuple[Schedule, dict[PairKey, float]]:
+         current_m: dict, current_slots: dict | None = None) -> tuple[Schedule, dict[PairKey, float]]:
     """Validate a ``formation_set`` request and build this vehicle's schedule.
 
     ``current_m``: neighbour id -> the d_ij in force now (the blend starts there).
@@ -236,11 +330,18 @@ def plan(cfg: ScenarioCfg, vehicle_id: int, args: dict, now_s: float,
         raise FormationError("args must be a mapping")
     table = distances_from_args(cfg, args)
     check_distances(cfg, table)
+    slots_from = slots_to = None
+    if args.get("preset") is not None:
+        off = preset_offsets(cfg, args["preset"])
+        check_preset_edges(cfg, off)
+        if current_slots:
+            slots_to = {vid: off[k] for k, vid in enumerate(cfg.vehicle_ids)}
+            slots_from = {vid: np.asarray(current_slots[vid], float) for vid in slots_to}
     start, duration = timing_from_args(args, now_s)
     to_m = {other: table[pair_key(vehicle_id, other)] for other in cfg.vehicle_ids
             if other != vehicle_id}
     from_m = {other: float(current_m[other]) for other in to_m}
-    return Schedule(start, duration, from_m, to_m), table
+    return Schedule(start, duration, from_m, to_m, slots_from, slots_to), table
 
 
 def install(agent, schedule: Schedule) -> None:
@@ -264,8 +365,12 @@ def current_desired(agent, t_s: float) -> dict:
 def _tick(agent, t_s: float) -> None:
     sched = agent._formation_schedule
     agent.controller.desired_override_m = sched.desired_at(t_s)
+    slots = sched.slots_at(t_s)
+    if slots is not None:
+        agent.controller.set_slots(slots)
 
 
-__all__ = ["FormationError", "Schedule", "check_distances", "check_realisable",
+__all__ = ["FormationError", "Schedule", "check_distances", "check_preset_edges", "check_realisable",
            "config_distances", "current_desired", "distances_from_args", "install",
-           "linked_pairs", "pair_key", "plan", "smoothstep", "timing_from_args"]
+           "linked_pairs", "pair_key", "plan", "plan_reference", "preset_offsets", "smoothstep",
+           "timing_from_args"]

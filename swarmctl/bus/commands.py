@@ -71,10 +71,21 @@ def pair_ids(name: str) -> tuple[int, int]:
     return i, j
 
 
+SHAPE_PRESETS = ("line", "ring", "grid", "wedge")
+
+
 def _formation_set(args: dict) -> None:
-    given = [k for k in ("distance_m", "pairs", "shape") if args.get(k) is not None]
+    given = [k for k in ("distance_m", "pairs", "shape", "preset") if args.get(k) is not None]
     if len(given) != 1:
-        raise CommandArgsError("give exactly one of distance_m, pairs, shape")
+        raise CommandArgsError("give exactly one of distance_m, pairs, shape, preset")
+    if args.get("preset") is not None:
+        pre = args["preset"]
+        if not isinstance(pre, dict) or pre.get("type") not in SHAPE_PRESETS:
+            raise CommandArgsError(f"preset: type must be one of {', '.join(SHAPE_PRESETS)}")
+        _number(pre, "spacing_m", low=0.0, low_open=True)
+        if pre.get("spacing_m") is None:
+            raise CommandArgsError("preset: spacing_m is needed")
+        _number(pre, "heading_deg")
     _number(args, "distance_m", low=0.0, low_open=True)
     if args.get("pairs") is not None:
         pairs = args["pairs"]
@@ -146,11 +157,49 @@ def _obstacle_move(args: dict) -> None:
     _obstacle_path(args, "obstacle_move")
 
 
+def _timing(args: dict) -> None:
+    _number(args, "delay_s", low=0.0)
+    _number(args, "start_s")
+    if args.get("start_s") is not None and args.get("delay_s") is not None:
+        raise CommandArgsError("give start_s or delay_s, not both")
+    if args.get("from_m") is not None:
+        _point(args["from_m"], "from_m")
+    _number(args, "speed_mps", low=0.0, low_open=True)
+
+
+def _formation_goto(args: dict) -> None:
+    _point(args.get("goal_m"), "goal_m")
+    _timing(args)
+
+
+def _formation_route(args: dict) -> None:
+    pts = args.get("waypoints_m")
+    if not isinstance(pts, (list, tuple)) or not pts:
+        raise CommandArgsError("waypoints_m: give at least one point [x, y, z]")
+    for k, pt in enumerate(pts):
+        _point(pt, f"waypoints_m[{k}]")
+    if not isinstance(args.get("loop", False), bool):
+        raise CommandArgsError("loop must be true or false")
+    _timing(args)
+
+
+def _formation_velocity(args: dict) -> None:
+    _point(args.get("velocity_mps"), "velocity_mps")
+    if not any(args["velocity_mps"]):
+        raise CommandArgsError("velocity_mps must not be zero")
+    _number(args, "duration_s", low=0.0, low_open=True)
+    if args.get("duration_s") is None:
+        raise CommandArgsError("duration_s is needed")
+    _timing(args)
+
+
 def _stop(args: dict) -> None:
     _number(args, "hold_s", low=0.0)
 
 
-_ARG_RULES = {"formation_set": _formation_set, "obstacle_add": _obstacle_add,
+_ARG_RULES = {"formation_set": _formation_set, "formation_goto": _formation_goto,
+              "formation_route": _formation_route, "formation_velocity": _formation_velocity,
+              "obstacle_add": _obstacle_add,
               "obstacle_move": _obstacle_move, "obstacle_remove": _obstacle_id, "stop": _stop}
 
 

@@ -199,9 +199,11 @@ def _send(args, command: str, payload: dict, vehicles=None, precheck=None) -> in
 
 # ------------------------------------------------------------------ commands
 def cmd_formation_set(args) -> int:
-    given = [x for x in (args.distance, args.pair, args.shape) if x]
+    given = [x for x in (args.distance, args.pair, args.shape, args.preset) if x]
     if len(given) != 1:
-        raise UsageError("formation set: give exactly one of --distance, --pair, --shape")
+        raise UsageError("formation set: give exactly one of --distance, --pair, --shape, --preset")
+    if (args.spacing is not None or args.heading is not None) and not args.preset:
+        raise UsageError("formation set: --spacing and --heading go with --preset")
     duration = inputs.positive(args.duration, "--duration")   # 0 would be a step in d_ij
     payload: dict = {"duration_s": duration}
     if args.at is not None:
@@ -209,7 +211,13 @@ def cmd_formation_set(args) -> int:
     else:
         payload["delay_s"] = inputs.non_negative(args.start_in, "--start-in")
     ids: set[int] = set()
-    if args.distance:
+    if args.preset:
+        if args.spacing is None:
+            raise UsageError("formation set --preset: give --spacing METRES")
+        payload["preset"] = {"type": args.preset,
+                             "spacing_m": inputs.positive(args.spacing, "--spacing"),
+                             "heading_deg": _float(args.heading or "0", "--heading")}
+    elif args.distance:
         payload["distance_m"] = inputs.positive(args.distance, "--distance")
     elif args.pair:
         payload["pairs"] = _pairs(args.pair, ids)
@@ -455,10 +463,17 @@ def register(sub) -> None:
     fs.add_argument("--pair", action="append", metavar="I-J=M", help="d_ij of one pair (repeatable)")
     fs.add_argument("--shape", action="append", metavar="ID=X,Y,Z",
                     help="offset of each vehicle; d_ij are their distances (repeat for every vehicle)")
+    fs.add_argument("--preset", choices=("line", "ring", "grid", "wedge"),
+                    help="a shape for every vehicle (with --spacing, optional --heading)")
+    fs.add_argument("--spacing", help="--preset: slot spacing, metres")
+    fs.add_argument("--heading", help="--preset: turn of the shape, deg counter-clockwise from east")
     fs.add_argument("--duration", default="10", help="blend time, s of vehicle time (default 10)")
     fs.add_argument("--start-in", default="1", help="start this long after receipt (default 1 s)")
     fs.add_argument("--at", help="start at this absolute vehicle time (shared time base only)")
     fs.set_defaults(func=cmd_formation_set)
+
+    from . import formation_motion
+    formation_motion.register(fsub, _common)
 
     obs = sub.add_parser("obstacle", help="operator obstacles the agents avoid")
     _one_line_errors(obs)

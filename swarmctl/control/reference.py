@@ -383,12 +383,14 @@ def moving_frame_step(p_enu_m, v_enu_mps, h_mps, h_slot_mps, obs_p_enu_m, obs_v_
     # the kernel's s = v_k - h is then p' - r' - h_slot - h_P: (8) in the moving frame with
     # the slot term's share of v_hat filtered as (13) filters the rest
     v_k = v - rd - h_slot
-    p_k, obs_pk = p, obs_p
+    p_k = p
     if mp.level:
-        p_k, obs_pk = p.copy(), obs_p.copy()
-        p_k[:, 2] = 0.0
-        obs_pk[:, 2] = 0.0
-    out = control_step(p_k, v_k, h_mps, obs_pk, obs_v - rd, pairs_i, pairs_j, desired_m, attract,
+        # P o Pi: every vehicle seen at the reference height r_z, so the pair potentials act
+        # on horizontal distances; obstacles keep their own height (one above the plane is
+        # seen from the plane, where the altitude law holds the vehicles)
+        p_k = p.copy()
+        p_k[:, 2] = r[2]
+    out = control_step(p_k, v_k, h_mps, obs_p, obs_v - rd, pairs_i, pairs_j, desired_m, attract,
                        drag, dt_s, gains, geom, s_override=s_override)
     u = out.u_n - g_slot + drag * (v - v_k) + mass[:, None] * rdd
     if mp.level:

@@ -54,3 +54,75 @@ def test_ring_flies_its_route_level_without_losing_an_edge(flown):
     assert np.abs(p[t >= 10, :, 2] - ref[t >= 10, None, 2]).max() < 0.5
     # the obstacle came through the ring: it did make vehicles dodge
     assert np.linalg.norm(p[:, :, None] - o[:, None], axis=3).min() < cfg.geometry.obstacle_active_m
+
+
+def test_each_agent_computes_the_centralised_moving_frame_step():
+    """One implementation: an agent that hears every neighbour computes, from the same
+    config and mission clock, the same r(t) and the same u as `swarmctl sim` does for it
+    (moving frame, slot term, altitude law, safety layer, saturation)."""
+    from swarmctl.agent.controller import AgentController, HeardNeighbour, HeardObstacle
+    from swarmctl.control.reference import moving_frame_step
+    from swarmctl.control.thrust import setpoint_from_force
+    from swarmctl.domain.model import build_model, pair_terms, safe_u
+
+    cfg = config.load(ROOT / "configs" / "ring10.yaml")
+    model, m = build_model(cfg), plan(cfg)
+    rng = np.random.default_rng(5)
+    t = 40.0                                                  # on the first leg, cruising
+    ref = m.reference(t)
+    p = ref[0] + m.slots_enu_m + rng.normal(0, 1.0, (10, 3))
+    v = ref[1] + rng.normal(0, 0.5, (10, 3))
+    obs_p, obs_v = np.array([[ref[0][0] + 20.0, 0.0, 30.0]]), np.array([[0.0, 3.0, 0.0]])
+    i, j, desired, attract = pair_terms(cfg, model, p)
+    af = model.airframe
+    out, _ = moving_frame_step(p, v, None, None, obs_p, obs_v, i, j, desired, attract,
+                               af.drag_nspm, af.mass_kg, 0.02, model.gains, model.geom, ref,
+                               m.slots_enu_m, m.params)
+    u_safe = safe_u(model, p, v, out.u_n, i, j, attract, obs_p, obs_v)
+    _, _, sat = setpoint_from_force(u_safe, af.mass_kg, model.yaw_rad, model.limits)
+    ids = cfg.vehicle_ids
+    for k in (0, 3, 7):
+        agent = AgentController(cfg, ids[k])
+        agent.mission_time_s = t
+        heard = [q for q in range(10) if q != k
+                 and np.linalg.norm(p[q] - p[k]) < cfg.geometry.comm_radius_m]
+        nbs = [HeardNeighbour(ids[q], p[q], v[q], out.s_mps[q]) for q in heard]
+        sp = agent.step(p[k], v[k], nbs, [HeardObstacle("o", obs_p[0], obs_v[0])], 0.02,
+                        floor_z_m=float(model.floor_z_m[k]))
+        assert np.allclose(sp.s_mps, out.s_mps[k], atol=1e-9)
+        assert np.allclose(sp.u_n, sat.u_n[k], atol=1e-9)
+        assert agent.mission_time_s == pytest.approx(t + 0.02)
+
+
+def test_operator_route_commands_build_the_same_reference_in_every_agent():
+    """`formation goto` on two agents of one swarm gives the same r(t) (from the reference
+    in force, not from each vehicle's own view); a speed above the safety layer's limit
+    and a new route while the reference moves are refused with the reason; a preset whose
+    edges are not initial edges is refused."""
+    from swarmctl.agent.controller import AgentController
+    from swarmctl.agent.reconfigure import FormationError, plan, plan_reference
+
+    cfg = config.load(ROOT / "configs" / "ring10.yaml")
+    a, b = AgentController(cfg, 1), AgentController(cfg, 6)
+    for ctl in (a, b):
+        ctl.mission_time_s = 300.0                     # the config's route has ended
+    ra = plan_reference(cfg, a, "formation_goto", {"goal_m": [700.0, 400.0, 30.0]}, 1.0)
+    rb = plan_reference(cfg, b, "formation_goto", {"goal_m": [700.0, 400.0, 30.0],
+                                                   "from_m": [0.0, 0.0, 0.0]}, 1.0)
+    assert ra.start_enu_m == pytest.approx((700.0, 300.0, 30.0))   # where the route ended
+    for t in (301.0, 310.0, 330.0):
+        assert ra.state(t)[0] == pytest.approx(rb.state(t)[0])
+    assert ra.state(400.0)[0] == pytest.approx([700.0, 400.0, 30.0])
+    with pytest.raises(FormationError, match="exceeds"):
+        plan_reference(cfg, a, "formation_goto", {"goal_m": [0.0, 0.0, 30.0], "speed_mps": 40.0}, 1.0)
+    a.reference = ra
+    with pytest.raises(FormationError, match="still on its route"):
+        plan_reference(cfg, a, "formation_velocity", {"velocity_mps": [1.0, 0.0, 0.0],
+                                                      "duration_s": 5.0}, 10.0)
+    with pytest.raises(FormationError, match="initial edge"):
+        plan(cfg, 1, {"preset": {"type": "line", "spacing_m": 20.0}}, 0.0,
+             {v: 22.0 for v in cfg.vehicle_ids if v != 1}, a.slots)
+    sched, _ = plan(cfg, 1, {"preset": {"type": "ring", "spacing_m": 24.0}, "duration_s": 10.0},
+                    0.0, {v: 22.0 for v in cfg.vehicle_ids if v != 1}, a.slots)
+    assert sched.to_m[2] == pytest.approx(24.0)
+    assert np.linalg.norm(sched.slots_at(11.0)[1]) == pytest.approx(24.0 / (2 * np.sin(np.pi / 10)))

@@ -1,0 +1,86 @@
+"""Operator commands that move the formation (the virtual leader r(t) of
+swarmctl/control/reference.py): ``swarmctl formation goto | route | velocity``.
+
+Every agent builds the same r(t) from the same request (start time, waypoints, speed);
+the CLI adds the centroid of the positions the vehicles report as ``from_m``, which only
+a swarm whose config defines no reference uses as the start.
+"""
+from __future__ import annotations
+
+from . import inputs
+from .errors import UsageError
+from .inputs import number as _float, vec3 as _vec3
+
+
+def _send(args, command, payload, precheck=None):
+    from .operator import _send as send
+    return send(args, command, payload, precheck=precheck)
+
+
+def reference_send(args, command: str, payload: dict) -> int:
+    """Send a virtual-leader command; ``from_m`` is the centroid of the positions the
+    vehicles report (used only by a swarm whose config defines no reference)."""
+    if getattr(args, "speed", None) is not None:
+        payload["speed_mps"] = inputs.positive(args.speed, "--speed")
+    if args.at is not None:
+        payload["start_s"] = _float(args.at, "--at")
+    else:
+        payload["delay_s"] = inputs.non_negative(args.start_in, "--start-in")
+
+    def precheck(known, board):
+        pts = [st.position_enu_m for st, _ in board.statuses.values()
+               if st.position_enu_m is not None]
+        if pts:
+            payload["from_m"] = [sum(p[c] for p in pts) / len(pts) for c in range(3)]
+    return _send(args, command, payload, precheck=precheck)
+
+
+def cmd_formation_goto(args) -> int:
+    return reference_send(args, "formation_goto", {"goal_m": _vec3(args.point, "goto")})
+
+
+def cmd_formation_route(args) -> int:
+    text = args.waypoints
+    if args.file:
+        try:
+            with open(args.file) as fh:
+                text = ";".join(line.split("#")[0].strip() for line in fh if line.split("#")[0].strip())
+        except OSError as exc:
+            raise UsageError(f"--file {args.file}: {exc.strerror or exc}") from None
+    if not text:
+        raise UsageError("formation route: give 'E,N,U;E,N,U;...' or --file")
+    points = [_vec3(p, "route") for p in text.split(";") if p.strip()]
+    if not points:
+        raise UsageError(f"formation route {text!r}: no point E,N,U")
+    return reference_send(args, "formation_route", {"waypoints_m": points, "loop": bool(args.loop)})
+
+
+def cmd_formation_velocity(args) -> int:
+    payload = {"velocity_mps": _vec3(args.velocity, "velocity"),
+               "duration_s": inputs.positive(args.duration, "--duration")}
+    return reference_send(args, "formation_velocity", payload)
+
+
+
+def register(fsub, common) -> None:
+    """The goto / route / velocity subcommands of ``swarmctl formation``."""
+    def _ref_parser(name, help_text):
+        p = fsub.add_parser(name, help=help_text)
+        common(p)
+        p.add_argument("--start-in", default="1", help="start this long after receipt (default 1 s)")
+        p.add_argument("--at", help="start at this absolute vehicle time (shared time base only)")
+        return p
+    g = _ref_parser("goto", "move the formation's centroid to a point (virtual leader)")
+    g.add_argument("point", metavar="E,N,U", help="the centroid's goal, swarm ENU metres")
+    g.add_argument("--speed", help="cruise speed, m/s (default 5, at most the safety limit)")
+    g.set_defaults(func=cmd_formation_goto)
+    r = _ref_parser("route", "fly the formation's centroid along waypoints")
+    r.add_argument("waypoints", nargs="?", metavar="'E,N,U;E,N,U'", help="the waypoints")
+    r.add_argument("--file", help="a file with one E,N,U per line instead")
+    r.add_argument("--speed", help="cruise speed, m/s (default 5)")
+    r.add_argument("--loop", action="store_true", help="loop the waypoints")
+    r.set_defaults(func=cmd_formation_route)
+    vel = _ref_parser("velocity", "move the formation at a velocity for a time")
+    vel.add_argument("velocity", metavar="VE,VN,VU", help="velocity, m/s")
+    vel.add_argument("--duration", required=True, help="seconds at that velocity")
+    vel.set_defaults(func=cmd_formation_velocity)
