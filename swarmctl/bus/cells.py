@@ -91,18 +91,43 @@ class CellSet:
         self.grid = grid
         self.cells: set[Cell] = set()
         self._add_ranges: tuple | None = None
+        self._keep_ranges: tuple | None = None
+        self._box: tuple | None = None
+
+    def _stable_box(self, p) -> tuple:
+        """Per axis, the interval of positions around ``p`` over which floor((x -+ r) / c)
+        stays the same for both cube half-sides r: the cells cannot change inside it."""
+        g, c = self.grid, self.grid.cell_m
+        box = []
+        for x in p:
+            lo, hi = -math.inf, math.inf
+            for r in (g.comm_radius_m + g.margin_m, g.comm_radius_m + 2 * g.margin_m):
+                for off in (-r, r):
+                    k = math.floor((x + off) / c)
+                    lo, hi = max(lo, k * c - off), min(hi, (k + 1) * c - off)
+            box += [lo, hi]
+        return tuple(box)
 
     def update(self, p_enu_m) -> tuple[set[Cell], set[Cell]]:
         """Move the receiver to ``p_enu_m``; returns ``(added, removed)`` cells."""
         p = tuple(float(x) for x in p_enu_m)
         if len(p) != 3 or not all(math.isfinite(x) for x in p):
             raise ValueError("own position must be 3 finite numbers")
+        box = self._box       # where both cubes meet the same cells as at the last change
+        if (box is not None and box[0] <= p[0] < box[1] and box[2] <= p[1] < box[3]
+                and box[4] <= p[2] < box[5]):
+            return set(), set()
         g = self.grid
+        self._box = self._stable_box(p)
         add_ranges = g.cube(p, g.comm_radius_m + g.margin_m)
         keep_ranges = g.cube(p, g.comm_radius_m + 2 * g.margin_m)
-        removed = {c for c in self.cells if not _inside(c, keep_ranges)}
         added: set[Cell] = set()
-        if add_ranges != self._add_ranges:      # most steps: the same cube, nothing to add
+        removed: set[Cell] = set()
+        # most steps the cubes meet the same cells as before: nothing to add or drop
+        if keep_ranges != self._keep_ranges:
+            self._keep_ranges = keep_ranges
+            removed = {c for c in self.cells if not _inside(c, keep_ranges)}
+        if add_ranges != self._add_ranges:
             self._add_ranges = add_ranges
             added = cells_in(add_ranges) - self.cells
         self.cells = (self.cells - removed) | added
