@@ -146,7 +146,9 @@ function render() {
   for (const l of tl) {
     const pa = pos.get(l.a), pb = pos.get(l.b), d = dOf(l.a, l.b);
     const ax = X(pa[0]), ay = Y(pa[1]), bx = X(pb[0]), by = Y(pb[1]);
-    const len = Math.hypot(bx - ax, by - ay) || 1, half = d * view.s / 2;
+    // along the drawn (horizontal) projection, scaled by d_ij / d (d in 3-D): a link at its
+    // target distance has its ticks on its ends whatever the height difference
+    const len = Math.hypot(bx - ax, by - ay) || 1, half = len / 2 * d / (l.d_m || d);
     const ux = (bx - ax) / len, uy = (by - ay) / len, mx = (ax + bx) / 2, my = (ay + by) / 2;
     let p = "";
     for (const sgn of [-1, 1]) {
