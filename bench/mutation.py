@@ -39,6 +39,7 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
                                                    "tests/link/test_flavour_semantics.py",
                                                    "tests/link/test_packets_properties.py")),
     "codec": ("swarmctl/bus/codec.py", ("tests/bus/test_codec.py",
+                                       "tests/bus/test_codec_fields.py",
                                        "tests/bus/test_codec_properties.py")),
     "cli_inputs": ("swarmctl/cli/inputs.py", ("tests/operator/test_pure.py",
                                              "tests/operator/test_inputs_properties.py")),
@@ -95,7 +96,7 @@ def parse_results(text: str) -> dict[str, str]:
     return out
 
 
-def run_module(key: str, workers: int, keep: bool) -> dict:
+def run_module(key: str, workers: int, keep: bool, show: bool = True) -> dict:
     source, tests = MODULES[key]
     tmp = Path(tempfile.mkdtemp(prefix=f"mutmut-{key}-"))
     try:
@@ -111,13 +112,13 @@ def run_module(key: str, workers: int, keep: bool) -> dict:
         res = subprocess.run([sys.executable, "-m", "mutmut", "results", "--all", "true"],
                              cwd=tmp, env=env, capture_output=True, text=True)
         status = parse_results(res.stdout)
-        if not status:
+        if not status or all(s == "not checked" for s in status.values()):
             raise RuntimeError(f"mutmut produced no results for {key}:\n{run.stdout[-3000:]}\n"
                                f"{run.stderr[-3000:]}")
         killed = [n for n, s in status.items() if s == "killed"]
         survived = sorted(n for n, s in status.items() if s != "killed")
         diffs = {}
-        for name in survived:
+        for name in (survived if show else ()):
             d = subprocess.run([sys.executable, "-m", "mutmut", "show", name], cwd=tmp, env=env,
                                capture_output=True, text=True).stdout
             diffs[name] = d
@@ -140,6 +141,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=Path("mutation-results.json"))
     ap.add_argument("--keep", action="store_true", help="keep the scratch copies")
     ap.add_argument("--list", action="store_true")
+    ap.add_argument("--no-diffs", action="store_true", help="skip `mutmut show` of each survivor")
     a = ap.parse_args(argv)
     if a.list:
         for k, (src, tests) in MODULES.items():
@@ -147,7 +149,7 @@ def main(argv=None) -> int:
         return 0
     results = json.loads(a.out.read_text()) if a.out.exists() else {}
     for key in a.modules or list(MODULES):
-        r = run_module(key, a.workers, a.keep)
+        r = run_module(key, a.workers, a.keep, not a.no_diffs)
         results[key] = r
         a.out.write_text(json.dumps(results, indent=1))
         print(f"{r['module']:32s} {r['killed']:4d}/{r['total']:<4d} killed  "

@@ -5,6 +5,7 @@ refusals naming the flavour, the parameter and the fix, the plausibility
 bounds at their edges, and the force -> thrust mapping with a non-unit thrust
 axis, an explicit hover estimate and the angle-boost floor."""
 import math
+import struct
 
 import numpy as np
 import pytest
@@ -114,8 +115,7 @@ def test_params_encode_per_flavour_unless_told_otherwise():
     assert PX4.decode_param(1.0, 6, bytewise=False) == 1
     assert PX4.encode_param(0.25, 9) == 0.25 and PX4.decode_param(0.25, 9) == 0.25
     # a small int type fills the rest of the float with zero bytes
-    assert fl.encode_param_value(255, 1, True) == fl.decode_param_value.__globals__[
-        "struct"].unpack("<f", b"\xff\x00\x00\x00")[0]
+    assert fl.encode_param_value(255, 1, True) == struct.unpack("<f", b"\xff\x00\x00\x00")[0]
 
 
 def test_modes_both_ways_and_unknown_names():
