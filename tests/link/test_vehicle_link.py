@@ -468,6 +468,18 @@ def test_probe_reports_refusal_and_ready(udp_ardupilot):
     assert "hover 0.390" in out.getvalue() and ap.params["GUID_OPTIONS"][0] == 8
 
 
+def test_probe_exit_code_1_when_no_autopilot_answers(tmp_path):
+    """`swarmctl probe` exits 1 when nothing speaks MAVLink on the URL within its
+    timeout (2: the autopilot refuses the setpoint semantics, 0: ready), naming it."""
+    import io
+
+    from swarmctl.link.probe import probe
+    url = f"udpin:127.0.0.1:{ports.free_udp_port()}"        # nobody sends there
+    out = io.StringIO()
+    assert run(probe(url, seconds=0.5, timeout_s=0.5, out=out)) == 1
+    assert out.getvalue().startswith("link: ") and "HEARTBEAT" in out.getvalue()
+
+
 def test_tcp_autopilot_restart_reconnects():
     """A TCP autopilot that goes away (SITL restart) is lost, then found again."""
     port = free_port(socket.SOCK_STREAM)
