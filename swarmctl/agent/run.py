@@ -24,17 +24,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-import numpy as np
-
 from ..bus.neighbours import ObstaclePublisher
 from ..bus.session import SessionSpec, local_endpoint, open_session
 from ..security.setup import RunKeys
 from ..ports import free_tcp_port, free_udp_block
 from ..config import ScenarioCfg
-from ..control import graph
-from ..frames import rot_to_euler_zyx
 from ..scenario import bridge_vehicle_specs, build_obstacles, ground_z_of
 from .agent import Agent, AgentOptions
+from .recorder import RunRecorder
 from .lifecycle import Phase
 
 log = logging.getLogger(__name__)
@@ -118,120 +115,6 @@ def describe_error(exc: BaseException) -> str:
                      for e in leaves)
 
 
-class _Recorder:
-    """Samples the bridge truth and the agents' last setpoints once per record period.
-
-    Per sample only copies (positions, velocities, attitude matrices, thrust,
-    setpoints); derived series (Euler angles, lambda_2) are computed in one
-    batch at the end, so recording costs the lockstep loop little."""
-
-    def __init__(self, cfg: ScenarioCfg, bridge, agents, period_s: float):
-        self.cfg, self.bridge, self.agents, self.period_s = cfg, bridge, agents, period_s
-        self.rows = self._empty()           # the take-off until the engagement, then from it
-        self.t0 = None                      # vehicle time of the engagement
-        self._next = None
-        index = {v.id: k for k, v in enumerate(bridge.vehicles)}
-        self._order = np.array([index[i] for i in cfg.vehicle_ids])   # config order
-
-    @staticmethod
-    def _empty() -> dict:
-        return {k: [] for k in ("t", "p", "v", "o", "r", "euld", "thr", "u", "st", "sa")}
-
-    def engage(self, t_s: float) -> None:
-        """The formation engaged at vehicle time t_s (at or before the latest sample):
-        the report starts here; the samples since are kept, their obstacles placed on
-        the formation's clock."""
-        self.t0 = t_s
-        keep = [k for k, t in enumerate(self.rows["t"]) if t >= t_s - 1e-9]
-        rows = {name: [col[k] for k in keep] for name, col in self.rows.items()}
-        rows["o"] = [self.bridge.obstacle_states(t - t_s).p_enu_m.reshape(-1, 3)
-                     for t in rows["t"]]
-        self.rows = rows
-        if not keep:
-            self._next = None
-
-    @property
-    def samples(self) -> int:
-        return len(self.rows["t"])
-
-    def maybe_sample(self) -> None:
-        t = self.bridge.t_s
-        if self._next is not None and t + 1e-9 < self._next:
-            return
-        # on the period's grid, not period after the frame that sampled (20 ms frames against
-        # a 40 ms period lost a sample in ten: 23 Hz recorded for 25)
-        nxt = t + self.period_s if self._next is None else self._next + self.period_s
-        self._next = nxt if nxt > t else t + self.period_s
-        st, k = self.bridge.state, self._order
-        sps = [a.last_setpoint for a in self.agents]
-        nan3 = np.full(3, np.nan)
-        rows = self.rows
-        rows["t"].append(t)
-        rows["p"].append(st.p_enu_m[k])
-        rows["v"].append(st.v_enu_mps[k])
-        t_obs = 0.0 if self.t0 is None else t - self.t0   # obstacles move from the engagement
-        rows["o"].append(self.bridge.obstacle_states(t_obs).p_enu_m.reshape(-1, 3))
-        rows["r"].append(st.r_enu_flu[k])
-        rows["euld"].append(np.array([s.euler_des_rad if s else nan3 for s in sps]))
-        rows["thr"].append(st.thrust_n[k])
-        rows["u"].append(np.array([s.u_n if s else nan3 for s in sps]))
-        rows["st"].append(np.array([bool(s and s.thrust_saturated) for s in sps]))
-        rows["sa"].append(np.array([bool(s and s.tilt_saturated) for s in sps]))
-
-    def _lambda2(self, p: np.ndarray) -> np.ndarray:
-        """lambda_2 of the proximity graph (6) at every sample, (T,)."""
-        n = p.shape[1]
-        i, j = graph.all_pairs(n)
-        d = np.linalg.norm(p[:, i] - p[:, j], axis=-1)
-        geo = self.cfg.geometry
-        act = graph.in_band(d, geo.min_separation_m, geo.comm_radius_m, geo.eps_m)
-        return graph.algebraic_connectivity_series(n, i, j, act.astype(float))
-
-    def time_origin(self) -> float:
-        """Vehicle time of the report's t = 0: the engagement, else the first sample."""
-        if self.t0 is not None:
-            return self.t0
-        return self.rows["t"][0] if self.rows["t"] else 0.0
-
-    def recording(self, wall_s: float, events: list, case: str):
-        from ..report import Recording
-        from ..domain.model import build_model
-
-        r = dict(self.rows)
-        r["t"] = [t - self.time_origin() for t in r["t"]]
-        cfg = self.cfg
-        ids = cfg.vehicle_ids
-        n = len(ids)
-        model = build_model(cfg)
-        ai, aj = graph.all_pairs(n)
-        # d_ij at the end of the run, as the agents had it (operator `formation set`
-        # changes it in flight)
-        desired = np.full((n, n), cfg.formation.desired_m)
-        for a, b in zip(ai, aj):
-            desired[a, b] = desired[b, a] = self.agents[a].controller.desired_m(ids[b])
-        # the initial edges are those of the graph when the formation was engaged
-        p0 = r["p"][0]
-        d0 = np.linalg.norm(p0[ai] - p0[aj], axis=1)
-        geo = cfg.geometry
-        keep = graph.in_band(d0, geo.min_separation_m, geo.comm_radius_m, geo.eps_m)
-        t_n = len(r["t"])
-        p_all = np.array(r["p"])
-        return Recording(
-            case=case, model="mavlink", vehicle_ids=ids, obstacle_ids=[o.id for o in cfg.obstacles],
-            t_s=np.array(r["t"]), p_enu_m=p_all, v_enu_mps=np.array(r["v"]),
-            obstacle_p_enu_m=np.array(r["o"]).reshape(t_n, len(cfg.obstacles), 3),
-            euler_rad=rot_to_euler_zyx(np.array(r["r"]).reshape(t_n, n, 3, 3)),
-            euler_des_rad=np.array(r["euld"]),
-            thrust_n=np.array(r["thr"]), torque_nm=np.full((t_n, n, 3), np.nan),
-            u_n=np.array(r["u"]), sat_thrust=np.array(r["st"]), sat_tilt=np.array(r["sa"]),
-            lambda2=self._lambda2(p_all.reshape(t_n, n, 3)), comm_radius_m=geo.comm_radius_m,
-            min_separation_m=geo.min_separation_m,
-            obstacle_min_separation_m=geo.obstacle_min_separation_m, eps_m=model.gains.eps_m,
-            desired_m=desired, initial_edges=[(ids[a], ids[b]) for a, b in zip(ai[keep], aj[keep])],
-            wall_time_s=wall_s, events=sorted(events, key=lambda e: e["t_s"]),
-            home_z_m=[ground_z_of(cfg)] * n, min_height_m=cfg.mission.min_height_m)
-
-
 def announce_hub(swarm: str, endpoint: str, out: Path | None) -> list[Path]:
     """Tell operators where to connect: print it, write OUT/zenoh.json and a
     per-run pointer (`swarmctl.cli.operator` reads either); returns the files
@@ -310,7 +193,7 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
     events: list[dict] = []
     from ..monitor import RunMonitor
     monitor = RunMonitor(cfg, hub, out, events)
-    rec = _Recorder(cfg, bridge, agents, 1.0 / (opts.record_hz or cfg.sim.record_hz))
+    rec = RunRecorder(cfg, bridge, agents, 1.0 / (opts.record_hz or cfg.sim.record_hz))
     page = None
     phase_wall = {}
     end = {"reason": "error", "text": "run failed before it started"}
