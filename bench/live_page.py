@@ -21,6 +21,7 @@ import asyncio
 import json
 import math
 import multiprocessing as mp
+import os
 import resource
 import socket
 import sys
@@ -169,17 +170,43 @@ async def bench_server(n: int, hz: float, clients: int, seconds: float, chromium
             "client_hz_mean": float(np.mean(rates)), "server_cpu": cpu, "page": page}
 
 
+def _cpu_s(root: int) -> float:
+    """CPU seconds (user + system) of process ``root`` and all its descendants (Linux)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    stats = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                f = (d / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            stats[int(d.name)] = (int(f[1]), (int(f[11]) + int(f[12])) / tick)
+    keep, total = {root}, 0.0
+    for _ in range(8):      # a few generations: browser, zygotes, renderers
+        keep |= {pid for pid, (ppid, _) in stats.items() if ppid in keep}
+    return sum(stats[pid][1] for pid in keep if pid in stats)
+
+
 def _chromium(url: str, seconds: float) -> dict:
+    """The page's own counters over ``seconds``, and Chromium's CPU (all its processes)
+    per frame drawn: CPU time, not wall, so a loaded machine does not inflate it."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "web"))
     from chromium import Browser
     with Browser(url) as b:
         b.wait_for("document.querySelectorAll('g[data-vehicle-id]').length > 0", timeout_s=30)
+        time.sleep(2.5)            # one stats window of the page (2 s) without the start
         b.evaluate("window.liveStats.renderMsMax = 0")
+        f0, c0, w0 = b.evaluate("window.liveStats.total"), _cpu_s(b.proc.pid), time.monotonic()
         time.sleep(max(seconds, 2.5))
-        st = b.evaluate("JSON.stringify(Object.assign({}, window.liveStats, {"
-                        "vehicles: document.querySelectorAll('g[data-vehicle-id]').length,"
-                        "links: document.querySelectorAll('line[data-link]').length}))")
-    return json.loads(st)
+        f1, c1, w1 = b.evaluate("window.liveStats.total"), _cpu_s(b.proc.pid), time.monotonic()
+        st = json.loads(b.evaluate(
+            "JSON.stringify(Object.assign({}, window.liveStats, {"
+            "vehicles: document.querySelectorAll('g[data-vehicle-id]').length,"
+            "links: document.querySelectorAll('line[data-link]').length}))"))
+    st["frames_hz"] = (f1 - f0) / (w1 - w0)
+    st["cpu_core"] = (c1 - c0) / (w1 - w0)
+    st["cpu_ms_per_frame"] = 1e3 * (c1 - c0) / max(f1 - f0, 1)
+    return st
 
 
 def main() -> None:
@@ -207,10 +234,13 @@ def main() -> None:
     if r["page"]:
         p = r["page"]
         print()
-        print("| Chromium: vehicles | links | snapshots/s | frames/s | draw ms mean / max |")
-        print("|---|---|---|---|---|")
-        print(f"| {p['vehicles']} | {p['links']} | {p['snapRate']:.1f} | {p['fps']:.1f} | "
-              f"{p['renderMs']:.1f} / {p['renderMsMax']:.1f} |")
+        print("| Chromium: vehicles | links | snapshots/s | frames/s | script ms per frame "
+              "(mean / max, wall) | Chromium CPU per frame ms | Chromium CPU (core) |")
+        print("|---|---|---|---|---|---|---|")
+        print(f"| {p['vehicles']} | {p['links']} | {p['snapRate']:.1f} | {p['frames_hz']:.1f} | "
+              f"{p['renderMs']:.1f} / {p['renderMsMax']:.1f} | {p['cpu_ms_per_frame']:.0f} | "
+              f"{p['cpu_core']:.2f} |")
+    print(f"\n(load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
 
 
 if __name__ == "__main__":

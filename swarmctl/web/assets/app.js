@@ -13,7 +13,7 @@ const state = {
   history: { t_s: [], lambda2: [], pair: [], obstacle: [], link: [] },
   fullHistory: false,                       // a replay: the whole run's series, a cursor
   stats: { snapshots: 0, frames: 0, t0: performance.now(), snapRate: 0, fps: 0,
-           renderMs: 0, renderMsMax: 0, renderMsSum: 0 },
+           renderMs: 0, renderMsMax: 0, renderMsSum: 0, total: 0 },
   pools: { vehicles: new Map(), links: new Map(), obstacles: new Map(), targets: new Map(),
            routes: new Map(), rows: new Map() },
 };
@@ -111,6 +111,15 @@ function niceLength(x) {
   return p;
 }
 
+// write an attribute only when its text changes (most of a frame's cost is setAttribute;
+// coordinates rounded to 0.1 px, so a vehicle at rest costs nothing)
+function r1(x) { return Math.round(x * 10) / 10; }
+function setA(e, name, value) {
+  const v = typeof value === "number" ? String(Math.round(value * 10) / 10) : String(value);
+  const c = e._attrs || (e._attrs = {});
+  if (c[name] !== v) { c[name] = v; e.setAttribute(name, v); }
+}
+
 // keyed element pool: reuse by key, remove the keys not seen this frame
 function sync(pool, keys, make) {
   const seen = new Set();
@@ -124,7 +133,7 @@ function render() {
   const snap = state.snap;
   if (!snap) return;
   const r0 = performance.now();
-  state.stats.frames += 1;
+  state.stats.frames += 1; state.stats.total += 1;
   const svg = $("map");
   const w = svg.clientWidth || 800, h = svg.clientHeight || 500;
   const view = fitView(snap, w, h);
@@ -153,10 +162,10 @@ function render() {
     let p = "";
     for (const sgn of [-1, 1]) {
       const cx = mx + sgn * ux * half, cy = my + sgn * uy * half;
-      p += `M${cx - 6 * uy},${cy + 6 * ux}L${cx + 6 * uy},${cy - 6 * ux}`;
+      p += `M${r1(cx - 6 * uy)},${r1(cy + 6 * ux)}L${r1(cx + 6 * uy)},${r1(cy - 6 * ux)}`;
     }
     const e = state.pools.targets.get(l.a + "-" + l.b);
-    e.setAttribute("d", p);
+    setA(e, "d", p);
     e.dataset.desired = d;
   }
 
@@ -166,7 +175,7 @@ function render() {
        (k) => el("polyline", { class: "route", "data-route": k }, $("layer-routes")));
   routes.forEach((r, k) => {
     const e = state.pools.routes.get(String(r.id !== undefined ? r.id : k));
-    e.setAttribute("points", (r.points_enu_m || []).map((p) => X(p[0]) + "," + Y(p[1])).join(" "));
+    setA(e, "points", (r.points_enu_m || []).map((p) => r1(X(p[0])) + "," + r1(Y(p[1]))).join(" "));
   });
 
   // links of the heard graph, coloured by their margin to Delta
@@ -176,12 +185,12 @@ function render() {
   for (const l of snap.links) {
     const e = state.pools.links.get(l.a + "-" + l.b);
     const pa = pos.get(l.a), pb = pos.get(l.b);
-    e.setAttribute("x1", X(pa[0])); e.setAttribute("y1", Y(pa[1]));
-    e.setAttribute("x2", X(pb[0])); e.setAttribute("y2", Y(pb[1]));
-    e.setAttribute("stroke", marginColour(l.margin, af));
-    e.setAttribute("stroke-width", l.initial ? 2.5 : 1.2);
-    e.setAttribute("data-initial", l.initial ? "1" : "0");
-    e.setAttribute("data-margin", l.margin);
+    setA(e, "x1", X(pa[0])); setA(e, "y1", Y(pa[1]));
+    setA(e, "x2", X(pb[0])); setA(e, "y2", Y(pb[1]));
+    setA(e, "stroke", marginColour(l.margin, af));
+    setA(e, "stroke-width", l.initial ? 2.5 : 1.2);
+    setA(e, "data-initial", l.initial ? "1" : "0");
+    setA(e, "data-margin", String(l.margin));
   }
 
   // obstacles and their delta_o rings (around the surface)
@@ -195,9 +204,9 @@ function render() {
   for (const o of snap.obstacles) {
     const g = state.pools.obstacles.get(o.id);
     if (o.p_enu_m[0] === null) continue;
-    g.setAttribute("transform", `translate(${X(o.p_enu_m[0])},${Y(o.p_enu_m[1])})`);
-    g.children[0].setAttribute("r", Math.max((o.radius_m || 0) * view.s, 2));
-    g.children[1].setAttribute("r", ((o.radius_m || 0) + lim.delta_o_m) * view.s);
+    setA(g, "transform", `translate(${r1(X(o.p_enu_m[0]))},${r1(Y(o.p_enu_m[1]))})`);
+    setA(g.children[0], "r", Math.max((o.radius_m || 0) * view.s, 2));
+    setA(g.children[1], "r", ((o.radius_m || 0) + lim.delta_o_m) * view.s);
   }
 
   // vehicles: body, delta ring, heading, velocity over 1 s, id label
@@ -215,26 +224,26 @@ function render() {
     const g = state.pools.vehicles.get(String(v.id));
     const [e, n] = v.p_enu_m;
     if (e === null || n === null) continue;
-    g.setAttribute("transform", `translate(${X(e)},${Y(n)})`);
-    g.setAttribute("data-ok", v.ok ? "true" : "false");
+    setA(g, "transform", `translate(${r1(X(e))},${r1(Y(n))})`);
+    setA(g, "data-ok", v.ok ? "true" : "false");
     const [ring, vel, head] = g.children;
-    ring.setAttribute("r", lim.delta_m * view.s);
+    setA(ring, "r", lim.delta_m * view.s);
     const ve = v.v_enu_mps[0] || 0, vn = v.v_enu_mps[1] || 0;
-    vel.setAttribute("x2", ve * view.s); vel.setAttribute("y2", -vn * view.s);
+    setA(vel, "x2", ve * view.s); setA(vel, "y2", -vn * view.s);
     if (v.yaw_enu_rad !== null && v.yaw_enu_rad !== undefined) {
-      head.setAttribute("x2", 14 * Math.cos(v.yaw_enu_rad)); head.setAttribute("y2", -14 * Math.sin(v.yaw_enu_rad));
-    } else { head.setAttribute("x2", 0); head.setAttribute("y2", 0); }
+      setA(head, "x2", 14 * Math.cos(v.yaw_enu_rad)); setA(head, "y2", -14 * Math.sin(v.yaw_enu_rad));
+    } else { setA(head, "x2", 0); setA(head, "y2", 0); }
   }
 
   // scale bar: a round length near a fifth of the width
   const len = niceLength(w / 5 / view.s);
   const sb = $("scale-bar");
-  sb.children[0].setAttribute("x1", 12); sb.children[0].setAttribute("x2", 12 + len * view.s);
-  sb.children[0].setAttribute("y1", h - 14); sb.children[0].setAttribute("y2", h - 14);
-  sb.children[1].setAttribute("x", 12); sb.children[1].setAttribute("y", h - 20);
+  setA(sb.children[0], "x1", 12); setA(sb.children[0], "x2", 12 + len * view.s);
+  setA(sb.children[0], "y1", h - 14); setA(sb.children[0], "y2", h - 14);
+  setA(sb.children[1], "x", 12); setA(sb.children[1], "y", h - 20);
   sb.children[1].textContent = len + " m";
   sb.dataset.metres = len;
-  const north = $("north").children[0]; north.setAttribute("x", w - 90); north.setAttribute("y", 16);
+  const north = $("north").children[0]; setA(north, "x", w - 90); setA(north, "y", 16);
 
   drawPanel(snap);
   drawPlots(snap);
@@ -251,10 +260,10 @@ function drawGrid(view, w, h, X, Y) {
   const e0 = view.cx - w / 2 / view.s, e1 = view.cx + w / 2 / view.s;
   const n0 = view.cy - h / 2 / view.s, n1 = view.cy + h / 2 / view.s;
   let d = "";
-  for (let e = Math.ceil(e0 / step) * step; e <= e1; e += step) d += `M${X(e)},0V${h}`;
-  for (let n = Math.ceil(n0 / step) * step; n <= n1; n += step) d += `M0,${Y(n)}H${w}`;
+  for (let e = Math.ceil(e0 / step) * step; e <= e1; e += step) d += `M${r1(X(e))},0V${h}`;
+  for (let n = Math.ceil(n0 / step) * step; n <= n1; n += step) d += `M0,${r1(Y(n))}H${w}`;
   if (!g.firstChild) el("path", { class: "grid" }, g);
-  g.firstChild.setAttribute("d", d);
+  setA(g.firstChild, "d", d);
 }
 
 function drawPanel(snap) {
@@ -303,6 +312,9 @@ function drawPanel(snap) {
 function drawPlots(snap) {
   const hist = state.history, af = snap.limits.alert_fraction;
   const cursor = state.fullHistory ? snap.t_s : null;
+  const n = hist.t_s.length, key = `${n}|${n ? hist.t_s[n - 1] : ""}|${cursor}|${af}`;
+  if (key === state.plotKey) return;       // nothing new to plot (a paused replay, a still swarm)
+  state.plotKey = key;
   plot("plot-lambda2", hist.t_s, hist.lambda2, [0], cursor);
   plot("plot-pair", hist.t_s, hist.pair, [0, af], cursor);
   plot("plot-obstacle", hist.t_s, hist.obstacle, [0, af], cursor);
