@@ -99,13 +99,15 @@ def open_session(spec: SessionSpec) -> zenoh.Session:
     return zenoh.open(make_config(spec))
 
 
-def run_router(listen: Iterable[str], stop: threading.Event | None = None) -> zenoh.Session:
-    """Open a session in router mode listening on ``listen``.
+def run_router(listen: Iterable[str], stop: threading.Event | None = None,
+               security=None) -> zenoh.Session:
+    """Open a session in router mode listening on ``listen`` (``security``: a
+    ``SecuritySpec`` of a ``router-*`` identity for a secured swarm).
 
     Returns the session (close it to stop routing).  With ``stop`` given,
     blocks until it is set, then closes the session and returns it.
     """
-    sess = open_session(SessionSpec(mode="router", listen=tuple(listen)))
+    sess = open_session(SessionSpec(mode="router", listen=tuple(listen), security=security))
     if stop is not None:
         try:
             stop.wait()
@@ -119,10 +121,22 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description="swarmctl Zenoh router (Python session in router mode)")
     ap.add_argument("--listen", action="append", default=[],
                     help="locator to listen on (repeatable), default tcp/0.0.0.0:7447")
+    ap.add_argument("--keys", metavar="DIR", help="key directory of a secured swarm (mutual TLS "
+                                                  "and access control; docs/security.md)")
+    ap.add_argument("--identity", metavar="NAME", help="the router's identity, e.g. router-gcs "
+                                                       "(default: the only router key in DIR)")
     args = ap.parse_args(argv)
+    listen = args.listen or ["tcp/0.0.0.0:7447"]
+    from ..security.keys import KeyError_
+    from ..security.setup import resolve, warn_unsecured
+    try:
+        secured = resolve(args.keys, args.identity, ("router",)) if args.keys else None
+    except KeyError_ as exc:
+        ap.error(str(exc))
+    warn_unsecured("router", listen, secured)
     stop = threading.Event()
     try:
-        run_router(args.listen or ["tcp/0.0.0.0:7447"], stop)
+        run_router(listen, stop, secured.spec if secured else None)
     except KeyboardInterrupt:
         pass
     return 0

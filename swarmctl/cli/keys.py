@@ -1,6 +1,7 @@
 """`swarmctl keys`: a swarm's CA and identity certificates (docs/security.md).
 
     swarmctl keys init DIR --swarm NAME --vehicles 1-3 --operators alice[,bob] [--observers eve]
+                           [--routers gcs]
     swarmctl keys add DIR vehicle 4 | operator carol | observer dan   (re-issue: same command)
     swarmctl keys revoke DIR operator-bob
     swarmctl keys rotate DIR                                          (new CA generation)
@@ -21,13 +22,15 @@ def register(sub) -> None:
     init.add_argument("--vehicles", required=True, metavar="IDS", help="vehicle ids, e.g. 1-3,5")
     init.add_argument("--operators", required=True, metavar="NAMES", help="e.g. alice,bob")
     init.add_argument("--observers", default="", metavar="NAMES", help="read-only identities")
+    init.add_argument("--routers", default="", metavar="NAMES",
+                      help="Zenoh routers between hosts (python -m swarmctl.bus.session --keys)")
     init.add_argument("--host", action="append", default=[], metavar="NAME|IP",
                       help="extra DNS name or IP in every certificate (repeatable)")
     init.add_argument("--force", action="store_true", help="overwrite an existing key directory")
     init.set_defaults(func=cmd_init)
     add = ks.add_parser("add", help="issue one more identity (or re-issue one, revoking the old)")
     add.add_argument("dir")
-    add.add_argument("role", choices=["vehicle", "operator", "observer"])
+    add.add_argument("role", choices=["vehicle", "operator", "observer", "router"])
     add.add_argument("name", help="vehicle id or person/service name")
     add.add_argument("--host", action="append", default=[], metavar="NAME|IP")
     add.set_defaults(func=cmd_add)
@@ -71,7 +74,7 @@ def cmd_init(args) -> int:
     def go(K):
         r = K.init_dir(args.dir, args.swarm, K.parse_range(args.vehicles),
                        _names(args.operators, "--operators"), _names(args.observers, "--observers"),
-                       tuple(args.host), force=args.force)
+                       tuple(args.host), force=args.force, routers=_names(args.routers, "--routers"))
         print(_files_line(args.dir, r))
         print(f"copy to each host: ca.pem, {K.ROSTER} and that host's <identity>.pem/.key; "
               f"keep ca.key off the vehicles")

@@ -11,6 +11,7 @@ with ``P = swarmctl/<swarm>``:
 | ``vehicle-<i>`` | puts on ``P/vehicles/<i>/**`` (and ``P/cells/*/vehicles/<i>/**``); its command queryable ``P/cmd/<i>/**`` and the replies on it | every put; command queries |
 | ``operator-*`` | command queries ``P/cmd/**``; puts on ``P/obstacles/**`` and ``P/health`` | every put; replies; our queryables |
 | ``observer-*`` | puts on ``P/health`` (a monitor) | every put |
+| ``router-*`` | everything on ``P/**`` (it forwards the others' messages, having applied these rules to what it received from them) | everything on ``P/**`` |
 
 Subscriptions (``declare_subscriber``) on ``P/**`` are allowed both ways for
 every admitted identity: reading is what every member does.
@@ -82,8 +83,11 @@ def build_acl(roster: K.Roster) -> dict:
         policies.append({"subjects": [f"vehicle-{vid}"],
                          "rules": ["subscribe", "read", "command-vehicles", f"vehicle-{vid}",
                                    f"vehicle-{vid}-answers"]})
+    rules.append({"id": "router", "permission": "allow", "flows": BOTH,
+                  "messages": ["put", "delete", "declare_subscriber", "query", "declare_queryable",
+                               "reply"], "key_exprs": [f"{p}/**"]})
     for role, extra in (("operator", ["operator", "operator-answers", "operator-publishes"]),
-                        ("observer", ["observer-publishes"])):
+                        ("observer", ["observer-publishes"]), ("router", ["router"])):
         cns = roster.common_names(role)
         if cns:
             subjects.append({"id": role, "cert_common_names": cns})

@@ -1,7 +1,7 @@
 """A swarm's keys: one CA, one certificate + private key per identity, and a roster.
 
 An identity is ``<role>-<name>`` (``vehicle-1``, ``operator-alice``,
-``observer-bob``); its certificate's common name is ``<identity>.<swarm>``
+``observer-bob``, ``router-gcs``: a Zenoh router between hosts); its certificate's common name is ``<identity>.<swarm>``
 (``vehicle-1.demo``), or ``<identity>.r<N>.<swarm>`` when re-issued for the
 N-th time, so that a revoked certificate and its replacement never share a
 common name (Zenoh's access control matches common names, not serials).
@@ -31,11 +31,11 @@ from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
 from ..config import ConfigError
 
-ROLES = ("vehicle", "operator", "observer")
+ROLES = ("vehicle", "operator", "observer", "router")
 ROSTER = "swarm.json"
 SCHEMA = "swarmctl.keys/1"
 _NAME_RE = re.compile(r"^[A-Za-z0-9_-]{1,32}$")
-_CN_RE = re.compile(r"^(vehicle|operator|observer)-([A-Za-z0-9_-]{1,32})(?:\.r(\d+))?\.([A-Za-z0-9_-]{1,32})$")
+_CN_RE = re.compile(r"^(vehicle|operator|observer|router)-([A-Za-z0-9_-]{1,32})(?:\.r(\d+))?\.([A-Za-z0-9_-]{1,32})$")
 DEFAULT_DAYS = 365
 
 
@@ -251,7 +251,7 @@ def load_key(path: str | Path):
 # ------------------------------------------------------------------ key directories
 def init_dir(directory: str | Path, swarm: str, vehicles: list[int], operators: list[str],
              observers: list[str] = (), hosts: tuple[str, ...] = (), generation: int = 1,
-             force: bool = False) -> Roster:
+             force: bool = False, routers: list[str] = ()) -> Roster:
     """Create a CA and one certificate per identity in ``directory``."""
     d = Path(directory)
     if (d / ROSTER).exists() and not force:
@@ -259,7 +259,8 @@ def init_dir(directory: str | Path, swarm: str, vehicles: list[int], operators: 
                         f"issues more, `swarmctl keys rotate` makes a new CA generation")
     whos = ([identity("vehicle", v, swarm) for v in vehicles]
             + [identity("operator", o, swarm) for o in operators]
-            + [identity("observer", o, swarm) for o in observers])
+            + [identity("observer", o, swarm) for o in observers]
+            + [identity("router", o, swarm) for o in routers])
     if not any(w.role == "operator" for w in whos):
         raise KeyError_("--operators: at least one operator (nobody could command the swarm)")
     d.mkdir(parents=True, exist_ok=True)
@@ -331,9 +332,10 @@ def rotate(directory: str | Path, hosts: tuple[str, ...] = ()) -> Roster:
     vehicles = [int(v["cn"].split("-", 1)[1].split(".", 1)[0]) for v in roster.identities.values()
                 if v["role"] == "vehicle"]
     people = {r: [k.split("-", 1)[1] for k, v in roster.identities.items() if v["role"] == r]
-              for r in ("operator", "observer")}
+              for r in ("operator", "observer", "router")}
     return init_dir(d, roster.swarm, sorted(vehicles), people["operator"], people["observer"],
-                    hosts, generation=roster.generation + 1, force=True)
+                    hosts, generation=roster.generation + 1, force=True,
+                    routers=people["router"])
 
 
 def parse_range(text: str) -> list[int]:

@@ -201,3 +201,67 @@ def test_a_revoked_operator_is_shut_out_by_the_hosts_with_the_new_roster(tmp_pat
         return out, handled
     out, handled = asyncio.run(asyncio.wait_for(go(), 30))
     assert not out["bob"].accepted and out["alice"].accepted and handled == ["operator-alice"]
+
+
+def test_through_a_secured_router_the_same_rules_hold(tmp_path):
+    """Multi-host layout: every session is a client of one router (identity router-gcs).
+    The members trust what the router forwards, so the router's own access control
+    is what filters: vehicle 2's spoof of vehicle 1's state is not forwarded, its
+    `stop` never reaches vehicle 1, operator alice's does."""
+    d = tmp_path / "keys"
+    K.init_dir(d, SWARM, [1, 2], ["alice"], ["bob"], routers=["gcs"])
+    ep = local_endpoint(free_tcp_port())
+
+    async def go():
+        router = await asyncio.to_thread(open_as, d, "router-gcs", [ep], (), True, "router")
+        clients = {}
+        got: list[str] = []
+        handled = []
+        try:
+            for ident in ("vehicle-1", "vehicle-2", "observer-bob", "operator-alice"):
+                clients[ident] = await asyncio.to_thread(open_as, d, ident, (), [ep], True,
+                                                         "client")
+            sub = clients["observer-bob"].declare_subscriber(
+                f"swarmctl/{SWARM}/vehicles/*/state", lambda s: got.append(str(s.key_expr)))
+            data = codec.encode_vehicle_state(codec.VehicleState(2, 1, 0.0, (0.0, 0.0, 5.0),
+                                                                 (0.0, 0.0, 0.0)))
+            v2 = clients["vehicle-2"]
+            deadline = time.monotonic() + WAIT_S
+            while state_key(SWARM, 2) not in got:
+                assert time.monotonic() < deadline, "vehicle 2's own state never arrived"
+                v2.put(state_key(SWARM, 2), data)
+                await asyncio.sleep(0.01)
+            for _ in range(5):
+                v2.put(state_key(SWARM, 1), data)
+            got.clear()
+            v2.put(state_key(SWARM, 2), data)
+            while state_key(SWARM, 2) not in got:
+                assert time.monotonic() < deadline
+                await asyncio.sleep(0.01)
+            assert state_key(SWARM, 1) not in got
+            sub.undeclare()
+
+            def handler(req):
+                handled.append(req.sender)
+                return codec.CommandReply(True, "stopping")
+            async with serve_commands(clients["vehicle-1"], SWARM, handler, target=1,
+                                      verifier=verifier(d)):
+                out = {}
+                for ident in ("operator-alice", "vehicle-2"):   # alice first: declared by then
+                    deadline = time.monotonic() + WAIT_S
+                    while True:     # until the queryable's declaration crossed the router
+                        out[ident] = await request_command(
+                            clients[ident], SWARM, 1, "stop", {}, timeout_s=1.0,
+                            signer=signer(d, ident))
+                        if out[ident].replies or ident == "vehicle-2" or \
+                                time.monotonic() > deadline:
+                            break
+                        await asyncio.sleep(0.05)
+        finally:
+            for s in clients.values():
+                s.close()
+            router.close()
+        return out, handled
+    out, handled = asyncio.run(asyncio.wait_for(go(), 40))
+    assert not out["vehicle-2"].replies
+    assert out["operator-alice"].accepted and handled == ["operator-alice"]
