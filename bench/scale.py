@@ -15,6 +15,11 @@ phase:
   setpoint sent (``AgentStats.compute_s``), over every step of every agent.
 
     python bench/scale.py [--sizes 10 30 100] [--duration 10] [--baseline-tree DIR]
+    python bench/scale.py --bus-rounds 20 --sizes 30 100 300 [--baseline-tree DIR]
+
+``--bus-rounds R``: the bus alone (no bridge, no agents, so N past the 250
+MAVLink system ids of one bridge): N ``NeighbourBus`` on 4 peer sessions at the
+grid's positions, R states each; received bytes and decode CPU per agent.
 
 ``--baseline-tree DIR``: the same measurement on another checkout (e.g.
 ``git worktree add ../swarmctl-base <rev>``), run interleaved with this one.
@@ -113,11 +118,77 @@ def measure(n: int, duration_s: float) -> dict:
             "lockstep_timeouts": res.bridge_stats["lockstep_timeouts"]}
 
 
-def measure_in(tree: Path, n: int, duration_s: float) -> dict:
+def measure_bus(n: int, rounds: int) -> dict:
+    """The bus alone: n NeighbourBus on 4 meshed peer sessions at the grid's positions
+    (held), each publishing ``rounds`` states; what reaches each receiver and the CPU of
+    draining it. The bus of the measured tree as an agent builds it from the config
+    (cells when it has them and ``bus.spatial`` is on)."""
+    import inspect
+
+    from swarmctl.bus.filters import ManualClock, NeighbourParams
+    from swarmctl.bus.neighbours import NeighbourBus
+    from swarmctl.bus.session import free_tcp_port, local_peer_spec, open_session
+
+    base = yaml.safe_load(open(Path.cwd() / "configs/paper-6dof.yaml"))
+    cfg = grid_config(n, base, 10.0)
+    geo, bus_cfg = cfg.geometry, cfg.bus
+    kw = {}
+    if "cells" in inspect.signature(NeighbourBus).parameters and bus_cfg.spatial:
+        from swarmctl.bus.cells import CellGrid
+        kw["cells"] = CellGrid(bus_cfg.cell_side_m(geo.comm_radius_m), geo.comm_radius_m,
+                               bus_cfg.cell_margin_m)
+    ports = [free_tcp_port() for _ in range(4)]
+    sessions = [open_session(local_peer_spec(ports[i], ports[:i])) for i in range(4)]
+    clock = ManualClock(0.0)
+    params = NeighbourParams(geo.comm_radius_m, geo.comm_radius_m, 10.0)
+    p0 = cfg.start_positions()
+
+    async def run() -> dict:
+        buses = [NeighbourBus(sessions[k % 4], "scalebus", v, params, clock, queue_max=4096,
+                              **kw) for k, v in enumerate(cfg.vehicle_ids)]
+        for b in buses:
+            await b.__aenter__()
+        try:
+            for b, p in zip(buses, p0):
+                b.set_own_position(tuple(p))
+            await asyncio.sleep(1.0)                  # subscriptions reach the peers
+            for b in buses:
+                b.process()
+            rx0 = [b.counters.received for b in buses]
+            cpu = np.zeros(n)
+            for _ in range(rounds):
+                clock.advance(0.02)
+                for b, p in zip(buses, p0):
+                    b.publish_own(clock.now_s(), tuple(p), (0.0, 0.0, 0.0))
+                await asyncio.sleep(0.05 + n * 2e-4)      # let the round arrive
+                for k, b in enumerate(buses):
+                    t0 = time.thread_time()
+                    b.process()
+                    cpu[k] += time.thread_time() - t0
+            rx = np.array([b.counters.received for b in buses]) - rx0
+            heard = np.array([len(b.neighbours()) for b in buses])
+        finally:
+            for b in buses:
+                await b.__aexit__(None, None, None)
+        per_s = 1.0 / (rounds * 0.02)   # at the 50 Hz state rate
+        return {"n": n, "spatial": bool(kw), "rx_bytes_per_s_mean": float(rx.mean()) * STATE_BYTES
+                * per_s, "rx_bytes_per_s_max": float(rx.max()) * STATE_BYTES * per_s,
+                "decode_cpu_ms_per_s_mean": float(cpu.mean()) * 1e3 * per_s,
+                "heard_mean": float(heard.mean())}
+
+    try:
+        return asyncio.run(run())
+    finally:
+        for s in sessions:
+            s.close()
+
+
+def measure_in(tree: Path, n: int, duration_s: float, bus_rounds: int = 0) -> dict:
     """The same measurement in a fresh interpreter importing the code of ``tree``."""
     env = {**os.environ, "PYTHONPATH": str(tree)}
+    extra = ["--bus-rounds", str(bus_rounds)] if bus_rounds else []
     out = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--one", str(n),
-                          "--duration", str(duration_s)], cwd=tree, env=env,
+                          "--duration", str(duration_s), *extra], cwd=tree, env=env,
                          capture_output=True, text=True, timeout=7200)
     if out.returncode != 0:
         tail = (out.stderr.strip().splitlines() or ["?"])[-1]
@@ -140,10 +211,27 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=10.0, help="formation seconds per run")
     ap.add_argument("--sizes", type=int, nargs="+", default=[10, 30, 100])
     ap.add_argument("--baseline-tree", type=Path, help="another checkout to compare against")
+    ap.add_argument("--bus-rounds", type=int, default=0,
+                    help="measure the bus alone (no bridge, no agents): states per vehicle")
     ap.add_argument("--one", type=int, help=argparse.SUPPRESS)   # internal: one run, JSON out
     args = ap.parse_args()
     if args.one:
-        print(json.dumps(measure(args.one, args.duration)))
+        print(json.dumps(measure_bus(args.one, args.bus_rounds) if args.bus_rounds
+                         else measure(args.one, args.duration)))
+        return
+    if args.bus_rounds:
+        print("| code | vehicles | spatial | heard (mean) | received B/s per agent (mean) "
+              "| (max) | decode CPU ms/s per agent |")
+        print("|---|---|---|---|---|---|---|")
+        for n in args.sizes:
+            for label, tree in (("baseline", args.baseline_tree), ("this", HERE)):
+                if tree is None:
+                    continue
+                r = measure_in(Path(tree).resolve(), n, args.duration, args.bus_rounds)
+                print(f"| {label} | {n} | failed: {r['error']} |" if "error" in r else
+                      f"| {label} | {n} | {r['spatial']} | {r['heard_mean']:.1f} "
+                      f"| {r['rx_bytes_per_s_mean']:.0f} | {r['rx_bytes_per_s_max']:.0f} "
+                      f"| {r['decode_cpu_ms_per_s_mean']:.2f} |", flush=True)
         return
     print("| code | vehicles | formation s | real-time factor | wall s (whole run) "
           "| received B/s per agent (mean) | (max) | decode CPU ms/s per agent "
