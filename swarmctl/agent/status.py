@@ -45,7 +45,9 @@ def vehicle_status(agent) -> VehicleStatus:
         recent_events=[{"n": n, "t_s": round(float(e["t_s"]), 3), "kind": e["kind"],
                         "text": e["text"][:EVENT_TEXT_MAX]}
                        for n, e in enumerate(agent.events[-RECENT_EVENTS:],
-                                             max(len(agent.events) - RECENT_EVENTS, 0))])
+                                             max(len(agent.events) - RECENT_EVENTS, 0))],
+        link_rejected=agent.link.rejected_counts() if agent.link is not None else {},
+        bus_dropped=dict(agent.bus.counters.dropped) if agent.bus is not None else {})
 
 
 def _finite(x, lo: float = -math.inf, hi: float = math.inf):
@@ -53,14 +55,23 @@ def _finite(x, lo: float = -math.inf, hi: float = math.inf):
 
 
 def _desired(agent, st) -> dict:
-    """d_ij in force now, per other vehicle (the schedule of a `formation set` included)."""
-    from .reconfigure import current_desired
+    """d_ij in force now where it differs from the config's (a `formation set`, also while
+    it blends), per other vehicle: observers know the config; the full row of 100 vehicles
+    in every status would cost them more to decode than all the states."""
+    from .reconfigure import config_distances, current_desired, pair_key
+    cached = _CONFIG_D.get(id(agent.cfg))
+    if cached is None or cached[0] is not agent.cfg:
+        cached = _CONFIG_D[id(agent.cfg)] = (agent.cfg, config_distances(agent.cfg))
+    table, me = cached[1], agent.vehicle_id
     try:
-        return {str(k): round(float(d), 3) for k, d in
-                sorted(current_desired(agent, agent._vehicle_time()).items())
-                if math.isfinite(d) and d > 0}
+        now = current_desired(agent, agent._vehicle_time())
     except Exception:   # noqa: BLE001 (a status line never fails on what is informative)
         return {}
+    return {str(k): round(float(d), 3) for k, d in sorted(now.items())
+            if math.isfinite(d) and d > 0 and abs(d - table.get(pair_key(me, k), -1.0)) > 5e-4}
+
+
+_CONFIG_D: dict = {}
 
 
 def _operator_obstacles(agent) -> list:

@@ -150,12 +150,16 @@ def health_line(t_s: float, vehicles: list[VehicleSample], obstacles: list[Obsta
     if len(d):
         k = int(np.argmin(d))
         min_pair_m, min_pair = float(d[k]), (ids[i[k]], ids[j[k]])
-        keys = [(min(ids[a], ids[b]), max(ids[a], ids[b])) for a, b in zip(i, j)]
-        lk = [m for m, key in enumerate(keys) if key in lim.linked]
-        if lk:
-            m = max(lk, key=lambda m: d[m])
-            max_link_m, max_link = float(d[m]), keys[m]
-            lost = [keys[m] for m in lk if d[m] >= lim.comm_radius_m]
+        pos = {vid: k for k, vid in enumerate(ids)}
+        linked = np.zeros((n, n), bool)       # ids ascending and i < j: pair m is (ids[i], ids[j])
+        for a, b in lim.linked:
+            if a in pos and b in pos:
+                linked[pos[a], pos[b]] = linked[pos[b], pos[a]] = True
+        lk = np.flatnonzero(linked[i, j])
+        if lk.size:
+            m = int(lk[np.argmax(d[lk])])
+            max_link_m, max_link = float(d[m]), (ids[i[m]], ids[j[m]])
+            lost = [(ids[i[m]], ids[j[m]]) for m in lk if d[m] >= lim.comm_radius_m]
     min_obs_m = min_obs = closing_max = closing = None
     for o in obstacles:
         if n == 0:

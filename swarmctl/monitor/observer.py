@@ -250,8 +250,8 @@ class BusObserver:
         return out
 
     def desired_m(self) -> dict[tuple[int, int], float]:
-        """d_ij in force as the vehicles report them ((small, large) id -> m); where both
-        report a pair, the one with the lower id."""
+        """d_ij in force where the vehicles report them differing from the config (a
+        `formation set`), (small, large) id -> m; where both report a pair, the lower id's."""
         out = {}
         for vid, seen in sorted(self.vehicles.items(), reverse=True):
             for k, d in (seen.status.desired_m if seen.status is not None else {}).items():

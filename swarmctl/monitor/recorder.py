@@ -67,7 +67,7 @@ class ObservedRecorder:
                             geo.comm_radius_m, geo.eps_m)
         lam = graph.algebraic_connectivity_series(n, i, j, act.astype(float))
         des = np.full((n, n), np.nan)     # a vehicle not in the config: no d_ij
-        for (a, b), dm in _config_distances(cfg).items():
+        for (a, b), dm in config_distances(cfg).items():
             if a in col and b in col:
                 des[col[a], col[b]] = des[col[b], col[a]] = dm
         for (a, b), dm in (desired or {}).items():
@@ -90,7 +90,8 @@ class ObservedRecorder:
             home_z_m=None, min_height_m=cfg.mission.min_height_m)
 
 
-def _config_distances(cfg) -> dict:
+def config_distances(cfg) -> dict:
+    """d_ij of the config for every pair, (small id, large id) -> m."""
     ids = cfg.vehicle_ids
     i, j = graph.all_pairs(len(ids))
     d = cfg.desired_pair_m(i, j)
