@@ -145,6 +145,7 @@ def measure_bus(n: int, rounds: int) -> dict:
 
     async def run() -> dict:
         buses = [NeighbourBus(sessions[k % 4], "scalebus", v, params, clock, queue_max=4096,
+                              tick_s=3600.0,   # no pump: every drain below is timed
                               **kw) for k, v in enumerate(cfg.vehicle_ids)]
         for b in buses:
             await b.__aenter__()
