@@ -115,7 +115,8 @@ def measure(n: int, duration_s: float) -> dict:
             "step_p99_ms": float(np.percentile(busy, 99)),
             "step_median_ms": float(np.median(busy)),
             "latency_p99_ms": float(np.percentile(lat, 99)),
-            "lockstep_timeouts": res.bridge_stats["lockstep_timeouts"]}
+            "lockstep_timeouts": res.bridge_stats["lockstep_timeouts"],
+            "load_avg_1min": os.getloadavg()[0]}
 
 
 def measure_bus(n: int, rounds: int) -> dict:
@@ -204,7 +205,7 @@ def row(label: str, r: dict) -> str:
             f"| {r['total_wall_s']:.0f} | {r['rx_bytes_per_s_mean']:.0f} "
             f"| {r['rx_bytes_per_s_max']:.0f} | {r['decode_cpu_ms_per_s_mean']:.2f} "
             f"| {r['step_median_ms']:.2f} | {r['step_p99_ms']:.2f} | {r['latency_p99_ms']:.2f} "
-            f"| {r['lockstep_timeouts']} |")
+            f"| {r['lockstep_timeouts']} | {r.get('load_avg_1min', float('nan')):.1f} |")
 
 
 def main() -> None:
@@ -236,8 +237,9 @@ def main() -> None:
         return
     print("| code | vehicles | formation s | real-time factor | wall s (whole run) "
           "| received B/s per agent (mean) | (max) | decode CPU ms/s per agent "
-          "| agent step median ms | p99 ms | received->sent p99 ms | lockstep timeouts |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "| agent step median ms | p99 ms | received->sent p99 ms | lockstep timeouts "
+          "| load average |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for n in args.sizes:
         if args.baseline_tree:
             print(row("baseline", measure_in(args.baseline_tree.resolve(), n, args.duration)),
