@@ -301,7 +301,7 @@ function drawPanel(snap) {
     const ek = evs.map((e) => e.t_s + e.text).join("\n"), eu = $("events");
     if (eu.dataset.keys !== ek) {
       eu.dataset.keys = ek;
-      eu.replaceChildren(...evs.map((e) => {
+      eu.replaceChildren(...evs.slice().reverse().map((e) => {   // newest first
         const li = document.createElement("li"); li.dataset.kind = e.kind;
         li.textContent = `${fmt(e.t_s, 1)} s ${e.kind}: ${e.text}`; return li;
       }));
