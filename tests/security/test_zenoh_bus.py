@@ -6,19 +6,22 @@ from __future__ import annotations
 import asyncio
 import json
 import time
+from pathlib import Path
 
 import pytest
 import zenoh
 
 from swarmctl.bus import codec
-from swarmctl.bus.commands import request_command, serve_commands
-from swarmctl.bus.session import SessionSpec, free_tcp_port, local_endpoint, open_session, state_key
+from swarmctl.bus.commands import request, request_command, serve_commands
+from swarmctl.bus.session import (SessionSpec, cmd_key, free_tcp_port, local_endpoint,
+                                  open_session, state_key)
 from swarmctl.security import bus as SB
 from swarmctl.security import keys as K
 from swarmctl.security.signing import CommandSigner, CommandVerifier
 
 SWARM = "sec"
 WAIT_S = 10.0
+ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
@@ -265,3 +268,38 @@ def test_through_a_secured_router_the_same_rules_hold(tmp_path):
     out, handled = asyncio.run(asyncio.wait_for(go(), 40))
     assert not out["vehicle-2"].replies
     assert out["operator-alice"].accepted and handled == ["operator-alice"]
+
+
+def test_the_agents_events_record_the_verified_sender(tmp_path):
+    """A real Agent's command handling over a secured session: the event of an
+    operator's `hold` names operator-alice (the signature's identity), not the
+    sender name the request's JSON claims."""
+    from swarmctl import config
+    from swarmctl.agent.agent import Agent, AgentOptions
+    from swarmctl.agent.commands import handle_command
+    cfg = config.load(ROOT / "configs/paper.yaml")
+    d = tmp_path / "keys"
+    K.init_dir(d, cfg.swarm.name, cfg.vehicle_ids, ["alice"])
+    swarm = cfg.swarm.name
+
+    async def go():
+        ep = local_endpoint(free_tcp_port())
+        sess = await asyncio.to_thread(open_as, d, "vehicle-1", [ep])
+        agent = Agent(cfg, 1, sess, AgentOptions("udpin:127.0.0.1:9"))
+        op = await asyncio.to_thread(open_as, d, "operator-alice", (), [ep])
+        try:
+            async with serve_commands(sess, swarm, lambda r: handle_command(agent, r), target=1,
+                                      verifier=verifier(d)):
+                await asyncio.to_thread(wait_peers, op)
+                key = cmd_key(swarm, 1, "hold")
+                body = codec.encode_command(codec.CommandRequest("hold", "r1", {},
+                                                                 sender="operator-bob"))
+                return agent, await request(op, key, signer(d, "operator-alice").sign(key, body),
+                                            timeout_s=2.0)
+        finally:
+            op.close()
+            sess.close()
+    agent, out = asyncio.run(asyncio.wait_for(go(), 30))
+    assert out.replies                       # refused: hold does not apply before take-off
+    texts = [e["text"] for e in agent.events if e["kind"] == "command"]
+    assert len(texts) == 1 and "hold" in texts[0] and "from operator-alice" in texts[0], texts
