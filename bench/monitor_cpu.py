@@ -7,7 +7,9 @@ and link ages of every neighbour within Delta, d_ij of every other vehicle, its 
 8 events). The monitor is the real `swarmctl monitor` process (health lines at its
 default 2 Hz, recording at 10 Hz), connected to the publisher over TCP loopback. Its
 CPU is read from /proc (user + system) over a window after a warm-up; the publisher's
-is reported too (it is not the monitor's).
+is reported too (it is not the monitor's), and so is that of a bare Zenoh subscriber
+of the same keys that only drains its rings, beside it (the floor any Python observer
+of this traffic pays: Zenoh's own threads receiving 5000 samples a second).
 
     python bench/monitor_cpu.py [--vehicles 100] [--window 20] [--warmup 5] [--reconfiguring]
 
@@ -111,6 +113,27 @@ def publisher(cfg_path: str, port: int, seconds: float, reconfiguring: bool) -> 
     sess.close()
 
 
+def bare(port: int, swarm: str) -> None:
+    """The floor: one Zenoh session subscribed to the same keys, draining its rings and
+    doing nothing else (what any Python observer of this traffic costs at least)."""
+    import asyncio
+    import zenoh
+    from swarmctl.bus.session import SessionSpec, all_states_key, all_status_key, open_session
+
+    async def run():
+        sess = open_session(SessionSpec(connect=(f"tcp/127.0.0.1:{port}",)))
+        rings = [sess.declare_subscriber(k(swarm), zenoh.handlers.RingChannel(16384))
+                 for k in (all_states_key, all_status_key)]
+        print("subscribed", flush=True)
+        n = 0
+        while True:
+            await asyncio.sleep(0.1)
+            for r in rings:
+                while (smp := r.try_recv()) is not None:
+                    n += len(smp.payload.to_bytes())
+    asyncio.run(run())
+
+
 def cpu_s(pid: int) -> float:
     f = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return (int(f[11]) + int(f[12])) / CLK      # utime + stime
@@ -125,7 +148,11 @@ def main() -> int:
                     help="every status carries a changed d_ij to every other vehicle (the "
                          "worst case: a `formation set` blending)")
     ap.add_argument("--publisher", nargs=4, help=argparse.SUPPRESS)
+    ap.add_argument("--bare", nargs=2, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.bare:
+        bare(int(args.bare[0]), args.bare[1])
+        return 0
     if args.publisher:
         publisher(args.publisher[0], int(args.publisher[1]), float(args.publisher[2]),
                   args.publisher[3] == "1")
@@ -139,6 +166,9 @@ def main() -> int:
                             "3600", "1" if args.reconfiguring else "0"], stdout=subprocess.PIPE, text=True, cwd=HERE)
     assert pub.stdout.readline().strip() == "publishing"
     out = tmp / "out"
+    floor = subprocess.Popen([sys.executable, __file__, "--bare", str(port), tree["swarm"]["name"]],
+                             stdout=subprocess.PIPE, text=True, cwd=HERE)
+    assert floor.stdout.readline().strip() == "subscribed"
     mon = subprocess.Popen([sys.executable, "-m", "swarmctl.cli.main", "monitor", "--config",
                             str(cfg_path), "--zenoh", f"tcp/127.0.0.1:{port}", "--out", str(out)],
                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, cwd=HERE)
@@ -152,9 +182,12 @@ def main() -> int:
         assert time.monotonic() < t_end and mon.poll() is None, "the monitor heard not all"
         time.sleep(0.2)
     time.sleep(args.warmup)
-    c0, p0, w0, n0 = cpu_s(mon.pid), cpu_s(pub.pid), time.monotonic(), len(lines())
+    c0, p0, f0, w0, n0 = (cpu_s(mon.pid), cpu_s(pub.pid), cpu_s(floor.pid), time.monotonic(),
+                          len(lines()))
     time.sleep(args.window)
-    c1, p1, w1 = cpu_s(mon.pid), cpu_s(pub.pid), time.monotonic()
+    c1, p1, f1, w1 = cpu_s(mon.pid), cpu_s(pub.pid), cpu_s(floor.pid), time.monotonic()
+    floor.terminate()
+    floor.wait(timeout=30)
     window = lines()[n0:]
     mon.send_signal(signal.SIGINT)
     _, err = mon.communicate(timeout=300)
@@ -164,6 +197,7 @@ def main() -> int:
     res = {"vehicles": args.vehicles, "reconfiguring": args.reconfiguring, "state_rate_hz": tree["controller"].get("rate_hz", 50.0),
            "status_rate_hz": tree["mission"].get("status_hz", 2.0) if "mission" in tree else 2.0,
            "window_s": round(w1 - w0, 2), "monitor_cpu_cores": round((c1 - c0) / (w1 - w0), 3),
+           "bare_subscriber_cpu_cores": round((f1 - f0) / (w1 - w0), 3),
            "publisher_cpu_cores": round((p1 - p0) / (w1 - w0), 3),
            "health_lines_in_window": len(window),
            "lines_with_all_vehicles_ok": sum(ln["vehicles_ok"] == args.vehicles for ln in window),
