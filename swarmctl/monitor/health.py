@@ -181,7 +181,8 @@ def health_line(t_s: float, vehicles: list[VehicleSample], obstacles: list[Obsta
     heights = [(s.height_above_home_m, s.vehicle_id) for s in vs
                if s.height_above_home_m is not None]
     low_m, low = min(heights) if heights else (None, None)
-    return HealthLine(float(t_s), n + int(absent), sum(1 for s in vs if s.ok), lam, min_pair_m, min_pair,
+    return HealthLine(float(t_s), n + int(absent), sum(1 for s in vs if s.ok), lam,
+                      min_pair_m, min_pair,
                       min_obs_m, min_obs, max_link_m, max_link, tuple(lost), closing_max, closing,
                       int(edges.sum()), tuple(s.vehicle_id for s in vs if s.on_hold), low_m, low)
 

@@ -133,7 +133,10 @@ class BusObserver:
             if kind == "state":
                 st = codec.decode_vehicle_state(data, expected_id=int(ident))
                 seen = self._seen(st.vehicle_id, events, now)
-                if (seen.state is not None and not seen.silent and st.t_s < seen.state.t_s):
+                # a state older than the last (reordered) is dropped; after stale_s without an
+                # accepted one it is taken again (an autopilot that rebooted restarts its clock)
+                if (seen.state is not None and now - seen.state_at <= self.stale_s
+                        and st.t_s < seen.state.t_s):
                     raise DecodeError(DropReason.TIME_BACKWARDS)
                 seen.state, seen.state_at = st, now
             elif kind == "status":
@@ -228,7 +231,8 @@ class BusObserver:
         for seen in self.vehicles.values():
             st = self._fresh_status(seen, now)
             for o in st.operator_obstacles if st is not None else ():
-                if o["id"] not in out and (o["id"] not in best or seen.status_at > best[o["id"]][0]):
+                newer = o["id"] not in best or seen.status_at > best[o["id"]][0]
+                if o["id"] not in out and newer:
                     best[o["id"]] = (seen.status_at, o)
         for oid, (at, o) in sorted(best.items()):
             v = np.asarray(o.get("v_enu_mps") or (0.0, 0.0, 0.0), float)

@@ -22,7 +22,10 @@ class ObservedRecorder:
     def __init__(self, cfg, period_s: float):
         self.cfg, self.period_s = cfg, float(period_s)
         self.t: list[float] = []
-        self.rows: list[tuple[dict, dict]] = []      # ({vid: (p, v)}, {oid: p}) per sample
+        # per sample: (rows (k, 7) = column, p, v of each vehicle heard; {obstacle id: p});
+        # 100 vehicles cost ~5.6 kB a sample, 200 MB an hour at 10 Hz (--record-hz)
+        self.rows: list[tuple[np.ndarray, dict]] = []
+        self.col: dict[int, int] = {v: k for k, v in enumerate(cfg.vehicle_ids)}
         self._next: float | None = None
 
     @property
@@ -37,9 +40,13 @@ class ObservedRecorder:
         return True
 
     def sample(self, t_s: float, vehicles, obstacles) -> None:
+        col = self.col
+        for s in vehicles:
+            col.setdefault(s.vehicle_id, len(col))    # a vehicle not in the config
+        rows = np.array([(col[s.vehicle_id], *s.p_enu_m, *s.v_enu_mps) for s in vehicles],
+                        float).reshape(-1, 7)
         self.t.append(float(t_s))
-        self.rows.append(({s.vehicle_id: (s.p_enu_m, s.v_enu_mps) for s in vehicles},
-                          {o.obstacle_id: o.p_enu_m for o in obstacles}))
+        self.rows.append((rows, {o.obstacle_id: o.p_enu_m for o in obstacles}))
 
     def recording(self, wall_s: float, events: list, desired: dict | None = None):
         """The ``Recording`` of what was observed (None with fewer than 2 samples)."""
@@ -47,19 +54,20 @@ class ObservedRecorder:
         if len(self.t) < 2:
             return None
         cfg = self.cfg
-        ids = sorted(set(cfg.vehicle_ids) | {v for vs, _ in self.rows for v in vs})
-        oids = sorted({o for _, os in self.rows for o in os})
+        ids = sorted(self.col)
+        order = np.array([self.col[v] for v in ids])       # id order <- column
         col = {v: k for k, v in enumerate(ids)}
+        oids = sorted({o for _, os in self.rows for o in os})
         ocol = {o: k for k, o in enumerate(oids)}
         t_n, n, m = len(self.t), len(ids), len(oids)
-        p = np.full((t_n, n, 3), np.nan)
-        v = np.full((t_n, n, 3), np.nan)
+        pv = np.full((t_n, n, 6), np.nan)
         po = np.full((t_n, m, 3), np.nan)
-        for k, (vs, os) in enumerate(self.rows):
-            for vid, (pp, vv) in vs.items():
-                p[k, col[vid]], v[k, col[vid]] = pp, vv
+        for k, (rows, os) in enumerate(self.rows):
+            pv[k, rows[:, 0].astype(int)] = rows[:, 1:]
             for oid, pp in os.items():
                 po[k, ocol[oid]] = pp
+        pv = pv[:, order]
+        p, v = pv[..., :3], pv[..., 3:]
         geo = cfg.geometry
         i, j = graph.all_pairs(n)
         d = np.linalg.norm(p[:, i] - p[:, j], axis=-1)

@@ -72,7 +72,8 @@ class MonitorResult:
 class Monitor:
     """The observer + core + recorder of one monitor run (``run(stop)``)."""
 
-    def __init__(self, cfg, session, opts: MonitorOptions, clock: Callable[[], float] = time.monotonic):
+    def __init__(self, cfg, session, opts: MonitorOptions,
+                 clock: Callable[[], float] = time.monotonic):
         from ..bus.monitor import HealthPublisher
         self.cfg, self.session, self.opts = cfg, session, opts
         self._clock0 = clock()
@@ -113,7 +114,7 @@ class Monitor:
             if end is not None and t >= end:
                 return
             self.drain(t)
-            if self.recorder.due(t):
+            if self.out is not None and self.recorder.due(t):    # for the report only
                 vs, _ = self.observer.vehicle_samples(t)
                 self.recorder.sample(t, vs, self.observer.obstacle_samples(t))
             if t >= next_line:
