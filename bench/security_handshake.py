@@ -6,7 +6,10 @@
   plain ``tcp/`` vs ``tls/`` with the swarm's certificates and its access
   control on both ends;
 - round trip of a 64-byte state-sized put: ping on one session, pong back
-  from the other (the per-message cost of encryption and the ACL check).
+  from the other (the per-message cost of encryption and the ACL check);
+- the put call itself on the publishing thread (what an agent's step pays to
+  publish its state to a subscribed peer: routing, the egress ACL check; the
+  encryption runs on Zenoh's own threads).
 
     python bench/security_handshake.py [--opens 30] [--pings 2000]
 """
@@ -77,6 +80,36 @@ def bench_ping(secure: bool, keydir: Path | None, n: int) -> np.ndarray:
     return np.asarray(out) * 1e3
 
 
+def bench_put(secure: bool, keydir: Path | None, n: int) -> np.ndarray:
+    """Wall time of ``put`` on the publishing session (vehicle 1's state key) while a
+    connected peer is subscribed to it."""
+    listener, connect = _sessions(secure, keydir)
+    client = connect()
+    key = "swarmctl/bench/vehicles/1/state"
+    got = threading.Event()
+    sub = client.declare_subscriber(key, lambda s: got.set())
+    pub = listener.declare_publisher(key)
+    payload = bytes(64)
+    out = []
+    try:
+        deadline = time.monotonic() + 10
+        while not got.is_set():
+            assert time.monotonic() < deadline, "subscription never arrived"
+            pub.put(payload)
+            got.wait(0.05)
+        for _ in range(n):
+            t0 = time.perf_counter()
+            pub.put(payload)
+            out.append(time.perf_counter() - t0)
+            time.sleep(0.0002)                  # a stream, not a burst into the batcher
+    finally:
+        sub.undeclare()
+        pub.undeclare()
+        client.close()
+        listener.close()
+    return np.asarray(out) * 1e6
+
+
 def main() -> None:
     from swarmctl.security import keys as K
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -86,14 +119,17 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         keydir = Path(tmp)
         K.init_dir(keydir, "bench", [1], ["bench"])
-        print("| bus | session open median ms | p90 ms | round trip median ms | p99 ms |")
-        print("|---|---|---|---|---|")
+        print("| bus | session open median ms | p90 ms | round trip median ms | p99 ms "
+              "| put call median us | p99 us |")
+        print("|---|---|---|---|---|---|---|")
         for secure in (False, True):
             o = bench_open(secure, keydir, args.opens)
             p = bench_ping(secure, keydir, args.pings)
+            u = bench_put(secure, keydir, args.pings)
             label = "tls/ mutual TLS + access control" if secure else "tcp/ plain"
             print(f"| {label} | {np.median(o):.1f} | {np.percentile(o, 90):.1f} "
-                  f"| {np.median(p):.3f} | {np.percentile(p, 99):.3f} |", flush=True)
+                  f"| {np.median(p):.3f} | {np.percentile(p, 99):.3f} "
+                  f"| {np.median(u):.1f} | {np.percentile(u, 99):.1f} |", flush=True)
 
 
 if __name__ == "__main__":
