@@ -379,9 +379,12 @@ def test_lost_link_and_bad_frames(udp_ardupilot):
                 ap.conn.write(d)                 # from the autopilot's own address: parsed
                 s.sendto(d, ("127.0.0.1", port))  # from another one: not even parsed
             s.close()
-            await asyncio.sleep(0.3)
-            c = v.channel.counters
-            assert c.bad_frames >= 1 and c.foreign_datagrams == 3 and not v.state.link_lost
+            c = v.channel.counters           # wait for the datagrams to be read, not a fixed time
+            deadline = time.monotonic() + 5.0
+            while not (c.bad_frames >= 1 and c.foreign_datagrams == 3):
+                assert time.monotonic() < deadline, c
+                await asyncio.sleep(0.01)
+            assert c.foreign_datagrams == 3 and not v.state.link_lost   # heartbeats still come
             ap.heartbeats_on = False
             await v.wait_until(lambda st: st.link_lost, 2.0, "link lost")
             assert lost and v.counters.link_lost_events == 1

@@ -1,4 +1,6 @@
 """ArduPilot flavour: HEARTBEAT/streams, GUIDED rules, climb-rate vs thrust, boost, timeout."""
+import math
+
 import numpy as np
 import pytest
 
@@ -81,17 +83,33 @@ def test_guid_options_8_is_thrust_through_the_true_hover_throttle():
 
 @pytest.mark.parametrize("boost", [1, 0])
 def test_angle_boost_keeps_height_when_tilted_unless_disabled(boost):
+    """From a hover at rest (vertical speed held at 0 first), 1 s at the hover throttle
+    (MOT_THST_HOVER = the airframe's true 0.39) tilted 20 deg. Newton, with t_r the
+    measured time the tilt takes to reach 19.5 deg and k = drag/m = 0.35/1.5 per s:
+    without boost the vertical thrust is short by (1 - cos 20) m g once tilted, so
+    -(1 - cos 20) g * 1 s <= vz <= -(1 - cos 20) g (1 s - t_r) e^(-k 1 s) (~ -0.32 m/s);
+    with boost (throttle / cos of the *target* tilt) it is short of nothing once tilted
+    and ahead while the tilt rises, so 0 <= vz <= (1/cos 20 - 1) g t_r (~ +0.2 m/s)."""
     bridge, (c,) = make_bridge("ardupilot", params={"ATC_ANGLE_BOOST": boost,
                                                      "GUID_OPTIONS": 8})
     ardupilot_guided_armed(bridge, c)
     run_for(bridge, 0.6, lambda: c.attitude_target(thrust=0.6))
-    v0 = bridge.truth()[1].v_enu_mps[2]
-    run_for(bridge, 1.0, lambda: c.attitude_target(thrust=0.39, q=tilt_q(20.0)))
-    vz = bridge.truth()[1].v_enu_mps[2] - v0 * np.exp(-0.35 / 1.5)
+
+    def vz():
+        return float(bridge.truth()[1].v_enu_mps[2])
+    run_for(bridge, 4.0, lambda: c.attitude_target(thrust=min(max(0.39 - 0.2 * vz(), 0.1), 0.9)))
+    assert abs(vz()) < 0.01                                   # at rest vertically
+    t0, tilt = bridge.t_s, []
+    run_for(bridge, 1.0, lambda: (c.attitude_target(thrust=0.39, q=tilt_q(20.0)), tilt.append(
+        (bridge.t_s - t0, math.degrees(math.acos(bridge.truth()[1].r_enu_flu[2, 2]))))))
+    t_r = next(t for t, deg in tilt if deg >= 19.5)
+    assert t_r < 0.5      # (30) at 12 rad/s, damping 0.8: settled in 4/(0.8 * 12) = 0.42 s
+    g, c20, k = 9.80665, math.cos(math.radians(20.0)), 0.35 / 1.5
+    v = vz()
     if boost:
-        assert abs(vz) < 0.3      # the boost leads the tilt a little (target thrust angle)
-    else:      # (1 - cos 20deg) g ~ 0.6 m/s^2 of sink
-        assert vz < -0.25
+        assert 0.0 <= v <= (1.0 / c20 - 1.0) * g * t_r, (v, t_r)
+    else:
+        assert -(1.0 - c20) * g <= v <= -(1.0 - c20) * g * (1.0 - t_r) * math.exp(-k), (v, t_r)
 
 
 def test_guid_timeout_levels_and_holds_height_still_guided():
