@@ -167,6 +167,8 @@ def run(cfg: ScenarioCfg, model_name: str | None = None, duration_s: float | Non
         wall_time_s=wall, events=[],
         home_z_m=None if cfg.sim.ground_z_m is None else [cfg.sim.ground_z_m] * n,
         min_height_m=cfg.mission.min_height_m,
+        reference_p_enu_m=np.array(ref_rows) if mission is not None else None,
+        reference_level=mission is not None and mission.params.level,
     )
 
 

@@ -276,6 +276,45 @@ def fig_trajectories(rec: Recording) -> Figure | None:
     return fig
 
 
+def fig_mission(rec: Recording) -> Figure | None:
+    """The virtual leader: route r(t) against the centroid's path (top view), the
+    centroid's tracking error and the distance r(t) has flown over time, and in level
+    flight every vehicle's altitude error z_i - r_z."""
+    ref = rec.reference_p_enu_m
+    if ref is None:
+        return None
+    s = _stride(rec)
+    t, r, c = rec.t_s[s], ref[s], rec.p_enu_m[s].mean(axis=1)
+    panels = 3 if rec.reference_level else 2
+    fig = _new_fig((5.0 * panels, 4.5))
+    ax = fig.add_subplot(1, panels, 1)
+    ax.plot(r[:, 0], r[:, 1], "k--", lw=1.2, label="reference r(t)")
+    ax.plot(c[:, 0], c[:, 1], lw=1.0, label="centroid")
+    ax.set(xlabel="east [m]", ylabel="north [m]", title="route (top view)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax = fig.add_subplot(1, panels, 2)
+    ax.plot(t, np.linalg.norm(c - r, axis=1), lw=1.0, label="|centroid - r(t)|")
+    ax.set(xlabel="t [s]", ylabel="tracking error [m]", title="tracking error and progress")
+    ax.grid(alpha=0.3)
+    ax2 = ax.twinx()
+    flown = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(r, axis=0), axis=1))])
+    ax2.plot(t, flown, "k:", lw=1.0, label="route flown by r(t)")
+    ax2.set_ylabel("route flown [m]")
+    ax.legend(handles=ax.get_lines() + ax2.get_lines(), fontsize=8, loc="upper left")
+    if rec.reference_level:
+        ax = fig.add_subplot(1, panels, 3)
+        dz = rec.p_enu_m[s, :, 2] - r[:, None, 2]
+        for n in range(rec.n_vehicles):
+            ax.plot(t, dz[:, n], lw=0.8, label=f"UAV {rec.vehicle_ids[n]}")
+        ax.set(xlabel="t [s]", ylabel="z_i - r_z [m]", title="altitude error (plane horizontal)")
+        ax.grid(alpha=0.3)
+        _legend(ax, rec.n_vehicles)
+    fig.suptitle(_title(rec, "Mission: virtual leader"))
+    return fig
+
+
 def write_figures(rec: Recording, out_dir: str | Path, lost_edges: list[dict] | None = None) -> list[Path]:
     """Render every available figure to ``out_dir/*.png``; returns the written paths in order."""
     out = Path(out_dir)
@@ -293,6 +332,7 @@ def write_figures(rec: Recording, out_dir: str | Path, lost_edges: list[dict] | 
         ("torques", fig_torques(rec)),
         ("lambda2", fig_lambda2(rec, lost_edges)),
         ("trajectories", fig_trajectories(rec)),
+        ("mission", fig_mission(rec)),
     ]
     paths = []
     for name, fig in figs:
@@ -314,6 +354,7 @@ FIGURE_CAPTIONS = {
     "torques": "Torques (rotational force) — cf. Figs 19/21",
     "lambda2": "Algebraic connectivity λ₂ of the graph of eq (6)",
     "trajectories": "Trajectories and obstacle paths",
+    "mission": "Virtual leader: route vs centroid, tracking error, route progress, altitude errors",
 }
 
 

@@ -73,6 +73,10 @@ class Recording:
     events: list[dict] = field(default_factory=list)  # {"t_s", "kind", "text"}
     home_z_m: list[float] | None = None   # (N,) each vehicle's home (ground) in the swarm frame
     min_height_m: float | None = None     # the safety layer's floor above home
+    # the virtual leader r(t) at each sample (T,3) (None: no reference, the paper's law);
+    # reference_level: plane horizontal, r_z is every vehicle's commanded altitude
+    reference_p_enu_m: np.ndarray | None = None
+    reference_level: bool = False
 
     # ------------------------------------------------------------------ validation
     def __post_init__(self) -> None:
@@ -142,6 +146,13 @@ class Recording:
                                  f"got {len(self.home_z_m)}")
         if self.min_height_m is not None:
             self.min_height_m = float(self.min_height_m)
+        if self.reference_p_enu_m is not None:
+            ref = np.asarray(self.reference_p_enu_m, dtype=float)
+            if ref.shape != (t.shape[0], 3):
+                raise ValueError(f"Recording.reference_p_enu_m: expected shape (T,3) = "
+                                 f"({t.shape[0]}, 3), got {ref.shape}")
+            self.reference_p_enu_m = ref
+        self.reference_level = bool(self.reference_level)
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -184,9 +195,12 @@ class Recording:
             "events": self.events,
             "home_z_m": self.home_z_m,
             "min_height_m": self.min_height_m,
+            "reference_level": self.reference_level,
             **{k: getattr(self, k) for k in _SCALARS},
         }
         arrays = {name: getattr(self, name) for name in _ARRAY_SPECS}
+        if self.reference_p_enu_m is not None:
+            arrays["reference_p_enu_m"] = self.reference_p_enu_m
         with open(path, "wb") as fh:
             np.savez_compressed(fh, _meta=np.array(json.dumps(meta, default=_json_default)), **arrays)
         return path
@@ -199,6 +213,8 @@ class Recording:
             if meta.get("schema") != NPZ_SCHEMA:
                 raise ValueError(f"{path}: not a {NPZ_SCHEMA} file (schema={meta.get('schema')!r})")
             arrays = {name: z[name] for name in _ARRAY_SPECS}
+            if "reference_p_enu_m" in z.files:
+                arrays["reference_p_enu_m"] = z["reference_p_enu_m"]
         meta.pop("schema")
         meta["initial_edges"] = [tuple(e) for e in meta["initial_edges"]]
         return cls(**meta, **arrays)

@@ -126,6 +126,18 @@ def render_report(summary: dict, figures: list[Path], out_dir: str | Path,
         rows.sort(key=lambda r: float("inf") if r[2] == "—" else float(r[2]))
         L += _table(["obstacle", "UAV", "min distance [m]", "at t [s]"], rows)
 
+    m = s.get("mission")
+    if m:
+        L += ["## Mission (virtual leader)", "",
+              f"The centroid against the reference r(t); tracking judged from t = {m['settle_s']:g} s"
+              + (f", altitudes from t = {m['altitude_settle_s']:g} s." if m.get("altitude_settle_s") else "."),
+              ""]
+        L += _table(["route flown [m]", "max tracking error [m]", "at t [s]", "final error [m]",
+                     "max altitude error z_i − r_z [m]"],
+                    [[_num(m["route_flown_m"], ".1f"), _num(m["tracking_error_max_m"], ".2f"),
+                      _num(m["t_tracking_error_max_s"], ".1f"), _num(m["tracking_error_final_m"], ".3f"),
+                      _num(m["altitude_error_max_m"], ".3f")]])
+
     L += ["## Saturation and final speed", "", "Fraction of samples saturated.", ""]
     rows = [[vid, f"{v['thrust']:.3f}", f"{v['tilt']:.3f}", f"{v['any']:.3f}", _num(s["final_speed_mps"].get(vid))]
             for vid, v in s["saturation"].items()]

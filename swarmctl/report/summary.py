@@ -325,9 +325,39 @@ def summarize(rec: Recording, *, max_all_pairs_n: int = MAX_ALL_PAIRS_N,
         "violations_truncated": truncated,  # episodes beyond the first MAX_VIOLATIONS (by time) per kind
         "theorem1": theorem1,
         "height": height,   # None: the homes are not known (no ground in the config)
+        "mission": mission_stats(rec),   # None: no reference (the paper's law)
         "events": events,
     }
     return json_safe(summary)
+
+
+MISSION_SETTLE_S = 20.0     # tracking is judged from here on (the formation forms first)
+ALTITUDE_SETTLE_S = 10.0
+
+
+def mission_stats(rec: Recording) -> dict | None:
+    """Tracking of the virtual leader r(t): the centroid's distance to it (largest after
+    ``MISSION_SETTLE_S``, final), the route flown (length of r(t)) and, in level flight,
+    the largest |z_i - r_z| after ``ALTITUDE_SETTLE_S``."""
+    ref = rec.reference_p_enu_m
+    if ref is None:
+        return None
+    t = rec.t_s
+    err = np.linalg.norm(rec.p_enu_m.mean(axis=1) - ref, axis=1)
+    late = t >= MISSION_SETTLE_S
+    out = {"settle_s": MISSION_SETTLE_S,
+           "route_flown_m": _f(np.linalg.norm(np.diff(ref, axis=0), axis=1).sum()),
+           "tracking_error_max_m": _f(err[late].max()) if late.any() else None,
+           "t_tracking_error_max_s": _f(t[late][err[late].argmax()]) if late.any() else None,
+           "tracking_error_final_m": _f(err[-1]),
+           "altitude_error_max_m": None}
+    if rec.reference_level:
+        formed = t >= ALTITUDE_SETTLE_S
+        if formed.any():
+            out["altitude_error_max_m"] = _f(np.abs(rec.p_enu_m[formed, :, 2]
+                                                    - ref[formed, None, 2]).max())
+        out["altitude_settle_s"] = ALTITUDE_SETTLE_S
+    return out
 
 
 def write_summary(rec: Recording, path: str | Path, summary: dict | None = None) -> Path:

@@ -126,3 +126,27 @@ def test_operator_route_commands_build_the_same_reference_in_every_agent():
                     0.0, {v: 22.0 for v in cfg.vehicle_ids if v != 1}, a.slots)
     assert sched.to_m[2] == pytest.approx(24.0)
     assert np.linalg.norm(sched.slots_at(11.0)[1]) == pytest.approx(24.0 / (2 * np.sin(np.pi / 10)))
+
+
+def test_report_follows_the_mission(flown, tmp_path):
+    """The recording carries r(t): the summary's mission block reports the centroid's
+    tracking error and the altitude error of level flight from it (the same numbers as
+    computed from the positions), the npz keeps it, and the report draws the mission figure."""
+    from swarmctl.report.figures import fig_mission
+    from swarmctl.report.recording import Recording
+    from swarmctl.report.report_md import render_report
+    from swarmctl.report.summary import summarize
+
+    cfg, rec = flown
+    summary = summarize(rec)
+    m = summary["mission"]
+    err = np.linalg.norm(rec.p_enu_m.mean(axis=1) - rec.reference_p_enu_m, axis=1)
+    assert m["tracking_error_max_m"] == pytest.approx(err[rec.t_s >= 20].max())
+    assert m["tracking_error_final_m"] == pytest.approx(err[-1])
+    assert m["route_flown_m"] == pytest.approx(plan(cfg).route.length_m, rel=1e-3)
+    assert m["altitude_error_max_m"] < 0.5
+    back = Recording.load_npz(rec.save_npz(tmp_path / "r.npz"))
+    assert np.array_equal(back.reference_p_enu_m, rec.reference_p_enu_m) and back.reference_level
+    fig = fig_mission(rec)
+    assert fig is not None and len(fig.axes) == 4          # route, error (+ progress axis), altitude
+    assert "## Mission (virtual leader)" in render_report(summary, [], tmp_path)
