@@ -76,14 +76,16 @@ def live_snapshot(*, t_s: float, vehicles: Iterable[VehicleSample | Mapping],
     ids = [s.vehicle_id for s in vs]
     n = len(vs)
     p = np.array([s.p_enu_m for s in vs], float).reshape(n, 3)
+    v = np.array([s.v_enu_mps for s in vs], float).reshape(n, 3)
     links = _links(vs, p, limits)
     mg = margins(line, limits)
+    p_out, v_out = _rows(p, 3), _rows(v, 3)
     out_v = []
     for k, s in enumerate(vs):
         extra = extras[s.vehicle_id]
         ages = extra.get("link_ages_s") or {}
         out_v.append({
-            "id": s.vehicle_id, "p_enu_m": _vec(s.p_enu_m), "v_enu_mps": _vec(s.v_enu_mps),
+            "id": s.vehicle_id, "p_enu_m": p_out[k], "v_enu_mps": v_out[k],
             "yaw_enu_rad": _num(extra.get("yaw_enu_rad")),
             "phase": str(extra.get("phase", "")), "mode": str(extra.get("mode", "")),
             "armed": None if extra.get("armed") is None else bool(extra["armed"]),
@@ -122,26 +124,30 @@ def _links(vs, p: np.ndarray, lim: Limits) -> list[dict]:
     if n < 2:
         return []
     pos = {s.vehicle_id: k for k, s in enumerate(vs)}
-    hears = np.zeros((n, n), bool)
-    unknown = np.array([s.heard is None for s in vs])
+    rows, cols = [], []
     for k, s in enumerate(vs):
-        if s.heard is not None:
-            cols = [pos[h] for h in s.heard if h in pos]
-            hears[k, cols] = True
+        for h in s.heard or ():
+            c = pos.get(h)
+            if c is not None:
+                rows.append(k)
+                cols.append(c)
+    hears = np.zeros((n, n), bool)
+    hears[rows, cols] = True
+    unknown = np.array([s.heard is None for s in vs])
     i, j = np.triu_indices(n, k=1)
     heard = hears[i, j] | hears[j, i] | (unknown[i] & unknown[j])
     d = np.linalg.norm(p[i] - p[j], axis=1)
     band = (d > lim.delta_m + lim.eps_m) & (d < lim.comm_radius_m - lim.eps_m)
-    out = []
-    for m in np.flatnonzero(heard & band):
-        a, b = vs[i[m]].vehicle_id, vs[j[m]].vehicle_id
-        a, b = min(a, b), max(a, b)
-        dm = float(d[m])
-        out.append({"a": a, "b": b, "d_m": round(dm, 3),
-                    "margin_m": round(lim.comm_radius_m - dm, 3),
-                    "margin": round((lim.comm_radius_m - dm) / lim.comm_radius_m, 4),
-                    "initial": (a, b) in lim.linked})
-    return out
+    m = np.flatnonzero(heard & band)
+    ids = np.array([s.vehicle_id for s in vs])
+    ia, ib = ids[i[m]], ids[j[m]]
+    a, b = np.minimum(ia, ib).tolist(), np.maximum(ia, ib).tolist()
+    big = lim.comm_radius_m
+    dm = d[m]
+    return [{"a": x, "b": y, "d_m": e, "margin_m": f, "margin": g, "initial": (x, y) in lim.linked}
+            for x, y, e, f, g in zip(a, b, np.round(dm, 3).tolist(),
+                                     np.round(big - dm, 3).tolist(),
+                                     np.round((big - dm) / big, 4).tolist())]
 
 
 _V_FIELDS = ("vehicle_id", "p_enu_m", "v_enu_mps", "heard", "ok", "on_hold",
@@ -225,7 +231,15 @@ def _num(x, nd: int = 3):
         f = float(x)
     except (TypeError, ValueError):
         return None
-    return round(f, nd) if math.isfinite(f) else None
+    return round(f, nd) if f - f == 0 else None     # f - f: NaN for NaN and +-inf
+
+
+def _rows(a: np.ndarray, nd: int) -> list:
+    """(N, 3) array -> rows of rounded floats, None where not finite (JSON has no NaN)."""
+    r = np.round(a, nd)
+    if np.isfinite(r).all():
+        return r.tolist()
+    return [[x if math.isfinite(x) else None for x in row] for row in r.tolist()]
 
 
 def _vec(v) -> list:
