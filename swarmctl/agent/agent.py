@@ -18,7 +18,7 @@ import numpy as np
 
 from ..bus.cells import CellGrid
 from ..bus.codec import FLAG_READY, VehicleStatus
-from ..bus.filters import LinkParams, NeighbourParams
+from ..bus.filters import LinkParams, NeighbourParams, plausibility_from_config
 from ..aio import wait_any
 from ..bus.codec import CommandRequest
 from ..bus.commands import serve_commands
@@ -31,6 +31,7 @@ from ..link import packets as pk
 from ..link.errors import VehicleLinkError
 from ..link.flavours import VehicleConfigError
 from ..link.vehicle import DEFAULT_STREAMS_HZ, VehicleLink
+from ..signing_key import load_key
 from .controller import AgentController, AgentSetpoint, HeardNeighbour, HeardObstacle
 from . import ground
 from .hover import HoverThrottle
@@ -88,6 +89,7 @@ class AgentOptions:
     clock: Callable[[], float] = time.monotonic
     auto_arm: bool | None = None         # None: the config's mission.auto_arm, else off
     safe_exit: bool = False              # on exit: hold if airborne, disarm on the ground
+    provision_signing: bool = False      # give the autopilot the signing key (SETUP_SIGNING)
     command_verifier: object = None      # security.signing.CommandVerifier: signed commands only
 
 
@@ -170,14 +172,20 @@ class Agent:
             detection_range_m=geo.obstacle_detection_m or geo.comm_radius_m,
             timeout_s=bus_cfg.neighbour_timeout_s,
             link=LinkParams(bus_cfg.loss_prob, bus_cfg.latency_s, bus_cfg.jitter_s,
-                            bus_cfg.seed * 1000 + self.vehicle_id))
+                            bus_cfg.seed * 1000 + self.vehicle_id),
+            plausibility=plausibility_from_config(self.cfg))
         o = self.cfg.swarm.origin
+        vcfg = self.cfg.vehicles[self._index]
         self.link = VehicleLink(self.options.mavlink_url, sysid=self.vehicle_id,
                                 origin_lla=(o.lat_deg, o.lon_deg, o.alt_m),
                                 tlog_path=self.options.tlog_path, onboard=True,
                                 link_timeout_s=self.options.link_timeout_s,
                                 clock=self.options.clock,
-                                baud=self.options.baud, streams_hz=AGENT_STREAMS_HZ)
+                                baud=self.options.baud, streams_hz=AGENT_STREAMS_HZ,
+                                peer=vcfg.autopilot_addr,
+                                signing_key=(load_key(vcfg.signing_key_file)
+                                             if vcfg.signing_key_file else None),
+                                provision_signing=self.options.provision_signing)
         async with self.link:
             clock = VehicleClock(self.link)
             cells = None if not bus_cfg.spatial else CellGrid(

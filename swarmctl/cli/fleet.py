@@ -40,6 +40,9 @@ def register(sub, add_scenario_args) -> None:
                             "on the ground for the operator's `swarmctl takeoff`")
     agent.add_argument("--duration", type=float, help="stop after this many seconds of formation")
     agent.add_argument("--tlog", help="write a MAVLink .tlog here")
+    agent.add_argument("--provision-signing", action="store_true",
+                       help="first give the autopilot the vehicle's signing_key_file with "
+                            "SETUP_SIGNING (the key travels in clear: trusted link only)")
     agent.add_argument("--case")
     agent.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     agent.set_defaults(func=cmd_agent)
@@ -168,6 +171,9 @@ def cmd_agent(args) -> int:
         raise UsageError(f"no --mavlink given and vehicle {args.vehicle} has no `mavlink` "
                          f"in {args.config}")
     inputs.mavlink_url(url, "--mavlink" if args.mavlink else f"vehicle {args.vehicle}'s mavlink")
+    if args.provision_signing and not vcfg.signing_key_file:
+        raise UsageError(f"--provision-signing: vehicle {args.vehicle} has no signing_key_file "
+                         f"in {args.config}")
     for ep in args.zenoh:
         inputs.zenoh_endpoint(ep)
     if args.listen:
@@ -207,7 +213,8 @@ def cmd_agent(args) -> int:
         agent = Agent(cfg, args.vehicle, session, AgentOptions(
             url, allow_param_set=args.allow_param_set or None, tlog_path=args.tlog,
             baud=args.baud, safe_exit=True, auto_arm=True if args.auto_arm else None,
-            command_verifier=secured.verifier if secured else None))
+            command_verifier=secured.verifier if secured else None,
+            provision_signing=args.provision_signing))
         stopped["agent"] = agent
         try:
             async with asyncio.TaskGroup() as tg:
