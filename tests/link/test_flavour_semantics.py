@@ -21,12 +21,12 @@ PX4_OK = {"MPC_THR_HOVER": 0.5, "COM_OF_LOSS_T": 1.0, "COM_OBL_RC_ACT": 0}
 def test_arducopter_semantics_whole():
     assert ARDUPILOT.check_semantics(AP_OK, allow_set=False) == SetpointSemantics(
         0.35, False, 3.0, {}, ())
-    # bit 3 clear, allowed to set: GUID_OPTIONS 1 -> 9, boost 1 -> 0, timeout unreadable
-    sem = ARDUPILOT.check_semantics({**AP_OK, "GUID_OPTIONS": 1, "ATC_ANGLE_BOOST": 1,
+    # bit 3 clear, allowed to set: GUID_OPTIONS 2 -> 10, boost 1 -> 0, timeout unreadable
+    sem = ARDUPILOT.check_semantics({**AP_OK, "GUID_OPTIONS": 2, "ATC_ANGLE_BOOST": 1,
                                      "GUID_TIMEOUT": None}, allow_set=True)
-    assert sem == SetpointSemantics(0.35, False, None, {"GUID_OPTIONS": 9.0,
+    assert sem == SetpointSemantics(0.35, False, None, {"GUID_OPTIONS": 10.0,
                                                         "ATC_ANGLE_BOOST": 0.0},
-                                    ("GUID_OPTIONS 1 -> 9 (thrust is thrust)",
+                                    ("GUID_OPTIONS 2 -> 10 (thrust is thrust)",
                                      "ATC_ANGLE_BOOST 1 -> 0",
                                      "GUID_TIMEOUT unreadable (default 3 s)"))
     # boost on, not allowed to change it: pre-compensated
@@ -43,9 +43,9 @@ def test_arducopter_semantics_whole():
 
 def test_arducopter_refusals_name_the_parameter_and_the_fix():
     with pytest.raises(VehicleConfigError) as e:
-        ARDUPILOT.check_semantics({**AP_OK, "GUID_OPTIONS": 1}, allow_set=False)
-    assert "GUID_OPTIONS=1 has bit 3 (value 8) clear" in str(e.value)
-    assert "Fix: set GUID_OPTIONS=9 (param set GUID_OPTIONS 9)" in str(e.value)
+        ARDUPILOT.check_semantics({**AP_OK, "GUID_OPTIONS": 2}, allow_set=False)
+    assert "GUID_OPTIONS=2 has bit 3 (value 8) clear" in str(e.value)
+    assert "Fix: set GUID_OPTIONS=10 (param set GUID_OPTIONS 10)" in str(e.value)
     for name in ("GUID_OPTIONS", "MOT_THST_HOVER"):
         with pytest.raises(VehicleConfigError) as e:
             ARDUPILOT.check_semantics({**AP_OK, name: None}, allow_set=True)
