@@ -134,3 +134,48 @@ def test_signature_check_order_a_forged_future_timestamp_does_not_block_the_stre
     forged[-13] = first[-13]                      # same link id, same sysid/compid
     assert sg.check(bytes(forged), 76, 245, 190) == signing.BAD_SIGNATURE
     assert sg.check(arm(False).pack(real), 76, 245, 190) is None
+
+
+def test_config_names_the_field_of_a_bad_key_file(tmp_path):
+    """A key file of the wrong size, an all-zero key or a missing file are refused at load
+    with the file and the field (vehicles.N.signing_key_file, vehicle id) in one line;
+    a 64-hex-digit file relative to the config's folder is accepted."""
+    import yaml
+
+    from swarmctl import config
+    tree = yaml.safe_load(open("configs/paper-6dof.yaml"))
+    cfg_path = tmp_path / "swarm.yaml"
+    for content, why in ((b"short", "this file has 5 bytes"), (bytes(32), "all-zero"),
+                         (None, "cannot read")):
+        if content is not None:
+            (tmp_path / "v2.key").write_bytes(content)
+        else:
+            (tmp_path / "v2.key").unlink()
+        tree["vehicles"][1]["signing_key_file"] = "v2.key"
+        cfg_path.write_text(yaml.safe_dump(tree))
+        with pytest.raises(config.ConfigError) as e:
+            config.load(cfg_path)
+        msg = str(e.value)
+        assert "vehicles.1.signing_key_file (vehicle id 2)" in msg and why in msg, msg
+    (tmp_path / "v2.key").write_text(KEY.hex() + "\n")
+    cfg = config.load(cfg_path)
+    assert signing.load_key(cfg.vehicles[1].signing_key_file) == KEY
+    tree["vehicles"][1]["autopilot_addr"] = "10.0.0.2"
+    cfg_path.write_text(yaml.safe_dump(tree))
+    with pytest.raises(config.ConfigError, match="autopilot_addr"):
+        config.load(cfg_path)
+
+
+def test_status_line_carries_what_was_refused():
+    """The agent's status (JSON on the bus) carries the link's and the bus' refusals by
+    reason; a malformed count is refused by the decoder."""
+    from swarmctl.bus import codec
+    st = codec.VehicleStatus(vehicle_id=1, state="formation", t_s=3.0,
+                             link_rejected={"foreign_datagrams": 12, "unsigned": 3},
+                             bus_dropped={"implausible_jump": 4})
+    back = codec.decode_status(codec.encode_status(st))
+    assert back.link_rejected == {"foreign_datagrams": 12, "unsigned": 3}
+    assert back.bus_dropped == {"implausible_jump": 4}
+    bad = codec.encode_status(st).replace(b'"unsigned":3', b'"unsigned":-3')
+    with pytest.raises(codec.DecodeError):
+        codec.decode_status(bad)
