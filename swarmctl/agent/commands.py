@@ -15,7 +15,7 @@ the agent's events (kind ``command``) as received, with the outcome.
 | ``arm`` | | arm a landed vehicle (``takeoff`` arms too) |
 | ``takeoff`` ``hold`` ``land`` | | lifecycle events |
 | ``resume`` | | hold -> formation; refused when the formation would drop back to hold at once |
-| ``stop`` | ``hold_s`` (default 2) | hold, then land after ``hold_s`` of vehicle time |
+| ``stop`` | ``hold_s`` (default 2), [``level_z_m``] | a 3-D formation first levels at ``level_z_m``; hold, then land after ``hold_s`` of vehicle time |
 """
 from __future__ import annotations
 
@@ -145,11 +145,55 @@ def _stop(agent, args):
     if phase == Phase.TAKEOFF or hold_s == 0.0:
         after = agent.fire(Event.CMD_LAND)
         return f"{phase.value} -> {after.value}", {"phase": after.value}
+    level_z = args.get("level_z_m")
+    if (level_z is not None and phase == Phase.FORMATION
+            and not agent.controller.mission_params.level):
+        # a 3-D formation may have vehicles above one another: level it first, so that
+        # landing straight down keeps every pair's horizontal distance (> delta) to the ground
+        level_z = reconfigure._finite_number(level_z, "level_z_m")
+        agent.controller.level_z_m = level_z
+        _spawn(agent, _level_then_land(agent, level_z, hold_s))
+        return (f"leveling at {level_z:.2f} m, then hold {hold_s:g} s and land",
+                {"phase": phase.value, "level_z_m": level_z})
     after = agent.fire(Event.CMD_HOLD) if phase != Phase.HOLD else phase
     t_land = agent._vehicle_time() + hold_s
     _spawn(agent, _land_at(agent, t_land))
     return (f"{phase.value} -> {after.value}, land at vehicle time {t_land:.2f} s",
             {"phase": after.value, "land_at_s": t_land})
+
+
+LEVEL_TOL_M = 0.5
+LEVEL_TIMEOUT_S = 90.0
+
+
+def level_reached(z_m: float, neighbour_z_m, level_z_m: float, tol_m: float = LEVEL_TOL_M) -> bool:
+    """This vehicle and every neighbour it hears within ``tol_m`` of the level altitude."""
+    return all(abs(z - level_z_m) <= tol_m for z in [z_m, *neighbour_z_m])
+
+
+async def _level_then_land(agent, level_z_m: float, hold_s: float) -> None:
+    """Fly the level-flight law until this vehicle and the neighbours it hears are within
+    LEVEL_TOL_M of ``level_z_m`` (at most LEVEL_TIMEOUT_S of vehicle time), then hold and land."""
+    link = agent.link
+    t_end = agent._vehicle_time() + LEVEL_TIMEOUT_S
+    deadline = asyncio.get_running_loop().time() + 10.0 * LEVEL_TIMEOUT_S
+    while agent.phase == Phase.FORMATION and agent._vehicle_time() < t_end \
+            and asyncio.get_running_loop().time() < deadline:
+        try:
+            await link.next_position(link.position_seq, 0.5)
+        except VehicleLinkError:
+            await asyncio.sleep(0.05)
+            continue
+        p = link.state.p_enu_m
+        nbz = [h.state.position_enu_m[2] for h in agent.bus.neighbours().values()]
+        if p is not None and level_reached(float(p[2]), nbz, level_z_m):
+            break
+    agent._log("command", f"stop: level at {level_z_m:.2f} m "
+                          f"{'reached' if agent._vehicle_time() < t_end else 'timed out'}; holding")
+    if agent.phase not in _LANDING:
+        if agent.phase != Phase.HOLD:
+            agent.fire(Event.CMD_HOLD)
+        await _land_at(agent, agent._vehicle_time() + hold_s)
 
 
 async def _land_at(agent, t_land_s: float) -> None:

@@ -9,7 +9,7 @@ is used. The graph (6)-(7) is therefore formed from what arrives.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -70,6 +70,9 @@ class AgentController:
     # flight since the controller was reset at engagement)
     reference: object | None = None
     mission_time_s: float = 0.0
+    # `stop` levels the formation first: every vehicle to this altitude (swarm frame) with
+    # the level-flight law before it lands (None: as configured)
+    level_z_m: float | None = None
 
     def __post_init__(self):
         self._model = build_model(self.cfg)
@@ -156,8 +159,26 @@ class AgentController:
         """(r, r', r'') in force at mission time ``t_s`` (default now); None without any."""
         t = self.mission_time_s if t_s is None else t_s
         if self.reference is not None:
-            return self.reference.state(t)
-        return None if self.mission is None else self.mission.reference(t)
+            ref = self.reference.state(t)
+        elif self.mission is not None:
+            ref = self.mission.reference(t)
+        elif self.level_z_m is None:
+            return None
+        else:
+            ref = (np.zeros(3), np.zeros(3), np.zeros(3))
+        if self.level_z_m is not None:
+            r, rd, rdd = (np.array(x, float) for x in ref)
+            r[2], rd[2], rdd[2] = self.level_z_m, 0.0, 0.0
+            ref = (r, rd, rdd)
+        return ref
+
+    @property
+    def mission_params(self) -> MissionParams:
+        """The mission terms in force (level while ``level_z_m`` is set by `stop`)."""
+        params = self.mission.params if self.mission is not None else MissionParams()
+        if self.level_z_m is not None and not params.level:
+            params = replace(params, level=True, band_z_m=None)
+        return params
 
     def _yaw_step(self, dt_s: float) -> float:
         """psi_d for this step: one rate-limited step of the shortest turn to the target."""
@@ -208,7 +229,7 @@ class AgentController:
         else:
             ids = [self.vehicle_id] + [nb.vehicle_id for nb in neighbours]
             slots = (np.array([self._slots[i] for i in ids]) if self._slots else None)
-            params = self.mission.params if self.mission is not None else MissionParams()
+            params = self.mission_params
             hs = np.full((k + 1, 3), np.nan)
             if self._h_slot is not None:
                 hs[0] = self._h_slot

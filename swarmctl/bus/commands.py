@@ -195,6 +195,7 @@ def _formation_velocity(args: dict) -> None:
 
 def _stop(args: dict) -> None:
     _number(args, "hold_s", low=0.0)
+    _number(args, "level_z_m")
 
 
 _ARG_RULES = {"formation_set": _formation_set, "formation_goto": _formation_goto,

@@ -359,8 +359,39 @@ def cmd_lifecycle(args) -> int:
     return _send(args, args.command, {}, vehicles)
 
 
+def stop_level_z(positions: list, delta_m: float | None, force: bool = False) -> float | None:
+    """The altitude a formation levels at before it lands (the mean reported), when landing
+    straight down could bring two vehicles within delta: some pair closer than 2 delta
+    horizontally (stacked), or ``force``; else None (land where they are)."""
+    pts = [p for p in positions if p is not None]
+    if not pts:
+        return None
+    z = sum(p[2] for p in pts) / len(pts)
+    if force:
+        return z
+    if delta_m is None:
+        return None
+    for a in range(len(pts)):
+        for b in range(a + 1, len(pts)):
+            if math.hypot(pts[a][0] - pts[b][0], pts[a][1] - pts[b][1]) <= 2.0 * delta_m:
+                return z
+    return None
+
+
 def cmd_stop(args) -> int:
-    return _send(args, "stop", {"hold_s": inputs.non_negative(args.hold, "--hold")})
+    payload = {"hold_s": inputs.non_negative(args.hold, "--hold")}
+
+    def precheck(known, board):
+        cfg = _config(args)
+        delta = cfg.geometry.min_separation_m if cfg is not None else None
+        if delta is None and board.health is not None:
+            from ..monitor import health_extra
+            delta = health_extra(board.health[0]).get("delta_m")
+        z = stop_level_z([st.position_enu_m for st, _ in board.statuses.values()], delta,
+                         force=args.level)
+        if z is not None:
+            payload["level_z_m"] = z
+    return _send(args, "stop", payload, precheck=precheck)
 
 
 def cmd_status(args) -> int:
@@ -497,9 +528,11 @@ def register(sub) -> None:
         p.add_argument("--vehicle", action="append", metavar="ID", help="vehicle id (repeatable)")
         p.set_defaults(func=cmd_lifecycle)
 
-    stop = sub.add_parser("stop", help="every vehicle holds, then lands")
+    stop = sub.add_parser("stop", help="every vehicle holds (a 3-D formation levels first), then lands")
     _common(stop)
     stop.add_argument("--hold", default="2", help="seconds of hold before landing (default 2)")
+    stop.add_argument("--level", action="store_true",
+                      help="level the formation first even if no two vehicles are stacked")
     stop.set_defaults(func=cmd_stop)
 
     status = sub.add_parser("status", help="one table of the vehicles' status lines")

@@ -150,3 +150,39 @@ def test_report_follows_the_mission(flown, tmp_path):
     fig = fig_mission(rec)
     assert fig is not None and len(fig.axes) == 4          # route, error (+ progress axis), altitude
     assert "## Mission (virtual leader)" in render_report(summary, [], tmp_path)
+
+
+def test_stop_levels_a_3d_formation_before_landing():
+    """`stop` on a 3-D formation first flies the level-flight law at the altitude the CLI
+    sends (the reported mean): a vehicle alone at rest 2 m above it is pulled down by
+    m w^2 2 m = 1 N (without the level law it hovers, u = 0), and the landing waits until
+    it and every neighbour it hears are within 0.5 m of that altitude."""
+    from swarmctl.agent.commands import level_reached
+    from swarmctl.agent.controller import AgentController
+
+    cfg = config.load(ROOT / "configs" / "paper-6dof.yaml")
+    ctl = AgentController(cfg, 1)
+    p = np.array([0.0, 0.0, 12.0])
+    free = ctl.step(p, np.zeros(3), [], [], 0.02)
+    assert free.u_n == pytest.approx(np.zeros(3), abs=1e-9)
+    ctl.reset()
+    ctl.level_z_m = 10.0
+    assert ctl.mission_params.level
+    lev = ctl.step(p, np.zeros(3), [], [], 0.02)
+    assert lev.u_n == pytest.approx([0.0, 0.0, -0.5 * 1.0 ** 2 * 2.0], abs=1e-9)
+    assert level_reached(10.3, [9.8, 10.45], 10.0)
+    assert not level_reached(10.3, [9.8, 10.6], 10.0)
+
+
+def test_stop_levels_only_a_stacked_formation():
+    """The CLI asks for the level layout when two vehicles are within 2 delta horizontally
+    (landing straight down would bring them within delta), at the mean reported altitude;
+    a formation spread out horizontally lands where it is."""
+    from swarmctl.cli.operator import stop_level_z
+
+    stacked = [(0.0, 0.0, 10.0), (3.0, 4.0, 16.0), (40.0, 0.0, 13.0)]   # 5 m apart horizontally
+    assert stop_level_z(stacked, 5.0) == pytest.approx(13.0)
+    spread = [(0.0, 0.0, 10.0), (18.0, 0.0, 30.0), (0.0, 25.0, -5.0)]
+    assert stop_level_z(spread, 5.0) is None
+    assert stop_level_z(spread, 5.0, force=True) == pytest.approx(35.0 / 3)
+    assert stop_level_z(stacked, None) is None
