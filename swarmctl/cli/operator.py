@@ -106,6 +106,10 @@ class Connection:
                 break
             await asyncio.sleep(0.05)
         if not self.board.statuses:
+            info = self.session.info
+            if self.security is None and not list(info.peers_zid()) + list(info.routers_zid()):
+                raise UsageError(f"swarm {self.swarm}: {', '.join(self.endpoints)} takes TCP but "
+                                 f"no Zenoh session came up: a secured swarm? (give --keys DIR)")
             raise UsageError(f"swarm {self.swarm} not reachable at {', '.join(self.endpoints)}: "
                              f"connected, but no vehicle status of swarm {self.swarm} heard in "
                              f"{self.timeout_s:g} s (wrong --swarm, or no agent running?)")
