@@ -2,7 +2,7 @@
 
 - session open time: a client session connecting to a listening peer on
   127.0.0.1 (``zenoh.open`` returns once the transport is established, so
-  this is the TCP + (TLS 1.3 mutual handshake) + Zenoh handshake time),
+  this is the TCP + (mutual TLS handshake) + Zenoh handshake time),
   plain ``tcp/`` vs ``tls/`` with the swarm's certificates and its access
   control on both ends;
 - round trip of a 64-byte state-sized put: ping on one session, pong back
