@@ -8,7 +8,6 @@ import numpy as np
 from ..config import ScenarioCfg
 from ..control import graph
 from ..frames import rot_to_euler_zyx
-from ..scenario import ground_z_of
 
 
 class RunRecorder:
@@ -18,8 +17,9 @@ class RunRecorder:
     setpoints); derived series (Euler angles, lambda_2) are computed in one
     batch at the end, so recording costs the lockstep loop little."""
 
-    def __init__(self, cfg: ScenarioCfg, bridge, agents, period_s: float):
+    def __init__(self, cfg: ScenarioCfg, bridge, agents, period_s: float, ground_z_m: float):
         self.cfg, self.bridge, self.agents, self.period_s = cfg, bridge, agents, period_s
+        self.ground_z_m = ground_z_m        # the vehicles' homes (the bridge's ground plane)
         self.rows = self._empty()           # the take-off until the engagement, then from it
         self.t0 = None                      # vehicle time of the engagement
         self._next = None
@@ -28,7 +28,7 @@ class RunRecorder:
 
     @staticmethod
     def _empty() -> dict:
-        return {k: [] for k in ("t", "p", "v", "o", "r", "euld", "thr", "u", "st", "sa")}
+        return {k: [] for k in ("t", "p", "v", "o", "r", "euld", "thr", "u", "st", "sa", "ref")}
 
     def engage(self, t_s: float) -> None:
         """The formation engaged at vehicle time t_s (at or before the latest sample):
@@ -70,6 +70,9 @@ class RunRecorder:
         rows["u"].append(np.array([s.u_n if s else nan3 for s in sps]))
         rows["st"].append(np.array([bool(s and s.thrust_saturated) for s in sps]))
         rows["sa"].append(np.array([bool(s and s.tilt_saturated) for s in sps]))
+        # the virtual leader r(t) as the agents have it (every agent computes the same)
+        ref = self.agents[0].controller.reference_state() if self.agents else None
+        rows["ref"].append(nan3 if ref is None else np.asarray(ref[0], float))
 
     def _lambda2(self, p: np.ndarray) -> np.ndarray:
         """lambda_2 of the proximity graph (6) at every sample, (T,)."""
@@ -109,6 +112,7 @@ class RunRecorder:
         keep = graph.in_band(d0, geo.min_separation_m, geo.comm_radius_m, geo.eps_m)
         t_n = len(r["t"])
         p_all = np.array(r["p"])
+        ref = np.array(r["ref"]).reshape(t_n, 3) if t_n else None
         return Recording(
             case=case, model="mavlink", vehicle_ids=ids, obstacle_ids=[o.id for o in cfg.obstacles],
             t_s=np.array(r["t"]), p_enu_m=p_all, v_enu_mps=np.array(r["v"]),
@@ -122,4 +126,6 @@ class RunRecorder:
             obstacle_min_separation_m=geo.obstacle_min_separation_m, eps_m=model.gains.eps_m,
             desired_m=desired, initial_edges=[(ids[a], ids[b]) for a, b in zip(ai[keep], aj[keep])],
             wall_time_s=wall_s, events=sorted(events, key=lambda e: e["t_s"]),
-            home_z_m=[ground_z_of(cfg)] * n, min_height_m=cfg.mission.min_height_m)
+            home_z_m=[self.ground_z_m] * n, min_height_m=cfg.mission.min_height_m,
+            reference_p_enu_m=ref if ref is not None and np.isfinite(ref).all() else None,
+            reference_level=bool(self.agents and self.agents[0].controller.mission_params.level))
