@@ -12,7 +12,8 @@ each hearing every vehicle within Delta, 2 obstacles, status details for all):
 3. ``--chromium``: Debian's headless Chromium on the page: snapshots received and
    frames drawn per second as the page counts them, mean and worst draw time.
 
-    python bench/live_page.py --vehicles 100 --hz 10 --clients 10 --seconds 10 --chromium
+    python bench/live_page.py --vehicles 100 --hz 10 --clients 10 --seconds 10
+    python bench/live_page.py --vehicles 100 --hz 10 --clients 0 --seconds 10 --chromium
 """
 from __future__ import annotations
 
@@ -144,12 +145,14 @@ async def bench_server(n: int, hz: float, clients: int, seconds: float, chromium
     srv = LiveServer(fr.snapshot, "127.0.0.1", 0, hz=hz)
     await srv.start()
     task = asyncio.create_task(srv.run())
-    ctx = mp.get_context("spawn")
+    ctx = mp.get_context("fork")       # plain socket clients: no re-import, starts at once
     q = ctx.Queue()
     procs = [ctx.Process(target=_client, args=(srv.port, seconds, q)) for _ in range(clients)]
     for p in procs:
         p.start()
-    await asyncio.sleep(1.5)            # clients connected (spawned interpreters start)
+    async with asyncio.timeout(30):     # every client connected
+        while len(srv.clients) < clients:
+            await asyncio.sleep(0.05)
     cpu0, w0, seq0 = resource.getrusage(resource.RUSAGE_SELF), time.monotonic(), srv.seq
     page = None
     if chromium:
@@ -166,8 +169,9 @@ async def bench_server(n: int, hz: float, clients: int, seconds: float, chromium
     except asyncio.CancelledError:
         pass
     cpu = (cpu1.ru_utime + cpu1.ru_stime - cpu0.ru_utime - cpu0.ru_stime) / (w1 - w0)
-    return {"ticks_hz": (seq1 - seq0) / (w1 - w0), "client_hz_min": min(rates),
-            "client_hz_mean": float(np.mean(rates)), "server_cpu": cpu, "page": page}
+    return {"ticks_hz": (seq1 - seq0) / (w1 - w0), "client_hz_min": min(rates, default=math.nan),
+            "client_hz_mean": float(np.mean(rates)) if rates else math.nan, "server_cpu": cpu,
+            "page": page}
 
 
 def _cpu_s(root: int) -> float:
