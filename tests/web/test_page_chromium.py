@@ -217,9 +217,9 @@ def test_monitor_page_shows_the_flying_swarm(flying, tmp_path):
     try:
         # the monitor hears a swarm it joins within a few status periods (bounded, so a
         # monitor that hears nothing fails in seconds, not after the page's wait)
-        end = time.monotonic() + 20
+        end = time.monotonic() + 10
         while len((_get_json(url + "api/snapshot") or {}).get("vehicles", ())) < 3:
-            assert time.monotonic() < end, "the monitor heard fewer than 3 vehicles in 20 s"
+            assert time.monotonic() < end, "the monitor heard fewer than 3 vehicles in 10 s"
             time.sleep(0.2)
         _check_live_page(url, tmp_path / "monitor-page.png")
     finally:
