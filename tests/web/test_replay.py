@@ -3,6 +3,7 @@ it, the playback clock obeys the page's controls, a bad OUT is one line (exit 2)
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -107,3 +108,13 @@ def test_bad_out_dir_is_one_line_exit_2(tmp_path, capsys):
     assert main(["replay", str(tmp_path / "ok"), "--http", "127.0.0.1:x"]) == 2
     assert main(["replay", str(tmp_path / "ok"), "--speed", "-1"]) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 2
+
+
+def test_run_http_bad_value_is_one_line_exit_2(tmp_path, capsys):
+    """`swarmctl run --http` with no port is refused before anything starts."""
+    cfg = Path(__file__).resolve().parents[2] / "configs" / "paper-6dof.yaml"
+    assert main(["run", str(cfg), "--out", str(tmp_path / "x"),
+                 "--http", "localhost"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["swarmctl: error: --http 'localhost': expected HOST:PORT, e.g. 127.0.0.1:8080"]
+    assert not (tmp_path / "x").exists()
