@@ -24,7 +24,7 @@ from swarmctl.link.signing import is_signed
 
 class FlightActions:
     # --- link security (docs/security.md) ---------------------------------------------
-    async def _provision_signing(self, tries: int = 3, wait_s: float = 1.0) -> None:
+    async def _provision_signing(self, tries: int = 3, wait_s: float = 2.0) -> None:
         """SETUP_SIGNING with our key until the autopilot's HEARTBEATs arrive signed
         with it; from then on unsigned frames are refused. VehicleLinkError if not."""
         sg = self.channel.signing

@@ -16,7 +16,8 @@ A ``udpin`` link talks to ONE peer, its autopilot: the address given as
 ``?peer=HOST:PORT`` in the URL (or ``peer=``), else the first address whose
 datagram carries an autopilot HEARTBEAT (component 1, not a GCS, of
 ``lock_sysid`` if given; with signing on, correctly signed). Until then it
-sends nothing; after it, datagrams from any other address are not handed on
+sends nothing and hands on only HEARTBEATs (``unlocked_datagrams`` counts
+the datagrams it could not use yet); after it, datagrams from any other address are not handed on
 and nothing is sent to them (``foreign_datagrams``; their valid frames that
 claim the autopilot's sysid also count as ``spoofed_frames``). pymavlink's own
 ``udpin`` instead answers every address that ever sent a valid frame.
@@ -110,6 +111,7 @@ class ChannelCounters:
     handler_errors: int = 0      # exceptions raised by the message handler
     io_errors: int = 0           # socket / serial errors while reading or writing
     foreign_datagrams: int = 0   # udpin: datagrams from an address that is not the autopilot's
+    unlocked_datagrams: int = 0  # udpin: datagrams without an autopilot HEARTBEAT before the lock
     spoofed_frames: int = 0      # valid frames among them that claim the autopilot's sysid
 
 
@@ -327,8 +329,8 @@ class Channel:
                 self.lock_sysid = hb.get_srcSystem()
                 log.info("%s: locked to autopilot sys%d at %s:%d", self.conn_str,
                          self.lock_sysid, *lock_addr)
-            else:
-                self.counters.foreign_datagrams += 1
+            else:   # perhaps the autopilot's telemetry before its first HEARTBEAT: not foreign
+                self.counters.unlocked_datagrams += 1
                 msgs = [m for m in msgs if m.get_msgId() == 0]   # HEARTBEAT
         for msg in msgs:
             if self._tlog is not None:

@@ -178,7 +178,7 @@ def test_link_refuses_an_unsigned_autopilot_and_provisions_one_with_setup_signin
             async with VehicleLink(f"udpin:127.0.0.1:{port}", sysid=1, origin_lla=ORIGIN,
                                    signing_key=KEY) as v:
                 with pytest.raises(VehicleLinkError, match="no autopilot HEARTBEAT"):
-                    await v.connect(timeout_s=1.0)
+                    await v.connect(timeout_s=2.0)
                 refused = v.rejected_counts()
         port2 = free_udp_port()
         async with bridge_on(port2, None) as bridge:
