@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from swarmctl import config
-from swarmctl.agent.run import RunOptions, run_swarm
+from swarmctl.agent.run import RunOptions, StopRequest, run_swarm
 
 # the installed entry point (as an operator types it); `python -m swarmctl.cli.main` would
 # load main.py twice (as __main__ and as swarmctl.cli.main) and split its UsageError class
@@ -49,6 +49,8 @@ class Flight:
         self.agents = []
         self.result = None
         self.error = None
+        self.sent: list[str] = []          # the commands the tests sent (bus names)
+        self._loop = self._stop = None
         self._next = 0.0
         self.thread = threading.Thread(target=self._main, daemon=True)
 
@@ -70,8 +72,11 @@ class Flight:
             self.samples.append(s)
 
     def _main(self):
+        async def run():
+            self._loop, self._stop = asyncio.get_running_loop(), StopRequest()
+            return await run_swarm(self.cfg, self.opts, hooks=self._hook, stop_request=self._stop)
         try:
-            self.result = asyncio.run(run_swarm(self.cfg, self.opts, hooks=self._hook))
+            self.result = asyncio.run(run())
         except BaseException as exc:  # reported by the tests
             self.error = exc
 
@@ -81,7 +86,8 @@ class Flight:
 
     def finish(self, timeout_s: float = 120.0):
         """End the run now (report written as at a normal end)."""
-        object.__setattr__(self.opts, "duration_s", 0.0)   # supervise re-reads it every frame
+        if self._loop is not None and self.thread.is_alive():
+            self._loop.call_soon_threadsafe(self._stop.request, "the test")
         self.thread.join(timeout_s)
         assert not self.thread.is_alive(), "run did not end"
 
@@ -112,9 +118,55 @@ class Flight:
     def endpoint(self) -> str:
         return json.loads((self.out / "zenoh.json").read_text())["connect"][0]
 
+    def resend(self, command: str, args: dict, request_id: str) -> dict:
+        """What an operator's resend does: the same request id again (here with other
+        args), from a Zenoh session of our own to every agent; vehicle id -> reply."""
+        from swarmctl.bus.commands import request_command
+        from swarmctl.bus.session import SessionSpec, open_session
+        session = open_session(SessionSpec(mode="client", router=self.endpoint()))
+        try:
+            out = asyncio.run(request_command(session, self.cfg.swarm.name, "*", command, args,
+                                              timeout_s=5.0, request_id=request_id))
+        finally:
+            session.close()
+        return {int(r.target): r for r in out.replies}
+
+    def request_ids(self, command: str) -> set[str]:
+        """The request ids of ``command`` in the event log ("... from operator [rid] ...")."""
+        out = set()
+        for line in (self.out / "events.jsonl").read_text().splitlines():
+            e = json.loads(line)
+            if e["kind"] == "command" and f": {command} " in e["text"] and "[" in e["text"]:
+                out.add(e["text"].split("[", 1)[1].split("]", 1)[0])
+        return out
+
     def cli(self, *args, timeout_s: float = 60.0) -> subprocess.CompletedProcess:
+        if args[0] in ("formation", "obstacle") and len(args) > 1:
+            self.sent.append(f"{args[0]}_{args[1]}")
+        elif args[0] not in ("status", "watch", "events"):
+            self.sent.append(str(args[0]))
         return swarmctl(*args, "--swarm", self.cfg.swarm.name, "--zenoh", self.endpoint(),
                         timeout_s=timeout_s)
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "ends_flight: the test lands or ends its module's shared "
+                            "flight; it runs after the flight's other tests, in any order")
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_collection_modifyitems(items):
+    """A test marked ``ends_flight`` (it lands or ends the module's shared flight) goes
+    after every other test of its module on the same flight (same fixture parameter);
+    the others run in whatever order pytest-randomly drew: each one waits for the
+    state it needs and none depends on what another did."""
+    def group(it):
+        cs = getattr(it, "callspec", None)
+        return it.nodeid.split("::")[0], tuple(sorted(cs.params.items())) if cs else ()
+    for ender in [it for it in items if it.get_closest_marker("ends_flight")]:
+        items.remove(ender)
+        last = max((k for k, it in enumerate(items) if group(it) == group(ender)), default=None)
+        items.insert(len(items) if last is None else last + 1, ender)
 
 
 @pytest.fixture

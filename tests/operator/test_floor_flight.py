@@ -34,6 +34,7 @@ def test_watch_piped_prints_a_frame_every_interval(settled_floor_flight):
     assert table.stdout.count("health:") >= 2
 
 
+@pytest.mark.ends_flight
 def test_obstacle_dropping_at_4_mps_does_not_push_a_vehicle_below_its_floor(settled_floor_flight):
     f = settled_floor_flight
     s = f.last()

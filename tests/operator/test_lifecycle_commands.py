@@ -30,6 +30,7 @@ def _distances(p):
 
 def test_takeoff_restarts_a_landed_vehicle_which_rejoins(flavour_flight):
     f = flavour_flight
+    f.wait(lambda s: all(ph == "formation" for ph in s.phases.values()), 150, "all in formation")
     r = f.cli("land", "--vehicle", "1")
     assert r.returncode == 0 and "accepted: formation -> land" in r.stdout, r.stdout + r.stderr
     landed = f.wait(lambda s: s.phases[1] == "landed" and s.on_ground[1] and not s.armed[1],
@@ -55,7 +56,14 @@ def test_takeoff_restarts_a_landed_vehicle_which_rejoins(flavour_flight):
 def test_resume_is_refused_while_it_cannot_take_effect(flavour_flight):
     f = flavour_flight
     a2 = next(a for a in f.agents if a.vehicle_id == 2)
-    f.wait(lambda s: all(ph == "formation" for ph in s.phases.values()), 150, "all in formation")
+    settled = []
+
+    def at_rest(s):        # in formation at d_ij for 2 s (the fixture gives only 1 s of it)
+        ok = all(ph == "formation" for ph in s.phases.values()) and \
+            max(abs(d - D_IJ) for d in _distances(s.p)) < 0.5
+        settled[:] = settled + [s.t_s] if ok else []
+        return ok and settled[-1] - settled[0] >= 2.0
+    f.wait(at_rest, 150, "the formation at rest at d_ij")
     r = f.cli("hold", "--vehicle", "2")
     assert r.returncode == 0 and "formation -> hold" in r.stdout, r.stdout + r.stderr
     t_hold = f.last().t_s
@@ -92,6 +100,7 @@ def test_resume_is_refused_while_it_cannot_take_effect(flavour_flight):
     assert after.phases == {1: "formation", 2: "formation", 3: "formation"}
 
 
+@pytest.mark.ends_flight
 def test_stop_holds_then_lands_after_hold_s_of_vehicle_time(flavour_flight):
     """`stop --hold 3`: every vehicle holds at once and switches to land when the
     vehicle time the agent named (command time + 3 s) is reached, then lands and
@@ -112,3 +121,5 @@ def test_stop_holds_then_lands_after_hold_s_of_vehicle_time(flavour_flight):
         assert min(landing) >= t_land - 0.1               # not landing before it
         assert min(landing) < t_land + 0.5                # and landing right after it
     assert not any(f.last().armed.values())
+    # no pair closer than delta while they hold and land (each autopilot lands where it is)
+    assert min(min(_distances(s.p)) for s in samples) > DELTA

@@ -1,10 +1,12 @@
 """The operator CLI against one flying swarm (paper-6dof, lockstep, in-process bridge).
 
-The tests share one flight and run in file order: status and watch are
-checked against the bridge's truth, a refused formation changes nothing, a
-formation change 40 -> 30 m, an obstacle on the swarm's path, a fast obstacle
-that raises an alert, then `stop` lands everyone and the event log and report
-are read. Each waits for its condition with a wall-time bound.
+The tests share one flight, in any order (pytest-randomly), each waiting for
+the state it needs: status and watch are checked against the bridge's truth,
+a refused formation changes nothing, a formation change 40 -> 30 m, an
+obstacle on the swarm's path, a fast obstacle that raises an alert, the event
+log lists commands as the agents received them; last (``ends_flight``) `stop`
+lands everyone and the report lists what the tests sent. Each waits for its
+condition with a wall-time bound.
 """
 import json
 
@@ -47,15 +49,16 @@ def test_status_matches_the_bridge_truth(flight):
 
 
 def test_refused_formation_changes_nothing_and_says_why(flight):
-    before = [(dict(a.controller.desired_override_m), list(a.tick_hooks)) for a in flight.agents]
+    before = [(dict(a.controller.desired_override_m), list(a.tick_hooks),
+               id(getattr(a, "_formation_schedule", None))) for a in flight.agents]
     r = flight.cli("formation", "set", "--distance", "50", "--duration", "5")
     assert r.returncode == 1
     lines = r.stdout.strip().splitlines()
-    assert len(lines) == 3 and all("refused" in line for line in lines)
+    assert len(lines) == 3 and all("refused" in line for line in lines), r.stdout + r.stderr
     assert "must be < 49.6 m = Delta - eps - safety.margin_m" in lines[0]
-    after = [(dict(a.controller.desired_override_m), list(a.tick_hooks)) for a in flight.agents]
-    assert after == before
-    assert all(getattr(a, "_formation_schedule", None) is None for a in flight.agents)
+    after = [(dict(a.controller.desired_override_m), list(a.tick_hooks),
+              id(getattr(a, "_formation_schedule", None))) for a in flight.agents]
+    assert after == before            # no new schedule, no d_ij changed, no hook added
     # not realisable: a triangle with 10 + 12 < 30
     r = flight.cli("formation", "set", "--pair", "1-2=10", "--pair", "1-3=12", "--pair", "2-3=30")
     assert r.returncode == 1 and "triangle inequality" in r.stdout
@@ -81,11 +84,22 @@ def test_watch_shows_the_truth(flight):
 
 def test_formation_change_40_to_30_without_separation_violation(flight):
     t0 = flight.last().t_s
+    before = flight.request_ids("formation_set")
     r = flight.cli("formation", "set", "--distance", "30", "--duration", "15", "--start-in", "1")
     assert r.returncode == 0, r.stdout + r.stderr
     assert r.stdout.count("accepted") == 3
-    starts = {a.vehicle_id: a._formation_schedule.start_s for a in flight.agents}
+    schedules = {a.vehicle_id: a._formation_schedule for a in flight.agents}
+    starts = {vid: sch.start_s for vid, sch in schedules.items()}
     assert max(starts.values()) - min(starts.values()) < 0.5   # one schedule for everyone
+    # the CLI's resend of this command (same request id; here asking 20 m) reaches every
+    # agent, which answers as the first time and does not act again
+    (rid,) = flight.request_ids("formation_set") - before
+    again = flight.resend("formation_set", {"distance_m": 20.0, "duration_s": 1.0}, rid)
+    assert sorted(again) == [1, 2, 3] and all(rep.accepted for rep in again.values())
+    assert {a.vehicle_id: a._formation_schedule for a in flight.agents} == schedules
+    assert all(a._formation_schedule is schedules[a.vehicle_id] for a in flight.agents)
+    n_logged = sum(rid in e["text"] for e in _json_lines((flight.out / "events.jsonl").read_text()))
+    assert n_logged == 3, n_logged                          # acted on once per agent
     steady = []
 
     def at_30(s):
@@ -97,8 +111,88 @@ def test_formation_change_40_to_30_without_separation_violation(flight):
     dmin = min(min(pair_distances(s.p).values()) for s in during)
     dmax = max(max(pair_distances(s.p)[k] for k in LINKED) for s in during)
     assert dmin > DELTA and dmax < BIG_DELTA
-    flight.reached_30 = (reached.t_s - t0, dmin)
+    # it followed the blend, not a step: each agent's d_ij(t) (smoothstep from the d_ij in
+    # force, over 15 s) comes within 1 m of 30 at t_ref, and pairs tracking a shrinking
+    # d_ij(t) lag behind it, so none is inside 30 +/- 1 m before (0.5 s: sampling)
+    grid = np.linspace(0.0, 15.0, 1501)
+    t_ref = max(sch.start_s + next(x for x in grid if all(
+        abs(d - 30.0) <= 1.0 for d in sch.desired_at(sch.start_s + x).values()))
+        for sch in schedules.values())
+    assert t_ref - min(starts.values()) > 5.0             # a blend, not a step
+    assert steady[0] >= t_ref - 0.5, (steady[0], t_ref)
     print(f"30 +/- 1 m held 3 s at {reached.t_s - t0:.1f} s after the command; min pair {dmin:.2f} m")
+
+
+def test_formation_set_at_with_a_shape_replaces_a_running_blend(flight):
+    """`formation set --shape ... --at T` while another blend runs: every agent's new
+    schedule starts at exactly vehicle time T (the bridge is one time base), from the
+    d_ij in force when it replaced the old blend (midway: neither the old start nor its
+    target; held until T), to the distances of the shape's offsets (32 m, an equilateral
+    triangle)."""
+    now = {round(d) for d in pair_distances(flight.last().p).values()}
+    target = 44 if max(now) < 40 else 26          # a blend of at least 4 m, whatever is in force
+    r = flight.cli("formation", "set", "--distance", target, "--duration", "60", "--start-in", "0.5")
+    assert r.returncode == 0 and r.stdout.count("accepted") == 3, r.stdout + r.stderr
+    old = {a.vehicle_id: a._formation_schedule for a in flight.agents}
+    # T well inside the first blend and far enough ahead for the CLI to get there first
+    # (the lockstep loop runs ~10 vehicle seconds per wall second)
+    t_at = round(max(s.start_s for s in old.values()) + 30.0, 2)
+    r = flight.cli("formation", "set", "--shape", "1=0,0,0", "--shape", "2=32,0,0",
+                   "--shape", f"3=16,{16 * 3 ** 0.5:.4f},0", "--duration", "5", "--at", t_at)
+    assert r.returncode == 0 and r.stdout.count("accepted") == 3, r.stdout + r.stderr
+    for a in flight.agents:
+        new = a._formation_schedule
+        assert new is not old[a.vehicle_id] and new.start_s == pytest.approx(t_at, abs=1e-9)
+        o = old[a.vehicle_id]
+        for k, d in new.from_m.items():                         # midway along the old blend
+            lo, hi = sorted((o.from_m[k], o.to_m[k]))
+            assert lo + 0.1 < d < hi - 0.1, (k, d, o.from_m[k], o.to_m[k])
+        assert new.to_m == pytest.approx({k: 32.0 for k in new.to_m}, abs=1e-3)
+    held = []
+
+    def at_32(s):
+        ok = all(abs(d - 32.0) <= 1.0 for d in pair_distances(s.p).values())
+        held[:] = held + [s.t_s] if ok else []
+        return ok and held[-1] - held[0] >= 3.0
+    flight.wait(at_32, 150, "pair distances 32 +/- 1 m")
+    assert held[0] > t_at                                      # not before the shape's start
+
+
+def test_obstacle_move_and_a_looping_path(flight):
+    """Far above the swarm (out of every detection range; the flight is not disturbed):
+    `obstacle move --velocity` re-anchors the path where the obstacle is at that moment;
+    `--waypoints A;B --speed S --loop` goes A -> B -> A ... at S. The agents' own view
+    of them (what they avoid) is checked."""
+    s0 = flight.last()
+    up = s0.p[1] + np.array([0.0, 0.0, 400.0])
+    fmt = lambda p: ",".join(f"{x:.2f}" for x in p)            # noqa: E731
+    assert flight.cli("obstacle", "add", "mv", f"--position={fmt(up)}",
+                      "--velocity", "2,0,0").returncode == 0
+    t1 = flight.wait(lambda s: "mv" in s.obstacles, 30, "mv known").t_s
+    flight.wait(lambda s: s.t_s > t1 + 3.0, 30, "mv moving")
+    assert flight.cli("obstacle", "move", "mv", "--velocity", "0,-3,0").returncode == 0
+    t_move = flight.last().t_s
+    flight.wait(lambda s: s.t_s > t_move + 4.0, 30, "mv moved")
+    track = [(s.t_s, s.obstacles["mv"][0]) for s in flight.since(t1) if "mv" in s.obstacles]
+    steps = [np.linalg.norm(b - a) / (tb - ta) for (ta, a), (tb, b) in zip(track, track[1:])
+             if tb > ta]
+    assert max(steps) < 3.5                 # continuous at the move: no jump back to its start
+    late = [(t, p) for t, p in track if t > t_move + 1.5]
+    v = (late[-1][1] - late[0][1]) / (late[-1][0] - late[0][0])
+    assert v == pytest.approx([0.0, -3.0, 0.0], abs=0.05)
+    a, b = up + np.array([0.0, 20.0, 0.0]), up + np.array([20.0, 20.0, 0.0])
+    assert flight.cli("obstacle", "add", "lp", f"--waypoints={fmt(a)};{fmt(b)}",
+                      "--speed", "10", "--loop").returncode == 0
+    t2 = flight.wait(lambda s: "lp" in s.obstacles, 30, "lp known").t_s
+    flight.wait(lambda s: s.t_s > t2 + 9.0, 30, "two laps of lp")
+    lp = [(s.t_s, s.obstacles["lp"][0]) for s in flight.since(t2) if "lp" in s.obstacles]
+    near_a = [t for t, p in lp if np.linalg.norm(p - a) < 1.0]
+    near_b = [t for t, p in lp if np.linalg.norm(p - b) < 1.0]
+    # a 4 s lap (20 m there, 20 m back at 10 m/s): back at A after B, and at B again
+    assert near_b and any(t > near_b[0] + 1.0 for t in near_a)
+    assert any(t > near_b[0] + 3.0 for t in near_b)
+    for name in ("mv", "lp"):
+        assert flight.cli("obstacle", "remove", name).returncode == 0
 
 
 def test_obstacle_on_the_path_is_avoided_and_links_kept(flight):
@@ -112,6 +206,11 @@ def test_obstacle_on_the_path_is_avoided_and_links_kept(flight):
     flight.wait(lambda s: s.t_s - t0 > 40.0, 150, "the obstacle to pass")
     during = [s for s in flight.since(t0) if "rock" in s.obstacles]
     assert during
+    # operator obstacles are not published on the obstacles key, which every agent's bus
+    # subscribes to (they would count twice): no agent's bus has heard of it, while each
+    # agent has it as an operator obstacle
+    assert all(a.bus.obstacles() == {} for a in flight.agents)
+    assert all("rock" in s.obstacles for s in flight.since(flight.last().t_s - 1.0))
     surf = [min(np.linalg.norm(s.p[i] - s.obstacles["rock"][0]) - 1.0 for i in (1, 2, 3))
             for s in during]
     links = [max(pair_distances(s.p)[k] for k in LINKED) for s in during]
@@ -120,28 +219,33 @@ def test_obstacle_on_the_path_is_avoided_and_links_kept(flight):
     assert min(surf) > DELTA_O         # and was avoided
     assert max(links) < BIG_DELTA and min(pairs) > DELTA
     assert all(a.phase.value == "formation" for a in flight.agents)
-    flight.obstacle_min = (min(surf), max(links))
     print(f"obstacle: min surface distance {min(surf):.2f} m, max linked pair {max(links):.2f} m")
     r = flight.cli("obstacle", "remove", "rock")
     assert r.returncode == 0 and r.stdout.count("accepted") == 3
 
 
 def test_fast_obstacle_raises_a_closing_speed_alert(flight):
-    # faster than the monitor's envelope (published with the health line): passing ~30 m
-    # north of the group inside the 50 m detection range, its closing speed on the nearest
-    # vehicle peaks at ~0.77 of its speed (x/dist with x ~ 38 m, dist 50 m)
+    # faster than the monitor's envelope (published with the health line): passing 20 m
+    # north of the northernmost vehicle, whatever the formation's size (outside its d_o =
+    # 15 m), it enters the 50 m detection range 45.8 m west of it, closing at 45.8/50 of its
+    # speed = 1.47 envelopes, above the envelope for the 30 m until x/sqrt(x^2 + 20^2) < 1/1.6
+    # (~4.7 s: several health lines)
     env = json.loads(flight.cli("watch", "--once", "--json").stdout)["health"]["envelope_mps"]
     speed = 1.6 * env
     s = flight.last()
-    c = np.mean([s.p[i] for i in (1, 2, 3)], axis=0)
-    start = c + np.array([-48.0, 32.0, 0.0])
+    north = max((1, 2, 3), key=lambda i: s.p[i][1])
+    start = s.p[north] + np.array([-48.0, 20.0, 0.0])
     t0 = s.t_s
     r = flight.cli("obstacle", "add", "fast", "--position=" + ",".join(f"{x:.2f}" for x in start),
                    "--velocity", f"{speed:.1f},0,0")
     assert r.returncode == 0, r.stdout + r.stderr
     flight.wait(lambda s: s.t_s - t0 > 96.0 / speed + 3.0, 60, "the fast obstacle to pass")
     events = _json_lines((flight.out / "events.jsonl").read_text())
-    assert any(e["kind"] == "alert" and "closes on" in e["text"] for e in events)
+    raised = [e for e in events if e["kind"] == "alert" and "obstacle fast closes on" in e["text"]]
+    assert raised
+    # and cleared once it is past (edge-triggered: one line when it stops holding)
+    assert any(e["kind"] == "alert_cleared" and "obstacle fast closes on" in e["text"]
+               for e in events), [e for e in events if e["kind"].startswith("alert")]
     assert flight.cli("obstacle", "remove", "fast").returncode == 0
 
 
@@ -152,23 +256,47 @@ def test_unknown_vehicle_is_a_one_line_error(flight):
     assert "unknown vehicle 7" in r.stderr and r.stdout == ""
 
 
-def test_stop_lands_every_vehicle(flight):
+def test_event_log_lists_the_commands_as_each_agent_received_them(flight):
+    """events.jsonl (written as the run goes) has one `command` event per agent for
+    each command, refusals included, with the verdict."""
+    t0 = flight.last().t_s
+    assert flight.cli("formation", "set", "--distance", "50").returncode == 1      # refused
+    far = ",".join(f"{x:.1f}" for x in flight.last().p[1] + np.array([0.0, 0.0, 400.0]))
+    assert flight.cli("obstacle", "add", "far", f"--position={far}").returncode == 0
+    assert flight.cli("obstacle", "remove", "far").returncode == 0
+    flight.wait(lambda s: s.t_s > t0 + 1.0, 30, "a second of vehicle time")
+    cmds = [e for e in _json_lines((flight.out / "events.jsonl").read_text())
+            if e["kind"] == "command" and e["vehicle_t_s"] >= t0 - 0.5]
+    for name in ("formation_set", "obstacle_add", "obstacle_remove"):
+        assert sum(name in e["text"] for e in cmds) == 3, (name, cmds)   # one per agent
+    assert sum("formation_set" in e["text"] and "refused" in e["text"] for e in cmds) == 3
+
+
+@pytest.mark.ends_flight
+def test_stop_lands_every_vehicle_and_the_report_lists_the_commands(flight):
+    t_stop = flight.last().t_s
     r = flight.cli("stop", "--hold", "2")
     assert r.returncode == 0 and r.stdout.count("accepted") == 3, r.stdout + r.stderr
+    # resent (same request id, a 60 s hold asked): the first answer again, no second stop
+    (rid,) = flight.request_ids("stop")
+    again = flight.resend("stop", {"hold_s": 60.0}, rid)
+    assert sorted(again) == [1, 2, 3]
+    first = {int(line.split(":")[0].split()[-1]): line for line in r.stdout.splitlines()}
+    for vid, rep in again.items():
+        assert rep.accepted and rep.reason in first[vid], (rep.reason, first[vid])
     flight.wait(lambda s: all(ph == "landed" for ph in s.phases.values())
                 and all(s.on_ground.values()), 200, "every vehicle landed")
     assert not any(flight.last().armed.values())
     seen = {ph for s in flight.since(0.0) for ph in s.phases.values()}
     assert {"hold", "land", "landed"} <= seen
-
-
-def test_event_log_and_report_list_the_commands(flight):
+    # separation kept through the hold and the autopilots' landings (each lands where it is)
+    assert min(min(pair_distances(s.p).values()) for s in flight.since(t_stop)) > DELTA
     flight.finish()
     assert flight.error is None, repr(flight.error)
     events = _json_lines((flight.out / "events.jsonl").read_text())
-    cmds = [e for e in events if e["kind"] == "command"]
-    for name in ("formation_set", "obstacle_add", "obstacle_remove", "stop"):
-        assert sum(name in e["text"] for e in cmds) >= 3, name   # one per agent as received
-    assert any("refused" in e["text"] for e in cmds)
     report = (flight.out / "report.md").read_text()
-    assert "formation_set" in report and "alert" in report
+    for name in set(flight.sent) - {"hold"}:   # hold --vehicle 7: refused by the CLI itself
+        assert sum(name in e["text"] for e in events if e["kind"] == "command") >= 3, name
+        assert name in report, name
+    if any(e["kind"] == "alert" for e in events):
+        assert "alert" in report
