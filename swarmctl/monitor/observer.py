@@ -1,14 +1,15 @@
 """The bus observer of ``swarmctl monitor``: the swarm as its vehicles publish it.
 
-It only reads: ``vehicles/*/state`` (binary ``VehicleState``: position and
-velocity at the vehicle's time), ``vehicles/*/status`` (JSON ``VehicleStatus``:
+It only reads: every vehicle state (binary ``VehicleState``: position and velocity
+at the vehicle's time; flat ``vehicles/<id>/state`` or, with ``bus.spatial``, from
+the cell of the swarm frame the vehicle is in: ``cells/<c>/vehicles/<id>/state``), ``vehicles/*/status`` (JSON ``VehicleStatus``:
 phase, mode, armed, the ids it hears and their link ages, height above home,
 hover estimate, d_ij in force, its operator obstacles, its latest events) and
 ``obstacles/*`` (binary ``ObstacleState``). Threading as on the neighbour bus
 (``bus/neighbours.py``): Zenoh's bounded ``RingChannel`` holds the raw samples
 and the loop drains them (``drain()``); only the newest sample per key is
-decoded (the health line wants the latest state, and 100 vehicles at 50 Hz are
-5000 states a second). Malformed or spoofed payloads (id not matching the key)
+decoded, per sender (the health line wants the latest state, and 100 vehicles at
+50 Hz are 5000 states a second; a vehicle crossing a cell border publishes on two keys). Malformed or spoofed payloads (id not matching the key)
 are dropped and counted by reason, as everywhere on the bus.
 
 From what it holds, ``vehicle_samples(now)`` / ``obstacle_samples(now)`` are the
@@ -30,7 +31,7 @@ import zenoh
 
 from ..bus import codec
 from ..bus.codec import DecodeError, DropReason, ObstacleState, VehicleState, VehicleStatus
-from ..bus.session import all_obstacles_key, all_states_key, all_status_key, parse_key
+from ..bus.session import all_obstacles_key, all_status_key, every_state_key, parse_key
 from .health import ObstacleSample, VehicleSample
 
 NOT_OK_PHASES = ("failed", "link_lost", "hold")
@@ -74,7 +75,7 @@ class BusObserver:
     async def __aenter__(self) -> "BusObserver":
         ring = zenoh.handlers.RingChannel
         self._rings = [(kind, self.session.declare_subscriber(key, ring(self.queue_max)))
-                       for kind, key in (("state", all_states_key(self.swarm)),
+                       for kind, key in (("state", every_state_key(self.swarm)),
                                          ("status", all_status_key(self.swarm)),
                                          ("obstacle", all_obstacles_key(self.swarm)))]
         return self
@@ -95,7 +96,7 @@ class BusObserver:
         now = self.clock()
         events: list[dict] = []
         for kind, ring in self._rings:
-            latest: dict[str, bytes] = {}
+            latest: dict[str, tuple[str, object]] = {}    # sender -> its newest (key, payload)
             statuses: list[tuple[str, bytes]] = []
             n = 0
             while (sample := ring.try_recv()) is not None:
@@ -103,14 +104,17 @@ class BusObserver:
                 key = str(sample.key_expr)
                 if kind == "status":   # every status: each may carry events
                     statuses.append((key, sample.payload.to_bytes()))
-                else:
-                    latest[key] = sample.payload
+                    continue
+                try:
+                    latest[self._parse(key)[1]] = (key, sample.payload)
+                except DecodeError as e:
+                    self.dropped[e.reason] += 1
             self.received[kind] += n
             if n >= self.queue_max:
                 self.dropped["queue_overflow"] += 1
             for key, data in statuses:
                 self._take(kind, key, data, now, events)
-            for key, payload in latest.items():
+            for key, payload in latest.values():
                 self._take(kind, key, payload.to_bytes(), now, events)
         return events
 

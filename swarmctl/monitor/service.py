@@ -107,6 +107,7 @@ class Monitor:
 
     async def _loop(self, stop: asyncio.Event) -> None:
         period = 1.0 / self.opts.rate_hz
+        wait_s = min(self.opts.drain_s, period, 1.0 / self.opts.record_hz)
         next_line = 0.0
         end = self.opts.duration_s
         while not stop.is_set():
@@ -123,7 +124,7 @@ class Monitor:
                     next_line = t + period
                 self.line(t)
             try:
-                await asyncio.wait_for(stop.wait(), self.opts.drain_s)
+                await asyncio.wait_for(stop.wait(), wait_s)
             except TimeoutError:
                 pass
 

@@ -8,8 +8,8 @@ import time
 
 from swarmctl.bus import codec
 from swarmctl.bus.codec import ObstacleState, VehicleState, VehicleStatus
-from swarmctl.bus.session import (free_tcp_port, local_peer_spec, obstacle_key, open_session,
-                                  state_key, status_key)
+from swarmctl.bus.session import (cell_state_key, free_tcp_port, local_peer_spec, obstacle_key,
+                                  open_session, state_key, status_key)
 from swarmctl.monitor.observer import BusObserver
 
 SWARM = "obs"
@@ -38,10 +38,11 @@ async def _scenario():
         async with BusObserver(sub, SWARM, known=(1, 2, 3), stale_s=3.0, clock=clock) as obs:
             await asyncio.sleep(0.5)                 # subscriptions propagate
             put = pub.put
-            for seq in range(3):                     # only the newest per key is used
-                put(state_key(SWARM, 1), codec.encode_vehicle_state(
+            for seq in range(3):     # only the newest per sender is used, whichever its key:
+                key = state_key(SWARM, 1) if seq < 2 else cell_state_key(SWARM, (0, 0, 0), 1)
+                put(key, codec.encode_vehicle_state(        # (the last from a cell of bus.spatial)
                     VehicleState(1, seq, 10.0 + seq, (seq, 0.0, 20.0), (1.0, 0.0, 0.0))))
-            put(state_key(SWARM, 2), codec.encode_vehicle_state(
+            put(cell_state_key(SWARM, (0, 1, 0), 2), codec.encode_vehicle_state(
                 VehicleState(2, 0, 12.0, (30.0, 40.0, 20.0), (0.0, 0.0, 0.0))))
             put(state_key(SWARM, 3), codec.encode_vehicle_state(      # spoofed: 2 on 3's key
                 VehicleState(2, 0, 12.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))))
@@ -97,6 +98,7 @@ def test_observer_turns_the_bus_into_samples_and_events():
     by = {s.vehicle_id: s for s in vs}
     assert sorted(by) == [1, 2] and absent == [3]            # 3 never published a valid state
     assert by[1].p_enu_m == (2.0, 0.0, 20.0)                 # the newest of its three states
+    assert by[2].p_enu_m == (30.0, 40.0, 20.0)               # heard from its cell
     assert by[1].heard == frozenset({2}) and by[1].ok and by[1].height_above_home_m == 20.0
     assert by[2].heard is None                                # no status: heard set unknown
     kinds = [(e["kind"], e["text"]) for e in events]
