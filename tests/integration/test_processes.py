@@ -69,7 +69,13 @@ def test_three_agent_processes_and_a_bridge_process_fly_the_formation(tmp_path):
     logs = {f.name: f.read_text()[-2000:] for f in tmp_path.glob("*.log")}
     assert [a.returncode for a in agents] == [0, 0, 0], logs
     for vid in (1, 2, 3):
-        assert "formation" in (tmp_path / f"agent{vid}.log").read_text(), logs
+        text = (tmp_path / f"agent{vid}.log").read_text()
+        # each engaged with every neighbour ready (heard over Zenoh from the other
+        # processes) and stayed in formation: no fault took it out
+        assert f"vehicle {vid} lifecycle: ready -> formation (neighbours_ready)" in text, logs
+        assert f"vehicle {vid} formation: controller engaged" in text, logs
+        for fault in ("-> hold", "-> land", "-> link_lost", "invariant_breach", "Traceback"):
+            assert fault not in text, (vid, fault, text[-2000:])
     p = np.array([_final_positions(tmp_path / f"v{vid}.tlog") for vid in (1, 2, 3)])
     i, j = np.triu_indices(3, 1)
     d = np.linalg.norm(p[i] - p[j], axis=1)
