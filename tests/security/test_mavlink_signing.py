@@ -195,3 +195,27 @@ def test_link_refuses_an_unsigned_autopilot_and_provisions_one_with_setup_signin
     assert refused.get("unsigned", 0) > 3
     assert key_on_vehicle == KEY
     assert signed_after > 10 and not still_open
+
+
+def test_signed_link_over_tcp_to_an_ardupilot_vehicle():
+    """The same over TCP to the ArduPilot flavour (its SITL's transport): the link
+    connects, reads parameters, switches to GUIDED and arms, all signed both ways."""
+    from swarmctl.ports import free_tcp_port
+    port = free_tcp_port()
+    spec = spec_mod.VehicleSpec(id=1, flavour="ardupilot", signing_key=KEY, ready_after_s=0.3,
+                                ports=spec_mod.PortSpec(udp_remote=None, udp_local=None,
+                                                        tcp_listen=("127.0.0.1", port)))
+
+    async def body():
+        async with bridge_mod.Bridge([spec], options=spec_mod.BridgeOptions(origin_lla=ORIGIN)):
+            async with VehicleLink(f"tcp:127.0.0.1:{port}", sysid=1, origin_lla=ORIGIN,
+                                   signing_key=KEY) as v:
+                await v.connect(timeout_s=5)
+                await v.check_setpoint_semantics(allow_set=True)
+                await v.enter_attitude_mode()
+                await v.arm(timeout_s=10)
+                return v
+    v = asyncio.run(asyncio.wait_for(body(), 30))
+    sg = v.channel.signing
+    assert v.state.armed and v.state.mode == "GUIDED"
+    assert sg.accepted_signed == v.channel.counters.rx_msgs > 50 and v.rejected_counts() == {}
