@@ -261,3 +261,51 @@ def test_health_command_and_reply_field_rules():
     for field, value in (("accepted", "yes"), ("reason", 5), ("target", "a b"), ("target", -1)):
         assert _reason(codec.decode_reply, json.dumps({**d, field: value}).encode()) == (
             R.BAD_FIELD, field)
+
+
+def test_edges_the_first_pass_left_open():
+    """Limits exactly at their maxima, the messages anchored, details a log can use."""
+    header_only = codec.encode_vehicle_state(_state())[:4]
+    assert _reason(codec.decode_vehicle_state, header_only) == (R.TRUNCATED, "4 < 96")
+    edge = {**GOOD, "link_ages_s": {"1234567890": 0.0},
+            "desired_m": {str(k): 1.0 for k in range(1024)},
+            "recent_events": [{"n": 0, "t_s": 1.0, "kind": "k", "text": ""}] * 16,
+            "safety_active_fraction": 1.0, "hover_estimate": 0.0}
+    st = codec.decode_status(_status_dict(**edge))
+    assert len(st.desired_m) == 1024 and len(st.recent_events) == 16
+    # a missing optional field does not end the checks of the fields after it
+    d = json.loads(_status_dict(mode=5))
+    del d["flavour"]
+    assert _reason(codec.decode_status, json.dumps(d).encode()) == (R.BAD_FIELD, "mode")
+    # the dataclass' own refusal is the detail (cut at 80 characters)
+    d = json.loads(_status_dict())
+    for k in ("vehicle_id", "state", "t_s"):
+        del d[k]
+    why, detail = _reason(codec.decode_status, json.dumps(d).encode())
+    assert why == R.BAD_FIELD and len(detail) == 80 and detail.startswith("VehicleStatus.__init__")
+    why, detail = _reason(codec.decode_status, b'{"t_s": NaN}')
+    assert (why, detail) == (R.BAD_JSON, "NaN")
+    long_error = b"{" + b" " * 9998 + b"x"          # column 10000: an 82-character message
+    why, detail = _reason(codec.decode_status, long_error)
+    assert why == R.BAD_JSON and detail == (
+        "Expecting property name enclosed in double quotes: line 1 column 10000 (char 9999)")[:80]
+    h = json.loads(codec.encode_health(codec.SwarmHealth(1.0, 3, 3)))
+    assert _reason(codec.decode_health, json.dumps({**h, "min_obstacle_separation_m": "x"}).encode()
+                   ) == (R.BAD_FIELD, "min_obstacle_separation_m")
+    rep = json.loads(codec.encode_reply(codec.CommandReply(True, "ok", "land", "r", 3)))
+    assert codec.decode_reply(json.dumps({**rep, "target": "monitor"}).encode()).target == "monitor"
+    with pytest.raises(ValueError, match=r"^seq must fit u32$"):
+        codec.encode_obstacle_state(_obstacle(seq=-1))
+    assert codec.decode_obstacle_state(codec.encode_obstacle_state(_obstacle(seq=0))).seq == 0
+    with pytest.raises(ValueError, match=r"^vehicle_id, seq and flags must fit u32$"):
+        codec.encode_vehicle_state(_state(seq=-1))
+    # an id ending in a letter the NUL padding is not (only NULs are stripped)
+    assert codec.decode_obstacle_state(codec.encode_obstacle_state(
+        _obstacle(obstacle_id="rockX"))).obstacle_id == "rockX"
+    assert _state(velocity_enu_mps=[1, 2, 3]).velocity_enu_mps == (1.0, 2.0, 3.0)
+    assert ReplayGuard().forget_after_s == 5.0                 # docs/bus.md: 5 s by default
+    g = ReplayGuard()
+    g.check(1, 10, 1.0, 0.0)
+    g.forget(1)                                                # a sender known to restart
+    g.check(1, 0, 0.0, 0.1)
+    assert _reason(g.check, 1, 0, 0.0, 0.2) == (R.SEQ_REPLAY, "0 <= 0")
