@@ -2,12 +2,12 @@
 for a flying swarm and the test reads the rendered DOM.
 
 One `swarmctl run configs/paper-6dof.yaml --speedup 1 --http` process flies the
-swarm for all three pages (bounded by --max-wall; real time, not lockstep: the pages
-are read within its take-off, and a run that records only what the tests take is
-written quickly when it is stopped):
+swarm for two pages (bounded by --max-wall; real time, not lockstep: the pages are
+read within its take-off, and a run that records only what the tests take is
+written quickly when it is stopped at the end):
 - its own page (`swarmctl run --http`);
 - `swarmctl monitor --http`, attached as an observer to the run's Zenoh;
-- `swarmctl replay OUT --http` of what the run wrote once it is stopped.
+and `swarmctl replay OUT --http` shows a finished `swarmctl sim` of the scenario.
 
 What a person sees is checked against what the server sent (an SSE client of the
 test records every snapshot by its sequence number; the page shows the number of
@@ -167,20 +167,36 @@ def _check_live_page(url: str, shot: Path) -> dict:
     return snap
 
 
-@pytest.fixture(scope="module")
-def flying(tmp_path_factory):
-    """`swarmctl run --http` of the paper's 6-DOF scenario in real time, stopped at the end."""
+def _need_chromium():
     if chromium_path() is None:
         pytest.fail("chromium is not installed (Debian: apt-get install -y chromium); CI "
                     "installs it in .ci/run")
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    """A finished run to replay: `swarmctl sim` of 6 s of the same scenario, started at
+    once (beside the flying swarm's take-off); the test waits for it when it needs it."""
+    _need_chromium()
+    out = tmp_path_factory.mktemp("sim")
+    proc = subprocess.Popen(SWARMCTL + ["sim", CFG, "--duration", "6", "--no-progress",
+                                        "--out", str(out)], cwd=REPO,
+                            stdout=subprocess.DEVNULL, stderr=open(out.parent / "sim.log", "w"))
+    yield {"proc": proc, "out": out}
+    _stop(proc)
+
+
+@pytest.fixture(scope="module")
+def flying(tmp_path_factory, finished):
+    """`swarmctl run --http` of the paper's 6-DOF scenario in real time, stopped at the end
+    (the tests run in any order: none of them stops it)."""
+    _need_chromium()
     out = tmp_path_factory.mktemp("run")
     proc, url = _start(["run", CFG, "--speedup", "1", "--duration", "600", "--max-wall", "150",
                         "--http", "127.0.0.1:0", "--out", str(out)], out.parent / "run.log",
                        "swarmctl run: live page at")
-    state = {"proc": proc, "url": url, "out": out, "stopped": None}
-    yield state
-    if state["stopped"] is None:
-        _stop(proc)
+    yield {"proc": proc, "url": url, "out": out}
+    _stop(proc)
 
 
 def _get_json(url: str):
@@ -204,10 +220,6 @@ def test_run_page_shows_the_flying_swarm(flying, tmp_path):
     assert snap["source"] == "swarmctl run"
 
 
-@pytest.mark.xfail(strict=True, reason="swarmctl monitor subscribes to the flat state keys "
-                   "(swarmctl/<swarm>/vehicles/*/state) while agents with bus.spatial (the "
-                   "default) publish on swarmctl/<swarm>/cells/<cell>/vehicles/<id>/state: the "
-                   "monitor hears no vehicle (passes with --set bus.spatial=false on both)")
 def test_monitor_page_shows_the_flying_swarm(flying, tmp_path):
     """`swarmctl monitor --http` attached to the run's Zenoh (an observer, as beside any
     deployment): the same checks on the monitor's own page."""
@@ -226,17 +238,16 @@ def test_monitor_page_shows_the_flying_swarm(flying, tmp_path):
         _stop(proc)
 
 
-def test_replay_page_shows_the_run_at_the_slider_time(flying, tmp_path):
-    """`swarmctl replay OUT --http` of the run once stopped: seeking to a time shows the
-    recorded sample at it (closest pair and links computed here from timeseries.npz);
-    the page's play button plays (the shown time advances)."""
+def test_replay_page_shows_the_run_at_the_slider_time(finished, tmp_path):
+    """`swarmctl replay OUT --http` of a finished run: seeking to a time shows the
+    recorded sample at it (closest pair, links and lambda2 from timeseries.npz, read
+    here); the page's play button plays (the shown time advances)."""
     from swarmctl.report.recording import Recording
-    assert _stop(flying["proc"]) == 128 + signal.SIGINT
-    flying["stopped"] = True
-    rec = Recording.load_npz(flying["out"] / "timeseries.npz")
+    assert finished["proc"].wait(120) == 0
+    rec = Recording.load_npz(finished["out"] / "timeseries.npz")
     k = len(rec.t_s) // 2
     t = float(rec.t_s[k])
-    proc, url = _start(["replay", str(flying["out"]), "--http", "127.0.0.1:0", "--paused"],
+    proc, url = _start(["replay", str(finished["out"]), "--http", "127.0.0.1:0", "--paused"],
                        tmp_path / "replay.log", "swarmctl replay: .* at")
     try:
         req = urllib.request.Request(url + "api/control", json.dumps({"seek_s": t}).encode(),
