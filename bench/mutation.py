@@ -3,6 +3,7 @@
     python bench/mutation.py                       # every module below, one after the other
     python bench/mutation.py lifecycle codec -j 2  # some of them, 2 workers
     python bench/mutation.py --list                # the modules and the tests each runs
+    python bench/mutation.py codec --survivors-of mutation-results.json   # after new tests
 
 Each module is mutated on its own in a scratch copy of the tree (the files git
 tracks, as they are in the working tree): mutmut 3 writes its ``mutants/`` and
@@ -96,7 +97,11 @@ def parse_results(text: str) -> dict[str, str]:
     return out
 
 
-def run_module(key: str, workers: int, keep: bool, show: bool = True) -> dict:
+def run_module(key: str, workers: int, keep: bool, show: bool = True,
+               previous: dict | None = None) -> dict:
+    """Mutate ``key``'s module and judge each mutant by its tests. ``previous`` (this
+    module's entry of an earlier results file, same source): run only its survivors
+    again (after new tests); the killed ones stay killed (tests were only added)."""
     source, tests = MODULES[key]
     tmp = Path(tempfile.mkdtemp(prefix=f"mutmut-{key}-"))
     try:
@@ -106,12 +111,18 @@ def run_module(key: str, workers: int, keep: bool, show: bool = True) -> dict:
         (tmp / "mutants").mkdir()      # on sys.path from the start (a missing dir is cached as such)
         env = {**os.environ, "PYTHONPATH": str(tmp / "mutants"), "NUMBA_CACHE_DIR": str(tmp / ".nb")}
         t0 = time.monotonic()
-        run = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(workers)],
-                             cwd=tmp, env=env, capture_output=True, text=True)
+        names = sorted(previous["not_killed"]) if previous else []
+        run = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(workers),
+                              *names], cwd=tmp, env=env, capture_output=True, text=True)
         wall = time.monotonic() - t0
         res = subprocess.run([sys.executable, "-m", "mutmut", "results", "--all", "true"],
                              cwd=tmp, env=env, capture_output=True, text=True)
         status = parse_results(res.stdout)
+        if previous:
+            if len(status) != previous["total"]:
+                raise RuntimeError(f"{source} changed since the previous run: run it in full")
+            status = {n: ("killed" if n not in previous["not_killed"] else st)
+                      for n, st in status.items()}
         if not status or all(s == "not checked" for s in status.values()):
             raise RuntimeError(f"mutmut produced no results for {key}:\n{run.stdout[-3000:]}\n"
                                f"{run.stderr[-3000:]}")
@@ -142,14 +153,17 @@ def main(argv=None) -> int:
     ap.add_argument("--keep", action="store_true", help="keep the scratch copies")
     ap.add_argument("--list", action="store_true")
     ap.add_argument("--no-diffs", action="store_true", help="skip `mutmut show` of each survivor")
+    ap.add_argument("--survivors-of", type=Path, metavar="RESULTS_JSON",
+                    help="run only the mutants that survived in this earlier results file")
     a = ap.parse_args(argv)
     if a.list:
         for k, (src, tests) in MODULES.items():
             print(f"{k:16s} {src:32s} {' '.join(tests)}")
         return 0
     results = json.loads(a.out.read_text()) if a.out.exists() else {}
+    earlier = json.loads(a.survivors_of.read_text()) if a.survivors_of else {}
     for key in a.modules or list(MODULES):
-        r = run_module(key, a.workers, a.keep, not a.no_diffs)
+        r = run_module(key, a.workers, a.keep, not a.no_diffs, earlier.get(key))
         results[key] = r
         a.out.write_text(json.dumps(results, indent=1))
         print(f"{r['module']:32s} {r['killed']:4d}/{r['total']:<4d} killed  "
