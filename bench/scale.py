@@ -43,21 +43,24 @@ HERE = Path(__file__).resolve().parent.parent
 STATE_BYTES = 96          # VehicleState payload (docs/bus.md)
 
 
+def grid_positions(n: int, spacing_m: float) -> np.ndarray:
+    """(n, 3) points of a jittered square grid, 10 m up."""
+    rng = np.random.default_rng(n)
+    side = int(np.ceil(np.sqrt(n)))
+    k = np.arange(n)
+    p = np.stack([(k % side) * spacing_m, (k // side) * spacing_m, np.full(n, 10.0)], axis=1)
+    return p + rng.uniform(-2, 2, (n, 3))
+
+
 def grid_config(n: int, base: dict, duration_s: float):
     """n vehicles on a jittered square grid, spacing 0.6 Delta (fixed density), 10 m up,
     ground at 0 (a short take-off), no obstacles."""
     from swarmctl import config
     tree = copy.deepcopy(base)
-    rng = np.random.default_rng(n)
-    side = int(np.ceil(np.sqrt(n)))
     spacing = 0.6 * tree["geometry"]["comm_radius_m"]
-    tree["vehicles"] = []
-    for k in range(n):
-        jitter = rng.uniform(-2, 2, 3)
-        tree["vehicles"].append({"id": k + 1, "start_enu_m": [(k % side) * spacing + jitter[0],
-                                                              (k // side) * spacing + jitter[1],
-                                                              10.0 + jitter[2]],
-                                 "flavour": "px4" if k % 2 == 0 else "ardupilot"})
+    tree["vehicles"] = [{"id": k + 1, "start_enu_m": [float(x) for x in p],
+                         "flavour": "px4" if k % 2 == 0 else "ardupilot"}
+                        for k, p in enumerate(grid_positions(n, spacing))]
     tree["formation"] = {"desired_m": spacing}
     tree["obstacles"] = []
     tree["sim"]["ground_z_m"] = 0.0
@@ -131,7 +134,7 @@ def measure_bus(n: int, rounds: int) -> dict:
     from swarmctl.bus.session import free_tcp_port, local_peer_spec, open_session
 
     base = yaml.safe_load(open(Path.cwd() / "configs/paper-6dof.yaml"))
-    cfg = grid_config(n, base, 10.0)
+    cfg = grid_config(min(n, 10), base, 10.0)      # geometry and bus settings only
     geo, bus_cfg = cfg.geometry, cfg.bus
     kw = {}
     if "cells" in inspect.signature(NeighbourBus).parameters and bus_cfg.spatial:
@@ -142,12 +145,12 @@ def measure_bus(n: int, rounds: int) -> dict:
     sessions = [open_session(local_peer_spec(ports[i], ports[:i])) for i in range(4)]
     clock = ManualClock(0.0)
     params = NeighbourParams(geo.comm_radius_m, geo.comm_radius_m, 10.0)
-    p0 = cfg.start_positions()
+    p0 = grid_positions(n, 0.6 * geo.comm_radius_m)   # ids 1..n: past 250 on the bus alone
 
     async def run() -> dict:
         buses = [NeighbourBus(sessions[k % 4], "scalebus", v, params, clock, queue_max=4096,
                               tick_s=3600.0,   # no pump: every drain below is timed
-                              **kw) for k, v in enumerate(cfg.vehicle_ids)]
+                              **kw) for k, v in enumerate(range(1, n + 1))]
         for b in buses:
             await b.__aenter__()
         try:
@@ -160,8 +163,10 @@ def measure_bus(n: int, rounds: int) -> dict:
             cpu = np.zeros(n)
             for _ in range(rounds):
                 clock.advance(0.02)
-                for b, p in zip(buses, p0):
+                for k, (b, p) in enumerate(zip(buses, p0)):
                     b.publish_own(clock.now_s(), tuple(p), (0.0, 0.0, 0.0))
+                    if k % 10 == 9:
+                        await asyncio.sleep(0.001)   # paced as 50 Hz vehicles would be
                 await asyncio.sleep(0.05 + n * 2e-4)      # let the round arrive
                 for k, b in enumerate(buses):
                     t0 = time.thread_time()
