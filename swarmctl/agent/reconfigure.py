@@ -277,6 +277,7 @@ class Schedule:
     to_m: dict
     slots_from: dict | None = None     # vehicle id -> slot offset c_i (a preset's, blended too)
     slots_to: dict | None = None
+    drop_slots: bool = False           # new d_ij without a layout: the slot term stops at start
 
     def slots_at(self, t_s: float) -> dict | None:
         if self.slots_to is None:
@@ -331,17 +332,28 @@ def plan(cfg: ScenarioCfg, vehicle_id: int, args: dict, now_s: float,
     table = distances_from_args(cfg, args)
     check_distances(cfg, table)
     slots_from = slots_to = None
+    drop_slots = False
+    off = None
     if args.get("preset") is not None:
         off = preset_offsets(cfg, args["preset"])
         check_preset_edges(cfg, off)
-        if current_slots:
+    elif args.get("shape") is not None:
+        # the offsets given are the new slots (centred): the d_ij are their distances
+        off = np.array([args["shape"][str(v)] if str(v) in args["shape"] else args["shape"][v]
+                        for v in cfg.vehicle_ids], float)
+        off -= off.mean(axis=0)
+    if current_slots:
+        if off is not None:
             slots_to = {vid: off[k] for k, vid in enumerate(cfg.vehicle_ids)}
             slots_from = {vid: np.asarray(current_slots[vid], float) for vid in slots_to}
+        else:
+            # distances without a layout: the old slots would pull against the new d_ij
+            drop_slots = True
     start, duration = timing_from_args(args, now_s)
     to_m = {other: table[pair_key(vehicle_id, other)] for other in cfg.vehicle_ids
             if other != vehicle_id}
     from_m = {other: float(current_m[other]) for other in to_m}
-    return Schedule(start, duration, from_m, to_m, slots_from, slots_to), table
+    return Schedule(start, duration, from_m, to_m, slots_from, slots_to, drop_slots), table
 
 
 def install(agent, schedule: Schedule) -> None:
@@ -368,6 +380,8 @@ def _tick(agent, t_s: float) -> None:
     slots = sched.slots_at(t_s)
     if slots is not None:
         agent.controller.set_slots(slots)
+    elif sched.drop_slots and t_s >= sched.start_s:
+        agent.controller.set_slots(None)
 
 
 __all__ = ["FormationError", "Schedule", "check_distances", "check_preset_edges", "check_realisable",

@@ -186,3 +186,25 @@ def test_stop_levels_only_a_stacked_formation():
     assert stop_level_z(spread, 5.0) is None
     assert stop_level_z(spread, 5.0, force=True) == pytest.approx(35.0 / 3)
     assert stop_level_z(stacked, None) is None
+
+
+def test_new_distances_without_a_layout_stop_the_slot_pull():
+    """`formation set --distance` on a shape's swarm: the old slots would pull against the new
+    d_ij, so the schedule drops them at its start; `--shape` offsets become the new slots
+    (centred), blended like the d_ij."""
+    from swarmctl.agent.controller import AgentController
+    from swarmctl.agent.reconfigure import plan
+
+    cfg = config.load(ROOT / "configs" / "ring10.yaml")
+    a = AgentController(cfg, 1)
+    current = {v: 22.0 for v in cfg.vehicle_ids if v != 1}
+    sched, _ = plan(cfg, 1, {"distance_m": 30.0, "duration_s": 5.0}, 0.0, current, a.slots)
+    assert sched.drop_slots and sched.slots_to is None
+    offs = {str(v): list(m) for v, m in zip(cfg.vehicle_ids, 1.1 * np.asarray(plan_offsets(cfg)))}
+    sched, _ = plan(cfg, 1, {"shape": offs, "duration_s": 5.0}, 0.0, current, a.slots)
+    assert not sched.drop_slots
+    assert sched.slots_at(10.0)[1] == pytest.approx(1.1 * np.asarray(plan_offsets(cfg))[0])
+
+
+def plan_offsets(cfg):
+    return plan(cfg).slots_enu_m
