@@ -133,3 +133,50 @@ def test_any_text_is_an_input_or_one_usage_error(t):
         assert str(e).startswith("--v: ")
     else:
         assert len(v) == 3 and all(math.isfinite(c) for c in v)
+
+
+def test_mavlink_udpin_peer_option_exactly():
+    """`udpin:HOST:PORT?peer=HOST:PORT` names the autopilot's address (udpin/udp only);
+    the refusals name the option, the bad value and the rule."""
+    ok = "udpin:0.0.0.0:14540?peer=127.0.0.1:14580"
+    assert inputs.mavlink_url(ok) == ok
+    assert inputs.mavlink_url("udp:h:1?peer=127.0.0.1:2") == "udp:h:1?peer=127.0.0.1:2"
+    for url, why in (
+            ("udpin:0.0.0.0:14540?peer=127.0.0.1:0",
+             "peer '127.0.0.1:0': expected HOST:PORT, e.g. 127.0.0.1:14580"),
+            ("udpin:0.0.0.0:14540?peer=no-such-host.invalid:1",
+             "peer 'no-such-host.invalid:1': unknown host 'no-such-host.invalid'"),
+            ("udpin:0.0.0.0:14540?baud=1", "unknown option 'baud=1' (known: peer=HOST:PORT)"),
+            ("tcp:h:5760?peer=127.0.0.1:2", "?peer= is for udpin links only"),
+            ("udpout:h:5760?peer=127.0.0.1:2", "?peer= is for udpin links only")):
+        with pytest.raises(UsageError) as e:
+            inputs.mavlink_url(url, "--link")
+        assert str(e.value).startswith(f"--link {url!r}: ") and str(e.value).endswith(why), \
+            str(e.value)
+    # the port is the last colon's (IPv6-ish hosts keep theirs)
+    assert inputs.mavlink_url("udpin:::1:14540") == "udpin:::1:14540"
+    with pytest.raises(UsageError, match=r"expected udpin:HOST:PORT"):
+        inputs.mavlink_url("udpin:h:1:x")
+    # a serial device: what is before the first comma, its baud after
+    assert inputs.mavlink_url("/dev/null,57600,8") == "/dev/null,57600,8"
+    assert inputs.mavlink_url("com3") == "com3" and inputs.mavlink_url("Com12,9600") == "Com12,9600"
+    with pytest.raises(UsageError, match="expected udpin:HOST:PORT, udpout"):
+        inputs.mavlink_url(":h:1")           # a separator without a link kind
+    with pytest.raises(UsageError, match="no such serial device /dev/nope$"):
+        inputs.mavlink_url("/dev/nope,1,2")
+
+
+def test_zenoh_endpoint_metadata_and_separators():
+    assert inputs.zenoh_endpoint("tcp/h:1?a=b?c#d") == "tcp/h:1?a=b?c#d"
+    assert inputs.zenoh_endpoint("tcp/h:1#x?y") == "tcp/h:1#x?y"
+    with pytest.raises(UsageError, match="expected PROTOCOL/HOST:PORT"):
+        inputs.zenoh_endpoint("tcp/?x")                  # a separator, no address
+    with pytest.raises(UsageError, match="expected PROTOCOL/HOST:PORT"):
+        inputs.zenoh_endpoint("serial/?x")               # any protocol needs an address
+    with pytest.raises(UsageError, match="expected PROTOCOL/HOST:PORT"):
+        inputs.zenoh_endpoint("h:1")                     # an address, no separator
+    assert inputs.vec3("1 ,2, 3", "--v") == [1.0, 2.0, 3.0]
+    e = RuntimeError("timed out at /x/y.rs:3..  ")
+    assert inputs.zenoh_error_text(e) == "timed out"
+    assert inputs.zenoh_error_text(RuntimeError(". leading dot kept")) == ". leading dot kept"
+    assert inputs.zenoh_error_text(RuntimeError("ends in X. ")) == "ends in X"
