@@ -390,6 +390,21 @@ class ScenarioCfg(_Model):
             dup = sorted({i for i in ids if ids.count(i) > 1})
             raise ValueError(f"vehicles: id {', '.join(map(str, dup))} used more than once "
                              f"(ids {ids})")
+        # mixed fleets: per-vehicle airframes are flown as given, except what the simulator
+        # and the bridge hold once per swarm (the attitude law) or all-or-nothing (motor lag,
+        # torque limits): a mixture would silently take one vehicle's value for all
+        afs = [v.airframe or self.airframe for v in self.vehicles]
+        for name, what in (("att_law", "the attitude law"), ("att_zeta1", "att_zeta1")):
+            vals = {getattr(a, name) for a in afs}
+            if len(vals) > 1:
+                raise ValueError(f"vehicles: airframes differ in {name} ({', '.join(map(str, sorted(vals)))}): "
+                                 f"{what} is one per swarm")
+        if len({a.motor_tau_s > 0 for a in afs}) > 1:
+            raise ValueError("vehicles: airframes mix motor_tau_s > 0 and 0: give every one a motor lag "
+                             "or none")
+        if len({a.torque_max_nm is None for a in afs}) > 1:
+            raise ValueError("vehicles: airframes mix torque_max_nm and none: give every one a limit "
+                             "or none")
         sh = self.formation.shape
         if sh is not None and sh.type == "custom" and len(sh.points_enu_m) != len(self.vehicles):
             raise ValueError(f"formation: shape custom has {len(sh.points_enu_m)} points for "

@@ -92,3 +92,19 @@ def test_config_refuses_shapes_it_could_not_hold():
         config.from_tree(_tree(shape={"type": "custom", "points_enu_m": [[0, 0, 0], [30, 0, 0]]}))
     with pytest.raises(config.ConfigError, match="spacing_m"):
         config.from_tree(_tree(shape={"type": "grid"}))
+
+
+def test_mixed_airframes_that_would_be_flown_as_one_are_refused():
+    """Per-vehicle airframes: the attitude law is one per swarm and motor lag / torque
+    limits are all-or-nothing in the model, so a mixture is refused instead of silently
+    flying one vehicle's value for all; differing masses and thrust limits are fine."""
+    tree = _tree(shape={"type": "line", "spacing_m": 30.0})
+    tree["vehicles"][1]["airframe"] = {"mass_kg": 1.2, "thrust_max_mg": 2.5}
+    cfg = config.from_tree(tree)
+    assert cfg.airframe_of(cfg.vehicles[1]).mass_kg == 1.2
+    tree["vehicles"][2]["airframe"] = {"att_law": "finite_time"}
+    with pytest.raises(config.ConfigError, match="att_law"):
+        config.from_tree(tree)
+    tree["vehicles"][2]["airframe"] = {"motor_tau_s": 0.0}
+    with pytest.raises(config.ConfigError, match="motor_tau_s"):
+        config.from_tree(tree)
