@@ -25,7 +25,11 @@ def register(sub) -> None:
     p.add_argument("--zenoh", action="append", default=[], metavar="ENDPOINT",
                    help="Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable)")
     p.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
-                   help="Zenoh endpoint to listen on (repeatable; default: none)")
+                   help="Zenoh endpoint to listen on (repeatable; default tcp/127.0.0.1:0, a "
+                        "free loopback port: Zenoh peers relay nothing for others, so an "
+                        "operator's `swarmctl watch` on this host reaches the health line "
+                        "by connecting to the monitor itself; listen on an interface for "
+                        "watches on other hosts)")
     p.add_argument("--out", help="output directory: events.jsonl, health.jsonl, summary.json, "
                                  "report.md, figures/ (default: none written)")
     p.add_argument("--duration", help="stop after this many seconds (default: until SIGINT)")
@@ -75,7 +79,9 @@ def _options(args, cfg):
                       bus_security=cfg.bus.security, config_path=args.config)
     warn_unsecured("monitor", [*args.listen, *args.zenoh, cfg.bus.router], secured)
     return MonitorOptions(security=secured.spec if secured else None,
-                          connect=tuple(args.zenoh), listen=tuple(args.listen),
+                          connect=tuple(args.zenoh),
+                          listen=tuple(args.listen) or (() if cfg.bus.router
+                                                        else ("tcp/127.0.0.1:0",)),
                           out_dir=args.out, duration_s=duration, rate_hz=rate,
                           record_hz=record, stale_s=inputs.positive(args.stale, "--stale"),
                           alert_fraction=fraction, http=http, router=cfg.bus.router)
@@ -111,7 +117,7 @@ def cmd_monitor(args) -> int:
 
         def ready(mon):
             print(f"swarmctl monitor: swarm {cfg.swarm.name}: observing on "
-                  f"{', '.join(opts.connect + opts.listen) or cfg.bus.router}; health on "
+                  f"{', '.join(opts.connect) or cfg.bus.router}; health on "
                   f"swarmctl/{cfg.swarm.name}/health", flush=True)
         return await run_monitor(cfg, opts, stop, ready)
 
