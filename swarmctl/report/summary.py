@@ -336,26 +336,34 @@ ALTITUDE_SETTLE_S = 10.0
 
 
 def mission_stats(rec: Recording) -> dict | None:
-    """Tracking of the virtual leader r(t): the centroid's distance to it (largest after
-    ``MISSION_SETTLE_S``, final), the route flown (length of r(t)) and, in level flight,
-    the largest |z_i - r_z| after ``ALTITUDE_SETTLE_S``."""
+    """Tracking of the virtual leader r(t) up to the first accepted stop or land command:
+    the centroid's distance to it (largest after ``MISSION_SETTLE_S``, final), the route
+    flown (length of r(t)) and, in level flight, the largest |z_i - r_z| after
+    ``ALTITUDE_SETTLE_S``."""
     ref = rec.reference_p_enu_m
     if ref is None:
         return None
-    t = rec.t_s
-    err = np.linalg.norm(rec.p_enu_m.mean(axis=1) - ref, axis=1)
+    # up to the first accepted stop or land: after it the vehicles leave the reference
+    ends = [float(e["t_s"]) for e in rec.events if e.get("kind") == "command"
+            and "accepted" in str(e.get("text", "")) and any(
+                f": {c} " in str(e.get("text", "")) for c in ("stop", "land"))]
+    keep = rec.t_s < min(ends) if ends else np.ones(rec.t_s.shape, bool)
+    if not keep.any():
+        return None
+    t, ref, p = rec.t_s[keep], ref[keep], rec.p_enu_m[keep]
+    err = np.linalg.norm(p.mean(axis=1) - ref, axis=1)
     late = t >= MISSION_SETTLE_S
     out = {"settle_s": MISSION_SETTLE_S,
            "route_flown_m": _f(np.linalg.norm(np.diff(ref, axis=0), axis=1).sum()),
            "tracking_error_max_m": _f(err[late].max()) if late.any() else None,
            "t_tracking_error_max_s": _f(t[late][err[late].argmax()]) if late.any() else None,
            "tracking_error_final_m": _f(err[-1]),
+           "until_s": _f(t[-1]),          # the last sample judged (before a stop / land)
            "altitude_error_max_m": None}
     if rec.reference_level:
         formed = t >= ALTITUDE_SETTLE_S
         if formed.any():
-            out["altitude_error_max_m"] = _f(np.abs(rec.p_enu_m[formed, :, 2]
-                                                    - ref[formed, None, 2]).max())
+            out["altitude_error_max_m"] = _f(np.abs(p[formed, :, 2] - ref[formed, None, 2]).max())
         out["altitude_settle_s"] = ALTITUDE_SETTLE_S
     return out
 

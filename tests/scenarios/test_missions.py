@@ -147,6 +147,12 @@ def test_report_follows_the_mission(flown, tmp_path):
     assert m["altitude_error_max_m"] < 0.5
     back = Recording.load_npz(rec.save_npz(tmp_path / "r.npz"))
     assert np.array_equal(back.reference_p_enu_m, rec.reference_p_enu_m) and back.reference_level
+    import dataclasses
+    stopped = dataclasses.replace(rec, events=[{"t_s": 30.0, "kind": "command", "text":
+                                                "vehicle 1: stop {} from operator [x] accepted: ..."}])
+    m_stop = summarize(stopped)["mission"]                  # judged up to the accepted stop
+    assert m_stop["until_s"] < 30.0
+    assert m_stop["tracking_error_final_m"] == pytest.approx(err[rec.t_s < 30.0][-1])
     fig = fig_mission(rec)
     assert fig is not None and len(fig.axes) == 4          # route, error (+ progress axis), altitude
     assert "## Mission (virtual leader)" in render_report(summary, [], tmp_path)
