@@ -185,6 +185,9 @@ def cmd_agent(args) -> int:
                        router=cfg.bus.router, security=secured.spec if secured else None)
     warn_unsecured("agent", [args.listen, *args.zenoh, cfg.bus.router], secured)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
+    from ..link.wire import exposure_warning
+    if (why := exposure_warning(url, bool(vcfg.signing_key_file), vcfg.autopilot_addr)):
+        logging.warning("vehicle %d: %s", args.vehicle, why)
     stopped = {}
 
     async def main() -> None:

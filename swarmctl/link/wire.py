@@ -87,3 +87,21 @@ def is_autopilot_heartbeat(msg, sysid: int | None) -> bool:
             and msg.get_srcSystem() != 0 and msg.autopilot != MAV_AUTOPILOT_INVALID
             and (sysid is None or msg.get_srcSystem() == sysid))
 
+
+
+def exposure_warning(url: str, signed: bool, peer: str | None = None) -> str | None:
+    """What to warn about a link listening beyond loopback without signing (None: nothing):
+    a udpin link without a given peer is taken by whoever speaks first, and without
+    signing anyone who reaches the autopilot's address is believed."""
+    base, opts = split_url(url)
+    kind, _, rest = base.partition(":")
+    if kind not in ("udpin", "udp") or signed:
+        return None
+    host = rest.rpartition(":")[0]
+    if host.startswith("127.") or host in ("localhost", "::1"):
+        return None
+    who = ("the first sender of an autopilot HEARTBEAT is taken as the vehicle"
+           if peer is None and "peer" not in opts else
+           "frames from the autopilot's address are believed unchecked")
+    return (f"MAVLink link {url} listens beyond loopback without signing: {who}; "
+            "set vehicles[].signing_key_file (docs/security.md)")

@@ -179,3 +179,18 @@ def test_status_line_carries_what_was_refused():
     bad = codec.encode_status(st).replace(b'"unsigned":3', b'"unsigned":-3')
     with pytest.raises(codec.DecodeError):
         codec.decode_status(bad)
+
+
+def test_an_exposed_unsigned_udpin_link_is_warned_about():
+    """`swarmctl agent` warns when its udpin link listens beyond loopback without
+    signing (taken by the first autopilot HEARTBEAT without a peer; believed unchecked
+    with one); loopback, signed and client (tcp:) links get no warning."""
+    from swarmctl.link.wire import exposure_warning
+    assert "first sender" in exposure_warning("udpin:0.0.0.0:14540", signed=False)
+    assert "believed unchecked" in exposure_warning("udpin:0.0.0.0:14540", False,
+                                                    peer="10.0.0.2:14580")
+    assert "believed unchecked" in exposure_warning("udpin:0.0.0.0:14540?peer=10.0.0.2:14580",
+                                                    False)
+    assert exposure_warning("udpin:127.0.0.1:14540", False) is None
+    assert exposure_warning("udpin:0.0.0.0:14540", True) is None
+    assert exposure_warning("tcp:192.0.2.1:5760", False) is None
