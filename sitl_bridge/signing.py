@@ -18,7 +18,7 @@ SETUP_SIGNING (#256) addressed to the vehicle sets the key and the timestamp
 gets here signed with the current key (it is not on either list), so a key is
 changed or removed only by whoever holds it; with signing off, the first one
 wins (trust on first use, as both autopilots). While armed it is refused, as
-both do (ArduPilot: "ERROR: Won't setup signing when armed").
+ArduPilot does ("ERROR: Won't setup signing when armed"), for both flavours.
 """
 from __future__ import annotations
 
