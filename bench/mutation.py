@@ -46,7 +46,11 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
                                              "tests/operator/test_inputs_properties.py")),
     "bridge_flavours": ("sitl_bridge/flavours.py", ("tests/sitl_bridge/test_px4_flavour.py",
                                                    "tests/sitl_bridge/test_ardupilot_flavour.py",
-                                                   "tests/sitl_bridge/test_ardupilot_modes.py")),
+                                                   "tests/sitl_bridge/test_ardupilot_modes.py",
+                                                   "tests/sitl_bridge/test_ground_station.py",
+                                                   "tests/sitl_bridge/test_telemetry_and_runtime.py",
+                                                   "tests/sitl_bridge/test_robustness.py",
+                                                   "tests/sitl_bridge/test_bridge_packets.py")),
 }
 
 
