@@ -20,7 +20,6 @@ delete ``swarmctl/__pycache__/*.nb*``.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 
 import numba
 import numpy as np
