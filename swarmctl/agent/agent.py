@@ -91,6 +91,9 @@ class AgentOptions:
     safe_exit: bool = False              # on exit: hold if airborne, disarm on the ground
     provision_signing: bool = False      # give the autopilot the signing key (SETUP_SIGNING)
     command_verifier: object = None      # security.signing.CommandVerifier: signed commands only
+    # lockstep runs only (one simulated clock for all): wait up to this long (wall) for the
+    # neighbours' states of the previous frame before each step (bus.wait_for_frame); 0: never
+    bus_sync_s: float = 0.0
 
 
 class Agent:
@@ -358,6 +361,8 @@ class Agent:
             if next_t is not None and t < next_t - 0.25 * dt:
                 continue
             next_t = t + dt if next_t is None or t > next_t + dt else next_t + dt
+            if self.options.bus_sync_s > 0.0:
+                await self.bus.wait_for_frame(t, dt, self.options.bus_sync_s)
             rx_s = self.link.position_rx_perf_s
             wall0 = time.perf_counter()
             self._control_tick(st, t, dt)

@@ -35,6 +35,9 @@ from .recorder import RunRecorder
 from .lifecycle import Phase
 
 log = logging.getLogger(__name__)
+# the bound of an agent's wait for its neighbours' previous-frame states in a lockstep run
+# (wall time; the delivery takes ~0.1-1 ms, so only a loaded host ever waits this long)
+LOCKSTEP_BUS_SYNC_S = 0.2
 
 
 @dataclass(frozen=True)
@@ -227,7 +230,9 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
                                                  record_latency=opts.record_latency,
                                                  link_timeout_s=opts.link_timeout_s,
                                                  clock=lambda: bridge.t_s, auto_arm=auto_arm,
-                                                 command_verifier=secured and secured.verifier)))
+                                                 command_verifier=secured and secured.verifier,
+                                                 bus_sync_s=LOCKSTEP_BUS_SYNC_S if opts.lockstep
+                                                 else 0.0)))
             obstacle_pub = ObstaclePublisher(hub, cfg.swarm.name)
             # every frame from here on, the take-off included (not before every agent exists:
             # the bridge runs frames while they are created)

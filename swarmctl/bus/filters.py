@@ -283,6 +283,9 @@ class NeighbourTable:
         self.params = params
         self.clock: Clock = clock or MonotonicClock()
         self.counters = BusCounters()
+        # sender id -> newest vehicle time it sent, before any filter (what arrived, not what
+        # is delivered): NeighbourBus.wait_for_frame waits on it in lockstep runs
+        self.sent_t_s: dict[int, float] = {}
         self._own_p: tuple[float, float, float] | None = None
         self._link = LinkModel(params.link)
         self._guard = ReplayGuard(params.replay_forget_s)
@@ -319,6 +322,8 @@ class NeighbourTable:
         try:
             if pk.kind == "state":
                 item: object = codec.decode_vehicle_state(payload, expected_id=int(pk.ident))
+                if item.t_s > self.sent_t_s.get(item.vehicle_id, -math.inf):
+                    self.sent_t_s[item.vehicle_id] = item.t_s
             else:
                 item = codec.decode_obstacle_state(payload, expected_id=pk.ident)
         except DecodeError as e:

@@ -241,6 +241,27 @@ class NeighbourBus:
             if time.monotonic() - self._last_process_s >= self.tick_s:   # else the agent just did
                 self.process()
 
+    async def wait_for_frame(self, t_s: float, period_s: float, max_wall_s: float) -> bool:
+        """Lockstep runs: wait (at most ``max_wall_s`` of wall time) until every vehicle
+        heard sending in the last two periods has sent a state of the previous period
+        or newer (arrived, whatever the filters then do with it), then ``process()``.
+
+        Zenoh delivers on wall time while a lockstep world's time runs as fast as the
+        agents step, so a delivery delayed by load would be seconds of vehicle time
+        old, and neighbours expired for no physical reason. Cannot deadlock: each
+        agent publishes its state right after its setpoint, before the frame can end.
+        Returns False when the bound ran out."""
+        deadline = time.monotonic() + max_wall_s
+        newest = self.table.sent_t_s
+        while True:
+            self.process()
+            late = [t for t in newest.values() if t_s - 2.5 * period_s <= t < t_s - 1.5 * period_s]
+            if not late or self.session_lost:
+                return True
+            if time.monotonic() >= deadline:
+                return False
+            await asyncio.sleep(0.0002)
+
     # ---------------------------------------------------------- send side
     def set_own_position(self, p_enu_m) -> None:
         """Where this vehicle is now (gates range dropout of what it hears; in the spatial
