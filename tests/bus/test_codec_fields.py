@@ -307,5 +307,6 @@ def test_edges_the_first_pass_left_open():
     g = ReplayGuard()
     g.check(1, 10, 1.0, 0.0)
     g.forget(1)                                                # a sender known to restart
+    g.forget(99)                                               # one never heard: nothing to do
     g.check(1, 0, 0.0, 0.1)
     assert _reason(g.check, 1, 0, 0.0, 0.2) == (R.SEQ_REPLAY, "0 <= 0")
