@@ -1,4 +1,4 @@
-"""Property test (hypothesis) of the config validator (swarmctl/config.py): any
+"""Property test (hypothesis) of the config validator (swarmctl/config/): any
 `--set key=value` on a real config, any value at any field, gives a validated
 config or ONE ConfigError line naming the file (what the CLI prints as
 `swarmctl: error: ...`, exit 2) — never another exception."""

@@ -1,4 +1,4 @@
-"""Scenario configuration: pydantic models, YAML loading and validation.
+"""Scenario configuration: the pydantic models of every section (types, units, ranges).
 
 Loaded and validated once at the edge. Every refusal names the file and the
 field. Beyond types and units, a config must satisfy the paper's
@@ -7,17 +7,13 @@ Assumption 1 (the initial graph (6) is connected) and Assumption 2
 """
 from __future__ import annotations
 
-import copy
 import math
-from pathlib import Path
 from typing import Literal, Union
 
 import numpy as np
-import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from .control import graph
-from .control.position import ControlGains, Geometry
+from ..control.position import ControlGains, Geometry
 
 G_MPS2 = 9.81
 
@@ -438,7 +434,7 @@ class ScenarioCfg(_Model):
         sh = self.formation.shape
         if sh is None:
             return None
-        from .control.shapes import slot_offsets
+        from ..control.shapes import slot_offsets
         return slot_offsets(sh.type, len(self.vehicles), sh.spacing_m, math.radians(sh.heading_deg),
                             sh.points_enu_m)
 
@@ -446,7 +442,7 @@ class ScenarioCfg(_Model):
         ids = self.vehicle_ids
         off = self.slot_offsets()
         if off is not None:
-            from .control.shapes import desired_from_offsets
+            from ..control.shapes import desired_from_offsets
             d = desired_from_offsets(off, np.asarray(pairs_i, int), np.asarray(pairs_j, int),
                                      self.geometry.comm_radius_m)
         else:
@@ -456,203 +452,3 @@ class ScenarioCfg(_Model):
             if key in self.formation.pairs:
                 d[k] = self.formation.pairs[key]
         return d
-
-
-def _set_dotted(tree: dict, dotted: str, value):
-    keys = dotted.split(".")
-    node = tree
-    for k in keys[:-1]:
-        if isinstance(node, list):
-            node = node[int(k)]
-        else:
-            node = node.setdefault(k, {})
-    last = keys[-1]
-    if isinstance(node, list):
-        node[int(last)] = value
-    else:
-        node[last] = value
-
-
-def parse_override(text: str):
-    """``key=value`` of ``--set``; the value is parsed as YAML (numbers, lists, bools)."""
-    if "=" not in text:
-        raise ConfigError(f"--set {text!r}: expected key=value")
-    key, raw = text.split("=", 1)
-    try:
-        value = yaml.safe_load(raw)
-    except yaml.YAMLError as exc:
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]   # one line
-        raise ConfigError(f"--set {key}: cannot parse value {raw!r}: {problem}") from None
-    return key.strip(), value
-
-
-def load(path: str | Path, case: str | None = None, overrides: list[str] = ()) -> ScenarioCfg:
-    """Read, apply the case and ``--set`` overrides, validate. Raises ConfigError."""
-    path = Path(path)
-    try:
-        tree = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such file") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(_yaml_error(path, exc)) from None
-    if not isinstance(tree, dict):
-        raise ConfigError(f"{path}: top level must be a mapping")
-    return from_tree(tree, str(path), case, overrides)
-
-
-def _yaml_error(path: Path, exc: yaml.YAMLError) -> str:
-    """``file:line:column: problem`` (1-based, as editors count) in one line."""
-    mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
-    problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-    context = getattr(exc, "context", None)
-    where = f"{path}:{mark.line + 1}:{mark.column + 1}" if mark is not None else str(path)
-    return f"{where}: not valid YAML: {problem}" + (f" ({context})" if context else "")
-
-
-def _validation_error(source: str, tree: dict, err: dict) -> str:
-    """One line: file, field (list entries also by their id), problem."""
-    loc = list(err["loc"])
-    msg = err["msg"]
-    if err["type"] == "missing" and loc and isinstance(loc[-1], int):   # a short vector
-        loc, msg = loc[:-1], "expected 3 numbers [x, y, z]"
-    where = ".".join(str(x) for x in loc)
-    if len(loc) >= 2 and loc[0] in ("vehicles", "obstacles") and isinstance(loc[1], int):
-        try:
-            ident = tree[loc[0]][loc[1]].get("id")
-        except (AttributeError, IndexError, KeyError, TypeError):
-            ident = None
-        if ident is not None:
-            where += f" ({'vehicle' if loc[0] == 'vehicles' else 'obstacle'} id {ident})"
-    if err["type"] == "finite_number":
-        msg = f"{err['input']!r} is not a finite number"
-    elif msg.startswith("Value error, "):
-        msg = msg[len("Value error, "):]
-    return f"{source}: {where}: {msg}" if where else f"{source}: {msg}"
-
-
-def from_tree(tree: dict, source: str = "<config>", case: str | None = None,
-              overrides: list[str] = ()) -> ScenarioCfg:
-    tree = copy.deepcopy(tree)
-    cases = tree.get("cases", {}) or {}
-    chosen = case or tree.get("default_case")
-    if chosen is not None:
-        if chosen not in cases:
-            raise ConfigError(f"{source}: case {chosen!r} not defined (cases: {sorted(cases)})")
-        for key, value in cases[chosen].items():
-            _set_dotted(tree, key, value)
-        tree["case"] = chosen
-    for text in overrides:
-        key, value = parse_override(text)
-        try:
-            _set_dotted(tree, key, value)
-        except (KeyError, IndexError, ValueError, TypeError):
-            raise ConfigError(f"{source}: --set {key}: no such field") from None
-    _resolve_key_files(tree, source)
-    try:
-        cfg = ScenarioCfg.model_validate(tree)
-    except ValidationError as exc:
-        raise ConfigError(_validation_error(source, tree, exc.errors()[0])) from None
-    check_assumptions(cfg, source)
-    _check_key_files(cfg, source)
-    return cfg
-
-
-def _resolve_key_files(tree: dict, source: str) -> None:
-    """vehicles[].signing_key_file relative to the config file's folder."""
-    base = Path(source).parent if Path(source).is_file() else None
-    for v in tree.get("vehicles") or []:
-        f = v.get("signing_key_file") if isinstance(v, dict) else None
-        if base is not None and isinstance(f, str) and f and not Path(f).is_absolute():
-            v["signing_key_file"] = str(base / f)
-
-
-def _check_key_files(cfg: ScenarioCfg, source: str) -> None:
-    from .signing_key import SigningKeyError, load_key
-    for i, v in enumerate(cfg.vehicles):
-        if v.signing_key_file is not None:
-            try:
-                load_key(v.signing_key_file)
-            except SigningKeyError as exc:
-                raise ConfigError(f"{source}: vehicles.{i}.signing_key_file (vehicle id {v.id}): "
-                                  f"{exc}") from None
-
-
-def holdable_distances(cfg: ScenarioCfg) -> tuple[float, str, float, str]:
-    """(lo, lo_name, hi, hi_name): every d_ij must be > lo, every linked pair's < hi.
-
-    With the safety layer the loop holds what its barriers allow: pairs beyond
-    delta + eps + margin, initial edges within Delta - eps - margin (at rest on
-    d_ij every barrier is inactive, so the law of (12) converges there as in
-    Theorem 1). The paper's law alone: Assumption 2 (delta < d_ij < Delta).
-    """
-    geo, sc = cfg.geometry, cfg.controller.safety
-    if sc.mode == "cbf":
-        return (geo.min_separation_m + geo.eps_m + sc.margin_m,
-                "delta + eps + safety.margin_m, the closest the safety layer lets a pair come",
-                geo.comm_radius_m - geo.eps_m - sc.margin_m,
-                "Delta - eps - safety.margin_m, the longest the safety layer lets an initial edge get")
-    return (geo.min_separation_m, "delta (Assumption 2)", geo.comm_radius_m,
-            "Delta (Assumption 2)")
-
-
-def check_assumptions(cfg: ScenarioCfg, source: str = "<config>") -> None:
-    """Assumptions 1 and 2 of the paper on the initial positions."""
-    geo = cfg.geometry
-    p = cfg.start_positions()
-    n = len(p)
-    ids = cfg.vehicle_ids
-    i, j = graph.all_pairs(n)
-    dist = np.linalg.norm(p[i] - p[j], axis=1)
-    d = cfg.desired_pair_m(i, j)
-    for k in np.flatnonzero(dist <= geo.min_separation_m + geo.eps_m):
-        raise ConfigError(f"{source}: vehicles: {ids[i[k]]} and {ids[j[k]]} start "
-                          f"{dist[k]:.2f} m apart, inside min_separation_m + eps_m")
-    lo, lo_name, hi, hi_name = holdable_distances(cfg)
-    for k in np.flatnonzero(d <= lo):
-        raise ConfigError(f"{source}: formation: d_{ids[i[k]]}-{ids[j[k]]} = {d[k]:g} m must be > "
-                          f"{lo:g} m = {lo_name}")
-    linked = graph.in_band(dist, geo.min_separation_m, geo.comm_radius_m, geo.eps_m)
-    if cfg.formation.shape is not None:
-        check_shape(cfg, source, i, j, linked)
-    for k in np.flatnonzero(linked & (d >= hi)):
-        raise ConfigError(f"{source}: formation: d_{ids[i[k]]}-{ids[j[k]]} = {d[k]:g} m must be < "
-                          f"{hi:g} m = {hi_name}, for linked pairs")
-    if n > 1 and not graph.is_connected(n, i[linked], j[linked]):
-        raise ConfigError(f"{source}: vehicles: the initial graph (6) is not connected "
-                          f"(Assumption 1); comm_radius_m = {geo.comm_radius_m} m")
-    for o in cfg.obstacles:
-        start = np.asarray(o.path.points_enu_m[0] if o.path.type == "waypoints"
-                           else o.path.start_enu_m, float)
-        gap = np.linalg.norm(p - start, axis=1) - o.radius_m
-        for k in np.flatnonzero(gap <= geo.obstacle_min_separation_m):
-            raise ConfigError(f"{source}: obstacles: {o.id} starts {max(gap[k], 0.0):.2f} m from "
-                              f"vehicle {ids[k]}'s start, inside obstacle_min_separation_m = "
-                              f"{geo.obstacle_min_separation_m} m (delta_o)")
-    if cfg.controller.beta_n <= 0 and cfg.controller.alpha4 <= 0:
-        raise ConfigError(f"{source}: controller: beta_n and alpha4 cannot both be 0")
-
-
-def check_shape(cfg: ScenarioCfg, source: str, i, j, linked) -> None:
-    """A shape is held when its own graph (slots within Delta) is connected and every one of
-    its edges is an initial edge (only those attract); a pair linked at the start that the
-    shape puts beyond the holdable bound could only be held by breaking the link."""
-    from .control.shapes import pair_distances
-    sh, geo, ids = cfg.formation.shape, cfg.geometry, cfg.vehicle_ids
-    n = len(ids)
-    c = cfg.slot_offsets()
-    slot_d = pair_distances(c, i, j)
-    lo, lo_name, hi, hi_name = holdable_distances(cfg)
-    edge = slot_d < geo.comm_radius_m
-    what = f"formation.shape ({sh.type}{'' if sh.spacing_m is None else f', spacing {sh.spacing_m:g} m'})"
-    if n > 1 and not graph.is_connected(n, i[edge], j[edge]):
-        raise ConfigError(f"{source}: {what}: its slots are not connected within comm_radius_m "
-                          f"= {geo.comm_radius_m:g} m (the formed shape would lose its graph)")
-    for k in np.flatnonzero(edge & ~linked):
-        raise ConfigError(f"{source}: {what}: vehicles {ids[i[k]]} and {ids[j[k]]} are "
-                          f"{slot_d[k]:.2f} m apart in the shape but not linked at the start "
-                          f"(only initial edges attract): start them within "
-                          f"comm_radius_m = {geo.comm_radius_m:g} m")
-    for k in np.flatnonzero(linked & (slot_d >= hi)):
-        raise ConfigError(f"{source}: {what}: vehicles {ids[i[k]]} and {ids[j[k]]} start linked "
-                          f"but the shape puts them {slot_d[k]:.2f} m apart, not < {hi:g} m = "
-                          f"{hi_name}: start them farther apart or change the shape")
