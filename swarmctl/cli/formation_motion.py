@@ -13,8 +13,8 @@ from .inputs import number as _float, vec3 as _vec3
 
 
 def _send(args, command, payload, precheck=None):
-    from .operator import _send as send
-    return send(args, command, payload, precheck=precheck)
+    from .send import send_command
+    return send_command(args, command, payload, precheck=precheck)
 
 
 def reference_send(args, command: str, payload: dict) -> int:

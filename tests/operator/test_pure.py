@@ -340,7 +340,7 @@ def test_health_line_counts_vehicles_on_hold():
 # --- operator input rules (CLI and agents) and repeats -------------------------------
 from swarmctl.bus.codec import CommandReply  # noqa: E402
 from swarmctl.bus.commands import CommandArgsError, check_args  # noqa: E402
-from swarmctl.cli import inputs, operator as op  # noqa: E402
+from swarmctl.cli import inputs, operator as op, send  # noqa: E402
 from swarmctl.cli.errors import UsageError  # noqa: E402
 
 
@@ -397,16 +397,16 @@ def _reply(accepted, reason, phase):
 def test_repeats_read_the_same_for_every_command(capsys):
     """land while landing (the agent refuses: not applicable) and stop while landing (the
     agent accepts a no-op) are both repeats: the same words, exit 0; a real refusal is 1."""
-    assert op._report("land", [(1, _reply(False, "land does not apply in phase land", "land"))]) == 0
-    assert op._report("stop", [(1, _reply(True, "already land", "land"))]) == 0
-    assert op._report("hold", [(2, _reply(False, "hold does not apply in phase hold", "hold"))]) == 0
+    assert send.report_replies("land", [(1, _reply(False, "land does not apply in phase land", "land"))]) == 0
+    assert send.report_replies("stop", [(1, _reply(True, "already land", "land"))]) == 0
+    assert send.report_replies("hold", [(2, _reply(False, "hold does not apply in phase hold", "hold"))]) == 0
     out = capsys.readouterr().out.splitlines()
     assert out == ["vehicle 1: land: already land (nothing to do)",
                    "vehicle 1: stop: already land (nothing to do)",
                    "vehicle 2: hold: already hold (nothing to do)"]
-    assert op._report("resume", [(1, _reply(False, "resume does not apply in phase land",
+    assert send.report_replies("resume", [(1, _reply(False, "resume does not apply in phase land",
                                             "land"))]) == 1
-    assert op._report("land", [(1, None)]) == 1
+    assert send.report_replies("land", [(1, None)]) == 1
 
 
 @pytest.mark.parametrize("text,ok", [
