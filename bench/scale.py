@@ -199,7 +199,7 @@ def measure_in(tree: Path, n: int, duration_s: float, bus_rounds: int = 0) -> di
                          capture_output=True, text=True, timeout=7200)
     if out.returncode != 0:
         tail = (out.stderr.strip().splitlines() or ["?"])[-1]
-        return {"n": n, "error": tail}
+        return {"n": n, "error": tail.replace("|", "/")[:300]}   # one table cell
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
