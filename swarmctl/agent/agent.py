@@ -11,8 +11,6 @@ import asyncio
 import logging
 import math
 import time
-from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
@@ -25,7 +23,6 @@ from ..bus.commands import serve_commands
 from ..bus.neighbours import NeighbourBus
 from ..config import G_MPS2, ScenarioCfg
 from ..control import graph
-from ..control.thrust import setpoint_from_force_one
 from ..frames import euler_zyx_to_rot, quat_ned_frd_from_euler_enu_flu
 from ..link import packets as pk
 from ..link.errors import VehicleLinkError
@@ -34,66 +31,19 @@ from ..link.vehicle import DEFAULT_STREAMS_HZ, VehicleLink
 from ..signing_key import load_key
 from .controller import AgentController, AgentSetpoint, HeardNeighbour, HeardObstacle
 from . import ground
+from .handover import hold_setpoint, invariant_breaches
 from .hover import HoverThrottle
 from .lifecycle import Event, FaultPolicy, Phase, next_phase
 from .rejoin import RejoinTracker
+from .options import AgentOptions, AgentStats, VehicleClock
 from .status import vehicle_status
 
-# The hand-over hover's position hold (1/s^2, 1/s): critically damped at 2 rad/s, well
-# inside the attitude loop's bandwidth; 2 s of it take a 0.1 m/s drift to ~1 cm.
-HOVER_HOLD_KP = 4.0
-HOVER_HOLD_KD = 4.0
 # What the agent reads at the control rate, and streams it does not use switched
 # off on its link (PX4 sends them by default; one link's streams only).
 AGENT_STREAMS_HZ = {**DEFAULT_STREAMS_HZ, pk.MSG_ATTITUDE: 0.0, pk.MSG_ATTITUDE_TARGET: 0.0,
                     pk.MSG_VFR_HUD: 0.0}
 
 log = logging.getLogger(__name__)
-
-
-class VehicleClock:
-    """Vehicle time (s) of the autopilot's latest telemetry, for the bus' ages."""
-
-    def __init__(self, link: VehicleLink):
-        self._link = link
-        self._wall0 = time.monotonic()
-
-    def now_s(self) -> float:
-        t = self._link.vehicle_time_s() if self._link.flavour is not None else None
-        return t if t is not None else time.monotonic() - self._wall0
-
-
-@dataclass
-class AgentStats:
-    control_steps: int = 0
-    saturated_steps: int = 0
-    safety_active_steps: int = 0                    # steps the safety layer changed u
-    setpoints_sent: int = 0
-    last_setpoint_wall_s: float | None = None
-    hover_estimate: float | None = None             # in-flight hover throttle (agent/hover.py)
-    latency_s: list = field(default_factory=list)   # state received -> setpoint sent (wall)
-    compute_s: list = field(default_factory=list)   # agent woken -> setpoint sent (wall)
-
-
-@dataclass(frozen=True)
-class AgentOptions:
-    mavlink_url: str
-    allow_param_set: bool | None = None   # None: the config's mission.allow_param_set
-    tlog_path: str | None = None
-    connect_timeout_s: float = 30.0
-    record_latency: bool = False
-    link_timeout_s: float = 3.0          # s without HEARTBEAT = autopilot link lost
-    baud: int = 57600                    # serial links only
-    # the link's clock (seconds): wall time, or the simulator's time when the world
-    # is simulated in the same process (`swarmctl run`)
-    clock: Callable[[], float] = time.monotonic
-    auto_arm: bool | None = None         # None: the config's mission.auto_arm, else off
-    safe_exit: bool = False              # on exit: hold if airborne, disarm on the ground
-    provision_signing: bool = False      # give the autopilot the signing key (SETUP_SIGNING)
-    command_verifier: object = None      # security.signing.CommandVerifier: signed commands only
-    # lockstep runs only (one simulated clock for all): wait up to this long (wall) for the
-    # neighbours' states of the previous frame before each step (bus.wait_for_frame); 0: never
-    bus_sync_s: float = 0.0
 
 
 class Agent:
@@ -406,14 +356,11 @@ class Agent:
             # vehicles then engage from rest at the points the autopilots held, whenever
             # each one's t_go falls (Zenoh's delivery decides which frame that is), and
             # an estimator transient cannot drift them apart before (12) acts.
-            a = -HOVER_HOLD_KP * (np.asarray(st.p_enu_m) - p_hold) - HOVER_HOLD_KD * np.asarray(
-                st.v_enu_mps)
-            u, _, euler, _, _ = setpoint_from_force_one(self.mass_kg * a, self.mass_kg, yaw,
-                                                        self.controller.limits)
+            force, euler = hold_setpoint(st.p_enu_m, st.v_enu_mps, p_hold, self.mass_kg, yaw,
+                                         self.controller.limits)
             h = self._hover_sample(st, t)          # the estimator learns during the hover too
-            force = u + np.array([0.0, 0.0, self.mass_kg * G_MPS2])
-            r_des = euler_zyx_to_rot(euler)
-            thrust = self.link.thrust_from_force(force, self.mass_kg, r_des, hover_thrust=h)
+            thrust = self.link.thrust_from_force(force, self.mass_kg, euler_zyx_to_rot(euler),
+                                                 hover_thrust=h)
             self.link.send_attitude_target(q_ned_frd=quat_ned_frd_from_euler_enu_flu(*euler),
                                            thrust_norm=thrust)
             self._hover_sent(thrust, st)
@@ -471,17 +418,10 @@ class Agent:
 
     def _check_invariants(self, p, nbs, obs, floor_margin_m: float = math.inf) -> None:
         geo = self.cfg.geometry
-        if floor_margin_m <= 0.0:
-            self._breach(f"{floor_margin_m + self.cfg.mission.min_height_m:.2f} m above home, "
-                         f"at or below min_height_m = {self.cfg.mission.min_height_m} m")
-        for nb in nbs:
-            d = math.dist(nb.p_enu_m, p)
-            if d <= geo.min_separation_m:
-                self._breach(f"pair {self.vehicle_id}-{nb.vehicle_id} at {d:.2f} m <= delta")
-        for o in obs:
-            d = math.dist(o.p_enu_m, p)
-            if d <= geo.obstacle_min_separation_m:
-                self._breach(f"obstacle {o.obstacle_id} at {d:.2f} m <= delta_o")
+        for text in invariant_breaches(self.vehicle_id, p, nbs, obs, geo.min_separation_m,
+                                       geo.obstacle_min_separation_m, floor_margin_m,
+                                       self.cfg.mission.min_height_m):
+            self._breach(text)
 
     def _breach(self, text: str) -> None:
         self._log("invariant_breach", text)

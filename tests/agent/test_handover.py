@@ -1,0 +1,44 @@
+"""The hand-over hold and the agent's own invariant checks (agent/handover.py).
+
+Facts: at the hold point and at rest the hold asks for exactly m g, level, at the
+given heading; displaced, it pushes back toward the point (a restoring horizontal
+force of kp m per metre, through a tilt toward it); and the breach lines name what
+Theorem 1 (2)/(3) or the floor forbids, at or inside the bound (equality breaches).
+"""
+from types import SimpleNamespace as NS
+
+import numpy as np
+import pytest
+
+from swarmctl.agent.handover import HOVER_HOLD_KP, hold_setpoint, invariant_breaches
+from swarmctl.config import G_MPS2
+
+M = 1.5
+LIMITS = (0.0, 2 * M * G_MPS2, np.radians(35))
+
+
+def test_at_the_hold_point_at_rest_it_asks_for_m_g_level():
+    f, euler = hold_setpoint([1, 2, 3], [0, 0, 0], np.array([1.0, 2, 3]), M, 0.4, LIMITS)
+    assert f == pytest.approx([0, 0, M * G_MPS2])
+    assert euler == pytest.approx([0, 0, 0.4])
+
+
+def test_displaced_east_it_pushes_west_by_kp_m_per_metre():
+    f, euler = hold_setpoint([0.5, 0, 0], [0, 0, 0], np.zeros(3), M, 0.0, LIMITS)
+    assert f[0] == pytest.approx(-HOVER_HOLD_KP * M * 0.5)
+    assert f[1] == pytest.approx(0) and f[2] == pytest.approx(M * G_MPS2)
+    assert euler[1] < 0          # pitch of (27) at yaw 0 tilts the thrust west (ENU/FLU)
+
+
+def test_far_off_the_tilt_is_saturated_like_the_law():
+    _, euler = hold_setpoint([100, 0, 0], [0, 0, 0], np.zeros(3), M, 0.0, LIMITS)
+    assert abs(euler[1]) <= np.radians(35) + 1e-9
+
+
+def test_breaches_at_or_inside_the_bounds_only():
+    nbs = [NS(vehicle_id=2, p_enu_m=(5.0, 0, 0)), NS(vehicle_id=3, p_enu_m=(5.01, 0, 0))]
+    obs = [NS(obstacle_id="o1", p_enu_m=(0, 4.0, 0))]
+    out = invariant_breaches(1, (0, 0, 0), nbs, obs, 5.0, 4.0, 0.5, 2.0)
+    assert out == ["pair 1-2 at 5.00 m <= delta", "obstacle o1 at 4.00 m <= delta_o"]
+    assert invariant_breaches(1, (0, 0, 0), [], [], 5.0, 4.0, 0.0, 2.0) == [
+        "2.00 m above home, at or below min_height_m = 2.0 m"]
