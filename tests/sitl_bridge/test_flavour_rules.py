@@ -155,3 +155,51 @@ def test_versions_and_the_registry():
     with pytest.raises(ValueError, match=r"^unknown autopilot flavour 'inav'; known: "
                                          r"\['ardupilot', 'px4'\]$"):
         fl.get_flavour("inav")
+
+
+def _pilot_vehicle(mode, landed=False):
+    from sitl_bridge import autopilot_control as ac
+    calls = []
+    v = SimpleNamespace(demand=ac.DemandArrays.zeros(1), index=0, landed=landed, mode=mode,
+                        params={"PILOT_SPEED_UP": 250.0, "PILOT_SPEED_DN": 150.0},
+                        hold_p_enu_m=np.array([3.0, 4.0, -10.0]), p_enu_m=np.array([1.0, 2.0, -9.0]),
+                        hold_yaw_enu_rad=0.3)
+    v.demand_position = lambda p, up, dn: calls.append((tuple(float(x) for x in p), up, dn))
+    return v, calls
+
+
+def test_arducopter_pilot_modes_with_the_idle_rc():
+    """SITL's RC with the throttle stick at the bottom: LOITER holds x/y and descends at
+    the stick's rate (a target 100 m below, down at PILOT_SPEED_DN, up limit
+    PILOT_SPEED_UP); ALT_HOLD levels at the held heading and descends the same way;
+    STABILIZE passes the stick to the motors. Mid stick: LOITER holds its height."""
+    from sitl_bridge import autopilot_control as ac
+    ap = fl.ArduPilotFlavour()
+    v, calls = _pilot_vehicle("LOITER")
+    ap._pilot_without_rc(v)
+    assert calls == [((3.0, 4.0, -109.0), 2.5, 1.5)]
+    ap.rc_throttle_control = 500.0                      # in the dead band: hold the height
+    v, calls = _pilot_vehicle("LOITER")
+    ap._pilot_without_rc(v)
+    assert calls == [((3.0, 4.0, -10.0), 2.5, 2.5)]
+    ap.rc_throttle_control = 800.0                      # stick up: a target 100 m above
+    v, calls = _pilot_vehicle("LOITER")
+    ap._pilot_without_rc(v)
+    assert calls == [((3.0, 4.0, 91.0), pytest.approx(1.25), 2.5)]
+    ap = fl.ArduPilotFlavour()
+    v, calls = _pilot_vehicle("ALT_HOLD")
+    ap._pilot_without_rc(v)
+    d = v.demand
+    psi = math.pi / 2 - 0.3                             # NED yaw of ENU heading 0.3 rad
+    assert not calls and d.kind[0] == ac.ATT_CLIMB and d.climb_mps[0] == pytest.approx(-1.5)
+    assert d.level[0] and d.q_target_ned_frd[0] == pytest.approx(
+        [math.cos(psi / 2), 0.0, 0.0, math.sin(psi / 2)])
+    ap.rc_throttle_control = 250.0
+    v, calls = _pilot_vehicle("STABILIZE")
+    ap._pilot_without_rc(v)
+    assert v.demand.kind[0] == ac.ATT_THRUST and v.demand.throttle[0] == 0.25
+    assert v.demand.level[0]
+    v, calls = _pilot_vehicle("LOITER", landed=True)    # on the ground: motors idle
+    v.demand.kind[0] = ac.POSITION
+    ap._pilot_without_rc(v)
+    assert v.demand.kind[0] == ac.IDLE and not calls
