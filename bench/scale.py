@@ -93,14 +93,39 @@ def measure(n: int, duration_s: float) -> dict:
                 "rx": {a.vehicle_id: a.bus.counters.received for a in agents},
                 "cpu": dict(cpu)}
 
+    t0 = time.perf_counter()
+    done: list[dict] = []
+
     def hook(t_formation_s, _bridge, agents):   # about every formation frame
         snap = snapshot(t_formation_s, agents)
         if marks:
             marks[1:] = [snap]
         else:
             marks.append(snap)
+        if t_formation_s >= duration_s - 0.05 and not done:
+            # the result as the formation ends: a failure while tearing down loses nothing
+            done.append(result(agents, _bridge.stats() if hasattr(_bridge, "stats") else {}))
+            print(json.dumps(done[0]), flush=True)
 
-    t0 = time.perf_counter()
+    def result(agents, bridge_stats) -> dict:
+        a, b = marks[0], marks[-1]
+        vehicle_s = b["t"] - a["t"]
+        ids = sorted(b["rx"])
+        rx = np.array([b["rx"][i] - a["rx"][i] for i in ids]) * STATE_BYTES / vehicle_s
+        dec = np.array([b["cpu"].get(i, 0.0) - a["cpu"].get(i, 0.0) for i in ids]) / vehicle_s
+        busy = np.concatenate([np.asarray(x.stats.compute_s) for x in agents]) * 1e3
+        lat = np.concatenate([np.asarray(x.stats.latency_s) for x in agents]) * 1e3
+        return {"n": n, "formation_s": vehicle_s, "formation_wall_s": b["wall"] - a["wall"],
+                "rtf": vehicle_s / (b["wall"] - a["wall"]),
+                "total_wall_s": time.perf_counter() - t0,
+                "rx_bytes_per_s_mean": float(rx.mean()), "rx_bytes_per_s_max": float(rx.max()),
+                "decode_cpu_ms_per_s_mean": float(dec.mean() * 1e3),
+                "step_p99_ms": float(np.percentile(busy, 99)),
+                "step_median_ms": float(np.median(busy)),
+                "latency_p99_ms": float(np.percentile(lat, 99)),
+                "lockstep_timeouts": bridge_stats.get("lockstep_timeouts", -1),
+                "load_avg_1min": os.getloadavg()[0]}
+
     res = asyncio.run(run_swarm(cfg, RunOptions(duration_s=duration_s, record_latency=True,
                                                 max_wall_s=3600), hooks=hook))
     total = time.perf_counter() - t0
@@ -197,6 +222,9 @@ def measure_in(tree: Path, n: int, duration_s: float, bus_rounds: int = 0) -> di
     out = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--one", str(n),
                           "--duration", str(duration_s), *extra], cwd=tree, env=env,
                          capture_output=True, text=True, timeout=7200)
+    rows = [line for line in out.stdout.splitlines() if line.startswith("{")]
+    if out.returncode != 0 and rows:      # measured, then failed while tearing down
+        return {**json.loads(rows[-1]), "teardown_error": True}
     if out.returncode != 0:
         tail = (out.stderr.strip().splitlines() or ["?"])[-1]
         return {"n": n, "error": tail.replace("|", "/")[:300]}   # one table cell
