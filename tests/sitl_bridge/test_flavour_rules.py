@@ -186,6 +186,10 @@ def test_arducopter_pilot_modes_with_the_idle_rc():
     v, calls = _pilot_vehicle("LOITER")
     ap._pilot_without_rc(v)
     assert calls == [((3.0, 4.0, 91.0), pytest.approx(1.25), 2.5)]
+    ap.rc_throttle_control = 700.0                      # a slow climb: its own rate limits
+    v, calls = _pilot_vehicle("LOITER")
+    ap._pilot_without_rc(v)
+    assert calls == [((3.0, 4.0, 91.0), pytest.approx(0.625), 2.5)]
     ap = fl.ArduPilotFlavour()
     v, calls = _pilot_vehicle("ALT_HOLD")
     ap._pilot_without_rc(v)
