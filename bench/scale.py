@@ -64,6 +64,8 @@ def grid_config(n: int, base: dict, duration_s: float):
     tree["formation"] = {"desired_m": spacing}
     tree["obstacles"] = []
     tree["sim"]["ground_z_m"] = 0.0
+    if os.environ.get("SCALE_BUS_FLAT"):      # this tree with the flat bus (A/B of the cells)
+        tree.setdefault("bus", {})["spatial"] = False
     tree["sim"]["duration_s"] = duration_s
     for key in ("cases", "default_case"):
         tree.pop(key, None)
