@@ -63,6 +63,11 @@ def cell_states_key(swarm: str, cell) -> str:
     return f"{ROOT}/{_name(swarm, 'swarm')}/cells/{cell_name(cell)}/vehicles/*/state"
 
 
+def all_cell_states_key(swarm: str) -> str:
+    """Key expression matching every vehicle state of the swarm's spatial layout (all cells)."""
+    return f"{ROOT}/{_name(swarm, 'swarm')}/cells/*/vehicles/*/state"
+
+
 def every_state_key(swarm: str) -> str:
     """Key expression matching every vehicle state of the swarm in either layout (flat and
     every cell): what hears everyone (a monitor, an agent with bus.spatial off)."""

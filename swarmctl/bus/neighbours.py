@@ -46,8 +46,8 @@ from .cells import Cell, CellGrid, CellSet
 from .codec import ObstacleState, VehicleState, VehicleStatus
 from .filters import (BusCounters, Clock, HeardObstacle, HeardState, MonotonicClock,
                       NeighbourParams, NeighbourTable)
-from .session import (all_obstacles_key, cell_state_key, cell_states_key, every_state_key,
-                      obstacle_key, state_key, status_key)
+from .session import (all_cell_states_key, all_obstacles_key, all_states_key, cell_state_key,
+                      cell_states_key, obstacle_key, state_key, status_key)
 
 log = logging.getLogger(__name__)
 STATE_CONGESTION = zenoh.CongestionControl.DROP
@@ -126,7 +126,10 @@ class NeighbourBus:
             self._state_pub = self._declare_state_pub(state_key(self.swarm, self.own_id))
         self._status_pub = self.session.declare_publisher(
             status_key(self.swarm, self.own_id), congestion_control=zenoh.CongestionControl.DROP)
-        keys = [] if self._cellset is not None else [every_state_key(self.swarm)]
+        # flat: both layouts, as two '*' keys (a '**' subscription missed the first states
+        # of a publisher declared right after it)
+        keys = [] if self._cellset is not None else [all_states_key(self.swarm),
+                                                     all_cell_states_key(self.swarm)]
         if self._subscribe_obstacles:
             keys.append(all_obstacles_key(self.swarm))
         self._fixed_rings = [self._declare_ring(k) for k in keys]

@@ -24,7 +24,8 @@ import zenoh
 
 from ..ports import free_tcp_port  # noqa: F401  (re-exported)
 from .keys import (ROOT, ParsedKey, all_obstacles_key, all_states_key,  # noqa: F401
-                   all_status_key, cell_state_key, cell_states_key, cmd_key, every_state_key,
+                   all_cell_states_key, all_status_key, cell_state_key, cell_states_key,
+                   cmd_key, every_state_key,
                    health_key, obstacle_key, parse_key, state_key, status_key, target_cmd_key)
 
 
