@@ -49,16 +49,18 @@ def test_status_matches_the_bridge_truth(flight):
 
 
 def test_refused_formation_changes_nothing_and_says_why(flight):
-    before = [(dict(a.controller.desired_override_m), list(a.tick_hooks),
-               id(getattr(a, "_formation_schedule", None))) for a in flight.agents]
+    # (a blend another test started may still move desired_override_m: compare what a
+    # command would replace, the schedule and the tick hooks)
+    before = [(list(a.tick_hooks), id(getattr(a, "_formation_schedule", None)))
+              for a in flight.agents]
     r = flight.cli("formation", "set", "--distance", "50", "--duration", "5")
     assert r.returncode == 1
     lines = r.stdout.strip().splitlines()
     assert len(lines) == 3 and all("refused" in line for line in lines), r.stdout + r.stderr
     assert "must be < 49.6 m = Delta - eps - safety.margin_m" in lines[0]
-    after = [(dict(a.controller.desired_override_m), list(a.tick_hooks),
-              id(getattr(a, "_formation_schedule", None))) for a in flight.agents]
-    assert after == before            # no new schedule, no d_ij changed, no hook added
+    after = [(list(a.tick_hooks), id(getattr(a, "_formation_schedule", None)))
+             for a in flight.agents]
+    assert after == before            # no new schedule, no hook added
     # not realisable: a triangle with 10 + 12 < 30
     r = flight.cli("formation", "set", "--pair", "1-2=10", "--pair", "1-3=12", "--pair", "2-3=30")
     assert r.returncode == 1 and "triangle inequality" in r.stdout
@@ -129,16 +131,19 @@ def test_formation_set_at_with_a_shape_replaces_a_running_blend(flight):
     d_ij in force when it replaced the old blend (midway: neither the old start nor its
     target; held until T), to the distances of the shape's offsets (32 m, an equilateral
     triangle)."""
-    now = {round(d) for d in pair_distances(flight.last().p).values()}
-    target = 44 if max(now) < 40 else 26          # a blend of at least 4 m, whatever is in force
+    now = list(pair_distances(flight.last().p).values())
+    # the first blend goes one way, the shape lies the other way: the pairs cannot pass
+    # the shape's distance before the shape's blend starts
+    target, side = (44, min(now) - 4.0) if max(now) < 40 else (26, max(now) + 4.0)
     r = flight.cli("formation", "set", "--distance", target, "--duration", "60", "--start-in", "0.5")
     assert r.returncode == 0 and r.stdout.count("accepted") == 3, r.stdout + r.stderr
     old = {a.vehicle_id: a._formation_schedule for a in flight.agents}
     # T well inside the first blend and far enough ahead for the CLI to get there first
     # (the lockstep loop runs ~10 vehicle seconds per wall second)
     t_at = round(max(s.start_s for s in old.values()) + 30.0, 2)
-    r = flight.cli("formation", "set", "--shape", "1=0,0,0", "--shape", "2=32,0,0",
-                   "--shape", f"3=16,{16 * 3 ** 0.5:.4f},0", "--duration", "5", "--at", t_at)
+    r = flight.cli("formation", "set", "--shape", "1=0,0,0", "--shape", f"2={side:.4f},0,0",
+                   "--shape", f"3={side / 2:.4f},{side / 2 * 3 ** 0.5:.4f},0", "--duration", "5",
+                   "--at", t_at)
     assert r.returncode == 0 and r.stdout.count("accepted") == 3, r.stdout + r.stderr
     for a in flight.agents:
         new = a._formation_schedule
@@ -147,14 +152,14 @@ def test_formation_set_at_with_a_shape_replaces_a_running_blend(flight):
         for k, d in new.from_m.items():                         # midway along the old blend
             lo, hi = sorted((o.from_m[k], o.to_m[k]))
             assert lo + 0.1 < d < hi - 0.1, (k, d, o.from_m[k], o.to_m[k])
-        assert new.to_m == pytest.approx({k: 32.0 for k in new.to_m}, abs=1e-3)
+        assert new.to_m == pytest.approx({k: side for k in new.to_m}, abs=1e-3)
     held = []
 
-    def at_32(s):
-        ok = all(abs(d - 32.0) <= 1.0 for d in pair_distances(s.p).values())
+    def at_side(s):
+        ok = all(abs(d - side) <= 1.0 for d in pair_distances(s.p).values())
         held[:] = held + [s.t_s] if ok else []
         return ok and held[-1] - held[0] >= 3.0
-    flight.wait(at_32, 150, "pair distances 32 +/- 1 m")
+    flight.wait(at_side, 150, f"pair distances {side:.1f} +/- 1 m")
     assert held[0] > t_at                                      # not before the shape's start
 
 
@@ -240,12 +245,14 @@ def test_fast_obstacle_raises_a_closing_speed_alert(flight):
                    "--velocity", f"{speed:.1f},0,0")
     assert r.returncode == 0, r.stdout + r.stderr
     flight.wait(lambda s: s.t_s - t0 > 96.0 / speed + 3.0, 60, "the fast obstacle to pass")
-    events = _json_lines((flight.out / "events.jsonl").read_text())
-    raised = [e for e in events if e["kind"] == "alert" and "obstacle fast closes on" in e["text"]]
-    assert raised
-    # and cleared once it is past (edge-triggered: one line when it stops holding)
-    assert any(e["kind"] == "alert_cleared" and "obstacle fast closes on" in e["text"]
-               for e in events), [e for e in events if e["kind"].startswith("alert")]
+    def fast_alerts():
+        return [e for e in _json_lines((flight.out / "events.jsonl").read_text())
+                if e["kind"].startswith("alert") and "obstacle fast closes on" in e["text"]]
+    assert any(e["kind"] == "alert" for e in fast_alerts())
+    # and cleared once it is past (edge-triggered: one line when it stops holding, at the
+    # next health line without it)
+    flight.wait(lambda s: any(e["kind"] == "alert_cleared" for e in fast_alerts()), 60,
+                "the closing-speed alert cleared")
     assert flight.cli("obstacle", "remove", "fast").returncode == 0
 
 
