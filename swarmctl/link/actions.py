@@ -283,8 +283,10 @@ class FlightActions:
                 last = self.vehicle_time_s()
                 try:
                     async with asyncio.timeout(1.0 / rate_hz):
+                        # the same reading on both sides: before any timed telemetry both
+                        # are None (0 != None was true at once: a loop that never yielded)
                         await self.wait_until(
-                            lambda s: stop.is_set() or (s.time_boot_ms or 0) * 1e-3 != last,
+                            lambda s: stop.is_set() or self.vehicle_time_s() != last,
                             1.0 / rate_hz, "next telemetry")
                 except (TimeoutError, VehicleLinkError):
                     pass
