@@ -35,8 +35,10 @@ def test_waits_for_the_previous_frame_then_stops_waiting_for_a_silent_sender(mes
         async with NeighbourBus(a_sess, "sync1", 1, params(), ManualClock(1.0)) as a, \
                 NeighbourBus(b_sess, "sync1", 2, params()) as b:
             a.set_own_position(ZERO)
-            b.publish_own(0.98, (5.0, 0.0, 0.0), ZERO)         # frame k-1 = 0.98 s
-            await until(lambda: 2 in a.neighbours(), action=a.process)
+            def frame_k_minus_1():                                # 0.98 s, until a hears it
+                b.publish_own(0.98, (5.0, 0.0, 0.0), ZERO)        # (the first puts of a new
+                a.process()                                       # publisher may be missed)
+            await until(lambda: 2 in a.neighbours(), action=frame_k_minus_1)
 
             # frame k+1 = 1.02 s: b's 1.00 s state is late; it arrives 0.15 s (wall) later
             async def late():
