@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import asyncio
+from dataclasses import dataclass, field
 
 
 async def cancel_and_wait(task: asyncio.Task) -> None:
@@ -26,3 +27,16 @@ async def wait_any(stop: asyncio.Event, other: asyncio.Event | None, timeout_s: 
     finally:
         for w in waits:
             w.cancel()
+
+
+@dataclass
+class StopRequest:
+    """A request to end a run or a monitor now (a signal handler sets it), and why."""
+
+    event: asyncio.Event = field(default_factory=asyncio.Event)
+    reason: str = ""
+
+    def request(self, reason: str) -> None:
+        if not self.event.is_set():
+            self.reason = reason
+            self.event.set()

@@ -17,6 +17,7 @@ import numpy as np
 
 from ..config import ScenarioCfg, holdable_distances
 from ..control import graph
+from ..domain.model import initial_edge_ids
 from ..control.shapes import SHAPE_TYPES, ShapeError, shape_edges, slot_offsets
 
 PairKey = tuple[int, int]   # (smaller id, larger id)
@@ -53,13 +54,7 @@ def _finite_number(x, what: str) -> float:
 
 def linked_pairs(cfg: ScenarioCfg) -> set[PairKey]:
     """The initial graph's edges (6): the pairs the controller keeps linked."""
-    p = cfg.start_positions()
-    ids = cfg.vehicle_ids
-    i, j = graph.all_pairs(len(ids))
-    d = np.linalg.norm(p[i] - p[j], axis=1)
-    geo = cfg.geometry
-    keep = graph.in_band(d, geo.min_separation_m, geo.comm_radius_m, geo.eps_m)
-    return {pair_key(ids[a], ids[b]) for a, b in zip(i[keep], j[keep])}
+    return {pair_key(a, b) for a, b in initial_edge_ids(cfg)}
 
 
 def config_distances(cfg: ScenarioCfg) -> dict[PairKey, float]:

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+from ..aio import StopRequest
 from ..bus.neighbours import ObstaclePublisher
 from ..bus.session import SessionSpec, local_endpoint, open_session
 from ..security.setup import RunKeys
@@ -90,19 +91,6 @@ class RunFailed(RuntimeError):
     def __init__(self, text: str, result: RunResult):
         super().__init__(text)
         self.result = result
-
-
-@dataclass
-class StopRequest:
-    """An operator's request to end the run now (e.g. from a signal handler)."""
-
-    event: asyncio.Event = field(default_factory=asyncio.Event)
-    reason: str = ""
-
-    def request(self, reason: str) -> None:
-        if not self.event.is_set():
-            self.reason = reason
-            self.event.set()
 
 
 def leaf_exceptions(exc: BaseException) -> list[BaseException]:

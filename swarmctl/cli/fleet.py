@@ -6,6 +6,9 @@ import logging
 import signal
 import sys
 
+from . import inputs
+from .errors import UsageError
+
 
 def register(sub, add_scenario_args) -> None:
     run = sub.add_parser("run", help="fly a scenario: embedded SITL bridge + local Zenoh + agents")
@@ -67,11 +70,7 @@ def cmd_run(args) -> int:
         raise UsageError("--duration must be > 0")
     http = None
     if args.http is not None:
-        from ..web.server import parse_host_port
-        try:
-            http = parse_host_port(args.http, "--http")
-        except ValueError as exc:
-            raise UsageError(str(exc)) from None
+        http = inputs.http_address(args.http)
     keys_dir = _run_keys(args, cfg)
     progress = _ProgressLine() if sys.stderr.isatty() else None
     opts = RunOptions(duration_s=duration, lockstep=args.speedup is None,

@@ -130,3 +130,12 @@ def vehicle_ids(items) -> list[int] | None:
                 raise UsageError(f"--vehicle {part!r}: expected a vehicle id (integer)")
             out.append(int(part))
     return out
+
+
+def http_address(text: str, option: str = "--http") -> tuple[str, int]:
+    """``HOST:PORT`` of a live page's server (port 0: a free one), or one error line."""
+    from ..web.server import parse_host_port
+    try:
+        return parse_host_port(text, option)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None

@@ -69,11 +69,7 @@ def _options(args, cfg):
         raise UsageError(f"--alert-fraction: {args.alert_fraction!r} must be in [0, 10]")
     http = None
     if args.http is not None:
-        from ..web.server import parse_host_port
-        try:
-            http = parse_host_port(args.http, "--http")
-        except ValueError as exc:
-            raise UsageError(str(exc)) from None
+        http = inputs.http_address(args.http)
     from ..security.setup import resolve, warn_unsecured
     secured = resolve(args.keys, args.identity, ("observer", "operator"), swarm=cfg.swarm.name,
                       bus_security=cfg.bus.security, config_path=args.config)
@@ -92,7 +88,8 @@ def cmd_monitor(args) -> int:
     from pathlib import Path
 
     from .. import config
-    from ..monitor.service import MonitorStop, run_monitor
+    from ..aio import StopRequest
+    from ..monitor.service import run_monitor
     from .fleet import unreachable_endpoints
 
     cfg = config.load(args.config, case=args.case, overrides=args.set)
@@ -105,7 +102,7 @@ def cmd_monitor(args) -> int:
         for ep, why in (await unreachable_endpoints(list(opts.connect))).items():
             print(f"swarmctl monitor: Zenoh endpoint {ep} unreachable ({why}): the vehicles "
                   "behind it are not heard until it answers", file=sys.stderr, flush=True)
-        stop = MonitorStop()
+        stop = StopRequest()
         loop = asyncio.get_running_loop()
 
         def on_signal(sig):

@@ -5,6 +5,7 @@ import asyncio
 import signal
 import sys
 
+from . import inputs
 from .errors import UsageError
 
 
@@ -22,12 +23,9 @@ def register(sub) -> None:
 
 def cmd_replay(args) -> int:
     from ..web.replay import Replay, ReplayError
-    from ..web.server import serve_live, parse_host_port
+    from ..web.server import serve_live
 
-    try:
-        host, port = parse_host_port(args.http, "--http")
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
+    host, port = inputs.http_address(args.http)
     if not 0 < args.hz <= 60:
         raise UsageError("--hz must be in (0, 60]")
     try:

@@ -50,6 +50,18 @@ class SwarmModel:
         return self.initial_p.shape[0]
 
 
+def initial_edge_ids(cfg: ScenarioCfg) -> list[tuple[int, int]]:
+    """The initial graph's edges of (6) as (smaller id, larger id): the pairs in the band
+    (delta + eps, Delta - eps) at the config's start positions (the links the law keeps)."""
+    p = cfg.start_positions()
+    ids = cfg.vehicle_ids
+    i, j = graph.all_pairs(len(ids))
+    d = np.linalg.norm(p[i] - p[j], axis=1)
+    geo = cfg.geometry
+    keep = graph.in_band(d, geo.min_separation_m, geo.comm_radius_m, geo.eps_m)
+    return [(min(ids[a], ids[b]), max(ids[a], ids[b])) for a, b in zip(i[keep], j[keep])]
+
+
 def build_model(cfg: ScenarioCfg, ground_z_m=None) -> SwarmModel:
     """The arrays of ``cfg`` (``ground_z_m`` overrides ``sim.ground_z_m`` as the floor's base)."""
     geo = cfg.geometry

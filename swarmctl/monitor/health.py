@@ -33,6 +33,7 @@ import numpy as np
 
 from ..bus.codec import SwarmHealth
 from ..control import graph
+from ..domain.model import initial_edge_ids
 
 
 @dataclass(frozen=True)
@@ -73,15 +74,8 @@ class Limits:
 
 
 def initial_links(cfg) -> frozenset:
-    """The initial graph's edges of (6) as (small id, large id): the pairs in the band
-    (delta + eps, Delta - eps) at the config's start positions (the links the law keeps)."""
-    p = cfg.start_positions()
-    ids = cfg.vehicle_ids
-    i, j = graph.all_pairs(len(ids))
-    d = np.linalg.norm(p[i] - p[j], axis=1)
-    geo = cfg.geometry
-    keep = graph.in_band(d, geo.min_separation_m, geo.comm_radius_m, geo.eps_m)
-    return frozenset((min(ids[a], ids[b]), max(ids[a], ids[b])) for a, b in zip(i[keep], j[keep]))
+    """The initial graph's edges of (6) as (small id, large id): the links the law keeps."""
+    return frozenset(initial_edge_ids(cfg))
 
 
 def limits_from_config(cfg, alert_fraction: float = 0.1,

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
+from ..aio import StopRequest
 from .health import limits_from_config
 from .observer import BusObserver
 from .recorder import ObservedRecorder, config_distances
@@ -44,19 +45,6 @@ class MonitorOptions:
     http: tuple | None = None           # (host, port) of the live page, None: none
     router: str | None = None
     security: object = None             # security.bus.SecuritySpec: mutual TLS + access control
-
-
-@dataclass
-class MonitorStop:
-    """A request to end the monitor now (a signal handler sets it), and why."""
-
-    event: asyncio.Event = field(default_factory=asyncio.Event)
-    reason: str = ""
-
-    def request(self, reason: str) -> None:
-        if not self.event.is_set():
-            self.reason = reason
-            self.event.set()
 
 
 @dataclass
@@ -218,11 +206,11 @@ class Monitor:
         return "\n".join(rows)
 
 
-async def run_monitor(cfg, opts: MonitorOptions, stop: MonitorStop | None = None,
+async def run_monitor(cfg, opts: MonitorOptions, stop: StopRequest | None = None,
                       ready: Callable[[Monitor], None] | None = None) -> MonitorResult:
     """Open the session, monitor until ``stop`` or ``duration_s``, write, close."""
     from ..bus.session import SessionSpec, open_session
-    stop = stop or MonitorStop()
+    stop = stop or StopRequest()
     spec = SessionSpec(listen=tuple(opts.listen), connect=tuple(opts.connect), router=opts.router,
                        security=opts.security)
     session = await asyncio.to_thread(open_session, spec)
@@ -243,4 +231,4 @@ async def run_monitor(cfg, opts: MonitorOptions, stop: MonitorStop | None = None
     return res
 
 
-__all__ = ["Monitor", "MonitorOptions", "MonitorResult", "MonitorStop", "run_monitor"]
+__all__ = ["Monitor", "MonitorOptions", "MonitorResult", "run_monitor"]

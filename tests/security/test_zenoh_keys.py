@@ -149,6 +149,20 @@ def test_agent_with_keys_of_another_vehicle_is_one_error_line(kd, capsys):
     assert rc == 2 and len(err) == 1 and "vehicle-3" in err[0], err
 
 
+def test_run_with_single_identity_files_but_no_key_directory_is_one_error_line(kd, tmp_path,
+                                                                               capsys):
+    """`swarmctl run` flies every vehicle's identity, so a config whose bus.security names
+    one identity's files (ca/cert/key) and no key directory is refused in one line, exit 2,
+    before anything starts (it was a NameError traceback)."""
+    rc = main(["run", str(ROOT / "configs/paper-6dof.yaml"), "--out", str(tmp_path / "out"),
+               "--set", f"bus.security.ca={kd / 'ca.pem'}",
+               "--set", f"bus.security.cert={kd / 'operator-alice.pem'}",
+               "--set", f"bus.security.key={kd / 'operator-alice.key'}"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "needs a key directory" in err[0], err
+    assert not (tmp_path / "out").exists()
+
+
 def test_one_warning_for_a_bus_beyond_loopback_without_keys(kd, capsys):
     """Zero configuration stays quiet on loopback; a listen/connect endpoint off this
     host without keys is one warning line; with keys, none."""
