@@ -76,6 +76,7 @@ class AgentController:
 
     def __post_init__(self):
         self._model = build_model(self.cfg)
+        self._shape_desired_m: dict | None = None
         ids = self.cfg.vehicle_ids
         if self.vehicle_id not in ids:
             raise ValueError(f"vehicle {self.vehicle_id} is not in the config (ids {ids})")
@@ -126,8 +127,12 @@ class AgentController:
         if other_id in self.desired_override_m:
             return float(self.desired_override_m[other_id])
         if self.cfg.formation.shape is not None:
-            ids = self.cfg.vehicle_ids
-            return float(self.cfg.desired_pair_m([ids.index(self.vehicle_id)], [ids.index(other_id)])[0])
+            if self._shape_desired_m is None:    # the config's d_ij to every other vehicle, once
+                ids = self.cfg.vehicle_ids
+                me = ids.index(self.vehicle_id)
+                d = self.cfg.desired_pair_m([me] * len(ids), list(range(len(ids))))
+                self._shape_desired_m = {vid: float(d[k]) for k, vid in enumerate(ids)}
+            return self._shape_desired_m[other_id]
         key = f"{min(other_id, self.vehicle_id)}-{max(other_id, self.vehicle_id)}"
         return float(self.cfg.formation.pairs.get(key, self.cfg.formation.desired_m))
 
