@@ -42,8 +42,10 @@ def test_beyond_delta_not_heard_within_heard_then_expires(mesh3):
             await until(lambda: 2 in a.neighbours()
                         and a.counters.dropped[filters.OUT_OF_COMM_RANGE] >= 5,
                         action=both_publish)
-            await asyncio.sleep(0.05)   # let samples still in flight land before the clock moves
-            a.process()
+            # the last publication of each has arrived (newest sent time, before any filter):
+            # nothing still in flight can land after the clock moves
+            await until(lambda: a.table.sent_t_s.get(2) == t[0] and a.table.sent_t_s.get(3) == t[0],
+                        action=a.process)
             assert set(a.neighbours()) == {2}               # 3 was sent, never heard
             assert a.neighbours()[2].state.position_enu_m == (6.0, 0.0, 0.0)
 
