@@ -34,6 +34,7 @@ is heard.
 from __future__ import annotations
 
 import asyncio
+import math
 import logging
 import time
 from typing import Callable
@@ -244,22 +245,30 @@ class NeighbourBus:
             if time.monotonic() - self._last_process_s >= self.tick_s:   # else the agent just did
                 self.process()
 
-    async def wait_for_frame(self, t_s: float, period_s: float, max_wall_s: float) -> bool:
-        """Lockstep runs: wait (at most ``max_wall_s`` of wall time) until every vehicle
-        heard sending in the last two periods has sent a state of the previous period
-        or newer (arrived, whatever the filters then do with it), then ``process()``.
+    async def wait_for_frame(self, t_s: float, period_s: float, max_wall_s: float,
+                             lag_frames: int = 5) -> bool:
+        """Lockstep runs: wait (at most ``max_wall_s`` of wall time) until no neighbour
+        heard now that sent in the last ``2 lag_frames`` periods is more than
+        ``lag_frames`` periods behind ``t_s`` (counting what arrived, whatever the
+        filters then do with it), then ``process()``.
 
         Zenoh delivers on wall time while a lockstep world's time runs as fast as the
         agents step, so a delivery delayed by load would be seconds of vehicle time
-        old, and neighbours expired for no physical reason. Cannot deadlock: each
-        agent publishes its state right after its setpoint, before the frame can end.
+        old, and neighbours expired for no physical reason. A sender one or two frames
+        behind (a step it skipped, a delivery in flight) is not waited for; one that
+        stopped sending is waited for at most once. Cannot deadlock: each agent
+        publishes its state right after its setpoint, before the frame can end.
         Returns False when the bound ran out."""
         deadline = time.monotonic() + max_wall_s
         newest = self.table.sent_t_s
+        oldest_ok = t_s - (lag_frames + 0.5) * period_s
+        expected = t_s - (2 * lag_frames + 0.5) * period_s
         while True:
             self.process()
-            late = [t for t in newest.values() if t_s - 2.5 * period_s <= t < t_s - 1.5 * period_s]
-            if not late or self.session_lost:
+            # only neighbours heard now: a vehicle beyond Delta, or in a cell no longer
+            # listened to, is not waited for
+            if self.session_lost or not any(expected <= newest.get(v, -math.inf) < oldest_ok
+                                            for v in self.table.neighbours()):
                 return True
             if time.monotonic() >= deadline:
                 return False

@@ -1,7 +1,8 @@
 """Lockstep runs: ``NeighbourBus.wait_for_frame`` over real Zenoh sessions.
 
-The fact checked: an agent of a lockstep run steps on its neighbours' states of
-the previous frame, however late Zenoh delivers them on wall time (the world's
+The fact checked: an agent of a lockstep run steps on neighbour states at most
+``lag_frames`` frames old (here 1: the previous frame), however late Zenoh
+delivers them on wall time (the world's
 clock waits for the agents, so a late delivery must not age a neighbour by
 seconds of vehicle time and expire it); a neighbour that stopped sending costs
 no wait, and the wait is bounded.
@@ -46,19 +47,24 @@ def test_waits_for_the_previous_frame_then_stops_waiting_for_a_silent_sender(mes
                 b.publish_own(1.00, (6.0, 0.0, 0.0), ZERO)
             sender = asyncio.ensure_future(late())
             w0 = time.monotonic()
-            assert await a.wait_for_frame(1.02, DT, 5.0)
+            assert await a.wait_for_frame(1.02, DT, 5.0, lag_frames=1)
             waited = time.monotonic() - w0
             await sender
             assert waited >= 0.14                                 # it did wait for it
             assert a.neighbours()[2].state.t_s == pytest.approx(1.00)
 
+            # the default tolerates a few frames of lag (a skipped step is no reason to wait):
+            # 1.00 at 1.06 s is three frames old, inside its five
+            w0 = time.monotonic()
+            assert await a.wait_for_frame(1.06, DT, 5.0)
+            assert time.monotonic() - w0 < 1.0
             # b falls silent: at 1.04 s its newest (1.00) is two frames old -> one bounded wait
             w0 = time.monotonic()
-            assert not await a.wait_for_frame(1.04, DT, 0.1)
+            assert not await a.wait_for_frame(1.04, DT, 0.1, lag_frames=1)
             assert 0.09 <= time.monotonic() - w0 < 2.0
             # one frame later it is no longer expected: no wait at all
             w0 = time.monotonic()
-            assert await a.wait_for_frame(1.06, DT, 5.0)
+            assert await a.wait_for_frame(1.06, DT, 5.0, lag_frames=1)
             assert time.monotonic() - w0 < 1.0
 
     run(main())
