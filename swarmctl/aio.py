@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import asyncio
+import signal
 from dataclasses import dataclass, field
 
 
@@ -40,3 +41,17 @@ class StopRequest:
         if not self.event.is_set():
             self.reason = reason
             self.event.set()
+
+
+def signal_stop_request(loop: asyncio.AbstractEventLoop) -> StopRequest:
+    """A StopRequest set by SIGINT/SIGTERM (main thread only); a second signal
+    falls back to the default action (the handlers are removed after the first)."""
+    req = StopRequest()
+
+    def on_signal(sig):
+        for s in (signal.SIGINT, signal.SIGTERM):
+            loop.remove_signal_handler(s)
+        req.request(signal.Signals(sig).name)
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, on_signal, sig)
+    return req

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import asyncio
 import logging
-import signal
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -373,17 +372,3 @@ def _write_outputs(cfg, out, rec, agents, events, bridge, phase_wall, wall0, end
     return RunResult(recording, summary, agents, bridge.stats(), events, formation_wall,
                      end_reason=end["reason"], end_text=text, error=error, written=written,
                      wall_s=wall)
-
-
-def signal_stop_request(loop: asyncio.AbstractEventLoop) -> StopRequest:
-    """A StopRequest set by SIGINT/SIGTERM (main thread only); a second signal
-    falls back to the default action (the handlers are removed after the first)."""
-    req = StopRequest()
-
-    def on_signal(sig):
-        for s in (signal.SIGINT, signal.SIGTERM):
-            loop.remove_signal_handler(s)
-        req.request(signal.Signals(sig).name)
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        loop.add_signal_handler(sig, on_signal, sig)
-    return req

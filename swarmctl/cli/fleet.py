@@ -57,7 +57,8 @@ def cmd_run(args) -> int:
     bound) or failed, 128 + N on signal N. Whatever ended it, what was flown is
     written and one line says why."""
     from .. import config
-    from ..agent.run import RunFailed, RunOptions, run_swarm, signal_stop_request
+    from ..agent.run import RunFailed, RunOptions, run_swarm
+    from ..aio import signal_stop_request
     from .errors import UsageError
 
     if args.speedup is not None and not args.speedup > 0:

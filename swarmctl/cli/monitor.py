@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import asyncio
 import logging
-import signal
 import sys
 
 from . import inputs
@@ -88,7 +87,7 @@ def cmd_monitor(args) -> int:
     from pathlib import Path
 
     from .. import config
-    from ..aio import StopRequest
+    from ..aio import signal_stop_request
     from ..monitor.service import run_monitor
     from .fleet import unreachable_endpoints
 
@@ -102,15 +101,7 @@ def cmd_monitor(args) -> int:
         for ep, why in (await unreachable_endpoints(list(opts.connect))).items():
             print(f"swarmctl monitor: Zenoh endpoint {ep} unreachable ({why}): the vehicles "
                   "behind it are not heard until it answers", file=sys.stderr, flush=True)
-        stop = StopRequest()
-        loop = asyncio.get_running_loop()
-
-        def on_signal(sig):
-            for s in (signal.SIGINT, signal.SIGTERM):
-                loop.remove_signal_handler(s)
-            stop.request(signal.Signals(sig).name)
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            loop.add_signal_handler(sig, on_signal, sig)
+        stop = signal_stop_request(asyncio.get_running_loop())
 
         def ready(mon):
             print(f"swarmctl monitor: swarm {cfg.swarm.name}: observing on "
