@@ -5,7 +5,7 @@ config or ONE ConfigError line naming the file (what the CLI prints as
 from pathlib import Path
 
 import yaml
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from swarmctl import config
@@ -40,6 +40,9 @@ yaml_text = st.one_of(
 @given(st.lists(st.tuples(st.one_of(st.sampled_from(KEYS),
                                     st.text("abcxyz._0123", min_size=1, max_size=12)),
                           yaml_text), min_size=1, max_size=3))
+# found by this test in CI: a section set to a number, then a field below it (a traceback)
+@example(sets=[("vehicles", ".nan"), ("vehicles.0.id", ".nan")])
+@example(sets=[("vehicles", ".nan")])
 def test_any_override_validates_or_is_one_config_error_line(sets):
     overrides = [f"{k}={v}" for k, v in sets]
     try:

@@ -19,13 +19,17 @@ def _set_dotted(tree: dict, dotted: str, value):
     for k in keys[:-1]:
         if isinstance(node, list):
             node = node[int(k)]
-        else:
+        elif isinstance(node, dict):
             node = node.setdefault(k, {})
+        else:                       # a number or text where a section was expected
+            raise KeyError(k)
     last = keys[-1]
     if isinstance(node, list):
         node[int(last)] = value
-    else:
+    elif isinstance(node, dict):
         node[last] = value
+    else:
+        raise KeyError(last)
 
 
 def parse_override(text: str):
@@ -115,7 +119,8 @@ def from_tree(tree: dict, source: str = "<config>", case: str | None = None,
 def _resolve_key_files(tree: dict, source: str) -> None:
     """vehicles[].signing_key_file relative to the config file's folder."""
     base = Path(source).parent if Path(source).is_file() else None
-    for v in tree.get("vehicles") or []:
+    vehicles = tree.get("vehicles")
+    for v in vehicles if isinstance(vehicles, list) else []:   # else the model says what is wrong
         f = v.get("signing_key_file") if isinstance(v, dict) else None
         if base is not None and isinstance(f, str) and f and not Path(f).is_absolute():
             v["signing_key_file"] = str(base / f)
