@@ -17,9 +17,13 @@ class RunRecorder:
     setpoints); derived series (Euler angles, lambda_2) are computed in one
     batch at the end, so recording costs the lockstep loop little."""
 
-    def __init__(self, cfg: ScenarioCfg, bridge, agents, period_s: float, ground_z_m: float):
+    def __init__(self, cfg: ScenarioCfg, bridge, agents, period_s: float, ground_z_m: float,
+                 duration_s: float | None = None):
         self.cfg, self.bridge, self.agents, self.period_s = cfg, bridge, agents, period_s
         self.ground_z_m = ground_z_m        # the vehicles' homes (the bridge's ground plane)
+        # the formation time recorded: frames after it (the run's end is seen by a wall-time
+        # poll, a few frames late under load) are not part of the run
+        self.duration_s = duration_s
         self.rows = self._empty()           # the take-off until the engagement, then from it
         self.t0 = None                      # vehicle time of the engagement
         self._next = None
@@ -49,6 +53,9 @@ class RunRecorder:
 
     def maybe_sample(self) -> None:
         t = self.bridge.t_s
+        if (self.t0 is not None and self.duration_s is not None
+                and t - self.t0 > self.duration_s + 1e-9):
+            return
         if self._next is not None and t + 1e-9 < self._next:
             return
         # on the period's grid, not period after the frame that sampled (20 ms frames against

@@ -183,7 +183,8 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
     events: list[dict] = []
     from ..monitor import RunMonitor
     monitor = RunMonitor(cfg, hub, out, events)
-    rec = RunRecorder(cfg, bridge, agents, 1.0 / (opts.record_hz or cfg.sim.record_hz), ground)
+    rec = RunRecorder(cfg, bridge, agents, 1.0 / (opts.record_hz or cfg.sim.record_hz), ground,
+                      opts.duration_s)
     page = None
     phase_wall = {}
     end = {"reason": "error", "text": "run failed before it started"}
