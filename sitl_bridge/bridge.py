@@ -70,6 +70,33 @@ class ObstacleStates:
     radius_m: np.ndarray    # (M,)
 
 
+MAX_VEHICLE_ID, MAX_SYSID = 65535, 250
+
+
+def check_ids(specs: Sequence[VehicleSpec]) -> None:
+    """ValueError in one line unless swarm ids are unique in 1..65535 and MAVLink sysids
+    unique in 1..250 within this bridge (sysids repeat only across bridge processes,
+    each vehicle on its own links: a ground station tells them apart by link there)."""
+    ids = [s.id for s in specs]
+    bad = [i for i in ids if not (isinstance(i, int) and 1 <= i <= MAX_VEHICLE_ID)]
+    if bad:
+        raise ValueError(f"vehicle ids must be integers in 1..{MAX_VEHICLE_ID}: {bad}")
+    if len(set(ids)) != len(ids):
+        raise ValueError(f"vehicle id {sorted({i for i in ids if ids.count(i) > 1})} "
+                         "used more than once")
+    seen: dict[int, int] = {}
+    for s in specs:
+        sid = s.mavlink_sysid
+        if not (isinstance(sid, int) and 1 <= sid <= MAX_SYSID):
+            raise ValueError(f"vehicle {s.id}: MAVLink sysid {sid!r} is not in 1..{MAX_SYSID}"
+                             + ("; set vehicles[].sysid" if s.sysid is None else ""))
+        if sid in seen:
+            raise ValueError(f"vehicles {seen[sid]} and {s.id} both have MAVLink sysid {sid} "
+                             "in one bridge: give one another vehicles[].sysid or serve them "
+                             "from separate bridges (sitl-bridge --vehicles)")
+        seen[sid] = s.id
+
+
 class Bridge:
     def __init__(self, vehicles: Sequence[VehicleSpec], obstacles: Sequence = (),
                  options: BridgeOptions | None = None, **option_overrides):
@@ -77,9 +104,7 @@ class Bridge:
         o = self.options
         o.validate()
         specs = list(vehicles)
-        ids = [s.id for s in specs]
-        if len(set(ids)) != len(ids) or not all(1 <= i <= 250 for i in ids):
-            raise ValueError(f"vehicle ids must be unique and in 1..250: {ids}")
+        check_ids(specs)
         self.specs = specs
         self.obstacles = list(obstacles)
         n = len(specs)

@@ -1,10 +1,13 @@
-"""``sitl-bridge CONFIG [--speedup X | --lockstep]``: a thin adapter.
+"""``sitl-bridge CONFIG [--speedup X | --lockstep] [--vehicles 251-500]``: a thin adapter.
 
 The project's config (``swarmctl.config``, owned elsewhere) is turned into
 the bridge's plain dataclasses here and nowhere else. Each vehicle starts
 landed below its configured start point (home = (x, y, ground)); the agent
-flies it to the start. Ports follow the ecosystems: UDP 14540+(id-1) (PX4
-SITL offboard), TCP 5760+10*(id-1) (ArduPilot SITL), on 127.0.0.1.
+flies it to the start. Ports follow the ecosystems, keyed on the swarm id
+(``swarmctl.ports``): UDP 14540+(id-1) (PX4 SITL offboard), TCP 5760+10*(id-1)
+(ArduPilot SITL), on 127.0.0.1. ``--vehicles`` serves a part of the swarm, so
+several bridge processes share one (each autopilot speaks its own MAVLink
+sysid, ``vehicles[].sysid``, unique within one bridge).
 """
 from __future__ import annotations
 
@@ -17,24 +20,60 @@ import sys
 
 from sitl_bridge.spec import BridgeOptions, LOCALHOST, PortSpec, VehicleSpec
 from swarmctl import __version__
+from swarmctl import ports as port_layout
 
 
 def specs_from_config(cfg, host=LOCALHOST, udp_base=14540, udp_local_base=14580, tcp_base=5760,
-                      udp=True, tcp=True) -> tuple[list[VehicleSpec], BridgeOptions]:
+                      udp=True, tcp=True, ids=None) -> tuple[list[VehicleSpec], BridgeOptions]:
     """Bridge dataclasses from a validated ``swarmctl.config.ScenarioCfg``: the
-    vehicles of ``swarmctl.scenario.bridge_vehicle_specs`` on the ecosystem ports."""
+    vehicles of ``swarmctl.scenario.bridge_vehicle_specs`` (only ``ids`` if given) on the
+    ecosystem ports of ``swarmctl.ports``, keyed on the swarm id."""
     from swarmctl.scenario import bridge_vehicle_specs, ground_z_of
 
     o = cfg.swarm.origin
     ground = ground_z_of(cfg)
     specs = []
     for s in bridge_vehicle_specs(cfg, ground):
-        i = s.id - 1
-        ports = PortSpec(udp_remote=(host, udp_base + i) if udp else None,
-                         udp_local=(host, udp_local_base and udp_local_base + i) if udp else None,
-                         tcp_listen=(host, tcp_base and tcp_base + 10 * i) if tcp else None)
+        if ids is not None and s.id not in ids:
+            continue
+        ports = PortSpec(
+            udp_remote=(host, port_layout.vehicle_udp_port(s.id, udp_base)) if udp else None,
+            udp_local=(host, port_layout.vehicle_udp_local_port(s.id, udp_local_base)) if udp
+            else None,
+            tcp_listen=(host, port_layout.vehicle_tcp_port(s.id, tcp_base)) if tcp else None)
         specs.append(dataclasses.replace(s, ports=ports))
     return specs, BridgeOptions(origin_lla=(o.lat_deg, o.lon_deg, o.alt_m), ground_z_m=ground)
+
+
+def parse_id_ranges(text: str) -> frozenset[int]:
+    """``"1-2,301-302"`` / ``"251-500"`` / ``"7"`` -> the set of swarm ids (argparse type)."""
+    out: set[int] = set()
+    for part in text.split(","):
+        lo_s, sep, hi_s = part.strip().partition("-")
+        try:
+            lo = int(lo_s)
+            hi = int(hi_s) if sep else lo
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{text!r} is not a list of ids or ranges (e.g. 251-500 or 1-2,301-302)") from None
+        if not 1 <= lo <= hi <= 65535:
+            raise argparse.ArgumentTypeError(f"{part.strip()!r} is not a range of ids "
+                                             "lo-hi with 1 <= lo <= hi <= 65535")
+        out.update(range(lo, hi + 1))
+    return frozenset(out)
+
+
+def _ranges(ids) -> str:
+    """Sorted ids as ranges: [1, 2, 3, 7] -> '1-3, 7'."""
+    ids = sorted(ids)
+    out, start = [], None
+    for k, i in enumerate(ids):
+        if start is None:
+            start = i
+        if k + 1 == len(ids) or ids[k + 1] != i + 1:
+            out.append(str(start) if start == i else f"{start}-{i}")
+            start = None
+    return ", ".join(out)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -94,10 +133,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--host", default=LOCALHOST, help="bind/send address (default 127.0.0.1)")
     p.add_argument("--udp-base", type=_port(False), default=14540,
                    help="vehicle i sends to this port + i - 1 (default 14540)")
-    p.add_argument("--udp-local-base", type=_port(True), default=14580,
-                   help="vehicle i sends from this port + i - 1 (0: free ports; default 14580)")
+    p.add_argument("--udp-local-base", type=_port(True), default=None,
+                   help="vehicle i sends from this port + i - 1 (0: free ports; default 14580, "
+                        "or free ports where 14580 + i - 1 is another vehicle's UDP port)")
     p.add_argument("--tcp-base", type=_port(True), default=5760,
                    help="vehicle i listens on this port + 10 (i - 1) (0: free ports; default 5760)")
+    p.add_argument("--vehicles", type=parse_id_ranges, default=None, metavar="IDS",
+                   help="serve only these vehicle ids of the config, e.g. 251-500 or 1-2,301-302 "
+                        "(one bridge process per part of the swarm; default: all)")
     p.add_argument("--no-udp", action="store_true")
     p.add_argument("--no-tcp", action="store_true")
     p.add_argument("--frame-s", type=_number(FRAME_S_RANGE[0], FRAME_S_RANGE[1], lo_open=False),
@@ -109,17 +152,23 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _check_port_ranges(args, ids: list[int]) -> str | None:
-    """The last vehicle's ports must still be ports (base + offset <= 65535)."""
-    top = max(ids) - 1
-    checks = [("--udp-base", args.udp_base, top, not args.no_udp),
-              ("--udp-local-base", args.udp_local_base, top, not args.no_udp),
-              ("--tcp-base", args.tcp_base, 10 * top, not args.no_tcp)]
-    for flag, base, offset, used in checks:
-        if used and base and base + offset > 65535:
-            return (f"argument {flag}: {base} + {offset} for vehicle {top + 1} is above 65535; "
-                    f"use a base of at most {65535 - offset}")
-    return None
+def choose_ports(args, served: list[int], all_ids: list[int], log=None) -> str | None:
+    """Fill in the default ``--udp-local-base`` and check the layout (one line, or None).
+
+    The default sends from 14580 + id - 1 (PX4's layout) unless one of those is some
+    vehicle's UDP port 14540 + id - 1 (more than 40 vehicles on the defaults): then from
+    free ports, said once in the log. An explicit base that collides is an error."""
+    if args.udp_local_base is None:
+        args.udp_local_base = port_layout.PX4_UDP_LOCAL_BASE
+        if not args.no_udp and port_layout.udp_clash(served, all_ids, args.udp_base,
+                                                     args.udp_local_base):
+            args.udp_local_base = 0
+            if log is not None:
+                log.info("sending from free UDP ports: %d + id - 1 would hit the vehicles' "
+                         "UDP ports %d + id - 1 (--udp-local-base)",
+                         port_layout.PX4_UDP_LOCAL_BASE, args.udp_base)
+    return port_layout.layout_problem(served, all_ids, args.udp_base, args.udp_local_base,
+                                      args.tcp_base, not args.no_udp, not args.no_tcp)
 
 
 async def _serve(bridge, duration_s, status_every_s):
@@ -134,7 +183,9 @@ async def _serve(bridge, duration_s, status_every_s):
 
     async with bridge:       # binds every port first: a port in use fails here, before serving
         log.info("serving %d vehicles (%s)", len(bridge.vehicles),
-                 ", ".join(f"{v.id}:{v.flavour.name} {bridge.ports(v.id)}"
+                 ", ".join(f"{v.id}:{v.flavour.name}"
+                           + (f" sysid {v.sysid}" if v.sysid != v.id else "")
+                           + f" {bridge.ports(v.id)}"
                            for v in bridge.vehicles))
         st = asyncio.create_task(status())
         try:
@@ -160,16 +211,25 @@ def main(argv: list[str] | None = None) -> int:
         cfg = load(args.config, args.case, args.overrides)
     except ConfigError as exc:
         return _fail(str(exc), 2)
-    problem = _check_port_ranges(args, [v.id for v in cfg.vehicles])
+    all_ids = [v.id for v in cfg.vehicles]
+    served = all_ids
+    if args.vehicles is not None:
+        missing = sorted(args.vehicles - set(all_ids))
+        if missing:
+            return _fail(f"argument --vehicles: {_ranges(missing)} not in {args.config} "
+                         f"(its vehicle ids: {_ranges(all_ids)})", 2)
+        served = [i for i in all_ids if i in args.vehicles]
+    problem = choose_ports(args, served, all_ids, logging.getLogger("sitl_bridge"))
     if problem:
         return _fail(problem, 2)
     specs, options = specs_from_config(cfg, args.host, args.udp_base, args.udp_local_base,
-                                       args.tcp_base, not args.no_udp, not args.no_tcp)
+                                       args.tcp_base, not args.no_udp, not args.no_tcp,
+                                       ids=set(served))
     try:
         bridge = Bridge(specs, build_obstacles(cfg), options, speedup=args.speedup,
                         lockstep=args.lockstep, frame_s=args.frame_s)
     except ValueError as exc:
-        return _fail(str(exc), 2)
+        return _fail(f"{args.config}: {exc}", 2)
     try:
         asyncio.run(_serve(bridge, args.duration, args.status_every))
     except KeyboardInterrupt:

@@ -148,7 +148,7 @@ def _takeoff(v, alt_param: float) -> int:
 
 def on_set_mode(v, link, msg):
     """SET_MODE (#11), deprecated but still sent by some GCSes/pymavlink."""
-    if msg.target_system != v.id:
+    if msg.target_system != v.sysid:
         v.drop("wrong_target")
         return
     f = v.flavour
@@ -234,7 +234,7 @@ FTP_ACK, FTP_NAK, FTP_ERR_FILE_NOT_FOUND = 128, 129, 10
 def on_file_transfer_protocol(v, link, msg):
     """MAVLink FTP (#110): no file system here. Sessions reset with ACK, everything
     else NAK FileNotFound, so a GCS (MAVProxy's @PARAM/param.pck) falls back at once."""
-    if msg.target_system not in (0, v.id) or msg.target_component not in (0, 1):
+    if msg.target_system not in (0, v.sysid) or msg.target_component not in (0, 1):
         v.drop("wrong_target")
         return
     req = bytes(msg.payload)

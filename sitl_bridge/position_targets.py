@@ -54,7 +54,7 @@ def _accept(v, link, msg, p_enu_m, yaw_enu_rad) -> None:
 
 
 def _checked(v, msg, values) -> bool:
-    if msg.target_system != v.id or msg.target_component not in (0, 1):
+    if msg.target_system != v.sysid or msg.target_component not in (0, 1):
         v.drop("wrong_target")
         return False
     if not _position_only(msg.type_mask):

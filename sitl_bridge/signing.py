@@ -53,7 +53,7 @@ def set_key(vehicle, key: bytes | None, timestamp: int = 0) -> None:
 
 def on_setup_signing(vehicle, link, msg) -> None:
     """SETUP_SIGNING (#256): see the module docstring."""
-    if msg.target_system != vehicle.id:
+    if msg.target_system != vehicle.sysid:
         vehicle.drop("wrong_target")
         return
     if vehicle.armed:

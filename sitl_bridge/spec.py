@@ -14,6 +14,7 @@ import numpy as np
 
 from sitl_bridge import dynamics
 from swarmctl import frames
+from swarmctl import ports as port_layout
 
 #: PX4 SITL's default home (Zurich), used when no swarm origin is given.
 DEFAULT_ORIGIN_LLA = (47.397742, 8.545594, 488.0)
@@ -59,9 +60,10 @@ class PortSpec:
 
     @staticmethod
     def ecosystem_defaults(vehicle_id: int, host: str = LOCALHOST) -> "PortSpec":
-        i = vehicle_id - 1
-        return PortSpec(udp_remote=(host, 14540 + i), udp_local=(host, 14580 + i),
-                        tcp_listen=(host, 5760 + 10 * i))
+        """The ``swarmctl.ports`` layout of swarm id ``vehicle_id`` (not its sysid)."""
+        return PortSpec(udp_remote=(host, port_layout.vehicle_udp_port(vehicle_id)),
+                        udp_local=(host, port_layout.vehicle_udp_local_port(vehicle_id)),
+                        tcp_listen=(host, port_layout.vehicle_tcp_port(vehicle_id)))
 
 
 @dataclass(frozen=True)
@@ -73,9 +75,15 @@ class VehicleSpec:
     ``frames.lla_to_enu`` around the bridge's swarm origin); the home
     lat/lon/alt is also the EKF origin of LOCAL_POSITION_NED. The vehicle
     starts landed and disarmed at ``start_enu_m`` (default: home).
+
+    ``id`` is the swarm id (1..65535: truth, stats, default ports); ``sysid`` the
+    MAVLink system id the autopilot speaks with on its links (1..250; None: ``id``,
+    which then must be <= 250). Sysids repeat only across bridge processes: one
+    bridge, like one ground station's view of its links, tells vehicles apart by it.
     """
 
     id: int
+    sysid: int | None = None
     flavour: str = "px4"
     home_enu_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     home_lla: tuple[float, float, float] | None = None
@@ -86,6 +94,10 @@ class VehicleSpec:
     params: Mapping[str, float] = field(default_factory=dict)  # overrides
     ready_after_s: float = 2.0   # vehicle time until arming is allowed (EKF)
     signing_key: bytes | None = field(default=None, repr=False)  # MAVLink 2 (signing.py)
+
+    @property
+    def mavlink_sysid(self) -> int:
+        return self.id if self.sysid is None else self.sysid
 
     def resolved_ports(self) -> PortSpec:
         return self.ports if self.ports is not None else PortSpec.ecosystem_defaults(self.id)

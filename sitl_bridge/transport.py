@@ -43,7 +43,7 @@ class UdpLink(Link, asyncio.DatagramProtocol):
     (as PX4); datagrams without a single valid message do not redirect telemetry."""
 
     def __init__(self, vehicle, remote, now_s):
-        Link.__init__(self, "udp", vehicle.id, vehicle.flavour.default_stream_hz, now_s)
+        Link.__init__(self, "udp", vehicle.sysid, vehicle.flavour.default_stream_hz, now_s)
         self.vehicle = vehicle
         self.remote = remote
         self.transport: asyncio.DatagramTransport | None = None
@@ -73,7 +73,7 @@ class UdpLink(Link, asyncio.DatagramProtocol):
 
 class TcpLink(Link):
     def __init__(self, vehicle, writer: asyncio.StreamWriter, now_s):
-        super().__init__("tcp", vehicle.id, vehicle.flavour.default_stream_hz, now_s)
+        super().__init__("tcp", vehicle.sysid, vehicle.flavour.default_stream_hz, now_s)
         self.writer = writer
 
     def flush(self):
@@ -92,7 +92,7 @@ class MemoryLink(Link):
     """In-process link for deterministic tests: bytes in, bytes collected out."""
 
     def __init__(self, vehicle, now_s):
-        super().__init__("memory", vehicle.id, vehicle.flavour.default_stream_hz, now_s)
+        super().__init__("memory", vehicle.sysid, vehicle.flavour.default_stream_hz, now_s)
         self.vehicle = vehicle
         self.received = bytearray()
 

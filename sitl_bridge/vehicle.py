@@ -36,7 +36,8 @@ class AttitudeTarget:
 class Vehicle:
     def __init__(self, spec: VehicleSpec, index: int, flavour: Flavour, bridge):
         self.spec, self.id, self.index, self.flavour, self.bridge = spec, spec.id, index, flavour, bridge
-        self.params = ParamStore(flavour.param_defs(spec.id), flavour.param_encoding, spec.params)
+        self.sysid = spec.mavlink_sysid     # on the wire; ``id`` is the swarm id (truth, stats)
+        self.params = ParamStore(flavour.param_defs(self.sysid), flavour.param_encoding, spec.params)
         self.demand: ac.DemandArrays = bridge.demand
         self.armed = False
         self.mode = flavour.boot_mode
@@ -134,7 +135,7 @@ class Vehicle:
         return sum(1 for m in msgs if not m.get_type().startswith("UNKNOWN"))
 
     def handle(self, link, msg) -> None:
-        if msg.get_srcSystem() == self.id and msg.get_srcComponent() == 1:
+        if msg.get_srcSystem() == self.sysid and msg.get_srcComponent() == 1:
             self.drop("own_sysid")
             return
         handler = _HANDLERS.get(msg.get_msgId())
@@ -146,11 +147,11 @@ class Vehicle:
             self.ignored[msg.get_type()] += 1   # valid but not implemented: not bad input
 
     def for_me(self, target_system: int, target_component: int) -> bool:
-        return target_system in (0, self.id) and target_component in (0, 1)
+        return target_system in (0, self.sysid) and target_component in (0, 1)
 
     def on_attitude_target(self, link, msg) -> None:
         """SET_ATTITUDE_TARGET (#82): range checks, flavour rules, stream tracking."""
-        if msg.target_system != self.id or msg.target_component not in (0, 1):
+        if msg.target_system != self.sysid or msg.target_component not in (0, 1):
             self.drop("wrong_target")
             return
         q, thr = tuple(msg.q), msg.thrust

@@ -81,8 +81,8 @@ def identity(role: str, name: str | int, swarm: str) -> Identity:
         raise KeyError_(f"role {role!r} is not one of {', '.join(ROLES)}")
     if not _NAME_RE.match(name):
         raise KeyError_(f"{role} name {name!r} is not [A-Za-z0-9_-]{{1,32}}")
-    if role == "vehicle" and not (name.isdigit() and 1 <= int(name) <= 250):
-        raise KeyError_(f"vehicle id {name!r} is not an integer 1..250")
+    if role == "vehicle" and not (name.isdigit() and 1 <= int(name) <= 65535):   # swarm ids
+        raise KeyError_(f"vehicle id {name!r} is not an integer 1..65535")
     if not _NAME_RE.match(str(swarm)):
         raise KeyError_(f"swarm name {swarm!r} is not [A-Za-z0-9_-]{{1,32}}")
     return Identity(role, str(int(name)) if role == "vehicle" else name, str(swarm))
