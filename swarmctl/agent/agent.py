@@ -30,7 +30,7 @@ from ..link.flavours import VehicleConfigError
 from ..link.vehicle import DEFAULT_STREAMS_HZ, VehicleLink
 from ..signing_key import load_key
 from .controller import AgentController, AgentSetpoint, HeardNeighbour, HeardObstacle
-from . import ground, join
+from . import ground
 from .handover import hold_setpoint, invariant_breaches
 from .hover import HoverThrottle
 from .lifecycle import Event, FaultPolicy, Phase, next_phase
@@ -84,25 +84,18 @@ class Agent:
         self._index = idx
         v = cfg.vehicles[idx]
         self.start_enu_m = np.array(v.start_enu_m, float)
-        # the take-off join from the homes (domain/takeoff.py; None: straight up as before),
-        # flown on a take-off from the home (join_active)
-        self.join_plan = join.plan_for(self)
-        self.join_active = False
         self.mass_kg = cfg.airframe_of(v).mass_kg
         self._drag_z_over_m = cfg.airframe_of(v).drag_nspm[2] / self.mass_kg
         self._hover: HoverThrottle | None = None      # from the formation's hover on
         p0 = cfg.start_positions()
         dist = np.linalg.norm(p0 - p0[idx], axis=1)
         geo = cfg.geometry
-        comm = np.minimum(cfg.comm_radii_m(), cfg.comm_radii_m()[idx])   # Delta_ij to each
-        linked = graph.in_band(dist, geo.min_separation_m, comm, geo.eps_m)
+        linked = graph.in_band(dist, geo.min_separation_m, geo.comm_radius_m, geo.eps_m)
         self.initial_neighbours = {cfg.vehicle_ids[k]: p0[k] for k in np.flatnonzero(linked)}
         safety = self.controller.safety
-        limit = (safety.comm_limit_m if safety is not None else geo.comm_radius_m - geo.eps_m)
-        if cfg.mixed_comm:    # the same slack below each pair's own Delta_ij
-            limit = {cfg.vehicle_ids[k]: float(limit - geo.comm_radius_m + comm[k])
-                     for k in np.flatnonzero(linked)}
-        self.rejoin = RejoinTracker(self.initial_neighbours, limit, enabled=self._rejoin)
+        self.rejoin = RejoinTracker(self.initial_neighbours,
+                                    safety.comm_limit_m if safety is not None
+                                    else geo.comm_radius_m - geo.eps_m, enabled=self._rejoin)
 
     # --- events --------------------------------------------------------------------
     def _log(self, kind: str, text: str) -> None:
@@ -127,12 +120,8 @@ class Agent:
     async def run(self, stop: asyncio.Event) -> None:
         geo = self.cfg.geometry
         bus_cfg = self.cfg.bus
-        own_comm_m = self.cfg.comm_radius_of(self.cfg.vehicles[self._index])   # Delta_i
         params = NeighbourParams(
-            comm_radius_m=own_comm_m,
-            # a neighbour is heard within min(Delta_i, its Delta_j), its Delta by its id
-            neighbour_comm_m=(tuple(self.cfg.comm_radius_by_id().items())
-                              if self.cfg.mixed_comm else None),
+            comm_radius_m=geo.comm_radius_m,
             detection_range_m=geo.obstacle_detection_m or geo.comm_radius_m,
             timeout_s=bus_cfg.neighbour_timeout_s,
             link=LinkParams(bus_cfg.loss_prob, bus_cfg.latency_s, bus_cfg.jitter_s,
@@ -154,7 +143,7 @@ class Agent:
         async with self.link:
             clock = VehicleClock(self.link)
             cells = None if not bus_cfg.spatial else CellGrid(
-                bus_cfg.cell_side_m(self.cfg.comm_max_m), own_comm_m, bus_cfg.cell_margin_m)
+                bus_cfg.cell_side_m(geo.comm_radius_m), geo.comm_radius_m, bus_cfg.cell_margin_m)
             async with NeighbourBus(self.session, self.cfg.swarm.name, self.vehicle_id, params,
                                     clock, cells=cells) as bus:
                 self.bus = bus
@@ -212,7 +201,7 @@ class Agent:
             if phase == Phase.ARM:
                 await ground.take_off(self, stop)
             elif phase == Phase.TAKEOFF:
-                await (join.fly if self.join_active else ground.wait_at_start)(self, stop)
+                await ground.wait_at_start(self, stop)
             elif phase == Phase.READY:
                 await ground.wait_neighbours(self, stop)
             elif phase == Phase.FORMATION:
@@ -278,7 +267,11 @@ class Agent:
         t_go = self._vehicle_time() + self.cfg.mission.engage_delay_s
         try:
             await link.enter_attitude_mode()
-            self._ensure_hover()
+            if self._hover is None:
+                self._hover = HoverThrottle(
+                    link.semantics.hover_thrust, link.semantics.angle_boost,
+                    self._drag_z_over_m, 1.0 / self.cfg.controller.rate_hz,
+                    link.flavour.attitude_modes, enabled=self.cfg.mission.hover_estimator)
             first = await self._hover_until(stop, t_go)
         except VehicleLinkError as exc:
             self._log("command_failed", f"attitude mode: {exc}")
@@ -373,15 +366,6 @@ class Agent:
                                            thrust_norm=thrust)
             self._hover_sent(thrust, st)
         return None
-
-    def _ensure_hover(self) -> None:
-        """The hover throttle estimator, from the first attitude-mode flight on."""
-        if self._hover is None:
-            link = self.link
-            self._hover = HoverThrottle(
-                link.semantics.hover_thrust, link.semantics.angle_boost,
-                self._drag_z_over_m, 1.0 / self.cfg.controller.rate_hz,
-                link.flavour.attitude_modes, enabled=self.cfg.mission.hover_estimator)
 
     def _hover_sample(self, st, t_s: float) -> float:
         """The hover throttle for this step (agent/hover.py), from the new sample."""
