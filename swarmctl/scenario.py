@@ -16,7 +16,9 @@ def ground_z_of(cfg: ScenarioCfg) -> float:
 def bridge_vehicle_specs(cfg: ScenarioCfg, ground_z_m: float, ports: str = "default"):
     """Config -> `sitl_bridge.spec.VehicleSpec` per vehicle.
 
-    Each vehicle's home is on the ground below its formation start point.
+    Each vehicle's home is its ``home_enu_m`` (the GPS home the simulated autopilot
+    reports, as PX4/ArduPilot take it where they arm), else on the ground below its
+    formation start point.
     ``ports``: "default" (the ecosystems' 14540+i / 5760+10i) or "auto" (free
     ports, for tests and parallel runs).
     """
@@ -44,7 +46,7 @@ def bridge_vehicle_specs(cfg: ScenarioCfg, ground_z_m: float, ports: str = "defa
         if ports == "auto":
             port_spec = PortSpec(udp_remote=None, udp_local=("127.0.0.1", 0),
                                  tcp_listen=("127.0.0.1", 0))
-        home = (v.start_enu_m[0], v.start_enu_m[1], ground_z_m)
+        home = _home_on_ground(cfg, v, ground_z_m)
         specs.append(VehicleSpec(id=v.id, sysid=v.mavlink_sysid, flavour=v.flavour,
                                  home_enu_m=home,
                                  start_yaw_enu_rad=float(np.pi / 2), airframe=airframe,
@@ -53,3 +55,16 @@ def bridge_vehicle_specs(cfg: ScenarioCfg, ground_z_m: float, ports: str = "defa
                                  signing_key=(load_key(v.signing_key_file)
                                               if v.signing_key_file else None)))
     return specs
+
+
+def _home_on_ground(cfg: ScenarioCfg, v, ground_z_m: float) -> tuple:
+    """The vehicle's home on the simulated ground plane; a home given with a height
+    off the ground (the bridge has one ground plane) is refused, naming the field."""
+    h = v.home_enu_m if v.home_enu_m is not None else v.start_enu_m[:2]
+    if len(h) == 3 and abs(h[2] - ground_z_m) > 0.01:
+        from .config import ConfigError
+        k = cfg.vehicles.index(v)
+        raise ConfigError(f"vehicles.{k}.home_enu_m (vehicle id {v.id}): U = {h[2]:g} m is not "
+                          f"on the simulated ground (sim.ground_z_m: {ground_z_m:g} m); give "
+                          f"[E, N] or that height")
+    return (float(h[0]), float(h[1]), float(ground_z_m))

@@ -155,6 +155,18 @@ class VehicleCfg(_Model):
     id: int = Field(ge=1, le=MAX_VEHICLE_ID)
     sysid: int | None = Field(None, ge=1, le=MAX_SYSID)
     start_enu_m: Vec3
+    # where it stands before take-off, [E, N] (on the ground) or [E, N, U]; None: on the
+    # ground below start_enu_m. Given for any vehicle, the take-off flies the join of
+    # swarmctl/domain/takeoff.py
+    home_enu_m: tuple[float, ...] | None = None
+
+    @field_validator("home_enu_m")
+    @classmethod
+    def _home(cls, v):
+        if v is not None and len(v) not in (2, 3):
+            raise ValueError(f"give [E, N] or [E, N, U] (m), got {len(v)} numbers")
+        return v
+
     velocity_enu_mps: Vec3 = (0.0, 0.0, 0.0)
     flavour: Literal["px4", "ardupilot"] = "px4"
     airframe: AirframeCfg | None = None
@@ -162,6 +174,9 @@ class VehicleCfg(_Model):
     # udpin links: the autopilot's HOST:PORT (default: the first autopilot that speaks)
     autopilot_addr: str | None = Field(None, pattern=r"^[A-Za-z0-9_.-]+:[0-9]{1,5}$")
     signing_key_file: str | None = None     # MAVLink 2 signing key (docs/security.md)
+    # Delta_i of a mixed fleet (None: geometry.comm_radius_m); a pair links within
+    # Delta_ij = min(Delta_i, Delta_j) (docs/paper-mapping.md, mixed fleets)
+    comm_radius_m: float | None = Field(None, gt=0, le=1e5)
     _f = field_validator("start_enu_m", "velocity_enu_mps")(_finite)
 
     @property
@@ -376,6 +391,11 @@ class MissionCfg(_Model):
     obstacle_envelope_mps: float | None = Field(None, gt=0, le=200)
     min_height_m: float = Field(2.0, ge=0, le=1000)  # floor of the safety layer, above each home
     route: RouteCfg | None = None                # the formation's route (virtual leader)
+    # the take-off join from vehicles[].home_enu_m (swarmctl/domain/takeoff.py): the distance
+    # kept beyond min_separation_m, the speed of its horizontal and of its vertical legs
+    takeoff_margin_m: float = Field(2.0, gt=0, le=100)
+    takeoff_speed_mps: float = Field(3.0, gt=0, le=30)
+    takeoff_climb_mps: float = Field(1.5, gt=0, le=10)
 
 
 class ScenarioCfg(_Model):
@@ -424,10 +444,20 @@ class ScenarioCfg(_Model):
         if len(set(oids)) != len(oids):
             dup = sorted({i for i in oids if oids.count(i) > 1})
             raise ValueError(f"obstacles: id {', '.join(dup)} used more than once")
-        cell, delta = self.bus.cell_side_m(self.geometry.comm_radius_m), self.geometry.comm_radius_m
+        geo = self.geometry
+        floor_m = max(geo.min_separation_m, geo.obstacle_min_separation_m, geo.obstacle_active_m)
+        for k, v in enumerate(self.vehicles):
+            if v.comm_radius_m is not None and not v.comm_radius_m > floor_m + geo.eps_m:
+                raise ValueError(
+                    f"vehicles.{k}.comm_radius_m (vehicle id {v.id}) = {v.comm_radius_m:g} m must be > "
+                    f"{floor_m + geo.eps_m:g} m = max(min_separation_m, obstacle_min_separation_m, "
+                    f"obstacle_active_m) + eps_m")
+        delta = self.comm_max_m
+        cell = self.bus.cell_side_m(delta)
         if cell < delta:
-            raise ValueError(f"bus: cell_m ({cell:g}) must be >= geometry.comm_radius_m "
-                             f"({delta:g})")
+            what = ("geometry.comm_radius_m" if delta == geo.comm_radius_m
+                    else "the largest vehicles[].comm_radius_m")
+            raise ValueError(f"bus: cell_m ({cell:g}) must be >= {what} ({delta:g})")
         if not self.bus.cell_margin_m < cell / 4:
             raise ValueError(f"bus: cell_margin_m ({self.bus.cell_margin_m:g}) must be < "
                              f"cell_m / 4 ({cell / 4:g})")
@@ -438,8 +468,50 @@ class ScenarioCfg(_Model):
     def vehicle_ids(self) -> list[int]:
         return [v.id for v in self.vehicles]
 
+    @property
+    def has_homes(self) -> bool:
+        return any(v.home_enu_m is not None for v in self.vehicles)
+
+    def home_positions(self, ground_z_m: float) -> np.ndarray:
+        """(N,3) homes: home_enu_m ([E, N] at ``ground_z_m``), else below start_enu_m."""
+        out = []
+        for v in self.vehicles:
+            h = v.home_enu_m if v.home_enu_m is not None else v.start_enu_m[:2]
+            out.append((h[0], h[1], h[2] if len(h) == 3 else ground_z_m))
+        return np.array(out, float)
+
     def airframe_of(self, v: VehicleCfg) -> AirframeCfg:
         return v.airframe or self.airframe
+
+    # --- mixed fleets: Delta_i per vehicle, Delta_ij = min(Delta_i, Delta_j) per pair ----
+    def comm_radius_of(self, v: VehicleCfg) -> float:
+        """Delta_i of vehicle ``v`` (its own comm_radius_m, else geometry.comm_radius_m)."""
+        return self.geometry.comm_radius_m if v.comm_radius_m is None else v.comm_radius_m
+
+    def comm_radii_m(self) -> np.ndarray:
+        """(N,) Delta_i in vehicle order."""
+        return np.array([self.comm_radius_of(v) for v in self.vehicles], float)
+
+    def comm_radius_by_id(self) -> dict[int, float]:
+        """vehicle id -> Delta_i (the bus's range dropout of a neighbour heard by id)."""
+        return {v.id: self.comm_radius_of(v) for v in self.vehicles}
+
+    @property
+    def mixed_comm(self) -> bool:
+        """True when some Delta_i differs from geometry.comm_radius_m (per-pair Delta_ij)."""
+        return any(v.comm_radius_m is not None and v.comm_radius_m != self.geometry.comm_radius_m
+                   for v in self.vehicles)
+
+    @property
+    def comm_max_m(self) -> float:
+        """The largest Delta_i (the candidate pairs and the bus cells must cover it)."""
+        return max([self.geometry.comm_radius_m] + [v.comm_radius_m for v in self.vehicles
+                                                    if v.comm_radius_m is not None])
+
+    def pair_comm_m(self, pairs_i, pairs_j) -> np.ndarray:
+        """Delta_ij = min(Delta_i, Delta_j) of the pairs (vehicle indices)."""
+        r = self.comm_radii_m()
+        return np.minimum(r[np.asarray(pairs_i, int)], r[np.asarray(pairs_j, int)])
 
     def start_positions(self) -> np.ndarray:
         return np.array([v.start_enu_m for v in self.vehicles], float)
@@ -459,7 +531,7 @@ class ScenarioCfg(_Model):
         if off is not None:
             from ..control.shapes import desired_from_offsets
             d = desired_from_offsets(off, np.asarray(pairs_i, int), np.asarray(pairs_j, int),
-                                     self.geometry.comm_radius_m)
+                                     self.pair_comm_m(pairs_i, pairs_j))
         else:
             d = np.full(len(pairs_i), self.formation.desired_m, float)
         for k, (a, b) in enumerate(zip(pairs_i, pairs_j)):
