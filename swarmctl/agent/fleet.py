@@ -1,0 +1,282 @@
+"""The agents of one process stepped as one fleet: one batched control step per frame.
+
+A ground station flying many vehicles runs one agent per vehicle (its own
+MAVLink link, bus end, lifecycle), but the formation step of all of them is
+one call of the kernels: every agent's local problem (ego plus the neighbours
+*it* heard, `AgentController.step`) is stacked into one block-diagonal problem
+and ``control_step`` / ``moving_frame_step`` / ``safety_filter`` run once.
+
+Layout of the stacked problem for blocks b = 0..B-1 with k_b heard neighbours:
+the B ego rows first (row b), then each block's neighbour rows (block b's at
+``B + sum_{b' < b} k_b'``); the pairs are (b, each of its neighbour rows), in the
+order the agent lists them. No pair joins two blocks, so the field (9)-(10),
+the filter (13), the law (12) and the safety layer's rows of an ego see only its
+own block, with its pair terms summed in the same order as in the agent's own
+(k+1)-body problem: the setpoints are bit-identical to ``AgentController.step``
+(tests/agent/test_fleet_step.py holds them equal on random heard sets). With the
+ego rows first, the safety layer solves its first B rows (``n_solve``), the egos.
+
+What is *not* shared between blocks: obstacles (every row of a problem sees
+all its obstacles) and the virtual leader's state (r, r', r'') of the moving
+frame. Blocks are therefore grouped by (config, obstacles heard, reference,
+mission terms, which optional terms are on); each group is one kernel call.
+In a lockstep run with no obstacles every agent of the fleet is in one group.
+
+``FleetStepper`` gathers the agents' requests of one frame: an agent in the
+formation hands its inputs over (``await stepper.step(...)``) and gets its
+setpoint when every member in formation has handed over, or after
+``max_wait_s`` of wall time with whoever has (a vehicle that skipped a sample
+never holds the others longer than that).
+"""
+from __future__ import annotations
+
+import asyncio
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..control.position import control_step
+from ..control.reference import moving_frame_step
+from ..control.rejoin import rejoin_force, rejoin_stop_m
+from ..control.safety import safety_filter
+from ..control.thrust import setpoint_from_force_one
+from ..frames import euler_zyx_to_rot
+from .controller import AgentController, AgentSetpoint, HeardNeighbour, HeardObstacle
+
+
+@dataclass
+class StepRequest:
+    """The arguments of one ``AgentController.step`` call (same names and meaning)."""
+    controller: AgentController
+    p_enu_m: object
+    v_enu_mps: object
+    neighbours: list[HeardNeighbour]
+    obstacles: list[HeardObstacle]
+    dt_s: float
+    floor_z_m: float = float("nan")
+    lost_ids: tuple = ()
+    lost_p_enu_m: tuple = ()
+    t_s: float | None = None
+
+
+@dataclass
+class _Block:
+    """One agent's local problem, as ``AgentController.step`` builds it."""
+    req: StepRequest
+    ids: list
+    p: np.ndarray
+    v: np.ndarray
+    s_given: np.ndarray
+    desired: np.ndarray
+    attract: np.ndarray
+    comm: np.ndarray | None
+    obs_p: np.ndarray
+    obs_v: np.ndarray
+    h0: np.ndarray
+    ref: object
+    key: tuple = field(default=())
+
+
+def _prepare(req: StepRequest) -> _Block:
+    """The local problem of ``req`` (the first half of ``AgentController.step``, with
+    its mission-clock update)."""
+    c, nbs = req.controller, req.neighbours
+    k = len(nbs)
+    p, v, s_given = np.empty((k + 1, 3)), np.empty((k + 1, 3)), np.empty((k + 1, 3))
+    p[0], v[0], s_given[0] = req.p_enu_m, req.v_enu_mps, np.nan
+    for row, nb in enumerate(nbs, 1):
+        p[row], v[row], s_given[row] = nb.p_enu_m, nb.v_enu_mps, nb.s_mps
+    ids = [c.vehicle_id] + [nb.vehicle_id for nb in nbs]
+    desired = np.array([c.desired_m(i) for i in ids[1:]], float)
+    attract = np.array([c._attract.get(i, False) for i in ids[1:]], bool)
+    comm = None if c._comm is None else np.array(
+        [c._comm.get(i, c._comm[c.vehicle_id]) for i in ids[1:]], float)
+    m = len(req.obstacles)
+    obs_p, obs_v = np.empty((m, 3)), np.empty((m, 3))
+    for row, o in enumerate(req.obstacles):
+        obs_p[row], obs_v[row] = o.p_enu_m, o.v_enu_mps
+    h0 = np.full(3, np.nan) if c._h is None else np.asarray(c._h, float)
+    if req.t_s is not None:
+        if c._t0_s is None:
+            c._t0_s = float(req.t_s) - c.mission_time_s
+        c.mission_time_s = float(req.t_s) - c._t0_s
+    ref = c.reference_state()
+    b = _Block(req, ids, p, v, s_given, desired, attract, comm, obs_p, obs_v, h0, ref)
+    ref_key = None if ref is None else b"".join(np.asarray(x, float).tobytes() for x in ref)
+    params = None if ref is None else c.mission_params
+    level = ref is not None and params.level
+    b.key = (id(c.cfg), float(req.dt_s), obs_p.tobytes(), obs_v.tobytes(), ref_key, params,
+             bool(c._slots), comm is not None, c._model.safety is not None, level)
+    return b
+
+
+def batched_step(requests: list[StepRequest]) -> list[AgentSetpoint]:
+    """``[r.controller.step(...) for r in requests]`` with one kernel call per group."""
+    blocks = [_prepare(r) for r in requests]
+    groups: dict[tuple, list[int]] = {}
+    for i, b in enumerate(blocks):
+        groups.setdefault(b.key, []).append(i)
+    out: list[AgentSetpoint | None] = [None] * len(blocks)
+    for members in groups.values():
+        for i, sp in zip(members, _group_step([blocks[i] for i in members])):
+            out[i] = sp
+    return out
+
+
+def _group_step(blocks: list[_Block]) -> list[AgentSetpoint]:
+    nb = len(blocks)
+    first = blocks[0]
+    c0 = first.req.controller
+    ks = [len(b.ids) - 1 for b in blocks]
+    offs = np.cumsum([nb] + ks[:-1]) if nb else np.zeros(0, int)
+    n = nb + sum(ks)
+    p, v, s_given = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    h = np.zeros((n, 3))
+    drag, mass = np.empty((n, 3)), np.empty(n)
+    pairs_i = np.repeat(np.arange(nb, dtype=np.intp), ks)
+    pairs_j = np.concatenate([np.arange(o, o + k, dtype=np.intp) for o, k in zip(offs, ks)]
+                             or [np.zeros(0, np.intp)])
+    rows = []          # per block: its rows in the stacked problem (ego first)
+    for b, (blk, o, k) in enumerate(zip(blocks, offs, ks)):
+        r = np.concatenate([[b], np.arange(o, o + k)]).astype(np.intp)
+        rows.append(r)
+        p[r], v[r], s_given[r] = blk.p, blk.v, blk.s_given
+        h[b] = blk.h0
+        drag[r] = blk.req.controller.drag_nspm
+        mass[r] = blk.req.controller.mass_kg
+    desired = np.concatenate([b.desired for b in blocks])
+    attract = np.concatenate([b.attract for b in blocks])
+    comm = None if first.comm is None else np.concatenate([b.comm for b in blocks])
+    obs_p, obs_v, ref = first.obs_p, first.obs_v, first.ref
+    dt_s = first.req.dt_s
+    if ref is None:
+        res = control_step(p, v, h, obs_p, obs_v, pairs_i, pairs_j, desired, attract, drag,
+                           dt_s, c0.gains, c0.geometry, s_override=s_given, comm_radius_m=comm)
+    else:
+        slots = None
+        if c0._slots:
+            slots = np.empty((n, 3))
+            for blk, r in zip(blocks, rows):
+                slots[r] = [blk.req.controller._slots[i] for i in blk.ids]
+        hs = np.full((n, 3), np.nan)
+        for b, blk in enumerate(blocks):
+            if blk.req.controller._h_slot is not None:
+                hs[b] = blk.req.controller._h_slot
+        res, hs_next = moving_frame_step(p, v, h, hs, obs_p, obs_v, pairs_i, pairs_j, desired,
+                                         attract, drag, mass, dt_s, c0.gains, c0.geometry, ref,
+                                         slots, c0.mission_params, s_override=s_given,
+                                         comm_radius_m=comm)
+        for b, blk in enumerate(blocks):
+            blk.req.controller._h_slot = hs_next[b].copy()
+    u_all = res.u_n
+    for b, blk in enumerate(blocks):
+        c, req = blk.req.controller, blk.req
+        if req.t_s is None:
+            c.mission_time_s += dt_s
+        c._h = res.h_next_mps[b].copy()
+        if len(req.lost_ids):
+            geo = c.geometry
+            sep = geo.min_separation_m if c.safety is None else c.safety.separation_m
+            speed = c.cfg.mission.rejoin_speed_mps
+            stop = [rejoin_stop_m(c.desired_m(j), c.comm_radius_to(j), sep, speed)
+                    for j in req.lost_ids]
+            if u_all is res.u_n:
+                u_all = u_all.copy()
+            u_all[b] += rejoin_force(p[b], v[b], req.lost_p_enu_m, stop, c.mass_kg, speed)
+    safe = None
+    if c0._model.safety is not None:
+        brake = np.empty((2, n))
+        t_min, t_max, tilt, floor = np.empty(n), np.empty(n), np.empty(n), np.full(n, np.nan)
+        for b, (blk, r) in enumerate(zip(blocks, rows)):
+            c = blk.req.controller
+            own = c._brake[c.vehicle_id]
+            brake[:, r] = np.array([c._brake.get(i, own) for i in blk.ids]).T
+            t_min[r], t_max[r], tilt[r] = c._envelope
+            floor[b] = blk.req.floor_z_m
+        safe = safety_filter(p, v, u_all, pairs_i, pairs_j, attract, obs_p, obs_v, floor, mass,
+                             drag, t_min, t_max, tilt, c0._model.safety, n_solve=nb,
+                             brake_mps2=brake, comm_radius_m=comm,
+                             horizontal_obstacles=ref is not None and c0.mission_params.level)
+    m = obs_p.shape[0]
+    out, e0 = [], 0
+    for b, blk in enumerate(blocks):
+        c, k = blk.req.controller, ks[b]
+        u_nom, safe_on, infeasible, floor_margin = u_all[b], False, 0, float("inf")
+        if safe is not None:
+            u_nom, safe_on = safe.u_n[b], bool(safe.active[b])
+            infeasible, floor_margin = int(safe.infeasible[b]), float(safe.floor_margin_m[b])
+        u_sat, thrust, euler, sat_t, sat_a = setpoint_from_force_one(
+            u_nom, c.mass_kg, c._yaw_step(dt_s), c._limits)
+        active = res.field.pair_active[e0:e0 + k]
+        e0 += k
+        linked = tuple(i for i, a in zip(blk.ids[1:], active) if a)
+        grad = res.field.obstacle_grad_n[b] if m else ()
+        active_obs = tuple(o.obstacle_id for o, bo, g in zip(blk.req.obstacles,
+                                                             res.field.obstacle_active[b], grad)
+                           if bo and (g[0] or g[1] or g[2]))
+        out.append(AgentSetpoint(u_sat, res.s_mps[b], thrust, euler, euler_zyx_to_rot(euler),
+                                 sat_t, sat_a, linked, active_obs, safe_on, infeasible,
+                                 floor_margin))
+    return out
+
+
+class FleetStepper:
+    """Gathers the formation steps of a process's agents into one ``batched_step``.
+
+    ``join()`` when an agent's formation loop starts, ``leave()`` when it ends; while
+    joined it calls ``await step(StepRequest(...))`` instead of ``controller.step``.
+    A batch runs as soon as every joined agent has handed over its request, or
+    ``max_wait_s`` of wall time after the first one came (then with those there).
+    """
+
+    def __init__(self, max_wait_s: float = 0.002) -> None:
+        self.max_wait_s = float(max_wait_s)
+        self.members = 0
+        self._pending: list[tuple[StepRequest, asyncio.Future]] = []
+        self._timer: asyncio.TimerHandle | None = None
+        self.batches = 0            # kernel batches run
+        self.stepped = 0            # agent steps answered
+        self.timeouts = 0           # batches run on the wall-time bound
+
+    def join(self) -> None:
+        self.members += 1
+
+    def leave(self) -> None:
+        self.members = max(self.members - 1, 0)
+        if self._pending and len(self._pending) >= self.members:
+            self._flush()
+
+    async def step(self, req: StepRequest) -> AgentSetpoint:
+        loop = asyncio.get_running_loop()
+        fut = loop.create_future()
+        self._pending.append((req, fut))
+        if len(self._pending) >= self.members:
+            self._flush()
+        elif self._timer is None:
+            self._timer = loop.call_later(self.max_wait_s, self._on_timer)
+        return await fut
+
+    def _on_timer(self) -> None:
+        self._timer = None
+        if self._pending:
+            self.timeouts += 1
+            self._flush()
+
+    def _flush(self) -> None:
+        if self._timer is not None:
+            self._timer.cancel()
+            self._timer = None
+        pending, self._pending = self._pending, []
+        live = [(r, f) for r, f in pending if not f.done()]
+        if not live:
+            return
+        try:
+            sps = batched_step([r for r, _ in live])
+        except Exception as exc:   # noqa: BLE001 (each agent raises it, as its own step would)
+            for _, f in live:
+                f.set_exception(exc)
+            return
+        self.batches += 1
+        self.stepped += len(live)
+        for (_, f), sp in zip(live, sps):
+            f.set_result(sp)

@@ -1,0 +1,100 @@
+"""The fleet's batched formation step gives each agent exactly the setpoint its own
+`AgentController.step` gives on what it heard (block-diagonal stacking, no pair across
+blocks), over several steps of controller state (filter (13), mission clock, yaw)."""
+import asyncio
+
+import numpy as np
+import pytest
+
+from swarmctl import config
+from swarmctl.agent.controller import AgentController, HeardNeighbour, HeardObstacle
+from swarmctl.agent.fleet import FleetStepper, StepRequest, batched_step
+
+FIELDS = ("u_n", "s_mps", "thrust_n", "euler_des_rad", "r_des_enu_flu")
+
+
+def _random_frame(cfg, rng, p, v, s, obstacles):
+    """Per vehicle: a random subset of the others as heard (random order), with noise."""
+    ids = cfg.vehicle_ids
+    reqs = []
+    for k, vid in enumerate(ids):
+        others = [m for m in range(len(ids)) if m != k and rng.random() < 0.7]
+        rng.shuffle(others)
+        nbs = [HeardNeighbour(ids[m], p[m] + rng.normal(0, 0.1, 3), v[m], s[m]) for m in others]
+        obs = obstacles(k)
+        lost = (ids[(k + 1) % len(ids)],) if rng.random() < 0.3 else ()
+        lost_p = tuple(p[(k + 1) % len(ids)][None] + 5.0) if lost else ()
+        reqs.append(dict(p_enu_m=p[k], v_enu_mps=v[k], neighbours=nbs, obstacles=obs,
+                         dt_s=0.02, floor_z_m=float(p[k][2] - 3.0), lost_ids=lost,
+                         lost_p_enu_m=lost_p))
+    return reqs
+
+
+@pytest.mark.parametrize("path,shared_obstacles", [("configs/paper-6dof.yaml", True),
+                                                   ("configs/paper-6dof.yaml", False),
+                                                   ("configs/grid25.yaml", True)])
+def test_batched_step_equals_each_agents_own_step(path, shared_obstacles):
+    cfg = config.load(path)
+    rng = np.random.default_rng(7)
+    ids = cfg.vehicle_ids
+    own = [AgentController(cfg, vid) for vid in ids]
+    fleet = [AgentController(cfg, vid) for vid in ids]
+    assert own[0].safety is not None
+    if path.endswith("grid25.yaml"):
+        assert own[0].mission is not None          # the moving-frame path (a route)
+    p = cfg.start_positions() + rng.normal(0, 2, (len(ids), 3))
+    v = rng.normal(0, 1, (len(ids), 3))
+    obs_all = [HeardObstacle("a", p[0] + (6.0, 0.0, 0.0), (1.0, 0.0, 0.0)),
+               HeardObstacle("b", p[-1] + (0.0, 5.0, 0.0), (0.0, -1.0, 0.0))]
+
+    def obstacles(k):
+        return obs_all if shared_obstacles else obs_all[k % 2:k % 2 + 1 + k % 3 // 2]
+    groups_seen, acted = set(), set()
+    for step in range(6):
+        s = rng.normal(0, 0.5, (len(ids), 3))
+        frame = _random_frame(cfg, rng, p, v, s, obstacles)
+        t = 3.0 + 0.02 * step
+        want = [c.step(**f, t_s=t) for c, f in zip(own, frame)]
+        got = batched_step([StepRequest(c, **f, t_s=t) for c, f in zip(fleet, frame)])
+        for w, g in zip(want, got):
+            for name in FIELDS:
+                np.testing.assert_array_equal(getattr(g, name), getattr(w, name), err_msg=name)
+            assert (g.linked_ids, g.obstacle_ids, g.safety_active, g.safety_infeasible,
+                    g.thrust_saturated, g.tilt_saturated) == \
+                   (w.linked_ids, w.obstacle_ids, w.safety_active, w.safety_infeasible,
+                    w.thrust_saturated, w.tilt_saturated)
+            assert g.floor_margin_m == w.floor_margin_m
+        acted |= {name for w in want for name in ("safety_active", "obstacle_ids", "linked_ids")
+                  if getattr(w, name)}
+        groups_seen.add(len({tuple(o.obstacle_id for o in f["obstacles"]) for f in frame}))
+        p = p + v * 0.02
+    assert acted == {"safety_active", "obstacle_ids", "linked_ids"}   # every term exercised
+    if not shared_obstacles:
+        assert max(groups_seen) > 1                 # the grouping by obstacles was exercised
+
+
+def test_stepper_batches_a_frame_once_and_bounds_a_missing_member():
+    """Every joined member handing over -> one batch; a member that does not come -> the
+    others are answered after max_wait_s, not held."""
+    cfg = config.load("configs/paper-6dof.yaml")
+    cs = [AgentController(cfg, vid) for vid in cfg.vehicle_ids]
+    p = cfg.start_positions()
+
+    def req(c, k):
+        return StepRequest(c, p[k], np.zeros(3), [], [], 0.02, t_s=1.0)
+
+    async def main():
+        st = FleetStepper(max_wait_s=0.05)
+        for _ in cs:
+            st.join()
+        await asyncio.gather(*(st.step(req(c, k)) for k, c in enumerate(cs)))
+        assert (st.batches, st.stepped, st.timeouts) == (1, len(cs), 0)
+        loop = asyncio.get_running_loop()
+        t0 = loop.time()
+        await asyncio.gather(*(st.step(req(c, k)) for k, c in enumerate(cs[:-1])))
+        assert (st.batches, st.timeouts) == (2, 1)
+        assert 0.04 <= loop.time() - t0 < 1.0
+        st.leave()
+        await asyncio.gather(*(st.step(req(c, k)) for k, c in enumerate(cs[:-1])))
+        assert (st.batches, st.timeouts) == (3, 1)
+    asyncio.run(main())
