@@ -30,7 +30,7 @@ from ..link.flavours import VehicleConfigError
 from ..link.vehicle import DEFAULT_STREAMS_HZ, VehicleLink
 from ..signing_key import load_key
 from .controller import AgentController, AgentSetpoint, HeardNeighbour, HeardObstacle
-from . import ground
+from . import ground, join
 from .handover import hold_setpoint, invariant_breaches
 from .hover import HoverThrottle
 from .lifecycle import Event, FaultPolicy, Phase, next_phase
@@ -84,6 +84,10 @@ class Agent:
         self._index = idx
         v = cfg.vehicles[idx]
         self.start_enu_m = np.array(v.start_enu_m, float)
+        # the take-off join from the homes (domain/takeoff.py; None: straight up as before),
+        # flown on a take-off from the home (join_active)
+        self.join_plan = join.plan_for(self)
+        self.join_active = False
         self.mass_kg = cfg.airframe_of(v).mass_kg
         self._drag_z_over_m = cfg.airframe_of(v).drag_nspm[2] / self.mass_kg
         self._hover: HoverThrottle | None = None      # from the formation's hover on
@@ -201,7 +205,7 @@ class Agent:
             if phase == Phase.ARM:
                 await ground.take_off(self, stop)
             elif phase == Phase.TAKEOFF:
-                await ground.wait_at_start(self, stop)
+                await (join.fly if self.join_active else ground.wait_at_start)(self, stop)
             elif phase == Phase.READY:
                 await ground.wait_neighbours(self, stop)
             elif phase == Phase.FORMATION:
@@ -267,11 +271,7 @@ class Agent:
         t_go = self._vehicle_time() + self.cfg.mission.engage_delay_s
         try:
             await link.enter_attitude_mode()
-            if self._hover is None:
-                self._hover = HoverThrottle(
-                    link.semantics.hover_thrust, link.semantics.angle_boost,
-                    self._drag_z_over_m, 1.0 / self.cfg.controller.rate_hz,
-                    link.flavour.attitude_modes, enabled=self.cfg.mission.hover_estimator)
+            self._ensure_hover()
             first = await self._hover_until(stop, t_go)
         except VehicleLinkError as exc:
             self._log("command_failed", f"attitude mode: {exc}")
@@ -366,6 +366,15 @@ class Agent:
                                            thrust_norm=thrust)
             self._hover_sent(thrust, st)
         return None
+
+    def _ensure_hover(self) -> None:
+        """The hover throttle estimator, from the first attitude-mode flight on."""
+        if self._hover is None:
+            link = self.link
+            self._hover = HoverThrottle(
+                link.semantics.hover_thrust, link.semantics.angle_boost,
+                self._drag_z_over_m, 1.0 / self.cfg.controller.rate_hz,
+                link.flavour.attitude_modes, enabled=self.cfg.mission.hover_estimator)
 
     def _hover_sample(self, st, t_s: float) -> float:
         """The hover throttle for this step (agent/hover.py), from the new sample."""

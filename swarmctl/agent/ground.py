@@ -52,13 +52,16 @@ async def take_off(agent, stop: asyncio.Event) -> None:
     try:
         st = await link.wait_until(lambda s: s.p_enu_m is not None, 30.0,
                                    "a position (GLOBAL_POSITION_INT)")
-        alt = float(agent.start_enu_m[2] - st.p_enu_m[2])
+        target = joined_climb_target(agent, st.p_enu_m)
+        alt = float(target[2] - st.p_enu_m[2])
         if not alt > 1.0:
             agent._log("refused", f"start point {agent.start_enu_m.tolist()} is only "
                                   f"{alt:.1f} m above the vehicle: not taking off")
             agent.fire(Event.PREFLIGHT_REFUSED)
             return
-        agent._log("takeoff", f"to {alt:.1f} m above home")
+        agent._log("takeoff", f"to {alt:.1f} m above home"
+                   + (f" (the take-off join's layer, {agent.join_plan.kind} plan)"
+                      if agent.join_active else ""))
 
         async def go():
             await leave_land_mode(link)
@@ -73,6 +76,23 @@ async def take_off(agent, stop: asyncio.Event) -> None:
             agent.fire(Event.ARM_FAILED)
         return
     agent.fire(Event.ARMED)
+
+
+def joined_climb_target(agent, p_enu_m) -> np.ndarray:
+    """Where this take-off climbs to, and whether it flies the join
+    (``agent.join_active``): the plan's first waypoint when the vehicle stands at
+    its home (the first take-off), else, as after a landing elsewhere, straight up
+    to the start point's height (logged)."""
+    plan, i = agent.join_plan, agent._index
+    agent.join_active = False
+    if plan is None:
+        return agent.start_enu_m
+    off = float(np.linalg.norm(np.asarray(p_enu_m)[:2] - plan.waypoints_enu_m[0, i, :2]))
+    if off > agent.cfg.mission.start_tolerance_m:
+        agent._log("takeoff", f"{off:.1f} m from its home: no take-off join, straight up")
+        return agent.start_enu_m
+    agent.join_active = True
+    return plan.waypoints_enu_m[1, i]
 
 
 async def wait_at_start(agent, stop: asyncio.Event) -> None:
@@ -177,5 +197,6 @@ async def safe_exit(agent) -> None:
         agent._log("exit", f"could not make the vehicle safe: {type(exc).__name__}: {exc}")
 
 
-__all__ = ["arm_on_ground", "leave_land_mode", "on_ground", "safe_exit", "take_off",
+__all__ = ["arm_on_ground", "joined_climb_target", "leave_land_mode", "on_ground", "safe_exit",
+           "take_off",
            "unless_stopped", "wait_at_start", "wait_neighbours"]

@@ -51,6 +51,7 @@ class Event(str, enum.Enum):
     CMD_RESUME = "cmd_resume"
     CMD_TAKEOFF = "cmd_takeoff"
     DISARMED = "disarmed"
+    JOIN_TIMEOUT = "join_timeout"          # the take-off join cannot go on: hold where it is
 
 
 @dataclass(frozen=True)
@@ -75,6 +76,7 @@ def next_phase(phase: Phase, event: Event, policy: FaultPolicy = FaultPolicy()) 
         (Phase.ARM, Event.ARMED): Phase.TAKEOFF,
         (Phase.ARM, Event.ARM_FAILED): Phase.LANDED,
         (Phase.TAKEOFF, Event.AT_START): Phase.READY,
+        (Phase.TAKEOFF, Event.JOIN_TIMEOUT): Phase.HOLD,
         (Phase.READY, Event.NEIGHBOURS_READY): Phase.FORMATION,
         (Phase.READY, Event.READY_TIMEOUT): Phase.FORMATION,
         (Phase.READY, Event.ALL_NEIGHBOURS_LOST): Phase(policy.on_all_neighbours_lost),

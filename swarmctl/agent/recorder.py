@@ -26,6 +26,7 @@ class RunRecorder:
         self.duration_s = duration_s
         self.rows = self._empty()           # the take-off until the engagement, then from it
         self.t0 = None                      # vehicle time of the engagement
+        self._takeoff_closest = None        # the take-off's closest pair, kept at engagement
         self._next = None
         index = {v.id: k for k, v in enumerate(bridge.vehicles)}
         self._order = np.array([index[i] for i in cfg.vehicle_ids])   # config order
@@ -38,6 +39,7 @@ class RunRecorder:
         """The formation engaged at vehicle time t_s (at or before the latest sample):
         the report starts here; the samples since are kept, their obstacles placed on
         the formation's clock."""
+        self._takeoff_closest = self.takeoff_closest()
         self.t0 = t_s
         keep = [k for k, t in enumerate(self.rows["t"]) if t >= t_s - 1e-9]
         rows = {name: [col[k] for k in keep] for name, col in self.rows.items()}
@@ -46,6 +48,21 @@ class RunRecorder:
         self.rows = rows
         if not keep:
             self._next = None
+
+    def takeoff_closest(self) -> tuple | None:
+        """The closest two vehicles from the take-off to the engagement (the join
+        included), sampled at the record rate: ``(distance_m, id_a, id_b, vehicle_t_s)``;
+        None before two vehicles and a sample."""
+        if self._takeoff_closest is not None or self.t0 is not None:
+            return self._takeoff_closest
+        if not self.rows["t"] or len(self.cfg.vehicle_ids) < 2:
+            return None
+        p = np.array(self.rows["p"])
+        i, j = graph.all_pairs(p.shape[1])
+        d = np.linalg.norm(p[:, i] - p[:, j], axis=-1)
+        t, k = np.unravel_index(int(np.argmin(d)), d.shape)
+        ids = self.cfg.vehicle_ids
+        return float(d[t, k]), ids[i[k]], ids[j[k]], float(self.rows["t"][t])
 
     @property
     def samples(self) -> int:

@@ -29,6 +29,7 @@ from ..bus.session import SessionSpec, local_endpoint, open_session
 from ..security.setup import RunKeys
 from ..ports import free_tcp_port, free_udp_block
 from ..config import ScenarioCfg
+from ..domain.takeoff import plan_from_config
 from ..scenario import bridge_vehicle_specs, build_obstacles, ground_z_of
 from .agent import Agent, AgentOptions
 from .recorder import RunRecorder
@@ -75,6 +76,9 @@ class RunResult:
     error: BaseException | None = None      # the underlying exception (groups unwrapped)
     written: tuple = ()                     # output files written
     wall_s: float | None = None             # wall time of the whole run, take-off included
+    # the closest two vehicles from the take-off to the engagement (distance_m, id_a, id_b,
+    # vehicle time), the take-off join included
+    takeoff_closest: tuple | None = None
 
     @property
     def formation_real_time_factor(self) -> float | None:
@@ -152,6 +156,7 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
 
     ground = ground_z_of(cfg)
     specs = bridge_vehicle_specs(cfg, ground, ports=opts.ports)
+    plan_from_config(cfg, ground)   # the take-off join: refused in one line before anything starts
     agent_urls = {}
     if opts.ports == "auto":
         specs, agent_urls = free_px4_ports(specs)
@@ -349,6 +354,11 @@ def _write_outputs(cfg, out, rec, agents, events, bridge, phase_wall, wall0, end
     formation_wall = (phase_wall["done"] - phase_wall["engaged"]
                       if "done" in phase_wall and "engaged" in phase_wall else None)
     t0 = rec.time_origin()
+    closest = rec.takeoff_closest()
+    if closest is not None:
+        events.append({"t_s": closest[3] - t0, "kind": "run",
+                       "text": f"take-off: the closest pair {closest[1]}-{closest[2]} at "
+                               f"{closest[0]:.2f} m (vehicle time {closest[3]:.2f} s)"})
     for a in agents:
         for e in a.events:
             events.append({**e, "t_s": e["t_s"] - t0})
@@ -372,4 +382,4 @@ def _write_outputs(cfg, out, rec, agents, events, bridge, phase_wall, wall0, end
         text += " (before the formation engaged: the report covers the take-off)"
     return RunResult(recording, summary, agents, bridge.stats(), events, formation_wall,
                      end_reason=end["reason"], end_text=text, error=error, written=written,
-                     wall_s=wall)
+                     wall_s=wall, takeoff_closest=closest)
