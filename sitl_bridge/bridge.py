@@ -352,12 +352,21 @@ class Bridge:
     def _send_telemetry(self, t) -> None:
         """Due streamed messages on every link; the snapshot only if something is due."""
         self.snapshot = None
+        payloads = packets.PAYLOADS
+        snap = None
         for v in self.vehicles:
+            i = v.index
             for link in v.links:
                 due = link.streams.due(t)
                 if due:
-                    snap = self._take_snapshot() if self.snapshot is None else self.snapshot
+                    if snap is None:
+                        snap = self._take_snapshot()
+                    ch = link.channel
                     for mid in due:
+                        fast = payloads.get(mid)
+                        if fast is not None:     # the high-rate telemetry: payload bytes
+                            ch.encode_payload(mid, fast[0], fast[1](snap, i))
+                            continue
                         msg = self._build(v, mid, snap)
                         if msg is not None:
                             link.send(msg)

@@ -24,18 +24,31 @@ _V2_HEADER = struct.Struct("<BBBBBBHB")   # after the magic: len, flags x2, seq,
 _CRC = struct.Struct("<H")
 
 
-def frame_v2(p: Packed, seq: int, sysid: int, compid: int, incompat_flags: int = 0) -> bytes:
-    """The MAVLink 2 frame of a packed payload, byte for byte as pymavlink's
+_EXTRA = [bytes((x,)) for x in range(256)]     # CRC extra as the byte the CRC runs over
+_mcrf4xx = getattr(mavlink, "mcrf4xx", None)    # pymavlink's C CRC (fastcrc) if it has it
+
+
+def _crc16(buf: bytes) -> int:
+    """CRC-16/MCRF4XX from 0xFFFF, as pymavlink's ``x25crc``."""
+    return _mcrf4xx(buf, 0xFFFF) if _mcrf4xx is not None else mavlink.x25crc(buf).crc
+
+
+def frame_payload(msg_id: int, crc_extra: int, payload: bytes, seq: int, sysid: int,
+                  compid: int, incompat_flags: int = 0) -> bytes:
+    """The MAVLink 2 frame of an untrimmed payload, byte for byte as pymavlink's
     ``MAVLink_message._pack`` builds it: trailing zero bytes of the payload
     trimmed (at least one kept), CRC-16/MCRF4XX over header, payload and the
     message's CRC extra. With ``IFLAG_SIGNED`` in ``incompat_flags`` the
     signature block is still to be appended (``Signing.sign``)."""
-    payload = p.payload.rstrip(b"\0") or p.payload[:1]
-    head = _V2_HEADER.pack(len(payload), incompat_flags, 0, seq, sysid, compid,
-                           p.msg_id & 0xFFFF, p.msg_id >> 16)
-    body = head + payload
-    crc = mavlink.x25crc(body + bytes((p.crc_extra,))).crc
-    return b"\xfd" + body + _CRC.pack(crc)
+    trimmed = payload.rstrip(b"\0") or payload[:1]
+    body = _V2_HEADER.pack(len(trimmed), incompat_flags, 0, seq, sysid, compid,
+                           msg_id & 0xFFFF, msg_id >> 16) + trimmed
+    return b"\xfd" + body + _CRC.pack(_crc16(body + _EXTRA[crc_extra]))
+
+
+def frame_v2(p: Packed, seq: int, sysid: int, compid: int, incompat_flags: int = 0) -> bytes:
+    """:func:`frame_payload` of a :class:`packets.Packed`."""
+    return frame_payload(p.msg_id, p.crc_extra, p.payload, seq, sysid, compid, incompat_flags)
 
 
 class MavlinkChannel:
@@ -73,6 +86,22 @@ class MavlinkChannel:
                 sg.before_pack(enc)
             self._pending.append(msg.pack(enc))
         enc.seq = (enc.seq + 1) & 0xFF
+        self.tx_msgs += 1
+
+    def encode_payload(self, msg_id: int, crc_extra: int, payload: bytes) -> None:
+        """Queue one message given as its untrimmed payload (the per-frame telemetry):
+        what :meth:`encode` does with ``Packed(msg_id, crc_extra, payload)``."""
+        enc = self._encoder
+        seq = enc.seq
+        sg = self.signing
+        if sg is None:
+            self._pending.append(frame_payload(msg_id, crc_extra, payload, seq, enc.srcSystem,
+                                               enc.srcComponent))
+        else:
+            self._pending.append(sg.sign(frame_payload(msg_id, crc_extra, payload, seq,
+                                                       enc.srcSystem, enc.srcComponent,
+                                                       IFLAG_SIGNED)))
+        enc.seq = (seq + 1) & 0xFF
         self.tx_msgs += 1
 
     def has_pending(self) -> bool:

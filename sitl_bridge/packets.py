@@ -100,6 +100,46 @@ def global_position_int(s: TelemetrySnapshot, i: int) -> Packed:
                    k[I_LON], k[I_ALT], k[I_REL_ALT], *k[I_V_NED], k[I_HDG])
 
 
+_ATT = mavlink.MAVLink_attitude_message
+_ATT_Q = mavlink.MAVLink_attitude_quaternion_message
+_LPOS = mavlink.MAVLink_local_position_ned_message
+_GPOS = mavlink.MAVLink_global_position_int_message
+
+
+def _attitude_payload(s: TelemetrySnapshot, i: int, _pack=_ATT.unpacker.pack) -> bytes:
+    f = s.floats[i]
+    return _pack(s.time_boot_ms, f[6], f[7], f[8], f[9], f[10], f[11])
+
+
+def _attitude_quaternion_payload(s: TelemetrySnapshot, i: int,
+                                 _pack=_ATT_Q.unpacker.pack) -> bytes:
+    f = s.floats[i]
+    return _pack(s.time_boot_ms, f[12], f[13], f[14], f[15], f[9], f[10], f[11],
+                 0.0, 0.0, 0.0, 0.0)
+
+
+def _local_position_ned_payload(s: TelemetrySnapshot, i: int, _pack=_LPOS.unpacker.pack) -> bytes:
+    f = s.floats[i]
+    return _pack(s.time_boot_ms, f[0], f[1], f[2], f[3], f[4], f[5])
+
+
+def _global_position_int_payload(s: TelemetrySnapshot, i: int, _pack=_GPOS.unpacker.pack) -> bytes:
+    k = s.ints[i]
+    return _pack(s.time_boot_ms, k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7])
+
+
+#: The high-rate telemetry as payload builders: msg id -> (crc_extra, fn(snapshot, i) ->
+#: untrimmed payload bytes), the same bytes as the ``Packed`` builders above (column
+#: indices written out: F_EULER 6:9, F_OMEGA 9:12, F_Q 12:16, F_P_NED 0:3, F_V_NED 3:6;
+#: I_LAT..I_HDG 0..7), for ``MavlinkChannel.encode_payload``.
+PAYLOADS = {
+    _ATT.id: (_ATT.crc_extra, _attitude_payload),
+    _ATT_Q.id: (_ATT_Q.crc_extra, _attitude_quaternion_payload),
+    _LPOS.id: (_LPOS.crc_extra, _local_position_ned_payload),
+    _GPOS.id: (_GPOS.crc_extra, _global_position_int_payload),
+}
+
+
 def vfr_hud(s: TelemetrySnapshot, i: int):
     f, k = s.floats[i], s.ints[i]
     return mavlink.MAVLink_vfr_hud_message(f[F_GROUNDSPEED], f[F_GROUNDSPEED], k[I_HDG] // 100,

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import socket
 
+from .fastwire import FrameDecoder
+
 
 class MavlinkDecoder:
     """Wraps a pymavlink ``MAVLink`` parser of ``dialect`` (robust parsing on).
@@ -23,6 +25,7 @@ class MavlinkDecoder:
     def __init__(self, dialect) -> None:
         self._dialect = dialect
         self._parser = self._new_parser()
+        self._frames = FrameDecoder(dialect)
 
     def _new_parser(self):
         p = self._dialect.MAVLink(None, 0, 0)
@@ -31,6 +34,10 @@ class MavlinkDecoder:
 
     def decode(self, data: bytes, datagram: bool = False) -> tuple[list, int]:
         parser = self._parser
+        if parser.buf_len() == 0:     # whole good MAVLink 2 frames: the same messages, faster
+            msgs = self._frames.decode(data)
+            if msgs is not None:
+                return msgs, 0
         try:
             msgs = parser.parse_buffer(data) or []
         except Exception:   # pymavlink raises on a few malformed frames even when robust

@@ -49,3 +49,32 @@ def test_packed_frames_equal_pymavlink(builder, cls, fields):
                 assert frame_v2(builder(s, i), seq, 7, 1) == msg.pack(ref)
                 ch.encode(builder(s, i))
                 assert ch.take_stream() == msg.pack(ref)
+
+
+@pytest.mark.parametrize("builder, cls, fields", CASES)
+def test_payload_builders_frame_to_the_same_bytes_as_pymavlink(builder, cls, fields):
+    """The per-frame telemetry path (packets.PAYLOADS + MavlinkChannel.encode_payload)
+    sends exactly pymavlink's frame of the same message, unsigned and signed."""
+    crc_extra, payload = pk.PAYLOADS[cls.id]
+    assert crc_extra == cls.crc_extra
+    ref = mav.MAVLink(None, 7, 1)
+    ch = MavlinkChannel(7)
+    for s in _snapshots(np.random.default_rng(6)):
+        for i in range(6):
+            for seq in (0, 200, 255):
+                ref.seq = ch._encoder.seq = seq
+                msg = cls(*fields(s, s.floats[i], s.ints[i]))
+                assert payload(s, i) == builder(s, i).payload
+                ch.encode_payload(cls.id, crc_extra, payload(s, i))
+                assert ch.take_stream() == msg.pack(ref)
+    from swarmctl.link.signing import Signing
+    key, clock = bytes(range(32)), (lambda: 1.7e9)
+    ch.set_signing(Signing(key, link_id=3, clock=clock))
+    ch.encode_payload(cls.id, crc_extra, payload(s, 0))
+    rx = mav.MAVLink(None, 0, 0)           # pymavlink holding the key checks the signature
+    rx.signing.secret_key = key
+    (got,) = rx.parse_buffer(ch.take_stream())
+    assert got.get_signed() and got.get_type() == cls.msgname, got
+    (plain,) = mav.MAVLink(None, 0, 0).parse_buffer(cls(*fields(s, s.floats[0],
+                                                              s.ints[0])).pack(ref))
+    assert got.to_dict() == plain.to_dict()

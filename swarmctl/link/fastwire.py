@@ -1,0 +1,111 @@
+"""Whole MAVLink 2 frames -> pymavlink message objects without the byte-wise parser.
+
+pymavlink's ``MAVLink.parse_buffer`` walks its state machine once per frame and
+its ``decode`` recomputes, per message, where each declared field sits in the
+wire tuple (fields are sent sorted by type size). :func:`decode_frames` does the
+same work for a buffer that holds only whole, well-formed MAVLink 2 frames of
+known message ids with good CRCs: header and CRC checked as ``decode`` checks
+them (CRC-16/MCRF4XX over header and payload plus the message's CRC extra), the
+trimmed payload zero-extended, the field layout of each message type computed
+once. The message objects are built by the dialect's own classes with the same
+``_header``, ``_msgbuf``, ``_payload``, ``_crc`` and ``_signed`` (False: the
+parser holds no key; signatures are checked by the caller's ``Signing``) as
+pymavlink's ``decode`` sets. Anything else -- a MAVLink 1 frame, garbage, a bad
+CRC, an unknown id, a payload longer than its message, reserved incompat flags,
+a frame cut short -- returns None and the caller hands the whole buffer to
+pymavlink's robust parser, so bad input is counted exactly as before.
+"""
+from __future__ import annotations
+
+MAGIC_V2 = 0xFD
+IFLAG_SIGNED = 0x01
+SIGNATURE_LEN = 13
+HEADER_LEN = 10       # magic, len, incompat, compat, seq, sysid, compid, msgid (3 bytes)
+
+
+class FrameDecoder:
+    """The per-message-type layout cache of one dialect (module) for :meth:`decode`."""
+
+    def __init__(self, dialect) -> None:
+        self._dialect = dialect
+        self._map = dialect.mavlink_map
+        self._header = dialect.MAVLink_header
+        mcrf = getattr(dialect, "mcrf4xx", None)
+        if mcrf is not None:
+            self._crc = lambda buf: mcrf(buf, 0xFFFF)
+        else:                                   # pymavlink's pure-Python fallback
+            self._crc = lambda buf: dialect.x25crc(buf).crc
+        self._types: dict[int, tuple | None] = {}
+
+    def _layout(self, msg_id: int):
+        """(class, crc_extra byte, unpacker, size, fields, has_strings) of ``msg_id`` or None.
+
+        ``fields``: per declared field, ``(start, length)`` in the unpacked wire tuple
+        (length 1: a scalar or a char array; else a list of ``length`` values), as
+        ``MAVLink.decode`` derives from ``orders`` and ``lengths``."""
+        try:
+            return self._types[msg_id]
+        except KeyError:
+            pass
+        cls = self._map.get(msg_id)
+        if cls is None:
+            entry = None
+        else:
+            lengths = cls.lengths
+            fields = []
+            for order in cls.orders:
+                fields.append((sum(lengths[:order]), lengths[order]))
+            has_strings = any(t == "char" for t in cls.fieldtypes)
+            entry = (cls, bytes((cls.crc_extra,)), cls.unpacker, cls.unpacker.size,
+                     tuple(fields), has_strings)
+        self._types[msg_id] = entry
+        return entry
+
+    def decode(self, data) -> list | None:
+        """The messages of ``data`` if it is whole good MAVLink 2 frames only, else None."""
+        n = len(data)
+        i = 0
+        out = []
+        while i < n:
+            if data[i] != MAGIC_V2 or i + HEADER_LEN > n:
+                return None
+            mlen = data[i + 1]
+            incompat = data[i + 2]
+            if incompat & ~IFLAG_SIGNED:
+                return None
+            sig = SIGNATURE_LEN if incompat & IFLAG_SIGNED else 0
+            end = i + HEADER_LEN + mlen + 2 + sig
+            if end > n:
+                return None
+            msg_id = data[i + 7] | (data[i + 8] << 8) | (data[i + 9] << 16)
+            entry = self._layout(msg_id)
+            if entry is None:
+                return None
+            cls, extra, unpacker, size, fields, has_strings = entry
+            if mlen > size:
+                return None
+            body_end = i + HEADER_LEN + mlen
+            crc = data[body_end] | (data[body_end + 1] << 8)
+            if self._crc(bytes(data[i + 1:body_end]) + extra) != crc:
+                return None
+            payload = bytes(data[i + HEADER_LEN:body_end])
+            if mlen < size:
+                payload += bytes(size - mlen)
+            t = unpacker.unpack(payload)
+            if has_strings:       # a char array is one bytes item, NUL-terminated
+                args = [t[s] if k == 1 or type(t[s]) is bytes else list(t[s:s + k])
+                        for s, k in fields]
+                args = [a.rstrip(b"\x00") if type(a) is bytes else a for a in args]
+            else:
+                args = [t[s] if k == 1 else list(t[s:s + k]) for s, k in fields]
+            m = cls(*args)
+            msgbuf = bytearray(data[i:end])
+            m._signed = False
+            m._msgbuf = msgbuf
+            m._payload = msgbuf[6:-(2 + sig)]
+            m._crc = crc
+            m._header = self._header(msg_id, incompat, data[i + 3], mlen, data[i + 4],
+                                     data[i + 5], data[i + 6])
+            out.append(m)
+            i = end
+        return out

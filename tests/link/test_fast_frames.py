@@ -1,0 +1,148 @@
+"""The whole-frame MAVLink 2 decoder gives what pymavlink's parser gives, or steps aside.
+
+Fact checked: for every message of the common dialect, with random field values
+(arrays, char strings, trimmed trailing zeros), random sysid/compid/seq, one or
+several frames per buffer, signed or not, ``FrameDecoder.decode`` returns message
+objects equal to ``MAVLink.parse_buffer``'s (type, every field, header, the raw
+frame, payload slice, CRC, signed flag). Bytes pymavlink would count as bad (a
+flipped CRC bit, garbage, MAVLink 1, a cut frame, reserved incompat flags, unknown
+ids) make it return None, and ``MavlinkDecoder`` then counts them as before.
+"""
+import os
+import random
+
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+
+from swarmctl.link.fastwire import FrameDecoder  # noqa: E402
+from swarmctl.link.wire import MavlinkDecoder  # noqa: E402
+
+INT_RANGES = {"uint8_t": (0, 255), "int8_t": (-128, 127), "uint16_t": (0, 65535),
+              "int16_t": (-32768, 32767), "uint32_t": (0, 2**32 - 1),
+              "int32_t": (-2**31, 2**31 - 1), "uint64_t": (0, 2**64 - 1),
+              "int64_t": (-2**63, 2**63 - 1)}
+
+
+def _value(rng, ftype):
+    if ftype in INT_RANGES:
+        lo, hi = INT_RANGES[ftype]
+        return rng.choice([0, lo, hi, rng.randint(lo, hi)])
+    if ftype == "uint8_t_mavlink_version":
+        return 3
+    x = rng.choice([0.0, 1.0, -2.5, rng.uniform(-1e6, 1e6)])
+    return float(mavlink.struct.unpack("<f", mavlink.struct.pack("<f", x))[0])
+
+
+def random_message(rng, cls):
+    args = []
+    for k, ftype in enumerate(cls.fieldtypes):        # declaration order
+        n = cls.array_lengths[cls.orders[k]]           # array_lengths: wire order
+        if ftype == "char":
+            args.append(bytes(rng.choice(b"abcXYZ019_") for _ in range(rng.randint(0, n))))
+        elif n:
+            args.append([_value(rng, ftype) for _ in range(n)])
+        else:
+            args.append(_value(rng, ftype))
+    return cls(*args)
+
+
+def pack(rng, msg, key=None):
+    enc = mavlink.MAVLink(None, rng.randint(1, 255), rng.randint(0, 255))
+    enc.seq = rng.randint(0, 255)
+    if key is not None:
+        enc.signing.secret_key = key
+        enc.signing.sign_outgoing = True
+        enc.signing.link_id = rng.randint(0, 255)
+        enc.signing.timestamp = rng.randint(1, 2**40)
+    return msg.pack(enc)
+
+
+def reference(data):
+    p = mavlink.MAVLink(None, 0, 0)
+    p.robust_parsing = True
+    return p.parse_buffer(data) or []
+
+
+def same(a, b):
+    assert a.get_type() == b.get_type()
+    assert a.to_dict() == b.to_dict()
+    ha, hb = a.get_header(), b.get_header()
+    assert (ha.msgId, ha.incompat_flags, ha.compat_flags, ha.mlen, ha.seq, ha.srcSystem,
+            ha.srcComponent) == (hb.msgId, hb.incompat_flags, hb.compat_flags, hb.mlen, hb.seq,
+                                 hb.srcSystem, hb.srcComponent)
+    assert a.get_msgbuf() == b.get_msgbuf() and a.get_payload() == b.get_payload()
+    assert a.get_crc() == b.get_crc() and a.get_signed() == b.get_signed()
+    assert type(a.get_msgbuf()) is type(b.get_msgbuf())
+
+
+CLASSES = sorted(mavlink.mavlink_map.values(), key=lambda c: c.id)
+
+
+@pytest.mark.parametrize("signed", [False, True])
+def test_every_common_message_decodes_as_pymavlink_decodes_it(signed):
+    rng = random.Random(7 + signed)
+    dec = FrameDecoder(mavlink)
+    key = bytes(range(32)) if signed else None
+    for cls in CLASSES:
+        for _ in range(3):
+            data = pack(rng, random_message(rng, cls), key)
+            ref = reference(data)
+            got = dec.decode(data)
+            assert got is not None, cls.msgname
+            assert len(got) == len(ref) == 1
+            same(got[0], ref[0])
+
+
+def test_several_frames_in_one_buffer_as_a_px4_datagram():
+    rng = random.Random(3)
+    dec = FrameDecoder(mavlink)
+    for _ in range(50):
+        msgs = [random_message(rng, rng.choice(CLASSES)) for _ in range(rng.randint(2, 8))]
+        data = b"".join(pack(rng, m) for m in msgs)
+        got, ref = dec.decode(data), reference(data)
+        assert got is not None and len(got) == len(ref) == len(msgs)
+        for a, b in zip(got, ref):
+            same(a, b)
+
+
+def _good():
+    rng = random.Random(1)
+    return pack(rng, mavlink.MAVLink_set_attitude_target_message(
+        5, 1, 1, 7, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, 0.55))
+
+
+@pytest.mark.parametrize("what, data", [
+    ("CRC bit flipped", _good()[:-1] + bytes([_good()[-1] ^ 1])),
+    ("payload bit flipped", _good()[:12] + bytes([_good()[12] ^ 0x10]) + _good()[13:]),
+    ("garbage before", b"\x00\x13" + _good()),
+    ("garbage after", _good() + b"\x42"),
+    ("cut short", _good()[:-3]),
+    ("reserved incompat flag", _good()[:2] + b"\x02" + _good()[3:]),
+    ("unknown id", _good()[:7] + b"\xff\xff\x00" + _good()[10:]),
+    ("MAVLink 1", mavlink.MAVLink_heartbeat_message(2, 12, 0, 0, 3, 3).pack(
+        mavlink.MAVLink(None, 1, 1), force_mavlink1=True)),
+])
+def test_what_pymavlink_would_count_as_bad_is_left_to_it(what, data):
+    assert FrameDecoder(mavlink).decode(data) is None, what
+    ours = MavlinkDecoder(mavlink).decode(data, datagram=True)
+    ref = reference(data)
+    want = [m for m in ref if m.get_type() != "BAD_DATA"]
+    assert [m.get_type() for m in ours[0]] == [m.get_type() for m in want], what
+    assert ours[1] >= (len(ref) - len(want)), what
+
+
+def test_stream_with_a_frame_split_over_two_reads_still_decodes():
+    """TCP: the parser keeps the first half; the fast path steps aside until it is empty."""
+    rng = random.Random(5)
+    frames = [pack(rng, random_message(rng, rng.choice(CLASSES))) for _ in range(3)]
+    data = b"".join(frames)
+    cut = len(frames[0]) + 4
+    dec = MavlinkDecoder(mavlink)
+    a, bad_a = dec.decode(data[:cut])
+    b, bad_b = dec.decode(data[cut:])
+    ref = reference(data)
+    assert bad_a == bad_b == 0 and len(a) + len(b) == 3
+    for x, y in zip(a + b, ref):
+        same(x, y)
