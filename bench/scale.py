@@ -12,7 +12,14 @@ phase:
 - decode CPU per agent: thread CPU seconds spent in ``NeighbourBus.process``
   (drain, decode, validate, range dropout) per vehicle second;
 - agent step p99: wall time from the agent being woken by telemetry to its
-  setpoint sent (``AgentStats.compute_s``), over every step of every agent.
+  setpoint sent (``AgentStats.compute_s``), over every step of every agent (with
+  the fleet's batched step, the wait for the frame's other agents included);
+- process CPU seconds (every thread: bridge, agents, Zenoh) per vehicle second of
+  the formation: what the loop costs, less sensitive than the real-time factor to
+  other load on a shared machine (1 / this is the real-time factor on one free core).
+
+``SCALE_NO_FLEET=1``: this tree with each agent's own step instead of the fleet's
+batched one (the A/B of agent/fleet.py).
 
     python bench/scale.py [--sizes 10 30 100] [--duration 10] [--baseline-tree DIR]
     python bench/scale.py --bus-rounds 20 --sizes 30 100 300 [--baseline-tree DIR]
@@ -72,6 +79,15 @@ def grid_config(n: int, base: dict, duration_s: float):
     return config.from_tree(tree, f"grid{n}")
 
 
+def fleet_stats(agents) -> dict:
+    """The fleet's batches (agent/fleet.py) if the measured tree has one."""
+    fleet = getattr(agents[0].options, "fleet", None) if agents else None
+    if fleet is None:
+        return {}
+    return {"fleet_batches": fleet.batches, "fleet_steps": fleet.stepped,
+            "fleet_timeouts": fleet.timeouts}
+
+
 def measure(n: int, duration_s: float) -> dict:
     """One run in this interpreter (whatever `swarmctl` it imports)."""
     from swarmctl.agent.run import RunOptions, run_swarm
@@ -91,7 +107,7 @@ def measure(n: int, duration_s: float) -> dict:
     marks = []
 
     def snapshot(t_formation_s, agents):
-        return {"t": t_formation_s, "wall": time.perf_counter(),
+        return {"t": t_formation_s, "wall": time.perf_counter(), "cpu_s": time.process_time(),
                 "rx": {a.vehicle_id: a.bus.counters.received for a in agents},
                 "cpu": dict(cpu)}
 
@@ -119,6 +135,7 @@ def measure(n: int, duration_s: float) -> dict:
         lat = np.concatenate([np.asarray(x.stats.latency_s) for x in agents]) * 1e3
         return {"n": n, "formation_s": vehicle_s, "formation_wall_s": b["wall"] - a["wall"],
                 "rtf": vehicle_s / (b["wall"] - a["wall"]),
+                "cpu_per_vehicle_s": (b["cpu_s"] - a["cpu_s"]) / vehicle_s,
                 "total_wall_s": time.perf_counter() - t0,
                 "rx_bytes_per_s_mean": float(rx.mean()), "rx_bytes_per_s_max": float(rx.max()),
                 "decode_cpu_ms_per_s_mean": float(dec.mean() * 1e3),
@@ -126,10 +143,12 @@ def measure(n: int, duration_s: float) -> dict:
                 "step_median_ms": float(np.median(busy)),
                 "latency_p99_ms": float(np.percentile(lat, 99)),
                 "lockstep_timeouts": bridge_stats.get("lockstep_timeouts", -1),
+                **fleet_stats(agents),
                 "load_avg_1min": os.getloadavg()[0]}
 
+    kw = {"batched_step": False} if os.environ.get("SCALE_NO_FLEET") else {}  # A/B of the fleet
     res = asyncio.run(run_swarm(cfg, RunOptions(duration_s=duration_s, record_latency=True,
-                                                max_wall_s=3600), hooks=hook))
+                                                max_wall_s=3600, **kw), hooks=hook))
     total = time.perf_counter() - t0
     a, b = marks[0], marks[-1]
     vehicle_s = b["t"] - a["t"]
@@ -140,12 +159,13 @@ def measure(n: int, duration_s: float) -> dict:
     lat = np.concatenate([np.asarray(x.stats.latency_s) for x in res.agents]) * 1e3
     return {"n": n, "formation_s": vehicle_s, "formation_wall_s": b["wall"] - a["wall"],
             "rtf": vehicle_s / (b["wall"] - a["wall"]), "total_wall_s": total,
+            "cpu_per_vehicle_s": (b["cpu_s"] - a["cpu_s"]) / vehicle_s,
             "rx_bytes_per_s_mean": float(rx.mean()), "rx_bytes_per_s_max": float(rx.max()),
             "decode_cpu_ms_per_s_mean": float(dec.mean() * 1e3),
             "step_p99_ms": float(np.percentile(busy, 99)),
             "step_median_ms": float(np.median(busy)),
             "latency_p99_ms": float(np.percentile(lat, 99)),
-            "lockstep_timeouts": res.bridge_stats["lockstep_timeouts"],
+            "lockstep_timeouts": res.bridge_stats["lockstep_timeouts"], **fleet_stats(res.agents),
             "load_avg_1min": os.getloadavg()[0]}
 
 
@@ -240,7 +260,8 @@ def row(label: str, r: dict) -> str:
             f"| {r['total_wall_s']:.0f} | {r['rx_bytes_per_s_mean']:.0f} "
             f"| {r['rx_bytes_per_s_max']:.0f} | {r['decode_cpu_ms_per_s_mean']:.2f} "
             f"| {r['step_median_ms']:.2f} | {r['step_p99_ms']:.2f} | {r['latency_p99_ms']:.2f} "
-            f"| {r['lockstep_timeouts']} | {r.get('load_avg_1min', float('nan')):.1f} |")
+            f"| {r['lockstep_timeouts']} | {r.get('cpu_per_vehicle_s', float('nan')):.2f} "
+            f"| {r.get('load_avg_1min', float('nan')):.1f} |")
 
 
 def main() -> None:
@@ -273,8 +294,8 @@ def main() -> None:
     print("| code | vehicles | formation s | real-time factor | wall s (whole run) "
           "| received B/s per agent (mean) | (max) | decode CPU ms/s per agent "
           "| agent step median ms | p99 ms | received->sent p99 ms | lockstep timeouts "
-          "| load average |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "| process CPU s per vehicle s | load average |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for n in args.sizes:
         if args.baseline_tree:
             print(row("baseline", measure_in(args.baseline_tree.resolve(), n, args.duration)),

@@ -30,6 +30,7 @@ from ..link.flavours import VehicleConfigError
 from ..link.vehicle import DEFAULT_STREAMS_HZ, VehicleLink
 from ..signing_key import load_key
 from .controller import AgentController, AgentSetpoint, HeardNeighbour, HeardObstacle
+from .fleet import StepRequest
 from . import ground, join
 from .handover import hold_setpoint, invariant_breaches
 from .hover import HoverThrottle
@@ -293,6 +294,17 @@ class Agent:
     async def _formation_loop(self, stop: asyncio.Event, dt: float, first=None) -> None:
         """``first``: the sample that ended the hover, answered by the first step
         (a sample without a setpoint would stall a lockstep frame)."""
+        fleet = self.options.fleet
+        if fleet is not None:
+            fleet.join()
+            try:
+                await self._formation_steps(stop, dt, first)
+            finally:
+                fleet.leave()
+        else:
+            await self._formation_steps(stop, dt, first)
+
+    async def _formation_steps(self, stop: asyncio.Event, dt: float, first) -> None:
         next_t = None
         seq = self.link.position_seq
         lost_since = None
@@ -316,7 +328,7 @@ class Agent:
                 await self.bus.wait_for_frame(t, dt, self.options.bus_sync_s)
             rx_s = self.link.position_rx_perf_s
             wall0 = time.perf_counter()
-            self._control_tick(st, t, dt)
+            await self._control_tick(st, t, dt)
             if self.options.record_latency:
                 # position sample parsed on the loop -> setpoint handed to the socket (wall)
                 done = time.perf_counter()
@@ -385,7 +397,7 @@ class Agent:
     def _hover_sent(self, throttle: float, st) -> None:
         self._hover.sent(throttle, 1.0 if st.r_enu_flu is None else float(st.r_enu_flu[2, 2]))
 
-    def _control_tick(self, st, t_s: float, dt_s: float) -> None:
+    async def _control_tick(self, st, t_s: float, dt_s: float) -> None:
         self.bus.process()
         heard = self.bus.neighbours()
         nbs = [HeardNeighbour(vid, h.state.position_enu_m, h.state.velocity_enu_mps,
@@ -401,9 +413,14 @@ class Agent:
         if lost != before:
             self._log("rejoin", f"flying toward the last heard positions of {list(lost)}" if lost
                       else f"rejoined {list(before)}")
-        sp = self.controller.step(st.p_enu_m, st.v_enu_mps, nbs, obs, dt_s,
-                                  floor_z_m=self._floor_z(st), lost_ids=lost,
-                                  lost_p_enu_m=lost_p, t_s=t_s)
+        if self.options.fleet is None:
+            sp = self.controller.step(st.p_enu_m, st.v_enu_mps, nbs, obs, dt_s,
+                                      floor_z_m=self._floor_z(st), lost_ids=lost,
+                                      lost_p_enu_m=lost_p, t_s=t_s)
+        else:     # the same step, batched with the process's other agents (agent/fleet.py)
+            sp = await self.options.fleet.step(StepRequest(
+                self.controller, st.p_enu_m, st.v_enu_mps, nbs, obs, dt_s,
+                self._floor_z(st), lost, lost_p, t_s))
         force = sp.u_n + np.array([0.0, 0.0, self.mass_kg * G_MPS2])
         h = self._hover_sample(st, t_s)
         thrust = self.link.thrust_from_force(force, self.mass_kg, sp.r_des_enu_flu, hover_thrust=h)

@@ -51,3 +51,6 @@ class AgentOptions:
     # lockstep runs only (one simulated clock for all): wait up to this long (wall) for the
     # neighbours' states of the previous frame before each step (bus.wait_for_frame); 0: never
     bus_sync_s: float = 0.0
+    # the process's FleetStepper (agent/fleet.py): the formation step batched with the
+    # other agents of the process; None: this agent's own AgentController.step
+    fleet: object = None

@@ -1,9 +1,10 @@
 """`swarmctl run`: the embedded default, everything in one ground process.
 
 Starts the SITL bridge (one MAVLink autopilot per vehicle on real UDP/TCP
-sockets), one Zenoh peer session per agent (loopback, multicast scouting
-off, explicit endpoints) plus a hub session that publishes the obstacles,
-and one agent per vehicle. Records the bridge's truth and the agents'
+sockets), a hub Zenoh peer session (loopback, multicast scouting off,
+explicit endpoints) that publishes the obstacles and that operators connect
+to, and one agent per vehicle: all on the hub's session, or with ``keys``
+each on its own session with its vehicle's certificate. Records the bridge's truth and the agents'
 setpoints, and writes the same outputs as `swarmctl sim` plus a `.tlog` per
 vehicle.
 
@@ -32,6 +33,7 @@ from ..config import ScenarioCfg
 from ..domain.takeoff import plan_from_config
 from ..scenario import bridge_vehicle_specs, build_obstacles, ground_z_of
 from .agent import Agent, AgentOptions
+from .fleet import FleetStepper
 from .recorder import RunRecorder
 from .lifecycle import Phase
 
@@ -39,6 +41,8 @@ log = logging.getLogger(__name__)
 # the bound of an agent's wait for its neighbours' previous-frame states in a lockstep run
 # (wall time; the delivery takes ~0.1-1 ms, so only a loaded host ever waits this long)
 LOCKSTEP_BUS_SYNC_S = 0.2
+# the bound of the fleet's wait for the frame's last agent before it steps the others (wall)
+FLEET_WAIT_S = 0.005
 
 
 @dataclass(frozen=True)
@@ -61,6 +65,9 @@ class RunOptions:
     # shows it; None: quiet)
     progress: Callable[[str], None] | None = None
     http: tuple | None = None          # (host, port): serve the live page there (swarmctl.web)
+    # the agents' formation steps batched into one kernel call per frame (agent/fleet.py);
+    # False: each agent's own step (the A/B of bench/scale.py)
+    batched_step: bool = True
 
 
 @dataclass
@@ -183,6 +190,8 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
               "`swarmctl takeoff` (no engage timeout; --max-wall bounds the run)", flush=True)
     sessions = []
     agents: list[Agent] = []
+    # one batched formation step for every agent of the process (agent/fleet.py)
+    fleet = FleetStepper(FLEET_WAIT_S) if opts.batched_step else None
     stop = asyncio.Event()
     wall0 = time.perf_counter()
     events: list[dict] = []
@@ -213,19 +222,27 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
                 else:
                     url = f"udpin:127.0.0.1:{14540 + s.id - 1}"
                 secured = keys.vehicle(s.id) if keys else None
-                spec = SessionSpec(listen=(local_endpoint(free_tcp_port()),),
-                                   connect=(local_endpoint(hub_port),),
-                                   security=secured.spec if secured else None)
-                sessions.append(await asyncio.to_thread(open_session, spec))
+                if secured is None:
+                    # unsecured: every agent of this process on the hub's one session (a
+                    # session delivers its own publications to its own subscribers, in the
+                    # put); N peer sessions meshed into N^2/2 loopback links before
+                    session = hub
+                else:
+                    # secured: each vehicle's certificate is its ACL identity (docs/security.md)
+                    spec = SessionSpec(listen=(local_endpoint(free_tcp_port()),),
+                                       connect=(local_endpoint(hub_port),),
+                                       security=secured.spec)
+                    session = await asyncio.to_thread(open_session, spec)
+                    sessions.append(session)
                 tlog = str(out / f"vehicle{s.id}.tlog") if out else None
-                agents.append(Agent(cfg, s.id, sessions[-1],
+                agents.append(Agent(cfg, s.id, session,
                                     AgentOptions(url, allow_param_set=True, tlog_path=tlog,
                                                  record_latency=opts.record_latency,
                                                  link_timeout_s=opts.link_timeout_s,
                                                  clock=lambda: bridge.t_s, auto_arm=auto_arm,
                                                  command_verifier=secured and secured.verifier,
                                                  bus_sync_s=LOCKSTEP_BUS_SYNC_S if opts.lockstep
-                                                 else 0.0)))
+                                                 else 0.0, fleet=fleet)))
             obstacle_pub = ObstaclePublisher(hub, cfg.swarm.name)
             # every frame from here on, the take-off included (not before every agent exists:
             # the bridge runs frames while they are created)
