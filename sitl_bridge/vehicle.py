@@ -155,14 +155,17 @@ class Vehicle:
             self.drop("wrong_target")
             return
         q, thr = tuple(msg.q), msg.thrust
-        values = q + (thr,)
+        q0, q1, q2, q3 = q
+        # all finite <=> their sum is: the fields are float32 (no overflow in float64), and
+        # a NaN or an infinity (or +inf with -inf) makes the sum non-finite
+        total = q0 + q1 + q2 + q3 + thr
         if not (msg.type_mask & 7) == 7:
-            values += (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate)
-        if not all(math.isfinite(x) for x in values):
+            total += msg.body_roll_rate + msg.body_pitch_rate + msg.body_yaw_rate
+        if not math.isfinite(total):
             self.drop("invalid_field", "non-finite SET_ATTITUDE_TARGET")
             self.statustext(SEV_WARNING, "Rejected attitude target: non-finite field", "nonfinite")
             return
-        q_norm = math.sqrt(sum(x * x for x in q))
+        q_norm = math.sqrt(q0 * q0 + q1 * q1 + q2 * q2 + q3 * q3)
         if not 0.5 <= q_norm <= 1.5 or not 0.0 <= thr <= 1.0:
             self.drop("invalid_field", f"|q|={q_norm} thrust={thr}")
             self.statustext(SEV_WARNING, "Rejected attitude target: field out of range", "range")
@@ -176,7 +179,8 @@ class Vehicle:
         self.last_setpoint_s = t
         self.setpoints_since_frame += 1
         self.bridge.on_setpoint()
-        self.target = AttitudeTarget(tuple(x / q_norm for x in q), float(thr), msg.type_mask, t)
+        self.target = AttitudeTarget((q0 / q_norm, q1 / q_norm, q2 / q_norm, q3 / q_norm),
+                                     float(thr), msg.type_mask, t)
         self.guided_timed_out = False
 
     def set_position_target(self, target) -> None:

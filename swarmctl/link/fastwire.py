@@ -23,6 +23,25 @@ SIGNATURE_LEN = 13
 HEADER_LEN = 10       # magic, len, incompat, compat, seq, sysid, compid, msgid (3 bytes)
 
 
+def _arranger(cls):
+    """``wire tuple -> constructor arguments`` of message class ``cls``, as
+    ``MAVLink.decode`` arranges them: each declared field at ``sum(lengths[:order])``
+    of the tuple (wire order sorts by type size), an array as a list of its
+    ``lengths[order]`` values, a char array as one bytes item stripped of its NULs.
+    Built once per type as one expression of integer indices."""
+    lengths = cls.lengths
+    parts = []
+    for k, order in enumerate(cls.orders):
+        start, n = sum(lengths[:order]), lengths[order]
+        if cls.fieldtypes[k] == "char":
+            parts.append(f"t[{start}].rstrip(b'\\x00')")
+        elif n == 1:
+            parts.append(f"t[{start}]")
+        else:
+            parts.append("[" + ", ".join(f"t[{start + j}]" for j in range(n)) + "]")
+    return eval("lambda t: (" + "".join(p + ", " for p in parts) + ")")  # noqa: S307
+
+
 class FrameDecoder:
     """The per-message-type layout cache of one dialect (module) for :meth:`decode`."""
 
@@ -38,26 +57,14 @@ class FrameDecoder:
         self._types: dict[int, tuple | None] = {}
 
     def _layout(self, msg_id: int):
-        """(class, crc_extra byte, unpacker, size, fields, has_strings) of ``msg_id`` or None.
-
-        ``fields``: per declared field, ``(start, length)`` in the unpacked wire tuple
-        (length 1: a scalar or a char array; else a list of ``length`` values), as
-        ``MAVLink.decode`` derives from ``orders`` and ``lengths``."""
+        """(class, crc_extra byte, unpacker, size, arranger) of ``msg_id``, or None."""
         try:
             return self._types[msg_id]
         except KeyError:
             pass
         cls = self._map.get(msg_id)
-        if cls is None:
-            entry = None
-        else:
-            lengths = cls.lengths
-            fields = []
-            for order in cls.orders:
-                fields.append((sum(lengths[:order]), lengths[order]))
-            has_strings = any(t == "char" for t in cls.fieldtypes)
-            entry = (cls, bytes((cls.crc_extra,)), cls.unpacker, cls.unpacker.size,
-                     tuple(fields), has_strings)
+        entry = None if cls is None else (cls, bytes((cls.crc_extra,)), cls.unpacker,
+                                          cls.unpacker.size, _arranger(cls))
         self._types[msg_id] = entry
         return entry
 
@@ -81,7 +88,7 @@ class FrameDecoder:
             entry = self._layout(msg_id)
             if entry is None:
                 return None
-            cls, extra, unpacker, size, fields, has_strings = entry
+            cls, extra, unpacker, size, arrange = entry
             if mlen > size:
                 return None
             body_end = i + HEADER_LEN + mlen
@@ -91,14 +98,7 @@ class FrameDecoder:
             payload = bytes(data[i + HEADER_LEN:body_end])
             if mlen < size:
                 payload += bytes(size - mlen)
-            t = unpacker.unpack(payload)
-            if has_strings:       # a char array is one bytes item, NUL-terminated
-                args = [t[s] if k == 1 or type(t[s]) is bytes else list(t[s:s + k])
-                        for s, k in fields]
-                args = [a.rstrip(b"\x00") if type(a) is bytes else a for a in args]
-            else:
-                args = [t[s] if k == 1 else list(t[s:s + k]) for s, k in fields]
-            m = cls(*args)
+            m = cls(*arrange(unpacker.unpack(payload)))
             msgbuf = bytearray(data[i:end])
             m._signed = False
             m._msgbuf = msgbuf
