@@ -60,8 +60,9 @@ async def take_off(agent, stop: asyncio.Event) -> None:
             agent.fire(Event.PREFLIGHT_REFUSED)
             return
         agent._log("takeoff", f"to {alt:.1f} m above home"
-                   + (f" (the take-off join's layer, {agent.join_plan.kind} plan)"
-                      if agent.join_active else ""))
+                   + (f" (the take-off join's layer, {agent.join_plan.kind} plan keeping "
+                      f">= {agent.join_plan.min_separation_m:.1f} m)" if agent.join_active
+                      else ""))
 
         async def go():
             await leave_land_mode(link)
