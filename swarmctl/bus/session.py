@@ -101,14 +101,17 @@ def open_session(spec: SessionSpec) -> zenoh.Session:
 
 
 def run_router(listen: Iterable[str], stop: threading.Event | None = None,
-               security=None) -> zenoh.Session:
-    """Open a session in router mode listening on ``listen`` (``security``: a
-    ``SecuritySpec`` of a ``router-*`` identity for a secured swarm).
+               security=None, connect: Iterable[str] = ()) -> zenoh.Session:
+    """Open a session in router mode listening on ``listen`` and connecting to
+    the routers at ``connect`` (one per other host or LAN of a multi-host swarm;
+    Zenoh retries them until they answer), ``security``: a ``SecuritySpec`` of a
+    ``router-*`` identity for a secured swarm.
 
     Returns the session (close it to stop routing).  With ``stop`` given,
     blocks until it is set, then closes the session and returns it.
     """
-    sess = open_session(SessionSpec(mode="router", listen=tuple(listen), security=security))
+    sess = open_session(SessionSpec(mode="router", listen=tuple(listen), connect=tuple(connect),
+                                    security=security))
     if stop is not None:
         try:
             stop.wait()
@@ -118,10 +121,14 @@ def run_router(listen: Iterable[str], stop: threading.Event | None = None,
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m swarmctl.bus.session --listen tcp/0.0.0.0:7447``: a router."""
+    """``python -m swarmctl.bus.session --listen tcp/0.0.0.0:7447 [--connect tcp/OTHER:7447]``:
+    a router (SIGTERM or Ctrl-C stops it)."""
     ap = argparse.ArgumentParser(description="swarmctl Zenoh router (Python session in router mode)")
     ap.add_argument("--listen", action="append", default=[],
                     help="locator to listen on (repeatable), default tcp/0.0.0.0:7447")
+    ap.add_argument("--connect", action="append", default=[], metavar="LOCATOR",
+                    help="another router to connect to, e.g. tcp/10.0.2.1:7447 (repeatable; "
+                         "retried until it answers)")
     ap.add_argument("--keys", metavar="DIR", help="key directory of a secured swarm (mutual TLS "
                                                   "and access control; docs/security.md)")
     ap.add_argument("--identity", metavar="NAME", help="the router's identity, e.g. router-gcs "
@@ -134,10 +141,10 @@ def main(argv: list[str] | None = None) -> int:
         secured = resolve(args.keys, args.identity, ("router",)) if args.keys else None
     except KeyError_ as exc:
         ap.error(str(exc))
-    warn_unsecured("router", listen, secured)
+    warn_unsecured("router", listen + args.connect, secured)
     stop = threading.Event()
     try:
-        run_router(listen, stop, secured.spec if secured else None)
+        run_router(listen, stop, secured.spec if secured else None, args.connect)
     except KeyboardInterrupt:
         pass
     return 0
