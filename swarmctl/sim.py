@@ -34,7 +34,8 @@ from .control.safety import safety_kernel, safety_kernel_params
 from .control.thrust import setpoint1, setpoint_from_force
 from .domain.airframe import point_mass_rk4_1
 from .domain.model import (ALL_PAIRS_MAX_N, FLOOR_MARGIN_MIN_M, SwarmModel,  # noqa: F401
-                           build_model, pair_terms, safe_u, safety_params)  # (re-exported)
+                           build_model, pair_comm_m, pair_terms, safe_u,
+                           safety_params)  # (re-exported)
 from .domain.obstacles import build_obstacles, obstacle_states, obstacle_states_at
 from .domain.mission import plan as mission_plan
 from .control.reference import moving_frame_step
@@ -88,15 +89,17 @@ def run(cfg: ScenarioCfg, model_name: str | None = None, duration_s: float | Non
         obs_p, obs_v = obstacle_states(obstacles, t)
         if k % control_every == 0:
             i, j, desired, attract = pair_terms(cfg, sw, p)
+            comm = pair_comm_m(sw, i, j)        # Delta_ij (None: the one Delta)
             if mission is None:
                 out = control_step(p, v, h, obs_p, obs_v, i, j, desired, attract, af.drag_nspm,
-                                   dt * control_every, sw.gains, sw.geom)
+                                   dt * control_every, sw.gains, sw.geom, comm_radius_m=comm)
             else:
                 ref = mission.reference(t)
                 out, h_slot = moving_frame_step(p, v, h, h_slot, obs_p, obs_v, i, j, desired,
                                                 attract, af.drag_nspm, af.mass_kg,
                                                 dt * control_every, sw.gains, sw.geom, ref,
-                                                mission.slots_enu_m, mission.params)
+                                                mission.slots_enu_m, mission.params,
+                                                comm_radius_m=comm)
             h = out.h_next_mps
             thrust, euler_des, sat = setpoint_from_force(safe_u(sw, p, v, out.u_n, i, j, attract,
                                                                 obs_p, obs_v),
@@ -150,7 +153,11 @@ def run(cfg: ScenarioCfg, model_name: str | None = None, duration_s: float | Non
     ids = cfg.vehicle_ids
     e_i, e_j = sw.initial_edge_keys // n, sw.initial_edge_keys % n
     if not cfg.controller.connectivity_preservation:
-        e_i, e_j = graph.pairs_within(sw.initial_p, sw.geom.comm_radius_m)
+        e_i, e_j = graph.pairs_within(sw.initial_p, sw.comm_max_m)
+        if sw.comm_radii_m is not None:      # within each pair's own Delta_ij
+            near = (np.linalg.norm(sw.initial_p[e_i] - sw.initial_p[e_j], axis=1)
+                    < pair_comm_m(sw, e_i, e_j))
+            e_i, e_j = e_i[near], e_j[near]
     return Recording(
         case=cfg.case or "default", model=model_name,
         vehicle_ids=ids, obstacle_ids=[o.id for o in cfg.obstacles],
@@ -168,12 +175,13 @@ def run(cfg: ScenarioCfg, model_name: str | None = None, duration_s: float | Non
         min_height_m=cfg.mission.min_height_m,
         reference_p_enu_m=np.array(ref_rows) if mission is not None else None,
         reference_level=mission is not None and mission.params.level,
+        comm_radii_m=None if sw.comm_radii_m is None else sw.comm_radii_m.tolist(),
     )
 
 
 @numba.njit(cache=True, error_model="numpy")
 def _point_mass_loop(k0, k1, steps, record_every, dt, p, v, h, obs_p, obs_v,
-                     pairs_i, pairs_j, desired, attract, drag, mass, fp, ip,
+                     pairs_i, pairs_j, desired, attract, comm, drag, mass, fp, ip,
                      has_limits, t_min, t_max, tilt_max, yaw, no_override,
                      has_safety, env_min, env_max, env_tilt, alpha, alpha_up, floor_z, sp,
                      u_raw, s, h_next, v_hat, grad, active, grad_o, b, dist, dist_o,
@@ -183,7 +191,8 @@ def _point_mass_loop(k0, k1, steps, record_every, dt, p, v, h, obs_p, obs_v,
 
     At each step: controller (9)-(13) at p, v (``control_step_kernel``), the safety
     layer (``safety.safety_kernel``) if ``has_safety``, saturation and (27), record if ``k % record_every == 0``, then (unless
-    k == steps) one RK4 step of (3) with u held. ``obs_p``/``obs_v`` hold the
+    k == steps) one RK4 step of (3) with u held. ``comm``: each pair's Delta_ij of a mixed
+    fleet, or empty (the one Delta of ``fp``). ``obs_p``/``obs_v`` hold the
     obstacle states of steps k0..k1-1. Returns the step at which the state
     became non-finite, or -1.
     """
@@ -193,11 +202,11 @@ def _point_mass_loop(k0, k1, steps, record_every, dt, p, v, h, obs_p, obs_v,
     for k in range(k0, k1):
         o = k - k0
         control_step_kernel(p, v, h, obs_p[o], obs_v[o], pairs_i, pairs_j, desired, attract,
-                            drag, dt, fp, ip, False, no_override,
+                            comm, drag, dt, fp, ip, False, no_override,
                             u_raw, s, h_next, v_hat, grad, active, grad_o, b, dist, dist_o)
         if has_safety:
             safety_kernel(n, p, v, u_raw, mass, drag, env_min, env_max, env_tilt, alpha, alpha_up,
-                          pairs_i, pairs_j, attract, obs_p[o], obs_v[o], floor_z, sp,
+                          pairs_i, pairs_j, attract, comm, obs_p[o], obs_v[o], floor_z, sp,
                           u_raw, safe_active, safe_infeasible, floor_margin)
         for a in range(n):
             h[a, 0], h[a, 1], h[a, 2] = h_next[a, 0], h_next[a, 1], h_next[a, 2]
@@ -235,8 +244,10 @@ def _run_point_mass_fused(cfg, sw: SwarmModel, obstacles, p, v, steps, record_ev
     """The point-mass loop of :func:`run` in blocks of ``_BLOCK_STEPS`` fused-kernel steps."""
     n, af = sw.n, sw.airframe
     i, j, desired, attract = pair_terms(cfg, sw, p)
+    comm = pair_comm_m(sw, i, j)
     pairs = (_as(i, np.int64, (len(i),)), _as(j, np.int64, (len(i),)),
-             _as(desired, np.float64, (len(i),)), _as(attract, np.bool_, (len(i),)))
+             _as(desired, np.float64, (len(i),)), _as(attract, np.bool_, (len(i),)),
+             np.zeros(0) if comm is None else _as(comm, np.float64, (len(i),)))
     p, v = _as(p, np.float64, (n, 3)).copy(), _as(v, np.float64, (n, 3)).copy()
     drag, mass = _as(af.drag_nspm, np.float64, (n, 3)), _as(af.mass_kg, np.float64, (n,))
     fp, ip = kernel_params(sw.gains, sw.geom)

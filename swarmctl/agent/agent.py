@@ -95,12 +95,15 @@ class Agent:
         p0 = cfg.start_positions()
         dist = np.linalg.norm(p0 - p0[idx], axis=1)
         geo = cfg.geometry
-        linked = graph.in_band(dist, geo.min_separation_m, geo.comm_radius_m, geo.eps_m)
+        comm = np.minimum(cfg.comm_radii_m(), cfg.comm_radii_m()[idx])   # Delta_ij to each
+        linked = graph.in_band(dist, geo.min_separation_m, comm, geo.eps_m)
         self.initial_neighbours = {cfg.vehicle_ids[k]: p0[k] for k in np.flatnonzero(linked)}
         safety = self.controller.safety
-        self.rejoin = RejoinTracker(self.initial_neighbours,
-                                    safety.comm_limit_m if safety is not None
-                                    else geo.comm_radius_m - geo.eps_m, enabled=self._rejoin)
+        limit = (safety.comm_limit_m if safety is not None else geo.comm_radius_m - geo.eps_m)
+        if cfg.mixed_comm:    # the same slack below each pair's own Delta_ij
+            limit = {cfg.vehicle_ids[k]: float(limit - geo.comm_radius_m + comm[k])
+                     for k in np.flatnonzero(linked)}
+        self.rejoin = RejoinTracker(self.initial_neighbours, limit, enabled=self._rejoin)
 
     # --- events --------------------------------------------------------------------
     def _log(self, kind: str, text: str) -> None:
@@ -125,8 +128,12 @@ class Agent:
     async def run(self, stop: asyncio.Event) -> None:
         geo = self.cfg.geometry
         bus_cfg = self.cfg.bus
+        own_comm_m = self.cfg.comm_radius_of(self.cfg.vehicles[self._index])   # Delta_i
         params = NeighbourParams(
-            comm_radius_m=geo.comm_radius_m,
+            comm_radius_m=own_comm_m,
+            # a neighbour is heard within min(Delta_i, its Delta_j), its Delta by its id
+            neighbour_comm_m=(tuple(self.cfg.comm_radius_by_id().items())
+                              if self.cfg.mixed_comm else None),
             detection_range_m=geo.obstacle_detection_m or geo.comm_radius_m,
             timeout_s=bus_cfg.neighbour_timeout_s,
             link=LinkParams(bus_cfg.loss_prob, bus_cfg.latency_s, bus_cfg.jitter_s,
@@ -148,7 +155,7 @@ class Agent:
         async with self.link:
             clock = VehicleClock(self.link)
             cells = None if not bus_cfg.spatial else CellGrid(
-                bus_cfg.cell_side_m(geo.comm_radius_m), geo.comm_radius_m, bus_cfg.cell_margin_m)
+                bus_cfg.cell_side_m(self.cfg.comm_max_m), own_comm_m, bus_cfg.cell_margin_m)
             async with NeighbourBus(self.session, self.cfg.swarm.name, self.vehicle_id, params,
                                     clock, cells=cells) as bus:
                 self.bus = bus

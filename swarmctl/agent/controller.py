@@ -82,6 +82,11 @@ class AgentController:
             raise ValueError(f"vehicle {self.vehicle_id} is not in the config (ids {ids})")
         self._index = ids.index(self.vehicle_id)
         n = len(ids)
+        # mixed fleets: Delta_ij = min(own Delta_i, the neighbour's Delta_j) by neighbour id
+        # (None: every pair the one Delta, the kernels' scalar path)
+        radii = self.cfg.comm_radius_by_id()
+        self._comm = ({vid: min(r, radii[self.vehicle_id]) for vid, r in radii.items()}
+                      if self.cfg.mixed_comm else None)
         keys = set(self._model.initial_edge_keys.tolist())
         self._attract = {}
         for k, other in enumerate(ids):
@@ -122,6 +127,13 @@ class AgentController:
     def safety(self):
         """The safety layer's parameters (None: the paper's law alone)."""
         return self._model.safety
+
+    def comm_radius_to(self, other_id: int) -> float:
+        """Delta_ij to ``other_id``: min(own Delta_i, its Delta_j) (the one Delta unless the
+        fleet is mixed)."""
+        if self._comm is None:
+            return self._model.geom.comm_radius_m
+        return self._comm.get(other_id, self._comm[self.vehicle_id])
 
     def desired_m(self, other_id: int) -> float:
         if other_id in self.desired_override_m:
@@ -218,6 +230,8 @@ class AgentController:
         pairs_i, pairs_j, drag = self._fixed_arrays(k)
         desired = np.array([self.desired_m(nb.vehicle_id) for nb in neighbours], float)
         attract = np.array([self._attract.get(nb.vehicle_id, False) for nb in neighbours], bool)
+        comm = None if self._comm is None else np.array(
+            [self._comm.get(nb.vehicle_id, self._comm[self.vehicle_id]) for nb in neighbours], float)
         m = len(obstacles)
         obs_p, obs_v = np.empty((m, 3)), np.empty((m, 3))
         for row, o in enumerate(obstacles):
@@ -230,7 +244,8 @@ class AgentController:
         ref = self.reference_state()
         if ref is None:
             out = control_step(p, v, h, obs_p, obs_v, pairs_i, pairs_j, desired, attract, drag,
-                               dt_s, self.gains, self.geometry, s_override=s_given)
+                               dt_s, self.gains, self.geometry, s_override=s_given,
+                               comm_radius_m=comm)
         else:
             ids = [self.vehicle_id] + [nb.vehicle_id for nb in neighbours]
             slots = (np.array([self._slots[i] for i in ids]) if self._slots else None)
@@ -241,7 +256,7 @@ class AgentController:
             out, hs_next = moving_frame_step(p, v, h, hs, obs_p, obs_v, pairs_i, pairs_j, desired,
                                              attract, drag, self.mass_kg, dt_s, self.gains,
                                              self.geometry, ref, slots, params,
-                                             s_override=s_given)
+                                             s_override=s_given, comm_radius_m=comm)
             self._h_slot = hs_next[0].copy()
         if t_s is None:
             self.mission_time_s += dt_s
@@ -251,7 +266,7 @@ class AgentController:
             geo = self.geometry
             sep = geo.min_separation_m if self.safety is None else self.safety.separation_m
             speed = self.cfg.mission.rejoin_speed_mps
-            stop = [rejoin_stop_m(self.desired_m(j), geo.comm_radius_m, sep, speed)
+            stop = [rejoin_stop_m(self.desired_m(j), self.comm_radius_to(j), sep, speed)
                     for j in lost_ids]
             u_all = u_all.copy()
             u_all[0] += rejoin_force(p[0], v[0], lost_p_enu_m, stop, self.mass_kg, speed)
@@ -263,7 +278,7 @@ class AgentController:
             floor[0] = floor_z_m
             safe = safety_filter(p, v, u_all, pairs_i, pairs_j, attract, obs_p, obs_v, floor,
                                  self.mass_kg, drag, *self._envelope, self._model.safety,
-                                 n_solve=1, brake_mps2=brake)
+                                 n_solve=1, brake_mps2=brake, comm_radius_m=comm)
             u_nom, safe_on = safe.u_n[0], bool(safe.active[0])
             infeasible, floor_margin = int(safe.infeasible[0]), float(safe.floor_margin_m[0])
         u_sat, thrust, euler, sat_t, sat_a = setpoint_from_force_one(

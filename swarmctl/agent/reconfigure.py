@@ -79,9 +79,9 @@ def distances_from_args(cfg: ScenarioCfg, args: dict) -> dict[PairKey, float]:
     table = config_distances(cfg)
     if given[0] == "preset":
         off = preset_offsets(cfg, args["preset"])
-        order = cfg.vehicle_ids
+        order, big = cfg.vehicle_ids, cfg.comm_radius_by_id()     # Delta_ij = min(Delta_i, Delta_j)
         return {k: min(float(np.linalg.norm(off[order.index(k[0])] - off[order.index(k[1])])),
-                       cfg.geometry.comm_radius_m) for k in table}
+                       big[k[0]], big[k[1]]) for k in table}
     if given[0] == "distance_m":
         d = _finite_number(args["distance_m"], "distance_m")
         return {k: d for k in table}
@@ -133,7 +133,7 @@ def check_preset_edges(cfg: ScenarioCfg, offsets) -> None:
     """Every edge of the new shape (slots within Delta) must be an initial edge: only those
     attract, so a shape edge between two vehicles that were not linked would not hold."""
     ids, linked = cfg.vehicle_ids, linked_pairs(cfg)
-    for a, b in zip(*shape_edges(offsets, cfg.geometry.comm_radius_m, cfg.geometry.eps_m)):
+    for a, b in zip(*shape_edges(offsets, cfg.comm_radii_m(), cfg.geometry.eps_m)):
         key = pair_key(ids[a], ids[b])
         if key not in linked:
             raise FormationError(f"the shape puts {key[0]} and {key[1]} "
@@ -144,9 +144,12 @@ def check_preset_edges(cfg: ScenarioCfg, offsets) -> None:
 
 def check_distances(cfg: ScenarioCfg, table: dict[PairKey, float]) -> None:
     """Assumption 2 and 3-D realisability; raises ``FormationError`` with the reason."""
-    lo, lo_name, hi, hi_name = holdable_distances(cfg)
+    lo, lo_name, hi0, hi_name = holdable_distances(cfg)
     linked = linked_pairs(cfg)
+    big = cfg.comm_radius_by_id()
     for (a, b), d in sorted(table.items()):
+        # a mixed fleet's bound sits as far below the pair's Delta_ij as hi0 below Delta
+        hi = hi0 - (cfg.geometry.comm_radius_m - min(big[a], big[b]))
         if not d > lo:
             raise FormationError(f"d_{a}-{b} = {d:g} m must be > {lo:g} m = {lo_name}")
         if (a, b) in linked and not d < hi:

@@ -104,7 +104,7 @@ class RunRecorder:
         i, j = graph.all_pairs(n)
         d = np.linalg.norm(p[:, i] - p[:, j], axis=-1)
         geo = self.cfg.geometry
-        act = graph.in_band(d, geo.min_separation_m, geo.comm_radius_m, geo.eps_m)
+        act = graph.in_band(d, geo.min_separation_m, self.cfg.pair_comm_m(i, j), geo.eps_m)
         return graph.algebraic_connectivity_series(n, i, j, act.astype(float))
 
     def time_origin(self) -> float:
@@ -133,7 +133,7 @@ class RunRecorder:
         p0 = r["p"][0]
         d0 = np.linalg.norm(p0[ai] - p0[aj], axis=1)
         geo = cfg.geometry
-        keep = graph.in_band(d0, geo.min_separation_m, geo.comm_radius_m, geo.eps_m)
+        keep = graph.in_band(d0, geo.min_separation_m, cfg.pair_comm_m(ai, aj), geo.eps_m)
         t_n = len(r["t"])
         p_all = np.array(r["p"])
         ref = np.array(r["ref"]).reshape(t_n, 3) if t_n else None
@@ -146,6 +146,7 @@ class RunRecorder:
             thrust_n=np.array(r["thr"]), torque_nm=np.full((t_n, n, 3), np.nan),
             u_n=np.array(r["u"]), sat_thrust=np.array(r["st"]), sat_tilt=np.array(r["sa"]),
             lambda2=self._lambda2(p_all.reshape(t_n, n, 3)), comm_radius_m=geo.comm_radius_m,
+            comm_radii_m=cfg.comm_radii_m().tolist() if cfg.mixed_comm else None,
             min_separation_m=geo.min_separation_m,
             obstacle_min_separation_m=geo.obstacle_min_separation_m, eps_m=model.gains.eps_m,
             desired_m=desired, initial_edges=[(ids[a], ids[b]) for a, b in zip(ai[keep], aj[keep])],

@@ -11,9 +11,11 @@ import numpy as np
 
 
 class RejoinTracker:
-    def __init__(self, initial_ids, comm_limit_m: float, enabled: bool = True):
+    def __init__(self, initial_ids, comm_limit_m, enabled: bool = True):
         self.initial_ids = tuple(sorted(initial_ids))
-        self.comm_limit_m = float(comm_limit_m)
+        # one limit, or {id: limit} per neighbour (a mixed fleet: each pair's Delta_ij below)
+        self.comm_limit_m = ({int(k): float(x) for k, x in comm_limit_m.items()}
+                             if isinstance(comm_limit_m, dict) else float(comm_limit_m))
         self.enabled = enabled
         self.last_heard_enu_m: dict[int, np.ndarray] = {}
         self.lost_ids: tuple = ()
@@ -28,7 +30,9 @@ class RejoinTracker:
             if q is not None:
                 q = np.asarray(q, float)
                 self.last_heard_enu_m[vid] = q
-                if np.linalg.norm(q - p) < self.comm_limit_m:
+                lim = (self.comm_limit_m[vid] if isinstance(self.comm_limit_m, dict)
+                       else self.comm_limit_m)
+                if np.linalg.norm(q - p) < lim:
                     continue
             elif vid not in self.last_heard_enu_m:
                 continue                       # never heard: nowhere to fly to

@@ -208,17 +208,29 @@ class Plausibility:
 class NeighbourParams:
     """Receive-side parameters: Delta, obstacle detection range, expiry."""
 
-    comm_radius_m: float                 # Delta of the paper
+    comm_radius_m: float                 # Delta of the paper (a mixed fleet: own Delta_i)
     detection_range_m: float             # obstacle detection range
     timeout_s: float = 0.5               # a neighbour silent this long expires
     obstacle_timeout_s: float | None = None   # default: timeout_s
     link: LinkParams = field(default_factory=LinkParams)
     replay_forget_s: float = 5.0         # see codec.ReplayGuard
     plausibility: PlausibilityParams | None = None   # None: no plausibility checks
+    # a mixed fleet: ((vehicle id, Delta_j), ...); a neighbour is heard only within
+    # min(comm_radius_m, its Delta_j) (an id not listed: comm_radius_m). None: one Delta
+    neighbour_comm_m: tuple[tuple[int, float], ...] | None = None
 
     def __post_init__(self) -> None:
         if not (self.comm_radius_m > 0 and self.detection_range_m > 0 and self.timeout_s > 0):
             raise ValueError("comm_radius_m, detection_range_m and timeout_s must be > 0")
+        if self.neighbour_comm_m is not None and not all(
+                math.isfinite(r) and r > 0 for _, r in self.neighbour_comm_m):
+            raise ValueError("neighbour_comm_m: every Delta_j must be a finite number > 0")
+
+    def comm_radius_to(self, vehicle_id: int) -> float:
+        """The range a neighbour ``vehicle_id`` is heard within: min(own Delta, its Delta)."""
+        if self.neighbour_comm_m is None:
+            return self.comm_radius_m
+        return min(self.comm_radius_m, dict(self.neighbour_comm_m).get(vehicle_id, self.comm_radius_m))
 
 
 @dataclass(frozen=True)
@@ -291,6 +303,9 @@ class NeighbourTable:
         self._guard = ReplayGuard(params.replay_forget_s)
         self._plaus = (Plausibility(params.plausibility, params.replay_forget_s)
                        if params.plausibility is not None else None)
+        # a mixed fleet's per-neighbour range min(Delta_i, Delta_j) by id (None: one Delta)
+        self._comm_by_id = (None if params.neighbour_comm_m is None else
+                            {int(k): params.comm_radius_to(int(k)) for k, _ in params.neighbour_comm_m})
         self._pending: list[tuple[float, int, object]] = []   # (due_s, n, item)
         self._n = 0
         self._states: dict[int, tuple[VehicleState, float]] = {}
@@ -374,7 +389,9 @@ class NeighbourTable:
             self._plaus.record(item, now)
         self._guard.record(sender, item.seq, item.t_s, now)  # type: ignore[attr-defined]
         if isinstance(item, VehicleState):
-            if not within_comm_range(self._own_p, item.position_enu_m, self.params.comm_radius_m):
+            comm = (self.params.comm_radius_m if self._comm_by_id is None else
+                    self._comm_by_id.get(item.vehicle_id, self.params.comm_radius_m))
+            if not within_comm_range(self._own_p, item.position_enu_m, comm):
                 return self._drop(OUT_OF_COMM_RANGE)
         elif not within_detection_range(self._own_p, item.position_enu_m,
                                         self.params.detection_range_m):

@@ -74,7 +74,8 @@ def health_view(health: tuple[SwarmHealth, float] | None, fraction: float) -> di
                       _pair(ex.get("min_pair")), h.min_obstacle_separation_m,
                       _pair(ex.get("min_obstacle")), ex.get("max_link_m"), _pair(ex.get("max_link")),
                       max_closing_mps=ex.get("max_closing_mps"),
-                      lowest_height_m=ex.get("lowest_height_m"), lowest_height=ex.get("lowest_height"))
+                      lowest_height_m=ex.get("lowest_height_m"), lowest_height=ex.get("lowest_height"),
+                      max_link_comm_m=ex.get("max_link_comm_m"))
     # margins and connectivity with the operator's fraction; lost links and
     # closing speeds as the monitor published them (they need data the line lacks)
     found = [a.text for a in alerts(line, lim)

@@ -159,8 +159,11 @@ def _check_key_files(cfg: ScenarioCfg, source: str) -> None:
                                   f"{exc}") from None
 
 
-def holdable_distances(cfg: ScenarioCfg) -> tuple[float, str, float, str]:
+def holdable_distances(cfg: ScenarioCfg, comm_m=None) -> tuple:
     """(lo, lo_name, hi, hi_name): every d_ij must be > lo, every linked pair's < hi.
+
+    ``comm_m``: the pairs' Delta_ij of a mixed fleet (then ``hi`` is per pair); None: the
+    one geometry.comm_radius_m.
 
     With the safety layer the loop holds what its barriers allow: pairs beyond
     delta + eps + margin, initial edges within Delta - eps - margin (at rest on
@@ -168,13 +171,14 @@ def holdable_distances(cfg: ScenarioCfg) -> tuple[float, str, float, str]:
     Theorem 1). The paper's law alone: Assumption 2 (delta < d_ij < Delta).
     """
     geo, sc = cfg.geometry, cfg.controller.safety
+    big = geo.comm_radius_m if comm_m is None else np.asarray(comm_m, float)
+    name = "Delta" if comm_m is None else "Delta_ij"
     if sc.mode == "cbf":
         return (geo.min_separation_m + geo.eps_m + sc.margin_m,
                 "delta + eps + safety.margin_m, the closest the safety layer lets a pair come",
-                geo.comm_radius_m - geo.eps_m - sc.margin_m,
-                "Delta - eps - safety.margin_m, the longest the safety layer lets an initial edge get")
-    return (geo.min_separation_m, "delta (Assumption 2)", geo.comm_radius_m,
-            "Delta (Assumption 2)")
+                big - geo.eps_m - sc.margin_m,
+                f"{name} - eps - safety.margin_m, the longest the safety layer lets an initial edge get")
+    return (geo.min_separation_m, "delta (Assumption 2)", big, f"{name} (Assumption 2)")
 
 
 def check_assumptions(cfg: ScenarioCfg, source: str = "<config>") -> None:
@@ -189,19 +193,27 @@ def check_assumptions(cfg: ScenarioCfg, source: str = "<config>") -> None:
     for k in np.flatnonzero(dist <= geo.min_separation_m + geo.eps_m):
         raise ConfigError(f"{source}: vehicles: {ids[i[k]]} and {ids[j[k]]} start "
                           f"{dist[k]:.2f} m apart, inside min_separation_m + eps_m")
-    lo, lo_name, hi, hi_name = holdable_distances(cfg)
+    mixed = cfg.mixed_comm
+    comm = cfg.pair_comm_m(i, j)               # Delta_ij (all geometry.comm_radius_m unless mixed)
+    lo, lo_name, hi, hi_name = holdable_distances(cfg, comm if mixed else None)
+    hi = np.broadcast_to(hi, d.shape)
     for k in np.flatnonzero(d <= lo):
         raise ConfigError(f"{source}: formation: d_{ids[i[k]]}-{ids[j[k]]} = {d[k]:g} m must be > "
                           f"{lo:g} m = {lo_name}")
-    linked = graph.in_band(dist, geo.min_separation_m, geo.comm_radius_m, geo.eps_m)
+    linked = graph.in_band(dist, geo.min_separation_m, comm, geo.eps_m)
+    if mixed:
+        _check_mixed(cfg, source, i, j, dist, d, comm)
     if cfg.formation.shape is not None:
         check_shape(cfg, source, i, j, linked)
     for k in np.flatnonzero(linked & (d >= hi)):
         raise ConfigError(f"{source}: formation: d_{ids[i[k]]}-{ids[j[k]]} = {d[k]:g} m must be < "
-                          f"{hi:g} m = {hi_name}, for linked pairs")
+                          f"{hi[k]:g} m = {hi_name}, for linked pairs"
+                          + (f" (Delta_ij = {comm[k]:g} m)" if mixed else ""))
     if n > 1 and not graph.is_connected(n, i[linked], j[linked]):
         raise ConfigError(f"{source}: vehicles: the initial graph (6) is not connected "
-                          f"(Assumption 1); comm_radius_m = {geo.comm_radius_m} m")
+                          f"(Assumption 1); comm_radius_m = {geo.comm_radius_m} m"
+                          + (" (per vehicle: a pair links within min(Delta_i, Delta_j))"
+                             if mixed else ""))
     for o in cfg.obstacles:
         start = np.asarray(o.path.points_enu_m[0] if o.path.type == "waypoints"
                            else o.path.start_enu_m, float)
@@ -214,6 +226,24 @@ def check_assumptions(cfg: ScenarioCfg, source: str = "<config>") -> None:
         raise ConfigError(f"{source}: controller: beta_n and alpha4 cannot both be 0")
 
 
+def _check_mixed(cfg: ScenarioCfg, source: str, i, j, dist, d, comm) -> None:
+    """A mixed fleet (vehicles[].comm_radius_m): a pair within its Delta_ij at the start is
+    an initial edge (it attracts, (37)) and must start inside Delta_ij - eps, where (6) sees
+    it; a d_ij not from a shape (those are capped at Delta_ij) must be < Delta_ij - eps, else
+    the formation asks two vehicles to hold a distance at which they no longer hear."""
+    geo, ids = cfg.geometry, cfg.vehicle_ids
+    for k in np.flatnonzero((dist < comm) & (dist >= comm - geo.eps_m)):
+        raise ConfigError(f"{source}: vehicles: {ids[i[k]]} and {ids[j[k]]} start {dist[k]:.2f} m "
+                          f"apart, within their Delta_ij = min(Delta_i, Delta_j) = {comm[k]:g} m "
+                          f"but not inside Delta_ij - eps_m = {comm[k] - geo.eps_m:g} m")
+    if cfg.formation.shape is None:
+        for k in np.flatnonzero(d >= comm - geo.eps_m):
+            raise ConfigError(f"{source}: formation: d_{ids[i[k]]}-{ids[j[k]]} = {d[k]:g} m must be "
+                              f"< Delta_ij - eps_m = {comm[k] - geo.eps_m:g} m (Delta_ij = "
+                              f"min(Delta_i, Delta_j) = {comm[k]:g} m; give the pair its own "
+                              f"formation.pairs entry)")
+
+
 def check_shape(cfg: ScenarioCfg, source: str, i, j, linked) -> None:
     """A shape is held when its own graph (slots within Delta) is connected and every one of
     its edges is an initial edge (only those attract); a pair linked at the start that the
@@ -223,8 +253,10 @@ def check_shape(cfg: ScenarioCfg, source: str, i, j, linked) -> None:
     n = len(ids)
     c = cfg.slot_offsets()
     slot_d = pair_distances(c, i, j)
-    lo, lo_name, hi, hi_name = holdable_distances(cfg)
-    edge = slot_d < geo.comm_radius_m
+    comm = cfg.pair_comm_m(i, j)
+    lo, lo_name, hi, hi_name = holdable_distances(cfg, comm if cfg.mixed_comm else None)
+    hi = np.broadcast_to(hi, slot_d.shape)
+    edge = slot_d < comm
     what = f"formation.shape ({sh.type}{'' if sh.spacing_m is None else f', spacing {sh.spacing_m:g} m'})"
     if n > 1 and not graph.is_connected(n, i[edge], j[edge]):
         raise ConfigError(f"{source}: {what}: its slots are not connected within comm_radius_m "
@@ -233,8 +265,8 @@ def check_shape(cfg: ScenarioCfg, source: str, i, j, linked) -> None:
         raise ConfigError(f"{source}: {what}: vehicles {ids[i[k]]} and {ids[j[k]]} are "
                           f"{slot_d[k]:.2f} m apart in the shape but not linked at the start "
                           f"(only initial edges attract): start them within "
-                          f"comm_radius_m = {geo.comm_radius_m:g} m")
+                          f"comm_radius_m = {comm[k]:g} m")
     for k in np.flatnonzero(linked & (slot_d >= hi)):
         raise ConfigError(f"{source}: {what}: vehicles {ids[i[k]]} and {ids[j[k]]} start linked "
-                          f"but the shape puts them {slot_d[k]:.2f} m apart, not < {hi:g} m = "
+                          f"but the shape puts them {slot_d[k]:.2f} m apart, not < {hi[k]:g} m = "
                           f"{hi_name}: start them farther apart or change the shape")

@@ -174,6 +174,9 @@ class VehicleCfg(_Model):
     # udpin links: the autopilot's HOST:PORT (default: the first autopilot that speaks)
     autopilot_addr: str | None = Field(None, pattern=r"^[A-Za-z0-9_.-]+:[0-9]{1,5}$")
     signing_key_file: str | None = None     # MAVLink 2 signing key (docs/security.md)
+    # Delta_i of a mixed fleet (None: geometry.comm_radius_m); a pair links within
+    # Delta_ij = min(Delta_i, Delta_j) (docs/paper-mapping.md, mixed fleets)
+    comm_radius_m: float | None = Field(None, gt=0, le=1e5)
     _f = field_validator("start_enu_m", "velocity_enu_mps")(_finite)
 
     @property
@@ -441,10 +444,20 @@ class ScenarioCfg(_Model):
         if len(set(oids)) != len(oids):
             dup = sorted({i for i in oids if oids.count(i) > 1})
             raise ValueError(f"obstacles: id {', '.join(dup)} used more than once")
-        cell, delta = self.bus.cell_side_m(self.geometry.comm_radius_m), self.geometry.comm_radius_m
+        geo = self.geometry
+        floor_m = max(geo.min_separation_m, geo.obstacle_min_separation_m, geo.obstacle_active_m)
+        for k, v in enumerate(self.vehicles):
+            if v.comm_radius_m is not None and not v.comm_radius_m > floor_m + geo.eps_m:
+                raise ValueError(
+                    f"vehicles.{k}.comm_radius_m (vehicle id {v.id}) = {v.comm_radius_m:g} m must be > "
+                    f"{floor_m + geo.eps_m:g} m = max(min_separation_m, obstacle_min_separation_m, "
+                    f"obstacle_active_m) + eps_m")
+        delta = self.comm_max_m
+        cell = self.bus.cell_side_m(delta)
         if cell < delta:
-            raise ValueError(f"bus: cell_m ({cell:g}) must be >= geometry.comm_radius_m "
-                             f"({delta:g})")
+            what = ("geometry.comm_radius_m" if delta == geo.comm_radius_m
+                    else "the largest vehicles[].comm_radius_m")
+            raise ValueError(f"bus: cell_m ({cell:g}) must be >= {what} ({delta:g})")
         if not self.bus.cell_margin_m < cell / 4:
             raise ValueError(f"bus: cell_margin_m ({self.bus.cell_margin_m:g}) must be < "
                              f"cell_m / 4 ({cell / 4:g})")
@@ -470,6 +483,36 @@ class ScenarioCfg(_Model):
     def airframe_of(self, v: VehicleCfg) -> AirframeCfg:
         return v.airframe or self.airframe
 
+    # --- mixed fleets: Delta_i per vehicle, Delta_ij = min(Delta_i, Delta_j) per pair ----
+    def comm_radius_of(self, v: VehicleCfg) -> float:
+        """Delta_i of vehicle ``v`` (its own comm_radius_m, else geometry.comm_radius_m)."""
+        return self.geometry.comm_radius_m if v.comm_radius_m is None else v.comm_radius_m
+
+    def comm_radii_m(self) -> np.ndarray:
+        """(N,) Delta_i in vehicle order."""
+        return np.array([self.comm_radius_of(v) for v in self.vehicles], float)
+
+    def comm_radius_by_id(self) -> dict[int, float]:
+        """vehicle id -> Delta_i (the bus's range dropout of a neighbour heard by id)."""
+        return {v.id: self.comm_radius_of(v) for v in self.vehicles}
+
+    @property
+    def mixed_comm(self) -> bool:
+        """True when some Delta_i differs from geometry.comm_radius_m (per-pair Delta_ij)."""
+        return any(v.comm_radius_m is not None and v.comm_radius_m != self.geometry.comm_radius_m
+                   for v in self.vehicles)
+
+    @property
+    def comm_max_m(self) -> float:
+        """The largest Delta_i (the candidate pairs and the bus cells must cover it)."""
+        return max([self.geometry.comm_radius_m] + [v.comm_radius_m for v in self.vehicles
+                                                    if v.comm_radius_m is not None])
+
+    def pair_comm_m(self, pairs_i, pairs_j) -> np.ndarray:
+        """Delta_ij = min(Delta_i, Delta_j) of the pairs (vehicle indices)."""
+        r = self.comm_radii_m()
+        return np.minimum(r[np.asarray(pairs_i, int)], r[np.asarray(pairs_j, int)])
+
     def start_positions(self) -> np.ndarray:
         return np.array([v.start_enu_m for v in self.vehicles], float)
 
@@ -488,7 +531,7 @@ class ScenarioCfg(_Model):
         if off is not None:
             from ..control.shapes import desired_from_offsets
             d = desired_from_offsets(off, np.asarray(pairs_i, int), np.asarray(pairs_j, int),
-                                     self.geometry.comm_radius_m)
+                                     self.pair_comm_m(pairs_i, pairs_j))
         else:
             d = np.full(len(pairs_i), self.formation.desired_m, float)
         for k, (a, b) in enumerate(zip(pairs_i, pairs_j)):

@@ -120,12 +120,17 @@ _as = as_kernel_arg   # this module's wrappers use the short name
 
 # --- kernels: the one implementation of (6)-(13) ------------------------------------------------
 @numba.njit(cache=True, error_model="numpy")
-def _potential_field_kernel(p, pairs_i, pairs_j, desired, attract, obs, fp, ip,
+def _potential_field_kernel(p, pairs_i, pairs_j, desired, attract, comm, obs, fp, ip,
                             grad, active, grad_o, b, dist, dist_o):
-    """grad_{p_i} P of (10), a_ij of (6), b_ik of (7), into the output arrays."""
+    """grad_{p_i} P of (10), a_ij of (6), b_ik of (7), into the output arrays.
+
+    ``comm`` (E,) is each pair's Delta_ij = min(Delta_i, Delta_j) of a mixed fleet, or
+    empty: every pair uses the one Delta of ``fp`` (docs/paper-mapping.md, mixed fleets).
+    """
     n, m_obs = p.shape[0], obs.shape[0]
     alpha1, alpha2, eps = fp[_F_ALPHA1], fp[_F_ALPHA2], fp[_F_EPS]
-    delta, big = fp[_F_DELTA], fp[_F_BIG]
+    delta, big0 = fp[_F_DELTA], fp[_F_BIG]
+    per_pair = comm.shape[0] > 0
     delta_o, d_o = fp[_F_DELTA_O], fp[_F_D_O]
     c1, hold_max = ip[_I_C1] != 0, ip[_I_HOLD_MAX] != 0
     for a in range(n):
@@ -135,6 +140,7 @@ def _potential_field_kernel(p, pairs_i, pairs_j, desired, attract, obs, fp, ip,
         r0, r1, r2 = p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
         x = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
         dist[e] = x
+        big = comm[e] if per_pair else big0
         if hold_max:
             on = x < big - eps
             x_eval = min(max(x, delta + eps), big - eps)
@@ -163,10 +169,10 @@ def _potential_field_kernel(p, pairs_i, pairs_j, desired, attract, obs, fp, ip,
             x = np.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
             dist_o[a, k] = x
             if hold_max:
-                on = x < big - eps
+                on = x < big0 - eps
                 x_eval = max(x, delta_o + eps)
             else:
-                on = x > delta_o + eps and x < big - eps  # in_band of (7)
+                on = x > delta_o + eps and x < big0 - eps  # in_band of (7)
                 x_eval = x
             b[a, k] = on
             slope = _obstacle_slope1(x_eval, d_o, delta_o, fp[_F_KO], c1) if on else 0.0
@@ -260,11 +266,12 @@ def _position_control_kernel(s, v, grad, active, pairs_i, pairs_j, drag, fp, out
 
 
 @numba.njit(cache=True, error_model="numpy")
-def control_step_kernel(p, v, h, obs_p, obs_v, pairs_i, pairs_j, desired, attract, drag,
+def control_step_kernel(p, v, h, obs_p, obs_v, pairs_i, pairs_j, desired, attract, comm, drag,
                         dt_s, fp, ip, has_override, s_override,
                         u, s, h_next, v_hat, grad, active, grad_o, b, dist, dist_o):
-    """(9) -> (13) -> (8) -> (12) for every listed vehicle, into the output arrays."""
-    _potential_field_kernel(p, pairs_i, pairs_j, desired, attract, obs_p, fp, ip,
+    """(9) -> (13) -> (8) -> (12) for every listed vehicle, into the output arrays
+    (``comm``: each pair's Delta_ij, or empty for the one Delta; see the field kernel)."""
+    _potential_field_kernel(p, pairs_i, pairs_j, desired, attract, comm, obs_p, fp, ip,
                             grad, active, grad_o, b, dist, dist_o)
     _obstacle_velocity_kernel(grad, grad_o, b, obs_v, dist_o, fp, ip, v_hat)
     alpha2, raw = fp[_F_ALPHA2], ip[_I_RAW] != 0
@@ -294,18 +301,24 @@ def _field_arrays(n, e, m):
             np.empty(e), np.empty((n, m)))
 
 
-def _edge_args(pairs_i, pairs_j, desired_m, attract):
+_NO_COMM = np.zeros(0)     # the kernels' "one Delta for every pair"
+
+
+def _edge_args(pairs_i, pairs_j, desired_m, attract, comm_radius_m=None):
     e = len(pairs_i)
+    comm = _NO_COMM if comm_radius_m is None else _as(comm_radius_m, np.float64, (e,))
     return (_as(pairs_i, np.int64, (e,)), _as(pairs_j, np.int64, (e,)),
-            _as(desired_m, np.float64, (e,)), _as(attract, np.bool_, (e,)))
+            _as(desired_m, np.float64, (e,)), _as(attract, np.bool_, (e,)), comm)
 
 
 def potential_field(p_enu_m, pairs_i, pairs_j, desired_m, attract, obs_p_enu_m,
-                    gains: ControlGains, geom: Geometry) -> PotentialField:
+                    gains: ControlGains, geom: Geometry, comm_radius_m=None) -> PotentialField:
     """grad_{p_i} P of (10) with a_ij from (6) and b_ik from (7).
 
     ``desired_m`` and ``attract`` are per listed pair: d_ij and the branch of
     P^f_ij fixed by the initial distance (True: (37) repulsive/attractive).
+    ``comm_radius_m`` (E,) is each pair's Delta_ij = min(Delta_i, Delta_j) of a mixed
+    fleet (None: ``geom.comm_radius_m`` for every pair).
     With ``inner_band == "hold_max"`` a pair or obstacle closer than
     delta + eps keeps the force it had at delta + eps instead of switching
     off as (6)/(7) print (see docs/paper-mapping.md).
@@ -315,7 +328,8 @@ def potential_field(p_enu_m, pairs_i, pairs_j, desired_m, attract, obs_p_enu_m,
     obs = np.asarray(obs_p_enu_m, dtype=np.float64).reshape(-1, 3)
     fp, ip = kernel_params(gains, geom)
     out = _field_arrays(n, len(pairs_i), obs.shape[0])
-    _potential_field_kernel(_as(p, np.float64, (n, 3)), *_edge_args(pairs_i, pairs_j, desired_m, attract),
+    _potential_field_kernel(_as(p, np.float64, (n, 3)),
+                            *_edge_args(pairs_i, pairs_j, desired_m, attract, comm_radius_m),
                             _as(obs, np.float64, obs.shape), fp, ip, *out)
     return PotentialField(*out)
 
@@ -420,13 +434,13 @@ def position_control(s, v_enu_mps, field: PotentialField, pairs_i, pairs_j,
 
 def control_step(p_enu_m, v_enu_mps, h_mps, obs_p_enu_m, obs_v_enu_mps, pairs_i, pairs_j,
                  desired_m, attract, drag_nspm, dt_s, gains: ControlGains, geom: Geometry,
-                 s_override=None) -> ControlOutput:
+                 s_override=None, comm_radius_m=None) -> ControlOutput:
     """(9) -> (13) -> (8) -> (12) for every listed vehicle.
 
     ``h_mps`` is the filter state of (13); ``None`` (or NaN rows) starts the
     filter at its input, h = v_hat. ``s_override`` (N,3) with NaN rows where
     the local value is to be used: an agent passes its neighbours' reported
-    s_j there.
+    s_j there. ``comm_radius_m`` (E,): each pair's Delta_ij (None: the one Delta).
     """
     p = np.asarray(p_enu_m, dtype=np.float64)
     n = p.shape[0]
@@ -443,7 +457,7 @@ def control_step(p_enu_m, v_enu_mps, h_mps, obs_p_enu_m, obs_v_enu_mps, pairs_i,
     control_step_kernel(_as(p, np.float64, (n, 3)), _as(v_enu_mps, np.float64, (n, 3)),
                         _as(h_mps, np.float64, (n, 3)), _as(obs_p, np.float64, (m, 3)),
                         _as(obs_v, np.float64, (m, 3)),
-                        *_edge_args(pairs_i, pairs_j, desired_m, attract),
+                        *_edge_args(pairs_i, pairs_j, desired_m, attract, comm_radius_m),
                         _as(drag_nspm, np.float64, (n, 3)), float(dt_s), fp, ip,
                         has_override, s_given, u, s, h_next, v_hat, *field)
     return ControlOutput(u, s, h_next, v_hat, PotentialField(*field))

@@ -84,32 +84,35 @@ _REP, _ATT, _DES, _FORM, _OBS = 0, 1, 2, 3, 4
 
 @numba.njit(cache=True, error_model="numpy")
 def _slope_batch(kind, x, d, attract, delta, big, k_r, k_a, k_d, c1, out):
+    # big (Delta) is per element: a mixed fleet's Delta_ij = min(Delta_i, Delta_j)
     for e in range(x.shape[0]):
         if kind == _REP:
             out[e] = _repulsive_slope1(x[e], d[e], delta, k_r, c1)
         elif kind == _ATT:
-            out[e] = _attractive_slope1(x[e], d[e], big, k_a, c1)
+            out[e] = _attractive_slope1(x[e], d[e], big[e], k_a, c1)
         elif kind == _DES:
-            out[e] = _desired_slope1(x[e], d[e], big, k_d)
+            out[e] = _desired_slope1(x[e], d[e], big[e], k_d)
         elif kind == _FORM:
-            out[e] = _formation_slope1(x[e], d[e], delta, big, attract[e], k_r, k_a, k_d, c1)
+            out[e] = _formation_slope1(x[e], d[e], delta, big[e], attract[e], k_r, k_a, k_d, c1)
         else:
             out[e] = _obstacle_slope1(x[e], d[e], delta, k_r, c1)
 
 
 def _slope(kind, x_m, d_m, attract=False, delta=0.0, big=0.0, k_r=0.0, k_a=0.0, k_d=0.0,
            shape="printed"):
+    """The slope kernels over broadcast arrays; ``big`` (Delta) may be an array too (per
+    pair Delta_ij of a mixed fleet)."""
     x = np.asarray(x_m, dtype=np.float64)
     d = np.asarray(d_m, dtype=np.float64)
     a = np.asarray(attract, dtype=np.bool_)
-    full = np.broadcast_shapes(x.shape, d.shape, a.shape)
-    xs, ds, as_ = (np.array(np.broadcast_to(v, full).reshape(-1), order="C")
-                   for v in (x, d, a))
+    bg = np.asarray(big, dtype=np.float64)
+    full = np.broadcast_shapes(x.shape, d.shape, a.shape, bg.shape)
+    xs, ds, as_, bs = (np.array(np.broadcast_to(v, full).reshape(-1), order="C")
+                       for v in (x, d, a, bg))
     out = np.empty(xs.shape[0])
-    _slope_batch(kind, xs, ds, as_, float(delta), float(big), float(k_r), float(k_a),
+    _slope_batch(kind, xs, ds, as_, float(delta), bs, float(k_r), float(k_a),
                  float(k_d), shape == "c1", out)
     return out.reshape(full)[()]
-
 
 
 def repulsive(x_m, d_m, delta_m, k_r, shape="printed"):
@@ -165,6 +168,10 @@ def desired_slope(x_m, d_m, comm_radius_m, k_d):
 
 def formation(x_m, d_m, delta_m, comm_radius_m, attract, k_r, k_a, k_d, shape="printed"):
     """P^f_ij of Section 3.1.
+
+    ``comm_radius_m`` is Delta, or per pair Delta_ij = min(Delta_i, Delta_j) (an array
+    broadcast against ``x_m``) for a mixed fleet: P^a then blows up at each pair's own
+    Delta_ij.
 
     ``attract`` (bool array) selects branch (1) (initial distance <= Delta and
     connectivity preservation on: repulsive / attractive) or branch (2)

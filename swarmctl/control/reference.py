@@ -357,7 +357,7 @@ def altitude_force(z_m, vz_mps, z_cmd_m, vz_ref_mps, az_ref_mps2, mass_kg, drag_
 def moving_frame_step(p_enu_m, v_enu_mps, h_mps, h_slot_mps, obs_p_enu_m, obs_v_enu_mps,
                       pairs_i, pairs_j, desired_m, attract, drag_nspm, mass_kg, dt_s,
                       gains: ControlGains, geom: Geometry, ref, slots_enu_m, mp: MissionParams,
-                      s_override=None):
+                      s_override=None, comm_radius_m=None):
     """(8)-(13) in the frame moving with r(t), for every listed vehicle.
 
     ``ref`` = (r, r', r'') (3-vectors), ``slots_enu_m`` (N,3) slot offsets c_i (NaN rows or
@@ -365,6 +365,7 @@ def moving_frame_step(p_enu_m, v_enu_mps, h_mps, h_slot_mps, obs_p_enu_m, obs_v_
     v_hat (None: starts at its input). Returns (ControlOutput with u of the moving-frame law,
     next h_slot). With ``mp.level`` the potentials see horizontal distances (P o Pi) and u_z
     is the PD altitude law toward r_z; ``mp.band_z_m`` adds that law outside the band.
+    ``comm_radius_m`` (E,): each pair's Delta_ij of a mixed fleet (None: the one Delta).
     """
     p = np.asarray(p_enu_m, float)
     v = np.asarray(v_enu_mps, float)
@@ -391,7 +392,7 @@ def moving_frame_step(p_enu_m, v_enu_mps, h_mps, h_slot_mps, obs_p_enu_m, obs_v_
         p_k = p.copy()
         p_k[:, 2] = r[2]
     out = control_step(p_k, v_k, h_mps, obs_p, obs_v - rd, pairs_i, pairs_j, desired_m, attract,
-                       drag, dt_s, gains, geom, s_override=s_override)
+                       drag, dt_s, gains, geom, s_override=s_override, comm_radius_m=comm_radius_m)
     u = out.u_n - g_slot + drag * (v - v_k) + mass[:, None] * rdd
     if mp.level:
         u[:, 2] = altitude_force(p[:, 2], v[:, 2], r[2], rd[2], rdd[2], mass, drag[:, 2], mp)

@@ -258,18 +258,26 @@ def _obstacle_row(r0, r1, r2, w0, w1, w2, clearance, alpha, gamma, mass, drag, v
 
 @numba.njit(cache=True, error_model="numpy")
 def safety_kernel(n_solve, p, v, u_nom, mass, drag, t_min, t_max, tilt, alpha, alpha_up,
-                  pairs_i, pairs_j, attract, obs_p, obs_v, floor_z, sp,
+                  pairs_i, pairs_j, attract, comm, obs_p, obs_v, floor_z, sp,
                   u_out, active, infeasible, floor_margin):
-    """The filtered u for the first ``n_solve`` rows (vehicles) of ``p``."""
+    """The filtered u for the first ``n_solve`` rows (vehicles) of ``p``.
+
+    ``comm`` (E,): each pair's Delta_ij = min(Delta_i, Delta_j) of a mixed fleet, or empty
+    (the one Delta). Per pair, the pair is heard within Delta_ij and its connectivity
+    barrier sits the same slack (eps + margin = hear_range - comm_limit) below Delta_ij.
+    """
     r_c, d_s, d_o, gamma, look, o_range, hear = sp[0], sp[1], sp[2], sp[3], sp[4], sp[5], sp[6]
     floor_gap = sp[7]
     n, m_obs, e_n = p.shape[0], obs_p.shape[0], pairs_i.shape[0]
+    per_pair = comm.shape[0] > 0
+    slack = hear - r_c
     deg = np.zeros(n, np.int64)
     heard = np.zeros(e_n, np.bool_)
     for e in range(e_n):
         i, j = pairs_i[e], pairs_j[e]
         r0, r1, r2 = p[i, 0] - p[j, 0], p[i, 1] - p[j, 1], p[i, 2] - p[j, 2]
-        heard[e] = r0 * r0 + r1 * r1 + r2 * r2 < hear * hear
+        hear_e = comm[e] if per_pair else hear
+        heard[e] = r0 * r0 + r1 * r1 + r2 * r2 < hear_e * hear_e
         if heard[e]:
             deg[i] += 2
             deg[j] += 2
@@ -300,8 +308,11 @@ def safety_kernel(n_solve, p, v, u_nom, mass, drag, t_min, t_max, tilt, alpha, a
                 rp1 = pa1 - (p[o, 1] + look * v[o, 1])
                 rp2 = pa2 - (p[o, 2] + look * v[o, 2])
                 a_sum = alpha[a] + alpha[o]
+                limit = d_s
+                if connect:
+                    limit = comm[e] - slack if per_pair else r_c
                 gx, gy, gz, cv = _pair_row(rp0, rp1, rp2, v[a, 0] - v[o, 0], v[a, 1] - v[o, 1],
-                                           v[a, 2] - v[o, 2], r_c if connect else d_s, a_sum,
+                                           v[a, 2] - v[o, 2], limit, a_sum,
                                            alpha[a] / a_sum, alpha[a], gamma, mass_a, dr, v[a],
                                            connect)
                 k = _push_row(g, c, k, gx, gy, gz, cv)
@@ -366,7 +377,7 @@ def safety_kernel_params(params: SafetyParams) -> np.ndarray:
 def safety_filter(p_enu_m, v_enu_mps, u_nom_n, pairs_i, pairs_j, attract, obs_p_enu_m,
                   obs_v_enu_mps, floor_z_m, mass_kg, drag_nspm, thrust_min_n, thrust_max_n,
                   tilt_max_rad, params: SafetyParams, n_solve: int | None = None,
-                  brake_mps2=None) -> SafetyResult:
+                  brake_mps2=None, comm_radius_m=None) -> SafetyResult:
     """Filter u of (12) for the first ``n_solve`` vehicles (all by default).
 
     ``pairs_i/j`` list the pairs each vehicle hears (an agent: ego 0 with each
@@ -374,6 +385,8 @@ def safety_filter(p_enu_m, v_enu_mps, u_nom_n, pairs_i, pairs_j, attract, obs_p_
     ``floor_z_m`` (n,) is each vehicle's floor in the swarm frame (NaN: none).
     Per-vehicle arrays: ``mass_kg``, ``thrust_*_n``, ``tilt_max_rad`` (n,), ``drag_nspm`` (n,3).
     ``brake_mps2``: (alpha (n,), alpha_up (n,)) if already known.
+    ``comm_radius_m`` (E,): each pair's Delta_ij of a mixed fleet (None: the one Delta,
+    ``params.hear_range_m``, which must then be finite).
     """
     p = np.ascontiguousarray(p_enu_m, dtype=np.float64)
     n = p.shape[0]
@@ -390,6 +403,13 @@ def safety_filter(p_enu_m, v_enu_mps, u_nom_n, pairs_i, pairs_j, attract, obs_p_
     obs_p = np.ascontiguousarray(np.asarray(obs_p_enu_m, np.float64).reshape(-1, 3))
     obs_v = np.ascontiguousarray(np.asarray(obs_v_enu_mps, np.float64).reshape(-1, 3))
     sp = safety_kernel_params(params)
+    e = len(pairs_i)
+    if comm_radius_m is None:
+        comm = np.zeros(0)
+    else:
+        if not np.isfinite(params.hear_range_m):
+            raise ValueError("per-pair comm_radius_m needs a finite hear_range_m (Delta)")
+        comm = np.ascontiguousarray(np.broadcast_to(np.asarray(comm_radius_m, np.float64), (e,)))
     u_out = np.empty((n_solve, 3))
     active = np.zeros(n_solve, np.bool_)
     infeasible = np.zeros(n_solve, np.int64)
@@ -400,6 +420,6 @@ def safety_filter(p_enu_m, v_enu_mps, u_nom_n, pairs_i, pairs_j, attract, obs_p_
                   t_min, t_max, tilt, alpha, alpha_up,
                   np.ascontiguousarray(pairs_i, dtype=np.int64),
                   np.ascontiguousarray(pairs_j, dtype=np.int64),
-                  np.ascontiguousarray(attract, dtype=np.bool_), obs_p, obs_v,
+                  np.ascontiguousarray(attract, dtype=np.bool_), comm, obs_p, obs_v,
                   vec(floor_z_m), sp, u_out, active, infeasible, floor_margin)
     return SafetyResult(u_out, active, infeasible, floor_margin)

@@ -86,18 +86,22 @@ def pair_distances(offsets_m, pairs_i, pairs_j) -> np.ndarray:
     return np.linalg.norm(c[np.asarray(pairs_i)] - c[np.asarray(pairs_j)], axis=1)
 
 
-def desired_from_offsets(offsets_m, pairs_i, pairs_j, comm_radius_m: float) -> np.ndarray:
-    """d_ij of the listed pairs: the slot distance, capped at Delta (see the module doc)."""
-    return np.minimum(pair_distances(offsets_m, pairs_i, pairs_j), float(comm_radius_m))
+def desired_from_offsets(offsets_m, pairs_i, pairs_j, comm_radius_m) -> np.ndarray:
+    """d_ij of the listed pairs: the slot distance, capped at Delta (see the module doc);
+    ``comm_radius_m`` may be per pair (Delta_ij of a mixed fleet)."""
+    return np.minimum(pair_distances(offsets_m, pairs_i, pairs_j),
+                      np.asarray(comm_radius_m, float))
 
 
-def shape_edges(offsets_m, comm_radius_m: float, eps_m: float = 0.0):
-    """(i, j) of the pairs whose slots lie within Delta - eps: the formed shape's graph (6)."""
+def shape_edges(offsets_m, comm_radius_m, eps_m: float = 0.0):
+    """(i, j) of the pairs whose slots lie within Delta - eps: the formed shape's graph (6);
+    ``comm_radius_m`` may be (N,) Delta_i of a mixed fleet (a pair: min(Delta_i, Delta_j))."""
     c = np.asarray(offsets_m, float)
     n = c.shape[0]
     i, j = np.triu_indices(n, 1)
     d = np.linalg.norm(c[i] - c[j], axis=1)
-    keep = d < comm_radius_m - eps_m
+    r = np.broadcast_to(np.asarray(comm_radius_m, float), (n,))
+    keep = d < np.minimum(r[i], r[j]) - eps_m
     return i[keep], j[keep]
 
 

@@ -3,7 +3,8 @@
 ``build_model`` derives once from a validated config the gains and geometry of
 (6)-(13), the airframes (``AirframeParams``), the thrust envelope of (27), the
 safety layer's barrier radii and braking accelerations, the initial graph
-(the pairs within Delta at the start: the attractive branch of P^f, (37)) and
+(the pairs within Delta at the start, a mixed fleet's within each pair's
+Delta_ij = min(Delta_i, Delta_j): the attractive branch of P^f, (37)) and
 each vehicle's floor. ``pair_terms`` lists a step's candidate pairs with their
 d_ij and branch; ``safe_u`` puts u of (12) through the safety layer.
 """
@@ -44,21 +45,31 @@ class SwarmModel:
     safety: SafetyParams | None     # None: the paper's law without the barrier layer
     brake_mps2: tuple               # (alpha (N,), alpha_up (N,)) the barriers assume
     floor_z_m: np.ndarray           # (N,) floor of each vehicle in the swarm frame (NaN: none)
+    # mixed fleets: (N,) Delta_i, a pair links within Delta_ij = min(Delta_i, Delta_j);
+    # None: every pair uses geom.comm_radius_m (the kernels' scalar path)
+    comm_radii_m: np.ndarray | None = None
 
     @property
     def n(self) -> int:
         return self.initial_p.shape[0]
 
+    @property
+    def comm_max_m(self) -> float:
+        """The largest Delta_i: the radius candidate pairs are searched within."""
+        return self.geom.comm_radius_m if self.comm_radii_m is None else float(
+            max(self.comm_radii_m.max(), self.geom.comm_radius_m))
+
 
 def initial_edge_ids(cfg: ScenarioCfg) -> list[tuple[int, int]]:
     """The initial graph's edges of (6) as (smaller id, larger id): the pairs in the band
-    (delta + eps, Delta - eps) at the config's start positions (the links the law keeps)."""
+    (delta + eps, Delta_ij - eps) at the config's start positions (the links the law keeps;
+    Delta_ij = min(Delta_i, Delta_j), the one Delta unless the fleet is mixed)."""
     p = cfg.start_positions()
     ids = cfg.vehicle_ids
     i, j = graph.all_pairs(len(ids))
     d = np.linalg.norm(p[i] - p[j], axis=1)
     geo = cfg.geometry
-    keep = graph.in_band(d, geo.min_separation_m, geo.comm_radius_m, geo.eps_m)
+    keep = graph.in_band(d, geo.min_separation_m, cfg.pair_comm_m(i, j), geo.eps_m)
     return [(min(ids[a], ids[b]), max(ids[a], ids[b])) for a, b in zip(i[keep], j[keep])]
 
 
@@ -91,7 +102,11 @@ def build_model(cfg: ScenarioCfg, ground_z_m=None) -> SwarmModel:
             tilt_max_rad=np.radians([a.tilt_max_deg for a in afs]))
     p0 = cfg.start_positions()
     n = len(p0)
-    i, j = graph.pairs_within(p0, geo.comm_radius_m)
+    radii = cfg.comm_radii_m() if cfg.mixed_comm else None
+    i, j = graph.pairs_within(p0, cfg.comm_max_m)
+    if radii is not None:       # a pair is an initial edge within its own Delta_ij
+        near = np.linalg.norm(p0[i] - p0[j], axis=1) < np.minimum(radii[i], radii[j])
+        i, j = i[near], j[near]
     if cfg.controller.connectivity_preservation:
         keys = np.sort(i.astype(np.int64) * n + j)
     else:
@@ -105,7 +120,7 @@ def build_model(cfg: ScenarioCfg, ground_z_m=None) -> SwarmModel:
     return SwarmModel(gains, geo.to_geometry(), airframe, limits, p0,
                       np.array([v.velocity_enu_mps for v in cfg.vehicles], float), keys,
                       cfg.formation.desired_m, cfg.controller.yaw_enu_rad, envelope, safety,
-                      brake, floor)
+                      brake, floor, radii)
 
 
 def safety_params(cfg: ScenarioCfg, mass_kg, envelope: ThrustLimits):
@@ -135,16 +150,27 @@ def safe_u(model: SwarmModel, p_enu_m, v_enu_mps, u_n, pairs_i, pairs_j, attract
     return safety_filter(p_enu_m, v_enu_mps, u_n, pairs_i, pairs_j, attract, obs_p_enu_m,
                          obs_v_enu_mps, model.floor_z_m, af.mass_kg, af.drag_nspm,
                          env.thrust_min_n, env.thrust_max_n, env.tilt_max_rad, model.safety,
-                         brake_mps2=model.brake_mps2).u_n
+                         brake_mps2=model.brake_mps2,
+                         comm_radius_m=pair_comm_m(model, pairs_i, pairs_j)).u_n
+
+
+def pair_comm_m(model: SwarmModel, pairs_i, pairs_j):
+    """Delta_ij = min(Delta_i, Delta_j) of the listed pairs (vehicle indices), or None when
+    every pair has the one Delta (the kernels then take their scalar path)."""
+    r = model.comm_radii_m
+    if r is None:
+        return None
+    return np.minimum(r[np.asarray(pairs_i, np.intp)], r[np.asarray(pairs_j, np.intp)])
 
 
 def pair_terms(cfg: ScenarioCfg, model: SwarmModel, p_enu_m):
-    """Candidate pairs within Delta, their d_ij and their branch of P^f."""
+    """Candidate pairs within Delta (a mixed fleet: the largest Delta_i), their d_ij and
+    their branch of P^f (each pair's Delta_ij: :func:`pair_comm_m`)."""
     n = model.n
     if n <= ALL_PAIRS_MAX_N:
         i, j = graph.all_pairs(n)
     else:
-        i, j = graph.pairs_within(p_enu_m, model.geom.comm_radius_m)
+        i, j = graph.pairs_within(p_enu_m, model.comm_max_m)
     keys = i.astype(np.int64) * n + j
     pos = np.searchsorted(model.initial_edge_keys, keys)
     pos = np.minimum(pos, max(len(model.initial_edge_keys) - 1, 0))

@@ -71,6 +71,16 @@ class Limits:
     alert_fraction: float = 0.1
     envelope_mps: float = MEASURED_ENVELOPE_MPS["cbf"]
     min_height_m: float | None = None   # the safety layer's floor above home
+    # a mixed fleet: ((vehicle id, Delta_i), ...); a pair's limit is min(Delta_i, Delta_j)
+    # (empty: comm_radius_m for every pair)
+    vehicle_comm_m: tuple = ()
+
+    def pair_comm_m(self, ids_i, ids_j) -> np.ndarray:
+        """Delta_ij = min(Delta_i, Delta_j) of the pairs (vehicle ids)."""
+        by = dict(self.vehicle_comm_m)
+        big = self.comm_radius_m
+        return np.array([min(by.get(a, big), by.get(b, big)) for a, b in zip(ids_i, ids_j)],
+                        float).reshape(-1)
 
 
 def initial_links(cfg) -> frozenset:
@@ -85,7 +95,8 @@ def limits_from_config(cfg, alert_fraction: float = 0.1,
     return Limits(geo.min_separation_m, geo.comm_radius_m, geo.obstacle_min_separation_m,
                   geo.eps_m, geo.obstacle_detection_m or geo.comm_radius_m,
                   initial_links(cfg), float(alert_fraction), float(env),
-                  cfg.mission.min_height_m)
+                  cfg.mission.min_height_m,
+                  tuple(cfg.comm_radius_by_id().items()) if cfg.mixed_comm else ())
 
 
 def obstacle_envelope_mps(cfg) -> float:
@@ -116,6 +127,7 @@ class HealthLine:
     on_hold: tuple = ()                 # ids of the vehicles on hold (not in vehicles_ok)
     lowest_height_m: float | None = None   # lowest height above home, and whose
     lowest_height: int | None = None
+    max_link_comm_m: float | None = None   # that link's Delta_ij (None: Limits.comm_radius_m)
 
 
 def health_line(t_s: float, vehicles: list[VehicleSample], obstacles: list[ObstacleSample],
@@ -129,7 +141,10 @@ def health_line(t_s: float, vehicles: list[VehicleSample], obstacles: list[Obsta
     v = np.array([s.v_enu_mps for s in vs], float).reshape(n, 3)
     i, j = graph.all_pairs(n)
     d = np.linalg.norm(p[i] - p[j], axis=1)
-    band = graph.in_band(d, lim.delta_m, lim.comm_radius_m, lim.eps_m)
+    mixed = bool(lim.vehicle_comm_m)
+    comm = (lim.pair_comm_m([ids[a] for a in i], [ids[b] for b in j]) if mixed
+            else np.full(len(d), lim.comm_radius_m))     # Delta_ij
+    band = graph.in_band(d, lim.delta_m, comm, lim.eps_m)
     heard = _heard_pairs(vs, i, j)
     edges = band & heard
     if n < 2:
@@ -139,7 +154,7 @@ def health_line(t_s: float, vehicles: list[VehicleSample], obstacles: list[Obsta
     else:
         lam = graph.algebraic_connectivity(n, i[edges], j[edges])
     min_pair = max_link = None
-    min_pair_m = max_link_m = None
+    min_pair_m = max_link_m = max_link_comm = None
     lost = []
     if len(d):
         k = int(np.argmin(d))
@@ -151,9 +166,11 @@ def health_line(t_s: float, vehicles: list[VehicleSample], obstacles: list[Obsta
                 linked[pos[a], pos[b]] = linked[pos[b], pos[a]] = True
         lk = np.flatnonzero(linked[i, j])
         if lk.size:
-            m = int(lk[np.argmax(d[lk])])
+            # the link closest to its own Delta_ij (relative margin; one Delta: the longest)
+            m = int(lk[np.argmin((comm[lk] - d[lk]) / comm[lk])])
             max_link_m, max_link = float(d[m]), (ids[i[m]], ids[j[m]])
-            lost = [(ids[i[m]], ids[j[m]]) for m in lk if d[m] >= lim.comm_radius_m]
+            max_link_comm = float(comm[m]) if mixed else None
+            lost = [(ids[i[m]], ids[j[m]]) for m in lk if d[m] >= comm[m]]
     min_obs_m = min_obs = closing_max = closing = None
     for o in obstacles:
         if n == 0:
@@ -178,7 +195,8 @@ def health_line(t_s: float, vehicles: list[VehicleSample], obstacles: list[Obsta
     return HealthLine(float(t_s), n + int(absent), sum(1 for s in vs if s.ok), lam,
                       min_pair_m, min_pair,
                       min_obs_m, min_obs, max_link_m, max_link, tuple(lost), closing_max, closing,
-                      int(edges.sum()), tuple(s.vehicle_id for s in vs if s.on_hold), low_m, low)
+                      int(edges.sum()), tuple(s.vehicle_id for s in vs if s.on_hold), low_m, low,
+                      max_link_comm_m=max_link_comm)
 
 
 def _heard_pairs(vs: list[VehicleSample], i: np.ndarray, j: np.ndarray) -> np.ndarray:
@@ -198,7 +216,7 @@ def _heard_pairs(vs: list[VehicleSample], i: np.ndarray, j: np.ndarray) -> np.nd
 class Margins:
     pair: float | None       # (min pair - delta) / delta
     obstacle: float | None   # (min obstacle - delta_o) / delta_o
-    link: float | None       # (Delta - max link) / Delta
+    link: float | None       # (Delta - max link) / Delta (a mixed fleet: that link's Delta_ij)
     floor: float | None = None  # (lowest height above home - min_height) / min_height
 
 
@@ -207,7 +225,7 @@ def margins(line: HealthLine, lim: Limits) -> Margins:
         return None if x is None else sign * (x - bound) / bound
     return Margins(rel(line.min_pair_m, lim.delta_m, 1.0),
                    rel(line.min_obstacle_m, lim.delta_o_m, 1.0),
-                   rel(line.max_link_m, lim.comm_radius_m, -1.0),
+                   rel(line.max_link_m, line.max_link_comm_m or lim.comm_radius_m, -1.0),
                    None if not lim.min_height_m else rel(line.lowest_height_m, lim.min_height_m, 1.0))
 
 
@@ -232,7 +250,8 @@ def alerts(line: HealthLine, lim: Limits) -> tuple[Alert, ...]:
     if mg.link is not None and mg.link < f:
         a, b = line.max_link
         out.append(Alert("link", f"linked pair {a}-{b} at {line.max_link_m:.2f} m: margin "
-                                 f"{mg.link:.0%} of Delta = {lim.comm_radius_m:g} m"))
+                                 f"{mg.link:.0%} of Delta = "
+                                 f"{line.max_link_comm_m or lim.comm_radius_m:g} m"))
     if mg.floor is not None and mg.floor < f:
         out.append(Alert("floor", f"vehicle {line.lowest_height} at {line.lowest_height_m:.2f} m "
                                   f"above home: margin {mg.floor:.0%} of min_height_m = "
@@ -252,6 +271,7 @@ def alerts(line: HealthLine, lim: Limits) -> tuple[Alert, ...]:
 def to_swarm_health(line: HealthLine, lim: Limits, found: tuple[Alert, ...]) -> SwarmHealth:
     """The bus payload; what SwarmHealth has no field for goes as JSON in ``text``."""
     extra = {"max_link_m": _r(line.max_link_m), "max_link": line.max_link,
+             "max_link_comm_m": line.max_link_comm_m,
              "min_pair": line.min_pair, "min_obstacle": line.min_obstacle,
              "max_closing_mps": _r(line.max_closing_mps), "heard_edges": line.heard_edges,
              "on_hold": list(line.on_hold),

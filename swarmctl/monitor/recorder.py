@@ -71,8 +71,10 @@ class ObservedRecorder:
         geo = cfg.geometry
         i, j = graph.all_pairs(n)
         d = np.linalg.norm(p[:, i] - p[:, j], axis=-1)
+        by_id = cfg.comm_radius_by_id()       # Delta_i (a vehicle not in the config: Delta)
+        radii = np.array([by_id.get(vid, geo.comm_radius_m) for vid in ids], float)
         act = graph.in_band(np.nan_to_num(d, nan=np.inf), geo.min_separation_m,
-                            geo.comm_radius_m, geo.eps_m)
+                            np.minimum(radii[i], radii[j]), geo.eps_m)
         lam = graph.algebraic_connectivity_series(n, i, j, act.astype(float))
         des = np.full((n, n), np.nan)     # a vehicle not in the config: no d_ij
         for (a, b), dm in config_distances(cfg).items():
@@ -89,6 +91,7 @@ class ObservedRecorder:
             euler_rad=nan3, euler_des_rad=nan3.copy(), thrust_n=np.full((t_n, n), np.nan),
             torque_nm=nan3.copy(), u_n=nan3.copy(), sat_thrust=np.zeros((t_n, n), bool),
             sat_tilt=np.zeros((t_n, n), bool), lambda2=lam, comm_radius_m=geo.comm_radius_m,
+            comm_radii_m=radii.tolist() if cfg.mixed_comm else None,
             min_separation_m=geo.min_separation_m,
             obstacle_min_separation_m=geo.obstacle_min_separation_m, eps_m=geo.eps_m,
             desired_m=des, initial_edges=sorted(e for e in initial_links(cfg)

@@ -77,6 +77,9 @@ class Recording:
     # reference_level: plane horizontal, r_z is every vehicle's commanded altitude
     reference_p_enu_m: np.ndarray | None = None
     reference_level: bool = False
+    # mixed fleets: (N,) each vehicle's Delta_i; a pair's link limit is
+    # Delta_ij = min(Delta_i, Delta_j) (None: comm_radius_m for every pair)
+    comm_radii_m: list[float] | None = None
 
     # ------------------------------------------------------------------ validation
     def __post_init__(self) -> None:
@@ -153,6 +156,12 @@ class Recording:
                                  f"({t.shape[0]}, 3), got {ref.shape}")
             self.reference_p_enu_m = ref
         self.reference_level = bool(self.reference_level)
+        if self.comm_radii_m is not None:
+            self.comm_radii_m = [float(r) for r in self.comm_radii_m]
+            if len(self.comm_radii_m) != len(self.vehicle_ids) or not all(
+                    np.isfinite(r) and r > 0 for r in self.comm_radii_m):
+                raise ValueError(f"Recording.comm_radii_m: expected {len(self.vehicle_ids)} positive "
+                                 f"finite values, got {self.comm_radii_m}")
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -162,6 +171,15 @@ class Recording:
     @property
     def n_obstacles(self) -> int:
         return len(self.obstacle_ids)
+
+    def pair_comm_m(self, ii, jj) -> np.ndarray:
+        """Delta_ij = min(Delta_i, Delta_j) of the pairs (column indices); comm_radius_m for
+        every pair unless the fleet is mixed."""
+        ii = np.asarray(ii, np.intp)
+        if self.comm_radii_m is None:
+            return np.full(ii.shape, self.comm_radius_m)
+        r = np.asarray(self.comm_radii_m)
+        return np.minimum(r[ii], r[np.asarray(jj, np.intp)])
 
     def index_of(self, vehicle_id: int) -> int:
         """Column index of ``vehicle_id`` in the (.., N, ..) arrays."""
@@ -196,6 +214,7 @@ class Recording:
             "home_z_m": self.home_z_m,
             "min_height_m": self.min_height_m,
             "reference_level": self.reference_level,
+            "comm_radii_m": self.comm_radii_m,
             **{k: getattr(self, k) for k in _SCALARS},
         }
         arrays = {name: getattr(self, name) for name in _ARRAY_SPECS}

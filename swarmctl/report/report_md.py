@@ -44,6 +44,23 @@ def _first(items: list[dict], fmt, extra: int = 0, n: int = 5) -> str:
     return head if total <= n else f"{total} in total; first: {head}, …"
 
 
+def _delta_cell(p: dict) -> str:
+    """Δ, or a mixed fleet's Δ_i by vehicle (those that differ from Δ)."""
+    own = {v: r for v, r in (p.get("comm_radius_by_vehicle") or {}).items() if r != p["comm_radius_m"]}
+    if not own:
+        return f"{p['comm_radius_m']:g}"
+    return f"{p['comm_radius_m']:g} (Δ_i: " + ", ".join(f"{v}: {r:g}" for v, r in own.items()) + ")"
+
+
+def _lost_at(c: dict) -> str:
+    """The band edge of (6): Δ − ε, or per pair Δ_ij − ε = min(Δ_i, Δ_j) − ε (mixed fleet)."""
+    by_edge = c.get("lost_at_m_by_edge")
+    if not by_edge:
+        return f"Δ − ε = {c['lost_at_m']:g} m"
+    lo, hi = min(by_edge.values()), max(by_edge.values())
+    return f"Δ_ij − ε = {lo:g}…{hi:g} m (per pair, Δ_ij = min(Δ_i, Δ_j))"
+
+
 def _theorem_section(s: dict) -> list[str]:
     th, p, c, v = s["theorem1"], s["params"], s["connectivity"], s["violations"]
     lost = _first(c["lost_edges"], lambda e: f"{e['pair']} @ {e['t_s']:.2f} s")
@@ -52,7 +69,7 @@ def _theorem_section(s: dict) -> list[str]:
     obs = _first(v["obstacle"], lambda e: f"UAV {e['vehicle']}/obs {e['obstacle']} @ {e['t_s']:.2f} s "
                  f"({e['distance_m']:.2f} m)", s["violations_truncated"]["obstacle"])
     rows = [
-        ["(1) connectivity: no initial edge reaches Δ − ε", f"Δ − ε = {c['lost_at_m']:g} m", lost,
+        ["(1) connectivity: no initial edge reaches Δ − ε", _lost_at(c), lost,
          _pf(th["1_no_initial_edge_lost"])],
         ["(2) collision avoidance: no pair ≤ δ", f"δ = {p['min_separation_m']:g} m", sep, _pf(th["2_no_pair_within_delta"])],
         ["(3) obstacle avoidance: no UAV ≤ δᵒ", f"δᵒ = {p['obstacle_min_separation_m']:g} m", obs,
@@ -98,7 +115,7 @@ def render_report(summary: dict, figures: list[Path], out_dir: str | Path,
                    _num(rtf, ".2f"), s["n_samples"]]]),
          "Parameters (paper notation):", "",
          *_table(["Δ comm radius [m]", "δ min separation [m]", "δᵒ obstacle separation [m]", "ε [m]"],
-                 [[f"{p['comm_radius_m']:g}", f"{p['min_separation_m']:g}", f"{p['obstacle_min_separation_m']:g}",
+                 [[_delta_cell(p), f"{p['min_separation_m']:g}", f"{p['obstacle_min_separation_m']:g}",
                    f"{p['eps_m']:g}"]])]
     L += _theorem_section(s)
 

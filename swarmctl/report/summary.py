@@ -195,14 +195,14 @@ def summarize(rec: Recording, *, max_all_pairs_n: int = MAX_ALL_PAIRS_N,
       else of the initial edges only, see ``pairs_scope``) -- the data of Figs 6/7.
     * ``obstacles``: per obstacle, per vehicle minimum distance -- Figs 10-13.
     * ``connectivity.lost_edges``: an initial edge is lost at the first sample with
-      ||p_ij|| >= Delta - eps (band edge of (6)); ``lambda2_min`` from rec.lambda2;
+      ||p_ij|| >= Delta - eps (band edge of (6); a mixed fleet: Delta_ij - eps); ``lambda2_min`` from rec.lambda2;
       ``connected_throughout`` <=> lambda2 > 1e-9 at every (finite) sample.
     * ``violations``: episodes with ||p_ij|| <= delta_ij or ||p^o_ik|| <= delta^o.
     * ``theorem1``: pass/fail of the four objectives of Theorem 1.
     """
     t, ids, N = rec.t_s, rec.vehicle_ids, rec.n_vehicles
     sim_time_s = float(t[-1] - t[0])
-    lost_at_m = rec.comm_radius_m - rec.eps_m
+    lost_at_m = rec.comm_radius_m - rec.eps_m   # a mixed fleet: per edge, Delta_ij - eps below
 
     # pairs (scoped) ------------------------------------------------------------
     scope, pairs = pair_scope(rec, max_all_pairs_n)
@@ -218,7 +218,8 @@ def summarize(rec: Recording, *, max_all_pairs_n: int = MAX_ALL_PAIRS_N,
 
     # connectivity: initial edges vs Delta - eps --------------------------------
     ei, ej = edge_indices(rec)
-    est = pair_stats(rec.p_enu_m, ei, ej, lost_at_m=lost_at_m)
+    edge_lost_at = rec.pair_comm_m(ei, ej) - rec.eps_m
+    est = pair_stats(rec.p_enu_m, ei, ej, lost_at_m=edge_lost_at)
     lost = [{"pair": pair_key(*rec.initial_edges[k]), "t_s": float(t[est["first_ge"][k]]),
              "distance_m": _f(pair_distances_m(rec.p_enu_m[est["first_ge"][k]:est["first_ge"][k] + 1],
                                                ei[k:k + 1], ej[k:k + 1])[0, 0])}
@@ -303,7 +304,10 @@ def summarize(rec: Recording, *, max_all_pairs_n: int = MAX_ALL_PAIRS_N,
         "wall_time_s": rec.wall_time_s,
         "real_time_factor": sim_time_s / rec.wall_time_s if rec.wall_time_s > 0 else None,
         "params": {"comm_radius_m": rec.comm_radius_m, "min_separation_m": rec.min_separation_m,
-                   "obstacle_min_separation_m": rec.obstacle_min_separation_m, "eps_m": rec.eps_m},
+                   "obstacle_min_separation_m": rec.obstacle_min_separation_m, "eps_m": rec.eps_m,
+                   # a mixed fleet's Delta_i by vehicle id (None: comm_radius_m for all)
+                   "comm_radius_by_vehicle": None if rec.comm_radii_m is None else {
+                       str(v): r for v, r in zip(ids, rec.comm_radii_m)}},
         "pairs_scope": scope,
         "pairs_scope_note": (f"all {len(pairs)} i<j pairs (N={N} <= {max_all_pairs_n})" if scope == "all" else
                              f"initial edges only ({len(pairs)} of {N * (N - 1) // 2} pairs; N={N} > "
@@ -312,7 +316,11 @@ def summarize(rec: Recording, *, max_all_pairs_n: int = MAX_ALL_PAIRS_N,
         "obstacles": obstacles_out,
         "connectivity": {
             "initial_edges": [pair_key(i, j) for i, j in rec.initial_edges],
-            "lost_at_m": lost_at_m,
+            "lost_at_m": lost_at_m if rec.comm_radii_m is None or not len(ei)
+            else float(edge_lost_at.min()),
+            # mixed fleets: each initial edge's Delta_ij - eps (None: lost_at_m for all)
+            "lost_at_m_by_edge": None if rec.comm_radii_m is None else {
+                pair_key(*rec.initial_edges[k]): float(edge_lost_at[k]) for k in range(len(ei))},
             "lost_edges": lost,
             "lambda2_min": lambda2_min,
             "t_lambda2_min_s": t_lam_min,

@@ -157,3 +157,25 @@ def test_neighbour_arrays_and_counter_alias():
     assert p[1].tolist() == [1, 2, 3] and v[1].tolist() == [4, 5, 6] and s[1].tolist() == [7, 8, 9]
     assert filters.neighbour_arrays({})[1].shape == (0, 3)
     assert t.counters.dropped_by_reason == {filters.OUT_OF_COMM_RANGE: 1}
+
+
+def test_range_dropout_per_pair_in_a_mixed_fleet():
+    """A mixed fleet: receiver 1 (Delta_1 = 10 m) hears neighbour j only within
+    min(Delta_1, Delta_j), Delta_j looked up by j's id: 2 (10 m radio) at 8 m is heard,
+    3 (6 m radio) at 8 m is not, 3 at 5.9 m is; an id not listed gets the receiver's own."""
+    c = ManualClock()
+    t = table(c, neighbour_comm_m=((1, 10.0), (2, 10.0), (3, 6.0)))
+    assert t.params.comm_radius_to(3) == 6.0 and t.params.comm_radius_to(9) == 10.0
+    assert t.offer_state(st(2, 0, (8.0, 0, 0))) is None
+    assert t.offer_state(st(3, 0, (0, 8.0, 0))) == filters.OUT_OF_COMM_RANGE
+    assert t.offer_state(st(4, 0, (0, 0, 9.0))) is None          # not listed: own 10 m
+    t.advance()
+    assert sorted(t.neighbours()) == [2, 4]
+    assert t.offer_state(st(3, 1, (0, 5.9, 0))) is None
+    t.advance()
+    assert sorted(t.neighbours()) == [2, 3, 4]
+    # a short own radio caps a long-range neighbour: min(6, 10)
+    short = table(c, comm_radius_m=6.0, neighbour_comm_m=((2, 10.0),))
+    assert short.offer_state(st(2, 0, (8.0, 0, 0))) == filters.OUT_OF_COMM_RANGE
+    with pytest.raises(ValueError, match="neighbour_comm_m"):
+        NeighbourParams(10.0, 20.0, neighbour_comm_m=((2, float("nan")),))

@@ -182,3 +182,38 @@ def test_queue_overflow_dropped_and_counted(mesh3):
             assert a.counters.dropped[filters.QUEUE_OVERFLOW] <= 50
 
     run(main())
+
+
+def test_mixed_fleet_range_dropout_per_pair(mesh3):
+    """Real sessions, a mixed fleet: 1 and 2 carry 10 m radios, 3 a 6 m one. All three 8 m
+    from each other's positions as published: 1 hears 2 (min(10, 10) = 10 m) and not 3
+    (min(10, 6) = 6 m), and 3 hears neither of them (its own 6 m)."""
+    a_sess, b_sess, c_sess = mesh3
+    radii = ((1, 10.0), (2, 10.0), (3, 6.0))
+
+    async def main():
+        async with NeighbourBus(a_sess, "mixed1", 1, params(neighbour_comm_m=radii)) as a, \
+                NeighbourBus(b_sess, "mixed1", 2, params(neighbour_comm_m=radii)) as b, \
+                NeighbourBus(c_sess, "mixed1", 3, params(comm_radius_m=6.0,
+                                                         neighbour_comm_m=radii)) as c:
+            a.set_own_position(ZERO)
+            c.set_own_position((0.0, 8.0, 0.0))
+            t = [0.0]
+
+            def all_publish():
+                t[0] += 0.01
+                a.publish_own(t[0], ZERO, ZERO)
+                b.publish_own(t[0], (8.0, 0.0, 0.0), ZERO)
+                c.publish_own(t[0], (0.0, 8.0, 0.0), ZERO)
+
+            await until(lambda: 2 in a.neighbours()
+                        and a.counters.dropped[filters.OUT_OF_COMM_RANGE] >= 5
+                        and c.counters.dropped[filters.OUT_OF_COMM_RANGE] >= 10,
+                        action=all_publish)
+            await until(lambda: all(x.table.sent_t_s.get(k) == t[0]
+                                    for x, ks in ((a, (2, 3)), (c, (1, 2))) for k in ks),
+                        action=lambda: (a.process(), c.process()))
+            assert set(a.neighbours()) == {2}
+            assert c.neighbours() == {}
+
+    run(main())
