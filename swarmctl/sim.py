@@ -101,8 +101,9 @@ def run(cfg: ScenarioCfg, model_name: str | None = None, duration_s: float | Non
                                                 mission.slots_enu_m, mission.params,
                                                 comm_radius_m=comm)
             h = out.h_next_mps
+            level = mission is not None and mission.params.level
             thrust, euler_des, sat = setpoint_from_force(safe_u(sw, p, v, out.u_n, i, j, attract,
-                                                                obs_p, obs_v),
+                                                                obs_p, obs_v, level),
                                                          af.mass_kg, sw.yaw_rad, sw.limits)
             u, sat_t, sat_a = sat.u_n, sat.thrust_saturated, sat.tilt_saturated
             field = out.field

@@ -172,6 +172,23 @@ class AgentController:
         self._h_slot = None     # the mission clock runs on: a held vehicle resumes on r(t) of now
         self._yaw_rad = self._model.yaw_rad if yaw_enu_rad is None else float(yaw_enu_rad)
 
+    @property
+    def mission_origin_s(self) -> float | None:
+        """Vehicle time at which the mission clock read 0 (None: no step on vehicle time yet):
+        mission time = vehicle time - this."""
+        return self._t0_s
+
+    def _safety_for(self, ref):
+        """The safety layer's parameters for this step: level flight (a reference in force
+        with the level law) keeps its obstacle barriers in the plane (paper-mapping item 27)."""
+        base = self._model.safety
+        if ref is None or not self.mission_params.level:
+            return base
+        cached = getattr(self, "_safety_level", None)
+        if cached is None or cached[0] is not base:
+            cached = self._safety_level = (base, replace(base, horizontal_obstacles=True))
+        return cached[1]
+
     def reference_state(self, t_s: float | None = None):
         """(r, r', r'') in force at mission time ``t_s`` (default now); None without any."""
         t = self.mission_time_s if t_s is None else t_s
@@ -277,7 +294,7 @@ class AgentController:
             floor = np.full(k + 1, np.nan)
             floor[0] = floor_z_m
             safe = safety_filter(p, v, u_all, pairs_i, pairs_j, attract, obs_p, obs_v, floor,
-                                 self.mass_kg, drag, *self._envelope, self._model.safety,
+                                 self.mass_kg, drag, *self._envelope, self._safety_for(ref),
                                  n_solve=1, brake_mps2=brake, comm_radius_m=comm)
             u_nom, safe_on = safe.u_n[0], bool(safe.active[0])
             infeasible, floor_margin = int(safe.infeasible[0]), float(safe.floor_margin_m[0])

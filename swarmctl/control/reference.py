@@ -386,11 +386,15 @@ def moving_frame_step(p_enu_m, v_enu_mps, h_mps, h_slot_mps, obs_p_enu_m, obs_v_
     v_k = v - rd - h_slot
     p_k = p
     if mp.level:
-        # P o Pi: every vehicle seen at the reference height r_z, so the pair potentials act
-        # on horizontal distances; obstacles keep their own height (one above the plane is
-        # seen from the plane, where the altitude law holds the vehicles)
+        # P o Pi: every vehicle and every obstacle seen at the reference height r_z, so the
+        # pair and obstacle potentials act on horizontal distances and velocities (item 27:
+        # an obstacle above or below the plane is kept delta_o away horizontally)
         p_k = p.copy()
         p_k[:, 2] = r[2]
+        obs_p = obs_p.copy()
+        obs_p[:, 2] = r[2]
+        obs_v = obs_v.copy()
+        obs_v[:, 2] = rd[2]          # moving-frame velocity v^o - r': no vertical part
     out = control_step(p_k, v_k, h_mps, obs_p, obs_v - rd, pairs_i, pairs_j, desired_m, attract,
                        drag, dt_s, gains, geom, s_override=s_override, comm_radius_m=comm_radius_m)
     u = out.u_n - g_slot + drag * (v - v_k) + mass[:, None] * rdd

@@ -81,6 +81,10 @@ class SafetyParams:
     obstacle_range_m: float = np.inf   # obstacles beyond are not heard
     hear_range_m: float = np.inf       # listed pairs farther apart are not heard (Delta)
     floor_margin_m: float = 0.0        # the floor barrier sits this far above the floor
+    # level flight (formation.plane: horizontal): the obstacle barriers on horizontal distance
+    # and velocity, never moving a vehicle vertically (the altitude law holds z); a horizontal
+    # clearance > D_o implies the 3-D one (docs/paper-mapping.md item 27)
+    horizontal_obstacles: bool = False
 
 
 @dataclass(frozen=True)
@@ -181,13 +185,14 @@ def _side_step_h(r0, r1, r2, w0, w1, w2, alpha, clearance):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _side_step1(r0, r1, r2, w0, w1, w2, alpha, clearance):
+def _side_step1(r0, r1, r2, w0, w1, w2, alpha, clearance, flat=False):
     """(h, dh/dw (3), dh/dr . w) of :func:`_side_step_h`: dh/dt = dh/dr . w + dh/dw . a.
 
     dh/dr . w = -k alpha tau, dh/dw = tau r^_perp - k alpha tau (r + 2 tau w)/|w|^2. A full
     push a = alpha r^_perp gives dh/dt = alpha tau (1 - k - k alpha m/|w|^2) >= 0 while
     |w|^2 >= alpha m k/(1 - k): the vehicle can hold the barrier with authority to spare.
-    Dead ahead (m = 0) the push goes up (east for an obstacle moving vertically).
+    Dead ahead (m = 0) the push goes up (east for an obstacle moving vertically); ``flat``
+    (level flight, r and w horizontal): to the left of w, in the plane.
     """
     h, tau, p0, p1, p2 = _side_step_h(r0, r1, r2, w0, w1, w2, alpha, clearance)
     miss = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
@@ -195,7 +200,10 @@ def _side_step1(r0, r1, r2, w0, w1, w2, alpha, clearance):
         # dead ahead: up, away from the ground and common to every level obstacle (two from
         # opposite sides agree on it); for a vertical one, east
         ww_h = w0 * w0 + w1 * w1
-        if ww_h > 1e-6 * (ww_h + w2 * w2):
+        if flat:
+            wh = max(np.sqrt(ww_h), 1e-12)
+            p0, p1, p2 = -w1 / wh, w0 / wh, 0.0
+        elif ww_h > 1e-6 * (ww_h + w2 * w2):
             p0, p1, p2 = 0.0, 0.0, 1.0
         else:
             p0, p1, p2 = 1.0, 0.0, 0.0
@@ -209,7 +217,8 @@ def _side_step1(r0, r1, r2, w0, w1, w2, alpha, clearance):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _obstacle_row(r0, r1, r2, w0, w1, w2, clearance, alpha, gamma, mass, drag, v, room_m):
+def _obstacle_row(r0, r1, r2, w0, w1, w2, clearance, alpha, gamma, mass, drag, v, room_m,
+                  flat=False):
     """The better of braking and side-stepping for one obstacle, as g . u <= c.
 
     ``room_m``: height left above the floor barrier (inf: no floor). The floor takes
@@ -217,7 +226,8 @@ def _obstacle_row(r0, r1, r2, w0, w1, w2, clearance, alpha, gamma, mass, drag, v
     descending, and a vehicle descending with an obstacle (w small, the side-step
     looking easy) must stop at the floor, after which the obstacle closes at its own
     vertical speed. So with the floor that near the side-step is judged with the
-    vehicle's descent stopped, and braking downward is not an option.
+    vehicle's descent stopped, and braking downward is not an option. ``flat``: r and w
+    are horizontal (level flight, docs/paper-mapping.md item 27).
     """
     d = max(np.sqrt(r0 * r0 + r1 * r1 + r2 * r2), 1e-9)
     n0, n1, n2 = r0 / d, r1 / d, r2 / d
@@ -238,7 +248,8 @@ def _obstacle_row(r0, r1, r2, w0, w1, w2, clearance, alpha, gamma, mass, drag, v
         if not (approaching and ss > 1e-9):
             s0, s1, s2, ss = w0, w1, w2, ww
         if ss > 1e-9 and (r0 * s0 + r1 * s1 + r2 * s2) < 0.0:
-            h_side, g0, g1, g2, drift = _side_step1(r0, r1, r2, s0, s1, s2, alpha, clearance)
+            h_side, g0, g1, g2, drift = _side_step1(r0, r1, r2, s0, s1, s2, alpha, clearance,
+                                                    flat)
             if s2 != w2:
                 g2 = 0.0                     # the judged vertical velocity is the obstacle's
             # the escape with the larger clearance under a full push (tau from the same line)
@@ -268,6 +279,7 @@ def safety_kernel(n_solve, p, v, u_nom, mass, drag, t_min, t_max, tilt, alpha, a
     """
     r_c, d_s, d_o, gamma, look, o_range, hear = sp[0], sp[1], sp[2], sp[3], sp[4], sp[5], sp[6]
     floor_gap = sp[7]
+    flat = sp[8] > 0.5      # level flight: obstacle rows in the horizontal plane (item 27)
     n, m_obs, e_n = p.shape[0], obs_p.shape[0], pairs_i.shape[0]
     per_pair = comm.shape[0] > 0
     slack = hear - r_c
@@ -325,9 +337,13 @@ def safety_kernel(n_solve, p, v, u_nom, mass, drag, t_min, t_max, tilt, alpha, a
             r2 = pa2 - (obs_p[ob, 2] + look * obs_v[ob, 2])
             if r0 * r0 + r1 * r1 + r2 * r2 > o_range * o_range:
                 continue
+            w2 = v[a, 2] - obs_v[ob, 2]
+            room_o = room
+            if flat:        # horizontal distance <= 3-D distance: D_o kept in the plane
+                r2, w2, room_o = 0.0, 0.0, np.inf   # holds it in 3-D; the altitude law, z
             gx, gy, gz, cv = _obstacle_row(r0, r1, r2, v[a, 0] - obs_v[ob, 0],
-                                           v[a, 1] - obs_v[ob, 1], v[a, 2] - obs_v[ob, 2],
-                                           d_o, alpha[a], gamma, mass_a, dr, v[a], room)
+                                           v[a, 1] - obs_v[ob, 1], w2,
+                                           d_o, alpha[a], gamma, mass_a, dr, v[a], room_o, flat)
             k = _push_row(g, c, k, gx, gy, gz, cv)
         fz = floor_z[a]
         floor_margin[a] = np.inf
@@ -371,7 +387,8 @@ def safety_kernel_params(params: SafetyParams) -> np.ndarray:
     """The parameters as ``safety_kernel`` takes them."""
     return np.array([params.comm_limit_m, params.separation_m, params.obstacle_clearance_m,
                      params.gamma_ps, params.lookahead_s, params.obstacle_range_m,
-                     params.hear_range_m, params.floor_margin_m], np.float64)
+                     params.hear_range_m, params.floor_margin_m,
+                     1.0 if params.horizontal_obstacles else 0.0], np.float64)
 
 
 def safety_filter(p_enu_m, v_enu_mps, u_nom_n, pairs_i, pairs_j, attract, obs_p_enu_m,

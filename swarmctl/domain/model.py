@@ -10,7 +10,7 @@ d_ij and branch; ``safe_u`` puts u of (12) through the safety layer.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -142,14 +142,17 @@ def safety_params(cfg: ScenarioCfg, mass_kg, envelope: ThrustLimits):
 
 
 def safe_u(model: SwarmModel, p_enu_m, v_enu_mps, u_n, pairs_i, pairs_j, attract, obs_p_enu_m,
-           obs_v_enu_mps):
-    """u of (12) through the safety layer (unchanged when it is off)."""
+           obs_v_enu_mps, horizontal_obstacles: bool = False):
+    """u of (12) through the safety layer (unchanged when it is off); ``horizontal_obstacles``:
+    level flight, the obstacle barriers in the plane (docs/paper-mapping.md item 27)."""
     if model.safety is None:
         return u_n
+    params = replace(model.safety, horizontal_obstacles=True) if horizontal_obstacles \
+        else model.safety
     env, af = model.envelope, model.airframe
     return safety_filter(p_enu_m, v_enu_mps, u_n, pairs_i, pairs_j, attract, obs_p_enu_m,
                          obs_v_enu_mps, model.floor_z_m, af.mass_kg, af.drag_nspm,
-                         env.thrust_min_n, env.thrust_max_n, env.tilt_max_rad, model.safety,
+                         env.thrust_min_n, env.thrust_max_n, env.tilt_max_rad, params,
                          brake_mps2=model.brake_mps2,
                          comm_radius_m=pair_comm_m(model, pairs_i, pairs_j)).u_n
 
