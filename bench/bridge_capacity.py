@@ -119,7 +119,7 @@ def run_one(n: int, window_s: float, warmup_s: float = 3.0, bridges: int = 1) ->
     counts: dict = {}
     sent = 0
     t_start = time.monotonic()
-    deadline = t_start + 30
+    deadline = t_start + 120     # N vehicles per child to build and bind on a busy machine
     while None in addr and time.monotonic() < deadline:   # learn each vehicle's address
         for key, _ in sel.select(0.1):
             data, a = key.fileobj.recvfrom(65536)
@@ -130,7 +130,7 @@ def run_one(n: int, window_s: float, warmup_s: float = 3.0, bridges: int = 1) ->
         raise RuntimeError(f"only {n - addr.count(None)}/{n} vehicles heard from")
     t0 = time.monotonic()
     next_sp = t0
-    armed = False
+    armed = 0.0
     win_start = t0 + warmup_s
     win_end = win_start + window_s
     in_window = False
@@ -145,11 +145,13 @@ def run_one(n: int, window_s: float, warmup_s: float = 3.0, bridges: int = 1) ->
                 socks[i].sendto(setpoint[i], addr[i])
             sent += n
             next_sp += 0.02
-            if not armed and now - t0 > 1.5:
+            if now - t0 > 1.5 and not in_window and now >= armed:
+                # arm + OFFBOARD, again every 0.5 s until the window (a slow bridge may not
+                # have been ready to arm yet: its vehicle time runs behind the wall)
                 for i in range(n):
                     socks[i].sendto(arm[i], addr[i])
                     socks[i].sendto(offb[i], addr[i])
-                armed = True
+                armed = now + 0.5
         timeout = max(0.0, min(next_sp, win_end) - time.monotonic())
         for key, _ in sel.select(timeout):
             s = key.fileobj
@@ -203,6 +205,8 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--vehicles", type=int, nargs="+", default=[25, 50, 100, 150, 200])
     p.add_argument("--window", type=float, default=10.0)
+    p.add_argument("--warmup", type=float, default=3.0,
+                   help="wall s before the window (arm + OFFBOARD sent from 1.5 s on)")
     p.add_argument("--repeat", type=int, default=1, help="runs per N (the machine may be shared)")
     p.add_argument("--serve", type=int, help=argparse.SUPPRESS)
     p.add_argument("--seconds", type=float, help=argparse.SUPPRESS)
@@ -218,7 +222,7 @@ def main() -> None:
     runs = [(n, k) for n in args.vehicles for k in args.bridges for _ in range(args.repeat)]
     for n, k in runs:
         load = os.getloadavg()[0]
-        r = run_one(n, args.window, bridges=k)
+        r = run_one(n, args.window, args.warmup, bridges=k)
         ok = r["rtf"] >= 0.99 and r["telemetry_vs_nominal"] >= 0.95 and r["offboard"] == n
         r["real_time"] = ok
         r["load_1min_before"] = round(load, 2)
