@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import math
 import signal
 import sys
 
@@ -43,6 +44,9 @@ def register(sub, add_scenario_args) -> None:
                             "on the ground for the operator's `swarmctl takeoff`")
     agent.add_argument("--duration", type=float, help="stop after this many seconds of formation")
     agent.add_argument("--tlog", help="write a MAVLink .tlog here")
+    agent.add_argument("--link-timeout", type=float, default=3.0, metavar="S",
+                       help="wall seconds without the autopilot's HEARTBEAT before its link "
+                            "counts as lost (default 3; a slowed lockstep simulator needs more)")
     agent.add_argument("--provision-signing", action="store_true",
                        help="first give the autopilot the vehicle's signing_key_file with "
                             "SETUP_SIGNING (the key travels in clear: trusted link only)")
@@ -174,6 +178,8 @@ def cmd_agent(args) -> int:
     if args.provision_signing and not vcfg.signing_key_file:
         raise UsageError(f"--provision-signing: vehicle {args.vehicle} has no signing_key_file "
                          f"in {args.config}")
+    if not (math.isfinite(args.link_timeout) and 0 < args.link_timeout <= 600):
+        raise UsageError(f"--link-timeout: {args.link_timeout:g} must be > 0 and <= 600 s")
     for ep in args.zenoh:
         inputs.zenoh_endpoint(ep)
     if args.listen:
@@ -181,7 +187,12 @@ def cmd_agent(args) -> int:
     from ..security.setup import resolve, warn_unsecured
     secured = resolve(args.keys, f"vehicle-{args.vehicle}", ("vehicle",),
                       bus_security=cfg.bus.security, config_path=args.config, swarm=cfg.swarm.name)
-    spec = SessionSpec(listen=(args.listen,) if args.listen else (), connect=tuple(args.zenoh),
+    # without a listener the agent is a client of what it connects to: a router (or
+    # peer) routes everything for its clients, while two peers that cannot connect to
+    # each other are not routed for reliably (docs/deploy.md, "Topology")
+    client = not args.listen and bool(args.zenoh or cfg.bus.router)
+    spec = SessionSpec(mode="client" if client else "peer",
+                       listen=(args.listen,) if args.listen else (), connect=tuple(args.zenoh),
                        router=cfg.bus.router, security=secured.spec if secured else None)
     warn_unsecured("agent", [args.listen, *args.zenoh, cfg.bus.router], secured)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(message)s")
@@ -216,6 +227,7 @@ def cmd_agent(args) -> int:
         agent = Agent(cfg, args.vehicle, session, AgentOptions(
             url, allow_param_set=args.allow_param_set or None, tlog_path=args.tlog,
             baud=args.baud, safe_exit=True, auto_arm=True if args.auto_arm else None,
+            link_timeout_s=args.link_timeout,
             command_verifier=secured.verifier if secured else None,
             provision_signing=args.provision_signing))
         stopped["agent"] = agent
