@@ -33,9 +33,7 @@ def specs_from_config(cfg, host=LOCALHOST, udp_base=14540, udp_local_base=14580,
     o = cfg.swarm.origin
     ground = ground_z_of(cfg)
     specs = []
-    for s in bridge_vehicle_specs(cfg, ground):
-        if ids is not None and s.id not in ids:
-            continue
+    for s in bridge_vehicle_specs(cfg, ground, ids=ids):
         ports = PortSpec(
             udp_remote=(host, port_layout.vehicle_udp_port(s.id, udp_base)) if udp else None,
             udp_local=(host, port_layout.vehicle_udp_local_port(s.id, udp_local_base)) if udp
@@ -222,9 +220,12 @@ def main(argv: list[str] | None = None) -> int:
     problem = choose_ports(args, served, all_ids, logging.getLogger("sitl_bridge"))
     if problem:
         return _fail(problem, 2)
-    specs, options = specs_from_config(cfg, args.host, args.udp_base, args.udp_local_base,
-                                       args.tcp_base, not args.no_udp, not args.no_tcp,
-                                       ids=set(served))
+    try:
+        specs, options = specs_from_config(cfg, args.host, args.udp_base, args.udp_local_base,
+                                           args.tcp_base, not args.no_udp, not args.no_tcp,
+                                           ids=set(served))
+    except ConfigError as exc:      # e.g. a sysid repeated among the vehicles served
+        return _fail(f"{args.config}: {exc}", 2)
     try:
         bridge = Bridge(specs, build_obstacles(cfg), options, speedup=args.speedup,
                         lockstep=args.lockstep, frame_s=args.frame_s)

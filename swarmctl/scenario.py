@@ -13,8 +13,11 @@ def ground_z_of(cfg: ScenarioCfg) -> float:
     return cfg.sim.ground_z_m if cfg.sim.ground_z_m is not None else DEFAULT_GROUND_Z_M
 
 
-def bridge_vehicle_specs(cfg: ScenarioCfg, ground_z_m: float, ports: str = "default"):
-    """Config -> `sitl_bridge.spec.VehicleSpec` per vehicle.
+def bridge_vehicle_specs(cfg: ScenarioCfg, ground_z_m: float, ports: str = "default",
+                         ids=None):
+    """Config -> `sitl_bridge.spec.VehicleSpec` per vehicle (only ``ids`` if given: the
+    vehicles of one bridge process); ConfigError if two of them share a MAVLink sysid
+    (one bridge tells its autopilots apart by it).
 
     Each vehicle's home is its ``home_enu_m`` (the GPS home the simulated autopilot
     reports, as PX4/ArduPilot take it where they arm), else on the ground below its
@@ -31,6 +34,8 @@ def bridge_vehicle_specs(cfg: ScenarioCfg, ground_z_m: float, ports: str = "defa
     g = 9.81
     specs = []
     for v in cfg.vehicles:
+        if ids is not None and v.id not in ids:
+            continue
         af = cfg.airframe_of(v)
         airframe = AirframeSpec(
             mass_kg=af.mass_kg, inertia_kgm2=tuple(af.inertia_kgm2), drag_nspm=tuple(af.drag_nspm),
@@ -54,7 +59,19 @@ def bridge_vehicle_specs(cfg: ScenarioCfg, ground_z_m: float, ports: str = "defa
                                  # as if provisioned: the simulated autopilot holds the key
                                  signing_key=(load_key(v.signing_key_file)
                                               if v.signing_key_file else None)))
+    _check_sysids(specs)
     return specs
+
+
+def _check_sysids(specs) -> None:
+    seen: dict[int, int] = {}
+    for s in specs:
+        if s.sysid in seen:
+            from .config import ConfigError
+            raise ConfigError(f"vehicles: ids {seen[s.sysid]} and {s.id} both have MAVLink sysid "
+                              f"{s.sysid} in one bridge: give one another vehicles[].sysid or "
+                              "serve them from separate bridges (sitl-bridge --vehicles)")
+        seen[s.sysid] = s.id
 
 
 def _home_on_ground(cfg: ScenarioCfg, v, ground_z_m: float) -> tuple:

@@ -109,8 +109,20 @@ def test_cli_refuses_ids_not_in_the_config_and_repeated_sysids_in_one_line(tmp_p
                         "(its vehicle ids: 1-2, 301-302)")
     rc, lines = _run_cli(path, "--no-udp", "--no-tcp", "--duration", "1")   # all in one bridge
     assert rc == 2 and len(lines) == 1, lines
-    assert "vehicles 1 and 301 both have MAVLink sysid 1 in one bridge" in lines[0]
-    assert lines[0].startswith(f"sitl-bridge: error: {path}: ")
+    assert lines[0] == (f"sitl-bridge: error: {path}: vehicles: ids 1 and 301 both have "
+                        "MAVLink sysid 1 in one bridge: give one another vehicles[].sysid or "
+                        "serve them from separate bridges (sitl-bridge --vehicles)")
+
+
+def test_swarmctl_run_one_bridge_refuses_repeated_sysids_in_one_line(tmp_path):
+    """`swarmctl run` flies every vehicle through one in-process bridge."""
+    path = _cfg_file(tmp_path, [_v(1), _v(251)])          # sysid 1 twice by default
+    r = subprocess.run([sys.executable, "-m", "swarmctl.cli.main", "run", path, "--duration",
+                        "1", "--out", str(tmp_path / "out")], capture_output=True, text=True,
+                       timeout=60, cwd=REPO)
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.returncode == 2 and len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    assert "vehicles: ids 1 and 251 both have MAVLink sysid 1 in one bridge" in lines[0]
 
 
 def _args(**kw):
