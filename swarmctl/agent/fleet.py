@@ -194,9 +194,8 @@ def _group_step(blocks: list[_Block]) -> list[AgentSetpoint]:
             t_min[r], t_max[r], tilt[r] = c._envelope
             floor[b] = blk.req.floor_z_m
         safe = safety_filter(p, v, u_all, pairs_i, pairs_j, attract, obs_p, obs_v, floor, mass,
-                             drag, t_min, t_max, tilt, c0._model.safety, n_solve=nb,
-                             brake_mps2=brake, comm_radius_m=comm,
-                             horizontal_obstacles=ref is not None and c0.mission_params.level)
+                             drag, t_min, t_max, tilt, c0._safety_for(ref), n_solve=nb,
+                             brake_mps2=brake, comm_radius_m=comm)
     m = obs_p.shape[0]
     out, e0 = [], 0
     for b, blk in enumerate(blocks):

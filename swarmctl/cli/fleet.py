@@ -53,6 +53,7 @@ def register(sub, add_scenario_args) -> None:
     agent.add_argument("--case")
     agent.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     agent.set_defaults(func=cmd_agent)
+    from . import fleet_cmd; fleet_cmd.register(sub)  # noqa: E702  (many vehicles, one process)
     from . import operator; operator.register(sub)  # noqa: E702  (formation, obstacle, status, watch, ...)
 
 
@@ -306,7 +307,8 @@ async def _say_while_connecting(agent, url: str, every_s: float = 5.0) -> None:
 async def _stop_after_formation(agent, stop: asyncio.Event, duration_s: float) -> None:
     while not stop.is_set():
         if agent.t_formation_s is not None and agent.engaged:
-            if agent._vehicle_time() - agent.t_formation_s >= duration_s:
+            t = agent.link.vehicle_time_s() if agent.link is not None else None
+            if t is not None and t - agent.t_formation_s >= duration_s:
                 stop.set()
                 return
         await asyncio.sleep(0.05)
