@@ -47,7 +47,20 @@ def vehicle_status(agent) -> VehicleStatus:
                        for n, e in enumerate(agent.events[-RECENT_EVENTS:],
                                              max(len(agent.events) - RECENT_EVENTS, 0))],
         link_rejected=agent.link.rejected_counts() if agent.link is not None else {},
-        bus_dropped=dict(agent.bus.counters.dropped) if agent.bus is not None else {})
+        bus_dropped=dict(agent.bus.counters.dropped) if agent.bus is not None else {},
+        **reference_fields(agent.controller))
+
+
+def reference_fields(ctl) -> dict:
+    """The virtual leader as this agent flies it, for observers (``swarmctl monitor``): the
+    vehicle time of its mission clock's 0 and the operator route in force (``Route.spec``;
+    None: the config's reference, which an observer builds from the config)."""
+    if ctl is None:
+        return {}
+    origin = ctl.mission_origin_s
+    spec = getattr(ctl.reference, "spec", None)
+    return {"mission_origin_s": None if origin is None else float(origin),
+            "route": spec() if callable(spec) else None}
 
 
 def _finite(x, lo: float = -math.inf, hi: float = math.inf):

@@ -395,6 +395,12 @@ class VehicleStatus:
     # the neighbour bus (decode, replay, plausibility, range...)
     link_rejected: dict[str, int] = field(default_factory=dict, hash=False)
     bus_dropped: dict[str, int] = field(default_factory=dict, hash=False)
+    # the virtual leader r(t) as this agent flies it (docs/paper-mapping.md item 24), for an
+    # observer to compute the same r(t): the vehicle time at which its mission clock read 0
+    # (None: not engaged yet) and the operator route in force on that clock (``Route.spec()``:
+    # start, waypoints, speed, start time, loop, acceleration; None: the config's reference)
+    mission_origin_s: float | None = None
+    route: dict | None = field(default=None, hash=False)
 
     def __post_init__(self) -> None:
         if self.position_enu_m is not None:
@@ -430,6 +436,17 @@ def _is_operator_obstacles(x: Any) -> bool:
         and 0.0 <= o["radius_m"] <= RADIUS_LIMIT_M for o in x)
 
 
+def _is_route(x: Any) -> bool:
+    """A ``Route.spec()`` (shape and finiteness; whether it is flyable is the reader's)."""
+    return x is None or (
+        isinstance(x, dict) and _is_opt_vec3(x.get("start_enu_m")) and x.get("start_enu_m")
+        is not None and isinstance(x.get("waypoints_enu_m"), list)
+        and 1 <= len(x["waypoints_enu_m"]) <= 64
+        and all(_is_opt_vec3(w) and w is not None for w in x["waypoints_enu_m"])
+        and all(_is_num(x.get(k)) for k in ("speed_mps", "t_start_s", "accel_max_mps2"))
+        and isinstance(x.get("loop"), bool))
+
+
 def _is_events(x: Any) -> bool:
     return x is None or (isinstance(x, list) and len(x) <= 16 and all(
         isinstance(e, dict) and _is_int(e.get("n")) and _is_num(e.get("t_s"))
@@ -454,7 +471,8 @@ def decode_status(data: bytes, expected_id: int | None = None) -> VehicleStatus:
         "hover_estimate": lambda x: x is None or (_is_num(x) and 0.0 <= x <= 1.0),
         "yaw_enu_rad": _is_opt_num, "desired_m": _is_distances,
         "operator_obstacles": _is_operator_obstacles, "recent_events": _is_events,
-        "link_rejected": _is_counts, "bus_dropped": _is_counts})
+        "link_rejected": _is_counts, "bus_dropped": _is_counts,
+        "mission_origin_s": _is_opt_num, "route": _is_route})
     if expected_id is not None and st.vehicle_id != expected_id:
         raise DecodeError(DropReason.ID_MISMATCH, f"{st.vehicle_id} on key of {expected_id}")
     return st

@@ -90,6 +90,7 @@ def health_view(health: tuple[SwarmHealth, float] | None, fraction: float) -> di
             "envelope_mps": ex.get("envelope_mps"), "alert_fraction": fraction,
             "on_hold": ex.get("on_hold", []), "lowest_height_m": line.lowest_height_m,
             "lowest_height": line.lowest_height, "min_height_m": lim.min_height_m,
+            "mission": ex.get("mission") if isinstance(ex.get("mission"), dict) else None,
             "alerts": found}
 
 
@@ -112,6 +113,13 @@ def health_text(view: dict | None) -> str:
              f" (min {_fmt(view.get('min_height_m'), 'g')})",
              f"vehicles ok {view['vehicles_ok']}/{view['vehicles_total']}"
              + (f" (on hold: {', '.join(map(str, view['on_hold']))})" if view.get("on_hold") else "")]
+    m = view.get("mission")
+    if m:
+        length = "loop" if m.get("loop") else f"{_fmt(m.get('length_m'), '.0f')} m"
+        alt = m.get("altitude_error_max_m")
+        parts.append(f"route {_fmt(m.get('progress_m'), '.0f')}/{length}, centroid to r(t) "
+                     f"{_fmt(m.get('tracking_error_m'), '.2f')} m"
+                     + ("" if alt is None else f", |z - r_z| <= {alt:.2f} m"))
     out = "health: " + " | ".join(parts)
     for a in view["alerts"]:
         out += f"\nALERT: {a}"

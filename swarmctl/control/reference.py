@@ -280,6 +280,33 @@ class Route:
         p, t, k = _piece_state(pc, s_local)
         return p, t * sd, t * sdd + k * sd * sd
 
+    def progress_m(self, t_s: float) -> float:
+        """Arc length r(t) has flown at ``t_s`` (0 before the start, ``length_m`` at the
+        goal; a loop counts on past one lap)."""
+        tau = t_s - self.t_start_s
+        if tau <= 0.0 or not (self._lead or self._cycle):
+            return 0.0
+        s = self._profile(tau)[0]
+        return s if self.loop else min(s, self._lead_len)
+
+    def points_enu_m(self, step_m: float = 5.0) -> np.ndarray:
+        """The path as a polyline (K,3): start, every ``step_m`` of arc length (finer on the
+        arcs), goal; a loop: the lead-in and one lap."""
+        out = [np.asarray(self.start_enu_m, float)]
+        for pc in list(self._lead) + list(self._cycle):
+            step = step_m if isinstance(pc, _Line) else min(step_m, 0.2 * pc.radius)
+            k = max(int(math.ceil(pc.length / max(step, 1e-3))), 1)
+            out += [_piece_state(pc, pc.length * q / k)[0] for q in range(1, k + 1)]
+        return np.array(out)
+
+    def spec(self) -> dict:
+        """The constructor's arguments as plain JSON types (:func:`route_from_spec` rebuilds
+        the same route: what an observer needs to compute the same r(t))."""
+        return {"start_enu_m": [float(x) for x in self.start_enu_m],
+                "waypoints_enu_m": [[float(x) for x in w] for w in self.waypoints_enu_m],
+                "speed_mps": float(self.speed_mps), "t_start_s": float(self.t_start_s),
+                "loop": bool(self.loop), "accel_max_mps2": float(self.accel_max_mps2)}
+
 
 @dataclass(frozen=True)
 class Hold:
@@ -293,6 +320,24 @@ class Hold:
     @property
     def end_s(self) -> float:
         return -math.inf
+
+    length_m = 0.0
+    loop = False
+
+    def progress_m(self, t_s: float) -> float:
+        return 0.0
+
+    def points_enu_m(self, step_m: float = 5.0) -> np.ndarray:
+        return np.asarray(self.point_enu_m, float).reshape(1, 3)
+
+
+def route_from_spec(spec: dict) -> Route:
+    """The Route of :meth:`Route.spec` (raises ReferenceError / KeyError / TypeError /
+    ValueError on a malformed one)."""
+    return Route(tuple(float(x) for x in spec["start_enu_m"]),
+                 tuple(tuple(float(x) for x in w) for w in spec["waypoints_enu_m"]),
+                 float(spec["speed_mps"]), float(spec["t_start_s"]), bool(spec["loop"]),
+                 float(spec["accel_max_mps2"]))
 
 
 def velocity_route(start_enu_m, velocity_enu_mps, duration_s: float, t_start_s: float,
@@ -414,4 +459,4 @@ def moving_frame_step(p_enu_m, v_enu_mps, h_mps, h_slot_mps, obs_p_enu_m, obs_v_
 
 __all__ = ["Hold", "MissionParams", "ReferenceError", "ReferenceLimits", "Route",
            "altitude_force", "check_speed", "moving_frame_step", "reference_limits",
-           "slot_gradient", "slot_potential", "velocity_route"]
+           "route_from_spec", "slot_gradient", "slot_potential", "velocity_route"]

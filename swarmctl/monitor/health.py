@@ -55,6 +55,12 @@ class ObstacleSample:
     radius_m: float = 0.0
 
 
+# phases whose height above home is checked against the floor (mission.min_height_m): at the
+# formation start point, flying the law, in position hold; not while taking off or landing,
+# which pass through the floor by design. The same for `swarmctl run` and `swarmctl monitor`.
+FLOOR_PHASES = ("ready", "formation", "hold")
+
+
 # measured by bench/obstacle_envelope.py at 2 m g / 35 deg (docs/performance.md "Obstacle
 # envelope"): the highest head-on / crossing / two-sided speed at which delta_o held
 MEASURED_ENVELOPE_MPS = {"cbf": 30.0, "paper": 8.0}
@@ -127,6 +133,9 @@ class HealthLine:
     on_hold: tuple = ()                 # ids of the vehicles on hold (not in vehicles_ok)
     lowest_height_m: float | None = None   # lowest height above home, and whose
     lowest_height: int | None = None
+    # the virtual leader followed (monitor.mission.MissionSample.as_dict(): r(t), route
+    # progress, the centroid's tracking error, level flight's altitude error); None: none
+    mission: dict | None = None
     max_link_comm_m: float | None = None   # that link's Delta_ij (None: Limits.comm_radius_m)
 
 
@@ -280,6 +289,11 @@ def to_swarm_health(line: HealthLine, lim: Limits, found: tuple[Alert, ...]) -> 
              "delta_m": lim.delta_m, "comm_radius_m": lim.comm_radius_m,
              "delta_o_m": lim.delta_o_m, "envelope_mps": lim.envelope_mps,
              "alerts": [a.text for a in found]}
+    if line.mission is not None:
+        m = line.mission
+        extra["mission"] = {k: m.get(k) for k in (
+            "source", "progress_m", "length_m", "loop", "reference_enu_m", "tracking_error_m",
+            "altitude_error_max_m", "altitude_error_vehicle")}
     text = json.dumps(extra, separators=(",", ":"))
     while len(text) > 1024 and extra["alerts"]:
         extra["alerts"].pop()

@@ -32,10 +32,9 @@ import zenoh
 from ..bus import codec
 from ..bus.codec import DecodeError, DropReason, ObstacleState, VehicleState, VehicleStatus
 from ..bus.session import all_obstacles_key, all_status_key, every_state_key, parse_key
-from .health import ObstacleSample, VehicleSample
+from .health import FLOOR_PHASES, ObstacleSample, VehicleSample
 
 NOT_OK_PHASES = ("failed", "link_lost", "hold")
-FLOOR_PHASES = ("formation",)    # the safety layer's floor binds while the law flies
 
 
 @dataclass
@@ -205,6 +204,16 @@ class BusObserver:
         if seen.status is None or now - seen.status_at > self.stale_s:
             return None
         return seen.status
+
+    def fresh_statuses(self, now: float | None = None) -> dict[int, VehicleStatus]:
+        """The statuses heard within ``stale_s``, by vehicle id."""
+        now = self.clock() if now is None else now
+        out = {}
+        for vid, seen in sorted(self.vehicles.items()):
+            st = self._fresh_status(seen, now)
+            if st is not None:
+                out[vid] = st
+        return out
 
     def vehicle_samples(self, now: float | None = None) -> tuple[list[VehicleSample], list[int]]:
         """(samples of the vehicles heard within ``stale_s``, ids of the silent ones:

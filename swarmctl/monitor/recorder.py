@@ -26,6 +26,7 @@ class ObservedRecorder:
         # 100 vehicles cost ~5.6 kB a sample, 200 MB an hour at 10 Hz (--record-hz)
         self.rows: list[tuple[np.ndarray, dict]] = []
         self.col: dict[int, int] = {v: k for k, v in enumerate(cfg.vehicle_ids)}
+        self.ref: list = []          # r(t) per sample (NaN: no reference known then)
         self._next: float | None = None
 
     @property
@@ -39,7 +40,7 @@ class ObservedRecorder:
         self._next = nxt if nxt > t_s else t_s + self.period_s   # on the period's grid
         return True
 
-    def sample(self, t_s: float, vehicles, obstacles) -> None:
+    def sample(self, t_s: float, vehicles, obstacles, reference_enu_m=None) -> None:
         col = self.col
         for s in vehicles:
             col.setdefault(s.vehicle_id, len(col))    # a vehicle not in the config
@@ -47,9 +48,13 @@ class ObservedRecorder:
                         float).reshape(-1, 7)
         self.t.append(float(t_s))
         self.rows.append((rows, {o.obstacle_id: o.p_enu_m for o in obstacles}))
+        self.ref.append((np.nan,) * 3 if reference_enu_m is None else tuple(reference_enu_m))
 
-    def recording(self, wall_s: float, events: list, desired: dict | None = None):
-        """The ``Recording`` of what was observed (None with fewer than 2 samples)."""
+    def recording(self, wall_s: float, events: list, desired: dict | None = None,
+                  level: bool = False):
+        """The ``Recording`` of what was observed (None with fewer than 2 samples); its
+        r(t) where the monitor knew it, the first known before (r rests on its start
+        until the mission clock starts), None if never known; ``level``: plane horizontal."""
         from ..report import Recording
         if len(self.t) < 2:
             return None
@@ -85,6 +90,13 @@ class ObservedRecorder:
                 des[col[a], col[b]] = des[col[b], col[a]] = dm
         nan3 = np.full((t_n, n, 3), np.nan)
         t0 = self.t[0]
+        ref = np.array(self.ref, float).reshape(t_n, 3)
+        known = np.flatnonzero(np.isfinite(ref).all(axis=1))
+        if known.size:
+            ref[:known[0]] = ref[known[0]]
+            for k in range(known[0] + 1, t_n):      # a gap: the last known r(t)
+                if not np.isfinite(ref[k]).all():
+                    ref[k] = ref[k - 1]
         return Recording(
             case=cfg.case or "default", model="mavlink", vehicle_ids=ids, obstacle_ids=oids,
             t_s=np.array(self.t) - t0, p_enu_m=p, v_enu_mps=v, obstacle_p_enu_m=po,
@@ -98,7 +110,8 @@ class ObservedRecorder:
                                                 if e[0] in col and e[1] in col),
             wall_time_s=wall_s,
             events=sorted(({**e, "t_s": e["t_s"] - t0} for e in events), key=lambda e: e["t_s"]),
-            home_z_m=None, min_height_m=cfg.mission.min_height_m)
+            home_z_m=None, min_height_m=cfg.mission.min_height_m,
+            reference_p_enu_m=ref if known.size else None, reference_level=bool(level))
 
 
 def config_distances(cfg) -> dict:

@@ -14,7 +14,9 @@ import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .health import HealthLine, Limits, ObstacleSample, VehicleSample, limits_from_config
+from .health import (FLOOR_PHASES, HealthLine, Limits, ObstacleSample, VehicleSample,
+                     limits_from_config)
+from .mission import mission_view
 from .state import EventLog, MonitorCore
 
 log = logging.getLogger(__name__)
@@ -79,7 +81,8 @@ class RunMonitor:
         obstacles = [ObstacleSample(oid, tuple(obs.p_enu_m[k]), tuple(obs.v_enu_mps[k]),
                                     float(obs.radius_m[k])) for k, oid in enumerate(obs.ids)]
         obstacles += operator_obstacle_samples(agents, t)
-        self.core.step(t_formation_s, vehicles, obstacles, vehicle_t_s=t)
+        self.core.step(t_formation_s, vehicles, obstacles, vehicle_t_s=t,
+                       mission=_agent_mission(agents, vehicles))
 
     def drain(self, agents) -> None:
         """Append the agents' new events (commands as received, lifecycle) to the log."""
@@ -106,7 +109,24 @@ def _agent_sample(agent) -> VehicleSample | None:
     phase = agent.phase.value
     return VehicleSample(agent.vehicle_id, tuple(st.p_enu_m), tuple(v), heard,
                          phase not in ("failed", "link_lost", "hold"), phase == "hold",
-                         None if st.rel_alt_m is None else float(st.rel_alt_m))
+                         None if st.rel_alt_m is None or phase not in FLOOR_PHASES
+                         else float(st.rel_alt_m))
+
+
+def _agent_mission(agents, vehicles):
+    """The mission as the first agent flies it (every agent computes the same r(t)): its
+    reference in force (an operator route, else the config's route or hold) at its mission
+    clock; None without one."""
+    ctl = getattr(agents[0], "controller", None) if agents else None
+    plan = getattr(ctl, "mission", None)
+    ref = getattr(ctl, "reference", None)
+    src = "route"
+    if ref is None and plan is not None:
+        ref, src = (plan.route, "config") if plan.route is not None else (plan.hold, "hold")
+    if ref is None or not hasattr(ref, "progress_m"):
+        return None
+    return mission_view(ref, ctl.mission_time_s, vehicles,
+                        bool(plan is not None and plan.params.level), src)
 
 
 def operator_obstacle_samples(agents, t_vehicle_s: float) -> list[ObstacleSample]:

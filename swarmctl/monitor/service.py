@@ -24,6 +24,7 @@ from typing import Callable
 
 from ..aio import StopRequest
 from .health import limits_from_config
+from .mission import MissionTracker
 from .observer import BusObserver
 from .recorder import ObservedRecorder, config_distances
 from .state import EventLog, MonitorCore
@@ -78,6 +79,9 @@ class Monitor:
         self.lines = 0
         self.http_url: str | None = None
         self._config_d = config_distances(cfg)
+        self.mission = MissionTracker(cfg)      # r(t) as the agents fly it (monitor.mission)
+        self.missions: list[dict] = []          # every line's mission sample (the summary)
+        self._points: tuple | None = None       # (reference, its polyline) for the page
 
     async def run(self, stop: asyncio.Event) -> None:
         async with self.observer:
@@ -105,7 +109,9 @@ class Monitor:
             self.drain(t)
             if self.out is not None and self.recorder.due(t):    # for the report only
                 vs, _ = self.observer.vehicle_samples(t)
-                self.recorder.sample(t, vs, self.observer.obstacle_samples(t))
+                ms = self.mission_sample(t, vs)
+                self.recorder.sample(t, vs, self.observer.obstacle_samples(t),
+                                     None if ms is None else ms.reference_enu_m)
             if t >= next_line:
                 next_line += period            # on the period's grid; after a stall, from now
                 if next_line <= t:
@@ -120,9 +126,18 @@ class Monitor:
         for e in self.observer.drain() + self.observer.check_silence():
             self.core.event(t, e.pop("kind"), e.pop("text"), e.pop("vehicle_t_s", None), **e)
 
+    def mission_sample(self, t: float, vs):
+        """The mission at the vehicle time of the states in ``vs`` (monitor.mission)."""
+        self.mission.take(self.observer.fresh_statuses(t))
+        return self.mission.sample(vs, self.observer.state_times())
+
     def line(self, t: float):
         vs, absent = self.observer.vehicle_samples(t)
-        line = self.core.step(t, vs, self.observer.obstacle_samples(t), absent=len(absent))
+        ms = self.mission_sample(t, vs)
+        line = self.core.step(t, vs, self.observer.obstacle_samples(t), absent=len(absent),
+                              mission=ms)
+        if line.mission is not None:
+            self.missions.append({"t_s": round(t, 3), **line.mission})
         self.lines += 1
         if self.health_log is not None:
             row = {k: v for k, v in dataclasses.asdict(line).items()}
@@ -145,10 +160,18 @@ class Monitor:
         fresh = line is not None and t - line.t_s <= 2.0 / self.opts.rate_hz
         if not fresh:
             line = None     # recomputed from the same samples by live_snapshot
+        ms = self.mission_sample(t, vs)
+        routes = []
+        ref = self.mission.reference
+        if ref is not None and ms is not None:
+            if self._points is None or self._points[0] is not ref:
+                self._points = (ref, ref.points_enu_m().round(2).tolist())
+            routes = [{"id": "reference", "points_enu_m": self._points[1], "loop": ref.loop}]
         return live_snapshot(t_s=t, vehicles=vs, limits=self.limits, obstacles=obs,
                              details=self.observer.details(t), line=line,
                              alerts=self.core.last_alerts if fresh else None,
                              desired_m={**self._config_d, **self.observer.desired_m()},
+                             routes=routes, mission=None if ms is None else ms.as_dict(),
                              swarm=self.cfg.swarm.name, source="live")
 
     async def _serve_http(self) -> None:
@@ -171,7 +194,8 @@ class Monitor:
         self.core.close()
         if self.health_log is not None:
             self.health_log.close()
-        rec = self.recorder.recording(wall_s, self.core.events, self.observer.desired_m())
+        rec = self.recorder.recording(wall_s, self.core.events, self.observer.desired_m(),
+                                      self.mission.level)
         if self.out is None or rec is None:
             if rec is None:
                 res.end_text += "; fewer than 2 samples observed: no report"
@@ -185,7 +209,8 @@ class Monitor:
             doc["monitor"] = {"health_lines": self.lines, "counters": res.counters,
                               "alerts": [e["text"] for e in self.core.events
                                          if e["kind"] == "alert"],
-                              "source": "bus (vehicles' own states and statuses)"}
+                              "source": "bus (vehicles' own states and statuses)",
+                              "mission": mission_summary(self.missions)}
             path.write_text(json.dumps(doc, indent=2) + "\n")
         except Exception as exc:   # noqa: BLE001 (the end line says what could not be written)
             log.exception("report not written")
@@ -195,15 +220,52 @@ class Monitor:
 
     def _section(self, res: MonitorResult) -> str:
         raised = [e for e in self.core.events if e["kind"] == "alert"]
+        ms = mission_summary(self.missions)
+        mission = [] if ms is None else [
+            "", f"Mission followed (r(t) computed from the route the agents report, "
+            f"{ms['source']}): route flown {ms['progress_m']:.1f} of {ms['length_m']:.1f} m; "
+            f"centroid tracking error {_g(ms['tracking_error_max_m'])} m at most from mission "
+            f"time {ms['settle_s']:g} s, {_g(ms['tracking_error_final_m'])} m at the last line"
+            + ("" if ms["altitude_error_max_m"] is None else
+               f"; altitude error |z_i - r_z| {_g(ms['altitude_error_max_m'])} m at most from "
+               f"mission time {ms['altitude_settle_s']:g} s") + "."]
         rows = [f"Observed over the bus (the vehicles' own states and statuses): "
                 f"{self.lines} health lines, {self.recorder.samples} recorded samples at "
                 f"{self.opts.record_hz:g} Hz; received {res.counters['received']}, dropped "
                 f"{res.counters['dropped'] or 'none'}. Attitude, thrust and control columns are "
                 "not observed (empty figures). The report's lambda2 is that of the proximity "
                 "graph (6) of the observed positions; the health line's (health.jsonl) that of "
-                "the heard graph.", "", f"Alerts raised: {len(raised)}", ""]
+                "the heard graph.", *mission, "", f"Alerts raised: {len(raised)}", ""]
         rows += [f"- t = {e['t_s']:.1f} s: {e['text']}" for e in raised[:50]]
         return "\n".join(rows)
+
+
+MISSION_SETTLE_S = 20.0     # as the report: tracking judged once the formation formed
+ALTITUDE_SETTLE_S = 10.0
+
+
+def mission_summary(rows: list[dict]) -> dict | None:
+    """The mission over the health lines: the largest tracking error after
+    ``MISSION_SETTLE_S`` of mission time, the largest level-flight altitude error after
+    ``ALTITUDE_SETTLE_S``, the last line's progress and error (None: no mission followed)."""
+    if not rows:
+        return None
+    last = rows[-1]
+    late = [r["tracking_error_m"] for r in rows if r["tracking_error_m"] is not None
+            and r["t_mission_s"] >= MISSION_SETTLE_S]
+    alt = [r["altitude_error_max_m"] for r in rows if r["altitude_error_max_m"] is not None
+           and r["t_mission_s"] >= ALTITUDE_SETTLE_S]
+    return {"source": last["source"], "progress_m": last["progress_m"],
+            "length_m": last["length_m"], "loop": last["loop"],
+            "reference_enu_m": last["reference_enu_m"], "settle_s": MISSION_SETTLE_S,
+            "tracking_error_max_m": max(late) if late else None,
+            "tracking_error_final_m": last["tracking_error_m"],
+            "altitude_settle_s": ALTITUDE_SETTLE_S,
+            "altitude_error_max_m": max(alt) if alt else None, "lines": len(rows)}
+
+
+def _g(x) -> str:
+    return "-" if x is None else f"{x:.2f}"
 
 
 async def run_monitor(cfg, opts: MonitorOptions, stop: StopRequest | None = None,

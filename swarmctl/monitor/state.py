@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from .health import Alert, HealthLine, Limits, alerts, health_line, to_swarm_health
@@ -74,10 +74,13 @@ class MonitorCore:
         return self.alert_state.active
 
     def step(self, t_s: float, vehicles, obstacles, *, absent: int = 0,
-             vehicle_t_s: float | None = None) -> HealthLine:
+             vehicle_t_s: float | None = None, mission=None) -> HealthLine:
         """One health line at ``t_s`` from the samples: alerts raised/cleared are logged
-        (``vehicle_t_s``: the vehicles' time of it, when one is shared), then published."""
+        (``vehicle_t_s``: the vehicles' time of it, when one is shared), then published.
+        ``mission``: the ``monitor.mission.MissionSample`` of the same samples (or None)."""
         line = health_line(t_s, vehicles, obstacles, self.limits, absent=absent)
+        if mission is not None:
+            line = replace(line, mission=mission.as_dict())
         found = alerts(line, self.limits)
         raised, cleared = self.alert_state.update(found)
         for text in raised:

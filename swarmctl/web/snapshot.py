@@ -11,7 +11,11 @@ Schema ``swarmctl.live/1`` (JSON-ready: plain dicts, lists, floats, ints, str, b
      "links": [{"a", "b", "d_m", "margin_m", "margin", "initial"}],    # heard edges
      "lost_links": [[a, b]],                 # initial links at or beyond Delta
      "obstacles": [{"id", "p_enu_m", "v_enu_mps", "radius_m", "surface_m"}],
-     "targets": {"desired_m": [{"a", "b", "d_m"}] | float | None, "routes": []},
+     "targets": {"desired_m": [{"a", "b", "d_m"}] | float | None,
+                 "routes": [{"id", "points_enu_m": [[e, n, u]], "loop"}]},
+     "mission": {"t_mission_s", "source", "reference_enu_m", "progress_m", "length_m",
+                 "loop", "centroid_enu_m", "tracking_error_m", "altitude_error_max_m",
+                 "altitude_error_vehicle"} | None,
      "health": {"lambda2", "vehicles_total", "vehicles_ok", "heard_edges",
                 "min_pair": {"m", "pair", "margin"}, "min_obstacle": {...},
                 "max_link": {...}, "max_closing_mps"},
@@ -43,7 +47,8 @@ def live_snapshot(*, t_s: float, vehicles: Iterable[VehicleSample | Mapping],
                   line: HealthLine | None = None,
                   alerts: Iterable[Alert | str | Mapping] | None = None,
                   desired_m: float | Mapping | None = None,
-                  routes: Iterable = (), swarm: str = "", source: str = "live") -> dict:
+                  routes: Iterable = (), mission: Mapping | None = None, swarm: str = "",
+                  source: str = "live") -> dict:
     """The page's view of the swarm at time ``t_s`` (seconds, the monitor's clock).
 
     Keyword arguments (plain types; samples are ``swarmctl.monitor`` dataclasses or
@@ -60,7 +65,10 @@ def live_snapshot(*, t_s: float, vehicles: Iterable[VehicleSample | Mapping],
       from the samples when ``None`` (``swarmctl.monitor.health_line`` / ``alerts``).
     * ``desired_m``: the d_ij in force: one float for all pairs, a mapping
       {(a, b): d} (or {"a-b": d}), or an (N, N) array in the order of ``vehicles``.
-    * ``routes``: formation routes (future); passed through as given.
+    * ``routes``: the route of the virtual leader r(t) as polylines
+      (``{"id", "points_enu_m", "loop"}``); passed through as given.
+    * ``mission``: ``monitor.mission.MissionSample.as_dict()`` (r(t) now, route progress,
+      the centroid and its tracking error); None: no mission followed.
     """
     extras: dict[int, dict] = {}
     vs = []
@@ -105,6 +113,7 @@ def live_snapshot(*, t_s: float, vehicles: Iterable[VehicleSample | Mapping],
         "lost_links": [list(e) for e in line.lost_links],
         "obstacles": [_obstacle_out(o, p) for o in obs],
         "targets": {"desired_m": _desired(desired_m, ids), "routes": list(routes)},
+        "mission": None if mission is None else _mission(mission),
         "health": {
             "lambda2": _num(line.lambda2, 6), "vehicles_total": line.vehicles_total,
             "vehicles_ok": line.vehicles_ok, "heard_edges": line.heard_edges,
@@ -198,6 +207,17 @@ def _desired(desired, ids) -> list | float | None:
         for a, b in zip(i, j):
             out.append({"a": ids[a], "b": ids[b], "d_m": _num(arr[a, b], 3)})
     return sorted(out, key=lambda e: (e["a"], e["b"]))
+
+
+def _mission(m: Mapping) -> dict:
+    vec = lambda v: None if v is None else _vec(v)     # noqa: E731
+    return {"t_mission_s": _num(m.get("t_mission_s")), "source": str(m.get("source", "")),
+            "reference_enu_m": vec(m.get("reference_enu_m")),
+            "progress_m": _num(m.get("progress_m"), 2), "length_m": _num(m.get("length_m"), 2),
+            "loop": bool(m.get("loop", False)), "centroid_enu_m": vec(m.get("centroid_enu_m")),
+            "tracking_error_m": _num(m.get("tracking_error_m")),
+            "altitude_error_max_m": _num(m.get("altitude_error_max_m")),
+            "altitude_error_vehicle": m.get("altitude_error_vehicle")}
 
 
 def _extreme(x, pair, margin) -> dict:

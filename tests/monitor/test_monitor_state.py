@@ -102,3 +102,30 @@ def test_swarmctl_run_steps_the_same_core():
     assert isinstance(run.core, MonitorCore)
     assert run.events == alone.events and [e["kind"] for e in run.events] == ["alert",
                                                                              "alert_cleared"]
+
+
+def test_floor_is_checked_in_the_same_phases_by_swarmctl_run_and_the_standalone_monitor():
+    """The floor (mission.min_height_m above home) binds while a vehicle waits at its start
+    point, flies the law or holds; a take-off or a landing passes through it by design. Both
+    monitors take a vehicle's height above home in exactly these phases (FLOOR_PHASES): a
+    vehicle 1 m above home raises the floor alert on hold, not while it takes off."""
+    from swarmctl.monitor.health import FLOOR_PHASES, alerts, health_line
+    lim = Limits(5.0, 50.0, 5.0, 0.1, 50.0, frozenset({(1, 2)}), 0.1, min_height_m=2.0)
+    assert set(FLOOR_PHASES) == {"ready", "formation", "hold"}
+
+    class Cfg:
+        swarm = type("Sw", (), {"name": "t"})()
+    for phase, floored in (("takeoff", False), ("land", False), ("ready", True),
+                           ("formation", True), ("hold", True)):
+        a1, a2 = _Agent(1, (0.0, 0.0, 1.0), [2]), _Agent(2, (20.0, 0.0, 10.0), [1])
+        a1.phase.value = phase
+        a1.link.state.rel_alt_m = 1.0
+        run = RunMonitor(Cfg(), limits=lim, period_s=0.5)
+        run.hook(0.0, _Bridge(), [a1, a2])
+        assert (run.last.lowest_height_m == 1.0) is floored, (phase, run.last)
+        assert any(a.key == "floor" for a in alerts(run.last, lim)) is floored, phase
+    # the standalone monitor's samples (observer.vehicle_samples) gate on the same tuple
+    from swarmctl.monitor import observer
+    assert observer.FLOOR_PHASES is FLOOR_PHASES
+    line = health_line(0.0, [VehicleSample(1, (0.0, 0.0, 1.0), height_above_home_m=1.0)], [], lim)
+    assert line.lowest_height_m == 1.0

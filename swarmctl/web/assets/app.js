@@ -177,6 +177,7 @@ function render() {
     const e = state.pools.routes.get(String(r.id !== undefined ? r.id : k));
     setA(e, "points", (r.points_enu_m || []).map((p) => r1(X(p[0])) + "," + r1(Y(p[1]))).join(" "));
   });
+  drawMission(snap.mission, X, Y);
 
   // links of the heard graph, coloured by their margin to Delta
   const links = $("layer-links");
@@ -254,6 +255,29 @@ function render() {
   updateStats();
 }
 
+// the virtual leader r(t) now (ring), the formation's centroid (dot) and the tracking error
+// between them (a line); hidden without a mission
+function drawMission(m, X, Y) {
+  const layer = $("layer-routes");
+  let g = $("mission-marks");
+  if (!g) {
+    g = el("g", { id: "mission-marks" }, layer);
+    el("line", { id: "tracking-line", class: "tracking" }, g);
+    el("circle", { id: "reference-marker", class: "reference", r: 7 }, g);
+    el("circle", { id: "centroid-marker", class: "centroid", r: 3.5 }, g);
+  }
+  const ref = m && m.reference_enu_m, cen = m && m.centroid_enu_m;
+  setA(g, "visibility", ref && ref[0] !== null ? "visible" : "hidden");
+  if (!ref || ref[0] === null) return;
+  const rm = $("reference-marker"), cm = $("centroid-marker"), tl = $("tracking-line");
+  setA(rm, "cx", X(ref[0])); setA(rm, "cy", Y(ref[1]));
+  rm.dataset.e = ref[0]; rm.dataset.n = ref[1];
+  const c = cen && cen[0] !== null ? cen : ref;
+  setA(cm, "cx", X(c[0])); setA(cm, "cy", Y(c[1]));
+  cm.dataset.e = c[0]; cm.dataset.n = c[1];
+  setA(tl, "x1", X(ref[0])); setA(tl, "y1", Y(ref[1])); setA(tl, "x2", X(c[0])); setA(tl, "y2", Y(c[1]));
+}
+
 function drawGrid(view, w, h, X, Y) {
   const g = $("layer-grid");
   const step = niceLength(w / 8 / view.s);
@@ -286,6 +310,15 @@ function drawPanel(snap) {
   put("min-obstacle", h.min_obstacle, h.min_obstacle.pair ? h.min_obstacle.pair.join("/") : "");
   put("max-link", h.max_link, h.max_link.pair ? h.max_link.pair.join("-") : "");
   $("vehicles-ok").textContent = `${h.vehicles_ok} / ${h.vehicles_total}`;
+  const m = snap.mission, me = $("mission");
+  $("mission-row").hidden = !m;
+  if (m) {
+    const len = m.loop ? "loop" : `${fmt(m.length_m, 0)} m`;
+    me.textContent = `${fmt(m.progress_m, 0)} / ${len}, error ${fmt(m.tracking_error_m)} m`
+      + (m.altitude_error_max_m === null ? "" : `, |z − r_z| ≤ ${fmt(m.altitude_error_max_m)} m`);
+    me.dataset.progress = m.progress_m; me.dataset.length = m.length_m;
+    me.dataset.value = m.tracking_error_m === null ? "" : m.tracking_error_m;
+  }
   const ul = $("alerts");
   const keys = snap.alerts.map((a) => a.key + "|" + a.text).join("\n");
   if (ul.dataset.keys !== keys) {
