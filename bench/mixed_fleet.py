@@ -9,8 +9,12 @@ What a per-vehicle communication radius costs where it runs every step:
   tar -x -C /tmp/before``), the two interleaved.
 - ``agent step, mixed``: vehicle 4 of configs/mixed-fleet.yaml hearing the other 4, with
   its per-pair Delta_ij and with the same config without the per-vehicle radii (one Delta).
-- ``sim``: `swarmctl sim` of configs/mixed-fleet.yaml (point-mass, fused loop), with and
-  without the per-vehicle radii; real-time factor.
+- ``sim``: configs/paper.yaml point-mass (the fused loop, one Delta) before and after,
+  interleaved like the agent step; `swarmctl sim` of configs/mixed-fleet.yaml (point-mass,
+  fused loop) with and without the per-vehicle radii; real-time factors.
+
+The "after" tree is the one ``swarmctl`` imports from (run it with ``PYTHONPATH`` set to
+an exported tree to measure exactly one commit).
 
     python bench/mixed_fleet.py [--baseline /tmp/before] [--repeat 5]
 """
@@ -68,10 +72,19 @@ def sim_rtf(drop_radii: bool, repeat: int, duration_s: float = 60.0) -> float:
     return max(duration_s / sim.run(cfg, duration_s=duration_s).wall_time_s for _ in range(repeat))
 
 
-def _baseline_agent_us(tree: Path, repeat: int) -> float:
+def paper_sim_rtf(repeat: int) -> float:
+    """configs/paper.yaml point-mass (the one-Delta fused loop), 20 s: real-time factor."""
+    from swarmctl import config, sim
+    cfg = config.load(str(ROOT / "configs/paper.yaml"))
+    sim.run(cfg, duration_s=0.1)
+    return max(20.0 / sim.run(cfg, duration_s=20.0).wall_time_s for _ in range(repeat))
+
+
+def _in_tree(tree: Path, call: str) -> float:
+    """``call`` (an expression of this module, ``m``) in a subprocess with ``tree`` first."""
     env = dict(os.environ, PYTHONPATH=str(tree))
     code = (f"import sys; sys.path.insert(0, {str(tree)!r}); sys.path.insert(1, {str(ROOT / 'bench')!r});"
-            f"import mixed_fleet as m; print(m.agent_step_us('configs/paper-6dof.yaml', 1, repeat={repeat}))")
+            f"import mixed_fleet as m; print({call})")
     out = subprocess.run([sys.executable, "-c", code], env=env, cwd=ROOT, capture_output=True,
                          text=True, timeout=600, check=True)
     return float(out.stdout.strip().splitlines()[-1])
@@ -81,13 +94,17 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--baseline", type=Path, help="tree to run first on sys.path for 'before'")
     ap.add_argument("--repeat", type=int, default=5, help="best of R timed runs")
+    ap.add_argument("--rounds", type=int, default=3, help="before/after alternations")
     args = ap.parse_args()
-    rows = []
-    for rnd in range(2):                                      # interleaved: before, after, ...
-        if args.baseline is not None:
-            rows.append(("agent step, one Delta (before)", _baseline_agent_us(args.baseline, args.repeat)))
-        rows.append(("agent step, one Delta", agent_step_us("configs/paper-6dof.yaml", 1,
-                                                            repeat=args.repeat)))
+    rows, rtf = [], {}
+    here = Path(__import__("swarmctl").__file__).resolve().parents[1]
+    step = f"m.agent_step_us('configs/paper-6dof.yaml', 1, repeat={args.repeat})"
+    for _ in range(args.rounds):                              # interleaved: before, after, ...
+        for tag, tree in (("before", args.baseline), ("after", here)):
+            if tree is None:
+                continue
+            rows.append((f"agent step, one Delta ({tag})", _in_tree(tree, step)))
+            rtf[tag] = max(rtf.get(tag, 0.0), _in_tree(tree, f"m.paper_sim_rtf({args.repeat})"))
     rows.append(("agent step, mixed fleet, per-pair Delta_ij",
                  agent_step_us("configs/mixed-fleet.yaml", 4, repeat=args.repeat)))
     rows.append(("agent step, mixed fleet, radii removed",
@@ -100,10 +117,14 @@ def main() -> int:
     print("| case | us per step |\n|---|---|")
     for name, us in best.items():
         print(f"| {name} | {us:.1f} |")
+    print("\n| configs/paper.yaml, point-mass, 20 s (one Delta) | RTF |\n|---|---|")
+    for tag, x in rtf.items():
+        print(f"| {tag} | {x:.0f} |")
     per_pair, scalar = sim_rtf(False, args.repeat), sim_rtf(True, args.repeat)
     print("\n| configs/mixed-fleet.yaml, point-mass, 60 s | RTF |\n|---|---|")
     print(f"| per-pair Delta_ij | {per_pair:.0f} |\n| radii removed (one Delta) | {scalar:.0f} |")
-    print(json.dumps({"agent_us": best, "sim_rtf": {"per_pair": per_pair, "scalar": scalar}}))
+    print(json.dumps({"agent_us": best, "paper_rtf": rtf,
+                      "sim_rtf": {"per_pair": per_pair, "scalar": scalar}}))
     return 0
 
 
