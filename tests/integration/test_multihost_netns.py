@@ -8,8 +8,10 @@ machine").
     b    10.77.0.12  router B (connects to A) + agent 3
     op   10.77.0.13  router OP (connects to A and B) + the operator CLI
 
-The agents are Zenoh peers without listeners that connect only to their own
-host's router, so group A and group B hear each other only router to router.
+The agents are Zenoh clients (no `--listen`) of their own host's router, so group
+A and group B hear each other only router to router. As peers without listeners
+(what `swarmctl agent` opened before), agents 1 and 2 on router A did not hear each
+other and never reached the formation.
 
 What it checks:
 - the formation is reached across the routers: the operator's `formation set
@@ -23,7 +25,8 @@ What it checks:
 - group A keeps formation: 1 and 2 stay in formation, hearing each other, and
   their distance stays within 0.5 m of d_ij = 30 m for 12 s of vehicle time
   after the kill; no pair ever comes closer than delta;
-- the operator on its own host still reaches group A through router A.
+- the operator on its own host still reaches group A through router A: a new
+  `swarmctl status` there lists 1 and 2 in formation, and not 3.
 
 Needs root and `ip netns` (CI runs as root); skipped with the reason otherwise.
 Lockstep bridge (the pace is the slowest agent's, whatever the machine's load),
@@ -33,6 +36,7 @@ every process in them, whatever happens.
 import json
 import math
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -224,9 +228,12 @@ def test_two_groups_on_two_routers_then_router_b_dies(lan, tmp_path):
         _wait(lambda: lan.run(h, ["bash", "-c", f"exec 3<>/dev/tcp/{ADDR[h]}/{ZPORT}"],
                               timeout_s=5).returncode == 0, 60, f"router {h}", logs=[])
     lan.start("sim", [sys.executable, "-m", "sitl_bridge.cli", CFG, "--lockstep",
-                      "--host", ADDR["sim"], "--no-udp", *common], tmp_path / "bridge.log")
-    _wait(lambda: "serving 3 vehicles" in (tmp_path / "bridge.log").read_text(), 60,
-          "the bridge's MAVLink ports bound", [tmp_path / "bridge.log"])
+                      "--host", ADDR["sim"], "--no-udp", "--status-every", "1", *common],
+              tmp_path / "bridge.log")
+    # stepping (its first frame compiles its kernels when their cache is cold: a minute of a
+    # loaded machine, during which agents would give up waiting for a HEARTBEAT)
+    _wait(lambda: any(int(n) >= 10 for n in re.findall(r"frames=(\d+)", (
+        tmp_path / "bridge.log").read_text())), 150, "the bridge stepping", [tmp_path / "bridge.log"])
     group = {1: "a", 2: "a", 3: "b"}
     for vid, host in group.items():
         lan.start(host, SWARMCTL + [
