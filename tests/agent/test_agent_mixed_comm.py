@@ -61,3 +61,18 @@ def test_neighbour_range_is_the_shorter_radio():
     sp2 = one.step(np.zeros(3), np.zeros(3), [HeardNeighbour(2, far, np.zeros(3), np.zeros(3))],
                    [], 0.02)
     assert sp2.linked_ids == (2,)
+
+
+def test_rejoin_stops_short_of_the_pairs_own_delta():
+    """Rejoin pulls toward a lost neighbour until (Delta_ij + D_s)/2 + speed/gain (or d_ij):
+    for 4 (35 m radio) lost from 1 with d_14 = 10 m that is 23.2 m, so 1's last position
+    26 m away still pulls 4 toward it (with the fleet's 50 m it would stop at 30.7 m)."""
+    import yaml
+    with open(MIXED) as fh:
+        tree = yaml.safe_load(fh)
+    tree["formation"]["pairs"]["1-4"] = 10.0
+    cfg = config.from_tree(tree, MIXED)
+    four = AgentController(cfg, 4)
+    lost_p = np.array([[26.0, 0.0, 0.0]])
+    sp = four.step(np.zeros(3), np.zeros(3), [], [], 0.02, lost_ids=(1,), lost_p_enu_m=lost_p)
+    assert sp.u_n[0] > 0.5 * four.mass_kg * cfg.mission.rejoin_speed_mps   # toward 1
