@@ -14,6 +14,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from ..control.position import ControlGains, Geometry
+from .comm import CommRadii
 
 G_MPS2 = 9.81
 
@@ -398,7 +399,7 @@ class MissionCfg(_Model):
     takeoff_climb_mps: float = Field(1.5, gt=0, le=10)
 
 
-class ScenarioCfg(_Model):
+class ScenarioCfg(_Model, CommRadii):
     schema_: Literal["swarmctl.config/1"] = Field("swarmctl.config/1", alias="schema")
     swarm: Swarm = Swarm()
     geometry: GeometryCfg
@@ -444,20 +445,8 @@ class ScenarioCfg(_Model):
         if len(set(oids)) != len(oids):
             dup = sorted({i for i in oids if oids.count(i) > 1})
             raise ValueError(f"obstacles: id {', '.join(dup)} used more than once")
-        geo = self.geometry
-        floor_m = max(geo.min_separation_m, geo.obstacle_min_separation_m, geo.obstacle_active_m)
-        for k, v in enumerate(self.vehicles):
-            if v.comm_radius_m is not None and not v.comm_radius_m > floor_m + geo.eps_m:
-                raise ValueError(
-                    f"vehicles.{k}.comm_radius_m (vehicle id {v.id}) = {v.comm_radius_m:g} m must be > "
-                    f"{floor_m + geo.eps_m:g} m = max(min_separation_m, obstacle_min_separation_m, "
-                    f"obstacle_active_m) + eps_m")
-        delta = self.comm_max_m
-        cell = self.bus.cell_side_m(delta)
-        if cell < delta:
-            what = ("geometry.comm_radius_m" if delta == geo.comm_radius_m
-                    else "the largest vehicles[].comm_radius_m")
-            raise ValueError(f"bus: cell_m ({cell:g}) must be >= {what} ({delta:g})")
+        self._check_comm_radii()        # Delta_i, and the bus cell against the largest
+        cell = self.bus.cell_side_m(self.comm_max_m)
         if not self.bus.cell_margin_m < cell / 4:
             raise ValueError(f"bus: cell_margin_m ({self.bus.cell_margin_m:g}) must be < "
                              f"cell_m / 4 ({cell / 4:g})")
@@ -482,36 +471,6 @@ class ScenarioCfg(_Model):
 
     def airframe_of(self, v: VehicleCfg) -> AirframeCfg:
         return v.airframe or self.airframe
-
-    # --- mixed fleets: Delta_i per vehicle, Delta_ij = min(Delta_i, Delta_j) per pair ----
-    def comm_radius_of(self, v: VehicleCfg) -> float:
-        """Delta_i of vehicle ``v`` (its own comm_radius_m, else geometry.comm_radius_m)."""
-        return self.geometry.comm_radius_m if v.comm_radius_m is None else v.comm_radius_m
-
-    def comm_radii_m(self) -> np.ndarray:
-        """(N,) Delta_i in vehicle order."""
-        return np.array([self.comm_radius_of(v) for v in self.vehicles], float)
-
-    def comm_radius_by_id(self) -> dict[int, float]:
-        """vehicle id -> Delta_i (the bus's range dropout of a neighbour heard by id)."""
-        return {v.id: self.comm_radius_of(v) for v in self.vehicles}
-
-    @property
-    def mixed_comm(self) -> bool:
-        """True when some Delta_i differs from geometry.comm_radius_m (per-pair Delta_ij)."""
-        return any(v.comm_radius_m is not None and v.comm_radius_m != self.geometry.comm_radius_m
-                   for v in self.vehicles)
-
-    @property
-    def comm_max_m(self) -> float:
-        """The largest Delta_i (the candidate pairs and the bus cells must cover it)."""
-        return max([self.geometry.comm_radius_m] + [v.comm_radius_m for v in self.vehicles
-                                                    if v.comm_radius_m is not None])
-
-    def pair_comm_m(self, pairs_i, pairs_j) -> np.ndarray:
-        """Delta_ij = min(Delta_i, Delta_j) of the pairs (vehicle indices)."""
-        r = self.comm_radii_m()
-        return np.minimum(r[np.asarray(pairs_i, int)], r[np.asarray(pairs_j, int)])
 
     def start_positions(self) -> np.ndarray:
         return np.array([v.start_enu_m for v in self.vehicles], float)
