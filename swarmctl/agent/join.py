@@ -11,8 +11,9 @@ plan's speed (velocity fed forward), then holds at its end.
 
 Vehicle i begins stage k once each vehicle of ``plan.waits[k][i]`` has finished
 stage k - 1: heard within the tolerance of the end points of its stages in
-order (a vehicle climbing past the start point it will later descend onto is
-not yet "there"), or ready at its start point (FLAG_READY). A vehicle of that
+order, or of a later leg and of no earlier one (a vehicle climbing past the
+start point it will later descend onto is not yet "there"), or ready at its
+start point (FLAG_READY). A vehicle of that
 set not done within ``mission.ready_timeout_s`` of vehicle time leaves this one
 holding where it is (JOIN_TIMEOUT -> hold), logged.
 """
@@ -23,7 +24,7 @@ import asyncio
 import numpy as np
 
 from ..bus.codec import FLAG_READY
-from ..domain.takeoff import JoinRefused, plan_from_config
+from ..domain.takeoff import JoinRefused, plan_from_config, segment_distance
 from ..frames import euler_zyx_to_rot, quat_ned_frd_from_euler_enu_flu
 from ..link.errors import VehicleLinkError
 from .ground import on_ground
@@ -68,7 +69,15 @@ class Progress:
                 self.done[j] = last
                 continue
             p = np.asarray(h.state.position_enu_m, float)
-            # in order: one stage end after the other (each is held until its barrier)
+            # on a leg and on no earlier one: it is flying that stage, so through the ones
+            # before (a vehicle that does not wait for anyone leaves its stage end at once,
+            # maybe before it is heard there); on two legs (climbing past the start point
+            # it will later descend onto) only the earlier one counts
+            on = [m for m in range(last) if segment_distance(p, p, w[m, j], w[m + 1, j])
+                  < self.tol]
+            if on:
+                self.done[j] = max(self.done[j], on[0])
+            # at its stage ends in order (each is held until its barrier)
             while (self.done[j] < last
                    and np.linalg.norm(p - w[self.done[j] + 1, j]) < self.tol):
                 self.done[j] += 1

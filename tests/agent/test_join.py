@@ -1,8 +1,9 @@
 """The take-off join in the agent (agent/join.py): what it takes from what it hears.
 
-Facts: a vehicle counts as through a stage only when heard at that stage's end
-point after the ones before, in order (climbing past the start point it will
-later descend onto is not being there); ready at its start point (FLAG_READY) it
+Facts: a vehicle counts as through a stage when heard at that stage's end point
+after the ones before, in order, or on a later leg and no earlier one (heard
+first mid-crossing, it has climbed; climbing past the start point it will later
+descend onto is not being there); ready at its start point (FLAG_READY) it
 is through all; a vehicle begins a stage when the vehicles the plan makes it wait
 for are through the one before, not before. The moving reference runs along the
 leg at the plan's speed and stops at its end. A join that cannot go on holds the
@@ -17,7 +18,7 @@ from swarmctl import config
 from swarmctl.agent.join import Progress, reference, tolerance_m
 from swarmctl.agent.lifecycle import Event, Phase, next_phase
 from swarmctl.bus.codec import FLAG_READY
-from swarmctl.domain.takeoff import plan_from_config
+from swarmctl.domain.takeoff import JoinParams, plan_from_config, plan_join
 
 
 def heard(p, flags=0):
@@ -29,18 +30,30 @@ def plan():
     return plan_from_config(config.load("configs/takeoff-join.yaml"), 0.0)
 
 
-def test_stage_ends_count_in_order(plan):
+def test_stage_ends_count_in_order():
+    # vehicle 2 stands below its start point: it climbs through it to its layer and
+    # later descends onto it
+    homes = [[0.0, 0, 0], [8, 12, 0], [16, 0, 0]]
+    starts = [[16.0, 12, 5], [8, 12, 5], [0, 12, 5]]
+    plan = plan_join(homes, starts, JoinParams(5.0, 1.0, 3.0, 2.0))
+    assert plan.kind == "layered"
     w = plan.waypoints_enu_m
     pr = Progress(plan, [1, 2, 3], 0.5)
-    # heard at its final point before its layer (as a vehicle climbing through the
-    # start point it will descend onto would be): not through anything yet
-    pr.hear({2: heard(w[3, 1])})
+    pr.hear({2: heard(w[3, 1])})                  # at its start point, climbing
     assert pr.done[1] == 0
-    pr.hear({2: heard(w[1, 1] + [0.3, 0, 0])})          # at its layer, within 0.5 m
-    assert pr.done[1] == 1
-    assert pr.may_begin(1, 0)                           # vehicle 1 may cross now
-    pr.hear({2: heard(w[2, 1])})
-    assert pr.done[1] == 2
+    pr.hear({2: heard(w[1, 1] + [0, 0, -0.3])})   # at its layer, within 0.5 m
+    assert pr.done[1] == 2                        # its transit is a point: through it too
+    pr.hear({2: heard(w[3, 1])})                  # at its start point again, descended
+    assert pr.done[1] == 3
+
+
+def test_heard_only_on_its_way_it_is_through_the_stages_before(plan):
+    """A vehicle that waits for nobody leaves its layer at once: heard first in the
+    middle of its crossing, it has climbed (vehicle 1 may cross below it)."""
+    w = plan.waypoints_enu_m
+    pr = Progress(plan, [1, 2, 3], 0.5)
+    pr.hear({2: heard(0.5 * (w[1, 1] + w[2, 1]))})
+    assert pr.done[1] == 1 and pr.may_begin(1, 0)
 
 
 def test_a_vehicle_waits_for_the_climber_it_would_meet(plan):
