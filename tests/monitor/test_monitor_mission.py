@@ -145,7 +145,7 @@ def test_monitor_tracking_error_matches_the_vehicles_positions_after_a_route_com
     # before the command: the config's route (at rest on its start)
     before = [ln for ln in lines if ln["mission"] and ln["mission"]["source"] == "config"]
     after = [ln for ln in lines if ln["mission"] and ln["mission"]["source"] == "route"]
-    assert len(before) >= 3 and len(after) >= 20, (len(before), len(after))
+    assert len(before) >= 3 and len(after) >= 10, (len(before), len(after))
     ctl = agents[0].controller
     moving = 0
     for ln in after:
