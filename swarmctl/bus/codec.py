@@ -24,7 +24,7 @@ import json
 import math
 import re
 import struct
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field, fields, is_dataclass
 from typing import Any
 
 MAGIC = b"SW"
@@ -287,8 +287,23 @@ SCHEMA_CMD_REPLY = "swarmctl.cmd.reply"
 JSON_VERSION = 1
 
 
+def _plain(x: Any) -> Any:
+    """``dataclasses.asdict`` for JSON: the same tree, without deep-copying every leaf
+    (json.dumps copies nothing; asdict's deepcopy of each float and string was most of
+    the cost of an agent's status line)."""
+    if isinstance(x, (str, int, float, bool)) or x is None:
+        return x
+    if isinstance(x, dict):
+        return {_plain(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    if is_dataclass(x) and not isinstance(x, type):
+        return {f.name: _plain(getattr(x, f.name)) for f in fields(x)}
+    return x
+
+
 def _json_encode(schema: str, obj: Any) -> bytes:
-    d = {"schema": schema, "version": JSON_VERSION, **asdict(obj)}
+    d = {"schema": schema, "version": JSON_VERSION, **_plain(obj)}
     return json.dumps(d, separators=(",", ":"), allow_nan=False).encode("utf-8")
 
 
