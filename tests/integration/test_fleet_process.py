@@ -44,6 +44,10 @@ def test_fleet_process_flies_the_formation_alone_or_beside_an_agent(tmp_path, fl
         stdout=subprocess.DEVNULL, stderr=open(tmp_path / "bridge.log", "w"), env=env)
     procs = []
     try:
+        t_end = time.monotonic() + 120      # the autopilots up before their agents start
+        while "serving 3 vehicles" not in (tmp_path / "bridge.log").read_text():
+            assert bridge.poll() is None and time.monotonic() < t_end
+            time.sleep(0.1)
         ids = ",".join(str(i) for i in fleet_ids)
         procs.append(subprocess.Popen(
             [sys.executable, "-m", "swarmctl.cli.main", "fleet", "--config", CFG,
