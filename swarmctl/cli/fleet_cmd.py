@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import math
 import re
 import signal
 import sys
@@ -39,6 +40,9 @@ def register(sub) -> None:
     p.add_argument("--duration", type=float,
                    help="stop once every vehicle has flown this many seconds of formation")
     p.add_argument("--tlog-dir", metavar="DIR", help="write vehicleID.tlog files here")
+    p.add_argument("--link-timeout", type=float, default=3.0, metavar="S",
+                   help="wall seconds without an autopilot's HEARTBEAT before its link counts "
+                        "as lost (default 3; a slowed lockstep simulator needs more)")
     p.add_argument("--case")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     p.set_defaults(func=cmd_fleet)
@@ -105,6 +109,8 @@ def cmd_fleet(args) -> int:
         inputs.zenoh_endpoint(ep)
     if args.listen:
         inputs.zenoh_endpoint(args.listen, "--listen")
+    if not (math.isfinite(args.link_timeout) and 0 < args.link_timeout <= 600):
+        raise UsageError(f"--link-timeout: {args.link_timeout:g} must be > 0 and <= 600 s")
     if args.duration is not None and not args.duration > 0:
         raise UsageError("--duration must be > 0")
     secured = {vid: resolve(args.keys, f"vehicle-{vid}", ("vehicle",),
@@ -156,7 +162,7 @@ def cmd_fleet(args) -> int:
             urls[vid], allow_param_set=args.allow_param_set or None,
             tlog_path=f"{args.tlog_dir}/vehicle{vid}.tlog" if args.tlog_dir else None,
             safe_exit=True, auto_arm=True if args.auto_arm else None,
-            command_verifier=secured[vid].verifier if secured[vid] else None, fleet=fleet))
+            link_timeout_s=args.link_timeout, command_verifier=secured[vid].verifier if secured[vid] else None, fleet=fleet))
             for vid in ids]
         stopped["agents"] = agents
         logging.info("fleet: %d vehicles (%s) in one process", len(ids), args.vehicles)

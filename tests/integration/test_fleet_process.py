@@ -22,6 +22,9 @@ ORIGIN = (47.397742, 8.545594, 488.0)
 CFG = "configs/paper-6dof.yaml"
 COMMON = ["--set", "obstacles=[]"]
 DURATION = "120"
+# the lockstep bridge sends HEARTBEAT once a second of *vehicle* time: a loaded host that
+# slows the world below 1/3 real time must not make 3 wall seconds without one a lost link
+LINK_TIMEOUT = ["--link-timeout", "60"]
 
 
 def _final_positions(tlog):
@@ -53,7 +56,7 @@ def test_fleet_process_flies_the_formation_alone_or_beside_an_agent(tmp_path, fl
             [sys.executable, "-m", "swarmctl.cli.main", "fleet", "--config", CFG,
              "--vehicles", ids, "--mavlink-base", f"udpin:127.0.0.1:{{id+{udp - 1}}}",
              "--listen", f"tcp/127.0.0.1:{zenoh_port}", "--allow-param-set", "--auto-arm",
-             "--duration", DURATION, "--tlog-dir", str(tmp_path), *COMMON],
+             "--duration", DURATION, "--tlog-dir", str(tmp_path), *LINK_TIMEOUT, *COMMON],
             stdout=subprocess.DEVNULL, stderr=open(tmp_path / "fleet.log", "w"), env=env))
         for vid in sorted({1, 2, 3} - set(fleet_ids)):
             procs.append(subprocess.Popen(
@@ -61,7 +64,7 @@ def test_fleet_process_flies_the_formation_alone_or_beside_an_agent(tmp_path, fl
                  "--vehicle", str(vid), "--mavlink", f"udpin:127.0.0.1:{udp + vid - 1}",
                  "--zenoh", f"tcp/127.0.0.1:{zenoh_port}", "--allow-param-set", "--auto-arm",
                  "--duration", DURATION, "--tlog", str(tmp_path / f"vehicle{vid}.tlog"),
-                 *COMMON],
+                 *LINK_TIMEOUT, *COMMON],
                 stdout=subprocess.DEVNULL, stderr=open(tmp_path / f"agent{vid}.log", "w"),
                 env=env))
         deadline = time.monotonic() + 500
