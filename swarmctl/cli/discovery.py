@@ -17,13 +17,15 @@ def runtime_dir() -> Path:
     return Path(tempfile.gettempdir()) / f"swarmctl-{os.getuid()}"
 
 
-def write_endpoint_files(swarm: str, endpoint: str, out_dir: Path | None
-                         ) -> tuple[Path | None, Path | None]:
+def write_endpoint_files(swarm: str, endpoint: str, out_dir: Path | None,
+                         vehicles: tuple[int, ...] = ()) -> tuple[Path | None, Path | None]:
     """A per-run pointer ``$TMPDIR/swarmctl-$UID/<swarm>.<pid>.<port>.json`` and
-    ``OUT/zenoh.json``; returns (pointer, out file), None for what could not be written."""
+    ``OUT/zenoh.json`` (with the run's vehicle ids, which operator commands wait for);
+    returns (pointer, out file), None for what could not be written."""
     port = endpoint.rsplit(":", 1)[-1]
     doc = json.dumps({"swarm": swarm, "connect": [endpoint], "pid": os.getpid(),
-                      "out_dir": str(out_dir) if out_dir else None}) + "\n"
+                      "out_dir": str(out_dir) if out_dir else None,
+                      "vehicles": [int(v) for v in vehicles]}) + "\n"
     written = []
     for p in (runtime_dir() / f"{swarm}.{os.getpid()}.{port}.json",
               Path(out_dir) / "zenoh.json" if out_dir else None):
@@ -105,6 +107,22 @@ def resolve(args) -> tuple[str, list[str]]:
     for ep in endpoints:
         inputs.zenoh_endpoint(ep, "--zenoh" if args.zenoh else "endpoint")
     return swarm, endpoints
+
+
+def run_vehicles(args) -> tuple[int, ...]:
+    """The vehicle ids the run's endpoint file lists (``--run-dir``, else the one live run
+    of the swarm; none with ``--zenoh``, or for a file without them)."""
+    if args.zenoh:
+        return ()
+    if args.run_dir:
+        doc = _read_json(Path(args.run_dir) / "zenoh.json")
+    else:
+        runs = [r for r in live_runs() if args.swarm is None or r["swarm"] == args.swarm]
+        doc = runs[0] if len(runs) == 1 else {}
+    ids = doc.get("vehicles")
+    if not isinstance(ids, list):
+        return ()
+    return tuple(v for v in ids if isinstance(v, int) and not isinstance(v, bool) and v > 0)
 
 
 def _check_swarm_name(name: str, what: str) -> None:

@@ -7,7 +7,7 @@ import asyncio
 import time
 
 from . import inputs
-from .discovery import _config, resolve
+from .discovery import _config, resolve, run_vehicles
 from .errors import UsageError
 
 # A repeat: the vehicle is already where the command would take it. Every command
@@ -21,9 +21,14 @@ ALREADY = {"land": ("land", "landed"), "stop": ("land", "landed"), "hold": ("hol
 class Connection:
     """Session + status board of one operator command (``async with``)."""
 
-    def __init__(self, swarm: str, endpoints: list[str], timeout_s: float, security=None):
+    def __init__(self, swarm: str, endpoints: list[str], timeout_s: float, security=None,
+                 expected: tuple[int, ...] = ()):
         self.swarm, self.endpoints, self.timeout_s = swarm, endpoints, timeout_s
         self.security = security          # security.setup.Secured, or None (plain bus)
+        # the vehicles the config (or the run's zenoh.json) names: discovery waits for
+        # each of them, not only for the statuses to settle (under a slow simulation a
+        # vehicle's status can come later than the settle time and be silently skipped)
+        self.expected = tuple(sorted(set(expected)))
         self.session = None
         self.board = None
 
@@ -77,14 +82,19 @@ class Connection:
             await asyncio.to_thread(self.session.close)
 
     async def discover(self, settle_s: float = 0.8) -> list[int]:
-        """Vehicle ids heard; waits for the first status, then until no new one for settle_s."""
+        """Vehicle ids heard; waits for the first status, then until no new one for
+        settle_s, or (with ``expected``) until every expected vehicle is heard or the
+        timeout passes."""
         t_end = time.monotonic() + self.timeout_s
         last_n, last_change = 0, time.monotonic()
         while time.monotonic() < t_end:
             n = len(self.board.statuses)
             if n != last_n:
                 last_n, last_change = n, time.monotonic()
-            if n and time.monotonic() - last_change >= settle_s:
+            if self.expected:
+                if set(self.expected) <= set(self.board.statuses):
+                    break
+            elif n and time.monotonic() - last_change >= settle_s:
                 break
             await asyncio.sleep(0.05)
         if not self.board.statuses:
@@ -103,9 +113,11 @@ class Connection:
         ``precheck(known_ids, board)`` runs after discovery and before anything is sent."""
         from ..bus.commands import new_request_id, request_command
         known = await self.discover()
-        targets = known if not vehicles else vehicles
+        # a broadcast also goes to the expected vehicles not heard: they are sent the
+        # command by id and, silent, reported as "no answer" (exit 1), never skipped
+        targets = sorted(set(known) | set(self.expected)) if not vehicles else vehicles
         for v in targets:
-            if v not in known:
+            if v not in known and v not in self.expected:
                 raise UsageError(f"unknown vehicle {v}: swarm {self.swarm} has "
                                  f"{', '.join(map(str, known))}")
         if precheck is not None:
@@ -178,9 +190,20 @@ def send_command(args, command: str, payload: dict, vehicles=None, precheck=None
     swarm, eps = resolve(args)
 
     async def go():
-        async with Connection(swarm, eps, args.timeout, security_of(args, swarm)) as c:
+        async with Connection(swarm, eps, args.timeout, security_of(args, swarm),
+                              expected_vehicles(args)) as c:
             return await c.command(command, payload, vehicles, precheck)
     return report_replies(command, run_one_line(go()))
+
+
+def expected_vehicles(args) -> tuple[int, ...]:
+    """The vehicle ids an operator command should reach: the --config's vehicles, else
+    those the run's zenoh.json lists (``--run-dir`` or the one live run), else none
+    (then discovery settles on what it hears)."""
+    cfg = _config(args)
+    if cfg is not None:
+        return tuple(v.id for v in cfg.vehicles)
+    return run_vehicles(args)
 
 
 def security_of(args, swarm: str, roles=("operator",)):

@@ -48,3 +48,15 @@ def test_dead_runs_are_forgotten(rundir):
     with pytest.raises(UsageError, match="no running"):
         op.resolve(_args(swarm="alpha"))
     assert not (rt / "alpha.1.2.json").exists()
+
+
+def test_the_runs_vehicles_come_from_its_endpoint_file(rundir):
+    """What operator commands wait for: the vehicle ids `swarmctl run` writes beside
+    its endpoint (--run-dir, or the one live run); none with --zenoh."""
+    out = rundir / "out"
+    op.write_endpoint_files("alpha", "tcp/127.0.0.1:7001", out, (1, 2, 3))
+    assert op.run_vehicles(_args(run_dir=str(out))) == (1, 2, 3)
+    assert op.run_vehicles(_args(swarm="alpha")) == (1, 2, 3)
+    assert op.run_vehicles(_args(swarm="alpha", zenoh=["tcp/h:1"])) == ()
+    (out / "zenoh.json").write_text(json.dumps({"swarm": "alpha", "vehicles": [1, "x", True, -2]}))
+    assert op.run_vehicles(_args(run_dir=str(out))) == (1,)
