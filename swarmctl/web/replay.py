@@ -50,9 +50,13 @@ class Replay:
         self.summary = self._summary()
         self.events, self.bad_event_lines = self._events()
         rec = self.rec
+        mixed = rec.comm_radii_m is not None and any(
+            r != rec.comm_radius_m for r in rec.comm_radii_m)
         self.limits = Limits(rec.min_separation_m, rec.comm_radius_m,
                              rec.obstacle_min_separation_m, rec.eps_m, rec.comm_radius_m,
-                             frozenset(rec.initial_edges), min_height_m=rec.min_height_m)
+                             frozenset(rec.initial_edges), min_height_m=rec.min_height_m,
+                             vehicle_comm_m=tuple(zip(rec.vehicle_ids, rec.comm_radii_m))
+                             if mixed else ())
         self.t_start_s, self.t_end_s = float(rec.t_s[0]), float(rec.t_s[-1])
         self.clock = clock
         self.speed = _speed(speed)
@@ -198,7 +202,9 @@ def _history(rec: Recording, lim: Limits, chunk: int = 64) -> dict:
         ei = np.array([pos[a] for a, _ in rec.initial_edges])
         ej = np.array([pos[b] for _, b in rec.initial_edges])
         d = np.linalg.norm(p[:, ei] - p[:, ej], axis=-1)
-        link = (lim.comm_radius_m - d.max(axis=1)) / lim.comm_radius_m
+        comm = lim.pair_comm_m([a for a, _ in rec.initial_edges],
+                               [b for _, b in rec.initial_edges])      # Delta_ij per edge
+        link = ((comm - d) / comm).min(axis=1)
 
     def col(x, nd):
         return [None if not math.isfinite(v) else round(float(v), nd) for v in x]

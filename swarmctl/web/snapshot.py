@@ -23,8 +23,8 @@ Schema ``swarmctl.live/1`` (JSON-ready: plain dicts, lists, floats, ints, str, b
 
 Links are the edges of the *heard* graph of (6): i-j when i hears j or j hears i
 (``heard`` of the vehicle samples; ``None`` on both sides: by geometry only) and
-delta + eps < ||p_i - p_j|| < Delta - eps. ``margin_m = Delta - d`` and ``margin =
-(Delta - d) / Delta``, the link margin of the health line (``swarmctl.monitor.margins``).
+delta + eps < ||p_i - p_j|| < Delta_ij - eps. ``margin_m = Delta_ij - d`` and ``margin =
+(Delta_ij - d) / Delta_ij``, the link margin of the health line (``swarmctl.monitor.margins``).
 The health values are the monitor's ``health_line`` (one implementation): pass the
 ``line`` you computed, or let this function compute it from the same samples.
 """
@@ -146,12 +146,13 @@ def _links(vs, p: np.ndarray, lim: Limits) -> list[dict]:
     i, j = np.triu_indices(n, k=1)
     heard = hears[i, j] | hears[j, i] | (unknown[i] & unknown[j])
     d = np.linalg.norm(p[i] - p[j], axis=1)
-    band = (d > lim.delta_m + lim.eps_m) & (d < lim.comm_radius_m - lim.eps_m)
-    m = np.flatnonzero(heard & band)
     ids = np.array([s.vehicle_id for s in vs])
+    comm = lim.pair_comm_m(ids[i], ids[j])        # Delta_ij (a mixed fleet's per pair)
+    band = (d > lim.delta_m + lim.eps_m) & (d < comm - lim.eps_m)
+    m = np.flatnonzero(heard & band)
     ia, ib = ids[i[m]], ids[j[m]]
     a, b = np.minimum(ia, ib).tolist(), np.maximum(ia, ib).tolist()
-    big = lim.comm_radius_m
+    big = comm[m]
     dm = d[m]
     return [{"a": x, "b": y, "d_m": e, "margin_m": f, "margin": g, "initial": (x, y) in lim.linked}
             for x, y, e, f, g in zip(a, b, np.round(dm, 3).tolist(),

@@ -21,7 +21,7 @@ class _Clock:
         return self.t
 
 
-def _write_run(out, T=11):
+def _write_run(out, T=11, comm_radii_m=None):
     """Three vehicles; vehicle 2 moves east at 1 m/s from 10 m beside vehicle 1 (t = 0..10 s,
     1 Hz); vehicle 3 stays 30 m north of 1 (Delta = 25: never linked to 1)."""
     t = np.arange(T, dtype=float)
@@ -37,7 +37,7 @@ def _write_run(out, T=11):
         sat_thrust=np.zeros((T, 3), bool), sat_tilt=np.zeros((T, 3), bool),
         lambda2=np.full(T, 0.5), comm_radius_m=25.0, min_separation_m=2.0,
         obstacle_min_separation_m=4.0, eps_m=0.5, desired_m=np.full((3, 3), 12.0),
-        initial_edges=[(1, 2)], wall_time_s=1.0)
+        initial_edges=[(1, 2)], wall_time_s=1.0, comm_radii_m=comm_radii_m)
     out.mkdir(parents=True, exist_ok=True)
     rec.save_npz(out / "timeseries.npz")
     (out / "summary.json").write_text(json.dumps({"case": "unit"}))
@@ -69,6 +69,18 @@ def test_snapshot_at_is_the_recorded_sample_at_or_before(tmp_path):
     assert h["t_s"] == list(np.arange(11.0)) and h["lambda2"][0] == 0.5
     assert h["pair"][4] == pytest.approx((14.0 - 2.0) / 2.0)
     assert h["link"][4] == pytest.approx((25.0 - 14.0) / 25.0)
+
+
+def test_a_mixed_fleets_replay_judges_links_against_Delta_ij(tmp_path):
+    """Vehicle 2's radio reaches 20 m (the others' 25): pair 1-2 at 14 m has the margin
+    (20 - 14)/20 = 0.3, not 0.44, on the map and in the link history; at 10 s (20 m) it is
+    no link of (6)."""
+    _write_run(tmp_path, comm_radii_m=[25.0, 20.0, 25.0])
+    r = Replay(tmp_path, playing=False)
+    s = r.snapshot_at(4.0)
+    assert s["links"][0]["margin"] == pytest.approx(0.3)
+    assert r.snapshot_at(10.0)["links"] == []
+    assert r.history()["link"][4] == pytest.approx((20.0 - 14.0) / 20.0)
 
 
 def test_playback_clock_follows_the_controls(tmp_path):

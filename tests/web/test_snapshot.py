@@ -51,6 +51,23 @@ def test_out_of_band_pairs_are_no_links_even_when_heard():
     assert any(a["key"] == "lambda2" for a in snap["alerts"])
 
 
+def test_a_mixed_fleets_links_are_judged_against_each_pairs_Delta_ij():
+    """Vehicle 3's radio reaches 4.5 m (Delta_3), the others' 10 m: its pairs use
+    Delta_ij = min(Delta_i, Delta_j) = 4.5, band 1.5 < d < 4.0. The 4 m pair 1-3 is no
+    link (under the single Delta it was, with a margin of 6 m); 1-2 keeps 10 - 3 = 7 m."""
+    import dataclasses
+    lim = dataclasses.replace(LIM, vehicle_comm_m=((3, 4.5),))
+    links = {(e["a"], e["b"]): e for e in live_snapshot(t_s=2.0, vehicles=_three(),
+                                                          limits=lim)["links"]}
+    assert set(links) == {(1, 2)} and links[(1, 2)]["margin_m"] == pytest.approx(7.0)
+    vs = _three()
+    vs[2] = VehicleSample(3, (0.0, 3.5, 10.0), (0.0, 0.0, 0.0), frozenset())
+    links = {(e["a"], e["b"]): e for e in live_snapshot(t_s=2.0, vehicles=vs,
+                                                          limits=lim)["links"]}
+    assert links[(1, 3)]["margin_m"] == pytest.approx(1.0)          # 4.5 - 3.5
+    assert links[(1, 3)]["margin"] == pytest.approx(1.0 / 4.5, abs=1e-4)
+
+
 def test_health_values_from_independent_numbers():
     """lambda2 of the path 2-1-3 (two edges, unit weights) is 1; the closest pair is
     1-2 at 3 m, margin (3 - 1)/1 = 2; the obstacle (radius 1 at (0, -5)) is 5 - 1 = 4 m
