@@ -56,8 +56,9 @@ def config_for(n: int, path: Path) -> dict:
 def publisher(cfg_path: str, port: int, seconds: float, reconfiguring: bool) -> None:
     """The N agents' publications, paced on wall time (run in a child process)."""
     from swarmctl import config
-    from swarmctl.bus import codec
-    from swarmctl.bus.codec import VehicleState, VehicleStatus
+    from swarmctl.bus import codec, records
+    from swarmctl.bus.codec import VehicleState
+    from swarmctl.bus.records import VehicleStatus
     from swarmctl.bus.session import local_peer_spec, open_session, state_key, status_key
     import zenoh
 
@@ -96,7 +97,7 @@ def publisher(cfg_path: str, port: int, seconds: float, reconfiguring: bool) -> 
         if now >= next_status:
             next_status += 1.0 / status_hz
             for k, v in enumerate(ids):
-                tpub[v].put(codec.encode_status(VehicleStatus(
+                tpub[v].put(records.encode_status(VehicleStatus(
                     vehicle_id=v, state="formation", t_s=t, flavour="px4", mode="OFFBOARD",
                     armed=True, neighbours_heard=len(heard[v]),
                     position_enu_m=tuple(p0[k] + off), speed_mps=0.2,

@@ -15,10 +15,11 @@ import time
 import numpy as np
 
 from ..bus.cells import CellGrid
-from ..bus.codec import FLAG_READY, VehicleStatus
+from ..bus.codec import FLAG_READY
+from ..bus.records import VehicleStatus
 from ..bus.filters import LinkParams, NeighbourParams, plausibility_from_config
 from ..aio import wait_any
-from ..bus.codec import CommandRequest
+from ..bus.records import CommandRequest
 from ..bus.commands import serve_commands
 from ..bus.neighbours import NeighbourBus
 from ..config import G_MPS2, ScenarioCfg

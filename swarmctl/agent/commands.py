@@ -24,7 +24,7 @@ import json
 import math
 import re
 
-from ..bus.codec import CommandReply, CommandRequest
+from ..bus.records import CommandReply, CommandRequest
 from ..link.errors import VehicleLinkError
 from . import ground, reconfigure
 from .lifecycle import Event, Phase

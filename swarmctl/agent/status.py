@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from ..bus.codec import VehicleStatus
+from ..bus.records import VehicleStatus
 from ..frames import rot_to_euler_zyx
 
 RECENT_EVENTS = 8         # events per status line (an observer at 2 Hz misses none below 16/s)

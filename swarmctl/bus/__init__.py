@@ -1,6 +1,7 @@
 """Neighbour bus: Zenoh session, payload codec, range-based dropout.
 
-* ``codec``      compact binary states, JSON status/health/commands, validation
+* ``codec``      compact binary states, validation, ``ReplayGuard``
+* ``records``    JSON status/health/commands, validation
 * ``session``    Zenoh config builder, key expressions, router helper
 * ``filters``    pure receive pipeline: range dropout, loss/latency, expiry
 * ``neighbours`` ``NeighbourBus`` (what an agent uses), ``ObstaclePublisher``

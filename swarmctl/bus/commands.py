@@ -27,8 +27,9 @@ from typing import Any, Awaitable, Callable, Union
 
 import zenoh
 
-from . import codec
-from .codec import CommandReply, CommandRequest, DecodeError
+from . import records
+from .codec import DecodeError
+from .records import CommandReply, CommandRequest
 from .session import cmd_key, target_cmd_key
 
 Handler = Callable[[CommandRequest], Union[CommandReply, Awaitable[CommandReply]]]
@@ -267,7 +268,7 @@ def serve_commands(session: zenoh.Session, swarm: str, handler: Handler, *,
 
     def finish(query: zenoh.Query, key: str, rep: CommandReply) -> None:
         try:
-            query.reply(key, codec.encode_reply(rep))
+            query.reply(key, records.encode_reply(rep))
         except Exception:
             pass  # querier gone / session closed: nothing else to do
 
@@ -288,7 +289,7 @@ def serve_commands(session: zenoh.Session, swarm: str, handler: Handler, *,
                 finish(query, key, CommandReply(False, f"refused: {e}", command, "", target))
                 return
         try:
-            req = codec.decode_command(data)
+            req = records.decode_command(data)
             if sender is not None:
                 req = dataclasses.replace(req, sender=sender)
         except DecodeError as e:
@@ -417,7 +418,7 @@ async def request(session: zenoh.Session, key: str, payload: bytes, timeout_s: f
     for ok, err in raw:
         if ok is not None:
             try:
-                replies.append(codec.decode_reply(ok))
+                replies.append(records.decode_reply(ok))
             except DecodeError as e:
                 errors.append(f"undecodable reply: {e}")
         else:
@@ -445,7 +446,7 @@ async def request_command(session: zenoh.Session, swarm: str, target: int | str,
     key = cmd_key(swarm, target, command)
     req = CommandRequest(command, request_id or new_request_id(), dict(args or {}),
                          **({"sender": signer.identity} if signer is not None else {}))
-    payload = codec.encode_command(req)
+    payload = records.encode_command(req)
     if signer is not None:
         payload = signer.sign(key, payload)
     return await request(session, key, payload, timeout_s)

@@ -14,8 +14,9 @@ from collections import Counter
 
 import zenoh
 
-from . import codec
-from .codec import DecodeError, DropReason, SwarmHealth, VehicleStatus
+from . import records
+from .codec import DecodeError, DropReason
+from .records import SwarmHealth, VehicleStatus
 from .filters import Clock, MonotonicClock
 from .neighbours import threadsafe_sink
 from .session import all_status_key, health_key, parse_key
@@ -61,10 +62,10 @@ class StatusBoard:
             if pk is None or pk.swarm != self.swarm or pk.kind not in ("status", "health"):
                 raise DecodeError(DropReason.BAD_KEY)
             if pk.kind == "status":
-                st = codec.decode_status(data, expected_id=int(pk.ident))
+                st = records.decode_status(data, expected_id=int(pk.ident))
                 self.statuses[st.vehicle_id] = (st, self.clock.now_s())
             else:
-                self.health = (codec.decode_health(data), self.clock.now_s())
+                self.health = (records.decode_health(data), self.clock.now_s())
         except DecodeError as e:
             self.dropped[e.reason] += 1
             return e.reason
@@ -79,7 +80,7 @@ class HealthPublisher:
                                               congestion_control=zenoh.CongestionControl.DROP)
 
     def publish(self, health: SwarmHealth) -> None:
-        self._pub.put(codec.encode_health(health))
+        self._pub.put(records.encode_health(health))
 
     def close(self) -> None:
         try:

@@ -42,9 +42,10 @@ from typing import Callable
 import zenoh
 
 from ..aio import cancel_and_wait
-from . import codec
+from . import codec, records
 from .cells import Cell, CellGrid, CellSet
-from .codec import ObstacleState, VehicleState, VehicleStatus
+from .codec import ObstacleState, VehicleState
+from .records import VehicleStatus
 from .filters import (BusCounters, Clock, HeardObstacle, HeardState, MonotonicClock,
                       NeighbourParams, NeighbourTable)
 from .session import (all_cell_states_key, all_obstacles_key, all_states_key, cell_state_key,
@@ -314,7 +315,7 @@ class NeighbourBus:
         if self.session_lost:
             return
         try:
-            self._status_pub.put(codec.encode_status(status))
+            self._status_pub.put(records.encode_status(status))
         except zenoh.ZError as exc:
             self._session_gone(exc)
 

@@ -5,7 +5,7 @@ import asyncio
 import json
 import time
 
-from ..bus.codec import SwarmHealth, VehicleStatus
+from ..bus.records import SwarmHealth, VehicleStatus
 from ..monitor import HealthLine, Limits, alerts, health_extra
 
 

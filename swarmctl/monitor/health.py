@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..bus.codec import SwarmHealth
+from ..bus.records import SwarmHealth
 from ..control import graph
 from ..domain.model import initial_edge_ids
 

@@ -29,8 +29,9 @@ from typing import Callable
 import numpy as np
 import zenoh
 
-from ..bus import codec
-from ..bus.codec import DecodeError, DropReason, ObstacleState, VehicleState, VehicleStatus
+from ..bus import codec, records
+from ..bus.codec import DecodeError, DropReason, ObstacleState, VehicleState
+from ..bus.records import VehicleStatus
 from ..bus.session import all_obstacles_key, all_status_key, every_state_key, parse_key
 from .health import FLOOR_PHASES, ObstacleSample, VehicleSample
 
@@ -143,7 +144,7 @@ class BusObserver:
                     raise DecodeError(DropReason.TIME_BACKWARDS)
                 seen.state, seen.state_at = st, now
             elif kind == "status":
-                st = codec.decode_status(data, expected_id=int(ident))
+                st = records.decode_status(data, expected_id=int(ident))
                 seen = self._seen(st.vehicle_id, events, now)
                 self._status_events(seen, st, events)
                 seen.status, seen.status_at = st, now

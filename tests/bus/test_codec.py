@@ -6,7 +6,7 @@ import struct
 
 import pytest
 
-from swarmctl.bus import codec
+from swarmctl.bus import codec, records
 from swarmctl.bus.codec import DropReason, ObstacleState, VehicleState
 from swarmctl.bus.filters import ManualClock, NeighbourParams, NeighbourTable
 from swarmctl.bus.session import obstacle_key, state_key
@@ -36,14 +36,14 @@ def test_obstacle_round_trip():
 
 
 def test_json_round_trips():
-    s = codec.VehicleStatus(7, "flying", 3.0, "px4", "OFFBOARD", True, 2, 0.02, 0.1, "ok")
-    assert codec.decode_status(codec.encode_status(s), expected_id=7) == s
-    h = codec.SwarmHealth(3.0, 5, 4, 0.8, 12.0, None, True, "one vehicle lost")
-    assert codec.decode_health(codec.encode_health(h)) == h
-    r = codec.CommandRequest("takeoff", "abc123", {"alt_m": 30.0})
-    assert codec.decode_command(codec.encode_command(r)) == r
-    rep = codec.CommandReply(False, "not armed", "takeoff", "abc123", 7, {"x": 1})
-    assert codec.decode_reply(codec.encode_reply(rep)) == rep
+    s = records.VehicleStatus(7, "flying", 3.0, "px4", "OFFBOARD", True, 2, 0.02, 0.1, "ok")
+    assert records.decode_status(records.encode_status(s), expected_id=7) == s
+    h = records.SwarmHealth(3.0, 5, 4, 0.8, 12.0, None, True, "one vehicle lost")
+    assert records.decode_health(records.encode_health(h)) == h
+    r = records.CommandRequest("takeoff", "abc123", {"alt_m": 30.0})
+    assert records.decode_command(records.encode_command(r)) == r
+    rep = records.CommandReply(False, "not armed", "takeoff", "abc123", 7, {"x": 1})
+    assert records.decode_reply(records.encode_reply(rep)) == rep
 
 
 @pytest.mark.parametrize("bad, reason", [
@@ -59,14 +59,14 @@ def test_json_round_trips():
 ])
 def test_json_malformed(bad, reason):
     with pytest.raises(codec.DecodeError) as e:
-        codec.decode_status(bad)
+        records.decode_status(bad)
     assert e.value.reason == reason
 
 
 def test_status_id_must_match_key():
-    s = codec.VehicleStatus(7, "idle", 1.0)
+    s = records.VehicleStatus(7, "idle", 1.0)
     with pytest.raises(codec.DecodeError) as e:
-        codec.decode_status(codec.encode_status(s), expected_id=8)
+        records.decode_status(records.encode_status(s), expected_id=8)
     assert e.value.reason == DropReason.ID_MISMATCH
 
 

@@ -8,9 +8,9 @@ import struct
 
 import pytest
 
-from swarmctl.bus import codec
-from swarmctl.bus.codec import (DecodeError, DropReason as R, ObstacleState, ReplayGuard,
-                                VehicleState, VehicleStatus)
+from swarmctl.bus import codec, records
+from swarmctl.bus.codec import DecodeError, DropReason as R, ObstacleState, ReplayGuard, VehicleState
+from swarmctl.bus.records import VehicleStatus
 
 ZERO = (0.0, 0.0, 0.0)
 
@@ -143,7 +143,7 @@ def test_replay_guard_seq_time_and_forgetting():
 
 
 def _status_dict(**kw):
-    d = json.loads(codec.encode_status(VehicleStatus(2, "formation", 1.0)))
+    d = json.loads(records.encode_status(VehicleStatus(2, "formation", 1.0)))
     d.update(kw)
     return json.dumps(d).encode()
 
@@ -198,68 +198,68 @@ BAD = [("vehicle_id", -1), ("vehicle_id", True), ("vehicle_id", 1.0), ("state", 
 
 
 def test_every_status_field_at_its_edges_is_accepted():
-    st = codec.decode_status(_status_dict(**GOOD))
+    st = records.decode_status(_status_dict(**GOOD))
     assert st.position_enu_m == (1.0, 2.0, 3.0) and st.recent_events[0]["text"] == "x" * 1024
     assert st.vehicle_id == 0 and st.operator_obstacles[1]["radius_m"] == 1e4
     ok = {**GOOD, "link_ages_s": {str(k): 0.0 for k in range(1024)},
           "desired_m": {"1234567890": 1e-9}, "recent_events": None,
           "operator_obstacles": [{"id": "a", "p_enu_m": [0, 0, 0], "radius_m": 1}] * 64,
           "link_rejected": {f"k{i}": 0 for i in range(64)}}
-    assert codec.decode_status(_status_dict(**ok)).recent_events is None
+    assert records.decode_status(_status_dict(**ok)).recent_events is None
 
 
 @pytest.mark.parametrize("field,value", BAD, ids=[f"{f}={str(v)[:20]}" for f, v in BAD])
 def test_a_bad_status_field_is_dropped_and_named(field, value):
-    assert _reason(codec.decode_status, _status_dict(**{field: value})) == (R.BAD_FIELD, field)
+    assert _reason(records.decode_status, _status_dict(**{field: value})) == (R.BAD_FIELD, field)
 
 
 def test_status_json_envelope():
     good = _status_dict()
-    assert codec.decode_status(good, 2).vehicle_id == 2
-    assert _reason(codec.decode_status, good, 5) == (R.ID_MISMATCH, "2 on key of 5")
+    assert records.decode_status(good, 2).vehicle_id == 2
+    assert _reason(records.decode_status, good, 5) == (R.ID_MISMATCH, "2 on key of 5")
     d = json.loads(good)
-    assert _reason(codec.decode_status, json.dumps({**d, "schema": "swarmctl.health"}).encode()) \
+    assert _reason(records.decode_status, json.dumps({**d, "schema": "swarmctl.health"}).encode()) \
         == (R.BAD_SCHEMA, "expected swarmctl.status")
-    assert _reason(codec.decode_status, json.dumps({**d, "version": 2}).encode())[0] == R.BAD_VERSION
+    assert _reason(records.decode_status, json.dumps({**d, "version": 2}).encode())[0] == R.BAD_VERSION
     no_version = {k: v for k, v in d.items() if k != "version"}
-    assert _reason(codec.decode_status, json.dumps(no_version).encode())[0] == R.BAD_VERSION
-    assert _reason(codec.decode_status, b"[1]") == (R.BAD_JSON, "not an object")
-    assert _reason(codec.decode_status, good.replace(b'"t_s": 1.0', b'"t_s": NaN'))[0] == R.BAD_JSON
-    assert _reason(codec.decode_status, good.replace(b'"t_s": 1.0', b'"t_s": Infinity'))[0] == \
+    assert _reason(records.decode_status, json.dumps(no_version).encode())[0] == R.BAD_VERSION
+    assert _reason(records.decode_status, b"[1]") == (R.BAD_JSON, "not an object")
+    assert _reason(records.decode_status, good.replace(b'"t_s": 1.0', b'"t_s": NaN'))[0] == R.BAD_JSON
+    assert _reason(records.decode_status, good.replace(b'"t_s": 1.0', b'"t_s": Infinity'))[0] == \
         R.BAD_JSON
-    assert _reason(codec.decode_status, b"\xff")[0] == R.BAD_JSON
+    assert _reason(records.decode_status, b"\xff")[0] == R.BAD_JSON
     big = b" " * (codec.JSON_MAX_BYTES + 1 - len(good)) + good
-    assert _reason(codec.decode_status, big) == (R.BAD_LENGTH, f"{codec.JSON_MAX_BYTES + 1} bytes")
-    assert codec.decode_status(big[1:]).vehicle_id == 2                   # exactly the limit
+    assert _reason(records.decode_status, big) == (R.BAD_LENGTH, f"{codec.JSON_MAX_BYTES + 1} bytes")
+    assert records.decode_status(big[1:]).vehicle_id == 2                   # exactly the limit
     missing = {k: v for k, v in d.items() if k != "state"}
-    assert _reason(codec.decode_status, json.dumps(missing).encode())[0] == R.BAD_FIELD
-    assert codec.decode_status(json.dumps({**d, "future_field": 1}).encode()).state == "formation"
-    enc = codec.encode_status(VehicleStatus(1, "hold", 2.0))
+    assert _reason(records.decode_status, json.dumps(missing).encode())[0] == R.BAD_FIELD
+    assert records.decode_status(json.dumps({**d, "future_field": 1}).encode()).state == "formation"
+    enc = records.encode_status(VehicleStatus(1, "hold", 2.0))
     assert enc.startswith(b'{"schema":"swarmctl.status","version":1,') and b" " not in enc
     with pytest.raises(ValueError):
-        codec.encode_status(VehicleStatus(1, "hold", math.nan))          # never NaN on the bus
+        records.encode_status(VehicleStatus(1, "hold", math.nan))          # never NaN on the bus
 
 
 def test_health_command_and_reply_field_rules():
-    h = codec.SwarmHealth(1.0, 3, 2, lambda2=None, connected=False, text="t")
-    assert codec.decode_health(codec.encode_health(h)) == h
-    d = json.loads(codec.encode_health(h))
+    h = records.SwarmHealth(1.0, 3, 2, lambda2=None, connected=False, text="t")
+    assert records.decode_health(records.encode_health(h)) == h
+    d = json.loads(records.encode_health(h))
     for field, value in (("vehicles_total", -1), ("lambda2", "x"), ("connected", 0),
                          ("t_s", None), ("vehicles_ok", 1.5), ("text", 1)):
         bad = json.dumps({**d, field: value}).encode()
-        assert _reason(codec.decode_health, bad) == (R.BAD_FIELD, field)
-    req = codec.CommandRequest("land", "r1", {"a": 1}, "op")
-    assert codec.decode_command(codec.encode_command(req)) == req
-    d = json.loads(codec.encode_command(req))
+        assert _reason(records.decode_health, bad) == (R.BAD_FIELD, field)
+    req = records.CommandRequest("land", "r1", {"a": 1}, "op")
+    assert records.decode_command(records.encode_command(req)) == req
+    d = json.loads(records.encode_command(req))
     for field, value in (("command", ""), ("command", "a b"), ("request_id", "a b"),
                          ("args", []), ("sender", None)):
-        assert _reason(codec.decode_command, json.dumps({**d, field: value}).encode()) == (
+        assert _reason(records.decode_command, json.dumps({**d, field: value}).encode()) == (
             R.BAD_FIELD, field)
-    rep = codec.CommandReply(True, "ok", "land", "r1", 3)
-    assert codec.decode_reply(codec.encode_reply(rep)) == rep
-    d = json.loads(codec.encode_reply(rep))
+    rep = records.CommandReply(True, "ok", "land", "r1", 3)
+    assert records.decode_reply(records.encode_reply(rep)) == rep
+    d = json.loads(records.encode_reply(rep))
     for field, value in (("accepted", "yes"), ("reason", 5), ("target", "a b"), ("target", -1)):
-        assert _reason(codec.decode_reply, json.dumps({**d, field: value}).encode()) == (
+        assert _reason(records.decode_reply, json.dumps({**d, field: value}).encode()) == (
             R.BAD_FIELD, field)
 
 
@@ -271,29 +271,29 @@ def test_edges_the_first_pass_left_open():
             "desired_m": {str(k): 1.0 for k in range(1024)},
             "recent_events": [{"n": 0, "t_s": 1.0, "kind": "k", "text": ""}] * 16,
             "safety_active_fraction": 1.0, "hover_estimate": 0.0}
-    st = codec.decode_status(_status_dict(**edge))
+    st = records.decode_status(_status_dict(**edge))
     assert len(st.desired_m) == 1024 and len(st.recent_events) == 16
     # a missing optional field does not end the checks of the fields after it
     d = json.loads(_status_dict(mode=5))
     del d["flavour"]
-    assert _reason(codec.decode_status, json.dumps(d).encode()) == (R.BAD_FIELD, "mode")
+    assert _reason(records.decode_status, json.dumps(d).encode()) == (R.BAD_FIELD, "mode")
     # the dataclass' own refusal is the detail (cut at 80 characters)
     d = json.loads(_status_dict())
     for k in ("vehicle_id", "state", "t_s"):
         del d[k]
-    why, detail = _reason(codec.decode_status, json.dumps(d).encode())
+    why, detail = _reason(records.decode_status, json.dumps(d).encode())
     assert why == R.BAD_FIELD and len(detail) == 80 and detail.startswith("VehicleStatus.__init__")
-    why, detail = _reason(codec.decode_status, b'{"t_s": NaN}')
+    why, detail = _reason(records.decode_status, b'{"t_s": NaN}')
     assert (why, detail) == (R.BAD_JSON, "NaN")
     long_error = b"{" + b" " * 9998 + b"x"          # column 10000: an 82-character message
-    why, detail = _reason(codec.decode_status, long_error)
+    why, detail = _reason(records.decode_status, long_error)
     assert why == R.BAD_JSON and detail == (
         "Expecting property name enclosed in double quotes: line 1 column 10000 (char 9999)")[:80]
-    h = json.loads(codec.encode_health(codec.SwarmHealth(1.0, 3, 3)))
-    assert _reason(codec.decode_health, json.dumps({**h, "min_obstacle_separation_m": "x"}).encode()
+    h = json.loads(records.encode_health(records.SwarmHealth(1.0, 3, 3)))
+    assert _reason(records.decode_health, json.dumps({**h, "min_obstacle_separation_m": "x"}).encode()
                    ) == (R.BAD_FIELD, "min_obstacle_separation_m")
-    rep = json.loads(codec.encode_reply(codec.CommandReply(True, "ok", "land", "r", 3)))
-    assert codec.decode_reply(json.dumps({**rep, "target": "monitor"}).encode()).target == "monitor"
+    rep = json.loads(records.encode_reply(records.CommandReply(True, "ok", "land", "r", 3)))
+    assert records.decode_reply(json.dumps({**rep, "target": "monitor"}).encode()).target == "monitor"
     with pytest.raises(ValueError, match=r"^seq must fit u32$"):
         codec.encode_obstacle_state(_obstacle(seq=-1))
     assert codec.decode_obstacle_state(codec.encode_obstacle_state(_obstacle(seq=0))).seq == 0

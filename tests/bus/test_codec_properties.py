@@ -13,8 +13,9 @@ import struct
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from swarmctl.bus import codec
-from swarmctl.bus.codec import (CommandRequest, DecodeError, ObstacleState, VehicleState)
+from swarmctl.bus import codec, records
+from swarmctl.bus.codec import DecodeError, ObstacleState, VehicleState
+from swarmctl.bus.records import CommandRequest
 
 # a shared 2-core CI: 100 examples a property, no per-example deadline
 fast = settings(deadline=None, max_examples=100, suppress_health_check=[HealthCheck.too_slow])
@@ -78,8 +79,8 @@ def test_an_invalid_vehicle_state_is_refused_by_the_sender(s):
 
 
 def _decoders():
-    return [codec.decode_vehicle_state, codec.decode_obstacle_state, codec.decode_status,
-            codec.decode_health, codec.decode_command, codec.decode_reply]
+    return [codec.decode_vehicle_state, codec.decode_obstacle_state, records.decode_status,
+            records.decode_health, records.decode_command, records.decode_reply]
 
 
 def _reencode(rec):
@@ -128,7 +129,7 @@ word = st.text(ID_CHARS + ".:", max_size=64)
 @given(st.builds(CommandRequest, st.text(ID_CHARS + ".:", min_size=1, max_size=64), word,
                  st.dictionaries(st.text(max_size=8), json_value, max_size=5), word))
 def test_command_request_round_trips(req):
-    assert codec.decode_command(codec.encode_command(req)) == req
+    assert records.decode_command(records.encode_command(req)) == req
 
 
 @fast
@@ -141,7 +142,7 @@ def test_any_json_object_is_a_command_or_a_decode_error(d):
     except ValueError:
         return
     try:
-        req = codec.decode_command(raw)
+        req = records.decode_command(raw)
     except DecodeError as e:
         assert e.reason
     else:

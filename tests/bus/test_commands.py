@@ -6,8 +6,8 @@ import asyncio
 
 import pytest
 
-from swarmctl.bus import codec
-from swarmctl.bus.codec import CommandReply, CommandRequest
+from swarmctl.bus import records
+from swarmctl.bus.records import CommandReply, CommandRequest
 from swarmctl.bus.commands import request, request_command, serve_commands
 from swarmctl.bus.session import cmd_key
 
@@ -74,11 +74,11 @@ def test_accept_refuse_fanout_and_errors(mesh3):
             assert not bad.accepted and bad.replies[0].reason.startswith("bad request")
 
             odd = await request(operator, "swarmctl/cmd1/cmd/3/x.y",
-                                codec.encode_command(CommandRequest("x.y")), 2.0)
+                                records.encode_command(CommandRequest("x.y")), 2.0)
             assert not odd.accepted and odd.replies[0].reason.startswith("command in payload")
 
             mismatch = await request(operator, cmd_key("cmd1", 3, "takeoff"),
-                                     codec.encode_command(CommandRequest("land")), 2.0)
+                                     records.encode_command(CommandRequest("land")), 2.0)
             assert "does not match" in mismatch.replies[0].reason
 
     run(main(), timeout_s=30.0)

@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from swarmctl.bus import codec, session as S
+from swarmctl.bus import codec, records, session as S
 from swarmctl.bus.filters import NeighbourParams
 from swarmctl.bus.monitor import HealthPublisher, StatusBoard
 from swarmctl.bus.neighbours import NeighbourBus
@@ -81,13 +81,13 @@ def test_status_board_keeps_latest_and_drops_spoofed(mesh3):
             hp = HealthPublisher(b, "mon1")
             try:
                 def pub():
-                    bus.publish_status(codec.VehicleStatus(5, "flying", 1.0, "sim", "OFFBOARD", True))
-                    hp.publish(codec.SwarmHealth(1.0, 3, 3, 0.7))
+                    bus.publish_status(records.VehicleStatus(5, "flying", 1.0, "sim", "OFFBOARD", True))
+                    hp.publish(records.SwarmHealth(1.0, 3, 3, 0.7))
 
                 await until(lambda: 5 in board.statuses and board.health is not None, action=pub)
                 assert board.statuses[5][0].mode == "OFFBOARD"
                 assert board.health[0].lambda2 == 0.7
-                spoof = codec.encode_status(codec.VehicleStatus(6, "idle", 1.0))
+                spoof = records.encode_status(records.VehicleStatus(6, "idle", 1.0))
                 assert board.ingest(S.status_key("mon1", 5), spoof) == codec.DropReason.ID_MISMATCH
                 assert board.ingest(S.status_key("mon1", 5), b"{") == codec.DropReason.BAD_JSON
                 assert board.statuses[5][0].vehicle_id == 5

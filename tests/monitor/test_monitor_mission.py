@@ -27,8 +27,9 @@ from swarmctl.agent.commands import handle_command
 from swarmctl.agent.controller import AgentController
 from swarmctl.agent.lifecycle import Phase
 from swarmctl.agent.status import reference_fields
-from swarmctl.bus import codec
-from swarmctl.bus.codec import VehicleState, VehicleStatus
+from swarmctl.bus import codec, records
+from swarmctl.bus.codec import VehicleState
+from swarmctl.bus.records import VehicleStatus
 from swarmctl.bus.commands import request_command, serve_commands
 from swarmctl.bus.session import (free_tcp_port, local_peer_spec, open_session, state_key,
                                   status_key)
@@ -104,7 +105,7 @@ async def _scenario(tmp_path):
                 sa.put(state_key(SWARM, a.vehicle_id), codec.encode_vehicle_state(
                     VehicleState(a.vehicle_id, seq, t_pub, tuple(p), (0.0, 0.0, 0.0))))
                 if time.monotonic() >= next_status:
-                    sa.put(status_key(SWARM, a.vehicle_id), codec.encode_status(VehicleStatus(
+                    sa.put(status_key(SWARM, a.vehicle_id), records.encode_status(VehicleStatus(
                         vehicle_id=a.vehicle_id, state="formation", t_s=t_pub,
                         position_enu_m=tuple(p), **reference_fields(ctl))))
             if time.monotonic() >= next_status:
@@ -177,7 +178,7 @@ def test_monitor_tracking_error_matches_the_vehicles_positions_after_a_route_com
 def test_the_published_health_line_carries_the_mission_to_swarmctl_watch():
     """The health line on the bus carries the mission sample; `swarmctl watch` prints the
     route flown of its length and the centroid's distance to r(t) (3-4-0 m off r(t): 5 m)."""
-    from swarmctl.bus.codec import decode_health, encode_health
+    from swarmctl.bus.records import decode_health, encode_health
     from swarmctl.cli.operator_view import health_text, health_view
     from swarmctl.control.reference import Route
     from swarmctl.monitor import Limits, MonitorCore, VehicleSample, to_swarm_health

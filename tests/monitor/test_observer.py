@@ -6,8 +6,9 @@ The observer's clock is a hand-moved one, so ages and silence are exact."""
 import asyncio
 import time
 
-from swarmctl.bus import codec
-from swarmctl.bus.codec import ObstacleState, VehicleState, VehicleStatus
+from swarmctl.bus import codec, records
+from swarmctl.bus.codec import ObstacleState, VehicleState
+from swarmctl.bus.records import VehicleStatus
 from swarmctl.bus.session import (cell_state_key, free_tcp_port, local_peer_spec, obstacle_key,
                                   open_session, state_key, status_key)
 from swarmctl.monitor.observer import BusObserver
@@ -47,7 +48,7 @@ async def _scenario():
             put(state_key(SWARM, 3), codec.encode_vehicle_state(      # spoofed: 2 on 3's key
                 VehicleState(2, 0, 12.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))))
             put(state_key(SWARM, 2).replace("state", "status"), b"not json")
-            put(status_key(SWARM, 1), codec.encode_status(_status(
+            put(status_key(SWARM, 1), records.encode_status(_status(
                 1, 2, link_ages_s={"2": 0.1}, height_above_home_m=20.0, hover_estimate=0.51,
                 operator_obstacles=[{"id": "box", "p_enu_m": [0.0, -10.0, 20.0],
                                      "v_enu_mps": [0.0, 2.0, 0.0], "radius_m": 1.0}],
@@ -65,15 +66,15 @@ async def _scenario():
             obstacles = {o.obstacle_id: o for o in obs.obstacle_samples()}
             details, desired = obs.details(), obs.desired_m()
             # vehicle 1's next status: events 0-1 again (seen), 2-3 new
-            put(status_key(SWARM, 1), codec.encode_status(_status(1, 4, link_ages_s={"2": 0.1})))
+            put(status_key(SWARM, 1), records.encode_status(_status(1, 4, link_ages_s={"2": 0.1})))
             # 12 events later: 3 of them fell out of the last 8 the status carries
-            put(status_key(SWARM, 2), codec.encode_status(_status(2, 1)))
+            put(status_key(SWARM, 2), records.encode_status(_status(2, 1)))
             again = []
             t_end = time.monotonic() + 10
             while len(again) < 3 and time.monotonic() < t_end:
                 await asyncio.sleep(0.05)
                 again += obs.drain()
-            put(status_key(SWARM, 2), codec.encode_status(_status(2, 12)))
+            put(status_key(SWARM, 2), records.encode_status(_status(2, 12)))
             gap = []
             t_end = time.monotonic() + 10
             while len(gap) < 9 and time.monotonic() < t_end:

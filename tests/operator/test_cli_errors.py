@@ -15,8 +15,8 @@ import zenoh
 
 from swarmctl import config
 from swarmctl import monitor as mon
-from swarmctl.bus import codec
-from swarmctl.bus.codec import CommandReply, VehicleStatus
+from swarmctl.bus import records
+from swarmctl.bus.records import CommandReply, VehicleStatus
 from swarmctl.bus.session import SessionSpec, free_tcp_port, open_session
 
 pytestmark = pytest.mark.integration
@@ -44,10 +44,10 @@ class StandIn:
         key = str(query.key_expr)
         with self.lock:
             self.queries.append(key)
-        req = codec.decode_command(query.payload.to_bytes())
+        req = records.decode_command(query.payload.to_bytes())
         target, command = key.split("/")[-2:]
         for vid in (START if target == "*" else [int(target)]):
-            query.reply(f"swarmctl/{self.swarm}/cmd/{vid}/{command}", codec.encode_reply(
+            query.reply(f"swarmctl/{self.swarm}/cmd/{vid}/{command}", records.encode_reply(
                 CommandReply(True, "ok", command, req.request_id, vid)))
 
     def _publish(self) -> None:
@@ -55,14 +55,14 @@ class StandIn:
         lim = mon.Limits(5.0, 50.0, HEALTH_DELTA_O_M, 0.1, 50.0)
         line = mon.health_line(10.0, [mon.VehicleSample(v, tuple(p)) for v, p in START.items()],
                                [], lim)
-        health = codec.encode_health(mon.to_swarm_health(line, lim, ()))
+        health = records.encode_health(mon.to_swarm_health(line, lim, ()))
         while not self.stop.is_set() and time.monotonic() < t_end:
             self.session.put(f"swarmctl/{self.swarm}/health", health)
             for vid, p in START.items():
                 st = VehicleStatus(vid, "formation", 10.0, "px4", "OFFBOARD", True, 2, 0.0, 0.0,
                                    position_enu_m=tuple(p))
                 self.session.put(f"swarmctl/{self.swarm}/vehicles/{vid}/status",
-                                 codec.encode_status(st))
+                                 records.encode_status(st))
             self.stop.wait(0.2)
 
     def sent(self) -> list[str]:
@@ -177,7 +177,7 @@ def test_agents_refuse_malformed_args_from_any_client_before_their_handler():
     argument rules at the agent: refused as a bad request, the handler never runs."""
     import asyncio
 
-    from swarmctl.bus.codec import CommandRequest
+    from swarmctl.bus.records import CommandRequest
     from swarmctl.bus.commands import CommandArgsError, request, request_command, serve_commands
     from swarmctl.bus.keys import cmd_key
 
@@ -193,7 +193,7 @@ def test_agents_refuse_malformed_args_from_any_client_before_their_handler():
                 bad = CommandRequest("formation_set", "r1", {"distance_m": 30, "duration_s": 0})
                 for _ in range(50):             # until the queryable is reachable
                     out = await request(client, cmd_key(swarm, 1, "formation_set"),
-                                        codec.encode_command(bad), timeout_s=1.0)
+                                        records.encode_command(bad), timeout_s=1.0)
                     if out.replies:
                         break
                     await asyncio.sleep(0.1)

@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from swarmctl.bus.codec import CommandReply, VehicleStatus, encode_status
+from swarmctl.bus.records import CommandReply, VehicleStatus, encode_status
 from swarmctl.bus.commands import serve_commands
 from swarmctl.bus.keys import status_key
 from swarmctl.bus.session import SessionSpec, local_endpoint, open_session

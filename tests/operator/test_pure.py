@@ -14,8 +14,8 @@ from swarmctl.agent.commands import handle_command
 from swarmctl.agent.controller import AgentController
 from swarmctl.agent.lifecycle import Phase, next_phase
 from swarmctl.agent.operator_obstacles import ObstacleCommandError, OperatorObstacles
-from swarmctl.bus import codec
-from swarmctl.bus.codec import CommandRequest, VehicleStatus
+from swarmctl.bus import codec, records
+from swarmctl.bus.records import CommandRequest, VehicleStatus
 from swarmctl import monitor as mon
 
 CFG = config.load("configs/paper-6dof.yaml")
@@ -172,7 +172,7 @@ def test_envelope_is_the_measured_default_and_configurable():
 def test_health_payload_round_trips_with_extras():
     line = mon.health_line(1.0, [mon.VehicleSample(1, (0, 0, 0)), mon.VehicleSample(2, (40, 0, 0))],
                            [], _lim())
-    h = codec.decode_health(codec.encode_health(mon.to_swarm_health(line, _lim(), ())))
+    h = records.decode_health(records.encode_health(mon.to_swarm_health(line, _lim(), ())))
     ex = mon.health_extra(h)
     assert h.min_separation_m == 40.0 and ex["max_link_m"] == 40.0 and ex["delta_m"] == 5.0
 
@@ -182,13 +182,13 @@ def test_status_new_fields_round_trip_and_old_lines_still_decode():
     st = VehicleStatus(2, "formation", 12.5, "px4", "OFFBOARD", True, 2, 0.01, 0.1,
                        position_enu_m=(1.0, 2.0, 3.0), speed_mps=0.5,
                        link_ages_s={"1": 0.02, "3": 0.04}, obstacles_heard=1)
-    assert codec.decode_status(codec.encode_status(st)) == st
+    assert records.decode_status(records.encode_status(st)) == st
     old = {"schema": "swarmctl.status", "version": 1, "vehicle_id": 2, "state": "hold", "t_s": 1.0}
-    got = codec.decode_status(json.dumps(old).encode())
+    got = records.decode_status(json.dumps(old).encode())
     assert got.position_enu_m is None and got.link_ages_s == {}
     for bad in ({"position_enu_m": [1, 2]}, {"link_ages_s": {"x": 1}}, {"speed_mps": -1}):
         with pytest.raises(codec.DecodeError):
-            codec.decode_status(json.dumps({**old, **bad}).encode())
+            records.decode_status(json.dumps({**old, **bad}).encode())
 
 
 # --- command handler with a stand-in agent ----------------------------------------
@@ -338,7 +338,7 @@ def test_health_line_counts_vehicles_on_hold():
 
 
 # --- operator input rules (CLI and agents) and repeats -------------------------------
-from swarmctl.bus.codec import CommandReply  # noqa: E402
+from swarmctl.bus.records import CommandReply  # noqa: E402
 from swarmctl.bus.commands import CommandArgsError, check_args  # noqa: E402
 from swarmctl.cli import inputs, operator as op, send  # noqa: E402
 from swarmctl.cli.errors import UsageError  # noqa: E402

@@ -169,16 +169,16 @@ def test_config_names_the_field_of_a_bad_key_file(tmp_path):
 def test_status_line_carries_what_was_refused():
     """The agent's status (JSON on the bus) carries the link's and the bus' refusals by
     reason; a malformed count is refused by the decoder."""
-    from swarmctl.bus import codec
-    st = codec.VehicleStatus(vehicle_id=1, state="formation", t_s=3.0,
+    from swarmctl.bus import codec, records
+    st = records.VehicleStatus(vehicle_id=1, state="formation", t_s=3.0,
                              link_rejected={"foreign_datagrams": 12, "unsigned": 3},
                              bus_dropped={"implausible_jump": 4})
-    back = codec.decode_status(codec.encode_status(st))
+    back = records.decode_status(records.encode_status(st))
     assert back.link_rejected == {"foreign_datagrams": 12, "unsigned": 3}
     assert back.bus_dropped == {"implausible_jump": 4}
-    bad = codec.encode_status(st).replace(b'"unsigned":3', b'"unsigned":-3')
+    bad = records.encode_status(st).replace(b'"unsigned":3', b'"unsigned":-3')
     with pytest.raises(codec.DecodeError):
-        codec.decode_status(bad)
+        records.decode_status(bad)
 
 
 def test_an_exposed_unsigned_udpin_link_is_warned_about():

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from swarmctl.bus import codec
+from swarmctl.bus import codec, records
 from swarmctl.bus.commands import request, request_command, serve_commands
 from swarmctl.bus.session import (SessionSpec, cmd_key, free_tcp_port, local_endpoint,
                                   open_session, state_key)
@@ -118,7 +118,7 @@ async def _serve_and_ask(keydir, senders, agent_acl=True, agent_verifier=True):
 
     def handler(req):
         handled.append(req.sender)
-        return codec.CommandReply(True, "stopping")
+        return records.CommandReply(True, "stopping")
 
     out = {}
     try:
@@ -184,7 +184,7 @@ def test_a_revoked_operator_is_shut_out_by_the_hosts_with_the_new_roster(tmp_pat
 
         def handler(req):
             handled.append(req.sender)
-            return codec.CommandReply(True, "stopping")
+            return records.CommandReply(True, "stopping")
         out = {}
         try:
             async with serve_commands(agent, SWARM, handler, target=1, verifier=verifier(d)):
@@ -246,7 +246,7 @@ def test_through_a_secured_router_the_same_rules_hold(tmp_path):
 
             def handler(req):
                 handled.append(req.sender)
-                return codec.CommandReply(True, "stopping")
+                return records.CommandReply(True, "stopping")
             async with serve_commands(clients["vehicle-1"], SWARM, handler, target=1,
                                       verifier=verifier(d)):
                 out = {}
@@ -292,7 +292,7 @@ def test_the_agents_events_record_the_verified_sender(tmp_path):
                                       verifier=verifier(d)):
                 await asyncio.to_thread(wait_peers, op)
                 key = cmd_key(swarm, 1, "hold")
-                body = codec.encode_command(codec.CommandRequest("hold", "r1", {},
+                body = records.encode_command(records.CommandRequest("hold", "r1", {},
                                                                  sender="operator-bob"))
                 return agent, await request(op, key, signer(d, "operator-alice").sign(key, body),
                                             timeout_s=2.0)
