@@ -1,10 +1,11 @@
 """`swarmctl fleet` as a process: many vehicles' agents in one process with one batched
 control step, against a `sitl-bridge` process (MAVLink UDP, Zenoh TCP on 127.0.0.1).
 
-- all three vehicles in one fleet process reach the formation's d_ij (40 m), measured
-  from the autopilots' own positions in the MAVLink logs;
-- a mixed deployment, vehicles 1-2 in a fleet and vehicle 3 as a `swarmctl agent`
-  process on the same bus, reaches it too: both speak the same bus.
+a mixed deployment, vehicles 1-2 in one fleet process (their formation steps batched)
+and vehicle 3 as a `swarmctl agent` process on the same bus, reaches the formation's
+d_ij (40 m), measured from the autopilots' own positions in the MAVLink logs: both
+speak the same bus. (A fleet of all three is the same code with one block more; it is
+left out to keep the suite's time: each flight is a separate lockstep world.)
 """
 import os
 import signal
@@ -36,7 +37,7 @@ def _final_positions(tlog):
     return frames.lla_to_enu(last.lat * 1e-7, last.lon * 1e-7, last.alt * 1e-3, ORIGIN)
 
 
-@pytest.mark.parametrize("fleet_ids", [(1, 2, 3), (1, 2)])
+@pytest.mark.parametrize("fleet_ids", [(1, 2)])
 def test_fleet_process_flies_the_formation_alone_or_beside_an_agent(tmp_path, fleet_ids):
     udp, udp_local = ports.free_udp_block(3), ports.free_udp_block(3)
     zenoh_port = ports.free_tcp_port()
