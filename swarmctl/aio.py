@@ -43,6 +43,13 @@ class StopRequest:
             self.event.set()
 
 
+def signal_of(req: StopRequest | None) -> signal.Signals | None:
+    """The signal that set ``req`` (None: not set by a signal)."""
+    if req is None or req.reason not in signal.Signals.__members__:
+        return None
+    return signal.Signals[req.reason]
+
+
 def signal_stop_request(loop: asyncio.AbstractEventLoop) -> StopRequest:
     """A StopRequest set by SIGINT/SIGTERM (main thread only); a second signal
     falls back to the default action (the handlers are removed after the first)."""

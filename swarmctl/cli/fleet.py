@@ -8,6 +8,7 @@ import signal
 import sys
 
 from . import inputs
+from ..aio import signal_of, signal_stop_request
 from .errors import UsageError
 
 
@@ -213,18 +214,10 @@ def cmd_agent(args) -> int:
             raise UsageError(f"cannot open the Zenoh session (listen {args.listen or '-'}, "
                              f"connect {', '.join(args.zenoh) or '-'}): "
                              f"{inputs.zenoh_error_text(exc)}") from None
-        stop = asyncio.Event()
-        loop = asyncio.get_running_loop()
-
-        def on_signal(sig):
-            # the first signal ends the agent safely (agent/ground.py safe_exit);
-            # a second one has its default effect
-            for s in (signal.SIGINT, signal.SIGTERM):
-                loop.remove_signal_handler(s)
-            stopped["signal"] = sig
-            stop.set()
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            loop.add_signal_handler(sig, on_signal, sig)
+        # the first signal ends the run safely (agent/ground.py safe_exit); a second
+        # one has its default effect
+        stopped["request"] = signal_stop_request(asyncio.get_running_loop())
+        stop = stopped["request"].event
         agent = Agent(cfg, args.vehicle, session, AgentOptions(
             url, allow_param_set=args.allow_param_set or None, tlog_path=args.tlog,
             baud=args.baud, safe_exit=True, auto_arm=True if args.auto_arm else None,
@@ -253,13 +246,14 @@ def cmd_agent(args) -> int:
     except* Exception as group:  # one line per cause, no traceback
         from ..agent.run import describe_error
         raise UsageError(describe_error(group)) from None
-    if "signal" in stopped:
+    sig = signal_of(stopped.get("request"))
+    if sig is not None:
         agent = stopped["agent"]
         last = next((e["text"] for e in reversed(agent.events) if e["kind"] == "exit"),
                     f"vehicle {agent.vehicle_id}: {agent.phase.value}")
-        print(f"swarmctl agent: stopped by {signal.Signals(stopped['signal']).name}; {last}",
+        print(f"swarmctl agent: stopped by {sig.name}; {last}",
               file=sys.stderr)
-        return 128 + int(stopped["signal"])
+        return 128 + int(sig)
     return 0
 
 

@@ -11,9 +11,9 @@ import asyncio
 import logging
 import math
 import re
-import signal
 import sys
 
+from ..aio import signal_of, signal_stop_request
 from .errors import UsageError
 
 _PLACEHOLDER = re.compile(r"\{id(?:\s*([+-])\s*(\d+))?\}")
@@ -147,16 +147,10 @@ def cmd_fleet(args) -> int:
             raise UsageError(f"cannot open the Zenoh session (listen {args.listen or '-'}, "
                              f"connect {', '.join(args.zenoh) or '-'}): "
                              f"{inputs.zenoh_error_text(exc)}") from None
-        stop = asyncio.Event()
-        loop = asyncio.get_running_loop()
-
-        def on_signal(sig):
-            for s in (signal.SIGINT, signal.SIGTERM):
-                loop.remove_signal_handler(s)
-            stopped["signal"] = sig
-            stop.set()
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            loop.add_signal_handler(sig, on_signal, sig)
+        # the first signal ends the run safely (agent/ground.py safe_exit); a second
+        # one has its default effect
+        stopped["request"] = signal_stop_request(asyncio.get_running_loop())
+        stop = stopped["request"].event
         fleet = FleetStepper()
         agents = [Agent(cfg, vid, sessions[vid], AgentOptions(
             urls[vid], allow_param_set=args.allow_param_set or None,
@@ -191,11 +185,12 @@ def cmd_fleet(args) -> int:
     failed = stopped.get("failed", [])
     for text in failed:
         print(f"swarmctl fleet: {text}", file=sys.stderr)
-    if "signal" in stopped:
-        print(f"swarmctl fleet: stopped by {signal.Signals(stopped['signal']).name}; "
+    sig = signal_of(stopped.get("request"))
+    if sig is not None:
+        print(f"swarmctl fleet: stopped by {sig.name}; "
               + ", ".join(f"{a.vehicle_id}={a.phase.value}" for a in stopped["agents"]),
               file=sys.stderr)
-        return 128 + int(stopped["signal"])
+        return 128 + int(sig)
     return 1 if failed else 0
 
 
