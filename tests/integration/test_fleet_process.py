@@ -9,6 +9,7 @@ left out to keep the suite's time: each flight is a separate lockstep world.)
 """
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -26,6 +27,14 @@ DURATION = "120"
 # the lockstep bridge sends HEARTBEAT once a second of *vehicle* time: a loaded host that
 # slows the world below 1/3 real time must not make 3 wall seconds without one a lost link
 LINK_TIMEOUT = ["--link-timeout", "60"]
+
+
+def _accepts(port: int) -> bool:
+    try:
+        socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
+        return True
+    except OSError:
+        return False
 
 
 def _final_positions(tlog):
@@ -59,6 +68,12 @@ def test_fleet_process_flies_the_formation_alone_or_beside_an_agent(tmp_path, fl
              "--listen", f"tcp/127.0.0.1:{zenoh_port}", "--allow-param-set", "--auto-arm",
              "--duration", DURATION, "--tlog-dir", str(tmp_path), *LINK_TIMEOUT, *COMMON],
             stdout=subprocess.DEVNULL, stderr=open(tmp_path / "fleet.log", "w"), env=env))
+        # the agent is a Zenoh client of the fleet's session (no --listen): it needs the
+        # endpoint up when it starts (docs/deploy.md: start the router first)
+        t_end = time.monotonic() + 120
+        while not _accepts(zenoh_port):
+            assert procs[0].poll() is None and time.monotonic() < t_end, "fleet not listening"
+            time.sleep(0.1)
         for vid in sorted({1, 2, 3} - set(fleet_ids)):
             procs.append(subprocess.Popen(
                 [sys.executable, "-m", "swarmctl.cli.main", "agent", "--config", CFG,

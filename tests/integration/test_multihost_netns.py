@@ -309,8 +309,14 @@ def test_two_groups_on_two_routers_then_router_b_dies(lan, tmp_path):
     all_pairs = [float(np.linalg.norm(pos[a][t] - pos[b][t]))
                  for t in common_t for a, b in ((1, 2), (1, 3), (2, 3))]
     assert min(all_pairs) > 5.0                  # delta, never crossed
-    # vehicle 3: in the autopilot's position hold a few seconds after the kill, and still
-    held = [(t, m) for t, m in truth[3][1] if t > kill_ms + 4000]
+    # vehicle 3: in the autopilot's position hold soon after the kill, and still. "Soon" in
+    # vehicle time: the neighbour timeout and the hold run on the agent's clock while the
+    # lockstep world may run several times faster than the wall (t_kill, a status time,
+    # is itself up to half a wall second old)
+    modes = [(t, m) for t, m in truth[3][1] if t > kill_ms]
+    t_hold = next((t for t, m in modes if m == LOITER), None)
+    assert t_hold is not None and t_hold < kill_ms + 20_000, (t_hold, kill_ms)
+    held = [(t, m) for t, m in modes if t >= t_hold + 1000]
     assert held and {m for _, m in held} == {LOITER}, {m for _, m in held}
     ts = [t for t, _ in held if t in pos[3]]
     v3 = [np.linalg.norm(pos[3][t1] - pos[3][t0]) / ((t1 - t0) * 1e-3)
