@@ -75,6 +75,12 @@ def encode_param_value(value: float, param_type: int, bytewise: bool) -> float:
     if bytewise:
         code = _BYTEWISE_CODES[param_type]
         raw = struct.pack(code, iv).ljust(4, b"\x00")
+        bits = int.from_bytes(raw, "little")
+        if bits & 0x7F800000 == 0x7F800000 and bits & 0x003FFFFF and not bits & 0x00400000:
+            # a signalling NaN: converting it to a (double) Python float quiets it, so
+            # PARAM_SET would carry another integer than asked for
+            raise ValueError(f"integer {iv} packed into PARAM_SET's float is a signalling "
+                             f"NaN, which pymavlink's float cannot carry unchanged")
         return struct.unpack("<f", raw)[0]
     return float(iv)
 

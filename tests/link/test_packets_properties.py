@@ -5,6 +5,7 @@ import math
 import struct
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mav
@@ -69,6 +70,23 @@ INT_RANGES = {1: (0, 255), 2: (-128, 127), 3: (0, 65535), 4: (-32768, 32767),
               5: (0, 2**32 - 1), 6: (-2**31, 2**31 - 1)}
 
 
+def _is_signalling_nan_bits(value: int, ptype: int) -> bool:
+    """The 32 bits of a (u)int32 read as float32: a NaN with the quiet bit clear, which
+    CPython's float conversion quiets (so it cannot travel in pymavlink's float)."""
+    bits = value & 0xFFFFFFFF if ptype in (5, 6) else 0
+    return (bits & 0x7F800000 == 0x7F800000 and bool(bits & 0x003FFFFF)
+            and not bits & 0x00400000)
+
+
+def test_an_integer_whose_bytes_are_a_signalling_nan_is_refused_not_changed():
+    """-4194305 (0xFFBFFFFF) packed bytewise is a signalling NaN: as a Python float it
+    became 0xFFFFFFFF, so PARAM_SET set -1 on a PX4 (found by the property test below)."""
+    with pytest.raises(ValueError, match="signalling NaN"):
+        encode_param_value(-4194305, 6, True)
+    assert encode_param_value(-4194305, 6, False) == -4194305.0     # ArduPilot's C cast
+    assert decode_param_value(encode_param_value(-4194304, 6, True), 6, True) == -4194304
+
+
 @fast
 @given(st.sampled_from(sorted(INT_RANGES)), st.data(), st.booleans(), st.text(
     "ABCDEFGHIJKLMNOPQRSTUVWXYZ_0123456789", min_size=1, max_size=16))
@@ -80,6 +98,10 @@ def test_integer_params_survive_param_set_on_the_wire(ptype, data, bytewise, nam
     if not bytewise:
         lo, hi = max(lo, -2**24), min(hi, 2**24)
     value = data.draw(st.integers(lo, hi))
+    if bytewise and _is_signalling_nan_bits(value, ptype):
+        with pytest.raises(ValueError, match="signalling NaN"):
+            encode_param_value(value, ptype, bytewise)   # refused: it would arrive changed
+        return
     wire = encode_param_value(value, ptype, bytewise)
     msg = _wire(packets.param_set(1, 1, name, wire, ptype))
     pid = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode()
