@@ -88,6 +88,14 @@ def rot_to_euler_zyx(r: np.ndarray) -> np.ndarray:
     return np.stack([roll, pitch, yaw], axis=-1)
 
 
+def heading_enu_rad(r_enu_flu: np.ndarray | None, default: float | None = 0.0) -> float | None:
+    """Yaw of the body x axis, from east counter-clockwise (ZYX yaw of ``r_enu_flu``);
+    ``default`` when the attitude is not known yet (None)."""
+    if r_enu_flu is None:
+        return default
+    return float(np.arctan2(r_enu_flu[1, 0], r_enu_flu[0, 0]))
+
+
 def quat_to_rot(q_wxyz: np.ndarray) -> np.ndarray:
     """Unit quaternion (w, x, y, z) -> rotation matrix (body -> world), over
     leading axes, through the scalar kernel :func:`quat_to_rot_one`.

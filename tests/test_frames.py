@@ -137,3 +137,14 @@ def test_enu_to_lla_kernel_inverts_the_numpy_lla_to_enu():
         ecef0, m = frames.geodetic_origin(*origin)
         one = np.array([frames.enu_to_lla_one(*x, ecef0, m) for x in p[:20]])
         assert np.array_equal(one, lla[:20])
+
+
+def test_heading_is_the_zyx_yaw_of_the_attitude():
+    """heading_enu_rad(R) is the yaw of euler_zyx_to_rot((roll, pitch, yaw)) for any
+    roll and |pitch| < 90 deg; an unknown attitude gives the default."""
+    import numpy as np
+
+    from swarmctl.frames import euler_zyx_to_rot, heading_enu_rad
+    for roll, pitch, yaw in ((0.0, 0.0, 0.7), (0.3, -0.4, -2.5), (-0.2, 0.5, 3.0)):
+        assert abs(heading_enu_rad(euler_zyx_to_rot(np.array([roll, pitch, yaw]))) - yaw) < 1e-12
+    assert heading_enu_rad(None) == 0.0 and heading_enu_rad(None, default=None) is None

@@ -24,7 +24,7 @@ from ..bus.commands import serve_commands
 from ..bus.neighbours import NeighbourBus
 from ..config import G_MPS2, ScenarioCfg
 from ..control import graph
-from ..frames import euler_zyx_to_rot, quat_ned_frd_from_euler_enu_flu
+from ..frames import euler_zyx_to_rot, heading_enu_rad, quat_ned_frd_from_euler_enu_flu
 from ..link import packets as pk
 from ..link.errors import VehicleLinkError
 from ..link.flavours import VehicleConfigError
@@ -287,7 +287,7 @@ class Agent:
             self.fire(Event.CMD_HOLD)
             return
         r = link.state.r_enu_flu
-        self.controller.reset(None if r is None else float(np.arctan2(r[1, 0], r[0, 0])))
+        self.controller.reset(heading_enu_rad(r, default=None))
         dt = 1.0 / self.cfg.controller.rate_hz
         # the vehicle time of the sample the first step answers (the link's clock has moved on)
         self.t_formation_s = (first[0].time_boot_ms / 1000.0 if first is not None
@@ -361,7 +361,7 @@ class Agent:
         its autopilot's hand-over takes (PX4 needs > 1 s of setpoints first).
         Returns the ``(state, seq)`` sample at t_go_s (not yet answered)."""
         r = self.link.state.r_enu_flu
-        yaw = 0.0 if r is None else float(np.arctan2(r[1, 0], r[0, 0]))
+        yaw = heading_enu_rad(r)
         p_hold = None
         seq = self.link.position_seq
         while not stop.is_set() and self.phase == Phase.FORMATION:

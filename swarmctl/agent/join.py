@@ -25,7 +25,7 @@ import numpy as np
 
 from ..bus.codec import FLAG_READY
 from ..domain.takeoff import JoinRefused, plan_from_config, segment_distance
-from ..frames import euler_zyx_to_rot, quat_ned_frd_from_euler_enu_flu
+from ..frames import euler_zyx_to_rot, heading_enu_rad, quat_ned_frd_from_euler_enu_flu
 from ..link.errors import VehicleLinkError
 from .ground import on_ground
 from .handover import hold_setpoint
@@ -136,7 +136,7 @@ async def fly(agent, stop: asyncio.Event) -> None:
         return
     agent._ensure_hover()
     r = link.state.r_enu_flu
-    yaw = 0.0 if r is None else float(np.arctan2(r[1, 0], r[0, 0]))
+    yaw = heading_enu_rad(r)
     k, t_leg, t_wait = 1, None, agent._vehicle_time()
     seq = link.position_seq
     while not stop.is_set() and agent.phase == Phase.TAKEOFF:
