@@ -368,7 +368,9 @@ def test_lost_link_and_bad_frames(udp_ardupilot):
 
     async def body():
         lost = []
-        async with VehicleLink(url, link_timeout_s=0.5, origin_lla=ORIGIN) as v:
+        # 1.5 s: a loaded CI machine starves the fake autopilot's heartbeat thread for
+        # more than half a second, and the link is then lost during connect()
+        async with VehicleLink(url, link_timeout_s=1.5, origin_lla=ORIGIN) as v:
             v.on_link_lost.append(lambda: lost.append(time.monotonic()))
             await v.connect(timeout_s=5)
             s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -386,12 +388,12 @@ def test_lost_link_and_bad_frames(udp_ardupilot):
                 await asyncio.sleep(0.01)
             assert c.foreign_datagrams == 3 and not v.state.link_lost   # heartbeats still come
             ap.heartbeats_on = False
-            await v.wait_until(lambda st: st.link_lost, 2.0, "link lost")
+            await v.wait_until(lambda st: st.link_lost, 5.0, "link lost")
             assert lost and v.counters.link_lost_events == 1
             with pytest.raises(VehicleLinkError):
                 await v.wait_until(lambda st: st.armed, 1.0, "armed")
             ap.heartbeats_on = True
-            await v.wait_until(lambda st: not st.link_lost, 2.0, "link regained")
+            await v.wait_until(lambda st: not st.link_lost, 5.0, "link regained")
             return [k for _, k, _ in v.events]
     kinds = run(body())
     assert "link_lost" in kinds and "link_regained" in kinds

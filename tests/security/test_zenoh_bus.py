@@ -44,6 +44,18 @@ def wait_peers(*sessions, n=1):
         time.sleep(0.01)
 
 
+async def request_once_served(session, key, payload, wait_s=WAIT_S):
+    """``request`` until a queryable answers: connected peers do not mean the
+    queryable's declaration has reached the operator yet (an empty, untimed-out
+    outcome: nobody matched, so nothing was handled and resending is safe)."""
+    deadline = time.monotonic() + wait_s
+    while True:
+        out = await request(session, key, payload, timeout_s=2.0)
+        if out.replies or out.errors or out.timed_out or time.monotonic() > deadline:
+            return out
+        await asyncio.sleep(0.1)
+
+
 def signer(keydir, ident):
     return CommandSigner.from_files(keydir / f"{ident}.pem", keydir / f"{ident}.key")
 
@@ -294,8 +306,8 @@ def test_the_agents_events_record_the_verified_sender(tmp_path):
                 key = cmd_key(swarm, 1, "hold")
                 body = records.encode_command(records.CommandRequest("hold", "r1", {},
                                                                  sender="operator-bob"))
-                return agent, await request(op, key, signer(d, "operator-alice").sign(key, body),
-                                            timeout_s=2.0)
+                signed = signer(d, "operator-alice").sign(key, body)
+                return agent, await request_once_served(op, key, signed)
         finally:
             op.close()
             sess.close()
