@@ -158,7 +158,7 @@ class Agent:
             cells = None if not bus_cfg.spatial else CellGrid(
                 bus_cfg.cell_side_m(self.cfg.comm_max_m), own_comm_m, bus_cfg.cell_margin_m)
             async with NeighbourBus(self.session, self.cfg.swarm.name, self.vehicle_id, params,
-                                    clock, cells=cells) as bus:
+                                    clock, cells=cells, feed=self.options.bus_feed) as bus:
                 self.bus = bus
                 try:
                     async with serve_commands(self.session, self.cfg.swarm.name,

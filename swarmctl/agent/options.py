@@ -54,3 +54,6 @@ class AgentOptions:
     # the process's FleetStepper (agent/fleet.py): the formation step batched with the
     # other agents of the process; None: this agent's own AgentController.step
     fleet: object = None
+    # the process's bus.feed.StateFeed on this agent's session: one ring per key for all
+    # of the process's agents, each state decoded once; None: the bus's own rings
+    bus_feed: object = None

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Callable
 
 from ..aio import StopRequest
+from ..bus.feed import StateFeed
 from ..bus.neighbours import ObstaclePublisher
 from ..bus.session import SessionSpec, local_endpoint, open_session
 from ..security.setup import RunKeys
@@ -195,6 +196,7 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
     agents: list[Agent] = []
     # one batched formation step for every agent of the process (agent/fleet.py)
     fleet = FleetStepper(FLEET_WAIT_S) if opts.batched_step else None
+    feed = StateFeed(hub)        # the bus rings of every agent on the hub's session
     stop = asyncio.Event()
     wall0 = time.perf_counter()
     events: list[dict] = []
@@ -229,13 +231,13 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
                     # unsecured: every agent of this process on the hub's one session (a
                     # session delivers its own publications to its own subscribers, in the
                     # put); N peer sessions meshed into N^2/2 loopback links before
-                    session = hub
+                    session, bus_feed = hub, feed
                 else:
                     # secured: each vehicle's certificate is its ACL identity (docs/security.md)
                     spec = SessionSpec(listen=(local_endpoint(free_tcp_port()),),
                                        connect=(local_endpoint(hub_port),),
                                        security=secured.spec)
-                    session = await asyncio.to_thread(open_session, spec)
+                    session, bus_feed = await asyncio.to_thread(open_session, spec), None
                     sessions.append(session)
                 tlog = str(out / f"vehicle{s.id}.tlog") if out else None
                 agents.append(Agent(cfg, s.id, session,
@@ -245,7 +247,7 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
                                                  clock=lambda: bridge.t_s, auto_arm=auto_arm,
                                                  command_verifier=secured and secured.verifier,
                                                  bus_sync_s=LOCKSTEP_BUS_SYNC_S if opts.lockstep
-                                                 else 0.0, fleet=fleet)))
+                                                 else 0.0, fleet=fleet, bus_feed=bus_feed)))
             obstacle_pub = ObstaclePublisher(hub, cfg.swarm.name)
             # every frame from here on, the take-off included (not before every agent exists:
             # the bridge runs frames while they are created)
@@ -343,6 +345,7 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
             await page.close()
         for f in announced:
             f.unlink(missing_ok=True)
+        feed.close()
         for s in sessions + [hub]:
             await asyncio.to_thread(s.close)
     res = _write_outputs(cfg, out, rec, agents, events, bridge, phase_wall, wall0, end, error)

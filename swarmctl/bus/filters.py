@@ -278,6 +278,32 @@ class BusCounters:
                 "dropped": dict(self.dropped)}
 
 
+@dataclass(frozen=True)
+class DecodedSample:
+    """A raw bus sample decoded once: its key (``parsed``: None when not one of ours)
+    and either the state (``item``) or the decoder's drop reason (``error``)."""
+    key: str
+    parsed: object
+    item: object = None
+    error: str | None = None
+
+
+def decode_sample(key: str, payload: bytes) -> DecodedSample:
+    """Parse ``key`` and decode ``payload`` as the state or obstacle it names; what does
+    not decode carries its reason. Pure: the same for every receiver of the sample."""
+    pk = parse_key(key)
+    if pk is None or pk.kind not in ("state", "obstacle"):
+        return DecodedSample(key, pk, error=DropReason.BAD_KEY)
+    try:
+        if pk.kind == "state":
+            item: object = codec.decode_vehicle_state(payload, expected_id=int(pk.ident))
+        else:
+            item = codec.decode_obstacle_state(payload, expected_id=pk.ident)
+    except DecodeError as e:
+        return DecodedSample(key, pk, error=e.reason)
+    return DecodedSample(key, pk, item)
+
+
 class NeighbourTable:
     """Heard neighbours and obstacles of one receiving vehicle ``own_id``.
 
@@ -325,8 +351,14 @@ class NeighbourTable:
         if key == self._own_state_key:      # our own publication, echoed by the session
             self.counters.ignored_self += 1
             return None
-        pk = parse_key(key)
-        if pk is not None and pk.kind == "state" and int(pk.ident) == self.own_id:
+        return self.ingest_decoded(decode_sample(key, payload))
+
+    def ingest_decoded(self, sample: "DecodedSample") -> str | None:
+        """``ingest`` of a sample already decoded by ``decode_sample`` (a process's
+        shared feed decodes each sample once for all of its receivers)."""
+        pk = sample.parsed
+        if sample.key == self._own_state_key or (
+                pk is not None and pk.kind == "state" and int(pk.ident) == self.own_id):
             self.counters.ignored_self += 1
             return None
         self.counters.received += 1
@@ -334,15 +366,12 @@ class NeighbourTable:
             return self._drop(DropReason.BAD_KEY)
         if pk.swarm != self.swarm:
             return self._drop(WRONG_SWARM)
-        try:
-            if pk.kind == "state":
-                item: object = codec.decode_vehicle_state(payload, expected_id=int(pk.ident))
-                if item.t_s > self.sent_t_s.get(item.vehicle_id, -math.inf):
-                    self.sent_t_s[item.vehicle_id] = item.t_s
-            else:
-                item = codec.decode_obstacle_state(payload, expected_id=pk.ident)
-        except DecodeError as e:
-            return self._drop(e.reason)
+        if sample.error is not None:
+            return self._drop(sample.error)
+        item = sample.item
+        if isinstance(item, VehicleState) and \
+                item.t_s > self.sent_t_s.get(item.vehicle_id, -math.inf):
+            self.sent_t_s[item.vehicle_id] = item.t_s
         return self._offer(item)
 
     def offer_state(self, st: VehicleState) -> str | None:

@@ -30,6 +30,10 @@ as the vehicle moves (on every ``set_own_position``/``publish_state``), so
 samples of vehicles far beyond Delta never reach it.  Without cells, states
 are published in the flat layout and every state of the swarm (either layout)
 is heard.
+
+Many agents on one session (a fleet): ``feed=StateFeed(session)`` shared by their
+buses holds one ring per key for all of them and decodes each sample once
+(``feed.py``); each bus still filters what it is handed on its own.
 """
 from __future__ import annotations
 
@@ -45,6 +49,7 @@ from ..aio import cancel_and_wait
 from . import codec, records
 from .cells import Cell, CellGrid, CellSet
 from .codec import ObstacleState, VehicleState
+from .feed import StateFeed
 from .records import VehicleStatus
 from .filters import (BusCounters, Clock, HeardObstacle, HeardState, MonotonicClock,
                       NeighbourParams, NeighbourTable)
@@ -88,6 +93,8 @@ class NeighbourBus:
     (a restarted agent can continue above its old seq; otherwise receivers
     re-accept it after their replay guard's ``replay_forget_s`` of silence).
     ``cells``: the spatial layout's grid (None: the flat layout, hears everyone).
+    ``feed``: the process's ``StateFeed`` on the same session (``feed.py``): its shared
+    rings instead of this bus's own, each sample decoded once for all of them.
     """
 
     def __init__(self, session: zenoh.Session, swarm: str, own_id: int,
@@ -95,8 +102,11 @@ class NeighbourBus:
                  queue_max: int = 1024, tick_s: float = 0.01,
                  congestion_control: zenoh.CongestionControl = STATE_CONGESTION,
                  subscribe_obstacles: bool = True, first_seq: int = 0,
-                 cells: CellGrid | None = None) -> None:
+                 cells: CellGrid | None = None, feed: StateFeed | None = None) -> None:
+        if feed is not None and feed.session is not session:
+            raise ValueError("a NeighbourBus's feed must be on its own session")
         self.session = session
+        self._feed = feed
         self.swarm = swarm
         self.own_id = int(own_id)
         self.clock: Clock = clock or MonotonicClock()
@@ -116,7 +126,8 @@ class NeighbourBus:
         self._entered = False
         self._cellset = CellSet(cells) if cells is not None else None
         self._fixed_rings: list = []
-        self._cell_rings: dict[Cell, object] = {}       # cell -> its ring subscriber
+        self._fixed_keys: list[str] = []               # with a feed: what the rings would be
+        self._cell_rings: dict[Cell, object] = {}       # cell -> its ring (its key: feed)
         self._cell_pubs: dict[Cell, zenoh.Publisher] = {}
         self.resubscriptions = 0                       # cells added or removed so far
         self.session_lost = False      # our session died: see _session_gone
@@ -134,7 +145,10 @@ class NeighbourBus:
                                                      all_cell_states_key(self.swarm)]
         if self._subscribe_obstacles:
             keys.append(all_obstacles_key(self.swarm))
-        self._fixed_rings = [self._declare_ring(k) for k in keys]
+        self._fixed_rings = [self._declare_ring(k) for k in keys] if self._feed is None else []
+        self._fixed_keys = keys if self._feed is not None else []
+        for k in self._fixed_keys:
+            self._feed.subscribe(k, self.table)
         self._rings = list(self._fixed_rings)
         self._entities = [e for e in (self._state_pub, self._status_pub) if e is not None]
         self._entities += self._fixed_rings
@@ -148,6 +162,14 @@ class NeighbourBus:
             await cancel_and_wait(self._task)
             self._task = None
         self._entered = False
+        if self._feed is not None:
+            for key in [*self._fixed_keys, *self._cell_rings.values()]:
+                try:
+                    self._feed.unsubscribe(key, self.table)
+                except zenoh.ZError:   # session may already be closed
+                    pass
+            self._fixed_keys = []
+            self._cell_rings.clear()
         for ent in [*reversed(self._entities), *self._cell_rings.values(),
                     *self._cell_pubs.values()]:
             try:
@@ -184,16 +206,24 @@ class NeighbourBus:
         try:
             for cell in removed:
                 ring = self._cell_rings.pop(cell, None)
-                if ring is not None:
+                if ring is not None and self._feed is not None:
+                    self._feed.unsubscribe(ring, self.table)   # drains it first
+                elif ring is not None:
                     self._drain(ring)     # what arrived before it goes is still heard
                     ring.undeclare()
             for cell in sorted(added):
-                self._cell_rings[cell] = self._declare_ring(cell_states_key(self.swarm, cell))
+                key = cell_states_key(self.swarm, cell)
+                if self._feed is not None:
+                    self._feed.subscribe(key, self.table)
+                    self._cell_rings[cell] = key
+                else:
+                    self._cell_rings[cell] = self._declare_ring(key)
         except zenoh.ZError as exc:
             self._session_gone(exc)
             return
         self.resubscriptions += len(added) + len(removed)
-        self._rings = [*self._fixed_rings, *self._cell_rings.values()]
+        if self._feed is None:
+            self._rings = [*self._fixed_rings, *self._cell_rings.values()]
 
     def _cell_publisher(self, p_enu_m) -> zenoh.Publisher:
         """The publisher of the cell holding ``p_enu_m`` (the last few stay declared)."""
@@ -215,6 +245,8 @@ class NeighbourBus:
         yourself after moving a manual clock for an immediate effect."""
         self._last_process_s = time.monotonic()
         try:
+            if self._feed is not None and not self.session_lost:
+                self._feed.drain()      # every listener of the process, each sample decoded once
             for ring in self._rings:
                 self._drain(ring)
         except zenoh.ZError as exc:

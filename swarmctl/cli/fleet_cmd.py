@@ -79,6 +79,7 @@ def cmd_fleet(args) -> int:
     from .. import config
     from ..agent.agent import Agent, AgentOptions
     from ..agent.fleet import FleetStepper
+    from ..bus.feed import StateFeed
     from ..bus.session import SessionSpec, open_session
     from ..security.setup import resolve, warn_unsecured
     from . import inputs
@@ -152,11 +153,14 @@ def cmd_fleet(args) -> int:
         stopped["request"] = signal_stop_request(asyncio.get_running_loop())
         stop = stopped["request"].event
         fleet = FleetStepper()
+        # one set of bus rings for the agents of the shared session (each state decoded once)
+        feed = StateFeed(sessions[ids[0]]) if secured[ids[0]] is None else None
         agents = [Agent(cfg, vid, sessions[vid], AgentOptions(
             urls[vid], allow_param_set=args.allow_param_set or None,
             tlog_path=f"{args.tlog_dir}/vehicle{vid}.tlog" if args.tlog_dir else None,
             safe_exit=True, auto_arm=True if args.auto_arm else None,
-            link_timeout_s=args.link_timeout, command_verifier=secured[vid].verifier if secured[vid] else None, fleet=fleet))
+            link_timeout_s=args.link_timeout, command_verifier=secured[vid].verifier if secured[vid] else None, fleet=fleet,
+            bus_feed=feed))
             for vid in ids]
         stopped["agents"] = agents
         logging.info("fleet: %d vehicles (%s) in one process", len(ids), args.vehicles)
