@@ -66,21 +66,23 @@ def fly(session, swarm: str, feed: StateFeed | None, rounds: int = 60):
                 await asyncio.sleep(0.002)
             cells = [bus.cells for bus in buses]
             counters = [bus.counters.snapshot() for bus in buses]
-        return late, counters, cells
+            rings = None if feed is None else len(feed.ring_keys)
+        return late, counters, cells, rings
 
     return run(main(), timeout_s=60)
 
 
 def test_a_shared_feed_hears_what_own_rings_hear_and_decodes_each_state_once(session):
     """Crossing cells, every state reaches the two other agents within its period, with
-    the feed as with each bus's own rings; with the feed the process decodes each state
-    it takes out once (decoded < handed: the same state handed to several listeners),
-    and the listening agents' counters are the same as with own rings."""
+    the feed as with each bus's own rings; with the feed the session holds two rings
+    whatever the cells listened to, the process decodes each state once while handing it
+    to several listeners, and nothing is dropped, as with own rings."""
     feed = StateFeed(session)
-    late_feed, counters_feed, cells = fly(session, "feed1", feed)
-    late_own, counters_own, _ = fly(session, "feed2", None)
+    late_feed, counters_feed, cells, rings = fly(session, "feed1", feed)
+    late_own, counters_own, _, _ = fly(session, "feed2", None)
     assert late_feed == [] and late_own == []
     assert all(c for c in cells)                       # they listened to cells, not to all
+    assert rings == 2              # every cell's states in one ring, the obstacles in another
     received = sum(c["received"] for c in counters_feed)
     assert feed.handed == received + sum(c["ignored_self"] for c in counters_feed)
     assert feed.decoded == 3 * 60                      # each state published decoded once
@@ -127,9 +129,9 @@ def test_each_listener_filters_the_shared_sample_on_its_own(session):
 
 
 def test_leaving_a_cell_still_hears_what_arrived_before(session):
-    """A state waiting in a shared cell ring when its last listener leaves the cell still
-    reaches the listener (the feed drains before it lets go, as a bus's own ring does), and
-    the ring is then undeclared."""
+    """A state waiting in the feed's ring when its last listener leaves the cell still
+    reaches the listener (the feed drains before it lets go, as a bus's own ring does); a
+    state from a cell nobody listens to is taken out but neither decoded nor handed."""
     feed = StateFeed(session)
     clock = ManualClock(0.0)
 
@@ -145,12 +147,17 @@ def test_leaving_a_cell_still_hears_what_arrived_before(session):
             st = VehicleState(2, 0, clock.now_s(), (2.0, 1.0, 5.0), (0.0, 0.0, 0.0),
                               (0.0, 0.0, 0.0), 0)
             session.put(cell_state_key("feed4", here, 2), encode_vehicle_state(st))
+            nobody = (here[0] + 5, here[1], here[2])         # a cell nobody listens to
+            session.put(cell_state_key("feed4", nobody, 3), encode_vehicle_state(
+                VehicleState(3, 0, clock.now_s(), (5 * GRID.cell_m, 1.0, 5.0), (0.0, 0.0, 0.0),
+                             (0.0, 0.0, 0.0), 0)))
             await asyncio.sleep(0.05)                        # in the ring, not drained yet
             bus.set_own_position((10 * GRID.cell_m, 1.0, 5.0))   # far away: every cell left
             heard = bus.neighbours().get(2)
-            return keys_before, feed.keys, heard, bus.counters.snapshot()
+            return keys_before, feed.keys, heard, bus.counters.snapshot(), feed
 
-    keys_before, keys_after, heard, counters = run(main())
+    keys_before, keys_after, heard, counters, feed = run(main())
+    assert feed.unrouted == 1 and feed.decoded == 1     # the far cell's state: not decoded
     cells_before = {k for k in keys_before if "/cells/" in k}     # (the obstacles key stays)
     assert cells_before and not (cells_before & keys_after)
     # drained as the cell was left, so judged at the new position (out of range): received
