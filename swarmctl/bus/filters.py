@@ -157,9 +157,6 @@ class PlausibilityParams:
         if not all(math.isfinite(x) and x >= 0 for x in vals) or not self.v_max_mps > 0:
             raise ValueError("plausibility limits must be finite, >= 0 (v_max_mps > 0)")
 
-    def v_max_of(self, vehicle_id: int) -> float:
-        return dict(self.v_max_by_id).get(vehicle_id, self.v_max_mps)
-
 
 def plausibility_from_config(cfg) -> PlausibilityParams | None:
     """From a ``swarmctl.config.ScenarioCfg``: each airframe's ``max_speed_mps`` and
@@ -178,13 +175,14 @@ class Plausibility:
     def __init__(self, params: PlausibilityParams, forget_after_s: float) -> None:
         self.params = params
         self.forget_after_s = float(forget_after_s)
+        self._v_max = dict(params.v_max_by_id)    # once: per sample it cost O(N)
         # sender -> (t_s, p, smallest delay seen, receiver time of the last accepted)
         self._last: dict[int, tuple[float, tuple, float, float]] = {}
 
     def check(self, st: VehicleState, now_s: float) -> str | None:
         pp = self.params
-        v_max = pp.v_max_of(st.vehicle_id)
-        if math.sqrt(sum(x * x for x in st.velocity_enu_mps)) > v_max + pp.margin_mps:
+        v_max = self._v_max.get(st.vehicle_id, pp.v_max_mps)
+        if math.hypot(*st.velocity_enu_mps) > v_max + pp.margin_mps:
             return IMPLAUSIBLE_SPEED
         last = self._last.get(st.vehicle_id)
         if last is None or now_s - last[3] > self.forget_after_s:
