@@ -18,8 +18,8 @@ phase:
   the formation: what the loop costs, less sensitive than the real-time factor to
   other load on a shared machine (1 / this is the real-time factor on one free core).
 
-``SCALE_FLEET=1``: this tree with the fleet's batched step (``RunOptions.batched_step``)
-instead of each agent's own step (the A/B of agent/fleet.py).
+``SCALE_FLEET=1`` / ``SCALE_FLEET=0``: the fleet's batched step (``RunOptions.batched_step``)
+on / off, whatever the measured tree's default (the A/B of agent/fleet.py).
 
     python bench/scale.py [--sizes 10 30 100] [--duration 10] [--baseline-tree DIR]
     python bench/scale.py --bus-rounds 20 --sizes 30 100 300 [--baseline-tree DIR]
@@ -146,7 +146,8 @@ def measure(n: int, duration_s: float) -> dict:
                 **fleet_stats(agents),
                 "load_avg_1min": os.getloadavg()[0]}
 
-    kw = {"batched_step": True} if os.environ.get("SCALE_FLEET") else {}  # A/B of the fleet
+    fleet_env = os.environ.get("SCALE_FLEET")       # the A/B of the fleet's batched step
+    kw = {} if fleet_env is None else {"batched_step": fleet_env != "0"}
     res = asyncio.run(run_swarm(cfg, RunOptions(duration_s=duration_s, record_latency=True,
                                                 max_wall_s=3600, **kw), hooks=hook))
     total = time.perf_counter() - t0

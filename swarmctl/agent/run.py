@@ -67,9 +67,8 @@ class RunOptions:
     progress: Callable[[str], None] | None = None
     http: tuple | None = None          # (host, port): serve the live page there (swarmctl.web)
     # the agents' formation steps batched into one kernel call per frame (agent/fleet.py);
-    # off by default: in a lockstep run of 30 vehicles it was slower than each agent's own
-    # step (docs/performance.md, Scale); the A/B of bench/scale.py (SCALE_FLEET=1)
-    batched_step: bool = False
+    # False: each agent's own step (the A/B of bench/scale.py, SCALE_FLEET=0)
+    batched_step: bool = True
 
 
 @dataclass
