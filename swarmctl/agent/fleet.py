@@ -110,15 +110,34 @@ def _prepare(req: StepRequest) -> _Block:
     return b
 
 
-def batched_step(requests: list[StepRequest]) -> list[AgentSetpoint]:
-    """``[r.controller.step(...) for r in requests]`` with one kernel call per group."""
-    blocks = [_prepare(r) for r in requests]
+def batched_step(requests: list[StepRequest], *,
+                 isolate: bool = False) -> list[AgentSetpoint | Exception]:
+    """``[r.controller.step(...) for r in requests]`` with one kernel call per group.
+
+    ``isolate``: an exception preparing one request (its agent's inputs or state) is
+    that request's result, and one in a group's kernel call the result of that group's
+    members only, instead of being raised: one agent's fault does not fail the others
+    (its own step would have raised it to that agent alone)."""
+    out: list = [None] * len(requests)
     groups: dict[tuple, list[int]] = {}
-    for i, b in enumerate(blocks):
-        groups.setdefault(b.key, []).append(i)
-    out: list[AgentSetpoint | None] = [None] * len(blocks)
+    blocks: dict[int, _Block] = {}
+    for i, r in enumerate(requests):
+        try:
+            blocks[i] = _prepare(r)
+        except Exception as exc:   # noqa: BLE001 (handed to that agent, as its own step would)
+            if not isolate:
+                raise
+            out[i] = exc
+            continue
+        groups.setdefault(blocks[i].key, []).append(i)
     for members in groups.values():
-        for i, sp in zip(members, _group_step([blocks[i] for i in members])):
+        try:
+            sps = _group_step([blocks[i] for i in members])
+        except Exception as exc:   # noqa: BLE001
+            if not isolate:
+                raise
+            sps = [exc] * len(members)
+        for i, sp in zip(members, sps):
             out[i] = sp
     return out
 
@@ -226,6 +245,8 @@ class FleetStepper:
     joined it calls ``await step(StepRequest(...))`` instead of ``controller.step``.
     A batch runs as soon as every joined agent has handed over its request, or
     ``max_wait_s`` of wall time after the first one came (then with those there).
+    An exception in one agent's part of the batch is raised to that agent alone
+    (``batched_step(isolate=True)``): the others get their setpoints and fly on.
     """
 
     def __init__(self, max_wait_s: float = 0.002) -> None:
@@ -269,13 +290,11 @@ class FleetStepper:
         live = [(r, f) for r, f in pending if not f.done()]
         if not live:
             return
-        try:
-            sps = batched_step([r for r, _ in live])
-        except Exception as exc:   # noqa: BLE001 (each agent raises it, as its own step would)
-            for _, f in live:
-                f.set_exception(exc)
-            return
+        sps = batched_step([r for r, _ in live], isolate=True)
         self.batches += 1
         self.stepped += len(live)
         for (_, f), sp in zip(live, sps):
-            f.set_result(sp)
+            if isinstance(sp, Exception):
+                f.set_exception(sp)      # that agent's fault ends that agent only
+            else:
+                f.set_result(sp)

@@ -98,3 +98,38 @@ def test_stepper_batches_a_frame_once_and_bounds_a_missing_member():
         await asyncio.gather(*(st.step(req(c, k)) for k, c in enumerate(cs[:-1])))
         assert (st.batches, st.timeouts) == (3, 1)
     asyncio.run(main())
+
+
+def test_one_agents_fault_fails_that_agent_only_and_the_others_fly_on():
+    """An exception in one agent's part of the batch (here its reference, which both its
+    own step and the batch read) reaches that agent alone, as its own step would have
+    raised it; the frame's other agents get the setpoints their own steps give."""
+    cfg = config.load("configs/paper-6dof.yaml")
+    ids = cfg.vehicle_ids
+    own = [AgentController(cfg, vid) for vid in ids]
+    fleet = [AgentController(cfg, vid) for vid in ids]
+    p = cfg.start_positions()
+
+    def broken(*a, **kw):
+        raise ZeroDivisionError("injected")
+    fleet[1].reference_state = broken
+
+    def frame(cs):
+        return [StepRequest(c, p[k], np.zeros(3),
+                            [HeardNeighbour(ids[m], p[m], np.zeros(3), np.zeros(3))
+                             for m in range(len(ids)) if m != k], [], 0.02, t_s=1.0)
+                for k, c in enumerate(cs)]
+
+    async def main():
+        st = FleetStepper(max_wait_s=0.05)
+        for _ in fleet:
+            st.join()
+        return await asyncio.gather(*(st.step(r) for r in frame(fleet)), return_exceptions=True)
+    got = asyncio.run(main())
+    assert isinstance(got[1], ZeroDivisionError)
+    for k in (0, 2):
+        r = frame(own)[k]
+        want = own[k].step(r.p_enu_m, r.v_enu_mps, r.neighbours, r.obstacles, r.dt_s, t_s=r.t_s)
+        np.testing.assert_array_equal(got[k].u_n, want.u_n)
+    with pytest.raises(ZeroDivisionError):         # without isolation: raised for all
+        batched_step(frame([AgentController(cfg, vid) for vid in ids[:1]] + [fleet[1]]))

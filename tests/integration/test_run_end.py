@@ -15,7 +15,6 @@ from pathlib import Path
 
 import pytest
 
-from swarmctl import config
 from swarmctl.agent.run import RunFailed
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
@@ -97,10 +96,11 @@ def test_a_failing_agent_ends_the_run_with_its_data_and_names_the_exception(fly,
     out = tmp_path / "out"
 
     def hook(t, bridge, agents):
-        if t >= 2.0:
+        if t >= 2.0 and not agents[0].tick_hooks:
             def broken(*a, **kw):
                 raise ZeroDivisionError("injected fault in the control step")
-            agents[0].controller.step = broken
+            # run by the agent's control tick, whether its step is its own or batched
+            agents[0].tick_hooks.append(broken)
 
     with pytest.raises(RunFailed) as e:
         fly("configs/paper-6dof.yaml", 30.0, overrides=["obstacles=[]"], out_dir=out, hooks=hook)
