@@ -32,8 +32,9 @@ are published in the flat layout and every state of the swarm (either layout)
 is heard.
 
 Many agents on one session (a fleet): ``feed=StateFeed(session)`` shared by their
-buses holds one ring per key for all of them and decodes each sample once
-(``feed.py``); each bus still filters what it is handed on its own.
+buses holds one ring per swarm-wide key for all of them, routes each sample to the
+buses listening to its cell and decodes it once (``feed.py``); each bus still
+filters what it is handed on its own.
 """
 from __future__ import annotations
 
@@ -94,7 +95,7 @@ class NeighbourBus:
     re-accept it after their replay guard's ``replay_forget_s`` of silence).
     ``cells``: the spatial layout's grid (None: the flat layout, hears everyone).
     ``feed``: the process's ``StateFeed`` on the same session (``feed.py``): its shared
-    rings instead of this bus's own, each sample decoded once for all of them.
+    swarm-wide rings instead of this bus's own, each sample decoded once for all.
     """
 
     def __init__(self, session: zenoh.Session, swarm: str, own_id: int,
