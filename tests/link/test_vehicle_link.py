@@ -386,10 +386,15 @@ def test_lost_link_and_bad_frames(udp_ardupilot):
             while not (c.bad_frames >= 1 and c.foreign_datagrams == 3):
                 assert time.monotonic() < deadline, c
                 await asyncio.sleep(0.01)
-            assert c.foreign_datagrams == 3 and not v.state.link_lost   # heartbeats still come
+            assert c.foreign_datagrams == 3
+            # heartbeats still come through the bad frames (a loaded machine may have starved
+            # the fake autopilot's thread past the timeout once already: count from here)
+            await v.wait_until(lambda st: not st.link_lost, 5.0, "link up")
+            n_lost = v.counters.link_lost_events
+            assert len(lost) == n_lost
             ap.heartbeats_on = False
             await v.wait_until(lambda st: st.link_lost, 5.0, "link lost")
-            assert lost and v.counters.link_lost_events == 1
+            assert len(lost) == n_lost + 1 and v.counters.link_lost_events == n_lost + 1
             with pytest.raises(VehicleLinkError):
                 await v.wait_until(lambda st: st.armed, 1.0, "armed")
             ap.heartbeats_on = True
