@@ -11,15 +11,18 @@ from __future__ import annotations
 import asyncio
 import math
 import time
+from typing import Callable
 
 import numpy as np
 
 from swarmctl import frames
 from swarmctl.link import packets as pk
-from swarmctl.link.errors import (MAV_RESULT_ACCEPTED, VehicleCommandError, VehicleConfigError,
-                                  VehicleLinkError, result_name)
+from swarmctl.link.deadline import Deadline
+from swarmctl.link.errors import (MAV_RESULT_ACCEPTED, MAV_RESULT_IN_PROGRESS, VehicleCommandError,
+                                  VehicleConfigError, VehicleLinkError, result_name)
 from swarmctl.link.flavours import SetpointSemantics, thrust_norm_from_force
 from swarmctl.link.signing import is_signed
+from swarmctl.link.state import VehicleState
 
 
 class FlightActions:
@@ -53,6 +56,70 @@ class FlightActions:
         if self.channel.signing is not None:
             out.update(self.channel.signing.rejected)
         return {k: int(v) for k, v in out.items() if v}
+
+    # --- commands ----------------------------------------------------------------
+    async def command(self, build: Callable[[int], object], timeout_s: float = 1.0,
+                      retries: int = 3) -> int:
+        """Send a COMMAND_LONG (``build(confirmation)``) until its COMMAND_ACK.
+
+        Resends with confirmation+1 on silence (bounded); IN_PROGRESS waits on.
+        Returns the MAV_RESULT; raises :class:`VehicleCommandError` on no ACK.
+        """
+        self._need_connected()
+        msg0 = build(0)
+        cmd = msg0.command
+        async with self._cmd_lock:
+            for attempt in range(retries):
+                msg = msg0 if attempt == 0 else build(attempt)
+                self.channel.send(msg)
+                self.counters.commands_tx += 1
+                deadline = time.monotonic() + timeout_s
+                while (left := deadline - time.monotonic()) > 0:
+                    try:
+                        ack = await self._wait(
+                            lambda m: m.get_type() == "COMMAND_ACK" and m.command == cmd
+                            and m.get_srcSystem() == self.sysid, left)
+                    except TimeoutError:
+                        break
+                    if ack.result != MAV_RESULT_IN_PROGRESS:
+                        return ack.result
+                    deadline = time.monotonic() + timeout_s
+        raise VehicleCommandError(f"sys{self.sysid}: no COMMAND_ACK for command {cmd} after "
+                                  f"{retries} tries", None, self._recent_text())
+
+    def _recent_text(self, since: float = -math.inf) -> tuple[str, ...]:
+        return tuple(txt for t, _s, txt in self.statustext if t >= since)[-5:]
+
+    async def _until_accepted(self, what: str, build, done: Callable[[VehicleState], bool],
+                              timeout_s: float, retry_interval_s: float) -> None:
+        """Command until ACCEPTED and ``done(state)`` (bounded by ``timeout_s`` of
+        the link's clock: vehicle time when the world is simulated in-process,
+        see :mod:`swarmctl.link.deadline`). Refusals (e.g. ArduPilot 'PreArm: ...'
+        / 'Need Position Estimate' STATUSTEXT while the EKF settles) are retried
+        every retry_interval_s."""
+        deadline = Deadline(timeout_s, self._clock)
+        last = None
+        while True:
+            t_try = time.monotonic()
+            try:
+                last = await self.command(build)
+            except VehicleCommandError as e:
+                last = e.result
+            if last == MAV_RESULT_ACCEPTED:
+                try:
+                    await self.wait_until(done, min(3.0, max(0.1, deadline.left_s())), what)
+                    return
+                except VehicleLinkError:
+                    if self._lost:
+                        raise
+            left = deadline.left_s()
+            if left <= 0:
+                raise VehicleCommandError(
+                    f"sys{self.sysid} ({self.flavour.name}): {what} failed within {timeout_s:g} s, "
+                    f"last result {result_name(last)}; autopilot says: "
+                    f"{list(self._recent_text(t_try - retry_interval_s)) or 'nothing'}",
+                    last, self._recent_text())
+            await asyncio.sleep(min(retry_interval_s, left))
 
     # --- parameters ----------------------------------------------------------------
     async def read_params(self, names, timeout_s: float = 1.0, retries: int = 3) -> dict:
@@ -310,16 +377,21 @@ class FlightActions:
 
     async def _prestream(self, seconds: float, timeout_s: float) -> None:
         """Wait ``seconds`` of vehicle time (wall time if the vehicle sends no
-        time_boot_ms), bounded by ``timeout_s`` of wall time."""
+        time_boot_ms), bounded by ``timeout_s`` of the link's clock."""
         if seconds <= 0:
             return
         t0_v = self.vehicle_time_s()
         if t0_v is None:
             await asyncio.sleep(seconds)
             return
-        try:
-            await self.wait_until(lambda s: (s.time_boot_ms or 0) * 1e-3 - t0_v >= seconds,
-                                  timeout_s, f"{seconds:g} s of vehicle time")
-        except VehicleLinkError:
-            if self._lost:
-                raise
+
+        def streamed(s) -> bool:
+            return (s.time_boot_ms or 0) * 1e-3 - t0_v >= seconds
+        deadline = Deadline(timeout_s, self._clock)
+        while not streamed(self.state) and (left := deadline.left_s()) > 0:
+            try:
+                await self.wait_until(streamed, min(1.0, max(0.05, left)),
+                                      f"{seconds:g} s of vehicle time")
+            except VehicleLinkError:
+                if self._lost:
+                    raise

@@ -28,9 +28,8 @@ import numpy as np
 from swarmctl.link import packets as pk
 from swarmctl.link.channel import Channel
 from swarmctl.link.actions import FlightActions
-from swarmctl.link.errors import (MAV_RESULT_ACCEPTED, MAV_RESULT_IN_PROGRESS,
-                                  VehicleCommandError, VehicleConfigError, VehicleLinkError,
-                                  result_name)
+from swarmctl.link.errors import (MAV_RESULT_ACCEPTED, VehicleCommandError, VehicleConfigError,
+                                  VehicleLinkError, result_name)
 from swarmctl.link.flavours import Flavour, SetpointSemantics, flavour_for_autopilot
 from swarmctl.link.signing import Signing
 from swarmctl.link.state import VehicleState, attitude_from_quat_msg, position_from_gpi
@@ -407,69 +406,6 @@ class VehicleLink(FlightActions):
         for fut in [f for _, f in self._waiters] + self._pos_waiters:
             if not fut.done():
                 fut.set_exception(VehicleLinkError(f"sys{self.sysid}: link lost"))
-
-    # --- commands ----------------------------------------------------------------
-    async def command(self, build: Callable[[int], object], timeout_s: float = 1.0,
-                      retries: int = 3) -> int:
-        """Send a COMMAND_LONG (``build(confirmation)``) until its COMMAND_ACK.
-
-        Resends with confirmation+1 on silence (bounded); IN_PROGRESS waits on.
-        Returns the MAV_RESULT; raises :class:`VehicleCommandError` on no ACK.
-        """
-        self._need_connected()
-        msg0 = build(0)
-        cmd = msg0.command
-        async with self._cmd_lock:
-            for attempt in range(retries):
-                msg = msg0 if attempt == 0 else build(attempt)
-                self.channel.send(msg)
-                self.counters.commands_tx += 1
-                deadline = time.monotonic() + timeout_s
-                while (left := deadline - time.monotonic()) > 0:
-                    try:
-                        ack = await self._wait(
-                            lambda m: m.get_type() == "COMMAND_ACK" and m.command == cmd
-                            and m.get_srcSystem() == self.sysid, left)
-                    except TimeoutError:
-                        break
-                    if ack.result != MAV_RESULT_IN_PROGRESS:
-                        return ack.result
-                    deadline = time.monotonic() + timeout_s
-        raise VehicleCommandError(f"sys{self.sysid}: no COMMAND_ACK for command {cmd} after "
-                                  f"{retries} tries", None, self._recent_text())
-
-    def _recent_text(self, since: float = -math.inf) -> tuple[str, ...]:
-        return tuple(txt for t, _s, txt in self.statustext if t >= since)[-5:]
-
-    async def _until_accepted(self, what: str, build, done: Callable[[VehicleState], bool],
-                              timeout_s: float, retry_interval_s: float) -> None:
-        """Command until ACCEPTED and ``done(state)`` (bounded by ``timeout_s``).
-        Refusals (e.g. ArduPilot 'PreArm: ...' / 'Need Position Estimate'
-        STATUSTEXT while the EKF settles) are retried every retry_interval_s."""
-        deadline = time.monotonic() + timeout_s
-        last = None
-        while True:
-            t_try = time.monotonic()
-            try:
-                last = await self.command(build)
-            except VehicleCommandError as e:
-                last = e.result
-            if last == MAV_RESULT_ACCEPTED:
-                try:
-                    await self.wait_until(done, min(3.0, max(0.1, deadline - time.monotonic())),
-                                          what)
-                    return
-                except VehicleLinkError:
-                    if self._lost:
-                        raise
-            left = deadline - time.monotonic()
-            if left <= 0:
-                raise VehicleCommandError(
-                    f"sys{self.sysid} ({self.flavour.name}): {what} failed within {timeout_s:g} s, "
-                    f"last result {result_name(last)}; autopilot says: "
-                    f"{list(self._recent_text(t_try - retry_interval_s)) or 'nothing'}",
-                    last, self._recent_text())
-            await asyncio.sleep(min(retry_interval_s, left))
 
     def _need_connected(self) -> None:
         if not self._connected:

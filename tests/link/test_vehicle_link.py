@@ -65,6 +65,8 @@ class FakeAutopilot(threading.Thread):
         self.rx: list = []
         self.setpoint_times: list[float] = []
         self.heartbeats_on = True
+        self.mode_report_delay_s = 0.0    # a new mode shows in HEARTBEATs this much later
+        self._pending_mode: tuple[float, int] | None = None
         self.stop = threading.Event()
         self.lock = threading.Lock()
 
@@ -90,6 +92,8 @@ class FakeAutopilot(threading.Thread):
         t_phys = time.monotonic()
         while not self.stop.is_set():
             now = time.monotonic()
+            if self._pending_mode is not None and now >= self._pending_mode[0]:
+                self.custom_mode, self._pending_mode = self._pending_mode[1], None
             if self.heartbeats_on and now - t_hb > 0.1:
                 t_hb = now
                 base = 1 | (128 if self.armed else 0)
@@ -173,7 +177,12 @@ class FakeAutopilot(threading.Thread):
                 recent = [t for t in self.setpoint_times if now - t < 1.2]
                 if not recent or now - recent[-1] > 0.5 or recent[-1] - recent[0] < 1.0 or len(recent) < 3:
                     return self.ack(c, 2)   # PX4 rule: setpoints > 2 Hz for > 1 s
-            self.custom_mode = self.flavour.encode_mode(name)[0]
+            mode = self.flavour.encode_mode(name)[0]
+            if self.mode_report_delay_s > 0 and self.custom_mode != mode:
+                if self._pending_mode is None or self._pending_mode[1] != mode:
+                    self._pending_mode = (time.monotonic() + self.mode_report_delay_s, mode)
+            else:
+                self.custom_mode = mode
             self.ack(c, 0)
         elif c == 22:
             if not self.armed:
@@ -402,6 +411,39 @@ def test_lost_link_and_bad_frames(udp_ardupilot):
             return [k for _, k, _ in v.events]
     kinds = run(body())
     assert "link_lost" in kinds and "link_regained" in kinds
+
+
+def test_mode_wait_is_on_the_links_clock(udp_ardupilot):
+    """In lockstep the link's clock is the simulator's: on a world running at 0.1x
+    real time the autopilot's HEARTBEAT with the new mode comes 3 s of wall time
+    after the ACK, which is 0.3 s of the link's clock, inside a 1 s timeout. (On
+    wall time, as before, the wait gave up after 1 s: what held five PX4 vehicles
+    of the 100-vehicle lockstep run.) A real autopilot's link keeps wall time."""
+    url, ap = udp_ardupilot
+    ap.mode_report_delay_s = 3.0
+    wall0 = time.monotonic()
+
+    def slow_world() -> float:
+        return 0.1 * (time.monotonic() - wall0)
+
+    async def body(clock):
+        async with VehicleLink(url, origin_lla=ORIGIN, clock=clock, link_timeout_s=1e6) as v:
+            await v.connect(timeout_s=5)
+            t0 = time.monotonic()
+            await v.set_mode("GUIDED", timeout_s=1.0, retry_interval_s=0.2)
+            return v.state.mode, time.monotonic() - t0
+    mode, took = run(body(slow_world))
+    assert mode == "GUIDED" and 2.5 < took < 6.0
+
+    ap._pending_mode, ap.custom_mode = None, 0          # STABILIZE again
+    async def on_wall_time():
+        async with VehicleLink(url, origin_lla=ORIGIN) as v:
+            await v.connect(timeout_s=5)
+            t0 = time.monotonic()
+            with pytest.raises(VehicleCommandError, match="within 1 s"):
+                await v.set_mode("GUIDED", timeout_s=1.0, retry_interval_s=0.2)
+            return time.monotonic() - t0
+    assert run(on_wall_time()) < 2.5
 
 
 def test_command_without_ack_raises_after_bounded_retries(udp_ardupilot):
