@@ -32,7 +32,7 @@ from ..link.vehicle import DEFAULT_STREAMS_HZ, VehicleLink
 from ..signing_key import load_key
 from .controller import AgentController, AgentSetpoint, HeardNeighbour, HeardObstacle
 from .fleet import StepRequest
-from . import ground, join
+from . import ground, join, publishing
 from .handover import hold_setpoint, invariant_breaches
 from .hover import HoverThrottle
 from .lifecycle import Event, FaultPolicy, Phase, next_phase
@@ -199,8 +199,8 @@ class Agent:
                                    "`swarmctl takeoff`")
         status_every = 1.0 / self.cfg.mission.status_hz
         async with asyncio.TaskGroup() as tg:
-            tg.create_task(self._status_loop(stop, status_every))
-            tg.create_task(self._state_publisher(stop))
+            tg.create_task(publishing.status_loop(self, stop, status_every))
+            tg.create_task(publishing.state_publisher(self, stop))
             try:
                 await self._fly(stop)
             finally:
@@ -461,33 +461,6 @@ class Agent:
     def _breach(self, text: str) -> None:
         self._log("invariant_breach", text)
         self.fire(Event.INVARIANT_BREACH)
-
-    async def _state_publisher(self, stop: asyncio.Event) -> None:
-        """While the controller is not streaming (take-off, ready, hand-over to
-        OFFBOARD/GUIDED, hold), keep telling neighbours where we are (s = 0),
-        at the control rate of vehicle time, so they never expire us."""
-        period = 1.0 / self.cfg.controller.rate_hz
-        last_t = -1e9
-        seq = self.link.position_seq
-        while not stop.is_set() and not self._done:
-            if self.engaged:   # the control loop publishes; do not wake on every message
-                await wait_any(stop, None, 0.05)
-                continue
-            got = await self._telemetry(stop, seq, 0.2)
-            if got is None:
-                await wait_any(stop, None, 0.05)
-                continue
-            st, seq = got
-            t = st.time_boot_ms / 1000.0
-            if not self.engaged and t - last_t >= period - 1e-9:
-                last_t = t
-                flags = FLAG_READY if self.phase in (Phase.READY, Phase.FORMATION) else 0
-                self.bus.publish_own(t, st.p_enu_m, st.v_enu_mps, flags=flags)
-
-    async def _status_loop(self, stop: asyncio.Event, period_s: float) -> None:
-        while not stop.is_set() and not self._done:
-            self._publish_status()
-            await wait_any(stop, None, period_s)
 
     def status(self) -> VehicleStatus:
         return vehicle_status(self)

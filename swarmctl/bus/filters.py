@@ -78,8 +78,7 @@ class ManualClock:
         return self.t_s
 
 
-def _dist_m(a: tuple[float, float, float], b: tuple[float, float, float]) -> float:
-    return math.sqrt((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2)
+_dist_m = math.dist      # ||a - b|| of two 3-tuples (C; called per received sample)
 
 
 def within_comm_range(own_p_enu_m, other_p_enu_m, comm_radius_m: float) -> bool:
@@ -418,10 +417,9 @@ class NeighbourTable:
         if isinstance(item, VehicleState):
             comm = (self.params.comm_radius_m if self._comm_by_id is None else
                     self._comm_by_id.get(item.vehicle_id, self.params.comm_radius_m))
-            if not within_comm_range(self._own_p, item.position_enu_m, comm):
+            if not _dist_m(self._own_p, item.position_enu_m) < comm:     # within_comm_range
                 return self._drop(OUT_OF_COMM_RANGE)
-        elif not within_detection_range(self._own_p, item.position_enu_m,
-                                        self.params.detection_range_m):
+        elif not _dist_m(self._own_p, item.position_enu_m) < self.params.detection_range_m:
             return self._drop(OUT_OF_DETECTION_RANGE)
         delay = self._link.delay_or_drop()
         if delay is None:
