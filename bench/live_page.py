@@ -185,7 +185,7 @@ def _cpu_s(root: int) -> float:
             except OSError:
                 continue
             stats[int(d.name)] = (int(f[1]), (int(f[11]) + int(f[12])) / tick)
-    keep, total = {root}, 0.0
+    keep = {root}
     for _ in range(8):      # a few generations: browser, zygotes, renderers
         keep |= {pid for pid, (ppid, _) in stats.items() if ppid in keep}
     return sum(stats[pid][1] for pid in keep if pid in stats)

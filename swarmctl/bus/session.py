@@ -15,10 +15,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import socket
 import threading
 from dataclasses import dataclass
-from typing import Iterable
+from typing import TYPE_CHECKING, Iterable
+
+if TYPE_CHECKING:                      # the annotation only (security builds on the bus)
+    from ..security.bus import SecuritySpec
 
 import zenoh
 

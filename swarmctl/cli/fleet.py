@@ -214,18 +214,20 @@ def cmd_agent(args) -> int:
             raise UsageError(f"cannot open the Zenoh session (listen {args.listen or '-'}, "
                              f"connect {', '.join(args.zenoh) or '-'}): "
                              f"{inputs.zenoh_error_text(exc)}") from None
-        # the first signal ends the run safely (agent/ground.py safe_exit); a second
-        # one has its default effect
-        stopped["request"] = signal_stop_request(asyncio.get_running_loop())
-        stop = stopped["request"].event
-        agent = Agent(cfg, args.vehicle, session, AgentOptions(
-            url, allow_param_set=args.allow_param_set or None, tlog_path=args.tlog,
-            baud=args.baud, safe_exit=True, auto_arm=True if args.auto_arm else None,
-            link_timeout_s=args.link_timeout,
-            command_verifier=secured.verifier if secured else None,
-            provision_signing=args.provision_signing))
-        stopped["agent"] = agent
         try:
+            # the first signal ends the run safely (agent/ground.py safe_exit); a second
+            # one has its default effect
+            stopped["request"] = signal_stop_request(asyncio.get_running_loop())
+            stop = stopped["request"].event
+            # inside the try: a refused configuration (e.g. the take-off plan) still
+            # closes the session
+            agent = Agent(cfg, args.vehicle, session, AgentOptions(
+                url, allow_param_set=args.allow_param_set or None, tlog_path=args.tlog,
+                baud=args.baud, safe_exit=True, auto_arm=True if args.auto_arm else None,
+                link_timeout_s=args.link_timeout,
+                command_verifier=secured.verifier if secured else None,
+                provision_signing=args.provision_signing))
+            stopped["agent"] = agent
             async with asyncio.TaskGroup() as tg:
                 helpers = [tg.create_task(_say_while_connecting(agent, url))]
                 if args.duration is not None:

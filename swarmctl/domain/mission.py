@@ -8,7 +8,6 @@ config, so they compute the same r(t) without exchanging it.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
 
 import numpy as np

@@ -62,3 +62,28 @@ def test_bad_link_timeout_is_one_line(opened, value, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and opened == [], err
     assert len(err) == 1 and "--link-timeout" in err[0], err
+
+
+def test_a_refused_take_off_join_closes_the_session(monkeypatch, tmp_path, capsys):
+    """The take-off join is refused when the agent is built, after its session is
+    open: one line, exit 2, and the session closed (it was left open before)."""
+    import yaml
+    cfg = yaml.safe_load(Path(CFG).read_text())
+    # 5.5 m apart on the ground but 4 m apart in height (a roof): the climb columns
+    # are closer than the homes, no join keeps the separation
+    cfg["vehicles"][0].update(home_enu_m=[0.0, 0.0, 0.0], start_enu_m=[0.0, 20.0, 10.0])
+    cfg["vehicles"][1].update(home_enu_m=[5.5, 0.0, 4.0], start_enu_m=[12.0, 20.0, 10.0])
+    cfg["vehicles"][2]["start_enu_m"] = [6.0, 40.0, 10.0]      # keeps the graph connected
+    path = tmp_path / "stacked.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    closed = []
+
+    class Session:
+        def close(self):
+            closed.append(True)
+    monkeypatch.setattr(bus_session, "open_session", lambda spec: Session())
+    rc = main(["agent", "--config", str(path), "--vehicle", "1", "--mavlink",
+               "udpin:127.0.0.1:14999"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "take-off join" in err[0], err
+    assert closed == [True]

@@ -113,7 +113,6 @@ def test_lockstep_over_udp_advances_one_frame_per_setpoint_round():
                            ports=PortSpec(("127.0.0.1", port), ("127.0.0.1", 0), None))
         bridge = Bridge([spec], lockstep=True, lockstep_timeout_s=0.5)
         async with bridge:
-            loop = asyncio.get_running_loop()
             sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             sock.bind(("127.0.0.1", port))
             sock.setblocking(False)
