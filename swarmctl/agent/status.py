@@ -71,6 +71,8 @@ def _desired(agent, st) -> dict:
     """d_ij in force now where it differs from the config's (a `formation set`, also while
     it blends), per other vehicle: observers know the config; the full row of 100 vehicles
     in every status would cost them more to decode than all the states."""
+    if getattr(agent, "_formation_schedule", None) is None and not agent.controller.desired_override_m:
+        return {}       # the config's d_ij are in force (and the O(N) comparison is skipped)
     from .reconfigure import config_distances, current_desired, pair_key
     cached = _CONFIG_D.get(id(agent.cfg))
     if cached is None or cached[0] is not agent.cfg:
