@@ -1,7 +1,9 @@
-"""Parameters, flight actions and attitude setpoints of :class:`VehicleLink`.
+"""Commands, parameters, flight actions and attitude setpoints of :class:`VehicleLink`.
 
 A mixin so vehicle.py stays readable; it uses VehicleLink's channel, state
-and command helpers. Commands: MAV_CMD_COMPONENT_ARM_DISARM (400),
+and waits. COMMAND_LONG is sent until its COMMAND_ACK (wall-time bounds), and
+a command whose effect shows in the state is retried until done on the link's
+clock (:mod:`swarmctl.link.deadline`). Commands: MAV_CMD_COMPONENT_ARM_DISARM (400),
 MAV_CMD_DO_SET_MODE (176), MAV_CMD_NAV_TAKEOFF (22), MAV_CMD_NAV_LAND (21);
 messages: PARAM_REQUEST_READ/PARAM_SET/PARAM_VALUE, SET_ATTITUDE_TARGET,
 SETUP_SIGNING (256).
