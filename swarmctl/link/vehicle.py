@@ -35,6 +35,8 @@ from swarmctl.link.signing import Signing
 from swarmctl.link.state import VehicleState, attitude_from_quat_msg, position_from_gpi
 
 log = logging.getLogger(__name__)
+# the watchdog wakes every 0.2 s; a pass this much later means our own loop was stalled
+WATCHDOG_STALL_S = 1.0
 
 __all__ = ["VehicleLink", "VehicleLinkError", "VehicleCommandError", "VehicleConfigError",
            "VehicleState", "DEFAULT_STREAMS_HZ"]
@@ -136,6 +138,7 @@ class VehicleLink(FlightActions):
         self._pos_waiters: list[asyncio.Future] = []
         self._t_hb = self._t_pos = self._t_att = -math.inf
         self._lost = False
+        self._rx_messages = 0               # every frame handed to us (the watchdog's grace)
         self._t0 = time.monotonic()
         self._last_setpoint: tuple[np.ndarray, float] | None = None
         self._waiters: list[tuple[Callable, asyncio.Future]] = []
@@ -260,6 +263,7 @@ class VehicleLink(FlightActions):
 
     # --- message handling (runs on the loop) ------------------------------------
     def _on_message(self, m) -> None:
+        self._rx_messages += 1
         t = m.get_type()
         src = m.get_srcSystem()
         if t == "HEARTBEAT":
@@ -387,11 +391,30 @@ class VehicleLink(FlightActions):
             self.channel.send(pk.heartbeat(self.onboard))
             await asyncio.sleep(1.0)
 
+    def _heartbeat_overdue(self) -> bool:
+        return (self._connected and not self._lost
+                and self._clock() - self._t_hb > self.link_timeout_s)
+
     async def _watchdog_loop(self) -> None:
+        last_pass = time.monotonic()
         while True:
             await asyncio.sleep(0.2)
-            if (self._connected and not self._lost
-                    and self._clock() - self._t_hb > self.link_timeout_s):
+            now = time.monotonic()
+            stalled, last_pass = now - last_pass > WATCHDOG_STALL_S, now
+            if not self._heartbeat_overdue():
+                continue
+            if stalled:
+                # Our own loop was stalled (a starved process): the heartbeats wait in the
+                # socket behind the telemetry, and asyncio reads one datagram per loop pass.
+                # Read the backlog first (while frames keep coming, at most link_timeout_s).
+                grace_end = now + self.link_timeout_s
+                while self._heartbeat_overdue() and time.monotonic() < grace_end:
+                    n = self._rx_messages
+                    await asyncio.sleep(0.05)
+                    if self._rx_messages == n:
+                        break
+                last_pass = time.monotonic()
+            if self._heartbeat_overdue():
                 self._lost = True
                 self.counters.link_lost_events += 1
                 self._event("link_lost", f"no HEARTBEAT for {self.link_timeout_s:g} s")

@@ -413,6 +413,25 @@ def test_lost_link_and_bad_frames(udp_ardupilot):
     assert "link_lost" in kinds and "link_regained" in kinds
 
 
+def test_a_stall_of_our_own_loop_is_not_a_lost_link(udp_ardupilot):
+    """A starved process: our loop stalls 2.5 s (past the 1.5 s link timeout) while the
+    autopilot keeps sending HEARTBEATs and 50 Hz telemetry. The heartbeats wait in the
+    socket behind the telemetry and asyncio reads one datagram per loop pass, so the
+    watchdog, waking first, found the last heartbeat stale and declared the link lost
+    (what ended one agent of a loaded CI run). It now reads the backlog first."""
+    url, ap = udp_ardupilot
+
+    async def body():
+        async with VehicleLink(url, link_timeout_s=1.5, origin_lla=ORIGIN) as v:
+            await v.connect(timeout_s=5)
+            await v.wait_until(lambda s: s.p_enu_m is not None, 3.0, "telemetry")
+            await asyncio.sleep(0.5)
+            time.sleep(2.5)                  # the stall: nothing of ours runs
+            await asyncio.sleep(2.0)
+            return v.counters.link_lost_events, v.state.link_lost
+    assert run(body()) == (0, False)
+
+
 def test_mode_wait_is_on_the_links_clock(udp_ardupilot):
     """In lockstep the link's clock is the simulator's: on a world running at 0.1x
     real time the autopilot's HEARTBEAT with the new mode comes 3 s of wall time
