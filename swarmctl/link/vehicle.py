@@ -138,7 +138,7 @@ class VehicleLink(FlightActions):
         self._pos_waiters: list[asyncio.Future] = []
         self._t_hb = self._t_pos = self._t_att = -math.inf
         self._lost = False
-        self._rx_messages = 0               # every frame handed to us (the watchdog's grace)
+        self._t_resumed = -math.inf         # when our loop last came back from a stall
         self._t0 = time.monotonic()
         self._last_setpoint: tuple[np.ndarray, float] | None = None
         self._waiters: list[tuple[Callable, asyncio.Future]] = []
@@ -263,7 +263,6 @@ class VehicleLink(FlightActions):
 
     # --- message handling (runs on the loop) ------------------------------------
     def _on_message(self, m) -> None:
-        self._rx_messages += 1
         t = m.get_type()
         src = m.get_srcSystem()
         if t == "HEARTBEAT":
@@ -392,28 +391,22 @@ class VehicleLink(FlightActions):
             await asyncio.sleep(1.0)
 
     def _heartbeat_overdue(self) -> bool:
+        # Time in which our own loop did not run is not charged to the autopilot.
         return (self._connected and not self._lost
-                and self._clock() - self._t_hb > self.link_timeout_s)
+                and self._clock() - max(self._t_hb, self._t_resumed) > self.link_timeout_s)
 
     async def _watchdog_loop(self) -> None:
         last_pass = time.monotonic()
         while True:
             await asyncio.sleep(0.2)
             now = time.monotonic()
-            stalled, last_pass = now - last_pass > WATCHDOG_STALL_S, now
-            if not self._heartbeat_overdue():
-                continue
-            if stalled:
-                # Our own loop was stalled (a starved process): the heartbeats wait in the
-                # socket behind the telemetry, and asyncio reads one datagram per loop pass.
-                # Read the backlog first (while frames keep coming, at most link_timeout_s).
-                grace_end = now + self.link_timeout_s
-                while self._heartbeat_overdue() and time.monotonic() < grace_end:
-                    n = self._rx_messages
-                    await asyncio.sleep(0.05)
-                    if self._rx_messages == n:
-                        break
-                last_pass = time.monotonic()
+            if now - last_pass > WATCHDOG_STALL_S:
+                # Our own process was stalled (a starved host): the heartbeats of that
+                # time wait in the socket behind the telemetry (asyncio reads one datagram
+                # per loop pass), or, when the peer shares our process, were never sent.
+                # Either way the autopilot gets a whole link_timeout_s from now.
+                self._t_resumed = self._clock()
+            last_pass = now
             if self._heartbeat_overdue():
                 self._lost = True
                 self.counters.link_lost_events += 1

@@ -432,6 +432,34 @@ def test_a_stall_of_our_own_loop_is_not_a_lost_link(udp_ardupilot):
     assert run(body()) == (0, False)
 
 
+def test_a_stall_that_also_stops_the_peer_restarts_the_link_timeout(udp_ardupilot):
+    """A stall of the whole process (the autopilot's simulator shares it, or the host
+    starved both): nothing was sent meanwhile, so no backlog waits in the socket, and
+    the first HEARTBEAT comes a few hundred ms after our loop resumes (what lost a link
+    of a loaded CI run during connect). The 1.5 s timeout starts again when our loop
+    resumes; a peer that stays silent is still declared lost, one timeout later."""
+    url, ap = udp_ardupilot
+
+    async def body():
+        async with VehicleLink(url, link_timeout_s=1.5, origin_lla=ORIGIN) as v:
+            await v.connect(timeout_s=5, request_streams=False)
+            await asyncio.sleep(0.3)
+            ap.heartbeats_on = False
+            time.sleep(2.5)                  # the stall: neither side sends
+            threading.Timer(0.4, lambda: setattr(ap, "heartbeats_on", True)).start()
+            await asyncio.sleep(1.5)
+            kept = v.counters.link_lost_events, v.state.link_lost
+            ap.heartbeats_on = False
+            time.sleep(2.5)                  # a stall, and the peer does not come back
+            t0 = time.monotonic()
+            while not v.state.link_lost and time.monotonic() - t0 < 4.0:
+                await asyncio.sleep(0.05)
+            return kept, v.state.link_lost, time.monotonic() - t0
+    kept, lost, took = run(body())
+    assert kept == (0, False)
+    assert lost and 1.3 < took < 2.5
+
+
 def test_mode_wait_is_on_the_links_clock(udp_ardupilot):
     """In lockstep the link's clock is the simulator's: on a world running at 0.1x
     real time the autopilot's HEARTBEAT with the new mode comes 3 s of wall time
