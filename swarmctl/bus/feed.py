@@ -11,7 +11,7 @@ ring when nothing came, takes every sample out once, routes it by its key to the
 receivers whose own key expression (a cell, or everything) matches, decodes it
 once (``filters.decode_sample``) if any does, and hands the decoded sample to
 each of them (``NeighbourTable.ingest_decoded``), which then applies its own
-filters (own echo, replay guard, plausibility, range dropout, simulated link)
+filters (own echo, range dropout, replay guard, plausibility, simulated link)
 exactly as it would a sample of its own ring. A sample nobody listens to is
 counted (``unrouted``) and not decoded.
 

@@ -2,8 +2,8 @@
 
 The pipeline a received payload goes through (``NeighbourTable.ingest``)::
 
-    key check -> decode + validate (codec) -> own echo? -> replay guard
-      -> own position known? -> plausibility (vehicle states) -> range dropout
+    key check -> decode + validate (codec) -> own echo? -> own position known?
+      -> range dropout -> replay guard -> plausibility (vehicle states)
       -> simulated loss -> delay line (latency + jitter)
       -> table (latest per sender) -> expiry after ``timeout_s`` of silence
 
@@ -402,18 +402,10 @@ class NeighbourTable:
         else:
             assert isinstance(item, ObstacleState)
             sender = ("o", item.obstacle_id)
-        try:
-            self._guard.check(sender, item.seq, item.t_s, now, record=False)  # type: ignore[attr-defined]
-        except DecodeError as e:
-            return self._drop(e.reason)
         if self._own_p is None:
             return self._drop(OWN_POSITION_UNKNOWN)
-        if self._plaus is not None and isinstance(item, VehicleState):
-            why = self._plaus.check(item, now)
-            if why is not None:
-                return self._drop(why)
-            self._plaus.record(item, now)
-        self._guard.record(sender, item.seq, item.t_s, now)  # type: ignore[attr-defined]
+        # The radio first: a sample from beyond range never reached this receiver, so
+        # it leaves the replay guard's and the plausibility's memory as it was.
         if isinstance(item, VehicleState):
             comm = (self.params.comm_radius_m if self._comm_by_id is None else
                     self._comm_by_id.get(item.vehicle_id, self.params.comm_radius_m))
@@ -421,6 +413,16 @@ class NeighbourTable:
                 return self._drop(OUT_OF_COMM_RANGE)
         elif not _dist_m(self._own_p, item.position_enu_m) < self.params.detection_range_m:
             return self._drop(OUT_OF_DETECTION_RANGE)
+        try:
+            self._guard.check(sender, item.seq, item.t_s, now, record=False)  # type: ignore[attr-defined]
+        except DecodeError as e:
+            return self._drop(e.reason)
+        if self._plaus is not None and isinstance(item, VehicleState):
+            why = self._plaus.check(item, now)
+            if why is not None:
+                return self._drop(why)
+            self._plaus.record(item, now)
+        self._guard.record(sender, item.seq, item.t_s, now)  # type: ignore[attr-defined]
         delay = self._link.delay_or_drop()
         if delay is None:
             return self._drop(SIMULATED_LOSS)

@@ -179,3 +179,18 @@ def test_range_dropout_per_pair_in_a_mixed_fleet():
     assert short.offer_state(st(2, 0, (8.0, 0, 0))) == filters.OUT_OF_COMM_RANGE
     with pytest.raises(ValueError, match="neighbour_comm_m"):
         NeighbourParams(10.0, 20.0, neighbour_comm_m=((2, float("nan")),))
+
+
+def test_a_forged_sample_from_beyond_range_cannot_lock_the_sender_out():
+    """Range dropout is the radio: a sample from beyond Delta never reached the receiver,
+    so it leaves the replay guard as it was. A forger far away claiming vehicle 2 with a
+    huge sequence number (first heard of 2: nothing to call it implausible against) must
+    not make the real vehicle 2, in range, a replay from then on."""
+    c = ManualClock()
+    plaus = filters.PlausibilityParams(v_max_mps=15.0)
+    t = table(c, plausibility=plaus)
+    assert t.offer_state(st(2, 10**6, (500.0, 0, 0), t=0.0)) == filters.OUT_OF_COMM_RANGE
+    c.advance(0.1)
+    assert t.offer_state(st(2, 1, (5.0, 0, 0), t=0.1)) is None
+    t.advance()
+    assert list(t.neighbours()) == [2]
