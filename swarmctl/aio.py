@@ -20,9 +20,15 @@ async def cancel_and_wait(task: asyncio.Task) -> None:
 
 async def wait_any(stop: asyncio.Event, other: asyncio.Event | None, timeout_s: float) -> None:
     """Until ``stop`` or ``other`` is set, or ``timeout_s`` has passed."""
-    waits = [asyncio.ensure_future(stop.wait())]
-    if other is not None:
-        waits.append(asyncio.ensure_future(other.wait()))
+    if other is None:
+        # one event: no task per wait (agents poll with this many times a second)
+        try:
+            async with asyncio.timeout(timeout_s):
+                await stop.wait()
+        except TimeoutError:
+            pass
+        return
+    waits = [asyncio.ensure_future(stop.wait()), asyncio.ensure_future(other.wait())]
     try:
         await asyncio.wait(waits, timeout=timeout_s, return_when=asyncio.FIRST_COMPLETED)
     finally:

@@ -342,8 +342,7 @@ class Agent:
                 done = time.perf_counter()
                 self.stats.compute_s.append(done - wall0)
                 self.stats.latency_s.append(done - (rx_s if rx_s is not None else wall0))
-            heard = self.bus.neighbours()
-            if self.initial_neighbours and not heard:
+            if self.initial_neighbours and not self.bus.heard_ids():
                 lost_since = t if lost_since is None else lost_since
                 patience = (self.cfg.mission.rejoin_timeout_s if self._rejoin
                             else self.cfg.bus.neighbour_timeout_s)
@@ -407,9 +406,8 @@ class Agent:
 
     async def _control_tick(self, st, t_s: float, dt_s: float) -> None:
         self.bus.process()
-        heard = self.bus.neighbours()
-        nbs = [HeardNeighbour(vid, h.state.position_enu_m, h.state.velocity_enu_mps,
-                              h.state.sliding_s) for vid, h in sorted(heard.items())]
+        nbs = [HeardNeighbour(vid, s.position_enu_m, s.velocity_enu_mps, s.sliding_s)
+               for vid, s in self.bus.latest_states()]
         obs = [HeardObstacle(oid, h.obstacle.position_enu_m, h.obstacle.velocity_enu_mps)
                for oid, h in sorted(self.bus.obstacles().items())]
         for hook in self.tick_hooks:

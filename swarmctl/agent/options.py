@@ -16,8 +16,12 @@ class VehicleClock:
         self._wall0 = time.monotonic()
 
     def now_s(self) -> float:
-        t = self._link.vehicle_time_s() if self._link.flavour is not None else None
-        return t if t is not None else time.monotonic() - self._wall0
+        link = self._link
+        if link.flavour is not None:
+            t = link.vehicle_time_s()
+            if t is not None:
+                return t
+        return time.monotonic() - self._wall0
 
 
 @dataclass

@@ -7,6 +7,8 @@ the pull aims at its last heard position. Pure bookkeeping, no I/O.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -17,22 +19,22 @@ class RejoinTracker:
         self.comm_limit_m = ({int(k): float(x) for k, x in comm_limit_m.items()}
                              if isinstance(comm_limit_m, dict) else float(comm_limit_m))
         self.enabled = enabled
-        self.last_heard_enu_m: dict[int, np.ndarray] = {}
+        self.last_heard_enu_m: dict[int, tuple] = {}
         self.lost_ids: tuple = ()
 
     def update(self, p_enu_m, heard_p_enu_m: dict) -> tuple[tuple, np.ndarray]:
         """(lost ids, their last heard positions (K,3)) given what is heard now
         (``{id: p_enu_m}``); remembers every initial neighbour's latest position."""
         lost, where = [], []
-        p = np.asarray(p_enu_m, float)
+        p = tuple(float(x) for x in p_enu_m)
         for vid in self.initial_ids:
             q = heard_p_enu_m.get(vid)
             if q is not None:
-                q = np.asarray(q, float)
+                q = tuple(float(x) for x in q)
                 self.last_heard_enu_m[vid] = q
                 lim = (self.comm_limit_m[vid] if isinstance(self.comm_limit_m, dict)
                        else self.comm_limit_m)
-                if np.linalg.norm(q - p) < lim:
+                if math.dist(q, p) < lim:
                     continue
             elif vid not in self.last_heard_enu_m:
                 continue                       # never heard: nowhere to fly to

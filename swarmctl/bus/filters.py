@@ -465,6 +465,15 @@ class NeighbourTable:
         now = self.clock.now_s()
         return {k: HeardState(st, t, now - t) for k, (st, t) in sorted(self._states.items())}
 
+    def latest_states(self) -> list[tuple[int, VehicleState]]:
+        """``(id, state)`` of the neighbours heard now, by id (``neighbours`` without
+        the ages; what a control step reads)."""
+        return [(k, st) for k, (st, _) in sorted(self._states.items())]
+
+    def heard_ids(self):
+        """The ids of the neighbours heard now (a view: no snapshot is built)."""
+        return self._states.keys()
+
     def obstacles(self) -> dict[str, HeardObstacle]:
         """Currently detected obstacles: id -> latest state and its age."""
         now = self.clock.now_s()

@@ -302,7 +302,7 @@ class NeighbourBus:
             # only neighbours heard now: a vehicle beyond Delta, or in a cell no longer
             # listened to, is not waited for
             if self.session_lost or not any(expected <= newest.get(v, -math.inf) < oldest_ok
-                                            for v in self.table.neighbours()):
+                                            for v in self.table.heard_ids()):
                 return True
             if time.monotonic() >= deadline:
                 return False
@@ -356,6 +356,14 @@ class NeighbourBus:
     def neighbours(self) -> dict[int, HeardState]:
         """Currently heard neighbours: id -> latest state and age."""
         return self.table.neighbours()
+
+    def latest_states(self) -> list:
+        """``(id, state)`` of the neighbours heard now, by id (no ages)."""
+        return self.table.latest_states()
+
+    def heard_ids(self):
+        """The ids of the neighbours heard now (no snapshot built)."""
+        return self.table.heard_ids()
 
     def obstacles(self) -> dict[str, HeardObstacle]:
         """Currently detected obstacles: id -> latest state and age."""
