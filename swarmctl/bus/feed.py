@@ -10,7 +10,8 @@ the flat states, the obstacles), whoever listens: a drain is one ``try_recv`` pe
 ring when nothing came, takes every sample out once, routes it by its key to the
 receivers whose own key expression (a cell, or everything) matches, decodes it
 once (``filters.decode_sample``) if any does, and hands the decoded sample to
-each of them (``NeighbourTable.ingest_decoded``), which then applies its own
+each of them (``NeighbourTable.ingest_decoded_many``, all of a drain's samples
+for that receiver together, in order), which then applies its own
 filters (own echo, range dropout, replay guard, plausibility, simulated link)
 exactly as it would a sample of its own ring. A sample nobody listens to is
 counted (``unrouted``) and not decoded.
@@ -132,6 +133,7 @@ class StateFeed:
 
     def _drain_one(self, wide: str, ring) -> None:
         n = 0
+        handed: dict[int, tuple] = {}      # id(table) -> (table, its samples in order)
         while (sample := ring.try_recv()) is not None:
             n += 1
             key = str(sample.key_expr)
@@ -142,8 +144,16 @@ class StateFeed:
             decoded = decode_sample(key, sample.payload.to_bytes())
             self.decoded += 1
             for table in tables:
-                table.ingest_decoded(decoded)
+                got = handed.get(id(table))
+                if got is None:
+                    handed[id(table)] = (table, [decoded])
+                else:
+                    got[1].append(decoded)
             self.handed += len(tables)
+        # each receiver's samples together, in the order they came (receivers are
+        # independent: none sees another's table)
+        for table, samples in handed.values():
+            table.ingest_decoded_many(samples)
         if n >= self.queue_max:      # full ring: its oldest samples were overwritten
             for k, listeners in self._listeners.items():
                 if covering_key(k) == wide:

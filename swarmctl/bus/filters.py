@@ -371,6 +371,29 @@ class NeighbourTable:
             self.sent_t_s[item.vehicle_id] = item.t_s
         return self._offer(item)
 
+    def ingest_decoded_many(self, samples) -> None:
+        """``ingest_decoded`` of each sample in turn (a feed's drain hands a receiver its
+        samples together). A state from beyond range, most of what a fleet agent is
+        handed, is counted and dropped here without the per-sample calls; the result
+        is the same as one ``ingest_decoded`` per sample."""
+        own_p, own_id, own_key, swarm = self._own_p, self.own_id, self._own_state_key, self.swarm
+        comm, by_id = self.params.comm_radius_m, self._comm_by_id
+        sent, counters = self.sent_t_s, self.counters
+        for sample in samples:
+            item = sample.item
+            if (own_p is not None and sample.error is None and type(item) is VehicleState
+                    and item.vehicle_id != own_id and sample.key != own_key
+                    and sample.parsed.swarm == swarm):
+                vid = item.vehicle_id
+                if not _dist_m(own_p, item.position_enu_m) < (
+                        comm if by_id is None else by_id.get(vid, comm)):
+                    counters.received += 1
+                    if item.t_s > sent.get(vid, -math.inf):
+                        sent[vid] = item.t_s
+                    counters.drop(OUT_OF_COMM_RANGE)
+                    continue
+            self.ingest_decoded(sample)
+
     def offer_state(self, st: VehicleState) -> str | None:
         """Offer an already decoded neighbour state (skips key checks)."""
         self.counters.received += 1

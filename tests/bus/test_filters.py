@@ -194,3 +194,53 @@ def test_a_forged_sample_from_beyond_range_cannot_lock_the_sender_out():
     assert t.offer_state(st(2, 1, (5.0, 0, 0), t=0.1)) is None
     t.advance()
     assert list(t.neighbours()) == [2]
+
+
+def test_a_drains_samples_handed_together_are_judged_as_one_by_one():
+    """``ingest_decoded_many`` (a feed hands a receiver a drain's samples together, and
+    drops those beyond range without the per-sample calls) leaves the table exactly as
+    one ``ingest_decoded`` per sample: the same heard states and obstacles, the same
+    counters by reason, the same newest sent times (what the lockstep wait reads).
+    Random samples, flat and per-cell keys: in and beyond range, own echoes, another
+    swarm, undecodable
+    payloads, replays, a mixed fleet's per-neighbour Delta, obstacles."""
+    import random
+    from swarmctl.bus.codec import encode_obstacle_state, encode_vehicle_state
+    from swarmctl.bus.filters import decode_sample
+    from swarmctl.bus.keys import cell_state_key
+
+    rng = random.Random(7)
+    samples, seq = [], {}
+    for _ in range(400):
+        vid = rng.choice([1, 2, 3, 4, 5])
+        swarm = "s1" if rng.random() > 0.05 else "other"
+        p = (rng.uniform(-15, 15), rng.uniform(-15, 15), 0.0)
+        seq[vid] = seq.get(vid, 0) + rng.choice([1, 1, 1, 0, -1])     # some replays
+        t = 0.01 * len(samples)
+        payload = encode_vehicle_state(VehicleState(vid, max(seq[vid], 0), t, p, (0.0, 0.0, 0.0)))
+        if rng.random() < 0.03:
+            payload = payload[:5]
+        key = (state_key(swarm, vid) if rng.random() < 0.5 else      # flat or spatial layout
+               cell_state_key(swarm, (rng.randint(-1, 1), 0, 0), vid))
+        samples.append(decode_sample(key, payload))
+        if rng.random() < 0.1:
+            ob = ObstacleState("o1", len(samples), t, (rng.uniform(-30, 30), 0.0, 0.0),
+                               (0.0, 0.0, 0.0), 1.0)
+            samples.append(decode_sample(obstacle_key("s1", "o1"), encode_obstacle_state(ob)))
+
+    def tables():
+        c = ManualClock()
+        return c, table(c, plausibility=filters.PlausibilityParams(v_max_mps=1e4),
+                        neighbour_comm_m=((3, 6.0),))
+
+    (c1, one), (c2, many) = tables(), tables()
+    for k in range(0, len(samples), 25):          # drains of 25 samples, the clock moving
+        for s in samples[k:k + 25]:
+            one.ingest_decoded(s)
+        many.ingest_decoded_many(samples[k:k + 25])
+        c1.advance(0.25), c2.advance(0.25)
+        one.advance(), many.advance()
+        assert one.counters.snapshot() == many.counters.snapshot()
+        assert one.sent_t_s == many.sent_t_s
+        assert one.neighbours() == many.neighbours() and one.obstacles() == many.obstacles()
+    assert one.counters.dropped[filters.OUT_OF_COMM_RANGE] > 50 and one.counters.delivered > 50
