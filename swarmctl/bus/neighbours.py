@@ -7,7 +7,8 @@ loop drains them with ``try_recv`` into the pure ``NeighbourTable`` (decode,
 validation, range dropout, simulated loss and delay, expiry).  The agent
 drains right before each control step (``process()``), so it uses every
 state that has arrived; a pump task owned by the ``NeighbourBus`` context
-drains and expires every ``tick_s`` of wall time in between.  The ring
+drains and expires every ``tick_s`` of wall time when nobody else does (an
+agent that drains by itself is left ``PUMP_BACKOFF_MAX_S`` first).  The ring
 keeps the newest ``queue_max`` samples: when a drain finds it full, older
 samples may have been overwritten (Zenoh does not say how many) and one
 ``queue_overflow`` is counted.  Nothing is computed on Zenoh's threads.  (A
@@ -60,6 +61,8 @@ from .session import (all_cell_states_key, all_obstacles_key, all_states_key, ce
 log = logging.getLogger(__name__)
 STATE_CONGESTION = zenoh.CongestionControl.DROP
 STATE_PRIORITY = zenoh.Priority.DATA_HIGH
+# how long the pump lets an owner that drains by itself go without a drain (wall s)
+PUMP_BACKOFF_MAX_S = 0.1
 STATE_PUBLISHERS_KEPT = 4   # cells whose publisher stays declared (a vehicle on a cell face)
 
 
@@ -131,6 +134,8 @@ class NeighbourBus:
         self._cell_rings: dict[Cell, object] = {}       # cell -> its ring (its key: feed)
         self._cell_pubs: dict[Cell, zenoh.Publisher] = {}
         self.resubscriptions = 0                       # cells added or removed so far
+        self.pump_drains = 0                           # drains made by the pump
+        self._owner_drains = False                     # the last drain was the owner's
         self.session_lost = False      # our session died: see _session_gone
         self.unsent = 0                # states not sent since
 
@@ -241,9 +246,13 @@ class NeighbourBus:
     # ------------------------------------------------------- receive side
     def process(self) -> None:
         """Drain the subscribers' rings into the table, release due deliveries
-        and expire entries, all at ``clock.now_s()``.  The pump calls this
-        every ``tick_s``; the agent calls it before each control step; call it
-        yourself after moving a manual clock for an immediate effect."""
+        and expire entries, all at ``clock.now_s()``.  The agent calls this
+        before each control step (the pump, when nobody has for ``tick_s``);
+        call it yourself after moving a manual clock for an immediate effect."""
+        self._owner_drains = True
+        self._process()
+
+    def _process(self) -> None:
         self._last_process_s = time.monotonic()
         try:
             if self._feed is not None and not self.session_lost:
@@ -275,9 +284,16 @@ class NeighbourBus:
 
     async def _pump(self) -> None:
         while not self._closing:
-            await asyncio.sleep(self.tick_s)
-            if time.monotonic() - self._last_process_s >= self.tick_s:   # else the agent just did
-                self.process()
+            # While the owner drains by itself (a control loop, every frame) the pump
+            # only steps in after PUMP_BACKOFF_MAX_S without a drain, then every tick_s
+            # again: a slowed fleet's agents frame tens of ms apart, and their pumps
+            # woke and drained in between for nothing.
+            gap = max(self.tick_s, PUMP_BACKOFF_MAX_S) if self._owner_drains else self.tick_s
+            await asyncio.sleep(max(self.tick_s, gap - (time.monotonic() - self._last_process_s)))
+            if time.monotonic() - self._last_process_s >= gap:
+                self._owner_drains = False
+                self.pump_drains += 1
+                self._process()
 
     async def wait_for_frame(self, t_s: float, period_s: float, max_wall_s: float,
                              lag_frames: int = 5) -> bool:
