@@ -8,7 +8,8 @@ bursting.
 Lockstep: the next frame runs as soon as every vehicle that *is streaming*
 setpoints (one within ``stream_window_s`` of vehicle time) has received a
 setpoint newer than the last frame, or when ``lockstep_timeout_s`` of wall
-time has passed (default 0.1 s: a stalled client never stalls the bridge).
+time has passed (default 0.1 s: a stalled client never stalls the bridge; one
+that let a wait run out is not waited for again until it sends).
 While nobody streams, a frame runs every ``lockstep_idle_s`` of wall time
 (default 20 ms: about real time). Every wait is bounded by the larger of the
 two. See docs/bridge.md.
@@ -53,13 +54,21 @@ class RealtimePacer:
 
 class LockstepGate:
     """``idle_s``: wall time per frame while no vehicle streams (pre-flight,
-    take-off under the autopilot's own control); ``None``: ``timeout_s``."""
+    take-off under the autopilot's own control); ``None``: ``timeout_s``.
+
+    A streaming vehicle that let a wait run out is not waited for again until its
+    next setpoint arrives (``missed``): a dead or stopped client costs the world
+    one timeout, not one per frame until it leaves the streaming set, so the
+    timeout can be long enough for a loaded host's slowest agent. When every
+    streaming vehicle has missed, the wait runs its whole timeout: the world
+    never runs ahead of its clients at frame-loop speed."""
 
     def __init__(self, timeout_s: float, idle_s: float | None = None):
         self.timeout_s = timeout_s
         self.idle_s = timeout_s if idle_s is None else idle_s
         self._event = asyncio.Event()
         self.timeouts = 0
+        self._missed: set[int] = set()     # id() of the vehicles that let a wait run out
 
     def notify(self) -> None:
         self._event.set()
@@ -67,9 +76,14 @@ class LockstepGate:
     async def wait(self, vehicles) -> None:
         loop = asyncio.get_running_loop()
         deadline = loop.time() + self.timeout_s
+        missed = self._missed
         while True:
             streaming = [v for v in vehicles if v.is_streaming()]
-            if streaming and all(v.setpoints_since_frame > 0 for v in streaming):
+            for v in streaming:
+                if v.setpoints_since_frame > 0:
+                    missed.discard(id(v))
+            waited = [v for v in streaming if id(v) not in missed] or streaming
+            if streaming and all(v.setpoints_since_frame > 0 for v in waited):
                 return
             idle_deadline = deadline - self.timeout_s + self.idle_s
             if not streaming and loop.time() >= idle_deadline:
@@ -78,6 +92,7 @@ class LockstepGate:
             if remaining <= 0:
                 if streaming:
                     self.timeouts += 1
+                    missed.update(id(v) for v in waited if v.setpoints_since_frame == 0)
                 return
             self._event.clear()
             try:

@@ -18,6 +18,7 @@ first sample); after, it starts at the engagement as in `swarmctl sim`.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import logging
 import time
 from dataclasses import dataclass, field
@@ -42,6 +43,10 @@ log = logging.getLogger(__name__)
 # the bound of an agent's wait for its neighbours' previous-frame states in a lockstep run
 # (wall time; the delivery takes ~0.1-1 ms, so only a loaded host ever waits this long)
 LOCKSTEP_BUS_SYNC_S = 0.2
+# the bound of the bridge's wait for the frame's last setpoint when every agent answers every
+# frame (wall; the bridge's own default, 0.1 s, let a 100-vehicle process's world step a third
+# of its frames on the previous setpoints of agents still computing)
+LOCKSTEP_GATE_S = 1.0
 # the bound of the fleet's wait for the frame's last agent before it steps the others (wall)
 FLEET_WAIT_S = 0.005
 
@@ -150,6 +155,22 @@ def free_px4_ports(specs):
 AGENT_EXIT_WALL_S = 20.0     # after the end, agents get this long to close their links
 
 
+def bridge_options(cfg: ScenarioCfg, opts: RunOptions, ground_z_m: float):
+    """The in-process bridge's options. When every agent answers every frame (control
+    rate >= frame rate) the lockstep world waits up to LOCKSTEP_GATE_S for the slowest
+    agent of a loaded process; a silent agent costs one such wait (sitl_bridge/clock.py).
+    A slower control rate keeps the bridge's short bound: the agents skip frames."""
+    from sitl_bridge.spec import BridgeOptions
+
+    o = cfg.swarm.origin
+    bopts = BridgeOptions(origin_lla=(o.lat_deg, o.lon_deg, o.alt_m), ground_z_m=ground_z_m,
+                          lockstep=opts.lockstep, speedup=opts.speedup,
+                          lockstep_idle_s=0.001)
+    if cfg.controller.rate_hz * bopts.frame_s >= 1.0 - 1e-9:
+        bopts = dataclasses.replace(bopts, lockstep_timeout_s=LOCKSTEP_GATE_S)
+    return bopts
+
+
 async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
                     stop_request: StopRequest | None = None) -> RunResult:
     """Fly the scenario through bridge + agents + Zenoh + MAVLink; bounded in wall time.
@@ -161,7 +182,6 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
     the stop request; raises :class:`RunFailed` (after writing) on an error.
     """
     from sitl_bridge.bridge import Bridge
-    from sitl_bridge.spec import BridgeOptions
 
     ground = ground_z_of(cfg)
     specs = bridge_vehicle_specs(cfg, ground, ports=opts.ports)
@@ -169,11 +189,7 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
     agent_urls = {}
     if opts.ports == "auto":
         specs, agent_urls = free_px4_ports(specs)
-    o = cfg.swarm.origin
-    bopts = BridgeOptions(origin_lla=(o.lat_deg, o.lon_deg, o.alt_m), ground_z_m=ground,
-                          lockstep=opts.lockstep, speedup=opts.speedup,
-                          lockstep_idle_s=0.001)
-    bridge = Bridge(specs, build_obstacles(cfg), bopts)
+    bridge = Bridge(specs, build_obstacles(cfg), bridge_options(cfg, opts, ground))
     out = Path(opts.out_dir) if opts.out_dir else None
     if out:
         out.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,68 @@
+"""The lockstep gate alone (sitl_bridge/clock.py), on stand-in vehicles: when the
+next frame may run, given who streams and who has sent a setpoint since the last."""
+from __future__ import annotations
+
+import asyncio
+import time
+
+from sitl_bridge.clock import LockstepGate
+
+
+class Streamer:
+    def __init__(self):
+        self.setpoints_since_frame = 0
+
+    def is_streaming(self) -> bool:
+        return True
+
+
+def frame(vehicles):
+    for v in vehicles:
+        v.setpoints_since_frame = 0
+
+
+def send(gate, v):
+    """A setpoint reaches vehicle ``v`` (the bridge then notifies its gate)."""
+    v.setpoints_since_frame += 1
+    gate.notify()
+
+
+def test_a_silent_client_costs_one_timeout_and_is_waited_for_again_once_it_sends():
+    """Two streaming vehicles; b's agent stops. The first wait runs its whole timeout;
+    the next frames run as soon as a has sent (b is not waited for per frame until it
+    leaves the streaming set, 0.5 s of vehicle time later: 25 timeouts before). When b
+    sends again it is waited for again. With both silent the wait is the whole timeout
+    (the world does not run ahead of its clients)."""
+    async def body():
+        gate = LockstepGate(timeout_s=0.3, idle_s=0.001)
+        a, b = Streamer(), Streamer()
+        loop = asyncio.get_running_loop()
+        waits = []
+        for k in range(4):                       # b silent from the start
+            frame((a, b))
+            loop.call_later(0.01, send, gate, a)
+            t0 = time.monotonic()
+            await gate.wait((a, b))
+            waits.append(time.monotonic() - t0)
+        frame((a, b))
+        b.setpoints_since_frame = 1              # b is back, a's setpoint comes late
+        loop.call_later(0.05, send, gate, a)
+        t0 = time.monotonic()
+        await gate.wait((a, b))
+        back = time.monotonic() - t0
+        frame((a, b))
+        loop.call_later(0.01, send, gate, a)
+        t0 = time.monotonic()
+        await gate.wait((a, b))                  # b is waited for again: a timeout
+        b_waited = time.monotonic() - t0
+        frame((a, b))
+        t0 = time.monotonic()
+        await gate.wait((a, b))                  # both silent (both missed now)
+        none = time.monotonic() - t0
+        return waits, back, b_waited, none, gate.timeouts
+    waits, back, b_waited, none, timeouts = asyncio.run(body())
+    assert waits[0] >= 0.28                      # the one timeout b costs
+    assert all(w < 0.2 for w in waits[1:])       # then a's setpoint runs the frame
+    assert 0.04 < back < 0.2                     # b sent: a is still waited for
+    assert b_waited >= 0.28 and none >= 0.28
+    assert timeouts == 3
