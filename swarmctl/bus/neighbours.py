@@ -8,7 +8,8 @@ validation, range dropout, simulated loss and delay, expiry).  The agent
 drains right before each control step (``process()``), so it uses every
 state that has arrived; a pump task owned by the ``NeighbourBus`` context
 drains and expires every ``tick_s`` of wall time when nobody else does (an
-agent that drains by itself is left ``PUMP_BACKOFF_MAX_S`` first).  The ring
+agent that drains by itself, within the last ``OWNER_ACTIVE_S``, is left
+``PUMP_BACKOFF_MAX_S`` between drains).  The ring
 keeps the newest ``queue_max`` samples: when a drain finds it full, older
 samples may have been overwritten (Zenoh does not say how many) and one
 ``queue_overflow`` is counted.  Nothing is computed on Zenoh's threads.  (A
@@ -61,8 +62,10 @@ from .session import (all_cell_states_key, all_obstacles_key, all_states_key, ce
 log = logging.getLogger(__name__)
 STATE_CONGESTION = zenoh.CongestionControl.DROP
 STATE_PRIORITY = zenoh.Priority.DATA_HIGH
-# how long the pump lets an owner that drains by itself go without a drain (wall s)
+# how long the pump lets an owner that drains by itself go without a drain (wall s), and
+# how long after the owner's last drain it counts as draining by itself
 PUMP_BACKOFF_MAX_S = 0.1
+OWNER_ACTIVE_S = 1.0
 STATE_PUBLISHERS_KEPT = 4   # cells whose publisher stays declared (a vehicle on a cell face)
 
 
@@ -135,7 +138,7 @@ class NeighbourBus:
         self._cell_pubs: dict[Cell, zenoh.Publisher] = {}
         self.resubscriptions = 0                       # cells added or removed so far
         self.pump_drains = 0                           # drains made by the pump
-        self._owner_drains = False                     # the last drain was the owner's
+        self._last_owner_process_s = -float("inf")     # monotonic s of the owner's last
         self.session_lost = False      # our session died: see _session_gone
         self.unsent = 0                # states not sent since
 
@@ -249,7 +252,7 @@ class NeighbourBus:
         and expire entries, all at ``clock.now_s()``.  The agent calls this
         before each control step (the pump, when nobody has for ``tick_s``);
         call it yourself after moving a manual clock for an immediate effect."""
-        self._owner_drains = True
+        self._last_owner_process_s = time.monotonic()
         self._process()
 
     def _process(self) -> None:
@@ -285,13 +288,14 @@ class NeighbourBus:
     async def _pump(self) -> None:
         while not self._closing:
             # While the owner drains by itself (a control loop, every frame) the pump
-            # only steps in after PUMP_BACKOFF_MAX_S without a drain, then every tick_s
-            # again: a slowed fleet's agents frame tens of ms apart, and their pumps
-            # woke and drained in between for nothing.
-            gap = max(self.tick_s, PUMP_BACKOFF_MAX_S) if self._owner_drains else self.tick_s
-            await asyncio.sleep(max(self.tick_s, gap - (time.monotonic() - self._last_process_s)))
+            # steps in only after PUMP_BACKOFF_MAX_S without a drain; once the owner has
+            # not drained for OWNER_ACTIVE_S, every tick_s again. A slowed fleet's agents
+            # frame tens of ms apart, and their pumps woke and drained in between.
+            now = time.monotonic()
+            owner_active = now - self._last_owner_process_s < OWNER_ACTIVE_S
+            gap = max(self.tick_s, PUMP_BACKOFF_MAX_S) if owner_active else self.tick_s
+            await asyncio.sleep(max(self.tick_s, gap - (now - self._last_process_s)))
             if time.monotonic() - self._last_process_s >= gap:
-                self._owner_drains = False
                 self.pump_drains += 1
                 self._process()
 

@@ -220,26 +220,29 @@ def test_mixed_fleet_range_dropout_per_pair(mesh3):
 
 
 def test_the_pump_backs_off_while_the_agent_drains_and_takes_over_when_it_stops(mesh3):
-    """A control loop drains its bus before every step (here every 30 ms, a slowed
-    fleet's frame); the pump then has nothing to do and must not drain between the
-    frames (every 10 ms tick it found no drain in the last tick and drained: two extra
-    drains per frame, for 100 agents thousands a second). Once the loop stops draining,
-    the pump drains again on its own, so a neighbour is still heard without anyone
-    calling process()."""
+    """A control loop drains its bus before every step. On a slowed fleet its frames are
+    tens to hundreds of ms apart (here 30 ms, then 150 ms); the pump must not drain between
+    them every 10 ms tick (for 100 agents, thousands of drains a second for nothing): at
+    most once per PUMP_BACKOFF_MAX_S while the agent drains. Once the loop has stopped
+    draining, the pump drains on its own again, so a neighbour is still heard without
+    anyone calling process()."""
     a_sess, b_sess, _ = mesh3
 
     async def main():
         async with NeighbourBus(a_sess, "pump1", 1, params(timeout_s=5.0), tick_s=0.01) as a, \
                 NeighbourBus(b_sess, "pump1", 2, params(timeout_s=5.0), tick_s=0.01) as b:
             a.set_own_position(ZERO)
-            t0 = asyncio.get_running_loop().time()
-            while asyncio.get_running_loop().time() - t0 < 1.0:      # the agent's loop, a
-                a.process()                                          # frame every 30 ms
-                await asyncio.sleep(0.03)
-            while_draining = a.pump_drains
+            drains = []
+            for frame_s in (0.03, 0.15):                          # the agent's loop
+                n0, t0 = a.pump_drains, asyncio.get_running_loop().time()
+                while asyncio.get_running_loop().time() - t0 < 1.5:
+                    a.process()
+                    await asyncio.sleep(frame_s)
+                drains.append(a.pump_drains - n0)
             b.publish_own(1.0, (3.0, 0.0, 0.0), ZERO)                 # nobody drains now
-            await until(lambda: a.neighbours().get(2) is not None, timeout_s=3.0)
-            return while_draining, True, a.pump_drains
-    while_draining, heard, after = run(main())
-    assert while_draining <= 2                  # not the ~60 of a drain at every idle tick
-    assert heard and after > while_draining
+            await until(lambda: a.neighbours().get(2) is not None, timeout_s=4.0)
+            return drains, a.pump_drains - sum(drains)
+    (fast, slow), after = run(main())
+    assert fast <= 2                                  # the tick rule drained ~100 times
+    assert slow <= 1.5 / 0.15 + 1        # one per 150 ms frame gap (every 10 ms tick: ~75)
+    assert after >= 1                                 # and took over once the loop stopped
