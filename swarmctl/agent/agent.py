@@ -17,7 +17,8 @@ import numpy as np
 from ..bus.cells import CellGrid
 from ..bus.codec import FLAG_READY
 from ..bus.records import VehicleStatus
-from ..bus.filters import LinkParams, NeighbourParams, plausibility_from_config
+from ..bus.filters import LinkParams, NeighbourParams
+from ..bus.plausibility import plausibility_from_config
 from ..aio import wait_any
 from ..bus.records import CommandRequest
 from ..bus.commands import serve_commands

@@ -9,8 +9,9 @@ import pytest
 
 from swarmctl.bus import codec
 from swarmctl.bus.codec import VehicleState
-from swarmctl.bus.filters import (IMPLAUSIBLE_JUMP, IMPLAUSIBLE_SPEED, STALE, ManualClock,
-                                  NeighbourParams, NeighbourTable, PlausibilityParams)
+from swarmctl.bus.filters import ManualClock, NeighbourParams, NeighbourTable
+from swarmctl.bus.plausibility import (IMPLAUSIBLE_JUMP, IMPLAUSIBLE_SPEED, STALE,
+                                       PlausibilityParams)
 from swarmctl.bus.keys import state_key
 
 PP = PlausibilityParams(v_max_mps=15.0, margin_m=2.0, margin_mps=1.0, max_delay_s=1.0)

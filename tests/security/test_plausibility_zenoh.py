@@ -15,7 +15,8 @@ import pytest
 
 from swarmctl.bus import codec
 from swarmctl.bus.codec import VehicleState
-from swarmctl.bus.filters import IMPLAUSIBLE_JUMP, NeighbourParams, PlausibilityParams
+from swarmctl.bus.filters import NeighbourParams
+from swarmctl.bus.plausibility import IMPLAUSIBLE_JUMP, PlausibilityParams
 from swarmctl.bus.neighbours import NeighbourBus
 from swarmctl.bus.session import free_tcp_port, local_peer_spec, open_session, state_key
 
