@@ -35,8 +35,11 @@ from swarmctl.link.signing import Signing
 from swarmctl.link.state import VehicleState, attitude_from_quat_msg, position_from_gpi
 
 log = logging.getLogger(__name__)
-# the watchdog wakes every 0.2 s; a pass this much later means our own loop was stalled
+WATCHDOG_PERIOD_S = 0.2
+# a watchdog pass this much later than its period means our own loop was stalled
 WATCHDOG_STALL_S = 1.0
+# lateness above this (shorter stalls of a loaded host) is not charged to the autopilot
+WATCHDOG_LATE_S = 0.1
 
 __all__ = ["VehicleLink", "VehicleLinkError", "VehicleCommandError", "VehicleConfigError",
            "VehicleState", "DEFAULT_STREAMS_HZ"]
@@ -139,6 +142,7 @@ class VehicleLink(FlightActions):
         self._t_hb = self._t_pos = self._t_att = -math.inf
         self._lost = False
         self._t_resumed = -math.inf         # when our loop last came back from a stall
+        self._stalled_since_hb_s = 0.0      # our loop's lateness since the last HEARTBEAT
         self._t0 = time.monotonic()
         self._last_setpoint: tuple[np.ndarray, float] | None = None
         self._waiters: list[tuple[Callable, asyncio.Future]] = []
@@ -287,6 +291,7 @@ class VehicleLink(FlightActions):
     def _on_heartbeat(self, m) -> None:
         self.counters.heartbeats_rx += 1
         self._t_hb = self._clock()
+        self._stalled_since_hb_s = 0.0
         if self._lost:
             self._lost = False
             self._event("link_regained", f"sysid {self.sysid}")
@@ -392,20 +397,25 @@ class VehicleLink(FlightActions):
 
     def _heartbeat_overdue(self) -> bool:
         # Time in which our own loop did not run is not charged to the autopilot.
-        return (self._connected and not self._lost
-                and self._clock() - max(self._t_hb, self._t_resumed) > self.link_timeout_s)
+        since = max(self._t_hb + self._stalled_since_hb_s, self._t_resumed)
+        return self._connected and not self._lost and self._clock() - since > self.link_timeout_s
 
     async def _watchdog_loop(self) -> None:
         last_pass = time.monotonic()
         while True:
-            await asyncio.sleep(0.2)
+            await asyncio.sleep(WATCHDOG_PERIOD_S)
             now = time.monotonic()
-            if now - last_pass > WATCHDOG_STALL_S:
+            late_s = now - last_pass - WATCHDOG_PERIOD_S
+            if late_s > WATCHDOG_STALL_S:
                 # Our own process was stalled (a starved host): the heartbeats of that
                 # time wait in the socket behind the telemetry (asyncio reads one datagram
                 # per loop pass), or, when the peer shares our process, were never sent.
                 # Either way the autopilot gets a whole link_timeout_s from now.
                 self._t_resumed = self._clock()
+            if late_s > WATCHDOG_LATE_S:
+                # Shorter stalls add up: a throttled host runs us in bursts, and only the
+                # time our loop ran counts against the autopilot's silence.
+                self._stalled_since_hb_s += late_s
             last_pass = now
             if self._heartbeat_overdue():
                 self._lost = True

@@ -377,9 +377,9 @@ def test_lost_link_and_bad_frames(udp_ardupilot):
 
     async def body():
         lost = []
-        # 1.5 s: a loaded CI machine starves the fake autopilot's heartbeat thread for
-        # more than half a second, and the link is then lost during connect()
-        async with VehicleLink(url, link_timeout_s=1.5, origin_lla=ORIGIN) as v:
+        # the default 3 s: a loaded CI machine can starve the fake autopilot's heartbeat
+        # thread alone (our loop on time) for more than a second
+        async with VehicleLink(url, link_timeout_s=3.0, origin_lla=ORIGIN) as v:
             v.on_link_lost.append(lambda: lost.append(time.monotonic()))
             await v.connect(timeout_s=5)
             s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -402,7 +402,7 @@ def test_lost_link_and_bad_frames(udp_ardupilot):
             n_lost = v.counters.link_lost_events
             assert len(lost) == n_lost
             ap.heartbeats_on = False
-            await v.wait_until(lambda st: st.link_lost, 5.0, "link lost")
+            await v.wait_until(lambda st: st.link_lost, 8.0, "link lost")
             assert len(lost) == n_lost + 1 and v.counters.link_lost_events == n_lost + 1
             with pytest.raises(VehicleLinkError):
                 await v.wait_until(lambda st: st.armed, 1.0, "armed")
@@ -458,6 +458,36 @@ def test_a_stall_that_also_stops_the_peer_restarts_the_link_timeout(udp_ardupilo
     kept, lost, took = run(body())
     assert kept == (0, False)
     assert lost and 1.3 < took < 6.0     # one timeout after the stall (a loaded host: later)
+
+
+def test_short_stalls_add_up_and_are_not_charged_to_the_autopilot(udp_ardupilot):
+    """A throttled host runs the whole process in bursts: stalls of 0.7 s each (every
+    watchdog pass under a second late) with a short run between, in which the peer
+    sharing our process sends nothing either. The silence lasts 2.6 s, past the 1.5 s
+    timeout, but our loop ran for well under 1.5 s of it: not a lost link (the stall
+    rule alone declared it lost, as a loaded CI run did during connect). A peer that
+    then stays silent is declared lost once our loop has run a timeout."""
+    url, ap = udp_ardupilot
+
+    async def body():
+        async with VehicleLink(url, link_timeout_s=1.5, origin_lla=ORIGIN) as v:
+            await v.connect(timeout_s=5, request_streams=False)
+            await asyncio.sleep(0.3)
+            ap.heartbeats_on = False
+            for _ in range(3):
+                time.sleep(0.7)              # a burst of the host's throttling
+                await asyncio.sleep(0.1)     # our loop runs; the peer does not send yet
+            threading.Timer(0.3, lambda: setattr(ap, "heartbeats_on", True)).start()
+            await asyncio.sleep(1.2)
+            kept = v.counters.link_lost_events, v.state.link_lost
+            ap.heartbeats_on = False
+            t0 = time.monotonic()
+            while not v.state.link_lost and time.monotonic() - t0 < 8.0:
+                await asyncio.sleep(0.05)
+            return kept, v.state.link_lost, time.monotonic() - t0
+    kept, lost, took = run(body())
+    assert kept == (0, False)
+    assert lost and 1.3 < took < 6.0
 
 
 def test_mode_wait_is_on_the_links_clock(udp_ardupilot):
