@@ -159,14 +159,21 @@ def bridge_options(cfg: ScenarioCfg, opts: RunOptions, ground_z_m: float):
     """The in-process bridge's options. When every agent answers every frame (control
     rate >= frame rate) the lockstep world waits up to LOCKSTEP_GATE_S for the slowest
     agent of a loaded process; a silent agent costs one such wait (sitl_bridge/clock.py).
-    A slower control rate keeps the bridge's short bound: the agents skip frames."""
+    A lockstep run with a slower control rate whose period is whole physics steps frames
+    at the control period, so that its agents, too, answer every frame; any other rate
+    keeps the bridge's frame and short bound (the agents skip frames by design)."""
     from sitl_bridge.spec import BridgeOptions
 
     o = cfg.swarm.origin
     bopts = BridgeOptions(origin_lla=(o.lat_deg, o.lon_deg, o.alt_m), ground_z_m=ground_z_m,
                           lockstep=opts.lockstep, speedup=opts.speedup,
                           lockstep_idle_s=0.001)
-    if cfg.controller.rate_hz * bopts.frame_s >= 1.0 - 1e-9:
+    period_s = 1.0 / cfg.controller.rate_hz
+    if opts.lockstep and period_s > bopts.frame_s:
+        steps = round(period_s / bopts.physics_dt_s)
+        if abs(steps * bopts.physics_dt_s - period_s) < 1e-9:
+            bopts = dataclasses.replace(bopts, frame_s=steps * bopts.physics_dt_s)
+    if period_s <= bopts.frame_s + 1e-9:
         bopts = dataclasses.replace(bopts, lockstep_timeout_s=LOCKSTEP_GATE_S)
     return bopts
 
