@@ -20,7 +20,11 @@ sends nothing and hands on only HEARTBEATs (``unlocked_datagrams`` counts
 the datagrams it could not use yet); after it, datagrams from any other address are not handed on
 and nothing is sent to them (``foreign_datagrams``; their valid frames that
 claim the autopilot's sysid also count as ``spoofed_frames``). pymavlink's own
-``udpin`` instead answers every address that ever sent a valid frame.
+``udpin`` instead answers every address that ever sent a valid frame. A learned
+peer (not one given) can move: while ``relock_allowed`` (the vehicle link sets it
+while the autopilot's HEARTBEATs are missing) an accepted HEARTBEAT of the locked
+sysid from another address makes that address the peer (``relocks``): an
+autopilot, or the router in front of it, restarted on another port or address.
 
 With ``signing`` (:class:`swarmctl.link.signing.Signing`) every frame sent
 is signed and every frame received is checked; rejected ones are counted by
@@ -113,6 +117,7 @@ class ChannelCounters:
     foreign_datagrams: int = 0   # udpin: datagrams from an address that is not the autopilot's
     unlocked_datagrams: int = 0  # udpin: datagrams without an autopilot HEARTBEAT before the lock
     spoofed_frames: int = 0      # valid frames among them that claim the autopilot's sysid
+    relocks: int = 0             # udpin: the learned peer moved (while relock_allowed)
 
 
 class Channel:
@@ -140,6 +145,7 @@ class Channel:
         self.peer: tuple[str, int] | None = (parse_addr(peer, "peer") if isinstance(peer, str)
                                              else (tuple(peer) if peer is not None else None))
         self.peer_fixed = self.peer is not None
+        self.relock_allowed = False   # a learned udpin peer may move (see the module doc)
         self.lock_sysid = lock_sysid
         self.signing = signing
         self.baud = int(baud)
@@ -293,6 +299,8 @@ class Channel:
             self._on_bytes(data, datagram=True, lock_addr=addr)
         elif addr == self.peer:
             self._on_bytes(data, datagram=True)
+        elif self.relock_allowed and not self.peer_fixed:
+            self._on_bytes(data, datagram=True, lock_addr=addr, relock=True)
         else:
             self._on_foreign(data)
 
@@ -314,21 +322,29 @@ class Channel:
                 if sg.check(m.get_msgbuf(), m.get_msgId(), m.get_srcSystem(),
                             m.get_srcComponent()) is None]
 
-    def _on_bytes(self, data: bytes, datagram: bool, lock_addr=None) -> int:
+    def _on_bytes(self, data: bytes, datagram: bool, lock_addr=None, relock=False) -> int:
         """Parse and dispatch on the loop; returns the number of valid frames.
         ``lock_addr``: an unlocked udpin link's sender, which becomes the peer if the
         datagram carries an (accepted) autopilot HEARTBEAT; until then only HEARTBEATs
-        are handed on (they say who is there), the rest is foreign."""
+        are handed on (they say who is there), the rest is foreign. ``relock``: the
+        link was locked; the sender takes over only with such a HEARTBEAT, else the
+        datagram is foreign."""
         msgs, bad = self._decoder.decode(data, datagram)
         self.counters.bad_frames += bad
         msgs = self._accepted(msgs)
         if lock_addr is not None:
-            if any(is_autopilot_heartbeat(m, self.lock_sysid) for m in msgs):
+            hb = next((m for m in msgs if is_autopilot_heartbeat(m, self.lock_sysid)), None)
+            if hb is not None:
                 self.peer = lock_addr
-                hb = next(m for m in msgs if is_autopilot_heartbeat(m, self.lock_sysid))
                 self.lock_sysid = hb.get_srcSystem()
-                log.info("%s: locked to autopilot sys%d at %s:%d", self.conn_str,
-                         self.lock_sysid, *lock_addr)
+                self.counters.relocks += relock
+                log.info("%s: %s autopilot sys%d at %s:%d", self.conn_str,
+                         "re-locked to" if relock else "locked to", self.lock_sysid, *lock_addr)
+            elif relock:
+                self.counters.foreign_datagrams += 1
+                self.counters.spoofed_frames += sum(
+                    m.get_srcSystem() == self.lock_sysid for m in msgs)
+                return 0
             else:   # perhaps the autopilot's telemetry before its first HEARTBEAT: not foreign
                 self.counters.unlocked_datagrams += 1
                 msgs = [m for m in msgs if m.get_msgId() == 0]   # HEARTBEAT

@@ -294,6 +294,7 @@ class VehicleLink(FlightActions):
         self._stalled_since_hb_s = 0.0
         if self._lost:
             self._lost = False
+            self.channel.relock_allowed = False
             self._event("link_regained", f"sysid {self.sysid}")
         f = self._fields
         if f is None:
@@ -419,6 +420,8 @@ class VehicleLink(FlightActions):
             last_pass = now
             if self._heartbeat_overdue():
                 self._lost = True
+                # an autopilot (or its router) restarted on another address is heard again
+                self.channel.relock_allowed = True
                 self.counters.link_lost_events += 1
                 self._event("link_lost", f"no HEARTBEAT for {self.link_timeout_s:g} s")
                 for cb in list(self.on_link_lost):
