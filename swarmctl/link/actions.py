@@ -19,7 +19,7 @@ import numpy as np
 
 from swarmctl import frames
 from swarmctl.link import packets as pk
-from swarmctl.link.deadline import Deadline
+from swarmctl.link.deadline import Deadline, pause
 from swarmctl.link.errors import (MAV_RESULT_ACCEPTED, MAV_RESULT_IN_PROGRESS, VehicleCommandError,
                                   VehicleConfigError, VehicleLinkError, result_name)
 from swarmctl.link.flavours import SetpointSemantics, thrust_norm_from_force
@@ -121,7 +121,7 @@ class FlightActions:
                     f"last result {result_name(last)}; autopilot says: "
                     f"{list(self._recent_text(t_try - retry_interval_s)) or 'nothing'}",
                     last, self._recent_text())
-            await asyncio.sleep(min(retry_interval_s, left))
+            await pause(min(retry_interval_s, left), self._clock)
 
     # --- parameters ----------------------------------------------------------------
     async def read_params(self, names, timeout_s: float = 1.0, retries: int = 3) -> dict:

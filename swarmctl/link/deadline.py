@@ -11,10 +11,12 @@ time is at 0.06x. A simulated clock that stops still ends the wait: after
 """
 from __future__ import annotations
 
+import asyncio
 import time
 from typing import Callable
 
 WALL_CAP_FACTOR = 50.0      # a stalled simulated clock: the wait ends after 50x its timeout
+PAUSE_POLL_S = 0.01         # how often a pause on a simulated clock looks at it (wall)
 
 
 class Deadline:
@@ -37,3 +39,17 @@ class Deadline:
 
     def expired(self) -> bool:
         return self.left_s() <= 0.0
+
+
+async def pause(seconds: float, clock: Callable[[], float] = time.monotonic,
+                wall: Callable[[], float] = time.monotonic) -> None:
+    """Sleep ``seconds`` of the link's clock (a retry's pause: ArduPilot's EKF settles
+    in vehicle time), at most ``seconds`` of wall time: a world faster than real time
+    (a lockstep bridge while nobody streams) retries when its own time says so; a
+    slower one retries more often in its time, never later than on a real link."""
+    if clock is wall:
+        await asyncio.sleep(seconds)
+        return
+    t_end, wall_end = clock() + seconds, wall() + seconds
+    while clock() < t_end and (left := wall_end - wall()) > 0:
+        await asyncio.sleep(min(PAUSE_POLL_S, left))
