@@ -286,6 +286,12 @@ class Bridge:
         if self._stop is not None:
             self._stop.set()
 
+    def release_lockstep(self) -> None:
+        """The clients are done (a run's end): lockstep frames stop waiting for their
+        setpoints (the world idles on while they close their links)."""
+        if self._gate is not None:
+            self._gate.release()
+
     def on_setpoint(self) -> None:
         if self._gate is not None:
             self._gate.notify()

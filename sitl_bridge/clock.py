@@ -61,7 +61,8 @@ class LockstepGate:
     one timeout, not one per frame until it leaves the streaming set, so the
     timeout can be long enough for a loaded host's slowest agent. When every
     streaming vehicle has missed, the wait runs its whole timeout: the world
-    never runs ahead of its clients at frame-loop speed."""
+    never runs ahead of its clients at frame-loop speed. ``release()``: the clients
+    are done (a run's end); from then on every frame runs after ``idle_s``."""
 
     def __init__(self, timeout_s: float, idle_s: float | None = None):
         self.timeout_s = timeout_s
@@ -69,11 +70,19 @@ class LockstepGate:
         self._event = asyncio.Event()
         self.timeouts = 0
         self._missed: set[int] = set()     # id() of the vehicles that let a wait run out
+        self.released = False
 
     def notify(self) -> None:
         self._event.set()
 
+    def release(self) -> None:
+        self.released = True
+        self._event.set()
+
     async def wait(self, vehicles) -> None:
+        if self.released:
+            await asyncio.sleep(self.idle_s)
+            return
         loop = asyncio.get_running_loop()
         deadline = loop.time() + self.timeout_s
         missed = self._missed
@@ -99,3 +108,5 @@ class LockstepGate:
                 await asyncio.wait_for(self._event.wait(), remaining)
             except TimeoutError:
                 pass
+            if self.released:
+                return

@@ -364,6 +364,10 @@ class Agent:
         yaw = heading_enu_rad(r)
         p_hold = None
         seq = self.link.position_seq
+        if self.link.setpoint_position_seq != seq:
+            # the sample already here went unanswered (the phase that ended on it stopped
+            # streaming): answer it, or a lockstep frame waits out its whole bound for us
+            seq -= 1
         while not stop.is_set() and self.phase == Phase.FORMATION:
             got = await self._telemetry(stop, seq, 1.0)
             if got is None:

@@ -343,6 +343,8 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
                         end = await supervise()
                     finally:
                         stop.set()
+                        # the agents stop answering frames: no lockstep wait for them
+                        bridge.release_lockstep()
                         if page_task is not None:
                             page_task.cancel()
                     # bounded: an agent stuck in a command is cancelled (its link still closes)

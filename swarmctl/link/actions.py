@@ -302,6 +302,7 @@ class FlightActions:
         self.channel.send(pk.set_attitude_target(self.sysid, self.compid, q, thrust_norm,
                                                  self.flavour.type_mask, ms))
         self._last_setpoint = (q, float(thrust_norm))
+        self.setpoint_position_seq = self._pos_seq
         self.counters.setpoints_tx += 1
 
     def thrust_from_force(self, f_enu_n: np.ndarray, mass_kg: float,

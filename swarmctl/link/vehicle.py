@@ -137,6 +137,7 @@ class VehicleLink(FlightActions):
         self._fields: dict | None = None
         self._version = 0                   # bumped on every change of _fields
         self._pos_seq = 0                   # valid GLOBAL_POSITION_INT samples so far
+        self.setpoint_position_seq = -1     # position_seq when the last setpoint went out
         self.position_rx_perf_s: float | None = None   # wall (perf_counter) of the latest one
         self._pos_waiters: list[asyncio.Future] = []
         self._t_hb = self._t_pos = self._t_att = -math.inf

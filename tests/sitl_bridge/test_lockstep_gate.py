@@ -66,3 +66,27 @@ def test_a_silent_client_costs_one_timeout_and_is_waited_for_again_once_it_sends
     assert 0.04 < back < 0.2                     # b sent: a is still waited for
     assert b_waited >= 0.28 and none >= 0.28
     assert timeouts == 3
+
+
+def test_a_released_gate_no_longer_waits_for_its_clients():
+    """At a run's end the agents stop answering: the frame after release() runs after
+    idle_s, and a wait already in progress ends at once (without release the first
+    such frame waited its whole timeout, and every later one too, all having missed)."""
+    async def body():
+        gate = LockstepGate(timeout_s=0.5, idle_s=0.001)
+        a = Streamer()
+        loop = asyncio.get_running_loop()
+        frame((a,))
+        loop.call_later(0.05, gate.release)
+        t0 = time.monotonic()
+        await gate.wait((a,))                    # in progress when released
+        in_progress = time.monotonic() - t0
+        waits = []
+        for _ in range(3):
+            frame((a,))
+            t0 = time.monotonic()
+            await gate.wait((a,))
+            waits.append(time.monotonic() - t0)
+        return in_progress, waits, gate.timeouts
+    in_progress, waits, timeouts = asyncio.run(body())
+    assert in_progress < 0.3 and max(waits) < 0.2 and timeouts == 0, (in_progress, waits)
