@@ -20,10 +20,16 @@ def _autopilot(port: int, sysid: int = 3) -> FakeAutopilot:
     return ap
 
 
-def _run(coro, timeout_s=30.0):
+def _run(coro, aps, timeout_s=30.0):
+    """Run ``coro`` (bounded); the autopilots in ``aps`` are stopped after it."""
     async def main():
         return await asyncio.wait_for(coro, timeout_s)
-    return asyncio.run(main())
+    try:
+        return asyncio.run(main())
+    finally:
+        for ap in aps:
+            ap.stop.set()
+            ap.join(2)
 
 
 async def _until(pred, timeout_s: float, what: str) -> None:
@@ -56,12 +62,7 @@ def test_an_autopilot_restarted_on_another_port_is_heard_and_commanded_again():
             res = await v.command(lambda c: packets.set_message_interval(
                 v.sysid, v.compid, 33, 10.0, c), timeout_s=1.0, retries=2)
             return first_peer, v.channel.peer, v.channel.counters.relocks, res
-    try:
-        first_peer, peer, relocks, res = _run(body())
-    finally:
-        for ap in aps:
-            ap.stop.set()
-            ap.join(2)
+    first_peer, peer, relocks, res = _run(body(), aps)
     assert peer != first_peer and relocks == 1
     assert res == 0                                   # MAV_RESULT_ACCEPTED, from the new one
     assert [m.command for m in aps[1].got("COMMAND_LONG")] == [511]
@@ -85,12 +86,7 @@ def test_while_the_autopilot_is_heard_another_address_cannot_take_its_place():
             await v.command(lambda ch: packets.set_message_interval(
                 v.sysid, v.compid, 33, 10.0, ch), timeout_s=1.0, retries=2)
             return first_peer, v.channel.peer, c.relocks, v.state.link_lost
-    try:
-        first_peer, peer, relocks, lost = _run(body())
-    finally:
-        for ap in aps:
-            ap.stop.set()
-            ap.join(2)
+    first_peer, peer, relocks, lost = _run(body(), aps)
     assert peer == first_peer and relocks == 0 and not lost
     assert not aps[1].got("COMMAND_LONG")
     assert 511 in [m.command for m in aps[0].got("COMMAND_LONG")]

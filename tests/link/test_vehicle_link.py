@@ -236,6 +236,17 @@ def test_a_stall_of_our_own_loop_is_not_a_lost_link(udp_ardupilot):
     assert run(body()) == (0, False)
 
 
+async def _silence_until_lost(v, ap, stall_s: float = 0.0):
+    """The peer stops its HEARTBEATs (our loop stalled ``stall_s`` first): (lost, seconds
+    from the end of the stall until the link was declared lost), bounded by 8 s."""
+    ap.heartbeats_on = False
+    time.sleep(stall_s)
+    t0 = time.monotonic()
+    while not v.state.link_lost and time.monotonic() - t0 < 8.0:
+        await asyncio.sleep(0.05)
+    return v.state.link_lost, time.monotonic() - t0
+
+
 def test_a_stall_that_also_stops_the_peer_restarts_the_link_timeout(udp_ardupilot):
     """A stall of the whole process (the autopilot's simulator shares it, or the host
     starved both): nothing was sent meanwhile, so no backlog waits in the socket, and
@@ -253,12 +264,8 @@ def test_a_stall_that_also_stops_the_peer_restarts_the_link_timeout(udp_ardupilo
             threading.Timer(0.4, lambda: setattr(ap, "heartbeats_on", True)).start()
             await asyncio.sleep(1.5)
             kept = v.counters.link_lost_events, v.state.link_lost
-            ap.heartbeats_on = False
-            time.sleep(2.5)                  # a stall, and the peer does not come back
-            t0 = time.monotonic()
-            while not v.state.link_lost and time.monotonic() - t0 < 8.0:
-                await asyncio.sleep(0.05)
-            return kept, v.state.link_lost, time.monotonic() - t0
+            # a stall, and the peer does not come back
+            return (kept, *await _silence_until_lost(v, ap, stall_s=2.5))
     kept, lost, took = run(body())
     assert kept == (0, False)
     assert lost and 1.3 < took < 6.0     # one timeout after the stall (a loaded host: later)
@@ -284,11 +291,7 @@ def test_short_stalls_add_up_and_are_not_charged_to_the_autopilot(udp_ardupilot)
             threading.Timer(0.3, lambda: setattr(ap, "heartbeats_on", True)).start()
             await asyncio.sleep(1.2)
             kept = v.counters.link_lost_events, v.state.link_lost
-            ap.heartbeats_on = False
-            t0 = time.monotonic()
-            while not v.state.link_lost and time.monotonic() - t0 < 8.0:
-                await asyncio.sleep(0.05)
-            return kept, v.state.link_lost, time.monotonic() - t0
+            return (kept, *await _silence_until_lost(v, ap))
     kept, lost, took = run(body())
     assert kept == (0, False)
     assert lost and 1.3 < took < 6.0
