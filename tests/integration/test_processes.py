@@ -14,6 +14,9 @@ from swarmctl import frames, ports
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 ORIGIN = (47.397742, 8.545594, 488.0)
+# seconds of formation: the paper's triangle without obstacles is within 0.12 m of d_ij
+# after 20 s and 0.015 m after 30 s (in process), against the 0.5 m checked here
+FORMATION_S = "45"
 
 
 def _free_tcp():
@@ -52,7 +55,7 @@ def test_three_agent_processes_and_a_bridge_process_fly_the_formation(tmp_path):
                  "--vehicle", str(vid), "--mavlink", f"udpin:127.0.0.1:{udp + k}",
                  "--listen", f"tcp/127.0.0.1:{zenoh_ports[k]}", *connect, "--allow-param-set",
                  "--auto-arm",
-                 "--duration", "120", "--tlog", str(tmp_path / f"v{vid}.tlog"), *common],
+                 "--duration", FORMATION_S, "--tlog", str(tmp_path / f"v{vid}.tlog"), *common],
                 stdout=subprocess.DEVNULL, stderr=open(tmp_path / f"agent{vid}.log", "w"), env=env))
         deadline = time.monotonic() + 400
         for a in agents:
