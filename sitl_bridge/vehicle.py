@@ -198,7 +198,15 @@ class Vehicle:
         return self.t_s - self.last_setpoint_s
 
     def is_streaming(self) -> bool:
-        return self.t_s - self.last_setpoint_s <= self.bridge.options.stream_window_s
+        """A client feeds this vehicle attitude targets (the lockstep gate waits for it):
+        one came within ``stream_window_s``, after the last change of what the autopilot
+        follows. A client that switched it to hold or land (a mode, or ArduCopter's
+        position target) stopped streaming by doing so: it is not waited for."""
+        last = self.last_setpoint_s
+        if self.t_s - last > self.bridge.options.stream_window_s:
+            return False
+        pt = self.position_target
+        return last > self.mode_since_s and (pt is None or last > pt.t_rx_s)
 
     # --- state machine ---------------------------------------------------------
     def set_mode(self, mode: str, t_s: float | None = None) -> None:

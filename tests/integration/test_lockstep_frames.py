@@ -27,3 +27,25 @@ def test_every_lockstep_frame_is_answered_from_take_off_to_the_end(fly, monkeypa
     s = res.summary
     assert s["connectivity"]["lost_edges"] == [] and s["height"]["floor_kept"]
     assert all(a.phase.value == "formation" for a in res.agents)
+
+
+def test_a_swarm_put_on_hold_is_not_waited_for(fly, monkeypatch):
+    """Every agent holds at 2 s of formation (the autopilots hold: PX4 AUTO.LOITER,
+    ArduCopter a position target). Switching its vehicle to hold, a client stops
+    streaming: the world steps on at once. Before, each vehicle stayed 'streaming' for
+    0.5 s of vehicle time, all of them had missed, and each of those 25 frames waited
+    the whole bound (26 s of wall time for the hold's first half second)."""
+    from swarmctl.agent.lifecycle import Event
+
+    monkeypatch.setattr(run_mod, "LOCKSTEP_GATE_S", 60.0)
+    held = []
+
+    def hold_all(t, bridge, agents):
+        if t >= 2.0 and not held:
+            held.append(t)
+            for a in agents:
+                a.fire(Event.CMD_HOLD)
+    res = fly(PAPER, 5.0, overrides=["obstacles=[]"], hooks=hold_all, max_wall_s=150.0)
+    assert res.end_reason == "duration", res.end_text
+    assert res.bridge_stats["lockstep_timeouts"] == 0
+    assert all(a.phase.value == "hold" for a in res.agents)
