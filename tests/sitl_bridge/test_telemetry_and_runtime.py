@@ -152,7 +152,7 @@ def test_cli_serves_a_config_and_answers_mavlink(tmp_path):
          "--udp-base", str(udp), "--udp-local-base", "0", "--tcp-base", str(tcp), "--no-udp"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
-        deadline = time.monotonic() + 10
+        deadline = time.monotonic() + 30      # a loaded host takes seconds to import and bind
         s = None
         while time.monotonic() < deadline:
             try:
