@@ -102,6 +102,7 @@ class AgentController:
             float(np.atleast_1d(x)[self._index])
             for x in (lim.thrust_min_n, lim.thrust_max_n, lim.tilt_max_rad))
         self._shape_cache: dict = {}
+        self._terms_cache: dict = {}
         self.mission = mission_plan(self.cfg)          # None: the paper's law alone
         self._slots = {}
         if self.mission is not None and self.mission.slots_enu_m is not None:
@@ -138,15 +139,51 @@ class AgentController:
     def desired_m(self, other_id: int) -> float:
         if other_id in self.desired_override_m:
             return float(self.desired_override_m[other_id])
-        if self.cfg.formation.shape is not None:
-            if self._shape_desired_m is None:    # the config's d_ij to every other vehicle, once
-                ids = self.cfg.vehicle_ids
+        got = self._config_desired().get(other_id)
+        if got is not None:
+            return got
+        key = f"{min(other_id, self.vehicle_id)}-{max(other_id, self.vehicle_id)}"
+        return float(self.cfg.formation.pairs.get(key, self.cfg.formation.desired_m))
+
+    def _config_desired(self) -> dict:
+        """The config's d_ij to every other vehicle (its shape, pairs or one d), once."""
+        if self._shape_desired_m is None:
+            ids = self.cfg.vehicle_ids
+            if self.cfg.formation.shape is not None:
                 me = ids.index(self.vehicle_id)
                 d = self.cfg.desired_pair_m([me] * len(ids), list(range(len(ids))))
                 self._shape_desired_m = {vid: float(d[k]) for k, vid in enumerate(ids)}
-            return self._shape_desired_m[other_id]
-        key = f"{min(other_id, self.vehicle_id)}-{max(other_id, self.vehicle_id)}"
-        return float(self.cfg.formation.pairs.get(key, self.cfg.formation.desired_m))
+            else:
+                pairs, d = self.cfg.formation.pairs, self.cfg.formation.desired_m
+                me = self.vehicle_id
+                self._shape_desired_m = {
+                    vid: float(pairs.get(f"{min(vid, me)}-{max(vid, me)}", d)) for vid in ids}
+        return self._shape_desired_m
+
+    def neighbour_terms(self, ids: tuple) -> tuple:
+        """(desired (k,), attract (k,), comm (k,) | None, brake (2, k+1)) for the heard
+        neighbours ``ids`` (k of them; brake's column 0 is the ego's): the per-pair terms
+        of (9)-(10), (37)/(38) and the safety layer, as ``step`` builds them, cached by the
+        heard set while ``desired_override_m`` is unchanged (read-only arrays)."""
+        over = self.desired_override_m
+        token = (id(over), tuple(over.items())) if over else ()
+        got = self._terms_cache.get(ids)
+        if got is not None and got[0] == token:
+            return got[1]
+        desired = np.array([self.desired_m(i) for i in ids], float)
+        attract = np.array([self._attract.get(i, False) for i in ids], bool)
+        comm = None if self._comm is None else np.array(
+            [self._comm.get(i, self._comm[self.vehicle_id]) for i in ids], float)
+        own = self._brake[self.vehicle_id]
+        brake = np.array([own] + [self._brake.get(i, own) for i in ids], float).reshape(-1, 2).T
+        terms = (desired, attract, comm, brake)
+        for a in terms:
+            if a is not None:
+                a.flags.writeable = False
+        if len(self._terms_cache) >= 256:      # heard sets churn at the edge of range
+            self._terms_cache.clear()
+        self._terms_cache[ids] = (token, terms)
+        return terms
 
     @property
     def slots(self) -> dict:
@@ -245,10 +282,8 @@ class AgentController:
         for row, nb in enumerate(neighbours, 1):
             p[row], v[row], s_given[row] = nb.p_enu_m, nb.v_enu_mps, nb.s_mps
         pairs_i, pairs_j, drag = self._fixed_arrays(k)
-        desired = np.array([self.desired_m(nb.vehicle_id) for nb in neighbours], float)
-        attract = np.array([self._attract.get(nb.vehicle_id, False) for nb in neighbours], bool)
-        comm = None if self._comm is None else np.array(
-            [self._comm.get(nb.vehicle_id, self._comm[self.vehicle_id]) for nb in neighbours], float)
+        desired, attract, comm, brake = self.neighbour_terms(
+            tuple(nb.vehicle_id for nb in neighbours))
         m = len(obstacles)
         obs_p, obs_v = np.empty((m, 3)), np.empty((m, 3))
         for row, o in enumerate(obstacles):
@@ -289,8 +324,6 @@ class AgentController:
             u_all[0] += rejoin_force(p[0], v[0], lost_p_enu_m, stop, self.mass_kg, speed)
         u_nom, safe_on, infeasible, floor_margin = u_all[0], False, 0, float("inf")
         if self._model.safety is not None:
-            ids = [self.vehicle_id] + [nb.vehicle_id for nb in neighbours]
-            brake = np.array([self._brake.get(i, self._brake[self.vehicle_id]) for i in ids]).T
             floor = np.full(k + 1, np.nan)
             floor[0] = floor_z_m
             safe = safety_filter(p, v, u_all, pairs_i, pairs_j, attract, obs_p, obs_v, floor,

@@ -31,6 +31,7 @@ never holds the others longer than that).
 from __future__ import annotations
 
 import asyncio
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -61,15 +62,14 @@ class StepRequest:
 
 @dataclass
 class _Block:
-    """One agent's local problem, as ``AgentController.step`` builds it."""
+    """One agent's local problem, as ``AgentController.step`` builds it (rows: ego, then
+    the heard neighbours in the order given)."""
     req: StepRequest
-    ids: list
+    ids: tuple
     p: np.ndarray
     v: np.ndarray
     s_given: np.ndarray
-    desired: np.ndarray
-    attract: np.ndarray
-    comm: np.ndarray | None
+    terms: tuple              # AgentController.neighbour_terms: desired, attract, comm, brake
     obs_p: np.ndarray
     obs_v: np.ndarray
     h0: np.ndarray
@@ -77,36 +77,33 @@ class _Block:
     key: tuple = field(default=())
 
 
+_NAN3 = (math.nan, math.nan, math.nan)
+
+
 def _prepare(req: StepRequest) -> _Block:
     """The local problem of ``req`` (the first half of ``AgentController.step``, with
     its mission-clock update)."""
     c, nbs = req.controller, req.neighbours
-    k = len(nbs)
-    p, v, s_given = np.empty((k + 1, 3)), np.empty((k + 1, 3)), np.empty((k + 1, 3))
-    p[0], v[0], s_given[0] = req.p_enu_m, req.v_enu_mps, np.nan
-    for row, nb in enumerate(nbs, 1):
-        p[row], v[row], s_given[row] = nb.p_enu_m, nb.v_enu_mps, nb.s_mps
-    ids = [c.vehicle_id] + [nb.vehicle_id for nb in nbs]
-    desired = np.array([c.desired_m(i) for i in ids[1:]], float)
-    attract = np.array([c._attract.get(i, False) for i in ids[1:]], bool)
-    comm = None if c._comm is None else np.array(
-        [c._comm.get(i, c._comm[c.vehicle_id]) for i in ids[1:]], float)
-    m = len(req.obstacles)
-    obs_p, obs_v = np.empty((m, 3)), np.empty((m, 3))
-    for row, o in enumerate(req.obstacles):
-        obs_p[row], obs_v[row] = o.p_enu_m, o.v_enu_mps
+    p = np.array([req.p_enu_m] + [nb.p_enu_m for nb in nbs], float).reshape(-1, 3)
+    v = np.array([req.v_enu_mps] + [nb.v_enu_mps for nb in nbs], float).reshape(-1, 3)
+    s_given = np.array([_NAN3] + [nb.s_mps for nb in nbs], float).reshape(-1, 3)
+    nb_ids = tuple(nb.vehicle_id for nb in nbs)
+    terms = c.neighbour_terms(nb_ids)
+    obs = req.obstacles
+    obs_p = np.array([o.p_enu_m for o in obs], float).reshape(-1, 3)
+    obs_v = np.array([o.v_enu_mps for o in obs], float).reshape(-1, 3)
     h0 = np.full(3, np.nan) if c._h is None else np.asarray(c._h, float)
     if req.t_s is not None:
         if c._t0_s is None:
             c._t0_s = float(req.t_s) - c.mission_time_s
         c.mission_time_s = float(req.t_s) - c._t0_s
     ref = c.reference_state()
-    b = _Block(req, ids, p, v, s_given, desired, attract, comm, obs_p, obs_v, h0, ref)
+    b = _Block(req, (c.vehicle_id,) + nb_ids, p, v, s_given, terms, obs_p, obs_v, h0, ref)
     ref_key = None if ref is None else b"".join(np.asarray(x, float).tobytes() for x in ref)
     params = None if ref is None else c.mission_params
     level = ref is not None and params.level
     b.key = (id(c.cfg), float(req.dt_s), obs_p.tobytes(), obs_v.tobytes(), ref_key, params,
-             bool(c._slots), comm is not None, c._model.safety is not None, level)
+             bool(c._slots), terms[2] is not None, c._model.safety is not None, level)
     return b
 
 
@@ -142,30 +139,32 @@ def batched_step(requests: list[StepRequest], *,
     return out
 
 
+def _stack(blocks: list[_Block], name: str) -> np.ndarray:
+    """The rows ``name`` of every block in the stacked layout: egos, then neighbours."""
+    rows = [getattr(b, name) for b in blocks]
+    return np.concatenate([np.array([r[0] for r in rows])] + [r[1:] for r in rows])
+
+
 def _group_step(blocks: list[_Block]) -> list[AgentSetpoint]:
     nb = len(blocks)
     first = blocks[0]
     c0 = first.req.controller
-    ks = [len(b.ids) - 1 for b in blocks]
-    offs = np.cumsum([nb] + ks[:-1]) if nb else np.zeros(0, int)
-    n = nb + sum(ks)
-    p, v, s_given = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    cs = [b.req.controller for b in blocks]
+    ks = np.array([len(b.ids) - 1 for b in blocks], np.intp)
+    n = nb + int(ks.sum())
+    p, v, s_given = _stack(blocks, "p"), _stack(blocks, "v"), _stack(blocks, "s_given")
     h = np.zeros((n, 3))
-    drag, mass = np.empty((n, 3)), np.empty(n)
+    h[:nb] = [b.h0 for b in blocks]
+    own_drag = np.array([c.drag_nspm for c in cs], float)
+    drag = np.concatenate([own_drag, np.repeat(own_drag, ks, axis=0)])
+    own_mass = np.array([c.mass_kg for c in cs], float)
+    mass = np.concatenate([own_mass, np.repeat(own_mass, ks)])
     pairs_i = np.repeat(np.arange(nb, dtype=np.intp), ks)
-    pairs_j = np.concatenate([np.arange(o, o + k, dtype=np.intp) for o, k in zip(offs, ks)]
-                             or [np.zeros(0, np.intp)])
-    rows = []          # per block: its rows in the stacked problem (ego first)
-    for b, (blk, o, k) in enumerate(zip(blocks, offs, ks)):
-        r = np.concatenate([[b], np.arange(o, o + k)]).astype(np.intp)
-        rows.append(r)
-        p[r], v[r], s_given[r] = blk.p, blk.v, blk.s_given
-        h[b] = blk.h0
-        drag[r] = blk.req.controller.drag_nspm
-        mass[r] = blk.req.controller.mass_kg
-    desired = np.concatenate([b.desired for b in blocks])
-    attract = np.concatenate([b.attract for b in blocks])
-    comm = None if first.comm is None else np.concatenate([b.comm for b in blocks])
+    pairs_j = np.arange(nb, n, dtype=np.intp)
+    terms = [b.terms for b in blocks]
+    desired = np.concatenate([t[0] for t in terms])
+    attract = np.concatenate([t[1] for t in terms])
+    comm = None if terms[0][2] is None else np.concatenate([t[2] for t in terms])
     obs_p, obs_v, ref = first.obs_p, first.obs_v, first.ref
     dt_s = first.req.dt_s
     if ref is None:
@@ -174,25 +173,26 @@ def _group_step(blocks: list[_Block]) -> list[AgentSetpoint]:
     else:
         slots = None
         if c0._slots:
-            slots = np.empty((n, 3))
-            for blk, r in zip(blocks, rows):
-                slots[r] = [blk.req.controller._slots[i] for i in blk.ids]
+            slots = np.array([c._slots[b.ids[0]] for c, b in zip(cs, blocks)]
+                             + [c._slots[i] for c, b in zip(cs, blocks) for i in b.ids[1:]],
+                             float).reshape(-1, 3)
         hs = np.full((n, 3), np.nan)
-        for b, blk in enumerate(blocks):
-            if blk.req.controller._h_slot is not None:
-                hs[b] = blk.req.controller._h_slot
+        for b, c in enumerate(cs):
+            if c._h_slot is not None:
+                hs[b] = c._h_slot
         res, hs_next = moving_frame_step(p, v, h, hs, obs_p, obs_v, pairs_i, pairs_j, desired,
                                          attract, drag, mass, dt_s, c0.gains, c0.geometry, ref,
                                          slots, c0.mission_params, s_override=s_given,
                                          comm_radius_m=comm)
-        for b, blk in enumerate(blocks):
-            blk.req.controller._h_slot = hs_next[b].copy()
+        for b, c in enumerate(cs):
+            c._h_slot = hs_next[b].copy()
     u_all = res.u_n
+    h_next = res.h_next_mps
     for b, blk in enumerate(blocks):
-        c, req = blk.req.controller, blk.req
+        c, req = cs[b], blk.req
         if req.t_s is None:
             c.mission_time_s += dt_s
-        c._h = res.h_next_mps[b].copy()
+        c._h = h_next[b].copy()
         if len(req.lost_ids):
             geo = c.geometry
             sep = geo.min_separation_m if c.safety is None else c.safety.separation_m
@@ -204,28 +204,27 @@ def _group_step(blocks: list[_Block]) -> list[AgentSetpoint]:
             u_all[b] += rejoin_force(p[b], v[b], req.lost_p_enu_m, stop, c.mass_kg, speed)
     safe = None
     if c0._model.safety is not None:
-        brake = np.empty((2, n))
-        t_min, t_max, tilt, floor = np.empty(n), np.empty(n), np.empty(n), np.full(n, np.nan)
-        for b, (blk, r) in enumerate(zip(blocks, rows)):
-            c = blk.req.controller
-            own = c._brake[c.vehicle_id]
-            brake[:, r] = np.array([c._brake.get(i, own) for i in blk.ids]).T
-            t_min[r], t_max[r], tilt[r] = c._envelope
-            floor[b] = blk.req.floor_z_m
+        brake = np.concatenate([np.array([t[3][:, 0] for t in terms]).T]
+                               + [t[3][:, 1:] for t in terms], axis=1)
+        env = np.array([c._envelope for c in cs], float)
+        env = np.concatenate([env, np.repeat(env, ks, axis=0)])
+        floor = np.full(n, np.nan)
+        floor[:nb] = [b.req.floor_z_m for b in blocks]
         safe = safety_filter(p, v, u_all, pairs_i, pairs_j, attract, obs_p, obs_v, floor, mass,
-                             drag, t_min, t_max, tilt, c0._safety_for(ref), n_solve=nb,
-                             brake_mps2=brake, comm_radius_m=comm)
+                             drag, env[:, 0], env[:, 1], env[:, 2], c0._safety_for(ref),
+                             n_solve=nb, brake_mps2=brake, comm_radius_m=comm)
     m = obs_p.shape[0]
     out, e0 = [], 0
+    pair_active = res.field.pair_active
     for b, blk in enumerate(blocks):
-        c, k = blk.req.controller, ks[b]
+        c, k = cs[b], int(ks[b])
         u_nom, safe_on, infeasible, floor_margin = u_all[b], False, 0, float("inf")
         if safe is not None:
             u_nom, safe_on = safe.u_n[b], bool(safe.active[b])
             infeasible, floor_margin = int(safe.infeasible[b]), float(safe.floor_margin_m[b])
         u_sat, thrust, euler, sat_t, sat_a = setpoint_from_force_one(
             u_nom, c.mass_kg, c._yaw_step(dt_s), c._limits)
-        active = res.field.pair_active[e0:e0 + k]
+        active = pair_active[e0:e0 + k]
         e0 += k
         linked = tuple(i for i, a in zip(blk.ids[1:], active) if a)
         grad = res.field.obstacle_grad_n[b] if m else ()

@@ -32,6 +32,7 @@ def invariant_breaches(own_id: int, p_enu_m, neighbours, obstacles, delta_m: flo
     """What of Theorem 1 (2)/(3) and the floor this vehicle sees broken: a pair at or
     within delta, an obstacle at or within delta_o, reaching the floor (one line each)."""
     out = []
+    p_enu_m = tuple(float(x) for x in p_enu_m)    # math.dist on tuples, not array items
     if floor_margin_m <= 0.0:
         out.append(f"{floor_margin_m + min_height_m:.2f} m above home, "
                    f"at or below min_height_m = {min_height_m} m")
