@@ -40,7 +40,7 @@ from ..control.position import control_step
 from ..control.reference import moving_frame_step
 from ..control.rejoin import rejoin_force, rejoin_stop_m
 from ..control.safety import safety_filter
-from ..control.thrust import setpoint_from_force_one
+from ..control.thrust import ThrustLimits, setpoint_from_force
 from ..frames import euler_zyx_to_rot
 from .controller import AgentController, AgentSetpoint, HeardNeighbour, HeardObstacle
 
@@ -63,12 +63,9 @@ class StepRequest:
 @dataclass
 class _Block:
     """One agent's local problem, as ``AgentController.step`` builds it (rows: ego, then
-    the heard neighbours in the order given)."""
+    the heard neighbours in the order given); its rows are stacked by ``_group_step``."""
     req: StepRequest
     ids: tuple
-    p: np.ndarray
-    v: np.ndarray
-    s_given: np.ndarray
     terms: tuple              # AgentController.neighbour_terms: desired, attract, comm, brake
     obs_p: np.ndarray
     obs_v: np.ndarray
@@ -78,27 +75,29 @@ class _Block:
 
 
 _NAN3 = (math.nan, math.nan, math.nan)
+_NO_OBSTACLES = np.zeros((0, 3))
+_NO_OBSTACLES.flags.writeable = False
 
 
 def _prepare(req: StepRequest) -> _Block:
     """The local problem of ``req`` (the first half of ``AgentController.step``, with
     its mission-clock update)."""
-    c, nbs = req.controller, req.neighbours
-    p = np.array([req.p_enu_m] + [nb.p_enu_m for nb in nbs], float).reshape(-1, 3)
-    v = np.array([req.v_enu_mps] + [nb.v_enu_mps for nb in nbs], float).reshape(-1, 3)
-    s_given = np.array([_NAN3] + [nb.s_mps for nb in nbs], float).reshape(-1, 3)
-    nb_ids = tuple(nb.vehicle_id for nb in nbs)
+    c = req.controller
+    nb_ids = tuple(nb.vehicle_id for nb in req.neighbours)
     terms = c.neighbour_terms(nb_ids)
     obs = req.obstacles
-    obs_p = np.array([o.p_enu_m for o in obs], float).reshape(-1, 3)
-    obs_v = np.array([o.v_enu_mps for o in obs], float).reshape(-1, 3)
-    h0 = np.full(3, np.nan) if c._h is None else np.asarray(c._h, float)
+    if obs:
+        obs_p = np.array([o.p_enu_m for o in obs], float).reshape(-1, 3)
+        obs_v = np.array([o.v_enu_mps for o in obs], float).reshape(-1, 3)
+    else:
+        obs_p = obs_v = _NO_OBSTACLES
+    h0 = _NAN3 if c._h is None else c._h
     if req.t_s is not None:
         if c._t0_s is None:
             c._t0_s = float(req.t_s) - c.mission_time_s
         c.mission_time_s = float(req.t_s) - c._t0_s
     ref = c.reference_state()
-    b = _Block(req, (c.vehicle_id,) + nb_ids, p, v, s_given, terms, obs_p, obs_v, h0, ref)
+    b = _Block(req, (c.vehicle_id,) + nb_ids, terms, obs_p, obs_v, h0, ref)
     ref_key = None if ref is None else b"".join(np.asarray(x, float).tobytes() for x in ref)
     params = None if ref is None else c.mission_params
     level = ref is not None and params.level
@@ -139,10 +138,14 @@ def batched_step(requests: list[StepRequest], *,
     return out
 
 
-def _stack(blocks: list[_Block], name: str) -> np.ndarray:
-    """The rows ``name`` of every block in the stacked layout: egos, then neighbours."""
-    rows = [getattr(b, name) for b in blocks]
-    return np.concatenate([np.array([r[0] for r in rows])] + [r[1:] for r in rows])
+def _stacked(blocks: list[_Block]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """p, v, s_given of every row in the stacked layout: egos, then the neighbours."""
+    reqs = [b.req for b in blocks]
+    nbs = [nb for r in reqs for nb in r.neighbours]
+    p = np.array([r.p_enu_m for r in reqs] + [nb.p_enu_m for nb in nbs], float)
+    v = np.array([r.v_enu_mps for r in reqs] + [nb.v_enu_mps for nb in nbs], float)
+    s = np.array([_NAN3] * len(reqs) + [nb.s_mps for nb in nbs], float)
+    return p.reshape(-1, 3), v.reshape(-1, 3), s.reshape(-1, 3)
 
 
 def _group_step(blocks: list[_Block]) -> list[AgentSetpoint]:
@@ -152,7 +155,7 @@ def _group_step(blocks: list[_Block]) -> list[AgentSetpoint]:
     cs = [b.req.controller for b in blocks]
     ks = np.array([len(b.ids) - 1 for b in blocks], np.intp)
     n = nb + int(ks.sum())
-    p, v, s_given = _stack(blocks, "p"), _stack(blocks, "v"), _stack(blocks, "s_given")
+    p, v, s_given = _stacked(blocks)
     h = np.zeros((n, 3))
     h[:nb] = [b.h0 for b in blocks]
     own_drag = np.array([c.drag_nspm for c in cs], float)
@@ -214,26 +217,39 @@ def _group_step(blocks: list[_Block]) -> list[AgentSetpoint]:
                              drag, env[:, 0], env[:, 1], env[:, 2], c0._safety_for(ref),
                              n_solve=nb, brake_mps2=brake, comm_radius_m=comm)
     m = obs_p.shape[0]
+    u_nom = (u_all if safe is None else safe.u_n)[:nb]
+    yaw = np.array([c._yaw_step(dt_s) for c in cs], float)
+    own_mass = mass[:nb]
+    if c0._limits is not None:
+        lim = np.array([c._limits for c in cs], float)
+        thrust, euler, sat = setpoint_from_force(u_nom, own_mass, yaw,
+                                                 ThrustLimits(lim[:, 0], lim[:, 1], lim[:, 2]))
+    else:
+        thrust, euler, sat = setpoint_from_force(u_nom, own_mass, yaw, None)
+    r_des = euler_zyx_to_rot(euler)
+    thrust_l, sat_t, sat_a = thrust.tolist(), sat.thrust_saturated.tolist(), \
+        sat.tilt_saturated.tolist()
+    if safe is not None:
+        safe_on = safe.active[:nb].tolist()
+        infeasible = safe.infeasible[:nb].tolist()
+        floor_margin = safe.floor_margin_m[:nb].tolist()
+    else:
+        safe_on, infeasible, floor_margin = [False] * nb, [0] * nb, [float("inf")] * nb
     out, e0 = [], 0
-    pair_active = res.field.pair_active
+    pair_active = res.field.pair_active.tolist()
     for b, blk in enumerate(blocks):
-        c, k = cs[b], int(ks[b])
-        u_nom, safe_on, infeasible, floor_margin = u_all[b], False, 0, float("inf")
-        if safe is not None:
-            u_nom, safe_on = safe.u_n[b], bool(safe.active[b])
-            infeasible, floor_margin = int(safe.infeasible[b]), float(safe.floor_margin_m[b])
-        u_sat, thrust, euler, sat_t, sat_a = setpoint_from_force_one(
-            u_nom, c.mass_kg, c._yaw_step(dt_s), c._limits)
-        active = pair_active[e0:e0 + k]
+        k = int(ks[b])
+        linked = tuple(i for i, a in zip(blk.ids[1:], pair_active[e0:e0 + k]) if a)
         e0 += k
-        linked = tuple(i for i, a in zip(blk.ids[1:], active) if a)
-        grad = res.field.obstacle_grad_n[b] if m else ()
-        active_obs = tuple(o.obstacle_id for o, bo, g in zip(blk.req.obstacles,
-                                                             res.field.obstacle_active[b], grad)
-                           if bo and (g[0] or g[1] or g[2]))
-        out.append(AgentSetpoint(u_sat, res.s_mps[b], thrust, euler, euler_zyx_to_rot(euler),
-                                 sat_t, sat_a, linked, active_obs, safe_on, infeasible,
-                                 floor_margin))
+        active_obs = ()
+        if m:
+            grad = res.field.obstacle_grad_n[b]
+            active_obs = tuple(o.obstacle_id for o, bo, g in zip(
+                blk.req.obstacles, res.field.obstacle_active[b], grad)
+                if bo and (g[0] or g[1] or g[2]))
+        out.append(AgentSetpoint(sat.u_n[b], res.s_mps[b], thrust_l[b], euler[b], r_des[b],
+                                 sat_t[b], sat_a[b], linked, active_obs, bool(safe_on[b]),
+                                 int(infeasible[b]), float(floor_margin[b])))
     return out
 
 
