@@ -306,19 +306,26 @@ class NeighbourTable:
         own_p, own_id, own_key, swarm = self._own_p, self.own_id, self._own_state_key, self.swarm
         comm, by_id = self.params.comm_radius_m, self._comm_by_id
         sent, counters = self.sent_t_s, self.counters
+        now = None
         for sample in samples:
             item = sample.item
             if (own_p is not None and sample.error is None and type(item) is VehicleState
                     and item.vehicle_id != own_id and sample.key != own_key
                     and sample.parsed.swarm == swarm):
+                # a neighbour's state, its key checked: what ingest_decoded and _offer
+                # would check again is known here (the receive time is the drain's)
                 vid = item.vehicle_id
+                counters.received += 1
+                if item.t_s > sent.get(vid, -math.inf):
+                    sent[vid] = item.t_s
                 if not _dist_m(own_p, item.position_enu_m) < (
                         comm if by_id is None else by_id.get(vid, comm)):
-                    counters.received += 1
-                    if item.t_s > sent.get(vid, -math.inf):
-                        sent[vid] = item.t_s
                     counters.drop(OUT_OF_COMM_RANGE)
                     continue
+                if now is None:
+                    now = self.clock.now_s()
+                self._filter_in_range(("v", vid), item, now)
+                continue
             self.ingest_decoded(sample)
 
     def offer_state(self, st: VehicleState) -> str | None:
@@ -363,6 +370,11 @@ class NeighbourTable:
                 return self._drop(OUT_OF_COMM_RANGE)
         elif not _dist_m(self._own_p, item.position_enu_m) < self.params.detection_range_m:
             return self._drop(OUT_OF_DETECTION_RANGE)
+        return self._filter_in_range(sender, item, now)
+
+    def _filter_in_range(self, sender: tuple, item, now: float) -> str | None:
+        """The rest of the pipeline for a sample that reached this receiver: the replay
+        guard, the plausibility checks, the link model, then delivery."""
         try:
             self._guard.check(sender, item.seq, item.t_s, now, record=False)  # type: ignore[attr-defined]
         except DecodeError as e:
