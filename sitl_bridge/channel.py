@@ -12,40 +12,13 @@ messages, their reasons in ``take_rejected``.
 """
 from __future__ import annotations
 
-import struct
-
 from sitl_bridge.packets import Packed, mavlink
 from swarmctl.link.signing import IFLAG_SIGNED, Signing
+from swarmctl.link.fastwire import frame_payload
 from swarmctl.link.wire import MavlinkDecoder
 
 MAX_DATAGRAM_BYTES = 1400
 AUTOPILOT_COMPONENT = 1
-_V2_HEADER = struct.Struct("<BBBBBBHB")   # after the magic: len, flags x2, seq, sys, comp, id
-_CRC = struct.Struct("<H")
-
-
-_EXTRA = [bytes((x,)) for x in range(256)]     # CRC extra as the byte the CRC runs over
-_mcrf4xx = getattr(mavlink, "mcrf4xx", None)    # pymavlink's C CRC (fastcrc) if it has it
-
-
-def _crc16(buf: bytes) -> int:
-    """CRC-16/MCRF4XX from 0xFFFF, as pymavlink's ``x25crc``."""
-    return _mcrf4xx(buf, 0xFFFF) if _mcrf4xx is not None else mavlink.x25crc(buf).crc
-
-
-def frame_payload(msg_id: int, crc_extra: int, payload: bytes, seq: int, sysid: int,
-                  compid: int, incompat_flags: int = 0) -> bytes:
-    """The MAVLink 2 frame of an untrimmed payload, byte for byte as pymavlink's
-    ``MAVLink_message._pack`` builds it: trailing zero bytes of the payload
-    trimmed (at least one kept), CRC-16/MCRF4XX over header, payload and the
-    message's CRC extra. With ``IFLAG_SIGNED`` in ``incompat_flags`` the
-    signature block is still to be appended (``Signing.sign``)."""
-    trimmed = payload.rstrip(b"\0") or payload[:1]
-    body = _V2_HEADER.pack(len(trimmed), incompat_flags, 0, seq, sysid, compid,
-                           msg_id & 0xFFFF, msg_id >> 16) + trimmed
-    return b"\xfd" + body + _CRC.pack(_crc16(body + _EXTRA[crc_extra]))
-
-
 def frame_v2(p: Packed, seq: int, sysid: int, compid: int, incompat_flags: int = 0) -> bytes:
     """:func:`frame_payload` of a :class:`packets.Packed`."""
     return frame_payload(p.msg_id, p.crc_extra, p.payload, seq, sysid, compid, incompat_flags)

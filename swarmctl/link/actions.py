@@ -299,8 +299,11 @@ class FlightActions:
         self._need_connected()
         q = pk.quat_ned_frd(r_enu_flu=r_enu_flu, q_ned_frd=q_ned_frd)
         ms = int((time.monotonic() - self._t0) * 1000)
-        self.channel.send(pk.set_attitude_target(self.sysid, self.compid, q, thrust_norm,
-                                                 self.flavour.type_mask, ms))
+        mask = self.flavour.type_mask
+        self.channel.send_payload(
+            *pk.set_attitude_target_payload(self.sysid, self.compid, q, thrust_norm, mask, ms),
+            build=lambda: pk.set_attitude_target(self.sysid, self.compid, q, thrust_norm,
+                                                 mask, ms))
         self._last_setpoint = (q, float(thrust_norm))
         self.setpoint_position_seq = self._pos_seq
         self.counters.setpoints_tx += 1

@@ -54,6 +54,7 @@ os.environ.setdefault("MAVLINK20", "1")  # before the first pymavlink import
 from pymavlink import mavutil  # noqa: E402
 
 from swarmctl.aio import cancel_and_wait  # noqa: E402
+from swarmctl.link.fastwire import frame_payload  # noqa: E402
 from swarmctl.link.signing import Signing  # noqa: E402
 from swarmctl.link.wire import (MavlinkDecoder, is_autopilot_heartbeat, parse_addr,  # noqa: E402
                                 split_url)
@@ -404,6 +405,30 @@ class Channel:
             self.counters.tx_msgs += 1
             if self._tlog is not None:
                 self._tlog_write(msg.get_msgbuf())
+
+    def send_payload(self, msg_id: int, crc_extra: int, payload: bytes, build=None) -> None:
+        """``send`` of one message given as its untrimmed payload, framed here byte for
+        byte as pymavlink packs it (the per-frame setpoint, without a message object).
+        A signing link (or one without its own encoder) sends ``build()``'s message
+        through ``send`` instead: pymavlink signs it."""
+        mav = self._mav
+        if mav is None or self.signing is not None or mav.signing.sign_outgoing:
+            self.send(build())
+            return
+        with self._wlock:
+            try:
+                buf = frame_payload(msg_id, crc_extra, payload, mav.seq, mav.srcSystem,
+                                    mav.srcComponent)
+                mav.file.write(buf)
+                mav.seq = (mav.seq + 1) % 256
+                mav.total_packets_sent += 1
+                mav.total_bytes_sent += len(buf)
+            except Exception:  # noqa: BLE001 - socket/serial failure
+                self.counters.io_errors += 1
+                return
+            self.counters.tx_msgs += 1
+            if self._tlog is not None:
+                self._tlog_write(buf)
 
     def _tlog_write(self, buf: bytes) -> None:  # caller holds _wlock
         usec = int(time.time() * 1e6)

@@ -1,4 +1,5 @@
-"""Whole MAVLink 2 frames -> pymavlink message objects without the byte-wise parser.
+"""Whole MAVLink 2 frames -> pymavlink message objects without the byte-wise parser, and
+the frame of a payload (:func:`frame_payload`) without a message object.
 
 pymavlink's ``MAVLink.parse_buffer`` walks its state machine once per frame and
 its ``decode`` recomputes, per message, where each declared field sits in the
@@ -16,6 +17,10 @@ a frame cut short -- returns None and the caller hands the whole buffer to
 pymavlink's robust parser, so bad input is counted exactly as before.
 """
 from __future__ import annotations
+
+import struct
+
+from pymavlink.dialects.v20 import ardupilotmega as _mavlink
 
 MAGIC_V2 = 0xFD
 IFLAG_SIGNED = 0x01
@@ -109,3 +114,30 @@ class FrameDecoder:
             out.append(m)
             i = end
         return out
+
+
+# --- framing: the encoder side -----------------------------------------------------------
+_V2_HEADER = struct.Struct("<BBBBBBHB")   # after the magic: len, flags x2, seq, sys, comp, id
+_CRC = struct.Struct("<H")
+
+
+_EXTRA = [bytes((x,)) for x in range(256)]     # CRC extra as the byte the CRC runs over
+_mcrf4xx = getattr(_mavlink, "mcrf4xx", None)    # pymavlink's C CRC (fastcrc) if it has it
+
+
+def _crc16(buf: bytes) -> int:
+    """CRC-16/MCRF4XX from 0xFFFF, as pymavlink's ``x25crc``."""
+    return _mcrf4xx(buf, 0xFFFF) if _mcrf4xx is not None else _mavlink.x25crc(buf).crc
+
+
+def frame_payload(msg_id: int, crc_extra: int, payload: bytes, seq: int, sysid: int,
+                  compid: int, incompat_flags: int = 0) -> bytes:
+    """The MAVLink 2 frame of an untrimmed payload, byte for byte as pymavlink's
+    ``MAVLink_message._pack`` builds it: trailing zero bytes of the payload
+    trimmed (at least one kept), CRC-16/MCRF4XX over header, payload and the
+    message's CRC extra. With ``IFLAG_SIGNED`` in ``incompat_flags`` the
+    signature block is still to be appended (``Signing.sign``)."""
+    trimmed = payload.rstrip(b"\0") or payload[:1]
+    body = _V2_HEADER.pack(len(trimmed), incompat_flags, 0, seq, sysid, compid,
+                           msg_id & 0xFFFF, msg_id >> 16) + trimmed
+    return b"\xfd" + body + _CRC.pack(_crc16(body + _EXTRA[crc_extra]))

@@ -113,6 +113,36 @@ def set_attitude_target(target_system: int, target_component: int,
     :mod:`swarmctl.link.flavours`. The ``thrust_body`` extension is not in the
     pymavlink dialect and is ignored by ArduPilot anyway.
     """
+    q, t = _attitude_target_fields(q_ned_frd_wxyz, thrust_norm, type_mask)
+    return mav.MAVLink_set_attitude_target_message(
+        time_boot_ms=int(time_boot_ms) & 0xFFFFFFFF, target_system=target_system,
+        target_component=target_component, type_mask=type_mask,
+        q=[float(x) for x in q],
+        body_roll_rate=float(body_rates_frd_rps[0]),
+        body_pitch_rate=float(body_rates_frd_rps[1]),
+        body_yaw_rate=float(body_rates_frd_rps[2]),
+        thrust=t)
+
+
+_SET_ATTITUDE_TARGET = mav.MAVLink_set_attitude_target_message
+
+
+def set_attitude_target_payload(target_system: int, target_component: int,
+                                q_ned_frd_wxyz: np.ndarray, thrust_norm: float,
+                                type_mask: int = TYPEMASK_IGNORE_BODY_RATES,
+                                time_boot_ms: int = 0) -> tuple[int, int, bytes]:
+    """:func:`set_attitude_target` (body rates zero) as (msg id, CRC extra, untrimmed
+    payload) for ``Channel.send_payload``: the payload bytes pymavlink packs for that
+    message, without building its message object (the per-frame setpoint)."""
+    q, t = _attitude_target_fields(q_ned_frd_wxyz, thrust_norm, type_mask)
+    c = _SET_ATTITUDE_TARGET
+    return c.id, c.crc_extra, c.unpacker.pack(
+        int(time_boot_ms) & 0xFFFFFFFF, float(q[0]), float(q[1]), float(q[2]), float(q[3]),
+        0.0, 0.0, 0.0, t, target_system, target_component, type_mask)
+
+
+def _attitude_target_fields(q_ned_frd_wxyz, thrust_norm, type_mask: int):
+    """The checked quaternion and the clipped thrust of a SET_ATTITUDE_TARGET."""
     if type_mask & TYPEMASK_THROTTLE_IGNORE:
         raise ValueError("THROTTLE_IGNORE (64) set: the autopilot would drop the thrust")
     if type_mask & TYPEMASK_ATTITUDE_IGNORE:
@@ -124,14 +154,7 @@ def set_attitude_target(target_system: int, target_component: int,
     t = float(thrust_norm)
     if not math.isfinite(t):
         raise ValueError(f"thrust {thrust_norm!r} is not finite")
-    return mav.MAVLink_set_attitude_target_message(
-        time_boot_ms=int(time_boot_ms) & 0xFFFFFFFF, target_system=target_system,
-        target_component=target_component, type_mask=type_mask,
-        q=[float(x) for x in q],
-        body_roll_rate=float(body_rates_frd_rps[0]),
-        body_pitch_rate=float(body_rates_frd_rps[1]),
-        body_yaw_rate=float(body_rates_frd_rps[2]),
-        thrust=min(max(t, 0.0), 1.0))
+    return q, min(max(t, 0.0), 1.0)
 
 
 MAV_FRAME_GLOBAL_RELATIVE_ALT_INT = 6

@@ -146,3 +146,81 @@ def test_stream_with_a_frame_split_over_two_reads_still_decodes():
     assert bad_a == bad_b == 0 and len(a) + len(b) == 3
     for x, y in zip(a + b, ref):
         same(x, y)
+
+
+def test_a_setpoint_framed_from_its_payload_is_the_frame_pymavlink_packs():
+    """SET_ATTITUDE_TARGET as the link sends it every frame (payload packed by the
+    message's own struct, framed by ``frame_payload``) is byte for byte the frame
+    pymavlink's ``MAVLink.send`` writes for the message object: random attitudes,
+    thrusts (clipped to [0, 1]), both type masks, timestamps and sequence numbers."""
+    from pymavlink.dialects.v20 import ardupilotmega as apm
+
+    from swarmctl.link import packets as pk
+    from swarmctl.link.fastwire import frame_payload
+
+    class Sink:
+        def write(self, buf):
+            self.buf = bytes(buf)
+    rng = random.Random(3)
+    for _ in range(300):
+        sink = Sink()
+        enc = apm.MAVLink(sink, rng.randint(1, 255), rng.randint(0, 255))
+        enc.seq = rng.randint(0, 255)
+        q = [rng.uniform(-1, 1) for _ in range(4)]
+        thrust = rng.choice([0.0, 1.0, -0.3, 1.7, rng.uniform(0, 1)])
+        mask = rng.choice([pk.TYPEMASK_IGNORE_BODY_RATES, 0])
+        ms = rng.randint(0, 2**33)
+        target = (rng.randint(1, 255), rng.randint(0, 255))
+        enc.send(pk.set_attitude_target(*target, q, thrust, mask, ms))
+        mid, extra, payload = pk.set_attitude_target_payload(*target, q, thrust, mask, ms)
+        assert frame_payload(mid, extra, payload, enc.seq - 1 & 0xFF, enc.srcSystem,
+                             enc.srcComponent) == sink.buf
+
+
+def test_the_link_frames_setpoints_itself_unless_it_signs(tmp_path):
+    """``Channel.send_payload`` over a real UDP socket: unsigned, the datagram (and the
+    tlog record) is the frame pymavlink packs, the channel's sequence numbers running on
+    through ``send``; on a signing link the message goes through pymavlink, which signs
+    it (incompat flag set, 13 bytes of signature)."""
+    import asyncio
+    import socket
+
+    from pymavlink.dialects.v20 import ardupilotmega as apm
+
+    from swarmctl.link import packets as pk
+    from swarmctl.link.channel import Channel
+    from swarmctl.link.signing import Signing
+
+    args = (1, 1, [1.0, 0.0, 0.0, 0.0], 0.5, pk.TYPEMASK_IGNORE_BODY_RATES, 1234)
+
+    def want(seq):
+        class Sink:
+            def write(self, buf):
+                self.buf = bytes(buf)
+        sink = Sink()
+        enc = apm.MAVLink(sink, 255, 190)
+        enc.seq = seq
+        enc.send(pk.set_attitude_target(*args))
+        return sink.buf
+
+    async def fly(signing):
+        rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        rx.bind(("127.0.0.1", 0))
+        rx.settimeout(5.0)
+        ch = Channel(f"udpout:127.0.0.1:{rx.getsockname()[1]}", signing=signing,
+                     tlog_path=tmp_path / f"{signing is not None}.tlog")
+        await ch.open(lambda msg: None)
+        try:
+            ch.send(pk.set_attitude_target(*args))
+            ch.send_payload(*pk.set_attitude_target_payload(*args),
+                            build=lambda: pk.set_attitude_target(*args))
+            return [rx.recv(512) for _ in range(2)]
+        finally:
+            await ch.close()
+            rx.close()
+    first, framed = asyncio.run(fly(None))
+    assert first == want(0) and framed == want(1)
+    tlog = (tmp_path / "False.tlog").read_bytes()
+    assert tlog.endswith(framed) and len(tlog) == 2 * (8 + len(framed))
+    _, signed = asyncio.run(fly(Signing(bytes(range(32)), link_id=1)))
+    assert signed[2] & 0x01 and len(signed) == len(framed) + 13
