@@ -144,6 +144,17 @@ def _validated(cls, **fields):
 
 # ----------------------------------------------------------------- binary
 def _check_numbers(t_s: float, p: Vec3, v: Vec3, s: Vec3 = (0.0, 0.0, 0.0)) -> None:
+    px, py, pz = p
+    vx, vy, vz = v
+    sx, sy, sz = s
+    # every sample passes here: one test for the usual case (a finite sum means no NaN or
+    # inf in it), the reason of a refusal from the checks below
+    if (math.isfinite(t_s + px + py + pz + vx + vy + vz + sx + sy + sz)
+            and abs(t_s) <= TIME_LIMIT_S
+            and max(abs(px), abs(py), abs(pz)) <= POS_LIMIT_M
+            and max(abs(vx), abs(vy), abs(vz)) <= VEL_LIMIT_MPS
+            and max(abs(sx), abs(sy), abs(sz)) <= SLIDING_LIMIT_MPS):
+        return
     if not all(math.isfinite(x) for x in (t_s, *p, *v, *s)):
         raise DecodeError(DropReason.NON_FINITE)
     if abs(t_s) > TIME_LIMIT_S:

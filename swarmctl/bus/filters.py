@@ -307,26 +307,31 @@ class NeighbourTable:
         comm, by_id = self.params.comm_radius_m, self._comm_by_id
         sent, counters = self.sent_t_s, self.counters
         now = None
+        received = beyond = 0            # counted once at the end (sums commute)
         for sample in samples:
             item = sample.item
-            if (own_p is not None and sample.error is None and type(item) is VehicleState
+            if (own_p is not None and type(item) is VehicleState and sample.error is None
                     and item.vehicle_id != own_id and sample.key != own_key
                     and sample.parsed.swarm == swarm):
                 # a neighbour's state, its key checked: what ingest_decoded and _offer
                 # would check again is known here (the receive time is the drain's)
                 vid = item.vehicle_id
-                counters.received += 1
-                if item.t_s > sent.get(vid, -math.inf):
-                    sent[vid] = item.t_s
+                received += 1
+                t = item.t_s
+                if t > sent.get(vid, -math.inf):
+                    sent[vid] = t
                 if not _dist_m(own_p, item.position_enu_m) < (
                         comm if by_id is None else by_id.get(vid, comm)):
-                    counters.drop(OUT_OF_COMM_RANGE)
+                    beyond += 1
                     continue
                 if now is None:
                     now = self.clock.now_s()
                 self._filter_in_range(("v", vid), item, now)
                 continue
             self.ingest_decoded(sample)
+        counters.received += received
+        if beyond:
+            counters.dropped[OUT_OF_COMM_RANGE] += beyond
 
     def offer_state(self, st: VehicleState) -> str | None:
         """Offer an already decoded neighbour state (skips key checks)."""
@@ -379,11 +384,10 @@ class NeighbourTable:
             self._guard.check(sender, item.seq, item.t_s, now, record=False)  # type: ignore[attr-defined]
         except DecodeError as e:
             return self._drop(e.reason)
-        if self._plaus is not None and isinstance(item, VehicleState):
-            why = self._plaus.check(item, now)
+        if self._plaus is not None and type(item) is VehicleState:
+            why = self._plaus.admit(item, now)
             if why is not None:
                 return self._drop(why)
-            self._plaus.record(item, now)
         self._guard.record(sender, item.seq, item.t_s, now)  # type: ignore[attr-defined]
         delay = self._link.delay_or_drop()
         if delay is None:

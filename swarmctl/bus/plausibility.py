@@ -69,23 +69,41 @@ class Plausibility:
         self._last: dict[int, tuple[float, tuple, float, float]] = {}
 
     def check(self, st: VehicleState, now_s: float) -> str | None:
+        return self._judge(st, now_s)[0]
+
+    def record(self, st: VehicleState, now_s: float) -> None:
+        self._remember(st, now_s, self._in_force(st.vehicle_id, now_s))
+
+    def admit(self, st: VehicleState, now_s: float) -> str | None:
+        """``check``, then ``record`` if it passed: the drop reason, or None (recorded).
+        One look-up of the sender's memory for both (the receive path's form)."""
+        why, last = self._judge(st, now_s)
+        if why is None:
+            self._remember(st, now_s, last)
+        return why
+
+    def _in_force(self, vid: int, now_s: float):
+        last = self._last.get(vid)
+        return None if last is None or now_s - last[3] > self.forget_after_s else last
+
+    def _judge(self, st: VehicleState, now_s: float):
+        """(drop reason or None, the sender's memory in force or None)."""
         pp = self.params
         v_max = self._v_max.get(st.vehicle_id, pp.v_max_mps)
         if math.hypot(*st.velocity_enu_mps) > v_max + pp.margin_mps:
-            return IMPLAUSIBLE_SPEED
-        last = self._last.get(st.vehicle_id)
-        if last is None or now_s - last[3] > self.forget_after_s:
-            return None
+            return IMPLAUSIBLE_SPEED, None
+        last = self._in_force(st.vehicle_id, now_s)
+        if last is None:
+            return None, None
         t0, p0, best, rx0 = last
         if (now_s - st.t_s) - (best + pp.drift * (now_s - rx0)) > pp.max_delay_s:
-            return STALE
+            return STALE, last
         if math.dist(st.position_enu_m, p0) > v_max * max(st.t_s - t0, 0.0) + pp.margin_m:
-            return IMPLAUSIBLE_JUMP
-        return None
+            return IMPLAUSIBLE_JUMP, last
+        return None, last
 
-    def record(self, st: VehicleState, now_s: float) -> None:
+    def _remember(self, st: VehicleState, now_s: float, last) -> None:
         delay = now_s - st.t_s
-        last = self._last.get(st.vehicle_id)
-        if last is not None and now_s - last[3] <= self.forget_after_s:
+        if last is not None:
             delay = min(delay, last[2] + self.params.drift * (now_s - last[3]))
         self._last[st.vehicle_id] = (st.t_s, st.position_enu_m, delay, now_s)
