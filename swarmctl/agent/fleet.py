@@ -33,6 +33,7 @@ from __future__ import annotations
 import asyncio
 import math
 from dataclasses import dataclass, field
+from itertools import chain
 
 import numpy as np
 
@@ -142,10 +143,17 @@ def _stacked(blocks: list[_Block]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """p, v, s_given of every row in the stacked layout: egos, then the neighbours."""
     reqs = [b.req for b in blocks]
     nbs = [nb for r in reqs for nb in r.neighbours]
-    p = np.array([r.p_enu_m for r in reqs] + [nb.p_enu_m for nb in nbs], float)
-    v = np.array([r.v_enu_mps for r in reqs] + [nb.v_enu_mps for nb in nbs], float)
-    s = np.array([_NAN3] * len(reqs) + [nb.s_mps for nb in nbs], float)
-    return p.reshape(-1, 3), v.reshape(-1, 3), s.reshape(-1, 3)
+
+    def rows(ego, heard):
+        # one flat list of floats: numpy builds from it twice as fast as from rows
+        flat = list(chain.from_iterable(ego))
+        flat += chain.from_iterable(heard)
+        return np.array(flat, float).reshape(-1, 3)
+    return (rows([np.asarray(r.p_enu_m, float).tolist() for r in reqs],
+                 [nb.p_enu_m for nb in nbs]),
+            rows([np.asarray(r.v_enu_mps, float).tolist() for r in reqs],
+                 [nb.v_enu_mps for nb in nbs]),
+            rows([_NAN3] * len(reqs), [nb.s_mps for nb in nbs]))
 
 
 def _group_step(blocks: list[_Block]) -> list[AgentSetpoint]:

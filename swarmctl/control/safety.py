@@ -410,6 +410,9 @@ def safety_filter(p_enu_m, v_enu_mps, u_nom_n, pairs_i, pairs_j, attract, obs_p_
     n_solve = n if n_solve is None else int(n_solve)
 
     def vec(x):
+        if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (n,) \
+                and x.flags.c_contiguous:
+            return x
         return np.ascontiguousarray(np.broadcast_to(np.asarray(x, np.float64), (n,)))
     mass, t_min, t_max, tilt = vec(mass_kg), vec(thrust_min_n), vec(thrust_max_n), vec(tilt_max_rad)
     if brake_mps2 is None:
