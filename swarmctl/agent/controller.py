@@ -164,7 +164,8 @@ class AgentController:
         """(desired (k,), attract (k,), comm (k,) | None, brake (2, k+1)) for the heard
         neighbours ``ids`` (k of them; brake's column 0 is the ego's): the per-pair terms
         of (9)-(10), (37)/(38) and the safety layer, as ``step`` builds them, cached by the
-        heard set while ``desired_override_m`` is unchanged (read-only arrays)."""
+        heard set while ``desired_override_m`` is unchanged (shared arrays, not to be
+        written to; read-only ones would be another type for the numba kernels)."""
         over = self.desired_override_m
         token = (id(over), tuple(over.items())) if over else ()
         got = self._terms_cache.get(ids)
@@ -176,10 +177,7 @@ class AgentController:
             [self._comm.get(i, self._comm[self.vehicle_id]) for i in ids], float)
         own = self._brake[self.vehicle_id]
         brake = np.array([own] + [self._brake.get(i, own) for i in ids], float).reshape(-1, 2).T
-        terms = (desired, attract, comm, brake)
-        for a in terms:
-            if a is not None:
-                a.flags.writeable = False
+        terms = (desired, attract, comm, brake)    # shared by the steps: never written to
         if len(self._terms_cache) >= 256:      # heard sets churn at the edge of range
             self._terms_cache.clear()
         self._terms_cache[ids] = (token, terms)

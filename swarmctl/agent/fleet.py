@@ -76,8 +76,6 @@ class _Block:
 
 
 _NAN3 = (math.nan, math.nan, math.nan)
-_NO_OBSTACLES = np.zeros((0, 3))
-_NO_OBSTACLES.flags.writeable = False
 
 
 def _prepare(req: StepRequest) -> _Block:
@@ -91,7 +89,7 @@ def _prepare(req: StepRequest) -> _Block:
         obs_p = np.array([o.p_enu_m for o in obs], float).reshape(-1, 3)
         obs_v = np.array([o.v_enu_mps for o in obs], float).reshape(-1, 3)
     else:
-        obs_p = obs_v = _NO_OBSTACLES
+        obs_p = obs_v = np.zeros((0, 3))    # writeable: a read-only array is another kernel type
     h0 = _NAN3 if c._h is None else c._h
     if req.t_s is not None:
         if c._t0_s is None:
@@ -218,11 +216,11 @@ def _group_step(blocks: list[_Block]) -> list[AgentSetpoint]:
         brake = np.concatenate([np.array([t[3][:, 0] for t in terms]).T]
                                + [t[3][:, 1:] for t in terms], axis=1)
         env = np.array([c._envelope for c in cs], float)
-        env = np.concatenate([env, np.repeat(env, ks, axis=0)])
+        env = np.ascontiguousarray(np.concatenate([env, np.repeat(env, ks, axis=0)]).T)
         floor = np.full(n, np.nan)
         floor[:nb] = [b.req.floor_z_m for b in blocks]
         safe = safety_filter(p, v, u_all, pairs_i, pairs_j, attract, obs_p, obs_v, floor, mass,
-                             drag, env[:, 0], env[:, 1], env[:, 2], c0._safety_for(ref),
+                             drag, env[0], env[1], env[2], c0._safety_for(ref),
                              n_solve=nb, brake_mps2=brake, comm_radius_m=comm)
     m = obs_p.shape[0]
     u_nom = (u_all if safe is None else safe.u_n)[:nb]
