@@ -63,6 +63,11 @@ def grid_config(n: int, base: dict, duration_s: float):
     """n vehicles on a jittered square grid, spacing 0.6 Delta (fixed density), 10 m up,
     ground at 0 (a short take-off), no obstacles."""
     from swarmctl import config
+    return config.from_tree(grid_tree(n, base, duration_s), f"grid{n}")
+
+
+def grid_tree(n: int, base: dict, duration_s: float) -> dict:
+    """The config tree of :func:`grid_config` (for a YAML file other processes load)."""
     tree = copy.deepcopy(base)
     spacing = 0.6 * tree["geometry"]["comm_radius_m"]
     tree["vehicles"] = [{"id": k + 1, "start_enu_m": [float(x) for x in p],
@@ -76,7 +81,7 @@ def grid_config(n: int, base: dict, duration_s: float):
     tree["sim"]["duration_s"] = duration_s
     for key in ("cases", "default_case"):
         tree.pop(key, None)
-    return config.from_tree(tree, f"grid{n}")
+    return tree
 
 
 def fleet_stats(agents) -> dict:

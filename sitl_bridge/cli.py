@@ -176,8 +176,8 @@ async def _serve(bridge, duration_s, status_every_s):
         while True:
             await asyncio.sleep(status_every_s)
             s = bridge.stats()
-            log.info("t=%.1fs frames=%d overruns=%d dropped=%d", s["t_s"], s["frames"],
-                     s["overruns"], s["dropped_total"])
+            log.info("t=%.1fs frames=%d overruns=%d dropped=%d lockstep_timeouts=%d", s["t_s"],
+                     s["frames"], s["overruns"], s["dropped_total"], s["lockstep_timeouts"])
 
     async with bridge:       # binds every port first: a port in use fails here, before serving
         log.info("serving %d vehicles (%s)", len(bridge.vehicles),
