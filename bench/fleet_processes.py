@@ -8,7 +8,8 @@ status lines (vehicle time) and /proc (CPU of every process):
 
 - real-time factor: vehicle seconds / wall seconds;
 - CPU seconds of all processes per vehicle second, and of the bridge's alone;
-- the bridge's lockstep timeouts (frames stepped before every setpoint came).
+- the bridge's lockstep timeouts (frames stepped before every setpoint came, after
+  ``LOCKSTEP_TIMEOUT_S`` of wall time, as `swarmctl run` waits).
 
     python bench/fleet_processes.py [--sizes 30 100] [--processes 1 2] [--duration 10]
 """
@@ -35,6 +36,9 @@ from swarmctl import ports  # noqa: E402
 
 STATUS = re.compile(r"t=([0-9.]+)s frames=\d+ .*lockstep_timeouts=(\d+)")
 TICK_S = os.sysconf("SC_CLK_TCK")
+# the bridge's wait for a frame's last setpoint, as `swarmctl run` gives its own bridge (the
+# CLI's default 0.1 s let a slow 100-vehicle fleet's frames run on without its setpoints)
+LOCKSTEP_TIMEOUT_S = 1.0
 
 
 def _cpu_s(pid: int) -> float:
@@ -72,7 +76,7 @@ def measure(n: int, processes: int, duration_s: float, workdir: Path) -> dict:
     bridge = subprocess.Popen(
         [sys.executable, "-m", "sitl_bridge.cli", str(cfg_path), "--lockstep",
          "--udp-base", str(udp), "--udp-local-base", str(udp_local), "--no-tcp",
-         "--status-every", "0.25"],
+         "--status-every", "0.25", "--lockstep-timeout", str(LOCKSTEP_TIMEOUT_S)],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env, cwd=HERE)
     blog = BridgeLog(bridge, workdir / f"bridge{n}-{processes}.log")
     fleets: list[subprocess.Popen] = []

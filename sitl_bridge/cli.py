@@ -82,6 +82,9 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
+MAX_LOCKSTEP_TIMEOUT_S = 60.0
+
+
 def _number(lo: float, hi: float, lo_open: bool = True):
     """argparse type: a finite float in (lo, hi] (or [lo, hi] with ``lo_open=False``)."""
     def parse(text: str) -> float:
@@ -144,6 +147,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--frame-s", type=_number(FRAME_S_RANGE[0], FRAME_S_RANGE[1], lo_open=False),
                    default=0.02, help="vehicle time per frame, %g..%g s (default 0.02)"
                    % FRAME_S_RANGE)
+    p.add_argument("--lockstep-timeout", type=_number(0.0, MAX_LOCKSTEP_TIMEOUT_S),
+                   default=BridgeOptions.lockstep_timeout_s, metavar="S",
+                   help="with --lockstep: wall seconds a frame waits for the last streaming "
+                        "vehicle's setpoint before it runs on the previous one (default "
+                        f"{BridgeOptions.lockstep_timeout_s:g}; a slow fleet of agents "
+                        "needs more to stay in lockstep)")
     p.add_argument("--status-every", type=_number(0.0, 3600.0), default=5.0,
                    help="log a status line every this many wall seconds (> 0)")
     p.add_argument("-v", "--verbose", action="count", default=0)
@@ -226,6 +235,7 @@ def main(argv: list[str] | None = None) -> int:
                                            ids=set(served))
     except ConfigError as exc:      # e.g. a sysid repeated among the vehicles served
         return _fail(f"{args.config}: {exc}", 2)
+    options = dataclasses.replace(options, lockstep_timeout_s=args.lockstep_timeout)
     try:
         bridge = Bridge(specs, build_obstacles(cfg), options, speedup=args.speedup,
                         lockstep=args.lockstep, frame_s=args.frame_s)

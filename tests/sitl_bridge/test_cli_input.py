@@ -39,6 +39,9 @@ def one_error_line(stderr: str) -> str:
     (["--no-tcp", "--udp-base", "65535"], "above 65535"),   # vehicle 3 would get port 65537
     (["--no-udp", "--tcp-base", "65530"], "above 65535"),   # vehicle 3: 65550
     (["--speedup", "2", "--lockstep"], "not allowed with"),
+    (["--lockstep", "--lockstep-timeout", "0"], "--lockstep-timeout"),
+    (["--lockstep", "--lockstep-timeout", "nan"], "not a finite number"),
+    (["--lockstep", "--lockstep-timeout", "61"], "--lockstep-timeout"),
 ])
 def test_bad_numbers_give_one_line_and_exit_2(args, says):
     # "--duration 1" first (a later --duration wins): a regression ends instead of serving
@@ -83,3 +86,18 @@ def test_embedding_api_refuses_unusable_options_naming_the_field(option, value):
     from sitl_bridge import Bridge, PortSpec, VehicleSpec
     with pytest.raises(ValueError, match=option):
         Bridge([VehicleSpec(id=1, ports=PortSpec(None, None, None))], **{option: value})
+
+
+@pytest.mark.parametrize("args, bound_s", [([], 0.1), (["--lockstep-timeout", "1.5"], 1.5)])
+def test_the_lockstep_bound_given_is_the_bridges(monkeypatch, args, bound_s):
+    """``--lockstep-timeout S``: the wall time a lockstep frame waits for the last
+    streaming vehicle's setpoint is S (default the bridge's 0.1 s); a slow fleet of agents
+    in another process can be given more so that its frames do not run on without it."""
+    from sitl_bridge import cli
+    served = []
+
+    async def serve(bridge, duration_s, status_every_s):
+        served.append(bridge)
+    monkeypatch.setattr(cli, "_serve", serve)
+    assert cli.main([CONFIG, "--lockstep", "--no-udp", "--no-tcp", *args]) == 0
+    assert served[0].options.lockstep and served[0].options.lockstep_timeout_s == bound_s
