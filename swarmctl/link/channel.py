@@ -56,8 +56,8 @@ from pymavlink import mavutil  # noqa: E402
 from swarmctl.aio import cancel_and_wait  # noqa: E402
 from swarmctl.link.fastwire import frame_payload  # noqa: E402
 from swarmctl.link.signing import Signing  # noqa: E402
-from swarmctl.link.wire import (MavlinkDecoder, is_autopilot_heartbeat, parse_addr,  # noqa: E402
-                                split_url)
+from swarmctl.link.wire import (MavlinkDecoder, async_kind, host_port,  # noqa: E402
+                                is_autopilot_heartbeat, parse_addr, split_url)
 
 log = logging.getLogger(__name__)
 
@@ -66,23 +66,6 @@ DEFAULT_SOURCE_SYSTEM = 255
 DEFAULT_SOURCE_COMPONENT = 190
 TCP_CONNECT_TRIES = 3
 TCP_CONNECT_RETRY_S = 0.2
-
-
-def _async_kind(conn_str: str) -> str | None:
-    """'udpin' | 'udpout' | 'tcp' for links served on the asyncio loop, else None."""
-    for prefix, kind in (("udpin:", "udpin"), ("udp:", "udpin"), ("udpout:", "udpout"),
-                         ("tcp:", "tcp")):
-        if conn_str.startswith(prefix):
-            return kind
-    return None
-
-
-def _host_port(conn_str: str) -> tuple[str, int]:
-    rest = split_url(conn_str)[0].split(":", 1)[1]
-    host, sep, port = rest.rpartition(":")
-    if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
-        raise ValueError(f"{conn_str!r}: expected KIND:HOST:PORT, e.g. udpin:0.0.0.0:14540")
-    return host, int(port)
 
 
 class _LinkWriter:
@@ -170,7 +153,7 @@ class Channel:
         self._loop: asyncio.AbstractEventLoop | None = None
         self._handler: Callable | None = None
         # asyncio paths (UDP, TCP client)
-        self.kind = _async_kind(base)
+        self.kind = async_kind(base)
         if self.peer is not None and self.kind != "udpin":
             raise ValueError(f"{conn_str!r}: peer= is for udpin links only")
         self._mav = None                      # encoder writing to _LinkWriter
@@ -221,7 +204,7 @@ class Channel:
         return conn
 
     async def _open_async(self) -> None:
-        host, port = _host_port(self.conn_str)
+        host, port = host_port(self.conn_str)
         self._mav = mavutil.mavlink.MAVLink(_LinkWriter(self), self.source_system,
                                             self.source_component)
         if self.signing is not None:
@@ -258,7 +241,7 @@ class Channel:
     async def _tcp_loop(self) -> None:
         """Read the TCP stream; when the peer closes (SITL restarted), one
         connect attempt per ``reconnect_s`` until it is back."""
-        host, port = _host_port(self.conn_str)
+        host, port = host_port(self.conn_str)
         while not self._closing:
             if self._tcp_reader is None:
                 await asyncio.sleep(self.reconnect_s)

@@ -76,6 +76,24 @@ def split_url(conn_str: str) -> tuple[str, dict[str, str]]:
     return base, opts
 
 
+def async_kind(conn_str: str) -> str | None:
+    """'udpin' | 'udpout' | 'tcp' for links served on the asyncio loop, else None."""
+    for prefix, kind in (("udpin:", "udpin"), ("udp:", "udpin"), ("udpout:", "udpout"),
+                         ("tcp:", "tcp")):
+        if conn_str.startswith(prefix):
+            return kind
+    return None
+
+
+def host_port(conn_str: str) -> tuple[str, int]:
+    """(host, port) of a KIND:HOST:PORT connection string (a ValueError names it)."""
+    rest = split_url(conn_str)[0].split(":", 1)[1]
+    host, sep, port = rest.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise ValueError(f"{conn_str!r}: expected KIND:HOST:PORT, e.g. udpin:0.0.0.0:14540")
+    return host, int(port)
+
+
 def parse_addr(text: str, what: str = "address") -> tuple[str, int]:
     """``HOST:PORT`` -> (IPv4 address, port); ValueError naming ``what``."""
     host, sep, port = str(text).rpartition(":")
