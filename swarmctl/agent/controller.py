@@ -76,7 +76,7 @@ class AgentController:
 
     def __post_init__(self):
         self._model = build_model(self.cfg)
-        self._shape_desired_m: dict | None = None
+        self._config_desired_m: dict | None = None
         ids = self.cfg.vehicle_ids
         if self.vehicle_id not in ids:
             raise ValueError(f"vehicle {self.vehicle_id} is not in the config (ids {ids})")
@@ -147,18 +147,18 @@ class AgentController:
 
     def _config_desired(self) -> dict:
         """The config's d_ij to every other vehicle (its shape, pairs or one d), once."""
-        if self._shape_desired_m is None:
+        if self._config_desired_m is None:
             ids = self.cfg.vehicle_ids
             if self.cfg.formation.shape is not None:
                 me = ids.index(self.vehicle_id)
                 d = self.cfg.desired_pair_m([me] * len(ids), list(range(len(ids))))
-                self._shape_desired_m = {vid: float(d[k]) for k, vid in enumerate(ids)}
+                self._config_desired_m = {vid: float(d[k]) for k, vid in enumerate(ids)}
             else:
                 pairs, d = self.cfg.formation.pairs, self.cfg.formation.desired_m
                 me = self.vehicle_id
-                self._shape_desired_m = {
+                self._config_desired_m = {
                     vid: float(pairs.get(f"{min(vid, me)}-{max(vid, me)}", d)) for vid in ids}
-        return self._shape_desired_m
+        return self._config_desired_m
 
     def neighbour_terms(self, ids: tuple) -> tuple:
         """(desired (k,), attract (k,), comm (k,) | None, brake (2, k+1)) for the heard
@@ -167,7 +167,7 @@ class AgentController:
         heard set while ``desired_override_m`` is unchanged (shared arrays, not to be
         written to; read-only ones would be another type for the numba kernels)."""
         over = self.desired_override_m
-        token = (id(over), tuple(over.items())) if over else ()
+        token = tuple(over.items()) if over else ()
         got = self._terms_cache.get(ids)
         if got is not None and got[0] == token:
             return got[1]

@@ -377,17 +377,13 @@ class Channel:
         mav = self._mav if self._mav is not None else (self._conn.mav if self._conn else None)
         if mav is None:
             raise RuntimeError("channel not open")
-        with self._wlock:
-            try:
-                if self.signing is not None:
-                    self.signing.before_pack(mav)
-                mav.send(msg)
-            except Exception:  # noqa: BLE001 - socket/serial failure
-                self.counters.io_errors += 1
-                return
-            self.counters.tx_msgs += 1
-            if self._tlog is not None:
-                self._tlog_write(msg.get_msgbuf())
+
+        def pack() -> bytes:
+            if self.signing is not None:
+                self.signing.before_pack(mav)
+            mav.send(msg)
+            return msg.get_msgbuf()
+        self._emit(pack)
 
     def send_payload(self, msg_id: int, crc_extra: int, payload: bytes, build=None) -> None:
         """``send`` of one message given as its untrimmed payload, framed here byte for
@@ -398,14 +394,23 @@ class Channel:
         if mav is None or self.signing is not None or mav.signing.sign_outgoing:
             self.send(build())
             return
+
+        def pack() -> bytes:
+            buf = frame_payload(msg_id, crc_extra, payload, mav.seq, mav.srcSystem,
+                                mav.srcComponent)
+            mav.file.write(buf)          # what pymavlink's MAVLink.send does after packing
+            mav.seq = (mav.seq + 1) % 256
+            mav.total_packets_sent += 1
+            mav.total_bytes_sent += len(buf)
+            return buf
+        self._emit(pack)
+
+    def _emit(self, pack) -> None:
+        """Run ``pack`` (frames and writes one message, returns its bytes) under the write
+        lock; count it, or the I/O error, and log it to the tlog."""
         with self._wlock:
             try:
-                buf = frame_payload(msg_id, crc_extra, payload, mav.seq, mav.srcSystem,
-                                    mav.srcComponent)
-                mav.file.write(buf)
-                mav.seq = (mav.seq + 1) % 256
-                mav.total_packets_sent += 1
-                mav.total_bytes_sent += len(buf)
+                buf = pack()
             except Exception:  # noqa: BLE001 - socket/serial failure
                 self.counters.io_errors += 1
                 return
