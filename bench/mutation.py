@@ -55,7 +55,8 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
                                                    "tests/sitl_bridge/test_telemetry_and_runtime.py",
                                                    "tests/sitl_bridge/test_robustness.py",
                                                    "tests/sitl_bridge/test_bridge_packets.py",
-                                                   "tests/sitl_bridge/test_flavour_rules.py")),
+                                                   "tests/sitl_bridge/test_flavour_rules.py",
+                                                   "tests/sitl_bridge/test_flavour_programs.py")),
 }
 
 
