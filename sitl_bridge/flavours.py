@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
 from pymavlink.dialects.v20 import common as _mav
 
 from sitl_bridge import autopilot_control as ac
@@ -194,6 +195,16 @@ class Px4Flavour(Flavour):
             return fast
         return slow + (fast - slow) * (h - lo) / (hi - lo)
 
+    @staticmethod
+    def takeoff_acceptance_m(v) -> float:
+        """MissionBlock::is_mission_item_reached_or_completed for a multicopter's
+        take-off: reached once the altitude is above the take-off altitude less
+        NAV_MC_ALT_RAD (the navigator's altitude acceptance), or less half the
+        take-off height when that is below NAV_MC_ALT_RAD."""
+        rad = float(v.params["NAV_MC_ALT_RAD"])
+        height = float(v.takeoff_z_enu_m - v.home_enu_m[2])
+        return height / 2.0 if 0.0 < height < rad else rad
+
     def mission_count(self, mission_type):
         """mavlink_mission.cpp handle_mission_request_list: the stored count of the
         type (0 here); any other type answers 0 too (current_item_count's default)."""
@@ -231,8 +242,12 @@ class Px4Flavour(Flavour):
                 d.boost[i] = False
                 return
         if v.mode == "AUTO.TAKEOFF":
-            if abs(v.p_enu_m[2] - v.takeoff_z_enu_m) < 0.15:
+            if v.p_enu_m[2] > v.takeoff_z_enu_m - self.takeoff_acceptance_m(v):
+                # the loiter item is the take-off's setpoint (setLoiterItemFromCurrent-
+                # PositionSetpoint): the climb goes on to the take-off height in LOITER
+                hp, z = v.hold_p_enu_m, v.takeoff_z_enu_m
                 v.set_mode("AUTO.LOITER", t_s)
+                v.hold_p_enu_m = np.array([hp[0], hp[1], z])
             else:
                 v.demand_position((v.hold_p_enu_m[0], v.hold_p_enu_m[1], v.takeoff_z_enu_m),
                                   v.params["MPC_TKO_SPEED"], v.params["MPC_Z_VEL_MAX_DN"])

@@ -53,6 +53,7 @@ def px4(sysid: int) -> list[ParamDef]:
         ParamDef("MPC_Z_V_AUTO_DN", 1.5, min_value=0.5, max_value=4.0),
         ParamDef("NAV_ACC_RAD", 10.0, min_value=0.05, max_value=200.0),
         ParamDef("NAV_DLL_ACT", 0, i32, 0, 6),
+        ParamDef("NAV_MC_ALT_RAD", 0.8, min_value=0.05, max_value=200.0),
         ParamDef("NAV_RCL_ACT", 2, i32, 0, 6),
         *[ParamDef(f"RC_MAP_{ch}", 0, i32, 0, 18)
           for ch in ("FLTMODE", "PITCH", "ROLL", "THROTTLE", "YAW")],

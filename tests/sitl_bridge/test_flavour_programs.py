@@ -4,7 +4,7 @@ switches mode or says something. Pure: a stand-in vehicle that records the deman
 
 PX4 (v1.14): OFFBOARD flies the attitude target while the offboard signal is younger
 than COM_OF_LOSS_T, then fails over to COM_OBL_RC_ACT's mode; AUTO.TAKEOFF climbs at
-MPC_TKO_SPEED to the take-off height and loiters within 0.15 m of it; AUTO.LAND descends
+MPC_TKO_SPEED and loiters from NAV_MC_ALT_RAD below the take-off height on, holding it; AUTO.LAND descends
 at the gradual land speed; any other mode holds, climbing and descending at most at
 MPC_Z_VEL_MAX_UP / _DN. ArduCopter (4.5): GUIDED finishes a take-off at WPNAV_SPEED_UP /
 _DN, flies the newer of a position and an attitude target (an attitude target from
@@ -21,7 +21,8 @@ PX4, AP = fl.FLAVOURS["px4"], fl.FLAVOURS["ardupilot"]
 Q = (0.9, 0.1, -0.2, 0.3)           # an attitude target's quaternion (NED FRD), as sent
 PX4_PARAMS = {"COM_OF_LOSS_T": 0.5, "COM_OBL_RC_ACT": 3, "MPC_TKO_SPEED": 1.7,
               "MPC_Z_VEL_MAX_UP": 3.3, "MPC_Z_VEL_MAX_DN": 1.1, "MPC_LAND_SPEED": 0.7,
-              "MPC_Z_V_AUTO_DN": 1.4, "MPC_LAND_ALT1": 10.0, "MPC_LAND_ALT2": 5.0}
+              "MPC_Z_V_AUTO_DN": 1.4, "MPC_LAND_ALT1": 10.0, "MPC_LAND_ALT2": 5.0,
+              "NAV_MC_ALT_RAD": 0.8}
 AP_PARAMS = {"WPNAV_SPEED_UP": 270.0, "WPNAV_SPEED_DN": 130.0, "GUID_TIMEOUT": 3.0,
              "GUID_OPTIONS": 0, "ATC_ANGLE_BOOST": 1, "LAND_SPEED": 60,
              "PILOT_SPEED_UP": 250.0, "PILOT_SPEED_DN": 150.0}
@@ -121,17 +122,38 @@ def test_px4_offboard_without_any_target_fails_over():
                           "Failsafe activated: offboard signal lost, AUTO.LOITER")
 
 
-def test_px4_takeoff_climbs_at_mpc_tko_speed_then_loiters_within_15_cm():
-    v = Vehicle("AUTO.TAKEOFF", PX4_PARAMS, takeoff_z_enu_m=20.16)     # 0.16 m to go
+def test_px4_takeoff_climbs_at_mpc_tko_speed_and_loiters_from_nav_mc_alt_rad_below():
+    """MissionBlock: a multicopter's take-off is reached once above the take-off
+    altitude less NAV_MC_ALT_RAD (half the take-off height when that is lower); the
+    loiter then holds the take-off's setpoint, so the climb goes on in AUTO.LOITER."""
+    for z in (20.0 - 0.8, 19.19):                       # not yet above the acceptance
+        v = Vehicle("AUTO.TAKEOFF", PX4_PARAMS, takeoff_z_enu_m=20.0,
+                    p_enu_m=np.array([1.0, 2.0, z]))
+        PX4.behaviour(v, 10.0)
+        assert v.calls == [("position", (3.0, 4.0, 20.0), 1.7, 1.1)], z
+    for z in (19.21, 20.5):                             # above it (an overshoot too)
+        v = Vehicle("AUTO.TAKEOFF", PX4_PARAMS, takeoff_z_enu_m=20.0,
+                    p_enu_m=np.array([1.0, 2.0, z]))
+        PX4.behaviour(v, 12.5)
+        assert v.calls == [("mode", "AUTO.LOITER", 12.5), ("hold", 3.3, 1.1)], z
+        assert v.hold_p_enu_m.tolist() == [3.0, 4.0, 20.0]
+    low = dict(takeoff_z_enu_m=0.6, home_enu_m=np.zeros(3))    # 0.6 m: accepted at half
+    v = Vehicle("AUTO.TAKEOFF", PX4_PARAMS, p_enu_m=np.array([1.0, 2.0, 0.3]), **low)
     PX4.behaviour(v, 10.0)
-    assert v.calls == [("position", (3.0, 4.0, 20.16), 1.7, 1.1)]
-    v = Vehicle("AUTO.TAKEOFF", PX4_PARAMS, takeoff_z_enu_m=19.86)     # 0.14 m above it
-    PX4.behaviour(v, 12.5)
-    assert v.calls == [("mode", "AUTO.LOITER", 12.5), ("hold", 3.3, 1.1)]
-    v = Vehicle("AUTO.TAKEOFF", PX4_PARAMS, takeoff_z_enu_m=0.15,      # exactly 0.15 m
-                p_enu_m=np.zeros(3))
-    PX4.behaviour(v, 12.5)
-    assert v.calls == [("position", (3.0, 4.0, 0.15), 1.7, 1.1)]
+    assert v.calls[0][0] == "position"
+    v = Vehicle("AUTO.TAKEOFF", PX4_PARAMS, p_enu_m=np.array([1.0, 2.0, 0.31]), **low)
+    PX4.behaviour(v, 10.0)
+    assert v.calls[0] == ("mode", "AUTO.LOITER", 10.0)
+    assert PX4.takeoff_acceptance_m(Vehicle("AUTO.TAKEOFF", PX4_PARAMS, takeoff_z_enu_m=10.6,
+                                            home_enu_m=np.array([0.0, 0.0, 10.0]))) == \
+        pytest.approx(0.3)                              # the height is above home
+    for height, rad in ((0.8, 0.8), (0.0, 0.8), (-1.0, 0.8), (0.79, 0.395)):
+        assert PX4.takeoff_acceptance_m(Vehicle("AUTO.TAKEOFF", PX4_PARAMS,
+                                                takeoff_z_enu_m=height)) == pytest.approx(rad)
+    v = Vehicle("AUTO.TAKEOFF", {**PX4_PARAMS, "NAV_MC_ALT_RAD": 0.2}, takeoff_z_enu_m=20.0,
+                p_enu_m=np.array([1.0, 2.0, 19.5]))
+    PX4.behaviour(v, 10.0)                              # the parameter is read
+    assert v.calls[0][0] == "position"
 
 
 def test_px4_land_descends_at_the_gradual_land_speed():
