@@ -351,8 +351,11 @@ class ArduPilotFlavour(Flavour):
         if v.mode in ("GUIDED", "GUIDED_NOGPS"):
             if v.takeoff_z_enu_m is not None:
                 if abs(v.p_enu_m[2] - v.takeoff_z_enu_m) < 0.15:
+                    # _AutoTakeoff's completion position: where the climb began, at the
+                    # take-off altitude (what GUIDED then holds without a target)
+                    hp, z = v.hold_p_enu_m, v.takeoff_z_enu_m
                     v.takeoff_z_enu_m = None
-                    v.hold_here()
+                    v.hold_p_enu_m = np.array([hp[0], hp[1], z])
                 else:
                     v.demand_position((v.hold_p_enu_m[0], v.hold_p_enu_m[1], v.takeoff_z_enu_m),
                                       up, dn)

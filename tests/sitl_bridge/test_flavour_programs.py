@@ -4,13 +4,15 @@ switches mode or says something. Pure: a stand-in vehicle that records the deman
 
 PX4 (v1.14): OFFBOARD flies the attitude target while the offboard signal is younger
 than COM_OF_LOSS_T, then fails over to COM_OBL_RC_ACT's mode; AUTO.TAKEOFF climbs at
-MPC_TKO_SPEED and loiters from NAV_MC_ALT_RAD below the take-off height on, holding it; AUTO.LAND descends
-at the gradual land speed; any other mode holds, climbing and descending at most at
-MPC_Z_VEL_MAX_UP / _DN. ArduCopter (4.5): GUIDED finishes a take-off at WPNAV_SPEED_UP /
-_DN, flies the newer of a position and an attitude target (an attitude target from
-before the mode is not one), levels after GUID_TIMEOUT without one (said once), takes
-the thrust as thrust with GUID_OPTIONS bit 3 or as a climb rate without; a landed vehicle
-whose target does not climb idles; LAND descends at LAND_SPEED; other modes hold."""
+MPC_TKO_SPEED and loiters from NAV_MC_ALT_RAD below the take-off height on, holding
+that height; AUTO.LAND descends at the gradual land speed; any other mode holds,
+climbing and descending at most at MPC_Z_VEL_MAX_UP / _DN. ArduCopter (4.5): GUIDED
+finishes a take-off at WPNAV_SPEED_UP / _DN (then holds where the climb began, at the
+take-off altitude), flies the newer of a position and an attitude target (an attitude
+target from before the mode is not one), levels after GUID_TIMEOUT without one (said
+once), takes the thrust as thrust with GUID_OPTIONS bit 3 or as a climb rate without;
+a landed vehicle whose target does not climb idles; LAND descends at LAND_SPEED; other
+modes hold."""
 import numpy as np
 import pytest
 
@@ -180,9 +182,12 @@ def test_arducopter_guided_finishes_its_takeoff_first(mode):
     assert v.calls == [("position", (3.0, 4.0, 20.16), UP, DN)]
     assert v.takeoff_z_enu_m == 20.16
     v = Vehicle(mode, AP_PARAMS, takeoff_z_enu_m=19.86, target=_Target(Q, 0.5, 10.0))
-    AP.behaviour(v, 10.0)          # arrived: held where it is, then the target flies
-    assert v.calls == [("hold_here",)] and v.takeoff_z_enu_m is None
+    AP.behaviour(v, 10.0)          # arrived: the target flies from this frame on
+    assert v.calls == [] and v.takeoff_z_enu_m is None
     assert v.demand.kind[0] == ac.ATT_CLIMB
+    v = Vehicle(mode, AP_PARAMS, takeoff_z_enu_m=19.86)
+    AP.behaviour(v, 10.0)          # without one: held where the climb began, at its height
+    assert v.hold_p_enu_m.tolist() == [3.0, 4.0, 19.86] and v.calls == [("hold", UP, DN)]
     v = Vehicle(mode, AP_PARAMS, takeoff_z_enu_m=0.15, p_enu_m=np.zeros(3))   # 0.15 m
     AP.behaviour(v, 10.0)
     assert v.calls == [("position", (3.0, 4.0, 0.15), UP, DN)]
