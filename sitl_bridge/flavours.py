@@ -52,6 +52,12 @@ def _version(major, minor, patch):
     return (major << 24) | (minor << 16) | (patch << 8) | 255   # FIRMWARE_VERSION_TYPE_OFFICIAL
 
 
+def takeoff_setpoint(v) -> np.ndarray:
+    """Where a take-off climbs to: straight up from where it began (the held x, y) to
+    the take-off altitude."""
+    return np.array([v.hold_p_enu_m[0], v.hold_p_enu_m[1], v.takeoff_z_enu_m])
+
+
 class Flavour:
     """Common shape; subclasses fill the tables and the behaviour."""
 
@@ -245,12 +251,12 @@ class Px4Flavour(Flavour):
             if v.p_enu_m[2] > v.takeoff_z_enu_m - self.takeoff_acceptance_m(v):
                 # the loiter item is the take-off's setpoint (setLoiterItemFromCurrent-
                 # PositionSetpoint): the climb goes on to the take-off height in LOITER
-                hp, z = v.hold_p_enu_m, v.takeoff_z_enu_m
+                setpoint = takeoff_setpoint(v)
                 v.set_mode("AUTO.LOITER", t_s)
-                v.hold_p_enu_m = np.array([hp[0], hp[1], z])
+                v.hold_p_enu_m = setpoint
             else:
-                v.demand_position((v.hold_p_enu_m[0], v.hold_p_enu_m[1], v.takeoff_z_enu_m),
-                                  v.params["MPC_TKO_SPEED"], v.params["MPC_Z_VEL_MAX_DN"])
+                v.demand_position(takeoff_setpoint(v), v.params["MPC_TKO_SPEED"],
+                                  v.params["MPC_Z_VEL_MAX_DN"])
                 return
         if v.mode == "AUTO.LAND":
             v.demand_land(self.land_speed_mps(v))
@@ -351,14 +357,12 @@ class ArduPilotFlavour(Flavour):
         if v.mode in ("GUIDED", "GUIDED_NOGPS"):
             if v.takeoff_z_enu_m is not None:
                 if abs(v.p_enu_m[2] - v.takeoff_z_enu_m) < 0.15:
-                    # _AutoTakeoff's completion position: where the climb began, at the
-                    # take-off altitude (what GUIDED then holds without a target)
-                    hp, z = v.hold_p_enu_m, v.takeoff_z_enu_m
+                    # _AutoTakeoff's completion position (what GUIDED then holds
+                    # without a target)
+                    v.hold_p_enu_m = takeoff_setpoint(v)
                     v.takeoff_z_enu_m = None
-                    v.hold_p_enu_m = np.array([hp[0], hp[1], z])
                 else:
-                    v.demand_position((v.hold_p_enu_m[0], v.hold_p_enu_m[1], v.takeoff_z_enu_m),
-                                      up, dn)
+                    v.demand_position(takeoff_setpoint(v), up, dn)
                     return
             tgt, pt = v.target, v.position_target
             att = tgt is not None and tgt.t_rx_s >= v.mode_since_s
