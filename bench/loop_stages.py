@@ -63,7 +63,6 @@ from swarmctl.link.actions import FlightActions  # noqa: E402
 from swarmctl.link.channel import Channel  # noqa: E402
 
 SPENT_S: Counter = Counter()
-CALLS: Counter = Counter()
 
 
 def clocked(owner, name: str, stage: str) -> None:
@@ -77,7 +76,6 @@ def clocked(owner, name: str, stage: str) -> None:
             return inner(*args, **kwargs)
         finally:
             SPENT_S[stage] += time.perf_counter() - t0
-            CALLS[stage] += 1
     setattr(owner, name, timed)
 
 
@@ -104,17 +102,16 @@ def measure(n: int, duration_s: float) -> dict:
     marks: dict = {}
 
     def hook(t_s, _bridge, _agents):
-        snap = (t_s, time.perf_counter(), time.process_time(), dict(SPENT_S), dict(CALLS))
+        snap = (t_s, time.perf_counter(), time.process_time(), dict(SPENT_S))
         marks.setdefault("start", snap)
         marks["end"] = snap
 
     asyncio.run(run_swarm(cfg, RunOptions(duration_s=duration_s, max_wall_s=3600), hooks=hook))
-    (t0, w0, c0, s0, n0), (t1, w1, c1, s1, n1) = marks["start"], marks["end"]
+    (t0, w0, c0, s0), (t1, w1, c1, s1) = marks["start"], marks["end"]
     frames = (t1 - t0) * cfg.controller.rate_hz
     spent = {k: s1[k] - s0.get(k, 0.0) for k in s1}
-    calls = {k: n1[k] - n0.get(k, 0) for k in n1}
     return {"vehicles": n, "vehicle_s": t1 - t0, "wall_s": w1 - w0, "cpu_s": c1 - c0,
-            "frames": frames, "spent_s": spent, "calls": calls}
+            "frames": frames, "spent_s": spent}
 
 
 def report(r: dict) -> str:
@@ -146,7 +143,6 @@ def main() -> None:
     instrument()
     for n in args.vehicles:
         SPENT_S.clear()
-        CALLS.clear()
         print(report(measure(n, args.duration)), flush=True)
         print()
 
