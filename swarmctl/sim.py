@@ -198,6 +198,7 @@ def _point_mass_loop(k0, k1, steps, record_every, dt, p, v, h, obs_p, obs_v,
     became non-finite, or -1.
     """
     n = p.shape[0]
+    no_look = np.zeros(0)       # the one lookahead of sp for every vehicle
     safe_active, safe_infeasible = np.zeros(n, np.bool_), np.zeros(n, np.int64)
     floor_margin = np.empty(n)
     for k in range(k0, k1):
@@ -208,7 +209,7 @@ def _point_mass_loop(k0, k1, steps, record_every, dt, p, v, h, obs_p, obs_v,
         if has_safety:
             safety_kernel(n, p, v, u_raw, mass, drag, env_min, env_max, env_tilt, alpha, alpha_up,
                           pairs_i, pairs_j, attract, comm, obs_p[o], obs_v[o], floor_z, sp,
-                          u_raw, safe_active, safe_infeasible, floor_margin)
+                          u_raw, safe_active, safe_infeasible, floor_margin, no_look)
         for a in range(n):
             h[a, 0], h[a, 1], h[a, 2] = h_next[a, 0], h_next[a, 1], h_next[a, 2]
             (u[a, 0], u[a, 1], u[a, 2], thrust[a], euler_des[a, 0], euler_des[a, 1],

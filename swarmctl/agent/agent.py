@@ -35,6 +35,7 @@ from .controller import AgentController, AgentSetpoint, HeardNeighbour, HeardObs
 from .fleet import StepRequest
 from . import ground, join, publishing
 from .handover import hold_setpoint, invariant_breaches
+from .actuation import ActuationIdentifier, full_throttle_thrust_n
 from .hover import HoverThrottle
 from .lifecycle import Event, FaultPolicy, Phase, next_phase
 from .rejoin import RejoinTracker
@@ -94,6 +95,7 @@ class Agent:
         self.mass_kg = cfg.airframe_of(v).mass_kg
         self._drag_z_over_m = cfg.airframe_of(v).drag_nspm[2] / self.mass_kg
         self._hover: HoverThrottle | None = None      # from the formation's hover on
+        self.actuation: ActuationIdentifier | None = None   # ditto (agent/actuation.py)
         p0 = cfg.start_positions()
         dist = np.linalg.norm(p0 - p0[idx], axis=1)
         geo = cfg.geometry
@@ -399,6 +401,15 @@ class Agent:
                 link.semantics.hover_thrust, link.semantics.angle_boost,
                 self._drag_z_over_m, 1.0 / self.cfg.controller.rate_hz,
                 link.flavour.attitude_modes, enabled=self.cfg.mission.hover_estimator)
+        if self.actuation is None:
+            self.actuation = ActuationIdentifier(link.semantics.attitude_lag_s,
+                                                 1.0 / self.cfg.controller.rate_hz)
+            self._apply_actuation()
+
+    def _apply_actuation(self) -> None:
+        """The identified lag and full-throttle thrust into the barriers (item 31)."""
+        self.controller.set_actuation(self.actuation.lag_s, full_throttle_thrust_n(
+            self.mass_kg, self.stats.hover_estimate))
 
     def _hover_sample(self, st, t_s: float) -> float:
         """The hover throttle for this step (agent/hover.py), from the new sample."""
@@ -438,6 +449,9 @@ class Agent:
         self.link.send_attitude_target(q_ned_frd=quat_ned_frd_from_euler_enu_flu(*sp.euler_des_rad),
                                        thrust_norm=thrust)
         self._hover_sent(thrust, st)
+        if self.actuation.sample(sp.r_des_enu_flu, st.r_enu_flu) or \
+                self.stats.control_steps % 100 == 0:
+            self._apply_actuation()
         self.bus.publish_own(t_s, st.p_enu_m, st.v_enu_mps, sp.s_mps, flags=FLAG_READY)
         self.last_setpoint = sp
         self.stats.control_steps += 1

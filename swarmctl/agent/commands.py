@@ -293,7 +293,8 @@ def _obstacle_remove(agent, args):
 def _obstacle_text(ob, verb: str) -> str:
     p, v = ob.state(ob.t0_s)
     return (f"obstacle {ob.obstacle_id} {verb} at ({p[0]:.1f}, {p[1]:.1f}, {p[2]:.1f}) m, "
-            f"v ({v[0]:.1f}, {v[1]:.1f}, {v[2]:.1f}) m/s, r {ob.radius_m:g} m")
+            f"v ({v[0]:.1f}, {v[1]:.1f}, {v[2]:.1f}) m/s, r {ob.radius_m:g} m, "
+            f"from vehicle time {ob.t0_s:.3f} s")
 
 
 _HANDLERS = {

@@ -14,11 +14,12 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..config import ScenarioCfg
+from ..control.lag import guaranteed_obstacle_speed_mps
 from ..control.position import control_step
 from ..control.reference import MissionParams, moving_frame_step
 from ..control.rejoin import rejoin_force, rejoin_stop_m
-from ..control.safety import safety_filter
-from ..control.thrust import setpoint_from_force_one
+from ..control.safety import envelope_accel_mps2, safety_filter
+from ..control.thrust import G_MPS2, setpoint_from_force_one
 from ..frames import euler_zyx_to_rot
 from ..domain.model import build_model
 from ..domain.mission import plan as mission_plan
@@ -113,8 +114,43 @@ class AgentController:
         alpha, alpha_up = self._model.brake_mps2
         self._brake = {vid: (float(alpha[k]), float(alpha_up[k])) for k, vid in enumerate(ids)}
         env = self._model.envelope
-        self._envelope = tuple(float(np.atleast_1d(x)[self._index])
-                               for x in (env.thrust_min_n, env.thrust_max_n, env.tilt_max_rad))
+        self._envelope = self._envelope_cfg = tuple(
+            float(np.atleast_1d(x)[self._index])
+            for x in (env.thrust_min_n, env.thrust_max_n, env.tilt_max_rad))
+        base = self._model.safety
+        # the barriers' lookahead: the config's (latency) until set_actuation adds the lag
+        self.lookahead_s = 0.0 if base is None else base.lookahead_s
+        self.actuation_lag_s = 0.0
+
+    def set_actuation(self, lag_s: float, thrust_max_n: float | None = None) -> None:
+        """The vehicle's identified actuation (docs/paper-mapping.md item 31): the barriers
+        look ahead by the config's lookahead (the link's latency) plus ``lag_s`` (setpoint
+        to tilt), and plan with at most ``thrust_max_n`` (the thrust a full throttle gives,
+        from the hover estimate), never more than the config's envelope."""
+        base = self._model.safety
+        lag = min(max(float(lag_s), 0.0), 1.0) if math.isfinite(lag_s) else 1.0
+        self.actuation_lag_s = lag
+        self.lookahead_s = (0.0 if base is None else base.lookahead_s) + lag
+        t_min, t_max, tilt = self._envelope_cfg
+        if thrust_max_n is not None and math.isfinite(thrust_max_n):
+            # never below 1.05 m g: a wrong estimate must not take away all climb authority
+            t_max = min(t_max, max(float(thrust_max_n), 1.05 * self.mass_kg * G_MPS2, t_min))
+        if (t_min, t_max, tilt) != self._envelope:
+            self._envelope = (t_min, t_max, tilt)
+            omni, up = envelope_accel_mps2(self.mass_kg, t_min, t_max, tilt)
+            bf = self.cfg.controller.safety.brake_fraction
+            self._brake[self.vehicle_id] = (float(bf * omni), float(bf * up))
+            self._terms_cache.clear()
+
+    @property
+    def guaranteed_obstacle_mps(self) -> float | None:
+        """The head-on obstacle speed the safety layer guarantees delta_o against with the
+        actuation identified (control/lag.py (G)); None without the layer."""
+        sp = self._model.safety
+        if sp is None:
+            return None
+        return guaranteed_obstacle_speed_mps(sp.obstacle_range_m, sp.obstacle_clearance_m,
+                                             self._brake[self.vehicle_id][0], self.lookahead_s)
 
     @property
     def gains(self):
@@ -326,7 +362,8 @@ class AgentController:
             floor[0] = floor_z_m
             safe = safety_filter(p, v, u_all, pairs_i, pairs_j, attract, obs_p, obs_v, floor,
                                  self.mass_kg, drag, *self._envelope, self._safety_for(ref),
-                                 n_solve=1, brake_mps2=brake, comm_radius_m=comm)
+                                 n_solve=1, brake_mps2=brake, comm_radius_m=comm,
+                                 lookahead_s=self.lookahead_s)
             u_nom, safe_on = safe.u_n[0], bool(safe.active[0])
             infeasible, floor_margin = int(safe.infeasible[0]), float(safe.floor_margin_m[0])
         u_sat, thrust, euler, sat_t, sat_a = setpoint_from_force_one(

@@ -221,7 +221,8 @@ def _group_step(blocks: list[_Block]) -> list[AgentSetpoint]:
         floor[:nb] = [b.req.floor_z_m for b in blocks]
         safe = safety_filter(p, v, u_all, pairs_i, pairs_j, attract, obs_p, obs_v, floor, mass,
                              drag, env[0], env[1], env[2], c0._safety_for(ref),
-                             n_solve=nb, brake_mps2=brake, comm_radius_m=comm)
+                             n_solve=nb, brake_mps2=brake, comm_radius_m=comm,
+                             lookahead_s=np.array([c.lookahead_s for c in cs], float))
     m = obs_p.shape[0]
     u_nom = (u_all if safe is None else safe.u_n)[:nb]
     yaw = np.array([c._yaw_step(dt_s) for c in cs], float)

@@ -48,7 +48,18 @@ def vehicle_status(agent) -> VehicleStatus:
                                              max(len(agent.events) - RECENT_EVENTS, 0))],
         link_rejected=agent.link.rejected_counts() if agent.link is not None else {},
         bus_dropped=dict(agent.bus.counters.dropped) if agent.bus is not None else {},
-        **reference_fields(agent.controller))
+        **reference_fields(agent.controller), **actuation_fields(agent))
+
+
+def actuation_fields(agent) -> dict:
+    """The barriers' lookahead and the guaranteed obstacle speed, once the agent flies
+    its own setpoints (identified in flight: agent/actuation.py)."""
+    ctl = agent.controller
+    if ctl is None or getattr(agent, "actuation", None) is None:
+        return {}
+    speed = ctl.guaranteed_obstacle_mps
+    return {"lookahead_s": round(float(ctl.lookahead_s), 3),
+            "guaranteed_obstacle_mps": _finite(None if speed is None else round(speed, 2), 0.0)}
 
 
 def reference_fields(ctl) -> dict:

@@ -152,6 +152,11 @@ class VehicleStatus:
     # start, waypoints, speed, start time, loop, acceleration; None: the config's reference)
     mission_origin_s: float | None = None
     route: dict | None = field(default=None, hash=False)
+    # the actuation the agent identified (docs/paper-mapping.md item 31): its barriers'
+    # lookahead (setpoint-to-tilt lag + latency, s) and the head-on obstacle speed it
+    # guarantees delta_o against (m/s); None: not flying its own setpoints yet
+    lookahead_s: float | None = None
+    guaranteed_obstacle_mps: float | None = None
 
     def __post_init__(self) -> None:
         if self.position_enu_m is not None:
@@ -223,7 +228,9 @@ def decode_status(data: bytes, expected_id: int | None = None) -> VehicleStatus:
         "yaw_enu_rad": _is_opt_num, "desired_m": _is_distances,
         "operator_obstacles": _is_operator_obstacles, "recent_events": _is_events,
         "link_rejected": _is_counts, "bus_dropped": _is_counts,
-        "mission_origin_s": _is_opt_num, "route": _is_route})
+        "mission_origin_s": _is_opt_num, "route": _is_route,
+        "lookahead_s": lambda x: x is None or (_is_num(x) and 0.0 <= x <= 10.0),
+        "guaranteed_obstacle_mps": lambda x: x is None or (_is_num(x) and x >= 0.0)})
     if expected_id is not None and st.vehicle_id != expected_id:
         raise DecodeError(DropReason.ID_MISMATCH, f"{st.vehicle_id} on key of {expected_id}")
     return st

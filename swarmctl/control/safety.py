@@ -270,14 +270,17 @@ def _obstacle_row(r0, r1, r2, w0, w1, w2, clearance, alpha, gamma, mass, drag, v
 @numba.njit(cache=True, error_model="numpy")
 def safety_kernel(n_solve, p, v, u_nom, mass, drag, t_min, t_max, tilt, alpha, alpha_up,
                   pairs_i, pairs_j, attract, comm, obs_p, obs_v, floor_z, sp,
-                  u_out, active, infeasible, floor_margin):
+                  u_out, active, infeasible, floor_margin, look_rows):
     """The filtered u for the first ``n_solve`` rows (vehicles) of ``p``.
+
+    ``look_rows`` (n_solve,): each solved vehicle's lookahead (its actuation lag plus the
+    link's latency, docs/paper-mapping.md item 31), or empty (``sp``'s one lookahead).
 
     ``comm`` (E,): each pair's Delta_ij = min(Delta_i, Delta_j) of a mixed fleet, or empty
     (the one Delta). Per pair, the pair is heard within Delta_ij and its connectivity
     barrier sits the same slack (eps + margin = hear_range - comm_limit) below Delta_ij.
     """
-    r_c, d_s, d_o, gamma, look, o_range, hear = sp[0], sp[1], sp[2], sp[3], sp[4], sp[5], sp[6]
+    r_c, d_s, d_o, gamma, look0, o_range, hear = sp[0], sp[1], sp[2], sp[3], sp[4], sp[5], sp[6]
     floor_gap = sp[7]
     flat = sp[8] > 0.5      # level flight: obstacle rows in the horizontal plane (item 27)
     n, m_obs, e_n = p.shape[0], obs_p.shape[0], pairs_i.shape[0]
@@ -305,6 +308,7 @@ def safety_kernel(n_solve, p, v, u_nom, mass, drag, t_min, t_max, tilt, alpha, a
     for a in range(n_solve):
         mass_a = mass[a]
         dr = drag[a]
+        look = look_rows[a] if look_rows.shape[0] > 0 else look0
         pa0, pa1, pa2 = p[a, 0] + look * v[a, 0], p[a, 1] + look * v[a, 1], p[a, 2] + look * v[a, 2]
         k = 0
         # connectivity rows first (they are the ones dropped when infeasible), then separation
@@ -394,7 +398,7 @@ def safety_kernel_params(params: SafetyParams) -> np.ndarray:
 def safety_filter(p_enu_m, v_enu_mps, u_nom_n, pairs_i, pairs_j, attract, obs_p_enu_m,
                   obs_v_enu_mps, floor_z_m, mass_kg, drag_nspm, thrust_min_n, thrust_max_n,
                   tilt_max_rad, params: SafetyParams, n_solve: int | None = None,
-                  brake_mps2=None, comm_radius_m=None) -> SafetyResult:
+                  brake_mps2=None, comm_radius_m=None, lookahead_s=None) -> SafetyResult:
     """Filter u of (12) for the first ``n_solve`` vehicles (all by default).
 
     ``pairs_i/j`` list the pairs each vehicle hears (an agent: ego 0 with each
@@ -404,6 +408,8 @@ def safety_filter(p_enu_m, v_enu_mps, u_nom_n, pairs_i, pairs_j, attract, obs_p_
     ``brake_mps2``: (alpha (n,), alpha_up (n,)) if already known.
     ``comm_radius_m`` (E,): each pair's Delta_ij of a mixed fleet (None: the one Delta,
     ``params.hear_range_m``, which must then be finite).
+    ``lookahead_s`` (n_solve,) or scalar: each solved vehicle's lookahead (None:
+    ``params.lookahead_s``), its identified actuation lag plus latency.
     """
     p = np.ascontiguousarray(p_enu_m, dtype=np.float64)
     n = p.shape[0]
@@ -441,5 +447,7 @@ def safety_filter(p_enu_m, v_enu_mps, u_nom_n, pairs_i, pairs_j, attract, obs_p_
                   np.ascontiguousarray(pairs_i, dtype=np.int64),
                   np.ascontiguousarray(pairs_j, dtype=np.int64),
                   np.ascontiguousarray(attract, dtype=np.bool_), comm, obs_p, obs_v,
-                  vec(floor_z_m), sp, u_out, active, infeasible, floor_margin)
+                  vec(floor_z_m), sp, u_out, active, infeasible, floor_margin,
+                  np.zeros(0) if lookahead_s is None else np.ascontiguousarray(
+                      np.broadcast_to(np.asarray(lookahead_s, np.float64), (n_solve,))))
     return SafetyResult(u_out, active, infeasible, floor_margin)

@@ -96,12 +96,39 @@ class SetpointSemantics:
         the thrust by 1/cos(current tilt), so the link pre-multiplies by
         cos(tilt). setpoint_timeout_s: how long the last setpoint is held.
         to_set: params the check decided to change (allow_set), name -> value.
+        attitude_lag_s: the equivalent first-order lag from an attitude setpoint to the
+        tilt it gets, from the autopilot's attitude gains (the safety layer's prior
+        before it is fitted in flight; docs/paper-mapping.md item 31).
     """
     hover_thrust: float
     angle_boost: bool = False
     setpoint_timeout_s: float | None = None
     to_set: dict[str, float] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
+    attitude_lag_s: float = 0.2
+
+
+# PX4 mc_rate_control's closed rate loop adds about this to the attitude loop's 1/P
+PX4_RATE_LOOP_S = 0.035
+# ArduCopter tracks its shaped attitude target with rate feedforward; the angle P loop
+# behind it adds about this to ATC_INPUT_TC
+ARDUPILOT_TRACKING_S = 0.05
+
+
+def px4_attitude_lag_s(params: dict) -> float:
+    """mc_att_control: rate setpoint = MC_ROLL_P / MC_PITCH_P * attitude error, so the
+    tilt closes with time constant 1/P (default 6.5: 0.15 s), behind the rate loop."""
+    gains = [params.get(n) for n in ("MC_ROLL_P", "MC_PITCH_P")]
+    gains = [float(g) for g in gains if g is not None and g > 0.0]
+    return 1.0 / min(gains or [6.5]) + PX4_RATE_LOOP_S
+
+
+def ardupilot_attitude_lag_s(params: dict) -> float:
+    """AC_AttitudeControl shapes the target with time constant ATC_INPUT_TC (default
+    0.15 s) and follows it with feedforward and the angle P loop."""
+    tc = params.get("ATC_INPUT_TC")
+    tc = 0.15 if tc is None or not 0.0 <= tc <= 1.0 else float(tc)
+    return tc + ARDUPILOT_TRACKING_S
 
 
 def thrust_norm_from_force(f_enu_n: np.ndarray, body_z_enu: np.ndarray, mass_kg: float,
@@ -233,7 +260,7 @@ class ArduPilotFlavour(Flavour):
         if timeout is None:
             notes.append("GUID_TIMEOUT unreadable (default 3 s)")
         return SetpointSemantics(hover, boost, None if timeout is None else float(timeout),
-                                 to_set, tuple(notes))
+                                 to_set, tuple(notes), ardupilot_attitude_lag_s(params))
 
 
 @dataclass(frozen=True)
@@ -270,7 +297,7 @@ class PX4Flavour(Flavour):
         if act is not None:
             notes.append(f"offboard loss action COM_OBL_RC_ACT={int(act)}")
         return SetpointSemantics(hover, False, None if loss is None else float(loss), {},
-                                 tuple(notes))
+                                 tuple(notes), px4_attitude_lag_s(params))
 
 
 _COPTER_MODES = {
@@ -289,7 +316,7 @@ ARDUPILOT = ArduPilotFlavour(
     takeoff_mode="GUIDED", hold_mode="GUIDED", hold_by_position_target=True,
     land_mode="LAND", prestream_s=0.0,
     param_bytewise=False, hover_param="MOT_THST_HOVER",
-    params=("GUID_OPTIONS", "ATC_ANGLE_BOOST", "MOT_THST_HOVER", "GUID_TIMEOUT"),
+    params=("GUID_OPTIONS", "ATC_ANGLE_BOOST", "MOT_THST_HOVER", "GUID_TIMEOUT", "ATC_INPUT_TC"),
 )
 
 PX4 = PX4Flavour(
@@ -301,7 +328,7 @@ PX4 = PX4Flavour(
     attitude_mode="OFFBOARD", attitude_modes=frozenset({"OFFBOARD"}),
     takeoff_mode=None, hold_mode="AUTO.LOITER", land_mode="AUTO.LAND", prestream_s=1.5,
     param_bytewise=True, hover_param="MPC_THR_HOVER",
-    params=("MPC_THR_HOVER", "COM_OF_LOSS_T", "COM_OBL_RC_ACT"),
+    params=("MPC_THR_HOVER", "COM_OF_LOSS_T", "COM_OBL_RC_ACT", "MC_ROLL_P", "MC_PITCH_P"),
 )
 
 FLAVOURS: dict[str, Flavour] = {"px4": PX4, "ardupilot": ARDUPILOT}

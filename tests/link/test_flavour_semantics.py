@@ -53,11 +53,14 @@ def test_arducopter_refusals_name_the_parameter_and_the_fix():
 
 
 def test_px4_semantics_whole():
+    # MC_ROLL_P / MC_PITCH_P unread: PX4's default 6.5 (1/6.5 s) behind the rate loop
+    lag = 1.0 / 6.5 + 0.035
     assert PX4.check_semantics(PX4_OK, allow_set=False) == SetpointSemantics(
-        0.5, False, 1.0, {}, ("offboard loss action COM_OBL_RC_ACT=0",))
+        0.5, False, 1.0, {}, ("offboard loss action COM_OBL_RC_ACT=0",), pytest.approx(lag))
     sem = PX4.check_semantics({"MPC_THR_HOVER": 0.4}, allow_set=True)
     assert sem == SetpointSemantics(0.4, False, None, {},
-                                    ("COM_OF_LOSS_T unreadable (default 1.0 s)",))
+                                    ("COM_OF_LOSS_T unreadable (default 1.0 s)",),
+                                    pytest.approx(lag))
     assert sem.angle_boost is False and sem.to_set == {}
     with pytest.raises(VehicleConfigError) as e:
         PX4.check_semantics({}, allow_set=True)
@@ -135,3 +138,14 @@ def test_modes_both_ways_and_unknown_names():
     assert str(e.value) == "unknown flavour 'inav'; known: ['ardupilot', 'px4']"
     assert fl.get_flavour("PX4") is PX4
     assert math.isnan(PX4.takeoff_param7(10.0, None))
+
+
+def test_attitude_lag_follows_the_autopilots_attitude_gains():
+    """The safety layer's prior lag: PX4's tilt closes at 1/MC_*_P (the slower axis) behind
+    its rate loop; ArduCopter's shaped target at ATC_INPUT_TC behind its tracking."""
+    slow = PX4.check_semantics({**PX4_OK, "MC_ROLL_P": 4.0, "MC_PITCH_P": 8.0}, allow_set=False)
+    assert slow.attitude_lag_s == pytest.approx(0.25 + 0.035)
+    ap = ARDUPILOT.check_semantics({**AP_OK, "ATC_INPUT_TC": 0.3}, allow_set=False)
+    assert ap.attitude_lag_s == pytest.approx(0.3 + 0.05)
+    assert ARDUPILOT.check_semantics(AP_OK, allow_set=False).attitude_lag_s == \
+        pytest.approx(0.15 + 0.05)

@@ -1,0 +1,74 @@
+"""The actuation one agent identifies in flight (docs/paper-mapping.md item 31).
+
+Each control step records the thrust axis it commanded and the one the autopilot reports
+(ATTITUDE_QUATERNION); every ``REFIT_STEPS`` it fits the first-order lag between them
+(:func:`swarmctl.control.lag.first_order_lag_s`) and hands the controller
+
+* the lag: the larger of the autopilot's own (from its attitude gains, the flavour's
+  ``SetpointSemantics.attitude_lag_s``) and the one seen in flight, so a vehicle slower
+  than its params say is caught and one faster is never trusted beyond them;
+* the thrust a full throttle gives, m g / hover throttle (the hover estimator's), where
+  that is below the config's envelope.
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+
+from ..control.lag import first_order_lag_s
+from ..control.thrust import G_MPS2
+
+REFIT_STEPS = 100          # 2 s at 50 Hz
+WINDOW_STEPS = 250         # fitted over the last 5 s
+FIT_WEIGHT = 0.3           # each new fit's share of the running estimate
+
+
+class ActuationIdentifier:
+    """Commanded vs reported thrust axes -> lag; hover throttle -> full-throttle thrust."""
+
+    def __init__(self, prior_lag_s: float, dt_s: float):
+        self.prior_lag_s = float(prior_lag_s)
+        self.dt_s = float(dt_s)
+        self.fitted_lag_s: float | None = None
+        self.fits = 0
+        self._cmd: deque = deque(maxlen=WINDOW_STEPS)
+        self._meas: deque = deque(maxlen=WINDOW_STEPS)
+        self._since_fit = 0
+
+    @property
+    def lag_s(self) -> float:
+        fitted = self.fitted_lag_s
+        return self.prior_lag_s if fitted is None else max(self.prior_lag_s, fitted)
+
+    def sample(self, r_des_enu_flu, r_enu_flu) -> bool:
+        """One step's commanded and reported attitude (rotation matrices, ENU <- FLU);
+        True when a refit changed the lag."""
+        if r_des_enu_flu is None or r_enu_flu is None:
+            return False
+        self._cmd.append(np.asarray(r_des_enu_flu, float)[:2, 2])
+        self._meas.append(np.asarray(r_enu_flu, float)[:2, 2])
+        self._since_fit += 1
+        if self._since_fit < REFIT_STEPS or len(self._cmd) < REFIT_STEPS:
+            return False
+        self._since_fit = 0
+        tau, _ = first_order_lag_s(self.dt_s, np.array(self._cmd), np.array(self._meas))
+        if tau is None or not tau < 1.0:
+            return False
+        before = self.lag_s
+        self.fitted_lag_s = tau if self.fitted_lag_s is None else \
+            (1.0 - FIT_WEIGHT) * self.fitted_lag_s + FIT_WEIGHT * tau
+        self.fits += 1
+        return abs(self.lag_s - before) > 1e-3
+
+
+def full_throttle_thrust_n(mass_kg: float, hover_throttle: float | None) -> float | None:
+    """m g / hover throttle: the thrust at normalized throttle 1 where thrust is linear
+    in it (PX4's raw attitude-setpoint thrust, ArduCopter's with GUID_OPTIONS bit 3)."""
+    if hover_throttle is None or not math.isfinite(hover_throttle) or hover_throttle <= 0.05:
+        return None
+    return mass_kg * G_MPS2 / hover_throttle
+
+
+__all__ = ["ActuationIdentifier", "full_throttle_thrust_n"]

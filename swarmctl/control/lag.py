@@ -1,0 +1,58 @@
+"""The actuation a vehicle really has, as the safety layer needs it: the lag from an
+attitude setpoint to the tilt (hence the acceleration) it gets, fitted from telemetry,
+and the obstacle speed the barriers can then guarantee.
+
+The barriers of :mod:`swarmctl.control.safety` plan a side-step or a brake at alpha,
+evaluated at p + v * lookahead. A vehicle whose tilt follows its setpoint with lag tau
+starts accelerating tau late; the barriers make up for it by looking ahead by the lag
+plus the link's latency (docs/paper-mapping.md item 31). What is left is the head-on
+limit: an obstacle detected at range R closing at w leaves R / w seconds; the vehicle
+gets a side-step of alpha (t - L)^2 / 2 after a lag L, so delta_o is kept while
+
+    alpha (R / w - L)^2 / 2 >= D_o,   i.e.   w <= R / (L + sqrt(2 D_o / alpha)).   (G)
+
+Pure functions over numpy arrays, no I/O.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def guaranteed_obstacle_speed_mps(detection_range_m: float, clearance_m: float,
+                                  alpha_mps2: float, lag_s: float) -> float:
+    """(G): the fastest head-on obstacle a vehicle keeps ``clearance_m`` (D_o) from when
+    it detects it at ``detection_range_m`` (R), side-steps at ``alpha_mps2`` and starts
+    ``lag_s`` (L: actuation lag + latency, the barriers' lookahead) late."""
+    if not (alpha_mps2 > 0.0 and clearance_m > 0.0 and detection_range_m > 0.0):
+        return 0.0
+    if not math.isfinite(detection_range_m):
+        return math.inf
+    return float(detection_range_m / (max(lag_s, 0.0) + math.sqrt(2.0 * clearance_m
+                                                                    / alpha_mps2)))
+
+
+def first_order_lag_s(dt_s: float, commanded, measured, min_rate: float = 0.05):
+    """Least-squares time constant tau of ``measured' = (commanded - measured) / tau``
+    over a window of samples ``dt_s`` apart (arrays (T, k): e.g. the horizontal
+    components of the commanded and measured thrust axis). Only samples where the
+    measurement moves faster than ``min_rate`` per second count (at rest a lag cannot
+    be seen). Returns (tau_s, samples used), tau None when fewer than 10 samples moved
+    or the fit is not positive."""
+    c = np.asarray(commanded, float)
+    m = np.asarray(measured, float)
+    if c.shape != m.shape or c.shape[0] < 3:
+        return None, 0
+    rate = np.gradient(m, dt_s, axis=0)
+    err = c - m
+    use = np.linalg.norm(rate.reshape(len(rate), -1), axis=1) > min_rate
+    n = int(use.sum())
+    if n < 10:
+        return None, n
+    den = float(np.sum(rate[use] ** 2))
+    tau = float(np.sum(err[use] * rate[use])) / den if den > 0.0 else math.nan
+    return (tau if math.isfinite(tau) and tau > 0.0 else None), n
+
+
+__all__ = ["first_order_lag_s", "guaranteed_obstacle_speed_mps"]

@@ -1,0 +1,86 @@
+"""The actuation lag and the obstacle speed the safety layer guarantees (control/lag.py):
+a vehicle whose acceleration follows its setpoint with a first-order lag and a dead time,
+flown head-on at a point obstacle through the real safety kernel."""
+import math
+
+import numpy as np
+import pytest
+
+from swarmctl.control.lag import first_order_lag_s, guaranteed_obstacle_speed_mps
+from swarmctl.control.safety import SafetyParams, envelope_accel_mps2, safety_filter
+from swarmctl.control.thrust import G_MPS2
+
+MASS = 0.5
+T_MIN, T_MAX, TILT = 0.05 * MASS * G_MPS2, 2.0 * MASS * G_MPS2, math.radians(35.0)
+D_O = 5.4            # delta_o + eps + margin of configs/paper-6dof.yaml
+RANGE = 50.0
+ALPHA = 0.7 * float(envelope_accel_mps2(MASS, T_MIN, T_MAX, TILT)[0])
+
+
+def closest_head_on(w_mps, tau_s, dead_s, look_s, dt=0.02, sub=10):
+    """Closest approach of a point obstacle closing head-on at ``w_mps`` on a vehicle at
+    rest whose acceleration lags the filter's by ``tau_s`` (first order) after ``dead_s``."""
+    sp = SafetyParams(comm_limit_m=49.6, separation_m=5.4, obstacle_clearance_m=D_O,
+                      lookahead_s=look_s, obstacle_range_m=RANGE, hear_range_m=50.0)
+    p, v, a = np.zeros(3), np.zeros(3), np.zeros(3)
+    po, vo = np.array([RANGE + 5.0, 0.0, 0.0]), np.array([-w_mps, 0.0, 0.0])
+    queue, best, h = [], math.inf, dt / sub
+    none = np.zeros(0, int)
+    while po[0] > -20.0:
+        r = safety_filter(p[None], v[None], np.zeros((1, 3)), none, none, np.zeros(0, bool),
+                          po[None], vo[None], np.array([np.nan]), MASS, np.zeros(3), T_MIN,
+                          T_MAX, TILT, sp)
+        queue.append(r.u_n[0] / MASS)
+        k = int(round(dead_s / dt))
+        cmd = queue[-1 - k] if len(queue) > k else np.zeros(3)
+        for _ in range(sub):
+            a += (cmd - a) * h / tau_s
+            v += a * h
+            p += v * h
+            po = po + vo * h
+            best = min(best, float(np.linalg.norm(p - po)))
+    return best
+
+
+def test_the_fit_recovers_a_first_order_lag():
+    """A thrust axis that follows its command as x' = (c - x)/tau: the fit gives tau."""
+    dt, tau = 0.02, 0.19
+    t = np.arange(0.0, 6.0, dt)
+    c = np.stack([0.3 * np.sign(np.sin(1.3 * t)), 0.2 * np.sin(0.7 * t)], 1)
+    x = np.zeros_like(c)
+    for k in range(1, len(t)):       # exact discretisation of the first-order lag
+        x[k] = c[k - 1] + (x[k - 1] - c[k - 1]) * math.exp(-dt / tau)
+    got, n = first_order_lag_s(dt, c, x)
+    assert n > 100 and got == pytest.approx(tau, rel=0.1)
+    assert first_order_lag_s(dt, np.zeros((50, 2)), np.zeros((50, 2)))[0] is None   # at rest
+
+
+def test_the_guaranteed_speed_is_the_head_on_limit():
+    """(G): R / (L + sqrt(2 D_o / alpha)); slower with more lag, infinite range unbounded."""
+    w = guaranteed_obstacle_speed_mps(50.0, 5.4, 3.8, 0.3)
+    assert w == pytest.approx(50.0 / (0.3 + math.sqrt(2 * 5.4 / 3.8)))
+    assert guaranteed_obstacle_speed_mps(50.0, 5.4, 3.8, 0.1) > w
+    assert guaranteed_obstacle_speed_mps(math.inf, 5.4, 3.8, 0.3) == math.inf
+    assert guaranteed_obstacle_speed_mps(50.0, 5.4, 0.0, 0.3) == 0.0
+
+
+@pytest.mark.parametrize("tau_s,dead_s", [(0.1, 0.04), (0.2, 0.1), (0.3, 0.1)])
+def test_the_guaranteed_speed_holds_for_a_lagged_vehicle(tau_s, dead_s):
+    """With the lookahead at the lag + dead time (+ one step), an obstacle at the
+    guaranteed speed stays within 0.1 m of the barrier's clearance D_o (so beyond
+    delta_o + eps = 5.1 m), and one 20 % faster gets inside delta_o = 5 m: the guarantee
+    is the vehicle's real limit, not a number far below it."""
+    look = tau_s + dead_s + 0.02
+    w = guaranteed_obstacle_speed_mps(RANGE, D_O, ALPHA, look)
+    assert w > 20.0
+    assert closest_head_on(w, tau_s, dead_s, look) > D_O - 0.1
+    assert closest_head_on(1.2 * w, tau_s, dead_s, look) < 5.0
+
+
+def test_a_lookahead_without_the_lag_gives_the_margin_away():
+    """The same lagged vehicle (0.3 s + 0.1 s) with the lookahead of a fast one (0.1 s):
+    the obstacle at 95 % of the speed guaranteed with the lag counted gets 0.2 m deeper
+    than the barrier allows."""
+    look = 0.3 + 0.1 + 0.02
+    w = 0.95 * guaranteed_obstacle_speed_mps(RANGE, D_O, ALPHA, look)
+    assert closest_head_on(w, 0.3, 0.1, 0.1) < D_O - 0.15 < closest_head_on(w, 0.3, 0.1, look)

@@ -1,0 +1,68 @@
+"""The checks of a reference flight, the same for every autopilot. Each states the
+guarantee it checks and reads only what the autopilots reported."""
+from __future__ import annotations
+
+import pytest
+
+from flight import D_IJ_M, DELTA_O_M
+
+
+def _step(rec, name, value):
+    if value is None:
+        pytest.fail(f"step {name} was not flown: {rec.errors or 'an earlier step failed'}")
+    return value
+
+
+def formation_within_1m(rec):
+    """Take-off and formation: every pair within 1 m of d_ij = 40 m at rest."""
+    pairs = _step(rec, "formation", rec.formation_pairs_m)
+    assert all(abs(d - D_IJ_M) <= 1.0 for d in pairs.values()), pairs
+
+
+def obstacle_keeps_delta_o(rec):
+    """A head-on operator point obstacle at 20 m/s stays farther than delta_o = 5 m from
+    every vehicle (the autopilots' positions against the path the agents evaluated)."""
+    closest = _step(rec, "obstacle", rec.obstacle)
+    assert min(closest.values()) > DELTA_O_M, closest
+
+
+def breach_hold_keeps_avoiding(rec):
+    """After a breach the vehicle holds under the agent's control with the safety layer
+    on: a second head-on obstacle at 20 m/s, 20 s into the hold, stays beyond delta_o."""
+    bh = _step(rec, "breach_hold", rec.breach_hold)
+    closest = _step(rec, "breach_hold", rec.hold_obstacle_m)
+    assert closest > DELTA_O_M, (closest, bh.get("breach_line"))
+
+
+def breach_logged_with_margin(rec):
+    """A breach says what was breached and by how much."""
+    bh = _step(rec, "breach_hold", rec.breach_hold)
+    text = "\n".join(bh["breach_line"])
+    assert "obstacle breach" in text and "by " in text, text
+
+
+def hold_stays_put(rec):
+    """The operator's hold keeps every vehicle within 1 m horizontally and 0.5 m
+    vertically of where it was 1 s into the hold, over 20 s."""
+    drift = _step(rec, "hold", rec.hold_drift)
+    assert all(h <= 1.0 and z <= 0.5 for h, z, _ in drift.values()), drift
+
+
+def goto_arrives(rec):
+    """`formation goto` 22 m away at 4 m/s: the centroid within 3 m of the goal 20 s after
+    the route's end, the pairs within 1.5 m of d_ij."""
+    g = _step(rec, "goto", rec.goto)
+    assert g["error_m"] <= 3.0, g
+    assert all(abs(d - D_IJ_M) <= 1.5 for d in g["pairs_m"].values()), g
+
+
+def stop_lands_everyone_apart(rec):
+    """`swarmctl stop`: every vehicle lands and disarms (its height above home < 0.5 m),
+    no pair closer than delta = 5 m on the way down."""
+    st = _step(rec, "stop", rec.stop)
+    assert st["closest_pair_m"] > 5.0, st
+    assert all(abs(h) < 0.5 for h in st["rel_alt_m"].values()), st
+
+
+ALL = [formation_within_1m, obstacle_keeps_delta_o, breach_hold_keeps_avoiding,
+       breach_logged_with_margin, hold_stays_put, goto_arrives, stop_lands_everyone_apart]

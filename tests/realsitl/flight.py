@@ -1,0 +1,200 @@
+"""The reference flight of the real-autopilot tier, flown once per autopilot by three
+``swarmctl agent`` processes: take-off and formation, a head-on operator obstacle, a
+breach-induced hold and a second obstacle 20 s into it, the operator's hold, a
+``formation goto``, stop. Every figure is taken from the autopilots' own telemetry
+(:class:`harness.Truth`), never from the agents."""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import yaml
+
+from harness import Swarm, closest_approach, obstacle_t0_s
+
+D_IJ_M = 40.0
+DELTA_O_M = 5.0
+OBSTACLE_SPEED_MPS = 20.0
+HOLD_OBSTACLE_SPEED_MPS = 20.0
+GOTO_OFFSET_M = (20.0, 10.0, 0.0)
+GOTO_SPEED_MPS = 4.0
+
+
+@dataclass
+class FlightRecord:
+    """What one reference flight measured, step by step; ``errors[step]`` says why a
+    step could not be flown (the later steps then have no record)."""
+    formation_pairs_m: dict | None = None
+    obstacle: dict | None = None           # vehicle -> closest approach (m) by the truth
+    breach_hold: dict | None = None        # the vehicle put on hold by a breach
+    hold_obstacle_m: float | None = None   # the second obstacle's closest approach to it
+    hold_drift: dict | None = None         # vehicle -> (horizontal m, vertical m) in 20 s
+    goto: dict | None = None
+    stop: dict | None = None
+    errors: dict = field(default_factory=dict)
+    logs: dict = field(default_factory=dict)
+
+
+def reference_config(src, dest, **mission) -> None:
+    """configs/paper-6dof.yaml without its scenario obstacles (the operator adds them)."""
+    cfg = yaml.safe_load(open(src))
+    cfg.pop("obstacles", None)
+    cfg.pop("cases", None)
+    cfg.pop("default_case", None)
+    cfg.setdefault("mission", {}).update(mission)
+    with open(dest, "w") as f:
+        yaml.safe_dump(cfg, f)
+
+
+def _centroid(p: dict) -> tuple:
+    return tuple(sum(q[k] for q in p.values()) / len(p) for k in range(3))
+
+
+def _speeds_below(swarm: Swarm, v_mps: float) -> bool:
+    out = True
+    for vid in swarm.truth.vehicles:
+        s = swarm.truth.latest(vid)
+        out &= s is not None and math.hypot(*s.v_enu_mps) < v_mps
+    return out
+
+
+def wait_formation(swarm: Swarm, tol_m: float, timeout_s: float) -> dict:
+    def settled():
+        d = swarm.truth.pair_distances()
+        if d and all(abs(x - D_IJ_M) <= tol_m for x in d.values()) and _speeds_below(swarm, 0.5):
+            return d
+        return None
+    return swarm.wait("the 40 m formation by the autopilots' positions", settled, timeout_s)
+
+
+def head_on(swarm: Swarm, oid: str, vid: int, speed_mps: float, from_m: float,
+            watch_s: float) -> dict:
+    """An operator point obstacle flown head-on at vehicle ``vid`` from ``from_m`` away,
+    horizontally from outside the formation; returns each vehicle's closest approach by
+    the truth (the obstacle's path in each agent's vehicle time, as it evaluates it)."""
+    p = swarm.truth.positions()
+    c = _centroid(p)
+    ux, uy = p[vid][0] - c[0], p[vid][1] - c[1]
+    norm = math.hypot(ux, uy) or 1.0
+    ux, uy = ux / norm, uy / norm
+    start = (p[vid][0] + from_m * ux, p[vid][1] + from_m * uy, p[vid][2])
+    vel = (-speed_mps * ux, -speed_mps * uy, 0.0)
+    offsets = {v: swarm.log_size(v) for v in swarm.truth.vehicles}
+    t_wall = time.time()
+    r = swarm.operator("obstacle", "add", oid, "--position=" + ",".join(f"{x:.2f}" for x in start),
+                       "--velocity=" + ",".join(f"{x:.2f}" for x in vel))
+    assert r.returncode == 0, r.stdout + r.stderr
+    time.sleep(watch_s)
+    swarm.operator("obstacle", "remove", oid)
+    out = {}
+    for v in swarm.truth.vehicles:
+        t0 = obstacle_t0_s(swarm.agent_log(v)[offsets[v]:], oid)
+        out[v] = closest_approach(swarm.truth.since(v, t_wall), t0, start, vel)[0]
+    return out
+
+
+def hold_drift(swarm: Swarm, hold_s: float) -> dict:
+    before = swarm.truth.positions()
+    r = swarm.operator("hold")
+    assert r.returncode == 0, r.stdout + r.stderr
+    time.sleep(1.0)             # the hand-over's transient is the hold's, not drift
+    start = swarm.truth.positions()
+    time.sleep(hold_s)
+    end = swarm.truth.positions()
+    r = swarm.operator("resume")
+    assert r.returncode == 0, r.stdout + r.stderr
+    return {v: (math.hypot(end[v][0] - start[v][0], end[v][1] - start[v][1]),
+                abs(end[v][2] - start[v][2]), math.dist(before[v], end[v]))
+            for v in end}
+
+
+def fly(swarm: Swarm, rec: FlightRecord) -> FlightRecord:
+    steps = [("formation", _formation), ("obstacle", _obstacle), ("breach_hold", _breach_hold),
+             ("hold", _hold), ("goto", _goto), ("stop", _stop)]
+    try:
+        swarm.start_autopilots()
+        swarm.start_agents()
+        for name, step in steps:
+            try:
+                step(swarm, rec)
+            except Exception as exc:      # the later steps need this one's state
+                rec.errors[name] = f"{type(exc).__name__}: {exc}"
+                break
+    finally:
+        swarm.stop()
+        rec.logs = {v: swarm.agent_log(v) for v in swarm.agents}
+    return rec
+
+
+def _formation(swarm: Swarm, rec: FlightRecord) -> None:
+    wait_formation(swarm, 1.0, 300.0)
+    time.sleep(3.0)
+    rec.formation_pairs_m = swarm.truth.pair_distances()
+
+
+def _obstacle(swarm: Swarm, rec: FlightRecord) -> None:
+    rec.obstacle = head_on(swarm, "headon", 1, OBSTACLE_SPEED_MPS, 70.0, 7.0)
+    wait_formation(swarm, 1.5, 90.0)
+
+
+def _breach_hold(swarm: Swarm, rec: FlightRecord) -> None:
+    """A breach made certain (an obstacle 5.6 m away closing at 10 m/s: inside delta_o in
+    0.06 s, faster than any vehicle brakes) puts vehicle 2 on hold; 20 s later a second
+    obstacle comes head-on at it."""
+    vid = 2
+    off = swarm.log_size(vid)
+    rec.breach_hold = {"vehicle": vid}
+    p = swarm.truth.positions()
+    c = _centroid(p)
+    ux, uy = p[vid][0] - c[0], p[vid][1] - c[1]
+    norm = math.hypot(ux, uy)
+    ux, uy = ux / norm, uy / norm
+    start = (p[vid][0] + 5.6 * ux, p[vid][1] + 5.6 * uy, p[vid][2])
+    r = swarm.operator("obstacle", "add", "breach", "--position=" + ",".join(f"{x:.2f}" for x in start),
+                       "--velocity=" + ",".join(f"{x:.2f}" for x in (-10 * ux, -10 * uy, 0.0)))
+    assert r.returncode == 0, r.stdout + r.stderr
+    m = swarm.wait_log(vid, r"formation -> hold \(invariant_breach\)", 10.0, off)
+    rec.breach_hold["breach_line"] = swarm.agent_log(vid)[off:m.end()].splitlines()[-2:]
+    swarm.operator("obstacle", "remove", "breach")
+    time.sleep(20.0)
+    rec.breach_hold["phase_log"] = swarm.agent_log(vid)[off:]
+    rec.hold_obstacle_m = head_on(swarm, "second", vid, HOLD_OBSTACLE_SPEED_MPS, 70.0, 7.0)[vid]
+    r = swarm.operator("resume", "--vehicle", str(vid))
+    assert r.returncode == 0, r.stdout + r.stderr
+    wait_formation(swarm, 1.5, 120.0)
+
+
+def _hold(swarm: Swarm, rec: FlightRecord) -> None:
+    rec.hold_drift = hold_drift(swarm, 20.0)
+    wait_formation(swarm, 1.5, 60.0)
+
+
+def _goto(swarm: Swarm, rec: FlightRecord) -> None:
+    c = _centroid(swarm.truth.positions())
+    goal = tuple(c[k] + GOTO_OFFSET_M[k] for k in range(3))
+    r = swarm.operator("formation", "goto", ",".join(f"{x:.2f}" for x in goal),
+                       "--speed", f"{GOTO_SPEED_MPS:g}")
+    assert r.returncode == 0, r.stdout + r.stderr
+    route_s = math.dist(c, goal) / GOTO_SPEED_MPS
+    time.sleep(route_s + 20.0)
+    end = _centroid(swarm.truth.positions())
+    rec.goto = {"goal": goal, "centroid": end, "error_m": math.dist(goal, end),
+                "pairs_m": swarm.truth.pair_distances(), "reply": r.stdout}
+
+
+def _stop(swarm: Swarm, rec: FlightRecord) -> None:
+    r = swarm.operator("stop")
+    assert r.returncode == 0, r.stdout + r.stderr
+    t0 = time.time()
+    closest = [math.inf]
+
+    def landed():
+        d = swarm.truth.pair_distances()
+        if d:
+            closest[0] = min(closest[0], min(d.values()))
+        return all(not vt.armed for vt in swarm.truth.vehicles.values()) and \
+            time.time() - t0 > 3.0
+    swarm.wait("every vehicle landed and disarmed", landed, 120.0)
+    rec.stop = {"closest_pair_m": closest[0],
+                "rel_alt_m": {v: swarm.truth.latest(v).rel_alt_m for v in swarm.truth.vehicles}}

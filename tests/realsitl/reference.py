@@ -1,0 +1,21 @@
+"""One reference flight per autopilot, shared by the tests of its module."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from flight import FlightRecord, fly, reference_config
+from harness import REPO, Swarm
+
+ORIGIN = (47.397742, 8.545594, 488.0)
+HOME_ALT_M = 458.0        # the formation's z = 0 is 30 m above every home
+HOMES_EN_M = [(-40.0, -30.0), (-15.0, -40.0), (0.0, -40.0)]   # below start_enu_m
+
+
+def flown(flavour: str, workdir: Path, speed: float = 1.0, extra_parm: str | None = None,
+          **mission) -> FlightRecord:
+    cfg = workdir / "swarm.yaml"
+    workdir.mkdir(parents=True, exist_ok=True)
+    reference_config(REPO / "configs" / "paper-6dof.yaml", cfg, **mission)
+    swarm = Swarm(flavour, workdir, cfg, HOMES_EN_M, ORIGIN, HOME_ALT_M, speed=speed,
+                  extra_parm=extra_parm)
+    return fly(swarm, FlightRecord())
