@@ -21,12 +21,16 @@ from dataclasses import dataclass, replace
 import numba
 import numpy as np
 
+from sitl_bridge import inner_loops
+from sitl_bridge.inner_loops import ardupilot_torque_one, euler_to_quat, px4_torque_one
 from swarmctl.control.attitude import as_kernel_array as _f64
 from swarmctl.control.attitude import attitude_torque_one
 from swarmctl.domain.airframe import AirframeParams, point_mass_rk4_1
 from swarmctl.frames import quat_to_rot, rot_to_euler_zyx, rot_to_quat
 
 G_MPS2 = 9.81
+#: ``AirframeParams.att_law`` -> the kernel's per-vehicle law code
+LAW_CODES = {"pd": 0, "finite_time": 1, "px4": 2, "ardupilot": 3}
 
 
 @dataclass(frozen=True)
@@ -37,6 +41,9 @@ class RigidBodyState:
     omega_flu_rps: np.ndarray  # (N,3)
     thrust_n: np.ndarray      # (N,) produced thrust (after motor lag)
     on_ground: np.ndarray     # (N,) bool
+    # (N, inner_loops.N_STATE) the px4 / ardupilot inner loops' state (integrators, shaped
+    # target, lagged torque); None: fresh (zeros)
+    ctrl: np.ndarray | None = None
 
     @property
     def r_enu_flu(self) -> np.ndarray:
@@ -131,13 +138,15 @@ def _derivative(vx, vy, vz, qw, qx, qy, qz, w0, w1, w2, th, t0, t1, t2, t_cmd,
 
 @numba.njit(cache=True)
 def _step_kernel(p, v, q, w, th, t_cmd_in, euler_des, mass, inertia, drag, kp, kd,
-                 finite_time, zeta1, has_tmax, tmax, lag, tau_s, has_tqmax, tqmax,
-                 has_ground, ground_z, dt, n_steps, torque_out, on_ground_out):
+                 law, zeta1, has_tmax, tmax, lag, tau_s, has_tqmax, tqmax,
+                 has_ground, ground_z, dt, n_steps, torque_out, on_ground_out, gains, ctrl):
     """``n_steps`` RK4 steps of every vehicle with the setpoint held, in place.
 
     p, v, w, euler_des, inertia, drag, tqmax, torque_out: (N,3); q: (N,4);
     th, t_cmd_in, mass, kp, kd, tmax, tau_s: (N,); on_ground_out: (N,) bool.
-    The torque of (30)/(35) is computed at the start of each step and held.
+    law: (N,) int (``LAW_CODES``); gains, ctrl: (N, 32) the px4 / ardupilot inner loops'
+    packed gains and state (updated in place). The torque of (30)/(35), or of the
+    autopilot's loops, is computed at the start of each step and held.
     """
     h = dt
     for i in range(p.shape[0]):
@@ -155,11 +164,21 @@ def _step_kernel(p, v, q, w, th, t_cmd_in, euler_des, mass, inertia, drag, kp, k
         t = th[i] if lag else tc
         t0 = t1 = t2 = 0.0
         resting = False
+        code = law[i]
+        dq0, dq1, dq2, dq3 = euler_to_quat(euler_des[i, 0], euler_des[i, 1], euler_des[i, 2])
+        motor_tau = ts if lag else 0.0
         for _ in range(n_steps):
-            e0, e1, e2 = _quat_to_euler(qw, qx, qy, qz)
-            t0, t1, t2 = attitude_torque_one(
-                e0, e1, e2, w0, w1, w2, euler_des[i, 0], euler_des[i, 1], euler_des[i, 2],
-                j0, j1, j2, kp[i], kd[i], finite_time, zeta1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            if code == 2:
+                t0, t1, t2 = px4_torque_one(qw, qx, qy, qz, w0, w1, w2, dq0, dq1, dq2, dq3,
+                                            gains[i], ctrl[i], tqmax[i], motor_tau, h)
+            elif code == 3:
+                t0, t1, t2 = ardupilot_torque_one(qw, qx, qy, qz, w0, w1, w2, dq0, dq1, dq2, dq3,
+                                                  gains[i], ctrl[i], tqmax[i], motor_tau, h)
+            else:
+                e0, e1, e2 = _quat_to_euler(qw, qx, qy, qz)
+                t0, t1, t2 = attitude_torque_one(
+                    e0, e1, e2, w0, w1, w2, euler_des[i, 0], euler_des[i, 1], euler_des[i, 2],
+                    j0, j1, j2, kp[i], kd[i], code == 1, zeta1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
             if has_tqmax:
                 t0 = min(max(t0, -tqmax[i, 0]), tqmax[i, 0])
                 t1 = min(max(t1, -tqmax[i, 1]), tqmax[i, 1])
@@ -214,6 +233,8 @@ def _step_kernel(p, v, q, w, th, t_cmd_in, euler_des, mass, inertia, drag, kp, k
                     # keep heading, drop tilt: a vehicle on its skids is level
                     yaw = np.arctan2(2 * (qx * qy + qw * qz), 1 - 2 * (qy * qy + qz * qz))
                     qw, qx, qy, qz = np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)
+                    if code >= 2:    # on the ground the autopilot's loops restart
+                        ctrl[i, :] = 0.0
         p[i, 0], p[i, 1], p[i, 2] = px, py, pz
         v[i, 0], v[i, 1], v[i, 2] = vx, vy, vz
         q[i, 0], q[i, 1], q[i, 2], q[i, 3] = qw, qx, qy, qz
@@ -245,6 +266,15 @@ def step_rigid_body_n(state: RigidBodyState, thrust_cmd_n, euler_des_rad,
     lag = params.thrust_tau_s is not None
     has_tmax = params.thrust_max_n is not None
     has_tqmax = params.torque_max_nm is not None
+    law = law_codes(params.att_law, n)
+    autopilot = bool((law >= 2).any())
+    if autopilot and (not has_tqmax or params.inner_gains is None):
+        raise ValueError("att_law px4 / ardupilot needs torque_max_nm (the torque at full "
+                         "command) and inner_gains")
+    gains = (inner_loops.pack_gains(params.inner_gains) if autopilot
+             else np.zeros((n, inner_loops.N_GAINS)))
+    ctrl = (np.zeros((n, inner_loops.N_STATE)) if state.ctrl is None
+            else np.array(state.ctrl, dtype=np.float64, order="C"))
     has_ground = params.ground_z_m is not None
     torque = np.empty((n, 3))
     on_ground = np.zeros(n, dtype=np.bool_)
@@ -252,13 +282,24 @@ def step_rigid_body_n(state: RigidBodyState, thrust_cmd_n, euler_des_rad,
         p, v, q, w, th, _f64(thrust_cmd_n, (n,)), _f64(euler_des_rad, (n, 3)),
         _f64(params.mass_kg, (n,)), _f64(params.inertia_kgm2, (n, 3)),
         _f64(params.drag_nspm, (n, 3)), _f64(params.att_kp, (n,)), _f64(params.att_kd, (n,)),
-        params.att_law == "finite_time", float(params.att_zeta1),
+        law, float(params.att_zeta1),
         has_tmax, _f64(params.thrust_max_n, (n,)) if has_tmax else zeros_n,
         lag, _f64(params.thrust_tau_s, (n,)) if lag else zeros_n,
         has_tqmax, _f64(params.torque_max_nm, (n, 3)) if has_tqmax else zeros_n3,
         has_ground, float(params.ground_z_m) if has_ground else 0.0,
-        float(dt_s), n_steps, torque, on_ground)
-    return RigidBodyState(p, v, q, w, th, on_ground), torque
+        float(dt_s), n_steps, torque, on_ground, gains, ctrl)
+    return RigidBodyState(p, v, q, w, th, on_ground, ctrl), torque
+
+
+def law_codes(att_law, n: int) -> np.ndarray:
+    """(N,) kernel law codes of ``att_law``: one name for all vehicles or one per vehicle."""
+    names = [att_law] * n if isinstance(att_law, str) else list(att_law)
+    if len(names) != n:
+        raise ValueError(f"att_law: {len(names)} laws for {n} vehicles")
+    try:
+        return np.array([LAW_CODES[x] for x in names], dtype=np.int64)
+    except KeyError as exc:
+        raise ValueError(f"att_law {exc.args[0]!r}: one of {', '.join(LAW_CODES)}") from None
 
 
 def step_rigid_body(state: RigidBodyState, thrust_cmd_n, euler_des_rad,

@@ -24,12 +24,17 @@ class AirframeParams:
     drag_nspm: np.ndarray        # (N,3) diagonal of D_i
     att_kp: np.ndarray           # (N,) alpha_5
     att_kd: np.ndarray           # (N,) alpha_6
-    att_law: str = "pd"          # "pd" (30) | "finite_time" (35)
+    # "pd" (30) | "finite_time" (35) | "px4" | "ardupilot" (swarmctl.control.inner_loop):
+    # one name for all vehicles, or a tuple of one per vehicle
+    att_law: str | tuple = "pd"
     att_zeta1: float = 0.8
     thrust_max_n: np.ndarray | None = None  # (N,); None: unbounded
     thrust_tau_s: np.ndarray | None = None  # (N,); None: no motor lag
     torque_max_nm: np.ndarray | None = None  # (N,3); None: unbounded
     ground_z_m: float | None = None
+    # (N,) per-vehicle gains of the px4 / ardupilot laws (Px4InnerGains, ArduInnerGains;
+    # None for a vehicle on a paper law); None: no vehicle flies an autopilot's loops
+    inner_gains: tuple | None = None
 
     @property
     def n(self) -> int:
