@@ -15,6 +15,7 @@ import numpy as np
 from sitl_bridge import dynamics
 from swarmctl import frames
 from swarmctl import ports as port_layout
+from swarmctl.control.inner_loop import AUTOPILOT_LAWS, inner_gains
 
 #: PX4 SITL's default home (Zurich), used when no swarm origin is given.
 DEFAULT_ORIGIN_LLA = (47.397742, 8.545594, 488.0)
@@ -37,7 +38,9 @@ class AirframeSpec:
     drag_nspm: tuple[float, float, float] = (0.25, 0.25, 0.35)
     att_kp: float = 144.0          # alpha_5 of (30): 12 rad/s natural frequency
     att_kd: float = 19.2           # alpha_6 of (30): damping 0.8
-    att_law: str = "pd"
+    att_law: str = "pd"            # pd | finite_time | px4 | ardupilot
+    # the px4 / ardupilot law's gains (swarmctl.control.inner_loop); None: the defaults
+    inner_gains: object = None
     thrust_tau_s: float = 0.03     # motor spool-up lag (in dynamics)
     torque_max_nm: tuple[float, float, float] = (2.0, 2.0, 0.5)
     hover_throttle_true: float | None = None  # None: the flavour's hover param
@@ -158,13 +161,17 @@ def airframe_params(specs: list[VehicleSpec], hover_throttle: np.ndarray,
     mass = np.array([x.mass_kg for x in a])
     tmax = np.array([x.thrust_max_n if x.thrust_max_n is not None
                      else x.mass_kg * dynamics.G_MPS2 / h for x, h in zip(a, hover_throttle)])
-    law = a[0].att_law if a else "pd"
+    laws = tuple(x.att_law for x in a)
+    law = laws[0] if len(set(laws)) == 1 else laws
+    gains = tuple(x.inner_gains if x.inner_gains is not None or x.att_law not in AUTOPILOT_LAWS
+                  else inner_gains(x.att_law) for x in a)
     return dynamics.AirframeParams(
         mass_kg=mass,
         inertia_kgm2=np.array([x.inertia_kgm2 for x in a], float).reshape(-1, 3),
         drag_nspm=np.array([x.drag_nspm for x in a], float).reshape(-1, 3),
         att_kp=np.array([x.att_kp for x in a]), att_kd=np.array([x.att_kd for x in a]),
-        att_law=law, thrust_max_n=tmax,
+        att_law=law if a else "pd", thrust_max_n=tmax,
+        inner_gains=gains if any(g is not None for g in gains) else None,
         thrust_tau_s=np.array([x.thrust_tau_s for x in a]),
         torque_max_nm=np.array([x.torque_max_nm for x in a], float).reshape(-1, 3),
         ground_z_m=ground_z_m)

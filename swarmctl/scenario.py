@@ -39,7 +39,7 @@ def bridge_vehicle_specs(cfg: ScenarioCfg, ground_z_m: float, ports: str = "defa
         af = cfg.airframe_of(v)
         airframe = AirframeSpec(
             mass_kg=af.mass_kg, inertia_kgm2=tuple(af.inertia_kgm2), drag_nspm=tuple(af.drag_nspm),
-            att_kp=af.att_kp, att_kd=af.att_kd, att_law=af.att_law,
+            att_kp=af.att_kp, att_kd=af.att_kd, att_law=af.att_law, inner_gains=af.inner_gains(),
             thrust_tau_s=max(af.motor_tau_s, 1e-3),
             torque_max_nm=tuple(af.torque_max_nm) if af.torque_max_nm else (2.0, 2.0, 0.5),
             hover_throttle_true=af.hover_thrust, thrust_max_n=af.thrust_max_mg * af.mass_kg * g)

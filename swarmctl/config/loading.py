@@ -92,6 +92,7 @@ def _validation_error(source: str, tree: dict, err: dict) -> str:
 def from_tree(tree: dict, source: str = "<config>", case: str | None = None,
               overrides: list[str] = ()) -> ScenarioCfg:
     tree = copy.deepcopy(tree)
+    _presets_as_mappings(tree)
     cases = tree.get("cases", {}) or {}
     chosen = case or tree.get("default_case")
     if chosen is not None:
@@ -115,6 +116,16 @@ def from_tree(tree: dict, source: str = "<config>", case: str | None = None,
     check_homes(cfg, source)
     _check_key_files(cfg, source)
     return cfg
+
+
+def _presets_as_mappings(tree: dict) -> None:
+    """``airframe: px4-sih`` -> ``{preset: px4-sih}`` (here and in each vehicle), so that
+    cases and ``--set airframe.mass_kg=...`` override a preset's keys."""
+    if isinstance(tree.get("airframe"), str):
+        tree["airframe"] = {"preset": tree["airframe"]}
+    for v in tree.get("vehicles") or []:
+        if isinstance(v, dict) and isinstance(v.get("airframe"), str):
+            v["airframe"] = {"preset": v["airframe"]}
 
 
 def check_homes(cfg: ScenarioCfg, source: str = "<config>") -> None:

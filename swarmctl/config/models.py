@@ -11,32 +11,12 @@ import math
 from typing import Literal, Union
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from ..control.position import ControlGains, Geometry
+from .airframe import AirframeCfg
+from .base import G_MPS2, ConfigError, Vec3, _finite, _Model  # noqa: F401  (re-exported)
 from .comm import CommRadii
-
-G_MPS2 = 9.81
-
-Vec3 = tuple[float, float, float]
-
-
-class ConfigError(ValueError):
-    """A config refused, with the file and field in the message."""
-
-
-class _Model(BaseModel):
-    # allow_inf_nan=False: a NaN or inf in any float field is refused as "not a finite
-    # number" (with it allowed, NaN fails gt/ge bounds with a misleading message, or passes)
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
-
-
-def _finite(v):
-    if isinstance(v, (int, float)) and not math.isfinite(v):
-        raise ValueError("must be a finite number")
-    if isinstance(v, (tuple, list)) and any(not math.isfinite(x) for x in v):
-        raise ValueError("must be finite numbers")
-    return v
 
 
 class Origin(_Model):
@@ -116,35 +96,6 @@ class ControllerCfg(_Model):
         names = ControlGains.__dataclass_fields__.keys()
         values = {k: getattr(self, k) for k in names if k != "eps_m" and k != "nu"}
         return ControlGains(eps_m=eps_m, **values)
-
-
-class AirframeCfg(_Model):
-    mass_kg: float = Field(0.5, gt=0, le=100)
-    inertia_kgm2: Vec3 = (0.003, 0.002, 0.0025)
-    drag_nspm: Vec3 = (0.01, 0.01, 0.01)
-    thrust_max_mg: float = Field(2.0, gt=1.0, le=10)
-    thrust_min_mg: float = Field(0.05, ge=0, lt=1.0)
-    tilt_max_deg: float = Field(35.0, gt=0, lt=89)
-    att_kp: float = Field(2.0, gt=0)
-    att_kd: float = Field(3.5, gt=0)
-    att_law: Literal["pd", "finite_time"] = "pd"
-    att_zeta1: float = Field(0.8, gt=0, lt=1)
-    motor_tau_s: float = Field(0.02, ge=0)
-    torque_max_nm: Vec3 | None = None
-    hover_thrust: float = Field(0.5, gt=0.05, lt=0.95)
-    # the fastest it can fly: a heard state claiming more is implausible (bus.plausibility)
-    max_speed_mps: float = Field(25.0, gt=0, le=150)
-    # simulation only: the simulated autopilot's hover parameter (MPC_THR_HOVER /
-    # MOT_THST_HOVER) when it is not the true hover_thrust (real parameters are estimates)
-    hover_thrust_param: float | None = Field(None, gt=0.05, lt=0.95)
-    _f = field_validator("inertia_kgm2", "drag_nspm")(_finite)
-
-    @field_validator("inertia_kgm2")
-    @classmethod
-    def _positive(cls, v):
-        if any(x <= 0 for x in v):
-            raise ValueError("inertia must be positive")
-        return v
 
 
 MAX_SYSID = 250          # MAVLink system ids of vehicles (251-255: ground stations, tools)
@@ -426,8 +377,10 @@ class ScenarioCfg(_Model, CommRadii):
         # and the bridge hold once per swarm (the attitude law) or all-or-nothing (motor lag,
         # torque limits): a mixture would silently take one vehicle's value for all
         afs = [v.airframe or self.airframe for v in self.vehicles]
-        for name, what in (("att_law", "the attitude law"), ("att_zeta1", "att_zeta1")):
-            vals = {getattr(a, name) for a in afs}
+        # (the autopilots' laws, px4 and ardupilot, are per vehicle; the paper's one per swarm)
+        paper = [a for a in afs if a.att_law in ("pd", "finite_time")]
+        for name, what in (("att_law", "the paper's attitude law"), ("att_zeta1", "att_zeta1")):
+            vals = {getattr(a, name) for a in paper}
             if len(vals) > 1:
                 raise ValueError(f"vehicles: airframes differ in {name} ({', '.join(map(str, sorted(vals)))}): "
                                  f"{what} is one per swarm")

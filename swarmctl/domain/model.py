@@ -85,7 +85,8 @@ def build_model(cfg: ScenarioCfg, ground_z_m=None) -> SwarmModel:
         drag_nspm=np.array([a.drag_nspm for a in afs]),
         att_kp=np.array([a.att_kp for a in afs]),
         att_kd=np.array([a.att_kd for a in afs]),
-        att_law=afs[0].att_law,
+        att_law=_laws(afs),
+        inner_gains=_inner_gains(afs),
         att_zeta1=afs[0].att_zeta1,
         thrust_max_n=np.array([a.thrust_max_mg for a in afs]) * mass * G_MPS2,
         thrust_tau_s=(np.array([a.motor_tau_s for a in afs])
@@ -121,6 +122,18 @@ def build_model(cfg: ScenarioCfg, ground_z_m=None) -> SwarmModel:
                       np.array([v.velocity_enu_mps for v in cfg.vehicles], float), keys,
                       cfg.formation.desired_m, cfg.controller.yaw_enu_rad, envelope, safety,
                       brake, floor, radii)
+
+
+def _laws(afs):
+    """One attitude law name for the swarm, or a tuple of one per vehicle when they differ."""
+    laws = tuple(a.att_law for a in afs)
+    return laws[0] if len(set(laws)) == 1 else laws
+
+
+def _inner_gains(afs):
+    """Per-vehicle gains of the px4 / ardupilot laws, None when no vehicle flies one."""
+    gains = tuple(a.inner_gains() for a in afs)
+    return gains if any(g is not None for g in gains) else None
 
 
 def safety_params(cfg: ScenarioCfg, mass_kg, envelope: ThrustLimits):
