@@ -149,8 +149,9 @@ class AgentController:
         sp = self._model.safety
         if sp is None:
             return None
-        return guaranteed_obstacle_speed_mps(sp.obstacle_range_m, sp.obstacle_clearance_m,
-                                             self._brake[self.vehicle_id][0], self.lookahead_s)
+        return guaranteed_obstacle_speed_mps(
+            sp.obstacle_range_m, sp.obstacle_clearance_m, self._brake[self.vehicle_id][0],
+            self.lookahead_s, float(max(self.drag_nspm[0], self.drag_nspm[1])) / self.mass_kg)
 
     @property
     def gains(self):

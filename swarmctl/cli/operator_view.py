@@ -18,7 +18,8 @@ def status_dict(st: VehicleStatus) -> dict:
             "saturation_fraction": st.saturation_fraction, "obstacles_heard": st.obstacles_heard,
             "height_above_home_m": st.height_above_home_m, "floor_margin_m": st.floor_margin_m,
             "safety_active_fraction": st.safety_active_fraction,
-            "link_rejected": st.link_rejected, "bus_dropped": st.bus_dropped}
+            "link_rejected": st.link_rejected, "bus_dropped": st.bus_dropped,
+            "lookahead_s": st.lookahead_s, "guaranteed_obstacle_mps": st.guaranteed_obstacle_mps}
 
 
 def _fmt(x, spec: str, none: str = "-") -> str:
@@ -31,7 +32,7 @@ def status_table(swarm: str, statuses: dict, now_s: float | None = None):
     t = Table(title=f"swarm {swarm}: {len(statuses)} vehicles", title_justify="left")
     for col in ("vehicle", "flavour", "mode", "armed", "state", "position ENU m", "height m",
                 "speed m/s", "heard", "link ages s", "setpoint age s", "saturation", "safety",
-                "status age s"):
+                "obstacle m/s", "status age s"):
         t.add_column(col, justify="right" if col not in ("flavour", "mode", "state") else "left")
     for vid, (st, heard_at) in sorted(statuses.items()):
         pos = ("-" if st.position_enu_m is None
@@ -41,7 +42,7 @@ def status_table(swarm: str, statuses: dict, now_s: float | None = None):
                   st.state, pos, _fmt(st.height_above_home_m, ".1f"), _fmt(st.speed_mps, ".2f"),
                   str(st.neighbours_heard), ages, _fmt(st.last_setpoint_age_s, ".2f"),
                   f"{st.saturation_fraction:.0%}", f"{st.safety_active_fraction:.0%}",
-                  f"{max(now_s - heard_at, 0.0):.1f}")
+                  _fmt(st.guaranteed_obstacle_mps, ".1f"), f"{max(now_s - heard_at, 0.0):.1f}")
     return t
 
 

@@ -11,6 +11,11 @@ gets a side-step of alpha (t - L)^2 / 2 after a lag L, so delta_o is kept while
 
     alpha (R / w - L)^2 / 2 >= D_o,   i.e.   w <= R / (L + sqrt(2 D_o / alpha)).   (G)
 
+Against linear drag c = D / m (1/s; PX4 SIH's SIH_KDV makes it 1/s) a push at alpha from
+rest gets x(t) = alpha (c t - 1 + exp(-c t)) / c^2 (-> alpha t^2 / 2 as c -> 0), so
+
+    w <= R / (L + t*),   x(t*) = D_o.                                                 (G')
+
 Pure functions over numpy arrays, no I/O.
 """
 from __future__ import annotations
@@ -20,17 +25,34 @@ import math
 import numpy as np
 
 
+def side_step_m(alpha_mps2: float, t_s: float, drag_per_s: float = 0.0) -> float:
+    """How far a push at ``alpha_mps2`` from rest moves a vehicle in ``t_s`` against
+    linear drag ``drag_per_s`` (c = D / m)."""
+    ct = drag_per_s * t_s
+    if ct < 1e-4:
+        return 0.5 * alpha_mps2 * t_s * t_s
+    return alpha_mps2 * (ct - 1.0 + math.exp(-ct)) / (drag_per_s * drag_per_s)
+
+
 def guaranteed_obstacle_speed_mps(detection_range_m: float, clearance_m: float,
-                                  alpha_mps2: float, lag_s: float) -> float:
-    """(G): the fastest head-on obstacle a vehicle keeps ``clearance_m`` (D_o) from when
-    it detects it at ``detection_range_m`` (R), side-steps at ``alpha_mps2`` and starts
-    ``lag_s`` (L: actuation lag + latency, the barriers' lookahead) late."""
+                                  alpha_mps2: float, lag_s: float,
+                                  drag_per_s: float = 0.0) -> float:
+    """(G'): the fastest head-on obstacle a vehicle keeps ``clearance_m`` (D_o) from when
+    it detects it at ``detection_range_m`` (R), side-steps at ``alpha_mps2`` against
+    linear drag ``drag_per_s`` and starts ``lag_s`` (L: actuation lag + latency, the
+    barriers' lookahead) late. Without drag it is (G)."""
     if not (alpha_mps2 > 0.0 and clearance_m > 0.0 and detection_range_m > 0.0):
         return 0.0
     if not math.isfinite(detection_range_m):
         return math.inf
-    return float(detection_range_m / (max(lag_s, 0.0) + math.sqrt(2.0 * clearance_m
-                                                                    / alpha_mps2)))
+    lo, hi = 0.0, math.sqrt(2.0 * clearance_m / alpha_mps2)
+    while side_step_m(alpha_mps2, hi, drag_per_s) < clearance_m:
+        lo, hi = hi, 2.0 * hi
+    for _ in range(60):             # x(t) is increasing: bisect for x(t*) = D_o
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if side_step_m(alpha_mps2, mid, drag_per_s) < clearance_m \
+            else (lo, mid)
+    return float(detection_range_m / (max(lag_s, 0.0) + hi))
 
 
 def first_order_lag_s(dt_s: float, commanded, measured, min_rate: float = 0.05):
@@ -55,4 +77,4 @@ def first_order_lag_s(dt_s: float, commanded, measured, min_rate: float = 0.05):
     return (tau if math.isfinite(tau) and tau > 0.0 else None), n
 
 
-__all__ = ["first_order_lag_s", "guaranteed_obstacle_speed_mps"]
+__all__ = ["first_order_lag_s", "guaranteed_obstacle_speed_mps", "side_step_m"]

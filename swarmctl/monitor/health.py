@@ -45,6 +45,9 @@ class VehicleSample:
     ok: bool = True                     # lifecycle not failed / link lost / on hold
     on_hold: bool = False               # in the autopilot's position hold (phase hold)
     height_above_home_m: float | None = None   # the autopilot's; None: not known
+    # the head-on obstacle speed its agent guarantees delta_o against with the actuation it
+    # identified (status guaranteed_obstacle_mps); None: unknown (the config's envelope)
+    guaranteed_obstacle_mps: float | None = None
 
 
 @dataclass(frozen=True)
@@ -137,6 +140,10 @@ class HealthLine:
     # progress, the centroid's tracking error, level flight's altitude error); None: none
     mission: dict | None = None
     max_link_comm_m: float | None = None   # that link's Delta_ij (None: Limits.comm_radius_m)
+    # the obstacle closing on a vehicle by most beyond what that vehicle guarantees (its
+    # agent's guaranteed_obstacle_mps, else the envelope): (vehicle, obstacle, closing
+    # m/s, guaranteed m/s); None: none closes faster than guaranteed
+    closing_over: tuple | None = None
 
 
 def health_line(t_s: float, vehicles: list[VehicleSample], obstacles: list[ObstacleSample],
@@ -180,7 +187,9 @@ def health_line(t_s: float, vehicles: list[VehicleSample], obstacles: list[Obsta
             max_link_m, max_link = float(d[m]), (ids[i[m]], ids[j[m]])
             max_link_comm = float(comm[m]) if mixed else None
             lost = [(ids[i[m]], ids[j[m]]) for m in lk if d[m] >= comm[m]]
-    min_obs_m = min_obs = closing_max = closing = None
+    min_obs_m = min_obs = closing_max = closing = over = None
+    guaranteed = np.array([lim.envelope_mps if s.guaranteed_obstacle_mps is None
+                           else s.guaranteed_obstacle_mps for s in vs], float)
     for o in obstacles:
         if n == 0:
             break
@@ -198,6 +207,10 @@ def health_line(t_s: float, vehicles: list[VehicleSample], obstacles: list[Obsta
             a = int(np.argmax(rate))
             if closing_max is None or rate[a] > closing_max:
                 closing_max, closing = float(rate[a]), (ids[a], o.obstacle_id)
+            excess = rate - guaranteed
+            a = int(np.argmax(excess))
+            if excess[a] > 0.0 and (over is None or excess[a] > over[2] - over[3]):
+                over = (ids[a], o.obstacle_id, float(rate[a]), float(guaranteed[a]))
     heights = [(s.height_above_home_m, s.vehicle_id) for s in vs
                if s.height_above_home_m is not None]
     low_m, low = min(heights) if heights else (None, None)
@@ -205,7 +218,7 @@ def health_line(t_s: float, vehicles: list[VehicleSample], obstacles: list[Obsta
                       min_pair_m, min_pair,
                       min_obs_m, min_obs, max_link_m, max_link, tuple(lost), closing_max, closing,
                       int(edges.sum()), tuple(s.vehicle_id for s in vs if s.on_hold), low_m, low,
-                      max_link_comm_m=max_link_comm)
+                      max_link_comm_m=max_link_comm, closing_over=over)
 
 
 def _heard_pairs(vs: list[VehicleSample], i: np.ndarray, j: np.ndarray) -> np.ndarray:
@@ -269,11 +282,11 @@ def alerts(line: HealthLine, lim: Limits) -> tuple[Alert, ...]:
         out.append(Alert(f"lost:{a}-{b}", f"initial link {a}-{b} lost (>= Delta)"))
     if line.lambda2 is not None and line.lambda2 <= 1e-9 and line.vehicles_total > 1:
         out.append(Alert("lambda2", "heard graph disconnected (lambda2 = 0)"))
-    if line.max_closing_mps is not None and line.max_closing_mps > lim.envelope_mps:
-        a, o = line.max_closing
+    if line.closing_over is not None:
+        a, o, rate, limit = line.closing_over
         out.append(Alert(f"closing:{o}", f"obstacle {o} closes on vehicle {a} at "
-                                         f"{line.max_closing_mps:.1f} m/s > envelope "
-                                         f"{lim.envelope_mps:g} m/s"))
+                                         f"{rate:.1f} m/s > the {limit:.1f} m/s it guarantees "
+                                         f"delta_o against"))
     return tuple(out)
 
 

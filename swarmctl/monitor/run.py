@@ -110,7 +110,14 @@ def _agent_sample(agent) -> VehicleSample | None:
     return VehicleSample(agent.vehicle_id, tuple(st.p_enu_m), tuple(v), heard,
                          phase not in ("failed", "link_lost", "hold"), phase == "hold",
                          None if st.rel_alt_m is None or phase not in FLOOR_PHASES
-                         else float(st.rel_alt_m))
+                         else float(st.rel_alt_m), _guaranteed(agent))
+
+
+def _guaranteed(agent) -> float | None:
+    """The obstacle speed the agent guarantees, once it flies its own setpoints."""
+    if getattr(agent, "actuation", None) is None or agent.controller is None:
+        return None
+    return agent.controller.guaranteed_obstacle_mps
 
 
 def _agent_mission(agents, vehicles):

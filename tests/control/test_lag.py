@@ -17,25 +17,28 @@ RANGE = 50.0
 ALPHA = 0.7 * float(envelope_accel_mps2(MASS, T_MIN, T_MAX, TILT)[0])
 
 
-def closest_head_on(w_mps, tau_s, dead_s, look_s, dt=0.02, sub=10):
-    """Closest approach of a point obstacle closing head-on at ``w_mps`` on a vehicle at
-    rest whose acceleration lags the filter's by ``tau_s`` (first order) after ``dead_s``."""
+def closest_head_on(w_mps, tau_s, dead_s, look_s, dt=0.02, sub=10, drag_per_s=0.0,
+                    miss_m=0.0):
+    """Closest approach of a point obstacle closing head-on at ``w_mps`` (``miss_m`` to
+    the side) on a vehicle at rest whose acceleration lags the filter's by ``tau_s`` (first
+    order) after ``dead_s``, against linear drag ``drag_per_s`` the filter knows of."""
     sp = SafetyParams(comm_limit_m=49.6, separation_m=5.4, obstacle_clearance_m=D_O,
                       lookahead_s=look_s, obstacle_range_m=RANGE, hear_range_m=50.0)
     p, v, a = np.zeros(3), np.zeros(3), np.zeros(3)
-    po, vo = np.array([RANGE + 5.0, 0.0, 0.0]), np.array([-w_mps, 0.0, 0.0])
+    po, vo = np.array([RANGE + 5.0, miss_m, 0.0]), np.array([-w_mps, 0.0, 0.0])
+    drag = np.full(3, drag_per_s * MASS)
     queue, best, h = [], math.inf, dt / sub
     none = np.zeros(0, int)
     while po[0] > -20.0:
         r = safety_filter(p[None], v[None], np.zeros((1, 3)), none, none, np.zeros(0, bool),
-                          po[None], vo[None], np.array([np.nan]), MASS, np.zeros(3), T_MIN,
+                          po[None], vo[None], np.array([np.nan]), MASS, drag, T_MIN,
                           T_MAX, TILT, sp)
         queue.append(r.u_n[0] / MASS)
         k = int(round(dead_s / dt))
         cmd = queue[-1 - k] if len(queue) > k else np.zeros(3)
         for _ in range(sub):
             a += (cmd - a) * h / tau_s
-            v += a * h
+            v += (a - drag_per_s * v) * h
             p += v * h
             po = po + vo * h
             best = min(best, float(np.linalg.norm(p - po)))
@@ -62,6 +65,13 @@ def test_the_guaranteed_speed_is_the_head_on_limit():
     assert guaranteed_obstacle_speed_mps(50.0, 5.4, 3.8, 0.1) > w
     assert guaranteed_obstacle_speed_mps(math.inf, 5.4, 3.8, 0.3) == math.inf
     assert guaranteed_obstacle_speed_mps(50.0, 5.4, 0.0, 0.3) == 0.0
+    # (G') against PX4 SIH's drag (1 N s/m on 1 kg): x(t*) = D_o, slower than without
+    c = 1.0
+    wd = guaranteed_obstacle_speed_mps(50.0, 5.4, 3.8, 0.3, c)
+    t_star = 50.0 / wd - 0.3
+    assert 3.8 * (c * t_star - 1 + math.exp(-c * t_star)) / c ** 2 == pytest.approx(5.4)
+    assert wd < w
+    assert guaranteed_obstacle_speed_mps(50.0, 5.4, 3.8, 0.3, 1e-9) == pytest.approx(w)
 
 
 @pytest.mark.parametrize("tau_s,dead_s", [(0.1, 0.04), (0.2, 0.1), (0.3, 0.1)])
@@ -84,3 +94,14 @@ def test_a_lookahead_without_the_lag_gives_the_margin_away():
     look = 0.3 + 0.1 + 0.02
     w = 0.95 * guaranteed_obstacle_speed_mps(RANGE, D_O, ALPHA, look)
     assert closest_head_on(w, 0.3, 0.1, 0.1) < D_O - 0.15 < closest_head_on(w, 0.3, 0.1, look)
+
+
+@pytest.mark.parametrize("drag_per_s,miss_m", [(0.65, 0.0), (1.0, 0.5)])
+def test_the_guaranteed_speed_holds_against_drag(drag_per_s, miss_m):
+    """(G') with the linear drag of ArduCopter SITL's copter (0.65 /s) and PX4 SIH's
+    (1 /s): an obstacle at the guaranteed speed, dead ahead or 0.5 m off, stays beyond
+    D_o - 0.1 m; without the drag counted, (G) promises 20-30 % more."""
+    look = 0.2 + 0.1 + 0.02
+    w = guaranteed_obstacle_speed_mps(RANGE, D_O, ALPHA, look, drag_per_s)
+    assert w < 0.85 * guaranteed_obstacle_speed_mps(RANGE, D_O, ALPHA, look)
+    assert closest_head_on(w, 0.2, 0.1, look, drag_per_s=drag_per_s, miss_m=miss_m) > D_O - 0.1

@@ -141,9 +141,23 @@ def test_alert_rules_fraction_and_envelope():
     line = mon.health_line(0.0, vs, obs, _lim())
     found = {a.key: a.text for a in mon.alerts(line, _lim())}
     assert "pair" in found and "margin 8%" in found["pair"]          # (5.4 - 5) / 5
-    assert "closing:f" in found and "32.0 m/s > envelope 30 m/s" in found["closing:f"]
-    assert "closing:f" not in {a.key for a in mon.alerts(line, _lim(envelope_mps=35.0))}
+    assert "closing:f" in found and "32.0 m/s > the 30.0 m/s it guarantees" in found["closing:f"]
+    assert "closing:f" not in {a.key for a in mon.alerts(mon.health_line(0.0, vs, obs, _lim(
+        envelope_mps=35.0)), _lim(envelope_mps=35.0))}
     assert "pair" not in {a.key for a in mon.alerts(line, _lim(alert_fraction=0.05))}
+
+
+def test_closing_alert_judges_each_vehicle_by_the_speed_its_agent_guarantees():
+    """A vehicle whose agent identified a slower actuation guarantees delta_o only up to its
+    own guaranteed_obstacle_mps: an obstacle closing at 25 m/s is an alert for it (20 m/s
+    guaranteed), not for one that guarantees 28 m/s, whatever the config's envelope."""
+    obs = [mon.ObstacleSample("f", (-30, 0, 0), (25, 0, 0))]
+    slow = [mon.VehicleSample(1, (0, 0, 0), guaranteed_obstacle_mps=20.0)]
+    fast = [mon.VehicleSample(1, (0, 0, 0), guaranteed_obstacle_mps=28.0)]
+    lim = _lim(envelope_mps=30.0)
+    found = {a.key: a.text for a in mon.alerts(mon.health_line(0.0, slow, obs, lim), lim)}
+    assert "25.0 m/s > the 20.0 m/s it guarantees" in found["closing:f"]
+    assert "closing:f" not in {a.key for a in mon.alerts(mon.health_line(0.0, fast, obs, lim), lim)}
 
 
 def test_health_line_reports_the_lowest_height_and_alerts_near_the_floor():

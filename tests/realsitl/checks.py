@@ -19,6 +19,13 @@ def formation_within_1m(rec):
     assert all(abs(d - D_IJ_M) <= 1.0 for d in pairs.values()), pairs
 
 
+def guarantees_20mps(rec):
+    """Each agent, from the lag, thrust and drag it identified, guarantees delta_o
+    against head-on obstacles of at least 20 m/s (the speed flown next)."""
+    g = _step(rec, "formation", rec.guaranteed_mps)
+    assert len(g) == 3 and all(x is not None and x >= 20.0 for x in g.values()), g
+
+
 def obstacle_keeps_delta_o(rec):
     """A head-on operator point obstacle at 20 m/s stays farther than delta_o = 5 m from
     every vehicle (the autopilots' positions against the path the agents evaluated)."""
@@ -64,5 +71,5 @@ def stop_lands_everyone_apart(rec):
     assert all(abs(h) < 0.5 for h in st["rel_alt_m"].values()), st
 
 
-ALL = [formation_within_1m, obstacle_keeps_delta_o, breach_hold_keeps_avoiding,
+ALL = [formation_within_1m, guarantees_20mps, obstacle_keeps_delta_o, breach_hold_keeps_avoiding,
        breach_logged_with_margin, hold_stays_put, goto_arrives, stop_lands_everyone_apart]

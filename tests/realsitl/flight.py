@@ -5,9 +5,10 @@ breach-induced hold and a second obstacle 20 s into it, the operator's hold, a
 (:class:`harness.Truth`), never from the agents."""
 from __future__ import annotations
 
+import json
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import yaml
 
@@ -26,6 +27,7 @@ class FlightRecord:
     """What one reference flight measured, step by step; ``errors[step]`` says why a
     step could not be flown (the later steps then have no record)."""
     formation_pairs_m: dict | None = None
+    guaranteed_mps: dict | None = None      # vehicle -> its agent's guaranteed_obstacle_mps
     obstacle: dict | None = None           # vehicle -> closest approach (m) by the truth
     breach_hold: dict | None = None        # the vehicle put on hold by a breach
     hold_obstacle_m: float | None = None   # the second obstacle's closest approach to it
@@ -36,12 +38,19 @@ class FlightRecord:
     logs: dict = field(default_factory=dict)
 
 
-def reference_config(src, dest, **mission) -> None:
-    """configs/paper-6dof.yaml without its scenario obstacles (the operator adds them)."""
+def reference_config(src, dest, airframe: str | None = None, brake_fraction: float | None = None,
+                     **mission) -> None:
+    """configs/paper-6dof.yaml without its scenario obstacles (the operator adds them),
+    with the airframe preset of the vehicle flown (its mass, thrust and drag: what the
+    barriers plan with) and the safety layer's braking share."""
     cfg = yaml.safe_load(open(src))
     cfg.pop("obstacles", None)
     cfg.pop("cases", None)
     cfg.pop("default_case", None)
+    if airframe is not None:
+        cfg["airframe"] = airframe
+    if brake_fraction is not None:
+        cfg["controller"].setdefault("safety", {})["brake_fraction"] = brake_fraction
     cfg.setdefault("mission", {}).update(mission)
     with open(dest, "w") as f:
         yaml.safe_dump(cfg, f)
@@ -62,7 +71,7 @@ def _speeds_below(swarm: Swarm, v_mps: float) -> bool:
 def wait_formation(swarm: Swarm, tol_m: float, timeout_s: float) -> dict:
     def settled():
         d = swarm.truth.pair_distances()
-        if d and all(abs(x - D_IJ_M) <= tol_m for x in d.values()) and _speeds_below(swarm, 0.5):
+        if d and all(abs(x - D_IJ_M) <= tol_m for x in d.values()) and _speeds_below(swarm, 1.0):
             return d
         return None
     return swarm.wait("the 40 m formation by the autopilots' positions", settled, timeout_s)
@@ -124,13 +133,19 @@ def fly(swarm: Swarm, rec: FlightRecord) -> FlightRecord:
     finally:
         swarm.stop()
         rec.logs = {v: swarm.agent_log(v) for v in swarm.agents}
+        (swarm.workdir / "record.json").write_text(json.dumps(
+            {k: v for k, v in asdict(rec).items() if k != "logs"}, indent=1, default=str))
     return rec
 
 
 def _formation(swarm: Swarm, rec: FlightRecord) -> None:
-    wait_formation(swarm, 1.0, 300.0)
+    wait_formation(swarm, 1.0, 240.0)
     time.sleep(3.0)
     rec.formation_pairs_m = swarm.truth.pair_distances()
+    r = swarm.operator("status", "--json")
+    assert r.returncode == 0, r.stdout + r.stderr
+    rows = [json.loads(line) for line in r.stdout.splitlines() if line.startswith("{")]
+    rec.guaranteed_mps = {row["vehicle"]: row.get("guaranteed_obstacle_mps") for row in rows}
 
 
 def _obstacle(swarm: Swarm, rec: FlightRecord) -> None:

@@ -211,7 +211,30 @@ class Swarm:
         self._logs: dict[int, object] = {}
 
     # --- lifecycle ------------------------------------------------------------------------
+    def fixed_ports_busy(self) -> list:
+        """The fixed ports of this flavour's SITL that something already holds (another
+        swarm of real autopilots on this machine)."""
+        if self.flavour == "px4":
+            udp = [14550] + [18570 + i for i in range(self.n)] + [14580 + i for i in range(self.n)]
+            tcp = []
+        else:
+            udp = [14550 + i for i in range(self.n)]
+            tcp = [5760 + 10 * i for i in range(self.n)]
+        busy = []
+        for kind, ports in ((socket.SOCK_DGRAM, udp), (socket.SOCK_STREAM, tcp)):
+            for port in ports:
+                with socket.socket(socket.AF_INET, kind) as s:
+                    try:
+                        s.bind(("0.0.0.0", port))
+                    except OSError:
+                        busy.append(port)
+        return busy
+
     def start_autopilots(self) -> None:
+        busy = self.fixed_ports_busy()
+        if busy:
+            raise RuntimeError(f"ports {busy} are taken: another swarm of real autopilots runs "
+                               f"on this machine (one at a time)")
         self.workdir.mkdir(parents=True, exist_ok=True)
         env = dict(os.environ)
         if self.extra_parm:

@@ -11,11 +11,17 @@ HOME_ALT_M = 458.0        # the formation's z = 0 is 30 m above every home
 HOMES_EN_M = [(-40.0, -30.0), (-15.0, -40.0), (0.0, -40.0)]   # below start_enu_m
 
 
+# the agents' model of the vehicle flown (docs/attach.md "Name the airframe")
+AIRFRAME = {"px4": "px4-sih", "ardupilot": "arducopter-sitl"}
+BRAKE_FRACTION = 0.85
+
+
 def flown(flavour: str, workdir: Path, speed: float = 1.0, extra_parm: str | None = None,
           **mission) -> FlightRecord:
     cfg = workdir / "swarm.yaml"
     workdir.mkdir(parents=True, exist_ok=True)
-    reference_config(REPO / "configs" / "paper-6dof.yaml", cfg, **mission)
+    reference_config(REPO / "configs" / "paper-6dof.yaml", cfg, AIRFRAME[flavour],
+                     BRAKE_FRACTION, **mission)
     swarm = Swarm(flavour, workdir, cfg, HOMES_EN_M, ORIGIN, HOME_ALT_M, speed=speed,
                   extra_parm=extra_parm)
     return fly(swarm, FlightRecord())
