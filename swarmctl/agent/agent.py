@@ -33,8 +33,8 @@ from ..link.vehicle import DEFAULT_STREAMS_HZ, VehicleLink
 from ..signing_key import load_key
 from .controller import AgentController, AgentSetpoint, HeardNeighbour, HeardObstacle
 from .fleet import StepRequest
-from . import ground, join, publishing
-from .handover import hold_setpoint, invariant_breaches
+from . import ground, hold, join, publishing
+from .handover import Breach, hold_setpoint, invariant_breaches, step_due
 from .hover import HoverThrottle
 from .lifecycle import Event, FaultPolicy, Phase, next_phase
 from .rejoin import RejoinTracker
@@ -74,6 +74,8 @@ class Agent:
         self.bus: NeighbourBus | None = None
         self.t_formation_s: float | None = None
         self.engaged = False                # the controller is streaming setpoints
+        self.hold_by_agent = False          # the hold is the agent's own (agent/hold.py)
+        self.hold_point_enu_m: np.ndarray | None = None    # where the agent's last hold began
         self._done = False                  # the flight ended: background loops stop
         self._wake = asyncio.Event()
         # Extension points (operator commands, swarmctl/agent/commands.py):
@@ -122,6 +124,8 @@ class Agent:
         before = self.phase
         self.phase = next_phase(self.phase, event, self.policy)
         if self.phase != before:
+            if self.phase == Phase.HOLD:
+                self.hold_by_agent = hold.flown_by_agent(event)
             self._log("lifecycle", f"{before.value} -> {self.phase.value} ({event.value})")
             self._wake.set()
         return self.phase
@@ -220,9 +224,8 @@ class Agent:
                 await ground.wait_neighbours(self, stop)
             elif phase == Phase.FORMATION:
                 await self._formation(stop)
-            elif phase == Phase.HOLD:
-                await self._safe(link.hold(), "hold")
-                await self._idle(stop, {Phase.HOLD})
+            elif phase == Phase.HOLD:     # the agent's hold, else the autopilot's (agent/hold.py)
+                await hold.run(self, stop)
             elif phase == Phase.LAND:
                 await self._safe(link.land(), "land")
                 await self._idle(stop, {Phase.LAND})
@@ -280,12 +283,14 @@ class Agent:
         link = self.link
         t_go = self._vehicle_time() + self.cfg.mission.engage_delay_s
         try:
-            await link.enter_attitude_mode()
+            if link.state.mode not in link.flavour.attitude_modes:   # (not from its own hold)
+                await link.enter_attitude_mode()
             self._ensure_hover()
             first = await self._hover_until(stop, t_go)
         except VehicleLinkError as exc:
             self._log("command_failed", f"attitude mode: {exc}")
             self.fire(Event.CMD_HOLD)
+            self.hold_by_agent = False     # it cannot fly the vehicle: the autopilot's hold
             return
         r = link.state.r_enu_flu
         self.controller.reset(heading_enu_rad(r, default=None))
@@ -325,14 +330,9 @@ class Agent:
                 continue
             st, seq = got
             t = st.time_boot_ms / 1000.0
-            # A sample a quarter period early still counts: time_boot_ms is whole
-            # milliseconds and autopilots' stream periods jitter (PX4 at "50 Hz" is
-            # 19-21 ms apart); a strict comparison skips such samples and halves the
-            # rate (in lockstep, every skipped step also stalls the frame). Telemetry
-            # faster than the control rate is still thinned to rate_hz.
-            if next_t is not None and t < next_t - 0.25 * dt:
+            due, next_t = step_due(t, next_t, dt)     # (a quarter period early counts)
+            if not due:
                 continue
-            next_t = t + dt if next_t is None or t > next_t + dt else next_t + dt
             if self.options.bus_sync_s > 0.0:
                 await self.bus.wait_for_frame(t, dt, self.options.bus_sync_s)
             rx_s = self.link.position_rx_perf_s
@@ -409,7 +409,9 @@ class Agent:
     def _hover_sent(self, throttle: float, st) -> None:
         self._hover.sent(throttle, 1.0 if st.r_enu_flu is None else float(st.r_enu_flu[2, 2]))
 
-    async def _control_tick(self, st, t_s: float, dt_s: float) -> None:
+    def heard_inputs(self, st, t_s: float) -> tuple[list, list]:
+        """The neighbours heard and the obstacles (heard + the operator's) for the step on
+        the sample ``st`` at vehicle time ``t_s`` (the tick hooks run first)."""
         self.bus.process()
         nbs = [HeardNeighbour(vid, s.position_enu_m, s.velocity_enu_mps, s.sliding_s)
                for vid, s in self.bus.latest_states()]
@@ -419,6 +421,10 @@ class Agent:
             hook(self, t_s)
         if self.extra_obstacles is not None:
             obs = obs + list(self.extra_obstacles(self, t_s, st.p_enu_m))
+        return nbs, obs
+
+    async def _control_tick(self, st, t_s: float, dt_s: float) -> None:
+        nbs, obs = self.heard_inputs(st, t_s)
         before = self.rejoin.lost_ids
         lost, lost_p = self.rejoin.update(st.p_enu_m, {nb.vehicle_id: nb.p_enu_m for nb in nbs})
         if lost != before:
@@ -454,12 +460,16 @@ class Agent:
             return math.nan
         return float(st.p_enu_m[2]) - st.rel_alt_m + self.cfg.mission.min_height_m
 
-    def _check_invariants(self, p, nbs, obs, floor_margin_m: float = math.inf) -> None:
+    def invariant_breaches(self, p, nbs, obs, floor_margin_m: float = math.inf) -> list[Breach]:
+        """What of delta, delta_o and the floor is broken at ``p`` (agent/handover.py)."""
         geo = self.cfg.geometry
-        for text in invariant_breaches(self.vehicle_id, p, nbs, obs, geo.min_separation_m,
-                                       geo.obstacle_min_separation_m, floor_margin_m,
-                                       self.cfg.mission.min_height_m):
-            self._breach(text)
+        return invariant_breaches(self.vehicle_id, p, nbs, obs, geo.min_separation_m,
+                                  geo.obstacle_min_separation_m, floor_margin_m,
+                                  self.cfg.mission.min_height_m)
+
+    def _check_invariants(self, p, nbs, obs, floor_margin_m: float = math.inf) -> None:
+        for b in self.invariant_breaches(p, nbs, obs, floor_margin_m):
+            self._breach(b.text)
 
     def _breach(self, text: str) -> None:
         self._log("invariant_breach", text)

@@ -14,13 +14,14 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..config import ScenarioCfg
+from ..control.hold import HOLD_GAINS, hold_input_n
 from ..control.position import control_step
 from ..control.reference import MissionParams, moving_frame_step
 from ..control.rejoin import rejoin_force, rejoin_stop_m
 from ..control.safety import safety_filter
 from ..control.thrust import setpoint_from_force_one
 from ..frames import euler_zyx_to_rot
-from ..domain.model import build_model
+from ..domain.model import build_model, safety_params
 from ..domain.mission import plan as mission_plan
 
 
@@ -212,6 +213,55 @@ class AgentController:
         """Vehicle time at which the mission clock read 0 (None: no step on vehicle time yet):
         mission time = vehicle time - this."""
         return self._t0_s
+
+    @property
+    def hold_safety(self):
+        """The safety layer's parameters on hold (paper-mapping item 29): the formation's,
+        and with the paper's law alone (``controller.safety.mode: paper``) the same
+        barriers as in the default mode: a held vehicle avoids in either mode. Level
+        flight keeps its obstacle barriers in the plane, as in formation."""
+        got = getattr(self, "_hold_safety", None)
+        if got is None:
+            base = self._model.safety
+            if base is None:
+                env = self._model.envelope
+                base = safety_params(self.cfg, self._model.airframe.mass_kg, env, mode="cbf")[0]
+            if self.mission_params.level:
+                base = replace(base, horizontal_obstacles=True)
+            got = self._hold_safety = base
+        return got
+
+    def hold_step(self, p_enu_m, v_enu_mps, p_hold_enu_m, yaw_enu_rad: float,
+                  neighbours: list[HeardNeighbour], obstacles: list[HeardObstacle],
+                  floor_z_m: float = float("nan")) -> AgentSetpoint:
+        """One step of the hold (docs/paper-mapping.md item 29): (H1) toward
+        ``p_hold_enu_m`` through the safety layer (H2), with separation rows to the
+        heard ``neighbours`` (no connectivity rows), the ``obstacles`` and the floor
+        ``floor_z_m`` (swarm frame, NaN: none); then saturation and (27) at the fixed
+        heading ``yaw_enu_rad``. ``s_mps`` is 0: a held vehicle flies no sliding surface."""
+        k, m = len(neighbours), len(obstacles)
+        p, v = np.empty((k + 1, 3)), np.zeros((k + 1, 3))
+        p[0], v[0] = p_enu_m, v_enu_mps
+        for row, nb in enumerate(neighbours, 1):
+            p[row], v[row] = nb.p_enu_m, nb.v_enu_mps
+        obs_p, obs_v = np.empty((m, 3)), np.empty((m, 3))
+        for row, o in enumerate(obstacles):
+            obs_p[row], obs_v[row] = o.p_enu_m, o.v_enu_mps
+        pairs_i, pairs_j, drag = self._fixed_arrays(k)
+        _, _, comm, brake = self.neighbour_terms(tuple(nb.vehicle_id for nb in neighbours))
+        u = np.zeros((k + 1, 3))
+        u[0] = hold_input_n(p[0], v[0], p_hold_enu_m, self.mass_kg, self.drag_nspm, HOLD_GAINS)
+        floor = np.full(k + 1, np.nan)
+        floor[0] = floor_z_m
+        safe = safety_filter(p, v, u, pairs_i, pairs_j, np.zeros(k, np.bool_), obs_p, obs_v,
+                             floor, self.mass_kg, drag, *self._envelope, self.hold_safety,
+                             n_solve=1, brake_mps2=brake, comm_radius_m=comm)
+        u_sat, thrust, euler, sat_t, sat_a = setpoint_from_force_one(
+            safe.u_n[0], self.mass_kg, float(yaw_enu_rad), self._limits)
+        return AgentSetpoint(u_sat, np.zeros(3), thrust, euler, euler_zyx_to_rot(euler), sat_t,
+                             sat_a, (), tuple(o.obstacle_id for o in obstacles),
+                             bool(safe.active[0]), int(safe.infeasible[0]),
+                             float(safe.floor_margin_m[0]))
 
     def _safety_for(self, ref):
         """The safety layer's parameters for this step: level flight (a reference in force

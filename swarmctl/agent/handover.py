@@ -4,6 +4,7 @@ hears. No I/O."""
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -27,21 +28,56 @@ def hold_setpoint(p_enu_m, v_enu_mps, p_hold_enu_m, mass_kg: float, yaw_rad: flo
     return u + np.array([0.0, 0.0, mass_kg * G_MPS2]), euler
 
 
+@dataclass(frozen=True)
+class Breach:
+    """One invariant broken: what (``kind`` "pair", "obstacle" or "floor" and the other's
+    id), the distance or height (m), the limit it is at or within (m) and by how much."""
+    kind: str
+    other: str
+    value_m: float
+    limit_m: float
+
+    @property
+    def by_m(self) -> float:
+        return self.limit_m - self.value_m
+
+    @property
+    def text(self) -> str:
+        """e.g. ``obstacle op1 at 4.62 m <= delta_o 5.00 m (by 0.38 m)``."""
+        by = f"(by {self.by_m:.2f} m)"
+        if self.kind == "floor":
+            return (f"floor: {self.value_m:.2f} m above home <= min_height_m "
+                    f"{self.limit_m:.2f} m {by}")
+        limit = "delta" if self.kind == "pair" else "delta_o"
+        return f"{self.kind} {self.other} at {self.value_m:.2f} m <= {limit} {self.limit_m:.2f} m {by}"
+
+
 def invariant_breaches(own_id: int, p_enu_m, neighbours, obstacles, delta_m: float,
-                       delta_o_m: float, floor_margin_m: float, min_height_m: float) -> list[str]:
+                       delta_o_m: float, floor_margin_m: float, min_height_m: float) -> list[Breach]:
     """What of Theorem 1 (2)/(3) and the floor this vehicle sees broken: a pair at or
-    within delta, an obstacle at or within delta_o, reaching the floor (one line each)."""
+    within delta, an obstacle at or within delta_o, reaching the floor (one each)."""
     out = []
     p_enu_m = tuple(float(x) for x in p_enu_m)    # math.dist on tuples, not array items
     if floor_margin_m <= 0.0:
-        out.append(f"{floor_margin_m + min_height_m:.2f} m above home, "
-                   f"at or below min_height_m = {min_height_m} m")
+        out.append(Breach("floor", "", floor_margin_m + min_height_m, float(min_height_m)))
     for nb in neighbours:
         d = math.dist(nb.p_enu_m, p_enu_m)
         if d <= delta_m:
-            out.append(f"pair {own_id}-{nb.vehicle_id} at {d:.2f} m <= delta")
+            out.append(Breach("pair", f"{own_id}-{nb.vehicle_id}", d, float(delta_m)))
     for o in obstacles:
         d = math.dist(o.p_enu_m, p_enu_m)
         if d <= delta_o_m:
-            out.append(f"obstacle {o.obstacle_id} at {d:.2f} m <= delta_o")
+            out.append(Breach("obstacle", str(o.obstacle_id), d, float(delta_o_m)))
     return out
+
+
+def step_due(t_s: float, next_t_s: float | None, dt_s: float) -> tuple[bool, float | None]:
+    """Whether the sample at vehicle time ``t_s`` gets a control step, and the next step's
+    time. A sample a quarter period early still counts: time_boot_ms is whole
+    milliseconds and autopilots' stream periods jitter (PX4 at "50 Hz" is 19-21 ms
+    apart); a strict comparison skips such samples and halves the rate (in lockstep,
+    every skipped step also stalls the frame). Telemetry faster than the control rate
+    is still thinned to 1/dt_s."""
+    if next_t_s is not None and t_s < next_t_s - 0.25 * dt_s:
+        return False, next_t_s
+    return True, (t_s + dt_s if next_t_s is None or t_s > next_t_s + dt_s else next_t_s + dt_s)

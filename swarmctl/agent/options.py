@@ -30,6 +30,8 @@ class AgentStats:
     saturated_steps: int = 0
     safety_active_steps: int = 0                    # steps the safety layer changed u
     setpoints_sent: int = 0
+    hold_steps: int = 0                             # setpoints of the agent's own hold
+    hold_safety_active_steps: int = 0               # of those, the safety layer changed u
     last_setpoint_wall_s: float | None = None
     hover_estimate: float | None = None             # in-flight hover throttle (agent/hover.py)
     latency_s: list = field(default_factory=list)   # state received -> setpoint sent (wall)

@@ -123,14 +123,15 @@ def build_model(cfg: ScenarioCfg, ground_z_m=None) -> SwarmModel:
                       brake, floor, radii)
 
 
-def safety_params(cfg: ScenarioCfg, mass_kg, envelope: ThrustLimits):
+def safety_params(cfg: ScenarioCfg, mass_kg, envelope: ThrustLimits, mode: str | None = None):
     """The barrier radii of the safety layer (None when ``controller.safety.mode`` is paper)
-    and the braking accelerations it assumes, from the config and the airframes."""
+    and the braking accelerations it assumes, from the config and the airframes.
+    ``mode``: instead of the config's (the hold's layer is "cbf" in either mode)."""
     geo, sc = cfg.geometry, cfg.controller.safety
     omni, up = envelope_accel_mps2(mass_kg, envelope.thrust_min_n, envelope.thrust_max_n,
                                    envelope.tilt_max_rad)
     brake = (sc.brake_fraction * omni, sc.brake_fraction * up)
-    if sc.mode == "paper":
+    if (sc.mode if mode is None else mode) == "paper":
         return None, brake
     return SafetyParams(
         comm_limit_m=geo.comm_radius_m - geo.eps_m - sc.margin_m,

@@ -3,7 +3,8 @@
 Facts: at the hold point and at rest the hold asks for exactly m g, level, at the
 given heading; displaced, it pushes back toward the point (a restoring horizontal
 force of kp m per metre, through a tilt toward it); and the breach lines name what
-Theorem 1 (2)/(3) or the floor forbids, at or inside the bound (equality breaches).
+Theorem 1 (2)/(3) or the floor forbids, at or inside the bound (equality breaches),
+with the distance, the bound and by how much.
 """
 from types import SimpleNamespace as NS
 
@@ -39,6 +40,17 @@ def test_breaches_at_or_inside_the_bounds_only():
     nbs = [NS(vehicle_id=2, p_enu_m=(5.0, 0, 0)), NS(vehicle_id=3, p_enu_m=(5.01, 0, 0))]
     obs = [NS(obstacle_id="o1", p_enu_m=(0, 4.0, 0))]
     out = invariant_breaches(1, (0, 0, 0), nbs, obs, 5.0, 4.0, 0.5, 2.0)
-    assert out == ["pair 1-2 at 5.00 m <= delta", "obstacle o1 at 4.00 m <= delta_o"]
-    assert invariant_breaches(1, (0, 0, 0), [], [], 5.0, 4.0, 0.0, 2.0) == [
-        "2.00 m above home, at or below min_height_m = 2.0 m"]
+    assert [b.text for b in out] == ["pair 1-2 at 5.00 m <= delta 5.00 m (by 0.00 m)",
+                                     "obstacle o1 at 4.00 m <= delta_o 4.00 m (by 0.00 m)"]
+    floor = invariant_breaches(1, (0, 0, 0), [], [], 5.0, 4.0, -0.3, 2.0)
+    assert [b.text for b in floor] == [
+        "floor: 1.70 m above home <= min_height_m 2.00 m (by 0.30 m)"]
+
+
+def test_a_breach_names_what_by_how_much():
+    """The brief's line: an obstacle 4.62 m away with delta_o = 5 m is 0.38 m inside."""
+    (b,) = invariant_breaches(1, (0, 0, 0), [], [NS(obstacle_id="op1", p_enu_m=(4.62, 0, 0))],
+                              5.0, 5.0, 10.0, 2.0)
+    assert (b.kind, b.other, b.value_m, b.limit_m) == ("obstacle", "op1", 4.62, 5.0)
+    assert b.by_m == pytest.approx(0.38)
+    assert b.text == "obstacle op1 at 4.62 m <= delta_o 5.00 m (by 0.38 m)"

@@ -1,0 +1,80 @@
+"""The hold law (H1) and the hold step through the safety layer (H2)
+(control/hold.py, AgentController.hold_step; docs/paper-mapping.md item 29).
+
+Facts: at the hold point and at rest (H1) asks for nothing; near it, it is the PD law
+-kp e - kd v; far from it the vehicle is sent back no faster than v_max; u_nom
+compensates the drag. Through the safety layer: with nothing heard the hold step is
+(H1) saturated, at the hold heading; an obstacle closing head-on makes the layer
+change u (away from it), a neighbour inside D_s pushes the vehicle away from it, and
+no connectivity row pulls it toward a far initial neighbour; in the paper's mode
+(no layer in formation) the hold still filters.
+"""
+import numpy as np
+import pytest
+
+from swarmctl import config
+from swarmctl.agent.controller import AgentController, HeardNeighbour, HeardObstacle
+from swarmctl.control.hold import HOLD_GAINS, HoldGains, hold_accel_mps2, hold_input_n
+from swarmctl.config import G_MPS2
+
+PAPER6 = "configs/paper-6dof.yaml"
+
+
+def test_at_the_point_at_rest_nothing_near_it_the_pd_law():
+    assert hold_accel_mps2([1, 2, 3], [0, 0, 0], [1, 2, 3]) == pytest.approx([0, 0, 0])
+    g = HOLD_GAINS
+    a = hold_accel_mps2([0.2, 0, -0.1], [0.1, 0, 0.3], [0, 0, 0])
+    assert a == pytest.approx([-g.kp_ps2 * 0.2 - g.kd_ps * 0.1, 0, g.kp_ps2 * 0.1 - g.kd_ps * 0.3])
+
+
+def test_far_off_it_returns_at_v_max_at_most():
+    g = HoldGains(kp_ps2=4.0, kd_ps=4.0, speed_max_mps=2.0)
+    # 10 m east, already flying back at 2 m/s: no more push toward the point
+    assert hold_accel_mps2([10, 0, 0], [-2, 0, 0], [0, 0, 0], g) == pytest.approx([0, 0, 0])
+    # at rest: the push is kd * v_max, not kp * 10 m
+    assert hold_accel_mps2([0, 10, 0], [0, 0, 0], [0, 0, 0], g) == pytest.approx([0, -8.0, 0])
+
+
+def test_u_nom_compensates_drag():
+    u = hold_input_n([0, 0, 0], [1, 0, 0], [0, 0, 0], 2.0, [0.5, 0.5, 0.5])
+    assert u == pytest.approx(2.0 * hold_accel_mps2([0, 0, 0], [1, 0, 0], [0, 0, 0]) + [0.5, 0, 0])
+
+
+@pytest.fixture(scope="module")
+def ctl():
+    cfg = config.load(PAPER6, overrides=["obstacles=[]"])
+    return AgentController(cfg, 1)
+
+
+def test_nothing_heard_is_the_hold_law_at_the_hold_heading(ctl):
+    sp = ctl.hold_step([0.3, 0, 0], [0, 0, 0], np.zeros(3), 0.7, [], [])
+    assert not sp.safety_active
+    assert sp.u_n == pytest.approx(hold_input_n([0.3, 0, 0], [0, 0, 0], np.zeros(3),
+                                                ctl.mass_kg, ctl.drag_nspm))
+    assert sp.euler_des_rad[2] == pytest.approx(0.7)
+    assert sp.s_mps == pytest.approx([0, 0, 0]) and sp.linked_ids == ()
+
+
+def test_a_head_on_obstacle_is_avoided(ctl):
+    ob = HeardObstacle("op1", (7.0, 0, 0), (-3.0, 0, 0))     # 7 m east, closing at 3 m/s
+    sp = ctl.hold_step([0, 0, 0], [0, 0, 0], np.zeros(3), 0.0, [], [ob])
+    assert sp.safety_active and np.linalg.norm(sp.u_n) > 0.1 * ctl.mass_kg * G_MPS2
+    assert sp.u_n[0] <= 1e-9             # never toward it
+
+
+def test_a_neighbour_inside_d_s_pushes_it_away_no_link_pulls_it(ctl):
+    near = HeardNeighbour(2, (-5.2, 0, 0), (1.0, 0, 0), (0, 0, 0))    # closing, 5.2 m west
+    sp = ctl.hold_step([0, 0, 0], [0, 0, 0], np.zeros(3), 0.0, [near], [])
+    assert sp.safety_active and sp.u_n[0] > 0
+    # an initial neighbour (vehicle 2) near Delta, flying away: no connectivity row in hold
+    far = HeardNeighbour(2, (-49.5, 0, 0), (-1.0, 0, 0), (0, 0, 0))
+    sp = ctl.hold_step([0, 0, 0], [0, 0, 0], np.zeros(3), 0.0, [far], [])
+    assert not sp.safety_active and sp.u_n == pytest.approx([0, 0, 0])
+
+
+def test_the_paper_mode_still_filters_on_hold():
+    cfg = config.load(PAPER6, overrides=["obstacles=[]", "controller.safety.mode=paper"])
+    c = AgentController(cfg, 1)
+    assert c.safety is None and c.hold_safety is not None
+    ob = HeardObstacle("op1", (7.0, 0, 0), (-3.0, 0, 0))
+    assert c.hold_step([0, 0, 0], [0, 0, 0], np.zeros(3), 0.0, [], [ob]).safety_active
