@@ -14,7 +14,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..config import ScenarioCfg
-from ..control.hold import HOLD_GAINS, hold_input_n
+from ..control.hold import HOLD_GAINS, YIELD_MARGIN_M, hold_input_n, yield_offset_m
 from ..control.position import control_step
 from ..control.reference import MissionParams, moving_frame_step
 from ..control.rejoin import rejoin_force, rejoin_stop_m
@@ -235,7 +235,8 @@ class AgentController:
                   neighbours: list[HeardNeighbour], obstacles: list[HeardObstacle],
                   floor_z_m: float = float("nan")) -> AgentSetpoint:
         """One step of the hold (docs/paper-mapping.md item 29): (H1) toward
-        ``p_hold_enu_m`` through the safety layer (H2), with separation rows to the
+        ``p_hold_enu_m`` stepped aside for the obstacles (H3), through the safety layer
+        (H2), with separation rows to the
         heard ``neighbours`` (no connectivity rows), the ``obstacles`` and the floor
         ``floor_z_m`` (swarm frame, NaN: none); then saturation and (27) at the fixed
         heading ``yaw_enu_rad``. ``s_mps`` is 0: a held vehicle flies no sliding surface."""
@@ -250,11 +251,15 @@ class AgentController:
         pairs_i, pairs_j, drag = self._fixed_arrays(k)
         _, _, comm, brake = self.neighbour_terms(tuple(nb.vehicle_id for nb in neighbours))
         u = np.zeros((k + 1, 3))
-        u[0] = hold_input_n(p[0], v[0], p_hold_enu_m, self.mass_kg, self.drag_nspm, HOLD_GAINS)
+        sp = self.hold_safety
+        target = np.asarray(p_hold_enu_m, float) + yield_offset_m(
+            p_hold_enu_m, obs_p, obs_v, sp.obstacle_clearance_m + YIELD_MARGIN_M,
+            sp.horizontal_obstacles)
+        u[0] = hold_input_n(p[0], v[0], target, self.mass_kg, self.drag_nspm, HOLD_GAINS)
         floor = np.full(k + 1, np.nan)
         floor[0] = floor_z_m
         safe = safety_filter(p, v, u, pairs_i, pairs_j, np.zeros(k, np.bool_), obs_p, obs_v,
-                             floor, self.mass_kg, drag, *self._envelope, self.hold_safety,
+                             floor, self.mass_kg, drag, *self._envelope, sp,
                              n_solve=1, brake_mps2=brake, comm_radius_m=comm)
         u_sat, thrust, euler, sat_t, sat_a = setpoint_from_force_one(
             safe.u_n[0], self.mass_kg, float(yaw_enu_rad), self._limits)

@@ -38,6 +38,8 @@ class Sample:
     armed: dict
     phases: dict
     obstacles: dict        # operator obstacle id -> (centre, radius)
+    yaw: dict | None = None    # id -> heading (rad, ENU, from east counter-clockwise)
+    modes: dict | None = None  # id -> autopilot mode
 
 
 class Flight:
@@ -67,7 +69,10 @@ class Flight:
         s = Sample(t, t_form, {i: tr.p_enu_m.copy() for i, tr in truth.items()},
                    {i: tr.on_ground for i, tr in truth.items()},
                    {i: tr.armed for i, tr in truth.items()},
-                   {a.vehicle_id: a.phase.value for a in agents}, obs)
+                   {a.vehicle_id: a.phase.value for a in agents}, obs,
+                   {i: float(np.arctan2(tr.r_enu_flu[1, 0], tr.r_enu_flu[0, 0]))
+                    for i, tr in truth.items()},
+                   {i: tr.mode for i, tr in truth.items()})
         with self.lock:
             self.samples.append(s)
 
@@ -225,3 +230,16 @@ def settled_floor_flight(tmp_path_factory):
     yield f
     if f.thread.is_alive():
         f.finish()
+
+
+@pytest.fixture(scope="module", params=["px4", "ardupilot"])
+def hold_flight(request, tmp_path_factory):
+    """The swarm of ``flavour_flight`` for tests/operator/test_hold_avoidance.py."""
+    flavour = request.param
+    f = start_flight(tmp_path_factory, [f"vehicles.{k}.flavour={flavour}" for k in range(3)],
+                     name=f"ho{flavour[:3]}")
+    f.flavour = flavour
+    yield f
+    if f.thread.is_alive():
+        f.finish()
+    assert f.error is None, repr(f.error)
