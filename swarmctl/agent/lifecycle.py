@@ -23,7 +23,8 @@ class Phase(str, enum.Enum):
     TAKEOFF = "takeoff"
     READY = "ready"          # at the formation start point, waiting for neighbours
     FORMATION = "formation"  # streaming SET_ATTITUDE_TARGET from the controller
-    HOLD = "hold"            # autopilot position hold (PX4 AUTO.LOITER / ArduCopter LOITER)
+    HOLD = "hold"            # position hold: the agent's with the safety layer (agent/hold.py),
+                             # else the autopilot's (PX4 AUTO.LOITER / ArduCopter GUIDED target)
     LAND = "land"
     LANDED = "landed"        # on the ground: landed, or waiting for the operator's takeoff
     LINK_LOST = "link_lost"  # autopilot silent: it runs its own failsafe

@@ -30,11 +30,12 @@ def test_every_lockstep_frame_is_answered_from_take_off_to_the_end(fly, monkeypa
 
 
 def test_a_swarm_put_on_hold_is_not_waited_for(fly, monkeypatch):
-    """Every agent holds at 2 s of formation (the autopilots hold: PX4 AUTO.LOITER,
-    ArduCopter a position target). Switching its vehicle to hold, a client stops
-    streaming: the world steps on at once. Before, each vehicle stayed 'streaming' for
-    0.5 s of vehicle time, all of them had missed, and each of those 25 frames waited
-    the whole bound (26 s of wall time for the hold's first half second)."""
+    """Every agent holds at 2 s of formation. The agents fly the hold themselves
+    (agent/hold.py) and answer every frame from the formation's last step on: no frame
+    waits out the bound. (When the autopilots held, switching to hold stopped a
+    client's stream and the world had to step on at once: each vehicle stayed
+    'streaming' for 0.5 s of vehicle time and each of those 25 frames had waited the
+    whole bound.)"""
     from swarmctl.agent.lifecycle import Event
 
     monkeypatch.setattr(run_mod, "LOCKSTEP_GATE_S", 60.0)

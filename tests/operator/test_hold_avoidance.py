@@ -14,7 +14,6 @@
   avoids a head-on obstacle the same way.
 Each test resumes its vehicle into the formation at the end.
 """
-import json
 import re
 
 import numpy as np
@@ -150,11 +149,9 @@ def test_a_forced_breach_is_logged_by_how_much_and_the_hold_avoids(hold_flight):
         d, by = float(m[1]), float(m[2])
         assert abs(d - 4.6) < 0.2 and by == pytest.approx(5.0 - d, abs=0.011)
         assert texts[texts.index(line) + 1] == "vehicle 3: formation -> hold (invariant_breach)"
-        # the same line in its status (what `swarmctl status` / a monitor shows)
-        f.wait(lambda s: s.t_s > t_breach + 1.0, 30, "a new status")
-        rows = {r["vehicle"]: r for r in map(json.loads, f.cli("status", "--json").stdout.splitlines())}
-        seen = [e for e in rows[3]["recent_events"] if e["kind"] == "invariant_breach"]
-        assert seen and seen[0]["text"] == line, rows[3]["recent_events"]
+        # the same line in its status line's events (what a monitor relays)
+        seen = [e for e in a3.status().recent_events if e["kind"] == "invariant_breach"]
+        assert seen and seen[0]["text"] == line, a3.status().recent_events
         p_hold, yaw_hold = _hold_point(f, 3, t_breach)
         # pushed out of delta_o while the obstacle stays
         pushed = f.wait(lambda s: s.t_s > t_breach + 10.0, 60, "10 s next to the obstacle")

@@ -85,7 +85,7 @@ def test_resume_is_refused_while_it_cannot_take_effect(flavour_flight):
     r = f.cli("resume", "--vehicle", "2")
     assert r.returncode == 0 and "accepted: hold -> formation" in r.stdout, r.stdout + r.stderr
     back = f.wait(lambda s: s.phases[2] == "formation", 30, "vehicle 2 in formation")
-    # while 2 held still in the autopilot's position hold (it still publishes where it is),
+    # while 2 held still in its agent's position hold (it still publishes where it is),
     # 1 and 3 kept d_ij = 40 m to it: the potential's minimum does not care whether a
     # neighbour moves; after resume the formation goes on at d_ij
     after = f.wait(lambda s: s.t_s > back.t_s + 5.0, 60, "5 s of the resumed formation")
