@@ -15,7 +15,8 @@ import pytest
 
 from swarmctl import config
 from swarmctl.agent.lifecycle import Event, Phase
-from swarmctl.bus.session import SessionSpec, open_session
+from swarmctl.bus.session import SessionSpec, local_endpoint, open_session
+from swarmctl.ports import free_tcp_port
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 PAPER = "configs/paper-6dof.yaml"
@@ -26,6 +27,14 @@ HOLD_MODE = {"px4": "AUTO.LOITER", "ardupilot": "GUIDED"}
 def _cfg(flavour):
     return config.load(PAPER, overrides=["obstacles=[]"] + [
         f"vehicles.{k}.flavour={flavour}" for k in range(3)])
+
+
+def _sessions():
+    """``session_for(vehicle_id)``: a peer mesh on loopback (each listens, connects to
+    the others), as tests/integration/test_zenoh_disruption.py."""
+    eps = {v: local_endpoint(free_tcp_port()) for v in (1, 2, 3)}
+    return lambda vid: open_session(SessionSpec(
+        listen=(eps[vid],), connect=tuple(ep for k, ep in eps.items() if k != vid)))
 
 
 def _hold_1_after_engaging(seen):
@@ -52,13 +61,14 @@ def test_stopping_the_agent_leaves_its_held_vehicle_in_the_autopilot_hold(fly_ag
         a1 = agents[0]
         return "hold" in seen and a1.stats.hold_steps > 100 and bridge.t_s > seen["hold"] + 2.0
 
-    bridge, agents = fly_agents(_cfg(flavour), lambda _vid: open_session(SessionSpec()), until,
+    bridge, agents = fly_agents(_cfg(flavour), _sessions(), until,
                                 hook=_hold_1_after_engaging(seen), max_wall_s=150.0,
                                 safe_exit=True)
     a1 = agents[0]
     assert seen["modes"] == {ATTITUDE_MODE[flavour]}          # the agent held it, streaming
     texts = [e["text"] for e in a1.events]
-    assert f"vehicle 1: airborne: position hold ({HOLD_MODE[flavour]})" in texts[-3:], texts[-5:]
+    assert texts[-1].startswith(f"vehicle 1: airborne: position hold ({HOLD_MODE[flavour]}) at "), \
+        texts[-5:]
     tr = bridge.truth()[1]
     assert tr.mode == HOLD_MODE[flavour] and tr.armed and not tr.on_ground
     if flavour == "ardupilot":       # GUIDED flies the position target, not attitude targets
@@ -86,7 +96,7 @@ def test_a_stalled_hold_loop_leaves_the_vehicle_to_the_px4_failsafe(fly_agents):
         seen.setdefault("left", bridge.t_s) if left else None
         return left and bridge.t_s > seen["left"] + 2.0
 
-    bridge, agents = fly_agents(_cfg("px4"), lambda _vid: open_session(SessionSpec()), until,
+    bridge, agents = fly_agents(_cfg("px4"), _sessions(), until,
                                 hook=hook, max_wall_s=150.0)
     a1 = agents[0]
     texts = [e["text"] for e in a1.events]
