@@ -15,13 +15,14 @@ import numpy as np
 
 from ..config import ScenarioCfg
 from ..control.lag import guaranteed_obstacle_speed_mps
+from ..control.hold import HOLD_GAINS, YIELD_MARGIN_M, hold_input_n, yield_offset_m
 from ..control.position import control_step
 from ..control.reference import MissionParams, moving_frame_step
 from ..control.rejoin import rejoin_force, rejoin_stop_m
 from ..control.safety import envelope_accel_mps2, safety_filter
 from ..control.thrust import G_MPS2, setpoint_from_force_one
 from ..frames import euler_zyx_to_rot
-from ..domain.model import build_model
+from ..domain.model import build_model, safety_params
 from ..domain.mission import plan as mission_plan
 
 
@@ -121,17 +122,27 @@ class AgentController:
         # the barriers' lookahead: the config's (latency) until set_actuation adds the lag
         self.lookahead_s = 0.0 if base is None else base.lookahead_s
         self.actuation_lag_s = 0.0
+        self.drag_seen_per_s: float | None = None   # set_actuation: drag seen in flight
 
-    def set_actuation(self, lag_s: float, thrust_max_n: float | None = None) -> None:
+    def set_actuation(self, lag_s: float, thrust_max_n: float | None = None,
+                      drag_per_s: float | None = None, tilt_max_rad: float | None = None) -> None:
         """The vehicle's identified actuation (docs/paper-mapping.md item 31): the barriers
         look ahead by the config's lookahead (the link's latency) plus ``lag_s`` (setpoint
         to tilt), and plan with at most ``thrust_max_n`` (the thrust a full throttle gives,
-        from the hover estimate), never more than the config's envelope."""
+        from the hover estimate) and tilt (the autopilot's angle limit), never more than the
+        config's envelope. ``drag_per_s``: the linear drag seen in flight, for the
+        guaranteed obstacle speed only."""
         base = self._model.safety
         lag = min(max(float(lag_s), 0.0), 1.0) if math.isfinite(lag_s) else 1.0
         self.actuation_lag_s = lag
         self.lookahead_s = (0.0 if base is None else base.lookahead_s) + lag
         t_min, t_max, tilt = self._envelope_cfg
+        if drag_per_s is not None and math.isfinite(drag_per_s):
+            self.drag_seen_per_s = max(float(drag_per_s), 0.0)
+        if tilt_max_rad is not None and math.isfinite(tilt_max_rad) and tilt_max_rad > 0.0:
+            tilt = min(tilt, float(tilt_max_rad))
+            if self._limits is not None:
+                self._limits = (self._limits[0], self._limits[1], min(self._limits[2], tilt))
         if thrust_max_n is not None and math.isfinite(thrust_max_n):
             # never below 1.05 m g: a wrong estimate must not take away all climb authority
             t_max = min(t_max, max(float(thrust_max_n), 1.05 * self.mass_kg * G_MPS2, t_min))
@@ -149,9 +160,12 @@ class AgentController:
         sp = self._model.safety
         if sp is None:
             return None
-        return guaranteed_obstacle_speed_mps(
-            sp.obstacle_range_m, sp.obstacle_clearance_m, self._brake[self.vehicle_id][0],
-            self.lookahead_s, float(max(self.drag_nspm[0], self.drag_nspm[1])) / self.mass_kg)
+        drag = float(max(self.drag_nspm[0], self.drag_nspm[1])) / self.mass_kg
+        if self.drag_seen_per_s is not None:
+            drag = max(drag, self.drag_seen_per_s)
+        return guaranteed_obstacle_speed_mps(sp.obstacle_range_m, sp.obstacle_clearance_m,
+                                             self._brake[self.vehicle_id][0], self.lookahead_s,
+                                             drag)
 
     @property
     def gains(self):
@@ -249,6 +263,61 @@ class AgentController:
         """Vehicle time at which the mission clock read 0 (None: no step on vehicle time yet):
         mission time = vehicle time - this."""
         return self._t0_s
+
+    @property
+    def hold_safety(self):
+        """The safety layer's parameters on hold (paper-mapping item 30): the formation's,
+        and with the paper's law alone (``controller.safety.mode: paper``) the same
+        barriers as in the default mode: a held vehicle avoids in either mode. Level
+        flight keeps its obstacle barriers in the plane, as in formation."""
+        got = getattr(self, "_hold_safety", None)
+        if got is None:
+            base = self._model.safety
+            if base is None:
+                env = self._model.envelope
+                base = safety_params(self.cfg, self._model.airframe.mass_kg, env, mode="cbf")[0]
+            if self.mission_params.level:
+                base = replace(base, horizontal_obstacles=True)
+            got = self._hold_safety = base
+        return got
+
+    def hold_step(self, p_enu_m, v_enu_mps, p_hold_enu_m, yaw_enu_rad: float,
+                  neighbours: list[HeardNeighbour], obstacles: list[HeardObstacle],
+                  floor_z_m: float = float("nan")) -> AgentSetpoint:
+        """One step of the hold (docs/paper-mapping.md item 30): (H1) toward
+        ``p_hold_enu_m`` stepped aside for the obstacles (H3), through the safety layer
+        (H2), with separation rows to the
+        heard ``neighbours`` (no connectivity rows), the ``obstacles`` and the floor
+        ``floor_z_m`` (swarm frame, NaN: none); then saturation and (27) at the fixed
+        heading ``yaw_enu_rad``. ``s_mps`` is 0: a held vehicle flies no sliding surface."""
+        k, m = len(neighbours), len(obstacles)
+        p, v = np.empty((k + 1, 3)), np.zeros((k + 1, 3))
+        p[0], v[0] = p_enu_m, v_enu_mps
+        for row, nb in enumerate(neighbours, 1):
+            p[row], v[row] = nb.p_enu_m, nb.v_enu_mps
+        obs_p, obs_v = np.empty((m, 3)), np.empty((m, 3))
+        for row, o in enumerate(obstacles):
+            obs_p[row], obs_v[row] = o.p_enu_m, o.v_enu_mps
+        pairs_i, pairs_j, drag = self._fixed_arrays(k)
+        _, _, comm, brake = self.neighbour_terms(tuple(nb.vehicle_id for nb in neighbours))
+        u = np.zeros((k + 1, 3))
+        sp = self.hold_safety
+        target = np.asarray(p_hold_enu_m, float) + yield_offset_m(
+            p_hold_enu_m, obs_p, obs_v, sp.obstacle_clearance_m + YIELD_MARGIN_M,
+            sp.horizontal_obstacles)
+        u[0] = hold_input_n(p[0], v[0], target, self.mass_kg, self.drag_nspm, HOLD_GAINS)
+        floor = np.full(k + 1, np.nan)
+        floor[0] = floor_z_m
+        safe = safety_filter(p, v, u, pairs_i, pairs_j, np.zeros(k, np.bool_), obs_p, obs_v,
+                             floor, self.mass_kg, drag, *self._envelope, sp,
+                             n_solve=1, brake_mps2=brake, comm_radius_m=comm,
+                             lookahead_s=self.lookahead_s)
+        u_sat, thrust, euler, sat_t, sat_a = setpoint_from_force_one(
+            safe.u_n[0], self.mass_kg, float(yaw_enu_rad), self._limits)
+        return AgentSetpoint(u_sat, np.zeros(3), thrust, euler, euler_zyx_to_rot(euler), sat_t,
+                             sat_a, (), tuple(o.obstacle_id for o in obstacles),
+                             bool(safe.active[0]), int(safe.infeasible[0]),
+                             float(safe.floor_margin_m[0]))
 
     def _safety_for(self, ref):
         """The safety layer's parameters for this step: level flight (a reference in force

@@ -77,4 +77,27 @@ def first_order_lag_s(dt_s: float, commanded, measured, min_rate: float = 0.05):
     return (tau if math.isfinite(tau) and tau > 0.0 else None), n
 
 
-__all__ = ["first_order_lag_s", "guaranteed_obstacle_speed_mps", "side_step_m"]
+def linear_drag_per_s(dt_s: float, accel_cmd_mps2, v_mps, lag_steps: int = 0,
+                      min_speed_mps: float = 0.5):
+    """Least-squares linear drag rate c (1/s) of ``a = a_cmd(t - lag) - c v`` over a
+    window (arrays (T, k), e.g. horizontal components): the achieved acceleration from
+    the velocity's central differences, the commanded one ``lag_steps`` earlier. Only
+    samples faster than ``min_speed_mps`` count. Returns (c, samples used), c None when
+    fewer than 20 samples moved."""
+    cmd = np.asarray(accel_cmd_mps2, float)
+    v = np.asarray(v_mps, float)
+    if cmd.shape != v.shape or v.shape[0] < lag_steps + 5:
+        return None, 0
+    i = np.arange(max(1, lag_steps), len(v) - 1)     # samples with a central difference
+    acc = (v[i + 1] - v[i - 1]) / (2.0 * dt_s)       # and a command lag_steps before
+    vv, lagged = v[i], cmd[i - lag_steps]
+    use = np.linalg.norm(vv, axis=1) > min_speed_mps
+    n = int(use.sum())
+    if n < 20:
+        return None, n
+    den = float(np.sum(vv[use] ** 2))
+    c = -float(np.sum((acc[use] - lagged[use]) * vv[use])) / den
+    return (c if math.isfinite(c) else None), n
+
+
+__all__ = ["first_order_lag_s", "linear_drag_per_s", "guaranteed_obstacle_speed_mps", "side_step_m"]

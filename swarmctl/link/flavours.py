@@ -106,6 +106,9 @@ class SetpointSemantics:
     to_set: dict[str, float] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
     attitude_lag_s: float = 0.2
+    # the largest tilt the autopilot flies an attitude target at (ArduCopter ANGLE_MAX;
+    # None: no limit of its own, PX4 offboard attitude)
+    tilt_max_rad: float | None = None
 
 
 # PX4 mc_rate_control's closed rate loop adds about this to the attitude loop's 1/P
@@ -121,6 +124,12 @@ def px4_attitude_lag_s(params: dict) -> float:
     gains = [params.get(n) for n in ("MC_ROLL_P", "MC_PITCH_P")]
     gains = [float(g) for g in gains if g is not None and g > 0.0]
     return 1.0 / min(gains or [6.5]) + PX4_RATE_LOOP_S
+
+
+def ardupilot_tilt_max_rad(params: dict) -> float | None:
+    """ANGLE_MAX (centidegrees): AC_AttitudeControl limits GUIDED attitude targets to it."""
+    cdeg = params.get("ANGLE_MAX")
+    return None if cdeg is None or not 0.0 < cdeg <= 9000.0 else math.radians(cdeg / 100.0)
 
 
 def ardupilot_attitude_lag_s(params: dict) -> float:
@@ -260,7 +269,8 @@ class ArduPilotFlavour(Flavour):
         if timeout is None:
             notes.append("GUID_TIMEOUT unreadable (default 3 s)")
         return SetpointSemantics(hover, boost, None if timeout is None else float(timeout),
-                                 to_set, tuple(notes), ardupilot_attitude_lag_s(params))
+                                 to_set, tuple(notes), ardupilot_attitude_lag_s(params),
+                                 ardupilot_tilt_max_rad(params))
 
 
 @dataclass(frozen=True)
@@ -316,7 +326,8 @@ ARDUPILOT = ArduPilotFlavour(
     takeoff_mode="GUIDED", hold_mode="GUIDED", hold_by_position_target=True,
     land_mode="LAND", prestream_s=0.0,
     param_bytewise=False, hover_param="MOT_THST_HOVER",
-    params=("GUID_OPTIONS", "ATC_ANGLE_BOOST", "MOT_THST_HOVER", "GUID_TIMEOUT", "ATC_INPUT_TC"),
+    params=("GUID_OPTIONS", "ATC_ANGLE_BOOST", "MOT_THST_HOVER", "GUID_TIMEOUT", "ATC_INPUT_TC",
+            "ANGLE_MAX"),
 )
 
 PX4 = PX4Flavour(

@@ -105,3 +105,18 @@ def test_the_guaranteed_speed_holds_against_drag(drag_per_s, miss_m):
     w = guaranteed_obstacle_speed_mps(RANGE, D_O, ALPHA, look, drag_per_s)
     assert w < 0.85 * guaranteed_obstacle_speed_mps(RANGE, D_O, ALPHA, look)
     assert closest_head_on(w, 0.2, 0.1, look, drag_per_s=drag_per_s, miss_m=miss_m) > D_O - 0.1
+
+
+def test_the_drag_fit_recovers_linear_drag_behind_a_lag():
+    """v' = a_cmd(t - 0.2 s) - c v with c = 0.8 /s: the fit, told the lag, gives c."""
+    from swarmctl.control.lag import linear_drag_per_s
+    dt, c, lag = 0.02, 0.8, 10
+    t = np.arange(0.0, 8.0, dt)
+    cmd = np.stack([2.0 * np.sign(np.sin(0.9 * t)), 1.5 * np.cos(0.5 * t)], 1)
+    v = np.zeros_like(cmd)
+    for k in range(1, len(t)):
+        a = (cmd[k - 1 - lag] if k - 1 >= lag else 0.0) - c * v[k - 1]
+        v[k] = v[k - 1] + a * dt
+    got, n = linear_drag_per_s(dt, cmd, v, lag_steps=lag)
+    assert n > 100 and got == pytest.approx(c, rel=0.1)
+    assert linear_drag_per_s(dt, cmd, np.zeros_like(cmd))[0] is None      # at rest

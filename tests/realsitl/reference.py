@@ -11,8 +11,13 @@ HOME_ALT_M = 458.0        # the formation's z = 0 is 30 m above every home
 HOMES_EN_M = [(-40.0, -30.0), (-15.0, -40.0), (0.0, -40.0)]   # below start_enu_m
 
 
-# the agents' model of the vehicle flown (docs/attach.md "Name the airframe")
-AIRFRAME = {"px4": "px4-sih", "ardupilot": "arducopter-sitl"}
+# The config's airframe (configs/paper-6dof.yaml: 0.5 kg, 2 m g, 35 deg, drag 0.01) is
+# what the law compensates; the lag, thrust, tilt limit and drag the barriers plan with are
+# identified from the autopilot (docs/paper-mapping.md item 31). The presets px4-sih and
+# arducopter-sitl are the bridge's models of these vehicles, not the agents': their drag
+# (ArduCopter SITL's is quadratic, linearised at 15 m/s) compensated in the law makes the
+# common mode run away.
+AIRFRAME = {"px4": None, "ardupilot": None}
 BRAKE_FRACTION = 0.85
 
 
