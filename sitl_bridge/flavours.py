@@ -40,6 +40,24 @@ LOCAL_POSITION_NED, GLOBAL_POSITION_INT, VFR_HUD, ATTITUDE_TARGET = 32, 33, 74, 
 HOME_POSITION, EXTENDED_SYS_STATE, AUTOPILOT_VERSION = 242, 245, 148
 
 
+def lean_limited(q: tuple, lean_max_rad: float) -> tuple:
+    """A (w, x, y, z) quaternion whose ZYX roll and pitch are scaled so that
+    hypot(roll, pitch) <= ``lean_max_rad`` (ArduCopter's total lean limit)."""
+    w, x, y, z = q
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    total = math.hypot(roll, pitch)
+    if total <= lean_max_rad:
+        return q
+    roll, pitch = roll * lean_max_rad / total, pitch * lean_max_rad / total
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+
+
 @dataclass(frozen=True)
 class ModeDef:
     name: str
@@ -90,6 +108,10 @@ class Flavour:
 
     def mode_from_do_set_mode(self, p1: float, p2: float, p3: float) -> str | None:
         raise NotImplementedError
+
+    def attitude_target_flown(self, vehicle, q_ned_frd: tuple) -> tuple:
+        """The attitude an accepted target is flown at (PX4: as sent)."""
+        return q_ned_frd
 
     def attitude_target_rule(self, vehicle, msg, q_norm: float) -> str | None:
         """Reason the flavour rejects this (already range-checked) target, or None."""
@@ -298,6 +320,11 @@ class ArduPilotFlavour(Flavour):
         if not int(p1) & MODE_FLAG_CUSTOM:
             return None
         return self.mode_from_custom(int(p2))
+
+    def attitude_target_flown(self, vehicle, q_ned_frd):
+        """ModeGuided::angle_control_run: roll and pitch scaled down together so that
+        their total lean is at most ANGLE_MAX (centidegrees), yaw kept."""
+        return lean_limited(q_ned_frd, math.radians(float(vehicle.params["ANGLE_MAX"]) / 100.0))
 
     def attitude_target_rule(self, vehicle, msg, q_norm):
         """GCS_MAVLINK_Copter::handle_message_set_attitude_target (ArduCopter 4.x)."""

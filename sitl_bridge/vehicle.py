@@ -179,8 +179,9 @@ class Vehicle:
         self.last_setpoint_s = t
         self.setpoints_since_frame += 1
         self.bridge.on_setpoint()
-        self.target = AttitudeTarget((q0 / q_norm, q1 / q_norm, q2 / q_norm, q3 / q_norm),
-                                     float(thr), msg.type_mask, t)
+        q = self.flavour.attitude_target_flown(
+            self, (q0 / q_norm, q1 / q_norm, q2 / q_norm, q3 / q_norm))
+        self.target = AttitudeTarget(q, float(thr), msg.type_mask, t)
         self.guided_timed_out = False
 
     def set_position_target(self, target) -> None:

@@ -66,6 +66,9 @@ _TOL_N = 1e-7                   # constraint tolerance of the QP (newtons)
 # the side-step barrier plans with this share of alpha, keeping the rest in hand for what
 # the barrier does not model (the attitude loop's lag, the formation pulling back)
 SIDE_STEP_SHARE = 0.5
+# within this much of D_o an obstacle whose side-step looks easier than the distance it is
+# at is kept off by distance (the brake row): the side-step judges only the closest approach
+SLOW_BAND_M = 3.0
 
 
 @dataclass(frozen=True)
@@ -255,7 +258,12 @@ def _obstacle_row(r0, r1, r2, w0, w1, w2, clearance, alpha, gamma, mass, drag, v
             # the escape with the larger clearance under a full push (tau from the same line)
             tau = -(r0 * s0 + r1 * s1 + r2 * s2) / ss
             full = h_side + 0.5 * (1.0 - SIDE_STEP_SHARE) * alpha * tau * tau
-            if full > brake_margin_m:
+            # the side-step plans for the closest approach only: an obstacle that is already
+            # nearer than that approach will be (slow, dead ahead: tau large) is kept off by
+            # the distance itself, the brake row, while that is still an escape
+            if full > brake_margin_m and not (h_side > d - clearance
+                                              and brake_margin_m != -np.inf
+                                              and d - clearance < SLOW_BAND_M):
                 # dh/dt = drift + g . a >= -gamma h, a = (u - D v)/m, never asking for
                 # more than a full push gives
                 rhs = min(-drift - gamma * h_side,

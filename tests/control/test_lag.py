@@ -120,3 +120,13 @@ def test_the_drag_fit_recovers_linear_drag_behind_a_lag():
     got, n = linear_drag_per_s(dt, cmd, v, lag_steps=lag)
     assert n > 100 and got == pytest.approx(c, rel=0.1)
     assert linear_drag_per_s(dt, cmd, np.zeros_like(cmd))[0] is None      # at rest
+
+
+@pytest.mark.parametrize("w_mps", [0.5, 1.0, 3.0, 5.0])
+@pytest.mark.parametrize("miss_m", [0.0, 1.0])
+def test_a_slow_obstacle_dead_ahead_is_kept_off_by_distance(w_mps, miss_m):
+    """A slow obstacle flown at a vehicle that wants to stay put (u_nom = 0, a hold):
+    the side-step judges only the closest approach, which looks easy while the time to
+    it is long, so without the distance row the obstacle got to 0-2 m before the vehicle
+    moved; with it the vehicle backs off and keeps D_o (within 0.1 m)."""
+    assert closest_head_on(w_mps, 0.1, 0.04, 0.16, miss_m=miss_m) > D_O - 0.1

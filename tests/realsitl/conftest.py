@@ -13,11 +13,15 @@ from harness import sitl_missing_reason  # noqa: E402
 
 
 def pytest_collection_modifyitems(config, items):
-    reason = sitl_missing_reason()
     for item in items:
-        if "realsitl" not in str(item.fspath):
-            continue
-        item.add_marker(pytest.mark.realsitl)
-        if reason is not None:
-            item.add_marker(pytest.mark.xfail(reason=reason, run=False, strict=True)
-                            if os.environ.get("CI") else pytest.mark.skip(reason=reason))
+        if "realsitl" in str(item.fspath):
+            item.add_marker(pytest.mark.realsitl)
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _real_autopilots_present():
+    reason = sitl_missing_reason()
+    if reason is not None:
+        if os.environ.get("CI"):
+            pytest.fail(reason + " (CI flies the real autopilots)")
+        pytest.skip(reason)

@@ -207,3 +207,25 @@ def test_arducopter_pilot_modes_with_the_idle_rc():
     v.demand.kind[0] = ac.POSITION
     ap._pilot_without_rc(v)
     assert v.demand.kind[0] == ac.IDLE and not calls
+
+
+def test_ardupilot_flies_attitude_targets_within_angle_max():
+    """ModeGuided::angle_control_run: a 40 deg roll target is flown at ANGLE_MAX (30 deg)
+    with its yaw kept; one inside it as sent; the roll/pitch split kept when scaled."""
+    import math
+    from sitl_bridge.flavours import lean_limited
+
+    def q_of(roll, pitch, yaw):
+        cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+        cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+        cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+        return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+                cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+    lim = math.radians(30.0)
+    got = lean_limited(q_of(math.radians(40), 0.0, 0.5), lim)
+    assert got == pytest.approx(q_of(lim, 0.0, 0.5), abs=1e-9)
+    inside = q_of(math.radians(20), math.radians(10), -1.0)
+    assert lean_limited(inside, lim) == inside
+    k = lim / math.hypot(math.radians(30), math.radians(40))
+    assert lean_limited(q_of(math.radians(30), math.radians(40), 0.2), lim) == pytest.approx(
+        q_of(math.radians(30) * k, math.radians(40) * k, 0.2), abs=1e-9)
