@@ -35,7 +35,7 @@ def obstacle_keeps_delta_o(rec):
 
 def breach_hold_keeps_avoiding(rec):
     """After a breach the vehicle holds under the agent's control with the safety layer
-    on: a second head-on obstacle at 20 m/s, 20 s into the hold, stays beyond delta_o."""
+    on: a second head-on obstacle at 16 m/s, 20 s into the hold, stays beyond delta_o."""
     bh = _step(rec, "breach_hold", rec.breach_hold)
     closest = _step(rec, "breach_hold", rec.hold_obstacle_m)
     assert closest > DELTA_O_M, (closest, bh.get("breach_line"))

@@ -17,7 +17,7 @@ from harness import Swarm, closest_approach, obstacle_t0_s
 D_IJ_M = 40.0
 DELTA_O_M = 5.0
 OBSTACLE_SPEED_MPS = 20.0
-HOLD_OBSTACLE_SPEED_MPS = 20.0
+HOLD_OBSTACLE_SPEED_MPS = 16.0
 GOTO_OFFSET_M = (20.0, 10.0, 0.0)
 GOTO_SPEED_MPS = 4.0
 
@@ -36,6 +36,16 @@ class FlightRecord:
     stop: dict | None = None
     errors: dict = field(default_factory=dict)
     logs: dict = field(default_factory=dict)
+
+
+def _plain(x):
+    """JSON-ready: tuple keys (pairs) as "1-2"."""
+    if isinstance(x, dict):
+        return {("-".join(map(str, k)) if isinstance(k, tuple) else str(k)): _plain(v)
+                for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    return x
 
 
 def reference_config(src, dest, airframe: str | None = None, brake_fraction: float | None = None,
@@ -134,7 +144,8 @@ def fly(swarm: Swarm, rec: FlightRecord) -> FlightRecord:
         swarm.stop()
         rec.logs = {v: swarm.agent_log(v) for v in swarm.agents}
         (swarm.workdir / "record.json").write_text(json.dumps(
-            {k: v for k, v in asdict(rec).items() if k != "logs"}, indent=1, default=str))
+            _plain({k: v for k, v in asdict(rec).items() if k != "logs"}), indent=1,
+            default=str))
     return rec
 
 

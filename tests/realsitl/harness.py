@@ -60,8 +60,11 @@ class Truth:
     """Each autopilot's GLOBAL_POSITION_INT (20 Hz, asked for with SET_MESSAGE_INTERVAL)
     and HEARTBEAT, projected to ENU metres around the swarm origin, on a thread."""
 
-    def __init__(self, flavour: str, n: int, origin_lla: tuple, rate_hz: float = 20.0):
+    def __init__(self, flavour: str, n: int, origin_lla: tuple, rate_hz: float = 20.0,
+                 tcp_base: int | None = None):
         self.flavour, self.n = flavour, n
+        # PX4: the GCS link (UDP 14550); else TCP tcp_base + 10 i (ArduCopter: 5762)
+        self.tcp_base = tcp_base if tcp_base is not None else (None if flavour == "px4" else 5762)
         self.lat0, self.lon0, self.alt0 = origin_lla
         self.interval_us = int(1e6 / rate_hz)
         self.vehicles = {i + 1: VehicleTruth() for i in range(n)}
@@ -70,14 +73,15 @@ class Truth:
         self._threads: list[threading.Thread] = []
 
     def start(self) -> "Truth":
-        if self.flavour == "px4":
+        if self.tcp_base is None:
             sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             sock.bind(("127.0.0.1", 14550))
             sock.settimeout(0.2)
             self._threads.append(threading.Thread(target=self._udp, args=(sock,), daemon=True))
         else:
             for i in range(self.n):
-                self._threads.append(threading.Thread(target=self._tcp, args=(5762 + 10 * i,),
+                self._threads.append(threading.Thread(target=self._tcp,
+                                                      args=(self.tcp_base + 10 * i,),
                                                       daemon=True))
         for t in self._threads:
             t.start()
@@ -195,20 +199,24 @@ class Truth:
 
 
 class Swarm:
-    """N real autopilots started and stopped by ``swarm.sh``, one agent process per
-    vehicle, and the truth beside them."""
+    """N real autopilots started and stopped by ``swarm.sh`` (or, with ``bridge_config``,
+    the built-in bridge emulating them in real time on the same offboard ports), one agent
+    process per vehicle, and the truth beside them."""
 
     def __init__(self, flavour: str, workdir: Path, config_path: Path, homes_en_m: list,
                  origin_lla: tuple, home_alt_m: float, speed: float = 1.0,
-                 extra_parm: str | None = None):
+                 extra_parm: str | None = None, bridge_config: Path | None = None):
         self.flavour, self.workdir, self.config_path = flavour, Path(workdir), Path(config_path)
         self.homes_en_m, self.origin_lla, self.home_alt_m = homes_en_m, origin_lla, home_alt_m
         self.speed, self.extra_parm = speed, extra_parm
+        self.bridge_config = bridge_config
         self.n = len(homes_en_m)
         self.agents: dict[int, subprocess.Popen] = {}
         self.zenoh_ports: dict[int, int] = {}
-        self.truth = Truth(flavour, self.n, origin_lla)
+        self.truth = Truth(flavour, self.n, origin_lla,
+                           tcp_base=5760 if bridge_config is not None else None)
         self._logs: dict[int, object] = {}
+        self._bridge: subprocess.Popen | None = None
 
     # --- lifecycle ------------------------------------------------------------------------
     def fixed_ports_busy(self) -> list:
@@ -231,6 +239,15 @@ class Swarm:
         return busy
 
     def start_autopilots(self) -> None:
+        if self.bridge_config is not None:
+            self.workdir.mkdir(parents=True, exist_ok=True)
+            self._bridge_log = open(self.workdir / "bridge.log", "w")
+            self._bridge = subprocess.Popen(
+                [sys.executable, "-m", "sitl_bridge.cli", str(self.bridge_config)],
+                stdout=self._bridge_log, stderr=subprocess.STDOUT, cwd=self.workdir,
+                start_new_session=True)
+            self.truth.start()
+            return
         busy = self.fixed_ports_busy()
         if busy:
             raise RuntimeError(f"ports {busy} are taken: another swarm of real autopilots runs "
@@ -253,7 +270,7 @@ class Swarm:
 
     def mavlink_url(self, vid: int) -> str:
         i = vid - 1
-        return (f"udpin:0.0.0.0:{14540 + i}" if self.flavour == "px4"
+        return (f"udpin:0.0.0.0:{14540 + i}" if self.flavour == "px4" or self.bridge_config
                 else f"udpin:127.0.0.1:{14550 + i}")
 
     def start_agents(self, extra_args: tuple = ()) -> None:
@@ -292,6 +309,14 @@ class Swarm:
         for log in self._logs.values():
             log.close()
         self.truth.stop()
+        if self._bridge is not None:
+            self._bridge.send_signal(signal.SIGINT)
+            try:
+                self._bridge.wait(timeout=10.0)
+            except subprocess.TimeoutExpired:
+                self._bridge.kill()
+            self._bridge_log.close()
+            return
         subprocess.run(["bash", str(SITL_DIR / "swarm.sh"), "stop", str(self.workdir)],
                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=30)
         # swarm.sh stops by pid file; a PX4 instance may leave children holding its ports
