@@ -69,4 +69,14 @@ sim:
 cases:
   connectivity: {controller.connectivity_preservation: true}
   comparison: {controller.connectivity_preservation: false}
+  # ArduCopter SITL's SIM_WIND_SPD 8, SIM_WIND_DIR 270 (from the west), SIM_WIND_TURB 2 and
+  # its multicopter drag on the air-relative velocity, m g / V_t with V_t = 15 m/s
+  # (docs/paper-mapping.md item 29); the observer and anchor are on (the 6-DOF default)
+  wind:
+    sim.wind: {speed_mps: 8.0, from_deg: 270.0, turbulence_mps: 2.0, seed: 1}
+    airframe.terminal_velocity_mps: 15.0
+  wind-no-observer:
+    sim.wind: {speed_mps: 8.0, from_deg: 270.0, turbulence_mps: 2.0, seed: 1}
+    airframe.terminal_velocity_mps: 15.0
+    controller.disturbance_observer: false
 default_case: connectivity

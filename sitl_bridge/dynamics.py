@@ -132,12 +132,16 @@ def _derivative(vx, vy, vz, qw, qx, qy, qz, w0, w1, w2, th, t0, t1, t2, t_cmd,
 @numba.njit(cache=True)
 def _step_kernel(p, v, q, w, th, t_cmd_in, euler_des, mass, inertia, drag, kp, kd,
                  finite_time, zeta1, has_tmax, tmax, lag, tau_s, has_tqmax, tqmax,
-                 has_ground, ground_z, dt, n_steps, torque_out, on_ground_out):
+                 has_ground, ground_z, dt, n_steps, torque_out, on_ground_out,
+                 has_ext, a_ext):
     """``n_steps`` RK4 steps of every vehicle with the setpoint held, in place.
 
     p, v, w, euler_des, inertia, drag, tqmax, torque_out: (N,3); q: (N,4);
     th, t_cmd_in, mass, kp, kd, tmax, tau_s: (N,); on_ground_out: (N,) bool.
     The torque of (30)/(35) is computed at the start of each step and held.
+    ``a_ext`` (N,3), if ``has_ext``: an external acceleration (wind) held over the call,
+    added after each RK4 step (exact for a constant input; the split with the drag term is
+    second order in dt).
     """
     h = dt
     for i in range(p.shape[0]):
@@ -202,6 +206,13 @@ def _step_kernel(p, v, q, w, th, t_cmd_in, euler_des, mass, inertia, drag, kp, k
             w2 += g * (u12 + 2 * u22 + 2 * u32 + u42)
             if lag:
                 t += g * (s1 + 2 * s2 + 2 * s3 + s4)
+            if has_ext:
+                px += 0.5 * h * h * a_ext[i, 0]
+                py += 0.5 * h * h * a_ext[i, 1]
+                pz += 0.5 * h * h * a_ext[i, 2]
+                vx += h * a_ext[i, 0]
+                vy += h * a_ext[i, 1]
+                vz += h * a_ext[i, 2]
             # inelastic contact with z = ground_z; a landed vehicle sits level
             resting = False
             if has_ground and pz <= ground_z:
@@ -224,12 +235,15 @@ def _step_kernel(p, v, q, w, th, t_cmd_in, euler_des, mass, inertia, drag, kp, k
 
 
 def step_rigid_body_n(state: RigidBodyState, thrust_cmd_n, euler_des_rad,
-                      params: AirframeParams, dt_s: float, n_steps: int):
+                      params: AirframeParams, dt_s: float, n_steps: int,
+                      accel_ext_enu_mps2=None):
     """``n_steps`` RK4 steps of the full model with the setpoint held.
 
     The same as ``n_steps`` calls of :func:`step_rigid_body` (what the sim and
     the bridge run between position-controller updates), in one kernel call.
     Returns ``(next_state, torque_nm)`` with the torque of the last step.
+    ``accel_ext_enu_mps2`` (N,3): an external acceleration held over the call, e.g. the
+    wind force / m of ``swarmctl.domain.wind`` (None: none).
     """
     n_steps = int(n_steps)
     if n_steps < 1:
@@ -257,7 +271,9 @@ def step_rigid_body_n(state: RigidBodyState, thrust_cmd_n, euler_des_rad,
         lag, _f64(params.thrust_tau_s, (n,)) if lag else zeros_n,
         has_tqmax, _f64(params.torque_max_nm, (n, 3)) if has_tqmax else zeros_n3,
         has_ground, float(params.ground_z_m) if has_ground else 0.0,
-        float(dt_s), n_steps, torque, on_ground)
+        float(dt_s), n_steps, torque, on_ground,
+        accel_ext_enu_mps2 is not None,
+        zeros_n3 if accel_ext_enu_mps2 is None else _f64(accel_ext_enu_mps2, (n, 3)))
     return RigidBodyState(p, v, q, w, th, on_ground), torque
 
 

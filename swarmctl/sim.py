@@ -37,8 +37,9 @@ from .domain.model import (ALL_PAIRS_MAX_N, FLOOR_MARGIN_MIN_M, SwarmModel,  # n
                            build_model, pair_comm_m, pair_terms, safe_u,
                            safety_params)  # (re-exported)
 from .domain.obstacles import build_obstacles, obstacle_states, obstacle_states_at
-from .domain.mission import plan as mission_plan
+from .domain.mission import flight_plan
 from .control.reference import moving_frame_step
+from .disturbance_sim import DisturbanceLoop
 
 _BLOCK_STEPS = 8192      # steps per fused-kernel call (obstacle states precomputed per block)
 
@@ -71,13 +72,17 @@ def run(cfg: ScenarioCfg, model_name: str | None = None, duration_s: float | Non
     sat_t = np.zeros(n, bool)
     sat_a = np.zeros(n, bool)
 
-    mission = mission_plan(cfg)         # the moving-frame law (None: the paper's law)
+    # wind on the airframes and the observer + centroid anchor of item 29 (None: neither)
+    dob = DisturbanceLoop.of(cfg, sw, model_name, dt * control_every)
+    # the moving-frame law (None: the paper's law); with the observer on, the anchor's Hold
+    mission = flight_plan(cfg, dob is not None and dob.observer_on)
     h_slot = None
     ref_rows = []
 
     bar = _progress(progress, steps)
     wall0 = time.perf_counter()
-    fused = model_name == "point-mass" and n <= ALL_PAIRS_MAX_N and mission is None
+    fused = (model_name == "point-mass" and n <= ALL_PAIRS_MAX_N and mission is None
+             and dob is None)
     if fused:
         rec = _run_point_mass_fused(cfg, sw, obstacles, p, v, steps, record_every, dt, bar)
     else:
@@ -99,13 +104,19 @@ def run(cfg: ScenarioCfg, model_name: str | None = None, duration_s: float | Non
                                                 attract, af.drag_nspm, af.mass_kg,
                                                 dt * control_every, sw.gains, sw.geom, ref,
                                                 mission.slots_enu_m, mission.params,
-                                                comm_radius_m=comm)
+                                                comm_radius_m=comm,
+                                                centroid_enu_m=dob.centroids(p)
+                                                if dob is not None else None)
             h = out.h_next_mps
             level = mission is not None and mission.params.level
-            thrust, euler_des, sat = setpoint_from_force(safe_u(sw, p, v, out.u_n, i, j, attract,
-                                                                obs_p, obs_v, level),
+            u_nom = out.u_n if dob is None else dob.compensate(v, out.u_n)
+            f_dist = None if dob is None else dob.force_n()
+            thrust, euler_des, sat = setpoint_from_force(safe_u(sw, p, v, u_nom, i, j, attract,
+                                                                obs_p, obs_v, level, f_dist),
                                                          af.mass_kg, sw.yaw_rad, sw.limits)
             u, sat_t, sat_a = sat.u_n, sat.thrust_saturated, sat.tilt_saturated
+            if dob is not None:
+                dob.applied(v, u)
             field = out.field
         if k % record_every == 0:
             act = field.pair_active & (field.pair_dist_m > 0)
@@ -130,11 +141,14 @@ def run(cfg: ScenarioCfg, model_name: str | None = None, duration_s: float | Non
             # setpoint held up to the next control or record event: one kernel call
             n_sub = min(steps, (k // control_every + 1) * control_every,
                         (k // record_every + 1) * record_every) - k
-            rb, torque = dynamics.step_rigid_body_n(rb, thrust, euler_des, af, dt, n_sub)
+            a_wind = None if dob is None else dob.wind_accel(v, n_sub * dt)
+            rb, torque = dynamics.step_rigid_body_n(rb, thrust, euler_des, af, dt, n_sub,
+                                                    accel_ext_enu_mps2=a_wind)
             p, v = rb.p_enu_m, rb.v_enu_mps
         else:
             n_sub = 1
-            p, v = dynamics.step_point_mass(p, v, u, af, dt)
+            f_wind = 0.0 if dob is None else dob.wind_accel(v, dt) * af.mass_kg[:, None]
+            p, v = dynamics.step_point_mass(p, v, u + f_wind, af, dt)
         if bar is not None and (k + n_sub) // 1000 > k // 1000:
             bar[0].update(bar[1], completed=k)
         k += n_sub
@@ -200,6 +214,7 @@ def _point_mass_loop(k0, k1, steps, record_every, dt, p, v, h, obs_p, obs_v,
     n = p.shape[0]
     safe_active, safe_infeasible = np.zeros(n, np.bool_), np.zeros(n, np.int64)
     floor_margin = np.empty(n)
+    no_dist = np.zeros((0, 3))
     for k in range(k0, k1):
         o = k - k0
         control_step_kernel(p, v, h, obs_p[o], obs_v[o], pairs_i, pairs_j, desired, attract,
@@ -208,7 +223,7 @@ def _point_mass_loop(k0, k1, steps, record_every, dt, p, v, h, obs_p, obs_v,
         if has_safety:
             safety_kernel(n, p, v, u_raw, mass, drag, env_min, env_max, env_tilt, alpha, alpha_up,
                           pairs_i, pairs_j, attract, comm, obs_p[o], obs_v[o], floor_z, sp,
-                          u_raw, safe_active, safe_infeasible, floor_margin)
+                          u_raw, safe_active, safe_infeasible, floor_margin, no_dist)
         for a in range(n):
             h[a, 0], h[a, 1], h[a, 2] = h_next[a, 0], h_next[a, 1], h_next[a, 2]
             (u[a, 0], u[a, 1], u[a, 2], thrust[a], euler_des[a, 0], euler_des[a, 1],

@@ -15,5 +15,6 @@ from .models import (  # noqa: F401
     SafetyCfg, ControllerCfg, AirframeCfg, VehicleCfg, ConstantPath, RotatingPath,
     WaypointPath, ObstacleCfg, ShapeCfg, FormationCfg, RouteCfg, SimCfg, BusSecurityCfg,
     BusCfg, MissionCfg, ScenarioCfg)
+from .disturbance import DisturbanceCfg, WindCfg  # noqa: F401
 from .loading import (  # noqa: F401
     parse_override, load, from_tree, holdable_distances, check_assumptions, check_shape)

@@ -15,6 +15,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from ..control.position import ControlGains, Geometry
 from .comm import CommRadii
+from .disturbance import DisturbanceCfg, WindCfg
 
 G_MPS2 = 9.81
 
@@ -111,6 +112,9 @@ class ControllerCfg(_Model):
     # an agent engages at its current heading and turns to yaw_enu_rad at this rate
     yaw_rate_dps: float = Field(30.0, gt=0, le=720)
     saturate: bool = True
+    # the disturbance observer and centroid anchor (item 29); None: on for sim.model 6dof
+    disturbance_observer: bool | None = None
+    disturbance: DisturbanceCfg = DisturbanceCfg()
 
     def to_gains(self, eps_m: float) -> ControlGains:
         names = ControlGains.__dataclass_fields__.keys()
@@ -137,6 +141,9 @@ class AirframeCfg(_Model):
     # simulation only: the simulated autopilot's hover parameter (MPC_THR_HOVER /
     # MOT_THST_HOVER) when it is not the true hover_thrust (real parameters are estimates)
     hover_thrust_param: float | None = Field(None, gt=0.05, lt=0.95)
+    # simulation only: drag on the air-relative velocity as ArduPilot's multicopter,
+    # m g / V_t (V_t = 15 m/s there); None: drag_nspm (swarmctl/domain/wind.py)
+    terminal_velocity_mps: float | None = Field(None, gt=0, le=200)
     _f = field_validator("inertia_kgm2", "drag_nspm")(_finite)
 
     @field_validator("inertia_kgm2")
@@ -322,6 +329,7 @@ class SimCfg(_Model):
     model: Literal["point-mass", "6dof"] = "point-mass"
     record_hz: float = Field(50.0, gt=0)
     ground_z_m: float | None = None
+    wind: WindCfg | None = None     # mean wind + turbulence (swarmctl/domain/wind.py)
 
 
 class BusSecurityCfg(_Model):
@@ -456,6 +464,12 @@ class ScenarioCfg(_Model, CommRadii):
     @property
     def vehicle_ids(self) -> list[int]:
         return [v.id for v in self.vehicles]
+
+    @property
+    def observer_on(self) -> bool:
+        """controller.disturbance_observer, its default resolved (on for the 6-DOF model)."""
+        on = self.controller.disturbance_observer
+        return self.sim.model == "6dof" if on is None else on
 
     @property
     def has_homes(self) -> bool:

@@ -365,6 +365,10 @@ class MissionParams:
     altitude_sat_m: float = 3.0
     slot_gain_n_per_m: float = 0.0     # k_c of P^c = sum_i k_c H(q_i - c_i)
     slot_sat_m: float = 10.0           # H: quadratic within this error, linear beyond
+    # centroid anchor (item 29): P^A = N k_A H(c - r), c the centroid of what is heard;
+    # only without a slot term (which anchors each vehicle already)
+    anchor_gain_n_per_m: float = 0.0
+    anchor_sat_m: float = 3.0
 
 
 def slot_gradient(p_enu_m, target_enu_m, k_n_per_m: float, sat_m: float, horizontal: bool):
@@ -402,7 +406,7 @@ def altitude_force(z_m, vz_mps, z_cmd_m, vz_ref_mps, az_ref_mps2, mass_kg, drag_
 def moving_frame_step(p_enu_m, v_enu_mps, h_mps, h_slot_mps, obs_p_enu_m, obs_v_enu_mps,
                       pairs_i, pairs_j, desired_m, attract, drag_nspm, mass_kg, dt_s,
                       gains: ControlGains, geom: Geometry, ref, slots_enu_m, mp: MissionParams,
-                      s_override=None, comm_radius_m=None):
+                      s_override=None, comm_radius_m=None, centroid_enu_m=None):
     """(8)-(13) in the frame moving with r(t), for every listed vehicle.
 
     ``ref`` = (r, r', r'') (3-vectors), ``slots_enu_m`` (N,3) slot offsets c_i (NaN rows or
@@ -411,6 +415,10 @@ def moving_frame_step(p_enu_m, v_enu_mps, h_mps, h_slot_mps, obs_p_enu_m, obs_v_
     next h_slot). With ``mp.level`` the potentials see horizontal distances (P o Pi) and u_z
     is the PD altitude law toward r_z; ``mp.band_z_m`` adds that law outside the band.
     ``comm_radius_m`` (E,): each pair's Delta_ij of a mixed fleet (None: the one Delta).
+    Without a slot term and with ``mp.anchor_gain_n_per_m`` > 0 the centroid anchor
+    grad_{p_i} P^A = k_A sat(c_i - r) takes the slot term's place (item 29); c_i is
+    ``centroid_enu_m`` (N,3) or, None, the mean of the listed rows (an agent: itself and
+    what it hears).
     """
     p = np.asarray(p_enu_m, float)
     v = np.asarray(v_enu_mps, float)
@@ -420,11 +428,17 @@ def moving_frame_step(p_enu_m, v_enu_mps, h_mps, h_slot_mps, obs_p_enu_m, obs_v_
     drag = np.broadcast_to(np.asarray(drag_nspm, float), (n, 3))
     obs_p = np.asarray(obs_p_enu_m, float).reshape(-1, 3)
     obs_v = np.asarray(obs_v_enu_mps, float).reshape(-1, 3)
-    if slots_enu_m is None or mp.slot_gain_n_per_m <= 0:
+    no_slot = slots_enu_m is None or mp.slot_gain_n_per_m <= 0
+    if no_slot:
         g_slot = np.zeros((n, 3))
     else:
         g_slot = slot_gradient(p, r + np.asarray(slots_enu_m, float), mp.slot_gain_n_per_m,
                                mp.slot_sat_m, mp.level)
+    if mp.anchor_gain_n_per_m > 0 and no_slot:
+        c = (np.broadcast_to(p.mean(axis=0), (n, 3)) if centroid_enu_m is None
+             else np.asarray(centroid_enu_m, float).reshape(n, 3))
+        g_slot = slot_gradient(c, np.broadcast_to(r, (n, 3)), mp.anchor_gain_n_per_m,
+                               mp.anchor_sat_m, mp.level)
     h_slot = -g_slot if h_slot_mps is None else np.where(np.isnan(h_slot_mps), -g_slot, h_slot_mps)
     # the kernel's s = v_k - h is then p' - r' - h_slot - h_P: (8) in the moving frame with
     # the slot term's share of v_hat filtered as (13) filters the rest

@@ -270,8 +270,11 @@ def _obstacle_row(r0, r1, r2, w0, w1, w2, clearance, alpha, gamma, mass, drag, v
 @numba.njit(cache=True, error_model="numpy")
 def safety_kernel(n_solve, p, v, u_nom, mass, drag, t_min, t_max, tilt, alpha, alpha_up,
                   pairs_i, pairs_j, attract, comm, obs_p, obs_v, floor_z, sp,
-                  u_out, active, infeasible, floor_margin):
+                  u_out, active, infeasible, floor_margin, f_dist):
     """The filtered u for the first ``n_solve`` rows (vehicles) of ``p``.
+
+    ``f_dist`` (n,3) or (0,3): a known disturbance force m d_hat on each vehicle (item 29);
+    the barriers then judge the acceleration (u - D v + f)/m, the envelope still u.
 
     ``comm`` (E,): each pair's Delta_ij = min(Delta_i, Delta_j) of a mixed fleet, or empty
     (the one Delta). Per pair, the pair is heard within Delta_ij and its connectivity
@@ -355,6 +358,9 @@ def safety_kernel(n_solve, p, v, u_nom, mass, drag, t_min, t_max, tilt, alpha, a
             need = min(-gamma * (root + v[a, 2]) - au * v[a, 2] / root, au)
             k = _push_row(g, c, k, 0.0, 0.0, -1.0, -(mass_a * need + dr[2] * v[a, 2]))
         n_barrier = k
+        if f_dist.shape[0] > 0:     # g . (u + f) <= c  <=>  g . u <= c - g . f
+            for r in range(n_barrier):
+                c[r] -= g[r, 0] * f_dist[a, 0] + g[r, 1] * f_dist[a, 1] + g[r, 2] * f_dist[a, 2]
         u0[0], u0[1], u0[2] = u_nom[a, 0], u_nom[a, 1], u_nom[a, 2]
         ok = True
         for r in range(n_barrier):
@@ -394,7 +400,7 @@ def safety_kernel_params(params: SafetyParams) -> np.ndarray:
 def safety_filter(p_enu_m, v_enu_mps, u_nom_n, pairs_i, pairs_j, attract, obs_p_enu_m,
                   obs_v_enu_mps, floor_z_m, mass_kg, drag_nspm, thrust_min_n, thrust_max_n,
                   tilt_max_rad, params: SafetyParams, n_solve: int | None = None,
-                  brake_mps2=None, comm_radius_m=None) -> SafetyResult:
+                  brake_mps2=None, comm_radius_m=None, disturbance_n=None) -> SafetyResult:
     """Filter u of (12) for the first ``n_solve`` vehicles (all by default).
 
     ``pairs_i/j`` list the pairs each vehicle hears (an agent: ego 0 with each
@@ -404,6 +410,8 @@ def safety_filter(p_enu_m, v_enu_mps, u_nom_n, pairs_i, pairs_j, attract, obs_p_
     ``brake_mps2``: (alpha (n,), alpha_up (n,)) if already known.
     ``comm_radius_m`` (E,): each pair's Delta_ij of a mixed fleet (None: the one Delta,
     ``params.hear_range_m``, which must then be finite).
+    ``disturbance_n`` (n,3): the disturbance observer's force m d_hat on each vehicle (None:
+    none), which the barriers' acceleration model then includes.
     """
     p = np.ascontiguousarray(p_enu_m, dtype=np.float64)
     n = p.shape[0]
@@ -441,5 +449,8 @@ def safety_filter(p_enu_m, v_enu_mps, u_nom_n, pairs_i, pairs_j, attract, obs_p_
                   np.ascontiguousarray(pairs_i, dtype=np.int64),
                   np.ascontiguousarray(pairs_j, dtype=np.int64),
                   np.ascontiguousarray(attract, dtype=np.bool_), comm, obs_p, obs_v,
-                  vec(floor_z_m), sp, u_out, active, infeasible, floor_margin)
+                  vec(floor_z_m), sp, u_out, active, infeasible, floor_margin,
+                  np.zeros((0, 3)) if disturbance_n is None else
+                  np.ascontiguousarray(np.broadcast_to(np.asarray(disturbance_n, np.float64),
+                                                       (n, 3))))
     return SafetyResult(u_out, active, infeasible, floor_margin)

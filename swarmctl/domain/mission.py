@@ -86,9 +86,30 @@ def plan(cfg: ScenarioCfg, source: str = "<config>") -> MissionPlan | None:
     return MissionPlan(params, cfg.slot_offsets(), limits, Hold(tuple(start)), route)
 
 
+def flight_plan(cfg: ScenarioCfg, observer_on: bool | None = None,
+                source: str = "<config>") -> MissionPlan | None:
+    """:func:`plan` with the centroid anchor of item 29 when the disturbance observer is on
+    (``observer_on``, None: ``cfg.observer_on``) and ``controller.disturbance.
+    anchor_gain_n_per_m`` > 0: a config without mission terms then holds its reference at
+    the take-off centroid (``Hold``; a later ``formation goto`` installs its route, whose
+    end is the new hold point), and the anchor acts wherever no slot term does."""
+    p = plan(cfg, source)
+    dc = cfg.controller.disturbance
+    on = cfg.observer_on if observer_on is None else observer_on
+    if not on or dc.anchor_gain_n_per_m <= 0:
+        return p
+    if p is None:
+        start = cfg.start_positions().mean(axis=0)
+        p = MissionPlan(MissionParams(), None, limits_of(cfg), Hold(tuple(start)), None)
+    if p.slots_enu_m is not None and p.params.slot_gain_n_per_m > 0:
+        return p
+    return replace(p, params=replace(p.params, anchor_gain_n_per_m=dc.anchor_gain_n_per_m,
+                                     anchor_sat_m=dc.anchor_sat_m))
+
+
 def with_slots(p: MissionPlan, slots_enu_m) -> MissionPlan:
     """The plan with new slot offsets (a ``formation set --preset`` installs them)."""
     return replace(p, slots_enu_m=None if slots_enu_m is None else np.asarray(slots_enu_m, float))
 
 
-__all__ = ["MissionPlan", "ground_plane_z", "limits_of", "plan", "with_slots"]
+__all__ = ["MissionPlan", "flight_plan", "ground_plane_z", "limits_of", "plan", "with_slots"]

@@ -142,9 +142,10 @@ def safety_params(cfg: ScenarioCfg, mass_kg, envelope: ThrustLimits):
 
 
 def safe_u(model: SwarmModel, p_enu_m, v_enu_mps, u_n, pairs_i, pairs_j, attract, obs_p_enu_m,
-           obs_v_enu_mps, horizontal_obstacles: bool = False):
+           obs_v_enu_mps, horizontal_obstacles: bool = False, disturbance_n=None):
     """u of (12) through the safety layer (unchanged when it is off); ``horizontal_obstacles``:
-    level flight, the obstacle barriers in the plane (docs/paper-mapping.md item 27)."""
+    level flight, the obstacle barriers in the plane (docs/paper-mapping.md item 27);
+    ``disturbance_n`` (N,3): the observer's m d_hat, in the barriers' model (item 29)."""
     if model.safety is None:
         return u_n
     params = replace(model.safety, horizontal_obstacles=True) if horizontal_obstacles \
@@ -154,7 +155,8 @@ def safe_u(model: SwarmModel, p_enu_m, v_enu_mps, u_n, pairs_i, pairs_j, attract
                          obs_v_enu_mps, model.floor_z_m, af.mass_kg, af.drag_nspm,
                          env.thrust_min_n, env.thrust_max_n, env.tilt_max_rad, params,
                          brake_mps2=model.brake_mps2,
-                         comm_radius_m=pair_comm_m(model, pairs_i, pairs_j)).u_n
+                         comm_radius_m=pair_comm_m(model, pairs_i, pairs_j),
+                         disturbance_n=disturbance_n).u_n
 
 
 def pair_comm_m(model: SwarmModel, pairs_i, pairs_j):

@@ -1,0 +1,41 @@
+"""Config sections of wind (``sim.wind``, simulation only) and of the disturbance observer
+and centroid anchor (``controller.disturbance``; docs/paper-mapping.md item 29)."""
+from __future__ import annotations
+
+from pydantic import BaseModel, ConfigDict, Field
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class WindCfg(_Model):
+    """Mean wind + turbulence at every vehicle, ArduPilot's SIM_WIND_SPD / SIM_WIND_DIR /
+    SIM_WIND_TURB semantics (swarmctl/domain/wind.py)."""
+
+    speed_mps: float = Field(0.0, ge=0, le=60)
+    from_deg: float = Field(0.0, ge=0, lt=360)     # compass direction it blows FROM
+    turbulence_mps: float = Field(0.0, ge=0, le=20)  # std of the gust speed
+    # correlation time of the gusts: ArduPilot's IIR (0.98 per step at its 1200 Hz physics
+    # rate) is -1/(1200 ln 0.98) = 0.0413 s; a Dryden-like low-altitude gust is seconds
+    tau_s: float = Field(0.0413, gt=0, le=600)
+    seed: int = Field(0, ge=0, le=2**32 - 1)
+
+
+class DisturbanceCfg(_Model):
+    """The per-vehicle disturbance observer and the centroid anchor
+    (swarmctl/control/disturbance.py)."""
+
+    # low-pass time constant of the estimate of (achieved - commanded) acceleration
+    tau_s: float = Field(0.2, gt=0, le=60)
+    # the compensation is at most this share of the airframe's envelope: horizontally of
+    # g tan(tilt_max), vertically of min(T_max/m - g, g - T_min/m)
+    max_share: float = Field(0.8, gt=0, le=1)
+    # centroid anchor: P^A = N k H(c - r) on the centroid c of what each vehicle hears
+    anchor_gain_n_per_m: float = Field(0.3, ge=0, le=10)
+    anchor_sat_m: float = Field(3.0, gt=0, le=100)
+    # velocity samples further apart than this (telemetry gaps) are not differenced
+    max_gap_s: float = Field(0.2, gt=0, le=5)
+
+
+__all__ = ["DisturbanceCfg", "WindCfg"]
