@@ -27,6 +27,7 @@ from typing import Sequence
 import numpy as np
 
 from swarmctl import frames
+from swarmctl.domain.wind import WindField, wind_force_enu_n
 from sitl_bridge import autopilot_control as ac
 from sitl_bridge import dynamics, obstacles as obstacle_paths, packets, telemetry
 from sitl_bridge import flavours as fl
@@ -138,6 +139,10 @@ class Bridge:
         self._home_e7mm = [(int(round(a * 1e7)), int(round(b * 1e7)), int(round(c * 1000)))
                            for a, b, c in self.home_lla]
         self.thrust_cmd_n = np.zeros(n)
+        # wind (swarmctl/domain/wind.py): one gust stream per vehicle, advanced every frame
+        self.wind = None if o.wind is None else WindField(o.wind, n)
+        self.air_drag_nspm = (np.array(o.air_drag_nspm, float).reshape(n, 3)
+                              if o.air_drag_nspm is not None else self.airframe.drag_nspm)
         self.snapshot: packets.TelemetrySnapshot | None = None
         self._gate = None
         self._pacer = None
@@ -338,8 +343,13 @@ class Bridge:
         thrust_cmd, euler_des, weight = ac.autopilot_commands(
             self.demand, st.p_enu_m, st.v_enu_mps, r, a.mass_kg, a.drag_nspm,
             self.n_per_throttle, a.thrust_max_n)
+        a_wind = None
+        if self.wind is not None:   # drag on the air-relative velocity, held for the frame
+            a_wind = wind_force_enu_n(st.v_enu_mps, self.wind.w_enu_mps, self.air_drag_nspm,
+                                      a.drag_nspm) / a.mass_kg[:, None]
+            self.wind.step(self.options.frame_s)
         st, _torque = dynamics.step_rigid_body_n(st, thrust_cmd, euler_des, a, self.physics_dt_s,
-                                                 self.substeps)
+                                                 self.substeps, accel_ext_enu_mps2=a_wind)
         self.state = st
         self.thrust_cmd_n = thrust_cmd
         self.frames_done += 1

@@ -40,7 +40,24 @@ def specs_from_config(cfg, host=LOCALHOST, udp_base=14540, udp_local_base=14580,
             else None,
             tcp_listen=(host, port_layout.vehicle_tcp_port(s.id, tcp_base)) if tcp else None)
         specs.append(dataclasses.replace(s, ports=ports))
-    return specs, BridgeOptions(origin_lla=(o.lat_deg, o.lon_deg, o.alt_m), ground_z_m=ground)
+    from swarmctl.domain.wind import wind_params_of
+    by_id = {v.id: cfg.airframe_of(v) for v in cfg.vehicles}
+    air = None
+    if any(by_id[s.id].terminal_velocity_mps is not None for s in specs):
+        air = tuple(tuple(s.airframe.drag_nspm) if by_id[s.id].terminal_velocity_mps is None
+                    else (by_id[s.id].mass_kg * 9.81 / by_id[s.id].terminal_velocity_mps,) * 3
+                    for s in specs)
+    return specs, BridgeOptions(origin_lla=(o.lat_deg, o.lon_deg, o.alt_m), ground_z_m=ground,
+                                wind=wind_params_of(cfg.sim.wind), air_drag_nspm=air)
+
+
+def _wind(text: str):
+    """``--wind SPEED,FROM_DEG[,TURB]`` -> swarmctl.domain.wind.WindParams (argparse type)."""
+    from swarmctl.domain.wind import parse_wind
+    try:
+        return parse_wind(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def parse_id_ranges(text: str) -> frozenset[int]:
@@ -153,6 +170,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "vehicle's setpoint before it runs on the previous one (default "
                         f"{BridgeOptions.lockstep_timeout_s:g}; a slow fleet of agents "
                         "needs more to stay in lockstep)")
+    p.add_argument("--wind", type=_wind, default=None, metavar="SPEED,FROM_DEG[,TURB]",
+                   help="mean wind SPEED m/s from compass FROM_DEG, turbulence TURB m/s std "
+                        "(ArduPilot's SIM_WIND_SPD, SIM_WIND_DIR, SIM_WIND_TURB; overrides "
+                        "sim.wind of the config)")
     p.add_argument("--status-every", type=_number(0.0, 3600.0), default=5.0,
                    help="log a status line every this many wall seconds (> 0)")
     p.add_argument("-v", "--verbose", action="count", default=0)
@@ -236,6 +257,12 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:      # e.g. a sysid repeated among the vehicles served
         return _fail(f"{args.config}: {exc}", 2)
     options = dataclasses.replace(options, lockstep_timeout_s=args.lockstep_timeout)
+    if args.wind is not None:       # the config's correlation time and seed are kept
+        base = options.wind
+        options = dataclasses.replace(options, wind=args.wind if base is None else
+                                      dataclasses.replace(base, speed_mps=args.wind.speed_mps,
+                                                          from_deg=args.wind.from_deg,
+                                                          turbulence_mps=args.wind.turbulence_mps))
     try:
         bridge = Bridge(specs, build_obstacles(cfg), options, speedup=args.speedup,
                         lockstep=args.lockstep, frame_s=args.frame_s)

@@ -129,6 +129,10 @@ class BridgeOptions:
     stream_window_s: float = 0.5   # a vehicle "is streaming" if a setpoint came this recently
     ingress_budget_per_frame: int = 1000   # messages handled per link per frame
     drop_report_period_s: float = 5.0      # STATUSTEXT/log of new drops, vehicle time
+    # wind (swarmctl.domain.wind.WindParams; None: still air) and, per served vehicle, the
+    # drag on the air-relative velocity ((N,3) rows; None: each airframe's drag_nspm)
+    wind: object | None = None
+    air_drag_nspm: tuple | None = None
 
     def validate(self) -> None:
         """ValueError naming the first field that is not a usable number."""

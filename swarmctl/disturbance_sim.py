@@ -10,7 +10,8 @@ from __future__ import annotations
 import numpy as np
 
 from .config import ScenarioCfg
-from .control.disturbance import disturbance_cap_mps2, local_centroids, observer_step
+from .control.disturbance import (actuator_lag_step, disturbance_cap_mps2, local_centroids,
+                                  observer_step)
 from .domain.model import SwarmModel
 from .domain.wind import WindField, WindParams, wind_force_enu_n, wind_params_of
 
@@ -33,6 +34,8 @@ class DisturbanceLoop:
         self.observer_on = observer_on
         dc = cfg.controller.disturbance
         self.tau_s = dc.tau_s
+        self.actuator_tau_s = dc.actuator_tau_s
+        self._u_model = np.full((n, 3), np.nan)
         env = model.envelope
         self.cap = disturbance_cap_mps2(self.mass, env.thrust_min_n, env.thrust_max_n,
                                         env.tilt_max_rad, dc.max_share)
@@ -44,8 +47,7 @@ class DisturbanceLoop:
 
     @classmethod
     def of(cls, cfg: ScenarioCfg, model: SwarmModel, model_name: str, control_dt_s: float):
-        on = cfg.controller.disturbance_observer
-        on = (model_name == "6dof") if on is None else on
+        on = cfg.observer_on_for(model_name)
         wind = wind_params_of(cfg.sim.wind)
         air = any(cfg.airframe_of(v).terminal_velocity_mps is not None for v in cfg.vehicles)
         if wind is None and not air and not on:
@@ -71,8 +73,10 @@ class DisturbanceLoop:
         if not self.observer_on:
             return u_n
         if self._v_prev is not None:
+            u_mean, self._u_model = actuator_lag_step(self._u_model, self._u_prev, self.dt_s,
+                                                      self.actuator_tau_s)
             self.d_hat_enu_mps2 = observer_step(self.d_hat_enu_mps2, self._v_prev, v_enu_mps,
-                                                self._u_prev, self.mass, self.drag, self.dt_s,
+                                                u_mean, self.mass, self.drag, self.dt_s,
                                                 self.tau_s, self.cap)
         d = np.nan_to_num(self.d_hat_enu_mps2)
         return u_n - self.mass[:, None] * d

@@ -21,7 +21,9 @@ from ..control.safety import safety_filter
 from ..control.thrust import setpoint_from_force_one
 from ..frames import euler_zyx_to_rot
 from ..domain.model import build_model
-from ..domain.mission import plan as mission_plan
+from ..domain.mission import flight_plan
+from ..control.disturbance import (actuator_lag_step, disturbance_cap_mps2, heard_centroid,
+                                  observer_step)
 
 
 @dataclass(frozen=True)
@@ -103,7 +105,18 @@ class AgentController:
             for x in (lim.thrust_min_n, lim.thrust_max_n, lim.tilt_max_rad))
         self._shape_cache: dict = {}
         self._terms_cache: dict = {}
-        self.mission = mission_plan(self.cfg)          # None: the paper's law alone
+        # None: the paper's law alone; with the disturbance observer on (item 29) the
+        # centroid anchor's Hold at the take-off centroid when nothing else is configured
+        self.observer_on = self.cfg.observer_on
+        self.mission = flight_plan(self.cfg, self.observer_on)
+        dc = self.cfg.controller.disturbance
+        self._dob = dc
+        self._dob_cap = disturbance_cap_mps2(np.array([self.mass_kg]),
+                                             *(np.array([x]) for x in self._model_envelope()),
+                                             dc.max_share)
+        self.d_hat_enu_mps2 = np.full(3, np.nan)    # the observer's estimate (NaN: none yet)
+        self._dob_prev = None                       # (t_s, v, u applied) of the last step
+        self._u_model = np.full((1, 3), np.nan)
         self._slots = {}
         if self.mission is not None and self.mission.slots_enu_m is not None:
             self._slots = {vid: self.mission.slots_enu_m[k] for k, vid in enumerate(ids)}
@@ -115,6 +128,29 @@ class AgentController:
         env = self._model.envelope
         self._envelope = tuple(float(np.atleast_1d(x)[self._index])
                                for x in (env.thrust_min_n, env.thrust_max_n, env.tilt_max_rad))
+
+    def _model_envelope(self):
+        env, k = self._model.envelope, self._index
+        return tuple(float(np.atleast_1d(x)[k])
+                     for x in (env.thrust_min_n, env.thrust_max_n, env.tilt_max_rad))
+
+    def _observe(self, v_enu_mps, t_s, dt_s: float) -> np.ndarray:
+        """Update d_hat from the velocity change since the last step and the force applied
+        over it (item 29); returns the compensation -m d_hat (zeros while off or unknown)."""
+        if not self.observer_on:
+            return np.zeros(3)
+        v = np.asarray(v_enu_mps, float)
+        prev = self._dob_prev
+        if prev is not None:
+            gap = dt_s if (t_s is None or prev[0] is None) else float(t_s) - prev[0]
+            if 0.0 < gap <= self._dob.max_gap_s:
+                u_mean, self._u_model = actuator_lag_step(self._u_model, prev[2][None], gap,
+                                                          self._dob.actuator_tau_s)
+                self.d_hat_enu_mps2 = observer_step(
+                    self.d_hat_enu_mps2[None], prev[1][None], v[None], u_mean,
+                    np.array([self.mass_kg]), self.drag_nspm[None], gap, self._dob.tau_s,
+                    self._dob_cap)[0]
+        return -self.mass_kg * np.nan_to_num(self.d_hat_enu_mps2)
 
     @property
     def gains(self):
@@ -205,6 +241,7 @@ class AgentController:
         psi_d at ``controller.yaw_rate_dps`` instead of commanding a step in yaw."""
         self._h = None
         self._h_slot = None     # the mission clock runs on: a held vehicle resumes on r(t) of now
+        self._dob_prev = None   # no velocity difference across a hand-over (d_hat is kept)
         self._yaw_rad = self._model.yaw_rad if yaw_enu_rad is None else float(yaw_enu_rad)
 
     @property
@@ -298,6 +335,7 @@ class AgentController:
                                comm_radius_m=comm)
         else:
             ids = [self.vehicle_id] + [nb.vehicle_id for nb in neighbours]
+            ids_all = self.cfg.vehicles
             slots = (np.array([self._slots[i] for i in ids]) if self._slots else None)
             params = self.mission_params
             hs = np.full((k + 1, 3), np.nan)
@@ -306,12 +344,17 @@ class AgentController:
             out, hs_next = moving_frame_step(p, v, h, hs, obs_p, obs_v, pairs_i, pairs_j, desired,
                                              attract, drag, self.mass_kg, dt_s, self.gains,
                                              self.geometry, ref, slots, params,
-                                             s_override=s_given, comm_radius_m=comm)
+                                             s_override=s_given, comm_radius_m=comm,
+                                             centroid_enu_m=heard_centroid(p, len(ids_all)))
             self._h_slot = hs_next[0].copy()
         if t_s is None:
             self.mission_time_s += dt_s
         self._h = out.h_next_mps[0].copy()
         u_all = out.u_n
+        comp = self._observe(v[0], t_s, dt_s)
+        if comp.any():
+            u_all = u_all.copy()
+            u_all[0] += comp
         if len(lost_ids):
             geo = self.geometry
             sep = geo.min_separation_m if self.safety is None else self.safety.separation_m
@@ -324,13 +367,21 @@ class AgentController:
         if self._model.safety is not None:
             floor = np.full(k + 1, np.nan)
             floor[0] = floor_z_m
+            f_dist = None
+            if comp.any():          # the barriers model the estimated disturbance
+                f_dist = np.zeros((k + 1, 3))
+                f_dist[0] = -comp
             safe = safety_filter(p, v, u_all, pairs_i, pairs_j, attract, obs_p, obs_v, floor,
                                  self.mass_kg, drag, *self._envelope, self._safety_for(ref),
-                                 n_solve=1, brake_mps2=brake, comm_radius_m=comm)
+                                 n_solve=1, brake_mps2=brake, comm_radius_m=comm,
+                                 disturbance_n=f_dist)
             u_nom, safe_on = safe.u_n[0], bool(safe.active[0])
             infeasible, floor_margin = int(safe.infeasible[0]), float(safe.floor_margin_m[0])
         u_sat, thrust, euler, sat_t, sat_a = setpoint_from_force_one(
             u_nom, self.mass_kg, self._yaw_step(dt_s), self._limits)
+        if self.observer_on:
+            self._dob_prev = (None if t_s is None else float(t_s), np.array(v[0], float),
+                              np.array(u_sat, float))
         linked = tuple(nb.vehicle_id for nb, a in zip(neighbours, out.field.pair_active) if a)
         grad = out.field.obstacle_grad_n[0] if m else ()
         active_obs = tuple(o.obstacle_id for o, b, g in zip(obstacles, out.field.obstacle_active[0], grad)

@@ -117,6 +117,17 @@ def batched_step(requests: list[StepRequest], *,
     groups: dict[tuple, list[int]] = {}
     blocks: dict[int, _Block] = {}
     for i, r in enumerate(requests):
+        if getattr(r.controller, "observer_on", False):
+            # the disturbance observer's state is per agent: its own step (item 29)
+            try:
+                out[i] = r.controller.step(r.p_enu_m, r.v_enu_mps, r.neighbours, r.obstacles,
+                                           r.dt_s, r.floor_z_m, r.lost_ids, r.lost_p_enu_m,
+                                           r.t_s)
+            except Exception as exc:   # noqa: BLE001
+                if not isolate:
+                    raise
+                out[i] = exc
+            continue
         try:
             blocks[i] = _prepare(r)
         except Exception as exc:   # noqa: BLE001 (handed to that agent, as its own step would)

@@ -34,6 +34,9 @@ class DisturbanceCfg(_Model):
     # centroid anchor: P^A = N k H(c - r) on the centroid c of what each vehicle hears
     anchor_gain_n_per_m: float = Field(0.3, ge=0, le=10)
     anchor_sat_m: float = Field(3.0, gt=0, le=100)
+    # lag of the attitude loop + motors between the commanded and the produced force (an
+    # autopilot's ~20 rad/s critically damped loop: 2/omega = 0.1 s, + 20 ms motor lag)
+    actuator_tau_s: float = Field(0.12, ge=0, le=2)
     # velocity samples further apart than this (telemetry gaps) are not differenced
     max_gap_s: float = Field(0.2, gt=0, le=5)
 

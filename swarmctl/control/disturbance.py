@@ -12,7 +12,8 @@ the force it applied:
     d_raw,k = (v_k - v_{k-1}) / dt  -  (u_{k-1} - D v_{k-1}) / m
 
 (the achieved acceleration minus the one (3) predicts for the applied, i.e. saturated and
-safety-filtered, u), low-passed, d_hat_k = d_hat_{k-1} + (1 - e^{-dt/tau}) (d_raw,k -
+safety-filtered, u, passed through the attitude loop's lag: :func:`actuator_lag_step`),
+low-passed, d_hat_k = d_hat_{k-1} + (1 - e^{-dt/tau}) (d_raw,k -
 d_hat_{k-1}), and clipped to the cap of :func:`disturbance_cap_mps2`. The compensation
 -m d_hat is added to u_i before the safety layer. Anti-windup: the estimate is formed
 from the force actually applied, so a saturated command does not wind it up (it keeps
@@ -69,13 +70,40 @@ def observer_step(d_hat_mps2, v_prev_enu_mps, v_enu_mps, u_applied_n, mass_kg, d
     return clip_disturbance(nxt, cap_mps2)
 
 
+def actuator_lag_step(u_model_n, u_cmd_n, dt_s: float, tau_s: float):
+    """The force the airframe produced over one control interval, for a first-order lag
+    ``tau_s`` of the attitude loop and motors (exact for ``u_cmd`` held over the interval):
+    returns (mean force over the interval, force at its end). ``tau_s`` 0: no lag. NaN rows
+    of ``u_model`` start at ``u_cmd``. Without this the observer reads the loop's lag as a
+    disturbance, which feeds back as negative damping (u = u_12 + tau u')."""
+    u_cmd = np.asarray(u_cmd_n, float)
+    um = np.where(np.isnan(u_model_n), u_cmd, u_model_n)
+    if tau_s <= 0:
+        return u_cmd.copy(), u_cmd.copy()
+    e = math.exp(-dt_s / tau_s)
+    end = u_cmd + (um - u_cmd) * e
+    mean = u_cmd + (um - u_cmd) * (tau_s / dt_s) * (1.0 - e)
+    return mean, end
+
+
+def heard_centroid(p_rows_enu_m, n_swarm: int) -> np.ndarray:
+    """(k,3) the centroid an agent knows: the mean of its rows (itself and every heard
+    neighbour) if it hears the whole swarm, else NaN (no anchor: a partial mean is not the
+    formation's centre, and pulling it toward r would not vanish at the formation)."""
+    p = np.asarray(p_rows_enu_m, float).reshape(-1, 3)
+    if p.shape[0] != n_swarm:
+        return np.full(p.shape, np.nan)
+    return np.broadcast_to(p.mean(axis=0), p.shape).copy()
+
+
 def local_centroids(p_enu_m, hear_m: float) -> np.ndarray:
-    """(N,3) the centroid each vehicle computes from itself and what it hears (every
-    vehicle within ``hear_m``): what an agent's own rows give it, for the simulator."""
+    """(N,3) :func:`heard_centroid` of every vehicle, each hearing those within ``hear_m``:
+    what the agents compute, for the simulator."""
     p = np.asarray(p_enu_m, float)
     d = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=2)
-    w = (d < hear_m).astype(float)
-    return (w @ p) / w.sum(axis=1, keepdims=True)
+    all_heard = (d < hear_m).all(axis=1)
+    return np.where(all_heard[:, None], p.mean(axis=0), np.nan)
 
 
-__all__ = ["clip_disturbance", "disturbance_cap_mps2", "local_centroids", "observer_step"]
+__all__ = ["actuator_lag_step", "clip_disturbance", "disturbance_cap_mps2", "heard_centroid",
+           "local_centroids", "observer_step"]

@@ -417,8 +417,7 @@ def moving_frame_step(p_enu_m, v_enu_mps, h_mps, h_slot_mps, obs_p_enu_m, obs_v_
     ``comm_radius_m`` (E,): each pair's Delta_ij of a mixed fleet (None: the one Delta).
     Without a slot term and with ``mp.anchor_gain_n_per_m`` > 0 the centroid anchor
     grad_{p_i} P^A = k_A sat(c_i - r) takes the slot term's place (item 29); c_i is
-    ``centroid_enu_m`` (N,3) or, None, the mean of the listed rows (an agent: itself and
-    what it hears).
+    ``centroid_enu_m`` (N,3; NaN rows: no anchor) or, None, the mean of the listed rows.
     """
     p = np.asarray(p_enu_m, float)
     v = np.asarray(v_enu_mps, float)

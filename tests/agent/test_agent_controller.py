@@ -11,7 +11,8 @@ from swarmctl.sim import build_model, pair_terms, safe_u
 
 
 def test_distributed_step_equals_centralised_step():
-    cfg = config.load("configs/paper-6dof.yaml")
+    # the paper's law (item 29's observer and anchor: tests/scenarios/test_wind.py)
+    cfg = config.load("configs/paper-6dof.yaml", overrides=["controller.disturbance_observer=false"])
     model = build_model(cfg)
     rng = np.random.default_rng(21)
     p = cfg.start_positions() + rng.normal(0, 2, (3, 3))
