@@ -11,7 +11,7 @@ where it was at the start of that window), its largest distance from where it wa
 the closest pair (delta = 5 m), the closest obstacle (delta_o = 5 m), the longest initial
 edge (Delta = 50 m) and the edges lost.
 
-    python bench/wind.py [--duration 150] [--seeds 1 2 3] [--config configs/paper-6dof.yaml]
+    python bench/wind.py [--duration 150] [--seeds 1 2 3] [--set sim.wind.tau_s=2]
 """
 from __future__ import annotations
 
@@ -58,12 +58,15 @@ def main() -> None:
     ap.add_argument("--config", default="configs/paper-6dof.yaml")
     ap.add_argument("--duration", type=float, default=150.0)
     ap.add_argument("--seeds", type=int, nargs="+", default=[1])
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                    help="config override for both cases, e.g. sim.wind.tau_s=2")
     args = ap.parse_args()
     print(f"{'case':<18} {'seed':>4} {'drift 60 s':>10} {'from put':>9} {'form. err':>9} "
           f"{'min pair':>8} {'min obst':>8} {'max edge':>8} {'lost':>4} {'wall':>6}")
     for case in CASES:
         for seed in args.seeds:
-            cfg = config.load(args.config, case=case, overrides=[f"sim.wind.seed={seed}"])
+            cfg = config.load(args.config, case=case, overrides=[f"sim.wind.seed={seed}",
+                                                                     *args.overrides])
             t0 = time.perf_counter()
             rec = sim.run(cfg, duration_s=args.duration)
             m = metrics(rec, cfg.formation.desired_m)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from .config import ScenarioCfg
+from .config.disturbance import observer_on
 from .control.disturbance import (actuator_lag_step, disturbance_cap_mps2, local_centroids,
                                   observer_step)
 from .domain.model import SwarmModel
@@ -47,7 +48,7 @@ class DisturbanceLoop:
 
     @classmethod
     def of(cls, cfg: ScenarioCfg, model: SwarmModel, model_name: str, control_dt_s: float):
-        on = cfg.observer_on_for(model_name)
+        on = observer_on(cfg, model_name)
         wind = wind_params_of(cfg.sim.wind)
         air = any(cfg.airframe_of(v).terminal_velocity_mps is not None for v in cfg.vehicles)
         if wind is None and not air and not on:

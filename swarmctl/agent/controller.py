@@ -14,6 +14,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..config import ScenarioCfg
+from ..config.disturbance import observer_on
 from ..control.position import control_step
 from ..control.reference import MissionParams, moving_frame_step
 from ..control.rejoin import rejoin_force, rejoin_stop_m
@@ -107,7 +108,7 @@ class AgentController:
         self._terms_cache: dict = {}
         # None: the paper's law alone; with the disturbance observer on (item 29) the
         # centroid anchor's Hold at the take-off centroid when nothing else is configured
-        self.observer_on = self.cfg.observer_on
+        self.observer_on = observer_on(self.cfg)
         self.mission = flight_plan(self.cfg, self.observer_on)
         dc = self.cfg.controller.disturbance
         self._dob = dc

@@ -41,4 +41,14 @@ class DisturbanceCfg(_Model):
     max_gap_s: float = Field(0.2, gt=0, le=5)
 
 
-__all__ = ["DisturbanceCfg", "WindCfg"]
+def observer_on(cfg, model: str | None = None) -> bool:
+    """``controller.disturbance_observer`` of ``cfg`` (a ScenarioCfg) resolved for ``model``
+    (default ``sim.model``): None means on for the 6-DOF model unless the safety layer is in
+    ``paper`` mode (the printed law, nothing added)."""
+    on = cfg.controller.disturbance_observer
+    if on is None:
+        return (model or cfg.sim.model) == "6dof" and cfg.controller.safety.mode != "paper"
+    return bool(on)
+
+
+__all__ = ["DisturbanceCfg", "WindCfg", "observer_on"]

@@ -112,7 +112,7 @@ class ControllerCfg(_Model):
     # an agent engages at its current heading and turns to yaw_enu_rad at this rate
     yaw_rate_dps: float = Field(30.0, gt=0, le=720)
     saturate: bool = True
-    # the disturbance observer and centroid anchor (item 29); None: ScenarioCfg.observer_on_for
+    # observer + centroid anchor (item 29); None: config.disturbance.observer_on
     disturbance_observer: bool | None = None
     disturbance: DisturbanceCfg = DisturbanceCfg()
 
@@ -464,18 +464,6 @@ class ScenarioCfg(_Model, CommRadii):
     @property
     def vehicle_ids(self) -> list[int]:
         return [v.id for v in self.vehicles]
-
-    @property
-    def observer_on(self) -> bool:
-        return self.observer_on_for(self.sim.model)
-
-    def observer_on_for(self, model: str) -> bool:
-        """controller.disturbance_observer, its default resolved: on for the 6-DOF model
-        unless the safety layer is in ``paper`` mode (the printed law, nothing added)."""
-        on = self.controller.disturbance_observer
-        if on is None:
-            return model == "6dof" and self.controller.safety.mode != "paper"
-        return on
 
     @property
     def has_homes(self) -> bool:

@@ -13,6 +13,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..config import ConfigError, ScenarioCfg
+from ..config.disturbance import observer_on as resolve_observer
 from ..control.reference import (Hold, MissionParams, ReferenceError, ReferenceLimits, Route,
                                  check_speed, reference_limits)
 from ..control.safety import envelope_accel_mps2
@@ -89,13 +90,13 @@ def plan(cfg: ScenarioCfg, source: str = "<config>") -> MissionPlan | None:
 def flight_plan(cfg: ScenarioCfg, observer_on: bool | None = None,
                 source: str = "<config>") -> MissionPlan | None:
     """:func:`plan` with the centroid anchor of item 29 when the disturbance observer is on
-    (``observer_on``, None: ``cfg.observer_on``) and ``controller.disturbance.
+    (``observer_on``, None: ``config.disturbance.observer_on``) and ``controller.disturbance.
     anchor_gain_n_per_m`` > 0: a config without mission terms then holds its reference at
     the take-off centroid (``Hold``; a later ``formation goto`` installs its route, whose
     end is the new hold point), and the anchor acts wherever no slot term does."""
     p = plan(cfg, source)
     dc = cfg.controller.disturbance
-    on = cfg.observer_on if observer_on is None else observer_on
+    on = resolve_observer(cfg) if observer_on is None else observer_on
     if not on or dc.anchor_gain_n_per_m <= 0:
         return p
     if p is None:
