@@ -1,5 +1,5 @@
 """Benchmark (not a test): the paper scenario in wind, with and without the disturbance
-observer and centroid anchor (docs/paper-mapping.md item 29).
+observer and centroid anchor (docs/paper-mapping.md item 32).
 
 ``configs/paper-6dof.yaml`` (6-DOF, T_max = 2 m g, tilt <= 35 deg) in ArduCopter SITL's
 SIM_WIND_SPD 8 m/s from the west (SIM_WIND_DIR 270), SIM_WIND_TURB 2 m/s, with

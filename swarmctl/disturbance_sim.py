@@ -1,4 +1,4 @@
-"""Wind on the simulated airframes and the disturbance observer of item 29, for the stepped
+"""Wind on the simulated airframes and the disturbance observer of item 32, for the stepped
 loop of ``swarmctl sim`` (the same pure functions the agents run: swarmctl/control/
 disturbance.py; the wind: swarmctl/domain/wind.py).
 

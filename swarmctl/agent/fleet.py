@@ -118,7 +118,7 @@ def batched_step(requests: list[StepRequest], *,
     blocks: dict[int, _Block] = {}
     for i, r in enumerate(requests):
         if getattr(r.controller, "observer_on", False):
-            # the disturbance observer's state is per agent: its own step (item 29)
+            # the disturbance observer's state is per agent: its own step (item 32)
             try:
                 out[i] = r.controller.step(r.p_enu_m, r.v_enu_mps, r.neighbours, r.obstacles,
                                            r.dt_s, r.floor_z_m, r.lost_ids, r.lost_p_enu_m,
@@ -232,7 +232,8 @@ def _group_step(blocks: list[_Block]) -> list[AgentSetpoint]:
         floor[:nb] = [b.req.floor_z_m for b in blocks]
         safe = safety_filter(p, v, u_all, pairs_i, pairs_j, attract, obs_p, obs_v, floor, mass,
                              drag, env[0], env[1], env[2], c0._safety_for(ref),
-                             n_solve=nb, brake_mps2=brake, comm_radius_m=comm)
+                             n_solve=nb, brake_mps2=brake, comm_radius_m=comm,
+                             lookahead_s=np.array([c.lookahead_s for c in cs], float))
     m = obs_p.shape[0]
     u_nom = (u_all if safe is None else safe.u_n)[:nb]
     yaw = np.array([c._yaw_step(dt_s) for c in cs], float)

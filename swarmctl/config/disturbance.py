@@ -1,5 +1,5 @@
 """Config sections of wind (``sim.wind``, simulation only) and of the disturbance observer
-and centroid anchor (``controller.disturbance``; docs/paper-mapping.md item 29)."""
+and centroid anchor (``controller.disturbance``; docs/paper-mapping.md item 32)."""
 from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field

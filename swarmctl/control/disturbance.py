@@ -1,4 +1,4 @@
-"""Disturbance rejection added to (12) (docs/paper-mapping.md item 29): a per-vehicle
+"""Disturbance rejection added to (12) (docs/paper-mapping.md item 32): a per-vehicle
 disturbance observer and the centroid anchor's pieces.
 
 The paper's model (3) is m p'' = -D p' + u. Wind, a thrust-model error or any unmodelled

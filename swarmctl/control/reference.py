@@ -365,7 +365,7 @@ class MissionParams:
     altitude_sat_m: float = 3.0
     slot_gain_n_per_m: float = 0.0     # k_c of P^c = sum_i k_c H(q_i - c_i)
     slot_sat_m: float = 10.0           # H: quadratic within this error, linear beyond
-    # centroid anchor (item 29): P^A = N k_A H(c - r), c the centroid of what is heard;
+    # centroid anchor (item 32): P^A = N k_A H(c - r), c the centroid of what is heard;
     # only without a slot term (which anchors each vehicle already)
     anchor_gain_n_per_m: float = 0.0
     anchor_sat_m: float = 3.0
@@ -416,7 +416,7 @@ def moving_frame_step(p_enu_m, v_enu_mps, h_mps, h_slot_mps, obs_p_enu_m, obs_v_
     is the PD altitude law toward r_z; ``mp.band_z_m`` adds that law outside the band.
     ``comm_radius_m`` (E,): each pair's Delta_ij of a mixed fleet (None: the one Delta).
     Without a slot term and with ``mp.anchor_gain_n_per_m`` > 0 the centroid anchor
-    grad_{p_i} P^A = k_A sat(c_i - r) takes the slot term's place (item 29); c_i is
+    grad_{p_i} P^A = k_A sat(c_i - r) takes the slot term's place (item 32); c_i is
     ``centroid_enu_m`` (N,3; NaN rows: no anchor) or, None, the mean of the listed rows.
     """
     p = np.asarray(p_enu_m, float)

@@ -89,7 +89,7 @@ def plan(cfg: ScenarioCfg, source: str = "<config>") -> MissionPlan | None:
 
 def flight_plan(cfg: ScenarioCfg, observer_on: bool | None = None,
                 source: str = "<config>") -> MissionPlan | None:
-    """:func:`plan` with the centroid anchor of item 29 when the disturbance observer is on
+    """:func:`plan` with the centroid anchor of item 32 when the disturbance observer is on
     (``observer_on``, None: ``config.disturbance.observer_on``) and ``controller.disturbance.
     anchor_gain_n_per_m`` > 0: a config without mission terms then holds its reference at
     the take-off centroid (``Hold``; a later ``formation goto`` installs its route, whose

@@ -85,7 +85,8 @@ def build_model(cfg: ScenarioCfg, ground_z_m=None) -> SwarmModel:
         drag_nspm=np.array([a.drag_nspm for a in afs]),
         att_kp=np.array([a.att_kp for a in afs]),
         att_kd=np.array([a.att_kd for a in afs]),
-        att_law=afs[0].att_law,
+        att_law=_laws(afs),
+        inner_gains=_inner_gains(afs),
         att_zeta1=afs[0].att_zeta1,
         thrust_max_n=np.array([a.thrust_max_mg for a in afs]) * mass * G_MPS2,
         thrust_tau_s=(np.array([a.motor_tau_s for a in afs])
@@ -123,14 +124,27 @@ def build_model(cfg: ScenarioCfg, ground_z_m=None) -> SwarmModel:
                       brake, floor, radii)
 
 
-def safety_params(cfg: ScenarioCfg, mass_kg, envelope: ThrustLimits):
+def _laws(afs):
+    """One attitude law name for the swarm, or a tuple of one per vehicle when they differ."""
+    laws = tuple(a.att_law for a in afs)
+    return laws[0] if len(set(laws)) == 1 else laws
+
+
+def _inner_gains(afs):
+    """Per-vehicle gains of the px4 / ardupilot laws, None when no vehicle flies one."""
+    gains = tuple(a.inner_gains() for a in afs)
+    return gains if any(g is not None for g in gains) else None
+
+
+def safety_params(cfg: ScenarioCfg, mass_kg, envelope: ThrustLimits, mode: str | None = None):
     """The barrier radii of the safety layer (None when ``controller.safety.mode`` is paper)
-    and the braking accelerations it assumes, from the config and the airframes."""
+    and the braking accelerations it assumes, from the config and the airframes.
+    ``mode``: instead of the config's (the hold's layer is "cbf" in either mode)."""
     geo, sc = cfg.geometry, cfg.controller.safety
     omni, up = envelope_accel_mps2(mass_kg, envelope.thrust_min_n, envelope.thrust_max_n,
                                    envelope.tilt_max_rad)
     brake = (sc.brake_fraction * omni, sc.brake_fraction * up)
-    if sc.mode == "paper":
+    if (sc.mode if mode is None else mode) == "paper":
         return None, brake
     return SafetyParams(
         comm_limit_m=geo.comm_radius_m - geo.eps_m - sc.margin_m,
@@ -145,7 +159,7 @@ def safe_u(model: SwarmModel, p_enu_m, v_enu_mps, u_n, pairs_i, pairs_j, attract
            obs_v_enu_mps, horizontal_obstacles: bool = False, disturbance_n=None):
     """u of (12) through the safety layer (unchanged when it is off); ``horizontal_obstacles``:
     level flight, the obstacle barriers in the plane (docs/paper-mapping.md item 27);
-    ``disturbance_n`` (N,3): the observer's m d_hat, in the barriers' model (item 29)."""
+    ``disturbance_n`` (N,3): the observer's m d_hat, in the barriers' model (item 32)."""
     if model.safety is None:
         return u_n
     params = replace(model.safety, horizontal_obstacles=True) if horizontal_obstacles \

@@ -11,7 +11,7 @@ from swarmctl.sim import build_model, pair_terms, safe_u
 
 
 def test_distributed_step_equals_centralised_step():
-    # the paper's law (item 29's observer and anchor: tests/scenarios/test_wind.py)
+    # the paper's law (item 32's observer and anchor: tests/scenarios/test_wind.py)
     cfg = config.load("configs/paper-6dof.yaml", overrides=["controller.disturbance_observer=false"])
     model = build_model(cfg)
     rng = np.random.default_rng(21)

@@ -1,6 +1,6 @@
 """The paper scenario (configs/paper-6dof.yaml, 6-DOF) in ArduCopter SITL's 8 m/s wind from
 the west with 2 m/s turbulence (the ``wind`` case): with the disturbance observer and the
-centroid anchor (docs/paper-mapping.md item 29) Theorem 1's invariants hold, the formation
+centroid anchor (docs/paper-mapping.md item 32) Theorem 1's invariants hold, the formation
 converges and stays where it was put; without them it drifts downwind."""
 import numpy as np
 import pytest

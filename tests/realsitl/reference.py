@@ -1,0 +1,32 @@
+"""One reference flight per autopilot, shared by the tests of its module."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from flight import FlightRecord, fly, reference_config
+from harness import REPO, Swarm
+
+ORIGIN = (47.397742, 8.545594, 488.0)
+HOME_ALT_M = 458.0        # the formation's z = 0 is 30 m above every home
+HOMES_EN_M = [(-40.0, -30.0), (-15.0, -40.0), (0.0, -40.0)]   # below start_enu_m
+
+
+# The config's airframe (configs/paper-6dof.yaml: 0.5 kg, 2 m g, 35 deg, drag 0.01) is
+# what the law compensates; the lag, thrust, tilt limit and drag the barriers plan with are
+# identified from the autopilot (docs/paper-mapping.md item 31). The presets px4-sih and
+# arducopter-sitl are the bridge's models of these vehicles, not the agents': their drag
+# (ArduCopter SITL's is quadratic, linearised at 15 m/s) compensated in the law makes the
+# common mode run away.
+AIRFRAME = {"px4": None, "ardupilot": None}
+BRAKE_FRACTION = 0.85
+
+
+def flown(flavour: str, workdir: Path, speed: float = 1.0, extra_parm: str | None = None,
+          **mission) -> FlightRecord:
+    cfg = workdir / "swarm.yaml"
+    workdir.mkdir(parents=True, exist_ok=True)
+    reference_config(REPO / "configs" / "paper-6dof.yaml", cfg, AIRFRAME[flavour],
+                     BRAKE_FRACTION, **mission)
+    swarm = Swarm(flavour, workdir, cfg, HOMES_EN_M, ORIGIN, HOME_ALT_M, speed=speed,
+                  extra_parm=extra_parm)
+    return fly(swarm, FlightRecord())
