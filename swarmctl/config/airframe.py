@@ -88,6 +88,9 @@ class AirframeCfg(_Model):
     # simulation only: the simulated autopilot's hover parameter (MPC_THR_HOVER /
     # MOT_THST_HOVER) when it is not the true hover_thrust (real parameters are estimates)
     hover_thrust_param: float | None = Field(None, gt=0.05, lt=0.95)
+    # simulation only: drag on the air-relative velocity as ArduPilot's multicopter,
+    # m g / V_t (V_t = 15 m/s there); None: drag_nspm (swarmctl/domain/wind.py)
+    terminal_velocity_mps: float | None = Field(None, gt=0, le=200)
     _f = field_validator("inertia_kgm2", "drag_nspm")(_finite)
 
     @model_validator(mode="before")

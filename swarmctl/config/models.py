@@ -17,6 +17,7 @@ from ..control.position import ControlGains, Geometry
 from .airframe import AirframeCfg
 from .base import G_MPS2, ConfigError, Vec3, _finite, _Model  # noqa: F401  (re-exported)
 from .comm import CommRadii
+from .disturbance import DisturbanceCfg, WindCfg
 
 
 class Origin(_Model):
@@ -91,6 +92,9 @@ class ControllerCfg(_Model):
     # an agent engages at its current heading and turns to yaw_enu_rad at this rate
     yaw_rate_dps: float = Field(30.0, gt=0, le=720)
     saturate: bool = True
+    # observer + centroid anchor (item 32); None: config.disturbance.observer_on
+    disturbance_observer: bool | None = None
+    disturbance: DisturbanceCfg = DisturbanceCfg()
 
     def to_gains(self, eps_m: float) -> ControlGains:
         names = ControlGains.__dataclass_fields__.keys()
@@ -273,6 +277,7 @@ class SimCfg(_Model):
     model: Literal["point-mass", "6dof"] = "point-mass"
     record_hz: float = Field(50.0, gt=0)
     ground_z_m: float | None = None
+    wind: WindCfg | None = None     # mean wind + turbulence (swarmctl/domain/wind.py)
 
 
 class BusSecurityCfg(_Model):
