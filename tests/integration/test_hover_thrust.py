@@ -76,9 +76,20 @@ def test_hover_estimate_holds_the_formation_with_a_7_percent_wrong_parameter(fly
 
 
 def test_without_the_estimate_the_formation_climbs_away(fly):
-    """The same bias with the estimator off: 7 % is beyond what beta can brake
-    (2.04 %), the common mode climbs at up to g (0.07 - 0.0204) = 0.48 m/s^2
-    on top of its speed at the engagement: tens of metres within 20 s."""
-    res = fly(PAPER, 20.0, overrides=WRONG + ["mission.hover_estimator=false"])
+    """The same bias with the estimator off (and the disturbance observer, the other
+    integral action, off too): 7 % is beyond what beta can brake (2.04 %), the common
+    mode climbs at up to g (0.07 - 0.0204) = 0.48 m/s^2 on top of its speed at the
+    engagement: tens of metres within 20 s."""
+    res = fly(PAPER, 20.0, overrides=WRONG + ["mission.hover_estimator=false",
+                                              "controller.disturbance_observer=false"])
     z = res.recording.p_enu_m[:, :, 2].mean(axis=1)
     assert z[-1] - z[0] > 30.0
+
+
+def test_the_disturbance_observer_alone_holds_the_height_against_the_bias(fly):
+    """The same 7 % bias with the hover estimator off but the disturbance observer on
+    (the 6-DOF default): the observer takes the bias for a disturbance and rejects it,
+    so the formation stays within a few metres of its height instead of climbing away."""
+    res = fly(PAPER, 20.0, overrides=WRONG + ["mission.hover_estimator=false"])
+    z = res.recording.p_enu_m[:, :, 2].mean(axis=1)
+    assert abs(z[-1] - z[0]) < 5.0

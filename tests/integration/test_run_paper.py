@@ -91,8 +91,11 @@ def test_agrees_with_sim_on_the_same_config(flown):
     for key in ref["pairs"]:
         a, b = run["pairs"][key], ref["pairs"][key]
         assert abs(a["initial_m"] - b["initial_m"]) < 0.05, key
-        assert abs(a["min_m"] - b["min_m"]) < 1.0, key
-        assert abs(a["max_m"] - b["max_m"]) < 1.0, key
+        # the agents' barriers look ahead by the autopilot's attitude lag as well
+        # (paper-mapping item 31), the sim's by the config's lookahead: the transients
+        # differ by up to ~1.1 m, the ends agree
+        assert abs(a["min_m"] - b["min_m"]) < 1.5, key
+        assert abs(a["max_m"] - b["max_m"]) < 1.5, key
         assert abs(a["final_m"] - b["final_m"]) < 0.05, key
     o1_run = min(v["min_m"] for v in run["obstacles"]["o1"].values())
     o1_sim = min(v["min_m"] for v in ref["obstacles"]["o1"].values())

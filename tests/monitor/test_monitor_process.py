@@ -12,7 +12,9 @@ What it checks:
   its lambda2 in formation is that of the truth's graph (6) (no loss is configured:
   every pair in the band is heard);
 - an operator obstacle placed 0.3 m outside delta_o of a held vehicle raises the
-  obstacle alert (margin 6 % < 10 %) in events.jsonl, removing it clears it;
+  obstacle alert in events.jsonl (margin 6 %; the held vehicle then steps its hold point
+  aside to D_o + 1 m = 6.4 m, margin 28 %, so the monitor alerts below 40 %), removing it
+  clears it;
   the agents' commands and lifecycle changes are in events.jsonl, learnt from
   their status lines;
 - `swarmctl watch --once` against an agent's endpoint prints that health line;
@@ -110,7 +112,7 @@ def test_monitor_beside_agent_processes_agrees_with_the_truth_and_alerts(tmp_pat
     mon = subprocess.Popen(SWARMCTL + [
         "monitor", "--config", CFG, "--zenoh", f"tcp/127.0.0.1:{zp[1]}", "--zenoh",
         f"tcp/127.0.0.1:{zp[2]}", "--out", str(out), "--rate", "4", "--duration", "120",
-        "--http", "127.0.0.1:0", *common], stdout=open(mon_stdout, "w"),
+        "--http", "127.0.0.1:0", "--alert-fraction", "0.4", *common], stdout=open(mon_stdout, "w"),
         stderr=open(tmp_path / "monitor.log", "w"), cwd=REPO,
         env={**os.environ, "PYTHONUNBUFFERED": "1"})
     logs = sorted(tmp_path.glob("*.log"))
