@@ -78,13 +78,23 @@ def _speeds_below(swarm: Swarm, v_mps: float) -> bool:
     return out
 
 
-def wait_formation(swarm: Swarm, tol_m: float, timeout_s: float) -> dict:
+def wait_formation(swarm: Swarm, tol_m: float, timeout_s: float, hold_s: float = 0.0,
+                   speed_mps: float = 1.0) -> dict:
+    """Until every pair is within ``tol_m`` of d_ij and every vehicle slower than
+    ``speed_mps``, continuously for ``hold_s``; returns the pairs then."""
+    since = [None]
+
     def settled():
         d = swarm.truth.pair_distances()
-        if d and all(abs(x - D_IJ_M) <= tol_m for x in d.values()) and _speeds_below(swarm, 1.0):
-            return d
-        return None
-    return swarm.wait("the 40 m formation by the autopilots' positions", settled, timeout_s)
+        ok = bool(d) and all(abs(x - D_IJ_M) <= tol_m for x in d.values()) and \
+            _speeds_below(swarm, speed_mps)
+        if not ok:
+            since[0] = None
+            return None
+        since[0] = since[0] or time.monotonic()
+        return d if time.monotonic() - since[0] >= hold_s else None
+    return swarm.wait("the 40 m formation by the autopilots' positions", settled, timeout_s,
+                      poll_s=0.2)
 
 
 def head_on(swarm: Swarm, oid: str, vid: int, speed_mps: float, from_m: float,
@@ -150,9 +160,7 @@ def fly(swarm: Swarm, rec: FlightRecord) -> FlightRecord:
 
 
 def _formation(swarm: Swarm, rec: FlightRecord) -> None:
-    wait_formation(swarm, 1.0, 240.0)
-    time.sleep(3.0)
-    rec.formation_pairs_m = swarm.truth.pair_distances()
+    rec.formation_pairs_m = wait_formation(swarm, 1.0, 240.0, hold_s=3.0, speed_mps=0.5)
     r = swarm.operator("status", "--json")
     assert r.returncode == 0, r.stdout + r.stderr
     rows = [json.loads(line) for line in r.stdout.splitlines() if line.startswith("{")]
@@ -165,20 +173,25 @@ def _obstacle(swarm: Swarm, rec: FlightRecord) -> None:
 
 
 def _breach_hold(swarm: Swarm, rec: FlightRecord) -> None:
-    """A breach made certain (an obstacle 5.6 m away closing at 10 m/s: inside delta_o in
-    0.06 s, faster than any vehicle brakes) puts vehicle 2 on hold; 20 s later a second
+    """A breach made certain (an obstacle 7 m away closing at 15 m/s: inside delta_o in
+    0.13 s, faster than any vehicle brakes) puts vehicle 2 on hold; 20 s later a second
     obstacle comes head-on at it."""
     vid = 2
     off = swarm.log_size(vid)
     rec.breach_hold = {"vehicle": vid}
-    p = swarm.truth.positions()
-    c = _centroid(p)
-    ux, uy = p[vid][0] - c[0], p[vid][1] - c[1]
-    norm = math.hypot(ux, uy)
-    ux, uy = ux / norm, uy / norm
-    start = (p[vid][0] + 5.6 * ux, p[vid][1] + 5.6 * uy, p[vid][2])
-    r = swarm.operator("obstacle", "add", "breach", "--position=" + ",".join(f"{x:.2f}" for x in start),
-                       "--velocity=" + ",".join(f"{x:.2f}" for x in (-10 * ux, -10 * uy, 0.0)))
+    for _ in range(3):   # the CLI checks against the status line (1-2 Hz): a moving vehicle
+        p = swarm.truth.positions()   # may be refused as "inside delta_o"; place it again
+        c = _centroid(p)
+        ux, uy = p[vid][0] - c[0], p[vid][1] - c[1]
+        norm = math.hypot(ux, uy)
+        ux, uy = ux / norm, uy / norm
+        start = (p[vid][0] + 7.0 * ux, p[vid][1] + 7.0 * uy, p[vid][2])
+        r = swarm.operator("obstacle", "add", "breach",
+                           "--position=" + ",".join(f"{x:.2f}" for x in start),
+                           "--velocity=" + ",".join(f"{x:.2f}" for x in (-15 * ux, -15 * uy, 0.0)))
+        if r.returncode == 0 or "inside delta_o" not in r.stderr:
+            break
+        time.sleep(1.0)
     assert r.returncode == 0, r.stdout + r.stderr
     m = swarm.wait_log(vid, r"formation -> hold \(invariant_breach\)", 10.0, off)
     rec.breach_hold["breach_line"] = swarm.agent_log(vid)[off:m.end()].splitlines()[-2:]
@@ -224,3 +237,52 @@ def _stop(swarm: Swarm, rec: FlightRecord) -> None:
     swarm.wait("every vehicle landed and disarmed", landed, 120.0)
     rec.stop = {"closest_pair_m": closest[0],
                 "rel_alt_m": {v: swarm.truth.latest(v).rel_alt_m for v in swarm.truth.vehicles}}
+
+
+@dataclass
+class WindRecord:
+    """What the flight in a breeze measured (the autopilots' truth)."""
+    formation_pairs_m: dict | None = None
+    drift_60s_m: float | None = None       # the centroid's largest excursion over 60 s
+    pairs_during_m: tuple | None = None    # (min, max) of every pair over those 60 s
+    goto: dict | None = None
+    stop: dict | None = None
+    errors: dict = field(default_factory=dict)
+    logs: dict = field(default_factory=dict)
+
+
+def _rest_drift(swarm: Swarm, rec: WindRecord, hold_s: float = 60.0) -> None:
+    c0 = _centroid(swarm.truth.positions())
+    worst, lo, hi = 0.0, math.inf, 0.0
+    t_end = time.monotonic() + hold_s
+    while time.monotonic() < t_end:
+        p = swarm.truth.positions()
+        if p:
+            worst = max(worst, math.dist(c0, _centroid(p)))
+            d = swarm.truth.pair_distances().values()
+            lo, hi = min(lo, min(d)), max(hi, max(d))
+        time.sleep(0.25)
+    rec.drift_60s_m, rec.pairs_during_m = worst, (lo, hi)
+
+
+def fly_wind(swarm: Swarm, rec: WindRecord) -> WindRecord:
+    """Formation, 60 s at rest, a goto, stop: in the wind the autopilot's simulator blows."""
+    def formation(sw, r):
+        r.formation_pairs_m = wait_formation(sw, 0.5, 240.0, hold_s=3.0, speed_mps=0.5)
+    steps = [("formation", formation), ("drift", _rest_drift), ("goto", _goto), ("stop", _stop)]
+    try:
+        swarm.start_autopilots()
+        swarm.start_agents()
+        for name, step in steps:
+            try:
+                step(swarm, rec)
+            except Exception as exc:
+                rec.errors[name] = f"{type(exc).__name__}: {exc}"
+                break
+    finally:
+        swarm.stop()
+        rec.logs = {v: swarm.agent_log(v) for v in swarm.agents}
+        (swarm.workdir / "record.json").write_text(json.dumps(
+            _plain({k: v for k, v in asdict(rec).items() if k != "logs"}), indent=1,
+            default=str))
+    return rec

@@ -18,7 +18,7 @@ HOMES_EN_M = [(-40.0, -30.0), (-15.0, -40.0), (0.0, -40.0)]   # below start_enu_
 # (ArduCopter SITL's is quadratic, linearised at 15 m/s) compensated in the law makes the
 # common mode run away.
 AIRFRAME = {"px4": None, "ardupilot": None}
-BRAKE_FRACTION = 0.85
+BRAKE_FRACTION = 0.9
 
 
 def flown(flavour: str, workdir: Path, speed: float = 1.0, extra_parm: str | None = None,
@@ -30,3 +30,18 @@ def flown(flavour: str, workdir: Path, speed: float = 1.0, extra_parm: str | Non
     swarm = Swarm(flavour, workdir, cfg, HOMES_EN_M, ORIGIN, HOME_ALT_M, speed=speed,
                   extra_parm=extra_parm)
     return fly(swarm, FlightRecord())
+
+
+WIND_PARM = "SIM_WIND_SPD 8\nSIM_WIND_DIR 270\nSIM_WIND_TURB 2\n"   # 8 m/s from the west
+
+
+def flown_in_wind(workdir: Path) -> "WindRecord":
+    """ArduCopter SITL in its own wind model: SIM_WIND_SPD 8, SIM_WIND_TURB 2."""
+    from flight import WindRecord, fly_wind
+    cfg = workdir / "swarm.yaml"
+    workdir.mkdir(parents=True, exist_ok=True)
+    reference_config(REPO / "configs" / "paper-6dof.yaml", cfg, AIRFRAME["ardupilot"],
+                     BRAKE_FRACTION)
+    swarm = Swarm("ardupilot", workdir, cfg, HOMES_EN_M, ORIGIN, HOME_ALT_M,
+                  extra_parm=WIND_PARM)
+    return fly_wind(swarm, WindRecord())
