@@ -48,6 +48,7 @@ def vehicle_status(agent) -> VehicleStatus:
                                              max(len(agent.events) - RECENT_EVENTS, 0))],
         link_rejected=agent.link.rejected_counts() if agent.link is not None else {},
         bus_dropped=dict(agent.bus.counters.dropped) if agent.bus is not None else {},
+        rejoining=_rejoining(agent),
         **reference_fields(agent.controller), **actuation_fields(agent))
 
 
@@ -72,6 +73,14 @@ def reference_fields(ctl) -> dict:
     spec = getattr(ctl.reference, "spec", None)
     return {"mission_origin_s": None if origin is None else float(origin),
             "route": spec() if callable(spec) else None}
+
+
+def _rejoining(agent) -> list:
+    """The lost initial neighbours the agent flies back to (agent/rejoin.py)."""
+    rejoin = getattr(agent, "rejoin", None)
+    if rejoin is None or not rejoin.enabled:
+        return []
+    return [int(v) for v in rejoin.lost_ids]
 
 
 def _finite(x, lo: float = -math.inf, hi: float = math.inf):

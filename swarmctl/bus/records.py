@@ -157,6 +157,9 @@ class VehicleStatus:
     # guarantees delta_o against (m/s); None: not flying its own setpoints yet
     lookahead_s: float | None = None
     guaranteed_obstacle_mps: float | None = None
+    # the initial neighbours this vehicle has lost and is flying back to (agent/rejoin.py);
+    # empty: none (or not reported)
+    rejoining: list = field(default_factory=list, hash=False)
 
     def __post_init__(self) -> None:
         if self.position_enu_m is not None:
@@ -230,7 +233,8 @@ def decode_status(data: bytes, expected_id: int | None = None) -> VehicleStatus:
         "link_rejected": _is_counts, "bus_dropped": _is_counts,
         "mission_origin_s": _is_opt_num, "route": _is_route,
         "lookahead_s": lambda x: x is None or (_is_num(x) and 0.0 <= x <= 10.0),
-        "guaranteed_obstacle_mps": lambda x: x is None or (_is_num(x) and x >= 0.0)})
+        "guaranteed_obstacle_mps": lambda x: x is None or (_is_num(x) and x >= 0.0),
+        "rejoining": lambda x: isinstance(x, list) and len(x) <= 256 and all(map(_is_int, x))})
     if expected_id is not None and st.vehicle_id != expected_id:
         raise DecodeError(DropReason.ID_MISMATCH, f"{st.vehicle_id} on key of {expected_id}")
     return st

@@ -4,12 +4,41 @@ swarmctl/control/reference.py): ``swarmctl formation goto | route | velocity``.
 Every agent builds the same r(t) from the same request (start time, waypoints, speed);
 the CLI adds the centroid of the positions the vehicles report as ``from_m``, which only
 a swarm whose config defines no reference uses as the start.
+
+Nothing is sent while a member of the formation cannot fly the new r(t): on hold, landing,
+landed or rejoining lost neighbours (``motion_blockers``, from the vehicles' status lines):
+the others would fly it without that vehicle, and the centroid would not arrive.
 """
 from __future__ import annotations
 
 from . import inputs
 from .errors import UsageError
 from .inputs import number as _float, vec3 as _vec3
+
+
+# the phases in which a vehicle does not fly r(t), and the way back to formation
+_WAY_BACK = {
+    "hold": "is on hold: `swarmctl resume --vehicle {v}` first",
+    "land": "is landing: once landed, `swarmctl takeoff --vehicle {v}` and wait for it to "
+            "rejoin the formation first",
+    "landed": "is landed: `swarmctl takeoff --vehicle {v}` and wait for it to rejoin the "
+              "formation first",
+}
+
+
+def motion_blockers(statuses: dict) -> list[str]:
+    """Why the formation cannot fly a new r(t) now, one text per vehicle (vehicle id order;
+    empty: it can). ``statuses``: vehicle id -> its ``VehicleStatus``."""
+    out = []
+    for vid, st in sorted(statuses.items()):
+        way = _WAY_BACK.get(st.state)
+        if way is not None:
+            out.append(f"vehicle {vid} {way.format(v=vid)}")
+        elif st.rejoining:
+            lost = ", ".join(map(str, sorted(st.rejoining)))
+            out.append(f"vehicle {vid} is rejoining (lost vehicle {lost}): wait until it hears "
+                       f"them again (`swarmctl status`)")
+    return out
 
 
 def _send(args, command, payload, precheck=None):
@@ -28,6 +57,10 @@ def reference_send(args, command: str, payload: dict) -> int:
         payload["delay_s"] = inputs.non_negative(args.start_in, "--start-in")
 
     def precheck(known, board):
+        why = motion_blockers({vid: st for vid, (st, _) in board.statuses.items()})
+        if why:
+            raise UsageError(f"formation {command.removeprefix('formation_')} refused (nothing "
+                             f"sent): " + "; ".join(why))
         pts = [st.position_enu_m for st, _ in board.statuses.values()
                if st.position_enu_m is not None]
         if pts:

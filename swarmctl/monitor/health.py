@@ -83,6 +83,7 @@ class Limits:
     # a mixed fleet: ((vehicle id, Delta_i), ...); a pair's limit is min(Delta_i, Delta_j)
     # (empty: comm_radius_m for every pair)
     vehicle_comm_m: tuple = ()
+    obstacle_active_m: float | None = None   # d_o: where an obstacle's repulsion starts
 
     def pair_comm_m(self, ids_i, ids_j) -> np.ndarray:
         """Delta_ij = min(Delta_i, Delta_j) of the pairs (vehicle ids)."""
@@ -105,7 +106,8 @@ def limits_from_config(cfg, alert_fraction: float = 0.1,
                   geo.eps_m, geo.obstacle_detection_m or geo.comm_radius_m,
                   initial_links(cfg), float(alert_fraction), float(env),
                   cfg.mission.min_height_m,
-                  tuple(cfg.comm_radius_by_id().items()) if cfg.mixed_comm else ())
+                  tuple(cfg.comm_radius_by_id().items()) if cfg.mixed_comm else (),
+                  geo.obstacle_active_m)
 
 
 def obstacle_envelope_mps(cfg) -> float:
@@ -306,7 +308,7 @@ def to_swarm_health(line: HealthLine, lim: Limits, found: tuple[Alert, ...]) -> 
         m = line.mission
         extra["mission"] = {k: m.get(k) for k in (
             "source", "progress_m", "length_m", "loop", "reference_enu_m", "tracking_error_m",
-            "altitude_error_max_m", "altitude_error_vehicle")}
+            "altitude_error_max_m", "altitude_error_vehicle", "end_s", "t_mission_s")}
     text = json.dumps(extra, separators=(",", ":"))
     while len(text) > 1024 and extra["alerts"]:
         extra["alerts"].pop()

@@ -42,6 +42,8 @@ class MissionSample:
     tracking_error_m: float | None   # |centroid - r(t)|
     altitude_error_max_m: float | None = None   # level flight: max |z_i - r_z|
     altitude_error_vehicle: int | None = None
+    end_s: float | None = None       # mission time r(t) comes to rest on the goal (None: a
+                                     # loop or a hold, no end)
 
     def as_dict(self) -> dict:
         r3 = lambda v: None if v is None else [round(float(x), 3) for x in v]   # noqa: E731
@@ -52,7 +54,8 @@ class MissionSample:
                 "centroid_enu_m": r3(self.centroid_enu_m),
                 "tracking_error_m": r(self.tracking_error_m),
                 "altitude_error_max_m": r(self.altitude_error_max_m),
-                "altitude_error_vehicle": self.altitude_error_vehicle}
+                "altitude_error_vehicle": self.altitude_error_vehicle,
+                "end_s": r(self.end_s)}
 
 
 def mission_view(reference, t_mission_s: float, vehicles, level: bool = False,
@@ -71,9 +74,11 @@ def mission_view(reference, t_mission_s: float, vehicles, level: bool = False,
             k = int(np.argmax(dz))
             alt, alt_v = float(dz[k]), vs[k].vehicle_id
         c = tuple(float(x) for x in c)
+    end = float(getattr(reference, "end_s", math.inf))
     return MissionSample(float(t_mission_s), source, tuple(float(x) for x in r),
                          float(reference.progress_m(t_mission_s)), float(reference.length_m),
-                         bool(reference.loop), c, err, alt, alt_v)
+                         bool(reference.loop), c, err, alt, alt_v,
+                         end if math.isfinite(end) else None)
 
 
 class MissionTracker:

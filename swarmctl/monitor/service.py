@@ -27,6 +27,7 @@ from .health import limits_from_config
 from .mission import MissionTracker
 from .observer import BusObserver
 from .recorder import ObservedRecorder, config_distances
+from .stall import mission_outcomes
 from .state import EventLog, MonitorCore
 
 log = logging.getLogger(__name__)
@@ -228,7 +229,7 @@ class Monitor:
             f"time {ms['settle_s']:g} s, {_g(ms['tracking_error_final_m'])} m at the last line"
             + ("" if ms["altitude_error_max_m"] is None else
                f"; altitude error |z_i - r_z| {_g(ms['altitude_error_max_m'])} m at most from "
-               f"mission time {ms['altitude_settle_s']:g} s") + "."]
+               f"mission time {ms['altitude_settle_s']:g} s") + "." + _arrival_text(ms)]
         rows = [f"Observed over the bus (the vehicles' own states and statuses): "
                 f"{self.lines} health lines, {self.recorder.samples} recorded samples at "
                 f"{self.opts.record_hz:g} Hz; received {res.counters['received']}, dropped "
@@ -247,7 +248,9 @@ ALTITUDE_SETTLE_S = 10.0
 def mission_summary(rows: list[dict]) -> dict | None:
     """The mission over the health lines: the largest tracking error after
     ``MISSION_SETTLE_S`` of mission time, the largest level-flight altitude error after
-    ``ALTITUDE_SETTLE_S``, the last line's progress and error (None: no mission followed)."""
+    ``ALTITUDE_SETTLE_S``, the last line's progress and error, and per mission (route) whether
+    it arrived (``monitor.stall.mission_outcomes``; ``arrived``: the last one's) (None: no
+    mission followed)."""
     if not rows:
         return None
     last = rows[-1]
@@ -255,13 +258,25 @@ def mission_summary(rows: list[dict]) -> dict | None:
             and r["t_mission_s"] >= MISSION_SETTLE_S]
     alt = [r["altitude_error_max_m"] for r in rows if r["altitude_error_max_m"] is not None
            and r["t_mission_s"] >= ALTITUDE_SETTLE_S]
-    return {"source": last["source"], "progress_m": last["progress_m"],
+    missions = mission_outcomes(rows)
+    return {"arrived": missions[-1]["arrived"], "missions": missions,
+            "source": last["source"], "progress_m": last["progress_m"],
             "length_m": last["length_m"], "loop": last["loop"],
             "reference_enu_m": last["reference_enu_m"], "settle_s": MISSION_SETTLE_S,
             "tracking_error_max_m": max(late) if late else None,
             "tracking_error_final_m": last["tracking_error_m"],
             "altitude_settle_s": ALTITUDE_SETTLE_S,
             "altitude_error_max_m": max(alt) if alt else None, "lines": len(rows)}
+
+
+def _arrival_text(ms: dict) -> str:
+    judged = [m for m in ms["missions"] if m["arrived"] is not None]
+    if not judged:
+        return ""
+    parts = [f"{'arrived' if m['arrived'] else 'did NOT arrive'} ({_g(m['tracking_error_final_m'])}"
+             f" m from the goal, tolerance {m['tolerance_m']:g} m"
+             f"{', stalled' if m['stalled'] else ''})" for m in judged[-5:]]
+    return " Routes with an end: " + "; ".join(parts) + "."
 
 
 def _g(x) -> str:

@@ -4,7 +4,7 @@
 condition, ``health.Alert.key``) is *raised* on the first line that finds it and
 *cleared* on the first line that no longer does; a condition that persists over
 many lines is logged once. ``MonitorCore.step`` is one line: health math ->
-alerts -> edges -> events (``alert`` / ``alert_cleared``, in ``events`` and
+alerts (with ``monitor.stall``'s mission_stalled) -> edges -> events (``alert`` / ``alert_cleared``, in ``events`` and
 ``OUT/events.jsonl``) -> the line published on ``swarmctl/<swarm>/health``.
 Who calls it decides the time base (``swarmctl run``: formation time and the
 bridge's vehicle time; ``swarmctl monitor``: the monitor's own clock).
@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from .health import Alert, HealthLine, Limits, alerts, health_line, to_swarm_health
+from .stall import stall_alert
 
 log = logging.getLogger(__name__)
 
@@ -78,10 +79,14 @@ class MonitorCore:
         """One health line at ``t_s`` from the samples: alerts raised/cleared are logged
         (``vehicle_t_s``: the vehicles' time of it, when one is shared), then published.
         ``mission``: the ``monitor.mission.MissionSample`` of the same samples (or None)."""
+        vehicles, obstacles = list(vehicles), list(obstacles)
         line = health_line(t_s, vehicles, obstacles, self.limits, absent=absent)
         if mission is not None:
             line = replace(line, mission=mission.as_dict())
         found = alerts(line, self.limits)
+        stalled = stall_alert(line.mission, vehicles, obstacles, self.limits)
+        if stalled is not None:
+            found += (stalled,)
         raised, cleared = self.alert_state.update(found)
         for text in raised:
             self.event(t_s, "alert", text, vehicle_t_s)

@@ -347,7 +347,10 @@ def mission_stats(rec: Recording) -> dict | None:
     """Tracking of the virtual leader r(t) up to the first accepted stop or land command:
     the centroid's distance to it (largest after ``MISSION_SETTLE_S``, final), the route
     flown (length of r(t)) and, in level flight, the largest |z_i - r_z| after
-    ``ALTITUDE_SETTLE_S``."""
+    ``ALTITUDE_SETTLE_S``; ``arrived``: whether the centroid, at the last sample judged, was
+    within the arrival tolerance of ``monitor.stall`` (max(3 m, 10 % of the route flown)) of
+    r(t) at rest (None: r(t) still moving then, a loop or a route cut short)."""
+    from ..monitor.stall import arrival_tolerance_m
     ref = rec.reference_p_enu_m
     if ref is None:
         return None
@@ -361,8 +364,13 @@ def mission_stats(rec: Recording) -> dict | None:
     t, ref, p = rec.t_s[keep], ref[keep], rec.p_enu_m[keep]
     err = np.linalg.norm(p.mean(axis=1) - ref, axis=1)
     late = t >= MISSION_SETTLE_S
+    flown = float(np.linalg.norm(np.diff(ref, axis=0), axis=1).sum())
+    tol = arrival_tolerance_m(flown)
+    at_rest = len(ref) >= 2 and float(np.linalg.norm(ref[-1] - ref[-2])) < 1e-3
     out = {"settle_s": MISSION_SETTLE_S,
-           "route_flown_m": _f(np.linalg.norm(np.diff(ref, axis=0), axis=1).sum()),
+           "route_flown_m": _f(flown),
+           "arrived": bool(err[-1] <= tol) if at_rest else None,
+           "arrival_tolerance_m": _f(tol),
            "tracking_error_max_m": _f(err[late].max()) if late.any() else None,
            "t_tracking_error_max_s": _f(t[late][err[late].argmax()]) if late.any() else None,
            "tracking_error_final_m": _f(err[-1]),
