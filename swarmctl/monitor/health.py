@@ -33,7 +33,7 @@ import numpy as np
 
 from ..bus.records import SwarmHealth
 from ..control import graph
-from ..domain.model import initial_edge_ids
+from ..domain.model import FLOOR_MARGIN_MIN_M, initial_edge_ids
 
 
 @dataclass(frozen=True)
@@ -84,6 +84,8 @@ class Limits:
     # (empty: comm_radius_m for every pair)
     vehicle_comm_m: tuple = ()
     obstacle_active_m: float | None = None   # d_o: where an obstacle's repulsion starts
+    floor_barrier_m: float = 0.0   # the safety layer's floor barrier sits this far above
+                                   # min_height_m (a vehicle held by it rests there)
 
     def pair_comm_m(self, ids_i, ids_j) -> np.ndarray:
         """Delta_ij = min(Delta_i, Delta_j) of the pairs (vehicle ids)."""
@@ -107,7 +109,14 @@ def limits_from_config(cfg, alert_fraction: float = 0.1,
                   initial_links(cfg), float(alert_fraction), float(env),
                   cfg.mission.min_height_m,
                   tuple(cfg.comm_radius_by_id().items()) if cfg.mixed_comm else (),
-                  geo.obstacle_active_m)
+                  geo.obstacle_active_m, floor_barrier_m(cfg))
+
+
+def floor_barrier_m(cfg) -> float:
+    """How far above min_height_m the safety layer stops a descent (domain.model's floor
+    margin; 0 with the paper's law alone, which has no floor barrier)."""
+    sc = cfg.controller.safety
+    return 0.0 if sc.mode == "paper" else max(sc.margin_m, FLOOR_MARGIN_MIN_M)
 
 
 def obstacle_envelope_mps(cfg) -> float:

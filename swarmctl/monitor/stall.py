@@ -11,8 +11,9 @@ alert state is edge-triggered: ``monitor.state.AlertState``), or when a new rout
 
 What holds the formation back, when the samples show it (``stall_constraints``):
 
-* floor: a vehicle whose height above home is within ``floor_band_m`` of
-  ``mission.min_height_m`` while r(t) is below the centroid (the safety layer's floor);
+* floor: a vehicle whose height above home is within ``floor_band_m`` of where the safety
+  layer's floor barrier stops it (``mission.min_height_m`` + ``Limits.floor_barrier_m``),
+  or lower, while r(t) is below the centroid;
 * hold: a vehicle on hold (it keeps its place; the law keeps the others linked to it);
 * not flying: a vehicle failed or without its autopilot link;
 * obstacle: an obstacle (heard or operator) whose surface is within d_o
@@ -37,7 +38,7 @@ class StallRule:
     settle_s: float = 15.0            # after the route's expected end
     tolerance_min_m: float = 3.0
     tolerance_fraction: float = 0.10  # of the route's length
-    floor_band_m: float = 0.5         # "at its floor": within this of min_height_m
+    floor_band_m: float = 0.5         # "at its floor": within this of its floor barrier
 
 
 RULE = StallRule()
@@ -76,7 +77,7 @@ def stall_constraints(vehicles: list[VehicleSample], obstacles: list[ObstacleSam
         elif not s.ok:
             out.append(f"vehicle {s.vehicle_id} not flying its part (failed or link lost)")
         elif (floor and reference_below_centroid and s.height_above_home_m is not None
-              and s.height_above_home_m - floor <= rule.floor_band_m):
+              and s.height_above_home_m - floor <= lim.floor_barrier_m + rule.floor_band_m):
             out.append(f"vehicle {s.vehicle_id} at its floor ({s.height_above_home_m:.1f} m "
                        f"above home, min_height_m = {floor:g} m)")
     d_o = lim.obstacle_active_m

@@ -123,3 +123,16 @@ def test_the_summary_says_whether_each_mission_arrived():
                                          _vehicles((44.0, 30.0, 30.0))).as_dict()}]
     out = mission_outcomes(stalled + more)
     assert [m["arrived"] for m in out] == [False, True]
+
+
+@pytest.mark.parametrize("above_floor_m,named", [(1.0, True), (1.4, True), (1.6, False),
+                                                 (3.0, False)])
+def test_at_its_floor_means_at_the_safety_layers_floor_barrier(above_floor_m, named):
+    """The safety layer stops a descent 1 m above min_height_m (its floor barrier); a
+    vehicle resting there, within 0.5 m, is at its floor (on the bridge: 3.0 m above home
+    with min_height_m = 2 m)."""
+    assert LIM.floor_barrier_m == 1.0
+    core = MonitorCore(LIM)
+    short = (SHORT[0], SHORT[1], SHORT[2] + 3.0)
+    text = _step(core, END_S + 20.0, _vehicles(short, height_m={1: FLOOR_M + above_floor_m}))
+    assert ("vehicle 1 at its floor" in text) is named, text

@@ -243,3 +243,13 @@ def hold_flight(request, tmp_path_factory):
     if f.thread.is_alive():
         f.finish()
     assert f.error is None, repr(f.error)
+
+
+@pytest.fixture(scope="module")
+def stall_flight(tmp_path_factory):
+    """A paper-6dof swarm formed (30 s of formation) for tests/operator/test_stall_flight.py."""
+    f = start_flight(tmp_path_factory, name="stalltest")
+    f.wait(lambda s: s.t_form_s >= 30.0, 150.0, "the formation formed")
+    yield f
+    if f.thread.is_alive():
+        f.finish()
