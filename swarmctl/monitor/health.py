@@ -33,7 +33,7 @@ import numpy as np
 
 from ..bus.records import SwarmHealth
 from ..control import graph
-from ..domain.model import initial_edge_ids
+from ..domain.model import FLOOR_MARGIN_MIN_M, initial_edge_ids
 
 
 @dataclass(frozen=True)
@@ -83,6 +83,9 @@ class Limits:
     # a mixed fleet: ((vehicle id, Delta_i), ...); a pair's limit is min(Delta_i, Delta_j)
     # (empty: comm_radius_m for every pair)
     vehicle_comm_m: tuple = ()
+    obstacle_active_m: float | None = None   # d_o: where an obstacle's repulsion starts
+    floor_barrier_m: float = 0.0   # the safety layer's floor barrier sits this far above
+                                   # min_height_m (a vehicle held by it rests there)
 
     def pair_comm_m(self, ids_i, ids_j) -> np.ndarray:
         """Delta_ij = min(Delta_i, Delta_j) of the pairs (vehicle ids)."""
@@ -105,7 +108,15 @@ def limits_from_config(cfg, alert_fraction: float = 0.1,
                   geo.eps_m, geo.obstacle_detection_m or geo.comm_radius_m,
                   initial_links(cfg), float(alert_fraction), float(env),
                   cfg.mission.min_height_m,
-                  tuple(cfg.comm_radius_by_id().items()) if cfg.mixed_comm else ())
+                  tuple(cfg.comm_radius_by_id().items()) if cfg.mixed_comm else (),
+                  geo.obstacle_active_m, floor_barrier_m(cfg))
+
+
+def floor_barrier_m(cfg) -> float:
+    """How far above min_height_m the safety layer stops a descent (domain.model's floor
+    margin; 0 with the paper's law alone, which has no floor barrier)."""
+    sc = cfg.controller.safety
+    return 0.0 if sc.mode == "paper" else max(sc.margin_m, FLOOR_MARGIN_MIN_M)
 
 
 def obstacle_envelope_mps(cfg) -> float:
@@ -306,7 +317,7 @@ def to_swarm_health(line: HealthLine, lim: Limits, found: tuple[Alert, ...]) -> 
         m = line.mission
         extra["mission"] = {k: m.get(k) for k in (
             "source", "progress_m", "length_m", "loop", "reference_enu_m", "tracking_error_m",
-            "altitude_error_max_m", "altitude_error_vehicle")}
+            "altitude_error_max_m", "altitude_error_vehicle", "end_s", "t_mission_s")}
     text = json.dumps(extra, separators=(",", ":"))
     while len(text) > 1024 and extra["alerts"]:
         extra["alerts"].pop()
