@@ -198,7 +198,8 @@ def run(cfg: ScenarioCfg, model_name: str | None = None, duration_s: float | Non
 def _point_mass_loop(k0, k1, steps, record_every, dt, p, v, h, obs_p, obs_v,
                      pairs_i, pairs_j, desired, attract, comm, drag, mass, fp, ip,
                      has_limits, t_min, t_max, tilt_max, yaw, no_override,
-                     has_safety, env_min, env_max, env_tilt, alpha, alpha_up, floor_z, sp,
+                     has_safety, env_min, env_max, env_tilt, alpha, alpha_up, floor_z, ceiling_z,
+                     sp,
                      u_raw, s, h_next, v_hat, grad, active, grad_o, b, dist, dist_o,
                      u, thrust, euler_des, sat_t, sat_a,
                      rec_p, rec_v, rec_eul, rec_thr, rec_u, rec_st, rec_sa, rec_act):
@@ -214,7 +215,7 @@ def _point_mass_loop(k0, k1, steps, record_every, dt, p, v, h, obs_p, obs_v,
     n = p.shape[0]
     no_look = np.zeros(0)       # the one lookahead of sp for every vehicle
     safe_active, safe_infeasible = np.zeros(n, np.bool_), np.zeros(n, np.int64)
-    floor_margin = np.empty(n)
+    floor_margin, ceiling_margin = np.empty(n), np.empty(n)
     no_dist = np.zeros((0, 3))
     for k in range(k0, k1):
         o = k - k0
@@ -223,8 +224,9 @@ def _point_mass_loop(k0, k1, steps, record_every, dt, p, v, h, obs_p, obs_v,
                             u_raw, s, h_next, v_hat, grad, active, grad_o, b, dist, dist_o)
         if has_safety:
             safety_kernel(n, p, v, u_raw, mass, drag, env_min, env_max, env_tilt, alpha, alpha_up,
-                          pairs_i, pairs_j, attract, comm, obs_p[o], obs_v[o], floor_z, sp,
-                          u_raw, safe_active, safe_infeasible, floor_margin, no_dist, no_look)
+                          pairs_i, pairs_j, attract, comm, obs_p[o], obs_v[o], floor_z, ceiling_z,
+                          sp, u_raw, safe_active, safe_infeasible, floor_margin, ceiling_margin,
+                          no_dist, no_look)
         for a in range(n):
             h[a, 0], h[a, 1], h[a, 2] = h_next[a, 0], h_next[a, 1], h_next[a, 2]
             (u[a, 0], u[a, 1], u[a, 2], thrust[a], euler_des[a, 0], euler_des[a, 1],
@@ -277,7 +279,7 @@ def _run_point_mass_fused(cfg, sw: SwarmModel, obstacles, p, v, steps, record_ev
     safety_args = (sw.safety is not None,
                    *(_as(x, np.float64, (n,)) for x in (env.thrust_min_n, env.thrust_max_n,
                                                         env.tilt_max_rad, *sw.brake_mps2,
-                                                        sw.floor_z_m)),
+                                                        sw.floor_z_m, sw.ceiling_or_nan_m)),
                    safety_kernel_params(sw.safety) if sw.safety is not None
                    else np.zeros(8))
     m, e = len(obstacles), len(i)

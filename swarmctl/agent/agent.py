@@ -445,11 +445,12 @@ class Agent:
         if self.options.fleet is None:
             sp = self.controller.step(st.p_enu_m, st.v_enu_mps, nbs, obs, dt_s,
                                       floor_z_m=self._floor_z(st), lost_ids=lost,
-                                      lost_p_enu_m=lost_p, t_s=t_s)
+                                      lost_p_enu_m=lost_p, t_s=t_s,
+                                      ceiling_z_m=self._ceiling_z(st))
         else:     # the same step, batched with the process's other agents (agent/fleet.py)
             sp = await self.options.fleet.step(StepRequest(
                 self.controller, st.p_enu_m, st.v_enu_mps, nbs, obs, dt_s,
-                self._floor_z(st), lost, lost_p, t_s))
+                self._floor_z(st), lost, lost_p, t_s, self._ceiling_z(st)))
         force = sp.u_n + np.array([0.0, 0.0, self.mass_kg * G_MPS2])
         h = self._hover_sample(st, t_s)
         thrust = self.link.thrust_from_force(force, self.mass_kg, sp.r_des_enu_flu, hover_thrust=h)
@@ -467,7 +468,7 @@ class Agent:
         self.stats.saturated_steps += int(sp.thrust_saturated or sp.tilt_saturated)
         self.stats.safety_active_steps += int(sp.safety_active)
         self.stats.last_setpoint_wall_s = time.monotonic()
-        self._check_invariants(st.p_enu_m, nbs, obs, sp.floor_margin_m)
+        self._check_invariants(st.p_enu_m, nbs, obs, sp.floor_margin_m, sp.ceiling_margin_m)
 
     def _floor_z(self, st) -> float:
         """The safety layer's floor in the swarm frame: home + mission.min_height_m
@@ -476,15 +477,26 @@ class Agent:
             return math.nan
         return float(st.p_enu_m[2]) - st.rel_alt_m + self.cfg.mission.min_height_m
 
-    def invariant_breaches(self, p, nbs, obs, floor_margin_m: float = math.inf) -> list[Breach]:
-        """What of delta, delta_o and the floor is broken at ``p`` (agent/handover.py)."""
-        geo = self.cfg.geometry
+    def _ceiling_z(self, st) -> float:
+        """The ceiling in the swarm frame: home + mission.max_height_m (NaN: none set or
+        home not known yet), beside :meth:`_floor_z`."""
+        top = self.cfg.mission.max_height_m
+        if top is None or st.rel_alt_m is None or st.p_enu_m is None:
+            return math.nan
+        return float(st.p_enu_m[2]) - st.rel_alt_m + top
+
+    def invariant_breaches(self, p, nbs, obs, floor_margin_m: float = math.inf,
+                           ceiling_margin_m: float = math.inf) -> list[Breach]:
+        """What of delta, delta_o, the floor and the ceiling is broken at ``p``
+        (agent/handover.py)."""
+        geo, mi = self.cfg.geometry, self.cfg.mission
         return invariant_breaches(self.vehicle_id, p, nbs, obs, geo.min_separation_m,
                                   geo.obstacle_min_separation_m, floor_margin_m,
-                                  self.cfg.mission.min_height_m)
+                                  mi.min_height_m, ceiling_margin_m, mi.max_height_m)
 
-    def _check_invariants(self, p, nbs, obs, floor_margin_m: float = math.inf) -> None:
-        for b in self.invariant_breaches(p, nbs, obs, floor_margin_m):
+    def _check_invariants(self, p, nbs, obs, floor_margin_m: float = math.inf,
+                          ceiling_margin_m: float = math.inf) -> None:
+        for b in self.invariant_breaches(p, nbs, obs, floor_margin_m, ceiling_margin_m):
             self._breach(b.text)
 
     def _breach(self, text: str) -> None:

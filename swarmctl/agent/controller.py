@@ -58,8 +58,16 @@ class AgentSetpoint:
     linked_ids: tuple          # neighbours with a_ij = 1 this step
     obstacle_ids: tuple        # obstacles with b_ik = 1 and a non-zero force
     safety_active: bool = False         # the safety layer changed u of (12)
-    safety_infeasible: int = 0          # 1: connectivity rows dropped, 2: still infeasible
+    safety_infeasible: int = 0          # 1: connectivity rows dropped, 3: ceiling too, 2: still
     floor_margin_m: float = float("inf")  # height above the floor (inf: no floor known)
+    ceiling_margin_m: float = float("inf")  # height below the ceiling (inf: none)
+
+
+def _ego_only(k: int, z: float) -> np.ndarray:
+    """(k+1,) NaN but for the ego row 0: a floor or ceiling only the ego's is known."""
+    out = np.full(k + 1, np.nan)
+    out[0] = z
+    return out
 
 
 @dataclass
@@ -321,12 +329,13 @@ class AgentController:
 
     def hold_step(self, p_enu_m, v_enu_mps, p_hold_enu_m, yaw_enu_rad: float,
                   neighbours: list[HeardNeighbour], obstacles: list[HeardObstacle],
-                  floor_z_m: float = float("nan")) -> AgentSetpoint:
+                  floor_z_m: float = float("nan"),
+                  ceiling_z_m: float = float("nan")) -> AgentSetpoint:
         """One step of the hold (docs/paper-mapping.md item 30): (H1) toward
         ``p_hold_enu_m`` stepped aside for the obstacles (H3), through the safety layer
         (H2), with separation rows to the
-        heard ``neighbours`` (no connectivity rows), the ``obstacles`` and the floor
-        ``floor_z_m`` (swarm frame, NaN: none); then saturation and (27) at the fixed
+        heard ``neighbours`` (no connectivity rows), the ``obstacles``, the floor
+        ``floor_z_m`` and the ceiling ``ceiling_z_m`` (swarm frame, NaN: none); then saturation and (27) at the fixed
         heading ``yaw_enu_rad``. ``s_mps`` is 0: a held vehicle flies no sliding surface."""
         k, m = len(neighbours), len(obstacles)
         p, v = np.empty((k + 1, 3)), np.zeros((k + 1, 3))
@@ -344,18 +353,17 @@ class AgentController:
             p_hold_enu_m, obs_p, obs_v, sp.obstacle_clearance_m + YIELD_MARGIN_M,
             sp.horizontal_obstacles)
         u[0] = hold_input_n(p[0], v[0], target, self.mass_kg, self.drag_nspm, HOLD_GAINS)
-        floor = np.full(k + 1, np.nan)
-        floor[0] = floor_z_m
         safe = safety_filter(p, v, u, pairs_i, pairs_j, np.zeros(k, np.bool_), obs_p, obs_v,
-                             floor, self.mass_kg, drag, *self._envelope, sp,
+                             _ego_only(k, floor_z_m), self.mass_kg, drag, *self._envelope, sp,
                              n_solve=1, brake_mps2=brake, comm_radius_m=comm,
-                             lookahead_s=self.lookahead_s)
+                             lookahead_s=self.lookahead_s,
+                             ceiling_z_m=_ego_only(k, ceiling_z_m))
         u_sat, thrust, euler, sat_t, sat_a = setpoint_from_force_one(
             safe.u_n[0], self.mass_kg, float(yaw_enu_rad), self._limits)
         return AgentSetpoint(u_sat, np.zeros(3), thrust, euler, euler_zyx_to_rot(euler), sat_t,
                              sat_a, (), tuple(o.obstacle_id for o in obstacles),
                              bool(safe.active[0]), int(safe.infeasible[0]),
-                             float(safe.floor_margin_m[0]))
+                             float(safe.floor_margin_m[0]), float(safe.ceiling_margin_m[0]))
 
     def _safety_for(self, ref):
         """The safety layer's parameters for this step: level flight (a reference in force
@@ -413,10 +421,11 @@ class AgentController:
     def step(self, p_enu_m, v_enu_mps, neighbours: list[HeardNeighbour],
              obstacles: list[HeardObstacle], dt_s: float,
              floor_z_m: float = float("nan"), lost_ids=(), lost_p_enu_m=(),
-             t_s: float | None = None) -> AgentSetpoint:
+             t_s: float | None = None, ceiling_z_m: float = float("nan")) -> AgentSetpoint:
         """(8)-(13) on what is heard, the rejoin pull toward ``lost_p_enu_m`` (last heard
         positions of the lost initial neighbours ``lost_ids``), the safety layer (floor
-        ``floor_z_m`` in the swarm frame, NaN: none), then saturation and (27)."""
+        ``floor_z_m``, ceiling ``ceiling_z_m``, swarm frame, NaN: none), then saturation
+        and (27)."""
         k = len(neighbours)
         p, v, s_given, h = np.empty((k + 1, 3)), np.empty((k + 1, 3)), np.empty((k + 1, 3)), \
             np.zeros((k + 1, 3))
@@ -471,19 +480,20 @@ class AgentController:
             u_all = u_all.copy()
             u_all[0] += rejoin_force(p[0], v[0], lost_p_enu_m, stop, self.mass_kg, speed)
         u_nom, safe_on, infeasible, floor_margin = u_all[0], False, 0, float("inf")
+        ceiling_margin = float("inf")
         if self._model.safety is not None:
-            floor = np.full(k + 1, np.nan)
-            floor[0] = floor_z_m
             f_dist = None
             if comp.any():          # the barriers model the estimated disturbance
                 f_dist = np.zeros((k + 1, 3))
                 f_dist[0] = -comp
-            safe = safety_filter(p, v, u_all, pairs_i, pairs_j, attract, obs_p, obs_v, floor,
-                                 self.mass_kg, drag, *self._envelope, self._safety_for(ref),
-                                 n_solve=1, brake_mps2=brake, comm_radius_m=comm,
-                                 disturbance_n=f_dist, lookahead_s=self.lookahead_s)
+            safe = safety_filter(p, v, u_all, pairs_i, pairs_j, attract, obs_p, obs_v,
+                                 _ego_only(k, floor_z_m), self.mass_kg, drag, *self._envelope,
+                                 self._safety_for(ref), n_solve=1, brake_mps2=brake,
+                                 comm_radius_m=comm, disturbance_n=f_dist,
+                                 lookahead_s=self.lookahead_s, ceiling_z_m=_ego_only(k, ceiling_z_m))
             u_nom, safe_on = safe.u_n[0], bool(safe.active[0])
             infeasible, floor_margin = int(safe.infeasible[0]), float(safe.floor_margin_m[0])
+            ceiling_margin = float(safe.ceiling_margin_m[0])
         u_sat, thrust, euler, sat_t, sat_a = setpoint_from_force_one(
             u_nom, self.mass_kg, self._yaw_step(dt_s), self._limits)
         if self.observer_on:
@@ -494,4 +504,5 @@ class AgentController:
         active_obs = tuple(o.obstacle_id for o, b, g in zip(obstacles, out.field.obstacle_active[0], grad)
                            if b and (g[0] or g[1] or g[2]))
         return AgentSetpoint(u_sat, out.s_mps[0], thrust, euler, euler_zyx_to_rot(euler),
-                             sat_t, sat_a, linked, active_obs, safe_on, infeasible, floor_margin)
+                             sat_t, sat_a, linked, active_obs, safe_on, infeasible, floor_margin,
+                             ceiling_margin)

@@ -59,6 +59,7 @@ class StepRequest:
     lost_ids: tuple = ()
     lost_p_enu_m: tuple = ()
     t_s: float | None = None
+    ceiling_z_m: float = float("nan")
 
 
 @dataclass
@@ -122,7 +123,7 @@ def batched_step(requests: list[StepRequest], *,
             try:
                 out[i] = r.controller.step(r.p_enu_m, r.v_enu_mps, r.neighbours, r.obstacles,
                                            r.dt_s, r.floor_z_m, r.lost_ids, r.lost_p_enu_m,
-                                           r.t_s)
+                                           r.t_s, r.ceiling_z_m)
             except Exception as exc:   # noqa: BLE001
                 if not isolate:
                     raise
@@ -230,10 +231,13 @@ def _group_step(blocks: list[_Block]) -> list[AgentSetpoint]:
         env = np.ascontiguousarray(np.concatenate([env, np.repeat(env, ks, axis=0)]).T)
         floor = np.full(n, np.nan)
         floor[:nb] = [b.req.floor_z_m for b in blocks]
+        ceiling = np.full(n, np.nan)
+        ceiling[:nb] = [b.req.ceiling_z_m for b in blocks]
         safe = safety_filter(p, v, u_all, pairs_i, pairs_j, attract, obs_p, obs_v, floor, mass,
                              drag, env[0], env[1], env[2], c0._safety_for(ref),
                              n_solve=nb, brake_mps2=brake, comm_radius_m=comm,
-                             lookahead_s=np.array([c.lookahead_s for c in cs], float))
+                             lookahead_s=np.array([c.lookahead_s for c in cs], float),
+                             ceiling_z_m=ceiling)
     m = obs_p.shape[0]
     u_nom = (u_all if safe is None else safe.u_n)[:nb]
     yaw = np.array([c._yaw_step(dt_s) for c in cs], float)
@@ -251,8 +255,10 @@ def _group_step(blocks: list[_Block]) -> list[AgentSetpoint]:
         safe_on = safe.active[:nb].tolist()
         infeasible = safe.infeasible[:nb].tolist()
         floor_margin = safe.floor_margin_m[:nb].tolist()
+        ceiling_margin = safe.ceiling_margin_m[:nb].tolist()
     else:
         safe_on, infeasible, floor_margin = [False] * nb, [0] * nb, [float("inf")] * nb
+        ceiling_margin = floor_margin
     out, e0 = [], 0
     pair_active = res.field.pair_active.tolist()
     for b, blk in enumerate(blocks):
@@ -267,7 +273,8 @@ def _group_step(blocks: list[_Block]) -> list[AgentSetpoint]:
                 if bo and (g[0] or g[1] or g[2]))
         out.append(AgentSetpoint(sat.u_n[b], res.s_mps[b], thrust_l[b], euler[b], r_des[b],
                                  sat_t[b], sat_a[b], linked, active_obs, bool(safe_on[b]),
-                                 int(infeasible[b]), float(floor_margin[b])))
+                                 int(infeasible[b]), float(floor_margin[b]),
+                                 float(ceiling_margin[b])))
     return out
 
 

@@ -30,8 +30,9 @@ def hold_setpoint(p_enu_m, v_enu_mps, p_hold_enu_m, mass_kg: float, yaw_rad: flo
 
 @dataclass(frozen=True)
 class Breach:
-    """One invariant broken: what (``kind`` "pair", "obstacle" or "floor" and the other's
-    id), the distance or height (m), the limit it is at or within (m) and by how much."""
+    """One invariant broken: what (``kind`` "pair", "obstacle", "floor" or "ceiling" and
+    the other's id), the distance or height (m), the limit it is at or within (at or
+    above, the ceiling) (m) and by how much."""
     kind: str
     other: str
     value_m: float
@@ -39,6 +40,8 @@ class Breach:
 
     @property
     def by_m(self) -> float:
+        if self.kind == "ceiling":
+            return self.value_m - self.limit_m
         return self.limit_m - self.value_m
 
     @property
@@ -48,18 +51,26 @@ class Breach:
         if self.kind == "floor":
             return (f"floor: {self.value_m:.2f} m above home <= min_height_m "
                     f"{self.limit_m:.2f} m {by}")
+        if self.kind == "ceiling":
+            return (f"ceiling: {self.value_m:.2f} m above home >= max_height_m "
+                    f"{self.limit_m:.2f} m {by}")
         limit = "delta" if self.kind == "pair" else "delta_o"
         return f"{self.kind} {self.other} at {self.value_m:.2f} m <= {limit} {self.limit_m:.2f} m {by}"
 
 
 def invariant_breaches(own_id: int, p_enu_m, neighbours, obstacles, delta_m: float,
-                       delta_o_m: float, floor_margin_m: float, min_height_m: float) -> list[Breach]:
-    """What of Theorem 1 (2)/(3) and the floor this vehicle sees broken: a pair at or
-    within delta, an obstacle at or within delta_o, reaching the floor (one each)."""
+                       delta_o_m: float, floor_margin_m: float, min_height_m: float,
+                       ceiling_margin_m: float = math.inf,
+                       max_height_m: float | None = None) -> list[Breach]:
+    """What of Theorem 1 (2)/(3), the floor and the ceiling this vehicle sees broken: a
+    pair at or within delta, an obstacle at or within delta_o, reaching the floor or the
+    ceiling (``ceiling_margin_m``: height left below home + ``max_height_m``; one each)."""
     out = []
     p_enu_m = tuple(float(x) for x in p_enu_m)    # math.dist on tuples, not array items
     if floor_margin_m <= 0.0:
         out.append(Breach("floor", "", floor_margin_m + min_height_m, float(min_height_m)))
+    if max_height_m is not None and ceiling_margin_m <= 0.0:
+        out.append(Breach("ceiling", "", max_height_m - ceiling_margin_m, float(max_height_m)))
     for nb in neighbours:
         d = math.dist(nb.p_enu_m, p_enu_m)
         if d <= delta_m:

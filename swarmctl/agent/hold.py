@@ -144,7 +144,7 @@ def step(agent, st, t_s: float, p_hold_enu_m, yaw_enu_rad: float, track: HoldTra
     link = agent.link
     nbs, obs = agent.heard_inputs(st, t_s)
     sp = agent.controller.hold_step(st.p_enu_m, st.v_enu_mps, p_hold_enu_m, yaw_enu_rad, nbs, obs,
-                                    agent._floor_z(st))
+                                    agent._floor_z(st), agent._ceiling_z(st))
     force = sp.u_n + np.array([0.0, 0.0, agent.mass_kg * G_MPS2])
     h = agent._hover_sample(st, t_s)
     thrust = link.thrust_from_force(force, agent.mass_kg, sp.r_des_enu_flu, hover_thrust=h)
@@ -159,7 +159,8 @@ def step(agent, st, t_s: float, p_hold_enu_m, yaw_enu_rad: float, track: HoldTra
     stats.last_setpoint_wall_s = time.monotonic()
     track.update(st.p_enu_m, obs)
     now = set()
-    for b in agent.invariant_breaches(st.p_enu_m, nbs, obs, sp.floor_margin_m):
+    for b in agent.invariant_breaches(st.p_enu_m, nbs, obs, sp.floor_margin_m,
+                                      sp.ceiling_margin_m):
         key = (b.kind, b.other)
         now.add(key)
         if key not in track.breaching:       # once while it lasts: nothing to change phase to

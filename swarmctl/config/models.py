@@ -347,12 +347,22 @@ class MissionCfg(_Model):
     # monitor alert: obstacle closing speed (None: the measured envelope of the law flown)
     obstacle_envelope_mps: float | None = Field(None, gt=0, le=200)
     min_height_m: float = Field(2.0, ge=0, le=1000)  # floor of the safety layer, above each home
+    # ceiling of the safety layer, above each home (None: none); must be above min_height_m
+    max_height_m: float | None = Field(None, gt=0, le=10000)
     route: RouteCfg | None = None                # the formation's route (virtual leader)
     # the take-off join from vehicles[].home_enu_m (swarmctl/domain/takeoff.py): the distance
     # kept beyond min_separation_m, the speed of its horizontal and of its vertical legs
     takeoff_margin_m: float = Field(2.0, gt=0, le=100)
     takeoff_speed_mps: float = Field(3.0, gt=0, le=30)
     takeoff_climb_mps: float = Field(1.5, gt=0, le=10)
+
+    @model_validator(mode="after")
+    def _ceiling_above_floor(self):
+        if self.max_height_m is not None and not self.max_height_m > self.min_height_m:
+            raise ValueError(f"mission.max_height_m ({self.max_height_m:g} m) must be above "
+                             f"mission.min_height_m ({self.min_height_m:g} m): the ceiling "
+                             "of the safety layer sits above its floor")
+        return self
 
 
 class ScenarioCfg(_Model, CommRadii):

@@ -10,6 +10,7 @@ current velocities,
 * every pair farther apart than D_s = delta + eps + margin (objective 2),
 * every obstacle farther than D_o = delta_o + eps + margin (objective 3),
 * every vehicle above its floor (home + mission.min_height_m, + margin),
+* every vehicle below its ceiling (home + mission.max_height_m, - margin), if set,
 
 by editing u_i of (12) as little as possible: per vehicle,
 
@@ -35,8 +36,12 @@ m after tau = -r.w/|w|^2, and a side push at k alpha_i adds k alpha_i tau^2 / 2:
 A push at the full alpha_i does not lower it while |w|^2 >= alpha_i m k/(1 - k),
 so the vehicle can hold it with authority to spare. Near the floor an obstacle
 above cannot be braked away from (that means descending), and the side-step is
-judged as if the vehicle's descent had stopped. The floor itself uses
-h = sqrt(2 alpha_up (z - z_floor - margin)) + v_z.
+judged as if the vehicle's descent had stopped; under a ceiling, mirrored: braking
+away from an obstacle below is not an option, the side-step is judged as if the
+climb had stopped and a dead-ahead escape goes sideways, not up. The floor itself uses
+h = sqrt(2 alpha_up (z - z_floor - margin)) + v_z, the ceiling its mirror
+h = sqrt(2 alpha (z_ceil - margin - z)) - v_z (alpha: the vehicle's braking, which
+the envelope gives downward too).
 
 The envelope is the one :func:`swarmctl.control.thrust.saturate` clips to,
 inscribed by a polyhedron (F_z in [T_min, T_max cos(tilt_max)], a 12-gon inside
@@ -44,7 +49,8 @@ the tilt cone), so a solution passes the later saturation unchanged. alpha_i is
 ``brake_fraction`` of the largest acceleration the envelope gives in every
 direction, so each barrier alone stays feasible. Where the constraints together
 are infeasible the connectivity rows are dropped first (a lost link is
-recoverable, a collision is not); see docs/paper-mapping.md for the argument
+recoverable, a collision is not), then the ceiling row (a climb above the ceiling is
+recoverable, the ground and a collision are not); see docs/paper-mapping.md for the argument
 and its limits.
 
 Pure: numba kernels over the edge list like :mod:`swarmctl.control.position`;
@@ -57,18 +63,14 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from .safety_obstacle import (SIDE_STEP_SHARE, SLOW_BAND_M, _obstacle_row,  # noqa: F401
+                              _side_step1, _side_step_h)
 from .thrust import G_MPS2
 
 _POLY = 12                      # sides of the polygon inscribed in the tilt cone
 _ENV_ROWS = _POLY + 2
 _SWEEPS = 400
 _TOL_N = 1e-7                   # constraint tolerance of the QP (newtons)
-# the side-step barrier plans with this share of alpha, keeping the rest in hand for what
-# the barrier does not model (the attitude loop's lag, the formation pulling back)
-SIDE_STEP_SHARE = 0.5
-# within this much of D_o an obstacle whose side-step looks easier than the distance it is
-# at is kept off by distance (the brake row): the side-step judges only the closest approach
-SLOW_BAND_M = 3.0
 
 
 @dataclass(frozen=True)
@@ -96,6 +98,7 @@ class SafetyResult:
     active: np.ndarray         # (n,) bool: the filter changed u
     infeasible: np.ndarray     # (n,) int: 0 ok, 1 connectivity rows dropped, 2 still infeasible
     floor_margin_m: np.ndarray  # (n,) height above the floor (inf without one)
+    ceiling_margin_m: np.ndarray | None = None  # (n,) height below the ceiling (inf: none)
 
 
 def envelope_accel_mps2(mass_kg, thrust_min_n, thrust_max_n, tilt_max_rad):
@@ -174,112 +177,14 @@ def _pair_row(rp0, rp1, rp2, dv0, dv1, dv2, limit, a_sum, share, alpha, gamma, m
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _side_step_h(r0, r1, r2, w0, w1, w2, alpha, clearance):
-    """The side-step barrier of one obstacle (approaching: r.w < 0): (h, tau, r_perp (3)).
-
-    h = m + k alpha tau^2 / 2 - D_o, m = |r_perp| the miss distance of the straight
-    relative line, tau = -r.w/|w|^2 the time to it; k = SIDE_STEP_SHARE.
-    """
-    ww = w0 * w0 + w1 * w1 + w2 * w2
-    tau = -(r0 * w0 + r1 * w1 + r2 * w2) / ww
-    p0, p1, p2 = r0 + tau * w0, r1 + tau * w1, r2 + tau * w2
-    miss = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
-    return miss + 0.5 * SIDE_STEP_SHARE * alpha * tau * tau - clearance, tau, p0, p1, p2
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _side_step1(r0, r1, r2, w0, w1, w2, alpha, clearance, flat=False):
-    """(h, dh/dw (3), dh/dr . w) of :func:`_side_step_h`: dh/dt = dh/dr . w + dh/dw . a.
-
-    dh/dr . w = -k alpha tau, dh/dw = tau r^_perp - k alpha tau (r + 2 tau w)/|w|^2. A full
-    push a = alpha r^_perp gives dh/dt = alpha tau (1 - k - k alpha m/|w|^2) >= 0 while
-    |w|^2 >= alpha m k/(1 - k): the vehicle can hold the barrier with authority to spare.
-    Dead ahead (m = 0) the push goes up (east for an obstacle moving vertically); ``flat``
-    (level flight, r and w horizontal): to the left of w, in the plane.
-    """
-    h, tau, p0, p1, p2 = _side_step_h(r0, r1, r2, w0, w1, w2, alpha, clearance)
-    miss = np.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
-    if miss < 1e-6:
-        # dead ahead: up, away from the ground and common to every level obstacle (two from
-        # opposite sides agree on it); for a vertical one, east
-        ww_h = w0 * w0 + w1 * w1
-        if flat:
-            wh = max(np.sqrt(ww_h), 1e-12)
-            p0, p1, p2 = -w1 / wh, w0 / wh, 0.0
-        elif ww_h > 1e-6 * (ww_h + w2 * w2):
-            p0, p1, p2 = 0.0, 0.0, 1.0
-        else:
-            p0, p1, p2 = 1.0, 0.0, 0.0
-    else:
-        p0, p1, p2 = p0 / miss, p1 / miss, p2 / miss
-    ww = w0 * w0 + w1 * w1 + w2 * w2
-    ka = SIDE_STEP_SHARE * alpha
-    c = ka * tau / ww
-    return (h, tau * p0 - c * (r0 + 2.0 * tau * w0), tau * p1 - c * (r1 + 2.0 * tau * w1),
-            tau * p2 - c * (r2 + 2.0 * tau * w2), -ka * tau)
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _obstacle_row(r0, r1, r2, w0, w1, w2, clearance, alpha, gamma, mass, drag, v, room_m,
-                  flat=False):
-    """The better of braking and side-stepping for one obstacle, as g . u <= c.
-
-    ``room_m``: height left above the floor barrier (inf: no floor). The floor takes
-    away the escapes that need it: braking away from an obstacle above means
-    descending, and a vehicle descending with an obstacle (w small, the side-step
-    looking easy) must stop at the floor, after which the obstacle closes at its own
-    vertical speed. So with the floor that near the side-step is judged with the
-    vehicle's descent stopped, and braking downward is not an option. ``flat``: r and w
-    are horizontal (level flight, docs/paper-mapping.md item 27).
-    """
-    d = max(np.sqrt(r0 * r0 + r1 * r1 + r2 * r2), 1e-9)
-    n0, n1, n2 = r0 / d, r1 / d, r2 / d
-    dd = n0 * w0 + n1 * w1 + n2 * w2
-    ww = w0 * w0 + w1 * w1 + w2 * w2
-    q = max(ww - dd * dd, 0.0) / d
-    root = np.sqrt(2.0 * alpha * max(d - clearance, 1e-4))
-    h_brake = root + dd
-    brake_margin_m = (d - clearance) - (dd * dd / (2.0 * alpha) if dd < 0.0 else 0.0)
-    if np.isfinite(room_m) and n2 < -0.5:
-        brake_margin_m = -np.inf             # braking away would fly into the floor
-    s0, s1, s2 = w0, w1, w2                  # the relative velocity the side-step is judged on
-    if np.isfinite(room_m) and v[2] < 0.0:
-        s2 = w2 - v[2]                       # the vehicle's descent stops at the floor
-    ss = s0 * s0 + s1 * s1 + s2 * s2
-    approaching = (r0 * s0 + r1 * s1 + r2 * s2) < 0.0
-    if (approaching and ss > 1e-9) or brake_margin_m == -np.inf:
-        if not (approaching and ss > 1e-9):
-            s0, s1, s2, ss = w0, w1, w2, ww
-        if ss > 1e-9 and (r0 * s0 + r1 * s1 + r2 * s2) < 0.0:
-            h_side, g0, g1, g2, drift = _side_step1(r0, r1, r2, s0, s1, s2, alpha, clearance,
-                                                    flat)
-            if s2 != w2:
-                g2 = 0.0                     # the judged vertical velocity is the obstacle's
-            # the escape with the larger clearance under a full push (tau from the same line)
-            tau = -(r0 * s0 + r1 * s1 + r2 * s2) / ss
-            full = h_side + 0.5 * (1.0 - SIDE_STEP_SHARE) * alpha * tau * tau
-            # the side-step plans for the closest approach only: an obstacle that is already
-            # nearer than that approach will be (slow, dead ahead: tau large) is kept off by
-            # the distance itself, the brake row, while that is still an escape
-            if full > brake_margin_m and not (h_side > d - clearance
-                                              and brake_margin_m != -np.inf
-                                              and d - clearance < SLOW_BAND_M):
-                # dh/dt = drift + g . a >= -gamma h, a = (u - D v)/m, never asking for
-                # more than a full push gives
-                rhs = min(-drift - gamma * h_side,
-                          alpha * np.sqrt(g0 * g0 + g1 * g1 + g2 * g2))
-                gdv = g0 * drag[0] * v[0] + g1 * drag[1] * v[1] + g2 * drag[2] * v[2]
-                return -g0, -g1, -g2, -(mass * rhs + gdv)
-    need = min(-gamma * h_brake - alpha * dd / root - q, alpha)
-    drag_n = n0 * drag[0] * v[0] + n1 * drag[1] * v[1] + n2 * drag[2] * v[2]
-    return -n0, -n1, -n2, -(mass * need + drag_n)
-
-
-@numba.njit(cache=True, error_model="numpy")
 def safety_kernel(n_solve, p, v, u_nom, mass, drag, t_min, t_max, tilt, alpha, alpha_up,
-                  pairs_i, pairs_j, attract, comm, obs_p, obs_v, floor_z, sp,
-                  u_out, active, infeasible, floor_margin, f_dist, look_rows):
+                  pairs_i, pairs_j, attract, comm, obs_p, obs_v, floor_z, ceiling_z, sp,
+                  u_out, active, infeasible, floor_margin, ceiling_margin, f_dist, look_rows):
     """The filtered u for the first ``n_solve`` rows (vehicles) of ``p``.
+
+    ``floor_z`` / ``ceiling_z`` (n,): each vehicle's floor and ceiling in the swarm frame
+    (NaN: none); ``infeasible`` 0 solved, 1 connectivity rows dropped, 3 the ceiling row
+    dropped too, 2 still infeasible.
 
     ``f_dist`` (n,3) or (0,3): a known disturbance force m d_hat on each vehicle (item 32);
     the barriers then judge the acceleration (u - D v + f)/m, the envelope still u.
@@ -309,7 +214,7 @@ def safety_kernel(n_solve, p, v, u_nom, mass, drag, t_min, t_max, tilt, alpha, a
     max_rows = 0
     for a in range(n_solve):
         max_rows = max(max_rows, deg[a])
-    max_rows += m_obs + 1 + _ENV_ROWS
+    max_rows += m_obs + 2 + _ENV_ROWS
     g = np.empty((max_rows, 3))
     c = np.empty(max_rows)
     lam = np.empty(max_rows)
@@ -323,6 +228,7 @@ def safety_kernel(n_solve, p, v, u_nom, mass, drag, t_min, t_max, tilt, alpha, a
         k = 0
         # connectivity rows first (they are the ones dropped when infeasible), then separation
         n_connect = 0
+        n_ceiling = 0
         for stage in range(2):
             connect = stage == 0
             for e in range(e_n):
@@ -344,7 +250,20 @@ def safety_kernel(n_solve, p, v, u_nom, mass, drag, t_min, t_max, tilt, alpha, a
                 k = _push_row(g, c, k, gx, gy, gz, cv)
             if connect:
                 n_connect = k
+                # the ceiling row, mirror of the floor's: h = sqrt(2 alpha x) - v_z,
+                # x = z_ceil - margin - z, dh/dt >= -gamma h  <=>
+                # a_z <= gamma h - alpha v_z / sqrt(2 alpha x), never below -alpha
+                cz = ceiling_z[a]
+                ceiling_margin[a] = np.inf
+                if np.isfinite(cz):
+                    ceiling_margin[a] = cz - p[a, 2]
+                    ad = alpha[a]
+                    root = np.sqrt(2.0 * ad * max(cz - floor_gap - pa2, 1e-4))
+                    need = max(gamma * (root - v[a, 2]) - ad * v[a, 2] / root, -ad)
+                    k = _push_row(g, c, k, 0.0, 0.0, 1.0, mass_a * need + dr[2] * v[a, 2])
+                n_ceiling = k
         room = pa2 - floor_z[a] - floor_gap if np.isfinite(floor_z[a]) else np.inf
+        room_up = ceiling_z[a] - floor_gap - pa2 if np.isfinite(ceiling_z[a]) else np.inf
         for ob in range(m_obs):
             r0 = pa0 - (obs_p[ob, 0] + look * obs_v[ob, 0])
             r1 = pa1 - (obs_p[ob, 1] + look * obs_v[ob, 1])
@@ -352,12 +271,13 @@ def safety_kernel(n_solve, p, v, u_nom, mass, drag, t_min, t_max, tilt, alpha, a
             if r0 * r0 + r1 * r1 + r2 * r2 > o_range * o_range:
                 continue
             w2 = v[a, 2] - obs_v[ob, 2]
-            room_o = room
+            room_o, room_up_o = room, room_up
             if flat:        # horizontal distance <= 3-D distance: D_o kept in the plane
-                r2, w2, room_o = 0.0, 0.0, np.inf   # holds it in 3-D; the altitude law, z
-            gx, gy, gz, cv = _obstacle_row(r0, r1, r2, v[a, 0] - obs_v[ob, 0],
+                r2, w2, room_o, room_up_o = 0.0, 0.0, np.inf, np.inf   # holds it in 3-D;
+            gx, gy, gz, cv = _obstacle_row(r0, r1, r2, v[a, 0] - obs_v[ob, 0],  # z: altitude law
                                            v[a, 1] - obs_v[ob, 1], w2,
-                                           d_o, alpha[a], gamma, mass_a, dr, v[a], room_o, flat)
+                                           d_o, alpha[a], gamma, mass_a, dr, v[a], room_o, flat,
+                                           room_up_o)
             k = _push_row(g, c, k, gx, gy, gz, cv)
         fz = floor_z[a]
         floor_margin[a] = np.inf
@@ -395,6 +315,9 @@ def safety_kernel(n_solve, p, v, u_nom, mass, drag, t_min, t_max, tilt, alpha, a
         if worst > 1e-4 and n_connect > 0:
             infeasible[a] = 1
             worst = _hildreth(u0, g[n_connect:k], c[n_connect:k], k - n_connect, lam, sol)
+        if worst > 1e-4 and n_ceiling > n_connect:
+            infeasible[a] = 3       # the ceiling gives way before the floor and the obstacles
+            worst = _hildreth(u0, g[n_ceiling:k], c[n_ceiling:k], k - n_ceiling, lam, sol)
         if worst > 1e-4:
             infeasible[a] = 2
         u_out[a, 0], u_out[a, 1], u_out[a, 2] = sol[0], sol[1], sol[2]
@@ -412,7 +335,7 @@ def safety_filter(p_enu_m, v_enu_mps, u_nom_n, pairs_i, pairs_j, attract, obs_p_
                   obs_v_enu_mps, floor_z_m, mass_kg, drag_nspm, thrust_min_n, thrust_max_n,
                   tilt_max_rad, params: SafetyParams, n_solve: int | None = None,
                   brake_mps2=None, comm_radius_m=None, disturbance_n=None,
-                  lookahead_s=None) -> SafetyResult:
+                  lookahead_s=None, ceiling_z_m=None) -> SafetyResult:
     """Filter u of (12) for the first ``n_solve`` vehicles (all by default).
 
     ``pairs_i/j`` list the pairs each vehicle hears (an agent: ego 0 with each
@@ -426,6 +349,8 @@ def safety_filter(p_enu_m, v_enu_mps, u_nom_n, pairs_i, pairs_j, attract, obs_p_
     none), which the barriers' acceleration model then includes.
     ``lookahead_s`` (n_solve,) or scalar: each solved vehicle's lookahead (None:
     ``params.lookahead_s``), its identified actuation lag plus latency.
+    ``ceiling_z_m`` (n,) or scalar: each vehicle's ceiling in the swarm frame (None or NaN:
+    none), kept ``params.floor_margin_m`` below like the floor above.
     """
     p = np.ascontiguousarray(p_enu_m, dtype=np.float64)
     n = p.shape[0]
@@ -456,6 +381,7 @@ def safety_filter(p_enu_m, v_enu_mps, u_nom_n, pairs_i, pairs_j, attract, obs_p_
     active = np.zeros(n_solve, np.bool_)
     infeasible = np.zeros(n_solve, np.int64)
     floor_margin = np.empty(n_solve)
+    ceiling_margin = np.empty(n_solve)
     safety_kernel(n_solve, p, np.ascontiguousarray(v_enu_mps, dtype=np.float64),
                   np.ascontiguousarray(u_nom_n, dtype=np.float64), mass,
                   np.ascontiguousarray(np.broadcast_to(np.asarray(drag_nspm, np.float64), (n, 3))),
@@ -463,10 +389,11 @@ def safety_filter(p_enu_m, v_enu_mps, u_nom_n, pairs_i, pairs_j, attract, obs_p_
                   np.ascontiguousarray(pairs_i, dtype=np.int64),
                   np.ascontiguousarray(pairs_j, dtype=np.int64),
                   np.ascontiguousarray(attract, dtype=np.bool_), comm, obs_p, obs_v,
-                  vec(floor_z_m), sp, u_out, active, infeasible, floor_margin,
+                  vec(floor_z_m), vec(np.nan if ceiling_z_m is None else ceiling_z_m), sp,
+                  u_out, active, infeasible, floor_margin, ceiling_margin,
                   np.zeros((0, 3)) if disturbance_n is None else
                   np.ascontiguousarray(np.broadcast_to(np.asarray(disturbance_n, np.float64),
                                                        (n, 3))),
                   np.zeros(0) if lookahead_s is None else np.ascontiguousarray(
                       np.broadcast_to(np.asarray(lookahead_s, np.float64), (n_solve,))))
-    return SafetyResult(u_out, active, infeasible, floor_margin)
+    return SafetyResult(u_out, active, infeasible, floor_margin, ceiling_margin)

@@ -48,6 +48,13 @@ class SwarmModel:
     # mixed fleets: (N,) Delta_i, a pair links within Delta_ij = min(Delta_i, Delta_j);
     # None: every pair uses geom.comm_radius_m (the kernels' scalar path)
     comm_radii_m: np.ndarray | None = None
+    # (N,) ceiling of each vehicle in the swarm frame, home + mission.max_height_m (NaN: none)
+    ceiling_z_m: np.ndarray | None = None
+
+    @property
+    def ceiling_or_nan_m(self) -> np.ndarray:
+        """``ceiling_z_m`` with None as NaN rows (no ceiling)."""
+        return np.full(self.n, np.nan) if self.ceiling_z_m is None else self.ceiling_z_m
 
     @property
     def n(self) -> int:
@@ -118,10 +125,12 @@ def build_model(cfg: ScenarioCfg, ground_z_m=None) -> SwarmModel:
     safety, brake = safety_params(cfg, mass, envelope)
     ground = cfg.sim.ground_z_m if ground_z_m is None else ground_z_m
     floor = np.full(n, np.nan if ground is None else ground + cfg.mission.min_height_m)
+    top = cfg.mission.max_height_m
+    ceiling = np.full(n, np.nan if ground is None or top is None else ground + top)
     return SwarmModel(gains, geo.to_geometry(), airframe, limits, p0,
                       np.array([v.velocity_enu_mps for v in cfg.vehicles], float), keys,
                       cfg.formation.desired_m, cfg.controller.yaw_enu_rad, envelope, safety,
-                      brake, floor, radii)
+                      brake, floor, radii, ceiling)
 
 
 def _laws(afs):
@@ -170,7 +179,7 @@ def safe_u(model: SwarmModel, p_enu_m, v_enu_mps, u_n, pairs_i, pairs_j, attract
                          env.thrust_min_n, env.thrust_max_n, env.tilt_max_rad, params,
                          brake_mps2=model.brake_mps2,
                          comm_radius_m=pair_comm_m(model, pairs_i, pairs_j),
-                         disturbance_n=disturbance_n).u_n
+                         disturbance_n=disturbance_n, ceiling_z_m=model.ceiling_z_m).u_n
 
 
 def pair_comm_m(model: SwarmModel, pairs_i, pairs_j):
