@@ -241,6 +241,14 @@ def _reference(command: str):
             raise Refused(f"start_s = {args['start_s']:g} s is in the past (vehicle time {now:.2f} s)")
         ctl = agent.controller
         route = reconfigure.plan_reference(agent.cfg, ctl, command, args, max(delay, 0.0))
+        st = agent.link.state if agent.link is not None else None
+        mi = agent.cfg.mission
+        why = reconfigure.height_refusal(
+            agent.vehicle_id, None if st is None else st.rel_alt_m,
+            *reconfigure.climb_range_m(route.start_enu_m, route.waypoints_enu_m),
+            mi.min_height_m, mi.max_height_m)
+        if why is not None:
+            raise Refused(why)
         ctl.reference = route
         end = "loops" if route.loop else f"ends {route.duration_s:.1f} s later"
         return (f"route of {route.length_m:.0f} m at {route.cruise_speed_mps:.2f} m/s from vehicle "

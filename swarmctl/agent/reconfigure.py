@@ -258,6 +258,35 @@ def plan_reference(cfg: ScenarioCfg, controller, command: str, args: dict, delay
 DEFAULT_SPEED_MPS = 5.0
 
 
+def climb_range_m(start_enu_m, waypoints_enu_m) -> tuple[float, float]:
+    """The lowest and highest dz of a route's points (and its start) above its start.
+    The formation moves with r(t), so every vehicle's height changes by the same dz
+    (the corners are rounded between waypoints, within their heights)."""
+    dz = [float(w[2]) - float(start_enu_m[2]) for w in waypoints_enu_m] + [0.0]
+    return min(dz), max(dz)
+
+
+def height_refusal(vehicle_id, height_m, dz_lo_m: float, dz_hi_m: float,
+                   min_height_m: float, max_height_m: float | None) -> str | None:
+    """Why a route with climb range [dz_lo_m, dz_hi_m] cannot be admitted for a vehicle
+    ``height_m`` above its home (None: it can, or the height is not known): it would
+    take the vehicle to or below mission.min_height_m, or to or above mission.max_height_m.
+    Only a route that moves toward the limit is refused (a vehicle still climbing to the
+    formation may fly a level route)."""
+    if height_m is None:
+        return None
+    low, high = height_m + dz_lo_m, height_m + dz_hi_m
+    if dz_lo_m < 0.0 and low <= min_height_m:
+        return (f"vehicle {vehicle_id} would fly {low:.1f} m above home, at or below "
+                f"mission.min_height_m = {min_height_m:g} m (it is at {height_m:.1f} m, the "
+                f"route takes the formation {-dz_lo_m:.1f} m lower)")
+    if max_height_m is not None and dz_hi_m > 0.0 and high >= max_height_m:
+        return (f"vehicle {vehicle_id} would fly {high:.1f} m above home, at or above "
+                f"mission.max_height_m = {max_height_m:g} m (it is at {height_m:.1f} m, the "
+                f"route takes the formation {dz_hi_m:.1f} m higher)")
+    return None
+
+
 def smoothstep(x: float) -> float:
     """3x^2 - 2x^3 on [0, 1], clamped: zero slope at both ends."""
     x = min(max(float(x), 0.0), 1.0)

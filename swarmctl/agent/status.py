@@ -37,6 +37,8 @@ def vehicle_status(agent) -> VehicleStatus:
         obstacles_heard=len(agent.bus.obstacles()) if agent.bus is not None else 0,
         height_above_home_m=rel,
         floor_margin_m=None if rel is None else rel - agent.cfg.mission.min_height_m,
+        ceiling_margin_m=(None if rel is None or agent.cfg.mission.max_height_m is None
+                          else agent.cfg.mission.max_height_m - rel),
         safety_active_fraction=stats.safety_active_steps / steps if steps else 0.0,
         hover_estimate=_finite(stats.hover_estimate, 0.0, 1.0),
         yaw_enu_rad=(None if st is None or st.r_enu_flu is None

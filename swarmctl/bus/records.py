@@ -130,6 +130,7 @@ class VehicleStatus:
     obstacles_heard: int = 0
     height_above_home_m: float | None = None   # the autopilot's relative altitude
     floor_margin_m: float | None = None        # above home + mission.min_height_m (safety layer)
+    ceiling_margin_m: float | None = None      # below home + mission.max_height_m (None: no ceiling)
     safety_active_fraction: float = 0.0        # share of steps the safety layer changed u
     # version-1 additions for observers (`swarmctl monitor`): what an agent alone knows
     hover_estimate: float | None = None        # in-flight hover throttle, 0..1
@@ -223,6 +224,7 @@ def decode_status(data: bytes, expected_id: int | None = None) -> VehicleStatus:
         "position_enu_m": _is_opt_vec3, "speed_mps": lambda x: x is None or (_is_num(x) and x >= 0),
         "link_ages_s": _is_ages, "obstacles_heard": _is_int,
         "height_above_home_m": _is_opt_num, "floor_margin_m": _is_opt_num,
+        "ceiling_margin_m": _is_opt_num,
         "safety_active_fraction": lambda x: _is_num(x) and 0.0 <= x <= 1.0,
         "hover_estimate": lambda x: x is None or (_is_num(x) and 0.0 <= x <= 1.0),
         "yaw_enu_rad": _is_opt_num, "desired_m": _is_distances,

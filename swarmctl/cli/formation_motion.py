@@ -17,9 +17,32 @@ def _send(args, command, payload, precheck=None):
     return send_command(args, command, payload, precheck=precheck)
 
 
+def height_check(payload: dict, statuses, centroid_m) -> None:
+    """Refuse (UsageError) a goto / route whose formation would take a vehicle to or
+    below its floor or to or above its ceiling: every vehicle's height changes by the
+    route's dz over the formation's centroid ``centroid_m`` (statuses: height above home
+    and the floor / ceiling margins each agent reports). The agents check it too."""
+    from ..agent.reconfigure import climb_range_m, height_refusal
+    pts = [payload["goal_m"]] if "goal_m" in payload else payload.get("waypoints_m")
+    if not pts or centroid_m is None:
+        return
+    lo, hi = climb_range_m(centroid_m, pts)
+    for st in sorted(statuses, key=lambda s: s.vehicle_id):
+        h = st.height_above_home_m
+        if h is None:
+            continue
+        floor = h - st.floor_margin_m if st.floor_margin_m is not None else float("-inf")
+        top = None if st.ceiling_margin_m is None else h + st.ceiling_margin_m
+        why = height_refusal(st.vehicle_id, h, lo, hi, floor, top)
+        if why is not None:
+            raise UsageError(f"refused: {why}")
+
+
 def reference_send(args, command: str, payload: dict) -> int:
     """Send a virtual-leader command; ``from_m`` is the centroid of the positions the
-    vehicles report (used only by a swarm whose config defines no reference)."""
+    vehicles report (used only by a swarm whose config defines no reference). Refused
+    before sending when it would take a vehicle out of its floor or ceiling
+    (:func:`height_check`)."""
     if getattr(args, "speed", None) is not None:
         payload["speed_mps"] = inputs.positive(args.speed, "--speed")
     if args.at is not None:
@@ -32,6 +55,7 @@ def reference_send(args, command: str, payload: dict) -> int:
                if st.position_enu_m is not None]
         if pts:
             payload["from_m"] = [sum(p[c] for p in pts) / len(pts) for c in range(3)]
+        height_check(payload, [st for st, _ in board.statuses.values()], payload.get("from_m"))
     return _send(args, command, payload, precheck=precheck)
 
 

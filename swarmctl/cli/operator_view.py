@@ -17,6 +17,7 @@ def status_dict(st: VehicleStatus) -> dict:
             "link_ages_s": st.link_ages_s, "last_setpoint_age_s": st.last_setpoint_age_s,
             "saturation_fraction": st.saturation_fraction, "obstacles_heard": st.obstacles_heard,
             "height_above_home_m": st.height_above_home_m, "floor_margin_m": st.floor_margin_m,
+            "ceiling_margin_m": st.ceiling_margin_m,
             "safety_active_fraction": st.safety_active_fraction,
             "link_rejected": st.link_rejected, "bus_dropped": st.bus_dropped,
             "lookahead_s": st.lookahead_s, "guaranteed_obstacle_mps": st.guaranteed_obstacle_mps}
@@ -31,7 +32,7 @@ def status_table(swarm: str, statuses: dict, now_s: float | None = None):
     now_s = time.monotonic() if now_s is None else now_s
     t = Table(title=f"swarm {swarm}: {len(statuses)} vehicles", title_justify="left")
     for col in ("vehicle", "flavour", "mode", "armed", "state", "position ENU m", "height m",
-                "speed m/s", "heard", "link ages s", "setpoint age s", "saturation", "safety",
+                "to ceiling m", "speed m/s", "heard", "link ages s", "setpoint age s", "saturation", "safety",
                 "obstacle m/s", "status age s"):
         t.add_column(col, justify="right" if col not in ("flavour", "mode", "state") else "left")
     for vid, (st, heard_at) in sorted(statuses.items()):
@@ -39,7 +40,8 @@ def status_table(swarm: str, statuses: dict, now_s: float | None = None):
                else "(" + ", ".join(f"{x:.1f}" for x in st.position_enu_m) + ")")
         ages = " ".join(f"{k}:{v:.2f}" for k, v in sorted(st.link_ages_s.items())) or "-"
         t.add_row(str(vid), st.flavour or "-", st.mode or "-", "yes" if st.armed else "no",
-                  st.state, pos, _fmt(st.height_above_home_m, ".1f"), _fmt(st.speed_mps, ".2f"),
+                  st.state, pos, _fmt(st.height_above_home_m, ".1f"),
+                  _fmt(st.ceiling_margin_m, ".1f"), _fmt(st.speed_mps, ".2f"),
                   str(st.neighbours_heard), ages, _fmt(st.last_setpoint_age_s, ".2f"),
                   f"{st.saturation_fraction:.0%}", f"{st.safety_active_fraction:.0%}",
                   _fmt(st.guaranteed_obstacle_mps, ".1f"), f"{max(now_s - heard_at, 0.0):.1f}")
@@ -70,17 +72,19 @@ def health_view(health: tuple[SwarmHealth, float] | None, fraction: float) -> di
                 "alerts": [], "text": h.text}
     lim = Limits(ex["delta_m"], ex["comm_radius_m"], ex["delta_o_m"], 0.0, float("inf"),
                  alert_fraction=fraction, envelope_mps=ex.get("envelope_mps") or float("inf"),
-                 min_height_m=ex.get("min_height_m"))
+                 min_height_m=ex.get("min_height_m"), max_height_m=ex.get("max_height_m"))
     line = HealthLine(h.t_s, h.vehicles_total, h.vehicles_ok, h.lambda2, h.min_separation_m,
                       _pair(ex.get("min_pair")), h.min_obstacle_separation_m,
                       _pair(ex.get("min_obstacle")), ex.get("max_link_m"), _pair(ex.get("max_link")),
                       max_closing_mps=ex.get("max_closing_mps"),
                       lowest_height_m=ex.get("lowest_height_m"), lowest_height=ex.get("lowest_height"),
-                      max_link_comm_m=ex.get("max_link_comm_m"))
+                      max_link_comm_m=ex.get("max_link_comm_m"),
+                      highest_height_m=ex.get("highest_height_m"),
+                      highest_height=ex.get("highest_height"))
     # margins and connectivity with the operator's fraction; lost links and
     # closing speeds as the monitor published them (they need data the line lacks)
     found = [a.text for a in alerts(line, lim)
-             if a.key in ("pair", "obstacle", "link", "lambda2", "floor")]
+             if a.key in ("pair", "obstacle", "link", "lambda2", "floor", "ceiling")]
     found += [a for a in ex.get("alerts", []) if "lost" in a or "closes on" in a]
     return {"t_s": h.t_s, "vehicles_total": h.vehicles_total, "vehicles_ok": h.vehicles_ok,
             "lambda2": h.lambda2, "connected": h.connected,
@@ -91,6 +95,8 @@ def health_view(health: tuple[SwarmHealth, float] | None, fraction: float) -> di
             "envelope_mps": ex.get("envelope_mps"), "alert_fraction": fraction,
             "on_hold": ex.get("on_hold", []), "lowest_height_m": line.lowest_height_m,
             "lowest_height": line.lowest_height, "min_height_m": lim.min_height_m,
+            "highest_height_m": line.highest_height_m, "highest_height": line.highest_height,
+            "max_height_m": lim.max_height_m,
             "mission": ex.get("mission") if isinstance(ex.get("mission"), dict) else None,
             "alerts": found}
 
@@ -112,6 +118,8 @@ def health_text(view: dict | None) -> str:
              f"max link {_fmt(view['max_link_m'], '.2f')} m (Delta {view['comm_radius_m']:g})",
              f"lowest {_fmt(view.get('lowest_height_m'), '.1f')} m above home"
              f" (min {_fmt(view.get('min_height_m'), 'g')})",
+             f"highest {_fmt(view.get('highest_height_m'), '.1f')} m"
+             f" (max {_fmt(view.get('max_height_m'), 'g')})",
              f"vehicles ok {view['vehicles_ok']}/{view['vehicles_total']}"
              + (f" (on hold: {', '.join(map(str, view['on_hold']))})" if view.get("on_hold") else "")]
     m = view.get("mission")

@@ -80,6 +80,7 @@ class Limits:
     alert_fraction: float = 0.1
     envelope_mps: float = MEASURED_ENVELOPE_MPS["cbf"]
     min_height_m: float | None = None   # the safety layer's floor above home
+    max_height_m: float | None = None   # its ceiling above home (None: none)
     # a mixed fleet: ((vehicle id, Delta_i), ...); a pair's limit is min(Delta_i, Delta_j)
     # (empty: comm_radius_m for every pair)
     vehicle_comm_m: tuple = ()
@@ -104,7 +105,7 @@ def limits_from_config(cfg, alert_fraction: float = 0.1,
     return Limits(geo.min_separation_m, geo.comm_radius_m, geo.obstacle_min_separation_m,
                   geo.eps_m, geo.obstacle_detection_m or geo.comm_radius_m,
                   initial_links(cfg), float(alert_fraction), float(env),
-                  cfg.mission.min_height_m,
+                  cfg.mission.min_height_m, cfg.mission.max_height_m,
                   tuple(cfg.comm_radius_by_id().items()) if cfg.mixed_comm else ())
 
 
@@ -144,6 +145,8 @@ class HealthLine:
     # agent's guaranteed_obstacle_mps, else the envelope): (vehicle, obstacle, closing
     # m/s, guaranteed m/s); None: none closes faster than guaranteed
     closing_over: tuple | None = None
+    highest_height_m: float | None = None  # highest height above home, and whose
+    highest_height: int | None = None
 
 
 def health_line(t_s: float, vehicles: list[VehicleSample], obstacles: list[ObstacleSample],
@@ -214,11 +217,13 @@ def health_line(t_s: float, vehicles: list[VehicleSample], obstacles: list[Obsta
     heights = [(s.height_above_home_m, s.vehicle_id) for s in vs
                if s.height_above_home_m is not None]
     low_m, low = min(heights) if heights else (None, None)
+    high_m, high = max(heights, key=lambda x: (x[0], -x[1])) if heights else (None, None)
     return HealthLine(float(t_s), n + int(absent), sum(1 for s in vs if s.ok), lam,
                       min_pair_m, min_pair,
                       min_obs_m, min_obs, max_link_m, max_link, tuple(lost), closing_max, closing,
                       int(edges.sum()), tuple(s.vehicle_id for s in vs if s.on_hold), low_m, low,
-                      max_link_comm_m=max_link_comm, closing_over=over)
+                      max_link_comm_m=max_link_comm, closing_over=over,
+                      highest_height_m=high_m, highest_height=high)
 
 
 def _heard_pairs(vs: list[VehicleSample], i: np.ndarray, j: np.ndarray) -> np.ndarray:
@@ -240,6 +245,7 @@ class Margins:
     obstacle: float | None   # (min obstacle - delta_o) / delta_o
     link: float | None       # (Delta - max link) / Delta (a mixed fleet: that link's Delta_ij)
     floor: float | None = None  # (lowest height above home - min_height) / min_height
+    ceiling: float | None = None  # (max_height - highest height above home) / max_height
 
 
 def margins(line: HealthLine, lim: Limits) -> Margins:
@@ -248,7 +254,9 @@ def margins(line: HealthLine, lim: Limits) -> Margins:
     return Margins(rel(line.min_pair_m, lim.delta_m, 1.0),
                    rel(line.min_obstacle_m, lim.delta_o_m, 1.0),
                    rel(line.max_link_m, line.max_link_comm_m or lim.comm_radius_m, -1.0),
-                   None if not lim.min_height_m else rel(line.lowest_height_m, lim.min_height_m, 1.0))
+                   None if not lim.min_height_m else rel(line.lowest_height_m, lim.min_height_m, 1.0),
+                   None if not lim.max_height_m else rel(line.highest_height_m, lim.max_height_m,
+                                                         -1.0))
 
 
 @dataclass(frozen=True)
@@ -278,6 +286,10 @@ def alerts(line: HealthLine, lim: Limits) -> tuple[Alert, ...]:
         out.append(Alert("floor", f"vehicle {line.lowest_height} at {line.lowest_height_m:.2f} m "
                                   f"above home: margin {mg.floor:.0%} of min_height_m = "
                                   f"{lim.min_height_m:g} m"))
+    if mg.ceiling is not None and mg.ceiling < f:
+        out.append(Alert("ceiling", f"vehicle {line.highest_height} at "
+                                    f"{line.highest_height_m:.2f} m above home: margin "
+                                    f"{mg.ceiling:.0%} of max_height_m = {lim.max_height_m:g} m"))
     for a, b in line.lost_links:
         out.append(Alert(f"lost:{a}-{b}", f"initial link {a}-{b} lost (>= Delta)"))
     if line.lambda2 is not None and line.lambda2 <= 1e-9 and line.vehicles_total > 1:
@@ -299,6 +311,8 @@ def to_swarm_health(line: HealthLine, lim: Limits, found: tuple[Alert, ...]) -> 
              "on_hold": list(line.on_hold),
              "lowest_height_m": _r(line.lowest_height_m), "lowest_height": line.lowest_height,
              "min_height_m": lim.min_height_m,
+             "highest_height_m": _r(line.highest_height_m), "highest_height": line.highest_height,
+             "max_height_m": lim.max_height_m,
              "delta_m": lim.delta_m, "comm_radius_m": lim.comm_radius_m,
              "delta_o_m": lim.delta_o_m, "envelope_mps": lim.envelope_mps,
              "alerts": [a.text for a in found]}

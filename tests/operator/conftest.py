@@ -232,6 +232,18 @@ def settled_floor_flight(tmp_path_factory):
         f.finish()
 
 
+@pytest.fixture(scope="module")
+def ceiling_flight(tmp_path_factory):
+    """A paper-6dof swarm at rest in formation under a ceiling 40 m above home (it starts
+    30-35 m up; tests/operator/test_ceiling_flight.py)."""
+    f = start_flight(tmp_path_factory, ["mission.max_height_m=40"], name="ceiltest")
+    f.wait(lambda s: s.t_form_s >= 60.0, 150.0, "the formation at rest")
+    yield f
+    if f.thread.is_alive():
+        f.finish()
+    assert f.error is None, repr(f.error)
+
+
 @pytest.fixture(scope="module", params=["px4", "ardupilot"])
 def hold_flight(request, tmp_path_factory):
     """The swarm of ``flavour_flight`` for tests/operator/test_hold_avoidance.py."""
