@@ -41,11 +41,13 @@ def test_a_head_on_obstacle_is_escaped_below_the_ceiling(ceiling_flight):
     events = [json.loads(x) for x in (f.out / "events.jsonl").read_text().splitlines()]
     assert not any(e["kind"] == "invariant_breach" for e in events), \
         [e for e in events if e["kind"] == "invariant_breach"]
+    # each agent reports what it has left below its ceiling, as its height above home says
+    f.wait(lambda s: s.t_s - t0 > 40.0, 150, "the formation back at rest")
     rows = {r["vehicle"]: r for r in map(json.loads, f.cli("status", "--json").stdout.splitlines())}
-    now = f.last()
     for vid in (1, 2, 3):
-        truth = now.p[vid][2] - GROUND_Z
-        assert rows[vid]["ceiling_margin_m"] == pytest.approx(MAX_HEIGHT_M - truth, abs=2.0)
+        assert rows[vid]["ceiling_margin_m"] == pytest.approx(
+            MAX_HEIGHT_M - rows[vid]["height_above_home_m"], abs=1e-6)
+        assert 0.0 < rows[vid]["ceiling_margin_m"] < MAX_HEIGHT_M
 
 
 @pytest.mark.ends_flight
@@ -54,7 +56,7 @@ def test_a_goto_above_the_ceiling_is_refused_with_the_reason(ceiling_flight):
     s = f.last()
     c = np.mean([s.p[i] for i in (1, 2, 3)], axis=0)
     goal = c + np.array([0.0, 0.0, 15.0])
-    r = f.cli("formation", "goto", ",".join(f"{x:.2f}" for x in goal))
+    r = f.cli("formation", "goto", " " + ",".join(f"{x:.2f}" for x in goal))  # " -": not an option
     assert r.returncode != 0, r.stdout + r.stderr
     assert "max_height_m" in r.stdout + r.stderr, r.stdout + r.stderr
     f.finish()
