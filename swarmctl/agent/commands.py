@@ -241,7 +241,8 @@ def _reference(command: str):
             raise Refused(f"start_s = {args['start_s']:g} s is in the past (vehicle time {now:.2f} s)")
         ctl = agent.controller
         route = reconfigure.plan_reference(agent.cfg, ctl, command, args, max(delay, 0.0))
-        st = agent.link.state if agent.link is not None else None
+        link = getattr(agent, "link", None)      # an observer's stand-in agent has none
+        st = link.state if link is not None and link.flavour is not None else None
         mi = agent.cfg.mission
         why = reconfigure.height_refusal(
             agent.vehicle_id, None if st is None else st.rel_alt_m,

@@ -35,7 +35,7 @@ def flown(flavour: str, workdir: Path, speed: float = 1.0, extra_parm: str | Non
 WIND_PARM = "SIM_WIND_SPD 8\nSIM_WIND_DIR 270\nSIM_WIND_TURB 2\n"   # 8 m/s from the west
 
 
-def flown_in_wind(workdir: Path) -> "WindRecord":
+def flown_in_wind(workdir: Path):
     """ArduCopter SITL in its own wind model: SIM_WIND_SPD 8, SIM_WIND_TURB 2."""
     from flight import WindRecord, fly_wind
     cfg = workdir / "swarm.yaml"
