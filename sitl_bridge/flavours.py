@@ -16,6 +16,7 @@ from pymavlink.dialects.v20 import common as _mav
 
 from sitl_bridge import autopilot_control as ac
 from sitl_bridge import packets, param_tables
+from sitl_bridge.inner_loops import euler_to_quat
 from sitl_bridge.params import ParamDef
 
 # MAVLink enums used here (common.xml)
@@ -50,12 +51,7 @@ def lean_limited(q: tuple, lean_max_rad: float) -> tuple:
     total = math.hypot(roll, pitch)
     if total <= lean_max_rad:
         return q
-    roll, pitch = roll * lean_max_rad / total, pitch * lean_max_rad / total
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+    return euler_to_quat(roll * lean_max_rad / total, pitch * lean_max_rad / total, yaw)
 
 
 @dataclass(frozen=True)

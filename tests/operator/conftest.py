@@ -208,53 +208,53 @@ def flight(tmp_path_factory):
         f.finish()
 
 
-@pytest.fixture(scope="module", params=["px4", "ardupilot"])
-def flavour_flight(request, tmp_path_factory):
-    """The same swarm with every vehicle of one flavour (PX4 over UDP, ArduPilot over TCP)."""
-    flavour = request.param
+def _one_flavour_flight(flavour, tmp_path_factory, prefix):
+    """The swarm with every vehicle of one flavour (PX4 over UDP, ArduPilot over TCP)."""
     f = start_flight(tmp_path_factory, [f"vehicles.{k}.flavour={flavour}" for k in range(3)],
-                     name=f"lc{flavour[:3]}")
+                     name=f"{prefix}{flavour[:3]}")
     f.flavour = flavour
     yield f
     if f.thread.is_alive():
         f.finish()
     assert f.error is None, repr(f.error)
+
+
+@pytest.fixture(scope="module", params=["px4", "ardupilot"])
+def flavour_flight(request, tmp_path_factory):
+    """The same swarm with every vehicle of one flavour (PX4 over UDP, ArduPilot over TCP)."""
+    yield from _one_flavour_flight(request.param, tmp_path_factory, "lc")
+
+
+def _settled_flight(tmp_path_factory, overrides, name, check_error=True):
+    """A paper-6dof swarm with ``overrides``, at rest in formation (60 s of formation)."""
+    f = start_flight(tmp_path_factory, overrides, name=name)
+    f.wait(lambda s: s.t_form_s >= 60.0, 150.0, "the formation at rest")
+    yield f
+    if f.thread.is_alive():
+        f.finish()
+    if check_error:
+        assert f.error is None, repr(f.error)
 
 
 @pytest.fixture(scope="module")
 def settled_floor_flight(tmp_path_factory):
     """A paper-6dof swarm at rest in formation with its floor 20 m above home, 4.5 m under
     vehicle 1 (tests/operator/test_floor_flight.py)."""
-    f = start_flight(tmp_path_factory, ["mission.min_height_m=20"], name="floortest")
-    f.wait(lambda s: s.t_form_s >= 60.0, 150.0, "the formation at rest")
-    yield f
-    if f.thread.is_alive():
-        f.finish()
+    yield from _settled_flight(tmp_path_factory, ["mission.min_height_m=20"], "floortest",
+                               check_error=False)
 
 
 @pytest.fixture(scope="module")
 def ceiling_flight(tmp_path_factory):
     """A paper-6dof swarm at rest in formation under a ceiling 40 m above home (it starts
     30-35 m up; tests/operator/test_ceiling_flight.py)."""
-    f = start_flight(tmp_path_factory, ["mission.max_height_m=40"], name="ceiltest")
-    f.wait(lambda s: s.t_form_s >= 60.0, 150.0, "the formation at rest")
-    yield f
-    if f.thread.is_alive():
-        f.finish()
-    assert f.error is None, repr(f.error)
+    yield from _settled_flight(tmp_path_factory, ["mission.max_height_m=40"], "ceiltest")
 
 
 @pytest.fixture(scope="module", params=["px4", "ardupilot"])
 def hold_flight(request, tmp_path_factory):
     """The swarm of ``flavour_flight`` for tests/operator/test_hold_avoidance.py."""
-    flavour = request.param
-    f = start_flight(tmp_path_factory, [f"vehicles.{k}.flavour={flavour}" for k in range(3)],
-                     name=f"ho{flavour[:3]}")
-    f.flavour = flavour
-    yield f
-    if f.thread.is_alive():
-        f.finish()
-    assert f.error is None, repr(f.error)
+    yield from _one_flavour_flight(request.param, tmp_path_factory, "ho")
 
 
 @pytest.fixture(scope="module")

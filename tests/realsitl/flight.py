@@ -139,8 +139,15 @@ def hold_drift(swarm: Swarm, hold_s: float) -> dict:
 
 
 def fly(swarm: Swarm, rec: FlightRecord) -> FlightRecord:
-    steps = [("formation", _formation), ("obstacle", _obstacle), ("breach_hold", _breach_hold),
-             ("hold", _hold), ("goto", _goto), ("stop", _stop)]
+    return fly_steps(swarm, rec, [("formation", _formation), ("obstacle", _obstacle),
+                                  ("breach_hold", _breach_hold), ("hold", _hold),
+                                  ("goto", _goto), ("stop", _stop)])
+
+
+def fly_steps(swarm: Swarm, rec, steps):
+    """Start the autopilots and agents, fly ``steps`` ((name, step(swarm, rec)), ...) in
+    order until one fails (``rec.errors[name]``: the later ones need its state), stop
+    everything and write ``record.json`` beside the flight's logs."""
     try:
         swarm.start_autopilots()
         swarm.start_agents()
@@ -269,20 +276,5 @@ def fly_wind(swarm: Swarm, rec: WindRecord) -> WindRecord:
     """Formation, 60 s at rest, a goto, stop: in the wind the autopilot's simulator blows."""
     def formation(sw, r):
         r.formation_pairs_m = wait_formation(sw, 0.5, 240.0, hold_s=3.0, speed_mps=0.5)
-    steps = [("formation", formation), ("drift", _rest_drift), ("goto", _goto), ("stop", _stop)]
-    try:
-        swarm.start_autopilots()
-        swarm.start_agents()
-        for name, step in steps:
-            try:
-                step(swarm, rec)
-            except Exception as exc:
-                rec.errors[name] = f"{type(exc).__name__}: {exc}"
-                break
-    finally:
-        swarm.stop()
-        rec.logs = {v: swarm.agent_log(v) for v in swarm.agents}
-        (swarm.workdir / "record.json").write_text(json.dumps(
-            _plain({k: v for k, v in asdict(rec).items() if k != "logs"}), indent=1,
-            default=str))
-    return rec
+    return fly_steps(swarm, rec, [("formation", formation), ("drift", _rest_drift),
+                                  ("goto", _goto), ("stop", _stop)])

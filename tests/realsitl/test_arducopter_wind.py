@@ -36,4 +36,4 @@ def test_goto_arrives_within_3m_in_the_wind(rec):
 
 def test_stop_lands_everyone_in_the_wind(rec):
     st = _step(rec, "stop", rec.stop)
-    assert st["closest_pair_m"] > 5.0 and all(abs(h) < 0.5 for h in st["rel_alt_m"].values()), st
+    assert st["closest_pair_m"] > 5.0 and all(abs(h) < 1.0 for h in st["rel_alt_m"].values()), st

@@ -214,13 +214,7 @@ def test_ardupilot_flies_attitude_targets_within_angle_max():
     with its yaw kept; one inside it as sent; the roll/pitch split kept when scaled."""
     import math
     from sitl_bridge.flavours import lean_limited
-
-    def q_of(roll, pitch, yaw):
-        cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-        cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-        cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-        return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-                cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy)
+    from sitl_bridge.inner_loops import euler_to_quat as q_of
     lim = math.radians(30.0)
     got = lean_limited(q_of(math.radians(40), 0.0, 0.5), lim)
     assert got == pytest.approx(q_of(lim, 0.0, 0.5), abs=1e-9)
