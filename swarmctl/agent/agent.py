@@ -25,7 +25,7 @@ from ..bus.commands import serve_commands
 from ..bus.neighbours import NeighbourBus
 from ..config import G_MPS2, ScenarioCfg
 from ..control import graph
-from ..frames import euler_zyx_to_rot, heading_enu_rad, quat_ned_frd_from_euler_enu_flu
+from ..frames import heading_enu_rad, quat_ned_frd_from_euler_enu_flu
 from ..link import packets as pk
 from ..link.errors import VehicleLinkError
 from ..link.flavours import VehicleConfigError
@@ -34,7 +34,7 @@ from ..signing_key import load_key
 from .controller import AgentController, AgentSetpoint, HeardNeighbour, HeardObstacle
 from .fleet import StepRequest
 from . import ground, hold, join, publishing
-from .handover import Breach, hold_setpoint, invariant_breaches, step_due
+from .handover import Breach, invariant_breaches, step_due
 from .actuation import ActuationIdentifier, full_throttle_thrust_n
 from .hover import HoverThrottle
 from .lifecycle import Event, FaultPolicy, Phase, next_phase
@@ -288,7 +288,7 @@ class Agent:
             if link.state.mode not in link.flavour.attitude_modes:   # (not from its own hold)
                 await link.enter_attitude_mode()
             self._ensure_hover()
-            first = await self._hover_until(stop, t_go)
+            first = await hold.hover_until(self, stop, t_go)
         except VehicleLinkError as exc:
             self._log("command_failed", f"attitude mode: {exc}")
             self.fire(Event.CMD_HOLD)
@@ -356,42 +356,6 @@ class Agent:
                     self.fire(Event.ALL_NEIGHBOURS_LOST)
             else:
                 lost_since = None
-
-    async def _hover_until(self, stop: asyncio.Event, t_go_s: float):
-        """Level, hover thrust, until vehicle time t_go_s: every agent engages the
-        controller the same delay after its neighbours were all ready, whatever
-        its autopilot's hand-over takes (PX4 needs > 1 s of setpoints first).
-        Returns the ``(state, seq)`` sample at t_go_s (not yet answered)."""
-        r = self.link.state.r_enu_flu
-        yaw = heading_enu_rad(r)
-        p_hold = None
-        seq = self.link.position_seq
-        if self.link.setpoint_position_seq != seq:
-            # the sample already here went unanswered (the phase that ended on it stopped
-            # streaming): answer it, or a lockstep frame waits out its whole bound for us
-            seq -= 1
-        while not stop.is_set() and self.phase == Phase.FORMATION:
-            got = await self._telemetry(stop, seq, 1.0)
-            if got is None:
-                continue
-            st, seq = got
-            t = st.time_boot_ms / 1000.0
-            if t >= t_go_s - 1e-9:
-                return got
-            p_hold = np.array(st.p_enu_m, dtype=float) if p_hold is None else p_hold
-            # Held where the hand-over began, not level at open-loop hover thrust: the
-            # vehicles then engage from rest at the points the autopilots held, whenever
-            # each one's t_go falls (Zenoh's delivery decides which frame that is), and
-            # an estimator transient cannot drift them apart before (12) acts.
-            force, euler = hold_setpoint(st.p_enu_m, st.v_enu_mps, p_hold, self.mass_kg, yaw,
-                                         self.controller.limits)
-            h = self._hover_sample(st, t)          # the estimator learns during the hover too
-            thrust = self.link.thrust_from_force(force, self.mass_kg, euler_zyx_to_rot(euler),
-                                                 hover_thrust=h)
-            self.link.send_attitude_target(q_ned_frd=quat_ned_frd_from_euler_enu_flu(*euler),
-                                           thrust_norm=thrust)
-            self._hover_sent(thrust, st)
-        return None
 
     def _ensure_hover(self) -> None:
         """The hover throttle estimator, from the first attitude-mode flight on."""

@@ -33,10 +33,10 @@ import time
 import numpy as np
 
 from ..config import G_MPS2
-from ..frames import heading_enu_rad, quat_ned_frd_from_euler_enu_flu
+from ..frames import euler_zyx_to_rot, heading_enu_rad, quat_ned_frd_from_euler_enu_flu
 from ..link.errors import VehicleLinkError
 from .ground import on_ground
-from .handover import step_due
+from .handover import hold_setpoint, step_due
 from .lifecycle import Event, Phase
 
 # the events whose hold the agent flies (the others' is the autopilot's)
@@ -168,4 +168,42 @@ def step(agent, st, t_s: float, p_hold_enu_m, yaw_enu_rad: float, track: HoldTra
     track.breaching = now
 
 
-__all__ = ["AGENT_HOLD_EVENTS", "HoldTrack", "flown_by_agent", "fly", "run", "step"]
+async def hover_until(agent, stop: asyncio.Event, t_go_s: float):
+    """Level, hover thrust, until vehicle time t_go_s: every agent engages the
+    controller the same delay after its neighbours were all ready, whatever
+    its autopilot's hand-over takes (PX4 needs > 1 s of setpoints first).
+    Returns the ``(state, seq)`` sample at t_go_s (not yet answered)."""
+    r = agent.link.state.r_enu_flu
+    yaw = heading_enu_rad(r)
+    p_hold = None
+    seq = agent.link.position_seq
+    if agent.link.setpoint_position_seq != seq:
+        # the sample already here went unanswered (the phase that ended on it stopped
+        # streaming): answer it, or a lockstep frame waits out its whole bound for us
+        seq -= 1
+    while not stop.is_set() and agent.phase == Phase.FORMATION:
+        got = await agent._telemetry(stop, seq, 1.0)
+        if got is None:
+            continue
+        st, seq = got
+        t = st.time_boot_ms / 1000.0
+        if t >= t_go_s - 1e-9:
+            return got
+        p_hold = np.array(st.p_enu_m, dtype=float) if p_hold is None else p_hold
+        # Held where the hand-over began, not level at open-loop hover thrust: the
+        # vehicles then engage from rest at the points the autopilots held, whenever
+        # each one's t_go falls (Zenoh's delivery decides which frame that is), and
+        # an estimator transient cannot drift them apart before (12) acts.
+        force, euler = hold_setpoint(st.p_enu_m, st.v_enu_mps, p_hold, agent.mass_kg, yaw,
+                                     agent.controller.limits)
+        h = agent._hover_sample(st, t)          # the estimator learns during the hover too
+        thrust = agent.link.thrust_from_force(force, agent.mass_kg, euler_zyx_to_rot(euler),
+                                             hover_thrust=h)
+        agent.link.send_attitude_target(q_ned_frd=quat_ned_frd_from_euler_enu_flu(*euler),
+                                       thrust_norm=thrust)
+        agent._hover_sent(thrust, st)
+    return None
+
+
+__all__ = ["AGENT_HOLD_EVENTS", "HoldTrack", "flown_by_agent", "fly", "hover_until", "run",
+           "step"]
