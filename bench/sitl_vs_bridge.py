@@ -146,13 +146,14 @@ def main(argv=None) -> int:
     ap.add_argument("--autopilots", nargs="+", default=["px4", "ardupilot"],
                     choices=["px4", "ardupilot"])
     ap.add_argument("--speeds", nargs="+", type=float, default=[8, 12, 16, 20, 25])
+    ap.add_argument("--sides", nargs="+", default=["bridge", "real"], choices=["bridge", "real"])
     ap.add_argument("--out", type=Path, default=None, help="keep the flights' files here")
     args = ap.parse_args(argv)
     base = args.out or Path(tempfile.mkdtemp(prefix="sitl-vs-bridge-"))
     results = {}
     for autopilot in args.autopilots:
         results[autopilot] = {side: fly(autopilot, side, args.speeds, base / f"{autopilot}-{side}")
-                              for side in ("bridge", "real")}
+                              for side in args.sides}
         print(json.dumps({autopilot: results[autopilot]}, default=str), flush=True)
     print(table(results, args.speeds))
     return 0

@@ -28,7 +28,7 @@ def test_px4_sih_preset_is_the_sih_quad():
     assert af.hover_thrust == pytest.approx(9.81 / 20.0)
     assert af.motor_tau_s == 0.05 and af.drag_nspm == (1.0, 1.0, 1.0)
     assert af.torque_max_nm[0] == pytest.approx(2 * math.sqrt(2) * 0.2 * 5.0)
-    assert af.inner_gains().att_p == (6.5, 6.5, 2.8)
+    assert af.inner_gains().att_p == (4.0, 4.0, 2.8)     # what the SIH build reports
 
 
 def test_arducopter_sitl_preset_is_the_sitl_default_frame():

@@ -34,7 +34,10 @@ def _px4_sih() -> dict:
         drag_nspm=(kdv, kdv, kdv), thrust_max_mg=4 * t_max / (mass * G_MPS2),
         hover_thrust=mass * G_MPS2 / (4 * t_max), motor_tau_s=t_tau,
         torque_max_nm=(4 * half_sqrt2 * l_roll * t_max, 4 * half_sqrt2 * l_pitch * t_max, 4 * q_max),
-        att_law="px4")
+        # the PX4 SIH build flown by the real-autopilot tests reports MC_ROLL_P = MC_PITCH_P
+        # = 4.0 (newer PX4 than v1.15's 6.5): its tilt lag measured 0.21 s against the
+        # bridge's 0.12 s at 6.5 (bench/sitl_vs_bridge.py)
+        att_law="px4", att_params={"MC_ROLL_P": 4.0, "MC_PITCH_P": 4.0})
 
 
 def _arducopter_sitl() -> dict:
