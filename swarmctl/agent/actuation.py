@@ -24,7 +24,9 @@ import numpy as np
 from ..control.lag import first_order_lag_s, linear_drag_per_s
 from ..control.thrust import G_MPS2
 
-REFIT_STEPS = 100          # 2 s at 50 Hz
+# a refit every 250 steps (5 s at 50 Hz), the lag and the drag on alternate ones: each
+# costs a fraction of a millisecond, on 0.2 % of the steps (below the step time's p99)
+REFIT_STEPS = 250
 WINDOW_STEPS = 250         # fitted over the last 5 s
 FIT_WEIGHT = 0.3           # each new fit's share of the running estimate
 MAX_DRAG_PER_S = 3.0       # a drag fit beyond this is taken as this (a 0.33 s time constant)
@@ -44,6 +46,7 @@ class ActuationIdentifier:
         self._acc_cmd: deque = deque(maxlen=WINDOW_STEPS)
         self._vel: deque = deque(maxlen=WINDOW_STEPS)
         self._since_fit = 0
+        self._refits = 0
 
     @property
     def lag_s(self) -> float:
@@ -65,13 +68,15 @@ class ActuationIdentifier:
         if self._since_fit < REFIT_STEPS or len(self._cmd) < REFIT_STEPS:
             return False
         self._since_fit = 0
+        self._refits += 1
         before = (self.lag_s, self.drag_per_s)
-        tau, _ = first_order_lag_s(self.dt_s, np.array(self._cmd), np.array(self._meas))
-        if tau is not None and tau < 1.0:
-            self.fitted_lag_s = tau if self.fitted_lag_s is None else \
-                (1.0 - FIT_WEIGHT) * self.fitted_lag_s + FIT_WEIGHT * tau
-            self.fits += 1
-        if len(self._vel) == len(self._acc_cmd) and len(self._vel) >= REFIT_STEPS:
+        if self._refits % 2 == 1:
+            tau, _ = first_order_lag_s(self.dt_s, np.array(self._cmd), np.array(self._meas))
+            if tau is not None and tau < 1.0:
+                self.fitted_lag_s = tau if self.fitted_lag_s is None else \
+                    (1.0 - FIT_WEIGHT) * self.fitted_lag_s + FIT_WEIGHT * tau
+                self.fits += 1
+        elif len(self._vel) == len(self._acc_cmd) and len(self._vel) >= REFIT_STEPS:
             c, _ = linear_drag_per_s(self.dt_s, np.array(self._acc_cmd), np.array(self._vel),
                                      int(round(self.lag_s / self.dt_s)))
             if c is not None:

@@ -422,9 +422,8 @@ class Agent:
                                        thrust_norm=thrust)
         self._hover_sent(thrust, st)
         if self.actuation.sample(sp.r_des_enu_flu, st.r_enu_flu, sp.u_n / self.mass_kg,
-                                 st.v_enu_mps) or \
-                self.stats.control_steps % 100 == 0:
-            self._apply_actuation()
+                                 st.v_enu_mps) or self.stats.control_steps % 500 == 250:
+            self._apply_actuation()          # (and the hover estimate's thrust, now and then)
         self.bus.publish_own(t_s, st.p_enu_m, st.v_enu_mps, sp.s_mps, flags=FLAG_READY)
         self.last_setpoint = sp
         self.stats.control_steps += 1

@@ -25,8 +25,7 @@ from ..control.thrust import G_MPS2, setpoint_from_force_one
 from ..frames import euler_zyx_to_rot
 from ..domain.model import build_model, safety_params
 from ..domain.mission import flight_plan
-from ..control.disturbance import (actuator_lag_step, disturbance_cap_mps2, heard_centroid,
-                                  observer_step)
+from ..control.disturbance import disturbance_cap_mps2, disturbance_step1, heard_centroid
 
 
 @dataclass(frozen=True)
@@ -204,13 +203,14 @@ class AgentController:
         if prev is not None:
             gap = dt_s if (t_s is None or prev[0] is None) else float(t_s) - prev[0]
             if 0.0 < gap <= self._dob.max_gap_s:
-                u_mean, self._u_model = actuator_lag_step(self._u_model, prev[2][None], gap,
-                                                          self._dob.actuator_tau_s)
-                self.d_hat_enu_mps2 = observer_step(
-                    self.d_hat_enu_mps2[None], prev[1][None], v[None], u_mean,
-                    np.array([self.mass_kg]), self.drag_nspm[None], gap, self._dob.tau_s,
-                    self._dob_cap)[0]
-        return -self.mass_kg * np.nan_to_num(self.d_hat_enu_mps2)
+                disturbance_step1(self.d_hat_enu_mps2, self._u_model[0], prev[1], v, prev[2],
+                                  self.mass_kg, self.drag_nspm, gap, self._dob.actuator_tau_s,
+                                  self._dob.tau_s, float(self._dob_cap[0, 0]),
+                                  float(self._dob_cap[0, 1]))
+        d = self.d_hat_enu_mps2
+        if d[0] != d[0] or d[1] != d[1] or d[2] != d[2]:     # NaN: no estimate yet
+            d = np.nan_to_num(d)
+        return -self.mass_kg * d
 
     @property
     def gains(self):

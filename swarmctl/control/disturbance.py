@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 G_MPS2 = 9.81
@@ -86,6 +87,31 @@ def actuator_lag_step(u_model_n, u_cmd_n, dt_s: float, tau_s: float):
     return mean, end
 
 
+@numba.njit(cache=True)
+def disturbance_step1(d_hat, u_model, v0, v1, u_cmd, mass, drag, dt_s, act_tau_s, tau_s,
+                      cap_h, cap_z):
+    """:func:`actuator_lag_step` and :func:`observer_step` for one vehicle, in place on the
+    (3,) ``d_hat`` and ``u_model`` (NaN: start there): the agent's step, without the
+    allocations of the (N,3) forms (the same numbers: tests/control/test_wind_disturbance)."""
+    e = math.exp(-dt_s / act_tau_s) if act_tau_s > 0.0 else 0.0
+    k = 1.0 - math.exp(-dt_s / tau_s)
+    nxt = np.empty(3)
+    for j in range(3):
+        um = u_cmd[j] if np.isnan(u_model[j]) else u_model[j]
+        if act_tau_s > 0.0:
+            mean = u_cmd[j] + (um - u_cmd[j]) * (act_tau_s / dt_s) * (1.0 - e)
+            u_model[j] = u_cmd[j] + (um - u_cmd[j]) * e
+        else:
+            mean = u_cmd[j]
+            u_model[j] = u_cmd[j]
+        raw = (v1[j] - v0[j]) / dt_s - (mean - drag[j] * v0[j]) / mass
+        nxt[j] = k * raw if np.isnan(d_hat[j]) else d_hat[j] + k * (raw - d_hat[j])
+    h = math.sqrt(nxt[0] * nxt[0] + nxt[1] * nxt[1])
+    scale = cap_h / max(h, 1e-12) if h > cap_h else 1.0
+    d_hat[0], d_hat[1] = nxt[0] * scale, nxt[1] * scale
+    d_hat[2] = min(max(nxt[2], -cap_z), cap_z)
+
+
 def heard_centroid(p_rows_enu_m, n_swarm: int) -> np.ndarray:
     """(k,3) the centroid an agent knows: the mean of its rows (itself and every heard
     neighbour) if it hears the whole swarm, else NaN (no anchor: a partial mean is not the
@@ -93,7 +119,9 @@ def heard_centroid(p_rows_enu_m, n_swarm: int) -> np.ndarray:
     p = np.asarray(p_rows_enu_m, float).reshape(-1, 3)
     if p.shape[0] != n_swarm:
         return np.full(p.shape, np.nan)
-    return np.broadcast_to(p.mean(axis=0), p.shape).copy()
+    out = np.empty_like(p)
+    out[:] = p.sum(axis=0) / p.shape[0]
+    return out
 
 
 def local_centroids(p_enu_m, hear_m: float) -> np.ndarray:
@@ -105,5 +133,6 @@ def local_centroids(p_enu_m, hear_m: float) -> np.ndarray:
     return np.where(all_heard[:, None], p.mean(axis=0), np.nan)
 
 
-__all__ = ["actuator_lag_step", "clip_disturbance", "disturbance_cap_mps2", "heard_centroid",
+__all__ = ["actuator_lag_step", "clip_disturbance", "disturbance_cap_mps2", "disturbance_step1",
+           "heard_centroid",
            "local_centroids", "observer_step"]

@@ -97,3 +97,25 @@ def test_anchor_centroid_only_from_the_whole_swarm():
     rows = np.array([[0.0, 0, 0], [3.0, 0, 0]])
     assert np.all(np.isnan(heard_centroid(rows, 3)))
     assert np.allclose(heard_centroid(rows, 2), [[1.5, 0, 0]] * 2)
+
+
+def test_the_agents_one_vehicle_observer_step_is_the_array_form():
+    """disturbance_step1 (the agent's step, in place) gives the numbers of
+    actuator_lag_step + observer_step + clip_disturbance, from no estimate and from one,
+    inside the cap and beyond it."""
+    import numpy as np
+    from swarmctl.control.disturbance import (actuator_lag_step, disturbance_step1,
+                                              observer_step)
+    rng = np.random.default_rng(3)
+    mass, drag = 0.5, np.array([0.01, 0.02, 0.03])
+    cap = np.array([[2.0, 1.5]])
+    d, um = np.full(3, np.nan), np.full(3, np.nan)
+    d_ref, um_ref = d.copy()[None], um.copy()[None]
+    for k in range(40):
+        v0, v1 = rng.normal(size=3), rng.normal(size=3)
+        u = rng.normal(size=3) * (5.0 if k % 7 == 0 else 0.5)
+        mean, um_ref = actuator_lag_step(um_ref, u[None], 0.02, 0.12)
+        d_ref = observer_step(d_ref, v0[None], v1[None], mean, np.array([mass]), drag[None],
+                              0.02, 0.5, cap)
+        disturbance_step1(d, um, v0, v1, u, mass, drag, 0.02, 0.12, 0.5, 2.0, 1.5)
+        assert np.allclose(d, d_ref[0], atol=1e-12) and np.allclose(um, um_ref[0], atol=1e-12)
