@@ -240,6 +240,7 @@ def _reference(command: str):
         if delay < -0.5:
             raise Refused(f"start_s = {args['start_s']:g} s is in the past (vehicle time {now:.2f} s)")
         ctl = agent.controller
+        ctl.sync_mission_clock(now)         # no steps on hold or in a hand-over
         route = reconfigure.plan_reference(agent.cfg, ctl, command, args, max(delay, 0.0))
         link = getattr(agent, "link", None)      # an observer's stand-in agent has none
         st = link.state if link is not None and link.flavour is not None else None

@@ -304,6 +304,13 @@ class AgentController:
         self._dob_prev = None   # no velocity difference across a hand-over (d_hat is kept)
         self._yaw_rad = self._model.yaw_rad if yaw_enu_rad is None else float(yaw_enu_rad)
 
+    def sync_mission_clock(self, t_s: float) -> None:
+        """Move the mission clock to vehicle time ``t_s`` (it runs on the steps; on hold
+        or in a hand-over there are none, and a route planned on a stale clock would
+        start in the past: r(t) jumps ahead)."""
+        if self._t0_s is not None and t_s is not None and math.isfinite(t_s):
+            self.mission_time_s = max(self.mission_time_s, float(t_s) - self._t0_s)
+
     @property
     def mission_origin_s(self) -> float | None:
         """Vehicle time at which the mission clock read 0 (None: no step on vehicle time yet):

@@ -66,3 +66,23 @@ def test_engaging_at_the_current_heading_turns_to_psi_d_at_the_yaw_rate_with_the
     steps = -np.diff([np.pi / 2] + yaws)
     assert np.all(steps >= -1e-12) and np.all(steps <= rate * dt + 1e-12)
     assert yaws[0] == pytest.approx(np.pi / 2 - rate * dt) and yaws[-1] == 0.0
+
+
+def test_a_goto_planned_after_a_hold_starts_at_the_mission_clock_of_now():
+    """The mission clock runs on the control steps; on hold or in the hand-over back to
+    formation there are none. A route planned 30 s of vehicle time after the last step
+    must start 30 s later on the mission clock, not in the past (where r(t) would have
+    jumped to its end: the formation raced past its goal on ArduCopter SITL)."""
+    from swarmctl.agent import reconfigure
+    cfg = config.load("configs/paper-6dof.yaml")
+    ctl = AgentController(cfg, 1)
+    v = cfg.vehicles[0]
+    ctl.step(np.array(v.start_enu_m, float), np.zeros(3), [], [], 0.02, t_s=10.0)
+    stale = ctl.mission_time_s
+    ctl.sync_mission_clock(40.0)
+    assert ctl.mission_time_s == pytest.approx(stale + 30.0)
+    route = reconfigure.plan_reference(cfg, ctl, "formation_goto",
+                                       {"goal_m": [10.0, -30.0, 0.0], "speed_mps": 4.0}, 1.0)
+    assert route.spec()["t_start_s"] == pytest.approx(stale + 31.0)
+    ctl.sync_mission_clock(20.0)                       # never backwards
+    assert ctl.mission_time_s == pytest.approx(stale + 30.0)
