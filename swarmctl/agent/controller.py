@@ -28,6 +28,9 @@ from ..domain.mission import flight_plan
 from ..control.disturbance import disturbance_cap_mps2, disturbance_step1, heard_centroid
 
 
+STALE_CLOCK_S = 0.1        # a mission clock this far behind vehicle time is not stepping
+
+
 @dataclass(frozen=True)
 class HeardNeighbour:
     """A neighbour's state as heard; vectors are (3,) arrays or 3-tuples."""
@@ -309,7 +312,11 @@ class AgentController:
         or in a hand-over there are none, and a route planned on a stale clock would
         start in the past: r(t) jumps ahead)."""
         if self._t0_s is not None and t_s is not None and math.isfinite(t_s):
-            self.mission_time_s = max(self.mission_time_s, float(t_s) - self._t0_s)
+            behind = float(t_s) - self._t0_s - self.mission_time_s
+            # in formation the clock is at most a step behind, the same for every agent of a
+            # lockstep frame: left alone, every agent plans the same r(t) from it
+            if behind > STALE_CLOCK_S:
+                self.mission_time_s += behind
 
     @property
     def mission_origin_s(self) -> float | None:

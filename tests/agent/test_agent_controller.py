@@ -86,3 +86,5 @@ def test_a_goto_planned_after_a_hold_starts_at_the_mission_clock_of_now():
     assert route.spec()["t_start_s"] == pytest.approx(stale + 31.0)
     ctl.sync_mission_clock(20.0)                       # never backwards
     assert ctl.mission_time_s == pytest.approx(stale + 30.0)
+    ctl.sync_mission_clock(40.05)      # a step behind (formation): every agent plans alike
+    assert ctl.mission_time_s == pytest.approx(stale + 30.0)
