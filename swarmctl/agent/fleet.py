@@ -16,6 +16,10 @@ own block, with its pair terms summed in the same order as in the agent's own
 (tests/agent/test_fleet_step.py holds them equal on random heard sets). With the
 ego rows first, the safety layer solves its first B rows (``n_solve``), the egos.
 
+Each agent's disturbance observer (item 32) updates its own estimate from its own
+row and adds its compensation to its own ego row; the centroid anchor sees each
+block's own heard centroid: both stay per block inside the one kernel call.
+
 What is *not* shared between blocks: obstacles (every row of a problem sees
 all its obstacles) and the virtual leader's state (r, r', r'') of the moving
 frame. Blocks are therefore grouped by (config, obstacles heard, reference,
@@ -37,6 +41,7 @@ from itertools import chain
 
 import numpy as np
 
+from ..control.disturbance import heard_centroid
 from ..control.position import control_step
 from ..control.reference import moving_frame_step
 from ..control.rejoin import rejoin_force, rejoin_stop_m
@@ -118,17 +123,6 @@ def batched_step(requests: list[StepRequest], *,
     groups: dict[tuple, list[int]] = {}
     blocks: dict[int, _Block] = {}
     for i, r in enumerate(requests):
-        if getattr(r.controller, "observer_on", False):
-            # the disturbance observer's state is per agent: its own step (item 32)
-            try:
-                out[i] = r.controller.step(r.p_enu_m, r.v_enu_mps, r.neighbours, r.obstacles,
-                                           r.dt_s, r.floor_z_m, r.lost_ids, r.lost_p_enu_m,
-                                           r.t_s, r.ceiling_z_m)
-            except Exception as exc:   # noqa: BLE001
-                if not isolate:
-                    raise
-                out[i] = exc
-            continue
         try:
             blocks[i] = _prepare(r)
         except Exception as exc:   # noqa: BLE001 (handed to that agent, as its own step would)
@@ -166,6 +160,21 @@ def _stacked(blocks: list[_Block]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             rows([_NAN3] * len(reqs), [nb.s_mps for nb in nbs]))
 
 
+def _block_centroids(p: np.ndarray, nb: int, ks: np.ndarray, n_swarm: int) -> np.ndarray:
+    """(n,3) each row's block's :func:`heard_centroid` (its ego and its heard rows, in
+    the agent's own order: the same sum as the agent's own step)."""
+    out = np.empty_like(p)
+    e0 = nb
+    for b in range(nb):
+        k = int(ks[b])
+        rows = np.concatenate([p[b:b + 1], p[e0:e0 + k]])
+        cen = heard_centroid(rows, n_swarm)
+        out[b] = cen[0]
+        out[e0:e0 + k] = cen[1:]
+        e0 += k
+    return out
+
+
 def _group_step(blocks: list[_Block]) -> list[AgentSetpoint]:
     nb = len(blocks)
     first = blocks[0]
@@ -201,19 +210,33 @@ def _group_step(blocks: list[_Block]) -> list[AgentSetpoint]:
         for b, c in enumerate(cs):
             if c._h_slot is not None:
                 hs[b] = c._h_slot
+        params = c0.mission_params
+        centroid = None
+        if params.anchor_gain_n_per_m > 0 and slots is None:
+            centroid = _block_centroids(p, nb, ks, len(c0.cfg.vehicles))
         res, hs_next = moving_frame_step(p, v, h, hs, obs_p, obs_v, pairs_i, pairs_j, desired,
                                          attract, drag, mass, dt_s, c0.gains, c0.geometry, ref,
-                                         slots, c0.mission_params, s_override=s_given,
-                                         comm_radius_m=comm)
+                                         slots, params, s_override=s_given,
+                                         comm_radius_m=comm, centroid_enu_m=centroid)
         for b, c in enumerate(cs):
             c._h_slot = hs_next[b].copy()
     u_all = res.u_n
     h_next = res.h_next_mps
+    f_dist = None
     for b, blk in enumerate(blocks):
         c, req = cs[b], blk.req
         if req.t_s is None:
             c.mission_time_s += dt_s
         c._h = h_next[b].copy()
+        if c.observer_on:       # each agent's own estimate (item 32), as in its own step
+            comp = c._observe(v[b], req.t_s, dt_s)
+            if comp.any():
+                if u_all is res.u_n:
+                    u_all = u_all.copy()
+                u_all[b] += comp
+                if f_dist is None:
+                    f_dist = np.zeros((n, 3))
+                f_dist[b] = -comp
         if len(req.lost_ids):
             geo = c.geometry
             sep = geo.min_separation_m if c.safety is None else c.safety.separation_m
@@ -237,7 +260,7 @@ def _group_step(blocks: list[_Block]) -> list[AgentSetpoint]:
                              drag, env[0], env[1], env[2], c0._safety_for(ref),
                              n_solve=nb, brake_mps2=brake, comm_radius_m=comm,
                              lookahead_s=np.array([c.lookahead_s for c in cs], float),
-                             ceiling_z_m=ceiling)
+                             ceiling_z_m=ceiling, disturbance_n=f_dist)
     m = obs_p.shape[0]
     u_nom = (u_all if safe is None else safe.u_n)[:nb]
     yaw = np.array([c._yaw_step(dt_s) for c in cs], float)
@@ -249,6 +272,10 @@ def _group_step(blocks: list[_Block]) -> list[AgentSetpoint]:
     else:
         thrust, euler, sat = setpoint_from_force(u_nom, own_mass, yaw, None)
     r_des = euler_zyx_to_rot(euler)
+    for b, c in enumerate(cs):
+        if c.observer_on:
+            t_s = blocks[b].req.t_s
+            c._dob_prev = (None if t_s is None else float(t_s), v[b].copy(), sat.u_n[b].copy())
     thrust_l, sat_t, sat_a = thrust.tolist(), sat.thrust_saturated.tolist(), \
         sat.tilt_saturated.tolist()
     if safe is not None:

@@ -49,7 +49,7 @@ def test_batched_step_equals_each_agents_own_step(path, shared_obstacles):
 
     def obstacles(k):
         return obs_all if shared_obstacles else obs_all[k % 2:k % 2 + 1 + k % 3 // 2]
-    groups_seen, acted = set(), set()
+    groups_seen, acted, whole_swarm_heard = set(), set(), 0
     for step in range(6):
         s = rng.normal(0, 0.5, (len(ids), 3))
         frame = _random_frame(cfg, rng, p, v, s, obstacles)
@@ -67,10 +67,19 @@ def test_batched_step_equals_each_agents_own_step(path, shared_obstacles):
         acted |= {name for w in want for name in ("safety_active", "obstacle_ids", "linked_ids")
                   if getattr(w, name)}
         groups_seen.add(len({tuple(o.obstacle_id for o in f["obstacles"]) for f in frame}))
+        whole_swarm_heard += sum(len(f["neighbours"]) == len(ids) - 1 for f in frame)
         p = p + v * 0.02
     assert acted == {"safety_active", "obstacle_ids", "linked_ids"}   # every term exercised
     if not shared_obstacles:
         assert max(groups_seen) > 1                 # the grouping by obstacles was exercised
+    if own[0].observer_on:
+        # the disturbance observer's estimate and the centroid anchor (whole swarm heard)
+        # took part: each agent's own d_hat evolves the same in the batch
+        assert all(np.isfinite(c.d_hat_enu_mps2).all() for c in fleet)
+        for w, g in zip(own, fleet):
+            np.testing.assert_array_equal(g.d_hat_enu_mps2, w.d_hat_enu_mps2)
+        if path.endswith("paper-6dof.yaml"):   # grid25 flies slots: no anchor
+            assert whole_swarm_heard > 0 and own[0].mission.params.anchor_gain_n_per_m > 0
 
 
 def test_stepper_batches_a_frame_once_and_bounds_a_missing_member():
