@@ -17,8 +17,6 @@ Each control step records the thrust axis it commanded and the one the autopilot
 from __future__ import annotations
 
 import math
-from collections import deque
-
 import numpy as np
 
 from ..control.lag import first_order_lag_s, linear_drag_per_s
@@ -41,10 +39,13 @@ class ActuationIdentifier:
         self.fitted_lag_s: float | None = None
         self.drag_per_s: float | None = None     # linear drag rate seen in flight (1/s)
         self.fits = 0
-        self._cmd: deque = deque(maxlen=WINDOW_STEPS)
-        self._meas: deque = deque(maxlen=WINDOW_STEPS)
-        self._acc_cmd: deque = deque(maxlen=WINDOW_STEPS)
-        self._vel: deque = deque(maxlen=WINDOW_STEPS)
+        # rings of the last WINDOW_STEPS samples (horizontal parts), preallocated: a step
+        # allocates nothing that outlives it (no work for the cyclic collector)
+        self._cmd = np.zeros((WINDOW_STEPS, 2))
+        self._meas = np.zeros((WINDOW_STEPS, 2))
+        self._acc_cmd = np.zeros((WINDOW_STEPS, 2))
+        self._vel = np.zeros((WINDOW_STEPS, 2))
+        self._n_att = self._n_vel = 0       # samples written to each pair of rings
         self._since_fit = 0
         self._refits = 0
 
@@ -59,31 +60,45 @@ class ActuationIdentifier:
         what the barriers use."""
         if r_des_enu_flu is None or r_enu_flu is None:
             return False
-        self._cmd.append(np.asarray(r_des_enu_flu, float)[:2, 2])
-        self._meas.append(np.asarray(r_enu_flu, float)[:2, 2])
+        k = self._n_att % WINDOW_STEPS
+        self._cmd[k] = np.asarray(r_des_enu_flu, float)[:2, 2]
+        self._meas[k] = np.asarray(r_enu_flu, float)[:2, 2]
+        self._n_att += 1
         if accel_cmd_enu_mps2 is not None and v_enu_mps is not None:
-            self._acc_cmd.append(np.asarray(accel_cmd_enu_mps2, float)[:2])
-            self._vel.append(np.asarray(v_enu_mps, float)[:2])
+            k = self._n_vel % WINDOW_STEPS
+            self._acc_cmd[k] = np.asarray(accel_cmd_enu_mps2, float)[:2]
+            self._vel[k] = np.asarray(v_enu_mps, float)[:2]
+            self._n_vel += 1
         self._since_fit += 1
-        if self._since_fit < REFIT_STEPS or len(self._cmd) < REFIT_STEPS:
+        if self._since_fit < REFIT_STEPS or self._n_att < REFIT_STEPS:
             return False
         self._since_fit = 0
         self._refits += 1
         before = (self.lag_s, self.drag_per_s)
         if self._refits % 2 == 1:
-            tau, _ = first_order_lag_s(self.dt_s, np.array(self._cmd), np.array(self._meas))
+            tau, _ = first_order_lag_s(self.dt_s, _window(self._cmd, self._n_att),
+                                       _window(self._meas, self._n_att))
             if tau is not None and tau < 1.0:
                 self.fitted_lag_s = tau if self.fitted_lag_s is None else \
                     (1.0 - FIT_WEIGHT) * self.fitted_lag_s + FIT_WEIGHT * tau
                 self.fits += 1
-        elif len(self._vel) == len(self._acc_cmd) and len(self._vel) >= REFIT_STEPS:
-            c, _ = linear_drag_per_s(self.dt_s, np.array(self._acc_cmd), np.array(self._vel),
+        elif self._n_vel >= REFIT_STEPS:
+            c, _ = linear_drag_per_s(self.dt_s, _window(self._acc_cmd, self._n_vel),
+                                     _window(self._vel, self._n_vel),
                                      int(round(self.lag_s / self.dt_s)))
             if c is not None:
                 c = min(max(c, 0.0), MAX_DRAG_PER_S)
                 self.drag_per_s = c if self.drag_per_s is None else \
                     (1.0 - FIT_WEIGHT) * self.drag_per_s + FIT_WEIGHT * c
         return abs(self.lag_s - before[0]) > 1e-3 or self.drag_per_s != before[1]
+
+
+def _window(ring: np.ndarray, written: int) -> np.ndarray:
+    """The ring's samples oldest first (all ``WINDOW_STEPS`` of them once it is full)."""
+    if written < ring.shape[0]:
+        return ring[:written]
+    k = written % ring.shape[0]
+    return np.concatenate([ring[k:], ring[:k]])
 
 
 def full_throttle_thrust_n(mass_kg: float, hover_throttle: float | None) -> float | None:

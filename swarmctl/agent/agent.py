@@ -8,6 +8,7 @@ time (the autopilot's time_boot_ms), so it follows speedup and lockstep.
 from __future__ import annotations
 
 import asyncio
+import gc
 import logging
 import math
 import time
@@ -301,6 +302,9 @@ class Agent:
         self.t_formation_s = (first[0].time_boot_ms / 1000.0 if first is not None
                               else self._vehicle_time())
         self.engaged = True
+        # everything built so far (config, kernels, links) out of the cyclic collector's
+        # sight: its full collections walked it all, a pause of tens of ms in the loop
+        gc.freeze()
         self._log("formation", "controller engaged")
         try:
             await self._formation_loop(stop, dt, first)
