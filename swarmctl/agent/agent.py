@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from ..bus.cells import CellGrid
-from ..bus.codec import FLAG_READY
+from ..bus.codec import FLAG_READY, heard_sliding
 from ..bus.records import VehicleStatus
 from ..bus.filters import LinkParams, NeighbourParams
 from ..bus.plausibility import plausibility_from_config
@@ -389,7 +389,7 @@ class Agent:
         """The neighbours heard and the obstacles (heard + the operator's) for the step on
         the sample ``st`` at vehicle time ``t_s`` (the tick hooks run first)."""
         self.bus.process()
-        nbs = [HeardNeighbour(vid, s.position_enu_m, s.velocity_enu_mps, s.sliding_s)
+        nbs = [HeardNeighbour(vid, s.position_enu_m, s.velocity_enu_mps, heard_sliding(s))
                for vid, s in self.bus.latest_states()]
         obs = [HeardObstacle(oid, h.obstacle.position_enu_m, h.obstacle.velocity_enu_mps)
                for oid, h in sorted(self.bus.obstacles().items())]

@@ -45,6 +45,7 @@ async def status_loop(agent, stop: asyncio.Event, period_s: float) -> None:
     never takes the agent for silent."""
     clock = agent.options.clock
     while not stop.is_set() and not agent._done:
+        note_out_of_range(agent)
         agent._publish_status()
         t0, wall0 = clock(), time.monotonic()
         while not stop.is_set() and not agent._done:
@@ -52,3 +53,19 @@ async def status_loop(agent, stop: asyncio.Event, period_s: float) -> None:
             if clock() - t0 >= period_s or wall_left <= 0:
                 break
             await wait_any(stop, None, min(period_s, wall_left))
+
+
+def note_out_of_range(agent) -> None:
+    """Say once per field that an own state went beyond the bus codec's range (the bus
+    mended or skipped it and counts it: status ``own_state_out_of_range``)."""
+    bus = getattr(agent, "bus", None)
+    if bus is None or not bus.own_out_of_range:
+        return
+    said = agent.__dict__.setdefault("_out_of_range_said", set())
+    for name, n in sorted(bus.own_out_of_range.items()):
+        if name not in said:
+            said.add(name)
+            what = ("clamped to the codec's range and sent" if name in ("velocity", "sliding")
+                    else "that state not sent")
+            agent._log("fault", f"own {name} beyond the bus codec's range ({n} so far): {what}; "
+                                "flying on (counted in status own_state_out_of_range)")

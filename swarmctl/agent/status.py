@@ -50,6 +50,8 @@ def vehicle_status(agent) -> VehicleStatus:
                                              max(len(agent.events) - RECENT_EVENTS, 0))],
         link_rejected=agent.link.rejected_counts() if agent.link is not None else {},
         bus_dropped=dict(agent.bus.counters.dropped) if agent.bus is not None else {},
+        own_state_out_of_range=(dict(agent.bus.own_out_of_range) if agent.bus is not None
+                                else {}),
         rejoining=_rejoining(agent),
         **reference_fields(agent.controller), **actuation_fields(agent))
 

@@ -108,12 +108,24 @@ class VehicleState:
         object.__setattr__(self, "sliding_s", _vec3(self.sliding_s))
 
 
-# Flag bits of VehicleState.flags (informative; receivers must not depend on them).
+# Flag bits of VehicleState.flags (informative: receivers must not depend on them;
+# FLAG_NO_SLIDING is the exception).
 FLAG_ARMED = 1 << 0
 FLAG_AIRBORNE = 1 << 1
 FLAG_SATURATED = 1 << 2
 FLAG_LEAVING = 1 << 3   # vehicle is landing / leaving the formation
 FLAG_READY = 1 << 4     # at its formation start point (or already in formation)
+# s_i was beyond the codec's range and is not sent (zeros in its place): a receiver takes
+# the sliding variable it computes itself (``heard_sliding``); one that ignores the flag
+# reads s_i = 0, which pushes nobody
+FLAG_NO_SLIDING = 1 << 5
+_NO_SLIDING = (math.nan, math.nan, math.nan)
+
+
+def heard_sliding(st: "VehicleState") -> Vec3:
+    """The s_j of (8) a receiver uses: as sent, or NaN (its own estimate of s_j) where
+    the sender could not send it (FLAG_NO_SLIDING)."""
+    return _NO_SLIDING if st.flags & FLAG_NO_SLIDING else st.sliding_s
 
 
 @dataclass(frozen=True)
@@ -165,6 +177,42 @@ def _check_numbers(t_s: float, p: Vec3, v: Vec3, s: Vec3 = (0.0, 0.0, 0.0)) -> N
         raise DecodeError(DropReason.OUT_OF_RANGE, "velocity")
     if any(abs(x) > SLIDING_LIMIT_MPS for x in s):
         raise DecodeError(DropReason.OUT_OF_RANGE, "sliding")
+
+
+def _clamped(x: Vec3, limit: float) -> Vec3:
+    """Each component within +-limit; a NaN (no value) as 0."""
+    a, b, c = (0.0 if math.isnan(v) else min(max(v, -limit), limit) for v in x)
+    return (a, b, c)
+
+
+def sendable_vehicle_state(st: VehicleState) -> tuple[VehicleState | None, tuple[str, ...]]:
+    """``st`` as a receiver accepts it, and the fields that were out of range. A
+    velocity beyond VEL_LIMIT_MPS (a measurement) is clamped to it per component (a NaN
+    component sent as 0). A sliding variable beyond SLIDING_LIMIT_MPS (or not finite) is
+    no value of (8) a neighbour should fly on, clamped or not: it is dropped
+    (FLAG_NO_SLIDING, zeros) and each receiver uses its own estimate of it. The
+    position still tells the neighbours where the vehicle is. A time or position out
+    of range (or not finite) cannot be mended: ``None`` (nothing to send). The sender
+    counts what it mended; this never raises."""
+    try:
+        _check_numbers(st.t_s, st.position_enu_m, st.velocity_enu_mps, st.sliding_s)
+        return st, ()
+    except DecodeError:
+        pass
+    if not math.isfinite(st.t_s) or abs(st.t_s) > TIME_LIMIT_S:
+        return None, ("t_s",)
+    if not all(math.isfinite(x) and abs(x) <= POS_LIMIT_M for x in st.position_enu_m):
+        return None, ("position",)
+    fixed = []
+    v, s, flags = st.velocity_enu_mps, st.sliding_s, st.flags
+    if not all(abs(x) <= VEL_LIMIT_MPS for x in v):      # (False for NaN too)
+        v = _clamped(v, VEL_LIMIT_MPS)
+        fixed.append("velocity")
+    if not all(abs(x) <= SLIDING_LIMIT_MPS for x in s):
+        s, flags = (0.0, 0.0, 0.0), flags | FLAG_NO_SLIDING
+        fixed.append("sliding")
+    return VehicleState(st.vehicle_id, st.seq, st.t_s, st.position_enu_m, v, s, flags), \
+        tuple(fixed)
 
 
 def _check_header(data: bytes, kind: int, size: int) -> None:

@@ -44,6 +44,7 @@ import asyncio
 import math
 import logging
 import time
+from collections import Counter
 from typing import Callable
 
 import zenoh
@@ -141,6 +142,9 @@ class NeighbourBus:
         self._last_owner_process_s = -float("inf")     # monotonic s of the owner's last
         self.session_lost = False      # our session died: see _session_gone
         self.unsent = 0                # states not sent since
+        # own states out of the codec's range, by field (codec.sendable_vehicle_state):
+        # velocity / sliding clamped and sent; t_s / position not sent
+        self.own_out_of_range: Counter = Counter()
 
     # -------------------------------------------------------- lifecycle
     async def __aenter__(self) -> "NeighbourBus":
@@ -337,9 +341,15 @@ class NeighbourBus:
             self._move_cells(p_enu_m)
 
     def publish_state(self, st: VehicleState) -> None:
-        """Publish ``st`` (must be ours) and take its position as our own."""
+        """Publish ``st`` (must be ours) and take its position as our own; a field out of
+        the codec's range is mended or the state not sent, and counted
+        (``own_out_of_range``), never raised."""
         if st.vehicle_id != self.own_id or not self._entered:
             raise ValueError("publish_state needs an entered bus and our own vehicle id")
+        st, fixed = codec.sendable_vehicle_state(st)   # a sender never dies of its own state
+        self.own_out_of_range.update(fixed)
+        if st is None:
+            return
         self.set_own_position(st.position_enu_m)
         self._seq = max(self._seq, st.seq + 1)
         if self.session_lost:

@@ -161,6 +161,9 @@ class VehicleStatus:
     # the initial neighbours this vehicle has lost and is flying back to (agent/rejoin.py);
     # empty: none (or not reported)
     rejoining: list = field(default_factory=list, hash=False)
+    # own states beyond the bus codec's range so far, by field: velocity / sliding clamped
+    # to it and sent, t_s / position not sent (the agent flies on)
+    own_state_out_of_range: dict[str, int] = field(default_factory=dict, hash=False)
 
     def __post_init__(self) -> None:
         if self.position_enu_m is not None:
@@ -236,7 +239,8 @@ def decode_status(data: bytes, expected_id: int | None = None) -> VehicleStatus:
         "mission_origin_s": _is_opt_num, "route": _is_route,
         "lookahead_s": lambda x: x is None or (_is_num(x) and 0.0 <= x <= 10.0),
         "guaranteed_obstacle_mps": lambda x: x is None or (_is_num(x) and x >= 0.0),
-        "rejoining": lambda x: isinstance(x, list) and len(x) <= 256 and all(map(_is_int, x))})
+        "rejoining": lambda x: isinstance(x, list) and len(x) <= 256 and all(map(_is_int, x)),
+        "own_state_out_of_range": _is_counts})
     if expected_id is not None and st.vehicle_id != expected_id:
         raise DecodeError(DropReason.ID_MISMATCH, f"{st.vehicle_id} on key of {expected_id}")
     return st

@@ -20,6 +20,7 @@ def status_dict(st: VehicleStatus) -> dict:
             "ceiling_margin_m": st.ceiling_margin_m,
             "safety_active_fraction": st.safety_active_fraction,
             "link_rejected": st.link_rejected, "bus_dropped": st.bus_dropped,
+            "own_state_out_of_range": st.own_state_out_of_range,
             "lookahead_s": st.lookahead_s, "guaranteed_obstacle_mps": st.guaranteed_obstacle_mps}
 
 

@@ -81,6 +81,36 @@ def test_encoder_refuses_what_receivers_would_drop():
         codec.encode_obstacle_state(ObstacleState("o", 0, 0.0, (0, 0, 0), (0, 0, 0), -1.0))
 
 
+def test_a_sender_mends_an_out_of_range_sliding_variable_or_velocity_and_names_it():
+    """v_i beyond the codec's limit is clamped per component (a NaN component sent as 0);
+    s_i of (8) beyond it (what a fleet fallen behind real time computed) is no value to
+    fly on, clamped or not: it is dropped (zeros, FLAG_NO_SLIDING) and a receiver uses
+    its own estimate (NaN). The position still tells the neighbours where it is."""
+    lim_s, lim_v = codec.SLIDING_LIMIT_MPS, codec.VEL_LIMIT_MPS
+    st = VehicleState(7, 3, 12.5, (1.0, -2.0, 30.0), (250.0, -0.5, math.nan),
+                      (2.5 * lim_s, -0.5, 0.25), codec.FLAG_READY)
+    sent, fixed = codec.sendable_vehicle_state(st)
+    assert fixed == ("velocity", "sliding")
+    assert sent.velocity_enu_mps == (lim_v, -0.5, 0.0)
+    assert sent.sliding_s == (0.0, 0.0, 0.0)
+    assert sent.flags == codec.FLAG_READY | codec.FLAG_NO_SLIDING
+    assert (sent.vehicle_id, sent.seq, sent.t_s, sent.position_enu_m) == (7, 3, 12.5, (1.0, -2.0, 30.0))
+    got = codec.decode_vehicle_state(codec.encode_vehicle_state(sent), expected_id=7)
+    assert got == sent and all(math.isnan(x) for x in codec.heard_sliding(got))
+    assert codec.sendable_vehicle_state(ST) == (ST, ())       # in range: as it is
+    assert codec.heard_sliding(ST) == ST.sliding_s
+    nan_s = VehicleState(7, 3, 12.5, (0, 0, 0), (0, 0, 0), (math.nan, 0.0, 0.0))
+    assert codec.sendable_vehicle_state(nan_s)[1] == ("sliding",)
+
+
+@pytest.mark.parametrize("t_s,p,field", [
+    (math.nan, (0.0, 0.0, 0.0), "t_s"), (2 * codec.TIME_LIMIT_S, (0.0, 0.0, 0.0), "t_s"),
+    (1.0, (math.inf, 0.0, 0.0), "position"), (1.0, (0.0, 0.0, -2 * codec.POS_LIMIT_M), "position")])
+def test_a_state_without_a_usable_time_or_position_is_not_sent(t_s, p, field):
+    """Where the vehicle is, or when, cannot be mended: nothing is sent (and named)."""
+    assert codec.sendable_vehicle_state(VehicleState(7, 3, t_s, p, (0, 0, 0))) == (None, (field,))
+
+
 def _raw_state(**kw) -> bytes:
     """A vehicle state packed without the encoder's checks."""
     f = dict(magic=b"SW", version=1, kind=1, vid=7, seq=1, t=1.0,
