@@ -33,7 +33,7 @@ from ..link.vehicle import DEFAULT_STREAMS_HZ, VehicleLink
 from ..signing_key import load_key
 from .controller import AgentController, AgentSetpoint, HeardNeighbour, HeardObstacle
 from .fleet import StepRequest
-from . import ground, hold, join, publishing
+from . import adopt, ground, hold, join, publishing
 from .handover import Breach, invariant_breaches, step_due
 from .actuation import ActuationIdentifier, full_throttle_thrust_n
 from .hover import HoverThrottle
@@ -200,7 +200,12 @@ class Agent:
         sem = await link.check_setpoint_semantics(allow_set=allow)
         for note in sem.notes:
             self._log("preflight", note)
-        self.fire(Event.PREFLIGHT_OK)
+        reading = await adopt.take_reading(link)      # a vehicle flying already is adopted
+        adopted = adopt.adoption(self, reading)
+        if adopted is not None:
+            adopt.fire_adoption(self, adopted, reading)
+        else:
+            self.fire(Event.PREFLIGHT_OK)
         if self.phase == Phase.LANDED:
             self._log("preflight", "mission.auto_arm is off: on the ground until the operator's "
                                    "`swarmctl takeoff`")

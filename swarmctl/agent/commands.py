@@ -27,7 +27,7 @@ import re
 from ..bus.records import CommandReply, CommandRequest
 from ..link.errors import VehicleLinkError
 from . import ground, reconfigure
-from .lifecycle import Event, Phase
+from .lifecycle import FLYING, Event, Phase
 from .operator_obstacles import ObstacleCommandError, registry
 
 _LIFECYCLE = {"hold": Event.CMD_HOLD, "land": Event.CMD_LAND, "takeoff": Event.CMD_TAKEOFF}
@@ -64,11 +64,22 @@ def _lifecycle(command: str):
 
     def run(agent, args):
         before = agent.phase
+        if ev == Event.CMD_TAKEOFF and before in FLYING:
+            raise Refused(_airborne_text(agent))
         after = agent.fire(ev)
         if after == before:
             raise Refused(f"{command} does not apply in phase {before.value}")
         return f"{before.value} -> {after.value}", {"phase": after.value}
     return run
+
+
+def _airborne_text(agent) -> str:
+    """Why ``takeoff`` does nothing to a vehicle in the air (e.g. one adopted airborne)."""
+    st = agent.link.state if agent.link is not None and agent.link.flavour is not None else None
+    height = "" if st is None or st.rel_alt_m is None else f", {st.rel_alt_m:.1f} m above home"
+    nxt = ("; `resume` or a formation command flies it in the formation"
+           if agent.phase == Phase.HOLD else "")
+    return f"already airborne (phase {agent.phase.value}{height}{nxt})"
 
 
 def _arm(agent, args):

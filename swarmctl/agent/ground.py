@@ -17,6 +17,7 @@ import numpy as np
 
 from ..bus.codec import FLAG_READY
 from ..link.errors import VehicleLinkError
+from . import adopt
 from .lifecycle import Event, Phase
 
 SAFE_EXIT_TIMEOUT_S = 10.0      # wall time the exit's mode switch / disarm may take
@@ -52,6 +53,11 @@ async def take_off(agent, stop: asyncio.Event) -> None:
     try:
         st = await link.wait_until(lambda s: s.p_enu_m is not None, 30.0,
                                    "a position (GLOBAL_POSITION_INT)")
+        reading = adopt.read(st, link.flavour.land_mode)
+        adopted = adopt.adoption(agent, reading, before_takeoff=True)
+        if adopted is not None:       # a take-off from the air would fly it to the start height
+            adopt.fire_adoption(agent, adopted, reading)
+            return
         target = joined_climb_target(agent, st.p_enu_m)
         alt = float(target[2] - st.p_enu_m[2])
         if not alt > 1.0:

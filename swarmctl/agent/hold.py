@@ -1,9 +1,10 @@
 """Phase HOLD: the agent holds the vehicle itself, with the safety layer on, and hands
 it to the autopilot's own hold only when it cannot fly it.
 
-After an invariant breach and on the operator's ``hold`` the agent keeps streaming
-SET_ATTITUDE_TARGET (PX4 stays in OFFBOARD, ArduCopter in GUIDED with attitude
-targets): the hold law (H1) toward the point where the hold began, at the heading
+After an invariant breach, on the operator's ``hold`` and when it adopts a vehicle that
+was flying before it started (agent/adopt.py) the agent streams
+SET_ATTITUDE_TARGET (PX4 in OFFBOARD, ArduCopter in GUIDED with attitude targets; an
+adopted vehicle is taken there from the autopilot's own hold): the hold law (H1) toward the point where the hold began, at the heading
 it had then, through the same safety layer as the formation (H2): separation from
 the neighbours it hears, clearance from the obstacles it hears and the operator's,
 the floor (docs/paper-mapping.md item 30). An obstacle flown at a held vehicle is
@@ -40,7 +41,7 @@ from .handover import hold_setpoint, step_due
 from .lifecycle import Event, Phase
 
 # the events whose hold the agent flies (the others' is the autopilot's)
-AGENT_HOLD_EVENTS = frozenset({Event.INVARIANT_BREACH, Event.CMD_HOLD})
+AGENT_HOLD_EVENTS = frozenset({Event.INVARIANT_BREACH, Event.CMD_HOLD, Event.ADOPT_AIRBORNE})
 # why the agent's hold ended in the autopilot's
 ATTITUDE_MODE_FAILED = "attitude_mode_failed"
 AUTOPILOT_LEFT = "autopilot_left"

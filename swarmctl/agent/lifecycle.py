@@ -2,6 +2,10 @@
 
 connect -> preflight -> arm -> takeoff -> ready -> formation -> (hold | land) -> landed
 
+A vehicle already flying when its agent starts (agent/adopt.py) is adopted from
+preflight: airborne -> hold (the agent's own, with the safety layer on), landing ->
+land; the same from arm, should a take-off find the vehicle in the air.
+
 After preflight the agent arms by itself only when the policy allows it
 (``mission.auto_arm``); otherwise it waits on the ground in ``landed`` for the
 operator's ``takeoff``, which (as after a landing) goes landed -> arm. An arm
@@ -53,6 +57,8 @@ class Event(str, enum.Enum):
     CMD_TAKEOFF = "cmd_takeoff"
     DISARMED = "disarmed"
     JOIN_TIMEOUT = "join_timeout"          # the take-off join cannot go on: hold where it is
+    ADOPT_AIRBORNE = "adopt_airborne"      # the vehicle is flying already (agent/adopt.py)
+    ADOPT_LANDING = "adopt_landing"        # ... and landing: it goes on landing
 
 
 @dataclass(frozen=True)
@@ -73,6 +79,10 @@ def next_phase(phase: Phase, event: Event, policy: FaultPolicy = FaultPolicy()) 
         (Phase.CONNECT, Event.CONNECTED): Phase.PREFLIGHT,
         (Phase.PREFLIGHT, Event.PREFLIGHT_OK): Phase.ARM if policy.auto_arm else Phase.LANDED,
         (Phase.PREFLIGHT, Event.PREFLIGHT_REFUSED): Phase.FAILED,
+        (Phase.PREFLIGHT, Event.ADOPT_AIRBORNE): Phase.HOLD,
+        (Phase.PREFLIGHT, Event.ADOPT_LANDING): Phase.LAND,
+        (Phase.ARM, Event.ADOPT_AIRBORNE): Phase.HOLD,
+        (Phase.ARM, Event.ADOPT_LANDING): Phase.LAND,
         (Phase.ARM, Event.PREFLIGHT_REFUSED): Phase.FAILED,
         (Phase.ARM, Event.ARMED): Phase.TAKEOFF,
         (Phase.ARM, Event.ARM_FAILED): Phase.LANDED,

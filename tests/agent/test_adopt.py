@@ -1,0 +1,70 @@
+"""How an agent reads the vehicle it starts under (swarmctl/agent/adopt.py), pure: which
+signals of the autopilot make a vehicle airborne, and that where they disagree the
+reading is the safe one (airborne: held, not taken off from the ground it is not on)."""
+import numpy as np
+import pytest
+
+from swarmctl.agent import adopt
+from swarmctl.agent.lifecycle import Event, Phase, next_phase
+from swarmctl.link.state import VehicleState
+
+ON_GROUND, IN_AIR, TAKEOFF, LANDING = 1, 2, 3, 4
+
+
+def _state(armed=True, mode="AUTO.LOITER", landed_state=None, rel_alt_m=None, climb_mps=0.0):
+    known = rel_alt_m is not None
+    return VehicleState(1, "px4", armed=armed, mode=mode, landed_state=landed_state,
+                        p_enu_m=np.array([0.0, 0.0, rel_alt_m]) if known else None,
+                        v_enu_mps=np.array([0.0, 0.0, climb_mps]) if known else None,
+                        rel_alt_m=rel_alt_m)
+
+
+@pytest.mark.parametrize("why,state,airborne,landing", [
+    ("hovering where the last agent left it", _state(landed_state=IN_AIR, rel_alt_m=25.0),
+     True, False),
+    ("landed_state alone says in the air", _state(landed_state=IN_AIR, rel_alt_m=0.2), True, False),
+    ("taking off (AUTO.TAKEOFF) counts as airborne",
+     _state(mode="AUTO.TAKEOFF", landed_state=TAKEOFF, rel_alt_m=3.0), True, False),
+    ("signals disagree: ON_GROUND but 25 m above home -> airborne",
+     _state(landed_state=ON_GROUND, rel_alt_m=25.0), True, False),
+    ("signals disagree: ON_GROUND but sinking at 1.5 m/s -> airborne",
+     _state(landed_state=ON_GROUND, rel_alt_m=0.3, climb_mps=-1.5), True, False),
+    ("no EXTENDED_SYS_STATE (an ArduCopter not asked for it): height decides",
+     _state(mode="GUIDED", rel_alt_m=12.0), True, False),
+    ("armed and nothing else heard: not taken for landed", _state(), True, False),
+    ("landing in the land mode: it goes on landing",
+     _state(mode="AUTO.LAND", landed_state=LANDING, rel_alt_m=8.0), True, True),
+    ("landed_state LANDING in another mode (PX4 AUTO.RTL descending)",
+     _state(mode="AUTO.RTL", landed_state=LANDING, rel_alt_m=4.0), True, True),
+    ("armed on the ground (the operator's arm): as before",
+     _state(landed_state=ON_GROUND, rel_alt_m=0.3), False, False),
+    ("armed on the ground without EXTENDED_SYS_STATE, baro drift 0.6 m: as before",
+     _state(mode="GUIDED", rel_alt_m=0.6, climb_mps=0.1), False, False),
+    ("disarmed is on the ground whatever the height reads",
+     _state(armed=False, landed_state=IN_AIR, rel_alt_m=25.0), False, False),
+])
+def test_reading(why, state, airborne, landing):
+    r = adopt.read(state, land_mode="AUTO.LAND")
+    assert (r.airborne, r.landing) == (airborne, landing), (why, r.text)
+
+
+def test_the_reading_names_every_signal_it_used():
+    r = adopt.read(_state(landed_state=IN_AIR, rel_alt_m=25.04, climb_mps=-0.04), "AUTO.LAND")
+    assert r.text == ("armed, AUTO.LOITER, landed_state in the air, height above home 25.0 m, "
+                      "climb -0.0 m/s")
+    assert r.has_position
+    assert not adopt.read(_state(), "AUTO.LAND").has_position
+
+
+@pytest.mark.parametrize("phase", [Phase.PREFLIGHT, Phase.ARM])
+def test_adoption_events_put_the_vehicle_on_hold_or_landing(phase):
+    """From preflight (the first phase decided) and from arm (a take-off that finds the
+    vehicle in the air): airborne -> hold, landing -> land; never landed or take-off."""
+    assert next_phase(phase, Event.ADOPT_AIRBORNE) == Phase.HOLD
+    assert next_phase(phase, Event.ADOPT_LANDING) == Phase.LAND
+
+
+@pytest.mark.parametrize("phase", [Phase.CONNECT, Phase.FORMATION, Phase.LANDED, Phase.TAKEOFF])
+def test_adoption_events_do_nothing_elsewhere(phase):
+    assert next_phase(phase, Event.ADOPT_AIRBORNE) == phase
+    assert next_phase(phase, Event.ADOPT_LANDING) == phase
