@@ -64,6 +64,19 @@ def goto_arrives(rec):
     assert all(abs(d - D_IJ_M) <= 1.5 for d in g["pairs_m"].values()), g
 
 
+def restarted_agent_adopts_its_flying_vehicle(rec):
+    """Ctrl-C of an agent leaves its vehicle in the autopilot's own hold; a new agent
+    process for it adopts it airborne into its hold (status hold, armed), never landed or
+    a take-off, and the vehicle keeps its height within 3 m throughout (the stop step
+    then lands it with the others)."""
+    a = _step(rec, "adopt", rec.adopt)
+    assert "airborne: position hold" in a["exit_line"], a["exit_line"]
+    assert "holding with the safety layer on" in a["adopted"], a["adopted"]
+    assert a["status"]["state"] == "hold" and a["status"]["armed"] is True, a["status"]
+    assert "-> landed" not in a["phase_log"] and "-> arm" not in a["phase_log"], a["phase_log"]
+    assert a["height_change_m"] < 3.0, a
+
+
 def stop_lands_everyone_apart(rec):
     """`swarmctl stop`: every vehicle lands and disarms (its height above home < 1 m:
     the barometer of a landed PX4 SIH drifts by half a metre), no pair closer than
@@ -74,4 +87,5 @@ def stop_lands_everyone_apart(rec):
 
 
 ALL = [formation_within_1m, guarantees_20mps, obstacle_keeps_delta_o, breach_hold_keeps_avoiding,
-       breach_logged_with_margin, hold_stays_put, goto_arrives, stop_lands_everyone_apart]
+       breach_logged_with_margin, hold_stays_put, goto_arrives,
+       restarted_agent_adopts_its_flying_vehicle, stop_lands_everyone_apart]

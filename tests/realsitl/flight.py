@@ -1,12 +1,15 @@
 """The reference flight of the real-autopilot tier, flown once per autopilot by three
 ``swarmctl agent`` processes: take-off and formation, a head-on operator obstacle, a
 breach-induced hold and a second obstacle 20 s into it, the operator's hold, a
-``formation goto``, stop. Every figure is taken from the autopilots' own telemetry
+``formation goto``, one agent stopped with Ctrl-C and a new one started under its
+flying vehicle, stop. Every figure is taken from the autopilots' own telemetry
 (:class:`harness.Truth`), never from the agents."""
 from __future__ import annotations
 
 import json
 import math
+import re
+import signal
 import time
 from dataclasses import asdict, dataclass, field
 
@@ -33,6 +36,7 @@ class FlightRecord:
     hold_obstacle_m: float | None = None   # the second obstacle's closest approach to it
     hold_drift: dict | None = None         # vehicle -> (horizontal m, vertical m) in 20 s
     goto: dict | None = None
+    adopt: dict | None = None              # the vehicle whose agent was restarted in flight
     stop: dict | None = None
     errors: dict = field(default_factory=dict)
     logs: dict = field(default_factory=dict)
@@ -141,7 +145,7 @@ def hold_drift(swarm: Swarm, hold_s: float) -> dict:
 def fly(swarm: Swarm, rec: FlightRecord) -> FlightRecord:
     return fly_steps(swarm, rec, [("formation", _formation), ("obstacle", _obstacle),
                                   ("breach_hold", _breach_hold), ("hold", _hold),
-                                  ("goto", _goto), ("stop", _stop)])
+                                  ("goto", _goto), ("adopt", _adopt), ("stop", _stop)])
 
 
 def fly_steps(swarm: Swarm, rec, steps):
@@ -227,6 +231,44 @@ def _goto(swarm: Swarm, rec: FlightRecord) -> None:
     end = _centroid(swarm.truth.positions())
     rec.goto = {"goal": goal, "centroid": end, "error_m": math.dist(goal, end),
                 "pairs_m": swarm.truth.pair_distances(), "reply": r.stdout}
+
+
+ADOPT_VEHICLE = 3                 # not 1: the others' Zenoh endpoint is vehicle 1's agent
+AUTOPILOT_HOLD = {"px4": (4 << 16) | (3 << 24), "ardupilot": 4}   # AUTO.LOITER, GUIDED
+ADOPT_WATCH_S = 5.0
+
+
+def _adopt(swarm: Swarm, rec: FlightRecord) -> None:
+    """Ctrl-C of vehicle 3's agent leaves it in the autopilot's own hold; a new agent
+    process for it must adopt it airborne (its hold), not take it for landed. Its height
+    is watched by the truth from the Ctrl-C to ADOPT_WATCH_S after the adoption."""
+    vid = ADOPT_VEHICLE
+    z0 = swarm.truth.latest(vid).p_enu_m[2]
+    t0 = time.time()
+    first = swarm.agents[vid]
+    first.send_signal(signal.SIGINT)
+    first.wait(timeout=20.0)
+    lines = swarm.agent_log(vid).strip().splitlines()
+    rec.adopt = {"vehicle": vid, "exit_line": lines[-1] if lines else ""}
+    deadline = time.monotonic() + 10.0
+    while swarm.truth.vehicles[vid].custom_mode != AUTOPILOT_HOLD[swarm.flavour]:
+        assert time.monotonic() < deadline, f"not in the autopilot's hold: {lines[-3:]}"
+        time.sleep(0.1)
+    rec.adopt["alone_s"] = time.time() - t0
+    off = swarm.log_size(vid)
+    swarm.start_agent(vid, again=True)
+    m = swarm.wait_log(vid, r"adopted an airborne vehicle at .*", 60.0, off)
+    rec.adopt["adopted"] = m.group(0)
+    swarm.wait_log(vid, r"the agent holds at .* with the safety layer on", 30.0, off)
+    time.sleep(ADOPT_WATCH_S)
+    r = swarm.operator("status", "--json")
+    assert r.returncode == 0, r.stdout + r.stderr
+    rows = {row["vehicle"]: row for row in map(json.loads, re.findall(r"^\{.*$", r.stdout, re.M))}
+    rec.adopt["status"] = {k: rows[vid].get(k) for k in ("state", "mode", "armed",
+                                                        "height_above_home_m")}
+    zs = [s.p_enu_m[2] for s in swarm.truth.since(vid, t0)]
+    rec.adopt["height_change_m"] = max(abs(z - z0) for z in zs)
+    rec.adopt["phase_log"] = swarm.agent_log(vid)[off:]
 
 
 def _stop(swarm: Swarm, rec: FlightRecord) -> None:

@@ -278,17 +278,28 @@ class Swarm:
         for vid in range(1, self.n + 1):
             self.zenoh_ports[vid] = free_tcp_port()
         for vid in range(1, self.n + 1):
-            args = [sys.executable, "-m", "swarmctl.cli.main", "agent", "--config",
-                    str(self.config_path), "--vehicle", str(vid), "--mavlink",
-                    self.mavlink_url(vid), "--listen", f"tcp/127.0.0.1:{self.zenoh_ports[vid]}",
-                    "--auto-arm", "--allow-param-set",
-                    "--tlog", str(self.workdir / f"vehicle{vid}.tlog"), *extra_args]
-            if vid != 1:
-                args += ["--zenoh", f"tcp/127.0.0.1:{self.zenoh_ports[1]}"]
-            log = open(self.agent_log_path(vid), "w")
-            self._logs[vid] = log
-            self.agents[vid] = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT,
-                                                cwd=self.workdir, start_new_session=True)
+            self.start_agent(vid, extra_args)
+
+    def start_agent(self, vid: int, extra_args: tuple = (), again: bool = False) -> None:
+        """The agent process of vehicle ``vid`` (vehicles other than 1 connect to vehicle
+        1's Zenoh endpoint). ``again``: a new agent after its first one ended, on a new
+        endpoint of its own, its log appended to the first one's (the MAVLink log of
+        the first run is kept beside: ``vehicle<id>-again.tlog``)."""
+        from swarmctl.ports import free_tcp_port
+        if again:
+            self.zenoh_ports[vid] = free_tcp_port()
+            self._logs[vid].close()
+        tlog = self.workdir / f"vehicle{vid}{'-again' if again else ''}.tlog"
+        args = [sys.executable, "-m", "swarmctl.cli.main", "agent", "--config",
+                str(self.config_path), "--vehicle", str(vid), "--mavlink",
+                self.mavlink_url(vid), "--listen", f"tcp/127.0.0.1:{self.zenoh_ports[vid]}",
+                "--auto-arm", "--allow-param-set", "--tlog", str(tlog), *extra_args]
+        if vid != 1:
+            args += ["--zenoh", f"tcp/127.0.0.1:{self.zenoh_ports[1]}"]
+        log = open(self.agent_log_path(vid), "a" if again else "w")
+        self._logs[vid] = log
+        self.agents[vid] = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT,
+                                            cwd=self.workdir, start_new_session=True)
 
     def agent_log_path(self, vid: int) -> Path:
         return self.workdir / f"agent{vid}.log"
