@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 from ..bus.cells import CellGrid
-from ..bus.codec import FLAG_READY
+from ..bus.codec import FLAG_READY, heard_sliding
 from ..bus.records import VehicleStatus
 from ..bus.filters import LinkParams, NeighbourParams
 from ..bus.plausibility import plausibility_from_config
@@ -34,7 +34,7 @@ from ..link.vehicle import DEFAULT_STREAMS_HZ, VehicleLink
 from ..signing_key import load_key
 from .controller import AgentController, AgentSetpoint, HeardNeighbour, HeardObstacle
 from .fleet import StepRequest
-from . import ground, hold, join, publishing
+from . import adopt, ground, hold, join, publishing
 from .handover import Breach, invariant_breaches, step_due
 from .actuation import ActuationIdentifier, full_throttle_thrust_n
 from .hover import HoverThrottle
@@ -201,7 +201,12 @@ class Agent:
         sem = await link.check_setpoint_semantics(allow_set=allow)
         for note in sem.notes:
             self._log("preflight", note)
-        self.fire(Event.PREFLIGHT_OK)
+        reading = await adopt.take_reading(link)      # a vehicle flying already is adopted
+        adopted = adopt.adoption(self, reading)
+        if adopted is not None:
+            adopt.fire_adoption(self, adopted, reading)
+        else:
+            self.fire(Event.PREFLIGHT_OK)
         if self.phase == Phase.LANDED:
             self._log("preflight", "mission.auto_arm is off: on the ground until the operator's "
                                    "`swarmctl takeoff`")
@@ -393,7 +398,7 @@ class Agent:
         """The neighbours heard and the obstacles (heard + the operator's) for the step on
         the sample ``st`` at vehicle time ``t_s`` (the tick hooks run first)."""
         self.bus.process()
-        nbs = [HeardNeighbour(vid, s.position_enu_m, s.velocity_enu_mps, s.sliding_s)
+        nbs = [HeardNeighbour(vid, s.position_enu_m, s.velocity_enu_mps, heard_sliding(s))
                for vid, s in self.bus.latest_states()]
         obs = [HeardObstacle(oid, h.obstacle.position_enu_m, h.obstacle.velocity_enu_mps)
                for oid, h in sorted(self.bus.obstacles().items())]
