@@ -70,8 +70,8 @@ def px4(sysid: int) -> list[ParamDef]:
 
 
 def ardupilot(sysid: int) -> list[ParamDef]:
-    """ArduCopter 4.5 parameters the emulation uses (integers typed as ArduPilot
-    declares them: AP_Int8/16/32)."""
+    """ArduCopter 4.5 parameters the emulation uses, and the fence's an agent reads
+    (integers typed as ArduPilot declares them: AP_Int8/16/32)."""
     i8, i16, i32 = MAV_PARAM_TYPE_INT8, MAV_PARAM_TYPE_INT16, MAV_PARAM_TYPE_INT32
     return [
         ParamDef("ANGLE_MAX", 3000, i16, 1000, 8000),
@@ -79,6 +79,11 @@ def ardupilot(sysid: int) -> list[ParamDef]:
         ParamDef("ATC_ANGLE_BOOST", 1, i8, 0, 1),
         ParamDef("ATC_INPUT_TC", 0.15, min_value=0.0, max_value=1.0),
         ParamDef("DISARM_DELAY", 10, i8, 0, 127),
+        # AC_Fence (stored, not enforced): FENCE_TYPE bits 1 max altitude, 2 circle, 4 polygon
+        ParamDef("FENCE_ALT_MAX", 100.0, min_value=10.0, max_value=1000.0),
+        ParamDef("FENCE_AUTOENABLE", 0, i8, 0, 3),
+        ParamDef("FENCE_ENABLE", 0, i8, 0, 1),
+        ParamDef("FENCE_TYPE", 7, i8, 0, 15),
         ParamDef("FRAME_CLASS", 1, i8, 0, 20),
         ParamDef("FRAME_TYPE", 1, i8, 0, 20),
         ParamDef("GUID_OPTIONS", 0, i32, 0, 1 << 12),

@@ -26,7 +26,7 @@ import numpy as np
 
 from sitl_bridge import dynamics
 
-from .config import G_MPS2, ScenarioCfg
+from .config import G_MPS2, ConfigError, ScenarioCfg
 from .control import graph
 from .control.position import as_kernel_arg as _as
 from .control.position import control_step, control_step_kernel, kernel_params
@@ -76,6 +76,9 @@ def run(cfg: ScenarioCfg, model_name: str | None = None, duration_s: float | Non
     dob = DisturbanceLoop.of(cfg, sw, model_name, dt * control_every)
     # the moving-frame law (None: the paper's law); with the observer on, the anchor's Hold
     mission = flight_plan(cfg, dob is not None and dob.observer_on)
+    if mission is not None and mission.params.band is not None and cfg.sim.ground_z_m is None:
+        raise ConfigError("formation.altitude_band_m: heights above home, which `swarmctl sim` "
+                          "takes from sim.ground_z_m: set it (the ground plane in the swarm frame)")
     h_slot = None
     ref_rows = []
 
@@ -106,7 +109,8 @@ def run(cfg: ScenarioCfg, model_name: str | None = None, duration_s: float | Non
                                                 mission.slots_enu_m, mission.params,
                                                 comm_radius_m=comm,
                                                 centroid_enu_m=dob.centroids(p)
-                                                if dob is not None else None)
+                                                if dob is not None else None,
+                                                home_z_m=cfg.sim.ground_z_m)
             h = out.h_next_mps
             level = mission is not None and mission.params.level
             u_nom = out.u_n if dob is None else dob.compensate(v, out.u_n)

@@ -33,7 +33,7 @@ from ..link.vehicle import DEFAULT_STREAMS_HZ, VehicleLink
 from ..signing_key import load_key
 from .controller import AgentController, AgentSetpoint, HeardNeighbour, HeardObstacle
 from .fleet import StepRequest
-from . import ground, hold, join, publishing
+from . import airspace, ground, hold, join, publishing
 from .handover import Breach, invariant_breaches, step_due
 from .actuation import ActuationIdentifier, full_throttle_thrust_n
 from .hover import HoverThrottle
@@ -86,6 +86,8 @@ class Agent:
         self.command_handler = None
         self.tick_hooks: list = []
         self.extra_obstacles = None
+        # the config's ceiling until the autopilot's fence is read at connect (airspace.py)
+        self.ceiling = airspace.effective_ceiling(cfg.mission.max_height_m, None, None)
         idx = cfg.vehicle_ids.index(self.vehicle_id)
         self._index = idx
         v = cfg.vehicles[idx]
@@ -200,6 +202,8 @@ class Agent:
         sem = await link.check_setpoint_semantics(allow_set=allow)
         for note in sem.notes:
             self._log("preflight", note)
+        self.ceiling = airspace.ceiling_at_connect(self.cfg, sem)
+        self._log("preflight", self.ceiling.text())
         self.fire(Event.PREFLIGHT_OK)
         if self.phase == Phase.LANDED:
             self._log("preflight", "mission.auto_arm is off: on the ground until the operator's "
@@ -410,11 +414,11 @@ class Agent:
             sp = self.controller.step(st.p_enu_m, st.v_enu_mps, nbs, obs, dt_s,
                                       floor_z_m=self._floor_z(st), lost_ids=lost,
                                       lost_p_enu_m=lost_p, t_s=t_s,
-                                      ceiling_z_m=self._ceiling_z(st))
+                                      ceiling_z_m=self._ceiling_z(st), home_z_m=self._home_z(st))
         else:     # the same step, batched with the process's other agents (agent/fleet.py)
             sp = await self.options.fleet.step(StepRequest(
                 self.controller, st.p_enu_m, st.v_enu_mps, nbs, obs, dt_s,
-                self._floor_z(st), lost, lost_p, t_s, self._ceiling_z(st)))
+                self._floor_z(st), lost, lost_p, t_s, self._ceiling_z(st), self._home_z(st)))
         force = sp.u_n + np.array([0.0, 0.0, self.mass_kg * G_MPS2])
         h = self._hover_sample(st, t_s)
         thrust = self.link.thrust_from_force(force, self.mass_kg, sp.r_des_enu_flu, hover_thrust=h)
@@ -436,17 +440,16 @@ class Agent:
     def _floor_z(self, st) -> float:
         """The safety layer's floor in the swarm frame: home + mission.min_height_m
         (home from the autopilot's height above home; NaN before it is known)."""
-        if st.rel_alt_m is None or st.p_enu_m is None:
-            return math.nan
-        return float(st.p_enu_m[2]) - st.rel_alt_m + self.cfg.mission.min_height_m
+        return airspace.floor_z_m(self.cfg, st)
 
     def _ceiling_z(self, st) -> float:
-        """The ceiling in the swarm frame: home + mission.max_height_m (NaN: none set or
-        home not known yet), beside :meth:`_floor_z`."""
-        top = self.cfg.mission.max_height_m
-        if top is None or st.rel_alt_m is None or st.p_enu_m is None:
-            return math.nan
-        return float(st.p_enu_m[2]) - st.rel_alt_m + top
+        """The ceiling in the swarm frame: home + the ceiling in force (``self.ceiling``:
+        the config's or the autopilot's fence, the lower; NaN: none or home not known)."""
+        return airspace.ceiling_z_m(self.ceiling, st)
+
+    def _home_z(self, st) -> float:
+        """The home the altitude band is measured from (NaN before it is known)."""
+        return airspace.home_z_m(st)
 
     def invariant_breaches(self, p, nbs, obs, floor_margin_m: float = math.inf,
                            ceiling_margin_m: float = math.inf) -> list[Breach]:
@@ -455,7 +458,7 @@ class Agent:
         geo, mi = self.cfg.geometry, self.cfg.mission
         return invariant_breaches(self.vehicle_id, p, nbs, obs, geo.min_separation_m,
                                   geo.obstacle_min_separation_m, floor_margin_m,
-                                  mi.min_height_m, ceiling_margin_m, mi.max_height_m)
+                                  mi.min_height_m, ceiling_margin_m, self.ceiling.height_m)
 
     def _check_invariants(self, p, nbs, obs, floor_margin_m: float = math.inf,
                           ceiling_margin_m: float = math.inf) -> None:

@@ -25,8 +25,9 @@ import math
 import re
 
 from ..bus.records import CommandReply, CommandRequest
+from ..domain.airspace import band_of, band_refusal
 from ..link.errors import VehicleLinkError
-from . import ground, reconfigure
+from . import airspace, ground, reconfigure
 from .lifecycle import Event, Phase
 from .operator_obstacles import ObstacleCommandError, registry
 
@@ -245,10 +246,15 @@ def _reference(command: str):
         link = getattr(agent, "link", None)      # an observer's stand-in agent has none
         st = link.state if link is not None and link.flavour is not None else None
         mi = agent.cfg.mission
+        ceiling = getattr(agent, "ceiling", None)
         why = reconfigure.height_refusal(
             agent.vehicle_id, None if st is None else st.rel_alt_m,
             *reconfigure.climb_range_m(route.start_enu_m, route.waypoints_enu_m),
-            mi.min_height_m, mi.max_height_m)
+            mi.min_height_m, mi.max_height_m if ceiling is None else ceiling.height_m)
+        home = None if st is None else airspace.home_z_m(st)
+        why = why or band_refusal(band_of(agent.cfg),
+                                  home if home is not None and math.isfinite(home) else None,
+                                  route.waypoints_enu_m)
         if why is not None:
             raise Refused(why)
         ctl.reference = route

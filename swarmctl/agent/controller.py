@@ -412,7 +412,7 @@ class AgentController:
         """The mission terms in force (level while ``level_z_m`` is set by `stop`)."""
         params = self.mission.params if self.mission is not None else MissionParams()
         if self.level_z_m is not None and not params.level:
-            params = replace(params, level=True, band_z_m=None)
+            params = replace(params, level=True, band=None)
         return params
 
     def _yaw_step(self, dt_s: float) -> float:
@@ -435,11 +435,13 @@ class AgentController:
     def step(self, p_enu_m, v_enu_mps, neighbours: list[HeardNeighbour],
              obstacles: list[HeardObstacle], dt_s: float,
              floor_z_m: float = float("nan"), lost_ids=(), lost_p_enu_m=(),
-             t_s: float | None = None, ceiling_z_m: float = float("nan")) -> AgentSetpoint:
+             t_s: float | None = None, ceiling_z_m: float = float("nan"),
+             home_z_m: float = float("nan")) -> AgentSetpoint:
         """(8)-(13) on what is heard, the rejoin pull toward ``lost_p_enu_m`` (last heard
         positions of the lost initial neighbours ``lost_ids``), the safety layer (floor
         ``floor_z_m``, ceiling ``ceiling_z_m``, swarm frame, NaN: none), then saturation
-        and (27)."""
+        and (27). ``home_z_m``: the vehicle's home in the swarm frame, which the altitude
+        band is measured from (NaN: not known yet, no band)."""
         k = len(neighbours)
         p, v, s_given, h = np.empty((k + 1, 3)), np.empty((k + 1, 3)), np.empty((k + 1, 3)), \
             np.zeros((k + 1, 3))
@@ -475,7 +477,9 @@ class AgentController:
                                              attract, drag, self.mass_kg, dt_s, self.gains,
                                              self.geometry, ref, slots, params,
                                              s_override=s_given, comm_radius_m=comm,
-                                             centroid_enu_m=heard_centroid(p, len(ids_all)))
+                                             centroid_enu_m=heard_centroid(p, len(ids_all)),
+                                             home_z_m=home_z_m if math.isfinite(home_z_m)
+                                             else None)
             self._h_slot = hs_next[0].copy()
         if t_s is None:
             self.mission_time_s += dt_s

@@ -60,6 +60,7 @@ class StepRequest:
     lost_p_enu_m: tuple = ()
     t_s: float | None = None
     ceiling_z_m: float = float("nan")
+    home_z_m: float = float("nan")
 
 
 @dataclass
@@ -123,7 +124,7 @@ def batched_step(requests: list[StepRequest], *,
             try:
                 out[i] = r.controller.step(r.p_enu_m, r.v_enu_mps, r.neighbours, r.obstacles,
                                            r.dt_s, r.floor_z_m, r.lost_ids, r.lost_p_enu_m,
-                                           r.t_s, r.ceiling_z_m)
+                                           r.t_s, r.ceiling_z_m, r.home_z_m)
             except Exception as exc:   # noqa: BLE001
                 if not isolate:
                     raise
@@ -201,10 +202,13 @@ def _group_step(blocks: list[_Block]) -> list[AgentSetpoint]:
         for b, c in enumerate(cs):
             if c._h_slot is not None:
                 hs[b] = c._h_slot
+        # each block's rows measure the altitude band from its ego's home
+        home = np.concatenate([[b.req.home_z_m for b in blocks],
+                               np.repeat([b.req.home_z_m for b in blocks], ks)])
         res, hs_next = moving_frame_step(p, v, h, hs, obs_p, obs_v, pairs_i, pairs_j, desired,
                                          attract, drag, mass, dt_s, c0.gains, c0.geometry, ref,
                                          slots, c0.mission_params, s_override=s_given,
-                                         comm_radius_m=comm)
+                                         comm_radius_m=comm, home_z_m=home)
         for b, c in enumerate(cs):
             c._h_slot = hs_next[b].copy()
     u_all = res.u_n

@@ -25,6 +25,8 @@ def vehicle_status(agent) -> VehicleStatus:
     p = st.p_enu_m if st is not None else None
     v = st.v_enu_mps if st is not None else None
     rel = None if st is None or st.rel_alt_m is None else float(st.rel_alt_m)
+    top, source = _ceiling(agent)
+    band = agent.cfg.formation.altitude_band_m
     return VehicleStatus(
         vehicle_id=agent.vehicle_id, state=agent.phase.value, t_s=agent._vehicle_time(),
         flavour=agent.link.flavour.name if st is not None else "",
@@ -37,8 +39,9 @@ def vehicle_status(agent) -> VehicleStatus:
         obstacles_heard=len(agent.bus.obstacles()) if agent.bus is not None else 0,
         height_above_home_m=rel,
         floor_margin_m=None if rel is None else rel - agent.cfg.mission.min_height_m,
-        ceiling_margin_m=(None if rel is None or agent.cfg.mission.max_height_m is None
-                          else agent.cfg.mission.max_height_m - rel),
+        ceiling_margin_m=None if rel is None or top is None else top - rel,
+        max_height_m=top, ceiling_source=source,
+        altitude_band_m=None if band is None else [float(x) for x in band],
         safety_active_fraction=stats.safety_active_steps / steps if steps else 0.0,
         hover_estimate=_finite(stats.hover_estimate, 0.0, 1.0),
         yaw_enu_rad=(None if st is None or st.r_enu_flu is None
@@ -52,6 +55,16 @@ def vehicle_status(agent) -> VehicleStatus:
         bus_dropped=dict(agent.bus.counters.dropped) if agent.bus is not None else {},
         rejoining=_rejoining(agent),
         **reference_fields(agent.controller), **actuation_fields(agent))
+
+
+def _ceiling(agent) -> tuple:
+    """(height above home, what set it) of the ceiling in force (agent/airspace.py): the
+    config's mission.max_height_m or the autopilot's fence, the lower."""
+    c = getattr(agent, "ceiling", None)
+    if c is None:
+        top = agent.cfg.mission.max_height_m
+        return top, None if top is None else "mission.max_height_m"
+    return c.height_m, c.source
 
 
 def actuation_fields(agent) -> dict:

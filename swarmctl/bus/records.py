@@ -109,6 +109,10 @@ def _is_target(x: Any) -> bool:
     return _is_int(x) or _is_word(x)
 
 
+# what can set a vehicle's ceiling: the config, or its autopilot's altitude fence
+CEILING_SOURCES = ("mission.max_height_m", "FENCE_ALT_MAX", "GF_MAX_VER_DIST")
+
+
 @dataclass(frozen=True)
 class VehicleStatus:
     """Low-rate (~1-2 Hz) status line of one vehicle's agent."""
@@ -130,7 +134,12 @@ class VehicleStatus:
     obstacles_heard: int = 0
     height_above_home_m: float | None = None   # the autopilot's relative altitude
     floor_margin_m: float | None = None        # above home + mission.min_height_m (safety layer)
-    ceiling_margin_m: float | None = None      # below home + mission.max_height_m (None: no ceiling)
+    ceiling_margin_m: float | None = None      # below home + max_height_m (None: no ceiling)
+    # the ceiling in force above home and what set it: "mission.max_height_m" or the
+    # autopilot's fence, "FENCE_ALT_MAX" / "GF_MAX_VER_DIST" (the lower wins; None: none)
+    max_height_m: float | None = None
+    ceiling_source: str | None = None
+    altitude_band_m: list | None = None        # formation.altitude_band_m [lo, hi] above home
     safety_active_fraction: float = 0.0        # share of steps the safety layer changed u
     # version-1 additions for observers (`swarmctl monitor`): what an agent alone knows
     hover_estimate: float | None = None        # in-flight hover throttle, 0..1
@@ -227,7 +236,10 @@ def decode_status(data: bytes, expected_id: int | None = None) -> VehicleStatus:
         "position_enu_m": _is_opt_vec3, "speed_mps": lambda x: x is None or (_is_num(x) and x >= 0),
         "link_ages_s": _is_ages, "obstacles_heard": _is_int,
         "height_above_home_m": _is_opt_num, "floor_margin_m": _is_opt_num,
-        "ceiling_margin_m": _is_opt_num,
+        "ceiling_margin_m": _is_opt_num, "max_height_m": _is_opt_num,
+        "ceiling_source": lambda x: x is None or x in CEILING_SOURCES,
+        "altitude_band_m": lambda x: x is None or (isinstance(x, list) and len(x) == 2
+                                                   and all(_is_num(v) for v in x)),
         "safety_active_fraction": lambda x: _is_num(x) and 0.0 <= x <= 1.0,
         "hover_estimate": lambda x: x is None or (_is_num(x) and 0.0 <= x <= 1.0),
         "yaw_enu_rad": _is_opt_num, "desired_m": _is_distances,

@@ -197,8 +197,10 @@ class FormationCfg(_Model):
 
     ``plane: horizontal`` holds every vehicle at ``altitude_m`` above the ground
     (a separate altitude law; the distance potentials act in the horizontal
-    plane), ``altitude_band_m`` keeps each within [lo, hi] above the ground
-    (docs/paper-mapping.md item 22)."""
+    plane; docs/paper-mapping.md item 22). ``altitude_band_m`` [lo, hi]: heights above
+    each vehicle's home the formation flies between, any shape (item 34): a 3-D
+    formation is pulled back into it after an avoidance; routes and gotos must keep
+    the formation's centroid inside it."""
 
     desired_m: float | None = Field(None, gt=0)
     pairs: dict[str, float] = {}
@@ -206,6 +208,7 @@ class FormationCfg(_Model):
     plane: Literal["free", "horizontal"] = "free"
     altitude_m: float | None = Field(None, gt=0, le=10000)
     altitude_band_m: tuple[float, float] | None = None
+    altitude_band_gain_n_per_m: float = Field(0.3, gt=0, le=10)   # k_B of the band's pull
     altitude_rate_rps: float = Field(1.0, gt=0, le=20)     # omega of the altitude PD law
     altitude_sat_m: float = Field(3.0, gt=0, le=100)        # error at which it saturates
     # weak pull of each vehicle toward its slot r(t) + c_i (the virtual leader; item 23)
@@ -238,12 +241,14 @@ class FormationCfg(_Model):
             raise ValueError("give desired_m or shape")
         if self.plane == "horizontal" and self.altitude_m is None:
             raise ValueError("plane horizontal needs altitude_m (above the ground)")
-        if self.plane == "horizontal" and self.altitude_band_m is not None:
-            raise ValueError("give plane horizontal (one altitude) or altitude_band_m, not both")
         if self.altitude_band_m is not None:
             lo, hi = self.altitude_band_m
-            if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi):
-                raise ValueError(f"altitude_band_m {list(self.altitude_band_m)}: need 0 < lo < hi")
+            if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi <= 10000):
+                raise ValueError(f"altitude_band_m {list(self.altitude_band_m)}: need "
+                                 f"0 < lo < hi <= 10000 (metres above home)")
+            if self.plane == "horizontal" and not lo <= self.altitude_m <= hi:
+                raise ValueError(f"altitude_m {self.altitude_m:g} is outside altitude_band_m "
+                                 f"{list(self.altitude_band_m)}")
         return self
 
     @property

@@ -21,8 +21,9 @@ let the barriers' braking stop it within the obstacle detection range.
 
 :func:`moving_frame_step` is the law in the moving frame q_i = p_i - r(t): the sliding
 variable uses p'_i - r', obstacles move at v^o_k - r', the slot term pulls each vehicle
-weakly toward r + c_i, the feed-forward is m_i r'', and with ``level`` the distance
-potentials act on horizontal distances while a PD law holds each altitude. Pure: numpy,
+weakly toward r + c_i, the feed-forward is m_i r'', with ``level`` the distance
+potentials act on horizontal distances while a PD law holds each altitude, and without it
+an altitude band (:mod:`swarmctl.control.band`) pulls each height back into its band. Pure: numpy,
 no I/O, no clock; the simulator and every agent call the same function.
 """
 from __future__ import annotations
@@ -32,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .band import AltitudeBand, band_gradient
 from .position import ControlGains, ControlOutput, Geometry, control_step
 
 MAX_TURN_DEG = 170.0     # a sharper corner would need a near-zero radius (a stop)
@@ -360,7 +362,7 @@ class MissionParams:
     """Options of :func:`moving_frame_step` (from ``formation`` of the config)."""
 
     level: bool = False                # plane horizontal: one altitude, potentials horizontal
-    band_z_m: tuple | None = None      # (lo, hi) altitude band in the swarm frame
+    band: AltitudeBand | None = None   # heights above home (P^B, control/band.py; item 34)
     omega_rps: float = 1.0             # PD altitude law: omega^2 e + 2 omega e'
     altitude_sat_m: float = 3.0
     slot_gain_n_per_m: float = 0.0     # k_c of P^c = sum_i k_c H(q_i - c_i)
@@ -406,14 +408,16 @@ def altitude_force(z_m, vz_mps, z_cmd_m, vz_ref_mps, az_ref_mps2, mass_kg, drag_
 def moving_frame_step(p_enu_m, v_enu_mps, h_mps, h_slot_mps, obs_p_enu_m, obs_v_enu_mps,
                       pairs_i, pairs_j, desired_m, attract, drag_nspm, mass_kg, dt_s,
                       gains: ControlGains, geom: Geometry, ref, slots_enu_m, mp: MissionParams,
-                      s_override=None, comm_radius_m=None, centroid_enu_m=None):
+                      s_override=None, comm_radius_m=None, centroid_enu_m=None, home_z_m=None):
     """(8)-(13) in the frame moving with r(t), for every listed vehicle.
 
     ``ref`` = (r, r', r'') (3-vectors), ``slots_enu_m`` (N,3) slot offsets c_i (NaN rows or
     None: no slot term), ``h_slot_mps`` the filter state (13) of the slot term's share of
     v_hat (None: starts at its input). Returns (ControlOutput with u of the moving-frame law,
     next h_slot). With ``mp.level`` the potentials see horizontal distances (P o Pi) and u_z
-    is the PD altitude law toward r_z; ``mp.band_z_m`` adds that law outside the band.
+    is the PD altitude law toward r_z. Otherwise ``mp.band`` adds the band potential P^B of
+    each height above ``home_z_m`` (scalar or (N,); None: no band) to the slot or anchor
+    term, in v_hat and u alike (item 34).
     ``comm_radius_m`` (E,): each pair's Delta_ij of a mixed fleet (None: the one Delta).
     Without a slot term and with ``mp.anchor_gain_n_per_m`` > 0 the centroid anchor
     grad_{p_i} P^A = k_A sat(c_i - r) takes the slot term's place (item 32); c_i is
@@ -438,6 +442,8 @@ def moving_frame_step(p_enu_m, v_enu_mps, h_mps, h_slot_mps, obs_p_enu_m, obs_v_
              else np.asarray(centroid_enu_m, float).reshape(n, 3))
         g_slot = slot_gradient(c, np.broadcast_to(r, (n, 3)), mp.anchor_gain_n_per_m,
                                mp.anchor_sat_m, mp.level)
+    if mp.band is not None and not mp.level and home_z_m is not None:
+        g_slot = g_slot + band_gradient(p[:, 2], home_z_m, mp.band)
     h_slot = -g_slot if h_slot_mps is None else np.where(np.isnan(h_slot_mps), -g_slot, h_slot_mps)
     # the kernel's s = v_k - h is then p' - r' - h_slot - h_P: (8) in the moving frame with
     # the slot term's share of v_hat filtered as (13) filters the rest
@@ -458,13 +464,6 @@ def moving_frame_step(p_enu_m, v_enu_mps, h_mps, h_slot_mps, obs_p_enu_m, obs_v_
     u = out.u_n - g_slot + drag * (v - v_k) + mass[:, None] * rdd
     if mp.level:
         u[:, 2] = altitude_force(p[:, 2], v[:, 2], r[2], rd[2], rdd[2], mass, drag[:, 2], mp)
-    elif mp.band_z_m is not None:
-        lo, hi = mp.band_z_m
-        z = p[:, 2]
-        outside = (z < lo) | (z > hi)
-        e_cmd = np.clip(z, lo, hi)
-        pd = altitude_force(z, v[:, 2], e_cmd, 0.0, 0.0, mass, 0.0, mp)
-        u[:, 2] = np.where(outside, u[:, 2] + pd, u[:, 2])
     k = 1.0 - math.exp(-dt_s / gains.filter_lambda_s)
     h_slot_next = h_slot + k * (-g_slot - h_slot)
     return ControlOutput(u, out.s_mps, out.h_next_mps, out.v_hat_mps, out.field), h_slot_next

@@ -18,6 +18,7 @@ from ..control.reference import (Hold, MissionParams, ReferenceError, ReferenceL
                                  check_speed, reference_limits)
 from ..control.safety import envelope_accel_mps2
 from ..control.thrust import G_MPS2
+from .airspace import band_of, check_band
 
 
 @dataclass(frozen=True)
@@ -61,17 +62,20 @@ def plan(cfg: ScenarioCfg, source: str = "<config>") -> MissionPlan | None:
             and route_cfg is None):
         return None
     ground = ground_plane_z(cfg)
-    if (f.plane == "horizontal" or f.altitude_band_m is not None) and ground is None:
+    if f.plane == "horizontal" and ground is None:
         raise ConfigError(f"{source}: formation: altitudes are measured from sim.ground_z_m; "
                           f"set it (the ground plane in the swarm frame)")
-    band = None if f.altitude_band_m is None else tuple(ground + x for x in f.altitude_band_m)
-    params = MissionParams(level=f.plane == "horizontal", band_z_m=band,
+    band = band_of(cfg)       # heights above each home: an agent's from its autopilot
+    params = MissionParams(level=f.plane == "horizontal", band=band,
                            omega_rps=f.altitude_rate_rps, altitude_sat_m=f.altitude_sat_m,
                            slot_gain_n_per_m=f.slot_gain_n_per_m if f.shape is not None else 0.0,
                            slot_sat_m=f.slot_sat_m)
     start = cfg.start_positions().mean(axis=0)
     if params.level:
         start[2] = ground + f.altitude_m
+    if band is not None:
+        check_band(cfg, band, ground, start,
+                   route_cfg.waypoints_enu_m if route_cfg is not None else (), source)
     limits = limits_of(cfg)
     route = None
     if route_cfg is not None:

@@ -109,6 +109,10 @@ class SetpointSemantics:
     # the largest tilt the autopilot flies an attitude target at (ArduCopter ANGLE_MAX;
     # None: no limit of its own, PX4 offboard attitude)
     tilt_max_rad: float | None = None
+    # the autopilot's own altitude fence, where it is enabled: its height above home (m)
+    # and the parameter that set it (FENCE_ALT_MAX, GF_MAX_VER_DIST); None: no fence
+    fence_ceiling_m: float | None = None
+    fence_param: str | None = None
 
 
 # PX4 mc_rate_control's closed rate loop adds about this to the attitude loop's 1/P
@@ -138,6 +142,25 @@ def ardupilot_attitude_lag_s(params: dict) -> float:
     tc = params.get("ATC_INPUT_TC")
     tc = 0.15 if tc is None or not 0.0 <= tc <= 1.0 else float(tc)
     return tc + ARDUPILOT_TRACKING_S
+
+
+def ardupilot_fence_ceiling_m(params: dict) -> float | None:
+    """FENCE_ALT_MAX (m above home) when the altitude fence will be on in flight: AC_Fence
+    enables the configured FENCE_TYPE bits with FENCE_ENABLE = 1, or from take-off / arming
+    on with FENCE_AUTOENABLE 1-3; bit 0 (value 1) of FENCE_TYPE is the max-altitude fence."""
+    kind, top = params.get("FENCE_TYPE"), params.get("FENCE_ALT_MAX")
+    on = any(params.get(n) not in (None, 0) for n in ("FENCE_ENABLE", "FENCE_AUTOENABLE"))
+    if not on or kind is None or not int(kind) & 1 or top is None:
+        return None
+    return float(top) if math.isfinite(top) and top > 0.0 else None
+
+
+def px4_fence_ceiling_m(params: dict) -> float | None:
+    """GF_MAX_VER_DIST (m from home; 0 disables it) when GF_ACTION is not 0 (none)."""
+    act, top = params.get("GF_ACTION"), params.get("GF_MAX_VER_DIST")
+    if act is None or int(act) == 0 or top is None:
+        return None
+    return float(top) if math.isfinite(top) and top > 0.0 else None
 
 
 def thrust_norm_from_force(f_enu_n: np.ndarray, body_z_enu: np.ndarray, mass_kg: float,
@@ -268,9 +291,11 @@ class ArduPilotFlavour(Flavour):
         timeout = params.get("GUID_TIMEOUT")
         if timeout is None:
             notes.append("GUID_TIMEOUT unreadable (default 3 s)")
+        fence = ardupilot_fence_ceiling_m(params)
         return SetpointSemantics(hover, boost, None if timeout is None else float(timeout),
                                  to_set, tuple(notes), ardupilot_attitude_lag_s(params),
-                                 ardupilot_tilt_max_rad(params))
+                                 ardupilot_tilt_max_rad(params), fence,
+                                 None if fence is None else "FENCE_ALT_MAX")
 
 
 @dataclass(frozen=True)
@@ -306,8 +331,10 @@ class PX4Flavour(Flavour):
         act = params.get("COM_OBL_RC_ACT")
         if act is not None:
             notes.append(f"offboard loss action COM_OBL_RC_ACT={int(act)}")
+        fence = px4_fence_ceiling_m(params)
         return SetpointSemantics(hover, False, None if loss is None else float(loss), {},
-                                 tuple(notes), px4_attitude_lag_s(params))
+                                 tuple(notes), px4_attitude_lag_s(params), None, fence,
+                                 None if fence is None else "GF_MAX_VER_DIST")
 
 
 _COPTER_MODES = {
@@ -327,7 +354,7 @@ ARDUPILOT = ArduPilotFlavour(
     land_mode="LAND", prestream_s=0.0,
     param_bytewise=False, hover_param="MOT_THST_HOVER",
     params=("GUID_OPTIONS", "ATC_ANGLE_BOOST", "MOT_THST_HOVER", "GUID_TIMEOUT", "ATC_INPUT_TC",
-            "ANGLE_MAX"),
+            "ANGLE_MAX", "FENCE_ENABLE", "FENCE_AUTOENABLE", "FENCE_TYPE", "FENCE_ALT_MAX"),
 )
 
 PX4 = PX4Flavour(
@@ -339,7 +366,8 @@ PX4 = PX4Flavour(
     attitude_mode="OFFBOARD", attitude_modes=frozenset({"OFFBOARD"}),
     takeoff_mode=None, hold_mode="AUTO.LOITER", land_mode="AUTO.LAND", prestream_s=1.5,
     param_bytewise=True, hover_param="MPC_THR_HOVER",
-    params=("MPC_THR_HOVER", "COM_OF_LOSS_T", "COM_OBL_RC_ACT", "MC_ROLL_P", "MC_PITCH_P"),
+    params=("MPC_THR_HOVER", "COM_OF_LOSS_T", "COM_OBL_RC_ACT", "MC_ROLL_P", "MC_PITCH_P",
+            "GF_ACTION", "GF_MAX_VER_DIST"),
 )
 
 FLAVOURS: dict[str, Flavour] = {"px4": PX4, "ardupilot": ARDUPILOT}

@@ -1,0 +1,83 @@
+"""The airspace a config gives its formation: the altitude band between the floor and
+the ceiling (``formation.altitude_band_m``, docs/paper-mapping.md item 34), checked once
+when the mission is planned, and the admission rule for routes inside it. Pure."""
+from __future__ import annotations
+
+import numpy as np
+
+from ..config import ConfigError, ScenarioCfg
+from ..control.band import AltitudeBand, outside_band
+
+# the floor and ceiling barriers sit at least this far inside home + min/max_height_m
+# (domain.model.safety_params: max(controller.safety.margin_m, FLOOR_MARGIN_MIN_M))
+from .model import FLOOR_MARGIN_MIN_M
+
+
+def band_of(cfg: ScenarioCfg) -> AltitudeBand | None:
+    """The config's altitude band (heights above home), or None."""
+    f = cfg.formation
+    if f.altitude_band_m is None:
+        return None
+    lo, hi = f.altitude_band_m
+    return AltitudeBand(float(lo), float(hi), f.altitude_band_gain_n_per_m, f.altitude_sat_m)
+
+
+def barrier_gap_m(cfg: ScenarioCfg) -> float:
+    """How far inside min_height_m / max_height_m the floor and ceiling barriers stop a
+    vehicle."""
+    return max(cfg.controller.safety.margin_m, FLOOR_MARGIN_MIN_M)
+
+
+def check_band(cfg: ScenarioCfg, band: AltitudeBand, ground_z_m: float | None,
+               start_enu_m, waypoints_enu_m=(), source: str = "<config>") -> None:
+    """Refuse (ConfigError, one line naming the fields) a band the formation cannot rest
+    in: one that reaches into the floor's or the ceiling's barrier, a shape taller than
+    it, or (when the ground is known) a start or route waypoint whose centroid height
+    lies outside it."""
+    mi, gap = cfg.mission, barrier_gap_m(cfg)
+    what = f"{source}: formation.altitude_band_m {[band.lo_m, band.hi_m]}"
+    if band.lo_m < mi.min_height_m + gap:
+        raise ConfigError(f"{what}: its bottom must be at least {gap:g} m (the floor barrier's "
+                          f"margin) above mission.min_height_m = {mi.min_height_m:g} m")
+    if mi.max_height_m is not None and band.hi_m > mi.max_height_m - gap:
+        raise ConfigError(f"{what}: its top must be at least {gap:g} m (the ceiling barrier's "
+                          f"margin) below mission.max_height_m = {mi.max_height_m:g} m")
+    lo, hi = band.inner_m
+    slots = cfg.slot_offsets()
+    if slots is not None and not cfg.formation.plane == "horizontal":
+        tall = float(np.ptp(slots[:, 2]))
+        if tall > hi - lo:
+            raise ConfigError(f"{what}: the shape's slots span {tall:.1f} m of height, more "
+                              f"than the band holds ({hi - lo:.1f} m inside its "
+                              f"{band.inset_m:g} m inset)")
+    if ground_z_m is None:
+        return
+    points = [("the start centroid (the formation's hold point)", start_enu_m)]
+    points += [(f"mission.route waypoint {k}", w) for k, w in enumerate(waypoints_enu_m)]
+    for name, pt in points:
+        h = float(pt[2]) - ground_z_m
+        if outside_band(h, band):
+            raise ConfigError(f"{what}: {name} is {h:.1f} m above the ground (sim.ground_z_m), "
+                              f"outside the band's [{lo:g}, {hi:g}] m where the formation "
+                              f"can rest")
+
+
+def band_refusal(band: AltitudeBand | None, home_z_m: float | None, waypoints_enu_m) -> str | None:
+    """Why a route for the formation's centroid cannot be admitted under ``band`` (None:
+    it can, or no band or home is known): a waypoint whose height above ``home_z_m`` lies
+    outside the inner band, where the band's pull and the reference would hold the
+    formation apart and it would never arrive. Between waypoints r(t) stays within their
+    heights."""
+    if band is None or home_z_m is None:
+        return None
+    lo, hi = band.inner_m
+    for w in waypoints_enu_m:
+        h = float(w[2]) - float(home_z_m)
+        if outside_band(h, band):
+            return (f"the route puts the formation's centroid {h:.1f} m above home, outside "
+                    f"formation.altitude_band_m [{band.lo_m:g}, {band.hi_m:g}] m (it rests "
+                    f"within [{lo:g}, {hi:g}] m)")
+    return None
+
+
+__all__ = ["band_of", "band_refusal", "barrier_gap_m", "check_band"]
