@@ -17,7 +17,8 @@ def status_dict(st: VehicleStatus) -> dict:
             "link_ages_s": st.link_ages_s, "last_setpoint_age_s": st.last_setpoint_age_s,
             "saturation_fraction": st.saturation_fraction, "obstacles_heard": st.obstacles_heard,
             "height_above_home_m": st.height_above_home_m, "floor_margin_m": st.floor_margin_m,
-            "ceiling_margin_m": st.ceiling_margin_m,
+            "ceiling_margin_m": st.ceiling_margin_m, "max_height_m": st.max_height_m,
+            "ceiling_source": st.ceiling_source, "altitude_band_m": st.altitude_band_m,
             "safety_active_fraction": st.safety_active_fraction,
             "link_rejected": st.link_rejected, "bus_dropped": st.bus_dropped,
             "lookahead_s": st.lookahead_s, "guaranteed_obstacle_mps": st.guaranteed_obstacle_mps}
@@ -32,7 +33,7 @@ def status_table(swarm: str, statuses: dict, now_s: float | None = None):
     now_s = time.monotonic() if now_s is None else now_s
     t = Table(title=f"swarm {swarm}: {len(statuses)} vehicles", title_justify="left")
     for col in ("vehicle", "flavour", "mode", "armed", "state", "position ENU m", "height m",
-                "to ceiling m", "speed m/s", "heard", "link ages s", "setpoint age s", "saturation", "safety",
+                "to ceiling m", "ceiling", "speed m/s", "heard", "link ages s", "setpoint age s", "saturation", "safety",
                 "obstacle m/s", "status age s"):
         t.add_column(col, justify="right" if col not in ("flavour", "mode", "state") else "left")
     for vid, (st, heard_at) in sorted(statuses.items()):
@@ -41,11 +42,19 @@ def status_table(swarm: str, statuses: dict, now_s: float | None = None):
         ages = " ".join(f"{k}:{v:.2f}" for k, v in sorted(st.link_ages_s.items())) or "-"
         t.add_row(str(vid), st.flavour or "-", st.mode or "-", "yes" if st.armed else "no",
                   st.state, pos, _fmt(st.height_above_home_m, ".1f"),
-                  _fmt(st.ceiling_margin_m, ".1f"), _fmt(st.speed_mps, ".2f"),
+                  _fmt(st.ceiling_margin_m, ".1f"), _ceiling_text(st), _fmt(st.speed_mps, ".2f"),
                   str(st.neighbours_heard), ages, _fmt(st.last_setpoint_age_s, ".2f"),
                   f"{st.saturation_fraction:.0%}", f"{st.safety_active_fraction:.0%}",
                   _fmt(st.guaranteed_obstacle_mps, ".1f"), f"{max(now_s - heard_at, 0.0):.1f}")
     return t
+
+
+def _ceiling_text(st: VehicleStatus) -> str:
+    """The ceiling in force and what set it: the config or the autopilot's fence."""
+    if st.max_height_m is None:
+        return "-"
+    src = {"mission.max_height_m": "config"}.get(st.ceiling_source, st.ceiling_source or "?")
+    return f"{st.max_height_m:g} m {src}"
 
 
 def _console():
