@@ -121,10 +121,13 @@ def _guaranteed(agent) -> float | None:
 
 
 def _agent_mission(agents, vehicles):
-    """The mission as the first agent flies it (every agent computes the same r(t)): its
-    reference in force (an operator route, else the config's route or hold) at its mission
-    clock; None without one."""
-    ctl = getattr(agents[0], "controller", None) if agents else None
+    """The mission as the first agent in formation flies it (every agent computes the same
+    r(t); a held one's mission clock stops with its steps, and a route it was given would
+    never reach its end): its reference in force (an operator route, else the config's
+    route or hold) at its mission clock; None without one."""
+    flying = [a for a in agents if getattr(getattr(a, "phase", None), "value", None) == "formation"]
+    lead = (flying or list(agents) or [None])[0]
+    ctl = getattr(lead, "controller", None)
     plan = getattr(ctl, "mission", None)
     ref = getattr(ctl, "reference", None)
     src = "route"

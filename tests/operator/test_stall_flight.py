@@ -2,9 +2,13 @@
 the real CLI over Zenoh).
 
 A `formation goto` to a goal 10 m under the ground is refused at admission, naming the floor
-(mission.min_height_m above each home). Then, with vehicle 1 on hold, a goto is refused by
+(mission.min_height_m above each home). A goto accepted just before vehicle 1 is put on hold
+cannot arrive (the held vehicle keeps its place, its links keep the others): the monitor
+raises `mission_stalled` naming the hold within 30 s of the route's end, and clears it once
+the vehicle resumes and the formation arrives. With vehicle 1 on hold, a goto is refused by
 the CLI with the way out, and nothing is sent."""
 import json
+import re
 
 import numpy as np
 import pytest
@@ -32,6 +36,38 @@ def test_goto_below_the_floor_is_refused_at_admission_naming_the_floor(stall_fli
               "--speed", "5")
     assert r.returncode == 2 and "min_height_m" in r.stderr, r.stdout + r.stderr
     assert len(f.request_ids("formation_goto")) == before       # no agent received it
+
+
+def test_a_goto_held_back_by_a_vehicle_on_hold_raises_mission_stalled_naming_it(stall_flight):
+    f = stall_flight
+    s = f.last()
+    c = np.mean([s.p[i] for i in (1, 2, 3)], axis=0)
+    goal = c + np.array([30.0, 0.0, 0.0])
+    r = f.cli("formation", "goto", " " + ",".join(f"{x:.2f}" for x in goal), "--speed", "5")
+    assert r.returncode == 0 and r.stdout.count("accepted") == 3, r.stdout + r.stderr
+    m = re.search(r"from vehicle time ([0-9.]+) s, ends ([0-9.]+) s later", r.stdout)
+    t_end = float(m.group(1)) + float(m.group(2))
+    r = f.cli("hold", "--vehicle", "1")
+    assert r.returncode == 0, r.stdout + r.stderr
+    f.wait(lambda x: x.t_s > t_end + 30.0, 200.0, "30 s past the route's end")
+    held = [e for e in _alerts(f, "mission stalled") if e["vehicle_t_s"] >= t_end]
+    assert held, _alerts(f, "")
+    assert held[0]["vehicle_t_s"] - t_end <= 30.0, held[0]
+    assert "vehicle 1 on hold" in held[0]["text"], held[0]
+    # resumed, the formation flies on to the goal and the alert clears (its last event)
+    r = f.cli("resume", "--vehicle", "1")
+    assert r.returncode == 0, r.stdout + r.stderr
+    f.wait(lambda x: np.linalg.norm(np.mean([x.p[i] for i in (1, 2, 3)], axis=0) - goal) < 3.0,
+           200.0, "the formation on the goal")
+
+    def cleared(_):
+        rows = [e for e in _events(f) if "mission stalled" in e["text"]]
+        return rows[-1]["kind"] == "alert_cleared"       # none active now it arrived
+    f.wait(cleared, 60.0, "the alert cleared on arrival")
+
+
+def _events(f):
+    return [json.loads(x) for x in (f.out / "events.jsonl").read_text().splitlines()]
 
 
 @pytest.mark.ends_flight
