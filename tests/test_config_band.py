@@ -64,3 +64,12 @@ def test_swarmctl_sim_says_so_in_one_line():
     assert r.returncode == 2, r.stdout + r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "altitude_band_m" in lines[0] and "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize("z, names", [(-29.0, ("waypoint 0", "min_height_m")),
+                                      (9.5, ("waypoint 0", "max_height_m"))])
+def test_a_config_route_through_the_floor_or_the_ceiling_is_refused(z, names):
+    with pytest.raises(ConfigError) as exc:
+        _plan("mission.max_height_m=40", f"mission.route={{waypoints_enu_m: [[0, 0, {z}]], "
+              "speed_mps: 3}")
+    assert all(n in str(exc.value) for n in names), exc.value

@@ -33,7 +33,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--model", choices=["point-mass", "6dof"], help="vehicle model")
     sim.add_argument("--no-progress", action="store_true", help="no progress bar")
     sim.add_argument("--check", action="store_true",
-                     help="exit 1 when an objective of Theorem 1 fails (report written anyway)")
+                     help="exit 1 when an objective of Theorem 1 fails or the mission does not "
+                          "arrive (report written anyway)")
     sim.set_defaults(func=cmd_sim)
 
     from . import fleet  # noqa: F401  (registers run/agent/operator commands when present)
@@ -65,6 +66,12 @@ def cmd_sim(args) -> int:
                   if th[k] is False]
         print(f"swarmctl: check failed: Theorem 1 {', '.join(failed)} (see {args.out}/report.md)",
               file=sys.stderr)
+        return 1
+    mission = summary.get("mission") or {}
+    if args.check and mission.get("arrived") is False:
+        print(f"swarmctl: check failed: the mission did not arrive: centroid "
+              f"{mission['tracking_error_final_m']:.1f} m from the goal at the end, tolerance "
+              f"{mission['arrival_tolerance_m']:.1f} m (see {args.out}/report.md)", file=sys.stderr)
         return 1
     return 0
 

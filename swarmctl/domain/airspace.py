@@ -62,6 +62,25 @@ def check_band(cfg: ScenarioCfg, band: AltitudeBand, ground_z_m: float | None,
                               f"can rest")
 
 
+def check_route_heights(cfg: ScenarioCfg, ground_z_m: float | None, waypoints_enu_m,
+                        source: str = "<config>") -> None:
+    """Refuse (ConfigError) a ``mission.route`` waypoint that puts the formation's centroid
+    where the floor or the ceiling barrier stops it (the ground known: sim.ground_z_m)."""
+    if ground_z_m is None:
+        return
+    mi, gap = cfg.mission, barrier_gap_m(cfg)
+    for k, w in enumerate(waypoints_enu_m):
+        h = float(w[2]) - ground_z_m
+        if h <= mi.min_height_m + gap:
+            raise ConfigError(f"{source}: mission.route waypoint {k} is {h:.1f} m above the "
+                              f"ground: at or below the floor barrier, mission.min_height_m = "
+                              f"{mi.min_height_m:g} m + {gap:g} m")
+        if mi.max_height_m is not None and h >= mi.max_height_m - gap:
+            raise ConfigError(f"{source}: mission.route waypoint {k} is {h:.1f} m above the "
+                              f"ground: at or above the ceiling barrier, mission.max_height_m = "
+                              f"{mi.max_height_m:g} m - {gap:g} m")
+
+
 def band_refusal(band: AltitudeBand | None, home_z_m: float | None, waypoints_enu_m) -> str | None:
     """Why a route for the formation's centroid cannot be admitted under ``band`` (None:
     it can, or no band or home is known): a waypoint whose height above ``home_z_m`` lies
@@ -80,4 +99,4 @@ def band_refusal(band: AltitudeBand | None, home_z_m: float | None, waypoints_en
     return None
 
 
-__all__ = ["band_of", "band_refusal", "barrier_gap_m", "check_band"]
+__all__ = ["band_of", "band_refusal", "barrier_gap_m", "check_band", "check_route_heights"]

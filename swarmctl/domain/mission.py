@@ -18,7 +18,7 @@ from ..control.reference import (Hold, MissionParams, ReferenceError, ReferenceL
                                  check_speed, reference_limits)
 from ..control.safety import envelope_accel_mps2
 from ..control.thrust import G_MPS2
-from .airspace import band_of, check_band
+from .airspace import band_of, check_band, check_route_heights
 
 
 @dataclass(frozen=True)
@@ -73,6 +73,8 @@ def plan(cfg: ScenarioCfg, source: str = "<config>") -> MissionPlan | None:
     start = cfg.start_positions().mean(axis=0)
     if params.level:
         start[2] = ground + f.altitude_m
+    if route_cfg is not None:
+        check_route_heights(cfg, ground, route_cfg.waypoints_enu_m, source)
     if band is not None:
         check_band(cfg, band, ground, start,
                    route_cfg.waypoints_enu_m if route_cfg is not None else (), source)
