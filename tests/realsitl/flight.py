@@ -49,10 +49,11 @@ def _plain(x):
 
 
 def reference_config(src, dest, airframe: str | None = None, brake_fraction: float | None = None,
-                     **mission) -> None:
+                     formation: dict | None = None, **mission) -> None:
     """configs/paper-6dof.yaml without its scenario obstacles (the operator adds them),
     with the airframe preset of the vehicle flown (its mass, thrust and drag: what the
-    barriers plan with) and the safety layer's braking share."""
+    barriers plan with), the safety layer's braking share and ``formation`` / ``mission``
+    fields over the config's."""
     cfg = yaml.safe_load(open(src))
     cfg.pop("obstacles", None)
     cfg.pop("cases", None)
@@ -61,6 +62,7 @@ def reference_config(src, dest, airframe: str | None = None, brake_fraction: flo
         cfg["airframe"] = airframe
     if brake_fraction is not None:
         cfg["controller"].setdefault("safety", {})["brake_fraction"] = brake_fraction
+    cfg["formation"].update(formation or {})
     cfg.setdefault("mission", {}).update(mission)
     with open(dest, "w") as f:
         yaml.safe_dump(cfg, f)
@@ -252,6 +254,7 @@ class WindRecord:
     formation_pairs_m: dict | None = None
     drift_60s_m: float | None = None       # the centroid's largest excursion over 60 s
     pairs_during_m: tuple | None = None    # (min, max) of every pair over those 60 s
+    ceiling: dict | None = None            # the escape under the fence (_escape_under_ceiling)
     goto: dict | None = None
     stop: dict | None = None
     errors: dict = field(default_factory=dict)
@@ -272,9 +275,63 @@ def _rest_drift(swarm: Swarm, rec: WindRecord, hold_s: float = 60.0) -> None:
     rec.drift_60s_m, rec.pairs_during_m = worst, (lo, hi)
 
 
+def _escape_under_ceiling(swarm: Swarm, rec: WindRecord, band_m=(25.0, 35.0),
+                          speed_mps: float = 12.0, below_m: float = 2.0,
+                          watch_s: float = 45.0) -> None:
+    """The ceiling each agent flies under, as status reports it (the autopilot's fence,
+    read at connect), then an operator point obstacle flown at the highest vehicle from
+    40 m outside the formation, ``below_m`` under its altitude: each vehicle's heights
+    above home by its autopilot (before, highest, lowest), the closest approach, and how
+    long after it the last vehicle was outside the altitude band."""
+    r = swarm.operator("status", "--json")
+    assert r.returncode == 0, r.stdout + r.stderr
+    rows = [json.loads(line) for line in r.stdout.splitlines() if line.startswith("{")]
+    out = {"status": {row["vehicle"]: {k: row.get(k) for k in ("max_height_m", "ceiling_source",
+                                                               "altitude_band_m")}
+                      for row in rows}}
+    rec.ceiling = out
+    p = swarm.truth.positions()
+    before = {v: swarm.truth.latest(v).rel_alt_m for v in p}
+    top = max(p, key=lambda v: p[v][2])
+    c = _centroid(p)
+    ux, uy = p[top][0] - c[0], p[top][1] - c[1]
+    norm = math.hypot(ux, uy) or 1.0
+    ux, uy = ux / norm, uy / norm
+    start = (p[top][0] + 40.0 * ux, p[top][1] + 40.0 * uy, p[top][2] - below_m)
+    vel = (-speed_mps * ux, -speed_mps * uy, 0.0)
+    offsets = {v: swarm.log_size(v) for v in swarm.truth.vehicles}
+    t_wall = time.time()
+    r = swarm.operator("obstacle", "add", "under", "--position=" + ",".join(f"{x:.2f}" for x in start),
+                       "--velocity=" + ",".join(f"{x:.2f}" for x in vel))
+    assert r.returncode == 0, r.stdout + r.stderr
+    for v in offsets:      # each agent's path starts when its reply says (vehicle time)
+        swarm.wait_log(v, r"obstacle under added at", 20.0, offsets[v])
+    t0 = {v: obstacle_t0_s(swarm.agent_log(v)[offsets[v]:], "under") for v in offsets}
+    time.sleep(10.0)       # 40 m at 12 m/s, and past
+    closest, t_close = math.inf, None
+    for v in offsets:
+        samples = swarm.truth.since(v, t_wall)
+        d, tb = closest_approach(samples, t0[v], start, vel)
+        if d < closest:     # the wall time of that sample: the closest approach
+            closest, t_close = d, next(s.t_wall_s for s in samples if s.t_boot_s == tb)
+    time.sleep(max(0.0, t_close + watch_s - time.time()))
+    swarm.operator("obstacle", "remove", "under")
+    during = {v: swarm.truth.since(v, t_wall) for v in offsets}
+    late_out = [s.t_wall_s for v in during for s in during[v] if s.t_wall_s >= t_close
+                and not band_m[0] <= s.rel_alt_m <= band_m[1]]
+    out.update({"top": top, "before_m": before, "closest_m": closest,
+                "highest_m": {v: max(s.rel_alt_m for s in during[v]) for v in during},
+                "lowest_m": {v: min(s.rel_alt_m for s in during[v]) for v in during},
+                "back_in_band_s": (max(late_out) - t_close) if late_out else 0.0,
+                "watched_s": time.time() - t_close})
+    wait_formation(swarm, 1.5, 90.0)
+
+
 def fly_wind(swarm: Swarm, rec: WindRecord) -> WindRecord:
-    """Formation, 60 s at rest, a goto, stop: in the wind the autopilot's simulator blows."""
+    """Formation, 60 s at rest, an upward escape under the fence, a goto, stop: in the
+    wind the autopilot's simulator blows."""
     def formation(sw, r):
         r.formation_pairs_m = wait_formation(sw, 0.5, 240.0, hold_s=3.0, speed_mps=0.5)
     return fly_steps(swarm, rec, [("formation", formation), ("drift", _rest_drift),
-                                  ("goto", _goto), ("stop", _stop)])
+                                  ("ceiling", _escape_under_ceiling), ("goto", _goto),
+                                  ("stop", _stop)])

@@ -33,15 +33,23 @@ def flown(flavour: str, workdir: Path, speed: float = 1.0, extra_parm: str | Non
 
 
 WIND_PARM = "SIM_WIND_SPD 8\nSIM_WIND_DIR 270\nSIM_WIND_TURB 2\n"   # 8 m/s from the west
+# the autopilots' own altitude fence 39 m above home (report only: what keeps the vehicles
+# under it is the agents' ceiling, read from FENCE_ALT_MAX at connect, not a fence action)
+FENCE_PARM = "FENCE_ENABLE 1\nFENCE_TYPE 1\nFENCE_ALT_MAX 39\nFENCE_ACTION 0\n"
+FENCE_M = 39.0
+BAND_M = (25.0, 35.0)
+CONFIG_CEILING_M = 60.0        # mission.max_height_m, above the fence: the fence is lower
 
 
 def flown_in_wind(workdir: Path):
-    """ArduCopter SITL in its own wind model: SIM_WIND_SPD 8, SIM_WIND_TURB 2."""
+    """ArduCopter SITL in its own wind model (SIM_WIND_SPD 8, SIM_WIND_TURB 2) and with
+    its altitude fence on (FENCE_PARM), the formation in its altitude band."""
     from flight import WindRecord, fly_wind
     cfg = workdir / "swarm.yaml"
     workdir.mkdir(parents=True, exist_ok=True)
     reference_config(REPO / "configs" / "paper-6dof.yaml", cfg, AIRFRAME["ardupilot"],
-                     BRAKE_FRACTION)
+                     BRAKE_FRACTION, formation={"altitude_band_m": list(BAND_M)},
+                     max_height_m=CONFIG_CEILING_M)
     swarm = Swarm("ardupilot", workdir, cfg, HOMES_EN_M, ORIGIN, HOME_ALT_M,
-                  extra_parm=WIND_PARM)
+                  extra_parm=WIND_PARM + FENCE_PARM)
     return fly_wind(swarm, WindRecord())
