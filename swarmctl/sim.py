@@ -285,7 +285,7 @@ def _run_point_mass_fused(cfg, sw: SwarmModel, obstacles, p, v, steps, record_ev
                                                         env.tilt_max_rad, *sw.brake_mps2,
                                                         sw.floor_z_m, sw.ceiling_or_nan_m)),
                    safety_kernel_params(sw.safety) if sw.safety is not None
-                   else np.zeros(8))
+                   else np.zeros(12))
     m, e = len(obstacles), len(i)
     work = [np.empty((n, 3)) for _ in range(4)] + [
         np.empty((n, 3)), np.empty(e, np.bool_), np.empty((n, m, 3)), np.empty((n, m), np.bool_),

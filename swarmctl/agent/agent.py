@@ -458,7 +458,8 @@ class Agent:
         geo, mi = self.cfg.geometry, self.cfg.mission
         return invariant_breaches(self.vehicle_id, p, nbs, obs, geo.min_separation_m,
                                   geo.obstacle_min_separation_m, floor_margin_m,
-                                  mi.min_height_m, ceiling_margin_m, self.ceiling.height_m)
+                                  mi.min_height_m, ceiling_margin_m, self.ceiling.height_m,
+                                  mi.fence)
 
     def _check_invariants(self, p, nbs, obs, floor_margin_m: float = math.inf,
                           ceiling_margin_m: float = math.inf) -> None:

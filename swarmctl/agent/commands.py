@@ -25,7 +25,7 @@ import math
 import re
 
 from ..bus.records import CommandReply, CommandRequest
-from ..domain.airspace import band_of, band_refusal
+from ..domain.airspace import band_of, band_refusal, barrier_gap_m, fence_refusal
 from ..link.errors import VehicleLinkError
 from . import airspace, ground, reconfigure
 from .lifecycle import Event, Phase
@@ -255,6 +255,9 @@ def _reference(command: str):
         why = why or band_refusal(band_of(agent.cfg),
                                   home if home is not None and math.isfinite(home) else None,
                                   route.waypoints_enu_m)
+        why = why or fence_refusal(mi.fence, barrier_gap_m(agent.cfg), agent.vehicle_id,
+                                   None if st is None else st.p_enu_m, route.start_enu_m,
+                                   route.waypoints_enu_m)
         if why is not None:
             raise Refused(why)
         ctl.reference = route

@@ -30,9 +30,9 @@ def hold_setpoint(p_enu_m, v_enu_mps, p_hold_enu_m, mass_kg: float, yaw_rad: flo
 
 @dataclass(frozen=True)
 class Breach:
-    """One invariant broken: what (``kind`` "pair", "obstacle", "floor" or "ceiling" and
-    the other's id), the distance or height (m), the limit it is at or within (at or
-    above, the ceiling) (m) and by how much."""
+    """One invariant broken: what (``kind`` "pair", "obstacle", "floor", "ceiling" or
+    "fence" and the other's id), the distance or height (m), the limit it is at or within
+    (at or above, the ceiling and the fence) (m) and by how much."""
     kind: str
     other: str
     value_m: float
@@ -40,7 +40,7 @@ class Breach:
 
     @property
     def by_m(self) -> float:
-        if self.kind == "ceiling":
+        if self.kind in ("ceiling", "fence"):
             return self.value_m - self.limit_m
         return self.limit_m - self.value_m
 
@@ -54,6 +54,9 @@ class Breach:
         if self.kind == "ceiling":
             return (f"ceiling: {self.value_m:.2f} m above home >= max_height_m "
                     f"{self.limit_m:.2f} m {by}")
+        if self.kind == "fence":
+            return (f"fence: {self.value_m:.2f} m from its centre >= radius "
+                    f"{self.limit_m:.2f} m {by}")
         limit = "delta" if self.kind == "pair" else "delta_o"
         return f"{self.kind} {self.other} at {self.value_m:.2f} m <= {limit} {self.limit_m:.2f} m {by}"
 
@@ -61,16 +64,22 @@ class Breach:
 def invariant_breaches(own_id: int, p_enu_m, neighbours, obstacles, delta_m: float,
                        delta_o_m: float, floor_margin_m: float, min_height_m: float,
                        ceiling_margin_m: float = math.inf,
-                       max_height_m: float | None = None) -> list[Breach]:
-    """What of Theorem 1 (2)/(3), the floor and the ceiling this vehicle sees broken: a
-    pair at or within delta, an obstacle at or within delta_o, reaching the floor or the
-    ceiling (``ceiling_margin_m``: height left below home + ``max_height_m``; one each)."""
+                       max_height_m: float | None = None,
+                       fence=None) -> list[Breach]:
+    """What of Theorem 1 (2)/(3), the floor, the ceiling and the fence this vehicle sees
+    broken: a pair at or within delta, an obstacle at or within delta_o, reaching the
+    floor or the ceiling (``ceiling_margin_m``: height left below home + ``max_height_m``;
+    one each) or the fence's radius (``fence``: mission.fence, None: none)."""
     out = []
     p_enu_m = tuple(float(x) for x in p_enu_m)    # math.dist on tuples, not array items
     if floor_margin_m <= 0.0:
         out.append(Breach("floor", "", floor_margin_m + min_height_m, float(min_height_m)))
     if max_height_m is not None and ceiling_margin_m <= 0.0:
         out.append(Breach("ceiling", "", max_height_m - ceiling_margin_m, float(max_height_m)))
+    if fence is not None:
+        d = math.hypot(p_enu_m[0] - fence.centre_enu_m[0], p_enu_m[1] - fence.centre_enu_m[1])
+        if d >= fence.radius_m:
+            out.append(Breach("fence", "", d, float(fence.radius_m)))
     for nb in neighbours:
         d = math.dist(nb.p_enu_m, p_enu_m)
         if d <= delta_m:

@@ -7,6 +7,7 @@ import time
 import numpy as np
 
 from ..bus.records import VehicleStatus
+from ..domain.airspace import barrier_gap_m, fence_distance_m
 from ..frames import rot_to_euler_zyx
 
 RECENT_EVENTS = 8         # events per status line (an observer at 2 Hz misses none below 16/s)
@@ -27,6 +28,7 @@ def vehicle_status(agent) -> VehicleStatus:
     rel = None if st is None or st.rel_alt_m is None else float(st.rel_alt_m)
     top, source = _ceiling(agent)
     band = agent.cfg.formation.altitude_band_m
+    fence = agent.cfg.mission.fence
     return VehicleStatus(
         vehicle_id=agent.vehicle_id, state=agent.phase.value, t_s=agent._vehicle_time(),
         flavour=agent.link.flavour.name if st is not None else "",
@@ -42,6 +44,10 @@ def vehicle_status(agent) -> VehicleStatus:
         ceiling_margin_m=None if rel is None or top is None else top - rel,
         max_height_m=top, ceiling_source=source,
         altitude_band_m=None if band is None else [float(x) for x in band],
+        fence_m=None if fence is None else [*map(float, fence.centre_enu_m),
+                                            float(fence.radius_m), barrier_gap_m(agent.cfg)],
+        fence_margin_m=(None if fence is None or p is None
+                        else fence.radius_m - fence_distance_m(fence, p)),
         safety_active_fraction=stats.safety_active_steps / steps if steps else 0.0,
         hover_estimate=_finite(stats.hover_estimate, 0.0, 1.0),
         yaw_enu_rad=(None if st is None or st.r_enu_flu is None

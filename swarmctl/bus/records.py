@@ -140,6 +140,10 @@ class VehicleStatus:
     max_height_m: float | None = None
     ceiling_source: str | None = None
     altitude_band_m: list | None = None        # formation.altitude_band_m [lo, hi] above home
+    # mission.fence: [E, N, radius, barrier margin] (m; None: none), and the horizontal
+    # distance left to its radius
+    fence_m: list | None = None
+    fence_margin_m: float | None = None
     safety_active_fraction: float = 0.0        # share of steps the safety layer changed u
     # version-1 additions for observers (`swarmctl monitor`): what an agent alone knows
     hover_estimate: float | None = None        # in-flight hover throttle, 0..1
@@ -240,6 +244,9 @@ def decode_status(data: bytes, expected_id: int | None = None) -> VehicleStatus:
         "ceiling_source": lambda x: x is None or x in CEILING_SOURCES,
         "altitude_band_m": lambda x: x is None or (isinstance(x, list) and len(x) == 2
                                                    and all(_is_num(v) for v in x)),
+        "fence_m": lambda x: x is None or (isinstance(x, list) and len(x) == 4
+                                           and all(_is_num(v) for v in x) and x[2] > 0),
+        "fence_margin_m": _is_opt_num,
         "safety_active_fraction": lambda x: _is_num(x) and 0.0 <= x <= 1.0,
         "hover_estimate": lambda x: x is None or (_is_num(x) and 0.0 <= x <= 1.0),
         "yaw_enu_rad": _is_opt_num, "desired_m": _is_distances,

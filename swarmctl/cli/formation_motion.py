@@ -50,11 +50,13 @@ def height_check(payload: dict, statuses, centroid_m) -> None:
     """Refuse (UsageError) a goto / route whose formation would take a vehicle to or
     below its floor or to or above its ceiling: every vehicle's height changes by the
     route's dz over the formation's centroid ``centroid_m`` (statuses: height above home
-    and the floor / ceiling margins each agent reports), or that puts the centroid outside
-    the altitude band an agent reports. The agents check it too."""
+    and the floor / ceiling margins each agent reports), that puts the centroid outside
+    the altitude band an agent reports, or a vehicle outside the fence it reports (each
+    moves with the centroid). The agents check it too."""
     from ..agent.reconfigure import climb_range_m, height_refusal
     from ..control.band import AltitudeBand
-    from ..domain.airspace import band_refusal
+    from ..config.models import FenceCfg
+    from ..domain.airspace import band_refusal, fence_refusal
     pts = [payload["goal_m"]] if "goal_m" in payload else payload.get("waypoints_m")
     if not pts or centroid_m is None:
         return
@@ -69,6 +71,10 @@ def height_check(payload: dict, statuses, centroid_m) -> None:
         if why is None and st.altitude_band_m is not None and st.position_enu_m is not None:
             band = AltitudeBand(*(float(x) for x in st.altitude_band_m))
             why = band_refusal(band, st.position_enu_m[2] - h, pts)
+        if why is None and st.fence_m is not None:
+            cx, cy, radius, gap = st.fence_m
+            fence = FenceCfg(centre_enu_m=(cx, cy), radius_m=radius)
+            why = fence_refusal(fence, gap, st.vehicle_id, st.position_enu_m, centroid_m, pts)
         if why is not None:
             raise UsageError(f"refused: {why}")
 

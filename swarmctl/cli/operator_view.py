@@ -19,6 +19,7 @@ def status_dict(st: VehicleStatus) -> dict:
             "height_above_home_m": st.height_above_home_m, "floor_margin_m": st.floor_margin_m,
             "ceiling_margin_m": st.ceiling_margin_m, "max_height_m": st.max_height_m,
             "ceiling_source": st.ceiling_source, "altitude_band_m": st.altitude_band_m,
+            "fence_m": st.fence_m, "fence_margin_m": st.fence_margin_m,
             "safety_active_fraction": st.safety_active_fraction,
             "link_rejected": st.link_rejected, "bus_dropped": st.bus_dropped,
             "lookahead_s": st.lookahead_s, "guaranteed_obstacle_mps": st.guaranteed_obstacle_mps}

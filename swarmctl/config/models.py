@@ -333,6 +333,15 @@ class BusCfg(_Model):
     max_delay_s: float = Field(1.0, gt=0, le=60)
 
 
+class FenceCfg(_Model):
+    """A geofence: the vertical cylinder every vehicle stays inside (swarm frame), kept by
+    the safety layer like the floor (docs/paper-mapping.md item 35)."""
+
+    centre_enu_m: tuple[float, float]
+    radius_m: float = Field(gt=0, le=1e5)
+    _f = field_validator("centre_enu_m")(_finite)
+
+
 class MissionCfg(_Model):
     """Lifecycle of each agent."""
 
@@ -355,6 +364,7 @@ class MissionCfg(_Model):
     # ceiling of the safety layer, above each home (None: none); must be above min_height_m
     max_height_m: float | None = Field(None, gt=0, le=10000)
     route: RouteCfg | None = None                # the formation's route (virtual leader)
+    fence: FenceCfg | None = None                # a cylinder to stay inside (None: none)
     # the take-off join from vehicles[].home_enu_m (swarmctl/domain/takeoff.py): the distance
     # kept beyond min_separation_m, the speed of its horizontal and of its vertical legs
     takeoff_margin_m: float = Field(2.0, gt=0, le=100)

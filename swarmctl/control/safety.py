@@ -11,6 +11,7 @@ current velocities,
 * every obstacle farther than D_o = delta_o + eps + margin (objective 3),
 * every vehicle above its floor (home + mission.min_height_m, + margin),
 * every vehicle below its ceiling (home + mission.max_height_m, - margin), if set,
+* every vehicle inside the geofence (mission.fence: a vertical cylinder, - margin), if set,
 
 by editing u_i of (12) as little as possible: per vehicle,
 
@@ -41,7 +42,9 @@ away from an obstacle below is not an option, the side-step is judged as if the
 climb had stopped and a dead-ahead escape goes sideways, not up. The floor itself uses
 h = sqrt(2 alpha_up (z - z_floor - margin)) + v_z, the ceiling its mirror
 h = sqrt(2 alpha (z_ceil - margin - z)) - v_z (alpha: the vehicle's braking, which
-the envelope gives downward too).
+the envelope gives downward too). The geofence is the connectivity barrier to a fixed
+point, the cylinder's axis, on horizontal distance: h = sqrt(2 alpha (R - margin - rho))
+- rho'.
 
 The envelope is the one :func:`swarmctl.control.thrust.saturate` clips to,
 inscribed by a polyhedron (F_z in [T_min, T_max cos(tilt_max)], a 12-gon inside
@@ -49,8 +52,9 @@ the tilt cone), so a solution passes the later saturation unchanged. alpha_i is
 ``brake_fraction`` of the largest acceleration the envelope gives in every
 direction, so each barrier alone stays feasible. Where the constraints together
 are infeasible the connectivity rows are dropped first (a lost link is
-recoverable, a collision is not), then the ceiling row (a climb above the ceiling is
-recoverable, the ground and a collision are not); see docs/paper-mapping.md for the argument
+recoverable, a collision is not), then the ceiling and fence rows (a climb above the
+ceiling or a step out of the fence is recoverable, the ground and a collision are not);
+see docs/paper-mapping.md for the argument
 and its limits.
 
 Pure: numba kernels over the edge list like :mod:`swarmctl.control.position`;
@@ -90,6 +94,10 @@ class SafetyParams:
     # and velocity, never moving a vehicle vertically (the altitude law holds z); a horizontal
     # clearance > D_o implies the 3-D one (docs/paper-mapping.md item 27)
     horizontal_obstacles: bool = False
+    # mission.fence: the vertical cylinder every vehicle stays inside (swarm frame, E, N;
+    # radius inf: none), its barrier floor_margin_m inside the radius
+    fence_centre_m: tuple = (0.0, 0.0)
+    fence_radius_m: float = np.inf
 
 
 @dataclass(frozen=True)
@@ -198,6 +206,7 @@ def safety_kernel(n_solve, p, v, u_nom, mass, drag, t_min, t_max, tilt, alpha, a
     r_c, d_s, d_o, gamma, look0, o_range, hear = sp[0], sp[1], sp[2], sp[3], sp[4], sp[5], sp[6]
     floor_gap = sp[7]
     flat = sp[8] > 0.5      # level flight: obstacle rows in the horizontal plane (item 27)
+    fence_x, fence_y, fence_r = sp[9], sp[10], sp[11]
     n, m_obs, e_n = p.shape[0], obs_p.shape[0], pairs_i.shape[0]
     per_pair = comm.shape[0] > 0
     slack = hear - r_c
@@ -214,7 +223,7 @@ def safety_kernel(n_solve, p, v, u_nom, mass, drag, t_min, t_max, tilt, alpha, a
     max_rows = 0
     for a in range(n_solve):
         max_rows = max(max_rows, deg[a])
-    max_rows += m_obs + 2 + _ENV_ROWS
+    max_rows += m_obs + 3 + _ENV_ROWS
     g = np.empty((max_rows, 3))
     c = np.empty(max_rows)
     lam = np.empty(max_rows)
@@ -261,6 +270,13 @@ def safety_kernel(n_solve, p, v, u_nom, mass, drag, t_min, t_max, tilt, alpha, a
                     root = np.sqrt(2.0 * ad * max(cz - floor_gap - pa2, 1e-4))
                     need = max(gamma * (root - v[a, 2]) - ad * v[a, 2] / root, -ad)
                     k = _push_row(g, c, k, 0.0, 0.0, 1.0, mass_a * need + dr[2] * v[a, 2])
+                if np.isfinite(fence_r):
+                    # the fence row: the connectivity barrier of a pair whose other end is
+                    # the fixed centre, in the horizontal plane (item 35)
+                    gx, gy, gz, cv = _pair_row(pa0 - fence_x, pa1 - fence_y, 0.0, v[a, 0],
+                                               v[a, 1], 0.0, fence_r - floor_gap, alpha[a],
+                                               1.0, alpha[a], gamma, mass_a, dr, v[a], True)
+                    k = _push_row(g, c, k, gx, gy, gz, cv)
                 n_ceiling = k
         room = pa2 - floor_z[a] - floor_gap if np.isfinite(floor_z[a]) else np.inf
         room_up = ceiling_z[a] - floor_gap - pa2 if np.isfinite(ceiling_z[a]) else np.inf
@@ -316,7 +332,7 @@ def safety_kernel(n_solve, p, v, u_nom, mass, drag, t_min, t_max, tilt, alpha, a
             infeasible[a] = 1
             worst = _hildreth(u0, g[n_connect:k], c[n_connect:k], k - n_connect, lam, sol)
         if worst > 1e-4 and n_ceiling > n_connect:
-            infeasible[a] = 3       # the ceiling gives way before the floor and the obstacles
+            infeasible[a] = 3       # the ceiling and fence give way before floor and obstacles
             worst = _hildreth(u0, g[n_ceiling:k], c[n_ceiling:k], k - n_ceiling, lam, sol)
         if worst > 1e-4:
             infeasible[a] = 2
@@ -328,7 +344,8 @@ def safety_kernel_params(params: SafetyParams) -> np.ndarray:
     return np.array([params.comm_limit_m, params.separation_m, params.obstacle_clearance_m,
                      params.gamma_ps, params.lookahead_s, params.obstacle_range_m,
                      params.hear_range_m, params.floor_margin_m,
-                     1.0 if params.horizontal_obstacles else 0.0], np.float64)
+                     1.0 if params.horizontal_obstacles else 0.0, float(params.fence_centre_m[0]),
+                     float(params.fence_centre_m[1]), float(params.fence_radius_m)], np.float64)
 
 
 def safety_filter(p_enu_m, v_enu_mps, u_nom_n, pairs_i, pairs_j, attract, obs_p_enu_m,

@@ -1,6 +1,7 @@
 """The airspace a config gives its formation: the altitude band between the floor and
-the ceiling (``formation.altitude_band_m``, docs/paper-mapping.md item 34), checked once
-when the mission is planned, and the admission rule for routes inside it. Pure."""
+the ceiling (``formation.altitude_band_m``, docs/paper-mapping.md item 34) and the geofence
+(``mission.fence``, item 35), checked once when the mission is planned, and the admission
+rules for routes inside them. Pure."""
 from __future__ import annotations
 
 import numpy as np
@@ -81,6 +82,65 @@ def check_route_heights(cfg: ScenarioCfg, ground_z_m: float | None, waypoints_en
                               f"{mi.max_height_m:g} m - {gap:g} m")
 
 
+def fence_distance_m(fence, p_enu_m) -> float:
+    """Horizontal distance of a point from the fence's axis."""
+    return float(np.hypot(float(p_enu_m[0]) - fence.centre_enu_m[0],
+                          float(p_enu_m[1]) - fence.centre_enu_m[1]))
+
+
+def check_fence(cfg: ScenarioCfg, source: str = "<config>") -> None:
+    """Refuse (ConfigError) a ``mission.fence`` the swarm cannot start or fly inside: without
+    the safety layer that keeps it, a start position or home outside its barrier
+    (radius less the barrier's margin), or a ``mission.route`` waypoint where the formation,
+    as wide as at its start, would not fit."""
+    fence = cfg.mission.fence
+    if fence is None:
+        return
+    if cfg.controller.safety.mode == "paper":
+        raise ConfigError(f"{source}: mission.fence is kept by the safety layer, which "
+                          f"controller.safety.mode: paper turns off")
+    limit = fence.radius_m - barrier_gap_m(cfg)
+    what = f"outside mission.fence (radius {fence.radius_m:g} m less the barrier's " \
+           f"{barrier_gap_m(cfg):g} m)"
+    starts = cfg.start_positions()
+    homes = cfg.home_positions(0.0)
+    for k, v in enumerate(cfg.vehicles):
+        for field, p in (("start_enu_m", starts[k]), ("home_enu_m", homes[k])):
+            d = fence_distance_m(fence, p)
+            if d >= limit:
+                raise ConfigError(f"{source}: vehicles.{k}.{field} (vehicle id {v.id}) is "
+                                  f"{d:.1f} m from the fence's centre, {what}")
+    route = cfg.mission.route
+    if route is None:
+        return
+    c0 = starts.mean(axis=0)
+    wide = float(np.max(np.hypot(starts[:, 0] - c0[0], starts[:, 1] - c0[1])))
+    for k, w in enumerate(route.waypoints_enu_m):
+        d = fence_distance_m(fence, w) + wide
+        if d >= limit:
+            raise ConfigError(f"{source}: mission.route waypoint {k}: the formation ({wide:.1f} m "
+                              f"around its centroid) would reach {d:.1f} m from the fence's "
+                              f"centre, {what}")
+
+
+def fence_refusal(fence, gap_m: float, vehicle_id: int, p_enu_m, start_enu_m,
+                  waypoints_enu_m) -> str | None:
+    """Why a route cannot be admitted for the vehicle at ``p_enu_m`` (None: it can, or no
+    fence): the formation moves with r(t), so the vehicle's position moves by each
+    waypoint's offset from the route's start; one outside the fence's barrier is refused."""
+    if fence is None or p_enu_m is None:
+        return None
+    limit = fence.radius_m - gap_m
+    for w in waypoints_enu_m:
+        q = [float(p_enu_m[i]) + float(w[i]) - float(start_enu_m[i]) for i in range(2)]
+        d = fence_distance_m(fence, q)
+        if d >= limit:
+            return (f"vehicle {vehicle_id} would fly {d:.1f} m from the fence's centre, "
+                    f"outside mission.fence (radius {fence.radius_m:g} m, its barrier "
+                    f"{gap_m:g} m inside)")
+    return None
+
+
 def band_refusal(band: AltitudeBand | None, home_z_m: float | None, waypoints_enu_m) -> str | None:
     """Why a route for the formation's centroid cannot be admitted under ``band`` (None:
     it can, or no band or home is known): a waypoint whose height above ``home_z_m`` lies
@@ -99,4 +159,5 @@ def band_refusal(band: AltitudeBand | None, home_z_m: float | None, waypoints_en
     return None
 
 
-__all__ = ["band_of", "band_refusal", "barrier_gap_m", "check_band", "check_route_heights"]
+__all__ = ["band_of", "band_refusal", "barrier_gap_m", "check_band", "check_fence",
+           "check_route_heights", "fence_distance_m", "fence_refusal"]

@@ -18,7 +18,7 @@ from ..control.reference import (Hold, MissionParams, ReferenceError, ReferenceL
                                  check_speed, reference_limits)
 from ..control.safety import envelope_accel_mps2
 from ..control.thrust import G_MPS2
-from .airspace import band_of, check_band, check_route_heights
+from .airspace import band_of, check_band, check_fence, check_route_heights
 
 
 @dataclass(frozen=True)
@@ -58,6 +58,7 @@ def limits_of(cfg: ScenarioCfg) -> ReferenceLimits:
 def plan(cfg: ScenarioCfg, source: str = "<config>") -> MissionPlan | None:
     """The mission terms of ``cfg`` (None: none configured). Raises ConfigError."""
     f, route_cfg = cfg.formation, cfg.mission.route
+    check_fence(cfg, source)
     if (f.shape is None and f.plane == "free" and f.altitude_band_m is None
             and route_cfg is None):
         return None

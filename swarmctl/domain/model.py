@@ -155,13 +155,16 @@ def safety_params(cfg: ScenarioCfg, mass_kg, envelope: ThrustLimits, mode: str |
     brake = (sc.brake_fraction * omni, sc.brake_fraction * up)
     if (sc.mode if mode is None else mode) == "paper":
         return None, brake
+    fence = cfg.mission.fence
     return SafetyParams(
         comm_limit_m=geo.comm_radius_m - geo.eps_m - sc.margin_m,
         separation_m=geo.min_separation_m + geo.eps_m + sc.margin_m,
         obstacle_clearance_m=geo.obstacle_min_separation_m + geo.eps_m + sc.margin_m,
         gamma_ps=sc.gamma_ps, brake_fraction=sc.brake_fraction, lookahead_s=sc.lookahead_s,
         obstacle_range_m=geo.obstacle_detection_m or geo.comm_radius_m,
-        hear_range_m=geo.comm_radius_m, floor_margin_m=max(sc.margin_m, FLOOR_MARGIN_MIN_M)), brake
+        hear_range_m=geo.comm_radius_m, floor_margin_m=max(sc.margin_m, FLOOR_MARGIN_MIN_M),
+        fence_centre_m=(0.0, 0.0) if fence is None else tuple(fence.centre_enu_m),
+        fence_radius_m=np.inf if fence is None else fence.radius_m), brake
 
 
 def safe_u(model: SwarmModel, p_enu_m, v_enu_mps, u_n, pairs_i, pairs_j, attract, obs_p_enu_m,

@@ -247,10 +247,11 @@ def settled_floor_flight(tmp_path_factory):
 @pytest.fixture(scope="module")
 def ceiling_flight(tmp_path_factory):
     """A paper-6dof swarm at rest in formation in its altitude band, 25-35 m above home,
-    under a ceiling 39 m above home (it starts 30-35 m up; tests/operator/
-    test_ceiling_flight.py)."""
-    yield from _settled_flight(tmp_path_factory, ["formation.altitude_band_m=[25,35]",
-                                                  "mission.max_height_m=39"], "ceiltest")
+    under a ceiling 39 m above home (it starts 30-35 m up), inside a fence of 60 m around
+    its take-off centroid (tests/operator/test_ceiling_flight.py)."""
+    yield from _settled_flight(tmp_path_factory, [
+        "formation.altitude_band_m=[25,35]", "mission.max_height_m=39",
+        "mission.fence={centre_enu_m: [-18.33, -36.67], radius_m: 60}"], "ceiltest")
 
 
 @pytest.fixture(scope="module", params=["px4", "ardupilot"])

@@ -7,7 +7,8 @@ its altitude, is escaped upward (the potential of the obstacle pushes up and bac
 `swarmctl sim` the same pass lifts that vehicle to 47 m without the ceiling
 (tests/scenarios/test_altitude_band.py). Here no vehicle comes above the ceiling by the
 bridge's truth and the band brings the formation back into it within 30 s. Gotos through
-the ceiling or out of the band are refused with the reason."""
+the ceiling, out of the band or out of the fence (mission.fence, 60 m around the take-off
+centroid) are refused with the reason."""
 import json
 
 import numpy as np
@@ -28,7 +29,7 @@ def _in_band(s):
     return all(BAND_M[0] <= h <= BAND_M[1] for h in _heights(s).values())
 
 
-def test_gotos_through_the_ceiling_or_out_of_the_band_are_refused_with_the_reason(ceiling_flight):
+def test_gotos_through_the_ceiling_or_out_of_the_band_or_fence_are_refused(ceiling_flight):
     f = ceiling_flight
     s = f.last()
     c = np.mean([s.p[i] for i in IDS], axis=0)
@@ -41,16 +42,23 @@ def test_gotos_through_the_ceiling_or_out_of_the_band_are_refused_with_the_reaso
     assert max(_heights(s).values()) + 4.0 < MAX_HEIGHT_M - 1.0
     r = f.cli("formation", "goto", " " + ",".join(f"{x:.2f}" for x in c + [0.0, 0.0, 4.0]))
     assert r.returncode != 0 and "altitude_band_m" in r.stdout + r.stderr, r.stdout + r.stderr
-    assert not f.request_ids("formation_goto")                   # no agent received either
+    # 45 m east at the same height: the easternmost vehicle (~21 m east of the centroid)
+    # would fly ~66 m from the fence's centre, outside its 60 m
+    r = f.cli("formation", "goto", " " + ",".join(f"{x:.2f}" for x in c + [45.0, 0.0, 0.0]))
+    assert r.returncode != 0 and "mission.fence" in r.stdout + r.stderr, r.stdout + r.stderr
+    assert not f.request_ids("formation_goto")                   # no agent received any
 
 
-def test_status_reports_the_ceiling_in_force_its_source_and_the_band(ceiling_flight):
+def test_status_reports_the_ceiling_in_force_its_source_the_band_and_the_fence(ceiling_flight):
     rows = [json.loads(x) for x in ceiling_flight.cli("status", "--json").stdout.splitlines()]
     assert sorted(r["vehicle"] for r in rows) == list(IDS)
     for r in rows:
         assert r["max_height_m"] == MAX_HEIGHT_M and r["ceiling_source"] == "mission.max_height_m"
         assert r["altitude_band_m"] == list(BAND_M)
         assert r["ceiling_margin_m"] == pytest.approx(MAX_HEIGHT_M - r["height_above_home_m"])
+        assert r["fence_m"] == [-18.33, -36.67, 60.0, 1.0]
+        east, north = r["position_enu_m"][0] + 18.33, r["position_enu_m"][1] + 36.67
+        assert r["fence_margin_m"] == pytest.approx(60.0 - np.hypot(east, north))
 
 
 @pytest.mark.ends_flight
@@ -71,7 +79,9 @@ def test_an_obstacle_escaped_upward_stays_under_the_ceiling_and_the_band_is_back
     r = f.cli("obstacle", "add", "under", "--position=" + ",".join(f"{x:.2f}" for x in start),
               "--velocity=" + ",".join(f"{x:.2f}" for x in (vel[0], vel[1], 0.0)))
     assert r.returncode == 0 and r.stdout.count("accepted") == 3, r.stdout + r.stderr
-    f.wait(lambda x: "under" in x.obstacles and x.t_s - t0 > 15.0, 300.0, "the obstacle's pass")
+    # the path starts when the agents receive it, vehicle seconds after t0 (the CLI's start)
+    t_seen = f.wait(lambda x: "under" in x.obstacles, 120.0, "the obstacle at the agents").t_s
+    f.wait(lambda x: x.t_s - t_seen > 12.0, 300.0, "the obstacle's pass (40 m at 12 m/s)")
     seen = [x for x in f.since(t0) if "under" in x.obstacles]
     gap = [min(np.linalg.norm(x.p[i] - x.obstacles["under"][0]) for i in IDS) for x in seen]
     t_close = seen[int(np.argmin(gap))].t_s

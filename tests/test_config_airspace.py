@@ -1,6 +1,8 @@
-"""formation.altitude_band_m checked at the edge (swarmctl/domain/airspace.py): a band the
-formation cannot rest in is refused in one line naming the fields, and a route that puts
-the centroid outside it is refused by the agents' admission."""
+"""The airspace checked at the edge (swarmctl/domain/airspace.py): an altitude band
+(formation.altitude_band_m) the formation cannot rest in, a config route through the floor
+or the ceiling, a geofence (mission.fence) the swarm cannot start or fly in are refused in
+one line naming the fields; a route that leaves the band or the fence is refused by the
+agents' (and the CLI's) admission."""
 import subprocess
 import sys
 from pathlib import Path
@@ -9,7 +11,8 @@ import pytest
 
 from swarmctl import config
 from swarmctl.config import ConfigError
-from swarmctl.domain.airspace import band_of, band_refusal
+from swarmctl.agent.handover import invariant_breaches
+from swarmctl.domain.airspace import band_of, band_refusal, fence_refusal
 from swarmctl.domain.mission import plan
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -73,3 +76,32 @@ def test_a_config_route_through_the_floor_or_the_ceiling_is_refused(z, names):
         _plan("mission.max_height_m=40", f"mission.route={{waypoints_enu_m: [[0, 0, {z}]], "
               "speed_mps: 3}")
     assert all(n in str(exc.value) for n in names), exc.value
+
+
+FENCE = "mission.fence={centre_enu_m: [-18.33, -36.67], radius_m: %s}"   # the start centroid
+
+
+@pytest.mark.parametrize("overrides, names", [
+    # vehicle 3 starts 19.0 m from the centroid: outside 20 m less the 1 m barrier margin
+    ([FENCE % 19.5], ("vehicles.0.start_enu_m (vehicle id 1)", "mission.fence (radius 19.5 m")),
+    ([FENCE % 60, "controller.safety.mode=paper"], ("mission.fence", "safety layer")),
+    # the formation is 22.7 m wide around its centroid: a waypoint 30 m east reaches 52.7 m
+    ([FENCE % 50, "mission.route={waypoints_enu_m: [[11.67, -36.67, 1.67]], speed_mps: 3}"],
+     ("mission.route waypoint 0", "52.7 m from the fence's centre")),
+])
+def test_a_fence_the_swarm_cannot_start_or_fly_in_is_refused(overrides, names):
+    with pytest.raises(ConfigError) as exc:
+        _plan(*overrides)
+    assert "\n" not in str(exc.value) and all(n in str(exc.value) for n in names), exc.value
+    _plan(FENCE % 60)                                   # a fence that fits is accepted
+
+
+def test_a_route_taking_a_vehicle_out_of_the_fence_is_refused_and_leaving_it_is_a_breach():
+    fence = config.load(PAPER, overrides=[FENCE % 60]).mission.fence
+    start = (-18.33, -36.67, 1.67)
+    p3 = (0.0, -40.0, 0.0)                          # 18.6 m east of the centroid
+    assert fence_refusal(fence, 1.0, 3, p3, start, [(-18.33 + 30.0, -36.67, 1.67)]) is None
+    why = fence_refusal(fence, 1.0, 3, p3, start, [(-18.33 + 41.0, -36.67, 1.67)])
+    assert why.startswith("vehicle 3 would fly 59.") and "mission.fence (radius 60 m" in why
+    out = invariant_breaches(3, (41.7, -36.67, 0.0), [], [], 5.0, 5.0, 10.0, 2.0, fence=fence)
+    assert [b.text for b in out] == ["fence: 60.03 m from its centre >= radius 60.00 m (by 0.03 m)"]
