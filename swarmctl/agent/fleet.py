@@ -65,6 +65,7 @@ class StepRequest:
     lost_p_enu_m: tuple = ()
     t_s: float | None = None
     ceiling_z_m: float = float("nan")
+    home_z_m: float = float("nan")
 
 
 @dataclass
@@ -214,10 +215,14 @@ def _group_step(blocks: list[_Block]) -> list[AgentSetpoint]:
         centroid = None
         if params.anchor_gain_n_per_m > 0 and slots is None:
             centroid = _block_centroids(p, nb, ks, len(c0.cfg.vehicles))
+        # each block's rows measure the altitude band from its ego's home
+        home = np.concatenate([[b.req.home_z_m for b in blocks],
+                               np.repeat([b.req.home_z_m for b in blocks], ks)])
         res, hs_next = moving_frame_step(p, v, h, hs, obs_p, obs_v, pairs_i, pairs_j, desired,
                                          attract, drag, mass, dt_s, c0.gains, c0.geometry, ref,
                                          slots, params, s_override=s_given,
-                                         comm_radius_m=comm, centroid_enu_m=centroid)
+                                         comm_radius_m=comm, centroid_enu_m=centroid,
+                                         home_z_m=home)
         for b, c in enumerate(cs):
             c._h_slot = hs_next[b].copy()
     u_all = res.u_n
