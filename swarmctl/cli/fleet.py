@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import asyncio
 import logging
-import math
 import signal
 import sys
 
@@ -16,11 +15,13 @@ def register(sub, add_scenario_args) -> None:
     run = sub.add_parser("run", help="fly a scenario: embedded SITL bridge + local Zenoh + agents")
     add_scenario_args(run)
     pace = run.add_mutually_exclusive_group()
-    pace.add_argument("--speedup", type=float, help="real time x SPEEDUP")
+    pace.add_argument("--speedup", type=inputs.Number(0.0, inputs.MAX_SPEEDUP, lo_open=True),
+                      help=f"real time x SPEEDUP, > 0 and <= {inputs.MAX_SPEEDUP:g}")
     pace.add_argument("--lockstep", action="store_true", help="deterministic lockstep (default)")
     run.add_argument("--ports", choices=["auto", "default"], default="auto",
                      help="auto: free ports; default: 14540+i (UDP) / 5760+10i (TCP)")
-    run.add_argument("--max-wall", type=float, default=1800.0, help="hard wall-time bound, s")
+    run.add_argument("--max-wall", type=inputs.seconds(inputs.MAX_WALL_S), default=1800.0,
+                     help=f"hard wall-time bound, s (<= {inputs.MAX_WALL_S:g}; default 1800)")
     run.add_argument("--keys", metavar="DIR", help="the swarm's key directory (`swarmctl keys init`): "
                      "mutual TLS between the sessions, signed commands (docs/security.md)")
     run.add_argument("--http", metavar="HOST:PORT",
@@ -29,10 +30,12 @@ def register(sub, add_scenario_args) -> None:
 
     agent = sub.add_parser("agent", help="run the agent of one vehicle (one per companion computer)")
     agent.add_argument("--config", required=True)
-    agent.add_argument("--vehicle", type=int, required=True, help="vehicle id (MAVLink sysid)")
+    agent.add_argument("--vehicle", type=inputs.VEHICLE_ID, required=True,
+                       help="vehicle id (the config's vehicles[].id)")
     agent.add_argument("--mavlink", help="pymavlink connection string, e.g. udpin:0.0.0.0:14540, "
                                          "tcp:127.0.0.1:5760, /dev/ttyUSB0 (default: the config's)")
-    agent.add_argument("--baud", type=int, default=57600)
+    agent.add_argument("--baud", type=inputs.Number(50, inputs.MAX_BAUD, integer=True),
+                       default=57600, help="serial links: bits per second (default 57600)")
     agent.add_argument("--zenoh", action="append", default=[], metavar="ENDPOINT",
                        help="Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable)")
     agent.add_argument("--listen", help="Zenoh endpoint to listen on (default: none)")
@@ -43,9 +46,11 @@ def register(sub, add_scenario_args) -> None:
     agent.add_argument("--auto-arm", action="store_true",
                        help="arm and take off after preflight (mission.auto_arm); default: wait "
                             "on the ground for the operator's `swarmctl takeoff`")
-    agent.add_argument("--duration", type=float, help="stop after this many seconds of formation")
+    agent.add_argument("--duration", type=inputs.seconds(inputs.MAX_OPERATION_S),
+                       help="stop after this many seconds of formation")
     agent.add_argument("--tlog", help="write a MAVLink .tlog here")
-    agent.add_argument("--link-timeout", type=float, default=3.0, metavar="S",
+    agent.add_argument("--link-timeout", type=inputs.seconds(inputs.MAX_LINK_TIMEOUT_S),
+                       default=3.0, metavar="S",
                        help="wall seconds without the autopilot's HEARTBEAT before its link "
                             "counts as lost (default 3; a slowed lockstep simulator needs more)")
     agent.add_argument("--provision-signing", action="store_true",
@@ -65,16 +70,9 @@ def cmd_run(args) -> int:
     from .. import config
     from ..agent.run import RunFailed, RunOptions, run_swarm
     from ..aio import signal_stop_request
-    from .errors import UsageError
 
-    if args.speedup is not None and not args.speedup > 0:
-        raise UsageError("--speedup must be > 0")
-    if not args.max_wall > 0:
-        raise UsageError("--max-wall must be > 0")
     cfg = config.load(args.config, case=args.case, overrides=args.set)
     duration = args.duration if args.duration is not None else cfg.sim.duration_s
-    if not duration > 0:
-        raise UsageError("--duration must be > 0")
     http = None
     if args.http is not None:
         http = inputs.http_address(args.http)
@@ -165,9 +163,6 @@ def cmd_agent(args) -> int:
     from .. import config
     from ..agent.agent import Agent, AgentOptions
     from ..bus.session import SessionSpec, open_session
-    from . import inputs
-    from .errors import UsageError
-
     cfg = config.load(args.config, case=args.case, overrides=args.set)
     if args.vehicle not in cfg.vehicle_ids:
         raise UsageError(f"vehicle {args.vehicle} is not in {args.config} (ids {cfg.vehicle_ids})")
@@ -180,8 +175,6 @@ def cmd_agent(args) -> int:
     if args.provision_signing and not vcfg.signing_key_file:
         raise UsageError(f"--provision-signing: vehicle {args.vehicle} has no signing_key_file "
                          f"in {args.config}")
-    if not (math.isfinite(args.link_timeout) and 0 < args.link_timeout <= 600):
-        raise UsageError(f"--link-timeout: {args.link_timeout:g} must be > 0 and <= 600 s")
     for ep in args.zenoh:
         inputs.zenoh_endpoint(ep)
     if args.listen:

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import asyncio
 import logging
-import math
 import re
 import sys
 
+from . import inputs
 from ..aio import signal_of, signal_stop_request
 from .errors import UsageError
 
@@ -37,10 +37,11 @@ def register(sub) -> None:
                    help="let the agents set autopilot params they need (e.g. GUID_OPTIONS)")
     p.add_argument("--auto-arm", action="store_true",
                    help="arm and take off after preflight (default: wait for `swarmctl takeoff`)")
-    p.add_argument("--duration", type=float,
+    p.add_argument("--duration", type=inputs.seconds(inputs.MAX_OPERATION_S),
                    help="stop once every vehicle has flown this many seconds of formation")
     p.add_argument("--tlog-dir", metavar="DIR", help="write vehicleID.tlog files here")
-    p.add_argument("--link-timeout", type=float, default=3.0, metavar="S",
+    p.add_argument("--link-timeout", type=inputs.seconds(inputs.MAX_LINK_TIMEOUT_S), default=3.0,
+                   metavar="S",
                    help="wall seconds without an autopilot's HEARTBEAT before its link counts "
                         "as lost (default 3; a slowed lockstep simulator needs more)")
     p.add_argument("--case")
@@ -82,7 +83,6 @@ def cmd_fleet(args) -> int:
     from ..bus.feed import StateFeed
     from ..bus.session import SessionSpec, open_session
     from ..security.setup import resolve, warn_unsecured
-    from . import inputs
     from .fleet import unreachable_endpoints
 
     cfg = config.load(args.config, case=args.case, overrides=args.set)
@@ -110,10 +110,6 @@ def cmd_fleet(args) -> int:
         inputs.zenoh_endpoint(ep)
     if args.listen:
         inputs.zenoh_endpoint(args.listen, "--listen")
-    if not (math.isfinite(args.link_timeout) and 0 < args.link_timeout <= 600):
-        raise UsageError(f"--link-timeout: {args.link_timeout:g} must be > 0 and <= 600 s")
-    if args.duration is not None and not args.duration > 0:
-        raise UsageError("--duration must be > 0")
     secured = {vid: resolve(args.keys, f"vehicle-{vid}", ("vehicle",),
                             bus_security=cfg.bus.security, config_path=args.config,
                             swarm=cfg.swarm.name) for vid in ids}

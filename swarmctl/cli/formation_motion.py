@@ -13,7 +13,9 @@ from __future__ import annotations
 
 from . import inputs
 from .errors import UsageError
-from .inputs import number as _float, vec3 as _vec3
+from .inputs import vec3 as _vec3
+
+SPEED = inputs.Number(0.0, inputs.MAX_SPEED_MPS, lo_open=True, unit="m/s")
 
 
 # the phases in which a vehicle does not fly r(t), and the way back to formation
@@ -73,11 +75,11 @@ def reference_send(args, command: str, payload: dict) -> int:
     before sending when it would take a vehicle out of its floor or ceiling
     (:func:`height_check`)."""
     if getattr(args, "speed", None) is not None:
-        payload["speed_mps"] = inputs.positive(args.speed, "--speed")
+        payload["speed_mps"] = args.speed
     if args.at is not None:
-        payload["start_s"] = _float(args.at, "--at")
+        payload["start_s"] = args.at
     else:
-        payload["delay_s"] = inputs.non_negative(args.start_in, "--start-in")
+        payload["delay_s"] = args.start_in
 
     def precheck(known, board):
         why = motion_blockers({vid: st for vid, (st, _) in board.statuses.items()})
@@ -114,7 +116,7 @@ def cmd_formation_route(args) -> int:
 
 def cmd_formation_velocity(args) -> int:
     payload = {"velocity_mps": _vec3(args.velocity, "velocity"),
-               "duration_s": inputs.positive(args.duration, "--duration")}
+               "duration_s": args.duration}
     return reference_send(args, "formation_velocity", payload)
 
 
@@ -124,20 +126,21 @@ def register(fsub, common) -> None:
     def _ref_parser(name, help_text):
         p = fsub.add_parser(name, help=help_text)
         common(p)
-        p.add_argument("--start-in", default="1", help="start this long after receipt (default 1 s)")
-        p.add_argument("--at", help="start at this absolute vehicle time (shared time base only)")
+        inputs.add_start_options(p)
         return p
     g = _ref_parser("goto", "move the formation's centroid to a point (virtual leader)")
     g.add_argument("point", metavar="E,N,U", help="the centroid's goal, swarm ENU metres")
-    g.add_argument("--speed", help="cruise speed, m/s (default 5, at most the safety limit)")
+    g.add_argument("--speed", type=SPEED, help="cruise speed, m/s (default 5, at most the safety "
+                                               "limit)")
     g.set_defaults(func=cmd_formation_goto)
     r = _ref_parser("route", "fly the formation's centroid along waypoints")
     r.add_argument("waypoints", nargs="?", metavar="'E,N,U;E,N,U'", help="the waypoints")
     r.add_argument("--file", help="a file with one E,N,U per line instead")
-    r.add_argument("--speed", help="cruise speed, m/s (default 5)")
+    r.add_argument("--speed", type=SPEED, help="cruise speed, m/s (default 5)")
     r.add_argument("--loop", action="store_true", help="loop the waypoints")
     r.set_defaults(func=cmd_formation_route)
     vel = _ref_parser("velocity", "move the formation at a velocity for a time")
     vel.add_argument("velocity", metavar="VE,VN,VU", help="velocity, m/s")
-    vel.add_argument("--duration", required=True, help="seconds at that velocity")
+    vel.add_argument("--duration", type=inputs.seconds(inputs.MAX_OPERATION_S), required=True,
+                     help="seconds at that velocity")
     vel.set_defaults(func=cmd_formation_velocity)

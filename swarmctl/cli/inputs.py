@@ -6,8 +6,10 @@ from __future__ import annotations
 import argparse
 import math
 import re
+from dataclasses import dataclass
 from pathlib import Path
 
+from ..config.models import MAX_VEHICLE_ID
 from .errors import UsageError
 
 # Zenoh locators: PROTOCOL/ADDRESS[?metadata][#config]; the IP transports need HOST:PORT
@@ -76,47 +78,104 @@ def zenoh_error_text(exc: BaseException) -> str:
     return text.rstrip(". ")
 
 
-def number(text, what: str) -> float:
-    """A finite float from the command line."""
-    try:
-        x = float(text)
-    except (TypeError, ValueError):
-        raise UsageError(f"{what}: {text!r} is not a number") from None
-    if not math.isfinite(x):
-        raise UsageError(f"{what}: {text!r} is not a finite number")
-    return x
+# Bounds of the numeric options (one place; each option's help names its range)
+MAX_SPEEDUP = 1000.0          # `run --speedup`: the SITL bridge refuses more (sitl-bridge --speedup)
+MAX_WALL_S = 1e6              # wall-time bounds of a run (11.6 days)
+MAX_OPERATION_S = 1e7         # how long an agent, a monitor or a watch runs (115 days)
+MAX_VEHICLE_TIME_S = 1e7      # an absolute vehicle time (--at): seconds since boot
+MAX_WAIT_S = 3600.0           # timeouts, start delays, holds, refresh periods
+MAX_BLEND_S = 3600.0          # formation set --duration: the agents' rule (bus.commands), unimported
+MAX_DISTANCE_M = 1e4          # d_ij, spacings, radii: beyond any radio range of a swarm
+MAX_COORDINATE_M = 1e6        # |x|, |y|, |z| of a point or a velocity in the swarm frame
+MAX_SPEED_MPS = 150.0         # formation speeds: the fastest airframe.max_speed_mps allowed
+MAX_OBSTACLE_SPEED_MPS = 1000.0   # an operator obstacle may be an aircraft
+MAX_LINK_TIMEOUT_S = 600.0
+MAX_BAUD = 10_000_000
+ALERT_FRACTION_MAX = 10.0     # watch / monitor --alert-fraction: of a margin's bound
 
 
-def positive(text, what: str) -> float:
-    x = number(text, what)
-    if not x > 0:
-        raise UsageError(f"{what}: {text!r} must be > 0")
-    return x
+@dataclass(frozen=True)
+class Number:
+    """argparse ``type=`` of every numeric option: a finite number in [lo, hi] (``lo_open``:
+    > lo), an integer with ``integer``. A refusal is argparse's one line naming the option,
+    ``argument --speedup: '1e9' is out of range: must be > 0 and <= 1000``, exit 2.
+    ``check(text, what)`` applies the same rule to a number inside a compound value
+    (``--pair 1-2=30``) as a ``UsageError``."""
+
+    lo: float
+    hi: float
+    lo_open: bool = False
+    integer: bool = False
+    unit: str = ""
+
+    @property
+    def __name__(self) -> str:        # argparse names the type in some of its messages
+        return "integer" if self.integer else "number"
+
+    def range_text(self) -> str:
+        def num(x: float) -> str:
+            return str(int(x)) if x == int(x) else f"{x:g}"
+        u = f" {self.unit}" if self.unit else ""
+        return f"{'>' if self.lo_open else '>='} {num(self.lo)} and <= {num(self.hi)}{u}"
+
+    def _parse(self, text) -> float | int:
+        s = str(text).strip()
+        try:
+            x = float(s)
+        except ValueError:
+            raise ValueError(f"{str(text)!r} is not {'an integer' if self.integer else 'a number'}"
+                             ) from None
+        if not math.isfinite(x):
+            raise ValueError(f"{str(text)!r} is not a finite number")
+        if self.integer and x != int(x):
+            raise ValueError(f"{str(text)!r} is not an integer")
+        if (x <= self.lo if self.lo_open else x < self.lo) or x > self.hi:
+            raise ValueError(f"{str(text)!r} is out of range: must be {self.range_text()}")
+        return int(x) if self.integer else x
+
+    def __call__(self, text) -> float | int:
+        try:
+            return self._parse(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    def check(self, text, what: str) -> float | int:
+        try:
+            return self._parse(text)
+        except ValueError as exc:
+            raise UsageError(f"{what}: {exc}") from None
 
 
-def non_negative(text, what: str) -> float:
-    x = number(text, what)
-    if x < 0:
-        raise UsageError(f"{what}: {text!r} must be >= 0")
-    return x
+ALERT_FRACTION = Number(0.0, ALERT_FRACTION_MAX)
+VEHICLE_ID = Number(1, MAX_VEHICLE_ID, integer=True)
+DISTANCE = Number(0.0, MAX_DISTANCE_M, lo_open=True, unit="m")
 
 
-def seconds_arg(text: str) -> float:
-    """argparse ``type=`` for timeouts: a finite number of seconds > 0."""
-    try:
-        x = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
-    if not (math.isfinite(x) and x > 0):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a number of seconds > 0")
-    return x
+def seconds(hi: float, *, zero: bool = False) -> Number:
+    """A duration option: > 0 (``zero``: >= 0) and <= ``hi`` seconds."""
+    return Number(0.0, hi, lo_open=not zero, unit="s")
+
+
+def add_start_options(p) -> None:
+    """``--start-in`` / ``--at`` of the commands that start something on the vehicles."""
+    p.add_argument("--start-in", type=seconds(MAX_WAIT_S, zero=True), default="1",
+                   help="start this long after receipt (default 1 s)")
+    p.add_argument("--at", type=Number(0.0, MAX_VEHICLE_TIME_S, unit="s"),
+                   help="start at this absolute vehicle time (shared time base only)")
+
+
+seconds_arg = seconds(MAX_WAIT_S)     # argparse ``type=`` of the operator commands' --timeout
+
+
+COORDINATE = Number(-MAX_COORDINATE_M, MAX_COORDINATE_M)
 
 
 def vec3(text: str, what: str) -> list[float]:
+    """X,Y,Z: three finite numbers, each within +-MAX_COORDINATE_M."""
     parts = str(text).replace(" ", "").split(",")
     if len(parts) != 3:
         raise UsageError(f"{what}: expected X,Y,Z, got {text!r}")
-    return [number(p, what) for p in parts]
+    return [float(COORDINATE.check(p, what)) for p in parts]
 
 
 def vehicle_ids(items) -> list[int] | None:
@@ -128,7 +187,7 @@ def vehicle_ids(items) -> list[int] | None:
         for part in str(t).split(","):
             if not part.strip().isdigit():
                 raise UsageError(f"--vehicle {part!r}: expected a vehicle id (integer)")
-            out.append(int(part))
+            out.append(VEHICLE_ID.check(part, "--vehicle"))
     return out
 
 

@@ -9,21 +9,23 @@ import argparse
 import sys
 
 from .. import __version__
-from ..config import ConfigError
-from .errors import UsageError
+from ..config import SIM_DURATION_MAX_S, ConfigError
+from .errors import OneLineParser, UsageError
+from .inputs import seconds
 
 
 def _add_scenario_args(p: argparse.ArgumentParser):
     p.add_argument("config", help="scenario YAML (see configs/)")
     p.add_argument("--case", help="a case defined in the config's `cases`")
-    p.add_argument("--duration", type=float, help="simulated seconds (default: the config's)")
+    p.add_argument("--duration", type=seconds(SIM_DURATION_MAX_S),
+                   help=f"simulated seconds, <= {SIM_DURATION_MAX_S:g} (default: the config's)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config field, e.g. --set controller.k_a=0.5 (repeatable)")
     p.add_argument("--out", required=True, help="output directory")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="swarmctl", description=__doc__.splitlines()[0])
+    parser = OneLineParser(prog="swarmctl", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     from . import keys; keys.register(sub)  # noqa: E702  (swarmctl keys init/add/revoke/rotate)
@@ -47,8 +49,6 @@ def cmd_sim(args) -> int:
     from .. import config, sim
     from ..report import write_all
 
-    if args.duration is not None and not args.duration > 0:
-        raise UsageError("--duration must be > 0")
     cfg = config.load(args.config, case=args.case, overrides=args.set)
     rec = sim.run(cfg, model_name=args.model, duration_s=args.duration,
                   progress=not args.no_progress and sys.stderr.isatty())
@@ -71,7 +71,10 @@ def cmd_sim(args) -> int:
 
 def main(argv=None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:     # --help, --version (0); a refused argument, one line (2)
+        return 0 if exc.code is None else int(exc.code)
     try:
         return int(args.func(args) or 0)
     except (ConfigError, UsageError) as exc:

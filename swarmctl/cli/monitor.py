@@ -31,14 +31,17 @@ def register(sub) -> None:
                         "watches on other hosts)")
     p.add_argument("--out", help="output directory: events.jsonl, health.jsonl, summary.json, "
                                  "report.md, figures/ (default: none written)")
-    p.add_argument("--duration", help="stop after this many seconds (default: until SIGINT)")
-    p.add_argument("--rate", default="2", help="health lines per second (default 2)")
-    p.add_argument("--record-hz", default="10",
-                   help="recorded samples per second for the report (default 10)")
-    p.add_argument("--stale", default="3",
+    p.add_argument("--duration", type=inputs.seconds(inputs.MAX_OPERATION_S),
+                   help="stop after this many seconds (default: until SIGINT)")
+    p.add_argument("--rate", type=inputs.Number(0.0, 50.0, lo_open=True), default="2",
+                   help="health lines per second, <= 50 (default 2)")
+    p.add_argument("--record-hz", type=inputs.Number(0.0, 100.0, lo_open=True), default="10",
+                   help="recorded samples per second for the report, <= 100 (default 10)")
+    p.add_argument("--stale", type=inputs.seconds(inputs.MAX_WAIT_S), default="3",
                    help="a vehicle without a state this many seconds is silent (default 3)")
-    p.add_argument("--alert-fraction", default="0.1",
-                   help="alert when a margin is below this fraction of its bound (default 0.1)")
+    p.add_argument("--alert-fraction", type=inputs.ALERT_FRACTION, default="0.1",
+                   help="alert when a margin is below this fraction of its bound, 0..10 "
+                        "(default 0.1)")
     p.add_argument("--http", metavar="HOST:PORT", help="serve the live page here, e.g. "
                                                        "127.0.0.1:8080 (loopback: this host only)")
     p.add_argument("--keys", metavar="DIR", help="key directory of a secured swarm (an observer's "
@@ -58,14 +61,6 @@ def _options(args, cfg):
     if not args.zenoh and not args.listen and not cfg.bus.router:
         raise UsageError("monitor: give --zenoh ENDPOINT (an agent's or the router's) or --listen "
                          "(the swarm's config has no bus.router)")
-    duration = None if args.duration is None else inputs.positive(args.duration, "--duration")
-    rate = inputs.positive(args.rate, "--rate")
-    record = inputs.positive(args.record_hz, "--record-hz")
-    if rate > 50 or record > 100:
-        raise UsageError("--rate must be <= 50 and --record-hz <= 100 (per second)")
-    fraction = inputs.non_negative(args.alert_fraction, "--alert-fraction")
-    if fraction > 10:
-        raise UsageError(f"--alert-fraction: {args.alert_fraction!r} must be in [0, 10]")
     http = None
     if args.http is not None:
         http = inputs.http_address(args.http)
@@ -77,9 +72,9 @@ def _options(args, cfg):
                           connect=tuple(args.zenoh),
                           listen=tuple(args.listen) or (() if cfg.bus.router
                                                         else ("tcp/127.0.0.1:0",)),
-                          out_dir=args.out, duration_s=duration, rate_hz=rate,
-                          record_hz=record, stale_s=inputs.positive(args.stale, "--stale"),
-                          alert_fraction=fraction, http=http, router=cfg.bus.router)
+                          out_dir=args.out, duration_s=args.duration, rate_hz=args.rate,
+                          record_hz=args.record_hz, stale_s=args.stale,
+                          alert_fraction=args.alert_fraction, http=http, router=cfg.bus.router)
 
 
 def cmd_monitor(args) -> int:

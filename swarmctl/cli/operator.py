@@ -19,14 +19,13 @@ from __future__ import annotations
 import asyncio
 import json
 import math
-import sys
 import time
 
 from . import inputs
 from .discovery import _config, live_runs, resolve, runtime_dir, write_endpoint_files  # noqa: F401
 from .errors import UsageError
 from .send import Connection, run_one_line, security_of, send_command
-from .inputs import number as _float, vec3 as _vec3, vehicle_ids as _vehicle_ids
+from .inputs import vec3 as _vec3, vehicle_ids as _vehicle_ids
 
 LIFECYCLE = ("arm", "takeoff", "hold", "land", "resume")
 
@@ -38,21 +37,19 @@ def cmd_formation_set(args) -> int:
         raise UsageError("formation set: give exactly one of --distance, --pair, --shape, --preset")
     if (args.spacing is not None or args.heading is not None) and not args.preset:
         raise UsageError("formation set: --spacing and --heading go with --preset")
-    duration = inputs.positive(args.duration, "--duration")   # 0 would be a step in d_ij
-    payload: dict = {"duration_s": duration}
+    payload: dict = {"duration_s": args.duration}     # > 0: 0 would be a step in d_ij
     if args.at is not None:
-        payload["start_s"] = _float(args.at, "--at")
+        payload["start_s"] = args.at
     else:
-        payload["delay_s"] = inputs.non_negative(args.start_in, "--start-in")
+        payload["delay_s"] = args.start_in
     ids: set[int] = set()
     if args.preset:
         if args.spacing is None:
             raise UsageError("formation set --preset: give --spacing METRES")
-        payload["preset"] = {"type": args.preset,
-                             "spacing_m": inputs.positive(args.spacing, "--spacing"),
-                             "heading_deg": _float(args.heading or "0", "--heading")}
+        payload["preset"] = {"type": args.preset, "spacing_m": args.spacing,
+                             "heading_deg": args.heading if args.heading is not None else 0.0}
     elif args.distance:
-        payload["distance_m"] = inputs.positive(args.distance, "--distance")
+        payload["distance_m"] = args.distance
     elif args.pair:
         payload["pairs"] = _pairs(args.pair, ids)
     else:
@@ -85,7 +82,7 @@ def _pairs(items, ids: set) -> dict:
         key = f"{min(i, j)}-{max(i, j)}"
         if key in pairs:
             raise UsageError(f"--pair {item!r}: pair {key} given twice")
-        pairs[key] = inputs.positive(value, f"--pair {name.strip()}")
+        pairs[key] = inputs.DISTANCE.check(value, f"--pair {name.strip()}")
         ids.update((i, j))
     return pairs
 
@@ -120,7 +117,7 @@ def _obstacle_payload(args, action: str) -> dict:
     if args.waypoints is None and (args.speed is not None or args.loop):
         raise UsageError(f"obstacle {action}: --speed and --loop go with --waypoints")
     if args.radius is not None:
-        payload["radius_m"] = inputs.non_negative(args.radius, "--radius")
+        payload["radius_m"] = args.radius
     if args.position is not None:
         payload["position_m"] = _vec3(args.position, "--position")
     if args.velocity is not None:
@@ -131,8 +128,7 @@ def _obstacle_payload(args, action: str) -> dict:
             raise UsageError(f"--waypoints {args.waypoints!r}: give at least 2 points "
                              f"'X,Y,Z;X,Y,Z' (one point is a --position)")
         payload["waypoints_m"] = points
-        payload["speed_mps"] = inputs.positive(args.speed if args.speed is not None else "1",
-                                               "--speed")
+        payload["speed_mps"] = args.speed if args.speed is not None else 1.0
         payload["loop"] = bool(args.loop)
     if action == "add" and "position_m" not in payload and "waypoints_m" not in payload:
         raise UsageError("obstacle add: give --position X,Y,Z or --waypoints 'X,Y,Z;X,Y,Z'")
@@ -213,7 +209,7 @@ def stop_level_z(positions: list, delta_m: float | None, force: bool = False) ->
 
 
 def cmd_stop(args) -> int:
-    payload = {"hold_s": inputs.non_negative(args.hold, "--hold")}
+    payload = {"hold_s": args.hold}
 
     def precheck(known, board):
         cfg = _config(args)
@@ -248,11 +244,7 @@ def cmd_status(args) -> int:
 def cmd_watch(args) -> int:
     from . import operator_view as view
     swarm, eps = resolve(args)
-    fraction = _float(args.alert_fraction, "--alert-fraction")
-    if not 0.0 <= fraction <= 10.0:
-        raise UsageError(f"--alert-fraction: {args.alert_fraction!r} must be in [0, 10]")
-    duration = None if args.duration is None else inputs.positive(args.duration, "--duration")
-    interval = inputs.positive(args.interval, "--interval")
+    fraction, duration, interval = args.alert_fraction, args.duration, args.interval
 
     async def go():
         async with Connection(swarm, eps, args.timeout, security_of(args, swarm, READERS)) as c:
@@ -269,29 +261,10 @@ def cmd_watch(args) -> int:
 
 
 # ------------------------------------------------------------------ argparse
-def _one_line_errors(parser) -> None:
-    """argparse prints usage + error; an operator gets one line (exit 2)."""
-    def error(message):
-        if message.endswith("expected one argument"):
-            message += " (a value starting with '-' needs '=': --position=-35,0,2)"
-        print(f"swarmctl: error: {parser.prog.split(' ', 1)[-1]}: {message}", file=sys.stderr)
-        sys.exit(2)
-    parser.error = error
-    parse_known = parser.parse_known_args
-
-    def parse_known_args(args=None, namespace=None):   # extras would reach the top parser
-        ns, extras = parse_known(args, namespace)
-        if extras:
-            error(f"unrecognized arguments: {' '.join(extras)}")
-        return ns, extras
-    parser.parse_known_args = parse_known_args
-
-
 READERS = ("operator", "observer")   # status and watch only read
 
 
 def _common(p) -> None:
-    _one_line_errors(p)
     p.add_argument("--swarm", help="swarm name (default: from --config or the run's zenoh.json)")
     p.add_argument("--config", help="scenario YAML (for the swarm name)")
     p.add_argument("--zenoh", action="append", default=[], metavar="ENDPOINT",
@@ -307,28 +280,27 @@ def _common(p) -> None:
 
 def register(sub) -> None:
     form = sub.add_parser("formation", help="change the formation of a flying swarm")
-    _one_line_errors(form)
     fsub = form.add_subparsers(dest="action", required=True)
     fs = fsub.add_parser("set", help="new desired distances d_ij, blended over --duration")
     _common(fs)
-    fs.add_argument("--distance", help="one d_ij for every pair, metres")
+    fs.add_argument("--distance", type=inputs.DISTANCE, help="one d_ij for every pair, metres")
     fs.add_argument("--pair", action="append", metavar="I-J=M", help="d_ij of one pair (repeatable)")
     fs.add_argument("--shape", action="append", metavar="ID=X,Y,Z",
                     help="offset of each vehicle; d_ij are their distances (repeat for every vehicle)")
     fs.add_argument("--preset", choices=("line", "ring", "grid", "wedge"),
                     help="a shape for every vehicle (with --spacing, optional --heading)")
-    fs.add_argument("--spacing", help="--preset: slot spacing, metres")
-    fs.add_argument("--heading", help="--preset: turn of the shape, deg counter-clockwise from east")
-    fs.add_argument("--duration", default="10", help="blend time, s of vehicle time (default 10)")
-    fs.add_argument("--start-in", default="1", help="start this long after receipt (default 1 s)")
-    fs.add_argument("--at", help="start at this absolute vehicle time (shared time base only)")
+    fs.add_argument("--spacing", type=inputs.DISTANCE, help="--preset: slot spacing, metres")
+    fs.add_argument("--heading", type=inputs.Number(-360.0, 360.0),
+                    help="--preset: turn of the shape, deg counter-clockwise from east")
+    fs.add_argument("--duration", type=inputs.seconds(inputs.MAX_BLEND_S), default="10",
+                    help=f"blend time, s of vehicle time, <= {inputs.MAX_BLEND_S:g} (default 10)")
+    inputs.add_start_options(fs)
     fs.set_defaults(func=cmd_formation_set)
 
     from . import formation_motion
     formation_motion.register(fsub, _common)
 
     obs = sub.add_parser("obstacle", help="operator obstacles the agents avoid")
-    _one_line_errors(obs)
     osub = obs.add_subparsers(dest="action", required=True)
     for action in ("add", "move", "remove"):
         p = osub.add_parser(action, help=f"{action} an operator obstacle")
@@ -338,9 +310,12 @@ def register(sub) -> None:
             p.add_argument("--position", metavar="X,Y,Z", help="centre now, swarm ENU metres")
             p.add_argument("--velocity", metavar="VX,VY,VZ", help="constant velocity, m/s")
             p.add_argument("--waypoints", metavar="'X,Y,Z;X,Y,Z'", help="path through points")
-            p.add_argument("--speed", help="speed along --waypoints, m/s (default 1)")
+            p.add_argument("--speed", type=inputs.Number(0.0, inputs.MAX_OBSTACLE_SPEED_MPS,
+                                                         lo_open=True),
+                           help="speed along --waypoints, m/s (default 1)")
             p.add_argument("--loop", action="store_true", help="loop the waypoints")
-            p.add_argument("--radius", help="radius, m (default 0: a point)")
+            p.add_argument("--radius", type=inputs.Number(0.0, inputs.MAX_DISTANCE_M),
+                           help="radius, m (default 0: a point)")
         p.set_defaults(func=cmd_obstacle)
 
     for name in LIFECYCLE:
@@ -351,7 +326,8 @@ def register(sub) -> None:
 
     stop = sub.add_parser("stop", help="every vehicle holds (a 3-D formation levels first), then lands")
     _common(stop)
-    stop.add_argument("--hold", default="2", help="seconds of hold before landing (default 2)")
+    stop.add_argument("--hold", type=inputs.seconds(inputs.MAX_WAIT_S, zero=True), default="2",
+                      help="seconds of hold before landing (default 2)")
     stop.add_argument("--level", action="store_true",
                       help="level the formation first even if no two vehicles are stacked")
     stop.set_defaults(func=cmd_stop)
@@ -364,9 +340,11 @@ def register(sub) -> None:
     watch = sub.add_parser("watch", help="live view: status table + health line + alerts")
     _common(watch)
     watch.add_argument("--once", action="store_true", help="print one frame and exit")
-    watch.add_argument("--duration", help="stop after this many seconds")
-    watch.add_argument("--interval", default="0.5", help="refresh period, s")
-    watch.add_argument("--alert-fraction", default="0.1",
+    watch.add_argument("--duration", type=inputs.seconds(inputs.MAX_OPERATION_S),
+                       help="stop after this many seconds")
+    watch.add_argument("--interval", type=inputs.seconds(inputs.MAX_WAIT_S), default="0.5",
+                       help="refresh period, s")
+    watch.add_argument("--alert-fraction", type=inputs.ALERT_FRACTION, default="0.1",
                        help="alert when a margin is below this fraction of its bound (default 0.1)")
     watch.add_argument("--json", action="store_true", help="with --once: the frame as JSON")
     watch.set_defaults(func=cmd_watch)

@@ -15,9 +15,11 @@ def register(sub) -> None:
     p.add_argument("out", metavar="OUT", help="the run's output directory (timeseries.npz)")
     p.add_argument("--http", default="127.0.0.1:8080", metavar="HOST:PORT",
                    help="serve the page here (default 127.0.0.1:8080; port 0: a free one)")
-    p.add_argument("--speed", type=float, default=1.0, help="playback speed (x run time)")
+    p.add_argument("--speed", type=inputs.Number(0.0, inputs.MAX_SPEEDUP, lo_open=True),
+                   default=1.0, help=f"playback speed (x run time, <= {inputs.MAX_SPEEDUP:g})")
     p.add_argument("--paused", action="store_true", help="start paused at the first sample")
-    p.add_argument("--hz", type=float, default=10.0, help="snapshots pushed per second")
+    p.add_argument("--hz", type=inputs.Number(0.0, 60.0, lo_open=True), default=10.0,
+                   help="snapshots pushed per second (<= 60)")
     p.set_defaults(func=cmd_replay)
 
 
@@ -26,8 +28,6 @@ def cmd_replay(args) -> int:
     from ..web.server import serve_live
 
     host, port = inputs.http_address(args.http)
-    if not 0 < args.hz <= 60:
-        raise UsageError("--hz must be in (0, 60]")
     try:
         replay = Replay(args.out, speed=args.speed, playing=not args.paused)
     except ReplayError as exc:

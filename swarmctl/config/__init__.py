@@ -14,7 +14,7 @@ from .models import (  # noqa: F401
     G_MPS2, Vec3, ConfigError, Origin, SWARM_NAME_MAX, SWARM_NAME_PATTERN, Swarm, GeometryCfg,
     SafetyCfg, ControllerCfg, AirframeCfg, VehicleCfg, ConstantPath, RotatingPath,
     WaypointPath, ObstacleCfg, ShapeCfg, FormationCfg, RouteCfg, SimCfg, BusSecurityCfg,
-    BusCfg, MissionCfg, ScenarioCfg)
+    BusCfg, MissionCfg, ScenarioCfg, SIM_DURATION_MAX_S)
 from .disturbance import DisturbanceCfg, WindCfg  # noqa: F401
 from .loading import (  # noqa: F401
     parse_override, load, from_tree, holdable_distances, check_assumptions, check_shape)

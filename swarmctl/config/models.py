@@ -271,8 +271,11 @@ class RouteCfg(_Model):
         return v
 
 
+SIM_DURATION_MAX_S = 1e5    # a simulation's length (its recording is sized by it)
+
+
 class SimCfg(_Model):
-    duration_s: float = Field(150.0, gt=0, le=1e5)
+    duration_s: float = Field(150.0, gt=0, le=SIM_DURATION_MAX_S)
     dt_s: float = Field(0.001, gt=0, le=0.1)
     model: Literal["point-mass", "6dof"] = "point-mass"
     record_hz: float = Field(50.0, gt=0)

@@ -5,6 +5,7 @@ hypothesis, that any text is either accepted as what it says or refused that way
 never another exception."""
 import argparse
 import math
+import re
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -70,20 +71,24 @@ def test_mavlink_refusals_say_which_rule():
 
 
 def test_numbers_at_their_edges():
-    assert inputs.number("1e3", "--d") == 1000.0 and inputs.number(2, "--d") == 2.0
-    for bad, why in (("x", "'x' is not a number"), (None, "None is not a number"),
-                     ("nan", "'nan' is not a finite number"), ("-inf", "'-inf' is not a finite")):
-        with pytest.raises(UsageError, match=f"^--d: {why}"):
-            inputs.number(bad, "--d")
-    assert inputs.positive("1e-9", "--p") == 1e-9
-    with pytest.raises(UsageError, match=r"^--p: '0' must be > 0$"):
-        inputs.positive("0", "--p")
-    assert inputs.non_negative("0", "--n") == 0.0
-    with pytest.raises(UsageError, match=r"^--n: '-1e-9' must be >= 0$"):
-        inputs.non_negative("-1e-9", "--n")
+    """The shared numeric type (every numeric option, tests/test_cli_numbers.py walks them)."""
+    d = inputs.Number(0.0, 10.0, lo_open=True, unit="m")
+    assert d("1e-9") == 1e-9 and d("10") == 10.0 and d(" 2 ") == 2.0
+    for bad, why in (("x", "'x' is not a number"), ("nan", "'nan' is not a finite number"),
+                     ("-inf", "'-inf' is not a finite number"),
+                     ("0", "'0' is out of range: must be > 0 and <= 10 m"),
+                     ("10.5", "'10.5' is out of range")):
+        with pytest.raises(argparse.ArgumentTypeError, match=f"^{re.escape(why)}"):
+            d(bad)
+        with pytest.raises(UsageError, match=f"^--d: {re.escape(why)}"):
+            d.check(bad, "--d")
+    n = inputs.Number(1, 5, integer=True)
+    assert n("3") == 3 and isinstance(n("3"), int) and n("1") == 1
+    with pytest.raises(argparse.ArgumentTypeError, match="'2.5' is not an integer"):
+        n("2.5")
     assert inputs.seconds_arg("0.5") == 0.5
-    for bad, why in (("0", "must be a number of seconds > 0"), ("inf", "must be a number"),
-                     ("s", "'s' is not a number of seconds")):
+    for bad, why in (("0", "must be > 0 and <= 3600 s"), ("inf", "not a finite number"),
+                     ("s", "'s' is not a number")):
         with pytest.raises(argparse.ArgumentTypeError, match=why):
             inputs.seconds_arg(bad)
 
@@ -120,13 +125,13 @@ def test_any_text_is_an_input_or_one_usage_error(t):
             assert msg.startswith(f"--opt {t!r}: ") and "\n" not in msg.replace(repr(t), "")
         else:
             assert out == t.strip()
-    for check in (inputs.number, inputs.positive, inputs.non_negative):
+    for kind in (inputs.DISTANCE, inputs.ALERT_FRACTION, inputs.VEHICLE_ID):
         try:
-            x = check(t, "--x")
+            x = kind.check(t, "--x")
         except UsageError as e:
-            assert str(e).startswith("--x: ")
+            assert str(e).startswith("--x: ") and "\n" not in str(e).replace(repr(t), "")
         else:
-            assert math.isfinite(x) and x == float(t)
+            assert math.isfinite(x) and x == float(t) and kind.lo <= x <= kind.hi
     try:
         v = inputs.vec3(t, "--v")
     except UsageError as e:
