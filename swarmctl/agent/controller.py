@@ -20,7 +20,7 @@ from ..control.hold import HOLD_GAINS, YIELD_MARGIN_M, hold_input_n, yield_offse
 from ..control.position import control_step
 from ..control.reference import MissionParams, moving_frame_step
 from ..control.rejoin import rejoin_force, rejoin_stop_m
-from ..control.safety import envelope_accel_mps2, safety_filter
+from ..control.safety import envelope_accel_mps2, floor_ceiling_filter, safety_filter
 from ..control.thrust import G_MPS2, setpoint_from_force_one
 from ..frames import euler_zyx_to_rot
 from ..domain.model import build_model, safety_params
@@ -142,9 +142,9 @@ class AgentController:
         self._envelope = self._envelope_cfg = tuple(
             float(np.atleast_1d(x)[self._index])
             for x in (env.thrust_min_n, env.thrust_max_n, env.tilt_max_rad))
-        base = self._model.safety
-        # the barriers' lookahead: the config's (latency) until set_actuation adds the lag
-        self.lookahead_s = 0.0 if base is None else base.lookahead_s
+        # the barriers' lookahead: the config's (latency) until set_actuation adds the lag (the
+        # floor and ceiling rows of the paper's law alone and its hold use the same)
+        self.lookahead_s = self.cfg.controller.safety.lookahead_s
         self.actuation_lag_s = 0.0
         self.drag_seen_per_s: float | None = None   # set_actuation: drag seen in flight
 
@@ -156,10 +156,9 @@ class AgentController:
         from the hover estimate) and tilt (the autopilot's angle limit), never more than the
         config's envelope. ``drag_per_s``: the linear drag seen in flight, for the
         guaranteed obstacle speed only."""
-        base = self._model.safety
         lag = min(max(float(lag_s), 0.0), 1.0) if math.isfinite(lag_s) else 1.0
         self.actuation_lag_s = lag
-        self.lookahead_s = (0.0 if base is None else base.lookahead_s) + lag
+        self.lookahead_s = self.cfg.controller.safety.lookahead_s + lag
         t_min, t_max, tilt = self._envelope_cfg
         if drag_per_s is not None and math.isfinite(drag_per_s):
             self.drag_seen_per_s = max(float(drag_per_s), 0.0)
@@ -505,6 +504,13 @@ class AgentController:
                                  self._safety_for(ref), n_solve=1, brake_mps2=brake,
                                  comm_radius_m=comm, disturbance_n=f_dist,
                                  lookahead_s=self.lookahead_s, ceiling_z_m=_ego_only(k, ceiling_z_m))
+            u_nom, safe_on = safe.u_n[0], bool(safe.active[0])
+            infeasible, floor_margin = int(safe.infeasible[0]), float(safe.floor_margin_m[0])
+            ceiling_margin = float(safe.ceiling_margin_m[0])
+        else:       # the paper's law alone: only the floor and ceiling rows (item 34)
+            safe = floor_ceiling_filter(p[:1], v[:1], u_all[:1], floor_z_m, self.mass_kg,
+                                        drag[:1], *self._envelope, self.hold_safety,
+                                        brake[:, :1], self.lookahead_s, ceiling_z_m)
             u_nom, safe_on = safe.u_n[0], bool(safe.active[0])
             infeasible, floor_margin = int(safe.infeasible[0]), float(safe.floor_margin_m[0])
             ceiling_margin = float(safe.ceiling_margin_m[0])

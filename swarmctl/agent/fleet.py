@@ -40,7 +40,7 @@ import numpy as np
 from ..control.position import control_step
 from ..control.reference import moving_frame_step
 from ..control.rejoin import rejoin_force, rejoin_stop_m
-from ..control.safety import safety_filter
+from ..control.safety import floor_ceiling_filter, safety_filter
 from ..control.thrust import ThrustLimits, setpoint_from_force
 from ..frames import euler_zyx_to_rot
 from .controller import AgentController, AgentSetpoint, HeardNeighbour, HeardObstacle
@@ -223,12 +223,11 @@ def _group_step(blocks: list[_Block]) -> list[AgentSetpoint]:
             if u_all is res.u_n:
                 u_all = u_all.copy()
             u_all[b] += rejoin_force(p[b], v[b], req.lost_p_enu_m, stop, c.mass_kg, speed)
-    safe = None
+    own_brake = np.array([t[3][:, 0] for t in terms]).T
+    own_env = np.array([c._envelope for c in cs], float)
     if c0._model.safety is not None:
-        brake = np.concatenate([np.array([t[3][:, 0] for t in terms]).T]
-                               + [t[3][:, 1:] for t in terms], axis=1)
-        env = np.array([c._envelope for c in cs], float)
-        env = np.ascontiguousarray(np.concatenate([env, np.repeat(env, ks, axis=0)]).T)
+        brake = np.concatenate([own_brake] + [t[3][:, 1:] for t in terms], axis=1)
+        env = np.ascontiguousarray(np.concatenate([own_env, np.repeat(own_env, ks, axis=0)]).T)
         floor = np.full(n, np.nan)
         floor[:nb] = [b.req.floor_z_m for b in blocks]
         ceiling = np.full(n, np.nan)
@@ -238,8 +237,16 @@ def _group_step(blocks: list[_Block]) -> list[AgentSetpoint]:
                              n_solve=nb, brake_mps2=brake, comm_radius_m=comm,
                              lookahead_s=np.array([c.lookahead_s for c in cs], float),
                              ceiling_z_m=ceiling)
+    else:       # the paper's law alone: the egos' floor and ceiling rows only (item 34)
+        env = np.ascontiguousarray(own_env.T)
+        safe = floor_ceiling_filter(p[:nb], v[:nb], u_all[:nb],
+                                    np.array([b.req.floor_z_m for b in blocks], float),
+                                    mass[:nb], drag[:nb], env[0], env[1], env[2],
+                                    c0.hold_safety, own_brake,
+                                    np.array([c.lookahead_s for c in cs], float),
+                                    np.array([b.req.ceiling_z_m for b in blocks], float))
     m = obs_p.shape[0]
-    u_nom = (u_all if safe is None else safe.u_n)[:nb]
+    u_nom = safe.u_n[:nb]
     yaw = np.array([c._yaw_step(dt_s) for c in cs], float)
     own_mass = mass[:nb]
     if c0._limits is not None:
@@ -251,14 +258,10 @@ def _group_step(blocks: list[_Block]) -> list[AgentSetpoint]:
     r_des = euler_zyx_to_rot(euler)
     thrust_l, sat_t, sat_a = thrust.tolist(), sat.thrust_saturated.tolist(), \
         sat.tilt_saturated.tolist()
-    if safe is not None:
-        safe_on = safe.active[:nb].tolist()
-        infeasible = safe.infeasible[:nb].tolist()
-        floor_margin = safe.floor_margin_m[:nb].tolist()
-        ceiling_margin = safe.ceiling_margin_m[:nb].tolist()
-    else:
-        safe_on, infeasible, floor_margin = [False] * nb, [0] * nb, [float("inf")] * nb
-        ceiling_margin = floor_margin
+    safe_on = safe.active[:nb].tolist()
+    infeasible = safe.infeasible[:nb].tolist()
+    floor_margin = safe.floor_margin_m[:nb].tolist()
+    ceiling_margin = safe.ceiling_margin_m[:nb].tolist()
     out, e0 = [], 0
     pair_active = res.field.pair_active.tolist()
     for b, blk in enumerate(blocks):

@@ -152,5 +152,6 @@ class RunRecorder:
             desired_m=desired, initial_edges=[(ids[a], ids[b]) for a, b in zip(ai[keep], aj[keep])],
             wall_time_s=wall_s, events=sorted(events, key=lambda e: e["t_s"]),
             home_z_m=[self.ground_z_m] * n, min_height_m=cfg.mission.min_height_m,
+            max_height_m=cfg.mission.max_height_m,
             reference_p_enu_m=ref if ref is not None and np.isfinite(ref).all() else None,
             reference_level=bool(self.agents and self.agents[0].controller.mission_params.level))

@@ -20,6 +20,7 @@ from __future__ import annotations
 import asyncio
 import dataclasses
 import logging
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -74,6 +75,9 @@ class RunOptions:
     # the agents' formation steps batched into one kernel call per frame (agent/fleet.py);
     # False: each agent's own step (the A/B of bench/scale.py, SCALE_FLEET=0)
     batched_step: bool = True
+    # lines said on stderr once the run's own checks passed, and kept in its events (e.g.
+    # the CLI's: a law that cannot fly a real vehicle, domain/flight_law.py)
+    warnings: tuple[str, ...] = ()
 
 
 @dataclass
@@ -197,6 +201,8 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
     if opts.ports == "auto":
         specs, agent_urls = free_px4_ports(specs)
     bridge = Bridge(specs, build_obstacles(cfg), bridge_options(cfg, opts, ground))
+    for line in opts.warnings:     # after the refusals above: a refused run says only why
+        print(line, file=sys.stderr, flush=True)
     out = Path(opts.out_dir) if opts.out_dir else None
     if out:
         out.mkdir(parents=True, exist_ok=True)
@@ -224,6 +230,8 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
     events: list[dict] = []
     from ..monitor import RunMonitor
     monitor = RunMonitor(cfg, hub, out, events)
+    for line in opts.warnings:
+        monitor.core.event(0.0, "warning", line.split(": warning: ", 1)[-1])
     rec = RunRecorder(cfg, bridge, agents, 1.0 / (opts.record_hz or cfg.sim.record_hz), ground,
                       opts.duration_s)
     page = None

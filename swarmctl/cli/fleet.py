@@ -26,6 +26,9 @@ def register(sub, add_scenario_args) -> None:
                      "mutual TLS between the sessions, signed commands (docs/security.md)")
     run.add_argument("--http", metavar="HOST:PORT",
                      help="serve the live page here while the run flies, e.g. 127.0.0.1:8080")
+    run.add_argument("--check", action="store_true",
+                     help="exit 1 when an invariant broke: an initial link, delta, delta_o, the "
+                          "floor or the ceiling (one line each; what was flown written anyway)")
     run.set_defaults(func=cmd_run)
 
     agent = sub.add_parser("agent", help="run the agent of one vehicle (one per companion computer)")
@@ -81,7 +84,7 @@ def cmd_run(args) -> int:
     opts = RunOptions(duration_s=duration, lockstep=args.speedup is None,
                       speedup=args.speedup or 1.0, ports=args.ports, out_dir=args.out,
                       max_wall_s=args.max_wall, zenoh_router=cfg.bus.router, progress=progress,
-                      http=http)
+                      http=http, warnings=law_warnings(args.config, cfg))
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     if keys_dir is not None:
         import dataclasses
@@ -100,8 +103,11 @@ def cmd_run(args) -> int:
                 progress.done()
     except RunFailed as exc:
         print(f"swarmctl: error: {exc}{_written(exc.result, args.out)}", file=sys.stderr)
+        if args.check:
+            _check(exc.result.summary)
         return 1
     s = res.summary
+    broken = _check(s) if args.check else []
     if s is not None and res.end_reason == "duration":
         conn = s["connectivity"]
         rtf = res.formation_real_time_factor
@@ -112,11 +118,47 @@ def cmd_run(args) -> int:
               f"throughout: {conn['connected_throughout']}; final pair distances: "
               + ", ".join(f"{k} {v['final_m']:.2f} m" for k, v in s["pairs"].items())
               + f"; report: {args.out}/report.md")
-        return 0
+        return 1 if broken else 0
     print(f"swarmctl run: ended: {res.end_text}{_written(res, args.out)}", file=sys.stderr)
     if res.end_reason == "stopped":
         return 128 + int(signal.Signals[stop["request"].reason])
     return 1
+
+
+def law_warnings(path: str, cfg) -> tuple[str, ...]:
+    """The lines `swarmctl run` warns with when the config's law cannot fly a vehicle
+    safely (domain/flight_law.py): one per reason, then what to fly instead."""
+    from ..domain.flight_law import FLIGHT_CONFIG, flight_law_problems
+    why = flight_law_problems(cfg, simulated=True)
+    if not why:
+        return ()
+    return (*(f"swarmctl run: warning: {path}: {w}" for w in why),
+            f"swarmctl run: warning: {path} is flown anyway (simulated vehicles, floor and "
+            f"ceiling kept; --check fails the run on a broken invariant): for a flight, use a "
+            f"config of the flight form such as {FLIGHT_CONFIG}")
+
+
+def refuse_unflyable(path: str, cfg, command: str) -> None:
+    """`swarmctl agent` / `fleet` fly real autopilots: a law that cannot is refused in one
+    line (domain/flight_law.py)."""
+    from ..domain.flight_law import FLIGHT_CONFIG, flight_law_problems
+    why = flight_law_problems(cfg, simulated=False)
+    if why:
+        raise UsageError(f"{command}: {path}: refused, its law cannot fly a vehicle safely: "
+                         f"{'; '.join(why)}: use a config with the safety layer "
+                         f"(controller.safety.mode: cbf), such as {FLIGHT_CONFIG}")
+
+
+def _check(summary) -> list[str]:
+    """`run --check`: one line per broken invariant on stderr (report/checks.py)."""
+    if summary is None:
+        print("swarmctl run: check failed: nothing was flown to check", file=sys.stderr)
+        return ["nothing flown"]
+    from ..report.checks import broken_invariants
+    broken = broken_invariants(summary)
+    for line in broken:
+        print(f"swarmctl run: check failed: {line}", file=sys.stderr)
+    return broken
 
 
 class _ProgressLine:
@@ -172,6 +214,7 @@ def cmd_agent(args) -> int:
         raise UsageError(f"no --mavlink given and vehicle {args.vehicle} has no `mavlink` "
                          f"in {args.config}")
     inputs.mavlink_url(url, "--mavlink" if args.mavlink else f"vehicle {args.vehicle}'s mavlink")
+    refuse_unflyable(args.config, cfg, "agent")
     if args.provision_signing and not vcfg.signing_key_file:
         raise UsageError(f"--provision-signing: vehicle {args.vehicle} has no signing_key_file "
                          f"in {args.config}")

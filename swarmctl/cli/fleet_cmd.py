@@ -83,7 +83,7 @@ def cmd_fleet(args) -> int:
     from ..bus.feed import StateFeed
     from ..bus.session import SessionSpec, open_session
     from ..security.setup import resolve, warn_unsecured
-    from .fleet import unreachable_endpoints
+    from .fleet import refuse_unflyable, unreachable_endpoints
 
     cfg = config.load(args.config, case=args.case, overrides=args.set)
     try:
@@ -93,6 +93,7 @@ def cmd_fleet(args) -> int:
     missing = [i for i in ids if i not in cfg.vehicle_ids]
     if missing:
         raise UsageError(f"--vehicles: {missing} not in {args.config} (ids {cfg.vehicle_ids})")
+    refuse_unflyable(args.config, cfg, "fleet")
     urls = {}
     for vid in ids:
         vcfg = cfg.vehicles[cfg.vehicle_ids.index(vid)]

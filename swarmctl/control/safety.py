@@ -397,3 +397,22 @@ def safety_filter(p_enu_m, v_enu_mps, u_nom_n, pairs_i, pairs_j, attract, obs_p_
                   np.zeros(0) if lookahead_s is None else np.ascontiguousarray(
                       np.broadcast_to(np.asarray(lookahead_s, np.float64), (n_solve,))))
     return SafetyResult(u_out, active, infeasible, floor_margin, ceiling_margin)
+
+
+_NO_PAIRS = np.zeros(0, np.int64)
+_NO_OBSTACLES = np.zeros((0, 3))
+
+
+def floor_ceiling_filter(p_enu_m, v_enu_mps, u_nom_n, floor_z_m, mass_kg, drag_nspm,
+                         thrust_min_n, thrust_max_n, tilt_max_rad, params: SafetyParams,
+                         brake_mps2, lookahead_s=None, ceiling_z_m=None) -> SafetyResult:
+    """The floor and ceiling rows of the layer alone, for every row (vehicle) on its own:
+    no pair, connectivity or obstacle row (docs/paper-mapping.md item 34: the paper's
+    law flown by an agent, ``controller.safety.mode: paper``, still keeps its height band).
+    ``params``: the layer's gains, margin and lookahead (its radii are not used)."""
+    p = np.ascontiguousarray(p_enu_m, dtype=np.float64)
+    return safety_filter(p, v_enu_mps, u_nom_n, _NO_PAIRS, _NO_PAIRS, np.zeros(0, np.bool_),
+                         _NO_OBSTACLES, _NO_OBSTACLES, floor_z_m, mass_kg, drag_nspm,
+                         thrust_min_n, thrust_max_n, tilt_max_rad, params,
+                         brake_mps2=brake_mps2, lookahead_s=lookahead_s,
+                         ceiling_z_m=ceiling_z_m)

@@ -73,6 +73,7 @@ class Recording:
     events: list[dict] = field(default_factory=list)  # {"t_s", "kind", "text"}
     home_z_m: list[float] | None = None   # (N,) each vehicle's home (ground) in the swarm frame
     min_height_m: float | None = None     # the safety layer's floor above home
+    max_height_m: float | None = None     # its ceiling above home (None: none)
     # the virtual leader r(t) at each sample (T,3) (None: no reference, the paper's law);
     # reference_level: plane horizontal, r_z is every vehicle's commanded altitude
     reference_p_enu_m: np.ndarray | None = None
@@ -149,6 +150,8 @@ class Recording:
                                  f"got {len(self.home_z_m)}")
         if self.min_height_m is not None:
             self.min_height_m = float(self.min_height_m)
+        if self.max_height_m is not None:
+            self.max_height_m = float(self.max_height_m)
         if self.reference_p_enu_m is not None:
             ref = np.asarray(self.reference_p_enu_m, dtype=float)
             if ref.shape != (t.shape[0], 3):
@@ -213,6 +216,7 @@ class Recording:
             "events": self.events,
             "home_z_m": self.home_z_m,
             "min_height_m": self.min_height_m,
+            "max_height_m": self.max_height_m,
             "reference_level": self.reference_level,
             "comm_radii_m": self.comm_radii_m,
             **{k: getattr(self, k) for k in _SCALARS},

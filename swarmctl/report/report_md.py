@@ -104,6 +104,24 @@ def _timeline(s: dict) -> list[str]:
     return out + [""]
 
 
+def _height_section(h: dict | None) -> list[str]:
+    """The height band the agents keep beyond the paper: floor (home + min_height_m) and
+    ceiling (home + max_height_m, when set), per vehicle."""
+    if not h or h.get("min_height_m") is None:
+        return []
+    top = h.get("max_height_m")
+    kept = [f"floor {h['min_height_m']:g} m above home: {_pf(h['floor_kept'])}"]
+    if top is not None:
+        kept.append(f"ceiling {top:g} m: {_pf(h['ceiling_kept'])}")
+    highest = h.get("highest_above_home_m") or {}
+    rows = [[vid, _num(lo["min_m"], ".2f"), _num(lo["t_min_s"], ".2f"),
+             _num(highest.get(vid, {}).get("max_m"), ".2f"),
+             _num(highest.get(vid, {}).get("t_max_s"), ".2f")]
+            for vid, lo in h["lowest_above_home_m"].items()]
+    return ["## Height above home", "", "; ".join(kept) + ".", "",
+            *_table(["UAV", "lowest [m]", "at t [s]", "highest [m]", "at t [s]"], rows)]
+
+
 def render_report(summary: dict, figures: list[Path], out_dir: str | Path,
                   extra_sections: list[tuple[str, str]] | dict[str, str] | None = None) -> str:
     """Markdown text of the report (pure; figure links relative to ``out_dir``)."""
@@ -142,6 +160,8 @@ def render_report(summary: dict, figures: list[Path], out_dir: str | Path,
                 for oid, per in s["obstacles"].items() for vid, v in per.items()]
         rows.sort(key=lambda r: float("inf") if r[2] == "—" else float(r[2]))
         L += _table(["obstacle", "UAV", "min distance [m]", "at t [s]"], rows)
+
+    L += _height_section(s.get("height"))
 
     m = s.get("mission")
     if m:

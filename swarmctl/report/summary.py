@@ -35,6 +35,7 @@ LAMBDA2_CONNECTED_TOL = 1e-9  # lambda2 > tol  <=>  graph connected (Lemma 1 / F
 FORMATION_REL_TOL = 0.05  # Theorem 1 (4): |d_final - d_ij| <= tol * d_ij
 REST_SPEED_TOL_MPS = 0.1  # Theorem 1 (4): ||v_i(t_f)|| <= tol
 FLOOR_TOL_M = 0.0         # the floor is kept while every height above home stays > min_height_m
+# (the ceiling likewise while every one stays < max_height_m)
 
 
 # ------------------------------------------------------------------------ kernels
@@ -283,13 +284,26 @@ def summarize(rec: Recording, *, max_all_pairs_n: int = MAX_ALL_PAIRS_N,
     height = None
     if rec.home_z_m is not None:
         above = rec.p_enu_m[:, :, 2] - np.asarray(rec.home_z_m)[None, :]
-        k_min = np.argmin(above, axis=0)
+        landing = landing_t_s(rec)
+        for n, v in enumerate(ids):      # after its landing began a vehicle is meant to go down
+            if v in landing:
+                above[t >= landing[v], n] = np.nan
+        lo = np.where(np.isnan(above), np.inf, above)
+        hi = np.where(np.isnan(above), -np.inf, above)
+        k_min, k_max = np.argmin(lo, axis=0), np.argmax(hi, axis=0)
         height = {"min_height_m": rec.min_height_m,
                   "lowest_above_home_m": {str(v): {"min_m": _f(above[k_min[n], n]),
                                                    "t_min_s": _f(t[k_min[n]])}
                                           for n, v in enumerate(ids)},
                   "floor_kept": (None if rec.min_height_m is None
-                                 else bool(np.all(above.min(axis=0) > rec.min_height_m - FLOOR_TOL_M)))}
+                                 else bool(np.all(lo.min(axis=0) > rec.min_height_m - FLOOR_TOL_M))),
+                  "max_height_m": rec.max_height_m,
+                  "highest_above_home_m": {str(v): {"max_m": _f(above[k_max[n], n]),
+                                                    "t_max_s": _f(t[k_max[n]])}
+                                           for n, v in enumerate(ids)},
+                  "ceiling_kept": (None if rec.max_height_m is None
+                                   else bool(np.all(hi.max(axis=0) < rec.max_height_m + FLOOR_TOL_M))),
+                  "judged_until_landing_s": {str(v): _f(t_l) for v, t_l in sorted(landing.items())}}
 
     events = sorted((json_safe(e) for e in rec.events),
                     key=lambda e: (math.inf if e["t_s"] is None else float(e["t_s"]), str(e["kind"])))
@@ -337,6 +351,24 @@ def summarize(rec: Recording, *, max_all_pairs_n: int = MAX_ALL_PAIRS_N,
         "events": events,
     }
     return json_safe(summary)
+
+
+def landing_t_s(rec: Recording) -> dict[int, float]:
+    """Each vehicle's first landing (its agent's lifecycle event ``vehicle N: ... -> land``,
+    an operator's `land` or `stop`, or the agent's own fault policy): from then on the
+    vehicle is meant to go below its floor, which the height band is not judged on."""
+    out: dict[int, float] = {}
+    for e in rec.events:
+        text = str(e.get("text", ""))
+        if e.get("kind") != "lifecycle" or not text.startswith("vehicle ") or " -> land " not in text:
+            continue
+        try:
+            vid = int(text.split(":", 1)[0].split()[1])
+        except (IndexError, ValueError):
+            continue
+        if e.get("t_s") is not None:
+            out[vid] = min(out.get(vid, math.inf), float(e["t_s"]))
+    return out
 
 
 MISSION_SETTLE_S = 20.0     # tracking is judged from here on (the formation forms first)

@@ -29,9 +29,12 @@ def test_on_a_terminal_the_run_shows_its_progress(tmp_path):
 
 
 def test_piped_the_run_prints_only_its_start_and_end_lines(tmp_path):
-    r = subprocess.run(RUN + ["--out", str(tmp_path / "out")], capture_output=True, text=True,
-                       timeout=240, cwd=REPO)
+    """With --check (how CI checks a flight): the paper-6dof run keeps every invariant, so
+    it exits 0 with no check line."""
+    r = subprocess.run(RUN + ["--out", str(tmp_path / "out"), "--check"], capture_output=True,
+                       text=True, timeout=240, cwd=REPO)
     assert r.returncode == 0, r.stderr
+    assert "check failed" not in r.stderr
     assert "take-off, vehicle time" not in r.stdout + r.stderr and "\r" not in r.stdout + r.stderr
     end = r.stdout.strip().splitlines()[-1]
     assert re.search(r"5\.0 s of formation at \d+\.\dx real time \(\d+\.\d s wall for the "
