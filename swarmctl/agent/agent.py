@@ -38,6 +38,7 @@ from .handover import Breach, invariant_breaches, step_due
 from .actuation import ActuationIdentifier, full_throttle_thrust_n
 from .hover import HoverThrottle
 from .lifecycle import Event, FaultPolicy, Phase, next_phase
+from .pacing import RateWatch
 from .rejoin import RejoinTracker
 from .options import AgentOptions, AgentStats, VehicleClock
 from .status import vehicle_status
@@ -110,6 +111,8 @@ class Agent:
             limit = {cfg.vehicle_ids[k]: float(limit - geo.comm_radius_m + comm[k])
                      for k in np.flatnonzero(linked)}
         self.rejoin = RejoinTracker(self.initial_neighbours, limit, enabled=self._rejoin)
+        # the control rate in vehicle time (agent/pacing.py): too low, the autopilot holds
+        self.rate_watch = RateWatch(cfg.controller.rate_hz)
 
     # --- events --------------------------------------------------------------------
     def _log(self, kind: str, text: str) -> None:
@@ -324,6 +327,7 @@ class Agent:
         next_t = None
         seq = self.link.position_seq
         lost_since = None
+        self.rate_watch.reset()
         while not stop.is_set() and self.phase == Phase.FORMATION:
             got, first = first, None
             if got is None:
@@ -345,6 +349,9 @@ class Agent:
                 done = time.perf_counter()
                 self.stats.compute_s.append(done - wall0)
                 self.stats.latency_s.append(done - (rx_s if rx_s is not None else wall0))
+            if self.rate_too_low(t, seq, "formation"):
+                self.fire(Event.CONTROL_RATE_LOW)
+                break
             if self.initial_neighbours and not self.bus.heard_ids():
                 lost_since = t if lost_since is None else lost_since
                 patience = (self.cfg.mission.rejoin_timeout_s if self._rejoin
@@ -356,6 +363,21 @@ class Agent:
                     self.fire(Event.ALL_NEIGHBOURS_LOST)
             else:
                 lost_since = None
+
+    def rate_too_low(self, t_s: float, seq: int, what: str) -> bool:
+        """Count a step of ``what`` (formation, hold) on sample ``seq``; True (said once, as
+        a warning) when the last window's control rate fell below its threshold."""
+        low = self.rate_watch.step(t_s, seq)
+        if low is None:
+            return False
+        w = self.rate_watch
+        text = (f"control rate {low[0]:.1f} Hz over the last {w.window_s:g} s of vehicle time "
+                f"in {what}, below {w.fraction:.0%} of the {low[1]:.0f} Hz it steps at (the host "
+                f"cannot keep up): the autopilot holds")
+        self._log("pacing", text)
+        log.warning("vehicle %d: %s", self.vehicle_id, text)
+        self.stats.rate_holds += 1
+        return True
 
     def _ensure_hover(self) -> None:
         """The hover throttle estimator, from the first attitude-mode flight on."""

@@ -44,6 +44,7 @@ AGENT_HOLD_EVENTS = frozenset({Event.INVARIANT_BREACH, Event.CMD_HOLD})
 # why the agent's hold ended in the autopilot's
 ATTITUDE_MODE_FAILED = "attitude_mode_failed"
 AUTOPILOT_LEFT = "autopilot_left"
+RATE_LOW = "control_rate_low"          # the host cannot step the hold (agent/pacing.py)
 
 
 def flown_by_agent(event: Event) -> bool:
@@ -112,6 +113,7 @@ async def fly(agent, stop: asyncio.Event) -> str | None:
     if link.setpoint_position_seq != seq:
         seq -= 1            # the sample already here went unanswered: answer it
     why = None
+    agent.rate_watch.reset()
     try:
         while not stop.is_set() and agent.phase == Phase.HOLD:
             got = await agent._telemetry(stop, seq, 1.0)
@@ -133,6 +135,9 @@ async def fly(agent, stop: asyncio.Event) -> str | None:
             if agent.options.bus_sync_s > 0.0:
                 await agent.bus.wait_for_frame(t, dt, agent.options.bus_sync_s)
             step(agent, st, t, p_hold, yaw, track)
+            if agent.rate_too_low(t, seq, "hold"):
+                why = RATE_LOW
+                break
     finally:
         agent._log("hold", f"hold ended ({agent.phase.value}): {track.summary()}")
     return why

@@ -53,6 +53,7 @@ class Event(str, enum.Enum):
     CMD_TAKEOFF = "cmd_takeoff"
     DISARMED = "disarmed"
     JOIN_TIMEOUT = "join_timeout"          # the take-off join cannot go on: hold where it is
+    CONTROL_RATE_LOW = "control_rate_low"  # the host cannot step the law: the autopilot holds
 
 
 @dataclass(frozen=True)
@@ -101,4 +102,6 @@ def next_phase(phase: Phase, event: Event, policy: FaultPolicy = FaultPolicy()) 
             return Phase(policy.on_all_neighbours_lost)
         if event == Event.INVARIANT_BREACH and phase == Phase.FORMATION:
             return Phase(policy.on_invariant_breach)
+        if event == Event.CONTROL_RATE_LOW and phase == Phase.FORMATION:
+            return Phase.HOLD
     return phase

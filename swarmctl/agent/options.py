@@ -32,6 +32,7 @@ class AgentStats:
     setpoints_sent: int = 0
     hold_steps: int = 0                             # setpoints of the agent's own hold
     hold_safety_active_steps: int = 0               # of those, the safety layer changed u
+    rate_holds: int = 0                             # handed to the autopilot: rate too low
     last_setpoint_wall_s: float | None = None
     hover_estimate: float | None = None             # in-flight hover throttle (agent/hover.py)
     latency_s: list = field(default_factory=list)   # state received -> setpoint sent (wall)

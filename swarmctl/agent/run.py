@@ -39,6 +39,7 @@ from .agent import Agent, AgentOptions
 from .fleet import FleetStepper
 from .recorder import RunRecorder
 from .lifecycle import Phase
+from .pacing import PacingWatch, pacing_section, pacing_summary
 
 log = logging.getLogger(__name__)
 # the bound of an agent's wait for its neighbours' previous-frame states in a lockstep run
@@ -235,6 +236,8 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
     rec = RunRecorder(cfg, bridge, agents, 1.0 / (opts.record_hz or cfg.sim.record_hz), ground,
                       opts.duration_s)
     page = None
+    # a real-time run's pacing: vehicle time per wall second against the speedup asked
+    pacing = None if opts.lockstep else PacingWatch(opts.speedup)
     phase_wall = {}
     end = {"reason": "error", "text": "run failed before it started"}
     error = None
@@ -295,6 +298,8 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
                 while True:
                     await asyncio.sleep(0.002)
                     t = bridge.t_s
+                    if pacing is not None:
+                        _pace(pacing, time.perf_counter(), t, monitor, rec)
                     if opts.progress is not None and time.perf_counter() >= next_progress:
                         next_progress = time.perf_counter() + 0.5
                         opts.progress(
@@ -380,7 +385,8 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
         feed.close()
         for s in sessions + [hub]:
             await asyncio.to_thread(s.close)
-    res = _write_outputs(cfg, out, rec, agents, events, bridge, phase_wall, wall0, end, error)
+    res = _write_outputs(cfg, out, rec, agents, events, bridge, phase_wall, wall0, end, error,
+                         pacing_summary(opts.lockstep, opts.speedup, pacing, agents))
     if error is not None:
         raise RunFailed(res.end_text, res)
     return res
@@ -402,8 +408,26 @@ def _is_engage_failure(exc: BaseException) -> bool:
                for e in leaf_exceptions(exc))
 
 
+def _pace(pacing: PacingWatch, wall_s: float, t_s: float, monitor, rec) -> None:
+    """One pacing reading; an edge is an alert (events.jsonl) and a console line."""
+    edge = pacing.sample(wall_s, t_s)
+    if edge is None:
+        return
+    kind, achieved = edge
+    w = pacing.window_s
+    if kind == "lost":
+        text = (f"pacing lost: {achieved:.1f}x real time over the last {w:g} s of wall time, "
+                f"{pacing.speedup:g}x asked (the host cannot keep up)")
+        print(f"swarmctl run: warning: {text}", file=sys.stderr, flush=True)
+    else:
+        text = f"pacing back: {achieved:.1f}x real time of {pacing.speedup:g}x asked"
+        print(f"swarmctl run: {text}", file=sys.stderr, flush=True)
+    monitor.core.event(t_s - rec.time_origin(), "alert" if kind == "lost" else "alert_cleared",
+                       text, t_s)
+
+
 def _write_outputs(cfg, out, rec, agents, events, bridge, phase_wall, wall0, end,
-                   error) -> RunResult:
+                   error, pacing: dict | None = None) -> RunResult:
     """The report of what was flown, whatever ended the run."""
     wall = time.perf_counter() - wall0
     formation_wall = (phase_wall["done"] - phase_wall["engaged"]
@@ -426,7 +450,9 @@ def _write_outputs(cfg, out, rec, agents, events, bridge, phase_wall, wall0, end
         # summary.json's real_time_factor is the formation's; the whole run's is wall_s
         recording = rec.recording(formation_wall or wall, events, cfg.case or "default")
         try:
-            summary = write_all(recording, out) if out else summarize(recording)
+            extra = [("Pacing", pacing_section(pacing))] if pacing else None
+            summary = (write_all(recording, out, extra, {"pacing": pacing}) if out
+                       else {**summarize(recording), "pacing": pacing})
             written = tuple(sorted(p.name for p in out.iterdir())) if out else ()
         except Exception as exc:   # noqa: BLE001 (the end line says what could not be written)
             text += f"; report not written: {type(exc).__name__}: {exc}"

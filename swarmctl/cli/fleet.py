@@ -117,7 +117,7 @@ def cmd_run(args) -> int:
               f"lost edges: {len(conn['lost_edges'])}; connected "
               f"throughout: {conn['connected_throughout']}; final pair distances: "
               + ", ".join(f"{k} {v['final_m']:.2f} m" for k, v in s["pairs"].items())
-              + f"; report: {args.out}/report.md")
+              + _pacing_text(s.get("pacing")) + f"; report: {args.out}/report.md")
         return 1 if broken else 0
     print(f"swarmctl run: ended: {res.end_text}{_written(res, args.out)}", file=sys.stderr)
     if res.end_reason == "stopped":
@@ -193,6 +193,20 @@ def _run_keys(args, cfg) -> str | None:
         RunKeys(d, cfg.swarm.name)            # checked before anything flies
     warn_unsecured("run", [cfg.bus.router], d)
     return d
+
+
+def _pacing_text(p) -> str:
+    """The end line's account of a run that could not keep time (agent/pacing.py)."""
+    if not p:
+        return ""
+    out = ""
+    if p.get("kept") is False:
+        out += (f"; PACING LOST: down to {p['worst_speedup']:.1f}x real time of "
+                f"{p['speedup_asked']:g}x asked")
+    if p.get("control_rate_holds"):
+        out += (f"; control rate too low: vehicle {', '.join(p['control_rate_holds'])} handed "
+                f"to the autopilot's hold")
+    return out
 
 
 def _written(res, out) -> str:

@@ -11,15 +11,20 @@ from .recording import Recording, load_npz, save_npz, write_timeseries_csv
 from .summary import SCHEMA, summarize, write_summary
 
 
-def write_all(rec: Recording, out_dir: str | Path, extra_sections=None) -> dict:
+def write_all(rec: Recording, out_dir: str | Path, extra_sections=None,
+              extra_summary: dict | None = None) -> dict:
     """Write summary.json, timeseries.npz, timeseries.csv, figures/*.png and report.md
-    into ``out_dir``; returns the summary dict."""
+    into ``out_dir``; returns the summary dict. ``extra_summary``: more top-level keys of
+    summary.json that the recording does not hold (e.g. a run's pacing)."""
     from .figures import write_figures  # matplotlib imported only when figures are drawn
     from .report_md import write_report
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     summary = summarize(rec)
+    if extra_summary:
+        from .summary import json_safe
+        summary.update(json_safe(extra_summary))
     write_summary(rec, out / "summary.json", summary)
     rec.save_npz(out / "timeseries.npz")
     write_timeseries_csv(rec, out / "timeseries.csv")
