@@ -49,6 +49,8 @@ AGENT_STREAMS_HZ = {**DEFAULT_STREAMS_HZ, pk.MSG_ATTITUDE: 0.0, pk.MSG_ATTITUDE_
                     pk.MSG_VFR_HUD: 0.0}
 
 log = logging.getLogger(__name__)
+# how many queued datagrams an agent reads before a step at most (Agent.newest)
+CATCH_UP_YIELDS = 16
 
 
 class Agent:
@@ -266,6 +268,24 @@ class Agent:
                 self._log("fault", "autopilot link back")
                 self.fire(Event.LINK_BACK)
 
+    async def newest(self, got):
+        """The newest position sample from ``got`` on: datagrams that queued while the agent
+        did not run (a starved host) are read one per loop iteration, so yield until an
+        iteration brings no newer sample (at most CATCH_UP_YIELDS). A starved agent then
+        answers the vehicle's present, skipping its backlog, and the skipped samples show
+        in its control rate (agent/pacing.py); a lockstep world brings none (it waits)."""
+        if got is None:
+            return None
+        link = self.link
+        for _ in range(CATCH_UP_YIELDS):
+            seq = link.position_seq
+            await asyncio.sleep(0)
+            if link.position_seq == seq:
+                break
+        if link.position_seq != got[1] and link.state.p_enu_m is not None:
+            return link.state, link.position_seq
+        return got
+
     async def _telemetry(self, stop: asyncio.Event, after_seq: int = -1,
                          timeout_s: float = 1.0):
         """Wait (bounded) for a position sample newer than number ``after_seq``
@@ -331,7 +351,7 @@ class Agent:
         while not stop.is_set() and self.phase == Phase.FORMATION:
             got, first = first, None
             if got is None:
-                got = await self._telemetry(stop, seq, 1.0)
+                got = await self.newest(await self._telemetry(stop, seq, 1.0))
             if got is None:
                 continue
             st, seq = got

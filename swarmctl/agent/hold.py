@@ -116,7 +116,7 @@ async def fly(agent, stop: asyncio.Event) -> str | None:
     agent.rate_watch.reset()
     try:
         while not stop.is_set() and agent.phase == Phase.HOLD:
-            got = await agent._telemetry(stop, seq, 1.0)
+            got = await agent.newest(await agent._telemetry(stop, seq, 1.0))
             if got is None:
                 continue
             st, seq = got

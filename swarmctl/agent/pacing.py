@@ -114,6 +114,25 @@ class PacingWatch:
         return None
 
 
+    def judged_wall_s(self, wall_s: float) -> float:
+        """The wall time the last judgement covered (a window, or a shorter whole run)."""
+        return min(self.window_s, wall_s - self._hist[0][0]) if self._hist else 0.0
+
+    def finish(self, wall_s: float, vehicle_s: float) -> tuple[str, float] | None:
+        """The run's end: a run shorter than one window is judged on all it flew (as an
+        edge, like :meth:`sample`); a longer one is left as its windows judged it."""
+        if self.worst is not None or not self._hist or wall_s <= self._hist[0][0]:
+            return None
+        achieved = (vehicle_s - self._hist[0][1]) / (wall_s - self._hist[0][0])
+        self.worst = achieved
+        if achieved < self.fraction * self.speedup:
+            self.lost = True
+            self.events += 1
+            self.lost_wall_s += wall_s - self._hist[0][0]
+            return "lost", achieved
+        return None
+
+
 def pacing_summary(lockstep: bool, speedup: float, pacing: PacingWatch | None,
                    agents) -> dict:
     """summary.json's ``pacing``: how the run kept time, and which agents handed their

@@ -355,6 +355,8 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
                     try:
                         end = await supervise()
                     finally:
+                        if pacing is not None:
+                            _pace(pacing, time.perf_counter(), bridge.t_s, monitor, rec, end=True)
                         stop.set()
                         # the agents stop answering frames: no lockstep wait for them
                         bridge.release_lockstep()
@@ -408,13 +410,15 @@ def _is_engage_failure(exc: BaseException) -> bool:
                for e in leaf_exceptions(exc))
 
 
-def _pace(pacing: PacingWatch, wall_s: float, t_s: float, monitor, rec) -> None:
-    """One pacing reading; an edge is an alert (events.jsonl) and a console line."""
-    edge = pacing.sample(wall_s, t_s)
+def _pace(pacing: PacingWatch, wall_s: float, t_s: float, monitor, rec,
+          end: bool = False) -> None:
+    """One pacing reading (``end``: the run's last); an edge is an alert (events.jsonl)
+    and a console line."""
+    edge = pacing.finish(wall_s, t_s) if end else pacing.sample(wall_s, t_s)
     if edge is None:
         return
     kind, achieved = edge
-    w = pacing.window_s
+    w = pacing.judged_wall_s(wall_s) if end else pacing.window_s
     if kind == "lost":
         text = (f"pacing lost: {achieved:.1f}x real time over the last {w:g} s of wall time, "
                 f"{pacing.speedup:g}x asked (the host cannot keep up)")

@@ -99,3 +99,16 @@ def test_pacing_is_not_judged_before_a_whole_window():
     w = PacingWatch(1000.0)
     edges, _, _ = _pace(w, 0.0, 2.9, 1.0, 0.0)
     assert edges == [] and w.worst is None
+
+
+def test_a_run_shorter_than_a_window_is_judged_on_all_it_flew():
+    w = PacingWatch(1000.0)
+    _pace(w, 0.0, 2.5, 3.6, 0.0)
+    assert w.finish(2.5, 9.0) == ("lost", pytest.approx(3.6)) and w.lost
+    assert w.worst == pytest.approx(3.6) and w.lost_wall_s == pytest.approx(2.4, abs=0.11)
+    kept = PacingWatch(4.0)
+    _pace(kept, 0.0, 2.5, 4.0, 0.0)
+    assert kept.finish(2.5, 10.0) is None and not kept.lost
+    judged = PacingWatch(4.0)                   # windows judged it: the end adds nothing
+    _, wall, veh = _pace(judged, 0.0, 5.0, 3.0, 0.0)
+    assert judged.lost and judged.finish(wall, veh) is None and judged.events == 1

@@ -10,8 +10,6 @@ import numpy as np
 from swarmctl.report import summarize
 from swarmctl.report.checks import broken_invariants
 
-from .conftest import make_recording
-
 
 def _with_heights(rec, home_z_m, min_height_m, max_height_m=None):
     return dataclasses.replace(rec, home_z_m=home_z_m, min_height_m=min_height_m,
