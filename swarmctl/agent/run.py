@@ -128,12 +128,13 @@ def describe_error(exc: BaseException) -> str:
 
 
 def announce_hub(swarm: str, endpoint: str, out: Path | None,
-                 vehicles: tuple[int, ...] = ()) -> list[Path]:
+                 vehicles: tuple[int, ...] = (), security: dict | None = None) -> list[Path]:
     """Tell operators where to connect: print it, write OUT/zenoh.json and a
     per-run pointer (`swarmctl.cli.operator` reads either); returns the files
-    to remove at the end (both: after the run they would point at nothing)."""
+    to remove at the end (both: after the run they would point at nothing).
+    ``security``: a secured run's CA and revocations (operators check theirs against it)."""
     from ..cli.operator import write_endpoint_files
-    run_file, out_file = write_endpoint_files(swarm, endpoint, out, vehicles)
+    run_file, out_file = write_endpoint_files(swarm, endpoint, out, vehicles, security)
     print(f"swarmctl run: swarm {swarm}: zenoh {endpoint}"
           + (f" (written to {out_file})" if out_file else ""), flush=True)
     return [f for f in (run_file, out_file) if f]
@@ -217,7 +218,8 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
     hub = await asyncio.to_thread(open_session, hub_spec)
     hub_ep = local_endpoint(hub_port)
     announced = announce_hub(cfg.swarm.name, "tls/" + hub_ep[4:] if keys else hub_ep, out,
-                             tuple(v.id for v in cfg.vehicles))
+                             tuple(v.id for v in cfg.vehicles),
+                             keys.announced() if keys else None)
     if not auto_arm:
         print("swarmctl run: mission.auto_arm is off: the vehicles wait on the ground for "
               "`swarmctl takeoff` (no engage timeout; --max-wall bounds the run)", flush=True)

@@ -18,14 +18,17 @@ def runtime_dir() -> Path:
 
 
 def write_endpoint_files(swarm: str, endpoint: str, out_dir: Path | None,
-                         vehicles: tuple[int, ...] = ()) -> tuple[Path | None, Path | None]:
+                         vehicles: tuple[int, ...] = (),
+                         security: dict | None = None) -> tuple[Path | None, Path | None]:
     """A per-run pointer ``$TMPDIR/swarmctl-$UID/<swarm>.<pid>.<port>.json`` and
-    ``OUT/zenoh.json`` (with the run's vehicle ids, which operator commands wait for);
+    ``OUT/zenoh.json`` (with the run's vehicle ids, which operator commands wait for, and
+    for a secured run what its CA and roster are: security.admission.run_security_info);
     returns (pointer, out file), None for what could not be written."""
     port = endpoint.rsplit(":", 1)[-1]
     doc = json.dumps({"swarm": swarm, "connect": [endpoint], "pid": os.getpid(),
                       "out_dir": str(out_dir) if out_dir else None,
-                      "vehicles": [int(v) for v in vehicles]}) + "\n"
+                      "vehicles": [int(v) for v in vehicles],
+                      **({"security": security} if security else {})}) + "\n"
     written = []
     for p in (runtime_dir() / f"{swarm}.{os.getpid()}.{port}.json",
               Path(out_dir) / "zenoh.json" if out_dir else None):
@@ -109,16 +112,27 @@ def resolve(args) -> tuple[str, list[str]]:
     return swarm, endpoints
 
 
+def _run_doc(args) -> dict:
+    """The run's endpoint file (``--run-dir``, else the one live run of the swarm; none
+    with ``--zenoh``)."""
+    if args.zenoh:
+        return {}
+    if args.run_dir:
+        return _read_json(Path(args.run_dir) / "zenoh.json")
+    runs = [r for r in live_runs() if args.swarm is None or r["swarm"] == args.swarm]
+    return runs[0] if len(runs) == 1 else {}
+
+
+def run_security(args) -> dict | None:
+    """What the run's endpoint file says of its CA and roster (a secured run), else None."""
+    sec = _run_doc(args).get("security")
+    return sec if isinstance(sec, dict) else None
+
+
 def run_vehicles(args) -> tuple[int, ...]:
     """The vehicle ids the run's endpoint file lists (``--run-dir``, else the one live run
     of the swarm; none with ``--zenoh``, or for a file without them)."""
-    if args.zenoh:
-        return ()
-    if args.run_dir:
-        doc = _read_json(Path(args.run_dir) / "zenoh.json")
-    else:
-        runs = [r for r in live_runs() if args.swarm is None or r["swarm"] == args.swarm]
-        doc = runs[0] if len(runs) == 1 else {}
+    doc = _run_doc(args)
     ids = doc.get("vehicles")
     if not isinstance(ids, list):
         return ()

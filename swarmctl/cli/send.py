@@ -7,7 +7,7 @@ import asyncio
 import time
 
 from . import inputs
-from .discovery import _config, resolve, run_vehicles
+from .discovery import _config, resolve, run_security, run_vehicles
 from .errors import UsageError
 
 # A repeat: the vehicle is already where the command would take it. Every command
@@ -99,13 +99,36 @@ class Connection:
             await asyncio.sleep(0.05)
         if not self.board.statuses:
             info = self.session.info
-            if self.security is None and not list(info.peers_zid()) + list(info.routers_zid()):
+            linked = bool(list(info.peers_zid()) + list(info.routers_zid()))
+            if self.security is None and not linked:
                 raise UsageError(f"swarm {self.swarm}: {', '.join(self.endpoints)} takes TCP but "
                                  f"no Zenoh session came up: a secured swarm? (give --keys DIR)")
+            if self.security is not None:
+                raise UsageError(await self._unheard_secured(linked))
             raise UsageError(f"swarm {self.swarm} not reachable at {', '.join(self.endpoints)}: "
                              f"connected, but no vehicle status of swarm {self.swarm} heard in "
                              f"{self.timeout_s:g} s (wrong --swarm, or no agent running?)")
         return sorted(self.board.statuses)
+
+    async def _unheard_secured(self, linked: bool) -> str:
+        """Nothing heard on a secured bus: what the client can tell of why. Zenoh closes a
+        link the listener refuses without saying why, so a TLS handshake of our own asks
+        the first ``tls/`` endpoint (security/admission.py)."""
+        from ..security.admission import probe
+        ident, eps = self.security.identity, ", ".join(self.endpoints)
+        tls = [ep for ep in self.endpoints if ep.startswith("tls/")]
+        why = None if not tls else await asyncio.to_thread(probe, tls[0], self.security.spec,
+                                                           min(self.timeout_s, 3.0))
+        if why is not None:
+            return f"swarm {self.swarm}: TLS admission failed for {ident}: {why}"
+        if not linked:
+            return (f"swarm {self.swarm}: TLS admission failed for {ident} at {eps}: the session "
+                    f"was closed (refused by TLS admission: a certificate of another CA or CA "
+                    f"generation, an expired one, or a clock far off)")
+        return (f"swarm {self.swarm}: connected over TLS to {eps} as {ident}, but no vehicle "
+                f"status heard in {self.timeout_s:g} s: the swarm's access control does not "
+                f"admit {ident} (revoked or replaced in the swarm's roster: its swarm.json is "
+                f"newer than yours), or no agent is running")
 
     async def command(self, command: str, args: dict, vehicles: list[int] | None,
                       precheck=None) -> list:
@@ -210,10 +233,15 @@ def security_of(args, swarm: str, roles=("operator",)):
     """The keys of this command (--keys / --identity, else the config's bus.security)."""
     from ..security.keys import KeyError_
     from ..security.setup import resolve
+    from ..security.admission import local_refusal
     cfg = _config(args)
     try:
-        return resolve(args.keys, args.identity, roles, swarm=swarm,
-                       bus_security=cfg.bus.security if cfg is not None else None,
-                       config_path=args.config)
+        secured = resolve(args.keys, args.identity, roles, swarm=swarm,
+                          bus_security=cfg.bus.security if cfg is not None else None,
+                          config_path=args.config)
+        why = None if secured is None else local_refusal(secured.spec, run_security(args))
     except KeyError_ as exc:
         raise UsageError(str(exc)) from None
+    if why is not None:
+        raise UsageError(f"swarm {swarm}: TLS admission would fail for {secured.identity}: {why}")
+    return secured

@@ -130,9 +130,36 @@ def from_files(ca: str | Path, cert: str | Path, key: str | Path, roster: str | 
     who = r.admits(c)
     if who is None:
         raise K.KeyError_(f"{what}.cert: {cert_p} ({K.common_name_of(c)}) is not a current "
-                          f"identity of {roster_p} (revoked, replaced or another swarm)")
+                          f"identity of {roster_p}: {_not_admitted_why(r, c)}")
     return SecuritySpec(str(ca_p.resolve()), str(cert_p.resolve()), str(key_p.resolve()),
                         who.ident, r.swarm, json.dumps(build_acl(r)) if acl else "")
+
+
+def _not_admitted_why(roster: K.Roster, cert) -> str:
+    """Why the roster does not admit ``cert``: revoked, replaced, unknown, another swarm."""
+    cn = K.common_name_of(cert) or ""
+    who = K.parse_common_name(cn)
+    serial = format(cert.serial_number, "x")
+    if who is None or who.swarm != roster.swarm:
+        return f"not a certificate of swarm {roster.swarm}"
+    if any(x.get("serial") == serial for x in roster.revoked):
+        return f"{who.ident} was revoked (serial {serial})"
+    if who.ident in roster.identities:
+        return (f"replaced by a newer certificate of {who.ident} "
+                f"({roster.identities[who.ident]['cn']})")
+    return f"{who.ident} is not in the roster"
+
+
+def _revoked_in(directory: Path, ident: str) -> str | None:
+    """How the roster of a key directory lists ``ident`` as revoked (None: it does not)."""
+    try:
+        roster = K.load_roster(directory / K.ROSTER)
+    except K.KeyError_:
+        return None
+    if ident in roster.identities:
+        return None
+    hits = [r for r in roster.revoked if r.get("ident") == ident]
+    return None if not hits else f"serial {hits[-1]['serial']}"
 
 
 def from_dir(directory: str | Path, ident: str, *, acl: bool = True) -> SecuritySpec:
@@ -150,6 +177,12 @@ def pick_identity(directory: str | Path, roles: tuple[str, ...], wanted: str | N
     d = Path(directory)
     if wanted:
         if not (d / f"{wanted}.key").exists():
+            revoked = _revoked_in(d, wanted)
+            if revoked is not None:
+                raise K.KeyError_(f"--identity {wanted}: {wanted} is revoked in "
+                                  f"{d / K.ROSTER} ({revoked}; `keys revoke` removed its key): "
+                                  f"the swarm admits it no more; `swarmctl keys add {d} "
+                                  f"{wanted.replace('-', ' ', 1)}` issues a new pair")
             raise K.KeyError_(f"--identity {wanted}: no {wanted}.key in {d}")
         return wanted
     for role in roles:

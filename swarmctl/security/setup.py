@@ -139,6 +139,12 @@ class RunKeys:
                               f"publishes obstacles and health as an operator)")
         return self._of(ops[0], ("operator",))
 
+    def announced(self) -> dict:
+        """What the run tells its operators of its CA and roster (OUT/zenoh.json)."""
+        from .admission import run_security_info
+        d = Path(self.directory)
+        return run_security_info(str(d / "ca.pem"), str(d / K.ROSTER))
+
     def vehicle(self, vehicle_id: int) -> Secured:
         return self._of(f"vehicle-{int(vehicle_id)}", ("vehicle",))
 

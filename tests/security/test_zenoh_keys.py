@@ -143,7 +143,7 @@ def test_agent_with_keys_of_another_vehicle_is_one_error_line(kd, capsys):
     """`swarmctl agent --vehicle 3 --keys DIR` without vehicle-3's key: exit 2, one
     line, nothing opened."""
     (kd / "vehicle-3.key").unlink()
-    rc = main(["agent", "--config", str(ROOT / "configs/paper.yaml"), "--vehicle", "3",
+    rc = main(["agent", "--config", str(ROOT / "configs/paper-6dof.yaml"), "--vehicle", "3",
                "--mavlink", "udpin:127.0.0.1:14999", "--keys", str(kd)])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "vehicle-3" in err[0], err
