@@ -1,11 +1,17 @@
 """The docs speak to users: every example `swarmctl` / `sitl-bridge` command in a
-fenced block of README.md and docs/*.md parses with the real argument parsers
-(nothing is executed), configs it names exist in a fresh clone, and no doc names
-a path of the machine it was written on. The README's account of the printed
-paper example (FAIL on (4b) only, `--check` exits 1) is checked against a run."""
+fenced block of README.md and docs/*.md parses with the real argument parsers, the
+configs it names exist in a fresh clone and load with its --case and --set (and an
+agent's is one it would fly), and no doc names a path of the machine it was written
+on. The cheap ones run as written, as real subprocesses in a scratch directory:
+`keys init`, every refusal a doc shows that needs no live swarm (exit 2, exactly the
+line the doc prints), and the README's first `sim` with a short --duration. The README's
+account of the printed paper example (FAIL on (4b) only, `--check` exits 1) is
+checked against a run."""
 import json
 import re
 import shlex
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -156,3 +162,105 @@ def test_version_prints_the_installed_version(program, capsys):
         PROGRAMS[program]().parse_args(["--version"])
     assert exc.value.code == 0
     assert capsys.readouterr().out.strip() == f"{program} {version('swarmctl')}"
+
+
+SCRIPT = {"swarmctl": "swarmctl.cli.main", "sitl-bridge": "sitl_bridge.cli"}
+
+
+def _run_doc_command(argv, cwd, timeout_s=120):
+    """The example as a user runs it from a fresh clone (configs/ relative to cwd: the
+    repo's configs are linked into the scratch directory)."""
+    (cwd / "configs").exists() or (cwd / "configs").symlink_to(REPO / "configs")
+    r = subprocess.run([sys.executable, "-m", SCRIPT[argv[0]], *argv[1:]], capture_output=True,
+                       text=True, timeout=timeout_s, cwd=cwd)
+    assert "Traceback" not in r.stderr, r.stderr
+    return r
+
+
+def _config_of(args):
+    path = getattr(args, "config", None)
+    return path if isinstance(path, str) and path.startswith("configs/") else None
+
+
+@pytest.mark.parametrize("where,argv,shown", COMMANDS, ids=[w for w, _, _ in COMMANDS])
+def test_example_configs_load_with_their_case_and_overrides(where, argv, shown):
+    """A --set key the config does not have, or a case it does not define, fails only
+    when the command runs: load them as it would; an agent or a fleet must be one the
+    command flies (the refusal a doc shows aside)."""
+    try:
+        args = PROGRAMS[argv[0]]().parse_args(argv[1:])
+    except SystemExit:
+        return                                   # refused by the parser, as the doc shows
+    path = _config_of(args)
+    if path is None:
+        return
+    from swarmctl import config
+    cfg = config.load(REPO / path, case=getattr(args, "case", None),
+                      overrides=getattr(args, "set", None) or [])
+    if argv[0] == "swarmctl" and argv[1] in ("agent", "fleet") and \
+            not shown.startswith("swarmctl: error:"):
+        from swarmctl.domain.flight_law import flight_law_problems
+        assert flight_law_problems(cfg, simulated=False) == [], where
+
+
+REFUSALS = [(w, a, s) for w, a, s in COMMANDS if s.startswith(f"{a[0]}: error:")]
+# what a refusal that needs a live swarm says without one (the doc shows it with one)
+NEEDS_A_SWARM = ("no readable zenoh.json", "no running `swarmctl run` found", "cannot connect to")
+
+
+@pytest.mark.parametrize("where,argv,shown", REFUSALS, ids=[w for w, _, _ in REFUSALS])
+def test_refusals_the_docs_show_are_the_real_commands_line(where, argv, shown, tmp_path):
+    r = _run_doc_command(argv, tmp_path, timeout_s=60)
+    lines = r.stderr.strip().splitlines()
+    if r.returncode == 2 and lines and any(n in lines[-1] for n in NEEDS_A_SWARM):
+        pytest.skip("needs a live swarm: covered by the operator tests")
+    assert r.returncode == 2 and lines and lines[-1] == shown, (where, r.returncode, r.stderr)
+
+
+KEYS_INIT = [(w, a, s) for w, a, s in COMMANDS if a[:3] == ["swarmctl", "keys", "init"]]
+
+
+@pytest.mark.parametrize("where,argv,shown", KEYS_INIT, ids=[w for w, _, _ in KEYS_INIT])
+def test_keys_init_examples_run_as_written(where, argv, shown, tmp_path):
+    r = _run_doc_command(argv, tmp_path, timeout_s=60)
+    assert r.returncode == 0, (where, r.stderr)
+    d = tmp_path / argv[3]
+    roster = json.loads((d / "swarm.json").read_text())
+    assert roster["swarm"] == argv[argv.index("--swarm") + 1]
+    assert (d / "ca.pem").is_file() and (d / "operator-alice.key").is_file()
+
+
+def test_keys_examples_name_the_swarm_of_the_config_they_fly_with():
+    """docs/security.md: the keys init before `run --keys` is of that config's swarm (the
+    run refuses keys of another swarm)."""
+    from swarmctl import config
+    for doc in DOCS:
+        block = [(n, a) for w, a, _ in COMMANDS if w.startswith(str(doc.relative_to(REPO)))
+                 for n in [int(w.rsplit(":", 1)[1])]]
+        for k, (n, a) in enumerate(block):
+            if a[:2] == ["swarmctl", "run"] and "--keys" in a:
+                init = [b for m, b in block[:k] if b[:3] == ["swarmctl", "keys", "init"]
+                        and b[3] == a[a.index("--keys") + 1]]
+                assert init, (doc.name, n)
+                swarm = init[-1][init[-1].index("--swarm") + 1]
+                assert swarm == config.load(REPO / a[2]).swarm.name, (doc.name, n, swarm)
+
+
+# the README's first command (each sim example's config, case and --set load above)
+SIMS = [(w, a, s) for w, a, s in COMMANDS if a[:2] == ["swarmctl", "sim"] and w == "README.md:56"]
+
+
+@pytest.mark.parametrize("where,argv,shown", SIMS, ids=[w for w, _, _ in SIMS])
+def test_sim_examples_run_with_a_short_duration(where, argv, shown, tmp_path):
+    """As written, 2 s of simulated time (the full runs are the scenario tests): exit 0
+    and the outputs the docs describe, where they say."""
+    r = _run_doc_command([*argv, "--duration", "2"], tmp_path, timeout_s=180)
+    assert r.returncode == 0, (where, r.stderr)
+    out = tmp_path / argv[argv.index("--out") + 1]
+    for name in ("report.md", "summary.json", "timeseries.npz"):
+        assert (out / name).is_file(), name
+    assert f"report: {argv[argv.index('--out') + 1]}/report.md" in r.stdout
+
+
+def test_the_short_runs_are_of_examples_the_docs_have():
+    assert len(SIMS) == 1 and len(KEYS_INIT) >= 2

@@ -38,7 +38,7 @@ from .handover import Breach, invariant_breaches, step_due
 from .actuation import ActuationIdentifier, full_throttle_thrust_n
 from .hover import HoverThrottle
 from .lifecycle import Event, FaultPolicy, Phase, next_phase
-from .pacing import RateWatch
+from .pacing import RateWatch, newest_sample, rate_too_low
 from .rejoin import RejoinTracker
 from .options import AgentOptions, AgentStats, VehicleClock
 from .status import vehicle_status
@@ -49,8 +49,6 @@ AGENT_STREAMS_HZ = {**DEFAULT_STREAMS_HZ, pk.MSG_ATTITUDE: 0.0, pk.MSG_ATTITUDE_
                     pk.MSG_VFR_HUD: 0.0}
 
 log = logging.getLogger(__name__)
-# how many queued datagrams an agent reads before a step at most (Agent.newest)
-CATCH_UP_YIELDS = 16
 
 
 class Agent:
@@ -268,24 +266,6 @@ class Agent:
                 self._log("fault", "autopilot link back")
                 self.fire(Event.LINK_BACK)
 
-    async def newest(self, got):
-        """The newest position sample from ``got`` on: datagrams that queued while the agent
-        did not run (a starved host) are read one per loop iteration, so yield until an
-        iteration brings no newer sample (at most CATCH_UP_YIELDS). A starved agent then
-        answers the vehicle's present, skipping its backlog, and the skipped samples show
-        in its control rate (agent/pacing.py); a lockstep world brings none (it waits)."""
-        if got is None:
-            return None
-        link = self.link
-        for _ in range(CATCH_UP_YIELDS):
-            seq = link.position_seq
-            await asyncio.sleep(0)
-            if link.position_seq == seq:
-                break
-        if link.position_seq != got[1] and link.state.p_enu_m is not None:
-            return link.state, link.position_seq
-        return got
-
     async def _telemetry(self, stop: asyncio.Event, after_seq: int = -1,
                          timeout_s: float = 1.0):
         """Wait (bounded) for a position sample newer than number ``after_seq``
@@ -351,7 +331,7 @@ class Agent:
         while not stop.is_set() and self.phase == Phase.FORMATION:
             got, first = first, None
             if got is None:
-                got = await self.newest(await self._telemetry(stop, seq, 1.0))
+                got = await newest_sample(self, await self._telemetry(stop, seq, 1.0))
             if got is None:
                 continue
             st, seq = got
@@ -369,7 +349,7 @@ class Agent:
                 done = time.perf_counter()
                 self.stats.compute_s.append(done - wall0)
                 self.stats.latency_s.append(done - (rx_s if rx_s is not None else wall0))
-            if self.rate_too_low(t, seq, "formation"):
+            if rate_too_low(self, t, seq, "formation"):
                 self.fire(Event.CONTROL_RATE_LOW)
                 break
             if self.initial_neighbours and not self.bus.heard_ids():
@@ -383,21 +363,6 @@ class Agent:
                     self.fire(Event.ALL_NEIGHBOURS_LOST)
             else:
                 lost_since = None
-
-    def rate_too_low(self, t_s: float, seq: int, what: str) -> bool:
-        """Count a step of ``what`` (formation, hold) on sample ``seq``; True (said once, as
-        a warning) when the last window's control rate fell below its threshold."""
-        low = self.rate_watch.step(t_s, seq)
-        if low is None:
-            return False
-        w = self.rate_watch
-        text = (f"control rate {low[0]:.1f} Hz over the last {w.window_s:g} s of vehicle time "
-                f"in {what}, below {w.fraction:.0%} of the {low[1]:.0f} Hz it steps at (the host "
-                f"cannot keep up): the autopilot holds")
-        self._log("pacing", text)
-        log.warning("vehicle %d: %s", self.vehicle_id, text)
-        self.stats.rate_holds += 1
-        return True
 
     def _ensure_hover(self) -> None:
         """The hover throttle estimator, from the first attitude-mode flight on."""

@@ -38,6 +38,7 @@ from ..link.errors import VehicleLinkError
 from .ground import on_ground
 from .handover import hold_setpoint, step_due
 from .lifecycle import Event, Phase
+from .pacing import newest_sample, rate_too_low
 
 # the events whose hold the agent flies (the others' is the autopilot's)
 AGENT_HOLD_EVENTS = frozenset({Event.INVARIANT_BREACH, Event.CMD_HOLD})
@@ -116,7 +117,7 @@ async def fly(agent, stop: asyncio.Event) -> str | None:
     agent.rate_watch.reset()
     try:
         while not stop.is_set() and agent.phase == Phase.HOLD:
-            got = await agent.newest(await agent._telemetry(stop, seq, 1.0))
+            got = await newest_sample(agent, await agent._telemetry(stop, seq, 1.0))
             if got is None:
                 continue
             st, seq = got
@@ -135,7 +136,7 @@ async def fly(agent, stop: asyncio.Event) -> str | None:
             if agent.options.bus_sync_s > 0.0:
                 await agent.bus.wait_for_frame(t, dt, agent.options.bus_sync_s)
             step(agent, st, t, p_hold, yaw, track)
-            if agent.rate_too_low(t, seq, "hold"):
+            if rate_too_low(agent, t, seq, "hold"):
                 why = RATE_LOW
                 break
     finally:

@@ -1,4 +1,4 @@
-"""Keeping time: an agent's control rate and a real-time run's pacing (pure, no I/O).
+"""Keeping time: an agent's control rate and a real-time run's pacing.
 
 The law is a discrete-time one: (12) and the filter (13) are stepped every 1 / rate_hz
 of vehicle time, and the barriers' lookahead covers one step and the bus's delay. An
@@ -17,13 +17,19 @@ autopilot's own hold, which runs on the autopilot's clock, not the starved host'
 ``PacingWatch``: a real-time run's vehicle time per wall second against the speedup
 asked, over ``window_s`` of wall time; below ``fraction`` of it the run says so
 (events, console, report). Both are edge-triggered: one event when lost, one when back.
+Both are pure; ``newest_sample`` and ``rate_too_low`` are the agent's uses of them.
 """
 from __future__ import annotations
 
+import asyncio
+import logging
 import math
 from collections import deque
 from dataclasses import dataclass, field
 
+log = logging.getLogger(__name__)
+# how many queued datagrams an agent reads before a step at most (newest_sample)
+CATCH_UP_YIELDS = 16
 RATE_WINDOW_S = 2.0        # vehicle time a low control rate must last
 RATE_FRACTION = 0.5        # of the rate the agent could step at
 PACING_WINDOW_S = 3.0      # wall time the pacing is measured over
@@ -164,3 +170,38 @@ def pacing_section(p: dict) -> str:
         lines.append(f"**Control rate too low**: {who} handed to the autopilot's hold "
                      f"(docs/operator.md, \"Pacing\").")
     return "\n\n".join(lines)
+
+
+async def newest_sample(agent, got):
+    """The newest position sample from ``got`` on: datagrams that queued while the agent
+    did not run (a starved host) are read one per loop iteration, so yield until an
+    iteration brings no newer sample (at most CATCH_UP_YIELDS). A starved agent then
+    answers the vehicle's present, skipping its backlog, and the skipped samples show
+    in its control rate (agent/pacing.py); a lockstep world brings none (it waits)."""
+    if got is None:
+        return None
+    link = agent.link
+    for _ in range(CATCH_UP_YIELDS):
+        seq = link.position_seq
+        await asyncio.sleep(0)
+        if link.position_seq == seq:
+            break
+    if link.position_seq != got[1] and link.state.p_enu_m is not None:
+        return link.state, link.position_seq
+    return got
+
+
+def rate_too_low(agent, t_s: float, seq: int, what: str) -> bool:
+    """Count a step of ``what`` (formation, hold) on sample ``seq``; True (said once, as
+    a warning) when the last window's control rate fell below its threshold."""
+    low = agent.rate_watch.step(t_s, seq)
+    if low is None:
+        return False
+    w = agent.rate_watch
+    text = (f"control rate {low[0]:.1f} Hz over the last {w.window_s:g} s of vehicle time "
+            f"in {what}, below {w.fraction:.0%} of the {low[1]:.0f} Hz it steps at (the host "
+            f"cannot keep up): the autopilot holds")
+    agent._log("pacing", text)
+    log.warning("vehicle %d: %s", agent.vehicle_id, text)
+    agent.stats.rate_holds += 1
+    return True

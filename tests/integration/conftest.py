@@ -3,7 +3,7 @@ import asyncio
 import pytest
 
 from swarmctl import config, ports
-from swarmctl.agent.run import RunOptions, run_swarm
+from swarmctl.agent.run import LOCKSTEP_GATE_S, RunOptions, run_swarm
 
 
 @pytest.fixture
@@ -47,9 +47,13 @@ def fly_agents():
         ground = ground_z_of(cfg)
         specs, urls = free_px4_ports(bridge_vehicle_specs(cfg, ground, ports="auto"))
         o = cfg.swarm.origin
+        # a lockstep frame waits for the slowest agent as long as `swarmctl run`'s does: with
+        # the bridge's 0.1 s a loaded host's agents skipped frames, and an agent whose control
+        # rate falls below half hands its vehicle to the autopilot (agent/pacing.py)
         bridge = Bridge(specs, build_obstacles(cfg),
                         BridgeOptions(origin_lla=(o.lat_deg, o.lon_deg, o.alt_m), ground_z_m=ground,
-                                      lockstep=lockstep, lockstep_idle_s=0.001))
+                                      lockstep=lockstep, lockstep_idle_s=0.001,
+                                      lockstep_timeout_s=LOCKSTEP_GATE_S))
         sessions, agents = [], []
         stop = asyncio.Event()
         try:
