@@ -39,6 +39,7 @@ from .handover import Breach, invariant_breaches, step_due
 from .actuation import ActuationIdentifier, full_throttle_thrust_n
 from .hover import HoverThrottle
 from .lifecycle import Event, FaultPolicy, Phase, next_phase
+from .pacing import RateWatch, newest_sample, rate_too_low
 from .rejoin import RejoinTracker
 from .options import AgentOptions, AgentStats, VehicleClock
 from .status import vehicle_status
@@ -113,6 +114,8 @@ class Agent:
             limit = {cfg.vehicle_ids[k]: float(limit - geo.comm_radius_m + comm[k])
                      for k in np.flatnonzero(linked)}
         self.rejoin = RejoinTracker(self.initial_neighbours, limit, enabled=self._rejoin)
+        # the control rate in vehicle time (agent/pacing.py): too low, the autopilot holds
+        self.rate_watch = RateWatch(cfg.controller.rate_hz)
 
     # --- events --------------------------------------------------------------------
     def _log(self, kind: str, text: str) -> None:
@@ -337,10 +340,11 @@ class Agent:
         next_t = None
         seq = self.link.position_seq
         lost_since = None
+        self.rate_watch.reset()
         while not stop.is_set() and self.phase == Phase.FORMATION:
             got, first = first, None
             if got is None:
-                got = await self._telemetry(stop, seq, 1.0)
+                got = await newest_sample(self, await self._telemetry(stop, seq, 1.0))
             if got is None:
                 continue
             st, seq = got
@@ -358,6 +362,9 @@ class Agent:
                 done = time.perf_counter()
                 self.stats.compute_s.append(done - wall0)
                 self.stats.latency_s.append(done - (rx_s if rx_s is not None else wall0))
+            if rate_too_low(self, t, seq, "formation"):
+                self.fire(Event.CONTROL_RATE_LOW)
+                break
             if self.initial_neighbours and not self.bus.heard_ids():
                 lost_since = t if lost_since is None else lost_since
                 patience = (self.cfg.mission.rejoin_timeout_s if self._rejoin

@@ -20,6 +20,7 @@ from __future__ import annotations
 import asyncio
 import dataclasses
 import logging
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,6 +39,7 @@ from .agent import Agent, AgentOptions
 from .fleet import FleetStepper
 from .recorder import RunRecorder
 from .lifecycle import Phase
+from .pacing import PacingWatch, pacing_section, pacing_summary
 
 log = logging.getLogger(__name__)
 # the bound of an agent's wait for its neighbours' previous-frame states in a lockstep run
@@ -74,6 +76,9 @@ class RunOptions:
     # the agents' formation steps batched into one kernel call per frame (agent/fleet.py);
     # False: each agent's own step (the A/B of bench/scale.py, SCALE_FLEET=0)
     batched_step: bool = True
+    # lines said on stderr once the run's own checks passed, and kept in its events (e.g.
+    # the CLI's: a law that cannot fly a real vehicle, domain/flight_law.py)
+    warnings: tuple[str, ...] = ()
 
 
 @dataclass
@@ -123,12 +128,13 @@ def describe_error(exc: BaseException) -> str:
 
 
 def announce_hub(swarm: str, endpoint: str, out: Path | None,
-                 vehicles: tuple[int, ...] = ()) -> list[Path]:
+                 vehicles: tuple[int, ...] = (), security: dict | None = None) -> list[Path]:
     """Tell operators where to connect: print it, write OUT/zenoh.json and a
     per-run pointer (`swarmctl.cli.operator` reads either); returns the files
-    to remove at the end (both: after the run they would point at nothing)."""
+    to remove at the end (both: after the run they would point at nothing).
+    ``security``: a secured run's CA and revocations (operators check theirs against it)."""
     from ..cli.operator import write_endpoint_files
-    run_file, out_file = write_endpoint_files(swarm, endpoint, out, vehicles)
+    run_file, out_file = write_endpoint_files(swarm, endpoint, out, vehicles, security)
     print(f"swarmctl run: swarm {swarm}: zenoh {endpoint}"
           + (f" (written to {out_file})" if out_file else ""), flush=True)
     return [f for f in (run_file, out_file) if f]
@@ -197,6 +203,8 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
     if opts.ports == "auto":
         specs, agent_urls = free_px4_ports(specs)
     bridge = Bridge(specs, build_obstacles(cfg), bridge_options(cfg, opts, ground))
+    for line in opts.warnings:     # after the refusals above: a refused run says only why
+        print(line, file=sys.stderr, flush=True)
     out = Path(opts.out_dir) if opts.out_dir else None
     if out:
         out.mkdir(parents=True, exist_ok=True)
@@ -210,7 +218,8 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
     hub = await asyncio.to_thread(open_session, hub_spec)
     hub_ep = local_endpoint(hub_port)
     announced = announce_hub(cfg.swarm.name, "tls/" + hub_ep[4:] if keys else hub_ep, out,
-                             tuple(v.id for v in cfg.vehicles))
+                             tuple(v.id for v in cfg.vehicles),
+                             keys.announced() if keys else None)
     if not auto_arm:
         print("swarmctl run: mission.auto_arm is off: the vehicles wait on the ground for "
               "`swarmctl takeoff` (no engage timeout; --max-wall bounds the run)", flush=True)
@@ -224,9 +233,13 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
     events: list[dict] = []
     from ..monitor import RunMonitor
     monitor = RunMonitor(cfg, hub, out, events)
+    for line in opts.warnings:
+        monitor.core.event(0.0, "warning", line.split(": warning: ", 1)[-1])
     rec = RunRecorder(cfg, bridge, agents, 1.0 / (opts.record_hz or cfg.sim.record_hz), ground,
                       opts.duration_s)
     page = None
+    # a real-time run's pacing: vehicle time per wall second against the speedup asked
+    pacing = None if opts.lockstep else PacingWatch(opts.speedup)
     phase_wall = {}
     end = {"reason": "error", "text": "run failed before it started"}
     error = None
@@ -287,6 +300,8 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
                 while True:
                     await asyncio.sleep(0.002)
                     t = bridge.t_s
+                    if pacing is not None:
+                        _pace(pacing, time.perf_counter(), t, monitor, rec)
                     if opts.progress is not None and time.perf_counter() >= next_progress:
                         next_progress = time.perf_counter() + 0.5
                         opts.progress(
@@ -342,6 +357,8 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
                     try:
                         end = await supervise()
                     finally:
+                        if pacing is not None:
+                            _pace(pacing, time.perf_counter(), bridge.t_s, monitor, rec, end=True)
                         stop.set()
                         # the agents stop answering frames: no lockstep wait for them
                         bridge.release_lockstep()
@@ -372,7 +389,8 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
         feed.close()
         for s in sessions + [hub]:
             await asyncio.to_thread(s.close)
-    res = _write_outputs(cfg, out, rec, agents, events, bridge, phase_wall, wall0, end, error)
+    res = _write_outputs(cfg, out, rec, agents, events, bridge, phase_wall, wall0, end, error,
+                         pacing_summary(opts.lockstep, opts.speedup, pacing, agents))
     if error is not None:
         raise RunFailed(res.end_text, res)
     return res
@@ -394,8 +412,28 @@ def _is_engage_failure(exc: BaseException) -> bool:
                for e in leaf_exceptions(exc))
 
 
+def _pace(pacing: PacingWatch, wall_s: float, t_s: float, monitor, rec,
+          end: bool = False) -> None:
+    """One pacing reading (``end``: the run's last); an edge is an alert (events.jsonl)
+    and a console line."""
+    edge = pacing.finish(wall_s, t_s) if end else pacing.sample(wall_s, t_s)
+    if edge is None:
+        return
+    kind, achieved = edge
+    w = pacing.judged_wall_s(wall_s) if end else pacing.window_s
+    if kind == "lost":
+        text = (f"pacing lost: {achieved:.1f}x real time over the last {w:g} s of wall time, "
+                f"{pacing.speedup:g}x asked (the host cannot keep up)")
+        print(f"swarmctl run: warning: {text}", file=sys.stderr, flush=True)
+    else:
+        text = f"pacing back: {achieved:.1f}x real time of {pacing.speedup:g}x asked"
+        print(f"swarmctl run: {text}", file=sys.stderr, flush=True)
+    monitor.core.event(t_s - rec.time_origin(), "alert" if kind == "lost" else "alert_cleared",
+                       text, t_s)
+
+
 def _write_outputs(cfg, out, rec, agents, events, bridge, phase_wall, wall0, end,
-                   error) -> RunResult:
+                   error, pacing: dict | None = None) -> RunResult:
     """The report of what was flown, whatever ended the run."""
     wall = time.perf_counter() - wall0
     formation_wall = (phase_wall["done"] - phase_wall["engaged"]
@@ -418,7 +456,9 @@ def _write_outputs(cfg, out, rec, agents, events, bridge, phase_wall, wall0, end
         # summary.json's real_time_factor is the formation's; the whole run's is wall_s
         recording = rec.recording(formation_wall or wall, events, cfg.case or "default")
         try:
-            summary = write_all(recording, out) if out else summarize(recording)
+            extra = [("Pacing", pacing_section(pacing))] if pacing else None
+            summary = (write_all(recording, out, extra, {"pacing": pacing}) if out
+                       else {**summarize(recording), "pacing": pacing})
             written = tuple(sorted(p.name for p in out.iterdir())) if out else ()
         except Exception as exc:   # noqa: BLE001 (the end line says what could not be written)
             text += f"; report not written: {type(exc).__name__}: {exc}"

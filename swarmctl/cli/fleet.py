@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import asyncio
 import logging
-import math
 import signal
 import sys
 
@@ -16,23 +15,30 @@ def register(sub, add_scenario_args) -> None:
     run = sub.add_parser("run", help="fly a scenario: embedded SITL bridge + local Zenoh + agents")
     add_scenario_args(run)
     pace = run.add_mutually_exclusive_group()
-    pace.add_argument("--speedup", type=float, help="real time x SPEEDUP")
+    pace.add_argument("--speedup", type=inputs.Number(0.0, inputs.MAX_SPEEDUP, lo_open=True),
+                      help=f"real time x SPEEDUP, > 0 and <= {inputs.MAX_SPEEDUP:g}")
     pace.add_argument("--lockstep", action="store_true", help="deterministic lockstep (default)")
     run.add_argument("--ports", choices=["auto", "default"], default="auto",
                      help="auto: free ports; default: 14540+i (UDP) / 5760+10i (TCP)")
-    run.add_argument("--max-wall", type=float, default=1800.0, help="hard wall-time bound, s")
+    run.add_argument("--max-wall", type=inputs.seconds(inputs.MAX_WALL_S), default=1800.0,
+                     help=f"hard wall-time bound, s (<= {inputs.MAX_WALL_S:g}; default 1800)")
     run.add_argument("--keys", metavar="DIR", help="the swarm's key directory (`swarmctl keys init`): "
                      "mutual TLS between the sessions, signed commands (docs/security.md)")
     run.add_argument("--http", metavar="HOST:PORT",
                      help="serve the live page here while the run flies, e.g. 127.0.0.1:8080")
+    run.add_argument("--check", action="store_true",
+                     help="exit 1 when an invariant broke: an initial link, delta, delta_o, the "
+                          "floor or the ceiling (one line each; what was flown written anyway)")
     run.set_defaults(func=cmd_run)
 
     agent = sub.add_parser("agent", help="run the agent of one vehicle (one per companion computer)")
     agent.add_argument("--config", required=True)
-    agent.add_argument("--vehicle", type=int, required=True, help="vehicle id (MAVLink sysid)")
+    agent.add_argument("--vehicle", type=inputs.VEHICLE_ID, required=True,
+                       help="vehicle id (the config's vehicles[].id)")
     agent.add_argument("--mavlink", help="pymavlink connection string, e.g. udpin:0.0.0.0:14540, "
                                          "tcp:127.0.0.1:5760, /dev/ttyUSB0 (default: the config's)")
-    agent.add_argument("--baud", type=int, default=57600)
+    agent.add_argument("--baud", type=inputs.Number(50, inputs.MAX_BAUD, integer=True),
+                       default=57600, help="serial links: bits per second (default 57600)")
     agent.add_argument("--zenoh", action="append", default=[], metavar="ENDPOINT",
                        help="Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable)")
     agent.add_argument("--listen", help="Zenoh endpoint to listen on (default: none)")
@@ -43,9 +49,11 @@ def register(sub, add_scenario_args) -> None:
     agent.add_argument("--auto-arm", action="store_true",
                        help="arm and take off after preflight (mission.auto_arm); default: wait "
                             "on the ground for the operator's `swarmctl takeoff`")
-    agent.add_argument("--duration", type=float, help="stop after this many seconds of formation")
+    agent.add_argument("--duration", type=inputs.seconds(inputs.MAX_OPERATION_S),
+                       help="stop after this many seconds of formation")
     agent.add_argument("--tlog", help="write a MAVLink .tlog here")
-    agent.add_argument("--link-timeout", type=float, default=3.0, metavar="S",
+    agent.add_argument("--link-timeout", type=inputs.seconds(inputs.MAX_LINK_TIMEOUT_S),
+                       default=3.0, metavar="S",
                        help="wall seconds without the autopilot's HEARTBEAT before its link "
                             "counts as lost (default 3; a slowed lockstep simulator needs more)")
     agent.add_argument("--provision-signing", action="store_true",
@@ -65,16 +73,9 @@ def cmd_run(args) -> int:
     from .. import config
     from ..agent.run import RunFailed, RunOptions, run_swarm
     from ..aio import signal_stop_request
-    from .errors import UsageError
 
-    if args.speedup is not None and not args.speedup > 0:
-        raise UsageError("--speedup must be > 0")
-    if not args.max_wall > 0:
-        raise UsageError("--max-wall must be > 0")
     cfg = config.load(args.config, case=args.case, overrides=args.set)
     duration = args.duration if args.duration is not None else cfg.sim.duration_s
-    if not duration > 0:
-        raise UsageError("--duration must be > 0")
     http = None
     if args.http is not None:
         http = inputs.http_address(args.http)
@@ -83,7 +84,7 @@ def cmd_run(args) -> int:
     opts = RunOptions(duration_s=duration, lockstep=args.speedup is None,
                       speedup=args.speedup or 1.0, ports=args.ports, out_dir=args.out,
                       max_wall_s=args.max_wall, zenoh_router=cfg.bus.router, progress=progress,
-                      http=http)
+                      http=http, warnings=law_warnings(args.config, cfg))
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     if keys_dir is not None:
         import dataclasses
@@ -102,8 +103,11 @@ def cmd_run(args) -> int:
                 progress.done()
     except RunFailed as exc:
         print(f"swarmctl: error: {exc}{_written(exc.result, args.out)}", file=sys.stderr)
+        if args.check:
+            _check(exc.result.summary)
         return 1
     s = res.summary
+    broken = _check(s) if args.check else []
     if s is not None and res.end_reason == "duration":
         conn = s["connectivity"]
         rtf = res.formation_real_time_factor
@@ -113,12 +117,48 @@ def cmd_run(args) -> int:
               f"lost edges: {len(conn['lost_edges'])}; connected "
               f"throughout: {conn['connected_throughout']}; final pair distances: "
               + ", ".join(f"{k} {v['final_m']:.2f} m" for k, v in s["pairs"].items())
-              + f"; report: {args.out}/report.md")
-        return 0
+              + _pacing_text(s.get("pacing")) + f"; report: {args.out}/report.md")
+        return 1 if broken else 0
     print(f"swarmctl run: ended: {res.end_text}{_written(res, args.out)}", file=sys.stderr)
     if res.end_reason == "stopped":
         return 128 + int(signal.Signals[stop["request"].reason])
     return 1
+
+
+def law_warnings(path: str, cfg) -> tuple[str, ...]:
+    """The lines `swarmctl run` warns with when the config's law cannot fly a vehicle
+    safely (domain/flight_law.py): one per reason, then what to fly instead."""
+    from ..domain.flight_law import FLIGHT_CONFIG, flight_law_problems
+    why = flight_law_problems(cfg, simulated=True)
+    if not why:
+        return ()
+    return (*(f"swarmctl run: warning: {path}: {w}" for w in why),
+            f"swarmctl run: warning: {path} is flown anyway (simulated vehicles, floor and "
+            f"ceiling kept; --check fails the run on a broken invariant): for a flight, use a "
+            f"config of the flight form such as {FLIGHT_CONFIG}")
+
+
+def refuse_unflyable(path: str, cfg, command: str) -> None:
+    """`swarmctl agent` / `fleet` fly real autopilots: a law that cannot is refused in one
+    line (domain/flight_law.py)."""
+    from ..domain.flight_law import FLIGHT_CONFIG, flight_law_problems
+    why = flight_law_problems(cfg, simulated=False)
+    if why:
+        raise UsageError(f"{command}: {path}: refused, its law cannot fly a vehicle safely: "
+                         f"{'; '.join(why)}: use a config with the safety layer "
+                         f"(controller.safety.mode: cbf), such as {FLIGHT_CONFIG}")
+
+
+def _check(summary) -> list[str]:
+    """`run --check`: one line per broken invariant on stderr (report/checks.py)."""
+    if summary is None:
+        print("swarmctl run: check failed: nothing was flown to check", file=sys.stderr)
+        return ["nothing flown"]
+    from ..report.checks import broken_invariants
+    broken = broken_invariants(summary)
+    for line in broken:
+        print(f"swarmctl run: check failed: {line}", file=sys.stderr)
+    return broken
 
 
 class _ProgressLine:
@@ -155,6 +195,20 @@ def _run_keys(args, cfg) -> str | None:
     return d
 
 
+def _pacing_text(p) -> str:
+    """The end line's account of a run that could not keep time (agent/pacing.py)."""
+    if not p:
+        return ""
+    out = ""
+    if p.get("kept") is False:
+        out += (f"; PACING LOST: down to {p['worst_speedup']:.1f}x real time of "
+                f"{p['speedup_asked']:g}x asked")
+    if p.get("control_rate_holds"):
+        out += (f"; control rate too low: vehicle {', '.join(p['control_rate_holds'])} handed "
+                f"to the autopilot's hold")
+    return out
+
+
 def _written(res, out) -> str:
     if res is None or res.summary is None:
         return ""
@@ -165,9 +219,6 @@ def cmd_agent(args) -> int:
     from .. import config
     from ..agent.agent import Agent, AgentOptions
     from ..bus.session import SessionSpec, open_session
-    from . import inputs
-    from .errors import UsageError
-
     cfg = config.load(args.config, case=args.case, overrides=args.set)
     if args.vehicle not in cfg.vehicle_ids:
         raise UsageError(f"vehicle {args.vehicle} is not in {args.config} (ids {cfg.vehicle_ids})")
@@ -177,11 +228,10 @@ def cmd_agent(args) -> int:
         raise UsageError(f"no --mavlink given and vehicle {args.vehicle} has no `mavlink` "
                          f"in {args.config}")
     inputs.mavlink_url(url, "--mavlink" if args.mavlink else f"vehicle {args.vehicle}'s mavlink")
+    refuse_unflyable(args.config, cfg, "agent")
     if args.provision_signing and not vcfg.signing_key_file:
         raise UsageError(f"--provision-signing: vehicle {args.vehicle} has no signing_key_file "
                          f"in {args.config}")
-    if not (math.isfinite(args.link_timeout) and 0 < args.link_timeout <= 600):
-        raise UsageError(f"--link-timeout: {args.link_timeout:g} must be > 0 and <= 600 s")
     for ep in args.zenoh:
         inputs.zenoh_endpoint(ep)
     if args.listen:
