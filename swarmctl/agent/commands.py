@@ -9,6 +9,7 @@ the agent's events (kind ``command``) as received, with the outcome.
 | ``formation_goto`` | ``goal_m``, [``speed_mps``, ``from_m``, ``delay_s`` or ``start_s``] | the virtual leader r(t) to a point (``reconfigure.plan_reference``) |
 | ``formation_route`` | ``waypoints_m``, [``speed_mps``, ``loop``, ``from_m``, ...] | r(t) along a route |
 | ``formation_velocity`` | ``velocity_mps``, ``duration_s``, [``from_m``, ...] | r(t) at a velocity for a time |
+| ``formation_stop_mission`` | [``delay_s`` or ``start_s``] | r(t) brakes to rest and holds there (``reconfigure.plan_stop``) |
 | ``obstacle_add`` | ``id``, ``radius_m``, ``position_m`` [+ ``velocity_mps``] or ``waypoints_m`` + ``speed_mps`` | operator obstacle (``operator_obstacles``) |
 | ``obstacle_move`` | ``id`` and any of the above | new path from now |
 | ``obstacle_remove`` | ``id`` | |
@@ -23,6 +24,8 @@ import asyncio
 import json
 import math
 import re
+
+import numpy as np
 
 from ..bus.records import CommandReply, CommandRequest
 from ..link.errors import VehicleLinkError
@@ -230,35 +233,81 @@ def _formation_set(agent, args):
                                         "to_m": {str(k): v for k, v in sched.to_m.items()}})
 
 
+def _start_delay(agent, args) -> tuple[float, float]:
+    """(vehicle time now, delay to the start) of a mission command: ``delay_s`` (default
+    1 s) or ``start_s`` (vehicle time)."""
+    now = agent._vehicle_time()
+    delay = (float(args["start_s"]) - now if args.get("start_s") is not None
+             else float(args.get("delay_s", 1.0)))
+    if delay < -0.5:
+        raise Refused(f"start_s = {args['start_s']:g} s is in the past (vehicle time {now:.2f} s): "
+                      f"give a later --at, or --start-in")
+    return now, max(delay, 0.0)
+
+
+def _brake_text(route) -> str:
+    """What a route that replaces a moving reference does first (empty from rest)."""
+    if route.brake_s <= 0.0:
+        return ""
+    speed = float(np.linalg.norm(route.start_velocity_enu_mps))
+    p = route.stop_enu_m
+    return (f"r(t) brakes from {speed:.1f} m/s to rest at ({p[0]:.1f}, {p[1]:.1f}, {p[2]:.1f}) m "
+            f"({route.brake_m:.1f} m on, {route.brake_s:.1f} s)")
+
+
 def _reference(command: str):
     """formation_goto / formation_route / formation_velocity: a new r(t) for the centroid
-    (reconfigure.plan_reference), from ``delay_s`` (default 1 s) or ``start_s`` (vehicle time)."""
+    (reconfigure.plan_reference), from ``delay_s`` (default 1 s) or ``start_s`` (vehicle
+    time); one still moving then is replaced there (braked to rest first)."""
     def run(agent, args):
-        now = agent._vehicle_time()
-        delay = (float(args["start_s"]) - now if args.get("start_s") is not None
-                 else float(args.get("delay_s", 1.0)))
-        if delay < -0.5:
-            raise Refused(f"start_s = {args['start_s']:g} s is in the past (vehicle time {now:.2f} s)")
+        now, delay = _start_delay(agent, args)
         ctl = agent.controller
         ctl.sync_mission_clock(now)         # no steps on hold or in a hand-over
-        route = reconfigure.plan_reference(agent.cfg, ctl, command, args, max(delay, 0.0))
+        try:
+            route = reconfigure.plan_reference(agent.cfg, ctl, command, args, delay)
+        except reconfigure.AlreadyThere as exc:
+            return str(exc), {"phase": agent.phase.value}
         link = getattr(agent, "link", None)      # an observer's stand-in agent has none
         st = link.state if link is not None and link.flavour is not None else None
         mi = agent.cfg.mission
         why = reconfigure.height_refusal(
             agent.vehicle_id, None if st is None else st.rel_alt_m,
-            *reconfigure.climb_range_m(route.start_enu_m, route.waypoints_enu_m),
+            *reconfigure.climb_range_m(route.stop_enu_m, route.waypoints_enu_m),
             mi.min_height_m, mi.max_height_m)
         if why is not None:
-            raise Refused(why)
-        ctl.reference = route
+            raise Refused(f"{why}: give a goal within the floor and ceiling")
+        ctl.install_reference(route, route.t_start_s)
         end = "loops" if route.loop else f"ends {route.duration_s:.1f} s later"
+        brake = _brake_text(route)
         return (f"route of {route.length_m:.0f} m at {route.cruise_speed_mps:.2f} m/s from vehicle "
-                f"time {now + max(delay, 0.0):.2f} s, {end}",
-                {"start_s": now + max(delay, 0.0), "length_m": route.length_m,
-                 "speed_mps": route.cruise_speed_mps,
+                f"time {now + delay:.2f} s, {end}"
+                + (f"; it replaces the moving reference there: {brake} first" if brake else ""),
+                {"start_s": now + delay, "length_m": route.length_m,
+                 "speed_mps": route.cruise_speed_mps, "brake_s": route.brake_s,
                  "duration_s": None if route.loop else route.duration_s})
     return run
+
+
+def _formation_stop_mission(agent, args):
+    """End the mission in force (reconfigure.plan_stop): from ``delay_s`` / ``start_s`` r(t)
+    brakes to rest where it is then and holds there."""
+    now, delay = _start_delay(agent, args)
+    ctl = agent.controller
+    ctl.sync_mission_clock(now)
+    route = reconfigure.plan_stop(agent.cfg, ctl, args, delay)
+    if route is None:
+        state = ctl.reference_state(ctl.mission_time_s + delay)
+        where = ("no mission in force" if state is None else
+                 "the reference rests at (" + ", ".join(f"{x:.2f}" for x in state[0]) + ") m")
+        return f"already at rest: {where}", {"phase": agent.phase.value}
+    ctl.install_reference(route, route.t_start_s)
+    p = route.stop_enu_m
+    brake = _brake_text(route)
+    return (f"mission stopped from vehicle time {now + delay:.2f} s: "
+            + (f"{brake}, then holds there" if brake else
+               f"r(t) holds at ({p[0]:.1f}, {p[1]:.1f}, {p[2]:.1f}) m"),
+            {"start_s": now + delay, "hold_enu_m": [float(x) for x in p],
+             "brake_s": route.brake_s})
 
 
 def _table_text(table: dict) -> str:
@@ -312,6 +361,7 @@ _HANDLERS = {
     "formation_goto": _reference("formation_goto"),
     "formation_route": _reference("formation_route"),
     "formation_velocity": _reference("formation_velocity"),
+    "formation_stop_mission": _formation_stop_mission,
     "obstacle_add": _obstacle_add, "obstacle_move": _obstacle_move,
     "obstacle_remove": _obstacle_remove,
     "arm": _arm, "stop": _stop, "resume": _resume,

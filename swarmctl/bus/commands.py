@@ -194,6 +194,13 @@ def _formation_velocity(args: dict) -> None:
     _timing(args)
 
 
+def _formation_stop_mission(args: dict) -> None:
+    _number(args, "delay_s", low=0.0)
+    _number(args, "start_s")
+    if args.get("start_s") is not None and args.get("delay_s") is not None:
+        raise CommandArgsError("give start_s or delay_s, not both")
+
+
 def _stop(args: dict) -> None:
     _number(args, "hold_s", low=0.0)
     _number(args, "level_z_m")
@@ -201,6 +208,7 @@ def _stop(args: dict) -> None:
 
 _ARG_RULES = {"formation_set": _formation_set, "formation_goto": _formation_goto,
               "formation_route": _formation_route, "formation_velocity": _formation_velocity,
+              "formation_stop_mission": _formation_stop_mission,
               "obstacle_add": _obstacle_add,
               "obstacle_move": _obstacle_move, "obstacle_remove": _obstacle_id, "stop": _stop}
 

@@ -150,7 +150,8 @@ class VehicleStatus:
     # the virtual leader r(t) as this agent flies it (docs/paper-mapping.md item 24), for an
     # observer to compute the same r(t): the vehicle time at which its mission clock read 0
     # (None: not engaged yet) and the operator route in force on that clock (``Route.spec()``:
-    # start, waypoints, speed, start time, loop, acceleration; None: the config's reference)
+    # start, waypoints, speed, start time, loop, acceleration, the start velocity it brakes
+    # from; None: the config's reference)
     mission_origin_s: float | None = None
     route: dict | None = field(default=None, hash=False)
     # the actuation the agent identified (docs/paper-mapping.md item 31): its barriers'
@@ -201,8 +202,9 @@ def _is_route(x: Any) -> bool:
     return x is None or (
         isinstance(x, dict) and _is_opt_vec3(x.get("start_enu_m")) and x.get("start_enu_m")
         is not None and isinstance(x.get("waypoints_enu_m"), list)
-        and 1 <= len(x["waypoints_enu_m"]) <= 64
+        and len(x["waypoints_enu_m"]) <= 64
         and all(_is_opt_vec3(w) and w is not None for w in x["waypoints_enu_m"])
+        and _is_opt_vec3(x.get("start_velocity_enu_mps"))
         and all(_is_num(x.get(k)) for k in ("speed_mps", "t_start_s", "accel_max_mps2"))
         and isinstance(x.get("loop"), bool))
 

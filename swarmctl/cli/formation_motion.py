@@ -1,5 +1,6 @@
 """Operator commands that move the formation (the virtual leader r(t) of
-swarmctl/control/reference.py): ``swarmctl formation goto | route | velocity``.
+swarmctl/control/reference.py): ``swarmctl formation goto | route | velocity``, and
+``formation stop-mission``, which ends the one in force.
 
 Every agent builds the same r(t) from the same request (start time, waypoints, speed);
 the CLI adds the centroid of the positions the vehicles report as ``from_m``, which only
@@ -119,6 +120,17 @@ def cmd_formation_velocity(args) -> int:
 
 
 
+def cmd_formation_stop_mission(args) -> int:
+    """End the mission in force: every agent brakes r(t) to rest at the same vehicle time
+    and holds it there. Never blocked by a vehicle on hold or landed (it moves nothing)."""
+    payload: dict = {}
+    if args.at is not None:
+        payload["start_s"] = _float(args.at, "--at")
+    else:
+        payload["delay_s"] = inputs.non_negative(args.start_in, "--start-in")
+    return _send(args, "formation_stop_mission", payload)
+
+
 def register(fsub, common) -> None:
     """The goto / route / velocity subcommands of ``swarmctl formation``."""
     def _ref_parser(name, help_text):
@@ -141,3 +153,6 @@ def register(fsub, common) -> None:
     vel.add_argument("velocity", metavar="VE,VN,VU", help="velocity, m/s")
     vel.add_argument("--duration", required=True, help="seconds at that velocity")
     vel.set_defaults(func=cmd_formation_velocity)
+    st = _ref_parser("stop-mission", "end the mission in force: the formation's reference "
+                                     "brakes to rest and holds there")
+    st.set_defaults(func=cmd_formation_stop_mission)

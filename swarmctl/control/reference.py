@@ -167,9 +167,31 @@ def _pieces(points, radius, closed):
     return out, radii
 
 
+def brake_to_rest(start_enu_m, velocity_enu_mps, accel_max_mps2: float):
+    """Where and when r(t), at ``start_enu_m`` moving at ``velocity_enu_mps``, comes to rest
+    braking in a straight line at ``accel_max_mps2``: (stop point, brake time s). At rest
+    already: (the start, 0)."""
+    p = np.asarray(start_enu_m, float)
+    v = np.asarray(velocity_enu_mps, float)
+    speed = float(np.linalg.norm(v))
+    if not speed > _MIN_SPEED_MPS:
+        return p.copy(), 0.0
+    t_b = speed / accel_max_mps2
+    return p + 0.5 * v * t_b, t_b
+
+
+_MIN_SPEED_MPS = 1e-9
+
+
 @dataclass(frozen=True)
 class Route:
-    """A reference route: start point, waypoints, cruise speed, start time (vehicle time)."""
+    """A reference route: start point, waypoints, cruise speed, start time (vehicle time).
+
+    ``start_velocity_enu_mps`` (a route that replaces a moving one): at ``t_start_s`` r(t)
+    is on the start moving at this velocity; it first brakes in a straight line at
+    ``accel_max_mps2`` to rest (r and r' continuous, |r''| <= a_max), then flies the
+    waypoints from that stop point. Without waypoints the route is that stop alone (or,
+    from rest, a hold on the start)."""
 
     start_enu_m: tuple
     waypoints_enu_m: tuple
@@ -177,27 +199,33 @@ class Route:
     t_start_s: float
     loop: bool
     accel_max_mps2: float
+    start_velocity_enu_mps: tuple = (0.0, 0.0, 0.0)
 
     def __post_init__(self):
         if self.accel_max_mps2 <= 0 or self.speed_mps <= 0:
             raise ReferenceError("speed and acceleration must be positive")
+        v0 = np.asarray(self.start_velocity_enu_mps, float).reshape(3)
+        if not np.all(np.isfinite(v0)):
+            raise ReferenceError("the start velocity must be finite")
         a_lat = self.accel_max_mps2 / math.sqrt(2.0)
         r_turn = self.speed_mps ** 2 / a_lat
-        start = np.asarray(self.start_enu_m, float)
+        p_stop, t_brake = brake_to_rest(self.start_enu_m, v0, self.accel_max_mps2)
         wps = [np.asarray(w, float) for w in self.waypoints_enu_m]
-        if not wps:
-            raise ReferenceError("a route needs at least one waypoint")
         if self.loop and len(wps) < 2:
             raise ReferenceError("a loop needs at least two waypoints")
-        if self.loop:
+        if not wps:
+            lead, cycle, radii = [], [], []
+        elif self.loop:
             # lead-in: start -> w1 -> middle of w1 w2 (the corner at w1 rounded as in the loop
             # would not join the lead-in); then the closed polygon from that middle point
             mid = 0.5 * (wps[0] + wps[1])
-            lead, r_lead = _pieces([start, wps[0], mid], r_turn, closed=False)
+            on_first = float(np.linalg.norm(wps[0] - p_stop)) < _MIN_LEG_M
+            lead, r_lead = _pieces([p_stop, mid] if on_first else [p_stop, wps[0], mid],
+                                   r_turn, closed=False)
             cycle, r_cyc = _pieces(wps, r_turn, closed=True)
             radii = r_lead + r_cyc
         else:
-            lead, radii = _pieces([start] + wps, r_turn, closed=False)
+            lead, radii = _pieces([p_stop] + wps, r_turn, closed=False)
             cycle = []
         speed = self.speed_mps
         for r in radii:
@@ -208,6 +236,10 @@ class Route:
         object.__setattr__(self, "_cycle_len", float(sum(p.length for p in cycle)))
         object.__setattr__(self, "_v", speed)
         object.__setattr__(self, "_a", a_lat)     # along-path ramp, the same share of a_max
+        object.__setattr__(self, "_v0", v0)
+        object.__setattr__(self, "_stop", p_stop)
+        object.__setattr__(self, "_t_brake", t_brake)
+        object.__setattr__(self, "_brake_len", 0.5 * float(np.linalg.norm(v0)) * t_brake)
 
     @property
     def cruise_speed_mps(self) -> float:
@@ -215,9 +247,24 @@ class Route:
         return self._v
 
     @property
+    def stop_enu_m(self) -> np.ndarray:
+        """Where the brake from ``start_velocity_enu_mps`` ends (the start, from rest)."""
+        return self._stop.copy()
+
+    @property
+    def brake_s(self) -> float:
+        """How long r(t) brakes before the waypoints (0 from rest)."""
+        return self._t_brake
+
+    @property
+    def brake_m(self) -> float:
+        """How far r(t) brakes before the waypoints (0 from rest)."""
+        return self._brake_len
+
+    @property
     def length_m(self) -> float:
-        """Path length (a loop: the lead-in plus one lap)."""
-        return self._lead_len + self._cycle_len
+        """Path length: the brake, then the waypoints (a loop: the lead-in plus one lap)."""
+        return self._brake_len + self._lead_len + self._cycle_len
 
     @property
     def duration_s(self) -> float:
@@ -225,9 +272,11 @@ class Route:
         if self.loop:
             return math.inf
         v, a, L = self._v, self._a, self._lead_len
+        if L <= 0.0:
+            return self._t_brake
         if L >= v * v / a:
-            return L / v + v / a
-        return 2.0 * math.sqrt(L / a)
+            return self._t_brake + L / v + v / a
+        return self._t_brake + 2.0 * math.sqrt(L / a)
 
     @property
     def end_s(self) -> float:
@@ -269,12 +318,26 @@ class Route:
             s -= pc.length
         return pieces[-1], pieces[-1].length
 
+    def _brake_state(self, tau):
+        """(r, r', r'') of the brake at tau < brake_s after the start (before the start: on
+        its way to the start at the start velocity)."""
+        p0, v0 = np.asarray(self.start_enu_m, float), self._v0
+        if tau <= 0.0:
+            return p0 + v0 * tau, v0.copy(), np.zeros(3)
+        dec = -self.accel_max_mps2 * v0 / float(np.linalg.norm(v0))
+        return p0 + v0 * tau + 0.5 * dec * tau * tau, v0 + dec * tau, dec
+
     def state(self, t_s: float):
-        """(r, r', r'') at vehicle time ``t_s``: at rest on the start before t_start_s, at
-        rest on the goal after the end."""
+        """(r, r', r'') at vehicle time ``t_s``: at rest on the start before t_start_s (a
+        braking route: arriving there at its start velocity), at rest on the goal after
+        the end."""
         tau = t_s - self.t_start_s
+        if self._t_brake > 0.0:
+            if tau < self._t_brake:
+                return self._brake_state(tau)
+            tau -= self._t_brake
         if tau <= 0.0 or not (self._lead or self._cycle):
-            return np.asarray(self.start_enu_m, float), np.zeros(3), np.zeros(3)
+            return self._stop.copy(), np.zeros(3), np.zeros(3)
         s, sd, sdd = self._profile(tau)
         pc, s_local = self._locate(s)
         p, t, k = _piece_state(pc, s_local)
@@ -284,15 +347,24 @@ class Route:
         """Arc length r(t) has flown at ``t_s`` (0 before the start, ``length_m`` at the
         goal; a loop counts on past one lap)."""
         tau = t_s - self.t_start_s
-        if tau <= 0.0 or not (self._lead or self._cycle):
+        if tau <= 0.0:
             return 0.0
+        if self._t_brake > 0.0:
+            if tau < self._t_brake:
+                return float(np.linalg.norm(self._brake_state(tau)[0] - np.asarray(
+                    self.start_enu_m, float)))
+            tau -= self._t_brake
+        if tau <= 0.0 or not (self._lead or self._cycle):
+            return self._brake_len
         s = self._profile(tau)[0]
-        return s if self.loop else min(s, self._lead_len)
+        return self._brake_len + (s if self.loop else min(s, self._lead_len))
 
     def points_enu_m(self, step_m: float = 5.0) -> np.ndarray:
-        """The path as a polyline (K,3): start, every ``step_m`` of arc length (finer on the
-        arcs), goal; a loop: the lead-in and one lap."""
+        """The path as a polyline (K,3): start, (the brake's stop point,) every ``step_m``
+        of arc length (finer on the arcs), goal; a loop: the lead-in and one lap."""
         out = [np.asarray(self.start_enu_m, float)]
+        if self._t_brake > 0.0:
+            out.append(self._stop.copy())
         for pc in list(self._lead) + list(self._cycle):
             step = step_m if isinstance(pc, _Line) else min(step_m, 0.2 * pc.radius)
             k = max(int(math.ceil(pc.length / max(step, 1e-3))), 1)
@@ -305,7 +377,8 @@ class Route:
         return {"start_enu_m": [float(x) for x in self.start_enu_m],
                 "waypoints_enu_m": [[float(x) for x in w] for w in self.waypoints_enu_m],
                 "speed_mps": float(self.speed_mps), "t_start_s": float(self.t_start_s),
-                "loop": bool(self.loop), "accel_max_mps2": float(self.accel_max_mps2)}
+                "loop": bool(self.loop), "accel_max_mps2": float(self.accel_max_mps2),
+                "start_velocity_enu_mps": [float(x) for x in self._v0]}
 
 
 @dataclass(frozen=True)
@@ -333,25 +406,29 @@ class Hold:
 
 def route_from_spec(spec: dict) -> Route:
     """The Route of :meth:`Route.spec` (raises ReferenceError / KeyError / TypeError /
-    ValueError on a malformed one)."""
+    ValueError on a malformed one; no start velocity: from rest)."""
     return Route(tuple(float(x) for x in spec["start_enu_m"]),
                  tuple(tuple(float(x) for x in w) for w in spec["waypoints_enu_m"]),
                  float(spec["speed_mps"]), float(spec["t_start_s"]), bool(spec["loop"]),
-                 float(spec["accel_max_mps2"]))
+                 float(spec["accel_max_mps2"]),
+                 tuple(float(x) for x in spec.get("start_velocity_enu_mps") or (0.0, 0.0, 0.0)))
 
 
 def velocity_route(start_enu_m, velocity_enu_mps, duration_s: float, t_start_s: float,
-                   accel_max_mps2: float) -> Route:
+                   accel_max_mps2: float, start_velocity_enu_mps=(0.0, 0.0, 0.0)) -> Route:
     """``formation velocity``: move at ``velocity_enu_mps`` for ``duration_s`` (at cruise
-    speed; the ramps add |v|/a), i.e. a straight route to start + v duration."""
+    speed; the ramps add |v|/a), i.e. a straight route to p + v duration, p the start (or,
+    replacing a moving reference, where its brake from ``start_velocity_enu_mps`` ends)."""
     v = np.asarray(velocity_enu_mps, float)
     speed = float(np.linalg.norm(v))
     if not speed > 0:
         raise ReferenceError("velocity must not be zero")
     if not (math.isfinite(duration_s) and duration_s > 0):
         raise ReferenceError("duration must be a positive number of seconds")
-    goal = np.asarray(start_enu_m, float) + v * duration_s
-    return Route(tuple(start_enu_m), (tuple(goal),), speed, t_start_s, False, accel_max_mps2)
+    stop, _ = brake_to_rest(start_enu_m, start_velocity_enu_mps, accel_max_mps2)
+    goal = stop + v * duration_s
+    return Route(tuple(start_enu_m), (tuple(goal),), speed, t_start_s, False, accel_max_mps2,
+                 tuple(float(x) for x in start_velocity_enu_mps))
 
 
 # --- the law in the moving frame ------------------------------------------------------------
@@ -470,6 +547,6 @@ def moving_frame_step(p_enu_m, v_enu_mps, h_mps, h_slot_mps, obs_p_enu_m, obs_v_
     return ControlOutput(u, out.s_mps, out.h_next_mps, out.v_hat_mps, out.field), h_slot_next
 
 
-__all__ = ["Hold", "MissionParams", "ReferenceError", "ReferenceLimits", "Route",
+__all__ = ["Hold", "MissionParams", "brake_to_rest", "ReferenceError", "ReferenceLimits", "Route",
            "altitude_force", "check_speed", "moving_frame_step", "reference_limits",
            "route_from_spec", "slot_gradient", "slot_potential", "velocity_route"]

@@ -96,9 +96,9 @@ def test_each_agent_computes_the_centralised_moving_frame_step():
 
 def test_operator_route_commands_build_the_same_reference_in_every_agent():
     """`formation goto` on two agents of one swarm gives the same r(t) (from the reference
-    in force, not from each vehicle's own view); a speed above the safety layer's limit
-    and a new route while the reference moves are refused with the reason; a preset whose
-    edges are not initial edges is refused."""
+    in force, not from each vehicle's own view); a speed above the safety layer's limit is
+    refused with the reason, a new route while the reference moves replaces it from its
+    state then; a preset whose edges are not initial edges is refused."""
     from swarmctl.agent.controller import AgentController
     from swarmctl.agent.reconfigure import FormationError, plan, plan_reference
 
@@ -116,9 +116,14 @@ def test_operator_route_commands_build_the_same_reference_in_every_agent():
     with pytest.raises(FormationError, match="exceeds"):
         plan_reference(cfg, a, "formation_goto", {"goal_m": [0.0, 0.0, 30.0], "speed_mps": 40.0}, 1.0)
     a.reference = ra
-    with pytest.raises(FormationError, match="still on its route"):
-        plan_reference(cfg, a, "formation_velocity", {"velocity_mps": [1.0, 0.0, 0.0],
-                                                      "duration_s": 5.0}, 10.0)
+    # while r(t) moves a new command replaces it at its start: braked from r'(t0) to rest
+    # (no step in r or r'), then 5 s at 1 m/s east from where the brake ends
+    rv = plan_reference(cfg, a, "formation_velocity", {"velocity_mps": [1.0, 0.0, 0.0],
+                                                       "duration_s": 5.0}, 10.0)
+    r0, v0, _ = ra.state(310.0)
+    assert np.linalg.norm(v0) > 1.0
+    assert rv.state(310.0)[0] == pytest.approx(r0) and rv.state(310.0)[1] == pytest.approx(v0)
+    assert rv.state(rv.end_s + 1.0)[0] == pytest.approx(rv.stop_enu_m + [5.0, 0.0, 0.0])
     with pytest.raises(FormationError, match="initial edge"):
         plan(cfg, 1, {"preset": {"type": "line", "spacing_m": 20.0}}, 0.0,
              {v: 22.0 for v in cfg.vehicle_ids if v != 1}, a.slots)
