@@ -62,11 +62,19 @@ def handle_command(agent, req: CommandRequest) -> CommandReply:
 
 
 # --- lifecycle ------------------------------------------------------------------
+# a repeat: the phases in which a lifecycle command finds the vehicle already where it
+# would take it (accepted as a no-op, "already <phase>", logged as such)
+ALREADY = {"hold": (Phase.HOLD,), "land": _LANDING,
+           "takeoff": (Phase.TAKEOFF, Phase.READY, Phase.FORMATION)}
+
+
 def _lifecycle(command: str):
     ev = _LIFECYCLE[command]
 
     def run(agent, args):
         before = agent.phase
+        if before in ALREADY[command]:
+            return f"already {before.value}", {"phase": before.value}
         after = agent.fire(ev)
         if after == before:
             raise Refused(f"{command} does not apply in phase {before.value}")
@@ -88,6 +96,8 @@ def _resume(agent, args):
     """hold -> formation, only when the formation would not leave again at once:
     the agent's own fault rules (every neighbour lost, a pair within delta, an
     obstacle within delta_o) would put it back on hold in its first step."""
+    if agent.phase == Phase.FORMATION:
+        return "already formation", {"phase": agent.phase.value}
     if agent.phase != Phase.HOLD:
         raise Refused(f"resume applies to a vehicle on hold; phase is {agent.phase.value}")
     why = resume_blocker(agent)
@@ -226,11 +236,12 @@ def _formation_set(agent, args):
     now = agent._vehicle_time()
     current = reconfigure.current_desired(agent, now)
     sched, table = reconfigure.plan(agent.cfg, agent.vehicle_id, args, now, current,
-                                    agent.controller.slots)
+                                    agent.controller.slots, reconfigure.table_in_force(agent))
     reconfigure.install(agent, sched)
-    return (f"d_ij -> {_table_text(table)} from vehicle time {sched.start_s:.2f} s over "
-            f"{sched.duration_s:g} s", {"start_s": sched.start_s, "duration_s": sched.duration_s,
-                                        "to_m": {str(k): v for k, v in sched.to_m.items()}})
+    return (f"d_ij -> {_table_text(table, args.get('preset'))} from vehicle time "
+            f"{sched.start_s:.2f} s over {sched.duration_s:g} s",
+            {"start_s": sched.start_s, "duration_s": sched.duration_s,
+             "to_m": {str(k): v for k, v in sched.to_m.items()}})
 
 
 def _start_delay(agent, args) -> tuple[float, float]:
@@ -310,11 +321,22 @@ def _formation_stop_mission(agent, args):
              "brake_s": route.brake_s})
 
 
-def _table_text(table: dict) -> str:
-    values = set(round(v, 3) for v in table.values())
-    if len(values) == 1:
-        return f"{values.pop():g} m (all pairs)"
-    return ", ".join(f"{a}-{b} {d:.3g} m" for (a, b), d in sorted(table.items()))
+def _table_text(table: dict, preset: dict | None = None) -> str:
+    """The new d_ij in a few words: one value, up to six pairs by name, else the pairs
+    counted by value (a ring of 10 has 45 pairs; every vehicle prints this line)."""
+    head = (f"preset {preset.get('type')}, spacing {float(preset['spacing_m']):g} m: "
+            if isinstance(preset, dict) else "")
+    counts: dict[float, int] = {}
+    for v in table.values():
+        counts[round(float(v), 2)] = counts.get(round(float(v), 2), 0) + 1
+    if len(counts) == 1:
+        return f"{head}{next(iter(counts)):g} m (all pairs)"
+    if len(table) <= 6:
+        return head + ", ".join(f"{a}-{b} {d:.3g} m" for (a, b), d in sorted(table.items()))
+    if len(counts) <= 4:
+        return head + ", ".join(f"{v:g} m ({n} pairs)" for v, n in sorted(counts.items()))
+    return (f"{head}{len(table)} pairs from {min(counts):g} to {max(counts):g} m "
+            f"({len(counts)} values)")
 
 
 # --- obstacles ------------------------------------------------------------------

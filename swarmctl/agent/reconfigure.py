@@ -65,18 +65,22 @@ def config_distances(cfg: ScenarioCfg) -> dict[PairKey, float]:
     return {pair_key(ids[a], ids[b]): float(x) for a, b, x in zip(i, j, d)}
 
 
-def distances_from_args(cfg: ScenarioCfg, args: dict) -> dict[PairKey, float]:
+def distances_from_args(cfg: ScenarioCfg, args: dict,
+                        in_force: dict[PairKey, float] | None = None) -> dict[PairKey, float]:
     """The requested d_ij table (every pair) from a command's args.
 
     Exactly one of ``distance_m`` (all pairs), ``pairs`` ({"1-2": 30, ...};
-    unnamed pairs keep their config value), ``shape`` ({"1": [x, y, z], ...}
-    offsets of every vehicle; d_ij = |offset_i - offset_j|).
+    unnamed pairs keep the d_ij in force: ``in_force``, the table the last accepted
+    ``formation_set`` set, else the config's), ``shape`` ({"1": [x, y, z], ...}
+    offsets of every vehicle; d_ij = |offset_i - offset_j|), ``preset``.
     """
     given = [k for k in ("distance_m", "pairs", "shape", "preset") if args.get(k) is not None]
     if len(given) != 1:
         raise FormationError("give exactly one of distance_m, pairs, shape, preset")
     ids = set(cfg.vehicle_ids)
     table = config_distances(cfg)
+    if in_force:
+        table.update({k: float(v) for k, v in in_force.items() if k in table})
     if given[0] == "preset":
         off = preset_offsets(cfg, args["preset"])
         order, big = cfg.vehicle_ids, cfg.comm_radius_by_id()     # Delta_ij = min(Delta_i, Delta_j)
@@ -142,14 +146,35 @@ def check_preset_edges(cfg: ScenarioCfg, offsets) -> None:
                                  f"(only initial edges attract)")
 
 
+def _linked_bound_m(cfg: ScenarioCfg, hi0: float, a: int, b: int) -> float:
+    """The longest d_ij a linked pair may be given: a mixed fleet's bound sits as far
+    below the pair's Delta_ij as ``hi0`` below Delta."""
+    big = cfg.comm_radius_by_id()
+    return hi0 - (cfg.geometry.comm_radius_m - min(big[a], big[b]))
+
+
+def check_preset_links(cfg: ScenarioCfg, offsets, preset: dict) -> None:
+    """Every initial edge at a distance the safety layer can hold in the new shape, checked
+    on the shape's own distances (the table caps pairs beyond Delta at Delta, so that a
+    refusal would quote Delta, not what the spacing asked for)."""
+    _, _, hi0, hi_name = holdable_distances(cfg)
+    ids = cfg.vehicle_ids
+    for a, b in sorted(linked_pairs(cfg)):
+        d = float(np.linalg.norm(offsets[ids.index(a)] - offsets[ids.index(b)]))
+        hi = _linked_bound_m(cfg, hi0, a, b)
+        if not d < hi:
+            raise FormationError(
+                f"preset {preset.get('type')} with spacing {float(preset['spacing_m']):g} m "
+                f"puts the linked pair {a}-{b} {d:.2f} m apart: it must be < {hi:g} m = "
+                f"{hi_name}; give a smaller --spacing")
+
+
 def check_distances(cfg: ScenarioCfg, table: dict[PairKey, float]) -> None:
     """Assumption 2 and 3-D realisability; raises ``FormationError`` with the reason."""
     lo, lo_name, hi0, hi_name = holdable_distances(cfg)
     linked = linked_pairs(cfg)
-    big = cfg.comm_radius_by_id()
     for (a, b), d in sorted(table.items()):
-        # a mixed fleet's bound sits as far below the pair's Delta_ij as hi0 below Delta
-        hi = hi0 - (cfg.geometry.comm_radius_m - min(big[a], big[b]))
+        hi = _linked_bound_m(cfg, hi0, a, b)
         if not d > lo:
             raise FormationError(f"d_{a}-{b} = {d:g} m must be > {lo:g} m = {lo_name}")
         if (a, b) in linked and not d < hi:
@@ -366,6 +391,8 @@ class Schedule:
     slots_from: dict | None = None     # vehicle id -> slot offset c_i (a preset's, blended too)
     slots_to: dict | None = None
     drop_slots: bool = False           # new d_ij without a layout: the slot term stops at start
+    table_m: dict | None = None        # the whole d_ij table it blends to (pair -> m): what
+                                       # the next `formation set --pair` keeps for the others
 
     def slots_at(self, t_s: float) -> dict | None:
         if self.slots_to is None:
@@ -409,21 +436,26 @@ def timing_from_args(args: dict, now_s: float) -> tuple[float, float]:
 
 
 def plan(cfg: ScenarioCfg, vehicle_id: int, args: dict, now_s: float,
-         current_m: dict, current_slots: dict | None = None) -> tuple[Schedule, dict[PairKey, float]]:
+         current_m: dict, current_slots: dict | None = None,
+         table_in_force: dict | None = None) -> tuple[Schedule, dict[PairKey, float]]:
     """Validate a ``formation_set`` request and build this vehicle's schedule.
 
-    ``current_m``: neighbour id -> the d_ij in force now (the blend starts there).
+    ``current_m``: neighbour id -> the d_ij in force now (the blend starts there);
+    ``table_in_force``: every pair's d_ij the last accepted request set (None: the
+    config's), which the pairs a ``pairs`` request does not name keep.
     Raises ``FormationError``.
     """
     if not isinstance(args, dict):
         raise FormationError("args must be a mapping")
-    table = distances_from_args(cfg, args)
-    check_distances(cfg, table)
-    slots_from = slots_to = None
-    drop_slots = False
+    table = distances_from_args(cfg, args, table_in_force)
     off = None
     if args.get("preset") is not None:
         off = preset_offsets(cfg, args["preset"])
+        check_preset_links(cfg, off, args["preset"])
+    check_distances(cfg, table)
+    slots_from = slots_to = None
+    drop_slots = False
+    if args.get("preset") is not None:
         check_preset_edges(cfg, off)
     elif args.get("shape") is not None:
         # the offsets given are the new slots (centred): the d_ij are their distances
@@ -441,7 +473,8 @@ def plan(cfg: ScenarioCfg, vehicle_id: int, args: dict, now_s: float,
     to_m = {other: table[pair_key(vehicle_id, other)] for other in cfg.vehicle_ids
             if other != vehicle_id}
     from_m = {other: float(current_m[other]) for other in to_m}
-    return Schedule(start, duration, from_m, to_m, slots_from, slots_to, drop_slots), table
+    return Schedule(start, duration, from_m, to_m, slots_from, slots_to, drop_slots,
+                    dict(table)), table
 
 
 def install(agent, schedule: Schedule) -> None:
@@ -451,6 +484,13 @@ def install(agent, schedule: Schedule) -> None:
     agent._formation_schedule = schedule
     if state is None:
         agent.tick_hooks.append(_tick)
+
+
+def table_in_force(agent) -> dict | None:
+    """Every pair's d_ij the agent's last accepted ``formation_set`` set (None: none, the
+    config's are in force)."""
+    sched = getattr(agent, "_formation_schedule", None)
+    return None if sched is None else sched.table_m
 
 
 def current_desired(agent, t_s: float) -> dict:
@@ -474,5 +514,5 @@ def _tick(agent, t_s: float) -> None:
 
 __all__ = ["FormationError", "Schedule", "check_distances", "check_preset_edges", "check_realisable",
            "config_distances", "current_desired", "distances_from_args", "install",
-           "linked_pairs", "pair_key", "plan", "plan_reference", "preset_offsets", "smoothstep",
-           "timing_from_args"]
+           "linked_pairs", "pair_key", "plan", "plan_reference", "plan_stop", "preset_offsets",
+           "smoothstep", "table_in_force", "timing_from_args"]

@@ -168,3 +168,48 @@ def test_level_flight_acts_on_horizontal_distances_and_holds_the_altitude():
     assert u[1, 2] == pytest.approx(-0.5 * 3.0)          # saturated at altitude_sat_m
     free = _step(p, np.zeros((3, 3)), (np.zeros(3), np.zeros(3), np.zeros(3)), None, MissionParams())
     assert np.abs(free[:, :2]).max() > 0.1                 # in 3-D the 10 m stretch pulls
+
+
+def test_a_route_that_replaces_a_moving_one_brakes_to_rest_without_a_step():
+    """Replacing a reference at 5 m/s east: from the start r' is the old velocity, it
+    brakes in a straight line at a_max (|r''| <= a_max, r and r' continuous: finite
+    differences match) to rest at start + v |v| / (2 a_max), then flies the new waypoint
+    from there; the brake counts in the length and the duration."""
+    a_max = 1.6
+    v0 = np.array([5.0, 0.0, 0.0])
+    r = Route((10.0, 0.0, 30.0), ((10.0, 60.0, 30.0),), 4.0, 100.0, False, a_max, tuple(v0))
+    t_b = 5.0 / a_max
+    stop = np.array([10.0 + 25.0 / (2 * a_max), 0.0, 30.0])
+    assert r.brake_s == pytest.approx(t_b) and r.stop_enu_m == pytest.approx(stop)
+    p, v, a = r.state(100.0)
+    assert p == pytest.approx([10.0, 0.0, 30.0]) and v == pytest.approx(v0)
+    assert r.state(100.0 + t_b)[0] == pytest.approx(stop) and r.state(100.0 + t_b)[1] == \
+        pytest.approx([0.0, 0.0, 0.0], abs=1e-9)
+    ts = np.linspace(99.0, r.end_s + 2.0, 6000)
+    states = [r.state(t) for t in ts]
+    assert max(np.linalg.norm(s[2]) for s in states) <= a_max + 1e-9
+    h = 1e-5
+    for t in ts[::50]:
+        assert (r.state(t + h)[0] - r.state(t - h)[0]) / (2 * h) == pytest.approx(
+            r.state(t)[1], abs=1e-3)
+    assert max(np.linalg.norm(r.state(t + h)[1] - r.state(t - h)[1]) for t in ts) < 1e-3
+    assert r.state(r.end_s + 1.0)[0] == pytest.approx([10.0, 60.0, 30.0])
+    path = Route(tuple(stop), ((10.0, 60.0, 30.0),), 4.0, 0.0, False, a_max)
+    assert r.duration_s == pytest.approx(t_b + path.duration_s)
+    assert r.length_m == pytest.approx(25.0 / (2 * a_max) + path.length_m)
+
+
+def test_a_stop_is_a_brake_alone_and_its_spec_rebuilds_it():
+    """No waypoints: the route is the brake, then rest at its end for good; the spec
+    (what the agents publish for the monitor) carries the start velocity."""
+    from swarmctl.control.reference import route_from_spec
+    r = Route((0.0, 0.0, 20.0), (), 5.0, 10.0, False, 2.0, (0.0, -3.0, 0.0))
+    assert r.end_s == pytest.approx(11.5)
+    assert r.state(1000.0)[0] == pytest.approx([0.0, -2.25, 20.0])
+    assert r.progress_m(1000.0) == pytest.approx(r.length_m) == pytest.approx(2.25)
+    again = route_from_spec(r.spec())
+    for t in (9.0, 10.5, 11.4, 30.0):
+        assert again.state(t)[0] == pytest.approx(r.state(t)[0])
+    old = r.spec()
+    old.pop("start_velocity_enu_mps")            # a spec from rest, as before
+    assert route_from_spec(old).state(30.0)[0] == pytest.approx([0.0, 0.0, 20.0])
