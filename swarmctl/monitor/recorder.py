@@ -5,7 +5,8 @@ obstacles it hears, not a simulator's truth: the ``Recording`` it builds has no
 attitude, thrust or control columns (NaN) and NaN where a vehicle or an obstacle
 was not heard. Its ``lambda2`` is that of the proximity graph (6) of the observed
 positions, as in ``swarmctl run``'s report (the health line's lambda2 is that of
-the *heard* graph). The initial edges are the config's (the links the law keeps).
+the *heard* graph), NaN (not judged) in the samples before every vehicle of the config
+was first heard. The initial edges are the config's (the links the law keeps).
 """
 from __future__ import annotations
 
@@ -81,6 +82,11 @@ class ObservedRecorder:
         act = graph.in_band(np.nan_to_num(d, nan=np.inf), geo.min_separation_m,
                             np.minimum(radii[i], radii[j]), geo.eps_m)
         lam = graph.algebraic_connectivity_series(n, i, j, act.astype(float))
+        # before every vehicle of the config was heard once the graph is not known (its
+        # rows are NaN, not absent links): not judged, so no disconnection at t = 0
+        expected = [col[v] for v in cfg.vehicle_ids if v in col]
+        heard = np.isfinite(p[:, expected, 0]) if expected else np.ones((t_n, 0), bool)
+        lam[~np.logical_or.accumulate(heard, axis=0).all(axis=1)] = np.nan
         des = np.full((n, n), np.nan)     # a vehicle not in the config: no d_ij
         for (a, b), dm in config_distances(cfg).items():
             if a in col and b in col:

@@ -204,7 +204,8 @@ class Monitor:
         from ..report import write_all
         try:
             res.summary = write_all(rec, self.out, [("What the monitor observed",
-                                                     self._section(res))])
+                                                     self._section(res))],
+                                    title="swarmctl monitor report")
             path = self.out / "summary.json"
             doc = json.loads(path.read_text())
             doc["monitor"] = {"health_lines": self.lines, "counters": res.counters,

@@ -11,9 +11,10 @@ from .recording import Recording, load_npz, save_npz, write_timeseries_csv
 from .summary import SCHEMA, summarize, write_summary
 
 
-def write_all(rec: Recording, out_dir: str | Path, extra_sections=None) -> dict:
+def write_all(rec: Recording, out_dir: str | Path, extra_sections=None,
+              title: str = "swarmctl run report") -> dict:
     """Write summary.json, timeseries.npz, timeseries.csv, figures/*.png and report.md
-    into ``out_dir``; returns the summary dict."""
+    (headed ``title``) into ``out_dir``; returns the summary dict."""
     from .figures import write_figures  # matplotlib imported only when figures are drawn
     from .report_md import write_report
 
@@ -24,7 +25,7 @@ def write_all(rec: Recording, out_dir: str | Path, extra_sections=None) -> dict:
     rec.save_npz(out / "timeseries.npz")
     write_timeseries_csv(rec, out / "timeseries.csv")
     figs = write_figures(rec, out / "figures", summary["connectivity"]["lost_edges"])
-    write_report(rec, summary, figs, out, extra_sections)
+    write_report(rec, summary, figs, out, extra_sections, title)
     return summary
 
 

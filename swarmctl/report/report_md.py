@@ -105,11 +105,12 @@ def _timeline(s: dict) -> list[str]:
 
 
 def render_report(summary: dict, figures: list[Path], out_dir: str | Path,
-                  extra_sections: list[tuple[str, str]] | dict[str, str] | None = None) -> str:
+                  extra_sections: list[tuple[str, str]] | dict[str, str] | None = None,
+                  title: str = "swarmctl run report") -> str:
     """Markdown text of the report (pure; figure links relative to ``out_dir``)."""
     s, p, c = summary, summary["params"], summary["connectivity"]
     rtf = s["real_time_factor"]
-    L = [f"# swarmctl run report — {s['case']}", "",
+    L = [f"# {title} — {s['case']}", "",
          *_table(["model", "vehicles", "obstacles", "sim time [s]", "wall time [s]", "real-time factor", "samples"],
                  [[s["model"], s["n_vehicles"], s["n_obstacles"], f"{s['sim_time_s']:.2f}", f"{s['wall_time_s']:.2f}",
                    _num(rtf, ".2f"), s["n_samples"]]]),
@@ -177,12 +178,13 @@ def render_report(summary: dict, figures: list[Path], out_dir: str | Path,
 
 
 def write_report(rec: Recording, summary: dict, figures: list[Path], out_dir: str | Path,
-                 extra_sections: list[tuple[str, str]] | dict[str, str] | None = None) -> Path:
+                 extra_sections: list[tuple[str, str]] | dict[str, str] | None = None,
+                 title: str = "swarmctl run report") -> Path:
     """Write ``out_dir/report.md``; ``extra_sections`` = [(title, markdown), ...] appended before figures.
 
     ``rec`` is accepted for API symmetry (the report is rendered from ``summary``)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "report.md"
-    path.write_text(render_report(summary, figures, out, extra_sections))
+    path.write_text(render_report(summary, figures, out, extra_sections, title))
     return path
