@@ -8,6 +8,7 @@ import signal
 import sys
 
 from . import inputs
+from .outdir import claim_out_dir
 from ..aio import signal_of, signal_stop_request
 from .errors import UsageError
 
@@ -77,8 +78,9 @@ def cmd_run(args) -> int:
         raise UsageError("--duration must be > 0")
     http = None
     if args.http is not None:
-        http = inputs.http_address(args.http)
+        http = inputs.http_address(args.http, listen=True)    # before the swarm is announced
     keys_dir = _run_keys(args, cfg)
+    claim_out_dir(args.out, "swarmctl run")      # held until this process ends
     progress = _ProgressLine() if sys.stderr.isatty() else None
     opts = RunOptions(duration_s=duration, lockstep=args.speedup is None,
                       speedup=args.speedup or 1.0, ports=args.ports, out_dir=args.out,

@@ -1,5 +1,6 @@
 """Checks of what a user types, before anything is opened or sent (pure, no I/O
-except looking whether a serial device exists). Each refusal is a
+except looking whether a serial device exists, and, asked to, whether a page's
+address can be listened on). Each refusal is a
 ``UsageError`` whose message names the option and the bad value (exit 2)."""
 from __future__ import annotations
 
@@ -132,10 +133,15 @@ def vehicle_ids(items) -> list[int] | None:
     return out
 
 
-def http_address(text: str, option: str = "--http") -> tuple[str, int]:
-    """``HOST:PORT`` of a live page's server (port 0: a free one), or one error line."""
-    from ..web.server import parse_host_port
+def http_address(text: str, option: str = "--http", listen: bool = False) -> tuple[str, int]:
+    """``HOST:PORT`` of a live page's server (port 0: a free one), or one error line;
+    ``listen``: also that the page can listen there now (a bind tried and closed)."""
+    from ..web.server import listen_refusal, parse_host_port
     try:
-        return parse_host_port(text, option)
+        host, port = parse_host_port(text, option)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
+    why = listen_refusal(host, port) if listen else None
+    if why is not None:
+        raise UsageError(f"{option} {text}: cannot serve the live page there: {why}")
+    return host, port

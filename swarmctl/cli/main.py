@@ -11,6 +11,7 @@ import sys
 from .. import __version__
 from ..config import ConfigError
 from .errors import UsageError
+from .outdir import claim_out_dir
 
 
 def _add_scenario_args(p: argparse.ArgumentParser):
@@ -50,6 +51,7 @@ def cmd_sim(args) -> int:
     if args.duration is not None and not args.duration > 0:
         raise UsageError("--duration must be > 0")
     cfg = config.load(args.config, case=args.case, overrides=args.set)
+    claim_out_dir(args.out, "swarmctl sim")      # held until this process ends
     rec = sim.run(cfg, model_name=args.model, duration_s=args.duration,
                   progress=not args.no_progress and sys.stderr.isatty())
     summary = write_all(rec, args.out)

@@ -15,6 +15,7 @@ import sys
 
 from . import inputs
 from .errors import UsageError
+from .outdir import claim_out_dir
 
 
 def register(sub) -> None:
@@ -68,7 +69,7 @@ def _options(args, cfg):
         raise UsageError(f"--alert-fraction: {args.alert_fraction!r} must be in [0, 10]")
     http = None
     if args.http is not None:
-        http = inputs.http_address(args.http)
+        http = inputs.http_address(args.http, listen=True)
     from ..security.setup import resolve, warn_unsecured
     secured = resolve(args.keys, args.identity, ("observer", "operator"), swarm=cfg.swarm.name,
                       bus_security=cfg.bus.security, config_path=args.config)
@@ -84,8 +85,6 @@ def _options(args, cfg):
 
 def cmd_monitor(args) -> int:
     """Exit 0 when it ended by its duration or a signal (what was observed written)."""
-    from pathlib import Path
-
     from .. import config
     from ..aio import signal_stop_request
     from ..monitor.service import run_monitor
@@ -94,7 +93,7 @@ def cmd_monitor(args) -> int:
     cfg = config.load(args.config, case=args.case, overrides=args.set)
     opts = _options(args, cfg)
     if opts.out_dir:
-        Path(opts.out_dir).mkdir(parents=True, exist_ok=True)
+        claim_out_dir(opts.out_dir, "swarmctl monitor")     # held until this process ends
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
 
     async def main():

@@ -218,7 +218,12 @@ class Channel:
         try:
             if self.kind == "udpin":
                 sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)   # as pymavlink
-                sock.bind((host, port))
+                try:
+                    sock.bind((host, port))
+                except OSError as exc:     # the address, not only the errno
+                    raise OSError(f"{self.conn_str}: cannot listen for the autopilot on UDP "
+                                  f"{host}:{port}: {exc.strerror or exc} (another agent or "
+                                  f"program has that port?)") from None
             else:
                 self._udp_dest = (socket.gethostbyname(host), port)
             sock.setblocking(False)

@@ -339,4 +339,28 @@ def parse_host_port(text: str, what: str = "--http") -> tuple[str, int]:
     return host, p
 
 
-__all__ = ["History", "LiveServer", "load_assets", "parse_host_port", "serve_live"]
+def listen_refusal(host: str, port: int) -> str | None:
+    """Why ``LiveServer`` could not listen on (host, port) now (None: it can): a bind with
+    the options ``asyncio.start_server`` uses, closed at once, so a run can refuse a busy
+    page address before it announces anything."""
+    import socket
+    if port == 0:
+        return None
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    for family, kind, proto, _, addr in infos:
+        sock = socket.socket(family, kind, proto)
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            sock.bind(addr)
+        except OSError as exc:
+            return exc.strerror or str(exc)
+        finally:
+            sock.close()
+    return None
+
+
+__all__ = ["History", "LiveServer", "listen_refusal", "load_assets", "parse_host_port",
+           "serve_live"]
