@@ -245,15 +245,25 @@ def _formation_set(agent, args):
 
 
 def _start_delay(agent, args) -> tuple[float, float]:
-    """(vehicle time now, delay to the start) of a mission command: ``delay_s`` (default
-    1 s) or ``start_s`` (vehicle time)."""
+    """(vehicle time the command starts at, mission time from now to then) of a mission
+    command: ``delay_s`` after receipt (default 1 s), or ``start_s`` (vehicle time, the
+    CLI's when the vehicles share one time base): then on the mission clock exactly
+    start_s - its origin, the same instant in every agent, however late each received it.
+    Syncs the mission clock first (no steps on hold or in a hand-over)."""
     now = agent._vehicle_time()
-    delay = (float(args["start_s"]) - now if args.get("start_s") is not None
-             else float(args.get("delay_s", 1.0)))
-    if delay < -0.5:
-        raise Refused(f"start_s = {args['start_s']:g} s is in the past (vehicle time {now:.2f} s): "
+    ctl = agent.controller
+    ctl.sync_mission_clock(now)
+    if args.get("start_s") is None:
+        delay = float(args.get("delay_s", 1.0))
+        return now + delay, delay
+    start = float(args["start_s"])
+    if start < now - 0.5:
+        raise Refused(f"start_s = {start:g} s is in the past (vehicle time {now:.2f} s): "
                       f"give a later --at, or --start-in")
-    return now, max(delay, 0.0)
+    origin = ctl.mission_origin_s
+    delay = (start - origin) - ctl.mission_time_s if origin is not None else start - now
+    delay = max(delay, 0.0)
+    return (origin + ctl.mission_time_s + delay if origin is not None else now + delay), delay
 
 
 def _brake_text(route) -> str:
@@ -271,9 +281,8 @@ def _reference(command: str):
     (reconfigure.plan_reference), from ``delay_s`` (default 1 s) or ``start_s`` (vehicle
     time); one still moving then is replaced there (braked to rest first)."""
     def run(agent, args):
-        now, delay = _start_delay(agent, args)
+        start, delay = _start_delay(agent, args)
         ctl = agent.controller
-        ctl.sync_mission_clock(now)         # no steps on hold or in a hand-over
         try:
             route = reconfigure.plan_reference(agent.cfg, ctl, command, args, delay)
         except reconfigure.AlreadyThere as exc:
@@ -291,9 +300,9 @@ def _reference(command: str):
         end = "loops" if route.loop else f"ends {route.duration_s:.1f} s later"
         brake = _brake_text(route)
         return (f"route of {route.length_m:.0f} m at {route.cruise_speed_mps:.2f} m/s from vehicle "
-                f"time {now + delay:.2f} s, {end}"
+                f"time {start:.2f} s, {end}"
                 + (f"; it replaces the moving reference there: {brake} first" if brake else ""),
-                {"start_s": now + delay, "length_m": route.length_m,
+                {"start_s": start, "length_m": route.length_m,
                  "speed_mps": route.cruise_speed_mps, "brake_s": route.brake_s,
                  "duration_s": None if route.loop else route.duration_s})
     return run
@@ -302,9 +311,8 @@ def _reference(command: str):
 def _formation_stop_mission(agent, args):
     """End the mission in force (reconfigure.plan_stop): from ``delay_s`` / ``start_s`` r(t)
     brakes to rest where it is then and holds there."""
-    now, delay = _start_delay(agent, args)
+    start, delay = _start_delay(agent, args)
     ctl = agent.controller
-    ctl.sync_mission_clock(now)
     route = reconfigure.plan_stop(agent.cfg, ctl, args, delay)
     if route is None:
         state = ctl.reference_state(ctl.mission_time_s + delay)
@@ -314,10 +322,10 @@ def _formation_stop_mission(agent, args):
     ctl.install_reference(route, route.t_start_s)
     p = route.stop_enu_m
     brake = _brake_text(route)
-    return (f"mission stopped from vehicle time {now + delay:.2f} s: "
+    return (f"mission stopped from vehicle time {start:.2f} s: "
             + (f"{brake}, then holds there" if brake else
                f"r(t) holds at ({p[0]:.1f}, {p[1]:.1f}, {p[2]:.1f}) m"),
-            {"start_s": now + delay, "hold_enu_m": [float(x) for x in p],
+            {"start_s": start, "hold_enu_m": [float(x) for x in p],
              "brake_s": route.brake_s})
 
 

@@ -5,7 +5,8 @@ low rate) and keeps the latest valid line of each; malformed or spoofed
 lines (id not matching the key) are dropped and counted by reason.  Same
 threading rule as the neighbour bus: the Zenoh callback only hands
 ``(key, bytes)`` to the loop.  ``HealthPublisher`` publishes the swarm
-health line.
+health line. ``vehicle_times`` listens to the vehicles' states for the vehicle
+time each one has now.
 """
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ from .codec import DecodeError, DropReason
 from .records import SwarmHealth, VehicleStatus
 from .filters import Clock, MonotonicClock
 from .neighbours import threadsafe_sink
-from .session import all_status_key, health_key, parse_key
+from .session import all_status_key, every_state_key, health_key, parse_key
 
 
 class StatusBoard:
@@ -87,3 +88,37 @@ class HealthPublisher:
             self._pub.undeclare()
         except Exception:
             pass
+
+
+async def vehicle_times(session: zenoh.Session, swarm: str, ids, wall_s: float = 0.5) -> dict:
+    """Vehicle id -> the vehicle time (s) of the latest state it published, listened to until
+    every one of ``ids`` was heard twice (the second state is at most a control step old) or
+    ``wall_s`` of wall time passed; malformed states are left out."""
+    from . import codec
+    want = {int(i) for i in ids}
+    seen: dict[int, list] = {}
+
+    def take(key: str, data: bytes) -> None:
+        pk = parse_key(key)
+        if pk is None or pk.kind != "state" or not str(pk.ident).isdigit():
+            return
+        try:
+            st = codec.decode_vehicle_state(data, expected_id=int(pk.ident))
+        except DecodeError:
+            return
+        seen.setdefault(st.vehicle_id, []).append(float(st.t_s))
+
+    sub = session.declare_subscriber(every_state_key(swarm),
+                                     threadsafe_sink(asyncio.get_running_loop(), take))
+    try:
+        loop = asyncio.get_running_loop()
+        t_end = loop.time() + wall_s
+        while loop.time() < t_end and not all(len(seen.get(i, ())) >= 2 for i in want):
+            await asyncio.sleep(0.005)
+    finally:
+        try:
+            sub.undeclare()
+        except Exception:
+            pass
+    return {vid: max(ts) for vid, ts in seen.items() if ts}
+

@@ -42,9 +42,34 @@ def motion_blockers(statuses: dict) -> list[str]:
     return out
 
 
+# the vehicles' clocks are one time base when their latest states are this close (the SITL
+# bridge; autopilots on GPS time): one start vehicle time for all then
+SHARED_CLOCK_S = 0.25
+
+
+async def common_start(conn, targets, payload: dict) -> dict:
+    """``payload`` with ``delay_s`` turned into one ``start_s`` (vehicle time) for every
+    agent when their clocks are one time base (the latest states of all ``targets`` within
+    SHARED_CLOCK_S): the latest vehicle time heard + the delay, so every agent switches
+    r(t) at the same vehicle time (after a delay counted from each one's receipt they
+    would differ by the spread of the receipts). Otherwise ``payload`` as it is."""
+    from ..bus.monitor import vehicle_times
+    if payload.get("delay_s") is None:
+        return payload
+    times = await vehicle_times(conn.session, conn.swarm, targets)
+    if not targets or set(targets) - set(times):
+        return payload
+    if max(times.values()) - min(times.values()) > SHARED_CLOCK_S:
+        return payload
+    out = {k: v for k, v in payload.items() if k != "delay_s"}
+    out["start_s"] = round(max(times.values()) + float(payload["delay_s"]), 3)
+    return out
+
+
 def _send(args, command, payload, precheck=None):
     from .send import send_command
-    return send_command(args, command, payload, precheck=precheck)
+    return send_command(args, command, payload, precheck=precheck, before_send=(
+        lambda conn, targets: common_start(conn, targets, payload)))
 
 
 def height_check(payload: dict, statuses, centroid_m) -> None:

@@ -108,9 +108,10 @@ class Connection:
         return sorted(self.board.statuses)
 
     async def command(self, command: str, args: dict, vehicles: list[int] | None,
-                      precheck=None) -> list:
+                      precheck=None, before_send=None) -> list:
         """Send to ``*`` (or each listed vehicle); retry silent ones; replies by vehicle id.
-        ``precheck(known_ids, board)`` runs after discovery and before anything is sent."""
+        ``precheck(known_ids, board)`` runs after discovery and before anything is sent,
+        then ``await before_send(connection, target_ids)`` returns the args to send."""
         from ..bus.commands import new_request_id, request_command
         known = await self.discover()
         # a broadcast also goes to the expected vehicles not heard: they are sent the
@@ -122,6 +123,8 @@ class Connection:
                                  f"{', '.join(map(str, known))}")
         if precheck is not None:
             precheck(known, self.board)
+        if before_send is not None:
+            args = await before_send(self, targets)
         replies = {}
         first = "*" if not vehicles else None
         rid = new_request_id()   # one id for the command and its resends: agents act once
@@ -180,7 +183,8 @@ def report_replies(command: str, results: list) -> int:
     return 0 if bad == 0 else 1
 
 
-def send_command(args, command: str, payload: dict, vehicles=None, precheck=None) -> int:
+def send_command(args, command: str, payload: dict, vehicles=None, precheck=None,
+                 before_send=None) -> int:
     from ..bus.commands import CommandArgsError, check_args
     try:
         check_args(command, payload)      # the agents' own argument rules, checked here first
@@ -192,7 +196,7 @@ def send_command(args, command: str, payload: dict, vehicles=None, precheck=None
     async def go():
         async with Connection(swarm, eps, args.timeout, security_of(args, swarm),
                               expected_vehicles(args)) as c:
-            return await c.command(command, payload, vehicles, precheck)
+            return await c.command(command, payload, vehicles, precheck, before_send)
     return report_replies(command, run_one_line(go()))
 
 

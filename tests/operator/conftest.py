@@ -265,3 +265,14 @@ def stall_flight(tmp_path_factory):
     yield f
     if f.thread.is_alive():
         f.finish()
+
+
+@pytest.fixture(scope="module")
+def mission_flight(tmp_path_factory):
+    """A paper-6dof swarm of both flavours (vehicle 2 ArduPilot over TCP, 1 and 3 PX4 over
+    UDP) for tests/operator/test_mission_flight.py."""
+    f = start_flight(tmp_path_factory, ["vehicles.1.flavour=ardupilot"], name="mission")
+    yield f
+    if f.thread.is_alive():
+        f.finish()
+    assert f.error is None, repr(f.error)

@@ -265,7 +265,8 @@ def test_handler_replies_and_logs_every_command():
     assert not handle_command(a, CommandRequest("fly_to_moon", "r5")).accepted
     assert not handle_command(a, CommandRequest("arm", "r6")).accepted    # flying already
     assert handle_command(a, CommandRequest("hold", "r7")).accepted and a.phase == Phase.HOLD
-    assert not handle_command(a, CommandRequest("hold", "r8")).accepted   # already holding
+    rep = handle_command(a, CommandRequest("hold", "r8"))       # already holding: a no-op,
+    assert rep.accepted and rep.reason == "already hold"         # logged as the CLI says it
     assert handle_command(a, CommandRequest("resume", "r9")).accepted and a.phase == Phase.FORMATION
     assert [e["kind"] for e in a.events] == ["command"] * 10
     assert "refused" in a.events[0]["text"] and "accepted" in a.events[1]["text"]
