@@ -6,10 +6,10 @@ the agent's events (kind ``command``) as received, with the outcome.
 | command | args | effect |
 | --- | --- | --- |
 | ``formation_set`` | one of ``distance_m`` / ``pairs`` / ``shape`` / ``preset``; ``duration_s``; ``delay_s`` or ``start_s`` | smoothstep of d_ij (and a preset's slots) to the new table (``reconfigure``) |
-| ``formation_goto`` | ``goal_m``, [``speed_mps``, ``from_m``, ``delay_s`` or ``start_s``] | the virtual leader r(t) to a point (``reconfigure.plan_reference``) |
+| ``formation_goto`` | ``goal_m``, [``speed_mps``, ``from_m``, ``delay_s`` or ``start_s``] | the virtual leader r(t) to a point (``missions.plan_reference``) |
 | ``formation_route`` | ``waypoints_m``, [``speed_mps``, ``loop``, ``from_m``, ...] | r(t) along a route |
 | ``formation_velocity`` | ``velocity_mps``, ``duration_s``, [``from_m``, ...] | r(t) at a velocity for a time |
-| ``formation_stop_mission`` | [``delay_s`` or ``start_s``] | r(t) brakes to rest and holds there (``reconfigure.plan_stop``) |
+| ``formation_stop_mission`` | [``delay_s`` or ``start_s``] | r(t) brakes to rest and holds there (``missions.plan_stop``) |
 | ``obstacle_add`` | ``id``, ``radius_m``, ``position_m`` [+ ``velocity_mps``] or ``waypoints_m`` + ``speed_mps`` | operator obstacle (``operator_obstacles``) |
 | ``obstacle_move`` | ``id`` and any of the above | new path from now |
 | ``obstacle_remove`` | ``id`` | |
@@ -29,7 +29,7 @@ import numpy as np
 
 from ..bus.records import CommandReply, CommandRequest
 from ..link.errors import VehicleLinkError
-from . import ground, reconfigure
+from . import ground, missions, reconfigure
 from .lifecycle import Event, Phase
 from .operator_obstacles import ObstacleCommandError, registry
 
@@ -278,14 +278,14 @@ def _brake_text(route) -> str:
 
 def _reference(command: str):
     """formation_goto / formation_route / formation_velocity: a new r(t) for the centroid
-    (reconfigure.plan_reference), from ``delay_s`` (default 1 s) or ``start_s`` (vehicle
+    (missions.plan_reference), from ``delay_s`` (default 1 s) or ``start_s`` (vehicle
     time); one still moving then is replaced there (braked to rest first)."""
     def run(agent, args):
         start, delay = _start_delay(agent, args)
         ctl = agent.controller
         try:
-            route = reconfigure.plan_reference(agent.cfg, ctl, command, args, delay)
-        except reconfigure.AlreadyThere as exc:
+            route = missions.plan_reference(agent.cfg, ctl, command, args, delay)
+        except missions.AlreadyThere as exc:
             return str(exc), {"phase": agent.phase.value}
         link = getattr(agent, "link", None)      # an observer's stand-in agent has none
         st = link.state if link is not None and link.flavour is not None else None
@@ -296,7 +296,7 @@ def _reference(command: str):
             mi.min_height_m, mi.max_height_m)
         if why is not None:
             raise Refused(f"{why}: give a goal within the floor and ceiling")
-        ctl.install_reference(route, route.t_start_s)
+        ctl.references.install(route, route.t_start_s)
         end = "loops" if route.loop else f"ends {route.duration_s:.1f} s later"
         brake = _brake_text(route)
         return (f"route of {route.length_m:.0f} m at {route.cruise_speed_mps:.2f} m/s from vehicle "
@@ -313,13 +313,13 @@ def _formation_stop_mission(agent, args):
     brakes to rest where it is then and holds there."""
     start, delay = _start_delay(agent, args)
     ctl = agent.controller
-    route = reconfigure.plan_stop(agent.cfg, ctl, args, delay)
+    route = missions.plan_stop(agent.cfg, ctl, args, delay)
     if route is None:
         state = ctl.reference_state(ctl.mission_time_s + delay)
         where = ("no mission in force" if state is None else
                  "the reference rests at (" + ", ".join(f"{x:.2f}" for x in state[0]) + ") m")
         return f"already at rest: {where}", {"phase": agent.phase.value}
-    ctl.install_reference(route, route.t_start_s)
+    ctl.references.install(route, route.t_start_s)
     p = route.stop_enu_m
     brake = _brake_text(route)
     return (f"mission stopped from vehicle time {start:.2f} s: "

@@ -25,6 +25,7 @@ from ..control.thrust import G_MPS2, setpoint_from_force_one
 from ..frames import euler_zyx_to_rot
 from ..domain.model import build_model, safety_params
 from ..domain.mission import flight_plan
+from .missions import ReferenceSchedule
 from ..control.disturbance import disturbance_cap_mps2, disturbance_step1, heard_centroid
 
 
@@ -80,12 +81,10 @@ class AgentController:
     vehicle_id: int
     desired_override_m: dict = field(default_factory=dict)  # {neighbour id: d_ij}
     _h: np.ndarray | None = None
-    # the virtual leader (docs/paper-mapping.md items 22-24): the Route an operator command
-    # installed (None: the config's; see ``reference``), the ones installed to start later
-    # [(mission time, Route)], and the mission clock they run on (seconds of flight since
-    # the controller was reset at engagement)
-    _ref: object | None = None
-    _pending: list = field(default_factory=list)
+    # the virtual leader (docs/paper-mapping.md items 22-24): the Routes operator commands
+    # installed (in force now: ``reference``; None: the config's) and the mission clock they
+    # run on (seconds of flight since the controller was reset at engagement)
+    references: ReferenceSchedule = field(default_factory=ReferenceSchedule)
     mission_time_s: float = 0.0
     # `stop` levels the formation first: every vehicle to this altitude (swarm frame) with
     # the level-flight law before it lands (None: as configured)
@@ -395,38 +394,17 @@ class AgentController:
     @property
     def reference(self):
         """The operator's Route in force now on the mission clock (None: the config's
-        reference); one installed to start later takes over at its start."""
-        while self._pending and self._pending[0][0] <= self.mission_time_s:
-            self._ref = self._pending.pop(0)[1]
-        return self._ref
+        reference); one installed to start later (``references.install``) takes over then."""
+        return self.references.now(self.mission_time_s)
 
     @reference.setter
     def reference(self, route) -> None:
-        self._ref, self._pending = route, []
-
-    def install_reference(self, route, t_start_s: float) -> None:
-        """``route`` in force from mission time ``t_start_s`` on; until then the reference in
-        force flies on (every agent switches at the same mission time, whatever the moment
-        the command reached it). It replaces any installed to start at or after it."""
-        self._pending = [(t, r) for t, r in self._pending if t < t_start_s]
-        self._pending.append((float(t_start_s), route))
-
-    def installed_after(self, t_s: float) -> bool:
-        """Whether a Route is installed to start after mission time ``t_s``."""
-        return any(t > t_s for t, _ in self._pending)
-
-    def reference_at(self, t_s: float):
-        """The operator's Route in force at mission time ``t_s`` (None: the config's)."""
-        ref = self._ref
-        for t, r in self._pending:
-            if t <= t_s:
-                ref = r
-        return ref
+        self.references.set(route)
 
     def reference_state(self, t_s: float | None = None):
         """(r, r', r'') in force at mission time ``t_s`` (default now); None without any."""
         t = self.mission_time_s if t_s is None else t_s
-        active = self.reference if t_s is None else self.reference_at(t)
+        active = self.reference if t_s is None else self.references.at(t)
         if active is not None:
             ref = active.state(t)
         elif self.mission is not None:

@@ -32,14 +32,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .path import MIN_LEG_M, Line, ReferenceError, piece_state, pieces
 from .position import ControlGains, ControlOutput, Geometry, control_step
-
-MAX_TURN_DEG = 170.0     # a sharper corner would need a near-zero radius (a stop)
-_MIN_LEG_M = 1e-6
-
-
-class ReferenceError(ValueError):
-    """A route or speed that the reference cannot fly within its limits."""
 
 
 # --- limits ---------------------------------------------------------------------------------
@@ -76,95 +70,6 @@ def check_speed(speed_mps: float, limits: ReferenceLimits) -> None:
             f"layer's braking can stop within the obstacle detection range")
     if limits.accel_max_mps2 <= 0:
         raise ReferenceError("no acceleration left for the reference (safety.brake_fraction = 1)")
-
-
-# --- path geometry --------------------------------------------------------------------------
-@dataclass(frozen=True)
-class _Line:
-    a: np.ndarray
-    u: np.ndarray
-    length: float
-
-
-@dataclass(frozen=True)
-class _Arc:
-    a: np.ndarray        # tangent point where the arc starts
-    d1: np.ndarray       # incoming unit direction
-    n: np.ndarray        # unit normal toward the centre
-    radius: float
-    length: float
-
-
-def _piece_state(pc, s):
-    """(position, unit tangent, curvature vector per unit speed^2) at arc length s."""
-    if isinstance(pc, _Line):
-        return pc.a + pc.u * s, pc.u, np.zeros(3)
-    phi = s / pc.radius
-    c, sn = math.cos(phi), math.sin(phi)
-    p = pc.a + pc.radius * (pc.n * (1.0 - c) + pc.d1 * sn)
-    t = pc.d1 * c + pc.n * sn
-    return p, t, (pc.n * c - pc.d1 * sn) / pc.radius
-
-
-def _corner(prev, corner, nxt, radius, t_room):
-    """Tangent length, radius, incoming/outgoing unit vectors and turn angle at ``corner``."""
-    d1 = (corner - prev) / np.linalg.norm(corner - prev)
-    d2 = (nxt - corner) / np.linalg.norm(nxt - corner)
-    cos_t = float(np.clip(d1 @ d2, -1.0, 1.0))
-    theta = math.acos(cos_t)
-    if theta < 1e-6:
-        return 0.0, math.inf, d1, d2, 0.0
-    if math.degrees(theta) > MAX_TURN_DEG:
-        raise ReferenceError(f"turn of {math.degrees(theta):.0f} deg at waypoint "
-                             f"{tuple(round(float(x), 1) for x in corner)}: sharper than "
-                             f"{MAX_TURN_DEG:g} deg (add a waypoint)")
-    tan_half = math.tan(theta / 2.0)
-    t = min(radius * tan_half, t_room)
-    return t, t / tan_half, d1, d2, theta
-
-
-def _pieces(points, radius, closed):
-    """Lines and fillet arcs through ``points``; closed: the last point joins the first and
-    the pieces start and end at the middle of the first leg."""
-    pts = [np.asarray(p, float) for p in points]
-    legs = len(pts) if closed else len(pts) - 1
-    seg = [(pts[k], pts[(k + 1) % len(pts)]) for k in range(legs)]
-    lens = [float(np.linalg.norm(b - a)) for a, b in seg]
-    if any(x < _MIN_LEG_M for x in lens):
-        raise ReferenceError("two consecutive route points coincide")
-    corners = range(len(pts)) if closed else range(1, len(pts) - 1)
-    fil = {}
-    for k in corners:
-        prev_leg, next_leg = (k - 1) % legs, k % legs
-        room = 0.5 * min(lens[prev_leg], lens[next_leg])
-        fil[k] = _corner(pts[k - 1] if k > 0 else pts[-1], pts[k], pts[(k + 1) % len(pts)],
-                         radius, room)
-    out = []
-    for leg, (a, b) in enumerate(seg):
-        u = (b - a) / lens[leg]
-        t_in = fil[leg][0] if leg in fil else 0.0            # corner at the leg's start
-        end_k = (leg + 1) % len(pts)
-        t_out = fil[end_k][0] if end_k in fil else 0.0       # corner at its end
-        start = a + u * t_in
-        if closed and leg == 0:
-            start = a + u * (0.5 * lens[0])
-        line_len = float(np.linalg.norm((b - u * t_out) - start))
-        if line_len > 1e-9:
-            out.append(_Line(start, u, line_len))
-        if end_k in fil and fil[end_k][0] > 0:
-            t, r, d1, d2, theta = fil[end_k]
-            n = d2 - (d1 @ d2) * d1
-            n /= np.linalg.norm(n)
-            out.append(_Arc(b - d1 * t, d1, n, r, r * theta))
-    if closed:   # close at the middle of the first leg
-        a, b = seg[0]
-        u = (b - a) / lens[0]
-        t_in = fil[0][0]
-        head = float(0.5 * lens[0] - t_in)
-        if head > 1e-9:
-            out.append(_Line(a + u * t_in, u, head))
-    radii = [f[1] for f in fil.values() if f[0] > 0]
-    return out, radii
 
 
 def brake_to_rest(start_enu_m, velocity_enu_mps, accel_max_mps2: float):
@@ -219,13 +124,13 @@ class Route:
             # lead-in: start -> w1 -> middle of w1 w2 (the corner at w1 rounded as in the loop
             # would not join the lead-in); then the closed polygon from that middle point
             mid = 0.5 * (wps[0] + wps[1])
-            on_first = float(np.linalg.norm(wps[0] - p_stop)) < _MIN_LEG_M
-            lead, r_lead = _pieces([p_stop, mid] if on_first else [p_stop, wps[0], mid],
+            on_first = float(np.linalg.norm(wps[0] - p_stop)) < MIN_LEG_M
+            lead, r_lead = pieces([p_stop, mid] if on_first else [p_stop, wps[0], mid],
                                    r_turn, closed=False)
-            cycle, r_cyc = _pieces(wps, r_turn, closed=True)
+            cycle, r_cyc = pieces(wps, r_turn, closed=True)
             radii = r_lead + r_cyc
         else:
-            lead, radii = _pieces([p_stop] + wps, r_turn, closed=False)
+            lead, radii = pieces([p_stop] + wps, r_turn, closed=False)
             cycle = []
         speed = self.speed_mps
         for r in radii:
@@ -309,14 +214,14 @@ class Route:
 
     def _locate(self, s):
         if s < self._lead_len or not self._cycle:
-            pieces, s = self._lead, min(s, self._lead_len)
+            parts, s = self._lead, min(s, self._lead_len)
         else:
-            pieces, s = self._cycle, (s - self._lead_len) % self._cycle_len
-        for pc in pieces:
+            parts, s = self._cycle, (s - self._lead_len) % self._cycle_len
+        for pc in parts:
             if s <= pc.length:
                 return pc, s
             s -= pc.length
-        return pieces[-1], pieces[-1].length
+        return parts[-1], parts[-1].length
 
     def _brake_state(self, tau):
         """(r, r', r'') of the brake at tau < brake_s after the start (before the start: on
@@ -340,7 +245,7 @@ class Route:
             return self._stop.copy(), np.zeros(3), np.zeros(3)
         s, sd, sdd = self._profile(tau)
         pc, s_local = self._locate(s)
-        p, t, k = _piece_state(pc, s_local)
+        p, t, k = piece_state(pc, s_local)
         return p, t * sd, t * sdd + k * sd * sd
 
     def progress_m(self, t_s: float) -> float:
@@ -366,9 +271,9 @@ class Route:
         if self._t_brake > 0.0:
             out.append(self._stop.copy())
         for pc in list(self._lead) + list(self._cycle):
-            step = step_m if isinstance(pc, _Line) else min(step_m, 0.2 * pc.radius)
+            step = step_m if isinstance(pc, Line) else min(step_m, 0.2 * pc.radius)
             k = max(int(math.ceil(pc.length / max(step, 1e-3))), 1)
-            out += [_piece_state(pc, pc.length * q / k)[0] for q in range(1, k + 1)]
+            out += [piece_state(pc, pc.length * q / k)[0] for q in range(1, k + 1)]
         return np.array(out)
 
     def spec(self) -> dict:

@@ -73,7 +73,7 @@ def test_a_goto_planned_after_a_hold_starts_at_the_mission_clock_of_now():
     formation there are none. A route planned 30 s of vehicle time after the last step
     must start 30 s later on the mission clock, not in the past (where r(t) would have
     jumped to its end: the formation raced past its goal on ArduCopter SITL)."""
-    from swarmctl.agent import reconfigure
+    from swarmctl.agent import missions
     cfg = config.load("configs/paper-6dof.yaml")
     ctl = AgentController(cfg, 1)
     v = cfg.vehicles[0]
@@ -81,7 +81,7 @@ def test_a_goto_planned_after_a_hold_starts_at_the_mission_clock_of_now():
     stale = ctl.mission_time_s
     ctl.sync_mission_clock(40.0)
     assert ctl.mission_time_s == pytest.approx(stale + 30.0)
-    route = reconfigure.plan_reference(cfg, ctl, "formation_goto",
+    route = missions.plan_reference(cfg, ctl, "formation_goto",
                                        {"goal_m": [10.0, -30.0, 0.0], "speed_mps": 4.0}, 1.0)
     assert route.spec()["t_start_s"] == pytest.approx(stale + 31.0)
     ctl.sync_mission_clock(20.0)                       # never backwards

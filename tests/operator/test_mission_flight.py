@@ -75,7 +75,7 @@ def test_a_looped_route_is_replaced_by_goto_and_ended_by_stop_mission(mission_fl
     goal = c + np.array([100.0, 0.0, 0.0])
     out = _ok(_goto(f, cli, goal, "--speed", "4"))
     assert out.count("it replaces the moving reference there: r(t) brakes from") == 3
-    new = [ctl.reference_at(1e9) for ctl in ctls]
+    new = [ctl.references.at(1e9) for ctl in ctls]
     origin = ctls[0].mission_origin_s
     t0 = new[0].t_start_s
     # one switch at one vehicle time (each agent's mission clock counts from its own
@@ -94,9 +94,9 @@ def test_a_looped_route_is_replaced_by_goto_and_ended_by_stop_mission(mission_fl
     # stop-mission while the goto moves: r(t) brakes to rest there and holds
     out = _ok(f.cli("formation", "stop-mission"))
     assert out.count("mission stopped from vehicle time") == 3 and "then holds there" in out
-    stop = ctls[0].reference_at(1e9)
+    stop = ctls[0].references.at(1e9)
     hold = stop.stop_enu_m
-    assert all(ctl.reference_at(1e9).stop_enu_m == pytest.approx(hold, abs=1e-6)
+    assert all(ctl.references.at(1e9).stop_enu_m == pytest.approx(hold, abs=1e-6)
                for ctl in ctls)                               # one hold point for all
     assert np.linalg.norm(hold - goal) > 3.0                 # stopped short of the goto's goal
     t_stop = stop.end_s + origin
@@ -155,7 +155,7 @@ def test_a_goto_to_where_the_reference_rests_and_one_0_7_m_from_it(mission_fligh
     out = _ok(_goto(f, cli, near))
     assert out.count("route of 1 m") == 3
     ctl = f.agents[0].controller
-    assert ctl.reference_at(1e9).state(1e9)[0] == pytest.approx(np.round(near, 2), abs=1e-6)
+    assert ctl.references.at(1e9).state(1e9)[0] == pytest.approx(np.round(near, 2), abs=1e-6)
 
 
 def test_a_preset_too_wide_is_refused_with_the_spacing_asked(mission_flight):

@@ -100,7 +100,8 @@ def test_operator_route_commands_build_the_same_reference_in_every_agent():
     refused with the reason, a new route while the reference moves replaces it from its
     state then; a preset whose edges are not initial edges is refused."""
     from swarmctl.agent.controller import AgentController
-    from swarmctl.agent.reconfigure import FormationError, plan, plan_reference
+    from swarmctl.agent.missions import plan_reference
+    from swarmctl.agent.reconfigure import FormationError, plan
 
     cfg = config.load(ROOT / "configs" / "ring10.yaml")
     a, b = AgentController(cfg, 1), AgentController(cfg, 6)
