@@ -78,14 +78,23 @@ function appendHistory(snap) {
 }
 
 // ------------------------------------------------------------------ view
+// the map fits the swarm and the obstacles within Delta of it; one farther away (a scenario
+// obstacle 350 m off) would shrink the swarm to one dot: it is drawn at the map's edge instead
 function fitView(snap, w, h) {
   let x0 = Infinity, x1 = -Infinity, y0 = Infinity, y1 = -Infinity;
   const grow = (x, y, r) => { x0 = Math.min(x0, x - r); x1 = Math.max(x1, x + r);
                               y0 = Math.min(y0, y - r); y1 = Math.max(y1, y + r); };
   const d = snap.limits.delta_m || 1;
   for (const v of snap.vehicles) if (v.p_enu_m[0] !== null) grow(v.p_enu_m[0], v.p_enu_m[1], d);
-  for (const o of snap.obstacles) if (o.p_enu_m[0] !== null)
-    grow(o.p_enu_m[0], o.p_enu_m[1], (o.radius_m || 0) + (snap.limits.delta_o_m || 0));
+  const swarm = isFinite(x0) ? [x0, x1, y0, y1] : null;
+  const near = snap.limits.Delta_m || 50;
+  for (const o of snap.obstacles) {
+    if (o.p_enu_m[0] === null) continue;
+    const [ox, oy] = o.p_enu_m, r = (o.radius_m || 0) + (snap.limits.delta_o_m || 0);
+    if (swarm && Math.max(swarm[0] - ox, ox - swarm[1], swarm[2] - oy, oy - swarm[3]) > near + r)
+      continue;
+    grow(ox, oy, r);
+  }
   if (!isFinite(x0)) { x0 = -10; x1 = 10; y0 = -10; y1 = 10; }
   const pad = 0.08, span = Math.max(x1 - x0, y1 - y0, 4 * d);
   const s = Math.min(w / ((x1 - x0 || span) * (1 + 2 * pad)), h / ((y1 - y0 || span) * (1 + 2 * pad)));
@@ -202,12 +211,32 @@ function render() {
     el("text", { dx: 4, dy: -4 }, g).textContent = k;
     return g;
   });
+  const edge = 14;      // px: a far obstacle's marker sits this far inside the map's edge
   for (const o of snap.obstacles) {
     const g = state.pools.obstacles.get(o.id);
     if (o.p_enu_m[0] === null) continue;
-    setA(g, "transform", `translate(${r1(X(o.p_enu_m[0]))},${r1(Y(o.p_enu_m[1]))})`);
-    setA(g.children[0], "r", Math.max((o.radius_m || 0) * view.s, 2));
-    setA(g.children[1], "r", ((o.radius_m || 0) + lim.delta_o_m) * view.s);
+    let x = X(o.p_enu_m[0]), y = Y(o.p_enu_m[1]);
+    const far = x < 0 || x > w || y < 0 || y > h;
+    if (far) {        // on the ray from the map's centre toward it, at the edge
+      const dx = x - w / 2, dy = y - h / 2;
+      const t = Math.min((w / 2 - edge) / Math.abs(dx || 1e-9), (h / 2 - edge) / Math.abs(dy || 1e-9));
+      x = w / 2 + dx * t; y = h / 2 + dy * t;
+    }
+    setA(g, "transform", `translate(${r1(x)},${r1(y)})`);
+    setA(g, "data-far", far ? "1" : "0");
+    setA(g.children[0], "r", far ? 4 : Math.max((o.radius_m || 0) * view.s, 2));
+    setA(g.children[1], "r", far ? 0 : ((o.radius_m || 0) + lim.delta_o_m) * view.s);
+    let label = o.id;
+    if (far) {        // how far it is from the nearest vehicle (its surface)
+      let best = Infinity;
+      for (const v of snap.vehicles) if (v.p_enu_m[0] !== null)
+        best = Math.min(best, Math.hypot(v.p_enu_m[0] - o.p_enu_m[0], v.p_enu_m[1] - o.p_enu_m[1]));
+      if (isFinite(best)) label += ` ${Math.round(Math.max(best - (o.radius_m || 0), 0))} m`;
+    }
+    const txt = g.children[2];
+    if (txt.textContent !== label) txt.textContent = label;
+    setA(txt, "text-anchor", far && x > w / 2 ? "end" : "start");
+    setA(txt, "dx", far && x > w / 2 ? -6 : 4);
   }
 
   // vehicles: body, delta ring, heading, velocity over 1 s, id label
