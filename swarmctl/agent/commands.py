@@ -309,7 +309,7 @@ def _reference(command: str):
 
 
 def _formation_stop_mission(agent, args):
-    """End the mission in force (reconfigure.plan_stop): from ``delay_s`` / ``start_s`` r(t)
+    """End the mission in force (missions.plan_stop): from ``delay_s`` / ``start_s`` r(t)
     brakes to rest where it is then and holds there."""
     start, delay = _start_delay(agent, args)
     ctl = agent.controller
