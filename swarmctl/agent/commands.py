@@ -6,9 +6,10 @@ the agent's events (kind ``command``) as received, with the outcome.
 | command | args | effect |
 | --- | --- | --- |
 | ``formation_set`` | one of ``distance_m`` / ``pairs`` / ``shape`` / ``preset``; ``duration_s``; ``delay_s`` or ``start_s`` | smoothstep of d_ij (and a preset's slots) to the new table (``reconfigure``) |
-| ``formation_goto`` | ``goal_m``, [``speed_mps``, ``from_m``, ``delay_s`` or ``start_s``] | the virtual leader r(t) to a point (``reconfigure.plan_reference``) |
+| ``formation_goto`` | ``goal_m``, [``speed_mps``, ``from_m``, ``delay_s`` or ``start_s``] | the virtual leader r(t) to a point (``missions.plan_reference``) |
 | ``formation_route`` | ``waypoints_m``, [``speed_mps``, ``loop``, ``from_m``, ...] | r(t) along a route |
 | ``formation_velocity`` | ``velocity_mps``, ``duration_s``, [``from_m``, ...] | r(t) at a velocity for a time |
+| ``formation_stop_mission`` | [``delay_s`` or ``start_s``] | r(t) brakes to rest and holds there (``missions.plan_stop``) |
 | ``obstacle_add`` | ``id``, ``radius_m``, ``position_m`` [+ ``velocity_mps``] or ``waypoints_m`` + ``speed_mps`` | operator obstacle (``operator_obstacles``) |
 | ``obstacle_move`` | ``id`` and any of the above | new path from now |
 | ``obstacle_remove`` | ``id`` | |
@@ -24,10 +25,12 @@ import json
 import math
 import re
 
+import numpy as np
+
 from ..bus.records import CommandReply, CommandRequest
 from ..domain.airspace import band_of, band_refusal, barrier_gap_m, fence_refusal
 from ..link.errors import VehicleLinkError
-from . import airspace, ground, reconfigure
+from . import airspace, ground, missions, reconfigure
 from .lifecycle import FLYING, Event, Phase
 from .operator_obstacles import ObstacleCommandError, registry
 
@@ -60,6 +63,12 @@ def handle_command(agent, req: CommandRequest) -> CommandReply:
 
 
 # --- lifecycle ------------------------------------------------------------------
+# a repeat: the phases in which a lifecycle command finds the vehicle already where it
+# would take it (accepted as a no-op, "already <phase>", logged as such)
+ALREADY = {"hold": (Phase.HOLD,), "land": _LANDING,
+           "takeoff": (Phase.TAKEOFF, Phase.READY, Phase.FORMATION)}
+
+
 def _lifecycle(command: str):
     ev = _LIFECYCLE[command]
 
@@ -67,6 +76,8 @@ def _lifecycle(command: str):
         before = agent.phase
         if ev == Event.CMD_TAKEOFF and before in FLYING:
             raise Refused(_airborne_text(agent))
+        if before in ALREADY[command]:
+            return f"already {before.value}", {"phase": before.value}
         after = agent.fire(ev)
         if after == before:
             raise Refused(f"{command} does not apply in phase {before.value}")
@@ -97,6 +108,8 @@ def _resume(agent, args):
     """hold -> formation, only when the formation would not leave again at once:
     the agent's own fault rules (every neighbour lost, a pair within delta, an
     obstacle within delta_o) would put it back on hold in its first step."""
+    if agent.phase == Phase.FORMATION:
+        return "already formation", {"phase": agent.phase.value}
     if agent.phase != Phase.HOLD:
         raise Refused(f"resume applies to a vehicle on hold; phase is {agent.phase.value}")
     why = resume_blocker(agent)
@@ -235,32 +248,64 @@ def _formation_set(agent, args):
     now = agent._vehicle_time()
     current = reconfigure.current_desired(agent, now)
     sched, table = reconfigure.plan(agent.cfg, agent.vehicle_id, args, now, current,
-                                    agent.controller.slots)
+                                    agent.controller.slots, reconfigure.table_in_force(agent))
     reconfigure.install(agent, sched)
-    return (f"d_ij -> {_table_text(table)} from vehicle time {sched.start_s:.2f} s over "
-            f"{sched.duration_s:g} s", {"start_s": sched.start_s, "duration_s": sched.duration_s,
-                                        "to_m": {str(k): v for k, v in sched.to_m.items()}})
+    return (f"d_ij -> {_table_text(table, args.get('preset'))} from vehicle time "
+            f"{sched.start_s:.2f} s over {sched.duration_s:g} s",
+            {"start_s": sched.start_s, "duration_s": sched.duration_s,
+             "to_m": {str(k): v for k, v in sched.to_m.items()}})
+
+
+def _start_delay(agent, args) -> tuple[float, float]:
+    """(vehicle time the command starts at, mission time from now to then) of a mission
+    command: ``delay_s`` after receipt (default 1 s), or ``start_s`` (vehicle time, the
+    CLI's when the vehicles share one time base): then on the mission clock exactly
+    start_s - its origin, the same instant in every agent, however late each received it.
+    Syncs the mission clock first (no steps on hold or in a hand-over)."""
+    now = agent._vehicle_time()
+    ctl = agent.controller
+    ctl.sync_mission_clock(now)
+    if args.get("start_s") is None:
+        delay = float(args.get("delay_s", 1.0))
+        return now + delay, delay
+    start = float(args["start_s"])
+    if start < now - 0.5:
+        raise Refused(f"start_s = {start:g} s is in the past (vehicle time {now:.2f} s): "
+                      f"give a later --at, or --start-in")
+    origin = ctl.mission_origin_s
+    delay = (start - origin) - ctl.mission_time_s if origin is not None else start - now
+    delay = max(delay, 0.0)
+    return (origin + ctl.mission_time_s + delay if origin is not None else now + delay), delay
+
+
+def _brake_text(route) -> str:
+    """What a route that replaces a moving reference does first (empty from rest)."""
+    if route.brake_s <= 0.0:
+        return ""
+    speed = float(np.linalg.norm(route.start_velocity_enu_mps))
+    p = route.stop_enu_m
+    return (f"r(t) brakes from {speed:.1f} m/s to rest at ({p[0]:.1f}, {p[1]:.1f}, {p[2]:.1f}) m "
+            f"({route.brake_m:.1f} m on, {route.brake_s:.1f} s)")
 
 
 def _reference(command: str):
     """formation_goto / formation_route / formation_velocity: a new r(t) for the centroid
-    (reconfigure.plan_reference), from ``delay_s`` (default 1 s) or ``start_s`` (vehicle time)."""
+    (missions.plan_reference), from ``delay_s`` (default 1 s) or ``start_s`` (vehicle
+    time); one still moving then is replaced there (braked to rest first)."""
     def run(agent, args):
-        now = agent._vehicle_time()
-        delay = (float(args["start_s"]) - now if args.get("start_s") is not None
-                 else float(args.get("delay_s", 1.0)))
-        if delay < -0.5:
-            raise Refused(f"start_s = {args['start_s']:g} s is in the past (vehicle time {now:.2f} s)")
+        start, delay = _start_delay(agent, args)
         ctl = agent.controller
-        ctl.sync_mission_clock(now)         # no steps on hold or in a hand-over
-        route = reconfigure.plan_reference(agent.cfg, ctl, command, args, max(delay, 0.0))
+        try:
+            route = missions.plan_reference(agent.cfg, ctl, command, args, delay)
+        except missions.AlreadyThere as exc:
+            return str(exc), {"phase": agent.phase.value}
         link = getattr(agent, "link", None)      # an observer's stand-in agent has none
         st = link.state if link is not None and link.flavour is not None else None
         mi = agent.cfg.mission
         ceiling = getattr(agent, "ceiling", None)
         why = reconfigure.height_refusal(
             agent.vehicle_id, None if st is None else st.rel_alt_m,
-            *reconfigure.climb_range_m(route.start_enu_m, route.waypoints_enu_m),
+            *reconfigure.climb_range_m(route.stop_enu_m, route.waypoints_enu_m),
             mi.min_height_m, mi.max_height_m if ceiling is None else ceiling.height_m)
         home = None if st is None else airspace.home_z_m(st)
         why = why or band_refusal(band_of(agent.cfg),
@@ -270,22 +315,56 @@ def _reference(command: str):
                                    None if st is None else st.p_enu_m, route.start_enu_m,
                                    route.waypoints_enu_m)
         if why is not None:
-            raise Refused(why)
-        ctl.reference = route
+            raise Refused(f"{why}: give a goal inside the airspace (floor, ceiling, altitude band, fence)")
+        ctl.references.install(route, route.t_start_s)
         end = "loops" if route.loop else f"ends {route.duration_s:.1f} s later"
+        brake = _brake_text(route)
         return (f"route of {route.length_m:.0f} m at {route.cruise_speed_mps:.2f} m/s from vehicle "
-                f"time {now + max(delay, 0.0):.2f} s, {end}",
-                {"start_s": now + max(delay, 0.0), "length_m": route.length_m,
-                 "speed_mps": route.cruise_speed_mps,
+                f"time {start:.2f} s, {end}"
+                + (f"; it replaces the moving reference there: {brake} first" if brake else ""),
+                {"start_s": start, "length_m": route.length_m,
+                 "speed_mps": route.cruise_speed_mps, "brake_s": route.brake_s,
                  "duration_s": None if route.loop else route.duration_s})
     return run
 
 
-def _table_text(table: dict) -> str:
-    values = set(round(v, 3) for v in table.values())
-    if len(values) == 1:
-        return f"{values.pop():g} m (all pairs)"
-    return ", ".join(f"{a}-{b} {d:.3g} m" for (a, b), d in sorted(table.items()))
+def _formation_stop_mission(agent, args):
+    """End the mission in force (missions.plan_stop): from ``delay_s`` / ``start_s`` r(t)
+    brakes to rest where it is then and holds there."""
+    start, delay = _start_delay(agent, args)
+    ctl = agent.controller
+    route = missions.plan_stop(agent.cfg, ctl, args, delay)
+    if route is None:
+        state = ctl.reference_state(ctl.mission_time_s + delay)
+        where = ("no mission in force" if state is None else
+                 "the reference rests at (" + ", ".join(f"{x:.2f}" for x in state[0]) + ") m")
+        return f"already at rest: {where}", {"phase": agent.phase.value}
+    ctl.references.install(route, route.t_start_s)
+    p = route.stop_enu_m
+    brake = _brake_text(route)
+    return (f"mission stopped from vehicle time {start:.2f} s: "
+            + (f"{brake}, then holds there" if brake else
+               f"r(t) holds at ({p[0]:.1f}, {p[1]:.1f}, {p[2]:.1f}) m"),
+            {"start_s": start, "hold_enu_m": [float(x) for x in p],
+             "brake_s": route.brake_s})
+
+
+def _table_text(table: dict, preset: dict | None = None) -> str:
+    """The new d_ij in a few words: one value, up to six pairs by name, else the pairs
+    counted by value (a ring of 10 has 45 pairs; every vehicle prints this line)."""
+    head = (f"preset {preset.get('type')}, spacing {float(preset['spacing_m']):g} m: "
+            if isinstance(preset, dict) else "")
+    counts: dict[float, int] = {}
+    for v in table.values():
+        counts[round(float(v), 2)] = counts.get(round(float(v), 2), 0) + 1
+    if len(counts) == 1:
+        return f"{head}{next(iter(counts)):g} m (all pairs)"
+    if len(table) <= 6:
+        return head + ", ".join(f"{a}-{b} {d:.3g} m" for (a, b), d in sorted(table.items()))
+    if len(counts) <= 4:
+        return head + ", ".join(f"{v:g} m ({n} pairs)" for v, n in sorted(counts.items()))
+    return (f"{head}{len(table)} pairs from {min(counts):g} to {max(counts):g} m "
+            f"({len(counts)} values)")
 
 
 # --- obstacles ------------------------------------------------------------------
@@ -332,6 +411,7 @@ _HANDLERS = {
     "formation_goto": _reference("formation_goto"),
     "formation_route": _reference("formation_route"),
     "formation_velocity": _reference("formation_velocity"),
+    "formation_stop_mission": _formation_stop_mission,
     "obstacle_add": _obstacle_add, "obstacle_move": _obstacle_move,
     "obstacle_remove": _obstacle_remove,
     "arm": _arm, "stop": _stop, "resume": _resume,

@@ -25,6 +25,7 @@ from ..control.thrust import G_MPS2, setpoint_from_force_one
 from ..frames import euler_zyx_to_rot
 from ..domain.model import build_model, safety_params
 from ..domain.mission import flight_plan
+from .missions import ReferenceSchedule
 from ..control.disturbance import disturbance_cap_mps2, disturbance_step1, heard_centroid
 
 
@@ -80,10 +81,10 @@ class AgentController:
     vehicle_id: int
     desired_override_m: dict = field(default_factory=dict)  # {neighbour id: d_ij}
     _h: np.ndarray | None = None
-    # the virtual leader (docs/paper-mapping.md items 22-24): a Route or Hold an operator
-    # command installed (None: the config's), and the mission clock it runs on (seconds of
-    # flight since the controller was reset at engagement)
-    reference: object | None = None
+    # the virtual leader (docs/paper-mapping.md items 22-24): the Routes operator commands
+    # installed (in force now: ``reference``; None: the config's) and the mission clock they
+    # run on (seconds of flight since the controller was reset at engagement)
+    references: ReferenceSchedule = field(default_factory=ReferenceSchedule)
     mission_time_s: float = 0.0
     # `stop` levels the formation first: every vehicle to this altitude (swarm frame) with
     # the level-flight law before it lands (None: as configured)
@@ -389,11 +390,22 @@ class AgentController:
             cached = self._safety_level = (base, replace(base, horizontal_obstacles=True))
         return cached[1]
 
+    @property
+    def reference(self):
+        """The operator's Route in force now on the mission clock (None: the config's
+        reference); one installed to start later (``references.install``) takes over then."""
+        return self.references.now(self.mission_time_s)
+
+    @reference.setter
+    def reference(self, route) -> None:
+        self.references.set(route)
+
     def reference_state(self, t_s: float | None = None):
         """(r, r', r'') in force at mission time ``t_s`` (default now); None without any."""
         t = self.mission_time_s if t_s is None else t_s
-        if self.reference is not None:
-            ref = self.reference.state(t)
+        active = self.reference if t_s is None else self.references.at(t)
+        if active is not None:
+            ref = active.state(t)
         elif self.mission is not None:
             ref = self.mission.reference(t)
         elif self.level_z_m is None:

@@ -1,5 +1,6 @@
 """Operator commands that move the formation (the virtual leader r(t) of
-swarmctl/control/reference.py): ``swarmctl formation goto | route | velocity``.
+swarmctl/control/reference.py): ``swarmctl formation goto | route | velocity``, and
+``formation stop-mission``, which ends the one in force.
 
 Every agent builds the same r(t) from the same request (start time, waypoints, speed);
 the CLI adds the centroid of the positions the vehicles report as ``from_m``, which only
@@ -43,9 +44,34 @@ def motion_blockers(statuses: dict) -> list[str]:
     return out
 
 
+# the vehicles' clocks are one time base when their latest states are this close (the SITL
+# bridge; autopilots on GPS time): one start vehicle time for all then
+SHARED_CLOCK_S = 0.25
+
+
+async def common_start(conn, targets, payload: dict) -> dict:
+    """``payload`` with ``delay_s`` turned into one ``start_s`` (vehicle time) for every
+    agent when their clocks are one time base (the latest states of all ``targets`` within
+    SHARED_CLOCK_S): the latest vehicle time heard + the delay, so every agent switches
+    r(t) at the same vehicle time (after a delay counted from each one's receipt they
+    would differ by the spread of the receipts). Otherwise ``payload`` as it is."""
+    from ..bus.monitor import vehicle_times
+    if payload.get("delay_s") is None:
+        return payload
+    times = await vehicle_times(conn.session, conn.swarm, targets)
+    if not targets or set(targets) - set(times):
+        return payload
+    if max(times.values()) - min(times.values()) > SHARED_CLOCK_S:
+        return payload
+    out = {k: v for k, v in payload.items() if k != "delay_s"}
+    out["start_s"] = round(max(times.values()) + float(payload["delay_s"]), 3)
+    return out
+
+
 def _send(args, command, payload, precheck=None):
     from .send import send_command
-    return send_command(args, command, payload, precheck=precheck)
+    return send_command(args, command, payload, precheck=precheck, before_send=(
+        lambda conn, targets: common_start(conn, targets, payload)))
 
 
 def height_check(payload: dict, statuses, centroid_m) -> None:
@@ -133,6 +159,17 @@ def cmd_formation_velocity(args) -> int:
 
 
 
+def cmd_formation_stop_mission(args) -> int:
+    """End the mission in force: every agent brakes r(t) to rest at the same vehicle time
+    and holds it there. Never blocked by a vehicle on hold or landed (it moves nothing)."""
+    payload: dict = {}
+    if args.at is not None:
+        payload["start_s"] = _float(args.at, "--at")
+    else:
+        payload["delay_s"] = inputs.non_negative(args.start_in, "--start-in")
+    return _send(args, "formation_stop_mission", payload)
+
+
 def register(fsub, common) -> None:
     """The goto / route / velocity subcommands of ``swarmctl formation``."""
     def _ref_parser(name, help_text):
@@ -156,3 +193,6 @@ def register(fsub, common) -> None:
     vel.add_argument("--duration", type=inputs.seconds(inputs.MAX_OPERATION_S), required=True,
                      help="seconds at that velocity")
     vel.set_defaults(func=cmd_formation_velocity)
+    st = _ref_parser("stop-mission", "end the mission in force: the formation's reference "
+                                     "brakes to rest and holds there")
+    st.set_defaults(func=cmd_formation_stop_mission)

@@ -12,6 +12,7 @@ from .. import __version__
 from ..config import SIM_DURATION_MAX_S, ConfigError
 from .errors import OneLineParser, UsageError
 from .inputs import seconds
+from .outdir import claim_out_dir
 
 
 def _add_scenario_args(p: argparse.ArgumentParser):
@@ -51,6 +52,7 @@ def cmd_sim(args) -> int:
     from ..report import write_all
 
     cfg = config.load(args.config, case=args.case, overrides=args.set)
+    claim_out_dir(args.out, "swarmctl sim")      # held until this process ends
     rec = sim.run(cfg, model_name=args.model, duration_s=args.duration,
                   progress=not args.no_progress and sys.stderr.isatty())
     summary = write_all(rec, args.out)

@@ -12,10 +12,11 @@ from .summary import SCHEMA, summarize, write_summary
 
 
 def write_all(rec: Recording, out_dir: str | Path, extra_sections=None,
-              extra_summary: dict | None = None) -> dict:
+              extra_summary: dict | None = None,
+              title: str = "swarmctl run report") -> dict:
     """Write summary.json, timeseries.npz, timeseries.csv, figures/*.png and report.md
-    into ``out_dir``; returns the summary dict. ``extra_summary``: more top-level keys of
-    summary.json that the recording does not hold (e.g. a run's pacing)."""
+    (headed ``title``) into ``out_dir``; returns the summary dict. ``extra_summary``: more
+    top-level keys of summary.json that the recording does not hold (e.g. a run's pacing)."""
     from .figures import write_figures  # matplotlib imported only when figures are drawn
     from .report_md import write_report
 
@@ -29,7 +30,7 @@ def write_all(rec: Recording, out_dir: str | Path, extra_sections=None,
     rec.save_npz(out / "timeseries.npz")
     write_timeseries_csv(rec, out / "timeseries.csv")
     figs = write_figures(rec, out / "figures", summary["connectivity"]["lost_edges"])
-    write_report(rec, summary, figs, out, extra_sections)
+    write_report(rec, summary, figs, out, extra_sections, title)
     return summary
 
 
