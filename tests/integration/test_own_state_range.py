@@ -47,13 +47,17 @@ def test_a_sliding_variable_beyond_the_codec_range_is_clamped_counted_and_flown_
                 seen["heard"] = heard.state
             seen.setdefault("phases", set()).update(a.phase for a in agents)
 
-    def until(bridge, agents):
-        return "from" in seen and agents[0].stats.control_steps > seen["from"][0] + STEPS_AFTER
+    def said(agent):
+        return [e["text"] for e in agent.events if "beyond the bus codec's range" in e["text"]]
+
+    def until(bridge, agents):      # (the events are written at the status rate, in wall time)
+        return ("from" in seen and "heard" in seen and bool(said(agents[0]))
+                and agents[0].stats.control_steps > seen["from"][0] + STEPS_AFTER)
 
     bridge, agents = fly_agents(cfg, _sessions(), until, hook=hook, max_wall_s=150.0)
     a1 = agents[0]
     steps0, sent0 = seen["from"]
-    assert a1.phase == Phase.FORMATION                       # it did not die: still flying
+    assert a1.phase == Phase.FORMATION, a1.events[-3:]       # it did not die: still flying
     assert a1.link.counters.setpoints_tx - sent0 >= STEPS_AFTER
     n = a1.bus.own_out_of_range["sliding"]
     assert n >= STEPS_AFTER and set(a1.bus.own_out_of_range) == {"sliding"}
@@ -61,10 +65,10 @@ def test_a_sliding_variable_beyond_the_codec_range_is_clamped_counted_and_flown_
     # no vehicle left the formation over it
     assert seen["heard"].sliding_s == (0.0, 0.0, 0.0)
     assert all(math.isnan(x) for x in codec.heard_sliding(seen["heard"]))
-    assert seen["phases"] == {Phase.FORMATION}
+    assert seen["phases"] == {Phase.FORMATION}, [a.events[-3:] for a in agents]
     # the status JSON counts it, and the events say so once
     st = records.decode_status(records.encode_status(a1.status()), expected_id=1)
     assert st.own_state_out_of_range["sliding"] >= STEPS_AFTER
-    said = [e["text"] for e in a1.events if "beyond the bus codec's range" in e["text"]]
-    assert len(said) == 1 and said[0].startswith("vehicle 1: own sliding beyond"), said
+    assert len(said(a1)) == 1 and said(a1)[0].startswith("vehicle 1: own sliding beyond"), \
+        said(a1)
     assert bridge.truth()[1].armed and not bridge.truth()[1].on_ground
