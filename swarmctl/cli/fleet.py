@@ -8,6 +8,7 @@ import sys
 
 from . import inputs
 from .outdir import claim_out_dir
+from .configs import load_config
 from ..aio import signal_of, signal_stop_request
 from .errors import UsageError
 
@@ -71,11 +72,10 @@ def cmd_run(args) -> int:
     """Exit 0 when the run flew its duration; 1 when it ended early (wall-time
     bound) or failed, 128 + N on signal N. Whatever ended it, what was flown is
     written and one line says why."""
-    from .. import config
     from ..agent.run import RunFailed, RunOptions, run_swarm
     from ..aio import signal_stop_request
 
-    cfg = config.load(args.config, case=args.case, overrides=args.set)
+    cfg = load_config(args)
     duration = args.duration if args.duration is not None else cfg.sim.duration_s
     http = None
     if args.http is not None:
@@ -218,10 +218,9 @@ def _written(res, out) -> str:
 
 
 def cmd_agent(args) -> int:
-    from .. import config
     from ..agent.agent import Agent, AgentOptions
     from ..bus.session import SessionSpec, open_session
-    cfg = config.load(args.config, case=args.case, overrides=args.set)
+    cfg = load_config(args)
     if args.vehicle not in cfg.vehicle_ids:
         raise UsageError(f"vehicle {args.vehicle} is not in {args.config} (ids {cfg.vehicle_ids})")
     vcfg = cfg.vehicles[cfg.vehicle_ids.index(args.vehicle)]

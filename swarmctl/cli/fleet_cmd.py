@@ -14,6 +14,7 @@ import sys
 
 from . import inputs
 from ..aio import signal_of, signal_stop_request
+from .configs import load_config
 from .errors import UsageError
 
 _PLACEHOLDER = re.compile(r"\{id(?:\s*([+-])\s*(\d+))?\}")
@@ -77,7 +78,6 @@ def mavlink_url(pattern: str, vid: int) -> str:
 
 
 def cmd_fleet(args) -> int:
-    from .. import config
     from ..agent.agent import Agent, AgentOptions
     from ..agent.fleet import FleetStepper
     from ..bus.feed import StateFeed
@@ -85,7 +85,7 @@ def cmd_fleet(args) -> int:
     from ..security.setup import resolve, warn_unsecured
     from .fleet import refuse_unflyable, unreachable_endpoints
 
-    cfg = config.load(args.config, case=args.case, overrides=args.set)
+    cfg = load_config(args)
     try:
         ids = parse_ids(args.vehicles)
     except ValueError as exc:

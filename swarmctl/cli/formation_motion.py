@@ -158,15 +158,14 @@ def cmd_formation_velocity(args) -> int:
     return reference_send(args, "formation_velocity", payload)
 
 
-
 def cmd_formation_stop_mission(args) -> int:
     """End the mission in force: every agent brakes r(t) to rest at the same vehicle time
     and holds it there. Never blocked by a vehicle on hold or landed (it moves nothing)."""
     payload: dict = {}
     if args.at is not None:
-        payload["start_s"] = _float(args.at, "--at")
+        payload["start_s"] = args.at
     else:
-        payload["delay_s"] = inputs.non_negative(args.start_in, "--start-in")
+        payload["delay_s"] = args.start_in
     return _send(args, "formation_stop_mission", payload)
 
 

@@ -9,6 +9,7 @@ import argparse
 import sys
 
 from .. import __version__
+from .configs import load_config
 from ..config import SIM_DURATION_MAX_S, ConfigError
 from .errors import OneLineParser, UsageError
 from .inputs import seconds
@@ -48,10 +49,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def cmd_sim(args) -> int:
-    from .. import config, sim
+    from .. import sim
     from ..report import write_all
 
-    cfg = config.load(args.config, case=args.case, overrides=args.set)
+    cfg = load_config(args)
     claim_out_dir(args.out, "swarmctl sim")      # held until this process ends
     rec = sim.run(cfg, model_name=args.model, duration_s=args.duration,
                   progress=not args.no_progress and sys.stderr.isatty())

@@ -15,6 +15,7 @@ import sys
 
 from . import inputs
 from .errors import UsageError
+from .configs import load_config
 from .outdir import claim_out_dir
 
 
@@ -80,12 +81,11 @@ def _options(args, cfg):
 
 def cmd_monitor(args) -> int:
     """Exit 0 when it ended by its duration or a signal (what was observed written)."""
-    from .. import config
     from ..aio import signal_stop_request
     from ..monitor.service import run_monitor
     from .fleet import unreachable_endpoints
 
-    cfg = config.load(args.config, case=args.case, overrides=args.set)
+    cfg = load_config(args)
     opts = _options(args, cfg)
     if opts.out_dir:
         claim_out_dir(opts.out_dir, "swarmctl monitor")     # held until this process ends
