@@ -124,7 +124,9 @@ def _push_row(g, c, k, gx, gy, gz, cv):
 @numba.njit(cache=True, error_model="numpy")
 def _hildreth(u0, g, c, k, lam, out):
     """min |u - u0|^2 s.t. g[:k] u <= c[:k], by dual coordinate ascent; returns the worst
-    remaining violation (<= tolerance: solved)."""
+    remaining violation (<= tolerance: solved). It stops once u is feasible *and* every row
+    with a multiplier is tight (complementary slackness): feasible alone can be a sweep
+    early, with a row that a later one already satisfied still pushing u (not the closest)."""
     out[0], out[1], out[2] = u0[0], u0[1], u0[2]
     for r in range(k):
         lam[r] = 0.0
@@ -143,11 +145,14 @@ def _hildreth(u0, g, c, k, lam, out):
                 out[1] -= g[r, 1] * dl
                 out[2] -= g[r, 2] * dl
                 lam[r] = new
+        slack = 0.0
         for r in range(k):
             viol = g[r, 0] * out[0] + g[r, 1] * out[1] + g[r, 2] * out[2] - c[r]
             if viol > worst:
                 worst = viol
-        if worst <= _TOL_N:
+            if lam[r] > 0.0 and -viol > slack:
+                slack = -viol
+        if worst <= _TOL_N and slack <= _TOL_N:
             break
     return worst
 

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+import safety_reference as ref
 from swarmctl.control import safety
 from swarmctl.control.thrust import ThrustLimits, saturate
 
@@ -87,21 +88,52 @@ def test_separating_pair_near_delta_is_braked_inside_the_envelope():
     assert (n @ a[0]) < 0 and (n @ a[1]) > 0              # both brake toward each other
 
 
-def test_the_answer_is_the_closest_feasible_input():
-    """Among many random inputs satisfying the same half-spaces, none is closer to u_nom."""
-    rng = np.random.default_rng(5)
-    p = np.array([[0.0, 0.0, 0.0], [47.0, 3.0, 1.0]])
+def _reference_rows(p, v, k, pairs, attract, floor=None, params=PARAMS):
+    """Vehicle k's barrier and envelope rows, written from the barriers' physics
+    (tests/control/safety_reference.py), not from the kernel."""
+    alpha = PARAMS.brake_fraction * safety.envelope_accel_mps2(M, *LIMITS)[0]
+    alpha_up = PARAMS.brake_fraction * safety.envelope_accel_mps2(M, *LIMITS)[1]
+    rows = []
+    for connect in (True, False):
+        for e, (i, j) in enumerate(zip(*pairs)):
+            if k not in (i, j) or (connect and not attract[e]):
+                continue
+            o = j if i == k else i
+            rows.append(ref.pair_row(p[k], v[k], p[o], v[o],
+                                     params.comm_limit_m if connect else params.separation_m,
+                                     alpha, alpha, params.gamma_ps, M, DRAG, connect))
+    if floor is not None and np.isfinite(floor[k]):
+        rows.append(ref.floor_row(p[k][2], v[k][2], floor[k], alpha_up, params.gamma_ps, M,
+                                  DRAG[2]))
+    return rows, ref.envelope_rows(M, *LIMITS)
+
+
+@pytest.mark.parametrize("case", ["one link", "link and floor", "beyond the envelope"])
+def test_the_answer_is_the_closest_feasible_input(case):
+    """The filtered u of each vehicle is the QP's optimum, min |u - u_nom| over the barrier
+    half-spaces and the envelope, found here by brute force (every active set of up to 3
+    rows) on rows written from the barriers' physics. Cases: one connectivity row active
+    (a pair at 47 m opening); that and the floor (vehicle 0 sinking 4 m above it); and a
+    nominal input beyond the tilt envelope, so that a barrier and the envelope meet."""
+    p = np.array([[0.0, 0.0, 10.0], [47.0, 3.0, 11.0]])
     v = np.array([[-2.0, 1.0, 0.0], [3.0, 0.0, 0.5]])
     u_nom = np.array([[-2.0, 1.5, 0.5], [0.0, 0.0, 0.0]])
-    out = _filter(p, v, u_nom, pairs=([0], [1]), attract=[True])
-    best = np.linalg.norm(out.u_n[0] - u_nom[0])
-    # the single active barrier row of vehicle 1: recover it from the answer's direction
-    step = out.u_n[0] - u_nom[0]
-    normal = step / np.linalg.norm(step)
-    bound = normal @ out.u_n[0]
-    for x in rng.normal(u_nom[0], 3.0, (5000, 3)):
-        if normal @ x >= bound - 1e-9:
-            assert np.linalg.norm(x - u_nom[0]) >= best - 1e-9
+    floor = None
+    if case == "link and floor":
+        v[0, 2], floor = -5.0, np.array([6.0, np.nan])
+    elif case == "beyond the envelope":
+        u_nom = np.array([[-2.0, 6.0, 0.5], [2.5, 0.0, 0.0]])
+    pairs, attract = ([0], [1]), [True]
+    out = _filter(p, v, u_nom, pairs=pairs, attract=attract, floor=floor)
+    n_active = {"one link": 1, "link and floor": 2, "beyond the envelope": 2}[case]
+    for k in (0, 1):
+        barriers, envelope = _reference_rows(p, v, k, pairs, attract, floor)
+        want, active_rows = ref.closest_feasible(u_nom[k], barriers + envelope)
+        assert out.active[k] == (len(active_rows) > 0)
+        np.testing.assert_allclose(out.u_n[k], want, atol=1e-5)
+        if k == 0:              # the case is the one it says (rows: barriers, then envelope)
+            assert len(active_rows) == n_active, active_rows
+            assert (max(active_rows) >= len(barriers)) == (case == "beyond the envelope")
 
 
 def test_floor_stops_a_descent_with_the_climb_it_has():
