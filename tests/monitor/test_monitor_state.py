@@ -129,3 +129,29 @@ def test_floor_is_checked_in_the_same_phases_by_swarmctl_run_and_the_standalone_
     assert observer.FLOOR_PHASES is FLOOR_PHASES
     line = health_line(0.0, [VehicleSample(1, (0.0, 0.0, 1.0), height_above_home_m=1.0)], [], lim)
     assert line.lowest_height_m == 1.0
+
+
+def test_a_pair_is_an_edge_when_either_one_hears_the_other():
+    """Heard sets are not symmetric on a lossy bus: an edge of the heard graph (health.py)
+    needs one of the two to hear the other, and geometry stands in only where *both* heard
+    sets are unknown. Three vehicles, every pair in the band (30, 25, 25 m):
+
+    * 1 hears 2, 3 hears 2, 2 hears no one: edges 1-2, 2-3 (path 1-2-3, lambda2 = 1);
+    * 1 and 2 unknown, 3 hears 1: edges 1-2 (geometry), 1-3 (path 2-1-3, lambda2 = 1);
+      2-3 is not one (3 does not list 2; 2's set is unknown, 3's is not);
+    * 2 hears 1 only: one edge, vehicle 3 cut off (lambda2 = 0, the alert)."""
+    p = {1: (0.0, 0.0, 10.0), 2: (30.0, 0.0, 10.0), 3: (15.0, 20.0, 10.0)}
+    lim = Limits(delta_m=5.0, comm_radius_m=50.0, delta_o_m=5.0, eps_m=0.1, detection_m=50.0,
+                 linked=frozenset({(1, 2), (1, 3), (2, 3)}), alert_fraction=0.1)
+
+    def line(heard):
+        return MonitorCore(lim).step(0.0, [VehicleSample(k, p[k], heard=heard[k]) for k in p], [])
+    one_way = line({1: frozenset({2}), 2: frozenset(), 3: frozenset({2})})
+    assert one_way.heard_edges == 2 and abs(one_way.lambda2 - 1.0) < 1e-9
+    mixed = line({1: None, 2: None, 3: frozenset({1})})
+    assert mixed.heard_edges == 2 and abs(mixed.lambda2 - 1.0) < 1e-9
+    cut = line({1: frozenset(), 2: frozenset({1}), 3: frozenset()})
+    assert cut.heard_edges == 1 and cut.lambda2 == 0.0
+    from swarmctl.monitor.health import alerts
+    assert "lambda2" in {a.key for a in alerts(cut, lim)}
+    assert "lambda2" not in {a.key for a in alerts(one_way, lim)}
