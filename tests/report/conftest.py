@@ -102,3 +102,29 @@ def obstacle_pass() -> Recording:
     desired = np.array([[0.0, 30.0, 25.0], [30.0, 0.0, 25.0], [25.0, 25.0, 0.0]])
     return make_recording(p, v, t=t, case="obstacle_pass", obstacles={"o1": o1, "o2": o2}, ids=[1, 2, 3],
                           desired_m=desired)
+
+
+def regroup_x_m(t):
+    """Vehicle 2's x in ``regrouping``: 30 m out to 60 m and back, at rest at both ends."""
+    return 30.0 + 30.0 * np.sin(np.pi * np.asarray(t) / T_END_S) ** 2
+
+
+@pytest.fixture
+def regrouping() -> Recording:
+    """3 UAVs. v1 fixed at (0,0,10), v3 at (0,20,10); v2 = (x(t), 0, 10) with
+    x = 30 + 30 sin^2(pi t / 20): 30 m -> 60 m at t = 10 s -> 30 m at t = 20 s, at rest at
+    both ends. Edge 2-3 leaves the band (||p23|| >= 49.5) at x = sqrt(49.5^2 - 20^2) and 1-2
+    at x = 49.5, so lambda2 is 0 in the middle and 3 (K3) again at the end; no pair comes
+    within delta; the design's d_ij are the distances it ends at: only objective (1)
+    fails, and only in the middle."""
+    t = np.arange(int(round(T_END_S / DT_S)) + 1) * DT_S
+    T = t.size
+    p = np.zeros((T, 3, 3))
+    v = np.zeros((T, 3, 3))
+    p[:, 0] = [0.0, 0.0, 10.0]
+    p[:, 2] = [0.0, 20.0, 10.0]
+    p[:, 1, 0], p[:, 1, 2] = regroup_x_m(t), 10.0
+    v[:, 1, 0] = 30.0 * np.pi / T_END_S * np.sin(2 * np.pi * t / T_END_S)
+    d23 = float(np.hypot(30.0, 20.0))
+    desired = np.array([[0.0, 30.0, 20.0], [30.0, 0.0, d23], [20.0, d23, 0.0]])
+    return make_recording(p, v, t=t, case="regrouping", desired_m=desired)

@@ -10,7 +10,7 @@ import pytest
 from swarmctl.report import summarize
 from swarmctl.report.summary import close_pair_candidates, episodes, pair_stats
 
-from .conftest import DELTA_M, DT_S, EPS_M, make_recording
+from .conftest import DELTA_M, DT_S, EPS_M, make_recording, regroup_x_m
 
 
 def _brute_pair_d(rec, i, j):
@@ -91,6 +91,34 @@ def test_connectivity_lambda2(separating, obstacle_pass):
     assert s2["connectivity"]["lost_edges"] == []
     assert s2["connectivity"]["lambda2_min"] == pytest.approx(3.0)  # complete graph K3
     assert s2["connectivity"]["connected_throughout"] is True
+
+
+def test_a_link_lost_and_regained_is_not_connected_throughout(regrouping):
+    """lambda2 drops to 0 and recovers: "connected throughout" and "no initial edge lost"
+    are verdicts on the whole run, so both fail although the swarm ends connected, in
+    formation and at rest (every other objective of Theorem 1 passes: the run fails on (1)
+    alone). Each edge is lost at the first sample at or past its analytic crossing."""
+    s = summarize(regrouping)
+    c = s["connectivity"]
+    assert c["lambda2_min"] == pytest.approx(0.0, abs=1e-9)
+    assert c["lambda2_final"] == pytest.approx(3.0)           # K3 again at the end
+    assert c["connected_throughout"] is False
+    t = regrouping.t_s
+    fine = np.linspace(0.0, 10.0, 100001)
+    crossing = {"1-2": fine[np.argmax(regroup_x_m(fine) >= DELTA_M - EPS_M)],
+                "2-3": fine[np.argmax(np.hypot(regroup_x_m(fine), 20.0) >= DELTA_M - EPS_M)]}
+    lost = {e["pair"]: e["t_s"] for e in c["lost_edges"]}
+    assert sorted(lost) == ["1-2", "2-3"] and [e["pair"] for e in c["lost_edges"]] == ["2-3", "1-2"]
+    for pair, t_star in crossing.items():
+        assert t_star - 1e-4 <= lost[pair] < t_star + DT_S, (pair, lost[pair], t_star)
+        assert lost[pair] in t
+    assert c["t_lambda2_min_s"] == lost["1-2"]     # disconnected once 1-2 goes too (2-3 went first)
+    assert s["pairs"]["1-2"]["max_m"] == pytest.approx(60.0) and s["pairs"]["1-2"]["final_m"] == 30.0
+    th = s["theorem1"]
+    assert th["1_no_initial_edge_lost"] is False
+    assert (th["2_no_pair_within_delta"], th["3_no_obstacle_within_delta_o"],
+            th["4_formation_converged"], th["4_at_rest"]) == (True, True, True, True)
+    assert th["all_passed"] is False
 
 
 def test_saturation_fractions(separating):
