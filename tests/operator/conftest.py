@@ -244,13 +244,6 @@ def settled_floor_flight(tmp_path_factory):
                                check_error=False)
 
 
-@pytest.fixture(scope="module")
-def ceiling_flight(tmp_path_factory):
-    """A paper-6dof swarm at rest in formation under a ceiling 40 m above home (it starts
-    30-35 m up; tests/operator/test_ceiling_flight.py)."""
-    yield from _settled_flight(tmp_path_factory, ["mission.max_height_m=40"], "ceiltest")
-
-
 @pytest.fixture(scope="module", params=["px4", "ardupilot"])
 def hold_flight(request, tmp_path_factory):
     """The swarm of ``flavour_flight`` for tests/operator/test_hold_avoidance.py."""
@@ -259,9 +252,10 @@ def hold_flight(request, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def stall_flight(tmp_path_factory):
-    """A paper-6dof swarm formed (30 s of formation) for tests/operator/test_stall_flight.py."""
-    f = start_flight(tmp_path_factory, name="stalltest")
-    f.wait(lambda s: s.t_form_s >= 30.0, 150.0, "the formation formed")
+    """A paper-6dof swarm in formation under a ceiling 40 m above home (it flies 30-35 m
+    up), for tests/operator/test_stall_flight.py: each of its tests is a refusal that needs
+    the swarm flying with its floor and ceiling, not a formation at rest."""
+    f = start_flight(tmp_path_factory, ["mission.max_height_m=40"], name="stalltest")
     yield f
     if f.thread.is_alive():
         f.finish()
