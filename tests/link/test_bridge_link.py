@@ -185,6 +185,22 @@ def _hold_flight(flavour: str, ports, url: str, vid: int, hold_s: float = 20.0):
     return run(main(), timeout_s=60.0)
 
 
+def _yaw_enu_rad(truth) -> float:
+    return float(np.arctan2(truth.r_enu_flu[1, 0], truth.r_enu_flu[0, 0]))
+
+
+def _to_segment_m(p, a, b) -> float:
+    """Distance from point p to the segment a-b."""
+    ab = b - a
+    x = float(np.clip((p - a) @ ab / max(ab @ ab, 1e-12), 0.0, 1.0))
+    return float(np.linalg.norm(p - (a + x * ab)))
+
+
+def _heading_error_deg(a, b) -> float:
+    return abs(np.degrees(np.remainder(_yaw_enu_rad(a) - _yaw_enu_rad(b) + np.pi, 2 * np.pi)
+                          - np.pi))
+
+
 def test_ardupilot_hold_keeps_the_vehicle_in_place_without_a_pilot():
     """ArduCopter: LOITER would take the climb rate from the (idle, throttle-low)
     RC stick and descend at PILOT_SPEED_UP, 2.5 m/s: 50 m in 20 s, i.e. land and
@@ -199,14 +215,26 @@ def test_ardupilot_hold_keeps_the_vehicle_in_place_without_a_pilot():
     # back at (and holding) the point where hold() was called, in spite of its speed then
     assert np.linalg.norm(end.p_enu_m - moving.p_enu_m) < 0.3
     assert np.linalg.norm(end.v_enu_mps) < 0.05
+    # on the heading it had (north: the position target carries it; ArduCopter turns to
+    # a target's yaw), not one the target got wrong
+    assert _heading_error_deg(moving, at_hold) < 1.0 and _heading_error_deg(end, at_hold) < 1.0
     assert stats["dropped_total"] == 0, stats["dropped"]
 
 
 def test_px4_hold_keeps_the_vehicle_in_place():
+    """PX4 AUTO.LOITER (the navigator's own hold): the vehicle, moving north and climbing
+    when hold() is called, stops, and 20 s later is where it was when its mode switched,
+    horizontally and vertically, on the heading it had, at rest, armed."""
     port = free_port(socket.SOCK_DGRAM)
     ports = spec_mod.PortSpec(udp_remote=("127.0.0.1", port), udp_local=("127.0.0.1", 0),
                               tcp_listen=None)
     moving, at_hold, end, mode, stats = _hold_flight("px4", ports, f"udpin:127.0.0.1:{port}", 6)
+    assert moving.v_enu_mps[1] > 0.5 and moving.v_enu_mps[2] > 0.3      # was moving
     assert end.mode == "AUTO.LOITER" and mode == "AUTO.LOITER" and end.armed
-    assert abs(end.p_enu_m[2] - moving.p_enu_m[2]) < 1.5     # stops where it is
+    assert not end.on_ground
+    # where it was when the autopilot switched: between the call (moving) and its return
+    # (at_hold; the mode ACK's round trip, 2-3 m at 5 m/s), not flown on or drifting off
+    assert _to_segment_m(end.p_enu_m, moving.p_enu_m, at_hold.p_enu_m) < 0.3
+    assert _heading_error_deg(end, at_hold) < 1.0
     assert np.linalg.norm(end.v_enu_mps) < 0.05
+    assert stats["dropped_total"] == 0, stats["dropped"]
