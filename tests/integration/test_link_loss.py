@@ -33,6 +33,12 @@ from swarmctl.bus.session import SessionSpec, open_session
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 PAPER = "configs/paper-6dof.yaml"
 CUT_S = 5.0
+# the paper's triangle already at d_ij = 40 m, level, 30 m above home: at rest from the start.
+# (From the paper's start positions vehicle 1 is still descending at ~1.5 m/s through ~21 m
+# five seconds into the formation, so the height it lands from depended on the moment of
+# the cut and on the transient, which lockstep does not repeat exactly.)
+AT_REST = ("vehicles=[{id: 1, start_enu_m: [-40.0, -30.0, 0.0]}, "
+           "{id: 2, start_enu_m: [0.0, -30.0, 0.0]}, {id: 3, start_enu_m: [-20.0, 4.641016, 0.0]}]")
 
 
 def _tilt_deg(truth) -> float:
@@ -85,12 +91,12 @@ def test_px4_offboard_loss_with_the_land_action_lands_and_disarms(fly):
                 seen.setdefault("descent", []).append((h, float(tr.v_enu_mps[2])))
             seen["last"] = (tr, agents[0].phase)
 
-    fly(PAPER, CUT_S + 52.0, overrides=["obstacles=[]"], hooks=hook, link_timeout_s=2.0)
+    fly(PAPER, CUT_S + 52.0, overrides=["obstacles=[]", AT_REST], hooks=hook, link_timeout_s=2.0)
     tr, phase = seen["last"]
     modes = list(dict.fromkeys(seen["modes"]))
     assert modes[:2] == ["OFFBOARD", "AUTO.LAND"]          # COM_OF_LOSS_T, then the land action
     h, vz = np.array(seen["descent"]).T
-    assert h.max() > 20.0
+    assert h.max() > 29.0                                  # from where it was, at rest, 30 m up
     # FlightTaskAuto: MPC_Z_V_AUTO_DN above MPC_LAND_ALT1 (10 m), MPC_LAND_SPEED below ALT2 (5 m)
     assert np.median(vz[(h > 12.0) & (h < h.max() - 3.0)]) == pytest.approx(-1.5, abs=0.05)
     assert np.median(vz[(h > 1.0) & (h < 4.0)]) == pytest.approx(-0.7, abs=0.05)
