@@ -130,21 +130,33 @@ def test_formation_set_at_with_a_shape_replaces_a_running_blend(flight):
     schedule starts at exactly vehicle time T (the bridge is one time base), from the
     d_ij in force when it replaced the old blend (midway: neither the old start nor its
     target; held until T), to the distances of the shape's offsets (32 m, an equilateral
-    triangle)."""
+    triangle). T is taken from the swarm's own clock: a few times what one CLI round trip
+    just cost in vehicle time ahead (the lockstep loop runs at whatever speed the machine
+    gives it), later if the agents still found it in the past (refused: nothing changes)."""
+    t0 = flight.last().t_s
+    assert flight.cli("status").returncode == 0
+    cli_s = max(flight.last().t_s - t0, 1.0)         # one CLI round trip, in vehicle time
     now = list(pair_distances(flight.last().p).values())
     # the first blend goes one way, the shape lies the other way: the pairs cannot pass
     # the shape's distance before the shape's blend starts
     target, side = (44, min(now) - 4.0) if max(now) < 40 else (26, max(now) + 4.0)
-    r = flight.cli("formation", "set", "--distance", target, "--duration", "60", "--start-in", "0.5")
+    blend_s = max(60.0, 12.0 * cli_s)
+    r = flight.cli("formation", "set", "--distance", target, "--duration", f"{blend_s:.1f}",
+                   "--start-in", "0.5")
     assert r.returncode == 0 and r.stdout.count("accepted") == 3, r.stdout + r.stderr
     old = {a.vehicle_id: a._formation_schedule for a in flight.agents}
-    # T well inside the first blend and far enough ahead for the CLI to get there first
-    # (the lockstep loop runs ~10 vehicle seconds per wall second)
-    t_at = round(max(s.start_s for s in old.values()) + 30.0, 2)
-    r = flight.cli("formation", "set", "--shape", "1=0,0,0", "--shape", f"2={side:.4f},0,0",
-                   "--shape", f"3={side / 2:.4f},{side / 2 * 3 ** 0.5:.4f},0", "--duration", "5",
-                   "--at", t_at)
+    start = max(s.start_s for s in old.values())
+    shape = ["--shape", "1=0,0,0", "--shape", f"2={side:.4f},0,0",
+             "--shape", f"3={side / 2:.4f},{side / 2 * 3 ** 0.5:.4f},0", "--duration", "5"]
+    for ahead in (3.0, 6.0, 9.0):                    # T inside the first blend (12 round trips)
+        t_at = round(max(start, flight.last().t_s) + ahead * cli_s, 2)
+        r = flight.cli("formation", "set", *shape, "--at", t_at)
+        if "is in the past" not in r.stdout:
+            break
+        assert r.stdout.count("refused") == 3, r.stdout + r.stderr      # all or none
+        assert all(a._formation_schedule is old[a.vehicle_id] for a in flight.agents)
     assert r.returncode == 0 and r.stdout.count("accepted") == 3, r.stdout + r.stderr
+    assert t_at < start + blend_s
     for a in flight.agents:
         new = a._formation_schedule
         assert new is not old[a.vehicle_id] and new.start_s == pytest.approx(t_at, abs=1e-9)
