@@ -23,9 +23,10 @@ pytestmark = [pytest.mark.integration, pytest.mark.slow]
 ORIGIN = (47.397742, 8.545594, 488.0)
 CFG = "configs/paper-6dof.yaml"
 COMMON = ["--set", "obstacles=[]"]
-# seconds of formation: the paper's triangle without obstacles is within 0.12 m of d_ij
-# after 20 s and 0.015 m after 30 s (in process), against the 0.5 m checked here
-DURATION = "45"
+# seconds of formation: the paper's triangle without obstacles is within 0.5 m of d_ij
+# after 12 s, 0.12 m after 20 s and 0.015 m after 30 s (in process), against the 0.5 m
+# checked here
+DURATION = "25"
 # the lockstep bridge sends HEARTBEAT once a second of *vehicle* time: a loaded host that
 # slows the world below 1/3 real time must not make 3 wall seconds without one a lost link
 LINK_TIMEOUT = ["--link-timeout", "60"]

@@ -14,9 +14,10 @@ from swarmctl import frames, ports
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 ORIGIN = (47.397742, 8.545594, 488.0)
-# seconds of formation: the paper's triangle without obstacles is within 0.12 m of d_ij
-# after 20 s and 0.015 m after 30 s (in process), against the 0.5 m checked here
-FORMATION_S = "45"
+# seconds of formation: the paper's triangle without obstacles is within 0.5 m of d_ij
+# after 12 s, 0.12 m after 20 s and 0.015 m after 30 s (in process), against the 0.5 m
+# checked here
+FORMATION_S = "25"
 
 
 def _free_tcp():

@@ -7,12 +7,13 @@ pytestmark = [pytest.mark.integration, pytest.mark.slow]
 PAPER = "configs/paper-6dof.yaml"
 
 
-@pytest.mark.parametrize("desired", [48.0, 49.5])
+@pytest.mark.parametrize("desired", [49.5])
 def test_wide_admissible_formation_keeps_every_edge_over_mavlink(fly, desired):
-    """d_ij = 48 and 49.5 m (< Delta - eps - margin = 49.6 m): the saturated paper law loses
-    edges here (tests/scenarios/test_safety_invariants.py); with the layer every agent keeps
-    them from what it hears over Zenoh, and the formation comes to rest on d_ij with the
-    paper scenario's obstacles passing by."""
+    """d_ij = 49.5 m, the widest admission accepts (< Delta - eps - margin = 49.6 m): the
+    saturated paper law loses edges from 48 m on (tests/scenarios/test_safety_invariants.py,
+    which flies 44-49.5 m in process); with the layer every agent keeps them from what it
+    hears over Zenoh, and the formation comes to rest on d_ij with the paper scenario's
+    obstacles passing by."""
     res = fly(PAPER, 150.0, overrides=[f"formation.desired_m={desired}"])
     s = res.summary
     assert s["connectivity"]["lost_edges"] == [] and s["connectivity"]["connected_throughout"]
@@ -43,8 +44,9 @@ def _gust(vehicle_id, speed_mps, at_s, for_s, seen):
 def test_a_vehicle_thrown_out_of_range_rejoins(fly):
     """Vehicle 3 loses every neighbour; it keeps flying (no hold), toward where it last heard
     them, and the formation is whole again at the end."""
+    # formed (every pair within 0.5 m of d_ij) by ~12 s; thrown at 20 s, whole again by ~73 s
     seen = {}
-    res = fly(PAPER, 150.0, overrides=["obstacles=[]"], hooks=_gust(3, 20.0, 60.0, 4.0, seen))
+    res = fly(PAPER, 95.0, overrides=["obstacles=[]"], hooks=_gust(3, 20.0, 20.0, 4.0, seen))
     s = res.summary
     assert seen["max_pair_m"] > 70.0                       # the links really were lost
     assert s["connectivity"]["lost_edges"]
@@ -63,8 +65,8 @@ def test_without_rejoin_the_thrown_vehicle_holds_where_it_was_thrown(fly):
     """The same gust with mission.on_all_neighbours_lost = hold: vehicle 3 leaves the
     formation and holds (what the rejoin law replaces)."""
     seen = {}
-    res = fly(PAPER, 80.0, overrides=["obstacles=[]", "mission.on_all_neighbours_lost=hold"],
-              hooks=_gust(3, 20.0, 60.0, 4.0, seen))
+    res = fly(PAPER, 40.0, overrides=["obstacles=[]", "mission.on_all_neighbours_lost=hold"],
+              hooks=_gust(3, 20.0, 20.0, 4.0, seen))
     texts = [e["text"] for e in res.summary["events"] if e["kind"] == "lifecycle"]
     assert "vehicle 3: formation -> hold (all_neighbours_lost)" in texts
     assert res.agents[2].phase.value == "hold"

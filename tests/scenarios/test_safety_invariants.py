@@ -130,7 +130,9 @@ def test_admissible_formations_converge_with_no_edge_lost(desired):
 def test_comparison_case_still_loses_its_link_with_the_layer_on():
     """The layer keeps initial edges only where (37) attracts them: the comparison potential (38)
     has no such edges, so its link is still lost as in the paper's Figure 7."""
-    cfg = config.load("configs/paper-6dof.yaml", case="comparison")
+    # (the link goes at ~2 s: 10 s of the 150 s scenario show it)
+    cfg = config.load("configs/paper-6dof.yaml", case="comparison",
+                      overrides=["sim.duration_s=10"])
     assert cfg.controller.safety.mode == "cbf"
     s = summarize(sim.run(cfg))
     assert s["connectivity"]["lost_edges"]
