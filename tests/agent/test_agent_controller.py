@@ -88,3 +88,33 @@ def test_a_goto_planned_after_a_hold_starts_at_the_mission_clock_of_now():
     assert ctl.mission_time_s == pytest.approx(stale + 30.0)
     ctl.sync_mission_clock(40.05)      # a step behind (formation): every agent plans alike
     assert ctl.mission_time_s == pytest.approx(stale + 30.0)
+
+
+def test_the_agents_filtered_input_is_the_barrier_qp_of_what_it_hears(barrier_qp):
+    """Vehicle 1 and its initial neighbour 2 at d_ij = 40 m (the potentials pull nothing)
+    but opening at 10 m/s: braking at 2 alpha = 7.6 m/s^2 takes 6.6 m of the 8.6 m left to
+    R_c = 49.6 m after the lookahead, so dh/dt >= -gamma h asks vehicle 1 for its share of
+    a braking (2.6 m/s^2, less than its own alpha) now. Its filtered u is the
+    closest input to its nominal one (the position law on what it heard) that satisfies the
+    connectivity and separation barriers and the envelope, found here from the barriers'
+    physics by brute force, not by the kernel both of the agent's paths call."""
+    cfg = config.load("configs/paper-6dof.yaml", overrides=["controller.disturbance_observer=false"])
+    model = build_model(cfg)
+    e = np.array([1.0, 0.2, 0.1]) / np.linalg.norm([1.0, 0.2, 0.1])
+    p = np.array([[-40.0, -30.0, 0.0], [-40.0, -30.0, 0.0] + 40.0 * e, [-20.0, 0.0, 0.0]])
+    v = np.array([-5.0 * e, 5.0 * e, np.zeros(3)])
+    agent = AgentController(cfg, 1)
+    nb = [HeardNeighbour(2, p[1], v[1], np.zeros(3))]
+    sp = agent.step(p[0], v[0], nb, [], 0.02)
+    # the nominal u of (12) on the pair vehicle 1 hears (the position law, not the layer)
+    i, j, desired, attract = pair_terms(cfg, model, p)
+    first = (i == 0) & (j == 1)
+    assert attract[first].all()                         # 1-2 is an initial edge
+    out = control_step(p[:2], v[:2], np.array([[np.nan] * 3, [0.0] * 3]), np.zeros((0, 3)),
+                       np.zeros((0, 3)), i[first], j[first], desired[first], attract[first],
+                       model.airframe.drag_nspm[:2], 0.02, model.gains, model.geom,
+                       s_override=np.array([[np.nan] * 3, [0.0] * 3]))
+    want, active = barrier_qp(cfg, agent.lookahead_s, p[:2], v[:2], out.u_n[0])
+    assert active == (0,), active                       # the connectivity row, alone
+    assert sp.safety_active and np.linalg.norm(want - out.u_n[0]) > 0.5   # it acts
+    np.testing.assert_allclose(sp.u_n, want, atol=1e-5)

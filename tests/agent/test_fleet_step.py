@@ -133,3 +133,32 @@ def test_one_agents_fault_fails_that_agent_only_and_the_others_fly_on():
         np.testing.assert_array_equal(got[k].u_n, want.u_n)
     with pytest.raises(ZeroDivisionError):         # without isolation: raised for all
         batched_step(frame([AgentController(cfg, vid) for vid in ids[:1]] + [fleet[1]]))
+
+
+def test_the_batched_step_is_the_barrier_qp_of_what_each_agent_hears(barrier_qp):
+    """Both sides of the test above go through the one safety kernel, so a barrier bug
+    would be on both. Here vehicles 1 and 2 hear only each other at d_ij = 40 m, opening
+    at 10 m/s (the connectivity barrier brakes each, tests/agent/test_agent_controller.py):
+    in one batch, each agent's u is the QP's answer written from the barriers' physics."""
+    from swarmctl.control.position import control_step
+    from swarmctl.sim import build_model, pair_terms
+    cfg = config.load("configs/paper-6dof.yaml", overrides=["controller.disturbance_observer=false"])
+    model = build_model(cfg)
+    e = np.array([1.0, 0.2, 0.1]) / np.linalg.norm([1.0, 0.2, 0.1])
+    p = np.array([[-40.0, -30.0, 0.0], [-40.0, -30.0, 0.0] + 40.0 * e, [-20.0, 0.0, 0.0]])
+    v = np.array([-5.0 * e, 5.0 * e, np.zeros(3)])
+    cs = [AgentController(cfg, vid) for vid in (1, 2)]
+    got = batched_step([StepRequest(c, p[k], v[k], [HeardNeighbour(3 - c.vehicle_id, p[1 - k],
+                                                                   v[1 - k], np.zeros(3))],
+                                    [], 0.02, t_s=1.0) for k, c in enumerate(cs)])
+    i, j, desired, attract = pair_terms(cfg, model, p)
+    first = (i == 0) & (j == 1)
+    for k in (0, 1):
+        order = [k, 1 - k]                       # ego first, as each agent sees it
+        out = control_step(p[order], v[order], np.array([[np.nan] * 3, [0.0] * 3]),
+                           np.zeros((0, 3)), np.zeros((0, 3)), np.array([0]), np.array([1]),
+                           desired[first], attract[first], model.airframe.drag_nspm[:2], 0.02,
+                           model.gains, model.geom, s_override=np.array([[np.nan] * 3, [0.0] * 3]))
+        want, active = barrier_qp(cfg, cs[k].lookahead_s, p[order], v[order], out.u_n[0])
+        assert active == (0,) and got[k].safety_active, (k, active)
+        np.testing.assert_allclose(got[k].u_n, want, atol=1e-5)
