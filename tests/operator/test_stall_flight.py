@@ -2,7 +2,7 @@
 the real CLI over Zenoh).
 
 A `formation goto` to a goal 10 m under the ground is refused at admission, naming the floor
-(mission.min_height_m above each home). A goto accepted just before vehicle 1 is put on hold
+(mission.min_height_m above each home). A goto accepted before vehicle 1 is put on hold
 cannot arrive (the held vehicle keeps its place, its links keep the others): the monitor
 raises `mission_stalled` naming the hold within 30 s of the route's end, and clears it once
 the vehicle resumes and the formation arrives. With vehicle 1 on hold, a goto is refused by
@@ -39,24 +39,34 @@ def test_goto_below_the_floor_is_refused_at_admission_naming_the_floor(stall_fli
 
 
 def test_a_goto_held_back_by_a_vehicle_on_hold_raises_mission_stalled_naming_it(stall_flight):
+    """The route starts 20 s after the goto is received, so the hold (another CLI call,
+    seconds of vehicle time later on a loaded machine) lands before it runs."""
     f = stall_flight
     s = f.last()
     c = np.mean([s.p[i] for i in (1, 2, 3)], axis=0)
     goal = c + np.array([30.0, 0.0, 0.0])
-    r = f.cli("formation", "goto", " " + ",".join(f"{x:.2f}" for x in goal), "--speed", "5")
+    r = f.cli("formation", "goto", " " + ",".join(f"{x:.2f}" for x in goal), "--speed", "5",
+              "--start-in", "20")
     assert r.returncode == 0 and r.stdout.count("accepted") == 3, r.stdout + r.stderr
     m = re.search(r"from vehicle time ([0-9.]+) s, ends ([0-9.]+) s later", r.stdout)
-    t_end = float(m.group(1)) + float(m.group(2))
-    r = f.cli("hold", "--vehicle", "1")
+    t_start = float(m.group(1))
+    t_end = t_start + float(m.group(2))
+    try:
+        r = f.cli("hold", "--vehicle", "1")
+        assert r.returncode == 0, r.stdout + r.stderr
+        f.wait(lambda x: x.phases.get(1) == "hold", 60.0, "vehicle 1 on hold")
+        held_at = [e["vehicle_t_s"] for e in _events(f) if e["kind"] == "lifecycle"
+                   and "vehicle 1: formation -> hold" in e["text"]][-1]
+        assert held_at < t_start, (held_at, t_start)          # on hold before the route runs
+        f.wait(lambda x: x.t_s > t_end + 30.0, 200.0, "30 s past the route's end")
+        held = [e for e in _alerts(f, "mission stalled") if e["vehicle_t_s"] >= t_end]
+        assert held, _alerts(f, "")
+        assert held[0]["vehicle_t_s"] - t_end <= 30.0, held[0]
+        assert "vehicle 1 on hold" in held[0]["text"], held[0]
+    finally:        # the other tests of this flight want vehicle 1 in formation
+        r = f.cli("resume", "--vehicle", "1")
     assert r.returncode == 0, r.stdout + r.stderr
-    f.wait(lambda x: x.t_s > t_end + 30.0, 200.0, "30 s past the route's end")
-    held = [e for e in _alerts(f, "mission stalled") if e["vehicle_t_s"] >= t_end]
-    assert held, _alerts(f, "")
-    assert held[0]["vehicle_t_s"] - t_end <= 30.0, held[0]
-    assert "vehicle 1 on hold" in held[0]["text"], held[0]
     # resumed, the formation flies on to the goal and the alert clears (its last event)
-    r = f.cli("resume", "--vehicle", "1")
-    assert r.returncode == 0, r.stdout + r.stderr
     f.wait(lambda x: np.linalg.norm(np.mean([x.p[i] for i in (1, 2, 3)], axis=0) - goal) < 3.0,
            200.0, "the formation on the goal")
 
