@@ -247,7 +247,9 @@ def test_keys_examples_name_the_swarm_of_the_config_they_fly_with():
 
 
 # the README's first command (each sim example's config, case and --set load above)
-SIMS = [(w, a, s) for w, a, s in COMMANDS if a[:2] == ["swarmctl", "sim"] and w == "README.md:56"]
+# the README's first sim example (the paper, point-mass, in-process): the one a new user runs
+SIMS = [(w, a, s) for w, a, s in COMMANDS
+        if a[:2] == ["swarmctl", "sim"] and w.startswith("README.md:")][:1]
 
 
 @pytest.mark.parametrize("where,argv,shown", SIMS, ids=[w for w, _, _ in SIMS])
