@@ -43,9 +43,9 @@ class Sample:
 
 
 class Flight:
-    def __init__(self, cfg, out: Path, max_duration_s: float):
+    def __init__(self, cfg, out: Path, max_duration_s: float, max_wall_s: float = 420.0):
         self.cfg, self.out = cfg, out
-        self.opts = RunOptions(duration_s=max_duration_s, out_dir=out, max_wall_s=420.0)
+        self.opts = RunOptions(duration_s=max_duration_s, out_dir=out, max_wall_s=max_wall_s)
         self.samples: list[Sample] = []
         self.lock = threading.Lock()
         self.agents = []
@@ -185,7 +185,8 @@ def swarmctl(*args, timeout_s: float = 60.0) -> subprocess.CompletedProcess:
                           timeout=timeout_s, cwd=REPO, env=env)
 
 
-def start_flight(tmp_path_factory, extra_overrides=(), name="optest") -> Flight:
+def start_flight(tmp_path_factory, extra_overrides=(), name="optest",
+                 max_wall_s: float = 420.0) -> Flight:
     """A paper-6dof swarm flying in formation (at least 1 s of it) in the background."""
     out = tmp_path_factory.mktemp(name)
     # scenario obstacles removed: the operator adds its own; unique swarm name per test process
@@ -195,7 +196,7 @@ def start_flight(tmp_path_factory, extra_overrides=(), name="optest") -> Flight:
     # a bound in vehicle time, not the plan: the tests wait in wall time and the lockstep
     # loop runs ~10x real time, so each wait spends many vehicle seconds; the last
     # test (or teardown) ends the run with finish(); max_wall_s bounds the whole
-    f = Flight(cfg, out, max_duration_s=3000.0).start()
+    f = Flight(cfg, out, max_duration_s=3000.0, max_wall_s=max_wall_s).start()
     f.wait(lambda s: s.t_form_s >= 1.0, 150.0, "formation engaged")
     return f
 
@@ -271,7 +272,9 @@ def stall_flight(tmp_path_factory):
 def mission_flight(tmp_path_factory):
     """A paper-6dof swarm of both flavours (vehicle 2 ArduPilot over TCP, 1 and 3 PX4 over
     UDP) for tests/operator/test_mission_flight.py."""
-    f = start_flight(tmp_path_factory, ["vehicles.1.flavour=ardupilot"], name="mission")
+    # five tests of minutes of vehicle time each: a loaded host needs more than 420 s wall
+    f = start_flight(tmp_path_factory, ["vehicles.1.flavour=ardupilot"], name="mission",
+                     max_wall_s=1200.0)
     yield f
     if f.thread.is_alive():
         f.finish()

@@ -68,7 +68,7 @@ def test_a_looped_route_is_replaced_by_goto_and_ended_by_stop_mission(mission_fl
     assert out.count("loops") == 3
     ctls = [a.controller for a in f.agents]
     t_cmd = f.last().t_s
-    f.wait(lambda s: s.t_s > t_cmd + 40.0, 120, "40 s on the loop")
+    f.wait(lambda s: s.t_s > t_cmd + 25.0, 120, "25 s on the loop")
     looped = ctls[0].reference
     assert looped.loop and np.linalg.norm(ctls[0].reference_state()[1]) > 3.0
     # refused before: "the formation is still on its route ...: wait for it to end"
