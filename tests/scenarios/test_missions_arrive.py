@@ -43,11 +43,13 @@ def test_sim_check_fails_in_one_line_when_the_mission_does_not_arrive(monkeypatc
                            "arrival_tolerance_m": 4.4}}
     monkeypatch.setattr(swarmctl.sim, "run", lambda *a, **k: None)
     monkeypatch.setattr(swarmctl.report, "write_all", lambda rec, out: summary)
-    argv = ["sim", str(ROOT / "configs" / "paper-6dof.yaml"), "--out", str(tmp_path)]
-    assert cli.main(argv) == 0                   # without --check: reported, not failed
-    assert cli.main(argv + ["--check"]) == 1
+    def argv(out):     # one --out per call: each run holds its own until the process ends
+        return ["sim", str(ROOT / "configs" / "paper-6dof.yaml"), "--out", str(tmp_path / out)]
+    assert cli.main(argv("a")) == 0                   # without --check: reported, not failed
+    capsys.readouterr()
+    assert cli.main(argv("b") + ["--check"]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["swarmctl: check failed: the mission did not arrive: centroid 19.2 m from "
-                   f"the goal at the end, tolerance 4.4 m (see {tmp_path}/report.md)"]
+                   f"the goal at the end, tolerance 4.4 m (see {tmp_path / 'b'}/report.md)"]
     summary["mission"]["arrived"] = None         # a route still moving at the end: not judged
-    assert cli.main(argv + ["--check"]) == 0
+    assert cli.main(argv("c") + ["--check"]) == 0
