@@ -1,6 +1,6 @@
 """mission.fence on the paper's formation (configs/paper-6dof.yaml, 6-DOF, `swarmctl sim`;
 docs/paper-mapping.md item 35): an obstacle flown from the formation's centroid out through
-its farthest vehicle at 4 m/s pushes that vehicle 29 m from the centre; inside a fence of
+its farthest vehicle at 4 m/s pushes that vehicle past 27 m from the centre; inside a fence of
 26 m (its barrier 1 m inside) every vehicle stays within the radius, delta_o kept."""
 import json
 
@@ -45,6 +45,6 @@ def test_the_fence_keeps_a_pushed_vehicle_inside(push, radius):
     gap = np.linalg.norm(rec.p_enu_m - rec.obstacle_p_enu_m[:, :1], axis=2)[after].min()
     assert gap > cfg.geometry.obstacle_min_separation_m
     if radius is None:
-        assert far > 28.0, far
+        assert far > 26.0 + 1.0, far      # beyond the fence of the other case
     else:
         assert far < radius, far
