@@ -174,14 +174,17 @@ def pacing_section(p: dict) -> str:
 
 async def newest_sample(agent, got):
     """The newest position sample from ``got`` on: datagrams that queued while the agent
-    did not run (a starved host) are read one per loop iteration, so yield until an
-    iteration brings no newer sample (at most CATCH_UP_YIELDS). A starved agent then
+    did not run (a starved host) are read one per loop iteration, so yield while some
+    wait unread and an iteration brings a newer sample (at most CATCH_UP_YIELDS); with
+    none waiting (a host that keeps up) the step goes on without a loop iteration. A starved agent then
     answers the vehicle's present, skipping its backlog, and the skipped samples show
     in its control rate (agent/pacing.py); a lockstep world brings none (it waits)."""
     if got is None:
         return None
     link = agent.link
     for _ in range(CATCH_UP_YIELDS):
+        if not link.input_pending():
+            break
         seq = link.position_seq
         await asyncio.sleep(0)
         if link.position_seq == seq:

@@ -41,6 +41,7 @@ import asyncio
 import collections
 import logging
 import os
+import select
 import socket
 import struct
 import threading
@@ -164,6 +165,13 @@ class Channel:
         self._tcp_reader = self._tcp_writer = None
         self._tcp_task: asyncio.Task | None = None
         self._closing = False
+
+    def input_pending(self) -> bool:
+        """Datagrams wait in the kernel for this UDP link (True where it cannot be told:
+        TCP and serial links)."""
+        if self._transport is None:
+            return True
+        return bool(select.select([self._transport.get_extra_info("socket")], [], [], 0)[0])
 
     # --- lifecycle --------------------------------------------------------
     async def open(self, handler: Callable) -> None:

@@ -241,6 +241,10 @@ class VehicleLink(FlightActions):
         tb = None if f is None else f["time_boot_ms"]
         return None if tb is None else tb * 1e-3
 
+    def input_pending(self) -> bool:
+        """Datagrams from the vehicle wait unread (Channel.input_pending)."""
+        return self.channel.input_pending()
+
     @property
     def position_seq(self) -> int:
         """How many valid position samples (GLOBAL_POSITION_INT) arrived so far."""
