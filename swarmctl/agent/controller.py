@@ -16,7 +16,6 @@ import numpy as np
 from ..config import ScenarioCfg
 from ..config.disturbance import observer_on
 from ..control.lag import guaranteed_obstacle_speed_mps
-from ..control.hold import HOLD_GAINS, YIELD_MARGIN_M, hold_input_n, yield_offset_m
 from ..control.position import control_step
 from ..control.reference import MissionParams, moving_frame_step
 from ..control.rejoin import rejoin_force, rejoin_stop_m
@@ -341,44 +340,6 @@ class AgentController:
             got = self._hold_safety = base
         return got
 
-    def hold_step(self, p_enu_m, v_enu_mps, p_hold_enu_m, yaw_enu_rad: float,
-                  neighbours: list[HeardNeighbour], obstacles: list[HeardObstacle],
-                  floor_z_m: float = float("nan"),
-                  ceiling_z_m: float = float("nan")) -> AgentSetpoint:
-        """One step of the hold (docs/paper-mapping.md item 30): (H1) toward
-        ``p_hold_enu_m`` stepped aside for the obstacles (H3), through the safety layer
-        (H2), with separation rows to the
-        heard ``neighbours`` (no connectivity rows), the ``obstacles``, the floor
-        ``floor_z_m`` and the ceiling ``ceiling_z_m`` (swarm frame, NaN: none); then saturation and (27) at the fixed
-        heading ``yaw_enu_rad``. ``s_mps`` is 0: a held vehicle flies no sliding surface."""
-        k, m = len(neighbours), len(obstacles)
-        p, v = np.empty((k + 1, 3)), np.zeros((k + 1, 3))
-        p[0], v[0] = p_enu_m, v_enu_mps
-        for row, nb in enumerate(neighbours, 1):
-            p[row], v[row] = nb.p_enu_m, nb.v_enu_mps
-        obs_p, obs_v = np.empty((m, 3)), np.empty((m, 3))
-        for row, o in enumerate(obstacles):
-            obs_p[row], obs_v[row] = o.p_enu_m, o.v_enu_mps
-        pairs_i, pairs_j, drag = self._fixed_arrays(k)
-        _, _, comm, brake = self.neighbour_terms(tuple(nb.vehicle_id for nb in neighbours))
-        u = np.zeros((k + 1, 3))
-        sp = self.hold_safety
-        target = np.asarray(p_hold_enu_m, float) + yield_offset_m(
-            p_hold_enu_m, obs_p, obs_v, sp.obstacle_clearance_m + YIELD_MARGIN_M,
-            sp.horizontal_obstacles)
-        u[0] = hold_input_n(p[0], v[0], target, self.mass_kg, self.drag_nspm, HOLD_GAINS)
-        safe = safety_filter(p, v, u, pairs_i, pairs_j, np.zeros(k, np.bool_), obs_p, obs_v,
-                             _ego_only(k, floor_z_m), self.mass_kg, drag, *self._envelope, sp,
-                             n_solve=1, brake_mps2=brake, comm_radius_m=comm,
-                             lookahead_s=self.lookahead_s,
-                             ceiling_z_m=_ego_only(k, ceiling_z_m))
-        u_sat, thrust, euler, sat_t, sat_a = setpoint_from_force_one(
-            safe.u_n[0], self.mass_kg, float(yaw_enu_rad), self._limits)
-        return AgentSetpoint(u_sat, np.zeros(3), thrust, euler, euler_zyx_to_rot(euler), sat_t,
-                             sat_a, (), tuple(o.obstacle_id for o in obstacles),
-                             bool(safe.active[0]), int(safe.infeasible[0]),
-                             float(safe.floor_margin_m[0]), float(safe.ceiling_margin_m[0]))
-
     def _safety_for(self, ref):
         """The safety layer's parameters for this step: level flight (a reference in force
         with the level law) keeps its obstacle barriers in the plane (paper-mapping item 27)."""
@@ -508,8 +469,6 @@ class AgentController:
                     for j in lost_ids]
             u_all = u_all.copy()
             u_all[0] += rejoin_force(p[0], v[0], lost_p_enu_m, stop, self.mass_kg, speed)
-        u_nom, safe_on, infeasible, floor_margin = u_all[0], False, 0, float("inf")
-        ceiling_margin = float("inf")
         if self._model.safety is not None:
             f_dist = None
             if comp.any():          # the barriers model the estimated disturbance
@@ -520,16 +479,13 @@ class AgentController:
                                  self._safety_for(ref), n_solve=1, brake_mps2=brake,
                                  comm_radius_m=comm, disturbance_n=f_dist,
                                  lookahead_s=self.lookahead_s, ceiling_z_m=_ego_only(k, ceiling_z_m))
-            u_nom, safe_on = safe.u_n[0], bool(safe.active[0])
-            infeasible, floor_margin = int(safe.infeasible[0]), float(safe.floor_margin_m[0])
-            ceiling_margin = float(safe.ceiling_margin_m[0])
         else:       # the paper's law alone: only the floor and ceiling rows (item 38)
             safe = floor_ceiling_filter(p[:1], v[:1], u_all[:1], floor_z_m, self.mass_kg,
                                         drag[:1], *self._envelope, self.hold_safety,
                                         brake[:, :1], self.lookahead_s, ceiling_z_m)
-            u_nom, safe_on = safe.u_n[0], bool(safe.active[0])
-            infeasible, floor_margin = int(safe.infeasible[0]), float(safe.floor_margin_m[0])
-            ceiling_margin = float(safe.ceiling_margin_m[0])
+        u_nom, safe_on = safe.u_n[0], bool(safe.active[0])
+        infeasible, floor_margin = int(safe.infeasible[0]), float(safe.floor_margin_m[0])
+        ceiling_margin = float(safe.ceiling_margin_m[0])
         u_sat, thrust, euler, sat_t, sat_a = setpoint_from_force_one(
             u_nom, self.mass_kg, self._yaw_step(dt_s), self._limits)
         if self.observer_on:

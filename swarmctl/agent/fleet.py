@@ -215,9 +215,10 @@ def _group_step(blocks: list[_Block]) -> list[AgentSetpoint]:
         centroid = None
         if params.anchor_gain_n_per_m > 0 and slots is None:
             centroid = _block_centroids(p, nb, ks, len(c0.cfg.vehicles))
-        # each block's rows measure the altitude band from its ego's home
-        home = np.concatenate([[b.req.home_z_m for b in blocks],
-                               np.repeat([b.req.home_z_m for b in blocks], ks)])
+        home = None
+        if params.band is not None:    # each block's rows measure it from its ego's home
+            home = np.concatenate([[b.req.home_z_m for b in blocks],
+                                   np.repeat([b.req.home_z_m for b in blocks], ks)])
         res, hs_next = moving_frame_step(p, v, h, hs, obs_p, obs_v, pairs_i, pairs_j, desired,
                                          attract, drag, mass, dt_s, c0.gains, c0.geometry, ref,
                                          slots, params, s_override=s_given,

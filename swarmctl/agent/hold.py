@@ -38,6 +38,7 @@ from ..frames import euler_zyx_to_rot, heading_enu_rad, quat_ned_frd_from_euler_
 from ..link.errors import VehicleLinkError
 from .ground import on_ground
 from .handover import hold_setpoint, step_due
+from .hold_law import hold_step
 from .lifecycle import Event, Phase
 from .pacing import newest_sample, rate_too_low
 
@@ -147,11 +148,11 @@ async def fly(agent, stop: asyncio.Event) -> str | None:
 
 def step(agent, st, t_s: float, p_hold_enu_m, yaw_enu_rad: float, track: HoldTrack) -> None:
     """One hold setpoint for the sample ``st`` at vehicle time ``t_s``
-    (``AgentController.hold_step``, the same for an agent of a fleet)."""
+    (``hold_law.hold_step``, the same for an agent of a fleet)."""
     link = agent.link
     nbs, obs = agent.heard_inputs(st, t_s)
-    sp = agent.controller.hold_step(st.p_enu_m, st.v_enu_mps, p_hold_enu_m, yaw_enu_rad, nbs, obs,
-                                    agent._floor_z(st), agent._ceiling_z(st))
+    sp = hold_step(agent.controller, st.p_enu_m, st.v_enu_mps, p_hold_enu_m, yaw_enu_rad, nbs,
+                   obs, agent._floor_z(st), agent._ceiling_z(st))
     force = sp.u_n + np.array([0.0, 0.0, agent.mass_kg * G_MPS2])
     h = agent._hover_sample(st, t_s)
     thrust = link.thrust_from_force(force, agent.mass_kg, sp.r_des_enu_flu, hover_thrust=h)

@@ -1,5 +1,5 @@
 """The hold law (H1) and the hold step through the safety layer (H2)
-(control/hold.py, AgentController.hold_step; docs/paper-mapping.md item 30).
+(control/hold.py, agent/hold_law.py hold_step; docs/paper-mapping.md item 30).
 
 Facts: at the hold point and at rest (H1) asks for nothing; near it, it is the PD law
 -kp e - kd v; far from it the vehicle is sent back no faster than v_max; u_nom
@@ -15,6 +15,7 @@ import pytest
 
 from swarmctl import config
 from swarmctl.agent.controller import AgentController, HeardNeighbour, HeardObstacle
+from swarmctl.agent.hold_law import hold_step
 from swarmctl.control.hold import HOLD_GAINS, HoldGains, hold_accel_mps2, hold_input_n
 from swarmctl.config import G_MPS2
 
@@ -48,7 +49,7 @@ def ctl():
 
 
 def test_nothing_heard_is_the_hold_law_at_the_hold_heading(ctl):
-    sp = ctl.hold_step([0.3, 0, 0], [0, 0, 0], np.zeros(3), 0.7, [], [])
+    sp = hold_step(ctl, [0.3, 0, 0], [0, 0, 0], np.zeros(3), 0.7, [], [])
     assert not sp.safety_active
     assert sp.u_n == pytest.approx(hold_input_n([0.3, 0, 0], [0, 0, 0], np.zeros(3),
                                                 ctl.mass_kg, ctl.drag_nspm))
@@ -58,17 +59,17 @@ def test_nothing_heard_is_the_hold_law_at_the_hold_heading(ctl):
 
 def test_a_head_on_obstacle_is_side_stepped_and_the_layer_guards_it(ctl):
     ob = HeardObstacle("op1", (7.0, 0, 0), (-3.0, 0, 0))     # 7 m east, closing at 3 m/s
-    sp = ctl.hold_step([0, 0, 0], [0, 0, 0], np.zeros(3), 0.0, [], [ob])
+    sp = hold_step(ctl, [0, 0, 0], [0, 0, 0], np.zeros(3), 0.0, [], [ob])
     assert sp.u_n[2] > 0.1 * ctl.mass_kg * G_MPS2 and sp.u_n[0] <= 1e-9   # up, never toward it
 
 
 def test_a_neighbour_inside_d_s_pushes_it_away_no_link_pulls_it(ctl):
     near = HeardNeighbour(2, (-5.2, 0, 0), (1.0, 0, 0), (0, 0, 0))    # closing, 5.2 m west
-    sp = ctl.hold_step([0, 0, 0], [0, 0, 0], np.zeros(3), 0.0, [near], [])
+    sp = hold_step(ctl, [0, 0, 0], [0, 0, 0], np.zeros(3), 0.0, [near], [])
     assert sp.safety_active and sp.u_n[0] > 0
     # an initial neighbour (vehicle 2) near Delta, flying away: no connectivity row in hold
     far = HeardNeighbour(2, (-49.5, 0, 0), (-1.0, 0, 0), (0, 0, 0))
-    sp = ctl.hold_step([0, 0, 0], [0, 0, 0], np.zeros(3), 0.0, [far], [])
+    sp = hold_step(ctl, [0, 0, 0], [0, 0, 0], np.zeros(3), 0.0, [far], [])
     assert not sp.safety_active and sp.u_n == pytest.approx([0, 0, 0])
 
 
@@ -77,7 +78,7 @@ def test_the_paper_mode_still_filters_on_hold():
     c = AgentController(cfg, 1)
     assert c.safety is None and c.hold_safety is not None
     near = HeardNeighbour(2, (-5.2, 0, 0), (1.0, 0, 0), (0, 0, 0))
-    assert c.hold_step([0, 0, 0], [0, 0, 0], np.zeros(3), 0.0, [near], []).safety_active
+    assert hold_step(c, [0, 0, 0], [0, 0, 0], np.zeros(3), 0.0, [near], []).safety_active
 
 
 def test_the_hold_point_steps_aside_for_an_approaching_path_and_back_after_it():
@@ -120,7 +121,7 @@ def test_a_head_on_obstacle_passes_the_held_vehicle_at_d_o_and_it_returns(ctl):
         for k in range(int((80 / speed + 15) / dt)):
             op = o + ov * k * dt
             heard = [HeardObstacle("x", op, ov)] if np.linalg.norm(op - p) < 50 else []
-            sp = ctl.hold_step(p, v, np.zeros(3), 0.0, [], heard)
+            sp = hold_step(ctl, p, v, np.zeros(3), 0.0, [], heard)
             v = v + (sp.u_n - ctl.drag_nspm * v) / ctl.mass_kg * dt
             p = p + v * dt
             closest = min(closest, float(np.linalg.norm(p - op)))
