@@ -13,7 +13,6 @@
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -50,14 +49,6 @@ def test_a_run_that_cannot_keep_its_speedup_raises_its_pacing_alert(tmp_path):
     assert pacing["worst_speedup"] < 900.0 and pacing["lost_wall_s"] > 0.0
     assert "**Pacing lost**" in (out / "report.md").read_text()
     assert "PACING LOST: down to" in (r.stdout + r.stderr)
-
-
-def _accepts(port: int) -> bool:
-    try:
-        socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
-        return True
-    except OSError:
-        return False
 
 
 def _wait_for(path: Path, text: str, proc, timeout_s: float, count: int = 1) -> str:

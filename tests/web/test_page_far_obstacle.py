@@ -8,17 +8,15 @@ The page is served in this process (``web.server.LiveServer`` on a loopback port
 ``live_snapshot``; the rendered DOM is compared with the snapshot's geometry."""
 from __future__ import annotations
 
-import asyncio
-import threading
 
 import numpy as np
 import pytest
 
 from swarmctl.monitor import Limits, ObstacleSample, VehicleSample
-from swarmctl.web.server import LiveServer
 from swarmctl.web.snapshot import live_snapshot
 
 from .chromium import Browser
+from .live_server import ServedSnapshot
 
 pytestmark = [pytest.mark.integration]
 LIM = Limits(5.0, 50.0, 5.0, 0.1, 15.0, frozenset({(1, 2), (2, 3), (1, 3)}))
@@ -32,30 +30,6 @@ def _snapshot() -> dict:
           for k, p in enumerate(TRIANGLE)]
     return live_snapshot(t_s=10.0, vehicles=vs, limits=LIM, obstacles=[FAR, NEAR],
                          swarm="far-page")
-
-
-class _Server:
-    def __init__(self):
-        self.ready = threading.Event()
-        self.loop = asyncio.new_event_loop()
-        self.thread = threading.Thread(target=self.loop.run_until_complete, args=(self._run(),),
-                                       daemon=True)
-        self.thread.start()
-        assert self.ready.wait(10), "live server did not start"
-
-    async def _run(self):
-        self.srv = LiveServer(_snapshot, "127.0.0.1", 0, hz=5.0)
-        await self.srv.start()
-        self.stop = asyncio.Event()
-        self.ready.set()
-        task = asyncio.create_task(self.srv.run())
-        await self.stop.wait()
-        task.cancel()
-        await asyncio.gather(task, return_exceptions=True)
-
-    def close(self):
-        self.loop.call_soon_threadsafe(self.stop.set)
-        self.thread.join(10)
 
 
 DRAWN = """(() => {
@@ -75,7 +49,7 @@ DRAWN = """(() => {
 
 
 def test_the_map_fits_the_swarm_and_puts_a_far_obstacle_at_its_edge(tmp_path):
-    srv = _Server()
+    srv = ServedSnapshot(_snapshot)
     try:
         with Browser(srv.srv.url) as b:
             dom = b.wait_for(DRAWN, timeout_s=30)

@@ -13,8 +13,6 @@ route flown and the tracking error of the snapshot.
 """
 from __future__ import annotations
 
-import asyncio
-import threading
 
 import numpy as np
 import pytest
@@ -22,10 +20,10 @@ import pytest
 from swarmctl.control.reference import Route
 from swarmctl.monitor import Limits, VehicleSample
 from swarmctl.monitor.mission import mission_view
-from swarmctl.web.server import LiveServer
 from swarmctl.web.snapshot import live_snapshot
 
 from .chromium import Browser
+from .live_server import ServedSnapshot
 
 pytestmark = [pytest.mark.integration]
 LIM = Limits(5.0, 50.0, 5.0, 0.1, 15.0, frozenset({(1, 2), (2, 3), (1, 3)}))
@@ -44,32 +42,6 @@ def _snapshot() -> dict:
     return live_snapshot(t_s=T_S, vehicles=vs, limits=LIM, mission=ms.as_dict(),
                          routes=[{"id": "reference", "points_enu_m": pts, "loop": False}],
                          swarm="mission-page")
-
-
-class _Server:
-    """The LiveServer on its own loop in a thread (the test drives the browser)."""
-
-    def __init__(self):
-        self.ready = threading.Event()
-        self.loop = asyncio.new_event_loop()
-        self.thread = threading.Thread(target=self.loop.run_until_complete, args=(self._run(),),
-                                       daemon=True)
-        self.thread.start()
-        assert self.ready.wait(10), "live server did not start"
-
-    async def _run(self):
-        self.srv = LiveServer(_snapshot, "127.0.0.1", 0, hz=5.0)
-        await self.srv.start()
-        self.stop = asyncio.Event()
-        self.ready.set()
-        task = asyncio.create_task(self.srv.run())
-        await self.stop.wait()
-        task.cancel()
-        await asyncio.gather(task, return_exceptions=True)
-
-    def close(self):
-        self.loop.call_soon_threadsafe(self.stop.set)
-        self.thread.join(10)
 
 
 DRAWN = """(() => {
@@ -105,7 +77,7 @@ def _dist_to_polyline(q, pts) -> float:
 
 def test_live_page_draws_the_route_the_reference_and_the_centroid(tmp_path):
     snap = _snapshot()
-    srv = _Server()
+    srv = ServedSnapshot(_snapshot)
     try:
         with Browser(srv.srv.url) as b:
             dom = b.wait_for(DRAWN, timeout_s=30)
