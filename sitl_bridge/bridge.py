@@ -233,7 +233,10 @@ class Bridge:
     async def __aenter__(self) -> "Bridge":
         o = self.options
         self._stop = asyncio.Event()
-        self._gate = LockstepGate(o.lockstep_timeout_s, o.lockstep_idle_s) if o.lockstep else None
+        self._gate = LockstepGate(
+            o.lockstep_timeout_s, o.lockstep_idle_s,
+            None if o.lockstep_max_speedup is None else o.frame_s / o.lockstep_max_speedup,
+        ) if o.lockstep else None
         self._pacer = None if o.lockstep else RealtimePacer(o.frame_s, o.speedup)
         try:
             await self._open_links()

@@ -170,6 +170,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "vehicle's setpoint before it runs on the previous one (default "
                         f"{BridgeOptions.lockstep_timeout_s:g}; a slow fleet of agents "
                         "needs more to stay in lockstep)")
+    p.add_argument("--max-speedup", type=_number(0.0, MAX_SPEEDUP), default=None, metavar="X",
+                   help="with --lockstep: no faster than X times real time (default: as fast "
+                        "as the clients answer)")
     p.add_argument("--wind", type=_wind, default=None, metavar="SPEED,FROM_DEG[,TURB]",
                    help="mean wind SPEED m/s from compass FROM_DEG, turbulence TURB m/s std "
                         "(ArduPilot's SIM_WIND_SPD, SIM_WIND_DIR, SIM_WIND_TURB; overrides "
@@ -256,7 +259,11 @@ def main(argv: list[str] | None = None) -> int:
                                            ids=set(served))
     except ConfigError as exc:      # e.g. a sysid repeated among the vehicles served
         return _fail(f"{args.config}: {exc}", 2)
-    options = dataclasses.replace(options, lockstep_timeout_s=args.lockstep_timeout)
+    if args.max_speedup is not None and not args.lockstep:
+        return _fail("--max-speedup bounds a --lockstep run (a real-time run is paced by "
+                     "--speedup)", 2)
+    options = dataclasses.replace(options, lockstep_timeout_s=args.lockstep_timeout,
+                                  lockstep_max_speedup=args.max_speedup)
     if args.wind is not None:       # the config's correlation time and seed are kept
         base = options.wind
         options = dataclasses.replace(options, wind=args.wind if base is None else

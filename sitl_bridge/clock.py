@@ -12,7 +12,9 @@ time has passed (default 0.1 s: a stalled client never stalls the bridge; one
 that let a wait run out is not waited for again until it sends).
 While nobody streams, a frame runs every ``lockstep_idle_s`` of wall time
 (default 20 ms: about real time). Every wait is bounded by the larger of the
-two. See docs/bridge.md.
+two. ``min_period_s`` (``lockstep_max_speedup``): frames no closer than this in
+wall time, so a lockstep world runs no faster than that many times real time (an
+operator at a terminal, or a page, keeps up with it). See docs/bridge.md.
 """
 from __future__ import annotations
 
@@ -64,9 +66,12 @@ class LockstepGate:
     never runs ahead of its clients at frame-loop speed. ``release()``: the clients
     are done (a run's end); from then on every frame runs after ``idle_s``."""
 
-    def __init__(self, timeout_s: float, idle_s: float | None = None):
+    def __init__(self, timeout_s: float, idle_s: float | None = None,
+                 min_period_s: float | None = None):
         self.timeout_s = timeout_s
         self.idle_s = timeout_s if idle_s is None else idle_s
+        self.min_period_s = min_period_s
+        self._last_frame_at: float | None = None
         self._event = asyncio.Event()
         self.timeouts = 0
         self._missed: set[int] = set()     # id() of the vehicles that let a wait run out
@@ -80,6 +85,17 @@ class LockstepGate:
         self._event.set()
 
     async def wait(self, vehicles) -> None:
+        await self._wait_ready(vehicles)
+        if self.min_period_s is None:
+            return
+        loop = asyncio.get_running_loop()
+        if self._last_frame_at is not None:
+            delay = self._last_frame_at + self.min_period_s - loop.time()
+            if delay > 0:
+                await asyncio.sleep(delay)
+        self._last_frame_at = loop.time()
+
+    async def _wait_ready(self, vehicles) -> None:
         if self.released:
             await asyncio.sleep(self.idle_s)
             return

@@ -129,6 +129,7 @@ class BridgeOptions:
     lockstep: bool = False
     lockstep_timeout_s: float = 0.1   # wall-clock bound of one lockstep wait (someone streams)
     lockstep_idle_s: float | None = 0.02  # wall time per frame while nobody streams (None: timeout)
+    lockstep_max_speedup: float | None = None  # lockstep no faster than this x real time (None: free)
     stream_window_s: float = 0.5   # a vehicle "is streaming" if a setpoint came this recently
     ingress_budget_per_frame: int = 1000   # messages handled per link per frame
     drop_report_period_s: float = 5.0      # STATUSTEXT/log of new drops, vehicle time
@@ -145,6 +146,8 @@ class BridgeOptions:
                     "drop_report_period_s": self.drop_report_period_s}
         if self.lockstep_idle_s is not None:
             positive["lockstep_idle_s"] = self.lockstep_idle_s
+        if self.lockstep_max_speedup is not None:
+            positive["lockstep_max_speedup"] = self.lockstep_max_speedup
         for name, x in positive.items():
             if not (isinstance(x, (int, float)) and math.isfinite(x) and x > 0):
                 raise ValueError(f"BridgeOptions.{name} must be a finite number > 0, got {x!r}")

@@ -58,6 +58,9 @@ class RunOptions:
     duration_s: float                  # formation time after every agent engaged
     lockstep: bool = True
     speedup: float = 1.0
+    # lockstep no faster than this x real time (an operator's commands take wall seconds;
+    # None: as fast as the agents answer)
+    lockstep_max_speedup: float | None = None
     ports: str = "auto"                # "auto" (free ports) | "default" (14540+i / 5760+10i)
     out_dir: Path | None = None
     record_hz: float | None = None      # None: the config's sim.record_hz
@@ -173,7 +176,7 @@ def bridge_options(cfg: ScenarioCfg, opts: RunOptions, ground_z_m: float):
     o = cfg.swarm.origin
     bopts = BridgeOptions(origin_lla=(o.lat_deg, o.lon_deg, o.alt_m), ground_z_m=ground_z_m,
                           lockstep=opts.lockstep, speedup=opts.speedup,
-                          lockstep_idle_s=0.001)
+                          lockstep_idle_s=0.001, lockstep_max_speedup=opts.lockstep_max_speedup)
     period_s = 1.0 / cfg.controller.rate_hz
     if opts.lockstep and period_s > bopts.frame_s:
         steps = round(period_s / bopts.physics_dt_s)

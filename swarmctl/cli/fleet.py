@@ -20,6 +20,9 @@ def register(sub, add_scenario_args) -> None:
     pace.add_argument("--speedup", type=inputs.Number(0.0, inputs.MAX_SPEEDUP, lo_open=True),
                       help=f"real time x SPEEDUP, > 0 and <= {inputs.MAX_SPEEDUP:g}")
     pace.add_argument("--lockstep", action="store_true", help="deterministic lockstep (default)")
+    run.add_argument("--max-speedup", type=inputs.Number(0.0, inputs.MAX_SPEEDUP, lo_open=True),
+                     metavar="X", help="lockstep no faster than X times real time (an operator's "
+                     "commands and the live page keep up; default: as fast as the agents answer)")
     run.add_argument("--ports", choices=["auto", "default"], default="auto",
                      help="auto: free ports; default: 14540+i (UDP) / 5760+10i (TCP)")
     run.add_argument("--max-wall", type=inputs.seconds(inputs.MAX_WALL_S), default=1800.0,
@@ -75,6 +78,9 @@ def cmd_run(args) -> int:
     from ..agent.run import RunFailed, RunOptions, run_swarm
     from ..aio import signal_stop_request
 
+    if args.max_speedup is not None and args.speedup is not None:
+        raise UsageError("swarmctl run: --max-speedup bounds a lockstep run; with --speedup "
+                         "the run is paced at that speed already (give one of the two)")
     cfg = load_config(args)
     duration = args.duration if args.duration is not None else cfg.sim.duration_s
     http = None
@@ -84,7 +90,8 @@ def cmd_run(args) -> int:
     claim_out_dir(args.out, "swarmctl run")      # held until this process ends
     progress = _ProgressLine() if sys.stderr.isatty() else None
     opts = RunOptions(duration_s=duration, lockstep=args.speedup is None,
-                      speedup=args.speedup or 1.0, ports=args.ports, out_dir=args.out,
+                      speedup=args.speedup or 1.0, lockstep_max_speedup=args.max_speedup,
+                      ports=args.ports, out_dir=args.out,
                       max_wall_s=args.max_wall, zenoh_router=cfg.bus.router, progress=progress,
                       http=http, warnings=law_warnings(args.config, cfg))
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")

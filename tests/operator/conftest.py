@@ -42,10 +42,16 @@ class Sample:
     modes: dict | None = None  # id -> autopilot mode
 
 
+# the lockstep world runs no faster than this x real time: one CLI call (a Python process
+# and a Zenoh session, 0.5-3 s of wall time) then costs a bounded stretch of vehicle time
+MAX_SPEEDUP = 6.0
+
+
 class Flight:
     def __init__(self, cfg, out: Path, max_duration_s: float, max_wall_s: float = 420.0):
         self.cfg, self.out = cfg, out
-        self.opts = RunOptions(duration_s=max_duration_s, out_dir=out, max_wall_s=max_wall_s)
+        self.opts = RunOptions(duration_s=max_duration_s, out_dir=out, max_wall_s=max_wall_s,
+                               lockstep_max_speedup=MAX_SPEEDUP)
         self.samples: list[Sample] = []
         self.lock = threading.Lock()
         self.agents = []
@@ -119,6 +125,13 @@ class Flight:
             time.sleep(0.05)
         s = self.last()
         raise AssertionError(f"timed out waiting for {what}; last sample t={s and s.t_form_s}")
+
+    def cli_cost_s(self) -> float:
+        """Vehicle seconds one CLI round trip (`status`) costs now, at least 1 s: a test
+        that must act before a vehicle time scales its margins by it."""
+        t0 = self.last().t_s
+        assert self.cli("status").returncode == 0
+        return max(self.last().t_s - t0, 1.0)
 
     def endpoint(self) -> str:
         return json.loads((self.out / "zenoh.json").read_text())["connect"][0]
@@ -194,7 +207,7 @@ def start_flight(tmp_path_factory, extra_overrides=(), name="optest",
                       overrides=["obstacles=[]", f"swarm.name={name}{os.getpid()}",
                                  *extra_overrides])
     # a bound in vehicle time, not the plan: the tests wait in wall time and the lockstep
-    # loop runs ~10x real time, so each wait spends many vehicle seconds; the last
+    # loop runs up to MAX_SPEEDUP x real time, so each wait spends vehicle seconds; the last
     # test (or teardown) ends the run with finish(); max_wall_s bounds the whole
     f = Flight(cfg, out, max_duration_s=3000.0, max_wall_s=max_wall_s).start()
     f.wait(lambda s: s.t_form_s >= 1.0, 150.0, "formation engaged")

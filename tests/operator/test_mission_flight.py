@@ -72,7 +72,8 @@ def test_a_looped_route_is_replaced_by_goto_and_ended_by_stop_mission(mission_fl
     looped = ctls[0].reference
     assert looped.loop and np.linalg.norm(ctls[0].reference_state()[1]) > 3.0
     # refused before: "the formation is still on its route ...: wait for it to end"
-    goal = c + np.array([100.0, 0.0, 0.0])
+    # far enough that stop-mission (a CLI call after 6 s on the way) lands mid-route
+    goal = c + np.array([100.0 + 4.0 * 4.0 * f.cli_cost_s(), 0.0, 0.0])
     out = _ok(_goto(f, cli, goal, "--speed", "4"))
     assert out.count("it replaces the moving reference there: r(t) brakes from") == 3
     new = [ctl.references.at(1e9) for ctl in ctls]

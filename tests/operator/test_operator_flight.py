@@ -130,12 +130,11 @@ def test_formation_set_at_with_a_shape_replaces_a_running_blend(flight):
     schedule starts at exactly vehicle time T (the bridge is one time base), from the
     d_ij in force when it replaced the old blend (midway: neither the old start nor its
     target; held until T), to the distances of the shape's offsets (32 m, an equilateral
-    triangle). T is taken from the swarm's own clock: a few times what one CLI round trip
-    just cost in vehicle time ahead (the lockstep loop runs at whatever speed the machine
-    gives it), later if the agents still found it in the past (refused: nothing changes)."""
-    t0 = flight.last().t_s
-    assert flight.cli("status").returncode == 0
-    cli_s = max(flight.last().t_s - t0, 1.0)         # one CLI round trip, in vehicle time
+    triangle). The shape is sent a fifth into the first blend; T is taken from the swarm's
+    own clock: a few times what one CLI round trip just cost in vehicle time ahead (the
+    lockstep loop runs at whatever speed the machine gives it, up to its cap), later if the
+    agents still found it in the past (refused: nothing changes)."""
+    cli_s = flight.cli_cost_s()                      # one CLI round trip, in vehicle time
     now = list(pair_distances(flight.last().p).values())
     # the first blend goes one way, the shape lies the other way: the pairs cannot pass
     # the shape's distance before the shape's blend starts
@@ -148,7 +147,9 @@ def test_formation_set_at_with_a_shape_replaces_a_running_blend(flight):
     start = max(s.start_s for s in old.values())
     shape = ["--shape", "1=0,0,0", "--shape", f"2={side:.4f},0,0",
              "--shape", f"3={side / 2:.4f},{side / 2 * 3 ** 0.5:.4f},0", "--duration", "5"]
-    for ahead in (3.0, 6.0, 9.0):                    # T inside the first blend (12 round trips)
+    # the shape is received a fifth into the first blend (its d_ij then midway), T later
+    flight.wait(lambda x: x.t_s > start + 0.2 * blend_s, 120, "the first blend under way")
+    for ahead in (2.0, 4.0, 6.0):                    # T inside the first blend (12 round trips)
         t_at = round(max(start, flight.last().t_s) + ahead * cli_s, 2)
         r = flight.cli("formation", "set", *shape, "--at", t_at)
         if "is in the past" not in r.stdout:

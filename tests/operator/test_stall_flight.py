@@ -39,14 +39,15 @@ def test_goto_below_the_floor_is_refused_at_admission_naming_the_floor(stall_fli
 
 
 def test_a_goto_held_back_by_a_vehicle_on_hold_raises_mission_stalled_naming_it(stall_flight):
-    """The route starts 20 s after the goto is received, so the hold (another CLI call,
-    seconds of vehicle time later on a loaded machine) lands before it runs."""
+    """The route starts at least 20 s (and 6 CLI round trips of vehicle time) after the
+    goto is received, so the hold (another CLI call) lands before it runs."""
     f = stall_flight
+    start_in = max(20.0, 6.0 * f.cli_cost_s())
     s = f.last()
     c = np.mean([s.p[i] for i in (1, 2, 3)], axis=0)
     goal = c + np.array([30.0, 0.0, 0.0])
     r = f.cli("formation", "goto", " " + ",".join(f"{x:.2f}" for x in goal), "--speed", "5",
-              "--start-in", "20")
+              "--start-in", f"{start_in:.1f}")
     assert r.returncode == 0 and r.stdout.count("accepted") == 3, r.stdout + r.stderr
     m = re.search(r"from vehicle time ([0-9.]+) s, ends ([0-9.]+) s later", r.stdout)
     t_start = float(m.group(1))

@@ -90,3 +90,31 @@ def test_a_released_gate_no_longer_waits_for_its_clients():
         return in_progress, waits, gate.timeouts
     in_progress, waits, timeouts = asyncio.run(body())
     assert in_progress < 0.3 and max(waits) < 0.2 and timeouts == 0, (in_progress, waits)
+
+
+def test_a_speed_cap_spaces_ready_frames_by_min_period_and_a_slow_client_is_not_delayed_more():
+    """``min_period_s`` (``lockstep_max_speedup``): with the setpoint always there, frames
+    still run no closer than min_period_s of wall time (20 frames of 0.02 s at 10x real
+    time: 2 ms apart at least, 38 ms in all); without the cap they run at once. A client
+    slower than the cap costs its own wait only: the cap adds nothing on top."""
+    async def body(min_period_s, client_s=0.0):
+        gate = LockstepGate(timeout_s=0.3, idle_s=0.001, min_period_s=min_period_s)
+        a = Streamer()
+        loop = asyncio.get_running_loop()
+        starts = []
+        for _ in range(20):
+            frame((a,))
+            if client_s:
+                loop.call_later(client_s, send, gate, a)
+            else:
+                a.setpoints_since_frame = 1
+            await gate.wait((a,))
+            starts.append(time.monotonic())
+        return [b - a for a, b in zip(starts, starts[1:])]
+
+    capped = asyncio.run(body(0.002))
+    assert min(capped) >= 0.002 - 1e-4 and sum(capped) >= 19 * 0.002 - 1e-3, capped
+    free = asyncio.run(body(None))
+    assert sum(free) < 19 * 0.002, free          # nothing else spaces them
+    slow = asyncio.run(body(0.002, client_s=0.01))
+    assert min(slow) >= 0.01 - 1e-3 and max(slow) < 0.01 + 0.002 + 0.05, slow
