@@ -51,9 +51,9 @@ class Breach:
         if self.kind == "floor":
             return (f"floor: {self.value_m:.2f} m above home <= min_height_m "
                     f"{self.limit_m:.2f} m {by}")
-        if self.kind == "ceiling":
-            return (f"ceiling: {self.value_m:.2f} m above home >= max_height_m "
-                    f"{self.limit_m:.2f} m {by}")
+        if self.kind == "ceiling":        # ``other``: what set it (config or fence)
+            return (f"ceiling: {self.value_m:.2f} m above home >= "
+                    f"{self.other or 'mission.max_height_m'} {self.limit_m:.2f} m {by}")
         if self.kind == "fence":
             return (f"fence: {self.value_m:.2f} m from its centre >= radius "
                     f"{self.limit_m:.2f} m {by}")
@@ -65,17 +65,19 @@ def invariant_breaches(own_id: int, p_enu_m, neighbours, obstacles, delta_m: flo
                        delta_o_m: float, floor_margin_m: float, min_height_m: float,
                        ceiling_margin_m: float = math.inf,
                        max_height_m: float | None = None,
-                       fence=None) -> list[Breach]:
+                       fence=None, ceiling_source: str = "mission.max_height_m") -> list[Breach]:
     """What of Theorem 1 (2)/(3), the floor, the ceiling and the fence this vehicle sees
     broken: a pair at or within delta, an obstacle at or within delta_o, reaching the
     floor or the ceiling (``ceiling_margin_m``: height left below home + ``max_height_m``;
-    one each) or the fence's radius (``fence``: mission.fence, None: none)."""
+    one each; ``ceiling_source``: what set the ceiling, the config or the autopilot's
+    fence) or the fence's radius (``fence``: mission.fence, None: none)."""
     out = []
     p_enu_m = tuple(float(x) for x in p_enu_m)    # math.dist on tuples, not array items
     if floor_margin_m <= 0.0:
         out.append(Breach("floor", "", floor_margin_m + min_height_m, float(min_height_m)))
     if max_height_m is not None and ceiling_margin_m <= 0.0:
-        out.append(Breach("ceiling", "", max_height_m - ceiling_margin_m, float(max_height_m)))
+        out.append(Breach("ceiling", ceiling_source, max_height_m - ceiling_margin_m,
+                          float(max_height_m)))
     if fence is not None:
         d = math.hypot(p_enu_m[0] - fence.centre_enu_m[0], p_enu_m[1] - fence.centre_enu_m[1])
         if d >= fence.radius_m:

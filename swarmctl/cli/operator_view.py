@@ -91,7 +91,8 @@ def health_view(health: tuple[SwarmHealth, float] | None, fraction: float) -> di
                       lowest_height_m=ex.get("lowest_height_m"), lowest_height=ex.get("lowest_height"),
                       max_link_comm_m=ex.get("max_link_comm_m"),
                       highest_height_m=ex.get("highest_height_m"),
-                      highest_height=ex.get("highest_height"))
+                      highest_height=ex.get("highest_height"),
+                      nearest_ceiling=_pair(ex.get("nearest_ceiling")))
     # margins and connectivity with the operator's fraction; lost links and
     # closing speeds as the monitor published them (they need data the line lacks)
     found = [a.text for a in alerts(line, lim)
@@ -107,13 +108,21 @@ def health_view(health: tuple[SwarmHealth, float] | None, fraction: float) -> di
             "on_hold": ex.get("on_hold", []), "lowest_height_m": line.lowest_height_m,
             "lowest_height": line.lowest_height, "min_height_m": lim.min_height_m,
             "highest_height_m": line.highest_height_m, "highest_height": line.highest_height,
-            "max_height_m": lim.max_height_m,
+            "max_height_m": lim.max_height_m, "nearest_ceiling": line.nearest_ceiling,
             "mission": ex.get("mission") if isinstance(ex.get("mission"), dict) else None,
             "alerts": found}
 
 
 def _pair(x):
     return tuple(x) if isinstance(x, list) else x
+
+
+def _ceiling_source(view: dict) -> str:
+    """" FENCE_ALT_MAX" when the ceiling nearest is an autopilot's fence, not the config's."""
+    near = view.get("nearest_ceiling")
+    if not near or near[3] in (None, "mission.max_height_m"):
+        return ""
+    return f" {near[3]} of vehicle {near[0]}"
 
 
 def health_text(view: dict | None) -> str:
@@ -130,7 +139,7 @@ def health_text(view: dict | None) -> str:
              f"lowest {_fmt(view.get('lowest_height_m'), '.1f')} m above home"
              f" (min {_fmt(view.get('min_height_m'), 'g')})",
              f"highest {_fmt(view.get('highest_height_m'), '.1f')} m"
-             f" (max {_fmt(view.get('max_height_m'), 'g')})",
+             f" (max {_fmt(view.get('max_height_m'), 'g')}{_ceiling_source(view)})",
              f"vehicles ok {view['vehicles_ok']}/{view['vehicles_total']}"
              + (f" (on hold: {', '.join(map(str, view['on_hold']))})" if view.get("on_hold") else "")]
     m = view.get("mission")

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..bus.records import SwarmHealth
+from ..bus.records import CEILING_SOURCES, SwarmHealth
 from ..control import graph
 from ..domain.model import FLOOR_MARGIN_MIN_M, initial_edge_ids
 
@@ -48,6 +48,10 @@ class VehicleSample:
     # the head-on obstacle speed its agent guarantees delta_o against with the actuation it
     # identified (status guaranteed_obstacle_mps); None: unknown (the config's envelope)
     guaranteed_obstacle_mps: float | None = None
+    # the ceiling its agent flies under, above home, and what set it (status max_height_m,
+    # ceiling_source: the config's or the autopilot's fence, the lower); None: Limits'
+    max_height_m: float | None = None
+    ceiling_source: str | None = None
 
 
 @dataclass(frozen=True)
@@ -158,6 +162,10 @@ class HealthLine:
     closing_over: tuple | None = None
     highest_height_m: float | None = None  # highest height above home, and whose
     highest_height: int | None = None
+    # the vehicle closest to its own ceiling (a fence-derived one where its autopilot's fence
+    # is lower than the config's): (vehicle id, height above home, ceiling, its source);
+    # None: no vehicle has a height under a ceiling
+    nearest_ceiling: tuple | None = None
 
 
 def health_line(t_s: float, vehicles: list[VehicleSample], obstacles: list[ObstacleSample],
@@ -234,7 +242,23 @@ def health_line(t_s: float, vehicles: list[VehicleSample], obstacles: list[Obsta
                       min_obs_m, min_obs, max_link_m, max_link, tuple(lost), closing_max, closing,
                       int(edges.sum()), tuple(s.vehicle_id for s in vs if s.on_hold), low_m, low,
                       max_link_comm_m=max_link_comm, closing_over=over,
-                      highest_height_m=high_m, highest_height=high)
+                      highest_height_m=high_m, highest_height=high,
+                      nearest_ceiling=nearest_ceiling(vs, lim))
+
+
+def nearest_ceiling(vs: list[VehicleSample], lim: Limits) -> tuple | None:
+    """(vehicle id, height above home, ceiling, source) of the vehicle with the least
+    relative room under its own ceiling (its status's; else the config's); None: none."""
+    best = None
+    for s in vs:
+        top = s.max_height_m if s.max_height_m is not None else lim.max_height_m
+        if s.height_above_home_m is None or not top:
+            continue
+        source = s.ceiling_source if s.max_height_m is not None else CEILING_SOURCES[0]
+        room = (top - s.height_above_home_m) / top
+        if best is None or room < best[0]:
+            best = (room, (s.vehicle_id, float(s.height_above_home_m), float(top), source))
+    return None if best is None else best[1]
 
 
 def _heard_pairs(vs: list[VehicleSample], i: np.ndarray, j: np.ndarray) -> np.ndarray:
@@ -266,8 +290,8 @@ def margins(line: HealthLine, lim: Limits) -> Margins:
                    rel(line.min_obstacle_m, lim.delta_o_m, 1.0),
                    rel(line.max_link_m, line.max_link_comm_m or lim.comm_radius_m, -1.0),
                    None if not lim.min_height_m else rel(line.lowest_height_m, lim.min_height_m, 1.0),
-                   None if not lim.max_height_m else rel(line.highest_height_m, lim.max_height_m,
-                                                         -1.0))
+                   None if line.nearest_ceiling is None
+                   else rel(line.nearest_ceiling[1], line.nearest_ceiling[2], -1.0))
 
 
 @dataclass(frozen=True)
@@ -298,9 +322,9 @@ def alerts(line: HealthLine, lim: Limits) -> tuple[Alert, ...]:
                                   f"above home: margin {mg.floor:.0%} of min_height_m = "
                                   f"{lim.min_height_m:g} m"))
     if mg.ceiling is not None and mg.ceiling < f:
-        out.append(Alert("ceiling", f"vehicle {line.highest_height} at "
-                                    f"{line.highest_height_m:.2f} m above home: margin "
-                                    f"{mg.ceiling:.0%} of max_height_m = {lim.max_height_m:g} m"))
+        vid, h, top, source = line.nearest_ceiling
+        out.append(Alert("ceiling", f"vehicle {vid} at {h:.2f} m above home: margin "
+                                    f"{mg.ceiling:.0%} of its ceiling {source} = {top:g} m"))
     for a, b in line.lost_links:
         out.append(Alert(f"lost:{a}-{b}", f"initial link {a}-{b} lost (>= Delta)"))
     if line.lambda2 is not None and line.lambda2 <= 1e-9 and line.vehicles_total > 1:
@@ -323,7 +347,9 @@ def to_swarm_health(line: HealthLine, lim: Limits, found: tuple[Alert, ...]) -> 
              "lowest_height_m": _r(line.lowest_height_m), "lowest_height": line.lowest_height,
              "min_height_m": lim.min_height_m,
              "highest_height_m": _r(line.highest_height_m), "highest_height": line.highest_height,
-             "max_height_m": lim.max_height_m,
+             "max_height_m": (lim.max_height_m if line.nearest_ceiling is None
+                              else line.nearest_ceiling[2]),
+             "nearest_ceiling": line.nearest_ceiling,
              "delta_m": lim.delta_m, "comm_radius_m": lim.comm_radius_m,
              "delta_o_m": lim.delta_o_m, "envelope_mps": lim.envelope_mps,
              "alerts": [a.text for a in found]}

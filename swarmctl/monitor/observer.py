@@ -233,7 +233,9 @@ class BusObserver:
                 vid, seen.state.position_enu_m, seen.state.velocity_enu_mps, heard,
                 phase not in NOT_OK_PHASES, phase == "hold",
                 st.height_above_home_m if st is not None and phase in FLOOR_PHASES else None,
-                None if st is None else st.guaranteed_obstacle_mps))
+                None if st is None else st.guaranteed_obstacle_mps,
+                None if st is None else st.max_height_m,
+                None if st is None else st.ceiling_source))
         return out, absent
 
     def obstacle_samples(self, now: float | None = None) -> list[ObstacleSample]:

@@ -110,10 +110,17 @@ def _agent_sample(agent) -> VehicleSample | None:
     return VehicleSample(agent.vehicle_id, tuple(st.p_enu_m), tuple(v), heard,
                          phase not in ("failed", "link_lost", "hold"), phase == "hold",
                          None if st.rel_alt_m is None or phase not in FLOOR_PHASES
-                         else float(st.rel_alt_m), _guaranteed(agent))
+                         else float(st.rel_alt_m), agent_guaranteed_mps(agent),
+                         *agent_ceiling(agent))
 
 
-def _guaranteed(agent) -> float | None:
+def agent_ceiling(agent) -> tuple:
+    """(height above home, source) of the ceiling the agent flies under (None, None)."""
+    c = getattr(agent, "ceiling", None)
+    return (None, None) if c is None or c.height_m is None else (c.height_m, c.source)
+
+
+def agent_guaranteed_mps(agent) -> float | None:
     """The obstacle speed the agent guarantees, once it flies its own setpoints."""
     if getattr(agent, "actuation", None) is None or agent.controller is None:
         return None

@@ -10,6 +10,7 @@ from collections.abc import Callable
 
 from ..frames import rot_to_euler_zyx
 from ..monitor import ObstacleSample, VehicleSample, limits_from_config, operator_obstacle_samples
+from ..monitor.run import agent_ceiling, agent_guaranteed_mps
 from .snapshot import live_snapshot
 
 
@@ -67,7 +68,8 @@ def _sample(agent) -> tuple[VehicleSample | None, dict]:
     v = st.v_enu_mps if st.v_enu_mps is not None else (0.0, 0.0, 0.0)
     s = VehicleSample(agent.vehicle_id, tuple(st.p_enu_m), tuple(v), frozenset(heard),
                       phase not in ("failed", "link_lost", "hold"), phase == "hold",
-                      None if st.rel_alt_m is None else float(st.rel_alt_m))
+                      None if st.rel_alt_m is None else float(st.rel_alt_m),
+                      agent_guaranteed_mps(agent), *agent_ceiling(agent))
     yaw = None if st.r_enu_flu is None else float(rot_to_euler_zyx(st.r_enu_flu)[2])
     stats = getattr(agent, "stats", None)
     return s, {"yaw_enu_rad": yaw, "phase": phase, "mode": st.mode, "armed": bool(st.armed),

@@ -121,6 +121,11 @@ def live_snapshot(*, t_s: float, vehicles: Iterable[VehicleSample | Mapping],
             "min_pair": _extreme(line.min_pair_m, line.min_pair, mg.pair),
             "min_obstacle": _extreme(line.min_obstacle_m, line.min_obstacle, mg.obstacle),
             "max_link": _extreme(line.max_link_m, line.max_link, mg.link),
+            # heights above home against the floor and against each vehicle's own ceiling
+            "floor": {**_extreme(line.lowest_height_m, None if line.lowest_height is None
+                                 else (line.lowest_height,), mg.floor),
+                      "limit_m": limits.min_height_m},
+            "ceiling": _ceiling_out(line, mg),
             "max_closing_mps": _num(line.max_closing_mps, 3),
         },
         "alerts": [_alert(a) for a in found],
@@ -161,7 +166,7 @@ def _links(vs, p: np.ndarray, lim: Limits) -> list[dict]:
 
 
 _V_FIELDS = ("vehicle_id", "p_enu_m", "v_enu_mps", "heard", "ok", "on_hold",
-             "height_above_home_m")
+             "height_above_home_m", "guaranteed_obstacle_mps", "max_height_m", "ceiling_source")
 
 
 def _vehicle(v) -> tuple[VehicleSample, dict]:
@@ -224,6 +229,14 @@ def _mission(m: Mapping) -> dict:
 def _extreme(x, pair, margin) -> dict:
     return {"m": _num(x, 3), "pair": None if pair is None else [_id(e) for e in pair],
             "margin": _num(margin, 4)}
+
+
+def _ceiling_out(line, mg) -> dict:
+    near = line.nearest_ceiling
+    if near is None:
+        return {**_extreme(None, None, None), "limit_m": None, "source": None}
+    vid, h, top, source = near
+    return {**_extreme(h, (vid,), mg.ceiling), "limit_m": _num(top, 3), "source": source}
 
 
 def _alert(a) -> dict:

@@ -47,6 +47,17 @@ def test_breaches_at_or_inside_the_bounds_only():
         "floor: 1.70 m above home <= min_height_m 2.00 m (by 0.30 m)"]
 
 
+def test_a_ceiling_breach_names_what_set_the_ceiling():
+    """At 32.4 m above home under a ceiling of 32 m: the line names the autopilot's fence
+    when it set the ceiling, the config's field otherwise."""
+    kw = dict(ceiling_margin_m=-0.4, max_height_m=32.0)
+    (fence,) = invariant_breaches(1, (0, 0, 0), [], [], 5.0, 4.0, 30.0, 2.0,
+                                  ceiling_source="FENCE_ALT_MAX", **kw)
+    assert fence.text == "ceiling: 32.40 m above home >= FENCE_ALT_MAX 32.00 m (by 0.40 m)"
+    (cfg,) = invariant_breaches(1, (0, 0, 0), [], [], 5.0, 4.0, 30.0, 2.0, **kw)
+    assert cfg.text == "ceiling: 32.40 m above home >= mission.max_height_m 32.00 m (by 0.40 m)"
+
+
 def test_a_breach_names_what_by_how_much():
     """The brief's line: an obstacle 4.62 m away with delta_o = 5 m is 0.38 m inside."""
     (b,) = invariant_breaches(1, (0, 0, 0), [], [NS(obstacle_id="op1", p_enu_m=(4.62, 0, 0))],

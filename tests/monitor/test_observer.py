@@ -52,7 +52,7 @@ async def _scenario():
                 1, 2, link_ages_s={"2": 0.1}, height_above_home_m=20.0, hover_estimate=0.51,
                 operator_obstacles=[{"id": "box", "p_enu_m": [0.0, -10.0, 20.0],
                                      "v_enu_mps": [0.0, 2.0, 0.0], "radius_m": 1.0}],
-                desired_m={"2": 30.0})))
+                desired_m={"2": 30.0}, max_height_m=32.0, ceiling_source="FENCE_ALT_MAX")))
             put(obstacle_key(SWARM, "o1"), codec.encode_obstacle_state(
                 ObstacleState("o1", 0, 1.0, (100.0, 0.0, 0.0), (0.0, 0.0, 0.0), 2.0)))
             events = []
@@ -102,6 +102,9 @@ def test_observer_turns_the_bus_into_samples_and_events():
     assert by[2].p_enu_m == (30.0, 40.0, 20.0)               # heard from its cell
     assert by[1].heard == frozenset({2}) and by[1].ok and by[1].height_above_home_m == 20.0
     assert by[2].heard is None                                # no status: heard set unknown
+    # the ceiling its agent flies under (an autopilot fence below the config's), not Limits'
+    assert (by[1].max_height_m, by[1].ceiling_source) == (32.0, "FENCE_ALT_MAX")
+    assert (by[2].max_height_m, by[2].ceiling_source) == (None, None)
     kinds = [(e["kind"], e["text"]) for e in events]
     assert ("vehicle", "vehicle 1: first heard") in kinds
     assert [t for k, t in kinds if k == "command"] == ["vehicle 1: cmd 0", "vehicle 1: cmd 1"]

@@ -175,6 +175,34 @@ def test_health_line_reports_the_lowest_height_and_alerts_near_the_floor():
     assert (extra["lowest_height_m"], extra["lowest_height"], extra["min_height_m"]) == (2.1, 2, 2.0)
 
 
+def test_the_ceiling_alert_judges_each_vehicle_by_its_own_ceiling_a_fence_below_the_config():
+    """The config's ceiling is 39 m; vehicle 2's autopilot has its altitude fence at 32 m
+    (its status: max_height_m 32, FENCE_ALT_MAX). At 29.5 m vehicle 2 is within 10 % of
+    its own ceiling (the one its safety layer keeps) though 24 % under the config's, and
+    vehicle 1 higher at 30 m is 23 % under the config's: the alert names vehicle 2, its
+    fence and its 32 m, and the payload and the CLI's health line carry it. Without
+    vehicle 2's fence nobody is near a ceiling."""
+    lim = mon.Limits(5.0, 50.0, 5.0, 0.1, 50.0, min_height_m=2.0, max_height_m=39.0)
+    vs = [mon.VehicleSample(1, (0, 0, 0), height_above_home_m=30.0),
+          mon.VehicleSample(2, (40, 0, 0), height_above_home_m=29.5, max_height_m=32.0,
+                            ceiling_source="FENCE_ALT_MAX")]
+    line = mon.health_line(0.0, vs, [], lim)
+    assert line.nearest_ceiling == (2, 29.5, 32.0, "FENCE_ALT_MAX")
+    assert (line.highest_height_m, line.highest_height) == (30.0, 1)
+    found = {a.key: a.text for a in mon.alerts(line, lim)}
+    assert found["ceiling"] == ("vehicle 2 at 29.50 m above home: margin 8% of its ceiling "
+                                "FENCE_ALT_MAX = 32 m"), found
+    h = mon.to_swarm_health(line, lim, mon.alerts(line, lim))
+    from swarmctl.cli import operator_view as ov
+    view = ov.health_view((records.decode_health(records.encode_health(h)), 0.0), 0.1)
+    assert any("FENCE_ALT_MAX = 32 m" in a for a in view["alerts"]), view["alerts"]
+    assert "(max 32 FENCE_ALT_MAX of vehicle 2)" in ov.health_text(view), ov.health_text(view)
+    config_only = [vs[0], mon.VehicleSample(2, (40, 0, 0), height_above_home_m=29.5)]
+    line = mon.health_line(0.0, config_only, [], lim)
+    assert line.nearest_ceiling == (1, 30.0, 39.0, "mission.max_height_m")
+    assert "ceiling" not in {a.key for a in mon.alerts(line, lim)}
+
+
 def test_envelope_is_the_measured_default_and_configurable():
     assert mon.obstacle_envelope_mps(CFG) == 30.0       # bench/obstacle_envelope.py, with the layer
     paper = config.load("configs/paper-6dof.yaml", overrides=["controller.safety.mode=paper"])

@@ -338,6 +338,12 @@ function drawPanel(snap) {
   put("min-pair", h.min_pair, h.min_pair.pair ? h.min_pair.pair.join("-") : "");
   put("min-obstacle", h.min_obstacle, h.min_obstacle.pair ? h.min_obstacle.pair.join("/") : "");
   put("max-link", h.max_link, h.max_link.pair ? h.max_link.pair.join("-") : "");
+  // the airspace rows show only where the swarm has a floor or a ceiling
+  $("floor-row").hidden = !h.floor || h.floor.margin === null;
+  if (!$("floor-row").hidden) put("floor", h.floor, h.floor.pair ? `vehicle ${h.floor.pair[0]}` : "");
+  $("ceiling-row").hidden = !h.ceiling || h.ceiling.margin === null;
+  if (!$("ceiling-row").hidden) put("ceiling", h.ceiling, h.ceiling.pair
+    ? `vehicle ${h.ceiling.pair[0]} of ${fmt(h.ceiling.limit_m, 0)} m ${h.ceiling.source}` : "");
   $("vehicles-ok").textContent = `${h.vehicles_ok} / ${h.vehicles_total}`;
   const m = snap.mission, me = $("mission");
   $("mission-row").hidden = !m;
