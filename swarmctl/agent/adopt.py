@@ -18,9 +18,12 @@ airborne when any signal says so (they may disagree, or EXTENDED_SYS_STATE may n
 come: prefer the safe reading): landed_state in the air, taking off or landing, more
 than ``ADOPT_HEIGHT_M`` above home, or climbing or sinking faster than
 ``ADOPT_CLIMB_MPS``. An airborne vehicle in its land mode (or landed_state LANDING)
-is left landing (phase land); any other is held by the agent itself with the safety
-layer on (phase hold, agent/hold.py), or, without a position to hold at, by the
-autopilot. An armed vehicle on the ground stays as before.
+is left landing (phase land); one in its autopilot's return mode (PX4 AUTO.RTL,
+ArduCopter RTL and SMART_RTL: a return a failsafe or the operator chose, which ends
+landed) is left to the autopilot, which flies it home and lands it (phase land, no land
+command sent); any other is held by the agent itself with the safety layer on (phase
+hold, agent/hold.py), or, without a position to hold at, by the autopilot. An armed
+vehicle on the ground stays as before.
 """
 from __future__ import annotations
 
@@ -55,10 +58,12 @@ class Reading:
     landing: bool          # airborne, in the land mode or landed_state LANDING
     has_position: bool     # a position to hold at (GLOBAL_POSITION_INT)
     text: str              # the signals, for the log line
+    returning: bool = False  # airborne in a return mode: the autopilot flies it home, lands
 
 
-def read(st, land_mode: str) -> Reading:
-    """The reading of one state snapshot (``link.VehicleState``), pure."""
+def read(st, land_mode: str, return_modes: frozenset = frozenset()) -> Reading:
+    """The reading of one state snapshot (``link.VehicleState``), pure; ``return_modes``:
+    the flavour's modes that fly the vehicle home and land it."""
     ls = st.landed_state if st.landed_state not in (None, MAV_LANDED_STATE_UNDEFINED) else None
     height = st.rel_alt_m
     climb = None if st.v_enu_mps is None else float(st.v_enu_mps[2])
@@ -76,15 +81,22 @@ def read(st, land_mode: str) -> Reading:
                 or (climb is not None and math.isfinite(climb) and abs(climb) > ADOPT_CLIMB_MPS))
     if ls is None and height is None:
         airborne = True     # armed and nothing else known: not taken for landed
-    landing = airborne and (ls == MAV_LANDED_STATE_LANDING or st.mode == land_mode)
-    return Reading(airborne, landing, has_pos, text)
+    returning = airborne and st.mode in return_modes
+    landing = airborne and (ls == MAV_LANDED_STATE_LANDING or st.mode == land_mode or returning)
+    return Reading(airborne, landing, has_pos, text, returning)
+
+
+def lands_by_itself(st, flavour) -> bool:
+    """Whether the autopilot is flying the vehicle home to land by itself (a return mode):
+    phase land then sends no land command, which would put it down where it is."""
+    return st.mode in flavour.return_modes
 
 
 async def take_reading(link, wait_s: float = STATE_WAIT_S) -> Reading:
     """The vehicle's reading once its signals are in: at once for a disarmed vehicle
     (on the ground whatever else it says), else after a position and landed_state have
     arrived or ``wait_s`` of the link's clock (what has come by then is read)."""
-    land_mode = link.flavour.land_mode
+    fl = link.flavour
     if link.state.armed:
         try:
             await link.wait_until(
@@ -93,7 +105,7 @@ async def take_reading(link, wait_s: float = STATE_WAIT_S) -> Reading:
                 wait_s, "position and EXTENDED_SYS_STATE")
         except VehicleLinkError:
             pass            # the autopilot does not send one of them: read the others
-    return read(link.state, land_mode)
+    return read(link.state, fl.land_mode, fl.return_modes)
 
 
 def adoption(agent, reading: Reading, before_takeoff: bool = False) -> Event | None:
@@ -104,6 +116,10 @@ def adoption(agent, reading: Reading, before_takeoff: bool = False) -> Event | N
     st = agent.link.state
     where = ("" if st.rel_alt_m is None else f" at {st.rel_alt_m:.1f} m above home")
     why = "already airborne: not taking off; " if before_takeoff else ""
+    if reading.returning:
+        agent._log("adopt", f"{why}adopted a returning vehicle{where} ({st.mode}): the "
+                            f"autopilot flies it home and lands it [{reading.text}]")
+        return Event.ADOPT_LANDING
     if reading.landing:
         agent._log("adopt", f"{why}adopted a landing vehicle{where} ({st.mode}): it lands "
                             f"[{reading.text}]")
@@ -123,5 +139,5 @@ def fire_adoption(agent, event: Event, reading: Reading) -> None:
         agent.hold_by_agent = reading.has_position
 
 
-__all__ = ["ADOPT_CLIMB_MPS", "ADOPT_HEIGHT_M", "Reading", "adoption", "fire_adoption", "read",
-           "take_reading"]
+__all__ = ["ADOPT_CLIMB_MPS", "ADOPT_HEIGHT_M", "Reading", "adoption", "fire_adoption",
+           "lands_by_itself", "read", "take_reading"]

@@ -242,7 +242,8 @@ class Agent:
             elif phase == Phase.HOLD:     # the agent's hold, else the autopilot's (agent/hold.py)
                 await hold.run(self, stop)
             elif phase == Phase.LAND:
-                await self._safe(link.land(), "land")
+                if not adopt.lands_by_itself(link.state, link.flavour):
+                    await self._safe(link.land(), "land")
                 await self._idle(stop, {Phase.LAND})
             elif phase == Phase.LINK_LOST:
                 await self._wait_link_back(stop)

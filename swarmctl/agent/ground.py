@@ -53,7 +53,7 @@ async def take_off(agent, stop: asyncio.Event) -> None:
     try:
         st = await link.wait_until(lambda s: s.p_enu_m is not None, 30.0,
                                    "a position (GLOBAL_POSITION_INT)")
-        reading = adopt.read(st, link.flavour.land_mode)
+        reading = adopt.read(st, link.flavour.land_mode, link.flavour.return_modes)
         adopted = adopt.adoption(agent, reading, before_takeoff=True)
         if adopted is not None:       # a take-off from the air would fly it to the start height
             adopt.fire_adoption(agent, adopted, reading)

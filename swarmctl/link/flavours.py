@@ -208,6 +208,9 @@ class Flavour:
     # hold = hold_mode plus a position target at the current position (ArduCopter
     # GUIDED); False: hold_mode alone holds (PX4 AUTO.LOITER)
     hold_by_position_target: bool = False
+    # modes in which the autopilot flies the vehicle home and lands it by itself (a return
+    # the operator or a failsafe chose): an agent that finds its vehicle so leaves it be
+    return_modes: frozenset[str] = frozenset()
 
     # modes
     def encode_mode(self, name: str) -> tuple[int, float, float]:
@@ -351,7 +354,7 @@ ARDUPILOT = ArduPilotFlavour(
     # hold: GUIDED + position target, not LOITER (climb rate from the RC throttle
     # stick: with no pilot it descends, lands and disarms); see FlightActions.hold
     takeoff_mode="GUIDED", hold_mode="GUIDED", hold_by_position_target=True,
-    land_mode="LAND", prestream_s=0.0,
+    land_mode="LAND", prestream_s=0.0, return_modes=frozenset({"RTL", "SMART_RTL"}),
     param_bytewise=False, hover_param="MOT_THST_HOVER",
     params=("GUID_OPTIONS", "ATC_ANGLE_BOOST", "MOT_THST_HOVER", "GUID_TIMEOUT", "ATC_INPUT_TC",
             "ANGLE_MAX", "FENCE_ENABLE", "FENCE_AUTOENABLE", "FENCE_TYPE", "FENCE_ALT_MAX"),
@@ -365,6 +368,7 @@ PX4 = PX4Flavour(
            "ACRO": (5, 0), "OFFBOARD": (6, 0), "STABILIZED": (7, 0)},
     attitude_mode="OFFBOARD", attitude_modes=frozenset({"OFFBOARD"}),
     takeoff_mode=None, hold_mode="AUTO.LOITER", land_mode="AUTO.LAND", prestream_s=1.5,
+    return_modes=frozenset({"AUTO.RTL"}),
     param_bytewise=True, hover_param="MPC_THR_HOVER",
     params=("MPC_THR_HOVER", "COM_OF_LOSS_T", "COM_OBL_RC_ACT", "MC_ROLL_P", "MC_PITCH_P",
             "GF_ACTION", "GF_MAX_VER_DIST"),

@@ -1,11 +1,14 @@
 """How an agent reads the vehicle it starts under (swarmctl/agent/adopt.py), pure: which
 signals of the autopilot make a vehicle airborne, and that where they disagree the
 reading is the safe one (airborne: held, not taken off from the ground it is not on)."""
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
 from swarmctl.agent import adopt
 from swarmctl.agent.lifecycle import Event, Phase, next_phase
+from swarmctl.link.flavours import ARDUPILOT, PX4
 from swarmctl.link.state import VehicleState
 
 ON_GROUND, IN_AIR, TAKEOFF, LANDING = 1, 2, 3, 4
@@ -68,3 +71,31 @@ def test_adoption_events_put_the_vehicle_on_hold_or_landing(phase):
 def test_adoption_events_do_nothing_elsewhere(phase):
     assert next_phase(phase, Event.ADOPT_AIRBORNE) == phase
     assert next_phase(phase, Event.ADOPT_LANDING) == phase
+
+
+@pytest.mark.parametrize("flavour,mode", [(PX4, "AUTO.RTL"), (ARDUPILOT, "RTL"),
+                                          (ARDUPILOT, "SMART_RTL")])
+def test_a_vehicle_found_returning_is_left_to_its_autopilot(flavour, mode):
+    """An agent restarted while a failsafe (or the operator) has the vehicle on its way home
+    in the autopilot's return mode: it must not hold it where it is (which cancels the
+    return) nor send a land command (which puts it down under it): the reading says
+    returning, the adoption fires the landing event with a line that says so, and phase
+    land leaves the mode alone. In the hold mode, or on the ground, it is not returning."""
+    st = _state(mode=mode, landed_state=IN_AIR, rel_alt_m=30.0)
+    r = adopt.read(st, flavour.land_mode, flavour.return_modes)
+    assert (r.airborne, r.landing, r.returning) == (True, True, True)
+    assert adopt.lands_by_itself(st, flavour)
+    logged = []
+    agent = SimpleNamespace(link=SimpleNamespace(state=st),
+                            _log=lambda kind, text: logged.append((kind, text)))
+    assert adopt.adoption(agent, r) == Event.ADOPT_LANDING
+    assert logged == [("adopt", f"adopted a returning vehicle at 30.0 m above home ({mode}): "
+                                f"the autopilot flies it home and lands it [{r.text}]")]
+    held = _state(mode=flavour.hold_mode, landed_state=IN_AIR, rel_alt_m=30.0)
+    h = adopt.read(held, flavour.land_mode, flavour.return_modes)
+    assert (h.airborne, h.landing, h.returning) == (True, False, False)
+    assert not adopt.lands_by_itself(held, flavour)
+    assert not adopt.lands_by_itself(_state(mode=flavour.land_mode), flavour)   # it is landing
+    grounded = adopt.read(_state(armed=False, mode=mode, rel_alt_m=0.0), flavour.land_mode,
+                          flavour.return_modes)
+    assert not grounded.returning
