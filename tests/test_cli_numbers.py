@@ -139,3 +139,27 @@ def test_numbers_inside_compound_values_keep_the_same_bounds():
         inputs.vec3("0,nan,1", "--position")
     with pytest.raises(UsageError, match="out of range"):
         inputs.vehicle_ids(["1,99999999999"])
+
+
+@pytest.mark.parametrize("argv,dest,want", [
+    (["formation", "goto", "-18,-37,0", "--swarm", "s"], "point", [-18.0, -37.0, 0.0]),
+    (["formation", "goto", "--speed", "4", "-18.5,37,-2"], "point", [-18.5, 37.0, -2.0]),
+    (["formation", "velocity", "-1,0,0", "--duration", "5"], "velocity", [-1.0, 0.0, 0.0]),
+])
+def test_a_point_that_starts_with_a_minus_is_a_value_not_an_unknown_option(argv, dest, want):
+    """argparse takes a word starting with '-' for an option: `formation goto -18,-37,0`
+    was refused ("unrecognized arguments") and the guide had to say `--` first. The CLI
+    hands such points over as values; the point parsers read them."""
+    with pytest.raises(SystemExit):
+        swarmctl_main.build_parser().parse_args(argv)      # what argparse alone does
+    args = swarmctl_main.build_parser().parse_args(swarmctl_main.protect_negative_points(argv))
+    assert inputs.vec3(getattr(args, dest), dest) == want
+
+
+def test_a_route_that_starts_with_a_minus_and_negative_plain_numbers_parse():
+    argv = swarmctl_main.protect_negative_points(["formation", "route", "-1,2,3;-4,5,6",
+                                                  "--start-in", "-0"])
+    args = swarmctl_main.build_parser().parse_args(argv)
+    assert [inputs.vec3(p, "route") for p in args.waypoints.split(";")] == [[-1, 2, 3],
+                                                                            [-4, 5, 6]]
+    assert argv[-1] == "-0"                 # not a point: left to argparse as it was

@@ -6,6 +6,7 @@ never a traceback.
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 
 from .. import __version__
@@ -79,8 +80,21 @@ def cmd_sim(args) -> int:
     return 0
 
 
+# a point or a list of them that starts with a minus (`formation goto -18,-37,0`, a route
+# '-1,2,3;4,5,6'): argparse takes any such word for an option it does not know
+_NEGATIVE_POINTS = re.compile(r"^-[0-9.][^,]*,")
+
+
+def protect_negative_points(argv: list[str]) -> list[str]:
+    """Words that are E,N,U points starting with a minus, with a leading space: argparse
+    then reads them as values (every point parser strips it), where it would refuse
+    them as unknown options (operators had to type `--` first)."""
+    return [" " + a if _NEGATIVE_POINTS.match(a) else a for a in argv]
+
+
 def main(argv=None) -> int:
     parser = build_parser()
+    argv = protect_negative_points(sys.argv[1:] if argv is None else list(argv))
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:     # --help, --version (0); a refused argument, one line (2)
