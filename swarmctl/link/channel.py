@@ -225,7 +225,9 @@ class Channel:
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             if self.kind == "udpin":
-                sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)   # as pymavlink
+                # no SO_REUSEADDR (pymavlink sets it): with it a second agent binds the same
+                # port and the kernel hands it the autopilot's datagrams; UDP has no
+                # TIME_WAIT, so a restarted agent binds again without it
                 try:
                     sock.bind((host, port))
                 except OSError as exc:     # the address, not only the errno
@@ -371,6 +373,7 @@ class Channel:
         if self._transport is not None:
             self._transport.close()
             self._transport = None
+            await asyncio.sleep(0)     # its socket closes on this loop pass: the port is free
         if self._thread is not None:
             await asyncio.to_thread(self._thread.join, 2.0)
         if self._conn is not None:
