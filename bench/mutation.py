@@ -57,6 +57,17 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
                                                    "tests/sitl_bridge/test_bridge_packets.py",
                                                    "tests/sitl_bridge/test_flavour_rules.py",
                                                    "tests/sitl_bridge/test_flavour_programs.py")),
+    "adopt": ("swarmctl/agent/adopt.py", ("tests/agent/test_adopt.py",)),
+    "handover": ("swarmctl/agent/handover.py", ("tests/agent/test_handover.py",)),
+    "agent_airspace": ("swarmctl/agent/airspace.py", ("tests/agent/test_airspace.py",)),
+    "domain_airspace": ("swarmctl/domain/airspace.py", ("tests/test_config_airspace.py",
+                                                       "tests/agent/test_airspace.py")),
+    "health": ("swarmctl/monitor/health.py", ("tests/operator/test_pure.py",
+                                             "tests/monitor/test_monitor_state.py",
+                                             "tests/monitor/test_monitor_mixed_comm.py")),
+    "summary": ("swarmctl/report/summary.py", ("tests/report/test_summary.py",
+                                              "tests/report/test_checks.py")),
+    "snapshot": ("swarmctl/web/snapshot.py", ("tests/web/test_snapshot.py",)),
 }
 
 

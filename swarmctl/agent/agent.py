@@ -34,7 +34,7 @@ from ..link.vehicle import DEFAULT_STREAMS_HZ, VehicleLink
 from ..signing_key import load_key
 from .controller import AgentController, AgentSetpoint, HeardNeighbour, HeardObstacle
 from .fleet import StepRequest
-from . import adopt, airspace, ground, hold, join, publishing
+from . import adopt, airspace, ground, hold, join, publishing, warmup
 from .handover import Breach, invariant_breaches, step_due
 from .actuation import ActuationIdentifier, full_throttle_thrust_n
 from .hover import HoverThrottle
@@ -208,6 +208,7 @@ class Agent:
             self._log("preflight", note)
         self.ceiling = airspace.ceiling_at_connect(self.cfg, sem)
         self._log("preflight", self.ceiling.text())
+        await warmup.before_flight(self)       # numba compiles now, not in the first step
         reading = await adopt.take_reading(link)      # a vehicle flying already is adopted
         adopted = adopt.adoption(self, reading)
         if adopted is not None:
@@ -427,15 +428,15 @@ class Agent:
         if lost != before:
             self._log("rejoin", f"flying toward the last heard positions of {list(lost)}" if lost
                       else f"rejoined {list(before)}")
+        floor_z, ceiling_z, home_z = self._floor_z(st), self._ceiling_z(st), airspace.home_z_m(st)
         if self.options.fleet is None:
             sp = self.controller.step(st.p_enu_m, st.v_enu_mps, nbs, obs, dt_s,
-                                      floor_z_m=self._floor_z(st), lost_ids=lost,
-                                      lost_p_enu_m=lost_p, t_s=t_s,
-                                      ceiling_z_m=self._ceiling_z(st), home_z_m=self._home_z(st))
+                                      floor_z_m=floor_z, lost_ids=lost, lost_p_enu_m=lost_p,
+                                      t_s=t_s, ceiling_z_m=ceiling_z, home_z_m=home_z)
         else:     # the same step, batched with the process's other agents (agent/fleet.py)
             sp = await self.options.fleet.step(StepRequest(
                 self.controller, st.p_enu_m, st.v_enu_mps, nbs, obs, dt_s,
-                self._floor_z(st), lost, lost_p, t_s, self._ceiling_z(st), self._home_z(st)))
+                floor_z, lost, lost_p, t_s, ceiling_z, home_z))
         force = sp.u_n + np.array([0.0, 0.0, self.mass_kg * G_MPS2])
         h = self._hover_sample(st, t_s)
         thrust = self.link.thrust_from_force(force, self.mass_kg, sp.r_des_enu_flu, hover_thrust=h)
@@ -463,10 +464,6 @@ class Agent:
         """The ceiling in the swarm frame: home + the ceiling in force (``self.ceiling``:
         the config's or the autopilot's fence, the lower; NaN: none or home not known)."""
         return airspace.ceiling_z_m(self.ceiling, st)
-
-    def _home_z(self, st) -> float:
-        """The home the altitude band is measured from (NaN before it is known)."""
-        return airspace.home_z_m(st)
 
     def invariant_breaches(self, p, nbs, obs, floor_margin_m: float = math.inf,
                            ceiling_margin_m: float = math.inf) -> list[Breach]:
