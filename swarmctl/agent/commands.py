@@ -27,6 +27,7 @@ import re
 
 import numpy as np
 
+from ..bus.codec import FLAG_READY
 from ..bus.records import CommandReply, CommandRequest
 from ..domain.airspace import band_of, band_refusal, barrier_gap_m, fence_refusal
 from ..link.errors import VehicleLinkError
@@ -191,6 +192,14 @@ LEVEL_TOL_M = 0.5
 LEVEL_TIMEOUT_S = 90.0
 
 
+def leveling_heights(heard) -> list[float]:
+    """The heights of the heard neighbours that level with this vehicle: those flying the
+    formation (FLAG_READY). One on hold or landing (a vehicle the operator held, or one
+    an agent adopted in the air) does not level: waited for, it held a `stop` for the
+    whole LEVEL_TIMEOUT_S while it descended."""
+    return [float(h.state.position_enu_m[2]) for h in heard if h.state.flags & FLAG_READY]
+
+
 def level_reached(z_m: float, neighbour_z_m, level_z_m: float, tol_m: float = LEVEL_TOL_M) -> bool:
     """This vehicle and every neighbour it hears within ``tol_m`` of the level altitude."""
     return all(abs(z - level_z_m) <= tol_m for z in [z_m, *neighbour_z_m])
@@ -210,7 +219,7 @@ async def _level_then_land(agent, level_z_m: float, hold_s: float) -> None:
             await asyncio.sleep(0.05)
             continue
         p = link.state.p_enu_m
-        nbz = [h.state.position_enu_m[2] for h in agent.bus.neighbours().values()]
+        nbz = leveling_heights(agent.bus.neighbours().values())
         if p is not None and level_reached(float(p[2]), nbz, level_z_m):
             break
     agent._log("command", f"stop: level at {level_z_m:.2f} m "

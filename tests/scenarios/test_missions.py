@@ -186,6 +186,24 @@ def test_stop_levels_a_3d_formation_before_landing():
     assert not level_reached(10.3, [9.8, 10.6], 10.0)
 
 
+def test_the_level_waits_for_the_neighbours_in_formation_only():
+    """A neighbour on hold or landing (flags without FLAG_READY: an adopted vehicle the
+    same `stop` is landing) is not waited for: with it a PX4 `stop` leveled for the whole
+    90 s timeout while it descended, and the swarm was still in the air 120 s later."""
+    from types import SimpleNamespace as NS
+
+    from swarmctl.agent.commands import level_reached, leveling_heights
+    from swarmctl.bus.codec import FLAG_AIRBORNE, FLAG_ARMED, FLAG_READY
+
+    def heard(z, flags):
+        return NS(state=NS(position_enu_m=(0.0, 0.0, z), flags=flags))
+    flying = heard(10.2, FLAG_READY | FLAG_ARMED | FLAG_AIRBORNE)
+    landing = heard(-12.0, FLAG_ARMED | FLAG_AIRBORNE)
+    assert leveling_heights([flying, landing]) == [10.2]
+    assert level_reached(10.1, leveling_heights([flying, landing]), 10.0)
+    assert not level_reached(10.1, [h.state.position_enu_m[2] for h in (flying, landing)], 10.0)
+
+
 def test_stop_levels_only_a_stacked_formation():
     """The CLI asks for the level layout when two vehicles are within 2 delta horizontally
     (landing straight down would bring them within delta), at the mean reported altitude;
