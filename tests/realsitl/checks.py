@@ -58,9 +58,10 @@ def hold_stays_put(rec):
 
 def goto_arrives(rec):
     """`formation goto` 22 m away at 4 m/s: the centroid within 3 m of the goal 20 s after
-    the route's end, the pairs within 1.5 m of d_ij."""
+    the route's end, and the pairs back within 1.5 m of d_ij at most 30 s after that."""
     g = _step(rec, "goto", rec.goto)
     assert g["error_m"] <= 3.0, g
+    assert g["pairs_m"] is not None, g
     assert all(abs(d - D_IJ_M) <= 1.5 for d in g["pairs_m"].values()), g
 
 

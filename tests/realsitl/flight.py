@@ -23,6 +23,7 @@ OBSTACLE_SPEED_MPS = 20.0
 HOLD_OBSTACLE_SPEED_MPS = 16.0
 GOTO_OFFSET_M = (20.0, 10.0, 0.0)
 GOTO_SPEED_MPS = 4.0
+GOTO_SETTLE_S = 30.0
 
 
 @dataclass
@@ -232,7 +233,15 @@ def _goto(swarm: Swarm, rec: FlightRecord) -> None:
     time.sleep(route_s + 20.0)
     end = _centroid(swarm.truth.positions())
     rec.goto = {"goal": goal, "centroid": end, "error_m": math.dist(goal, end),
-                "pairs_m": swarm.truth.pair_distances(), "reply": r.stdout}
+                "pairs_at_arrival_m": swarm.truth.pair_distances(), "reply": r.stdout}
+    # PX4's 3-D triangle heaves a little after a move: the pairs are judged once they are
+    # back within the tolerance, at most GOTO_SETTLE_S later (None: never)
+    t0 = time.monotonic()
+    try:
+        rec.goto["pairs_m"] = wait_formation(swarm, 1.5, GOTO_SETTLE_S)
+        rec.goto["settled_after_s"] = time.monotonic() - t0
+    except TimeoutError:
+        rec.goto["pairs_m"] = None
 
 
 ADOPT_VEHICLE = 3                 # not 1: the others' Zenoh endpoint is vehicle 1's agent
