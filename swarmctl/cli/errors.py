@@ -15,7 +15,7 @@ class OneLineParser(argparse.ArgumentParser):
 
     def error(self, message):
         if message.endswith("expected one argument"):
-            message += " (a value starting with '-' needs '=': --position=-35,0,2)"
+            message += " (a value that starts with '-' and is not a point needs '=': --name=-value)"
         command = self.prog.split(" ", 1)[1] if " " in self.prog else ""
         print(f"swarmctl: error: {command + ': ' if command else ''}{message}", file=sys.stderr)
         sys.exit(2)

@@ -175,7 +175,7 @@ def vec3(text: str, what: str) -> list[float]:
     """X,Y,Z: three finite numbers, each within +-MAX_COORDINATE_M."""
     parts = str(text).replace(" ", "").split(",")
     if len(parts) != 3:
-        raise UsageError(f"{what}: expected X,Y,Z, got {text!r}")
+        raise UsageError(f"{what}: expected X,Y,Z, got {str(text).strip()!r}")
     return [float(COORDINATE.check(p, what)) for p in parts]
 
 

@@ -89,7 +89,9 @@ CASES = [
     ("malformed number", ["formation", "set", "--distance", "thirty", "@"], "'thirty'"),
     ("nan", ["formation", "set", "--distance", "nan", "@"], "'nan' is not a finite number"),
     ("malformed vector", ["obstacle", "add", "b", "--position", "1,2", "@"], "'1,2'"),
-    ("negative needs =", ["obstacle", "add", "b", "--position", "-1,2,3", "@"], "--position=-35"),
+    # a point may start with '-' (no '=' needed): a malformed one is named as typed
+    ("malformed negative vector", ["obstacle", "add", "b", "--position", "-1,2", "@"],
+     "expected X,Y,Z, got '-1,2'"),
     ("two formations", ["formation", "set", "--distance", "30", "--pair", "1-2=30", "@"],
      "exactly one of --distance, --pair, --shape"),
     ("pair without I-J", ["formation", "set", "--pair", "12=30", "@"], "'12=30'"),
