@@ -1,6 +1,7 @@
 """How an agent reads the vehicle it starts under (swarmctl/agent/adopt.py), pure: which
 signals of the autopilot make a vehicle airborne, and that where they disagree the
 reading is the safe one (airborne: held, not taken off from the ground it is not on)."""
+import dataclasses
 from types import SimpleNamespace
 
 import numpy as np
@@ -99,3 +100,99 @@ def test_a_vehicle_found_returning_is_left_to_its_autopilot(flavour, mode):
     grounded = adopt.read(_state(armed=False, mode=mode, rel_alt_m=0.0), flavour.land_mode,
                           flavour.return_modes)
     assert not grounded.returning
+
+
+class _Link:
+    """A stand-in for the vehicle link: its state, and a record of the wait asked for."""
+
+    def __init__(self, state, flavour=PX4, fail=False):
+        self.state, self.flavour, self.fail, self.waits = state, flavour, fail, []
+
+    async def wait_until(self, pred, timeout_s, what):
+        self.waits.append((pred, timeout_s, what))
+        if self.fail:
+            from swarmctl.link.errors import VehicleLinkError
+            raise VehicleLinkError("timed out")
+        return self.state
+
+
+def test_take_reading_waits_for_an_armed_vehicles_signals_only():
+    """A disarmed vehicle is read at once (on the ground whatever else it says). An armed
+    one waits, at most ``wait_s``, for a position, its height above home and a landed state
+    other than UNDEFINED; if they never all come (an ArduCopter not asked for
+    EXTENDED_SYS_STATE), what has come is read. The reading uses the flavour's land and
+    return modes."""
+    import asyncio
+    ground = _Link(_state(armed=False, rel_alt_m=0.1))
+    assert not asyncio.run(adopt.take_reading(ground, wait_s=2.5)).airborne
+    assert ground.waits == []
+    link = _Link(_state(mode="AUTO.RTL", landed_state=IN_AIR, rel_alt_m=30.0))
+    r = asyncio.run(adopt.take_reading(link, wait_s=2.5))
+    assert r.returning and r.landing                          # PX4's return mode
+    (pred, timeout_s, what), = link.waits
+    assert timeout_s == 2.5 and what == "position and EXTENDED_SYS_STATE"
+    assert pred(_state(landed_state=IN_AIR, rel_alt_m=30.0))
+    assert not pred(_state(landed_state=0, rel_alt_m=30.0))           # UNDEFINED
+    assert not pred(_state(landed_state=None, rel_alt_m=30.0))
+    assert not pred(_state(landed_state=IN_AIR))                       # no position
+    import dataclasses
+    half = dataclasses.replace(_state(landed_state=IN_AIR, rel_alt_m=30.0), rel_alt_m=None)
+    assert not pred(half)                                              # no height
+    late = _Link(_state(mode="GUIDED", rel_alt_m=12.0), ARDUPILOT, fail=True)
+    r = asyncio.run(adopt.take_reading(late))
+    assert r.airborne and not r.landing and late.waits[0][1] == adopt.STATE_WAIT_S
+
+
+def test_the_adoption_lines_say_what_was_found_and_who_holds_it():
+    logged, fired = [], []
+    agent = SimpleNamespace(_log=lambda kind, text: logged.append((kind, text)),
+                            fire=fired.append, hold_by_agent=None)
+    agent.link = SimpleNamespace(state=_state(landed_state=IN_AIR, rel_alt_m=25.0))
+    r = adopt.read(agent.link.state, "AUTO.LAND")
+    assert adopt.adoption(agent, r, before_takeoff=True) == Event.ADOPT_AIRBORNE
+    assert logged[-1] == ("adopt", "already airborne: not taking off; adopted an airborne "
+                                   "vehicle at 25.0 m above home (AUTO.LOITER): holding with "
+                                   f"the safety layer on [{r.text}]")
+    adopt.fire_adoption(agent, Event.ADOPT_AIRBORNE, r)
+    assert fired == [Event.ADOPT_AIRBORNE] and agent.hold_by_agent is True
+    agent.link = SimpleNamespace(state=_state())              # armed, nothing else heard
+    r = adopt.read(agent.link.state, "AUTO.LAND")
+    assert adopt.adoption(agent, r) == Event.ADOPT_AIRBORNE
+    assert logged[-1] == ("adopt", "adopted an airborne vehicle (AUTO.LOITER): no position "
+                                   f"heard: the autopilot holds it [{r.text}]")
+    adopt.fire_adoption(agent, Event.ADOPT_AIRBORNE, r)
+    assert agent.hold_by_agent is False
+    agent.hold_by_agent = "untouched"
+    agent.link = SimpleNamespace(state=_state(mode="AUTO.LAND", landed_state=LANDING,
+                                              rel_alt_m=8.0))
+    r = adopt.read(agent.link.state, "AUTO.LAND")
+    assert adopt.adoption(agent, r) == Event.ADOPT_LANDING
+    assert logged[-1] == ("adopt", "adopted a landing vehicle at 8.0 m above home (AUTO.LAND): "
+                                   f"it lands [{r.text}]")
+    adopt.fire_adoption(agent, Event.ADOPT_LANDING, r)
+    assert fired[-1] == Event.ADOPT_LANDING and agent.hold_by_agent == "untouched"
+
+
+def test_the_reading_text_and_its_thresholds_at_their_edges():
+    r = adopt.read(_state(armed=False, landed_state=7, rel_alt_m=None), "AUTO.LAND")
+    assert r.text == ("disarmed, AUTO.LOITER, landed_state 7, height above home unknown, "
+                      "climb unknown") and not r.has_position
+    assert adopt.read(_state(armed=False, rel_alt_m=0.0), "AUTO.LAND").has_position
+    assert "landed_state not reported" in adopt.read(_state(), "AUTO.LAND").text
+    undefined = adopt.read(_state(landed_state=0), "AUTO.LAND")          # MAV_LANDED_STATE_UNDEFINED
+    assert "landed_state not reported" in undefined.text and undefined.airborne
+    no_height = dataclasses.replace(_state(rel_alt_m=3.0), rel_alt_m=None)
+    assert not adopt.read(no_height, "AUTO.LAND").has_position       # a position, no height
+    # exactly at the thresholds: not airborne (strictly above 1 m, faster than 0.5 m/s)
+    at = adopt.read(_state(landed_state=ON_GROUND, rel_alt_m=adopt.ADOPT_HEIGHT_M), "X")
+    assert not at.airborne
+    slow = adopt.read(_state(landed_state=ON_GROUND, rel_alt_m=0.2,
+                             climb_mps=-adopt.ADOPT_CLIMB_MPS), "X")
+    assert not slow.airborne
+
+
+def test_take_reading_knows_the_land_mode():
+    import asyncio
+    link = _Link(_state(mode="AUTO.LAND", landed_state=IN_AIR, rel_alt_m=8.0))
+    r = asyncio.run(adopt.take_reading(link))
+    assert r.landing and not r.returning

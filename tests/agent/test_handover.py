@@ -11,7 +11,7 @@ from types import SimpleNamespace as NS
 import numpy as np
 import pytest
 
-from swarmctl.agent.handover import HOVER_HOLD_KP, hold_setpoint, invariant_breaches
+from swarmctl.agent.handover import HOVER_HOLD_KP, hold_setpoint, invariant_breaches, step_due
 from swarmctl.config import G_MPS2
 
 M = 1.5
@@ -65,3 +65,56 @@ def test_a_breach_names_what_by_how_much():
     assert (b.kind, b.other, b.value_m, b.limit_m) == ("obstacle", "op1", 4.62, 5.0)
     assert b.by_m == pytest.approx(0.38)
     assert b.text == "obstacle op1 at 4.62 m <= delta_o 5.00 m (by 0.38 m)"
+
+
+def test_step_due_thins_telemetry_to_the_control_rate_with_a_quarter_period_of_slack():
+    """A control period of 0.5 s (binary fractions: the boundaries are exact): the first
+    sample steps and schedules the next at +dt; a sample a quarter period early (0.125 s)
+    still steps, an earlier one does not and keeps the schedule; a step keeps the grid
+    (next + dt, not t + dt) unless the sample is more than a period late, which restarts
+    the grid at t + dt."""
+    dt = 0.5
+    assert step_due(1.0, None, dt) == (True, 1.5)
+    assert step_due(1.3125, 1.5, dt) == (False, 1.5)             # too early: skipped
+    assert step_due(1.375, 1.5, dt) == (True, 2.0)               # exactly a quarter early
+    assert step_due(1.5625, 1.5, dt) == (True, 2.0)              # jitter late: grid kept
+    assert step_due(2.0, 1.5, dt) == (True, 2.0)                 # one period late: kept
+    assert step_due(2.0625, 1.5, dt) == (True, 2.5625)           # more: the grid restarts
+    # telemetry at twice the control rate: every other sample steps
+    nxt, steps = None, 0
+    for k in range(100):
+        due, nxt = step_due(k * 0.25, nxt, dt)
+        steps += due
+    assert steps == 50
+
+
+def test_breaches_at_the_floor_ceiling_and_fence_boundaries_exactly():
+    """Reaching a bound is a breach (margin 0, distance = radius), just inside is not; the
+    ceiling needs a ceiling; the fence is horizontal distance to its centre (a 3-4-5
+    triangle: 18 m east, 24 m north of the centre is 30 m whatever the height)."""
+    fence = NS(centre_enu_m=(10.0, 20.0), radius_m=30.0)
+    (b,) = invariant_breaches(1, (28.0, 44.0, 7.0), [], [], 5.0, 4.0, 10.0, 2.0, fence=fence)
+    assert (b.kind, b.other, b.value_m, b.limit_m) == ("fence", "", 30.0, 30.0)
+    assert b.text == "fence: 30.00 m from its centre >= radius 30.00 m (by 0.00 m)"
+    assert invariant_breaches(1, (27.9, 44.0, 7.0), [], [], 5.0, 4.0, 10.0, 2.0,
+                              fence=fence) == []
+    assert invariant_breaches(1, (10.0, 50.0, -90.0), [], [], 5.0, 4.0, 10.0, 2.0,
+                              fence=fence)[0].value_m == 30.0          # north only, any z
+    (f,) = invariant_breaches(1, (0, 0, 0), [], [], 5.0, 4.0, 0.0, 2.0)
+    assert (f.kind, f.other, f.value_m, f.limit_m) == ("floor", "", 2.0, 2.0)
+    (c,) = invariant_breaches(1, (0, 0, 0), [], [], 5.0, 4.0, 10.0, 2.0, ceiling_margin_m=0.0,
+                              max_height_m=40.0)
+    assert (c.kind, c.value_m, c.limit_m) == ("ceiling", 40.0, 40.0)
+    assert invariant_breaches(1, (0, 0, 0), [], [], 5.0, 4.0, 10.0, 2.0, ceiling_margin_m=0.5,
+                              max_height_m=40.0) == []
+    assert invariant_breaches(1, (0, 0, 0), [], [], 5.0, 4.0, 10.0, 2.0,
+                              ceiling_margin_m=-1.0) == []               # no ceiling set
+
+
+def test_the_hold_damps_a_vehicle_moving_through_its_hold_point():
+    """At the hold point moving east at 1 m/s, the hold pushes west (the PD's -kd v), and
+    the same from integer inputs."""
+    u, _ = hold_setpoint(np.zeros(3), np.array([1.0, 0.0, 0.0]), np.zeros(3), 1.0, 0.0, None)
+    assert u[0] < 0.0 and abs(u[1]) < 1e-9
+    u_int, _ = hold_setpoint([0, 0, 0], [1, 0, 0], np.zeros(3), 1.0, 0.0, None)
+    assert np.allclose(u_int, u)
