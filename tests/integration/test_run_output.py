@@ -17,8 +17,12 @@ RUN = [sys.executable, "-c", "import sys; from swarmctl.cli.main import main; sy
 
 @pytest.mark.skipif(shutil.which("script") is None, reason="needs script(1) for a pseudo-terminal")
 def test_on_a_terminal_the_run_shows_its_progress(tmp_path):
+    """The line is rewritten about twice a wall second: the 5 s of formation are flown at
+    no more than 2x real time (lockstep runs ~13x free, which can fit them between two
+    rewrites), so the formation's line is drawn at least four times."""
     typescript = tmp_path / "tty.txt"
-    cmd = " ".join(RUN[:2] + [repr(RUN[2])] + RUN[3:] + ["--out", str(tmp_path / "out")])
+    cmd = " ".join(RUN[:2] + [repr(RUN[2])] + RUN[3:] + ["--max-speedup", "2",
+                                                         "--out", str(tmp_path / "out")])
     r = subprocess.run(["script", "-qec", cmd, str(typescript)], capture_output=True,
                        timeout=240, cwd=REPO)
     assert r.returncode == 0, r.stdout.decode(errors="replace")[-2000:]
