@@ -473,7 +473,7 @@ class Agent:
         return invariant_breaches(self.vehicle_id, p, nbs, obs, geo.min_separation_m,
                                   geo.obstacle_min_separation_m, floor_margin_m,
                                   mi.min_height_m, ceiling_margin_m, self.ceiling.height_m,
-                                  mi.fence, self.ceiling.source or "mission.max_height_m")
+                                  mi.fence, self.ceiling.source)
 
     def _check_invariants(self, p, nbs, obs, floor_margin_m: float = math.inf,
                           ceiling_margin_m: float = math.inf) -> None:

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..bus.records import CEILING_SOURCES
 from ..config import G_MPS2
 from ..control.thrust import setpoint_from_force_one
 
@@ -53,7 +54,7 @@ class Breach:
                     f"{self.limit_m:.2f} m {by}")
         if self.kind == "ceiling":        # ``other``: what set it (config or fence)
             return (f"ceiling: {self.value_m:.2f} m above home >= "
-                    f"{self.other or 'mission.max_height_m'} {self.limit_m:.2f} m {by}")
+                    f"{self.other or CEILING_SOURCES[0]} {self.limit_m:.2f} m {by}")
         if self.kind == "fence":
             return (f"fence: {self.value_m:.2f} m from its centre >= radius "
                     f"{self.limit_m:.2f} m {by}")
@@ -65,7 +66,7 @@ def invariant_breaches(own_id: int, p_enu_m, neighbours, obstacles, delta_m: flo
                        delta_o_m: float, floor_margin_m: float, min_height_m: float,
                        ceiling_margin_m: float = math.inf,
                        max_height_m: float | None = None,
-                       fence=None, ceiling_source: str = "mission.max_height_m") -> list[Breach]:
+                       fence=None, ceiling_source: str = CEILING_SOURCES[0]) -> list[Breach]:
     """What of Theorem 1 (2)/(3), the floor, the ceiling and the fence this vehicle sees
     broken: a pair at or within delta, an obstacle at or within delta_o, reaching the
     floor or the ceiling (``ceiling_margin_m``: height left below home + ``max_height_m``;

@@ -12,17 +12,20 @@ hundred ms) the real steps find every kernel ready.
 """
 from __future__ import annotations
 
+import asyncio
 import copy
 import time
 
 import numpy as np
 
+from ..config import G_MPS2
 from ..control.reference import velocity_route
 from ..frames import quat_ned_frd_from_euler_enu_flu
 from .controller import AgentController, HeardNeighbour, HeardObstacle
 from .hold_law import hold_step
 
 DT_S = 0.02
+COMPILED_S = 2.0       # longer than loading every kernel from the cache (0.2-0.5 s)
 
 
 def warm_up(controller: AgentController, p_enu_m, thrust_from_force=None) -> float:
@@ -50,7 +53,7 @@ def warm_up(controller: AgentController, p_enu_m, thrust_from_force=None) -> flo
         for s in (sp, sp_lost):
             quat_ned_frd_from_euler_enu_flu(*s.euler_des_rad)
             if thrust_from_force is not None:
-                thrust_from_force(s.u_n + np.array([0.0, 0.0, 9.81 * ctl.mass_kg]),
+                thrust_from_force(s.u_n + np.array([0.0, 0.0, G_MPS2 * ctl.mass_kg]),
                                   ctl.mass_kg, s.r_des_enu_flu)
         hold_step(ctl, p, v, p, 0.0, nbs, obs, floor, ceiling)
     return time.monotonic() - t0
@@ -59,12 +62,9 @@ def warm_up(controller: AgentController, p_enu_m, thrust_from_force=None) -> flo
 async def before_flight(agent) -> None:
     """Preflight: ``warm_up`` the agent's controller off the event loop (the link and the
     bus keep being served while numba compiles), logged when it had to compile."""
-    import asyncio
     ctl = copy.deepcopy(agent.controller)     # copied here: commands may change the original
     took = await asyncio.to_thread(warm_up, ctl, agent.start_enu_m, agent.link.thrust_from_force)
     if took > COMPILED_S:
         agent._log("preflight", f"control kernels compiled in {took:.1f} s (the first run "
                                 f"after an install or an upgrade; cached from now on)")
 
-
-COMPILED_S = 2.0       # longer than loading every kernel from the cache (0.2-0.5 s)

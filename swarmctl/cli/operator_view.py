@@ -5,7 +5,7 @@ import asyncio
 import json
 import time
 
-from ..bus.records import SwarmHealth, VehicleStatus
+from ..bus.records import CEILING_SOURCES, SwarmHealth, VehicleStatus
 from ..monitor import HealthLine, Limits, alerts, health_extra
 
 
@@ -120,7 +120,7 @@ def _pair(x):
 def _ceiling_source(view: dict) -> str:
     """" FENCE_ALT_MAX" when the ceiling nearest is an autopilot's fence, not the config's."""
     near = view.get("nearest_ceiling")
-    if not near or near[3] in (None, "mission.max_height_m"):
+    if not near or near[3] in (None, CEILING_SOURCES[0]):
         return ""
     return f" {near[3]} of vehicle {near[0]}"
 
