@@ -16,6 +16,12 @@ Prints one line per module (killed / total, the score, survivors by name) and
 writes ``mutation-results.json`` (``--out``). A survivor is either equivalent
 (no behaviour changes) or a missing test; docs/testing.md lists which is which.
 Not run in CI: a few minutes per module on one core.
+
+numba kernels: mutmut leaves decorated functions alone, so in the scratch copy
+the module's ``@numba.njit(...)`` lines are removed and the tests run with
+``NUMBA_DISABLE_JIT=1``: each kernel is mutated and judged as the Python it is
+written in (numba compiles the same semantics; what it cannot express it
+refuses to compile, so no mutant is lost that way on the real path).
 """
 from __future__ import annotations
 
@@ -57,6 +63,7 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
                                                    "tests/sitl_bridge/test_bridge_packets.py",
                                                    "tests/sitl_bridge/test_flavour_rules.py",
                                                    "tests/sitl_bridge/test_flavour_programs.py")),
+    "band": ("swarmctl/control/band.py", ("tests/control/test_band.py",)),
     "adopt": ("swarmctl/agent/adopt.py", ("tests/agent/test_adopt.py",)),
     "handover": ("swarmctl/agent/handover.py", ("tests/agent/test_handover.py",)),
     "agent_airspace": ("swarmctl/agent/airspace.py", ("tests/agent/test_airspace.py",)),
@@ -108,6 +115,20 @@ def configure(copy: Path, source: str, tests: tuple[str, ...]) -> None:
     py.write_text(text.rstrip() + "\n\n" + "\n".join(lines) + "\n")
 
 
+NJIT_LINE = re.compile(r"(?m)^[ \t]*@numba\.njit(\(.*\))?[ \t]*\n")
+
+
+def strip_kernels(copy: Path, source: str) -> bool:
+    """Remove the ``@numba.njit`` decorators of ``source`` in the copy (so mutmut mutates
+    the kernels); True when there were any (the tests then run with the JIT off)."""
+    path = copy / source
+    text = path.read_text()
+    stripped, n = NJIT_LINE.subn("", text)
+    if n:
+        path.write_text(stripped)
+    return n > 0
+
+
 def parse_results(text: str) -> dict[str, str]:
     """``mutmut results --all true`` lines ``    name: status`` -> {name: status}."""
     out = {}
@@ -128,9 +149,12 @@ def run_module(key: str, workers: int, keep: bool, show: bool = True,
     try:
         scratch_copy(tmp)
         configure(tmp, source, tests)
+        kernels = strip_kernels(tmp, source)
         # the copy, not the editable install of the checkout, must be what the tests import
         (tmp / "mutants").mkdir()      # on sys.path from the start (a missing dir is cached as such)
         env = {**os.environ, "PYTHONPATH": str(tmp / "mutants"), "NUMBA_CACHE_DIR": str(tmp / ".nb")}
+        if kernels:
+            env["NUMBA_DISABLE_JIT"] = "1"
         t0 = time.monotonic()
         names = sorted(previous["not_killed"]) if previous else []
         run = subprocess.run([sys.executable, "-m", "mutmut", "run", "--max-children", str(workers),
