@@ -26,9 +26,10 @@ from swarmctl import ports as port_layout
 def specs_from_config(cfg, host=LOCALHOST, udp_base=14540, udp_local_base=14580, tcp_base=5760,
                       udp=True, tcp=True, ids=None) -> tuple[list[VehicleSpec], BridgeOptions]:
     """Bridge dataclasses from a validated ``swarmctl.config.ScenarioCfg``: the
-    vehicles of ``swarmctl.scenario.bridge_vehicle_specs`` (only ``ids`` if given) on the
+    vehicles of ``from_config.bridge_vehicle_specs`` (only ``ids`` if given) on the
     ecosystem ports of ``swarmctl.ports``, keyed on the swarm id."""
-    from swarmctl.scenario import bridge_vehicle_specs, ground_z_of
+    from sitl_bridge.from_config import bridge_vehicle_specs
+    from swarmctl.scenario import ground_z_of
 
     o = cfg.swarm.origin
     ground = ground_z_of(cfg)

@@ -12,7 +12,7 @@ import pytest
 
 from swarmctl import config
 from swarmctl.config import ConfigError
-from swarmctl.scenario import bridge_vehicle_specs
+from sitl_bridge.from_config import bridge_vehicle_specs
 
 
 def tree(**homes):

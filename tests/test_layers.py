@@ -6,8 +6,10 @@ Layers point one way: the control law and the shared domain at the bottom
 a lower one); link,
 bus, simulator, bridge, agent above; the CLI on top. Nothing that flies a real
 vehicle imports the simulator (``sitl_bridge``, ``swarmctl.sim``,
-``swarmctl.scenario``); only the commands that start the bridge do. No module
-imports another package's ``_private`` name.
+``swarmctl.scenario``); only the commands that start the bridge do. The monitor
+does not import the live page nor the agent, the agent not the CLI (``BELOW``);
+no two modules import each other. No module imports another package's
+``_private`` name.
 """
 from __future__ import annotations
 
@@ -31,6 +33,17 @@ SIMULATOR = ("sitl_bridge", "swarmctl.sim", "swarmctl.scenario")
 # the commands that start the bridge: `swarmctl run` (and `swarmctl sim`, in cli.main, which
 # imports swarmctl.sim inside its command)
 STARTS_BRIDGE = {"swarmctl.agent.run": SIMULATOR, "swarmctl.cli.main": ("swarmctl.sim",)}
+# packages (or modules) that stand below others they must not import, even inside a
+# function: the standalone monitor below the live page, the agent and the bus below the
+# CLI, the scenario (config -> simulator objects) below the bridge it feeds
+BELOW: dict[str, tuple[str, ...]] = {
+    "swarmctl.monitor": ("swarmctl.web", "swarmctl.cli", "swarmctl.agent"),
+    "swarmctl.agent": ("swarmctl.cli",),
+    "swarmctl.bus": ("swarmctl.cli", "swarmctl.agent", "swarmctl.monitor", "swarmctl.web"),
+    "swarmctl.link": ("swarmctl.cli", "swarmctl.agent", "swarmctl.bus", "swarmctl.web"),
+    "swarmctl.scenario": ("sitl_bridge",),
+    "swarmctl.web": ("swarmctl.cli", "swarmctl.agent"),
+}
 # known violations someone is removing: (importer, imported name) -> why. Empty: none today.
 ALLOWED: dict[tuple[str, str], str] = {}
 
@@ -124,6 +137,9 @@ def violations(root: Path) -> list[str]:
             if _under(mod, REAL) and _under(target, SIMULATOR) and not _under(
                     target, STARTS_BRIDGE.get(mod, ())):
                 out.append(f"{where} (flies real vehicles, imports the simulator)")
+            for low, highs in BELOW.items():
+                if _under(mod, (low,)) and _under(target, highs):
+                    out.append(f"{where} (stands below {target}, imports it)")
             if _private(imp.name) and _package_of(target, mods) != own_pkg:
                 out.append(f"{where} (another package's private name)")
             if _private(target.rpartition(".")[2]) and _package_of(target, mods) != own_pkg:
@@ -147,6 +163,46 @@ def top_level_closure(root: Path, start: str) -> set[str]:
                 parts = imp.target.split(".")      # importing a.b.c runs a and a.b too
                 todo += [".".join(parts[:k]) for k in range(1, len(parts))]
     return seen
+
+
+def cycles(root: Path) -> list[list[str]]:
+    """Groups of modules that import each other in a loop (any import, also inside a
+    function: a loop hidden in a function is still two modules that need each other)."""
+    mods = modules(root)
+    graph = {m: sorted({i.target for i in imports(m, p, mods) if i.target in mods
+                        and i.target != m and mods[i.target].name != "__init__.py"})
+             for m, p in mods.items()}
+    index, low, stack, on, out = {}, {}, [], set(), []
+
+    def visit(v):       # Tarjan's strongly connected components
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            group = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                group.append(w)
+                if w == v:
+                    break
+            if len(group) > 1:
+                out.append(sorted(group))
+    for m in graph:
+        if m not in index:
+            visit(m)
+    return out
+
+
+def test_no_two_modules_import_each_other():
+    """No circle of imports between modules (a package's face, its __init__, aside)."""
+    assert cycles(ROOT) == []
 
 
 def test_source_tree_keeps_the_layer_contracts():
@@ -194,11 +250,23 @@ def _tree(tmp_path: Path, files: dict[str, str]) -> Path:
       "sitl_bridge/dynamics.py": ""}, "another package's private name"),
     ({"swarmctl/sim.py": "from .control.position import _kernel\n",
       "swarmctl/control/position.py": ""}, "another package's private name"),
+    ({"swarmctl/monitor/s.py": "def f():\n    from ..web.server import serve\n",
+      "swarmctl/web/server.py": ""}, "stands below swarmctl.web.server"),
+    ({"swarmctl/scenario.py": "def f():\n    from sitl_bridge.spec import V\n",
+      "sitl_bridge/spec.py": ""}, "stands below sitl_bridge.spec"),
 ])
 def test_checker_reports_each_broken_contract(tmp_path, files, expected):
     """Each kind of import the contracts forbid is reported (so a clean tree means clean)."""
     found = violations(_tree(tmp_path, files))
     assert any(expected in f for f in found), found
+
+
+def test_cycle_finder_names_a_loop_hidden_in_a_function(tmp_path):
+    root = _tree(tmp_path, {"swarmctl/cli/a.py": "from . import b\n",
+                            "swarmctl/cli/b.py": "def f():\n    from .a import g\n",
+                            "swarmctl/cli/c.py": "from . import a\n",
+                            "swarmctl/cli/__init__.py": ""})
+    assert cycles(root) == [["swarmctl.cli.a", "swarmctl.cli.b"]]
 
 
 def test_checker_accepts_allowed_imports(tmp_path):

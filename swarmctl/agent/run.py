@@ -34,7 +34,7 @@ from ..security.setup import RunKeys
 from ..ports import free_tcp_port, free_udp_block
 from ..config import ScenarioCfg
 from ..domain.takeoff import plan_from_config
-from ..scenario import bridge_vehicle_specs, build_obstacles, ground_z_of
+from ..scenario import build_obstacles, ground_z_of
 from .agent import Agent, AgentOptions
 from .fleet import FleetStepper
 from .recorder import RunRecorder
@@ -136,7 +136,7 @@ def announce_hub(swarm: str, endpoint: str, out: Path | None,
     per-run pointer (`swarmctl.cli.operator` reads either); returns the files
     to remove at the end (both: after the run they would point at nothing).
     ``security``: a secured run's CA and revocations (operators check theirs against it)."""
-    from ..cli.operator import write_endpoint_files
+    from ..bus.run_files import write_endpoint_files
     run_file, out_file = write_endpoint_files(swarm, endpoint, out, vehicles, security)
     print(f"swarmctl run: swarm {swarm}: zenoh {endpoint}"
           + (f" (written to {out_file})" if out_file else ""), flush=True)
@@ -198,6 +198,7 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
     the stop request; raises :class:`RunFailed` (after writing) on an error.
     """
     from sitl_bridge.bridge import Bridge
+    from sitl_bridge.from_config import bridge_vehicle_specs
 
     ground = ground_z_of(cfg)
     specs = bridge_vehicle_specs(cfg, ground, ports=opts.ports)

@@ -11,6 +11,7 @@ from .outdir import claim_out_dir
 from .configs import load_config
 from ..aio import signal_of, signal_stop_request
 from .errors import UsageError
+from .preflight import law_warnings, refuse_unflyable, unreachable_endpoints
 
 
 def register(sub, add_scenario_args) -> None:
@@ -132,30 +133,6 @@ def cmd_run(args) -> int:
     if res.end_reason == "stopped":
         return 128 + int(signal.Signals[stop["request"].reason])
     return 1
-
-
-def law_warnings(path: str, cfg) -> tuple[str, ...]:
-    """The lines `swarmctl run` warns with when the config's law cannot fly a vehicle
-    safely (domain/flight_law.py): one per reason, then what to fly instead."""
-    from ..domain.flight_law import FLIGHT_CONFIG, flight_law_problems
-    why = flight_law_problems(cfg, simulated=True)
-    if not why:
-        return ()
-    return (*(f"swarmctl run: warning: {path}: {w}" for w in why),
-            f"swarmctl run: warning: {path} is flown anyway (simulated vehicles, floor and "
-            f"ceiling kept; --check fails the run on a broken invariant): for a flight, use a "
-            f"config of the flight form such as {FLIGHT_CONFIG}")
-
-
-def refuse_unflyable(path: str, cfg, command: str) -> None:
-    """`swarmctl agent` / `fleet` fly real autopilots: a law that cannot is refused in one
-    line (domain/flight_law.py)."""
-    from ..domain.flight_law import FLIGHT_CONFIG, flight_law_problems
-    why = flight_law_problems(cfg, simulated=False)
-    if why:
-        raise UsageError(f"{command}: {path}: refused, its law cannot fly a vehicle safely: "
-                         f"{'; '.join(why)}: use a config with the safety layer "
-                         f"(controller.safety.mode: cbf), such as {FLIGHT_CONFIG}")
 
 
 def _check(summary) -> list[str]:
@@ -315,34 +292,6 @@ def cmd_agent(args) -> int:
               file=sys.stderr)
         return 128 + int(sig)
     return 0
-
-
-# transports that run over TCP (checked by opening a connection)
-_TCP_TRANSPORTS = ("tcp", "tls", "ws")
-
-
-async def unreachable_endpoints(endpoints, timeout_s: float = 3.0) -> dict:
-    """Preflight of the Zenoh endpoints the agent connects to: {endpoint: why} for
-    each TCP-based one that refuses or does not answer (Zenoh itself retries in
-    the background without a word). UDP/QUIC/serial ones cannot be checked so."""
-    async def probe(ep):
-        proto, _, addr = ep.partition("/")
-        if proto not in _TCP_TRANSPORTS:
-            return None
-        host, _, port = addr.split("?")[0].split("#")[0].rpartition(":")
-        try:
-            async with asyncio.timeout(timeout_s):
-                _, w = await asyncio.open_connection(host.strip("[]"), int(port))
-            w.close()
-            return None
-        except ConnectionRefusedError:
-            return "connection refused"
-        except (TimeoutError, asyncio.TimeoutError):
-            return f"no answer in {timeout_s:g} s"
-        except OSError as exc:
-            return exc.strerror or str(exc)
-    whys = await asyncio.gather(*(probe(ep) for ep in endpoints))
-    return {ep: why for ep, why in zip(endpoints, whys) if why is not None}
 
 
 async def _say_while_connecting(agent, url: str, every_s: float = 5.0) -> None:

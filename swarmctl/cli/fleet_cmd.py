@@ -83,7 +83,7 @@ def cmd_fleet(args) -> int:
     from ..bus.feed import StateFeed
     from ..bus.session import SessionSpec, open_session
     from ..security.setup import resolve, warn_unsecured
-    from .fleet import refuse_unflyable, unreachable_endpoints
+    from .preflight import refuse_unflyable, unreachable_endpoints
 
     cfg = load_config(args)
     try:

@@ -83,7 +83,7 @@ def cmd_monitor(args) -> int:
     """Exit 0 when it ended by its duration or a signal (what was observed written)."""
     from ..aio import signal_stop_request
     from ..monitor.service import run_monitor
-    from .fleet import unreachable_endpoints
+    from .preflight import unreachable_endpoints
 
     cfg = load_config(args)
     opts = _options(args, cfg)
@@ -101,7 +101,10 @@ def cmd_monitor(args) -> int:
             print(f"swarmctl monitor: swarm {cfg.swarm.name}: observing on "
                   f"{', '.join(opts.connect) or cfg.bus.router}; health on "
                   f"swarmctl/{cfg.swarm.name}/health", flush=True)
-        return await run_monitor(cfg, opts, stop, ready)
+        page = None
+        if opts.http is not None:
+            from ..web.monitor_page import serve_monitor_page as page
+        return await run_monitor(cfg, opts, stop, ready, page)
 
     try:
         res = asyncio.run(main())

@@ -4,7 +4,8 @@ One asyncio runtime (a TaskGroup): the loop drains the ``BusObserver`` every
 ``drain_s``, steps the shared ``MonitorCore`` (health line, edge-triggered alerts,
 events, the line on ``swarmctl/<swarm>/health``) every ``1 / rate_hz`` and records
 the observed swarm every ``1 / record_hz``; optionally the live page
-(``swarmctl.web``) serves snapshots of the same samples. Time is the monitor's
+(``swarmctl.web.monitor_page``, handed in by the caller) serves snapshots of the
+same samples. Time is the monitor's
 own clock (s since it started): the vehicles' clocks are their autopilots' and
 are not shared in a real deployment. On the end (``stop``, ``duration_s``) it
 writes ``OUT/summary.json``, ``report.md``, figures (``swarmctl.report``) of what
@@ -20,7 +21,7 @@ import logging
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Awaitable, Callable
 
 from ..aio import StopRequest
 from .health import limits_from_config
@@ -63,9 +64,13 @@ class Monitor:
     """The observer + core + recorder of one monitor run (``run(stop)``)."""
 
     def __init__(self, cfg, session, opts: MonitorOptions,
-                 clock: Callable[[], float] = time.monotonic):
+                 clock: Callable[[], float] = time.monotonic,
+                 page: Callable[["Monitor"], Awaitable[None]] | None = None):
+        """``page``: serves the live page of this monitor on ``opts.http`` (given by the
+        caller, e.g. ``swarmctl.web.monitor_page.serve_monitor_page``: the monitor does
+        not know the web layer)."""
         from ..bus.monitor import HealthPublisher
-        self.cfg, self.session, self.opts = cfg, session, opts
+        self.cfg, self.session, self.opts, self.page = cfg, session, opts, page
         self._clock0 = clock()
         self.clock = lambda: clock() - self._clock0
         self.limits = limits_from_config(cfg, opts.alert_fraction)
@@ -78,11 +83,9 @@ class Monitor:
                                     opts.stale_s, self.clock)
         self.recorder = ObservedRecorder(cfg, 1.0 / opts.record_hz)
         self.lines = 0
-        self.http_url: str | None = None
-        self._config_d = config_distances(cfg)
+        self.config_desired_m = config_distances(cfg)   # d_ij of the config (the page)
         self.mission = MissionTracker(cfg)      # r(t) as the agents fly it (monitor.mission)
         self.missions: list[dict] = []          # every line's mission sample (the summary)
-        self._points: tuple | None = None       # (reference, its polyline) for the page
 
     async def run(self, stop: asyncio.Event) -> None:
         async with self.observer:
@@ -90,8 +93,8 @@ class Monitor:
                             f"({self.opts.rate_hz:g} health lines/s)")
             async with asyncio.TaskGroup() as tg:
                 tasks = []
-                if self.opts.http is not None:
-                    tasks.append(tg.create_task(self._serve_http()))
+                if self.opts.http is not None and self.page is not None:
+                    tasks.append(tg.create_task(self.page(self)))
                 try:
                     await self._loop(stop)
                 finally:
@@ -149,40 +152,6 @@ class Monitor:
             self.health_log.write(json.dumps(row, separators=(",", ":"), default=list) + "\n")
             self.health_log.flush()
         return line
-
-    # ------------------------------------------------------------ live page
-    def snapshot(self) -> dict | None:
-        """The live page's view now (``swarmctl.web.snapshot.live_snapshot``)."""
-        from ..web.snapshot import live_snapshot
-        t = self.clock()
-        vs, _ = self.observer.vehicle_samples(t)
-        obs = self.observer.obstacle_samples(t)
-        line = self.core.last
-        fresh = line is not None and t - line.t_s <= 2.0 / self.opts.rate_hz
-        if not fresh:
-            line = None     # recomputed from the same samples by live_snapshot
-        ms = self.mission_sample(t, vs)
-        routes = []
-        ref = self.mission.reference
-        if ref is not None and ms is not None:
-            if self._points is None or self._points[0] is not ref:
-                self._points = (ref, ref.points_enu_m().round(2).tolist())
-            routes = [{"id": "reference", "points_enu_m": self._points[1], "loop": ref.loop}]
-        return live_snapshot(t_s=t, vehicles=vs, limits=self.limits, obstacles=obs,
-                             details=self.observer.details(t), line=line,
-                             alerts=self.core.last_alerts if fresh else None,
-                             desired_m={**self._config_d, **self.observer.desired_m()},
-                             routes=routes, mission=None if ms is None else ms.as_dict(),
-                             swarm=self.cfg.swarm.name, source="live")
-
-    async def _serve_http(self) -> None:
-        from ..web.server import serve_live
-        host, port = self.opts.http
-
-        def ready(server):
-            self.http_url = server.url
-            print(f"swarmctl monitor: live page at {server.url}", flush=True)
-        await serve_live(self.snapshot, host, port, ready=ready)
 
     # ----------------------------------------------------------------- end
     def finish(self, wall_s: float, end_text: str) -> MonitorResult:
@@ -285,8 +254,10 @@ def _g(x) -> str:
 
 
 async def run_monitor(cfg, opts: MonitorOptions, stop: StopRequest | None = None,
-                      ready: Callable[[Monitor], None] | None = None) -> MonitorResult:
-    """Open the session, monitor until ``stop`` or ``duration_s``, write, close."""
+                      ready: Callable[[Monitor], None] | None = None,
+                      page: Callable[[Monitor], Awaitable[None]] | None = None) -> MonitorResult:
+    """Open the session, monitor until ``stop`` or ``duration_s``, write, close;
+    ``page`` serves the live page (``Monitor``)."""
     from ..bus.session import SessionSpec, open_session
     stop = stop or StopRequest()
     spec = SessionSpec(listen=tuple(opts.listen), connect=tuple(opts.connect), router=opts.router,
@@ -294,7 +265,7 @@ async def run_monitor(cfg, opts: MonitorOptions, stop: StopRequest | None = None
     session = await asyncio.to_thread(open_session, spec)
     wall0 = time.perf_counter()
     try:
-        mon = Monitor(cfg, session, opts)
+        mon = Monitor(cfg, session, opts, page=page)
         if ready is not None:
             ready(mon)
         end_text = "failed"

@@ -41,7 +41,8 @@ def fly_agents():
     from sitl_bridge.spec import BridgeOptions
     from swarmctl.agent.agent import Agent, AgentOptions
     from swarmctl.agent.run import free_px4_ports
-    from swarmctl.scenario import bridge_vehicle_specs, build_obstacles, ground_z_of
+    from sitl_bridge.from_config import bridge_vehicle_specs
+    from swarmctl.scenario import build_obstacles, ground_z_of
 
     async def _main(cfg, open_session_for, until, hook, lockstep, max_wall_s, agent_options):
         ground = ground_z_of(cfg)

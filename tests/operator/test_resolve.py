@@ -4,6 +4,7 @@ import json
 
 import pytest
 
+from swarmctl.bus import run_files
 from swarmctl.cli import discovery as op
 from swarmctl.cli.main import UsageError
 
@@ -15,7 +16,9 @@ def _args(**kw):
 
 @pytest.fixture
 def rundir(tmp_path, monkeypatch):
+    # the writer (bus/run_files.py, `swarmctl run`) and the reader (cli/discovery.py)
     monkeypatch.setattr(op, "runtime_dir", lambda: tmp_path / "rt")
+    monkeypatch.setattr(run_files, "runtime_dir", lambda: tmp_path / "rt")
     return tmp_path
 
 
