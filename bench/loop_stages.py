@@ -55,7 +55,7 @@ from swarmctl.agent.agent import Agent  # noqa: E402
 from swarmctl.agent.rejoin import RejoinTracker  # noqa: E402
 from swarmctl.monitor.run import RunMonitor  # noqa: E402
 from swarmctl.agent import fleet  # noqa: E402
-from swarmctl.agent.run import RunOptions, run_swarm  # noqa: E402
+from swarmctl.run.swarm import RunOptions, run_swarm  # noqa: E402
 from swarmctl.bus.feed import StateFeed  # noqa: E402
 from swarmctl.bus.filters import NeighbourTable  # noqa: E402
 from swarmctl.bus.neighbours import NeighbourBus  # noqa: E402

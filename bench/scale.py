@@ -95,7 +95,7 @@ def fleet_stats(agents) -> dict:
 
 def measure(n: int, duration_s: float) -> dict:
     """One run in this interpreter (whatever `swarmctl` it imports)."""
-    from swarmctl.agent.run import RunOptions, run_swarm
+    from swarmctl.run.swarm import RunOptions, run_swarm
     from swarmctl.bus import neighbours
 
     cpu: dict[int, float] = {}

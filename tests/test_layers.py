@@ -32,13 +32,13 @@ REAL = ("swarmctl.agent", "swarmctl.link", "swarmctl.bus", "swarmctl.cli") + BOT
 SIMULATOR = ("sitl_bridge", "swarmctl.sim", "swarmctl.scenario")
 # the commands that start the bridge: `swarmctl run` (and `swarmctl sim`, in cli.main, which
 # imports swarmctl.sim inside its command)
-STARTS_BRIDGE = {"swarmctl.agent.run": SIMULATOR, "swarmctl.cli.main": ("swarmctl.sim",)}
+STARTS_BRIDGE = {"swarmctl.run.swarm": SIMULATOR, "swarmctl.cli.main": ("swarmctl.sim",)}
 # packages (or modules) that stand below others they must not import, even inside a
 # function: the standalone monitor below the live page, the agent and the bus below the
-# CLI, the scenario (config -> simulator objects) below the bridge it feeds
+# CLI (the agent also below `swarmctl run`'s orchestration and the page), the scenario (config -> simulator objects) below the bridge it feeds
 BELOW: dict[str, tuple[str, ...]] = {
     "swarmctl.monitor": ("swarmctl.web", "swarmctl.cli", "swarmctl.agent"),
-    "swarmctl.agent": ("swarmctl.cli",),
+    "swarmctl.agent": ("swarmctl.cli", "swarmctl.run", "swarmctl.web"),
     "swarmctl.bus": ("swarmctl.cli", "swarmctl.agent", "swarmctl.monitor", "swarmctl.web"),
     "swarmctl.link": ("swarmctl.cli", "swarmctl.agent", "swarmctl.bus", "swarmctl.web"),
     "swarmctl.scenario": ("sitl_bridge",),
@@ -276,7 +276,7 @@ def test_checker_accepts_allowed_imports(tmp_path):
         "swarmctl/domain/m.py": "from ..control import graph\nfrom ..config import X\n",
         "swarmctl/control/graph.py": "from ._k import _f\nfrom ..frames import r\n",
         "swarmctl/control/_k.py": "", "swarmctl/frames.py": "", "swarmctl/config.py": "",
-        "swarmctl/agent/run.py": "def f():\n    from sitl_bridge.bridge import Bridge\n",
+        "swarmctl/run/swarm.py": "def f():\n    from sitl_bridge.bridge import Bridge\n",
         "sitl_bridge/bridge.py": "from swarmctl.domain import m\n"})
     assert violations(root) == []
     assert "swarmctl.control.graph" in top_level_closure(root, "swarmctl.domain.m")

@@ -76,7 +76,7 @@ def cmd_run(args) -> int:
     """Exit 0 when the run flew its duration; 1 when it ended early (wall-time
     bound) or failed, 128 + N on signal N. Whatever ended it, what was flown is
     written and one line says why."""
-    from ..agent.run import RunFailed, RunOptions, run_swarm
+    from ..run.swarm import RunFailed, RunOptions, run_swarm
     from ..aio import signal_stop_request
 
     if args.max_speedup is not None and args.speedup is not None:
@@ -281,7 +281,7 @@ def cmd_agent(args) -> int:
     except* UsageError as group:   # our own one-liners as they are
         raise group.exceptions[0] from None
     except* Exception as group:  # one line per cause, no traceback
-        from ..agent.run import describe_error
+        from ..agent.failures import describe_error
         raise UsageError(describe_error(group)) from None
     sig = signal_of(stopped.get("request"))
     if sig is not None:

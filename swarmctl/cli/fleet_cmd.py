@@ -181,7 +181,7 @@ def cmd_fleet(args) -> int:
     except* UsageError as group:
         raise group.exceptions[0] from None
     except* Exception as group:  # one line per cause, no traceback
-        from ..agent.run import describe_error
+        from ..agent.failures import describe_error
         raise UsageError(describe_error(group)) from None
     failed = stopped.get("failed", [])
     for text in failed:
@@ -197,7 +197,7 @@ def cmd_fleet(args) -> int:
 
 async def _fly_one(agent, stop: asyncio.Event, stopped: dict) -> None:
     """One vehicle's agent; an error ends that agent (one line kept), not the fleet."""
-    from ..agent.run import describe_error
+    from ..agent.failures import describe_error
     try:
         await agent.run(stop)
     except Exception as exc:   # noqa: BLE001 (reported per vehicle at the end)

@@ -3,7 +3,7 @@ import asyncio
 import pytest
 
 from swarmctl import config, ports
-from swarmctl.agent.run import LOCKSTEP_GATE_S, RunOptions, run_swarm
+from swarmctl.run.swarm import LOCKSTEP_GATE_S, RunOptions, run_swarm
 
 
 @pytest.fixture
@@ -40,7 +40,7 @@ def fly_agents():
     from sitl_bridge.bridge import Bridge
     from sitl_bridge.spec import BridgeOptions
     from swarmctl.agent.agent import Agent, AgentOptions
-    from swarmctl.agent.run import free_px4_ports
+    from swarmctl.run.swarm import free_px4_ports
     from sitl_bridge.from_config import bridge_vehicle_specs
     from swarmctl.scenario import build_obstacles, ground_z_of
 

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from swarmctl.agent.run import RunFailed
+from swarmctl.run.swarm import RunFailed
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 REPO = Path(__file__).resolve().parents[2]

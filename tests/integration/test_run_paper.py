@@ -39,7 +39,7 @@ MIXED = ["vehicles.1.flavour=ardupilot"]   # vehicle 2 ArduCopter (TCP), 1 and 3
 def flown(tmp_path_factory):
     import asyncio
 
-    from swarmctl.agent.run import RunOptions, run_swarm
+    from swarmctl.run.swarm import RunOptions, run_swarm
     out = tmp_path_factory.mktemp("run")
     cfg = config.load("configs/paper-6dof.yaml", overrides=MIXED)
     res = asyncio.run(run_swarm(cfg, RunOptions(duration_s=150.0, out_dir=out, max_wall_s=500)))

@@ -15,7 +15,7 @@ import pytest
 
 from swarmctl import config
 from swarmctl.agent import join
-from swarmctl.agent.run import RunOptions, run_swarm
+from swarmctl.run.swarm import RunOptions, run_swarm
 from swarmctl.domain import takeoff
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]

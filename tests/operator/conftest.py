@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from swarmctl import config
-from swarmctl.agent.run import RunOptions, StopRequest, run_swarm
+from swarmctl.run.swarm import RunOptions, StopRequest, run_swarm
 
 # the installed entry point (as an operator types it); `python -m swarmctl.cli.main` would
 # load main.py twice (as __main__ and as swarmctl.cli.main) and split its UsageError class

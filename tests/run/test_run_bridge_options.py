@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from swarmctl.agent.run import LOCKSTEP_GATE_S, RunOptions, bridge_options
+from swarmctl.run.swarm import LOCKSTEP_GATE_S, RunOptions, bridge_options
 from swarmctl.config import loading
 
 CONFIG = Path(__file__).resolve().parents[2] / "configs" / "paper-6dof.yaml"

@@ -35,11 +35,12 @@ from ..ports import free_tcp_port, free_udp_block
 from ..config import ScenarioCfg
 from ..domain.takeoff import plan_from_config
 from ..scenario import build_obstacles, ground_z_of
-from .agent import Agent, AgentOptions
-from .fleet import FleetStepper
+from ..agent.agent import Agent, AgentOptions
+from ..agent.failures import AgentFailed, describe_error, leaf_exceptions
+from ..agent.fleet import FleetStepper
+from ..agent.lifecycle import Phase
+from ..agent.pacing import PacingWatch, pacing_section, pacing_summary
 from .recorder import RunRecorder
-from .lifecycle import Phase
-from .pacing import PacingWatch, pacing_section, pacing_summary
 
 log = logging.getLogger(__name__)
 # the bound of an agent's wait for its neighbours' previous-frame states in a lockstep run
@@ -115,19 +116,6 @@ class RunFailed(RuntimeError):
     def __init__(self, text: str, result: RunResult):
         super().__init__(text)
         self.result = result
-
-
-def leaf_exceptions(exc: BaseException) -> list[BaseException]:
-    """The exceptions inside (nested) exception groups, cancellations left out."""
-    if isinstance(exc, BaseExceptionGroup):
-        return [e for sub in exc.exceptions for e in leaf_exceptions(sub)]
-    return [] if isinstance(exc, asyncio.CancelledError) else [exc]
-
-
-def describe_error(exc: BaseException) -> str:
-    leaves = leaf_exceptions(exc) or [exc]
-    return "; ".join(str(e) if isinstance(e, AgentFailed) else f"{type(e).__name__}: {e}"
-                     for e in leaves)
 
 
 def announce_hub(swarm: str, endpoint: str, out: Path | None,
@@ -398,10 +386,6 @@ async def run_swarm(cfg: ScenarioCfg, opts: RunOptions, hooks=None,
     if error is not None:
         raise RunFailed(res.end_text, res)
     return res
-
-
-class AgentFailed(RuntimeError):
-    """One agent ended on an error (the message names the vehicle and the cause)."""
 
 
 async def _run_agent(agent: Agent, stop: asyncio.Event) -> None:
