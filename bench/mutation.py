@@ -75,6 +75,19 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "summary": ("swarmctl/report/summary.py", ("tests/report/test_summary.py",
                                               "tests/report/test_checks.py")),
     "snapshot": ("swarmctl/web/snapshot.py", ("tests/web/test_snapshot.py",)),
+    # the neighbour bus's receive side and the security layer (mut-bus)
+    "filters": ("swarmctl/bus/filters.py", ("tests/bus/test_filters.py",
+                                           "tests/security/test_plausibility.py")),
+    "plausibility": ("swarmctl/bus/plausibility.py", ("tests/bus/test_plausibility.py",
+                                                     "tests/security/test_plausibility.py")),
+    "cells": ("swarmctl/bus/cells.py", ("tests/bus/test_spatial_cells.py",)),
+    "signing": ("swarmctl/security/signing.py", ("tests/security/test_signing.py",)),
+    "admission": ("swarmctl/security/admission.py", ("tests/security/test_admission.py",)),
+    "keys": ("swarmctl/security/keys.py", ("tests/security/test_keys.py",
+                                          "tests/security/test_signing.py",
+                                          "tests/security/test_bus.py")),
+    "security_bus": ("swarmctl/security/bus.py", ("tests/security/test_bus.py",)),
+    "security_setup": ("swarmctl/security/setup.py", ("tests/security/test_setup.py",)),
 }
 
 
