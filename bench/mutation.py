@@ -80,7 +80,8 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
                                            "tests/security/test_plausibility.py")),
     "plausibility": ("swarmctl/bus/plausibility.py", ("tests/bus/test_plausibility.py",
                                                      "tests/security/test_plausibility.py")),
-    "cells": ("swarmctl/bus/cells.py", ("tests/bus/test_spatial_cells.py",)),
+    "cells": ("swarmctl/bus/cells.py", ("tests/bus/test_cells.py",
+                                       "tests/bus/test_spatial_cells.py")),
     "signing": ("swarmctl/security/signing.py", ("tests/security/test_signing.py",)),
     "admission": ("swarmctl/security/admission.py", ("tests/security/test_admission.py",)),
     "keys": ("swarmctl/security/keys.py", ("tests/security/test_keys.py",
@@ -88,6 +89,8 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
                                           "tests/security/test_bus.py")),
     "security_bus": ("swarmctl/security/bus.py", ("tests/security/test_bus.py",)),
     "security_setup": ("swarmctl/security/setup.py", ("tests/security/test_setup.py",)),
+    "neighbours": ("swarmctl/bus/neighbours.py", ("tests/bus/test_neighbours.py",
+                                                 "tests/bus/test_feed.py")),
 }
 
 

@@ -355,7 +355,8 @@ def test_a_sample_is_decoded_once_into_its_key_and_state_or_reason():
     d = decode_sample(obstacle_key("s1", "o1"), codec.encode_vehicle_state(s2))
     assert d.item is None and d.error == codec.DropReason.BAD_KIND
     d = decode_sample(state_key("s1", 2), b"\x00" * 3)
-    assert (d.item, d.error) == (None, codec.DropReason.TRUNCATED)
+    assert (d.key, d.parsed, d.item, d.error) == (state_key("s1", 2), parse_key(state_key("s1", 2)),
+                                                  None, codec.DropReason.TRUNCATED)
     # keys not of a state or an obstacle
     for k in ("nope/s1/vehicles/2/state", status_key("s1", 2)):
         d = decode_sample(k, codec.encode_vehicle_state(s2))

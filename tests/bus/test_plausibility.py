@@ -161,3 +161,16 @@ def test_the_smallest_delay_is_remembered_with_its_drift():
     fresh.record(vs(7.0), 10.0)                          # 3 s late, memory of 0 s forgotten
     assert fresh.check(vs(6.0), 10.0) is None             # 4 = 3 + 1
     assert fresh.check(vs(5.75), 10.0) == STALE
+
+
+def test_the_smallest_delay_drifts_from_the_last_receive_time():
+    """Received at 0 s (0 s late), 4 s (2 s late) and 8 s (3 s late): the smallest delay
+    is 0, then min(2, 0 + 0.25 * 4) = 1, then min(3, 1 + 0.25 * (8 - 4)) = 2 s; at 8 s a
+    delay of 3 s is the limit, 3.25 s stale."""
+    pp = PlausibilityParams(v_max_mps=4.0, margin_m=100.0, max_delay_s=1.0, drift=0.25)
+    pl = Plausibility(pp, 50.0)
+    pl.record(vs(0.0), 0.0)
+    pl.record(vs(2.0), 4.0)
+    pl.record(vs(5.0), 8.0)
+    assert pl.check(vs(5.0), 8.0) is None
+    assert pl.check(vs(4.75), 8.0) == STALE

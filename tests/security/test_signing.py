@@ -215,3 +215,21 @@ def test_a_verified_certificate_is_remembered_by_digest(kd):
     assert v.verify(KEY, s.sign(KEY, b"2", now=1000.0), now=1000.0)[1] == b"2"
     refused(v, signer(kd, "observer-eve").sign(KEY, b"{}", now=1000.0))
     assert len(v._known) == 1
+
+
+def test_a_signer_certificate_is_valid_from_its_first_to_its_last_second(kd, tmp_path,
+                                                                          monkeypatch):
+    """Validity is closed: at exactly not_valid_before and at exactly not_valid_after
+    the certificate is current (the verifier's clock pinned to those instants)."""
+    start = dt.datetime(2030, 1, 1, 12, 0, 0, tzinfo=dt.timezone.utc)
+    end = dt.datetime(2030, 1, 2, 12, 0, 0, tzinfo=dt.timezone.utc)
+    data, _ = _forged(kd, tmp_path, not_before=start, not_after=end, cn="operator-alice.demo")
+    for now, ok in ((start, True), (end, True), (start - dt.timedelta(seconds=1), False),
+                    (end + dt.timedelta(seconds=1), False)):
+        monkeypatch.setattr(K, "now_utc", lambda now=now: now)
+        why = refused(verifier(kd), data)
+        if ok:   # current: refused further on, by the roster (not this certificate's serial)
+            assert why == ("signer operator-alice.demo is not a current identity of the swarm "
+                           "(revoked or replaced)")
+        else:
+            assert why == "signer certificate operator-alice.demo expired or not yet valid"
