@@ -237,3 +237,33 @@ def test_readable_refuses_a_directory_in_place_of_a_file(tmp_path):
     (tmp_path / "f").write_text("")
     assert SB._readable(tmp_path / "f", "x") == tmp_path / "f"
     assert _err(SB._readable, tmp_path, "what") == f"what: no such file {tmp_path}"
+
+
+def test_an_identity_not_in_the_roster_is_not_called_revoked_for_anothers_revocation(kd, tmp_path):
+    """Only a revocation of this certificate's serial makes it "revoked"."""
+    shutil.copy(kd / "vehicle-2.pem", tmp_path / "v2.pem")
+    shutil.copy(kd / "vehicle-2.key", tmp_path / "v2.key")
+    K.add(kd, "vehicle", "1")                        # revokes vehicle-1's first serial
+    r = K.load_roster(kd / K.ROSTER)
+    del r.identities["vehicle-2"]                    # dropped without a revocation
+    (kd / K.ROSTER).write_text(r.to_json())
+    assert _err(SB.from_files, kd / "ca.pem", tmp_path / "v2.pem", tmp_path / "v2.key",
+                kd / K.ROSTER).endswith(": vehicle-2 is not in the roster")
+
+
+def test_a_revoked_hyphenated_name_is_told_with_its_role_and_name_apart(tmp_path):
+    d = tmp_path / "k"
+    K.init_dir(d, "demo", [1], ["al-ice", "bob"])
+    K.revoke(d, "operator-al-ice")
+    assert _err(SB.pick_identity, d, ("operator",), "operator-al-ice").endswith(
+        f"`swarmctl keys add {d} operator al-ice` issues a new pair")
+
+
+def test_a_file_that_cannot_be_opened_is_named_with_the_reason(tmp_path, monkeypatch):
+    (tmp_path / "f").write_text("")
+
+    def refuse(path, *a, **kw):
+        raise PermissionError(13, "Permission denied")
+    monkeypatch.setattr(SB, "open", refuse, raising=False)   # root reads every file
+    assert _err(SB._readable, tmp_path / "f", "what") == (
+        f"what: {tmp_path / 'f'} is not readable (Permission denied)")

@@ -172,3 +172,45 @@ def test_run_keys_check_the_directory_and_swarm_and_give_each_vehicle_its_keys(k
     assert _err(lambda: SU.RunKeys(str(d), "demo").hub) == (
         f"--keys {d}: no operator key (the run's session publishes obstacles and health as an "
         f"operator)")
+
+
+def test_local_endpoints_before_an_exposed_one_do_not_hide_it():
+    wide = "tcp/0.0.0.0:7447"
+    for local in (None, "", "unixsock-stream//tmp/z.sock", "tcp/localhost:1", "tcp/127.0.0.1:1"):
+        assert SU.exposed([local, wide]) == [wide], local
+
+
+def test_the_host_is_read_before_the_endpoints_options_and_only_brackets_are_stripped():
+    """Options after ? or # may hold colons (a Windows path): the host is what precedes
+    the port. A name merely containing localhost is another host."""
+    assert SU.exposed(["tls/127.0.0.1:7447?root_ca_certificate=C:/ca.pem"]) == []
+    assert SU.exposed(["tls/127.0.0.1:7447#x=C:/y"]) == []
+    assert SU.exposed(["tcp/Xlocalhost:1", "tcp/localhostX:1"]) == ["tcp/Xlocalhost:1",
+                                                                    "tcp/localhostX:1"]
+
+
+def test_errors_of_the_config_files_name_the_config_field(kd, tmp_path):
+    shutil.copytree(kd, tmp_path / "k")
+    (tmp_path / "k" / "vehicle-1.pem").unlink()
+    assert _err(SU.resolve, None, "vehicle-1", ("vehicle",), bus_security=BusSecurityCfg(
+        keys="k"), config_path=str(tmp_path / "c.yaml")) == (
+        f"{tmp_path / 'c.yaml'}: bus.security.cert: no such file {tmp_path / 'k' / 'vehicle-1.pem'}")
+    sec = BusSecurityCfg(ca="k/ca.pem", cert="k/vehicle-1.pem", key="k/vehicle-1.key")
+    assert _err(SU.resolve, None, None, ("vehicle",), bus_security=sec,
+                config_path=str(tmp_path / "c.yaml")) == (
+        f"{tmp_path / 'c.yaml'}: bus.security.cert: no such file {tmp_path / 'k' / 'vehicle-1.pem'}")
+
+
+def test_the_role_is_what_precedes_the_first_hyphen_of_the_identity(tmp_path):
+    d = tmp_path / "k"
+    K.init_dir(d, "demo", [1], ["al-ice"])
+    s = SU.resolve(str(d), "operator-al-ice", ("operator",))
+    assert s.identity == "operator-al-ice"
+
+
+def test_run_keys_refuse_a_directory_reissued_for_another_swarm_since(kd, tmp_path):
+    d = tmp_path / "k"
+    shutil.copytree(kd, d)
+    rk = SU.RunKeys(str(d), "demo")
+    K.init_dir(d, "other", [1], ["alice"], force=True)
+    assert _err(lambda: rk.vehicle(1)) == f"--keys {d}: the keys are of swarm other, not demo"
