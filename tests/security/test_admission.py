@@ -183,16 +183,17 @@ class Listener:
     """A TLS listener on a free loopback port that serves each connection one way:
     "hold" (admit and wait for the client), "close" (admit, then close)."""
 
-    def __init__(self, cert_dir, ident, client_ca=None, mode="hold", max_conns=1):
+    def __init__(self, cert_dir, ident, client_ca=None, mode="hold", max_conns=1,
+                 host="127.0.0.1"):
         self.ctx = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
         self.ctx.load_cert_chain(str(cert_dir / f"{ident}.pem"), str(cert_dir / f"{ident}.key"))
         if client_ca is not None:
             self.ctx.verify_mode = ssl.CERT_REQUIRED
             self.ctx.load_verify_locations(str(client_ca))
         self.mode, self.max_conns = mode, max_conns
-        self.sock = socket.create_server(("127.0.0.1", 0))
+        self.sock = socket.create_server((host, 0))
         self.sock.settimeout(5.0)
-        self.endpoint = f"tls/127.0.0.1:{self.sock.getsockname()[1]}"
+        self.endpoint = f"tls/{host}:{self.sock.getsockname()[1]}"
         self.thread = threading.Thread(target=self._serve, daemon=True)
 
     def _serve(self):
@@ -236,8 +237,8 @@ def test_a_listener_of_the_swarm_that_admits_us_is_no_refusal(swarms):
 
 
 def test_a_listener_of_another_ca_is_named_with_its_issuer_and_ca_key(swarms):
-    a, b = swarms
-    with Listener(b, "vehicle-1", client_ca=b / "ca.pem", max_conns=2) as lst:
+    a, b = swarms          # on 127.0.0.2: the second look goes to the same host, not localhost
+    with Listener(b, "vehicle-1", client_ca=b / "ca.pem", max_conns=2, host="127.0.0.2") as lst:
         why = A.probe(lst.endpoint, spec_of(a, "operator-alice"), timeout_s=2.0)
     kid_b = A._key_id(K.load_cert(b / "ca.pem"))
     kid_a = A._key_id(K.load_cert(a / "ca.pem"))
@@ -299,3 +300,56 @@ def test_a_listener_that_is_no_tls_refuses_the_handshake(swarms):
         t.join(10.0)
     assert why.startswith(f"the listener at {ep} refused the TLS handshake (")
     assert "_" not in why.split("(", 1)[1]            # the reason in words
+
+
+def test_a_revoked_hyphenated_name_is_told_as_role_and_name(tmp_path):
+    K.init_dir(tmp_path / "k", "demo", [1], ["al-ice"])
+    d = tmp_path / "k"
+    spec = spec_of(d, "operator-al-ice")
+    why = A.local_refusal(spec, {"revoked_cns": ["operator-al-ice.demo"]})
+    assert "`swarmctl keys add DIR operator al-ice` on the issuing machine" in why
+
+
+def test_a_key_identifier_without_its_bytes_is_a_question_mark(swarms):
+    a, _ = swarms
+    ca_key, ca_cert = K.load_key(a / "ca.key"), K.load_cert(a / "ca.pem")
+    now = K.now_utc()
+    cert = (x509.CertificateBuilder().subject_name(K._name("x")).issuer_name(ca_cert.subject)
+            .public_key(ca_key.public_key()).serial_number(9)
+            .not_valid_before(now).not_valid_after(now + dt.timedelta(days=1))
+            .add_extension(x509.AuthorityKeyIdentifier(None, [x509.DirectoryName(ca_cert.subject)],
+                                                       ca_cert.serial_number), critical=False)
+            .sign(ca_key, hashes.SHA256()))
+    assert A._key_id(cert, authority=True) == "?"
+
+
+def test_a_listener_silent_in_the_handshake_is_given_up_after_the_timeout(swarms):
+    """A listener that accepts and never answers: the handshake is bounded by
+    ``timeout_s`` (the probe returns; the bound of this test is 10 times that)."""
+    a, _ = swarms
+    srv = socket.create_server(("127.0.0.1", 0))
+    srv.settimeout(5.0)
+    ep = f"tls/127.0.0.1:{srv.getsockname()[1]}"
+    held = []
+
+    def serve():
+        try:
+            conn, _ = srv.accept()
+        except OSError:
+            return
+        held.append(conn)                     # kept open, silent
+    t = threading.Thread(target=serve, daemon=True)
+    t.start()
+    out = []
+    prober = threading.Thread(target=lambda: out.append(
+        A.probe(ep, spec_of(a, "operator-alice"), timeout_s=0.5)), daemon=True)
+    prober.start()
+    prober.join(5.0)
+    finished = not prober.is_alive()
+    for c in held:
+        c.close()
+    srv.close()
+    t.join(10.0)
+    prober.join(10.0)
+    assert finished, "the handshake was not bounded by timeout_s"
+    assert out[0].startswith(f"the listener at {ep} closed the TLS handshake (")
