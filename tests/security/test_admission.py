@@ -151,6 +151,8 @@ def test_a_revoked_identity_is_told_how_to_get_a_new_pair(swarms):
     ("tls/[::1]:7448?iface=lo", ("::1", 7448)),
     ("tls/gcs.local:1#x", ("gcs.local", 1)),
     ("tls/h:2?a=b#c", ("h", 2)),
+    ("tls/Xgcs:3", ("Xgcs", 3)),                          # only brackets are stripped
+    ("tls/h:4?root_ca_certificate=/etc/ca.pem", ("h", 4)),  # the first / ends the protocol
 ])
 def test_an_endpoint_is_host_and_port(ep, hp):
     assert A._host_port(ep) == hp
@@ -253,7 +255,13 @@ def test_a_listener_of_another_ca_is_named_with_its_issuer_and_ca_key(swarms):
 def test_a_listener_of_another_ca_that_does_not_answer_twice_is_named_without_it(swarms):
     a, b = swarms
     with Listener(b, "vehicle-1", client_ca=b / "ca.pem", max_conns=1) as lst:
-        why = A.probe(lst.endpoint, spec_of(a, "operator-alice"), timeout_s=1.0)
+        out = []                 # the second look (never accepted) is bounded by timeout_s
+        prober = threading.Thread(target=lambda: out.append(
+            A.probe(lst.endpoint, spec_of(a, "operator-alice"), timeout_s=1.0)), daemon=True)
+        prober.start()
+        prober.join(10.0)
+        assert not prober.is_alive(), "the second look was not bounded by timeout_s"
+    why = out[0]
     assert why.startswith(f"the listener at {lst.endpoint} shows a certificate not issued by "
                           f"your CA {a / 'ca.pem'} (swarmctl-ca-g1.demo, key ")
 
