@@ -435,3 +435,12 @@ def test_vehicle_ranges_refused(text, why):
     with pytest.raises(K.KeyError_) as e:
         K.parse_range(text)
     assert str(e.value) == f"--vehicles {text!r}: {why}"
+
+
+def test_rotate_keeps_names_with_hyphens_whole(tmp_path):
+    """Names may hold hyphens (operator-al-ice is operator "al-ice"): rotated as such."""
+    d = tmp_path / "k"
+    K.init_dir(d, "demo", [1], ["al-ice"], ["b-o-b"], routers=["g-cs"])
+    r = K.rotate(d)
+    assert sorted(r.identities) == ["observer-b-o-b", "operator-al-ice", "router-g-cs",
+                                    "vehicle-1"]
