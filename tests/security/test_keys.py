@@ -444,3 +444,27 @@ def test_rotate_keeps_names_with_hyphens_whole(tmp_path):
     r = K.rotate(d)
     assert sorted(r.identities) == ["observer-b-o-b", "operator-al-ice", "router-g-cs",
                                     "vehicle-1"]
+
+
+def test_the_roster_stays_public_after_add_and_revoke_and_a_missing_key_is_no_error(kd):
+    """swarm.json is no secret (0644) whatever changed it; revoking an identity whose key
+    was already removed from this directory still revokes it."""
+    roster = kd / K.ROSTER
+    K.add(kd, "operator", "carol")
+    assert stat.S_IMODE(os.stat(roster).st_mode) == 0o644
+    (kd / "operator-carol.key").unlink()
+    assert K.revoke(kd, "operator-carol")["ident"] == "operator-carol"
+    assert stat.S_IMODE(os.stat(roster).st_mode) == 0o644
+
+
+def test_init_makes_the_missing_parent_directories(tmp_path):
+    d = tmp_path / "a" / "b" / "keys"
+    K.init_dir(d, "demo", [1], ["alice"])
+    assert (d / K.ROSTER).is_file()
+
+
+def test_the_issue_recorded_in_the_roster_counts_before_the_common_names(kd):
+    r = K.load_roster(kd / K.ROSTER)
+    r.identities["vehicle-2"]["issue"] = 5              # e.g. issues 2-4 made elsewhere
+    (kd / K.ROSTER).write_text(r.to_json())
+    assert K.add(kd, "vehicle", "2").common_name == "vehicle-2.r6.demo"
