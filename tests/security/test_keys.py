@@ -468,3 +468,17 @@ def test_the_issue_recorded_in_the_roster_counts_before_the_common_names(kd):
     r.identities["vehicle-2"]["issue"] = 5              # e.g. issues 2-4 made elsewhere
     (kd / K.ROSTER).write_text(r.to_json())
     assert K.add(kd, "vehicle", "2").common_name == "vehicle-2.r6.demo"
+
+
+def test_a_file_is_created_with_its_final_mode(tmp_path, monkeypatch):
+    """A secret is created 0600 (never readable by others, not even before its chmod),
+    a public file 0644: with the chmod skipped the modes are already those."""
+    monkeypatch.setattr(K.os, "chmod", lambda *a, **kw: None)
+    old = os.umask(0o022)
+    try:
+        K._write(tmp_path / "s", b"x", secret=True)
+        K._write(tmp_path / "p", b"x", secret=False)
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(os.stat(tmp_path / "s").st_mode) == 0o600
+    assert stat.S_IMODE(os.stat(tmp_path / "p").st_mode) == 0o644
