@@ -81,15 +81,19 @@ def _reference(grid, path):
 
 
 @pytest.mark.parametrize("grid", [GRID, WIDE], ids=["12m", "14m-margin2"])
-def test_the_cell_set_follows_the_rule_at_every_step_of_a_walk(grid):
+@pytest.mark.parametrize("centre", [0.0, 60.0, -60.0])
+def test_the_cell_set_follows_the_rule_at_every_step_of_a_walk(grid, centre):
     """Steps of 0.25 m (every cell edge is hit exactly) along random axes, back and
-    forth: after each update the cells are those of the rule, and (added, removed) are
-    the difference to the step before."""
+    forth, within 30 m of (c, c, c) (around the origin, and where every coordinate is
+    far positive or far negative): after each update the cells are those of the rule,
+    and (added, removed) are the difference to the step before."""
     rng = random.Random(3)
-    p = [rng.choice([-1, 1]) * 0.25 * rng.randrange(200) for _ in range(3)]
+    p = [centre + 0.25 * rng.randrange(-40, 40) for _ in range(3)]
     path = []
-    for _ in range(3000):
-        p[rng.randrange(3)] += rng.choice([-0.25, 0.25]) * rng.choice([1, 1, 1, 2, 8])
+    for _ in range(2000):
+        k = rng.randrange(3)
+        p[k] += rng.choice([-0.25, 0.25]) * rng.choice([1, 1, 1, 2, 8])
+        p[k] = min(max(p[k], centre - 30.0), centre + 30.0)
         path.append(tuple(p))
     cs = CellSet(grid)
     before: set = set()
