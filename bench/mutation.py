@@ -78,7 +78,7 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     # the neighbour bus's receive side and the security layer (mut-bus)
     "filters": ("swarmctl/bus/filters.py", ("tests/bus/test_filters.py",
                                            "tests/security/test_plausibility.py")),
-    "plausibility": ("swarmctl/bus/plausibility.py", ("tests/bus/test_plausibility.py",
+    "plausibility": ("swarmctl/bus/plausibility.py", ("tests/bus/test_plausibility_limits.py",
                                                      "tests/security/test_plausibility.py")),
     "cells": ("swarmctl/bus/cells.py", ("tests/bus/test_cells.py",
                                        "tests/bus/test_spatial_cells.py")),
@@ -89,8 +89,7 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
                                           "tests/security/test_bus.py")),
     "security_bus": ("swarmctl/security/bus.py", ("tests/security/test_bus.py",)),
     "security_setup": ("swarmctl/security/setup.py", ("tests/security/test_setup.py",)),
-    "neighbours": ("swarmctl/bus/neighbours.py", ("tests/bus/test_neighbours.py",
-                                                 "tests/bus/test_feed.py")),
+    "neighbours": ("swarmctl/bus/neighbours.py", ("tests/bus/test_neighbours.py",)),
 }
 
 
