@@ -75,6 +75,23 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "summary": ("swarmctl/report/summary.py", ("tests/report/test_summary.py",
                                               "tests/report/test_checks.py")),
     "snapshot": ("swarmctl/web/snapshot.py", ("tests/web/test_snapshot.py",)),
+    # the controller's safety layer and graph/potential laws (numba kernels)
+    "safety": ("swarmctl/control/safety.py", ("tests/control/test_safety.py",
+                                             "tests/control/test_safety_rows.py",
+                                             "tests/control/test_ceiling.py",
+                                             "tests/control/test_fence.py",
+                                             "tests/control/test_comm_per_pair.py")),
+    "safety_obstacle": ("swarmctl/control/safety_obstacle.py", ("tests/control/test_safety.py",
+                                                               "tests/control/test_safety_rows.py",
+                                                               "tests/control/test_ceiling.py",
+                                                               "tests/control/test_fence.py",
+                                                               "tests/control/test_comm_per_pair.py")),
+    "potentials": ("swarmctl/control/potentials.py", ("tests/control/test_potentials.py",
+                                                     "tests/control/test_position.py",
+                                                     "tests/control/test_comm_per_pair.py")),
+    "graph": ("swarmctl/control/graph.py", ("tests/control/test_graph.py",
+                                           "tests/control/test_position.py")),
+    "rejoin": ("swarmctl/control/rejoin.py", ("tests/control/test_rejoin.py",)),
 }
 
 

@@ -53,6 +53,32 @@ def floor_row(z, v_z, floor_z, alpha_up, gamma, mass, drag_z):
     return np.array([0.0, 0.0, -1.0]), -(mass * need + drag_z * v_z)
 
 
+def ceiling_row(z, v_z, ceiling_z, alpha, gamma, mass, drag_z):
+    """The floor's row mirrored: h = sqrt(2 alpha (z_ceil - z)) - v_z,
+    dh/dt = -alpha v_z / sqrt(...) - a_z >= -gamma h, never asking to brake beyond alpha."""
+    root = math.sqrt(2.0 * alpha * (ceiling_z - z))
+    need = max(gamma * (root - v_z) - alpha * v_z / root, -alpha)                # a_z <= need
+    return np.array([0.0, 0.0, 1.0]), mass * need + drag_z * v_z
+
+
+def fence_row(p, v, centre, radius_m, alpha, gamma, mass, drag):
+    """The connectivity barrier to the fence's axis, a fixed point that cannot brake, on
+    horizontal distance: the pair row with the other end at (centre, z), moving with v_z."""
+    p = np.asarray(p, float)
+    v = np.asarray(v, float)
+    axis = np.array([centre[0], centre[1], p[2]])
+    return pair_row(p, v, axis, [0.0, 0.0, v[2]], radius_m, alpha, 0.0, gamma, mass, drag,
+                    True)
+
+
+def closest_feasible_or_none(u_nom, rows, tol=1e-9):
+    """:func:`closest_feasible`, or None when no point satisfies every row."""
+    try:
+        return closest_feasible(u_nom, rows, tol)
+    except AssertionError:
+        return None
+
+
 def envelope_rows(mass, thrust_min_n, thrust_max_n, tilt_rad, sides=12):
     """F = u + m g e3 with F_z in [T_min, T_max cos(tilt)] and F_xy inside the polygon of
     ``sides`` sides inscribed in the circle of radius F_z tan(tilt)."""

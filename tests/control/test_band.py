@@ -68,3 +68,27 @@ def test_in_the_law_the_band_changes_nothing_inside_and_enters_like_the_slot_ter
     assert h1[:2] == pytest.approx(h0[:2], abs=1e-12)
     assert u1[2, :2] == pytest.approx(u0[2, :2], abs=1e-12)
     assert u1[2, 2] - u0[2, 2] < -pull
+
+
+def test_the_potential_is_huber_of_the_error_summed_over_the_fleet():
+    """P^B = k_B sum H(e): e = 2 m above the inner band gives k_B e^2/2 = 0.6; e = 5 m below
+    (beyond sat = 3 m) gives k_B sat (|e| - sat/2) = 0.3 * 3 * 3.5 = 3.15; inside the band
+    and with an unknown home, 0."""
+    z = HOME + np.array([36.5, 20.5, 30.0, 30.0])
+    home = np.array([HOME, HOME, HOME, np.nan])
+    assert band_potential(z[:1], home[:1], BAND) == pytest.approx(0.6)
+    assert band_potential(z[1:2], home[1:2], BAND) == pytest.approx(3.15)
+    assert band_potential(z, home, BAND) == pytest.approx(0.6 + 3.15)
+    assert band_potential(z[2:], home[2:], BAND) == 0.0
+
+
+def test_the_error_and_gradient_at_the_inner_edges_and_beyond_the_saturation():
+    """e = z - clip(z, lo', hi'): 0 on the edges 25.5 and 34.5 m; the gradient k_B e below
+    sat and k_B sat beyond it, upward too (45 m: e = 10.5 m, pulled down at 0.9 N)."""
+    from swarmctl.control.band import band_error_m
+    heights = np.array([25.5, 34.5, 35.5, 24.5, 45.0])
+    assert band_error_m(HOME + heights, HOME, BAND) == pytest.approx([0.0, 0.0, 1.0, -1.0, 10.5])
+    g = band_gradient(HOME + heights, np.full(5, HOME), BAND)
+    assert g[:, 2] == pytest.approx([0.0, 0.0, 0.3, -0.3, 0.9])
+    assert not outside_band(25.5, BAND) and not outside_band(34.5, BAND)
+    assert outside_band(float("nan"), BAND) and outside_band(25.49, BAND)

@@ -1,0 +1,409 @@
+"""Every row of the safety layer (swarmctl/control/safety.py) against an independent
+reference: each vehicle's filtered u is the closest point to u_nom of the half-spaces
+written from the barriers' physics (tests/control/safety_reference.py) and the envelope,
+found by brute force. The scenes give each row kind something to do: separation and
+connectivity rows of pairs with different braking (the split in proportion to it),
+the floor, the ceiling and the fence, a lookahead, a known disturbance, per-axis drag,
+the hear range, the order in which rows give way when they cannot all hold, and the
+floor-and-ceiling-only filter of the paper's law."""
+import numpy as np
+import pytest
+
+import safety_reference as ref
+from swarmctl.control import safety
+
+G = 9.81
+M = np.array([0.5, 0.6, 0.55])
+T_MIN, T_MAX = 0.05 * M * G, 2.0 * M * G
+TILT = np.radians([35.0, 28.0, 32.0])
+DRAG = np.array([[0.01, 0.02, 0.03], [0.02, 0.01, 0.015], [0.012, 0.018, 0.02]])
+NO_OBS = np.zeros((0, 3))
+
+
+def _params(**kw):
+    base = dict(comm_limit_m=40.0, separation_m=6.0, obstacle_clearance_m=5.4, gamma_ps=1.5,
+                brake_fraction=0.6, lookahead_s=0.2, hear_range_m=45.0, floor_margin_m=1.0)
+    return safety.SafetyParams(**{**base, **kw})
+
+
+def _brakes(params, n=3):
+    """alpha_i, alpha_up_i: brake_fraction of the envelope's omnidirectional and upward
+    accelerations (module doc)."""
+    omni, up = safety.envelope_accel_mps2(M[:n], T_MIN[:n], T_MAX[:n], TILT[:n])
+    return params.brake_fraction * omni, params.brake_fraction * up
+
+
+def _reference(p, v, u_nom, pairs, attract, params, floor=None, ceiling=None, dist=None,
+               look=None, comm=None, brakes=None):
+    """Per vehicle: (u*, active rows, infeasible code) of the layer, from the physics.
+
+    Barriers are judged at p + look v (every position, the other vehicle's too, with the
+    solved vehicle's lookahead). Rows: connectivity (initial edges heard), the ceiling and
+    the fence, then separation (every pair heard), then the floor; a known force f moves
+    each barrier's bound by -g . f. When the set is empty, the connectivity rows go first
+    (code 1), then the ceiling and fence (3); still empty: 2."""
+    p, v, u_nom = (np.asarray(x, float) for x in (p, v, u_nom))
+    n = len(p)
+    alpha, alpha_up = _brakes(params, n) if brakes is None else brakes
+    gap = params.floor_margin_m
+    out = []
+    for k in range(n):
+        lk = params.lookahead_s if look is None else look[k]
+        q = p + lk * v
+        connect_rows, high_rows, low_rows = [], [], []
+        for e, (i, j) in enumerate(zip(*pairs)):
+            if k not in (i, j):
+                continue
+            hear = params.hear_range_m if comm is None else comm[e]
+            if np.linalg.norm(p[i] - p[j]) >= hear:
+                continue
+            o = j if i == k else i
+            if attract[e]:
+                limit = params.comm_limit_m if comm is None else \
+                    comm[e] - (params.hear_range_m - params.comm_limit_m)
+                connect_rows.append(ref.pair_row(q[k], v[k], q[o], v[o], limit, alpha[k],
+                                                 alpha[o], params.gamma_ps, M[k], DRAG[k],
+                                                 True))
+            low_rows.append(ref.pair_row(q[k], v[k], q[o], v[o], params.separation_m,
+                                         alpha[k], alpha[o], params.gamma_ps, M[k], DRAG[k],
+                                         False))
+        if ceiling is not None and np.isfinite(ceiling[k]):
+            high_rows.append(ref.ceiling_row(q[k, 2], v[k, 2], ceiling[k] - gap, alpha[k],
+                                             params.gamma_ps, M[k], DRAG[k, 2]))
+        if np.isfinite(params.fence_radius_m):
+            high_rows.append(ref.fence_row(q[k], v[k], params.fence_centre_m,
+                                           params.fence_radius_m - gap, alpha[k],
+                                           params.gamma_ps, M[k], DRAG[k]))
+        if floor is not None and np.isfinite(floor[k]):
+            low_rows.append(ref.floor_row(q[k, 2], v[k, 2], floor[k] + gap, alpha_up[k],
+                                          params.gamma_ps, M[k], DRAG[k, 2]))
+        f = np.zeros(3) if dist is None else np.asarray(dist[k], float)
+        shift = [(g, c - g @ f) for g, c in connect_rows + high_rows + low_rows]
+        envelope = ref.envelope_rows(M[k], T_MIN[k], T_MAX[k], TILT[k])
+        nc, nh = len(connect_rows), len(high_rows)
+        if all(g @ u_nom[k] <= c + 1e-7 for g, c in shift):
+            out.append((u_nom[k], (), None))      # u_nom is safe: passed as it is
+            continue
+        for code, rows in ((0, shift), (1, shift[nc:]), (3, shift[nc + nh:])):
+            if code == 1 and not nc or code == 3 and not nh:
+                continue
+            got = ref.closest_feasible_or_none(u_nom[k], rows + envelope)
+            if got is not None:
+                out.append((got[0], got[1], code))
+                break
+        else:
+            out.append((None, (), 2))
+    return out
+
+
+def _layer(p, v, u_nom, pairs, attract, params, floor=None, ceiling=None, dist=None,
+           look=None, comm=None, brakes=None, n_solve=None, obs=(NO_OBS, NO_OBS)):
+    n = len(p)
+    return safety.safety_filter(
+        np.array(p, float), np.array(v, float), np.array(u_nom, float),
+        np.array(pairs[0], int), np.array(pairs[1], int), np.array(attract, bool),
+        obs[0], obs[1], np.full(n, np.nan) if floor is None else np.asarray(floor, float),
+        M[:n], DRAG[:n], T_MIN[:n], T_MAX[:n], TILT[:n], params, n_solve=n_solve,
+        brake_mps2=brakes, comm_radius_m=comm, disturbance_n=dist, lookahead_s=look,
+        ceiling_z_m=ceiling)
+
+
+def _check(out, want, n_active=None):
+    """The layer's answer is the reference's; ``n_active``: how many rows each vehicle's
+    optimum has active (the scene is the one it says)."""
+    for k, (u, rows, code) in enumerate(want):
+        assert out.infeasible[k] == (0 if code is None else code), k
+        assert out.active[k] == (code is not None), k
+        if u is not None:
+            np.testing.assert_allclose(out.u_n[k], u, atol=2e-5, err_msg=f"vehicle {k}")
+        if n_active is not None:
+            assert len(rows) == n_active[k], (k, rows)
+
+
+# three vehicles: 0-1 an initial edge opening near R_c, 0-2 closing near D_s (not an
+# initial edge), 1-2 an initial edge; 0 sinking toward its floor
+P3 = np.array([[0.0, 0.0, 4.0], [36.0, 2.0, 8.0], [3.0, 9.0, 4.0]])
+V3 = np.array([[-2.0, 1.0, -5.0], [3.0, 0.5, 1.0], [0.0, -9.0, 0.5]])
+U3 = np.array([[-1.0, 0.5, 0.2], [0.8, 0.0, 0.3], [0.0, -0.5, 0.5]])
+PAIRS3, ATTRACT3 = ([0, 0, 1], [1, 2, 2]), [True, False, True]
+FLOOR3 = np.array([0.0, 0.0, 0.0])
+
+
+def test_pairs_and_floor_each_vehicle_gets_the_closest_safe_input():
+    """0: its initial edge to 1 opening near R_c, 2 closing on it fast and its floor
+    below (three rows active); 1: the edge to 0; 2: its separation from 0. Different
+    tilts give different alpha_i, so each pair row is split alpha_i/(alpha_i + alpha_j)."""
+    params = _params()
+    out = _layer(P3, V3, U3, PAIRS3, ATTRACT3, params, floor=FLOOR3)
+    _check(out, _reference(P3, V3, U3, PAIRS3, ATTRACT3, params, floor=FLOOR3), (3, 1, 1))
+    assert out.floor_margin_m == pytest.approx(P3[:, 2] - FLOOR3)
+    assert np.isinf(out.ceiling_margin_m).all()
+
+
+# every pair an initial edge, a floor, a ceiling and the fence for each vehicle: 0 climbs
+# under its ceiling and flies out toward the fence, 1 sinks toward a raised floor
+PA = np.array([[20.0, 15.0, 18.0], [8.0, 0.0, 12.0], [-10.0, -5.0, 25.0]])
+VA = np.array([[4.0, 5.0, 3.5], [-1.0, 0.5, -4.0], [-4.0, 0.0, 2.0]])
+UA = np.array([[0.5, 0.4, 0.8], [0.0, 0.0, -0.3], [-0.6, 0.2, 0.4]])
+FLOOR_A, CEILING_A = np.array([0.0, 5.0, 0.0]), np.array([24.0, 40.0, 30.0])
+DIST_A = np.array([[0.1, -0.2, 0.05], [0.0, 0.15, -0.1], [0.2, 0.0, 0.1]])
+LOOK_A = np.array([0.15, 0.3, 0.1])
+FENCE = dict(fence_centre_m=(5.0, -3.0), fence_radius_m=30.0)
+
+
+@pytest.mark.parametrize("brakes, n_active", [
+    (None, (3, 0, 1)),
+    ((np.array([3.0, 2.5, 2.0]), np.array([4.0, 3.5, 3.0])), (3, 1, 1))])
+def test_ceiling_fence_lookahead_and_a_known_force_each_vehicle_gets_the_closest_input(
+        brakes, n_active):
+    """Vehicle 0 has an initial edge, its ceiling (1 m margin) and the fence (R = 30 m, 1 m
+    inside) active at once; rows judged at p + tau_i v with each vehicle's own lookahead
+    and with the known force f_i in the acceleration (u - D v + f)/m. ``brakes``: the
+    layer's (alpha, alpha_up) given, not derived from the envelope (vehicle 1's floor then
+    binds)."""
+    params = _params(**FENCE)
+    kw = dict(floor=FLOOR_A, ceiling=CEILING_A, dist=DIST_A, look=LOOK_A, brakes=brakes)
+    out = _layer(PA, VA, UA, ([0, 0, 1], [1, 2, 2]), [True] * 3, params, **kw)
+    _check(out, _reference(PA, VA, UA, ([0, 0, 1], [1, 2, 2]), [True] * 3, params, **kw),
+           n_active)
+    assert out.ceiling_margin_m == pytest.approx(CEILING_A - PA[:, 2])
+    assert out.floor_margin_m == pytest.approx(PA[:, 2] - FLOOR_A)
+
+
+def test_only_the_first_n_solve_vehicles_are_filtered():
+    """n_solve = 2: rows for vehicles 0 and 1 only (2 still counts as their neighbour)."""
+    params = _params(**FENCE)
+    kw = dict(floor=FLOOR_A, ceiling=CEILING_A, dist=DIST_A, look=LOOK_A)
+    out = _layer(PA, VA, UA, ([0, 0, 1], [1, 2, 2]), [True] * 3, params, n_solve=2,
+                 **{**kw, "look": LOOK_A[:2]})
+    assert out.u_n.shape == (2, 3) and out.active.shape == (2,)
+    want = _reference(PA, VA, UA, ([0, 0, 1], [1, 2, 2]), [True] * 3, params, **kw)
+    _check(out, want[:2])
+
+
+@pytest.mark.parametrize("gap_m, heard", [(45.0, False), (44.99, True)])
+def test_a_pair_is_heard_only_inside_the_hear_range(gap_m, heard):
+    """Delta = 45 m: a pair exactly 45 m apart is not heard (no row, u passes); 1 cm
+    closer it is, and its connectivity barrier (beyond R_c = 40 m) brakes the opening."""
+    p = [[0.0, 0.0, 10.0], [gap_m, 0.0, 10.0]]
+    v = [[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]]
+    u = np.zeros((2, 3))
+    out = _layer(p, v, u, ([0], [1]), [True], _params(lookahead_s=0.0))
+    assert out.active.tolist() == [heard, heard]
+    if heard:
+        assert out.u_n[0, 0] > 0.5 and out.u_n[1, 0] < -0.5       # toward each other
+    else:
+        assert np.array_equal(out.u_n, u)
+
+
+def test_per_pair_delta_sets_each_pairs_hearing_and_connectivity_limit():
+    """Delta_ij per pair (35, 50, 50 m) with Delta = 45 m and R_c = 40 m: each pair is heard
+    within its own Delta_ij and its barrier sits the same 5 m below it (30, 45, 45 m)."""
+    params = _params()
+    p = np.array([[0.0, 0.0, 10.0], [29.0, 3.0, 10.0], [-20.0, 30.0, 12.0]])
+    v = np.array([[-1.0, 0.5, 0.0], [2.0, 0.0, 0.5], [-6.0, 9.0, 0.0]])
+    u = np.array([[-0.2, 0.1, 0.0], [0.3, 0.0, 0.0], [0.0, 0.3, 0.1]])
+    comm = np.array([35.0, 50.0, 50.0])
+    pairs = ([0, 0, 1], [1, 2, 2])
+    out = _layer(p, v, u, pairs, [True] * 3, params, comm=comm)
+    want = _reference(p, v, u, pairs, [True] * 3, params, comm=comm)
+    _check(out, want, (2, 1, 1))
+    one = _layer(p, v, u, pairs, [True] * 3, params)           # the one Delta: 40 m for all
+    _check(one, _reference(p, v, u, pairs, [True] * 3, params))
+    assert not np.allclose(one.u_n, out.u_n, atol=1e-3)
+
+
+def test_connectivity_gives_way_first_when_a_pair_squeezes_a_vehicle():
+    """Vehicle 0 opens away from 1 at 6 m/s near R_c (its edge needs a pull toward 1) while
+    2 closes on it from 1's side at 6 m/s 8 m away (separation needs a push away from 1):
+    no u holds both, the edge's row is dropped (code 1) and the separation row holds."""
+    params = _params(lookahead_s=0.0)
+    p = [[0.0, 0.0, 10.0], [38.0, 0.0, 10.0], [8.0, 0.0, 10.0]]
+    v = [[-3.0, 0.0, 0.0], [3.0, 0.0, 0.0], [-9.0, 0.0, 0.0]]
+    u = np.zeros((3, 3))
+    out = _layer(p, v, u, ([0, 0], [1, 2]), [True, False], params)
+    want = _reference(p, v, u, ([0, 0], [1, 2]), [True, False], params)
+    assert want[0][2] == 1
+    _check(out, want)
+    assert out.u_n[0, 0] < -0.5                          # away from 2, though it loses 1
+
+
+def test_the_ceiling_and_fence_give_way_before_a_separation_row():
+    """Vehicle 0 flies out toward the fence (R = 30 m) at 6 m/s and its barrier needs an
+    inward pull, while 1 closes on it from inside at 6 m/s: the fence row is dropped
+    (code 3), the separation row holds. A third vehicle squeezed between two closing
+    pairs has nothing to drop: code 2."""
+    params = _params(lookahead_s=0.0, fence_centre_m=(0.0, 0.0), fence_radius_m=30.0)
+    p = [[26.0, 0.0, 10.0], [18.0, 0.0, 10.0]]
+    v = [[6.0, 0.0, 0.0], [12.0, 0.0, 0.0]]
+    u = np.zeros((2, 3))
+    out = _layer(p, v, u, ([0], [1]), [False], params)
+    want = _reference(p, v, u, ([0], [1]), [False], params)
+    assert want[0][2] == 3
+    _check(out, want)
+    squeeze = _layer([[0.0, 0.0, 10.0], [8.0, 0.0, 10.0], [-8.0, 0.0, 10.0]],
+                     [[0.0, 0.0, 0.0], [-9.0, 0.0, 0.0], [9.0, 0.0, 0.0]], np.zeros((3, 3)),
+                     ([0, 0], [1, 2]), [True, False], _params(lookahead_s=0.0))
+    assert squeeze.infeasible[0] == 2 and squeeze.active[0]
+
+
+def test_on_the_fence_axis_the_fence_row_has_no_direction_and_the_floor_still_holds():
+    """At the fence's centre (horizontal distance 0, at rest horizontally) the fence row is
+    0 . u <= c with c > 0: it asks nothing, and the floor row after it still brakes a
+    descent, solved (code 0), a_z = need of the floor barrier."""
+    params = _params(lookahead_s=0.0, fence_centre_m=(5.0, -3.0), fence_radius_m=30.0)
+    p, v, u = [[5.0, -3.0, 6.0]], [[0.0, 0.0, -6.0]], [[0.0, 0.0, 0.0]]
+    out = _layer(p, v, u, ((), ()), [], params, floor=np.array([0.0]))
+    alpha, alpha_up = _brakes(params, 1)
+    floor_row = ref.floor_row(6.0, -6.0, 1.0, alpha_up[0], params.gamma_ps, M[0], DRAG[0, 2])
+    want, rows = ref.closest_feasible(u[0], [floor_row] + ref.envelope_rows(M[0], T_MIN[0],
+                                                                            T_MAX[0], TILT[0]))
+    assert rows == (0,) and out.active[0] and out.infeasible[0] == 0
+    np.testing.assert_allclose(out.u_n[0], want, atol=2e-5)
+    assert out.u_n[0, 2] > 0.5
+
+
+def test_the_floor_and_ceiling_filter_keeps_the_height_band_and_nothing_else():
+    """floor_ceiling_filter (the paper's law flown with the height band kept): each vehicle
+    on its own, only its floor and ceiling rows, with the given brakes and lookahead;
+    a neighbour 1 m away changes nothing. Vehicle 0 sinks toward its floor with a nominal
+    push beyond the tilt envelope (the floor and a side of the envelope meet), 1 climbs
+    under its ceiling."""
+    params = _params()
+    p = np.array([[0.0, 0.0, 5.0], [1.0, 0.0, 19.0]])
+    v = np.array([[0.5, 0.0, -5.0], [-0.5, 0.0, 3.5]])
+    u = np.array([[5.0, 0.0, 0.0], [0.0, 0.1, 0.2]])
+    floor, ceiling = np.array([0.0, 0.0]), np.array([40.0, 24.0])
+    brakes = (np.array([3.0, 2.5]), np.array([4.0, 3.5]))
+    look = np.array([0.1, 0.25])
+    out = safety.floor_ceiling_filter(p, v, u, floor, M[:2], DRAG[:2], T_MIN[:2], T_MAX[:2],
+                                      TILT[:2], params, brakes, lookahead_s=look,
+                                      ceiling_z_m=ceiling)
+    want = _reference(p, v, u, ((), ()), [], params, floor=floor, ceiling=ceiling, look=look,
+                      brakes=brakes)
+    _check(out, want, (2, 1))
+    assert max(want[0][1]) >= 2                       # an envelope row is active for 0
+    assert out.u_n[0, 2] > 0.0 and out.u_n[1, 2] < 0.0
+    assert out.floor_margin_m == pytest.approx([5.0, 19.0])
+    assert out.ceiling_margin_m == pytest.approx([35.0, 5.0])
+
+
+def _obstacle_answer(p, v, u, op, ov, params, floor=np.nan, ceiling=np.nan, flat=False):
+    """Vehicle 0's answer with obstacle rows: each obstacle heard (within
+    obstacle_range_m at the lookahead) gives the obstacle row of
+    swarmctl.control.safety_obstacle for r and w at p + look v (horizontal when flat,
+    with the floor's and ceiling's room then infinite)."""
+    alpha, alpha_up = _brakes(params, 1)
+    lk, gap = params.lookahead_s, params.floor_margin_m
+    q = np.asarray(p[0], float) + lk * np.asarray(v[0], float)
+    rows = []
+    for o, w_o in zip(op, ov):
+        r = q - (np.asarray(o, float) + lk * np.asarray(w_o, float))
+        if np.linalg.norm(r) > params.obstacle_range_m:
+            continue
+        w = np.asarray(v[0], float) - np.asarray(w_o, float)
+        room = q[2] - floor - gap if np.isfinite(floor) else np.inf
+        room_up = ceiling - gap - q[2] if np.isfinite(ceiling) else np.inf
+        if flat:
+            r[2], w[2], room, room_up = 0.0, 0.0, np.inf, np.inf
+        g0, g1, g2, c = safety._obstacle_row(*r, *w, params.obstacle_clearance_m, alpha[0],
+                                             params.gamma_ps, M[0], DRAG[0],
+                                             np.asarray(v[0], float), room, flat, room_up)
+        rows.append((np.array([g0, g1, g2]), c))
+    if np.isfinite(floor):
+        rows.append(ref.floor_row(q[2], v[0][2], floor + gap, alpha_up[0], params.gamma_ps,
+                                  M[0], DRAG[0, 2]))
+    return rows, ref.closest_feasible(u[0], rows + ref.envelope_rows(M[0], T_MIN[0], T_MAX[0],
+                                                                     TILT[0]))
+
+
+@pytest.mark.parametrize("flat", [False, True])
+def test_obstacle_rows_are_judged_at_the_lookahead_within_their_range(flat):
+    """Two obstacles closing on a vehicle above its floor, a third beyond the obstacle
+    range (60 m at the lookahead): the answer is the closest point to the rows of the two
+    heard ones, r and w taken at p + look v and horizontal in level flight."""
+    params = _params(obstacle_range_m=60.0, horizontal_obstacles=flat)
+    p, v, u = [[0.0, 0.0, 4.0]], [[1.0, 0.5, -1.0]], [[0.2, 0.0, 0.1]]
+    op = [[-25.0, 3.0, 5.0], [10.0, -12.0, 2.0], [70.0, 0.0, 4.0]]
+    ov = [[14.0, -1.0, -0.5], [-5.0, 7.0, 0.5], [-20.0, 0.0, 0.0]]
+    out = _layer(p, v, u, ((), ()), [], params, floor=np.array([0.0]),
+                 obs=(np.array(op), np.array(ov)))
+    rows, (want, active) = _obstacle_answer(p, v, u, op, ov, params, floor=0.0, flat=flat)
+    assert len(rows) == 3 and active                   # two obstacles and the floor
+    assert out.active[0] and out.infeasible[0] == 0
+    np.testing.assert_allclose(out.u_n[0], want, atol=2e-5)
+
+
+@pytest.mark.parametrize("gap_m, heard", [(30.0, True), (30.001, False)])
+def test_an_obstacle_is_heard_up_to_the_obstacle_range(gap_m, heard):
+    """obstacle_range_m = 30 m: an obstacle closing at 20 m/s exactly 30 m away is heard
+    (and side-stepped), 1 mm farther it is not (u passes)."""
+    params = _params(obstacle_range_m=30.0, lookahead_s=0.0)
+    p, v, u = [[0.0, 0.0, 20.0]], [[0.0, 0.0, 0.0]], [[0.1, 0.0, 0.0]]
+    op, ov = [[-gap_m, 0.0, 20.0]], [[20.0, 0.0, 0.0]]
+    out = _layer(p, v, u, ((), ()), [], params, obs=(np.array(op), np.array(ov)))
+    assert out.active[0] == heard
+    if heard:
+        _, (want, _) = _obstacle_answer(p, v, u, op, ov, params)
+        np.testing.assert_allclose(out.u_n[0], want, atol=2e-5)
+    else:
+        assert out.u_n[0].tolist() == u[0]
+
+
+def test_an_obstacle_under_a_ceiling_is_judged_with_the_rooms_left():
+    """Near both the floor and the ceiling (room 2 m above the floor barrier, 1.4 m below
+    the ceiling's, at the lookahead) an obstacle from below: its row is the one with those
+    rooms."""
+    params = _params(lookahead_s=0.2)
+    p, v, u = [[0.0, 0.0, 3.0]], [[0.0, 0.0, 0.5]], [[0.0, 0.0, 0.0]]
+    op, ov = [[-8.0, 1.0, 1.5]], [[6.0, 0.0, 0.5]]
+    out = _layer(p, v, u, ((), ()), [], params, floor=np.array([0.0]),
+                 ceiling=np.array([5.5]), obs=(np.array(op), np.array(ov)))
+    rows, _ = _obstacle_answer(p, v, u, op, ov, params, floor=0.0, ceiling=5.5)
+    alpha = _brakes(params, 1)[0]
+    rows.insert(0, ref.ceiling_row(3.1, 0.5, 4.5, alpha[0], params.gamma_ps, M[0], DRAG[0, 2]))
+    want, active = ref.closest_feasible(u[0], rows + ref.envelope_rows(M[0], T_MIN[0],
+                                                                       T_MAX[0], TILT[0]))
+    assert active
+    assert out.infeasible[0] == 0
+    np.testing.assert_allclose(out.u_n[0], want, atol=2e-5)
+
+
+def test_a_nominal_input_one_newton_beyond_the_ceiling_row_is_put_on_it():
+    """The ceiling row is 0 0 1 . u <= c: a nominal u_z exactly 1 N above c (the QP's first
+    step is then exactly 1) comes back as u_z = c, x and y untouched."""
+    params = _params(lookahead_s=0.0)
+    alpha = _brakes(params, 1)[0]
+    g, c = ref.ceiling_row(10.0, 2.0, 15.0, alpha[0], params.gamma_ps, M[0], DRAG[0, 2])
+    u = np.array([[0.25, -0.5, c + 1.0]])
+    assert (u[0, 2] - c) == 1.0
+    out = _layer([[0.0, 0.0, 10.0]], [[0.0, 0.0, 2.0]], u, ((), ()), [], params,
+                 ceiling=np.array([16.0]))
+    assert out.active[0] and out.infeasible[0] == 0
+    np.testing.assert_allclose(out.u_n[0], [0.25, -0.5, c], atol=1e-9)
+
+
+def test_the_envelope_accel_is_limited_by_the_least_thrust_when_it_is_high():
+    """An airframe whose least thrust is 0.6 m g can only accelerate down at 0.4 g: that is
+    then its omnidirectional bound (below the side bound g sin(tilt) cos(pi/12))."""
+    omni, up = safety.envelope_accel_mps2(0.5, 0.6 * 0.5 * G, 2.0 * 0.5 * G, np.radians(35.0))
+    assert omni == pytest.approx(0.4 * G)
+    assert up == pytest.approx(2.0 * G * np.cos(np.radians(35.0)) - G)
+
+
+def test_a_pair_already_half_a_metre_apart_and_closing_is_pushed_apart_at_full_brake():
+    """Far inside D_s and closing at 2 m/s, each vehicle's separation row asks for its full
+    braking alpha_i along the line (the need is capped there): n . a_i = alpha_i, with
+    n the unit vector between them (however close)."""
+    params = _params(lookahead_s=0.0)
+    p = [[0.0, 0.0, 10.0], [0.3, 0.4, 10.0]]          # 0.5 m apart along (0.6, 0.8, 0)
+    v = [[1.2, 1.6, 0.0], [0.0, 0.0, 0.0]]
+    u = np.zeros((2, 3))
+    out = _layer(p, v, u, ([0], [1]), [False], params)
+    alpha = _brakes(params, 2)[0]
+    n = np.array([0.6, 0.8, 0.0])                      # from 0 to 1
+    a0 = (out.u_n[0] - DRAG[0] * v[0]) / M[0]
+    a1 = (out.u_n[1] - DRAG[1] * np.array(v[1])) / M[1]
+    assert out.active.all() and (out.infeasible == 0).all()
+    assert -n @ a0 == pytest.approx(alpha[0], rel=1e-6)
+    assert n @ a1 == pytest.approx(alpha[1], rel=1e-6)
