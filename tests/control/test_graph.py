@@ -59,7 +59,8 @@ def test_pairs_within_a_large_sparse_fleet_can_be_empty():
     assert i.shape == (0,) and j.shape == (0,) and i.dtype == np.intp and j.dtype == np.intp
     p[1] = [30.0, 0.0, 0.0]
     i, j = graph.pairs_within(p, 50.0)
-    assert list(zip(i.tolist(), j.tolist())) == [(0, 1)] and i.dtype == np.intp
+    assert list(zip(i.tolist(), j.tolist())) == [(0, 1)]
+    assert i.dtype == np.intp and j.dtype == np.intp
 
 
 def test_weighted_laplacian_and_a_stack_of_them():
@@ -102,3 +103,26 @@ def test_large_fleets_report_connectivity_as_zero_or_one():
     assert graph.algebraic_connectivity(n, i, j) == 1.0
     small = graph.algebraic_connectivity(400, i[:399], j[:399])
     assert 0.0 < small < 1e-3                     # a 400-path: the true lambda_2, tiny
+
+
+def test_sixty_four_vehicles_still_take_the_strict_brute_force_path():
+    """N = 64 (the last brute-force size): a pair exactly at the radius is not an edge."""
+    p = np.arange(64)[:, None] * np.array([1000.0, 0.0, 0.0])
+    p[1] = [50.0, 0.0, 0.0]
+    p[2] = [0.0, 49.0, 0.0]
+    i, j = graph.pairs_within(p, 50.0)
+    assert list(zip(i.tolist(), j.tolist())) == [(0, 2)]
+
+
+def test_two_vehicles_are_a_graph_too():
+    """N = 2: one edge gives L = [[1,-1],[-1,1]], lambda_2 = 2, connected; no edge: 0 and
+    not connected. A 1-D weight is one row of the series."""
+    one, none = (np.array([0]), np.array([1])), (np.zeros(0, int), np.zeros(0, int))
+    assert graph.algebraic_connectivity_series(2, *one, np.array([[1.0]])).tolist() == [2.0]
+    assert graph.algebraic_connectivity(2, *one) == pytest.approx(2.0)
+    assert graph.is_connected(2, *one)
+    assert not graph.is_connected(2, *none)
+    assert graph.algebraic_connectivity(2, *none) == 0.0
+    i, j = np.array([0, 1]), np.array([1, 2])
+    assert graph.algebraic_connectivity_series(3, i, j, np.array([1.0, 1.0])) == \
+        pytest.approx([1.0])

@@ -13,10 +13,11 @@ import safety_reference as ref
 from swarmctl.control import safety
 
 G = 9.81
-M = np.array([0.5, 0.6, 0.55])
+M = np.array([0.5, 0.6, 0.55, 0.45])
 T_MIN, T_MAX = 0.05 * M * G, 2.0 * M * G
-TILT = np.radians([35.0, 28.0, 32.0])
-DRAG = np.array([[0.01, 0.02, 0.03], [0.02, 0.01, 0.015], [0.012, 0.018, 0.02]])
+TILT = np.radians([35.0, 28.0, 32.0, 30.0])
+DRAG = np.array([[0.01, 0.02, 0.03], [0.02, 0.01, 0.015], [0.012, 0.018, 0.02],
+                 [0.015, 0.01, 0.025]])
 NO_OBS = np.zeros((0, 3))
 
 
@@ -181,17 +182,19 @@ def test_only_the_first_n_solve_vehicles_are_filtered():
     _check(out, want[:2])
 
 
-@pytest.mark.parametrize("gap_m, heard", [(45.0, False), (44.99, True)])
-def test_a_pair_is_heard_only_inside_the_hear_range(gap_m, heard):
-    """Delta = 45 m: a pair exactly 45 m apart is not heard (no row, u passes); 1 cm
-    closer it is, and its connectivity barrier (beyond R_c = 40 m) brakes the opening."""
-    p = [[0.0, 0.0, 10.0], [gap_m, 0.0, 10.0]]
-    v = [[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]]
+@pytest.mark.parametrize("dz_m, heard", [(36.0, False), (35.99, True)])
+def test_a_pair_is_heard_only_inside_the_hear_range(dz_m, heard):
+    """Delta = 45 m: a pair exactly 45 m apart (27 m east, 36 m up) is not heard (no row, u
+    passes); 1 cm closer it is, and its connectivity barrier (beyond R_c = 40 m) brakes
+    the opening along the line between them."""
+    p = [[0.0, 10.0, 10.0], [27.0, 10.0, 10.0 + dz_m]]
+    n = np.array([27.0, 0.0, dz_m]) / np.hypot(27.0, dz_m)
+    v = [-n, n]
     u = np.zeros((2, 3))
     out = _layer(p, v, u, ([0], [1]), [True], _params(lookahead_s=0.0))
     assert out.active.tolist() == [heard, heard]
     if heard:
-        assert out.u_n[0, 0] > 0.5 and out.u_n[1, 0] < -0.5       # toward each other
+        assert out.u_n[0] @ n > 0.5 and out.u_n[1] @ n < -0.5       # toward each other
     else:
         assert np.array_equal(out.u_n, u)
 
@@ -200,8 +203,8 @@ def test_per_pair_delta_sets_each_pairs_hearing_and_connectivity_limit():
     """Delta_ij per pair (35, 50, 50 m) with Delta = 45 m and R_c = 40 m: each pair is heard
     within its own Delta_ij and its barrier sits the same 5 m below it (30, 45, 45 m)."""
     params = _params()
-    p = np.array([[0.0, 0.0, 10.0], [29.0, 3.0, 10.0], [-20.0, 30.0, 12.0]])
-    v = np.array([[-1.0, 0.5, 0.0], [2.0, 0.0, 0.5], [-6.0, 9.0, 0.0]])
+    p = np.array([[0.0, 0.0, 10.0], [27.0, 3.0, 10.0], [-20.0, 30.0, 12.0]])
+    v = np.array([[-1.0, 0.5, 0.0], [2.5, 0.0, 0.5], [-4.95, 7.47, 0.0]])
     u = np.array([[-0.2, 0.1, 0.0], [0.3, 0.0, 0.0], [0.0, 0.3, 0.1]])
     comm = np.array([35.0, 50.0, 50.0])
     pairs = ([0, 0, 1], [1, 2, 2])
@@ -407,3 +410,23 @@ def test_a_pair_already_half_a_metre_apart_and_closing_is_pushed_apart_at_full_b
     assert out.active.all() and (out.infeasible == 0).all()
     assert -n @ a0 == pytest.approx(alpha[0], rel=1e-6)
     assert n @ a1 == pytest.approx(alpha[1], rel=1e-6)
+
+
+def test_a_hub_heard_by_three_and_a_pair_beyond_its_own_delta():
+    """Four vehicles: the hub 3 is the second vehicle of three initial edges (its rows: three
+    connectivity, three separation, ceiling, fence and floor, then the envelope), and the
+    pair 0-1, 39.7 m apart, has Delta_01 = 35 m: not heard although Delta = 45 m would hear
+    it. Each vehicle's answer is the reference's."""
+    params = _params(**FENCE)
+    p = np.array([[-18.0, -3.0, 8.0], [15.0, -25.0, 10.0], [5.0, 22.0, 12.0], [2.0, 3.0, 4.0]])
+    v = np.array([[-2.0, 0.0, 0.0], [1.5, -2.0, 0.5], [0.0, 2.5, 0.0], [1.0, -1.0, -5.0]])
+    u = np.array([[0.0, 0.1, 0.0], [0.2, 0.0, 0.0], [0.0, 0.0, 0.1], [0.4, 0.3, 0.0]])
+    pairs, attract = ([0, 1, 2, 0], [3, 3, 3, 1]), [True, True, True, True]
+    comm = np.array([50.0, 50.0, 50.0, 35.0])
+    floor, ceiling = np.zeros(4), np.full(4, 30.0)
+    kw = dict(floor=floor, ceiling=ceiling, comm=comm)
+    out = _layer(p, v, u, pairs, attract, params, **kw)
+    want = _reference(p, v, u, pairs, attract, params, **kw)
+    assert 35.0 < np.linalg.norm(p[0] - p[1]) < 45.0
+    assert want[3][2] == 0 and want[3][1]         # the hub's rows are active, solved
+    _check(out, want)

@@ -1,0 +1,95 @@
+"""The obstacle row of the safety layer (swarmctl/control/safety_obstacle.py) on its own:
+the brake row h = sqrt(2 alpha (d - D_o)) + d' with dh/dt >= -gamma h, the side-step row
+h = m + k alpha tau^2/2 - D_o held by dh/dt = drift + g . a >= -gamma h, which of the two
+an obstacle gets, and the escapes a floor or a ceiling takes away."""
+import numpy as np
+import pytest
+
+from swarmctl.control import safety_obstacle as so
+
+D_O, ALPHA, GAMMA, MASS = 5.4, 3.2, 1.5, 0.5
+DRAG = np.array([0.01, 0.02, 0.03])
+
+
+def _row(r, w, v, room=np.inf, flat=False, room_up=np.inf):
+    g0, g1, g2, c = so._obstacle_row(*r, *w, D_O, ALPHA, GAMMA, MASS, DRAG, np.asarray(v, float),
+                                     room, flat, room_up)
+    return np.array([g0, g1, g2]), c
+
+
+def _brake(r, w, v):
+    """The brake row from its physics: n . a >= need, need = min(-gamma h - alpha d'/root
+    - (|w|^2 - d'^2)/d, alpha), a = (u - D v)/m; as g . u <= c with g = -n."""
+    r, w, v = (np.asarray(x, float) for x in (r, w, v))
+    d = np.linalg.norm(r)
+    n = r / d
+    dd = n @ w
+    root = np.sqrt(2 * ALPHA * (d - D_O))
+    h = root + dd
+    need = min(-GAMMA * h - ALPHA * dd / root - (w @ w - dd * dd) / d, ALPHA)
+    return -n, -(MASS * need + n @ (DRAG * v))
+
+
+@pytest.mark.parametrize("r, w", [([12.0, 5.0, -3.0], [2.0, 1.0, 0.5]),     # receding
+                                  ([-9.0, 4.0, 6.0], [0.0, 0.0, 0.0])])     # both still
+def test_an_obstacle_that_is_not_closing_gets_the_brake_row(r, w):
+    v = [0.5, -0.3, 0.2]
+    g, c = _row(r, w, v)
+    g_ref, c_ref = _brake(r, w, v)
+    np.testing.assert_allclose(g, g_ref, atol=1e-12)
+    assert c == pytest.approx(c_ref, rel=1e-9)
+
+
+def test_a_slow_obstacle_near_dead_ahead_inside_the_slow_band_is_kept_off_by_distance():
+    """7 m away (1.6 m beyond D_o, inside SLOW_BAND_M = 3 m), closing at 0.5 m/s with a
+    2 m miss: the side-step (which only judges the closest approach, farther than D_o
+    already) would ask less than the distance itself, so the brake row is used."""
+    r, w, v = [-7.0, 0.0, 0.0], [0.5, 0.0, 0.0], [0.0, 0.0, 0.0]
+    r[1] = 2.0
+    g, c = _row(r, w, v)
+    g_ref, c_ref = _brake(r, w, v)
+    np.testing.assert_allclose(g, g_ref, atol=1e-12)
+    assert c == pytest.approx(c_ref, rel=1e-9)
+
+
+def test_a_fast_obstacle_far_away_gets_the_side_step_row():
+    """40 m away closing at 25 m/s with a 3 m miss: braking cannot escape it (25^2/(2 alpha)
+    >> 40 m), the side-step can: the row is -(dh/dw) . u <= -(m rhs + dh/dw . D v) with
+    rhs = min(-drift - gamma h, alpha |dh/dw|) from _side_step1."""
+    r, w, v = np.array([-40.0, 3.0, 0.0]), np.array([25.0, 0.0, 0.0]), np.array([1.0, 0.5, 0.0])
+    g, c = _row(r, w, v)
+    h, g0, g1, g2, drift = so._side_step1(*r, *w, ALPHA, D_O)
+    dh = np.array([g0, g1, g2])
+    rhs = min(-drift - GAMMA * h, ALPHA * np.linalg.norm(dh))
+    np.testing.assert_allclose(g, -dh, atol=1e-12)
+    assert c == pytest.approx(-(MASS * rhs + dh @ (DRAG * v)), rel=1e-9)
+    # the side-step's miss distance and time: m = 3 m, tau = 40/25 s
+    h_only = so._side_step_h(*r, *w, ALPHA, D_O)
+    assert h_only[0] == pytest.approx(3.0 + 0.5 * so.SIDE_STEP_SHARE * ALPHA * 1.6 ** 2 - D_O)
+    assert h_only[1] == pytest.approx(1.6)
+
+
+def test_over_a_floor_an_obstacle_above_cannot_be_braked_away_from():
+    """An obstacle 6 m above (n_z = -1 from it to the vehicle) closing slowly: without a
+    floor it gets the brake row (pushing down, away), with a floor the brake would fly into
+    the ground, so the side-step row (judged with the vehicle's descent stopped) is used."""
+    r, w, v = np.array([0.3, 0.0, -6.0]), np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, -0.5])
+    g_free, c_free = _row(r, w, v)
+    g_ref, c_ref = _brake(r, w, v)
+    np.testing.assert_allclose(g_free, g_ref, atol=1e-12)
+    g, c = _row(r, w, v, room=4.0)
+    assert not np.allclose(g, g_ref, atol=1e-3)
+    s = w - np.array([0.0, 0.0, v[2]])            # the judged relative velocity
+    h, g0, g1, g2, drift = so._side_step1(*r, *s, ALPHA, D_O)
+    assert g[0] == pytest.approx(-g0) and g[1] == pytest.approx(-g1) and g[2] == 0.0
+
+
+def test_under_a_ceiling_an_obstacle_below_cannot_be_braked_away_from():
+    """The mirror: an obstacle 6 m below closing slowly: brake row (up, away) without a
+    ceiling; under one, the side-step (climb stopped), never pushing upward."""
+    r, w, v = np.array([0.3, 0.0, 6.0]), np.array([0.0, 0.0, -1.0]), np.array([0.0, 0.0, 0.5])
+    g_free, _ = _row(r, w, v)
+    np.testing.assert_allclose(g_free, _brake(r, w, v)[0], atol=1e-12)
+    g, c = _row(r, w, v, room_up=4.0)
+    assert not np.allclose(g, g_free, atol=1e-3)
+    assert g[2] == 0.0
