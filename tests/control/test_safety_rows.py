@@ -430,3 +430,34 @@ def test_a_hub_heard_by_three_and_a_pair_beyond_its_own_delta():
     assert 35.0 < np.linalg.norm(p[0] - p[1]) < 45.0
     assert want[3][2] == 0 and want[3][1]         # the hub's rows are active, solved
     _check(out, want)
+
+
+def test_the_fence_row_is_the_connectivity_barrier_to_the_axis_with_the_whole_brake():
+    """25 m from the axis (barrier at 29 m) flying out at 4 m/s, pushed out at 0.3 N: the
+    fence cannot brake, so the vehicle takes the whole condition, radial acceleration
+    rho'' <= gamma h - alpha rho'/root with h = root - rho', root = sqrt(2 alpha 4 m)
+    (-0.9 m/s^2 here: braking, but less than alpha)."""
+    params = _params(lookahead_s=0.0, fence_centre_m=(5.0, -3.0), fence_radius_m=30.0)
+    n = np.array([0.6, 0.8, 0.0])
+    p, v, u = [[20.0, 17.0, 10.0]], [4.0 * n], [0.3 * n]
+    out = _layer(p, v, u, ((), ()), [], params)
+    _check(out, _reference(p, v, u, ((), ()), [], params), (1,))
+    alpha = _brakes(params, 1)[0][0]
+    root = np.sqrt(2 * alpha * 4.0)
+    need = params.gamma_ps * (root - 4.0) - alpha * 4.0 / root
+    a = (out.u_n[0] - DRAG[0] * v[0]) / M[0]
+    assert -alpha < need < 0.0
+    assert n @ a == pytest.approx(need, rel=1e-6)
+
+
+def test_one_vehicle_with_its_own_lookahead():
+    """A per-vehicle lookahead of one vehicle (0.3 s, the layer's own 0): the floor row is
+    judged at z + 0.3 v_z."""
+    params = _params(lookahead_s=0.0)
+    p, v, u = [[0.0, 0.0, 6.0]], [[0.0, 0.0, -6.0]], [[0.0, 0.0, 0.0]]
+    look = np.array([0.3])
+    out = _layer(p, v, u, ((), ()), [], params, floor=np.array([0.0]), look=look)
+    want = _reference(p, v, u, ((), ()), [], params, floor=np.array([0.0]), look=look)
+    _check(out, want, (1,))
+    same = _reference(p, v, u, ((), ()), [], params, floor=np.array([0.0]))
+    assert not np.allclose(same[0][0], want[0][0], atol=1e-3)
