@@ -52,11 +52,27 @@ def test_a_slow_obstacle_near_dead_ahead_inside_the_slow_band_is_kept_off_by_dis
     assert c == pytest.approx(c_ref, rel=1e-9)
 
 
+def _check_side_step(r, w, v, s=None, level=False):
+    """The row is the side-step's for the judged relative velocity s (w unless given);
+    ``level``: its vertical gradient dropped (the judged vertical velocity is the
+    obstacle's)."""
+    s = w if s is None else s
+    g, c = _row(r, w, v, **({} if s is w else {"room": 4.0} if v[2] < 0 else {"room_up": 4.0}))
+    h, g0, g1, g2, drift = so._side_step1(*r, *s, ALPHA, D_O, False, not (s is w) and v[2] > 0)
+    dh = np.array([g0, g1, 0.0 if level else g2])
+    rhs = min(-drift - GAMMA * h, ALPHA * np.linalg.norm(dh))
+    np.testing.assert_allclose(g, -dh, atol=1e-12)
+    assert c == pytest.approx(-(MASS * rhs + dh @ (DRAG * v)), rel=1e-9)
+
+
 def test_a_fast_obstacle_far_away_gets_the_side_step_row():
     """40 m away closing at 25 m/s with a 3 m miss: braking cannot escape it (25^2/(2 alpha)
     >> 40 m), the side-step can: the row is -(dh/dw) . u <= -(m rhs + dh/dw . D v) with
     rhs = min(-drift - gamma h, alpha |dh/dw|) from _side_step1."""
     r, w, v = np.array([-40.0, 3.0, 0.0]), np.array([25.0, 0.0, 0.0]), np.array([1.0, 0.5, 0.0])
+    _check_side_step(r, w, v)
+    r3, w3, v3 = np.array([-40.0, 3.0, 2.0]), np.array([25.0, 0.0, -0.5]), np.array([1.0, 0.5, 0.3])
+    _check_side_step(r3, w3, v3)                   # out of the plane: every component
     g, c = _row(r, w, v)
     h, g0, g1, g2, drift = so._side_step1(*r, *w, ALPHA, D_O)
     dh = np.array([g0, g1, g2])
@@ -80,8 +96,7 @@ def test_over_a_floor_an_obstacle_above_cannot_be_braked_away_from():
     g, c = _row(r, w, v, room=4.0)
     assert not np.allclose(g, g_ref, atol=1e-3)
     s = w - np.array([0.0, 0.0, v[2]])            # the judged relative velocity
-    h, g0, g1, g2, drift = so._side_step1(*r, *s, ALPHA, D_O)
-    assert g[0] == pytest.approx(-g0) and g[1] == pytest.approx(-g1) and g[2] == 0.0
+    _check_side_step(r, w, v, s, level=True)
 
 
 def test_under_a_ceiling_an_obstacle_below_cannot_be_braked_away_from():
@@ -93,3 +108,4 @@ def test_under_a_ceiling_an_obstacle_below_cannot_be_braked_away_from():
     g, c = _row(r, w, v, room_up=4.0)
     assert not np.allclose(g, g_free, atol=1e-3)
     assert g[2] == 0.0
+    _check_side_step(r, w, v, w - np.array([0.0, 0.0, v[2]]), level=True)
