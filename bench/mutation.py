@@ -90,6 +90,24 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "security_bus": ("swarmctl/security/bus.py", ("tests/security/test_bus.py",)),
     "security_setup": ("swarmctl/security/setup.py", ("tests/security/test_setup.py",)),
     "neighbours": ("swarmctl/bus/neighbours.py", ("tests/bus/test_neighbours.py",)),
+    # the controller's safety layer and graph/potential laws (numba kernels)
+    "safety": ("swarmctl/control/safety.py", ("tests/control/test_safety.py",
+                                             "tests/control/test_safety_rows.py",
+                                             "tests/control/test_ceiling.py",
+                                             "tests/control/test_fence.py",
+                                             "tests/control/test_comm_per_pair.py")),
+    "safety_obstacle": ("swarmctl/control/safety_obstacle.py", ("tests/control/test_safety_obstacle.py",
+                                                               "tests/control/test_safety.py",
+                                                               "tests/control/test_safety_rows.py",
+                                                               "tests/control/test_ceiling.py",
+                                                               "tests/control/test_fence.py",
+                                                               "tests/control/test_comm_per_pair.py")),
+    "potentials": ("swarmctl/control/potentials.py", ("tests/control/test_potentials.py",
+                                                     "tests/control/test_position.py",
+                                                     "tests/control/test_comm_per_pair.py")),
+    "graph": ("swarmctl/control/graph.py", ("tests/control/test_graph.py",
+                                           "tests/control/test_position.py")),
+    "rejoin": ("swarmctl/control/rejoin.py", ("tests/control/test_rejoin.py",)),
 }
 
 
