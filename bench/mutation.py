@@ -39,6 +39,12 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 
+# the config's unit tests (tests/test_config*.py), the specification of swarmctl/config/
+CONFIG_TESTS = ("tests/test_config.py", "tests/test_config_properties.py",
+                "tests/test_config_homes.py", "tests/test_config_mixed_fleet.py",
+                "tests/test_config_airspace.py", "tests/test_config_airframe_presets.py",
+                "tests/test_config_disturbance.py", "tests/test_config_comm.py")
+
 # module key -> (source file, the unit tests that are its specification)
 MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "lifecycle": ("swarmctl/agent/lifecycle.py", ("tests/agent/test_lifecycle.py",)),
@@ -68,13 +74,36 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "handover": ("swarmctl/agent/handover.py", ("tests/agent/test_handover.py",)),
     "agent_airspace": ("swarmctl/agent/airspace.py", ("tests/agent/test_airspace.py",)),
     "domain_airspace": ("swarmctl/domain/airspace.py", ("tests/test_config_airspace.py",
-                                                       "tests/agent/test_airspace.py")),
+                                                       "tests/agent/test_airspace.py",
+                                                       "tests/domain/test_airspace.py")),
     "health": ("swarmctl/monitor/health.py", ("tests/operator/test_pure.py",
                                              "tests/monitor/test_monitor_state.py",
                                              "tests/monitor/test_monitor_mixed_comm.py")),
     "summary": ("swarmctl/report/summary.py", ("tests/report/test_summary.py",
                                               "tests/report/test_checks.py")),
     "snapshot": ("swarmctl/web/snapshot.py", ("tests/web/test_snapshot.py",)),
+    # the domain layer and the config (mut-dom); "domain_airspace" above is of this group
+    "domain_model": ("swarmctl/domain/model.py", ("tests/domain/test_model.py",
+                                                 "tests/test_config_mixed_fleet.py")),
+    "domain_takeoff": ("swarmctl/domain/takeoff.py", ("tests/control/test_takeoff_plan.py",
+                                                     "tests/domain/test_takeoff.py",
+                                                     "tests/agent/test_join.py")),
+    "domain_mission": ("swarmctl/domain/mission.py", ("tests/domain/test_mission.py",
+                                                     "tests/test_config_airspace.py",
+                                                     "tests/agent/test_mission_commands.py")),
+    "domain_obstacles": ("swarmctl/domain/obstacles.py", ("tests/domain/test_obstacles.py",)),
+    "domain_wind": ("swarmctl/domain/wind.py", ("tests/control/test_wind_disturbance.py",
+                                               "tests/domain/test_wind.py")),
+    "domain_actuation": ("swarmctl/domain/actuation.py", ("tests/domain/test_actuation.py",
+                                                         "tests/test_config_airframe_presets.py")),
+    "domain_airframe": ("swarmctl/domain/airframe.py", ("tests/domain/test_airframe.py",
+                                                       "tests/control/test_wind_disturbance.py")),
+    "domain_flight_law": ("swarmctl/domain/flight_law.py", ("tests/domain/test_flight_law.py",)),
+    "config_models": ("swarmctl/config/models.py", CONFIG_TESTS),
+    "config_loading": ("swarmctl/config/loading.py", CONFIG_TESTS),
+    "config_airframe": ("swarmctl/config/airframe.py", CONFIG_TESTS),
+    "config_comm": ("swarmctl/config/comm.py", CONFIG_TESTS),
+    "config_disturbance": ("swarmctl/config/disturbance.py", CONFIG_TESTS),
 }
 
 
