@@ -43,7 +43,9 @@ REPO = Path(__file__).resolve().parents[1]
 CONFIG_TESTS = ("tests/test_config.py", "tests/test_config_properties.py",
                 "tests/test_config_homes.py", "tests/test_config_mixed_fleet.py",
                 "tests/test_config_airspace.py", "tests/test_config_airframe_presets.py",
-                "tests/test_config_disturbance.py", "tests/test_config_comm.py")
+                "tests/test_config_disturbance.py", "tests/test_config_comm.py",
+                "tests/test_config_airframe.py", "tests/test_config_loading.py",
+                "tests/test_config_models.py")
 
 # module key -> (source file, the unit tests that are its specification)
 MODULES: dict[str, tuple[str, tuple[str, ...]]] = {

@@ -185,3 +185,19 @@ def test_band_refusal_at_the_inner_bands_edges():
                    "formation.altitude_band_m [10, 30] m (it rests within [11, 29] m)")
     assert band_refusal(band, -30.0, [(0, 0, -0.9)]).startswith("the route puts the formation's "
                                                                  "centroid 29.1 m above home")
+
+
+def test_homes_given_on_the_ground_are_judged_by_the_real_config():
+    """configs/paper-6dof.yaml with vehicle 1's home [E, N] = [-40, -60] on the ground, a
+    fence around the start centroid (-18.33, -36.67) of radius 40 (barrier 39 m): the home
+    is 31.8 m out (kept); at [-40, -75] it is 44.0 m out (refused)."""
+    from pathlib import Path
+
+    from swarmctl import config
+    paper = Path(__file__).resolve().parents[2] / "configs" / "paper-6dof.yaml"
+    fence = "mission.fence={centre_enu_m: [-18.33, -36.67], radius_m: 40}"
+    check_fence(config.load(paper, overrides=["obstacles=[]", fence,
+                                              "vehicles.0.home_enu_m=[-40, -60]"]))
+    cfg = config.load(paper, overrides=["obstacles=[]", fence, "vehicles.0.home_enu_m=[-40, -75]"])
+    msg = _refusal(check_fence, cfg)
+    assert msg.startswith("<config>: vehicles.0.home_enu_m (vehicle id 1) is 44.0 m"), msg

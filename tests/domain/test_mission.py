@@ -11,7 +11,7 @@ import pytest
 from swarmctl import config
 from swarmctl.config import ConfigError, G_MPS2
 from swarmctl.control.band import AltitudeBand
-from swarmctl.control.reference import Hold, MissionParams, Route
+from swarmctl.control.reference import Hold, MissionParams
 from swarmctl.control.safety import envelope_accel_mps2
 from swarmctl.domain.mission import flight_plan, ground_plane_z, limits_of, plan, with_slots
 

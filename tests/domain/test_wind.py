@@ -38,6 +38,8 @@ def test_gust_step_is_the_exact_first_order_discretisation():
 def test_air_drag_is_the_models_drag_or_m_g_over_v_t():
     """Without V_t the air drag is drag_nspm (a copy); with it m g / V_t on every axis, per
     vehicle: 1.5 kg at 15 m/s is 0.981 N s/m, 3 kg at 30 m/s too, 0.5 kg at 10 m/s 0.4905."""
+    whole = air_drag_nspm([1, 2], [[1, 1, 1], [2, 2, 2]])      # whole numbers: still floats
+    assert whole.dtype == float and whole.tolist() == [[1.0] * 3, [2.0] * 3]
     d = np.array([[0.01, 0.02, 0.03], [0.1, 0.1, 0.1]])
     out = air_drag_nspm([1.0, 2.0], d)
     assert np.array_equal(out, d) and out is not d
@@ -63,10 +65,12 @@ def test_a_calm_field_is_the_mean_wind_and_never_changes():
     assert np.allclose(wf.step(0.1), [[4.0, 0.0, 0.0]] * 3) and np.all(wf.gust_enu_mps == 0)
 
 
-def test_each_vehicle_draws_its_own_seeded_stream_from_the_stationary_start():
+@pytest.mark.parametrize("turb", [1.5, 0.5])
+def test_each_vehicle_draws_its_own_seeded_stream_from_the_stationary_start(turb):
     """Vehicle k's gusts come from default_rng([seed, k]): it starts at sigma n_0 (the
-    stationary distribution) and steps by the exact update with its next draw n_1."""
-    p = WindParams(2.0, 0.0, turbulence_mps=1.5, tau_s=0.2, seed=11)
+    stationary distribution) and steps by the exact update with its next draw n_1; any
+    turbulence above 0, below 1 m/s too."""
+    p = WindParams(2.0, 0.0, turbulence_mps=turb, tau_s=0.2, seed=11)
     wf = WindField(p, 2)
     sigma = gust_sigma_mps(p)
     expected = []
