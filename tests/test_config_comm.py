@@ -40,6 +40,8 @@ def test_per_vehicle_radii_and_pairs():
     assert cfg.comm_radius_by_id() == {1: 50.0, 2: 45.0, 3: 50.0}
     assert cfg.pair_comm_m([0, 0, 1], [1, 2, 2]).tolist() == [45.0, 50.0, 45.0]
     assert cfg.pair_comm_m(np.array([2]), np.array([0])).tolist() == [50.0]
+    # indices that come as floats (index arithmetic in numpy) select the same vehicles
+    assert cfg.pair_comm_m(np.array([0.0, 2.0]), np.array([1.0, 1.0])).tolist() == [45.0, 45.0]
     cfg = _cfg("vehicles.1.comm_radius_m=45", "vehicles.2.comm_radius_m=60",
                "bus.cell_m=60")
     assert cfg.comm_max_m == 60.0 and cfg.comm_radius_of(cfg.vehicles[2]) == 60.0

@@ -174,3 +174,26 @@ def test_with_slots_installs_new_offsets():
     q = with_slots(p, [[1, 0, 0], [0, 1, 0], [-1, -1, 0]])
     assert q.slots_enu_m.dtype == float and np.array_equal(q.slots_enu_m[2], [-1.0, -1.0, 0.0])
     assert q.route == p.route and with_slots(q, None).slots_enu_m is None
+
+
+def test_the_weakest_direction_of_the_envelope_bounds_the_reference():
+    """a_omni = min(side, up, down) / m: with T_max = 1.3 m g the climb binds, (1.3 cos 35 - 1)
+    g; with T_min = 0.9 m g the descent, (1 - 0.9) g; a_max = 0.3 of it."""
+    cos35 = np.cos(np.radians(35.0))
+    lim = limits_of(_cfg("paper-6dof.yaml", "airframe.thrust_max_mg=1.3"))
+    assert lim.accel_max_mps2 == pytest.approx(0.3 * G_MPS2 * (1.3 * cos35 - 1.0))
+    lim = limits_of(_cfg("paper-6dof.yaml", "airframe.thrust_min_mg=0.9"))
+    assert lim.accel_max_mps2 == pytest.approx(0.3 * G_MPS2 * 0.1)
+
+
+def test_the_refusals_name_the_source():
+    """The fence's, the route heights' and the plan's own refusals start with the source
+    given (default "<config>"), through plan and flight_plan alike."""
+    fence = "mission.fence={centre_enu_m: [-18.33, -36.67], radius_m: 10}"
+    low = "mission.route={waypoints_enu_m: [[0, 0, -29]], speed_mps: 3}"
+    for fn in (plan, flight_plan):
+        for bad in (fence, low):
+            with pytest.raises(ConfigError, match=r"^f\.yaml: "):
+                fn(_cfg("paper-6dof.yaml", bad), source="f.yaml")
+            with pytest.raises(ConfigError, match=r"^<config>: "):
+                fn(_cfg("paper-6dof.yaml", bad))
