@@ -262,3 +262,27 @@ def test_large_swarms_list_only_the_pairs_within_delta():
     assert dist.max() < m.comm_max_m
     keys = set((i.astype(np.int64) * m.n + j)[attract].tolist())
     assert keys == set(m.initial_edge_keys.tolist())
+
+
+def test_gains_brake_and_attitude_constants_reach_the_model():
+    """The gains of (12) with the geometry's eps, the braking accelerations of the safety
+    layer, the swarm's one att_zeta1 (0.5 here), integer edge keys; one vehicle: its law."""
+    cfg = _load("paper-6dof.yaml", "airframe.att_zeta1=0.5")
+    m = build_model(cfg)
+    assert m.gains == cfg.controller.to_gains(0.1) and m.gains.eps_m == 0.1
+    _, brake = safety_params(cfg, np.full(3, 0.5), m.envelope)
+    assert np.allclose(m.brake_mps2[0], brake[0]) and np.allclose(m.brake_mps2[1], brake[1])
+    assert m.airframe.att_zeta1 == 0.5 and m.initial_edge_keys.dtype == np.int64
+    assert _laws([SimpleNamespace(att_law="pd")]) == "pd"
+    # indices that arrive as floats select the same vehicles
+    mixed = build_model(_load("mixed-fleet.yaml"))
+    assert pair_comm_m(mixed, np.array([0.0]), np.array([3.0])).tolist() == [35.0]
+
+
+def test_pair_terms_of_a_shape_are_its_slot_distances():
+    """A line at 20 m spacing: d_12 = 20, d_13 = 40, d_23 = 20 (not one uniform distance)."""
+    cfg = _load("paper-6dof.yaml", "formation.shape={type: line, spacing_m: 20}",
+                "formation.desired_m=null")
+    m = build_model(cfg)
+    _, _, d, _ = pair_terms(cfg, m, m.initial_p)
+    assert d == pytest.approx([20.0, 40.0, 20.0])
