@@ -75,6 +75,28 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "summary": ("swarmctl/report/summary.py", ("tests/report/test_summary.py",
                                               "tests/report/test_checks.py")),
     "snapshot": ("swarmctl/web/snapshot.py", ("tests/web/test_snapshot.py",)),
+    # control: the position law (8)-(13), (27) thrust + attitude, routes, hold, lag, shapes,
+    # the autopilots' inner-loop gains, disturbances
+    "position": ("swarmctl/control/position.py", ("tests/control/test_position.py",
+                                                 "tests/control/test_position_law.py",
+                                                 "tests/control/test_comm_per_pair.py",
+                                                 "tests/control/test_reference.py")),
+    "thrust": ("swarmctl/control/thrust.py", ("tests/control/test_thrust.py",)),
+    "attitude": ("swarmctl/control/attitude.py", ("tests/control/test_attitude.py",)),
+    "reference": ("swarmctl/control/reference.py", ("tests/control/test_reference.py",
+                                                   "tests/control/test_reference_units.py",
+                                                   "tests/control/test_band.py")),
+    "path": ("swarmctl/control/path.py", ("tests/control/test_path.py",
+                                         "tests/control/test_reference.py")),
+    "hold": ("swarmctl/control/hold.py", ("tests/control/test_hold_yield.py",
+                                         "tests/control/test_hold.py")),
+    "lag": ("swarmctl/control/lag.py", ("tests/control/test_lag_units.py",
+                                       "tests/control/test_lag.py")),
+    "shapes": ("swarmctl/control/shapes.py", ("tests/control/test_shapes.py",
+                                             "tests/control/test_shape_layouts.py")),
+    "inner_loop": ("swarmctl/control/inner_loop.py", ("tests/control/test_inner_loop.py",)),
+    "disturbance": ("swarmctl/control/disturbance.py", ("tests/control/test_wind_disturbance.py",
+                                                       "tests/control/test_disturbance.py")),
 }
 
 
