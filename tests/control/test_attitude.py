@@ -220,3 +220,45 @@ def test_as_kernel_array_reuses_a_fitting_array_and_copies_otherwise():
     assert as_kernel_array(ro, (2, 3)) is not ro
     assert as_kernel_array(ro.astype(np.float32), (2, 3)).dtype == np.float64
     assert np.array_equal(as_kernel_array(2.0, (2,)), [2.0, 2.0])
+
+
+def test_elementwise_functions_keep_the_shape_of_a_2d_input():
+    """wrap_angle and sig of a (2, 2) array: (2, 2), each entry its own value."""
+    a = np.array([[math.radians(350), 0.5], [-0.5, 3 * math.pi]])
+    assert wrap_angle(a) == pytest.approx(np.array([[math.radians(-10), 0.5],
+                                                    [-0.5, math.pi]]), abs=1e-12)
+    assert sig(np.array([[4.0, -9.0], [0.0, 1.0]]), 0.5) == pytest.approx(
+        np.array([[2.0, -3.0], [0.0, 1.0]]))
+
+
+def test_one_attitude_broadcasts_against_a_batch_of_rates_or_desired_attitudes():
+    """(3,) angles with (2, 3) rates: two Psi_dot matrices; (3,) attitude with (2, 3)
+    desired ones: two errors; a (2, 2, 3) batch keeps its shape."""
+    eta = np.array([0.3, -0.2, 1.0])
+    rates = np.array([[0.4, -0.7, 0.9], [-1.1, 0.3, -0.6]])
+    out = euler_rate_matrix_inv_dot(eta, rates)
+    assert out.shape == (2, 3, 3)
+    assert np.allclose(out[1], euler_rate_matrix_inv_dot(eta, rates[1]), atol=0)
+    err = attitude_error(eta, np.array([[0.0, 0.0, 0.0], [0.3, -0.2, 1.0]]))
+    assert err == pytest.approx(np.array([[0.3, -0.2, 1.0], [0.0, 0.0, 0.0]]), abs=1e-15)
+    big = attitude_error(np.zeros((2, 2, 3)), [0.1, 0.0, 0.0])
+    assert big.shape == (2, 2, 3) and np.allclose(big[..., 0], -0.1)
+
+
+def test_torque_shape_comes_from_the_gains_and_the_states_alike():
+    """Scalar gains with (2, 3) states: (2, 3); (2,) kp or (2,) kd with single (3,) states:
+    (2, 3), the rows differing only by the gain; a (2, 2, 3) batch keeps its shape."""
+    args = ([0.1, -0.2, 0.3], [0.5, -0.2, 0.1], [0.0, 0.0, 0.0], J)
+    eta = np.array([[0.3, -0.2, 1.0], [-0.5, 0.4, -2.5]])
+    out = attitude_torque(eta, np.zeros((2, 3)), [0, 0, 0], J, 2.0, 3.5)
+    assert out.shape == (2, 3)
+    assert np.allclose(out[1], attitude_torque(eta[1], [0, 0, 0], [0, 0, 0], J, 2.0, 3.5), atol=0)
+    by_kp = attitude_torque(*args, np.array([2.0, 4.0]), 3.5)
+    assert by_kp.shape == (2, 3)
+    assert np.allclose(by_kp[1], attitude_torque(*args, 4.0, 3.5), atol=0)
+    by_kd = attitude_torque(*args, 2.0, np.array([3.5, 1.0]))
+    assert by_kd.shape == (2, 3)
+    assert np.allclose(by_kd[1], attitude_torque(*args, 2.0, 1.0), atol=0)
+    grid = attitude_torque(np.zeros((2, 2, 3)), np.zeros((2, 2, 3)), [0.1, 0, 0], J,
+                           np.full((2, 2), 2.0), 3.5)
+    assert grid.shape == (2, 2, 3) and np.allclose(grid[..., 0], 2.0 * 0.1 * J[0])

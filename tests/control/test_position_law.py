@@ -321,3 +321,55 @@ def test_as_kernel_arg_passes_a_fitting_array_and_copies_otherwise():
     assert out is not ro and out.flags.writeable
     assert as_kernel_arg(np.zeros(3), np.float64, (2, 3)).shape == (2, 3)
     assert as_kernel_arg(a.T, np.float64, (3, 2)).flags.c_contiguous
+
+
+def test_the_graphs_are_boolean_arrays():
+    """a_ij of (6) and b_ik of (7) come back as booleans (they are graphs, not weights)."""
+    p = np.array([[0.0, 0.0, 0.0], [20.0, 0.0, 0.0]])
+    f = potential_field(p, [0], [1], [30.0], [True], np.array([[0.0, 8.0, 0.0]]),
+                        ControlGains(), GEOM)
+    assert f.pair_active.dtype == np.bool_ and f.obstacle_active.dtype == np.bool_
+    out = control_step(p, np.zeros((2, 3)), None, np.array([[0.0, 8.0, 0.0]]), np.zeros((1, 3)),
+                       [0], [1], [30.0], [True], 0.0, 0.01, ControlGains(), GEOM)
+    assert out.field.pair_active.dtype == np.bool_
+    assert out.field.obstacle_active.dtype == np.bool_
+    assert out.field.obstacle_active.tolist() == [[True], [True]]
+
+
+def test_w_ik_for_two_vehicles_and_two_obstacles():
+    """Vehicle 0 has obstacle 0 within its band (b = 1) with a gradient along x, vehicle 1
+    obstacle 1 along y: each takes on only its own obstacle's velocity in that axis."""
+    g_o = np.zeros((2, 2, 3))
+    g_o[0, 0, 0] = 1.0
+    g_o[1, 1, 1] = -2.0
+    f = PotentialField(np.ones((2, 3)), np.zeros(0, bool), g_o,
+                       np.array([[True, False], [False, True]]), np.zeros(0),
+                       np.full((2, 2), 8.0))
+    w = obstacle_velocity_term(f, [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]], ControlGains())
+    assert w == pytest.approx(np.array([[1.0, 0.0, 0.0], [0.0, 5.0, 0.0]]))
+    flat = obstacle_velocity_term(f, np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0]), ControlGains())
+    assert flat == pytest.approx(w)                      # velocities given flat: 3 per obstacle
+
+
+def test_fade_without_geometry_is_refused_in_one_sentence():
+    f = _field([1, 1, 1], [1.0, 0, 0])
+    with pytest.raises(ValueError, match=r"^w_form 'fade' needs the geometry \(delta_o, d_o\)$"):
+        obstacle_velocity_term(f, [[1.0, 0, 0]], ControlGains(w_form="fade"))
+    v = virtual_velocity(_field([1, 1, 1], [1.0, 0, 0], dist=10.0), [[2.0, 0, 0]],
+                         ControlGains(w_form="fade"), GEOM)
+    assert v == pytest.approx(np.array([[-1.0 + 0.5 * 2.0, -1.0, -1.0]]))
+
+
+def test_elementwise_forms_broadcast_both_arguments():
+    """A scalar state against a (3,) input gives (3,): the shape of the broadcast."""
+    assert filter_step(0.0, np.ones(3), 0.05, 0.05) == pytest.approx(np.full(3, 1 - math.exp(-1)))
+    assert sliding_variable(1.0, [0.5, 1.5]) == pytest.approx([0.5, -0.5])
+
+
+def test_position_control_takes_per_vehicle_drag():
+    """D per vehicle and axis (2, 3): each vehicle's D_i p_dot_i."""
+    f = PotentialField(np.zeros((2, 3)), np.array([False]), np.zeros((2, 0, 3)),
+                       np.zeros((2, 0), bool), np.array([60.0]), np.zeros((2, 0)))
+    drag = np.array([[0.1, 0.2, 0.3], [0.4, 0.5, 0.6]])
+    u = position_control(np.zeros((2, 3)), np.ones((2, 3)), f, [0], [1], drag, ControlGains())
+    assert u == pytest.approx(drag)
