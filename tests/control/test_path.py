@@ -157,3 +157,80 @@ def test_a_climbing_corner_turns_in_its_own_plane():
     out, _ = pieces([[0, 0, 0], [10, 0, 0], [10, 0, 10]], 5.0, closed=False)
     assert out[1].n == pytest.approx([0, 0, 1])
     _assert_continuous(out)
+
+
+def test_rounding_of_unit_vectors_does_not_break_the_turn_angle():
+    """d1 . d2 of two equal unit vectors can round to just above 1 (and of opposite ones
+    to just below -1): the clip keeps acos defined: a straight continuation is straight, a
+    reversal is refused as a 180 deg turn (not a math domain error)."""
+    a = np.array([37.7, -22.2, -73.0])
+    d = a / np.linalg.norm(a)
+    assert d @ d > 1.0                                   # the rounding this guards against
+    out, radii = pieces([np.zeros(3), a, 2 * a], 10.0, closed=False)
+    assert [type(pc) for pc in out] == [Line, Line] and radii == []
+    b = np.array([78.1, -54.6, 24.6])
+    assert (b / np.linalg.norm(b)) @ (-b / np.linalg.norm(-b)) < -1.0
+    with pytest.raises(ReferenceError, match="turn of 180 deg"):
+        pieces([np.zeros(3), b, np.zeros(3)], 10.0, closed=False)
+
+
+def test_a_30_degree_corner_is_rounded_too():
+    """Only turns below 1e-6 rad count as straight: 30 deg gets an arc of R = 10, tangent
+    10 tan 15 deg = 2.6795 m."""
+    c = [100 + 100 * math.cos(math.radians(30)), 100 * math.sin(math.radians(30)), 0]
+    out, radii = pieces([[0, 0, 0], [100, 0, 0], c], 10.0, closed=False)
+    assert [type(pc) for pc in out] == [Line, Arc, Line]
+    assert out[0].length == pytest.approx(100 - 10 * math.tan(math.radians(15)))
+    assert out[1].length == pytest.approx(10 * math.radians(30))
+
+
+def test_the_refusal_names_the_waypoint_to_a_tenth_of_a_metre():
+    with pytest.raises(ReferenceError, match=r"at waypoint \(100.0, 0.0, 0.0\)"):
+        pieces([[0, 0, 0], [100.04, 0, 0], [0, 1, 0]], 10.0, closed=False)
+
+
+def test_a_leg_of_exactly_min_leg_is_a_leg_and_the_refusal_is_one_sentence():
+    pieces([[0, 0, 0], [MIN_LEG_M, 0, 0]], 10.0, closed=False)
+    with pytest.raises(ReferenceError, match=r"^two consecutive route points coincide$"):
+        pieces([[0, 0, 0], [0, 0, 0]], 10.0, closed=False)
+
+
+def test_each_corner_has_the_room_of_its_own_two_legs():
+    """(0,0) -> (100,0) -> (100,100) -> (105,100), R = 10: the first corner has legs of 100 m
+    (tangent 10, R = 10), the second one a 5 m leg (tangent 2.5, R = 2.5)."""
+    _, radii = pieces([[0, 0, 0], [100, 0, 0], [100, 100, 0], [105, 100, 0]], 10.0,
+                      closed=False)
+    assert radii == pytest.approx([10.0, 2.5])
+    _, r2 = pieces([[0, 0, 0], [5, 0, 0], [5, 100, 0], [105, 100, 0]], 10.0, closed=False)
+    assert r2 == pytest.approx([2.5, 10.0])
+
+
+def _assert_closed_loop(out, mid):
+    """Pieces of a closed route: continuous, from and back to ``mid``."""
+    _assert_continuous(out + out[:1])
+    assert piece_state(out[0], 0.0)[0] == pytest.approx(mid, abs=1e-9)
+    assert piece_state(out[-1], out[-1].length)[0] == pytest.approx(mid, abs=1e-9)
+
+
+def test_a_closed_quadrilateral_off_the_origin_with_unequal_legs_and_corners():
+    """(10,10) -> (110,10) -> (110,60) -> (10,80): corners of different angles, legs of
+    different lengths: from the middle of the first leg (60, 10) round and back to it."""
+    pts = [[10, 10, 0], [110, 10, 0], [110, 60, 0], [10, 80, 0]]
+    out, radii = pieces(pts, 10.0, closed=True)
+    assert len(radii) == 4
+    assert out[0].u == pytest.approx([1, 0, 0])
+    _assert_closed_loop(out, [60, 10, 0])
+
+
+def test_short_lines_and_small_arcs_are_kept():
+    """R = 0.6 m at two right-angle corners 2 m apart: arcs with tangent 0.6 m and a 0.8 m
+    line between them; a closed 2.4 m x 50 m rectangle: a 0.6 m head line back to the
+    middle of its first leg."""
+    out, radii = pieces([[0, 0, 0], [100, 0, 0], [100, 2, 0], [200, 2, 0]], 0.6, closed=False)
+    assert [type(pc) for pc in out] == [Line, Arc, Line, Arc, Line]
+    assert out[2].length == pytest.approx(0.8) and radii == pytest.approx([0.6, 0.6])
+    _assert_continuous(out)
+    rect, r2 = pieces([[0, 0, 0], [2.4, 0, 0], [2.4, 50, 0], [0, 50, 0]], 0.6, closed=True)
+    assert r2 == pytest.approx([0.6] * 4)
+    assert rect[-1].length == pytest.approx(0.6) and isinstance(rect[-1], Line)
+    _assert_closed_loop(rect, [1.2, 0, 0])

@@ -373,3 +373,47 @@ def test_position_control_takes_per_vehicle_drag():
     drag = np.array([[0.1, 0.2, 0.3], [0.4, 0.5, 0.6]])
     u = position_control(np.zeros((2, 3)), np.ones((2, 3)), f, [0], [1], drag, ControlGains())
     assert u == pytest.approx(drag)
+
+
+def test_w_ik_sums_over_the_active_obstacles_in_every_form():
+    """Two active obstacles with gradients along x on one vehicle: proof sums g v / grad
+    (1*1/2 + 1*3/2 = 2), fade sums share v (0.5*1 + 0.5*3 = 2 at 10 m), printed sums the
+    velocities (1 + 3 = 4)."""
+    g_o = np.zeros((1, 2, 3))
+    g_o[0, :, 0] = 1.0
+    f = PotentialField(np.array([[2.0, 1.0, 1.0]]), np.zeros(0, bool), g_o,
+                       np.array([[True, True]]), np.zeros(0), np.full((1, 2), 10.0))
+    v_o = [[1.0, 0, 0], [3.0, 0, 0]]
+    assert obstacle_velocity_term(f, v_o, ControlGains(w_form="proof"))[0, 0] == pytest.approx(2.0)
+    assert obstacle_velocity_term(f, v_o, ControlGains(w_form="fade"), GEOM)[0, 0] == \
+        pytest.approx(2.0)
+    assert obstacle_velocity_term(f, v_o, ControlGains())[0, 0] == pytest.approx(4.0)
+
+
+def test_the_consensus_sums_over_every_active_pair_of_a_vehicle():
+    """Pairs (0,1) and (0,2) active, s_0 = 0, s_1 = (1, 0, 0), s_2 = (2, 0, 0), grad 0, at rest:
+    u_0 = -0.1 ((0 - 1) + (0 - 2)) = 0.3 along x."""
+    s = np.array([[0.0, 0, 0], [1.0, 0, 0], [2.0, 0, 0]])
+    f = PotentialField(np.zeros((3, 3)), np.array([True, True]), np.zeros((3, 0, 3)),
+                       np.zeros((3, 0), bool), np.array([20.0, 20.0]), np.zeros((3, 0)))
+    u = position_control(s, np.zeros((3, 3)), f, [0, 0], [1, 2], 0.0, ControlGains())
+    assert u[0] == pytest.approx([0.3, 0.0, 0.0])
+    assert u[2, 0] == pytest.approx(-0.1 * 2 - 0.001 * 2 - 0.1)
+
+
+def test_hold_max_obstacle_closer_than_a_metre_pushes_along_the_unit_direction():
+    """An obstacle 0.5 m away under hold_max: the force of 5.1 m, 149, along the unit
+    vector (the distance only normalises the direction)."""
+    f = _obstacle(0.5, ControlGains(inner_band="hold_max"))
+    assert f.obstacle_grad_n[0, 0] == pytest.approx([149.0, 0.0, 0.0], rel=1e-9)
+
+
+def test_control_step_keeps_each_pairs_branch_of_p_f():
+    """A pair at 40 m with d = 30: attract True is P^a (grad_0 = -16), False is P^d
+    (grad_0 = -pi/20), as in potential_field."""
+    p = np.array([[0.0, 0.0, 0.0], [40.0, 0.0, 0.0]])
+    for attract, g0 in ((True, -16.0), (False, -math.pi / 20)):
+        out = control_step(p, np.zeros((2, 3)), None, NO_OBS, NO_OBS, [0], [1], [30.0],
+                           [attract], 0.0, 0.01, ControlGains(), GEOM)
+        assert out.field.grad_n[0, 0] == pytest.approx(g0)
+        assert out.v_hat_mps[0, 0] == pytest.approx(-g0)

@@ -366,3 +366,62 @@ def test_level_flight_sees_obstacles_at_the_reference_height():
     assert o.v_hat_mps[0] == pytest.approx([-2.0, 0, 0])
     free, _ = _lone([0, 0, 30.0], [1.0, 0, 0], MissionParams(), **args)
     assert free.field.obstacle_dist_m[0, 0] == pytest.approx(math.sqrt(89.0))
+
+
+# --- written after the (partial) measurement: each pins a survivor of it ----------------------
+def test_a_brake_fraction_above_one_leaves_no_acceleration():
+    assert reference_limits(4.0, 1.2, 50.0, 5.0).accel_max_mps2 == 0.0
+
+
+def test_the_speed_tolerance_is_inclusive_and_the_messages_are_exact():
+    check_speed(10.0 + 1e-9, ReferenceLimits(10.0, 1.0))
+    with pytest.raises(ReferenceError, match=r"^no acceleration left for the reference "
+                                             r"\(safety.brake_fraction = 1\)$"):
+        check_speed(1.0, ReferenceLimits(10.0, 0.0))
+    with pytest.raises(ReferenceError, match=r"^velocity must not be zero$"):
+        velocity_route((0, 0, 0), (0, 0, 0), 10.0, 0.0, 1.0)
+    with pytest.raises(ReferenceError, match=r"^duration must be a positive number of seconds$"):
+        velocity_route((0, 0, 0), (1, 0, 0), 0.0, 0.0, 1.0)
+
+
+def test_a_half_second_velocity_command_is_a_route_and_not_a_loop():
+    r = velocity_route((0, 0, 0), (2, 0, 0), 0.5, 0.0, 1.0)
+    assert r.waypoints_enu_m == ((1.0, 0.0, 0.0),) and r.loop is False
+
+
+def test_profiles_with_a_ramp_of_2_m_s2():
+    """a_max = 2 sqrt 2: ramp a = 2. Loop at 3 m/s: at 1 s s = 1, s' = 2 (t1 = 1.5 s).
+    30 m at 5 m/s: v^2/a = 12.5 <= 30: a trapezoid, t1 = 2.5 s, t2 = 6 s: at 4 s
+    s = 6.25 + 7.5 = 13.75 m at 5 m/s."""
+    a_max = 2 * math.sqrt(2)
+    loop = Route((0, 0, 0), ((100, 0, 0), (100, 100, 0), (0, 100, 0)), 3.0, 0.0, True, a_max)
+    p, v, _ = loop.state(1.0)
+    assert p == pytest.approx([1.0, 0, 0]) and v == pytest.approx([2.0, 0, 0])
+    trap = Route((0, 0, 0), ((30, 0, 0),), 5.0, 0.0, False, a_max)
+    p, v, _ = trap.state(4.0)
+    assert p == pytest.approx([13.75, 0, 0]) and v == pytest.approx([5.0, 0, 0])
+
+
+def test_shapes_of_the_rest_states():
+    """r, r', r'' are 3-vectors before a braking route's start and on a hold."""
+    r = Route((0, 0, 0), ((4, 10, 0),), 2.0, 0.0, False, 2.0, (4.0, 0.0, 0.0))
+    assert [x.shape for x in r.state(-1.0)] == [(3,), (3,), (3,)]
+    assert [x.shape for x in Hold((1.0, 2.0, 3.0)).state(0.0)] == [(3,), (3,), (3,)]
+
+
+def test_progress_early_on_and_during_a_brake_away_from_the_origin():
+    """From rest, a = 1: 0.125 m after 0.5 s. Braking from (10, 0, 0) at 4 m/s, a = 2:
+    3 m after 1 s (measured from the start, not the origin)."""
+    r = Route((0, 0, 0), ((100, 0, 0),), 5.0, 0.0, False, A_MAX)
+    assert r.progress_m(0.5) == pytest.approx(0.125)
+    b = Route((10, 0, 0), ((14, 10, 0),), 2.0, 0.0, False, 2.0, (4.0, 0.0, 0.0))
+    assert b.progress_m(1.0) == pytest.approx(3.0)
+
+
+def test_points_of_a_short_line_and_of_a_short_brake():
+    """A 3 m route sampled every 5 m: start and goal only; a 0.5 s brake still lists its
+    stop point."""
+    assert Route((0, 0, 0), ((3, 0, 0),), 1.0, 0.0, False, 1.0).points_enu_m(5.0).shape == (2, 3)
+    b = Route((0, 0, 0), ((0.25, 10, 0),), 2.0, 0.0, False, 2.0, (1.0, 0.0, 0.0))
+    assert b.brake_s == pytest.approx(0.5)
+    assert b.points_enu_m(100.0)[1] == pytest.approx([0.25, 0, 0])
