@@ -234,3 +234,11 @@ def test_short_lines_and_small_arcs_are_kept():
     assert r2 == pytest.approx([0.6] * 4)
     assert rect[-1].length == pytest.approx(0.6) and isinstance(rect[-1], Line)
     _assert_closed_loop(rect, [1.2, 0, 0])
+
+
+def test_a_closed_route_whose_first_corner_is_not_square():
+    """(0,0) -> (100,0) -> (100,50) -> (-30,80): the corner at the start is not 90 deg, so
+    its tangent (R tan(theta/2)) differs from R and from the next corner's: the head line
+    still joins the middle of the first leg."""
+    out, _ = pieces([[0, 0, 0], [100, 0, 0], [100, 50, 0], [-30, 80, 0]], 10.0, closed=True)
+    _assert_closed_loop(out, [50, 0, 0])

@@ -417,3 +417,13 @@ def test_control_step_keeps_each_pairs_branch_of_p_f():
                            [attract], 0.0, 0.01, ControlGains(), GEOM)
         assert out.field.grad_n[0, 0] == pytest.approx(g0)
         assert out.v_hat_mps[0, 0] == pytest.approx(-g0)
+
+
+def test_w_ik_for_three_vehicles_and_one_obstacle():
+    """N = 3 vehicles, M = 1 obstacle (N != M): each vehicle its own row."""
+    g_o = np.zeros((3, 1, 3))
+    g_o[:, 0, 0] = 1.0
+    f = PotentialField(np.ones((3, 3)), np.zeros(0, bool), g_o,
+                       np.array([[True], [False], [True]]), np.zeros(0), np.full((3, 1), 8.0))
+    w = obstacle_velocity_term(f, [[2.0, 0.0, 0.0]], ControlGains())
+    assert w == pytest.approx(np.array([[2.0, 0, 0], [0, 0, 0], [2.0, 0, 0]]))

@@ -425,3 +425,42 @@ def test_points_of_a_short_line_and_of_a_short_brake():
     b = Route((0, 0, 0), ((0.25, 10, 0),), 2.0, 0.0, False, 2.0, (1.0, 0.0, 0.0))
     assert b.brake_s == pytest.approx(0.5)
     assert b.points_enu_m(100.0)[1] == pytest.approx([0.25, 0, 0])
+
+
+def test_a_two_waypoint_loop_is_refused_as_a_reversal():
+    """Two waypoints close into a 180 deg turn: refused by the path, naming the turn."""
+    with pytest.raises(ReferenceError, match="turn of 180 deg"):
+        Route((0, 0, 0), ((10, 0, 0), (10, 10, 0)), 1.0, 0.0, True, 1.0)
+
+
+def test_a_loop_closes_its_polygon_and_corners_have_r_v2_over_a_lat():
+    """Square loop at 3 m/s, a_lat = 2 (a_max 2 sqrt 2): R = 9/2 = 4.5 m; one lap is
+    400 - 8 R + 2 pi R; the closing leg (x = 0) is part of the path."""
+    r = Route((50, 0, 0), ((100, 0, 0), (100, 100, 0), (0, 100, 0), (0, 0, 0)), 3.0, 0.0, True,
+              2 * math.sqrt(2))
+    assert r._cycle_len == pytest.approx(400 - 8 * 4.5 + 2 * math.pi * 4.5)
+    pts = r.points_enu_m(5.0)
+    assert np.any((np.abs(pts[:, 0]) < 1e-9) & (pts[:, 1] > 10) & (pts[:, 1] < 90))
+
+
+def test_on_a_corner_arc_r_dd_points_to_the_centre():
+    """90 deg corner at 4 m/s, a_lat = 1: R = 16 m, centre (84, 16, 0); in the middle of the
+    arc r'' = v^2/R toward the centre (the curvature term's sign)."""
+    r = Route((0, 0, 0), ((100, 0, 0), (100, 100, 0)), 4.0, 0.0, False, A_MAX)
+    t_mid = 4.0 + (84 - 8 + 4 * math.pi) / 4.0
+    p, v, a = r.state(t_mid)
+    toward = (np.array([84.0, 16.0, 0.0]) - p) / 16.0
+    assert a == pytest.approx(1.0 * toward, abs=1e-9)
+
+
+def test_a_triangle_profile_with_a_ramp_of_2_m_s2():
+    """4 m at a = 2 (a_max 2 sqrt 2), 5 m/s asked: th = sqrt(L/a) = sqrt 2 s; at 1 s
+    s = 1 m, s' = 2 m/s; at 2 s: s = 2 + 2 sqrt2 (2 - sqrt2) - (2 - sqrt2)^2, s' = 2 (2 sqrt2 - 2)."""
+    r = Route((0, 0, 0), ((4, 0, 0),), 5.0, 0.0, False, 2 * math.sqrt(2))
+    p, v, a = r.state(1.0)
+    assert p == pytest.approx([1.0, 0, 0]) and v == pytest.approx([2.0, 0, 0])
+    assert a == pytest.approx([2.0, 0, 0])
+    th, tt = math.sqrt(2), 2 - math.sqrt(2)
+    p, v, a = r.state(2.0)
+    assert p[0] == pytest.approx(0.5 * 2 * th * th + 2 * th * tt - 0.5 * 2 * tt * tt)
+    assert v[0] == pytest.approx(2 * (th - tt)) and a[0] == pytest.approx(-2.0)

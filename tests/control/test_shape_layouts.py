@@ -97,3 +97,14 @@ def test_shape_edges_are_the_pairs_strictly_within_delta_minus_eps():
     assert pairs(shape_edges(c, 20.5, 0.6)) == [(0, 1), (1, 2)]
     assert pairs(shape_edges(c, np.array([15.0, 50.0, 50.0]))) == [(0, 1), (1, 2)]
     assert pairs(shape_edges(c, np.array([50.0, 50.0, 15.0]))) == [(0, 1), (1, 2)]
+
+
+def test_sub_metre_spacing_edges_of_four_slots_and_the_exact_refusal():
+    """Spacing 0.5 m is a shape; four slots 10 m apart on a line with Delta 15: three
+    edges; no vehicles: the one-sentence refusal."""
+    assert slot_offsets("line", 2, 0.5) == pytest.approx(np.array([[-0.25, 0, 0], [0.25, 0, 0]]))
+    c = slot_offsets("line", 4, 10.0)
+    i, j = shape_edges(c, 15.0)
+    assert list(zip(i.tolist(), j.tolist())) == [(0, 1), (1, 2), (2, 3)]
+    with pytest.raises(ShapeError, match=r"^a shape needs at least one vehicle$"):
+        slot_offsets("line", 0, 10.0)
