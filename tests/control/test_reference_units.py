@@ -464,3 +464,10 @@ def test_a_triangle_profile_with_a_ramp_of_2_m_s2():
     p, v, a = r.state(2.0)
     assert p[0] == pytest.approx(0.5 * 2 * th * th + 2 * th * tt - 0.5 * 2 * tt * tt)
     assert v[0] == pytest.approx(2 * (th - tt)) and a[0] == pytest.approx(-2.0)
+
+
+def test_a_loop_may_start_on_its_first_waypoint_away_from_the_origin():
+    """Start on w1 = (10, 10, 5): the lead-in is w1 -> middle of w1 w2 (50 m), not a leg of
+    zero length."""
+    r = Route((10, 10, 5), ((10, 10, 5), (110, 10, 5), (110, 110, 5)), 3.0, 0.0, True, A_MAX)
+    assert r._lead_len == pytest.approx(50.0)
