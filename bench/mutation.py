@@ -75,6 +75,13 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "summary": ("swarmctl/report/summary.py", ("tests/report/test_summary.py",
                                               "tests/report/test_checks.py")),
     "snapshot": ("swarmctl/web/snapshot.py", ("tests/web/test_snapshot.py",)),
+    # the monitor (health math, alert state, mission, stall), the live page, the summary
+    "monitor_state": ("swarmctl/monitor/state.py", ("tests/monitor/test_monitor_state.py",
+                                                   "tests/monitor/test_state.py")),
+    "monitor_mission": ("swarmctl/monitor/mission.py", ("tests/monitor/test_mission_stall.py",
+                                                       "tests/monitor/test_mission.py")),
+    "monitor_stall": ("swarmctl/monitor/stall.py", ("tests/monitor/test_mission_stall.py",
+                                                   "tests/monitor/test_stall.py")),
 }
 
 
