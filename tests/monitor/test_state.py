@@ -93,14 +93,14 @@ def test_events_round_times_and_carry_extras_only_in_the_log(tmp_path):
     """t_s and the vehicles' time are rounded to 1 ms; extra fields go to the log's row,
     the in-memory events keep t_s, kind and text; no vehicle time, no such field."""
     core = MonitorCore(LIM, EventLog(tmp_path / "e.jsonl"))
-    core.event(1.23456, "command", "formation goto", 7.00049, who="op")
+    core.event(1.23456, "command", "formation goto", 7.40049, who="op")
     core.event(2.0, "note", "plain")
     core.close()
     assert core.events == [{"t_s": 1.235, "kind": "command", "text": "formation goto"},
                            {"t_s": 2.0, "kind": "note", "text": "plain"}]
     rows = [json.loads(x) for x in (tmp_path / "e.jsonl").read_text().splitlines()]
     assert rows == [{"t_s": 1.235, "kind": "command", "text": "formation goto", "who": "op",
-                     "vehicle_t_s": 7.0},
+                     "vehicle_t_s": 7.4},
                     {"t_s": 2.0, "kind": "note", "text": "plain"}]
 
 
@@ -128,12 +128,20 @@ class _Mission:
 
 def test_step_carries_the_mission_and_its_stall():
     """With a mission sample the line carries its dict, and a stalled one raises
-    mission_stalled after the line's own alerts; without one, neither."""
-    core = MonitorCore(LIM)
-    line = core.step(5.0, _pair(20.0), [], mission=_Mission())
+    mission_stalled after the line's own alerts (the pair at 5.2 m: its alert first); the
+    stall names what the samples show (an obstacle 2 m from vehicle 1, within d_o = 15 m);
+    without a mission, no stall."""
+    from swarmctl.monitor.health import ObstacleSample
+    lim = Limits(delta_m=5.0, comm_radius_m=50.0, delta_o_m=1.0, eps_m=0.1, detection_m=50.0,
+                 linked=frozenset({(1, 2)}), obstacle_active_m=15.0)
+    core = MonitorCore(lim)
+    rock = ObstacleSample("rock", (-2.0, 0.0, 10.0))
+    line = core.step(5.0, _pair(5.2), [rock], mission=_Mission())
     assert line.mission == _Mission().as_dict()
-    assert [a.key for a in core.last_alerts] == ["mission_stalled"]
-    assert core.events[0]["text"].startswith("mission stalled: centroid 19.0 m from the goal")
+    assert [a.key for a in core.last_alerts] == ["pair", "mission_stalled"]
+    stall = core.active["mission_stalled"]
+    assert stall.startswith("mission stalled: centroid 19.0 m from the goal")
+    assert "obstacle rock 2.0 m from vehicle 1" in stall
     plain = MonitorCore(LIM)
     assert plain.step(5.0, _pair(20.0), []).mission is None and plain.last_alerts == ()
     assert plain.events == []
