@@ -4,6 +4,7 @@ import json
 import math
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
 
 from swarmctl import config
@@ -24,11 +25,11 @@ def _vs():
 
 def test_the_sample_as_the_health_line_carries_it():
     """Vectors and errors to 1 mm, progress and length to 1 cm; unknowns stay None."""
-    s = MissionSample(12.34567, "route", (1.00049, 2.0, 3.0), 10.126, 44.0, False,
+    s = MissionSample(12.34567, "route", (1.00049, 2.0, 3.0), 10.126, 44.126, False,
                       (1.0, 2.0, 3.00051), 0.12345, 0.98765, 3, 20.0004)
     assert s.as_dict() == {"t_mission_s": 12.346, "source": "route",
                            "reference_enu_m": [1.0, 2.0, 3.0], "progress_m": 10.13,
-                           "length_m": 44.0, "loop": False, "centroid_enu_m": [1.0, 2.0, 3.001],
+                           "length_m": 44.13, "loop": False, "centroid_enu_m": [1.0, 2.0, 3.001],
                            "tracking_error_m": 0.123, "altitude_error_max_m": 0.988,
                            "altitude_error_vehicle": 3, "end_s": 20.0}
     empty = MissionSample(1.0, "hold", (0.0, 0.0, 0.0), 0.0, 0.0, False, None, None).as_dict()
@@ -84,11 +85,11 @@ def test_no_reference_no_sample():
 
 def test_the_mission_clock_is_the_median_origin_of_the_engaged_agents():
     """Agents flying the law (formation) engaged at 10, 12, 11 s: the clock's 0 is 11 s (an
-    agent still taking off, origin 0, does not count while some fly). With none flying the
+    agent still taking off, origin 20 s, does not count while some fly). With none flying the
     law, all origins count: 5 and 7 s -> the upper median, 7 s. An agent without an origin
     never counts; no origin at all leaves it unset."""
     tr = MissionTracker(config.load("configs/takeoff-join.yaml"))
-    tr.take({1: _st(10.0), 2: _st(12.0), 3: _st(11.0), 4: _st(0.0, "takeoff"), 5: _st(None)})
+    tr.take({1: _st(10.0), 2: _st(12.0), 3: _st(11.0), 4: _st(20.0, "takeoff"), 5: _st(None)})
     assert tr.origin_s == 11.0
     tr.take({1: _st(5.0, "ready"), 2: _st(7.0, "ready"), 3: _st(None, "formation")})
     assert tr.origin_s == 7.0
@@ -180,3 +181,35 @@ def test_routes_are_built_once_and_at_most_64_kept():
     last = tr.route
     tr.take({1: _st(1.0, route={**spec, "t_start_s": 79.0})})
     assert tr.route is not last and tr.route.spec() == last.spec()     # not kept: built again
+
+
+def test_the_same_route_is_one_vote_whatever_its_key_order():
+    """Two agents report the 44 m route with their keys in different orders, a third another
+    route: the 44 m route has two votes (the spec is compared as sorted JSON)."""
+    a = ROUTE.spec()
+    a_rev = dict(reversed(list(a.items())))
+    other = Route((0.0, 0.0, 30.0), ((0.0, 44.0, 30.0),), 5.0, 2.0, False, 4.0).spec()
+    b = {"waypoints_enu_m": other["waypoints_enu_m"],
+         **{k: v for k, v in other.items() if k != "waypoints_enu_m"}}
+    tr = MissionTracker(config.load("configs/takeoff-join.yaml"))
+    tr.take({1: _st(1.0, route=a), 2: _st(1.0, route=a_rev), 3: _st(1.0, route=b)})
+    assert tr.route.spec() == a
+
+
+def test_the_path_is_drawn_every_5_m_by_default():
+    tr = MissionTracker(config.load("configs/ring10.yaml"))
+    assert np.array_equal(tr.points_enu_m(), tr.plan.route.points_enu_m(5.0))
+    assert not np.array_equal(tr.points_enu_m(), tr.plan.route.points_enu_m(6.0))
+
+
+def test_a_reference_without_an_end_has_none():
+    """A reference that states no end (no ``end_s``) is never judged: end None."""
+    class Still:
+        length_m, loop = 0.0, False
+
+        def state(self, t):
+            return np.array([0.0, 0.0, 30.0]), np.zeros(3), np.zeros(3)
+
+        def progress_m(self, t):
+            return 0.0
+    assert mission_view(Still(), 1.0, _vs()).end_s is None
