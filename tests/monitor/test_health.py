@@ -467,3 +467,64 @@ def test_limits_from_the_config():
     assert dict(mixed.vehicle_comm_m) == {1: 50.0, 2: 50.0, 3: 50.0, 4: 35.0, 5: 35.0}
     capped = limits_from_config(_cfg("configs/paper-6dof.yaml", max_height_m=80.0))
     assert capped.max_height_m == 80.0
+
+
+def test_the_published_text_is_compact_json_cut_at_exactly_1024_characters():
+    """The extras go as compact JSON (no spaces after separators, to fit more in the 1024
+    characters); an alert that brings the text to exactly 1024 characters is kept, one that
+    brings it to 1025 is dropped."""
+    line = _line([_v(1, 0.0), _v(2, 20.0)])
+    bare = to_swarm_health(line, LIM, ()).text
+    assert bare == json.dumps(json.loads(bare), separators=(",", ":"))
+    room = 1024 - len(bare) - 2                  # the alert's text goes in with its quotes
+    fits = to_swarm_health(line, LIM, (Alert("k", "x" * room),))
+    assert len(fits.text) == 1024 and health_extra(fits)["alerts"] == ["x" * room]
+    over = to_swarm_health(line, LIM, (Alert("k", "x" * (room + 1)),))
+    assert health_extra(over)["alerts"] == [] and over.text == bare
+    many = to_swarm_health(line, LIM, tuple(Alert(f"k{k}", f"a {k} " + "y" * 60)
+                                            for k in range(30)))
+    assert many.text == json.dumps(json.loads(many.text), separators=(",", ":"))
+
+
+def test_the_published_lambda2_keeps_six_decimals():
+    """The path of four vehicles 20 m apart, each hearing the next: lambda2 = 2 - sqrt(2)
+    = 0.585786 (6 decimals)."""
+    vs = [_v(k + 1, 20.0 * k, heard=frozenset({k + 2}) if k < 3 else frozenset())
+          for k in range(4)]
+    line = _line(vs)
+    assert to_swarm_health(line, LIM, ()).lambda2 == 0.585786
+
+
+def test_relative_room_decides_which_link_and_which_ceiling_is_nearest():
+    """Relative, not absolute-times-bound: link 2-3 at 30 m of its 40 m (25 % left) vs 1-2
+    at 40 m of 50 m (20 % left): 1-2 is named. Vehicle 1 at 10 m under a 20 m fence (50 %)
+    vs vehicle 2 at 95 m under the 100 m config ceiling (5 %): vehicle 2."""
+    lim = dataclasses.replace(LIM, vehicle_comm_m=((3, 40.0),))
+    line = _line([_v(1, 0.0), _v(2, 40.0), _v(3, 70.0)], lim=lim)
+    assert line.max_link == (1, 2) and line.max_link_comm_m == 50.0
+    vs = [_v(1, 0.0, height_above_home_m=10.0, max_height_m=20.0, ceiling_source="FENCE_ALT_MAX"),
+          _v(2, 20.0, height_above_home_m=95.0)]
+    assert nearest_ceiling(vs, dataclasses.replace(LIM, max_height_m=100.0))[0] == 2
+
+
+def test_the_floor_alert_fires_strictly_below_its_fraction():
+    """A 5 m floor: 5.5 m above home is exactly 10 % (no alert), 5.49 m is below."""
+    lim = dataclasses.replace(LIM, min_height_m=5.0)
+    assert "floor" not in _keys(_line([_v(1, 0.0, height_above_home_m=5.5)], lim=lim), lim)
+    assert "floor" in _keys(_line([_v(1, 0.0, height_above_home_m=5.49)], lim=lim), lim)
+
+
+def test_closing_near_an_obstacles_centre_and_ties_between_obstacles():
+    """A vehicle 0.5 m from a point obstacle closing at 2 m/s is judged (only a vehicle at
+    the centre itself has no direction). Two obstacles closing equally fast (3 m/s): the
+    first listed is named, for the fastest and for the excess over a guarantee. The
+    excess is that of the vehicle it concerns (vehicle 2 guarantees 2 m/s, vehicle 1 the
+    envelope)."""
+    near = _line([_v(1, 0.0)], [ObstacleSample("p", (0.5, 0.0, 10.0), (-2.0, 0.0, 0.0))])
+    assert near.max_closing == (1, "p") and near.max_closing_mps == pytest.approx(2.0)
+    vs = [_v(1, 0.0, 100.0), _v(2, 0.0, guaranteed_obstacle_mps=2.0)]
+    a = ObstacleSample("a", (-10.0, 0.0, 10.0), (3.0, 0.0, 0.0))
+    b = ObstacleSample("b", (10.0, 0.0, 10.0), (-3.0, 0.0, 0.0))
+    line = _line(vs, [a, b])
+    assert line.max_closing == (2, "a") and line.closing_over == (2, "a", pytest.approx(3.0), 2.0)
+    assert _line(vs, [b, a]).closing_over[1] == "b"

@@ -219,3 +219,42 @@ def test_ids_in_the_extremes_are_ints_or_texts():
                          obstacles=[ObstacleSample("9", (3.0, 0.0, 5.0))])
     pair = snap["health"]["min_obstacle"]["pair"]
     assert pair == [4, "9"] and type(pair[0]) is int and type(pair[1]) is str
+
+
+def test_numbers_are_rounded_as_the_schema_says():
+    """Positions, velocities, obstacle positions, radii and surface distances to 1 mm;
+    route progress and length to 1 cm; the mission's vectors and errors to 1 mm. Defaults:
+    source "live", swarm ""."""
+    vs = [VehicleSample(1, (1.23456, 0.0, 5.0), (0.12345, 0.0, 0.0))]
+    obs = [ObstacleSample("o", (4.56789, 0.0, 5.0), radius_m=1.11111)]
+    m = {"t_mission_s": 1.0, "progress_m": 1.234, "length_m": 44.126,
+         "reference_enu_m": (1.00049, 2.0, 3.0), "centroid_enu_m": (2.00051, 0.0, 1.0),
+         "tracking_error_m": 0.12345, "altitude_error_max_m": 0.98765}
+    snap = live_snapshot(t_s=0.0, vehicles=vs, limits=LIM, obstacles=obs, mission=m)
+    assert snap["vehicles"][0]["p_enu_m"] == [1.235, 0.0, 5.0]
+    assert snap["vehicles"][0]["v_enu_mps"] == [0.123, 0.0, 0.0]
+    o = snap["obstacles"][0]
+    assert o["p_enu_m"] == [4.568, 0.0, 5.0] and o["radius_m"] == 1.111
+    assert o["surface_m"] == 2.222                     # 4.56789 - 1.23456 - 1.11111
+    ms = snap["mission"]
+    assert (ms["progress_m"], ms["length_m"]) == (1.23, 44.13)
+    assert ms["reference_enu_m"] == [1.0, 2.0, 3.0] and ms["centroid_enu_m"] == [2.001, 0.0, 1.0]
+    assert (ms["tracking_error_m"], ms["altitude_error_max_m"]) == (0.123, 0.988)
+    assert (snap["source"], snap["swarm"]) == ("live", "")
+
+
+def test_a_mapping_sample_with_both_ids_and_heard_ids_as_text():
+    """vehicle_id wins over id; heard ids sent as text ("2") are the vehicles they name:
+    1 hears 2, so 1-2 at 4 m is a link."""
+    vs = [{"vehicle_id": 1, "id": 99, "p_enu_m": (0.0, 0.0, 5.0), "heard": ["2"]},
+          {"id": 2, "p_enu_m": (4.0, 0.0, 5.0), "heard": []}]
+    snap = live_snapshot(t_s=0.0, vehicles=vs, limits=LIM)
+    assert [v["id"] for v in snap["vehicles"]] == [1, 2]
+    assert [(e["a"], e["b"]) for e in snap["links"]] == [(1, 2)]
+
+
+def test_link_ages_of_named_peers_sort_by_name():
+    vs = [VehicleSample(1, (0.0, 0.0, 5.0))]
+    snap = live_snapshot(t_s=0.0, vehicles=vs, limits=LIM,
+                         details={1: {"link_ages_s": {"zeta": 0.1, "alpha": 0.2, 7: 0.3}}})
+    assert list(snap["vehicles"][0]["link_ages_s"]) == ["7", "alpha", "zeta"]
