@@ -258,3 +258,22 @@ def test_link_ages_of_named_peers_sort_by_name():
     snap = live_snapshot(t_s=0.0, vehicles=vs, limits=LIM,
                          details={1: {"link_ages_s": {"zeta": 0.1, "alpha": 0.2, 7: 0.3}}})
     assert list(snap["vehicles"][0]["link_ages_s"]) == ["7", "alpha", "zeta"]
+
+
+def test_link_and_health_numbers_keep_their_decimals():
+    """A pair 4.12345 m apart (linked): the link's d 4.123 m, margin 5.877 m (10 - 4.12345)
+    and 0.5877; the health block's max link 4.123 m with margin 0.5877, the closest pair
+    4.123 m with margin 3.1235 ((4.12345 - 1) / 1); the closing speed of an obstacle
+    coming at 1.23456 m/s, 1.235; both vehicles ok; a height of 3.45678 m, 3.457."""
+    vs = [VehicleSample(1, (0.0, 0.0, 5.0), height_above_home_m=3.45678),
+          VehicleSample(2, (4.12345, 0.0, 5.0))]
+    obs = [ObstacleSample("o", (-5.0, 0.0, 5.0), (1.23456, 0.0, 0.0))]
+    snap = live_snapshot(t_s=0.0, vehicles=vs, limits=LIM, obstacles=obs)
+    assert snap["links"] == [{"a": 1, "b": 2, "d_m": 4.123, "margin_m": 5.877, "margin": 0.5877,
+                              "initial": True}]
+    h = snap["health"]
+    assert h["max_link"] == {"m": 4.123, "pair": [1, 2], "margin": 0.5877}
+    assert h["min_pair"] == {"m": 4.123, "pair": [1, 2], "margin": 3.1235}
+    assert h["max_closing_mps"] == 1.235
+    assert [v["ok"] for v in snap["vehicles"]] == [True, True]
+    assert snap["vehicles"][0]["height_above_home_m"] == 3.457
