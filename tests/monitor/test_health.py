@@ -13,10 +13,22 @@ import pytest
 
 from swarmctl import config
 from swarmctl.bus.records import SwarmHealth
-from swarmctl.monitor.health import (Alert, HealthLine, Limits, ObstacleSample, VehicleSample,
-                                     alerts, floor_barrier_m, health_extra, health_line,
-                                     initial_links, limits_from_config, margins,
-                                     nearest_ceiling, obstacle_envelope_mps, to_swarm_health)
+from swarmctl.monitor.health import (
+    Alert,
+    Limits,
+    ObstacleSample,
+    VehicleSample,
+    alerts,
+    floor_barrier_m,
+    health_extra,
+    health_line,
+    initial_links,
+    limits_from_config,
+    margins,
+    nearest_ceiling,
+    obstacle_envelope_mps,
+    to_swarm_health,
+)
 
 LIM = Limits(delta_m=5.0, comm_radius_m=50.0, delta_o_m=5.0, eps_m=0.1, detection_m=30.0,
              linked=frozenset({(1, 2), (2, 3)}), alert_fraction=0.1)
@@ -72,7 +84,7 @@ def test_a_heard_pair_outside_the_band_or_its_own_Delta_is_no_edge():
     """Heard both ways: 5.05 m (below delta + eps = 5.1) and 49.95 m (above Delta - eps =
     49.9) are no edge; 30 m is one. In a mixed fleet whose vehicle 2 reaches 20 m, the 30 m
     pair 1-2 is beyond its Delta_12 - eps = 19.9 m: no edge."""
-    both = dict(heard=None)
+    both = {"heard": None}
     for d, edge in ((5.05, False), (5.2, True), (30.0, True), (49.8, True), (49.95, False)):
         assert _line([_v(1, 0.0, **both), _v(2, d, **both)]).heard_edges == int(edge), d
     mixed = dataclasses.replace(LIM, vehicle_comm_m=((2, 20.0),))
@@ -307,7 +319,7 @@ def test_each_alert_fires_strictly_below_its_fraction():
         return [_v(1, 0.0, height_above_home_m=h), _v(2, d, height_above_home_m=20.0)]
     assert "pair" not in _keys(_line(two(5.5), lim=lim), lim)
     assert "pair" in _keys(_line(two(5.49), lim=lim), lim)
-    o = lambda s: [ObstacleSample("o", (0.0, -s - 1.0, 10.0), radius_m=1.0)]  # noqa: E731
+    o = lambda s: [ObstacleSample("o", (0.0, -s - 1.0, 10.0), radius_m=1.0)]
     assert "obstacle" not in _keys(_line(two(20.0), o(5.5), lim=lim), lim)
     assert "obstacle" in _keys(_line(two(20.0), o(5.49), lim=lim), lim)
     assert "link" not in _keys(_line(two(45.0), lim=lim), lim)

@@ -10,8 +10,16 @@ import math
 import pytest
 
 from swarmctl.monitor.health import Limits, ObstacleSample, VehicleSample
-from swarmctl.monitor.stall import (STALL_KEY, StallRule, arrival_tolerance_m, is_stalled,
-                                    judged, mission_outcomes, stall_alert, stall_constraints)
+from swarmctl.monitor.stall import (
+    STALL_KEY,
+    StallRule,
+    arrival_tolerance_m,
+    is_stalled,
+    judged,
+    mission_outcomes,
+    stall_alert,
+    stall_constraints,
+)
 
 LIM = Limits(delta_m=5.0, comm_radius_m=50.0, delta_o_m=5.0, eps_m=0.1, detection_m=50.0,
              min_height_m=2.0, obstacle_active_m=15.0, floor_barrier_m=1.0)

@@ -17,8 +17,13 @@ import numpy as np
 import pytest
 
 from swarmctl.report import summarize
-from swarmctl.report.summary import json_safe, landing_t_s, mission_stats, wrap_angle_rad, \
-    write_summary
+from swarmctl.report.summary import (
+    json_safe,
+    landing_t_s,
+    mission_stats,
+    wrap_angle_rad,
+    write_summary,
+)
 
 from .conftest import make_recording
 
