@@ -83,8 +83,10 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
                                              "tests/monitor/test_monitor_mixed_comm.py",
                                              "tests/monitor/test_health.py")),
     "summary": ("swarmctl/report/summary.py", ("tests/report/test_summary.py",
-                                              "tests/report/test_checks.py")),
-    "snapshot": ("swarmctl/web/snapshot.py", ("tests/web/test_snapshot.py",)),
+                                              "tests/report/test_checks.py",
+                                              "tests/report/test_summary_verdicts.py")),
+    "snapshot": ("swarmctl/web/snapshot.py", ("tests/web/test_snapshot.py",
+                                             "tests/web/test_snapshot_fields.py")),
     # the neighbour bus's receive side and the security layer (mut-bus)
     "filters": ("swarmctl/bus/filters.py", ("tests/bus/test_filters.py",
                                            "tests/security/test_plausibility.py")),
@@ -162,10 +164,6 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "inner_loop": ("swarmctl/control/inner_loop.py", ("tests/control/test_inner_loop.py",)),
     "disturbance": ("swarmctl/control/disturbance.py", ("tests/control/test_wind_disturbance.py",
                                                        "tests/control/test_disturbance.py")),
-                                              "tests/report/test_checks.py",
-                                              "tests/report/test_summary_verdicts.py")),
-    "snapshot": ("swarmctl/web/snapshot.py", ("tests/web/test_snapshot.py",
-                                             "tests/web/test_snapshot_fields.py")),
     # the monitor (health math, alert state, mission, stall), the live page, the summary
     "monitor_state": ("swarmctl/monitor/state.py", ("tests/monitor/test_monitor_state.py",
                                                    "tests/monitor/test_state.py")),
