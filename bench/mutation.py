@@ -75,6 +75,27 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "summary": ("swarmctl/report/summary.py", ("tests/report/test_summary.py",
                                               "tests/report/test_checks.py")),
     "snapshot": ("swarmctl/web/snapshot.py", ("tests/web/test_snapshot.py",)),
+    # the MAVLink link (swarmctl/link) and the bridge's dynamics, commands and controllers
+    "link_wire": ("swarmctl/link/wire.py", ("tests/link/test_wire.py",
+                                           "tests/link/test_fast_frames.py",
+                                           "tests/link/test_channel_bind.py")),
+    "link_fastwire": ("swarmctl/link/fastwire.py", ("tests/link/test_fast_frames.py",)),
+    "link_actions": ("swarmctl/link/actions.py", ("tests/link/test_actions.py",)),
+    "link_vehicle": ("swarmctl/link/vehicle.py", ("tests/link/test_vehicle_unit.py",
+                                                 "tests/link/test_actions.py")),
+    "link_channel": ("swarmctl/link/channel.py", ("tests/link/test_channel.py",
+                                                 "tests/link/test_channel_bind.py",
+                                                 "tests/link/test_fast_frames.py")),
+    "bridge_dynamics": ("sitl_bridge/dynamics.py", ("tests/sitl_bridge/test_dynamics.py",
+                                                   "tests/sitl_bridge/test_inner_loops.py")),
+    "bridge_commands": ("sitl_bridge/commands.py", ("tests/sitl_bridge/test_commands.py",
+                                                   "tests/sitl_bridge/test_px4_flavour.py",
+                                                   "tests/sitl_bridge/test_ardupilot_flavour.py")),
+    "bridge_autopilot_control": ("sitl_bridge/autopilot_control.py",
+                                 ("tests/sitl_bridge/test_autopilot_control.py",
+                                  "tests/sitl_bridge/test_bridge_kernels.py",
+                                  "tests/sitl_bridge/test_flavour_rules.py",
+                                  "tests/sitl_bridge/test_flavour_programs.py")),
 }
 
 

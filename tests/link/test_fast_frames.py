@@ -224,3 +224,86 @@ def test_the_link_frames_setpoints_itself_unless_it_signs(tmp_path):
     assert tlog.endswith(framed) and len(tlog) == 2 * (8 + len(framed))
     _, signed = asyncio.run(fly(Signing(bytes(range(32)), link_id=1)))
     assert signed[2] & 0x01 and len(signed) == len(framed) + 13
+
+
+# --- the edges of the framing, pinned byte by byte ------------------------------------------
+import types  # noqa: E402
+
+from swarmctl.link import fastwire  # noqa: E402
+
+
+def _dialect_copy(**over):
+    """The common dialect as a namespace, some attributes replaced or (None) removed."""
+    ns = {k: getattr(mavlink, k) for k in dir(mavlink) if not k.startswith("__")}
+    for k, v in over.items():
+        if v is None:
+            ns.pop(k, None)
+        else:
+            ns[k] = v
+    return types.SimpleNamespace(**ns)
+
+
+def test_char_fields_keep_pymavlinks_raw_value_without_nul_padding():
+    """A short PARAM_VALUE name arrives NUL-padded in the zero-extended payload: the message
+    holds the raw field as pymavlink's decode does (b'AB', not b'AB' + NULs)."""
+    enc = mavlink.MAVLink(None, 1, 1)
+    data = mavlink.MAVLink_param_value_message(b"AB", 1.5, 9, 3, 2).pack(enc)
+    (got,) = FrameDecoder(mavlink).decode(data)
+    (ref,) = reference(data)
+    assert got._param_id_raw == ref._param_id_raw == b"AB"
+    assert got.param_id == "AB"
+
+
+def test_a_dialect_without_the_c_crc_checks_with_pymavlinks_x25crc():
+    """pymavlink without its C extension: the pure-Python CRC-16/MCRF4XX gives the same
+    frames; a flipped CRC bit is still refused."""
+    rng = random.Random(11)
+    dec = FrameDecoder(_dialect_copy(mcrf4xx=None))
+    for cls in CLASSES[:40]:
+        data = pack(rng, random_message(rng, cls))
+        (got,), (ref,) = dec.decode(data), reference(data)
+        same(got, ref)
+    bad = _good()[:-1] + bytes([_good()[-1] ^ 1])
+    assert dec.decode(bad) is None
+
+
+def test_frame_payload_with_the_pure_python_crc_is_the_same(monkeypatch):
+    args = (82, mavlink.MAVLink_set_attitude_target_message.crc_extra, bytes(range(1, 40)), 9,
+            3, 1)
+    want = fastwire.frame_payload(*args)
+    monkeypatch.setattr(fastwire, "_mcrf4xx", None)
+    assert fastwire.frame_payload(*args) == want
+
+
+def test_a_three_byte_message_id_is_framed_and_read_little_endian():
+    """MAVLink 2 msgid is 24 bits, little-endian in header bytes 7..9: id 0x010005 (a
+    stand-in dialect maps it to HEARTBEAT's class) frames as 05 00 01 and decodes back;
+    read as 16 bits it would be id 5, unknown there."""
+    hb = mavlink.MAVLink_heartbeat_message
+    payload = hb.unpacker.pack(0, 2, 12, 0, 3, 3)          # custom_mode first (wire order)
+    buf = fastwire.frame_payload(0x010005, hb.crc_extra, payload, 7, 3, 1)
+    assert buf[7:10] == b"\x05\x00\x01"
+    dec = FrameDecoder(_dialect_copy(mavlink_map={0x010005: hb}))
+    (m,) = dec.decode(buf)
+    assert m.get_header().msgId == 0x010005 and m.type == 2 and m.autopilot == 12
+
+
+def test_trailing_zeros_are_trimmed_to_at_least_one_byte_and_nothing_else():
+    """An all-zero payload keeps one byte (mlen 1); a payload ending in 'X' (0x58) keeps it."""
+    buf = fastwire.frame_payload(0, 50, bytes(9), 0, 1, 1)
+    assert buf[1] == 1 and len(buf) == 10 + 1 + 2
+    buf = fastwire.frame_payload(0, 50, b"\x01\x02X\x00\x00", 0, 1, 1)
+    assert buf[1] == 3 and buf[10:13] == b"\x01\x02X"
+
+
+@pytest.mark.parametrize("what, data", [
+    ("magic replaced", b"\x00" + _good()[1:]),
+    ("MAVLink 1 magic", b"\xfe" + _good()[1:]),
+    ("header cut", _good()[:5]),
+    ("one byte", b"\xfd"),
+    ("a good frame then a cut header", _good() + _good()[:6]),
+])
+def test_frames_without_the_v2_magic_or_a_whole_header_are_not_decoded_here(what, data):
+    """The CRC does not cover the magic byte: a frame whose magic is not 0xFD is not a
+    MAVLink 2 frame however good its CRC."""
+    assert FrameDecoder(mavlink).decode(data) is None, what

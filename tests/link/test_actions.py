@@ -1,0 +1,724 @@
+"""The link's commands, parameters and flight actions (swarmctl/link/actions.py), one
+protocol rule at a time.
+
+A real :class:`VehicleLink` whose channel is a stand-in autopilot: it records what the
+link sends and answers with real pymavlink messages (packed and parsed, so ids, sysid
+and compid are on the wire), handed to the link on the next loop pass as a socket would.
+Rules: COMMAND_LONG resent with confirmation + 1 on silence, IN_PROGRESS waits on, only
+the vehicle's COMMAND_ACK of that command counts (mavlink.io command protocol);
+PARAM_REQUEST_READ / PARAM_SET confirmed by the vehicle's PARAM_VALUE; commands whose
+effect shows in the HEARTBEAT retried until it shows; the ArduCopter hold target is
+the current position at the current heading (SET_POSITION_TARGET_GLOBAL_INT yaw is NED:
+0 north, pi/2 east).
+"""
+from __future__ import annotations
+
+import asyncio
+import math
+import os
+import types
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
+
+from swarmctl import frames  # noqa: E402
+from swarmctl.link import packets as pk  # noqa: E402
+from swarmctl.link.channel import ChannelCounters  # noqa: E402
+from swarmctl.link.errors import VehicleCommandError, VehicleConfigError, VehicleLinkError  # noqa: E402
+from swarmctl.link.flavours import SetpointSemantics, get_flavour  # noqa: E402
+from swarmctl.link.vehicle import VehicleLink, _initial_fields  # noqa: E402
+
+ORIGIN = (47.397742, 8.545594, 488.0)
+SYS = 3
+ACCEPTED, TEMP_REJECTED, DENIED, UNSUPPORTED, FAILED, IN_PROGRESS = 0, 1, 2, 3, 4, 5
+
+
+def rx(msg, sysid=SYS, compid=1, key=None):
+    """``msg`` as the link receives it from (sysid, compid): packed (signed with ``key``)
+    and parsed back."""
+    enc = mav.MAVLink(None, sysid, compid)
+    if key is not None:
+        enc.signing.secret_key = key
+        enc.signing.sign_outgoing = True
+        enc.signing.timestamp = 1
+    p = mav.MAVLink(None, 0, 0)
+    p.robust_parsing = True
+    (m,) = p.parse_buffer(msg.pack(enc))
+    return m
+
+
+def ack(cmd, result, sysid=SYS):
+    return rx(mav.MAVLink_command_ack_message(cmd, result), sysid)
+
+
+class StandIn:
+    """The channel: ``reply(msg)`` (set per test) -> messages the autopilot answers with."""
+
+    def __init__(self, link):
+        self.link = link
+        self.sent: list = []
+        self.payloads: list = []
+        self.signing = None
+        self.counters = ChannelCounters()
+        self.reply = lambda msg: []
+
+    def send(self, msg):
+        self.sent.append(msg)
+        for r in self.reply(msg) or ():
+            asyncio.get_running_loop().call_soon(self.link._on_message, r)
+
+    def send_payload(self, msg_id, crc_extra, payload, build=None):
+        self.payloads.append((msg_id, crc_extra, payload))
+        self.send(build())
+
+    def commands(self, cmd=None):
+        return [m for m in self.sent if m.get_type() == "COMMAND_LONG"
+                and (cmd is None or m.command == cmd)]
+
+    def of(self, mtype):
+        return [m for m in self.sent if m.get_type() == mtype]
+
+
+def make(flavour="ardupilot"):
+    v = VehicleLink("udpout:127.0.0.1:9", sysid=SYS, origin_lla=ORIGIN)
+    v.flavour = get_flavour(flavour)
+    v._connected = True
+    v._fields = _initial_fields(SYS, flavour)
+    v._cmd_lock = asyncio.Lock()          # start() makes it; no channel is opened here
+    ap = StandIn(v)
+    v.channel = ap
+    return v, ap
+
+
+def heartbeat(v, mode="STABILIZE", armed=False, sysid=SYS, compid=1):
+    custom = v.flavour.encode_mode(mode)[0] if mode else 0
+    base = pk.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (pk.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
+    return rx(mav.MAVLink_heartbeat_message(2, v.flavour.autopilot_id, base, custom, 4, 3),
+              sysid, compid)
+
+
+def run(coro, timeout_s=20.0):
+    async def main():
+        return await asyncio.wait_for(coro, timeout_s)
+    return asyncio.run(main())
+
+
+# --- COMMAND_LONG until its ACK ----------------------------------------------------------
+def test_the_vehicles_ack_of_the_command_ends_it_with_its_result():
+    v, ap = make()
+    ap.reply = lambda m: [ack(m.command, TEMP_REJECTED)]
+    res = run(v.command(lambda c: pk.arm(SYS, 1, confirmation=c)))
+    assert res == TEMP_REJECTED
+    assert len(ap.commands(400)) == 1 and v.counters.commands_tx == 1
+
+
+def test_acks_of_another_command_or_another_vehicle_are_not_the_answer():
+    """Two tries (confirmation 0, 1), each answered only by an ACK of DO_SET_MODE and an
+    ACK of the right command from sysid 4: no answer, VehicleCommandError naming the
+    command and the tries, with no result."""
+    v, ap = make()
+    ap.reply = lambda m: [ack(176, ACCEPTED), ack(m.command, ACCEPTED, sysid=4)]
+    with pytest.raises(VehicleCommandError,
+                       match=r"^sys3: no COMMAND_ACK for command 400 after 2 tries$") as err:
+        run(v.command(lambda c: pk.arm(SYS, 1, confirmation=c), timeout_s=0.1, retries=2))
+    assert err.value.result is None
+    assert [m.confirmation for m in ap.commands(400)] == [0, 1]
+    assert v.counters.commands_tx == 2
+
+
+def test_silence_resends_with_the_confirmation_counted_up():
+    """The third try (confirmation 2) is answered: ACCEPTED after three sends."""
+    v, ap = make()
+    ap.reply = lambda m: [ack(m.command, ACCEPTED)] if m.confirmation == 2 else []
+    res = run(v.command(lambda c: pk.arm(SYS, 1, confirmation=c), timeout_s=0.1, retries=3))
+    assert res == ACCEPTED
+    assert [m.confirmation for m in ap.commands(400)] == [0, 1, 2]
+
+
+def test_in_progress_waits_on_with_the_timeout_restarted():
+    """IN_PROGRESS at 0.3 s, ACCEPTED at 0.6 s, timeout 0.5 s: the wait restarts at the
+    IN_PROGRESS (it ends at 0.8 s), so ACCEPTED is the answer to the first send."""
+    v, ap = make()
+
+    def reply(m):
+        loop = asyncio.get_running_loop()
+        loop.call_later(0.3, v._on_message, ack(m.command, IN_PROGRESS))
+        loop.call_later(0.6, v._on_message, ack(m.command, ACCEPTED))
+        return []
+    ap.reply = reply
+    res = run(v.command(lambda c: pk.arm(SYS, 1, confirmation=c), timeout_s=0.5, retries=2))
+    assert res == ACCEPTED and len(ap.commands(400)) == 1
+
+
+def test_nothing_is_commanded_before_connect():
+    v, ap = make()
+    v._connected = False
+    for call in (v.command(lambda c: pk.arm(SYS, 1, confirmation=c)), v.read_params(["X"]),
+                 v.set_param("X", 1.0), v.set_mode("GUIDED"), v.takeoff(5.0), v.land(),
+                 v.check_setpoint_semantics()):
+        with pytest.raises(VehicleLinkError, match="call connect"):
+            run(call)
+    with pytest.raises(VehicleLinkError, match="call connect"):
+        v.send_attitude_target(q_ned_frd=np.array([1.0, 0, 0, 0]), thrust_norm=0.5)
+    assert ap.sent == []
+
+
+# --- commands whose effect shows in the state --------------------------------------------
+def test_arm_refusals_are_retried_until_accepted_and_armed():
+    """ArduPilot refuses twice ('PreArm: Need Position Estimate'), then accepts; the arm
+    is done when the HEARTBEAT says armed."""
+    v, ap = make()
+    refusals = [2]
+
+    def reply(m):
+        if m.command != 400:
+            return []
+        if refusals[0]:
+            refusals[0] -= 1
+            return [rx(mav.MAVLink_statustext_message(3, b"PreArm: Need Position Estimate")),
+                    ack(400, FAILED)]
+        return [ack(400, ACCEPTED), heartbeat(v, "GUIDED", armed=True)]
+    ap.reply = reply
+    run(v.arm(timeout_s=5.0, retry_interval_s=0.01))
+    assert len(ap.commands(400)) == 3 and v.state.armed
+    assert all(m.param1 == 1 for m in ap.commands(400))
+
+
+def test_arm_that_keeps_being_refused_fails_at_its_timeout_quoting_the_autopilot():
+    v, ap = make()
+    ap.reply = lambda m: [rx(mav.MAVLink_statustext_message(3, b"PreArm: Throttle too high")),
+                          ack(400, FAILED)]
+    with pytest.raises(VehicleCommandError) as err:
+        run(v.arm(timeout_s=0.3, retry_interval_s=0.05))
+    assert str(err.value).startswith(
+        "sys3 (ardupilot): arm failed within 0.3 s, last result FAILED; autopilot says: "
+        "['PreArm: Throttle too high'")
+    assert err.value.result == FAILED
+    assert len(ap.commands(400)) >= 2
+
+
+def test_accepted_but_not_done_is_commanded_again_until_done():
+    """ACCEPTED without the mode showing: the link waits (at least 0.1 s), then commands
+    again; the second time the HEARTBEAT shows the mode."""
+    v, ap = make()
+    n = [0]
+
+    def reply(m):
+        n[0] += 1
+        return [ack(176, ACCEPTED)] + ([heartbeat(v, "GUIDED")] if n[0] >= 2 else [])
+    ap.reply = reply
+    run(v.set_mode("guided", timeout_s=5.0, retry_interval_s=0.01))
+    assert n[0] == 2 and v.state.mode == "GUIDED"
+
+
+def test_a_lost_link_ends_the_wait_for_the_effect():
+    v, ap = make()
+
+    def reply(m):
+        v._lost = True
+        asyncio.get_running_loop().call_later(0.05, v._wake_waiters)
+        return [ack(176, ACCEPTED)]
+    ap.reply = reply
+    with pytest.raises(VehicleLinkError, match="link lost"):
+        run(v.set_mode("GUIDED", timeout_s=5.0, retry_interval_s=0.01))
+    assert len(ap.commands(176)) == 1
+
+
+def test_an_unanswered_command_is_retried_as_no_ack():
+    v, ap = make()
+    ap.reply = lambda m: []
+    with pytest.raises(VehicleCommandError, match="last result no ACK; autopilot says: nothing"):
+        run(v._until_accepted("arm", lambda c: pk.arm(SYS, 1, confirmation=c),
+                              lambda s: s.armed, 0.2, 0.01), timeout_s=20)
+
+
+def test_disarm_sends_param1_0_and_the_force_magic_when_forced():
+    v, ap = make()
+    v._fields["armed"] = True
+    ap.reply = lambda m: [ack(400, ACCEPTED), heartbeat(v, "GUIDED", armed=False)]
+    run(v.disarm())
+    v._fields["armed"] = True
+    run(v.disarm(force=True))
+    (a, b) = ap.commands(400)
+    assert (a.param1, a.param2) == (0, 0) and (b.param1, b.param2) == (0, 21196)
+    assert not v.state.armed
+
+
+def test_set_mode_sends_the_flavours_numbers_and_nothing_when_already_there():
+    v, ap = make("px4")
+    ap.reply = lambda m: [ack(176, ACCEPTED), heartbeat(v, "OFFBOARD")]
+    run(v.set_mode("offboard"))
+    (m,) = ap.commands(176)
+    assert (m.param1, m.param2, m.param3) == (1, 6, 0)   # custom mode enabled, main 6 OFFBOARD
+    run(v.set_mode("OFFBOARD"))
+    assert len(ap.commands(176)) == 1
+
+
+# --- take-off, land, hold ------------------------------------------------------------------
+def test_ardupilot_takeoff_is_guided_arm_then_takeoff_above_home():
+    v, ap = make()
+
+    def reply(m):
+        c = m.command
+        if c == 176:
+            return [ack(176, ACCEPTED), heartbeat(v, "GUIDED")]
+        if c == 400:
+            return [ack(400, ACCEPTED), heartbeat(v, "GUIDED", armed=True)]
+        if c == 22:
+            return [ack(22, ACCEPTED)]
+        return []
+    ap.reply = reply
+
+    async def fly():
+        task = asyncio.ensure_future(v.takeoff(10.0, timeout_s=5.0))
+        while not ap.commands(22):
+            await asyncio.sleep(0.01)
+        v._fields["rel_alt_m"] = 8.9           # below 90 % of 10 m: not there yet
+        v._on_message(heartbeat(v, "GUIDED", armed=True))
+        await asyncio.sleep(0.05)
+        assert not task.done()
+        v._fields["rel_alt_m"] = 9.0           # 90 %: done
+        v._on_message(heartbeat(v, "GUIDED", armed=True))
+        await task
+    run(fly())
+    assert [m.command for m in ap.commands()] == [176, 400, 22]
+    assert ap.commands(22)[0].param7 == 10.0
+
+
+def test_takeoff_without_waiting_returns_after_the_ack():
+    v, ap = make()
+    v._fields.update(armed=True, mode="GUIDED")
+    ap.reply = lambda m: [ack(m.command, ACCEPTED)]
+    run(v.takeoff(10.0, wait=False))
+    assert [m.command for m in ap.commands()] == [22]
+
+
+def test_px4_takeoff_param7_is_amsl_home_plus_the_height():
+    """PX4 has no take-off mode to set; it waits for home (GLOBAL_POSITION_INT) and sends
+    param7 = home AMSL + 10 m."""
+    v, ap = make("px4")
+    v._fields["armed"] = True
+    ap.reply = lambda m: [ack(m.command, ACCEPTED)]
+
+    async def fly():
+        task = asyncio.ensure_future(v.takeoff(10.0, wait=False))
+        await asyncio.sleep(0.05)
+        assert not ap.commands()                  # waiting for home
+        lat, lon, alt = ORIGIN
+        v._on_message(rx(mav.MAVLink_global_position_int_message(
+            1000, int(lat * 1e7), int(lon * 1e7), int((alt + 2.0) * 1000), 2000, 0, 0, 0, 0)))
+        await task
+    run(fly())
+    (m,) = ap.commands()
+    assert m.command == 22 and m.param7 == pytest.approx(488.0 + 10.0, abs=1e-3)
+
+
+def test_a_refused_takeoff_raises_with_the_result():
+    v, ap = make()
+    v._fields.update(armed=True, mode="GUIDED")
+    ap.reply = lambda m: [ack(m.command, FAILED)]
+    with pytest.raises(VehicleCommandError, match=r"^sys3: NAV_TAKEOFF 10.0 m refused: FAILED$"):
+        run(v.takeoff(10.0))
+
+
+def test_land_accepted_shows_the_land_mode_then_waits_for_landed():
+    v, ap = make()
+    v._fields["armed"] = True
+
+    def reply(m):
+        return [ack(21, ACCEPTED), heartbeat(v, "LAND", armed=True)] if m.command == 21 else []
+    ap.reply = reply
+
+    async def fly():
+        task = asyncio.ensure_future(v.land(wait=True, timeout_s=5.0))
+        await asyncio.sleep(0.05)
+        assert not task.done()
+        v._on_message(heartbeat(v, "LAND", armed=False))
+        await task
+    run(fly())
+    assert [m.command for m in ap.commands()] == [21]
+
+
+def test_land_refused_falls_back_to_the_land_mode():
+    v, ap = make("px4")
+
+    def reply(m):
+        if m.command == 21:
+            return [ack(21, DENIED)]
+        return [ack(176, ACCEPTED), heartbeat(v, "AUTO.LAND")]
+    ap.reply = reply
+    run(v.land())
+    assert [m.command for m in ap.commands()] == [21, 176]
+    assert v.state.mode == "AUTO.LAND"
+
+
+def test_land_whose_mode_does_not_show_falls_back_to_setting_it():
+    v, ap = make()
+    ap.reply = lambda m: ([ack(21, ACCEPTED)] if m.command == 21
+                          else [ack(176, ACCEPTED), heartbeat(v, "LAND")])
+
+    async def fly():
+        await v.land()
+    run(fly())
+    assert [m.command for m in ap.commands()] == [21, 176]
+
+
+def test_land_on_a_lost_link_raises():
+    v, ap = make()
+
+    def reply(m):
+        v._lost = True
+        asyncio.get_running_loop().call_later(0.05, v._wake_waiters)
+        return [ack(21, ACCEPTED)]
+    ap.reply = reply
+    with pytest.raises(VehicleLinkError, match="link lost"):
+        run(v.land())
+    assert [m.command for m in ap.commands()] == [21]
+
+
+@pytest.mark.parametrize("yaw_enu_deg, yaw_ned_deg", [(90.0, 0.0), (0.0, 90.0), (30.0, 60.0),
+                                                      (-100.0, -170.0), (150.0, -60.0)])
+def test_ardupilot_hold_targets_the_current_position_at_the_current_heading(yaw_enu_deg,
+                                                                            yaw_ned_deg):
+    """GUIDED, then SET_POSITION_TARGET_GLOBAL_INT at the vehicle's position and height
+    above home, heading as NED yaw = 90 deg - ENU yaw (nose north: ENU 90, NED 0),
+    wrapped to (-180, 180]; sent three times (no ACK), altitude frame relative."""
+    v, ap = make()
+    v._fields.update(mode="GUIDED", lla=(47.3977, 8.5456, 500.0), rel_alt_m=12.0,
+                     r_enu_flu=frames.euler_zyx_to_rot(np.radians([5.0, -3.0, yaw_enu_deg])))
+    run(v.hold(resend_interval_s=0.0))
+    targets = ap.of("SET_POSITION_TARGET_GLOBAL_INT")
+    assert len(targets) == 3 and not ap.commands()
+    t = targets[0]
+    assert (t.target_system, t.target_component) == (SYS, 1)
+    assert (t.lat_int, t.lon_int, t.alt) == (473977000, 85456000, 12.0)
+    assert t.coordinate_frame == pk.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    assert math.degrees(t.yaw) == pytest.approx(yaw_ned_deg, abs=1e-4)
+    assert v.events[-1][1] == "hold"
+    assert v.events[-1][2] == "position target 47.3977000, 8.5456000, 12.00 m above home"
+
+
+def test_hold_resends_at_least_once_and_waits_between_resends():
+    v, ap = make()
+    v._fields.update(mode="GUIDED", lla=(47.0, 8.0, 500.0), rel_alt_m=5.0,
+                     r_enu_flu=np.eye(3))
+    run(v.hold(resends=0))
+    assert len(ap.of("SET_POSITION_TARGET_GLOBAL_INT")) == 1
+
+    async def timed():
+        loop = asyncio.get_running_loop()
+        t0 = loop.time()
+        await v.hold(resends=2, resend_interval_s=0.2)
+        return loop.time() - t0
+    assert run(timed()) >= 0.2
+    assert len(ap.of("SET_POSITION_TARGET_GLOBAL_INT")) == 3
+
+
+@pytest.mark.parametrize("missing", ["lla", "rel_alt_m", "r_enu_flu"])
+def test_ardupilot_hold_without_telemetry_refuses(missing):
+    v, ap = make()
+    v._fields.update(mode="GUIDED", lla=(47.0, 8.0, 500.0), rel_alt_m=5.0, r_enu_flu=np.eye(3))
+    v._fields[missing] = None
+    with pytest.raises(VehicleLinkError, match="^sys3: hold: no position/attitude telemetry"):
+        run(v.hold())
+    assert not ap.of("SET_POSITION_TARGET_GLOBAL_INT")
+
+
+def test_px4_hold_is_auto_loiter_and_no_target():
+    v, ap = make("px4")
+    ap.reply = lambda m: [ack(176, ACCEPTED), heartbeat(v, "AUTO.LOITER")]
+    run(v.hold())
+    (m,) = ap.commands(176)
+    assert (m.param2, m.param3) == (4, 3)            # AUTO (4), LOITER (3)
+    assert not ap.of("SET_POSITION_TARGET_GLOBAL_INT")
+
+
+# --- parameters --------------------------------------------------------------------------
+def param(name, value, ptype=pk.PARAM_TYPE_REAL32, sysid=SYS, compid=1):
+    return rx(mav.MAVLink_param_value_message(name.encode(), value, ptype, 10, 0), sysid, compid)
+
+
+def test_read_params_resends_only_the_missing_and_keeps_the_asked_order():
+    """First round: A answered, B from another component and C from another vehicle
+    (neither counts); the second round asks for B and C only."""
+    v, ap = make()
+    rounds = []
+
+    def reply(m):
+        name = m.param_id
+        rounds.append(name)
+        if len(rounds) <= 3:
+            return {"A": [param("A", 1.5)], "B": [param("B", 2.0, compid=154)],
+                    "C": [param("C", 3.0, sysid=4)]}[name]
+        return [param(name, {"B": 2.5, "C": 3.5}[name])]
+    ap.reply = reply
+    got = run(v.read_params(["C", "A", "B", "A"], timeout_s=0.1, retries=3))
+    assert list(got.items()) == [("C", 3.5), ("A", 1.5), ("B", 2.5)]
+    assert rounds == ["C", "A", "B", "C", "B"]
+
+
+def test_read_params_returns_what_was_answered_after_its_retries():
+    v, ap = make()
+    ap.reply = lambda m: [param("A", 1.0)] if m.param_id == "A" else []
+    got = run(v.read_params(["A", "B"], timeout_s=0.05, retries=2))
+    assert got == {"A": 1.0}
+    assert [m.param_id for m in ap.of("PARAM_REQUEST_READ")] == ["A", "B", "B"]
+
+
+def test_set_param_reads_the_type_then_sets_and_is_confirmed_by_the_echo():
+    """The type the autopilot reports (INT32 here) is the one PARAM_SET carries; ArduPilot
+    encodes ints as a C cast (the float's value). Returns the echoed value."""
+    v, ap = make()
+    store = {"GUID_OPTIONS": 0}
+
+    def reply(m):
+        if m.get_type() == "PARAM_REQUEST_READ":
+            return [param(m.param_id, store[m.param_id], pk.PARAM_TYPE_INT32)]
+        store[m.param_id] = m.param_value
+        return [param(m.param_id, m.param_value, m.param_type)]
+    ap.reply = reply
+    assert run(v.set_param("GUID_OPTIONS", 8)) == 8
+    (s,) = ap.of("PARAM_SET")
+    assert (s.param_id, s.param_value, s.param_type) == ("GUID_OPTIONS", 8.0, pk.PARAM_TYPE_INT32)
+    assert (s.target_system, s.target_component) == (SYS, 1)
+    assert v.events[-1][1:] == ("param_set", "GUID_OPTIONS = 8")
+    run(v.set_param("GUID_OPTIONS", 0))             # the type is known now: no read
+    assert len(ap.of("PARAM_REQUEST_READ")) == 1
+
+
+def test_set_param_of_an_unknown_type_sends_real32():
+    v, ap = make()
+    ap.reply = lambda m: ([] if m.get_type() == "PARAM_REQUEST_READ"
+                          else [param(m.param_id, m.param_value, m.param_type)])
+    assert run(v.set_param("X", 0.25, timeout_s=0.05, retries=1)) == 0.25
+    assert ap.of("PARAM_SET")[0].param_type == pk.PARAM_TYPE_REAL32
+
+
+def test_set_param_not_confirmed_by_a_differing_echo_or_another_source():
+    """An echo of another value, or of the right value from another component, vehicle
+    or parameter, does not confirm: VehicleLinkError after the retries."""
+    v, ap = make()
+    ap.reply = lambda m: [param("X", 0.5), param("X", 0.25, compid=154),
+                          param("X", 0.25, sysid=4), param("Y", 0.25)]
+    with pytest.raises(VehicleLinkError, match=r"^sys3: PARAM_SET X=0.25 not confirmed after "
+                                               r"2 tries \(now 0.5\)$"):
+        run(v.set_param("X", 0.25, pk.PARAM_TYPE_REAL32, timeout_s=0.05, retries=2))
+    assert len(ap.of("PARAM_SET")) == 2
+
+
+def test_set_param_confirms_within_a_millionth():
+    v, ap = make()
+    ap.reply = lambda m: [param("X", 0.2500002)]
+    assert run(v.set_param("X", 0.25, pk.PARAM_TYPE_REAL32)) == pytest.approx(0.25, abs=1e-6)
+
+
+def test_check_setpoint_semantics_reads_the_flavours_params_and_sets_what_it_must():
+    """ArduCopter with GUID_OPTIONS 0 (climb rate, not thrust) and ATC_ANGLE_BOOST 1:
+    allowed to set, the link sets GUID_OPTIONS bit 3 (8) and the boost off, and keeps the
+    semantics (hover 0.39 as the float32 it came in, no boost)."""
+    v, ap = make()
+    store = {"GUID_OPTIONS": (0, pk.PARAM_TYPE_INT32), "ATC_ANGLE_BOOST": (1, 2),   # INT8
+             "MOT_THST_HOVER": (0.39, pk.PARAM_TYPE_REAL32), "GUID_TIMEOUT": (3.0, 9),
+             "ATC_INPUT_TC": (0.15, 9), "ANGLE_MAX": (3000, 4), "FENCE_ENABLE": (0, 2),
+             "FENCE_AUTOENABLE": (0, 2), "FENCE_TYPE": (7, 2), "FENCE_ALT_MAX": (100.0, 9)}
+
+    def reply(m):
+        if m.param_id not in store:
+            return []
+        if m.get_type() == "PARAM_SET":
+            store[m.param_id] = (m.param_value, m.param_type)
+        return [param(m.param_id, *store[m.param_id])]
+    ap.reply = reply
+    sem = run(v.check_setpoint_semantics(allow_set=True), timeout_s=30)
+    assert v.semantics is sem
+    assert sem.hover_thrust == pytest.approx(0.39, rel=1e-6) and not sem.angle_boost
+    assert [(m.param_id, m.param_value) for m in ap.of("PARAM_SET")] == [
+        ("GUID_OPTIONS", 8.0), ("ATC_ANGLE_BOOST", 0.0)]
+    assert store["GUID_OPTIONS"][0] == 8 and store["ATC_ANGLE_BOOST"][0] == 0
+    assert v.events[-1][1] == "semantics"
+
+
+# --- signing ---------------------------------------------------------------------------------
+def _signing():
+    return types.SimpleNamespace(key=bytes(range(32)), next_timestamp=lambda: 77,
+                                 allow_unsigned=True, rejected={"bad_signature": 2, "replay": 0})
+
+
+def test_signing_is_provisioned_when_a_signed_heartbeat_comes_back():
+    """SETUP_SIGNING answered first by unsigned HEARTBEATs and a signed one from another
+    component, then by a signed HEARTBEAT of the autopilot: two sends, unsigned refused
+    from then on."""
+    v, ap = make()
+    ap.signing = _signing()
+    n = [0]
+
+    def reply(m):
+        if m.get_type() != "SETUP_SIGNING":
+            return []
+        n[0] += 1
+        if n[0] == 1:
+            return [heartbeat(v), rx(mav.MAVLink_heartbeat_message(2, 3, 1, 0, 4, 3), SYS, 154,
+                                      key=ap.signing.key),
+                    rx(mav.MAVLink_heartbeat_message(2, 3, 1, 0, 4, 3), 4, 1, key=ap.signing.key)]
+        return [rx(mav.MAVLink_heartbeat_message(2, 3, 1, 0, 4, 3), key=ap.signing.key)]
+    ap.reply = reply
+    run(v._provision_signing(tries=3, wait_s=0.1))
+    sent = ap.of("SETUP_SIGNING")
+    assert len(sent) == 2 and not ap.signing.allow_unsigned
+    assert (sent[0].target_system, sent[0].target_component) == (SYS, 1)
+    assert bytes(sent[0].secret_key) == bytes(range(32)) and sent[0].initial_timestamp == 77
+    assert v.events[-1][1] == "signing"
+
+
+def test_signing_not_taken_up_raises_after_its_tries():
+    v, ap = make()
+    ap.signing = _signing()
+    ap.reply = lambda m: [heartbeat(v)]
+    with pytest.raises(VehicleLinkError, match=r"^sys3: SETUP_SIGNING sent 2 times but no signed "
+                                               r"HEARTBEAT came back within 0.1 s"):
+        run(v._provision_signing(tries=2, wait_s=0.05))
+    assert len(ap.of("SETUP_SIGNING")) == 2 and ap.signing.allow_unsigned
+
+
+def test_rejected_counts_name_only_what_was_refused():
+    v, ap = make()
+    assert v.rejected_counts() == {}
+    ap.counters.foreign_datagrams = 2
+    assert v.rejected_counts() == {"foreign_datagrams": 2}
+    ap.counters.spoofed_frames = 1
+    ap.signing = _signing()
+    assert v.rejected_counts() == {"foreign_datagrams": 2, "spoofed_frames": 1,
+                                   "bad_signature": 2}
+
+
+# --- attitude setpoints ----------------------------------------------------------------------
+def test_an_attitude_setpoint_carries_the_flavours_mask_and_is_counted():
+    v, ap = make()
+    v._pos_seq = 7
+    q = np.array([0.5, 0.5, 0.5, 0.5])
+    v.send_attitude_target(q_ned_frd=q, thrust_norm=0.4)
+    (m,) = ap.of("SET_ATTITUDE_TARGET")
+    assert (m.target_system, m.target_component, m.type_mask) == (SYS, 1, 7)
+    assert list(m.q) == pytest.approx(q) and m.thrust == pytest.approx(0.4)
+    mid, extra, payload = ap.payloads[0]
+    assert (mid, extra) == (82, mav.MAVLink_set_attitude_target_message.crc_extra)
+    assert payload == m.pack(mav.MAVLink(None, 255, 190))[10:-2].ljust(len(payload), b"\0")
+    assert v.counters.setpoints_tx == 1 and v.setpoint_position_seq == 7
+    assert list(v._last_setpoint[0]) == pytest.approx(q) and v._last_setpoint[1] == 0.4
+    # the swarm attitude: level, nose east (ENU yaw 0) is NED yaw +90 deg
+    v.send_attitude_target(r_enu_flu=np.eye(3), thrust_norm=0.5)
+    m = ap.of("SET_ATTITUDE_TARGET")[1]
+    assert list(m.q) == pytest.approx([math.cos(math.pi / 4), 0, 0, math.sin(math.pi / 4)])
+    assert v.counters.setpoints_tx == 2
+
+
+def test_setpoint_time_stamps_are_milliseconds_since_the_link_started():
+    v, ap = make()
+    v._t0 -= 2.5                                 # the link started 2.5 s ago
+    v.send_attitude_target(q_ned_frd=np.array([1.0, 0, 0, 0]), thrust_norm=0.5)
+    assert 2500 <= ap.of("SET_ATTITUDE_TARGET")[0].time_boot_ms < 2600
+
+
+def _tilted(deg):
+    return frames.euler_zyx_to_rot(np.radians([deg, 0.0, 0.0]))
+
+
+def test_thrust_from_force_uses_the_current_thrust_axis_then_the_commanded_then_the_force():
+    """hover * (F . body_z) / (m g), m = 1 kg, hover 0.5, F = g (0, 0.6, 0.8) (|F| = m g,
+    g the standard 9.80665 m/s^2):
+    with no attitude at all, F's own axis: 0.5; before telemetry, the commanded axis (roll
+    -30 deg: body z = (0, sin 30, cos 30)): 0.5 (0.6 * 0.5 + 0.8 cos 30) = 0.496; with
+    telemetry (level), the current axis wins over the commanded one: 0.5 * 0.8 = 0.4."""
+    v, ap = make()
+    f = 9.80665 * np.array([0.0, 0.6, 0.8])
+    with pytest.raises(VehicleConfigError, match="call check_setpoint_semantics"):
+        v.thrust_from_force(f, 1.0)
+    v.semantics = SetpointSemantics(hover_thrust=0.5)
+    assert v.thrust_from_force(f, 1.0) == pytest.approx(0.5)               # F's own axis
+    r_des = _tilted(-30.0)           # roll -30: body z = (0, sin30, cos30)
+    want = 0.5 * (0.6 * 0.5 + 0.8 * math.cos(math.radians(30)))
+    assert v.thrust_from_force(f, 1.0, r_des) == pytest.approx(want)
+    v._fields["r_enu_flu"] = np.eye(3)                                      # telemetry: level
+    assert v.thrust_from_force(f, 1.0, r_des) == pytest.approx(0.4)
+    assert v.thrust_from_force(f, 1.0, r_des, hover_thrust=0.25) == pytest.approx(0.2)
+
+
+# --- entering the attitude mode --------------------------------------------------------------
+def test_px4_offboard_is_entered_after_its_prestream_of_vehicle_time():
+    """Every setpoint advances the stand-in's clock 100 ms (time_boot_ms): OFFBOARD is
+    asked for after 1.5 s of vehicle time (15 setpoints at least), the setpoint level at
+    the current heading with the hover thrust; the stream stops once the mode shows."""
+    v, ap = make("px4")
+    v.semantics = SetpointSemantics(hover_thrust=0.42)
+    v._fields["r_enu_flu"] = frames.euler_zyx_to_rot(np.radians([10.0, 5.0, 30.0]))
+    tb = [1000]
+
+    def reply(m):
+        if m.get_type() == "SET_ATTITUDE_TARGET":
+            tb[0] += 100
+            return [rx(mav.MAVLink_attitude_quaternion_message(tb[0], 1, 0, 0, 0, 0, 0, 0))]
+        if m.get_type() == "COMMAND_LONG" and m.command == 176:
+            return [ack(176, ACCEPTED), heartbeat(v, "OFFBOARD")]
+        return []
+    v._fields["time_boot_ms"] = tb[0]
+    ap.reply = reply
+
+    async def go():
+        await v.enter_attitude_mode(rate_hz=50.0)
+        n = len(ap.of("SET_ATTITUDE_TARGET"))
+        await asyncio.sleep(0.1)
+        return n
+    n_after = run(go())
+    assert len(ap.of("SET_ATTITUDE_TARGET")) == n_after            # the stream stopped
+    i_mode = ap.sent.index(ap.commands(176)[0])
+    before = [m for m in ap.sent[:i_mode] if m.get_type() == "SET_ATTITUDE_TARGET"]
+    assert len(before) >= 15
+    sp = before[0]
+    # level at the heading before the switch (ENU yaw 30 deg = NED yaw 60 deg)
+    assert list(sp.q) == pytest.approx([math.cos(math.radians(30)), 0.0, 0.0,
+                                        math.sin(math.radians(30))], abs=1e-9)
+    assert sp.thrust == pytest.approx(0.42)
+    assert v.state.mode == "OFFBOARD"
+
+
+def test_the_setpoint_stream_keeps_its_wall_rate_without_telemetry():
+    """No vehicle time (nothing timed received): prestream of wall time; setpoints at
+    rate_hz meanwhile, the given attitude and thrust."""
+    v, ap = make("px4")
+    ap.reply = lambda m: ([ack(176, ACCEPTED), heartbeat(v, "OFFBOARD")]
+                          if m.get_type() == "COMMAND_LONG" else [])
+    r = frames.euler_zyx_to_rot(np.radians([0.0, 0.0, 90.0]))     # nose north: NED identity
+    run(v.enter_attitude_mode(r_enu_flu=r, thrust_norm=0.3, rate_hz=20.0))
+    sps = ap.of("SET_ATTITUDE_TARGET")
+    assert 15 <= len(sps)             # 1.5 s at 20 Hz: ~30, never fewer than half
+    assert all(m.thrust == pytest.approx(0.3) for m in sps)
+    assert list(sps[0].q) == pytest.approx([1.0, 0.0, 0.0, 0.0], abs=1e-9)
+
+
+def test_ardupilot_guided_needs_no_prestream_and_defaults_to_half_thrust_unchecked():
+    v, ap = make()
+    ap.reply = lambda m: ([ack(176, ACCEPTED), heartbeat(v, "GUIDED")]
+                          if m.get_type() == "COMMAND_LONG" else [])
+    run(v.enter_attitude_mode())
+    assert v.state.mode == "GUIDED"
+    sps = ap.of("SET_ATTITUDE_TARGET")
+    assert sps and sps[0].thrust == pytest.approx(0.5)
+    # no attitude telemetry: level, ENU yaw 0 (nose east) = NED yaw 90
+    assert list(sps[0].q) == pytest.approx([math.cos(math.pi / 4), 0, 0, math.sin(math.pi / 4)])
+
+
+def test_a_lost_link_while_entering_is_a_link_error_not_a_task_group():
+    v, ap = make()
+
+    def reply(m):
+        if m.get_type() == "COMMAND_LONG":
+            v._lost = True
+            asyncio.get_running_loop().call_later(0.05, v._wake_waiters)
+            return [ack(176, ACCEPTED)]
+        return []
+    ap.reply = reply
+    with pytest.raises(VehicleLinkError, match="link lost"):
+        run(v.enter_attitude_mode())

@@ -1,0 +1,471 @@
+"""One MAVLink channel (swarmctl/link/channel.py): whom a udpin link listens to and sends
+to, what it counts, what it logs.
+
+Channels open real sockets on 127.0.0.1 free ports. Datagrams "from" an address are
+handed to the channel's datagram entry (``_on_datagram``) as the event loop's protocol
+does, so the sender address is the test's choice; what the channel sends is read from
+real sockets. Rules (module docstring of channel.py): a udpin link talks to ONE peer,
+the given ``peer`` or the first sender of an autopilot HEARTBEAT (component 1, not a
+GCS, of ``lock_sysid`` if given); until then it sends nothing and hands on only
+HEARTBEATs; afterwards other senders are foreign (their frames claiming the
+autopilot's sysid are spoofed); a learned peer moves only while ``relock_allowed`` and
+only to a sender of such a HEARTBEAT; a given peer never moves. The tlog is 8 bytes of
+big-endian microseconds since the epoch, then the frame, for every frame both ways.
+"""
+from __future__ import annotations
+
+import asyncio
+import os
+import socket
+import struct
+import time
+
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
+
+from swarmctl.link import packets as pk  # noqa: E402
+from swarmctl.link.channel import Channel  # noqa: E402
+from swarmctl.link.signing import Signing  # noqa: E402
+from swarmctl.ports import free_port  # noqa: E402
+
+A = ("127.0.0.1", 40001)          # "the autopilot"
+B = ("127.0.0.1", 40002)          # another sender
+
+
+def frame(msg, sysid=3, compid=1, key=None) -> bytes:
+    enc = mav.MAVLink(None, sysid, compid)
+    if key is not None:
+        enc.signing.secret_key = key
+        enc.signing.sign_outgoing = True
+        enc.signing.timestamp = int(time.time() * 1e5)
+    return msg.pack(enc)
+
+
+def hb(sysid=3, compid=1, autopilot=3, key=None) -> bytes:
+    return frame(mav.MAVLink_heartbeat_message(2, autopilot, 0, 0, 4, 3), sysid, compid, key)
+
+
+def status(sysid=3, compid=1) -> bytes:
+    return frame(mav.MAVLink_sys_status_message(*([0] * 13)), sysid, compid)
+
+
+def run(coro, timeout_s=20.0):
+    async def main():
+        return await asyncio.wait_for(coro, timeout_s)
+    return asyncio.run(main())
+
+
+async def opened(url, **kw):
+    got = []
+    ch = Channel(url, **kw)
+    await ch.open(lambda m: got.append((m.get_type(), m.get_srcSystem())))
+    return ch, got
+
+
+def receiver():
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    s.settimeout(5.0)
+    return s
+
+
+def nothing_waits(s) -> bool:
+    s.settimeout(0.05)
+    try:
+        s.recv(512)
+    except (TimeoutError, socket.timeout):
+        return True
+    return False
+
+
+# --- construction --------------------------------------------------------------------------
+def test_the_peer_comes_from_the_url_or_the_argument_and_is_then_fixed():
+    ch = Channel("udpin:127.0.0.1:0?peer=127.0.0.1:14580")
+    assert ch.peer == ("127.0.0.1", 14580) and ch.peer_fixed and ch.kind == "udpin"
+    ch = Channel("udpin:127.0.0.1:0?peer=127.0.0.1:14580", peer="127.0.0.1:14590")
+    assert ch.peer == ("127.0.0.1", 14590)
+    ch = Channel("udpin:127.0.0.1:0", peer=["10.0.0.2", 5])
+    assert ch.peer == ("10.0.0.2", 5) and ch.peer_fixed
+    ch = Channel("udpin:127.0.0.1:0")
+    assert ch.peer is None and not ch.peer_fixed and ch.relock_allowed is False
+    for url in ("udpout:127.0.0.1:1?peer=127.0.0.1:2", "tcp:127.0.0.1:5760?peer=127.0.0.1:2"):
+        with pytest.raises(ValueError, match="peer= is for udpin links only"):
+            Channel(url)
+    with pytest.raises(ValueError, match="unknown option"):
+        Channel("udpin:127.0.0.1:0?baud=1")
+
+
+def test_before_open_nothing_can_be_sent_and_input_cannot_be_told():
+    ch = Channel("udpin:127.0.0.1:0")
+    with pytest.raises(RuntimeError, match="channel not open"):
+        ch.send(mav.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))
+    assert ch.input_pending() is True
+
+
+# --- locking onto the autopilot ------------------------------------------------------------
+def test_before_the_lock_only_heartbeats_are_handed_on_and_nothing_is_sent():
+    async def body():
+        ch, got = await opened("udpin:127.0.0.1:0")
+        try:
+            ch._on_datagram(status() + hb(autopilot=8), A)       # a GCS's beat: no lock
+            assert ch.peer is None and got == [("HEARTBEAT", 3)]
+            assert ch.counters.unlocked_datagrams == 1 and ch.counters.rx_msgs == 1
+            ch.send(mav.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))   # to nobody
+            ch._on_datagram(hb(compid=154) + status(), A)          # a gimbal's beat
+            assert ch.peer is None and ch.counters.unlocked_datagrams == 2
+            ch._on_datagram(status() + hb(), A)                    # the autopilot's
+            assert ch.peer == A and ch.lock_sysid == 3
+            assert got[-2:] == [("SYS_STATUS", 3), ("HEARTBEAT", 3)]
+            assert ch.counters.unlocked_datagrams == 2 and ch.counters.relocks == 0
+        finally:
+            await ch.close()
+    run(body())
+
+
+def test_with_a_lock_sysid_only_that_vehicles_heartbeat_locks():
+    async def body():
+        ch, got = await opened("udpin:127.0.0.1:0", lock_sysid=5)
+        try:
+            ch._on_datagram(hb(sysid=3), A)
+            assert ch.peer is None and ch.lock_sysid == 5
+            ch._on_datagram(hb(sysid=5), B)
+            assert ch.peer == B and ch.lock_sysid == 5
+        finally:
+            await ch.close()
+    run(body())
+
+
+def test_after_the_lock_other_senders_are_foreign_and_their_claims_spoofed():
+    async def body():
+        ch, got = await opened("udpin:127.0.0.1:0")
+        try:
+            ch._on_datagram(hb(sysid=3), A)
+            n = len(got)
+            ch._on_datagram(hb(sysid=3) + status(sysid=3) + status(sysid=9), B)
+            c = ch.counters
+            assert (c.foreign_datagrams, c.spoofed_frames) == (1, 2)
+            assert len(got) == n and ch.peer == A
+            ch._on_datagram(status(), A)
+            assert got[-1] == ("SYS_STATUS", 3)
+        finally:
+            await ch.close()
+    run(body())
+
+
+def test_a_learned_peer_moves_while_relock_is_allowed_to_an_autopilot_heartbeat_only():
+    async def body():
+        ch, got = await opened("udpin:127.0.0.1:0")
+        try:
+            ch._on_datagram(hb(sysid=3), A)
+            ch.relock_allowed = True
+            n = len(got)
+            ch._on_datagram(status(sysid=3) + status(sysid=4), B)   # telemetry only
+            c = ch.counters
+            assert ch.peer == A and (c.foreign_datagrams, c.spoofed_frames, c.relocks) == (1, 1, 0)
+            assert len(got) == n
+            ch._on_datagram(hb(sysid=4), B)                          # another vehicle's beat
+            assert ch.peer == A and c.foreign_datagrams == 2 and c.spoofed_frames == 1
+            ch._on_datagram(hb(sysid=3, autopilot=8), B)             # not an autopilot's
+            assert ch.peer == A and c.foreign_datagrams == 3 and c.spoofed_frames == 2
+            ch._on_datagram(status() + hb(sysid=3), B)               # the autopilot, moved
+            assert ch.peer == B and c.relocks == 1 and ch.lock_sysid == 3
+            assert got[-2:] == [("SYS_STATUS", 3), ("HEARTBEAT", 3)]
+            ch.relock_allowed = False
+            ch._on_datagram(hb(sysid=3), A)                          # the old address now
+            assert ch.peer == B and c.foreign_datagrams == 4 and c.relocks == 1
+        finally:
+            await ch.close()
+    run(body())
+
+
+def test_a_given_peer_never_moves_even_while_relock_is_allowed():
+    """The audit's careless edit: a peer given by the operator is the autopilot's address;
+    another sender's HEARTBEAT never takes it over."""
+    async def body():
+        ch, got = await opened("udpin:127.0.0.1:0", peer=f"{A[0]}:{A[1]}")
+        try:
+            ch.relock_allowed = True
+            ch._on_datagram(hb(sysid=3), B)
+            c = ch.counters
+            assert ch.peer == A and c.relocks == 0 and c.foreign_datagrams == 1
+            assert got == []
+            ch._on_datagram(hb(sysid=3), A)
+            assert got == [("HEARTBEAT", 3)]
+        finally:
+            await ch.close()
+    run(body())
+
+
+def test_sends_go_to_the_locked_peer_only():
+    async def body():
+        rx = receiver()
+        peer = rx.getsockname()
+        ch, got = await opened("udpin:127.0.0.1:0")
+        try:
+            ch.send(mav.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))
+            assert nothing_waits(rx)
+            assert ch.counters.tx_msgs == 1                          # packed, sent nowhere
+            ch._on_datagram(hb(), peer)
+            ch.send(mav.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))
+            rx.settimeout(5.0)
+            data = await asyncio.to_thread(rx.recv, 512)
+            assert data[0] == 0xFD and data[7] == 0                  # a HEARTBEAT frame
+            assert (data[5], data[6]) == (255, 190)                  # from us, a GCS
+        finally:
+            await ch.close()
+            rx.close()
+    run(body())
+
+
+def test_signing_decides_which_heartbeat_locks():
+    key = bytes(range(32))
+
+    async def body():
+        ch, got = await opened("udpin:127.0.0.1:0", signing=Signing(key))
+        try:
+            ch._on_datagram(hb(), A)                                 # unsigned: refused
+            assert ch.peer is None and got == []
+            ch._on_datagram(hb(key=bytes(32)), A)                    # another key
+            assert ch.peer is None and got == []
+            ch._on_datagram(hb(key=key), B)
+            assert ch.peer == B and got == [("HEARTBEAT", 3)]
+            assert ch.signing.rejected["unsigned"] == 1
+        finally:
+            await ch.close()
+    run(body())
+
+
+# --- what is counted, handed on and logged --------------------------------------------------
+def test_bad_and_unknown_frames_are_counted_and_not_handed_on_a_handler_bug_is_counted(tmp_path):
+    unknown = bytearray(hb())
+    unknown[7:10] = (0xABCDEF).to_bytes(3, "little")    # an id outside the dialect
+    broken = bytearray(status())
+    broken[-1] ^= 0xFF
+
+    async def body():
+        got = []
+
+        def handler(m):
+            got.append(m.get_type())
+            if m.get_type() == "SYS_STATUS":
+                raise RuntimeError("handler bug")
+        ch = Channel("udpout:127.0.0.1:9", tlog_path=tmp_path / "log" / "x.tlog")
+        await ch.open(handler)
+        try:
+            ch._on_datagram(bytes(unknown), A)
+            ch._on_datagram(hb() + status() + hb(), A)
+            ch._on_datagram(bytes(broken), A)
+            c = ch.counters
+            assert got == ["HEARTBEAT", "SYS_STATUS", "HEARTBEAT"]
+            assert (c.rx_msgs, c.unknown_msgs, c.handler_errors, c.bad_frames) == (3, 1, 1, 1)
+        finally:
+            await ch.close()
+    run(body())
+    log = (tmp_path / "log" / "x.tlog").read_bytes()
+    frames = [bytes(unknown), hb(), status(), hb()]
+    assert len(log) == sum(8 + len(f) for f in frames)        # the unknown one logged too
+
+
+def test_the_tlog_holds_microsecond_big_endian_stamps_then_the_frames_both_ways(tmp_path):
+    path = tmp_path / "t.tlog"
+
+    async def body():
+        rx = receiver()
+        ch = Channel(f"udpout:127.0.0.1:{rx.getsockname()[1]}", tlog_path=path)
+        await ch.open(lambda m: None)
+        try:
+            ch._on_datagram(hb(), A)
+            ch.send(pk.heartbeat())
+            sent = await asyncio.to_thread(rx.recv, 512)
+        finally:
+            await ch.close()
+            rx.close()
+        return sent
+    t0 = time.time()
+    sent = run(body())
+    t1 = time.time()
+    log = path.read_bytes()
+    first = hb()
+    (us1,) = struct.unpack(">Q", log[:8])
+    assert log[8:8 + len(first)] == first
+    rest = log[8 + len(first):]
+    (us2,) = struct.unpack(">Q", rest[:8])
+    assert rest[8:] == sent
+    assert t0 * 1e6 - 1e6 <= us1 <= us2 <= t1 * 1e6 + 1e6
+
+
+def test_a_datagram_waiting_in_the_socket_is_pending_input():
+    async def body():
+        port = free_port()
+        ch = Channel(f"udpin:127.0.0.1:{port}")
+        ch._on_datagram = lambda data, addr: None       # leave it unread... by the handler
+        await ch.open(lambda m: None)
+        tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            assert ch.input_pending() is False
+            ch._transport.pause_reading()
+            tx.sendto(hb(), ("127.0.0.1", port))
+            for _ in range(200):
+                if ch.input_pending():
+                    break
+                await asyncio.sleep(0.01)
+            assert ch.input_pending() is True
+        finally:
+            tx.close()
+            await ch.close()
+    run(body())
+
+
+def test_sending_after_close_is_an_io_error_not_an_exception():
+    async def body():
+        ch = Channel("udpout:127.0.0.1:9")
+        await ch.open(lambda m: None)
+        await ch.close()
+        ch.send(pk.heartbeat())
+        ch.send_payload(*pk.set_attitude_target_payload(1, 1, [1.0, 0, 0, 0], 0.5, 7, 0))
+        return ch.counters
+    c = run(body())
+    assert c.io_errors == 2 and c.tx_msgs == 0
+
+
+def test_send_payload_frames_with_running_sequence_numbers():
+    """Unsigned: the frame is built here (seq, sysid, compid of our encoder; the encoder's
+    seq and counters advance as pymavlink's send does); with signing, pymavlink packs the
+    message ``build`` gives."""
+    async def body(signing):
+        rx = receiver()
+        ch = Channel(f"udpout:127.0.0.1:{rx.getsockname()[1]}", source_system=7,
+                     source_component=191, signing=signing)
+        await ch.open(lambda m: None)
+        args = (1, 1, [1.0, 0.0, 0.0, 0.0], 0.5, 7, 1234)
+        try:
+            ch._mav.seq = 255
+            ch.send_payload(*pk.set_attitude_target_payload(*args),
+                            build=lambda: pk.set_attitude_target(*args))
+            ch.send_payload(*pk.set_attitude_target_payload(*args),
+                            build=lambda: pk.set_attitude_target(*args))
+            a = await asyncio.to_thread(rx.recv, 512)
+            b = await asyncio.to_thread(rx.recv, 512)
+            return a, b, ch._mav.seq, ch._mav.total_packets_sent, ch._mav.total_bytes_sent
+        finally:
+            await ch.close()
+            rx.close()
+    a, b, seq, n, nbytes = run(body(None))
+    assert (a[4], b[4], seq, n) == (255, 0, 1, 2)
+    assert (a[5], a[6]) == (7, 191) and nbytes == len(a) + len(b)
+    a, b, seq, n, _ = run(body(Signing(bytes(range(32)))))
+    assert a[2] & 0x01 and len(a) == len(b) and (a[4], b[4]) == (255, 0)
+
+
+# --- TCP ---------------------------------------------------------------------------------------
+def test_tcp_reads_the_stream_and_reconnects_when_the_peer_closes():
+    async def body():
+        conns = []
+
+        async def serve(reader, writer):
+            conns.append(writer)
+            writer.write(hb())
+            await writer.drain()
+        server = await asyncio.start_server(serve, "127.0.0.1", 0)
+        port = server.sockets[0].getsockname()[1]
+        got = []
+        ch = Channel(f"tcp:127.0.0.1:{port}")
+        ch.reconnect_s = 0.05
+        await ch.open(lambda m: got.append(m.get_type()))
+        try:
+            for _ in range(500):
+                if got:
+                    break
+                await asyncio.sleep(0.01)
+            assert got == ["HEARTBEAT"] and ch.reconnects == 0
+            conns[0].close()
+            for _ in range(500):
+                if len(got) == 2:
+                    break
+                await asyncio.sleep(0.01)
+            assert got == ["HEARTBEAT", "HEARTBEAT"]
+            assert ch.reconnects == 1 and ch.peer_closed is False
+            ch.send(pk.heartbeat())
+            assert ch.counters.tx_msgs == 1 and ch.counters.io_errors == 0
+        finally:
+            await ch.close()
+            server.close()
+            await server.wait_closed()
+    run(body())
+
+
+def test_tcp_connect_is_tried_three_times_then_refused():
+    port = free_port(socket.SOCK_STREAM)
+
+    async def body():
+        ch = Channel(f"tcp:127.0.0.1:{port}")
+        t0 = asyncio.get_running_loop().time()
+        with pytest.raises(OSError):
+            await ch.open(lambda m: None)
+        return asyncio.get_running_loop().time() - t0
+    assert run(body()) >= 2 * 0.2 - 0.05           # two pauses of TCP_CONNECT_RETRY_S
+
+
+def test_tcp_write_with_the_peer_gone_is_an_io_error():
+    async def body():
+        server = await asyncio.start_server(lambda r, w: w.close(), "127.0.0.1", 0)
+        port = server.sockets[0].getsockname()[1]
+        ch = Channel(f"tcp:127.0.0.1:{port}")
+        ch.reconnect_s = 10.0
+        await ch.open(lambda m: None)
+        try:
+            for _ in range(500):
+                if ch.peer_closed:
+                    break
+                await asyncio.sleep(0.01)
+            assert ch.peer_closed
+            ch.send(pk.heartbeat())
+            return ch.counters.io_errors
+        finally:
+            await ch.close()
+            server.close()
+    assert run(body()) == 1
+
+
+# --- the thread path's hand-over -------------------------------------------------------------
+def test_the_hand_over_queue_drops_the_oldest_beyond_its_bound():
+    async def body():
+        got = []
+        ch = Channel("udpbcast:127.0.0.1:9", queue_max=3)
+        ch._loop = asyncio.get_running_loop()
+        ch._handler = lambda m: got.append(m)
+        for i in range(5):
+            ch._enqueue(i)
+        await asyncio.sleep(0.01)
+        ch._enqueue(9)
+        await asyncio.sleep(0.01)
+        return got, ch.counters.dropped
+    got, dropped = run(body())
+    assert got == [2, 3, 4, 9] and dropped == 2
+
+
+def test_a_handler_bug_on_the_thread_path_is_counted():
+    async def body():
+        got = []
+
+        class Msg:
+            def __init__(self, i):
+                self.i = i
+
+            def get_type(self):
+                return "HEARTBEAT"
+
+        def handler(m):
+            if m.i == 1:
+                raise RuntimeError("bug")
+            got.append(m.i)
+        ch = Channel("udpbcast:127.0.0.1:9")
+        ch._loop = asyncio.get_running_loop()
+        ch._handler = handler
+        for i in range(3):
+            ch._enqueue(Msg(i))
+        await asyncio.sleep(0.01)
+        return got, ch.counters.handler_errors
+    assert run(body()) == ([0, 2], 1)
