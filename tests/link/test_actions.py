@@ -67,6 +67,8 @@ class StandIn:
 
     def send(self, msg):
         self.sent.append(msg)
+        if (getattr(msg, "target_system", SYS), getattr(msg, "target_component", 1)) != (SYS, 1):
+            return                            # not for this autopilot: it does not answer
         for r in self.reply(msg) or ():
             asyncio.get_running_loop().call_soon(self.link._on_message, r)
 
@@ -82,8 +84,8 @@ class StandIn:
         return [m for m in self.sent if m.get_type() == mtype]
 
 
-def make(flavour="ardupilot"):
-    v = VehicleLink("udpout:127.0.0.1:9", sysid=SYS, origin_lla=ORIGIN)
+def make(flavour="ardupilot", **kw):
+    v = VehicleLink("udpout:127.0.0.1:9", sysid=SYS, origin_lla=ORIGIN, **kw)
     v.flavour = get_flavour(flavour)
     v._connected = True
     v._fields = _initial_fields(SYS, flavour)
@@ -244,7 +246,93 @@ def test_disarm_sends_param1_0_and_the_force_magic_when_forced():
     run(v.disarm(force=True))
     (a, b) = ap.commands(400)
     assert (a.param1, a.param2) == (0, 0) and (b.param1, b.param2) == (0, 21196)
+    assert (a.target_system, a.target_component) == (SYS, 1)
     assert not v.state.armed
+
+
+class Clock:
+    def __init__(self):
+        self.t = 0.0
+
+    def __call__(self):
+        return self.t
+
+
+def test_a_refused_disarm_is_retried_after_1_s_of_the_links_clock_counting_up_confirmation():
+    """On a simulated clock: FAILED, then nothing while 0.99 s pass, the retry (with
+    confirmation still 0: a new command, not a resend) once 1 s passed, accepted."""
+    clock = Clock()
+    v, ap = make(clock=clock)
+    v._fields["armed"] = True
+    n = [0]
+
+    def reply(m):
+        n[0] += 1
+        if n[0] == 1:
+            return [ack(400, FAILED)]
+        return [ack(400, ACCEPTED), heartbeat(v, "GUIDED", armed=False)]
+    ap.reply = reply
+
+    async def go():
+        task = asyncio.ensure_future(v.disarm(timeout_s=10.0))
+        await asyncio.sleep(0.1)
+        clock.t = 0.99
+        await asyncio.sleep(0.3)
+        assert len(ap.commands(400)) == 1
+        clock.t = 1.0
+        await asyncio.wait_for(task, 0.8)
+    run(go())
+    assert [m.confirmation for m in ap.commands(400)] == [0, 0] and not v.state.armed
+
+
+def test_a_refused_arm_is_retried_after_2_s_of_the_links_clock():
+    clock = Clock()
+    v, ap = make(clock=clock)
+    n = [0]
+
+    def reply(m):
+        n[0] += 1
+        if n[0] == 1:
+            return [ack(400, FAILED)]
+        return [ack(400, ACCEPTED), heartbeat(v, "GUIDED", armed=True)]
+    ap.reply = reply
+
+    async def go():
+        task = asyncio.ensure_future(v.arm(timeout_s=10.0))
+        await asyncio.sleep(0.1)
+        clock.t = 1.99
+        await asyncio.sleep(0.3)
+        assert len(ap.commands(400)) == 1
+        clock.t = 2.0
+        await asyncio.wait_for(task, 0.8)
+    run(go())
+    assert v.state.armed
+
+
+def test_an_unanswered_arm_is_resent_with_confirmation_1():
+    v, ap = make()
+    ap.reply = lambda m: ([ack(400, ACCEPTED), heartbeat(v, "GUIDED", armed=True)]
+                          if m.confirmation == 1 else [])
+    run(v.arm())
+    assert [m.confirmation for m in ap.commands(400)] == [0, 1]
+
+
+def test_an_unanswered_disarm_is_resent_with_confirmation_1():
+    v, ap = make()
+    v._fields["armed"] = True
+    ap.reply = lambda m: ([ack(400, ACCEPTED), heartbeat(v, "GUIDED", armed=False)]
+                          if m.confirmation == 1 else [])
+    run(v.disarm())
+    assert [m.confirmation for m in ap.commands(400)] == [0, 1]
+
+
+def test_a_disarm_that_never_takes_names_the_disarm():
+    v, ap = make()
+    v._fields["armed"] = True
+    ap.reply = lambda m: [ack(400, DENIED)]
+    with pytest.raises(VehicleCommandError, match=r"^sys3 \(ardupilot\): disarm failed within "
+                                                  r"0.2 s, last result DENIED"):
+        run(v.disarm(timeout_s=0.2))
 
 
 def test_set_mode_sends_the_flavours_numbers_and_nothing_when_already_there():
@@ -338,8 +426,16 @@ def test_land_accepted_shows_the_land_mode_then_waits_for_landed():
         assert not task.done()
         v._on_message(heartbeat(v, "LAND", armed=False))
         await task
-    run(fly())
+    run(fly(), timeout_s=2.5)              # the mode showed at once: no 3 s fallback wait
     assert [m.command for m in ap.commands()] == [21]
+
+
+def test_an_unanswered_land_is_resent_with_confirmation_1():
+    v, ap = make()
+    ap.reply = lambda m: ([ack(21, ACCEPTED), heartbeat(v, "LAND")]
+                          if m.command == 21 and m.confirmation == 1 else [])
+    run(v.land())
+    assert [m.confirmation for m in ap.commands(21)] == [0, 1]
 
 
 def test_land_refused_falls_back_to_the_land_mode():
@@ -356,7 +452,9 @@ def test_land_refused_falls_back_to_the_land_mode():
 
 
 def test_land_whose_mode_does_not_show_falls_back_to_setting_it():
+    """... and, not asked to wait, returns while the vehicle is still flying."""
     v, ap = make()
+    v._fields["armed"] = True
     ap.reply = lambda m: ([ack(21, ACCEPTED)] if m.command == 21
                           else [ack(176, ACCEPTED), heartbeat(v, "LAND")])
 
@@ -443,7 +541,8 @@ def param(name, value, ptype=pk.PARAM_TYPE_REAL32, sysid=SYS, compid=1):
 
 def test_read_params_resends_only_the_missing_and_keeps_the_asked_order():
     """First round: A answered, B from another component and C from another vehicle
-    (neither counts); the second round asks for B and C only."""
+    (neither counts); the second round asks for B and C only, and once every name is
+    answered the read returns (it does not wait out the 0.5 s of a third round)."""
     v, ap = make()
     rounds = []
 
@@ -455,9 +554,17 @@ def test_read_params_resends_only_the_missing_and_keeps_the_asked_order():
                     "C": [param("C", 3.0, sysid=4)]}[name]
         return [param(name, {"B": 2.5, "C": 3.5}[name])]
     ap.reply = reply
-    got = run(v.read_params(["C", "A", "B", "A"], timeout_s=0.1, retries=3))
+    got = run(v.read_params(["C", "A", "B", "A"], timeout_s=0.5, retries=3), timeout_s=0.95)
     assert list(got.items()) == [("C", 3.5), ("A", 1.5), ("B", 2.5)]
     assert rounds == ["C", "A", "B", "C", "B"]
+
+
+def test_read_params_tries_three_times_by_default():
+    v, ap = make()
+    assert run(v.read_params(["B"], timeout_s=0.05)) == {}
+    assert len(ap.of("PARAM_REQUEST_READ")) == 3
+    assert all((m.target_system, m.target_component) == (SYS, 1)
+               for m in ap.of("PARAM_REQUEST_READ"))
 
 
 def test_read_params_returns_what_was_answered_after_its_retries():
@@ -495,6 +602,30 @@ def test_set_param_of_an_unknown_type_sends_real32():
                           else [param(m.param_id, m.param_value, m.param_type)])
     assert run(v.set_param("X", 0.25, timeout_s=0.05, retries=1)) == 0.25
     assert ap.of("PARAM_SET")[0].param_type == pk.PARAM_TYPE_REAL32
+    assert len(ap.of("PARAM_REQUEST_READ")) == 1        # read with the same bounds
+
+
+def test_set_param_tries_three_times_by_default():
+    v, ap = make()
+    with pytest.raises(VehicleLinkError, match="not confirmed after 3 tries"):
+        run(v.set_param("X", 0.25, pk.PARAM_TYPE_REAL32, timeout_s=0.05))
+    assert len(ap.of("PARAM_SET")) == 3
+
+
+@pytest.mark.parametrize("bytewise, wire", [
+    (True, float(np.frombuffer(np.int32(3).tobytes(), np.float32)[0])),   # PX4: the int's bytes
+    (False, 3.0),                                                          # C cast: the value
+])
+def test_set_param_encodes_an_int_as_the_autopilot_said(bytewise, wire):
+    """PX4 with AUTOPILOT_VERSION's PARAM_ENCODE_BYTEWISE (16): an INT32 travels as its
+    four bytes in the float; with PARAM_ENCODE_C_CAST as the float of its value."""
+    v, ap = make("px4")
+    v.param_bytewise = bytewise
+    ap.reply = lambda m: [param(m.param_id, m.param_value, m.param_type)]
+    assert run(v.set_param("COM_OBL_RC_ACT", 3, pk.PARAM_TYPE_INT32)) == 3
+    (s,) = ap.of("PARAM_SET")
+    assert s.param_type == pk.PARAM_TYPE_INT32
+    assert np.float32(s.param_value).tobytes() == np.float32(wire).tobytes()
 
 
 def test_set_param_not_confirmed_by_a_differing_echo_or_another_source():
@@ -513,6 +644,12 @@ def test_set_param_confirms_within_a_millionth():
     v, ap = make()
     ap.reply = lambda m: [param("X", 0.2500002)]
     assert run(v.set_param("X", 0.25, pk.PARAM_TYPE_REAL32)) == pytest.approx(0.25, abs=1e-6)
+
+
+AP_STORE = {"GUID_OPTIONS": (0, 6), "ATC_ANGLE_BOOST": (1, 2), "MOT_THST_HOVER": (0.39, 9),
+            "GUID_TIMEOUT": (3.0, 9), "ATC_INPUT_TC": (0.15, 9), "ANGLE_MAX": (3000, 4),
+            "FENCE_ENABLE": (0, 2), "FENCE_AUTOENABLE": (0, 2), "FENCE_TYPE": (7, 2),
+            "FENCE_ALT_MAX": (100.0, 9)}
 
 
 def test_check_setpoint_semantics_reads_the_flavours_params_and_sets_what_it_must():
@@ -535,10 +672,20 @@ def test_check_setpoint_semantics_reads_the_flavours_params_and_sets_what_it_mus
     sem = run(v.check_setpoint_semantics(allow_set=True), timeout_s=30)
     assert v.semantics is sem
     assert sem.hover_thrust == pytest.approx(0.39, rel=1e-6) and not sem.angle_boost
+    assert sem.tilt_max_rad == pytest.approx(math.radians(30.0))     # ANGLE_MAX 3000 cdeg
     assert [(m.param_id, m.param_value) for m in ap.of("PARAM_SET")] == [
         ("GUID_OPTIONS", 8.0), ("ATC_ANGLE_BOOST", 0.0)]
     assert store["GUID_OPTIONS"][0] == 8 and store["ATC_ANGLE_BOOST"][0] == 0
-    assert v.events[-1][1] == "semantics"
+    assert v.events[-1][1:] == ("semantics", f"{sem}")
+
+
+def test_check_setpoint_semantics_by_default_changes_nothing_and_names_the_param():
+    v, ap = make()
+    ap.reply = lambda m: ([param(m.param_id, *AP_STORE[m.param_id])]
+                          if m.get_type() == "PARAM_REQUEST_READ" else [])
+    with pytest.raises(VehicleConfigError, match="GUID_OPTIONS"):
+        run(v.check_setpoint_semantics(), timeout_s=30)
+    assert ap.of("PARAM_SET") == [] and v.semantics is None
 
 
 # --- signing ---------------------------------------------------------------------------------
@@ -567,10 +714,19 @@ def test_signing_is_provisioned_when_a_signed_heartbeat_comes_back():
     ap.reply = reply
     run(v._provision_signing(tries=3, wait_s=0.1))
     sent = ap.of("SETUP_SIGNING")
-    assert len(sent) == 2 and not ap.signing.allow_unsigned
+    assert len(sent) == 2 and ap.signing.allow_unsigned is False
     assert (sent[0].target_system, sent[0].target_component) == (SYS, 1)
     assert bytes(sent[0].secret_key) == bytes(range(32)) and sent[0].initial_timestamp == 77
-    assert v.events[-1][1] == "signing"
+    assert v.events[-1][1:] == ("signing",
+                                "autopilot provisioned: its frames are signed with our key")
+
+
+def test_signing_is_offered_three_times_by_default():
+    v, ap = make()
+    ap.signing = _signing()
+    with pytest.raises(VehicleLinkError, match=r"sent 3 times .* within 0.15 s"):
+        run(v._provision_signing(wait_s=0.05), timeout_s=3.0)
+    assert len(ap.of("SETUP_SIGNING")) == 3
 
 
 def test_signing_not_taken_up_raises_after_its_tries():
@@ -579,7 +735,7 @@ def test_signing_not_taken_up_raises_after_its_tries():
     ap.reply = lambda m: [heartbeat(v)]
     with pytest.raises(VehicleLinkError, match=r"^sys3: SETUP_SIGNING sent 2 times but no signed "
                                                r"HEARTBEAT came back within 0.1 s"):
-        run(v._provision_signing(tries=2, wait_s=0.05))
+        run(v._provision_signing(tries=2, wait_s=0.05), timeout_s=3.0)
     assert len(ap.of("SETUP_SIGNING")) == 2 and ap.signing.allow_unsigned
 
 
@@ -597,6 +753,7 @@ def test_rejected_counts_name_only_what_was_refused():
 # --- attitude setpoints ----------------------------------------------------------------------
 def test_an_attitude_setpoint_carries_the_flavours_mask_and_is_counted():
     v, ap = make()
+    v._t0 -= 3.0                                 # time_boot_ms ~3000: in the payload too
     v._pos_seq = 7
     q = np.array([0.5, 0.5, 0.5, 0.5])
     v.send_attitude_target(q_ned_frd=q, thrust_norm=0.4)
@@ -617,9 +774,9 @@ def test_an_attitude_setpoint_carries_the_flavours_mask_and_is_counted():
 
 def test_setpoint_time_stamps_are_milliseconds_since_the_link_started():
     v, ap = make()
-    v._t0 -= 2.5                                 # the link started 2.5 s ago
+    v._t0 -= 100.0                               # the link started 100 s ago
     v.send_attitude_target(q_ned_frd=np.array([1.0, 0, 0, 0]), thrust_norm=0.5)
-    assert 2500 <= ap.of("SET_ATTITUDE_TARGET")[0].time_boot_ms < 2600
+    assert 100000 <= ap.of("SET_ATTITUDE_TARGET")[0].time_boot_ms < 100050
 
 
 def _tilted(deg):
@@ -634,9 +791,13 @@ def test_thrust_from_force_uses_the_current_thrust_axis_then_the_commanded_then_
     telemetry (level), the current axis wins over the commanded one: 0.5 * 0.8 = 0.4."""
     v, ap = make()
     f = 9.80665 * np.array([0.0, 0.6, 0.8])
-    with pytest.raises(VehicleConfigError, match="call check_setpoint_semantics"):
+    with pytest.raises(VehicleConfigError, match=r"^call check_setpoint_semantics\(\) before "
+                                                 r"thrust_from_force\(\)$"):
         v.thrust_from_force(f, 1.0)
     v.semantics = SetpointSemantics(hover_thrust=0.5)
+    v._fields = None                                                        # no telemetry yet
+    assert v.thrust_from_force(f, 1.0) == pytest.approx(0.5)
+    v._fields = _initial_fields(SYS, "ardupilot")
     assert v.thrust_from_force(f, 1.0) == pytest.approx(0.5)               # F's own axis
     r_des = _tilted(-30.0)           # roll -30: body z = (0, sin30, cos30)
     want = 0.5 * (0.6 * 0.5 + 0.8 * math.cos(math.radians(30)))
@@ -722,3 +883,84 @@ def test_a_lost_link_while_entering_is_a_link_error_not_a_task_group():
     ap.reply = reply
     with pytest.raises(VehicleLinkError, match="link lost"):
         run(v.enter_attitude_mode())
+
+
+def test_the_refusal_quotes_the_last_five_statustexts():
+    v, ap = make()
+    ap.reply = lambda m: [rx(mav.MAVLink_statustext_message(6, f"text {i}".encode()))
+                          for i in range(7)] + [ack(400, FAILED)]
+    with pytest.raises(VehicleCommandError) as err:
+        run(v.arm(timeout_s=0.1, retry_interval_s=0.05))
+    assert err.value.statustext == tuple(f"text {i}" for i in range(2, 7))
+
+
+def test_entering_a_mode_that_never_shows_fails_within_its_timeout():
+    v, ap = make()
+    ap.reply = lambda m: [ack(176, FAILED)] if m.get_type() == "COMMAND_LONG" else []
+    with pytest.raises(VehicleCommandError, match="mode GUIDED failed within 0.3 s"):
+        run(v.enter_attitude_mode(timeout_s=0.3), timeout_s=5.0)
+
+
+# --- the prestream, on the link's clock ------------------------------------------------------
+def _prestreaming(clock=None):
+    v, ap = make("px4", **({} if clock is None else {"clock": clock}))
+    v._fields["time_boot_ms"] = 1000
+    return v, ap
+
+
+def _tick(v, tb):
+    v._on_message(rx(mav.MAVLink_attitude_quaternion_message(tb, 1, 0, 0, 0, 0, 0, 0)))
+
+
+def test_the_prestream_ends_when_exactly_its_vehicle_time_passed():
+    """1.5 s of vehicle time from time_boot_ms 1000: done at 2500, not at 2499, without
+    waiting out its bound (5 s) or sleeping 1.5 s of wall time."""
+    v, ap = _prestreaming()
+
+    async def go():
+        task = asyncio.ensure_future(v._prestream(1.5, 5.0))
+        await asyncio.sleep(0.05)
+        _tick(v, 2499)
+        await asyncio.sleep(0.05)
+        assert not task.done()
+        _tick(v, 2500)
+        await asyncio.wait_for(task, 0.5)
+    run(go(), timeout_s=1.2)
+
+
+def test_no_prestream_is_no_wait():
+    v, ap = _prestreaming()
+    run(v._prestream(0.0, 5.0), timeout_s=0.5)
+
+
+def test_the_prestream_is_bounded_on_the_links_clock():
+    """The link's clock passes the 3 s bound while no telemetry comes: the prestream ends
+    at its next look (at most 1 s of wall time), not after 3 s of wall time."""
+    clock = Clock()
+    v, ap = _prestreaming(clock)
+
+    async def go():
+        task = asyncio.ensure_future(v._prestream(1.5, 3.0))
+        await asyncio.sleep(0.05)
+        clock.t = 3.1
+        await asyncio.wait_for(task, 1.6)
+    run(go(), timeout_s=2.5)
+
+
+def test_the_prestream_waits_on_until_the_bound_itself():
+    """0.5 s before the bound (link clock) the vehicle time has not passed: it waits on;
+    exactly at the bound it ends."""
+    clock = Clock()
+    v, ap = _prestreaming(clock)
+
+    async def go():
+        task = asyncio.ensure_future(v._prestream(1.5, 3.0))
+        await asyncio.sleep(0.05)
+        clock.t = 2.5
+        _tick(v, 1100)
+        await asyncio.sleep(0.2)
+        assert not task.done()
+        clock.t = 3.0
+        _tick(v, 1200)
+        await asyncio.wait_for(task, 1.5)
+    run(go(), timeout_s=3.0)

@@ -469,3 +469,46 @@ def test_a_handler_bug_on_the_thread_path_is_counted():
         await asyncio.sleep(0.01)
         return got, ch.counters.handler_errors
     assert run(body()) == ([0, 2], 1)
+
+
+# --- the thread path (pymavlink's own connections) --------------------------------------------
+def test_a_pymavlink_connection_is_read_by_a_thread_and_handed_to_the_loop(tmp_path):
+    """``tcpin:`` is pymavlink's (no asyncio transport): a reader thread parses, counts
+    bad and unknown frames, logs every frame to the tlog and hands the good ones to the
+    handler on the loop; what we send goes back over the same connection, framed with
+    our identity."""
+    port = free_port(socket.SOCK_STREAM)
+    unknown = bytearray(hb())
+    unknown[7:10] = (0xABCDEF).to_bytes(3, "little")
+    broken = bytearray(status())
+    broken[-1] ^= 0xFF
+
+    async def body():
+        got = []
+        ch = Channel(f"tcpin:127.0.0.1:{port}", source_system=9, source_component=191,
+                     tlog_path=tmp_path / "thread.tlog", poll_s=0.01)
+        assert ch.kind is None
+        await ch.open(lambda m: got.append((m.get_type(), m.get_srcSystem())))
+        cli = socket.create_connection(("127.0.0.1", port), timeout=5.0)
+        try:
+            cli.sendall(hb() + bytes(unknown) + bytes(broken) + status(sysid=4))
+            for _ in range(500):
+                if len(got) == 2:
+                    break
+                await asyncio.sleep(0.01)
+            c = ch.counters
+            assert got == [("HEARTBEAT", 3), ("SYS_STATUS", 4)]
+            assert (c.rx_msgs, c.unknown_msgs, c.bad_frames) == (2, 1, 1)
+            ch.send(pk.heartbeat())
+            data = await asyncio.to_thread(cli.recv, 512)
+            assert data[0] == 0xFD and (data[5], data[6]) == (9, 191) and data[7] == 0
+        finally:
+            cli.close()
+            await ch.close()
+        return ch
+    ch = run(body())
+    assert ch.counters.tx_msgs == 1 and not ch._thread.is_alive()
+    log = (tmp_path / "thread.tlog").read_bytes()
+    frames = [hb(), bytes(unknown), status(sysid=4)]
+    assert len(log) == sum(8 + len(f) for f in frames) + 8 + len(pk.heartbeat().pack(
+        mav.MAVLink(None, 9, 191)))

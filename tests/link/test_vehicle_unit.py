@@ -73,6 +73,9 @@ class StandIn:
 
     def send(self, msg):
         self.sent.append(msg)
+        target = (getattr(msg, "target_system", None), getattr(msg, "target_component", 1))
+        if target[0] is not None and target != (self.link.sysid, 1):
+            return                            # not for the autopilot: it does not answer
         for r in self.reply(msg) or ():
             asyncio.get_running_loop().call_soon(self.link._on_message, r)
 
@@ -293,6 +296,17 @@ def test_landed_state_battery_acks_and_params():
     assert v.counters.acks_rx == 1
     v._on_message(rx(mav.MAVLink_param_value_message(b"GUID_OPTIONS", 8.0, 6, 10, 0)))
     assert v.params == {"GUID_OPTIONS": 8} and v.param_types == {"GUID_OPTIONS": 6}
+    v._on_message(rx(mav.MAVLink_param_value_message(b"ANGLE_MAX", 3000.0, 4, 10, 1)))
+    assert v.params["ANGLE_MAX"] == 3000 and v.param_types["ANGLE_MAX"] == 4
+
+
+def test_px4_told_c_cast_decodes_int_params_as_values():
+    """AUTOPILOT_VERSION said PARAM_ENCODE_C_CAST: an INT32 3 arrives as 3.0, whatever the
+    flavour's default (PX4's is bytewise)."""
+    v, _ = make("px4")
+    v.param_bytewise = False
+    v._on_message(rx(mav.MAVLink_param_value_message(b"COM_OBL_RC_ACT", 3.0, 6, 10, 0)))
+    assert v.params["COM_OBL_RC_ACT"] == 3 and v.param_types["COM_OBL_RC_ACT"] == 6
 
 
 def test_px4_int_params_decode_bytewise():
@@ -613,6 +627,34 @@ def test_connect_without_streams_still_learns_the_param_encoding():
     run(v.connect(timeout_s=5.0, request_streams=False))
     assert not [m for m in ap.of("COMMAND_LONG") if m.command == 511]
     assert v.param_bytewise is False and v.stream_acks == {}
+
+
+def test_the_param_encoding_is_learnt_from_the_version_that_answers_the_request():
+    """REQUEST_MESSAGE AUTOPILOT_VERSION (512, param1 148): the ACK and other telemetry
+    come first, the version 0.1 s later; the wait ends with the version (not with the
+    first message, not at its 5 s bound)."""
+    v, ap = make()
+
+    def reply(m):
+        if m.get_type() == "COMMAND_LONG" and m.command == 512:
+            loop = asyncio.get_running_loop()
+            loop.call_later(0.1, v._on_message, rx(mav.MAVLink_autopilot_version_message(
+                131072, 0, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0), 4))
+            loop.call_later(0.2, v._on_message, rx(mav.MAVLink_autopilot_version_message(
+                16, 0, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0)))
+            return [ack(512, 0), rx(mav.MAVLink_extended_sys_state_message(0, 1))]
+        return []
+    ap.reply = reply
+    run(v._learn_param_encoding(timeout_s=5.0), timeout_s=2.0)
+    (m,) = ap.of("COMMAND_LONG")
+    assert (m.command, m.param1, m.target_system, m.target_component) == (512, 148, SYS, 1)
+    assert v.param_bytewise is True
+
+
+def test_no_version_leaves_the_flavour_default_after_the_bound():
+    v, ap = make()
+    run(v._learn_param_encoding(timeout_s=0.1), timeout_s=2.0)
+    assert v.param_bytewise is None
 
 
 def test_unanswered_streams_are_none_and_noted():

@@ -55,6 +55,8 @@ def test_attitude_from_thrust_axis(b3, yaw_deg, want_deg):
 def test_demand_arrays_start_idle_level_with_unit_speed_limits():
     d = ac.DemandArrays.zeros(2)
     assert (d.kind == ac.IDLE).all() and d.q_target_ned_frd.tolist() == [[1, 0, 0, 0]] * 2
+    # the kernel's types: integer kinds, boolean flags
+    assert d.kind.dtype.kind == "i" and d.level.dtype == bool and d.boost.dtype == bool
     assert d.v_up_max_mps.tolist() == [1, 1] and d.v_dn_max_mps.tolist() == [1, 1]
     assert not d.level.any() and not d.boost.any() and d.throttle.tolist() == [0, 0]
     assert d.climb_mps.tolist() == [0, 0] and d.p_target_enu_m.shape == (2, 3)
@@ -215,3 +217,33 @@ def test_each_vehicle_gets_its_own_demand():
     thrust, euler, weight = _run(d)
     assert thrust.tolist() == pytest.approx([0.0, 10.0, 2.0 * G])
     assert weight.shape == (3,)
+
+
+def test_small_speeds_accelerations_and_forces_are_not_floored():
+    """The limits divide by the length of a vector guarded only against zero (1e-9), so
+    lengths below 1 are what they are: xy speed limit 0.5 m/s and 0.3 m off: v_d = 0.3,
+    not scaled; tilt limit 3 deg (a <= g tan 3 = 0.514) with a = 3 * 0.3 = 0.9: a limited
+    to 0.514 exactly; a 0.1 kg vehicle descending hard, 10 m off: the force 0.1 (g tan 35,
+    0, 0.3 g) is 0.747 N, its axis 66.8 deg from vertical."""
+    d = ac.DemandArrays.zeros(1)
+    d.kind[0] = ac.POSITION
+    d.p_target_enu_m[0] = [0.3, 0.0, 0.0]
+    gains = ac.HoldGains(vel_xy_max_mps=0.5)
+    thrust, euler, _ = ac.autopilot_commands(d, np.zeros((1, 3)), np.zeros((1, 3)),
+                                             np.eye(3)[None], np.array([2.0]), np.zeros((1, 3)),
+                                             np.array([40.0]), None, gains)
+    assert thrust[0] == pytest.approx(math.hypot(2.0 * 3 * 0.3, 2.0 * G))
+    gains = ac.HoldGains(tilt_max_rad=math.radians(3.0))
+    thrust, euler, _ = ac.autopilot_commands(d, np.zeros((1, 3)), np.zeros((1, 3)),
+                                             np.eye(3)[None], np.array([2.0]), np.zeros((1, 3)),
+                                             np.array([40.0]), None, gains)
+    a = G * math.tan(math.radians(3.0))
+    assert thrust[0] == pytest.approx(math.hypot(2.0 * a, 2.0 * G))
+    assert math.degrees(euler[0][1]) == pytest.approx(3.0)
+    d.p_target_enu_m[0] = [10.0, 0.0, -20.0]
+    d.v_dn_max_mps[0] = 5.0
+    thrust, euler, _ = _run(d, mass=0.1)
+    fx, fz = 0.1 * G * math.tan(math.radians(35.0)), 0.1 * 0.3 * G
+    assert thrust[0] == pytest.approx(math.hypot(fx, fz))
+    assert math.degrees(euler[0][1]) == pytest.approx(math.degrees(math.atan2(fx, fz)))
+    assert euler[0][0] == pytest.approx(0.0, abs=1e-12)

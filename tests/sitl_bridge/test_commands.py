@@ -78,6 +78,7 @@ class Vehicle:
         self.t_s = 12.5
         self.target = None
         self.drops, self.texts, self.calls, self.broadcasts = [], [], [], []
+        self.details, self.text_keys = [], []
         self.replies = {}
         self.bridge = types.SimpleNamespace(
             home_lla=[(47.0, 8.0, 488.0)],
@@ -91,9 +92,11 @@ class Vehicle:
 
     def drop(self, reason, detail=""):
         self.drops.append(reason)
+        self.details.append(detail)
 
     def statustext(self, sev, text, key=None):
         self.texts.append((sev, text))
+        self.text_keys.append(key)
 
     def ready(self):
         return self._ready
@@ -166,6 +169,14 @@ def test_commands_for_another_system_or_component_are_dropped_unanswered(target,
         on(v, link, msg)
         assert bool(link.sent) is answered
         assert v.drops == ([] if answered else ["wrong_target"])
+
+
+def test_command_int_set_message_interval_asks_the_asking_links_streams():
+    v, link = Vehicle(), Link()
+    cm.on_command_int(v, link, rx(mav.MAVLink_command_int_message(
+        1, 1, 0, cm.CMD_SET_MESSAGE_INTERVAL, 0, 0, 33, 1e5, 0, 0, 0, 0, 0)))
+    assert link.streams.calls == [("interval", 33, 1e5, 12.5)]
+    assert link.sent[0].result == ACCEPTED
 
 
 def test_unknown_commands_are_unsupported_and_counted():
@@ -281,6 +292,12 @@ def test_set_mode_message_px4_packs_main_and_sub_in_the_custom_mode():
     (a,) = link.sent
     assert (a.command, a.result, a.target_system, a.target_component) == (11, ACCEPTED, *GCS)
     assert v.mode == "AUTO.LOITER"
+
+
+def test_set_mode_message_px4_sub_mode_is_the_top_byte():
+    v, link = Vehicle("px4", armed=True, landed=False), Link()
+    cm.on_set_mode(v, link, rx(mav.MAVLink_set_mode_message(1, 1, (4 << 16) | (6 << 24))))
+    assert v.mode == "AUTO.LAND" and link.sent[0].result == ACCEPTED
 
 
 def test_set_mode_message_ardupilot_custom_mode_is_the_mode_number():
@@ -411,7 +428,7 @@ def test_param_request_read_by_index_or_name():
         link = Link()
         cm.on_param_request_read(v, link, rx(mav.MAVLink_param_request_read_message(1, 1, pid, idx)))
         assert link.sent == []
-    assert v.drops == ["unknown_param", "unknown_param"]
+    assert v.drops == ["unknown_param", "unknown_param"] and v.details == ["2", "C"]
     link = Link()
     cm.on_param_request_read(v, link, rx(mav.MAVLink_param_request_read_message(1, 2, b"A", -1)))
     assert link.sent == [] and v.drops[-1] == "wrong_target"
@@ -420,6 +437,7 @@ def test_param_request_read_by_index_or_name():
 def test_param_name_of_bytes_or_text_without_its_nul_padding():
     assert cm._param_name(b"MPC_THR_HOVER\x00\x00\x00") == "MPC_THR_HOVER"
     assert cm._param_name("COM_OF_LOSS_T\x00") == "COM_OF_LOSS_T"
+    assert cm._param_name(b"ANGLE_MAX\x00") == "ANGLE_MAX"
     assert cm._param_name(b"A\xff\x00") == "A\ufffd"
 
 
@@ -434,9 +452,12 @@ def test_param_set_is_echoed_to_every_link_a_refused_one_to_the_asker():
     cm.on_param_set(v, link, rx(mav.MAVLink_param_set_message(1, 1, b"B", 7.0, 9)))
     assert [(m.param_id, m.param_value) for m in link.sent] == [("B", 5.0)]
     assert v.texts == [(cm.SEV_WARNING, "Param B: value rejected")]
+    assert v.text_keys == ["param"]          # one rate-limit key for every rejected param
+    assert v.params.set_calls[-1] == ("B", 7.0, 9)                    # the sent type
     assert v.drops == ["invalid_field"] and len(v.broadcasts) == 1
     cm.on_param_set(v, link, rx(mav.MAVLink_param_set_message(1, 1, b"Z", 7.0, 9)))
     assert v.drops[-1] == "unknown_param" and v.params.set_calls[-1][0] == "B"
+    assert v.details[-1] == "Z"
     cm.on_param_set(v, link, rx(mav.MAVLink_param_set_message(3, 1, b"A", 7.0, 9)))
     assert v.drops[-1] == "wrong_target" and v.params["A"] == 3.0
 
@@ -448,7 +469,7 @@ def test_request_data_stream_sets_the_group_or_drops_an_unknown_one():
     link = Link(ok=False)
     cm.on_request_data_stream(v, link, rx(mav.MAVLink_request_data_stream_message(1, 1, 99, 4, 0)))
     assert link.streams.calls == [("group", 99, 4.0, False, 12.5)]
-    assert v.drops == ["unsupported_stream"]
+    assert v.drops == ["unsupported_stream"] and v.details == ["99"]
     link = Link()
     cm.on_request_data_stream(v, link, rx(mav.MAVLink_request_data_stream_message(5, 1, 6, 10, 1)))
     assert link.streams.calls == [] and v.drops[-1] == "wrong_target"
@@ -474,11 +495,14 @@ def _ftp(v, target, seq, session, opcode):
 
 
 @pytest.mark.parametrize("opcode", [1, 2])
-def test_ftp_session_reset_and_terminate_are_acked(opcode):
-    (m,) = _ftp(Vehicle(), (1, 1), 0x01FF, 7, opcode)
+@pytest.mark.parametrize("seq, want", [(0x01FF, (0x00, 0x02)), (0x0102, (0x03, 0x01)),
+                                       (0x01FE, (0xFF, 0x01))])
+def test_ftp_session_reset_and_terminate_are_acked(opcode, seq, want):
+    """The reply's sequence number is the request's + 1, little-endian in bytes 0..1."""
+    (m,) = _ftp(Vehicle(), (1, 1), seq, 7, opcode)
     p = bytes(m.payload)
     assert (m.target_system, m.target_component, m.target_network) == (*GCS, 0)
-    assert (p[0], p[1], p[2], p[3], p[5]) == (0x00, 0x02, 7, cm.FTP_ACK, opcode)   # seq + 1
+    assert (p[0], p[1], p[2], p[3], p[5]) == (*want, 7, cm.FTP_ACK, opcode)
 
 
 @pytest.mark.parametrize("opcode", [3, 4, 5, 0])
