@@ -202,15 +202,18 @@ def test_arming_refusals_say_why_with_the_flavours_result(flavour, refused):
     v = Vehicle(flavour, ready=False)
     assert command(v, cm.CMD_ARM_DISARM, 1.0) == refused
     assert v.texts == [(cm.SEV_WARNING, f.not_ready_text)] and not v.armed
+    assert v.text_keys == ["arm"]            # arm refusals share one rate-limit key
     v = Vehicle(flavour, mode="AUTO.LAND" if flavour == "px4" else "LAND")
     assert command(v, cm.CMD_ARM_DISARM, 1.0) == refused
     assert v.texts == [(cm.SEV_WARNING, f.mode_not_armable_text)] and not v.armed
+    assert v.text_keys == ["arm"]
 
 
 def test_px4_refuses_to_arm_in_offboard_without_the_signal():
     v = Vehicle("px4", mode="OFFBOARD")
     assert command(v, cm.CMD_ARM_DISARM, 1.0) == DENIED
     assert v.texts == [(cm.SEV_WARNING, "Arming denied: offboard signal lost")]
+    assert v.text_keys == ["arm"]
 
 
 def test_arm_when_ready_and_armed_again_is_accepted_once():
@@ -226,6 +229,7 @@ def test_disarm_in_flight_is_refused_unless_forced(flavour, refused):
     v = Vehicle(flavour, armed=True, landed=False)
     assert command(v, cm.CMD_ARM_DISARM, 0.0) == refused
     assert v.armed and v.texts == [(cm.SEV_WARNING, get_flavour(flavour).in_air_disarm_text)]
+    assert v.text_keys == ["disarm"]         # shared with the vehicle's "Disarmed: ..." text
     assert command(v, cm.CMD_ARM_DISARM, 0.0, 21195.0) == refused
     assert command(v, cm.CMD_ARM_DISARM, 0.0, 21196.0) == ACCEPTED
     assert not v.armed and v.calls == [("disarm", "command")]
@@ -243,13 +247,16 @@ def test_arm_disarm_param1_other_than_0_or_1_is_denied(p1):
     v = Vehicle("ardupilot")
     assert command(v, cm.CMD_ARM_DISARM, p1) == DENIED
     assert v.drops == ["invalid_field"] and v.calls == []
+    assert v.details == [f"ARM_DISARM param1={p1}"]
 
 
 # --- modes -----------------------------------------------------------------------------------
 def test_do_set_mode_with_the_flavours_numbers():
     v = Vehicle("ardupilot")
     assert command(v, cm.CMD_DO_SET_MODE, 1.0, 4.0) == ACCEPTED      # custom, GUIDED (4)
-    assert v.mode == "GUIDED" and not v.in_failsafe
+    assert v.mode == "GUIDED" and v.in_failsafe is False
+    v = Vehicle("ardupilot")                 # params 4..7 are not DO_SET_MODE's: not checked
+    assert command(v, cm.CMD_DO_SET_MODE, 1.0, 4.0, 0.0, math.nan, math.nan) == ACCEPTED
     v = Vehicle("px4")
     assert command(v, cm.CMD_DO_SET_MODE, 1.0, 4.0, 3.0) == ACCEPTED  # AUTO.LOITER
     assert v.calls == [("mode", "AUTO.LOITER")]
@@ -276,6 +283,7 @@ def test_px4_offboard_needs_the_setpoint_signal():
     v = Vehicle("px4")
     assert command(v, cm.CMD_DO_SET_MODE, 1.0, 6.0) == DENIED
     assert v.texts == [(cm.SEV_WARNING, "Switching to Offboard is currently not available")]
+    assert v.text_keys == ["offb"]
     v.target = object()
     assert command(v, cm.CMD_DO_SET_MODE, 1.0, 6.0) == ACCEPTED and v.mode == "OFFBOARD"
 
@@ -350,6 +358,7 @@ def test_ardupilot_takeoff_altitude_outside_0_1000_fails(alt):
     v = Vehicle("ardupilot", armed=True, mode="GUIDED")
     assert command(v, cm.CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, alt) == FAILED
     assert v.drops == ["invalid_field"] and v.takeoff_z_enu_m is None
+    assert v.details == ["takeoff altitude"]
 
 
 def test_ardupilot_takeoff_just_inside_the_bounds():
