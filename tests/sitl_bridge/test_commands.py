@@ -182,7 +182,7 @@ def test_command_int_set_message_interval_asks_the_asking_links_streams():
 def test_unknown_commands_are_unsupported_and_counted():
     v = Vehicle()
     assert command(v, 31000) == UNSUPPORTED
-    assert v.drops == ["unsupported_command"]
+    assert v.drops == ["unsupported_command"] and v.details == ["31000"]
 
 
 def test_command_int_carries_x_y_as_params_5_6_and_z_as_7():
@@ -276,7 +276,7 @@ def test_do_set_mode_with_a_non_finite_param_is_denied(bad):
     p[bad] = math.nan
     v = Vehicle("ardupilot")
     assert command(v, cm.CMD_DO_SET_MODE, *p) == DENIED
-    assert v.drops == ["invalid_field"]
+    assert v.drops == ["invalid_field"] and v.details == ["DO_SET_MODE params"]
 
 
 def test_px4_offboard_needs_the_setpoint_signal():
@@ -390,6 +390,7 @@ def test_set_message_interval_non_finite_is_denied(p):
     v, link = Vehicle(), Link()
     assert command(v, cm.CMD_SET_MESSAGE_INTERVAL, *p, link=link) == DENIED
     assert v.drops == ["invalid_field"] and link.streams.calls == []
+    assert v.details == ["SET_MESSAGE_INTERVAL params"]
 
 
 def test_requested_messages_are_sent_then_accepted():
@@ -413,7 +414,7 @@ def test_a_message_not_there_yet_fails_an_unknown_one_is_unsupported():
     assert command(v, cm.CMD_GET_HOME_POSITION) == FAILED
     assert command(v, cm.CMD_REQUEST_MESSAGE, 1234) == UNSUPPORTED
     assert command(v, cm.CMD_REQUEST_MESSAGE, math.inf) == DENIED
-    assert v.drops == ["invalid_field"]
+    assert v.drops == ["invalid_field"] and v.details == ["REQUEST_MESSAGE id"]
 
 
 # --- parameters --------------------------------------------------------------------------------
