@@ -379,7 +379,7 @@ def _table_text(table: dict, preset: dict | None = None) -> str:
 # --- obstacles ------------------------------------------------------------------
 def _obstacle_id(args) -> str:
     oid = args.get("id")
-    if not isinstance(oid, str) or not _OBSTACLE_ID_RE.match(oid):
+    if not isinstance(oid, str) or not _OBSTACLE_ID_RE.fullmatch(oid):   # "$" allows a final "\n"
         raise Refused("obstacle id must match [A-Za-z0-9_-]{1,16}")
     return oid
 
