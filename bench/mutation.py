@@ -75,6 +75,14 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "summary": ("swarmctl/report/summary.py", ("tests/report/test_summary.py",
                                               "tests/report/test_checks.py")),
     "snapshot": ("swarmctl/web/snapshot.py", ("tests/web/test_snapshot.py",)),
+    # agent (mut-agent): the agent's pure modules, judged by their unit tests (no flights)
+    "agent_reconfigure": ("swarmctl/agent/reconfigure.py", ("tests/agent/test_reconfigure.py",
+                                                           "tests/operator/test_pure.py")),
+    "agent_commands": ("swarmctl/agent/commands.py", ("tests/agent/test_commands.py",
+                                                     "tests/operator/test_pure.py")),
+    "agent_ground": ("swarmctl/agent/ground.py", ("tests/agent/test_ground.py",)),
+    "agent_join": ("swarmctl/agent/join.py", ("tests/agent/test_join.py",)),
+    "agent_hover": ("swarmctl/agent/hover.py", ("tests/agent/test_hover.py",)),
 }
 
 
