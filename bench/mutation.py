@@ -83,6 +83,12 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "agent_ground": ("swarmctl/agent/ground.py", ("tests/agent/test_ground.py",)),
     "agent_join": ("swarmctl/agent/join.py", ("tests/agent/test_join.py",)),
     "agent_hover": ("swarmctl/agent/hover.py", ("tests/agent/test_hover.py",)),
+    "agent_missions": ("swarmctl/agent/missions.py", ("tests/agent/test_missions.py",)),
+    "agent_status": ("swarmctl/agent/status.py", ("tests/agent/test_status.py",)),
+    "agent_pacing": ("swarmctl/agent/pacing.py", ("tests/agent/test_pacing.py",)),
+    "agent_operator_obstacles": ("swarmctl/agent/operator_obstacles.py",
+                                 ("tests/agent/test_operator_obstacles.py",
+                                  "tests/operator/test_pure.py")),
 }
 
 
