@@ -19,6 +19,7 @@ Facts pinned here:
 """
 import asyncio
 import dataclasses
+import signal
 from types import SimpleNamespace as NS
 
 import numpy as np
@@ -36,6 +37,19 @@ IN_AIR, ON_GROUND, LANDING = 2, 1, 4
 
 def run(coro):
     return asyncio.run(asyncio.wait_for(coro, 10.0))
+
+
+@pytest.fixture(autouse=True)
+def bounded():
+    """Every test ends within 20 s, also one whose loop stops awaiting (wait_for cannot
+    cancel a loop that never yields)."""
+    def hung(signum, frame):
+        raise TimeoutError("the test hung")
+    old = signal.signal(signal.SIGALRM, hung)
+    signal.setitimer(signal.ITIMER_REAL, 20.0)
+    yield
+    signal.setitimer(signal.ITIMER_REAL, 0.0)
+    signal.signal(signal.SIGALRM, old)
 
 
 class Link:
@@ -72,6 +86,7 @@ class Link:
 
     async def wait_until(self, pred, timeout_s, what):
         self._do("wait_until")
+        self.waited = (timeout_s, what)
         assert pred(self.state)
         return self.state
 
@@ -91,7 +106,7 @@ class Agent:
         self._states, self._heard, self._times = list(states), list(heard), list(times)
         self.checked_link = 0
         self.bus = NS(process=lambda: None, neighbours=self._neighbours)
-        self.telemetry_seqs = []
+        self.telemetry_seqs, self.telemetry_timeouts = [], []
 
     def fire(self, ev):
         self.events.append(ev)
@@ -112,6 +127,7 @@ class Agent:
 
     async def _telemetry(self, stop, seq, timeout_s):
         self.telemetry_seqs.append(seq)
+        self.telemetry_timeouts.append(timeout_s)
         if not self._states:
             stop.set()
             return None
@@ -230,6 +246,7 @@ def _ground_link(z=0.0, **kw):
 def test_it_takes_off_only_to_a_start_point_more_than_1_m_up(start_z, takes_off):
     link = _ground_link()
     agent = _takeoff(Agent(link, start=(0.0, 0.0, start_z)))
+    assert link.waited == (30.0, "a position (GLOBAL_POSITION_INT)")
     if takes_off:
         assert link.calls[-1] == ("takeoff", pytest.approx(start_z), False)
         assert agent.events == [Event.ARMED] and agent.phase == Phase.TAKEOFF
@@ -271,6 +288,18 @@ def test_an_airborne_vehicle_is_adopted_not_taken_off():
     assert agent.events == [Event.ADOPT_AIRBORNE] and agent.phase == Phase.HOLD
     assert agent.hold_by_agent is True
     assert agent.logs[0][0] == "adopt"
+    assert agent.logs[0][1].startswith("already airborne: not taking off; adopted an airborne")
+
+
+@pytest.mark.parametrize("flavour, mode", [(PX4, "AUTO.LAND"), (PX4, "AUTO.RTL"),
+                                           (ARDUPILOT, "LAND"), (ARDUPILOT, "SMART_RTL")])
+def test_an_airborne_vehicle_landing_or_returning_is_left_landing(flavour, mode):
+    """In the flavour's land mode or one of its return modes (landed_state in the air)."""
+    link = Link(flavour, mode=mode, armed=True, p_enu_m=np.array([0.0, 0.0, 20.0]),
+                v_enu_mps=np.zeros(3), rel_alt_m=20.0, landed_state=IN_AIR)
+    agent = _takeoff(Agent(link))
+    assert agent.events == [Event.ADOPT_LANDING] and agent.phase == Phase.LAND
+    assert agent.logs[0][1].startswith("already airborne: not taking off; adopted a ")
 
 
 def test_a_refused_take_off_leaves_the_vehicle_landed_and_is_logged():
@@ -321,9 +350,19 @@ def test_at_start_within_the_tolerance_of_its_height_and_slower_than_1_mps(z, v,
 
 def test_at_start_goes_on_past_missing_samples_until_there():
     agent = Agent(phase=Phase.TAKEOFF, states=[None, st(3.0), None, st(10.2)])
-    run(ground.wait_at_start(agent, asyncio.Event()))
+    sleeps = []
+    real_sleep = asyncio.sleep
+
+    async def sleep(d):
+        sleeps.append(d)
+        await real_sleep(0)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(ground.asyncio, "sleep", sleep)
+        run(ground.wait_at_start(agent, asyncio.Event()))
     assert agent.events == [Event.AT_START] and agent.phase == Phase.READY
     assert agent.telemetry_seqs == [-1, -1, -1, -1]
+    assert agent.telemetry_timeouts == [1.0] * 4
+    assert sleeps == [0.05]                        # after the one sample that was not there
 
 
 @pytest.mark.parametrize("armed, landed_state, disarms", [
@@ -371,12 +410,13 @@ def test_it_waits_sample_by_sample_for_the_last_neighbour():
                     {2: nb(FLAG_READY), 3: nb(FLAG_READY)}], [0.0, 1.0, 2.0, 3.0])
     assert agent.events == [Event.NEIGHBOURS_READY]
     assert agent.telemetry_seqs == [4, 11]
+    assert agent.telemetry_timeouts == [0.2, 0.2]
 
 
 def test_the_ready_wait_times_out_only_strictly_after_ready_timeout_s():
-    agent = _ready([{2: nb(FLAG_READY), 3: nb(0)}], [0.0, 5.0], samples=1)
+    agent = _ready([{2: nb(FLAG_READY), 3: nb(0)}], [100.0, 105.0], samples=1)
     assert agent.events == []                       # 5.0 s: not yet (stopped by the test)
-    agent = _ready([{2: nb(FLAG_READY), 3: nb(0)}], [0.0, 5.01])
+    agent = _ready([{2: nb(FLAG_READY), 3: nb(0)}], [100.0, 105.01])
     assert agent.events == [Event.READY_TIMEOUT] and agent.phase == Phase.FORMATION
     assert agent.logs == [("ready_timeout", "starting without neighbours [3] ready")]
 
