@@ -21,6 +21,7 @@ config: configs/paper-6dof.yaml, delta = delta_o = 5 m):
 """
 import asyncio
 import json
+import signal
 from types import SimpleNamespace as NS
 
 import numpy as np
@@ -35,6 +36,19 @@ from swarmctl.bus.records import CommandRequest
 from swarmctl.link.errors import VehicleLinkError
 
 CFG = config.load("configs/paper-6dof.yaml")
+
+
+@pytest.fixture(autouse=True)
+def bounded():
+    """Every test ends within 20 s, also one whose loop stops awaiting (wait_for cannot
+    cancel a loop that never yields)."""
+    def hung(signum, frame):
+        raise TimeoutError("the test hung")
+    old = signal.signal(signal.SIGALRM, hung)
+    signal.setitimer(signal.ITIMER_REAL, 20.0)
+    yield
+    signal.setitimer(signal.ITIMER_REAL, 0.0)
+    signal.signal(signal.SIGALRM, old)
 
 
 class Bus:
