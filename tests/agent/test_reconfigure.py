@@ -83,8 +83,8 @@ def test_config_distances_cover_every_pair_with_the_configs_values():
 @pytest.mark.parametrize("args", [{}, {"distance_m": None}, {"distance_m": 30, "preset": {}},
                                   {"pairs": {"1-2": 30}, "shape": {}}])
 def test_exactly_one_kind_of_table_is_asked_for(args):
-    refused(rc.distances_from_args, CFG, args, match="give exactly one of distance_m, pairs, "
-                                                     "shape, preset")
+    msg = refused(rc.distances_from_args, CFG, args, match="give exactly one of")
+    assert msg == "give exactly one of distance_m, pairs, shape, preset"
 
 
 def test_distance_m_sets_every_pair():
@@ -108,7 +108,13 @@ def test_pairs_not_named_keep_the_table_in_force_else_the_configs():
     ({"0-1": 30}, "pair 0-1: vehicle 0 is not in the swarm"),
     ({"1-2": float("nan")}, "pairs[1-2] must be a finite number")])
 def test_bad_pairs_are_refused(pairs, why):
-    refused(rc.distances_from_args, CFG, {"pairs": pairs}, match=why)
+    msg = refused(rc.distances_from_args, CFG, {"pairs": pairs}, match=why)
+    assert msg.startswith(why)
+
+
+def test_the_pairs_refusal_says_what_a_pair_is():
+    assert refused(rc.distances_from_args, CFG, {"pairs": {}}, match="pairs") == \
+        "pairs must be a non-empty mapping 'I-J' -> metres"
 
 
 def test_a_shape_gives_the_distances_of_its_offsets():
@@ -127,7 +133,7 @@ def test_a_shape_gives_the_distances_of_its_offsets():
     ({"1": [0, 0, None], "2": [1, 0, 0], "3": [2, 0, 0]}, "shape[1] must be a finite number"),
     ({"2": [1, 0, 0]}, "shape: no offset for vehicles [1, 3]")])
 def test_bad_shapes_are_refused(shape, why):
-    refused(rc.distances_from_args, CFG, {"shape": shape}, match=why)
+    assert refused(rc.distances_from_args, CFG, {"shape": shape}, match=why).startswith(why)
 
 
 def test_a_presets_distances_are_its_slots_capped_at_delta_ij():
@@ -160,7 +166,12 @@ def test_preset_offsets_are_the_shapes_centred_and_turned_by_the_heading():
     ({"type": "ring", "spacing_m": 10, "heading_deg": "north"}, "preset heading_deg must be"),
     ({"type": "ring", "spacing_m": -10}, "shape ring: spacing_m must be a positive number")])
 def test_bad_presets_are_refused(preset, why):
-    refused(rc.preset_offsets, CFG, preset, match=why)
+    assert refused(rc.preset_offsets, CFG, preset, match=why).startswith(why)
+
+
+def test_a_custom_preset_is_refused_naming_the_types_a_preset_can_be():
+    assert refused(rc.preset_offsets, CFG, {"type": "custom", "spacing_m": 1}, match="") == \
+        "preset type 'custom': expected one of line, ring, grid, wedge"
 
 
 def test_a_preset_edge_between_vehicles_not_linked_is_refused():
@@ -418,7 +429,7 @@ def test_timing_defaults_to_a_10_s_blend_1_s_after_receipt():
     ({"start_s": "101"}, "start_s must be a finite number"),
     ({"start_s": 99.49}, "start_s = 99.49 s is in the past (vehicle time 100.00 s)")])
 def test_timing_refusals(args, why):
-    refused(rc.timing_from_args, args, 100.0, match=why)
+    assert refused(rc.timing_from_args, args, 100.0, match=why).startswith(why)
 
 
 def test_an_absolute_start_up_to_half_a_second_late_starts_now():
@@ -447,7 +458,8 @@ def test_a_plan_keeps_the_pairs_a_pairs_request_does_not_name():
 
 
 def test_a_plan_refuses_what_is_not_a_mapping():
-    refused(rc.plan, CFG, 1, [("distance_m", 30)], 0.0, {}, match="args must be a mapping")
+    assert refused(rc.plan, CFG, 1, [("distance_m", 30)], 0.0, {}, match="args") == \
+        "args must be a mapping"
 
 
 def test_distances_without_a_layout_drop_the_slots_in_force():
@@ -455,7 +467,7 @@ def test_distances_without_a_layout_drop_the_slots_in_force():
     sched, _ = rc.plan(CFG, 1, {"distance_m": 30}, 0.0, {2: 40.0, 3: 40.0}, slots)
     assert sched.drop_slots and sched.slots_to is None
     sched, _ = rc.plan(CFG, 1, {"distance_m": 30}, 0.0, {2: 40.0, 3: 40.0}, None)
-    assert not sched.drop_slots
+    assert sched.drop_slots is False
 
 
 def test_a_preset_blends_the_slots_from_those_in_force_to_its_own():
@@ -466,7 +478,8 @@ def test_a_preset_blends_the_slots_from_those_in_force_to_its_own():
     assert {k: v.tolist() for k, v in sched.slots_to.items()} == {
         1: [-20, 0, 0], 2: [0, 0, 0], 3: [20, 0, 0]}
     assert {k: v.tolist() for k, v in sched.slots_from.items()} == slots
-    assert not sched.drop_slots
+    assert all(v.dtype == np.float64 for v in sched.slots_from.values())    # ints in, floats
+    assert sched.drop_slots is False
     # without slots in force: no slot blend
     sched, _ = rc.plan(CFG, 1, {"preset": {"type": "line", "spacing_m": 20}}, 0.0,
                        {2: 40.0, 3: 40.0})
@@ -551,3 +564,88 @@ def test_the_tick_blends_the_slots_or_drops_them_at_the_start():
     assert a.controller.slots_set == []
     a.tick_hooks[0](a, 5.0)
     assert a.controller.slots_set == [None]
+
+
+# --- the survivors' cases -------------------------------------------------------------
+def test_a_preset_pair_is_capped_at_the_smaller_delta_of_the_two():
+    """Vehicle 1 with Delta_1 = 45 m: a line spaced 25 m puts 1 and 3 50 m apart, capped at
+    Delta_13 = min(45, 50) = 45 m."""
+    cfg = config.load("configs/paper-6dof.yaml", overrides=["vehicles.0.comm_radius_m=45"])
+    t = rc.distances_from_args(cfg, {"preset": {"type": "line", "spacing_m": 25}})
+    assert t == {(1, 2): 25.0, (1, 3): 45.0, (2, 3): 25.0}
+
+
+def test_a_shape_edge_is_within_delta_ij_minus_eps():
+    """3 and 4 (not linked) 34.95 m apart: beyond Delta_34 - eps = 34.9 m, no edge; the
+    others 100 m apart."""
+    off = np.array([[0.0, 0, 0], [100, 0, 0], [200, 0, 0], [200, 34.95, 0], [400, 0, 0]])
+    rc.check_preset_edges(MIXED, off)
+    off[3, 1] = 34.85
+    refused(rc.check_preset_edges, MIXED, off, match="the shape puts 3 and 4 34.85 m apart")
+
+
+def test_every_linked_triangle_is_checked_not_only_up_to_an_unlinked_one():
+    """1-2-3 not all linked (1-3 missing), 2-3-4 linked and impossible."""
+    t = {(1, 2): 10.0, (1, 3): 10.0, (1, 4): 10.0, (2, 3): 30.0, (2, 4): 10.0, (3, 4): 12.0}
+    refused(rc.check_realisable, [1, 2, 3, 4], t, {(1, 2), (2, 3), (2, 4), (3, 4)},
+            match="d_2-3 = 30 m > d_2-4 + d_3-4 = 22 m")
+
+
+def test_the_triangle_slack_is_strict():
+    """d_12 exactly (d_13 + d_23)(1 + 1e-6) is within the rounding slack."""
+    x = 22.0 + 1e-6 * 22.0
+    rc.check_realisable([1, 2, 3], {(1, 2): x, (1, 3): 10.0, (2, 3): 12.0})
+
+
+def test_the_gram_check_of_three_points_needs_no_fourth_eigenvalue():
+    rc._check_gram([1, 2, 3], {(1, 2): 3.0, (1, 3): 4.0, (2, 3): 5.0})
+
+
+def _lifted(scale, h):
+    """Four points at the axes (scaled per axis) and a fifth lifted h into a 4th dimension:
+    the centred Gram matrix's 4th eigenvalue is 0.8 h^2 (the 4th coordinates' centred sum
+    of squares h^2 (1 - 1/5))."""
+    pts = np.array([[0, 0, 0, 0], [1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0],
+                    [0.25, 0.25, 0.25, 0]], float)
+    pts[:, :3] *= scale
+    pts[4, 3] = h
+    return {rc.pair_key(a + 1, b + 1): float(np.linalg.norm(pts[a] - pts[b]))
+            for a, b in itertools.combinations(range(5), 2)}
+
+
+@pytest.mark.parametrize("scale, h, refused_", [
+    # small points (largest eigenvalue < 1/3): tolerance 1e-6; 0.8 h^2 = 5.1e-7 below it
+    ((0.3, 0.3, 0.3), 0.8e-3, False),
+    # unit points (largest 1): 0.8 h^2 = 1.5e-6 above 1e-6
+    ((1, 1, 1), 1.37e-3, True),
+    # large points (largest ~ 100): tolerance ~1e-4; 8e-7 is rounding
+    ((10, 10, 10), 1e-3, False),
+    # stretched: largest ~ 100s, the second ~ 1: the tolerance follows the largest
+    ((20, 1, 1), 3.5e-3, False),
+])
+def test_the_gram_rank_tolerance_is_1e_6_of_the_largest_eigenvalue_at_least_1e_6(scale, h,
+                                                                                  refused_):
+    t = _lifted(np.array(scale, float), h)
+    if refused_:
+        with pytest.raises(rc.FormationError, match="need 4 dimensions"):
+            rc._check_gram([1, 2, 3, 4, 5], t)
+    else:
+        rc._check_gram([1, 2, 3, 4, 5], t)
+
+
+def test_the_refusal_quotes_the_negative_eigenvalue():
+    """The square-with-long-diagonal tetrahedron: G = -1/2 J D^2 J, its smallest eigenvalue."""
+    t = _tetra()
+    t[(1, 2)] = 19.9
+    ids = [1, 2, 3, 4]
+    d2 = np.array([[0.0 if a == b else t[rc.pair_key(a, b)] ** 2 for b in ids] for a in ids])
+    j = np.eye(4) - 0.25
+    low = float(np.linalg.eigvalsh(-0.5 * j @ d2 @ j).min())
+    msg = refused(rc.check_realisable, ids, t, match="not Euclidean")
+    assert f"(Gram matrix eigenvalue {low:.3g} < 0)" in msg
+
+
+def test_a_short_blend_is_smooth_too():
+    """duration 0.5 s: half-way at 0.25 s (smoothstep(0.5) = 0.5), not a step."""
+    s = rc.Schedule(10.0, 0.5, {2: 40.0}, {2: 30.0})
+    assert s.fraction(10.25) == pytest.approx(0.5) and s.desired_at(10.25) == {2: 35.0}
