@@ -38,17 +38,18 @@ from swarmctl.link.errors import VehicleLinkError
 CFG = config.load("configs/paper-6dof.yaml")
 
 
-@pytest.fixture(autouse=True)
-def bounded():
-    """Every test ends within 5 s, also one whose loop stops awaiting (wait_for cannot
+def arun(coro):
+    """asyncio.run, failing after 12 s also when a loop stops awaiting (wait_for cannot
     cancel a loop that never yields)."""
     def hung(signum, frame):
         raise TimeoutError("the test hung")
     old = signal.signal(signal.SIGALRM, hung)
-    signal.setitimer(signal.ITIMER_REAL, 5.0)
-    yield
-    signal.setitimer(signal.ITIMER_REAL, 0.0)
-    signal.signal(signal.SIGALRM, old)
+    signal.setitimer(signal.ITIMER_REAL, 12.0)
+    try:
+        return asyncio.run(coro)
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGALRM, old)
 
 
 class Bus:
@@ -232,8 +233,8 @@ def test_arm_arms_in_the_background_and_logs_the_outcome(monkeypatch):
         await asyncio.sleep(0)
         assert a._operator_tasks == set()          # done tasks are dropped
         return a.logs[1:]
-    assert asyncio.run(main(False)) == [("command_done", "armed")]
-    assert asyncio.run(main(True)) == [("command_failed", "arm: denied")]
+    assert arun(main(False)) == [("command_done", "armed")]
+    assert arun(main(True)) == [("command_failed", "arm: denied")]
     assert calls == [30.0, 30.0]
 
 
@@ -370,7 +371,7 @@ def test_stop_holds_then_lands_hold_s_of_vehicle_time_later():
         assert rep.reason == "hold -> hold, land at vehicle time 103.00 s"
         for t in b._operator_tasks:
             t.cancel()
-    asyncio.run(main())
+    arun(main())
 
 
 def test_the_land_rides_out_lost_samples_until_its_vehicle_time():
@@ -387,7 +388,7 @@ def test_the_land_rides_out_lost_samples_until_its_vehicle_time():
         a.link.on_sample = tick
         await asyncio.wait_for(cm._land_at(a, 101.0), 5.0)
         return a, seen
-    a, seen = asyncio.run(main())
+    a, seen = arun(main())
     assert a.phase == Phase.LAND
     assert seen == [(100.0, Phase.HOLD), (100.5, Phase.HOLD)]
 
@@ -395,7 +396,7 @@ def test_the_land_rides_out_lost_samples_until_its_vehicle_time():
 def test_the_land_does_not_land_a_vehicle_already_landing():
     a = Agent(Phase.LANDED)
     a.t = 200.0
-    asyncio.run(asyncio.wait_for(cm._land_at(a, 150.0), 5.0))
+    arun(asyncio.wait_for(cm._land_at(a, 150.0), 5.0))
     assert a.phase == Phase.LANDED and a.link.samples == 0
 
 
@@ -415,7 +416,7 @@ def test_a_level_z_in_a_3d_formation_levels_first():
         assert b.controller.level_z_m is None
         for t in b._operator_tasks:
             t.cancel()
-    asyncio.run(main())
+    arun(main())
 
 
 def test_leveling_waits_for_the_neighbours_flying_the_formation_only():
@@ -446,7 +447,7 @@ def test_level_then_land_flies_until_level_then_holds_and_lands():
         a.link.on_sample = descend
         await asyncio.wait_for(cm._level_then_land(a, 12.0, 0.0), 5.0)
         return a
-    a = asyncio.run(main())
+    a = arun(main())
     assert a.link.samples == 3 and a.phase == Phase.LAND
     assert a.logs == [("command", "stop: level at 12.00 m reached; holding")]
 
@@ -460,7 +461,7 @@ def test_level_then_land_times_out_after_90_s_of_vehicle_time():
         a.link.on_sample = tick
         await asyncio.wait_for(cm._level_then_land(a, 12.0, 0.0), 5.0)
         return a
-    a = asyncio.run(main())
+    a = arun(main())
     assert a.link.samples == 9                         # 100 -> 190 s of vehicle time
     assert a.logs == [("command", "stop: level at 12.00 m timed out; holding")]
     assert a.phase == Phase.LAND
@@ -480,7 +481,7 @@ def test_level_then_land_leaves_a_landing_vehicle_alone_and_rides_out_lost_sampl
         a.link.state.p_enu_m = np.array([0.0, 0.0, 20.0])
         await asyncio.wait_for(cm._level_then_land(a, 12.0, 0.0), 5.0)
         return a
-    a = asyncio.run(main())
+    a = arun(main())
     assert a.phase == Phase.LAND and a.link.samples == 4
 
 

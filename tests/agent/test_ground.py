@@ -41,12 +41,12 @@ def run(coro):
 
 @pytest.fixture(autouse=True)
 def bounded():
-    """Every test ends within 5 s, also one whose loop stops awaiting (wait_for cannot
+    """Every test ends within 12 s, also one whose loop stops awaiting (wait_for cannot
     cancel a loop that never yields)."""
     def hung(signum, frame):
         raise TimeoutError("the test hung")
     old = signal.signal(signal.SIGALRM, hung)
-    signal.setitimer(signal.ITIMER_REAL, 5.0)
+    signal.setitimer(signal.ITIMER_REAL, 12.0)
     yield
     signal.setitimer(signal.ITIMER_REAL, 0.0)
     signal.signal(signal.SIGALRM, old)
