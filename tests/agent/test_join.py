@@ -112,7 +112,7 @@ def bounded():
 
 class _Link:
     def __init__(self, fail=()):
-        self.fail, self.calls = set(fail), []
+        self.fail, self.calls, self.rots, self.quats = set(fail), [], [], []
         self.state = NS(r_enu_flu=np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]]))  # yaw 90 deg
         self.position_seq = 7
 
@@ -128,10 +128,12 @@ class _Link:
 
     def thrust_from_force(self, force, mass, rot, hover_thrust):
         self.calls.append(("thrust", tuple(np.round(force, 9)), mass, hover_thrust))
+        self.rots.append(rot)
         return 0.42
 
     def send_attitude_target(self, q_ned_frd, thrust_norm):
         self.calls.append(("send", thrust_norm))
+        self.quats.append(q_ned_frd)
 
 
 class _Flyer:
@@ -148,13 +150,14 @@ class _Flyer:
         self.samples, self.heard = list(samples), {}
         self.events, self.logs, self.hover = [], [], []
         self.bus = NS(process=lambda: None, neighbours=lambda: self.heard)
-        self.seqs = []
+        self.seqs, self.timeouts = [], []
 
     def _vehicle_time(self):
         return 0.0
 
     async def _telemetry(self, stop, seq, timeout_s):
         self.seqs.append(seq)
+        self.timeouts.append(timeout_s)
         if not self.samples:
             stop.set()
             return None
@@ -181,11 +184,11 @@ class _Flyer:
         self.hover.append("ensure")
 
     def _hover_sample(self, st, t):
-        self.hover.append(("sample", t))
+        self.hover.append(("sample", t, st.time_boot_ms))
         return 0.5
 
     def _hover_sent(self, thrust, st):
-        self.hover.append(("sent", thrust))
+        self.hover.append(("sent", thrust, st.time_boot_ms))
 
 
 def _fly(agent, monkeypatch):
@@ -209,6 +212,7 @@ def _whole_join():
             (1.0, (8, 0, 11), STILL, {}),             # at its layer
             (2.0, (8, 0, 11), STILL, {}),             # transit begins (waits for nobody)
             (4.0, (8, 6, 11), (0, 3, 0), {}),
+            None,                                     # a sample missed: the leg goes on
             (6.0, (8, 12, 11), STILL, {}),            # at the transit's end, r(t) there too
             (6.5, (8, 12, 11), STILL, {}),            # vehicle 1 not through: waits
             (7.0, (8, 12, 11), STILL, {"heard": ONE_THROUGH}),   # descent begins
@@ -235,17 +239,34 @@ def test_the_join_flies_each_leg_in_turn_to_the_start_point(monkeypatch):
     thrusts = [c for c in a.link.calls if c[0] == "thrust"]
     assert sends == [("send", 0.42)] * 6
     assert thrusts[0] == ("thrust", (0.0, 0.0, round(1.5 * 9.81, 9)), 1.5, 0.5)
-    assert a.hover[0] == "ensure" and a.hover[1:3] == [("sample", 2.0), ("sent", 0.42)]
+    assert a.hover[0] == "ensure"
+    assert a.hover[1:3] == [("sample", 2.0, 2000), ("sent", 0.42, 2000)]
     assert a.seqs[:2] == [-1, -1] and a.seqs[2] == 7 and a.seqs[3] == 103
+    assert set(a.timeouts) == {1.0}
+    from swarmctl.frames import euler_zyx_to_rot, quat_ned_frd_from_euler_enu_flu
+    yaw_r = np.pi / 2
+    assert all(np.allclose(r, euler_zyx_to_rot((0.0, 0.0, yaw_r))) for r in a.link.rots)
+    q = quat_ned_frd_from_euler_enu_flu(0.0, 0.0, yaw_r)
+    assert len(a.link.quats) == 6 and all(np.allclose(x, q) for x in a.link.quats)
 
 
 def test_the_climb_ends_within_the_tolerance_and_slower_than_1_mps(monkeypatch):
     """Tolerance min(1.5, 0.5 x 1.0) = 0.5 m: 0.5 m off or 1 m/s is not there yet."""
     a = _Flyer([(0.0, (8, 0, 10.5), STILL, {}), (0.5, (8, 0, 11), (0, 0.6, 0.8), {}),
                 None, (1.0, (8, 0, 10.51), (0, 0.6, 0.79), {})])
+    a.join_plan.waypoints_enu_m[2, 1, 2] = 13.0       # the layer is stage 1's end, not 2's
+    sleeps = []
+    real_sleep = asyncio.sleep
+
+    async def sleep(d):
+        sleeps.append(d)
+        await real_sleep(0)
+    monkeypatch.setattr(join.asyncio, "sleep", sleep)
     _fly(a, monkeypatch)
     assert a.logs[0] == ("takeoff", "join: at its layer 11.0 m; legs transit, descent 1")
     assert a.link.calls[0] == ("attitude",)
+    assert a.seqs == [-1, -1, -1, -1, 7] and set(a.timeouts) == {1.0}
+    assert sleeps == [0.05, 0.05]
 
 
 def test_a_climb_that_never_gets_there_flies_no_leg(monkeypatch):
@@ -282,7 +303,7 @@ def test_the_transit_ends_at_its_end_point_slow_with_the_reference_there(monkeyp
                                                                          arrives):
     """Arrived at the last sample: the next one, with vehicle 1 through, begins the descent;
     not arrived, that sample only ends the transit."""
-    a = _Flyer(_whole_join()[:4] + [last, (7.0, (8, 12, 11), STILL, {"heard": ONE_THROUGH})])
+    a = _Flyer(_whole_join()[:5] + [last, (7.0, (8, 12, 11), STILL, {"heard": ONE_THROUGH})])
     _fly(a, monkeypatch)
     assert (a.logs[-1] == ("takeoff", "join: descent 1")) is arrives
     assert a.phase == Phase.TAKEOFF and a.events == []
@@ -293,7 +314,7 @@ def test_a_stage_waits_ready_timeout_s_for_the_vehicles_before_it(monkeypatch, t
                                                                     times_out):
     """ready_timeout_s = 60 s from the transit's end (t = 6 s): strictly after it the join
     holds the vehicle, naming who it waited for."""
-    a = _Flyer(_whole_join()[:5] + [(t_late, (8, 12, 11), STILL, {})])
+    a = _Flyer(_whole_join()[:6] + [(t_late, (8, 12, 11), STILL, {})])
     _fly(a, monkeypatch)
     if times_out:
         assert a.events == [Event.JOIN_TIMEOUT] and a.phase == Phase.HOLD
@@ -311,8 +332,8 @@ def test_a_failed_hold_at_the_start_point_is_logged_and_the_vehicle_is_at_start(
 
 
 def test_tolerance_is_the_start_tolerance_or_half_the_margin_whichever_is_less():
-    cfg = NS(mission=NS(start_tolerance_m=1.5, takeoff_margin_m=1.0))
-    assert tolerance_m(cfg) == 0.5
+    cfg = NS(mission=NS(start_tolerance_m=1.5, takeoff_margin_m=2.0))
+    assert tolerance_m(cfg) == 1.0
     cfg = NS(mission=NS(start_tolerance_m=0.3, takeoff_margin_m=1.0))
     assert tolerance_m(cfg) == 0.3
 
@@ -326,8 +347,11 @@ def test_no_homes_or_a_trivial_plan_is_no_join():
 
 
 def test_the_reference_of_a_point_leg_is_its_end_at_rest():
-    p, v = reference(np.array([1.0, 2, 3]), [1.0, 2, 3], 2.0, 5.0)
-    assert p.tolist() == [1.0, 2.0, 3.0] and not v.any()
+    p, v = reference(np.array([1.0, 2, 3]), [1, 2, 3], 2.0, 5.0)
+    assert p.tolist() == [1.0, 2.0, 3.0] and p.dtype == np.float64
+    assert v.shape == (3,) and not v.any()
+    p, v = reference(np.zeros(3), [0.0, 1.0, 0.0], 2.0, 0.25)   # a 1 m leg is a leg
+    assert p.tolist() == [0.0, 0.5, 0.0] and v.tolist() == [0.0, 2.0, 0.0]
     p, v = reference(np.zeros(3), [0.0, 0, 10], 2.0, -1.0)      # before the leg: at its start
     assert p.tolist() == [0.0, 0.0, 0.0] and v.tolist() == [0.0, 0.0, 2.0]
     p, v = reference(np.zeros(3), [0.0, 0, 10], 2.0, 5.0)       # exactly at its end: stopped
@@ -346,3 +370,31 @@ def test_progress_counts_a_stage_end_only_within_the_tolerance():
     assert pr.missing(2, 1) == [1] and not pr.may_begin(2, 1)
     pr.hear({1: heard(w[3, 0]), 9: heard([0, 0, 0])})
     assert pr.done[0] == 3 and pr.may_begin(2, 1) and pr.missing(2, 1) == []
+
+
+def test_progress_goes_on_past_a_ready_vehicle_to_the_next():
+    plan = plan_from_config(config.load("configs/takeoff-join.yaml"), 5.0)
+    w = plan.waypoints_enu_m
+    pr = Progress(plan, [1, 2, 3], 0.5)
+    pr.hear({1: heard(w[3, 0], FLAG_READY), 2: heard(w[1, 1])})
+    assert pr.done[:2] == [plan.stages, 1]
+
+
+def test_progress_at_exactly_the_tolerance_is_not_there():
+    """Vehicle 2 (index 1): layer end (8, 0, 11); transit to (8, 12, 11)."""
+    plan = plan_from_config(config.load("configs/takeoff-join.yaml"), 5.0)
+    pr = Progress(plan, [1, 2, 3], 0.5)
+    pr.hear({2: heard([8.0, 6.0, 11.5])})            # 0.5 m above the transit's middle
+    assert pr.done[1] == 0
+    pr.hear({2: heard([8.0, 0.0, 11.5])})            # 0.5 m above its layer end
+    assert pr.done[1] == 0
+    pr.hear({2: heard([8.0, 6.0, 11.49])})
+    assert pr.done[1] == 1
+
+
+def test_a_vehicle_through_exactly_the_stage_waited_for_is_not_missing():
+    plan = plan_from_config(config.load("configs/takeoff-join.yaml"), 5.0)
+    pr = Progress(plan, [1, 2, 3], 0.5)
+    pr.hear({2: heard(plan.waypoints_enu_m[1, 1])})   # at its layer: through stage 1
+    assert pr.done[1] == 1
+    assert pr.missing(1, 0) == [] and pr.may_begin(1, 0)
