@@ -110,7 +110,19 @@ class Agent:
 
 
 def send(agent, command, args=None, rid="r1"):
-    return cm.handle_command(agent, CommandRequest(command, rid, args or {}, sender="op"))
+    """handle_command with the handler built afresh by its factory (``_lifecycle``,
+    ``_reference``): the same handler as the module's table holds, built in the test."""
+    fresh = (cm._lifecycle(command) if command in cm._LIFECYCLE else
+             cm._reference(command) if command in ("formation_goto", "formation_route",
+                                                   "formation_velocity") else None)
+    saved = cm._HANDLERS.get(command)
+    if fresh is not None:
+        cm._HANDLERS[command] = fresh
+    try:
+        return cm.handle_command(agent, CommandRequest(command, rid, args or {}, sender="op"))
+    finally:
+        if fresh is not None:
+            cm._HANDLERS[command] = saved
 
 
 # --- the handler ------------------------------------------------------------------

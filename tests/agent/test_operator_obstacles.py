@@ -207,3 +207,35 @@ def test_the_registry_is_installed_once_with_the_detection_range_else_delta():
     geo2 = NS(obstacle_detection_m=20.0, comm_radius_m=50.0)
     agent2 = NS(cfg=NS(geometry=geo2), extra_obstacles=lambda *a: [])
     assert oo.registry(agent2).detection_range_m == 20.0
+
+
+def test_refusals_name_the_field_exactly():
+    with pytest.raises(oo.ObstacleCommandError) as e:
+        oo.parse_path({})
+    assert str(e.value) == "give position_m (with velocity_mps) or waypoints_m"
+    with pytest.raises(oo.ObstacleCommandError) as e:
+        oo.parse_path({"position_m": [0, 0]})
+    assert str(e.value) == "position_m must be [x, y, z]"
+    reg = oo.OperatorObstacles(30.0)
+    with pytest.raises(oo.ObstacleCommandError) as e:
+        reg.add("a", {"position_m": [0, 0, 0], "radius_m": "big"}, 0.0)
+    assert str(e.value) == "radius_m must be a finite number, got 'big'"
+    reg.add("a", {"position_m": [0, 0, 0]}, 0.0)
+    with pytest.raises(oo.ObstacleCommandError) as e:
+        reg.move("a", {"radius_m": "big"}, 0.0)
+    assert str(e.value) == "radius_m must be a finite number, got 'big'"
+
+
+def test_an_obstacle_out_of_range_does_not_hide_the_next():
+    reg = oo.OperatorObstacles(30.0)
+    reg.add("a-far", {"position_m": [500, 0, 0]}, 0.0)
+    reg.add("b-near", {"position_m": [10, 0, 0]}, 0.0)
+    assert [h.obstacle_id for h in reg.heard(0.0, [0, 0, 0])] == ["b-near"]
+
+
+def test_a_small_sphere_is_still_a_sphere():
+    """Radius 0.5 m, 10 m away: the surface point is 0.5 m from the centre toward the agent."""
+    reg = oo.OperatorObstacles(30.0)
+    reg.add("s", {"position_m": [0, 0, 0], "radius_m": 0.5}, 0.0)
+    (h,) = reg.heard(0.0, [10.0, 0.0, 0.0])
+    assert list(h.p_enu_m) == [0.5, 0.0, 0.0]
