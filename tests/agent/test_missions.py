@@ -226,3 +226,80 @@ def test_a_reference_at_rest_with_a_route_still_to_fly_is_stopped():
     done = Route((0.0, 0.0, 10.0), ((0.0, 0.0, 10.5),), 5.0, 0.0, False, LIM.accel_max_mps2)
     ctl = Ctl(state=at_rest([0, 0, 10]), route=done)          # flown before t0: at rest
     assert done.end_s < 11.0 and ms.plan_stop(CFG, ctl, {}, 1.0) is None
+
+
+# --- the survivors' cases -------------------------------------------------------------
+import signal  # noqa: E402
+from contextlib import contextmanager  # noqa: E402
+
+
+@contextmanager
+def bounded(seconds=12.0):
+    """Fail, not hang, when a loop never ends."""
+    def hung(signum, frame):
+        raise TimeoutError("the test hung")
+    old = signal.signal(signal.SIGALRM, hung)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGALRM, old)
+
+
+def test_the_schedule_and_the_route_points_end():
+    with bounded():
+        s = ms.ReferenceSchedule()
+        s.install("A", 1.0)
+        assert s.now(2.0) == "A"
+        assert ms.route_points((0, 0, 0), [[5, 0, 0]], False, "goto") == [(5.0, 0.0, 0.0)]
+
+
+def test_the_refusal_without_a_reference_is_exact_and_from_m_is_floats():
+    with pytest.raises(FormationError) as e:
+        ms.reference_at_start(CFG, Ctl(), {}, 1.0)
+    assert str(e.value) == "no reference in force: give from_m (the formation's centroid)"
+    _, p, _ = ms.reference_at_start(CFG, Ctl(), {"from_m": [1, 2, 3]}, 0.0)
+    assert p.dtype == np.float64
+
+
+def test_points_exactly_1_cm_apart_are_two_points():
+    assert len(ms.route_points((9, 9, 9), [[0, 0, 0], [0.01, 0, 0]], False, "route")) == 2
+    loop = [[0, 0, 0], [10, 0, 0], [10, 10, 0], [0.01, 0, 0]]
+    assert len(ms.route_points((9, 9, 9), loop, True, "route")) == 4
+
+
+def test_a_route_from_from_m_and_its_errors_name_the_command():
+    ctl = Ctl()
+    r = ms.plan_reference(CFG, ctl, "formation_goto", {"goal_m": [10, 0, 5], "from_m": [0, 0, 5]},
+                          0.0)
+    assert r.start_enu_m == (0.0, 0.0, 5.0)
+    with pytest.raises(FormationError) as e:
+        ms.plan_reference(CFG, Ctl(state=at_rest([0, 0, 10])), "formation_route",
+                          {"waypoints_m": [[5, 0, 10], [5, 0, 10]]}, 0.0)
+    assert str(e.value).startswith("route: waypoints 1 and 2 coincide")
+
+
+def test_a_looped_route_drops_its_closing_point():
+    ctl = Ctl(state=at_rest([0, 0, 10]))
+    r = ms.plan_reference(CFG, ctl, "formation_route",
+                          {"waypoints_m": [[10, 0, 10], [10, 10, 10], [0, 10, 10], [10, 0, 10]],
+                           "loop": True}, 0.0)
+    assert len(r.waypoints_enu_m) == 3
+
+
+def test_a_velocity_route_starts_at_the_commands_time_from_the_moving_reference():
+    ctl = Ctl(state=(np.array([0.0, 0, 10]), np.array([2.0, 0, 0]), np.zeros(3)))
+    r = ms.plan_reference(CFG, ctl, "formation_velocity",
+                          {"velocity_mps": [0, 1, 0], "duration_s": 5}, 2.0)
+    assert r.t_start_s == 12.0 and r.start_velocity_enu_mps == (2.0, 0.0, 0.0)
+
+
+def test_a_route_installed_to_fly_later_is_stopped():
+    """Installed in the schedule before t0 but starting its motion at 100 s: at rest at t0,
+    moving later: stop it."""
+    later = Route((0.0, 0.0, 10.0), ((50.0, 0.0, 10.0),), 5.0, 100.0, False,
+                  LIM.accel_max_mps2)
+    ctl = Ctl()
+    ctl.references.install(later, 5.0)
+    assert ms.plan_stop(CFG, ctl, {}, 1.0) is not None
