@@ -87,7 +87,7 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
                                               "tests/report/test_summary_verdicts.py")),
     "snapshot": ("swarmctl/web/snapshot.py", ("tests/web/test_snapshot.py",
                                              "tests/web/test_snapshot_fields.py")),
-    # the neighbour bus's receive side and the security layer (mut-bus)
+    # the neighbour bus's receive side and the security layer
     "filters": ("swarmctl/bus/filters.py", ("tests/bus/test_filters.py",
                                            "tests/security/test_plausibility.py")),
     "plausibility": ("swarmctl/bus/plausibility.py", ("tests/bus/test_plausibility_limits.py",
@@ -120,7 +120,7 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "graph": ("swarmctl/control/graph.py", ("tests/control/test_graph.py",
                                            "tests/control/test_position.py")),
     "rejoin": ("swarmctl/control/rejoin.py", ("tests/control/test_rejoin.py",)),
-    # the domain layer and the config (mut-dom); "domain_airspace" above is of this group
+    # the domain layer and the config; "domain_airspace" above is of this group
     "domain_model": ("swarmctl/domain/model.py", ("tests/domain/test_model.py",
                                                  "tests/test_config_mixed_fleet.py")),
     "domain_takeoff": ("swarmctl/domain/takeoff.py", ("tests/control/test_takeoff_plan.py",
@@ -191,6 +191,20 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
                                   "tests/sitl_bridge/test_bridge_kernels.py",
                                   "tests/sitl_bridge/test_flavour_rules.py",
                                   "tests/sitl_bridge/test_flavour_programs.py")),
+    # the agent's pure modules, judged by their unit tests (no flights)
+    "agent_reconfigure": ("swarmctl/agent/reconfigure.py", ("tests/agent/test_reconfigure.py",
+                                                           "tests/operator/test_pure.py")),
+    "agent_commands": ("swarmctl/agent/commands.py", ("tests/agent/test_commands.py",
+                                                     "tests/operator/test_pure.py")),
+    "agent_ground": ("swarmctl/agent/ground.py", ("tests/agent/test_ground.py",)),
+    "agent_join": ("swarmctl/agent/join.py", ("tests/agent/test_join.py",)),
+    "agent_hover": ("swarmctl/agent/hover.py", ("tests/agent/test_hover.py",)),
+    "agent_missions": ("swarmctl/agent/missions.py", ("tests/agent/test_missions.py",)),
+    "agent_status": ("swarmctl/agent/status.py", ("tests/agent/test_status.py",)),
+    "agent_pacing": ("swarmctl/agent/pacing.py", ("tests/agent/test_pacing.py",)),
+    "agent_operator_obstacles": ("swarmctl/agent/operator_obstacles.py",
+                                 ("tests/agent/test_operator_obstacles.py",
+                                  "tests/operator/test_pure.py")),
 }
 
 
