@@ -260,7 +260,7 @@ def decode_vehicle_state(data: bytes, expected_id: int | None = None) -> Vehicle
 
 def encode_obstacle_state(ob: ObstacleState) -> bytes:
     """Pack ``ob`` (88 bytes). Raises ``ValueError`` on an invalid obstacle."""
-    if not _ID_RE.match(ob.obstacle_id):
+    if not _ID_RE.fullmatch(ob.obstacle_id):
         raise ValueError(f"obstacle id must match {_ID_RE.pattern}")
     if not 0 <= ob.seq < 2**32:
         raise ValueError("seq must fit u32")
@@ -290,7 +290,7 @@ def decode_obstacle_state(data: bytes, expected_id: str | None = None) -> Obstac
         oid = raw_id.decode("ascii")
     except UnicodeDecodeError:
         raise DecodeError(DropReason.BAD_FIELD, "obstacle id") from None
-    if not _ID_RE.match(oid):
+    if not _ID_RE.fullmatch(oid):
         raise DecodeError(DropReason.BAD_FIELD, "obstacle id")
     seq, t_s, p, v, r = f[4], f[5], f[6:9], f[9:12], f[12]
     _check_numbers(t_s, p, v)

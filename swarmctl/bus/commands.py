@@ -115,7 +115,7 @@ def _formation_set(args: dict) -> None:
 
 def _obstacle_id(args: dict) -> None:
     oid = args.get("id")
-    if not isinstance(oid, str) or not _OBSTACLE_ID_RE.match(oid):
+    if not isinstance(oid, str) or not _OBSTACLE_ID_RE.fullmatch(oid):
         raise CommandArgsError(f"obstacle id {oid!r} must match [A-Za-z0-9_-]{{1,16}}")
 
 

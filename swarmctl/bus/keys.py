@@ -27,7 +27,7 @@ _CELL_INDEX_RE = re.compile(r"^-?[0-9]{1,9}$")
 
 def _name(x: object, what: str) -> str:
     s = str(x)
-    if not _NAME_RE.match(s):
+    if not _NAME_RE.fullmatch(s):
         raise ValueError(f"{what} {s!r} is not a key-safe name [A-Za-z0-9_-]{{1,64}}")
     return s
 
@@ -47,7 +47,7 @@ def cell_name(cell) -> str:
 def parse_cell(part: str) -> tuple[int, int, int] | None:
     """The cell of a ``<cx>_<cy>_<cz>`` key part; ``None`` when it is not one."""
     xs = part.split("_")
-    if len(xs) != 3 or not all(_CELL_INDEX_RE.match(x) for x in xs):
+    if len(xs) != 3 or not all(_CELL_INDEX_RE.fullmatch(x) for x in xs):
         return None
     return int(xs[0]), int(xs[1]), int(xs[2])
 
@@ -137,7 +137,7 @@ def parse_key(key: str) -> ParsedKey | None:
 @functools.lru_cache(maxsize=8192)
 def _parse_key(key: str) -> ParsedKey | None:
     parts = key.split("/")
-    if len(parts) < 3 or parts[0] != ROOT or not _NAME_RE.match(parts[1]):
+    if len(parts) < 3 or parts[0] != ROOT or not _NAME_RE.fullmatch(parts[1]):
         return None
     swarm, rest = parts[1], parts[2:]
     if len(rest) == 5 and rest[0] == "cells" and rest[2] == "vehicles" and rest[4] == "state":
@@ -149,10 +149,10 @@ def _parse_key(key: str) -> ParsedKey | None:
         if rest[1].isdigit() and len(rest[1]) <= 10:
             return ParsedKey(swarm, rest[2], rest[1])
         return None
-    if len(rest) == 2 and rest[0] == "obstacles" and _NAME_RE.match(rest[1]):
+    if len(rest) == 2 and rest[0] == "obstacles" and _NAME_RE.fullmatch(rest[1]):
         return ParsedKey(swarm, "obstacle", rest[1])
     if rest == ["health"]:
         return ParsedKey(swarm, "health")
-    if len(rest) == 3 and rest[0] == "cmd" and all(_NAME_RE.match(r) for r in rest[1:]):
+    if len(rest) == 3 and rest[0] == "cmd" and all(_NAME_RE.fullmatch(r) for r in rest[1:]):
         return ParsedKey(swarm, "cmd", rest[1], rest[2])
     return None

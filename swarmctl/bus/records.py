@@ -94,7 +94,7 @@ def _is_int(x: Any) -> bool:
 
 
 def _is_word(x: Any) -> bool:
-    return isinstance(x, str) and bool(_WORD_RE.match(x))
+    return isinstance(x, str) and bool(_WORD_RE.fullmatch(x))
 
 
 def _is_text(x: Any) -> bool:
@@ -207,7 +207,7 @@ def _is_distances(x: Any) -> bool:
 
 def _is_operator_obstacles(x: Any) -> bool:
     return isinstance(x, list) and len(x) <= 64 and all(
-        isinstance(o, dict) and isinstance(o.get("id"), str) and bool(_ID_RE.match(o["id"]))
+        isinstance(o, dict) and isinstance(o.get("id"), str) and bool(_ID_RE.fullmatch(o["id"]))
         and _is_opt_vec3(o.get("p_enu_m")) and o.get("p_enu_m") is not None
         and _is_opt_vec3(o.get("v_enu_mps")) and _is_num(o.get("radius_m"))
         and 0.0 <= o["radius_m"] <= RADIUS_LIMIT_M for o in x)
