@@ -61,7 +61,10 @@ def measure(n: int, duration_s: float, secure: bool = False, signing: bool = Fal
     """One run in this interpreter (whatever `swarmctl` it imports); ``secure``: with a
     fresh key directory (`swarmctl run --keys`: mutual TLS, access control, signed commands)."""
     from swarmctl import config
-    from swarmctl.run.swarm import RunOptions, run_swarm
+    try:
+        from swarmctl.run.swarm import RunOptions, run_swarm
+    except ImportError:       # a baseline tree from before swarmctl/run/
+        from swarmctl.agent.run import RunOptions, run_swarm
     path = Path.cwd() / "configs/paper-6dof.yaml"   # the measured tree's own config
     cfg = config.load(path) if n == 3 else grid_config(n, yaml.safe_load(open(path)))
     if signing:   # MAVLink 2 signing on every agent <-> autopilot link, one key per vehicle
