@@ -19,7 +19,6 @@ Facts pinned here:
 """
 import asyncio
 import dataclasses
-import signal
 from types import SimpleNamespace as NS
 
 import numpy as np
@@ -39,17 +38,7 @@ def run(coro):
     return asyncio.run(asyncio.wait_for(coro, 10.0))
 
 
-@pytest.fixture(autouse=True)
-def bounded():
-    """Every test ends within 12 s, also one whose loop stops awaiting (wait_for cannot
-    cancel a loop that never yields)."""
-    def hung(signum, frame):
-        raise TimeoutError("the test hung")
-    old = signal.signal(signal.SIGALRM, hung)
-    signal.setitimer(signal.ITIMER_REAL, 12.0)
-    yield
-    signal.setitimer(signal.ITIMER_REAL, 0.0)
-    signal.signal(signal.SIGALRM, old)
+pytestmark = pytest.mark.usefixtures("bounded_12s")   # (tests/agent/conftest.py)
 
 
 class Link:

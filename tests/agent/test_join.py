@@ -91,23 +91,12 @@ def test_a_join_that_cannot_go_on_holds():
 
 # --- the join in flight (fly), on a stand-in agent and link --------------------------
 import asyncio  # noqa: E402
-import signal  # noqa: E402
 
 from swarmctl.agent import join  # noqa: E402
 from swarmctl.link.errors import VehicleLinkError  # noqa: E402
 
 
-@pytest.fixture(autouse=True)
-def bounded():
-    """Every test ends within 12 s, also one whose loop stops awaiting (wait_for cannot
-    cancel a loop that never yields)."""
-    def hung(signum, frame):
-        raise TimeoutError("the test hung")
-    old = signal.signal(signal.SIGALRM, hung)
-    signal.setitimer(signal.ITIMER_REAL, 12.0)
-    yield
-    signal.setitimer(signal.ITIMER_REAL, 0.0)
-    signal.signal(signal.SIGALRM, old)
+pytestmark = pytest.mark.usefixtures("bounded_12s")   # (tests/agent/conftest.py)
 
 
 class _Link:

@@ -9,7 +9,6 @@ waypoints at a speed in (0, 100] m/s, at most 64 obstacles.
 """
 from types import SimpleNamespace as NS
 
-import numpy as np
 import pytest
 
 from swarmctl.agent import operator_obstacles as oo

@@ -24,6 +24,7 @@ import pytest
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
 
+from _received import SYS, ack, rx  # noqa: E402
 from swarmctl import frames  # noqa: E402
 from swarmctl.link import packets as pk  # noqa: E402
 from swarmctl.link.channel import ChannelCounters  # noqa: E402
@@ -32,26 +33,7 @@ from swarmctl.link.flavours import SetpointSemantics, get_flavour  # noqa: E402
 from swarmctl.link.vehicle import VehicleLink, _initial_fields  # noqa: E402
 
 ORIGIN = (47.397742, 8.545594, 488.0)
-SYS = 3
 ACCEPTED, TEMP_REJECTED, DENIED, UNSUPPORTED, FAILED, IN_PROGRESS = 0, 1, 2, 3, 4, 5
-
-
-def rx(msg, sysid=SYS, compid=1, key=None):
-    """``msg`` as the link receives it from (sysid, compid): packed (signed with ``key``)
-    and parsed back."""
-    enc = mav.MAVLink(None, sysid, compid)
-    if key is not None:
-        enc.signing.secret_key = key
-        enc.signing.sign_outgoing = True
-        enc.signing.timestamp = 1
-    p = mav.MAVLink(None, 0, 0)
-    p.robust_parsing = True
-    (m,) = p.parse_buffer(msg.pack(enc))
-    return m
-
-
-def ack(cmd, result, sysid=SYS):
-    return rx(mav.MAVLink_command_ack_message(cmd, result), sysid)
 
 
 class StandIn:

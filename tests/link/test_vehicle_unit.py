@@ -23,6 +23,7 @@ import pytest
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import ardupilotmega as mav  # noqa: E402
 
+from _received import SYS, ack, rx  # noqa: E402
 from swarmctl import frames  # noqa: E402
 from swarmctl.link import packets as pk  # noqa: E402
 from swarmctl.link import vehicle as vmod  # noqa: E402
@@ -32,19 +33,6 @@ from swarmctl.link.flavours import get_flavour  # noqa: E402
 from swarmctl.link.vehicle import DEFAULT_STREAMS_HZ, VehicleLink, _initial_fields  # noqa: E402
 
 ORIGIN = (47.397742, 8.545594, 488.0)
-SYS = 3
-
-
-def rx(msg, sysid=SYS, compid=1):
-    enc = mav.MAVLink(None, sysid, compid)
-    p = mav.MAVLink(None, 0, 0)
-    p.robust_parsing = True
-    (m,) = p.parse_buffer(msg.pack(enc))
-    return m
-
-
-def ack(cmd, result, sysid=SYS):
-    return rx(mav.MAVLink_command_ack_message(cmd, result), sysid)
 
 
 class Clock:
