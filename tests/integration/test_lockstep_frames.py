@@ -4,7 +4,7 @@ streaming vehicle's setpoint, so a frame no agent answers costs the whole lockst
 is counted)."""
 import pytest
 
-from swarmctl.agent import run as run_mod
+from swarmctl.run import swarm as run_mod
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow]
 PAPER = "configs/paper-6dof.yaml"
