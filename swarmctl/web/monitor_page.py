@@ -11,7 +11,6 @@ class MonitorPage:
 
     def __init__(self, mon):
         self.mon = mon
-        self.url: str | None = None
         self._points: tuple | None = None       # (reference, its polyline)
 
     def snapshot(self) -> dict | None:
@@ -44,6 +43,5 @@ async def serve_monitor_page(mon) -> None:
     host, port = mon.opts.http
 
     def ready(server):
-        page.url = server.url
         print(f"swarmctl monitor: live page at {server.url}", flush=True)
     await serve_live(page.snapshot, host, port, ready=ready)
