@@ -202,9 +202,20 @@ MODULES: dict[str, tuple[str, tuple[str, ...]]] = {
     "agent_missions": ("swarmctl/agent/missions.py", ("tests/agent/test_agent_missions.py",)),
     "agent_status": ("swarmctl/agent/status.py", ("tests/agent/test_status.py",)),
     "agent_pacing": ("swarmctl/agent/pacing.py", ("tests/agent/test_pacing.py",)),
+    "agent_hold_law": ("swarmctl/agent/hold_law.py", ("tests/agent/test_warmup.py",
+                                                     "tests/control/test_hold.py")),
+    "bridge_inner_loops": ("sitl_bridge/inner_loops.py", ("tests/sitl_bridge/test_inner_loops.py",
+                                                         "tests/sitl_bridge/test_dynamics.py")),
     "agent_operator_obstacles": ("swarmctl/agent/operator_obstacles.py",
                                  ("tests/agent/test_operator_obstacles.py",
                                   "tests/operator/test_pure.py")),
+}
+
+# tests left out of a module's mutation run: each costs far more per mutant than the
+# rest of the module's tests together; what it pins is pinned again by faster tests
+DESELECT: dict[str, tuple[str, ...]] = {
+    # N = 1000 random swarm, 26 s a mutant; the same agreement is checked at N = 80
+    "summary": ("tests/report/test_summary.py::test_n1000_initial_edge_scope_agrees_with_all_pairs",),
 }
 
 
@@ -224,14 +235,19 @@ def scratch_copy(dst: Path) -> None:
         shutil.copy2(src, out)
 
 
-def configure(copy: Path, source: str, tests: tuple[str, ...]) -> None:
-    """The copy's [tool.mutmut]: the project's keys, this module, these tests."""
+def configure(copy: Path, source: str, tests: tuple[str, ...],
+              deselect: tuple[str, ...] = ()) -> None:
+    """The copy's [tool.mutmut]: the project's keys, this module, these tests (less
+    ``deselect``)."""
     py = copy / "pyproject.toml"
     text = py.read_text()
     base = tomllib.loads(text).get("tool", {}).get("mutmut", {})
     text = re.sub(r"(?ms)^\[tool\.mutmut\]\n.*?(?=^\[|\Z)", "", text)
     keys = {**base, "only_mutate": [source],
             "pytest_add_cli_args_test_selection": [t for t in tests if (copy / t).exists()]}
+    if deselect:
+        keys["pytest_add_cli_args"] = [*base.get("pytest_add_cli_args", []),
+                                       *(a for t in deselect for a in ("--deselect", t))]
     lines = ["[tool.mutmut]"]
     for k, v in keys.items():
         if isinstance(v, list):
@@ -278,7 +294,7 @@ def run_module(key: str, workers: int, keep: bool, show: bool = True,
     tmp = Path(tempfile.mkdtemp(prefix=f"mutmut-{key}-"))
     try:
         scratch_copy(tmp)
-        configure(tmp, source, tests)
+        configure(tmp, source, tests, DESELECT.get(key, ()))
         kernels = strip_kernels(tmp, source)
         # the copy, not the editable install of the checkout, must be what the tests import
         (tmp / "mutants").mkdir()      # on sys.path from the start (a missing dir is cached as such)
