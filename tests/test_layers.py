@@ -43,6 +43,8 @@ BELOW: dict[str, tuple[str, ...]] = {
     "swarmctl.link": ("swarmctl.cli", "swarmctl.agent", "swarmctl.bus", "swarmctl.web"),
     "swarmctl.scenario": ("sitl_bridge",),
     "swarmctl.web": ("swarmctl.cli", "swarmctl.agent"),
+    # the run report reads recordings: it judges by the domain's rules, not the live monitor's
+    "swarmctl.report": ("swarmctl.monitor", "swarmctl.web", "swarmctl.cli", "swarmctl.agent"),
 }
 # known violations someone is removing: (importer, imported name) -> why. Empty: none today.
 ALLOWED: dict[tuple[str, str], str] = {}

@@ -120,4 +120,23 @@ def with_slots(p: MissionPlan, slots_enu_m) -> MissionPlan:
     return replace(p, slots_enu_m=None if slots_enu_m is None else np.asarray(slots_enu_m, float))
 
 
-__all__ = ["MissionPlan", "flight_plan", "ground_plane_z", "limits_of", "plan", "with_slots"]
+@dataclass(frozen=True)
+class StallRule:
+    """When a route counts as arrived: ``settle_s`` after its expected end the centroid
+    rests within ``arrival_tolerance_m`` of the goal (the live monitor's
+    ``mission_stalled`` rule and the run report's ``arrived`` judge by the same rule)."""
+    settle_s: float = 15.0            # after the route's expected end
+    tolerance_min_m: float = 3.0
+    tolerance_fraction: float = 0.10  # of the route's length
+    floor_band_m: float = 0.5         # "at its floor": within this of its floor barrier
+
+
+RULE = StallRule()
+
+
+def arrival_tolerance_m(length_m: float, rule: StallRule = RULE) -> float:
+    """How far from the goal the centroid may rest and still have arrived."""
+    return max(rule.tolerance_min_m, rule.tolerance_fraction * float(length_m))
+
+
+__all__ = ["RULE", "MissionPlan", "StallRule", "arrival_tolerance_m", "flight_plan", "ground_plane_z", "limits_of", "plan", "with_slots"]

@@ -24,29 +24,15 @@ Loops have no end and the config's hold has no route: neither is judged.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
+from ..domain.mission import RULE, StallRule, arrival_tolerance_m
 from .health import Alert, Limits, ObstacleSample, VehicleSample
 
 STALL_KEY = "mission_stalled"
 
 
-@dataclass(frozen=True)
-class StallRule:
-    settle_s: float = 15.0            # after the route's expected end
-    tolerance_min_m: float = 3.0
-    tolerance_fraction: float = 0.10  # of the route's length
-    floor_band_m: float = 0.5         # "at its floor": within this of its floor barrier
-
-
-RULE = StallRule()
-
-
-def arrival_tolerance_m(length_m: float, rule: StallRule = RULE) -> float:
-    """How far from the goal the centroid may rest and still have arrived."""
-    return max(rule.tolerance_min_m, rule.tolerance_fraction * float(length_m))
 
 
 def judged(end_s: float | None) -> bool:

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..domain.mission import arrival_tolerance_m
 from .recording import (
     Recording,
     edge_indices,
@@ -380,9 +381,8 @@ def mission_stats(rec: Recording) -> dict | None:
     the centroid's distance to it (largest after ``MISSION_SETTLE_S``, final), the route
     flown (length of r(t)) and, in level flight, the largest |z_i - r_z| after
     ``ALTITUDE_SETTLE_S``; ``arrived``: whether the centroid, at the last sample judged, was
-    within the arrival tolerance of ``monitor.stall`` (max(3 m, 10 % of the route flown)) of
+    within the arrival tolerance of ``domain.mission`` (max(3 m, 10 % of the route flown)) of
     r(t) at rest (None: r(t) still moving then, a loop or a route cut short)."""
-    from ..monitor.stall import arrival_tolerance_m
     ref = rec.reference_p_enu_m
     if ref is None:
         return None
