@@ -720,3 +720,120 @@ def test_a_scenario_obstacles_id_is_not_an_operators():
     oid = CFG.obstacles[0].id
     rep = send(a, "obstacle_add", {"id": oid, "position_m": [0, 0, 0]})
     assert not rep.accepted and rep.reason == f"{oid} is a scenario obstacle, not an operator one"
+
+
+# --- airspace refusals through the handler, the reply's wording -------------------------
+def _ring_at_home(overrides=(), **link):
+    """The ring flying 30 m above a home at z = 0 (the autopilot's height above home is
+    known), with extra config ``overrides``."""
+    cfg = config.load("configs/ring10.yaml", overrides=["obstacles=[]",
+                                                        "mission.route.start_s=100000",
+                                                        *overrides])
+    a = Agent(Phase.FORMATION, cfg=cfg, **link)
+    a.controller.step(np.zeros(3), np.zeros(3), [], [], 0.02, t_s=0.0)
+    a.t = a.controller.mission_time_s = 20.0
+    a.link.state.p_enu_m = np.asarray(a.controller.reference_state(21.0)[0], float)
+    return a
+
+
+AIRSPACE = ": give a goal inside the airspace (floor, ceiling, altitude band, fence)"
+
+
+def test_a_route_refusal_names_the_vehicle():
+    a = _ring_at_home(rel_alt_m=30.0)
+    r0 = np.asarray(a.controller.reference_state(21.0)[0])
+    rep = send(a, "formation_goto", {"goal_m": (r0 + [10, 0, -29.0]).tolist()})
+    assert not rep.accepted and rep.reason.startswith("vehicle 1 would fly 1.0 m above home")
+
+
+def test_a_goal_outside_the_altitude_band_is_refused_where_home_is_known():
+    """formation.altitude_band_m [25, 40] with home 30 m below: a goal 45 m above home is
+    outside the band (the formation would never arrive); with no height above home known
+    the band cannot be judged and the route is flown."""
+    a = _ring_at_home(["formation.altitude_band_m=[25,40]"], rel_alt_m=30.0)
+    r0 = np.asarray(a.controller.reference_state(21.0)[0])
+    rep = send(a, "formation_goto", {"goal_m": (r0 + [10, 0, 15.0]).tolist()})
+    assert not rep.accepted
+    assert rep.reason.startswith("the route puts the formation's centroid 45.0 m above home, "
+                                 "outside formation.altitude_band_m [25, 40] m")
+    assert rep.reason.endswith(AIRSPACE)
+    assert send(a, "formation_goto", {"goal_m": (r0 + [10, 0, 5.0]).tolist()}).accepted
+    a = _ring_at_home(["formation.altitude_band_m=[25,40]"], rel_alt_m=None)
+    assert send(a, "formation_goto", {"goal_m": (r0 + [10, 0, 15.0]).tolist()}).accepted
+
+
+def test_a_goal_outside_the_fence_is_refused_for_where_this_vehicle_would_fly():
+    """mission.fence radius 1000 m at the origin: the formation moves with r(t), so this
+    vehicle moves by the goal's offset: from the centre, 1050 m east is outside the fence's
+    barrier, 500 m east inside; from 800 m west, 1050 m east ends 250 m from the centre."""
+    a = _ring_at_home(["mission.fence={centre_enu_m: [0, 0], radius_m: 1000}"], rel_alt_m=30.0)
+    r0 = np.asarray(a.controller.reference_state(21.0)[0])
+    a.link.state.p_enu_m = np.array([0.0, 0.0, r0[2]])
+    rep = send(a, "formation_goto", {"goal_m": (r0 + [1050.0, 0, 0]).tolist()})
+    assert not rep.accepted
+    gap = cm.barrier_gap_m(a.cfg)
+    assert rep.reason == (f"vehicle 1 would fly 1050.0 m from the fence's centre, outside "
+                          f"mission.fence (radius 1000 m, its barrier {gap:g} m inside)" + AIRSPACE)
+    assert send(a, "formation_goto", {"goal_m": (r0 + [500.0, 0, 0]).tolist()}).accepted
+    a = _ring_at_home(["mission.fence={centre_enu_m: [0, 0], radius_m: 1000}"], rel_alt_m=30.0)
+    a.link.state.p_enu_m = np.array([-800.0, 0.0, r0[2]])
+    assert send(a, "formation_goto", {"goal_m": (r0 + [1050.0, 0, 0]).tolist()}).accepted
+
+
+def test_an_observers_stand_in_without_a_link_plans_routes_too():
+    a = _ring()
+    del a.link
+    r0 = np.asarray(a.controller.reference_state(21.0)[0])
+    assert send(a, "formation_goto", {"goal_m": (r0 + [10, 0, 0]).tolist()}).accepted
+
+
+def test_formation_set_of_a_preset_names_it_and_distances_drop_the_slots():
+    """A preset's reply says which; plain distances on a slotted formation (ring10's
+    shape) end the slot term at the start (old slots would pull against the new d_ij)."""
+    a = _ring()
+    rep = send(a, "formation_set", {"preset": {"type": "ring", "spacing_m": 22}, "delay_s": 0})
+    assert rep.accepted and rep.reason.startswith("d_ij -> preset ring, spacing 22 m: "), rep.reason
+    a = _ring()
+    assert a.controller.slots
+    rep = send(a, "formation_set", {"distance_m": 25, "duration_s": 5, "delay_s": 0})
+    assert rep.accepted, rep.reason
+    for hook in a.tick_hooks:
+        hook(a, a.t + 0.1)
+    assert a.controller.slots == {}
+
+
+def test_the_table_counts_pairs_by_their_rounded_value():
+    seven = {(1, k): 10.004 if k < 5 else 12.5 for k in range(2, 9)}
+    assert cm._table_text(seven) == "10 m (3 pairs), 12.5 m (4 pairs)"
+
+
+def test_an_obstacles_reply_gives_each_velocity_component():
+    a = Agent()
+    rep = send(a, "obstacle_add", {"id": "op2", "position_m": [0, 0, 0],
+                                   "velocity_mps": [1, 2, 3], "radius_m": 1})
+    assert ", v (1.0, 2.0, 3.0) m/s," in rep.reason
+
+
+def test_resume_in_formation_reports_the_phase():
+    rep = send(Agent(), "resume")
+    assert rep.reason == "already formation" and rep.data == {"phase": "formation"}
+
+
+def test_a_refused_obstacle_id_says_what_an_id_is():
+    rep = send(Agent(), "obstacle_add", {"id": "bad id", "position_m": [0, 0, 0]})
+    assert not rep.accepted and rep.reason == "obstacle id must match [A-Za-z0-9_-]{1,16}"
+
+
+def test_stop_mission_of_a_route_that_ends_before_it_starts_names_where_it_rests():
+    """A goto that comes to rest within the stop's delay leaves nothing to stop: the reply
+    gives where r(t) rests when the stop would start (the goal), not where it is now."""
+    a = _ring()
+    r0 = np.asarray(a.controller.reference_state(21.0)[0])
+    goal = (r0 + [6.0, 8.0, 0.0]).tolist()
+    rep = send(a, "formation_goto", {"goal_m": goal, "speed_mps": 2.0, "delay_s": 0.0})
+    assert rep.accepted, rep.reason
+    end = rep.data["start_s"] + rep.data["duration_s"]
+    a.t = a.controller.mission_time_s = end - 0.5
+    rep = send(a, "formation_stop_mission", {"delay_s": 2.0})
+    assert rep.accepted and rep.reason == ("already at rest: the reference rests at ("
+                                           + ", ".join(f"{x:.2f}" for x in goal) + ") m")
