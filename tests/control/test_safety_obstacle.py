@@ -109,3 +109,90 @@ def test_under_a_ceiling_an_obstacle_below_cannot_be_braked_away_from():
     assert not np.allclose(g, g_free, atol=1e-3)
     assert g[2] == 0.0
     _check_side_step(r, w, v, w - np.array([0.0, 0.0, v[2]]), level=True)
+
+
+def _side_step_ref(r, w, p_hat=None):
+    """The side-step barrier and its derivatives from the formulas of _side_step1's
+    docstring, written out here: tau = -r.w/|w|^2, p = r + tau w (m = |p|),
+    h = m + k alpha tau^2/2 - D_o, dh/dw = tau p^ - k alpha tau (r + 2 tau w)/|w|^2,
+    dh/dr . w = -k alpha tau. ``p_hat``: the escape direction where it is not p/|p|."""
+    r, w = np.asarray(r, float), np.asarray(w, float)
+    ww = w @ w
+    tau = -(r @ w) / ww
+    p = r + tau * w
+    m = np.linalg.norm(p)
+    ka = so.SIDE_STEP_SHARE * ALPHA
+    p_hat = p / m if p_hat is None else np.asarray(p_hat, float)
+    grad = tau * p_hat - ka * tau * (r + 2.0 * tau * w) / ww
+    return m + 0.5 * ka * tau * tau - D_O, grad, -ka * tau
+
+
+def _assert_side_step1(r, w, p_hat, no_up):
+    h, g0, g1, g2, drift = so._side_step1(*r, *w, ALPHA, D_O, False, no_up)
+    h_ref, grad_ref, drift_ref = _side_step_ref(r, w, p_hat)
+    assert h == pytest.approx(h_ref, rel=1e-12)
+    np.testing.assert_allclose([g0, g1, g2], grad_ref, rtol=1e-12, atol=1e-12)
+    assert drift == pytest.approx(drift_ref, rel=1e-12)
+
+
+def test_the_side_step_gradient_is_the_barriers_own_derivative():
+    """Off the special cases (a miss of 0.5 m, not dead ahead, no ceiling): dh/dw is the
+    derivative of h(r, w), checked against central differences of _side_step_h."""
+    r, w = np.array([-25.0, 0.3, 0.4]), np.array([25.0, 0.0, 0.0])
+    _assert_side_step1(r, w, None, False)
+    eps = 1e-6
+    num = [(so._side_step_h(*r, *(w + eps * e), ALPHA, D_O)[0]
+            - so._side_step_h(*r, *(w - eps * e), ALPHA, D_O)[0]) / (2 * eps) for e in np.eye(3)]
+    np.testing.assert_allclose(so._side_step1(*r, *w, ALPHA, D_O)[1:4], num, rtol=1e-6, atol=1e-6)
+
+
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_under_a_ceiling_an_obstacle_passing_below_is_escaped_level_across_its_path(side):
+    """w = (8, 6, 0) m/s, the closest approach 3 m below and 1 m beside: under a ceiling
+    (no_up) the escape is not upward but level and across w, q = (-0.6, 0.8, 0), to the
+    side the miss already is (the other side: -q)."""
+    w = np.array([8.0, 6.0, 0.0])
+    q = np.array([-0.6, 0.8, 0.0]) * side
+    p = q + np.array([0.0, 0.0, 3.0])
+    r = p - 2.0 * w                               # tau = 2 s
+    _assert_side_step1(r, w, q, True)
+    _assert_side_step1(r, w, None, False)         # without a ceiling: along the miss, p/|p|
+
+
+@pytest.mark.parametrize("w0", [0.0, 1e-3])
+def test_under_a_ceiling_a_vertical_obstacle_dead_ahead_is_escaped_east(w0):
+    """An obstacle coming straight down at the vehicle (w vertical, or within 1e-6 of
+    vertical in |w_h|^2 / |w|^2): no level direction across w exists, so the dead-ahead
+    rule's east is kept, with or without a ceiling."""
+    w = np.array([w0, 0.0, 10.0])
+    r = -2.0 * w                                   # dead ahead, tau = 2 s
+    for no_up in (False, True):
+        _, g0, g1, g2, _ = so._side_step1(*r, *w, ALPHA, D_O, False, no_up)
+        _, grad_ref, _ = _side_step_ref(r, w, [1.0, 0.0, 0.0])
+        np.testing.assert_allclose([g0, g1, g2], grad_ref, rtol=1e-12, atol=1e-12)
+
+
+def test_a_descending_vehicle_with_no_floor_or_a_climbing_one_over_a_floor_is_judged_on_w():
+    """Only a floor stops a descent: with no floor the side-step is judged on w itself
+    even while the vehicle descends, and over a floor a climbing vehicle's w is not
+    changed either (the floor stops nothing it does)."""
+    r, w = np.array([-40.0, 3.0, 0.0]), np.array([25.0, 0.0, 0.0])
+    for v, room in (([1.0, 0.5, -0.3], np.inf), ([1.0, 0.5, 0.5], 4.0)):
+        v = np.array(v)
+        g, c = _row(r, w, v, room=room)
+        h, grad, drift = _side_step_ref(r, w)
+        rhs = min(-drift - GAMMA * h, ALPHA * np.linalg.norm(grad))
+        np.testing.assert_allclose(g, -grad, atol=1e-12)
+        assert c == pytest.approx(-(MASS * rhs + grad @ (DRAG * v)), rel=1e-9)
+
+
+def test_the_side_step_never_asks_for_more_than_a_full_push():
+    """25 m away closing at 25 m/s with a 0.5 m miss out of the plane: the barrier is
+    already negative (h = 0.5 + 0.8 - 5.4 m), so -drift - gamma h asks more than a full
+    push alpha |dh/dw| can give; the row asks exactly the full push."""
+    r, w, v = np.array([-25.0, 0.3, 0.4]), np.array([25.0, 0.0, 0.0]), np.array([1.0, 0.5, 0.3])
+    h, grad, drift = _side_step_ref(r, w)
+    assert -drift - GAMMA * h > ALPHA * np.linalg.norm(grad)
+    g, c = _row(r, w, v)
+    np.testing.assert_allclose(g, -grad, atol=1e-12)
+    assert c == pytest.approx(-(MASS * ALPHA * np.linalg.norm(grad) + grad @ (DRAG * v)), rel=1e-9)
