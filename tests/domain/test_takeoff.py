@@ -149,3 +149,129 @@ def test_the_config_gives_the_join_its_parameters():
     assert params_from_config(cfg2) == JoinParams(cfg.geometry.min_separation_m, 3.0, 4.0, 2.0)
     with pytest.raises(JoinRefused, match=r"\(direct\)"):
         plan_from_config(cfg, 0.0, kind="direct")
+
+
+def test_the_config_join_names_the_configs_vehicle_ids():
+    """Vehicle ids 11, 12, 13 (not 1..N): a refusal names the vehicles as the config does."""
+    cfg = config.load("configs/takeoff-join.yaml", overrides=[
+        "vehicles.0.id=11", "vehicles.1.id=12", "vehicles.2.id=13"])
+    with pytest.raises(JoinRefused, match=r"^vehicles: take-off join \(direct\): vehicles 11 and 12 "):
+        plan_from_config(cfg, 0.0, kind="direct")
+
+
+def test_a_refused_input_says_what_the_join_needs_in_one_line():
+    with pytest.raises(JoinRefused) as exc:
+        plan_join(HOMES, STARTS[:1], P)
+    assert str(exc.value) == "take-off join: homes and start points must be finite, one per vehicle"
+
+
+@pytest.mark.parametrize("a0, a1, b0, b1, d", [
+    ((0, 0, 0), (0.5, 0, 0), (0.25, 0.3, 0), (0.25, 0.3, 0), 0.3),       # short segment, point
+    ((0.25, 0.3, 0), (0.25, 0.3, 0), (0, 0, 0), (0.5, 0, 0), 0.3),       # point, short segment
+    ((-0.2, 0, 0), (0.2, 0, 0), (0, -0.2, 0.1), (0, 0.2, 0.1), 0.1),     # short, crossing
+    ((0, 0, 0), (0.5, 0, 0), (0.7, 0, 0), (0.9, 0, 0), 0.2),             # short, collinear
+])
+def test_segment_distance_of_segments_shorter_than_a_metre(a0, a1, b0, b1, d):
+    """A segment is a point only when it is shorter than 1e-6 m: sub-metre legs (a
+    vehicle's last adjustment) are segments, not their first point."""
+    assert segment_distance(a0, a1, b0, b1) == pytest.approx(d, abs=1e-12)
+    assert segment_distance(b0, b1, a0, a1) == pytest.approx(d, abs=1e-12)
+
+
+def test_a_short_horizontal_leg_is_flown_at_the_transit_speed_and_timed_by_it():
+    """A 0.5 m leg east (3 m/s) and a 0.6 m climb (1.5 m/s): the climb is the longer
+    stage, 0.4 s; at 0.1 s the first vehicle is 0.3 m on, the other 0.15 m up; before the
+    join starts both are at their homes."""
+    homes = np.array([[0.0, 0.0, 5.0], [20.0, 0.0, 5.0]])
+    starts = np.array([[0.5, 0.0, 5.0], [20.0, 0.0, 5.6]])
+    plan, short = direct_plan(homes, starts, P)
+    assert short <= 0.0
+    k = plan.stage_names.index("transit")
+    assert plan.leg_speed_mps[k, 0] == 3.0
+    assert plan.leg_speed_mps[0, 1] == 1.5
+    np.testing.assert_allclose(plan.position(plan.t_stage_s[k] + 0.1)[0], [0.3, 0.0, 5.0])
+    np.testing.assert_allclose(plan.position(0.1)[1], [20.0, 0.0, 5.15])
+    np.testing.assert_allclose(plan.position(-1.0), homes)
+
+
+def test_a_direct_plan_a_few_decimetres_short_is_not_taken():
+    """Transit legs crossing in plan 5.7 m apart vertically (starts at 10 m and 15.7 m),
+    floor 7 m: the direct plan falls 1.3 m short, so auto takes the layered one; with
+    delta + margin 6 m it falls 0.3 m short and is refused just the same."""
+    homes = np.array([[0.0, 0.0, 0.0], [20.0, 0.0, 0.0]])
+    starts = np.array([[20.0, 10.0, 10.0], [0.0, 10.0, 15.7]])
+    for p in (P, JoinParams(delta_m=5.0, margin_m=1.0, speed_mps=3.0, climb_mps=1.5)):
+        _, short = direct_plan(homes, starts, p)
+        assert short == pytest.approx(p.delta_m + p.margin_m - 5.7)
+        assert plan_join(homes, starts, p).kind == "layered"
+        with pytest.raises(JoinRefused, match=r"would pass 5\.70 m apart in its transit"):
+            plan_join(homes, starts, p, kind="direct")
+
+
+def test_a_refusal_is_the_same_wherever_the_homes_are():
+    """Each pair's floor is the distance between *its* homes (and starts): moving the
+    whole scene 40 m east and 30 m north changes no number in the refusal."""
+    homes = np.array([[0.0, 0.0, 0.0], [5.5, 0.0, 4.0]])
+    starts = np.array([[0.0, 20.0, 10.0], [12.0, 20.0, 10.0]])
+    shift = np.array([40.0, 30.0, 0.0])
+    texts = []
+    for off in (np.zeros(3), shift):
+        with pytest.raises(JoinRefused) as exc:
+            plan_join(homes + off, starts + off, P)
+        texts.append(str(exc.value))
+    assert texts[0] == texts[1] and "less than 6.80 m" in texts[0]
+
+
+def test_a_single_vehicle_joins_with_nobody_to_keep_apart_from():
+    plan = plan_join([[0.0, 0.0, 0.0]], [[5.0, 5.0, 10.0]], P)
+    assert plan.kind == "direct" and plan.min_separation_m == math.inf
+    assert plan.sampled_min_m == math.inf
+
+
+@pytest.mark.parametrize("towards, t_min_s", [(False, 0.0), (True, 10.0)])
+def test_the_sampled_minimum_covers_the_timeline_from_its_start_to_its_end(towards, t_min_s):
+    """Two vehicles level at their start heights flying 30 m apart from / towards each
+    other along x at 3 m/s for 10 s: they are closest (7 m) at the start or at the end,
+    and the sampled minimum (every 0.05 s, both ends included) finds exactly that."""
+    a, b = np.array([[0.0, 0.0, 5.0], [7.0, 0.0, 5.0]]), np.array([[-30.0, 0.0, 5.0],
+                                                                  [37.0, 0.0, 5.0]])
+    homes, starts = (b, a) if towards else (a, b)
+    plan = plan_join(homes, starts, P)
+    assert plan.t_stage_s[-1] == pytest.approx(10.0)
+    assert plan.sampled_min_m == pytest.approx(7.0, abs=1e-9)
+    q = plan.position(t_min_s)
+    assert np.linalg.norm(q[0] - q[1]) == pytest.approx(7.0)
+
+
+def test_the_sampled_minimum_finds_a_pass_between_whole_seconds():
+    """Opposite legs 7 m apart that pass at t = 31/6 s: sampled every 0.05 s the minimum
+    is within 1 mm of 7 m (at whole seconds it would be 7.07 m)."""
+    homes = np.array([[0.0, 0.0, 5.0], [31.0, 7.0, 5.0]])
+    starts = np.array([[31.0, 0.0, 5.0], [0.0, 7.0, 5.0]])
+    plan = plan_join(homes, starts, P)
+    assert plan.sampled_min_m == pytest.approx(7.0, abs=1e-3)
+
+
+def test_start_columns_exactly_delta_plus_margin_apart_descend_together():
+    """Starts 7.0 m apart horizontally (= delta + margin) at one height: one descent
+    group, the bound included."""
+    homes = np.array([[0.0, 0.0, 0.0], [20.0, 0.0, 0.0]])
+    starts = np.array([[0.0, 30.0, 5.0], [7.0, 30.0, 5.0]])
+    plan, _ = layered_plan(homes, starts, P)
+    assert plan.stage_names == ("climb", "transit", "descent 1")
+
+
+def test_integer_points_are_taken_as_the_metres_they_are():
+    """Homes and starts given as integers plan as the same floats: the layers (7.5 m
+    apart with a 2.5 m margin) and a start 5.6 m up keep their fractions."""
+    p = JoinParams(delta_m=5.0, margin_m=2.5, speed_mps=3.0, climb_mps=1.5)
+    homes_i = [[0, 0, 0], [20, 0, 0]]
+    for kind, starts_i in (("direct", [[0, 30, 5], [20, 30, 6]]),
+                           ("layered", [[20, 30, 5], [0, 30, 6]])):
+        as_int = plan_join(homes_i, starts_i, p, kind=kind)
+        as_float = plan_join(np.array(homes_i, float), np.array(starts_i, float), p, kind=kind)
+        np.testing.assert_array_equal(as_int.waypoints_enu_m, as_float.waypoints_enu_m)
+    plan = plan_join(homes_i, [[0.0, 30.0, 5.6], [20.0, 30.0, 6.0]], p, kind="direct")
+    assert plan.waypoints_enu_m[1, 0, 2] == 5.6
+    layered = plan_join(homes_i, [[20, 30, 5], [0, 30, 6]], p, kind="layered")
+    assert layered.waypoints_enu_m[1, :, 2].tolist() == [6.0, 13.5]
