@@ -94,7 +94,7 @@ def build_model(cfg: ScenarioCfg, ground_z_m=None) -> SwarmModel:
         att_kd=np.array([a.att_kd for a in afs]),
         att_law=_laws(afs),
         inner_gains=_inner_gains(afs),
-        att_zeta1=afs[0].att_zeta1,
+        att_zeta1=_paper_zeta1(afs),
         thrust_max_n=np.array([a.thrust_max_mg for a in afs]) * mass * G_MPS2,
         thrust_tau_s=(np.array([a.motor_tau_s for a in afs])
                       if all(a.motor_tau_s > 0 for a in afs) else None),
@@ -137,6 +137,13 @@ def _laws(afs):
     """One attitude law name for the swarm, or a tuple of one per vehicle when they differ."""
     laws = tuple(a.att_law for a in afs)
     return laws[0] if len(set(laws)) == 1 else laws
+
+
+def _paper_zeta1(afs) -> float:
+    """The swarm's one zeta_1 of the paper's finite-time law: the airframes flying a paper
+    law agree on it (the config checks); an autopilot law's airframe has no say."""
+    paper = [a.att_zeta1 for a in afs if a.att_law in ("pd", "finite_time")]
+    return (paper or [afs[0].att_zeta1])[0]
 
 
 def _inner_gains(afs):

@@ -286,3 +286,84 @@ def test_pair_terms_of_a_shape_are_its_slot_distances():
     m = build_model(cfg)
     _, _, d, _ = pair_terms(cfg, m, m.initial_p)
     assert d == pytest.approx([20.0, 40.0, 20.0])
+
+
+def test_safe_u_brakes_each_pair_at_its_own_delta_ij():
+    """configs/mixed-fleet.yaml: vehicle 4 (Delta 35 m) 34 m from vehicle 1 (50 m), on
+    their initial edge, flying apart at 3 m/s: the pair's Delta_ij is 35 m, so the
+    connectivity barrier pulls vehicle 4 back towards 1 (and 1 towards 4). A pair of 50 m
+    vehicles (1 and 2) at the same 34 m and speed is far inside its Delta: left alone."""
+    cfg = _load("mixed-fleet.yaml")
+    m = build_model(cfg)
+    p, v = m.initial_p.copy(), np.zeros((5, 3))
+    for a, b in ((0, 3), (0, 1)):
+        e = (p[b] - p[a]) / np.linalg.norm(p[b] - p[a])
+        p[b] = p[a] + 34.0 * e
+        v[b] = 3.0 * e
+    i, j, _, attract = pair_terms(cfg, m, p)
+    assert set(zip(i[attract].tolist(), j[attract].tolist())) >= {(0, 1), (0, 3)}
+    u = safe_u(m, p, v, np.zeros((5, 3)), i, j, attract, np.zeros((0, 3)), np.zeros((0, 3)))
+    e03 = (p[3] - p[0]) / 34.0
+    assert u[3] @ e03 < -0.5 and u[0] @ e03 > 0.5
+    e01 = (p[1] - p[0]) / 34.0
+    assert u[1] @ e01 == pytest.approx(0.0, abs=1e-9)
+
+
+def _apart(m, pairs, d_m=34.0, speed_mps=3.0):
+    """The mixed fleet's start with, for each (a, b), vehicle b put d_m from a and flying
+    away from it at speed_mps."""
+    p, v = m.initial_p.copy(), np.zeros((m.n, 3))
+    for a, b in pairs:
+        e = (p[b] - p[a]) / np.linalg.norm(p[b] - p[a])
+        p[b], v[b] = p[a] + d_m * e, speed_mps * e
+    return p, v
+
+
+def test_safe_u_keeps_only_the_initial_links():
+    """Vehicle 3 (index 2, Delta 50 m) put 34 m from vehicle 4 (index 3, Delta 35 m) and
+    flying away: not an initial edge of the mixed fleet, so nothing holds them together
+    (the paper keeps the initial links only), while vehicle 4's own edge to vehicle 1 at
+    34 m is held."""
+    cfg = _load("mixed-fleet.yaml")
+    m = build_model(cfg)
+    p, v = _apart(m, [(0, 3)])
+    p[2], v[2] = p[3] + [34.0, 0.0, 0.0], [3.0, 0.0, 0.0]     # east of vehicle 4, 42 m from 2
+    i, j, _, attract = pair_terms(cfg, m, p)
+    assert (2, 3) in set(zip(i.tolist(), j.tolist())) - set(zip(i[attract].tolist(),
+                                                              j[attract].tolist()))
+    u = safe_u(m, p, v, np.zeros((5, 3)), i, j, attract, np.zeros((0, 3)), np.zeros((0, 3)))
+    e32 = (p[2] - p[3]) / 34.0
+    assert u[2] @ e32 == pytest.approx(0.0, abs=1e-9)
+    assert u[3] @ ((p[3] - p[0]) / 34.0) < -0.5
+
+
+def test_safe_u_answers_inside_each_vehicles_own_envelope():
+    """With the connectivity barrier of vehicles 1 and 4 active, a nominal 20 N up on
+    vehicle 4 (a 6.87 N airframe) and 20 N down on vehicle 1: the answer's thrust
+    |u + m g e3| stays within each one's thrust_max and its tilt within tilt_max (35 and
+    30 degrees)."""
+    cfg = _load("mixed-fleet.yaml")
+    m = build_model(cfg)
+    p, v = _apart(m, [(0, 3)])
+    i, j, _, attract = pair_terms(cfg, m, p)
+    u_nom = np.zeros((5, 3))
+    u_nom[3, 2], u_nom[0, 2] = 20.0, -20.0
+    u = safe_u(m, p, v, u_nom, i, j, attract, np.zeros((0, 3)), np.zeros((0, 3)))
+    f = u + m.airframe.mass_kg[:, None] * G_MPS2 * np.array([0.0, 0.0, 1.0])
+    thrust = np.linalg.norm(f, axis=1)
+    tilt = np.arctan2(np.hypot(f[:, 0], f[:, 1]), f[:, 2])
+    for k in (0, 3):
+        assert thrust[k] <= m.envelope.thrust_max_n[k] + 1e-9
+        assert tilt[k] <= m.envelope.tilt_max_rad[k] + 1e-9
+
+
+def test_the_swarms_zeta1_is_the_paper_laws_in_a_mixed_fleet():
+    """Vehicle 1 flies PX4's law (its airframe's att_zeta1 the default 0.8, unused), the
+    others the finite-time law with att_zeta1 = 0.5: the swarm's zeta_1, which the
+    simulator gives every finite-time vehicle, is 0.5."""
+    cfg = _load("paper-6dof.yaml", "vehicles.0.airframe={preset: px4-sih}",
+                "airframe.att_law=finite_time", "airframe.att_zeta1=0.5",
+                "airframe.torque_max_nm=[0.5,0.5,0.2]")
+    m = build_model(cfg)
+    assert m.airframe.att_law == ("px4", "finite_time", "finite_time")
+    assert m.airframe.att_zeta1 == 0.5
