@@ -10,9 +10,16 @@ import math
 import numpy as np
 import pytest
 
-from swarmctl.control.disturbance import (G_MPS2, actuator_lag_step, clip_disturbance,
-                                          disturbance_cap_mps2, disturbance_step1,
-                                          heard_centroid, local_centroids, observer_step)
+from swarmctl.control.disturbance import (
+    G_MPS2,
+    actuator_lag_step,
+    clip_disturbance,
+    disturbance_cap_mps2,
+    disturbance_step1,
+    heard_centroid,
+    local_centroids,
+    observer_step,
+)
 
 
 def test_the_cap_is_a_share_of_the_hover_envelope():
@@ -112,3 +119,30 @@ def test_local_centroids_hear_strictly_within_the_range():
     assert local_centroids(p, 20.5) == pytest.approx(np.tile([10.0, 0, 0], (3, 1)))
     c = local_centroids(p, 20.0)
     assert np.isnan(c[0]).all() and np.isnan(c[2]).all() and c[1] == pytest.approx([10, 0, 0])
+
+
+def test_whole_number_inputs_are_clipped_and_averaged_as_reals():
+    """Integer-valued inputs (lists of ints) are numbers like any other: (30, 40, -50) into
+    caps (10, 5) is (6, 8, -5) (the horizontal part scaled by 10/50), and the centroid of
+    (0, 0, 0) and (1, 0, 0) is (0.5, 0, 0), not rounded to a whole metre."""
+    assert clip_disturbance([[30, 40, -50]], [[10, 5]]) == pytest.approx(np.array([[6.0, 8.0, -5.0]]))
+    assert heard_centroid([[0, 0, 0], [1, 0, 0]], 2) == pytest.approx(np.array([[0.5, 0, 0]] * 2))
+
+
+def test_the_one_vehicle_step_scales_a_small_horizontal_estimate_into_a_small_cap():
+    """Horizontal estimate (0.3, 0.4) (norm 0.5) into a 0.1 m/s^2 cap: scaled by 0.1/0.5 to
+    (0.06, 0.08), its direction kept (raw = v1/dt with v0 = 0, u = 0, k = 1 - e^-1e9 = 1)."""
+    d, um = np.full(3, np.nan), np.zeros(3)
+    disturbance_step1(d, um, np.zeros(3), np.array([0.3, 0.4, 0.0]), np.zeros(3), 1.0,
+                      np.zeros(3), 1.0, 0.0, 1e-9, 0.1, 2.0)
+    assert d == pytest.approx([0.06, 0.08, 0.0])
+
+
+def test_observer_step_divides_each_vehicle_by_its_own_mass():
+    """Two vehicles, the same force u = (1, 2, 3) N from rest, no drag, no velocity change:
+    raw = -u/m, so m = 1 gives -(1, 2, 3) and m = 2 gives -(0.5, 1, 1.5) m/s^2 (tau -> 0:
+    k = 1, the estimate is the raw residual)."""
+    u = np.array([[1.0, 2.0, 3.0], [1.0, 2.0, 3.0]])
+    d = observer_step(np.full((2, 3), np.nan), np.zeros((2, 3)), np.zeros((2, 3)), u,
+                      np.array([1.0, 2.0]), np.zeros((2, 3)), 1.0, 1e-9, np.full((2, 2), 100.0))
+    assert d == pytest.approx(np.array([[-1.0, -2.0, -3.0], [-0.5, -1.0, -1.5]]))
