@@ -12,16 +12,29 @@ import pytest
 
 from swarmctl.control.band import AltitudeBand, band_gradient
 from swarmctl.control.position import ControlGains, Geometry
-from swarmctl.control.reference import (Hold, MissionParams, ReferenceError, ReferenceLimits,
-                                        Route, altitude_force, brake_to_rest, check_speed,
-                                        moving_frame_step, reference_limits, route_from_spec,
-                                        slot_gradient, slot_potential, velocity_route)
+from swarmctl.control.reference import (
+    Hold,
+    MissionParams,
+    ReferenceError,
+    ReferenceLimits,
+    Route,
+    altitude_force,
+    brake_to_rest,
+    check_speed,
+    moving_frame_step,
+    reference_limits,
+    route_from_spec,
+    slot_gradient,
+    slot_potential,
+    velocity_route,
+)
 
 A_MAX = math.sqrt(2.0)       # along-path ramp and lateral bound a_max/sqrt 2 = 1 m/s^2
 GEOM = Geometry(5.0, 50.0, 5.0, 15.0)
 NO = np.zeros((0, 3))
 NONE = (np.zeros(0, int), np.zeros(0, int), np.zeros(0), np.zeros(0, bool))
 ZERO_REF = (np.zeros(3), np.zeros(3), np.zeros(3))
+PAPER_GAINS = ControlGains()
 
 
 # --- limits -------------------------------------------------------------------------------
@@ -268,7 +281,7 @@ def test_mission_params_defaults():
 
 
 def _lone(p, v, mp, ref=ZERO_REF, h_slot=None, slots=None, centroid=None, home=None,
-          obs=NO, obs_v=NO, mass=0.5, g=ControlGains()):
+          obs=NO, obs_v=NO, mass=0.5, g=PAPER_GAINS):
     return moving_frame_step(np.array([p], float), np.array([v], float), None, h_slot, obs, obs_v,
                              *NONE, 0.01, mass, 0.01, g, GEOM, ref, slots, mp,
                              centroid_enu_m=centroid, home_z_m=home)
@@ -330,7 +343,7 @@ def test_the_band_adds_its_gradient_outside_level_flight_with_a_home():
     bg = band_gradient(np.array([130.0]), 100.0, band)
     assert np.abs(bg).max() > 0.1
     k = 1 - math.exp(-0.01 / 0.05)
-    args = dict(h_slot=np.zeros((1, 3)))
+    args = {"h_slot": np.zeros((1, 3))}
     plain, h0 = _lone([0, 0, 130.0], [0, 0, 0], MissionParams(), **args)
     banded, h1 = _lone([0, 0, 130.0], [0, 0, 0], MissionParams(band=band), home=100.0, **args)
     assert banded.u_n - plain.u_n == pytest.approx(-bg, abs=1e-12)
@@ -359,8 +372,8 @@ def test_level_flight_sees_obstacles_at_the_reference_height():
     """level: an obstacle 8 m east and 5 m above is 8 m away (P o Pi), its vertical
     velocity is dropped: v_hat = (-4 + (3 - 1), 0, 0); in 3-D it is sqrt(89) m away."""
     ref = (np.array([0, 0, 30.0]), np.array([1.0, 0, 0]), np.zeros(3))
-    args = dict(ref=ref, h_slot=np.zeros((1, 3)), obs=np.array([[8.0, 0, 35.0]]),
-                obs_v=np.array([[3.0, 0, 2.0]]))
+    args = {"ref": ref, "h_slot": np.zeros((1, 3)), "obs": np.array([[8.0, 0, 35.0]]),
+            "obs_v": np.array([[3.0, 0, 2.0]])}
     o, _ = _lone([0, 0, 30.0], [1.0, 0, 0], MissionParams(level=True), **args)
     assert o.field.obstacle_dist_m[0, 0] == pytest.approx(8.0)
     assert o.v_hat_mps[0] == pytest.approx([-2.0, 0, 0])
@@ -448,7 +461,7 @@ def test_on_a_corner_arc_r_dd_points_to_the_centre():
     arc r'' = v^2/R toward the centre (the curvature term's sign)."""
     r = Route((0, 0, 0), ((100, 0, 0), (100, 100, 0)), 4.0, 0.0, False, A_MAX)
     t_mid = 4.0 + (84 - 8 + 4 * math.pi) / 4.0
-    p, v, a = r.state(t_mid)
+    p, _, a = r.state(t_mid)
     toward = (np.array([84.0, 16.0, 0.0]) - p) / 16.0
     assert a == pytest.approx(1.0 * toward, abs=1e-9)
 
@@ -471,3 +484,186 @@ def test_a_loop_may_start_on_its_first_waypoint_away_from_the_origin():
     zero length."""
     r = Route((10, 10, 5), ((10, 10, 5), (110, 10, 5), (110, 110, 5)), 3.0, 0.0, True, A_MAX)
     assert r._lead_len == pytest.approx(50.0)
+
+
+# --- written after the full measurement (1036 mutants): each pins a survivor of it ------------
+def test_the_route_refusals_are_worded_exactly():
+    """The whole message, not a part of it: what the operator reads."""
+    with pytest.raises(ReferenceError, match=r"^speed and acceleration must be positive$"):
+        Route((0, 0, 0), ((10, 0, 0),), 0.0, 0.0, False, 1.0)
+    with pytest.raises(ReferenceError, match=r"^the start velocity must be finite$"):
+        Route((0, 0, 0), ((10, 0, 0),), 1.0, 0.0, False, 1.0, (np.inf, 0.0, 0.0))
+    with pytest.raises(ReferenceError, match=r"^a loop needs at least two waypoints$"):
+        Route((0, 0, 0), ((10, 0, 0),), 1.0, 0.0, True, 1.0)
+
+
+def test_a_loop_with_a_ramp_of_2_cruises_after_v_over_a():
+    """Loop at 3 m/s, a = 2 (a_max 2 sqrt 2): the ramp ends at t1 = v/a = 1.5 s, s(t1) =
+    2.25 m; at 3 s s = 2.25 + 3 * 1.5 = 6.75 m (still on the first 100 m leg: the corner's
+    tangent is R = 4.5 m), s' = 3, s'' = 0."""
+    loop = Route((0, 0, 0), ((100, 0, 0), (100, 100, 0), (0, 100, 0)), 3.0, 0.0, True,
+                 2 * math.sqrt(2))
+    p, v, a = loop.state(3.0)
+    assert p == pytest.approx([6.75, 0, 0]) and v == pytest.approx([3.0, 0, 0])
+    assert a == pytest.approx([0, 0, 0], abs=1e-12)
+
+
+def test_the_triangle_ramp_half_a_second_in():
+    """4 m at a = 2: th = sqrt 2 s; at 0.5 s s = 0.5 a t^2 = 0.25 m, s' = a t = 1 m/s,
+    s'' = 2 m/s^2."""
+    r = Route((0, 0, 0), ((4, 0, 0),), 5.0, 0.0, False, 2 * math.sqrt(2))
+    p, v, a = r.state(0.5)
+    assert p == pytest.approx([0.25, 0, 0]) and v == pytest.approx([1.0, 0, 0])
+    assert a == pytest.approx([2.0, 0, 0])
+
+
+def test_a_loop_continues_from_the_lead_ins_end_lap_after_lap():
+    """Square loop of side 100 starting on w1 = (0, 0, 0), 5 m/s, a = 1: R = 25 m, the
+    lead-in is w1 -> (50, 0, 0) and the lap goes on from there toward w2; one lap is
+    4 (100 - 50) + 4 (pi/2) 25 = 200 + 50 pi. s = 60 m (t = 5 + (60 - 12.5)/5 = 14.5 s) is
+    (60, 0, 0) at (5, 0, 0), and so again one lap (40 + 10 pi s) later."""
+    r = Route((0, 0, 0), ((0, 0, 0), (100, 0, 0), (100, 100, 0), (0, 100, 0)), 5.0, 0.0, True,
+              A_MAX)
+    lap_s = (200 + 50 * math.pi) / 5.0
+    for t in (14.5, 14.5 + lap_s, 14.5 + 3 * lap_s):
+        p, v, _ = r.state(t)
+        assert p == pytest.approx([60.0, 0, 0], abs=1e-9) and v == pytest.approx([5.0, 0, 0])
+
+
+def test_after_its_end_a_route_rests_on_its_last_waypoint():
+    """Open routes of 2-4 random waypoints (corners rounded): once r(t) has arrived it is on
+    the last waypoint at rest, whatever the rounding of the summed piece lengths."""
+    rng = np.random.default_rng(0)
+    checked = 0
+    for _ in range(60):
+        wps = tuple(tuple(rng.uniform(-100, 100, 3).round(1)) for _ in range(rng.integers(2, 5)))
+        try:
+            r = Route((0.0, 0.0, 0.0), wps, 3.0, 0.0, False, 1.5)
+        except ReferenceError:
+            continue                      # a reversal the path refuses
+        p, v, a = r.state(r.end_s + 1.0)
+        assert p == pytest.approx(np.array(wps[-1]), abs=1e-9)
+        assert v == pytest.approx(np.zeros(3), abs=1e-12) and np.all(a == 0)
+        checked += 1
+    assert checked > 40
+
+
+def test_points_every_half_metre():
+    """A 3 m line sampled every 0.5 m: the start and 6 points, 0.5 m apart."""
+    pts = Route((0, 0, 0), ((3, 0, 0),), 1.0, 0.0, False, 1.0).points_enu_m(0.5)
+    assert pts.shape == (7, 3) and pts[:, 0] == pytest.approx(np.arange(7) * 0.5)
+
+
+def test_a_brake_shorter_than_a_second():
+    """From 1 m/s braking at 2 m/s^2: 0.5 s, 0.25 m. At 0.25 s: r = 0.25 - 0.0625 = 0.1875 m,
+    r' = 0.5 m/s, r'' = -2 m/s^2; the progress is the same 0.1875 m."""
+    b = Route((0, 0, 0), ((0.25, 10, 0),), 2.0, 0.0, False, 2.0, (1.0, 0.0, 0.0))
+    p, v, a = b.state(0.25)
+    assert p == pytest.approx([0.1875, 0, 0]) and v == pytest.approx([0.5, 0, 0])
+    assert a == pytest.approx([-2.0, 0, 0])
+    assert b.progress_m(0.25) == pytest.approx(0.1875)
+
+
+def test_shapes_of_a_route_from_rest_before_and_after_it():
+    """r, r', r'' are 3-vectors before the start and after the end of a route from rest."""
+    r = Route((0, 0, 0), ((10, 0, 0),), 2.0, 5.0, False, 2.0)
+    assert [x.shape for x in r.state(0.0)] == [(3,), (3,), (3,)]
+    assert [x.shape for x in r.state(1000.0)] == [(3,), (3,), (3,)]
+
+
+def test_slot_gradient_saturates_a_small_error_too():
+    """e = (0.3, 0.4, 0) (0.5 m) beyond sat 0.1 m: k sat e/|e| = 2 * 0.1 * (0.6, 0.8, 0)."""
+    g = slot_gradient(np.array([[0.3, 0.4, 0.0]]), np.zeros((1, 3)), 2.0, 0.1, False)
+    assert g == pytest.approx(np.array([[0.12, 0.16, 0.0]]))
+
+
+def test_each_vehicle_is_anchored_by_its_own_heard_centroid():
+    """Two vehicles, no pairs, k_A = 0.5, h_slot 0: vehicle 0 hears a centroid 2 m east of r
+    (grad P^A = (1, 0, 0): h_slot' = -k (1, 0, 0), k = 1 - e^(-dt/lambda)); vehicle 1 does
+    not hear the whole swarm (NaN row): no anchor, h_slot' = 0."""
+    mp = MissionParams(anchor_gain_n_per_m=0.5)
+    _, h_next = moving_frame_step(np.zeros((2, 3)), np.zeros((2, 3)), None, np.zeros((2, 3)), NO,
+                                  NO, *NONE, 0.01, 0.5, 0.01, ControlGains(), GEOM, ZERO_REF,
+                                  None, mp, centroid_enu_m=[[2.0, 0, 0], [np.nan] * 3])
+    k = 1 - math.exp(-0.01 / 0.05)
+    assert h_next == pytest.approx(np.array([[-k, 0, 0], [0, 0, 0]]))
+
+
+def test_in_level_flight_the_slot_and_anchor_terms_are_horizontal():
+    """level (P o Pi): a slot error or a centroid error of (2, 0, 2) m pulls only
+    horizontally, so the filtered share h_slot' = -k grad has no vertical part:
+    -k (0.4, 0, 0) for k_c = 0.2, -k (1, 0, 0) for k_A = 0.5."""
+    ref = (np.array([0, 0, 30.0]), np.zeros(3), np.zeros(3))
+    k = 1 - math.exp(-0.01 / 0.05)
+    slot = MissionParams(slot_gain_n_per_m=0.2, level=True)
+    _, h1 = _lone([2.0, 0, 32.0], [0, 0, 0], slot, ref=ref, h_slot=np.zeros((1, 3)),
+                  slots=np.zeros((1, 3)))
+    assert h1[0] == pytest.approx([-0.4 * k, 0, 0])
+    anchor = MissionParams(anchor_gain_n_per_m=0.5, level=True)
+    _, h2 = _lone([0.0, 0, 30.0], [0, 0, 0], anchor, ref=ref, h_slot=np.zeros((1, 3)),
+                  centroid=[[2.0, 0, 32.0]])
+    assert h2[0] == pytest.approx([-1.0 * k, 0, 0])
+
+
+def test_a_home_without_a_band_and_a_band_in_level_flight_add_nothing():
+    """The band potential needs a band, a home and 3-D flight: a home alone, or a band in
+    level flight (where the PD law holds the height), leaves u and h_slot' as without."""
+    band = AltitudeBand(10.0, 20.0)
+    args = {"h_slot": np.zeros((1, 3))}
+    plain, h0 = _lone([0, 0, 130.0], [0, 0, 0], MissionParams(), **args)
+    home, h1 = _lone([0, 0, 130.0], [0, 0, 0], MissionParams(), home=100.0, **args)
+    assert home.u_n == pytest.approx(plain.u_n, abs=0) and h1 == pytest.approx(h0, abs=0)
+    lvl0, h2 = _lone([0, 0, 130.0], [0, 0, 0], MissionParams(level=True), **args)
+    lvl, h3 = _lone([0, 0, 130.0], [0, 0, 0], MissionParams(band=band, level=True), home=100.0,
+                    **args)
+    assert lvl.u_n == pytest.approx(lvl0.u_n, abs=0) and h3 == pytest.approx(h2, abs=0)
+
+
+def test_level_flight_drops_the_obstacles_vertical_velocity_under_the_proofs_w():
+    """level, w_ik as in the proof (g^o v^o / g): an obstacle 8 m east at another height,
+    climbing, is seen at the reference height moving with r' vertically, so the z part of
+    sum b w is 0 (not a 0 x unknown)."""
+    ref = (np.array([0, 0, 30.0]), np.array([1.0, 0, 0]), np.zeros(3))
+    o, _ = _lone([0, 0, 30.0], [1.0, 0, 0], MissionParams(level=True), ref=ref,
+                 h_slot=np.zeros((1, 3)), obs=np.array([[8.0, 0, 35.0]]),
+                 obs_v=np.array([[3.0, 0, 2.0]]), g=ControlGains(w_form="proof"))
+    assert np.all(np.isfinite(o.v_hat_mps)) and o.v_hat_mps[0, 2] == 0.0
+    assert np.all(np.isfinite(o.u_n))
+
+
+def test_level_flight_with_whole_metre_positions_sees_obstacles_at_the_reference_height():
+    """Integer coordinates are coordinates: a vehicle at (0, 0, 30) and an obstacle at
+    (8, 0, 35) (lists of ints), the reference at 30.5 m: both are seen at 30.5 m, 8 m
+    apart."""
+    ref = (np.array([0, 0, 30.5]), np.zeros(3), np.zeros(3))
+    o, _ = moving_frame_step([[0, 0, 30]], [[0, 0, 0]], None, np.zeros((1, 3)), [[8, 0, 35]],
+                             [[0, 0, 0]], *NONE, 0.01, 0.5, 0.01, ControlGains(), GEOM, ref,
+                             None, MissionParams(level=True))
+    assert o.field.obstacle_dist_m[0, 0] == pytest.approx(8.0, abs=1e-12)
+
+
+def test_with_the_reference_at_rest_every_argument_reaches_the_papers_law():
+    """r = r' = r'' = 0, no slot, anchor or band: moving_frame_step is control_step (8)-(13)
+    with the same filter state h, per-pair attract flags, per-pair Delta_ij, s override, and
+    returns its s, h', v_hat and u."""
+    from swarmctl.control.position import control_step
+    rng = np.random.default_rng(5)
+    p = np.array([[0.0, 0, 30], [36.0, 0, 30], [18.0, 31.0, 30]]) + rng.normal(size=(3, 3))
+    v = rng.normal(size=(3, 3))
+    h = rng.normal(size=(3, 3))
+    pi, pj = np.array([0, 0, 1]), np.array([1, 2, 2])
+    des, att = np.full(3, 30.0), np.array([True, False, True])
+    comm = np.array([45.0, 40.0, 50.0])
+    s_ov = np.full((3, 3), np.nan)
+    s_ov[2] = [0.3, -0.2, 0.1]
+    drag, mass, g = np.full((3, 3), 0.01), np.full(3, 0.5), ControlGains()
+    out, _ = moving_frame_step(p, v, h, None, NO, NO, pi, pj, des, att, drag, mass, 0.02, g,
+                               GEOM, ZERO_REF, None, MissionParams(), s_override=s_ov,
+                               comm_radius_m=comm)
+    ref = control_step(p, v, h, NO, NO, pi, pj, des, att, drag, 0.02, g, GEOM,
+                       s_override=s_ov, comm_radius_m=comm)
+    assert out.s_mps == pytest.approx(ref.s_mps, abs=1e-12)
+    assert out.s_mps[2] == pytest.approx([0.3, -0.2, 0.1])
+    assert out.h_next_mps == pytest.approx(ref.h_next_mps, abs=1e-12)
+    assert out.v_hat_mps == pytest.approx(ref.v_hat_mps, abs=1e-12)
+    assert out.u_n == pytest.approx(ref.u_n, abs=1e-12)
