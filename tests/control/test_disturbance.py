@@ -146,3 +146,15 @@ def test_observer_step_divides_each_vehicle_by_its_own_mass():
     d = observer_step(np.full((2, 3), np.nan), np.zeros((2, 3)), np.zeros((2, 3)), u,
                       np.array([1.0, 2.0]), np.zeros((2, 3)), 1.0, 1e-9, np.full((2, 2), 100.0))
     assert d == pytest.approx(np.array([[-1.0, -2.0, -3.0], [-0.5, -1.0, -1.5]]))
+
+
+@pytest.mark.parametrize("tau_s", [0.0, 0.05])
+def test_the_lag_step_gives_float_forces_for_an_integer_command(tau_s):
+    """Forces are float64 whatever the command's dtype, with and without a lag: the
+    observer's compiled kernels take float64 arrays (an integer array is another
+    compiled specialisation of each)."""
+    mean, end = actuator_lag_step(np.full((2, 3), np.nan), np.array([[1, 2, 3], [4, 5, 6]]),
+                                  0.02, tau_s)
+    assert mean.dtype == np.float64 and end.dtype == np.float64
+    if tau_s == 0.0:
+        np.testing.assert_array_equal(mean, [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]])
