@@ -13,7 +13,8 @@ from swarmctl.config import ConfigError, G_MPS2
 from swarmctl.control.band import AltitudeBand
 from swarmctl.control.reference import Hold, MissionParams
 from swarmctl.control.safety import envelope_accel_mps2
-from swarmctl.domain.mission import flight_plan, ground_plane_z, limits_of, plan, with_slots
+from swarmctl.domain.mission import (RULE, StallRule, arrival_tolerance_m, flight_plan,
+                                     ground_plane_z, limits_of, plan, with_slots)
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 CENTROID = np.array([-55.0, -110.0, 5.0]) / 3
@@ -197,3 +198,13 @@ def test_the_refusals_name_the_source():
                 fn(_cfg("paper-6dof.yaml", bad), source="f.yaml")
             with pytest.raises(ConfigError, match=r"^<config>: "):
                 fn(_cfg("paper-6dof.yaml", bad))
+
+
+def test_a_route_has_arrived_within_3_m_or_a_tenth_of_its_length():
+    """The arrival rule the live monitor and the run report share: the centroid at rest
+    within max(3 m, 10 % of the route flown) of the goal; 15 s to settle after the end."""
+    assert arrival_tolerance_m(10.0) == 3.0 and arrival_tolerance_m(30.0) == 3.0
+    assert arrival_tolerance_m(44.0) == pytest.approx(4.4)
+    assert arrival_tolerance_m(20.0, StallRule(tolerance_min_m=1.0, tolerance_fraction=0.2)) \
+        == pytest.approx(4.0)
+    assert (RULE.settle_s, RULE.floor_band_m) == (15.0, 0.5)
