@@ -277,3 +277,24 @@ def test_link_and_health_numbers_keep_their_decimals():
     assert h["max_closing_mps"] == 1.235
     assert [v["ok"] for v in snap["vehicles"]] == [True, True]
     assert snap["vehicles"][0]["height_above_home_m"] == 3.457
+
+
+def test_targets_ceiling_and_lambda2_keep_their_decimals():
+    """Non-round numbers reach the page rounded to their stated precision: each d_ij (a
+    mapping or a matrix) and the ceiling's limit to the millimetre, lambda2 to 6 decimals
+    (it is small near a disconnection: four in a row give 2 - sqrt 2 = 0.585786); the
+    health block counts the vehicles."""
+    vs = [VehicleSample(k, (2.0 * k, 0.0, 5.0), height_above_home_m=15.0,
+                        max_height_m=20.12345, ceiling_source="FENCE_ALT_MAX") for k in (5, 3, 8)]
+    def des(x):
+        return live_snapshot(t_s=0.0, vehicles=vs, limits=LIM, desired_m=x)["targets"]["desired_m"]
+    assert des({"8-3": 5.12345}) == [{"a": 3, "b": 8, "d_m": 5.123}]
+    m = np.full((3, 3), 1.23456)
+    assert [e["d_m"] for e in des(m)] == [1.235, 1.235, 1.235]
+    snap = live_snapshot(t_s=0.0, vehicles=vs, limits=LIM)
+    h = snap["health"]
+    assert h["ceiling"]["limit_m"] == 20.123
+    # four in a row 8 m apart (Delta 10 m): the path graph P4, lambda2 = 2 - sqrt(2)
+    row = [VehicleSample(k, (8.0 * k, 0.0, 5.0)) for k in range(1, 5)]
+    h = live_snapshot(t_s=0.0, vehicles=row, limits=LIM)["health"]
+    assert h["lambda2"] == 0.585786 and h["vehicles_total"] == 4
