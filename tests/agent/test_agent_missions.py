@@ -228,6 +228,25 @@ def test_a_reference_at_rest_with_a_route_still_to_fly_is_stopped():
     assert done.end_s < 11.0 and ms.plan_stop(CFG, ctl, {}, 1.0) is None
 
 
+def test_a_stop_is_judged_at_the_instant_it_starts():
+    """delay_s after now (mission time 10 s, delay 1.5 s): the reference is asked at 11.5 s,
+    not before now."""
+    ctl = Ctl(state=(np.array([0.0, 0, 10]), np.array([2.0, 0, 0]), np.zeros(3)))
+    ms.plan_stop(CFG, ctl, {}, 1.5)
+    assert ctl.asked and set(ctl.asked) == {11.5}
+
+
+def test_a_route_that_starts_from_rest_when_the_stop_does_is_stopped_however_short():
+    """A 0.1 m route starting from rest at 11 s (it ends 0.59 s later): at the stop's start
+    r' is 0 but r(t) is about to move, so the stop holds it where it is then."""
+    short = Route((0.0, 0.0, 10.0), ((0.1, 0.0, 10.0),), 5.0, 11.0, False, LIM.accel_max_mps2)
+    assert 11.0 < short.end_s < 12.0
+    ctl = Ctl(state=at_rest([0, 0, 10]))
+    ctl.references.install(short, 11.0)
+    r = ms.plan_stop(CFG, ctl, {}, 1.0)
+    assert r is not None and r.start_enu_m == (0.0, 0.0, 10.0) and r.t_start_s == 11.0
+
+
 # --- the survivors' cases -------------------------------------------------------------
 import signal  # noqa: E402
 from contextlib import contextmanager  # noqa: E402
