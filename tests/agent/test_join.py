@@ -333,6 +333,11 @@ def test_no_homes_or_a_trivial_plan_is_no_join():
     assert plan is not None and plan.stages == 3
     # the homes stand at the lowest start point: the climb of vehicle 2 is 5 -> 11 m
     assert plan.waypoints_enu_m[0, 1].tolist() == [8.0, 0.0, 5.0]
+    # homes right below the start points: the join is the plain vertical take-off, no plan
+    below = config.load("configs/takeoff-join.yaml", overrides=[
+        "vehicles.0.home_enu_m=[16, 12]", "vehicles.1.home_enu_m=[8, 12]",
+        "vehicles.2.home_enu_m=[0, 12]"])
+    assert below.has_homes and join.plan_for(NS(cfg=below)) is None
 
 
 def test_the_reference_of_a_point_leg_is_its_end_at_rest():
