@@ -213,3 +213,79 @@ def test_operator_obstacles_at_the_agents_time():
     assert stt._operator_obstacles(a) == [{"id": "rock", "p_enu_m": [4.5, 2.0, 3.0],
                                            "v_enu_mps": [1.0, 0.0, 0.0], "radius_m": 2.0}]
     assert stt._operator_obstacles(agent(extra_obstacles=lambda *x: [])) == []
+
+
+def test_the_status_line_carries_the_agents_own_parts():
+    """vehicle_status puts in the line what its helpers work out of the agent: the d_ij
+    override in force, the operator obstacles, the lost neighbours it rejoins, the
+    mission clock and route, and the identified actuation (a stand-in controller)."""
+    from swarmctl.agent.operator_obstacles import OperatorObstacles
+    reg = OperatorObstacles(50.0)
+    reg.add("rock", {"position_m": [1, 2, 3], "velocity_mps": [0, 0, 0], "radius_m": 2}, 120.0)
+    ctl = NS(desired_override_m={3: 30.0}, desired_m=lambda o: {3: 30.0}.get(o, 40.0),
+             mission_origin_s=7.5, reference=NS(spec=lambda: {"kind": "goto"}),
+             lookahead_s=0.25, guaranteed_obstacle_mps=3.0)
+    a = agent(PLAIN, controller=ctl, extra_obstacles=reg, actuation=object(),
+              rejoin=NS(enabled=True, lost_ids=(3, 2)))
+    s = stt.vehicle_status(a)
+    assert s.desired_m == {"3": 30.0}
+    assert s.operator_obstacles == [{"id": "rock", "p_enu_m": [1.0, 2.0, 3.0],
+                                     "v_enu_mps": [0.0, 0.0, 0.0], "radius_m": 2.0}]
+    assert s.rejoining == [3, 2]
+    assert (s.mission_origin_s, s.route) == (7.5, {"kind": "goto"})
+    assert (s.lookahead_s, s.guaranteed_obstacle_mps) == (0.25, 3.0)
+
+
+def test_event_times_are_sent_to_the_millisecond():
+    """t_s 2.23456 is sent as 2.235 (not 2 nor 2.2346)."""
+    a = agent()
+    a.events = [{"t_s": 2.23456, "kind": "k", "text": "t"}]
+    assert stt.vehicle_status(a).recent_events[0]["t_s"] == 2.235
+
+
+def test_operator_obstacle_velocities_are_sent_to_the_mm_per_s():
+    """A velocity of (1.23456, -0.5, 0) m/s is sent as (1.235, -0.5, 0.0)."""
+    def states(t):
+        return [("rock", (0.0, 0.0, 0.0), (1.23456, -0.5, 0.0), 2.0)]
+    a = agent(extra_obstacles=NS(states=states))
+    assert stt._operator_obstacles(a)[0]["v_enu_mps"] == [1.235, -0.5, 0.0]
+
+
+def test_a_d_ij_below_1_m_that_differs_is_sent():
+    """An override of 0.5 m (config 40 m) is sent: only d <= 0 is dropped."""
+    a = agent(PLAIN)
+    a.controller.desired_override_m = {2: 0.5}
+    assert stt._desired(a, None) == {"2": 0.5}
+
+
+def test_a_d_ij_for_a_pair_the_config_lacks_is_sent():
+    """A schedule naming a vehicle the config lacks (99): its d is sent whatever it is
+    (1.0 m included), not compared with a config d_ij."""
+    a = agent(PLAIN, _formation_schedule=NS(desired_at=lambda t: {99: 1.0, 98: 30.0}))
+    assert stt._desired(a, None) == {"98": 30.0, "99": 1.0}
+
+
+def test_the_config_table_is_worked_out_once_per_config(monkeypatch):
+    """The config's d_ij table is computed on the first status with an override and then
+    taken from the cache while the config is the same object; another config object (a
+    reload, even at the same id) is computed afresh."""
+    from swarmctl.agent import reconfigure as rc
+    calls = []
+    real = rc.config_distances
+
+    def counting(cfg):
+        calls.append(cfg)
+        return real(cfg)
+    monkeypatch.setattr(rc, "config_distances", counting)
+    monkeypatch.setattr(stt, "_CONFIG_D", {})
+    a = agent(PLAIN)
+    a.controller.desired_override_m = {3: 30.0}
+    assert stt._desired(a, None) == {"3": 30.0}
+    assert stt._desired(a, None) == {"3": 30.0}
+    assert calls == [PLAIN] and stt._CONFIG_D == {id(PLAIN): (PLAIN, stt._CONFIG_D[id(PLAIN)][1])}
+    other = config.load("configs/paper-6dof.yaml", overrides=["formation.desired_m=30"])
+    stt._CONFIG_D[id(other)] = (PLAIN, {})            # a stale entry at the new config's id
+    b = agent(other)
+    b.controller.desired_override_m = {3: 30.0, 2: 20.0}
+    assert stt._desired(b, None) == {"2": 20.0}
+    assert calls == [PLAIN, other] and stt._CONFIG_D[id(other)][0] is other
