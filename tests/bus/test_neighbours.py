@@ -6,20 +6,31 @@ binary), a session lost under the bus, and the obstacle publisher."""
 from __future__ import annotations
 
 import asyncio
+import logging
 from types import SimpleNamespace
 
 import pytest
+import zenoh
+from _bus_helpers import open_mesh, run, until
 
 from swarmctl.bus import codec
 from swarmctl.bus import neighbours as N
 from swarmctl.bus.cells import CellGrid
 from swarmctl.bus.codec import VehicleState
+from swarmctl.bus.feed import StateFeed
 from swarmctl.bus.filters import ManualClock, NeighbourParams
 from swarmctl.bus.keys import state_key
 from swarmctl.bus.neighbours import NeighbourBus, ObstaclePublisher
 from swarmctl.bus.records import VehicleStatus
-
-from _bus_helpers import open_mesh, run, until
+from swarmctl.bus.session import (
+    all_cell_states_key,
+    all_obstacles_key,
+    all_states_key,
+    cell_state_key,
+    cell_states_key,
+    obstacle_key,
+    status_key,
+)
 
 ZERO = (0.0, 0.0, 0.0)
 GRID = CellGrid(cell_m=12.0, comm_radius_m=10.0, margin_m=1.0)
@@ -286,3 +297,321 @@ def test_the_threadsafe_sink_hands_key_and_bytes_to_the_loop_and_survives_its_cl
     assert got == [("a/b", b"xy")]
     sink(sample)                                  # its loop is closed: discarded
     assert got == [("a/b", b"xy")]
+
+
+# ---------------------------------------------------------------- declarations
+
+class _Recorder:
+    """The session, recording what is declared on it (key and options) and handing out
+    the real publishers and subscribers."""
+
+    def __init__(self, s):
+        self.s, self.pubs, self.subs, self.pub_objs = s, [], [], []
+
+    def declare_publisher(self, key, **kw):
+        self.pubs.append((key, kw))
+        pub = self.s.declare_publisher(key, **kw)
+        self.pub_objs.append(pub)
+        return pub
+
+    def declare_subscriber(self, key, *handler):
+        self.subs.append((key, handler))
+        return self.s.declare_subscriber(key, *handler)
+
+
+STATE_OPTS = {"congestion_control": zenoh.CongestionControl.DROP,
+              "priority": zenoh.Priority.DATA_HIGH, "express": True}
+STATUS_OPTS = {"congestion_control": zenoh.CongestionControl.DROP}
+
+
+def test_the_flat_bus_declares_express_droppable_states_and_newest_first_rings(session):
+    """Flat layout: the state publisher on its own key, DROP (a stale state is worth
+    less than nothing; BLOCK would stall the control loop), DATA_HIGH, express; the
+    status publisher DROP; a ring (RingChannel) for the flat states, the cells' states
+    and the obstacles each; the pump task named after the vehicle. On leaving, the pump
+    has stopped and the publishers are undeclared."""
+    rec = _Recorder(session)
+
+    async def main():
+        async with NeighbourBus(rec, "n11", 3, params()) as bus:
+            assert rec.pubs == [(state_key("n11", 3), STATE_OPTS),
+                                (status_key("n11", 3), STATUS_OPTS)]
+            assert [k for k, _ in rec.subs] == [all_states_key("n11"),
+                                                all_cell_states_key("n11"),
+                                                all_obstacles_key("n11")]
+            assert all(len(h) == 1 and isinstance(h[0], zenoh.handlers.RingChannel)
+                       for _, h in rec.subs)
+            task = bus._task
+            assert task.get_name() == "bus-pump-3" and not task.done()
+        assert task.done()
+        for pub in rec.pub_objs:
+            with pytest.raises(zenoh.ZError):
+                pub.put(b"x")
+        bus.process()                        # a left bus drains nothing and does not fail
+    run(main())
+
+
+def test_the_state_congestion_control_is_the_one_asked(session):
+    """``congestion_control`` given to the bus is its state publisher's."""
+    rec = _Recorder(session)
+
+    async def main():
+        async with NeighbourBus(rec, "n12", 3, params(),
+                                congestion_control=zenoh.CongestionControl.BLOCK):
+            assert rec.pubs[0] == (state_key("n12", 3), {
+                **STATE_OPTS, "congestion_control": zenoh.CongestionControl.BLOCK})
+    run(main())
+
+
+def test_the_spatial_bus_declares_only_its_cells_and_can_be_entered_again(session):
+    """Spatial layout: no flat state publisher nor flat rings on entering (only the status
+    and the obstacles); the cells' rings come with a position, the state publisher of a
+    cell (DROP, DATA_HIGH, express) with the first state in it. Left and entered again,
+    it listens to its cells afresh."""
+    rec = _Recorder(session)
+
+    async def main():
+        bus = NeighbourBus(rec, "n13", 3, params(), cells=GRID)
+        async with bus:
+            assert rec.pubs == [(status_key("n13", 3), STATUS_OPTS)]
+            assert [k for k, _ in rec.subs] == [all_obstacles_key("n13")]
+            bus.set_own_position((6.0, 6.0, 6.0))
+            assert len(rec.subs) == 1 + 27
+            bus.publish_own(0.0, (6.0, 6.0, 6.0), ZERO)
+            assert rec.pubs[-1] == (cell_state_key("n13", (0, 0, 0), 3), STATE_OPTS)
+        async with bus:
+            bus.set_own_position((6.0, 6.0, 6.0))
+            assert len(bus.cells) == 27
+    run(main())
+
+
+def test_obstacles_have_one_droppable_publisher_per_id(session):
+    """An obstacle's publisher (DROP) is declared at its first state and kept for the
+    next ones: one per id."""
+    rec = _Recorder(session)
+    pub = ObstaclePublisher(rec, "n14")
+    for oid in ("rock", "rock", "tree", "rock"):
+        pub.publish(oid, 0.0, (5.0, 0.0, 0.0), ZERO, 2.0)
+    assert rec.pubs == [(obstacle_key("n14", "rock"), STATUS_OPTS),
+                        (obstacle_key("n14", "tree"), STATUS_OPTS)]
+    pub.close()
+
+
+def test_own_state_flags_are_sent_as_given_and_0_by_default(session):
+    """publish_own's flags: 0 unless given; a new bus has not lost its session (False)."""
+    async def main():
+        async with NeighbourBus(session, "n15", 1, params()) as a:
+            assert a.publish_own(0.0, ZERO, ZERO).flags == 0
+            assert a.publish_own(1.0, ZERO, ZERO, flags=2).flags == 2
+            assert a.session_lost is False
+    run(main())
+
+
+# ---------------------------------------------------------------- a shared feed
+
+def test_a_flat_bus_on_a_feed_hears_through_it_and_leaves_it(session):
+    """With a feed the bus declares no ring of its own: its table listens on the feed to
+    the flat states, the cells' states and the obstacles, hears a neighbour through the
+    feed's drain in process(), and is off the feed once it left."""
+    rec = _Recorder(session)
+    feed = StateFeed(rec)
+
+    async def main():
+        clock = ManualClock(0.0)
+        a = NeighbourBus(rec, "n16", 1, params(), clock, feed=feed)
+        async with a, NeighbourBus(session, "n16", 2, params(), clock) as b:
+            keys = {all_states_key("n16"), all_cell_states_key("n16"), all_obstacles_key("n16")}
+            assert feed.keys == keys
+            assert all(feed._listeners[k] == [a.table] for k in keys)
+            assert len(rec.subs) == 3                   # the feed's rings only
+            a.set_own_position(ZERO)
+            await until(lambda: 2 in a.neighbours(), action=lambda: (
+                b.publish_own(clock.advance(0.01), (1.0, 0.0, 0.0), ZERO), a.process()))
+        assert feed.keys == frozenset()
+    run(main())
+
+
+def test_a_spatial_bus_on_a_feed_listens_to_its_cells_keys(session):
+    """Spatial layout on a feed: each cell listened to is the cell's key on the feed
+    (with the bus's table), moving one cell east leaves the 9 of x = -1 for the 9 of
+    x = 2, and leaving the bus takes it off every key."""
+    feed = StateFeed(session)
+
+    async def main():
+        a = NeighbourBus(session, "n17", 1, params(), cells=GRID, feed=feed)
+        async with a:
+            assert feed.keys == {all_obstacles_key("n17")}
+            a.set_own_position((6.0, 6.0, 6.0))
+            want = {cell_states_key("n17", c) for c in a.cells}
+            assert len(want) == 27 and feed.keys == want | {all_obstacles_key("n17")}
+            assert all(feed._listeners[k] == [a.table] for k in want)
+            assert set(a._cell_rings.values()) == want
+            a.set_own_position((18.0, 6.0, 6.0))
+            assert {c[0] for c in a.cells} == {0, 1, 2}
+            assert feed.keys == {cell_states_key("n17", c) for c in a.cells} | {
+                all_obstacles_key("n17")}
+        assert feed.keys == frozenset()
+    run(main())
+
+
+# ---------------------------------------------------------------- rings
+
+class _Ring:
+    """A stand-in ring holding ``n`` undecodable samples."""
+
+    def __init__(self, n):
+        self.samples = [SimpleNamespace(key_expr="n18/x", payload=SimpleNamespace(
+            to_bytes=lambda: b""))] * n
+        self.undeclared = False
+
+    def try_recv(self):
+        return self.samples.pop() if self.samples else None
+
+    def undeclare(self):
+        self.undeclared = True
+
+
+@pytest.mark.parametrize("n, overflow", [(2, None), (3, None), (4, 1)])
+def test_only_a_drain_of_a_whole_ring_counts_an_overflow(session, n, overflow):
+    """queue_max 4: a drain of 2 or 3 samples is no overflow, of 4 one."""
+    bus = NeighbourBus(session, "n18", 1, params(), queue_max=4)
+    bus._drain(_Ring(n))
+    assert bus.counters.dropped_by_reason.get("queue_overflow") == overflow
+
+
+def test_a_cell_left_is_drained_before_its_ring_goes(session):
+    """Leaving a cell (no feed): what waits in its ring is taken in first, then the ring
+    is undeclared."""
+    async def main():
+        async with NeighbourBus(session, "n19", 1, params(), cells=GRID) as a:
+            a.set_own_position((6.0, 6.0, 6.0))
+            old = a._cell_rings[(-1, 0, 0)]
+            ring = a._cell_rings[(-1, 0, 0)] = _Ring(2)
+            a.set_own_position((18.0, 6.0, 6.0))
+            assert ring.samples == [] and ring.undeclared
+            assert (-1, 0, 0) not in a.cells
+            old.undeclare()
+    run(main())
+
+
+# ---------------------------------------------------------------- a lost session
+
+@pytest.mark.parametrize("where", ["publish", "status", "process", "feed", "move"])
+def test_a_lost_session_is_said_once_with_its_error(caplog, where):
+    """However the bus first meets its closed session (sending a state or a status,
+    draining its rings or its feed, moving its cells), one warning names the vehicle
+    and Zenoh's error; meeting it again says nothing more."""
+    (s,) = open_mesh(1)
+
+    async def main():
+        feed = StateFeed(s) if where == "feed" else None
+        cells = GRID if where == "move" else None
+        async with NeighbourBus(s, "n20", 1, params(), ManualClock(0.0), cells=cells,
+                                feed=feed, tick_s=1e3) as a:
+            a.set_own_position((6.0, 6.0, 6.0))
+            s.close()
+            with caplog.at_level(logging.WARNING, logger="swarmctl.bus.neighbours"):
+                {"publish": lambda: a.publish_own(0.0, (6.0, 6.0, 6.0), ZERO),
+                 "status": lambda: a.publish_status(VehicleStatus(1, 0.0, "idle")),
+                 "process": a.process, "feed": a.process,
+                 "move": lambda: a.set_own_position((100.0, 6.0, 6.0))}[where]()
+                assert a.session_lost
+                a.publish_own(0.0, (6.0, 6.0, 6.0), ZERO)
+                a.process()
+        (r,) = [r for r in caplog.records if r.name == "swarmctl.bus.neighbours"]
+        assert r.levelno == logging.WARNING and r.args[0] == 1
+        assert isinstance(r.args[1], zenoh.ZError)
+        assert r.getMessage() == (f"vehicle 1: Zenoh session lost ({r.args[1]}): nothing "
+                                  "heard or sent any more")
+    run(main())
+
+
+# ---------------------------------------------------------------- waiting, pumping
+
+class _FakeTime:
+    """Wall time moved only by the bus's own sleeps (recorded); ``then`` runs after
+    each sleep (the world in the meantime)."""
+
+    def __init__(self, t=0.0, then=None):
+        self.t, self.delays, self.then = t, [], then
+
+    def monotonic(self):
+        return self.t
+
+    async def sleep(self, delay):
+        self.delays.append(delay)
+        self.t += delay
+        if self.then is not None:
+            self.then(self)
+
+
+def _waiting_bus(session, monkeypatch, fake):
+    """Bus 1 (not entered: no pump) hearing vehicle 2, whose newest state was sent at
+    9.5 s: at frame 10 s, period 0.25 s, lag 1 frame, it is waited for."""
+    monkeypatch.setattr(N, "time", fake)
+    monkeypatch.setattr(N, "asyncio", fake)
+    a = NeighbourBus(session, "n21", 1, params(), ManualClock(10.0))
+    a.set_own_position(ZERO)
+    a.table.ingest(state_key("n21", 2), codec.encode_vehicle_state(
+        VehicleState(2, 0, 9.5, (1.0, 0.0, 0.0), ZERO)))
+    a.process()
+    assert list(a.heard_ids()) == [2] and a.table.sent_t_s[2] == 9.5
+    return a
+
+
+def test_the_lockstep_wait_polls_every_0_2_ms_until_its_wall_bound(session, monkeypatch):
+    """A neighbour that never catches up: checked, then every 0.2 ms of wall time until
+    max_wall_s is reached (3 polls of 0.2 ms for a bound of 0.6 ms, inclusive): False."""
+    fake = _FakeTime()
+    a = _waiting_bus(session, monkeypatch, fake)
+    bound = (0.0002 + 0.0002) + 0.0002
+    assert run(a.wait_for_frame(10.0, 0.25, bound, lag_frames=1)) is False
+    assert fake.delays == [0.0002] * 3
+
+
+def test_the_lockstep_wait_ends_when_the_neighbour_catches_up(session, monkeypatch):
+    """The neighbour's state of 9.75 s arrives during the first poll: True, no more."""
+    def arrive(fake):
+        a.table.sent_t_s[2] = 9.75
+    fake = _FakeTime(then=arrive)
+    a = _waiting_bus(session, monkeypatch, fake)
+    assert run(a.wait_for_frame(10.0, 0.25, 1.0, lag_frames=1)) is True
+    assert fake.delays == [0.0002]
+
+
+def _pump(session, monkeypatch, t0, last_owner_s=None, last_drain_s=None, ticks=3):
+    """Run the pump of a bus with tick 1/64 s on fake wall time from ``t0`` for ``ticks``
+    sleeps; ``last_owner_s``: when the owner last drained by itself, ``last_drain_s``:
+    the last drain by anyone (None: never)."""
+    def stop_after(fake):
+        if len(fake.delays) >= ticks:
+            bus._closing = True
+    fake = _FakeTime(t0, then=stop_after)
+    monkeypatch.setattr(N, "time", fake)
+    monkeypatch.setattr(N, "asyncio", fake)
+    bus = NeighbourBus(session, "n22", 1, params(), ManualClock(0.0), tick_s=1 / 64)
+    if last_owner_s is not None:
+        bus._last_owner_process_s = last_owner_s
+    if last_drain_s is not None:
+        bus._last_process_s = last_drain_s
+    run(bus._pump())
+    return bus, fake.delays
+
+
+def test_the_pump_drains_every_tick_while_nobody_else_does(session, monkeypatch):
+    """Owner never drained: the pump sleeps one tick and drains, each tick (a tick since
+    the last drain, exactly, is due)."""
+    bus, delays = _pump(session, monkeypatch, 50.0)
+    assert delays == [1 / 64] * 3 and bus.pump_drains == 3
+
+
+def test_the_pump_backs_off_while_the_owner_drains_by_itself(session, monkeypatch):
+    """The owner drained at 50 s (now): the pump waits PUMP_BACKOFF_MAX_S (0.1 s) from
+    that drain, then drains; an owner whose last drain is exactly OWNER_ACTIVE_S (1 s)
+    old (the pump drained since, now) counts as not draining any more: a tick."""
+    bus, delays = _pump(session, monkeypatch, 50.0, last_owner_s=50.0, last_drain_s=50.0,
+                        ticks=1)
+    assert delays == [0.1] and bus.pump_drains == 1
+    bus, delays = _pump(session, monkeypatch, 50.0, last_owner_s=49.0, last_drain_s=50.0,
+                        ticks=1)
+    assert delays == [1 / 64] and bus.pump_drains == 1
