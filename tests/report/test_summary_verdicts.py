@@ -18,6 +18,8 @@ import pytest
 
 from swarmctl.report import summarize
 from swarmctl.report.summary import (
+    close_pair_candidates,
+    episodes,
     json_safe,
     landing_t_s,
     mission_stats,
@@ -398,3 +400,124 @@ def test_write_summary_is_strict_json(tmp_path):
     assert json.loads(given.read_text()) == {"schema": "x"}
     with pytest.raises(ValueError):
         write_summary(rec, tmp_path / "bad.json", summary={"x": float("nan")})
+
+
+# --------------------------------------------------- landings, obstacle minima, files
+
+def test_a_landing_after_other_events_counts_and_the_earliest_wins():
+    """Landings are looked for in every event, whatever comes before them (an alert, a
+    takeoff); vehicle 3's earliest landing (4 s, listed before its 9 s one) counts; the
+    vehicle is the number before the first colon, even with a colon later in the text."""
+    ev = [{"t_s": 0.5, "kind": "alert", "text": "link degraded"},
+          {"t_s": 1.0, "kind": "lifecycle", "text": "vehicle 3: takeoff -> ready"},
+          {"t_s": 4.0, "kind": "lifecycle", "text": "vehicle 3: formation -> land (cmd)"},
+          {"t_s": 9.0, "kind": "lifecycle", "text": "vehicle 3: hold -> land (fault)"},
+          {"t_s": 6.0, "kind": "lifecycle",
+           "text": "vehicle 4: hold -> land (fault: link lost: 2)"}]
+    assert landing_t_s(_still(events=ev)) == {3: 4.0, 4: 6.0}
+
+
+def _obstacle_rec(vehicle_x, obstacle_x=31.0):
+    """The still pair (x = 0, 21 m at z = 10 m) with vehicle 2's x per sample given and an
+    obstacle at (``obstacle_x``, 0, 10)."""
+    rec = _still()
+    p = rec.p_enu_m.copy()
+    p[:, 1, 0] = vehicle_x
+    o = np.tile([obstacle_x, 0.0, 10.0], (T, 1))
+    return dataclasses.replace(rec, p_enu_m=p, obstacle_ids=["o"], obstacle_p_enu_m=o[:, None, :])
+
+
+def test_obstacle_minima_skip_unknown_positions_and_name_the_first_minimum():
+    """Vehicle 2 is 10 m from the obstacle except 6 m at 1 s and at 2 s and unknown (NaN)
+    at 0.5 s: its minimum is 6 m at the first of them (1 s), however the time is chunked
+    (one sample per chunk, or all at once); vehicle 1 (31 m away) 31 m at 0 s. A vehicle
+    never known has no minimum (NaN)."""
+    from swarmctl.report.summary import obstacle_minima
+    x = np.full(T, 21.0)
+    x[[10, 20]] = 25.0
+    x[5] = np.nan
+    for chunk in (1, 2, 10_000_000):
+        mins, amin = obstacle_minima(_obstacle_rec(x), chunk_elems=chunk)
+        assert mins.dtype == float and mins.tolist() == [[31.0, 6.0]]
+        assert amin.tolist() == [[0, 10]], chunk
+    mins, _ = obstacle_minima(_obstacle_rec(np.full(T, np.nan)))
+    assert mins[0, 0] == 31.0 and np.isnan(mins[0, 1])
+    s = summarize(_obstacle_rec(x))
+    assert s["obstacles"]["o"]["2"] == {"min_m": 6.0, "t_min_s": pytest.approx(1.0)}
+
+
+def test_write_summary_makes_the_folders_and_indents_by_two(tmp_path):
+    """The summary's folders are made as needed (two levels here); the JSON is indented
+    by 2 spaces and ends in a newline."""
+    path = write_summary(_still(), tmp_path / "a" / "b" / "summary.json",
+                         summary={"schema": "x", "n": [1]})
+    assert path.read_text() == '{\n  "schema": "x",\n  "n": [\n    1\n  ]\n}\n'
+
+
+# --------------------------------------------------- the kernels at their edges
+
+def _two_then_three(T=4):
+    """3 vehicles, T samples: vehicle 3 unknown (NaN) in the first sample, vehicles 1
+    and 2 3 m apart in the last one only, vehicle 3 far from both."""
+    p = np.zeros((T, 3, 3))
+    p[:, 1, 0] = 20.0
+    p[-1, 1, 0] = 3.0
+    p[:, 2, 0] = 100.0
+    p[0, 2] = np.nan
+    return p
+
+
+@pytest.mark.parametrize("dense_max_n", [1, 100])
+def test_close_pair_candidates_of_fewer_than_two_vehicles_or_none_close(dense_max_n):
+    """No pair (0 or 1 vehicle) or none within the radius: two empty index arrays."""
+    for p in (np.zeros((3, 0, 3)), np.zeros((3, 1, 3)), _two_then_three()):
+        ci, cj = close_pair_candidates(p, 2.0, dense_max_n)
+        assert (ci.dtype, cj.dtype, ci.size, cj.size) == (np.intp, np.intp, 0, 0)
+
+
+def test_the_neighbour_search_judges_every_sample_with_two_known_vehicles():
+    """Neighbour search (N > dense_max_n): a sample with fewer than two known vehicles is
+    skipped, not the end of the scan; one with exactly two known is searched (vehicle
+    3 unknown in sample 0 where 1 and 2 are close); a pair at exactly the radius and two
+    vehicles at the same point (radius 0) are candidates."""
+    p = _two_then_three()
+    p[0, 1, 0] = 3.0                        # 1 and 2 close while 3 is unknown
+    p[-1, 1, 0] = 20.0
+    ci, cj = close_pair_candidates(p, 3.0, dense_max_n=1)
+    assert (ci.tolist(), cj.tolist()) == ([0], [1])
+    q = np.full((3, 2, 3), np.nan)
+    q[0, 0] = 0.0                           # sample 0: one known vehicle
+    q[1] = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    ci, cj = close_pair_candidates(q, 0.0, dense_max_n=1)
+    assert (ci.tolist(), cj.tolist()) == ([0], [1])
+
+
+def test_up_to_dense_max_n_the_candidates_are_exactly_those_within_the_radius():
+    """N = dense_max_n = 2 is judged by the dense scan: a pair 3.000000001 m apart is not
+    a candidate for 3 m (the neighbour search's padded radius would take it in)."""
+    p = np.zeros((2, 2, 3))
+    p[:, 1, 0] = 3.000000001
+    assert close_pair_candidates(p, 3.0, dense_max_n=2)[0].size == 0
+    assert close_pair_candidates(p, 3.0, dense_max_n=1)[0].tolist() == [0]
+
+
+def test_episodes_of_a_single_sample():
+    """One sample, one column, True: one episode (0, 0, 1); False: none."""
+    assert episodes(np.ones((1, 1), bool)) == [(0, 0, 1)]
+    assert episodes(np.zeros((1, 1), bool)) == []
+
+
+def test_pairs_of_all_vehicles_beyond_the_initial_edges():
+    """x = 0, 21, 60 m: 1-3 (60 m) is no initial edge but, N <= 50, it is listed among
+    the pairs with its own distances."""
+    s = summarize(_still(xs=(0.0, 21.0, 60.0)))
+    assert s["connectivity"]["initial_edges"] == ["1-2", "2-3"]
+    assert sorted(s["pairs"]) == ["1-2", "1-3", "2-3"]
+    assert s["pairs"]["1-3"]["initial_m"] == 60.0 and s["pairs"]["2-3"]["final_m"] == 39.0
+
+
+def test_sim_time_is_the_span_of_the_recording():
+    """A recording from 5 s to 35 s simulated 30 s (6x in 5 s of wall time)."""
+    rec = _still()
+    s = summarize(dataclasses.replace(rec, t_s=rec.t_s + 5.0))
+    assert s["sim_time_s"] == pytest.approx(30.0) and s["real_time_factor"] == pytest.approx(6.0)
