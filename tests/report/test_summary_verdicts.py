@@ -521,3 +521,74 @@ def test_sim_time_is_the_span_of_the_recording():
     rec = _still()
     s = summarize(dataclasses.replace(rec, t_s=rec.t_s + 5.0))
     assert s["sim_time_s"] == pytest.approx(30.0) and s["real_time_factor"] == pytest.approx(6.0)
+
+
+def test_an_initial_edge_already_at_the_band_edge_is_lost_at_the_start():
+    """An initial edge 49.5 m (= Delta - eps) long in the first sample is lost at t = 0."""
+    p = np.zeros((T, 2, 3))
+    p[:, 1, 0] = 40.0
+    p[0, 1, 0] = 49.5
+    rec = make_recording(p, np.zeros_like(p), desired_m=_des(40.0), initial_edges=[(1, 2)])
+    lost = summarize(rec)["connectivity"]["lost_edges"]
+    assert lost == [{"pair": "1-2", "t_s": 0.0, "distance_m": 49.5}]
+
+
+def test_the_neighbour_search_path_finds_the_pair_within_delta():
+    """dense_separation_max_n = 1 (the neighbour search for any N >= 2): the pair 3 m
+    apart at 1 s is a violation of delta = 5 m as with the dense scan."""
+    p = np.zeros((T, 2, 3))
+    p[:, 1, 0] = 21.0
+    p[10, 1, 0] = 3.0
+    rec = make_recording(p, np.zeros_like(p), desired_m=_des(21.0))
+    for n in (1, 200):
+        (e,) = summarize(rec, dense_separation_max_n=n)["violations"]["separation"]
+        assert (e["pair"], e["distance_m"], e["t_s"]) == ("1-2", 3.0, pytest.approx(1.0))
+
+
+def test_a_clean_run_truncates_nothing():
+    """No violation of either kind: none left out of the lists (0, 0)."""
+    assert summarize(_still())["violations_truncated"] == {"separation": 0, "obstacle": 0}
+
+
+def test_a_design_distance_of_1_m_is_judged():
+    """d_ij = 1 m (the initial edge 1-2 ends 1 m apart): a design to converge to, met;
+    only d_ij <= 0 or NaN is no design."""
+    th = summarize(_still(xs=(0.0, 1.0), desired_m=_des(1.0), initial_edges=[(1, 2)]))[
+        "theorem1"]
+    assert th["4_formation_converged"] is True and th["final_abs_err_max_m"] == 0.0
+
+
+def test_the_sample_at_the_landing_time_is_no_longer_judged_nor_after_it():
+    """Vehicle 2 at 1 m above home from the sample of its landing on (landing logged at
+    that sample's time): floor kept; the heights it left unjudged (NaN) are not its
+    highest either: with a 9 m ceiling, its highest is 10 m before it, kept; its
+    judgement ends at the landing."""
+    p = np.zeros((T, 2, 3))
+    p[:, 1, 0] = 21.0
+    p[:, :, 2] = 8.0
+    p[100, 1, 2] = 8.5
+    p[150:, 1, 2] = 1.0
+    rec = make_recording(p, np.zeros_like(p), desired_m=_des(21.0))
+    t_land = float(rec.t_s[150])
+    land2 = {"t_s": t_land, "kind": "lifecycle", "text": "vehicle 2: formation -> land (cmd)"}
+    h = summarize(_heights(rec, [0.0, 0.0], lo=2.0, hi=9.0, events=[land2]))["height"]
+    assert h["floor_kept"] is True and h["ceiling_kept"] is True
+    assert h["lowest_above_home_m"]["2"] == {"min_m": 8.0, "t_min_s": 0.0}
+    assert h["highest_above_home_m"]["2"] == {"max_m": 8.5, "t_max_s": pytest.approx(10.0)}
+    assert h["judged_until_landing_s"] == {"2": t_land}
+
+
+def test_a_ceiling_reached_exactly_is_not_kept():
+    """Both vehicles exactly 2 m above home under a 2 m ceiling: not kept (strictly
+    below is kept: 2.01 m)."""
+    rec = _still()
+    assert summarize(_heights(rec, [8.0, 8.0], lo=None, hi=2.0))["height"]["ceiling_kept"] \
+        is False
+    assert summarize(_heights(rec, [8.0, 8.0], lo=None, hi=2.01))["height"]["ceiling_kept"] \
+        is True
+
+
+def test_a_run_shorter_than_a_wall_second_has_its_real_time_factor():
+    """30 s simulated in 0.5 s of wall time: 60x."""
+    s = summarize(dataclasses.replace(_still(), wall_time_s=0.5))
+    assert s["real_time_factor"] == pytest.approx(60.0)
