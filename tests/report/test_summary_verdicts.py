@@ -592,3 +592,96 @@ def test_a_run_shorter_than_a_wall_second_has_its_real_time_factor():
     """30 s simulated in 0.5 s of wall time: 60x."""
     s = summarize(dataclasses.replace(_still(), wall_time_s=0.5))
     assert s["real_time_factor"] == pytest.approx(60.0)
+
+
+def test_pair_stats_of_no_pair_and_of_a_pair_never_lost():
+    """No pair: every statistic an empty float array (argmin, first_ge empty integers);
+    a pair never at lost_at_m: first_ge -1, and only the listed statistics."""
+    from swarmctl.report.summary import pair_stats
+    p = _still().p_enu_m
+    none = pair_stats(p, np.zeros(0, np.intp), np.zeros(0, np.intp), lost_at_m=49.5)
+    assert set(none) == {"initial_m", "min_m", "max_m", "final_m", "argmin", "first_ge"}
+    assert all(none[k].dtype == float and none[k].size == 0
+               for k in ("initial_m", "min_m", "max_m", "final_m"))
+    assert none["argmin"].dtype == np.intp and none["first_ge"].dtype == np.intp
+    one = pair_stats(p, np.array([0]), np.array([1]), lost_at_m=49.5)
+    assert set(one) == set(none) and one["first_ge"].tolist() == [-1]
+    assert one["min_m"].tolist() == [21.0] and one["final_m"].tolist() == [21.0]
+
+
+@pytest.mark.parametrize("radii", [None, [50.0, 30.0]])
+def test_a_run_without_initial_edges_has_no_formation_verdict(radii):
+    """Two vehicles 60 m apart (beyond Delta - eps): no initial edge, none lost, no d_ij
+    to converge to (None), the band edge Delta - eps = 49.5 m reported (a mixed fleet
+    without edges too)."""
+    rec = dataclasses.replace(_still(xs=(0.0, 60.0)), comm_radii_m=radii)
+    s = summarize(rec)
+    c = s["connectivity"]
+    assert c["initial_edges"] == [] and c["lost_edges"] == [] and c["lost_at_m"] == 49.5
+    assert s["theorem1"]["4_formation_converged"] is None
+    assert s["theorem1"]["1_no_initial_edge_lost"] is True
+
+
+@pytest.mark.parametrize("chunk", [1, 2, 4_000_000])
+def test_pair_stats_skip_unknown_samples_and_keep_the_first_times(chunk):
+    """A pair 60 m apart at 0 s (lost at 49.5 m there), 30 m, unknown (NaN) at 0.2 s, 20 m
+    at 0.3 s and at 0.5 s, 60 m again at 0.6 s: min 20 m first at 0.3 s, max 60 m, first
+    sample at >= 49.5 m the first (0), however the time is chunked (one sample per chunk
+    and up)."""
+    from swarmctl.report.summary import pair_stats
+    x = np.array([60.0, 30.0, np.nan, 20.0, 30.0, 20.0, 60.0, 30.0])
+    p = np.zeros((x.size, 2, 3))
+    p[:, 1, 0] = x
+    st = pair_stats(p, np.array([0]), np.array([1]), lost_at_m=49.5, chunk_elems=chunk)
+    assert st["min_m"].tolist() == [20.0] and st["argmin"].tolist() == [3]
+    assert st["max_m"].tolist() == [60.0] and st["first_ge"].tolist() == [0]
+    assert st["initial_m"].tolist() == [60.0] and st["final_m"].tolist() == [30.0]
+
+
+def test_pair_stats_of_a_pair_never_known():
+    """A pair unknown (NaN) at every sample: min and max NaN (floats), not +-inf."""
+    from swarmctl.report.summary import pair_stats
+    p = np.full((3, 2, 3), np.nan)
+    st = pair_stats(p, np.array([0]), np.array([1]))
+    assert st["min_m"].dtype == float and st["max_m"].dtype == float
+    assert np.isnan(st["min_m"][0]) and np.isnan(st["max_m"][0])
+
+
+def test_non_finite_numbers_are_reported_as_none():
+    from swarmctl.report.summary import _f
+    assert _f(np.float64(2.5)) == 2.5 and type(_f(np.float64(2.5))) is float
+    assert _f(float("inf")) is None and _f(float("nan")) is None
+
+
+def test_r_at_rest_is_judged_on_its_last_step():
+    """Arrival is judged when r(t) did not move (< 1 mm) over the last sample step: r
+    stopping at the last-but-one sample is at rest; moving exactly 1 mm in the last step
+    is not; two samples are enough to tell."""
+    ref = _ref_line(stop_s=29.9)                     # r[-1] == r[-2], r[-3] behind
+    assert mission_stats(_mission_rec(ref, ref[:, 0]))["arrived"] is True
+    ref = np.zeros((T, 3))
+    ref[:, 2] = 30.0
+    ref[-1, 0] = 1e-3
+    assert mission_stats(_mission_rec(ref, ref[:, 0]))["arrived"] is None
+    two = np.array([[5.0, 0.0, 30.0], [5.0, 0.0, 30.0]])
+    assert mission_stats(_mission_rec(two, np.full(2, 5.0), T=2))["arrived"] is True
+
+
+def test_arrival_and_final_error_are_of_the_last_sample():
+    """The centroid 10 m short of r's rest point until the last sample, on it then:
+    arrived, final error 0 (the sample before was 10 m off, beyond the 4 m tolerance)."""
+    ref = _ref_line()
+    cx = np.full(T, 30.0)
+    cx[-1] = 40.0
+    m = mission_stats(_mission_rec(ref, cx))
+    assert m["arrived"] is True and m["tracking_error_final_m"] == 0.0
+
+
+def test_the_altitude_error_counts_from_the_10_s_sample_on():
+    """Vehicles 5 m above r_z up to and including the sample at exactly 10 s, 1 m after:
+    the 10 s sample is judged (5 m)."""
+    ref = _ref_line()
+    z = np.full((T, 2), 31.0)
+    z[:101] = 35.0
+    m = mission_stats(_mission_rec(ref, np.full(T, 40.0), level=True, z=z))
+    assert m["altitude_error_max_m"] == pytest.approx(5.0)
