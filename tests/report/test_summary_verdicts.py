@@ -406,9 +406,10 @@ def test_write_summary_is_strict_json(tmp_path):
 
 def test_a_landing_after_other_events_counts_and_the_earliest_wins():
     """Landings are looked for in every event, whatever comes before them (an alert, a
-    takeoff); vehicle 3's earliest landing (4 s, listed before its 9 s one) counts; the
+    landing naming no vehicle number, a takeoff); vehicle 3's earliest landing (4 s, listed before its 9 s one) counts; the
     vehicle is the number before the first colon, even with a colon later in the text."""
     ev = [{"t_s": 0.5, "kind": "alert", "text": "link degraded"},
+          {"t_s": 0.7, "kind": "lifecycle", "text": "vehicle x: formation -> land (cmd)"},
           {"t_s": 1.0, "kind": "lifecycle", "text": "vehicle 3: takeoff -> ready"},
           {"t_s": 4.0, "kind": "lifecycle", "text": "vehicle 3: formation -> land (cmd)"},
           {"t_s": 9.0, "kind": "lifecycle", "text": "vehicle 3: hold -> land (fault)"},
@@ -685,3 +686,14 @@ def test_the_altitude_error_counts_from_the_10_s_sample_on():
     z[:101] = 35.0
     m = mission_stats(_mission_rec(ref, np.full(T, 40.0), level=True, z=z))
     assert m["altitude_error_max_m"] == pytest.approx(5.0)
+
+
+def test_obstacle_minima_with_as_many_obstacles_as_vehicles():
+    """2 obstacles, 2 vehicles (x = 0, 21 m): each vehicle's minimum to each obstacle
+    (at x = 31 m and x = -10 m, on the axis), at 0 s."""
+    from swarmctl.report.summary import obstacle_minima
+    rec = _still()
+    o = np.stack([np.tile([31.0, 0.0, 10.0], (T, 1)), np.tile([-10.0, 0.0, 10.0], (T, 1))], 1)
+    mins, amin = obstacle_minima(dataclasses.replace(rec, obstacle_ids=["a", "b"],
+                                                     obstacle_p_enu_m=o))
+    assert mins.tolist() == [[31.0, 10.0], [10.0, 31.0]] and amin.tolist() == [[0, 0], [0, 0]]
