@@ -479,8 +479,9 @@ def test_close_pair_candidates_of_fewer_than_two_vehicles_or_none_close(dense_ma
 def test_the_neighbour_search_judges_every_sample_with_two_known_vehicles():
     """Neighbour search (N > dense_max_n): a sample with fewer than two known vehicles is
     skipped, not the end of the scan; one with exactly two known is searched (vehicle
-    3 unknown in sample 0 where 1 and 2 are close); a pair at exactly the radius and two
-    vehicles at the same point (radius 0) are candidates."""
+    3 unknown in sample 0 where 1 and 2 are close); a pair at exactly the radius (3 m,
+    and 0.1 mm, where the absolute padding matters) and two vehicles at the same point
+    (radius 0) are candidates."""
     p = _two_then_three()
     p[0, 1, 0] = 3.0                        # 1 and 2 close while 3 is unknown
     p[-1, 1, 0] = 20.0
@@ -491,6 +492,9 @@ def test_the_neighbour_search_judges_every_sample_with_two_known_vehicles():
     q[1] = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
     ci, cj = close_pair_candidates(q, 0.0, dense_max_n=1)
     assert (ci.tolist(), cj.tolist()) == ([0], [1])
+    tiny = np.zeros((1, 2, 3))
+    tiny[0, 1, 0] = 1e-4                    # exactly the radius, below 1 mm: still found
+    assert close_pair_candidates(tiny, 1e-4, dense_max_n=1)[0].tolist() == [0]
 
 
 def test_up_to_dense_max_n_the_candidates_are_exactly_those_within_the_radius():
