@@ -18,6 +18,8 @@ import pytest
 
 from swarmctl.report import summarize
 from swarmctl.report.summary import (
+    close_pair_candidates,
+    episodes,
     json_safe,
     landing_t_s,
     mission_stats,
@@ -398,3 +400,304 @@ def test_write_summary_is_strict_json(tmp_path):
     assert json.loads(given.read_text()) == {"schema": "x"}
     with pytest.raises(ValueError):
         write_summary(rec, tmp_path / "bad.json", summary={"x": float("nan")})
+
+
+# --------------------------------------------------- landings, obstacle minima, files
+
+def test_a_landing_after_other_events_counts_and_the_earliest_wins():
+    """Landings are looked for in every event, whatever comes before them (an alert, a
+    landing naming no vehicle number, a takeoff); vehicle 3's earliest landing (4 s, listed before its 9 s one) counts; the
+    vehicle is the number before the first colon, even with a colon later in the text."""
+    ev = [{"t_s": 0.5, "kind": "alert", "text": "link degraded"},
+          {"t_s": 0.7, "kind": "lifecycle", "text": "vehicle x: formation -> land (cmd)"},
+          {"t_s": 1.0, "kind": "lifecycle", "text": "vehicle 3: takeoff -> ready"},
+          {"t_s": 4.0, "kind": "lifecycle", "text": "vehicle 3: formation -> land (cmd)"},
+          {"t_s": 9.0, "kind": "lifecycle", "text": "vehicle 3: hold -> land (fault)"},
+          {"t_s": 6.0, "kind": "lifecycle",
+           "text": "vehicle 4: hold -> land (fault: link lost: 2)"}]
+    assert landing_t_s(_still(events=ev)) == {3: 4.0, 4: 6.0}
+
+
+def _obstacle_rec(vehicle_x, obstacle_x=31.0):
+    """The still pair (x = 0, 21 m at z = 10 m) with vehicle 2's x per sample given and an
+    obstacle at (``obstacle_x``, 0, 10)."""
+    rec = _still()
+    p = rec.p_enu_m.copy()
+    p[:, 1, 0] = vehicle_x
+    o = np.tile([obstacle_x, 0.0, 10.0], (T, 1))
+    return dataclasses.replace(rec, p_enu_m=p, obstacle_ids=["o"], obstacle_p_enu_m=o[:, None, :])
+
+
+def test_obstacle_minima_skip_unknown_positions_and_name_the_first_minimum():
+    """Vehicle 2 is 10 m from the obstacle except 6 m at 1 s and at 2 s and unknown (NaN)
+    at 0.5 s: its minimum is 6 m at the first of them (1 s), however the time is chunked
+    (one sample per chunk, or all at once); vehicle 1 (31 m away) 31 m at 0 s. A vehicle
+    never known has no minimum (NaN)."""
+    from swarmctl.report.summary import obstacle_minima
+    x = np.full(T, 21.0)
+    x[[10, 20]] = 25.0
+    x[5] = np.nan
+    for chunk in (1, 2, 10_000_000):
+        mins, amin = obstacle_minima(_obstacle_rec(x), chunk_elems=chunk)
+        assert mins.dtype == float and mins.tolist() == [[31.0, 6.0]]
+        assert amin.tolist() == [[0, 10]], chunk
+    mins, _ = obstacle_minima(_obstacle_rec(np.full(T, np.nan)))
+    assert mins[0, 0] == 31.0 and np.isnan(mins[0, 1])
+    s = summarize(_obstacle_rec(x))
+    assert s["obstacles"]["o"]["2"] == {"min_m": 6.0, "t_min_s": pytest.approx(1.0)}
+
+
+def test_write_summary_makes_the_folders_and_indents_by_two(tmp_path):
+    """The summary's folders are made as needed (two levels here); the JSON is indented
+    by 2 spaces and ends in a newline."""
+    path = write_summary(_still(), tmp_path / "a" / "b" / "summary.json",
+                         summary={"schema": "x", "n": [1]})
+    assert path.read_text() == '{\n  "schema": "x",\n  "n": [\n    1\n  ]\n}\n'
+
+
+# --------------------------------------------------- the kernels at their edges
+
+def _two_then_three(T=4):
+    """3 vehicles, T samples: vehicle 3 unknown (NaN) in the first sample, vehicles 1
+    and 2 3 m apart in the last one only, vehicle 3 far from both."""
+    p = np.zeros((T, 3, 3))
+    p[:, 1, 0] = 20.0
+    p[-1, 1, 0] = 3.0
+    p[:, 2, 0] = 100.0
+    p[0, 2] = np.nan
+    return p
+
+
+@pytest.mark.parametrize("dense_max_n", [1, 100])
+def test_close_pair_candidates_of_fewer_than_two_vehicles_or_none_close(dense_max_n):
+    """No pair (0 or 1 vehicle) or none within the radius: two empty index arrays."""
+    for p in (np.zeros((3, 0, 3)), np.zeros((3, 1, 3)), _two_then_three()):
+        ci, cj = close_pair_candidates(p, 2.0, dense_max_n)
+        assert (ci.dtype, cj.dtype, ci.size, cj.size) == (np.intp, np.intp, 0, 0)
+
+
+def test_the_neighbour_search_judges_every_sample_with_two_known_vehicles():
+    """Neighbour search (N > dense_max_n): a sample with fewer than two known vehicles is
+    skipped, not the end of the scan; one with exactly two known is searched (vehicle
+    3 unknown in sample 0 where 1 and 2 are close); a pair at exactly the radius (3 m,
+    and 0.1 mm, where the absolute padding matters) and two vehicles at the same point
+    (radius 0) are candidates."""
+    p = _two_then_three()
+    p[0, 1, 0] = 3.0                        # 1 and 2 close while 3 is unknown
+    p[-1, 1, 0] = 20.0
+    ci, cj = close_pair_candidates(p, 3.0, dense_max_n=1)
+    assert (ci.tolist(), cj.tolist()) == ([0], [1])
+    q = np.full((3, 2, 3), np.nan)
+    q[0, 0] = 0.0                           # sample 0: one known vehicle
+    q[1] = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]
+    ci, cj = close_pair_candidates(q, 0.0, dense_max_n=1)
+    assert (ci.tolist(), cj.tolist()) == ([0], [1])
+    tiny = np.zeros((1, 2, 3))
+    tiny[0, 1, 0] = 1e-4                    # exactly the radius, below 1 mm: still found
+    assert close_pair_candidates(tiny, 1e-4, dense_max_n=1)[0].tolist() == [0]
+
+
+def test_up_to_dense_max_n_the_candidates_are_exactly_those_within_the_radius():
+    """N = dense_max_n = 2 is judged by the dense scan: a pair 3.000000001 m apart is not
+    a candidate for 3 m (the neighbour search's padded radius would take it in)."""
+    p = np.zeros((2, 2, 3))
+    p[:, 1, 0] = 3.000000001
+    assert close_pair_candidates(p, 3.0, dense_max_n=2)[0].size == 0
+    assert close_pair_candidates(p, 3.0, dense_max_n=1)[0].tolist() == [0]
+
+
+def test_episodes_of_a_single_sample():
+    """One sample, one column, True: one episode (0, 0, 1); False: none."""
+    assert episodes(np.ones((1, 1), bool)) == [(0, 0, 1)]
+    assert episodes(np.zeros((1, 1), bool)) == []
+
+
+def test_pairs_of_all_vehicles_beyond_the_initial_edges():
+    """x = 0, 21, 60 m: 1-3 (60 m) is no initial edge but, N <= 50, it is listed among
+    the pairs with its own distances."""
+    s = summarize(_still(xs=(0.0, 21.0, 60.0)))
+    assert s["connectivity"]["initial_edges"] == ["1-2", "2-3"]
+    assert sorted(s["pairs"]) == ["1-2", "1-3", "2-3"]
+    assert s["pairs"]["1-3"]["initial_m"] == 60.0 and s["pairs"]["2-3"]["final_m"] == 39.0
+
+
+def test_sim_time_is_the_span_of_the_recording():
+    """A recording from 5 s to 35 s simulated 30 s (6x in 5 s of wall time)."""
+    rec = _still()
+    s = summarize(dataclasses.replace(rec, t_s=rec.t_s + 5.0))
+    assert s["sim_time_s"] == pytest.approx(30.0) and s["real_time_factor"] == pytest.approx(6.0)
+
+
+def test_an_initial_edge_already_at_the_band_edge_is_lost_at_the_start():
+    """An initial edge 49.5 m (= Delta - eps) long in the first sample is lost at t = 0."""
+    p = np.zeros((T, 2, 3))
+    p[:, 1, 0] = 40.0
+    p[0, 1, 0] = 49.5
+    rec = make_recording(p, np.zeros_like(p), desired_m=_des(40.0), initial_edges=[(1, 2)])
+    lost = summarize(rec)["connectivity"]["lost_edges"]
+    assert lost == [{"pair": "1-2", "t_s": 0.0, "distance_m": 49.5}]
+
+
+def test_the_neighbour_search_path_finds_the_pair_within_delta():
+    """dense_separation_max_n = 1 (the neighbour search for any N >= 2): the pair 3 m
+    apart at 1 s is a violation of delta = 5 m as with the dense scan."""
+    p = np.zeros((T, 2, 3))
+    p[:, 1, 0] = 21.0
+    p[10, 1, 0] = 3.0
+    rec = make_recording(p, np.zeros_like(p), desired_m=_des(21.0))
+    for n in (1, 200):
+        (e,) = summarize(rec, dense_separation_max_n=n)["violations"]["separation"]
+        assert (e["pair"], e["distance_m"], e["t_s"]) == ("1-2", 3.0, pytest.approx(1.0))
+
+
+def test_a_clean_run_truncates_nothing():
+    """No violation of either kind: none left out of the lists (0, 0)."""
+    assert summarize(_still())["violations_truncated"] == {"separation": 0, "obstacle": 0}
+
+
+def test_a_design_distance_of_1_m_is_judged():
+    """d_ij = 1 m (the initial edge 1-2 ends 1 m apart): a design to converge to, met;
+    only d_ij <= 0 or NaN is no design."""
+    th = summarize(_still(xs=(0.0, 1.0), desired_m=_des(1.0), initial_edges=[(1, 2)]))[
+        "theorem1"]
+    assert th["4_formation_converged"] is True and th["final_abs_err_max_m"] == 0.0
+
+
+def test_the_sample_at_the_landing_time_is_no_longer_judged_nor_after_it():
+    """Vehicle 2 at 1 m above home from the sample of its landing on (landing logged at
+    that sample's time): floor kept; the heights it left unjudged (NaN) are not its
+    highest either: with a 9 m ceiling, its highest is 10 m before it, kept; its
+    judgement ends at the landing."""
+    p = np.zeros((T, 2, 3))
+    p[:, 1, 0] = 21.0
+    p[:, :, 2] = 8.0
+    p[100, 1, 2] = 8.5
+    p[150:, 1, 2] = 1.0
+    rec = make_recording(p, np.zeros_like(p), desired_m=_des(21.0))
+    t_land = float(rec.t_s[150])
+    land2 = {"t_s": t_land, "kind": "lifecycle", "text": "vehicle 2: formation -> land (cmd)"}
+    h = summarize(_heights(rec, [0.0, 0.0], lo=2.0, hi=9.0, events=[land2]))["height"]
+    assert h["floor_kept"] is True and h["ceiling_kept"] is True
+    assert h["lowest_above_home_m"]["2"] == {"min_m": 8.0, "t_min_s": 0.0}
+    assert h["highest_above_home_m"]["2"] == {"max_m": 8.5, "t_max_s": pytest.approx(10.0)}
+    assert h["judged_until_landing_s"] == {"2": t_land}
+
+
+def test_a_ceiling_reached_exactly_is_not_kept():
+    """Both vehicles exactly 2 m above home under a 2 m ceiling: not kept (strictly
+    below is kept: 2.01 m)."""
+    rec = _still()
+    assert summarize(_heights(rec, [8.0, 8.0], lo=None, hi=2.0))["height"]["ceiling_kept"] \
+        is False
+    assert summarize(_heights(rec, [8.0, 8.0], lo=None, hi=2.01))["height"]["ceiling_kept"] \
+        is True
+
+
+def test_a_run_shorter_than_a_wall_second_has_its_real_time_factor():
+    """30 s simulated in 0.5 s of wall time: 60x."""
+    s = summarize(dataclasses.replace(_still(), wall_time_s=0.5))
+    assert s["real_time_factor"] == pytest.approx(60.0)
+
+
+def test_pair_stats_of_no_pair_and_of_a_pair_never_lost():
+    """No pair: every statistic an empty float array (argmin, first_ge empty integers);
+    a pair never at lost_at_m: first_ge -1, and only the listed statistics."""
+    from swarmctl.report.summary import pair_stats
+    p = _still().p_enu_m
+    none = pair_stats(p, np.zeros(0, np.intp), np.zeros(0, np.intp), lost_at_m=49.5)
+    assert set(none) == {"initial_m", "min_m", "max_m", "final_m", "argmin", "first_ge"}
+    assert all(none[k].dtype == float and none[k].size == 0
+               for k in ("initial_m", "min_m", "max_m", "final_m"))
+    assert none["argmin"].dtype == np.intp and none["first_ge"].dtype == np.intp
+    one = pair_stats(p, np.array([0]), np.array([1]), lost_at_m=49.5)
+    assert set(one) == set(none) and one["first_ge"].tolist() == [-1]
+    assert one["min_m"].tolist() == [21.0] and one["final_m"].tolist() == [21.0]
+
+
+@pytest.mark.parametrize("radii", [None, [50.0, 30.0]])
+def test_a_run_without_initial_edges_has_no_formation_verdict(radii):
+    """Two vehicles 60 m apart (beyond Delta - eps): no initial edge, none lost, no d_ij
+    to converge to (None), the band edge Delta - eps = 49.5 m reported (a mixed fleet
+    without edges too)."""
+    rec = dataclasses.replace(_still(xs=(0.0, 60.0)), comm_radii_m=radii)
+    s = summarize(rec)
+    c = s["connectivity"]
+    assert c["initial_edges"] == [] and c["lost_edges"] == [] and c["lost_at_m"] == 49.5
+    assert s["theorem1"]["4_formation_converged"] is None
+    assert s["theorem1"]["1_no_initial_edge_lost"] is True
+
+
+@pytest.mark.parametrize("chunk", [1, 2, 4_000_000])
+def test_pair_stats_skip_unknown_samples_and_keep_the_first_times(chunk):
+    """A pair 60 m apart at 0 s (lost at 49.5 m there), 30 m, unknown (NaN) at 0.2 s, 20 m
+    at 0.3 s and at 0.5 s, 60 m again at 0.6 s: min 20 m first at 0.3 s, max 60 m, first
+    sample at >= 49.5 m the first (0), however the time is chunked (one sample per chunk
+    and up)."""
+    from swarmctl.report.summary import pair_stats
+    x = np.array([60.0, 30.0, np.nan, 20.0, 30.0, 20.0, 60.0, 30.0])
+    p = np.zeros((x.size, 2, 3))
+    p[:, 1, 0] = x
+    st = pair_stats(p, np.array([0]), np.array([1]), lost_at_m=49.5, chunk_elems=chunk)
+    assert st["min_m"].tolist() == [20.0] and st["argmin"].tolist() == [3]
+    assert st["max_m"].tolist() == [60.0] and st["first_ge"].tolist() == [0]
+    assert st["initial_m"].tolist() == [60.0] and st["final_m"].tolist() == [30.0]
+
+
+def test_pair_stats_of_a_pair_never_known():
+    """A pair unknown (NaN) at every sample: min and max NaN (floats), not +-inf."""
+    from swarmctl.report.summary import pair_stats
+    p = np.full((3, 2, 3), np.nan)
+    st = pair_stats(p, np.array([0]), np.array([1]))
+    assert st["min_m"].dtype == float and st["max_m"].dtype == float
+    assert np.isnan(st["min_m"][0]) and np.isnan(st["max_m"][0])
+
+
+def test_non_finite_numbers_are_reported_as_none():
+    from swarmctl.report.summary import _f
+    assert _f(np.float64(2.5)) == 2.5 and type(_f(np.float64(2.5))) is float
+    assert _f(float("inf")) is None and _f(float("nan")) is None
+
+
+def test_r_at_rest_is_judged_on_its_last_step():
+    """Arrival is judged when r(t) did not move (< 1 mm) over the last sample step: r
+    stopping at the last-but-one sample is at rest; moving exactly 1 mm in the last step
+    is not; two samples are enough to tell."""
+    ref = _ref_line(stop_s=29.9)                     # r[-1] == r[-2], r[-3] behind
+    assert mission_stats(_mission_rec(ref, ref[:, 0]))["arrived"] is True
+    ref = np.zeros((T, 3))
+    ref[:, 2] = 30.0
+    ref[-1, 0] = 1e-3
+    assert mission_stats(_mission_rec(ref, ref[:, 0]))["arrived"] is None
+    two = np.array([[5.0, 0.0, 30.0], [5.0, 0.0, 30.0]])
+    assert mission_stats(_mission_rec(two, np.full(2, 5.0), T=2))["arrived"] is True
+
+
+def test_arrival_and_final_error_are_of_the_last_sample():
+    """The centroid 10 m short of r's rest point until the last sample, on it then:
+    arrived, final error 0 (the sample before was 10 m off, beyond the 4 m tolerance)."""
+    ref = _ref_line()
+    cx = np.full(T, 30.0)
+    cx[-1] = 40.0
+    m = mission_stats(_mission_rec(ref, cx))
+    assert m["arrived"] is True and m["tracking_error_final_m"] == 0.0
+
+
+def test_the_altitude_error_counts_from_the_10_s_sample_on():
+    """Vehicles 5 m above r_z up to and including the sample at exactly 10 s, 1 m after:
+    the 10 s sample is judged (5 m)."""
+    ref = _ref_line()
+    z = np.full((T, 2), 31.0)
+    z[:101] = 35.0
+    m = mission_stats(_mission_rec(ref, np.full(T, 40.0), level=True, z=z))
+    assert m["altitude_error_max_m"] == pytest.approx(5.0)
+
+
+def test_obstacle_minima_with_as_many_obstacles_as_vehicles():
+    """2 obstacles, 2 vehicles (x = 0, 21 m): each vehicle's minimum to each obstacle
+    (at x = 31 m and x = -10 m, on the axis), at 0 s."""
+    from swarmctl.report.summary import obstacle_minima
+    rec = _still()
+    o = np.stack([np.tile([31.0, 0.0, 10.0], (T, 1)), np.tile([-10.0, 0.0, 10.0], (T, 1))], 1)
+    mins, amin = obstacle_minima(dataclasses.replace(rec, obstacle_ids=["a", "b"],
+                                                     obstacle_p_enu_m=o))
+    assert mins.tolist() == [[31.0, 10.0], [10.0, 31.0]] and amin.tolist() == [[0, 0], [0, 0]]
