@@ -218,6 +218,11 @@ DESELECT: dict[str, tuple[str, ...]] = {
     "summary": ("tests/report/test_summary.py::test_n1000_initial_edge_scope_agrees_with_all_pairs",),
 }
 
+# modules whose tests open Zenoh sessions: a session does not survive mutmut's fork of the
+# process that ran the tests once (a session opened in the child hangs on close), so each
+# mutant would time out whatever it changed; a fork server starts the workers clean
+ISOLATION: dict[str, str] = {"neighbours": "forkserver"}
+
 
 def _toml_list(xs) -> str:
     return "[" + ", ".join(json.dumps(str(x)) for x in xs) + "]"
@@ -236,7 +241,7 @@ def scratch_copy(dst: Path) -> None:
 
 
 def configure(copy: Path, source: str, tests: tuple[str, ...],
-              deselect: tuple[str, ...] = ()) -> None:
+              deselect: tuple[str, ...] = (), isolation: str | None = None) -> None:
     """The copy's [tool.mutmut]: the project's keys, this module, these tests (less
     ``deselect``)."""
     py = copy / "pyproject.toml"
@@ -245,6 +250,8 @@ def configure(copy: Path, source: str, tests: tuple[str, ...],
     text = re.sub(r"(?ms)^\[tool\.mutmut\]\n.*?(?=^\[|\Z)", "", text)
     keys = {**base, "only_mutate": [source],
             "pytest_add_cli_args_test_selection": [t for t in tests if (copy / t).exists()]}
+    if isolation:
+        keys["process_isolation"] = isolation
     if deselect:
         keys["pytest_add_cli_args"] = [*base.get("pytest_add_cli_args", []),
                                        *(a for t in deselect for a in ("--deselect", t))]
@@ -294,7 +301,7 @@ def run_module(key: str, workers: int, keep: bool, show: bool = True,
     tmp = Path(tempfile.mkdtemp(prefix=f"mutmut-{key}-"))
     try:
         scratch_copy(tmp)
-        configure(tmp, source, tests, DESELECT.get(key, ()))
+        configure(tmp, source, tests, DESELECT.get(key, ()), ISOLATION.get(key))
         kernels = strip_kernels(tmp, source)
         # the copy, not the editable install of the checkout, must be what the tests import
         (tmp / "mutants").mkdir()      # on sys.path from the start (a missing dir is cached as such)
