@@ -461,3 +461,104 @@ def test_one_vehicle_with_its_own_lookahead():
     _check(out, want, (1,))
     same = _reference(p, v, u, ((), ()), [], params, floor=np.array([0.0]))
     assert not np.allclose(same[0][0], want[0][0], atol=1e-3)
+
+
+def test_the_floor_and_ceiling_filter_keeps_u_inside_the_thrust_range():
+    """The envelope's thrust rows bind in the floor-and-ceiling filter too: vehicle 0 at
+    rest 10 m above its floor barrier is pushed down at -10 N (the floor alone allows
+    m alpha_up-limited -gamma sqrt(2 alpha_up 10) = -6.7 N), vehicle 1 at rest 10 m below
+    its ceiling barrier is pushed up at 8 N (the ceiling allows 5.8 N): the closest input
+    in the envelope is F_z = T_min, and F_z = T_max cos(tilt_max) (the polygon's top),
+    u_z = F_z - m g, x and y untouched."""
+    params = _params(lookahead_s=0.0)
+    p = np.array([[0.0, 0.0, 11.0], [5.0, 0.0, 19.0]])
+    v = np.zeros((2, 3))
+    u = np.array([[0.0, 0.0, -10.0], [0.0, 0.0, 8.0]])
+    floor, ceiling = np.array([0.0, np.nan]), np.array([np.nan, 30.0])
+    brakes = (np.array([3.0, 3.0]), np.array([4.0, 4.0]))
+    root_f, root_c = np.sqrt(2 * 4.0 * 10.0), np.sqrt(2 * 3.0 * 10.0)
+    assert -M[0] * params.gamma_ps * root_f < -M[0] * G + T_MIN[0]          # the floor allows more
+    assert M[1] * params.gamma_ps * root_c > T_MAX[1] * np.cos(TILT[1]) - M[1] * G
+    out = safety.floor_ceiling_filter(p, v, u, floor, M[:2], DRAG[:2], T_MIN[:2], T_MAX[:2],
+                                      TILT[:2], params, brakes, ceiling_z_m=ceiling)
+    assert out.active.all() and (out.infeasible == 0).all()
+    np.testing.assert_allclose(out.u_n[0], [0.0, 0.0, T_MIN[0] - M[0] * G], atol=1e-6)
+    np.testing.assert_allclose(out.u_n[1], [0.0, 0.0, T_MAX[1] * np.cos(TILT[1]) - M[1] * G],
+                               atol=1e-6)
+
+
+@pytest.mark.parametrize("scale, heard", [(0.97, True), (1.03, False)])
+def test_an_obstacle_off_every_axis_is_heard_by_its_3d_distance(scale, heard):
+    """obstacle_range_m = 30 m: an obstacle at r = (20, 12, 20) m (29.46 m away) times
+    0.97 is heard, times 1.03 (30.34 m) it is not, whichever of its components are large:
+    the range is the 3-D distance, closing at 20 m/s along the line."""
+    params = _params(obstacle_range_m=30.0, lookahead_s=0.0)
+    r = scale * np.array([20.0, 12.0, 20.0]) * (30.0 / np.linalg.norm([20.0, 12.0, 20.0]))
+    p, v, u = [[0.0, 0.0, 40.0]], [[0.0, 0.0, 0.0]], [[0.1, 0.0, 0.0]]
+    op = [list(np.array(p[0]) - r)]
+    ov = [list(20.0 * r / np.linalg.norm(r))]
+    out = _layer(p, v, u, ((), ()), [], params, obs=(np.array(op), np.array(ov)))
+    assert out.active[0] == heard
+    if heard:
+        _, (want, _) = _obstacle_answer(p, v, u, op, ov, params)
+        np.testing.assert_allclose(out.u_n[0], want, atol=2e-5)
+    else:
+        assert out.u_n[0].tolist() == u[0]
+
+
+def test_an_obstacle_out_of_range_does_not_hide_the_ones_after_it():
+    """Obstacles are judged one by one: the first, 80 m away (beyond the 60 m range), is
+    not heard, the second, 15 m away and closing at 12 m/s, still is: the answer is the
+    closest input to its row alone."""
+    params = _params(obstacle_range_m=60.0, lookahead_s=0.0)
+    p, v, u = [[0.0, 0.0, 30.0]], [[0.0, 0.0, 0.0]], [[0.0, 0.2, 0.0]]
+    op = [[80.0, 0.0, 30.0], [-15.0, 1.0, 30.0]]
+    ov = [[-30.0, 0.0, 0.0], [12.0, 0.0, 0.0]]
+    out = _layer(p, v, u, ((), ()), [], params, obs=(np.array(op), np.array(ov)))
+    rows, (want, active) = _obstacle_answer(p, v, u, op, ov, params)
+    assert len(rows) == 1 and active
+    assert out.active[0] and out.infeasible[0] == 0
+    np.testing.assert_allclose(out.u_n[0], want, atol=2e-5)
+
+
+def test_in_level_flight_an_obstacle_dead_ahead_is_escaped_in_the_plane():
+    """Level flight (horizontal_obstacles): an obstacle closing dead ahead at 20 m/s is
+    side-stepped to the left of w = v - v_o, in the plane (here -y): u_z stays the
+    nominal's, since in level flight the altitude law holds z; the answer is the closest
+    input to the level row."""
+    params = _params(lookahead_s=0.0, horizontal_obstacles=True)
+    p, v, u = [[0.0, 0.0, 20.0]], [[0.0, 0.0, 0.0]], [[0.0, 0.0, 0.3]]
+    op, ov = [[-25.0, 0.0, 20.0]], [[20.0, 0.0, 0.0]]
+    out = _layer(p, v, u, ((), ()), [], params, obs=(np.array(op), np.array(ov)))
+    _, (want, active) = _obstacle_answer(p, v, u, op, ov, params, flat=True)
+    assert active and out.active[0] and out.infeasible[0] == 0
+    np.testing.assert_allclose(out.u_n[0], want, atol=2e-5)
+    assert out.u_n[0, 2] == pytest.approx(0.3, abs=1e-9) and out.u_n[0, 1] < -0.1
+
+
+def _qp(u0, rows):
+    """The layer's QP solver on its own: min |u - u0|^2 s.t. g . u <= c for (g, c) rows;
+    returns (u, worst remaining violation)."""
+    g = np.array([r[0] for r in rows], float)
+    c = np.array([r[1] for r in rows], float)
+    out = np.empty(3)
+    worst = safety._hildreth(np.asarray(u0, float), g, c, len(rows), np.empty(len(rows)), out)
+    return out, worst
+
+
+def test_the_qp_projects_onto_a_single_half_space_one_newton_away():
+    """min |u - u0|^2 s.t. u_z <= 0 from u0 = (0.25, -0.5, 1): the projection (0.25, -0.5,
+    0); the first step is exactly 1 N (the multiplier of a unit row 1 N violated)."""
+    u, worst = _qp([0.25, -0.5, 1.0], [((0.0, 0.0, 1.0), 0.0)])
+    assert worst <= 1e-7
+    assert u.tolist() == [0.25, -0.5, 0.0]
+
+
+def test_the_qp_releases_a_row_a_later_row_left_slack():
+    """min |u|^2 s.t. u_x <= -0.5 and u_x + u_y <= -2: the optimum is the projection onto
+    the second plane, (-1, -1, 0), where the first row is slack (multiplier 0). A first
+    sweep leaves the first row's push of 0.5 in u ((-1.25, -0.75, 0): feasible, not the
+    closest); the solver must go on until every row with a multiplier is tight."""
+    u, worst = _qp([0.0, 0.0, 0.0], [((1.0, 0.0, 0.0), -0.5), ((1.0, 1.0, 0.0), -2.0)])
+    assert worst <= 1e-7
+    np.testing.assert_allclose(u, [-1.0, -1.0, 0.0], atol=1e-6)
