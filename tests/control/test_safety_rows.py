@@ -562,3 +562,93 @@ def test_the_qp_releases_a_row_a_later_row_left_slack():
     u, worst = _qp([0.0, 0.0, 0.0], [((1.0, 0.0, 0.0), -0.5), ((1.0, 1.0, 0.0), -2.0)])
     assert worst <= 1e-7
     np.testing.assert_allclose(u, [-1.0, -1.0, 0.0], atol=1e-6)
+
+
+@pytest.mark.parametrize("dz_m, heard", [(36.0, False), (35.99, True)])
+def test_a_pair_is_heard_by_its_3d_distance_wherever_it_is(dz_m, heard):
+    """Delta = 45 m: the pair 27 m east and dz up of each other, at a height (30 m) other
+    than its north coordinate (-7 m): 45 m apart it is not heard, 1 cm closer it is; the
+    distance is |p_i - p_j| component by component."""
+    p = [[0.0, -7.0, 30.0], [27.0, -7.0, 30.0 + dz_m]]
+    n = np.array([27.0, 0.0, dz_m]) / np.hypot(27.0, dz_m)
+    v = [-n, n]
+    u = np.zeros((2, 3))
+    out = _layer(p, v, u, ([0], [1]), [True], _params(lookahead_s=0.0))
+    assert out.active.tolist() == [heard, heard]
+
+
+def test_without_a_floor_the_floor_margin_is_infinite():
+    """No floor (NaN): the height above it is reported as inf, for a vehicle the layer
+    passes and for one it filters."""
+    p = [[0.0, 0.0, 10.0], [0.3, 0.4, 10.0]]
+    v = [[1.2, 1.6, 0.0], [0.0, 0.0, 0.0]]
+    out = _layer(p, v, np.zeros((2, 3)), ([0], [1]), [False], _params(lookahead_s=0.0))
+    assert out.active.all()
+    assert np.isposinf(out.floor_margin_m).all() and np.isposinf(out.ceiling_margin_m).all()
+    alone = _layer([[0.0, 0.0, 10.0]], [[0.0, 0.0, 0.0]], np.zeros((1, 3)), ((), ()), [],
+                   _params())
+    assert not alone.active[0] and np.isposinf(alone.floor_margin_m[0])
+
+
+def test_half_a_metre_above_the_floor_barrier_the_floor_row_is_its_physics():
+    """0.5 m above the floor barrier (floor 0, margin 1 m, z 1.5 m) sinking at 1 m/s: the
+    row is h = sqrt(2 alpha_up x) + v_z with x = 0.5 m (no floor on x but 1e-4 m)."""
+    params = _params(lookahead_s=0.0)
+    p, v, u = [[0.0, 0.0, 1.5]], [[0.0, 0.0, -1.0]], [[0.1, 0.0, -0.5]]
+    out = _layer(p, v, u, ((), ()), [], params, floor=np.array([0.0]))
+    _check(out, _reference(p, v, u, ((), ()), [], params, floor=np.array([0.0])), (1,))
+
+
+def test_one_vehicle_with_a_known_force_over_its_floor():
+    """A single vehicle with a known downward force f = (0, 0, -0.4) N sinking toward its
+    floor: the floor barrier judges (u - D v + f)/m, so the answer is the reference's
+    with f, 0.4 N more u_z than without it."""
+    params = _params(lookahead_s=0.0)
+    p, v, u = [[0.0, 0.0, 4.0]], [[0.0, 0.0, -4.0]], [[0.0, 0.0, 0.0]]
+    dist = np.array([[0.0, 0.0, -0.4]])
+    out = _layer(p, v, u, ((), ()), [], params, floor=np.array([0.0]), dist=dist)
+    _check(out, _reference(p, v, u, ((), ()), [], params, floor=np.array([0.0]), dist=dist),
+           (1,))
+    free = _layer(p, v, u, ((), ()), [], params, floor=np.array([0.0]))
+    assert out.u_n[0, 2] - free.u_n[0, 2] == pytest.approx(0.4, abs=1e-6)
+
+
+def test_the_safe_input_check_is_the_rows_dot_product():
+    """Two vehicles at rest 10 m apart along (0.6, 0.8, 0) (D_s = 6 m): vehicle 0's
+    separation row is g . u <= c with g = (0.6, 0.8, 0) toward 1 and c > 0 (room to close
+    at rest). A nominal u = s (1, 1, 0) is safe while 1.4 s <= c: at s = c / 1.5 it passes
+    unchanged; at s = c it is cut back onto the row (the closest input)."""
+    params = _params(lookahead_s=0.0)
+    p = [[0.0, 0.0, 10.0], [6.0, 8.0, 10.0]]
+    v = np.zeros((2, 3))
+    alpha = _brakes(params, 2)[0]
+    g, c = ref.pair_row(p[0], v[0], p[1], v[1], 6.0, alpha[0], alpha[1], params.gamma_ps,
+                        M[0], DRAG[0], False)
+    np.testing.assert_allclose(g, [0.6, 0.8, 0.0], atol=1e-12)
+    assert c > 0.0
+    for s, cut in ((c / 1.5, False), (c, True)):
+        u = np.array([[s, s, 0.0], [0.0, 0.0, 0.0]])
+        out = _layer(p, v, u, ([0], [1]), [False], params)
+        assert out.active.tolist() == [cut, False]
+        if cut:
+            want = ref.closest_feasible(u[0], [(g, c)] + ref.envelope_rows(
+                M[0], T_MIN[0], T_MAX[0], TILT[0]))[0]
+            np.testing.assert_allclose(out.u_n[0], want, atol=2e-5)
+        else:
+            assert np.array_equal(out.u_n, u)
+
+
+def test_an_input_within_the_tolerance_of_its_row_passes_unchanged():
+    """The floor row of a vehicle at rest 4 m above its barrier with alpha_up = 2 m/s^2,
+    gamma 1.5, m 0.5 kg is exactly u_z >= -m gamma sqrt(2 alpha_up 4) = -3 N: a nominal
+    u_z on it (-3 N) or beyond it by the QP's tolerance (1e-7 N) is safe and passes
+    unchanged; 1e-6 N beyond it is filtered."""
+    params = _params(lookahead_s=0.0)
+    brakes = (np.array([3.0]), np.array([2.0]))
+    for uz, safe in ((-3.0, True), (-(3.0 + 1e-7), True), (-(3.0 + 1e-6), False)):
+        u = np.array([[0.2, 0.0, uz]])
+        out = _layer([[0.0, 0.0, 5.0]], [[0.0, 0.0, 0.0]], u, ((), ()), [], params,
+                     floor=np.array([0.0]), brakes=brakes)
+        assert out.active[0] == (not safe), uz
+        if safe:
+            assert np.array_equal(out.u_n, u)
