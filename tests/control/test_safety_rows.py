@@ -652,3 +652,41 @@ def test_an_input_within_the_tolerance_of_its_row_passes_unchanged():
         assert out.active[0] == (not safe), uz
         if safe:
             assert np.array_equal(out.u_n, u)
+
+
+def test_a_mild_conflict_still_drops_the_connectivity_row():
+    """The squeeze of test_connectivity_gives_way_first_when_a_pair_squeezes_a_vehicle
+    with 2 closing at 1.5 m/s only: the edge needs u_x >= 1.6 N, the separation
+    u_x <= 0.85 N, 0.75 N apart (less than 1 N): no u holds both, the edge's row is
+    dropped (code 1) and u_nom = 0, safe for the separation row, passes."""
+    params = _params(lookahead_s=0.0)
+    p = [[0.0, 0.0, 10.0], [38.0, 0.0, 10.0], [8.0, 0.0, 10.0]]
+    v = [[-3.0, 0.0, 0.0], [3.0, 0.0, 0.0], [-4.5, 0.0, 0.0]]
+    u = np.zeros((3, 3))
+    alpha = _brakes(params, 3)[0]
+    _, c_edge = ref.pair_row(p[0], v[0], p[1], v[1], 40.0, alpha[0], alpha[1],
+                             params.gamma_ps, M[0], DRAG[0], True)
+    _, c_sep = ref.pair_row(p[0], v[0], p[2], v[2], 6.0, alpha[0], alpha[2],
+                            params.gamma_ps, M[0], DRAG[0], False)
+    assert 0.0 < -(c_edge + c_sep) < 1.0 and c_sep > 0.0
+    out = _layer(p, v, u, ([0, 0], [1, 2]), [True, False], params)
+    want = _reference(p, v, u, ([0, 0], [1, 2]), [True, False], params)
+    assert want[0][2] == 1
+    _check(out, want)
+    np.testing.assert_allclose(out.u_n[0], 0.0, atol=1e-9)
+
+
+def test_a_side_push_beyond_the_tilt_ends_on_the_12_gon():
+    """A vehicle sinking toward its floor (the QP runs) with a nominal push of 5 N at 30
+    degrees, beyond the tilt cone: the answer is the closest input in the 12-gon inscribed
+    in the cone (sides normal to 0, 30, 60, ... degrees), on the side at 30 degrees: the
+    push keeps its direction."""
+    params = _params(lookahead_s=0.0)
+    d = np.array([np.cos(np.pi / 6), np.sin(np.pi / 6), 0.0])
+    p, v, u = [[0.0, 0.0, 5.0]], [[0.0, 0.0, -5.0]], [list(5.0 * d)]
+    out = _layer(p, v, u, ((), ()), [], params, floor=np.array([0.0]))
+    want = _reference(p, v, u, ((), ()), [], params, floor=np.array([0.0]))
+    assert want[0][1] == (0, 4)        # the floor row, then T_min, T_max, the sides 0, 30, ...
+    _check(out, want)
+    xy = out.u_n[0, :2]
+    assert xy @ d[:2] == pytest.approx(np.linalg.norm(xy), rel=1e-6)
