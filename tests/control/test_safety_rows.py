@@ -690,3 +690,68 @@ def test_a_side_push_beyond_the_tilt_ends_on_the_12_gon():
     _check(out, want)
     xy = out.u_n[0, :2]
     assert xy @ d[:2] == pytest.approx(np.linalg.norm(xy), rel=1e-6)
+
+
+def test_a_mild_fence_conflict_still_drops_the_fence_row():
+    """The fence squeeze of test_the_ceiling_and_fence_give_way_before_a_separation_row
+    with 1 closing at 1.5 m/s only: the fence needs an inward u_x <= -1.57 N, the
+    separation u_x >= -0.83 N, 0.74 N apart (less than 1 N): the fence row is dropped
+    (code 3) and u_nom = 0, safe for the separation row, passes."""
+    params = _params(lookahead_s=0.0, fence_centre_m=(0.0, 0.0), fence_radius_m=30.0)
+    p = [[26.0, 0.0, 10.0], [18.0, 0.0, 10.0]]
+    v = [[6.0, 0.0, 0.0], [7.5, 0.0, 0.0]]
+    u = np.zeros((2, 3))
+    alpha = _brakes(params, 2)[0]
+    _, c_fence = ref.fence_row(p[0], v[0], (0.0, 0.0), 29.0, alpha[0], params.gamma_ps,
+                               M[0], DRAG[0])
+    _, c_sep = ref.pair_row(p[0], v[0], p[1], v[1], 6.0, alpha[0], alpha[1],
+                            params.gamma_ps, M[0], DRAG[0], False)
+    assert 0.0 < -(c_fence + c_sep) < 1.0 and c_sep > 0.0
+    out = _layer(p, v, u, ([0], [1]), [False], params)
+    want = _reference(p, v, u, ([0], [1]), [False], params)
+    assert want[0][2] == 3
+    _check(out, want)
+    np.testing.assert_allclose(out.u_n[0], 0.0, atol=1e-9)
+
+
+def test_a_mild_squeeze_between_two_pairs_is_reported_infeasible():
+    """Vehicle 0 at rest between 1 and 2, each 8 m away closing at 3 m/s: the two
+    separation rows need u_x <= -0.23 N and u_x >= 0.19 N, 0.43 N apart (less than
+    1 N); nothing can be dropped: code 2, the layer still active."""
+    params = _params(lookahead_s=0.0)
+    p = [[0.0, 0.0, 10.0], [8.0, 0.0, 10.0], [-8.0, 0.0, 10.0]]
+    v = [[0.0, 0.0, 0.0], [-3.0, 0.0, 0.0], [3.0, 0.0, 0.0]]
+    alpha = _brakes(params, 3)[0]
+    _, c1 = ref.pair_row(p[0], v[0], p[1], v[1], 6.0, alpha[0], alpha[1], params.gamma_ps,
+                         M[0], DRAG[0], False)
+    _, c2 = ref.pair_row(p[0], v[0], p[2], v[2], 6.0, alpha[0], alpha[2], params.gamma_ps,
+                         M[0], DRAG[0], False)
+    assert 0.0 < -(c1 + c2) < 1.0
+    out = _layer(p, v, np.zeros((3, 3)), ([0, 0], [1, 2]), [False, False], params)
+    want = _reference(p, v, np.zeros((3, 3)), ([0, 0], [1, 2]), [False, False], params)
+    assert want[0][2] == 2
+    _check(out, want)
+
+
+def test_per_vehicle_arrays_are_taken_as_float64_and_broadcast():
+    """The airframe arrays are read as float64 per vehicle: float32 copies (a config's
+    or telemetry's) give bit for bit the answer of their float64 values, here with the
+    envelope's rows (m g, T_min, the tilt's 12-gon) binding; and a quantity given once
+    (shape (1,)) is every vehicle's."""
+    params = _params(lookahead_s=0.0)
+    d = np.array([np.cos(np.pi / 6), np.sin(np.pi / 6), 0.0])
+    p = np.array([[0.0, 0.0, 5.0], [20.0, 0.0, 5.0]])
+    v = np.array([[0.0, 0.0, -5.0], [0.0, 0.0, -5.0]])
+    u = np.array([5.0 * d, [0.0, 0.0, -10.0]])
+
+    def run(m, tmin, tmax, tilt):
+        return safety.safety_filter(p, v, u, np.zeros(0, int), np.zeros(0, int),
+                                    np.zeros(0, bool), NO_OBS, NO_OBS, np.zeros(2), m,
+                                    DRAG[:2], tmin, tmax, tilt, params)
+    f32 = [np.asarray(x[:2], np.float32) for x in (M, T_MIN, T_MAX, TILT)]
+    got = run(*f32)
+    assert got.active.all()
+    assert np.array_equal(got.u_n, run(*(x.astype(np.float64) for x in f32)).u_n)
+    one = run(np.array([0.5]), np.array([T_MIN[0]]), np.array([T_MAX[0]]), np.array([TILT[0]]))
+    each = run(np.full(2, 0.5), np.full(2, T_MIN[0]), np.full(2, T_MAX[0]), np.full(2, TILT[0]))
+    assert np.array_equal(one.u_n, each.u_n)
