@@ -755,3 +755,33 @@ def test_per_vehicle_arrays_are_taken_as_float64_and_broadcast():
     one = run(np.array([0.5]), np.array([T_MIN[0]]), np.array([T_MAX[0]]), np.array([TILT[0]]))
     each = run(np.full(2, 0.5), np.full(2, T_MIN[0]), np.full(2, T_MAX[0]), np.full(2, TILT[0]))
     assert np.array_equal(one.u_n, each.u_n)
+
+
+def test_a_float32_delta_is_compared_in_double_precision():
+    """Delta_ij given as float32 45.1 (= 45.0999984741 m): a pair 45.0999986 m apart,
+    opening, is beyond it and not heard (the comparison is of the float64 values; in
+    float32 the square of Delta_ij would round up past the pair's); 1 mm closer it is
+    heard and its connectivity barrier acts."""
+    params = _params(lookahead_s=0.0)
+    delta = np.array([45.1], np.float32)
+    for d, heard in ((45.099998614529014, False), (45.099, True)):
+        out = _layer([[0.0, 0.0, 10.0], [d, 0.0, 10.0]], [[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]],
+                     np.zeros((2, 3)), ([0], [1]), [True], params, comm=delta)
+        assert out.active.tolist() == [heard, heard], d
+
+
+def test_a_per_pair_delta_without_a_finite_hear_range_is_refused():
+    """Per-pair Delta_ij needs the fleet's Delta (hear_range_m) for the barrier's slack:
+    without it the call is refused, saying so."""
+    params = _params(hear_range_m=np.inf)
+    with pytest.raises(ValueError,
+                       match=r"^per-pair comm_radius_m needs a finite hear_range_m \(Delta\)$"):
+        _layer([[0.0, 0.0, 10.0], [10.0, 0.0, 10.0]], np.zeros((2, 3)), np.zeros((2, 3)),
+               ([0], [1]), [True], params, comm=np.array([40.0]))
+
+
+def test_the_result_flags_are_bool_and_the_codes_integers():
+    """SafetyResult: active is a bool array, infeasible an integer one (0, 1, 2, 3)."""
+    out = _layer(P3, V3, U3, PAIRS3, ATTRACT3, _params(), floor=FLOOR3)
+    assert out.active.dtype == np.bool_
+    assert np.issubdtype(out.infeasible.dtype, np.integer)
