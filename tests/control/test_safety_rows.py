@@ -785,3 +785,33 @@ def test_the_result_flags_are_bool_and_the_codes_integers():
     out = _layer(P3, V3, U3, PAIRS3, ATTRACT3, _params(), floor=FLOOR3)
     assert out.active.dtype == np.bool_
     assert np.issubdtype(out.infeasible.dtype, np.integer)
+
+
+def test_the_envelope_accel_of_float32_airframe_values_is_the_float64_one():
+    """envelope_accel_mps2 reads its inputs as float64: float32 masses and tilts (a
+    config's) give bit for bit the accelerations of their float64 values."""
+    m32, tmin32, tmax32, tilt32 = (np.asarray(x, np.float32) for x in (M, T_MIN, T_MAX, TILT))
+    got = safety.envelope_accel_mps2(m32, tmin32, tmax32, tilt32)
+    want = safety.envelope_accel_mps2(*(x.astype(np.float64) for x in
+                                        (m32, tmin32, tmax32, tilt32)))
+    assert got[0].dtype == np.float64
+    assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+
+
+def test_float32_velocities_give_the_float64_answer():
+    """Velocities as float32 (MAVLink's) are read as float64: a closing pair's relative
+    velocity, 1.3 - (-1e-4) m/s, is the float64 difference of the float32 values, so the
+    answer (both pushed toward each other, cut back by their separation rows, below the
+    full brake) is bit for bit that of their float64 copies."""
+    params = _params(lookahead_s=0.1)
+    p = np.array([[0.0, 0.0, 10.0], [9.0, 0.3, 10.2]])
+    v32 = np.array([[1.3, 0.01, -1e-4], [-1e-4, 0.07, 0.03]], np.float32)
+    u = np.array([[2.0, 0.0, 0.0], [-2.0, 0.0, 0.0]])
+
+    def run(v):
+        return safety.safety_filter(p, v, u, np.array([0]), np.array([1]), np.array([False]),
+                                    NO_OBS, NO_OBS, np.full(2, np.nan), M[:2], DRAG[:2],
+                                    T_MIN[:2], T_MAX[:2], TILT[:2], params)
+    got = run(v32)
+    assert got.active.all()
+    assert np.array_equal(got.u_n, run(v32.astype(np.float64)).u_n)
