@@ -815,3 +815,18 @@ def test_float32_velocities_give_the_float64_answer():
     got = run(v32)
     assert got.active.all()
     assert np.array_equal(got.u_n, run(v32.astype(np.float64)).u_n)
+
+
+def test_float32_positions_are_compared_in_double_precision():
+    """Positions as float32: east -0.2999992 m and 44.7000008 m (float32 values) are
+    44.99999997 m apart, inside Delta = 45 m: the pair is heard and its opening braked
+    (in float32 their difference would round to 45.0 m, not heard)."""
+    p32 = np.array([[-0.2999992072582245, 0.0, 10.0], [44.70000076293945, 0.0, 10.0]],
+                   np.float32)
+    assert float(p32[1, 0]) - float(p32[0, 0]) < 45.0 <= np.float32(p32[1, 0] - p32[0, 0])
+    v = np.array([[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    out = safety.safety_filter(p32, v, np.zeros((2, 3)), np.array([0]), np.array([1]),
+                               np.array([True]), NO_OBS, NO_OBS, np.full(2, np.nan), M[:2],
+                               DRAG[:2], T_MIN[:2], T_MAX[:2], TILT[:2],
+                               _params(lookahead_s=0.0))
+    assert out.active.tolist() == [True, True]
