@@ -465,11 +465,12 @@ def test_one_vehicle_with_its_own_lookahead():
 
 def test_the_floor_and_ceiling_filter_keeps_u_inside_the_thrust_range():
     """The envelope's thrust rows bind in the floor-and-ceiling filter too: vehicle 0 at
-    rest 10 m above its floor barrier is pushed down at -10 N (the floor alone allows
-    m alpha_up-limited -gamma sqrt(2 alpha_up 10) = -6.7 N), vehicle 1 at rest 10 m below
-    its ceiling barrier is pushed up at 8 N (the ceiling allows 5.8 N): the closest input
-    in the envelope is F_z = T_min, and F_z = T_max cos(tilt_max) (the polygon's top),
-    u_z = F_z - m g, x and y untouched."""
+    rest 10 m above its floor barrier is pushed down at -10 N (the floor alone would
+    allow u_z down to -m gamma sqrt(2 alpha_up 10 m) = -6.7 N), vehicle 1 at rest 10 m
+    below its ceiling barrier is pushed up at 8 N (the ceiling alone would allow up to
+    m gamma sqrt(2 alpha 10 m) = 7.0 N): the closest inputs in the envelope are
+    F_z = T_min (u_z = -4.66 N) and F_z = T_max cos(tilt_max) (u_z = 4.51 N), with
+    u = F - m g e3, x and y untouched."""
     params = _params(lookahead_s=0.0)
     p = np.array([[0.0, 0.0, 11.0], [5.0, 0.0, 19.0]])
     v = np.zeros((2, 3))
