@@ -461,3 +461,373 @@ def test_one_vehicle_with_its_own_lookahead():
     _check(out, want, (1,))
     same = _reference(p, v, u, ((), ()), [], params, floor=np.array([0.0]))
     assert not np.allclose(same[0][0], want[0][0], atol=1e-3)
+
+
+def test_the_floor_and_ceiling_filter_keeps_u_inside_the_thrust_range():
+    """The envelope's thrust rows bind in the floor-and-ceiling filter too: vehicle 0 at
+    rest 10 m above its floor barrier is pushed down at -10 N (the floor alone would
+    allow u_z down to -m gamma sqrt(2 alpha_up 10 m) = -6.7 N), vehicle 1 at rest 10 m
+    below its ceiling barrier is pushed up at 8 N (the ceiling alone would allow up to
+    m gamma sqrt(2 alpha 10 m) = 7.0 N): the closest inputs in the envelope are
+    F_z = T_min (u_z = -4.66 N) and F_z = T_max cos(tilt_max) (u_z = 4.51 N), with
+    u = F - m g e3, x and y untouched."""
+    params = _params(lookahead_s=0.0)
+    p = np.array([[0.0, 0.0, 11.0], [5.0, 0.0, 19.0]])
+    v = np.zeros((2, 3))
+    u = np.array([[0.0, 0.0, -10.0], [0.0, 0.0, 8.0]])
+    floor, ceiling = np.array([0.0, np.nan]), np.array([np.nan, 30.0])
+    brakes = (np.array([3.0, 3.0]), np.array([4.0, 4.0]))
+    root_f, root_c = np.sqrt(2 * 4.0 * 10.0), np.sqrt(2 * 3.0 * 10.0)
+    assert -M[0] * params.gamma_ps * root_f < -M[0] * G + T_MIN[0]          # the floor allows more
+    assert M[1] * params.gamma_ps * root_c > T_MAX[1] * np.cos(TILT[1]) - M[1] * G
+    out = safety.floor_ceiling_filter(p, v, u, floor, M[:2], DRAG[:2], T_MIN[:2], T_MAX[:2],
+                                      TILT[:2], params, brakes, ceiling_z_m=ceiling)
+    assert out.active.all() and (out.infeasible == 0).all()
+    np.testing.assert_allclose(out.u_n[0], [0.0, 0.0, T_MIN[0] - M[0] * G], atol=1e-6)
+    np.testing.assert_allclose(out.u_n[1], [0.0, 0.0, T_MAX[1] * np.cos(TILT[1]) - M[1] * G],
+                               atol=1e-6)
+
+
+@pytest.mark.parametrize("scale, heard", [(0.97, True), (1.03, False)])
+def test_an_obstacle_off_every_axis_is_heard_by_its_3d_distance(scale, heard):
+    """obstacle_range_m = 30 m: an obstacle at r = (20, 12, 20) m (29.46 m away) times
+    0.97 is heard, times 1.03 (30.34 m) it is not, whichever of its components are large:
+    the range is the 3-D distance, closing at 20 m/s along the line."""
+    params = _params(obstacle_range_m=30.0, lookahead_s=0.0)
+    r = scale * np.array([20.0, 12.0, 20.0]) * (30.0 / np.linalg.norm([20.0, 12.0, 20.0]))
+    p, v, u = [[0.0, 0.0, 40.0]], [[0.0, 0.0, 0.0]], [[0.1, 0.0, 0.0]]
+    op = [list(np.array(p[0]) - r)]
+    ov = [list(20.0 * r / np.linalg.norm(r))]
+    out = _layer(p, v, u, ((), ()), [], params, obs=(np.array(op), np.array(ov)))
+    assert out.active[0] == heard
+    if heard:
+        _, (want, _) = _obstacle_answer(p, v, u, op, ov, params)
+        np.testing.assert_allclose(out.u_n[0], want, atol=2e-5)
+    else:
+        assert out.u_n[0].tolist() == u[0]
+
+
+def test_an_obstacle_out_of_range_does_not_hide_the_ones_after_it():
+    """Obstacles are judged one by one: the first, 80 m away (beyond the 60 m range), is
+    not heard, the second, 15 m away and closing at 12 m/s, still is: the answer is the
+    closest input to its row alone."""
+    params = _params(obstacle_range_m=60.0, lookahead_s=0.0)
+    p, v, u = [[0.0, 0.0, 30.0]], [[0.0, 0.0, 0.0]], [[0.0, 0.2, 0.0]]
+    op = [[80.0, 0.0, 30.0], [-15.0, 1.0, 30.0]]
+    ov = [[-30.0, 0.0, 0.0], [12.0, 0.0, 0.0]]
+    out = _layer(p, v, u, ((), ()), [], params, obs=(np.array(op), np.array(ov)))
+    rows, (want, active) = _obstacle_answer(p, v, u, op, ov, params)
+    assert len(rows) == 1 and active
+    assert out.active[0] and out.infeasible[0] == 0
+    np.testing.assert_allclose(out.u_n[0], want, atol=2e-5)
+
+
+def test_in_level_flight_an_obstacle_dead_ahead_is_escaped_in_the_plane():
+    """Level flight (horizontal_obstacles): an obstacle closing dead ahead at 20 m/s is
+    side-stepped to the left of w = v - v_o, in the plane (here -y): u_z stays the
+    nominal's, since in level flight the altitude law holds z; the answer is the closest
+    input to the level row."""
+    params = _params(lookahead_s=0.0, horizontal_obstacles=True)
+    p, v, u = [[0.0, 0.0, 20.0]], [[0.0, 0.0, 0.0]], [[0.0, 0.0, 0.3]]
+    op, ov = [[-25.0, 0.0, 20.0]], [[20.0, 0.0, 0.0]]
+    out = _layer(p, v, u, ((), ()), [], params, obs=(np.array(op), np.array(ov)))
+    _, (want, active) = _obstacle_answer(p, v, u, op, ov, params, flat=True)
+    assert active and out.active[0] and out.infeasible[0] == 0
+    np.testing.assert_allclose(out.u_n[0], want, atol=2e-5)
+    assert out.u_n[0, 2] == pytest.approx(0.3, abs=1e-9) and out.u_n[0, 1] < -0.1
+
+
+def _qp(u0, rows):
+    """The layer's QP solver on its own: min |u - u0|^2 s.t. g . u <= c for (g, c) rows;
+    returns (u, worst remaining violation)."""
+    g = np.array([r[0] for r in rows], float)
+    c = np.array([r[1] for r in rows], float)
+    out = np.empty(3)
+    worst = safety._hildreth(np.asarray(u0, float), g, c, len(rows), np.empty(len(rows)), out)
+    return out, worst
+
+
+def test_the_qp_projects_onto_a_single_half_space_one_newton_away():
+    """min |u - u0|^2 s.t. u_z <= 0 from u0 = (0.25, -0.5, 1): the projection (0.25, -0.5,
+    0); the first step is exactly 1 N (the multiplier of a unit row 1 N violated)."""
+    u, worst = _qp([0.25, -0.5, 1.0], [((0.0, 0.0, 1.0), 0.0)])
+    assert worst <= 1e-7
+    assert u.tolist() == [0.25, -0.5, 0.0]
+
+
+def test_the_qp_releases_a_row_a_later_row_left_slack():
+    """min |u|^2 s.t. u_x <= -0.5 and u_x + u_y <= -2: the optimum is the projection onto
+    the second plane, (-1, -1, 0), where the first row is slack (multiplier 0). A first
+    sweep leaves the first row's push of 0.5 in u ((-1.25, -0.75, 0): feasible, not the
+    closest); the solver must go on until every row with a multiplier is tight."""
+    u, worst = _qp([0.0, 0.0, 0.0], [((1.0, 0.0, 0.0), -0.5), ((1.0, 1.0, 0.0), -2.0)])
+    assert worst <= 1e-7
+    np.testing.assert_allclose(u, [-1.0, -1.0, 0.0], atol=1e-6)
+
+
+@pytest.mark.parametrize("dz_m, heard", [(36.0, False), (35.99, True)])
+def test_a_pair_is_heard_by_its_3d_distance_wherever_it_is(dz_m, heard):
+    """Delta = 45 m: the pair 27 m east and dz up of each other, at a height (30 m) other
+    than its north coordinate (-7 m): 45 m apart it is not heard, 1 cm closer it is; the
+    distance is |p_i - p_j| component by component."""
+    p = [[0.0, -7.0, 30.0], [27.0, -7.0, 30.0 + dz_m]]
+    n = np.array([27.0, 0.0, dz_m]) / np.hypot(27.0, dz_m)
+    v = [-n, n]
+    u = np.zeros((2, 3))
+    out = _layer(p, v, u, ([0], [1]), [True], _params(lookahead_s=0.0))
+    assert out.active.tolist() == [heard, heard]
+
+
+def test_without_a_floor_the_floor_margin_is_infinite():
+    """No floor (NaN): the height above it is reported as inf, for a vehicle the layer
+    passes and for one it filters."""
+    p = [[0.0, 0.0, 10.0], [0.3, 0.4, 10.0]]
+    v = [[1.2, 1.6, 0.0], [0.0, 0.0, 0.0]]
+    out = _layer(p, v, np.zeros((2, 3)), ([0], [1]), [False], _params(lookahead_s=0.0))
+    assert out.active.all()
+    assert np.isposinf(out.floor_margin_m).all() and np.isposinf(out.ceiling_margin_m).all()
+    alone = _layer([[0.0, 0.0, 10.0]], [[0.0, 0.0, 0.0]], np.zeros((1, 3)), ((), ()), [],
+                   _params())
+    assert not alone.active[0] and np.isposinf(alone.floor_margin_m[0])
+
+
+def test_half_a_metre_above_the_floor_barrier_the_floor_row_is_its_physics():
+    """0.5 m above the floor barrier (floor 0, margin 1 m, z 1.5 m) sinking at 1 m/s: the
+    row is h = sqrt(2 alpha_up x) + v_z with x = 0.5 m (no floor on x but 1e-4 m)."""
+    params = _params(lookahead_s=0.0)
+    p, v, u = [[0.0, 0.0, 1.5]], [[0.0, 0.0, -1.0]], [[0.1, 0.0, -0.5]]
+    out = _layer(p, v, u, ((), ()), [], params, floor=np.array([0.0]))
+    _check(out, _reference(p, v, u, ((), ()), [], params, floor=np.array([0.0])), (1,))
+
+
+def test_one_vehicle_with_a_known_force_over_its_floor():
+    """A single vehicle with a known downward force f = (0, 0, -0.4) N sinking toward its
+    floor: the floor barrier judges (u - D v + f)/m, so the answer is the reference's
+    with f, 0.4 N more u_z than without it."""
+    params = _params(lookahead_s=0.0)
+    p, v, u = [[0.0, 0.0, 4.0]], [[0.0, 0.0, -4.0]], [[0.0, 0.0, 0.0]]
+    dist = np.array([[0.0, 0.0, -0.4]])
+    out = _layer(p, v, u, ((), ()), [], params, floor=np.array([0.0]), dist=dist)
+    _check(out, _reference(p, v, u, ((), ()), [], params, floor=np.array([0.0]), dist=dist),
+           (1,))
+    free = _layer(p, v, u, ((), ()), [], params, floor=np.array([0.0]))
+    assert out.u_n[0, 2] - free.u_n[0, 2] == pytest.approx(0.4, abs=1e-6)
+
+
+def test_the_safe_input_check_is_the_rows_dot_product():
+    """Two vehicles at rest 10 m apart along (0.6, 0.8, 0) (D_s = 6 m): vehicle 0's
+    separation row is g . u <= c with g = (0.6, 0.8, 0) toward 1 and c > 0 (room to close
+    at rest). A nominal u = s (1, 1, 0) is safe while 1.4 s <= c: at s = c / 1.5 it passes
+    unchanged; at s = c it is cut back onto the row (the closest input)."""
+    params = _params(lookahead_s=0.0)
+    p = [[0.0, 0.0, 10.0], [6.0, 8.0, 10.0]]
+    v = np.zeros((2, 3))
+    alpha = _brakes(params, 2)[0]
+    g, c = ref.pair_row(p[0], v[0], p[1], v[1], 6.0, alpha[0], alpha[1], params.gamma_ps,
+                        M[0], DRAG[0], False)
+    np.testing.assert_allclose(g, [0.6, 0.8, 0.0], atol=1e-12)
+    assert c > 0.0
+    for s, cut in ((c / 1.5, False), (c, True)):
+        u = np.array([[s, s, 0.0], [0.0, 0.0, 0.0]])
+        out = _layer(p, v, u, ([0], [1]), [False], params)
+        assert out.active.tolist() == [cut, False]
+        if cut:
+            want = ref.closest_feasible(u[0], [(g, c)] + ref.envelope_rows(
+                M[0], T_MIN[0], T_MAX[0], TILT[0]))[0]
+            np.testing.assert_allclose(out.u_n[0], want, atol=2e-5)
+        else:
+            assert np.array_equal(out.u_n, u)
+
+
+def test_an_input_within_the_tolerance_of_its_row_passes_unchanged():
+    """The floor row of a vehicle at rest 4 m above its barrier with alpha_up = 2 m/s^2,
+    gamma 1.5, m 0.5 kg is exactly u_z >= -m gamma sqrt(2 alpha_up 4) = -3 N: a nominal
+    u_z on it (-3 N) or beyond it by the QP's tolerance (1e-7 N) is safe and passes
+    unchanged; 1e-6 N beyond it is filtered."""
+    params = _params(lookahead_s=0.0)
+    brakes = (np.array([3.0]), np.array([2.0]))
+    for uz, safe in ((-3.0, True), (-(3.0 + 1e-7), True), (-(3.0 + 1e-6), False)):
+        u = np.array([[0.2, 0.0, uz]])
+        out = _layer([[0.0, 0.0, 5.0]], [[0.0, 0.0, 0.0]], u, ((), ()), [], params,
+                     floor=np.array([0.0]), brakes=brakes)
+        assert out.active[0] == (not safe), uz
+        if safe:
+            assert np.array_equal(out.u_n, u)
+
+
+def test_a_mild_conflict_still_drops_the_connectivity_row():
+    """The squeeze of test_connectivity_gives_way_first_when_a_pair_squeezes_a_vehicle
+    with 2 closing at 1.5 m/s only: the edge needs u_x >= 1.6 N, the separation
+    u_x <= 0.85 N, 0.75 N apart (less than 1 N): no u holds both, the edge's row is
+    dropped (code 1) and u_nom = 0, safe for the separation row, passes."""
+    params = _params(lookahead_s=0.0)
+    p = [[0.0, 0.0, 10.0], [38.0, 0.0, 10.0], [8.0, 0.0, 10.0]]
+    v = [[-3.0, 0.0, 0.0], [3.0, 0.0, 0.0], [-4.5, 0.0, 0.0]]
+    u = np.zeros((3, 3))
+    alpha = _brakes(params, 3)[0]
+    _, c_edge = ref.pair_row(p[0], v[0], p[1], v[1], 40.0, alpha[0], alpha[1],
+                             params.gamma_ps, M[0], DRAG[0], True)
+    _, c_sep = ref.pair_row(p[0], v[0], p[2], v[2], 6.0, alpha[0], alpha[2],
+                            params.gamma_ps, M[0], DRAG[0], False)
+    assert 0.0 < -(c_edge + c_sep) < 1.0 and c_sep > 0.0
+    out = _layer(p, v, u, ([0, 0], [1, 2]), [True, False], params)
+    want = _reference(p, v, u, ([0, 0], [1, 2]), [True, False], params)
+    assert want[0][2] == 1
+    _check(out, want)
+    np.testing.assert_allclose(out.u_n[0], 0.0, atol=1e-9)
+
+
+def test_a_side_push_beyond_the_tilt_ends_on_the_12_gon():
+    """A vehicle sinking toward its floor (the QP runs) with a nominal push of 5 N at 30
+    degrees, beyond the tilt cone: the answer is the closest input in the 12-gon inscribed
+    in the cone (sides normal to 0, 30, 60, ... degrees), on the side at 30 degrees: the
+    push keeps its direction."""
+    params = _params(lookahead_s=0.0)
+    d = np.array([np.cos(np.pi / 6), np.sin(np.pi / 6), 0.0])
+    p, v, u = [[0.0, 0.0, 5.0]], [[0.0, 0.0, -5.0]], [list(5.0 * d)]
+    out = _layer(p, v, u, ((), ()), [], params, floor=np.array([0.0]))
+    want = _reference(p, v, u, ((), ()), [], params, floor=np.array([0.0]))
+    assert want[0][1] == (0, 4)        # the floor row, then T_min, T_max, the sides 0, 30, ...
+    _check(out, want)
+    xy = out.u_n[0, :2]
+    assert xy @ d[:2] == pytest.approx(np.linalg.norm(xy), rel=1e-6)
+
+
+def test_a_mild_fence_conflict_still_drops_the_fence_row():
+    """The fence squeeze of test_the_ceiling_and_fence_give_way_before_a_separation_row
+    with 1 closing at 1.5 m/s only: the fence needs an inward u_x <= -1.57 N, the
+    separation u_x >= -0.83 N, 0.74 N apart (less than 1 N): the fence row is dropped
+    (code 3) and u_nom = 0, safe for the separation row, passes."""
+    params = _params(lookahead_s=0.0, fence_centre_m=(0.0, 0.0), fence_radius_m=30.0)
+    p = [[26.0, 0.0, 10.0], [18.0, 0.0, 10.0]]
+    v = [[6.0, 0.0, 0.0], [7.5, 0.0, 0.0]]
+    u = np.zeros((2, 3))
+    alpha = _brakes(params, 2)[0]
+    _, c_fence = ref.fence_row(p[0], v[0], (0.0, 0.0), 29.0, alpha[0], params.gamma_ps,
+                               M[0], DRAG[0])
+    _, c_sep = ref.pair_row(p[0], v[0], p[1], v[1], 6.0, alpha[0], alpha[1],
+                            params.gamma_ps, M[0], DRAG[0], False)
+    assert 0.0 < -(c_fence + c_sep) < 1.0 and c_sep > 0.0
+    out = _layer(p, v, u, ([0], [1]), [False], params)
+    want = _reference(p, v, u, ([0], [1]), [False], params)
+    assert want[0][2] == 3
+    _check(out, want)
+    np.testing.assert_allclose(out.u_n[0], 0.0, atol=1e-9)
+
+
+def test_a_mild_squeeze_between_two_pairs_is_reported_infeasible():
+    """Vehicle 0 at rest between 1 and 2, each 8 m away closing at 3 m/s: the two
+    separation rows need u_x <= -0.23 N and u_x >= 0.19 N, 0.43 N apart (less than
+    1 N); nothing can be dropped: code 2, the layer still active."""
+    params = _params(lookahead_s=0.0)
+    p = [[0.0, 0.0, 10.0], [8.0, 0.0, 10.0], [-8.0, 0.0, 10.0]]
+    v = [[0.0, 0.0, 0.0], [-3.0, 0.0, 0.0], [3.0, 0.0, 0.0]]
+    alpha = _brakes(params, 3)[0]
+    _, c1 = ref.pair_row(p[0], v[0], p[1], v[1], 6.0, alpha[0], alpha[1], params.gamma_ps,
+                         M[0], DRAG[0], False)
+    _, c2 = ref.pair_row(p[0], v[0], p[2], v[2], 6.0, alpha[0], alpha[2], params.gamma_ps,
+                         M[0], DRAG[0], False)
+    assert 0.0 < -(c1 + c2) < 1.0
+    out = _layer(p, v, np.zeros((3, 3)), ([0, 0], [1, 2]), [False, False], params)
+    want = _reference(p, v, np.zeros((3, 3)), ([0, 0], [1, 2]), [False, False], params)
+    assert want[0][2] == 2
+    _check(out, want)
+
+
+def test_per_vehicle_arrays_are_taken_as_float64_and_broadcast():
+    """The airframe arrays are read as float64 per vehicle: float32 copies (a config's
+    or telemetry's) give bit for bit the answer of their float64 values, here with the
+    envelope's rows (m g, T_min, the tilt's 12-gon) binding; and a quantity given once
+    (shape (1,)) is every vehicle's."""
+    params = _params(lookahead_s=0.0)
+    d = np.array([np.cos(np.pi / 6), np.sin(np.pi / 6), 0.0])
+    p = np.array([[0.0, 0.0, 5.0], [20.0, 0.0, 5.0]])
+    v = np.array([[0.0, 0.0, -5.0], [0.0, 0.0, -5.0]])
+    u = np.array([5.0 * d, [0.0, 0.0, -10.0]])
+
+    def run(m, tmin, tmax, tilt):
+        return safety.safety_filter(p, v, u, np.zeros(0, int), np.zeros(0, int),
+                                    np.zeros(0, bool), NO_OBS, NO_OBS, np.zeros(2), m,
+                                    DRAG[:2], tmin, tmax, tilt, params)
+    f32 = [np.asarray(x[:2], np.float32) for x in (M, T_MIN, T_MAX, TILT)]
+    got = run(*f32)
+    assert got.active.all()
+    assert np.array_equal(got.u_n, run(*(x.astype(np.float64) for x in f32)).u_n)
+    one = run(np.array([0.5]), np.array([T_MIN[0]]), np.array([T_MAX[0]]), np.array([TILT[0]]))
+    each = run(np.full(2, 0.5), np.full(2, T_MIN[0]), np.full(2, T_MAX[0]), np.full(2, TILT[0]))
+    assert np.array_equal(one.u_n, each.u_n)
+
+
+def test_a_float32_delta_is_compared_in_double_precision():
+    """Delta_ij given as float32 45.1 (= 45.0999984741 m): a pair 45.0999986 m apart,
+    opening, is beyond it and not heard (the comparison is of the float64 values; in
+    float32 the square of Delta_ij would round up past the pair's); 1 mm closer it is
+    heard and its connectivity barrier acts."""
+    params = _params(lookahead_s=0.0)
+    delta = np.array([45.1], np.float32)
+    for d, heard in ((45.099998614529014, False), (45.099, True)):
+        out = _layer([[0.0, 0.0, 10.0], [d, 0.0, 10.0]], [[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]],
+                     np.zeros((2, 3)), ([0], [1]), [True], params, comm=delta)
+        assert out.active.tolist() == [heard, heard], d
+
+
+def test_a_per_pair_delta_without_a_finite_hear_range_is_refused():
+    """Per-pair Delta_ij needs the fleet's Delta (hear_range_m) for the barrier's slack:
+    without it the call is refused, saying so."""
+    params = _params(hear_range_m=np.inf)
+    with pytest.raises(ValueError,
+                       match=r"^per-pair comm_radius_m needs a finite hear_range_m \(Delta\)$"):
+        _layer([[0.0, 0.0, 10.0], [10.0, 0.0, 10.0]], np.zeros((2, 3)), np.zeros((2, 3)),
+               ([0], [1]), [True], params, comm=np.array([40.0]))
+
+
+def test_the_result_flags_are_bool_and_the_codes_integers():
+    """SafetyResult: active is a bool array, infeasible an integer one (0, 1, 2, 3)."""
+    out = _layer(P3, V3, U3, PAIRS3, ATTRACT3, _params(), floor=FLOOR3)
+    assert out.active.dtype == np.bool_
+    assert np.issubdtype(out.infeasible.dtype, np.integer)
+
+
+def test_the_envelope_accel_of_float32_airframe_values_is_the_float64_one():
+    """envelope_accel_mps2 reads its inputs as float64: float32 masses and tilts (a
+    config's) give bit for bit the accelerations of their float64 values."""
+    m32, tmin32, tmax32, tilt32 = (np.asarray(x, np.float32) for x in (M, T_MIN, T_MAX, TILT))
+    got = safety.envelope_accel_mps2(m32, tmin32, tmax32, tilt32)
+    want = safety.envelope_accel_mps2(*(x.astype(np.float64) for x in
+                                        (m32, tmin32, tmax32, tilt32)))
+    assert got[0].dtype == np.float64
+    assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+
+
+def test_float32_velocities_give_the_float64_answer():
+    """Velocities as float32 (MAVLink's) are read as float64: a closing pair's relative
+    velocity, 1.3 - (-1e-4) m/s, is the float64 difference of the float32 values, so the
+    answer (both pushed toward each other, cut back by their separation rows, below the
+    full brake) is bit for bit that of their float64 copies."""
+    params = _params(lookahead_s=0.1)
+    p = np.array([[0.0, 0.0, 10.0], [9.0, 0.3, 10.2]])
+    v32 = np.array([[1.3, 0.01, -1e-4], [-1e-4, 0.07, 0.03]], np.float32)
+    u = np.array([[2.0, 0.0, 0.0], [-2.0, 0.0, 0.0]])
+
+    def run(v):
+        return safety.safety_filter(p, v, u, np.array([0]), np.array([1]), np.array([False]),
+                                    NO_OBS, NO_OBS, np.full(2, np.nan), M[:2], DRAG[:2],
+                                    T_MIN[:2], T_MAX[:2], TILT[:2], params)
+    got = run(v32)
+    assert got.active.all()
+    assert np.array_equal(got.u_n, run(v32.astype(np.float64)).u_n)
+
+
+def test_float32_positions_are_compared_in_double_precision():
+    """Positions as float32: east -0.2999992 m and 44.7000008 m (float32 values) are
+    44.99999997 m apart, inside Delta = 45 m: the pair is heard and its opening braked
+    (in float32 their difference would round to 45.0 m, not heard)."""
+    p32 = np.array([[-0.2999992072582245, 0.0, 10.0], [44.70000076293945, 0.0, 10.0]],
+                   np.float32)
+    assert float(p32[1, 0]) - float(p32[0, 0]) < 45.0 <= np.float32(p32[1, 0] - p32[0, 0])
+    v = np.array([[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    out = safety.safety_filter(p32, v, np.zeros((2, 3)), np.array([0]), np.array([1]),
+                               np.array([True]), NO_OBS, NO_OBS, np.full(2, np.nan), M[:2],
+                               DRAG[:2], T_MIN[:2], T_MAX[:2], TILT[:2],
+                               _params(lookahead_s=0.0))
+    assert out.active.tolist() == [True, True]
