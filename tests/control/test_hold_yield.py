@@ -55,9 +55,10 @@ def test_a_receding_obstacle_releases_the_point_as_its_position_clears():
 
 
 def test_a_static_obstacle_inside_the_clearance_pushes_the_point_out_to_it():
-    """At rest 3 m west of the point (speeds below 1 mm/s count as rest): a = 0, m = r =
-    (3, 0, 0), n = (3, 0, 1)/sqrt 10: the point ends c from the obstacle."""
-    for v in ([0.0, 0, 0], [5e-4, 0, 0]):
+    """At rest 3 m west of the point (speeds up to 1 mm/s count as rest, 1 mm/s itself
+    included): a = 0, m = r = (3, 0, 0), n = (3, 0, 1)/sqrt 10: the point ends c from the
+    obstacle (a 'moving' one at 1 mm/s would be dead ahead: a step straight up)."""
+    for v in ([0.0, 0, 0], [5e-4, 0, 0], [1e-3, 0, 0]):
         off = yield_offset_m([0, 0, 0], [[-3.0, 0, 0]], [v], C)
         assert np.linalg.norm(np.array([3.0, 0, 0]) + off) == pytest.approx(C)
         assert np.cross(off, [3.0, 0, 1.0]) == pytest.approx(np.zeros(3), abs=1e-12)
@@ -106,3 +107,59 @@ def test_hold_accel_and_input_by_hand():
     assert u == pytest.approx([-3.9, 0, 0])
     assert hold_input_n([1.0, 0, 0], [1.0, 0, 0], [0, 0, 0], 0.5, 0.0, g) == pytest.approx(
         [0.5 * -(1.0 - -2.0), 0, 0])
+
+
+def test_an_approaching_obstacle_just_before_the_point_still_clears_by_c():
+    """0.5 m before the point and closing (a = 0.5 > 0): its path must clear, R = c, not
+    the receding sqrt(c^2 - a^2) = 4.97 m: the point steps straight up by c."""
+    off = yield_offset_m([0, 0, 0], [[-0.5, 0, 0]], [[2.0, 0, 0]], C)
+    assert off == pytest.approx([0, 0, C], abs=1e-12)
+
+
+def test_a_point_exactly_at_the_clearance_does_not_move():
+    """c = 0.5 m, a static obstacle 0.5 m right above the point: |m| = R already, nothing
+    to step (a step would lift the point through the obstacle to 0.5 m above it)."""
+    assert np.array_equal(yield_offset_m([0, 0, 0], [[0, 0, 0.5]], [[0, 0, 0]], 0.5),
+                          np.zeros(3))
+
+
+def test_an_obstacle_far_off_does_not_hide_the_ones_after_it():
+    """Each obstacle is judged on its own: one whose path misses by 6 m (> c) listed first
+    leaves the step for the dead-ahead one after it, (0, 0, c)."""
+    off = yield_offset_m([0, 0, 0], [[-20.0, 6.0, 0], [-20.0, 0, 0]],
+                         [[2.0, 0, 0], [2.0, 0, 0]], C)
+    assert off == pytest.approx([0, 0, C])
+
+
+def test_level_flight_steps_to_the_left_of_any_heading():
+    """horizontal: an obstacle flying north through the point: its left is west, the point
+    steps (-c, 0, 0); one flying east at only 1 m/s: left is north, (0, c, 0)."""
+    north = yield_offset_m([0, 0, 0], [[0, -20.0, 0]], [[0, 2.0, 0]], C, horizontal=True)
+    assert north == pytest.approx([-C, 0, 0])
+    slow = yield_offset_m([0, 0, 0], [[-20.0, 0, 0]], [[1.0, 0, 0]], C, horizontal=True)
+    assert slow == pytest.approx([0, C, 0])
+
+
+def test_a_vertical_path_with_a_miss_leans_east():
+    """Coming down 1 m south of the point: m = (0, 1, 0), e = east, n = (1, 1, 0)/sqrt 2,
+    s = -1/sqrt 2 + sqrt(1/2 - 1 + 25) = 3 sqrt 2: the step is (3, 3, 0), m + s n^ = (3, 4, 0)
+    of length c."""
+    off = yield_offset_m([0, 0, 0], [[0, -1.0, 20.0]], [[0, 0, -2.0]], C)
+    assert off == pytest.approx([3.0, 3.0, 0])
+
+
+def test_a_climbing_path_leans_along_the_unit_up_across_it():
+    """v = (3, 0, 4) (v^ = (0.6, 0, 0.8)), 10 m before the point, passing 1 m south of it:
+    m = (0, 1, 0), e = up - 0.8 v^ = (-0.48, 0, 0.36), e^ = (-0.8, 0, 0.6);
+    n = m + e^, |n| = sqrt 2, s = 3 sqrt 2: the step is 3 (-0.8, 1, 0.6) = (-2.4, 3, 1.8)."""
+    off = yield_offset_m([0, 0, 0], [[-6.0, -1.0, -8.0]], [[3.0, 0, 4.0]], C)
+    assert off == pytest.approx([-2.4, 3.0, 1.8])
+    assert np.linalg.norm(np.array([0, 1.0, 0]) + off) == pytest.approx(C)
+
+
+def test_a_static_obstacle_a_nanometre_off_in_level_flight_pushes_the_point_away():
+    """1e-9 m east of the point (the least offset taken as a direction): the point moves
+    west, away from the obstacle, c - 1e-9 m; not east through it (what an obstacle with
+    no offset at all gets)."""
+    off = yield_offset_m([0, 0, 0], [[1e-9, 0, 0]], [[0, 0, 0]], C, horizontal=True)
+    assert off == pytest.approx([-C, 0, 0], abs=1e-6)
