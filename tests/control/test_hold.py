@@ -16,8 +16,8 @@ import pytest
 from swarmctl import config
 from swarmctl.agent.controller import AgentController, HeardNeighbour, HeardObstacle
 from swarmctl.agent.hold_law import hold_step
-from swarmctl.control.hold import HOLD_GAINS, HoldGains, hold_accel_mps2, hold_input_n
 from swarmctl.config import G_MPS2
+from swarmctl.control.hold import HOLD_GAINS, HoldGains, hold_accel_mps2, hold_input_n
 
 PAPER6 = "configs/paper-6dof.yaml"
 
@@ -127,3 +127,115 @@ def test_a_head_on_obstacle_passes_the_held_vehicle_at_d_o_and_it_returns(ctl):
             closest = min(closest, float(np.linalg.norm(p - op)))
         assert closest > d_o, speed
         assert np.linalg.norm(p) < 0.01, speed
+
+
+def test_the_setpoint_at_hover_is_the_weight_at_the_hold_heading(ctl):
+    """At the point at rest, nothing heard: thrust = m g, attitude level at yaw 0.7 rad,
+    R_des = R_z(0.7); nothing saturated or infeasible; no floor or ceiling known: margins
+    inf."""
+    sp = hold_step(ctl, [0, 0, 10.0], [0, 0, 0], [0, 0, 10.0], 0.7, [], [])
+    assert sp.thrust_n == pytest.approx(ctl.mass_kg * G_MPS2)
+    assert sp.euler_des_rad == pytest.approx([0, 0, 0.7])
+    c, s = np.cos(0.7), np.sin(0.7)
+    assert sp.r_des_enu_flu == pytest.approx(np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]]))
+    assert sp.thrust_saturated is False and sp.tilt_saturated is False
+    assert sp.safety_infeasible == 0 and sp.obstacle_ids == ()
+    assert sp.floor_margin_m == np.inf and sp.ceiling_margin_m == np.inf
+
+
+def test_the_floor_and_ceiling_margins_are_the_ego_heights_to_them(ctl):
+    """10 m up with the floor at 7 m and the ceiling at 20 m: 3 m above the floor, 10 m
+    below the ceiling (the swarm frame's heights, as the monitor reports them)."""
+    sp = hold_step(ctl, [0, 0, 10.0], [0, 0, 0], [0, 0, 10.0], 0.0, [], [], 7.0, 20.0)
+    assert sp.floor_margin_m == pytest.approx(3.0)
+    assert sp.ceiling_margin_m == pytest.approx(10.0)
+    assert sp.safety_infeasible == 0
+
+
+def test_the_floor_and_ceiling_rows_hold_the_vehicle_off_them(ctl):
+    """A hold point below the floor (or above the ceiling), the vehicle 1.5 m inside:
+    the hold law asks for 2 m/s toward it (u_z = -/+4 N at rest), the barrier of the floor
+    (ceiling) 1 m inside it lets no more than braking allow: the vehicle is pushed away
+    from the floor, not toward it."""
+    down = hold_step(ctl, [0, 0, 10.0], [0, 0, -1.0], [0, 0, 0.0], 0.0, [], [], 8.5)
+    assert down.safety_active and down.u_n[2] > 0
+    up = hold_step(ctl, [0, 0, 10.0], [0, 0, 1.0], [0, 0, 20.0], 0.0, [], [],
+                   float("nan"), 11.5)
+    assert up.safety_active and up.u_n[2] < 0
+
+
+def test_an_obstacle_heard_is_named_in_the_setpoint(ctl):
+    ob = HeardObstacle("op1", (7.0, 0, 0), (-3.0, 0, 0))
+    assert hold_step(ctl, [0, 0, 0], [0, 0, 0], np.zeros(3), 0.0, [], [ob]).obstacle_ids == ("op1",)
+
+
+def test_a_fast_return_is_saturated_at_the_tilt_limit(ctl):
+    """Flying away from the point at 15 m/s: (H1) asks a = -k_d (15 + v_max) = -68 m/s^2;
+    the setpoint is cut at the airframe's tilt (35 deg): u_x = -m g tan 35 deg at
+    thrust m g / cos 35 deg, tilt_saturated."""
+    sp = hold_step(ctl, [0, 0, 10.0], [15.0, 0, 0], [0, 0, 10.0], 0.0, [], [])
+    tilt = np.radians(35.0)
+    w = ctl.mass_kg * G_MPS2
+    assert sp.tilt_saturated is True and sp.thrust_saturated is False
+    assert sp.u_n == pytest.approx([-w * np.tan(tilt), 0, 0])
+    assert sp.thrust_n == pytest.approx(w / np.cos(tilt))
+
+
+def test_level_flight_yields_in_the_plane_on_hold():
+    """In level flight (``stop`` levelling the formation) the hold point steps aside in the
+    horizontal plane: an obstacle 4 m above, climbing through the point's column, counts as
+    dead ahead and the vehicle is sent to the left of its path (north); in 3-D its path
+    misses by 12.5 m and nothing moves."""
+    cfg = config.load(PAPER6, overrides=["obstacles=[]"])
+    ob = HeardObstacle("op1", (-20.0, 0, 14.0), (2.0, 0, 1.0))
+    level = AgentController(cfg, 1)
+    level.level_z_m = 10.0
+    sp = hold_step(level, [0, 0, 10.0], [0, 0, 0], [0, 0, 10.0], 0.0, [], [ob])
+    assert sp.u_n[1] > 0.5 * level.mass_kg * G_MPS2 and abs(sp.u_n[0]) < 0.1
+    free = AgentController(cfg, 1)
+    sp = hold_step(free, [0, 0, 10.0], [0, 0, 0], [0, 0, 10.0], 0.0, [], [ob])
+    assert sp.u_n == pytest.approx([0, 0, 0])
+
+
+def test_the_barriers_look_ahead_by_the_identified_lag():
+    """12 m up, falling at 2 m/s toward a floor at 8 m (its barrier 1 m above): with the
+    config's lookahead (0.1 s) the barrier is slack; once the vehicle's actuation lag of
+    0.5 s is identified (``set_actuation``) it is judged 0.6 s ahead and brakes."""
+    cfg = config.load(PAPER6, overrides=["obstacles=[]"])
+    fresh, lagged = AgentController(cfg, 1), AgentController(cfg, 1)
+    lagged.set_actuation(0.5)
+    args = ([0, 0, 12.0], [0, 0, -2.0], [0, 0, 0.0], 0.0, [], [], 8.0)
+    assert not hold_step(fresh, *args).safety_active
+    sp = hold_step(lagged, *args)
+    assert sp.safety_active and sp.u_n[2] > 0
+
+
+MIXED = "configs/mixed-fleet.yaml"
+
+
+def test_a_mixed_fleet_pair_is_heard_within_its_own_delta_ij():
+    """configs/mixed-fleet.yaml: vehicle 1 (Delta 50 m) with long-range 2 and short-range 4
+    (Delta_14 = min(50, 35) = 35 m). A neighbour 40 m west closing at 25 m/s is a
+    separation threat for the pair 1-2 (the layer pushes 1 away, east), but 4 at 40 m is
+    beyond Delta_14: the pair is not heard, no row."""
+    c = AgentController(config.load(MIXED, overrides=["obstacles=[]"]), 1)
+    for vid, active in ((2, True), (4, False)):
+        nb = HeardNeighbour(vid, (-40.0, 0, 0), (25.0, 0, 0), (0, 0, 0))
+        sp = hold_step(c, [0, 0, 0], [0, 0, 0], np.zeros(3), 0.0, [nb], [])
+        assert sp.safety_active is active, vid
+        assert bool(sp.u_n[0] > 0.5) is active
+
+
+def test_a_neighbour_that_brakes_less_is_given_more_room():
+    """The separation barrier budgets the pair's braking as the sum of both vehicles' own
+    (brake_fraction x envelope): short-range 4 (0.35 kg, 30 deg tilt) brakes at 3.3 m/s^2,
+    long-range 2 like vehicle 1 at 3.8: closing at 15 m/s from 30 m, 4 makes vehicle 1 push
+    away harder than 2 does."""
+    c = AgentController(config.load(MIXED, overrides=["obstacles=[]"]), 1)
+    push = {}
+    for vid in (2, 4):
+        nb = HeardNeighbour(vid, (-30.0, 0, 0), (15.0, 0, 0), (0, 0, 0))
+        sp = hold_step(c, [0, 0, 0], [0, 0, 0], np.zeros(3), 0.0, [nb], [])
+        assert sp.safety_active, vid
+        push[vid] = sp.u_n[0]
+    assert push[4] > push[2] + 0.05 > 0.05

@@ -10,8 +10,15 @@ import math
 import numpy as np
 import pytest
 
-from swarmctl.control.hold import (HOLD_GAINS, YIELD_BIAS_M, YIELD_MARGIN_M, HoldGains,
-                                   hold_accel_mps2, hold_input_n, yield_offset_m)
+from swarmctl.control.hold import (
+    HOLD_GAINS,
+    YIELD_BIAS_M,
+    YIELD_MARGIN_M,
+    HoldGains,
+    hold_accel_mps2,
+    hold_input_n,
+    yield_offset_m,
+)
 
 C = 5.0
 
