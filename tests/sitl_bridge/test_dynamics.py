@@ -202,3 +202,80 @@ def test_kernel_euler_matches_frames():
     ref = rot_to_euler_zyx(quat_to_rot(q))
     got = np.array([dynamics._quat_to_euler(*row) for row in q])
     assert np.allclose(got, ref, atol=1e-12)
+
+
+def test_wind_acceleration_adds_to_the_motion_exactly_for_a_constant_input():
+    """A constant external acceleration a (the wind's force / m) on a hovering vehicle with
+    no drag: v = a t and p = p0 + a t^2 / 2 exactly (the split step is exact for a constant
+    input), attitude untouched; per vehicle."""
+    n = 2
+    af = _airframe(n, drag_nspm=np.zeros((n, 3)))
+    st = dynamics.initial_state([[0, 0, 50.0], [10, 0, 50.0]], hover_thrust_n=M * G)
+    a = np.array([[1.0, -0.5, 0.2], [-0.3, 0.0, -0.1]])
+    t = 0.4
+    st, _ = dynamics.step_rigid_body_n(st, np.full(n, M * G), np.zeros((n, 3)), af, 0.002,
+                                       200, accel_ext_enu_mps2=a)
+    assert st.v_enu_mps == pytest.approx(a * t, abs=1e-12)
+    assert st.p_enu_m == pytest.approx(np.array([[0, 0, 50.0], [10, 0, 50.0]]) + 0.5 * a * t * t,
+                                       abs=1e-12)
+    assert np.abs(st.euler_rad).max() < 1e-12
+
+
+def test_autopilot_loops_restart_on_the_ground_and_keep_their_state_in_flight():
+    """A px4 vehicle resting on the ground (thrust below its weight) has its controller
+    state cleared every step (PX4 resets its integrators while landed); airborne, the state
+    persists (initialised flag set) and n steps equal n single steps."""
+    from swarmctl.config import AirframeCfg
+    cfg = AirframeCfg.model_validate("px4-sih")
+    def params(ground):
+        return dynamics.AirframeParams(
+            mass_kg=np.array([cfg.mass_kg]), inertia_kgm2=np.array([cfg.inertia_kgm2]),
+            drag_nspm=np.array([cfg.drag_nspm]), att_kp=np.array([cfg.att_kp]),
+            att_kd=np.array([cfg.att_kd]), att_law="px4", torque_max_nm=np.array([cfg.torque_max_nm]),
+            inner_gains=(cfg.inner_gains(),), ground_z_m=ground)
+    des = np.array([[0.1, -0.05, 0.2]])
+    st = dynamics.initial_state([[0, 0, 0.0]])
+    landed, _ = dynamics.step_rigid_body_n(st, [0.3 * cfg.mass_kg * G], des, params(0.0), 0.002, 5)
+    assert landed.on_ground[0] and not landed.ctrl.any()
+    st = dynamics.initial_state([[0, 0, 20.0]], hover_thrust_n=cfg.mass_kg * G)
+    one = st
+    for _ in range(6):
+        one, _ = dynamics.step_rigid_body(one, [cfg.mass_kg * G], des, params(None), 0.002)
+    many, _ = dynamics.step_rigid_body_n(st, [cfg.mass_kg * G], des, params(None), 0.002, 6)
+    assert one.ctrl[0, 28] == 1.0 and np.abs(one.ctrl[0, :3]).max() > 0
+    assert np.allclose(one.ctrl, many.ctrl, rtol=0, atol=1e-15)
+    assert np.allclose(one.q_enu_flu, many.q_enu_flu, rtol=0, atol=1e-15)
+
+
+def test_law_codes_and_refusals():
+    """att_law by name for all vehicles or one per vehicle; a wrong count, an unknown law,
+    n_steps < 1 are refused with the reason."""
+    assert dynamics.law_codes("px4", 2).tolist() == [2, 2]
+    assert dynamics.law_codes(("pd", "finite_time", "px4", "ardupilot"), 4).tolist() == [0, 1, 2, 3]
+    assert dynamics.law_codes("pd", 1).dtype == np.int64
+    with pytest.raises(ValueError, match="2 laws for 3 vehicles"):
+        dynamics.law_codes(("pd", "pd"), 3)
+    with pytest.raises(ValueError, match="att_law 'lqr': one of pd, finite_time, px4, ardupilot"):
+        dynamics.law_codes("lqr", 1)
+    with pytest.raises(ValueError, match="n_steps must be >= 1, got 0"):
+        dynamics.step_rigid_body_n(dynamics.initial_state([[0, 0, 1.0]]), [M * G], [[0, 0, 0]],
+                                   _airframe(1), DT, 0)
+
+
+def test_initial_state_and_with_thrust():
+    """Level at the given positions with the given velocity, heading yaw (q = (cos yaw/2,
+    0, 0, sin yaw/2)), thrust the hover thrust (broadcast) or 0; with_thrust copies."""
+    st = dynamics.initial_state([[1, 2, 3], [4, 5, 6]], v_enu_mps=[[1, 0, 0], [0, -1, 2]],
+                                yaw_rad=[0.5, -1.0], hover_thrust_n=4.0)
+    assert st.p_enu_m.tolist() == [[1, 2, 3], [4, 5, 6]]
+    assert st.v_enu_mps.tolist() == [[1, 0, 0], [0, -1, 2]]
+    assert st.q_enu_flu == pytest.approx(np.array([[np.cos(0.25), 0, 0, np.sin(0.25)],
+                                                   [np.cos(-0.5), 0, 0, np.sin(-0.5)]]))
+    assert st.thrust_n.tolist() == [4.0, 4.0] and st.ctrl is None
+    assert not st.on_ground.any() and not st.omega_flu_rps.any()
+    st0 = dynamics.initial_state([[0, 0, 0]])
+    assert st0.thrust_n.tolist() == [0.0] and st0.q_enu_flu.tolist() == [[1, 0, 0, 0]]
+    thr = np.array([2.5])
+    st1 = dynamics.with_thrust(st0, thr)
+    thr[0] = 9.0
+    assert st1.thrust_n.tolist() == [2.5] and st0.thrust_n.tolist() == [0.0]

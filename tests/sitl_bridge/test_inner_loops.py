@@ -347,6 +347,8 @@ def test_sqrt_controller_is_ap_maths():
     assert il.sqrt_controller(0.001, 1000.0, 0.0, 0.002) == pytest.approx(0.5)
     assert il.sqrt_controller(-0.001, 1000.0, 0.0, 0.002) == pytest.approx(-0.5)
     assert il.sqrt_controller(0.001, 1000.0, 0.0, 0.0) == pytest.approx(1.0)
+    # a small acceleration limit is a limit too: linear_dist = 0.5 / 4
+    assert il.sqrt_controller(1.0, 2.0, 0.5, 0.0) == pytest.approx(math.sqrt(0.9375))
 
 
 def test_input_shaping_angle_rate_and_acceleration_limits():
@@ -360,6 +362,8 @@ def test_input_shaping_angle_rate_and_acceleration_limits():
     assert il.input_shaping_angle(0.5, 0.2, 10.0, 0.2, 0.0, 0.01) == pytest.approx(0.3)
     assert il.input_shaping_angle(-0.5, 0.2, 10.0, 0.2, 0.0, 0.01) == pytest.approx(0.1)
     assert il.input_shaping_angle(0.0, 0.2, 10.0, 0.0, 0.0, 0.01) == 0.0
+    assert il.input_shaping_angle(0.5, 0.2, 0.5, 0.2, 0.0, 0.01) == pytest.approx(0.205)
+    assert il.input_shaping_angle(0.1, 0.2, 0.0, 0.0, 0.5, 0.0) == pytest.approx(0.5)
 
 
 ARDU = ArduInnerGains(input_tc_s=0.15, accel_max_radps2=(19.0, 17.0, 4.7), ang_p=(4.5, 4.0, 3.5),
@@ -473,3 +477,13 @@ def test_ardupilot_target_rate_is_fed_forward_in_the_body_frame():
     ff = w * np.array([math.cos(0.5), math.sin(0.5), 0.0])
     want = [il.sqrt_controller(a[k], gains.ang_p[k], lim[k], 0.002) + ff[k] for k in range(3)]
     assert s[19:22] == pytest.approx(want, abs=1e-9)
+
+
+def test_ardupilot_torque_goes_through_the_rotor_lag():
+    """The same first-order rotor lag as PX4's: one step of the AC_PID output from rest
+    reaches (1 - exp(-dt / tau)) of it."""
+    g = il.pack_gains((ARDU,))[0]
+    e1 = -W1 * _lp(ARDU.filt_t_hz)
+    u = np.array(ARDU.rate_p) * e1 + np.array(ARDU.rate_i) * e1 * 0.002
+    got = _ardu_step(g, np.zeros(il.N_STATE), W1, tau=0.02)
+    assert got == pytest.approx((1 - math.exp(-0.1)) * u * TQ, abs=1e-15)
