@@ -279,3 +279,57 @@ def test_initial_state_and_with_thrust():
     st1 = dynamics.with_thrust(st0, thr)
     thr[0] = 9.0
     assert st1.thrust_n.tolist() == [2.5] and st0.thrust_n.tolist() == [0.0]
+
+
+def test_linear_drag_decays_each_axis_at_its_own_rate():
+    """At hover (thrust m g, level), (1): m v' = -D v per axis: v = v0 exp(-d t / m), the
+    distance flown v0 m / d (1 - exp(-d t / m)); D differs per axis."""
+    d = np.array([[0.2, 0.05, 0.1]])
+    af = _airframe(1, drag_nspm=d)
+    v0 = np.array([[3.0, -2.0, 1.0]])
+    st = dynamics.initial_state([[0, 0, 100.0]], v_enu_mps=v0, hover_thrust_n=M * G)
+    t = 0.5
+    st, _ = _run(st, [M * G], [[0, 0, 0]], af, t)
+    k = np.exp(-d[0] * t / M)
+    # the vertical axis also feels the weight balanced by thrust: the same law
+    assert st.v_enu_mps[0] == pytest.approx(v0[0] * k, rel=1e-9)
+    assert st.p_enu_m[0] == pytest.approx([0, 0, 100.0] + v0[0] * M / d[0] * (1 - k), rel=1e-9)
+
+
+def test_a_saturated_torque_spins_the_body_up_at_tau_over_j():
+    """A large attitude error about one body axis, torque clipped at torque_max: J omega'
+    = tau_max (no gyroscopic term while one axis spins), omega = tau / J t and the angle
+    tau / J t^2 / 2; each axis with its own J and limit."""
+    j = np.array([0.003, 0.002, 0.0025])
+    tq = np.array([0.01, 0.02, 0.005])
+    af = _airframe(3, torque_max_nm=np.tile(tq, (3, 1)))
+    st = dynamics.initial_state(np.zeros((3, 3)) + [0, 0, 100], hover_thrust_n=M * G)
+    des = np.diag([1.0, -1.0, 1.0])
+    t = 0.01
+    st, tau = _run(st, np.full(3, M * G), des, af, t)
+    rate = tq / j * t * np.array([1, -1, 1])
+    assert np.diag(st.omega_flu_rps) == pytest.approx(rate, rel=1e-9)
+    assert st.omega_flu_rps[~np.eye(3, dtype=bool)] == pytest.approx(np.zeros(6), abs=1e-15)
+    assert np.diag(st.euler_rad) == pytest.approx(0.5 * rate * t, rel=1e-6)
+    assert np.diag(tau) == pytest.approx(tq * np.array([1, -1, 1]))
+
+
+def test_motor_lag_is_first_order_and_the_climb_integrates_it():
+    """thrust' = (T_cmd - T) / tau: a step from m g to 2 m g reaches 2 m g - m g exp(-t /
+    tau); the vertical speed is g (t - tau (1 - exp(-t / tau))) (no drag)."""
+    tau = 0.05
+    af = _airframe(1, drag_nspm=np.zeros((1, 3)), thrust_tau_s=np.array([tau]))
+    st = dynamics.initial_state([[0, 0, 10.0]], hover_thrust_n=M * G)
+    t = 0.1
+    st, _ = _run(st, [2 * M * G], [[0, 0, 0]], af, t)
+    assert st.thrust_n[0] == pytest.approx(2 * M * G - M * G * np.exp(-t / tau), rel=1e-9)
+    assert st.v_enu_mps[0, 2] == pytest.approx(G * (t - tau * (1 - np.exp(-t / tau))), rel=1e-8)
+
+
+def test_exactly_the_weight_on_the_ground_rests():
+    """On the ground a thrust of exactly m g does not lift the vehicle: it rests (on_ground),
+    level, at rest."""
+    af = _airframe(1, ground_z_m=0.0)
+    st = dynamics.initial_state([[0, 0, 0.0]])
+    st, _ = _run(st, [M * G], [[0.1, 0, 0]], af, 0.01)
+    assert st.on_ground[0] and st.p_enu_m[0, 2] == 0.0 and not st.v_enu_mps.any()
