@@ -168,6 +168,7 @@ def test_low_pass_weight_and_motor_lag():
     the command itself, u * torque_max."""
     assert il._lpf_alpha(30.0, 0.002) == pytest.approx(0.002 / (0.002 + 1 / (2 * math.pi * 30.0)))
     assert il._lpf_alpha(0.0, 0.002) == 1.0 and il._lpf_alpha(-1.0, 0.002) == 1.0
+    assert il._lpf_alpha(0.5, 0.002) == pytest.approx(0.002 / (0.002 + 1 / math.pi))
     s = np.zeros(il.N_STATE)
     tq = np.array([0.5, 0.6, 0.2])
     a = 1 - math.exp(-0.1)
@@ -303,6 +304,8 @@ def test_px4_rate_loop_p_i_d_of_two_steps():
     assert s[6:9] == pytest.approx(acc) and s[3:6] == pytest.approx(W2)
     assert s[0:3] == pytest.approx(i1 + (1 - (e2 / math.radians(400.0)) ** 2) * i * e2 * dt,
                                    abs=1e-15)
+    _px4_step(g, s, W1)                   # the low pass keeps its memory: acc_f += a (x - acc_f)
+    assert s[6:9] == pytest.approx(acc + alpha * ((W1 - W2) / dt - acc))
 
 
 def test_px4_rate_loop_saturation_integrator_and_motor_lag():
@@ -402,6 +405,10 @@ def test_ardupilot_rate_pid_of_two_steps():
     assert _ardu_step(g, s, W2) == pytest.approx((p * e2 + i2 + d * d2) * TQ, abs=1e-12)
     assert s[19:22] == pytest.approx(tgt2) and s[22:25] == pytest.approx(e2)
     assert s[6:9] == pytest.approx(d2) and s[0:3] == pytest.approx(i2)
+    tgt3 = tgt2 * (1 - at)
+    e3 = e2 + ae * (tgt3 - W1 - e2)
+    _ardu_step(g, s, W1)
+    assert s[6:9] == pytest.approx(d2 + ad * ((e3 - e2) / dt - d2))
 
 
 def test_ardupilot_integrator_and_output_limits():
@@ -436,12 +443,17 @@ def test_ardupilot_target_shaping_ramps_at_accel_max_and_turns_in_the_body_frame
     assert s[12:16] == pytest.approx(_mul(q, _rotvec(rate * 0.002)), abs=1e-12)
 
 
-def test_ardupilot_angle_controller_sqrt_p_with_its_acceleration_bounds():
+@pytest.mark.parametrize("accel, ang_p, rate_max, lim", [
+    ((4.0, 2.0, 2.0), (4.5, 4.0, 3.5), (0.0, 0.0, 0.8), (2.0, 1.0, 1.0)),
+    ((0.0, 300.0, 0.1), (4.5, 10.0, 3.5), (0.0, 0.0, 0.0),
+     (math.radians(40.0), math.radians(720.0), math.radians(10.0)))])
+def test_ardupilot_angle_controller_sqrt_p_with_its_acceleration_bounds(accel, ang_p, rate_max, lim):
     """attitude_controller_run_quat: rate target = sqrt_controller(angle error, ATC_ANG_*_P,
     ACCEL_MAX / 2 bounded to [40, 720] deg/s^2 (roll, pitch) and [10, 120] deg/s^2 (yaw)),
-    clipped at ATC_RATE_*_MAX. Target held (no rate, desired = target), FLTT off."""
-    gains = ArduInnerGains(accel_max_radps2=(0.0, 2.0, 300.0), ang_p=(4.5, 4.0, 3.5),
-                           filt_t_hz=(0.0, 0.0, 0.0), rate_max_radps=(0.0, 0.0, 1.5))
+    clipped at ATC_RATE_*_MAX when set. Target held (no rate, desired = target), FLTT off;
+    every error here is in the sqrt part."""
+    gains = ArduInnerGains(accel_max_radps2=accel, ang_p=ang_p, filt_t_hz=(0.0, 0.0, 0.0),
+                           rate_max_radps=rate_max)
     g = il.pack_gains((gains,))[0]
     q = _q((0.1, 0.05, 0.3))
     err = np.array([0.8, -0.6, 0.9])
@@ -449,32 +461,37 @@ def test_ardupilot_angle_controller_sqrt_p_with_its_acceleration_bounds():
     s = np.zeros(il.N_STATE)
     s[12:16], s[28] = t, 2.0
     _ardu_step(g, s, np.zeros(3), q=q, qd=t)
-    lim = (math.radians(40.0), 1.0, math.radians(120.0))
-    want = [il.sqrt_controller(err[k], gains.ang_p[k], lim[k], 0.002) for k in range(3)]
-    assert want[2] > 1.5
-    assert s[19:22] == pytest.approx([want[0], want[1], 1.5], abs=1e-9)
+    want = []
+    for k in range(3):
+        assert abs(err[k]) > lim[k] / ang_p[k] ** 2
+        w = il.sqrt_controller(err[k], ang_p[k], lim[k], 0.002)
+        want.append(min(max(w, -rate_max[k]), rate_max[k]) if rate_max[k] > 0 else w)
+    assert s[19:22] == pytest.approx(want, abs=1e-9)
+    if rate_max[2]:
+        assert want[2] == rate_max[2]
     assert s[12:16] == pytest.approx(t, abs=1e-12)
 
 
 def test_ardupilot_target_rate_is_fed_forward_in_the_body_frame():
-    """The target's rate (turning about the target's x) is fed forward rotated into the body
-    frame: with the target yawed 0.5 rad from the body, omega_t = (w, 0, 0) becomes w (cos
-    0.5, sin 0.5, 0) in the body's axes, on top of the angle P; ACCEL_MAX slows the held
-    target rate by ACCEL dt first."""
+    """The target's rate is fed forward rotated into the body frame: with the target yawed
+    0.5 rad from the body, omega_t becomes R_z(0.5) omega_t in the body's axes, on top of
+    the angle P; ACCEL_MAX slows the held target rate by ACCEL dt first (desired =
+    target: no rate wanted)."""
     gains = ArduInnerGains(accel_max_radps2=(19.0, 17.0, 4.7), ang_p=(4.5, 4.0, 3.5),
                            filt_t_hz=(0.0, 0.0, 0.0))
     g = il.pack_gains((gains,))[0]
     q = _q((0.1, 0.05, 0.3))
     t = _mul(q, _qz(0.5))
     s = np.zeros(il.N_STATE)
-    s[12:16], s[16], s[28] = t, 0.3, 2.0
+    s[12:16], s[16:19], s[28] = t, (0.3, -0.2, 0.1), 2.0
     _ardu_step(g, s, np.zeros(3), q=q, qd=t)
-    w = 0.3 - 19.0 * 0.002
-    assert s[16:19] == pytest.approx([w, 0, 0], abs=1e-12)
-    b = _mul(_qz(0.5), _rotvec([w * 0.002, 0, 0]))
+    w = np.array([0.3 - 19.0 * 0.002, -0.2 + 17.0 * 0.002, 0.1 - 4.7 * 0.002])
+    assert s[16:19] == pytest.approx(w, abs=1e-12)
+    b = _mul(_qz(0.5), _rotvec(w * 0.002))
     a = il._axis_angle(*b)
     lim = (9.5, 8.5, math.radians(120.0))      # 4.7 / 2 above the 120 deg/s^2 bound
-    ff = w * np.array([math.cos(0.5), math.sin(0.5), 0.0])
+    c, sn = math.cos(0.5), math.sin(0.5)
+    ff = np.array([[c, -sn, 0], [sn, c, 0], [0, 0, 1.0]]) @ w     # exp(w dt) leaves w as it is
     want = [il.sqrt_controller(a[k], gains.ang_p[k], lim[k], 0.002) + ff[k] for k in range(3)]
     assert s[19:22] == pytest.approx(want, abs=1e-9)
 
@@ -487,3 +504,70 @@ def test_ardupilot_torque_goes_through_the_rotor_lag():
     u = np.array(ARDU.rate_p) * e1 + np.array(ARDU.rate_i) * e1 * 0.002
     got = _ardu_step(g, np.zeros(il.N_STATE), W1, tau=0.02)
     assert got == pytest.approx((1 - math.exp(-0.1)) * u * TQ, abs=1e-15)
+
+
+def test_px4_setpoint_is_the_same_for_either_sign_of_the_quaternion():
+    """q_d and -q_d are the same attitude (the double cover): the same rate setpoint."""
+    q = _q((0.2, -0.1, 1.0))
+    qd = _mul(_mul(q, _qx(0.3)), _qz(-2.9))
+    assert _px4_rates(q, -qd) == pytest.approx(_px4_rates(q, qd), abs=1e-12)
+    assert _px4_rates(-q, qd) == pytest.approx(_px4_rates(q, qd), abs=1e-12)
+
+
+def test_px4_exactly_inverted_setpoint_rolls_positively():
+    """q_d = (0, 1, 0, 0) exactly (rolled by pi): the error quaternion has w = 0, which
+    PX4's canonical() keeps as it is (only w < 0 is flipped): a positive roll rate, at
+    MC_ROLLRATE_MAX."""
+    g = Px4InnerGains(att_p=(6.5, 6.5, 2.8), yaw_weight=0.4, rate_max_radps=(3.0, 3.0, 3.0))
+    assert _px4_rates(np.array([1.0, 0, 0, 0]), np.array([0.0, 1.0, 0, 0]), g) == pytest.approx(
+        [3.0, 0, 0])
+
+
+@pytest.mark.parametrize("euler", [(-1.2, -0.46, -2.83), (2.61, 1.9, -2.98)])
+def test_px4_heading_error_of_exactly_pi_gives_a_finite_yaw_rate(euler):
+    """Desired = the attitude yawed by pi about body z: the yaw mix's sin(psi/2) rounds to
+    1 + 2e-16 for these attitudes, which PX4 clips to [-1, 1] before asin: the rate
+    setpoint is (0, 0, +-(K_y / w) 2 sin(w pi / 2)) (either way round), not NaN."""
+    q = _q(euler)
+    qd = _mul(q, np.array([0.0, 0.0, 0.0, 1.0]))
+    got = _px4_rates(q, qd)
+    assert np.isfinite(got).all()
+    assert abs(got[2]) == pytest.approx(2 * math.sin(PX4.yaw_weight * math.pi / 2))
+    assert got[:2] == pytest.approx([0, 0], abs=1e-12)
+
+
+def test_px4_anti_windup_at_the_edges_of_saturation():
+    """PX4 stops the integral exactly while u >= 1 with e > 0 (or u <= -1 with e < 0): at
+    u = +-1 exactly and at u = +-1.5 it is held; with e = 0 or e of the other sign it still
+    moves (here: pulled back to MC_*R_INT_LIM from a value preset beyond it)."""
+    q = np.array([1.0, 0.0, 0.0, 0.0])            # rate_sp exactly 0: e = -omega exactly
+
+    def step(p_gain, s0, w):
+        g = il.pack_gains((Px4InnerGains(rate_p=(p_gain,) * 3, rate_i=(1.0,) * 3,
+                                         rate_d=(0.0,) * 3, int_lim=(0.3,) * 3),))[0]
+        s = np.zeros(il.N_STATE)
+        s[0:3], s[28] = s0, 1.0
+        s[3:6] = w
+        _px4_step(g, s, np.array(w), q=q, qd=q)
+        return s[0:3]
+    assert step(2.0, (0.0, 0.0, 0.0), (-0.5, 0.5, 0.0))[:2].tolist() == [0.0, 0.0]   # u = +-1
+    assert step(3.0, (0.0, 0.0, 0.0), (-0.5, 0.5, 0.0))[:2].tolist() == [0.0, 0.0]   # u = +-1.5
+    # u >= 1 with e = 0, u <= -1 with e = 0: not held, clipped back to +-0.3
+    assert step(0.01, (1.2, -1.2, 0.0), (0.0, 0.0, 0.0))[:2] == pytest.approx([0.3, -0.3])
+    # u <= -1 with e > 0: not held
+    assert step(0.01, (0.0, -1.5, 0.0), (0.0, -0.5, 0.0))[1] == pytest.approx(-0.3)
+
+
+def test_ardupilot_target_turns_by_its_rate_exactly():
+    """Without acceleration limits the shaped target's rate is e / INPUT_TC at once and the
+    target turns by that rate x dt as the exponential of the rotation vector (cos |v|/2,
+    sin(|v|/2) v / |v|), |v| ~ 7 mrad here."""
+    gains = ArduInnerGains(accel_max_radps2=(0.0, 0.0, 0.0))
+    g = il.pack_gains((gains,))[0]
+    q = _q((0.1, 0.05, 0.3))
+    err = np.array([0.5, -0.4, 0.3])
+    s = np.zeros(il.N_STATE)
+    _ardu_step(g, s, np.zeros(3), q=q, qd=_mul(q, _rotvec(err)))
+    rate = err / gains.input_tc_s
+    assert s[16:19] == pytest.approx(rate, abs=1e-12)
+    assert s[12:16] == pytest.approx(_mul(q, _rotvec(rate * 0.002)), abs=1e-14)
