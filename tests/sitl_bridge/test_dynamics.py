@@ -237,6 +237,7 @@ def test_autopilot_loops_restart_on_the_ground_and_keep_their_state_in_flight():
     st = dynamics.initial_state([[0, 0, 0.0]])
     landed, _ = dynamics.step_rigid_body_n(st, [0.3 * cfg.mass_kg * G], des, params(0.0), 0.002, 5)
     assert landed.on_ground[0] and not landed.ctrl.any()
+    assert landed.p_enu_m[~landed.on_ground].shape == (0, 3)    # a boolean mask
     st = dynamics.initial_state([[0, 0, 20.0]], hover_thrust_n=cfg.mass_kg * G)
     one = st
     for _ in range(6):
@@ -244,6 +245,12 @@ def test_autopilot_loops_restart_on_the_ground_and_keep_their_state_in_flight():
     many, _ = dynamics.step_rigid_body_n(st, [cfg.mass_kg * G], des, params(None), 0.002, 6)
     assert one.ctrl[0, 28] == 1.0 and np.abs(one.ctrl[0, :3]).max() > 0
     assert np.allclose(one.ctrl, many.ctrl, rtol=0, atol=1e-15)
+    # a fresh state row given as integer zeros is the fresh state (None)
+    given = dynamics.RigidBodyState(*(getattr(st, f) for f in (
+        "p_enu_m", "v_enu_mps", "q_enu_flu", "omega_flu_rps", "thrust_n", "on_ground")),
+        ctrl=np.zeros((1, 32), int))
+    again, _ = dynamics.step_rigid_body_n(given, [cfg.mass_kg * G], des, params(None), 0.002, 6)
+    assert np.allclose(again.ctrl, many.ctrl, rtol=0, atol=1e-15)
     assert np.allclose(one.q_enu_flu, many.q_enu_flu, rtol=0, atol=1e-15)
 
 
@@ -273,6 +280,10 @@ def test_initial_state_and_with_thrust():
                                                    [np.cos(-0.5), 0, 0, np.sin(-0.5)]]))
     assert st.thrust_n.tolist() == [4.0, 4.0] and st.ctrl is None
     assert not st.on_ground.any() and not st.omega_flu_rps.any()
+    assert st.p_enu_m[~st.on_ground].shape == (2, 3)           # on_ground is a boolean mask
+    st = dynamics.initial_state([[0, 0, 0]], hover_thrust_n=5)
+    st.thrust_n[0] += 0.5
+    assert st.thrust_n.tolist() == [5.5]
     st0 = dynamics.initial_state([[0, 0, 0]])
     assert st0.thrust_n.tolist() == [0.0] and st0.q_enu_flu.tolist() == [[1, 0, 0, 0]]
     thr = np.array([2.5])
@@ -297,21 +308,45 @@ def test_linear_drag_decays_each_axis_at_its_own_rate():
 
 
 def test_a_saturated_torque_spins_the_body_up_at_tau_over_j():
-    """A large attitude error about one body axis, torque clipped at torque_max: J omega'
-    = tau_max (no gyroscopic term while one axis spins), omega = tau / J t and the angle
-    tau / J t^2 / 2; each axis with its own J and limit."""
+    """A large attitude error about one body axis, either sign, torque clipped at
+    +-torque_max: J omega' = tau_max (no gyroscopic term while one axis spins), omega =
+    tau / J t and the angle tau / J t^2 / 2; each axis with its own J and limit."""
     j = np.array([0.003, 0.002, 0.0025])
     tq = np.array([0.01, 0.02, 0.005])
-    af = _airframe(3, torque_max_nm=np.tile(tq, (3, 1)))
-    st = dynamics.initial_state(np.zeros((3, 3)) + [0, 0, 100], hover_thrust_n=M * G)
-    des = np.diag([1.0, -1.0, 1.0])
+    af = _airframe(6, torque_max_nm=np.tile(tq, (6, 1)))
+    st = dynamics.initial_state(np.zeros((6, 3)) + [0, 0, 100], hover_thrust_n=M * G)
+    des = np.vstack([np.eye(3), -np.eye(3)])
     t = 0.01
-    st, tau = _run(st, np.full(3, M * G), des, af, t)
-    rate = tq / j * t * np.array([1, -1, 1])
-    assert np.diag(st.omega_flu_rps) == pytest.approx(rate, rel=1e-9)
-    assert st.omega_flu_rps[~np.eye(3, dtype=bool)] == pytest.approx(np.zeros(6), abs=1e-15)
-    assert np.diag(st.euler_rad) == pytest.approx(0.5 * rate * t, rel=1e-6)
-    assert np.diag(tau) == pytest.approx(tq * np.array([1, -1, 1]))
+    st, tau = _run(st, np.full(6, M * G), des, af, t)
+    sign = des[np.arange(6), np.arange(6) % 3]
+    axis = np.arange(6) % 3
+    rate = sign * tq[axis] / j[axis] * t
+    spun = st.omega_flu_rps[np.arange(6), axis]
+    assert spun == pytest.approx(rate, rel=1e-9)
+    others = st.omega_flu_rps.copy()
+    others[np.arange(6), axis] = 0.0
+    assert others == pytest.approx(np.zeros((6, 3)), abs=1e-15)
+    assert st.euler_rad[np.arange(6), axis] == pytest.approx(0.5 * rate * t, rel=1e-6)
+    assert tau[np.arange(6), axis] == pytest.approx(sign * tq[axis])
+
+
+@pytest.mark.parametrize("law", ["px4", "ardupilot"])
+def test_an_autopilot_vehicle_settles_on_the_desired_roll_pitch_and_yaw(law):
+    """The px4 / ardupilot loops are given the setpoint's own attitude (ZYX roll, pitch,
+    yaw): after 3 s roll and pitch are there within 5 mrad (the yaw, slower by MC_YAW_WEIGHT
+    and ATC_ACCEL_Y_MAX, is still turning toward its 0.3 rad)."""
+    from swarmctl.config import AirframeCfg
+    cfg = AirframeCfg.model_validate("px4-sih" if law == "px4" else "arducopter-sitl")
+    af = dynamics.AirframeParams(
+        mass_kg=np.array([cfg.mass_kg]), inertia_kgm2=np.array([cfg.inertia_kgm2]),
+        drag_nspm=np.array([cfg.drag_nspm]), att_kp=np.array([cfg.att_kp]),
+        att_kd=np.array([cfg.att_kd]), att_law=law, torque_max_nm=np.array([cfg.torque_max_nm]),
+        inner_gains=(cfg.inner_gains(),))
+    des = np.array([[0.05, -0.1, 0.3]])
+    st = dynamics.initial_state([[0, 0, 100.0]], hover_thrust_n=cfg.mass_kg * G)
+    st, _ = dynamics.step_rigid_body_n(st, [cfg.mass_kg * G], des, af, 0.002, 1500)
+    assert st.euler_rad[0, :2] == pytest.approx(des[0, :2], abs=5e-3)
+    assert 0.2 < st.euler_rad[0, 2] < 0.4
 
 
 def test_motor_lag_is_first_order_and_the_climb_integrates_it():
@@ -328,8 +363,83 @@ def test_motor_lag_is_first_order_and_the_climb_integrates_it():
 
 def test_exactly_the_weight_on_the_ground_rests():
     """On the ground a thrust of exactly m g does not lift the vehicle: it rests (on_ground),
-    level, at rest."""
+    level, at rest, also when it stays exactly at the ground's height (level setpoint)."""
     af = _airframe(1, ground_z_m=0.0)
-    st = dynamics.initial_state([[0, 0, 0.0]])
-    st, _ = _run(st, [M * G], [[0.1, 0, 0]], af, 0.01)
-    assert st.on_ground[0] and st.p_enu_m[0, 2] == 0.0 and not st.v_enu_mps.any()
+    for des in ([0.1, 0, 0], [0, 0, 0]):
+        st = dynamics.initial_state([[0, 0, 0.0]])
+        st, _ = _run(st, [M * G], [des], af, 0.01)
+        assert st.on_ground[0] and st.p_enu_m[0, 2] == 0.0 and not st.v_enu_mps.any()
+
+
+def test_touchdown_is_inelastic_and_a_landed_vehicle_keeps_its_heading():
+    """Hitting the ground at 2 m/s with thrust above the weight: z = ground and v_z = 0 at
+    contact (no bounce), airborne again next. Settling below the weight, tilted and yawed
+    0.7 rad: it rests level on its skids at heading 0.7."""
+    af = _airframe(1, ground_z_m=0.0, drag_nspm=np.zeros((1, 3)))
+    st = dynamics.initial_state([[0, 0, 0.001]], v_enu_mps=[[0, 0, -2.0]], hover_thrust_n=M * G)
+    st, _ = dynamics.step_rigid_body(st, [1.1 * M * G], [[0, 0, 0]], af, DT)
+    assert st.p_enu_m[0, 2] == 0.0 and st.v_enu_mps[0, 2] == 0.0 and not st.on_ground[0]
+    e0 = np.array([0.3, -0.2, 0.7])
+    st = dynamics.initial_state([[0, 0, 0.3]])
+    st = dynamics.RigidBodyState(st.p_enu_m, st.v_enu_mps, rot_to_quat(euler_zyx_to_rot(e0))[None],
+                                 st.omega_flu_rps, np.array([0.5 * M * G]), st.on_ground)
+    st, _ = _run(st, [0.5 * M * G], [e0], af, 1.0)
+    assert st.on_ground[0]
+    assert st.euler_rad[0] == pytest.approx([0, 0, 0.7], abs=1e-6)
+    # a ground at 2 m: it rests at 2 m
+    st = dynamics.initial_state([[0, 0, 2.5]])
+    st, _ = _run(st, [0.5 * M * G], [[0, 0, 0]], _airframe(1, ground_z_m=2.0), 1.0)
+    assert st.on_ground[0] and st.p_enu_m[0, 2] == 2.0
+
+
+def test_integer_inputs_are_integrated_as_floats():
+    """Positions, velocities and thrusts given as integers (a YAML start, a literal) are
+    physical quantities, not counts: 0.1 s at 1 m/s moves 0.1 m (not truncated to 0); a
+    thrust set by with_thrust keeps its fractions."""
+    af = _airframe(1, drag_nspm=np.zeros((1, 3)))
+    p, v = dynamics.step_point_mass([[0, 0, 10]], [[1, 0, -2]], [[0, 0, 0]], af, 0.1)
+    assert p[0] == pytest.approx([0.1, 0, 9.8]) and v.tolist() == [[1.0, 0.0, -2.0]]
+    p, v = dynamics.step_point_mass([[0, 0, 10]], [[0, 0, 0]], [[1, 0, 0]], af, 0.1)
+    assert v[0, 0] == pytest.approx(0.1 / M) and p[0, 0] == pytest.approx(0.5 * 0.01 / M)
+    st = dynamics.with_thrust(dynamics.initial_state([[0, 0, 0]]), [2])
+    st.thrust_n[0] += 0.5
+    assert st.thrust_n.tolist() == [2.5]
+    # a state of integer arrays (spinning at 1 rad/s, climbing on twice the weight) is the
+    # same state as its float copy
+    arrays = (np.array([[0, 0, 10]]), np.array([[1, 0, 0]]), np.array([[1, 0, 0, 0]]),
+              np.array([[1, 0, 0]]), np.array([5]), np.zeros(1, bool))
+    ints = dynamics.RigidBodyState(*arrays)
+    floats = dynamics.RigidBodyState(*(a.astype(float) for a in arrays[:5]), arrays[5])
+    out, _ = dynamics.step_rigid_body(ints, [2 * M * G], [[0, 0, 0]], af, 0.01)
+    ref, _ = dynamics.step_rigid_body(floats, [2 * M * G], [[0, 0, 0]], af, 0.01)
+    for f in ("p_enu_m", "v_enu_mps", "q_enu_flu", "omega_flu_rps", "thrust_n"):
+        assert getattr(out, f) == pytest.approx(getattr(ref, f), abs=1e-15), f
+    assert out.p_enu_m[0, 0] == pytest.approx(0.01) and out.v_enu_mps[0, 2] > 0.09
+    assert 0.0 < out.q_enu_flu[0, 1] < 0.01 and out.omega_flu_rps[0, 0] < 1.0
+
+
+@pytest.mark.parametrize("euler", [(-3.0, np.pi / 2, -1.7), (-3.0, -np.pi / 2, -2.7)])
+def test_kernel_euler_at_gimbal_lock_is_plus_minus_90_deg(euler):
+    """Pitch +-90 deg: sin(pitch) = -R20 rounds to 1 + 2e-16 for these attitudes; the
+    pitch is +-pi/2, not NaN (and the state's start arrays are floats for integer input)."""
+    q = dynamics.euler_to_quat(*euler)
+    r20 = 2 * (q[1] * q[3] - q[0] * q[2]) / (q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
+    assert abs(r20) > 1.0                                # the rounding the clip absorbs
+    got = dynamics._quat_to_euler(*q)
+    assert np.isfinite(got).all() and got[1] == pytest.approx(euler[1], abs=1e-7)
+    st = dynamics.initial_state([[0, 0, 10]], v_enu_mps=[[1, 0, 0]])
+    st.p_enu_m[0, 2] += 0.5
+    st.v_enu_mps[0, 0] += 0.25
+    assert st.p_enu_m.tolist() == [[0, 0, 10.5]] and st.v_enu_mps.tolist() == [[1.25, 0, 0]]
+
+
+def test_each_step_renormalises_the_attitude_quaternion():
+    """A start quaternion of norm 1.01 (the same attitude) comes out of one step unit and
+    still that attitude (no rates, no torque: level flight at rest)."""
+    q = rot_to_quat(euler_zyx_to_rot(np.array([0.2, -0.3, 0.4])))[None]
+    st = dynamics.initial_state([[0, 0, 50.0]], hover_thrust_n=M * G)
+    st = dynamics.RigidBodyState(st.p_enu_m, st.v_enu_mps, 1.01 * q, st.omega_flu_rps,
+                                 st.thrust_n, st.on_ground)
+    out, _ = dynamics.step_rigid_body(st, [M * G], [[0.2, -0.3, 0.4]], _airframe(1), DT)
+    assert np.linalg.norm(out.q_enu_flu) == pytest.approx(1.0, abs=1e-12)
+    assert out.q_enu_flu == pytest.approx(q, abs=1e-9)

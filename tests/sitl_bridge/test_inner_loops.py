@@ -106,7 +106,8 @@ def test_autopilot_law_without_its_gains_is_refused():
     af = AirframeCfg.model_validate("px4-sih")
     p = _params(af)
     from dataclasses import replace
-    with pytest.raises(ValueError, match="torque_max_nm"):
+    with pytest.raises(ValueError, match=r"^att_law px4 / ardupilot needs torque_max_nm \(the "
+                       r"torque at full command\) and inner_gains$"):
         dynamics.step_rigid_body(dynamics.initial_state([[0, 0, 10.0]]), [G], [[0, 0, 0]],
                                  replace(p, inner_gains=None), DT)
 
