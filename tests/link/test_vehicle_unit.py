@@ -16,6 +16,7 @@ import asyncio
 import math
 import os
 import time
+import types
 
 import numpy as np
 import pytest
@@ -55,6 +56,7 @@ class StandIn:
 
     async def open(self, handler):
         self.opened = True
+        self.handler = handler
 
     async def close(self):
         self.closed = True
@@ -667,3 +669,224 @@ def test_start_twice_opens_once_and_close_ends_the_tasks():
         return len(ap.of("HEARTBEAT"))
     assert run(go()) == 1                 # the GCS HEARTBEAT at once, then 1 Hz
     assert ap.of("HEARTBEAT")[0].type == pk.MAV_TYPE_GCS
+
+
+# --- defaults and counters, one rule each (added for the surviving mutants) -----------------
+def test_the_link_defaults_a_serial_baud_no_tlog_and_a_3_s_lost_link_timeout():
+    """A serial link runs at 57600 baud unless told (the SiK radios' and the autopilots'
+    TELEM default); no tlog is written unless a path is given; a vehicle is lost after
+    3 s without HEARTBEAT (peers treat ~3-5 s of silence at 1 Hz as lost)."""
+    v = VehicleLink("udpout:127.0.0.1:9")
+    assert v.channel.baud == 57600 and v.channel.tlog_path is None
+    assert v.link_timeout_s == 3.0
+    w = VehicleLink("udpout:127.0.0.1:9", baud=921600, tlog_path="/tmp/x.tlog")
+    assert w.channel.baud == 921600 and str(w.channel.tlog_path) == "/tmp/x.tlog"
+
+
+def test_a_signing_link_takes_radio_status_unsigned_and_nothing_else():
+    """MAVLink 2 signing: a SiK radio injects RADIO_STATUS (#109) unsigned (it has no
+    key), so the autopilots accept that id unsigned; every other unsigned frame is
+    refused once the link signs."""
+    key = bytes(range(32))
+    sg = VehicleLink("udpout:127.0.0.1:9", signing_key=key).channel.signing
+    enc = mav.MAVLink(None, SYS, 1)
+    radio = mav.MAVLink_radio_status_message(200, 190, 100, 5, 3, 0, 0).pack(enc)
+    beat = mav.MAVLink_heartbeat_message(2, 3, 0, 0, 4, 3).pack(enc)
+    assert sg.check(radio, pk.MSG_RADIO_STATUS, SYS, 68) is None
+    assert sg.check(beat, pk.MSG_HEARTBEAT, SYS, 1) == "unsigned"
+
+
+def test_an_onboard_computer_beats_as_one_from_the_first_heartbeat_on():
+    """onboard=True: every HEARTBEAT we send (the 1 Hz loop and the one connect sends)
+    is MAV_TYPE_ONBOARD_CONTROLLER (18), not GCS (6)."""
+    v, ap = make(connected=False, sysid=SYS, onboard=True)
+    _autopilot(v, ap)
+
+    async def go():
+        async with v:
+            await v.connect(timeout_s=5.0, request_streams=False)
+    run(go())
+    beats = ap.of("HEARTBEAT")
+    assert len(beats) >= 2 and {m.type for m in beats} == {pk.MAV_TYPE_ONBOARD_CONTROLLER}
+    assert ap.handler == v._on_message                       # the channel hands us its input
+
+
+def test_the_gcs_heartbeat_goes_out_at_1_hz(monkeypatch):
+    """Our HEARTBEAT is sent once a second (common.xml: HEARTBEAT at 1 Hz): the loop
+    sleeps 1 s between beats (asyncio.sleep of vehicle.py recorded, no wall time)."""
+    v, ap = make(connected=False)
+    slept = []
+
+    async def sleep(s):
+        slept.append(s)
+        if len(slept) >= 2:
+            raise asyncio.CancelledError
+    monkeypatch.setattr(vmod, "asyncio", types.SimpleNamespace(sleep=sleep))
+    with pytest.raises(asyncio.CancelledError):
+        asyncio.run(v._heartbeat_loop())
+    assert slept == [1.0, 1.0] and len(ap.of("HEARTBEAT")) == 2
+
+
+def test_before_any_setpoint_no_position_sample_counts_as_answered():
+    """The position sample number of the last setpoint starts below every sample number
+    (-1): neither before the first GLOBAL_POSITION_INT (seq 0) nor after it (seq 1)
+    does the link claim a setpoint answered that sample; no receive time before one."""
+    v, _ = make()
+    assert v.position_rx_perf_s is None
+    assert v.setpoint_position_seq != v.position_seq
+    v._on_message(gpi())
+    assert v.setpoint_position_seq != v.position_seq == 1
+
+
+def test_the_first_setpoint_is_stamped_from_the_links_start():
+    """SET_ATTITUDE_TARGET time_boot_ms is the sender's ms since boot: a link made just now
+    stamps its first setpoint with a few ms at most."""
+    v, ap = make()
+    ap.send_payload = lambda *a, build: ap.send(build())
+    v.send_attitude_target(q_ned_frd=np.array([1.0, 0, 0, 0]), thrust_norm=0.5)
+    assert 0 <= ap.of("SET_ATTITUDE_TARGET")[0].time_boot_ms < 5000
+
+
+def test_nothing_is_sent_before_connect_and_the_error_says_so():
+    v, ap = make(connected=False)
+    with pytest.raises(VehicleLinkError, match=r"^call connect\(\) first$"):
+        v.send_attitude_target(q_ned_frd=np.array([1.0, 0, 0, 0]), thrust_norm=0.5)
+    with pytest.raises(VehicleConfigError, match="check_setpoint_semantics"):
+        v.thrust_from_force(np.array([0.0, 0.0, 9.8]), 1.0)     # no semantics yet
+    assert ap.sent == []
+
+
+def test_statustext_and_events_keep_the_last_200():
+    """Bounded memory on a chatty autopilot: the newest 200 STATUSTEXTs and events."""
+    v, _ = make()
+    for i in range(201):
+        v._on_message(rx(mav.MAVLink_statustext_message(6, f"t{i}".encode())))
+        v._event("e", f"e{i}")
+    assert len(v.statustext) == 200 and v.statustext[0][2] == "t1"
+    assert len(v.events) == 200 and v.events[0][2] == "e1"
+
+
+def test_telemetry_survives_the_next_heartbeat_and_the_link_is_not_lost():
+    """A HEARTBEAT updates armed/mode/status only: the position already received stays;
+    link_lost is the bool False (not merely falsy) after a regained link."""
+    v, _ = make()
+    v._on_message(gpi())
+    v._on_message(heartbeat(v, "GUIDED"))
+    assert v.state.p_enu_m is not None and v.state.rel_alt_m == 12.0
+    v._lost = True
+    v._on_message(heartbeat(v, "GUIDED"))
+    assert v.state.link_lost is False
+
+
+def test_counters_count_every_ack_invalid_sample_and_position():
+    v, _ = make(origin_lla=None)
+    before = time.perf_counter()
+    for _ in range(2):
+        v._on_message(ack(400, 0))
+        v._on_message(gpi(lat=0.0, lon=0.0))                               # no fix
+        v._on_message(rx(mav.MAVLink_attitude_quaternion_message(1, 2.0, 0, 0, 0, 0, 0, 0)))
+    v._on_message(gpi())
+    v._on_message(gpi())
+    assert v.counters.acks_rx == 2 and v.counters.invalid_telemetry == 4
+    assert v.position_seq == 2
+    assert before <= v.position_rx_perf_s <= time.perf_counter()
+    assert v.events[-1][1:] == ("origin", f"swarm origin from first fix {v.origin_lla}")
+
+
+def test_capability_bit_0_says_nothing_about_param_encoding():
+    """MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT (1) alone: neither PARAM_ENCODE_BYTEWISE (16)
+    nor _C_CAST (131072), the flavour default stays."""
+    v, _ = make()
+    v._on_message(rx(mav.MAVLink_autopilot_version_message(1, 0, 0, 0, 0, [0] * 8, [0] * 8,
+                                                           [0] * 8, 0, 0, 0)))
+    assert v.param_bytewise is None
+
+
+def test_the_statustext_is_logged_with_its_severity(caplog):
+    """The autopilot's own words (STATUSTEXT severity and text) reach the operator's log."""
+    v, _ = make()
+    with caplog.at_level("INFO", logger=vmod.log.name):
+        v._on_message(rx(mav.MAVLink_statustext_message(3, b"PreArm: Need Position Estimate")))
+        v._event("kind", "text")
+    assert [r.getMessage() for r in caplog.records] == [
+        f"sys{SYS} STATUSTEXT 3: PreArm: Need Position Estimate", f"sys{SYS} kind: text"]
+
+
+def test_the_link_is_lost_each_time_and_a_failing_callback_is_logged(caplog):
+    """Lost, regained by a HEARTBEAT, lost again: two link_lost events; the callback's
+    exception is logged, not raised."""
+    clock = Clock(0.0)
+    v, _ = make(clock=clock, link_timeout_s=0.3)
+
+    def broken():
+        raise RuntimeError("callback bug")
+    v.on_link_lost.append(broken)
+
+    async def go():
+        v._on_message(heartbeat(v))
+        task = asyncio.ensure_future(v._watchdog_loop())
+        for t in (1.0, 2.0):
+            clock.t = t
+            await v.wait_until(lambda s: s.link_lost, 5.0)
+            v._on_message(heartbeat(v))
+        task.cancel()
+    with caplog.at_level("ERROR", logger=vmod.log.name):
+        run(go())
+    assert v.counters.link_lost_events == 2
+    assert [r.getMessage() for r in caplog.records] == ["on_link_lost callback failed"] * 2
+
+
+def test_after_a_stall_the_watchdog_still_watches():
+    """A stall of our loop at link time 5 s gives the autopilot a whole timeout (1 s)
+    from then; after that, silence still loses the link (the watchdog kept running)."""
+    clock = Clock(0.0)
+    v, _ = make(clock=clock, link_timeout_s=1.0)
+
+    async def go():
+        v._on_message(heartbeat(v))
+        task = asyncio.ensure_future(v._watchdog_loop())
+        await asyncio.sleep(0.05)
+        clock.t = 5.0
+        time.sleep(1.5)  # noqa: ASYNC251 - the stall
+        await asyncio.sleep(0.3)
+        assert not v._lost
+        clock.t = 6.5
+        await v.wait_until(lambda s: s.link_lost, 5.0)
+        task.cancel()
+    run(go())
+
+
+def test_connect_lists_every_heartbeat_seen_comma_separated():
+    v, ap = make(connected=False, sysid=7)
+    _autopilot(v, ap, sysid=6)
+    with pytest.raises(VehicleLinkError, match=r"heartbeats seen: sys0/comp1 type2 ap3, "
+                                               r"sys6/comp1 type2 ap3, sys6/comp1 type2 ap8, "
+                                               r"sys6/comp154 type2 ap8$"):
+        run(v.connect(timeout_s=0.3, request_streams=False))
+
+
+def test_connect_waits_15_s_by_default_and_streams_ask_with_half_a_second_each():
+    """The bounds connect uses (15 s for the autopilot HEARTBEAT; each SET_MESSAGE_INTERVAL
+    0.5 s for its COMMAND_ACK, 2 tries), recorded by wrapping the link's own waits."""
+    v, ap = make(connected=False, sysid=SYS)
+    _autopilot(v, ap)
+    waits, cmds = [], []
+    wait0, command0 = v._wait, v.command
+
+    async def wait(pred, timeout_s):
+        waits.append(timeout_s)
+        return await wait0(pred, timeout_s)
+
+    async def command(build, timeout_s=1.0, retries=3):
+        cmds.append((timeout_s, retries))
+        return await command0(build, timeout_s, retries)
+    v._wait, v.command = wait, command
+    run(v.connect())
+    assert waits[0] == 15.0
+    assert cmds == [(0.5, 2)] * len(DEFAULT_STREAMS_HZ)
+
+
+def test_a_wait_without_a_name_times_out_waiting_for_a_condition():
+    v, _ = make()
+    with pytest.raises(VehicleLinkError, match=r"waiting for condition; state"):
+        run(v.wait_until(lambda s: s.mode == "GUIDED", 0.05))
