@@ -790,6 +790,7 @@ def test_thrust_from_force_uses_the_current_thrust_axis_then_the_commanded_then_
 
 
 # --- entering the attitude mode --------------------------------------------------------------
+@pytest.mark.usefixtures("bounded_12s")   # a stream that stops yielding fails
 def test_px4_offboard_is_entered_after_its_prestream_of_vehicle_time():
     """Every setpoint advances the stand-in's clock 100 ms (time_boot_ms): OFFBOARD is
     asked for after 1.5 s of vehicle time (15 setpoints at least), the setpoint level at
@@ -827,6 +828,7 @@ def test_px4_offboard_is_entered_after_its_prestream_of_vehicle_time():
     assert v.state.mode == "OFFBOARD"
 
 
+@pytest.mark.usefixtures("bounded_12s")   # a stream that stops yielding fails
 def test_the_setpoint_stream_keeps_its_wall_rate_without_telemetry():
     """No vehicle time (nothing timed received): prestream of wall time; setpoints at
     rate_hz meanwhile, the given attitude and thrust."""
@@ -841,6 +843,7 @@ def test_the_setpoint_stream_keeps_its_wall_rate_without_telemetry():
     assert list(sps[0].q) == pytest.approx([1.0, 0.0, 0.0, 0.0], abs=1e-9)
 
 
+@pytest.mark.usefixtures("bounded_12s")   # a stream that stops yielding fails
 def test_ardupilot_guided_needs_no_prestream_and_defaults_to_half_thrust_unchecked():
     v, ap = make()
     ap.reply = lambda m: ([ack(176, ACCEPTED), heartbeat(v, "GUIDED")]
@@ -946,3 +949,353 @@ def test_the_prestream_waits_on_until_the_bound_itself():
         _tick(v, 1200)
         await asyncio.wait_for(task, 1.5)
     run(go(), timeout_s=3.0)
+
+
+# --- bounds and encodings, one rule each (added for the surviving mutants) ------------------
+def _record_waits(v, cap_s=None):
+    """The bounds of the link's own waits (``VehicleLink._wait``), in order; each wait
+    runs as before, or (``cap_s``) for at most ``cap_s`` of wall time, so a bound of
+    seconds is seen to expire at once."""
+    bounds = []
+    wait0 = v._wait
+
+    async def wait(pred, timeout_s):
+        bounds.append(timeout_s)
+        return await wait0(pred, timeout_s if cap_s is None else cap_s)
+    v._wait = wait
+    return bounds
+
+
+def test_param_reads_and_sets_wait_1_s_each_by_default_and_the_bound_given():
+    """PARAM_REQUEST_READ and PARAM_SET are each answered by PARAM_VALUE; the link waits
+    1 s for it by default, else the bound given, the read before a set included."""
+    v, ap = make()
+    ap.reply = lambda m: [param(m.param_id, 8.0 if m.get_type() == "PARAM_SET" else 0.0,
+                                pk.PARAM_TYPE_INT32)]
+    waits = _record_waits(v)
+    assert run(v.read_params(["A"])) == {"A": 0}
+    assert run(v.set_param("B", 8)) == 8
+    assert waits == [1.0, 1.0, 1.0]
+    waits.clear()
+    assert run(v.set_param("C", 8, timeout_s=0.05)) == 8
+    assert waits == [0.05, 0.05]
+
+
+def test_a_real32_parameter_travels_as_its_value_even_where_ints_go_bytewise():
+    """PX4's PARAM_ENCODE_BYTEWISE concerns integer types only: a REAL32 (9) 0.25 goes
+    in PARAM_SET as 0.25 and the echo 0.25 confirms it."""
+    v, ap = make("px4")
+    v.param_bytewise = True
+    ap.reply = lambda m: [param(m.param_id, m.param_value, m.param_type)]
+    assert run(v.set_param("MPC_THR_HOVER", 0.25, pk.PARAM_TYPE_REAL32, timeout_s=0.2,
+                           retries=1)) == 0.25
+    (s,) = ap.of("PARAM_SET")
+    assert (s.param_value, s.param_type) == (0.25, pk.PARAM_TYPE_REAL32)
+
+
+def test_set_param_is_confirmed_by_the_float32_echo_of_a_large_value():
+    """PARAM_VALUE carries a float32: 1234.567 comes back as 1234.5670166 (1.7e-5 off, a
+    relative 1.3e-8) and confirms the set (relative tolerance 1e-6)."""
+    v, ap = make()
+    echo = float(np.float32(1234.567))
+    ap.reply = lambda m: [param(m.param_id, echo)]
+    assert run(v.set_param("X", 1234.567, pk.PARAM_TYPE_REAL32, timeout_s=0.5,
+                           retries=1)) == pytest.approx(1234.567, rel=1e-6)
+
+
+def test_set_param_to_zero_is_confirmed_by_an_echo_within_a_millionth():
+    """Near zero no relative tolerance helps: an echo within 1e-6 of 0 confirms it."""
+    v, ap = make()
+    ap.reply = lambda m: [param(m.param_id, 4e-7)]
+    assert run(v.set_param("X", 0.0, pk.PARAM_TYPE_REAL32, timeout_s=0.5,
+                           retries=1)) == pytest.approx(0.0, abs=1e-6)
+
+
+def test_hold_resends_its_target_every_0_1_s_by_default(monkeypatch):
+    """The ArduCopter hold target (no ACK) goes out 3 times, 0.1 s apart (the sleeps of
+    actions.py recorded; no wall time)."""
+    from swarmctl.link import actions as amod
+    slept = []
+
+    async def sleep(s):
+        slept.append(s)
+    monkeypatch.setattr(amod, "asyncio", types.SimpleNamespace(**{**vars(asyncio),
+                                                                 "sleep": sleep}))
+    v, ap = make()
+    v._fields.update(mode="GUIDED", lla=(47.0, 8.0, 500.0), rel_alt_m=5.0, r_enu_flu=np.eye(3))
+    run(v.hold())
+    assert slept == [0.1, 0.1] and len(ap.of("SET_POSITION_TARGET_GLOBAL_INT")) == 3
+
+
+def test_signing_waits_2_s_for_the_signed_heartbeat_and_says_how_to_provision():
+    v, ap = make()
+    ap.signing = _signing()
+    ap.reply = lambda m: [rx(mav.MAVLink_heartbeat_message(2, 3, 1, 0, 4, 3), key=ap.signing.key)]
+    waits = _record_waits(v)
+    run(v._provision_signing())
+    assert waits == [2.0]
+    ap.reply = lambda m: []
+    with pytest.raises(VehicleLinkError) as err:
+        run(v._provision_signing(tries=1, wait_s=0.01))
+    assert str(err.value) == ("sys3: SETUP_SIGNING sent 1 times but no signed HEARTBEAT came "
+                              "back within 0.01 s (an autopilot already holding another key "
+                              "refuses it unless signed with that key; provision over a "
+                              "trusted link, see docs/security.md)")
+
+
+async def _fails_at(clock, task, timeout_s):
+    """``task`` keeps trying until ``timeout_s`` of the link's clock has passed: not
+    done 0.01 s before, a VehicleCommandError at it."""
+    await asyncio.sleep(0.05)
+    clock.t = timeout_s - 0.01
+    await asyncio.sleep(0.3)
+    assert not task.done()
+    clock.t = timeout_s
+    with pytest.raises(VehicleCommandError) as err:
+        await asyncio.wait_for(task, 5.0)
+    return str(err.value)
+
+
+@pytest.mark.parametrize("action, timeout_s", [("arm", 60.0), ("disarm", 10.0),
+                                                ("set_mode", 15.0)])
+def test_refused_commands_are_retried_for_their_default_time_of_the_links_clock(action,
+                                                                                timeout_s):
+    """ArduPilot refuses to arm until its EKF has a position (~40 s after boot): arm is
+    retried for 60 s, disarm for 10 s, a mode change for 15 s of the link's clock."""
+    clock = Clock()
+    v, ap = make(clock=clock)
+    v._fields["armed"] = action == "disarm"
+    ap.reply = lambda m: [ack(m.command, FAILED)]
+    call = {"arm": v.arm, "disarm": v.disarm, "set_mode": lambda: v.set_mode("GUIDED")}[action]
+
+    async def go():
+        return await _fails_at(clock, asyncio.ensure_future(call()), timeout_s)
+    assert f"failed within {timeout_s:g} s" in run(go())
+
+
+def test_takeoff_waits_for_px4_home_5_s_and_for_the_height_60_s_naming_each():
+    """PX4's take-off altitude is AMSL, so the link waits (5 s) for home from
+    GLOBAL_POSITION_INT first; then for 90 % of the height (60 s by default). Each
+    timeout names what was awaited (the waits capped at 0.05 s of wall time)."""
+    v, ap = make("px4")
+    v._fields["armed"] = True
+    ap.reply = lambda m: [ack(m.command, ACCEPTED)]
+    waits = _record_waits(v, cap_s=0.05)
+    with pytest.raises(VehicleLinkError, match=r"timed out after 5 s waiting for "
+                                               r"GLOBAL_POSITION_INT; state"):
+        run(v.takeoff(10.0))
+    assert waits == [5.0] and not ap.commands()
+    v._fields.update(lla=(47.0, 8.0, 490.0), rel_alt_m=2.0)          # home 488 m AMSL
+    waits.clear()
+    with pytest.raises(VehicleLinkError, match=r"timed out after 60 s waiting for "
+                                               r"altitude 9.0 m; state"):
+        run(v.takeoff(10.0))
+    assert waits[-1] == 60.0
+
+
+def test_takeoff_arms_for_60_s_of_the_links_clock_by_default():
+    """ArduPilot: GUIDED, then arm, refused until the EKF is ready: retried for 60 s."""
+    clock = Clock()
+    v, ap = make(clock=clock)
+    ap.reply = lambda m: ([ack(176, ACCEPTED), heartbeat(v, "GUIDED")] if m.command == 176
+                          else [ack(m.command, FAILED)])
+
+    async def go():
+        return await _fails_at(clock, asyncio.ensure_future(v.takeoff(10.0)), 60.0)
+    assert "arm failed within 60 s" in run(go())
+
+
+def test_an_unanswered_takeoff_is_resent_with_confirmation_1():
+    v, ap = make()
+    v._fields.update(armed=True, mode="GUIDED")
+    ap.reply = lambda m: [ack(22, ACCEPTED)] if m.confirmation == 1 else []
+    run(v.takeoff(10.0, wait=False))
+    assert [m.confirmation for m in ap.commands(22)] == [0, 1]
+
+
+def test_a_refused_takeoff_carries_the_result_and_the_autopilots_words():
+    v, ap = make()
+    v._fields.update(armed=True, mode="GUIDED")
+    ap.reply = lambda m: [rx(mav.MAVLink_statustext_message(3, b"Takeoff: not in GUIDED")),
+                          ack(m.command, FAILED)]
+    with pytest.raises(VehicleCommandError) as err:
+        run(v.takeoff(10.0))
+    assert err.value.result == FAILED and err.value.statustext == ("Takeoff: not in GUIDED",)
+
+
+def test_entering_the_attitude_mode_streams_at_20_hz_and_tries_15_s_by_default():
+    """The setpoint stream during the switch runs at 20 Hz by default (PX4 wants > 2 Hz):
+    each wait for the next telemetry is bounded by 1/20 s; a refused GUIDED is retried for
+    15 s of the link's clock."""
+    clock = Clock()
+    v, ap = make(clock=clock)
+    ap.reply = lambda m: [ack(176, FAILED)] if m.get_type() == "COMMAND_LONG" else []
+    waits = _record_waits(v)
+
+    async def go():
+        return await _fails_at(clock, asyncio.ensure_future(v.enter_attitude_mode()), 15.0)
+    assert "mode GUIDED failed within 15 s" in run(go())
+    assert 1 / 20 in waits and 1 / 21 not in waits
+
+
+def test_land_returns_at_once_by_default_while_the_vehicle_still_flies():
+    """NAV_LAND accepted and LAND shown: not asked to wait, land() returns with the
+    vehicle still armed (the descent takes its time)."""
+    v, ap = make()
+    v._fields["armed"] = True
+    ap.reply = lambda m: [ack(21, ACCEPTED), heartbeat(v, "LAND", armed=True)]
+    run(v.land(), timeout_s=2.5)
+    assert v.state.armed and v.state.mode == "LAND"
+
+
+@pytest.mark.parametrize("landed_state, done", [(1, True), (2, False), (0, False)])
+def test_land_waits_until_on_ground_or_disarmed_for_120_s(landed_state, done):
+    """land(wait=True) ends when EXTENDED_SYS_STATE says MAV_LANDED_STATE_ON_GROUND (1)
+    or the vehicle disarms; IN_AIR (2) or UNDEFINED (0) armed is not landed, and the wait
+    is 120 s by default (the waits capped at 0.05 s of wall time)."""
+    v, ap = make()
+    v._fields["armed"] = True
+    ap.reply = lambda m: [ack(21, ACCEPTED), heartbeat(v, "LAND", armed=True),
+                          rx(mav.MAVLink_extended_sys_state_message(0, landed_state))]
+    waits = _record_waits(v, cap_s=0.05 if not done else None)
+    if done:
+        run(v.land(wait=True), timeout_s=2.5)
+        return
+    with pytest.raises(VehicleLinkError, match=r"timed out after 120 s waiting for landed; "):
+        run(v.land(wait=True))
+    assert waits[-1] == 120.0
+
+
+def test_an_attitude_setpoint_without_a_thrust_asks_for_none():
+    """SET_ATTITUDE_TARGET thrust is 0..1: left out it is 0 (no thrust), never full."""
+    v, ap = make()
+    v.send_attitude_target(q_ned_frd=np.array([1.0, 0, 0, 0]))
+    assert ap.of("SET_ATTITUDE_TARGET")[0].thrust == 0.0
+
+
+def test_an_error_other_than_the_links_while_entering_is_not_disguised():
+    """A failure in the setpoint stream that is no link error (here the socket) leaves
+    enter_attitude_mode as it is, in its exception group, not as a VehicleLinkError."""
+    v, ap = make()
+    n = [0]
+    send0 = ap.send_payload
+
+    def send_payload(*a, build=None):
+        n[0] += 1
+        if n[0] >= 2:
+            raise RuntimeError("socket gone")
+        send0(*a, build=build)
+    ap.send_payload = send_payload
+    with pytest.raises(ExceptionGroup) as err:
+        run(v.enter_attitude_mode(timeout_s=1.0))
+    assert [type(e) for e in err.value.exceptions] == [RuntimeError]
+
+
+def test_a_refusal_quotes_the_texts_from_the_try_on_including_one_at_that_instant():
+    v, _ = make()
+    v.statustext.extend([(4.0, 6, "old"), (5.0, 3, "PreArm: at the try"), (6.0, 3, "later")])
+    assert v._recent_text(5.0) == ("PreArm: at the try", "later")
+
+
+def test_land_gives_the_land_mode_3_s_to_show_before_setting_it():
+    """NAV_LAND accepted: the vehicle switches to its land mode itself; the link waits
+    3 s for the HEARTBEAT to show it, then sets the mode (the waits capped at 0.05 s)."""
+    v, ap = make()
+    ap.reply = lambda m: ([ack(21, ACCEPTED)] if m.command == 21
+                          else [ack(176, ACCEPTED), heartbeat(v, "LAND")])
+    waits = _record_waits(v, cap_s=0.05)
+    run(v.land())
+    assert [m.command for m in ap.commands()] == [21, 176]
+    assert 3.0 in waits
+
+
+def test_a_prestream_of_1_s_waits_for_1_s_of_vehicle_time():
+    """PX4 wants setpoints for more than a second before OFFBOARD: a 1 s prestream from
+    time_boot_ms 1000 is not over at 1999, over at 2000."""
+    v, ap = _prestreaming()
+
+    async def go():
+        task = asyncio.ensure_future(v._prestream(1.0, 5.0))
+        await asyncio.sleep(0.05)
+        _tick(v, 1999)
+        await asyncio.sleep(0.05)
+        assert not task.done()
+        _tick(v, 2000)
+        await asyncio.wait_for(task, 0.5)
+    run(go(), timeout_s=2.0)
+
+
+def test_the_prestream_still_waits_with_half_a_second_of_its_bound_left():
+    """At 2.5 s of the link's clock of a 3 s bound the prestream goes on waiting past its
+    1 s look (it ends at the bound, not a second before)."""
+    clock = Clock()
+    v, ap = _prestreaming(clock)
+
+    async def go():
+        task = asyncio.ensure_future(v._prestream(1.5, 3.0))
+        await asyncio.sleep(0.05)
+        clock.t = 2.5
+        await asyncio.sleep(1.5)
+        assert not task.done()
+        clock.t = 3.0
+        await asyncio.wait_for(task, 1.5)
+    run(go(), timeout_s=4.0)
+
+
+def test_a_refused_mode_change_is_retried_after_1_s_of_the_links_clock():
+    """DO_SET_MODE FAILED (ArduPilot refuses GUIDED without a position): the next try once
+    1 s of the link's clock passed, not at 0.99 s."""
+    clock = Clock()
+    v, ap = make(clock=clock)
+    n = [0]
+
+    def reply(m):
+        n[0] += 1
+        return [ack(176, FAILED)] if n[0] == 1 else [ack(176, ACCEPTED), heartbeat(v, "GUIDED")]
+    ap.reply = reply
+
+    async def go():
+        task = asyncio.ensure_future(v.set_mode("GUIDED"))
+        await asyncio.sleep(0.1)
+        clock.t = 0.99
+        await asyncio.sleep(0.3)
+        assert len(ap.commands(176)) == 1
+        clock.t = 1.0
+        await asyncio.wait_for(task, 0.8)
+    run(go())
+    assert v.state.mode == "GUIDED"
+
+
+def test_an_unanswered_mode_change_is_resent_with_confirmation_1():
+    """COMMAND_LONG resent on silence counts confirmation up (0, then 1)."""
+    v, ap = make()
+    ap.reply = lambda m: ([ack(176, ACCEPTED), heartbeat(v, "GUIDED")]
+                          if m.confirmation == 1 else [])
+    run(v.set_mode("GUIDED"))
+    assert [m.confirmation for m in ap.commands(176)] == [0, 1]
+
+
+def test_an_accepted_command_gets_0_1_to_3_s_for_its_effect_to_show():
+    """ACCEPTED is not done: the link waits for the HEARTBEAT to show the effect, at most
+    3 s before it commands again, at least 0.1 s even at the end of its time (the waits
+    capped at 0.05 s of wall time)."""
+    clock = Clock()
+    v, ap = make(clock=clock)
+    ap.reply = lambda m: [ack(176, ACCEPTED)]
+    waits = _record_waits(v, cap_s=0.05)
+
+    async def go():
+        task = asyncio.ensure_future(v.set_mode("GUIDED"))
+        while 3.0 not in waits and not task.done():
+            await asyncio.sleep(0.01)
+        clock.t = 15.0
+        with pytest.raises(VehicleCommandError):
+            await asyncio.wait_for(task, 5.0)
+    run(go())
+    assert 3.0 in waits
+    w, ap = make()
+    ap.reply = lambda m: [ack(176, ACCEPTED)]
+    waits = _record_waits(w, cap_s=0.05)
+    with pytest.raises(VehicleCommandError):
+        run(w.set_mode("GUIDED", timeout_s=0.05))
+    assert 0.1 in waits
