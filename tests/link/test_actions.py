@@ -1212,7 +1212,7 @@ def test_land_gives_the_land_mode_3_s_to_show_before_setting_it():
 def test_a_prestream_of_1_s_waits_for_1_s_of_vehicle_time():
     """PX4 wants setpoints for more than a second before OFFBOARD: a 1 s prestream from
     time_boot_ms 1000 is not over at 1999, over at 2000."""
-    v, ap = _prestreaming()
+    v, _ = _prestreaming()
 
     async def go():
         task = asyncio.ensure_future(v._prestream(1.0, 5.0))
@@ -1229,7 +1229,8 @@ def test_the_prestream_still_waits_with_half_a_second_of_its_bound_left():
     """At 2.5 s of the link's clock of a 3 s bound the prestream goes on waiting past its
     1 s look (it ends at the bound, not a second before)."""
     clock = Clock()
-    v, ap = _prestreaming(clock)
+    v, _ = _prestreaming(clock)
+    waits = _record_waits(v)
 
     async def go():
         task = asyncio.ensure_future(v._prestream(1.5, 3.0))
@@ -1240,6 +1241,7 @@ def test_the_prestream_still_waits_with_half_a_second_of_its_bound_left():
         clock.t = 3.0
         await asyncio.wait_for(task, 1.5)
     run(go(), timeout_s=4.0)
+    assert waits[0] == 1.0 and 0.5 in waits           # each look: at most what is left
 
 
 def test_a_refused_mode_change_is_retried_after_1_s_of_the_links_clock():
@@ -1299,3 +1301,45 @@ def test_an_accepted_command_gets_0_1_to_3_s_for_its_effect_to_show():
     with pytest.raises(VehicleCommandError):
         run(w.set_mode("GUIDED", timeout_s=0.05))
     assert 0.1 in waits
+
+
+def test_a_command_waits_1_s_for_its_ack_and_is_sent_3_times_by_default():
+    """COMMAND_LONG without COMMAND_ACK: resent after 1 s, 3 sends in all (the waits
+    capped at 0.05 s of wall time)."""
+    v, ap = make()
+    waits = _record_waits(v, cap_s=0.05)
+    with pytest.raises(VehicleCommandError, match="after 3 tries"):
+        run(v.command(lambda c: pk.arm(SYS, 1, confirmation=c)))
+    assert len(ap.commands(400)) == 3 and len(waits) == 3
+    assert all(0.5 < w <= 1.0 for w in waits)
+
+
+def test_an_unacknowledged_command_carries_the_autopilots_recent_words():
+    """No COMMAND_ACK at all, but STATUSTEXT said why: the error carries the text."""
+    v, ap = make()
+    ap.reply = lambda m: [rx(mav.MAVLink_statustext_message(3, b"Arm: radio failsafe"))]
+    with pytest.raises(VehicleCommandError) as err:
+        run(v.command(lambda c: pk.arm(SYS, 1, confirmation=c), timeout_s=0.05, retries=1))
+    assert err.value.result is None and err.value.statustext == ("Arm: radio failsafe",)
+
+
+@pytest.mark.usefixtures("bounded_12s")
+def test_the_setpoint_stream_follows_the_vehicles_samples_not_a_wall_cadence():
+    """In lockstep the simulator advances one frame per setpoint: the stream sends the
+    next setpoint as soon as a new vehicle-time sample is in, not only at rate_hz of
+    wall time. At rate_hz 1 the 1.5 s PX4 prestream (15 samples of 100 ms) is still over
+    in well under the 15 s a wall cadence would take."""
+    v, ap = make("px4")
+    tb = [1000]
+
+    def reply(m):
+        if m.get_type() == "SET_ATTITUDE_TARGET":
+            tb[0] += 100
+            return [rx(mav.MAVLink_attitude_quaternion_message(tb[0], 1, 0, 0, 0, 0, 0, 0))]
+        if m.get_type() == "COMMAND_LONG" and m.command == 176:
+            return [ack(176, ACCEPTED), heartbeat(v, "OFFBOARD")]
+        return []
+    v._fields["time_boot_ms"] = tb[0]
+    ap.reply = reply
+    run(v.enter_attitude_mode(rate_hz=1.0), timeout_s=6.0)
+    assert v.state.mode == "OFFBOARD" and len(ap.of("SET_ATTITUDE_TARGET")) >= 15
