@@ -512,3 +512,267 @@ def test_a_pymavlink_connection_is_read_by_a_thread_and_handed_to_the_loop(tmp_p
     frames = [hb(), bytes(unknown), status(sysid=4)]
     assert len(log) == sum(8 + len(f) for f in frames) + 8 + len(pk.heartbeat().pack(
         mav.MAVLink(None, 9, 191)))
+
+
+# --- one datagram, whole frames; counters that count (added for the surviving mutants) -------
+def test_every_udp_path_takes_a_datagram_as_whole_frames():
+    """UDP carries whole MAVLink frames per datagram: a truncated frame at a datagram's end
+    is bad at once (counted), never completed by the next datagram, which parses on its
+    own -- on a udpout link, before the lock, from the peer, from a relocking sender and
+    from a foreign one (whose spoofed frame is still seen)."""
+    cut = status()[:12]
+
+    async def body():
+        ch, got = await opened("udpout:127.0.0.1:9")
+        try:
+            ch._on_datagram(cut, A)
+            assert ch.counters.bad_frames == 1
+            ch._on_datagram(status(), A)
+            assert got == [("SYS_STATUS", 3)]
+        finally:
+            await ch.close()
+        ch, got = await opened("udpin:127.0.0.1:0")
+        try:
+            ch._on_datagram(cut, A)                               # not locked yet
+            assert ch.counters.bad_frames == 1
+            ch._on_datagram(hb(), A)
+            assert ch.peer == A
+            ch._on_datagram(cut, A)                               # from the peer
+            assert ch.counters.bad_frames == 2
+            ch._on_datagram(status(), A)
+            assert got[-1] == ("SYS_STATUS", 3)
+            ch._on_datagram(cut, B)                               # foreign
+            ch._on_datagram(status(), B)
+            assert ch.counters.spoofed_frames == 1
+            ch.relock_allowed = True
+            ch._on_datagram(cut, B)                               # a relock candidate
+            assert ch.counters.bad_frames == 3
+            ch._on_datagram(hb(), B)
+            assert ch.peer == B and ch.counters.relocks == 1
+        finally:
+            await ch.close()
+    run(body())
+
+
+def test_counters_add_up_over_datagrams(tmp_path):
+    unknown = bytearray(hb())
+    unknown[7:10] = (0xABCDEF).to_bytes(3, "little")    # an id outside the dialect
+    broken = bytearray(status())
+    broken[-1] ^= 0xFF
+
+    async def body():
+        def handler(m):
+            raise RuntimeError("handler bug")
+        ch = Channel("udpin:127.0.0.1:0")
+        await ch.open(handler)
+        try:
+            for _ in range(2):
+                ch._on_datagram(bytes(broken), A)
+                ch._on_datagram(bytes(unknown) + hb(), A)
+                ch.send(pk.heartbeat())
+            ch.relock_allowed = True
+            ch._on_datagram(hb(), B)
+            ch._on_datagram(hb(), A)
+            return ch.counters
+        finally:
+            await ch.close()
+    c = run(body())
+    assert (c.bad_frames, c.unknown_msgs, c.handler_errors, c.tx_msgs) == (2, 2, 4, 2)
+    assert c.relocks == 2 and c.rx_msgs == 4
+
+
+def test_a_known_frame_after_an_unknown_one_in_the_datagram_is_handed_on():
+    unknown = bytearray(hb())
+    unknown[7:10] = (0xABCDEF).to_bytes(3, "little")
+
+    async def body():
+        ch, got = await opened("udpout:127.0.0.1:9")
+        try:
+            ch._on_datagram(bytes(unknown) + status(), A)
+            return got
+        finally:
+            await ch.close()
+    assert run(body()) == [("SYS_STATUS", 3)]
+
+
+def test_the_lock_and_a_handler_failure_are_logged(caplog):
+    async def body():
+        def handler(m):
+            if m.get_type() == "SYS_STATUS":
+                raise RuntimeError("handler bug")
+        ch = Channel("udpin:127.0.0.1:0")
+        await ch.open(handler)
+        try:
+            ch._on_datagram(hb(), A)
+            ch.relock_allowed = True
+            ch._on_datagram(hb(), B)
+            ch._on_datagram(status(), B)
+        finally:
+            await ch.close()
+    with caplog.at_level("INFO", logger="swarmctl.link.channel"):
+        run(body())
+    msgs = [r.getMessage() for r in caplog.records]
+    assert msgs == ["udpin:127.0.0.1:0: locked to autopilot sys3 at 127.0.0.1:40001",
+                    "udpin:127.0.0.1:0: re-locked to autopilot sys3 at 127.0.0.1:40002",
+                    "message handler failed on SYS_STATUS"]
+
+
+def test_a_signing_channel_takes_the_ids_it_allows_unsigned():
+    """Signing's accept_unsigned hook gets each frame's message id: RADIO_STATUS (#109)
+    allowed unsigned passes, an unsigned HEARTBEAT does not."""
+    key = bytes(range(32))
+    radio = frame(mav.MAVLink_radio_status_message(200, 190, 100, 5, 3, 0, 0), 3, 68)
+
+    async def body():
+        sg = Signing(key, accept_unsigned={pk.MSG_RADIO_STATUS}.__contains__)
+        ch, got = await opened("udpout:127.0.0.1:9", signing=sg)
+        try:
+            ch._on_datagram(radio + hb(), A)
+            return got
+        finally:
+            await ch.close()
+    assert run(body()) == [("RADIO_STATUS", 3)]
+
+
+def test_a_signed_stream_is_tracked_per_sender_component():
+    """Replay protection keeps one timestamp per (link id, sysid, compid): a component's
+    frame signed a little earlier than another component's last one is no replay."""
+    key = bytes(range(32))
+
+    def signed(compid, ts):
+        enc = mav.MAVLink(None, 3, compid)
+        enc.signing.secret_key = key
+        enc.signing.sign_outgoing = True
+        enc.signing.timestamp = ts
+        return mav.MAVLink_heartbeat_message(2, 3, 0, 0, 4, 3).pack(enc)
+
+    async def body():
+        ch, got = await opened("udpout:127.0.0.1:9", signing=Signing(key))
+        try:
+            now = ch.signing.timestamp
+            ch._on_datagram(signed(1, now + 100), A)
+            ch._on_datagram(signed(154, now + 50), A)
+            ch._on_datagram(signed(1, now + 10), A)            # a replay of component 1
+            return got, dict(ch.signing.rejected)
+        finally:
+            await ch.close()
+    got, rejected = run(body())
+    assert got == [("HEARTBEAT", 3), ("HEARTBEAT", 3)] and rejected == {"replayed": 1}
+
+
+def test_a_socket_being_closed_takes_no_more_frames():
+    async def body():
+        ch = Channel("udpout:127.0.0.1:9")
+        await ch.open(lambda m: None)
+        try:
+            ch._transport.close()                  # closing, not yet gone
+            ch.send(pk.heartbeat())
+            return ch.counters
+        finally:
+            await ch.close()
+    c = run(body())
+    assert (c.io_errors, c.tx_msgs) == (1, 0)
+
+
+@pytest.mark.usefixtures("bounded_12s")   # a read loop that stops yielding fails
+def test_tcp_is_a_stream_frames_split_across_reads_arrive_and_reconnects_count():
+    """TCP has no datagram boundaries: a frame written in two pieces is one frame; a
+    peer that closes twice is reconnected twice. The link dials the host given (a
+    server on 127.0.0.2 only, not on localhost)."""
+    async def body():
+        conns = []
+
+        async def serve(reader, writer):
+            conns.append(writer)
+            f = hb()
+            writer.write(f[:7])
+            await writer.drain()
+            await asyncio.sleep(0.1)
+            writer.write(f[7:])
+            await writer.drain()
+        server = await asyncio.start_server(serve, "127.0.0.2", 0)
+        port = server.sockets[0].getsockname()[1]
+        got = []
+        ch = Channel(f"tcp:127.0.0.2:{port}")
+        ch.reconnect_s = 0.05
+        await ch.open(lambda m: got.append(m.get_type()))
+        try:
+            for n in (1, 2, 3):
+                for _ in range(500):
+                    if len(got) == n:
+                        break
+                    await asyncio.sleep(0.01)
+                assert got == ["HEARTBEAT"] * n and ch.reconnects == n - 1
+                conns[-1].close()
+            return ch.counters.bad_frames
+        finally:
+            await ch.close()
+            server.close()
+            await server.wait_closed()
+    assert run(body()) == 0
+
+
+@pytest.mark.usefixtures("bounded_12s")   # a read loop that stops yielding fails
+def test_a_tcp_reset_is_an_io_error_and_the_link_reconnects():
+    async def body():
+        conns = []
+
+        async def serve(reader, writer):
+            conns.append(writer)
+            writer.write(hb())
+            await writer.drain()
+        server = await asyncio.start_server(serve, "127.0.0.1", 0)
+        port = server.sockets[0].getsockname()[1]
+        got = []
+        ch = Channel(f"tcp:127.0.0.1:{port}")
+        ch.reconnect_s = 0.05
+        await ch.open(lambda m: got.append(m.get_type()))
+        try:
+            for _ in range(500):
+                if got:
+                    break
+                await asyncio.sleep(0.01)
+            sock = conns[0].get_extra_info("socket")
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+            conns[0].transport.abort()                              # RST, not FIN
+            for _ in range(500):
+                if len(got) == 2:
+                    break
+                await asyncio.sleep(0.01)
+            return got, ch.counters.io_errors, ch.counters.bad_frames, ch.reconnects
+        finally:
+            await ch.close()
+            server.close()
+            await server.wait_closed()
+    assert run(body()) == (["HEARTBEAT", "HEARTBEAT"], 1, 0, 1)
+
+
+def test_the_thread_path_checks_signatures_counts_and_frees_its_port_on_close():
+    """pymavlink's tcpin read by the thread: with signing, the unsigned HEARTBEAT is
+    refused and the signed SYS_STATUS handed on; bad frames add up; after close the
+    port no longer accepts connections."""
+    port = free_port(socket.SOCK_STREAM)
+    key = bytes(range(32))
+    broken = bytearray(status())
+    broken[-1] ^= 0xFF
+
+    async def body():
+        got = []
+        ch = Channel(f"tcpin:127.0.0.1:{port}", signing=Signing(key), poll_s=0.01)
+        await ch.open(lambda m: got.append(m.get_type()))
+        cli = socket.create_connection(("127.0.0.1", port), timeout=5.0)
+        try:
+            cli.sendall(hb() + bytes(broken) + bytes(broken) + frame(mav.MAVLink_sys_status_message(*([0] * 13)), key=key))
+            for _ in range(500):
+                if got:
+                    break
+                await asyncio.sleep(0.01)
+            await asyncio.sleep(0.05)
+            return got, ch.counters.bad_frames
+        finally:
+            cli.close()
+            await ch.close()
+    got, bad = run(body())
+    assert got == ["SYS_STATUS"] and bad >= 2      # the unsigned one is bad to pymavlink too
+    with pytest.raises(ConnectionRefusedError):
+        socket.create_connection(("127.0.0.1", port), timeout=2.0).close()

@@ -286,6 +286,7 @@ def test_landed_state_battery_acks_and_params():
     assert v.counters.acks_rx == 1
     v._on_message(rx(mav.MAVLink_param_value_message(b"GUID_OPTIONS", 8.0, 6, 10, 0)))
     assert v.params == {"GUID_OPTIONS": 8} and v.param_types == {"GUID_OPTIONS": 6}
+    assert type(v.params["GUID_OPTIONS"]) is int                # INT32 (6): an int, not 8.0
     v._on_message(rx(mav.MAVLink_param_value_message(b"ANGLE_MAX", 3000.0, 4, 10, 1)))
     assert v.params["ANGLE_MAX"] == 3000 and v.param_types["ANGLE_MAX"] == 4
 
@@ -384,7 +385,7 @@ def test_next_position_waits_for_the_next_sample():
 def test_next_position_times_out_as_a_link_error_and_leaves_no_waiter():
     v, _ = make()
     with pytest.raises(VehicleLinkError, match=r"^sys3: no position sample within 0.05 s$"):
-        run(v.next_position(0, 0.05))
+        run(v.next_position(0, 0.05), timeout_s=2.0)
     assert v._pos_waiters == []
 
 
@@ -883,6 +884,7 @@ def test_connect_waits_15_s_by_default_and_streams_ask_with_half_a_second_each()
     v._wait, v.command = wait, command
     run(v.connect())
     assert waits[0] == 15.0
+    assert waits[-1] == 0.5             # AUTOPILOT_VERSION: answered at once if at all
     assert cmds == [(0.5, 2)] * len(DEFAULT_STREAMS_HZ)
 
 
