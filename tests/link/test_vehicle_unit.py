@@ -140,7 +140,7 @@ def test_signing_keys_and_provisioning():
     v = VehicleLink("udpout:127.0.0.1:9", signing_key=key, provision_signing=True)
     assert v.channel.signing.allow_unsigned is True and v.provision_signing is True
     assert vmod.UNSIGNED_OK_MSG_IDS == {pk.MSG_RADIO_STATUS}
-    with pytest.raises(VehicleConfigError, match="provision_signing needs a signing key"):
+    with pytest.raises(VehicleConfigError, match="^provision_signing needs a signing key$"):
         VehicleLink("udpout:127.0.0.1:9", provision_signing=True)
     assert VehicleLink("udpout:127.0.0.1:9").channel.signing is None
 
@@ -779,7 +779,7 @@ def test_telemetry_survives_the_next_heartbeat_and_the_link_is_not_lost():
     assert v.state.link_lost is False
 
 
-def test_counters_count_every_ack_invalid_sample_and_position():
+def test_counters_count_every_ack_invalid_sample_position_and_heartbeat():
     v, _ = make(origin_lla=None)
     before = time.perf_counter()
     for _ in range(2):
@@ -788,7 +788,10 @@ def test_counters_count_every_ack_invalid_sample_and_position():
         v._on_message(rx(mav.MAVLink_attitude_quaternion_message(1, 2.0, 0, 0, 0, 0, 0, 0)))
     v._on_message(gpi())
     v._on_message(gpi())
+    v._on_message(heartbeat(v))
+    v._on_message(heartbeat(v))
     assert v.counters.acks_rx == 2 and v.counters.invalid_telemetry == 4
+    assert v.counters.heartbeats_rx == 2
     assert v.position_seq == 2
     assert before <= v.position_rx_perf_s <= time.perf_counter()
     assert v.events[-1][1:] == ("origin", f"swarm origin from first fix {v.origin_lla}")
