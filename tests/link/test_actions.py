@@ -1258,9 +1258,9 @@ def test_a_refused_mode_change_is_retried_after_1_s_of_the_links_clock():
 
     async def go():
         task = asyncio.ensure_future(v.set_mode("GUIDED"))
-        await asyncio.sleep(0.1)
+        await asyncio.sleep(0.05)
         clock.t = 0.99
-        await asyncio.sleep(0.3)
+        await asyncio.sleep(0.15)           # well inside the pause's 1 s wall-time cap
         assert len(ap.commands(176)) == 1
         clock.t = 1.0
         await asyncio.wait_for(task, 0.8)
