@@ -1106,6 +1106,7 @@ def test_takeoff_arms_for_60_s_of_the_links_clock_by_default():
 
 
 def test_an_unanswered_takeoff_is_resent_with_confirmation_1():
+    """COMMAND_LONG resent on silence counts confirmation up: NAV_TAKEOFF 0, then 1."""
     v, ap = make()
     v._fields.update(armed=True, mode="GUIDED")
     ap.reply = lambda m: [ack(22, ACCEPTED)] if m.confirmation == 1 else []
@@ -1114,6 +1115,8 @@ def test_an_unanswered_takeoff_is_resent_with_confirmation_1():
 
 
 def test_a_refused_takeoff_carries_the_result_and_the_autopilots_words():
+    """A refused NAV_TAKEOFF: the error carries COMMAND_ACK's MAV_RESULT and the
+    STATUSTEXT that explains it."""
     v, ap = make()
     v._fields.update(armed=True, mode="GUIDED")
     ap.reply = lambda m: [rx(mav.MAVLink_statustext_message(3, b"Takeoff: not in GUIDED")),
@@ -1192,6 +1195,8 @@ def test_an_error_other_than_the_links_while_entering_is_not_disguised():
 
 
 def test_a_refusal_quotes_the_texts_from_the_try_on_including_one_at_that_instant():
+    """The STATUSTEXTs quoted for a refusal are those received from the try on, the one
+    received at that very instant included."""
     v, _ = make()
     v.statustext.extend([(4.0, 6, "old"), (5.0, 3, "PreArm: at the try"), (6.0, 3, "later")])
     assert v._recent_text(5.0) == ("PreArm: at the try", "later")

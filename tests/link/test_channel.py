@@ -555,6 +555,8 @@ def test_every_udp_path_takes_a_datagram_as_whole_frames():
 
 
 def test_counters_add_up_over_datagrams(tmp_path):
+    """Bad frames (CRC), unknown message ids, handler errors, sent frames and relocks are
+    counted one by one across datagrams, not set to the last datagram's count."""
     unknown = bytearray(hb())
     unknown[7:10] = (0xABCDEF).to_bytes(3, "little")    # an id outside the dialect
     broken = bytearray(status())
@@ -582,6 +584,8 @@ def test_counters_add_up_over_datagrams(tmp_path):
 
 
 def test_a_known_frame_after_an_unknown_one_in_the_datagram_is_handed_on():
+    """A frame of an id outside the dialect is skipped; the next frame of the same
+    datagram is still handed on."""
     unknown = bytearray(hb())
     unknown[7:10] = (0xABCDEF).to_bytes(3, "little")
 
@@ -596,6 +600,8 @@ def test_a_known_frame_after_an_unknown_one_in_the_datagram_is_handed_on():
 
 
 def test_the_lock_and_a_handler_failure_are_logged(caplog):
+    """The lock onto the autopilot's address, a re-lock and a failing handler are logged
+    with the link, the sysid and the address (or the message type)."""
     async def body():
         def handler(m):
             if m.get_type() == "SYS_STATUS":
@@ -661,6 +667,8 @@ def test_a_signed_stream_is_tracked_per_sender_component():
 
 
 def test_a_socket_being_closed_takes_no_more_frames():
+    """A UDP transport the loop is closing takes no more frames: an I/O error, not a
+    frame counted as sent."""
     async def body():
         ch = Channel("udpout:127.0.0.1:9")
         await ch.open(lambda m: None)
@@ -714,6 +722,8 @@ def test_tcp_is_a_stream_frames_split_across_reads_arrive_and_reconnects_count()
 
 @pytest.mark.usefixtures("bounded_12s")   # a read loop that stops yielding fails
 def test_a_tcp_reset_is_an_io_error_and_the_link_reconnects():
+    """A TCP peer that resets (RST, e.g. SITL killed) is an I/O error, then a closed peer:
+    the link reconnects and reads the new stream."""
     async def body():
         conns = []
 

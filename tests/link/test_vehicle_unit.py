@@ -749,6 +749,8 @@ def test_the_first_setpoint_is_stamped_from_the_links_start():
 
 
 def test_nothing_is_sent_before_connect_and_the_error_says_so():
+    """No SET_ATTITUDE_TARGET before the autopilot's HEARTBEAT was seen (connect), and no
+    thrust mapping before its setpoint semantics were read."""
     v, ap = make(connected=False)
     with pytest.raises(VehicleLinkError, match=r"^call connect\(\) first$"):
         v.send_attitude_target(q_ned_frd=np.array([1.0, 0, 0, 0]), thrust_norm=0.5)
@@ -780,6 +782,8 @@ def test_telemetry_survives_the_next_heartbeat_and_the_link_is_not_lost():
 
 
 def test_counters_count_every_ack_invalid_sample_position_and_heartbeat():
+    """Every COMMAND_ACK, HEARTBEAT, valid GLOBAL_POSITION_INT and invalid sample (no fix,
+    a non-unit quaternion) is counted; the first fix becomes the origin (event)."""
     v, _ = make(origin_lla=None)
     before = time.perf_counter()
     for _ in range(2):
@@ -861,6 +865,8 @@ def test_after_a_stall_the_watchdog_still_watches():
 
 
 def test_connect_lists_every_heartbeat_seen_comma_separated():
+    """No autopilot HEARTBEAT of the sysid asked for: the error lists every HEARTBEAT seen
+    (sysid/component, MAV_TYPE, MAV_AUTOPILOT), sorted, comma separated."""
     v, ap = make(connected=False, sysid=7)
     _autopilot(v, ap, sysid=6)
     with pytest.raises(VehicleLinkError, match=r"heartbeats seen: sys0/comp1 type2 ap3, "
@@ -892,6 +898,7 @@ def test_connect_waits_15_s_by_default_and_streams_ask_with_half_a_second_each()
 
 
 def test_a_wait_without_a_name_times_out_waiting_for_a_condition():
+    """A wait that is not named is reported as waiting for "condition"."""
     v, _ = make()
     with pytest.raises(VehicleLinkError, match=r"waiting for condition; state"):
         run(v.wait_until(lambda s: s.mode == "GUIDED", 0.05))
