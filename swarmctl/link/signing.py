@@ -101,6 +101,8 @@ class Signing:
         mav.signing.link_id = self.link_id
         mav.signing.sign_outgoing = True
         mav.signing.timestamp = self.next_timestamp()
+        # where ``mav`` also parses (a channel's pymavlink connection), :meth:`check` decides
+        mav.signing.allow_unsigned_callback = lambda _mav, _msg_id: True
 
     def before_pack(self, mav) -> None:
         t = max(self.next_timestamp(), mav.signing.timestamp)

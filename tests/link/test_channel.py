@@ -296,6 +296,7 @@ def test_the_tlog_holds_microsecond_big_endian_stamps_then_the_frames_both_ways(
     assert t0 * 1e6 - 1e6 <= us1 <= us2 <= t1 * 1e6 + 1e6
 
 
+@pytest.mark.usefixtures("bounded_12s")   # a select that blocks fails
 def test_a_datagram_waiting_in_the_socket_is_pending_input():
     async def body():
         port = free_port()
@@ -786,3 +787,111 @@ def test_the_thread_path_checks_signatures_counts_and_frees_its_port_on_close():
     assert got == ["SYS_STATUS"] and bad >= 2      # the unsigned one is bad to pymavlink too
     with pytest.raises(ConnectionRefusedError):
         socket.create_connection(("127.0.0.1", port), timeout=2.0).close()
+
+
+def test_a_real_datagram_reaches_the_handler_and_locks_its_sender():
+    """A HEARTBEAT datagram sent over UDP to a udpin link is handed on, and its sender's
+    address becomes the peer (the link answers there)."""
+    async def body():
+        port = free_port()
+        ch, got = await opened(f"udpin:127.0.0.1:{port}")
+        tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        tx.bind(("127.0.0.1", 0))
+        try:
+            tx.sendto(hb(), ("127.0.0.1", port))
+            for _ in range(500):
+                if got:
+                    break
+                await asyncio.sleep(0.01)
+            return got, ch.peer, tx.getsockname()
+        finally:
+            tx.close()
+            await ch.close()
+    got, peer, addr = run(body())
+    assert got == [("HEARTBEAT", 3)] and peer == addr
+
+
+def test_input_pending_never_blocks():
+    """The agent asks every control step whether telemetry waits: with nothing there the
+    answer comes at once (a zero select timeout), 20 answers well within 5 s."""
+    async def body():
+        ch = Channel("udpin:127.0.0.1:0")
+        await ch.open(lambda m: None)
+        try:
+            t0 = time.monotonic()
+            answers = [ch.input_pending() for _ in range(20)]
+            return answers, time.monotonic() - t0
+        finally:
+            await ch.close()
+    answers, took_s = run(body())
+    assert answers == [False] * 20 and took_s < 5.0
+
+
+def test_a_setpoint_payload_before_open_is_the_channel_not_open_error():
+    """Nothing is framed before the link is open: the per-frame setpoint path says so as
+    send does ("channel not open"), whatever its encoder state."""
+    ch = Channel("udpout:127.0.0.1:9")
+    args = (1, 1, [1.0, 0.0, 0.0, 0.0], 0.5, 7, 0)
+    with pytest.raises(RuntimeError, match="channel not open"):
+        ch.send_payload(*pk.set_attitude_target_payload(*args),
+                        build=lambda: pk.set_attitude_target(*args))
+
+
+@pytest.mark.usefixtures("bounded_12s")
+def test_a_serial_link_opens_at_the_baud_asked_for_and_outlives_read_errors():
+    """A serial device (here a pseudo-terminal) is opened by pymavlink at the given baud
+    (SiK radios and autopilot TELEM ports default to 57600, pymavlink to 115200). A
+    device that fails under the reader (the pty's other end closed: EIO) is counted as
+    I/O errors, one per poll, and the reader keeps going; close ends it."""
+    master, slave = os.openpty()
+
+    async def body():
+        ch = Channel(os.ttyname(slave), baud=57600, poll_s=0.01)
+        await ch.open(lambda m: None)
+        try:
+            baud = ch._conn.port.baudrate
+            await asyncio.sleep(0.05)               # the reader polls the idle device
+            os.close(master)
+            for _ in range(500):
+                if ch.counters.io_errors >= 3:
+                    break
+                await asyncio.sleep(0.01)
+            alive = ch._thread.is_alive()
+            return baud, ch.counters.io_errors, alive
+        finally:
+            await ch.close()
+            assert not ch._thread.is_alive()
+    try:
+        baud, io_errors, alive = run(body())
+    finally:
+        os.close(slave)
+    assert baud == 57600 and io_errors >= 3 and alive
+
+
+def test_the_thread_path_takes_the_ids_signing_allows_unsigned():
+    """A serial (thread path) link with signing hands on an unsigned RADIO_STATUS that
+    Signing allows (SiK radios cannot sign it), as the UDP path does, and refuses an
+    unsigned HEARTBEAT by its own check (counted as such). pymavlink's own signature
+    check used to drop every unsigned frame there as bad data first."""
+    port = free_port(socket.SOCK_STREAM)
+    key = bytes(range(32))
+    radio = frame(mav.MAVLink_radio_status_message(200, 190, 100, 5, 3, 0, 0), 3, 68)
+
+    async def body():
+        got = []
+        sg = Signing(key, accept_unsigned={pk.MSG_RADIO_STATUS}.__contains__)
+        ch = Channel(f"tcpin:127.0.0.1:{port}", signing=sg, poll_s=0.01)
+        await ch.open(lambda m: got.append(m.get_type()))
+        cli = socket.create_connection(("127.0.0.1", port), timeout=5.0)
+        try:
+            cli.sendall(hb() + radio + hb(key=key))
+            for _ in range(500):
+                if len(got) == 2:
+                    break
+                await asyncio.sleep(0.01)
+            return got, dict(sg.rejected), ch.counters.bad_frames
+        finally:
+            cli.close()
+            await ch.close()
+    got, rejected, bad = run(body())
+    assert got == ["RADIO_STATUS", "HEARTBEAT"] and rejected == {"unsigned": 1} and bad == 0
