@@ -99,7 +99,7 @@ def test_the_peer_comes_from_the_url_or_the_argument_and_is_then_fixed():
 
 def test_before_open_nothing_can_be_sent_and_input_cannot_be_told():
     ch = Channel("udpin:127.0.0.1:0")
-    with pytest.raises(RuntimeError, match="channel not open"):
+    with pytest.raises(RuntimeError, match="^channel not open$"):
         ch.send(mav.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))
     assert ch.input_pending() is True
 
@@ -743,19 +743,20 @@ def test_a_tcp_reset_is_an_io_error_and_the_link_reconnects():
                 if got:
                     break
                 await asyncio.sleep(0.01)
-            sock = conns[0].get_extra_info("socket")
-            sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
-            conns[0].transport.abort()                              # RST, not FIN
-            for _ in range(500):
-                if len(got) == 2:
-                    break
-                await asyncio.sleep(0.01)
+            for n in (2, 3):
+                sock = conns[-1].get_extra_info("socket")
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+                conns[-1].transport.abort()                          # RST, not FIN
+                for _ in range(500):
+                    if len(got) == n:
+                        break
+                    await asyncio.sleep(0.01)
             return got, ch.counters.io_errors, ch.counters.bad_frames, ch.reconnects
         finally:
             await ch.close()
             server.close()
             await server.wait_closed()
-    assert run(body()) == (["HEARTBEAT", "HEARTBEAT"], 1, 0, 1)
+    assert run(body()) == (["HEARTBEAT"] * 3, 2, 0, 2)
 
 
 def test_the_thread_path_checks_signatures_counts_and_frees_its_port_on_close():
@@ -832,7 +833,7 @@ def test_a_setpoint_payload_before_open_is_the_channel_not_open_error():
     send does ("channel not open"), whatever its encoder state."""
     ch = Channel("udpout:127.0.0.1:9")
     args = (1, 1, [1.0, 0.0, 0.0, 0.0], 0.5, 7, 0)
-    with pytest.raises(RuntimeError, match="channel not open"):
+    with pytest.raises(RuntimeError, match="^channel not open$"):
         ch.send_payload(*pk.set_attitude_target_payload(*args),
                         build=lambda: pk.set_attitude_target(*args))
 
@@ -895,3 +896,43 @@ def test_the_thread_path_takes_the_ids_signing_allows_unsigned():
             await ch.close()
     got, rejected, bad = run(body())
     assert got == ["RADIO_STATUS", "HEARTBEAT"] and rejected == {"unsigned": 1} and bad == 0
+
+
+
+@pytest.mark.usefixtures("bounded_12s")
+def test_tcp_keeps_trying_until_the_peer_is_back():
+    """SITL restarted: its port refuses for a while; the link tries once per reconnect_s
+    and reconnects when the port listens again."""
+    async def body():
+        conns = []
+
+        async def serve(reader, writer):
+            conns.append(writer)
+            writer.write(hb())
+            await writer.drain()
+        server = await asyncio.start_server(serve, "127.0.0.1", 0)
+        port = server.sockets[0].getsockname()[1]
+        got = []
+        ch = Channel(f"tcp:127.0.0.1:{port}")
+        ch.reconnect_s = 0.05
+        await ch.open(lambda m: got.append(m.get_type()))
+        try:
+            for _ in range(500):
+                if got:
+                    break
+                await asyncio.sleep(0.01)
+            server.close()                                 # no more listening, then EOF
+            await server.wait_closed()
+            conns[0].close()
+            await asyncio.sleep(0.3)                       # refused meanwhile: several tries
+            server = await asyncio.start_server(serve, "127.0.0.1", port)
+            for _ in range(500):
+                if len(got) == 2:
+                    break
+                await asyncio.sleep(0.01)
+            return got, ch.reconnects
+        finally:
+            await ch.close()
+            server.close()
+            await server.wait_closed()
+    assert run(body()) == (["HEARTBEAT", "HEARTBEAT"], 1)
