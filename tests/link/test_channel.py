@@ -642,12 +642,13 @@ def test_a_signing_channel_takes_the_ids_it_allows_unsigned():
 
 
 def test_a_signed_stream_is_tracked_per_sender_component():
-    """Replay protection keeps one timestamp per (link id, sysid, compid): a component's
-    frame signed a little earlier than another component's last one is no replay."""
+    """Replay protection keeps one timestamp per (link id, sysid, compid): a frame signed
+    a little earlier than another component's or another system's last one is no
+    replay."""
     key = bytes(range(32))
 
-    def signed(compid, ts):
-        enc = mav.MAVLink(None, 3, compid)
+    def signed(compid, ts, sysid=3):
+        enc = mav.MAVLink(None, sysid, compid)
         enc.signing.secret_key = key
         enc.signing.sign_outgoing = True
         enc.signing.timestamp = ts
@@ -659,12 +660,14 @@ def test_a_signed_stream_is_tracked_per_sender_component():
             now = ch.signing.timestamp
             ch._on_datagram(signed(1, now + 100), A)
             ch._on_datagram(signed(154, now + 50), A)
+            ch._on_datagram(signed(1, now + 60, sysid=4), A)   # another system: its own
             ch._on_datagram(signed(1, now + 10), A)            # a replay of component 1
             return got, dict(ch.signing.rejected)
         finally:
             await ch.close()
     got, rejected = run(body())
-    assert got == [("HEARTBEAT", 3), ("HEARTBEAT", 3)] and rejected == {"replayed": 1}
+    assert got == [("HEARTBEAT", 3), ("HEARTBEAT", 3), ("HEARTBEAT", 4)]
+    assert rejected == {"replayed": 1}
 
 
 def test_a_socket_being_closed_takes_no_more_frames():
