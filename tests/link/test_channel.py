@@ -939,3 +939,20 @@ def test_tcp_keeps_trying_until_the_peer_is_back():
             server.close()
             await server.wait_closed()
     assert run(body()) == (["HEARTBEAT", "HEARTBEAT"], 1)
+
+
+def test_closing_twice_is_harmless():
+    """close() may run twice (a link's own close, then its owner's cleanup): the second
+    finds nothing left to close, on UDP and on TCP."""
+    async def body():
+        server = await asyncio.start_server(lambda r, w: None, "127.0.0.1", 0)
+        port = server.sockets[0].getsockname()[1]
+        try:
+            for url in ("udpout:127.0.0.1:9", f"tcp:127.0.0.1:{port}"):
+                ch = Channel(url)
+                await ch.open(lambda m: None)
+                await ch.close()
+                await ch.close()
+        finally:
+            server.close()
+    run(body())
