@@ -941,18 +941,23 @@ def test_tcp_keeps_trying_until_the_peer_is_back():
     assert run(body()) == (["HEARTBEAT", "HEARTBEAT"], 1)
 
 
-def test_closing_twice_is_harmless():
+def test_closing_twice_is_harmless_and_a_udp_close_takes_one_loop_pass(tmp_path):
     """close() may run twice (a link's own close, then its owner's cleanup): the second
-    finds nothing left to close, on UDP and on TCP."""
+    finds nothing left to close, on UDP (with a tlog) and on TCP. Closing a UDP link
+    takes one loop pass (its socket closes on it), not a second per link."""
     async def body():
         server = await asyncio.start_server(lambda r, w: None, "127.0.0.1", 0)
         port = server.sockets[0].getsockname()[1]
+        took = []
         try:
             for url in ("udpout:127.0.0.1:9", f"tcp:127.0.0.1:{port}"):
-                ch = Channel(url)
+                ch = Channel(url, tlog_path=tmp_path / "c.tlog")
                 await ch.open(lambda m: None)
+                t0 = time.monotonic()
                 await ch.close()
+                took.append(time.monotonic() - t0)
                 await ch.close()
         finally:
             server.close()
-    run(body())
+        return took
+    assert run(body())[0] < 0.5
