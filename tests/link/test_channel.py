@@ -961,3 +961,16 @@ def test_closing_twice_is_harmless_and_a_udp_close_takes_one_loop_pass(tmp_path)
             server.close()
         return took
     assert run(body())[0] < 0.5
+
+
+def test_the_tlog_directory_tree_is_made_when_missing(tmp_path):
+    """A tlog path in directories that do not exist yet (a per-run folder) is created."""
+    path = tmp_path / "runs" / "r1" / "x.tlog"
+
+    async def body():
+        ch = Channel("udpout:127.0.0.1:9", tlog_path=path)
+        await ch.open(lambda m: None)
+        ch.send(pk.heartbeat())
+        await ch.close()
+    run(body())
+    assert path.stat().st_size > 8

@@ -21,7 +21,8 @@ def test_a_second_udpin_channel_on_the_same_port_is_refused_and_the_first_keeps_
             second = Channel(f"udpin:127.0.0.1:{port}")
             with pytest.raises(OSError) as err:
                 await second.open(lambda msg: None)
-            assert f"cannot listen for the autopilot on UDP 127.0.0.1:{port}" in str(err.value)
+            assert (f"cannot listen for the autopilot on UDP 127.0.0.1:{port}: Address already "
+                    f"in use (another agent") in str(err.value)
         finally:
             await first.close()
         again = Channel(f"udpin:127.0.0.1:{port}")    # closed: the port is free at once
