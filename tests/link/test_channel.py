@@ -974,3 +974,28 @@ def test_the_tlog_directory_tree_is_made_when_missing(tmp_path):
         await ch.close()
     run(body())
     assert path.stat().st_size > 8
+
+
+def test_channel_defaults_and_a_bad_peer_named():
+    """Defaults: 57600 baud (SiK radios, autopilot TELEM ports), a 4096-message hand-over
+    queue, 50 ms polls of the reader thread, one TCP reconnect attempt a second. A peer
+    that is no HOST:PORT is refused naming the option."""
+    ch = Channel("udpin:127.0.0.1:0")
+    assert (ch.baud, ch._queue_max, ch._poll_s, ch.reconnect_s) == (57600, 4096, 0.05, 1.0)
+    with pytest.raises(ValueError, match="peer"):
+        Channel("udpin:127.0.0.1:0", peer="nohostport")
+
+
+def test_the_reader_thread_never_keeps_the_process_alive():
+    """The thread that reads pymavlink's connection is a daemon: a program that ends
+    without closing the link still exits."""
+    port = free_port(socket.SOCK_STREAM)
+
+    async def body():
+        ch = Channel(f"tcpin:127.0.0.1:{port}", poll_s=0.01)
+        await ch.open(lambda m: None)
+        try:
+            return ch._thread.daemon
+        finally:
+            await ch.close()
+    assert run(body()) is True
