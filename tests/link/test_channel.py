@@ -982,7 +982,7 @@ def test_channel_defaults_and_a_bad_peer_named():
     that is no HOST:PORT is refused naming the option."""
     ch = Channel("udpin:127.0.0.1:0")
     assert (ch.baud, ch._queue_max, ch._poll_s, ch.reconnect_s) == (57600, 4096, 0.05, 1.0)
-    with pytest.raises(ValueError, match="peer"):
+    with pytest.raises(ValueError, match="^peer 'nohostport': expected HOST:PORT"):
         Channel("udpin:127.0.0.1:0", peer="nohostport")
 
 
