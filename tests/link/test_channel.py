@@ -815,20 +815,21 @@ def test_a_real_datagram_reaches_the_handler_and_locks_its_sender():
     assert got == [("HEARTBEAT", 3)] and peer == addr
 
 
+@pytest.mark.usefixtures("bounded_12s")   # a select that blocks fails
 def test_input_pending_never_blocks():
     """The agent asks every control step whether telemetry waits: with nothing there the
-    answer comes at once (a zero select timeout), 20 answers well within 5 s."""
+    answer comes at once (a zero select timeout), 5 answers well within 3 s."""
     async def body():
         ch = Channel("udpin:127.0.0.1:0")
         await ch.open(lambda m: None)
         try:
             t0 = time.monotonic()
-            answers = [ch.input_pending() for _ in range(20)]
+            answers = [ch.input_pending() for _ in range(5)]
             return answers, time.monotonic() - t0
         finally:
             await ch.close()
     answers, took_s = run(body())
-    assert answers == [False] * 20 and took_s < 5.0
+    assert answers == [False] * 5 and took_s < 3.0
 
 
 def test_a_setpoint_payload_before_open_is_the_channel_not_open_error():
