@@ -447,7 +447,9 @@ def test_the_hand_over_queue_drops_the_oldest_beyond_its_bound():
     assert got == [2, 3, 4, 9] and dropped == 2
 
 
-def test_a_handler_bug_on_the_thread_path_is_counted():
+def test_a_handler_bug_on_the_thread_path_is_counted(caplog):
+    """Each message whose handler raises on the thread path's hand-over is counted and
+    logged with its type; the others are still handed on."""
     async def body():
         got = []
 
@@ -459,17 +461,19 @@ def test_a_handler_bug_on_the_thread_path_is_counted():
                 return "HEARTBEAT"
 
         def handler(m):
-            if m.i == 1:
+            if m.i in (1, 3):
                 raise RuntimeError("bug")
             got.append(m.i)
         ch = Channel("udpbcast:127.0.0.1:9")
         ch._loop = asyncio.get_running_loop()
         ch._handler = handler
-        for i in range(3):
+        for i in range(4):
             ch._enqueue(Msg(i))
         await asyncio.sleep(0.01)
         return got, ch.counters.handler_errors
-    assert run(body()) == ([0, 2], 1)
+    with caplog.at_level("ERROR", logger="swarmctl.link.channel"):
+        assert run(body()) == ([0, 2], 2)
+    assert [r.getMessage() for r in caplog.records] == ["message handler failed on HEARTBEAT"] * 2
 
 
 # --- the thread path (pymavlink's own connections) --------------------------------------------
