@@ -361,6 +361,7 @@ def test_send_payload_frames_with_running_sequence_numbers():
 
 
 # --- TCP ---------------------------------------------------------------------------------------
+@pytest.mark.usefixtures("bounded_12s")   # a read loop that stops yielding fails
 def test_tcp_reads_the_stream_and_reconnects_when_the_peer_closes():
     async def body():
         conns = []
@@ -409,6 +410,7 @@ def test_tcp_connect_is_tried_three_times_then_refused():
     assert run(body()) >= 2 * 0.2 - 0.05           # two pauses of TCP_CONNECT_RETRY_S
 
 
+@pytest.mark.usefixtures("bounded_12s")   # a read loop that stops yielding fails
 def test_tcp_write_with_the_peer_gone_is_an_io_error():
     async def body():
         server = await asyncio.start_server(lambda r, w: w.close(), "127.0.0.1", 0)
@@ -477,6 +479,7 @@ def test_a_handler_bug_on_the_thread_path_is_counted(caplog):
 
 
 # --- the thread path (pymavlink's own connections) --------------------------------------------
+@pytest.mark.usefixtures("bounded_12s")   # a read loop that stops yielding fails
 def test_a_pymavlink_connection_is_read_by_a_thread_and_handed_to_the_loop(tmp_path):
     """``tcpin:`` is pymavlink's (no asyncio transport): a reader thread parses, counts
     bad and unknown frames, logs every frame to the tlog and hands the good ones to the
