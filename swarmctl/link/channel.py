@@ -195,20 +195,14 @@ class Channel:
         self._thread.start()
 
     def _make_conn(self):
-        kw = dict(source_system=self.source_system, source_component=self.source_component,
-                  autoreconnect=False)
-        if self._url.startswith("tcp:"):
-            kw.update(retries=2, reconnect_delay=0.2)
-        conn = mavutil.mavlink_connection(self._url, baud=self.baud, **kw)
+        # serial and tcpin only: every udp*/tcp: URL is served on the asyncio loop
+        conn = mavutil.mavlink_connection(self._url, baud=self.baud,
+                                          source_system=self.source_system,
+                                          source_component=self.source_component,
+                                          autoreconnect=False)
         conn.mav.robust_parsing = True
         if self.signing is not None:
             self.signing.attach(conn.mav)
-        if isinstance(conn, mavutil.mavtcp):
-            # pymavlink prints and spins on EOF; record it instead.
-            def _closed(*_a):
-                self.peer_closed = True
-            conn.handle_eof = _closed
-            conn.handle_disconnect = _closed
         return conn
 
     async def _open_async(self) -> None:
@@ -442,9 +436,6 @@ class Channel:
     def _reader(self) -> None:
         conn = self._conn
         while not self._stop.is_set():
-            if self.peer_closed:
-                self._reconnect_tcp()
-                continue
             try:
                 msg = conn.recv_msg()
             except Exception:  # noqa: BLE001 - never let a frame kill the link
@@ -472,23 +463,6 @@ class Channel:
                 continue
             self.counters.rx_msgs += 1
             self._enqueue(msg)
-
-    def _reconnect_tcp(self) -> None:
-        """TCP peer closed (e.g. SITL restarted): one connect attempt per
-        ``reconnect_s``; the vehicle link sees HEARTBEATs again when it works."""
-        if self._stop.wait(self.reconnect_s):
-            return
-        conn = self._conn
-        try:
-            if conn.port is not None:
-                conn.port.close()
-            conn.retries = 1               # pymavlink: a single attempt, no sleep
-            conn.do_connect()
-        except OSError:
-            return
-        conn.fd = conn.port.fileno()
-        self.reconnects += 1
-        self.peer_closed = False
 
     def _enqueue(self, msg) -> None:
         with self._qlock:
