@@ -3,7 +3,6 @@ tests (tests/control/safety_reference.py: barrier rows from their physics, the Q
 brute force), so that an agent's answer is checked against something other than the
 kernel both of its paths call."""
 import importlib.util
-import signal
 from pathlib import Path
 
 import numpy as np
@@ -43,16 +42,3 @@ def barrier_qp():
                              alpha, alpha, sc.gamma_ps, m, af.drag_nspm, False)]
         return ref.closest_feasible(u_nom, rows + ref.envelope_rows(m, t_min, t_max, tilt))
     return solve
-
-
-@pytest.fixture
-def bounded_12s():
-    """The test ends within 12 s, also one whose loop stops awaiting (wait_for cannot
-    cancel a loop that never yields): a mutant that hangs fails instead."""
-    def hung(signum, frame):
-        raise TimeoutError("the test hung")
-    old = signal.signal(signal.SIGALRM, hung)
-    signal.setitimer(signal.ITIMER_REAL, 12.0)
-    yield
-    signal.setitimer(signal.ITIMER_REAL, 0.0)
-    signal.signal(signal.SIGALRM, old)
