@@ -897,20 +897,22 @@ def _tick(v, tb):
     v._on_message(rx(mav.MAVLink_attitude_quaternion_message(tb, 1, 0, 0, 0, 0, 0, 0)))
 
 
-def test_the_prestream_ends_when_exactly_its_vehicle_time_passed():
-    """1.5 s of vehicle time from time_boot_ms 1000: done at 2500, not at 2499, without
-    waiting out its bound (5 s) or sleeping 1.5 s of wall time."""
-    v, ap = _prestreaming()
+@pytest.mark.parametrize("seconds, done_ms", [(1.5, 2500), (1.0, 2000)])
+def test_the_prestream_ends_when_exactly_its_vehicle_time_passed(seconds, done_ms):
+    """PX4 wants setpoints for more than a second before OFFBOARD: a prestream of 1.5 s
+    (or 1 s) from time_boot_ms 1000 is over at 2500 (2000), not a millisecond before,
+    without waiting out its bound (5 s) or sleeping its seconds of wall time."""
+    v, _ = _prestreaming()
 
     async def go():
-        task = asyncio.ensure_future(v._prestream(1.5, 5.0))
+        task = asyncio.ensure_future(v._prestream(seconds, 5.0))
         await asyncio.sleep(0.05)
-        _tick(v, 2499)
+        _tick(v, done_ms - 1)
         await asyncio.sleep(0.05)
         assert not task.done()
-        _tick(v, 2500)
+        _tick(v, done_ms)
         await asyncio.wait_for(task, 0.5)
-    run(go(), timeout_s=1.2)
+    run(go(), timeout_s=2.0)
 
 
 def test_no_prestream_is_no_wait():
@@ -1212,22 +1214,6 @@ def test_land_gives_the_land_mode_3_s_to_show_before_setting_it():
     run(v.land())
     assert [m.command for m in ap.commands()] == [21, 176]
     assert 3.0 in waits
-
-
-def test_a_prestream_of_1_s_waits_for_1_s_of_vehicle_time():
-    """PX4 wants setpoints for more than a second before OFFBOARD: a 1 s prestream from
-    time_boot_ms 1000 is not over at 1999, over at 2000."""
-    v, _ = _prestreaming()
-
-    async def go():
-        task = asyncio.ensure_future(v._prestream(1.0, 5.0))
-        await asyncio.sleep(0.05)
-        _tick(v, 1999)
-        await asyncio.sleep(0.05)
-        assert not task.done()
-        _tick(v, 2000)
-        await asyncio.wait_for(task, 0.5)
-    run(go(), timeout_s=2.0)
 
 
 def test_the_prestream_still_waits_with_half_a_second_of_its_bound_left():
