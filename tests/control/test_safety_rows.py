@@ -337,13 +337,8 @@ def test_obstacle_rows_are_judged_at_the_lookahead_within_their_range(flat):
     np.testing.assert_allclose(out.u_n[0], want, atol=2e-5)
 
 
-@pytest.mark.parametrize("gap_m, heard", [(30.0, True), (30.001, False)])
-def test_an_obstacle_is_heard_up_to_the_obstacle_range(gap_m, heard):
-    """obstacle_range_m = 30 m: an obstacle closing at 20 m/s exactly 30 m away is heard
-    (and side-stepped), 1 mm farther it is not (u passes)."""
-    params = _params(obstacle_range_m=30.0, lookahead_s=0.0)
-    p, v, u = [[0.0, 0.0, 20.0]], [[0.0, 0.0, 0.0]], [[0.1, 0.0, 0.0]]
-    op, ov = [[-gap_m, 0.0, 20.0]], [[20.0, 0.0, 0.0]]
+def _assert_heard_or_passed(p, v, u, op, ov, params, heard):
+    """A heard obstacle gets the answer of its own row; one not heard leaves u as it is."""
     out = _layer(p, v, u, ((), ()), [], params, obs=(np.array(op), np.array(ov)))
     assert out.active[0] == heard
     if heard:
@@ -351,6 +346,16 @@ def test_an_obstacle_is_heard_up_to_the_obstacle_range(gap_m, heard):
         np.testing.assert_allclose(out.u_n[0], want, atol=2e-5)
     else:
         assert out.u_n[0].tolist() == u[0]
+
+
+@pytest.mark.parametrize("gap_m, heard", [(30.0, True), (30.001, False)])
+def test_an_obstacle_is_heard_up_to_the_obstacle_range(gap_m, heard):
+    """obstacle_range_m = 30 m: an obstacle closing at 20 m/s exactly 30 m away is heard
+    (and side-stepped), 1 mm farther it is not (u passes)."""
+    params = _params(obstacle_range_m=30.0, lookahead_s=0.0)
+    p, v, u = [[0.0, 0.0, 20.0]], [[0.0, 0.0, 0.0]], [[0.1, 0.0, 0.0]]
+    op, ov = [[-gap_m, 0.0, 20.0]], [[20.0, 0.0, 0.0]]
+    _assert_heard_or_passed(p, v, u, op, ov, params, heard)
 
 
 def test_an_obstacle_under_a_ceiling_is_judged_with_the_rooms_left():
@@ -498,13 +503,7 @@ def test_an_obstacle_off_every_axis_is_heard_by_its_3d_distance(scale, heard):
     p, v, u = [[0.0, 0.0, 40.0]], [[0.0, 0.0, 0.0]], [[0.1, 0.0, 0.0]]
     op = [list(np.array(p[0]) - r)]
     ov = [list(20.0 * r / np.linalg.norm(r))]
-    out = _layer(p, v, u, ((), ()), [], params, obs=(np.array(op), np.array(ov)))
-    assert out.active[0] == heard
-    if heard:
-        _, (want, _) = _obstacle_answer(p, v, u, op, ov, params)
-        np.testing.assert_allclose(out.u_n[0], want, atol=2e-5)
-    else:
-        assert out.u_n[0].tolist() == u[0]
+    _assert_heard_or_passed(p, v, u, op, ov, params, heard)
 
 
 def test_an_obstacle_out_of_range_does_not_hide_the_ones_after_it():
