@@ -15,6 +15,7 @@ big-endian microseconds since the epoch, then the frame, for every frame both wa
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import os
 import socket
 import struct
@@ -360,41 +361,52 @@ def test_send_payload_frames_with_running_sequence_numbers():
     assert a[2] & 0x01 and len(a) == len(b) and (a[4], b[4]) == (255, 0)
 
 
+@contextlib.asynccontextmanager
+async def _heartbeat_server():
+    """A TCP server on a free 127.0.0.1 port that sends each connection one HEARTBEAT:
+    yields (its port, the connections' writers, in order)."""
+    conns = []
+
+    async def serve(reader, writer):
+        conns.append(writer)
+        writer.write(hb())
+        await writer.drain()
+    server = await asyncio.start_server(serve, "127.0.0.1", 0)
+    try:
+        yield server.sockets[0].getsockname()[1], conns
+    finally:
+        server.close()
+        await server.wait_closed()
+
+
+async def _until(cond, tries=500):
+    """Poll ``cond`` every 10 ms, at most ``tries`` times (the test's alarm bounds it too)."""
+    for _ in range(tries):
+        if cond():
+            return
+        await asyncio.sleep(0.01)
+
+
 # --- TCP ---------------------------------------------------------------------------------------
 @pytest.mark.usefixtures("bounded_12s")   # a read loop that stops yielding fails
 def test_tcp_reads_the_stream_and_reconnects_when_the_peer_closes():
     async def body():
-        conns = []
-
-        async def serve(reader, writer):
-            conns.append(writer)
-            writer.write(hb())
-            await writer.drain()
-        server = await asyncio.start_server(serve, "127.0.0.1", 0)
-        port = server.sockets[0].getsockname()[1]
-        got = []
-        ch = Channel(f"tcp:127.0.0.1:{port}")
-        ch.reconnect_s = 0.05
-        await ch.open(lambda m: got.append(m.get_type()))
-        try:
-            for _ in range(500):
-                if got:
-                    break
-                await asyncio.sleep(0.01)
-            assert got == ["HEARTBEAT"] and ch.reconnects == 0
-            conns[0].close()
-            for _ in range(500):
-                if len(got) == 2:
-                    break
-                await asyncio.sleep(0.01)
-            assert got == ["HEARTBEAT", "HEARTBEAT"]
-            assert ch.reconnects == 1 and ch.peer_closed is False
-            ch.send(pk.heartbeat())
-            assert ch.counters.tx_msgs == 1 and ch.counters.io_errors == 0
-        finally:
-            await ch.close()
-            server.close()
-            await server.wait_closed()
+        async with _heartbeat_server() as (port, conns):
+            got = []
+            ch = Channel(f"tcp:127.0.0.1:{port}")
+            ch.reconnect_s = 0.05
+            await ch.open(lambda m: got.append(m.get_type()))
+            try:
+                await _until(lambda: got)
+                assert got == ["HEARTBEAT"] and ch.reconnects == 0
+                conns[0].close()
+                await _until(lambda: len(got) == 2)
+                assert got == ["HEARTBEAT", "HEARTBEAT"]
+                assert ch.reconnects == 1 and ch.peer_closed is False
+                ch.send(pk.heartbeat())
+                assert ch.counters.tx_msgs == 1 and ch.counters.io_errors == 0
+            finally:
+                await ch.close()
     run(body())
 
 
@@ -736,36 +748,21 @@ def test_a_tcp_reset_is_an_io_error_and_the_link_reconnects():
     """A TCP peer that resets (RST, e.g. SITL killed) is an I/O error, then a closed peer:
     the link reconnects and reads the new stream."""
     async def body():
-        conns = []
-
-        async def serve(reader, writer):
-            conns.append(writer)
-            writer.write(hb())
-            await writer.drain()
-        server = await asyncio.start_server(serve, "127.0.0.1", 0)
-        port = server.sockets[0].getsockname()[1]
-        got = []
-        ch = Channel(f"tcp:127.0.0.1:{port}")
-        ch.reconnect_s = 0.05
-        await ch.open(lambda m: got.append(m.get_type()))
-        try:
-            for _ in range(500):
-                if got:
-                    break
-                await asyncio.sleep(0.01)
-            for n in (2, 3):
-                sock = conns[-1].get_extra_info("socket")
-                sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
-                conns[-1].transport.abort()                          # RST, not FIN
-                for _ in range(500):
-                    if len(got) == n:
-                        break
-                    await asyncio.sleep(0.01)
-            return got, ch.counters.io_errors, ch.counters.bad_frames, ch.reconnects
-        finally:
-            await ch.close()
-            server.close()
-            await server.wait_closed()
+        async with _heartbeat_server() as (port, conns):
+            got = []
+            ch = Channel(f"tcp:127.0.0.1:{port}")
+            ch.reconnect_s = 0.05
+            await ch.open(lambda m: got.append(m.get_type()))
+            try:
+                await _until(lambda: got)
+                for n in (2, 3):
+                    sock = conns[-1].get_extra_info("socket")
+                    sock.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
+                    conns[-1].transport.abort()                          # RST, not FIN
+                    await _until(lambda: len(got) == n)
+                return got, ch.counters.io_errors, ch.counters.bad_frames, ch.reconnects
+            finally:
+                await ch.close()
     assert run(body()) == (["HEARTBEAT"] * 3, 2, 0, 2)
 
 
