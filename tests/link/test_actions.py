@@ -77,6 +77,14 @@ def make(flavour="ardupilot", **kw):
     return v, ap
 
 
+def set_fields(v, **fields):
+    """Change the link's vehicle state as a received message would: the fields and the
+    version its state snapshot is cached by (else a read within the same millisecond
+    still sees the old snapshot)."""
+    v._fields.update(fields)
+    v._version += 1
+
+
 def heartbeat(v, mode="STABILIZE", armed=False, sysid=SYS, compid=1):
     custom = v.flavour.encode_mode(mode)[0] if mode else 0
     base = pk.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (pk.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
@@ -221,10 +229,10 @@ def test_an_unanswered_command_is_retried_as_no_ack():
 
 def test_disarm_sends_param1_0_and_the_force_magic_when_forced():
     v, ap = make()
-    v._fields["armed"] = True
+    set_fields(v, armed=True)
     ap.reply = lambda m: [ack(400, ACCEPTED), heartbeat(v, "GUIDED", armed=False)]
     run(v.disarm())
-    v._fields["armed"] = True
+    set_fields(v, armed=True)
     run(v.disarm(force=True))
     (a, b) = ap.commands(400)
     assert (a.param1, a.param2) == (0, 0) and (b.param1, b.param2) == (0, 21196)
@@ -245,7 +253,7 @@ def test_a_refused_disarm_is_retried_after_1_s_of_the_links_clock_counting_up_co
     confirmation still 0: a new command, not a resend) once 1 s passed, accepted."""
     clock = Clock()
     v, ap = make(clock=clock)
-    v._fields["armed"] = True
+    set_fields(v, armed=True)
     n = [0]
 
     def reply(m):
@@ -301,7 +309,7 @@ def test_an_unanswered_arm_is_resent_with_confirmation_1():
 
 def test_an_unanswered_disarm_is_resent_with_confirmation_1():
     v, ap = make()
-    v._fields["armed"] = True
+    set_fields(v, armed=True)
     ap.reply = lambda m: ([ack(400, ACCEPTED), heartbeat(v, "GUIDED", armed=False)]
                           if m.confirmation == 1 else [])
     run(v.disarm())
@@ -310,7 +318,7 @@ def test_an_unanswered_disarm_is_resent_with_confirmation_1():
 
 def test_a_disarm_that_never_takes_names_the_disarm():
     v, ap = make()
-    v._fields["armed"] = True
+    set_fields(v, armed=True)
     ap.reply = lambda m: [ack(400, DENIED)]
     with pytest.raises(VehicleCommandError, match=r"^sys3 \(ardupilot\): disarm failed within "
                                                   r"0.2 s, last result DENIED"):
@@ -346,11 +354,11 @@ def test_ardupilot_takeoff_is_guided_arm_then_takeoff_above_home():
         task = asyncio.ensure_future(v.takeoff(10.0, timeout_s=5.0))
         while not ap.commands(22):
             await asyncio.sleep(0.01)
-        v._fields["rel_alt_m"] = 8.9           # below 90 % of 10 m: not there yet
+        set_fields(v, rel_alt_m=8.9)           # below 90 % of 10 m: not there yet
         v._on_message(heartbeat(v, "GUIDED", armed=True))
         await asyncio.sleep(0.05)
         assert not task.done()
-        v._fields["rel_alt_m"] = 9.0           # 90 %: done
+        set_fields(v, rel_alt_m=9.0)           # 90 %: done
         v._on_message(heartbeat(v, "GUIDED", armed=True))
         await task
     run(fly())
@@ -360,7 +368,7 @@ def test_ardupilot_takeoff_is_guided_arm_then_takeoff_above_home():
 
 def test_takeoff_without_waiting_returns_after_the_ack():
     v, ap = make()
-    v._fields.update(armed=True, mode="GUIDED")
+    set_fields(v, armed=True, mode="GUIDED")
     ap.reply = lambda m: [ack(m.command, ACCEPTED)]
     run(v.takeoff(10.0, wait=False))
     assert [m.command for m in ap.commands()] == [22]
@@ -370,7 +378,7 @@ def test_px4_takeoff_param7_is_amsl_home_plus_the_height():
     """PX4 has no take-off mode to set; it waits for home (GLOBAL_POSITION_INT) and sends
     param7 = home AMSL + 10 m."""
     v, ap = make("px4")
-    v._fields["armed"] = True
+    set_fields(v, armed=True)
     ap.reply = lambda m: [ack(m.command, ACCEPTED)]
 
     async def fly():
@@ -388,7 +396,7 @@ def test_px4_takeoff_param7_is_amsl_home_plus_the_height():
 
 def test_a_refused_takeoff_raises_with_the_result():
     v, ap = make()
-    v._fields.update(armed=True, mode="GUIDED")
+    set_fields(v, armed=True, mode="GUIDED")
     ap.reply = lambda m: [ack(m.command, FAILED)]
     with pytest.raises(VehicleCommandError, match=r"^sys3: NAV_TAKEOFF 10.0 m refused: FAILED$"):
         run(v.takeoff(10.0))
@@ -396,8 +404,7 @@ def test_a_refused_takeoff_raises_with_the_result():
 
 def test_land_accepted_shows_the_land_mode_then_waits_for_landed():
     v, ap = make()
-    v._fields["armed"] = True
-
+    set_fields(v, armed=True)
     def reply(m):
         return [ack(21, ACCEPTED), heartbeat(v, "LAND", armed=True)] if m.command == 21 else []
     ap.reply = reply
@@ -436,7 +443,7 @@ def test_land_refused_falls_back_to_the_land_mode():
 def test_land_whose_mode_does_not_show_falls_back_to_setting_it():
     """... and, not asked to wait, returns while the vehicle is still flying."""
     v, ap = make()
-    v._fields["armed"] = True
+    set_fields(v, armed=True)
     ap.reply = lambda m: ([ack(21, ACCEPTED)] if m.command == 21
                           else [ack(176, ACCEPTED), heartbeat(v, "LAND")])
 
@@ -467,7 +474,7 @@ def test_ardupilot_hold_targets_the_current_position_at_the_current_heading(yaw_
     above home, heading as NED yaw = 90 deg - ENU yaw (nose north: ENU 90, NED 0),
     wrapped to (-180, 180]; sent three times (no ACK), altitude frame relative."""
     v, ap = make()
-    v._fields.update(mode="GUIDED", lla=(47.3977, 8.5456, 500.0), rel_alt_m=12.0,
+    set_fields(v, mode="GUIDED", lla=(47.3977, 8.5456, 500.0), rel_alt_m=12.0,
                      r_enu_flu=frames.euler_zyx_to_rot(np.radians([5.0, -3.0, yaw_enu_deg])))
     run(v.hold(resend_interval_s=0.0))
     targets = ap.of("SET_POSITION_TARGET_GLOBAL_INT")
@@ -483,7 +490,7 @@ def test_ardupilot_hold_targets_the_current_position_at_the_current_heading(yaw_
 
 def test_hold_resends_at_least_once_and_waits_between_resends():
     v, ap = make()
-    v._fields.update(mode="GUIDED", lla=(47.0, 8.0, 500.0), rel_alt_m=5.0,
+    set_fields(v, mode="GUIDED", lla=(47.0, 8.0, 500.0), rel_alt_m=5.0,
                      r_enu_flu=np.eye(3))
     run(v.hold(resends=0))
     assert len(ap.of("SET_POSITION_TARGET_GLOBAL_INT")) == 1
@@ -500,8 +507,8 @@ def test_hold_resends_at_least_once_and_waits_between_resends():
 @pytest.mark.parametrize("missing", ["lla", "rel_alt_m", "r_enu_flu"])
 def test_ardupilot_hold_without_telemetry_refuses(missing):
     v, ap = make()
-    v._fields.update(mode="GUIDED", lla=(47.0, 8.0, 500.0), rel_alt_m=5.0, r_enu_flu=np.eye(3))
-    v._fields[missing] = None
+    set_fields(v, mode="GUIDED", lla=(47.0, 8.0, 500.0), rel_alt_m=5.0, r_enu_flu=np.eye(3))
+    set_fields(v, **{missing: None})
     with pytest.raises(VehicleLinkError, match="^sys3: hold: no position/attitude telemetry"):
         run(v.hold())
     assert not ap.of("SET_POSITION_TARGET_GLOBAL_INT")
@@ -784,7 +791,7 @@ def test_thrust_from_force_uses_the_current_thrust_axis_then_the_commanded_then_
     r_des = _tilted(-30.0)           # roll -30: body z = (0, sin30, cos30)
     want = 0.5 * (0.6 * 0.5 + 0.8 * math.cos(math.radians(30)))
     assert v.thrust_from_force(f, 1.0, r_des) == pytest.approx(want)
-    v._fields["r_enu_flu"] = np.eye(3)                                      # telemetry: level
+    set_fields(v, r_enu_flu=np.eye(3))                                      # telemetry: level
     assert v.thrust_from_force(f, 1.0, r_des) == pytest.approx(0.4)
     assert v.thrust_from_force(f, 1.0, r_des, hover_thrust=0.25) == pytest.approx(0.2)
 
@@ -797,7 +804,7 @@ def test_px4_offboard_is_entered_after_its_prestream_of_vehicle_time():
     the current heading with the hover thrust; the stream stops once the mode shows."""
     v, ap = make("px4")
     v.semantics = SetpointSemantics(hover_thrust=0.42)
-    v._fields["r_enu_flu"] = frames.euler_zyx_to_rot(np.radians([10.0, 5.0, 30.0]))
+    set_fields(v, r_enu_flu=frames.euler_zyx_to_rot(np.radians([10.0, 5.0, 30.0])))
     tb = [1000]
 
     def reply(m):
@@ -807,7 +814,7 @@ def test_px4_offboard_is_entered_after_its_prestream_of_vehicle_time():
         if m.get_type() == "COMMAND_LONG" and m.command == 176:
             return [ack(176, ACCEPTED), heartbeat(v, "OFFBOARD")]
         return []
-    v._fields["time_boot_ms"] = tb[0]
+    set_fields(v, time_boot_ms=tb[0])
     ap.reply = reply
 
     async def go():
@@ -889,7 +896,7 @@ def test_entering_a_mode_that_never_shows_fails_within_its_timeout():
 # --- the prestream, on the link's clock ------------------------------------------------------
 def _prestreaming(clock=None):
     v, ap = make("px4", **({} if clock is None else {"clock": clock}))
-    v._fields["time_boot_ms"] = 1000
+    set_fields(v, time_boot_ms=1000)
     return v, ap
 
 
@@ -1024,7 +1031,7 @@ def test_hold_resends_its_target_every_0_1_s_by_default(monkeypatch):
     monkeypatch.setattr(amod, "asyncio", types.SimpleNamespace(**{**vars(asyncio),
                                                                  "sleep": sleep}))
     v, ap = make()
-    v._fields.update(mode="GUIDED", lla=(47.0, 8.0, 500.0), rel_alt_m=5.0, r_enu_flu=np.eye(3))
+    set_fields(v, mode="GUIDED", lla=(47.0, 8.0, 500.0), rel_alt_m=5.0, r_enu_flu=np.eye(3))
     run(v.hold())
     assert slept == [0.1, 0.1] and len(ap.of("SET_POSITION_TARGET_GLOBAL_INT")) == 3
 
@@ -1066,7 +1073,7 @@ def test_refused_commands_are_retried_for_their_default_time_of_the_links_clock(
     retried for 60 s, disarm for 10 s, a mode change for 15 s of the link's clock."""
     clock = Clock()
     v, ap = make(clock=clock)
-    v._fields["armed"] = action == "disarm"
+    set_fields(v, armed=action == "disarm")
     ap.reply = lambda m: [ack(m.command, FAILED)]
     call = {"arm": v.arm, "disarm": v.disarm, "set_mode": lambda: v.set_mode("GUIDED")}[action]
 
@@ -1080,14 +1087,14 @@ def test_takeoff_waits_for_px4_home_5_s_and_for_the_height_60_s_naming_each():
     GLOBAL_POSITION_INT first; then for 90 % of the height (60 s by default). Each
     timeout names what was awaited (the waits capped at 0.05 s of wall time)."""
     v, ap = make("px4")
-    v._fields["armed"] = True
+    set_fields(v, armed=True)
     ap.reply = lambda m: [ack(m.command, ACCEPTED)]
     waits = _record_waits(v, cap_s=0.05)
     with pytest.raises(VehicleLinkError, match=r"timed out after 5 s waiting for "
                                                r"GLOBAL_POSITION_INT; state"):
         run(v.takeoff(10.0))
     assert waits == [5.0] and not ap.commands()
-    v._fields.update(lla=(47.0, 8.0, 490.0), rel_alt_m=2.0)          # home 488 m AMSL
+    set_fields(v, lla=(47.0, 8.0, 490.0), rel_alt_m=2.0)          # home 488 m AMSL
     waits.clear()
     with pytest.raises(VehicleLinkError, match=r"timed out after 60 s waiting for "
                                                r"altitude 9.0 m; state"):
@@ -1110,7 +1117,7 @@ def test_takeoff_arms_for_60_s_of_the_links_clock_by_default():
 def test_an_unanswered_takeoff_is_resent_with_confirmation_1():
     """COMMAND_LONG resent on silence counts confirmation up: NAV_TAKEOFF 0, then 1."""
     v, ap = make()
-    v._fields.update(armed=True, mode="GUIDED")
+    set_fields(v, armed=True, mode="GUIDED")
     ap.reply = lambda m: [ack(22, ACCEPTED)] if m.confirmation == 1 else []
     run(v.takeoff(10.0, wait=False))
     assert [m.confirmation for m in ap.commands(22)] == [0, 1]
@@ -1120,7 +1127,7 @@ def test_a_refused_takeoff_carries_the_result_and_the_autopilots_words():
     """A refused NAV_TAKEOFF: the error carries COMMAND_ACK's MAV_RESULT and the
     STATUSTEXT that explains it."""
     v, ap = make()
-    v._fields.update(armed=True, mode="GUIDED")
+    set_fields(v, armed=True, mode="GUIDED")
     ap.reply = lambda m: [rx(mav.MAVLink_statustext_message(3, b"Takeoff: not in GUIDED")),
                           ack(m.command, FAILED)]
     with pytest.raises(VehicleCommandError) as err:
@@ -1147,7 +1154,7 @@ def test_land_returns_at_once_by_default_while_the_vehicle_still_flies():
     """NAV_LAND accepted and LAND shown: not asked to wait, land() returns with the
     vehicle still armed (the descent takes its time)."""
     v, ap = make()
-    v._fields["armed"] = True
+    set_fields(v, armed=True)
     ap.reply = lambda m: [ack(21, ACCEPTED), heartbeat(v, "LAND", armed=True)]
     run(v.land(), timeout_s=2.5)
     assert v.state.armed and v.state.mode == "LAND"
@@ -1159,7 +1166,7 @@ def test_land_waits_until_on_ground_or_disarmed_for_120_s(landed_state, done):
     or the vehicle disarms; IN_AIR (2) or UNDEFINED (0) armed is not landed, and the wait
     is 120 s by default (the waits capped at 0.05 s of wall time)."""
     v, ap = make()
-    v._fields["armed"] = True
+    set_fields(v, armed=True)
     ap.reply = lambda m: [ack(21, ACCEPTED), heartbeat(v, "LAND", armed=True),
                           rx(mav.MAVLink_extended_sys_state_message(0, landed_state))]
     waits = _record_waits(v, cap_s=0.05 if not done else None)
@@ -1330,7 +1337,7 @@ def test_the_setpoint_stream_follows_the_vehicles_samples_not_a_wall_cadence():
         if m.get_type() == "COMMAND_LONG" and m.command == 176:
             return [ack(176, ACCEPTED), heartbeat(v, "OFFBOARD")]
         return []
-    v._fields["time_boot_ms"] = tb[0]
+    set_fields(v, time_boot_ms=tb[0])
     ap.reply = reply
     run(v.enter_attitude_mode(rate_hz=1.0), timeout_s=6.0)
     assert v.state.mode == "OFFBOARD" and len(ap.of("SET_ATTITUDE_TARGET")) >= 15
