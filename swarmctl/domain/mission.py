@@ -139,4 +139,5 @@ def arrival_tolerance_m(length_m: float, rule: StallRule = RULE) -> float:
     return max(rule.tolerance_min_m, rule.tolerance_fraction * float(length_m))
 
 
-__all__ = ["RULE", "MissionPlan", "StallRule", "arrival_tolerance_m", "flight_plan", "ground_plane_z", "limits_of", "plan", "with_slots"]
+__all__ = ["RULE", "MissionPlan", "StallRule", "arrival_tolerance_m", "flight_plan",
+           "ground_plane_z", "limits_of", "plan", "with_slots"]

@@ -33,8 +33,6 @@ from .health import Alert, Limits, ObstacleSample, VehicleSample
 STALL_KEY = "mission_stalled"
 
 
-
-
 def judged(end_s: float | None) -> bool:
     """A route with a finite expected end (not a loop, not the config's hold)."""
     return end_s is not None and math.isfinite(end_s)
